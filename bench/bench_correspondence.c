@@ -205,7 +205,7 @@ typedef struct qc_rec {
     char input[1024], output[512], error[300];
     int ok;
     char placement[32];
-    double mean_dist, seconds, s_surface, s_register, s_vfc, s_evolve, flipped, iterations;
+    double mean_dist, seconds, s_surface, s_register, s_nicp, s_vfc, s_evolve, flipped, iterations;
 } qc_rec;
 
 typedef struct qc_file {
@@ -247,6 +247,8 @@ static int qc_read(const char *dir, qc_file *q)
         r->seconds = json_num(s, e, "seconds");
         r->s_surface = json_num(s, e, "seconds_surface");
         r->s_register = json_num(s, e, "seconds_register");
+        r->s_nicp = json_num(s, e, "seconds_nicp");
+        if (!(r->s_nicp == r->s_nicp)) r->s_nicp = 0; /* absent (nicp/naive qc, or older ssm) */
         r->s_vfc = json_num(s, e, "seconds_vfc");
         r->s_evolve = json_num(s, e, "seconds_evolve");
         r->flipped = json_num(s, e, "flipped_faces");
@@ -448,7 +450,7 @@ typedef struct method_result {
     int ran, rc;
     size_t n_ok, n_fail, n_vert, n_tri;
     double wall;
-    acc surf, corr, corr_max, naive_corr, flip_pct, degen, sec, s_surface, s_register, s_vfc, s_evolve, qc_flipped, qc_dist;
+    acc surf, corr, corr_max, naive_corr, flip_pct, degen, sec, s_surface, s_register, s_nicp, s_vfc, s_evolve, qc_flipped, qc_dist;
     char tmpl[256];
     char first_error[300];
     size_t t_idx;                                   /* template subject */
@@ -478,8 +480,8 @@ static int read_output(const char *dir, const qc_rec *r, const char *in, sio_mes
 
 static void print_method_header(void)
 {
-    printf("  %-26s %5s %6s %15s %15s %9s %8s %8s %7s %7s %7s %7s %7s %8s\n", "method", "ok", "verts",
-           "surface mm", "corresp mm", "worst", "flip%", "s/subj", "surf", "reg", "vfc", "evolve", "qc_mm", "wall s");
+    printf("  %-26s %5s %6s %15s %15s %9s %8s %8s %7s %7s %7s %7s %7s %7s %8s\n", "method", "ok", "verts",
+           "surface mm", "corresp mm", "worst", "flip%", "s/subj", "surf", "reg", "nicp", "vfc", "evolve", "qc_mm", "wall s");
 }
 
 static void print_ms(const acc *a)
@@ -506,6 +508,7 @@ static void print_method_row(const method_result *mr)
     print_m(&mr->sec, 8, 2);
     print_m(&mr->s_surface, 7, 2);
     print_m(&mr->s_register, 7, 2);
+    print_m(&mr->s_nicp, 7, 2);
     print_m(&mr->s_vfc, 7, 2);
     print_m(&mr->s_evolve, 7, 2);
     print_m(&mr->qc_dist, 7, 3);
@@ -577,6 +580,7 @@ static void eval_method(const cfg *c, const char *method, const char *dir, char 
         acc_add(&mr->sec, r->seconds);
         acc_add(&mr->s_surface, r->s_surface);
         acc_add(&mr->s_register, r->s_register);
+        acc_add(&mr->s_nicp, r->s_nicp);
         acc_add(&mr->s_vfc, r->s_vfc);
         acc_add(&mr->s_evolve, r->s_evolve);
         acc_add(&mr->qc_flipped, r->flipped);
@@ -829,8 +833,8 @@ static void speed_one(const cfg *c, const char *slug, const char *label, const c
         print_last_stderr(c, label);
         return;
     }
-    printf("  %-34s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.3f %s%s\n", label, q.r[0].seconds, q.r[0].s_surface,
-           q.r[0].s_register, q.r[0].s_vfc, q.r[0].s_evolve, wall, q.r[0].mean_dist,
+    printf("  %-34s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.3f %s%s\n", label, q.r[0].seconds, q.r[0].s_surface,
+           q.r[0].s_register, q.r[0].s_nicp, q.r[0].s_vfc, q.r[0].s_evolve, wall, q.r[0].mean_dist,
            q.r[0].ok ? (q.r[0].seconds < 10 ? "< 10 s: PASS" : ">= 10 s: FAIL") : "FAILED: ", q.r[0].ok ? "" : q.r[0].error);
     free(q.r);
 }
@@ -841,7 +845,7 @@ static void run_speed(const cfg *c)
     synth_population_params p;
     synth_subject s;
     printf("\n== speed: one subject, `ssm correspond --method gadsm --jobs 1 --template T`, seconds (one core; load avg at start shown above)\n");
-    printf("  %-34s %8s %8s %8s %8s %8s %8s %8s\n", "case", "subject", "surface", "register", "vfc", "evolve", "wall", "qc_mm");
+    printf("  %-34s %8s %8s %8s %8s %8s %8s %8s %8s\n", "case", "subject", "surface", "register", "nicp", "vfc", "evolve", "wall", "qc_mm");
     fem1 = (char *)malloc(600); fem2 = (char *)malloc(600);
     if (fem1 && fem2) {
         const char *root = getenv("SHAPEKIT_DATA");

@@ -1,4 +1,4 @@
-/* synth.h - v0.1.0 - synthetic shape populations with ground truth - MIT licence, see end
+/* synth.h - v0.2.0 - synthetic shape populations with ground truth - MIT licence, see end
 
    Generates populations of closed triangle meshes with KNOWN correspondence: a base shape
    deformed by known smooth modes with random coefficients and a random similarity transform,
@@ -36,10 +36,14 @@
      SYNTH_ASSERT(x)       programmer-error checks (default assert)
 
    SHAPES (synth_kind; default sizes = bounding box of the base shape in mm, any size allowed)
-     SYNTH_BONE       femur-like: bowed shaft (radius ~11), round proximal head, distal end
-                      with two condyles (cross-section r(psi) ~ 1 + 0.28 cos 2psi, concave
-                      waist); long axis z; default 40 x 34 x 200. Built on a subdivided box
-                      (elongated cube-sphere) so triangles stay near-isotropic.
+     SYNTH_BONE       femur-like: bowed shaft (radius ~11), round proximal head set 14 mm
+                      medially (-x) on a neck, distal end with two unequal condyles
+                      (cross-section r(psi) ~ 1 + 0.28 cos 2psi + 0.084 cos psi, the +x one
+                      larger, concave waist); long axis z; default 50 x 34 x 200. The offset
+                      head and the unequal condyles fix the rotation about the long axis, as
+                      on a real femur (0.1.0's bone was nearly 180-degree symmetric about it:
+                      GMM-L2 placed 9 of 19 subjects turned by more than 45 degrees). Built on
+                      a subdivided box (elongated cube-sphere) so triangles stay near-isotropic.
      SYNTH_BEAN       kidney-like: bent ellipsoid with a hilum dent on the concave (+y) side;
                       long axis x; default 60 x 30 x 30. Built on a geodesic icosphere.
      SYNTH_ELLIPSOID  exact ellipsoid, semi-axes size/2; default 60 x 40 x 30 (equal sizes
@@ -73,7 +77,7 @@
      sum_k sd_k Lip_k > 0.6 (mode_scale > 2) give SYNTH_ERR_RANGE unless SYNTH_ALLOW_LARGE,
      which also turns the rejection off (no guarantee). Default sd in mm
      (LENGTH WIDTH BEND_A BEND_B TAPER BUMP):
-       bone 5.0 0.85 2.27 2.27 0.58 0.84     bean  1.5 0.75 0.68 0.68 0.43 0.74
+       bone 5.0 0.85 2.27 2.27 0.63 0.84     bean  1.5 0.75 0.68 0.68 0.43 0.74
        ellipsoid 1.5 0.75 0.68 0.68 0.48 0.74     torus 2.0 0.50 0.91 0.91 0.42 0.50
      (synth_subject_mesh reports the exact values used in synth_truth.mode_sd.)
 
@@ -433,14 +437,18 @@ typedef struct synth__cfg {
 #define SYNTH__BONE_H 80.0
 #define SYNTH__BONE_BOW 4.0
 #define SYNTH__BONE_KAPPA 0.28
+#define SYNTH__BONE_NECK 14.0   /* medial (-x) offset of the proximal head, mm */
+#define SYNTH__BONE_ASYM 0.3    /* unequal condyles: + ASYM kappa dx */
 static void synth__bone_eval(double t, const double d[3], double out[3])
 {
     double at = fabs(t), re = t > 0 ? SYNTH__BONE_RP : SYNTH__BONE_RD;
     double r = SYNTH__BONE_RS + (re - SYNTH__BONE_RS) * synth__smoothstep(0.5, 1.0, at);
     double kap = SYNTH__BONE_KAPPA * synth__smoothstep(0.55, 1.0, -t);
     /* kappa (dx^2 - dy^2) = kappa rho^2 cos 2psi: two condyles, smooth at the pole */
-    r *= 1.0 + kap * (d[0] * d[0] - d[1] * d[1]);
-    out[0] = SYNTH__BONE_BOW * synth__sq(1.0 - t * t) + r * d[0];
+    r *= 1.0 + kap * (d[0] * d[0] - d[1] * d[1] + SYNTH__BONE_ASYM * d[0]);
+    /* the head offset depends on t only: each shaft section and each cap moves rigidly in x,
+       so the map stays an embedding */
+    out[0] = SYNTH__BONE_BOW * synth__sq(1.0 - t * t) + r * d[0] - SYNTH__BONE_NECK * synth__smoothstep(0.6, 1.0, t);
     out[1] = r * d[1];
     out[2] = t * SYNTH__BONE_H + r * d[2];
 }
@@ -580,7 +588,7 @@ static void synth__normalize3(double v[3])
 static synth_result synth__resolve(const synth_population_params *p, synth__cfg *c, int geom)
 {
     static const double defsize[SYNTH_KIND_COUNT][3] = {
-        {40, 34, 200}, {60, 30, 30}, {60, 40, 30}, {80, 80, 20}};
+        {50, 34, 200}, {60, 30, 30}, {60, 40, 30}, {80, 80, 20}};
     size_t target;
     double rho = 1.1, mscale, budget;
     int i, k;
@@ -1682,6 +1690,8 @@ SYNTH_DEF void synth_surface_free(synth_surface *s)
 
 /*
    REVISION HISTORY
+     0.2.0 (2026-12-12) bone: offset head and unequal condyles (no longer nearly symmetric
+           about its long axis); default size 50 x 34 x 200.
      0.1.0 (2026-12-12) first release: bone, bean, ellipsoid, torus; six smooth modes;
            similarity pose; exact voxelisation; BVH closest point; correspondence error.
 

@@ -75,3 +75,11 @@ void cli_json_string(FILE *f, const char *s);
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
 #endif
+
+/* Grid-stratified subset of n points (3 each): one point per occupied cubic cell (the one nearest
+   the cell centre, ties by index), the cell size tuned (at most 8 rounds) so the count lands
+   within 10% of target. A uniform random subset of a surface clumps, and GMM-L2 at scales finer
+   than its spacing then fits the clumps (a 500-point random subset placed identical beans
+   2-3 mm off). Writes the chosen indices in increasing order to idx (room for n); returns their
+   count (n itself, all indices, when n <= target); 0 = out of memory. Deterministic. */
+size_t cli_grid_subsample(const double *pts, size_t n, size_t target, size_t *idx);

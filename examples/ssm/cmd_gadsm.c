@@ -29,7 +29,9 @@ typedef struct gadsm_opts {
     int search;               /* smesh_search */
     int max_iter;
     size_t template_faces;    /* target simplex vertices of an automatic template */
-    size_t gmm_points;        /* GMM-L2 deterministic subsample per set */
+    size_t gmm_points;        /* GMM-L2: grid-stratified subset of each set (cli_grid_subsample) */
+    int place_affine;         /* GMM-L2 model: 1 affine A = QS (the seed), 0 similarity */
+    int nicp;                 /* non-rigid ICP of the placed template onto the surface before evolution */
     double alpha, beta;       /* evolution weights (0 = header defaults) */
     int refine;               /* final slide along the normal onto the blurred mask's 0.5 level */
     int groom;                /* largest 6-connected component + cavities filled (default on) */
@@ -290,8 +292,8 @@ static int template_timed(const char *path, const gadsm_opts *o, smesh_simplex *
 }
 
 typedef struct gadsm_out {
-    double mean_dist, max_dist, placed_dist, seconds, t_surface, t_register, t_vfc, t_evolve;
-    int iterations, converged, placement_affine;
+    double mean_dist, max_dist, placed_dist, seconds, t_surface, t_register, t_nicp, t_vfc, t_evolve;
+    int iterations, converged, placement_affine, nicp_done;
     size_t refined, components, filled;
     size_t flipped;
     long euler, genus;
@@ -375,56 +377,50 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     world_to_q(pts, n, &v, Dinv);
     for (i = 0; i < 3 * surf.n_points; i++) spts[i] = surf.points[i];
     {
-        /* GMM-L2 similarity, then affine (A = QS) warm from nothing; the placement kept is the
-           one whose vertices lie closer to the subject's surface (mean closest-point distance),
-           so a degenerate affine optimum never silently spoils the subject. */
+        /* GMM-L2 placement of the template's simplex vertices on the subject's surface points,
+           both replaced by grid-stratified subsets of o->gmm_points (cli_grid_subsample: random
+           subsets clump, and the fine levels then fit the clumps). The seed's model is affine
+           (A = QS, schedule 1, 0.5, 0.2, 0.1: the paper preset); the default is similarity over
+           1, 0.5, 0.3, 0.2 followed by non-rigid ICP, chosen on synth.h beans (5 subjects,
+           mode_scale 2, template bean0; tests/test_correspondence.c): correspondence error
+           affine 3.72 mm, affine + NICP 3.69, similarity + NICP 2.19, similarity to 0.05 + NICP
+           3.51, naive reference 2.67 (all with every point; a 500-point random subset gave
+           affine 5.21). The affine keeps a similarity fallback when it degenerates (det A <= 0,
+           or det A below 0.3 of the product of its column norms: a flattening shear). */
+        static const double sc_affine[4] = {1.0, 0.5, 0.2, 0.1}, sc_sim[4] = {1.0, 0.5, 0.3, 0.2};
         gmmreg_gmm_params gp;
         gmmreg_gmm_info gi;
-        gmmreg_result gr;
-        gmmreg_mesh_bvh bvh;
-        double Ts[16], best = HUGE_VAL;
+        gmmreg_result gr = GMMREG_OK;
+        double Ts[16], *ga = NULL, *gb = NULL;
+        size_t *ix = (size_t *)malloc(sizeof(size_t) * (n > surf.n_points ? n : surf.n_points)), na = 0, nb = 0;
+        int model, done_ok = 0;
         for (i = 0; i < 16; i++) T[i] = (i % 5 == 0);
-        int model;
-        memset(&bvh, 0, sizeof bvh);
-        if (gmmreg_mesh_bvh_build(&bvh, spts, surf.n_points, surf.tris, surf.n_tris, NULL) != GMMREG_OK) {
-            snprintf(q->error, sizeof q->error, "out of memory"); goto done;
+        if (ix) {
+            na = cli_grid_subsample(pts, n, o->gmm_points, ix);
+            ga = (double *)malloc(sizeof(double) * 3 * (na ? na : 1));
+            if (ga) for (i = 0; i < na; i++) memcpy(ga + 3 * i, pts + 3 * ix[i], sizeof(double) * 3);
+            nb = cli_grid_subsample(spts, surf.n_points, o->gmm_points, ix);
+            gb = (double *)malloc(sizeof(double) * 3 * (nb ? nb : 1));
+            if (gb) for (i = 0; i < nb; i++) memcpy(gb + 3 * i, spts + 3 * ix[i], sizeof(double) * 3);
         }
-        /* Unweighted mixtures: area weights measured worse here (synthetic beans, template 0,
-           5 subjects: mean correspondence error 7.0 mm weighted, 6.0 mm unweighted). */
-        /* The seed's placement: GMM-L2 affine (A = QS). GMM-L2 similarity is only the fallback
-           when the affine fails or degenerates (det A <= 0, or det A below 0.3 of the product of
-           its column norms: a flattening shear). Choosing between them by surface distance was
-           measured worse: on synthetic bones the similarity optimum is often flipped end to end
-           (residual rotations up to 176 deg) while lying as close to the surface. */
-        for (model = 1; model >= 0; model--) {
-            /* Schedule ending at s = 0.1: finer scales let the mixture slide along the surface
-               (measured by gmm_reg's bench on synth populations). */
-            static const double scales[4] = {1.0, 0.5, 0.2, 0.1};
-            double d = 0, det, c0, c1, c2;
+        free(ix);
+        if (!ix || !ga || !gb || !na || !nb) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        for (model = o->place_affine; model >= 0 && !done_ok; model--) {
+            double det, c0, c1, c2;
             memset(&gp, 0, sizeof gp);
-            gp.model = model == 0 ? GMMREG_SIMILARITY : GMMREG_AFFINE; gp.dim = 3; gp.max_points = o->gmm_points;
-            gp.scales = scales; gp.nscales = 4;
-            gr = gmmreg_gmm(Ts, pts, n, spts, surf.n_points, &gp, &gi);
+            gp.model = model == 0 ? GMMREG_SIMILARITY : GMMREG_AFFINE; gp.dim = 3;
+            gp.scales = o->place_affine ? sc_affine : sc_sim; gp.nscales = 4;
+            gr = gmmreg_gmm(Ts, ga, na, gb, nb, &gp, &gi);
             if (gr != GMMREG_OK) continue;
             det = Ts[0] * (Ts[5] * Ts[10] - Ts[6] * Ts[9]) - Ts[1] * (Ts[4] * Ts[10] - Ts[6] * Ts[8]) + Ts[2] * (Ts[4] * Ts[9] - Ts[5] * Ts[8]);
             c0 = sqrt(Ts[0] * Ts[0] + Ts[4] * Ts[4] + Ts[8] * Ts[8]);
             c1 = sqrt(Ts[1] * Ts[1] + Ts[5] * Ts[5] + Ts[9] * Ts[9]);
             c2 = sqrt(Ts[2] * Ts[2] + Ts[6] * Ts[6] + Ts[10] * Ts[10]);
             if (model == 1 && !(det > 0.3 * c0 * c1 * c2)) continue;
-            for (i = 0; i < n; i++) {
-                gmmreg_closest c;
-                double a = pts[3 * i], b = pts[3 * i + 1], cc = pts[3 * i + 2], pp[3];
-                pp[0] = Ts[0] * a + Ts[1] * b + Ts[2] * cc + Ts[3];
-                pp[1] = Ts[4] * a + Ts[5] * b + Ts[6] * cc + Ts[7];
-                pp[2] = Ts[8] * a + Ts[9] * b + Ts[10] * cc + Ts[11];
-                gmmreg_mesh_closest(&bvh, pp, &c);
-                d += sqrt(c.dist2) / (double)n;
-            }
-            best = d; memcpy(T, Ts, sizeof Ts); q->placement_affine = model;
-            break;
+            memcpy(T, Ts, sizeof Ts); q->placement_affine = model; done_ok = 1;
         }
-        gmmreg_mesh_bvh_free(&bvh);
-        if (!(best < HUGE_VAL)) { snprintf(q->error, sizeof q->error, "affine registration: %s", gmmreg_result_string(gr)); goto done; }
+        free(ga); free(gb);
+        if (!done_ok) { snprintf(q->error, sizeof q->error, "GMM-L2 placement: %s", gmmreg_result_string(gr)); goto done; }
         for (i = 0; i < n; i++) {
             double a = pts[3 * i], b = pts[3 * i + 1], c = pts[3 * i + 2];
             placed[3 * i] = T[0] * a + T[1] * b + T[2] * c + T[3];
@@ -433,7 +429,32 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         }
         for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
     }
-    t0 = now_s(); q->t_register = t0 - t1;
+    t0 = now_s(); q->t_register = t0 - t1; t1 = t0;
+    if (o->nicp) {
+        /* Non-rigid ICP (gmm_reg.h defaults) of the template's fan triangulation (simplex
+           vertices + face centres) onto the subject's surface: a smooth deformation that
+           carries the template's correspondence tangentially, which the evolution along the
+           normals cannot. If it fails the placement stays as it was (qc nicp: false). */
+        smesh_trimesh fan;
+        double *fv = NULL, *fo = NULL;
+        gmmreg_nicp_params np;
+        memset(&fan, 0, sizeof fan);
+        if (smesh_simplex_to_trimesh(&fan, &s, SMESH_TRI_FAN, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        fv = (double *)malloc(sizeof(double) * 3 * fan.n_points);
+        fo = (double *)malloc(sizeof(double) * 3 * fan.n_points);
+        if (!fv || !fo) { free(fv); free(fo); smesh_trimesh_free(&fan, NULL); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        for (i = 0; i < 3 * fan.n_points; i++) fv[i] = fan.points[i];
+        memset(&np, 0, sizeof np);
+        if (gmmreg_nicp(fo, fv, fan.n_points, fan.tris, fan.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL) == GMMREG_OK) {
+            int fin = 1;
+            for (i = 0; i < 3 * n; i++) fin &= isfinite(fo[i]) != 0;
+            if (fin) { for (i = 0; i < 3 * n; i++) placed[i] = fo[i]; q->nicp_done = 1; }
+        }
+        free(fv); free(fo); smesh_trimesh_free(&fan, NULL);
+        for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
+        t0 = now_s(); q->t_nicp = t0 - t1;
+    }
+
     /* VFC energy on the cropped label volume. */
     for (i = 0; i < 3; i++) {
         size_t m = (size_t)ceil(o->margin_mm / v.spacing[i]), nmax = i == 0 ? v.nx : i == 1 ? v.ny : v.nz;
@@ -569,12 +590,12 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
     if (ok)
         k += (size_t)snprintf(buf + k, n - k, ", \"output\": \"%s%s\", \"mean_distance_mm\": %.6g, \"max_distance_mm\": %.6g, "
                               "\"placement\": \"%s\", \"placed_distance_mm\": %.6g, \"iterations\": %d, \"converged\": %s, \"refined_vertices\": %lu, \"flipped_faces\": %lu, \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu, \"components_before_grooming\": %lu, \"cavity_voxels_filled\": %lu",
-                              name, ext, q->mean_dist, q->max_dist, q->placement_affine ? "gmm-affine" : "gmm-similarity", q->placed_dist, q->iterations, q->converged ? "true" : "false",
+                              name, ext, q->mean_dist, q->max_dist, q->placement_affine ? (q->nicp_done ? "gmm-affine+nicp" : "gmm-affine") : (q->nicp_done ? "gmm-similarity+nicp" : "gmm-similarity"), q->placed_dist, q->iterations, q->converged ? "true" : "false",
                               (unsigned long)q->refined, (unsigned long)q->flipped, q->euler, q->genus, (unsigned long)q->surf_components,
                               (unsigned long)q->boundary, (unsigned long)q->components, (unsigned long)q->filled);
-    k += (size_t)snprintf(buf + k, n - k, ", \"seconds\": %.3f, \"seconds_surface\": %.3f, \"seconds_register\": %.3f, "
+    k += (size_t)snprintf(buf + k, n - k, ", \"seconds\": %.3f, \"seconds_surface\": %.3f, \"seconds_register\": %.3f, \"seconds_nicp\": %.3f, "
                           "\"seconds_vfc\": %.3f, \"seconds_evolve\": %.3f, \"error\": ",
-                          q->seconds, q->t_surface, q->t_register, q->t_vfc, q->t_evolve);
+                          q->seconds, q->t_surface, q->t_register, q->t_nicp, q->t_vfc, q->t_evolve);
     if (ok) snprintf(buf + k, n - k, "null}");
     else {
         char e2[300]; size_t a = 0;
@@ -659,12 +680,16 @@ int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmp
     FILE *qc;
     memset(&o, 0, sizeof o);
     memset(&tmpl, 0, sizeof tmpl);
-    o.smooth = 10; o.margin_mm = 10; o.sigma_mm = 1.0; o.max_iter = 100; o.template_faces = 5000; o.gmm_points = 500;   /* femur VSD001 -> VSD002: 300 / 600 / 1000 points give 0.266 / 0.269 / 0.262 mm, 1.8 / 3.7 / 7.0 s CPU */
+    o.smooth = 10; o.margin_mm = 10; o.sigma_mm = 1.0; o.max_iter = 100; o.template_faces = 5000;
+    /* Grid-stratified GMM-L2 subsets (see gadsm_subject): 20 synth beans, correspondence error
+       1.53 mm at 1500 points (0.79 s/subject in GMM-L2), 1.49 mm with every point (2.38 s). */
+    o.gmm_points = 1500;
+    o.nicp = 1;
     o.search = SMESH_SEARCH_NORMAL;
     o.refine = 1;
     o.groom = groom;
     o.genus0 = groom;
-    if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; }
+    if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
        [0, 1] the paper's beta 1 leaves the internal term in charge and nothing moves (measured

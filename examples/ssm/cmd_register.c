@@ -132,21 +132,31 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         return 0;
     }
     {
+        /* GMM-L2 on grid-stratified subsets of 1500 points per set (cli_grid_subsample: a
+           random subset clumps and the fine levels fit the clumps). The nicp method places by
+           similarity over 1, 0.5, 0.3, 0.2 like gadsm's default (see cmd_gadsm.c); the
+           register models use 1, 0.5, 0.2, 0.1. */
+        static const double scales[4] = {1.0, 0.5, 0.2, 0.1}, sc_nicp[4] = {1.0, 0.5, 0.3, 0.2};
         gmmreg_gmm_params gp;
         gmmreg_gmm_info gi;
+        size_t *ix = (size_t *)malloc(sizeof(size_t) * (mv->nv > fx->nv ? mv->nv : fx->nv)), na = 0, nb = 0;
+        double *ga = NULL, *gb = NULL;
         memset(&gp, 0, sizeof gp);
-        gp.model = method == M_GMM_RIGID ? GMMREG_RIGID : (method == M_GMM_SIM || method == M_NAIVE) ? GMMREG_SIMILARITY : GMMREG_AFFINE;
-        static const double scales[4] = {1.0, 0.5, 0.2, 0.1};   /* see cmd_gadsm.c */
-        double *wm = (double *)malloc(sizeof(double) * mv->nv), *wf = (double *)malloc(sizeof(double) * fx->nv);
-        if (!wm || !wf) { free(wm); free(wf); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
-        /* Area weights: the mixtures follow the surfaces, not their vertex density. */
-        gmmreg_mesh_vertex_areas(wm, mv->v, mv->nv, mv->t, mv->nt);
-        gmmreg_mesh_vertex_areas(wf, fx->v, fx->nv, fx->t, fx->nt);
+        gp.model = method == M_GMM_RIGID ? GMMREG_RIGID : (method == M_GMM_SIM || method == M_NAIVE || method == M_NICP) ? GMMREG_SIMILARITY : GMMREG_AFFINE;
+        if (ix) {
+            na = cli_grid_subsample(mv->v, mv->nv, 1500, ix);
+            ga = (double *)malloc(sizeof(double) * 3 * (na ? na : 1));
+            if (ga) for (i = 0; i < na; i++) memcpy(ga + 3 * i, mv->v + 3 * ix[i], sizeof(double) * 3);
+            nb = cli_grid_subsample(fx->v, fx->nv, 1500, ix);
+            gb = (double *)malloc(sizeof(double) * 3 * (nb ? nb : 1));
+            if (gb) for (i = 0; i < nb; i++) memcpy(gb + 3 * i, fx->v + 3 * ix[i], sizeof(double) * 3);
+        }
+        free(ix);
+        if (!ix || !ga || !gb || !na || !nb) { free(ga); free(gb); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
         gp.dim = 3;
-        gp.max_points = 1000;   /* deterministic subsample per level (seed 0) */
-        gp.scales = scales; gp.nscales = 4; gp.w_moving = wm; gp.w_fixed = wf;
-        r = gmmreg_gmm(T, mv->v, mv->nv, fx->v, fx->nv, &gp, &gi);
-        free(wm); free(wf);
+        gp.scales = method == M_NICP ? sc_nicp : scales; gp.nscales = 4;
+        r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi);
+        free(ga); free(gb);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         apply_T(out, mv->v, mv->nv, T);
     }
@@ -225,7 +235,7 @@ int cmd_register(int argc, char **argv)
     for (i = 0; i < 4; i++)
         printf("%s[%.12g, %.12g, %.12g, %.12g]", i ? ", " : "", T[4 * i], T[4 * i + 1], T[4 * i + 2], T[4 * i + 3]);
     printf("]");
-    if (method == M_NICP) printf(", \"transform_stage\": \"gmm-affine before nicp\"");
+    if (method == M_NICP) printf(", \"transform_stage\": \"gmm-similarity before nicp\"");
     if (isfinite(rms)) printf(", \"rms\": %.10g", rms);
     printf("}\n");
     rc = CLI_OK;

@@ -9,17 +9,17 @@
        from the same template landmarks).
    The full measurement (20 subjects, bone and bean, NICP, speed, real data) is
    bench/bench_correspondence.c.
-
-   PENDING: this file is tests/pending_correspondence.c so that `make test` (which builds only
-   tests/test_*.c) does not run it while gadsm fails the correspondence assertion. Rename it to
-   tests/test_correspondence.c when it passes. Measured 2026-12-12 08:45 UTC (build/ssm of that
-   time): surface 0.095 mm (passes), correspondence 3.836 mm vs naive 2.682 mm (fails: 2 of 4
-   subjects beat the naive reference, 2 are about 2x worse; bench_correspondence's per-subject
-   table shows such subjects have a globally rotated correspondence, i.e. a bad placement).
-   With the ssm of 09:23 UTC (grooming, genus-0 template): surface 0.095 mm, correspondence
-   4.770 mm vs naive 2.669 mm (no subject beats the naive reference).
-   Run it with `make check-pending-correspondence` (mk/correspondence.mk: plain and ASan+UBSan).
-   Under the sanitizers (SHAPEKIT_SANITIZED set, SSM = the ASan build) it uses 3 subjects. */
+   History (this file was tests/pending_correspondence.c, outside `make test`, while it failed):
+   with GMM-L2 affine placement on 500-point random subsets, correspondence 3.8-5.2 mm vs naive
+   2.67 mm. The subsets were the main culprit: on near-identical beans (mode_scale 0.01) that
+   placement put the template 2-9 mm off (naive 0.014 mm). With grid-stratified subsets,
+   GMM-L2 similarity over 1, 0.5, 0.3, 0.2 and non-rigid ICP before the evolution
+   (2026-12-12 11:00 UTC): surface 0.093 mm, correspondence 2.149 mm vs naive 2.669 mm (3 of 4
+   subjects beat it; bean1 4.19 vs 1.62). On the bench's 20 beans (template nearest the mean)
+   gadsm is still 1.5x the naive reference: this population is the issue's smaller one, not
+   proof that gadsm beats pose alone in general.
+   The same 5 subjects run under the sanitizers (3 subjects gave 2 evaluated pairs, too few:
+   2.68 vs 2.34 mm). */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 #include <sys/stat.h>
@@ -37,7 +37,7 @@ static void t_free(void *p) { test_free(p); }
 #define SHAPE_IO_IMPLEMENTATION
 #include "shape_io.h"
 
-#define NSUBJ 5 /* 3 when SHAPEKIT_SANITIZED is set (the ASan ssm is several times slower) */
+#define NSUBJ 5
 
 static char g_dir[256];
 static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
@@ -89,28 +89,30 @@ static void qc_template(const char *qc, char *out, size_t n)
     out[k] = 0;
 }
 
-static void test_gadsm_beats_naive(void **state)
+/* Runs gadsm on subjects 0..ns-1 of a bean population (template subject 0) and returns the mean
+   surface, correspondence and naive-reference errors over the non-template subjects. */
+static void run_beans(double mode_scale, size_t ns, const char *tag, double *surf_out, double *corr_out, double *naive_out)
 {
     synth_population_params p;
     synth_subject subj[NSUBJ];
     synth_surface surf[NSUBJ];
     sio_mesh out[NSUBJ];
     char vol[NSUBJ][300], cmd[4096], odir[300], path[400], tmpl[400];
-    size_t i, t = NSUBJ, k, n_eval = 0, ns = getenv("SHAPEKIT_SANITIZED") ? 3 : NSUBJ;
+    size_t i, t = NSUBJ, k, n_eval = 0;
     double surf_err = 0, corr_err = 0, naive_err = 0;
     unsigned char *qc;
     size_t qn;
     int st;
-    (void)state;
+    assert_true(ns >= 2 && ns <= NSUBJ);
     memset(&p, 0, sizeof p);
-    p.kind = SYNTH_BEAN; p.count = NSUBJ; p.seed = 606; p.target_vertices = 10000; p.mode_scale = 2;
+    p.kind = SYNTH_BEAN; p.count = NSUBJ; p.seed = 606; p.target_vertices = 10000; p.mode_scale = mode_scale;
     for (i = 0; i < ns; i++) {
         assert_int_equal(synth_subject_generate(&p, i, 1, &subj[i]), SYNTH_OK);
-        snprintf(vol[i], sizeof vol[i], "%s/bean%lu.nii.gz", g_dir, (unsigned long)i);
+        snprintf(vol[i], sizeof vol[i], "%s/%s%lu.nii.gz", g_dir, tag, (unsigned long)i);
         write_volume(vol[i], &subj[i]);
         assert_int_equal(synth_surface_init(&surf[i], subj[i].verts, subj[i].nv, subj[i].tris, subj[i].nt), SYNTH_OK);
     }
-    snprintf(odir, sizeof odir, "%s/gadsm", g_dir);
+    snprintf(odir, sizeof odir, "%s/gadsm_%s", g_dir, tag);
     k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet --template %s --out %s", ssm_bin(), vol[0], odir);
     for (i = 0; i < ns; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", vol[i]);
     snprintf(cmd + k, sizeof cmd - k, " >%s/log.txt 2>&1", g_dir);
@@ -127,7 +129,7 @@ static void test_gadsm_beats_naive(void **state)
     assert_true(t < ns); /* the template is one of the inputs (the one passed) */
     for (i = 0; i < ns; i++) {
         sio_error e;
-        snprintf(path, sizeof path, "%s/bean%lu.vtk", odir, (unsigned long)i);
+        snprintf(path, sizeof path, "%s/%s%lu.vtk", odir, tag, (unsigned long)i);
         assert_int_equal(sio_read_mesh_file(&out[i], path, &e), SIO_OK);
         assert_int_equal(out[i].nv, out[t].nv);
         assert_true(out[i].nv > 100);
@@ -146,8 +148,8 @@ static void test_gadsm_beats_naive(void **state)
             assert_int_equal(synth_correspondence_error(&surf[t], subj[i].verts, subj[i].nv, tp, ip, n, NULL, &s_corr), SYNTH_OK);
             assert_int_equal(synth_naive_landmarks(&subj[t].truth, &subj[i].truth, &surf[i], tp, n, np), SYNTH_OK);
             assert_int_equal(synth_correspondence_error(&surf[t], subj[i].verts, subj[i].nv, tp, np, n, NULL, &s_naive), SYNTH_OK);
-            print_message("  bean%lu: surface %.3f mm, correspondence %.3f mm, naive reference %.3f mm\n",
-                          (unsigned long)i, s_surf.mean, s_corr.mean, s_naive.mean);
+            print_message("  %s%lu: surface %.3f mm, correspondence %.3f mm, naive reference %.3f mm\n",
+                          tag, (unsigned long)i, s_surf.mean, s_corr.mean, s_naive.mean);
             surf_err += s_surf.mean; corr_err += s_corr.mean; naive_err += s_naive.mean;
             n_eval++;
         }
@@ -158,14 +160,36 @@ static void test_gadsm_beats_naive(void **state)
     surf_err /= (double)n_eval; corr_err /= (double)n_eval; naive_err /= (double)n_eval;
     print_message("  mean over %lu subjects: surface %.3f mm, correspondence %.3f mm, naive reference %.3f mm\n",
                   (unsigned long)n_eval, surf_err, corr_err, naive_err);
-    assert_true(surf_err < 0.5);
-    assert_true(corr_err < naive_err);
+    *surf_out = surf_err; *corr_out = corr_err; *naive_out = naive_err;
+}
+
+/* The assertion: surface error below 0.5 mm, correspondence below the naive reference. */
+static void test_gadsm_beats_naive(void **state)
+{
+    double se, ce, ne;
+    (void)state;
+    run_beans(2.0, NSUBJ, "bean", &se, &ce, &ne);
+    assert_true(se < 0.5);
+    assert_true(ce < ne);
+}
+
+/* Nearly identical shapes (mode_scale 0.01: the subjects differ by a similarity and voxelisation
+   only): the correspondence must be close to exact. The GMM-L2 placement on 500-point random
+   subsets failed this (4.5 mm, naive 0.014 mm); now 0.13 mm (2026-12-12, 2 subjects). */
+static void test_gadsm_similar_shapes(void **state)
+{
+    double se, ce, ne;
+    (void)state;
+    run_beans(0.01, 3, "same", &se, &ce, &ne);
+    assert_true(se < 0.3);
+    assert_true(ce < 0.5);
 }
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_gadsm_beats_naive),
+        cmocka_unit_test(test_gadsm_similar_shapes),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
