@@ -398,6 +398,8 @@ static void test_surface_register_correspond(void **state)
         assert_non_null(strstr((char *)q, "\"failures\": 0"));
         assert_non_null(strstr((char *)q, "mean_distance_mm"));
         assert_non_null(strstr((char *)q, "\"template_genus0\": true"));
+        assert_non_null(strstr((char *)q, "\"placement\": \"gmm-similarity+nicp\""));
+        assert_non_null(strstr((char *)q, "\"seconds_nicp\": "));
         free(q);
         snprintf(args, sizeof args, "eval --json --samples 100 %s/bean0.vtk %s/bean1.vtk %s/bean3.vtk", out, out, out);
         assert_int_equal(run(args, &o, &e), 0);
@@ -441,6 +443,8 @@ static void test_surface_register_correspond(void **state)
         assert_non_null(q);
         assert_true(q[0] == '{');
         assert_non_null(strstr((char *)q, "\"failures\": 0"));
+        assert_non_null(strstr((char *)q, "\"seconds_register\": "));
+        assert_non_null(strstr((char *)q, "\"seconds_closest\": "));
         free(q);
     }
     /* correspond nicp with a mesh template: every output has the template's vertex count. */

@@ -94,12 +94,15 @@ static void apply_T(double *out, const double *in, size_t n, const double T[16])
 enum { M_GMM_RIGID, M_GMM_SIM, M_GMM_AFFINE, M_ICP, M_NICP, M_NAIVE };
 
 /* Registers moving onto fixed; writes moved vertices (moving->nv) and the 4x4 transform of
-   the linear stage. Returns 0 or prints an error and returns -1. */
+   the linear stage; stage (optional): seconds of the linear stage and of the NICP / closest-point
+   stage. Returns 0 or prints an error and returns -1. */
 static int register_pair(const char *cmd, const char *name, int method, int plane, const cli_surf *mv,
-                         const cli_surf *fx, double *out, double T[16], double *rms)
+                         const cli_surf *fx, double *out, double T[16], double *rms, double stage[2])
 {
     gmmreg_result r;
     size_t i;
+    double t_lin = now_seconds();
+    if (stage) stage[0] = stage[1] = 0;
     for (i = 0; i < 16; i++) T[i] = (i % 5 == 0) ? 1.0 : 0.0;
     *rms = NAN;
     if (method == M_ICP) {
@@ -160,6 +163,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         apply_T(out, mv->v, mv->nv, T);
     }
+    if (stage) { double t = now_seconds(); stage[0] = t - t_lin; t_lin = t; }
     if (method == M_NAIVE) {
         /* The naive reference: similarity placement, then each vertex moved to its closest
            point on the target surface. */
@@ -184,6 +188,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: nicp: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         *rms = ni.rms;
     }
+    if (stage) stage[1] = now_seconds() - t_lin;
     return 0;
 }
 
@@ -225,7 +230,7 @@ int cmd_register(int argc, char **argv)
     if (cli_load_surface("register", files[0], &mv) || cli_load_surface("register", files[1], &fx)) goto done;
     moved = (double *)malloc(sizeof(double) * 3 * mv.nv);
     if (!moved) { fprintf(stderr, "ssm register: out of memory\n"); goto done; }
-    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms)) goto done;
+    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL)) goto done;
     if (cli_write_surface("register", out, moved, mv.nv, mv.t, mv.nt)) goto done;
     printf("{\"moving\": "); cli_json_string(stdout, files[0]);
     printf(", \"fixed\": "); cli_json_string(stdout, files[1]);
@@ -271,7 +276,7 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
     cli_surf tmpl, *subj = NULL;
     int rc = CLI_EFAIL, failures = 0, pass, passes;
     size_t K = (size_t)argc, k, tk = 0;
-    double *X = NULL, *sec = NULL, *rmsv = NULL, *md = NULL;
+    double *X = NULL, *sec = NULL, *st = NULL, *rmsv = NULL, *md = NULL;
     int *ok = NULL;
     char **errs = NULL;
     FILE *qc = NULL;
@@ -281,10 +286,11 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
     subj = (cli_surf *)calloc(K, sizeof *subj);
     ok = (int *)calloc(K, sizeof *ok);
     sec = (double *)calloc(K, sizeof *sec);
+    st = (double *)calloc(2 * K, sizeof *st);
     rmsv = (double *)calloc(K, sizeof *rmsv);
     md = (double *)calloc(K, sizeof *md);
     errs = (char **)calloc(K, sizeof *errs);
-    if (!subj || !ok || !sec || !rmsv || !md || !errs) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < K; k++) {
         ok[k] = cli_load_surface_groomed("correspond", argv[k], &subj[k], groom, 0) == 0;
         if (!ok[k]) errs[k] = strdup("could not read or extract a surface");
@@ -312,7 +318,7 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
         for (k = 0; k < K; k++) {
             double t0 = now_seconds(), Tm[16];
             if (!subj[k].v) continue;
-            ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k]) == 0;
+            ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k], st + 2 * k) == 0;
             sec[k] = now_seconds() - t0;
             if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
             else md[k] = mean_surface_distance(X + k * 3 * T->nv, T->nv, &subj[k]);
@@ -354,7 +360,8 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
                     fprintf(qc, ", \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu",
                             tp.euler, tp.genus, (unsigned long)tp.n_components, (unsigned long)tp.n_boundary_edges);
             }
-            fprintf(qc, ", \"seconds\": %.3f, \"error\": ", sec[k]);
+            fprintf(qc, ", \"seconds\": %.3f, \"seconds_register\": %.3f, \"seconds_%s\": %.3f, \"error\": ", sec[k], st[2 * k],
+                    method == M_NAIVE ? "closest" : "nicp", st[2 * k + 1]);
             if (ok[k]) fprintf(qc, "null"); else cli_json_string(qc, errs[k] ? errs[k] : "failed");
             fprintf(qc, "}%s\n", k + 1 < K ? "," : "");
         }
@@ -369,7 +376,7 @@ done:
     for (k = 0; subj && k < K; k++) cli_surf_free(&subj[k]);
     for (k = 0; errs && k < K; k++) free(errs[k]);
     cli_surf_free(&tmpl);
-    free(subj); free(ok); free(sec); free(rmsv); free(md); free(errs); free(X);
+    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X);
     return rc;
 }
 
