@@ -406,6 +406,22 @@ static void test_surface_register_correspond(void **state)
         assert_non_null(strstr(o, "\"compactness\""));
         free(o); free(e);
     }
+    /* --no-nicp: the GMM-L2 placement goes straight into the evolution, and qc.json says so. */
+    {
+        char qc[400];
+        size_t n;
+        unsigned char *q;
+        snprintf(out, sizeof out, "%s/corr_nonicp", g_dir);
+        snprintf(args, sizeof args, "correspond --method gadsm --no-nicp --quiet --template %s --out %s %s %s", vol[0], out, vol[0], vol[1]);
+        assert_int_equal(run(args, &o, &e), 0);
+        free(o); free(e);
+        snprintf(qc, sizeof qc, "%s/qc.json", out);
+        q = tu_read_file(qc, &n);
+        assert_non_null(q);
+        assert_non_null(strstr((char *)q, "\"placement\": \"gmm-similarity\""));
+        assert_null(strstr((char *)q, "+nicp"));
+        free(q);
+    }
     /* groom: one volume and one genus-0 surface per input, JSON record per subject. */
     {
         char p3[400];

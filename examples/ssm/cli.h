@@ -30,7 +30,7 @@ void cli_surf_free(cli_surf *s);
 /* Index of the ok shape nearest the mean after similarity GPA of the ok shapes (K x 3N). */
 size_t cli_nearest_to_mean(const double *X, size_t K, size_t N, const int *ok);
 int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmpl_path, const char *ext,
-                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom);
+                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom, int nicp);
 int cli_write_surface(const char *cmd, const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt);
 
 /* Label volume -> marching cubes (world coordinates, direction cosines applied) -> Taubin. */

@@ -666,7 +666,7 @@ static int read_result(const char *work, size_t k, size_t n, double *pts, gadsm_
 }
 
 int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmpl_path, const char *ext,
-                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom)
+                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom, int nicp)
 {
     gadsm_opts o;
     smesh_simplex tmpl;
@@ -684,7 +684,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmp
     /* Grid-stratified GMM-L2 subsets (see gadsm_subject): 20 synth beans, correspondence error
        1.53 mm at 1500 points (0.79 s/subject in GMM-L2), 1.49 mm with every point (2.38 s). */
     o.gmm_points = 1500;
-    o.nicp = 1;
+    o.nicp = nicp;   /* --no-nicp: GMM-L2 placement straight into the evolution */
     o.search = SMESH_SEARCH_NORMAL;
     o.refine = 1;
     o.groom = groom;

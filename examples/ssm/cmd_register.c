@@ -385,7 +385,7 @@ int cmd_correspond(int argc, char **argv)
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
-    int groom = 1;
+    int groom = 1, nicp = 1;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
     int a, nf = 0, rc;
     if (!files) return CLI_EFAIL;
@@ -400,6 +400,7 @@ int cmd_correspond(int argc, char **argv)
         else if (!strcmp(argv[a], "--alpha") && a + 1 < argc) { if (cli_parse_double("--alpha", argv[++a], &alpha) || alpha <= 0) goto usage; }
         else if (!strcmp(argv[a], "--beta") && a + 1 < argc) { if (cli_parse_double("--beta", argv[++a], &beta) || beta <= 0) goto usage; }
         else if (!strcmp(argv[a], "--no-groom")) groom = 0;
+        else if (!strcmp(argv[a], "--no-nicp")) nicp = 0;
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &jobs, 1, 256)) goto usage; }
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: unknown or incomplete option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
@@ -410,13 +411,13 @@ int cmd_correspond(int argc, char **argv)
       if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
     if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, out, tmpl, ext, M_NICP, groom);
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, out, tmpl, ext, M_NAIVE, groom);
-    else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, out, tmpl, ext, jobs, preset, search, alpha, beta, groom);
+    else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, out, tmpl, ext, jobs, preset, search, alpha, beta, groom, nicp);
     else { fprintf(stderr, "ssm correspond: unknown --method %s (gadsm, nicp, naive)\n", method); goto usage; }
     free(files);
     return rc;
 usage:
     fprintf(stderr, "usage: ssm correspond --method gadsm|nicp [--template VOLUME|MESH] [--format vtk|ply|...] --out DIR INPUT...\n"
-                    "       gadsm: [--jobs N] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-groom]; INPUT label volumes\n"
+                    "       gadsm: [--jobs N] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-groom] [--no-nicp]; INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"
                     "       nicp, naive (similarity + closest point): INPUT meshes or label volumes\n"
                     "       writes DIR/<name>.vtk (one connectivity for all) and DIR/qc.json\n");
