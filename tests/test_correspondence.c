@@ -11,8 +11,9 @@
    bench/bench_correspondence.c.
    History (this file was tests/pending_correspondence.c, outside `make test`, while it failed):
    with GMM-L2 affine placement on 500-point random subsets, correspondence 3.8-5.2 mm vs naive
-   2.67 mm. The subsets were the main culprit: on near-identical beans (mode_scale 0.01) that
-   placement put the template 2-9 mm off (naive 0.014 mm). With grid-stratified subsets,
+   2.67 mm. The subsets were the main culprit, by their size: on near-identical beans
+   (mode_scale 0.01) that placement put the template 2-9 mm off (naive 0.014 mm); 1500
+   grid-stratified points (about as good as 3000 random ones, see examples/ssm/cli.h), with
    GMM-L2 similarity over 1, 0.5, 0.3, 0.2 and non-rigid ICP before the evolution
    (2026-12-12 11:00 UTC): surface 0.093 mm, correspondence 2.149 mm vs naive 2.669 mm (3 of 4
    subjects beat it; bean1 4.19 vs 1.62). On the bench's 20 beans (template nearest the mean)

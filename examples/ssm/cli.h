@@ -78,8 +78,10 @@ void cli_progress(const char *fmt, ...);
 
 /* Grid-stratified subset of n points (3 each): one point per occupied cubic cell (the one nearest
    the cell centre, ties by index), the cell size tuned (at most 8 rounds) so the count lands
-   within 10% of target. A uniform random subset of a surface clumps, and GMM-L2 at scales finer
-   than its spacing then fits the clumps (a 500-point random subset placed identical beans
-   2-3 mm off). Writes the chosen indices in increasing order to idx (room for n); returns their
+   within 10% of target. Used for GMM-L2 subsets: on near-identical beans (gadsm's affine
+   placement, final scale 0.1 ~ 1.7 mm) random subsets of 500 / 1000 / 2000 points per set left
+   2.9 / 1.2 / 0.3 mm of error and every point 0.17 mm; grid subsets of 500 / 1000 points
+   1.2 / 0.4 mm, i.e. about the accuracy of twice as many random points (in gmm_reg.h's own
+   test geometry the gain was smaller, 0.082 vs 0.098 relative error at 500). Writes the chosen indices in increasing order to idx (room for n); returns their
    count (n itself, all indices, when n <= target); 0 = out of memory. Deterministic. */
 size_t cli_grid_subsample(const double *pts, size_t n, size_t target, size_t *idx);

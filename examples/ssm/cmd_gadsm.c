@@ -378,8 +378,8 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     for (i = 0; i < 3 * surf.n_points; i++) spts[i] = surf.points[i];
     {
         /* GMM-L2 placement of the template's simplex vertices on the subject's surface points,
-           both replaced by grid-stratified subsets of o->gmm_points (cli_grid_subsample: random
-           subsets clump, and the fine levels then fit the clumps). The seed's model is affine
+           both replaced by grid-stratified subsets of o->gmm_points (cli_grid_subsample; the
+           500 random points used before were too few for the fine levels, see cli.h). The seed's model is affine
            (A = QS, schedule 1, 0.5, 0.2, 0.1: the paper preset); the default is similarity over
            1, 0.5, 0.3, 0.2 followed by non-rigid ICP, chosen on synth.h beans (5 subjects,
            mode_scale 2, template bean0; tests/test_correspondence.c): correspondence error

@@ -135,8 +135,8 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         return 0;
     }
     {
-        /* GMM-L2 on grid-stratified subsets of 1500 points per set (cli_grid_subsample: a
-           random subset clumps and the fine levels fit the clumps). The nicp method places by
+        /* GMM-L2 on grid-stratified subsets of 1500 points per set (cli_grid_subsample; see
+           cli.h for why more and stratified points). The nicp method places by
            similarity over 1, 0.5, 0.3, 0.2 like gadsm's default (see cmd_gadsm.c); the
            register models use 1, 0.5, 0.2, 0.1. */
         static const double scales[4] = {1.0, 0.5, 0.2, 0.1}, sc_nicp[4] = {1.0, 0.5, 0.3, 0.2};
