@@ -52,6 +52,10 @@
    SUBSAMPLING (deterministic)
      params.max_points (0 = all): a set larger than that is replaced, at every level, by a subset
      of max_points points drawn without replacement by a seeded shuffle (params.seed).
+     Keep the subset's point spacing below the final scale: a random subset of a surface is
+     lumpy at finer scales and the fit follows the lumps (measured in shapekit's ssm tool,
+     affine placement of near-identical synthetic beans, final scale 0.1 ~ 1.7 mm: 500 / 1000 /
+     2000 random points per set left 2.9 / 1.2 / 0.3 mm of error, every point 0.17 mm).
      params.coarse_points (0 = 1000; set to a huge value to disable): levels before the last use
      at most this many points of each set (a second seeded subset), since coarse scales do not
      resolve more. Same seed, same input -> same bytes out.
