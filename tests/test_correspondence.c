@@ -16,7 +16,7 @@
    grid-stratified points (about as good as 3000 random ones, see examples/ssm/cli.h), with
    GMM-L2 similarity over 1, 0.5, 0.3, 0.2 and non-rigid ICP before the evolution
    (2026-12-12 11:00 UTC): surface 0.093 mm, correspondence 2.149 mm vs naive 2.669 mm (3 of 4
-   subjects beat it; bean1 4.19 vs 1.62). On the bench's 20 beans (template nearest the mean)
+   subjects beat it; bean1 4.19 vs 1.62); NICP on the DUAL form (11:45 UTC): 2.170 mm. On the bench's 20 beans (template nearest the mean)
    gadsm is still 1.5x the naive reference: this population is the issue's smaller one, not
    proof that gadsm beats pose alone in general.
    The same 5 subjects run under the sanitizers (3 subjects gave 2 evaluated pairs, too few:

@@ -301,6 +301,49 @@ typedef struct gadsm_out {
     char error[256];
 } gadsm_out;
 
+/* Simplex vertex i against triangle i of the DUAL form (its three face centres): barycentric
+   coordinates of its projection and its height along the triangle's unit normal (4 per vertex). */
+static void tri_frame(const double *A, const double *B, const double *C, double e1[3], double e2[3], double nrm[3])
+{
+    int k;
+    double l;
+    for (k = 0; k < 3; k++) { e1[k] = B[k] - A[k]; e2[k] = C[k] - A[k]; }
+    nrm[0] = e1[1] * e2[2] - e1[2] * e2[1]; nrm[1] = e1[2] * e2[0] - e1[0] * e2[2]; nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+    if (l > 0) for (k = 0; k < 3; k++) nrm[k] /= l;
+}
+static void tri_coords(double *bc, const double *v, size_t n, const double *tp, const uint32_t *tris)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        const double *A = tp + 3 * tris[3 * i], *B = tp + 3 * tris[3 * i + 1], *C = tp + 3 * tris[3 * i + 2], *p = v + 3 * i;
+        double e1[3], e2[3], nr[3], w[3], d11, d12, d22, d1, d2, den, h, b1, b2;
+        int k;
+        tri_frame(A, B, C, e1, e2, nr);
+        for (k = 0; k < 3; k++) w[k] = p[k] - A[k];
+        h = w[0] * nr[0] + w[1] * nr[1] + w[2] * nr[2];
+        for (k = 0; k < 3; k++) w[k] -= h * nr[k];
+        d11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]; d22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
+        d12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
+        d1 = w[0] * e1[0] + w[1] * e1[1] + w[2] * e1[2]; d2 = w[0] * e2[0] + w[1] * e2[1] + w[2] * e2[2];
+        den = d11 * d22 - d12 * d12;
+        b1 = den > 0 ? (d22 * d1 - d12 * d2) / den : 1.0 / 3.0;
+        b2 = den > 0 ? (d11 * d2 - d12 * d1) / den : 1.0 / 3.0;
+        bc[4 * i] = 1 - b1 - b2; bc[4 * i + 1] = b1; bc[4 * i + 2] = b2; bc[4 * i + 3] = h;
+    }
+}
+static void tri_points(double *v, size_t n, const double *bc, const double *tp, const uint32_t *tris)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        const double *A = tp + 3 * tris[3 * i], *B = tp + 3 * tris[3 * i + 1], *C = tp + 3 * tris[3 * i + 2];
+        double e1[3], e2[3], nr[3];
+        int k;
+        tri_frame(A, B, C, e1, e2, nr);
+        for (k = 0; k < 3; k++) v[3 * i + k] = bc[4 * i] * A[k] + bc[4 * i + 1] * B[k] + bc[4 * i + 2] * C[k] + bc[4 * i + 3] * nr[k];
+    }
+}
+
 /* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n). */
 static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, double *out_pts, gadsm_out *q)
 {
@@ -431,26 +474,36 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     }
     t0 = now_s(); q->t_register = t0 - t1; t1 = t0;
     if (o->nicp) {
-        /* Non-rigid ICP (gmm_reg.h defaults) of the template's fan triangulation (simplex
-           vertices + face centres) onto the subject's surface: a smooth deformation that
+        /* Non-rigid ICP (gmm_reg.h defaults) of the template's DUAL triangle form (face centres,
+           one triangle per simplex vertex) onto the subject's surface: a smooth deformation that
            carries the template's correspondence tangentially, which the evolution along the
-           normals cannot. If it fails the placement stays as it was (qc nicp: false). */
-        smesh_trimesh fan;
+           normals cannot. Each simplex vertex rides on its triangle (barycentric coordinates
+           and height). The fan triangulation (simplex vertices + face centres, 3x the unknowns)
+           measured the same on 20 synth subjects (bean 1.534 vs 1.530 mm, bone 3.59 vs 3.54)
+           at 3-4x the NICP time. If NICP fails the placement stays as it was (no "+nicp"). */
+        smesh_trimesh dm;
         double *fv = NULL, *fo = NULL;
         gmmreg_nicp_params np;
-        memset(&fan, 0, sizeof fan);
-        if (smesh_simplex_to_trimesh(&fan, &s, SMESH_TRI_FAN, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        fv = (double *)malloc(sizeof(double) * 3 * fan.n_points);
-        fo = (double *)malloc(sizeof(double) * 3 * fan.n_points);
-        if (!fv || !fo) { free(fv); free(fo); smesh_trimesh_free(&fan, NULL); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        for (i = 0; i < 3 * fan.n_points; i++) fv[i] = fan.points[i];
+        memset(&dm, 0, sizeof dm);
+        double *bc = NULL;
+        if (smesh_simplex_to_trimesh(&dm, &s, SMESH_TRI_DUAL, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        fv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
+        fo = (double *)malloc(sizeof(double) * 3 * dm.n_points);
+        bc = (double *)malloc(sizeof(double) * 4 * n);
+        if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm, NULL); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
+        tri_coords(bc, placed, n, fv, dm.tris);
         memset(&np, 0, sizeof np);
-        if (gmmreg_nicp(fo, fv, fan.n_points, fan.tris, fan.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL) == GMMREG_OK) {
+        if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL) == GMMREG_OK) {
             int fin = 1;
-            for (i = 0; i < 3 * n; i++) fin &= isfinite(fo[i]) != 0;
-            if (fin) { for (i = 0; i < 3 * n; i++) placed[i] = fo[i]; q->nicp_done = 1; }
+            for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
+            if (fin) {
+                tri_points(placed, n, bc, fo, dm.tris);
+                q->nicp_done = 1;
+            }
         }
-        free(fv); free(fo); smesh_trimesh_free(&fan, NULL);
+        free(bc);
+        free(fv); free(fo); smesh_trimesh_free(&dm, NULL);
         for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
         t0 = now_s(); q->t_nicp = t0 - t1;
     }
