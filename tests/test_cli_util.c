@@ -34,6 +34,17 @@ static void test_grid_subsample_count_and_order(void **state)
         assert_int_equal(cli_grid_subsample(p, n, target, idx2), m); /* deterministic */
         assert_memory_equal(idx, idx2, m * sizeof *idx);
     }
+    /* the copied subset holds exactly the indexed points */
+    {
+        size_t c = 0;
+        double *sp = cli_grid_subset_points(p, n, 1000, &c);
+        assert_non_null(sp);
+        assert_int_equal(c, cli_grid_subsample(p, n, 1000, idx));
+        for (k = 0; k < c; k++) assert_memory_equal(sp + 3 * k, p + 3 * idx[k], 3 * sizeof(double));
+        free(sp);
+        assert_null(cli_grid_subset_points(p, 0, 1000, &c));
+        assert_int_equal(c, 0);
+    }
     /* n <= target: every index */
     m = cli_grid_subsample(p, 100, 100, idx);
     assert_int_equal(m, 100);

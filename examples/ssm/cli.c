@@ -285,3 +285,19 @@ size_t cli_grid_subsample(const double *p, size_t n, size_t target, size_t *idx)
     qsort(idx, cnt, sizeof *idx, cli__size_cmp);
     return cnt;
 }
+
+double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_t *count)
+{
+    size_t *idx = n ? (size_t *)malloc(sizeof(size_t) * n) : NULL, m, i;
+    double *out = NULL;
+    *count = 0;
+    if (!idx) return NULL;
+    m = cli_grid_subsample(pts, n, target, idx);
+    if (m) out = (double *)malloc(sizeof(double) * 3 * m);
+    if (out) {
+        for (i = 0; i < m; i++) memcpy(out + 3 * i, pts + 3 * idx[i], sizeof(double) * 3);
+        *count = m;
+    }
+    free(idx);
+    return out;
+}

@@ -85,3 +85,6 @@ void cli_progress(const char *fmt, ...);
    test geometry the gain was smaller, 0.082 vs 0.098 relative error at 500). Writes the chosen indices in increasing order to idx (room for n); returns their
    count (n itself, all indices, when n <= target); 0 = out of memory. Deterministic. */
 size_t cli_grid_subsample(const double *pts, size_t n, size_t target, size_t *idx);
+/* The points of cli_grid_subsample's subset, copied into a malloc'd array (3 per point, caller
+   frees); *count = their number. NULL when out of memory (or n == 0). */
+double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_t *count);

@@ -434,20 +434,13 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         gmmreg_gmm_params gp;
         gmmreg_gmm_info gi;
         gmmreg_result gr = GMMREG_OK;
-        double Ts[16], *ga = NULL, *gb = NULL;
-        size_t *ix = (size_t *)malloc(sizeof(size_t) * (n > surf.n_points ? n : surf.n_points)), na = 0, nb = 0;
+        double Ts[16], *ga, *gb;
+        size_t na, nb;
         int model, done_ok = 0;
         for (i = 0; i < 16; i++) T[i] = (i % 5 == 0);
-        if (ix) {
-            na = cli_grid_subsample(pts, n, o->gmm_points, ix);
-            ga = (double *)malloc(sizeof(double) * 3 * (na ? na : 1));
-            if (ga) for (i = 0; i < na; i++) memcpy(ga + 3 * i, pts + 3 * ix[i], sizeof(double) * 3);
-            nb = cli_grid_subsample(spts, surf.n_points, o->gmm_points, ix);
-            gb = (double *)malloc(sizeof(double) * 3 * (nb ? nb : 1));
-            if (gb) for (i = 0; i < nb; i++) memcpy(gb + 3 * i, spts + 3 * ix[i], sizeof(double) * 3);
-        }
-        free(ix);
-        if (!ix || !ga || !gb || !na || !nb) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        ga = cli_grid_subset_points(pts, n, o->gmm_points, &na);
+        gb = cli_grid_subset_points(spts, surf.n_points, o->gmm_points, &nb);
+        if (!ga || !gb) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
         for (model = o->place_affine; model >= 0 && !done_ok; model--) {
             double det, c0, c1, c2;
             memset(&gp, 0, sizeof gp);

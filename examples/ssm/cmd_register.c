@@ -142,20 +142,11 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         static const double scales[4] = {1.0, 0.5, 0.2, 0.1}, sc_nicp[4] = {1.0, 0.5, 0.3, 0.2};
         gmmreg_gmm_params gp;
         gmmreg_gmm_info gi;
-        size_t *ix = (size_t *)malloc(sizeof(size_t) * (mv->nv > fx->nv ? mv->nv : fx->nv)), na = 0, nb = 0;
-        double *ga = NULL, *gb = NULL;
+        size_t na, nb;
+        double *ga = cli_grid_subset_points(mv->v, mv->nv, 1500, &na), *gb = cli_grid_subset_points(fx->v, fx->nv, 1500, &nb);
         memset(&gp, 0, sizeof gp);
         gp.model = method == M_GMM_RIGID ? GMMREG_RIGID : (method == M_GMM_SIM || method == M_NAIVE || method == M_NICP) ? GMMREG_SIMILARITY : GMMREG_AFFINE;
-        if (ix) {
-            na = cli_grid_subsample(mv->v, mv->nv, 1500, ix);
-            ga = (double *)malloc(sizeof(double) * 3 * (na ? na : 1));
-            if (ga) for (i = 0; i < na; i++) memcpy(ga + 3 * i, mv->v + 3 * ix[i], sizeof(double) * 3);
-            nb = cli_grid_subsample(fx->v, fx->nv, 1500, ix);
-            gb = (double *)malloc(sizeof(double) * 3 * (nb ? nb : 1));
-            if (gb) for (i = 0; i < nb; i++) memcpy(gb + 3 * i, fx->v + 3 * ix[i], sizeof(double) * 3);
-        }
-        free(ix);
-        if (!ix || !ga || !gb || !na || !nb) { free(ga); free(gb); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
+        if (!ga || !gb) { free(ga); free(gb); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
         gp.dim = 3;
         gp.scales = method == M_NICP ? sc_nicp : scales; gp.nscales = 4;
         r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi);
