@@ -4,14 +4,7 @@
    allocation failure. */
 #include "test_util.h"
 
-static long g_alloc_count = 0, g_fail_at = -1;
-static void *tst_malloc(size_t n)
-{
-    long k = g_alloc_count++;
-    if (g_fail_at >= 0 && k == g_fail_at) return NULL;
-    return test_malloc(n);
-}
-#define GMM_REG_MALLOC(n, u) ((void)(u), tst_malloc(n))
+#define GMM_REG_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define GMM_REG_FREE(p, u) ((void)(u), test_free(p))
 #define GMM_REG_IMPLEMENTATION
 #include "gmm_reg.h"
@@ -756,7 +749,7 @@ static void test_alloc_failure(void **state)
         long total;
         for (k = -1; ; ++k) {
             gmmreg_result r = GMMREG_OK; double x[2] = { 0, 0 }, f;
-            g_alloc_count = 0; g_fail_at = k;
+            tu_fail_after(k);
             switch (call) {
             case 0: r = gmmreg_kdtree_build(&t, P, 60, 3, NULL); if (r == GMMREG_OK) gmmreg_kdtree_free(&t); break;
             case 1: r = gmmreg_mesh_bvh_build(&b, TV, nt, TF, ntf, NULL); if (r == GMMREG_OK) gmmreg_mesh_bvh_free(&b); break;
@@ -765,13 +758,13 @@ static void test_alloc_failure(void **state)
             case 4: r = gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, ntf, NULL, NULL); break;
             case 5: r = gmmreg_lbfgs(x, 2, rosen, NULL, NULL, NULL, NULL); if (r == GMMREG_OK) r = gmmreg_gmm_objective(&f, T, 0.1, P, 60, P, 60, NULL); break;
             }
-            total = g_alloc_count;
+            total = tu_alloc_count;
             if (k < 0) { assert_int_equal(r, GMMREG_OK); assert_true(total >= 1); continue; }
             if (k >= total) break;
             assert_int_equal(r, GMMREG_ERR_NOMEM);
         }
     }
-    g_fail_at = -1;
+    tu_fail_off();
     free(P); free(SV); free(SF); free(TV); free(TF); free(out);
 }
 

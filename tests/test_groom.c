@@ -3,13 +3,6 @@
    mesh topology and genus-0 surfaces. Expectations are analytic or brute force. */
 #include "test_util.h"
 
-static int tu_fail_at = -1; /* allocation index that fails (-1: never) */
-static int tu_alloc_count = 0;
-static void *tu_malloc(size_t n)
-{
-    if (tu_fail_at >= 0 && tu_alloc_count++ == tu_fail_at) return NULL;
-    return test_malloc(n);
-}
 #define SIMPLEX_MESH_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define SIMPLEX_MESH_FREE(p, u) ((void)(u), test_free(p))
 #define SIMPLEX_MESH_IMPLEMENTATION
@@ -594,7 +587,7 @@ static void test_alloc_failures(void **state)
             smesh_topology t;
             static const uint32_t tri[3] = {0, 1, 2};
             memcpy(w, m, n);
-            tu_alloc_count = 0; tu_fail_at = fail;
+            tu_fail_after(fail);
             switch (op) {
             case 0: r = smesh_components(w, d, sp, NULL, NULL, NULL); break;
             case 1: r = smesh_fill_cavities(w, d, 6, NULL, NULL); break;
@@ -606,7 +599,7 @@ static void test_alloc_failures(void **state)
             }
             if (fail < tu_alloc_count) assert_int_equal(r, SMESH_ERR_NOMEM);
             else assert_int_equal(r, SMESH_OK);
-            tu_fail_at = -1;
+            tu_fail_off();
         }
     free(m); free(w);
 }
@@ -728,9 +721,9 @@ static void test_genus0_alloc_failures(void **state)
             smesh_result r;
             memset(&p, 0, sizeof p);
             p.method = (smesh_g0_method)meth; p.iterations = 3;
-            tu_alloc_count = 0; tu_fail_at = fail;
+            tu_fail_after(fail);
             r = smesh_genus0_surface(&tm, &g, &p, NULL, NULL);
-            tu_fail_at = -1;
+            tu_fail_off();
             if (fail >= tu_alloc_count) { assert_int_equal(r, SMESH_OK); smesh_trimesh_free(&tm, NULL); break; }
             assert_int_equal(r, SMESH_ERR_NOMEM);
             assert_null(tm.points);

@@ -1,15 +1,7 @@
 /* Tests for examples/shape_io.h: mesh and volume formats. */
 #include "test_util.h"
 
-/* Allocation routed to cmocka (leak checks) with failure injection at a chosen index. */
-static long tio_fail_at = -1, tio_nalloc = 0;
-static void *tio_malloc(size_t n, const char *file, int line)
-{
-    long k = tio_nalloc++;
-    if (tio_fail_at >= 0 && k == tio_fail_at) return NULL;
-    return _test_malloc(n, file, line);
-}
-#define SHAPE_IO_MALLOC(n, u) ((void)(u), tio_malloc((n), __FILE__, __LINE__))
+#define SHAPE_IO_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define SHAPE_IO_FREE(p, u) ((void)(u), test_free(p))
 #define SHAPE_IO_IMPLEMENTATION
 #include "shape_io.h"
@@ -503,22 +495,22 @@ static void test_alloc_failure(void **state)
         sio_mesh m, back; void *buf; size_t n; sio_error err; long i; sio_result r;
         make_mesh(&m, 40, 60, 300 + k, 1);
         for (i = 0;; i++) {   /* writer */
-            tio_fail_at = i; tio_nalloc = 0;
+            tu_fail_after(i);
             r = sio_write_mesh_mem(&buf, &n, &m, all_fmts[k], &err);
             if (r == SIO_OK) break;
             assert_int_equal(r, SIO_ERR_NOMEM);
             assert_null(buf);
         }
-        tio_fail_at = -1;
+        tu_fail_off();
         assert_true(i > 0);
         for (i = 0;; i++) {   /* reader */
-            tio_fail_at = i; tio_nalloc = 0;
+            tu_fail_after(i);
             r = sio_read_mesh_mem(&back, buf, n, SIO_AUTO, &err);
             if (r == SIO_OK) break;
             assert_int_equal(r, SIO_ERR_NOMEM);
             assert_null(back.v);
         }
-        tio_fail_at = -1;
+        tu_fail_off();
         assert_true(i > 0);
         check_same(&m, &back, all_fmts[k]);
         sio_mesh_free(&back);
@@ -988,9 +980,9 @@ static void test_metaimage(void **state)
         {   /* hostile: 2^28 doubles announced with a few compressed bytes, refused before allocating */
             const char *hh = "ObjectType = Image\nNDims = 3\nDimSize = 512 512 1024\nElementType = MET_DOUBLE\nCompressedData = True\nElementDataFile = LOCAL\n";
             hn = strlen(hh); memcpy(buf, hh, hn); memcpy(buf + hn, z, zn);
-            tio_nalloc = 0;
+            tu_fail_after(-1);
             assert_int_equal(sio_read_volume_mem(&v, buf, hn + zn, &err), SIO_ERR_TRUNCATED);
-            assert_int_equal(tio_nalloc, 0);
+            assert_int_equal(tu_alloc_count, 0);
             assert_non_null(strstr(err.msg, "byte "));
         }
         assert_int_not_equal(sio_read_volume_file(&v, "build", &err), SIO_OK);   /* a directory */
@@ -1091,19 +1083,19 @@ static void test_volume_alloc_failure(void **state)
     make_volume(&v, 9, 8, 7, 3, 0);
     for (gz = 0; gz < 2; gz++) {
         for (i = 0;; i++) {
-            tio_fail_at = i; tio_nalloc = 0;
+            tu_fail_after(i);
             r = sio_write_nifti_mem(&buf, &n, &v, 2, gz, &err);
             if (r == SIO_OK) break;
             assert_int_equal(r, SIO_ERR_NOMEM);
         }
         for (i = 0;; i++) {
-            tio_fail_at = i; tio_nalloc = 0;
+            tu_fail_after(i);
             r = sio_read_volume_mem(&back, buf, n, &err);
             if (r == SIO_OK) break;
             assert_int_equal(r, SIO_ERR_NOMEM);
             assert_null(back.data);
         }
-        tio_fail_at = -1;
+        tu_fail_off();
         check_same_volume(&v, &back, 2e-6);
         sio_volume_free(&back);
         sio_free(buf);

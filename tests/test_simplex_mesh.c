@@ -2,13 +2,6 @@
    geometry and greedy evolution. Expectations are analytic or brute force. */
 #include "test_util.h"
 
-static int tu_fail_at = -1; /* allocation index that fails (-1: never) */
-static int tu_alloc_count = 0;
-static void *tu_malloc(size_t n)
-{
-    if (tu_fail_at >= 0 && tu_alloc_count++ == tu_fail_at) return NULL;
-    return test_malloc(n);
-}
 #define SIMPLEX_MESH_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define SIMPLEX_MESH_FREE(p, u) ((void)(u), test_free(p))
 #define SIMPLEX_MESH_IMPLEMENTATION
@@ -871,9 +864,9 @@ static void test_evolve_errors(void **st)
     assert_int_equal(smesh_evolve(&s, &g, &p, &info, NULL), SMESH_ERR_ARG);
     p.window = 1001; /* 1001^3 candidates: refused before allocating */
     p.search = SMESH_SEARCH_WINDOW;
-    tu_fail_at = 0; tu_alloc_count = 0;
+    tu_fail_after(0);
     assert_int_equal(smesh_evolve(&s, &g, &p, &info, NULL), SMESH_ERR_ARG);
-    tu_fail_at = -1;
+    tu_fail_off();
     p.search = SMESH_SEARCH_NORMAL;
     p.window = 0;
     g.type = SMESH_U8;
@@ -1034,10 +1027,10 @@ static void test_alloc_failures(void **st)
             smesh_result r;
             memset(&ep, 0, sizeof(ep));
             ep.search = SMESH_SEARCH_NORMAL; ep.max_iterations = 2;
-            tu_fail_at = -1;
+            tu_fail_off();
             assert_int_equal(smesh_mc(&m, &g, NULL, NULL), SMESH_OK);
             if (stage >= 2) assert_int_equal(smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, NULL), SMESH_OK);
-            tu_fail_at = k; tu_alloc_count = 0;
+            tu_fail_after(k);
             switch (stage) {
             case 0: smesh_trimesh_free(&m, NULL); r = smesh_mc(&m, &g, NULL, NULL); break;
             case 1: r = smesh_taubin(m.points, m.n_points, m.tris, m.n_tris, NULL, NULL); break;
@@ -1045,7 +1038,7 @@ static void test_alloc_failures(void **st)
             case 3: r = smesh_simplex_to_trimesh(&t, &s, SMESH_TRI_FAN, NULL); if (r == SMESH_OK) smesh_trimesh_free(&t, NULL); break;
             default: r = smesh_evolve(&s, &eg, &ep, NULL, NULL); break;
             }
-            tu_fail_at = -1;
+            tu_fail_off();
             if (stage >= 2) smesh_simplex_free(&s, NULL);
             smesh_trimesh_free(&m, NULL);
             if (r == SMESH_OK) break;

@@ -1,14 +1,7 @@
 /* Tests for ssm_pca.h: GPA, eigen-solver, PCA, streaming Gram, model I/O, evaluation. */
 #include "test_util.h"
 
-static long g_alloc_count = 0, g_fail_at = -1;
-static void *t_malloc(size_t n)
-{
-    long k = g_alloc_count++;
-    if (g_fail_at >= 0 && k == g_fail_at) return NULL;
-    return test_malloc(n);
-}
-#define SSM_PCA_MALLOC(n, u) ((void)(u), t_malloc(n))
+#define SSM_PCA_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define SSM_PCA_FREE(p, u) ((void)(u), test_free(p))
 #define SSM_PCA_IMPLEMENTATION
 #include "ssm_pca.h"
@@ -784,7 +777,7 @@ static void test_alloc_failures(void **st)
     for (entry = 0; entry < 5; ++entry) {
         for (f = 0;; ++f) {
             ssm_result r = SSM_OK; ssm_model m2;
-            g_alloc_count = 0; g_fail_at = f;
+            tu_fail_after(f);
             if (entry == 0) { r = ssm_model_fit(&m2, NULL, NULL, X, K, N, NULL, NULL); if (r == SSM_OK) ssm_model_free(&m2); }
             if (entry == 1) { r = ssm_model_load_mem(&m2, buf, sz, NULL); if (r == SSM_OK) ssm_model_free(&m2); }
             if (entry == 2) r = ssm_project(&m, b, 3, NULL, X, NULL, NULL);
@@ -795,8 +788,8 @@ static void test_alloc_failures(void **st)
                 ep.n_samples = 20; er.gen_mm = v[0]; er.spec_mm = v[1]; er.spec_sq = v[2]; er.compactness = v[3];
                 r = ssm_evaluate(X, K, N, NULL, 4, &ep, &er, NULL);
             }
-            g_fail_at = -1;
-            if (f >= g_alloc_count) { assert_int_equal(r, SSM_OK); break; }   /* no failure was injected */
+            tu_fail_off();
+            if (f >= tu_alloc_count) { assert_int_equal(r, SSM_OK); break; }   /* no failure was injected */
             assert_int_equal(r, SSM_ERR_NOMEM);
         }
         assert_true(f >= 1);

@@ -28,6 +28,27 @@ TU_UNUSED static void tu_assert_near(double a, double b, double tol, const char 
     }
 }
 
+/* The one fail-at-k allocation shim of every test. Route a header's allocator here before its
+   implementation:
+       #define X_MALLOC(n, u) ((void)(u), tu_malloc(n))
+       #define X_FREE(p, u)   ((void)(u), test_free(p))
+   (cmocka's test_malloc/test_free, so each test checks its own leaks.)
+   tu_fail_after(k): allocation number k (0-based, counted from this call) returns NULL (k < 0:
+   none does); tu_fail_off(): none fails from now on, the count kept. tu_alloc_count:
+   allocations attempted since the last tu_fail_after, the failed one included, so
+   "k >= tu_alloc_count" after a call means nothing failed. */
+TU_UNUSED static long tu_fail_at = -1;
+TU_UNUSED static long tu_alloc_count = 0;
+TU_UNUSED static void *tu_malloc_at(size_t n, const char *file, int line)
+{
+    long k = tu_alloc_count++;
+    if (tu_fail_at >= 0 && k == tu_fail_at) return NULL;
+    return _test_malloc(n, file, line);
+}
+#define tu_malloc(n) tu_malloc_at((n), __FILE__, __LINE__)
+TU_UNUSED static void tu_fail_after(long k) { tu_fail_at = k; tu_alloc_count = 0; }
+TU_UNUSED static void tu_fail_off(void) { tu_fail_at = -1; }
+
 /* Real data lives in ../shared/data (or $SHAPEKIT_DATA). Returns a malloc'd path, or NULL when
    the file is absent, in which case the caller calls skip(). */
 TU_UNUSED static char *tu_data_path(const char *rel)

@@ -2,14 +2,7 @@
    defines VFC_USE_FLOAT and includes this file. */
 #include "test_util.h"
 
-static int vt_fail_at = -1;   /* allocation index that fails, -1 = none */
-static int vt_count = 0;
-static void *vt_malloc(size_t n)
-{
-    if (vt_fail_at >= 0 && vt_count++ == vt_fail_at) return NULL;
-    return test_malloc(n);
-}
-#define VFC_MALLOC(n, u) ((void)(u), vt_malloc(n))
+#define VFC_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define VFC_FREE(p, u) ((void)(u), test_free(p))
 #define VFC_ASSERT(x) mock_assert((int)(x), #x, __FILE__, __LINE__)
 #define VFC_IMPLEMENTATION
@@ -413,22 +406,22 @@ static void test_alloc_failure(void **state)
     for (k = 0; k < 120; k++) f[k] = (vfc_real)(k % 7);
     for (k = 0; k < 3; k++) {
         vfc_result r;
-        vt_count = 0; vt_fail_at = k;
+        tu_fail_after(k);
         c = NULL;
         r = vfc_ctx_create(&c, 6, 5, 4, sp, &p, 0, NULL);
         if (k == 0) { assert_int_equal(r, VFC_ERR_NOMEM); assert_null(c); } else { assert_int_equal(r, VFC_OK); vfc_ctx_destroy(c); }
-        vt_count = 0;
+        tu_fail_after(k);
         r = vfc_edge_map(v, f, 6, 5, 4, sp, 1.0, NULL);
         assert_int_equal(r, k == 0 ? VFC_ERR_NOMEM : VFC_OK);
-        vt_count = 0;
+        tu_fail_after(k);
         r = vfc_gvf(v, v + 120, v + 240, f, 6, 5, 4, sp, 0.2, 3, NULL);
         assert_int_equal(r, k == 0 ? VFC_ERR_NOMEM : VFC_OK);
-        vt_count = 0; pl = NULL;
+        tu_fail_after(k); pl = NULL;
         r = vfc_fft_create(&pl, 6, 5, 4, NULL);
         assert_int_equal(r, k == 0 ? VFC_ERR_NOMEM : VFC_OK);
         vfc_fft_destroy(pl);
     }
-    vt_fail_at = -1;
+    tu_fail_off();
 }
 
 /* the no-malloc path gives the same bytes as the allocating one */
