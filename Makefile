@@ -16,6 +16,22 @@ BENCHES   := $(patsubst bench/%.c,$(B)/%,$(BENCH_SRC))
 SSM_SRC   := $(wildcard examples/ssm/*.c)
 HEADERS   := $(wildcard *.h)
 EX_HDRS   := $(wildcard examples/*.h)
+FUZZ_SRC  := $(wildcard tests/fuzz/fuzz_*.c)
+FUZZERS   := $(patsubst tests/fuzz/%.c,$(B)/%,$(FUZZ_SRC))
+
+# Every header's tests run again with its real type float: test -> the macro that switches it.
+FLOAT_ssm_pca      = SSM_PCA_USE_FLOAT
+FLOAT_vfc          = VFC_USE_FLOAT
+FLOAT_io           = SHAPE_IO_USE_FLOAT
+FLOAT_simplex_mesh = SIMPLEX_MESH_USE_FLOAT
+FLOAT_groom        = SIMPLEX_MESH_USE_FLOAT
+FLOAT_synth        = SYNTH_USE_FLOAT
+FLOAT_NAMES := vfc io simplex_mesh groom synth
+FLOAT_TESTS := $(patsubst %,$(B)/test_%_float,$(FLOAT_NAMES))
+# The header a component's tests are about (its matrix in `make check`).
+HDR_io    = examples/shape_io.h
+HDR_synth = examples/synth.h
+HDR_groom = simplex_mesh.h
 
 # Optional FFTW3 for the vfc bench's reference (the library never needs it).
 HASH := \#
@@ -26,7 +42,7 @@ BENCH_LIBS  = -lfftw3 -lfftw3f
 endif
 
 .PHONY: all test unit asan matrix deps bench demo clean check fuzz
-all: $(B)/ssm $(TESTS)
+all: $(B)/ssm $(TESTS) $(FLOAT_TESTS)
 
 # Per-component fragments (extra targets or flags); each owner edits only its own file.
 -include $(wildcard mk/*.mk)
@@ -41,6 +57,8 @@ $(B)/asan/ssm: $(SSM_SRC) $(HEADERS) $(EX_HDRS) | $(B)/asan
 
 $(B)/test_%: tests/test_%.c $(HEADERS) $(EX_HDRS) $(wildcard tests/*.c tests/*.h) | $(B)
 	$(CC) $(CFLAGS_) -o $@ $< -lcmocka $(LDLIBS_)
+$(B)/test_%_float: tests/test_%.c $(HEADERS) $(EX_HDRS) $(wildcard tests/*.c tests/*.h) | $(B)
+	$(CC) $(CFLAGS_) -D$(FLOAT_$*) -o $@ $< -lcmocka $(LDLIBS_)
 $(B)/asan/test_%: tests/test_%.c $(HEADERS) $(EX_HDRS) $(wildcard tests/*.c tests/*.h) | $(B)/asan
 	$(CC) $(CFLAGS_) -O1 $(SAN) -o $@ $< -lcmocka $(LDLIBS_)
 
@@ -50,25 +68,34 @@ $(B)/bench_%: bench/bench_%.c $(HEADERS) $(EX_HDRS) | $(B)
 $(B) $(B)/asan:
 	@mkdir -p $@
 
-# Run the unit tests (each binary is a cmocka suite); tests find the ssm tool in $(B).
-unit: deps $(TESTS) $(B)/ssm
-	@set -e; for t in $(TESTS); do echo "== $$t"; SSM=$(B)/ssm $$t; done
+# Run the unit tests (each binary is a cmocka suite, then the float builds); tests find the ssm
+# tool in $(B).
+unit: deps $(TESTS) $(FLOAT_TESTS) $(B)/ssm
+	@set -e; for t in $(TESTS) $(FLOAT_TESTS); do echo "== $$t"; SSM=$(B)/ssm $$t; done
 
 asan: deps $(ASAN_TESTS) $(B)/asan/ssm
 	@set -e; for t in $(ASAN_TESTS); do echo "== $$t"; SSM=$(B)/asan/ssm SHAPEKIT_SANITIZED=1 \
 	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 $$t; done
 
 matrix:
-	@sh tests/header_matrix.sh $(HEADERS)
+	@sh tests/header_matrix.sh $(HEADERS) $(EX_HDRS)
 
 test: unit matrix asan
 	@echo "make test: all passed"
 
-# One component: make check T=ssm_pca   (its test, plain and sanitized, and its header matrix)
-check: deps $(B)/test_$(T) $(B)/asan/test_$(T)
+# One component: make check T=ssm_pca   (its test plain, in float and sanitized, and the matrix of
+# its header)
+CHECK_HDR = $(or $(HDR_$(T)),$(wildcard $(T).h))
+check: deps $(B)/test_$(T) $(B)/asan/test_$(T) $(if $(FLOAT_$(T)),$(B)/test_$(T)_float)
 	SSM=$(B)/ssm $(B)/test_$(T)
+	$(if $(FLOAT_$(T)),SSM=$(B)/ssm $(B)/test_$(T)_float)
 	SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 $(B)/asan/test_$(T)
-	@if [ -f $(T).h ]; then sh tests/header_matrix.sh $(T).h; fi
+	$(if $(CHECK_HDR),sh tests/header_matrix.sh $(CHECK_HDR))
+
+# Build every libFuzzer harness in tests/fuzz (clang); `make fuzz-<name>` runs one (mk/*.mk).
+fuzz: $(FUZZERS)
+$(B)/fuzz_%: tests/fuzz/fuzz_%.c $(HEADERS) $(EX_HDRS) | $(B)
+	clang -std=c99 -g -O1 -I. -Iexamples -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -o $@ $< -lm
 
 bench: $(BENCHES)
 	@set -e; for b in $(BENCHES); do echo "== $$b"; $$b; done

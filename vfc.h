@@ -170,6 +170,7 @@
 #define VFC_VERSION_MAJOR 0
 #define VFC_VERSION_MINOR 1
 #define VFC_VERSION_PATCH 0
+#define VFC_VERSION (VFC_VERSION_MAJOR * 10000 + VFC_VERSION_MINOR * 100 + VFC_VERSION_PATCH)
 
 /* a static copy has nothing to link against: VFC_STATIC brings the implementation along */
 #if defined(VFC_STATIC) && !defined(VFC_IMPLEMENTATION)

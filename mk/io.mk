@@ -1,16 +1,12 @@
 # shape_io.h fuzzing (not part of make test): make fuzz-io [FUZZ_IO_TIME=60]
 FUZZ_IO_TIME ?= 60
 .PHONY: fuzz-io
-$(B)/fuzz_io: tests/fuzz/fuzz_io.c examples/shape_io.h | $(B)
-	clang -std=c99 -g -O1 -Iexamples -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -o $@ tests/fuzz/fuzz_io.c -lm
 fuzz-io: $(B)/fuzz_io
 	@mkdir -p $(B)/fuzz_io_corpus
 	$(B)/fuzz_io -max_total_time=$(FUZZ_IO_TIME) -max_len=65536 $(B)/fuzz_io_corpus tests/fuzz/corpus/io
 
-# the unit test once more with sio_real = float: make check-io-float
+# the unit test once more with sio_real = float (also part of make test): make check-io-float
 .PHONY: check-io-float
-$(B)/test_io_float: tests/test_io.c examples/shape_io.h tests/test_util.h | $(B)
-	$(CC) $(CFLAGS_) -DSHAPE_IO_USE_FLOAT -o $@ tests/test_io.c -lcmocka $(LDLIBS_)
 check-io-float: $(B)/test_io_float
 	$(B)/test_io_float
 

@@ -8,8 +8,6 @@ check-ssm-pca-native: $(B)/test_ssm_pca_native
 # ssm_pca.h fuzzing (not part of make test): make fuzz-ssm-pca [FUZZ_SSM_TIME=60]
 FUZZ_SSM_TIME ?= 60
 .PHONY: fuzz-ssm-pca
-$(B)/fuzz_ssm_pca: tests/fuzz/fuzz_ssm_pca.c ssm_pca.h | $(B)
-	clang -std=c99 -g -O1 -I. -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -o $@ tests/fuzz/fuzz_ssm_pca.c -lm
 fuzz-ssm-pca: $(B)/fuzz_ssm_pca
 	@mkdir -p $(B)/fuzz_ssm_pca_corpus
 	$(B)/fuzz_ssm_pca -max_total_time=$(FUZZ_SSM_TIME) -max_len=8192 $(B)/fuzz_ssm_pca_corpus tests/fuzz/corpus/ssm_pca

@@ -9,6 +9,3 @@ ifeq ($(VFC_FFTW),1)
 $(B)/bench_vfc: bench/bench_vfc.c vfc.h | $(B)
 	$(CC) $(CFLAGS_) -O3 -march=native -DHAVE_FFTW3 -o $@ $< -lfftw3 -lfftw3f $(LDLIBS_)
 endif
-
-# tests/test_vfc_float.c includes tests/test_vfc.c: rebuild it when that changes.
-$(B)/test_vfc_float $(B)/asan/test_vfc_float: tests/test_vfc.c

@@ -1,11 +1,12 @@
 #!/bin/sh
 # Header matrix: each header alone, declarations only and with its implementation, as C99 and
 # C++11, with gcc and clang, in default / float / no-malloc / static configurations; then nm
-# must show only the header's own prefix among exported symbols.
-# usage: tests/header_matrix.sh [header.h ...]   (default: every top-level header)
+# must show only the header's own prefix among exported symbols; and the version on line 1 of the
+# doc block must be the one the version macros give.
+# usage: tests/header_matrix.sh [header.h ...]   (default: *.h and examples/*.h)
 set -u
 top=$(cd "$(dirname "$0")/.." && pwd)
-[ $# -gt 0 ] || set -- $(cd "$top" && ls *.h)
+[ $# -gt 0 ] || set -- $(cd "$top" && ls *.h examples/*.h)
 t=$(mktemp -d); trap 'rm -rf "$t"' EXIT
 W="-Wall -Wextra -pedantic -Werror -Wshadow"
 fail=0; n=0; all="$*"
@@ -29,6 +30,22 @@ for h in "$@"; do
   set -- $(info "$h"); M=${1:-}; P=${2:-}
   [ -n "$M" ] || { echo "matrix: unknown header $h" >&2; fail=1; continue; }
   hp="$top/$h"
+  # version: "x.h - vA.B.C - ..." on line 1 against X_VERSION_MAJOR/MINOR/PATCH and X_VERSION
+  # (= A*10000 + B*100 + C); a header still on the single-number form only gets a warning.
+  v=$(head -1 "$hp" | sed -n 's/^.* - v\([0-9][0-9]*\)\.\([0-9][0-9]*\)\.\([0-9][0-9]*\) - .*$/\1 \2 \3/p')
+  if [ -z "$v" ]; then echo "FAIL $h: line 1 has no ' - vA.B.C - ' version"; fail=1
+  else
+    set -- $v
+    printf '#include "%s"\n#if %s_VERSION != %s * 10000 + %s * 100 + %s\n#error "%s_VERSION"\n#endif\n' "$hp" "$M" "$1" "$2" "$3" "$M" > "$t/v.c"
+    printf '#if %s_VERSION_MAJOR != %s || %s_VERSION_MINOR != %s || %s_VERSION_PATCH != %s\n#error "%s_VERSION_MAJOR/MINOR/PATCH"\n#endif\n' "$M" "$1" "$M" "$2" "$M" "$3" "$M" >> "$t/v.c"
+    if grep -q "define ${M}_VERSION_MAJOR" "$hp"; then
+      gcc -std=c99 -fsyntax-only "$t/v.c" 2>"$t/err" || { echo "FAIL $h: line 1 says v$1.$2.$3, the version macros differ"; head -5 "$t/err"; fail=1; }
+    else
+      head -4 "$t/v.c" > "$t/v1.c"
+      gcc -std=c99 -fsyntax-only "$t/v1.c" 2>/dev/null || echo "WARN $h: ${M}_VERSION is not v$1.$2.$3 of line 1"
+      echo "WARN $h: single-number ${M}_VERSION; docs/conventions.md asks for ${M}_VERSION_MAJOR/MINOR/PATCH"
+    fi
+  fi
   for cfg in default float nomalloc static; do
     case $cfg in
       default) D="";; float) D="-D${M}_USE_FLOAT";; nomalloc) D="-D${M}_NO_MALLOC";; static) D="-D${M}_STATIC";;

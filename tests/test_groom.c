@@ -620,7 +620,10 @@ static void test_surface_distance(void **state)
     (void)state;
     for (i = 0; i < 24; i++) P[i] = (smesh_real)cube_p[i];
     for (i = 0; i < NQ; i++) {
-        double x = 3 * tu_rng_uniform(&rng) - 1, y = 3 * tu_rng_uniform(&rng) - 1, z = 3 * tu_rng_uniform(&rng) - 1, d;
+        /* the reference uses the query as stored (rounded to smesh_real), so 1e-9 holds in the float
+           build too: smesh computes distances in double */
+        double x = (smesh_real)(3 * tu_rng_uniform(&rng) - 1), y = (smesh_real)(3 * tu_rng_uniform(&rng) - 1),
+               z = (smesh_real)(3 * tu_rng_uniform(&rng) - 1), d;
         double ox = x < 0 ? -x : x > 1 ? x - 1 : 0, oy = y < 0 ? -y : y > 1 ? y - 1 : 0, oz = z < 0 ? -z : z > 1 ? z - 1 : 0;
         if (ox == 0 && oy == 0 && oz == 0) { /* inside: nearest face */
             d = x; if (1 - x < d) d = 1 - x; if (y < d) d = y; if (1 - y < d) d = 1 - y; if (z < d) d = z; if (1 - z < d) d = 1 - z;

@@ -1,5 +1,4 @@
-/* Tests for vfc.h.  Built twice: tests/test_vfc.c (double) and tests/test_vfc_float.c, which
-   defines VFC_USE_FLOAT and includes this file. */
+/* Tests for vfc.h, built twice by the Makefile: as is (double) and with -DVFC_USE_FLOAT. */
 #include "test_util.h"
 
 #define VFC_MALLOC(n, u) ((void)(u), tu_malloc(n))

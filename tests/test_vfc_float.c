@@ -1,2 +1,0 @@
-#define VFC_USE_FLOAT
-#include "test_vfc.c"
