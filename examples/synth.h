@@ -1,9 +1,20 @@
-/* synth.h - v0.2.0 - synthetic shape populations with ground truth - MIT licence, see end
+/* synth.h - v0.3.0 - synthetic shape populations with ground truth - MIT licence, see end
 
    Generates populations of closed triangle meshes with KNOWN correspondence: a base shape
-   deformed by known smooth modes with random coefficients and a random similarity transform,
-   each subject optionally voxelised exactly into a label volume; and measures any method's
-   output against that truth (distance to the true surface, correspondence error in mm).
+   deformed by known smooth modes with random coefficients, per-axis size factors and a random
+   similarity transform, each subject optionally voxelised exactly into a label volume; and
+   measures any method's output against that truth (distance to the true surface,
+   correspondence error in mm). A named suite of anatomy-like populations (SUITE) is shared by
+   bench_correspondence and the tests.
+
+   CHANGES
+     0.3.0  per-axis size factors (aniso_sd), two local bump modes of several mm (local_sd),
+            population orientation in the scanner frame (SYNTH_RANDOM_ORIENTATION or
+            orientation[9]), SYNTH_LOBED, synth_surface_self_intersections, the suite
+            (synth_suite_population / _name / _seed). With the new fields zero every
+            population is bit-identical to 0.2.0's (tests/test_synth.c checks a checksum
+            computed with 0.2.0).
+     0.2.0  asymmetric bone.   0.1.0  first release.
 
    USAGE
      Do this in ONE .c file:   #define SYNTH_IMPLEMENTATION
@@ -52,6 +63,12 @@
                       (bumpy, so no continuous symmetry); default 80 x 80 x 20, meaning
                       R + max r = size_x / 2, max r = size_z / 2, y scaled by size_y/size_x
                       (the bumps make the -x side ~3 mm short of the box). u-v grid.
+     SYNTH_LOBED      lobed organ (liver-like): star-shaped radial graph over the sphere,
+                      r(u) = 1 + sum_j A_j exp((u.c_j - 1) / s_j^2) with three lobes of
+                      different sizes (A = 0.8, 0.6, 0.45) and a shallow dent (A = -0.2) in
+                      generic directions (no symmetry), axes then fitted to the size; one
+                      point per ray and r >= 0.8, so it is embedded by construction; long
+                      axis x; default 90 x 70 x 50. Geodesic icosphere.
      Every base mesh is a closed 2-manifold, CCW seen from outside (positive signed volume),
      Euler characteristic 2 (torus 0). The bone and bean shapes are defined by a smooth map of
      their parameter domain that does not depend on the resolution; their size is fixed by a
@@ -65,8 +82,12 @@
        TAPER  u_a = q_l q_a, u_b = q_l q_b
        BUMP   u = n0 exp(-|x-p0|^2 / 2w^2), a Gaussian bump along the (approximate) outward
               normal n0 at a base-surface point p0, w = 0.6 min(e_a, e_b)
+       LOCAL_A, LOCAL_B (0.3.0, off unless local_sd > 0): two more such bumps at other
+              base-surface sites (bone: proximal head and distal condyles), width
+              w_l = local_width (default 0.7 min(e_a, e_b)), sd local_sd mm each, drawn
+              from their own stream (truth.n_modes = 8 then, else 6)
      subject (canonical) = base + sum_k c_k sd_k u_k(base), then
-     world = scale * R * canonical + translation.
+     world = scale * R * diag(aniso) * canonical + translation (see POSE).
      No folds: Lip_k bounds |grad u_k| on the bounding box (x1.1). If sum_k |c_k| sd_k Lip_k
      < 1, x -> x + u(x) is a diffeomorphism and the subject a valid non-self-intersecting
      surface (up to the chordal error of the triangles). So c_k ~ N(0,1), each truncated to
@@ -80,18 +101,47 @@
        bone 5.0 0.85 2.27 2.27 0.63 0.84     bean  1.5 0.75 0.68 0.68 0.43 0.74
        ellipsoid 1.5 0.75 0.68 0.68 0.48 0.74     torus 2.0 0.50 0.91 0.91 0.42 0.50
      (synth_subject_mesh reports the exact values used in synth_truth.mode_sd.)
+     The local modes share that budget (Lip = exp(-1/2) / w_l): the suite gives each 0.14,
+     i.e. sd = 0.14 w_l / exp(-1/2): 2.74 mm (bone), 2.42 (bean, ellipsoid), 4.03 (lobed),
+     so single subjects carry local bumps of up to 7-12 mm (|c| <= 3) and stay fold-free.
+     Checked: no self-intersection (synth_surface_self_intersections) on any of the 240
+     subjects of suite seeds 1-6 (all families, 40k vertices; tests check a sample).
 
-   POSE: rotation about a uniformly random axis by an angle uniform in [0, max_rotation_deg]
-     (default 15), translation uniform in [-max_translation, max_translation]^3 (default
-     10 mm), isotropic scale uniform in [scale_min, scale_max] (default 0.9 .. 1.1).
-     SYNTH_EXACT_POSE takes those four fields verbatim (zeros = no rotation/translation;
-     scale_min/max must then be > 0). SYNTH_EXACT_MODES takes mode_sd[] verbatim (zeros = off).
+   POSE: rotation R_i about a uniformly random axis by an angle uniform in
+     [0, max_rotation_deg] (default 15), translation uniform in
+     [-max_translation, max_translation]^3 (default 10 mm), isotropic scale uniform in
+     [scale_min, scale_max] (default 0.9 .. 1.1). SYNTH_EXACT_POSE takes those four fields
+     verbatim (zeros = no rotation/translation; scale_min/max must then be > 0).
+     SYNTH_EXACT_MODES takes mode_sd[] verbatim (zeros = off; [6], [7] = the local modes).
+     Population orientation Q (0.3.0): one rotation for the whole population in the scanner
+     frame, uniform on SO(3) from the seed alone (SYNTH_RANDOM_ORIENTATION), or given in
+     orientation[9] (checked orthonormal to 1e-5, det +1), else identity. truth.rotation =
+     Q R_i is the full rotation applied, truth.population_rotation = Q; since the subject's
+     turn is taken in the population's frame, a population with Q is a rigid image of the
+     same population without it, subject by subject (pose-based references do not change).
+     Per-axis size (0.3.0): factors 1 + a_k, a_k ~ N(0, aniso_sd) truncated at 3 sd, along
+     the canonical x, y, z axes, in truth.aniso. They are SHAPE, not pose:
+     world = scale * Q R_i * diag(aniso) * deformed + translation, and synth_pose_apply and
+     synth_naive_landmarks use the similarity (scale, Q R_i, translation) only, so the
+     anisotropy is what a method must recover. aniso_sd <= 0.25 (factors >= 0.25).
 
    DETERMINISM: subject i is a pure function of (params, i): same params -> same bytes, any
      subject can be generated alone (tests, benches, parallel jobs). Per-subject RNG is
      splitmix64 seeded from (seed, i): one stream for the 6 coefficients (with rejections),
      another for the pose (axis, angle, scale, translation), so the pose of subject i does not
-     depend on the amplitudes.
+     depend on the amplitudes; the anisotropy and the local-mode coefficients have streams of
+     their own, and Q one from the seed alone, so switching them on changes nothing else.
+
+   SUITE (synth_suite_population(family, seed, &p)): anatomy-like populations for ranking
+     correspondence methods (DESIGN.md section 4; docs/ground_truth.md has the figures).
+     Families bone, bean, ellipsoid, lobed: 8 subjects, truth target_vertices 40000, 1 mm
+     voxels, aniso_sd 0.12 (with the 0.9-1.1 scale, 12-13% SD per axis), global modes at
+     mode_scale 1, the two local modes (sd above), rotation up to 20 degrees about a random
+     axis, SYNTH_RANDOM_ORIENTATION, internal seed 1000 (family + 1) + seed. Family gentle:
+     the bean population bench_correspondence used before 0.3.0 (mode_scale 2, no local
+     modes, no anisotropy, no population orientation, seed 2019, ignores `seed`), 8 subjects.
+     Tune on odd seeds, report on even ones: synth_suite_seed(SYNTH_SPLIT_TUNE, i) = 2i + 1,
+     synth_suite_seed(SYNTH_SPLIT_REPORT, i) = 2i + 2 (the bench uses i < SYNTH_SUITE_SEEDS).
 
    VOXELISATION (synth_voxelize): label 1 where the voxel CENTRE is inside the mesh (ray
      parity along +z per (x,y) column), 0 elsewhere. Vertex x,y are snapped to 1/4096 of a
@@ -109,6 +159,7 @@
      connectivity (e.g. another subject), which is how true correspondences are defined:
      a template landmark is located on the template subject's true surface, carried to
      subject i's true surface, and compared with the method's landmark on subject i.
+     synth_surface_self_intersections counts crossing triangle pairs through the same BVH.
 
    MEMORY (peak bytes)
      synth_subject_generate: 24 nv + 12 nt (+ nx ny nz with labels); float: 12 nv + 12 nt.
@@ -127,6 +178,8 @@
      2.8 ms (10k), 5 ms (40k), 12 ms (162k); 256x256x512 at 0.5 mm: 12-31 ms.
      BVH build: 3 ms (5.6k triangles), 13 ms (20k), 57 ms (81k), 0.24 s (325k);
      closest point: 1.5-9 us per query (points within 2 mm of the surface).
+     self-intersection check of a 40k-vertex suite subject (80k triangles): 0.1 s after its
+     BVH build (0.03-0.06 s); measured 2026-12-17, same machine and flags.
 */
 #ifndef SYNTH_H
 #define SYNTH_H
@@ -134,7 +187,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define SYNTH_VERSION 100
+#define SYNTH_VERSION_MAJOR 0
+#define SYNTH_VERSION_MINOR 3
+#define SYNTH_VERSION_PATCH 0
+#define SYNTH_VERSION (SYNTH_VERSION_MAJOR * 10000 + SYNTH_VERSION_MINOR * 100 + SYNTH_VERSION_PATCH)
 
 #if defined(SHAPEKIT_USE_FLOAT) && !defined(SYNTH_USE_FLOAT)
 #define SYNTH_USE_FLOAT
@@ -176,12 +232,16 @@ typedef enum synth_result {
 } synth_result;
 
 typedef enum synth_kind {
-    SYNTH_BONE = 0, SYNTH_BEAN = 1, SYNTH_ELLIPSOID = 2, SYNTH_TORUS = 3, SYNTH_KIND_COUNT = 4
+    SYNTH_BONE = 0, SYNTH_BEAN = 1, SYNTH_ELLIPSOID = 2, SYNTH_TORUS = 3, SYNTH_LOBED = 4,
+    SYNTH_KIND_COUNT = 5
 } synth_kind;
 
+/* SYNTH_N_MODES global modes are always drawn; the two local ones only when switched on
+   (local_sd > 0, or their mode_sd with SYNTH_EXACT_MODES): then truth.n_modes = 8. */
 typedef enum synth_mode {
     SYNTH_MODE_LENGTH = 0, SYNTH_MODE_WIDTH = 1, SYNTH_MODE_BEND_A = 2, SYNTH_MODE_BEND_B = 3,
-    SYNTH_MODE_TAPER = 4, SYNTH_MODE_BUMP = 5, SYNTH_N_MODES = 6
+    SYNTH_MODE_TAPER = 4, SYNTH_MODE_BUMP = 5, SYNTH_N_MODES = 6,
+    SYNTH_MODE_LOCAL_A = 6, SYNTH_MODE_LOCAL_B = 7, SYNTH_N_MODES_ALL = 8
 } synth_mode;
 
 #define SYNTH_MAX_MODES 8
@@ -189,7 +249,8 @@ typedef enum synth_mode {
 enum synth_flags {
     SYNTH_EXACT_MODES = 1,  /* use mode_sd[] verbatim (zero = mode off) */
     SYNTH_EXACT_POSE = 2,   /* use the pose fields verbatim (zero = none) */
-    SYNTH_ALLOW_LARGE = 4   /* skip the no-fold amplitude check and rejection (no guarantee) */
+    SYNTH_ALLOW_LARGE = 4,  /* skip the no-fold amplitude check and rejection (no guarantee) */
+    SYNTH_RANDOM_ORIENTATION = 8 /* population orientation uniform on SO(3), drawn from the seed */
 };
 
 /* Zero-initialise, then set what you need. Zero fields mean the default given. */
@@ -207,17 +268,27 @@ typedef struct synth_population_params {
     synth_real scale_min, scale_max;/* 0 = 0.9, 1.1 */
     synth_real spacing[3];          /* voxel spacing mm; 0 = 1 */
     synth_real margin;              /* mm of background around the subject; 0 = 5 */
+    /* 0.3.0 (all zero = 0.2.0's populations, bit for bit) */
+    synth_real aniso_sd;            /* per-axis size factor sd (fraction, <= 0.25); 0 = off */
+    synth_real local_sd;            /* mm, sd of each of the two local bump modes; 0 = off */
+    synth_real local_width;         /* mm, Gaussian width of the local bumps; 0 = 0.7 min(e_a, e_b) */
+    synth_real orientation[9];      /* population orientation, row-major rotation; all 0 = none */
 } synth_population_params;
 
-/* Ground truth of one subject. world = scale * R * canonical + translation, R row-major. */
+/* Ground truth of one subject, R row-major:
+     world = scale * R * diag(aniso) * deformed canonical + translation,  R = Q * R_i
+   (Q = population_rotation, R_i the subject's own rotation by rotation_angle_deg). The
+   similarity (scale, R, translation) is the pose; aniso belongs to the shape. */
 typedef struct synth_truth {
     size_t n_modes;
     synth_real coeff[SYNTH_MAX_MODES];    /* c_k ~ N(0,1), |c| <= 3, inside the no-fold region */
     synth_real mode_sd[SYNTH_MAX_MODES];  /* sd_k in mm actually used */
-    synth_real rotation[9];
+    synth_real rotation[9];               /* full rotation applied, Q * R_i */
     synth_real scale;
     synth_real translation[3];
-    synth_real rotation_angle_deg;
+    synth_real rotation_angle_deg;        /* angle of R_i (the subject's own turn) */
+    synth_real aniso[3];                  /* per-axis factors 1 + a_k of the canonical axes */
+    synth_real population_rotation[9];    /* Q, the same for every subject (identity if none) */
 } synth_truth;
 
 /* A borrowed triangle mesh: interleaved xyz, uint32 CCW triples. */
@@ -237,6 +308,13 @@ typedef struct synth_subject {
     size_t dims[3];
     synth_real origin[3], spacing[3];
 } synth_subject;
+
+typedef enum synth_suite_family {
+    SYNTH_SUITE_BONE = 0, SYNTH_SUITE_BEAN = 1, SYNTH_SUITE_ELLIPSOID = 2, SYNTH_SUITE_LOBED = 3,
+    SYNTH_SUITE_GENTLE = 4, SYNTH_SUITE_COUNT = 5
+} synth_suite_family;
+typedef enum synth_split { SYNTH_SPLIT_TUNE = 0, SYNTH_SPLIT_REPORT = 1 } synth_split;
+#define SYNTH_SUITE_SEEDS 3   /* seeds per split used by the bench by default */
 
 typedef struct synth_stats {
     double mean, rms, max;
@@ -277,11 +355,20 @@ SYNTH_DEF synth_result synth_voxelize(uint8_t *labels, const size_t dims[3], con
 /* Apply a subject's pose to n points (out = scale R in + translation), or its inverse
    (inverse != 0: out = R^T (in - translation) / scale, world -> canonical). in == out is
    allowed. Ideal similarity alignment of subject i onto subject t: inverse with i's truth,
-   then forward with t's truth. */
+   then forward with t's truth. The pose is the similarity only: the inverse of a world point
+   is diag(aniso) * deformed canonical (divide by truth.aniso for the deformed shape). */
 SYNTH_DEF synth_result synth_pose_apply(const synth_truth *truth, const synth_real *in, size_t n,
                                         synth_real *out, int inverse);
 /* Signed enclosed volume (mm^3, positive for outward CCW). */
 SYNTH_DEF double synth_mesh_volume(const synth_real *verts, size_t nv, const uint32_t *tris, size_t nt);
+
+/* The ground-truth suite (see SUITE): params of population `family` (synth_suite_family) for
+   `seed`; the gentle family ignores the seed. SYNTH_ERR_ARG for an unknown family. */
+SYNTH_DEF synth_result synth_suite_population(int family, uint64_t seed, synth_population_params *p);
+SYNTH_DEF const char *synth_suite_name(int family);
+/* i-th seed of a split: SYNTH_SPLIT_TUNE 1, 3, 5, ...; SYNTH_SPLIT_REPORT 2, 4, 6, ...;
+   0 for an unknown split. */
+SYNTH_DEF uint64_t synth_suite_seed(int split, size_t i);
 
 /* Closest-point structure. Workspace variant: bytes from synth_surface_workspace_size(nt). */
 SYNTH_DEF size_t synth_surface_workspace_size(size_t nt);
@@ -297,6 +384,10 @@ SYNTH_DEF synth_result synth_eval_location(const synth_mesh *m, uint32_t tri, co
 /* Distance of n points to the surface: mean, RMS, max; per_point (n) optional. */
 SYNTH_DEF synth_result synth_distance_stats(const synth_surface *s, const synth_real *pts, size_t n,
                                             double *per_point, synth_stats *st);
+/* Pairs of triangles of s's mesh that cross each other (self-intersections; edge-adjacent
+   pairs are skipped, vertex-adjacent ones tested on their opposite edges; touching contacts
+   of measure zero are not reported). BVH broad phase, O(nt log nt); allocates nothing. */
+SYNTH_DEF synth_result synth_surface_self_intersections(const synth_surface *s, size_t *pairs);
 /* Correspondence error. tmpl: the true surface of the template subject; subj_verts: subject's
    true vertices (same connectivity, nv). tmpl_pts[k] (method's landmark on the template) is
    located on tmpl, carried to the subject, and compared with subj_pts[k]. */
@@ -355,6 +446,7 @@ SYNTH_DEF void synth_surface_free(synth_surface *s);
 #define SYNTH__QBITS 12                 /* x,y snapped to 1/4096 voxel for exact predicates */
 #define SYNTH__MAXCOL 131072.0          /* |x|,|y| limit in voxels for the integer predicates */
 #define SYNTH__BUMP_W 0.6
+#define SYNTH__LOCAL_W 0.7
 #define SYNTH__TORUS_BETA 0.2
 
 static int synth__finite(double x) { return x == x && x - x == 0.0; }
@@ -383,14 +475,14 @@ SYNTH_DEF const char *synth_result_string(synth_result r)
 
 SYNTH_DEF const char *synth_kind_name(int kind)
 {
-    static const char *names[] = {"bone", "bean", "ellipsoid", "torus"};
+    static const char *names[] = {"bone", "bean", "ellipsoid", "torus", "lobed"};
     return (kind >= 0 && kind < SYNTH_KIND_COUNT) ? names[kind] : "unknown";
 }
 
 SYNTH_DEF const char *synth_mode_name(int mode)
 {
-    static const char *names[] = {"length", "width", "bend_a", "bend_b", "taper", "bump"};
-    return (mode >= 0 && mode < SYNTH_N_MODES) ? names[mode] : "unknown";
+    static const char *names[] = {"length", "width", "bend_a", "bend_b", "taper", "bump", "local_a", "local_b"};
+    return (mode >= 0 && mode < SYNTH_N_MODES_ALL) ? names[mode] : "unknown";
 }
 
 /* ---------------------------------------------------------------- RNG (splitmix64) */
@@ -425,8 +517,12 @@ typedef struct synth__cfg {
     size_t n_modes;
     double sd[SYNTH_MAX_MODES], lip[SYNTH_MAX_MODES];
     double p0[3], n0[3], w;
+    double pl[2][3], nl[2][3], wl; /* local bump sites, normals, width */
     double rot_max, trans_max, smin, smax;
     double spacing[3], margin;
+    double aniso_sd;
+    int has_q;
+    double q[9];          /* population orientation */
 } synth__cfg;
 
 /* Bone canonical shape (mm, before the size fit), parameter t in [-1,1] along the axis and a
@@ -469,6 +565,28 @@ static void synth__bean_eval(const double u[3], double out[3])
     out[0] = r * sin(ang);
     out[1] = Rb - r * cos(ang);
     out[2] = z;
+}
+
+/* Lobed organ from a unit direction u: a star-shaped radial graph r(u) u (one point per ray,
+   r > 0, hence an embedding of the sphere, orientation kept), three lobes of different sizes
+   and a shallow dent, r = 1 + sum_j A_j exp((u.c_j - 1) / s_j^2); the size fit then scales
+   the axes to 90 x 70 x 50 by default. No symmetry: the pose is identifiable. */
+static void synth__lobed_eval(const double u[3], double out[3])
+{
+    static const double L[4][5] = {
+        {0.85, 0.40, 0.20, 0.80, 0.15},    /* large lobe */
+        {-0.75, 0.55, -0.30, 0.60, 0.12},  /* middle lobe */
+        {-0.25, -0.80, 0.50, 0.45, 0.10},  /* small lobe */
+        {0.10, -0.30, -0.95, -0.20, 0.10}  /* dent (r stays >= 0.8) */
+    };
+    double r = 1.0;
+    int j;
+    for (j = 0; j < 4; j++) {
+        double n = sqrt(L[j][0] * L[j][0] + L[j][1] * L[j][1] + L[j][2] * L[j][2]);
+        double d = (L[j][0] * u[0] + L[j][1] * u[1] + L[j][2] * u[2]) / n;
+        r += L[j][3] * exp((d - 1.0) / L[j][4]);
+    }
+    out[0] = r * u[0]; out[1] = r * u[1]; out[2] = r * u[2];
 }
 
 static double synth__torus_r(const synth__cfg *c, double u) { return c->tor_r0 * (1.0 + SYNTH__TORUS_BETA * cos(3.0 * u)); }
@@ -540,12 +658,13 @@ static void synth__fit_size(synth__cfg *c)
                     synth__bbox_add(lo, hi, p);
                 }
             }
-    } else { /* bean */
+    } else { /* bean, lobed */
         for (i = 0; i <= 180; i++) {
             double th = SYNTH__PI * i / 180.0, ct = cos(th), st = sin(th);
             for (j = 0; j < 360; j++) {
                 d[0] = ct; d[1] = st * cs[j]; d[2] = st * sn[j];
-                synth__bean_eval(d, p);
+                if (c->kind == SYNTH_LOBED) synth__lobed_eval(d, p);
+                else synth__bean_eval(d, p);
                 synth__bbox_add(lo, hi, p);
             }
         }
@@ -573,6 +692,14 @@ static void synth__mode_eval(const synth__cfg *c, int k, const double x[3], doub
         u[0] = g * c->n0[0]; u[1] = g * c->n0[1]; u[2] = g * c->n0[2];
         break;
     }
+    case SYNTH_MODE_LOCAL_A:
+    case SYNTH_MODE_LOCAL_B: {
+        const double *pl = c->pl[k - SYNTH_MODE_LOCAL_A], *nl = c->nl[k - SYNTH_MODE_LOCAL_A];
+        double r2 = synth__sq(x[0] - pl[0]) + synth__sq(x[1] - pl[1]) + synth__sq(x[2] - pl[2]);
+        double g = exp(-0.5 * r2 / (c->wl * c->wl));
+        u[0] = g * nl[0]; u[1] = g * nl[1]; u[2] = g * nl[2];
+        break;
+    }
     default: break;
     }
 }
@@ -583,19 +710,114 @@ static void synth__normalize3(double v[3])
     if (n > 0) { v[0] /= n; v[1] /= n; v[2] /= n; }
 }
 
+/* Base-surface point from a unit direction u (the sphere-parameterised kinds; a bone cap with
+   cap = +-1 and sign(u_z) = cap) and its outward normal by central differences: each of these
+   maps keeps the orientation, so the image of the right-handed frame (t1, t2, u) gives an
+   outward tangent cross product. */
+static void synth__param_point(const synth__cfg *c, int cap, const double u[3], double out[3])
+{
+    double q[3];
+    if (c->kind == SYNTH_ELLIPSOID) {
+        out[0] = c->e[0] * u[0]; out[1] = c->e[1] * u[1]; out[2] = c->e[2] * u[2];
+        return;
+    }
+    if (c->kind == SYNTH_BONE) synth__bone_eval((double)cap, u, q);
+    else if (c->kind == SYNTH_LOBED) synth__lobed_eval(u, q);
+    else synth__bean_eval(u, q);
+    synth__fit_apply(c, q, out);
+}
+
+static void synth__site(const synth__cfg *c, int cap, const double dir[3], double p[3], double n[3])
+{
+    const double h = 1e-4;
+    double u[3], t1[3], t2[3], xp[2][3], xm[2][3], d1[3], d2[3];
+    int i, j, ax = 0;
+    for (i = 0; i < 3; i++) u[i] = dir[i];
+    synth__normalize3(u);
+    for (i = 1; i < 3; i++) if (fabs(u[i]) < fabs(u[ax])) ax = i;
+    /* t1 = u x e_ax, t2 = u x t1: t1 x t2 = u */
+    t1[0] = ax == 0 ? 0 : (ax == 1 ? -u[2] : u[1]);
+    t1[1] = ax == 1 ? 0 : (ax == 0 ? u[2] : -u[0]);
+    t1[2] = ax == 2 ? 0 : (ax == 0 ? -u[1] : u[0]);
+    synth__normalize3(t1);
+    t2[0] = u[1] * t1[2] - u[2] * t1[1];
+    t2[1] = u[2] * t1[0] - u[0] * t1[2];
+    t2[2] = u[0] * t1[1] - u[1] * t1[0];
+    synth__param_point(c, cap, u, p);
+    for (j = 0; j < 2; j++) {
+        const double *t = j ? t2 : t1;
+        double v[3], w[3];
+        for (i = 0; i < 3; i++) { v[i] = u[i] + h * t[i]; w[i] = u[i] - h * t[i]; }
+        synth__normalize3(v); synth__normalize3(w);
+        synth__param_point(c, cap, v, xp[j]);
+        synth__param_point(c, cap, w, xm[j]);
+    }
+    for (i = 0; i < 3; i++) { d1[i] = xp[0][i] - xm[0][i]; d2[i] = xp[1][i] - xm[1][i]; }
+    n[0] = d1[1] * d2[2] - d1[2] * d2[1];
+    n[1] = d1[2] * d2[0] - d1[0] * d2[2];
+    n[2] = d1[0] * d2[1] - d1[1] * d2[0];
+    synth__normalize3(n);
+}
+
+/* Row-major 3x3 rotation from a unit quaternion (w, x, y, z). */
+static void synth__quat_rot(double w, double x, double y, double z, double R[9])
+{
+    R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - w * z);     R[2] = 2 * (x * z + w * y);
+    R[3] = 2 * (x * y + w * z);     R[4] = 1 - 2 * (x * x + z * z); R[5] = 2 * (y * z - w * x);
+    R[6] = 2 * (x * z - w * y);     R[7] = 2 * (y * z + w * x);     R[8] = 1 - 2 * (x * x + y * y);
+}
+
+/* Population orientation Q: explicit (validated), or uniform on SO(3) from the seed alone
+   (Shoemake 1992: uniform unit quaternion from three uniforms), or none. */
+static synth_result synth__orientation(const synth_population_params *p, synth__cfg *c)
+{
+    int any = 0, i, j, k;
+    for (k = 0; k < 9; k++) {
+        if (!synth__finite((double)p->orientation[k])) return SYNTH_ERR_NONFINITE;
+        if (p->orientation[k] != 0) any = 1;
+    }
+    c->has_q = 0;
+    for (k = 0; k < 9; k++) c->q[k] = (k % 4 == 0) ? 1.0 : 0.0;
+    if (any) {
+        double det;
+        if (p->flags & SYNTH_RANDOM_ORIENTATION) return SYNTH_ERR_ARG;
+        for (k = 0; k < 9; k++) c->q[k] = (double)p->orientation[k];
+        for (i = 0; i < 3; i++)
+            for (j = 0; j < 3; j++) {
+                double d = c->q[3 * i] * c->q[3 * j] + c->q[3 * i + 1] * c->q[3 * j + 1] + c->q[3 * i + 2] * c->q[3 * j + 2];
+                if (fabs(d - (i == j ? 1.0 : 0.0)) > 1e-5) return SYNTH_ERR_ARG;
+            }
+        det = c->q[0] * (c->q[4] * c->q[8] - c->q[5] * c->q[7]) - c->q[1] * (c->q[3] * c->q[8] - c->q[5] * c->q[6]) +
+              c->q[2] * (c->q[3] * c->q[7] - c->q[4] * c->q[6]);
+        if (!(det > 0)) return SYNTH_ERR_ARG;
+        c->has_q = 1;
+    } else if (p->flags & SYNTH_RANDOM_ORIENTATION) {
+        uint64_t so = c->seed ^ 0x8CB92BA72F3D8DD7ull;
+        double u1, u2, u3, a, b;
+        (void)synth__next(&so);
+        u1 = synth__uniform(&so); u2 = synth__uniform(&so); u3 = synth__uniform(&so);
+        a = sqrt(1.0 - u1); b = sqrt(u1);
+        synth__quat_rot(a * sin(2.0 * SYNTH__PI * u2), a * cos(2.0 * SYNTH__PI * u2), b * sin(2.0 * SYNTH__PI * u3),
+                        b * cos(2.0 * SYNTH__PI * u3), c->q);
+        c->has_q = 1;
+    }
+    return SYNTH_OK;
+}
+
 /* Defaults, validation, resolution, size fit, mode constants. */
 /* geom = 0: counts and validation only (skips the size fit and the bump site). */
 static synth_result synth__resolve(const synth_population_params *p, synth__cfg *c, int geom)
 {
     static const double defsize[SYNTH_KIND_COUNT][3] = {
-        {50, 34, 200}, {60, 30, 30}, {60, 40, 30}, {80, 80, 20}};
+        {50, 34, 200}, {60, 30, 30}, {60, 40, 30}, {80, 80, 20}, {90, 70, 50}};
     size_t target;
     double rho = 1.1, mscale, budget;
     int i, k;
     if (!p || !c) return SYNTH_ERR_ARG;
     memset(c, 0, sizeof *c);
     if (p->kind < 0 || p->kind >= SYNTH_KIND_COUNT) return SYNTH_ERR_ARG;
-    if (p->flags & ~(unsigned)(SYNTH_EXACT_MODES | SYNTH_EXACT_POSE | SYNTH_ALLOW_LARGE)) return SYNTH_ERR_ARG;
+    if (p->flags & ~(unsigned)(SYNTH_EXACT_MODES | SYNTH_EXACT_POSE | SYNTH_ALLOW_LARGE | SYNTH_RANDOM_ORIENTATION))
+        return SYNTH_ERR_ARG;
     c->kind = p->kind;
     c->flags = p->flags;
     c->count = p->count ? p->count : 20;
@@ -617,6 +839,14 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         p->scale_min < 0 || p->scale_max < 0)
         return SYNTH_ERR_ARG;
     c->margin = p->margin > 0 ? p->margin : 5.0;
+    if (!synth__finite(p->aniso_sd) || !synth__finite(p->local_sd) || !synth__finite(p->local_width))
+        return SYNTH_ERR_NONFINITE;
+    if (p->aniso_sd < 0 || p->aniso_sd > 0.25 || p->local_sd < 0 || p->local_width < 0) return SYNTH_ERR_ARG;
+    c->aniso_sd = p->aniso_sd;
+    {
+        synth_result r = synth__orientation(p, c);
+        if (r != SYNTH_OK) return r;
+    }
 
     if (p->flags & SYNTH_EXACT_POSE) {
         c->rot_max = p->max_rotation_deg;
@@ -635,7 +865,7 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
     /* resolution */
     target = p->target_vertices ? p->target_vertices : 2562;
     if (target < 12 || target > 50000000u) return SYNTH_ERR_ARG;
-    if (c->kind == SYNTH_BEAN || c->kind == SYNTH_ELLIPSOID) {
+    if (c->kind == SYNTH_BEAN || c->kind == SYNTH_ELLIPSOID || c->kind == SYNTH_LOBED) {
         int f = (int)floor(sqrt((double)(target - 2) / 10.0) + 0.5);
         if (f < 1) f = 1;
         c->freq = f;
@@ -671,7 +901,7 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
     }
     if (c->nv > 0xFFFFFFFEu || c->nt > 0x7FFFFFFFu) return SYNTH_ERR_OVERFLOW;
 
-    if (geom && (c->kind == SYNTH_BONE || c->kind == SYNTH_BEAN)) synth__fit_size(c);
+    if (geom && (c->kind == SYNTH_BONE || c->kind == SYNTH_BEAN || c->kind == SYNTH_LOBED)) synth__fit_size(c);
 
     /* canonical frame of the modes */
     for (i = 0; i < 3; i++) c->e[i] = 0.5 * c->size[i];
@@ -682,6 +912,8 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         c->a = (c->l + 1) % 3; c->b = (c->l + 2) % 3;
     } else { c->l = 0; c->a = 1; c->b = 2; }
     c->w = SYNTH__BUMP_W * (c->e[c->a] < c->e[c->b] ? c->e[c->a] : c->e[c->b]);
+    c->wl = p->local_width > 0 ? (double)p->local_width : SYNTH__LOCAL_W * (c->e[c->a] < c->e[c->b] ? c->e[c->a] : c->e[c->b]);
+    if (c->wl < 1e-3) return SYNTH_ERR_ARG;
 
     /* bump site p0 on the base surface and its (approximate) outward normal n0 */
     if (geom) {
@@ -704,6 +936,9 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
                 x[i] = c->e[i] * d[i];
                 c->n0[i] = d[i] / c->e[i];
             }
+        } else if (c->kind == SYNTH_LOBED) {
+            d[0] = 0.2; d[1] = 0.55; d[2] = -0.8;
+            synth__site(c, 0, d, x, c->n0);
         } else {
             double u0 = 0.7, v0 = 0.5;
             synth__torus_eval(c, u0, v0, x);
@@ -711,6 +946,28 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         }
         synth__normalize3(c->n0);
         for (i = 0; i < 3; i++) c->p0[i] = x[i];
+    }
+    /* local bump sites: two more base-surface points per kind, away from the BUMP site (the
+       bone's on the proximal head and the distal condyles; torus: (u, v) angles) */
+    if (geom) {
+        static const double site[SYNTH_KIND_COUNT][2][3] = {
+            {{-0.45, 0.35, 0.82}, {0.5, -0.55, -0.67}},
+            {{-0.75, 0.35, 0.55}, {0.5, -0.35, -0.8}},
+            {{-0.6, -0.5, 0.62}, {0.7, 0.25, -0.67}},
+            {{2.7, -0.9, 0}, {4.5, 2.3, 0}},
+            {{-0.6, -0.5, -0.62}, {0.3, -0.25, 0.92}}};
+        int j;
+        for (j = 0; j < 2; j++) {
+            const double *sd = site[c->kind][j];
+            if (c->kind == SYNTH_TORUS) {
+                synth__torus_eval(c, sd[0], sd[1], c->pl[j]);
+                c->nl[j][0] = cos(sd[1]) * cos(sd[0]); c->nl[j][1] = cos(sd[1]) * sin(sd[0]) / c->tor_ys;
+                c->nl[j][2] = sin(sd[1]);
+                synth__normalize3(c->nl[j]);
+            } else {
+                synth__site(c, c->kind == SYNTH_BONE ? (j ? -1 : 1) : 0, sd, c->pl[j], c->nl[j]);
+            }
+        }
     }
 
     /* Lipschitz bounds of the unit fields on the (1.1x) bounding box */
@@ -723,6 +980,13 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         c->lip[SYNTH_MODE_BEND_B] = 2.0 * rho / el;
         c->lip[SYNTH_MODE_TAPER] = rho * sqrt(2.0 / (el * el) + 1.0 / (ea * ea) + 1.0 / (eb * eb));
         c->lip[SYNTH_MODE_BUMP] = exp(-0.5) / c->w;
+        c->lip[SYNTH_MODE_LOCAL_A] = c->lip[SYNTH_MODE_LOCAL_B] = exp(-0.5) / c->wl;
+    }
+    if (p->flags & SYNTH_EXACT_MODES) {
+        if (p->mode_sd[SYNTH_MODE_LOCAL_A] < 0 || p->mode_sd[SYNTH_MODE_LOCAL_B] < 0) return SYNTH_ERR_ARG;
+        if (p->mode_sd[SYNTH_MODE_LOCAL_A] > 0 || p->mode_sd[SYNTH_MODE_LOCAL_B] > 0) c->n_modes = SYNTH_N_MODES_ALL;
+    } else if (p->local_sd > 0) {
+        c->n_modes = SYNTH_N_MODES_ALL;
     }
     mscale = p->mode_scale > 0 ? p->mode_scale : 1.0;
     budget = 0.0;
@@ -730,6 +994,8 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         if (p->flags & SYNTH_EXACT_MODES) {
             if (p->mode_sd[k] < 0) return SYNTH_ERR_ARG;
             c->sd[k] = p->mode_sd[k];
+        } else if (k >= SYNTH_N_MODES) {
+            c->sd[k] = p->local_sd;
         } else {
             c->sd[k] = mscale * 0.05 / c->lip[k];
         }
@@ -819,7 +1085,8 @@ static void synth__sphere_point(const synth__cfg *c, const double u[3], double o
         out[0] = c->e[0] * u[0]; out[1] = c->e[1] * u[1]; out[2] = c->e[2] * u[2];
     } else {
         double q[3];
-        synth__bean_eval(u, q);
+        if (c->kind == SYNTH_LOBED) synth__lobed_eval(u, q);
+        else synth__bean_eval(u, q);
         synth__fit_apply(c, q, out);
     }
 }
@@ -986,35 +1253,52 @@ SYNTH_DEF synth_result synth_base_mesh(const synth_population_params *p, synth_r
 /* ---------------------------------------------------------------- subjects */
 static void synth__draw(const synth__cfg *c, size_t index, synth_truth *tr)
 {
-    uint64_t st = c->seed, sp;
-    double ax[3], z, ph, ang, s, co, si, oc, cf[SYNTH_N_MODES];
+    uint64_t st = c->seed, sp, sa, sl;
+    double ax[3], z, ph, ang, s, co, si, oc, cf[SYNTH_MAX_MODES], R[9];
     size_t k;
     int i, round;
     st = synth__next(&st) ^ ((uint64_t)index * 0xD1B54A32D192ED03ull + 0x2545F4914F6CDD1Dull);
     (void)synth__next(&st);
     sp = st ^ 0xA0761D6478BD642Full; /* pose stream: independent of the coefficient rejections */
     (void)synth__next(&sp);
+    sa = st ^ 0x5851F42D4C957F2Dull; /* anisotropy stream (0.3.0) */
+    (void)synth__next(&sa);
+    sl = st ^ 0x14057B7EF767814Full; /* local-mode coefficients (0.3.0) */
+    (void)synth__next(&sl);
     memset(tr, 0, sizeof *tr);
     tr->n_modes = c->n_modes;
     /* c ~ N(0,1), each |c_k| <= 3, jointly inside the no-fold region
-       sum_k |c_k| sd_k Lip_k <= 0.95 (rejection; never rejects at the default amplitudes) */
+       sum_k |c_k| sd_k Lip_k <= 0.95 (rejection; never rejects at the default amplitudes).
+       The local modes draw from their own stream, so with them off nothing changes. */
     for (round = 0; round < 1000; round++) {
         double fold = 0.0;
-        for (k = 0; k < SYNTH_N_MODES; k++) {
-            double v = synth__normal(&st);
+        for (k = 0; k < c->n_modes; k++) {
+            uint64_t *rs = k < SYNTH_N_MODES ? &st : &sl;
+            double v = synth__normal(rs);
             int tries = 0;
-            while (fabs(v) > 3.0 && tries++ < 64) v = synth__normal(&st);
+            while (fabs(v) > 3.0 && tries++ < 64) v = synth__normal(rs);
             if (fabs(v) > 3.0) v = v > 0 ? 3.0 : -3.0;
             cf[k] = v;
             fold += fabs(v) * c->sd[k] * c->lip[k];
         }
         if ((c->flags & SYNTH_ALLOW_LARGE) || fold <= 0.95) break;
         if (round == 999) /* practically unreachable: pull onto the boundary */
-            for (k = 0; k < SYNTH_N_MODES; k++) cf[k] *= 0.95 / fold;
+            for (k = 0; k < c->n_modes; k++) cf[k] *= 0.95 / fold;
     }
-    for (k = 0; k < SYNTH_N_MODES; k++) {
+    for (k = 0; k < c->n_modes; k++) {
         tr->coeff[k] = (synth_real)cf[k];
         tr->mode_sd[k] = (synth_real)c->sd[k];
+    }
+    /* per-axis size factors 1 + a_k, a_k ~ N(0, aniso_sd) truncated at 3 sd */
+    for (i = 0; i < 3; i++) {
+        double v = 0.0;
+        if (c->aniso_sd > 0) {
+            int tries = 0;
+            v = synth__normal(&sa);
+            while (fabs(v) > 3.0 && tries++ < 64) v = synth__normal(&sa);
+            if (fabs(v) > 3.0) v = v > 0 ? 3.0 : -3.0;
+        }
+        tr->aniso[i] = (synth_real)(1.0 + c->aniso_sd * v);
     }
     z = 2.0 * synth__uniform(&sp) - 1.0;
     ph = 2.0 * SYNTH__PI * synth__uniform(&sp);
@@ -1027,15 +1311,25 @@ static void synth__draw(const synth__cfg *c, size_t index, synth_truth *tr)
     ang *= SYNTH__PI / 180.0;
     co = cos(ang); si = sin(ang); oc = 1.0 - co;
     /* Rodrigues */
-    tr->rotation[0] = (synth_real)(co + ax[0] * ax[0] * oc);
-    tr->rotation[1] = (synth_real)(ax[0] * ax[1] * oc - ax[2] * si);
-    tr->rotation[2] = (synth_real)(ax[0] * ax[2] * oc + ax[1] * si);
-    tr->rotation[3] = (synth_real)(ax[1] * ax[0] * oc + ax[2] * si);
-    tr->rotation[4] = (synth_real)(co + ax[1] * ax[1] * oc);
-    tr->rotation[5] = (synth_real)(ax[1] * ax[2] * oc - ax[0] * si);
-    tr->rotation[6] = (synth_real)(ax[2] * ax[0] * oc - ax[1] * si);
-    tr->rotation[7] = (synth_real)(ax[2] * ax[1] * oc + ax[0] * si);
-    tr->rotation[8] = (synth_real)(co + ax[2] * ax[2] * oc);
+    R[0] = co + ax[0] * ax[0] * oc;
+    R[1] = ax[0] * ax[1] * oc - ax[2] * si;
+    R[2] = ax[0] * ax[2] * oc + ax[1] * si;
+    R[3] = ax[1] * ax[0] * oc + ax[2] * si;
+    R[4] = co + ax[1] * ax[1] * oc;
+    R[5] = ax[1] * ax[2] * oc - ax[0] * si;
+    R[6] = ax[2] * ax[0] * oc - ax[1] * si;
+    R[7] = ax[2] * ax[1] * oc + ax[0] * si;
+    R[8] = co + ax[2] * ax[2] * oc;
+    for (i = 0; i < 9; i++) tr->population_rotation[i] = (synth_real)c->q[i];
+    if (c->has_q) { /* Q R_i: the subject's turn happens in the population's frame */
+        double QR[9];
+        int r, cc;
+        for (r = 0; r < 3; r++)
+            for (cc = 0; cc < 3; cc++)
+                QR[3 * r + cc] = c->q[3 * r] * R[cc] + c->q[3 * r + 1] * R[3 + cc] + c->q[3 * r + 2] * R[6 + cc];
+        for (i = 0; i < 9; i++) R[i] = QR[i];
+    }
+    for (i = 0; i < 9; i++) tr->rotation[i] = (synth_real)R[i];
 }
 
 static void synth__subject(const synth__cfg *cp, size_t index, synth_real *verts, uint32_t *tris,
@@ -1057,6 +1351,8 @@ static void synth__subject(const synth__cfg *cp, size_t index, synth_real *verts
             synth__mode_eval(&c, k, x, u);
             for (i = 0; i < 3; i++) y[i] += a * u[i];
         }
+        if (c.aniso_sd > 0)
+            for (i = 0; i < 3; i++) y[i] *= (double)tr.aniso[i];
         for (i = 0; i < 3; i++) {
             double w = (double)tr.rotation[3 * i] * y[0] + (double)tr.rotation[3 * i + 1] * y[1] +
                        (double)tr.rotation[3 * i + 2] * y[2];
@@ -1074,6 +1370,48 @@ SYNTH_DEF synth_result synth_subject_mesh(const synth_population_params *p, size
     if (r != SYNTH_OK) return r;
     if (index >= c.count || !verts) return SYNTH_ERR_ARG;
     synth__subject(&c, index, verts, tris, truth);
+    return SYNTH_OK;
+}
+
+/* ---------------------------------------------------------------- the ground-truth suite */
+SYNTH_DEF const char *synth_suite_name(int family)
+{
+    static const char *names[] = {"bone", "bean", "ellipsoid", "lobed", "gentle"};
+    return (family >= 0 && family < SYNTH_SUITE_COUNT) ? names[family] : "unknown";
+}
+
+SYNTH_DEF uint64_t synth_suite_seed(int split, size_t i)
+{
+    if (split == SYNTH_SPLIT_TUNE) return 2u * (uint64_t)i + 1u;
+    if (split == SYNTH_SPLIT_REPORT) return 2u * (uint64_t)i + 2u;
+    return 0;
+}
+
+SYNTH_DEF synth_result synth_suite_population(int family, uint64_t seed, synth_population_params *p)
+{
+    static const int kinds[4] = {SYNTH_BONE, SYNTH_BEAN, SYNTH_ELLIPSOID, SYNTH_LOBED};
+    synth__cfg c;
+    synth_result r;
+    if (!p || family < 0 || family >= SYNTH_SUITE_COUNT) return SYNTH_ERR_ARG;
+    memset(p, 0, sizeof *p);
+    p->count = 8;
+    p->target_vertices = 40000;
+    if (family == SYNTH_SUITE_GENTLE) { /* bench_correspondence's bean population before 0.3.0 */
+        p->kind = SYNTH_BEAN;
+        p->seed = 2019;
+        p->mode_scale = 2;
+        return SYNTH_OK;
+    }
+    p->kind = kinds[family];
+    p->seed = 1000u * (uint64_t)(family + 1) + seed; /* families do not share pose draws */
+    p->aniso_sd = (synth_real)0.12;
+    p->max_rotation_deg = 20;
+    p->flags = SYNTH_RANDOM_ORIENTATION;
+    /* the two local bumps take 0.14 each of the no-fold budget (sd Lip; the global modes at
+       mode_scale 1 take 0.30, total 0.58 <= 0.6): sd = 0.14 w / exp(-1/2), floored to 0.01 mm */
+    r = synth__resolve(p, &c, 0);
+    if (r != SYNTH_OK) return r;
+    p->local_sd = (synth_real)(floor(100.0 * 0.14 * c.wl / exp(-0.5)) / 100.0);
     return SYNTH_OK;
 }
 
@@ -1504,6 +1842,91 @@ SYNTH_DEF synth_result synth_locate(const synth_surface *s, const synth_real p[3
     return SYNTH_OK;
 }
 
+/* Self-intersections: segment-triangle crossings by signed volumes. Two non-coplanar triangles
+   meet iff an edge of one crosses the other (the ends of their common segment lie on edges). */
+static double synth__orient3(const double a[3], const double b[3], const double c[3], const double d[3])
+{
+    double u[3], v[3], w[3];
+    int i;
+    for (i = 0; i < 3; i++) { u[i] = b[i] - a[i]; v[i] = c[i] - a[i]; w[i] = d[i] - a[i]; }
+    return u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) + u[2] * (v[0] * w[1] - v[1] * w[0]);
+}
+static int synth__seg_tri(const double p[3], const double q[3], const double a[3], const double b[3], const double c[3])
+{
+    double s1 = synth__orient3(a, b, c, p), s2 = synth__orient3(a, b, c, q), o1, o2, o3;
+    if (!((s1 > 0 && s2 < 0) || (s1 < 0 && s2 > 0))) return 0;
+    o1 = synth__orient3(p, q, a, b);
+    o2 = synth__orient3(p, q, b, c);
+    o3 = synth__orient3(p, q, c, a);
+    return (o1 > 0 && o2 > 0 && o3 > 0) || (o1 < 0 && o2 < 0 && o3 < 0);
+}
+
+SYNTH_DEF synth_result synth_surface_self_intersections(const synth_surface *s, size_t *pairs)
+{
+    size_t t, count = 0;
+    if (!s || !s->nodes || !pairs) return SYNTH_ERR_ARG;
+    *pairs = 0;
+    for (t = 0; t < s->mesh.nt; t++) {
+        const uint32_t *ta = s->mesh.tris + 3 * t;
+        double P[3][3], lo[3], hi[3];
+        size_t stack[128];
+        int sp = 0, i, k;
+        synth__tri_pts(&s->mesh, (uint32_t)t, P[0], P[1], P[2]);
+        for (k = 0; k < 3; k++) {
+            lo[k] = P[0][k]; hi[k] = P[0][k];
+            for (i = 1; i < 3; i++) {
+                if (P[i][k] < lo[k]) lo[k] = P[i][k];
+                if (P[i][k] > hi[k]) hi[k] = P[i][k];
+            }
+        }
+        stack[sp++] = 0;
+        while (sp > 0) {
+            const struct synth__node *n = s->nodes + stack[--sp];
+            int out = 0;
+            for (k = 0; k < 3; k++)
+                if ((double)n->lo[k] > hi[k] || (double)n->hi[k] < lo[k]) out = 1;
+            if (out) continue;
+            if (n->count == 0) {
+                if (sp + 2 > 128) continue; /* cannot happen: depth <= 33 */
+                stack[sp++] = n->first;
+                stack[sp++] = n->first + 1;
+                continue;
+            }
+            for (i = 0; i < (int)n->count; i++) {
+                uint32_t u = s->order[n->first + (uint32_t)i];
+                const uint32_t *tb = s->mesh.tris + 3 * (size_t)u;
+                double Q[3][3];
+                int shared = 0, sa = -1, sb = -1, a, b, hit = 0;
+                if (u <= t) continue;
+                for (a = 0; a < 3; a++)
+                    for (b = 0; b < 3; b++)
+                        if (ta[a] == tb[b]) { shared++; sa = a; sb = b; }
+                if (shared >= 2) continue;
+                synth__tri_pts(&s->mesh, u, Q[0], Q[1], Q[2]);
+                { /* separating planes first (Moller 1997): the usual case, cheap */
+                    double d0 = synth__orient3(P[0], P[1], P[2], Q[0]), d1 = synth__orient3(P[0], P[1], P[2], Q[1]),
+                           d2 = synth__orient3(P[0], P[1], P[2], Q[2]);
+                    if ((d0 >= 0 && d1 >= 0 && d2 >= 0) || (d0 <= 0 && d1 <= 0 && d2 <= 0)) continue;
+                    d0 = synth__orient3(Q[0], Q[1], Q[2], P[0]); d1 = synth__orient3(Q[0], Q[1], Q[2], P[1]);
+                    d2 = synth__orient3(Q[0], Q[1], Q[2], P[2]);
+                    if ((d0 >= 0 && d1 >= 0 && d2 >= 0) || (d0 <= 0 && d1 <= 0 && d2 <= 0)) continue;
+                }
+                if (shared == 1) { /* only the edges opposite the common vertex can cross */
+                    hit = synth__seg_tri(P[(sa + 1) % 3], P[(sa + 2) % 3], Q[0], Q[1], Q[2]) ||
+                          synth__seg_tri(Q[(sb + 1) % 3], Q[(sb + 2) % 3], P[0], P[1], P[2]);
+                } else {
+                    for (a = 0; a < 3 && !hit; a++)
+                        hit = synth__seg_tri(P[a], P[(a + 1) % 3], Q[0], Q[1], Q[2]) ||
+                              synth__seg_tri(Q[a], Q[(a + 1) % 3], P[0], P[1], P[2]);
+                }
+                if (hit) count++;
+            }
+        }
+    }
+    *pairs = count;
+    return SYNTH_OK;
+}
+
 SYNTH_DEF synth_result synth_eval_location(const synth_mesh *m, uint32_t tri, const synth_real bary[3],
                                            synth_real out[3])
 {
@@ -1690,6 +2113,8 @@ SYNTH_DEF void synth_surface_free(synth_surface *s)
 
 /*
    REVISION HISTORY
+     0.3.0 (2026-12-17) anisotropic size, local modes, population orientation, lobed organ,
+           self-intersection check, the ground-truth suite; 0.2.0 populations unchanged.
      0.2.0 (2026-12-12) bone: offset head and unequal condyles (no longer nearly symmetric
            about its long axis); default size 50 x 34 x 200.
      0.1.0 (2026-12-12) first release: bone, bean, ellipsoid, torus; six smooth modes;

@@ -1,5 +1,7 @@
 /* Tests for examples/synth.h: base mesh topology, exact voxelisation, determinism,
-   closest-point and correspondence helpers, parameter validation, allocation failures. */
+   closest-point and correspondence helpers, parameter validation, allocation failures;
+   0.3.0: populations of 0.2.0 unchanged (checksum), anisotropy, local modes, population
+   orientation, the lobed shape, self-intersections, the ground-truth suite. */
 #include "test_util.h"
 
 static long g_alloc_count = 0, g_alloc_fail_at = -1;
@@ -847,6 +849,12 @@ static void test_bad_params(void **state)
     }
     assert_true(strlen(synth_result_string(SYNTH_ERR_RANGE)) > 10);
     assert_string_equal(synth_kind_name(SYNTH_TORUS), "torus");
+    assert_string_equal(synth_kind_name(SYNTH_KIND_COUNT), "unknown");
+    p.flags = 1u << 4; /* the first unused flag bit */
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    p.flags = SYNTH_RANDOM_ORIENTATION;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+    p.flags = 0;
     assert_string_equal(synth_mode_name(SYNTH_MODE_BUMP), "bump");
 }
 
@@ -899,6 +907,645 @@ static void test_fuzz_numeric(void **state)
             if (it % 2) p.kind = (int)(tu_rng_next(&rng) % 5);
             r = synth_base_counts(&p, &nv, &nt);
             assert_true(r <= 0 && r >= SYNTH_ERR_RANGE);
+        }
+    }
+}
+
+
+/* ------------------------------------------------------------------ 0.3.0 */
+/* FNV-1a over everything a 0.2.0 population produces: base meshes, subjects, truths and
+   label volumes of the four old kinds in three parameter variants. The expected values were
+   computed by this same function compiled against synth.h 0.2.0 (git show c9c97eb:examples/synth.h),
+   gcc 12 -std=c99 -O2 on x86-64 glibc (the same at -O1 and under ASan/UBSan); a libm whose
+   exp/sin/cos round differently could change them. */
+static uint64_t lh_fnv(uint64_t h, const void *p, size_t n)
+{
+    const unsigned char *b = (const unsigned char *)p;
+    size_t i;
+    for (i = 0; i < n; i++) { h ^= b[i]; h *= 0x100000001b3ull; }
+    return h;
+}
+static uint64_t lh_u64(uint64_t h, uint64_t v) { return lh_fnv(h, &v, sizeof v); }
+static uint64_t legacy_hash(void)
+{
+    uint64_t h = 0xcbf29ce484222325ull;
+    int kind, v;
+    for (kind = 0; kind < 4; kind++)
+        for (v = 0; v < 3; v++) {
+            synth_population_params p;
+            size_t i, nv = 0, nt = 0;
+            memset(&p, 0, sizeof p);
+            p.kind = kind; p.seed = 777u + (uint64_t)kind; p.target_vertices = 1200; p.count = 4;
+            if (v == 1) {
+                p.mode_scale = 2; p.max_rotation_deg = 30;
+                p.spacing[0] = 0.8f; p.spacing[1] = 1.0f; p.spacing[2] = 1.25f; p.margin = 3;
+            } else if (v == 2) {
+                p.flags = SYNTH_EXACT_POSE | SYNTH_EXACT_MODES;
+                p.max_rotation_deg = 10; p.max_translation = 3; p.scale_min = 0.95f; p.scale_max = 1.05f;
+                p.mode_sd[0] = 2; p.mode_sd[1] = 1; p.mode_sd[3] = 1; p.mode_sd[5] = 1.5f;
+            }
+            if (synth_base_counts(&p, &nv, &nt) != SYNTH_OK) return 0;
+            {
+                synth_real *bv = (synth_real *)malloc(3 * nv * sizeof *bv);
+                uint32_t *bt = (uint32_t *)malloc(3 * nt * sizeof *bt);
+                if (!bv || !bt || synth_base_mesh(&p, bv, bt) != SYNTH_OK) { free(bv); free(bt); return 0; }
+                h = lh_fnv(h, bv, 3 * nv * sizeof *bv);
+                h = lh_fnv(h, bt, 3 * nt * sizeof *bt);
+                free(bv); free(bt);
+            }
+            for (i = 0; i < 3; i++) {
+                synth_subject s;
+                const synth_truth *t = &s.truth;
+                if (synth_subject_generate(&p, i, 1, &s) != SYNTH_OK) return 0;
+                h = lh_fnv(h, s.verts, 3 * s.nv * sizeof *s.verts);
+                h = lh_fnv(h, s.tris, 3 * s.nt * sizeof *s.tris);
+                h = lh_u64(h, (uint64_t)t->n_modes);
+                h = lh_fnv(h, t->coeff, sizeof t->coeff);
+                h = lh_fnv(h, t->mode_sd, sizeof t->mode_sd);
+                h = lh_fnv(h, t->rotation, sizeof t->rotation);
+                h = lh_fnv(h, &t->scale, sizeof t->scale);
+                h = lh_fnv(h, t->translation, sizeof t->translation);
+                h = lh_fnv(h, &t->rotation_angle_deg, sizeof t->rotation_angle_deg);
+                h = lh_u64(h, (uint64_t)s.dims[0]); h = lh_u64(h, (uint64_t)s.dims[1]); h = lh_u64(h, (uint64_t)s.dims[2]);
+                h = lh_fnv(h, s.origin, sizeof s.origin);
+                h = lh_fnv(h, s.spacing, sizeof s.spacing);
+                h = lh_fnv(h, s.labels, s.dims[0] * s.dims[1] * s.dims[2]);
+                synth_subject_free(&s);
+            }
+        }
+    return h;
+}
+
+static void test_legacy_checksum(void **state)
+{
+#ifdef SYNTH_USE_FLOAT
+    const uint64_t expect = 0xa19faba57b0140c6ull;
+#else
+    const uint64_t expect = 0xd7709a4ca2118617ull;
+#endif
+    (void)state;
+    assert_true(legacy_hash() == expect);
+}
+
+static double det3(const synth_real *R)
+{
+    return (double)R[0] * ((double)R[4] * R[8] - (double)R[5] * R[7]) - (double)R[1] * ((double)R[3] * R[8] - (double)R[5] * R[6]) +
+           (double)R[2] * ((double)R[3] * R[7] - (double)R[4] * R[6]);
+}
+static void assert_rotation(const synth_real *R)
+{
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) {
+            double d = (double)R[3 * i] * R[3 * j] + (double)R[3 * i + 1] * R[3 * j + 1] + (double)R[3 * i + 2] * R[3 * j + 2];
+            assert_near(d, i == j ? 1.0 : 0.0, TOL(1e-12));
+        }
+    assert_near(det3(R), 1.0, TOL(1e-12));
+}
+
+/* Suite: names, seed split, parameters, same params -> same bytes, subject alone = in sequence. */
+static void test_suite_params(void **state)
+{
+    int f;
+    (void)state;
+    assert_string_equal(synth_suite_name(SYNTH_SUITE_BONE), "bone");
+    assert_string_equal(synth_suite_name(SYNTH_SUITE_LOBED), "lobed");
+    assert_string_equal(synth_suite_name(SYNTH_SUITE_GENTLE), "gentle");
+    assert_string_equal(synth_suite_name(SYNTH_SUITE_COUNT), "unknown");
+    assert_true(synth_suite_seed(SYNTH_SPLIT_TUNE, 0) == 1 && synth_suite_seed(SYNTH_SPLIT_TUNE, 2) == 5);
+    assert_true(synth_suite_seed(SYNTH_SPLIT_REPORT, 0) == 2 && synth_suite_seed(SYNTH_SPLIT_REPORT, 2) == 6);
+    assert_true(synth_suite_seed(7, 0) == 0);
+    {
+        synth_population_params p;
+        assert_int_equal(synth_suite_population(SYNTH_SUITE_COUNT, 1, &p), SYNTH_ERR_ARG);
+        assert_int_equal(synth_suite_population(-1, 1, &p), SYNTH_ERR_ARG);
+        assert_int_equal(synth_suite_population(0, 1, NULL), SYNTH_ERR_ARG);
+    }
+    for (f = 0; f < SYNTH_SUITE_COUNT; f++) {
+        synth_population_params p, q;
+        size_t nv = 0, nt = 0;
+        assert_int_equal(synth_suite_population(f, 2, &p), SYNTH_OK);
+        assert_int_equal(synth_suite_population(f, 4, &q), SYNTH_OK);
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+        assert_true(p.count == 8 && nv >= 20000 && nv <= 45000);
+        assert_true(p.spacing[0] == 0 && p.spacing[1] == 0 && p.spacing[2] == 0); /* 1 mm */
+        if (f == SYNTH_SUITE_GENTLE) {
+            /* bench_correspondence's bean population of 0.2.0 */
+            assert_int_equal(p.kind, SYNTH_BEAN);
+            assert_true(p.seed == 2019 && q.seed == 2019);
+            assert_true(p.mode_scale == 2 && p.aniso_sd == 0 && p.local_sd == 0 && p.flags == 0);
+            assert_true(p.target_vertices == 40000 && p.max_rotation_deg == 0);
+        } else {
+            assert_true(p.seed != q.seed);
+            assert_true(p.aniso_sd > 0.099 && p.aniso_sd < 0.151);
+            assert_true(p.local_sd >= 2.0 && p.local_sd <= 5.0);
+            assert_true(p.max_rotation_deg == 20);
+            assert_true(p.flags == SYNTH_RANDOM_ORIENTATION);
+        }
+    }
+    {
+        synth_population_params a, b;
+        assert_int_equal(synth_suite_population(SYNTH_SUITE_BONE, 1, &a), SYNTH_OK);
+        assert_int_equal(synth_suite_population(SYNTH_SUITE_BEAN, 1, &b), SYNTH_OK);
+        assert_true(a.seed != b.seed); /* families do not share pose draws */
+    }
+}
+
+static void test_suite_determinism(void **state)
+{
+    int f;
+    (void)state;
+    for (f = 0; f < SYNTH_SUITE_COUNT; f++) {
+        synth_population_params p;
+        synth_subject a, b, c;
+        size_t total;
+        assert_int_equal(synth_suite_population(f, 3, &p), SYNTH_OK);
+        p.target_vertices = 5000;
+        assert_int_equal(synth_subject_generate(&p, 5, 1, &a), SYNTH_OK);
+        assert_int_equal(synth_subject_generate(&p, 5, 1, &b), SYNTH_OK);
+        assert_memory_equal(a.verts, b.verts, 3 * a.nv * sizeof(synth_real));
+        assert_memory_equal(&a.truth, &b.truth, sizeof a.truth);
+        assert_memory_equal(a.dims, b.dims, sizeof a.dims);
+        total = a.dims[0] * a.dims[1] * a.dims[2];
+        assert_memory_equal(a.labels, b.labels, total);
+        /* another seed of the same family differs */
+        assert_int_equal(synth_suite_population(f, 4, &p), SYNTH_OK);
+        p.target_vertices = 5000;
+        assert_int_equal(synth_subject_generate(&p, 5, 0, &c), SYNTH_OK);
+        if (f != SYNTH_SUITE_GENTLE) assert_memory_not_equal(a.verts, c.verts, 3 * a.nv * sizeof(synth_real));
+        else assert_memory_equal(a.verts, c.verts, 3 * a.nv * sizeof(synth_real));
+        synth_subject_free(&a);
+        synth_subject_free(&b);
+        synth_subject_free(&c);
+    }
+}
+
+/* Per-axis factors: about the requested sd (N(0, sd) truncated at 3 sd: sd x 0.9866), mean 1,
+   within 3 sd, the three axes independent; switching them on changes neither the pose nor
+   the coefficients; the subject is s R diag(aniso) deformed + t. */
+static void test_anisotropy(void **state)
+{
+    synth_population_params p = make_params(SYNTH_ELLIPSOID, 12), q;
+    const double sd = 0.12, tsd = sd * 0.98658; /* sqrt(1 - 6 phi(3) / (2 Phi(3) - 1)) */
+    double m[3] = {0, 0, 0}, m2[3] = {0, 0, 0}, c01 = 0, mx = 0;
+    size_t i, n = 3000, nv = 0, nt = 0;
+    int k;
+    synth_real v[3 * 12], w[3 * 12];
+    (void)state;
+    p.count = n;
+    p.aniso_sd = (synth_real)sd;
+    q = p;
+    q.aniso_sd = 0;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+    assert_int_equal(nv, 12);
+    for (i = 0; i < n; i++) {
+        synth_truth ta, tb;
+        assert_int_equal(synth_subject_mesh(&p, i, v, NULL, &ta), SYNTH_OK);
+        assert_int_equal(synth_subject_mesh(&q, i, w, NULL, &tb), SYNTH_OK);
+        assert_memory_equal(ta.coeff, tb.coeff, sizeof ta.coeff);
+        assert_memory_equal(ta.rotation, tb.rotation, sizeof ta.rotation);
+        assert_memory_equal(ta.translation, tb.translation, sizeof ta.translation);
+        assert_true(ta.scale == tb.scale && ta.n_modes == tb.n_modes);
+        for (k = 0; k < 3; k++) {
+            double a = (double)ta.aniso[k] - 1.0;
+            assert_true(tb.aniso[k] == 1);
+            m[k] += a; m2[k] += a * a;
+            if (fabs(a) > mx) mx = fabs(a);
+        }
+        c01 += ((double)ta.aniso[0] - 1.0) * ((double)ta.aniso[1] - 1.0);
+        if (i < 20) {
+            /* world -> canonical by the similarity only, then / aniso = the isotropic subject */
+            synth_real cv[3 * 12], cw[3 * 12];
+            size_t j;
+            assert_int_equal(synth_pose_apply(&ta, v, nv, cv, 1), SYNTH_OK);
+            assert_int_equal(synth_pose_apply(&tb, w, nv, cw, 1), SYNTH_OK);
+            for (j = 0; j < 3 * nv; j++) assert_near(cv[j] / ta.aniso[j % 3], cw[j], TOL(1e-9));
+        }
+    }
+    for (k = 0; k < 3; k++) {
+        double mean = m[k] / (double)n, s = sqrt(m2[k] / (double)n - mean * mean);
+        assert_near(mean, 0.0, 0.008);    /* sd of the mean 0.0022 */
+        assert_near(s, tsd, 0.006);       /* sd of the sd 0.0016 */
+    }
+    assert_true(mx <= 3 * sd + 1e-6);
+    assert_true(mx > 2.5 * sd);           /* the tails are reached */
+    assert_near(c01 / (double)n, 0.0, 0.0015); /* independent axes: |corr| < 0.1 */
+    /* range */
+    p.aniso_sd = 0.3f;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    p.aniso_sd = -0.1f;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    p.aniso_sd = (synth_real)NAN;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_NONFINITE);
+}
+
+/* Local modes: off by default (n_modes 6), on with local_sd (n_modes 8, the first six
+   coefficients and the pose unchanged); the displacement is the two bumps' amplitudes at
+   their sites; they count in the no-fold budget. */
+static void test_local_modes(void **state)
+{
+    synth_population_params p = make_params(SYNTH_BEAN, 2562), q;
+    size_t i, nv = 0, nt = 0;
+    synth_real *v, *w;
+    double peak_max = 0;
+    (void)state;
+    p.count = 20;
+    q = p;
+    p.local_sd = 2.4f;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+    v = (synth_real *)malloc(3 * nv * sizeof *v);
+    w = (synth_real *)malloc(3 * nv * sizeof *w);
+    for (i = 0; i < p.count; i++) {
+        synth_truth ta, tb;
+        double a6, a7, dmax = 0;
+        size_t j;
+        assert_int_equal(synth_subject_mesh(&p, i, v, NULL, &ta), SYNTH_OK);
+        assert_int_equal(synth_subject_mesh(&q, i, w, NULL, &tb), SYNTH_OK);
+        assert_int_equal(ta.n_modes, SYNTH_N_MODES_ALL);
+        assert_int_equal(tb.n_modes, SYNTH_N_MODES);
+        assert_true(tb.coeff[6] == 0 && tb.coeff[7] == 0 && tb.mode_sd[6] == 0);
+        assert_true(ta.mode_sd[SYNTH_MODE_LOCAL_A] == p.local_sd && ta.mode_sd[SYNTH_MODE_LOCAL_B] == p.local_sd);
+        assert_memory_equal(ta.coeff, tb.coeff, SYNTH_N_MODES * sizeof ta.coeff[0]);
+        assert_memory_equal(ta.rotation, tb.rotation, sizeof ta.rotation);
+        assert_true(ta.coeff[6] != 0 && ta.coeff[7] != 0 && fabs(ta.coeff[6]) <= 3 && fabs(ta.coeff[7]) <= 3);
+        /* in the canonical frame the difference is sum_k c_k sd_k g_k(x) n_k: at most
+           |c6| sd + |c7| sd, at least the larger bump's peak near its site (vertex spacing) */
+        assert_int_equal(synth_pose_apply(&ta, v, nv, v, 1), SYNTH_OK);
+        assert_int_equal(synth_pose_apply(&tb, w, nv, w, 1), SYNTH_OK);
+        for (j = 0; j < nv; j++) {
+            double d = sqrt(((double)v[3 * j] - w[3 * j]) * ((double)v[3 * j] - w[3 * j]) +
+                            ((double)v[3 * j + 1] - w[3 * j + 1]) * ((double)v[3 * j + 1] - w[3 * j + 1]) +
+                            ((double)v[3 * j + 2] - w[3 * j + 2]) * ((double)v[3 * j + 2] - w[3 * j + 2]));
+            if (d > dmax) dmax = d;
+        }
+        a6 = fabs((double)ta.coeff[6]) * 2.4; a7 = fabs((double)ta.coeff[7]) * 2.4;
+        assert_true(dmax <= a6 + a7 + TOL(1e-9));
+        assert_true(dmax >= 0.97 * (a6 > a7 ? a6 : a7));
+        if (dmax > peak_max) peak_max = dmax;
+    }
+    assert_true(peak_max > 4.0); /* several mm */
+    free(v);
+    free(w);
+    /* exact sds: one local mode only */
+    p.local_sd = 0;
+    p.flags = SYNTH_EXACT_MODES;
+    p.mode_sd[SYNTH_MODE_LOCAL_B] = 1.5f;
+    {
+        synth_subject s;
+        assert_int_equal(synth_subject_generate(&p, 2, 0, &s), SYNTH_OK);
+        assert_int_equal(s.truth.n_modes, SYNTH_N_MODES_ALL);
+        assert_true(s.truth.mode_sd[SYNTH_MODE_LOCAL_A] == 0 && s.truth.mode_sd[SYNTH_MODE_LOCAL_B] == 1.5f);
+        synth_subject_free(&s);
+    }
+    p.mode_sd[SYNTH_MODE_LOCAL_A] = -1;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    /* the budget: too large local modes could fold */
+    p.flags = 0;
+    p.mode_sd[SYNTH_MODE_LOCAL_A] = p.mode_sd[SYNTH_MODE_LOCAL_B] = 0;
+    p.local_sd = 6;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_RANGE);
+    p.local_width = 30; /* wider bumps, gentler slopes */
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+    p.local_width = -1;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    p.local_width = 0;
+    p.local_sd = -1;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+    p.local_sd = (synth_real)INFINITY;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_NONFINITE);
+    assert_string_equal(synth_mode_name(SYNTH_MODE_LOCAL_B), "local_b");
+    assert_string_equal(synth_mode_name(SYNTH_N_MODES_ALL), "unknown");
+}
+
+static void mat_mul(const synth_real *A, const synth_real *B, double *C)
+{
+    int r, c;
+    for (r = 0; r < 3; r++)
+        for (c = 0; c < 3; c++)
+            C[3 * r + c] = (double)A[3 * r] * B[c] + (double)A[3 * r + 1] * B[3 + c] + (double)A[3 * r + 2] * B[6 + c];
+}
+
+/* Population orientation: one proper rotation Q for all subjects of a seed, composed as
+   Q R_i; a population with Q is, subject by subject, the rigid image of the population
+   without it; Q is uniform on SO(3) over seeds (Haar: E tr Q = 0, E (tr Q)^2 = 1); an
+   explicit Q is taken verbatim and checked. */
+static void test_population_rotation(void **state)
+{
+    synth_population_params p, q;
+    synth_subject s[8], z;
+    size_t i, n = 2000, j;
+    double tr1 = 0, tr2 = 0;
+    (void)state;
+    assert_int_equal(synth_suite_population(SYNTH_SUITE_BEAN, 1, &p), SYNTH_OK);
+    p.target_vertices = 642;
+    q = p;
+    q.flags &= ~(unsigned)SYNTH_RANDOM_ORIENTATION;
+    for (i = 0; i < 8; i++) {
+        double QR[9];
+        assert_int_equal(synth_subject_generate(&p, i, 0, &s[i]), SYNTH_OK);
+        assert_int_equal(synth_subject_generate(&q, i, 0, &z), SYNTH_OK);
+        assert_rotation(s[i].truth.population_rotation);
+        assert_rotation(s[i].truth.rotation);
+        if (i) assert_memory_equal(s[i].truth.population_rotation, s[0].truth.population_rotation, 9 * sizeof(synth_real));
+        /* without the flag: identity Q, the same R_i, angle within 20 degrees */
+        assert_true(z.truth.population_rotation[0] == 1 && z.truth.population_rotation[1] == 0 && z.truth.population_rotation[4] == 1);
+        assert_true(s[i].truth.rotation_angle_deg == z.truth.rotation_angle_deg && z.truth.rotation_angle_deg <= 20);
+        mat_mul(s[i].truth.population_rotation, z.truth.rotation, QR);
+        for (j = 0; j < 9; j++) assert_near(s[i].truth.rotation[j], QR[j], TOL(1e-12));
+        assert_memory_equal(s[i].truth.coeff, z.truth.coeff, sizeof z.truth.coeff);
+        assert_memory_equal(s[i].truth.aniso, z.truth.aniso, sizeof z.truth.aniso);
+        /* rigid image: world_Q = Q (world - t) + t */
+        for (j = 0; j < s[i].nv; j++) {
+            const synth_real *Q = s[i].truth.population_rotation, *t = z.truth.translation, *x = z.verts + 3 * j;
+            int r;
+            for (r = 0; r < 3; r++) {
+                double y = (double)Q[3 * r] * (x[0] - t[0]) + (double)Q[3 * r + 1] * (x[1] - t[1]) + (double)Q[3 * r + 2] * (x[2] - t[2]) + t[r];
+                assert_near(s[i].verts[3 * j + r], y, TOLA(1e-9));
+            }
+        }
+        synth_subject_free(&z);
+    }
+    /* another seed, another Q; not the identity */
+    assert_true(fabs((double)s[0].truth.population_rotation[0] - 1) > 1e-3);
+    {
+        synth_population_params o;
+        synth_subject t;
+        assert_int_equal(synth_suite_population(SYNTH_SUITE_BEAN, 2, &o), SYNTH_OK);
+        o.target_vertices = 642;
+        assert_int_equal(synth_subject_generate(&o, 0, 0, &t), SYNTH_OK);
+        assert_memory_not_equal(t.truth.population_rotation, s[0].truth.population_rotation, 9 * sizeof(synth_real));
+        synth_subject_free(&t);
+    }
+    for (i = 0; i < 8; i++) synth_subject_free(&s[i]);
+    /* Haar moments over seeds */
+    p = make_params(SYNTH_ELLIPSOID, 12);
+    p.flags = SYNTH_RANDOM_ORIENTATION;
+    p.count = 1;
+    for (i = 0; i < n; i++) {
+        synth_real v[36];
+        synth_truth t;
+        double tr;
+        p.seed = 5000 + i;
+        assert_int_equal(synth_subject_mesh(&p, 0, v, NULL, &t), SYNTH_OK);
+        tr = (double)t.population_rotation[0] + t.population_rotation[4] + t.population_rotation[8];
+        tr1 += tr; tr2 += tr * tr;
+    }
+    assert_near(tr1 / (double)n, 0.0, 0.1);  /* sd of the mean 0.022 */
+    assert_near(tr2 / (double)n, 1.0, 0.15); /* sd of the mean ~0.03 */
+    /* explicit: 90 degrees about z */
+    {
+        static const synth_real Rz[9] = {0, -1, 0, 1, 0, 0, 0, 0, 1};
+        synth_subject a;
+        double QR[9];
+        size_t nv, nt;
+        p = make_params(SYNTH_LOBED, 642);
+        q = p;
+        memcpy(p.orientation, Rz, sizeof Rz);
+        assert_int_equal(synth_subject_generate(&p, 1, 0, &a), SYNTH_OK);
+        assert_int_equal(synth_subject_generate(&q, 1, 0, &z), SYNTH_OK);
+        assert_memory_equal(a.truth.population_rotation, Rz, sizeof Rz);
+        mat_mul(Rz, z.truth.rotation, QR);
+        for (j = 0; j < 9; j++) assert_near(a.truth.rotation[j], QR[j], TOL(1e-12));
+        synth_subject_free(&a);
+        synth_subject_free(&z);
+        p.flags = SYNTH_RANDOM_ORIENTATION; /* both: ambiguous */
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+        p.flags = 0;
+        p.orientation[0] = 0.5f; /* not orthonormal */
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+        memcpy(p.orientation, Rz, sizeof Rz);
+        p.orientation[8] = -1; /* a reflection */
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_ARG);
+        p.orientation[8] = (synth_real)NAN;
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_ERR_NONFINITE);
+    }
+}
+
+/* The naive reference uses the truth pose: it does not see the population orientation
+   (the same errors with and without Q), and it does not explain the anisotropy. */
+static void test_naive_vs_orientation(void **state)
+{
+    int pass;
+    double err[2][8];
+    (void)state;
+    for (pass = 0; pass < 2; pass++) {
+        synth_population_params p;
+        synth_subject t;
+        synth_surface ts;
+        size_t i;
+        assert_int_equal(synth_suite_population(SYNTH_SUITE_LOBED, 2, &p), SYNTH_OK);
+        p.target_vertices = 2562;
+        if (pass == 1) p.flags &= ~(unsigned)SYNTH_RANDOM_ORIENTATION;
+        assert_int_equal(synth_subject_generate(&p, 0, 0, &t), SYNTH_OK);
+        assert_int_equal(synth_surface_init(&ts, t.verts, t.nv, t.tris, t.nt), SYNTH_OK);
+        for (i = 1; i < 8; i++) {
+            synth_subject s;
+            synth_surface ss;
+            synth_stats e;
+            synth_real *out = (synth_real *)malloc(3 * t.nv * sizeof *out);
+            assert_int_equal(synth_subject_generate(&p, i, 0, &s), SYNTH_OK);
+            assert_int_equal(synth_surface_init(&ss, s.verts, s.nv, s.tris, s.nt), SYNTH_OK);
+            assert_int_equal(synth_naive_landmarks(&t.truth, &s.truth, &ss, t.verts, t.nv, out), SYNTH_OK);
+            assert_int_equal(synth_correspondence_error(&ts, s.verts, s.nv, t.verts, out, t.nv, NULL, &e), SYNTH_OK);
+            err[pass][i] = e.mean;
+            assert_true(e.mean > 0.5); /* anisotropy and local modes are not pose */
+            free(out);
+            synth_surface_free(&ss);
+            synth_subject_free(&s);
+        }
+        synth_surface_free(&ts);
+        synth_subject_free(&t);
+    }
+    {
+        size_t i;
+        for (i = 1; i < 8; i++) assert_near(err[0][i], err[1][i], TOLA(1e-6) * (1 + err[1][i]));
+    }
+    /* pose-only population: exact without anisotropy, not with it */
+    for (pass = 0; pass < 2; pass++) {
+        synth_population_params p = make_params(SYNTH_BONE, 2000);
+        synth_subject t, s;
+        synth_surface ts, ss;
+        synth_stats e;
+        synth_real *out;
+        p.flags = SYNTH_EXACT_MODES | SYNTH_RANDOM_ORIENTATION;
+        if (pass) p.aniso_sd = 0.12f;
+        assert_int_equal(synth_subject_generate(&p, 0, 0, &t), SYNTH_OK);
+        assert_int_equal(synth_subject_generate(&p, 3, 0, &s), SYNTH_OK);
+        assert_int_equal(synth_surface_init(&ts, t.verts, t.nv, t.tris, t.nt), SYNTH_OK);
+        assert_int_equal(synth_surface_init(&ss, s.verts, s.nv, s.tris, s.nt), SYNTH_OK);
+        out = (synth_real *)malloc(3 * t.nv * sizeof *out);
+        assert_int_equal(synth_naive_landmarks(&t.truth, &s.truth, &ss, t.verts, t.nv, out), SYNTH_OK);
+        assert_int_equal(synth_correspondence_error(&ts, s.verts, s.nv, t.verts, out, t.nv, NULL, &e), SYNTH_OK);
+        if (pass == 0) assert_true(e.max < TOL(1e-6));
+        else assert_true(e.mean > 1.0);
+        free(out);
+        synth_surface_free(&ts);
+        synth_surface_free(&ss);
+        synth_subject_free(&t);
+        synth_subject_free(&s);
+    }
+}
+
+/* The lobed base mesh: closed, CCW (positive volume), Euler characteristic 2, no
+   self-intersection, bounding box = its size, at several resolutions. */
+static void test_lobed_mesh(void **state)
+{
+    static const size_t res[] = {642, 2562, 10242, 40000};
+    size_t r;
+    (void)state;
+    assert_string_equal(synth_kind_name(SYNTH_LOBED), "lobed");
+    for (r = 0; r < sizeof res / sizeof res[0]; r++) {
+        synth_population_params p = make_params(SYNTH_LOBED, res[r]);
+        size_t nv = 0, nt = 0, i, pairs = 99;
+        synth_real *v;
+        uint32_t *t;
+        synth_surface su;
+        long chi = 0;
+        double lo[3] = {1e9, 1e9, 1e9}, hi[3] = {-1e9, -1e9, -1e9};
+        static const double size[3] = {90, 70, 50};
+        int k;
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+        v = (synth_real *)malloc(3 * nv * sizeof *v);
+        t = (uint32_t *)malloc(3 * nt * sizeof *t);
+        assert_int_equal(synth_base_mesh(&p, v, t), SYNTH_OK);
+        assert_true(check_closed_manifold(t, nt, nv, &chi));
+        assert_int_equal(chi, 2);
+        assert_true(synth_mesh_volume(v, nv, t, nt) > 0.3 * 90 * 70 * 50);
+        assert_int_equal(synth_surface_init(&su, v, nv, t, nt), SYNTH_OK);
+        assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+        assert_int_equal(pairs, 0);
+        synth_surface_free(&su);
+        for (i = 0; i < nv; i++)
+            for (k = 0; k < 3; k++) {
+                if (v[3 * i + k] < lo[k]) lo[k] = v[3 * i + k];
+                if (v[3 * i + k] > hi[k]) hi[k] = v[3 * i + k];
+            }
+        for (k = 0; k < 3; k++) {
+            assert_true(hi[k] - lo[k] <= size[k] + 0.01); /* the fit samples the map at 1 degree */
+            assert_true(hi[k] - lo[k] >= size[k] - (res[r] < 1000 ? 6.0 : 1.0));
+            assert_near(0.5 * (hi[k] + lo[k]), 0.0, res[r] < 1000 ? 3.0 : 0.5);
+        }
+        free(v);
+        free(t);
+    }
+}
+
+/* The check itself: two crossing triangles, two apart, a vertex pushed through the far side
+   of an ellipsoid (its fan crosses the opposite wall), and a fan folded over a shared vertex. */
+static void test_self_intersections(void **state)
+{
+    synth_real v[18] = {0, 0, 0, 2, 0, 0, 0, 2, 0, /* z = 0 */
+                        0.5, 0.5, -1, 0.5, 0.5, 1, 3, 3, 0.2};
+    uint32_t t[6] = {0, 1, 2, 3, 4, 5};
+    synth_surface su;
+    size_t pairs = 0;
+    (void)state;
+    assert_int_equal(synth_surface_init(&su, v, 6, t, 2), SYNTH_OK);
+    assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+    assert_int_equal(pairs, 1);
+    synth_surface_free(&su);
+    v[9] = 5; v[10] = 5; v[12] = 5; v[13] = 6; /* moved away */
+    assert_int_equal(synth_surface_init(&su, v, 6, t, 2), SYNTH_OK);
+    assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+    assert_int_equal(pairs, 0);
+    synth_surface_free(&su);
+    {
+        /* shared vertex 0: second triangle's far edge pierces the first */
+        synth_real w[15] = {0, 0, 0, 2, 0, 0, 0, 2, 0, 1, 0.5, -1, 0.5, 1, 1};
+        uint32_t u[6] = {0, 1, 2, 0, 3, 4};
+        assert_int_equal(synth_surface_init(&su, w, 5, u, 2), SYNTH_OK);
+        assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+        assert_int_equal(pairs, 1);
+        synth_surface_free(&su);
+    }
+    {
+        synth_population_params p = make_params(SYNTH_ELLIPSOID, 642);
+        size_t nv = 0, nt = 0, i, top = 0;
+        synth_real *bv;
+        uint32_t *bt;
+        assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+        bv = (synth_real *)malloc(3 * nv * sizeof *bv);
+        bt = (uint32_t *)malloc(3 * nt * sizeof *bt);
+        assert_int_equal(synth_base_mesh(&p, bv, bt), SYNTH_OK);
+        assert_int_equal(synth_surface_init(&su, bv, nv, bt, nt), SYNTH_OK);
+        assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+        assert_int_equal(pairs, 0);
+        synth_surface_free(&su);
+        for (i = 1; i < nv; i++) if (bv[3 * i + 2] > bv[3 * top + 2]) top = i;
+        /* the top vertex through the bottom, off the symmetry axis (no degenerate contacts) */
+        bv[3 * top] = (synth_real)(bv[3 * top] + 1.37);
+        bv[3 * top + 1] = (synth_real)(bv[3 * top + 1] - 0.61);
+        bv[3 * top + 2] = (synth_real)(-bv[3 * top + 2] - 5);
+        assert_int_equal(synth_surface_init(&su, bv, nv, bt, nt), SYNTH_OK);
+        assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+        print_message("      pushed-through vertex: %lu crossing pairs\n", (unsigned long)pairs);
+        assert_true(pairs >= 5);
+        synth_surface_free(&su);
+        free(bv);
+        free(bt);
+    }
+    assert_int_equal(synth_surface_self_intersections(NULL, &pairs), SYNTH_ERR_ARG);
+}
+
+/* Every suite family: voxelisation watertight (voxel volume = enclosed volume, empty border
+   slices, voxel centres agree with the winding number) and the truth surfaces free of
+   self-intersections: 2 subjects at the suite's resolution, all 8 of a tune seed at 5k
+   vertices and of a report seed at 2.5k (the connectivity is the base mesh's, checked closed in test_base_topology
+   and test_lobed_mesh). */
+static void test_suite_valid(void **state)
+{
+    int f;
+    (void)state;
+    for (f = 0; f < SYNTH_SUITE_COUNT; f++) {
+        int pass;
+        for (pass = 0; pass < 3; pass++) {
+            synth_population_params p;
+            size_t i, n;
+            assert_int_equal(synth_suite_population(f, pass == 2 ? 2 : 1, &p), SYNTH_OK);
+            if (pass > 0) p.target_vertices = pass == 1 ? 5000 : 2562;
+            n = pass == 0 ? 2 : p.count;
+            for (i = 0; i < n; i++) {
+                synth_subject s;
+                synth_surface su;
+                size_t pairs = 1, inside, total, nx, ny, k;
+                double mv;
+                size_t idx = pass == 0 ? 5 * i : i; /* 0 and 5 at full resolution */
+                assert_int_equal(synth_subject_generate(&p, idx, pass == 0, &s), SYNTH_OK);
+                assert_int_equal(synth_surface_init(&su, s.verts, s.nv, s.tris, s.nt), SYNTH_OK);
+                assert_int_equal(synth_surface_self_intersections(&su, &pairs), SYNTH_OK);
+                assert_int_equal(pairs, 0);
+                if (pass == 0) {
+                    nx = s.dims[0]; ny = s.dims[1];
+                    total = nx * ny * s.dims[2];
+                    inside = count_labels(s.labels, total);
+                    mv = synth_mesh_volume(s.verts, s.nv, s.tris, s.nt);
+                    assert_near((double)inside / mv, 1.0, 0.005);
+                    assert_int_equal(count_labels(s.labels, nx * ny), 0);
+                    assert_int_equal(count_labels(s.labels + total - nx * ny, nx * ny), 0);
+                    if (i == 0) { /* voxel centres near the surface against the winding number */
+                        uint64_t rng = 31 + (uint64_t)f;
+                        size_t checked = 0, mism = 0;
+                        while (checked < 16) {
+                            size_t x = (size_t)(tu_rng_uniform(&rng) * nx), y = (size_t)(tu_rng_uniform(&rng) * ny);
+                            size_t z = (size_t)(tu_rng_uniform(&rng) * s.dims[2]);
+                            synth_real c[3], d;
+                            double cd[3], wn;
+                            c[0] = (synth_real)(s.origin[0] + s.spacing[0] * x);
+                            c[1] = (synth_real)(s.origin[1] + s.spacing[1] * y);
+                            c[2] = (synth_real)(s.origin[2] + s.spacing[2] * z);
+                            assert_int_equal(synth_locate(&su, c, NULL, NULL, NULL, &d), SYNTH_OK);
+                            if (d > 3 || d < 1e-3) continue;
+                            for (k = 0; k < 3; k++) cd[k] = c[k];
+                            wn = winding(s.verts, s.tris, s.nt, cd);
+                            if ((wn > 0.5) != (s.labels[(z * ny + y) * nx + x] != 0)) mism++;
+                            checked++;
+                        }
+                        assert_int_equal(mism, 0);
+                    }
+                }
+                synth_surface_free(&su);
+                synth_subject_free(&s);
+            }
         }
     }
 }
@@ -991,6 +1638,16 @@ int main(void)
         cmocka_unit_test(test_fuzz_numeric),
         cmocka_unit_test(test_alloc_failures),
         cmocka_unit_test(test_surface_ws),
+        cmocka_unit_test(test_legacy_checksum),
+        cmocka_unit_test(test_suite_params),
+        cmocka_unit_test(test_suite_determinism),
+        cmocka_unit_test(test_anisotropy),
+        cmocka_unit_test(test_local_modes),
+        cmocka_unit_test(test_population_rotation),
+        cmocka_unit_test(test_naive_vs_orientation),
+        cmocka_unit_test(test_lobed_mesh),
+        cmocka_unit_test(test_self_intersections),
+        cmocka_unit_test(test_suite_valid),
     };
     tu_unused_();
     return cmocka_run_group_tests(tests, NULL, NULL);
