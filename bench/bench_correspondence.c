@@ -33,7 +33,23 @@
    --gadsm-args "OPTS": extra options for every gadsm run (e.g. "--beta 20 --search window").
    --reuse: with --work DIR of an earlier --keep run, re-measure the synthetic outputs already
    there (DIR/<kind>/out_<method>/qc.json) instead of running the methods again (implies --keep).
-   --quick: 6 subjects per population, 10 adrenal volumes, 1000 specificity samples. */
+   --quick: 6 subjects per population, 10 adrenal volumes, 1000 specificity samples.
+
+   5. --suite (instead of 1-4): the ground-truth suite of synth.h (synth_suite_population;
+      docs/ground_truth.md): families bone, bean, ellipsoid, lobed (anatomy-like: 12% per-axis
+      size, local modes of several mm, poses up to 20 degrees, random population orientation)
+      and gentle (section 1's bean population), 8 subjects each, for each seed of the split
+      (--split tune: seeds 1,3,5, the default; report: 2,4,6; all; or --seeds 1,3; gentle runs
+      once with its fixed seed). Subject 0 is the --template of every row (--auto-template: gadsm
+      rows choose, the others take the first gadsm row's choice). Rows: --methods, then each
+      --variant NAME=ARGS, which runs `ssm correspond --method gadsm ARGS` (or the --method
+      inside ARGS); --gadsm-args applies to the plain gadsm row only. Per population and row,
+      over the non-template subjects: correspondence error mean, 90th percentile, worst subject;
+      the naive-truth reference from the same template landmarks (mean, p90, worst) and the
+      ratio of the means; surface error; residual rotation per subject (mean, max, and the
+      list); failures; seconds per subject. Then a summary table (one row per population x row)
+      with an overall row per method over the anatomy-like populations. Every block prints the
+      exact command lines. --per-subject adds section 1's per-subject detail. */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -69,6 +85,14 @@ typedef struct cfg {
     int bone, bean;                     /* synthetic populations to run */
     int use_gadsm, use_nicp, use_naive; /* methods asked for */
     int have_naive;                     /* the CLI knows --method naive */
+    /* --suite */
+    int suite, split, auto_template, per_subject, subjects_set;
+    unsigned families;                  /* bit per synth_suite_family */
+    uint64_t seeds[32];
+    size_t n_seeds;                     /* 0: the split's SYNTH_SUITE_SEEDS seeds */
+    char vname[16][32];
+    const char *vargs[16];
+    size_t n_variants;
 } cfg;
 
 static double now_s(void)
@@ -525,26 +549,21 @@ static void print_naive_row(const method_result *mr)
     printf(" %9.3f\n", mr->naive_corr.mx);
 }
 
-/* Runs one method on the population and measures it against the truth. */
-static void eval_method(const cfg *c, const char *method, const char *dir, char **paths, synth_subject *subj,
-                        synth_surface *surf, size_t K, const char *extra, method_result *mr)
+/* Runs a command (an `ssm correspond ... --out dir inputs`) and measures its outputs against
+   the truth; `label` names the row. */
+static void eval_cmd(const cfg *c, const char *label, const char *cmd, const char *dir, char **paths, synth_subject *subj,
+                     synth_surface *surf, size_t K, method_result *mr)
 {
-    char *cmd;
-    size_t k, len = 4096, t_idx = K;
+    const char *method = label;
+    size_t k, t_idx = K;
     qc_file q;
     sio_mesh *out;
     memset(mr, 0, sizeof *mr);
-    snprintf(mr->name, sizeof mr->name, "%s", method);
+    snprintf(mr->name, sizeof mr->name, "%s", label);
     for (k = 0; k < MAXK; k++) mr->s_i[k] = mr->c_i[k] = mr->n_i[k] = mr->f_i[k] = mr->it_i[k] = mr->r_i[k] = NAN;
     mr->t_idx = K;
-    for (k = 0; k < K; k++) len += strlen(paths[k]) + 3;
-    cmd = (char *)malloc(len);
     out = (sio_mesh *)calloc(K, sizeof *out);
-    if (!cmd || !out) { free(cmd); free(out); return; }
-    snprintf(cmd, len, "%s correspond --method %s --quiet --jobs 1 %s %s --out %s", c->ssm, method, extra ? extra : "",
-             strcmp(method, "gadsm") ? "" : c->gadsm_args, dir);
-    if (!strcmp(method, "nicp")) snprintf(cmd, len, "%s correspond --method nicp --quiet %s --out %s", c->ssm, extra ? extra : "", dir);
-    for (k = 0; k < K; k++) { strcat(cmd, " "); strcat(cmd, paths[k]); }
+    if (!out) return;
     {
         char qp[900];
         snprintf(qp, sizeof qp, "%s/qc.json", dir);
@@ -556,7 +575,7 @@ static void eval_method(const cfg *c, const char *method, const char *dir, char 
         printf("  %s: no qc.json (exit %d)\n", method, mr->rc);
         print_last_stderr(c, method);
         mr->n_fail = K;
-        free(cmd); free(out);
+        free(out);
         return;
     }
     for (k = 0; k < K; k++)
@@ -644,7 +663,24 @@ static void eval_method(const cfg *c, const char *method, const char *dir, char 
         printf("  %s: template '%s' is not among the inputs or has no output: no correspondence error\n", method, q.tmpl);
     }
     for (k = 0; k < K; k++) sio_mesh_free(&out[k]);
-    free(out); free(q.r); free(cmd);
+    free(out); free(q.r);
+}
+
+/* Runs one method on the population and measures it against the truth. */
+static void eval_method(const cfg *c, const char *method, const char *dir, char **paths, synth_subject *subj,
+                        synth_surface *surf, size_t K, const char *extra, method_result *mr)
+{
+    char *cmd;
+    size_t k, len = 4096;
+    for (k = 0; k < K; k++) len += strlen(paths[k]) + 3;
+    cmd = (char *)malloc(len);
+    if (!cmd) { memset(mr, 0, sizeof *mr); snprintf(mr->name, sizeof mr->name, "%s", method); return; }
+    snprintf(cmd, len, "%s correspond --method %s --quiet --jobs 1 %s %s --out %s", c->ssm, method, extra ? extra : "",
+             strcmp(method, "gadsm") ? "" : c->gadsm_args, dir);
+    if (!strcmp(method, "nicp")) snprintf(cmd, len, "%s correspond --method nicp --quiet %s --out %s", c->ssm, extra ? extra : "", dir);
+    for (k = 0; k < K; k++) { strcat(cmd, " "); strcat(cmd, paths[k]); }
+    eval_cmd(c, method, cmd, dir, paths, subj, surf, K, mr);
+    free(cmd);
 }
 
 static void set_population(synth_population_params *p, int kind, size_t K)
@@ -815,6 +851,302 @@ done:
         if (paths) free(paths[k]);
     }
     free(paths); free(subj); free(surf);
+    fflush(stdout);
+}
+
+
+/* ------------------------------------------------------------------ the ground-truth suite */
+/* One row of the suite tables: a method (gadsm, nicp, naive) or a --variant. */
+typedef struct row_spec {
+    char label[32], method[32];
+    const char *args;      /* extra ssm options (variants; gadsm: --gadsm-args) */
+    int has_method;        /* args carry their own --method */
+} row_spec;
+
+/* Per population x row, kept for the summary. */
+typedef struct pop_row {
+    char pop[16], label[32];
+    unsigned long long seed;
+    int anatomy;           /* not the gentle population */
+    size_t n_ok, n_fail, n;
+    double c[MAXK], nv[MAXK], r[MAXK], surf[MAXK]; /* non-template subjects with an evaluation */
+    double sec;            /* mean seconds per subject (qc) */
+} pop_row;
+
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+static double vmean(const double *v, size_t n)
+{
+    double s = 0;
+    size_t i;
+    if (!n) return NAN;
+    for (i = 0; i < n; i++) s += v[i];
+    return s / (double)n;
+}
+static double vmax(const double *v, size_t n)
+{
+    double m = NAN;
+    size_t i;
+    for (i = 0; i < n; i++) if (i == 0 || v[i] > m) m = v[i];
+    return m;
+}
+/* q-quantile with linear interpolation between order statistics (numpy's default) */
+static double vquant(const double *v, size_t n, double q)
+{
+    double *w, pos, r;
+    size_t i;
+    if (!n) return NAN;
+    w = (double *)malloc(n * sizeof *w);
+    if (!w) return NAN;
+    memcpy(w, v, n * sizeof *w);
+    qsort(w, n, sizeof *w, cmp_dbl);
+    pos = q * (double)(n - 1);
+    i = (size_t)floor(pos);
+    r = i + 1 < n ? w[i] + (pos - (double)i) * (w[i + 1] - w[i]) : w[n - 1];
+    free(w);
+    return r;
+}
+
+static void suite_rows(const cfg *c, row_spec *rows, int *nrows)
+{
+    static const char *m[3] = {"gadsm", "nicp", "naive"};
+    int use[3], i;
+    size_t v;
+    use[0] = c->use_gadsm; use[1] = c->use_nicp; use[2] = c->use_naive && c->have_naive;
+    *nrows = 0;
+    for (i = 0; i < 3; i++) {
+        row_spec *r;
+        if (!use[i]) continue;
+        r = &rows[(*nrows)++];
+        memset(r, 0, sizeof *r);
+        snprintf(r->label, sizeof r->label, "%s", m[i]);
+        snprintf(r->method, sizeof r->method, "%s", m[i]);
+        r->args = i == 0 ? c->gadsm_args : "";
+    }
+    for (v = 0; v < c->n_variants; v++) {
+        row_spec *r = &rows[(*nrows)++];
+        const char *mm;
+        memset(r, 0, sizeof *r);
+        snprintf(r->label, sizeof r->label, "%s", c->vname[v]);
+        r->args = c->vargs[v];
+        mm = strstr(r->args, "--method");
+        r->has_method = mm != NULL;
+        if (mm) { /* the method's name for the table */
+            size_t k = 0;
+            mm += 8;
+            while (*mm == ' ' || *mm == '=') mm++;
+            while (*mm && *mm != ' ' && k + 1 < sizeof r->method) r->method[k++] = *mm++;
+            r->method[k] = 0;
+        } else snprintf(r->method, sizeof r->method, "gadsm");
+    }
+}
+
+static void suite_row_header(void)
+{
+    printf("  %-16s %5s | %7s %7s %7s | %7s %7s %7s | %5s | %7s | %6s %6s | %4s %7s\n", "method", "ok", "corr", "p90",
+           "worst", "naive-T", "p90", "worst", "ratio", "surf", "rot", "rotmax", "fail", "s/subj");
+}
+
+static void suite_row_print(const char *label, size_t n_ok, size_t n_tot, const double *cv, const double *nv, const double *rv,
+                            const double *sv, size_t n, size_t n_fail, double sec)
+{
+    char ok[32];
+    double cm = vmean(cv, n), nm = vmean(nv, n);
+    snprintf(ok, sizeof ok, "%lu/%lu", (unsigned long)n_ok, (unsigned long)n_tot);
+    printf("  %-16.16s %5s | %7.3f %7.3f %7.3f | %7.3f %7.3f %7.3f | %5.2f | %7.3f | %6.1f %6.1f | %4lu %7.2f\n", label, ok, cm,
+           vquant(cv, n, 0.9), vmax(cv, n), nm, vquant(nv, n, 0.9), vmax(nv, n), cm / nm, vmean(sv, n), vmean(rv, n),
+           vmax(rv, n), (unsigned long)n_fail, sec);
+}
+
+/* One population of the suite: generate, run every row, print its block; rows appended to *pr. */
+static void run_suite_population(const cfg *c, int family, uint64_t seed, const char *split_name, pop_row **pr, size_t *npr,
+                                 size_t *cap)
+{
+    synth_population_params p;
+    size_t K, k, nv = 0, nt = 0, len = 8192;
+    char dir[700], odir[800], *cmd = NULL, tmpl[900] = "";
+    char **paths = NULL;
+    synth_subject *subj = NULL;
+    synth_surface *surf = NULL;
+    row_spec rows[24];
+    method_result *mr = NULL;
+    int nrows = 0, i;
+    double t0 = now_s();
+    if (synth_suite_population(family, seed, &p) != SYNTH_OK) return;
+    if (c->subjects_set) p.count = c->subjects;
+    K = p.count;
+    if (K > MAXK) { K = MAXK; p.count = K; }
+    paths = (char **)calloc(K, sizeof(char *));
+    subj = (synth_subject *)calloc(K, sizeof *subj);
+    surf = (synth_surface *)calloc(K, sizeof *surf);
+    mr = (method_result *)calloc(24, sizeof *mr);
+    if (family == SYNTH_SUITE_GENTLE)
+        snprintf(dir, sizeof dir, "%s/suite/%s_s%llu", c->work, synth_suite_name(family), (unsigned long long)p.seed);
+    else snprintf(dir, sizeof dir, "%s/suite/%s_s%llu", c->work, synth_suite_name(family), (unsigned long long)seed);
+    mkdir_p(dir);
+    if (!paths || !subj || !surf || !mr || make_population(c, &p, dir, paths, subj, surf)) {
+        printf("\n== suite %s seed %llu: could not generate the population\n", synth_suite_name(family), (unsigned long long)seed);
+        goto done;
+    }
+    synth_base_counts(&p, &nv, &nt);
+    for (k = 0; k < K; k++) len += strlen(paths[k]) + 3;
+    cmd = (char *)malloc(len);
+    if (!cmd) goto done;
+    {
+        const synth_real *Q = subj[0].truth.population_rotation;
+        double tr = (double)Q[0] + Q[4] + Q[8], ang = acos(tr > 3 ? 1 : (tr < -1 ? -1 : (tr - 1) / 2)) * 180.0 / 3.14159265358979323846;
+        size_t dmin = (size_t)-1, dmax = 0;
+        for (k = 0; k < K; k++) {
+            size_t d = subj[k].dims[0] * subj[k].dims[1] * subj[k].dims[2];
+            if (d < dmin) dmin = d;
+            if (d > dmax) dmax = d;
+        }
+        printf("\n== suite %s, seed %llu (%s; internal seed %llu): %lu subjects, %s, truth %lu vertices, 1 mm voxels (%.2f-%.2f Mvoxels), generated in %.1f s\n",
+               synth_suite_name(family), (unsigned long long)(family == SYNTH_SUITE_GENTLE ? p.seed : seed),
+               family == SYNTH_SUITE_GENTLE ? "fixed seed" : split_name, (unsigned long long)p.seed, (unsigned long)K,
+               synth_kind_name(p.kind), (unsigned long)nv, 1e-6 * (double)dmin, 1e-6 * (double)dmax, now_s() - t0);
+        if (family == SYNTH_SUITE_GENTLE)
+            printf("  gentle: mode_scale %.1f, no anisotropy, no local modes, rotation <= 15 deg, no population orientation (0.2.0's bench population)\n",
+                   (double)p.mode_scale);
+        else
+            printf("  aniso_sd %.2f, local modes sd %.2f mm each, global modes mode_scale 1, rotation <= %.0f deg about random axes, population orientation %.1f deg\n",
+                   (double)p.aniso_sd, (double)p.local_sd, (double)p.max_rotation_deg, ang);
+    }
+    if (!c->auto_template) snprintf(tmpl, sizeof tmpl, "--template %s", paths[0]);
+    suite_rows(c, rows, &nrows);
+    for (i = 0; i < nrows; i++) {
+        const row_spec *r = &rows[i];
+        char mflag[64] = "";
+        int is_gadsm = !strcmp(r->method, "gadsm");
+        /* with --auto-template gadsm rows choose; the others take the first gadsm row's choice */
+        const char *tf = tmpl;
+        if (c->auto_template && is_gadsm) tf = "";
+        if (!r->has_method) snprintf(mflag, sizeof mflag, "--method %s ", r->method);
+        snprintf(odir, sizeof odir, "%s/out_%s", dir, r->label);
+        snprintf(cmd, len, "%s correspond %s--quiet --jobs 1%s%s%s%s --out %s", c->ssm, mflag, tf[0] ? " " : "", tf,
+                 r->args && r->args[0] ? " " : "", r->args ? r->args : "", odir);
+        for (k = 0; k < K; k++) { strcat(cmd, " "); strcat(cmd, paths[k]); }
+        printf("  [%s] %s\n", r->label, cmd);
+        eval_cmd(c, r->label, cmd, odir, paths, subj, surf, K, &mr[i]);
+        if (c->auto_template && is_gadsm && !tmpl[0] && mr[i].t_idx < K)
+            snprintf(tmpl, sizeof tmpl, "--template %s", paths[mr[i].t_idx]);
+    }
+    printf("  per non-template subject, mm: corr = correspondence error (mean over points), naive-T = the ideal naive reference\n"
+           "  (true similarity + closest point) from the same template landmarks; p90 = 90th percentile over subjects,\n"
+           "  worst = worst subject; ratio = mean corr / mean naive-T; surf = surface error; rot = residual rotation (deg)\n");
+    suite_row_header();
+    for (i = 0; i < nrows; i++) {
+        pop_row row;
+        memset(&row, 0, sizeof row);
+        snprintf(row.pop, sizeof row.pop, "%s", synth_suite_name(family));
+        snprintf(row.label, sizeof row.label, "%s", rows[i].label);
+        row.seed = (unsigned long long)(family == SYNTH_SUITE_GENTLE ? p.seed : seed);
+        row.anatomy = family != SYNTH_SUITE_GENTLE;
+        row.n_ok = mr[i].n_ok;
+        row.n_fail = mr[i].n_fail;
+        row.sec = acc_mean(&mr[i].sec);
+        for (k = 0; k < K; k++) {
+            if (k == mr[i].t_idx || !(mr[i].c_i[k] == mr[i].c_i[k]) || !(mr[i].n_i[k] == mr[i].n_i[k])) continue;
+            row.c[row.n] = mr[i].c_i[k];
+            row.nv[row.n] = mr[i].n_i[k];
+            row.r[row.n] = mr[i].r_i[k];
+            row.surf[row.n] = mr[i].s_i[k];
+            row.n++;
+        }
+        suite_row_print(row.label, row.n_ok, mr[i].n_ok + mr[i].n_fail, row.c, row.nv, row.r, row.surf, row.n, row.n_fail, row.sec);
+        if (*npr == *cap) {
+            pop_row *np = (pop_row *)realloc(*pr, (*cap = *cap ? 2 * *cap : 32) * sizeof *np);
+            if (!np) continue;
+            *pr = np;
+        }
+        (*pr)[(*npr)++] = row;
+    }
+    for (i = 0; i < nrows; i++) {
+        printf("  %-16.16s template %s; residual rotation per subject, deg:", mr[i].name, mr[i].tmpl[0] ? mr[i].tmpl : "?");
+        for (k = 0; k < K; k++) {
+            if (k == mr[i].t_idx) printf("     T");
+            else if (mr[i].r_i[k] == mr[i].r_i[k]) printf(" %5.1f", mr[i].r_i[k]);
+            else printf("     -");
+        }
+        if (mr[i].rot.n) printf("  (max %.1f)", mr[i].rot.mx);
+        if (mr[i].first_error[0]) printf("; first failure %s", mr[i].first_error);
+        printf("\n");
+    }
+    if (c->per_subject) print_per_subject(mr, nrows, paths, subj, K);
+    printf("  (population %.1f s wall)\n", now_s() - t0);
+done:
+    for (k = 0; k < K; k++) {
+        if (surf && surf[k].nodes) synth_surface_free(&surf[k]);
+        if (subj) synth_subject_free(&subj[k]);
+        if (paths) free(paths[k]);
+    }
+    free(paths); free(subj); free(surf); free(mr); free(cmd);
+    fflush(stdout);
+}
+
+static void run_suite(const cfg *c)
+{
+    static const char *split_names[3] = {"tune", "report", "all"};
+    uint64_t seeds[64];
+    size_t ns = 0, k, npr = 0, cap = 0;
+    pop_row *pr = NULL;
+    row_spec rows[24];
+    int f, nrows, i;
+    if (c->n_seeds) {
+        for (k = 0; k < c->n_seeds; k++) seeds[ns++] = c->seeds[k];
+    } else {
+        for (k = 0; k < SYNTH_SUITE_SEEDS; k++) {
+            if (c->split == 0 || c->split == 2) seeds[ns++] = synth_suite_seed(SYNTH_SPLIT_TUNE, k);
+            if (c->split == 1 || c->split == 2) seeds[ns++] = synth_suite_seed(SYNTH_SPLIT_REPORT, k);
+        }
+    }
+    printf("# suite: split %s, seeds", c->n_seeds ? "(--seeds)" : split_names[c->split]);
+    for (k = 0; k < ns; k++) printf("%s%llu", k ? "," : " ", (unsigned long long)seeds[k]);
+    printf(" (tune = odd seeds, report = even; gentle has its fixed seed 2019); families");
+    for (f = 0; f < SYNTH_SUITE_COUNT; f++) if (c->families & (1u << f)) printf(" %s", synth_suite_name(f));
+    printf("; template %s\n", c->auto_template ? "chosen by gadsm (--auto-template)" : "subject 0 (--template)");
+    for (f = 0; f < SYNTH_SUITE_COUNT; f++) {
+        if (!(c->families & (1u << f))) continue;
+        if (f == SYNTH_SUITE_GENTLE) { run_suite_population(c, f, 0, "", &pr, &npr, &cap); continue; }
+        for (k = 0; k < ns; k++) {
+            int odd = (int)(seeds[k] & 1u);
+            run_suite_population(c, f, seeds[k], odd ? "tune seed" : "report seed", &pr, &npr, &cap);
+        }
+    }
+    printf("\n== suite summary: one row per population x method, per non-template subject (mm); overall = all subjects of the\n"
+           "   anatomy-like populations above (gentle excluded), pooled\n");
+    printf("  %-10s %5s", "population", "seed");
+    suite_row_header();
+    for (k = 0; k < npr; k++) {
+        printf("  %-10s %5llu", pr[k].pop, pr[k].seed);
+        suite_row_print(pr[k].label, pr[k].n_ok, pr[k].n_ok + pr[k].n_fail, pr[k].c, pr[k].nv, pr[k].r, pr[k].surf, pr[k].n,
+                        pr[k].n_fail, pr[k].sec);
+    }
+    suite_rows(c, rows, &nrows);
+    for (i = 0; i < nrows; i++) {
+        size_t n = 0, nok = 0, nf = 0, nsec = 0, cap2 = 0;
+        double *cv, *nv, *rv, *sv, sec = 0;
+        for (k = 0; k < npr; k++) if (pr[k].anatomy && !strcmp(pr[k].label, rows[i].label)) cap2 += pr[k].n;
+        if (!cap2) continue;
+        cv = (double *)malloc(cap2 * sizeof *cv); nv = (double *)malloc(cap2 * sizeof *nv);
+        rv = (double *)malloc(cap2 * sizeof *rv); sv = (double *)malloc(cap2 * sizeof *sv);
+        if (cv && nv && rv && sv) {
+            for (k = 0; k < npr; k++) {
+                size_t j;
+                if (!pr[k].anatomy || strcmp(pr[k].label, rows[i].label)) continue;
+                for (j = 0; j < pr[k].n; j++) { cv[n] = pr[k].c[j]; nv[n] = pr[k].nv[j]; rv[n] = pr[k].r[j]; sv[n] = pr[k].surf[j]; n++; }
+                nok += pr[k].n_ok; nf += pr[k].n_fail;
+                if (pr[k].sec == pr[k].sec) { sec += pr[k].sec; nsec++; }
+            }
+            printf("  %-10s %5s", "overall", "");
+            suite_row_print(rows[i].label, nok, nok + nf, cv, nv, rv, sv, n, nf, nsec ? sec / (double)nsec : NAN);
+        }
+        free(cv); free(nv); free(rv); free(sv);
+    }
+    free(pr);
     fflush(stdout);
 }
 
@@ -1036,10 +1368,54 @@ int main(int argc, char **argv)
     c.synth = c.speed = c.jobs = c.real = 1;
     c.bone = c.bean = 1;
     c.use_gadsm = c.use_nicp = c.use_naive = 1;
+    c.families = (1u << SYNTH_SUITE_COUNT) - 1u;
+    c.split = 0; /* tune unless asked: the report split is for reporting */
     snprintf(c.work, sizeof c.work, "/tmp/shapekit_bench_corr_%ld", (long)getpid());
     for (a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--quick")) { c.quick = 1; c.subjects = 6; c.real_subjects = 10; c.samples = 1000; }
-        else if (!strcmp(argv[a], "--subjects") && a + 1 < argc) c.subjects = (size_t)strtoul(argv[++a], NULL, 10);
+        else if (!strcmp(argv[a], "--subjects") && a + 1 < argc) { c.subjects = (size_t)strtoul(argv[++a], NULL, 10); c.subjects_set = 1; }
+        else if (!strcmp(argv[a], "--suite")) c.suite = 1;
+        else if (!strcmp(argv[a], "--auto-template")) c.auto_template = 1;
+        else if (!strcmp(argv[a], "--per-subject")) c.per_subject = 1;
+        else if (!strcmp(argv[a], "--split") && a + 1 < argc) {
+            const char *v = argv[++a];
+            if (!strcmp(v, "tune")) c.split = 0;
+            else if (!strcmp(v, "report")) c.split = 1;
+            else if (!strcmp(v, "all")) c.split = 2;
+            else { fprintf(stderr, "bench_correspondence: --split tune|report|all\n"); return 2; }
+        } else if (!strcmp(argv[a], "--seeds") && a + 1 < argc) {
+            char *p = argv[++a], *e;
+            c.n_seeds = 0;
+            while (*p && c.n_seeds < sizeof c.seeds / sizeof c.seeds[0]) {
+                unsigned long long v = strtoull(p, &e, 10);
+                if (e == p) { fprintf(stderr, "bench_correspondence: --seeds 1,3,5\n"); return 2; }
+                c.seeds[c.n_seeds++] = (uint64_t)v;
+                p = *e == ',' ? e + 1 : e;
+                if (*e && *e != ',') { fprintf(stderr, "bench_correspondence: --seeds 1,3,5\n"); return 2; }
+            }
+        } else if (!strcmp(argv[a], "--families") && a + 1 < argc) {
+            const char *p = argv[++a];
+            c.families = 0;
+            while (*p) {
+                size_t n = strcspn(p, ",");
+                int f, found = 0;
+                for (f = 0; f < SYNTH_SUITE_COUNT; f++)
+                    if (strlen(synth_suite_name(f)) == n && !strncmp(p, synth_suite_name(f), n)) { c.families |= 1u << f; found = 1; }
+                if (!found) { fprintf(stderr, "bench_correspondence: unknown family '%.*s' (bone, bean, ellipsoid, lobed, gentle)\n", (int)n, p); return 2; }
+                p += n;
+                if (*p == ',') p++;
+            }
+        } else if (!strcmp(argv[a], "--variant") && a + 1 < argc) {
+            const char *v = argv[++a], *eq = strchr(v, '=');
+            size_t n = eq ? (size_t)(eq - v) : 0;
+            if (!eq || n == 0 || n >= sizeof c.vname[0] || c.n_variants >= sizeof c.vargs / sizeof c.vargs[0] || strcspn(v, " /'\"") < n) {
+                fprintf(stderr, "bench_correspondence: --variant NAME=ARGS (NAME up to 31 characters, no spaces or slashes; at most 16)\n");
+                return 2;
+            }
+            memcpy(c.vname[c.n_variants], v, n);
+            c.vname[c.n_variants][n] = 0;
+            c.vargs[c.n_variants++] = eq + 1;
+        }
         else if (!strcmp(argv[a], "--real-subjects") && a + 1 < argc) c.real_subjects = (size_t)strtoul(argv[++a], NULL, 10);
         else if (!strcmp(argv[a], "--samples") && a + 1 < argc) c.samples = (size_t)strtoul(argv[++a], NULL, 10);
         else if (!strcmp(argv[a], "--no-synth")) c.synth = 0;
@@ -1058,16 +1434,23 @@ int main(int argc, char **argv)
         } else {
             fprintf(stderr, "usage: %s [--quick] [--subjects N] [--real-subjects N] [--samples N] [--no-synth] [--no-bone] [--no-bean] [--no-speed]\n"
                             "       [--no-jobs] [--no-real] [--methods gadsm,nicp,naive] [--work DIR] [--keep] [--reuse]\n"
-                            "       [--gadsm-args \"--beta 20 ...\"]\n", argv[0]);
+                            "       [--gadsm-args \"--beta 20 ...\"]\n"
+                            "   or: %s --suite [--split tune|report|all] [--seeds 1,3] [--families bone,bean,ellipsoid,lobed,gentle]\n"
+                            "       [--methods gadsm,nicp,naive] [--variant NAME=ARGS]... [--auto-template] [--per-subject] [--subjects N]\n"
+                            "       [--gadsm-args \"...\"] [--work DIR] [--keep] [--reuse]\n", argv[0], argv[0]);
             return 2;
         }
     }
     if (c.subjects < 3) c.subjects = 3;
+    if (c.suite && c.subjects > MAXK) c.subjects = MAXK;
     if (!file_exists(c.ssm) && !strcmp(c.ssm, "build/ssm") && system("make -s build/ssm") != 0) {}
     if (!file_exists(c.ssm)) { fprintf(stderr, "bench_correspondence: %s not found (make build/ssm, or set SSM)\n", c.ssm); return 1; }
     if (mkdir_p(c.work)) { fprintf(stderr, "bench_correspondence: cannot create %s\n", c.work); return 1; }
-    printf("# bench_correspondence%s: ssm correspond gadsm vs nicp vs naive against synthetic ground truth; speed; --jobs; adrenal C/G/S\n",
-           c.quick ? " --quick" : "");
+    if (c.suite)
+        printf("# bench_correspondence --suite: ssm correspond against the ground-truth suite of synth.h (docs/ground_truth.md)\n");
+    else
+        printf("# bench_correspondence%s: ssm correspond gadsm vs nicp vs naive against synthetic ground truth; speed; --jobs; adrenal C/G/S\n",
+               c.quick ? " --quick" : "");
     print_machine(&c);
     c.have_naive = probe_naive(&c);
     printf("# CLI --method naive: %s\n", c.have_naive ? "present (row 'naive' = the CLI's GMM-L2 similarity + closest point)"
@@ -1075,12 +1458,15 @@ int main(int argc, char **argv)
     printf("# work directory: %s%s\n", c.work, c.keep ? " (kept)" : "");
     if (c.gadsm_args[0]) printf("# gadsm options: %s\n", c.gadsm_args);
     fflush(stdout);
-    if (c.synth) {
-        if (c.bone) run_synthetic(&c, SYNTH_BONE, c.jobs && !c.bean);
-        if (c.bean) run_synthetic(&c, SYNTH_BEAN, c.jobs);
+    if (c.suite) run_suite(&c);
+    else {
+        if (c.synth) {
+            if (c.bone) run_synthetic(&c, SYNTH_BONE, c.jobs && !c.bean);
+            if (c.bean) run_synthetic(&c, SYNTH_BEAN, c.jobs);
+        }
+        if (c.speed) run_speed(&c);
+        if (c.real) run_real(&c);
     }
-    if (c.speed) run_speed(&c);
-    if (c.real) run_real(&c);
     printf("\n# total %.1f s\n", now_s() - t0);
     if (!c.keep) {
         char cmd[700];
