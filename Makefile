@@ -26,7 +26,7 @@ FLOAT_io           = SHAPE_IO_USE_FLOAT
 FLOAT_simplex_mesh = SIMPLEX_MESH_USE_FLOAT
 FLOAT_groom        = SIMPLEX_MESH_USE_FLOAT
 FLOAT_synth        = SYNTH_USE_FLOAT
-FLOAT_NAMES := vfc io simplex_mesh groom synth
+FLOAT_NAMES := ssm_pca vfc io simplex_mesh groom synth
 FLOAT_TESTS := $(patsubst %,$(B)/test_%_float,$(FLOAT_NAMES))
 # The header a component's tests are about (its matrix in `make check`).
 HDR_io    = examples/shape_io.h

@@ -1,30 +1,13 @@
-/* ssm_pca.h - v0.1.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.2.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
-   Other files just #include "ssm_pca.h".
+   Other files just #include "ssm_pca.h".  Long notes and measured tables: docs/ssm_pca.md.
 
-   WHAT IT DOES
-     ssm_gpa        generalised Procrustes alignment of K shapes of N points (translation,
-                    rotation without reflection, optional isotropic scale), iterated until
-                    the mean stops changing; per-shape transforms returned.
-     ssm_pca_ws     PCA of the aligned K x 3N data through the K x K Gram matrix when K < 3N,
-                    the 3N x 3N covariance otherwise; own symmetric eigen-solver
-                    (Householder tridiagonalisation + implicit QL); variances with 1/(K-1);
-                    modes orthonormal 3N-vectors.
-     ssm_model_*    model (mean, modes, variances, counts); fit, build from plain arrays,
-                    truncate (count or cumulative-variance rule), save/load.
-     ssm_project    b = V^T (x - mean) after optional rigid/similarity alignment to the mean,
-                    optional clamp |b_m| <= c sqrt(lambda_m);  ssm_reconstruct: mean + V b.
-     ssm_sample     seeded sampling: b ~ N(0, lambda) or uniform in +-3 sqrt(lambda).
-     ssm_evaluate   compactness C(M), generalisation G(M) (honest leave-one-out: GPA and PCA
-                    redone on the K-1 others), specificity S(M), each with its standard
-                    deviation, in two conventions (see EVALUATION).
-     ssm_gram_*     streaming Gram matrix: blocks of shapes or of coordinates accumulated and
-                    merged from shards; ssm_modes_add_shape forms the modes in a second pass.
-     ssm_scatter_*  streaming 3N x 3N scatter: one pass over any number of shapes, shards merged.
+   CONTENTS  usage, what it does, options, data layout, memory, errors, threading,
+             determinism, cost, file format, changes
 
-   USAGE (ten lines; shapes: K x 3N reals, one corresponded shape per row)
+   USAGE (shapes: K x 3N reals, one corresponded shape per row)
      ssm_model m; ssm_fit_params fp = {0};            // zero: similarity GPA, all modes
      fp.mode_rule = SSM_MODES_VARIANCE;               // keep 98% of the variance
      if (ssm_model_fit(&m, NULL, NULL, shapes, K, N, &fp, NULL) != SSM_OK) return 1;
@@ -36,166 +19,86 @@
      ssm_model_save_file(&m, "femur.ssm");            // ssm_model_load_file reads it back
      ssm_model_free(&m); free(b); free(out);
 
+   WHAT IT DOES
+     ssm_gpa        generalised Procrustes alignment (translation, rotation without reflection,
+                    optional isotropic scale, Umeyama 1991), iterated until the mean stops
+                    changing (|dmean| <= 1e-10 |mean|, 100 iterations); transforms returned.
+     ssm_pca_ws     PCA of the aligned data: K x K Gram matrix when K < 3N, 3N x 3N covariance
+                    otherwise; own eigen-solver (Householder + implicit QL, "tql2"); variances
+                    1/(K-1); modes orthonormal, sign fixed (largest component positive).
+     ssm_model_*    model (mean, modes, variances); fit, wrap arrays, truncate, save/load.
+     ssm_project    b = V^T (x - mean) after optional alignment to the mean, optional clamp
+                    |b_m| <= c sqrt(lambda_m);  ssm_reconstruct: mean + V b.
+     ssm_sample     seeded sampling: b ~ N(0, lambda) or uniform in +-3 sqrt(lambda).
+     ssm_evaluate   compactness, generalisation (honest leave-one-out: GPA and PCA redone on
+                    the K-1 others) and specificity (exact nearest training shape), each with
+                    its sd, in mean per-vertex mm and in squared 3N norm (Davies 2002).
+     ssm_gram_*, ssm_scatter_*  streaming Gram / 3N x 3N scatter for populations that do not
+                    fit in memory, shards merged (recipes in docs/ssm_pca.md).
+
    OPTIONS (define before including the implementation)
-     SSM_PCA_STATIC          all functions static
-     SSM_PCA_USE_FLOAT       (or SHAPEKIT_USE_FLOAT) ssm_real is float; all sums, the Gram
-                             matrix and the eigen-solver still run in double
-     SSM_PCA_NO_MALLOC       removes every allocating function (ssm_gpa, ssm_model_fit,
-                             ssm_model_free, ssm_project, ssm_model_load_mem, ssm_model_load_file,
-                             ssm_evaluate); the *_ws versions stay
+     SSM_PCA_STATIC          all functions static, private to the file (implies
+                             SSM_PCA_IMPLEMENTATION)
+     SSM_PCA_USE_FLOAT       (or SHAPEKIT_USE_FLOAT) ssm_real is float; sums, the Gram matrix
+                             and the eigen-solver still run in double
+     SSM_PCA_NO_MALLOC       removes the allocating calls (ssm_gpa, ssm_model_fit / _free,
+                             ssm_project, ssm_model_load_mem / _file, ssm_evaluate); _ws stay
      SSM_PCA_MALLOC(n,u) + SSM_PCA_FREE(p,u)   default allocator (both or neither); u is the
                              user pointer of the ssm_allocator passed (NULL when none)
-     SSM_PCA_ASSERT(x)       programmer-error checks (default assert)
-     SSM_PCA_SQRT(x)         square root (default sqrt)
+     SSM_PCA_ASSERT(x), SSM_PCA_SQRT(x)   programmer-error checks (assert), square root (sqrt)
      SSM_PCA_NO_STDIO        removes ssm_model_save_file / ssm_model_load_file
+     SSM_PCA_NO_VECTOR_EXT, SSM_PCA_NO_SIMD   plain C instead of vector extensions / AVX
 
    DATA LAYOUT
-     A shape is N points xyz interleaved: 3N ssm_real. A population is K shapes, one per row,
-     contiguous (K x 3N row-major). Modes are rows of an M x 3N array (unit 3N-vectors).
-     Transforms: aligned = s R x + t, R row-major 3x3 rotation (det +1), s > 0.
+     A shape is N points xyz interleaved: 3N ssm_real; a population K shapes, one per row
+     (K x 3N row-major); modes rows of M x 3N. Transforms: aligned = s R x + t, R row-major.
+     Params structs zeroed (or NULL) are the defaults; every field says what 0 means.
 
-   ALIGNMENT (SSM_ALIGN_*, zero = similarity)
-     SIMILARITY  translation + rotation + isotropic scale; the GPA mean is rescaled every
-                 iteration to the average RMS radius of the centred input shapes, so models
-                 stay in input units (mm).
-     RIGID       translation + rotation; TRANSLATION centroids only; NONE data used as given.
-     Rotation: A = sum_p (m_p)(y_p)^T, one-sided Jacobi SVD A = U S V^T with det U = det V = +1
-     and singular values sorted, the last one signed (this is the determinant check: a
-     reflection is never returned), R = U V^T, s = trace(S_signed) / |y|^2 (Umeyama 1991).
-     GPA stops when |mean_new - mean_old| <= tol |mean_old| (default tol 1e-10, 100 iterations;
-     SSM_ERR_NOCONVERGE if not reached, outputs still written).
+   MEMORY (peak bytes, D = 3N, r = sizeof(ssm_real); allocating calls take an optional
+           const ssm_allocator * last; a model keeps a copy, so ssm_model_free needs nothing)
+     ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + 256 ceil4(K)) x 8, covariance
+     (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
+     ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
+     specificity included).  Workspaces must be aligned for double (malloc'd blocks are).
 
-   PCA
-     Gram path (K < 3N): G = D D^T with D the K x 3N centred data, cost K^2 3N / 2 multiply-adds
-     in 4x4 register tiles over 256-coordinate packed chunks; modes v_j = D^T u_j / sqrt(mu_j),
-     variances mu_j / (K-1). Covariance path (K >= 3N): eigenvectors of D^T D. Modes whose
-     eigenvalue is <= 1e-12 x the largest are dropped (numerically zero); at most min(K-1, 3N).
-     Each mode's sign is fixed so that its largest-magnitude component is positive.
-     ssm_eigen_sym: Householder tridiagonalisation then implicit QL with Wilkinson shifts
-     (Bowdler, Martin, Reinsch, Wilkinson, Numer. Math. 11, 1968, "tql2"), eigenvectors
-     accumulated as rows; O(n^3): 0.05 s at n = 500, 0.45 s at n = 1000, 6.6 s at n = 2000.
+   ERRORS (numbers from the project's one table, docs/conventions.md)
+     Every fallible call returns ssm_result: OK 0, ARG -1, NOMEM -2, NONFINITE -3,
+     NOCONVERGE -5 (outputs still written), OVERFLOW -6, DEGENERATE -8, WORKSPACE -9,
+     CAPACITY -10 (*written = bytes needed), and for model files MALFORMED -16, TRUNCATED -17,
+     CHECKSUM -18, VERSION -19, IO -22. ssm_result_string gives a sentence; bad data (NaN,
+     sizes, corrupt files) never asserts.
 
-   STREAMING (memory O(K^2 + 3N) plus what the caller holds)
-     ssm_gram g; ssm_gram_init(&g, K, 3N, ref, max_rows, storage, ssm_gram_storage_size(K, max_rows));
-       ref: any fixed 3N vector (e.g. the GPA mean, or the first shape) subtracted from every
-       shape for accuracy; the result does not depend on it. Then add every pair of shape blocks
-       (or every coordinate chunk) exactly once:
-         ssm_gram_add(&g, A, a0, na, lda, B, b0, nb, ldb, c0, nc)
-           adds (A - ref)(B - ref)^T over coordinates c0..c0+nc-1 into rows a0.., columns b0..
-           (and the mirror). A == B with a0 == b0 is a diagonal block (computed once).
-         shape by shape (holds 2 shapes):  for i: for j <= i: ssm_gram_add(&g, x_i, i, 1, 3N,
-           x_j, j, 1, 3N, 0, 3N)  (i == j passes the same pointer);
-         coordinate chunks (holds K x nc): ssm_gram_add(&g, X_c, 0, K, nc, X_c, 0, K, nc, c0, nc);
-         shards on other machines each build an ssm_gram over their pairs or chunks, then
-           ssm_gram_merge(&total, &shard) adds them (the sums are over disjoint terms).
-     ssm_gram_finish(&g, coef, variances, 0, &M, &total, work) centres (H G H), solves, and
-     gives coef (K x M); then one more pass over the shapes:
-         ssm_modes_add_shape(modes, sum, coef, M, i, x_i, ref, 3N)
-     accumulates mode_j += coef_ij (x_i - ref) (exact because sum_i coef_ij = 0 for the
-     centred Gram) and the mean sum. Streaming GPA: each pass aligns every shape to the current
-     mean with ssm_align + ssm_transform_apply and averages (rescale the mean for similarity);
-     repeat until the mean stops changing, then stream the aligned shapes as above.
-     One pass, any K (e.g. 10^5 shapes of a few thousand coordinates): the 3N x 3N scatter,
-         ssm_scatter_init(&s, 3N, ref, rows, storage, ssm_scatter_storage_size(3N, rows));
-         ssm_scatter_add(&s, X, rows, ld) per batch of shapes (any order, any machine),
-         ssm_scatter_merge(&a, &b) for shards, ssm_scatter_finish -> mean, modes, variances.
-       Memory (9N^2 + 3N (rows + 1)) x 8; cost 4.5 N^2 per shape + an O(27 N^3) eigen-solve,
-       so it suits 3N up to a few thousand; use the Gram path for larger N.
-
-   EVALUATION (ssm_evaluate; definitions after Davies 2002, PhD thesis, Manchester)
-     For each requested M (1 <= M <= K-1):
-     C(M)   = sum_{m<=M} lambda_m of the model of all K shapes; sd = sum_{m<=M} sqrt(2/K) lambda_m.
-     G(M)   honest leave-one-out: for each i, GPA of the other K-1 shapes iterated to
-            convergence (warm-started from their full-data alignment, which changes only the
-            iteration count; the test checks it against cold-start fits) and their PCA redone,
-            shape i aligned (same mode) to that model's mean, projected on min(M, K-2) modes
-            and reconstructed. Cost K x (GPA + PCA of K-1 shapes).
-     S(M)   n_samples (default 10,000) draws b ~ N(0, lambda) (or uniform +-3 sqrt(lambda)) of
-            all modes, the first M used for S(M) (so every M and any modes list see the same
-            draws), distance to the nearest aligned training shape.
-     Two conventions, both returned:
-       _mm  mean per-vertex Euclidean distance (1/N) sum_p |x_p - y_p|   (ShapeWorks, scalismo)
-       _sq  squared norm of the whole 3N difference |x - y|^2            (Davies)
-     sd = standard deviation over the left-out shapes / samples (1/(n-1)), not standard error.
-     Squared specificity uses the exact mode-space identity
-         |x_s - x_i|^2 = |b_s - beta_i|^2 + |r_i(M)|^2
-     (beta_i = V_M^T (x_i - mean), r_i(M) = the part of x_i - mean outside the first M modes,
-     orthogonal to them), built up one mode at a time: O(K) per sample and M, no reconstruction.
-     The mm convention has no such identity. Each sample is reconstructed (8 samples at a time,
-     so each mode is read once per 8), and the nearest training shape is found exactly:
-       1. the candidate nearest by the squared shortcut is measured in mm (d*);
-       2. lower bounds LB_i = (1/N) sum_blocks |sum_{p in block} (x_sp - x_ip)| <= d_mm(s, i)
-          (triangle inequality inside blocks of 32 vertices in Morton order of the mean, so
-          blocks are compact and smooth differences do not cancel) cost 3N/32 per candidate;
-       3. candidates are measured in increasing LB order while LB < d*, each sum abandoned once
-          it passes d* (partial sums are lower bounds too).
-     The minimum is the exact one (the bound is shrunk by 1e-9 relative against rounding).
-     On the bench population about 1.2 candidates per sample are measured after the first.
-     Cost per requested M: n_samples (3N M / 8 ... 3N M + K 3N/32 + ~2 N) operations.
-
-   MEMORY (peak, bytes; D = 3N, r = sizeof(ssm_real))
-     ssm_gpa_ws        2 D x 8 workspace (ssm_gpa_workspace_size)
-     ssm_pca_ws        Gram: (K^2 + 4K + D + 256 ceil4(K)) x 8;  covariance: (D^2 + 4D) x 8
-     ssm_model_fit     model (D + M + M D) r + aligned copy K D r (unless given) + PCA workspace
-     ssm_project(_ws)  D r;  ssm_reconstruct, ssm_sample: none
-     ssm_gram          K^2 x 8 + 2 x 256 ceil4(max_rows) x 8
-     ssm_evaluate      aligned K D r + 2 models (K D r each) + (K-1) D r + PCA workspace;
-                       specificity in mm adds K D x 8 + K D x 8 (SoA copies of shapes, modes)
-                       + 8 D x 8; e.g. K = 100, N = 10242: 98 MB.
-     load/save         the model only (ssm_model_load_file also holds the file bytes)
-     Workspaces passed to *_ws must be aligned for double (any malloc'd block is).
-
-   COST (one core of a shared 2-core AMD EPYC (Zen 5) VM, gcc 12 -O3 -march=native, CPU seconds,
-         build/bench_ssm_pca; numpy 1.24 + OpenBLAS 0.3.21 single-threaded in the same run)
-     K x N         GPA      PCA (all)  Gram+eigen  numpy X X^T + eigh   ratio (3 runs)
-     50 x 10242    0.05     0.04       0.003       0.003                0.84 - 1.08
-     50 x 40962    0.18     0.16       0.017       0.012                1.33 - 1.54
-     200 x 10242   0.19     0.23       0.046       0.038                1.20 - 1.39
-     200 x 40962   0.75     1.32       0.111       0.126                0.83 - 0.88
-     (PCA (all) includes forming the modes, mostly first-touch page faults of the output; at
-     small K the Gram is bound by reading X from memory once, as numpy's is.)
-     Specificity, K = 100, N = 10242, 10,000 samples: squared, every M = 1..99: 0.06 s (plus
-     0.19 s for the model fit); mm at M = 9 (the 98% M): 0.47 s (+0.19 s fit); mm at every
-     M = 1..99: 23 s (any exact method needs at least 10^10 square roots here, about 4 s).
-     Generalisation, K = 50, N = 10242, every M, both conventions (50 GPA + PCA): 1.4 s.
-     ssm_eigen_sym: n = 1000 0.45 s, n = 2000 6.6 s.
-
-   ERRORS
-     Every fallible call returns ssm_result (0 ok, negative error); ssm_result_string gives a
-     sentence. Bad data (NaN, sizes, corrupt files) never asserts.
-
-   THREADING
-     No globals; every function is reentrant. Give each thread its own workspace and ssm_rng.
+   THREADING   no globals; every call reentrant; one workspace and ssm_rng per thread.
 
    DETERMINISM
-     ssm_rng is xoshiro256** (Blackman & Vigna) seeded through splitmix64; uniforms use the top
-     53 bits; normals use the polar method with an own log (+ - * / and sqrt only), so draws are
-     the same bits on every IEEE-754 platform (the RNG code is compiled without fma
-     contraction). The hot kernels (Gram tiles, mode combination, distances) may use fma and
-     SIMD, so fitted models can differ in the last bits between builds; results never depend
-     on timing or threads.
+     ssm_rng is xoshiro256** seeded through splitmix64, normals by the polar method with an own
+     log: the same bits on every IEEE-754 platform (the RNG functions are compiled without fma
+     contraction). Hot kernels may use fma and SIMD, other code follows your -ffp-contract, so
+     fitted models can differ in the last bits between builds, never with timing or threads.
 
-   SIMD
-     GCC/Clang vector extensions for the Gram and mode kernels, AVX / AVX-512 intrinsics (when
-     __AVX__ / __AVX512F__) for the specificity square roots; SSM_PCA_NO_VECTOR_EXT / SSM_PCA_NO_SIMD give plain C.
+   COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
+     PCA O(K^2 3N): Gram + eigen K = 200, N = 40962 0.11 s (numpy + OpenBLAS 0.13 s).
+     Specificity, 10,000 samples, K = 100, N = 10242: squared 0.06 s, mm at one M 0.47 s.
 
-   FILE FORMAT (version 1, all little-endian)
-     off  size  field
-       0     8  magic "SSMPCA\n\032"
-       8     4  u32 version = 1
-      12     4  u32 header bytes = 64
-      16     8  u64 N (points)
-      24     8  u64 M (modes)
-      32     8  u64 K (training shapes, 0 if unknown)
-      40     8  f64 total variance (sum over all modes, dropped ones too)
-      48     4  u32 alignment used (SSM_ALIGN_*)
-      52     4  u32 flags = 0 (reserved)
-      56     8  u64 payload bytes = 8 (3N + M + 3N M)
-      64        f64 mean[3N], f64 variances[M], f64 modes[M][3N]
-     end     4  u32 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of every byte before it
-     Loaders reject: wrong magic (MALFORMED), other version (VERSION), short data (TRUNCATED),
-     trailing bytes or inconsistent sizes (MALFORMED), CRC mismatch (CHECKSUM), non-finite or
-     negative values (MALFORMED). Any single changed byte is caught by the CRC.
+   FILE FORMAT (version 1, little-endian; every byte covered by a CRC-32 at the end)
+     off 0 magic "SSMPCA\n\032" | 8 u32 version 1 | 12 u32 header bytes 64 | 16 u64 N |
+     24 u64 M | 32 u64 K (0 unknown) | 40 f64 total variance | 48 u32 alignment | 52 u32 flags 0 |
+     56 u64 payload bytes = 8 (3N + M + 3N M) | 64 f64 mean[3N], variances[M], modes[M][3N] |
+     end u32 CRC-32 (IEEE, reflected 0xEDB88320) of every byte before it. Loaders reject wrong
+     magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
+
+   CHANGES
+     0.2.0  (2026-12-17) Result codes renumbered to the project table (NOCONVERGE -4 -> -5,
+            DEGENERATE -5 -> -8, MALFORMED -8 -> -16, VERSION -9 -> -19, TRUNCATED -10 -> -17,
+            CHECKSUM -11 -> -18, IO -12 -> -22); SSM_ERR_SMALL_BUFFER split into
+            SSM_ERR_WORKSPACE (-9) and SSM_ERR_CAPACITY (-10, ssm_model_save_mem, which now
+            also reports the size needed).
+            SSM_PCA_STATIC implies SSM_PCA_IMPLEMENTATION (prototypes no longer hidden).
+            No file-scope FP_CONTRACT pragma: your code after the include is contracted as
+            your flags say again; under clang, non-hot code may differ in the last bits.
+            SSM_PCA_VERSION added. Same results bit for bit under gcc.
+     0.1.0  (2026-12-12) first release: GPA, Gram/covariance PCA, model, projection, sampling,
+            versioned file with CRC-32, streaming Gram, evaluation in two conventions.
 */
 #ifndef SSM_PCA_H
 #define SSM_PCA_H
@@ -204,11 +107,15 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 1
+#define SSM_PCA_VERSION_MINOR 2
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
 
+/* a static copy has nothing to link against: SSM_PCA_STATIC brings the implementation along */
+#if defined(SSM_PCA_STATIC) && !defined(SSM_PCA_IMPLEMENTATION)
+#  define SSM_PCA_IMPLEMENTATION
+#endif
 #ifndef SSM_PCA_DEF
 #  ifdef SSM_PCA_STATIC
 #    if defined(__GNUC__) || defined(__clang__)
@@ -231,20 +138,22 @@ typedef double ssm_real;
 extern "C" {
 #endif
 
+/* The numbers are the project's one table (docs/conventions.md): the same under every prefix. */
 typedef enum ssm_result {
     SSM_OK = 0,
     SSM_ERR_ARG = -1,          /* bad argument: NULL, zero size, K < 2, M out of range */
     SSM_ERR_NOMEM = -2,        /* allocation failed */
     SSM_ERR_NONFINITE = -3,    /* NaN or infinity in the input */
-    SSM_ERR_NOCONVERGE = -4,   /* GPA or eigen-solver did not converge */
-    SSM_ERR_DEGENERATE = -5,   /* shape with all points coincident, or no variance at all */
+    SSM_ERR_NOCONVERGE = -5,   /* GPA or eigen-solver did not converge */
     SSM_ERR_OVERFLOW = -6,     /* a buffer size does not fit in size_t */
-    SSM_ERR_SMALL_BUFFER = -7, /* workspace or output buffer too small */
-    SSM_ERR_MALFORMED = -8,    /* not a model file, or inconsistent contents */
-    SSM_ERR_VERSION = -9,      /* model file of another format version */
-    SSM_ERR_TRUNCATED = -10,   /* model file shorter than its header says */
-    SSM_ERR_CHECKSUM = -11,    /* model file checksum mismatch */
-    SSM_ERR_IO = -12           /* file could not be opened, read or written */
+    SSM_ERR_DEGENERATE = -8,   /* shape with all points coincident, or no variance at all */
+    SSM_ERR_WORKSPACE = -9,    /* workspace or storage block NULL or below *_size() */
+    SSM_ERR_CAPACITY = -10,    /* output buffer too small (ssm_model_save_mem) */
+    SSM_ERR_MALFORMED = -16,   /* not a model file, or inconsistent contents */
+    SSM_ERR_TRUNCATED = -17,   /* model file shorter than its header says */
+    SSM_ERR_CHECKSUM = -18,    /* model file checksum mismatch */
+    SSM_ERR_VERSION = -19,     /* model file of another format version */
+    SSM_ERR_IO = -22           /* file could not be opened, read or written */
 } ssm_result;
 
 typedef enum ssm_align_mode {
@@ -344,9 +253,7 @@ typedef struct ssm_eval_result {
     double *spec_mm, *spec_mm_sd, *spec_sq, *spec_sq_sd;
 } ssm_eval_result;
 
-/* In SSM_PCA_STATIC mode prototypes appear only with the implementation (no unused statics). */
-#if !defined(SSM_PCA_STATIC) || defined(SSM_PCA_IMPLEMENTATION)
-SSM_PCA_DEF const char *ssm_result_string(ssm_result r);
+SSM_PCA_DEF const char *ssm_result_string(ssm_result r);   /* never NULL */
 
 /* ---- alignment ---- */
 /* xf such that xf(shape) best matches target (least squares) under mode `align`. */
@@ -438,6 +345,7 @@ SSM_PCA_DEF ssm_result ssm_sample(const ssm_model *m, ssm_real *shape, ssm_real 
                                  int distribution, ssm_rng *rng);
 
 SSM_PCA_DEF size_t ssm_model_save_size(const ssm_model *m);   /* 0 on overflow */
+/* buf NULL or cap too small: SSM_ERR_CAPACITY with *written = the bytes needed */
 SSM_PCA_DEF ssm_result ssm_model_save_mem(const ssm_model *m, void *buf, size_t cap, size_t *written);
 /* Checks header and checksum; gives the sizes for ssm_model_load_mem_into. */
 SSM_PCA_DEF ssm_result ssm_model_peek(const void *buf, size_t n, size_t *n_points, size_t *n_modes);
@@ -468,7 +376,6 @@ SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t n_shapes, siz
                                     const size_t *modes, size_t n_modes, const ssm_eval_params *p,
                                     ssm_eval_result *out, const ssm_allocator *a);
 #endif
-#endif /* prototypes */
 
 #ifdef __cplusplus
 }
@@ -513,22 +420,25 @@ SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t n_shapes, siz
 #else
 #define SSM__PRIV static
 #endif
-#if defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
-#endif
-
-/* Hot kernels may fuse a*b+c into fma (faster; last-bit differences between builds). The RNG
-   and everything that decides sample values stay uncontracted. */
+/* FP contraction, set per function and never at file scope (a file-scope pragma would stay in
+   force in the user's code after this header). Hot kernels may fuse a*b+c into fma (faster;
+   last-bit differences between builds): SSM__HOT on the function and SSM__CONTRACT as the first
+   line of its body. The RNG and everything that decides sample values stay uncontracted, so
+   draws are the same bits everywhere: SSM__NOFMA on the function, SSM__NOFMA_BODY first in its
+   body. Every other function follows the user's -ffp-contract. */
 #if defined(__GNUC__) && !defined(__clang__)
 #define SSM__NOFMA __attribute__((optimize("fp-contract=off")))
+#define SSM__NOFMA_BODY
 #define SSM__HOT __attribute__((optimize("fp-contract=fast", "no-math-errno")))
 #define SSM__CONTRACT
 #elif defined(__clang__)
 #define SSM__NOFMA
+#define SSM__NOFMA_BODY _Pragma("clang fp contract(off)")
 #define SSM__HOT
 #define SSM__CONTRACT _Pragma("clang fp contract(fast)")
 #else
 #define SSM__NOFMA
+#define SSM__NOFMA_BODY
 #define SSM__HOT
 #define SSM__CONTRACT
 #endif
@@ -544,20 +454,21 @@ SSM_PCA_DEF const char *ssm_result_string(ssm_result r)
 {
     switch (r) {
     case SSM_OK: return "success";
-    case SSM_ERR_ARG: return "invalid argument (null pointer, zero or mismatched size, or fewer than 2 shapes)";
+    case SSM_ERR_ARG: return "invalid argument: null pointer, zero or mismatched size, or fewer than 2 shapes";
     case SSM_ERR_NOMEM: return "out of memory";
     case SSM_ERR_NONFINITE: return "input contains NaN or infinity";
     case SSM_ERR_NOCONVERGE: return "iteration did not converge";
-    case SSM_ERR_DEGENERATE: return "degenerate input (a shape with all points coincident, or no variance)";
-    case SSM_ERR_OVERFLOW: return "size overflow";
-    case SSM_ERR_SMALL_BUFFER: return "workspace or output buffer too small";
-    case SSM_ERR_MALFORMED: return "not a valid shape model file";
-    case SSM_ERR_VERSION: return "shape model file of an unsupported version";
-    case SSM_ERR_TRUNCATED: return "shape model file is truncated";
-    case SSM_ERR_CHECKSUM: return "shape model file checksum mismatch (corrupt file)";
-    case SSM_ERR_IO: return "file could not be opened, read or written";
+    case SSM_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SSM_ERR_DEGENERATE: return "degenerate input: a shape with all points coincident, or no variance";
+    case SSM_ERR_WORKSPACE: return "workspace too small";
+    case SSM_ERR_CAPACITY: return "output buffer too small";
+    case SSM_ERR_MALFORMED: return "malformed data: not a valid shape model file";
+    case SSM_ERR_TRUNCATED: return "truncated data: shape model file shorter than its header says";
+    case SSM_ERR_CHECKSUM: return "checksum mismatch: corrupt shape model file";
+    case SSM_ERR_VERSION: return "unsupported format version of the shape model file";
+    case SSM_ERR_IO: return "input/output error: file could not be opened, read or written";
     }
-    return "unknown error";
+    return "unknown ssm_result";
 }
 
 /* ---------------------------------------------------------------- small helpers */
@@ -834,7 +745,7 @@ SSM__PRIV ssm_result ssm__gpa_core(ssm_real *aligned, ssm_real *mean, ssm_transf
     if (!ssm__mul(N, 3, &D) || !ssm__mul(K, D, &KD)) return SSM_ERR_OVERFLOW;
     need = ssm_gpa_workspace_size(K, N);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!ws || ws_bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
     if (!ssm__all_finite(shapes, KD)) return SSM_ERR_NONFINITE;
     m = (double *)ws; mn = m + D;
     if (aligned != shapes) memmove(aligned, shapes, KD * sizeof(ssm_real));
@@ -908,14 +819,14 @@ SSM_PCA_DEF ssm_result ssm_gpa_ws(ssm_real *aligned, ssm_real *mean, ssm_transfo
 }
 
 /* ---------------------------------------------------------------- eigen-solver */
-SSM_PCA_DEF SSM__HOT ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
+/* Step 1: Householder tridiagonalisation of the symmetric a (n x n), then Q = H_0 ... H_{n-3}
+   accumulated in place and transposed, so row j of a is column j of Q. On return w = diagonal,
+   e[i] couples i and i+1 (e[n-1] = 0). v: n doubles of scratch. */
+SSM__PRIV SSM__HOT void ssm__tridiagonalise(double *a, double *w, double *e, double *v, size_t n)
 {
     SSM__CONTRACT
-    double *e, *v, *p;
-    size_t k, i, j, l;
-    if (!a || !w || !work || n == 0) return SSM_ERR_ARG;
-    for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
-    e = work; v = work + n; p = w;   /* w doubles as scratch during the reduction */
+    double *p = w;   /* w doubles as scratch during the reduction */
+    size_t k, i, j;
     /* Householder: for column k, H = I - beta v v^T zeroes a[k+2.., k]; v stored in column k. */
     for (k = 0; k + 2 < n; ++k) {
         size_t m = n - k - 1;
@@ -974,7 +885,14 @@ SSM_PCA_DEF SSM__HOT ssm_result ssm_eigen_sym(double *a, double *w, size_t n, do
     }
     /* transpose: rows of a become the Q columns (eigenvector rows) */
     for (i = 0; i < n; ++i) for (j = i + 1; j < n; ++j) { double t = a[i * n + j]; a[i * n + j] = a[j * n + i]; a[j * n + i] = t; }
-    /* implicit QL with shifts (tql2); e[i] couples i and i+1 */
+}
+
+/* Step 2: implicit QL with Wilkinson shifts (Bowdler et al. 1968, "tql2") on the tridiagonal
+   (w, e), the rotations applied to the rows of a. */
+SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t n)
+{
+    SSM__CONTRACT
+    size_t l;
     for (l = 0; l < n; ++l) {
         int iter = 0;
         for (;;) {
@@ -1015,6 +933,18 @@ SSM_PCA_DEF SSM__HOT ssm_result ssm_eigen_sym(double *a, double *w, size_t n, do
             w[l] -= pp; e[l] = g; e[m] = 0.0;
         }
     }
+    return SSM_OK;
+}
+
+SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
+{
+    size_t i, j;
+    ssm_result r;
+    if (!a || !w || !work || n == 0) return SSM_ERR_ARG;
+    for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
+    ssm__tridiagonalise(a, w, work, work + n, n);
+    r = ssm__tql2(a, w, work, n);
+    if (r != SSM_OK) return r;
     /* sort descending (selection), swapping rows */
     for (i = 0; i + 1 < n; ++i) {
         size_t best = i;
@@ -1247,7 +1177,7 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
     if (!ssm__mul(N, 3, &D) || !ssm__mul(K, D, &KD)) return SSM_ERR_OVERFLOW;
     need = ssm_pca_workspace_size(K, N);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!ws || ws_bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
     if (!ssm__all_finite(X, KD)) return SSM_ERR_NONFINITE;
     cap = ssm_pca_max_modes(K, N);
     if (max_modes && max_modes < cap) cap = max_modes;
@@ -1329,7 +1259,7 @@ SSM_PCA_DEF ssm_result ssm_gram_init(ssm_gram *g, size_t K, size_t dim, const ss
     if (!g || K == 0 || dim == 0 || max_rows == 0) return SSM_ERR_ARG;
     need = ssm_gram_storage_size(K, max_rows);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!storage || bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!storage || bytes < need) return SSM_ERR_WORKSPACE;
     if (ref && !ssm__all_finite(ref, dim)) return SSM_ERR_NONFINITE;
     g->n_shapes = K; g->dim = dim; g->max_rows = max_rows; g->ref = ref;
     g->g = (double *)storage;
@@ -1425,7 +1355,7 @@ SSM_PCA_DEF ssm_result ssm_scatter_init(ssm_scatter *s, size_t dim, const ssm_re
     if (!s || dim == 0 || max_rows == 0) return SSM_ERR_ARG;
     need = ssm_scatter_storage_size(dim, max_rows);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!storage || bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!storage || bytes < need) return SSM_ERR_WORKSPACE;
     if (ref && !ssm__all_finite(ref, dim)) return SSM_ERR_NONFINITE;
     s->dim = dim; s->count = 0; s->max_rows = max_rows; s->ref = ref;
     s->s = (double *)storage; s->sum = s->s + dim * dim; s->scratch_ = s->sum + dim;
@@ -1571,7 +1501,7 @@ SSM_PCA_DEF ssm_result ssm_model_fit_ws(ssm_model *m, ssm_real *aligned, ssm_tra
     if (p && p->mode_rule == SSM_MODES_COUNT && p->n_modes == 0) return SSM_ERR_ARG;
     need = ssm_model_fit_workspace_size(K, N);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!ws || ws_bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
     cap = m->n_modes;
     if (cap == 0) return SSM_ERR_ARG;
     gp.align = p ? p->align : 0; gp.max_iter = p ? p->max_iter : 0; gp.tol = p ? p->tol : 0.0;
@@ -1606,7 +1536,7 @@ SSM_PCA_DEF ssm_result ssm_project_ws(const ssm_model *m, ssm_real *b, size_t M,
     if (ssm__check_model(m) != SSM_OK || !shape || (M && !b) || M > m->n_modes || align < 0 || align > 3) return SSM_ERR_ARG;
     need = ssm_project_workspace_size(m->n_points);
     if (need == 0) return SSM_ERR_OVERFLOW;
-    if (!ws || ws_bytes < need) return SSM_ERR_SMALL_BUFFER;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
     D = 3 * m->n_points;
     y = (ssm_real *)ws;
     if (!ssm__all_finite(shape, D)) return SSM_ERR_NONFINITE;
@@ -1668,12 +1598,17 @@ SSM_PCA_DEF uint64_t ssm_rng_next(ssm_rng *r)
     s[2] ^= s[0]; s[3] ^= s[1]; s[1] ^= s[2]; s[0] ^= s[3]; s[2] ^= t; s[3] = ssm__rotl(s[3], 45);
     return res;
 }
-SSM_PCA_DEF SSM__NOFMA double ssm_rng_uniform(ssm_rng *r) { return (double)(ssm_rng_next(r) >> 11) * (1.0 / 9007199254740992.0); }
+SSM_PCA_DEF SSM__NOFMA double ssm_rng_uniform(ssm_rng *r)
+{
+    SSM__NOFMA_BODY
+    return (double)(ssm_rng_next(r) >> 11) * (1.0 / 9007199254740992.0);
+}
 
 /* log(x), x > 0 normal, with + - * / only: x = 2^e m, m in [sqrt(1/2), sqrt 2),
    log m = 2 atanh(f), f = (m-1)/(m+1), series to f^23. */
 SSM__PRIV SSM__NOFMA double ssm__log(double x)
 {
+    SSM__NOFMA_BODY
     uint64_t bits; int e; double m, f, f2, s, term; int k;
     memcpy(&bits, &x, sizeof bits);
     e = (int)((bits >> 52) & 0x7FF) - 1023;
@@ -1689,6 +1624,7 @@ SSM__PRIV SSM__NOFMA double ssm__log(double x)
 /* Marsaglia polar method */
 SSM_PCA_DEF SSM__NOFMA double ssm_rng_normal(ssm_rng *r)
 {
+    SSM__NOFMA_BODY
     double u, v, s, f;
     if (r->has_spare) { r->has_spare = 0; return r->spare; }
     do {
@@ -1703,11 +1639,13 @@ SSM_PCA_DEF SSM__NOFMA double ssm_rng_normal(ssm_rng *r)
 
 SSM__PRIV SSM__NOFMA double ssm__draw(ssm_rng *rng, double sd, int dist)
 {
+    SSM__NOFMA_BODY
     return dist == SSM_SAMPLE_GAUSSIAN ? sd * ssm_rng_normal(rng) : 3.0 * sd * (2.0 * ssm_rng_uniform(rng) - 1.0);
 }
 
 SSM_PCA_DEF SSM__NOFMA ssm_result ssm_sample_b(const ssm_model *m, ssm_real *b, size_t M, int dist, ssm_rng *rng)
 {
+    SSM__NOFMA_BODY
     size_t j;
     if (ssm__check_model(m) != SSM_OK || !rng || (M && !b) || M > m->n_modes || dist < 0 || dist > 1) return SSM_ERR_ARG;
     for (j = 0; j < M; ++j) {
@@ -1835,7 +1773,7 @@ SSM_PCA_DEF ssm_result ssm_model_save_mem(const ssm_model *m, void *buf, size_t 
     if (written) *written = 0;
     r = ssm__check_save(m, &count, &total);
     if (r != SSM_OK) return r;
-    if (!buf || cap < total) return SSM_ERR_SMALL_BUFFER;
+    if (!buf || cap < total) { if (written) *written = total; return SSM_ERR_CAPACITY; }   /* the size needed */
     memset(&w, 0, sizeof w);
     w.mem = (unsigned char *)buf;
     ssm__write_model(&w, m, count);
@@ -2196,328 +2134,435 @@ SSM__PRIV void ssm__mean_sd(double sum, double sumsq, size_t n, double *mean, do
 
 #define SSM__SB 8   /* samples reconstructed together */
 
+/* ssm_evaluate in named steps: setup (checks, full-data fit), compactness, generalisation,
+   specificity (squared by the mode-space identity, mm by the exact bounded search). The state
+   they share: */
+typedef struct ssm__eval {
+    const ssm_real *shapes; size_t K, N, D, KD;
+    const size_t *modes; size_t nm, Mmax, Mfull;
+    int align, dist, do_gen, do_gen_mm, do_spec, do_spec_mm;
+    size_t ns;                   /* specificity samples */
+    const ssm_eval_params *p; ssm_eval_result *out; const ssm_allocator *a;
+    ssm_fit_params fp;
+    unsigned char *want;         /* want[M] != 0: M requested, M = 1..Mmax */
+    double *acc;                 /* per M, 8 sums: gen mm, mm^2, sq, sq^2, then spec the same */
+    ssm_real *aligned;           /* K x D, the full-data GPA */
+    void *ws; size_t wsb;        /* model-fit workspace for K and for K-1 shapes */
+    ssm_model full;              /* model of all K shapes */
+} ssm__eval;
+
+SSM__PRIV size_t ssm__eval_M(const ssm__eval *e, size_t k) { return e->modes ? e->modes[k] : k + 1; }
+
+/* mean and sd over n of the sums at acc[8 M + base ..] into the four output arrays (NULL = not
+   wanted); with_mm 0 writes 0 for the mm pair */
+SSM__PRIV void ssm__eval_stats(const ssm__eval *e, size_t base, size_t n, int with_mm, double *mm, double *mm_sd,
+                               double *sq, double *sq_sd)
+{
+    size_t k;
+    for (k = 0; k < e->nm; ++k) {
+        size_t Mk = ssm__eval_M(e, k); double mu, sd;
+        ssm__mean_sd(e->acc[8 * Mk + base], e->acc[8 * Mk + base + 1], n, &mu, &sd);
+        if (mm) mm[k] = with_mm ? mu : 0.0;
+        if (mm_sd) mm_sd[k] = with_mm ? sd : 0.0;
+        ssm__mean_sd(e->acc[8 * Mk + base + 2], e->acc[8 * Mk + base + 3], n, &mu, &sd);
+        if (sq) sq[k] = mu;
+        if (sq_sd) sq_sd[k] = sd;
+    }
+}
+
+/* checks the arguments, allocates the shared state and fits the model of all K shapes */
+SSM__PRIV ssm_result ssm__eval_setup(ssm__eval *e)
+{
+    const ssm_eval_params *p = e->p;
+    int flags = p ? p->flags : 0;
+    size_t k, M, wsb1;
+    ssm_result r;
+    e->align = p ? p->align : 0; e->dist = p ? p->distribution : 0;
+    if (!e->shapes || !e->out || e->N == 0 || e->nm == 0 || e->K < 2) return SSM_ERR_ARG;
+    if (e->align < 0 || e->align > 3 || e->dist < 0 || e->dist > 1) return SSM_ERR_ARG;
+    if (!ssm__mul(e->N, 3, &e->D) || !ssm__mul(e->K, e->D, &e->KD)) return SSM_ERR_OVERFLOW;
+    for (k = 0; k < e->nm; ++k) {
+        M = ssm__eval_M(e, k);
+        if (M < 1 || M > e->K - 1) return SSM_ERR_ARG;
+        if (M > e->Mmax) e->Mmax = M;
+    }
+    e->do_gen = !(flags & SSM_EVAL_NO_GENERALIZATION);
+    e->do_gen_mm = e->do_gen && !(flags & SSM_EVAL_NO_GEN_MM);
+    e->do_spec = !(flags & SSM_EVAL_NO_SPECIFICITY);
+    e->do_spec_mm = e->do_spec && !(flags & SSM_EVAL_NO_SPEC_MM);
+    if (e->do_gen && e->K < 3) return SSM_ERR_ARG;
+    e->ns = (p && p->n_samples) ? p->n_samples : 10000;
+    if (e->do_spec && e->ns < 2) return SSM_ERR_ARG;
+    if (!ssm__all_finite(e->shapes, e->KD)) return SSM_ERR_NONFINITE;
+    memset(&e->fp, 0, sizeof e->fp);
+    e->fp.align = e->align; e->fp.max_iter = p ? p->max_iter : 0; e->fp.tol = p ? p->tol : 0.0;
+    e->fp.mode_rule = SSM_MODES_ALL;
+
+    e->wsb = ssm_model_fit_workspace_size(e->K, e->N);
+    wsb1 = ssm_model_fit_workspace_size(e->K - 1, e->N);
+    if (e->wsb == 0 || (e->K > 2 && wsb1 == 0)) return SSM_ERR_OVERFLOW;
+    if (wsb1 > e->wsb) e->wsb = wsb1;
+    e->want = (unsigned char *)ssm__alloc(e->a, e->Mmax + 1);
+    e->acc = (double *)ssm__alloc(e->a, ssm__dbytes(8 * (e->Mmax + 1)));
+    e->aligned = (ssm_real *)ssm__alloc(e->a, ssm__reals_bytes(e->KD));
+    e->ws = ssm__alloc(e->a, e->wsb);
+    if (!e->want || !e->acc || !e->aligned || !e->ws) return SSM_ERR_NOMEM;
+    memset(e->want, 0, e->Mmax + 1);
+    for (k = 0; k < e->nm; ++k) e->want[ssm__eval_M(e, k)] = 1;
+    for (k = 0; k < 8 * (e->Mmax + 1); ++k) e->acc[k] = 0.0;
+
+    r = ssm__model_alloc(&e->full, e->N, ssm_pca_max_modes(e->K, e->N), e->a);
+    if (r != SSM_OK) return r;
+    {
+        void *owned = e->full.owned_; ssm_allocator keep = e->full.alloc_;
+        r = ssm_model_fit_ws(&e->full, e->aligned, NULL, e->shapes, e->K, e->N, &e->fp, e->ws, e->wsb);
+        e->full.owned_ = owned; e->full.alloc_ = keep;
+        if (r != SSM_OK) return r;
+    }
+    e->Mfull = e->full.n_modes;
+    return SSM_OK;
+}
+
+/* C(M) = sum_{m <= M} lambda_m, sd = sum sqrt(2/K) lambda_m */
+SSM__PRIV void ssm__eval_compactness(const ssm__eval *e)
+{
+    ssm_eval_result *out = e->out;
+    double c = 0.0, csd = 0.0;
+    size_t M, k;
+    for (M = 1; M <= e->Mmax; ++M) {
+        double lam = M <= e->Mfull ? (double)e->full.variances[M - 1] : 0.0;
+        c += lam; csd += SSM_PCA_SQRT(2.0 / (double)e->K) * lam;
+        for (k = 0; k < e->nm; ++k) if (ssm__eval_M(e, k) == M) {
+            if (out->variance) out->variance[k] = lam;
+            if (out->compactness) out->compactness[k] = c;
+            if (out->compactness_sd) out->compactness_sd[k] = csd;
+            if (out->compactness_ratio) out->compactness_ratio[k] = e->full.total_variance > 0 ? c / e->full.total_variance : 0.0;
+        }
+    }
+}
+
+/* G(M), honest leave-one-out: for each i, GPA and PCA of the other K-1 shapes, shape i aligned
+   to their mean and reconstructed from its first M coefficients */
+SSM__PRIV ssm_result ssm__eval_generalisation(ssm__eval *e)
+{
+    const ssm_real *shapes = e->shapes;
+    size_t K = e->K, N = e->N, D = e->D, K1 = K - 1, i, j, q, M;
+    ssm_real *sub, *y; double *resid, *rad;
+    ssm_model loo;
+    ssm_result r = SSM_OK;
+    memset(&loo, 0, sizeof loo);
+    sub = (ssm_real *)ssm__alloc(e->a, ssm__reals_bytes(K1 * D));
+    y = (ssm_real *)ssm__alloc(e->a, ssm__reals_bytes(D));
+    resid = (double *)ssm__alloc(e->a, ssm__dbytes(D));
+    rad = NULL;
+    if (!sub || !y || !resid) { r = SSM_ERR_NOMEM; goto done; }
+    r = ssm__model_alloc(&loo, N, ssm_pca_max_modes(K1, N), e->a);
+    if (r != SSM_OK) goto done;
+    rad = (double *)ssm__alloc(e->a, ssm__dbytes(K));
+    if (!rad) { r = SSM_ERR_NOMEM; goto done; }
+    for (i = 0; i < K; ++i) {   /* raw RMS radius of each shape about its centroid */
+        double c[3], s2 = 0.0;
+        ssm__centroid(shapes + i * D, N, c);
+        for (q = 0; q < N; ++q) {
+            double dx = shapes[i * D + 3 * q] - c[0], dy = shapes[i * D + 3 * q + 1] - c[1], dz = shapes[i * D + 3 * q + 2] - c[2];
+            s2 += dx * dx + dy * dy + dz * dz;
+        }
+        rad[i] = SSM_PCA_SQRT(s2 / (double)N);
+    }
+    for (i = 0; i < K; ++i) {
+        size_t Mi, row = 0; ssm_transform t; double sq = 0.0;
+        ssm_gpa_params gp; double tgt = 0.0, tv;
+        /* GPA of the K-1 others, redone to convergence; warm start from their full-data
+           alignment (the converged result does not depend on the start, only the number
+           of iterations does); similarity keeps the others' own average raw size */
+        for (j = 0; j < K; ++j) if (j != i) {
+            memcpy(sub + (row++) * D, e->aligned + j * D, D * sizeof(ssm_real));
+            tgt += rad[j];
+        }
+        tgt /= (double)K1;
+        gp.align = e->align; gp.max_iter = e->fp.max_iter; gp.tol = e->fp.tol;
+        r = ssm__gpa_core(sub, loo.mean, NULL, NULL, sub, K1, N, &gp, e->ws, e->wsb,
+                          e->align == SSM_ALIGN_SIMILARITY ? tgt : 0.0, 1);
+        if (r != SSM_OK) goto done;
+        r = ssm_pca_ws(loo.mean, loo.modes, loo.variances, &Mi, &tv, sub, K1, N, 0, e->ws, e->wsb);
+        if (r != SSM_OK) goto done;
+        if (e->p && e->p->progress) e->p->progress(e->p->progress_user, "generalization", i + 1, K);
+        r = ssm_align(&t, shapes + i * D, loo.mean, N, e->align);
+        if (r != SSM_OK) goto done;
+        ssm_transform_apply(&t, y, shapes + i * D, N);
+        for (q = 0; q < D; ++q) { resid[q] = (double)y[q] - (double)loo.mean[q]; }
+        for (M = 1; M <= e->Mmax; ++M) {
+            if (M <= Mi) {
+                const ssm_real *v = loo.modes + (M - 1) * D;
+                double b = 0.0;
+                for (q = 0; q < D; ++q) b += (double)v[q] * ((double)y[q] - (double)loo.mean[q]);
+                for (q = 0; q < D; ++q) resid[q] -= b * (double)v[q];
+            }
+            if (!e->want[M]) continue;
+            sq = 0.0;
+            for (q = 0; q < D; ++q) sq += resid[q] * resid[q];
+            e->acc[8 * M + 2] += sq; e->acc[8 * M + 3] += sq * sq;
+            if (e->do_gen_mm) {
+                double mm = 0.0;
+                for (q = 0; q < N; ++q)
+                    mm += SSM_PCA_SQRT(resid[3 * q] * resid[3 * q] + resid[3 * q + 1] * resid[3 * q + 1] + resid[3 * q + 2] * resid[3 * q + 2]);
+                mm /= (double)N;
+                e->acc[8 * M + 0] += mm; e->acc[8 * M + 1] += mm * mm;
+            }
+        }
+    }
+    ssm__eval_stats(e, 0, K, e->do_gen_mm, e->out->gen_mm, e->out->gen_mm_sd, e->out->gen_sq, e->out->gen_sq_sd);
+done:
+    ssm_model_free(&loo);
+    ssm__free(e->a, sub); ssm__free(e->a, y); ssm__free(e->a, resid); ssm__free(e->a, rad);
+    return r;
+}
+
+/* specificity's buffers */
+typedef struct ssm__spec {
+    size_t Ml, NB, NBc, nlist;   /* modes with coefficients, fine / coarse blocks, requested Ms */
+    size_t *mlist;               /* the requested M, increasing */
+    double *beta;                /* Ml x K: mode j against centred training shape i */
+    double *nrm2;                /* K: |x_i - mean|^2 */
+    double *bblk;                /* SSM__SB x Mfull: the block of drawn coefficients */
+    double *d2now;               /* K: squared distances at the current M */
+    double *d2;                  /* SSM__SB x nlist x K: squared distances, mm candidates */
+    double *xblk;                /* SSM__SB x D: reconstructed samples, SoA */
+    uint64_t *perm;              /* N: vertices in Morton order of the mean */
+    double *tsoa, *msoa;         /* K x D training shapes, (Mfull + 1) x D mean and modes, SoA */
+    double *bsum;                /* block sums: training shapes, mean, modes, samples, coarse */
+    double *lb;                  /* K lower bounds */
+    double *pack;                /* Gram packing for beta */
+} ssm__spec;
+
+SSM__PRIV ssm_result ssm__spec_alloc(const ssm__eval *e, ssm__spec *s)
+{
+    const ssm_allocator *a = e->a;
+    size_t M, t1, K = e->K, D = e->D, Mfull = e->Mfull;
+    s->Ml = e->Mmax < Mfull ? e->Mmax : Mfull;
+    for (M = 1; M <= e->Mmax; ++M) if (e->want[M]) ++s->nlist;
+    s->mlist = (size_t *)ssm__alloc(a, s->nlist * sizeof(size_t));
+    if (!ssm__mul(s->Ml ? s->Ml : 1, K, &t1) || (t1 = ssm__dbytes(t1)) == 0) return SSM_ERR_OVERFLOW;
+    s->beta = (double *)ssm__alloc(a, t1);
+    s->nrm2 = (double *)ssm__alloc(a, ssm__dbytes(K));
+    s->bblk = (double *)ssm__alloc(a, ssm__dbytes(SSM__SB * (Mfull ? Mfull : 1)));
+    s->d2now = (double *)ssm__alloc(a, ssm__dbytes(K));
+    if (!s->mlist || !s->beta || !s->nrm2 || !s->bblk || !s->d2now) return SSM_ERR_NOMEM;
+    if (e->do_spec_mm) {
+        s->NB = (e->N + SSM__BLK - 1) / SSM__BLK;
+        if (!ssm__mul(SSM__SB * s->nlist, K, &t1)) return SSM_ERR_OVERFLOW;
+        s->xblk = (double *)ssm__alloc(a, ssm__dbytes(SSM__SB * D));
+        s->d2 = (double *)ssm__alloc(a, ssm__dbytes(t1));
+        s->perm = (uint64_t *)ssm__alloc(a, e->N * sizeof(uint64_t));
+        s->tsoa = (double *)ssm__alloc(a, ssm__dbytes(e->KD));
+        s->msoa = (double *)ssm__alloc(a, ssm__dbytes(D * (Mfull + 1)));
+        if (!s->tsoa || !s->msoa) return SSM_ERR_NOMEM;
+        s->NBc = (s->NB + SSM__CB - 1) / SSM__CB;
+        s->bsum = (double *)ssm__alloc(a, ssm__dbytes(3 * s->NB * (K + 1 + Mfull + SSM__SB) + 3 * s->NBc * (K + 1)));
+        s->lb = (double *)ssm__alloc(a, ssm__dbytes(K));
+        if (!s->xblk || !s->d2 || !s->perm || !s->bsum || !s->lb) return SSM_ERR_NOMEM;
+    }
+    s->nlist = 0;
+    for (M = 1; M <= e->Mmax; ++M) if (e->want[M]) s->mlist[s->nlist++] = M;
+    return SSM_OK;
+}
+
+SSM__PRIV void ssm__spec_free(const ssm__eval *e, ssm__spec *s)
+{
+    const ssm_allocator *a = e->a;
+    ssm__free(a, s->mlist); ssm__free(a, s->beta); ssm__free(a, s->nrm2); ssm__free(a, s->bblk);
+    ssm__free(a, s->d2now); ssm__free(a, s->d2); ssm__free(a, s->xblk); ssm__free(a, s->perm);
+    ssm__free(a, s->tsoa); ssm__free(a, s->msoa); ssm__free(a, s->bsum); ssm__free(a, s->lb);
+    ssm__free(a, s->pack);
+}
+
+/* beta^T (Ml x K, row j = mode j) against the centred training shapes (Gram kernel), and
+   |x_i - mean|^2 */
+SSM__PRIV ssm_result ssm__spec_beta(const ssm__eval *e, ssm__spec *s)
+{
+    size_t i, q, K = e->K, D = e->D, Ml = s->Ml;
+    for (i = 0; i < Ml * K; ++i) s->beta[i] = 0.0;
+    if (Ml) {
+        double *PA, *PB;
+        size_t c0;
+        s->pack = (double *)ssm__alloc(e->a, ssm__dbytes((ssm__round4(Ml) + ssm__round4(K)) * SSM__W));
+        if (!s->pack) return SSM_ERR_NOMEM;
+        PA = s->pack; PB = PA + ssm__round4(Ml) * SSM__W;
+        for (c0 = 0; c0 < D; c0 += SSM__W) {
+            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
+            ssm__pack(PA, ssm__round4(Ml), e->full.modes, Ml, D, c0, nc, NULL, NULL);
+            ssm__pack(PB, ssm__round4(K), e->aligned, K, D, c0, nc, NULL, e->full.mean);
+            ssm__gram_chunk(s->beta, K, PA, Ml, 0, PB, K, 0, -1);
+        }
+    }
+    for (i = 0; i < K; ++i) {
+        const ssm_real *xi = e->aligned + i * D; double s2 = 0.0;
+        for (q = 0; q < D; ++q) { double d = (double)xi[q] - (double)e->full.mean[q]; s2 += d * d; }
+        s->nrm2[i] = s2;
+    }
+    return SSM_OK;
+}
+
+/* vertex blocks in Morton order of the mean shape; block sums give the exact lower bound
+   (1/N) sum_blocks |sum_{p in block} (x_p - y_p)| <= mm distance. Layout of bsum: St (training
+   shapes, K x 3 NB), Sm (mean), Sv (modes, Mfull x 3 NB), Ss (samples, SSM__SB x 3 NB), then the
+   coarse sums of the training shapes (K x 3 NBc) and of one sample. */
+SSM__PRIV void ssm__spec_mm_setup(const ssm__eval *e, ssm__spec *s)
+{
+    const ssm_model *full = &e->full;
+    size_t q, i, j, N = e->N, D = e->D, K = e->K, NB = s->NB, Mfull = e->Mfull;
+    double lo[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, hi[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
+    double *St = s->bsum, *Sm = St + 3 * NB * K, *Sv = Sm + 3 * NB;
+    int c;
+    for (q = 0; q < N; ++q) for (c = 0; c < 3; ++c) {
+        double v = full->mean[3 * q + (size_t)c];
+        if (v < lo[c]) lo[c] = v;
+        if (v > hi[c]) hi[c] = v;
+    }
+    for (q = 0; q < N; ++q) {
+        uint32_t code = 0, cc[3]; int bit;
+        for (c = 0; c < 3; ++c) {
+            double ext = hi[c] - lo[c], f = ext > 0 ? ((double)full->mean[3 * q + (size_t)c] - lo[c]) / ext : 0.0;
+            cc[c] = (uint32_t)(f * 1023.0 + 0.5);
+        }
+        for (bit = 9; bit >= 0; --bit)
+            for (c = 0; c < 3; ++c) code = (code << 1) | ((cc[c] >> bit) & 1u);
+        s->perm[q] = ((uint64_t)code << 32) | (uint64_t)q;
+    }
+    qsort(s->perm, N, sizeof(uint64_t), ssm__cmp_u64);
+    for (q = 0; q < N; ++q) s->perm[q] &= 0xFFFFFFFFull;
+    for (i = 0; i < K; ++i) ssm__to_soa(s->tsoa + i * D, e->aligned + i * D, N);
+    ssm__to_soa(s->msoa, full->mean, N);   /* msoa: mean, then the modes */
+    for (j = 0; j < Mfull; ++j) ssm__to_soa(s->msoa + (j + 1) * D, full->modes + j * D, N);
+    for (i = 0; i < K; ++i) ssm__block_sums(St + 3 * NB * i, s->tsoa + i * D, s->perm, N);
+    ssm__block_sums(Sm, s->msoa, s->perm, N);
+    for (j = 0; j < Mfull; ++j) ssm__block_sums(Sv + 3 * NB * j, s->msoa + (j + 1) * D, s->perm, N);
+    for (i = 0; i < K; ++i) ssm__coarse(Sv + 3 * NB * (Mfull + SSM__SB) + 3 * s->NBc * i, St + 3 * NB * i, NB);
+}
+
+/* draws nbk samples (all modes, so results do not depend on the list of M) and adds the
+   squared nearest distance for every requested M:
+   |x_s - x_i|^2 = |b_s - beta_i|^2 + |r_i(M)|^2, built up one mode at a time */
+SSM__PRIV void ssm__spec_sq_block(ssm__eval *e, ssm__spec *s, ssm_rng *rng, size_t nbk)
+{
+    size_t sb, i, j, M, li, K = e->K, Mfull = e->Mfull;
+    for (sb = 0; sb < nbk; ++sb) {
+        double *bs = s->bblk + sb * Mfull;
+        for (j = 0; j < Mfull; ++j) {
+            double sd = SSM_PCA_SQRT((double)e->full.variances[j]);
+            bs[j] = ssm__draw(rng, sd, e->dist);
+        }
+        for (i = 0; i < K; ++i) s->d2now[i] = s->nrm2[i];
+        li = 0;
+        for (M = 1; M <= e->Mmax; ++M) {
+            double best = DBL_MAX;
+            if (M <= s->Ml) {
+                double bm = bs[M - 1];
+                const double *bt = s->beta + (M - 1) * K;
+                for (i = 0; i < K; ++i) s->d2now[i] += bm * (bm - 2.0 * bt[i]);
+            }
+            if (!e->want[M]) continue;
+            for (i = 0; i < K; ++i) {
+                double v = s->d2now[i] > 0 ? s->d2now[i] : 0.0;
+                if (v < best) best = v;
+                if (e->do_spec_mm) s->d2[(sb * s->nlist + li) * K + i] = v;
+            }
+            e->acc[8 * M + 6] += best; e->acc[8 * M + 7] += best * best;
+            ++li;
+        }
+    }
+}
+
+/* the exact mm-nearest training shape of each of the nbk samples at every requested M:
+   reconstruct (8 samples per pass over a mode), start from the squared-nearest candidate,
+   then visit candidates by increasing coarse lower bound while it is below the best distance;
+   a finer bound (>= the coarse one) may still rule a candidate out */
+SSM__PRIV void ssm__spec_mm_block(ssm__eval *e, ssm__spec *s, size_t nbk)
+{
+    size_t Mprev = 0, g, sb, li, i, j, K = e->K, N = e->N, D = e->D, NB = s->NB, NBc = s->NBc, Mfull = e->Mfull;
+    double *St = s->bsum, *Sm = St + 3 * NB * K, *Sv = Sm + 3 * NB, *Ss = Sv + 3 * NB * Mfull;
+    double *Stc = Sv + 3 * NB * (Mfull + SSM__SB), *Ssc = Stc + 3 * NBc * K;
+    for (sb = 0; sb < nbk; ++sb) {
+        memcpy(s->xblk + sb * D, s->msoa, D * sizeof(double));
+        memcpy(Ss + 3 * NB * sb, Sm, 3 * NB * sizeof(double));
+    }
+    for (li = 0; li < s->nlist; ++li) {
+        size_t Mc = s->mlist[li], Mu = Mc < Mfull ? Mc : Mfull;
+        /* x_s += sum_{j in [Mprev, Mu)} b_sj v_j for the whole block of samples */
+        if (Mu > Mprev) ssm__recon_block(s->xblk, nbk, s->msoa + D, D, s->bblk, Mfull, Mprev, Mu);
+        for (j = Mprev; j < Mu; ++j) for (sb = 0; sb < nbk; ++sb) {
+            double bj = s->bblk[sb * Mfull + j], *ss = Ss + 3 * NB * sb; const double *sv = Sv + 3 * NB * j;
+            for (g = 0; g < 3 * NB; ++g) ss[g] += bj * sv[g];
+        }
+        if (Mu > Mprev) Mprev = Mu;
+        for (sb = 0; sb < nbk; ++sb) {
+            const double *dd = s->d2 + (sb * s->nlist + li) * K;
+            size_t first = 0; double best;
+            for (i = 1; i < K; ++i) if (dd[i] < dd[first]) first = i;
+            ssm__coarse(Ssc, Ss + 3 * NB * sb, NB);
+            ssm__block_lb(s->lb, Ssc, Stc, NBc, K, N);   /* coarse bound for all */
+            best = ssm__mm_dist(s->xblk + sb * D, s->tsoa + first * D, N, DBL_MAX);
+            s->lb[first] = DBL_MAX;
+            for (;;) {
+                size_t bi = 0; double bl = DBL_MAX, dm, fine;
+                for (i = 0; i < K; ++i) if (s->lb[i] < bl) { bl = s->lb[i]; bi = i; }
+                if (!(bl < best)) break;
+                s->lb[bi] = DBL_MAX;
+                ssm__block_lb(&fine, Ss + 3 * NB * sb, St + 3 * NB * bi, NB, 1, N);
+                if (!(fine < best)) continue;
+                dm = ssm__mm_dist(s->xblk + sb * D, s->tsoa + bi * D, N, best);
+#ifdef SSM_PCA_DEBUG_STATS
+                ++ssm__stat_exact;
+#endif
+                if (dm < best) best = dm;
+            }
+            e->acc[8 * Mc + 4] += best; e->acc[8 * Mc + 5] += best * best;
+        }
+    }
+}
+
+/* S(M): n_samples draws of b ~ N(0, lambda) (or uniform), distance to the nearest aligned
+   training shape, in both conventions */
+SSM__PRIV ssm_result ssm__eval_specificity(ssm__eval *e)
+{
+    const ssm_eval_params *p = e->p;
+    ssm__spec s;
+    ssm_rng rng;
+    size_t s0, ns = e->ns;
+    ssm_result r;
+    memset(&s, 0, sizeof s);
+    r = ssm__spec_alloc(e, &s);
+    if (r == SSM_OK) r = ssm__spec_beta(e, &s);
+    if (r != SSM_OK) { ssm__spec_free(e, &s); return r; }
+    if (e->do_spec_mm) ssm__spec_mm_setup(e, &s);
+    ssm_rng_seed(&rng, p ? p->seed : 0);
+    for (s0 = 0; s0 < ns; s0 += SSM__SB) {
+        size_t nbk = ns - s0 < SSM__SB ? ns - s0 : SSM__SB;
+        if (p && p->progress && s0 % 1000 == 0) p->progress(p->progress_user, "specificity", s0, ns);
+        ssm__spec_sq_block(e, &s, &rng, nbk);
+        if (e->do_spec_mm) ssm__spec_mm_block(e, &s, nbk);
+    }
+    if (p && p->progress) p->progress(p->progress_user, "specificity", ns, ns);
+    ssm__eval_stats(e, 4, ns, e->do_spec_mm, e->out->spec_mm, e->out->spec_mm_sd, e->out->spec_sq, e->out->spec_sq_sd);
+    ssm__spec_free(e, &s);
+    return SSM_OK;
+}
+
 SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t K, size_t N, const size_t *modes, size_t nm,
                                     const ssm_eval_params *p, ssm_eval_result *out, const ssm_allocator *a)
 {
-    size_t D, KD, Mmax = 0, k, i, j, q, Mfull, ns, wsb, wsb1, M;
-    int flags = p ? p->flags : 0, align = p ? p->align : 0, dist = p ? p->distribution : 0;
-    int do_gen, do_spec, do_spec_mm, do_gen_mm;
-    ssm_fit_params fp;
-    ssm_model full, loo;
-    ssm_result r = SSM_OK;
-    /* allocations */
-    ssm_real *aligned = NULL, *sub = NULL, *y = NULL;
-    double *acc = NULL, *beta = NULL, *nrm2 = NULL, *resid = NULL, *bblk = NULL, *xblk = NULL, *d2 = NULL, *d2now = NULL;
-    void *ws = NULL;
-    unsigned char *want = NULL;
-    size_t *mlist = NULL, nlist = 0;
-    uint64_t *perm = NULL;
-    double *bsum = NULL, *lb = NULL, *pack = NULL, *tsoa = NULL, *msoa = NULL, *rad = NULL;
-    memset(&full, 0, sizeof full); memset(&loo, 0, sizeof loo);
-    if (!shapes || !out || N == 0 || nm == 0 || K < 2) return SSM_ERR_ARG;
-    if (align < 0 || align > 3 || dist < 0 || dist > 1) return SSM_ERR_ARG;
-    if (!ssm__mul(N, 3, &D) || !ssm__mul(K, D, &KD)) return SSM_ERR_OVERFLOW;
-    for (k = 0; k < nm; ++k) {
-        M = modes ? modes[k] : k + 1;
-        if (M < 1 || M > K - 1) return SSM_ERR_ARG;
-        if (M > Mmax) Mmax = M;
+    ssm__eval e;
+    ssm_result r;
+    memset(&e, 0, sizeof e);
+    e.shapes = shapes; e.K = K; e.N = N; e.modes = modes; e.nm = nm; e.p = p; e.out = out; e.a = a;
+    r = ssm__eval_setup(&e);
+    if (r == SSM_OK) {
+        ssm__eval_compactness(&e);
+        if (e.do_gen) r = ssm__eval_generalisation(&e);
     }
-    do_gen = !(flags & SSM_EVAL_NO_GENERALIZATION);
-    do_gen_mm = do_gen && !(flags & SSM_EVAL_NO_GEN_MM);
-    do_spec = !(flags & SSM_EVAL_NO_SPECIFICITY);
-    do_spec_mm = do_spec && !(flags & SSM_EVAL_NO_SPEC_MM);
-    if (do_gen && K < 3) return SSM_ERR_ARG;
-    ns = (p && p->n_samples) ? p->n_samples : 10000;
-    if (do_spec && ns < 2) return SSM_ERR_ARG;
-    if (!ssm__all_finite(shapes, KD)) return SSM_ERR_NONFINITE;
-    memset(&fp, 0, sizeof fp);
-    fp.align = align; fp.max_iter = p ? p->max_iter : 0; fp.tol = p ? p->tol : 0.0; fp.mode_rule = SSM_MODES_ALL;
-
-    wsb = ssm_model_fit_workspace_size(K, N);
-    wsb1 = ssm_model_fit_workspace_size(K - 1, N);
-    if (wsb == 0 || (K > 2 && wsb1 == 0)) return SSM_ERR_OVERFLOW;
-    if (wsb1 > wsb) wsb = wsb1;
-    want = (unsigned char *)ssm__alloc(a, Mmax + 1);
-    acc = (double *)ssm__alloc(a, ssm__dbytes(8 * (Mmax + 1)));
-    aligned = (ssm_real *)ssm__alloc(a, ssm__reals_bytes(KD));
-    ws = ssm__alloc(a, wsb);
-    if (!want || !acc || !aligned || !ws) { r = SSM_ERR_NOMEM; goto done; }
-    memset(want, 0, Mmax + 1);
-    for (k = 0; k < nm; ++k) want[modes ? modes[k] : k + 1] = 1;
-    for (k = 0; k < 8 * (Mmax + 1); ++k) acc[k] = 0.0;
-
-    r = ssm__model_alloc(&full, N, ssm_pca_max_modes(K, N), a);
-    if (r != SSM_OK) goto done;
-    {
-        void *owned = full.owned_; ssm_allocator keep = full.alloc_;
-        r = ssm_model_fit_ws(&full, aligned, NULL, shapes, K, N, &fp, ws, wsb);
-        full.owned_ = owned; full.alloc_ = keep;
-        if (r != SSM_OK) goto done;
-    }
-    Mfull = full.n_modes;
-
-    /* compactness */
-    {
-        double c = 0.0, csd = 0.0;
-        for (M = 1; M <= Mmax; ++M) {
-            double lam = M <= Mfull ? (double)full.variances[M - 1] : 0.0;
-            c += lam; csd += SSM_PCA_SQRT(2.0 / (double)K) * lam;
-            for (k = 0; k < nm; ++k) if ((modes ? modes[k] : k + 1) == M) {
-                if (out->variance) out->variance[k] = lam;
-                if (out->compactness) out->compactness[k] = c;
-                if (out->compactness_sd) out->compactness_sd[k] = csd;
-                if (out->compactness_ratio) out->compactness_ratio[k] = full.total_variance > 0 ? c / full.total_variance : 0.0;
-            }
-        }
-    }
-
-    /* generalisation: honest leave-one-out */
-    if (do_gen) {
-        size_t K1 = K - 1;
-        sub = (ssm_real *)ssm__alloc(a, ssm__reals_bytes(K1 * D));
-        y = (ssm_real *)ssm__alloc(a, ssm__reals_bytes(D));
-        resid = (double *)ssm__alloc(a, ssm__dbytes(D));
-        if (!sub || !y || !resid) { r = SSM_ERR_NOMEM; goto done; }
-        r = ssm__model_alloc(&loo, N, ssm_pca_max_modes(K1, N), a);
-        if (r != SSM_OK) goto done;
-        rad = (double *)ssm__alloc(a, ssm__dbytes(K));
-        if (!rad) { r = SSM_ERR_NOMEM; goto done; }
-        for (i = 0; i < K; ++i) {   /* raw RMS radius of each shape about its centroid */
-            double c[3], s2 = 0.0;
-            ssm__centroid(shapes + i * D, N, c);
-            for (q = 0; q < N; ++q) {
-                double dx = shapes[i * D + 3 * q] - c[0], dy = shapes[i * D + 3 * q + 1] - c[1], dz = shapes[i * D + 3 * q + 2] - c[2];
-                s2 += dx * dx + dy * dy + dz * dz;
-            }
-            rad[i] = SSM_PCA_SQRT(s2 / (double)N);
-        }
-        for (i = 0; i < K; ++i) {
-            size_t Mi, row = 0; ssm_transform t; double sq = 0.0;
-            void *owned = loo.owned_; ssm_allocator keep = loo.alloc_;
-            ssm_gpa_params gp; double tgt = 0.0, tv;
-            /* GPA of the K-1 others, redone to convergence; warm start from their full-data
-               alignment (the converged result does not depend on the start, only the number
-               of iterations does); similarity keeps the others' own average raw size */
-            for (j = 0; j < K; ++j) if (j != i) {
-                memcpy(sub + (row++) * D, aligned + j * D, D * sizeof(ssm_real));
-                tgt += rad[j];
-            }
-            tgt /= (double)K1;
-            gp.align = align; gp.max_iter = fp.max_iter; gp.tol = fp.tol;
-            r = ssm__gpa_core(sub, loo.mean, NULL, NULL, sub, K1, N, &gp, ws, wsb,
-                              align == SSM_ALIGN_SIMILARITY ? tgt : 0.0, 1);
-            if (r != SSM_OK) goto done;
-            r = ssm_pca_ws(loo.mean, loo.modes, loo.variances, &Mi, &tv, sub, K1, N, 0, ws, wsb);
-            (void)owned; (void)keep;
-            if (r != SSM_OK) goto done;
-            if (p && p->progress) p->progress(p->progress_user, "generalization", i + 1, K);
-            r = ssm_align(&t, shapes + i * D, loo.mean, N, align);
-            if (r != SSM_OK) goto done;
-            ssm_transform_apply(&t, y, shapes + i * D, N);
-            for (q = 0; q < D; ++q) { resid[q] = (double)y[q] - (double)loo.mean[q]; }
-            for (M = 1; M <= Mmax; ++M) {
-                if (M <= Mi) {
-                    const ssm_real *v = loo.modes + (M - 1) * D;
-                    double b = 0.0;
-                    for (q = 0; q < D; ++q) b += (double)v[q] * ((double)y[q] - (double)loo.mean[q]);
-                    for (q = 0; q < D; ++q) resid[q] -= b * (double)v[q];
-                }
-                if (!want[M]) continue;
-                sq = 0.0;
-                for (q = 0; q < D; ++q) sq += resid[q] * resid[q];
-                acc[8 * M + 2] += sq; acc[8 * M + 3] += sq * sq;
-                if (do_gen_mm) {
-                    double mm = 0.0;
-                    for (q = 0; q < N; ++q)
-                        mm += SSM_PCA_SQRT(resid[3 * q] * resid[3 * q] + resid[3 * q + 1] * resid[3 * q + 1] + resid[3 * q + 2] * resid[3 * q + 2]);
-                    mm /= (double)N;
-                    acc[8 * M + 0] += mm; acc[8 * M + 1] += mm * mm;
-                }
-            }
-        }
-        for (k = 0; k < nm; ++k) {
-            size_t Mk = modes ? modes[k] : k + 1; double mu, sd;
-            ssm__mean_sd(acc[8 * Mk + 0], acc[8 * Mk + 1], K, &mu, &sd);
-            if (out->gen_mm) out->gen_mm[k] = do_gen_mm ? mu : 0.0;
-            if (out->gen_mm_sd) out->gen_mm_sd[k] = do_gen_mm ? sd : 0.0;
-            ssm__mean_sd(acc[8 * Mk + 2], acc[8 * Mk + 3], K, &mu, &sd);
-            if (out->gen_sq) out->gen_sq[k] = mu;
-            if (out->gen_sq_sd) out->gen_sq_sd[k] = sd;
-        }
-    }
-
-    /* specificity */
-    if (do_spec) {
-        ssm_rng rng; size_t s0, sb, li, Ml = (Mmax < Mfull ? Mmax : Mfull), NB = 0, NBc = 0;
-        size_t t1;
-        for (M = 1; M <= Mmax; ++M) if (want[M]) ++nlist;
-        mlist = (size_t *)ssm__alloc(a, nlist * sizeof(size_t));
-        if (!ssm__mul(Ml ? Ml : 1, K, &t1) || (t1 = ssm__dbytes(t1)) == 0) { r = SSM_ERR_OVERFLOW; goto done; }
-        beta = (double *)ssm__alloc(a, t1);
-        nrm2 = (double *)ssm__alloc(a, ssm__dbytes(K));
-        bblk = (double *)ssm__alloc(a, ssm__dbytes(SSM__SB * (Mfull ? Mfull : 1)));
-        d2now = (double *)ssm__alloc(a, ssm__dbytes(K));
-        if (!mlist || !beta || !nrm2 || !bblk || !d2now) { r = SSM_ERR_NOMEM; goto done; }
-        if (do_spec_mm) {
-            NB = (N + SSM__BLK - 1) / SSM__BLK;
-            if (!ssm__mul(SSM__SB * nlist, K, &t1)) { r = SSM_ERR_OVERFLOW; goto done; }
-            xblk = (double *)ssm__alloc(a, ssm__dbytes(SSM__SB * D));
-            d2 = (double *)ssm__alloc(a, ssm__dbytes(t1));
-            perm = (uint64_t *)ssm__alloc(a, N * sizeof(uint64_t));
-            tsoa = (double *)ssm__alloc(a, ssm__dbytes(KD));
-            msoa = (double *)ssm__alloc(a, ssm__dbytes(D * (Mfull + 1)));
-            if (!tsoa || !msoa) { r = SSM_ERR_NOMEM; goto done; }
-            NBc = (NB + SSM__CB - 1) / SSM__CB;
-            bsum = (double *)ssm__alloc(a, ssm__dbytes(3 * NB * (K + 1 + Mfull + SSM__SB) + 3 * NBc * (K + 1)));
-            lb = (double *)ssm__alloc(a, ssm__dbytes(K));
-            if (!xblk || !d2 || !perm || !bsum || !lb) { r = SSM_ERR_NOMEM; goto done; }
-        }
-        nlist = 0;
-        for (M = 1; M <= Mmax; ++M) if (want[M]) mlist[nlist++] = M;
-        /* beta^T (Ml x K, row j = mode j): modes against centred training shapes, Gram kernel */
-        for (i = 0; i < Ml * K; ++i) beta[i] = 0.0;
-        if (Ml) {
-            double *PA, *PB;
-            size_t c0;
-            pack = (double *)ssm__alloc(a, ssm__dbytes((ssm__round4(Ml) + ssm__round4(K)) * SSM__W));
-            if (!pack) { r = SSM_ERR_NOMEM; goto done; }
-            PA = pack; PB = PA + ssm__round4(Ml) * SSM__W;
-            for (c0 = 0; c0 < D; c0 += SSM__W) {
-                size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-                ssm__pack(PA, ssm__round4(Ml), full.modes, Ml, D, c0, nc, NULL, NULL);
-                ssm__pack(PB, ssm__round4(K), aligned, K, D, c0, nc, NULL, full.mean);
-                ssm__gram_chunk(beta, K, PA, Ml, 0, PB, K, 0, -1);
-            }
-        }
-        for (i = 0; i < K; ++i) {
-            const ssm_real *xi = aligned + i * D; double s2 = 0.0;
-            for (q = 0; q < D; ++q) { double d = (double)xi[q] - (double)full.mean[q]; s2 += d * d; }
-            nrm2[i] = s2;
-        }
-        if (do_spec_mm) {
-            /* vertex blocks in Morton order of the mean shape; block sums give the exact lower
-               bound (1/N) sum_blocks |sum_{p in block} (x_p - y_p)| <= mm distance */
-            double lo[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, hi[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
-            double *St = bsum, *Sm = St + 3 * NB * K, *Sv = Sm + 3 * NB;
-            int c;
-            for (q = 0; q < N; ++q) for (c = 0; c < 3; ++c) {
-                double v = full.mean[3 * q + (size_t)c];
-                if (v < lo[c]) lo[c] = v;
-                if (v > hi[c]) hi[c] = v;
-            }
-            for (q = 0; q < N; ++q) {
-                uint32_t code = 0, cc[3]; int bit;
-                for (c = 0; c < 3; ++c) {
-                    double ext = hi[c] - lo[c], f = ext > 0 ? ((double)full.mean[3 * q + (size_t)c] - lo[c]) / ext : 0.0;
-                    cc[c] = (uint32_t)(f * 1023.0 + 0.5);
-                }
-                for (bit = 9; bit >= 0; --bit)
-                    for (c = 0; c < 3; ++c) code = (code << 1) | ((cc[c] >> bit) & 1u);
-                perm[q] = ((uint64_t)code << 32) | (uint64_t)q;
-            }
-            qsort(perm, N, sizeof(uint64_t), ssm__cmp_u64);
-            for (q = 0; q < N; ++q) perm[q] &= 0xFFFFFFFFull;
-            for (i = 0; i < K; ++i) ssm__to_soa(tsoa + i * D, aligned + i * D, N);
-            ssm__to_soa(msoa, full.mean, N);   /* msoa: mean, then the modes */
-            for (j = 0; j < Mfull; ++j) ssm__to_soa(msoa + (j + 1) * D, full.modes + j * D, N);
-            for (i = 0; i < K; ++i) ssm__block_sums(St + 3 * NB * i, tsoa + i * D, perm, N);
-            ssm__block_sums(Sm, msoa, perm, N);
-            for (j = 0; j < Mfull; ++j) ssm__block_sums(Sv + 3 * NB * j, msoa + (j + 1) * D, perm, N);
-            for (i = 0; i < K; ++i) ssm__coarse(Sv + 3 * NB * (Mfull + SSM__SB) + 3 * NBc * i, St + 3 * NB * i, NB);
-        }
-        ssm_rng_seed(&rng, p ? p->seed : 0);
-        for (s0 = 0; s0 < ns; s0 += SSM__SB) {
-            size_t nbk = ns - s0 < SSM__SB ? ns - s0 : SSM__SB;
-            if (p && p->progress && s0 % 1000 == 0) p->progress(p->progress_user, "specificity", s0, ns);
-            for (sb = 0; sb < nbk; ++sb) {
-                double *bs = bblk + sb * Mfull;
-                for (j = 0; j < Mfull; ++j) {   /* all modes drawn: results do not depend on the list */
-                    double sd = SSM_PCA_SQRT((double)full.variances[j]);
-                    bs[j] = ssm__draw(&rng, sd, dist);
-                }
-                for (i = 0; i < K; ++i) d2now[i] = nrm2[i];
-                li = 0;
-                /* |x_s - x_i|^2 = |b_s - beta_i|^2 + |r_i(M)|^2, built up one mode at a time */
-                for (M = 1; M <= Mmax; ++M) {
-                    double best = DBL_MAX;
-                    if (M <= Ml) {
-                        double bm = bs[M - 1];
-                        const double *bt = beta + (M - 1) * K;
-                        for (i = 0; i < K; ++i) d2now[i] += bm * (bm - 2.0 * bt[i]);
-                    }
-                    if (!want[M]) continue;
-                    for (i = 0; i < K; ++i) {
-                        double v = d2now[i] > 0 ? d2now[i] : 0.0;
-                        if (v < best) best = v;
-                        if (do_spec_mm) d2[(sb * nlist + li) * K + i] = v;
-                    }
-                    acc[8 * M + 6] += best; acc[8 * M + 7] += best * best;
-                    ++li;
-                }
-            }
-            if (do_spec_mm) {
-                size_t Mprev = 0, g;
-                double *St = bsum, *Sm = St + 3 * NB * K, *Sv = Sm + 3 * NB, *Ss = Sv + 3 * NB * Mfull;
-                for (sb = 0; sb < nbk; ++sb) {
-                    memcpy(xblk + sb * D, msoa, D * sizeof(double));
-                    memcpy(Ss + 3 * NB * sb, Sm, 3 * NB * sizeof(double));
-                }
-                for (li = 0; li < nlist; ++li) {
-                    size_t Mc = mlist[li], Mu = Mc < Mfull ? Mc : Mfull;
-                    /* x_s += sum_{j in [Mprev, Mu)} b_sj v_j for the whole block of samples */
-                    if (Mu > Mprev) ssm__recon_block(xblk, nbk, msoa + D, D, bblk, Mfull, Mprev, Mu);
-                    for (j = Mprev; j < Mu; ++j) for (sb = 0; sb < nbk; ++sb) {
-                        double bj = bblk[sb * Mfull + j], *ss = Ss + 3 * NB * sb; const double *sv = Sv + 3 * NB * j;
-                        for (g = 0; g < 3 * NB; ++g) ss[g] += bj * sv[g];
-                    }
-                    if (Mu > Mprev) Mprev = Mu;
-                    for (sb = 0; sb < nbk; ++sb) {
-                        const double *dd = d2 + (sb * nlist + li) * K;
-                        size_t first = 0; double best;
-                        for (i = 1; i < K; ++i) if (dd[i] < dd[first]) first = i;
-                        double *Stc = Sv + 3 * NB * (Mfull + SSM__SB), *Ssc = Stc + 3 * NBc * K;
-                        ssm__coarse(Ssc, Ss + 3 * NB * sb, NB);
-                        ssm__block_lb(lb, Ssc, Stc, NBc, K, N);   /* coarse bound for all */
-                        best = ssm__mm_dist(xblk + sb * D, tsoa + first * D, N, DBL_MAX);
-                        lb[first] = DBL_MAX;
-                        /* exact: visit candidates by increasing coarse bound while it is below
-                           best; a finer bound (>= the coarse one) may still rule a candidate out */
-                        for (;;) {
-                            size_t bi = 0; double bl = DBL_MAX, dm, fine;
-                            for (i = 0; i < K; ++i) if (lb[i] < bl) { bl = lb[i]; bi = i; }
-                            if (!(bl < best)) break;
-                            lb[bi] = DBL_MAX;
-                            ssm__block_lb(&fine, Ss + 3 * NB * sb, St + 3 * NB * bi, NB, 1, N);
-                            if (!(fine < best)) continue;
-                            dm = ssm__mm_dist(xblk + sb * D, tsoa + bi * D, N, best);
-#ifdef SSM_PCA_DEBUG_STATS
-                            ++ssm__stat_exact;
-#endif
-                            if (dm < best) best = dm;
-                        }
-                        acc[8 * Mc + 4] += best; acc[8 * Mc + 5] += best * best;
-                    }
-                }
-            }
-        }
-        if (p && p->progress) p->progress(p->progress_user, "specificity", ns, ns);
-        for (k = 0; k < nm; ++k) {
-            size_t Mk = modes ? modes[k] : k + 1; double mu, sd;
-            ssm__mean_sd(acc[8 * Mk + 4], acc[8 * Mk + 5], ns, &mu, &sd);
-            if (out->spec_mm) out->spec_mm[k] = do_spec_mm ? mu : 0.0;
-            if (out->spec_mm_sd) out->spec_mm_sd[k] = do_spec_mm ? sd : 0.0;
-            ssm__mean_sd(acc[8 * Mk + 6], acc[8 * Mk + 7], ns, &mu, &sd);
-            if (out->spec_sq) out->spec_sq[k] = mu;
-            if (out->spec_sq_sd) out->spec_sq_sd[k] = sd;
-        }
-    }
-done:
-    ssm_model_free(&full); ssm_model_free(&loo);
-    ssm__free(a, want); ssm__free(a, acc); ssm__free(a, aligned); ssm__free(a, ws); ssm__free(a, sub);
-    ssm__free(a, y); ssm__free(a, resid); ssm__free(a, beta); ssm__free(a, nrm2); ssm__free(a, bblk);
-    ssm__free(a, xblk); ssm__free(a, d2); ssm__free(a, d2now); ssm__free(a, mlist);
-    ssm__free(a, perm); ssm__free(a, bsum); ssm__free(a, lb); ssm__free(a, pack);
-    ssm__free(a, tsoa); ssm__free(a, msoa); ssm__free(a, rad);
+    if (r == SSM_OK && e.do_spec) r = ssm__eval_specificity(&e);
+    ssm_model_free(&e.full);
+    ssm__free(a, e.want); ssm__free(a, e.acc); ssm__free(a, e.aligned); ssm__free(a, e.ws);
     return r;
 }
 #endif /* SSM_PCA_NO_MALLOC */
@@ -2528,11 +2573,6 @@ done:
 #endif /* SSM_PCA_IMPLEMENTATION */
 
 /*
-   REVISION HISTORY
-     0.1.0 (2026-12-12)  first release: GPA, Gram/covariance PCA with own eigen-solver, model,
-                         projection, sampling, versioned binary format with CRC-32, streaming
-                         Gram, compactness / generalisation / specificity in two conventions.
-
    LICENSE
 MIT License
 

@@ -6,6 +6,17 @@
 #define SSM_PCA_IMPLEMENTATION
 #include "ssm_pca.h"
 
+/* Tolerances: TOLF(d, f) is d in the double build and f in the float build. With
+   SSM_PCA_USE_FLOAT every stored coordinate, mode and variance is rounded to float (relative
+   2^-24 = 6e-8) while the header's sums, Gram matrix and eigen-solver stay in double, so a
+   result is good to a few float roundings of the magnitudes it is computed from, times the
+   conditioning of the step; each float tolerance below says which magnitude and step. */
+#ifdef SSM_PCA_USE_FLOAT
+#define TOLF(d, f) (f)
+#else
+#define TOLF(d, f) (d)
+#endif
+
 /* ------------------------------------------------------------------ helpers */
 static void rand_rotation(uint64_t *s, double R[9])
 {
@@ -20,14 +31,14 @@ static void rand_rotation(uint64_t *s, double R[9])
         R[6] = 2 * (x * z - w * y); R[7] = 2 * (y * z + w * x); R[8] = 1 - 2 * (x * x + y * y);
     }
 }
-static void apply_sim(double *out, const double *in, size_t n, const double R[9], double s, const double t[3])
+static void apply_sim(ssm_real *out, const double *in, size_t n, const double R[9], double s, const double t[3])
 {
     size_t i;
     for (i = 0; i < n; ++i) {
         const double *p = in + 3 * i;
-        out[3 * i] = s * (R[0] * p[0] + R[1] * p[1] + R[2] * p[2]) + t[0];
-        out[3 * i + 1] = s * (R[3] * p[0] + R[4] * p[1] + R[5] * p[2]) + t[1];
-        out[3 * i + 2] = s * (R[6] * p[0] + R[7] * p[1] + R[8] * p[2]) + t[2];
+        out[3 * i] = (ssm_real)(s * (R[0] * p[0] + R[1] * p[1] + R[2] * p[2]) + t[0]);
+        out[3 * i + 1] = (ssm_real)(s * (R[3] * p[0] + R[4] * p[1] + R[5] * p[2]) + t[1]);
+        out[3 * i + 2] = (ssm_real)(s * (R[6] * p[0] + R[7] * p[1] + R[8] * p[2]) + t[2]);
     }
 }
 static double det3(const double R[9])
@@ -52,11 +63,12 @@ static void rand_orthonormal(uint64_t *s, double *V, size_t m, size_t d)
     }
 }
 /* population with known modes + small noise + random similarity transforms */
-static double *make_population(uint64_t seed, size_t K, size_t N, size_t nm, double noise, int transform)
+static ssm_real *make_population(uint64_t seed, size_t K, size_t N, size_t nm, double noise, int transform)
 {
     uint64_t s = seed;
     size_t D = 3 * N, i, j, q;
-    double *X = (double *)malloc(K * D * sizeof(double)), *base = (double *)malloc(D * sizeof(double));
+    ssm_real *X = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+    double *base = (double *)malloc(D * sizeof(double));
     double *V = (double *)malloc(nm * D * sizeof(double)), *tmp = (double *)malloc(D * sizeof(double));
     for (q = 0; q < N; ++q) {   /* points on an ellipsoid-ish blob */
         double u = tu_rng_uniform(&s) * 6.283185307179586, v = acos(2 * tu_rng_uniform(&s) - 1);
@@ -75,7 +87,7 @@ static double *make_population(uint64_t seed, size_t K, size_t N, size_t nm, dou
             t[0] = 100 * tu_rng_normal(&s); t[1] = 100 * tu_rng_normal(&s); t[2] = 100 * tu_rng_normal(&s);
             apply_sim(X + i * D, tmp, N, R, sc, t);
         } else {
-            memcpy(X + i * D, tmp, D * sizeof(double));
+            for (q = 0; q < D; ++q) X[i * D + q] = (ssm_real)tmp[q];
         }
     }
     free(base); free(V); free(tmp);
@@ -87,8 +99,9 @@ static void test_gpa_recovers_similarity(void **st)
 {
     uint64_t s = 11;
     size_t N = 60, K = 7, D = 3 * N, i, q;
-    double *base = (double *)malloc(D * sizeof(double)), *X = (double *)malloc(K * D * sizeof(double));
-    double *A = (double *)malloc(K * D * sizeof(double)), mean[180], Rk[7][9], sk[7], tk[7][3], tmp[180];
+    double *base = (double *)malloc(D * sizeof(double)), Rk[7][9], sk[7], tk[7][3];
+    ssm_real *X = (ssm_real *)malloc(K * D * sizeof(ssm_real)), *A = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+    ssm_real mean[180], tmp[180];
     ssm_transform xf[7];
     int it, mode;
     (void)st;
@@ -106,12 +119,13 @@ static void test_gpa_recovers_similarity(void **st)
             assert_int_equal(ssm_gpa(A, mean, xf, &it, X, K, N, &gp, NULL), SSM_OK);
         }
         for (i = 0; i < K; ++i) {
-            /* aligned shapes coincide */
-            for (q = 0; q < D; ++q) assert_near(A[i * D + q], A[q], 1e-9);
-            for (q = 0; q < D; ++q) assert_near(A[i * D + q], mean[q], 1e-9);
+            /* aligned shapes coincide (float: inputs up to |700| carry 4e-5 of rounding, which the
+               alignment divides by the scale >= 0.3) */
+            for (q = 0; q < D; ++q) assert_near(A[i * D + q], A[q], TOLF(1e-9, 2e-4));
+            for (q = 0; q < D; ++q) assert_near(A[i * D + q], mean[q], TOLF(1e-9, 2e-4));
             /* the returned transform maps the input onto its aligned copy */
             ssm_transform_apply(&xf[i], tmp, X + i * D, N);
-            for (q = 0; q < D; ++q) assert_near(tmp[q], A[i * D + q], 1e-9);
+            for (q = 0; q < D; ++q) assert_near(tmp[q], A[i * D + q], TOLF(1e-9, 2e-4));
             assert_near(det3(xf[i].R), 1.0, 1e-12);
             /* recovered relative transform: xf_i o T_i == xf_0 o T_0 */
             {
@@ -120,8 +134,9 @@ static void test_gpa_recovers_similarity(void **st)
                     P[3 * r + c] = xf[i].R[3 * r] * Rk[i][c] + xf[i].R[3 * r + 1] * Rk[i][3 + c] + xf[i].R[3 * r + 2] * Rk[i][6 + c];
                     P0[3 * r + c] = xf[0].R[3 * r] * Rk[0][c] + xf[0].R[3 * r + 1] * Rk[0][3 + c] + xf[0].R[3 * r + 2] * Rk[0][6 + c];
                 }
-                for (r = 0; r < 9; ++r) assert_near(P[r], P0[r], 1e-10);
-                assert_near(xf[i].s * sk[i], xf[0].s * sk[0], 1e-10);
+                /* float: 2e-4 of coordinate error over a shape of radius ~35 */
+                for (r = 0; r < 9; ++r) assert_near(P[r], P0[r], TOLF(1e-10, 1e-5));
+                assert_near(xf[i].s * sk[i], xf[0].s * sk[0], TOLF(1e-10, 1e-5));
             }
         }
         /* mean size: RMS radius equals the average input RMS radius (similarity) */
@@ -138,7 +153,7 @@ static void test_gpa_recovers_similarity(void **st)
             target = sqrt(target / (double)N);
             {
                 double avg = 0; for (i = 0; i < K; ++i) avg += sk[i] * target;
-                assert_near(r, avg / (double)K, 1e-9);
+                assert_near(r, avg / (double)K, TOLF(1e-9, 1e-4));   /* float: 2e-4 relative 5e-6 of r ~ 35 */
             }
         }
     }
@@ -147,9 +162,9 @@ static void test_gpa_recovers_similarity(void **st)
 
 static void test_align_no_reflection(void **st)
 {
-    uint64_t s = 5; size_t N = 40, q; double X[120], Y[120]; ssm_transform t;
+    uint64_t s = 5; size_t N = 40, q; ssm_real X[120], Y[120]; ssm_transform t;
     (void)st;
-    for (q = 0; q < 3 * N; ++q) X[q] = tu_rng_normal(&s);
+    for (q = 0; q < 3 * N; ++q) X[q] = (ssm_real)tu_rng_normal(&s);
     for (q = 0; q < N; ++q) { Y[3 * q] = -X[3 * q]; Y[3 * q + 1] = X[3 * q + 1]; Y[3 * q + 2] = X[3 * q + 2]; }
     assert_int_equal(ssm_align(&t, X, Y, N, SSM_ALIGN_RIGID), SSM_OK);
     assert_near(det3(t.R), 1.0, 1e-12);
@@ -242,8 +257,9 @@ static void pca_exact_case(size_t N, size_t nm)
     uint64_t s = 99;
     size_t K = 8, D = 3 * N, i, j, q, M = 0;
     double lam[4] = {4.0, 2.0, 1.0, 0.5}, *V = (double *)malloc(nm * D * sizeof(double));
-    double *X = (double *)malloc(K * D * sizeof(double)), *mu = (double *)malloc(D * sizeof(double));
-    double *mean = (double *)malloc(D * sizeof(double)), *modes = (double *)malloc(7 * D * sizeof(double)), var[7], tot;
+    double *mu = (double *)malloc(D * sizeof(double)), tot;
+    ssm_real *X = (ssm_real *)malloc(K * D * sizeof(ssm_real)), *mean = (ssm_real *)malloc(D * sizeof(ssm_real));
+    ssm_real *modes = (ssm_real *)malloc(7 * D * sizeof(ssm_real)), var[7];
     size_t wsb = ssm_pca_workspace_size(K, N);
     void *ws = malloc(wsb);
     rand_orthonormal(&s, V, nm, D);
@@ -251,22 +267,24 @@ static void pca_exact_case(size_t N, size_t nm)
     for (i = 0; i < K; ++i) for (q = 0; q < D; ++q) {
         double v = mu[q];
         for (j = 0; j < nm; ++j) v += sqrt(lam[j] * (double)(K - 1)) * hadamard8(i, j + 1) * V[j * D + q];
-        X[i * D + q] = v;
+        X[i * D + q] = (ssm_real)v;
     }
     assert_int_equal(ssm_pca_ws(mean, modes, var, &M, &tot, X, K, N, 0, ws, wsb), SSM_OK);
     assert_int_equal(M, nm);
-    assert_near(tot, lam[0] + lam[1] + lam[2] + lam[3], 1e-9);
-    for (q = 0; q < D; ++q) assert_near(mean[q], mu[q], 1e-9);
+    /* float: the data (|x| <= ~40) is stored with 2e-6 of rounding, which moves variances of
+       1..4 and modes with eigen-gaps >= 0.5 by well under 1e-5 */
+    assert_near(tot, lam[0] + lam[1] + lam[2] + lam[3], TOLF(1e-9, 1e-5));
+    for (q = 0; q < D; ++q) assert_near(mean[q], mu[q], TOLF(1e-9, 1e-5));
     for (j = 0; j < nm; ++j) {
         double dp = 0;
-        assert_near(var[j], lam[j], 1e-9);
+        assert_near(var[j], lam[j], TOLF(1e-9, 1e-5));
         for (q = 0; q < D; ++q) dp += modes[j * D + q] * V[j * D + q];
-        assert_near(fabs(dp), 1.0, 1e-9);
-        for (q = 0; q < D; ++q) assert_near(modes[j * D + q], (dp > 0 ? 1 : -1) * V[j * D + q], 1e-9);
+        assert_near(fabs(dp), 1.0, TOLF(1e-9, 1e-5));
+        for (q = 0; q < D; ++q) assert_near(modes[j * D + q], (dp > 0 ? 1 : -1) * V[j * D + q], TOLF(1e-9, 1e-5));
         for (i = 0; i < nm; ++i) {
             double o = 0;
             for (q = 0; q < D; ++q) o += modes[j * D + q] * modes[i * D + q];
-            assert_near(o, i == j ? 1.0 : 0.0, 1e-9);
+            assert_near(o, i == j ? 1.0 : 0.0, TOLF(1e-9, 1e-5));
         }
     }
     free(V); free(X); free(mu); free(mean); free(modes); free(ws);
@@ -282,10 +300,10 @@ static void test_pca_known_modes(void **st)
 static void test_gram_streaming(void **st)
 {
     size_t K = 10, N = 150, D = 3 * N, i, j, q, M1 = 0, M2 = 0;
-    double *X = make_population(7, K, N, 5, 0.5, 0);
-    double *mean = (double *)malloc(D * sizeof(double)), *modes = (double *)malloc(9 * D * sizeof(double)), var[9], tot;
-    double *modes2 = (double *)calloc(9 * D, sizeof(double)), *sum = (double *)calloc(D, sizeof(double));
-    double var2[9], tot2, coef[90], work[30];
+    ssm_real *X = make_population(7, K, N, 5, 0.5, 0);
+    ssm_real *mean = (ssm_real *)malloc(D * sizeof(ssm_real)), *modes = (ssm_real *)malloc(9 * D * sizeof(ssm_real)), var[9];
+    ssm_real *modes2 = (ssm_real *)calloc(9 * D, sizeof(ssm_real)), var2[9];
+    double *sum = (double *)calloc(D, sizeof(double)), tot, tot2, coef[90], work[30];
     size_t wsb = ssm_pca_workspace_size(K, N), gb = ssm_gram_storage_size(K, 4);
     void *ws = malloc(wsb), *s1 = malloc(gb), *s2 = malloc(gb);
     ssm_gram g1, g2;
@@ -308,14 +326,16 @@ static void test_gram_streaming(void **st)
     assert_int_equal(ssm_gram_merge(&g1, &g2), SSM_OK);
     assert_int_equal(ssm_gram_finish(&g1, coef, var2, 0, &M2, &tot2, work), SSM_OK);
     assert_int_equal(M1, M2);
-    assert_near(tot, tot2, 1e-9 * tot);
-    for (j = 0; j < M1; ++j) assert_near(var[j], var2[j], 1e-9 * var[0]);
+    /* float: both paths sum the same stored floats in double; what differs is the stored
+       variances and modes (relative 6e-8) and the mean (|x| ~ 60: 4e-6) */
+    assert_near(tot, tot2, TOLF(1e-9, 1e-6) * tot);
+    for (j = 0; j < M1; ++j) assert_near(var[j], var2[j], TOLF(1e-9, 1e-6) * var[0]);
     for (i = 0; i < K; ++i) ssm_modes_add_shape(modes2, sum, coef, M2, i, X + i * D, X, D);
-    for (q = 0; q < D; ++q) assert_near(sum[q] / (double)K, mean[q], 1e-9);
+    for (q = 0; q < D; ++q) assert_near(sum[q] / (double)K, mean[q], TOLF(1e-9, 1e-5));
     for (j = 0; j < M1; ++j) {
         double dp = 0;
         for (q = 0; q < D; ++q) dp += modes[j * D + q] * modes2[j * D + q];
-        assert_near(fabs(dp), 1.0, 1e-8);
+        assert_near(fabs(dp), 1.0, TOLF(1e-8, 1e-5));
     }
     /* overlapping but different blocks are refused */
     assert_int_equal(ssm_gram_add(&g2, X, 0, 3, D, X + D, 1, 3, D, 0, D), SSM_ERR_ARG);
@@ -325,8 +345,9 @@ static void test_gram_streaming(void **st)
 static void test_scatter_streaming(void **st)
 {
     size_t K = 20, N = 4, D = 12, i, j, q, M1 = 0, M2 = 0;
-    double *X = make_population(13, K, N, 3, 0.5, 0);
-    double mean[12], modes[12 * 12], var[12], tot, mean2[12], modes2[12 * 12], var2[12], tot2, work[24];
+    ssm_real *X = make_population(13, K, N, 3, 0.5, 0);
+    ssm_real mean[12], modes[12 * 12], var[12], mean2[12], modes2[12 * 12], var2[12];
+    double tot, tot2, work[24];
     size_t wsb = ssm_pca_workspace_size(K, N), sb = ssm_scatter_storage_size(D, 3);
     void *ws = malloc(wsb), *s1 = malloc(sb), *s2 = malloc(sb);
     ssm_scatter a, b;
@@ -354,41 +375,45 @@ static void test_scatter_streaming(void **st)
 static void test_project_reconstruct_sample(void **st)
 {
     size_t K = 12, N = 80, D = 3 * N, q, j;
-    double *X = make_population(21, K, N, 6, 0.2, 1), b[11], b2[11], *y = (double *)malloc(D * sizeof(double));
-    double *z = (double *)malloc(D * sizeof(double)), R[9], t[3] = {5, -7, 300};
+    ssm_real *X = make_population(21, K, N, 6, 0.2, 1), b[11], b2[11], *y = (ssm_real *)malloc(D * sizeof(ssm_real));
+    ssm_real *z = (ssm_real *)malloc(D * sizeof(ssm_real));
+    double *yd = (double *)malloc(D * sizeof(double)), R[9], t[3] = {5, -7, 300};
     ssm_model m; ssm_fit_params fp; ssm_project_params pp; ssm_transform xf; uint64_t s = 4; ssm_rng r1, r2;
     (void)st;
     memset(&fp, 0, sizeof fp); memset(&pp, 0, sizeof pp);
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, N, &fp, NULL), SSM_OK);
     assert_int_equal(m.n_modes, K - 1);
-    for (j = 0; j < m.n_modes; ++j) b[j] = sqrt(m.variances[j]) * tu_rng_normal(&s);
+    for (j = 0; j < m.n_modes; ++j) b[j] = (ssm_real)(sqrt(m.variances[j]) * tu_rng_normal(&s));
     assert_int_equal(ssm_reconstruct(&m, y, b, 5), SSM_OK);
     rand_rotation(&s, R);
-    apply_sim(z, y, N, R, 1.7, t);
+    for (q = 0; q < D; ++q) yd[q] = y[q];
+    apply_sim(z, yd, N, R, 1.7, t);
     /* similarity projection is invariant to a similarity transform of the input */
     assert_int_equal(ssm_project(&m, b2, 5, &xf, z, &pp, NULL), SSM_OK);
     {
-        double b3[5];
+        ssm_real b3[5];
         assert_int_equal(ssm_project(&m, b3, 5, NULL, y, &pp, NULL), SSM_OK);
-        for (j = 0; j < 5; ++j) assert_near(b2[j], b3[j], 1e-9 * sqrt(m.variances[0]));
+        /* float: z (|x| up to ~400 after the transform) is stored with 3e-5 of rounding */
+        for (j = 0; j < 5; ++j) assert_near(b2[j], b3[j], TOLF(1e-9, 1e-5) * sqrt(m.variances[0]));
         assert_near(xf.s * 1.7, 1.0 * (xf.s * 1.7), 0);   /* xf returned */
         assert_true(xf.s > 0.3 && xf.s < 1.0);
     }
     pp.align = SSM_ALIGN_NONE;
     assert_int_equal(ssm_project(&m, b2, 5, NULL, y, &pp, NULL), SSM_OK);
-    for (j = 0; j < 5; ++j) assert_near(b2[j], b[j], 1e-9);
+    /* float: y (|x| ~ 60) is stored with 4e-6 of rounding, over 3N = 240 coordinates */
+    for (j = 0; j < 5; ++j) assert_near(b2[j], b[j], TOLF(1e-9, 1e-4));
     /* clamp */
-    b[0] = 10 * sqrt(m.variances[0]);
+    b[0] = (ssm_real)(10 * sqrt(m.variances[0]));
     assert_int_equal(ssm_reconstruct(&m, y, b, 3), SSM_OK);
     pp.clamp = 1;
     assert_int_equal(ssm_project(&m, b2, 3, NULL, y, &pp, NULL), SSM_OK);
-    assert_near(b2[0], 3 * sqrt(m.variances[0]), 1e-9);
-    assert_near(b2[1], b[1], 1e-9);
+    assert_near(b2[0], 3 * sqrt(m.variances[0]), TOLF(1e-9, 1e-5));   /* float: b ~ 80 stored */
+    assert_near(b2[1], b[1], TOLF(1e-9, 1e-4));
     /* sampling: same seed, same bytes; uniform bound */
     ssm_rng_seed(&r1, 77); ssm_rng_seed(&r2, 77);
     assert_int_equal(ssm_sample(&m, y, b, m.n_modes, SSM_SAMPLE_GAUSSIAN, &r1), SSM_OK);
     assert_int_equal(ssm_sample(&m, z, b2, m.n_modes, SSM_SAMPLE_GAUSSIAN, &r2), SSM_OK);
-    assert_memory_equal(y, z, D * sizeof(double));
+    assert_memory_equal(y, z, D * sizeof(ssm_real));
     for (q = 0; q < 200; ++q) {
         assert_int_equal(ssm_sample_b(&m, b, m.n_modes, SSM_SAMPLE_UNIFORM3, &r1), SSM_OK);
         for (j = 0; j < m.n_modes; ++j) assert_true(fabs(b[j]) <= 3 * sqrt(m.variances[j]));
@@ -410,7 +435,7 @@ static void test_project_reconstruct_sample(void **st)
         assert_int_equal(m2.n_modes, 3);
         ssm_model_free(&m2);
     }
-    ssm_model_free(&m); free(X); free(y); free(z);
+    ssm_model_free(&m); free(X); free(y); free(z); free(yd);
 }
 
 /* independent xoshiro256** for the determinism check */
@@ -435,14 +460,17 @@ static void test_rng(void **st)
 static void test_save_load(void **st)
 {
     size_t K = 6, N = 9, sz, sz2, i, D = 27;
-    double *X = make_population(31, K, N, 3, 0.3, 1);
+    ssm_real *X = make_population(31, K, N, 3, 0.3, 1);
     ssm_model m, m2; unsigned char *buf, *buf2; ssm_result r;
     (void)st;
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, N, NULL, NULL), SSM_OK);
     sz = ssm_model_save_size(&m);
     assert_int_equal(sz, 64 + 8 * (D + m.n_modes + D * m.n_modes) + 4);
     buf = (unsigned char *)malloc(sz); buf2 = (unsigned char *)malloc(sz);
-    assert_int_equal(ssm_model_save_mem(&m, buf, sz - 1, &sz2), SSM_ERR_SMALL_BUFFER);
+    assert_int_equal(ssm_model_save_mem(&m, buf, sz - 1, &sz2), SSM_ERR_CAPACITY);
+    assert_int_equal(sz2, sz);   /* the size needed */
+    assert_int_equal(ssm_model_save_mem(&m, NULL, 0, &sz2), SSM_ERR_CAPACITY);
+    assert_int_equal(sz2, sz);
     assert_int_equal(ssm_model_save_mem(&m, buf, sz, &sz2), SSM_OK);
     assert_int_equal(sz2, sz);
     assert_int_equal(ssm_model_load_mem(&m2, buf, sz, NULL), SSM_OK);
@@ -500,7 +528,7 @@ static void test_save_load(void **st)
 static void test_evaluate_brute(void **st)
 {
     size_t K = 7, N = 25, D = 75, i, j, k, q, s, M, ns = 300, Mmax = K - 1;
-    double *X = make_population(41, K, N, 4, 1.0, 1);
+    ssm_real *X = make_population(41, K, N, 4, 1.0, 1);
     double res[13][6];
     ssm_eval_params ep; ssm_eval_result er;
     double g_mm[6] = {0}, g_mm2[6] = {0}, g_sq[6] = {0}, g_sq2[6] = {0}, s_mm[6] = {0}, s_mm2[6] = {0}, s_sq[6] = {0}, s_sq2[6] = {0};
@@ -518,12 +546,12 @@ static void test_evaluate_brute(void **st)
         memset(s_mm, 0, sizeof s_mm); memset(s_mm2, 0, sizeof s_mm2); memset(s_sq, 0, sizeof s_sq); memset(s_sq2, 0, sizeof s_sq2);
         /* brute-force generalisation with the public pieces */
         {
-            double *sub = (double *)malloc((K - 1) * D * sizeof(double)), *y = (double *)malloc(D * sizeof(double));
-            double *rec = (double *)malloc(D * sizeof(double)), b[6];
+            ssm_real *sub = (ssm_real *)malloc((K - 1) * D * sizeof(ssm_real)), *y = (ssm_real *)malloc(D * sizeof(ssm_real));
+            ssm_real *rec = (ssm_real *)malloc(D * sizeof(ssm_real)), b[6];
             ssm_fit_params fp; memset(&fp, 0, sizeof fp); fp.align = align;
             for (i = 0; i < K; ++i) {
                 ssm_model m; ssm_transform t; size_t row = 0;
-                for (j = 0; j < K; ++j) if (j != i) memcpy(sub + (row++) * D, X + j * D, D * sizeof(double));
+                for (j = 0; j < K; ++j) if (j != i) memcpy(sub + (row++) * D, X + j * D, D * sizeof(ssm_real));
                 assert_int_equal(ssm_model_fit(&m, NULL, NULL, sub, K - 1, N, &fp, NULL), SSM_OK);
                 assert_int_equal(ssm_align(&t, X + i * D, m.mean, N, align), SSM_OK);
                 ssm_transform_apply(&t, y, X + i * D, N);
@@ -546,7 +574,7 @@ static void test_evaluate_brute(void **st)
         /* brute-force specificity: same draws, full reconstruction, all training shapes */
         {
             ssm_model m; ssm_fit_params fp; ssm_rng rng;
-            double *A = (double *)malloc(K * D * sizeof(double)), *x = (double *)malloc(D * sizeof(double)), b[6];
+            ssm_real *A = (ssm_real *)malloc(K * D * sizeof(ssm_real)), *x = (ssm_real *)malloc(D * sizeof(ssm_real)), b[6];
             memset(&fp, 0, sizeof fp); fp.align = align;
             assert_int_equal(ssm_model_fit(&m, A, NULL, X, K, N, &fp, NULL), SSM_OK);
             assert_int_equal(m.n_modes, Mmax);
@@ -579,20 +607,23 @@ static void test_evaluate_brute(void **st)
                     assert_near(res[2][M - 1], csd, 1e-12 * c);
                     assert_near(res[11][M - 1], c / m.total_variance, 1e-12);
                 }
-                assert_near(res[11][Mmax - 1], 1.0, 1e-9);
+                /* float: the variances are stored as float, the total in double */
+                assert_near(res[11][Mmax - 1], 1.0, TOLF(1e-9, 1e-6));
             }
             ssm_model_free(&m); free(A); free(x);
         }
+        /* float: the brute force stores the aligned shape and its reconstruction as float
+           (|x| ~ 60: 4e-6 per coordinate), ssm_evaluate keeps the residuals in double */
         for (k = 0; k < Mmax; ++k) {
             double mu, sd;
             mu = g_mm[k] / K; sd = sqrt(fmax(0, (g_mm2[k] - g_mm[k] * mu) / (K - 1)));
-            assert_near(res[3][k], mu, 1e-8 * mu + 1e-12); assert_near(res[4][k], sd, 1e-6 * mu + 1e-9);
+            assert_near(res[3][k], mu, TOLF(1e-8, 1e-5) * mu + 1e-12); assert_near(res[4][k], sd, TOLF(1e-6, 1e-5) * mu + 1e-9);
             mu = g_sq[k] / K; sd = sqrt(fmax(0, (g_sq2[k] - g_sq[k] * mu) / (K - 1)));
-            assert_near(res[5][k], mu, 1e-8 * mu + 1e-9); assert_near(res[6][k], sd, 1e-6 * mu + 1e-9);
+            assert_near(res[5][k], mu, TOLF(1e-8, 1e-5) * mu + 1e-9); assert_near(res[6][k], sd, TOLF(1e-6, 1e-5) * mu + 1e-9);
             mu = s_mm[k] / ns; sd = sqrt(fmax(0, (s_mm2[k] - s_mm[k] * mu) / (ns - 1)));
-            assert_near(res[7][k], mu, 1e-9 * mu); assert_near(res[8][k], sd, 1e-6 * mu);
+            assert_near(res[7][k], mu, TOLF(1e-9, 1e-5) * mu); assert_near(res[8][k], sd, TOLF(1e-6, 1e-5) * mu);
             mu = s_sq[k] / ns; sd = sqrt(fmax(0, (s_sq2[k] - s_sq[k] * mu) / (ns - 1)));
-            assert_near(res[9][k], mu, 1e-9 * mu); assert_near(res[10][k], sd, 1e-6 * mu);
+            assert_near(res[9][k], mu, TOLF(1e-9, 1e-5) * mu); assert_near(res[10][k], sd, TOLF(1e-6, 1e-5) * mu);
         }
         /* sanity: generalisation error decreases with M, specificity is positive */
         for (k = 1; k < Mmax; ++k) assert_true(res[5][k] <= res[5][k - 1] * (1 + 1e-12));
@@ -622,7 +653,7 @@ static void count_progress(void *user, const char *stage, size_t done, size_t to
 
 static void test_eval_progress(void **st)
 {
-    size_t K = 5, N = 10; double *X = make_population(91, K, N, 2, 0.3, 1), v[4];
+    size_t K = 5, N = 10; ssm_real *X = make_population(91, K, N, 2, 0.3, 1); double v[4];
     ssm_eval_params ep; ssm_eval_result er;
     (void)st;
     memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er);
@@ -638,8 +669,8 @@ static void test_eval_progress(void **st)
 static void test_spec_shortcut_identity(void **st)
 {
     size_t K = 9, N = 20, D = 60, i, q, j, M = 3;
-    double *X = make_population(51, K, N, 6, 0.5, 0), *A = (double *)malloc(K * D * sizeof(double));
-    double *x = (double *)malloc(D * sizeof(double)), b[8], beta[8];
+    ssm_real *X = make_population(51, K, N, 6, 0.5, 0), *A = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+    ssm_real *x = (ssm_real *)malloc(D * sizeof(ssm_real)), b[8], beta[8];
     ssm_model m; ssm_rng rng; ssm_fit_params fp;
     (void)st;
     memset(&fp, 0, sizeof fp); fp.align = SSM_ALIGN_NONE;
@@ -652,7 +683,8 @@ static void test_spec_shortcut_identity(void **st)
         assert_int_equal(ssm_project(&m, beta, M, NULL, A + i * D, &pp, NULL), SSM_OK);
         for (q = 0; q < D; ++q) r2 += (A[i * D + q] - m.mean[q]) * (A[i * D + q] - m.mean[q]);
         for (j = 0; j < M; ++j) { r2 -= beta[j] * beta[j]; db += (b[j] - beta[j]) * (b[j] - beta[j]); }
-        assert_near(db + r2, brute, 1e-9 * brute);
+        /* float: r2 cancels |x_i - mean|^2 against the stored coefficients: 16 float roundings */
+        assert_near(db + r2, brute, TOLF(1e-9, 1e-6) * brute);
     }
     ssm_model_free(&m); free(X); free(A); free(x);
 }
@@ -662,8 +694,9 @@ static void test_spec_shortcut_identity(void **st)
 static void test_spec_mm_blocks(void **st)
 {
     size_t K = 16, N = 700, D = 3 * N, i, q, s, k, ns = 150, ml[3] = {1, 3, 7};
-    double *X = make_population(81, K, N, 5, 0.3, 1), *A = (double *)malloc(K * D * sizeof(double));
-    double *x = (double *)malloc(D * sizeof(double)), b[16], mm[3], sq[3];
+    ssm_real *X = make_population(81, K, N, 5, 0.3, 1), *A = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+    ssm_real *x = (ssm_real *)malloc(D * sizeof(ssm_real)), b[16];
+    double mm[3], sq[3];
     int distn;
     (void)st;
     /* local spikes on some shapes: large squared distance, small mm distance, so the nearest by
@@ -699,8 +732,10 @@ static void test_spec_mm_blocks(void **st)
         }
         assert_true(differ > 10);   /* the data exercises the search beyond the first guess */
         for (k = 0; k < 3; ++k) {
-            assert_near(mm[k], bm_sum[k] / ns, 1e-9 * mm[k]);
-            assert_near(sq[k], bs_sum[k] / ns, 1e-9 * sq[k]);
+            /* float: the brute force reconstructs into float (|x| ~ 60: 4e-6 per coordinate),
+               ssm_evaluate in double */
+            assert_near(mm[k], bm_sum[k] / ns, TOLF(1e-9, 1e-5) * mm[k]);
+            assert_near(sq[k], bs_sum[k] / ns, TOLF(1e-9, 1e-5) * sq[k]);
         }
         ssm_model_free(&m);
     }
@@ -711,26 +746,27 @@ static void test_spec_mm_blocks(void **st)
 static void test_bad_input(void **st)
 {
     size_t K = 5, N = 10, D = 30, M;
-    double *X = make_population(61, K, N, 2, 0.3, 1), mean[30], modes[120], var[4], tot, b[4];
+    ssm_real *X = make_population(61, K, N, 2, 0.3, 1), mean[30], modes[120], var[4], b[4];
+    double tot;
     ssm_model m; ssm_eval_params ep; ssm_eval_result er; double r1[4];
     size_t wsb = ssm_pca_workspace_size(K, N); void *ws = malloc(wsb);
     (void)st;
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, 1, N, NULL, NULL), SSM_ERR_ARG);
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, 0, NULL, NULL), SSM_ERR_ARG);
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, NULL, K, N, NULL, NULL), SSM_ERR_ARG);
-    assert_int_equal(ssm_pca_ws(mean, modes, var, &M, &tot, X, K, N, 0, ws, wsb - 1), SSM_ERR_SMALL_BUFFER);
+    assert_int_equal(ssm_pca_ws(mean, modes, var, &M, &tot, X, K, N, 0, ws, wsb - 1), SSM_ERR_WORKSPACE);
     {
-        double *Y = (double *)malloc(K * D * sizeof(double)), z[30] = {0};
+        ssm_real *Y = (ssm_real *)malloc(K * D * sizeof(ssm_real)), z[30] = {0};
         ssm_model bad;
-        memcpy(Y, X, K * D * sizeof(double));
-        Y[17] = NAN;
+        memcpy(Y, X, K * D * sizeof(ssm_real));
+        Y[17] = (ssm_real)NAN;
         assert_int_equal(ssm_model_fit(&m, NULL, NULL, Y, K, N, NULL, NULL), SSM_ERR_NONFINITE);
-        Y[17] = INFINITY;
+        Y[17] = (ssm_real)INFINITY;
         assert_int_equal(ssm_pca_ws(mean, modes, var, &M, &tot, Y, K, N, 0, ws, wsb), SSM_ERR_NONFINITE);
         memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er); er.gen_sq = r1; ep.n_samples = 10;
         assert_int_equal(ssm_evaluate(Y, K, N, NULL, 4, &ep, &er, NULL), SSM_ERR_NONFINITE);
         /* identical points: degenerate */
-        memset(Y, 0, K * D * sizeof(double));
+        memset(Y, 0, K * D * sizeof(ssm_real));
         assert_int_equal(ssm_model_fit(&m, NULL, NULL, Y, K, N, NULL, NULL), SSM_ERR_DEGENERATE);
         free(Y);
         /* model from arrays: mismatched sizes */
@@ -745,7 +781,7 @@ static void test_bad_input(void **st)
     }
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, N, NULL, NULL), SSM_OK);
     {
-        double z[30]; memcpy(z, X, sizeof z); z[3] = NAN;
+        ssm_real z[30]; memcpy(z, X, sizeof z); z[3] = (ssm_real)NAN;
         assert_int_equal(ssm_project(&m, b, 2, NULL, z, NULL, NULL), SSM_ERR_NONFINITE);
     }
     ssm_model_free(&m);
@@ -767,7 +803,7 @@ static void test_bad_input(void **st)
 static void test_alloc_failures(void **st)
 {
     size_t K = 5, N = 12, sz;
-    double *X = make_population(71, K, N, 3, 0.3, 1), b[4], aligned[180], mean[36];
+    ssm_real *X = make_population(71, K, N, 3, 0.3, 1), b[4], aligned[180], mean[36];
     ssm_model m; unsigned char *buf; long f; int entry;
     (void)st;
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, N, NULL, NULL), SSM_OK);
@@ -797,7 +833,29 @@ static void test_alloc_failures(void **st)
     ssm_model_free(&m); free(buf); free(X);
 }
 
-/* float storage of the same population gives nearly the same model (internal sums in double) */
+/* ------------------------------------------------------------------ result codes */
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static void test_result_codes(void **st)
+{
+    static const struct { ssm_result r; int v; const char *s; } t[] = {
+        {SSM_OK, 0, "success"}, {SSM_ERR_ARG, -1, "invalid argument"}, {SSM_ERR_NOMEM, -2, "out of memory"},
+        {SSM_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SSM_ERR_NOCONVERGE, -5, "iteration did not converge"},
+        {SSM_ERR_OVERFLOW, -6, "size overflows"}, {SSM_ERR_DEGENERATE, -8, "degenerate input"},
+        {SSM_ERR_WORKSPACE, -9, "workspace too small"}, {SSM_ERR_CAPACITY, -10, "output buffer too small"},
+        {SSM_ERR_MALFORMED, -16, "malformed data"}, {SSM_ERR_TRUNCATED, -17, "truncated data"},
+        {SSM_ERR_CHECKSUM, -18, "checksum mismatch"}, {SSM_ERR_VERSION, -19, "unsupported format version"},
+        {SSM_ERR_IO, -22, "input/output error"}};
+    size_t i, j, n = sizeof t / sizeof t[0];
+    (void)st;
+    for (i = 0; i < n; ++i) {
+        const char *si = ssm_result_string(t[i].r);
+        assert_int_equal((int)t[i].r, t[i].v);
+        assert_non_null(si);
+        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
+        for (j = 0; j < i; ++j) assert_string_not_equal(si, ssm_result_string(t[j].r));
+    }
+    assert_string_equal(ssm_result_string((ssm_result)-99), "unknown ssm_result");
+}
 
 int main(void)
 {
@@ -818,6 +876,7 @@ int main(void)
         cmocka_unit_test(test_eval_progress),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_alloc_failures),
+        cmocka_unit_test(test_result_codes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
