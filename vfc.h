@@ -1,166 +1,90 @@
-/* vfc.h - v0.1.0 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
+/* vfc.h - v0.2.0 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
 
    Do this in ONE .c file before including:   #define VFC_IMPLEMENTATION
                                               #include "vfc.h"
-   Other files include it without the define.
+   Other files include it without the define.  Measured tables and the bench: docs/vfc.md.
+
+   CONTENTS  usage, what it does, options, energies and defaults, data layout, memory,
+             errors, threading, cost, changes
+
+   USAGE (an edge map, then the default energy for a deformable model)
+     double sp[3] = {1, 1, 2};                        // voxel spacing in mm
+     vfc_real *edge = malloc(nx * ny * nz * sizeof *edge);
+     float *energy = malloc(nx * ny * nz * sizeof *energy);
+     vfc_params p = {0};                              // zero = defaults (the potential)
+     vfc_ctx *ctx = NULL;
+     if (vfc_edge_map(edge, image, nx, ny, nz, sp, 1.0, NULL) != VFC_OK) return 1;   // sigma 1 mm
+     if (vfc_ctx_create(&ctx, nx, ny, nz, sp, &p, 0, NULL) != VFC_OK) return 1;
+     vfc_energy(ctx, energy, edge);                   // lowest on the edges, in [0,1]
+     vfc_ctx_destroy(ctx);                            // a ctx is reusable for more volumes
+     free(edge); free(energy);                        //   of the same size and spacing
 
    WHAT IT DOES
-     Edge map (Gaussian blur with sigma in mm, gradient magnitude in mm, normalised to [0,1]),
-     the VFC field v = f conv k (Li & Acton 2007, k(p) = m(|p|) * (-p/|p|), k(0) = 0, with
-     m1 = (r + eps)^-gamma or m2 = exp(-r^2/zeta^2), distances in mm), an energy grid for a
-     deformable model, and Gradient Vector Flow (Xu & Prince 1998) as the baseline.
-     Convolutions are linear (zero padded, nothing wraps) and run on the header's own real
-     multi-dimensional FFT (sizes 2^a 3^b 5^c).  2-D volumes are nz = 1.
+     Edge map (Gaussian blur, sigma in mm, gradient magnitude in mm, normalised to [0,1]);
+     the VFC field v = f conv k (Li & Acton 2007: k(p) = m(|p|) (-p/|p|), k(0) = 0, with
+     m1 = (r + eps)^-gamma or m2 = exp(-r^2/zeta^2), distances in mm); an energy grid for a
+     deformable model; Gradient Vector Flow (Xu & Prince 1998) as the baseline. Convolutions
+     are linear (zero padded, nothing wraps) on the header's own real multi-dimensional FFT
+     (sizes 2^a 3^b 5^c, vfc_fft_* usable alone). 2-D volumes are nz = 1.
 
    OPTIONS (define before the include that has VFC_IMPLEMENTATION, and consistently elsewhere)
-     VFC_STATIC            all functions static (private copy per translation unit; implies
-                           VFC_IMPLEMENTATION)
+     VFC_STATIC            all functions static, private to the file (implies VFC_IMPLEMENTATION)
      VFC_DEF               linkage of the API (default extern)
-     VFC_USE_FLOAT         vfc_real = float (also SHAPEKIT_USE_FLOAT); default double.  The FFT
-                           work grids use vfc_real: with VFC_USE_FLOAT they are float grids.
-     VFC_NO_MALLOC         removes every allocating entry point; the *_ws / *_init ones stay
-     VFC_MALLOC(n,u), VFC_FREE(p,u)   allocator (define both or neither); u is the
-                           vfc_allocator's user pointer or NULL
+     VFC_USE_FLOAT         vfc_real = float (also SHAPEKIT_USE_FLOAT), default double; the FFT
+                           work grids are vfc_real
+     VFC_NO_MALLOC         removes every allocating call; the _ws / _init ones stay
+     VFC_MALLOC(n,u), VFC_FREE(p,u)   allocator (both or neither); u is the vfc_allocator's
+                           user pointer or NULL
      VFC_ASSERT(x)         programmer-error checks (default assert)
+     VFC_FFT_LANES         columns per FFT block (default 32 float / 16 double)
 
-   ENERGIES (vfc_params.energy)
-     VFC_ENERGY_MAGNITUDE  |v| scaled by its maximum to [0,1]: the paper's energy.
-     VFC_ENERGY_POTENTIAL  P = f conv M with M(r) = -integral_r^R m(s) ds (zero at the kernel
-                           radius R), so that k = -grad M and v = -grad P: the potential whose
-                           descent direction is the VFC field.  P is lowest where edge mass is
-                           concentrated, so a minimiser is drawn onto edges from either side.
-                           Scaled to [0,1] (min to max).  One convolution instead of three.
-     M(0) (the voxel's own term) uses r = half the smallest spacing.
-
-   PRESETS AND DEFAULTS
-     vfc_params_default(): m1, gamma 4.0, radius 16 mm, VFC_ENERGY_POTENTIAL (chosen by the table:
-       within 1 voxel on every shape and spacing, the smallest bias, and 91% of starts 15 mm
-       outside still reach the surface; radius 8 is as accurate with a shorter reach, "whole"
-       costs a 2n padded grid for 1% more reach).
-     vfc_params_paper():   m1, gamma 1.7, radius 256 mm (clamped to the volume), magnitude: the
-       setting of Li & Acton / the seed paper.  MEASURED: it shrinks meshes.  Along the normals
-       of a sphere (r 15 mm), an ellipsoid (20,14,10 mm) and a torus (18, 7 mm) the lowest |v|
-       within +-5 mm of the surface lies at the window's inner end (mean -5.00 mm on the sphere
-       and ellipsoid, -3.5 mm on the torus); a greedy descent started 5 mm inside ends at the
-       centre (mean final distance 15.0 mm on the sphere, 15.3 ellipsoid, 7.5 torus = its tube's
-       core) and one started 5 mm outside runs away (mean 23.6, 22.1, 9.7 mm; up to 39 mm).
-       The default ends 0.19, 0.21, 0.20 mm from the surface from either side.  No gamma/radius makes |v| usable by a window search here (magnitude
-       rows): |v| -> 0 far from edges on both sides, so its minima are not on the surface.
-     The potential puts the surface at the energy minimum from both sides for gamma >= 3 with
-     any radius here; its residual bias is inward (towards the centre of curvature), growing
-     with the radius and shrinking with gamma: -0.16 to -0.34 mm mean at the default, against
-     -0.12 to -0.24 mm for the edge map's own ridge (reference row; it has no reach at all).
-
-   MEASURED DEFAULTS (bench/vfc_defaults.c: make build/vfc_defaults && ./build/vfc_defaults)
-     Voxelised shapes (binary, centred off-grid) in 64^3 at 1 mm or 64x64x32 at 1x1x2 mm, edge
-     map sigma 1 mm, 60 random surface points with analytic normals, trilinear sampling.
-     Cell: mean offset (mm, + = outside) of the energy minimum within +-5 mm along the normal /
-     its max |offset| in voxels along the normal [v] = sqrt(sum n_a^2 h_a^2) / max distance at
-     the end of the greedy descent (window +-5 mm, 0.1 mm steps, move only to a strictly lower
-     sample, repeat until it stays; starts at -5, +5 and +10 mm) in [v].  all = both maxima
-     <= 1 [v] on every shape; +15 = share of starts 15 mm outside that end within 1 [v] (some
-     of those on the torus's inner side cross the 11 mm hole: geometry, not the energy).
-     energy    gamma radius | sphere 1mm        | sphere 1x1x2      | ellips. 1mm       | ellips. 1x1x2     | torus 1mm         | torus 1x1x2       | all | +15
-     magnitude 1.7   8      | -0.45/0.85/15.00 | -0.51/0.88/15.28 | -0.54/1.40/16.60 | -0.65/1.36/14.27 | -0.48/1.15/14.20 | -0.78/1.20/13.17 | no  |   0%
-     magnitude 1.7   16     | -1.34/1.70/22.10 | -1.47/1.65/21.28 | -1.98/4.10/21.70 | -2.21/4.02/21.19 | -4.37/5.00/41.80 | -4.52/4.99/31.49 | no  |   0%
-     magnitude 1.7   whole  | -5.00/5.00/39.40 | -5.00/5.00/29.13 | -5.00/5.00/35.60 | -5.00/5.00/25.91 | -3.53/5.00/39.90 | -3.62/4.99/27.18 | no  |   5%
-     magnitude 2.0   8      | -0.41/0.80/15.00 | +0.11/3.60/15.28 | -0.47/1.05/14.60 | -0.11/3.25/14.27 | -0.40/0.90/14.00 | -0.39/3.29/13.17 | no  |   0%
-     magnitude 2.0   16     | -0.98/1.30/22.10 | -1.14/1.25/21.35 | -1.29/2.45/22.00 | -1.45/2.37/21.28 | -4.08/5.00/41.80 | -4.23/4.70/31.49 | no  |   0%
-     magnitude 2.0   whole  | -4.96/5.00/39.40 | -4.68/4.99/29.13 | -4.73/5.00/35.60 | -4.68/5.00/25.91 | -2.72/5.00/41.60 | -3.25/3.64/27.18 | no  |   0%
-     magnitude 2.5   8      | +1.37/5.00/15.00 | +2.49/5.00/15.28 | +0.88/5.00/17.30 | +2.27/4.96/15.11 | +0.51/5.00/14.20 | +2.06/4.99/13.17 | no  |   0%
-     magnitude 2.5   16     | -0.53/0.85/21.80 | -0.76/3.21/21.28 | -0.66/1.40/21.70 | -1.64/3.60/21.19 | -4.28/5.00/41.80 | -4.38/4.99/31.35 | no  |   0%
-     magnitude 2.5   whole  | -2.95/5.00/39.40 | -3.43/5.00/29.13 | -3.64/5.00/35.60 | -3.62/5.00/25.91 | -3.38/5.00/48.80 | -3.15/4.23/34.20 | no  |   0%
-     magnitude 3.0   8      | +3.79/5.00/15.00 | +4.30/5.00/15.28 | +3.18/5.00/17.30 | +4.14/5.00/17.54 | +2.41/5.00/14.00 | +4.23/4.99/13.17 | no  |   0%
-     magnitude 3.0   16     | +1.46/5.00/21.70 | +2.47/5.00/21.28 | -2.39/5.00/21.60 | -2.22/5.00/21.19 | -3.70/5.00/41.70 | -4.12/4.99/31.49 | no  |   0%
-     magnitude 3.0   whole  | -3.08/5.00/39.40 | -3.83/5.00/29.13 | -3.34/5.00/35.60 | -3.66/5.00/25.91 | -3.60/5.00/48.80 | -4.04/4.99/34.20 | no  |   0%
-     magnitude 4.0   8      | +4.92/5.00/15.00 | +5.00/5.00/15.28 | +4.92/5.00/17.30 | +4.33/5.00/17.54 | +5.00/5.00/14.00 | +5.00/4.99/13.17 | no  |   0%
-     magnitude 4.0   16     | +4.83/5.00/21.50 | +5.00/5.00/20.98 | +4.58/5.00/21.80 | +3.83/5.00/20.68 | -1.25/5.00/39.50 | +1.83/4.99/30.35 | no  |   0%
-     magnitude 4.0   whole  | +4.74/5.00/39.40 | +5.00/5.00/29.13 | +3.16/5.00/35.60 | +3.33/5.00/25.91 | -4.67/5.00/48.80 | +1.33/4.99/34.20 | no  |   0%
-     potential 1.7   8      | -0.44/0.85/ 0.80 | -0.46/0.88/ 0.86 | -0.53/1.40/ 1.40 | -0.60/1.36/ 1.36 | -0.46/1.10/ 1.10 | -0.70/1.20/ 1.20 | no  |  87%
-     potential 1.7   16     | -1.30/1.65/ 1.60 | -1.32/1.65/ 1.60 | -1.89/4.10/ 4.10 | -2.01/4.02/ 4.02 | -3.86/5.00/12.60 | -4.01/4.99/12.16 | no  |  17%
-     potential 1.7   whole  | -5.00/5.00/15.60 | -5.00/5.00/15.28 | -5.00/5.00/20.10 | -5.00/5.00/19.63 | -3.15/5.00/14.70 | -3.13/4.99/14.67 | no  |   9%
-     potential 2.0   8      | -0.39/0.80/ 0.80 | -0.41/0.88/ 0.86 | -0.46/1.05/ 1.00 | -0.52/1.03/ 0.98 | -0.38/0.90/ 0.90 | -0.60/0.95/ 0.95 | no  |  89%
-     potential 2.0   16     | -0.91/1.25/ 1.20 | -0.95/1.25/ 1.20 | -1.20/2.10/ 2.10 | -1.23/2.37/ 2.32 | -1.55/2.35/13.30 | -1.90/2.64/13.15 | no  |  49%
-     potential 2.0   whole  | -4.33/5.00/26.40 | -4.62/5.00/18.88 | -4.07/5.00/24.40 | -4.16/5.00/21.83 | -2.98/5.00/14.30 | -3.00/4.99/14.14 | no  |  11%
-     potential 2.5   8      | -0.30/0.75/ 0.70 | -0.33/0.88/ 0.86 | -0.36/1.00/ 1.00 | -0.42/0.98/ 0.98 | -0.28/0.90/ 0.90 | -0.47/0.93/ 0.95 | no  |  89%
-     potential 2.5   16     | -0.48/0.85/ 0.80 | -0.50/0.91/ 0.91 | -0.59/1.40/ 1.40 | -0.65/1.36/ 1.36 | -0.67/1.20/ 1.20 | -0.87/1.20/ 1.20 | no  |  87%
-     potential 2.5   whole  | -0.82/1.20/ 1.20 | -0.82/1.18/ 1.18 | -0.92/1.80/ 1.80 | -0.96/1.69/ 1.69 | -0.84/1.65/13.90 | -1.05/1.65/13.78 | no  |  72%
-     potential 3.0   8      | -0.22/0.65/ 0.60 | -0.26/0.88/ 0.86 | -0.27/0.75/ 0.70 | -0.32/0.74/ 0.70 | -0.22/0.65/ 0.60 | -0.39/0.93/ 0.95 | yes |  89%
-     potential 3.0   16     | -0.31/0.80/ 0.80 | -0.34/0.88/ 0.91 | -0.37/1.00/ 1.00 | -0.43/0.98/ 0.98 | -0.33/0.90/ 0.90 | -0.52/0.95/ 0.95 | no  |  90%
-     potential 3.0   whole  | -0.38/0.80/ 0.80 | -0.39/0.88/ 0.91 | -0.44/1.05/ 1.00 | -0.50/0.98/ 0.98 | -0.35/0.90/ 0.90 | -0.55/0.95/ 0.95 | no  |  92%
-     potential 4.0   8      | -0.15/0.65/ 0.60 | -0.21/0.88/ 0.86 | -0.18/0.65/ 0.60 | -0.23/0.65/ 0.70 | -0.16/0.65/ 0.60 | -0.33/0.93/ 0.91 | yes |  89%
-     potential 4.0   16     | -0.16/0.65/ 0.60 | -0.22/0.88/ 0.86 | -0.20/0.70/ 0.70 | -0.24/0.65/ 0.70 | -0.17/0.65/ 0.60 | -0.34/0.93/ 0.91 | yes |  91%
-     potential 4.0   whole  | -0.16/0.65/ 0.60 | -0.22/0.88/ 0.86 | -0.20/0.70/ 0.70 | -0.24/0.65/ 0.70 | -0.17/0.65/ 0.60 | -0.34/0.93/ 0.91 | yes |  92%
-     1 - edge map (reference) | -0.12/0.65/10.00 | -0.17/0.65/10.00 | -0.12/0.65/10.00 | -0.19/0.65/10.00 | -0.14/0.65/10.00 | -0.24/0.91/ 9.98 | no  |   0%
-
-   GROUND TRUTH ON synth.h SHAPES (same program): bone-like and bean-like subjects (seed 1,
-     subject 0), greedy descent along the true vertex normals (every 4th vertex) from 5 mm
-     inside / outside; distance of the end point to the TRUE surface (mm):
-     | shape | voxel mm | preset | from -5: mean | max | from +5: mean | max |
-     |---|---|---|---|---|---|---|
-     | bone | 1x1x1 | paper | 9.73 | 16.66 | 12.29 | 57.00 |
-     | bone | 1x1x1 | default | 0.23 | 0.90 | 0.23 | 0.90 |
-     | bone | 1x1x2 | paper | 9.79 | 16.66 | 12.35 | 57.00 |
-     | bone | 1x1x2 | default | 0.23 | 1.28 | 0.23 | 1.28 |
-     | bean | 1x1x1 | paper | 9.13 | 13.13 | 16.42 | 41.10 |
-     | bean | 1x1x1 | default | 0.22 | 0.90 | 0.22 | 0.90 |
-     | bean | 1x1x2 | paper | 9.06 | 13.29 | 16.22 | 41.10 |
-     | bean | 1x1x2 | default | 0.31 | 1.70 | 0.31 | 1.70 |
-
-   MEMORY (bytes; G = 2*(N0/2+1)*N1*N2*sizeof(vfc_real), one padded grid in the r2c layout,
-           Q = (N0/2+1)*(N1/2+1)*(N2/2+1)*sizeof(vfc_real), one folded kernel spectrum)
-     padded size per axis N_a = smallest even (x) / any (y,z) 2,3,5-smooth size >= n_a + R_a,
-     R_a = min(floor(radius/spacing_a), n_a - 1).  (n + R suffices: only outputs inside the
-     volume are kept, so a wrap must move an offset by N >= n + R to alias, which never hits
-     the kernel support.)
-     context with the field kernels:  2 G + 3 Q + small    (magnitude energy, vfc_field)
-     context for the potential only:  1 G + 1 Q + small
-     both:                            2 G + 4 Q + small
-     Q is about G/8, so the magnitude context is about 2.4 padded grids; plus the caller's
-     output.  vfc_energy/vfc_field allocate nothing.
-     vfc_edge_map: one nx*ny*nz vfc_real grid of workspace.  vfc_gvf: three grids.
-     vfc_fft_* plan: small (twiddles + 4*Lmax*lanes reals); the data grid is the caller's.
-
-   ERRORS
-     Every fallible call returns vfc_result (0 = VFC_OK, negative = error);
-     vfc_result_string() names it.  NaN/Inf input returns VFC_ERR_NONFINITE, sizes whose
-     buffers overflow size_t return VFC_ERR_OVERFLOW, a too-small workspace VFC_ERR_SIZE.
-
-   THREADING
-     No globals.  A vfc_ctx / vfc_fft owns scratch and grids: one per thread at a time.
-     Distinct contexts may run concurrently.
+   ENERGIES AND DEFAULTS (vfc_params zeroed or NULL = the defaults)
+     VFC_ENERGY_POTENTIAL  (0, default) P = f conv M, M(r) = -integral_r^R m: the potential
+                           whose descent direction is the VFC field (k = -grad M, v = -grad P),
+                           lowest where edge mass concentrates, so a minimiser is drawn onto
+                           edges from either side; [0,1]; one convolution instead of three.
+     VFC_ENERGY_MAGNITUDE  |v| / max |v|: the paper's energy (needs the field kernels).
+     Default m1, gamma 4, radius 16 mm, potential: chosen by measurement (docs/vfc.md): within
+     one voxel of the surface on every shape and spacing tried, the smallest bias, 91% of starts
+     15 mm outside still reach the surface. vfc_params_paper() (gamma 1.7, radius 256 mm,
+     magnitude, Li & Acton) shrinks meshes: its |v| minima are not on the surface.
 
    DATA LAYOUT
-     Volumes nx*ny*nz, x fastest, index (z*ny + y)*nx + x.  spacing[3] in mm.  Field
-     components are separate grids vx, vy, vz (vfc_real).  Energies are float grids.
-     vfc_fft grids: n2 planes of n1 rows of 2*(n0/2+1) reals (the in-place r2c layout);
-     the spectrum is (n0/2+1) interleaved complex values per row; c2r is unnormalised
-     (c2r(r2c(x)) = n0*n1*n2*x) and leaves the pad reals of each row unspecified.
+     Volumes nx*ny*nz, x fastest, index (z*ny + y)*nx + x, spacing[3] in mm. Field components
+     are separate vfc_real grids vx, vy, vz; energies are float grids. vfc_fft grids: n2 planes
+     of n1 rows of 2*(n0/2+1) reals (in-place r2c); c2r is unnormalised (c2r(r2c(x)) = n x).
+
+   MEMORY (bytes; G = 2 (N0/2+1) N1 N2 sizeof(vfc_real), one padded grid, Q ~ G/8 one folded
+           kernel spectrum; N_a = smallest 2,3,5-smooth size >= n_a + R_a, R_a = kernel radius
+           in voxels clamped to n_a - 1: enough, since only outputs inside the volume are kept)
+     context: potential 1 G + 1 Q, field or magnitude 2 G + 3 Q, both 2 G + 4 Q (+ small);
+     vfc_energy / vfc_field allocate nothing. vfc_edge_map one nx*ny*nz grid, vfc_gvf three.
+     A context made by vfc_ctx_create keeps a copy of its allocator: vfc_ctx_destroy(ctx).
+
+   ERRORS (numbers from the project's one table, docs/conventions.md)
+     Every fallible call returns vfc_result: OK 0, ARG -1, NOMEM -2, NONFINITE -3 (NaN/Inf
+     input, or overflow from huge finite input), OVERFLOW -6 (buffer sizes beyond size_t),
+     WORKSPACE -9 (workspace or caller memory too small). vfc_result_string() names it.
+
+   THREADING   no globals; a vfc_ctx / vfc_fft holds scratch: one thread at a time per object.
 
    COST
-     vfc_ctx_init: kernel evaluation over the support + 3 (field) or 1 (potential) full
-     r2c transforms of the padded size.  vfc_energy: one pruned r2c + 3 (magnitude) or 1
-     (potential) pruned c2r, the kernel product fused into the first inverse pass.
-     Pruning skips rows/planes that are known zero (forward) or not needed (inverse).
-     The FFT: Stockham radix 4/2/3/5 passes on blocks of 32 (float) / 16 (double) columns
-     gathered into split re/im buffers, so every butterfly loop runs over contiguous lanes;
-     the real transform along x is a half-length complex one plus a split pass.
+     vfc_ctx_init: the kernel over its support + 1 (potential) or 3 (field) r2c of the padded
+     size. vfc_energy: one pruned r2c + 1 or 3 pruned c2r (rows and planes known zero or not
+     needed are skipped). The FFT: Stockham radix 4/2/3/5 on blocks of columns in split re/im.
+     128^3 at 1 mm, float, one core: default energy 0.016 s; paper preset 0.124 s (FFTW
+     MEASURE on the same transforms 0.264 s). GVF, 100 steps: 2.3 s. Tables: docs/vfc.md.
 
-   BENCH (bench/bench_vfc.c, VFC_USE_FLOAT, CPU seconds of one thread, medians; AMD EPYC VM
-          with AVX-512, gcc 12.2 -O3 -march=native, FFTW 3.3.10 fftwf from Debian; the machine
-          was shared with other jobs, so treat these as indicative)
-     grid 1 mm    preset          padded       init s  energy s  peak MB  FFTW MEASURE  ratio
-     64^3         paper (3 conv)  128^3        0.07    0.013     20       0.022         0.56
-     96^3         paper           192^3        0.25    0.054     68       0.106         0.51
-     128^3        paper           256^3        0.61    0.124     161      0.264         0.47
-     200x200x300  paper           400x400x576  4.5     1.19      881      1.49          0.80
-     128^3        default (1 conv) 144^3       0.02    0.016     14
-     200x200x300  default         216x216x320  0.23    0.10      68
-     Unpruned r2c+c2r pair alone, 256^3: 0.090 s vs FFTW MEASURE 0.118 s; 400x400x576: 0.53 vs
-     0.67 s.  Peak = counted allocation of the context (the 3-float-grid budget at 256^3 is
-     201 MB).  Energies agree with the FFTW-built ones to 6e-7.  GVF (mu 0.2, 100 steps) on
-     128^3: 2.3 s, i.e. 18x the paper-preset VFC field and 140x the default energy.
-     Init is dominated by first-touch page faults and clearing the grids on this VM.
+   CHANGES
+     0.2.0  (2026-12-17) Zeroed vfc_params (or NULL) are the defaults: gamma 0 = 4, zeta 0 = 8,
+            radius 0 = 16, and VFC_ENERGY_POTENTIAL is now 0 (MAGNITUDE 1; use the names).
+            vfc_params_default() returns the same values, filled in. Result codes to the project
+            table: OVERFLOW -4 -> -6, VFC_ERR_SIZE -5 -> VFC_ERR_WORKSPACE -9 (old name kept as a
+            macro until 0.3). vfc_edge_map_ws_size / vfc_gvf_ws_size renamed
+            vfc_edge_map_workspace_size / vfc_gvf_workspace_size (old names are macros until 0.3).
+            An allocator with alloc == NULL no longer has its free called. VFC_VERSION added.
+     0.1.0  first version: edge map, m1/m2 kernels, own r2c/c2r FFT (2,3,5), VFC field,
+            magnitude and potential energies, GVF baseline, measured defaults.
 */
 #ifndef VFC_H
 #define VFC_H
@@ -168,7 +92,7 @@
 #include <stddef.h>
 
 #define VFC_VERSION_MAJOR 0
-#define VFC_VERSION_MINOR 1
+#define VFC_VERSION_MINOR 2
 #define VFC_VERSION_PATCH 0
 #define VFC_VERSION (VFC_VERSION_MAJOR * 10000 + VFC_VERSION_MINOR * 100 + VFC_VERSION_PATCH)
 
@@ -198,27 +122,31 @@ typedef double vfc_real;
 extern "C" {
 #endif
 
+/* The numbers are the project's one table (docs/conventions.md): the same under every prefix. */
 typedef enum vfc_result {
     VFC_OK = 0,
     VFC_ERR_ARG = -1,        /* bad argument (NULL, zero size, radius too small, ...) */
     VFC_ERR_NOMEM = -2,      /* allocation failed */
     VFC_ERR_NONFINITE = -3,  /* NaN or Inf in the input, or overflow from huge finite input */
-    VFC_ERR_OVERFLOW = -4,   /* a buffer size would overflow size_t */
-    VFC_ERR_SIZE = -5        /* workspace too small, or data size does not match the plan */
+    VFC_ERR_OVERFLOW = -6,   /* a buffer size would overflow size_t */
+    VFC_ERR_WORKSPACE = -9   /* workspace or plan/context memory NULL or below its size */
 } vfc_result;
+#define VFC_ERR_SIZE VFC_ERR_WORKSPACE   /* deprecated name (0.1), removed in 0.3 */
 
 typedef enum vfc_kernel_kind { VFC_KERNEL_POWER = 0, VFC_KERNEL_GAUSS = 1 } vfc_kernel_kind;
-typedef enum vfc_energy_kind { VFC_ENERGY_MAGNITUDE = 0, VFC_ENERGY_POTENTIAL = 1 } vfc_energy_kind;
+/* 0 is the default (the potential); 0.1 numbered MAGNITUDE 0, POTENTIAL 1 */
+typedef enum vfc_energy_kind { VFC_ENERGY_POTENTIAL = 0, VFC_ENERGY_MAGNITUDE = 1 } vfc_energy_kind;
 
-/* Fill with vfc_params_default() or vfc_params_paper(), then adjust. */
+/* Zeroed (or NULL) = the defaults; vfc_params_default() returns them filled in, and
+   vfc_params_paper() the setting of Li & Acton. */
 typedef struct vfc_params {
-    vfc_kernel_kind kernel;   /* m1 (power) or m2 (Gaussian) */
-    vfc_energy_kind energy;   /* what vfc_energy returns */
-    double gamma;             /* m1 exponent, > 0 */
-    double eps;               /* m1 offset in mm, >= 0 */
-    double zeta;              /* m2 width in mm, > 0 */
+    vfc_kernel_kind kernel;   /* m1 (power, 0) or m2 (Gaussian) */
+    vfc_energy_kind energy;   /* what vfc_energy returns, 0 = the potential */
+    double gamma;             /* m1 exponent, > 0; 0 = 4 */
+    double eps;               /* m1 offset in mm, >= 0 (default 0) */
+    double zeta;              /* m2 width in mm, > 0; 0 = 8 */
     double radius;            /* kernel support |p| <= radius mm, clamped per axis to n-1 voxels;
-                                 VFC_RADIUS_WHOLE (or any large value) = whole volume */
+                                 VFC_RADIUS_WHOLE (or any large value) = whole volume; 0 = 16 */
     int unit_field;           /* vfc_field: normalise v to unit vectors (zero stays zero) */
 } vfc_params;
 #define VFC_RADIUS_WHOLE 1e30
@@ -236,7 +164,7 @@ typedef struct vfc_allocator {
 typedef struct vfc_ctx vfc_ctx;
 typedef struct vfc_fft vfc_fft;
 
-VFC_DEF const char *vfc_result_string(vfc_result r);
+VFC_DEF const char *vfc_result_string(vfc_result r);   /* never NULL */
 VFC_DEF vfc_params vfc_params_default(void);
 VFC_DEF vfc_params vfc_params_paper(void);
 
@@ -269,13 +197,16 @@ VFC_DEF vfc_result vfc_field(vfc_ctx *ctx, vfc_real *vx, vfc_real *vy, vfc_real 
 /* ---- Edge map: |grad(G_sigma * image)| / max, sigma in mm (0 = no blur; the Gaussian's
         half-width ceil(3 sigma / spacing) must stay <= 31 voxels, else VFC_ERR_ARG).
         Replicated borders; central differences in mm (one-sided at the border). ---- */
-VFC_DEF size_t vfc_edge_map_ws_size(size_t nx, size_t ny, size_t nz);   /* 0 on overflow */
+VFC_DEF size_t vfc_edge_map_workspace_size(size_t nx, size_t ny, size_t nz);   /* 0 on overflow */
 VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
                                    const double spacing[3], double sigma, void *ws, size_t ws_bytes);
 
 /* ---- GVF (Xu & Prince 1998): u_t = mu lap u - |grad f|^2 (u - grad f), explicit steps of
         dt = 0.9 / (2 mu sum 1/h_a^2 + max |grad f|^2), Neumann boundary, `iters` steps. ---- */
-VFC_DEF size_t vfc_gvf_ws_size(size_t nx, size_t ny, size_t nz);        /* 0 on overflow */
+VFC_DEF size_t vfc_gvf_workspace_size(size_t nx, size_t ny, size_t nz);        /* 0 on overflow */
+/* deprecated names (0.1), removed in 0.3 */
+#define vfc_edge_map_ws_size vfc_edge_map_workspace_size
+#define vfc_gvf_ws_size vfc_gvf_workspace_size
 VFC_DEF vfc_result vfc_gvf_ws(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
                               size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
                               unsigned iters, void *ws, size_t ws_bytes);
@@ -391,11 +322,11 @@ VFC_DEF const char *vfc_result_string(vfc_result r)
 {
     switch (r) {
     case VFC_OK: return "success";
-    case VFC_ERR_ARG: return "invalid argument (NULL pointer, zero size, or a parameter out of range)";
+    case VFC_ERR_ARG: return "invalid argument: NULL pointer, zero size, or a parameter out of range";
     case VFC_ERR_NOMEM: return "out of memory";
-    case VFC_ERR_NONFINITE: return "the input contains NaN or infinite values";
-    case VFC_ERR_OVERFLOW: return "the requested sizes would overflow size_t";
-    case VFC_ERR_SIZE: return "workspace too small or sizes do not match";
+    case VFC_ERR_NONFINITE: return "input contains NaN or infinity";
+    case VFC_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case VFC_ERR_WORKSPACE: return "workspace too small";
     }
     return "unknown vfc_result";
 }
@@ -922,7 +853,7 @@ VFC_DEF vfc_result vfc_fft_init(vfc_fft **plan, void *mem, size_t bytes, size_t 
     r = vfc_fft_size(&need, n0, n1, n2);
     if (r != VFC_OK) return r;
     if (!mem) return VFC_ERR_ARG;
-    if (bytes < need) return VFC_ERR_SIZE;
+    if (bytes < need) return VFC_ERR_WORKSPACE;
     base = vfc__align(mem);
     f = (vfc_fft *)base;
     memset(f, 0, sizeof *f);
@@ -951,6 +882,18 @@ static vfc_result vfc__check_params(const vfc_params *p)
     return VFC_OK;
 }
 
+/* zero fields (or p NULL) are the defaults; the energy and kernel enums have theirs at 0 */
+static vfc_result vfc__resolve(const vfc_params *p, vfc_params *out)
+{
+    vfc_params d = vfc_params_default();
+    if (!p) { *out = d; return VFC_OK; }
+    *out = *p;
+    if (out->gamma == 0) out->gamma = d.gamma;
+    if (out->zeta == 0) out->zeta = d.zeta;
+    if (out->radius == 0) out->radius = d.radius;
+    return vfc__check_params(out);
+}
+
 static double vfc__m(const vfc_params *p, double r)
 {
     if (p->kernel == VFC_KERNEL_GAUSS) return exp(-(r * r) / (p->zeta * p->zeta));
@@ -967,10 +910,12 @@ static double vfc__M(const vfc_params *p, double r, double R)
     return -(pow(r + p->eps, 1.0 - p->gamma) - pow(R + p->eps, 1.0 - p->gamma)) / (p->gamma - 1.0);
 }
 
-VFC_DEF vfc_result vfc_kernel_value(const vfc_params *p, double px, double py, double pz, double k[3])
+VFC_DEF vfc_result vfc_kernel_value(const vfc_params *params, double px, double py, double pz, double k[3])
 {
     double r, m;
-    vfc_result res = vfc__check_params(p);
+    vfc_params q;
+    const vfc_params *p = &q;
+    vfc_result res = vfc__resolve(params, &q);
     if (res != VFC_OK || !k) return VFC_ERR_ARG;
     if (!(fabs(px) < 1e300 && fabs(py) < 1e300 && fabs(pz) < 1e300)) return VFC_ERR_NONFINITE;
     r = sqrt(px * px + py * py + pz * pz);
@@ -1036,13 +981,17 @@ static void vfc__ctx_layout(vfc__bump *bp, vfc_ctx *c, char *base, const size_t 
 }
 
 VFC_DEF vfc_result vfc_ctx_size(size_t *bytes, size_t nx, size_t ny, size_t nz, const double spacing[3],
-                                const vfc_params *p, unsigned flags)
+                                const vfc_params *params, unsigned flags)
 {
     size_t N[3], R[3];
     vfc__bump bp;
+    vfc_params q;
+    const vfc_params *p = &q;
     vfc_result r;
     if (!bytes) return VFC_ERR_ARG;
     *bytes = 0;
+    r = vfc__resolve(params, &q);
+    if (r != VFC_OK) return r;
     r = vfc__ctx_dims(nx, ny, nz, spacing, p, N, R);
     if (r != VFC_OK) return r;
     r = vfc__fft_check(N[0], N[1], N[2]);
@@ -1100,20 +1049,24 @@ static void vfc__extract(const vfc_ctx *c, const vfc_real *g, vfc_real *q, int p
 }
 
 VFC_DEF vfc_result vfc_ctx_init(vfc_ctx **ctx, void *mem, size_t bytes, size_t nx, size_t ny, size_t nz,
-                                const double spacing[3], const vfc_params *p, unsigned flags)
+                                const double spacing[3], const vfc_params *params, unsigned flags)
 {
     size_t need, N[3], R[3], g, rs, a;
     vfc__bump bp;
     vfc_ctx *c;
     char *base;
     double Reff, scale, r0;
+    vfc_params q;
+    const vfc_params *p = &q;
     vfc_result r;
     if (!ctx) return VFC_ERR_ARG;
     *ctx = NULL;
+    r = vfc__resolve(params, &q);
+    if (r != VFC_OK) return r;
     r = vfc_ctx_size(&need, nx, ny, nz, spacing, p, flags);
     if (r != VFC_OK) return r;
     if (!mem) return VFC_ERR_ARG;
-    if (bytes < need) return VFC_ERR_SIZE;
+    if (bytes < need) return VFC_ERR_WORKSPACE;
     vfc__ctx_dims(nx, ny, nz, spacing, p, N, R);
     flags = vfc__flags(p, flags);
     base = vfc__align(mem);
@@ -1379,7 +1332,7 @@ static vfc_result vfc__grid_check(size_t nx, size_t ny, size_t nz, const double 
     return VFC_OK;
 }
 
-VFC_DEF size_t vfc_edge_map_ws_size(size_t nx, size_t ny, size_t nz)
+VFC_DEF size_t vfc_edge_map_workspace_size(size_t nx, size_t ny, size_t nz)
 {
     size_t t;
     if (!vfc__mul(&t, nx, ny) || !vfc__mul(&t, t, nz) || !vfc__mul(&t, t, sizeof(vfc_real))) return 0;
@@ -1427,7 +1380,7 @@ VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t
     r = vfc__grid_check(nx, ny, nz, spacing, &n);
     if (r != VFC_OK) return r;
     if (!(sigma >= 0 && sigma < 1e6)) return VFC_ERR_ARG;
-    if (!ws || ws_bytes < vfc_edge_map_ws_size(nx, ny, nz)) return VFC_ERR_SIZE;
+    if (!ws || ws_bytes < vfc_edge_map_workspace_size(nx, ny, nz)) return VFC_ERR_WORKSPACE;
     r = vfc__check_finite(image, n);
     if (r != VFC_OK) return r;
     tmp = (vfc_real *)vfc__align(ws);
@@ -1460,7 +1413,7 @@ VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t
 }
 
 /* ---------------------------------------------------------------------- GVF */
-VFC_DEF size_t vfc_gvf_ws_size(size_t nx, size_t ny, size_t nz)
+VFC_DEF size_t vfc_gvf_workspace_size(size_t nx, size_t ny, size_t nz)
 {
     size_t t;
     if (!vfc__mul(&t, nx, ny) || !vfc__mul(&t, t, nz) || !vfc__mul(&t, t, sizeof(vfc_real)) ||
@@ -1483,7 +1436,7 @@ VFC_DEF vfc_result vfc_gvf_ws(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vf
     r = vfc__grid_check(nx, ny, nz, spacing, &n);
     if (r != VFC_OK) return r;
     if (!(mu > 0 && mu < 1e6)) return VFC_ERR_ARG;
-    if (!ws || ws_bytes < vfc_gvf_ws_size(nx, ny, nz)) return VFC_ERR_SIZE;
+    if (!ws || ws_bytes < vfc_gvf_workspace_size(nx, ny, nz)) return VFC_ERR_WORKSPACE;
     r = vfc__check_finite(edge, n);
     if (r != VFC_OK) return r;
     fc = (vfc_real *)vfc__align(ws);
@@ -1547,7 +1500,7 @@ static void *vfc__alloc(const vfc_allocator *al, size_t n)
 static void vfc__free(const vfc_allocator *al, void *p)
 {
     if (!p) return;
-    if (al && al->free) al->free(p, al->user);
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }   /* decided by alloc, as above */
     else VFC_FREE(p, al ? al->user : NULL);
 }
 
@@ -1568,12 +1521,19 @@ VFC_DEF vfc_result vfc_fft_create(vfc_fft **plan, size_t n0, size_t n1, size_t n
     return VFC_OK;
 }
 
-VFC_DEF void vfc_fft_destroy(vfc_fft *plan)
+/* an object made by _create lives in its own block: free it with the allocator copy it keeps
+   (copied out first, since it is inside the block) */
+static void vfc__release(void *owned, const vfc_allocator *kept)
 {
     vfc_allocator al;
-    if (!plan || !plan->owned) return;
-    al = plan->alloc;
-    vfc__free(&al, plan->owned);
+    if (!owned) return;
+    al = *kept;
+    vfc__free(&al, owned);
+}
+
+VFC_DEF void vfc_fft_destroy(vfc_fft *plan)
+{
+    if (plan) vfc__release(plan->owned, &plan->alloc);
 }
 
 VFC_DEF vfc_result vfc_ctx_create(vfc_ctx **ctx, size_t nx, size_t ny, size_t nz, const double spacing[3],
@@ -1597,26 +1557,31 @@ VFC_DEF vfc_result vfc_ctx_create(vfc_ctx **ctx, size_t nx, size_t ny, size_t nz
 
 VFC_DEF void vfc_ctx_destroy(vfc_ctx *ctx)
 {
-    vfc_allocator al;
-    if (!ctx || !ctx->owned) return;
-    al = ctx->alloc;
-    vfc__free(&al, ctx->owned);
+    if (ctx) vfc__release(ctx->owned, &ctx->alloc);
+}
+
+/* the allocating form of a _ws call on a grid: check the grid, then one block of bytes */
+static vfc_result vfc__grid_ws(void **ws, size_t nx, size_t ny, size_t nz, const double spacing[3], size_t bytes,
+                               const vfc_allocator *alloc)
+{
+    size_t n;
+    vfc_result r = vfc__grid_check(nx, ny, nz, spacing, &n);
+    *ws = NULL;
+    if (r != VFC_OK) return r;
+    if (!bytes) return VFC_ERR_OVERFLOW;
+    *ws = vfc__alloc(alloc, bytes);
+    return *ws ? VFC_OK : VFC_ERR_NOMEM;
 }
 
 VFC_DEF vfc_result vfc_edge_map(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
                                 const double spacing[3], double sigma, const vfc_allocator *alloc)
 {
-    size_t bytes, n;
+    size_t bytes = vfc_edge_map_workspace_size(nx, ny, nz);
     void *ws;
     vfc_result r;
     if (!edge || !image) return VFC_ERR_ARG;
-    r = vfc__grid_check(nx, ny, nz, spacing, &n);
-    if (r != VFC_OK) return r;
-    bytes = vfc_edge_map_ws_size(nx, ny, nz);
-    if (!bytes) return VFC_ERR_OVERFLOW;
-    ws = vfc__alloc(alloc, bytes);
-    if (!ws) return VFC_ERR_NOMEM;
-    r = vfc_edge_map_ws(edge, image, nx, ny, nz, spacing, sigma, ws, bytes);
+    r = vfc__grid_ws(&ws, nx, ny, nz, spacing, bytes, alloc);
+    if (r == VFC_OK) r = vfc_edge_map_ws(edge, image, nx, ny, nz, spacing, sigma, ws, bytes);
     vfc__free(alloc, ws);
     return r;
 }
@@ -1625,17 +1590,12 @@ VFC_DEF vfc_result vfc_gvf(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_r
                            size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
                            unsigned iters, const vfc_allocator *alloc)
 {
-    size_t bytes, n;
+    size_t bytes = vfc_gvf_workspace_size(nx, ny, nz);
     void *ws;
     vfc_result r;
     if (!vx || !vy || !vz || !edge) return VFC_ERR_ARG;
-    r = vfc__grid_check(nx, ny, nz, spacing, &n);
-    if (r != VFC_OK) return r;
-    bytes = vfc_gvf_ws_size(nx, ny, nz);
-    if (!bytes) return VFC_ERR_OVERFLOW;
-    ws = vfc__alloc(alloc, bytes);
-    if (!ws) return VFC_ERR_NOMEM;
-    r = vfc_gvf_ws(vx, vy, vz, edge, nx, ny, nz, spacing, mu, iters, ws, bytes);
+    r = vfc__grid_ws(&ws, nx, ny, nz, spacing, bytes, alloc);
+    if (r == VFC_OK) r = vfc_gvf_ws(vx, vy, vz, edge, nx, ny, nz, spacing, mu, iters, ws, bytes);
     vfc__free(alloc, ws);
     return r;
 }
@@ -1644,10 +1604,6 @@ VFC_DEF vfc_result vfc_gvf(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_r
 #endif /* VFC_IMPLEMENTATION */
 
 /*
-   REVISION HISTORY
-     0.1.0  first version: edge map, m1/m2 kernels, own r2c/c2r FFT (2,3,5), VFC field,
-            magnitude and potential energies, GVF baseline, measured defaults.
-
    LICENSE
    MIT License
 

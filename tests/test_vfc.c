@@ -177,7 +177,7 @@ static void test_fft_errors(void **state)
     assert_int_equal(vfc_fft_create(&f, 7, 4, 4, NULL), VFC_ERR_ARG);   /* 7 not 2,3,5-smooth */
     assert_int_equal(vfc_fft_size(&b, (size_t)1 << 30, (size_t)1 << 30, (size_t)1 << 30), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_fft_size(&b, 8, 8, 8), VFC_OK);
-    assert_int_equal(vfc_fft_init(&f, mem, sizeof mem, 8, 8, 8), VFC_ERR_SIZE);
+    assert_int_equal(vfc_fft_init(&f, mem, sizeof mem, 8, 8, 8), VFC_ERR_WORKSPACE);
     assert_int_equal(vfc_fft_size(NULL, 8, 8, 8), VFC_ERR_ARG);
 }
 
@@ -334,8 +334,9 @@ static void test_errors(void **state)
     assert_null(c);
     assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, bad, &p, 0, NULL), VFC_ERR_ARG);
     assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, NULL, &p, 0, NULL), VFC_ERR_ARG);
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, NULL, 0, NULL), VFC_ERR_ARG);
-    p.radius = 0;
+    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, NULL, 0, NULL), VFC_OK);   /* NULL = defaults */
+    vfc_ctx_destroy(c); c = NULL;
+    p.radius = -1;
     assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
     p.radius = 0.5;   /* no neighbour inside */
     assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
@@ -350,7 +351,9 @@ static void test_errors(void **state)
     assert_int_equal(vfc_ctx_size(&b, (size_t)1 << 21, (size_t)1 << 21, (size_t)1 << 20, sp, &p, 0), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_edge_map(vx, f, SIZE_MAX / 4, 4, 1, sp, 1.0, NULL), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_gvf(vx, vx, vx, f, (size_t)1 << 40, (size_t)1 << 30, 1, sp, 0.1, 1, NULL), VFC_ERR_OVERFLOW);
-    assert_int_equal(vfc_edge_map_ws_size(SIZE_MAX, 2, 1), 0);
+    assert_int_equal(vfc_edge_map_workspace_size(SIZE_MAX, 2, 1), 0);
+    assert_int_equal(vfc_edge_map_ws_size(5, 4, 3), vfc_edge_map_workspace_size(5, 4, 3));   /* deprecated name */
+    assert_int_equal(vfc_gvf_ws_size(5, 4, 3), vfc_gvf_workspace_size(5, 4, 3));
     /* NaN input */
     assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, VFC_CTX_FIELD, NULL), VFC_OK);
     f[17] = (vfc_real)NAN;
@@ -387,10 +390,101 @@ static void test_errors(void **state)
     /* workspace too small */
     {
         char small[128];
-        assert_int_equal(vfc_ctx_init(&c, small, sizeof small, 4, 4, 4, sp, &p, 0), VFC_ERR_SIZE);
-        assert_int_equal(vfc_edge_map_ws(vx, f, 4, 4, 4, sp, 1.0, small, 8), VFC_ERR_SIZE);
+        assert_int_equal(vfc_ctx_init(&c, small, sizeof small, 4, 4, 4, sp, &p, 0), VFC_ERR_WORKSPACE);
+        assert_int_equal(vfc_edge_map_ws(vx, f, 4, 4, 4, sp, 1.0, small, 8), VFC_ERR_WORKSPACE);
+        assert_int_equal(vfc_edge_map_ws(vx, f, 4, 4, 4, sp, 1.0, NULL, 0), VFC_ERR_WORKSPACE);
     }
-    for (i = -6; i <= 0; i++) assert_non_null(vfc_result_string((vfc_result)i));
+}
+
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static void test_result_codes(void **state)
+{
+    static const struct { vfc_result r; int v; const char *s; } t[] = {
+        {VFC_OK, 0, "success"}, {VFC_ERR_ARG, -1, "invalid argument"}, {VFC_ERR_NOMEM, -2, "out of memory"},
+        {VFC_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {VFC_ERR_OVERFLOW, -6, "size overflows"},
+        {VFC_ERR_WORKSPACE, -9, "workspace too small"}};
+    size_t i, j, n = sizeof t / sizeof t[0];
+    (void)state;
+    for (i = 0; i < n; ++i) {
+        const char *si = vfc_result_string(t[i].r);
+        assert_int_equal((int)t[i].r, t[i].v);
+        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
+        for (j = 0; j < i; ++j) assert_string_not_equal(si, vfc_result_string(t[j].r));
+    }
+    assert_string_equal(vfc_result_string((vfc_result)-99), "unknown vfc_result");
+    assert_int_equal(VFC_ERR_SIZE, VFC_ERR_WORKSPACE);   /* deprecated name */
+}
+
+/* a user allocator gets every block of a context back; one with alloc == NULL is the default
+   allocator, its free never called (cmocka checks that VFC_FREE got the block back) */
+static int va_count = 0;
+static void *va_alloc(size_t n, void *u) { (void)u; va_count++; return test_malloc(n); }
+static void va_free(void *p, void *u) { (void)u; va_count--; test_free(p); }
+static void va_bad_free(void *p, void *u) { (void)p; (void)u; fail(); }
+static void test_allocator(void **state)
+{
+    double sp[3] = {1, 1, 1};
+    vfc_allocator al = {va_alloc, va_free, NULL}, only_free = {NULL, va_bad_free, NULL};
+    vfc_ctx *c = NULL;
+    vfc_fft *pl = NULL;
+    (void)state;
+    assert_int_equal(vfc_ctx_create(&c, 8, 8, 8, sp, NULL, 0, &al), VFC_OK);
+    assert_int_equal(va_count, 1);
+    vfc_ctx_destroy(c);
+    assert_int_equal(va_count, 0);
+    assert_int_equal(vfc_fft_create(&pl, 8, 6, 5, &al), VFC_OK);
+    assert_int_equal(va_count, 1);
+    vfc_fft_destroy(pl);
+    assert_int_equal(va_count, 0);
+    assert_int_equal(vfc_ctx_create(&c, 8, 8, 8, sp, NULL, 0, &only_free), VFC_OK);
+    vfc_ctx_destroy(c);
+}
+
+/* zeroed params (or NULL) are the defaults: the same energy, bit for bit, as
+   vfc_params_default(), and the same kernel values; each zero field alone too */
+static void test_zero_params(void **state)
+{
+    double sp[3] = {1, 1, 1.5}, k1[3], k2[3];
+    vfc_params z, d = vfc_params_default(), part;
+    vfc_real f[12 * 11 * 10];
+    float e1[12 * 11 * 10], e2[12 * 11 * 10];
+    vfc_ctx *c1 = NULL, *c2 = NULL;
+    size_t i, n = 12 * 11 * 10;
+    int fld;
+    (void)state;
+    memset(&z, 0, sizeof z);
+    assert_int_equal(d.energy, VFC_ENERGY_POTENTIAL);
+    assert_int_equal((int)VFC_ENERGY_POTENTIAL, 0);
+    for (i = 0; i < n; i++) f[i] = (vfc_real)((i * 7919) % 13 == 0);
+    assert_int_equal(vfc_ctx_create(&c1, 12, 11, 10, sp, &z, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c2, 12, 11, 10, sp, &d, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_energy(c1, e1, f), VFC_OK);
+    assert_int_equal(vfc_energy(c2, e2, f), VFC_OK);
+    assert_memory_equal(e1, e2, sizeof e1);
+    vfc_ctx_destroy(c1); vfc_ctx_destroy(c2);
+    assert_int_equal(vfc_ctx_create(&c1, 12, 11, 10, sp, NULL, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_energy(c1, e1, f), VFC_OK);
+    assert_memory_equal(e1, e2, sizeof e1);
+    vfc_ctx_destroy(c1);
+    {   /* the context sizes agree too */
+        size_t b1, b2;
+        assert_int_equal(vfc_ctx_size(&b1, 12, 11, 10, sp, &z, 0), VFC_OK);
+        assert_int_equal(vfc_ctx_size(&b2, 12, 11, 10, sp, &d, 0), VFC_OK);
+        assert_int_equal(b1, b2);
+    }
+    for (fld = 0; fld < 3; fld++) {   /* one zero field at a time, the rest explicit */
+        part = vfc_params_paper(); part.energy = VFC_ENERGY_POTENTIAL;
+        if (fld == 0) { part.gamma = 0; d = part; d.gamma = 4.0; }
+        if (fld == 1) { part.radius = 0; d = part; d.radius = 16.0; }
+        if (fld == 2) { part.kernel = VFC_KERNEL_GAUSS; part.zeta = 0; d = part; d.zeta = 8.0; }
+        assert_int_equal(vfc_kernel_value(&part, 1.5, -2.0, 0.5, k1), VFC_OK);
+        assert_int_equal(vfc_kernel_value(&d, 1.5, -2.0, 0.5, k2), VFC_OK);
+        assert_memory_equal(k1, k2, sizeof k1);
+    }
+    d = vfc_params_default();
+    assert_int_equal(vfc_kernel_value(NULL, 1.5, -2.0, 0.5, k1), VFC_OK);
+    assert_int_equal(vfc_kernel_value(&d, 1.5, -2.0, 0.5, k2), VFC_OK);
+    assert_memory_equal(k1, k2, sizeof k1);
 }
 
 static void test_alloc_failure(void **state)
@@ -620,6 +714,9 @@ int main(void)
         cmocka_unit_test(test_gvf),
         cmocka_unit_test(test_default_surface),
         cmocka_unit_test(test_paper_shrinks),
+        cmocka_unit_test(test_result_codes),
+        cmocka_unit_test(test_zero_params),
+        cmocka_unit_test(test_allocator),
     };
     (void)tu_unused_;
     return cmocka_run_group_tests(tests, NULL, NULL);
