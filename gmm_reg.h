@@ -286,7 +286,9 @@ GMM_REG_DEF gmmreg_result gmmreg_icp_ws(gmmreg_real T[16], const gmmreg_real *mo
 
 /* ---------------------------------------------------------------- GMM-L2 registration */
 typedef enum gmmreg_model {
-    GMMREG_RIGID = 0, GMMREG_SIMILARITY = 1, GMMREG_AFFINE = 2 /* A = QS */, GMMREG_AFFINE_PLAIN = 3
+    GMMREG_RIGID = 0, GMMREG_SIMILARITY = 1, GMMREG_AFFINE = 2 /* A = QS */, GMMREG_AFFINE_PLAIN = 3,
+    GMMREG_SCALED = 4   /* A = R diag(s): a rotation after one size per axis of the moving
+                           set's own coordinate axes (pass it in its principal frame) */
 } gmmreg_model;
 typedef enum gmmreg_gauss { GMMREG_GAUSS_AUTO = 0, GMMREG_GAUSS_EXACT = 1, GMMREG_GAUSS_TRUNCATED = 2 } gmmreg_gauss;
 typedef struct gmmreg_gmm_params {   /* zero = default */
@@ -361,6 +363,54 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
                                         void *ws, size_t ws_bytes);
 
 #ifndef GMM_REG_NO_MALLOC
+/* ---------------------------------------------------------------- placement (3-D) */
+/* Robust initial pose of a moving surface (points) on a fixed one: several starts (the identity
+   and the principal-axes alignments with every proper sign choice), each refined briefly by
+   GMM-L2 on grid-stratified subsets, one chosen by a score, then refined at full resolution.
+   See PLACEMENT in the doc block for the measurements behind the defaults. */
+typedef enum gmmreg_place_model {
+    GMMREG_PLACE_AFFINE = 0,      /* affine A = QS (default) */
+    GMMREG_PLACE_SCALED = 1,      /* rotation after one size per principal axis of the moving
+                                     set (GMMREG_SCALED) */
+    GMMREG_PLACE_SIMILARITY = 2   /* one size */
+} gmmreg_place_model;
+typedef enum gmmreg_place_score {
+    GMMREG_SCORE_CHAMFER = 0,     /* symmetric mean nearest-neighbour distance (default) */
+    GMMREG_SCORE_OBJECTIVE = 1    /* the GMM-L2 objective at the last screening scale */
+} gmmreg_place_score;
+typedef struct gmmreg_place_params {   /* zero = default */
+    gmmreg_place_model model;
+    double max_rotation_deg;   /* starts turned further than this from the identity are not
+                                  tried (subjects scanned in one frame differ by less); 0 = 90 */
+    size_t screen_points;      /* grid subset per set for screening the starts, 0 = 600 */
+    size_t points;             /* grid subset per set for the final refinement, 0 = 1500 */
+    const double *scales; size_t nscales;   /* refinement of the chosen start after screening
+                                               (1.0, 0.5, 0.3), NULL = 0.3, 0.2 */
+    gmmreg_place_score score;
+    double prior_deg;          /* score penalty: score *= 1 + (angle / prior_deg)^2 of the start's
+                                  turn from the identity, 0 = off */
+    void *alloc_user;
+} gmmreg_place_params;
+#define GMMREG_PLACE_MAX_STARTS 8
+typedef struct gmmreg_place_info {
+    int n_starts;                              /* starts tried */
+    int chosen;                                /* index of the winner (0 = identity) */
+    int affine;                                /* 1 affine result, 0 similarity */
+    double start_deg[GMMREG_PLACE_MAX_STARTS]; /* turn of each start from the identity */
+    double score[GMMREG_PLACE_MAX_STARTS];     /* its score after screening (lower is better) */
+    double rotation_deg;                       /* turn of the result's rotation (polar factor) */
+    double chamfer;                            /* symmetric mean NN distance at the result */
+} gmmreg_place_info;
+GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *moving, size_t m,
+                                      const gmmreg_real *fixed, size_t n, const gmmreg_place_params *p,
+                                      gmmreg_place_info *info);
+/* Grid-stratified subset: one point per occupied cubic cell (the one nearest its centre), the
+   cell size tuned (at most 8 rounds) so the count lands within 10% of target. idx (room for n)
+   receives the chosen indices in increasing order, *count their number (all n when
+   n <= target). Deterministic. For GMM-L2 on surfaces a grid subset is worth about twice as
+   many random points (see SUBSAMPLING). */
+GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *pts, size_t n,
+                                               size_t target, void *alloc_user);
 /* Allocating variants: one block of *_workspace_size bytes from GMM_REG_MALLOC, freed before
    return (trees: freed by *_free). */
 GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, void *alloc_user);
@@ -398,6 +448,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_v
 #include <math.h>
 #include <string.h>
 #include <float.h>
+#include <stdlib.h>   /* qsort */
 
 #ifndef GMM_REG_ASSERT
 #  include <assert.h>
@@ -1314,8 +1365,8 @@ typedef struct gmmreg__gmm {
 
 GMMREG__PRIV size_t gmmreg__nparams(int model, int dim)
 {
-    if (dim == 3) { switch (model) { case GMMREG_RIGID: return 7; case GMMREG_SIMILARITY: return 8; case GMMREG_AFFINE: return 13; default: return 12; } }
-    switch (model) { case GMMREG_RIGID: return 3; case GMMREG_SIMILARITY: return 4; case GMMREG_AFFINE: return 6; default: return 6; }
+    if (dim == 3) { switch (model) { case GMMREG_RIGID: return 7; case GMMREG_SIMILARITY: return 8; case GMMREG_AFFINE: return 13; case GMMREG_SCALED: return 10; default: return 12; } }
+    switch (model) { case GMMREG_RIGID: return 3; case GMMREG_SIMILARITY: return 4; case GMMREG_AFFINE: return 6; case GMMREG_SCALED: return 5; default: return 6; }
 }
 
 /* identity parameters */
@@ -1370,7 +1421,11 @@ GMMREG__PRIV void gmmreg__params_to_At(int model, int d, const double *th, doubl
         int nr = d == 3 ? 4 : 1;
         if (model == GMMREG_RIGID) { for (k = 0; k < d * d; ++k) A[k] = R[k]; for (k = 0; k < d; ++k) t[k] = th[nr + k]; }
         else if (model == GMMREG_SIMILARITY) { double e = exp(th[nr]); for (k = 0; k < d * d; ++k) A[k] = e * R[k]; for (k = 0; k < d; ++k) t[k] = th[nr + 1 + k]; }
-        else {
+        else if (model == GMMREG_SCALED) {   /* A = R diag(exp(th[nr..nr+d-1])) */
+            int i, j;
+            for (i = 0; i < d; ++i) for (j = 0; j < d; ++j) A[i*d+j] = R[i*d+j] * exp(th[nr + j]);
+            for (k = 0; k < d; ++k) t[k] = th[nr + d + k];
+        } else {
             int nl = d == 3 ? 6 : 3;
             gmmreg__unpack_L(th + nr, d, L);
             gmmreg__matmul(L, L, S, d, 0, 1);
@@ -1397,6 +1452,14 @@ GMMREG__PRIV void gmmreg__chain(int model, int d, const double *th, const double
         for (e = 0; e < d * d; ++e) { GR[e] = ex * GA[e]; s += GA[e] * A[e]; }
         g[nr] = s;
         for (k = 0; k < d; ++k) g[nr + 1 + k] = Gt[k];
+    } else if (model == GMMREG_SCALED) {
+        int i, j;
+        for (j = 0; j < d; ++j) {
+            double ex = exp(th[nr + j]), s = 0;
+            for (i = 0; i < d; ++i) { GR[i*d+j] = ex * GA[i*d+j]; s += GA[i*d+j] * A[i*d+j]; }
+            g[nr + j] = s;
+        }
+        for (k = 0; k < d; ++k) g[nr + d + k] = Gt[k];
     } else {
         double GS[9], GL[9], Gsym[9]; int i, j, c = 0, nl = d == 3 ? 6 : 3;
         gmmreg__matmul(GA, S, GR, d, 0, 1);        /* A = R S: dE/dR = GA S^T */
@@ -1674,7 +1737,7 @@ GMMREG__PRIV gmmreg_result gmmreg__gmm_check(const gmmreg_real *moving, size_t m
 {
     if (!moving || !fixed) return GMMREG_ERR_ARG;
     if (P->dim != 2 && P->dim != 3) return GMMREG_ERR_ARG;
-    if ((int)P->model < 0 || (int)P->model > 3 || (int)P->gauss < 0 || (int)P->gauss > 2) return GMMREG_ERR_ARG;
+    if ((int)P->model < 0 || (int)P->model > 4 || (int)P->gauss < 0 || (int)P->gauss > 2) return GMMREG_ERR_ARG;
     if (P->scales && P->nscales == 0) return GMMREG_ERR_ARG;
     if (P->scales) { size_t i; for (i = 0; i < P->nscales; ++i) if (!(P->scales[i] > 0) || !gmmreg__finite(P->scales[i])) return GMMREG_ERR_ARG; }
     if (!gmmreg__finite(P->cutoff)) return GMMREG_ERR_ARG;
@@ -2265,6 +2328,384 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_v
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_nicp_ws(out, src_verts, nsv, src_tris, nst, dst_verts, ndv, dst_tris, ndt, p, info, mem, sz);
     GMM_REG_FREE(mem, u);
+    return r;
+}
+
+/* ---------------------------------------------------------------- grid subsampling, placement */
+typedef struct gmmreg__cell { uint64_t key; double d; size_t i; } gmmreg__cell;
+static int gmmreg__cell_cmp(const void *a, const void *b)
+{
+    const gmmreg__cell *x = (const gmmreg__cell *)a, *y = (const gmmreg__cell *)b;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    if (x->d != y->d) return x->d < y->d ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i;
+}
+static int gmmreg__size_cmp(const void *a, const void *b)
+{
+    size_t x = *(const size_t *)a, y = *(const size_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *p, size_t n,
+                                               size_t target, void *alloc_user)
+{
+    double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, h, ex = 0;
+    size_t i, cnt = 0;
+    int k, it;
+    gmmreg__cell *a;
+    if (!idx || !count || (!p && n)) return GMMREG_ERR_ARG;
+    *count = 0;
+    for (i = 0; i < 3 * n; ++i) if (!gmmreg__finite((double)p[i])) return GMMREG_ERR_NONFINITE;
+    if (n <= target || target == 0) { for (i = 0; i < n; ++i) idx[i] = i; *count = n; return GMMREG_OK; }
+    if (n > (size_t)-1 / sizeof *a) return GMMREG_ERR_OVERFLOW;
+    a = (gmmreg__cell *)GMM_REG_MALLOC(sizeof *a * n, alloc_user);
+    if (!a) return GMMREG_ERR_NOMEM;
+    for (i = 0; i < n; ++i)
+        for (k = 0; k < 3; ++k) {
+            if (p[3 * i + k] < lo[k]) lo[k] = p[3 * i + k];
+            if (p[3 * i + k] > hi[k]) hi[k] = p[3 * i + k];
+        }
+    for (k = 0; k < 3; ++k) ex += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    h = sqrt(ex) / sqrt((double)target);   /* a surface: cells ~ (extent / h)^2 */
+    if (!(h > 0)) h = 1;
+    for (it = 0; it < 8; ++it) {
+        for (i = 0; i < n; ++i) {
+            uint64_t c[3];
+            double d = 0;
+            for (k = 0; k < 3; ++k) {
+                double f = ((double)p[3 * i + k] - lo[k]) / h;
+                if (f > 2097151.0) f = 2097151.0;   /* 21 bits per axis */
+                c[k] = (uint64_t)f;
+                d += (f - (double)c[k] - 0.5) * (f - (double)c[k] - 0.5);
+            }
+            a[i].key = (c[2] << 42) | (c[1] << 21) | c[0];
+            a[i].d = d; a[i].i = i;
+        }
+        qsort(a, n, sizeof *a, gmmreg__cell_cmp);
+        for (cnt = 0, i = 0; i < n; ++i) cnt += i == 0 || a[i].key != a[i - 1].key;
+        if ((double)cnt >= 0.9 * (double)target && (double)cnt <= 1.1 * (double)target) break;
+        h *= sqrt((double)cnt / (double)target);
+    }
+    for (cnt = 0, i = 0; i < n; ++i)
+        if (i == 0 || a[i].key != a[i - 1].key) idx[cnt++] = a[i].i;
+    GMM_REG_FREE(a, alloc_user);
+    qsort(idx, cnt, sizeof *idx, gmmreg__size_cmp);
+    *count = cnt;
+    return GMMREG_OK;
+}
+
+/* Centroid c and covariance eigenvectors V (columns, row major) with eigenvalues w descending. */
+GMMREG__PRIV void gmmreg__moments(const gmmreg_real *p, size_t n, double c[3], double V[9], double w[3])
+{
+    double C[9] = {0}, t;
+    size_t i;
+    int a, b, j;
+    c[0] = c[1] = c[2] = 0;
+    for (i = 0; i < n; ++i) for (a = 0; a < 3; ++a) c[a] += (double)p[3 * i + a];
+    for (a = 0; a < 3; ++a) c[a] /= (double)n;
+    for (i = 0; i < n; ++i)
+        for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b)
+            C[3 * a + b] += ((double)p[3 * i + a] - c[a]) * ((double)p[3 * i + b] - c[b]) / (double)n;
+    gmmreg__jacobi(C, 3, w, V);
+    for (a = 0; a < 2; ++a)   /* selection sort, descending */
+        for (b = a + 1; b < 3; ++b)
+            if (w[b] > w[a]) {
+                t = w[a]; w[a] = w[b]; w[b] = t;
+                for (j = 0; j < 3; ++j) { t = V[3 * j + a]; V[3 * j + a] = V[3 * j + b]; V[3 * j + b] = t; }
+            }
+}
+
+GMMREG__PRIV double gmmreg__det3(const double *m)
+{
+    return m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) + m[2] * (m[3] * m[7] - m[4] * m[6]);
+}
+
+/* Turn (degrees) of the rotation factor of the polar decomposition L = R P (L 3x3, det > 0). */
+GMMREG__PRIV double gmmreg__polar_deg(const double *L)
+{
+    double M[9], V[9], w[3], Pi[9], R[9], tr;
+    int a, b, k;
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+        double s = 0;
+        for (k = 0; k < 3; ++k) s += L[3 * k + a] * L[3 * k + b];
+        M[3 * a + b] = s;
+    }
+    gmmreg__jacobi(M, 3, w, V);
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+        double s = 0;
+        for (k = 0; k < 3; ++k) s += V[3 * a + k] * V[3 * b + k] / sqrt(w[k] > 1e-300 ? w[k] : 1e-300);
+        Pi[3 * a + b] = s;
+    }
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+        double s = 0;
+        for (k = 0; k < 3; ++k) s += L[3 * a + k] * Pi[3 * k + b];
+        R[3 * a + b] = s;
+    }
+    tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
+    if (tr > 1) tr = 1;
+    if (tr < -1) tr = -1;
+    return acos(tr) * 180.0 / 3.14159265358979323846;
+}
+
+/* 4x4 row-major homogeneous: C = A B. */
+GMMREG__PRIV void gmmreg__mul44(double *C, const double *A, const double *B)
+{
+    double t[16];
+    int i, j, k;
+    for (i = 0; i < 4; ++i) for (j = 0; j < 4; ++j) {
+        double s = 0;
+        for (k = 0; k < 4; ++k) s += A[4 * i + k] * B[4 * k + j];
+        t[4 * i + j] = s;
+    }
+    memcpy(C, t, sizeof t);
+}
+
+GMMREG__PRIV void gmmreg__apply44(gmmreg_real *out, const gmmreg_real *in, size_t n, const double *T)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        double x = (double)in[3 * i], y = (double)in[3 * i + 1], z = (double)in[3 * i + 2];
+        out[3 * i] = (gmmreg_real)(T[0] * x + T[1] * y + T[2] * z + T[3]);
+        out[3 * i + 1] = (gmmreg_real)(T[4] * x + T[5] * y + T[6] * z + T[7]);
+        out[3 * i + 2] = (gmmreg_real)(T[8] * x + T[9] * y + T[10] * z + T[11]);
+    }
+}
+
+/* Symmetric mean nearest-neighbour distance between points a (moved) and the tree of b. */
+GMMREG__PRIV gmmreg_result gmmreg__chamfer(double *out, const gmmreg_real *a, size_t na, const gmmreg_kdtree *tb,
+                                           const gmmreg_real *b, size_t nb, void *u)
+{
+    gmmreg_kdtree ta;
+    gmmreg_result r;
+    double s1 = 0, s2 = 0;
+    size_t i;
+    r = gmmreg_kdtree_build(&ta, a, na, 3, u);
+    if (r != GMMREG_OK) return r;
+    for (i = 0; i < na; ++i) { gmmreg_real d2; gmmreg_kdtree_nearest(tb, a + 3 * i, &d2); s1 += sqrt((double)d2); }
+    for (i = 0; i < nb; ++i) { gmmreg_real d2; gmmreg_kdtree_nearest(&ta, b + 3 * i, &d2); s2 += sqrt((double)d2); }
+    gmmreg_kdtree_free(&ta);
+    *out = 0.5 * (s1 / (double)na + s2 / (double)nb);
+    return GMMREG_OK;
+}
+
+/* Grid subset of pts into a new gmmreg_real array. */
+GMMREG__PRIV gmmreg_result gmmreg__grid_copy(gmmreg_real **out, size_t *cnt, const gmmreg_real *p, size_t n, size_t target, void *u)
+{
+    size_t *idx, i;
+    gmmreg_result r;
+    *out = NULL;
+    if (n > (size_t)-1 / (3 * sizeof(gmmreg_real))) return GMMREG_ERR_OVERFLOW;
+    idx = (size_t *)GMM_REG_MALLOC(sizeof(size_t) * n, u);
+    if (!idx) return GMMREG_ERR_NOMEM;
+    r = gmmreg_grid_subsample(idx, cnt, p, n, target, u);
+    if (r == GMMREG_OK) {
+        *out = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * (*cnt ? *cnt : 1), u);
+        if (!*out) r = GMMREG_ERR_NOMEM;
+        else for (i = 0; i < *cnt; ++i) memcpy(*out + 3 * i, p + 3 * idx[i], 3 * sizeof(gmmreg_real));
+    }
+    GMM_REG_FREE(idx, u);
+    return r;
+}
+
+/* One GMM-L2 run of `model` from the turn R (3x3): the moving subset in its principal frame
+   (Vm^T (x - cm), so GMMREG_SCALED sizes its principal axes), the fixed subset in the turned frame
+   ((R Vm)^T (y - cf)); F = the full transform moving -> fixed (4x4). */
+GMMREG__PRIV gmmreg_result gmmreg__place_run(double F[16], const double R[9], const double cm[3], const double Vm[9],
+                                             const double cf[3], const gmmreg_real *ms, size_t nm, const gmmreg_real *fs,
+                                             size_t nf, gmmreg_real *tm, gmmreg_real *tf, int model,
+                                             const double *scales, size_t nscales, double *objective, void *u)
+{
+    gmmreg_gmm_params gp;
+    gmmreg_gmm_info gi;
+    gmmreg_real Tr[16];
+    double Pre[16], Post[16], Pinv[16], Td[16], RV[9];
+    gmmreg_result r;
+    int i, a, b, k;
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+        double sum = 0;
+        for (k = 0; k < 3; ++k) sum += R[3 * a + k] * Vm[3 * k + b];
+        RV[3 * a + b] = sum;
+    }
+    memset(Pre, 0, sizeof Pre); memset(Post, 0, sizeof Post); memset(Pinv, 0, sizeof Pinv);
+    for (a = 0; a < 3; ++a) {
+        double tp = 0, ti = 0;
+        for (b = 0; b < 3; ++b) {
+            Pre[4 * a + b] = Vm[3 * b + a]; tp -= Vm[3 * b + a] * cm[b];
+            Post[4 * a + b] = RV[3 * a + b];
+            Pinv[4 * a + b] = RV[3 * b + a]; ti -= RV[3 * b + a] * cf[b];
+        }
+        Pre[4 * a + 3] = tp; Post[4 * a + 3] = cf[a]; Pinv[4 * a + 3] = ti;
+    }
+    Pre[15] = Post[15] = Pinv[15] = 1;
+    gmmreg__apply44(tm, ms, nm, Pre);
+    gmmreg__apply44(tf, fs, nf, Pinv);
+    memset(&gp, 0, sizeof gp);
+    gp.model = (gmmreg_model)model; gp.dim = 3;
+    gp.scales = scales; gp.nscales = nscales;
+    gp.alloc_user = u;
+    r = gmmreg_gmm(Tr, tm, nm, tf, nf, &gp, &gi);
+    if (r != GMMREG_OK) return r;
+    for (i = 0; i < 16; ++i) Td[i] = (double)Tr[i];
+    gmmreg__mul44(F, Td, Pre);
+    gmmreg__mul44(F, Post, F);
+    if (objective) *objective = gi.objective;
+    return GMMREG_OK;
+}
+/* GMM-L2 refinement of the transform S (4x4): the moving subset mapped by S, then `model` from
+   there (identity in the normalised frames); F = the composed transform. */
+GMMREG__PRIV gmmreg_result gmmreg__place_refine(double F[16], const double S[16], const gmmreg_real *ms, size_t nm,
+                                                const gmmreg_real *fs, size_t nf, gmmreg_real *tm, int model,
+                                                const double *scales, size_t nscales, void *u)
+{
+    gmmreg_gmm_params gp;
+    gmmreg_gmm_info gi;
+    gmmreg_real Tr[16];
+    double Td[16];
+    gmmreg_result r;
+    int i;
+    gmmreg__apply44(tm, ms, nm, S);
+    memset(&gp, 0, sizeof gp);
+    gp.model = (gmmreg_model)model; gp.dim = 3;
+    gp.scales = scales; gp.nscales = nscales;
+    gp.no_similarity_start = 1;
+    gp.alloc_user = u;
+    r = gmmreg_gmm(Tr, tm, nm, fs, nf, &gp, &gi);
+    if (r != GMMREG_OK) return r;
+    for (i = 0; i < 16; ++i) Td[i] = (double)Tr[i];
+    gmmreg__mul44(F, Td, S);
+    return GMMREG_OK;
+}
+
+/* An affine whose linear part flattens or mirrors (det <= 0.3 of the product of its column
+   norms) is a degenerate fit, not anatomy. */
+GMMREG__PRIV int gmmreg__affine_ok(const double *F)
+{
+    double L[9], c[3];
+    int a, b;
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) L[3 * a + b] = F[4 * a + b];
+    for (b = 0; b < 3; ++b) c[b] = sqrt(L[b] * L[b] + L[3 + b] * L[3 + b] + L[6 + b] * L[6 + b]);
+    return gmmreg__det3(L) > 0.3 * c[0] * c[1] * c[2];
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *moving, size_t m,
+                                      const gmmreg_real *fixed, size_t n, const gmmreg_place_params *p,
+                                      gmmreg_place_info *info)
+{
+    static const double screen_sc[3] = {1.0, 0.5, 0.3}, final_sc[2] = {0.3, 0.2}, full_sc[4] = {1.0, 0.5, 0.3, 0.2};
+    static const double signs[4][3] = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
+    gmmreg_place_params P;
+    gmmreg_place_info I;
+    void *u;
+    gmmreg_real *ms = NULL, *fs = NULL, *mf = NULL, *ff = NULL, *tm = NULL, *tf = NULL;
+    size_t nms = 0, nfs = 0, nmf = 0, nff = 0, i, big;
+    double cm[3], cf[3], Vm[9], Vf[9], wm[3], wf[3], best = HUGE_VAL, maxdeg;
+    double rot[GMMREG_PLACE_MAX_STARTS][9], F[16], Fbest[16];
+    gmmreg_kdtree tree;
+    gmmreg_result r;
+    int ns, s, a, b, model, have_tree = 0;
+    if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
+    if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
+    for (i = 0; i < 3 * m; ++i) if (!gmmreg__finite((double)moving[i])) return GMMREG_ERR_NONFINITE;
+    for (i = 0; i < 3 * n; ++i) if (!gmmreg__finite((double)fixed[i])) return GMMREG_ERR_NONFINITE;
+    memset(&P, 0, sizeof P);
+    if (p) P = *p;
+    if (!(P.max_rotation_deg >= 0) || !(P.prior_deg >= 0) || (P.scales && !P.nscales) ||
+        (int)P.model < 0 || (int)P.model > 2 || (int)P.score < 0 || (int)P.score > 1) return GMMREG_ERR_ARG;
+    maxdeg = P.max_rotation_deg > 0 ? P.max_rotation_deg : 90.0;
+    if (!P.screen_points) P.screen_points = 600;
+    if (!P.points) P.points = 1500;
+    if (!P.scales) { P.scales = final_sc; P.nscales = 2; }
+    u = P.alloc_user;
+    memset(&I, 0, sizeof I);
+    model = P.model == GMMREG_PLACE_SIMILARITY ? GMMREG_SIMILARITY : P.model == GMMREG_PLACE_AFFINE ? GMMREG_AFFINE : GMMREG_SCALED;
+    gmmreg__moments(moving, m, cm, Vm, wm);
+    gmmreg__moments(fixed, n, cf, Vf, wf);
+    if (!(wm[0] > 0) || !(wf[0] > 0)) return GMMREG_ERR_DEGENERATE;
+    /* start 0: no turn (centroids and RMS sizes matched) */
+    for (a = 0; a < 9; ++a) rot[0][a] = a % 4 == 0;
+    I.start_deg[0] = 0;
+    ns = 1;
+    /* starts 1-4: principal axes onto principal axes, every proper sign choice within reach */
+    if (wm[2] > 0 && wf[2] > 0) {
+        double flip = gmmreg__det3(Vm) * gmmreg__det3(Vf) < 0 ? -1.0 : 1.0;
+        for (s = 0; s < 4 && ns < GMMREG_PLACE_MAX_STARTS; ++s) {
+            double *R = rot[ns], deg, tr;
+            int k;
+            for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+                double sr = 0;
+                for (k = 0; k < 3; ++k) sr += Vf[3 * a + k] * flip * signs[s][k] * Vm[3 * b + k];
+                R[3 * a + b] = sr;
+            }
+            tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
+            deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
+            if (deg > maxdeg) continue;
+            I.start_deg[ns] = deg;
+            ns++;
+        }
+    }
+    I.n_starts = ns;
+    r = gmmreg__grid_copy(&ms, &nms, moving, m, P.screen_points, u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&fs, &nfs, fixed, n, P.screen_points, u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&mf, &nmf, moving, m, P.points, u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&ff, &nff, fixed, n, P.points, u);
+    big = nmf > nms ? nmf : nms;
+    if (nff > big) big = nff;
+    if (nfs > big) big = nfs;
+    if (r == GMMREG_OK) {
+        tm = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * big, u);
+        tf = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * big, u);
+        if (!tm || !tf) r = GMMREG_ERR_NOMEM;
+    }
+    if (r == GMMREG_OK && P.score == GMMREG_SCORE_CHAMFER && ns > 1) {
+        r = gmmreg_kdtree_build(&tree, fs, nfs, 3, u);
+        have_tree = r == GMMREG_OK;
+    }
+    /* screening: each start refined over coarse scales and scored (one start: nothing to choose) */
+    for (s = 0; s < ns && ns > 1 && r == GMMREG_OK; ++s) {
+        double obj = 0, sc;
+        gmmreg_result rs = gmmreg__place_run(F, rot[s], cm, Vm, cf, ms, nms, fs, nfs, tm, tf, model, screen_sc, 3, &obj, u);
+        if (rs == GMMREG_ERR_NOMEM) { r = rs; break; }
+        if (rs != GMMREG_OK || (model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F))) { I.score[s] = HUGE_VAL; continue; }
+        if (P.score == GMMREG_SCORE_CHAMFER) {
+            gmmreg__apply44(tm, ms, nms, F);
+            rs = gmmreg__chamfer(&sc, tm, nms, &tree, fs, nfs, u);
+            if (rs != GMMREG_OK) { r = rs; break; }
+        } else sc = obj;
+        if (P.prior_deg > 0) {
+            double q = I.start_deg[s] / P.prior_deg;
+            sc = P.score == GMMREG_SCORE_CHAMFER ? sc * (1 + q * q) : sc + fabs(sc) * q * q;
+        }
+        I.score[s] = sc;
+        if (sc < best) { best = sc; I.chosen = s; memcpy(Fbest, F, sizeof F); }
+    }
+    if (have_tree) { gmmreg_kdtree_free(&tree); have_tree = 0; }
+    if (r == GMMREG_OK && ns > 1 && !(best < HUGE_VAL)) r = GMMREG_ERR_NOCONVERGE;
+    /* the chosen screening result refined on the finer subsets over the final schedule */
+    if (r == GMMREG_OK) {
+        gmmreg_result rf;
+        if (ns > 1) rf = gmmreg__place_refine(F, Fbest, mf, nmf, ff, nff, tm, model, P.scales, P.nscales, u);
+        else rf = gmmreg__place_run(F, rot[0], cm, Vm, cf, mf, nmf, ff, nff, tm, tf, model, full_sc, 4, NULL, u);
+        I.affine = model != GMMREG_SIMILARITY;
+        if (rf == GMMREG_OK && model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) rf = GMMREG_ERR_DEGENERATE;
+        if (rf != GMMREG_OK && rf != GMMREG_ERR_NOMEM && model != GMMREG_SIMILARITY) {
+            rf = gmmreg__place_run(F, rot[I.chosen], cm, Vm, cf, mf, nmf, ff, nff, tm, tf, GMMREG_SIMILARITY, P.scales, P.nscales, NULL, u);
+            I.affine = 0;
+        }
+        r = rf;
+    }
+    if (r == GMMREG_OK) {
+        double L[9];
+        for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) L[3 * a + b] = F[4 * a + b];
+        I.rotation_deg = gmmreg__polar_deg(L);
+        gmmreg__apply44(tm, mf, nmf, F);
+        r = gmmreg_kdtree_build(&tree, ff, nff, 3, u);
+        if (r == GMMREG_OK) { have_tree = 1; r = gmmreg__chamfer(&I.chamfer, tm, nmf, &tree, ff, nff, u); }
+        if (r == GMMREG_OK) for (i = 0; i < 16; ++i) T[i] = (gmmreg_real)F[i];
+    }
+    if (have_tree) gmmreg_kdtree_free(&tree);
+    GMM_REG_FREE(ms, u); GMM_REG_FREE(fs, u); GMM_REG_FREE(mf, u); GMM_REG_FREE(ff, u);
+    GMM_REG_FREE(tm, u); GMM_REG_FREE(tf, u);
+    if (info) *info = I;
     return r;
 }
 #endif /* GMM_REG_NO_MALLOC */

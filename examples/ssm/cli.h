@@ -29,8 +29,18 @@ int cli_load_surface_groomed(const char *cmd, const char *path, cli_surf *s, int
 void cli_surf_free(cli_surf *s);
 /* Index of the ok shape nearest the mean after similarity GPA of the ok shapes (K x 3N). */
 size_t cli_nearest_to_mean(const double *X, size_t K, size_t N, const int *ok);
-int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmpl_path, const char *ext,
-                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom, int nicp);
+/* Options of `ssm correspond` shared by its methods (zero/NULL = default). */
+typedef struct cli_corr_opts {
+    const char *out, *tmpl, *ext;   /* output directory, template path (NULL: automatic), ".vtk" */
+    size_t jobs;                    /* worker processes, 1 = in process */
+    const char *preset, *search;    /* gadsm: default|paper, normal|window */
+    double alpha, beta;             /* gadsm evolution weights, 0 = default */
+    int groom;                      /* 1: largest component + cavities, genus-0 template */
+    int nicp;                       /* gadsm: non-rigid ICP before the evolution */
+    int placement;                  /* CLI_PLACE_* */
+    int no_evolve;                  /* gadsm: skip the VFC evolution after NICP */
+} cli_corr_opts;
+int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co);
 int cli_write_surface(const char *cmd, const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt);
 
 /* Label volume -> marching cubes (world coordinates, direction cosines applied) -> Taubin. */
@@ -74,7 +84,6 @@ void cli_json_string(FILE *f, const char *s);
 
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
-#endif
 
 /* Grid-stratified subset of n points (3 each): one point per occupied cubic cell (the one nearest
    the cell centre, ties by index), the cell size tuned (at most 8 rounds) so the count lands
@@ -88,3 +97,22 @@ size_t cli_grid_subsample(const double *pts, size_t n, size_t target, size_t *id
 /* The points of cli_grid_subsample's subset, copied into a malloc'd array (3 per point, caller
    frees); *count = their number. NULL when out of memory (or n == 0). */
 double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_t *count);
+
+/* Placement of a template's points (moving) on a subject's surface points (fixed), shared by
+   every correspondence method (place.c). CLI_PLACE_MULTI: gmm_reg.h's gmmreg_place (several
+   starts, GMM-L2 affine, chosen by the symmetric nearest-neighbour distance);
+   CLI_PLACE_SIMILARITY: GMM-L2 similarity from the identity (shapekit 0.2's placement). */
+enum { CLI_PLACE_MULTI = 0, CLI_PLACE_SIMILARITY = 1, CLI_PLACE_MULTI_SIMILARITY = 2 };
+typedef struct cli_place_result {
+    double T[16];                        /* moving -> fixed, row-major homogeneous */
+    int starts, chosen, affine;
+    double start_deg[8], score[8];       /* per start: turn from the identity, score */
+    double rotation_deg, chamfer;        /* turn of the result, symmetric NN distance (mm) */
+    char desc[48];                       /* e.g. "multistart-affine" */
+} cli_place_result;
+int cli_place(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, int mode,
+              char *err, size_t en);
+/* The placement fields of a qc.json subject record (", \"placement_starts\": ..."), into buf
+   (n bytes); returns the length written (truncated at n). */
+size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
+#endif

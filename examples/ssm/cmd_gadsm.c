@@ -36,6 +36,8 @@ typedef struct gadsm_opts {
     int refine;               /* final slide along the normal onto the blurred mask's 0.5 level */
     int groom;                /* largest 6-connected component + cavities filled (default on) */
     int genus0;               /* template surface made genus 0 (smesh_genus0_surface REFINE) */
+    int placement;            /* CLI_PLACE_* (place.c); the paper preset keeps its GMM-L2 affine */
+    int evolve;               /* VFC energy + greedy evolution after NICP */
 } gadsm_opts;
 
 static double now_s(void)
@@ -298,6 +300,8 @@ typedef struct gadsm_out {
     size_t flipped;
     long euler, genus;
     size_t surf_components, boundary;
+    cli_place_result place;
+    int evolved;
     char error[256];
 } gadsm_out;
 
@@ -438,9 +442,16 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         size_t na, nb;
         int model, done_ok = 0;
         for (i = 0; i < 16; i++) T[i] = (i % 5 == 0);
-        ga = cli_grid_subset_points(pts, n, o->gmm_points, &na);
-        gb = cli_grid_subset_points(spts, surf.n_points, o->gmm_points, &nb);
-        if (!ga || !gb) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        if (!o->place_affine) {   /* the shared multi-start placement (place.c) */
+            char pe[200];
+            if (cli_place(&q->place, pts, n, spts, surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); goto done; }
+            memcpy(T, q->place.T, sizeof T);
+            q->placement_affine = q->place.affine;
+            done_ok = 1;
+        }
+        ga = done_ok ? NULL : cli_grid_subset_points(pts, n, o->gmm_points, &na);
+        gb = done_ok ? NULL : cli_grid_subset_points(spts, surf.n_points, o->gmm_points, &nb);
+        if (!done_ok && (!ga || !gb)) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
         for (model = o->place_affine; model >= 0 && !done_ok; model--) {
             double det, c0, c1, c2;
             memset(&gp, 0, sizeof gp);
@@ -525,9 +536,9 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             size_t sx = x + lo[0], sy = y + lo[1], sz = z + lo[2];
             img[(z * cd[1] + y) * cd[0] + x] = sx < v.nx && sy < v.ny && sz < v.nz && v.data[(sz * v.ny + sy) * v.nx + sx] != 0.0f;
         }
-        vr = vfc_edge_map(edge, img, cd[0], cd[1], cd[2], v.spacing, o->sigma_mm, NULL);
-        if (vr == VFC_OK) vr = vfc_ctx_create(&ctx, cd[0], cd[1], cd[2], v.spacing, &vp, 0, NULL);
-        if (vr == VFC_OK) vr = vfc_energy(ctx, energy, edge);
+        vr = o->evolve ? vfc_edge_map(edge, img, cd[0], cd[1], cd[2], v.spacing, o->sigma_mm, NULL) : VFC_OK;
+        if (vr == VFC_OK && o->evolve) vr = vfc_ctx_create(&ctx, cd[0], cd[1], cd[2], v.spacing, &vp, 0, NULL);
+        if (vr == VFC_OK && o->evolve) vr = vfc_energy(ctx, energy, edge);
         if (ctx) vfc_ctx_destroy(ctx);
         if (vr != VFC_OK) { snprintf(q->error, sizeof q->error, "VFC energy: %s", vfc_result_string(vr)); goto done; }
         t1 = now_s(); q->t_vfc = t1 - t0;
@@ -541,9 +552,9 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         ep.max_iterations = o->max_iter;
         ep.alpha = o->alpha; ep.beta = o->beta;
         memset(&ei, 0, sizeof ei);
-        sr = smesh_evolve(&s, &eg, &ep, &ei, NULL);
+        sr = o->evolve ? smesh_evolve(&s, &eg, &ep, &ei, NULL) : SMESH_OK;
         if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "evolution: %s", smesh_result_string(sr)); goto done; }
-        q->iterations = ei.iterations; q->converged = ei.converged;
+        q->iterations = ei.iterations; q->converged = ei.converged; q->evolved = o->evolve;
         if (o->refine) {
             for (i = 0; i < nc; i++) energy[i] = (float)img[i];
             if (blur3(energy, cd, v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
@@ -633,12 +644,18 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
     for (c = input; *c && j + 2 < sizeof in_esc; c++) { if (*c == '"' || *c == '\\') in_esc[j++] = '\\'; in_esc[j++] = *c; }
     in_esc[j] = 0;
     k += (size_t)snprintf(buf + k, n - k, "    {\"input\": \"%s\", \"name\": \"%s\"", in_esc, name);
-    if (ok)
+    if (ok) {
+        char pl[64];
+        if (q->place.desc[0]) snprintf(pl, sizeof pl, "%s%s", q->place.desc, q->nicp_done ? "+nicp" : "");
+        else snprintf(pl, sizeof pl, "%s", q->placement_affine ? (q->nicp_done ? "gmm-affine+nicp" : "gmm-affine") : (q->nicp_done ? "gmm-similarity+nicp" : "gmm-similarity"));
         k += (size_t)snprintf(buf + k, n - k, ", \"output\": \"%s%s\", \"mean_distance_mm\": %.6g, \"max_distance_mm\": %.6g, "
                               "\"placement\": \"%s\", \"placed_distance_mm\": %.6g, \"iterations\": %d, \"converged\": %s, \"refined_vertices\": %lu, \"flipped_faces\": %lu, \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu, \"components_before_grooming\": %lu, \"cavity_voxels_filled\": %lu",
-                              name, ext, q->mean_dist, q->max_dist, q->placement_affine ? (q->nicp_done ? "gmm-affine+nicp" : "gmm-affine") : (q->nicp_done ? "gmm-similarity+nicp" : "gmm-similarity"), q->placed_dist, q->iterations, q->converged ? "true" : "false",
+                              name, ext, q->mean_dist, q->max_dist, pl, q->placed_dist, q->iterations, q->converged ? "true" : "false",
                               (unsigned long)q->refined, (unsigned long)q->flipped, q->euler, q->genus, (unsigned long)q->surf_components,
                               (unsigned long)q->boundary, (unsigned long)q->components, (unsigned long)q->filled);
+        if (q->place.desc[0]) k += cli_place_json(buf + k, n - k, &q->place);
+        k += (size_t)snprintf(buf + k, n - k, ", \"evolved\": %s", q->evolved ? "true" : "false");
+    }
     k += (size_t)snprintf(buf + k, n - k, ", \"seconds\": %.3f, \"seconds_surface\": %.3f, \"seconds_register\": %.3f, \"seconds_nicp\": %.3f, "
                           "\"seconds_vfc\": %.3f, \"seconds_evolve\": %.3f, \"error\": ",
                           q->seconds, q->t_surface, q->t_register, q->t_nicp, q->t_vfc, q->t_evolve);
@@ -711,9 +728,12 @@ static int read_result(const char *work, size_t k, size_t n, double *pts, gadsm_
     return ok;
 }
 
-int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmpl_path, const char *ext,
-                         size_t jobs, const char *preset, const char *search, double alpha, double beta, int groom, int nicp)
+int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
 {
+    const char *out = co->out, *tmpl_path = co->tmpl, *ext = co->ext, *preset = co->preset, *search = co->search;
+    size_t jobs = co->jobs;
+    double alpha = co->alpha, beta = co->beta;
+    int groom = co->groom, nicp = co->nicp;
     gadsm_opts o;
     smesh_simplex tmpl;
     size_t K = (size_t)argc, k, tk = 0, n;
@@ -721,7 +741,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmp
     double *X = NULL;
     int *ok = NULL;
     gadsm_out *qs = NULL;
-    char work[4200], err[512], name[512], path[4400], qcpath[4200], rec[4096];
+    char work[4200], err[512], name[512], path[4400], qcpath[4200], rec[8192];
     double tmpl_seconds = 0;
     FILE *qc;
     memset(&o, 0, sizeof o);
@@ -735,6 +755,8 @@ int cmd_correspond_gadsm(int argc, char **argv, const char *out, const char *tmp
     o.refine = 1;
     o.groom = groom;
     o.genus0 = groom;
+    o.placement = co->placement;
+    o.evolve = !co->no_evolve;
     if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to

@@ -97,7 +97,8 @@ enum { M_GMM_RIGID, M_GMM_SIM, M_GMM_AFFINE, M_ICP, M_NICP, M_NAIVE };
    the linear stage; stage (optional): seconds of the linear stage and of the NICP / closest-point
    stage. Returns 0 or prints an error and returns -1. */
 static int register_pair(const char *cmd, const char *name, int method, int plane, const cli_surf *mv,
-                         const cli_surf *fx, double *out, double T[16], double *rms, double stage[2])
+                         const cli_surf *fx, double *out, double T[16], double *rms, double stage[2],
+                         int placement, cli_place_result *pres)
 {
     gmmreg_result r;
     size_t i;
@@ -134,21 +135,29 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         apply_T(out, mv->v, mv->nv, T);
         return 0;
     }
-    {
+    if (method == M_NAIVE || method == M_NICP) {
+        /* the correspondence methods share gadsm's placement (place.c) */
+        cli_place_result pr;
+        char e[200];
+        if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
+        memcpy(T, pr.T, sizeof pr.T);
+        if (pres) *pres = pr;
+        apply_T(out, mv->v, mv->nv, T);
+    } else {
         /* GMM-L2 on grid-stratified subsets of 1500 points per set (cli_grid_subsample; see
            cli.h for why more and stratified points). The nicp method places by
            similarity over 1, 0.5, 0.3, 0.2 like gadsm's default (see cmd_gadsm.c); the
            register models use 1, 0.5, 0.2, 0.1. */
-        static const double scales[4] = {1.0, 0.5, 0.2, 0.1}, sc_nicp[4] = {1.0, 0.5, 0.3, 0.2};
+        static const double scales[4] = {1.0, 0.5, 0.2, 0.1};
         gmmreg_gmm_params gp;
         gmmreg_gmm_info gi;
         size_t na, nb;
         double *ga = cli_grid_subset_points(mv->v, mv->nv, 1500, &na), *gb = cli_grid_subset_points(fx->v, fx->nv, 1500, &nb);
         memset(&gp, 0, sizeof gp);
-        gp.model = method == M_GMM_RIGID ? GMMREG_RIGID : (method == M_GMM_SIM || method == M_NAIVE || method == M_NICP) ? GMMREG_SIMILARITY : GMMREG_AFFINE;
+        gp.model = method == M_GMM_RIGID ? GMMREG_RIGID : method == M_GMM_SIM ? GMMREG_SIMILARITY : GMMREG_AFFINE;
         if (!ga || !gb) { free(ga); free(gb); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
         gp.dim = 3;
-        gp.scales = method == M_NICP ? sc_nicp : scales; gp.nscales = 4;
+        gp.scales = scales; gp.nscales = 4;
         r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi);
         free(ga); free(gb);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
@@ -221,7 +230,7 @@ int cmd_register(int argc, char **argv)
     if (cli_load_surface("register", files[0], &mv) || cli_load_surface("register", files[1], &fx)) goto done;
     moved = (double *)malloc(sizeof(double) * 3 * mv.nv);
     if (!moved) { fprintf(stderr, "ssm register: out of memory\n"); goto done; }
-    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL)) goto done;
+    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL, CLI_PLACE_MULTI, NULL)) goto done;
     if (cli_write_surface("register", out, moved, mv.nv, mv.t, mv.nt)) goto done;
     printf("{\"moving\": "); cli_json_string(stdout, files[0]);
     printf(", \"fixed\": "); cli_json_string(stdout, files[1]);
@@ -262,14 +271,17 @@ static double mean_surface_distance(const double *p, size_t n, const cli_surf *s
     return acc / (double)n;
 }
 
-static int correspond_mesh(int argc, char **argv, const char *out, const char *tmpl_path, const char *fmt_ext, int method, int groom)
+static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int method)
 {
+    const char *out = co->out, *tmpl_path = co->tmpl, *fmt_ext = co->ext;
+    int groom = co->groom;
     cli_surf tmpl, *subj = NULL;
     int rc = CLI_EFAIL, failures = 0, pass, passes;
     size_t K = (size_t)argc, k, tk = 0;
     double *X = NULL, *sec = NULL, *st = NULL, *rmsv = NULL, *md = NULL;
     int *ok = NULL;
     char **errs = NULL;
+    cli_place_result *pl = NULL;
     FILE *qc = NULL;
     char path[4200], qctmp[4200], name[512], qcpath[4096];
     memset(&tmpl, 0, sizeof tmpl);
@@ -281,7 +293,8 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
     rmsv = (double *)calloc(K, sizeof *rmsv);
     md = (double *)calloc(K, sizeof *md);
     errs = (char **)calloc(K, sizeof *errs);
-    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    pl = (cli_place_result *)calloc(K, sizeof *pl);
+    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs || !pl) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < K; k++) {
         ok[k] = cli_load_surface_groomed("correspond", argv[k], &subj[k], groom, 0) == 0;
         if (!ok[k]) errs[k] = strdup("could not read or extract a surface");
@@ -309,7 +322,8 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
         for (k = 0; k < K; k++) {
             double t0 = now_seconds(), Tm[16];
             if (!subj[k].v) continue;
-            ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k], st + 2 * k) == 0;
+            ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k], st + 2 * k,
+                                  co->placement, &pl[k]) == 0;
             sec[k] = now_seconds() - t0;
             if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
             else md[k] = mean_surface_distance(X + k * 3 * T->nv, T->nv, &subj[k]);
@@ -343,7 +357,12 @@ static int correspond_mesh(int argc, char **argv, const char *out, const char *t
             if (!ok[k]) failures++;
             fprintf(qc, "    {\"input\": "); cli_json_string(qc, argv[k]);
             fprintf(qc, ", \"name\": "); cli_json_string(qc, name);
-            if (ok[k]) fprintf(qc, ", \"output\": \"%s%s\", \"rms_mm\": %.6g, \"mean_distance_mm\": %.6g", name, fmt_ext, rmsv[k], md[k]);
+            if (ok[k]) {
+                fprintf(qc, ", \"output\": \"%s%s\", \"rms_mm\": %.6g, \"mean_distance_mm\": %.6g", name, fmt_ext, rmsv[k], md[k]);
+                char pj[1024];
+                cli_place_json(pj, sizeof pj, &pl[k]);
+                fprintf(qc, ", \"placement\": \"%s\"%s", pl[k].desc, pj);
+            }
             if (subj[k].v) {   /* topology of the (groomed) subject surface */
                 smesh_topology tp;
                 memset(&tp, 0, sizeof tp);
@@ -367,7 +386,7 @@ done:
     for (k = 0; subj && k < K; k++) cli_surf_free(&subj[k]);
     for (k = 0; errs && k < K; k++) free(errs[k]);
     cli_surf_free(&tmpl);
-    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X);
+    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X); free(pl);
     return rc;
 }
 
@@ -376,7 +395,8 @@ int cmd_correspond(int argc, char **argv)
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
-    int groom = 1, nicp = 1;
+    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0;
+    cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
     int a, nf = 0, rc;
     if (!files) return CLI_EFAIL;
@@ -392,6 +412,14 @@ int cmd_correspond(int argc, char **argv)
         else if (!strcmp(argv[a], "--beta") && a + 1 < argc) { if (cli_parse_double("--beta", argv[++a], &beta) || beta <= 0) goto usage; }
         else if (!strcmp(argv[a], "--no-groom")) groom = 0;
         else if (!strcmp(argv[a], "--no-nicp")) nicp = 0;
+        else if (!strcmp(argv[a], "--no-evolve")) no_evolve = 1;
+        else if (!strcmp(argv[a], "--placement") && a + 1 < argc) {
+            const char *pm = argv[++a];
+            if (!strcmp(pm, "multistart")) placement = CLI_PLACE_MULTI;
+            else if (!strcmp(pm, "similarity")) placement = CLI_PLACE_SIMILARITY;
+            else if (!strcmp(pm, "multistart-similarity")) placement = CLI_PLACE_MULTI_SIMILARITY;
+            else { fprintf(stderr, "ssm correspond: --placement expects multistart|multistart-similarity|similarity\n"); goto usage; }
+        }
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &jobs, 1, 256)) goto usage; }
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: unknown or incomplete option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
@@ -400,9 +428,12 @@ int cmd_correspond(int argc, char **argv)
     snprintf(ext, sizeof ext, ".%s", fmt);
     { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
       if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
-    if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, out, tmpl, ext, M_NICP, groom);
-    else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, out, tmpl, ext, M_NAIVE, groom);
-    else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, out, tmpl, ext, jobs, preset, search, alpha, beta, groom, nicp);
+    memset(&co, 0, sizeof co);
+    co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve;
+    if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, &co, M_NICP);
+    else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
+    else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);
     else { fprintf(stderr, "ssm correspond: unknown --method %s (gadsm, nicp, naive)\n", method); goto usage; }
     free(files);
     return rc;

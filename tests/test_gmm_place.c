@@ -1,0 +1,233 @@
+/* Tests for gmm_reg.h's placement (gmmreg_place) and grid subsampling (gmmreg_grid_subsample):
+   recovery of a known affine pose between two independently sampled copies of a surface,
+   the rotation limit on the starts, determinism, bad input and allocation failure. */
+#include "test_util.h"
+
+#define GMM_REG_MALLOC(n, u) ((void)(u), tu_malloc(n))
+#define GMM_REG_FREE(p, u) ((void)(u), test_free(p))
+#define GMM_REG_IMPLEMENTATION
+#include "gmm_reg.h"
+#define SYNTH_IMPLEMENTATION
+#include "synth.h"
+
+#define PI 3.14159265358979323846
+
+/* Surface points of a bean at a given resolution (canonical frame, identity pose). */
+static gmmreg_real *bean_points(size_t target, size_t *n)
+{
+    synth_population_params p;
+    size_t nv = 0, nt = 0, i;
+    synth_real *v;
+    gmmreg_real *out;
+    memset(&p, 0, sizeof p);
+    p.kind = SYNTH_BEAN; p.target_vertices = target;
+    assert_int_equal(synth_base_counts(&p, &nv, &nt), SYNTH_OK);
+    v = (synth_real *)malloc(sizeof(synth_real) * 3 * nv);
+    out = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nv);
+    assert_non_null(v); assert_non_null(out);
+    assert_int_equal(synth_base_mesh(&p, v, NULL), SYNTH_OK);
+    for (i = 0; i < 3 * nv; i++) out[i] = (gmmreg_real)v[i];
+    free(v);
+    *n = nv;
+    return out;
+}
+
+/* y = R diag(s) x + t with R a turn of `deg` about axis (1, 2, 0.5). */
+static void make_affine(double T[16], double deg, const double s[3], const double t[3])
+{
+    double ax[3] = {1, 2, 0.5}, n = sqrt(1 + 4 + 0.25), R[9], c, sn, C;
+    int a, b;
+    for (a = 0; a < 3; a++) ax[a] /= n;
+    c = cos(deg * PI / 180); sn = sin(deg * PI / 180); C = 1 - c;
+    R[0] = c + ax[0] * ax[0] * C; R[1] = ax[0] * ax[1] * C - ax[2] * sn; R[2] = ax[0] * ax[2] * C + ax[1] * sn;
+    R[3] = ax[1] * ax[0] * C + ax[2] * sn; R[4] = c + ax[1] * ax[1] * C; R[5] = ax[1] * ax[2] * C - ax[0] * sn;
+    R[6] = ax[2] * ax[0] * C - ax[1] * sn; R[7] = ax[2] * ax[1] * C + ax[0] * sn; R[8] = c + ax[2] * ax[2] * C;
+    memset(T, 0, 16 * sizeof(double));
+    for (a = 0; a < 3; a++) { for (b = 0; b < 3; b++) T[4 * a + b] = R[3 * a + b] * s[b]; T[4 * a + 3] = t[a]; }
+    T[15] = 1;
+}
+
+static void apply(gmmreg_real *out, const gmmreg_real *in, size_t n, const double T[16])
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        double x = in[3 * i], y = in[3 * i + 1], z = in[3 * i + 2];
+        out[3 * i] = (gmmreg_real)(T[0] * x + T[1] * y + T[2] * z + T[3]);
+        out[3 * i + 1] = (gmmreg_real)(T[4] * x + T[5] * y + T[6] * z + T[7]);
+        out[3 * i + 2] = (gmmreg_real)(T[8] * x + T[9] * y + T[10] * z + T[11]);
+    }
+}
+
+/* max over the points of |T1 x - T2 x| */
+static double max_diff(const gmmreg_real *T1, const double *T2, const gmmreg_real *p, size_t n)
+{
+    size_t i;
+    double mx = 0;
+    int a, b;
+    for (i = 0; i < n; i++) {
+        double d2 = 0;
+        for (a = 0; a < 3; a++) {
+            double y1 = T1[4 * a + 3], y2 = T2[4 * a + 3];
+            for (b = 0; b < 3; b++) { y1 += T1[4 * a + b] * p[3 * i + b]; y2 += T2[4 * a + b] * p[3 * i + b]; }
+            d2 += (y1 - y2) * (y1 - y2);
+        }
+        if (d2 > mx) mx = d2;
+    }
+    return sqrt(mx);
+}
+
+/* An independently sampled bean (10242 vertices) under a known anisotropic affine is found from
+   the 2562-vertex bean: every point within 0.6 mm (the bean is 60 x 30 x 30 mm; the two samplings
+   differ by their chordal error), turned and sized as the truth, with each model. */
+static void test_place_recovers_affine(void **state)
+{
+    size_t nm, nf;
+    gmmreg_real *mv = bean_points(2562, &nm), *fx0 = bean_points(10242, &nf), *fx, T[16];
+    double Tt[16], s[3] = {1.12, 0.9, 1.05}, t[3] = {12, -7, 30};
+    gmmreg_place_params pp;
+    gmmreg_place_info pi;
+    (void)state;
+    fx = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nf);
+    assert_non_null(fx);
+    make_affine(Tt, 30, s, t);
+    apply(fx, fx0, nf, Tt);
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    print_message("place affine: %d starts, chosen %d, rotation %.2f deg, chamfer %.3f mm, max point error %.3f mm\n",
+                  pi.n_starts, pi.chosen, pi.rotation_deg, pi.chamfer, max_diff(T, Tt, mv, nm));
+    assert_true(pi.affine);
+    assert_true(max_diff(T, Tt, mv, nm) < 0.6);
+    assert_near(pi.rotation_deg, 30.0, 1.0);
+    assert_true(pi.chamfer < 1.2);   /* point to point between ~1.7 mm spaced subsets */
+    /* a similarity cannot take per-axis sizes: clearly worse */
+    pp.model = GMMREG_PLACE_SIMILARITY;
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_false(pi.affine);
+    assert_true(max_diff(T, Tt, mv, nm) > 1.5);
+    pp.model = GMMREG_PLACE_SCALED;
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_true(max_diff(T, Tt, mv, nm) < 1.0);
+    free(mv); free(fx0); free(fx);
+}
+
+/* Starts beyond max_rotation_deg are not tried; the identity always is; same input, same bytes. */
+static void test_place_starts_and_determinism(void **state)
+{
+    size_t nm, nf, k;
+    gmmreg_real *mv = bean_points(2562, &nm), *fx0 = bean_points(4842, &nf), *fx, T1[16], T2[16];
+    double Tt[16], s[3] = {1, 1, 1}, t[3] = {0, 0, 0};
+    gmmreg_place_params pp;
+    gmmreg_place_info pi;
+    int i;
+    (void)state;
+    fx = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nf);
+    assert_non_null(fx);
+    make_affine(Tt, 10, s, t);
+    apply(fx, fx0, nf, Tt);
+    memset(&pp, 0, sizeof pp);
+    pp.max_rotation_deg = 180;
+    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(pi.n_starts, 5);           /* identity + 4 proper sign choices */
+    pp.max_rotation_deg = 45;
+    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_true(pi.n_starts >= 1 && pi.n_starts < 5);
+    assert_true(pi.start_deg[0] == 0);
+    for (i = 0; i < pi.n_starts; i++) assert_true(pi.start_deg[i] <= 45);
+    assert_int_equal(gmmreg_place(T2, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    for (k = 0; k < 16; k++) assert_true(T1[k] == T2[k]);
+    assert_true(max_diff(T1, Tt, mv, nm) < 0.6);
+    free(mv); free(fx0); free(fx);
+}
+
+static void test_place_bad_input(void **state)
+{
+    size_t nm, nf;
+    gmmreg_real *mv = bean_points(642, &nm), *fx = bean_points(642, &nf), T[16], keep;
+    gmmreg_place_params pp;
+    (void)state;
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(gmmreg_place(NULL, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, NULL, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, NULL), GMMREG_ERR_TOO_FEW);
+    keep = mv[7]; mv[7] = (gmmreg_real)NAN;
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_NONFINITE);
+    mv[7] = keep;
+    pp.model = (gmmreg_place_model)7;
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    pp.model = GMMREG_PLACE_AFFINE; pp.max_rotation_deg = -1;
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    pp.max_rotation_deg = 0;
+    {   /* all points coincident: no pose */
+        size_t i;
+        gmmreg_real *c = (gmmreg_real *)calloc(3 * nf, sizeof(gmmreg_real));
+        assert_non_null(c);
+        for (i = 0; i < nf; i++) c[3 * i] = 1;
+        assert_int_equal(gmmreg_place(T, mv, nm, c, nf, &pp, NULL), GMMREG_ERR_DEGENERATE);
+        free(c);
+    }
+    free(mv); free(fx);
+}
+
+/* Every allocation failing in turn returns GMMREG_ERR_NOMEM (and leaks nothing: cmocka checks). */
+static void test_place_alloc_failure(void **state)
+{
+    size_t nm, nf, k, count;
+    gmmreg_real *mv = bean_points(642, &nm), *fx = bean_points(642, &nf), T[16];
+    size_t *idx = (size_t *)malloc(sizeof(size_t) * nf);
+    gmmreg_place_params pp;
+    gmmreg_result r;
+    (void)state;
+    memset(&pp, 0, sizeof pp);
+    pp.points = 300; pp.screen_points = 200;
+    for (k = 0; k < 400; k++) {
+        tu_fail_after((long)k);
+        r = gmmreg_place(T, mv, nm, fx, nf, &pp, NULL);
+        tu_fail_off();
+        if (r == GMMREG_OK) break;
+        assert_int_equal(r, GMMREG_ERR_NOMEM);
+    }
+    assert_int_equal(r, GMMREG_OK);
+    tu_fail_after(0);
+    assert_int_equal(gmmreg_grid_subsample(idx, &count, fx, nf, 100, NULL), GMMREG_ERR_NOMEM);
+    tu_fail_off();
+    free(idx); free(mv); free(fx);
+}
+
+/* Grid subsample: count within 10% of the target, increasing distinct indices, all indices when
+   n <= target, deterministic. */
+static void test_grid_subsample(void **state)
+{
+    size_t n, cnt, cnt2, i, targets[3] = {200, 500, 1500}, t;
+    gmmreg_real *p = bean_points(10242, &n);
+    size_t *idx = (size_t *)malloc(sizeof(size_t) * n), *idx2 = (size_t *)malloc(sizeof(size_t) * n);
+    (void)state;
+    assert_non_null(idx); assert_non_null(idx2);
+    for (t = 0; t < 3; t++) {
+        assert_int_equal(gmmreg_grid_subsample(idx, &cnt, p, n, targets[t], NULL), GMMREG_OK);
+        assert_true((double)cnt >= 0.9 * (double)targets[t] && (double)cnt <= 1.1 * (double)targets[t]);
+        for (i = 1; i < cnt; i++) assert_true(idx[i] > idx[i - 1]);
+        assert_true(idx[cnt - 1] < n);
+        assert_int_equal(gmmreg_grid_subsample(idx2, &cnt2, p, n, targets[t], NULL), GMMREG_OK);
+        assert_int_equal(cnt, cnt2);
+        assert_memory_equal(idx, idx2, cnt * sizeof(size_t));
+    }
+    assert_int_equal(gmmreg_grid_subsample(idx, &cnt, p, 100, 500, NULL), GMMREG_OK);
+    assert_int_equal(cnt, 100);
+    for (i = 0; i < 100; i++) assert_int_equal(idx[i], i);
+    p[5] = (gmmreg_real)INFINITY;
+    assert_int_equal(gmmreg_grid_subsample(idx, &cnt, p, n, 500, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_grid_subsample(NULL, &cnt, p, n, 500, NULL), GMMREG_ERR_ARG);
+    free(idx); free(idx2); free(p);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_place_recovers_affine),
+        cmocka_unit_test(test_place_starts_and_determinism),
+        cmocka_unit_test(test_place_bad_input),
+        cmocka_unit_test(test_place_alloc_failure),
+        cmocka_unit_test(test_grid_subsample),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
