@@ -100,6 +100,7 @@
      (LENGTH WIDTH BEND_A BEND_B TAPER BUMP):
        bone 5.0 0.85 2.27 2.27 0.63 0.84     bean  1.5 0.75 0.68 0.68 0.43 0.74
        ellipsoid 1.5 0.75 0.68 0.68 0.48 0.74     torus 2.0 0.50 0.91 0.91 0.42 0.50
+       lobed 2.25 1.25 1.02 1.02 0.78 1.24
      (synth_subject_mesh reports the exact values used in synth_truth.mode_sd.)
      The local modes share that budget (Lip = exp(-1/2) / w_l): the suite gives each 0.14,
      i.e. sd = 0.14 w_l / exp(-1/2): 2.74 mm (bone), 2.42 (bean, ellipsoid), 4.03 (lobed),
