@@ -1,79 +1,116 @@
-/* shape_io.h - v0.1.0 - mesh and volume file formats for shapekit - MIT licence, see end
+/* shape_io.h - v0.2.0 - mesh and volume file formats for shapekit - MIT licence, see end
 
    Do this in ONE .c file:    #define SHAPE_IO_IMPLEMENTATION
                               #include "shape_io.h"
-   Other files just #include "shape_io.h".
+   Other files just #include "shape_io.h".  Measured speeds and how to rerun them: docs/shape_io.md.
+
+   CONTENTS  usage, what it does, world convention, options, memory, limits, errors, threading,
+             cost, changes
+
+   USAGE
+     sio_mesh m; sio_volume v; sio_error err;
+     if (sio_read_mesh_file(&m, "femur.stl", &err) != SIO_OK) { puts(err.msg); return 1; }
+     // m.nv points in m.v (xyz interleaved), m.nt counter-clockwise triangles in m.t
+     if (sio_write_mesh_file("femur.vtk", &m, SIO_AUTO, &err) != SIO_OK) puts(err.msg);
+     sio_mesh_free(&m);
+     if (sio_read_volume_file(&v, "labels.nii.gz", &err) != SIO_OK) { puts(err.msg); return 1; }
+     // v.data: v.nx * v.ny * v.nz floats, x fastest; world = origin + direction (spacing .* i)
+     sio_write_nifti_file("copy.nii.gz", &v, 2, 1, &err);   // uint8, gzip
+     sio_volume_free(&v);
+     // from memory: sio_read_mesh_mem / sio_read_volume_mem; own allocator: the _ex forms
 
    WHAT IT DOES
      Meshes (triangles, CCW, uint32 indices, points xyz interleaved):
-       VTK legacy POLYDATA   read: ASCII and BINARY (big-endian), POINTS of any numeric type,
-                             POLYGONS / TRIANGLE_STRIPS (legacy and VTK 5.1 OFFSETS/CONNECTIVITY),
-                             LINES / VERTICES accepted (points kept, no triangles), the first
-                             1-component POINT_DATA SCALARS kept, other attributes skipped;
-                             write: ASCII or BINARY, double points, optional POINT_DATA SCALARS.
-       PLY                   ASCII, binary little and big endian; any property order and types;
-                             extra properties and elements ignored; write binary LE or ASCII
-                             (float x y z, list uchar int vertex_indices).
+       VTK legacy POLYDATA   read ASCII and BINARY, POINTS of any type, POLYGONS / TRIANGLE_STRIPS
+                             (legacy and VTK 5.1 OFFSETS/CONNECTIVITY), LINES / VERTICES (points
+                             kept), the first 1-component POINT_DATA SCALARS; other attributes
+                             skipped. Write ASCII or BINARY, double points, optional SCALARS.
+       PLY                   ASCII, binary LE and BE, any property order and type, extra ones
+                             ignored; write binary LE or ASCII (float x y z, list uchar int).
        STL                   ASCII and binary; corners welded exactly by position (hash).
        OBJ                   v / f (v, v/vt, v//vn, v/vt/vn, negative indices); rest ignored.
-       OFF                   OFF / COFF / NOFF headers, extra per-vertex or per-face values ignored.
-       Polygons with more than 3 corners are fan-triangulated; polygons with fewer are dropped.
-     Volumes (float voxels, x fastest):
-       NIfTI-1 .nii / .nii.gz (own inflate, no zlib), MetaImage .mha / .mhd+.raw/.zraw, NRRD
-       (raw, gzip, ascii; attached or detached data); NIfTI-1 writer (uint8, int16, float32,
-       optional gzip with an own fixed-Huffman deflate).
+       OFF                   OFF / COFF / NOFF, extra per-vertex or per-face values ignored.
+       Polygons with more than 3 corners are fan-triangulated; fewer are dropped.
+     Volumes (float voxels, x fastest): NIfTI-1 .nii / .nii.gz (own inflate, no zlib),
+       MetaImage .mha / .mhd + .raw / .zraw, NRRD (raw, gzip, ascii; attached or detached);
+       NIfTI-1 writer (uint8, int16, float32, optional gzip by an own fixed-Huffman deflate).
+     sio_inflate / sio_crc32 / sio_gzip_mem are usable alone.
 
    WORLD CONVENTION (volumes)
-     world = origin + direction * (spacing .* index), direction columns are the axis unit vectors.
-     Output is RAS+ (NIfTI's world: +x towards the patient's right, +y anterior, +z superior):
-     NIfTI sform/qform coordinates are returned exactly as stored, and MetaImage / NRRD files,
-     which ITK writes in LPS, have x and y negated (LPS -> RAS). NRRD with an explicit RAS space
-     is kept as is. This makes the statismo femur volumes land on the femur meshes (tested).
-     Define SIO_WORLD_LPS to get LPS instead everywhere (NIfTI x, y negated, MetaImage kept).
+     world = origin + direction * (spacing .* index), direction columns the axis unit vectors.
+     Output is RAS+ (NIfTI's world): NIfTI sform/qform as stored; MetaImage / NRRD, which ITK
+     writes in LPS, get x and y negated; NRRD with an explicit RAS space is kept. So the statismo
+     femur volumes land on the femur meshes (tested). SIO_WORLD_LPS gives LPS everywhere.
 
    OPTIONS (define before including the implementation)
-     SHAPE_IO_STATIC          all functions static
+     SHAPE_IO_STATIC          all functions static, private to the file (implies
+                              SHAPE_IO_IMPLEMENTATION)
      SHAPE_IO_USE_FLOAT       (or SHAPEKIT_USE_FLOAT) sio_real is float instead of double
      SHAPE_IO_NO_MALLOC       removes every allocating function: what remains is sio_inflate,
                               sio_crc32, sio_format_from_path, sio_result_string
-     SHAPE_IO_MALLOC(n,u) + SHAPE_IO_FREE(p,u)   allocator (both or neither; u is always NULL)
+     SHAPE_IO_MALLOC(n,u) + SHAPE_IO_FREE(p,u)   default allocator (both or neither); u is the
+                              sio_allocator's user pointer, NULL with none
      SHAPE_IO_ASSERT(x)       programmer-error checks (default assert)
      SIO_NO_STDIO             removes the file functions (snprintf is still used for text)
      SIO_MAX_ELEMENTS         largest vertex / triangle / voxel count accepted (default 2^28)
 
    MEMORY (peak, besides the result)
+     Every allocating call has an _ex form with a const sio_allocator * last (NULL = default);
+     a sio_mesh / sio_volume keeps a copy of the allocator it was read with, so sio_mesh_free /
+     sio_volume_free need nothing else. Buffers handed back (void **out) go to sio_free, or to
+     sio_free_ex with the same allocator.
      readers: the file bytes (file wrappers) + growable arrays up to 2x the result + for cells
-       a temporary array of 8 bytes per connectivity entry; STL: 24 bytes per corner + a hash of
-       8 bytes per corner; volumes: the decompressed file + the float voxels.
-     writers: the output bytes (grown by doubling); sio_gzip_mem: 256 KiB of match tables.
+       8 bytes per connectivity entry; STL 24 bytes per corner + an 8-byte hash per corner;
+       volumes the decompressed file + the float voxels.
+     writers: the output bytes (grown by doubling); sio_gzip_mem 256 KiB of match tables.
      stack: sio_inflate ~6 KiB of Huffman tables, sio_crc32 4 KiB; no recursion beyond one
        level (gzip around a volume).
 
    LIMITS AND CHOICES
      OBJ faces may only use vertices defined above them. NIfTI files with 4 or more dimensions
-     give their first 3-D volume. Volume voxels that are NaN or infinite are refused, as are
-     coordinates beyond float range on PLY / binary STL write. The NIfTI writer needs an
-     orthonormal direction matrix (det -1 is stored with qfac = -1).
+     give their first 3-D volume. Non-finite voxels are refused, as are coordinates beyond float
+     range on PLY / binary STL write. The NIfTI writer needs an orthonormal direction matrix
+     (det -1 is stored with qfac = -1). Counts in headers are checked against the bytes left
+     before anything is allocated.
 
-   ERRORS
-     Every fallible call returns sio_result (0 OK, negative error) and, when err != NULL, fills
-     err->msg with a sentence naming the line (text) or byte offset (binary) of the problem and
-     sets err->line / err->offset (0 when not applicable). Counts in headers are checked against
-     the remaining bytes before anything is allocated. Non-finite coordinates, out-of-range
-     indices and truncated files are errors. Nothing here asserts on bad data.
+   ERRORS (numbers from the project's one table, docs/conventions.md)
+     Every fallible call returns sio_result: OK 0, ARG -1, NOMEM -2, NONFINITE -3, CAPACITY -10
+     (sio_inflate's cap), RANGE -13, LIMIT -14, MALFORMED -16, TRUNCATED -17, CHECKSUM -18,
+     UNSUPPORTED -20, FORMAT -21, IO -22; with err != NULL, err->msg names the line (text) or
+     byte offset (binary) of the problem, also in err->line / err->offset (0 when not
+     applicable). Nothing here asserts on bad data.
 
    THREADING   no globals; every function is reentrant.
 
-   COST        linear in the file size. One AMD EPYC core, gcc -O2: inflate 100-400 MB/s of output,
-               sio_gzip_mem 45-70 MB/s; label volumes shrink 45-75x, random bytes grow ~5%.
+   COST        linear in the file size. One core, gcc 12 -O2: inflate 230-1270 MB/s of output,
+               sio_gzip_mem 29-310 MB/s (random bytes to a 256^3 label volume, docs/shape_io.md).
+
+   CHANGES
+     0.2.0  (2026-12-17) Result codes to the project table: MALFORMED -4 -> -16, TRUNCATED
+            -5 -> -17, RANGE -6 -> -13, LIMIT -7 -> -14, UNSUPPORTED -8 -> -20, IO -9 -> -22,
+            CHECKSUM -10 -> -18, FORMAT -11 -> -21; sio_inflate's "output exceeds cap" is
+            SIO_ERR_CAPACITY (-10), no longer LIMIT. Allocator: sio_allocator and an _ex form of
+            every allocating call; sio_mesh and sio_volume gain an alloc field (zeroed = default,
+            so memset-initialised structs work as before). SHAPE_IO_STATIC implies the
+            implementation (prototypes no longer hidden). Version macros _MAJOR/_MINOR/_PATCH
+            (SHAPE_IO_VERSION keeps its form: 200). Same files read and written bit for bit.
+     0.1.0  first version: VTK, PLY, STL, OBJ, OFF meshes; NIfTI-1, MetaImage, NRRD volumes;
+            inflate / fixed-Huffman deflate.
 */
 #ifndef SHAPE_IO_H
 #define SHAPE_IO_H
 #include <stddef.h>
 #include <stdint.h>
 
-#define SHAPE_IO_VERSION 100
+#define SHAPE_IO_VERSION_MAJOR 0
+#define SHAPE_IO_VERSION_MINOR 2
+#define SHAPE_IO_VERSION_PATCH 0
+#define SHAPE_IO_VERSION (SHAPE_IO_VERSION_MAJOR * 10000 + SHAPE_IO_VERSION_MINOR * 100 + SHAPE_IO_VERSION_PATCH)
 
+/* a static copy has nothing to link against: SHAPE_IO_STATIC brings the implementation along */
+#if defined(SHAPE_IO_STATIC) && !defined(SHAPE_IO_IMPLEMENTATION)
+#  define SHAPE_IO_IMPLEMENTATION
+#endif
 #ifndef SHAPE_IO_DEF
 #  ifdef SHAPE_IO_STATIC
 #    if defined(__GNUC__) || defined(__clang__)
@@ -100,20 +137,29 @@ typedef double sio_real;
 extern "C" {
 #endif
 
+/* The numbers are the project's one table (docs/conventions.md): the same under every prefix. */
 typedef enum sio_result {
     SIO_OK = 0,
     SIO_ERR_ARG = -1,          /* bad argument (NULL, unknown format, bad datatype) */
     SIO_ERR_NOMEM = -2,        /* allocation failed */
     SIO_ERR_NONFINITE = -3,    /* NaN or infinite coordinate / voxel */
-    SIO_ERR_MALFORMED = -4,    /* syntax error, bad token, inconsistent header */
-    SIO_ERR_TRUNCATED = -5,    /* data ends before the header says it should */
-    SIO_ERR_RANGE = -6,        /* index out of range, value not representable */
-    SIO_ERR_LIMIT = -7,        /* count above SIO_MAX_ELEMENTS or size overflow */
-    SIO_ERR_UNSUPPORTED = -8,  /* valid file using a feature not implemented here */
-    SIO_ERR_IO = -9,           /* open, read, write or rename failed */
-    SIO_ERR_CHECKSUM = -10,    /* CRC32 / Adler-32 / ISIZE mismatch */
-    SIO_ERR_FORMAT = -11       /* format not recognised */
+    SIO_ERR_CAPACITY = -10,    /* sio_inflate: the output does not fit in cap */
+    SIO_ERR_RANGE = -13,       /* index out of range, value not representable */
+    SIO_ERR_LIMIT = -14,       /* count above SIO_MAX_ELEMENTS (or a file above 4 GiB) */
+    SIO_ERR_MALFORMED = -16,   /* syntax error, bad token, inconsistent header */
+    SIO_ERR_TRUNCATED = -17,   /* data ends before the header says it should */
+    SIO_ERR_CHECKSUM = -18,    /* CRC32 / Adler-32 / ISIZE mismatch */
+    SIO_ERR_UNSUPPORTED = -20, /* valid file using a feature not implemented here */
+    SIO_ERR_FORMAT = -21,      /* format not recognised */
+    SIO_ERR_IO = -22           /* open, read, write or rename failed */
 } sio_result;
+
+/* Optional allocator of the _ex calls; NULL (or alloc == NULL) uses SHAPE_IO_MALLOC/FREE. */
+typedef struct sio_allocator {
+    void *(*alloc)(size_t bytes, void *user);
+    void (*free)(void *ptr, void *user);
+    void *user;
+} sio_allocator;
 
 typedef struct sio_error { char msg[256]; size_t line; size_t offset; } sio_error;
 
@@ -122,12 +168,16 @@ typedef enum sio_format {
     SIO_OBJ, SIO_OFF
 } sio_format; /* for writing, SIO_VTK = binary, SIO_PLY = binary little-endian, SIO_STL = binary */
 
+/* Readers fill a whole sio_mesh / sio_volume, alloc included (a copy of the allocator it was
+   read with, so sio_mesh_free / sio_volume_free need nothing else). Writers read the arrays
+   only: zero the struct (alloc zeroed = the default allocator) and set the fields. */
 typedef struct sio_mesh {
     size_t nv, nt;
     sio_real *v;           /* 3*nv */
     uint32_t *t;           /* 3*nt */
     sio_real *scalars;     /* nv or NULL */
     char scalars_name[64];
+    sio_allocator alloc;   /* what v, t, scalars came from (readers set it) */
 } sio_mesh;
 
 typedef struct sio_volume {
@@ -135,43 +185,60 @@ typedef struct sio_volume {
     float *data;           /* nx*ny*nz, x fastest, scaled values (scl_slope/inter applied) */
     double spacing[3], origin[3];
     double direction[9];   /* row-major 3x3; column j = unit vector of axis j (RAS, see top) */
+    sio_allocator alloc;   /* what data came from (readers set it) */
 } sio_volume;
 
 enum { SIO_INFLATE_AUTO = 0, SIO_INFLATE_RAW = 1, SIO_INFLATE_ZLIB = 2, SIO_INFLATE_GZIP = 3 };
 
-/* With SHAPE_IO_STATIC the functions exist only where the implementation is compiled. */
-#if !defined(SHAPE_IO_STATIC) || defined(SHAPE_IO_IMPLEMENTATION)
-
 /* Decode a deflate stream (raw, zlib or gzip; AUTO sniffs the wrapper) into out[0..cap).
-   *out_size = bytes produced; *in_used (may be NULL) = bytes consumed. Produces SIO_ERR_LIMIT if
+   *out_size = bytes produced; *in_used (may be NULL) = bytes consumed. SIO_ERR_CAPACITY if
    the output would exceed cap. Checks gzip CRC32 + ISIZE and zlib Adler-32. No allocation. */
 SHAPE_IO_DEF sio_result sio_inflate(void *out, size_t cap, size_t *out_size, const void *in,
                                     size_t in_size, int wrapper, size_t *in_used, sio_error *err);
 SHAPE_IO_DEF uint32_t sio_crc32(uint32_t crc, const void *data, size_t n); /* start with crc = 0 */
 SHAPE_IO_DEF sio_format sio_format_from_path(const char *path);  /* by extension, SIO_AUTO if unknown */
-SHAPE_IO_DEF const char *sio_result_string(sio_result r);
+SHAPE_IO_DEF const char *sio_result_string(sio_result r);   /* never NULL */
 
 #ifndef SHAPE_IO_NO_MALLOC
+/* Every allocating call has an _ex form taking an optional allocator last (NULL = default); the
+   plain name is the NULL form. A buffer handed back (void **out) is freed with sio_free, or
+   with sio_free_ex and the same allocator. */
 /* Meshes. fmt = SIO_AUTO sniffs the content; *_ASCII and the binary names read both flavours. */
 SHAPE_IO_DEF sio_result sio_read_mesh_mem(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err);
+SHAPE_IO_DEF sio_result sio_read_mesh_mem_ex(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err,
+                                             const sio_allocator *a);
 SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err);
+SHAPE_IO_DEF sio_result sio_write_mesh_mem_ex(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err,
+                                              const sio_allocator *a);
 SHAPE_IO_DEF void sio_mesh_free(sio_mesh *m);
 SHAPE_IO_DEF void sio_free(void *p);
+SHAPE_IO_DEF void sio_free_ex(void *p, const sio_allocator *a);
 /* Volumes: NIfTI-1 (.nii, gzip'ed or not), MetaImage with LOCAL data, NRRD with attached data. */
 SHAPE_IO_DEF sio_result sio_read_volume_mem(sio_volume *v, const void *data, size_t size, sio_error *err);
+SHAPE_IO_DEF sio_result sio_read_volume_mem_ex(sio_volume *v, const void *data, size_t size, sio_error *err,
+                                               const sio_allocator *a);
 /* datatype_code 2 = uint8, 4 = int16, 16 = float32; integer types need integral in-range values. */
 SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const sio_volume *v, int datatype_code, int gzip, sio_error *err);
+SHAPE_IO_DEF sio_result sio_write_nifti_mem_ex(void **out, size_t *out_size, const sio_volume *v, int datatype_code, int gzip,
+                                               sio_error *err, const sio_allocator *a);
 SHAPE_IO_DEF void sio_volume_free(sio_volume *v);
 /* gzip (deflate with fixed Huffman codes and greedy LZ77) of data; free with sio_free. */
 SHAPE_IO_DEF sio_result sio_gzip_mem(void **out, size_t *out_size, const void *data, size_t size, sio_error *err);
+SHAPE_IO_DEF sio_result sio_gzip_mem_ex(void **out, size_t *out_size, const void *data, size_t size, sio_error *err,
+                                        const sio_allocator *a);
 #ifndef SIO_NO_STDIO
 SHAPE_IO_DEF sio_result sio_read_mesh_file(sio_mesh *m, const char *path, sio_error *err); /* format from content, then extension */
 SHAPE_IO_DEF sio_result sio_write_mesh_file(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err); /* atomic; SIO_AUTO: from extension */
 SHAPE_IO_DEF sio_result sio_read_volume_file(sio_volume *v, const char *path, sio_error *err); /* also .mhd + data file, detached .nhdr */
 SHAPE_IO_DEF sio_result sio_write_nifti_file(const char *path, const sio_volume *v, int datatype_code, int gzip, sio_error *err); /* atomic */
+SHAPE_IO_DEF sio_result sio_read_mesh_file_ex(sio_mesh *m, const char *path, sio_error *err, const sio_allocator *a);
+SHAPE_IO_DEF sio_result sio_write_mesh_file_ex(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err,
+                                               const sio_allocator *a);
+SHAPE_IO_DEF sio_result sio_read_volume_file_ex(sio_volume *v, const char *path, sio_error *err, const sio_allocator *a);
+SHAPE_IO_DEF sio_result sio_write_nifti_file_ex(const char *path, const sio_volume *v, int datatype_code, int gzip,
+                                                sio_error *err, const sio_allocator *a);
 #endif
 #endif
-#endif /* !SHAPE_IO_STATIC || SHAPE_IO_IMPLEMENTATION */
 
 #ifdef __cplusplus
 }
@@ -211,19 +278,20 @@ SHAPE_IO_DEF const char *sio_result_string(sio_result r)
 {
     switch (r) {
     case SIO_OK: return "success";
-    case SIO_ERR_ARG: return "bad argument";
+    case SIO_ERR_ARG: return "invalid argument";
     case SIO_ERR_NOMEM: return "out of memory";
-    case SIO_ERR_NONFINITE: return "non-finite (NaN or infinite) value";
-    case SIO_ERR_MALFORMED: return "malformed file";
-    case SIO_ERR_TRUNCATED: return "file is truncated";
-    case SIO_ERR_RANGE: return "index or value out of range";
-    case SIO_ERR_LIMIT: return "size exceeds the configured limit or overflows";
-    case SIO_ERR_UNSUPPORTED: return "file uses an unsupported feature";
-    case SIO_ERR_IO: return "input/output error";
+    case SIO_ERR_NONFINITE: return "input contains NaN or infinity";
+    case SIO_ERR_CAPACITY: return "output buffer too small";
+    case SIO_ERR_RANGE: return "value out of range: an index or a value the format cannot hold";
+    case SIO_ERR_LIMIT: return "count above the configured limit (SIO_MAX_ELEMENTS)";
+    case SIO_ERR_MALFORMED: return "malformed data";
+    case SIO_ERR_TRUNCATED: return "truncated data: the file ends before its header says";
     case SIO_ERR_CHECKSUM: return "checksum mismatch";
-    case SIO_ERR_FORMAT: return "unrecognised file format";
+    case SIO_ERR_UNSUPPORTED: return "unsupported feature of a valid file";
+    case SIO_ERR_FORMAT: return "unrecognised format";
+    case SIO_ERR_IO: return "input/output error";
     }
-    return "unknown error";
+    return "unknown sio_result";
 }
 
 /* Fill err: "line N: ..." for text positions, "byte N: ..." for binary ones. */
@@ -391,7 +459,7 @@ static sio_result sio__inflate_raw(sio__inflate_state *st, unsigned char *out, s
             if ((len ^ 0xFFFF) != nlen) return sio__fail(err, SIO_ERR_MALFORMED, 0, base + at + 1, "stored block length check failed");
             b->pos += 4;
             if (b->n - b->pos < len) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + b->n, "stored block truncated");
-            if (cap - o < len) return sio__fail(err, SIO_ERR_LIMIT, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
+            if (cap - o < len) return sio__fail(err, SIO_ERR_CAPACITY, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
             memcpy(out + o, b->in + b->pos, len);
             o += len; b->pos += len;
         } else if (type == 1 || type == 2) {
@@ -437,7 +505,7 @@ static sio_result sio__inflate_raw(sio__inflate_state *st, unsigned char *out, s
                 if (sio__bits_over(b)) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + b->n, "deflate stream truncated");
                 if (s < 0) return sio__fail(err, SIO_ERR_MALFORMED, 0, base + b->pos, "invalid literal/length code");
                 if (s < 256) {
-                    if (o >= cap) return sio__fail(err, SIO_ERR_LIMIT, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
+                    if (o >= cap) return sio__fail(err, SIO_ERR_CAPACITY, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
                     out[o++] = (unsigned char)s;
                 } else if (s == 256) {
                     break;
@@ -451,7 +519,7 @@ static sio_result sio__inflate_raw(sio__inflate_state *st, unsigned char *out, s
                     dist = sio__dist_base[ds] + sio__bits_get(b, sio__dist_extra[ds]);
                     if (sio__bits_over(b)) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + b->n, "deflate stream truncated");
                     if (dist > o) return sio__fail(err, SIO_ERR_MALFORMED, 0, base + b->pos, "distance %lu reaches before the start of the output", (unsigned long)dist);
-                    if (cap - o < len) return sio__fail(err, SIO_ERR_LIMIT, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
+                    if (cap - o < len) return sio__fail(err, SIO_ERR_CAPACITY, 0, base + b->pos, "inflated data exceeds %lu bytes", (unsigned long)cap);
                     {
                         unsigned char *d = out + o; const unsigned char *sp = d - dist; size_t k;
                         if (dist >= len) memcpy(d, sp, len);
@@ -543,10 +611,22 @@ SHAPE_IO_DEF sio_result sio_inflate(void *out, size_t cap, size_t *out_size, con
 
 #ifndef SHAPE_IO_NO_MALLOC
 /* ---------------------------------------------------------------- growable buffers */
-typedef struct sio__buf { unsigned char *p; size_t n, cap; } sio__buf;
+typedef struct sio__buf { unsigned char *p; size_t n, cap; const sio_allocator *al; } sio__buf;
+static void sio__buf_init(sio__buf *b, const sio_allocator *al) { memset(b, 0, sizeof *b); b->al = al; }
 
-static void *sio__alloc(size_t n) { return SHAPE_IO_MALLOC(n ? n : 1, NULL); }
-static void sio__dealloc(void *p) { if (p) SHAPE_IO_FREE(p, NULL); }
+/* a (may be NULL, or have alloc NULL) chooses between the user's functions and SHAPE_IO_MALLOC */
+static void *sio__alloc(const sio_allocator *a, size_t n)
+{
+    if (n == 0) n = 1;
+    if (a && a->alloc) return a->alloc(n, a->user);
+    return SHAPE_IO_MALLOC(n, a ? a->user : NULL);
+}
+static void sio__dealloc(const sio_allocator *a, void *p)
+{
+    if (!p) return;
+    if (a && a->alloc) { if (a->free) a->free(p, a->user); }
+    else SHAPE_IO_FREE(p, a ? a->user : NULL);
+}
 
 static int sio__reserve(sio__buf *b, size_t extra)
 {
@@ -556,10 +636,10 @@ static int sio__reserve(sio__buf *b, size_t extra)
     want = b->n + extra;
     nc = b->cap ? b->cap : 256;
     while (nc < want) nc *= 2;
-    q = (unsigned char *)sio__alloc(nc);
+    q = (unsigned char *)sio__alloc(b->al, nc);
     if (!q) return 0;
     if (b->n) memcpy(q, b->p, b->n);
-    sio__dealloc(b->p);
+    sio__dealloc(b->al, b->p);
     b->p = q; b->cap = nc;
     return 1;
 }
@@ -579,11 +659,14 @@ SIO__PRIV SIO__FMT(2, 3) int sio__printf(sio__buf *b, const char *fmt, ...)
     return sio__put(b, tmp, (size_t)k);
 }
 
-SHAPE_IO_DEF void sio_free(void *p) { sio__dealloc(p); }
+SHAPE_IO_DEF void sio_free(void *p) { sio__dealloc(NULL, p); }
+SHAPE_IO_DEF void sio_free_ex(void *p, const sio_allocator *a) { sio__dealloc(a, p); }
 SHAPE_IO_DEF void sio_mesh_free(sio_mesh *m)
 {
+    sio_allocator al;
     if (!m) return;
-    sio__dealloc(m->v); sio__dealloc(m->t); sio__dealloc(m->scalars);
+    al = m->alloc;
+    sio__dealloc(&al, m->v); sio__dealloc(&al, m->t); sio__dealloc(&al, m->scalars);
     memset(m, 0, sizeof *m);
 }
 
@@ -593,9 +676,10 @@ typedef struct sio__mb {
     size_t nv, nt;
     sio_real *scalars; char sname[64];
     sio_error *err;
+    const sio_allocator *al;
 } sio__mb;
 
-static void sio__mb_free(sio__mb *b) { sio__dealloc(b->v.p); sio__dealloc(b->t.p); sio__dealloc(b->scalars); memset(b, 0, sizeof *b); }
+static void sio__mb_free(sio__mb *b) { sio__dealloc(b->al, b->v.p); sio__dealloc(b->al, b->t.p); sio__dealloc(b->al, b->scalars); memset(b, 0, sizeof *b); }
 
 static sio_result sio__mb_vertex(sio__mb *b, double x, double y, double z, size_t line, size_t off)
 {
@@ -637,9 +721,10 @@ static sio_result sio__mb_finish(sio__mb *b, sio_mesh *m)
         if (k >= b->nv) { sio_result r = sio__fail(b->err, SIO_ERR_RANGE, 0, 0, "triangle %lu uses vertex %lu but there are %lu vertices", (unsigned long)(i / 3), (unsigned long)k, (unsigned long)b->nv); sio__mb_free(b); return r; }
     }
     memset(m, 0, sizeof *m);
+    if (b->al) m->alloc = *b->al;
     m->nv = b->nv; m->nt = b->nt;
-    if (b->nv) m->v = (sio_real *)(void *)b->v.p; else sio__dealloc(b->v.p);
-    if (b->nt) m->t = (uint32_t *)(void *)b->t.p; else sio__dealloc(b->t.p);
+    if (b->nv) m->v = (sio_real *)(void *)b->v.p; else sio__dealloc(b->al, b->v.p);
+    if (b->nt) m->t = (uint32_t *)(void *)b->t.p; else sio__dealloc(b->al, b->t.p);
     m->scalars = b->scalars;
     memcpy(m->scalars_name, b->sname, sizeof m->scalars_name);
     memset(b, 0, sizeof *b);
@@ -647,7 +732,7 @@ static sio_result sio__mb_finish(sio__mb *b, sio_mesh *m)
 }
 
 /* ---------------------------------------------------------------- text scanning */
-typedef struct sio__rd { const unsigned char *s; size_t n, pos, line; sio_error *err; int bin; } sio__rd;
+typedef struct sio__rd { const unsigned char *s; size_t n, pos, line; sio_error *err; int bin; const sio_allocator *al; } sio__rd;
 #define SIO__LN(r) ((r)->bin ? (size_t)0 : (r)->line)
 
 static int sio__isspace(int c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
@@ -661,26 +746,18 @@ static void sio__skip_blank(sio__rd *r)
 {
     while (r->pos < r->n && (r->s[r->pos] == ' ' || r->s[r->pos] == '\t' || r->s[r->pos] == '\r' || r->s[r->pos] == '\f' || r->s[r->pos] == '\v')) r->pos++;
 }
+/* the token starting at r->pos (after the caller skipped what it skips); returns its length */
+static size_t sio__tok_here(sio__rd *r, const char **t)
+{
+    size_t st = r->pos;
+    while (r->pos < r->n && !sio__isspace(r->s[r->pos])) r->pos++;
+    *t = (const char *)r->s + st;
+    return r->pos - st;
+}
 /* next whitespace-delimited token; returns its length (0 at end) */
-static size_t sio__tok(sio__rd *r, const char **t)
-{
-    size_t st;
-    sio__skip_ws(r);
-    st = r->pos;
-    while (r->pos < r->n && !sio__isspace(r->s[r->pos])) r->pos++;
-    *t = (const char *)r->s + st;
-    return r->pos - st;
-}
+static size_t sio__tok(sio__rd *r, const char **t) { sio__skip_ws(r); return sio__tok_here(r, t); }
 /* token within the current line only */
-static size_t sio__tok_line(sio__rd *r, const char **t)
-{
-    size_t st;
-    sio__skip_blank(r);
-    st = r->pos;
-    while (r->pos < r->n && !sio__isspace(r->s[r->pos])) r->pos++;
-    *t = (const char *)r->s + st;
-    return r->pos - st;
-}
+static size_t sio__tok_line(sio__rd *r, const char **t) { sio__skip_blank(r); return sio__tok_here(r, t); }
 /* move past the end of the current line */
 static void sio__next_line(sio__rd *r)
 {
@@ -825,7 +902,7 @@ static sio_result sio__vtk_values(sio__rd *r, int ty, size_t count, double **out
         if (count > (r->n - r->pos) / sz)
             return sio__fail(r->err, SIO_ERR_TRUNCATED, 0, r->pos, "%s: %lu values of %lu bytes do not fit in the %lu bytes left", what, (unsigned long)count, (unsigned long)sz, (unsigned long)(r->n - r->pos));
         if (out) {
-            double *d = (double *)sio__alloc(count * sizeof(double));
+            double *d = (double *)sio__alloc(r->al, count * sizeof(double));
             if (!d) return sio__fail(r->err, SIO_ERR_NOMEM, 0, 0, "out of memory for %s", what);
             for (i = 0; i < count; i++) d[i] = sio__get(r->s + r->pos + i * sz, ty, 1);
             *out = d;
@@ -837,12 +914,12 @@ static sio_result sio__vtk_values(sio__rd *r, int ty, size_t count, double **out
         if (count > (r->n - r->pos) / 2 + 1)
             return sio__fail(r->err, SIO_ERR_TRUNCATED, r->line, 0, "%s: %lu values cannot fit in the %lu bytes left", what, (unsigned long)count, (unsigned long)(r->n - r->pos));
         if (out) {
-            d = (double *)sio__alloc(count * sizeof(double));
+            d = (double *)sio__alloc(r->al, count * sizeof(double));
             if (!d) return sio__fail(r->err, SIO_ERR_NOMEM, 0, 0, "out of memory for %s", what);
         }
         for (i = 0; i < count; i++) {
             double x;
-            if ((e = sio__rd_double(r, &x, what)) != SIO_OK) { sio__dealloc(d); return e; }
+            if ((e = sio__rd_double(r, &x, what)) != SIO_OK) { sio__dealloc(r->al, d); return e; }
             if (d) d[i] = x;
         }
         if (out) *out = d;
@@ -879,94 +956,221 @@ static sio_result sio__vtk_cell(sio__mb *b, sio__rd *r, int kind, const double *
     return SIO_OK;
 }
 
-static sio_result sio__read_vtk(sio__mb *b, const unsigned char *s, size_t n)
+/* sio__read_vtk in named steps: the header, then one step per section keyword. */
+typedef struct sio__vtk {
+    sio__mb *b; sio__rd *r; size_t n;
+    int have_points;
+    int attr_mode;           /* 0 none yet, 1 POINT_DATA, 2 CELL_DATA */
+    size_t attr_count;       /* tuples in the current attribute block */
+} sio__vtk;
+
+/* "# vtk DataFile Version", title, ASCII | BINARY, DATASET POLYDATA */
+static sio_result sio__vtk_header(sio__vtk *v)
 {
-    sio__rd rr, *r = &rr; const char *t; size_t k; sio_result e = SIO_OK;
-    int have_points = 0; size_t attr_count = 0; int attr_mode = 0; /* 1 point, 2 cell */
-    double *vals = NULL, *offs = NULL;
-    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0;
-    if (n < 5 || memcmp(s, "# vtk", 5) != 0) return sio__fail(b->err, SIO_ERR_MALFORMED, 1, 0, "missing '# vtk DataFile Version' header");
+    sio__mb *b = v->b; sio__rd *r = v->r; const char *t; size_t k;
+    if (v->n < 5 || memcmp(r->s, "# vtk", 5) != 0) return sio__fail(b->err, SIO_ERR_MALFORMED, 1, 0, "missing '# vtk DataFile Version' header");
     sio__next_line(r);                         /* version line */
-    if (r->pos >= n) return sio__fail(b->err, SIO_ERR_TRUNCATED, r->line, 0, "file ends before the title line");
+    if (r->pos >= v->n) return sio__fail(b->err, SIO_ERR_TRUNCATED, r->line, 0, "file ends before the title line");
     sio__next_line(r);                         /* title line */
     k = sio__tok(r, &t);
     if (k == 0) return sio__fail(b->err, SIO_ERR_TRUNCATED, r->line, 0, "file ends before ASCII/BINARY");
-    if (sio__ieq(t, k, "BINARY")) rr.bin = 1;
+    if (sio__ieq(t, k, "BINARY")) r->bin = 1;
     else if (!sio__ieq(t, k, "ASCII")) return sio__fail(b->err, SIO_ERR_MALFORMED, r->line, 0, "expected ASCII or BINARY, found '%.*s'", (int)(k > 40 ? 40 : k), t);
     k = sio__tok(r, &t);
     if (k == 0) return sio__fail(b->err, SIO_ERR_TRUNCATED, r->line, 0, "file ends before DATASET");
     if (!sio__ieq(t, k, "DATASET")) return sio__fail(b->err, SIO_ERR_MALFORMED, r->line, 0, "expected DATASET, found '%.*s'", (int)(k > 40 ? 40 : k), t);
     k = sio__tok(r, &t);
     if (!sio__ieq(t, k, "POLYDATA")) return sio__fail(b->err, k ? SIO_ERR_UNSUPPORTED : SIO_ERR_TRUNCATED, r->line, 0, "only DATASET POLYDATA is supported, found '%.*s'", (int)(k > 40 ? 40 : k), t);
+    return SIO_OK;
+}
+
+/* POINTS n type, then 3n values */
+static sio_result sio__vtk_points(sio__vtk *v, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; long long a; int ty; size_t i; sio_result e;
+    double *vals = NULL;
+    if (v->have_points) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "second POINTS section");
+    if ((e = sio__rd_int(r, &a, "the point count")) || (e = sio__vtk_rtype(r, &ty))) return e;
+    if ((e = sio__check_count(b->err, a, r->bin ? 3u * sio__tsize[ty] : 6u, v->n - r->pos + 1, kwline, kwpos, "point"))) return e;
+    if (!sio__reserve(&b->v, (size_t)a * 3 * sizeof(sio_real))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for points");
+    if ((e = sio__vtk_values(r, ty, (size_t)a * 3, &vals, "POINTS"))) return e;
+    for (i = 0; i < (size_t)a && !e; i++) e = sio__mb_vertex(b, vals[3 * i], vals[3 * i + 1], vals[3 * i + 2], kwline, kwpos);
+    sio__dealloc(b->al, vals);
+    if (!e) v->have_points = 1;
+    return e;
+}
+
+/* VTK >= 5.1 cells: OFFSETS type + a values, CONNECTIVITY type + c2 values */
+static sio_result sio__vtk_cells_offsets(sio__vtk *v, int kind, long long a, long long c2, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; const char *t; size_t k, i, nconn, o0 = 0; int ty; sio_result e;
+    double *vals = NULL, *offs = NULL;
+    if ((e = sio__vtk_rtype(r, &ty))) return e;
+    if ((e = sio__check_count(b->err, a, r->bin ? sio__tsize[ty] : 2u, v->n - r->pos + 1, kwline, kwpos, "offset"))) return e;
+    if ((e = sio__check_count(b->err, c2, r->bin ? sio__tsize[ty] : 2u, v->n - r->pos + 1, kwline, kwpos, "connectivity"))) return e;
+    if ((e = sio__vtk_values(r, ty, (size_t)a, &offs, "OFFSETS"))) return e;
+    k = sio__tok(r, &t);
+    if (!k || !sio__ieq(t, k, "CONNECTIVITY")) e = sio__fail(b->err, k ? SIO_ERR_MALFORMED : SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "expected CONNECTIVITY after OFFSETS");
+    if (!e) e = sio__vtk_rtype(r, &ty);
+    if (!e) e = sio__vtk_values(r, ty, (size_t)c2, &vals, "CONNECTIVITY");
+    nconn = (size_t)c2;
+    if (!e && a == 0 && nconn) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "connectivity without offsets");
+    if (!e && a > 0 && (offs[0] != 0 || offs[a - 1] != (double)nconn)) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "OFFSETS must start at 0 and end at the connectivity size");
+    for (i = 0; !e && i + 1 < (size_t)a; i++) {
+        double x0 = offs[i], x1 = offs[i + 1];
+        if (!(x1 >= x0) || x1 > (double)nconn || x1 != floor(x1)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "OFFSETS not increasing at cell %lu", (unsigned long)i); break; }
+        o0 = (size_t)x0;
+        e = sio__vtk_cell(b, r, kind, vals + o0, (size_t)x1 - o0, kwpos);
+    }
+    sio__dealloc(b->al, vals); sio__dealloc(b->al, offs);
+    return e;
+}
+
+/* legacy cells: c2 entries, each cell its size then its indices */
+static sio_result sio__vtk_cells_legacy(sio__vtk *v, int kind, long long a, long long c2, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; size_t i, k, ncell, nconn; sio_result e;
+    double *vals = NULL;
+    if ((e = sio__check_count(b->err, c2, r->bin ? 4u : 2u, v->n - r->pos + 1, kwline, kwpos, "cell entries"))) return e;
+    if ((e = sio__check_count(b->err, a, 0, 0, kwline, kwpos, "cell"))) return e;
+    ncell = (size_t)a; nconn = (size_t)c2;
+    if (ncell > nconn) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "%lu cells cannot fit in %lu entries", (unsigned long)ncell, (unsigned long)nconn);
+    if ((e = sio__vtk_values(r, SIO__I32, nconn, &vals, "cells"))) return e;
+    for (i = 0, k = 0; i < ncell && !e; i++) {
+        double cnt;
+        if (k >= nconn) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu starts past the %lu entries", (unsigned long)i, (unsigned long)nconn); break; }
+        cnt = vals[k];
+        if (!(cnt >= 0) || cnt != floor(cnt) || cnt > (double)(nconn - k - 1)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu: bad size %.17g", (unsigned long)i, cnt); break; }
+        e = sio__vtk_cell(b, r, kind, vals + k + 1, (size_t)cnt, kwpos);
+        k += (size_t)cnt + 1;
+    }
+    if (!e && k != nconn) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cells use %lu entries, header says %lu", (unsigned long)k, (unsigned long)nconn);
+    sio__dealloc(b->al, vals);
+    return e;
+}
+
+/* POLYGONS / TRIANGLE_STRIPS / LINES / VERTICES n size, in either layout */
+static sio_result sio__vtk_cells(sio__vtk *v, int kind, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; const char *t; size_t k, save_pos, save_line; long long a, c2; sio_result e;
+    if (!v->have_points) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cells before POINTS");
+    if ((e = sio__rd_int(r, &a, "the cell count")) || (e = sio__rd_int(r, &c2, "the cell size"))) return e;
+    save_pos = r->pos; save_line = r->line;
+    k = sio__tok(r, &t);
+    if (k && sio__ieq(t, k, "OFFSETS")) return sio__vtk_cells_offsets(v, kind, a, c2, kwline, kwpos);
+    r->pos = save_pos; r->line = save_line;
+    return sio__vtk_cells_legacy(v, kind, a, c2, kwline, kwpos);
+}
+
+/* FIELD name n, then n arrays "name components tuples type values" (all skipped) */
+static sio_result sio__vtk_field(sio__vtk *v, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; const char *nm; size_t nml; long long na, i2; int ty; sio_result e;
+    nml = sio__tok_line(r, &nm);
+    if ((e = sio__rd_int(r, &na, "the FIELD array count"))) return e;
+    if ((e = sio__check_count(b->err, na, 4u, v->n - r->pos + 1, kwline, kwpos, "FIELD array"))) return e;
+    for (i2 = 0; i2 < na && !e; i2++) {
+        long long nc, nt2;
+        nml = sio__tok(r, &nm);
+        if (!nml) return sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "file ends inside FIELD");
+        if (sio__ieq(nm, nml, "NULL_ARRAY")) continue;
+        if ((e = sio__rd_int(r, &nc, "the component count")) || (e = sio__rd_int(r, &nt2, "the tuple count")) || (e = sio__vtk_rtype(r, &ty))) return e;
+        if ((e = sio__check_count(b->err, nc, 0, 0, kwline, kwpos, "component")) || (e = sio__check_count(b->err, nt2, 0, 0, kwline, kwpos, "tuple"))) return e;
+        if (nc && (size_t)nt2 > SIO_MAX_ELEMENTS / (size_t)nc) return sio__fail(b->err, SIO_ERR_LIMIT, kwline, kwpos, "FIELD array too large");
+        e = sio__vtk_values(r, ty, (size_t)nc * (size_t)nt2, NULL, "FIELD array");
+        /* VTK 9 may follow an array with METADATA: handled by the main loop */
+    }
+    return e;
+}
+
+/* SCALARS, COLOR_SCALARS, VECTORS, NORMALS, TEXTURE_COORDINATES, TENSORS(6), LOOKUP_TABLE,
+   GLOBAL_IDS, PEDIGREE_IDS: the first 1-component POINT_DATA SCALARS is kept, the rest skipped */
+static sio_result sio__vtk_attribute(sio__vtk *v, const char *t, size_t k, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; long long a; int ty = SIO__F32; sio_result e;
+    size_t mult = 1, cnt; int want = 0; const char *nm = NULL; size_t nml = 0;
+    double *vals = NULL;
+    if (!v->attr_mode) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "attribute '%.*s' before POINT_DATA or CELL_DATA", (int)k, t);
+    if (sio__ieq(t, k, "LOOKUP_TABLE")) {
+        nml = sio__tok_line(r, &nm);
+        if ((e = sio__rd_int(r, &a, "the lookup table size"))) return e;
+        if ((e = sio__check_count(b->err, a, r->bin ? 4u : 8u, v->n - r->pos + 1, kwline, kwpos, "lookup table"))) return e;
+        return sio__vtk_values(r, r->bin ? SIO__U8 : SIO__F32, (size_t)a * 4, NULL, "LOOKUP_TABLE");
+    }
+    nml = sio__tok_line(r, &nm);
+    if (!nml) return sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "attribute without a name");
+    cnt = v->attr_count;
+    if (sio__ieq(t, k, "SCALARS")) {
+        const char *t2; size_t k2; long long nc = 1;
+        if ((e = sio__vtk_rtype(r, &ty))) return e;
+        k2 = sio__tok_line(r, &t2);
+        if (k2 && (!sio__parse_int(t2, k2, &nc) || nc < 1 || nc > 4)) return sio__fail(b->err, SIO_ERR_MALFORMED, SIO__LN(r), r->pos, "bad SCALARS component count");
+        mult = (size_t)nc;
+        { /* optional LOOKUP_TABLE line */
+            size_t sp = r->pos, sl = r->line;
+            k2 = sio__tok(r, &t2);
+            if (k2 && sio__ieq(t2, k2, "LOOKUP_TABLE")) { sio__tok_line(r, &t2); }
+            else { r->pos = sp; r->line = sl; }
+        }
+        want = v->attr_mode == 1 && mult == 1 && !b->scalars;
+    } else if (sio__ieq(t, k, "COLOR_SCALARS")) {
+        if ((e = sio__rd_int(r, &a, "the color component count"))) return e;
+        if (a < 1 || a > 4) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "bad COLOR_SCALARS component count");
+        mult = (size_t)a; ty = r->bin ? SIO__U8 : SIO__F32;
+    } else if (sio__ieq(t, k, "VECTORS") || sio__ieq(t, k, "NORMALS")) {
+        if ((e = sio__vtk_rtype(r, &ty))) return e;
+        mult = 3;
+    } else if (sio__ieq(t, k, "TEXTURE_COORDINATES")) {
+        if ((e = sio__rd_int(r, &a, "the texture dimension"))) return e;
+        if (a < 1 || a > 3) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "bad texture dimension");
+        if ((e = sio__vtk_rtype(r, &ty))) return e;
+        mult = (size_t)a;
+    } else if (sio__ieq(t, k, "TENSORS") || sio__ieq(t, k, "TENSORS6")) {
+        if ((e = sio__vtk_rtype(r, &ty))) return e;
+        mult = sio__ieq(t, k, "TENSORS") ? 9 : 6;
+    } else { /* GLOBAL_IDS, PEDIGREE_IDS */
+        if ((e = sio__vtk_rtype(r, &ty))) return e;
+    }
+    if ((e = sio__check_count(b->err, (long long)cnt, (r->bin ? sio__tsize[ty] : 2u) * mult, v->n - r->pos + 1, kwline, kwpos, "attribute value"))) return e;
+    if ((e = sio__vtk_values(r, ty, cnt * mult, want ? &vals : NULL, "attribute"))) return e;
+    if (want) {
+        size_t i;
+        b->scalars = (sio_real *)sio__alloc(b->al, cnt * sizeof(sio_real) + 1);
+        if (!b->scalars) { sio__dealloc(b->al, vals); return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for scalars"); }
+        for (i = 0; i < cnt; i++) b->scalars[i] = (sio_real)vals[i];
+        memset(b->sname, 0, sizeof b->sname);
+        memcpy(b->sname, nm, nml < sizeof b->sname - 1 ? nml : sizeof b->sname - 1);
+        sio__dealloc(b->al, vals);
+    }
+    return SIO_OK;
+}
+
+static sio_result sio__read_vtk(sio__mb *b, const unsigned char *s, size_t n)
+{
+    sio__rd rr, *r = &rr; const char *t; size_t k; sio_result e;
+    sio__vtk v;
+    int kind;
+    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0; rr.al = b->al;
+    memset(&v, 0, sizeof v);
+    v.b = b; v.r = r; v.n = n;
+    if ((e = sio__vtk_header(&v))) return e;
     for (;;) {
-        long long a, c2; int ty, kind;
         size_t kwline, kwpos;
         k = sio__tok(r, &t);
         if (k == 0) break;
         kwline = SIO__LN(r); kwpos = r->pos - k;
-        if (sio__ieq(t, k, "POINTS")) {
-            size_t i;
-            if (have_points) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "second POINTS section"); break; }
-            if ((e = sio__rd_int(r, &a, "the point count")) || (e = sio__vtk_rtype(r, &ty))) break;
-            if ((e = sio__check_count(b->err, a, r->bin ? 3u * sio__tsize[ty] : 6u, n - r->pos + 1, kwline, kwpos, "point"))) break;
-            if (!sio__reserve(&b->v, (size_t)a * 3 * sizeof(sio_real))) { e = sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for points"); break; }
-            if ((e = sio__vtk_values(r, ty, (size_t)a * 3, &vals, "POINTS"))) break;
-            for (i = 0; i < (size_t)a && !e; i++) e = sio__mb_vertex(b, vals[3 * i], vals[3 * i + 1], vals[3 * i + 2], kwline, kwpos);
-            sio__dealloc(vals); vals = NULL;
-            if (e) break;
-            have_points = 1;
-        } else if ((kind = sio__ieq(t, k, "POLYGONS") ? 1 : sio__ieq(t, k, "TRIANGLE_STRIPS") ? 2 :
-                           (sio__ieq(t, k, "LINES") || sio__ieq(t, k, "VERTICES")) ? 0 : -1) >= 0) {
-            size_t save_pos, save_line, i, ncell, nconn;
-            if (!have_points) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cells before POINTS"); break; }
-            if ((e = sio__rd_int(r, &a, "the cell count")) || (e = sio__rd_int(r, &c2, "the cell size"))) break;
-            save_pos = r->pos; save_line = r->line;
-            k = sio__tok(r, &t);
-            if (k && sio__ieq(t, k, "OFFSETS")) {          /* VTK >= 5.1 layout */
-                size_t o0 = 0;
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                if ((e = sio__check_count(b->err, a, r->bin ? sio__tsize[ty] : 2u, n - r->pos + 1, kwline, kwpos, "offset"))) break;
-                if ((e = sio__check_count(b->err, c2, r->bin ? sio__tsize[ty] : 2u, n - r->pos + 1, kwline, kwpos, "connectivity"))) break;
-                if ((e = sio__vtk_values(r, ty, (size_t)a, &offs, "OFFSETS"))) break;
-                k = sio__tok(r, &t);
-                if (!k || !sio__ieq(t, k, "CONNECTIVITY")) { e = sio__fail(b->err, k ? SIO_ERR_MALFORMED : SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "expected CONNECTIVITY after OFFSETS"); break; }
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                if ((e = sio__vtk_values(r, ty, (size_t)c2, &vals, "CONNECTIVITY"))) break;
-                nconn = (size_t)c2;
-                if (a == 0 && nconn) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "connectivity without offsets"); break; }
-                if (a > 0 && (offs[0] != 0 || offs[a - 1] != (double)nconn)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "OFFSETS must start at 0 and end at the connectivity size"); break; }
-                for (i = 0; i + 1 < (size_t)a && !e; i++) {
-                    double x0 = offs[i], x1 = offs[i + 1];
-                    if (!(x1 >= x0) || x1 > (double)nconn || x1 != floor(x1)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "OFFSETS not increasing at cell %lu", (unsigned long)i); break; }
-                    o0 = (size_t)x0;
-                    e = sio__vtk_cell(b, r, kind, vals + o0, (size_t)x1 - o0, kwpos);
-                }
-            } else {
-                r->pos = save_pos; r->line = save_line;
-                if ((e = sio__check_count(b->err, c2, r->bin ? 4u : 2u, n - r->pos + 1, kwline, kwpos, "cell entries"))) break;
-                if ((e = sio__check_count(b->err, a, 0, 0, kwline, kwpos, "cell"))) break;
-                ncell = (size_t)a; nconn = (size_t)c2;
-                if (ncell > nconn) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "%lu cells cannot fit in %lu entries", (unsigned long)ncell, (unsigned long)nconn); break; }
-                if ((e = sio__vtk_values(r, SIO__I32, nconn, &vals, "cells"))) break;
-                for (i = 0, k = 0; i < ncell && !e; i++) {
-                    double cnt;
-                    if (k >= nconn) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu starts past the %lu entries", (unsigned long)i, (unsigned long)nconn); break; }
-                    cnt = vals[k];
-                    if (!(cnt >= 0) || cnt != floor(cnt) || cnt > (double)(nconn - k - 1)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu: bad size %.17g", (unsigned long)i, cnt); break; }
-                    e = sio__vtk_cell(b, r, kind, vals + k + 1, (size_t)cnt, kwpos);
-                    k += (size_t)cnt + 1;
-                }
-                if (!e && k != nconn) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cells use %lu entries, header says %lu", (unsigned long)k, (unsigned long)nconn);
+        if (sio__ieq(t, k, "POINTS")) e = sio__vtk_points(&v, kwline, kwpos);
+        else if ((kind = sio__ieq(t, k, "POLYGONS") ? 1 : sio__ieq(t, k, "TRIANGLE_STRIPS") ? 2 :
+                         (sio__ieq(t, k, "LINES") || sio__ieq(t, k, "VERTICES")) ? 0 : -1) >= 0)
+            e = sio__vtk_cells(&v, kind, kwline, kwpos);
+        else if (sio__ieq(t, k, "POINT_DATA") || sio__ieq(t, k, "CELL_DATA")) {
+            long long a;
+            v.attr_mode = sio__ieq(t, k, "POINT_DATA") ? 1 : 2;
+            if (!v.have_points) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "attribute data before POINTS");
+            else if (!(e = sio__rd_int(r, &a, "the attribute count")) && !(e = sio__check_count(b->err, a, 0, 0, kwline, kwpos, "attribute"))) {
+                if (v.attr_mode == 1 && (size_t)a != b->nv) e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "POINT_DATA %lld but %lu points", a, (unsigned long)b->nv);
+                else v.attr_count = (size_t)a;
             }
-            sio__dealloc(vals); vals = NULL; sio__dealloc(offs); offs = NULL;
-            if (e) break;
-        } else if (sio__ieq(t, k, "POINT_DATA") || sio__ieq(t, k, "CELL_DATA")) {
-            attr_mode = sio__ieq(t, k, "POINT_DATA") ? 1 : 2;
-            if (!have_points) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "attribute data before POINTS"); break; }
-            if ((e = sio__rd_int(r, &a, "the attribute count"))) break;
-            if ((e = sio__check_count(b->err, a, 0, 0, kwline, kwpos, "attribute"))) break;
-            if (attr_mode == 1 && (size_t)a != b->nv) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "POINT_DATA %lld but %lu points", a, (unsigned long)b->nv); break; }
-            attr_count = (size_t)a;
         } else if (sio__ieq(t, k, "METADATA")) {          /* VTK 8+: text lines up to a blank line */
             sio__next_line(r);
             while (r->pos < n) {
@@ -975,83 +1179,9 @@ static sio_result sio__read_vtk(sio__mb *b, const unsigned char *s, size_t n)
                 sio__next_line(r);
                 if (blank) break;
             }
-        } else if (sio__vtk_is_keyword(t, k)) {            /* attributes */
-            size_t mult = 1, cnt; int want = 0; const char *nm = NULL; size_t nml = 0;
-            int is_field = sio__ieq(t, k, "FIELD");
-            if (!attr_mode && !is_field) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "attribute '%.*s' before POINT_DATA or CELL_DATA", (int)k, t); break; }
-            if (sio__ieq(t, k, "LOOKUP_TABLE")) {
-                nml = sio__tok_line(r, &nm);
-                if ((e = sio__rd_int(r, &a, "the lookup table size"))) break;
-                if ((e = sio__check_count(b->err, a, r->bin ? 4u : 8u, n - r->pos + 1, kwline, kwpos, "lookup table"))) break;
-                e = sio__vtk_values(r, r->bin ? SIO__U8 : SIO__F32, (size_t)a * 4, NULL, "LOOKUP_TABLE");
-                if (e) break;
-                continue;
-            }
-            if (is_field) {
-                long long na, i2;
-                nml = sio__tok_line(r, &nm);
-                if ((e = sio__rd_int(r, &na, "the FIELD array count"))) break;
-                if ((e = sio__check_count(b->err, na, 4u, n - r->pos + 1, kwline, kwpos, "FIELD array"))) break;
-                for (i2 = 0; i2 < na && !e; i2++) {
-                    long long nc, nt2;
-                    nml = sio__tok(r, &nm);
-                    if (!nml) { e = sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "file ends inside FIELD"); break; }
-                    if (sio__ieq(nm, nml, "NULL_ARRAY")) continue;
-                    if ((e = sio__rd_int(r, &nc, "the component count")) || (e = sio__rd_int(r, &nt2, "the tuple count")) || (e = sio__vtk_rtype(r, &ty))) break;
-                    if ((e = sio__check_count(b->err, nc, 0, 0, kwline, kwpos, "component")) || (e = sio__check_count(b->err, nt2, 0, 0, kwline, kwpos, "tuple"))) break;
-                    if (nc && (size_t)nt2 > SIO_MAX_ELEMENTS / (size_t)nc) { e = sio__fail(b->err, SIO_ERR_LIMIT, kwline, kwpos, "FIELD array too large"); break; }
-                    e = sio__vtk_values(r, ty, (size_t)nc * (size_t)nt2, NULL, "FIELD array");
-                    if (!e && r->bin == 0) { /* VTK 9 may follow an array with METADATA: handled by the main loop */ }
-                }
-                if (e) break;
-                continue;
-            }
-            nml = sio__tok_line(r, &nm);
-            if (!nml) { e = sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "attribute without a name"); break; }
-            cnt = attr_count;
-            if (sio__ieq(t, k, "SCALARS")) {
-                const char *t2; size_t k2; long long nc = 1;
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                k2 = sio__tok_line(r, &t2);
-                if (k2 && (!sio__parse_int(t2, k2, &nc) || nc < 1 || nc > 4)) { e = sio__fail(b->err, SIO_ERR_MALFORMED, SIO__LN(r), r->pos, "bad SCALARS component count"); break; }
-                mult = (size_t)nc;
-                { /* optional LOOKUP_TABLE line */
-                    size_t sp = r->pos, sl = r->line;
-                    k2 = sio__tok(r, &t2);
-                    if (k2 && sio__ieq(t2, k2, "LOOKUP_TABLE")) { sio__tok_line(r, &t2); }
-                    else { r->pos = sp; r->line = sl; }
-                }
-                want = attr_mode == 1 && mult == 1 && !b->scalars;
-            } else if (sio__ieq(t, k, "COLOR_SCALARS")) {
-                if ((e = sio__rd_int(r, &a, "the color component count"))) break;
-                if (a < 1 || a > 4) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "bad COLOR_SCALARS component count"); break; }
-                mult = (size_t)a; ty = r->bin ? SIO__U8 : SIO__F32;
-            } else if (sio__ieq(t, k, "VECTORS") || sio__ieq(t, k, "NORMALS")) {
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                mult = 3;
-            } else if (sio__ieq(t, k, "TEXTURE_COORDINATES")) {
-                if ((e = sio__rd_int(r, &a, "the texture dimension"))) break;
-                if (a < 1 || a > 3) { e = sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "bad texture dimension"); break; }
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                mult = (size_t)a;
-            } else if (sio__ieq(t, k, "TENSORS") || sio__ieq(t, k, "TENSORS6")) {
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-                mult = sio__ieq(t, k, "TENSORS") ? 9 : 6;
-            } else { /* GLOBAL_IDS, PEDIGREE_IDS */
-                if ((e = sio__vtk_rtype(r, &ty))) break;
-            }
-            if ((e = sio__check_count(b->err, (long long)cnt, (r->bin ? sio__tsize[ty] : 2u) * mult, n - r->pos + 1, kwline, kwpos, "attribute value"))) break;
-            if ((e = sio__vtk_values(r, ty, cnt * mult, want ? &vals : NULL, "attribute"))) break;
-            if (want) {
-                size_t i;
-                b->scalars = (sio_real *)sio__alloc(cnt * sizeof(sio_real) + 1);
-                if (!b->scalars) { e = sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for scalars"); break; }
-                for (i = 0; i < cnt; i++) b->scalars[i] = (sio_real)vals[i];
-                memset(b->sname, 0, sizeof b->sname);
-                memcpy(b->sname, nm, nml < sizeof b->sname - 1 ? nml : sizeof b->sname - 1);
-                sio__dealloc(vals); vals = NULL;
-            }
-        } else if (!r->bin) {     /* unknown section in ASCII: skip tokens up to a known keyword */
+        } else if (sio__ieq(t, k, "FIELD")) e = sio__vtk_field(&v, kwline, kwpos);
+        else if (sio__vtk_is_keyword(t, k)) e = sio__vtk_attribute(&v, t, k, kwline, kwpos);
+        else if (!r->bin) {     /* unknown section in ASCII: skip tokens up to a known keyword */
             for (;;) {
                 size_t sp = r->pos, sl = r->line;
                 k = sio__tok(r, &t);
@@ -1061,9 +1191,9 @@ static sio_result sio__read_vtk(sio__mb *b, const unsigned char *s, size_t n)
         } else {
             break;                 /* unknown binary section: its size is unknowable; keep what we have */
         }
+        if (e) break;
     }
-    if (!e && !have_points) e = sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "no POINTS section");
-    sio__dealloc(vals); sio__dealloc(offs);
+    if (!e && !v.have_points) e = sio__fail(b->err, SIO_ERR_TRUNCATED, SIO__LN(r), r->pos, "no POINTS section");
     return e;
 }
 
@@ -1099,8 +1229,8 @@ static sio_result sio__read_ply(sio__mb *b, const unsigned char *s, size_t n)
 {
     sio__rd rr, *r = &rr; const char *t; size_t k; sio_result e = SIO_OK;
     sio__plyel el[SIO__PLY_MAXE]; int ne = 0, be = -1, i, j, ended = 0;
-    sio__buf poly; memset(&poly, 0, sizeof poly);
-    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0;
+    sio__buf poly; sio__buf_init(&poly, b->al);
+    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0; rr.al = b->al;
     k = sio__tok_line(r, &t);
     if (!sio__ieq(t, k, "ply")) return sio__fail(b->err, SIO_ERR_MALFORMED, 1, 0, "missing 'ply' magic");
     sio__next_line(r);
@@ -1203,7 +1333,7 @@ static sio_result sio__read_ply(sio__mb *b, const unsigned char *s, size_t n)
             }
         }
     }
-    sio__dealloc(poly.p);
+    sio__dealloc(b->al, poly.p);
     return e;
 }
 
@@ -1214,10 +1344,10 @@ static sio_result sio__weld(sio__mb *b, const double *cor, size_t nc)
     size_t cap = 16, i; uint32_t *h; sio_result e = SIO_OK;
     if (nc > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than SIO_MAX_ELEMENTS corners");
     while (cap < 2 * nc) cap *= 2;
-    h = (uint32_t *)sio__alloc(cap * sizeof(uint32_t));
+    h = (uint32_t *)sio__alloc(b->al, cap * sizeof(uint32_t));
     if (!h) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for welding");
     memset(h, 0, cap * sizeof(uint32_t));
-    if (!sio__reserve(&b->t, nc * sizeof(uint32_t))) { sio__dealloc(h); return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for triangles"); }
+    if (!sio__reserve(&b->t, nc * sizeof(uint32_t))) { sio__dealloc(b->al, h); return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for triangles"); }
     for (i = 0; i < nc && !e; i++) {
         sio_real q[3]; uint64_t hv = 1469598103934665603ull; size_t j, slot; const unsigned char *qb = (const unsigned char *)q;
         for (j = 0; j < 3; j++) { q[j] = (sio_real)cor[3 * i + j]; if (q[j] == 0) q[j] = 0; } /* -0 welds with +0 */
@@ -1236,7 +1366,7 @@ static sio_result sio__weld(sio__mb *b, const double *cor, size_t nc)
             break;
         }
     }
-    sio__dealloc(h);
+    sio__dealloc(b->al, h);
     if (!e) b->nt = nc / 3;
     return e;
 }
@@ -1245,7 +1375,7 @@ static sio_result sio__read_stl(sio__mb *b, const unsigned char *s, size_t n)
 {
     sio__rd rr, *r = &rr; sio__buf cor; sio_result e = SIO_OK; size_t i, k; const char *t;
     int ascii = n >= 5 && sio__ieq((const char *)s, 5, "solid");
-    memset(&cor, 0, sizeof cor);
+    sio__buf_init(&cor, b->al);
     if (n >= 84) {
         size_t cnt = (size_t)s[80] | ((size_t)s[81] << 8) | ((size_t)s[82] << 16) | ((size_t)s[83] << 24);
         if (cnt <= (n - 84) / 50 && 84 + 50 * cnt == n) ascii = 0;
@@ -1261,13 +1391,13 @@ static sio_result sio__read_stl(sio__mb *b, const unsigned char *s, size_t n)
             size_t j;
             for (j = 0; j < 9; j++) {
                 double x = sio__get(s + 84 + 50 * i + 12 + 4 * j, SIO__F32, 0);
-                if (!(x - x == 0)) { sio__dealloc(cor.p); return sio__fail(b->err, SIO_ERR_NONFINITE, 0, 84 + 50 * i + 12 + 4 * j, "triangle %lu has a non-finite coordinate", (unsigned long)i); }
+                if (!(x - x == 0)) { sio__dealloc(b->al, cor.p); return sio__fail(b->err, SIO_ERR_NONFINITE, 0, 84 + 50 * i + 12 + 4 * j, "triangle %lu has a non-finite coordinate", (unsigned long)i); }
                 memcpy(cor.p + cor.n, &x, 8); cor.n += 8;
             }
         }
     } else {
         int in_solid = 0, done = 0;
-        rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0;
+        rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0; rr.al = b->al;
         for (;;) {
             k = sio__tok(r, &t);
             if (!k) break;
@@ -1313,7 +1443,7 @@ static sio_result sio__read_stl(sio__mb *b, const unsigned char *s, size_t n)
         if (!e && (in_solid || !done)) e = sio__fail(b->err, SIO_ERR_TRUNCATED, r->line, 0, "ASCII STL ends without 'endsolid'");
     }
     if (!e) e = sio__weld(b, (const double *)(void *)cor.p, cor.n / 24);
-    sio__dealloc(cor.p);
+    sio__dealloc(b->al, cor.p);
     return e;
 }
 
@@ -1321,8 +1451,8 @@ static sio_result sio__read_stl(sio__mb *b, const unsigned char *s, size_t n)
 static sio_result sio__read_obj(sio__mb *b, const unsigned char *s, size_t n)
 {
     sio__rd rr, *r = &rr; sio__buf poly; sio_result e = SIO_OK; size_t k; const char *t;
-    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0;
-    memset(&poly, 0, sizeof poly);
+    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0; rr.al = b->al;
+    sio__buf_init(&poly, b->al);
     while (r->pos < n && !e) {
         k = sio__tok_line(r, &t);
         if (k == 1 && t[0] == 'v') {
@@ -1351,7 +1481,7 @@ static sio_result sio__read_obj(sio__mb *b, const unsigned char *s, size_t n)
         }
         sio__next_line(r);
     }
-    sio__dealloc(poly.p);
+    sio__dealloc(b->al, poly.p);
     return e;
 }
 
@@ -1377,8 +1507,8 @@ static sio_result sio__read_off(sio__mb *b, const unsigned char *s, size_t n)
 {
     sio__rd rr, *r = &rr; sio__buf poly; sio_result e = SIO_OK; size_t k, i; const char *t;
     long long cnt[3];
-    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0;
-    memset(&poly, 0, sizeof poly);
+    rr.s = s; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = b->err; rr.bin = 0; rr.al = b->al;
+    sio__buf_init(&poly, b->al);
     k = sio__tok_nextline(r, &t);
     if (k < 3 || !sio__ieq(t + k - 3, 3, "OFF")) return sio__fail(b->err, SIO_ERR_MALFORMED, r->line, 0, "missing OFF header");
     for (i = 0; i + 3 < k; i++) if (t[i] == '4' || t[i] == 'n') return sio__fail(b->err, SIO_ERR_UNSUPPORTED, r->line, 0, "'%.*s' (4-D or n-D OFF) is not supported", (int)(k > 40 ? 40 : k), t);
@@ -1420,7 +1550,7 @@ static sio_result sio__read_off(sio__mb *b, const unsigned char *s, size_t n)
         if (!e) e = sio__mb_poly(b, (const uint32_t *)(void *)poly.p, (size_t)c);
         sio__next_line(r);
     }
-    sio__dealloc(poly.p);
+    sio__dealloc(b->al, poly.p);
     return e;
 }
 
@@ -1458,13 +1588,14 @@ static int sio__looks_obj(const unsigned char *s, size_t n)
            (n - i >= 6 && (memcmp(s + i, "mtllib", 6) == 0 || memcmp(s + i, "usemtl", 6) == 0));
 }
 
-SHAPE_IO_DEF sio_result sio_read_mesh_mem(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err)
+SHAPE_IO_DEF sio_result sio_read_mesh_mem_ex(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err,
+                                             const sio_allocator *a)
 {
     sio__mb b; sio_result e; const unsigned char *s = (const unsigned char *)data;
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
     if (!m || (!data && size)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "sio_read_mesh_mem: NULL argument");
     memset(m, 0, sizeof *m);
-    memset(&b, 0, sizeof b); b.err = err;
+    memset(&b, 0, sizeof b); b.err = err; b.al = a; b.v.al = a; b.t.al = a;
     if (fmt == SIO_AUTO) fmt = sio__detect_mesh(s, size);
     if (fmt == SIO_AUTO && sio__looks_obj(s, size)) fmt = SIO_OBJ;
     switch (fmt) {
@@ -1588,7 +1719,8 @@ static int sio__w_obj_off(sio__buf *o, const sio_mesh *m, int off)
     return ok;
 }
 
-SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err)
+SHAPE_IO_DEF sio_result sio_write_mesh_mem_ex(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err,
+                                              const sio_allocator *a)
 {
     sio__buf o; int ok; sio_result e;
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
@@ -1600,7 +1732,7 @@ SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const s
         for (i = 0; i < 3 * m->nv; i++) if (fabs((double)m->v[i]) > 3.4028234663852886e38)
             return sio__fail(err, SIO_ERR_RANGE, 0, 0, "vertex %lu does not fit in a float", (unsigned long)(i / 3));
     }
-    memset(&o, 0, sizeof o);
+    sio__buf_init(&o, a);
     switch (fmt) {
     case SIO_VTK: case SIO_VTK_ASCII: ok = sio__w_vtk(&o, m, fmt == SIO_VTK); break;
     case SIO_PLY: case SIO_PLY_ASCII: ok = sio__w_ply(&o, m, fmt == SIO_PLY); break;
@@ -1608,7 +1740,7 @@ SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const s
     case SIO_OBJ: case SIO_OFF: ok = sio__w_obj_off(&o, m, fmt == SIO_OFF); break;
     default: return sio__fail(err, SIO_ERR_ARG, 0, 0, "cannot write format %d", (int)fmt);
     }
-    if (!ok) { sio__dealloc(o.p); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory while writing"); }
+    if (!ok) { sio__dealloc(a, o.p); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory while writing"); }
     *out = o.p; *out_size = o.n;
     return SIO_OK;
 }
@@ -1640,11 +1772,11 @@ static void sio__bw_lit(sio__bw *w, int x)   /* RFC 1951 3.2.6 fixed literal/len
 static int sio__deflate_fixed(sio__buf *o, const unsigned char *d, size_t n)
 {
     enum { HB = 15, WIN = 32768, CHAIN = 16 };
-    uint32_t *head = (uint32_t *)sio__alloc(((size_t)1 << HB) * sizeof(uint32_t));
-    uint32_t *prev = (uint32_t *)sio__alloc((size_t)WIN * sizeof(uint32_t));
+    uint32_t *head = (uint32_t *)sio__alloc(o->al, ((size_t)1 << HB) * sizeof(uint32_t));
+    uint32_t *prev = (uint32_t *)sio__alloc(o->al, (size_t)WIN * sizeof(uint32_t));
     sio__bw w; size_t i = 0;
     w.o = o; w.acc = 0; w.cnt = 0; w.ok = head && prev;
-    if (!w.ok) { sio__dealloc(head); sio__dealloc(prev); return 0; }
+    if (!w.ok) { sio__dealloc(o->al, head); sio__dealloc(o->al, prev); return 0; }
     memset(head, 0, ((size_t)1 << HB) * sizeof(uint32_t));
     sio__bw_put(&w, 1, 1);   /* BFINAL */
     sio__bw_put(&w, 1, 2);   /* BTYPE = 01 fixed */
@@ -1686,21 +1818,22 @@ static int sio__deflate_fixed(sio__buf *o, const unsigned char *d, size_t n)
     }
     sio__bw_lit(&w, 256);
     sio__bw_put(&w, 0, 7);   /* flush to a byte boundary */
-    sio__dealloc(head); sio__dealloc(prev);
+    sio__dealloc(o->al, head); sio__dealloc(o->al, prev);
     return w.ok;
 }
-SHAPE_IO_DEF sio_result sio_gzip_mem(void **out, size_t *out_size, const void *data, size_t size, sio_error *err)
+SHAPE_IO_DEF sio_result sio_gzip_mem_ex(void **out, size_t *out_size, const void *data, size_t size, sio_error *err,
+                                        const sio_allocator *a)
 {
     static const unsigned char hdr[10] = {0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 255};
     sio__buf o; unsigned char tr[8]; uint32_t crc;
     if (!out || !out_size || (!data && size)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "sio_gzip_mem: NULL argument");
     *out = NULL; *out_size = 0;
     if (size > 0xFFFFFFFFu) return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "gzip input above 4 GiB");
-    memset(&o, 0, sizeof o);
+    sio__buf_init(&o, a);
     crc = sio_crc32(0, data, size);
     sio__put_u32(tr, crc, 0); sio__put_u32(tr + 4, (uint32_t)size, 0);
     if (!sio__put(&o, hdr, 10) || !sio__deflate_fixed(&o, (const unsigned char *)data, size) || !sio__put(&o, tr, 8)) {
-        sio__dealloc(o.p); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory while compressing");
+        sio__dealloc(a, o.p); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory while compressing");
     }
     *out = o.p; *out_size = o.n;
     return SIO_OK;
@@ -1709,8 +1842,10 @@ SHAPE_IO_DEF sio_result sio_gzip_mem(void **out, size_t *out_size, const void *d
 /* ---------------------------------------------------------------- volumes */
 SHAPE_IO_DEF void sio_volume_free(sio_volume *v)
 {
+    sio_allocator al;
     if (!v) return;
-    sio__dealloc(v->data);
+    al = v->alloc;
+    sio__dealloc(&al, v->data);
     memset(v, 0, sizeof *v);
 }
 static void sio__vol_identity(sio_volume *v)
@@ -1756,12 +1891,12 @@ static sio_result sio__vol_fill(sio_volume *v, size_t nx, size_t ny, size_t nz, 
         return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume %lux%lux%lu exceeds SIO_MAX_ELEMENTS voxels", (unsigned long)nx, (unsigned long)ny, (unsigned long)nz);
     nvox = nx * ny * nz;
     if (nvox > avail / sz) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base_off + avail, "voxel data needs %lu bytes, %lu present", (unsigned long)(nvox * sz), (unsigned long)avail);
-    v->data = (float *)sio__alloc(nvox * sizeof(float));
+    v->data = (float *)sio__alloc(&v->alloc, nvox * sizeof(float));
     if (!v->data) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory for %lu voxels", (unsigned long)nvox);
     for (i = 0; i < nvox; i++) {
         double x = sio__get(src + i * sz, ty, be) * slope + inter;
         float f = (float)x;
-        if (!(f - f == 0)) { sio__dealloc(v->data); v->data = NULL; return sio__fail(err, SIO_ERR_NONFINITE, 0, base_off + i * sz, "voxel %lu is not finite", (unsigned long)i); }
+        if (!(f - f == 0)) { sio__dealloc(&v->alloc, v->data); v->data = NULL; return sio__fail(err, SIO_ERR_NONFINITE, 0, base_off + i * sz, "voxel %lu is not finite", (unsigned long)i); }
         v->data[i] = f;
     }
     v->nx = nx; v->ny = ny; v->nz = nz;
@@ -1805,7 +1940,7 @@ static sio_result sio__read_nifti(sio_volume *v, const unsigned char *s, size_t 
     slope = sio__get(s + 112, SIO__F32, be); inter = sio__get(s + 116, SIO__F32, be);
     if (slope == 0 || !(slope - slope == 0) || !(inter - inter == 0)) { slope = 1; inter = 0; }   /* 0 means unscaled */
     qcode = (int)sio__get(s + 252, SIO__I16, be); scode = (int)sio__get(s + 254, SIO__I16, be);
-    memset(v, 0, sizeof *v);
+    { sio_allocator keep = v->alloc; memset(v, 0, sizeof *v); v->alloc = keep; }
     sio__vol_identity(v);
     if (scode > 0) {
         for (i = 0; i < 12; i++) a[i] = sio__get(s + 280 + 4 * i, SIO__F32, be);
@@ -1883,26 +2018,26 @@ static sio_result sio__vh_decode(sio_volume *v, const sio__vh *h, const unsigned
         if (off > n) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + n, "byte skip beyond the data");
         if (need / 1032 > n - off + 64)   /* deflate expands at most ~1032:1 (RFC 1951 length 258 per 2 bits) */
             return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + n, "%lu compressed bytes cannot hold %lu voxel bytes", (unsigned long)(n - off), (unsigned long)need);
-        raw = (unsigned char *)sio__alloc(need);
+        raw = (unsigned char *)sio__alloc(&v->alloc, need);
         if (!raw) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory for %lu bytes", (unsigned long)need);
         e = sio_inflate(raw, need, &got, p + off, n - off, SIO_INFLATE_AUTO, NULL, err);
         if (!e && got != need) e = sio__fail(err, SIO_ERR_TRUNCATED, 0, base + n, "compressed data holds %lu bytes, %lu needed", (unsigned long)got, (unsigned long)need);
-        if (e == SIO_ERR_LIMIT) e = sio__fail(err, SIO_ERR_MALFORMED, 0, base, "compressed data larger than the volume");
+        if (e == SIO_ERR_CAPACITY) e = sio__fail(err, SIO_ERR_MALFORMED, 0, base, "compressed data larger than the volume");
         if (!e) e = sio__vol_fill(v, h->dims[0], h->dims[1], h->dims[2], raw, need, h->ty, h->be, 1, 0, 0, err);
-        sio__dealloc(raw);
+        sio__dealloc(&v->alloc, raw);
         return e;
     }
     {   /* ASCII values */
         sio__rd rr; size_t i;
-        rr.s = p; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = err; rr.bin = 0;
+        rr.s = p; rr.n = n; rr.pos = 0; rr.line = 1; rr.err = err; rr.bin = 0; rr.al = &v->alloc;
         if (nvox > n / 2 + 1) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base + n, "%lu ASCII voxels cannot fit in %lu bytes", (unsigned long)nvox, (unsigned long)n);
-        v->data = (float *)sio__alloc(nvox * sizeof(float));
+        v->data = (float *)sio__alloc(&v->alloc, nvox * sizeof(float));
         if (!v->data) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory");
         for (i = 0; i < nvox; i++) {
             double x; float f;
-            if ((e = sio__rd_double(&rr, &x, "a voxel value"))) { sio__dealloc(v->data); v->data = NULL; return e; }
+            if ((e = sio__rd_double(&rr, &x, "a voxel value"))) { sio__dealloc(&v->alloc, v->data); v->data = NULL; return e; }
             f = (float)x;
-            if (!(f - f == 0)) { sio__dealloc(v->data); v->data = NULL; return sio__fail(err, SIO_ERR_NONFINITE, 0, 0, "voxel %lu is not finite", (unsigned long)i); }
+            if (!(f - f == 0)) { sio__dealloc(&v->alloc, v->data); v->data = NULL; return sio__fail(err, SIO_ERR_NONFINITE, 0, 0, "voxel %lu is not finite", (unsigned long)i); }
             v->data[i] = f;
         }
         v->nx = h->dims[0]; v->ny = h->dims[1]; v->nz = h->dims[2];
@@ -2142,11 +2277,13 @@ static sio_result sio__parse_nrrd(sio__vh *h, const unsigned char *s, size_t n, 
 
 static sio_result sio__read_volume(sio_volume *v, const unsigned char *s, size_t n, int depth, const char *dir, sio_error *err);
 
-SHAPE_IO_DEF sio_result sio_read_volume_mem(sio_volume *v, const void *data, size_t size, sio_error *err)
+SHAPE_IO_DEF sio_result sio_read_volume_mem_ex(sio_volume *v, const void *data, size_t size, sio_error *err,
+                                               const sio_allocator *a)
 {
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
     if (!v || (!data && size)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "sio_read_volume_mem: NULL argument");
     memset(v, 0, sizeof *v);
+    if (a) v->alloc = *a;
     return sio__read_volume(v, (const unsigned char *)data, size, 0, NULL, err);
 }
 
@@ -2171,7 +2308,8 @@ static void sio__quatern(const double *Rin, double q[4], double *qfac)
 }
 static void sio__put16(unsigned char *p, int x) { p[0] = (unsigned char)(x & 255); p[1] = (unsigned char)((x >> 8) & 255); }
 
-SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const sio_volume *v, int datatype_code, int gzip, sio_error *err)
+SHAPE_IO_DEF sio_result sio_write_nifti_mem_ex(void **out, size_t *out_size, const sio_volume *v, int datatype_code, int gzip,
+                                               sio_error *err, const sio_allocator *a)
 {
     unsigned char *f; size_t nvox, bpv, total, i; int ty; double q[4], qfac, dir[9], org[3]; sio_result e = SIO_OK;
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
@@ -2197,7 +2335,7 @@ SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const 
         if (!(fabs(d - 1) < 1e-4)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "direction column %lu is not a unit vector", (unsigned long)i);
     }
     total = 352 + nvox * bpv;
-    f = (unsigned char *)sio__alloc(total);
+    f = (unsigned char *)sio__alloc(a, total);
     if (!f) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory");
     memset(f, 0, 352);
     sio__put_u32(f, 348, 0);
@@ -2232,11 +2370,11 @@ SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const 
         else if (datatype_code == 2) p[0] = (unsigned char)x;
         else sio__put16(p, (int)x);
     }
-    if (e) { sio__dealloc(f); return e; }
+    if (e) { sio__dealloc(a, f); return e; }
     if (gzip) {
         void *z; size_t zn;
-        e = sio_gzip_mem(&z, &zn, f, total, err);
-        sio__dealloc(f);
+        e = sio_gzip_mem_ex(&z, &zn, f, total, err, a);
+        sio__dealloc(a, f);
         if (e) return e;
         *out = z; *out_size = zn;
         return SIO_OK;
@@ -2246,7 +2384,7 @@ SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const 
 }
 
 #ifndef SIO_NO_STDIO
-static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err);
+static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err, const sio_allocator *a);
 #endif
 static sio_result sio__vh_payload(sio_volume *v, const sio__vh *h, const unsigned char *s, size_t n, const char *dir, sio_error *err)
 {
@@ -2259,15 +2397,15 @@ static sio_result sio__vh_payload(sio_volume *v, const sio__vh *h, const unsigne
         char *p; unsigned char *d = NULL; size_t dn = 0, dl, fl = strlen(h->file);
         if (!dir) return sio__fail(err, SIO_ERR_UNSUPPORTED, 0, 0, "detached data file '%.100s': use sio_read_volume_file", h->file);
         dl = strlen(dir);
-        p = (char *)sio__alloc(dl + fl + 2);
+        p = (char *)sio__alloc(&v->alloc, dl + fl + 2);
         if (!p) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory");
         if (h->file[0] == '/' || dl == 0) memcpy(p, h->file, fl + 1);
         else { memcpy(p, dir, dl); p[dl] = '/'; memcpy(p + dl + 1, h->file, fl + 1); }
-        e = sio__read_all(p, &d, &dn, err);
-        sio__dealloc(p);
+        e = sio__read_all(p, &d, &dn, err, &v->alloc);
+        sio__dealloc(&v->alloc, p);
         if (e) return e;
         e = sio__vh_decode(v, h, d, dn, 0, err);
-        sio__dealloc(d);
+        sio__dealloc(&v->alloc, d);
 #else
         (void)dir;
         return sio__fail(err, SIO_ERR_UNSUPPORTED, 0, 0, "detached data file '%.100s' needs stdio", h->file);
@@ -2297,12 +2435,12 @@ static sio_result sio__read_volume(sio_volume *v, const unsigned char *s, size_t
         isz = (size_t)s[n - 4] | ((size_t)s[n - 3] << 8) | ((size_t)s[n - 2] << 16) | ((size_t)s[n - 1] << 24);
         if (isz / 1032 > n) return sio__fail(err, SIO_ERR_MALFORMED, 0, n - 4, "gzip ISIZE %lu impossible for %lu compressed bytes", (unsigned long)isz, (unsigned long)n);
         if (isz / 8 > SIO_MAX_ELEMENTS + 4096) return sio__fail(err, SIO_ERR_LIMIT, 0, n - 4, "gzip ISIZE %lu above the limit", (unsigned long)isz);
-        raw = (unsigned char *)sio__alloc(isz);
+        raw = (unsigned char *)sio__alloc(&v->alloc, isz);
         if (!raw) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory for %lu inflated bytes", (unsigned long)isz);
         e = sio_inflate(raw, isz, &got, s, n, SIO_INFLATE_GZIP, NULL, err);
-        if (e == SIO_ERR_LIMIT) e = sio__fail(err, SIO_ERR_CHECKSUM, 0, n - 4, "gzip data longer than its ISIZE");
+        if (e == SIO_ERR_CAPACITY) e = sio__fail(err, SIO_ERR_CHECKSUM, 0, n - 4, "gzip data longer than its ISIZE");
         if (!e) e = sio__read_volume(v, raw, got, depth + 1, dir, err);
-        sio__dealloc(raw);
+        sio__dealloc(&v->alloc, raw);
         return e;
     }
     if (n >= 4 && (sio__get(s, SIO__I32, 0) == 348 || sio__get(s, SIO__I32, 1) == 348)) return sio__read_nifti(v, s, n, err);
@@ -2319,7 +2457,7 @@ static sio_result sio__read_volume(sio_volume *v, const unsigned char *s, size_t
 
 /* ---------------------------------------------------------------- files */
 #ifndef SIO_NO_STDIO
-static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err)
+static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err, const sio_allocator *a)
 {
     FILE *f; long len; unsigned char *d;
     *data = NULL; *size = 0;
@@ -2328,22 +2466,22 @@ static sio_result sio__read_all(const char *path, unsigned char **data, size_t *
     if (!f) return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot open '%.200s'", path);
     if (fseek(f, 0, SEEK_END) != 0 || (len = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) { fclose(f); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot size '%.200s'", path); }
     if ((unsigned long)len / 64 > (unsigned long)SIO_MAX_ELEMENTS) { fclose(f); return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "'%.200s' is too large (or not a regular file)", path); }
-    d = (unsigned char *)sio__alloc((size_t)len + 1);
+    d = (unsigned char *)sio__alloc(a, (size_t)len + 1);
     if (!d) { fclose(f); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory reading '%.200s'", path); }
-    if (len && fread(d, 1, (size_t)len, f) != (size_t)len) { fclose(f); sio__dealloc(d); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read '%.200s'", path); }
+    if (len && fread(d, 1, (size_t)len, f) != (size_t)len) { fclose(f); sio__dealloc(a, d); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read '%.200s'", path); }
     fclose(f);
     d[len] = 0;
     *data = d; *size = (size_t)len;
     return SIO_OK;
 }
 /* Write path atomically: path.tmp.<n> then rename over path. */
-static sio_result sio__write_atomic(const char *path, const void *data, size_t size, sio_error *err)
+static sio_result sio__write_atomic(const char *path, const void *data, size_t size, sio_error *err, const sio_allocator *a)
 {
     size_t pl; char *tmp; FILE *f = NULL; unsigned k; int ok;
     uintptr_t salt = (uintptr_t)(const void *)&pl ^ ((uintptr_t)data >> 4);
     if (!path) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL path");
     pl = strlen(path);
-    tmp = (char *)sio__alloc(pl + 48);
+    tmp = (char *)sio__alloc(a, pl + 48);
     if (!tmp) return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory");
     for (k = 0; k < 100; k++) {   /* a name nobody else is using */
         FILE *probe;
@@ -2353,7 +2491,7 @@ static sio_result sio__write_atomic(const char *path, const void *data, size_t s
         f = fopen(tmp, "wb");
         if (f) break;
     }
-    if (!f) { sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot create a temporary file next to '%.200s'", path); sio__dealloc(tmp); return r; }
+    if (!f) { sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot create a temporary file next to '%.200s'", path); sio__dealloc(a, tmp); return r; }
     ok = (size == 0 || fwrite(data, 1, size, f) == size);
     ok &= fflush(f) == 0;
     ok &= fclose(f) == 0;
@@ -2362,23 +2500,23 @@ static sio_result sio__write_atomic(const char *path, const void *data, size_t s
 #endif
     if (!ok || rename(tmp, path) != 0) {
         sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot write '%.200s'", path);
-        remove(tmp); sio__dealloc(tmp);
+        remove(tmp); sio__dealloc(a, tmp);
         return r;
     }
-    sio__dealloc(tmp);
+    sio__dealloc(a, tmp);
     return SIO_OK;
 }
-SHAPE_IO_DEF sio_result sio_read_mesh_file(sio_mesh *m, const char *path, sio_error *err)
+SHAPE_IO_DEF sio_result sio_read_mesh_file_ex(sio_mesh *m, const char *path, sio_error *err, const sio_allocator *a)
 {
     unsigned char *d; size_t n; sio_result e; sio_format f;
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
     if (!m) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL mesh");
     memset(m, 0, sizeof *m);
-    if ((e = sio__read_all(path, &d, &n, err))) return e;
+    if ((e = sio__read_all(path, &d, &n, err, a))) return e;
     f = sio__detect_mesh(d, n);
     if (f == SIO_AUTO) f = sio_format_from_path(path);
-    e = sio_read_mesh_mem(m, d, n, f, err);
-    sio__dealloc(d);
+    e = sio_read_mesh_mem_ex(m, d, n, f, err, a);
+    sio__dealloc(a, d);
     if (e && err) {   /* name the file */
         char tmp[256];
         memcpy(tmp, err->msg, sizeof tmp);
@@ -2386,34 +2524,36 @@ SHAPE_IO_DEF sio_result sio_read_mesh_file(sio_mesh *m, const char *path, sio_er
     }
     return e;
 }
-SHAPE_IO_DEF sio_result sio_write_mesh_file(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err)
+SHAPE_IO_DEF sio_result sio_write_mesh_file_ex(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err,
+                                               const sio_allocator *a)
 {
     void *d; size_t n; sio_result e;
     if (fmt == SIO_AUTO) fmt = sio_format_from_path(path);
     if (fmt == SIO_AUTO) return sio__fail(err, SIO_ERR_ARG, 0, 0, "no mesh format for '%.200s' (use .vtk .ply .stl .obj .off)", path ? path : "(null)");
-    if ((e = sio_write_mesh_mem(&d, &n, m, fmt, err))) return e;
-    e = sio__write_atomic(path, d, n, err);
-    sio__dealloc(d);
+    if ((e = sio_write_mesh_mem_ex(&d, &n, m, fmt, err, a))) return e;
+    e = sio__write_atomic(path, d, n, err, a);
+    sio__dealloc(a, d);
     return e;
 }
-SHAPE_IO_DEF sio_result sio_read_volume_file(sio_volume *v, const char *path, sio_error *err)
+SHAPE_IO_DEF sio_result sio_read_volume_file_ex(sio_volume *v, const char *path, sio_error *err, const sio_allocator *a)
 {
     unsigned char *d; size_t n, dl; sio_result e; char *dir; const char *slash;
     if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
     if (!v) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL volume");
     memset(v, 0, sizeof *v);
-    if ((e = sio__read_all(path, &d, &n, err))) return e;
+    if (a) v->alloc = *a;
+    if ((e = sio__read_all(path, &d, &n, err, a))) return e;
     slash = strrchr(path, '/');
 #ifdef _WIN32
     if (strrchr(path, '\\') > slash) slash = strrchr(path, '\\');
 #endif
     dl = slash ? (size_t)(slash - path) : 0;
-    dir = (char *)sio__alloc(dl + 2);
-    if (!dir) { sio__dealloc(d); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory"); }
+    dir = (char *)sio__alloc(a, dl + 2);
+    if (!dir) { sio__dealloc(a, d); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory"); }
     if (slash) { memcpy(dir, path, dl); dir[dl] = 0; if (dl == 0) { dir[0] = '/'; dir[1] = 0; } }
     else { dir[0] = 0; }
     e = sio__read_volume(v, d, n, 0, dir, err);
-    sio__dealloc(dir); sio__dealloc(d);
+    sio__dealloc(a, dir); sio__dealloc(a, d);
     if (e && err) {
         char tmp[256];
         memcpy(tmp, err->msg, sizeof tmp);
@@ -2421,27 +2561,46 @@ SHAPE_IO_DEF sio_result sio_read_volume_file(sio_volume *v, const char *path, si
     }
     return e;
 }
-SHAPE_IO_DEF sio_result sio_write_nifti_file(const char *path, const sio_volume *v, int datatype_code, int gzip, sio_error *err)
+SHAPE_IO_DEF sio_result sio_write_nifti_file_ex(const char *path, const sio_volume *v, int datatype_code, int gzip,
+                                                sio_error *err, const sio_allocator *a)
 {
     void *d; size_t n; sio_result e;
     if (!path) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL path");
     if (sio__ends_with(path, ".gz")) gzip = 1;   /* the name promises gzip */
-    if ((e = sio_write_nifti_mem(&d, &n, v, datatype_code, gzip, err))) return e;
-    e = sio__write_atomic(path, d, n, err);
-    sio__dealloc(d);
+    if ((e = sio_write_nifti_mem_ex(&d, &n, v, datatype_code, gzip, err, a))) return e;
+    e = sio__write_atomic(path, d, n, err, a);
+    sio__dealloc(a, d);
     return e;
 }
 #endif /* SIO_NO_STDIO */
+
+/* ---- the plain names: the _ex calls with the default allocator */
+SHAPE_IO_DEF sio_result sio_read_mesh_mem(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err)
+{ return sio_read_mesh_mem_ex(m, data, size, fmt, err, NULL); }
+SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err)
+{ return sio_write_mesh_mem_ex(out, out_size, m, fmt, err, NULL); }
+SHAPE_IO_DEF sio_result sio_read_volume_mem(sio_volume *v, const void *data, size_t size, sio_error *err)
+{ return sio_read_volume_mem_ex(v, data, size, err, NULL); }
+SHAPE_IO_DEF sio_result sio_write_nifti_mem(void **out, size_t *out_size, const sio_volume *v, int datatype_code, int gzip, sio_error *err)
+{ return sio_write_nifti_mem_ex(out, out_size, v, datatype_code, gzip, err, NULL); }
+SHAPE_IO_DEF sio_result sio_gzip_mem(void **out, size_t *out_size, const void *data, size_t size, sio_error *err)
+{ return sio_gzip_mem_ex(out, out_size, data, size, err, NULL); }
+#ifndef SIO_NO_STDIO
+SHAPE_IO_DEF sio_result sio_read_mesh_file(sio_mesh *m, const char *path, sio_error *err)
+{ return sio_read_mesh_file_ex(m, path, err, NULL); }
+SHAPE_IO_DEF sio_result sio_write_mesh_file(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err)
+{ return sio_write_mesh_file_ex(path, m, fmt, err, NULL); }
+SHAPE_IO_DEF sio_result sio_read_volume_file(sio_volume *v, const char *path, sio_error *err)
+{ return sio_read_volume_file_ex(v, path, err, NULL); }
+SHAPE_IO_DEF sio_result sio_write_nifti_file(const char *path, const sio_volume *v, int datatype_code, int gzip, sio_error *err)
+{ return sio_write_nifti_file_ex(path, v, datatype_code, gzip, err, NULL); }
+#endif
 
 /* ---- end of allocating part */
 #endif /* SHAPE_IO_NO_MALLOC */
 #endif /* SHAPE_IO_IMPLEMENTATION */
 
 /*
-   REVISION HISTORY
-     0.1.0  first version: VTK, PLY, STL, OBJ, OFF meshes; NIfTI-1, MetaImage, NRRD volumes;
-            inflate / fixed-Huffman deflate.
-
    LICENCE
    MIT License
    

@@ -614,7 +614,7 @@ static void check_vector(const unsigned char *z, size_t zn, int wrapper, size_t 
     assert_memory_equal(out, vec_plain, pn);
     assert_int_equal(used, zn);
     /* output cap one byte short */
-    assert_int_equal(sio_inflate(out, pn - 1, &got, z, zn, wrapper, NULL, &err), SIO_ERR_LIMIT);
+    assert_int_equal(sio_inflate(out, pn - 1, &got, z, zn, wrapper, NULL, &err), SIO_ERR_CAPACITY);
     /* every prefix fails (raw streams may only succeed once the final block is complete) */
     for (k = 0; k < zn; k++) {
         unsigned char *cp = (unsigned char *)malloc(k + 1);
@@ -1164,6 +1164,95 @@ static void test_femur_world_convention(void **state)
     sio_volume_free(&v); sio_mesh_free(&m); free(pv); free(pm);
 }
 
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static void test_result_codes(void **state)
+{
+    static const struct { sio_result r; int v; const char *s; } t[] = {
+        {SIO_OK, 0, "success"}, {SIO_ERR_ARG, -1, "invalid argument"}, {SIO_ERR_NOMEM, -2, "out of memory"},
+        {SIO_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SIO_ERR_CAPACITY, -10, "output buffer too small"},
+        {SIO_ERR_RANGE, -13, "value out of range"}, {SIO_ERR_LIMIT, -14, "count above the configured limit"},
+        {SIO_ERR_MALFORMED, -16, "malformed data"}, {SIO_ERR_TRUNCATED, -17, "truncated data"},
+        {SIO_ERR_CHECKSUM, -18, "checksum mismatch"}, {SIO_ERR_UNSUPPORTED, -20, "unsupported feature"},
+        {SIO_ERR_FORMAT, -21, "unrecognised format"}, {SIO_ERR_IO, -22, "input/output error"}};
+    size_t i, j, n = sizeof t / sizeof t[0];
+    (void)state;
+    for (i = 0; i < n; i++) {
+        const char *si = sio_result_string(t[i].r);
+        assert_int_equal((int)t[i].r, t[i].v);
+        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
+        for (j = 0; j < i; j++) assert_string_not_equal(si, sio_result_string(t[j].r));
+    }
+    assert_string_equal(sio_result_string((sio_result)-99), "unknown sio_result");
+}
+
+/* The _ex calls: every block comes from the user's allocator and goes back to it (the count
+   returns to 0), the mesh / volume keep a copy so their _free needs nothing, and a failing
+   user allocator gives NOMEM without leaks. */
+static long ua_live = 0, ua_calls = 0, ua_fail_at = -1;
+static void *ua_alloc(size_t n, void *u)
+{
+    assert_true(u == (void *)&ua_live);
+    if (ua_fail_at >= 0 && ua_calls++ == ua_fail_at) return NULL;
+    ua_live++;
+    return test_malloc(n);
+}
+static void ua_free(void *p, void *u) { assert_true(u == (void *)&ua_live); ua_live--; test_free(p); }
+static void test_allocator_ex(void **state)
+{
+    sio_allocator al = {ua_alloc, ua_free, &ua_live};
+    sio_mesh m, back; sio_volume v, vb; void *buf; size_t n; sio_error err; long k; sio_result r;
+    (void)state;
+    make_mesh(&m, 30, 40, 77, 1);
+    assert_int_equal(sio_write_mesh_mem_ex(&buf, &n, &m, SIO_VTK, &err, &al), SIO_OK);
+    assert_true(ua_live == 1);
+    assert_int_equal(sio_read_mesh_mem_ex(&back, buf, n, SIO_AUTO, &err, &al), SIO_OK);
+    assert_true(back.alloc.alloc == ua_alloc && back.alloc.user == (void *)&ua_live);
+    assert_true(ua_live >= 3);   /* the buffer, points, triangles (and scalars) */
+    check_same(&m, &back, SIO_VTK);
+    sio_mesh_free(&back);
+    sio_free_ex(buf, &al);
+    assert_true(ua_live == 0);
+    for (k = 0;; k++) {   /* the user's allocator failing at each call in turn */
+        ua_fail_at = k; ua_calls = 0;
+        r = sio_write_mesh_mem_ex(&buf, &n, &m, SIO_PLY, &err, &al);
+        if (r == SIO_OK) r = sio_read_mesh_mem_ex(&back, buf, n, SIO_AUTO, &err, &al);
+        else buf = NULL;
+        ua_fail_at = -1;
+        if (r == SIO_OK) { sio_mesh_free(&back); sio_free_ex(buf, &al); assert_true(ua_live == 0); break; }
+        assert_int_equal(r, SIO_ERR_NOMEM);
+        if (buf) sio_free_ex(buf, &al);
+        assert_true(ua_live == 0);
+    }
+    assert_true(k >= 3);
+    free_plain(&m);
+    make_volume(&v, 9, 8, 7, 3, 0);
+    assert_int_equal(sio_write_nifti_mem_ex(&buf, &n, &v, 2, 1, &err, &al), SIO_OK);
+    assert_int_equal(sio_read_volume_mem_ex(&vb, buf, n, &err, &al), SIO_OK);
+    assert_true(vb.alloc.alloc == ua_alloc);
+    check_same_volume(&v, &vb, 2e-6);
+    sio_volume_free(&vb); sio_free_ex(buf, &al);
+    assert_true(ua_live == 0);
+    assert_int_equal(sio_write_nifti_file_ex("build/test_io_ex.nii.gz", &v, 2, 1, &err, &al), SIO_OK);
+    assert_int_equal(sio_read_volume_file_ex(&vb, "build/test_io_ex.nii.gz", &err, &al), SIO_OK);
+    check_same_volume(&v, &vb, 2e-6);
+    sio_volume_free(&vb);
+    remove("build/test_io_ex.nii.gz");
+    assert_int_equal(sio_gzip_mem_ex(&buf, &n, v.data, 9 * 8 * 7 * sizeof(float), &err, &al), SIO_OK);
+    sio_free_ex(buf, &al);
+    assert_true(ua_live == 0);
+    free_vol_plain(&v);
+    make_mesh(&m, 12, 10, 5, 0);
+    assert_int_equal(sio_write_mesh_file_ex("build/test_io_ex.off", &m, SIO_AUTO, &err, &al), SIO_OK);
+    assert_int_equal(sio_read_mesh_file_ex(&back, "build/test_io_ex.off", &err, &al), SIO_OK);
+    check_same(&m, &back, SIO_OFF);
+    sio_mesh_free(&back);
+    remove("build/test_io_ex.off");
+    assert_true(ua_live == 0);
+    free_plain(&m);
+    memset(&back, 0, sizeof back);   /* a zeroed mesh frees with the default allocator */
+    sio_mesh_free(&back);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1190,6 +1279,8 @@ int main(void)
         cmocka_unit_test(test_volume_alloc_failure),
         cmocka_unit_test(test_real_volumes),
         cmocka_unit_test(test_femur_world_convention),
+        cmocka_unit_test(test_result_codes),
+        cmocka_unit_test(test_allocator_ex),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
