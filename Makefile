@@ -26,12 +26,15 @@ FLOAT_io           = SHAPE_IO_USE_FLOAT
 FLOAT_simplex_mesh = SIMPLEX_MESH_USE_FLOAT
 FLOAT_groom        = SIMPLEX_MESH_USE_FLOAT
 FLOAT_synth        = SYNTH_USE_FLOAT
-FLOAT_NAMES := ssm_pca vfc io simplex_mesh groom synth
+# gmm_reg.h in float through test_gmm_place (test_gmm_reg.c calls double-typed internals)
+FLOAT_gmm_place    = GMM_REG_USE_FLOAT
+FLOAT_NAMES := ssm_pca vfc io simplex_mesh groom synth gmm_place
 FLOAT_TESTS := $(patsubst %,$(B)/test_%_float,$(FLOAT_NAMES))
 # The header a component's tests are about (its matrix in `make check`).
 HDR_io    = examples/shape_io.h
 HDR_synth = examples/synth.h
 HDR_groom = simplex_mesh.h
+HDR_gmm_place = gmm_reg.h
 
 # Optional FFTW3 for the vfc bench's reference (the library never needs it).
 HASH := \#
