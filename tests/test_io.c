@@ -1165,24 +1165,18 @@ static void test_femur_world_convention(void **state)
 }
 
 /* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *sio_str(int r) { return sio_result_string((sio_result)r); }
 static void test_result_codes(void **state)
 {
-    static const struct { sio_result r; int v; const char *s; } t[] = {
+    static const tu_code t[] = {
         {SIO_OK, 0, "success"}, {SIO_ERR_ARG, -1, "invalid argument"}, {SIO_ERR_NOMEM, -2, "out of memory"},
         {SIO_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SIO_ERR_CAPACITY, -10, "output buffer too small"},
         {SIO_ERR_RANGE, -13, "value out of range"}, {SIO_ERR_LIMIT, -14, "count above the configured limit"},
         {SIO_ERR_MALFORMED, -16, "malformed data"}, {SIO_ERR_TRUNCATED, -17, "truncated data"},
         {SIO_ERR_CHECKSUM, -18, "checksum mismatch"}, {SIO_ERR_UNSUPPORTED, -20, "unsupported feature"},
         {SIO_ERR_FORMAT, -21, "unrecognised format"}, {SIO_ERR_IO, -22, "input/output error"}};
-    size_t i, j, n = sizeof t / sizeof t[0];
     (void)state;
-    for (i = 0; i < n; i++) {
-        const char *si = sio_result_string(t[i].r);
-        assert_int_equal((int)t[i].r, t[i].v);
-        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
-        for (j = 0; j < i; j++) assert_string_not_equal(si, sio_result_string(t[j].r));
-    }
-    assert_string_equal(sio_result_string((sio_result)-99), "unknown sio_result");
+    tu_check_codes(t, sizeof t / sizeof t[0], sio_str, "unknown sio_result");
 }
 
 /* The _ex calls: every block comes from the user's allocator and goes back to it (the count

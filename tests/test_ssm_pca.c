@@ -835,9 +835,10 @@ static void test_alloc_failures(void **st)
 
 /* ------------------------------------------------------------------ result codes */
 /* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *ssm_str(int r) { return ssm_result_string((ssm_result)r); }
 static void test_result_codes(void **st)
 {
-    static const struct { ssm_result r; int v; const char *s; } t[] = {
+    static const tu_code t[] = {
         {SSM_OK, 0, "success"}, {SSM_ERR_ARG, -1, "invalid argument"}, {SSM_ERR_NOMEM, -2, "out of memory"},
         {SSM_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SSM_ERR_NOCONVERGE, -5, "iteration did not converge"},
         {SSM_ERR_OVERFLOW, -6, "size overflows"}, {SSM_ERR_DEGENERATE, -8, "degenerate input"},
@@ -845,16 +846,8 @@ static void test_result_codes(void **st)
         {SSM_ERR_MALFORMED, -16, "malformed data"}, {SSM_ERR_TRUNCATED, -17, "truncated data"},
         {SSM_ERR_CHECKSUM, -18, "checksum mismatch"}, {SSM_ERR_VERSION, -19, "unsupported format version"},
         {SSM_ERR_IO, -22, "input/output error"}};
-    size_t i, j, n = sizeof t / sizeof t[0];
     (void)st;
-    for (i = 0; i < n; ++i) {
-        const char *si = ssm_result_string(t[i].r);
-        assert_int_equal((int)t[i].r, t[i].v);
-        assert_non_null(si);
-        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
-        for (j = 0; j < i; ++j) assert_string_not_equal(si, ssm_result_string(t[j].r));
-    }
-    assert_string_equal(ssm_result_string((ssm_result)-99), "unknown ssm_result");
+    tu_check_codes(t, sizeof t / sizeof t[0], ssm_str, "unknown ssm_result");
 }
 
 int main(void)

@@ -49,6 +49,23 @@ TU_UNUSED static void *tu_malloc_at(size_t n, const char *file, int line)
 TU_UNUSED static void tu_fail_after(long k) { tu_fail_at = k; tu_alloc_count = 0; }
 TU_UNUSED static void tu_fail_off(void) { tu_fail_at = -1; }
 
+/* The project's one table of result codes (docs/conventions.md): every entry's number, and its
+   string starting with the table's sentence, all strings distinct; str(r) wraps the header's
+   x_result_string, unknown is its answer for a number outside the header's enum. */
+typedef struct tu_code { int got, want; const char *lead; } tu_code;
+TU_UNUSED static void tu_check_codes(const tu_code *t, size_t n, const char *(*str)(int), const char *unknown)
+{
+    size_t i, j;
+    for (i = 0; i < n; i++) {
+        const char *si = str(t[i].got);
+        assert_int_equal(t[i].got, t[i].want);
+        assert_non_null(si);
+        assert_int_equal(strncmp(si, t[i].lead, strlen(t[i].lead)), 0);
+        for (j = 0; j < i; j++) assert_string_not_equal(si, str(t[j].got));
+    }
+    assert_string_equal(str(-99), unknown);
+}
+
 /* Real data lives in ../shared/data (or $SHAPEKIT_DATA). Returns a malloc'd path, or NULL when
    the file is absent, in which case the caller calls skip(). */
 TU_UNUSED static char *tu_data_path(const char *rel)

@@ -397,21 +397,15 @@ static void test_errors(void **state)
 }
 
 /* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *vfc_str(int r) { return vfc_result_string((vfc_result)r); }
 static void test_result_codes(void **state)
 {
-    static const struct { vfc_result r; int v; const char *s; } t[] = {
+    static const tu_code t[] = {
         {VFC_OK, 0, "success"}, {VFC_ERR_ARG, -1, "invalid argument"}, {VFC_ERR_NOMEM, -2, "out of memory"},
         {VFC_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {VFC_ERR_OVERFLOW, -6, "size overflows"},
         {VFC_ERR_WORKSPACE, -9, "workspace too small"}};
-    size_t i, j, n = sizeof t / sizeof t[0];
     (void)state;
-    for (i = 0; i < n; ++i) {
-        const char *si = vfc_result_string(t[i].r);
-        assert_int_equal((int)t[i].r, t[i].v);
-        assert_int_equal(strncmp(si, t[i].s, strlen(t[i].s)), 0);
-        for (j = 0; j < i; ++j) assert_string_not_equal(si, vfc_result_string(t[j].r));
-    }
-    assert_string_equal(vfc_result_string((vfc_result)-99), "unknown vfc_result");
+    tu_check_codes(t, sizeof t / sizeof t[0], vfc_str, "unknown vfc_result");
     assert_int_equal(VFC_ERR_SIZE, VFC_ERR_WORKSPACE);   /* deprecated name */
 }
 
