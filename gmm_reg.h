@@ -2576,6 +2576,15 @@ GMMREG__PRIV gmmreg_result gmmreg__place_refine(double F[16], const double S[16]
     return GMMREG_OK;
 }
 
+/* Turn (degrees) of the rotation factor of a 4x4 transform's linear part. */
+GMMREG__PRIV double gmmreg__turn_deg(const double *F)
+{
+    double L[9];
+    int a, b;
+    for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) L[3 * a + b] = F[4 * a + b];
+    return gmmreg__det3(L) > 0 ? gmmreg__polar_deg(L) : 180.0;
+}
+
 /* An affine whose linear part flattens or mirrors (det <= 0.3 of the product of its column
    norms) is a degenerate fit, not anatomy. */
 GMMREG__PRIV int gmmreg__affine_ok(const double *F)
@@ -2665,7 +2674,10 @@ GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *mov
         double obj = 0, sc;
         gmmreg_result rs = gmmreg__place_run(F, rot[s], cm, Vm, cf, ms, nms, fs, nfs, tm, tf, model, screen_sc, 3, &obj, u);
         if (rs == GMMREG_ERR_NOMEM) { r = rs; break; }
-        if (rs != GMMREG_OK || (model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F))) { I.score[s] = HUGE_VAL; continue; }
+        if (rs != GMMREG_OK || (model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) || gmmreg__turn_deg(F) > maxdeg) {
+            I.score[s] = HUGE_VAL;   /* failed, degenerate, or turned beyond the limit */
+            continue;
+        }
         if (P.score == GMMREG_SCORE_CHAMFER) {
             gmmreg__apply44(tm, ms, nms, F);
             rs = gmmreg__chamfer(&sc, tm, nms, &tree, fs, nfs, u);

@@ -398,7 +398,8 @@ static void test_surface_register_correspond(void **state)
         assert_non_null(strstr((char *)q, "\"failures\": 0"));
         assert_non_null(strstr((char *)q, "mean_distance_mm"));
         assert_non_null(strstr((char *)q, "\"template_genus0\": true"));
-        assert_non_null(strstr((char *)q, "\"placement\": \"gmm-similarity+nicp\""));
+        assert_non_null(strstr((char *)q, "\"placement\": \"multistart-scaled+turn+nicp\""));
+        assert_non_null(strstr((char *)q, "\"placement_matrix\": ["));
         assert_non_null(strstr((char *)q, "\"seconds_nicp\": "));
         free(q);
         snprintf(args, sizeof args, "eval --json --samples 100 %s/bean0.vtk %s/bean1.vtk %s/bean3.vtk", out, out, out);
@@ -418,9 +419,36 @@ static void test_surface_register_correspond(void **state)
         snprintf(qc, sizeof qc, "%s/qc.json", out);
         q = tu_read_file(qc, &n);
         assert_non_null(q);
-        assert_non_null(strstr((char *)q, "\"placement\": \"gmm-similarity\""));
+        assert_non_null(strstr((char *)q, "\"placement\": \"multistart-scaled+turn\""));
         assert_null(strstr((char *)q, "+nicp"));
         free(q);
+    }
+    /* placement choices, groupwise rounds and entropy steps are recorded in qc.json; a bad
+       --placement is a usage error */
+    {
+        char qc[400];
+        size_t n;
+        unsigned char *q;
+        snprintf(out, sizeof out, "%s/corr_gw", g_dir);
+        snprintf(args, sizeof args, "correspond --method naive --no-turn-search --groupwise 1 --entropy-steps 2 --quiet --template %s --out %s %s %s %s",
+                 vol[0], out, vol[0], vol[1], vol[2]);
+        assert_int_equal(run(args, &o, &e), 0);
+        free(o); free(e);
+        snprintf(qc, sizeof qc, "%s/qc.json", out);
+        q = tu_read_file(qc, &n);
+        assert_non_null(q);
+        assert_non_null(strstr((char *)q, "\"placement\": \"multistart-scaled\""));
+        assert_non_null(strstr((char *)q, "\"template_rounds\": 1"));
+        assert_non_null(strstr((char *)q, "\"entropy_steps\": 2"));
+        assert_non_null(strstr((char *)q, "\"failures\": 0"));
+        free(q);
+        snprintf(args, sizeof args, "correspond --method naive --placement sideways --quiet --out %s %s", out, vol[0]);
+        assert_int_equal(run(args, &o, &e), 2);
+        assert_non_null(strstr(e, "--placement"));
+        free(o); free(e);
+        snprintf(args, sizeof args, "correspond --method naive --entropy-steps 2 --quiet --out %s/corr_gw2 %s %s", g_dir, vol[0], vol[1]);
+        assert_int_equal(run(args, &o, &e), 0);   /* two subjects: too few for the entropy step, which is skipped */
+        free(o); free(e);
     }
     /* groom: one volume and one genus-0 surface per input, JSON record per subject. */
     {

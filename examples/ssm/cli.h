@@ -29,6 +29,10 @@ int cli_load_surface_groomed(const char *cmd, const char *path, cli_surf *s, int
 void cli_surf_free(cli_surf *s);
 /* Index of the ok shape nearest the mean after similarity GPA of the ok shapes (K x 3N). */
 size_t cli_nearest_to_mean(const double *X, size_t K, size_t N, const int *ok);
+/* Template surface from a label volume, coarsened to about target_faces triangles (cmd_gadsm.c). */
+typedef struct cli_template_opts { int smooth; size_t target_faces; int groom; int genus0; } cli_template_opts;
+int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf *out, char *err, size_t en);
+
 /* Options of `ssm correspond` shared by its methods (zero/NULL = default). */
 typedef struct cli_corr_opts {
     const char *out, *tmpl, *ext;   /* output directory, template path (NULL: automatic), ".vtk" */
@@ -39,6 +43,10 @@ typedef struct cli_corr_opts {
     int nicp;                       /* gadsm: non-rigid ICP before the evolution */
     int placement;                  /* CLI_PLACE_* */
     int no_evolve;                  /* gadsm: skip the VFC evolution after NICP */
+    int no_turn;                    /* skip the curvature-guided turn search after placement */
+    int groupwise;                  /* template re-estimation rounds after the pairwise stage */
+    int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
+    size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
 } cli_corr_opts;
 int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co);
 int cli_write_surface(const char *cmd, const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt);
@@ -108,6 +116,7 @@ typedef struct cli_place_result {
     int starts, chosen, affine;
     double start_deg[8], score[8];       /* per start: turn from the identity, score */
     double rotation_deg, chamfer;        /* turn of the result, symmetric NN distance (mm) */
+    double turn_deg;                     /* extra turn chosen by the curvature search */
     char desc[48];                       /* e.g. "multistart-affine" */
 } cli_place_result;
 int cli_place(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, int mode,
@@ -115,4 +124,33 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
 /* The placement fields of a qc.json subject record (", \"placement_starts\": ..."), into buf
    (n bytes); returns the length written (truncated at n). */
 size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
+
+/* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
+int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);
+/* Turns of the placed moving points about their principal axes (within +-range_deg) that lower
+   the curvature mismatch against the fixed mesh; T updated in place. */
+int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
+                          const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg);
+
+/* Groupwise step (groupwise.c): X (K x 3N, world) slides on the subjects' surfaces to lower the
+   shape entropy of the population; adjacency (CSR: adj[adj_start[i] .. adj_start[i+1]) the
+   neighbours of point i) smooths the steps. Subjects with ok[k] == 0 are left out. */
+typedef struct cli_gw_opts {
+    int iterations;       /* steps */
+    double alpha0, alpha1;/* alpha as a fraction of the mean mode variance, first and last step */
+    double step;          /* fraction of the entropy step taken (1 = the full shrinkage) */
+    int smooth;           /* neighbour-averaging passes over each step field */
+    double max_step_mm;   /* cap of a point's move per step */
+} cli_gw_opts;
+typedef struct cli_gw_info { int iterations; double entropy_start, entropy_end, rms_move_mm; } cli_gw_info;
+int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *surf, const uint32_t *adj_start,
+                  const uint32_t *adj, const cli_gw_opts *o, cli_gw_info *info, char *err, size_t en);
+/* Defaults for `steps` steps (tuning hooks: SSM_GW_ALPHA0, SSM_GW_ALPHA1, SSM_GW_STEP,
+   SSM_GW_SMOOTH, SSM_GW_MAXSTEP in the environment). */
+void cli_gw_defaults(cli_gw_opts *o, int steps);
+/* Procrustes mean (similarity GPA) of the ok shapes of X (K x 3N), returned in the frame and
+   size of shape ref: the template of groupwise template re-estimation. 0, or -1 (memory). */
+int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean);
+/* Vertex adjacency (CSR, malloc'd) of a triangle mesh. */
+int cli_adjacency_from_tris(const uint32_t *t, size_t nt, size_t nv, uint32_t **start, uint32_t **adj);
 #endif

@@ -38,6 +38,7 @@ typedef struct gadsm_opts {
     int genus0;               /* template surface made genus 0 (smesh_genus0_surface REFINE) */
     int placement;            /* CLI_PLACE_* (place.c); the paper preset keeps its GMM-L2 affine */
     int evolve;               /* VFC energy + greedy evolution after NICP */
+    int turn;                 /* curvature-guided turn search after the placement */
 } gadsm_opts;
 
 static double now_s(void)
@@ -96,7 +97,7 @@ static smesh_result surface_q(smesh_trimesh *tm, const float *data, const size_t
 
 /* Default grooming (issue 7): the largest 6-connected foreground component with its enclosed
    cavities filled, written back as 0/1. Nothing else changes the subject's shape. */
-static int groom_volume(sio_volume *v, size_t *components, size_t *filled, char *err, size_t en)
+int cli_groom_volume(sio_volume *v, size_t *components, size_t *filled, char *err, size_t en)
 {
     size_t n = v->nx * v->ny * v->nz, i, d[3];
     uint8_t *m = (uint8_t *)malloc(n ? n : 1);
@@ -117,10 +118,12 @@ static int groom_volume(sio_volume *v, size_t *components, size_t *filled, char 
     return 0;
 }
 
-/* Template: a simplex mesh in world coordinates from a label volume, coarsened so that it has
-   about `target` simplex vertices (= triangles of the surface it is the dual of): the label
-   volume is resampled trilinearly at a coarser step and contoured at 0.5. */
-static int template_from_volume(const char *path, const gadsm_opts *o, smesh_simplex *s, char *err, size_t en)
+/* Template surface in world coordinates from a label volume, coarsened so that it has about
+   target_faces triangles: the label volume is resampled trilinearly at a coarser step and
+   contoured at 0.5 (genus 0 when asked: smesh_genus0_surface). Shared by gadsm (whose template
+   is the dual simplex mesh of this surface: one simplex vertex per triangle) and nicp / naive
+   (which deform this surface itself, so every method registers about the same point count). */
+int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf *out, char *err, size_t en)
 {
     sio_volume v;
     sio_error e;
@@ -133,7 +136,7 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
     memset(&v, 0, sizeof v); memset(&e, 0, sizeof e); memset(&tm, 0, sizeof tm);
     if (sio_read_volume_file(&v, path, &e) != SIO_OK) { snprintf(err, en, "%s", e.msg); return -1; }
     for (i = 0; i < v.nx * v.ny * v.nz; i++) if (!isfinite(v.data[i])) { snprintf(err, en, "non-finite voxel"); sio_volume_free(&v); return -1; }
-    if (o->groom && groom_volume(&v, NULL, NULL, err, en)) { sio_volume_free(&v); return -1; }
+    if (o->groom && cli_groom_volume(&v, NULL, NULL, err, en)) { sio_volume_free(&v); return -1; }
     for (pass = 0; pass < 2; pass++) {
         d[0] = (size_t)floor((double)(v.nx - 1) / f) + 1; d[1] = (size_t)floor((double)(v.ny - 1) / f) + 1; d[2] = (size_t)floor((double)(v.nz - 1) / f) + 1;
         free(g);
@@ -173,8 +176,8 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
         } else
             r = surface_q(&tm, g, d, sp, 1, o->smooth);
         if (r != SMESH_OK) { snprintf(err, en, "template surface: %s", smesh_result_string(r)); free(g); sio_volume_free(&v); return -1; }
-        if (pass == 0 && tm.n_tris > o->template_faces * 5 / 4) {
-            f = sqrt((double)tm.n_tris / (double)o->template_faces);
+        if (pass == 0 && tm.n_tris > o->target_faces * 5 / 4) {
+            f = sqrt((double)tm.n_tris / (double)o->target_faces);
             smesh_trimesh_free(&tm, NULL);
             continue;
         }
@@ -191,9 +194,35 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
         for (i = 0; i < 3 * tm.n_points; i++) tm.points[i] = (smesh_real)p[i];
         free(p);
     }
-    r = smesh_dual(s, tm.points, tm.n_points, tm.tris, tm.n_tris, NULL);
-    smesh_trimesh_free(&tm, NULL);
     sio_volume_free(&v);
+    memset(out, 0, sizeof *out);
+    out->v = (double *)malloc(sizeof(double) * 3 * (tm.n_points ? tm.n_points : 1));
+    out->t = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (tm.n_tris ? tm.n_tris : 1));
+    if (!out->v || !out->t) { cli_surf_free(out); smesh_trimesh_free(&tm, NULL); snprintf(err, en, "out of memory"); return -1; }
+    for (i = 0; i < 3 * tm.n_points; i++) out->v[i] = tm.points[i];
+    memcpy(out->t, tm.tris, sizeof(uint32_t) * 3 * tm.n_tris);
+    out->nv = tm.n_points; out->nt = tm.n_tris;
+    smesh_trimesh_free(&tm, NULL);
+    return 0;
+}
+
+/* gadsm's template: the dual simplex mesh of cli_template_surface. */
+static int template_from_volume(const char *path, const gadsm_opts *o, smesh_simplex *s, char *err, size_t en)
+{
+    cli_template_opts to;
+    cli_surf ts;
+    smesh_real *p;
+    smesh_result r;
+    size_t i;
+    memset(&to, 0, sizeof to);
+    to.smooth = o->smooth; to.target_faces = o->template_faces; to.groom = o->groom; to.genus0 = o->genus0;
+    if (cli_template_surface(path, &to, &ts, err, en)) return -1;
+    p = (smesh_real *)malloc(sizeof(smesh_real) * 3 * ts.nv);
+    if (!p) { cli_surf_free(&ts); snprintf(err, en, "out of memory"); return -1; }
+    for (i = 0; i < 3 * ts.nv; i++) p[i] = (smesh_real)ts.v[i];
+    r = smesh_dual(s, p, ts.nv, ts.t, ts.nt, NULL);
+    free(p);
+    cli_surf_free(&ts);
     if (r != SMESH_OK) { snprintf(err, en, "template simplex mesh: %s (the template surface must be a closed manifold)", smesh_result_string(r)); return -1; }
     return 0;
 }
@@ -348,6 +377,37 @@ static void tri_points(double *v, size_t n, const double *bc, const double *tp, 
     }
 }
 
+/* Curvature-guided turn of the placed template (place.c): the curvature of simplex vertex i is
+   the mean over triangle i of its DUAL form (whose vertices are the simplex faces' centres). */
+static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, const smesh_trimesh *surf, const double *spts,
+                       double T[16], double *turn_deg)
+{
+    smesh_simplex tq = *tmpl;
+    smesh_trimesh dm;
+    double *dv = NULL, *hd = NULL, *hm = NULL, *hf = NULL;
+    size_t i;
+    int rc = -1;
+    memset(&dm, 0, sizeof dm);
+    tq.points = (smesh_real *)malloc(sizeof(smesh_real) * 3 * n);
+    if (!tq.points) return -1;
+    for (i = 0; i < 3 * n; i++) tq.points[i] = (smesh_real)pts[i];
+    if (smesh_simplex_to_trimesh(&dm, &tq, SMESH_TRI_DUAL, NULL) != SMESH_OK || dm.n_tris != n) goto out;
+    dv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
+    hd = (double *)malloc(sizeof(double) * dm.n_points);
+    hm = (double *)malloc(sizeof(double) * n);
+    hf = (double *)malloc(sizeof(double) * surf->n_points);
+    if (!dv || !hd || !hm || !hf) goto out;
+    for (i = 0; i < 3 * dm.n_points; i++) dv[i] = dm.points[i];
+    if (cli_mesh_curvature(dv, dm.n_points, dm.tris, dm.n_tris, 5, hd)) goto out;
+    for (i = 0; i < n; i++) hm[i] = (hd[dm.tris[3 * i]] + hd[dm.tris[3 * i + 1]] + hd[dm.tris[3 * i + 2]]) / 3.0;
+    if (cli_mesh_curvature(spts, surf->n_points, surf->tris, surf->n_tris, 10, hf)) goto out;
+    rc = cli_place_turn_search(T, pts, hm, n, spts, surf->n_points, surf->tris, surf->n_tris, hf, turn_deg);
+out:
+    smesh_trimesh_free(&dm, NULL);
+    free(tq.points); free(dv); free(hd); free(hm); free(hf);
+    return rc;
+}
+
 /* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n). */
 static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, double *out_pts, gadsm_out *q)
 {
@@ -375,7 +435,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         size_t any = 0;
         for (i = 0; i < v.nx * v.ny * v.nz && !any; i++) any = v.data[i] != 0.0f;
         if (!any) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); goto done; }
-        if (groom_volume(&v, &q->components, &q->filled, ge, sizeof ge)) { snprintf(q->error, sizeof q->error, "%s", ge); goto done; }
+        if (cli_groom_volume(&v, &q->components, &q->filled, ge, sizeof ge)) { snprintf(q->error, sizeof q->error, "%s", ge); goto done; }
     }
     lo[0] = v.nx; lo[1] = v.ny; lo[2] = v.nz; hi[0] = hi[1] = hi[2] = 0;
     for (z = 0; z < v.nz; z++) for (y = 0; y < v.ny; y++) for (x = 0; x < v.nx; x++) {
@@ -448,6 +508,10 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             memcpy(T, q->place.T, sizeof T);
             q->placement_affine = q->place.affine;
             done_ok = 1;
+            if (o->turn && turn_search(tmpl, pts, n, &surf, spts, T, &q->place.turn_deg) == 0) {
+                memcpy(q->place.T, T, sizeof T);
+                snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+turn");
+            }
         }
         ga = done_ok ? NULL : cli_grid_subset_points(pts, n, o->gmm_points, &na);
         gb = done_ok ? NULL : cli_grid_subset_points(spts, surf.n_points, o->gmm_points, &nb);
@@ -742,10 +806,12 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     int *ok = NULL;
     gadsm_out *qs = NULL;
     char work[4200], err[512], name[512], path[4400], qcpath[4200], rec[8192];
-    double tmpl_seconds = 0;
+    double tmpl_seconds = 0, gw_seconds = 0;
+    cli_gw_info gwi;
     FILE *qc;
     memset(&o, 0, sizeof o);
     memset(&tmpl, 0, sizeof tmpl);
+    memset(&gwi, 0, sizeof gwi);
     o.smooth = 10; o.margin_mm = 10; o.sigma_mm = 1.0; o.max_iter = 100; o.template_faces = 5000;
     /* Grid-stratified GMM-L2 subsets (see gadsm_subject): 20 synth beans, correspondence error
        1.53 mm at 1500 points (0.79 s/subject in GMM-L2), 1.49 mm with every point (2.38 s). */
@@ -757,6 +823,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     o.genus0 = groom;
     o.placement = co->placement;
     o.evolve = !co->no_evolve;
+    o.turn = !co->no_turn;
     if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
@@ -811,6 +878,26 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
             tk = nk;
         }
     }
+    if (co->entropy_steps > 0) {
+        /* the groupwise entropy step (groupwise.c) on the simplex vertices, each subject's
+           surface loaded again here (the workers' surfaces stay in their processes) */
+        cli_surf *sf = (cli_surf *)calloc(K, sizeof *sf);
+        uint32_t *as = (uint32_t *)malloc(sizeof(uint32_t) * (tmpl.n + 1)), *aj = (uint32_t *)malloc(sizeof(uint32_t) * 3 * tmpl.n);
+        int *gok = (int *)calloc(K, sizeof *gok);
+        double t0 = now_s();
+        cli_gw_opts go;
+        char ge[200];
+        if (!sf || !as || !aj || !gok) { free(sf); free(as); free(aj); free(gok); fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        for (k = 0; k <= tmpl.n; k++) as[k] = (uint32_t)(3 * k);
+        for (k = 0; k < 3 * tmpl.n; k++) aj[k] = tmpl.nbr[k];
+        for (k = 0; k < K; k++) gok[k] = ok[k] && cli_load_surface_groomed("correspond", argv[k], &sf[k], o.groom, 0) == 0;
+        cli_gw_defaults(&go, co->entropy_steps);
+        cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
+        if (cli_groupwise(X, K, tmpl.n, gok, sf, as, aj, &go, &gwi, ge, sizeof ge)) cli_progress("ssm correspond: groupwise skipped: %s\n", ge);
+        gw_seconds = now_s() - t0;
+        for (k = 0; k < K; k++) cli_surf_free(&sf[k]);
+        free(sf); free(as); free(aj); free(gok);
+    }
     cli_join(qcpath, sizeof qcpath, out, "qc", ".json");
     snprintf(path, sizeof path, "%s.tmp", qcpath);
     qc = fopen(path, "w");
@@ -818,6 +905,8 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     fprintf(qc, "{\n  \"method\": \"gadsm\",\n  \"preset\": \"%s\",\n  \"search\": \"%s\",\n  \"alpha\": %g,\n  \"beta\": %g,\n  \"template\": ",
             o.paper ? "paper" : "default", o.search == SMESH_SEARCH_WINDOW ? "window" : "normal", o.alpha, o.beta);
     cli_json_string(qc, tmpl_path ? tmpl_path : argv[tk]);
+    fprintf(qc, ",\n  \"groupwise\": {\"steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds\": %.3f}",
+            gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
     fprintf(qc, ",\n  \"template_seconds\": %.3f,\n  \"template_simplex_vertices\": %lu,\n  \"template_genus0\": %s,\n  \"grooming\": %s,\n  \"subjects\": [\n", tmpl_seconds, (unsigned long)tmpl.n,
             o.genus0 ? "true" : "false",
             o.groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]");

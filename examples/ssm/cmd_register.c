@@ -98,7 +98,7 @@ enum { M_GMM_RIGID, M_GMM_SIM, M_GMM_AFFINE, M_ICP, M_NICP, M_NAIVE };
    stage. Returns 0 or prints an error and returns -1. */
 static int register_pair(const char *cmd, const char *name, int method, int plane, const cli_surf *mv,
                          const cli_surf *fx, double *out, double T[16], double *rms, double stage[2],
-                         int placement, cli_place_result *pres)
+                         int placement, cli_place_result *pres, int turn)
 {
     gmmreg_result r;
     size_t i;
@@ -141,6 +141,15 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         char e[200];
         if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
         memcpy(T, pr.T, sizeof pr.T);
+        if (turn) {
+            /* curvature-guided turn (place.c): what positions alone cannot tell apart */
+            double *hm = (double *)malloc(sizeof(double) * mv->nv), *hf = (double *)malloc(sizeof(double) * fx->nv);
+            if (hm && hf && !cli_mesh_curvature(mv->v, mv->nv, mv->t, mv->nt, 5, hm) && !cli_mesh_curvature(fx->v, fx->nv, fx->t, fx->nt, 10, hf))
+                cli_place_turn_search(T, mv->v, hm, mv->nv, fx->v, fx->nv, fx->t, fx->nt, hf, &pr.turn_deg);
+            free(hm); free(hf);
+            memcpy(pr.T, T, sizeof pr.T);
+            snprintf(pr.desc + strlen(pr.desc), sizeof pr.desc - strlen(pr.desc), "+turn");
+        }
         if (pres) *pres = pr;
         apply_T(out, mv->v, mv->nv, T);
     } else {
@@ -230,7 +239,7 @@ int cmd_register(int argc, char **argv)
     if (cli_load_surface("register", files[0], &mv) || cli_load_surface("register", files[1], &fx)) goto done;
     moved = (double *)malloc(sizeof(double) * 3 * mv.nv);
     if (!moved) { fprintf(stderr, "ssm register: out of memory\n"); goto done; }
-    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL, CLI_PLACE_MULTI, NULL)) goto done;
+    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL, CLI_PLACE_MULTI, NULL, 1)) goto done;
     if (cli_write_surface("register", out, moved, mv.nv, mv.t, mv.nt)) goto done;
     printf("{\"moving\": "); cli_json_string(stdout, files[0]);
     printf(", \"fixed\": "); cli_json_string(stdout, files[1]);
@@ -271,6 +280,24 @@ static double mean_surface_distance(const double *p, size_t n, const cli_surf *s
     return acc / (double)n;
 }
 
+/* The template of nicp / naive: a label volume gives gadsm's coarsened template surface (about
+   5000 triangles, genus 0 when grooming), so every method registers about the same number of
+   points (the full-resolution surface of a femur has 83k vertices: 35 s per subject); a mesh
+   is used as given. */
+static int load_template(const char *path, const cli_corr_opts *co, cli_surf *t)
+{
+    if (cli_is_volume_path(path)) {
+        cli_template_opts to;
+        char e[512];
+        memset(&to, 0, sizeof to);
+        to.smooth = 10; to.target_faces = co->template_faces ? co->template_faces : 5000;
+        to.groom = co->groom; to.genus0 = co->groom;
+        if (cli_template_surface(path, &to, t, e, sizeof e)) { fprintf(stderr, "ssm correspond: %s: %s\n", path, e); return -1; }
+        return 0;
+    }
+    return cli_load_surface_groomed("correspond", path, t, co->groom, co->groom);
+}
+
 static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int method)
 {
     const char *out = co->out, *tmpl_path = co->tmpl, *fmt_ext = co->ext;
@@ -282,9 +309,13 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     int *ok = NULL;
     char **errs = NULL;
     cli_place_result *pl = NULL;
+    cli_gw_info gwi;
+    double gw_seconds = 0, gw_template_move = 0;
+    int round, gw_rounds = 0;
     FILE *qc = NULL;
     char path[4200], qctmp[4200], name[512], qcpath[4096];
     memset(&tmpl, 0, sizeof tmpl);
+    memset(&gwi, 0, sizeof gwi);
     if (cli_mkdirs(out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", out); return CLI_EFAIL; }
     subj = (cli_surf *)calloc(K, sizeof *subj);
     ok = (int *)calloc(K, sizeof *ok);
@@ -300,7 +331,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         if (!ok[k]) errs[k] = strdup("could not read or extract a surface");
     }
     if (tmpl_path) {
-        if (cli_load_surface_groomed("correspond", tmpl_path, &tmpl, groom, groom)) goto done;
+        if (load_template(tmpl_path, co, &tmpl)) goto done;
         passes = 1;
     } else {
         for (tk = 0; tk < K && !ok[tk]; tk++) {}
@@ -311,7 +342,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         const cli_surf *T;
         if (!tmpl_path) {   /* the chosen subject, made genus 0 when grooming */
             cli_surf_free(&tmpl);
-            if (cli_load_surface_groomed("correspond", argv[tk], &tmpl, groom, groom)) goto done;
+            if (load_template(argv[tk], co, &tmpl)) goto done;
         }
         T = &tmpl;
         free(X);
@@ -323,7 +354,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
             double t0 = now_seconds(), Tm[16];
             if (!subj[k].v) continue;
             ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k], st + 2 * k,
-                                  co->placement, &pl[k]) == 0;
+                                  co->placement, &pl[k], !co->no_turn) == 0;
             sec[k] = now_seconds() - t0;
             if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
             else md[k] = mean_surface_distance(X + k * 3 * T->nv, T->nv, &subj[k]);
@@ -335,6 +366,46 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
             tk = nk;
         }
     }
+    for (round = 0; round < co->groupwise; round++) {
+        /* groupwise (a): the template becomes the Procrustes mean of the corresponded population
+           (in the template subject's frame, the template's connectivity) and every subject is
+           registered to it again */
+        double *mean = (double *)malloc(sizeof(double) * 3 * tmpl.nv), chg = 0;
+        size_t okn = 0;
+        size_t ref = tk;
+        if (tmpl_path) for (ref = 0; ref < K && strcmp(argv[ref], tmpl_path); ref++) {}
+        if (ref >= K || !ok[ref]) for (ref = 0; ref < K && !ok[ref]; ref++) {}
+        if (ref >= K) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no corresponded subject\n"); goto done; }
+        if (!mean || cli_procrustes_mean(X, K, tmpl.nv, ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        for (k = 0; k < tmpl.nv * 3; k++) { double d = mean[k] - tmpl.v[k]; chg += d * d; }
+        memcpy(tmpl.v, mean, sizeof(double) * 3 * tmpl.nv);
+        free(mean);
+        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, sqrt(chg / (double)tmpl.nv));
+        gw_rounds = round + 1; gw_template_move = sqrt(chg / (double)tmpl.nv);
+        for (k = 0; k < K; k++) {
+            double t0 = now_seconds(), Tm[16];
+            if (!subj[k].v) continue;
+            ok[k] = register_pair("correspond", argv[k], method, 0, &tmpl, &subj[k], X + k * 3 * tmpl.nv, Tm, &rmsv[k], st + 2 * k,
+                                  co->placement, &pl[k], !co->no_turn) == 0;
+            sec[k] += now_seconds() - t0;
+            if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
+            else md[k] = mean_surface_distance(X + k * 3 * tmpl.nv, tmpl.nv, &subj[k]);
+            okn += ok[k] != 0;
+        }
+        (void)okn;
+    }
+    if (co->entropy_steps > 0) {
+        uint32_t *as = NULL, *aj = NULL;
+        char e[200];
+        double t0 = now_seconds();
+        cli_gw_opts go;
+        cli_gw_defaults(&go, co->entropy_steps);
+        if (cli_adjacency_from_tris(tmpl.t, tmpl.nt, tmpl.nv, &as, &aj)) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
+        if (cli_groupwise(X, K, tmpl.nv, ok, subj, as, aj, &go, &gwi, e, sizeof e)) cli_progress("ssm correspond: groupwise skipped: %s\n", e);
+        gw_seconds = now_seconds() - t0;
+        free(as); free(aj);
+    }
     {
         const cli_surf *T = &tmpl;
         cli_join(qcpath, sizeof qcpath, out, "qc", ".json");
@@ -343,6 +414,8 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); goto done; }
         fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", method == M_NAIVE ? "naive" : "nicp");
         cli_json_string(qc, tmpl_path ? tmpl_path : argv[tk]);
+        fprintf(qc, ",\n  \"groupwise\": {\"template_rounds\": %d, \"last_template_move_mm\": %.4g, \"entropy_steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds_entropy\": %.3f}",
+                gw_rounds, gw_template_move, gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
         fprintf(qc, ",\n  \"template_vertices\": %lu,\n  \"grooming\": %s,\n  \"template_genus0\": %s,\n  \"subjects\": [\n",
                 (unsigned long)T->nv, groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]",
                 groom && cli_is_volume_path(tmpl_path ? tmpl_path : argv[tk]) ? "true" : "false");
@@ -395,7 +468,8 @@ int cmd_correspond(int argc, char **argv)
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
-    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0;
+    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0;
+    size_t groupwise = 0, entropy = 0;
     cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
     int a, nf = 0, rc;
@@ -413,6 +487,9 @@ int cmd_correspond(int argc, char **argv)
         else if (!strcmp(argv[a], "--no-groom")) groom = 0;
         else if (!strcmp(argv[a], "--no-nicp")) nicp = 0;
         else if (!strcmp(argv[a], "--no-evolve")) no_evolve = 1;
+        else if (!strcmp(argv[a], "--no-turn-search")) no_turn = 1;
+        else if (!strcmp(argv[a], "--groupwise") && a + 1 < argc) { if (cli_parse_size("--groupwise", argv[++a], &groupwise, 0, 100)) goto usage; }
+        else if (!strcmp(argv[a], "--entropy-steps") && a + 1 < argc) { if (cli_parse_size("--entropy-steps", argv[++a], &entropy, 0, 1000)) goto usage; }
         else if (!strcmp(argv[a], "--placement") && a + 1 < argc) {
             const char *pm = argv[++a];
             if (!strcmp(pm, "multistart")) placement = CLI_PLACE_MULTI;
@@ -430,7 +507,7 @@ int cmd_correspond(int argc, char **argv)
       if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
-    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = (int)groupwise; co.entropy_steps = (int)entropy;
     if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, &co, M_NICP);
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
     else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);

@@ -50,7 +50,7 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
         gmmreg_place_params pp;
         gmmreg_place_info pi;
         memset(&pp, 0, sizeof pp);
-        pp.model = mode == CLI_PLACE_MULTI_SIMILARITY ? GMMREG_PLACE_SIMILARITY : (gmmreg_place_model)(int)env_num("SSM_PLACE_MODEL", 0);
+        pp.model = mode == CLI_PLACE_MULTI_SIMILARITY ? GMMREG_PLACE_SIMILARITY : (gmmreg_place_model)(int)env_num("SSM_PLACE_MODEL", GMMREG_PLACE_SCALED);
         pp.score = (gmmreg_place_score)(int)env_num("SSM_PLACE_SCORE", 0);
         pp.prior_deg = env_num("SSM_PLACE_PRIOR", 0);
         pp.max_rotation_deg = env_num("SSM_PLACE_MAXROT", 0);
@@ -62,7 +62,7 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
             res->rotation_deg = pi.rotation_deg; res->chamfer = pi.chamfer;
             for (i = 0; i < (size_t)pi.n_starts && i < 8; i++) { res->start_deg[i] = pi.start_deg[i]; res->score[i] = pi.score[i]; }
         }
-        snprintf(res->desc, sizeof res->desc, "multistart-%s", pi.affine ? "affine" : "similarity");
+        snprintf(res->desc, sizeof res->desc, "multistart-%s", !pi.affine ? "similarity" : pp.model == GMMREG_PLACE_SCALED ? "scaled" : "affine");
     }
     if (r != GMMREG_OK) { snprintf(err, en, "placement: %s", gmmreg_result_string(r)); return -1; }
     return 0;
@@ -74,7 +74,7 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r)
     int i;
 #define CLI__PUT(...) do { int w_ = snprintf(buf + k, k < n ? n - k : 0, __VA_ARGS__); if (w_ > 0) k += (size_t)w_; if (k > n) k = n; } while (0)
     CLI__PUT(", \"placement_starts\": %d, \"placement_chosen\": %d, \"placement_rotation_deg\": %.4g, "
-             "\"placement_chamfer_mm\": %.4g, \"placement_start_deg\": [", r->starts, r->chosen, r->rotation_deg, r->chamfer);
+             "\"placement_chamfer_mm\": %.4g, \"placement_turn_deg\": %.4g, \"placement_start_deg\": [", r->starts, r->chosen, r->rotation_deg, r->chamfer, r->turn_deg);
     for (i = 0; i < r->starts && i < 8; i++) CLI__PUT("%s%.4g", i ? ", " : "", r->start_deg[i]);
     CLI__PUT("], \"placement_score\": [");
     for (i = 0; i < r->starts && i < 8; i++) CLI__PUT("%s%.6g", i ? ", " : "", r->score[i] < 1e300 ? r->score[i] : -1.0);
@@ -83,4 +83,174 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r)
     CLI__PUT("]");
 #undef CLI__PUT
     return k;
+}
+
+/* ---------------------------------------------------------------- curvature-guided turn */
+/* Mean curvature per vertex, made dimensionless by the mesh's RMS radius: the umbrella operator
+   (neighbour mean minus the vertex) along the area-weighted normal, over the mean squared edge
+   length to the neighbours (a sphere of radius r gives 1/r), then `smooth` passes of neighbour
+   averaging. Used to tell turns apart that the surfaces' positions alone cannot (a bean's
+   bending against its roll): the curvature of local features (a dent, the ends) does. */
+int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H)
+{
+    uint32_t *as = NULL, *aj = NULL;
+    double *nrm = (double *)calloc(3 * nv + 1, sizeof(double)), *tmp = (double *)malloc(sizeof(double) * (nv + 1));
+    double c[3] = {0, 0, 0}, rr = 0;
+    size_t i, k;
+    int s, r;
+    if (!nrm || !tmp || cli_adjacency_from_tris(t, nt, nv, &as, &aj)) { free(nrm); free(tmp); return -1; }
+    for (i = 0; i < nt; i++) {
+        const double *A = v + 3 * t[3 * i], *B = v + 3 * t[3 * i + 1], *C = v + 3 * t[3 * i + 2];
+        double u[3], w[3], n[3];
+        for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; w[r] = C[r] - A[r]; }
+        n[0] = u[1] * w[2] - u[2] * w[1]; n[1] = u[2] * w[0] - u[0] * w[2]; n[2] = u[0] * w[1] - u[1] * w[0];
+        for (k = 0; k < 3; k++) for (r = 0; r < 3; r++) nrm[3 * t[3 * i + k] + r] += n[r];
+    }
+    for (i = 0; i < nv; i++) for (r = 0; r < 3; r++) c[r] += v[3 * i + r] / (double)nv;
+    for (i = 0; i < nv; i++) for (r = 0; r < 3; r++) rr += (v[3 * i + r] - c[r]) * (v[3 * i + r] - c[r]) / (double)nv;
+    rr = sqrt(rr);
+    for (i = 0; i < nv; i++) {
+        double m[3] = {0, 0, 0}, e2 = 0, l = sqrt(nrm[3 * i] * nrm[3 * i] + nrm[3 * i + 1] * nrm[3 * i + 1] + nrm[3 * i + 2] * nrm[3 * i + 2]), dn = 0;
+        uint32_t q, a0 = as[i], a1 = as[i + 1];
+        if (a1 == a0 || !(l > 0)) { H[i] = 0; continue; }
+        for (q = a0; q < a1; q++) {
+            const double *p = v + 3 * aj[q];
+            for (r = 0; r < 3; r++) { double d = p[r] - v[3 * i + r]; m[r] += d / (double)(a1 - a0); e2 += d * d / (double)(a1 - a0); }
+        }
+        for (r = 0; r < 3; r++) dn += m[r] * nrm[3 * i + r] / l;
+        H[i] = e2 > 0 ? -2.0 * dn / e2 * rr : 0;   /* outward normals: convex > 0 */
+    }
+    for (s = 0; s < smooth; s++) {
+        for (i = 0; i < nv; i++) {
+            double acc = H[i];
+            uint32_t q;
+            for (q = as[i]; q < as[i + 1]; q++) acc += H[aj[q]];
+            tmp[i] = acc / (double)(1 + as[i + 1] - as[i]);
+        }
+        memcpy(H, tmp, sizeof(double) * nv);
+    }
+    free(nrm); free(tmp); free(as); free(aj);
+    return 0;
+}
+
+static void rot_axis(double R[9], const double a[3], double deg)
+{
+    double c = cos(deg * 3.14159265358979323846 / 180), s = sin(deg * 3.14159265358979323846 / 180), C = 1 - c;
+    R[0] = c + a[0] * a[0] * C; R[1] = a[0] * a[1] * C - a[2] * s; R[2] = a[0] * a[2] * C + a[1] * s;
+    R[3] = a[1] * a[0] * C + a[2] * s; R[4] = c + a[1] * a[1] * C; R[5] = a[1] * a[2] * C - a[0] * s;
+    R[6] = a[2] * a[0] * C - a[1] * s; R[7] = a[2] * a[1] * C + a[0] * s; R[8] = c + a[2] * a[2] * C;
+}
+
+/* mean |hm - hf at the closest fixed point| + position mismatch, for moving points under T */
+static double curv_mismatch(const double T[16], const double *mv, const double *hm, size_t m, const gmmreg_mesh_bvh *b,
+                            const double *hf, const uint32_t *ft, double pos_w)
+{
+    size_t i;
+    double acc = 0;
+    for (i = 0; i < m; i++) {
+        double p[3];
+        gmmreg_closest c;
+        int r;
+        for (r = 0; r < 3; r++) p[r] = T[4 * r] * mv[3 * i] + T[4 * r + 1] * mv[3 * i + 1] + T[4 * r + 2] * mv[3 * i + 2] + T[4 * r + 3];
+        gmmreg_mesh_closest(b, p, &c);
+        {
+            const uint32_t *tt = ft + 3 * c.tri;
+            double h = c.bary[0] * hf[tt[0]] + c.bary[1] * hf[tt[1]] + c.bary[2] * hf[tt[2]];
+            acc += fabs(h - hm[i]) + pos_w * sqrt(c.dist2);
+        }
+    }
+    return acc / (double)m;
+}
+
+int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
+                          const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg)
+{
+    double range_deg = env_num("SSM_TURN_RANGE", 30.0), Racc[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    gmmreg_mesh_bvh b;
+    double c[3] = {0, 0, 0}, C[9] = {0}, w[3], V[9], best, pos_w = env_num("SSM_TURN_POSW", 0.6), rr = 0;
+    size_t i, *idx = (size_t *)malloc(sizeof(size_t) * (m + 1)), ns = 0;
+    double *sp = NULL, *sh = NULL;
+    int a, r, round, k;
+    if (!idx) return -1;
+    ns = cli_grid_subsample(mv, m, 1500, idx);
+    sp = (double *)malloc(sizeof(double) * 3 * (ns + 1)); sh = (double *)malloc(sizeof(double) * (ns + 1));
+    if (!ns || !sp || !sh) { free(idx); free(sp); free(sh); return -1; }
+    for (i = 0; i < ns; i++) { memcpy(sp + 3 * i, mv + 3 * idx[i], 3 * sizeof(double)); sh[i] = hm[idx[i]]; }
+    free(idx);
+    memset(&b, 0, sizeof b);
+    if (gmmreg_mesh_bvh_build(&b, fv, fn, ft, fnt, NULL) != GMMREG_OK) { free(sp); free(sh); return -1; }
+    /* principal axes of the moving points (Jacobi on the 3x3 covariance) */
+    for (i = 0; i < ns; i++) for (r = 0; r < 3; r++) c[r] += sp[3 * i + r] / (double)ns;
+    for (i = 0; i < ns; i++) for (r = 0; r < 3; r++) for (k = 0; k < 3; k++) C[3 * r + k] += (sp[3 * i + r] - c[r]) * (sp[3 * i + k] - c[k]) / (double)ns;
+    for (r = 0; r < 3; r++) rr += C[4 * r];
+    rr = sqrt(rr);
+    pos_w = pos_w > 0 ? pos_w / rr : 0;
+    {
+        int sw;
+        for (r = 0; r < 9; r++) V[r] = r % 4 == 0;
+        for (sw = 0; sw < 50; sw++) {
+            int p, q;
+            for (p = 0; p < 2; p++) for (q = p + 1; q < 3; q++) {
+                double apq = C[3 * p + q], th, t, cs, sn;
+                if (fabs(apq) < 1e-300) continue;
+                th = (C[3 * q + q] - C[3 * p + p]) / (2 * apq);
+                t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th * th + 1));
+                cs = 1 / sqrt(t * t + 1); sn = t * cs;
+                for (k = 0; k < 3; k++) { double x = C[3 * k + p], y = C[3 * k + q]; C[3 * k + p] = cs * x - sn * y; C[3 * k + q] = sn * x + cs * y; }
+                for (k = 0; k < 3; k++) { double x = C[3 * p + k], y = C[3 * q + k]; C[3 * p + k] = cs * x - sn * y; C[3 * q + k] = sn * x + cs * y; }
+                for (k = 0; k < 3; k++) { double x = V[3 * k + p], y = V[3 * k + q]; V[3 * k + p] = cs * x - sn * y; V[3 * k + q] = sn * x + cs * y; }
+            }
+        }
+        for (r = 0; r < 3; r++) w[r] = C[4 * r];
+    }
+    (void)w;
+    best = curv_mismatch(T, sp, sh, ns, &b, hf, ft, pos_w);
+    /* coordinate descent over the three principal axes: two rounds at 2-degree steps within
+       +-range, then one at 0.5-degree steps within +-1.5 */
+    for (round = 0; round < 3; round++)
+        for (a = 0; a < 3; a++) {
+            double lim = round < 2 ? range_deg : 1.5, inc = round < 2 ? 2.0 : 0.5;
+            double ax[3] = {V[a], V[3 + a], V[6 + a]}, bestT[16], step, bestR[9];
+            int found = 0;
+            memcpy(bestT, T, sizeof bestT);
+            for (step = -lim; step <= lim + 1e-9; step += inc) {
+                double R[9], Tt[16], Rt[16], e;
+                int p, q;
+                if (fabs(step) < 1e-9) continue;
+                rot_axis(R, ax, step);
+                /* Tt = T * (turn about the moving centroid) */
+                memset(Rt, 0, sizeof Rt);
+                for (p = 0; p < 3; p++) {
+                    double tr = c[p];
+                    for (q = 0; q < 3; q++) { Rt[4 * p + q] = R[3 * p + q]; tr -= R[3 * p + q] * c[q]; }
+                    Rt[4 * p + 3] = tr;
+                }
+                Rt[15] = 1;
+                for (p = 0; p < 4; p++) for (q = 0; q < 4; q++) {
+                    double s = 0;
+                    for (k = 0; k < 4; k++) s += T[4 * p + k] * Rt[4 * k + q];
+                    Tt[4 * p + q] = s;
+                }
+                e = curv_mismatch(Tt, sp, sh, ns, &b, hf, ft, pos_w);
+                if (e < best) { best = e; memcpy(bestT, Tt, sizeof bestT); memcpy(bestR, R, sizeof bestR); found = 1; }
+            }
+            if (found) {
+                double N[9];
+                int p, q;
+                memcpy(T, bestT, sizeof bestT);
+                for (p = 0; p < 3; p++) for (q = 0; q < 3; q++) {
+                    double sum = 0;
+                    for (k = 0; k < 3; k++) sum += Racc[3 * p + k] * bestR[3 * k + q];
+                    N[3 * p + q] = sum;
+                }
+                memcpy(Racc, N, sizeof N);
+            }
+        }
+    gmmreg_mesh_bvh_free(&b);
+    free(sp); free(sh);
+    {
+        double tr = 0.5 * (Racc[0] + Racc[4] + Racc[8] - 1.0);
+        *turn_deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
+    }
+    return 0;
 }

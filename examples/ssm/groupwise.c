@@ -1,0 +1,286 @@
+/* Groupwise correspondence step shared by the correspondence methods of the ssm tool:
+   after the pairwise stage, every subject's points slide on their own surface to lower the
+   population's shape entropy (ShapeWorks' cost, Cates et al. 2007: H = 1/2 log det(Sigma +
+   alpha I), Sigma the covariance of the similarity-aligned shapes). In the K x K dual, the
+   descent step of H with step alpha moves aligned shape k by
+       d_k = -sum_i alpha / (lambda_i + alpha) b_ik u_i,
+   i.e. each principal component i of the shape is shrunk by lambda_i / (lambda_i + alpha): the
+   population's weak directions (what the few strong modes do not explain) are removed first.
+   Each step goes back to the subject's frame, is projected onto the tangent plane of its
+   surface, smoothed over the template's connectivity (so points move together and stay spread:
+   a smooth field cannot collapse them) and capped, and each point is snapped back to the
+   closest point of its surface. */
+#define _POSIX_C_SOURCE 200809L
+#include "cli.h"
+#include "gmm_reg.h"
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Symmetric eigen-decomposition by cyclic Jacobi (n small): a destroyed, w eigenvalues, v columns. */
+static void gw_jacobi(double *a, size_t n, double *w, double *v)
+{
+    size_t i, j, k;
+    int sweep;
+    for (i = 0; i < n; i++) for (j = 0; j < n; j++) v[i * n + j] = i == j;
+    for (sweep = 0; sweep < 100; sweep++) {
+        double off = 0, tot = 0;
+        for (i = 0; i < n; i++) for (j = 0; j < n; j++) { tot += a[i * n + j] * a[i * n + j]; if (i != j) off += a[i * n + j] * a[i * n + j]; }
+        if (off <= 1e-28 * tot || off == 0) break;
+        for (i = 0; i + 1 < n; i++) for (j = i + 1; j < n; j++) {
+            double aij = a[i * n + j], th, t, c, s;
+            if (fabs(aij) < 1e-300) continue;
+            th = (a[j * n + j] - a[i * n + i]) / (2 * aij);
+            t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th * th + 1));
+            c = 1 / sqrt(t * t + 1); s = t * c;
+            for (k = 0; k < n; k++) { double x = a[k * n + i], y = a[k * n + j]; a[k * n + i] = c * x - s * y; a[k * n + j] = s * x + c * y; }
+            for (k = 0; k < n; k++) { double x = a[i * n + k], y = a[j * n + k]; a[i * n + k] = c * x - s * y; a[j * n + k] = s * x + c * y; }
+            for (k = 0; k < n; k++) { double x = v[k * n + i], y = v[k * n + j]; v[k * n + i] = c * x - s * y; v[k * n + j] = s * x + c * y; }
+        }
+    }
+    for (i = 0; i < n; i++) w[i] = a[i * n + i];
+}
+
+/* Similarity (s R, t) taking points p onto q (n points) in the least-squares sense (Horn 1987,
+   unit quaternion from the 4x4 matrix of the cross-covariance). M = s R row-major, y = M x + t. */
+static void gw_similarity(const double *p, const double *q, size_t n, double M[9], double t[3], double *scale)
+{
+    double cp[3] = {0, 0, 0}, cq[3] = {0, 0, 0}, S[9] = {0}, N[16], V[16], w[4], sp = 0, sq = 0, R[9], a, b, c, d;
+    size_t i;
+    int r, k, best = 0;
+    for (i = 0; i < n; i++) for (k = 0; k < 3; k++) { cp[k] += p[3 * i + k]; cq[k] += q[3 * i + k]; }
+    for (k = 0; k < 3; k++) { cp[k] /= (double)n; cq[k] /= (double)n; }
+    for (i = 0; i < n; i++)
+        for (r = 0; r < 3; r++) {
+            double x = p[3 * i + r] - cp[r];
+            sp += x * x; sq += (q[3 * i + r] - cq[r]) * (q[3 * i + r] - cq[r]);
+            for (k = 0; k < 3; k++) S[3 * r + k] += x * (q[3 * i + k] - cq[k]);
+        }
+    N[0] = S[0] + S[4] + S[8]; N[5] = S[0] - S[4] - S[8]; N[10] = -S[0] + S[4] - S[8]; N[15] = -S[0] - S[4] + S[8];
+    N[1] = N[4] = S[5] - S[7]; N[2] = N[8] = S[6] - S[2]; N[3] = N[12] = S[1] - S[3];
+    N[6] = N[9] = S[1] + S[3]; N[7] = N[13] = S[6] + S[2]; N[11] = N[14] = S[5] + S[7];
+    gw_jacobi(N, 4, w, V);
+    for (k = 1; k < 4; k++) if (w[k] > w[best]) best = k;
+    a = V[best]; b = V[4 + best]; c = V[8 + best]; d = V[12 + best];
+    R[0] = a * a + b * b - c * c - d * d; R[1] = 2 * (b * c - a * d); R[2] = 2 * (b * d + a * c);
+    R[3] = 2 * (b * c + a * d); R[4] = a * a - b * b + c * c - d * d; R[5] = 2 * (c * d - a * b);
+    R[6] = 2 * (b * d - a * c); R[7] = 2 * (c * d + a * b); R[8] = a * a - b * b - c * c + d * d;
+    *scale = sp > 0 ? sqrt(sq / sp) : 1.0;   /* symmetric scale: sizes of both sets */
+    for (r = 0; r < 3; r++) {
+        t[r] = cq[r];
+        for (k = 0; k < 3; k++) { M[3 * r + k] = *scale * R[3 * r + k]; t[r] -= M[3 * r + k] * cp[k]; }
+    }
+}
+
+int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *surf, const uint32_t *adj_start,
+                  const uint32_t *adj, const cli_gw_opts *o, cli_gw_info *info, char *err, size_t en)
+{
+    size_t k, i, j, r, it, Kk = 0, *map = NULL;
+    double *Y = NULL, *mean = NULL, *M = NULL, *T = NULL, *sc = NULL, *G = NULL, *V = NULL, *w = NULL, *W = NULL, *D = NULL, *tmp = NULL;
+    gmmreg_mesh_bvh *bvh = NULL;
+    int rc = -1;
+    memset(info, 0, sizeof *info);
+    for (k = 0; k < K; k++) Kk += ok[k] != 0;
+    if (Kk < 3) { snprintf(err, en, "groupwise needs at least 3 corresponded subjects (%lu)", (unsigned long)Kk); return -1; }
+    map = (size_t *)malloc(sizeof(size_t) * Kk);
+    Y = (double *)malloc(sizeof(double) * 3 * N * Kk);
+    D = (double *)malloc(sizeof(double) * 3 * N * Kk);
+    mean = (double *)malloc(sizeof(double) * 3 * N);
+    tmp = (double *)malloc(sizeof(double) * 3 * N);
+    M = (double *)malloc(sizeof(double) * 9 * Kk);
+    T = (double *)malloc(sizeof(double) * 3 * Kk);
+    sc = (double *)malloc(sizeof(double) * Kk);
+    G = (double *)malloc(sizeof(double) * Kk * Kk);
+    V = (double *)malloc(sizeof(double) * Kk * Kk);
+    W = (double *)malloc(sizeof(double) * Kk * Kk);
+    w = (double *)malloc(sizeof(double) * Kk);
+    bvh = (gmmreg_mesh_bvh *)calloc(Kk, sizeof *bvh);
+    if (!map || !Y || !D || !mean || !tmp || !M || !T || !sc || !G || !V || !W || !w || !bvh) { snprintf(err, en, "out of memory"); goto done; }
+    for (k = 0, j = 0; k < K; k++) if (ok[k]) map[j++] = k;
+    for (j = 0; j < Kk; j++)
+        if (gmmreg_mesh_bvh_build(&bvh[j], surf[map[j]].v, surf[map[j]].nv, surf[map[j]].t, surf[map[j]].nt, NULL) != GMMREG_OK) {
+            snprintf(err, en, "out of memory"); goto done;
+        }
+    for (it = 0; it < (size_t)o->iterations; it++) {
+        double lsum = 0, alpha, moved = 0, ent = 0;
+        int g;
+        /* similarity GPA: mean initialised with the first shape, three rounds */
+        memcpy(mean, X + 3 * N * map[0], sizeof(double) * 3 * N);
+        for (g = 0; g < 3; g++) {
+            memset(tmp, 0, sizeof(double) * 3 * N);
+            for (j = 0; j < Kk; j++) {
+                const double *x = X + 3 * N * map[j];
+                double *y = Y + 3 * N * j;
+                gw_similarity(x, mean, N, M + 9 * j, T + 3 * j, &sc[j]);
+                for (i = 0; i < N; i++) for (r = 0; r < 3; r++) {
+                    y[3 * i + r] = M[9 * j + 3 * r] * x[3 * i] + M[9 * j + 3 * r + 1] * x[3 * i + 1] + M[9 * j + 3 * r + 2] * x[3 * i + 2] + T[3 * j + r];
+                    tmp[3 * i + r] += y[3 * i + r] / (double)Kk;
+                }
+            }
+            memcpy(mean, tmp, sizeof(double) * 3 * N);
+        }
+        for (j = 0; j < Kk; j++) for (i = 0; i < 3 * N; i++) Y[3 * N * j + i] -= mean[i];
+        /* dual PCA: G = Y Y^T, lambda = eig / (K - 1) */
+        for (j = 0; j < Kk; j++) for (k = j; k < Kk; k++) {
+            double s = 0;
+            const double *a = Y + 3 * N * j, *b = Y + 3 * N * k;
+            for (i = 0; i < 3 * N; i++) s += a[i] * b[i];
+            G[j * Kk + k] = G[k * Kk + j] = s;
+        }
+        gw_jacobi(G, Kk, w, V);
+        for (j = 0; j < Kk; j++) { w[j] = w[j] > 0 ? w[j] / (double)(Kk - 1) : 0; lsum += w[j]; }
+        /* alpha: a fraction of the mean variance per mode, annealed from o->alpha0 to o->alpha1 */
+        {
+            double f = o->iterations > 1 ? (double)it / (double)(o->iterations - 1) : 1.0;
+            alpha = lsum / (double)(Kk - 1) * o->alpha0 * pow(o->alpha1 / o->alpha0, f);
+        }
+        for (j = 0; j < Kk; j++) ent += 0.5 * log(w[j] + alpha);
+        if (it == 0) info->entropy_start = ent;
+        info->entropy_end = ent;
+        /* W = V diag(alpha / (lambda + alpha)) V^T; D = -W Y */
+        for (j = 0; j < Kk; j++) for (k = 0; k < Kk; k++) {
+            double s = 0;
+            size_t m;
+            for (m = 0; m < Kk; m++) s += V[j * Kk + m] * V[k * Kk + m] * alpha / (w[m] + alpha);
+            W[j * Kk + k] = s;
+        }
+        for (j = 0; j < Kk; j++) {
+            double *d = D + 3 * N * j;
+            memset(d, 0, sizeof(double) * 3 * N);
+            for (k = 0; k < Kk; k++) {
+                double c = -o->step * W[j * Kk + k];
+                const double *y = Y + 3 * N * k;
+                if (c == 0) continue;
+                for (i = 0; i < 3 * N; i++) d[i] += c * y[i];
+            }
+        }
+        /* back to each subject's frame, tangential, smoothed, capped, snapped to its surface */
+        for (j = 0; j < Kk; j++) {
+            double *x = X + 3 * N * map[j], *d = D + 3 * N * j, *Mj = M + 9 * j, s2 = sc[j] * sc[j];
+            int sm;
+            for (i = 0; i < N; i++) {
+                double e[3], nrm[3], dn, l;
+                gmmreg_closest c;
+                const double *A, *B, *C;
+                const cli_surf *S = &surf[map[j]];
+                /* M = s R: M^-1 = M^T / s^2 */
+                for (r = 0; r < 3; r++) e[r] = (Mj[r] * d[3 * i] + Mj[3 + r] * d[3 * i + 1] + Mj[6 + r] * d[3 * i + 2]) / s2;
+                gmmreg_mesh_closest(&bvh[j], x + 3 * i, &c);
+                A = S->v + 3 * S->t[3 * c.tri]; B = S->v + 3 * S->t[3 * c.tri + 1]; C = S->v + 3 * S->t[3 * c.tri + 2];
+                {
+                    double u[3], v2[3];
+                    for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; v2[r] = C[r] - A[r]; }
+                    nrm[0] = u[1] * v2[2] - u[2] * v2[1]; nrm[1] = u[2] * v2[0] - u[0] * v2[2]; nrm[2] = u[0] * v2[1] - u[1] * v2[0];
+                    l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+                    if (l > 0) for (r = 0; r < 3; r++) nrm[r] /= l;
+                }
+                dn = e[0] * nrm[0] + e[1] * nrm[1] + e[2] * nrm[2];
+                for (r = 0; r < 3; r++) d[3 * i + r] = e[r] - dn * nrm[r];
+            }
+            for (sm = 0; sm < o->smooth; sm++) {
+                for (i = 0; i < N; i++) {
+                    double acc[3] = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+                    uint32_t a0 = adj_start[i], a1 = adj_start[i + 1], q;
+                    for (q = a0; q < a1; q++) for (r = 0; r < 3; r++) acc[r] += d[3 * adj[q] + r];
+                    for (r = 0; r < 3; r++) tmp[3 * i + r] = acc[r] / (double)(1 + a1 - a0);
+                }
+                memcpy(d, tmp, sizeof(double) * 3 * N);
+            }
+            for (i = 0; i < N; i++) {
+                double l = sqrt(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]), p[3];
+                gmmreg_closest c;
+                if (l > o->max_step_mm) for (r = 0; r < 3; r++) d[3 * i + r] *= o->max_step_mm / l;
+                for (r = 0; r < 3; r++) p[r] = x[3 * i + r] + d[3 * i + r];
+                gmmreg_mesh_closest(&bvh[j], p, &c);
+                for (r = 0; r < 3; r++) { double nw = c.point[r]; moved += (nw - x[3 * i + r]) * (nw - x[3 * i + r]); x[3 * i + r] = nw; }
+            }
+        }
+        info->iterations = (int)it + 1;
+        info->rms_move_mm = sqrt(moved / (double)(N * Kk));
+    }
+    rc = 0;
+done:
+    if (bvh) for (j = 0; j < Kk; j++) gmmreg_mesh_bvh_free(&bvh[j]);
+    free(bvh); free(map); free(Y); free(D); free(mean); free(tmp); free(M); free(T); free(sc); free(G); free(V); free(W); free(w);
+    return rc;
+}
+
+int cli_adjacency_from_tris(const uint32_t *t, size_t nt, size_t nv, uint32_t **start, uint32_t **adj)
+{
+    size_t i, k, *cnt = (size_t *)calloc(nv + 1, sizeof(size_t));
+    uint32_t *s = (uint32_t *)malloc(sizeof(uint32_t) * (nv + 1)), *a = (uint32_t *)malloc(sizeof(uint32_t) * (6 * nt + 1));
+    if (!cnt || !s || !a) { free(cnt); free(s); free(a); return -1; }
+    /* each triangle edge gives both directions; duplicates (an edge of two triangles) are kept
+       once by a final per-vertex dedup */
+    for (i = 0; i < nt; i++) for (k = 0; k < 3; k++) { cnt[t[3 * i + k]] += 2; }
+    s[0] = 0;
+    for (i = 0; i < nv; i++) s[i + 1] = s[i] + (uint32_t)cnt[i];
+    for (i = 0; i < nv; i++) cnt[i] = s[i];
+    for (i = 0; i < nt; i++) for (k = 0; k < 3; k++) {
+        uint32_t p = t[3 * i + k], q1 = t[3 * i + (k + 1) % 3], q2 = t[3 * i + (k + 2) % 3];
+        a[cnt[p]++] = q1; a[cnt[p]++] = q2;
+    }
+    {   /* dedup in place, compacting */
+        uint32_t w = 0;
+        for (i = 0; i < nv; i++) {
+            uint32_t b = s[i], e = s[i + 1], q, z, s0 = w;
+            for (q = b; q < e; q++) {
+                int dup = 0;
+                for (z = s0; z < w; z++) if (a[z] == a[q]) { dup = 1; break; }
+                if (!dup) a[w++] = a[q];
+            }
+            s[i] = s0;
+        }
+        s[nv] = w;
+    }
+    free(cnt);
+    *start = s; *adj = a;
+    return 0;
+}
+
+static double gw_env(const char *k, double def)
+{
+    const char *s = getenv(k);
+    return s && *s ? atof(s) : def;
+}
+
+void cli_gw_defaults(cli_gw_opts *o, int steps)
+{
+    o->iterations = steps;
+    o->alpha0 = gw_env("SSM_GW_ALPHA0", 1.0);
+    o->alpha1 = gw_env("SSM_GW_ALPHA1", 0.1);
+    o->step = gw_env("SSM_GW_STEP", 0.5);
+    o->smooth = (int)gw_env("SSM_GW_SMOOTH", 10);
+    o->max_step_mm = gw_env("SSM_GW_MAXSTEP", 1.0);
+}
+
+int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean)
+{
+    double *acc = (double *)malloc(sizeof(double) * 3 * N), M[9], t[3], s;
+    size_t k, i, r, n = 0;
+    int g;
+    if (!acc) return -1;
+    memcpy(mean, X + 3 * N * ref, sizeof(double) * 3 * N);
+    for (g = 0; g < 4; g++) {
+        memset(acc, 0, sizeof(double) * 3 * N);
+        for (k = 0, n = 0; k < K; k++) {
+            const double *x = X + 3 * N * k;
+            if (!ok[k]) continue;
+            gw_similarity(x, mean, N, M, t, &s);
+            for (i = 0; i < N; i++) for (r = 0; r < 3; r++)
+                acc[3 * i + r] += M[3 * r] * x[3 * i] + M[3 * r + 1] * x[3 * i + 1] + M[3 * r + 2] * x[3 * i + 2] + t[r];
+            n++;
+        }
+        if (!n) { free(acc); return -1; }
+        for (i = 0; i < 3 * N; i++) mean[i] = acc[i] / (double)n;
+    }
+    /* into the reference shape's frame and size */
+    gw_similarity(mean, X + 3 * N * ref, N, M, t, &s);
+    for (i = 0; i < N; i++) {
+        double p[3];
+        for (r = 0; r < 3; r++) p[r] = M[3 * r] * mean[3 * i] + M[3 * r + 1] * mean[3 * i + 1] + M[3 * r + 2] * mean[3 * i + 2] + t[r];
+        memcpy(mean + 3 * i, p, sizeof p);
+    }
+    free(acc);
+    return 0;
+}
