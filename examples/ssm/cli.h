@@ -42,7 +42,8 @@ typedef struct cli_corr_opts {
     int groom;                      /* 1: largest component + cavities, genus-0 template */
     int nicp;                       /* gadsm: non-rigid ICP before the evolution */
     int placement;                  /* CLI_PLACE_* */
-    int no_evolve;                  /* gadsm: skip the VFC evolution after NICP */
+    int no_evolve;                  /* gadsm, the VFC evolution after NICP: 0 default (off; the paper
+                                       preset on), 1 off (--no-evolve), -1 on (--evolve) */
     int no_turn;                    /* skip the curvature-guided turn search after placement */
     int groupwise;                  /* template re-estimation rounds after the pairwise stage */
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
@@ -131,6 +132,20 @@ int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt,
    the curvature mismatch against the fixed mesh; T updated in place. */
 int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
                           const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg);
+
+/* QC of a written corresponded mesh against its subject's surface (place.c): vertex distances
+   (mean, 95th percentile, max, mm), faces whose normal opposes the subject's at their centre,
+   degenerate faces. cli_qc_flags: the reasons a subject is out of bounds, "; "-separated. */
+typedef struct cli_qc { int valid; double mean_mm, p95_mm, max_mm; size_t flipped, degenerate, faces; } cli_qc;
+#define CLI_QC_MEAN_MM 0.5        /* half a voxel at 1 mm */
+#define CLI_QC_MAX_MM 3.0
+#define CLI_QC_FLIPPED 0.05       /* fraction of the written faces opposing the subject's normal */
+#define CLI_QC_FOLDED 0.02        /* fraction of the simplex vertices folded (gadsm) */
+#define CLI_QC_GROOM_REMOVED 0.05 /* fraction of the foreground voxels */
+#define CLI_QC_TURN_DEG 45.0
+void cli_qc_mesh(const double *v, size_t nv, const uint32_t *t, size_t nt, const cli_surf *subj, cli_qc *q);
+int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, long genus, size_t components, double turn_deg,
+                 char *buf, size_t n);
 
 /* Groupwise step (groupwise.c): X (K x 3N, world) slides on the subjects' surfaces to lower the
    shape entropy of the population; adjacency (CSR: adj[adj_start[i] .. adj_start[i+1]) the

@@ -331,6 +331,11 @@ typedef struct gadsm_out {
     size_t surf_components, boundary;
     cli_place_result place;
     int evolved;
+    size_t folded_before_guard;
+    double groom_removed;     /* fraction of the foreground voxels grooming removed */
+    cli_qc wq;                /* QC of the written mesh (parent, after every stage) */
+    int nflags;
+    char flags[400];
     char error[256];
 } gadsm_out;
 
@@ -377,6 +382,47 @@ static void tri_points(double *v, size_t n, const double *bc, const double *tp, 
     }
 }
 
+/* Simplex vertex i is folded when the normal of its neighbours' plane turned against the one
+   it had in the placed template (ref). */
+static int folded_at(const smesh_simplex *t, const double *ref, const smesh_real *p, size_t i)
+{
+    const uint32_t *nb = t->nbr + 3 * i;
+    double a[3], b[3], na[3], nc[3];
+    int k;
+    for (k = 0; k < 3; k++) { a[k] = ref[3 * nb[1] + k] - ref[3 * nb[0] + k]; b[k] = ref[3 * nb[2] + k] - ref[3 * nb[0] + k]; }
+    na[0] = a[1] * b[2] - a[2] * b[1]; na[1] = a[2] * b[0] - a[0] * b[2]; na[2] = a[0] * b[1] - a[1] * b[0];
+    for (k = 0; k < 3; k++) { a[k] = p[3 * nb[1] + k] - p[3 * nb[0] + k]; b[k] = p[3 * nb[2] + k] - p[3 * nb[0] + k]; }
+    nc[0] = a[1] * b[2] - a[2] * b[1]; nc[1] = a[2] * b[0] - a[0] * b[2]; nc[2] = a[0] * b[1] - a[1] * b[0];
+    return na[0] * nc[0] + na[1] * nc[1] + na[2] * nc[2] < 0;
+}
+
+/* Fold guard: folded simplex vertices (and their neighbours) are moved to the mean of their
+   neighbours, a few sweeps, then slid back onto the blurred mask's 0.5 level by the caller's
+   refinement. Returns the folded count left. */
+static size_t unfold(const smesh_simplex *t, const double *ref, smesh_real *p, int sweeps)
+{
+    size_t i, n = t->n, left = 0;
+    int sw;
+    unsigned char *mark = (unsigned char *)malloc(n ? n : 1);
+    if (!mark) return 0;
+    for (sw = 0; sw < sweeps; sw++) {
+        size_t nf = 0;
+        memset(mark, 0, n);
+        for (i = 0; i < n; i++)
+            if (folded_at(t, ref, p, i)) { mark[i] = 1; mark[t->nbr[3 * i]] = mark[t->nbr[3 * i + 1]] = mark[t->nbr[3 * i + 2]] = 1; nf++; }
+        if (!nf) break;
+        for (i = 0; i < n; i++) {
+            const uint32_t *nb = t->nbr + 3 * i;
+            int k;
+            if (!mark[i]) continue;
+            for (k = 0; k < 3; k++) p[3 * i + k] = (smesh_real)((p[3 * nb[0] + k] + p[3 * nb[1] + k] + p[3 * nb[2] + k]) / 3.0);
+        }
+    }
+    for (i = 0; i < n; i++) left += folded_at(t, ref, p, i) != 0;
+    free(mark);
+    return left;
+}
+
 /* Curvature-guided turn of the placed template (place.c): the curvature of simplex vertex i is
    the mean over triangle i of its DUAL form (whose vertices are the simplex faces' centres). */
 static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, const smesh_trimesh *surf, const double *spts,
@@ -417,7 +463,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     smesh_simplex s;
     smesh_result sr;
     double Dinv[9], T[16], t0 = now_s(), t1;
-    double *pts = NULL, *spts = NULL, *placed = NULL;
+    double *pts = NULL, *spts = NULL, *placed = NULL, *placed_ref = NULL;
     float *energy = NULL;
     vfc_real *img = NULL, *edge = NULL;
     size_t i, n = tmpl->n, lo[3], hi[3], cd[3], x, y, z;
@@ -434,8 +480,13 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         char ge[200];
         size_t any = 0;
         for (i = 0; i < v.nx * v.ny * v.nz && !any; i++) any = v.data[i] != 0.0f;
+        size_t before = 0, after = 0;
         if (!any) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); goto done; }
+        for (i = 0; i < v.nx * v.ny * v.nz; i++) before += v.data[i] != 0.0f;
         if (cli_groom_volume(&v, &q->components, &q->filled, ge, sizeof ge)) { snprintf(q->error, sizeof q->error, "%s", ge); goto done; }
+        for (i = 0; i < v.nx * v.ny * v.nz; i++) after += v.data[i] != 0.0f;
+        /* kept = the largest component = after - filled cavities */
+        q->groom_removed = before ? (double)(before - (after - q->filled < before ? after - q->filled : before)) / (double)before : 0;
     }
     lo[0] = v.nx; lo[1] = v.ny; lo[2] = v.nz; hi[0] = hi[1] = hi[2] = 0;
     for (z = 0; z < v.nz; z++) for (y = 0; y < v.ny; y++) for (x = 0; x < v.nx; x++) {
@@ -478,8 +529,9 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     pts = (double *)malloc(sizeof(double) * 3 * n);
     spts = (double *)malloc(sizeof(double) * 3 * surf.n_points);
     placed = (double *)malloc(sizeof(double) * 3 * n);
+    placed_ref = (double *)malloc(sizeof(double) * 3 * n);
     s.points = (smesh_real *)malloc(sizeof(smesh_real) * 3 * n);
-    if (!pts || !spts || !placed || !s.points) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+    if (!pts || !spts || !placed || !placed_ref || !s.points) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
     for (i = 0; i < 3 * n; i++) pts[i] = tmpl->points[i];
     world_to_q(pts, n, &v, Dinv);
     for (i = 0; i < 3 * surf.n_points; i++) spts[i] = surf.points[i];
@@ -539,6 +591,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             placed[3 * i + 2] = T[8] * a + T[9] * b + T[10] * c + T[11];
         }
         for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
+        memcpy(placed_ref, placed, sizeof(double) * 3 * n);   /* orientation reference (an affine keeps it) */
     }
     t0 = now_s(); q->t_register = t0 - t1; t1 = t0;
     if (o->nicp) {
@@ -624,6 +677,18 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             if (blur3(energy, cd, v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
             q->refined = refine_on_iso(&s, energy, cd, v.spacing, eg.origin, 1.5 * (v.spacing[0] + v.spacing[1] + v.spacing[2]) / 3);
         }
+        /* fold guard: untangle, slide back onto the surface, and again (the slide can fold) */
+        {
+            size_t before = 0, j;
+            int pass;
+            for (j = 0; j < n; j++) before += folded_at(tmpl, placed_ref, s.points, j) != 0;
+            q->folded_before_guard = before;
+            for (pass = 0; pass < 3 && before; pass++) {
+                before = unfold(tmpl, placed_ref, s.points, 20);
+                if (o->refine) refine_on_iso(&s, energy, cd, v.spacing, eg.origin, 1.5 * (v.spacing[0] + v.spacing[1] + v.spacing[2]) / 3);
+                for (before = 0, j = 0; j < n; j++) before += folded_at(tmpl, placed_ref, s.points, j) != 0;
+            }
+        }
         t0 = now_s(); q->t_evolve = t0 - t1;
     }
     /* QC: distance of the evolved vertices to the subject's surface; flipped faces. */
@@ -650,17 +715,8 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         gmmreg_mesh_bvh_free(&bvh);
         q->mean_dist = sum / (double)n; q->max_dist = mx;
         /* A simplex vertex is folded when its neighbour-plane normal turned against the one it
-           had when placed. */
-        for (i = 0; i < n; i++) {
-            const uint32_t *nb = tmpl->nbr + 3 * i;
-            double a[3], b[3], na[3], nb2[3];
-            int k;
-            for (k = 0; k < 3; k++) { a[k] = placed[3 * nb[1] + k] - placed[3 * nb[0] + k]; b[k] = placed[3 * nb[2] + k] - placed[3 * nb[0] + k]; }
-            na[0] = a[1] * b[2] - a[2] * b[1]; na[1] = a[2] * b[0] - a[0] * b[2]; na[2] = a[0] * b[1] - a[1] * b[0];
-            for (k = 0; k < 3; k++) { a[k] = s.points[3 * nb[1] + k] - s.points[3 * nb[0] + k]; b[k] = s.points[3 * nb[2] + k] - s.points[3 * nb[0] + k]; }
-            nb2[0] = a[1] * b[2] - a[2] * b[1]; nb2[1] = a[2] * b[0] - a[0] * b[2]; nb2[2] = a[0] * b[1] - a[1] * b[0];
-            if (na[0] * nb2[0] + na[1] * nb2[1] + na[2] * nb2[2] < 0) q->flipped++;
-        }
+           had when placed (before NICP). */
+        for (i = 0; i < n; i++) q->flipped += folded_at(tmpl, placed_ref, s.points, i) != 0;
     }
     for (i = 0; i < 3 * n; i++) out_pts[i] = s.points[i];
     q_to_world(out_pts, n, &v);
@@ -668,13 +724,14 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
 done:
     smesh_trimesh_free(&surf, NULL);
     sio_volume_free(&v);
-    free(pts); free(spts); free(placed); free(s.points); free(energy); free(img); free(edge);
+    free(pts); free(spts); free(placed); free(placed_ref); free(s.points); free(energy); free(img); free(edge);
     return rc;
 }
 
 /* Triangle form of a corresponded simplex mesh: one vertex per simplex face (its centroid),
    the template's own triangles — the same connectivity for every subject. */
-static int write_simplex(const char *path, const smesh_simplex *tmpl, const double *pts, char *err, size_t en)
+static int write_simplex(const char *path, const smesh_simplex *tmpl, const double *pts, const cli_surf *subj, cli_qc *wq,
+                         char *err, size_t en)
 {
     smesh_simplex s = *tmpl;
     smesh_trimesh tm;
@@ -694,6 +751,7 @@ static int write_simplex(const char *path, const smesh_simplex *tmpl, const doub
     for (i = 0; i < 3 * tm.n_points; i++) p[i] = tm.points[i];
     rc = cli_write_surface("correspond", path, p, tm.n_points, tm.tris, tm.n_tris);
     if (rc) snprintf(err, en, "could not write the output mesh");
+    else if (subj && subj->v) cli_qc_mesh(p, tm.n_points, tm.tris, tm.n_tris, subj, wq);
     free(p);
     smesh_trimesh_free(&tm, NULL);
     return rc;
@@ -712,9 +770,15 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
         char pl[64];
         if (q->place.desc[0]) snprintf(pl, sizeof pl, "%s%s", q->place.desc, q->nicp_done ? "+nicp" : "");
         else snprintf(pl, sizeof pl, "%s", q->placement_affine ? (q->nicp_done ? "gmm-affine+nicp" : "gmm-affine") : (q->nicp_done ? "gmm-similarity+nicp" : "gmm-similarity"));
-        k += (size_t)snprintf(buf + k, n - k, ", \"output\": \"%s%s\", \"mean_distance_mm\": %.6g, \"max_distance_mm\": %.6g, "
-                              "\"placement\": \"%s\", \"placed_distance_mm\": %.6g, \"iterations\": %d, \"converged\": %s, \"refined_vertices\": %lu, \"flipped_faces\": %lu, \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu, \"components_before_grooming\": %lu, \"cavity_voxels_filled\": %lu",
-                              name, ext, q->mean_dist, q->max_dist, pl, q->placed_dist, q->iterations, q->converged ? "true" : "false",
+        char wm[160];
+        if (q->wq.valid) snprintf(wm, sizeof wm, "\"mean_distance_mm\": %.6g, \"p95_distance_mm\": %.6g, \"max_distance_mm\": %.6g", q->wq.mean_mm, q->wq.p95_mm, q->wq.max_mm);
+        else snprintf(wm, sizeof wm, "\"mean_distance_mm\": null, \"p95_distance_mm\": null, \"max_distance_mm\": null");
+        k += (size_t)snprintf(buf + k, n - k, ", \"output\": \"%s%s\", %s, "
+                              "\"written_flipped_faces\": %lu, \"written_degenerate_faces\": %lu, \"grooming_removed_fraction\": %.4g, \"flags\": \"%s\", "
+                              "\"simplex_mean_distance_mm\": %.6g, \"simplex_max_distance_mm\": %.6g, "
+                              "\"placement\": \"%s\", \"placed_distance_mm\": %.6g, \"folded_before_guard\": %lu, \"iterations\": %d, \"converged\": %s, \"refined_vertices\": %lu, \"flipped_faces\": %lu, \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu, \"components_before_grooming\": %lu, \"cavity_voxels_filled\": %lu",
+                              name, ext, wm, (unsigned long)q->wq.flipped, (unsigned long)q->wq.degenerate, q->groom_removed, q->flags,
+                              q->mean_dist, q->max_dist, pl, q->placed_dist, (unsigned long)q->folded_before_guard, q->iterations, q->converged ? "true" : "false",
                               (unsigned long)q->refined, (unsigned long)q->flipped, q->euler, q->genus, (unsigned long)q->surf_components,
                               (unsigned long)q->boundary, (unsigned long)q->components, (unsigned long)q->filled);
         if (q->place.desc[0]) k += cli_place_json(buf + k, n - k, &q->place);
@@ -801,7 +865,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     gadsm_opts o;
     smesh_simplex tmpl;
     size_t K = (size_t)argc, k, tk = 0, n;
-    int rc = CLI_EFAIL, failures = 0, pass, passes;
+    int rc = CLI_EFAIL, failures = 0, flagged = 0, pass, passes;
     double *X = NULL;
     int *ok = NULL;
     gadsm_out *qs = NULL;
@@ -822,9 +886,15 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     o.groom = groom;
     o.genus0 = groom;
     o.placement = co->placement;
-    o.evolve = !co->no_evolve;
+    /* The VFC evolution after NICP is off by default: measured on the ground-truth suite (tune
+       seed 1, every family) it changed no correspondence (outputs identical to 0.001 mm; it stops
+       after one iteration, NICP has already fitted the surface), and on 12 real adrenal masks it
+       lowered the simplex vertices' mean distance 0.188 -> 0.154 mm but raised the folded
+       vertices 109 -> 468 of 4748 and the worst vertex 2.8 -> 24.6 mm. --evolve turns it on;
+       the paper preset (the seed method without NICP) keeps it. */
+    o.evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
     o.turn = !co->no_turn;
-    if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; }
+    if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; o.evolve = co->no_evolve <= 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
        [0, 1] the paper's beta 1 leaves the internal term in charge and nothing moves (measured
@@ -914,17 +984,33 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
         cli_basename_noext(name, sizeof name, argv[k]);
         if (ok[k]) {
             char p2[4700];
-            if (cli_join(p2, sizeof p2, out, name, ext) || write_simplex(p2, &tmpl, X + 3 * tmpl.n * k, err, sizeof err)) {
+            cli_surf sf;
+            memset(&sf, 0, sizeof sf);
+            /* the subject's own surface again, for an independent QC of the mesh as written */
+            if (cli_load_surface_groomed("correspond", argv[k], &sf, o.groom, 0)) memset(&sf, 0, sizeof sf);
+            memset(&qs[k].wq, 0, sizeof qs[k].wq);
+            if (cli_join(p2, sizeof p2, out, name, ext) || write_simplex(p2, &tmpl, X + 3 * tmpl.n * k, &sf, &qs[k].wq, err, sizeof err)) {
                 ok[k] = 0; snprintf(qs[k].error, sizeof qs[k].error, "could not write the output mesh");
+            }
+            cli_surf_free(&sf);
+            if (ok[k]) {
+                qs[k].nflags = cli_qc_flags(&qs[k].wq, (double)qs[k].flipped / (double)(tmpl.n ? tmpl.n : 1), qs[k].groom_removed, qs[k].genus, qs[k].surf_components,
+                                            qs[k].place.desc[0] ? qs[k].place.rotation_deg : 0, qs[k].flags, sizeof qs[k].flags);
+                if (qs[k].nflags) { flagged++; cli_progress("  flagged %s: %s\n", name, qs[k].flags); }
             }
         }
         if (!ok[k]) failures++;
         qc_record(rec, sizeof rec, argv[k], name, ext, ok[k], &qs[k]);
         fprintf(qc, "%s%s\n", rec, k + 1 < K ? "," : "");
     }
-    fprintf(qc, "  ],\n  \"failures\": %d\n}\n", failures);
+    fprintf(qc, "  ],\n  \"failures\": %d,\n  \"flagged\": %d\n}\n", failures, flagged);
     if (fclose(qc) != 0 || rename(path, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
     if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
+    if (flagged) {
+        fprintf(stderr, "ssm correspond: %d of %lu subjects out of bounds (see %s, \"flags\"):\n", flagged, (unsigned long)K, qcpath);
+        for (k = 0; k < K; k++)
+            if (ok[k] && qs[k].nflags) { cli_basename_noext(name, sizeof name, argv[k]); fprintf(stderr, "  %s: %s\n", name, qs[k].flags); }
+    }
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     rmdir(work);

@@ -487,6 +487,7 @@ int cmd_correspond(int argc, char **argv)
         else if (!strcmp(argv[a], "--no-groom")) groom = 0;
         else if (!strcmp(argv[a], "--no-nicp")) nicp = 0;
         else if (!strcmp(argv[a], "--no-evolve")) no_evolve = 1;
+        else if (!strcmp(argv[a], "--evolve")) no_evolve = -1;
         else if (!strcmp(argv[a], "--no-turn-search")) no_turn = 1;
         else if (!strcmp(argv[a], "--groupwise") && a + 1 < argc) { if (cli_parse_size("--groupwise", argv[++a], &groupwise, 0, 100)) goto usage; }
         else if (!strcmp(argv[a], "--entropy-steps") && a + 1 < argc) { if (cli_parse_size("--entropy-steps", argv[++a], &entropy, 0, 1000)) goto usage; }

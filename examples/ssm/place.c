@@ -165,7 +165,7 @@ static double curv_mismatch(const double T[16], const double *mv, const double *
 int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
                           const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg)
 {
-    double range_deg = env_num("SSM_TURN_RANGE", 30.0), Racc[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double range_deg = env_num("SSM_TURN_RANGE", 25.0), Racc[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     gmmreg_mesh_bvh b;
     double c[3] = {0, 0, 0}, C[9] = {0}, w[3], V[9], best, pos_w = env_num("SSM_TURN_POSW", 0.6), rr = 0;
     size_t i, *idx = (size_t *)malloc(sizeof(size_t) * (m + 1)), ns = 0;
@@ -218,6 +218,12 @@ int cli_place_turn_search(double T[16], const double *mv, const double *hm, size
                 int p, q;
                 if (fabs(step) < 1e-9) continue;
                 rot_axis(R, ax, step);
+                {   /* the accumulated turn stays within range */
+                    double tr = 0;
+                    for (p = 0; p < 3; p++) for (q = 0; q < 3; q++) tr += Racc[3 * p + q] * R[3 * q + p];
+                    tr = 0.5 * (tr - 1.0);
+                    if (acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846 > range_deg + 1e-9) continue;
+                }
                 /* Tt = T * (turn about the moving centroid) */
                 memset(Rt, 0, sizeof Rt);
                 for (p = 0; p < 3; p++) {
@@ -253,4 +259,81 @@ int cli_place_turn_search(double T[16], const double *mv, const double *hm, size
         *turn_deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
     }
     return 0;
+}
+
+/* ---------------------------------------------------------------- QC of a written mesh */
+void cli_qc_mesh(const double *v, size_t nv, const uint32_t *t, size_t nt, const cli_surf *subj, cli_qc *q)
+{
+    gmmreg_mesh_bvh b;
+    size_t i;
+    double *d = (double *)malloc(sizeof(double) * (nv ? nv : 1));
+    memset(q, 0, sizeof *q);
+    q->valid = 0;
+    memset(&b, 0, sizeof b);
+    if (!d || gmmreg_mesh_bvh_build(&b, subj->v, subj->nv, subj->t, subj->nt, NULL) != GMMREG_OK) { free(d); return; }
+    for (i = 0; i < nv; i++) {
+        gmmreg_closest c;
+        gmmreg_mesh_closest(&b, v + 3 * i, &c);
+        d[i] = sqrt(c.dist2);
+        q->mean_mm += d[i] / (double)nv;
+        if (d[i] > q->max_mm) q->max_mm = d[i];
+    }
+    {   /* 95th percentile by counting (no sort): bisection on the value */
+        double lo = 0, hi = q->max_mm;
+        int it;
+        for (it = 0; it < 40; it++) {
+            double mid = 0.5 * (lo + hi);
+            size_t cnt = 0;
+            for (i = 0; i < nv; i++) cnt += d[i] <= mid;
+            if ((double)cnt >= 0.95 * (double)nv) hi = mid; else lo = mid;
+        }
+        q->p95_mm = hi;
+    }
+    for (i = 0; i < nt; i++) {   /* faces whose normal opposes the subject's at their centre */
+        const double *A = v + 3 * t[3 * i], *B = v + 3 * t[3 * i + 1], *C = v + 3 * t[3 * i + 2];
+        double u[3], w[3], n[3], c3[3], l;
+        gmmreg_closest c;
+        int r;
+        for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; w[r] = C[r] - A[r]; c3[r] = (A[r] + B[r] + C[r]) / 3; }
+        n[0] = u[1] * w[2] - u[2] * w[1]; n[1] = u[2] * w[0] - u[0] * w[2]; n[2] = u[0] * w[1] - u[1] * w[0];
+        l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (!(l > 1e-12)) { q->degenerate++; continue; }
+        gmmreg_mesh_closest(&b, c3, &c);
+        {
+            const double *P = subj->v + 3 * subj->t[3 * c.tri], *Q = subj->v + 3 * subj->t[3 * c.tri + 1], *R = subj->v + 3 * subj->t[3 * c.tri + 2];
+            double a2[3], b2[3], m[3];
+            for (r = 0; r < 3; r++) { a2[r] = Q[r] - P[r]; b2[r] = R[r] - P[r]; }
+            m[0] = a2[1] * b2[2] - a2[2] * b2[1]; m[1] = a2[2] * b2[0] - a2[0] * b2[2]; m[2] = a2[0] * b2[1] - a2[1] * b2[0];
+            if (n[0] * m[0] + n[1] * m[1] + n[2] * m[2] < 0) q->flipped++;
+        }
+    }
+    q->faces = nt;
+    q->valid = 1;
+    gmmreg_mesh_bvh_free(&b);
+    free(d);
+}
+
+/* Flags (thresholds documented in docs/cli.md, "qc.json"); returns their count. */
+int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, long genus, size_t components, double turn_deg,
+                 char *buf, size_t n)
+{
+    int f = 0;
+    size_t k = 0;
+#define CLI__FLAG(...) do { int w_ = snprintf(buf + k, k < n ? n - k : 0, "%s", f ? "; " : ""); if (w_ > 0) k += (size_t)w_; \
+                            w_ = snprintf(buf + k, k < n ? n - k : 0, __VA_ARGS__); if (w_ > 0) k += (size_t)w_; if (k > n) k = n; f++; } while (0)
+    if (n) buf[0] = 0;
+    if (!q->valid) CLI__FLAG("no QC of the written mesh (its subject surface could not be read)");
+    else {
+        if (q->mean_mm > CLI_QC_MEAN_MM) CLI__FLAG("mean distance %.2f mm > %.2f", q->mean_mm, CLI_QC_MEAN_MM);
+        if (q->max_mm > CLI_QC_MAX_MM) CLI__FLAG("max distance %.2f mm > %.1f", q->max_mm, CLI_QC_MAX_MM);
+        if ((double)q->flipped > CLI_QC_FLIPPED * (double)q->faces) CLI__FLAG("%lu flipped faces (%.2f%% > %.1f%%)", (unsigned long)q->flipped, 100.0 * (double)q->flipped / (double)(q->faces ? q->faces : 1), 100 * CLI_QC_FLIPPED);
+        if (q->degenerate) CLI__FLAG("%lu degenerate faces", (unsigned long)q->degenerate);
+        if (folded_fraction > CLI_QC_FOLDED) CLI__FLAG("%.1f%% folded vertices (> %.0f%%)", 100 * folded_fraction, 100 * CLI_QC_FOLDED);
+    }
+    if (genus > 0) CLI__FLAG("subject surface genus %ld", genus);
+    if (components > 1) CLI__FLAG("subject surface in %lu pieces", (unsigned long)components);
+    if (groom_removed > CLI_QC_GROOM_REMOVED) CLI__FLAG("grooming removed %.1f%% of the foreground (> %.0f%%)", 100 * groom_removed, 100 * CLI_QC_GROOM_REMOVED);
+    if (turn_deg > CLI_QC_TURN_DEG) CLI__FLAG("placement turned the template %.0f deg (> %.0f)", turn_deg, CLI_QC_TURN_DEG);
+#undef CLI__FLAG
+    return f;
 }
