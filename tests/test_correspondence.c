@@ -92,9 +92,10 @@ static void qc_template(const char *qc, char *out, size_t n)
 
 /* Runs gadsm on subjects 0..ns-1 of a bean population (template subject 0) and returns the mean
    surface, correspondence and naive-reference errors over the non-template subjects. */
-static void run_beans(double mode_scale, size_t ns, const char *tag, double *surf_out, double *corr_out, double *naive_out)
+static void run_population(const synth_population_params *pp, size_t ns, const char *tag, double *surf_out, double *corr_out,
+                           double *naive_out)
 {
-    synth_population_params p;
+    synth_population_params p = *pp;
     synth_subject subj[NSUBJ];
     synth_surface surf[NSUBJ];
     sio_mesh out[NSUBJ];
@@ -105,8 +106,6 @@ static void run_beans(double mode_scale, size_t ns, const char *tag, double *sur
     size_t qn;
     int st;
     assert_true(ns >= 2 && ns <= NSUBJ);
-    memset(&p, 0, sizeof p);
-    p.kind = SYNTH_BEAN; p.count = NSUBJ; p.seed = 606; p.target_vertices = 10000; p.mode_scale = mode_scale;
     for (i = 0; i < ns; i++) {
         assert_int_equal(synth_subject_generate(&p, i, 1, &subj[i]), SYNTH_OK);
         snprintf(vol[i], sizeof vol[i], "%s/%s%lu.nii.gz", g_dir, tag, (unsigned long)i);
@@ -164,6 +163,14 @@ static void run_beans(double mode_scale, size_t ns, const char *tag, double *sur
     *surf_out = surf_err; *corr_out = corr_err; *naive_out = naive_err;
 }
 
+static void run_beans(double mode_scale, size_t ns, const char *tag, double *surf_out, double *corr_out, double *naive_out)
+{
+    synth_population_params p;
+    memset(&p, 0, sizeof p);
+    p.kind = SYNTH_BEAN; p.count = NSUBJ; p.seed = 606; p.target_vertices = 10000; p.mode_scale = mode_scale;
+    run_population(&p, ns, tag, surf_out, corr_out, naive_out);
+}
+
 /* The issue's assertion: surface error below 0.5 mm, correspondence below the naive reference. */
 static void test_gadsm_beats_naive(void **state)
 {
@@ -186,9 +193,27 @@ static void test_gadsm_similar_shapes(void **state)
     assert_true(ce < 0.5);
 }
 
+/* Issue 21: a small population of the anatomy-like suite (synth.h: per-axis sizes of 12% sd, local
+   modes of several mm, poses up to 20 degrees, a random orientation of the population): the bean
+   family at the first tune seed, 5 of its subjects, truth at 10k vertices. Correspondence must be
+   below the ideal naive reference (true similarity + closest point). Measured 2026-12-17 on the
+   8-subject population: 1.40 mm vs 3.20 mm (ratio 0.44); shapekit 0.2's placement gave 3.52 mm. */
+static void test_gadsm_suite_bean(void **state)
+{
+    synth_population_params p;
+    double se, ce, ne;
+    (void)state;
+    assert_int_equal(synth_suite_population(SYNTH_SUITE_BEAN, synth_suite_seed(SYNTH_SPLIT_TUNE, 0), &p), SYNTH_OK);
+    p.target_vertices = 10000;
+    run_population(&p, NSUBJ, "suite", &se, &ce, &ne);
+    assert_true(se < 0.5);
+    assert_true(ce < ne);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_gadsm_suite_bean),
         cmocka_unit_test(test_gadsm_beats_naive),
         cmocka_unit_test(test_gadsm_similar_shapes),
     };
