@@ -442,6 +442,22 @@ static void test_surface_register_correspond(void **state)
         assert_non_null(strstr((char *)q, "\"entropy_steps\": 2"));
         assert_non_null(strstr((char *)q, "\"failures\": 0"));
         free(q);
+        {   /* --jobs 2 gives the same bytes as one process, for the mesh methods too */
+            char a1[400], a2[400];
+            size_t n1, n2;
+            unsigned char *b1, *b2;
+            snprintf(args, sizeof args, "correspond --method naive --jobs 2 --no-turn-search --groupwise 1 --entropy-steps 2 --quiet --template %s --out %s/corr_gw_j2 %s %s %s",
+                     vol[0], g_dir, vol[0], vol[1], vol[2]);
+            assert_int_equal(run(args, &o, &e), 0);
+            free(o); free(e);
+            snprintf(a1, sizeof a1, "%s/bean2.vtk", out);
+            snprintf(a2, sizeof a2, "%s/corr_gw_j2/bean2.vtk", g_dir);
+            b1 = tu_read_file(a1, &n1); b2 = tu_read_file(a2, &n2);
+            assert_non_null(b1); assert_non_null(b2);
+            assert_int_equal(n1, n2);
+            assert_memory_equal(b1, b2, n1);
+            free(b1); free(b2);
+        }
         snprintf(args, sizeof args, "correspond --method naive --placement sideways --quiet --out %s %s", out, vol[0]);
         assert_int_equal(run(args, &o, &e), 2);
         assert_non_null(strstr(e, "--placement"));

@@ -1,9 +1,11 @@
 /* Unit tests of the ssm tool's own helpers (examples/ssm/cli.c), compiled in directly:
-   cli_grid_subsample. */
+   cli_grid_subsample (now gmm_reg.h's gmmreg_grid_subsample underneath). */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 #define SHAPE_IO_IMPLEMENTATION
 #include "shape_io.h"
+#define GMM_REG_IMPLEMENTATION
+#include "gmm_reg.h"
 #include "ssm/cli.c"
 
 /* n points on a sphere of radius 20 (Fibonacci lattice, deterministic). */

@@ -2,6 +2,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 #include "shape_io.h"
+#include "gmm_reg.h"
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
@@ -231,59 +232,12 @@ double cli_det3(const double D[9])
     return D[0] * (D[4] * D[8] - D[5] * D[7]) - D[1] * (D[3] * D[8] - D[5] * D[6]) + D[2] * (D[3] * D[7] - D[4] * D[6]);
 }
 
-typedef struct cli__cell { uint64_t key; double d; size_t i; } cli__cell;
-static int cli__cell_cmp(const void *pa, const void *pb)
-{
-    const cli__cell *a = (const cli__cell *)pa, *b = (const cli__cell *)pb;
-    if (a->key != b->key) return a->key < b->key ? -1 : 1;
-    if (a->d != b->d) return a->d < b->d ? -1 : 1;
-    return a->i < b->i ? -1 : (a->i > b->i);
-}
-static int cli__size_cmp(const void *pa, const void *pb)
-{
-    size_t a = *(const size_t *)pa, b = *(const size_t *)pb;
-    return a < b ? -1 : (a > b);
-}
+/* gmm_reg.h holds the method (gmmreg_grid_subsample); this keeps the tool's call shape. */
 size_t cli_grid_subsample(const double *p, size_t n, size_t target, size_t *idx)
 {
-    double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, h, ex = 0;
-    size_t i, cnt = 0;
-    int k, it;
-    cli__cell *a;
-    if (n <= target || target == 0) { for (i = 0; i < n; i++) idx[i] = i; return n; }
-    a = (cli__cell *)malloc(sizeof *a * n);
-    if (!a) return 0;
-    for (i = 0; i < n; i++)
-        for (k = 0; k < 3; k++) {
-            if (p[3 * i + k] < lo[k]) lo[k] = p[3 * i + k];
-            if (p[3 * i + k] > hi[k]) hi[k] = p[3 * i + k];
-        }
-    for (k = 0; k < 3; k++) ex += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    h = sqrt(ex) / sqrt((double)target);
-    if (!(h > 0)) h = 1;
-    for (it = 0; it < 8; it++) {
-        for (i = 0; i < n; i++) {
-            uint64_t c[3];
-            double d = 0;
-            for (k = 0; k < 3; k++) {
-                double f = (p[3 * i + k] - lo[k]) / h;
-                if (f > 2097151.0) f = 2097151.0; /* 21 bits per axis */
-                c[k] = (uint64_t)f;
-                d += (f - (double)c[k] - 0.5) * (f - (double)c[k] - 0.5);
-            }
-            a[i].key = (c[2] << 42) | (c[1] << 21) | c[0];
-            a[i].d = d; a[i].i = i;
-        }
-        qsort(a, n, sizeof *a, cli__cell_cmp);
-        for (cnt = 0, i = 0; i < n; i++) cnt += i == 0 || a[i].key != a[i - 1].key;
-        if ((double)cnt >= 0.9 * (double)target && (double)cnt <= 1.1 * (double)target) break;
-        h *= sqrt((double)cnt / (double)target);
-    }
-    for (cnt = 0, i = 0; i < n; i++)
-        if (i == 0 || a[i].key != a[i - 1].key) idx[cnt++] = a[i].i;
-    free(a);
-    qsort(idx, cnt, sizeof *idx, cli__size_cmp);
-    return cnt;
+    size_t cnt = 0;
+    if (n == 0) return 0;
+    return gmmreg_grid_subsample(idx, &cnt, p, n, target, NULL) == GMMREG_OK ? cnt : 0;
 }
 
 double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_t *count)

@@ -166,6 +166,9 @@ void cli_gw_defaults(cli_gw_opts *o, int steps);
 /* Procrustes mean (similarity GPA) of the ok shapes of X (K x 3N), returned in the frame and
    size of shape ref: the template of groupwise template re-estimation. 0, or -1 (memory). */
 int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean);
+/* Symmetric eigen-decomposition of a small n x n matrix by cyclic Jacobi (a destroyed; w the
+   eigenvalues, v the eigenvectors in columns, row major). */
+void cli_jacobi(double *a, size_t n, double *w, double *v);
 /* Vertex adjacency (CSR, malloc'd) of a triangle mesh. */
 int cli_adjacency_from_tris(const uint32_t *t, size_t nt, size_t nv, uint32_t **start, uint32_t **adj);
 #endif

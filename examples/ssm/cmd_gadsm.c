@@ -870,7 +870,8 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     int *ok = NULL;
     gadsm_out *qs = NULL;
     char work[4200], err[512], name[512], path[4400], qcpath[4200], rec[8192];
-    double tmpl_seconds = 0, gw_seconds = 0;
+    double tmpl_seconds = 0, gw_seconds = 0, gw_move = 0;
+    int round, gw_rounds = 0;
     cli_gw_info gwi;
     FILE *qc;
     memset(&o, 0, sizeof o);
@@ -948,6 +949,22 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
             tk = nk;
         }
     }
+    for (round = 0; round < co->groupwise; round++) {
+        /* groupwise (a): the template's simplex vertices become the Procrustes mean of the
+           corresponded population (in the template subject's frame) and every subject is
+           corresponded to it again */
+        double *mean = (double *)malloc(sizeof(double) * 3 * tmpl.n), chg = 0;
+        size_t ref = tk;
+        if (tmpl_path) for (ref = 0; ref < K && strcmp(argv[ref], tmpl_path); ref++) {}
+        if (ref >= K || !ok[ref]) for (ref = 0; ref < K && !ok[ref]; ref++) {}
+        if (!mean || ref >= K || cli_procrustes_mean(X, K, tmpl.n, ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean\n"); goto done; }
+        for (k = 0; k < 3 * tmpl.n; k++) { double d = mean[k] - tmpl.points[k]; chg += d * d; tmpl.points[k] = (smesh_real)mean[k]; }
+        free(mean);
+        gw_rounds = round + 1; gw_move = sqrt(chg / (double)tmpl.n);
+        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, gw_move);
+        run_all(&tmpl, argv, K, &o, work, jobs);
+        for (k = 0; k < K; k++) ok[k] = read_result(work, k, tmpl.n, X + 3 * tmpl.n * k, &qs[k]);
+    }
     if (co->entropy_steps > 0) {
         /* the groupwise entropy step (groupwise.c) on the simplex vertices, each subject's
            surface loaded again here (the workers' surfaces stay in their processes) */
@@ -975,8 +992,8 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     fprintf(qc, "{\n  \"method\": \"gadsm\",\n  \"preset\": \"%s\",\n  \"search\": \"%s\",\n  \"alpha\": %g,\n  \"beta\": %g,\n  \"template\": ",
             o.paper ? "paper" : "default", o.search == SMESH_SEARCH_WINDOW ? "window" : "normal", o.alpha, o.beta);
     cli_json_string(qc, tmpl_path ? tmpl_path : argv[tk]);
-    fprintf(qc, ",\n  \"groupwise\": {\"steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds\": %.3f}",
-            gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
+    fprintf(qc, ",\n  \"groupwise\": {\"template_rounds\": %d, \"last_template_move_mm\": %.4g, \"entropy_steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds_entropy\": %.3f}",
+            gw_rounds, gw_move, gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
     fprintf(qc, ",\n  \"template_seconds\": %.3f,\n  \"template_simplex_vertices\": %lu,\n  \"template_genus0\": %s,\n  \"grooming\": %s,\n  \"subjects\": [\n", tmpl_seconds, (unsigned long)tmpl.n,
             o.genus0 ? "true" : "false",
             o.groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]");

@@ -8,6 +8,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 static double now_seconds(void)
 {
@@ -298,6 +301,83 @@ static int load_template(const char *path, const cli_corr_opts *co, cli_surf *t)
     return cli_load_surface_groomed("correspond", path, t, co->groom, co->groom);
 }
 
+/* Every readable subject registered onto T; with jobs > 1 in that many worker processes
+   (subject k in worker k % jobs), each result passed back through DIR/.nicp_work/<k>.bin, so the
+   outputs are the same bytes whatever the job count (registration is a pure function of
+   template and subject). */
+typedef struct reg_out { int ok; double sec, st[2], rms, md; cli_place_result pl; } reg_out;
+static void register_one(char **argv, size_t k, int method, const cli_surf *T, const cli_surf *S, const cli_corr_opts *co,
+                         double *x, reg_out *r)
+{
+    double t0 = now_seconds(), Tm[16];
+    memset(r, 0, sizeof *r);
+    r->ok = register_pair("correspond", argv[k], method, 0, T, S, x, Tm, &r->rms, r->st, co->placement, &r->pl, !co->no_turn) == 0;
+    r->sec = now_seconds() - t0;
+    if (r->ok) r->md = mean_surface_distance(x, T->nv, S);
+    cli_progress("  %s: %s, rms %.4g, %.2f s\n", argv[k], r->ok ? "ok" : "FAILED", r->rms, r->sec);
+}
+
+static int register_all(char **argv, size_t K, int method, const cli_surf *T, const cli_surf *subj, const cli_corr_opts *co,
+                        double *X, reg_out *R)
+{
+    size_t k, j, jobs = co->jobs > 1 ? co->jobs : 1;
+    char work[4200], path[4400];
+    if (jobs > K) jobs = K;
+    if (jobs <= 1) {
+        for (k = 0; k < K; k++) if (subj[k].v) register_one(argv, k, method, T, &subj[k], co, X + 3 * T->nv * k, &R[k]);
+        return 0;
+    }
+    if (cli_join(work, sizeof work, co->out, ".nicp_work", "") || cli_mkdirs(work)) return -1;
+    fflush(stdout); fflush(stderr);
+    for (j = 0; j < jobs; j++) {
+        pid_t pid = fork();
+        if (pid < 0) return -1;
+        if (pid == 0) {
+            for (k = j; k < K; k += jobs) {
+                FILE *f;
+                if (!subj[k].v) continue;
+                register_one(argv, k, method, T, &subj[k], co, X + 3 * T->nv * k, &R[k]);
+                snprintf(path, sizeof path, "%s/%lu.bin", work, (unsigned long)k);
+                f = fopen(path, "wb");
+                if (f) {
+                    fwrite(&R[k], sizeof R[k], 1, f);
+                    if (R[k].ok) fwrite(X + 3 * T->nv * k, sizeof(double), 3 * T->nv, f);
+                    fclose(f);
+                }
+            }
+            fflush(stderr);
+            _exit(0);
+        }
+    }
+    while (wait(NULL) > 0) {}
+    for (k = 0; k < K; k++) {
+        FILE *f;
+        if (!subj[k].v) continue;
+        snprintf(path, sizeof path, "%s/%lu.bin", work, (unsigned long)k);
+        memset(&R[k], 0, sizeof R[k]);
+        f = fopen(path, "rb");
+        if (!f) continue;
+        if (fread(&R[k], sizeof R[k], 1, f) != 1 || (R[k].ok && fread(X + 3 * T->nv * k, sizeof(double), 3 * T->nv, f) != 3 * T->nv))
+            memset(&R[k], 0, sizeof R[k]);
+        fclose(f);
+        remove(path);
+    }
+    rmdir(work);
+    return 0;
+}
+
+static void take_results(size_t K, const reg_out *R, const cli_surf *subj, int *ok, double *sec, double *st, double *rmsv, double *md,
+                         cli_place_result *pl, char **errs)
+{
+    size_t k;
+    for (k = 0; k < K; k++) {
+        if (!subj[k].v) continue;
+        ok[k] = R[k].ok; sec[k] += R[k].sec; st[2 * k] = R[k].st[0]; st[2 * k + 1] = R[k].st[1];
+        rmsv[k] = R[k].rms; md[k] = R[k].md; pl[k] = R[k].pl;
+        if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
+    }
+}
+
 static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int method)
 {
     const char *out = co->out, *tmpl_path = co->tmpl, *fmt_ext = co->ext;
@@ -309,6 +389,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     int *ok = NULL;
     char **errs = NULL;
     cli_place_result *pl = NULL;
+    reg_out *R = NULL;
     cli_gw_info gwi;
     double gw_seconds = 0, gw_template_move = 0;
     int round, gw_rounds = 0;
@@ -325,7 +406,8 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     md = (double *)calloc(K, sizeof *md);
     errs = (char **)calloc(K, sizeof *errs);
     pl = (cli_place_result *)calloc(K, sizeof *pl);
-    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs || !pl) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    R = (reg_out *)calloc(K, sizeof *R);
+    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs || !pl || !R) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < K; k++) {
         ok[k] = cli_load_surface_groomed("correspond", argv[k], &subj[k], groom, 0) == 0;
         if (!ok[k]) errs[k] = strdup("could not read or extract a surface");
@@ -350,16 +432,9 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         if (!X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
         cli_progress("ssm correspond: pass %d/%d, template %s (%lu vertices)\n", pass + 1, passes,
                      tmpl_path ? tmpl_path : argv[tk], (unsigned long)T->nv);
-        for (k = 0; k < K; k++) {
-            double t0 = now_seconds(), Tm[16];
-            if (!subj[k].v) continue;
-            ok[k] = register_pair("correspond", argv[k], method, 0, T, &subj[k], X + k * 3 * T->nv, Tm, &rmsv[k], st + 2 * k,
-                                  co->placement, &pl[k], !co->no_turn) == 0;
-            sec[k] = now_seconds() - t0;
-            if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
-            else md[k] = mean_surface_distance(X + k * 3 * T->nv, T->nv, &subj[k]);
-            cli_progress("  %s: %s, rms %.4g, %.2f s\n", argv[k], ok[k] ? "ok" : "FAILED", rmsv[k], sec[k]);
-        }
+        memset(sec, 0, sizeof(double) * K);
+        if (register_all(argv, K, method, T, subj, co, X, R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
+        take_results(K, R, subj, ok, sec, st, rmsv, md, pl, errs);
         if (pass + 1 < passes) {
             size_t nk = cli_nearest_to_mean(X, K, T->nv, ok);
             if (nk == tk) break;
@@ -382,16 +457,9 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         free(mean);
         cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, sqrt(chg / (double)tmpl.nv));
         gw_rounds = round + 1; gw_template_move = sqrt(chg / (double)tmpl.nv);
-        for (k = 0; k < K; k++) {
-            double t0 = now_seconds(), Tm[16];
-            if (!subj[k].v) continue;
-            ok[k] = register_pair("correspond", argv[k], method, 0, &tmpl, &subj[k], X + k * 3 * tmpl.nv, Tm, &rmsv[k], st + 2 * k,
-                                  co->placement, &pl[k], !co->no_turn) == 0;
-            sec[k] += now_seconds() - t0;
-            if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
-            else md[k] = mean_surface_distance(X + k * 3 * tmpl.nv, tmpl.nv, &subj[k]);
-            okn += ok[k] != 0;
-        }
+        if (register_all(argv, K, method, &tmpl, subj, co, X, R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
+        take_results(K, R, subj, ok, sec, st, rmsv, md, pl, errs);
+        for (k = 0; k < K; k++) okn += ok[k] != 0;
         (void)okn;
     }
     if (co->entropy_steps > 0) {
@@ -459,7 +527,7 @@ done:
     for (k = 0; subj && k < K; k++) cli_surf_free(&subj[k]);
     for (k = 0; errs && k < K; k++) free(errs[k]);
     cli_surf_free(&tmpl);
-    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X); free(pl);
+    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X); free(pl); free(R);
     return rc;
 }
 
@@ -516,8 +584,10 @@ int cmd_correspond(int argc, char **argv)
     free(files);
     return rc;
 usage:
-    fprintf(stderr, "usage: ssm correspond --method gadsm|nicp [--template VOLUME|MESH] [--format vtk|ply|...] --out DIR INPUT...\n"
-                    "       gadsm: [--jobs N] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-groom] [--no-nicp]; INPUT label volumes\n"
+    fprintf(stderr, "usage: ssm correspond --method gadsm|nicp|naive [--template VOLUME|MESH] [--format vtk|ply|...] [--jobs N] --out DIR INPUT...\n"
+                    "       every method: [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
+                    "                     [--groupwise N] (template re-estimation rounds) [--entropy-steps N] [--no-groom]\n"
+                    "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve]; INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"
                     "       nicp, naive (similarity + closest point): INPUT meshes or label volumes\n"
                     "       writes DIR/<name>.vtk (one connectivity for all) and DIR/qc.json\n");

@@ -18,7 +18,7 @@
 #include <string.h>
 
 /* Symmetric eigen-decomposition by cyclic Jacobi (n small): a destroyed, w eigenvalues, v columns. */
-static void gw_jacobi(double *a, size_t n, double *w, double *v)
+void cli_jacobi(double *a, size_t n, double *w, double *v)
 {
     size_t i, j, k;
     int sweep;
@@ -59,7 +59,7 @@ static void gw_similarity(const double *p, const double *q, size_t n, double M[9
     N[0] = S[0] + S[4] + S[8]; N[5] = S[0] - S[4] - S[8]; N[10] = -S[0] + S[4] - S[8]; N[15] = -S[0] - S[4] + S[8];
     N[1] = N[4] = S[5] - S[7]; N[2] = N[8] = S[6] - S[2]; N[3] = N[12] = S[1] - S[3];
     N[6] = N[9] = S[1] + S[3]; N[7] = N[13] = S[6] + S[2]; N[11] = N[14] = S[5] + S[7];
-    gw_jacobi(N, 4, w, V);
+    cli_jacobi(N, 4, w, V);
     for (k = 1; k < 4; k++) if (w[k] > w[best]) best = k;
     a = V[best]; b = V[4 + best]; c = V[8 + best]; d = V[12 + best];
     R[0] = a * a + b * b - c * c - d * d; R[1] = 2 * (b * c - a * d); R[2] = 2 * (b * d + a * c);
@@ -127,7 +127,7 @@ int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *
             for (i = 0; i < 3 * N; i++) s += a[i] * b[i];
             G[j * Kk + k] = G[k * Kk + j] = s;
         }
-        gw_jacobi(G, Kk, w, V);
+        cli_jacobi(G, Kk, w, V);
         for (j = 0; j < Kk; j++) { w[j] = w[j] > 0 ? w[j] / (double)(Kk - 1) : 0; lsum += w[j]; }
         /* alpha: a fraction of the mean variance per mode, annealed from o->alpha0 to o->alpha1 */
         {

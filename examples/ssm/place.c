@@ -185,24 +185,7 @@ int cli_place_turn_search(double T[16], const double *mv, const double *hm, size
     for (r = 0; r < 3; r++) rr += C[4 * r];
     rr = sqrt(rr);
     pos_w = pos_w > 0 ? pos_w / rr : 0;
-    {
-        int sw;
-        for (r = 0; r < 9; r++) V[r] = r % 4 == 0;
-        for (sw = 0; sw < 50; sw++) {
-            int p, q;
-            for (p = 0; p < 2; p++) for (q = p + 1; q < 3; q++) {
-                double apq = C[3 * p + q], th, t, cs, sn;
-                if (fabs(apq) < 1e-300) continue;
-                th = (C[3 * q + q] - C[3 * p + p]) / (2 * apq);
-                t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th * th + 1));
-                cs = 1 / sqrt(t * t + 1); sn = t * cs;
-                for (k = 0; k < 3; k++) { double x = C[3 * k + p], y = C[3 * k + q]; C[3 * k + p] = cs * x - sn * y; C[3 * k + q] = sn * x + cs * y; }
-                for (k = 0; k < 3; k++) { double x = C[3 * p + k], y = C[3 * q + k]; C[3 * p + k] = cs * x - sn * y; C[3 * q + k] = sn * x + cs * y; }
-                for (k = 0; k < 3; k++) { double x = V[3 * k + p], y = V[3 * k + q]; V[3 * k + p] = cs * x - sn * y; V[3 * k + q] = sn * x + cs * y; }
-            }
-        }
-        for (r = 0; r < 3; r++) w[r] = C[4 * r];
-    }
+    cli_jacobi(C, 3, w, V);
     (void)w;
     best = curv_mismatch(T, sp, sh, ns, &b, hf, ft, pos_w);
     /* coordinate descent over the three principal axes: two rounds at 2-degree steps within
