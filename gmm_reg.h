@@ -1,4 +1,4 @@
-/* gmm_reg.h - v0.1.0 - GMM-L2 registration, k-d tree, mesh closest point, rigid ICP and
+/* gmm_reg.h - v0.2.0 - GMM-L2 registration, k-d tree, mesh closest point, rigid ICP and
    optimal-step non-rigid ICP for shapekit - MIT licence, see end
 
    Do this in ONE .c file:    #define GMM_REG_IMPLEMENTATION
@@ -130,7 +130,28 @@
      Affine on a rank-deficient set returns GMMREG_ERR_DEGENERATE (no silent regularisation):
      the covariance of the normalised set must have lambda_min / lambda_max >= 1e-6.
 
-   TESTING     tests/test_gmm_reg.c (brute-force k-d tree and closest point, finite-difference
+   PLACEMENT   gmmreg_place: a pose of a moving surface on a fixed one that does not depend on
+               luck. Starts: the identity, and the principal axes of the moving set onto those of
+               the fixed one with every proper sign choice, each kept only when its turn from the
+               identity is within max_rotation_deg (default 90: subjects of one scanner frame
+               differ by less; a near-symmetric shape's flipped fits are never tried). Each start
+               is refined over s = 1, 0.5, 0.3 on 600-point grid subsets and scored by the
+               symmetric mean nearest-neighbour distance (the GMM-L2 objective was measured to
+               prefer wrong turns); a result turned beyond the limit is rejected; the winner is
+               refined over s = 0.3, 0.2 on 1500-point grid subsets (fewer left the final scale
+               under-sampled). Models: GMMREG_PLACE_AFFINE (A = QS), GMMREG_PLACE_SCALED (a
+               rotation after one size per principal axis of the moving set: anatomy varies in
+               size along its own axes; an affine can trade a turn for a shear, which on an
+               ellipsoid is a whole family of equally good fits), GMMREG_PLACE_SIMILARITY.
+               Measured in shapekit's ssm tool on the anatomy-like suite (docs/ground_truth.md).
+               Cost: 2-5 GMM-L2 screenings of 600 points and one 1500-point refinement, ~2 s.
+
+   CHANGES
+     0.2.0  (2026-12-17) gmmreg_place (robust initial pose, see PLACEMENT), GMMREG_SCALED
+            model, gmmreg_grid_subsample (the grid-stratified subset, worth about twice as many
+            random points for GMM-L2 on surfaces); version macros MAJOR/MINOR/PATCH.
+
+   TESTING     tests/test_gmm_place.c (placement, grid subsample); tests/test_gmm_reg.c (brute-force k-d tree and closest point, finite-difference
                gradients, Rosenbrock, strong Wolfe, recovery, NICP against ground truth,
                allocation failure at every index); tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg:
                raw bytes as reals into every entry point).
@@ -161,7 +182,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define GMM_REG_VERSION 100
+#define GMM_REG_VERSION_MAJOR 0
+#define GMM_REG_VERSION_MINOR 2
+#define GMM_REG_VERSION_PATCH 0
+#define GMM_REG_VERSION (GMM_REG_VERSION_MAJOR * 10000 + GMM_REG_VERSION_MINOR * 100 + GMM_REG_VERSION_PATCH)
 
 #ifndef GMM_REG_DEF
 #  if defined(GMM_REG_STATIC) && !defined(GMM_REG_IMPLEMENTATION)
@@ -2726,6 +2750,7 @@ GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *mov
 
 /*
    REVISION HISTORY
+     0.2.0 (2026-12-17)  gmmreg_place, GMMREG_SCALED, gmmreg_grid_subsample.
      0.1.0 (2026-12-12)  first version: GMM-L2 rigid/similarity/affine (QS and plain), L-BFGS,
                          exact and grid-truncated Gauss transform, k-d tree, mesh BVH closest
                          point, rigid ICP (point-to-point, point-to-plane), optimal-step NICP.
