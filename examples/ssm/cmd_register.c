@@ -537,7 +537,7 @@ int cmd_correspond(int argc, char **argv)
     size_t jobs = 1;
     double alpha = 0, beta = 0;
     int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0;
-    size_t groupwise = 0, entropy = 0;
+    size_t groupwise = (size_t)-1, entropy = 0;   /* groupwise: -1 = the method's default */
     cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
     int a, nf = 0, rc;
@@ -576,7 +576,7 @@ int cmd_correspond(int argc, char **argv)
       if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
-    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = (int)groupwise; co.entropy_steps = (int)entropy;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy;
     if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, &co, M_NICP);
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
     else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);
