@@ -965,8 +965,18 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
         free(mean);
         gw_rounds = round + 1; gw_move = sqrt(chg / (double)tmpl.n);
         cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, gw_move);
-        run_all(&tmpl, argv, K, &o, work, jobs);
-        for (k = 0; k < K; k++) ok[k] = read_result(work, k, tmpl.n, X + 3 * tmpl.n * k, &qs[k]);
+        {   /* a subject that fails against the new template keeps its previous round */
+            double *xr = (double *)malloc(sizeof(double) * 3 * tmpl.n);
+            gadsm_out qr;
+            run_all(&tmpl, argv, K, &o, work, jobs);
+            for (k = 0; k < K; k++) {
+                int okr = xr ? read_result(work, k, tmpl.n, xr, &qr) : 0;
+                if (okr) { memcpy(X + 3 * tmpl.n * k, xr, sizeof(double) * 3 * tmpl.n); qs[k] = qr; ok[k] = 1; }
+                else if (ok[k]) cli_progress("ssm correspond: %s: groupwise round %d failed (%s); the previous round is kept\n", argv[k], round + 1, xr ? qr.error : "out of memory");
+                else if (xr) qs[k] = qr;
+            }
+            free(xr);
+        }
     }
     if (co->entropy_steps > 0) {
         /* the groupwise entropy step (groupwise.c) on the simplex vertices, each subject's

@@ -63,6 +63,14 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
             for (i = 0; i < (size_t)pi.n_starts && i < 8; i++) { res->start_deg[i] = pi.start_deg[i]; res->score[i] = pi.score[i]; }
         }
         snprintf(res->desc, sizeof res->desc, "multistart-%s", !pi.affine ? "similarity" : pp.model == GMMREG_PLACE_SCALED ? "scaled" : "affine");
+        if (r != GMMREG_OK && r != GMMREG_ERR_NOMEM && r != GMMREG_ERR_NONFINITE && r != GMMREG_ERR_ARG) {
+            /* every start failed (seen once in 80 real adrenal registrations: "no progress"):
+               the single-start similarity of shapekit 0.2 instead, said so in qc.json */
+            if (cli_place(res, mv, m, fx, n, CLI_PLACE_SIMILARITY, err, en) == 0) {
+                snprintf(res->desc, sizeof res->desc, "gmm-similarity-fallback");
+                return 0;
+            }
+        }
     }
     if (r != GMMREG_OK) { snprintf(err, en, "placement: %s", gmmreg_result_string(r)); return -1; }
     return 0;
