@@ -92,8 +92,8 @@ static void qc_template(const char *qc, char *out, size_t n)
 
 /* Runs gadsm on subjects 0..ns-1 of a bean population (template subject 0) and returns the mean
    surface, correspondence and naive-reference errors over the non-template subjects. */
-static void run_population(const synth_population_params *pp, size_t ns, const char *tag, double *surf_out, double *corr_out,
-                           double *naive_out)
+static void run_population(const synth_population_params *pp, size_t ns, const char *tag, const char *extra, double *surf_out,
+                           double *corr_out, double *naive_out)
 {
     synth_population_params p = *pp;
     synth_subject subj[NSUBJ];
@@ -113,7 +113,7 @@ static void run_population(const synth_population_params *pp, size_t ns, const c
         assert_int_equal(synth_surface_init(&surf[i], subj[i].verts, subj[i].nv, subj[i].tris, subj[i].nt), SYNTH_OK);
     }
     snprintf(odir, sizeof odir, "%s/gadsm_%s", g_dir, tag);
-    k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet --template %s --out %s", ssm_bin(), vol[0], odir);
+    k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet %s --template %s --out %s", ssm_bin(), extra, vol[0], odir);
     for (i = 0; i < ns; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", vol[i]);
     snprintf(cmd + k, sizeof cmd - k, " >%s/log.txt 2>&1", g_dir);
     st = system(cmd);
@@ -168,7 +168,8 @@ static void run_beans(double mode_scale, size_t ns, const char *tag, double *sur
     synth_population_params p;
     memset(&p, 0, sizeof p);
     p.kind = SYNTH_BEAN; p.count = NSUBJ; p.seed = 606; p.target_vertices = 10000; p.mode_scale = mode_scale;
-    run_population(&p, ns, tag, surf_out, corr_out, naive_out);
+    /* the pairwise pipeline only (these two guard it; the groupwise default is the suite test's) */
+    run_population(&p, ns, tag, "--groupwise 0", surf_out, corr_out, naive_out);
 }
 
 /* The assertion: surface error below 0.5 mm, correspondence below the naive reference. */
@@ -205,7 +206,7 @@ static void test_gadsm_suite_bean(void **state)
     (void)state;
     assert_int_equal(synth_suite_population(SYNTH_SUITE_BEAN, synth_suite_seed(SYNTH_SPLIT_TUNE, 0), &p), SYNTH_OK);
     p.target_vertices = 10000;
-    run_population(&p, NSUBJ, "suite", &se, &ce, &ne);
+    run_population(&p, NSUBJ, "suite", "", &se, &ce, &ne);
     assert_true(se < 0.5);
     assert_true(ce < ne);
 }
