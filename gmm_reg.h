@@ -2636,6 +2636,7 @@ GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *mov
     gmmreg_kdtree tree;
     gmmreg_result r;
     int ns, s, a, b, model, have_tree = 0;
+    if (info) memset(info, 0, sizeof *info);
     if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
     if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
     for (i = 0; i < 3 * m; ++i) if (!gmmreg__finite((double)moving[i])) return GMMREG_ERR_NONFINITE;

@@ -149,6 +149,13 @@ static void test_place_bad_input(void **state)
     assert_int_equal(gmmreg_place(NULL, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
     assert_int_equal(gmmreg_place(T, NULL, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
     assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, NULL), GMMREG_ERR_TOO_FEW);
+    {   /* a refused call still leaves a defined info (zeros) */
+        gmmreg_place_info pi;
+        memset(&pi, 0x5a, sizeof pi);
+        assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, &pi), GMMREG_ERR_TOO_FEW);
+        assert_int_equal(pi.n_starts, 0);
+        assert_int_equal(pi.affine, 0);
+    }
     keep = mv[7]; mv[7] = (gmmreg_real)NAN;
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_NONFINITE);
     mv[7] = keep;

@@ -50,6 +50,7 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
         gmmreg_place_params pp;
         gmmreg_place_info pi;
         memset(&pp, 0, sizeof pp);
+        memset(&pi, 0, sizeof pi);
         pp.model = mode == CLI_PLACE_MULTI_SIMILARITY ? GMMREG_PLACE_SIMILARITY : (gmmreg_place_model)(int)env_num("SSM_PLACE_MODEL", GMMREG_PLACE_SCALED);
         pp.score = (gmmreg_place_score)(int)env_num("SSM_PLACE_SCORE", 0);
         pp.prior_deg = env_num("SSM_PLACE_PRIOR", 0);
