@@ -58,6 +58,18 @@ static void apply(gmmreg_real *out, const gmmreg_real *in, size_t n, const doubl
     }
 }
 
+/* A bean of `nf_target` vertices under the known transform Tt (turn `deg`, sizes s, shift t);
+   the caller frees the result. */
+static gmmreg_real *posed_bean(size_t nf_target, double deg, const double s[3], const double t[3], double Tt[16], size_t *nf)
+{
+    gmmreg_real *fx0 = bean_points(nf_target, nf), *fx = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * *nf);
+    assert_non_null(fx);
+    make_affine(Tt, deg, s, t);
+    apply(fx, fx0, *nf, Tt);
+    free(fx0);
+    return fx;
+}
+
 /* max over the points of |T1 x - T2 x| */
 static double max_diff(const gmmreg_real *T1, const double *T2, const gmmreg_real *p, size_t n)
 {
@@ -82,15 +94,11 @@ static double max_diff(const gmmreg_real *T1, const double *T2, const gmmreg_rea
 static void test_place_recovers_affine(void **state)
 {
     size_t nm, nf;
-    gmmreg_real *mv = bean_points(2562, &nm), *fx0 = bean_points(10242, &nf), *fx, T[16];
     double Tt[16], s[3] = {1.12, 0.9, 1.05}, t[3] = {12, -7, 30};
+    gmmreg_real *mv = bean_points(2562, &nm), *fx = posed_bean(10242, 30, s, t, Tt, &nf), T[16];
     gmmreg_place_params pp;
     gmmreg_place_info pi;
     (void)state;
-    fx = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nf);
-    assert_non_null(fx);
-    make_affine(Tt, 30, s, t);
-    apply(fx, fx0, nf, Tt);
     memset(&pp, 0, sizeof pp);
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
     print_message("place affine: %d starts, chosen %d, rotation %.2f deg, chamfer %.3f mm, max point error %.3f mm\n",
@@ -107,23 +115,19 @@ static void test_place_recovers_affine(void **state)
     pp.model = GMMREG_PLACE_SCALED;
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
     assert_true(max_diff(T, Tt, mv, nm) < 1.0);
-    free(mv); free(fx0); free(fx);
+    free(mv); free(fx);
 }
 
 /* Starts beyond max_rotation_deg are not tried; the identity always is; same input, same bytes. */
 static void test_place_starts_and_determinism(void **state)
 {
     size_t nm, nf, k;
-    gmmreg_real *mv = bean_points(2562, &nm), *fx0 = bean_points(4842, &nf), *fx, T1[16], T2[16];
     double Tt[16], s[3] = {1, 1, 1}, t[3] = {0, 0, 0};
+    gmmreg_real *mv = bean_points(2562, &nm), *fx = posed_bean(4842, 10, s, t, Tt, &nf), T1[16], T2[16];
     gmmreg_place_params pp;
     gmmreg_place_info pi;
     int i;
     (void)state;
-    fx = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nf);
-    assert_non_null(fx);
-    make_affine(Tt, 10, s, t);
-    apply(fx, fx0, nf, Tt);
     memset(&pp, 0, sizeof pp);
     pp.max_rotation_deg = 180;
     assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
@@ -136,7 +140,7 @@ static void test_place_starts_and_determinism(void **state)
     assert_int_equal(gmmreg_place(T2, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
     for (k = 0; k < 16; k++) assert_true(T1[k] == T2[k]);
     assert_true(max_diff(T1, Tt, mv, nm) < 0.6);
-    free(mv); free(fx0); free(fx);
+    free(mv); free(fx);
 }
 
 static void test_place_bad_input(void **state)
