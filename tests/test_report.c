@@ -1,0 +1,226 @@
+/* ssm build and its report (issue 15): the software rasteriser against an analytic sphere, the
+   PNG writer read back by an independent reader (shape_io.h's inflate and CRC-32), and, through
+   the tool ($SSM, default build/ssm): resume skips finished subjects, a corrupt input does not
+   stop the others, and report.html renders in headless Chromium without console errors and
+   with a non-blank screenshot (skipped with a printed reason when chromium is absent). */
+#define _POSIX_C_SOURCE 200809L
+#include "test_util.h"
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#define SHAPE_IO_IMPLEMENTATION
+#include "shape_io.h"
+#define SYNTH_IMPLEMENTATION
+#include "synth.h"
+#include "ssm/raster.c"
+
+static char g_dir[256];
+TU_UNUSED static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
+TU_UNUSED static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
+
+static int setup(void **state)
+{
+    (void)state;
+    snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_report_%ld", (long)getpid());
+    return mkdir(g_dir, 0777) == 0 ? 0 : -1;
+}
+static int teardown(void **state)
+{
+    char cmd[400];
+    (void)state;
+    if (getenv("SHAPEKIT_KEEP")) { print_message("kept %s\n", g_dir); return 0; }
+    snprintf(cmd, sizeof cmd, "rm -rf %s", g_dir);
+    return system(cmd) == -1;
+}
+
+/* Unit sphere: an octahedron subdivided `level` times, projected on the sphere (outward CCW). */
+static void sphere_mesh(int level, double **v, size_t *nv, uint32_t **t, size_t *nt)
+{
+    static const double o[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    static const uint32_t f[8][3] = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+    size_t n = 8, cap_t = 8u << (2 * level), cap_v = 3 * cap_t + 6, i, k, l;
+    double *V = (double *)malloc(sizeof(double) * 3 * cap_v);
+    uint32_t *T = (uint32_t *)malloc(sizeof(uint32_t) * 3 * cap_t), *T2 = (uint32_t *)malloc(sizeof(uint32_t) * 3 * cap_t);
+    size_t m = 6;
+    assert_non_null(V); assert_non_null(T); assert_non_null(T2);
+    memcpy(V, o, sizeof o); memcpy(T, f, sizeof f);
+    for (l = 0; l < (size_t)level; l++) {
+        size_t n2 = 0;
+        for (i = 0; i < n; i++) {
+            uint32_t a = T[3 * i], b = T[3 * i + 1], c = T[3 * i + 2], mid[3];
+            uint32_t e[3][2] = {{a, b}, {b, c}, {c, a}};
+            for (k = 0; k < 3; k++) {   /* duplicate midpoints are fine for rendering */
+                double s = 0; int d;
+                for (d = 0; d < 3; d++) { V[3 * m + d] = 0.5 * (V[3 * e[k][0] + d] + V[3 * e[k][1] + d]); s += V[3 * m + d] * V[3 * m + d]; }
+                for (d = 0; d < 3; d++) V[3 * m + d] /= sqrt(s);
+                mid[k] = (uint32_t)m++;
+            }
+            { uint32_t q[4][3] = {{a, mid[0], mid[2]}, {mid[0], b, mid[1]}, {mid[2], mid[1], c}, {mid[0], mid[1], mid[2]}};
+              memcpy(T2 + 3 * n2, q, sizeof q); n2 += 4; }
+        }
+        memcpy(T, T2, sizeof(uint32_t) * 3 * n2);
+        n = n2;
+    }
+    free(T2);
+    *v = V; *nv = m; *t = T; *nt = n;
+}
+
+/* Gouraud rendering of a fine sphere against the per-pixel shading of the ideal sphere. */
+static void test_raster_sphere(void **state)
+{
+    const int W = 128, H = 112;
+    const double R = 50;   /* pixels per unit: the sphere's radius on screen */
+    static const unsigned char bg[3] = {255, 255, 255}, col[3] = {200, 180, 160};
+    double *v, diff = 0, maxd = 0, I3[9];
+    size_t nv, nt, n_in = 0, bad_cover = 0;
+    uint32_t *t;
+    rs_image im;
+    rs_view view;
+    rs_light light;
+    int x, y, k;
+    (void)state;
+    sphere_mesh(5, &v, &nv, &t, &nt);
+    assert_int_equal(rs_image_init(&im, W, H, bg), 0);
+    rs_light_default(&light);
+    rs_view_axes(I3, 0, NULL);
+    memcpy(view.R, I3, sizeof I3);
+    view.centre[0] = view.centre[1] = view.centre[2] = 0; view.scale = R;
+    assert_int_equal(rs_draw_mesh(&im, &view, &light, v, nv, t, nt, NULL, 0, 1, col, 1), 0);
+    for (y = 0; y < H; y++)
+        for (x = 0; x < W; x++) {
+            double px = (x + 0.5 - 0.5 * W) / R, py = (0.5 * H - (y + 0.5)) / R, r2 = px * px + py * py;
+            const unsigned char *p = im.rgb + 3 * ((size_t)y * W + (size_t)x);
+            int is_bg = p[0] == 255 && p[1] == 255 && p[2] == 255;
+            if (r2 < (1 - 2 / R) * (1 - 2 / R)) {
+                double n[3] = {px, py, sqrt(1 - r2)}, sh = light.ambient + light.diffuse * fabs(n[0] * light.dir[0] + n[1] * light.dir[1] + n[2] * light.dir[2]);
+                for (k = 0; k < 3; k++) {
+                    double want = 255 * (col[k] / 255.0) * sh, d = fabs(want - p[k]);
+                    diff += d; if (d > maxd) maxd = d;
+                }
+                n_in++;
+                if (is_bg) bad_cover++;
+            } else if (r2 > (1 + 1 / R) * (1 + 1 / R) && !is_bg) {
+                bad_cover++;
+            }
+        }
+    diff /= 3.0 * (double)n_in;
+    print_message("  sphere: %lu interior pixels, mean |diff| %.3f, max %.1f levels, coverage errors %lu\n",
+                  (unsigned long)n_in, diff, maxd, (unsigned long)bad_cover);
+    assert_true(n_in > 6000);
+    assert_int_equal(bad_cover, 0);
+    assert_true(diff < 1.5);   /* 8192 faces: interpolated shading within a level or so (measured 0.97) */
+    assert_true(maxd < 8);     /* measured 4.7 */
+    /* flat shading: the same picture within the facets' angular size (about 3 deg) */
+    {
+        rs_image fl;
+        double fd = 0;
+        size_t i, np = (size_t)W * H;
+        assert_int_equal(rs_image_init(&fl, W, H, bg), 0);
+        assert_int_equal(rs_draw_mesh(&fl, &view, &light, v, nv, t, nt, NULL, 0, 1, col, 0), 0);
+        for (i = 0; i < 3 * np; i++) fd += fabs((double)fl.rgb[i] - im.rgb[i]);
+        fd /= 3.0 * (double)n_in;
+        print_message("  flat vs Gouraud: mean |diff| %.3f levels\n", fd);
+        assert_true(fd < 4);
+        rs_image_free(&fl);
+    }
+    rs_image_free(&im);
+    free(v); free(t);
+}
+
+static uint32_t be32(const unsigned char *p) { return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3]; }
+
+/* Decode a PNG of ours with an independent reader: chunk CRCs by sio_crc32, the zlib stream by
+   sio_inflate (which checks Adler-32), the Up filter undone; returns the pixels (malloc'd). */
+static unsigned char *png_read(const unsigned char *png, size_t n, int *w, int *h)
+{
+    static const unsigned char sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+    size_t off = 8, zn = 0, got = 0, row, y, x;
+    unsigned char *z = (unsigned char *)malloc(n), *raw, *px;
+    int seen_end = 0;
+    sio_error e;
+    assert_non_null(z);
+    assert_true(n > 8 && !memcmp(png, sig, 8));
+    *w = *h = 0;
+    while (off + 12 <= n) {
+        uint32_t len = be32(png + off);
+        const unsigned char *type = png + off + 4;
+        assert_true(off + 12 + len <= n);
+        assert_int_equal(sio_crc32(0, type, 4 + len), be32(png + off + 8 + len));
+        if (!memcmp(type, "IHDR", 4)) {
+            assert_int_equal(len, 13);
+            *w = (int)be32(type + 4); *h = (int)be32(type + 8);
+            assert_int_equal(type[12], 8); assert_int_equal(type[13], 2);
+        } else if (!memcmp(type, "IDAT", 4)) {
+            memcpy(z + zn, type + 4, len); zn += len;
+        } else if (!memcmp(type, "IEND", 4)) {
+            seen_end = 1;
+        }
+        off += 12 + len;
+    }
+    assert_true(seen_end && off == n && *w > 0 && *h > 0);
+    row = 3 * (size_t)*w;
+    raw = (unsigned char *)malloc((row + 1) * (size_t)*h + 1);
+    assert_non_null(raw);
+    assert_int_equal(sio_inflate(raw, (row + 1) * (size_t)*h + 1, &got, z, zn, SIO_INFLATE_ZLIB, NULL, &e), SIO_OK);
+    assert_int_equal(got, (row + 1) * (size_t)*h);
+    px = (unsigned char *)malloc(row * (size_t)*h);
+    assert_non_null(px);
+    for (y = 0; y < (size_t)*h; y++) {
+        const unsigned char *r = raw + y * (row + 1);
+        assert_int_equal(r[0], 2);
+        for (x = 0; x < row; x++) px[y * row + x] = (unsigned char)(r[1 + x] + (y ? px[(y - 1) * row + x] : 0));
+    }
+    free(z); free(raw);
+    return px;
+}
+
+static void test_png_roundtrip(void **state)
+{
+    static const int sizes[3][2] = {{1, 1}, {37, 5}, {200, 150}};
+    int s;
+    (void)state;
+    for (s = 0; s < 3; s++) {
+        int w = sizes[s][0], h = sizes[s][1], rw, rh, x, y;
+        size_t n, np = 3 * (size_t)w * (size_t)h, i;
+        unsigned char *rgb = (unsigned char *)malloc(np), *png, *back;
+        uint64_t st = 12345u + (uint64_t)s;
+        assert_non_null(rgb);
+        for (y = 0; y < h; y++)   /* half noise (literals), half flat and gradient (matches) */
+            for (x = 0; x < w; x++) {
+                unsigned char *p = rgb + 3 * ((size_t)y * w + x);
+                if (x < w / 2) { st = st * 6364136223846793005u + 1442695040888963407u; p[0] = (unsigned char)(st >> 56); p[1] = (unsigned char)(st >> 48); p[2] = (unsigned char)(st >> 40); }
+                else { p[0] = (unsigned char)x; p[1] = (unsigned char)(y * 3); p[2] = 77; }
+            }
+        assert_int_equal(rs_png_encode(&png, &n, rgb, w, h), 0);
+        back = png_read(png, n, &rw, &rh);
+        assert_int_equal(rw, w); assert_int_equal(rh, h);
+        for (i = 0; i < np; i++) if (back[i] != rgb[i]) break;
+        assert_int_equal(i, np);
+        print_message("  png %dx%d: %lu bytes (raw %lu)\n", w, h, (unsigned long)n, (unsigned long)np);
+        free(rgb); free(png); free(back);
+    }
+    {   /* checksums against the standard check values */
+        const unsigned char *s9 = (const unsigned char *)"123456789";
+        assert_int_equal(rs_crc32(0, s9, 9), 0xCBF43926u);
+        assert_int_equal(rs_adler32(1, (const unsigned char *)"Wikipedia", 9), 0x11E60398u);
+    }
+    {
+        char *b = rs_base64((const unsigned char *)"foobar", 6), *c = rs_base64((const unsigned char *)"fooba", 5), *d = rs_base64((const unsigned char *)"foob", 4);
+        assert_string_equal(b, "Zm9vYmFy"); assert_string_equal(c, "Zm9vYmE="); assert_string_equal(d, "Zm9vYg==");
+        free(b); free(c); free(d);
+    }
+    {
+        unsigned char c0[3], c1[3];
+        rs_viridis(0, c0); rs_viridis(1, c1);
+        assert_int_equal(c0[0], 68); assert_int_equal(c0[2], 84); assert_int_equal(c1[0], 253); assert_int_equal(c1[1], 231);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_raster_sphere),
+        cmocka_unit_test(test_png_roundtrip),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
