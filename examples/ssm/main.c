@@ -2,6 +2,7 @@
    One file per command group; this file only dispatches. Progress goes to stderr, results
    to stdout; every failure exits non-zero with a one-line message naming the file. */
 #include "cli.h"
+#include "report.h"   /* cmd_build */
 #include <stdio.h>
 #include <string.h>
 
@@ -16,6 +17,7 @@ static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[
     {"correspond", cmd_correspond, "correspond --method gadsm|nicp|naive [--template VOLUME|MESH] [--jobs N] [--groupwise N] [--entropy-steps N] --out DIR INPUT..."},
     {"groom",   cmd_groom,   "groom [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf] [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere] [--json] --out DIR INPUT..."},
     {"synth", cmd_synth, "synth [--kind bone|bean|ellipsoid|torus] [--count N] [--seed S] [--spacing MM] --out DIR   ground-truth population"},
+    {"build",   cmd_build,   "build [--method gadsm|nicp|naive|all] [--jobs N] [--exclude NAME]... --out DIR INPUT...   correspondence -> model -> evaluation -> report.html, resumable"},
     {"demo",    cmd_demo,    "demo [--out DIR]   volumes -> gadsm correspondence -> model -> evaluation, on a built-in synthetic population"},
 };
 

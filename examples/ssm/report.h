@@ -136,7 +136,7 @@ typedef struct build_opts {
     char **exclude; size_t n_exclude;
     const char *extra;                  /* extra options for every correspond call, "" none */
     const build_truth *truth;           /* NULL: none */
-    const char *title;
+    const char *title, *command;        /* the report's title and the command line shown */
 } build_opts;
 /* The whole pipeline; returns the exit status (0, 1 some subject failed or a stage failed). */
 int build_run(const build_opts *o, rep_build *summary_out);

@@ -1,0 +1,704 @@
+/* ssm build: from label volumes or meshes to a model a person can look at, in one run:
+   correspondence (the tool's own `ssm correspond`, once per method) into DIR/<method>/, model,
+   evaluation, mean and +-3 sd meshes, DIR/metrics.json and DIR/report.html (report.c).
+
+   Resumable per subject: every subject of every method is registered pairwise against a fixed
+   template (`--template`, else the first input), so its result depends on nothing but its own
+   input, the template and the options; DIR/<method>/.stamps/<name>.stamp holds a hash of those
+   (paths, sizes and modification times of the input and the template, the options) and the
+   subject's qc.json record, and a later run with the same hash reuses the mesh. The
+   population-level steps of `ssm correspond` (template nearest the mean, groupwise rounds,
+   entropy steps) would make every subject depend on every other, so build runs with
+   `--groupwise 0`; the model and evaluation are recomputed every run (seconds). */
+#define _POSIX_C_SOURCE 200809L
+#include "report.h"
+#include "cli.h"
+#include "shape_io.h"
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+/* Methods build knows. `available` says whether `ssm correspond --method NAME` exists in this
+   build; the lead flips demons / uniform when cmd_demons.c lands (and ccbd below with
+   cmd_augment.c). "all" means every available method. */
+static const struct { const char *name; int available; const char *note; } build_methods[] = {
+    {"gadsm", 1, "label volumes only"},
+    {"nicp", 1, ""},
+    {"naive", 1, ""},
+    {"demons", 0, "needs sph_demons.h and `ssm correspond --method demons`"},
+    {"uniform", 0, "needs `ssm correspond --method uniform`"},
+};
+#define BUILD_NMETHODS (sizeof build_methods / sizeof build_methods[0])
+static const int build_have_augment_ccbd = 0;   /* `ssm augment --method ccbd` (ccbd.h) */
+
+static double build_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* FNV-1a, 64 bit */
+static uint64_t build_hash(uint64_t h, const void *p, size_t n)
+{
+    const unsigned char *s = (const unsigned char *)p;
+    size_t i;
+    for (i = 0; i < n; i++) { h ^= s[i]; h *= 1099511628211ull; }
+    return h;
+}
+static uint64_t build_hash_str(uint64_t h, const char *s) { return build_hash(h, s, strlen(s) + 1); }
+static uint64_t build_hash_file(uint64_t h, const char *path)
+{
+    struct stat st;
+    long long v[3] = {-1, -1, -1};
+    if (stat(path, &st) == 0) { v[0] = (long long)st.st_size; v[1] = (long long)st.st_mtime; v[2] = (long long)st.st_ino; }
+    h = build_hash_str(h, path);
+    return build_hash(h, v, sizeof v);
+}
+
+static int build_file_exists(const char *p) { struct stat st; return stat(p, &st) == 0 && S_ISREG(st.st_mode); }
+static long long build_file_size(const char *p) { struct stat st; return stat(p, &st) == 0 ? (long long)st.st_size : -1; }
+
+static char *build_read_file(const char *path, size_t *n)
+{
+    FILE *f = fopen(path, "rb");
+    char *b = NULL;
+    long sz;
+    *n = 0;
+    if (!f) return NULL;
+    if (fseek(f, 0, SEEK_END) == 0 && (sz = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0) {
+        b = (char *)malloc((size_t)sz + 1);
+        if (b && fread(b, 1, (size_t)sz, f) == (size_t)sz) { b[sz] = 0; *n = (size_t)sz; }
+        else { free(b); b = NULL; }
+    }
+    fclose(f);
+    return b;
+}
+
+static double build_median(double *v, size_t n)
+{
+    size_t i, j;
+    for (i = 1; i < n; i++) for (j = i; j > 0 && v[j - 1] > v[j]; j--) { double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t; }
+    return n ? (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2])) : NAN;
+}
+
+static void build_append(char *buf, size_t n, const char *text)
+{
+    size_t l = strlen(buf);
+    if (l + 2 < n) snprintf(buf + l, n - l, "%s%s", l ? "; " : "", text);
+}
+
+static void build_add_flag(char *buf, size_t n, const char *fmt, double x, double lim)
+{
+    char t[160];
+    snprintf(t, sizeof t, fmt, x, lim);
+    build_append(buf, n, t);
+}
+
+/* Flags of one subject record: gadsm writes its own; for the other methods the same thresholds
+   where the fields exist (cli.h). */
+static void build_flags(const rj_val *rec, char *buf, size_t n)
+{
+    const char *own = rj_str(rj_get(rec, "flags"));
+    double md = rj_num(rj_get(rec, "mean_distance_mm"), NAN), g = rj_num(rj_get(rec, "surface_genus"), 0);
+    double c = rj_num(rj_get(rec, "surface_components"), 1), turn = rj_num(rj_get(rec, "placement_rotation_deg"), 0);
+    buf[0] = 0;
+    if (rj_get(rec, "flags")) { snprintf(buf, n, "%s", own ? own : ""); return; }
+    if (md > CLI_QC_MEAN_MM) build_add_flag(buf, n, "mean distance %.3g mm > %.3g", md, CLI_QC_MEAN_MM);
+    if (g > 0) build_add_flag(buf, n, "surface genus %.0f (> %.0f)", g, 0);
+    if (c > 1) build_add_flag(buf, n, "surface has %.0f pieces (> %.0f)", c, 1);
+    if (turn > CLI_QC_TURN_DEG) build_add_flag(buf, n, "placement turned %.3g deg > %.3g", turn, CLI_QC_TURN_DEG);
+}
+
+typedef struct build_subj {
+    char name[128];
+    const char *input;
+    uint64_t stamp;
+    int ok, resumed, excluded;
+    char *record;              /* the subject's qc.json record (malloc'd text) */
+    char error[256];
+} build_subj;
+
+static int build_load_stamp(const char *path, uint64_t want, char **record)
+{
+    size_t n;
+    char *b = build_read_file(path, &n), *nl;
+    unsigned long long got;
+    *record = NULL;
+    if (!b) return 0;
+    nl = strchr(b, '\n');
+    if (!nl || sscanf(b, "stamp %llx", &got) != 1 || got != (unsigned long long)want) { free(b); return 0; }
+    *record = (char *)malloc(strlen(nl + 1) + 1);
+    if (*record) strcpy(*record, nl + 1);
+    free(b);
+    return *record != NULL;
+}
+
+static int build_save_stamp(const char *path, uint64_t stamp, const char *record)
+{
+    char *b;
+    size_t n = strlen(record) + 64;
+    char err[256];
+    int r;
+    b = (char *)malloc(n);
+    if (!b) return -1;
+    snprintf(b, n, "stamp %016llx\n%s", (unsigned long long)stamp, record);
+    r = cli_write_atomic(path, b, strlen(b), err, sizeof err);
+    free(b);
+    return r;
+}
+
+/* Split the extra options into argv words (spaces). */
+static size_t build_split(char *s, char **w, size_t max)
+{
+    size_t n = 0;
+    char *t = strtok(s, " ");
+    while (t && n < max) { w[n++] = t; t = strtok(NULL, " "); }
+    return n;
+}
+
+/* Correspond the pending subjects of one method into mdir/.run, move each success into mdir with
+   its stamp; failures get their error. */
+static int build_correspond(const build_opts *o, const char *method, const char *mdir, const char *tmpl, build_subj *S, size_t K,
+                            const char *extra)
+{
+    char run[4200], path[4400], dst[4400], qcp[4400], jobs[32], ebuf[1024], *words[32];
+    char **av = (char **)calloc(K + 48, sizeof(char *));
+    size_t k, na = 0, npend = 0, nw;
+    rj_val qc;
+    char *txt;
+    size_t tn;
+    int rc;
+    if (!av) return -1;
+    cli_join(run, sizeof run, mdir, ".run", "");
+    if (cli_mkdirs(run)) { free(av); return -1; }
+    cli_join(qcp, sizeof qcp, run, "qc", ".json");
+    remove(qcp);
+    snprintf(jobs, sizeof jobs, "%lu", (unsigned long)(o->jobs ? o->jobs : 1));
+    av[na++] = (char *)"--method"; av[na++] = (char *)method;
+    av[na++] = (char *)"--template"; av[na++] = (char *)tmpl;
+    av[na++] = (char *)"--groupwise"; av[na++] = (char *)"0";
+    av[na++] = (char *)"--jobs"; av[na++] = jobs;
+    av[na++] = (char *)"--out"; av[na++] = run;
+    snprintf(ebuf, sizeof ebuf, "%s", extra ? extra : "");
+    nw = build_split(ebuf, words, 32);
+    for (k = 0; k < nw; k++) av[na++] = words[k];
+    for (k = 0; k < K; k++)
+        if (!S[k].resumed) {
+            av[na++] = (char *)S[k].input; npend++;
+            cli_join(path, sizeof path, run, S[k].name, ".vtk");
+            remove(path);
+        }
+    if (!npend) { free(av); rmdir(run); return 0; }
+    rc = cmd_correspond((int)na, av);
+    free(av);
+    txt = build_read_file(qcp, &tn);
+    if (!txt || rj_parse(&qc, txt, tn)) {
+        for (k = 0; k < K; k++)
+            if (!S[k].resumed) snprintf(S[k].error, sizeof S[k].error, "ssm correspond did not finish (exit %d; see its messages above)", rc);
+        free(txt);
+        return 0;
+    }
+    {
+        const rj_val *subs = rj_get(&qc, "subjects");
+        for (k = 0; k < K; k++) {
+            size_t j;
+            const rj_val *rec = NULL;
+            if (S[k].resumed) continue;
+            for (j = 0; subs && subs->type == RJ_ARR && j < subs->n; j++) {
+                const char *in = rj_str(rj_get(&subs->kids[j], "input"));
+                if (in && !strcmp(in, S[k].input)) { rec = &subs->kids[j]; break; }
+            }
+            cli_join(dst, sizeof dst, mdir, S[k].name, ".vtk");
+            if (!rec) { snprintf(S[k].error, sizeof S[k].error, "no record in %.200s", qcp); remove(dst); continue; }
+            if (rj_get(rec, "error") && rj_get(rec, "error")->type == RJ_STR) {
+                snprintf(S[k].error, sizeof S[k].error, "%s", rj_str(rj_get(rec, "error")));
+                remove(dst);
+                continue;
+            }
+            cli_join(path, sizeof path, run, S[k].name, ".vtk");
+            if (rename(path, dst) != 0) { snprintf(S[k].error, sizeof S[k].error, "no output mesh"); remove(dst); continue; }
+            S[k].record = (char *)malloc(rec->src_len + 1);
+            if (!S[k].record) { snprintf(S[k].error, sizeof S[k].error, "out of memory"); continue; }
+            memcpy(S[k].record, rec->src, rec->src_len); S[k].record[rec->src_len] = 0;
+            S[k].ok = 1;
+            cli_join(path, sizeof path, mdir, ".stamps", "");
+            cli_join(dst, sizeof dst, path, S[k].name, ".stamp");
+            if (build_save_stamp(dst, S[k].stamp, S[k].record)) cli_progress("ssm build: %s: cannot write (the subject will be redone)\n", dst);
+        }
+    }
+    rj_free(&qc);
+    free(txt);
+    remove(qcp);
+    cli_join(path, sizeof path, run, ".nicp_work", "");
+    rmdir(path);
+    rmdir(run);
+    return 0;
+}
+
+/* DIR/<method>/qc.json: the build's header and every subject's record in input order. */
+static int build_write_qc(const char *mdir, const char *method, const char *tmpl, const char *extra, const build_subj *S, size_t K,
+                          const rep_method *rm)
+{
+    char path[4400], tmp[4500];
+    FILE *f;
+    size_t k, first = 1;
+    int ok;
+    cli_join(path, sizeof path, mdir, "qc", ".json");
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    f = fopen(tmp, "w");
+    if (!f) return -1;
+    fprintf(f, "{\n  \"method\": "); cli_json_string(f, method);
+    fprintf(f, ",\n  \"template\": "); cli_json_string(f, tmpl);
+    fprintf(f, ",\n  \"build\": {\"pairwise\": true, \"groupwise\": 0, \"options\": "); cli_json_string(f, extra ? extra : "");
+    fprintf(f, ", \"resumed\": %lu},\n  \"subjects\": [\n", (unsigned long)rm->n_resumed);
+    for (k = 0; k < K; k++) {
+        fprintf(f, "    ");
+        if (S[k].ok && S[k].record) {
+            /* the correspond record, plus the build's fields in front */
+            const char *r = S[k].record;
+            while (*r == ' ' || *r == '\n') r++;
+            fprintf(f, "{\"resumed\": %s, \"excluded\": %s, \"build_flags\": ", S[k].resumed ? "true" : "false", S[k].excluded ? "true" : "false");
+            cli_json_string(f, rm->subj[k].flags);
+            fprintf(f, ", %s", r + 1);
+        } else {
+            fprintf(f, "{\"input\": "); cli_json_string(f, S[k].input);
+            fprintf(f, ", \"name\": "); cli_json_string(f, S[k].name);
+            fprintf(f, ", \"error\": "); cli_json_string(f, S[k].error[0] ? S[k].error : "failed");
+            fprintf(f, "}");
+        }
+        fprintf(f, "%s\n", k + 1 < K ? "," : "");
+    }
+    fprintf(f, "  ],\n  \"failures\": %lu,\n  \"flagged\": [", (unsigned long)rm->n_failed);
+    for (k = 0; k < K; k++)
+        if (rm->subj[k].ok && rm->subj[k].flags[0]) { fprintf(f, "%s", first ? "" : ", "); cli_json_string(f, S[k].name); first = 0; }
+    fprintf(f, "]\n}\n");
+    ok = !ferror(f);
+    if (fclose(f) != 0) ok = 0;
+    if (!ok || rename(tmp, path) != 0) { remove(tmp); return -1; }
+    return 0;
+}
+
+/* Population outliers of the placement: a subject whose chamfer distance after placement (or
+   mean distance) is beyond median + 5 MAD-sd and twice the median. */
+static void build_outliers(rep_method *rm, const build_subj *S, size_t K)
+{
+    static const char *keys[2] = {"placement_chamfer_mm", "mean_distance_mm"};
+    double *v = (double *)malloc(sizeof(double) * (K ? K : 1)), *dev = (double *)malloc(sizeof(double) * (K ? K : 1));
+    size_t k, n, q;
+    if (!v || !dev) { free(v); free(dev); return; }
+    for (q = 0; q < 2; q++) {
+        double med, mad;
+        for (k = 0, n = 0; k < K; k++) if (rm->subj[k].ok) {
+            rj_val r;
+            if (S[k].record && rj_parse(&r, S[k].record, strlen(S[k].record)) == 0) {
+                double x = rj_num(rj_get(&r, keys[q]), NAN);
+                if (isfinite(x)) v[n++] = x;
+                rj_free(&r);
+            }
+        }
+        if (n < 5) continue;
+        med = build_median(v, n);
+        for (k = 0; k < n; k++) dev[k] = fabs(v[k] - med);
+        mad = 1.4826 * build_median(dev, n);
+        for (k = 0; k < K; k++) if (rm->subj[k].ok && S[k].record) {
+            rj_val r;
+            if (rj_parse(&r, S[k].record, strlen(S[k].record)) == 0) {
+                double x = rj_num(rj_get(&r, keys[q]), NAN);
+                if (isfinite(x) && x > med + 5 * mad && x > 2 * med) {
+                    char msg[160];
+                    snprintf(msg, sizeof msg, "%s %.3g mm: population outlier (median %.3g)", keys[q], x, med);
+                    build_append(rm->subj[k].flags, sizeof rm->subj[k].flags, msg);
+                }
+                rj_free(&r);
+            }
+        }
+    }
+    free(v); free(dev);
+}
+
+/* One method: correspondence (resumed where stamped), model(s), pictures. */
+static int build_method(const build_opts *o, const char *method, rep_method *rm, double t_start, size_t mi)
+{
+    char mdir[4200], sdir[4300], path[4400], err[512], tmpl[1024], opt[2048];
+    size_t K = o->n_inputs, k, N = 0, nt = 0, tk = 0;
+    build_subj *S = (build_subj *)calloc(K, sizeof *S);
+    double *X = NULL, t0 = build_now();
+    uint32_t *tris = NULL;
+    int *ok = NULL, *ok_after = NULL, rc = 0;
+    uint64_t base;
+    memset(rm, 0, sizeof *rm);
+    rm->corr_mean = rm->corr_p90 = rm->naive_mean = NAN;
+    snprintf(rm->name, sizeof rm->name, "%s", method);
+    rm->K = K;
+    rm->subj = (rep_subject *)calloc(K, sizeof *rm->subj);
+    if (!S || !rm->subj) { free(S); return -1; }
+    if (cli_join(mdir, sizeof mdir, o->out, method, "") || cli_join(sdir, sizeof sdir, mdir, ".stamps", "") || cli_mkdirs(sdir)) {
+        fprintf(stderr, "ssm build: %s: cannot create directory\n", mdir); free(S); return -1;
+    }
+    /* template: --template, else the first input that is not empty */
+    if (o->tmpl) snprintf(tmpl, sizeof tmpl, "%s", o->tmpl);
+    else {
+        for (k = 0; k < K && build_file_size(o->inputs[k]) <= 0; k++) {}
+        snprintf(tmpl, sizeof tmpl, "%s", k < K ? o->inputs[k] : o->inputs[0]);
+    }
+    snprintf(rm->tmpl, sizeof rm->tmpl, "%s", tmpl);
+    for (k = 0; k < K; k++) if (!strcmp(o->inputs[k], tmpl)) tk = k;
+    snprintf(opt, sizeof opt, "build v1; method %s; groupwise 0; options %s", method, o->extra ? o->extra : "");
+    base = build_hash_str(1469598103934665603ull, opt);
+    base = build_hash_file(base, tmpl);
+    for (k = 0; k < K; k++) {
+        size_t e;
+        S[k].input = o->inputs[k];
+        cli_basename_noext(S[k].name, sizeof S[k].name, o->inputs[k]);
+        S[k].stamp = build_hash_file(base, o->inputs[k]);
+        for (e = 0; e < o->n_exclude; e++) if (!strcmp(o->exclude[e], S[k].name)) S[k].excluded = 1;
+        cli_join(path, sizeof path, sdir, S[k].name, ".stamp");
+        if (build_load_stamp(path, S[k].stamp, &S[k].record)) {
+            char mesh[4400];
+            cli_join(mesh, sizeof mesh, mdir, S[k].name, ".vtk");
+            if (build_file_exists(mesh)) { S[k].resumed = S[k].ok = 1; rm->n_resumed++; }
+            else { free(S[k].record); S[k].record = NULL; }
+        }
+    }
+    cli_progress("ssm build: [%lu/%lu] %s: %lu subjects, %lu done before with the same inputs and options, %lu to correspond (template %s)\n",
+                 (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)K, (unsigned long)rm->n_resumed,
+                 (unsigned long)(K - rm->n_resumed), tmpl);
+    if (build_correspond(o, method, mdir, tmpl, S, K, o->extra)) { fprintf(stderr, "ssm build: %s: cannot run the correspondence\n", method); rc = -1; goto done; }
+    /* subjects for the report; meshes into X */
+    ok = (int *)calloc(K, sizeof *ok);
+    ok_after = (int *)calloc(K, sizeof *ok_after);
+    if (!ok || !ok_after) { rc = -1; goto done; }
+    for (k = 0; k < K; k++) {
+        rep_subject *s = &rm->subj[k];
+        sio_mesh m;
+        sio_error e;
+        snprintf(s->name, sizeof s->name, "%s", S[k].name);
+        snprintf(s->input, sizeof s->input, "%s", S[k].input);
+        s->excluded = S[k].excluded; s->resumed = S[k].resumed;
+        s->mean_mm = s->max_mm = s->seconds = s->corr_mm = NAN;
+        if (S[k].ok && S[k].record) {
+            rj_val r;
+            if (rj_parse(&r, S[k].record, strlen(S[k].record)) == 0) {
+                s->mean_mm = rj_num(rj_get(&r, "mean_distance_mm"), NAN);
+                s->max_mm = rj_num(rj_get(&r, "max_distance_mm"), NAN);
+                s->seconds = rj_num(rj_get(&r, "seconds"), NAN);
+                build_flags(&r, s->flags, sizeof s->flags);
+                rj_free(&r);
+            }
+            memset(&m, 0, sizeof m);
+            cli_join(path, sizeof path, mdir, S[k].name, ".vtk");
+            if (sio_read_mesh_file(&m, path, &e) != SIO_OK) { S[k].ok = 0; snprintf(S[k].error, sizeof S[k].error, "%.100s: %.140s", S[k].name, e.msg); }
+            else if (X && m.nv != N) { S[k].ok = 0; snprintf(S[k].error, sizeof S[k].error, "%lu vertices, the others %lu", (unsigned long)m.nv, (unsigned long)N); }
+            else {
+                if (!X) {
+                    N = m.nv; nt = m.nt;
+                    X = (double *)malloc(sizeof(double) * 3 * N * K);
+                    tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (nt ? nt : 1));
+                    if (!X || !tris) { sio_mesh_free(&m); rc = -1; goto done; }
+                    memcpy(tris, m.t, sizeof(uint32_t) * 3 * nt);
+                }
+                memcpy(X + 3 * N * k, m.v, sizeof(double) * 3 * N);
+            }
+            sio_mesh_free(&m);
+        }
+        s->ok = ok[k] = S[k].ok;
+        ok_after[k] = S[k].ok && !S[k].excluded;
+        if (!s->ok) snprintf(s->error, sizeof s->error, "%s", S[k].error[0] ? S[k].error : "failed");
+        if (s->ok) rm->n_ok++; else rm->n_failed++;
+    }
+    build_outliers(rm, S, K);
+    for (k = 0; k < K; k++) if (rm->subj[k].ok && rm->subj[k].flags[0]) {
+        rm->n_flagged++;
+        rm->subj[k].picture = rep_picture(X + 3 * N * k, N, tris, nt, NULL, 0, 1, 150, 130, 0);
+        cli_progress("ssm build: %s: flagged %s: %s\n", method, S[k].name, rm->subj[k].flags);
+    }
+    if (o->truth && X && ok[tk]) {
+        double *corr = (double *)malloc(sizeof(double) * K), naive = NAN;
+        if (corr) {
+            for (k = 0; k < K; k++) corr[k] = NAN;
+            if (o->truth->fn(o->truth->user, method, X, ok, K, N, tk, corr, &naive) == 0) {
+                double *v = (double *)malloc(sizeof(double) * K), sum = 0;
+                size_t n = 0;
+                for (k = 0; k < K; k++) { rm->subj[k].corr_mm = corr[k]; if (isfinite(corr[k]) && v) { v[n++] = corr[k]; sum += corr[k]; } }
+                if (n && v) {
+                    rm->corr_mean = sum / (double)n;
+                    build_median(v, n);   /* sorts */
+                    rm->corr_p90 = v[(size_t)floor(0.9 * (double)(n - 1) + 0.5)];
+                }
+                rm->naive_mean = naive;
+                free(v);
+            }
+            free(corr);
+        }
+    }
+    /* model of every corresponded subject, then (with --exclude) without the excluded ones */
+    {
+        int has_after = 0;
+        for (k = 0; k < K; k++) if (ok[k] && !ok_after[k]) has_after = 1;
+        if (X) cli_progress("ssm build: %s: model and evaluation of %lu subjects\n", method, (unsigned long)rm->n_ok);
+        if (!X || rep_model_eval(&rm->all, has_after ? NULL : &rm->pics, mdir, X, ok, K, N, tris, nt, o->samples, err, sizeof err)) {
+            fprintf(stderr, "ssm build: %s: %s\n", method, X ? err : "no subject corresponded");
+        }
+        if (X && has_after) {
+            char adir[4400];
+            cli_join(adir, sizeof adir, mdir, "after_exclusion", "");
+            cli_mkdirs(adir);
+            cli_progress("ssm build: %s: model and evaluation without the excluded subjects\n", method);
+            if (rep_model_eval(&rm->after, &rm->pics, adir, X, ok_after, K, N, tris, nt, o->samples, err, sizeof err))
+                fprintf(stderr, "ssm build: %s (after exclusion): %s\n", method, err);
+            else rm->has_after = 1;
+        }
+    }
+    if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
+    rm->seconds = build_now() - t0;
+    {
+        double el = build_now() - t_start, per = el / (double)(mi + 1);
+        cli_progress("ssm build: [%lu/%lu] %s done: %lu/%lu corresponded (%lu resumed), %lu failed, %lu flagged; %.1f s, elapsed %.0f s%s",
+                     (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)rm->n_ok, (unsigned long)K,
+                     (unsigned long)rm->n_resumed, (unsigned long)rm->n_failed, (unsigned long)rm->n_flagged, rm->seconds, el,
+                     mi + 1 < o->n_methods ? "" : "\n");
+        if (mi + 1 < o->n_methods) cli_progress(", ETA %.0f s\n", per * (double)(o->n_methods - mi - 1));
+    }
+done:
+    for (k = 0; k < K; k++) free(S[k].record);
+    free(S); free(X); free(tris); free(ok); free(ok_after);
+    return rc;
+}
+
+void build_summary_free(rep_build *b)
+{
+    size_t i, k;
+    for (i = 0; b->m && i < b->n_methods; i++) {
+        rep_method *m = &b->m[i];
+        for (k = 0; m->subj && k < m->K; k++) free(m->subj[k].picture);
+        free(m->subj);
+        rep_eval_free(&m->all); rep_eval_free(&m->after); rep_pics_free(&m->pics);
+    }
+    free(b->m);
+    memset(b, 0, sizeof *b);
+}
+
+int build_run(const build_opts *o, rep_build *b)
+{
+    char path[4200], err[512];
+    size_t i, k, j, failed = 0;
+    double t0 = build_now();
+    int rc = CLI_OK;
+    memset(b, 0, sizeof *b);
+    b->title = o->title ? o->title : "ssm build report";
+    b->out_dir = o->out;
+    b->command = o->command ? o->command : "";
+    for (k = 0; k < o->n_inputs; k++)   /* outputs are named after inputs: names must differ */
+        for (j = 0; j < k; j++) {
+            char a[256], c[256];
+            cli_basename_noext(a, sizeof a, o->inputs[k]); cli_basename_noext(c, sizeof c, o->inputs[j]);
+            if (!strcmp(a, c)) { fprintf(stderr, "ssm build: %s and %s have the same name '%s'\n", o->inputs[j], o->inputs[k], a); return CLI_EUSAGE; }
+        }
+    for (i = 0; i < o->n_exclude; i++) {
+        int found = 0;
+        for (k = 0; k < o->n_inputs && !found; k++) { char a[256]; cli_basename_noext(a, sizeof a, o->inputs[k]); found = !strcmp(a, o->exclude[i]); }
+        if (!found) { fprintf(stderr, "ssm build: --exclude %s: no input has that name\n", o->exclude[i]); return CLI_EUSAGE; }
+        snprintf(b->excluded + strlen(b->excluded), sizeof b->excluded - strlen(b->excluded), "%s%s", i ? ", " : "", o->exclude[i]);
+    }
+    if (cli_mkdirs(o->out)) { fprintf(stderr, "ssm build: %s: cannot create directory\n", o->out); return CLI_EFAIL; }
+    b->m = (rep_method *)calloc(o->n_methods, sizeof *b->m);
+    if (!b->m) return CLI_EFAIL;
+    b->n_methods = o->n_methods;
+    for (i = 0; i < o->n_methods; i++) {
+        if (build_method(o, o->methods[i], &b->m[i], t0, i)) rc = CLI_EFAIL;
+        failed += b->m[i].n_failed;
+    }
+    b->seconds = build_now() - t0;
+    cli_join(path, sizeof path, o->out, "metrics", ".json");
+    if (rep_write_metrics(path, b, err, sizeof err)) { fprintf(stderr, "ssm build: %s\n", err); rc = CLI_EFAIL; }
+    cli_join(path, sizeof path, o->out, "report", ".html");
+    if (rep_write_html(path, b, err, sizeof err)) { fprintf(stderr, "ssm build: %s\n", err); rc = CLI_EFAIL; }
+    if (failed) { fprintf(stderr, "ssm build: %lu subject(s) failed (see DIR/<method>/qc.json); the others are in the model\n", (unsigned long)failed); rc = CLI_EFAIL; }
+    return rc;
+}
+
+static void build_print_table(FILE *f, const rep_build *b)
+{
+    size_t i;
+    int gt = 0;
+    for (i = 0; i < b->n_methods; i++) gt |= isfinite(b->m[i].corr_mean);
+    fprintf(f, "%-8s %5s %5s %6s %7s %6s %10s %10s%s\n", "method", "K", "ok", "failed", "flagged", "modes", "G(M) mm", "S(M) mm",
+            gt ? "  corr. err mm (naive ref)" : "");
+    for (i = 0; i < b->n_methods; i++) {
+        const rep_method *m = &b->m[i];
+        const rep_eval *e = m->has_after ? &m->after : &m->all;
+        size_t j = e->nm < 5 ? e->nm : 5;
+        fprintf(f, "%-8s %5lu %5lu %6lu %7lu", m->name, (unsigned long)m->K, (unsigned long)m->n_ok, (unsigned long)m->n_failed,
+                (unsigned long)m->n_flagged);
+        if (j) fprintf(f, " %6lu %10.4g %10.4g", (unsigned long)e->n_modes_model, e->gen[j - 1], e->spec[j - 1]);
+        else fprintf(f, " %6s %10s %10s", "-", "-", "-");
+        if (gt && isfinite(m->corr_mean)) fprintf(f, "  %.3f (%.3f)", m->corr_mean, m->naive_mean);
+        fprintf(f, "\n");
+    }
+    if (b->n_methods) fprintf(f, "(G, S: mean per-vertex distance at M = min(K-1, 5)%s)\n", b->excluded[0] ? ", after exclusion" : "");
+}
+
+void build_print_summary(FILE *f, const rep_build *b);
+void build_print_summary(FILE *f, const rep_build *b) { build_print_table(f, b); }
+
+static void build_usage(FILE *f)
+{
+    size_t i;
+    fprintf(f,
+        "usage: ssm build [--method NAME]... [--jobs N] [--exclude NAME]... [--template PATH] [--samples N]\n"
+        "                 [--correspond-options \"OPTS\"] [--title TEXT] [--augment ccbd --count N] --out DIR INPUT...\n"
+        "  From label volumes or meshes to a model and a report, in one run:\n"
+        "    DIR/<method>/<name>.vtk   corresponded meshes (one connectivity), qc.json (per subject)\n"
+        "    DIR/<method>/model.ssm    the model (similarity GPA + PCA, 98%% of the variance)\n"
+        "    DIR/<method>/mean.vtk, mode<m>_minus3.vtk, mode<m>_plus3.vtk   per-vertex variance scalars\n"
+        "    DIR/<method>/after_exclusion/   the same without the --exclude subjects\n"
+        "    DIR/metrics.json          C(M), G(M), S(M) with sd, per method; per-subject status\n"
+        "    DIR/report.html           self-contained: plots, tables, QC table, pictures\n"
+        "  --method NAME   correspondence method, repeatable or comma-separated; 'all' = every available:\n");
+    for (i = 0; i < BUILD_NMETHODS; i++)
+        fprintf(f, "                    %-8s %s%s%s\n", build_methods[i].name, build_methods[i].available ? "" : "not available yet: ",
+                build_methods[i].note, "");
+    fprintf(f,
+        "                  default: gadsm for label volumes, nicp for meshes\n"
+        "  --jobs N        worker processes for the correspondence (default 1)\n"
+        "  --exclude NAME  leave the subject NAME (input base name) out of the model; repeatable. The report\n"
+        "                  shows the model before and after; corresponded subjects are not redone\n"
+        "  --template PATH the template of every method (default: the first non-empty input)\n"
+        "  --samples N     specificity samples (default 1000)\n"
+        "  --correspond-options \"OPTS\"   passed to every `ssm correspond` (e.g. \"--placement similarity\")\n"
+        "  --augment ccbd --count N   artificial shapes by CCBD (%s)\n"
+        "  --title TEXT    the report's title\n"
+        "  Resumable: a subject already corresponded with the same input file (path, size, mtime), template and\n"
+        "  options is not redone (DIR/<method>/.stamps). Subjects are registered pairwise to the template\n"
+        "  (--groupwise 0), so each depends only on its own input. A subject that fails is reported in qc.json\n"
+        "  and on stderr; the others complete; the exit status is then 1. Progress on stderr.\n",
+        build_have_augment_ccbd ? "available" : "not available yet: needs ccbd.h and `ssm augment`");
+}
+
+static int build_method_ok(const char *name)
+{
+    size_t i;
+    for (i = 0; i < BUILD_NMETHODS; i++)
+        if (!strcmp(name, build_methods[i].name)) {
+            if (build_methods[i].available) return 1;
+            fprintf(stderr, "ssm build: --method %s is not available in this build (%s)\n", name, build_methods[i].note);
+            return 0;
+        }
+    fprintf(stderr, "ssm build: unknown --method %s (", name);
+    for (i = 0; i < BUILD_NMETHODS; i++) fprintf(stderr, "%s%s", i ? ", " : "", build_methods[i].name);
+    fprintf(stderr, ", all)\n");
+    return 0;
+}
+
+int cmd_build(int argc, char **argv)
+{
+    build_opts o;
+    rep_build b;
+    char **inputs = (char **)calloc((size_t)argc + 1, sizeof(char *)), **excl = (char **)calloc((size_t)argc + 1, sizeof(char *));
+    char mbuf[256] = "", cmdline[4096];
+    size_t ni = 0, ne = 0, count = 0, i;
+    int a, rc;
+    const char *augment = NULL;
+    memset(&o, 0, sizeof o);
+    o.jobs = 1; o.samples = 1000; o.extra = "";
+    if (!inputs || !excl) { free(inputs); free(excl); return CLI_EFAIL; }
+    snprintf(cmdline, sizeof cmdline, "ssm build");
+    for (a = 0; a < argc; a++) {
+        size_t l = strlen(cmdline);
+        if (l + 2 < sizeof cmdline) snprintf(cmdline + l, sizeof cmdline - l, " %s", argv[a]);
+    }
+#define BUILD_NEED(opt) do { if (a + 1 >= argc) { fprintf(stderr, "ssm build: %s needs a value\n", opt); goto usage; } } while (0)
+    for (a = 0; a < argc; a++) {
+        if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) { build_usage(stdout); free(inputs); free(excl); return CLI_OK; }
+        else if (!strcmp(argv[a], "--out")) { BUILD_NEED("--out"); o.out = argv[++a]; }
+        else if (!strcmp(argv[a], "--template")) { BUILD_NEED("--template"); o.tmpl = argv[++a]; }
+        else if (!strcmp(argv[a], "--title")) { BUILD_NEED("--title"); o.title = argv[++a]; }
+        else if (!strcmp(argv[a], "--correspond-options")) { BUILD_NEED("--correspond-options"); o.extra = argv[++a]; }
+        else if (!strcmp(argv[a], "--exclude")) { BUILD_NEED("--exclude"); excl[ne++] = argv[++a]; }
+        else if (!strcmp(argv[a], "--jobs")) { BUILD_NEED("--jobs"); if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
+        else if (!strcmp(argv[a], "--samples")) { BUILD_NEED("--samples"); if (cli_parse_size("--samples", argv[++a], &o.samples, 1, 10000000)) goto usage; }
+        else if (!strcmp(argv[a], "--count")) { BUILD_NEED("--count"); if (cli_parse_size("--count", argv[++a], &count, 1, 100000)) goto usage; }
+        else if (!strcmp(argv[a], "--augment")) { BUILD_NEED("--augment"); augment = argv[++a]; }
+        else if (!strcmp(argv[a], "--method")) {
+            BUILD_NEED("--method");
+            ++a;
+            if (strlen(mbuf) + strlen(argv[a]) + 2 >= sizeof mbuf) { fprintf(stderr, "ssm build: too many --method values\n"); goto usage; }
+            snprintf(mbuf + strlen(mbuf), sizeof mbuf - strlen(mbuf), "%s%s", mbuf[0] ? "," : "", argv[a]);
+        }
+        else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm build: unknown option %s\n", argv[a]); goto usage; }
+        else inputs[ni++] = argv[a];
+    }
+    if (!o.out || ni < 1) { fprintf(stderr, "ssm build: --out DIR and at least one INPUT are required\n"); goto usage; }
+    if (augment) {
+        if (strcmp(augment, "ccbd")) { fprintf(stderr, "ssm build: --augment expects ccbd\n"); goto usage; }
+        if (!build_have_augment_ccbd) { fprintf(stderr, "ssm build: --augment ccbd is not available in this build (needs ccbd.h and `ssm augment`)\n"); free(inputs); free(excl); return CLI_EUSAGE; }
+        if (!count) { fprintf(stderr, "ssm build: --augment ccbd needs --count N\n"); goto usage; }
+    }
+    if (!mbuf[0]) snprintf(mbuf, sizeof mbuf, "%s", cli_is_volume_path(inputs[0]) ? "gadsm" : "nicp");
+    {
+        char *t = strtok(mbuf, ",");
+        while (t) {
+            if (!strcmp(t, "all")) {
+                for (i = 0; i < BUILD_NMETHODS; i++) {
+                    size_t j, dup = 0;
+                    if (!build_methods[i].available) continue;
+                    if (!strcmp(build_methods[i].name, "gadsm") && !cli_is_volume_path(inputs[0])) continue;   /* needs volumes */
+                    for (j = 0; j < o.n_methods; j++) dup |= !strcmp(o.methods[j], build_methods[i].name);
+                    if (!dup && o.n_methods < 8) o.methods[o.n_methods++] = build_methods[i].name;
+                }
+            } else {
+                size_t j, dup = 0;
+                if (!build_method_ok(t)) { free(inputs); free(excl); return CLI_EUSAGE; }
+                for (j = 0; j < o.n_methods; j++) dup |= !strcmp(o.methods[j], t);
+                for (j = 0; j < BUILD_NMETHODS && !dup && o.n_methods < 8; j++)
+                    if (!strcmp(build_methods[j].name, t)) o.methods[o.n_methods++] = build_methods[j].name;
+            }
+            t = strtok(NULL, ",");
+        }
+    }
+    o.inputs = inputs; o.n_inputs = ni; o.exclude = excl; o.n_exclude = ne;
+    o.title = o.title ? o.title : "ssm build report";
+    o.command = cmdline;
+    rc = build_run(&o, &b);
+    if (b.m) {
+        char path[4200];
+        build_print_table(stdout, &b);
+        cli_join(path, sizeof path, o.out, "report", ".html");
+        printf("report: %s\n", path);
+    }
+    build_summary_free(&b);
+    free(inputs); free(excl);
+    return rc;
+usage:
+    build_usage(stderr);
+    free(inputs); free(excl);
+    return CLI_EUSAGE;
+}
+
+/* ssm help [COMMAND]: the command's own usage (each command prints it for --help). */
+int cmd_help(int argc, char **argv)
+{
+    static const struct { const char *name; cli_cmd_fn fn; } cmds[] = {
+        {"eval", cmd_eval}, {"model", cmd_model}, {"sample", cmd_sample}, {"project", cmd_project},
+        {"surface", cmd_surface}, {"simplex", cmd_simplex}, {"register", cmd_register},
+        {"correspond", cmd_correspond}, {"groom", cmd_groom}, {"synth", cmd_synth}, {"demo", cmd_demo},
+        {"build", cmd_build},
+    };
+    char help[] = "--help";
+    char *av[2];
+    size_t i;
+    av[0] = help; av[1] = NULL;
+    if (argc < 1) return CLI_EUSAGE;
+    for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
+        if (!strcmp(argv[0], cmds[i].name)) {
+            int r = cmds[i].fn(1, av);
+            return r == CLI_EUSAGE || r == CLI_OK ? CLI_OK : r;
+        }
+    fprintf(stderr, "ssm help: unknown command '%s' (ssm --help lists them)\n", argv[0]);
+    return CLI_EUSAGE;
+}
