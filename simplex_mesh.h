@@ -1,214 +1,110 @@
-/* simplex_mesh.h - v0.2.0 - surfaces from label volumes, Taubin smoothing, 2-simplex meshes and
-   their greedy evolution on an energy grid (Wang & Shi 2017), grooming of label volumes and
-   genus-0 surfaces - MIT licence, see end of file.
+/* simplex_mesh.h - v0.3.0 - surfaces from label volumes, 2-simplex meshes and their greedy
+   evolution (Wang & Shi 2017), grooming of label volumes, genus-0 surfaces - MIT, see end
 
-   Do this in ONE C or C++ file before including:
-       #define SIMPLEX_MESH_IMPLEMENTATION
-       #include "simplex_mesh.h"
-   Other files include it without the define.
+   Do this in ONE C or C++ file:    #define SIMPLEX_MESH_IMPLEMENTATION
+                                    #include "simplex_mesh.h"
+   Other files include it without the define. Algorithm notes in full, the measured tables and
+   the commands that reproduce them: docs/simplex_mesh.md.
 
-OPTIONS (define before including the implementation)
-   SIMPLEX_MESH_STATIC      all functions static (implies SIMPLEX_MESH_IMPLEMENTATION)
-   SIMPLEX_MESH_USE_FLOAT   smesh_real is float (also SHAPEKIT_USE_FLOAT); arithmetic stays double
-   SIMPLEX_MESH_NO_MALLOC   removes every allocating entry point; the *_ws ones remain
-   SIMPLEX_MESH_MALLOC(n,u) / SIMPLEX_MESH_FREE(p,u)  allocator, overridden together; u is the
-                            alloc_user pointer given to the allocating calls
-   SIMPLEX_MESH_ASSERT(x)   programmer errors only (default assert)
-   SIMPLEX_MESH_DEF         linkage of the API (default extern)
+   CONTENTS  usage, what it does, options, data layout, memory, errors, threading, cost, changes
 
-DATA LAYOUT
-   Points are xyz interleaved smesh_real. Triangles are uint32_t triples, counter-clockwise seen
-   from outside (normals point out of the foreground). A volume (smesh_grid) is nx*ny*nz values,
-   x fastest; index (i,j,k) is at world origin + spacing*(i,j,k) (no direction cosines).
-   A 2-simplex mesh (smesh_simplex) has n vertices, each with exactly three neighbours nbr[3i..],
-   ordered so that (P2-P1)x(P3-P1) points outward; its faces are cycles of vertices stored in
-   CSR form (face_start, face_verts), counter-clockwise seen from outside, and
-   vface[3i+k] is the face holding vertex i, nbr[3i+k] and nbr[3i+(k+1)%3].
+   USAGE
+     smesh_grid g = {0};                        // a u8 label volume, x fastest
+     smesh_trimesh m; smesh_simplex s;
+     g.data = labels; g.type = SMESH_U8; g.dims[0] = nx; g.dims[1] = ny; g.dims[2] = nz;
+     g.spacing[0] = g.spacing[1] = g.spacing[2] = 1.0;
+     if (smesh_mc(&m, &g, NULL, NULL) != SMESH_OK) return 1;        // closed, outward
+     smesh_taubin(m.points, m.n_points, m.tris, m.n_tris, NULL, NULL);
+     if (smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, NULL) == SMESH_OK) {
+         smesh_evolve(&s, &energy, NULL, NULL, NULL);               // energy: an F32 grid
+         smesh_simplex_free(&s);
+     }
+     smesh_trimesh_free(&m);
 
-API SUMMARY
-   smesh_mc / smesh_mc_ws            marching cubes (closed, manifold, welded, outward)
-   smesh_taubin / smesh_taubin_ws    Taubin lambda|mu smoothing of a triangle mesh
-   smesh_dual / smesh_dual_ws        dual 2-simplex mesh of a closed manifold triangle mesh
-   smesh_simplex_to_trimesh(_ws)     back to triangles with a fixed connectivity
-   smesh_vertex_geometry / smesh_simplex_geometry   Delingette's per-vertex simplex geometry
-   smesh_height_for_angle            L(r, d, phi): height giving simplex angle phi
-   smesh_evolve / smesh_evolve_ws    greedy evolution (Wang & Shi 2017, Algorithm 1)
-   grooming of uint8 label masks (GROOMING below), each with _workspace_size + _ws and an
-   allocating form:
-   smesh_components(_ws)             keep the largest 6- or 26-connected component, or all above
-                                     a size in voxels or mm^3
-   smesh_fill_cavities(_ws)          fill background not connected to the grid border
-   smesh_sqdist_ws                   exact squared Euclidean distance transform (anisotropic)
-   smesh_morph(_ws)                  dilate / erode / close / open with a Euclidean ball in mm
-   smesh_antialias(_ws)              float field, zero level = boundary (Gaussian or blurred SDF)
-   smesh_resample_dims/_ws, smesh_resample   isotropic resampling (nearest u8, trilinear f32)
-   smesh_mirror                      flip along x, y or z in place
-   smesh_crop_box/_ws, smesh_crop    foreground box + margin in mm
-   smesh_mesh_topology(_ws)          Euler characteristic, genus, components, boundary edges
-   smesh_genus0_surface              a genus-0 surface of a mask with tunnels (allocating only)
-   smesh_surface_distance            mean / max distance of points to a triangle mesh (allocating)
+   WHAT IT DOES (every call with a workspace has _workspace_size + _ws and an allocating form)
+     smesh_mc(_ws)                 marching cubes: closed, manifold, welded, outward for every
+                                   input (labels, threshold or iso level; docs/simplex_mesh.md)
+     smesh_taubin(_ws)             Taubin lambda|mu smoothing (Taubin 1995, umbrella weights)
+     smesh_dual(_ws), smesh_simplex_to_trimesh(_into)   dual 2-simplex mesh and back
+     smesh_vertex_geometry, smesh_simplex_geometry, smesh_height_for_angle   Delingette's
+                                   simplex angle, L(r, d, phi) (IJCV 1999)
+     smesh_evolve(_ws)             greedy evolution (Wang & Shi 2017, Algorithm 1): window or
+                                   normal-line search on E = alpha |Q - T|^2 + beta E_ext(Q),
+                                   T from the *reference* angle (not ITK's current angle)
+     smesh_components(_ws), smesh_fill_cavities(_ws), smesh_sqdist_ws (exact anisotropic EDT,
+     Felzenszwalb & Huttenlocher 2012), smesh_morph(_ws) (Euclidean ball in mm, O(N) any
+     radius), smesh_antialias(_ws) (Gaussian or blurred SDF field), smesh_resample(_into),
+     smesh_mirror, smesh_crop(_into)   grooming of u8 label masks (outputs 0/1)
+     smesh_mesh_topology(_ws)      Euler characteristic, genus, components, boundary edges
+     smesh_genus0_surface          genus-0 surface of a mask with tunnels (REFINE default)
+     smesh_surface_distance        mean / max distance of points to a triangle mesh
 
-MARCHING CUBES
-   Inside is decided per sample: SMESH_MC_NONZERO (v != 0, the default), SMESH_MC_LABEL
-   (v == level), SMESH_MC_THRESHOLD (v >= level; vertices at edge midpoints), SMESH_MC_ISO
-   (v >= level; vertices interpolated linearly, kept at least 1e-3 of an edge away from the
-   samples). Samples outside the grid are background, so objects touching the border are
-   closed (half a voxel beyond the last sample). On each cube face whose inside corners lie on a
-   diagonal, the inside corners are kept apart (foreground 6-connected, background
-   18-connected; params.join_diagonals = 1 connects them instead); the same decision is taken
-   by both cubes sharing the face, so the surface is watertight. Each cube's boundary loops are triangulated without a chord joining two points on
-   one cube face, so no edge can be shared by more than two triangles: the result is a closed
-   oriented 2-manifold for every input. Vertices lie strictly inside grid edges, so no triangle
-   has zero area or a repeated index (nothing needs removing). One vertex per crossed grid edge,
-   numbered in edge order (slab, row, x, axis): no hashing. An empty volume returns
-   SMESH_ERR_EMPTY; a volume with every sample inside returns SMESH_ERR_FULL unless
-   params.allow_full (then the surface is the grid's box).
-   Two passes (count, then fill) with trimmed row ranges: rows without foreground are skipped
-   after the first pass. Cost O(nx ny nz) for the first pass, O(foreground extent) after.
+   OPTIONS (define before including the implementation)
+     SIMPLEX_MESH_STATIC      all functions static (implies SIMPLEX_MESH_IMPLEMENTATION)
+     SIMPLEX_MESH_USE_FLOAT   smesh_real is float (also SHAPEKIT_USE_FLOAT); sums stay double
+     SIMPLEX_MESH_NO_MALLOC   removes every allocating call; _ws and _into calls remain
+     SIMPLEX_MESH_MALLOC(n,u), SIMPLEX_MESH_FREE(p,u)   default allocator, both or neither; u is
+                              the smesh_allocator's user pointer (NULL with none)
+     SIMPLEX_MESH_ASSERT(x)   programmer errors only (default assert)
+     SIMPLEX_MESH_DEF         linkage of the API (default extern)
 
-SIMPLEX GEOMETRY (Delingette, "General object reconstruction based on simplex meshes", IJCV 1999)
-   For P with neighbours P1 P2 P3: N = unit normal of the plane P1P2P3; eps = barycentric
-   coordinates of P's projection F; C, r = circumcentre and circumradius of P1P2P3;
-   L = (P - P1).N (signed height); d = |F - C|; sphere through P,P1,P2,P3 has centre O = C + hN,
-   h = (d^2 + L^2 - r^2) / (2L), radius R = sqrt(r^2 + h^2); the simplex angle
-   phi = atan2(2 r L, r^2 - d^2 - L^2) in [-pi, pi] (sin phi = sign(L) r/R, cos phi of the sign of
-   (C - O).N * L), so folds (|phi| > pi/2) are represented; H = sin(phi)/r (1/R on a sphere).
-   smesh_height_for_angle(r, d, phi) inverts it (Delingette's L(r, d, phi)).
+   DATA LAYOUT
+     Points xyz interleaved smesh_real; triangles uint32_t triples, counter-clockwise from
+     outside. A volume is an smesh_grid {data, type, dims, spacing, origin}: x fastest, index
+     (i,j,k) at origin + spacing * (i,j,k) (no direction cosines). The typed struct stays
+     (conventions.md section 6 asks for data, dims, spacing, origin arguments): it is exactly
+     those arguments plus the sample type, smesh_resample / smesh_crop hand one back, and the
+     grooming calls on plain u8 masks already take dims + spacing. A 2-simplex mesh has n
+     vertices with three neighbours nbr[3i..] ordered so (P2-P1)x(P3-P1) points out; faces
+     are vertex cycles in CSR form (face_start, face_verts), vface[3i+k] the face holding i,
+     nbr[3i+k] and nbr[3i+(k+1)%3].
 
-GREEDY EVOLUTION (Wang & Shi 2017, Algorithm 1; internal energy after Delingette 1999)
-   Each iteration, for every vertex P (Jacobi: all from the same positions):
-     target T = F* + L* N, F* = eps*1 P1 + eps*2 P2 + eps*3 P3 (eps* = 1/3 by default),
-     L* = L(r, |F* - C|, phi*) with the reference angle phi* (default: each vertex's angle in the
-     initial mesh, the shape memory; or 0; or the neighbours' mean angle). The reference angle is
-     used here, not the current phi (the mistake of ITK's DeformableSimplexMesh3DFilter).
-     E(Q) = alpha (E_tangent + E_normal) + beta E_ext(Q), where E_tangent and E_normal are the
-     squared tangential and normal parts of (Q - T) in voxel units (mean spacing of the energy
-     grid), so E_tangent + E_normal = |Q - T|^2 / voxel^2; E_ext = trilinear sample of the energy
-     grid (outside it: the grid maximum).
-     Candidates Q: a w x w x w window at multiples of `step` voxels along the grid axes around P
-     (SMESH_SEARCH_WINDOW), or 2*floor(((w-1)/2)/step)+1 samples on the normal line through P
-     (SMESH_SEARCH_NORMAL, same reach). P moves to P + ((Q - P).N) N for the best Q.
-     Every smooth_every iterations: Taubin smoothing over the simplex neighbours.
-     Stop when fewer than min_movement vertices moved more than move_epsilon voxels, or after
-     max_iterations. Defaults (paper): alpha 0.4, beta 1.0, w 11, smooth every 10.
+   MEMORY (peak bytes beyond inputs and outputs; allocating calls allocate it once)
+     Allocating calls take const smesh_allocator *alloc last (NULL = default). smesh_trimesh,
+     smesh_simplex and a grid from smesh_resample / smesh_crop keep a copy, so
+     smesh_trimesh_free(m), smesh_simplex_free(s), smesh_grid_free(g) take only the object
+     (a zeroed one frees safely); smesh_antialias's field goes to smesh_free(p), or to
+     smesh_free_ex(p, alloc) with the allocator it was made with.
+     mc 27 (nx+2)(ny+2) + 8 ny nz + 9.5 kB (2.2 MB at 256^3); taubin 28 n_points + 24 n_tris;
+     dual 4 n_points + 12 n_tris (output (3 sizeof(real) + 36) n_tris + 4 (n_points + 1));
+     evolve 32 n + 8 (2 w^3 + 3 w^2 + 7 w) for the window search at step 1 (24 kB at w = 11);
+     N voxels, m the largest dimension: components 8 N, fill_cavities 4 N, sqdist 32 m + 16,
+     morph 4 N + 32 m, antialias Gaussian 8 (m + 3 R + 1) with R = ceil(3 sigma / spacing),
+     SDF 4 N more (allocating form: the field 4 N); topology 8 n_points + 12 n_tris + 4;
+     genus0_surface about 38 N + the surface, its simplex mesh and the evolution's 32 n;
+     surface_distance 4 (cells + 1) + 4 (triangle-cell pairs), cells <= ~8 n_tris.
 
-GROOMING (label masks: uint8, x fastest, nonzero = foreground; outputs are 0/1)
-   Components: breadth-first labelling with 6- (default) or 26-connectivity. Use 6 with
-   smesh_mc's default rule (join_diagonals 0 keeps diagonal voxels apart: foreground
-   6-connected), so one kept component gives one surface component.
-   Cavities: background voxels not reached from the grid border through background with 6-
-   (default) or 26-connectivity are set.
-   Distances: Felzenszwalb & Huttenlocher (Theory of Computing 8, 2012), one exact 1-D lower
-   envelope of parabolas per axis with positions index * spacing, so anisotropic spacing is
-   exact; O(N) whatever the radius. Samples outside the grid take no part (no padding).
-   Morphology: dilation = voxels within radius_mm of a foreground voxel centre, erosion =
-   foreground voxels farther than radius_mm from every background voxel centre (the
-   structuring element is the exact Euclidean ball of voxel centres, |d| <= r); closing =
-   dilate then erode, opening = erode then dilate. Since outside samples take no part, a
-   closing never erodes an object from the grid border; leave a margin of at least the radius
-   (smesh_crop) so dilation has room. A plate 2 voxels thick survives a closing of any radius
-   and vanishes under an opening of radius >= 1 voxel.
-   Antialias: SMESH_AA_GAUSSIAN: field = G_sigma * mask - 0.5 (outside the grid: background);
-   SMESH_AA_SDF: signed distance in world units (+d to the nearest background voxel centre
-   inside, -d to the nearest foreground centre outside; zero half-way) blurred by G_sigma with
-   edges replicated (sigma < 0: no blur). Both in the manner of ShapeWorks' antialias and
-   SPHARM-PDM's smoothing; a blur moves the zero level of a ball in by about sigma^2 / R.
-   Measured on the 40 adrenal masks after largest + fill, sigma 1 mm: Gaussian 27/40 genus 0,
-   SDF 28/40 (bench_groom), so the two are alike; the Gaussian is the default (3x faster).
-   Resampling: out_dims = floor((n - 1) spacing / iso) + 1 per axis, index 0 fixed at the
-   origin; U8 nearest (labels), F32 trilinear (the antialiased field).
-   Mirroring: v'(i) = v(n - 1 - i) along one axis, origin and spacing unchanged: the grid keeps
-   its world box and world point p maps to 2c - p along that axis, c the box's mid-plane
-   (origin + (n - 1) spacing / 2). With direction cosines (not part of smesh_grid) the mirror
-   plane is the one through the box centre normal to that index axis's direction. Mirror the
-   right organs of a left/right population so all subjects have one handedness.
-   Cropping: foreground box grown by ceil(margin / spacing) voxels per axis, zero-padded where
-   it leaves the input; new origin = origin + lo * spacing.
-   Errors: SMESH_ERR_ARG (NULL, a zero dimension, zero or negative spacing, bad option),
-   SMESH_ERR_NONFINITE (NaN spacing, radius, sigma or float sample), SMESH_ERR_OVERFLOW (>= 2^32
-   voxels), SMESH_ERR_EMPTY (no foreground), SMESH_ERR_FULL (SDF of an all-foreground mask).
+   ERRORS (numbers and strings from the project's one table, docs/conventions.md)
+     OK 0, ARG -1, NOMEM -2, NONFINITE -3, TOPOLOGY -4, OVERFLOW -6 (>= 2^32 voxels or
+     indices), DEGENERATE -8, WORKSPACE -9 (workspace NULL or below _workspace_size), CAPACITY
+     -10 (smesh_mc_ws buffers; counts set), EMPTY -11 (no foreground), FULL -12 (all
+     foreground: smesh_mc without allow_full, SDF antialias), ABORTED -15 (progress callback).
+     Bad data never crashes; it returns a code.
 
-TOPOLOGY AND GENUS-0 SURFACES
-   smesh_mesh_topology counts referenced vertices V, edges E, faces F, edge-connected
-   components C, boundary edges (in one triangle) and non-manifold edges (in more than two);
-   euler = V - E + F; genus = (2C - euler) / 2 (summed over components) for a closed
-   edge-manifold, else -1.
-   smesh_genus0_surface (mask -> largest 6-connected component -> cavities filled), methods
-   measured on the 40 real adrenal masks (../shared/data/adrenal, 64^3 at 1 mm) by
-   bench/bench_groom.c; "genus 0" = one component with Euler characteristic 2. Distances: mean
-   over vertices, exact point-triangle, res = the result, raw = the mask's marching-cubes
-   surface (smesh_mc default rule, join_diagonals 0), lf = that of largest + fill. raw->res and
-   lf->res include ~0.3 mm of staircase (mask vertices sit on voxel faces, a smooth result
-   between them) and, for raw, the removed components.
-       method                   genus 0  res->raw  raw->res  lf->res  worst res->raw  s/volume
-       raw mask                  10/40       -         -        -          -            -
-       largest + fill            15/40    0.000     0.003    0.000         -          0.005
-       + close 2 mm              30/40    0.092     0.113    0.111      0.124         0.012
-       + Gaussian 1 mm           27/40    0.218     0.388    0.383      0.236         0.008
-       + SDF blurred 1 mm        28/40    0.239     0.439    0.434      0.263         0.015
-       + close 2 + Gaussian 1    33/40    0.250     0.386    0.382      0.275         0.015
-       SMESH_G0_ESCALATE         40/40    0.256     0.623    0.617      0.476         0.010
-       SMESH_G0_REFINE (default) 40/40    0.084     0.354    0.349      0.137         0.11
-       SMESH_G0_SPHERE           40/40    3.79      0.381    0.381     12.6           0.71
-   (mm; CPU seconds per 64^3 volume; 200 REFINE iterations instead of 60: lf->res 0.314.)
-   ESCALATE tries closing radii 0, 1, 2, 3, 4, 6, 8, ... h (h = smallest spacing, up to
-   max_close_mm, default 8 h), each with a Gaussian antialias of sigma 1, 1.5 and 2 h, and
-   keeps the first zero-level surface (largest component) of genus 0: simple, but the closing
-   and blur cost shape. REFINE takes that surface's dual 2-simplex mesh and evolves it
-   (smesh_evolve, normal-line search at 0.5-voxel steps, reach 5 voxels of a grid at h/2,
-   reference angle = the neighbours' mean, 60 iterations) on |signed distance| to the groomed
-   (unclosed) mask, then returns its triangle form (SMESH_TRI_DUAL: the same connectivity, so
-   genus 0 by construction): the shape comes back (0.084 mm) while the topology stays that of
-   a sphere. Where a tunnel was bridged the surface is pulled into the tunnel from both sides
-   and may touch or cross itself there; the connectivity is still that of a sphere. SPHERE
-   (a sphere around the object shrunk onto it) cannot enter the glands' deep concavities
-   against its internal energy (3.8 mm): measured, not recommended. A tunnel of radius a
-   through a tube needs a closing radius of roughly 2a; raise max_close_mm for wide handles
-   (a torus of ring radius 7 and tube 4 voxels needs 6).
+   THREADING   no globals; every function is reentrant. Nothing is multithreaded.
 
-MEMORY (peak bytes beyond inputs and outputs; allocating calls allocate exactly this once)
-   smesh_mc:       smesh_mc_workspace_size(nx,ny,nz) = 27 (nx+2)(ny+2) + 8 ny nz + 9.5 kB
-                   (2.2 MB for 256^3); output 3 sizeof(real) per vertex + 12 bytes per triangle
-   smesh_taubin:   smesh_taubin_workspace_size(n_points, n_tris) = 28 n_points + 24 n_tris
-   smesh_dual:     smesh_dual_workspace_size(n_points, n_tris) = 4 n_points + 12 n_tris;
-                   output (3 sizeof(real) + 36) n_tris + 4 (n_points + 1)
-   smesh_simplex_to_trimesh: no workspace; output as listed at smesh_tri_mode
-   smesh_evolve:   smesh_evolve_workspace_size(n, params) = 32 n, plus 8 (2 w^3 + 3 w^2 + 7 w)
-                   for the window search at step 1 (24 kB for w = 11)
-   (N = voxels, m = largest dimension; the allocating forms allocate the workspace once)
-   smesh_components:     8 N (labels + queue)          smesh_fill_cavities: 4 N
-   smesh_sqdist:         32 m + 16 (lines)             smesh_morph:         4 N + 32 m
-   smesh_antialias:      Gaussian 8 (m + 3 R + 1), R = ceil(3 sigma / spacing);
-                         SDF 4 N + that (or the EDT lines); the allocating form also the field 4 N
-   smesh_resample, smesh_mirror, smesh_crop: no workspace (outputs only)
-   smesh_mesh_topology:  8 n_points + 12 n_tris + 4
-   smesh_genus0_surface: about 2 N + the field 4 N + its resampled copy 32 N (grid at h/2) +
-                         the surface, its simplex mesh and the evolution's 32 n
-   smesh_surface_distance: 4 (cells + 1) + 4 (triangle-cell pairs), cells <= ~8 n_tris
+   COST (bench/bench_surface.c, bench_groom.c; one core of a 2-core EPYC VM, gcc 12 -O3)
+     marching cubes O(voxels): 256^3 u8, 255k triangles 0.011 s (vtkFlyingEdges3D 0.024 s);
+     evolution per iteration, 5120 vertices: window w = 11 0.03 s, normal line 0.0017 s;
+     smesh_genus0_surface REFINE 0.15 s at 64^3. Every table: docs/simplex_mesh.md.
 
-ERRORS
-   Every fallible call returns smesh_result (0 = SMESH_OK, negative = error);
-   smesh_result_string() gives a sentence. Bad data never crashes; it returns a code.
-
-THREADING
-   No globals; every function is reentrant. Nothing is multithreaded.
-
-COST (measured by bench/bench_surface.c: 2-core AMD EPYC VM, gcc 12 -O3 -march=native, process
-   CPU seconds, best of 5, one thread; reference in the same run)
-   marching cubes O(voxels) + O(triangles): 256^3 blobby u8 volume, 255k triangles: 0.011 s
-     (vtkFlyingEdges3D 0.024 s, vtkMarchingCubes 0.12 s, skimage 0.15 s); first call with
-     fresh pages 0.016 s; f32 iso 0.017 s (FlyingEdges 0.040 s).
-   Taubin O(iterations * edges): 50 iterations on 128k vertices 0.11 s
-     (vtkWindowedSincPolyDataFilter 0.17 s on the same surface).
-   dual O(sum of valence^2); geometry O(n).
-   evolution per iteration, 5120 vertices: window w = 11 (1331 candidates) 0.03 s, normal line
-     w = 11 0.0017 s, normal line at 0.25 voxel steps 0.004 s.
-   grooming (bench/bench_groom.c, same machine and flags, best of 3 at 64^3, 1 run at 256^3;
-     synthetic blobby mask, 1.36 M foreground voxels at 256^3), 64^3 / 256^3 seconds:
-     largest component 0.0005 / 0.22, fill cavities 0.004 / 0.42, closing r = 2 mm 0.009 / 0.60,
-     r = 8 mm 0.010 / 0.61 (O(N) at any radius), Gaussian antialias 0.004 / 0.32, SDF antialias
-     0.013 / 0.93, trilinear resampling to 0.5 mm 0.019 / 2.6 (8x the voxels),
-     smesh_genus0_surface ESCALATE 0.012 / 1.25, REFINE 0.15 / 4.7.
+   CHANGES
+     0.3.0  (2026-12-17) Allocator: smesh_allocator, const smesh_allocator *alloc replaces the
+            trailing void *alloc_user of every allocating call; smesh_trimesh, smesh_simplex and
+            smesh_grid gain an alloc field, so smesh_trimesh_free(m), smesh_simplex_free(s),
+            smesh_grid_free(g) lose their second argument; smesh_free(p) / smesh_free_ex(p,
+            alloc). Result codes to the project table: EMPTY -5 -> -11, FULL -6 -> -12,
+            OVERFLOW -7 -> -6, CAPACITY -8 -> -10, DEGENERATE -9 -> -8, ABORTED -10 -> -15; a
+            too-small workspace returns the new SMESH_ERR_WORKSPACE (-9), no longer NOMEM; the
+            strings are the table's. smesh_mc_ws takes its outputs first (points, caps, counts,
+            then grid, params, workspace). smesh_simplex_to_trimesh_ws, smesh_resample_ws,
+            smesh_crop_ws renamed _into (no workspace; old names are macros until 0.4).
+            Version macros _MAJOR/_MINOR/_PATCH (SIMPLEX_MESH_VERSION keeps its form: 300).
+     0.2.0  (2026-12-12) grooming: components, cavity filling, exact EDT, ball morphology,
+            antialiasing, isotropic resampling, mirroring, cropping; mesh topology; genus-0
+            surfaces (escalate / refine / sphere); surface distance.
+     0.1.0  (2026-12-12) marching cubes, Taubin smoothing, dual 2-simplex mesh and back,
+            simplex geometry, greedy evolution (window and normal-line search).
 */
 #ifndef SIMPLEX_MESH_H
 #define SIMPLEX_MESH_H
@@ -216,7 +112,11 @@ COST (measured by bench/bench_surface.c: 2-core AMD EPYC VM, gcc 12 -O3 -march=n
 #include <stddef.h>
 #include <stdint.h>
 
-#define SIMPLEX_MESH_VERSION 200 /* 0.2.0 */
+#define SIMPLEX_MESH_VERSION_MAJOR 0
+#define SIMPLEX_MESH_VERSION_MINOR 3
+#define SIMPLEX_MESH_VERSION_PATCH 0
+#define SIMPLEX_MESH_VERSION (SIMPLEX_MESH_VERSION_MAJOR * 10000 + SIMPLEX_MESH_VERSION_MINOR * 100 + \
+                              SIMPLEX_MESH_VERSION_PATCH)
 
 /* Static linkage means the implementation lives in this translation unit. */
 #if defined(SIMPLEX_MESH_STATIC) && !defined(SIMPLEX_MESH_IMPLEMENTATION)
@@ -245,21 +145,31 @@ typedef double smesh_real;
 extern "C" {
 #endif
 
-typedef enum smesh_result {
+typedef enum smesh_result {   /* numbers and strings: docs/conventions.md section 1 */
     SMESH_OK = 0,
-    SMESH_ERR_ARG = -1,        /* bad argument (NULL pointer, zero size, bad parameter) */
-    SMESH_ERR_NOMEM = -2,      /* allocation failed or workspace too small */
-    SMESH_ERR_NONFINITE = -3,  /* NaN (or infinite coordinate) in the input */
-    SMESH_ERR_TOPOLOGY = -4,   /* boundary, non-manifold or inconsistently oriented mesh */
-    SMESH_ERR_EMPTY = -5,      /* no foreground sample in the volume */
-    SMESH_ERR_FULL = -6,       /* every sample is foreground (no boundary inside the grid) */
-    SMESH_ERR_OVERFLOW = -7,   /* a size exceeds size_t or uint32_t indices */
-    SMESH_ERR_CAPACITY = -8,   /* caller's output buffers too small; counts were set */
-    SMESH_ERR_DEGENERATE = -9, /* degenerate geometry (collinear neighbours, zero-length) */
-    SMESH_ERR_ABORTED = -10    /* the progress callback asked to stop */
+    SMESH_ERR_ARG = -1,         /* bad argument (NULL pointer, zero size, bad parameter) */
+    SMESH_ERR_NOMEM = -2,       /* an allocation failed */
+    SMESH_ERR_NONFINITE = -3,   /* NaN (or infinite coordinate) in the input */
+    SMESH_ERR_TOPOLOGY = -4,    /* boundary, non-manifold or inconsistently oriented mesh */
+    SMESH_ERR_OVERFLOW = -6,    /* a size exceeds size_t or uint32_t indices */
+    SMESH_ERR_DEGENERATE = -8,  /* degenerate geometry (collinear neighbours, zero-length) */
+    SMESH_ERR_WORKSPACE = -9,   /* workspace NULL or smaller than _workspace_size() */
+    SMESH_ERR_CAPACITY = -10,   /* caller's output buffers too small; counts were set */
+    SMESH_ERR_EMPTY = -11,      /* no foreground sample in the volume */
+    SMESH_ERR_FULL = -12,       /* every sample is foreground (no boundary inside the grid) */
+    SMESH_ERR_ABORTED = -15     /* the progress callback asked to stop */
 } smesh_result;
 
 SIMPLEX_MESH_DEF const char *smesh_result_string(smesh_result r);
+
+/* Allocator (cgltf's way): the last argument of every allocating call. NULL, or alloc == NULL,
+   means SIMPLEX_MESH_MALLOC / SIMPLEX_MESH_FREE with u = user. alloc and free are set together.
+   Every object that owns memory keeps a copy, so its _free takes only the object. */
+typedef struct smesh_allocator {
+    void *(*alloc)(size_t bytes, void *user);
+    void (*free)(void *ptr, void *user);
+    void *user;
+} smesh_allocator;
 
 /* ---- volumes ---------------------------------------------------------------------------- */
 typedef enum smesh_dtype { SMESH_U8 = 0, SMESH_U16, SMESH_I16, SMESH_I32, SMESH_F32, SMESH_F64 } smesh_dtype;
@@ -270,6 +180,8 @@ typedef struct smesh_grid {
     size_t dims[3];       /* nx, ny, nz */
     double spacing[3];    /* world units per index step (> 0) */
     double origin[3];     /* world position of index (0,0,0) */
+    smesh_allocator alloc; /* set by the allocating calls (smesh_grid_free uses it); zero for
+                              a grid the caller made */
 } smesh_grid;
 
 /* An allocated triangle mesh (free with smesh_trimesh_free). */
@@ -278,6 +190,7 @@ typedef struct smesh_trimesh {
     size_t n_points;
     uint32_t *tris;       /* 3 * n_tris */
     size_t n_tris;
+    smesh_allocator alloc; /* copy of the allocator it was made with (zero = default) */
 } smesh_trimesh;
 
 /* ---- marching cubes --------------------------------------------------------------------- */
@@ -301,10 +214,10 @@ SIMPLEX_MESH_DEF size_t smesh_mc_workspace_size(size_t nx, size_t ny, size_t nz)
 /* Count, and fill when points and tris are non-NULL. points_cap / tris_cap are in vertices and
    triangles. With NULL outputs: sets the counts and returns SMESH_OK. When the counts exceed
    the capacities: sets them and returns SMESH_ERR_CAPACITY. params may be NULL. */
-SIMPLEX_MESH_DEF smesh_result smesh_mc_ws(const smesh_grid *grid, const smesh_mc_params *params,
-                                          smesh_real *points, size_t points_cap,
+SIMPLEX_MESH_DEF smesh_result smesh_mc_ws(smesh_real *points, size_t points_cap,
                                           uint32_t *tris, size_t tris_cap,
                                           size_t *n_points, size_t *n_tris,
+                                          const smesh_grid *grid, const smesh_mc_params *params,
                                           void *workspace, size_t workspace_bytes);
 
 /* ---- Taubin smoothing (Taubin 1995, umbrella weights) ----------------------------------- */
@@ -329,6 +242,7 @@ typedef struct smesh_simplex {
     uint32_t *face_start; /* n_faces + 1 offsets into face_verts (face_start[n_faces] = 3n) */
     uint32_t *face_verts; /* 3n vertex ids, each face counter-clockwise seen from outside */
     uint32_t *vface;      /* 3n: vface[3i+k] = face holding i, nbr[3i+k], nbr[3i+(k+1)%3] */
+    smesh_allocator alloc; /* copy of the allocator it was made with (zero = default) */
 } smesh_simplex;
 
 /* Dual of a closed 2-manifold triangle mesh (any genus): simplex vertex t = centroid of triangle
@@ -350,7 +264,7 @@ typedef enum smesh_tri_mode {
 } smesh_tri_mode;
 /* Sizes of the triangle form: DUAL: n_faces points, n triangles; FAN: n + n_faces points,
    3n triangles. */
-SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh_ws(smesh_real *points, uint32_t *tris,
+SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh_into(smesh_real *points, uint32_t *tris,
                                                           const smesh_simplex *s, smesh_tri_mode mode);
 
 /* ---- per-vertex geometry ---------------------------------------------------------------- */
@@ -421,7 +335,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid
 /* Every grooming call validates dims (all > 0, product < 2^32) and spacing (finite, > 0):
    SMESH_ERR_ARG for NULL/zero dims/zero or negative spacing, SMESH_ERR_NONFINITE for NaN,
    SMESH_ERR_OVERFLOW for a voxel count >= 2^32, SMESH_ERR_EMPTY for a mask with no foreground.
-   Outputs masks are 0/1. Samples outside the grid take no part in distances (see GROOMING). */
+   Outputs masks are 0/1. Samples outside the grid take no part in distances (docs/simplex_mesh.md). */
 typedef struct smesh_cc_params {  /* zero-initialised = 6-connectivity, keep the largest */
     int connectivity;     /* 6 (default) or 26 */
     double min_size;      /* > 0: keep every component of at least this size instead of the largest */
@@ -486,8 +400,13 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias_ws(float *field, const uint8_t *ma
    one's sample extent. U8 input: nearest neighbour; F32: trilinear. No workspace. */
 SIMPLEX_MESH_DEF smesh_result smesh_resample_dims(size_t out_dims[3], const size_t dims[3],
                                                   const double spacing[3], double iso);
-SIMPLEX_MESH_DEF smesh_result smesh_resample_ws(void *out, const size_t out_dims[3], const smesh_grid *in,
+SIMPLEX_MESH_DEF smesh_result smesh_resample_into(void *out, const size_t out_dims[3], const smesh_grid *in,
                                                 double iso);
+
+/* deprecated names (0.2.0; removed in 0.4): these calls take no workspace */
+#define smesh_simplex_to_trimesh_ws smesh_simplex_to_trimesh_into
+#define smesh_resample_ws smesh_resample_into
+#define smesh_crop_ws smesh_crop_into
 
 /* Mirror in place along index axis 0, 1 or 2 (x, y, z): v'(i) = v(n - 1 - i). Origin and
    spacing are unchanged, so the grid keeps its world box and a world point p maps to
@@ -500,7 +419,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_mirror(void *data, size_t elem_size, const s
    exact). lo = first input index of the box (may be negative); new origin = origin + lo*spacing. */
 SIMPLEX_MESH_DEF smesh_result smesh_crop_box(ptrdiff_t lo[3], size_t out_dims[3], const smesh_grid *in,
                                              double margin_mm);
-SIMPLEX_MESH_DEF smesh_result smesh_crop_ws(void *out, const ptrdiff_t lo[3], const size_t out_dims[3],
+SIMPLEX_MESH_DEF smesh_result smesh_crop_into(void *out, const ptrdiff_t lo[3], const size_t out_dims[3],
                                             const smesh_grid *in);
 
 /* ---- topology of a triangle mesh -------------------------------------------------------- */
@@ -519,36 +438,39 @@ SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology_ws(smesh_topology *t, const ui
 
 #ifndef SIMPLEX_MESH_NO_MALLOC
 SIMPLEX_MESH_DEF smesh_result smesh_mc(smesh_trimesh *out, const smesh_grid *grid,
-                                       const smesh_mc_params *params, void *alloc_user);
-SIMPLEX_MESH_DEF void smesh_trimesh_free(smesh_trimesh *m, void *alloc_user);
+                                       const smesh_mc_params *params, const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF void smesh_trimesh_free(smesh_trimesh *m);
 SIMPLEX_MESH_DEF smesh_result smesh_taubin(smesh_real *points, size_t n_points, const uint32_t *tris,
-                                           size_t n_tris, const smesh_taubin_params *params, void *alloc_user);
+                                           size_t n_tris, const smesh_taubin_params *params, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_dual(smesh_simplex *out, const smesh_real *points, size_t n_points,
-                                         const uint32_t *tris, size_t n_tris, void *alloc_user);
-SIMPLEX_MESH_DEF void smesh_simplex_free(smesh_simplex *s, void *alloc_user);
+                                         const uint32_t *tris, size_t n_tris, const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF void smesh_simplex_free(smesh_simplex *s);
 SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh(smesh_trimesh *out, const smesh_simplex *s,
-                                                       smesh_tri_mode mode, void *alloc_user);
+                                                       smesh_tri_mode mode, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_evolve(smesh_simplex *s, const smesh_grid *energy,
                                            const smesh_evolve_params *params, smesh_evolve_info *info,
-                                           void *alloc_user);
+                                           const smesh_allocator *alloc);
 /* grooming, allocating forms (workspace from SIMPLEX_MESH_MALLOC, freed before return) */
 SIMPLEX_MESH_DEF smesh_result smesh_components(uint8_t *mask, const size_t dims[3], const double spacing[3],
-                                               const smesh_cc_params *params, smesh_cc_info *info, void *alloc_user);
+                                               const smesh_cc_params *params, smesh_cc_info *info, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_fill_cavities(uint8_t *mask, const size_t dims[3], int connectivity,
-                                                  size_t *filled, void *alloc_user);
+                                                  size_t *filled, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_morph(uint8_t *mask, const size_t dims[3], const double spacing[3],
-                                          smesh_morph_op op, double radius_mm, void *alloc_user);
-/* *field is allocated (nx*ny*nz floats; free with SIMPLEX_MESH_FREE, i.e. smesh_free). */
+                                          smesh_morph_op op, double radius_mm, const smesh_allocator *alloc);
+/* *field is allocated (nx*ny*nz floats; free with smesh_free / smesh_free_ex(p, alloc)). */
 SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask, const size_t dims[3],
                                               const double spacing[3], const smesh_aa_params *params,
-                                              void *alloc_user);
+                                              const smesh_allocator *alloc);
 /* out->data allocated (free with smesh_grid_free); out gets dims, spacing, origin, type. */
-SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, void *alloc_user);
-SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, void *alloc_user);
-SIMPLEX_MESH_DEF void smesh_grid_free(smesh_grid *g, void *alloc_user);
-SIMPLEX_MESH_DEF void smesh_free(void *p, void *alloc_user);
+SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF void smesh_grid_free(smesh_grid *g);
+/* a raw buffer handed back (smesh_antialias's field): smesh_free when it came from the default
+   allocator, smesh_free_ex with the allocator it was made with otherwise */
+SIMPLEX_MESH_DEF void smesh_free(void *p);
+SIMPLEX_MESH_DEF void smesh_free_ex(void *p, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology(smesh_topology *t, const uint32_t *tris, size_t n_tris,
-                                                  size_t n_points, void *alloc_user);
+                                                  size_t n_points, const smesh_allocator *alloc);
 /* ---- genus-0 surfaces and surface distance (allocating only) ----------------------------- */
 typedef enum smesh_g0_method {
     SMESH_G0_REFINE = 0,  /* ESCALATE, then that surface's simplex mesh evolved back onto the
@@ -577,12 +499,12 @@ typedef struct smesh_g0_info {
    self-intersect where a tunnel was bridged. */
 SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const smesh_grid *mask,
                                                    const smesh_g0_params *params, smesh_g0_info *info,
-                                                   void *alloc_user);
+                                                   const smesh_allocator *alloc);
 /* Distance from each of the n points to the triangle mesh (P, T): exact point-triangle
    distances through a uniform grid of triangle boxes. mean and max may be NULL. */
 SIMPLEX_MESH_DEF smesh_result smesh_surface_distance(double *mean, double *max, const smesh_real *points, size_t n,
                                                      const smesh_real *P, size_t np, const uint32_t *T, size_t nt,
-                                                     void *alloc_user);
+                                                     const smesh_allocator *alloc);
 #endif
 
 #ifdef __cplusplus
@@ -618,16 +540,17 @@ SIMPLEX_MESH_DEF const char *smesh_result_string(smesh_result r)
 {
     switch (r) {
     case SMESH_OK: return "success";
-    case SMESH_ERR_ARG: return "invalid argument (NULL pointer, zero size or bad parameter)";
-    case SMESH_ERR_NOMEM: return "out of memory, or the workspace is too small";
-    case SMESH_ERR_NONFINITE: return "the input holds NaN or infinite values";
-    case SMESH_ERR_TOPOLOGY: return "the mesh is not a closed, consistently oriented 2-manifold";
-    case SMESH_ERR_EMPTY: return "the volume has no foreground sample";
-    case SMESH_ERR_FULL: return "every sample of the volume is foreground, so it has no boundary";
-    case SMESH_ERR_OVERFLOW: return "a size is too large for size_t or 32-bit indices";
-    case SMESH_ERR_CAPACITY: return "the output buffers are too small (the needed counts were set)";
-    case SMESH_ERR_DEGENERATE: return "degenerate geometry (collinear or coincident points)";
-    case SMESH_ERR_ABORTED: return "stopped by the progress callback";
+    case SMESH_ERR_ARG: return "invalid argument";
+    case SMESH_ERR_NOMEM: return "out of memory";
+    case SMESH_ERR_NONFINITE: return "input contains NaN or infinity";
+    case SMESH_ERR_TOPOLOGY: return "wrong mesh topology";
+    case SMESH_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SMESH_ERR_DEGENERATE: return "degenerate input";
+    case SMESH_ERR_WORKSPACE: return "workspace too small";
+    case SMESH_ERR_CAPACITY: return "output buffer too small";
+    case SMESH_ERR_EMPTY: return "empty input (no foreground)";
+    case SMESH_ERR_FULL: return "full input (no boundary)";
+    case SMESH_ERR_ABORTED: return "aborted by the callback";
     }
     return "unknown smesh_result";
 }
@@ -1106,7 +1029,7 @@ static smesh_result smesh__mc_prepare(smesh__mc *m, const smesh_grid *g, const s
     if (g->dims[0] == 0 || g->dims[1] == 0 || g->dims[2] == 0) return SMESH_ERR_ARG;
     need = smesh__mc_layout(g->dims[0], g->dims[1], g->dims[2], off);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    if (!ws || ws_bytes < need) return SMESH_ERR_NOMEM;
+    if (!ws || ws_bytes < need) return SMESH_ERR_WORKSPACE;
     memset(m, 0, sizeof(*m));
     m->g = g;
     m->mode = p ? p->mode : SMESH_MC_NONZERO;
@@ -1126,10 +1049,10 @@ static smesh_result smesh__mc_prepare(smesh__mc *m, const smesh_grid *g, const s
     return SMESH_OK;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_mc_ws(const smesh_grid *grid, const smesh_mc_params *params,
-                                          smesh_real *points, size_t points_cap,
+SIMPLEX_MESH_DEF smesh_result smesh_mc_ws(smesh_real *points, size_t points_cap,
                                           uint32_t *tris, size_t tris_cap,
                                           size_t *n_points, size_t *n_tris,
+                                          const smesh_grid *grid, const smesh_mc_params *params,
                                           void *workspace, size_t workspace_bytes)
 {
     smesh__mc m;
@@ -1245,7 +1168,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_taubin_ws(smesh_real *points, size_t n_point
     if (!smesh__finite(lam) || !smesh__finite(mu)) return SMESH_ERR_ARG;
     need = smesh__taubin_layout(n_points, n_tris, off);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    if (!workspace || workspace_bytes < need) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
     for (v = 0; v < 3 * n_points; v++) if (!smesh__finite(points[v])) return SMESH_ERR_NONFINITE;
     o = (uint32_t *)(void *)((unsigned char *)workspace + off[0]);
     adj = (uint32_t *)(void *)((unsigned char *)workspace + off[1]);
@@ -1288,7 +1211,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_dual_ws(smesh_simplex *s, const smesh_real *
     if (!s->points || !s->nbr || !s->face_start || !s->face_verts || !s->vface) return SMESH_ERR_ARG;
     need = smesh__dual_layout(n_points, n_tris, off);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    if (!workspace || workspace_bytes < need) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
     for (v = 0; v < 3 * n_points; v++) if (!smesh__finite(points[v])) return SMESH_ERR_NONFINITE;
     o = (uint32_t *)(void *)((unsigned char *)workspace + off[0]);
     inc = (uint32_t *)(void *)((unsigned char *)workspace + off[1]);
@@ -1361,7 +1284,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_dual_ws(smesh_simplex *s, const smesh_real *
     return SMESH_OK;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh_ws(smesh_real *points, uint32_t *tris,
+SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh_into(smesh_real *points, uint32_t *tris,
                                                           const smesh_simplex *s, smesh_tri_mode mode)
 {
     size_t f, i;
@@ -1581,17 +1504,23 @@ static void smesh__simplex_smooth(smesh_real *x, size_t n, const uint32_t *nbr, 
     for (v = 0; v < 3 * n; v++) x[v] = (smesh_real)tmp[v];
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid *energy,
-                                              const smesh_evolve_params *params, smesh_evolve_info *info,
-                                              void *workspace, size_t workspace_bytes)
-{
-    smesh__egrid eg;
+/* What one evolution needs at every vertex: parameters with defaults, the sampled energy grid,
+   the mean voxel size (energy is per voxel, distances in voxels) and the separable-search
+   scratch (NULL unless smesh__evolve_fast). */
+typedef struct smesh__evo {
     smesh_evolve_params p;
-    size_t need, i, nvox, min_move;
-    double *newp, *phiref, *sep = NULL, vox, eps[3], sum;
-    int it, m, ax;
-    smesh_result res = SMESH_OK;
-    if (info) memset(info, 0, sizeof(*info));
+    smesh__egrid eg;
+    double spacing[3], vox, eps[3];
+    int m;
+    double *sep;
+} smesh__evo;
+
+/* Step 1: arguments, parameters and the energy grid (its maximum is the value outside). */
+static smesh_result smesh__evolve_setup(smesh__evo *E, const smesh_simplex *s, const smesh_grid *energy,
+                                        const smesh_evolve_params *params, size_t workspace_bytes, const void *workspace)
+{
+    size_t need, i, nvox;
+    int ax;
     if (!s || !s->points || !s->nbr || s->n == 0 || !energy || !energy->data) return SMESH_ERR_ARG;
     if (energy->type != SMESH_F32) return SMESH_ERR_ARG;
     for (ax = 0; ax < 3; ax++) {
@@ -1600,219 +1529,279 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid
     }
     if (!smesh__mul(energy->dims[0], energy->dims[1], &nvox) || !smesh__mul(nvox, energy->dims[2], &nvox)) return SMESH_ERR_OVERFLOW;
     /* parameters: zero = paper defaults */
-    smesh__evolve_defaults(&p, params, s->n, &m);
-    if (!smesh__evolve_valid(&p, m)) return SMESH_ERR_ARG;
+    smesh__evolve_defaults(&E->p, params, s->n, &E->m);
+    if (!smesh__evolve_valid(&E->p, E->m)) return SMESH_ERR_ARG;
     need = smesh_evolve_workspace_size(s->n, params);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    if (!workspace || workspace_bytes < need) return SMESH_ERR_NOMEM;
-    if (p.ref_eps[0] == 0 && p.ref_eps[1] == 0 && p.ref_eps[2] == 0) eps[0] = eps[1] = eps[2] = 1.0 / 3.0;
-    else { eps[0] = p.ref_eps[0]; eps[1] = p.ref_eps[1]; eps[2] = p.ref_eps[2]; }
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
+    if (E->p.ref_eps[0] == 0 && E->p.ref_eps[1] == 0 && E->p.ref_eps[2] == 0) E->eps[0] = E->eps[1] = E->eps[2] = 1.0 / 3.0;
+    else { E->eps[0] = E->p.ref_eps[0]; E->eps[1] = E->p.ref_eps[1]; E->eps[2] = E->p.ref_eps[2]; }
     for (i = 0; i < 3 * s->n; i++) {
         if (s->nbr[i] >= s->n || s->nbr[i] == i / 3) return SMESH_ERR_ARG;
         if (!smesh__finite(s->points[i])) return SMESH_ERR_NONFINITE;
     }
-    eg.v = (const float *)energy->data;
-    eg.nx = energy->dims[0]; eg.ny = energy->dims[1]; eg.nz = energy->dims[2];
-    eg.vmax = -HUGE_VAL;
+    E->eg.v = (const float *)energy->data;
+    E->eg.nx = energy->dims[0]; E->eg.ny = energy->dims[1]; E->eg.nz = energy->dims[2];
+    E->eg.vmax = -HUGE_VAL;
     for (i = 0; i < nvox; i++) {
-        double v = eg.v[i];
+        double v = E->eg.v[i];
         if (v != v) return SMESH_ERR_NONFINITE;
-        if (v > eg.vmax) eg.vmax = v;
+        if (v > E->eg.vmax) E->eg.vmax = v;
     }
-    for (ax = 0; ax < 3; ax++) { eg.inv[ax] = 1.0 / energy->spacing[ax]; eg.org[ax] = energy->origin[ax]; }
-    vox = (energy->spacing[0] + energy->spacing[1] + energy->spacing[2]) / 3.0;
-    newp = (double *)workspace;
-    phiref = (double *)(void *)((unsigned char *)workspace + (((3 * s->n * sizeof(double)) + 15) & ~(size_t)15));
-    if (smesh__evolve_fast(&p))
-        sep = (double *)(void *)((unsigned char *)phiref + (((s->n * sizeof(double)) + 15) & ~(size_t)15));
-    /* reference angles */
+    for (ax = 0; ax < 3; ax++) {
+        E->eg.inv[ax] = 1.0 / energy->spacing[ax]; E->eg.org[ax] = energy->origin[ax];
+        E->spacing[ax] = energy->spacing[ax];
+    }
+    E->vox = (energy->spacing[0] + energy->spacing[1] + energy->spacing[2]) / 3.0;
+    E->sep = NULL;
+    return SMESH_OK;
+}
+
+/* Simplex angle of every vertex (0 where degenerate). */
+static void smesh__vertex_angles(double *phi, const smesh_simplex *s)
+{
+    size_t i;
     for (i = 0; i < s->n; i++) {
         smesh_geom g;
         double q[4][3];
         int k;
         smesh__load(q[0], s->points + 3 * i);
         for (k = 0; k < 3; k++) smesh__load(q[k + 1], s->points + 3 * (size_t)s->nbr[3 * i + k]);
-        phiref[i] = 0.0;
-        if (p.ref_angle == SMESH_REF_INITIAL && smesh_vertex_geometry(&g, q[0], q[1], q[2], q[3]) == SMESH_OK) phiref[i] = g.phi;
+        phi[i] = smesh_vertex_geometry(&g, q[0], q[1], q[2], q[3]) == SMESH_OK ? g.phi : 0.0;
     }
-    for (it = 1; it <= p.max_iterations; it++) {
+}
+
+/* One candidate Q: alpha |Q - T|^2 / voxel^2 + beta E_ext(Q); keeps the best. */
+static void smesh__evolve_try(const smesh__evo *E, const double x[3], const double target[3], double *best, double bq[3])
+{
+    double dq[3], e;
+    smesh__vsub(dq, x, target);
+    e = E->p.alpha * smesh__dot(dq, dq) / (E->vox * E->vox) + E->p.beta * smesh__esample(&E->eg, x);
+    if (e < *best) { *best = e; bq[0] = x[0]; bq[1] = x[1]; bq[2] = x[2]; }
+}
+
+/* The window search at step 1: every candidate has the same fractional grid position, so the
+   trilinear interpolation is separable: x-lerps on (w+1)^2 rows, y-lerps, z-lerps. Each value
+   is computed with the same expression as smesh__esample. */
+static void smesh__evolve_window1(const smesh__evo *E, const double q0[3], const double target[3], double *best, double bq[3])
+{
+    const smesh__egrid *eg = &E->eg;
+    int m = E->m, k;
+    size_t W = 2 * (size_t)m + 1, a, b, cc;
+    double *X = E->sep, *XY = X + (W + 1) * (W + 1) * W, *dx = XY + (W + 1) * W * W, *dy = dx + W, *dz = dy + W;
+    double *va = dz + W, *vb = va + W, *vc = vb + W, fr[3], base[3];
+    long i0[3];
+    size_t nn[3];
+    nn[0] = eg->nx; nn[1] = eg->ny; nn[2] = eg->nz;
+    for (k = 0; k < 3; k++) {
+        double uu = (q0[k] - eg->org[k]) * eg->inv[k], fl = floor(uu);
+        base[k] = uu;
+        fr[k] = uu - fl;
+        i0[k] = fl > -1e15 && fl < 1e15 ? (long)fl : 0;
+    }
+    for (a = 0; a < W; a++) {
+        long o = (long)a - m;
+        double *vv[3], *dd[3];
+        vv[0] = va; vv[1] = vb; vv[2] = vc; dd[0] = dx; dd[1] = dy; dd[2] = dz;
+        for (k = 0; k < 3; k++) {
+            double uu = base[k] + (double)o, x = q0[k] + (double)o * E->spacing[k];
+            vv[k][a] = (uu >= 0 && uu <= (double)(nn[k] - 1)) ? 1.0 : 0.0;
+            dd[k][a] = x - target[k];
+        }
+    }
+    for (cc = 0; cc <= W; cc++) {
+        long kk = i0[2] - m + (long)cc;
+        if (kk < 0) kk = 0;
+        if (kk > (long)eg->nz - 1) kk = (long)eg->nz - 1;
+        for (b = 0; b <= W; b++) {
+            long jj = i0[1] - m + (long)b;
+            const float *row;
+            double *xr = X + (cc * (W + 1) + b) * W;
+            if (jj < 0) jj = 0;
+            if (jj > (long)eg->ny - 1) jj = (long)eg->ny - 1;
+            row = eg->v + ((size_t)kk * eg->ny + (size_t)jj) * eg->nx;
+            for (a = 0; a < W; a++) {
+                long ii = i0[0] - m + (long)a, i1;
+                if (ii < 0) ii = 0;
+                if (ii > (long)eg->nx - 1) ii = (long)eg->nx - 1;
+                i1 = ii + 1 > (long)eg->nx - 1 ? (long)eg->nx - 1 : ii + 1;
+                xr[a] = row[ii] + fr[0] * (row[i1] - row[ii]);
+            }
+        }
+    }
+    for (cc = 0; cc <= W; cc++)
+        for (b = 0; b < W; b++) {
+            const double *x0 = X + (cc * (W + 1) + b) * W, *x1 = x0 + W;
+            double *o = XY + (cc * W + b) * W;
+            for (a = 0; a < W; a++) o[a] = x0[a] + fr[1] * (x1[a] - x0[a]);
+        }
+    for (cc = 0; cc < W; cc++)
+        for (b = 0; b < W; b++) {
+            const double *y0 = XY + (cc * W + b) * W, *y1 = y0 + W * W;
+            double dyz = dy[b] * dy[b], dzz = dz[cc] * dz[cc];
+            int vbc = vb[b] != 0 && vc[cc] != 0;
+            for (a = 0; a < W; a++) {
+                double ext = (vbc && va[a] != 0) ? y0[a] + fr[2] * (y1[a] - y0[a]) : eg->vmax;
+                double e = E->p.alpha * (dx[a] * dx[a] + dyz + dzz) / (E->vox * E->vox) + E->p.beta * ext;
+                if (e < *best) {
+                    *best = e;
+                    bq[0] = q0[0] + ((double)a - m) * E->spacing[0];
+                    bq[1] = q0[1] + ((double)b - m) * E->spacing[1];
+                    bq[2] = q0[2] + ((double)cc - m) * E->spacing[2];
+                }
+            }
+        }
+}
+
+/* Step 2, one vertex: target T = F* + L* N from the reference angle, the best candidate Q, and
+   the move of P along N to Q's height (newp[3i..]). Returns the best energy; *moved is set when
+   the displacement exceeds move_epsilon voxels. A degenerate vertex stays (energy 0). */
+static double smesh__evolve_vertex(const smesh__evo *E, const smesh_simplex *s, size_t i, double phiref,
+                                   double *newp, int *moved)
+{
+    smesh_geom g;
+    double q[4][3], fs[3], cf[3], target[3], best = HUGE_VAL, bq[3], disp, ls, pw = E->p.step * E->vox;
+    int k, u, v, w, m = E->m;
+    *moved = 0;
+    smesh__load(q[0], s->points + 3 * i);
+    for (k = 0; k < 3; k++) smesh__load(q[k + 1], s->points + 3 * (size_t)s->nbr[3 * i + k]);
+    newp[3 * i] = q[0][0]; newp[3 * i + 1] = q[0][1]; newp[3 * i + 2] = q[0][2];
+    if (smesh_vertex_geometry(&g, q[0], q[1], q[2], q[3]) != SMESH_OK) return 0.0; /* stays */
+    for (k = 0; k < 3; k++) fs[k] = E->eps[0] * q[1][k] + E->eps[1] * q[2][k] + E->eps[2] * q[3][k];
+    smesh__vsub(cf, fs, g.centre);
+    /* F* lies in the plane; reference height from the reference angle (not the current) */
+    ls = smesh_height_for_angle(g.r, sqrt(smesh__dot(cf, cf)), phiref);
+    for (k = 0; k < 3; k++) target[k] = fs[k] + ls * g.normal[k];
+    bq[0] = q[0][0]; bq[1] = q[0][1]; bq[2] = q[0][2];
+    if (E->p.search == SMESH_SEARCH_NORMAL) {
+        for (u = -m; u <= m; u++) {
+            double x[3];
+            for (k = 0; k < 3; k++) x[k] = q[0][k] + (double)u * pw * g.normal[k];
+            smesh__evolve_try(E, x, target, &best, bq);
+        }
+    } else if (E->sep) {
+        smesh__evolve_window1(E, q[0], target, &best, bq);
+    } else {
+        double hx = E->p.step * E->spacing[0], hy = E->p.step * E->spacing[1], hz = E->p.step * E->spacing[2];
+        for (w = -m; w <= m; w++)
+            for (v = -m; v <= m; v++)
+                for (u = -m; u <= m; u++) {
+                    double x[3];
+                    x[0] = q[0][0] + u * hx; x[1] = q[0][1] + v * hy; x[2] = q[0][2] + w * hz;
+                    smesh__evolve_try(E, x, target, &best, bq);
+                }
+    }
+    for (k = 0; k < 3; k++) cf[k] = bq[k] - q[0][k];
+    disp = smesh__dot(cf, g.normal);
+    for (k = 0; k < 3; k++) newp[3 * i + k] = q[0][k] + disp * g.normal[k];
+    *moved = fabs(disp) > E->p.move_epsilon * E->vox;
+    return best;
+}
+
+/* Algorithm 1's loop: reference angles, one Jacobi sweep of smesh__evolve_vertex, Taubin
+   smoothing every smooth_every iterations, stop on min_movement, max_iterations or the callback. */
+SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid *energy,
+                                              const smesh_evolve_params *params, smesh_evolve_info *info,
+                                              void *workspace, size_t workspace_bytes)
+{
+    smesh__evo E;
+    size_t i;
+    double *newp, *phiref, sum;
+    int it;
+    smesh_result res;
+    if (info) memset(info, 0, sizeof(*info));
+    if ((res = smesh__evolve_setup(&E, s, energy, params, workspace_bytes, workspace)) != SMESH_OK) return res;
+    newp = (double *)workspace;
+    phiref = (double *)(void *)((unsigned char *)workspace + (((3 * s->n * sizeof(double)) + 15) & ~(size_t)15));
+    if (smesh__evolve_fast(&E.p))
+        E.sep = (double *)(void *)((unsigned char *)phiref + (((s->n * sizeof(double)) + 15) & ~(size_t)15));
+    /* reference angles: the initial mesh's (shape memory) or zero */
+    if (E.p.ref_angle == SMESH_REF_INITIAL) smesh__vertex_angles(phiref, s);
+    else for (i = 0; i < s->n; i++) phiref[i] = 0.0;
+    for (it = 1; it <= E.p.max_iterations; it++) {
         size_t moved = 0;
         sum = 0.0;
-        if (p.ref_angle == SMESH_REF_NEIGHBOURS) {
+        if (E.p.ref_angle == SMESH_REF_NEIGHBOURS) {
             /* mean of the neighbours' current angles (curvature continuity); newp as scratch */
-            for (i = 0; i < s->n; i++) {
-                smesh_geom g;
-                double q[4][3];
-                int k;
-                smesh__load(q[0], s->points + 3 * i);
-                for (k = 0; k < 3; k++) smesh__load(q[k + 1], s->points + 3 * (size_t)s->nbr[3 * i + k]);
-                newp[i] = smesh_vertex_geometry(&g, q[0], q[1], q[2], q[3]) == SMESH_OK ? g.phi : 0.0;
-            }
+            smesh__vertex_angles(newp, s);
             for (i = 0; i < s->n; i++)
                 phiref[i] = (newp[s->nbr[3 * i]] + newp[s->nbr[3 * i + 1]] + newp[s->nbr[3 * i + 2]]) / 3.0;
         }
         for (i = 0; i < s->n; i++) {
-            smesh_geom g;
-            double q[4][3], fs[3], cf[3], target[3], best = HUGE_VAL, bq[3], disp, ls, pw = p.step * vox;
-            int k, u, v, w;
-            smesh__load(q[0], s->points + 3 * i);
-            for (k = 0; k < 3; k++) smesh__load(q[k + 1], s->points + 3 * (size_t)s->nbr[3 * i + k]);
-            newp[3 * i] = q[0][0]; newp[3 * i + 1] = q[0][1]; newp[3 * i + 2] = q[0][2];
-            if (smesh_vertex_geometry(&g, q[0], q[1], q[2], q[3]) != SMESH_OK) continue; /* stays */
-            for (k = 0; k < 3; k++) fs[k] = eps[0] * q[1][k] + eps[1] * q[2][k] + eps[2] * q[3][k];
-            smesh__vsub(cf, fs, g.centre);
-            /* F* lies in the plane; reference height from the reference angle (not the current) */
-            ls = smesh_height_for_angle(g.r, sqrt(smesh__dot(cf, cf)), phiref[i]);
-            for (k = 0; k < 3; k++) target[k] = fs[k] + ls * g.normal[k];
-            bq[0] = q[0][0]; bq[1] = q[0][1]; bq[2] = q[0][2];
-#define SMESH__EVAL(QX)                                                                            \
-            {                                                                                      \
-                double dq[3], e;                                                                   \
-                smesh__vsub(dq, QX, target);                                                       \
-                e = p.alpha * smesh__dot(dq, dq) / (vox * vox) + p.beta * smesh__esample(&eg, QX); \
-                if (e < best) { best = e; bq[0] = QX[0]; bq[1] = QX[1]; bq[2] = QX[2]; }           \
-            }
-            if (p.search == SMESH_SEARCH_NORMAL) {
-                for (u = -m; u <= m; u++) {
-                    double x[3];
-                    for (k = 0; k < 3; k++) x[k] = q[0][k] + (double)u * pw * g.normal[k];
-                    SMESH__EVAL(x)
-                }
-            } else if (sep) {
-                /* step 1: every candidate has the same fractional grid position, so the trilinear
-                   interpolation is separable: x-lerps on (w+1)^2 rows, y-lerps, z-lerps. Each
-                   value is computed with the same expression as smesh__esample. */
-                size_t W = 2 * (size_t)m + 1, a, b, cc;
-                double *X = sep, *XY = X + (W + 1) * (W + 1) * W, *dx = XY + (W + 1) * W * W, *dy = dx + W, *dz = dy + W;
-                double *va = dz + W, *vb = va + W, *vc = vb + W, fr[3], base[3];
-                long i0[3];
-                size_t nn[3];
-                nn[0] = eg.nx; nn[1] = eg.ny; nn[2] = eg.nz;
-                for (k = 0; k < 3; k++) {
-                    double uu = (q[0][k] - eg.org[k]) * eg.inv[k], fl = floor(uu);
-                    base[k] = uu;
-                    fr[k] = uu - fl;
-                    i0[k] = fl > -1e15 && fl < 1e15 ? (long)fl : 0;
-                }
-                for (a = 0; a < W; a++) {
-                    long o = (long)a - m;
-                    double *vv[3], *dd[3];
-                    vv[0] = va; vv[1] = vb; vv[2] = vc; dd[0] = dx; dd[1] = dy; dd[2] = dz;
-                    for (k = 0; k < 3; k++) {
-                        double uu = base[k] + (double)o, x = q[0][k] + (double)o * energy->spacing[k];
-                        vv[k][a] = (uu >= 0 && uu <= (double)(nn[k] - 1)) ? 1.0 : 0.0;
-                        dd[k][a] = x - target[k];
-                    }
-                }
-                for (cc = 0; cc <= W; cc++) {
-                    long kk = i0[2] - m + (long)cc;
-                    if (kk < 0) kk = 0;
-                    if (kk > (long)eg.nz - 1) kk = (long)eg.nz - 1;
-                    for (b = 0; b <= W; b++) {
-                        long jj = i0[1] - m + (long)b;
-                        const float *row;
-                        double *xr = X + (cc * (W + 1) + b) * W;
-                        if (jj < 0) jj = 0;
-                        if (jj > (long)eg.ny - 1) jj = (long)eg.ny - 1;
-                        row = eg.v + ((size_t)kk * eg.ny + (size_t)jj) * eg.nx;
-                        for (a = 0; a < W; a++) {
-                            long ii = i0[0] - m + (long)a, i1;
-                            if (ii < 0) ii = 0;
-                            if (ii > (long)eg.nx - 1) ii = (long)eg.nx - 1;
-                            i1 = ii + 1 > (long)eg.nx - 1 ? (long)eg.nx - 1 : ii + 1;
-                            xr[a] = row[ii] + fr[0] * (row[i1] - row[ii]);
-                        }
-                    }
-                }
-                for (cc = 0; cc <= W; cc++)
-                    for (b = 0; b < W; b++) {
-                        const double *x0 = X + (cc * (W + 1) + b) * W, *x1 = x0 + W;
-                        double *o = XY + (cc * W + b) * W;
-                        for (a = 0; a < W; a++) o[a] = x0[a] + fr[1] * (x1[a] - x0[a]);
-                    }
-                for (cc = 0; cc < W; cc++)
-                    for (b = 0; b < W; b++) {
-                        const double *y0 = XY + (cc * W + b) * W, *y1 = y0 + W * W;
-                        double dyz = dy[b] * dy[b], dzz = dz[cc] * dz[cc];
-                        int vbc = vb[b] != 0 && vc[cc] != 0;
-                        for (a = 0; a < W; a++) {
-                            double ext = (vbc && va[a] != 0) ? y0[a] + fr[2] * (y1[a] - y0[a]) : eg.vmax;
-                            double e = p.alpha * (dx[a] * dx[a] + dyz + dzz) / (vox * vox) + p.beta * ext;
-                            if (e < best) {
-                                best = e;
-                                bq[0] = q[0][0] + ((double)a - m) * energy->spacing[0];
-                                bq[1] = q[0][1] + ((double)b - m) * energy->spacing[1];
-                                bq[2] = q[0][2] + ((double)cc - m) * energy->spacing[2];
-                            }
-                        }
-                    }
-            } else {
-                double hx = p.step * energy->spacing[0], hy = p.step * energy->spacing[1], hz = p.step * energy->spacing[2];
-                for (w = -m; w <= m; w++)
-                    for (v = -m; v <= m; v++)
-                        for (u = -m; u <= m; u++) {
-                            double x[3];
-                            x[0] = q[0][0] + u * hx; x[1] = q[0][1] + v * hy; x[2] = q[0][2] + w * hz;
-                            SMESH__EVAL(x)
-                        }
-            }
-#undef SMESH__EVAL
-            sum += best;
-            for (k = 0; k < 3; k++) cf[k] = bq[k] - q[0][k];
-            disp = smesh__dot(cf, g.normal);
-            for (k = 0; k < 3; k++) newp[3 * i + k] = q[0][k] + disp * g.normal[k];
-            if (fabs(disp) > p.move_epsilon * vox) moved++;
+            int mv;
+            sum += smesh__evolve_vertex(&E, s, i, phiref[i], newp, &mv);
+            moved += (size_t)mv;
         }
         for (i = 0; i < 3 * s->n; i++) s->points[i] = (smesh_real)newp[i];
-        if (p.smooth_every > 0 && it % p.smooth_every == 0) {
+        if (E.p.smooth_every > 0 && it % E.p.smooth_every == 0) {
             int k;
-            for (k = 0; k < p.smooth_iterations; k++) {
-                smesh__simplex_smooth(s->points, s->n, s->nbr, p.smooth_lambda, newp);
-                smesh__simplex_smooth(s->points, s->n, s->nbr, p.smooth_mu, newp);
+            for (k = 0; k < E.p.smooth_iterations; k++) {
+                smesh__simplex_smooth(s->points, s->n, s->nbr, E.p.smooth_lambda, newp);
+                smesh__simplex_smooth(s->points, s->n, s->nbr, E.p.smooth_mu, newp);
             }
         }
         if (info) { info->iterations = it; info->moved = moved; info->mean_energy = sum / (double)s->n; }
-        min_move = p.min_movement;
-        if (p.progress && p.progress(p.progress_user, it, moved, sum / (double)s->n)) { res = SMESH_ERR_ABORTED; break; }
-        if (moved < min_move) { if (info) info->converged = 1; break; }
+        if (E.p.progress && E.p.progress(E.p.progress_user, it, moved, sum / (double)s->n)) return SMESH_ERR_ABORTED;
+        if (moved < E.p.min_movement) { if (info) info->converged = 1; break; }
     }
-    return res;
+    return SMESH_OK;
 }
 
 /* ======================================================================================== */
 /* Allocating wrappers                                                                       */
 #ifndef SIMPLEX_MESH_NO_MALLOC
-SIMPLEX_MESH_DEF void smesh_trimesh_free(smesh_trimesh *m, void *alloc_user)
+/* the allocator copy an object keeps: zero (the default) when made with NULL */
+static smesh_allocator smesh__keep(const smesh_allocator *alloc)
 {
-    (void)alloc_user;
+    smesh_allocator a;
+    if (alloc) return *alloc;
+    memset(&a, 0, sizeof(a));
+    return a;
+}
+static void *smesh__alloc(const smesh_allocator *al, size_t n)
+{
+    if (al && al->alloc) return al->alloc(n, al->user);
+    return SIMPLEX_MESH_MALLOC(n, al ? al->user : NULL);
+}
+static void smesh__free(const smesh_allocator *al, void *p)
+{
+    if (!p) return;
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }  /* decided by alloc, as above */
+    else SIMPLEX_MESH_FREE(p, al ? al->user : NULL);
+}
+
+SIMPLEX_MESH_DEF void smesh_trimesh_free(smesh_trimesh *m)
+{
+    smesh_allocator al;
     if (!m) return;
-    if (m->points) SIMPLEX_MESH_FREE(m->points, alloc_user);
-    if (m->tris) SIMPLEX_MESH_FREE(m->tris, alloc_user);
+    al = m->alloc;
+    smesh__free(&al, m->points);
+    smesh__free(&al, m->tris);
     memset(m, 0, sizeof(*m));
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_mc(smesh_trimesh *out, const smesh_grid *grid,
-                                       const smesh_mc_params *params, void *alloc_user)
+                                       const smesh_mc_params *params, const smesh_allocator *alloc)
 {
     smesh__mc m;
     smesh_result r;
     size_t need, pb, tb;
     void *ws;
-    (void)alloc_user;
     if (!out) return SMESH_ERR_ARG;
     memset(out, 0, sizeof(*out));
+    out->alloc = smesh__keep(alloc);
     if (!grid || grid->dims[0] == 0 || grid->dims[1] == 0 || grid->dims[2] == 0) return SMESH_ERR_ARG;
     need = smesh_mc_workspace_size(grid->dims[0], grid->dims[1], grid->dims[2]);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    ws = SIMPLEX_MESH_MALLOC(need, alloc_user);
+    ws = smesh__alloc(alloc, need);
     if (!ws) return SMESH_ERR_NOMEM;
     r = smesh__mc_prepare(&m, grid, params, ws, need);
     if (r == SMESH_OK) {
         if (!smesh__mul(m.nv, 3 * sizeof(smesh_real), &pb) || !smesh__mul(m.nt, 3 * sizeof(uint32_t), &tb)) r = SMESH_ERR_OVERFLOW;
     }
     if (r == SMESH_OK) {
-        out->points = (smesh_real *)SIMPLEX_MESH_MALLOC(pb, alloc_user);
-        out->tris = out->points ? (uint32_t *)SIMPLEX_MESH_MALLOC(tb, alloc_user) : NULL;
+        out->points = (smesh_real *)smesh__alloc(alloc, pb);
+        out->tris = out->points ? (uint32_t *)smesh__alloc(alloc, tb) : NULL;
         if (!out->points || !out->tris) r = SMESH_ERR_NOMEM;
     }
     if (r == SMESH_OK) {
@@ -1820,100 +1809,99 @@ SIMPLEX_MESH_DEF smesh_result smesh_mc(smesh_trimesh *out, const smesh_grid *gri
         smesh__mc_fill(&m);
         out->n_points = m.nv; out->n_tris = m.nt;
     } else {
-        smesh_trimesh_free(out, alloc_user);
+        smesh_trimesh_free(out);
     }
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_taubin(smesh_real *points, size_t n_points, const uint32_t *tris,
-                                           size_t n_tris, const smesh_taubin_params *params, void *alloc_user)
+                                           size_t n_tris, const smesh_taubin_params *params, const smesh_allocator *alloc)
 {
     size_t need;
     void *ws;
     smesh_result r;
-    (void)alloc_user;
     if (!points || n_points == 0 || (!tris && n_tris)) return SMESH_ERR_ARG;
     need = smesh_taubin_workspace_size(n_points, n_tris);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    ws = SIMPLEX_MESH_MALLOC(need, alloc_user);
+    ws = smesh__alloc(alloc, need);
     if (!ws) return SMESH_ERR_NOMEM;
     r = smesh_taubin_ws(points, n_points, tris, n_tris, params, ws, need);
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 
-SIMPLEX_MESH_DEF void smesh_simplex_free(smesh_simplex *s, void *alloc_user)
+SIMPLEX_MESH_DEF void smesh_simplex_free(smesh_simplex *s)
 {
-    (void)alloc_user;
+    smesh_allocator al;
     if (!s) return;
-    if (s->points) SIMPLEX_MESH_FREE(s->points, alloc_user);
-    if (s->nbr) SIMPLEX_MESH_FREE(s->nbr, alloc_user);
-    if (s->face_start) SIMPLEX_MESH_FREE(s->face_start, alloc_user);
-    if (s->face_verts) SIMPLEX_MESH_FREE(s->face_verts, alloc_user);
-    if (s->vface) SIMPLEX_MESH_FREE(s->vface, alloc_user);
+    al = s->alloc;
+    smesh__free(&al, s->points);
+    smesh__free(&al, s->nbr);
+    smesh__free(&al, s->face_start);
+    smesh__free(&al, s->face_verts);
+    smesh__free(&al, s->vface);
     memset(s, 0, sizeof(*s));
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_dual(smesh_simplex *out, const smesh_real *points, size_t n_points,
-                                         const uint32_t *tris, size_t n_tris, void *alloc_user)
+                                         const uint32_t *tris, size_t n_tris, const smesh_allocator *alloc)
 {
     size_t need, n3, pb, ib, fb;
     void *ws;
     smesh_result r;
-    (void)alloc_user;
     if (!out) return SMESH_ERR_ARG;
     memset(out, 0, sizeof(*out));
+    out->alloc = smesh__keep(alloc);
     if (!points || !tris || n_points == 0 || n_tris == 0) return SMESH_ERR_ARG;
     need = smesh_dual_workspace_size(n_points, n_tris);
     if (need == 0 || !smesh__mul(n_tris, 3, &n3) || !smesh__mul(n3, sizeof(smesh_real), &pb) ||
         !smesh__mul(n3, sizeof(uint32_t), &ib) || !smesh__mul(n_points + 1, sizeof(uint32_t), &fb))
         return SMESH_ERR_OVERFLOW;
-    ws = SIMPLEX_MESH_MALLOC(need, alloc_user);
+    ws = smesh__alloc(alloc, need);
     if (!ws) return SMESH_ERR_NOMEM;
     r = SMESH_ERR_NOMEM;
-    if ((out->points = (smesh_real *)SIMPLEX_MESH_MALLOC(pb, alloc_user)) != NULL &&
-        (out->nbr = (uint32_t *)SIMPLEX_MESH_MALLOC(ib, alloc_user)) != NULL &&
-        (out->face_start = (uint32_t *)SIMPLEX_MESH_MALLOC(fb, alloc_user)) != NULL &&
-        (out->face_verts = (uint32_t *)SIMPLEX_MESH_MALLOC(ib, alloc_user)) != NULL &&
-        (out->vface = (uint32_t *)SIMPLEX_MESH_MALLOC(ib, alloc_user)) != NULL)
+    if ((out->points = (smesh_real *)smesh__alloc(alloc, pb)) != NULL &&
+        (out->nbr = (uint32_t *)smesh__alloc(alloc, ib)) != NULL &&
+        (out->face_start = (uint32_t *)smesh__alloc(alloc, fb)) != NULL &&
+        (out->face_verts = (uint32_t *)smesh__alloc(alloc, ib)) != NULL &&
+        (out->vface = (uint32_t *)smesh__alloc(alloc, ib)) != NULL)
         r = smesh_dual_ws(out, points, n_points, tris, n_tris, ws, need);
-    SIMPLEX_MESH_FREE(ws, alloc_user);
-    if (r != SMESH_OK) smesh_simplex_free(out, alloc_user);
+    smesh__free(alloc, ws);
+    if (r != SMESH_OK) smesh_simplex_free(out);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_simplex_to_trimesh(smesh_trimesh *out, const smesh_simplex *s,
-                                                       smesh_tri_mode mode, void *alloc_user)
+                                                       smesh_tri_mode mode, const smesh_allocator *alloc)
 {
     size_t np, nt, pb, tb;
     smesh_result r;
-    (void)alloc_user;
     if (!out) return SMESH_ERR_ARG;
     memset(out, 0, sizeof(*out));
+    out->alloc = smesh__keep(alloc);
     if (!s || s->n == 0 || s->n_faces == 0 || (mode != SMESH_TRI_DUAL && mode != SMESH_TRI_FAN)) return SMESH_ERR_ARG;
     if (mode == SMESH_TRI_FAN) {
         if (!smesh__add(s->n, s->n_faces, &np) || !smesh__mul(s->n, 3, &nt)) return SMESH_ERR_OVERFLOW;
     } else { np = s->n_faces; nt = s->n; }
     if (np > 0xffffffffu || !smesh__mul(np, 3 * sizeof(smesh_real), &pb) || !smesh__mul(nt, 3 * sizeof(uint32_t), &tb))
         return SMESH_ERR_OVERFLOW;
-    out->points = (smesh_real *)SIMPLEX_MESH_MALLOC(pb, alloc_user);
-    out->tris = out->points ? (uint32_t *)SIMPLEX_MESH_MALLOC(tb, alloc_user) : NULL;
-    if (!out->points || !out->tris) { smesh_trimesh_free(out, alloc_user); return SMESH_ERR_NOMEM; }
-    r = smesh_simplex_to_trimesh_ws(out->points, out->tris, s, mode);
-    if (r != SMESH_OK) { smesh_trimesh_free(out, alloc_user); return r; }
+    out->points = (smesh_real *)smesh__alloc(alloc, pb);
+    out->tris = out->points ? (uint32_t *)smesh__alloc(alloc, tb) : NULL;
+    if (!out->points || !out->tris) { smesh_trimesh_free(out); return SMESH_ERR_NOMEM; }
+    r = smesh_simplex_to_trimesh_into(out->points, out->tris, s, mode);
+    if (r != SMESH_OK) { smesh_trimesh_free(out); return r; }
     out->n_points = np; out->n_tris = nt;
     return SMESH_OK;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_evolve(smesh_simplex *s, const smesh_grid *energy,
                                            const smesh_evolve_params *params, smesh_evolve_info *info,
-                                           void *alloc_user)
+                                           const smesh_allocator *alloc)
 {
     size_t need;
     void *ws;
     smesh_result r;
-    (void)alloc_user;
     if (info) memset(info, 0, sizeof(*info));
     if (!s || s->n == 0) return SMESH_ERR_ARG;
     {
@@ -1924,10 +1912,10 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve(smesh_simplex *s, const smesh_grid *e
     }
     need = smesh_evolve_workspace_size(s->n, params);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    ws = SIMPLEX_MESH_MALLOC(need, alloc_user);
+    ws = smesh__alloc(alloc, need);
     if (!ws) return SMESH_ERR_NOMEM;
     r = smesh_evolve_ws(s, energy, params, info, ws, need);
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 #endif /* SIMPLEX_MESH_NO_MALLOC */
@@ -2012,7 +2000,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_components_ws(uint8_t *mask, const size_t di
     if (!smesh__finite(p.min_size)) return SMESH_ERR_NONFINITE;
     if (p.min_size < 0.0) return SMESH_ERR_ARG;
     need = smesh_components_workspace_size(dims);
-    if (!workspace || workspace_bytes < need) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
     lab = (uint32_t *)workspace;
     q = (uint32_t *)((unsigned char *)workspace + ((N * 4 + 15) & ~(size_t)15));
     memset(lab, 0, N * 4);
@@ -2070,7 +2058,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_fill_cavities_ws(uint8_t *mask, const size_t
     if ((r = smesh__vcheck(dims, NULL, &N)) != SMESH_OK) return r;
     if (connectivity == 0) connectivity = 6;
     if (connectivity != 6 && connectivity != 26) return SMESH_ERR_ARG;
-    if (!workspace || workspace_bytes < smesh_fill_cavities_workspace_size(dims)) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < smesh_fill_cavities_workspace_size(dims)) return SMESH_ERR_WORKSPACE;
     q = (uint32_t *)workspace;
     nx = dims[0]; ny = dims[1]; nz = dims[2];
     for (s = 0; s < N; s++) { mask[s] = (uint8_t)(mask[s] != 0); fg += mask[s]; }
@@ -2199,7 +2187,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_sqdist_ws(float *sqdist, const uint8_t *mask
     smesh_result r;
     if (!sqdist || !mask || !spacing) return SMESH_ERR_ARG;
     if ((r = smesh__vcheck(dims, spacing, &N)) != SMESH_OK) return r;
-    if (!workspace || workspace_bytes < smesh_sqdist_workspace_size(dims)) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < smesh_sqdist_workspace_size(dims)) return SMESH_ERR_WORKSPACE;
     for (s = 0; s < N; s++) sqdist[s] = ((mask[s] != 0) == (to_foreground != 0)) ? 0.0f : SMESH_SQDIST_NONE;
     smesh__edt3d(sqdist, dims, spacing, workspace);
     return SMESH_OK;
@@ -2240,7 +2228,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_morph_ws(uint8_t *mask, const size_t dims[3]
     if ((r = smesh__vcheck(dims, spacing, &N)) != SMESH_OK) return r;
     if (!smesh__finite(radius_mm)) return SMESH_ERR_NONFINITE;
     if (radius_mm < 0.0 || (op != SMESH_DILATE && op != SMESH_ERODE && op != SMESH_CLOSE && op != SMESH_OPEN)) return SMESH_ERR_ARG;
-    if (!workspace || workspace_bytes < smesh_morph_workspace_size(dims)) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < smesh_morph_workspace_size(dims)) return SMESH_ERR_WORKSPACE;
     for (s = 0; s < N; s++) { mask[s] = (uint8_t)(mask[s] != 0); fg += mask[s]; }
     if (fg == 0) return SMESH_ERR_EMPTY;
     if (radius_mm == 0.0) return SMESH_OK;
@@ -2357,7 +2345,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias_ws(float *field, const uint8_t *ma
     if ((r = smesh__vcheck(dims, spacing, &N)) != SMESH_OK) return r;
     if (params && !smesh__finite(params->sigma_mm)) return SMESH_ERR_NONFINITE;
     if (!smesh__aa_setup(&p, params, spacing)) return SMESH_ERR_ARG;
-    if (!workspace || workspace_bytes < smesh_antialias_workspace_size(dims, spacing, params)) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < smesh_antialias_workspace_size(dims, spacing, params)) return SMESH_ERR_WORKSPACE;
     for (s = 0; s < N; s++) fg += mask[s] != 0;
     if (fg == 0) return SMESH_ERR_EMPTY;
     if (p.method == SMESH_AA_SDF && fg == N) return SMESH_ERR_FULL;
@@ -2412,7 +2400,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_resample_dims(size_t out_dims[3], const size
     return SMESH_OK;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_resample_ws(void *out, const size_t out_dims[3], const smesh_grid *in, double iso)
+SIMPLEX_MESH_DEF smesh_result smesh_resample_into(void *out, const size_t out_dims[3], const smesh_grid *in, double iso)
 {
     size_t N, M, i, j, k, nx, ny;
     smesh_result r;
@@ -2543,7 +2531,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_crop_box(ptrdiff_t lo[3], size_t out_dims[3]
     return SMESH_OK;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_crop_ws(void *out, const ptrdiff_t lo[3], const size_t out_dims[3],
+SIMPLEX_MESH_DEF smesh_result smesh_crop_into(void *out, const ptrdiff_t lo[3], const size_t out_dims[3],
                                             const smesh_grid *in)
 {
     size_t N, M, j, k, es;
@@ -2600,7 +2588,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology_ws(smesh_topology *t, const ui
     if (!t || (!tris && n_tris) || n_points == 0) return SMESH_ERR_ARG;
     need = smesh_topology_workspace_size(n_points, n_tris);
     if (need == 0) return SMESH_ERR_OVERFLOW;
-    if (!workspace || workspace_bytes < need) return SMESH_ERR_NOMEM;
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
     n3 = 3 * n_tris;
     for (i = 0; i < n3; i++) if (tris[i] >= n_points) return SMESH_ERR_ARG;
     b0 = ((n_points + 1) * 4 + 15) & ~(size_t)15;
@@ -2650,33 +2638,30 @@ SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology_ws(smesh_topology *t, const ui
 }
 
 #ifndef SIMPLEX_MESH_NO_MALLOC
-SIMPLEX_MESH_DEF void smesh_free(void *p, void *alloc_user)
-{
-    (void)alloc_user;
-    if (p) SIMPLEX_MESH_FREE(p, alloc_user);
-}
+SIMPLEX_MESH_DEF void smesh_free(void *p) { smesh__free(NULL, p); }
+SIMPLEX_MESH_DEF void smesh_free_ex(void *p, const smesh_allocator *alloc) { smesh__free(alloc, p); }
 
-SIMPLEX_MESH_DEF void smesh_grid_free(smesh_grid *g, void *alloc_user)
+SIMPLEX_MESH_DEF void smesh_grid_free(smesh_grid *g)
 {
-    (void)alloc_user;
+    smesh_allocator al;
     if (!g) return;
-    if (g->data) SIMPLEX_MESH_FREE((void *)(uintptr_t)g->data, alloc_user);
+    al = g->alloc;
+    smesh__free(&al, (void *)(uintptr_t)g->data);
     memset(g, 0, sizeof(*g));
 }
 
 /* workspace of need bytes (0 = the size function refused: overflow or bad dims) */
-static void *smesh__ws_alloc(size_t need, smesh_result *r, void *alloc_user)
+static void *smesh__ws_alloc(size_t need, smesh_result *r, const smesh_allocator *alloc)
 {
     void *ws;
-    (void)alloc_user;
     if (need == 0) { *r = SMESH_ERR_OVERFLOW; return NULL; }
-    ws = SIMPLEX_MESH_MALLOC(need, alloc_user);
+    ws = smesh__alloc(alloc, need);
     *r = ws ? SMESH_OK : SMESH_ERR_NOMEM;
     return ws;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_components(uint8_t *mask, const size_t dims[3], const double spacing[3],
-                                               const smesh_cc_params *params, smesh_cc_info *info, void *alloc_user)
+                                               const smesh_cc_params *params, smesh_cc_info *info, const smesh_allocator *alloc)
 {
     size_t N;
     smesh_result r;
@@ -2684,14 +2669,14 @@ SIMPLEX_MESH_DEF smesh_result smesh_components(uint8_t *mask, const size_t dims[
     if (info) memset(info, 0, sizeof(*info));
     if (!mask || !spacing) return SMESH_ERR_ARG;
     if ((r = smesh__vcheck(dims, spacing, &N)) != SMESH_OK) return r;
-    if (!(ws = smesh__ws_alloc(smesh_components_workspace_size(dims), &r, alloc_user))) return r;
+    if (!(ws = smesh__ws_alloc(smesh_components_workspace_size(dims), &r, alloc))) return r;
     r = smesh_components_ws(mask, dims, spacing, params, info, ws, smesh_components_workspace_size(dims));
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_fill_cavities(uint8_t *mask, const size_t dims[3], int connectivity,
-                                                  size_t *filled, void *alloc_user)
+                                                  size_t *filled, const smesh_allocator *alloc)
 {
     size_t N;
     smesh_result r;
@@ -2699,29 +2684,29 @@ SIMPLEX_MESH_DEF smesh_result smesh_fill_cavities(uint8_t *mask, const size_t di
     if (filled) *filled = 0;
     if (!mask) return SMESH_ERR_ARG;
     if ((r = smesh__vcheck(dims, NULL, &N)) != SMESH_OK) return r;
-    if (!(ws = smesh__ws_alloc(smesh_fill_cavities_workspace_size(dims), &r, alloc_user))) return r;
+    if (!(ws = smesh__ws_alloc(smesh_fill_cavities_workspace_size(dims), &r, alloc))) return r;
     r = smesh_fill_cavities_ws(mask, dims, connectivity, filled, ws, smesh_fill_cavities_workspace_size(dims));
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_morph(uint8_t *mask, const size_t dims[3], const double spacing[3],
-                                          smesh_morph_op op, double radius_mm, void *alloc_user)
+                                          smesh_morph_op op, double radius_mm, const smesh_allocator *alloc)
 {
     size_t N;
     smesh_result r;
     void *ws;
     if (!mask || !spacing) return SMESH_ERR_ARG;
     if ((r = smesh__vcheck(dims, spacing, &N)) != SMESH_OK) return r;
-    if (!(ws = smesh__ws_alloc(smesh_morph_workspace_size(dims), &r, alloc_user))) return r;
+    if (!(ws = smesh__ws_alloc(smesh_morph_workspace_size(dims), &r, alloc))) return r;
     r = smesh_morph_ws(mask, dims, spacing, op, radius_mm, ws, smesh_morph_workspace_size(dims));
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask, const size_t dims[3],
                                               const double spacing[3], const smesh_aa_params *params,
-                                              void *alloc_user)
+                                              const smesh_allocator *alloc)
 {
     size_t N, need;
     smesh_result r;
@@ -2733,32 +2718,32 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask
     if (params && !smesh__finite(params->sigma_mm)) return SMESH_ERR_NONFINITE;
     need = smesh_antialias_workspace_size(dims, spacing, params);
     if (need == 0) return SMESH_ERR_ARG;
-    if (!(ws = smesh__ws_alloc(need, &r, alloc_user))) return r;
-    *field = (float *)SIMPLEX_MESH_MALLOC(N * sizeof(float), alloc_user);
+    if (!(ws = smesh__ws_alloc(need, &r, alloc))) return r;
+    *field = (float *)smesh__alloc(alloc, N * sizeof(float));
     if (!*field) r = SMESH_ERR_NOMEM;
     else r = smesh_antialias_ws(*field, mask, dims, spacing, params, ws, need);
-    SIMPLEX_MESH_FREE(ws, alloc_user);
-    if (r != SMESH_OK && *field) { SIMPLEX_MESH_FREE(*field, alloc_user); *field = NULL; }
+    smesh__free(alloc, ws);
+    if (r != SMESH_OK && *field) { smesh__free(alloc, *field); *field = NULL; }
     return r;
 }
 
 static smesh_result smesh__grid_alloc(smesh_grid *out, const smesh_grid *in, const size_t dims[3], void **data,
-                                      void *alloc_user)
+                                      const smesh_allocator *alloc)
 {
     size_t N, b;
     smesh_result r;
-    (void)alloc_user;
     if ((r = smesh__vcheck(dims, NULL, &N)) != SMESH_OK) return r;
     if (!smesh__mul(N, smesh__dtype_size(in->type), &b)) return SMESH_ERR_OVERFLOW;
-    *data = SIMPLEX_MESH_MALLOC(b, alloc_user);
+    *data = smesh__alloc(alloc, b);
     if (!*data) return SMESH_ERR_NOMEM;
     *out = *in;
     out->data = *data;
+    out->alloc = smesh__keep(alloc);
     out->dims[0] = dims[0]; out->dims[1] = dims[1]; out->dims[2] = dims[2];
     return SMESH_OK;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, void *alloc_user)
+SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, const smesh_allocator *alloc)
 {
     size_t d[3];
     void *data = NULL;
@@ -2767,14 +2752,14 @@ SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *
     memset(out, 0, sizeof(*out));
     if (!in || !in->data || (in->type != SMESH_U8 && in->type != SMESH_F32)) return SMESH_ERR_ARG;
     if ((r = smesh_resample_dims(d, in->dims, in->spacing, iso)) != SMESH_OK) return r;
-    if ((r = smesh__grid_alloc(out, in, d, &data, alloc_user)) != SMESH_OK) { memset(out, 0, sizeof(*out)); return r; }
+    if ((r = smesh__grid_alloc(out, in, d, &data, alloc)) != SMESH_OK) { memset(out, 0, sizeof(*out)); return r; }
     out->spacing[0] = out->spacing[1] = out->spacing[2] = iso;
-    r = smesh_resample_ws(data, d, in, iso);
-    if (r != SMESH_OK) smesh_grid_free(out, alloc_user);
+    r = smesh_resample_into(data, d, in, iso);
+    if (r != SMESH_OK) smesh_grid_free(out);
     return r;
 }
 
-SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, void *alloc_user)
+SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, const smesh_allocator *alloc)
 {
     size_t d[3];
     ptrdiff_t lo[3];
@@ -2784,23 +2769,23 @@ SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, 
     if (!out) return SMESH_ERR_ARG;
     memset(out, 0, sizeof(*out));
     if ((r = smesh_crop_box(lo, d, in, margin_mm)) != SMESH_OK) return r;
-    if ((r = smesh__grid_alloc(out, in, d, &data, alloc_user)) != SMESH_OK) { memset(out, 0, sizeof(*out)); return r; }
+    if ((r = smesh__grid_alloc(out, in, d, &data, alloc)) != SMESH_OK) { memset(out, 0, sizeof(*out)); return r; }
     for (a = 0; a < 3; a++) out->origin[a] = in->origin[a] + (double)lo[a] * in->spacing[a];
-    r = smesh_crop_ws(data, lo, d, in);
-    if (r != SMESH_OK) smesh_grid_free(out, alloc_user);
+    r = smesh_crop_into(data, lo, d, in);
+    if (r != SMESH_OK) smesh_grid_free(out);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology(smesh_topology *t, const uint32_t *tris, size_t n_tris,
-                                                  size_t n_points, void *alloc_user)
+                                                  size_t n_points, const smesh_allocator *alloc)
 {
     smesh_result r;
     void *ws;
     if (t) memset(t, 0, sizeof(*t));
     if (!t || (!tris && n_tris) || n_points == 0) return SMESH_ERR_ARG;
-    if (!(ws = smesh__ws_alloc(smesh_topology_workspace_size(n_points, n_tris), &r, alloc_user))) return r;
+    if (!(ws = smesh__ws_alloc(smesh_topology_workspace_size(n_points, n_tris), &r, alloc))) return r;
     r = smesh_mesh_topology_ws(t, tris, n_tris, n_points, ws, smesh_topology_workspace_size(n_points, n_tris));
-    SIMPLEX_MESH_FREE(ws, alloc_user);
+    smesh__free(alloc, ws);
     return r;
 }
 #endif /* SIMPLEX_MESH_NO_MALLOC */
@@ -2849,13 +2834,12 @@ static double smesh__tri_d2(const double p[3], const double a[3], const double b
 
 SIMPLEX_MESH_DEF smesh_result smesh_surface_distance(double *mean, double *max, const smesh_real *points, size_t n,
                                                      const smesh_real *P, size_t np, const uint32_t *T, size_t nt,
-                                                     void *alloc_user)
+                                                     const smesh_allocator *alloc)
 {
     double lo[3], hi[3], h[3], cell, vol = 1, sum = 0, mx = 0, hmin;
     size_t g[3], nc, i, t, a, b3;
     uint32_t *start = NULL, *items = NULL;
     size_t total = 0;
-    (void)alloc_user;
     if (mean) *mean = 0;
     if (max) *max = 0;
     if (!points || !P || !T || n == 0 || np == 0 || nt == 0) return SMESH_ERR_ARG;
@@ -2883,7 +2867,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_surface_distance(double *mean, double *max, 
         }
     }
     hmin = cell;
-    start = (uint32_t *)SIMPLEX_MESH_MALLOC((nc + 1) * sizeof(uint32_t), alloc_user);
+    start = (uint32_t *)smesh__alloc(alloc, (nc + 1) * sizeof(uint32_t));
     if (!start) return SMESH_ERR_NOMEM;
     memset(start, 0, (nc + 1) * sizeof(uint32_t));
     for (b3 = 0; b3 < 2; b3++) { /* count, then fill */
@@ -2905,12 +2889,12 @@ SIMPLEX_MESH_DEF smesh_result smesh_surface_distance(double *mean, double *max, 
         }
         if (b3 == 0) {
             for (i = 0; i < nc; i++) {
-                if (start[i + 1] > 0xffffffffu - start[i]) { SIMPLEX_MESH_FREE(start, alloc_user); return SMESH_ERR_OVERFLOW; }
+                if (start[i + 1] > 0xffffffffu - start[i]) { smesh__free(alloc, start); return SMESH_ERR_OVERFLOW; }
                 start[i + 1] += start[i];
             }
             total = start[nc];
-            items = (uint32_t *)SIMPLEX_MESH_MALLOC((total ? total : 1) * sizeof(uint32_t), alloc_user);
-            if (!items) { SIMPLEX_MESH_FREE(start, alloc_user); return SMESH_ERR_NOMEM; }
+            items = (uint32_t *)smesh__alloc(alloc, (total ? total : 1) * sizeof(uint32_t));
+            if (!items) { smesh__free(alloc, start); return SMESH_ERR_NOMEM; }
         }
     }
     for (i = nc; i > 0; i--) start[i] = start[i - 1]; /* the fill pass advanced each start */
@@ -2955,20 +2939,19 @@ SIMPLEX_MESH_DEF smesh_result smesh_surface_distance(double *mean, double *max, 
         sum += best;
         if (best > mx) mx = best;
     }
-    SIMPLEX_MESH_FREE(items, alloc_user);
-    SIMPLEX_MESH_FREE(start, alloc_user);
+    smesh__free(alloc, items);
+    smesh__free(alloc, start);
     if (mean) *mean = sum / (double)n;
     if (max) *max = mx;
     return SMESH_OK;
 }
 
 /* Keep the edge-connected component with the most triangles; vertices renumbered. */
-static smesh_result smesh__keep_largest(smesh_trimesh *m, void *alloc_user)
+static smesh_result smesh__keep_largest(smesh_trimesh *m, const smesh_allocator *alloc)
 {
     uint32_t *par, *cnt, best = 0;
     size_t i, nt = 0, nv = 0;
-    (void)alloc_user;
-    par = (uint32_t *)SIMPLEX_MESH_MALLOC(2 * m->n_points * sizeof(uint32_t), alloc_user);
+    par = (uint32_t *)smesh__alloc(alloc, 2 * m->n_points * sizeof(uint32_t));
     if (!par) return SMESH_ERR_NOMEM;
     cnt = par + m->n_points;
     for (i = 0; i < m->n_points; i++) { par[i] = (uint32_t)i; cnt[i] = 0; }
@@ -2995,7 +2978,7 @@ static smesh_result smesh__keep_largest(smesh_trimesh *m, void *alloc_user)
         }
     for (i = 0; i < 3 * nt; i++) m->tris[i] = cnt[m->tris[i]] - 1;
     m->n_points = nv; m->n_tris = nt;
-    SIMPLEX_MESH_FREE(par, alloc_user);
+    smesh__free(alloc, par);
     return SMESH_OK;
 }
 
@@ -3003,15 +2986,14 @@ static smesh_result smesh__keep_largest(smesh_trimesh *m, void *alloc_user)
    up to max_close, each with a Gaussian antialias of sigma 1, 1.5, 2 h; the first surface
    (largest component of the 0 level) with genus 0 wins. */
 static smesh_result smesh__g0_escalate(smesh_trimesh *out, const uint8_t *m, const smesh_grid *grid, double h,
-                                       double max_close, smesh_g0_info *info, void *alloc_user)
+                                       double max_close, smesh_g0_info *info, const smesh_allocator *alloc)
 {
     static const double radii[] = {0, 1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32};
     static const double sigmas[] = {1.0, 1.5, 2.0};
     size_t N = grid->dims[0] * grid->dims[1] * grid->dims[2], ri, si;
     uint8_t *w;
     smesh_result r = SMESH_ERR_TOPOLOGY;
-    (void)alloc_user;
-    w = (uint8_t *)SIMPLEX_MESH_MALLOC(N, alloc_user);
+    w = (uint8_t *)smesh__alloc(alloc, N);
     if (!w) return SMESH_ERR_NOMEM;
     for (ri = 0; ri < sizeof(radii) / sizeof(radii[0]) && radii[ri] * h <= max_close * (1 + 1e-9); ri++)
         for (si = 0; si < 3; si++) {
@@ -3023,34 +3005,34 @@ static smesh_result smesh__g0_escalate(smesh_trimesh *out, const uint8_t *m, con
             smesh_result e;
             memcpy(w, m, N);
             info->tries++;
-            if (radii[ri] > 0 && (e = smesh_morph(w, grid->dims, grid->spacing, SMESH_CLOSE, radii[ri] * h, alloc_user)) != SMESH_OK) { r = e; goto done; }
+            if (radii[ri] > 0 && (e = smesh_morph(w, grid->dims, grid->spacing, SMESH_CLOSE, radii[ri] * h, alloc)) != SMESH_OK) { r = e; goto done; }
             memset(&ap, 0, sizeof ap);
             ap.sigma_mm = sigmas[si] * h;
-            if ((e = smesh_antialias(&field, w, grid->dims, grid->spacing, &ap, alloc_user)) != SMESH_OK) { r = e; goto done; }
+            if ((e = smesh_antialias(&field, w, grid->dims, grid->spacing, &ap, alloc)) != SMESH_OK) { r = e; goto done; }
             fg = *grid; fg.data = field; fg.type = SMESH_F32;
             memset(&mp, 0, sizeof mp);
             mp.mode = SMESH_MC_ISO;
-            e = smesh_mc(out, &fg, &mp, alloc_user);
-            SIMPLEX_MESH_FREE(field, alloc_user);
+            e = smesh_mc(out, &fg, &mp, alloc);
+            smesh__free(alloc, field);
             if (e == SMESH_ERR_EMPTY) continue; /* the blur removed everything: try the next */
-            if (e == SMESH_OK) e = smesh__keep_largest(out, alloc_user);
-            if (e == SMESH_OK) e = smesh_mesh_topology(&t, out->tris, out->n_tris, out->n_points, alloc_user);
-            if (e != SMESH_OK) { smesh_trimesh_free(out, alloc_user); r = e; goto done; }
+            if (e == SMESH_OK) e = smesh__keep_largest(out, alloc);
+            if (e == SMESH_OK) e = smesh_mesh_topology(&t, out->tris, out->n_tris, out->n_points, alloc);
+            if (e != SMESH_OK) { smesh_trimesh_free(out); r = e; goto done; }
             if (t.genus == 0 && t.n_components == 1) {
                 info->close_mm = radii[ri] * h; info->sigma_mm = sigmas[si] * h;
                 r = SMESH_OK;
                 goto done;
             }
-            smesh_trimesh_free(out, alloc_user);
+            smesh_trimesh_free(out);
         }
 done:
-    SIMPLEX_MESH_FREE(w, alloc_user);
+    smesh__free(alloc, w);
     return r;
 }
 
 /* A sphere around the foreground: marching cubes of a ball of radius 12 samples, smoothed and
    projected onto the sphere of radius R about c. */
-static smesh_result smesh__g0_sphere(smesh_trimesh *out, const double c[3], double R, void *alloc_user)
+static smesh_result smesh__g0_sphere(smesh_trimesh *out, const double c[3], double R, const smesh_allocator *alloc)
 {
     enum { NB = 28 };
     uint8_t *b;
@@ -3058,8 +3040,7 @@ static smesh_result smesh__g0_sphere(smesh_trimesh *out, const double c[3], doub
     smesh_taubin_params tp;
     smesh_result r;
     size_t i, j, k;
-    (void)alloc_user;
-    b = (uint8_t *)SIMPLEX_MESH_MALLOC(NB * NB * NB, alloc_user);
+    b = (uint8_t *)smesh__alloc(alloc, NB * NB * NB);
     if (!b) return SMESH_ERR_NOMEM;
     for (k = 0; k < NB; k++) for (j = 0; j < NB; j++) for (i = 0; i < NB; i++) {
         double x = (double)i - 13.5, y = (double)j - 13.5, z = (double)k - 13.5;
@@ -3069,13 +3050,13 @@ static smesh_result smesh__g0_sphere(smesh_trimesh *out, const double c[3], doub
     g.data = b; g.type = SMESH_U8;
     g.dims[0] = g.dims[1] = g.dims[2] = NB;
     g.spacing[0] = g.spacing[1] = g.spacing[2] = 1.0;
-    r = smesh_mc(out, &g, NULL, alloc_user);
-    SIMPLEX_MESH_FREE(b, alloc_user);
+    r = smesh_mc(out, &g, NULL, alloc);
+    smesh__free(alloc, b);
     if (r != SMESH_OK) return r;
     memset(&tp, 0, sizeof tp);
     tp.iterations = 20;
-    if ((r = smesh_taubin(out->points, out->n_points, out->tris, out->n_tris, &tp, alloc_user)) != SMESH_OK) {
-        smesh_trimesh_free(out, alloc_user);
+    if ((r = smesh_taubin(out->points, out->n_points, out->tris, out->n_tris, &tp, alloc)) != SMESH_OK) {
+        smesh_trimesh_free(out);
         return r;
     }
     for (i = 0; i < out->n_points; i++) {
@@ -3089,7 +3070,7 @@ static smesh_result smesh__g0_sphere(smesh_trimesh *out, const double c[3], doub
 /* Evolve the genus-0 triangle mesh tm (replaced by the result) on |signed distance| of m,
    sampled on a grid of half the smallest spacing, in that grid's voxels. */
 static smesh_result smesh__g0_evolve(smesh_trimesh *tm, const uint8_t *m, const smesh_grid *grid, double h,
-                                     const smesh_g0_params *p, smesh_g0_info *info, void *alloc_user)
+                                     const smesh_g0_params *p, smesh_g0_info *info, const smesh_allocator *alloc)
 {
     smesh_aa_params ap;
     smesh_grid sg, eg;
@@ -3101,34 +3082,34 @@ static smesh_result smesh__g0_evolve(smesh_trimesh *tm, const uint8_t *m, const 
     size_t i, M;
     memset(&ap, 0, sizeof ap);
     ap.method = SMESH_AA_SDF; ap.sigma_mm = -1.0;
-    if ((r = smesh_antialias(&sdf, m, grid->dims, grid->spacing, &ap, alloc_user)) != SMESH_OK) return r;
+    if ((r = smesh_antialias(&sdf, m, grid->dims, grid->spacing, &ap, alloc)) != SMESH_OK) return r;
     sg = *grid; sg.data = sdf; sg.type = SMESH_F32;
-    r = smesh_resample(&eg, &sg, 0.5 * h, alloc_user);
-    SIMPLEX_MESH_FREE(sdf, alloc_user);
+    r = smesh_resample(&eg, &sg, 0.5 * h, alloc);
+    smesh__free(alloc, sdf);
     if (r != SMESH_OK) return r;
     M = eg.dims[0] * eg.dims[1] * eg.dims[2];
     for (i = 0; i < M; i++) { float *e = (float *)(uintptr_t)eg.data + i; *e = (float)(fabs((double)*e) / (0.5 * h)); }
-    r = smesh_dual(&s, tm->points, tm->n_points, tm->tris, tm->n_tris, alloc_user);
-    if (r != SMESH_OK) { smesh_grid_free(&eg, alloc_user); return r; }
+    r = smesh_dual(&s, tm->points, tm->n_points, tm->tris, tm->n_tris, alloc);
+    if (r != SMESH_OK) { smesh_grid_free(&eg); return r; }
     memset(&ep, 0, sizeof ep);
     ep.alpha = p->alpha; ep.beta = p->beta;
     ep.search = SMESH_SEARCH_NORMAL;
     ep.step = 0.5;
     ep.max_iterations = p->iterations;
     ep.ref_angle = SMESH_REF_NEIGHBOURS;
-    r = smesh_evolve(&s, &eg, &ep, &ei, alloc_user);
-    smesh_grid_free(&eg, alloc_user);
+    r = smesh_evolve(&s, &eg, &ep, &ei, alloc);
+    smesh_grid_free(&eg);
     if (r == SMESH_OK) {
         info->iterations = ei.iterations;
-        r = smesh_simplex_to_trimesh_ws(tm->points, tm->tris, &s, SMESH_TRI_DUAL);
+        r = smesh_simplex_to_trimesh_into(tm->points, tm->tris, &s, SMESH_TRI_DUAL);
     }
-    smesh_simplex_free(&s, alloc_user);
+    smesh_simplex_free(&s);
     return r;
 }
 
 SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const smesh_grid *mask,
                                                    const smesh_g0_params *params, smesh_g0_info *info,
-                                                   void *alloc_user)
+                                                   const smesh_allocator *alloc)
 {
     smesh_g0_params p;
     smesh_g0_info inf;
@@ -3142,6 +3123,7 @@ SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const sme
     memset(&inf, 0, sizeof inf);
     if (!out) return SMESH_ERR_ARG;
     memset(out, 0, sizeof(*out));
+    out->alloc = smesh__keep(alloc);
     if (!mask || !mask->data || mask->type != SMESH_U8) return SMESH_ERR_ARG;
     if ((r = smesh__vcheck(mask->dims, mask->spacing, &N)) != SMESH_OK) return r;
     memset(&p, 0, sizeof p);
@@ -3154,20 +3136,20 @@ SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const sme
     if (mask->spacing[2] < h) h = mask->spacing[2];
     if (p.max_close_mm == 0) p.max_close_mm = 8 * h;
     if (p.iterations == 0) p.iterations = p.method == SMESH_G0_SPHERE ? 200 : 60;
-    m = (uint8_t *)SIMPLEX_MESH_MALLOC(N, alloc_user);
+    m = (uint8_t *)smesh__alloc(alloc, N);
     if (!m) return SMESH_ERR_NOMEM;
     src = (const uint8_t *)mask->data;
     for (s = 0; s < N; s++) m[s] = (uint8_t)(src[s] != 0);
-    r = smesh_components(m, mask->dims, mask->spacing, NULL, NULL, alloc_user);
-    if (r == SMESH_OK) r = smesh_fill_cavities(m, mask->dims, 6, NULL, alloc_user);
+    r = smesh_components(m, mask->dims, mask->spacing, NULL, NULL, alloc);
+    if (r == SMESH_OK) r = smesh_fill_cavities(m, mask->dims, 6, NULL, alloc);
     memset(&G, 0, sizeof G);
     if (r == SMESH_OK && p.method != SMESH_G0_SPHERE) {
         /* work on the foreground box + room for the largest closing (the sphere keeps the whole
            grid: it starts outside the box and needs the energy there) */
         smesh_grid mg = *mask;
         mg.data = m;
-        r = smesh_crop(&G, &mg, p.max_close_mm + 3 * h, alloc_user);
-        SIMPLEX_MESH_FREE(m, alloc_user);
+        r = smesh_crop(&G, &mg, p.max_close_mm + 3 * h, alloc);
+        smesh__free(alloc, m);
         m = (uint8_t *)(uintptr_t)G.data;
     } else {
         G = *mask;
@@ -3189,14 +3171,14 @@ SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const sme
                 if (d > R) R = d;
             }
         for (i = 0; i < 3; i++) c[i] += G.origin[i];
-        r = smesh__g0_sphere(out, c, R + 2 * h, alloc_user);
+        r = smesh__g0_sphere(out, c, R + 2 * h, alloc);
     } else if (r == SMESH_OK) {
-        r = smesh__g0_escalate(out, m, &G, h, p.max_close_mm, &inf, alloc_user);
+        r = smesh__g0_escalate(out, m, &G, h, p.max_close_mm, &inf, alloc);
     }
-    if (r == SMESH_OK && p.method != SMESH_G0_ESCALATE) r = smesh__g0_evolve(out, m, &G, h, &p, &inf, alloc_user);
-    if (m) SIMPLEX_MESH_FREE(m, alloc_user);
-    if (r == SMESH_OK) r = smesh_mesh_topology(&inf.topology, out->tris, out->n_tris, out->n_points, alloc_user);
-    if (r != SMESH_OK) { smesh_trimesh_free(out, alloc_user); return r; }
+    if (r == SMESH_OK && p.method != SMESH_G0_ESCALATE) r = smesh__g0_evolve(out, m, &G, h, &p, &inf, alloc);
+    if (m) smesh__free(alloc, m);
+    if (r == SMESH_OK) r = smesh_mesh_topology(&inf.topology, out->tris, out->n_tris, out->n_points, alloc);
+    if (r != SMESH_OK) { smesh_trimesh_free(out); return r; }
     if (info) *info = inf;
     return SMESH_OK;
 }
@@ -3205,13 +3187,6 @@ SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const sme
 #endif /* SIMPLEX_MESH_IMPLEMENTATION */
 
 /*
-REVISION HISTORY
-   0.1.0 (2026-12-12) marching cubes, Taubin smoothing, dual 2-simplex mesh and back, simplex
-                      geometry, greedy evolution (window and normal-line search).
-   0.2.0 (2026-12-12) grooming: components, cavity filling, exact EDT, ball morphology,
-                      antialiasing, isotropic resampling, mirroring, cropping; mesh topology;
-                      genus-0 surfaces (escalate / refine / sphere); surface distance.
-
 LICENSE
 MIT License
 

@@ -109,9 +109,9 @@ static void timings(size_t n, int reps)
             case 3: e = smesh_morph(m, d, sp, SMESH_CLOSE, 8.0, NULL); break;
             case 4: e = smesh_antialias(&f, m, d, sp, &ap, NULL); break;
             case 5: ap.method = SMESH_AA_SDF; e = smesh_antialias(&f, m, d, sp, &ap, NULL); break;
-            case 6: e = smesh_resample(&out, &g, 0.5, NULL); if (e == SMESH_OK) smesh_grid_free(&out, NULL); break;
-            case 7: gp.method = SMESH_G0_ESCALATE; e = smesh_genus0_surface(&tm, &g, &gp, NULL, NULL); smesh_trimesh_free(&tm, NULL); break;
-            case 8: e = smesh_genus0_surface(&tm, &g, &gp, NULL, NULL); smesh_trimesh_free(&tm, NULL); break;
+            case 6: e = smesh_resample(&out, &g, 0.5, NULL); if (e == SMESH_OK) smesh_grid_free(&out); break;
+            case 7: gp.method = SMESH_G0_ESCALATE; e = smesh_genus0_surface(&tm, &g, &gp, NULL, NULL); smesh_trimesh_free(&tm); break;
+            case 8: e = smesh_genus0_surface(&tm, &g, &gp, NULL, NULL); smesh_trimesh_free(&tm); break;
             }
             t = now() - t0;
             free(f);
@@ -156,7 +156,7 @@ static int adrenal(int list)
         smesh_components(m, d, sp, NULL, NULL, NULL);
         smesh_fill_cavities(m, d, 6, NULL, NULL);
         memset(&reflf, 0, sizeof reflf);
-        if (surface(&reflf, m, SMESH_U8, d, sp) != 0) { smesh_trimesh_free(&ref.tm, NULL); free(raw); free(m); sio_volume_free(&v); continue; }
+        if (surface(&reflf, m, SMESH_U8, d, sp) != 0) { smesh_trimesh_free(&ref.tm); free(raw); free(m); sio_volume_free(&v); continue; }
         n_ok++;
         if (list) printf("  %02d raw chi %4ld comps %zu:", i, ref.t.euler, ref.t.n_components);
         for (meth = 0; meth < M_COUNT; meth++) {
@@ -201,11 +201,11 @@ static int adrenal(int list)
             dsum[meth] += d1; rsum[meth] += d2;
             if (d1 > dmax[meth]) dmax[meth] = d1;
             if (list) printf(" %d:%ld/%.2f/%.2f", meth, r.t.euler, d1, d2);
-            smesh_trimesh_free(&r.tm, NULL);
+            smesh_trimesh_free(&r.tm);
         }
         if (list) printf("\n");
-        smesh_trimesh_free(&ref.tm, NULL);
-        smesh_trimesh_free(&reflf.tm, NULL);
+        smesh_trimesh_free(&ref.tm);
+        smesh_trimesh_free(&reflf.tm);
         free(raw); free(m); sio_volume_free(&v);
     }
     printf("\nadrenal masks (%d read), surfaces by smesh_mc's default rule (join_diagonals 0)\n", n_ok);

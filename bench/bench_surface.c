@@ -134,14 +134,14 @@ static void bench_mc(size_t n, int reps, int with_ref)
         double t0 = now();
         if (smesh_mc(&m, &g, &prm, NULL) != SMESH_OK) { printf("mc failed\n"); exit(1); }
         t_first = now() - t0;
-        smesh_trimesh_free(&m, NULL);
+        smesh_trimesh_free(&m);
     }
     for (r = 0; r < reps; r++) {
         double t0 = now();
         if (smesh_mc(&m, &g, &prm, NULL) != SMESH_OK) { printf("mc failed\n"); exit(1); }
         t[r] = now() - t0;
         tri_lab = m.n_tris; v_lab = m.n_points;
-        smesh_trimesh_free(&m, NULL);
+        smesh_trimesh_free(&m);
     }
     t_lab = median(t, reps);
     /* float field, interpolated */
@@ -152,7 +152,7 @@ static void bench_mc(size_t n, int reps, int with_ref)
         if (smesh_mc(&m, &g, &prm, NULL) != SMESH_OK) { printf("mc failed\n"); exit(1); }
         t[r] = now() - t0;
         tri_iso = m.n_tris;
-        if (r + 1 < reps) smesh_trimesh_free(&m, NULL);
+        if (r + 1 < reps) smesh_trimesh_free(&m);
     }
     t_iso = median(t, reps);
     /* Taubin 50 iterations on the interpolated surface */
@@ -218,7 +218,7 @@ static void bench_mc(size_t n, int reps, int with_ref)
             remove(raw);
         }
     }
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     free(lab); free(fld);
 }
 
@@ -328,7 +328,7 @@ static void bench_evolve(void)
         printf("   %-28s %8.4f s/iteration  (%d iterations, converged %d, final mean distance to the ellipsoid %.3f voxel)\n",
                mode == 0 ? "window w=11 (1331 cand.)" : (mode == 1 ? "normal line w=11, step 1" : "normal line, step 0.25 (41)"),
                t1 / (info.iterations > 0 ? info.iterations : 1), info.iterations, info.converged, md);
-        smesh_simplex_free(&s, NULL);
+        smesh_simplex_free(&s);
     }
     free(f);
 }

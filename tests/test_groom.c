@@ -212,7 +212,7 @@ static void test_sqdist_brute(void **state)
     memset(m, 0, n);
     assert_int_equal(smesh_sqdist_ws(g, m, d, sp, 1, ws, smesh_sqdist_workspace_size(d)), SMESH_OK);
     assert_true(g[0] == SMESH_SQDIST_NONE && g[n - 1] == SMESH_SQDIST_NONE);
-    assert_int_equal(smesh_sqdist_ws(g, m, d, sp, 1, ws, smesh_sqdist_workspace_size(d) - 1), SMESH_ERR_NOMEM);
+    assert_int_equal(smesh_sqdist_ws(g, m, d, sp, 1, ws, smesh_sqdist_workspace_size(d) - 1), SMESH_ERR_WORKSPACE);
     free(g); free(m); free(ws);
 }
 
@@ -339,7 +339,7 @@ static void test_antialias_ball(void **state)
             fprintf(stderr, "antialias method %d: volume ratio %.4f (expected %.4f)\n", meth, enclosed_volume(&tm) / vol, shrink);
             assert_near(enclosed_volume(&tm) / vol, shrink, 0.02);
         }
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&tm);
         test_free(f);
     }
     free(m);
@@ -392,7 +392,7 @@ static void test_resample(void **state)
     assert_near(out.spacing[2], 0.5, 0);
     /* volume preserved within 3 % (voxel count times voxel volume) */
     assert_near((double)count((const uint8_t *)out.data, 59 * 59 * 61) * 0.125 / ((double)count(m, n) * 2.0), 1.0, 0.03);
-    smesh_grid_free(&out, NULL);
+    smesh_grid_free(&out);
     /* trilinear reproduces a linear field exactly */
     for (k = 0; k < d[2]; k++) for (j = 0; j < d[1]; j++) for (i = 0; i < d[0]; i++)
         lin[IDX(i, j, k)] = (float)(0.5 * i * sp[0] - 0.25 * j * sp[1] + 0.75 * k * sp[2]);
@@ -402,7 +402,7 @@ static void test_resample(void **state)
         float v = ((const float *)out.data)[(k * out.dims[1] + j) * out.dims[0] + i];
         assert_near(v, 0.7 * (0.5 * i - 0.25 * j + 0.75 * k), 1e-4);
     }
-    smesh_grid_free(&out, NULL);
+    smesh_grid_free(&out);
     lin[5] = NAN;
     assert_int_equal(smesh_resample(&out, &g, 0.7, NULL), SMESH_ERR_NONFINITE);
     assert_int_equal(smesh_resample(&out, &g, 0.0, NULL), SMESH_ERR_ARG);
@@ -469,7 +469,7 @@ static void test_crop(void **state)
                 assert_true(i >= 3 && i + 3 < od[0] && j >= 2 && j + 2 < od[1] && k >= 6 && k + 6 < od[2]);
             }
     }
-    smesh_grid_free(&out, NULL);
+    smesh_grid_free(&out);
     assert_int_equal(smesh_crop_box(lo, od, &g, -1.0), SMESH_ERR_ARG);
     memset(m, 0, n);
     assert_int_equal(smesh_crop(&out, &g, 1.0, NULL), SMESH_ERR_EMPTY);
@@ -521,7 +521,7 @@ static void test_topology_torus(void **state)
     assert_int_equal(t.euler, 0); assert_int_equal(t.genus, 1); assert_int_equal(t.n_components, 1);
     assert_int_equal(t.n_faces, tm.n_tris); assert_int_equal(t.n_vertices, tm.n_points);
     assert_int_equal(2 * t.n_edges, 3 * t.n_faces);
-    smesh_trimesh_free(&tm, NULL);
+    smesh_trimesh_free(&tm);
     free(m);
 }
 
@@ -546,7 +546,7 @@ static void test_errors(void **state)
     assert_int_equal(smesh_components(m, big, sp, NULL, &info, NULL), SMESH_ERR_OVERFLOW);
     assert_int_equal(smesh_components_workspace_size(big), 0);
     assert_int_equal(smesh_components(NULL, d, sp, NULL, &info, NULL), SMESH_ERR_ARG);
-    assert_int_equal(smesh_components_ws(m, d, sp, NULL, &info, ws, sizeof ws), SMESH_ERR_NOMEM);
+    assert_int_equal(smesh_components_ws(m, d, sp, NULL, &info, ws, sizeof ws), SMESH_ERR_WORKSPACE);
     assert_int_equal(smesh_morph(m, d, sp, SMESH_CLOSE, NAN, NULL), SMESH_ERR_NONFINITE);
     assert_int_equal(smesh_morph(m, d, sp, SMESH_CLOSE, -1.0, NULL), SMESH_ERR_ARG);
     assert_int_equal(smesh_morph(m, d, sp, (smesh_morph_op)9, 1.0, NULL), SMESH_ERR_ARG);
@@ -563,13 +563,13 @@ static void test_errors(void **state)
         p.sigma_mm = 0; p.method = SMESH_AA_SDF;
         memset(m, 1, 64);
         assert_int_equal(smesh_antialias(&fp, m, d, sp, &p, NULL), SMESH_ERR_FULL);
-        assert_int_equal(smesh_antialias_ws(f, m, d, sp, &p, ws, sizeof ws), SMESH_ERR_NOMEM);
+        assert_int_equal(smesh_antialias_ws(f, m, d, sp, &p, ws, sizeof ws), SMESH_ERR_WORKSPACE);
         memset(m, 0, 64);
         p.method = SMESH_AA_GAUSSIAN;
         assert_int_equal(smesh_antialias(&fp, m, d, sp, &p, NULL), SMESH_ERR_EMPTY);
         assert_null(fp);
     }
-    assert_string_equal(smesh_result_string(SMESH_ERR_EMPTY), "the volume has no foreground sample");
+    assert_string_equal(smesh_result_string(SMESH_ERR_EMPTY), "empty input (no foreground)");
 }
 
 static void test_alloc_failures(void **state)
@@ -593,8 +593,8 @@ static void test_alloc_failures(void **state)
             case 1: r = smesh_fill_cavities(w, d, 6, NULL, NULL); break;
             case 2: r = smesh_morph(w, d, sp, SMESH_CLOSE, 2.0, NULL); break;
             case 3: r = smesh_antialias(&f, w, d, sp, NULL, NULL); if (r == SMESH_OK) test_free(f); break;
-            case 4: r = smesh_resample(&out, &g, 0.5, NULL); if (r == SMESH_OK) smesh_grid_free(&out, NULL); break;
-            case 5: r = smesh_crop(&out, &g, 1.0, NULL); if (r == SMESH_OK) smesh_grid_free(&out, NULL); break;
+            case 4: r = smesh_resample(&out, &g, 0.5, NULL); if (r == SMESH_OK) smesh_grid_free(&out); break;
+            case 5: r = smesh_crop(&out, &g, 1.0, NULL); if (r == SMESH_OK) smesh_grid_free(&out); break;
             case 6: r = smesh_mesh_topology(&t, tri, 1, 3, NULL); break;
             }
             if (fail < tu_alloc_count) assert_int_equal(r, SMESH_ERR_NOMEM);
@@ -682,7 +682,7 @@ static void test_genus0_torus(void **state)
             assert_true(info.close_mm >= 3.0); /* the hole (radius 3) needs a real closing */
             assert_true(dist < (meth == SMESH_G0_REFINE ? 0.6 : 1.2));
         } else assert_true(dist < 3.0);
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&tm);
     }
     {   /* a closing limit below what the hole needs: no genus-0 surface */
         smesh_g0_params p;
@@ -698,7 +698,7 @@ static void test_genus0_torus(void **state)
         memset(m, 0, d[0] * d[1] * d[2]);
         assert_int_equal(smesh_genus0_surface(&tm, &g, NULL, NULL, NULL), SMESH_ERR_EMPTY);
     }
-    smesh_trimesh_free(&ref, NULL);
+    smesh_trimesh_free(&ref);
     free(m);
 }
 
@@ -727,7 +727,7 @@ static void test_genus0_alloc_failures(void **state)
             tu_fail_after(fail);
             r = smesh_genus0_surface(&tm, &g, &p, NULL, NULL);
             tu_fail_off();
-            if (fail >= tu_alloc_count) { assert_int_equal(r, SMESH_OK); smesh_trimesh_free(&tm, NULL); break; }
+            if (fail >= tu_alloc_count) { assert_int_equal(r, SMESH_OK); smesh_trimesh_free(&tm); break; }
             assert_int_equal(r, SMESH_ERR_NOMEM);
             assert_null(tm.points);
         }
@@ -771,8 +771,8 @@ static void test_genus0_adrenal(void **state)
         assert_int_equal(smesh_surface_distance(&dist, NULL, tm.points, tm.n_points, ref.points, ref.n_points, ref.tris, ref.n_tris, NULL), SMESH_OK);
         assert_true(dist < 0.25);
         sum += dist; n++;
-        smesh_trimesh_free(&ref, NULL);
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&ref);
+        smesh_trimesh_free(&tm);
         free(m);
     }
     fprintf(stderr, "adrenal genus0 (refine): %d masks, mean distance %.3f mm\n", n, sum / n);

@@ -158,7 +158,7 @@ static void mc_shape(inside_fn f, const double *q, size_t n, long chi_expect, do
     print_message("   n=%zu V=%zu T=%zu vol %.1f / %.1f mean dist after smoothing %.3f\n", n, m.n_points, m.n_tris,
                   vol, vol_expect, md);
     assert_true(md < 0.5);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     free(v);
 }
 
@@ -214,7 +214,7 @@ static void test_mc_world_iso(void **st)
     vol = enclosed_volume(m.points, m.tris, m.n_tris);
     assert_true(md < 0.02);                                                 /* interpolated: close */
     assert_true(fabs(vol - 4.0 / 3.0 * 3.14159265358979 * R * R * R) < 0.02 * vol); /* and outward */
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     free(f);
 }
 
@@ -243,27 +243,27 @@ static void test_mc_noise(void **st)
             assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
             check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
             assert_true(enclosed_volume(m.points, m.tris, m.n_tris) > 0);
-            smesh_trimesh_free(&m, NULL);
+            smesh_trimesh_free(&m);
         }
         prm.join_diagonals = 1;
         if (cnt > 0 && cnt < nx * ny * nz) {
             assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
             check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
             assert_true(enclosed_volume(m.points, m.tris, m.n_tris) > 0);
-            smesh_trimesh_free(&m, NULL);
+            smesh_trimesh_free(&m);
         }
         prm.join_diagonals = trial & 1;
         prm.mode = SMESH_MC_LABEL; prm.level = 2;
         if (smesh_mc(&m, &g, &prm, NULL) == SMESH_OK) {
             check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
-            smesh_trimesh_free(&m, NULL);
+            smesh_trimesh_free(&m);
         }
         g.data = f; g.type = SMESH_F32;
         prm.mode = SMESH_MC_ISO; prm.level = 1.0;
         if (smesh_mc(&m, &g, &prm, NULL) == SMESH_OK) {
             check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
             assert_true(enclosed_volume(m.points, m.tris, m.n_tris) > 0);
-            smesh_trimesh_free(&m, NULL);
+            smesh_trimesh_free(&m);
         }
         free(v); free(f);
     }
@@ -289,7 +289,7 @@ static void test_mc_all_cases(void **st)
         assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
         check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
         assert_true(enclosed_volume(m.points, m.tris, m.n_tris) > 0);
-        smesh_trimesh_free(&m, NULL);
+        smesh_trimesh_free(&m);
     }
 }
 
@@ -307,17 +307,17 @@ static void test_mc_diagonal_rule(void **st)
     assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
     check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
     assert_int_equal(chi, 4);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     prm.join_diagonals = 1;
     assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
     check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
     assert_int_equal(chi, 2);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     g = mkgrid(c, SMESH_U8, 2, 2, 2);
     assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
     check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
     assert_int_equal(chi, 4);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
 }
 
 /* every sample type gives the same surface for the same labels */
@@ -349,7 +349,7 @@ static void test_mc_dtypes(void **st)
             if (mode == 0 && k == 0) { ref_t = m.n_tris; ref_v = m.n_points; }
             assert_int_equal(m.n_tris, ref_t);
             assert_int_equal(m.n_points, ref_v);
-            smesh_trimesh_free(&m, NULL);
+            smesh_trimesh_free(&m);
         }
     }
     {   /* sizes that overflow are refused before any allocation or read */
@@ -376,7 +376,7 @@ static void test_mc_border_and_errors(void **st)
     assert_int_equal(smesh_mc(&m, &g, NULL, NULL), SMESH_OK);
     check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
     assert_int_equal(chi, 2);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     g = mkgrid(z, SMESH_U8, 10, 10, 10);
     assert_int_equal(smesh_mc(&m, &g, NULL, NULL), SMESH_ERR_EMPTY);
     memset(full, 3, 1000);
@@ -387,7 +387,7 @@ static void test_mc_border_and_errors(void **st)
     assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK); /* the box */
     check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
     assert_int_equal(chi, 2);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&m);
     nanv[5] = (float)NAN;
     g = mkgrid(nanv, SMESH_F32, 2, 2, 2);
     prm.mode = SMESH_MC_ISO; prm.level = 0.5;
@@ -404,13 +404,13 @@ static void test_mc_border_and_errors(void **st)
         void *ws = malloc(wsb);
         smesh_real *pp;
         uint32_t *tt;
-        assert_int_equal(smesh_mc_ws(&g, NULL, NULL, 0, NULL, 0, &np, &nt, ws, wsb - 1), SMESH_ERR_NOMEM);
-        assert_int_equal(smesh_mc_ws(&g, NULL, NULL, 0, NULL, 0, &np, &nt, ws, wsb), SMESH_OK);
+        assert_int_equal(smesh_mc_ws(NULL, 0, NULL, 0, &np, &nt, &g, NULL, ws, wsb - 1), SMESH_ERR_WORKSPACE);
+        assert_int_equal(smesh_mc_ws(NULL, 0, NULL, 0, &np, &nt, &g, NULL, ws, wsb), SMESH_OK);
         assert_true(np > 0 && nt > 0);
         pp = (smesh_real *)malloc(3 * np * sizeof(smesh_real));
         tt = (uint32_t *)malloc(3 * nt * sizeof(uint32_t));
-        assert_int_equal(smesh_mc_ws(&g, NULL, pp, np - 1, tt, nt, &np, &nt, ws, wsb), SMESH_ERR_CAPACITY);
-        assert_int_equal(smesh_mc_ws(&g, NULL, pp, np, tt, nt, &np, &nt, ws, wsb), SMESH_OK);
+        assert_int_equal(smesh_mc_ws(pp, np - 1, tt, nt, &np, &nt, &g, NULL, ws, wsb), SMESH_ERR_CAPACITY);
+        assert_int_equal(smesh_mc_ws(pp, np, tt, nt, &np, &nt, &g, NULL, ws, wsb), SMESH_OK);
         check_manifold(pp, np, tt, nt, &chi);
         free(pp); free(tt); free(ws);
     }
@@ -531,7 +531,7 @@ static void test_geometry_sphere(void **st)
             }
         }
         free(g);
-        smesh_simplex_free(&s, NULL);
+        smesh_simplex_free(&s);
     }
 }
 
@@ -604,7 +604,7 @@ static void ellipsoid_case(double a, double b, double c, double tol_w_mean, doub
     assert_true(sw < tol_w_mean && mw < tol_w_max);
     assert_true(sh < tol_h_mean && mh < tol_h_max);
     free(g);
-    smesh_simplex_free(&s, NULL);
+    smesh_simplex_free(&s);
 }
 static void test_geometry_ellipsoid(void **st)
 {
@@ -665,10 +665,10 @@ static void test_dual_roundtrip(void **st)
         assert_true(good > 95 * s.n / 100); /* staircase noise flips a few */
         free(gg);
     }
-    smesh_trimesh_free(&fan, NULL);
-    smesh_trimesh_free(&back, NULL);
-    smesh_simplex_free(&s, NULL);
-    smesh_trimesh_free(&m, NULL);
+    smesh_trimesh_free(&fan);
+    smesh_trimesh_free(&back);
+    smesh_simplex_free(&s);
+    smesh_trimesh_free(&m);
     free(v);
 }
 
@@ -686,7 +686,7 @@ static void test_dual_errors(void **st)
     (void)st;
     assert_int_equal(smesh_dual(&s, p, 4, tet, 4, NULL), SMESH_OK);
     assert_int_equal(s.n, 4);
-    smesh_simplex_free(&s, NULL);
+    smesh_simplex_free(&s);
     assert_int_equal(smesh_dual(&s, p, 4, tet, 3, NULL), SMESH_ERR_TOPOLOGY); /* boundary */
     memcpy(bad, tet, sizeof(tet)); bad[0] = 0; bad[1] = 1; bad[2] = 2;           /* one flipped */
     assert_int_equal(smesh_dual(&s, p, 4, bad, 4, NULL), SMESH_ERR_TOPOLOGY);
@@ -755,7 +755,7 @@ static void evolve_case(smesh_search search, double step)
                   (int)search, step, info.iterations, info.converged, info.moved, md, mx);
     assert_int_equal(pr.calls, info.iterations);
     assert_true(md < 0.5);
-    smesh_simplex_free(&s, NULL);
+    smesh_simplex_free(&s);
     free(f);
 }
 static void test_evolve_window(void **st) { (void)st; evolve_case(SMESH_SEARCH_WINDOW, 1.0); }
@@ -795,8 +795,8 @@ static void test_evolve_window_separable(void **st)
     print_message("   separable vs generic window: mean |difference| %.2g, energies %.6f %.6f\n", diff, i1.mean_energy, i2.mean_energy);
     assert_true(diff < 1e-6);
     assert_near(i1.mean_energy, i2.mean_energy, 1e-9);
-    smesh_simplex_free(&s1, NULL);
-    smesh_simplex_free(&s2, NULL);
+    smesh_simplex_free(&s1);
+    smesh_simplex_free(&s2);
     free(f);
 }
 static void test_evolve_normal(void **st) { (void)st; evolve_case(SMESH_SEARCH_NORMAL, 1.0); evolve_case(SMESH_SEARCH_NORMAL, 0.25); }
@@ -838,7 +838,7 @@ static void test_evolve_anisotropic(void **st)
         md /= (double)s.n * vox;
         print_message("   anisotropic, ref angle mode %d: %d iterations, mean dist %.3f voxel\n", mode, info.iterations, md);
         assert_true(md < 0.5);
-        smesh_simplex_free(&s, NULL);
+        smesh_simplex_free(&s);
     }
     free(f);
 }
@@ -884,11 +884,11 @@ static void test_evolve_errors(void **st)
         assert_int_equal(smesh_simplex_geometry(gg, &z), SMESH_ERR_NONFINITE);
         assert_int_equal(smesh_evolve(&z, &g, &p, &info, NULL), SMESH_ERR_NONFINITE);
         free(gg);
-        smesh_simplex_free(&z, NULL);
+        smesh_simplex_free(&z);
     }
     f[100] = (float)NAN;
     assert_int_equal(smesh_evolve(&s, &g, &p, &info, NULL), SMESH_ERR_NONFINITE);
-    smesh_simplex_free(&s, NULL);
+    smesh_simplex_free(&s);
     free(f);
 }
 
@@ -908,7 +908,7 @@ static void test_robust_random_inputs(void **st)
         for (i = 0; i < 3 * nt; i++) t3[i] = (uint32_t)(tu_rng_next(&rng) % (np + (trial % 7 == 0)));
         r = smesh_dual(&s, p, np, t3, nt, NULL);
         assert_true(r == SMESH_OK || r == SMESH_ERR_TOPOLOGY || r == SMESH_ERR_ARG);
-        if (r == SMESH_OK) smesh_simplex_free(&s, NULL);
+        if (r == SMESH_OK) smesh_simplex_free(&s);
         free(p); free(t3);
     }
     for (trial = 0; trial < 100; trial++) {
@@ -934,7 +934,7 @@ static void test_robust_random_inputs(void **st)
         }
         r = smesh_simplex_to_trimesh(&m, &s, (smesh_tri_mode)(trial & 1), NULL);
         assert_true(r == SMESH_OK || r == SMESH_ERR_TOPOLOGY);
-        if (r == SMESH_OK) smesh_trimesh_free(&m, NULL);
+        if (r == SMESH_OK) smesh_trimesh_free(&m);
         r = smesh_simplex_geometry(g, &s);
         assert_true(r == SMESH_OK || r == SMESH_ERR_ARG || r == SMESH_ERR_DEGENERATE);
         memset(&p, 0, sizeof(p));
@@ -943,7 +943,7 @@ static void test_robust_random_inputs(void **st)
         r = smesh_evolve(&s, &eg, &p, NULL, NULL);
         assert_true(r == SMESH_OK || r == SMESH_ERR_ARG);
         free(g);
-        smesh_simplex_free(&s, NULL);
+        smesh_simplex_free(&s);
     }
     {   /* infinite samples in an iso volume: finite vertices, closed surface */
         float v[27];
@@ -958,7 +958,7 @@ static void test_robust_random_inputs(void **st)
         assert_int_equal(smesh_mc(&m, &g, &prm, NULL), SMESH_OK);
         for (i = 0; i < 3 * m.n_points; i++) assert_true(m.points[i] - m.points[i] == 0);
         check_manifold(m.points, m.n_points, m.tris, m.n_tris, &chi);
-        smesh_trimesh_free(&m, NULL);
+        smesh_trimesh_free(&m);
     }
 }
 
@@ -999,8 +999,8 @@ static void test_real_masks(void **st)
                 chi = (long)m.n_points - (long)(3 * m.n_tris / 2) + (long)m.n_tris;
                 if (d == 0 && chi == 2) chi2[rule]++;
                 if (d == 1) print_message("   %s (rule %d): %zu triangles, chi %ld\n", ts[i], rule, m.n_tris, chi);
-                smesh_simplex_free(&s, NULL);
-                smesh_trimesh_free(&m, NULL);
+                smesh_simplex_free(&s);
+                smesh_trimesh_free(&m);
             }
             sio_volume_free(&v);
             free(path);
@@ -1032,15 +1032,15 @@ static void test_alloc_failures(void **st)
             if (stage >= 2) assert_int_equal(smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, NULL), SMESH_OK);
             tu_fail_after(k);
             switch (stage) {
-            case 0: smesh_trimesh_free(&m, NULL); r = smesh_mc(&m, &g, NULL, NULL); break;
+            case 0: smesh_trimesh_free(&m); r = smesh_mc(&m, &g, NULL, NULL); break;
             case 1: r = smesh_taubin(m.points, m.n_points, m.tris, m.n_tris, NULL, NULL); break;
-            case 2: smesh_simplex_free(&s, NULL); r = smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, NULL); break;
-            case 3: r = smesh_simplex_to_trimesh(&t, &s, SMESH_TRI_FAN, NULL); if (r == SMESH_OK) smesh_trimesh_free(&t, NULL); break;
+            case 2: smesh_simplex_free(&s); r = smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, NULL); break;
+            case 3: r = smesh_simplex_to_trimesh(&t, &s, SMESH_TRI_FAN, NULL); if (r == SMESH_OK) smesh_trimesh_free(&t); break;
             default: r = smesh_evolve(&s, &eg, &ep, NULL, NULL); break;
             }
             tu_fail_off();
-            if (stage >= 2) smesh_simplex_free(&s, NULL);
-            smesh_trimesh_free(&m, NULL);
+            if (stage >= 2) smesh_simplex_free(&s);
+            smesh_trimesh_free(&m);
             if (r == SMESH_OK) break;
             assert_int_equal(r, SMESH_ERR_NOMEM);
         }
@@ -1049,13 +1049,64 @@ static void test_alloc_failures(void **st)
     free(v); free(f);
 }
 
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *smesh_str(int r) { return smesh_result_string((smesh_result)r); }
 static void test_result_strings(void **st)
 {
-    int r;
+    static const tu_code t[] = {
+        {SMESH_OK, 0, "success"}, {SMESH_ERR_ARG, -1, "invalid argument"},
+        {SMESH_ERR_NOMEM, -2, "out of memory"}, {SMESH_ERR_NONFINITE, -3, "input contains NaN or infinity"},
+        {SMESH_ERR_TOPOLOGY, -4, "wrong mesh topology"}, {SMESH_ERR_OVERFLOW, -6, "size overflows"},
+        {SMESH_ERR_DEGENERATE, -8, "degenerate input"}, {SMESH_ERR_WORKSPACE, -9, "workspace too small"},
+        {SMESH_ERR_CAPACITY, -10, "output buffer too small"}, {SMESH_ERR_EMPTY, -11, "empty input"},
+        {SMESH_ERR_FULL, -12, "full input"}, {SMESH_ERR_ABORTED, -15, "aborted by the callback"}};
     (void)st;
     (void)tu_unused_;
-    for (r = 0; r >= -10; r--) assert_true(strlen(smesh_result_string((smesh_result)r)) > 5);
-    assert_string_equal(smesh_result_string((smesh_result)-99), "unknown smesh_result");
+    tu_check_codes(t, sizeof t / sizeof t[0], smesh_str, "unknown smesh_result");
+    assert_int_equal(SIMPLEX_MESH_VERSION, 300);
+}
+
+/* a user allocator gets every block of a mesh back through the copy the mesh keeps; one with
+   alloc == NULL is the default allocator (cmocka checks SIMPLEX_MESH_FREE got the block) */
+static int sa_count = 0;
+static void *sa_alloc(size_t n, void *u) { (void)u; sa_count++; return test_malloc(n); }
+static void sa_free(void *p, void *u) { (void)u; sa_count--; test_free(p); }
+static void sa_bad_free(void *p, void *u) { (void)p; (void)u; fail(); }
+static void test_allocator(void **st)
+{
+    uint8_t v[27] = {0};
+    smesh_grid g = {0};
+    smesh_allocator al = {sa_alloc, sa_free, NULL}, only_free = {NULL, sa_bad_free, NULL};
+    smesh_trimesh m, t, z;
+    smesh_simplex s;
+    float *f = NULL;
+    (void)st;
+    v[13] = 1;
+    g.data = v; g.type = SMESH_U8;
+    g.dims[0] = g.dims[1] = g.dims[2] = 3;
+    g.spacing[0] = g.spacing[1] = g.spacing[2] = 1.0;
+    assert_int_equal(smesh_mc(&m, &g, NULL, &al), SMESH_OK);
+    assert_int_equal(sa_count, 2);                 /* the workspace came back already */
+    assert_int_equal(smesh_dual(&s, m.points, m.n_points, m.tris, m.n_tris, &al), SMESH_OK);
+    assert_int_equal(sa_count, 7);
+    assert_int_equal(smesh_simplex_to_trimesh(&t, &s, SMESH_TRI_FAN, &only_free), SMESH_OK);
+    smesh_trimesh_free(&t);                       /* default allocator: sa_bad_free not called */
+    smesh_simplex_free(&s);
+    smesh_trimesh_free(&m);
+    assert_int_equal(sa_count, 0);
+    {
+        size_t d[3] = {3, 3, 3};
+        double sp[3] = {1, 1, 1};
+        assert_int_equal(smesh_antialias(&f, v, d, sp, NULL, &al), SMESH_OK);
+        assert_int_equal(sa_count, 1);
+        smesh_free_ex(f, &al);
+        assert_int_equal(sa_count, 0);
+        assert_int_equal(smesh_antialias(&f, v, d, sp, NULL, NULL), SMESH_OK);
+        smesh_free(f);
+    }
+    memset(&z, 0, sizeof z);
+    smesh_trimesh_free(&z);                        /* a zeroed object frees safely */
+    smesh_trimesh_free(NULL);
 }
 
 int main(void)
@@ -1084,6 +1135,7 @@ int main(void)
         cmocka_unit_test(test_real_masks),
         cmocka_unit_test(test_alloc_failures),
         cmocka_unit_test(test_result_strings),
+        cmocka_unit_test(test_allocator),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -90,7 +90,7 @@ static smesh_result surface_q(smesh_trimesh *tm, const float *data, const size_t
         memset(&tp, 0, sizeof tp);
         tp.iterations = smooth;
         r = smesh_taubin(tm->points, tm->n_points, tm->tris, tm->n_tris, &tp, NULL);
-        if (r != SMESH_OK) smesh_trimesh_free(tm, NULL);
+        if (r != SMESH_OK) smesh_trimesh_free(tm);
     }
     return r;
 }
@@ -178,7 +178,7 @@ int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf 
         if (r != SMESH_OK) { snprintf(err, en, "template surface: %s", smesh_result_string(r)); free(g); sio_volume_free(&v); return -1; }
         if (pass == 0 && tm.n_tris > o->target_faces * 5 / 4) {
             f = sqrt((double)tm.n_tris / (double)o->target_faces);
-            smesh_trimesh_free(&tm, NULL);
+            smesh_trimesh_free(&tm);
             continue;
         }
         break;
@@ -186,7 +186,7 @@ int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf 
     free(g);
     {
         double *p = (double *)malloc(sizeof(double) * 3 * tm.n_points);
-        if (!p) { smesh_trimesh_free(&tm, NULL); sio_volume_free(&v); snprintf(err, en, "out of memory"); return -1; }
+        if (!p) { smesh_trimesh_free(&tm); sio_volume_free(&v); snprintf(err, en, "out of memory"); return -1; }
         for (i = 0; i < 3 * tm.n_points; i++) p[i] = tm.points[i];
         q_to_world(p, tm.n_points, &v);
         if (cli_det3(v.direction) < 0)
@@ -198,11 +198,11 @@ int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf 
     memset(out, 0, sizeof *out);
     out->v = (double *)malloc(sizeof(double) * 3 * (tm.n_points ? tm.n_points : 1));
     out->t = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (tm.n_tris ? tm.n_tris : 1));
-    if (!out->v || !out->t) { cli_surf_free(out); smesh_trimesh_free(&tm, NULL); snprintf(err, en, "out of memory"); return -1; }
+    if (!out->v || !out->t) { cli_surf_free(out); smesh_trimesh_free(&tm); snprintf(err, en, "out of memory"); return -1; }
     for (i = 0; i < 3 * tm.n_points; i++) out->v[i] = tm.points[i];
     memcpy(out->t, tm.tris, sizeof(uint32_t) * 3 * tm.n_tris);
     out->nv = tm.n_points; out->nt = tm.n_tris;
-    smesh_trimesh_free(&tm, NULL);
+    smesh_trimesh_free(&tm);
     return 0;
 }
 
@@ -449,7 +449,7 @@ static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, c
     if (cli_mesh_curvature(spts, surf->n_points, surf->tris, surf->n_tris, 10, hf)) goto out;
     rc = cli_place_turn_search(T, pts, hm, n, spts, surf->n_points, surf->tris, surf->n_tris, hf, turn_deg);
 out:
-    smesh_trimesh_free(&dm, NULL);
+    smesh_trimesh_free(&dm);
     free(tq.points); free(dv); free(hd); free(hm); free(hf);
     return rc;
 }
@@ -611,7 +611,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         fv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
         fo = (double *)malloc(sizeof(double) * 3 * dm.n_points);
         bc = (double *)malloc(sizeof(double) * 4 * n);
-        if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm, NULL); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
         for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
         tri_coords(bc, placed, n, fv, dm.tris);
         memset(&np, 0, sizeof np);
@@ -624,7 +624,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             }
         }
         free(bc);
-        free(fv); free(fo); smesh_trimesh_free(&dm, NULL);
+        free(fv); free(fo); smesh_trimesh_free(&dm);
         for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
         t0 = now_s(); q->t_nicp = t0 - t1;
     }
@@ -722,7 +722,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     q_to_world(out_pts, n, &v);
     rc = 0;
 done:
-    smesh_trimesh_free(&surf, NULL);
+    smesh_trimesh_free(&surf);
     sio_volume_free(&v);
     free(pts); free(spts); free(placed); free(placed_ref); free(s.points); free(energy); free(img); free(edge);
     return rc;
@@ -747,13 +747,13 @@ static int write_simplex(const char *path, const smesh_simplex *tmpl, const doub
     free(s.points);
     if (r != SMESH_OK) { snprintf(err, en, "%s", smesh_result_string(r)); return -1; }
     p = (double *)malloc(sizeof(double) * 3 * tm.n_points);
-    if (!p) { smesh_trimesh_free(&tm, NULL); snprintf(err, en, "out of memory"); return -1; }
+    if (!p) { smesh_trimesh_free(&tm); snprintf(err, en, "out of memory"); return -1; }
     for (i = 0; i < 3 * tm.n_points; i++) p[i] = tm.points[i];
     rc = cli_write_surface("correspond", path, p, tm.n_points, tm.tris, tm.n_tris);
     if (rc) snprintf(err, en, "could not write the output mesh");
     else if (subj && subj->v) cli_qc_mesh(p, tm.n_points, tm.tris, tm.n_tris, subj, wq);
     free(p);
-    smesh_trimesh_free(&tm, NULL);
+    smesh_trimesh_free(&tm);
     return rc;
 }
 
@@ -941,7 +941,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
             size_t nk = cli_nearest_to_mean(X, K, n, ok);
             if (nk == tk) break;
             cli_progress("ssm correspond: subject nearest the mean is %s: redoing with it as template\n", argv[nk]);
-            smesh_simplex_free(&tmpl, NULL);
+            smesh_simplex_free(&tmpl);
             memset(&tmpl, 0, sizeof tmpl);
             if (template_timed(argv[nk], &o, &tmpl, err, sizeof err, &tmpl_seconds)) {
                 fprintf(stderr, "ssm correspond: %s: %s\n", argv[nk], err); goto done;
@@ -1044,7 +1044,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     rmdir(work);
-    smesh_simplex_free(&tmpl, NULL);
+    smesh_simplex_free(&tmpl);
     free(X); free(ok); free(qs);
     return rc;
 }

@@ -221,7 +221,7 @@ static int groom_one(const char *path, const groom_opts *o, char *outpath, size_
         what = "surface";
         if ((r = smesh_mc(&tm, &g, &mp, NULL)) != SMESH_OK) goto fail;
         r = smesh_mesh_topology(&rec->topo, tm.tris, tm.n_tris, tm.n_points, NULL);
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&tm);
         if (r != SMESH_OK) goto fail;
     }
     if (o->genus0) {
@@ -237,15 +237,15 @@ static int groom_one(const char *path, const groom_opts *o, char *outpath, size_
         memset(&sm, 0, sizeof sm);
         sm.nv = tm.n_points; sm.nt = tm.n_tris; sm.t = tm.tris;
         sm.v = (sio_real *)malloc(sizeof(sio_real) * 3 * (tm.n_points ? tm.n_points : 1));
-        if (!sm.v) { smesh_trimesh_free(&tm, NULL); gerr(rec, "%s: out of memory", path); goto done; }
+        if (!sm.v) { smesh_trimesh_free(&tm); gerr(rec, "%s: out of memory", path); goto done; }
         for (s = 0; s < 3 * tm.n_points; s++) sm.v[s] = (sio_real)tm.points[s];
         if (cli_join(rec->g0_path, sizeof rec->g0_path, o->out, name, ".vtk")) {
             gerr(rec, "%s: output path too long", path);
-            free(sm.v); smesh_trimesh_free(&tm, NULL); goto done;
+            free(sm.v); smesh_trimesh_free(&tm); goto done;
         }
         sr = sio_write_mesh_file(rec->g0_path, &sm, SIO_AUTO, &e);
         free(sm.v);
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&tm);
         if (sr != SIO_OK) { gerr(rec, "%s: %s", rec->g0_path, e.msg[0] ? e.msg : sio_result_string(sr)); goto done; }
         rec->have_g0 = 1;
     }

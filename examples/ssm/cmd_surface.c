@@ -65,7 +65,7 @@ int cli_surface_from_volume(const char *cmd, const char *path, const cli_surface
             memset(&gi, 0, sizeof gi);
             memset(&tm, 0, sizeof tm);
             r = smesh_genus0_surface(&tm, &g, &gp, &gi, NULL);
-            if (r == SMESH_OK && gi.topology.genus != 0) { smesh_trimesh_free(&tm, NULL); r = SMESH_ERR_TOPOLOGY; }
+            if (r == SMESH_OK && gi.topology.genus != 0) { smesh_trimesh_free(&tm); r = SMESH_ERR_TOPOLOGY; }
             free(m8);
             if (r != SMESH_OK) { fprintf(stderr, "ssm %s: %s: genus-0 surface: %s\n", cmd, path, smesh_result_string(r)); sio_volume_free(&v); return -1; }
             goto have_mesh;
@@ -89,7 +89,7 @@ int cli_surface_from_volume(const char *cmd, const char *path, const cli_surface
         memset(&tp, 0, sizeof tp);
         tp.iterations = o->smooth;
         r = smesh_taubin(tm.points, tm.n_points, tm.tris, tm.n_tris, &tp, NULL);
-        if (r != SMESH_OK) { fprintf(stderr, "ssm %s: %s: smoothing: %s\n", cmd, path, smesh_result_string(r)); smesh_trimesh_free(&tm, NULL); sio_volume_free(&v); return -1; }
+        if (r != SMESH_OK) { fprintf(stderr, "ssm %s: %s: smoothing: %s\n", cmd, path, smesh_result_string(r)); smesh_trimesh_free(&tm); sio_volume_free(&v); return -1; }
     }
 have_mesh:
     *pts = (double *)malloc(sizeof(double) * 3 * tm.n_points);
@@ -97,13 +97,13 @@ have_mesh:
     if (!*pts || !*tris) {
         fprintf(stderr, "ssm %s: out of memory\n", cmd);
         free(*pts); free(*tris); *pts = NULL; *tris = NULL;
-        smesh_trimesh_free(&tm, NULL); sio_volume_free(&v); return -1;
+        smesh_trimesh_free(&tm); sio_volume_free(&v); return -1;
     }
     for (i = 0; i < 3 * tm.n_points; i++) (*pts)[i] = (double)tm.points[i];
     memcpy(*tris, tm.tris, sizeof(uint32_t) * 3 * tm.n_tris);
     *np = tm.n_points; *nt = tm.n_tris;
     to_world(*pts, *np, *tris, *nt, &v);
-    smesh_trimesh_free(&tm, NULL);
+    smesh_trimesh_free(&tm);
     sio_volume_free(&v);
     return 0;
 }
@@ -166,16 +166,16 @@ static int surface_or_simplex(int argc, char **argv, int simplex)
         }
         memset(&tm, 0, sizeof tm);
         r = smesh_simplex_to_trimesh(&tm, &s, fan ? SMESH_TRI_FAN : SMESH_TRI_DUAL, NULL);
-        smesh_simplex_free(&s, NULL);
+        smesh_simplex_free(&s);
         if (r != SMESH_OK) { fprintf(stderr, "ssm simplex: %s: %s\n", in, smesh_result_string(r)); goto done; }
         free(p); free(t);
         p = (double *)malloc(sizeof(double) * 3 * tm.n_points);
         t = (uint32_t *)malloc(sizeof(uint32_t) * 3 * tm.n_tris);
-        if (!p || !t) { smesh_trimesh_free(&tm, NULL); fprintf(stderr, "ssm simplex: out of memory\n"); goto done; }
+        if (!p || !t) { smesh_trimesh_free(&tm); fprintf(stderr, "ssm simplex: out of memory\n"); goto done; }
         for (i = 0; i < 3 * tm.n_points; i++) p[i] = (double)tm.points[i];
         memcpy(t, tm.tris, sizeof(uint32_t) * 3 * tm.n_tris);
         np = tm.n_points; nt = tm.n_tris;
-        smesh_trimesh_free(&tm, NULL);
+        smesh_trimesh_free(&tm);
     }
     if (write_mesh(cmd, out, p, np, t, nt)) goto done;
     printf("{\"input\": "); cli_json_string(stdout, in);
