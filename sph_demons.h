@@ -1,0 +1,2647 @@
+/* sph_demons.h - v0.1.0 - QEM prototype, spherical conformal map, Spherical Demons - MIT, see end
+
+   Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
+                                              #include "sph_demons.h"
+   Other files include it without the define. Depends on libc and libm only. Measured figures
+   and the bench: docs/sph_demons.md.
+
+   CONTENTS  usage, what it does, options, data layout, memory, errors, threading, cost, changes
+
+   USAGE (landmarks of a reference carried onto a subject, the seed pipeline of issue 13)
+     sphd_mesh proto = {0}; sphd_qem_params qp = {0}; sphd_qem_info qi;
+     qp.target_vertices = 642;                             // zero fields = defaults
+     sphd_qem_simplify(&proto, &qi, rv, rnv, rt, rnt, key_ids, nkey, &qp, NULL);
+     sphd_real *rs = malloc(rnv * 3 * sizeof *rs);         // reference on the unit sphere
+     sphd_map_info mi; sphd_conformal_map(rs, &mi, rv, rnv, rt, rnt, NULL, NULL);
+     sphd_surface ref = {rv, rs, rnv, rt, rnt}, sub = {sv, NULL, snv, st, snt};
+     sphd_transfer(pts, tri, bary, NULL, &ref, proto.source, proto.nv, &sub, NULL, NULL);
+     // pts[3i..3i+2]: prototype vertex i on the subject (source[i] == SPHD_NONE: moved vertex,
+     // use sphd_qem_params.placement = SPHD_QEM_ENDPOINT so every vertex is an original one)
+     sphd_mesh_free(&proto); free(rs);
+
+   WHAT IT DOES
+     sphd_mesh_topology   V - E + F, components, boundary / non-manifold edges, genus.
+     sphd_qem_simplify    Garland & Heckbert 1997 quadric error metrics: binary heap with version
+                          stamps, optimal placement (endpoints / midpoint when the 3x3 is singular),
+                          link condition (Dey et al. 1999) so genus is kept, normal-flip test,
+                          locked vertices never move and are never removed, boundary vertices
+                          only slide along the boundary onto boundary vertices; non-edge pairs
+                          under a distance threshold optional (off).
+     sphd_conformal_map   genus-0 closed manifold mesh -> unit sphere: Choi, Lam & Lui 2015
+                          (FLASH): cotangent Laplacian with the most regular triangle fixed as the
+                          "big triangle", inverse stereographic projection, size balancing of the
+                          north and south triangles, south-pole correction by the linear Beltrami
+                          solver (Lui et al. 2013); then Moebius area balancing (the area-weighted
+                          centroid moved to the origin, Baden et al. 2018's normalisation) and a
+                          rotation to the surface's own directions (Horn 1987), so that only a
+                          small rotation is left between two subjects in similar poses.
+     sphd_icosphere       subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
+     sphd_locator_*       point location on a spherical triangle mesh: 3-D grid of the triangles'
+                          spherical patches, gnomonic barycentric coordinates.
+     sphd_mean_curvature  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al. 2003),
+                          after k steps of cotangent Laplacian smoothing (unit sphere: H = 1).
+     sphd_demons          Spherical Demons (Yeo et al. 2010) on icosahedral levels (default 4, 5,
+                          6 = 2562, 10242, 40962 vertices): features from increasingly less
+                          smoothed surfaces, rotation search before each level, Gauss-Newton demons
+                          step in tangent planes (step <= sigma_x / 2), smoothing of the update,
+                          exponential map by scaling and squaring, composition, warp smoothing by
+                          iterated weighted averaging, unfolding of flipped triangles.
+     sphd_transfer        the chain: both surfaces mapped (unless given), demons, read-back of
+                          reference vertex ids on the subject (position, triangle, barycentrics).
+
+   OPTIONS (define before the include that has SPH_DEMONS_IMPLEMENTATION)
+     SPH_DEMONS_STATIC     all functions static (implies SPH_DEMONS_IMPLEMENTATION)
+     SPH_DEMONS_DEF        linkage of the API (default extern)
+     SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
+     SPH_DEMONS_NO_MALLOC  removes every allocating call (0.1.0 has no _ws forms yet: what stays
+                           is sphd_result_string, sphd_topology_describe, sphd_icosphere_counts,
+                           sphd_locate, sphd_warp_apply)
+     SPH_DEMONS_MALLOC(n,u), SPH_DEMONS_FREE(p,u)   allocator (both or neither)
+     SPH_DEMONS_ASSERT(x)  programmer-error checks (default assert)
+
+   DATA LAYOUT
+     Points interleaved xyz sphd_real, triangles uint32_t triples counter-clockwise from outside,
+     size_t counts. Spheres are unit spheres. A sphd_mesh / sphd_locator / sphd_warp keeps a copy
+     of its allocator: sphd_mesh_free(m), sphd_locator_destroy(l), sphd_warp_destroy(w).
+     Zeroed parameter structs (or NULL) are the defaults.
+
+   MEMORY (peak, bytes, n = vertices, f = faces)
+     topology ~ 40 n + 16 f; conformal map ~ 200 n + 60 f (two sparse matrices in turn);
+     locator ~ 24 n + 12 f + 4 g^3 (g <= 128 grid cells per axis, ~ sqrt(f)/4) + 40 f entries;
+     demons: per level ~ 400 N of the icosphere (N = 40962: ~ 20 MB) + both inputs' locators;
+     QEM ~ 180 n + 40 f.
+
+   ERRORS (numbers from the project's one table, docs/conventions.md)
+     OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n), NOMEM -2, NONFINITE -3,
+     TOPOLOGY -4 (index >= n, boundary, non-manifold edge or vertex, several components, unused
+     vertex, Euler characteristic other than 2 for the map: sphd_topology_describe() names it),
+     NOCONVERGE -5 (conjugate gradients did not converge, or flipped triangles remain on the
+     sphere: outputs still written, the count in the info), OVERFLOW -6, DEGENERATE -8 (a
+     zero-area or repeated-index triangle). sphd_result_string() names each.
+
+   THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
+
+   COST
+     conformal map: two sparse SPD solves (Jacobi-preconditioned CG, two right-hand sides at
+     once); demons: O(iterations * N * (squarings + 2)) point locations; QEM O(f log f).
+     Headline figures (2-core AMD EPYC, gcc 12 -O3 -march=native): docs/sph_demons.md.
+
+   CHANGES
+     0.1.0  (2026-12-17) first version.
+*/
+#ifndef SPH_DEMONS_H
+#define SPH_DEMONS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define SPH_DEMONS_VERSION_MAJOR 0
+#define SPH_DEMONS_VERSION_MINOR 1
+#define SPH_DEMONS_VERSION_PATCH 0
+#define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
+                            SPH_DEMONS_VERSION_PATCH)
+
+/* a static copy has nothing to link against: SPH_DEMONS_STATIC brings the implementation */
+#if defined(SPH_DEMONS_STATIC) && !defined(SPH_DEMONS_IMPLEMENTATION)
+#  define SPH_DEMONS_IMPLEMENTATION
+#endif
+#ifndef SPH_DEMONS_DEF
+#  ifdef SPH_DEMONS_STATIC
+#    if defined(__GNUC__) || defined(__clang__)
+#      define SPH_DEMONS_DEF static __attribute__((unused))
+#    else
+#      define SPH_DEMONS_DEF static
+#    endif
+#  else
+#    define SPH_DEMONS_DEF extern
+#  endif
+#endif
+
+#if defined(SPH_DEMONS_USE_FLOAT) || defined(SHAPEKIT_USE_FLOAT)
+typedef float sphd_real;
+#else
+typedef double sphd_real;
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* The numbers are the project's one table (docs/conventions.md): the same under every prefix. */
+typedef enum sphd_result {
+    SPHD_OK = 0,
+    SPHD_ERR_ARG = -1,         /* NULL, zero size, parameter outside its range */
+    SPHD_ERR_NOMEM = -2,       /* an allocation failed */
+    SPHD_ERR_NONFINITE = -3,   /* NaN or infinity in the input */
+    SPHD_ERR_TOPOLOGY = -4,    /* index >= n, boundary, non-manifold, genus != 0 for the map */
+    SPHD_ERR_NOCONVERGE = -5,  /* CG did not converge / flips remain (outputs still written) */
+    SPHD_ERR_OVERFLOW = -6,    /* a size does not fit size_t or uint32_t indices */
+    SPHD_ERR_DEGENERATE = -8   /* zero-area or repeated-index triangle */
+} sphd_result;
+
+#define SPHD_NONE 0xffffffffu   /* "no vertex": a QEM output vertex that was moved */
+#define SPHD_MAX_LEVELS 8
+
+typedef struct sphd_allocator {
+    void *(*alloc)(size_t bytes, void *user);
+    void (*free)(void *ptr, void *user);
+    void *user;
+} sphd_allocator;
+
+/* A mesh made by this header (QEM output, icosphere); source is NULL for icospheres. */
+typedef struct sphd_mesh {
+    sphd_real *verts;     /* 3 nv */
+    uint32_t *tris;       /* 3 nt */
+    uint32_t *source;     /* nv: input vertex id when bit-identical to it, else SPHD_NONE */
+    size_t nv, nt;
+    sphd_allocator alloc; /* the copy it was made with */
+} sphd_mesh;
+
+typedef struct sphd_topology {
+    size_t nv, ne, nt;            /* vertices used by triangles, unique edges, triangles */
+    long euler;                   /* nv - ne + nt */
+    long genus;                   /* (2 components - euler) / 2 when closed manifold, else -1 */
+    size_t components;            /* connected components (of the used vertices) */
+    size_t unused_vertices;       /* vertices no triangle uses */
+    size_t boundary_edges;        /* edges with one triangle */
+    size_t nonmanifold_edges;     /* edges with > 2 triangles or inconsistently oriented */
+    size_t nonmanifold_vertices;  /* vertices whose triangles form more than one fan */
+    size_t degenerate;            /* zero-area or repeated-index triangles */
+} sphd_topology;
+
+/* A surface for sphd_demons / sphd_transfer: the mesh and its unit-sphere map (sphere NULL =
+   compute it with sphd_conformal_map's defaults where the call allows). */
+typedef struct sphd_surface {
+    const sphd_real *verts;
+    const sphd_real *sphere;
+    size_t nv;
+    const uint32_t *tris;
+    size_t nt;
+} sphd_surface;
+
+typedef struct sphd_map_params {
+    double cg_tol;               /* relative residual of the CG solves; 0 = 1e-10 */
+    unsigned cg_max_iter;        /* per solve; 0 = 20000 */
+    unsigned balance_max_iter;   /* Moebius area-balancing steps; 0 = 200 */
+    double south_fix_fraction;   /* share of vertices fixed in the south-pole step; 0 = 0.1 */
+    int keep_orientation;        /* 1: no rotation to the surface directions (default 0) */
+} sphd_map_params;
+
+typedef struct sphd_map_info {
+    sphd_topology topo;
+    double angle_mean_deg, angle_max_deg;  /* |corner angle on sphere - on surface| */
+    double area_log_mean, area_log_max;    /* |log(area share on sphere / share on surface)| */
+    double centroid_norm;                  /* area-weighted centroid after balancing */
+    size_t flipped;                        /* triangles inverted on the sphere (0 expected) */
+    unsigned cg_iters;                     /* both solves, the larger component count */
+    unsigned balance_iters;
+    uint32_t big_triangle;
+} sphd_map_info;
+
+typedef enum sphd_qem_placement {
+    SPHD_QEM_OPTIMAL = 0,   /* Garland-Heckbert optimal point (default) */
+    SPHD_QEM_ENDPOINT = 1   /* keep one endpoint: every output vertex is an input vertex */
+} sphd_qem_placement;
+
+typedef struct sphd_qem_params {
+    size_t target_vertices;     /* stop at this many vertices; 0 = n / 10 (at least 4) */
+    double max_error;           /* stop before a collapse whose error (mm, sqrt of the quadric)
+                                   exceeds it; 0 = no bound */
+    double pair_threshold;      /* non-edge pairs closer than this (mm) may merge; 0 = off */
+    double flip_cos;            /* reject a collapse turning a face normal to cos < this;
+                                   0 = 0.2 (use a negative value for "any turn < 90 deg") */
+    sphd_qem_placement placement;
+} sphd_qem_params;
+
+typedef struct sphd_qem_info {
+    double max_error;           /* largest collapse error done, mm */
+    size_t collapses, nv_out, nt_out;
+    size_t rejected_link, rejected_flip;
+} sphd_qem_info;
+
+typedef struct sphd_demons_params {
+    unsigned nlevels;                         /* 0 = 3 */
+    unsigned levels[SPHD_MAX_LEVELS];         /* icosphere levels, 0 = 4, 5, 6 */
+    unsigned iters[SPHD_MAX_LEVELS];          /* per level; 0 = 15, 10, 6 */
+    unsigned feature_smooth[SPHD_MAX_LEVELS]; /* surface smoothing steps per level; 0 = 20, 8, 3 */
+    double sigma_x;            /* Yeo's sigma_x in edge lengths: max step sigma_x/2; 0 = 1 */
+    unsigned update_smooth;    /* averaging passes of the update; 0 = 10 */
+    unsigned warp_smooth;      /* averaging passes of the warp; 0 = 6 */
+    double rot_range_deg;      /* first level's rotation search: +- range; 0 = 30, < 0 = none */
+} sphd_demons_params;
+
+typedef struct sphd_demons_info {
+    unsigned nlevels;
+    double cost_start[SPHD_MAX_LEVELS];   /* mean squared feature difference (z-scores) */
+    double cost_end[SPHD_MAX_LEVELS];
+    double rotation_deg[SPHD_MAX_LEVELS]; /* angle of the rotation found before each level */
+    size_t flipped;                       /* warp triangles still inverted at the end */
+} sphd_demons_info;
+
+typedef struct sphd_transfer_info {
+    sphd_map_info ref_map, subject_map;   /* filled where the call computed the map */
+    sphd_demons_info demons;
+} sphd_transfer_info;
+
+typedef struct sphd_locator sphd_locator;
+typedef struct sphd_warp sphd_warp;
+
+SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r);   /* never NULL */
+/* "Euler characteristic 0 (genus 1): ..." into buf (always terminated); returns buf */
+SPH_DEMONS_DEF const char *sphd_topology_describe(const sphd_topology *t, char *buf, size_t bytes);
+/* vertex and triangle counts of icosphere level 0..7 */
+SPH_DEMONS_DEF sphd_result sphd_icosphere_counts(unsigned level, size_t *nv, size_t *nt);
+/* triangle containing unit direction p (normalised here) and its barycentrics */
+SPH_DEMONS_DEF sphd_result sphd_locate(const sphd_locator *loc, const sphd_real p[3], uint32_t *tri,
+                                       sphd_real bary[3]);
+/* out[3i..] = the warp of the fixed sphere's point pts[3i..] on the moving sphere */
+SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, const sphd_real *pts,
+                                           size_t n);
+
+#ifndef SPH_DEMONS_NO_MALLOC
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts, size_t nv,
+                                              const uint32_t *tris, size_t nt,
+                                              const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level, const sphd_allocator *alloc);
+SPH_DEMONS_DEF void sphd_mesh_free(sphd_mesh *m);
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info, const sphd_real *verts,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             const uint32_t *locked, size_t nlocked,
+                                             const sphd_qem_params *p, const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
+                                              const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                              size_t nt, const sphd_map_params *p,
+                                              const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere, size_t nv,
+                                               const uint32_t *tris, size_t nt,
+                                               const sphd_allocator *alloc);
+SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc);
+SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
+                                               const uint32_t *tris, size_t nt, unsigned smooth_iters,
+                                               const sphd_allocator *alloc);
+/* fixed and moving need their sphere maps (sphere != NULL) */
+SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
+                                       const sphd_surface *fixed, const sphd_surface *moving,
+                                       const sphd_demons_params *p, const sphd_allocator *alloc);
+SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w);
+/* points[3i..], tri[i], bary[3i..] (tri, bary may be NULL): reference vertex ref_ids[i] on the
+   subject. info may be NULL. */
+SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
+                                         sphd_transfer_info *info, const sphd_surface *ref,
+                                         const uint32_t *ref_ids, size_t n, const sphd_surface *subject,
+                                         const sphd_demons_params *p, const sphd_allocator *alloc);
+#endif
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* SPH_DEMONS_H */
+
+/* ============================================================================================ */
+#if defined(SPH_DEMONS_IMPLEMENTATION) && !defined(SPH_DEMONS__IMPLEMENTED)
+#define SPH_DEMONS__IMPLEMENTED
+
+#include <math.h>
+#include <string.h>
+#include <stdio.h>
+
+#ifndef SPH_DEMONS_NO_MALLOC
+#  if defined(SPH_DEMONS_MALLOC) && !defined(SPH_DEMONS_FREE)
+#    error "sph_demons.h: define SPH_DEMONS_MALLOC and SPH_DEMONS_FREE together"
+#  endif
+#  if defined(SPH_DEMONS_FREE) && !defined(SPH_DEMONS_MALLOC)
+#    error "sph_demons.h: define SPH_DEMONS_MALLOC and SPH_DEMONS_FREE together"
+#  endif
+#  ifndef SPH_DEMONS_MALLOC
+#    include <stdlib.h>
+#    define SPH_DEMONS_MALLOC(n, u) ((void)(u), malloc(n))
+#    define SPH_DEMONS_FREE(p, u) ((void)(u), free(p))
+#  endif
+#endif
+#ifndef SPH_DEMONS_ASSERT
+#  include <assert.h>
+#  define SPH_DEMONS_ASSERT(x) assert(x)
+#endif
+
+#if defined(__GNUC__) || defined(__clang__)
+#  define SPHD__PRIV static __attribute__((unused))
+#else
+#  define SPHD__PRIV static
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r)
+{
+    switch (r) {
+    case SPHD_OK: return "success";
+    case SPHD_ERR_ARG: return "invalid argument";
+    case SPHD_ERR_NOMEM: return "out of memory";
+    case SPHD_ERR_NONFINITE: return "input contains NaN or infinity";
+    case SPHD_ERR_TOPOLOGY: return "wrong mesh topology";
+    case SPHD_ERR_NOCONVERGE: return "iteration did not converge";
+    case SPHD_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SPHD_ERR_DEGENERATE: return "degenerate input";
+    }
+    return "unknown sphd_result";
+}
+
+SPH_DEMONS_DEF const char *sphd_topology_describe(const sphd_topology *t, char *buf, size_t bytes)
+{
+    if (!buf || bytes == 0) return buf;
+    if (!t) { buf[0] = 0; return buf; }
+    if (t->degenerate)
+        snprintf(buf, bytes, "%lu degenerate triangles (zero area or repeated index)",
+                 (unsigned long)t->degenerate);
+    else if (t->nonmanifold_edges || t->nonmanifold_vertices)
+        snprintf(buf, bytes, "non-manifold: %lu edges, %lu vertices",
+                 (unsigned long)t->nonmanifold_edges, (unsigned long)t->nonmanifold_vertices);
+    else if (t->boundary_edges)
+        snprintf(buf, bytes, "open mesh: %lu boundary edges (a closed surface is needed)",
+                 (unsigned long)t->boundary_edges);
+    else if (t->components != 1 || t->unused_vertices)
+        snprintf(buf, bytes, "%lu components, %lu unused vertices (one closed surface needed)",
+                 (unsigned long)t->components, (unsigned long)t->unused_vertices);
+    else if (t->euler != 2)
+        snprintf(buf, bytes, "Euler characteristic %ld (genus %ld): the spherical map needs "
+                 "genus 0 (Euler characteristic 2)", t->euler, t->genus);
+    else
+        snprintf(buf, bytes, "closed manifold, Euler characteristic 2 (genus 0)");
+    return buf;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_icosphere_counts(unsigned level, size_t *nv, size_t *nt)
+{
+    size_t f;
+    if (level > 7 || !nv || !nt) return SPHD_ERR_ARG;
+    f = (size_t)20 << (2 * level);
+    *nt = f;
+    *nv = f / 2 + 2;   /* V = F/2 + 2 on a closed triangulated sphere */
+    return SPHD_OK;
+}
+
+/* ---- small vector helpers ------------------------------------------------------------------ */
+/* NaN and infinities fail x - x == 0 (C++'s std::isfinite would export a weak template symbol) */
+SPHD__PRIV int sphd__finite(double x) { return x - x == 0.0; }
+SPHD__PRIV double sphd__dot(const double *a, const double *b) { return a[0]*b[0] + a[1]*b[1] + a[2]*b[2]; }
+SPHD__PRIV void sphd__cross(double *o, const double *a, const double *b)
+{
+    double x = a[1]*b[2] - a[2]*b[1], y = a[2]*b[0] - a[0]*b[2], z = a[0]*b[1] - a[1]*b[0];
+    o[0] = x; o[1] = y; o[2] = z;
+}
+SPHD__PRIV void sphd__sub(double *o, const double *a, const double *b)
+{ o[0] = a[0]-b[0]; o[1] = a[1]-b[1]; o[2] = a[2]-b[2]; }
+SPHD__PRIV double sphd__norm(const double *a) { return sqrt(sphd__dot(a, a)); }
+SPHD__PRIV void sphd__normalize(double *a)
+{
+    double n = sphd__norm(a);
+    if (n > 0) { a[0] /= n; a[1] /= n; a[2] /= n; } else { a[0] = 0; a[1] = 0; a[2] = 1; }
+}
+SPHD__PRIV double sphd__det3(const double *a, const double *b, const double *c)
+{
+    double t[3];
+    sphd__cross(t, b, c);
+    return sphd__dot(a, t);
+}
+/* 3x3 rotation matrices, row-major */
+SPHD__PRIV void sphd__matmul3(double *o, const double *a, const double *b)
+{
+    double t[9]; int i, j;
+    for (i = 0; i < 3; i++) for (j = 0; j < 3; j++)
+        t[3*i+j] = a[3*i]*b[j] + a[3*i+1]*b[3+j] + a[3*i+2]*b[6+j];
+    memcpy(o, t, sizeof t);
+}
+SPHD__PRIV void sphd__matvec3(double *o, const double *m, const double *v)
+{
+    double x = m[0]*v[0] + m[1]*v[1] + m[2]*v[2], y = m[3]*v[0] + m[4]*v[1] + m[5]*v[2];
+    double z = m[6]*v[0] + m[7]*v[1] + m[8]*v[2];
+    o[0] = x; o[1] = y; o[2] = z;
+}
+/* R = Rz(c) Ry(b) Rx(a) */
+SPHD__PRIV void sphd__euler(double *R, double a, double b, double c)
+{
+    double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
+    R[0] = cc*cb; R[1] = cc*sb*sa - sc*ca; R[2] = cc*sb*ca + sc*sa;
+    R[3] = sc*cb; R[4] = sc*sb*sa + cc*ca; R[5] = sc*sb*ca - cc*sa;
+    R[6] = -sb;   R[7] = cb*sa;            R[8] = cb*ca;
+}
+SPHD__PRIV double sphd__rot_angle_deg(const double *R)
+{
+    double c = (R[0] + R[4] + R[8] - 1) * 0.5;
+    if (c > 1) c = 1;
+    if (c < -1) c = -1;
+    return acos(c) * (180.0 / 3.14159265358979323846);
+}
+
+/* Input checks shared by every mesh call: sizes, index range, finite coordinates. */
+SPHD__PRIV sphd_result sphd__check_mesh(const sphd_real *v, size_t nv, const uint32_t *t, size_t nt)
+{
+    size_t i;
+    if (!v || !t || nv == 0 || nt == 0) return SPHD_ERR_ARG;
+    if (nv >= (size_t)SPHD_NONE || nt > ((size_t)-1) / 3 || nt >= (size_t)0x55555555u)
+        return SPHD_ERR_OVERFLOW;
+    for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)v[i])) return SPHD_ERR_NONFINITE;
+    for (i = 0; i < 3 * nt; i++) if (t[i] >= nv) return SPHD_ERR_TOPOLOGY;
+    return SPHD_OK;
+}
+
+/* Quaternion from the largest eigenvector of Horn's 4x4 (Horn 1987, J. Opt. Soc. Am. A 4:629):
+   the rotation R minimising sum |R a_i - b_i|^2 given S = sum a_i b_i^T (row-major S[3*r+c] =
+   sum a_r b_c). Cyclic Jacobi on the 4x4. */
+SPHD__PRIV void sphd__horn(double *R, const double *S)
+{
+    double N[16], V[16], q[4];
+    int i, j, k, sweep, best = 0;
+    double xx = S[0], xy = S[1], xz = S[2], yx = S[3], yy = S[4], yz = S[5];
+    double zx = S[6], zy = S[7], zz = S[8];
+    N[0] = xx + yy + zz; N[1] = yz - zy;       N[2] = zx - xz;        N[3] = xy - yx;
+    N[5] = xx - yy - zz; N[6] = xy + yx;       N[7] = zx + xz;
+    N[10] = -xx + yy - zz; N[11] = yz + zy;    N[15] = -xx - yy + zz;
+    N[4] = N[1]; N[8] = N[2]; N[12] = N[3]; N[9] = N[6]; N[13] = N[7]; N[14] = N[11];
+    for (i = 0; i < 16; i++) V[i] = (i % 5 == 0) ? 1.0 : 0.0;
+    for (sweep = 0; sweep < 50; sweep++) {
+        double off = 0, tot = 0;
+        for (i = 0; i < 4; i++) for (j = 0; j < 4; j++) { tot += N[4*i+j]*N[4*i+j]; if (i != j) off += N[4*i+j]*N[4*i+j]; }
+        if (off <= 1e-30 * tot || off == 0) break;
+        for (i = 0; i < 3; i++) for (j = i + 1; j < 4; j++) {
+            double apq = N[4*i+j], th, t, c, s;
+            if (fabs(apq) < 1e-300) continue;
+            th = (N[4*j+j] - N[4*i+i]) / (2 * apq);
+            t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th*th + 1));
+            c = 1 / sqrt(t*t + 1); s = t * c;
+            for (k = 0; k < 4; k++) {   /* N <- J^T N J */
+                double a = N[4*k+i], b = N[4*k+j];
+                N[4*k+i] = c*a - s*b; N[4*k+j] = s*a + c*b;
+            }
+            for (k = 0; k < 4; k++) {
+                double a = N[4*i+k], b = N[4*j+k];
+                N[4*i+k] = c*a - s*b; N[4*j+k] = s*a + c*b;
+            }
+            for (k = 0; k < 4; k++) {
+                double a = V[4*k+i], b = V[4*k+j];
+                V[4*k+i] = c*a - s*b; V[4*k+j] = s*a + c*b;
+            }
+        }
+    }
+    for (i = 1; i < 4; i++) if (N[5*i] > N[5*best]) best = i;
+    for (i = 0; i < 4; i++) q[i] = V[4*i+best];
+    {
+        double w = q[0], x = q[1], y = q[2], z = q[3];
+        double n = w*w + x*x + y*y + z*z;
+        if (n <= 0) { w = 1; x = y = z = 0; n = 1; }
+        R[0] = (w*w + x*x - y*y - z*z) / n; R[1] = 2*(x*y - w*z) / n; R[2] = 2*(x*z + w*y) / n;
+        R[3] = 2*(x*y + w*z) / n; R[4] = (w*w - x*x + y*y - z*z) / n; R[5] = 2*(y*z - w*x) / n;
+        R[6] = 2*(x*z - w*y) / n; R[7] = 2*(y*z + w*x) / n; R[8] = (w*w - x*x - y*y + z*z) / n;
+    }
+}
+
+/* locate without the public checks: p unit, double */
+typedef struct sphd__loc_hit { uint32_t tri; double b[3]; } sphd__loc_hit;
+
+struct sphd_locator {
+    sphd_allocator alloc;
+    size_t nv, nt;
+    double *v;            /* 3 nv, unit */
+    uint32_t *t;          /* 3 nt */
+    unsigned g;           /* cells per axis over [-1,1]^3 */
+    uint32_t *start;      /* g^3 + 1 */
+    uint32_t *items;
+};
+
+SPHD__PRIV int sphd__tri_bary(const struct sphd_locator *L, uint32_t f, const double *p, double *b)
+{
+    const double *A = L->v + 3 * (size_t)L->t[3*f], *B = L->v + 3 * (size_t)L->t[3*f+1];
+    const double *C = L->v + 3 * (size_t)L->t[3*f+2];
+    double d;
+    /* gnomonic barycentrics: the ray through p meets plane ABC at b0 A + b1 B + b2 C */
+    b[0] = sphd__det3(p, B, C); b[1] = sphd__det3(A, p, C); b[2] = sphd__det3(A, B, p);
+    d = b[0] + b[1] + b[2];
+    if (!(d > 0)) return 0;
+    b[0] /= d; b[1] /= d; b[2] /= d;
+    return 1;
+}
+
+SPHD__PRIV unsigned sphd__cell1(double x, unsigned g)
+{
+    double c = (x + 1.0) * 0.5 * (double)g;
+    if (!(c > 0)) return 0;
+    if (c >= (double)g) return g - 1;
+    return (unsigned)c;
+}
+
+SPHD__PRIV void sphd__locate_unit(const struct sphd_locator *L, const double *p, sphd__loc_hit *h)
+{
+    unsigned g = L->g, cx = sphd__cell1(p[0], g), cy = sphd__cell1(p[1], g), cz = sphd__cell1(p[2], g);
+    double best = -1e300, b[3];
+    int r, found = 0;
+    uint32_t k;
+    h->tri = 0; h->b[0] = 1; h->b[1] = h->b[2] = 0;
+    for (r = 0; r <= 1 && !found; r++) {
+        int x0 = (int)cx - r, x1 = (int)cx + r, y0 = (int)cy - r, y1 = (int)cy + r;
+        int z0 = (int)cz - r, z1 = (int)cz + r, x, y, z;
+        for (z = z0; z <= z1; z++) for (y = y0; y <= y1; y++) for (x = x0; x <= x1; x++) {
+            size_t c;
+            if (x < 0 || y < 0 || z < 0 || x >= (int)g || y >= (int)g || z >= (int)g) continue;
+            if (r == 1 && x != x0 && x != x1 && y != y0 && y != y1 && z != z0 && z != z1) continue;
+            c = ((size_t)z * g + (size_t)y) * g + (size_t)x;
+            for (k = L->start[c]; k < L->start[c + 1]; k++) {
+                uint32_t f = L->items[k];
+                double m;
+                if (!sphd__tri_bary(L, f, p, b)) continue;
+                m = b[0] < b[1] ? b[0] : b[1];
+                if (b[2] < m) m = b[2];
+                if (m > best) { best = m; h->tri = f; h->b[0] = b[0]; h->b[1] = b[1]; h->b[2] = b[2]; }
+                if (m >= -1e-12) { found = 1; goto done; }
+            }
+        }
+        if (best > -1e300) found = 1;
+    }
+    if (!found) {   /* outside every indexed patch (a folded mesh): the best of all triangles */
+        uint32_t f;
+        for (f = 0; f < (uint32_t)L->nt; f++) {
+            double m;
+            if (!sphd__tri_bary(L, f, p, b)) continue;
+            m = b[0] < b[1] ? b[0] : b[1];
+            if (b[2] < m) m = b[2];
+            if (m > best) { best = m; h->tri = f; h->b[0] = b[0]; h->b[1] = b[1]; h->b[2] = b[2]; }
+        }
+    }
+done:
+    if (h->b[0] < 0 || h->b[1] < 0 || h->b[2] < 0) {   /* clamp onto the nearest triangle */
+        double s;
+        if (h->b[0] < 0) h->b[0] = 0;
+        if (h->b[1] < 0) h->b[1] = 0;
+        if (h->b[2] < 0) h->b[2] = 0;
+        s = h->b[0] + h->b[1] + h->b[2];
+        if (s > 0) { h->b[0] /= s; h->b[1] /= s; h->b[2] /= s; } else { h->b[0] = 1; }
+    }
+}
+
+SPH_DEMONS_DEF sphd_result sphd_locate(const sphd_locator *loc, const sphd_real p[3], uint32_t *tri,
+                                       sphd_real bary[3])
+{
+    double q[3], n;
+    sphd__loc_hit h;
+    if (!loc || !p || !tri || !bary) return SPHD_ERR_ARG;
+    q[0] = p[0]; q[1] = p[1]; q[2] = p[2];
+    if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2])) return SPHD_ERR_NONFINITE;
+    n = sphd__norm(q);
+    if (!(n > 0) || !sphd__finite(n)) return SPHD_ERR_DEGENERATE;
+    q[0] /= n; q[1] /= n; q[2] /= n;
+    sphd__locate_unit(loc, q, &h);
+    *tri = h.tri;
+    bary[0] = (sphd_real)h.b[0]; bary[1] = (sphd_real)h.b[1]; bary[2] = (sphd_real)h.b[2];
+    return SPHD_OK;
+}
+
+/* The warp: the finest icosphere's vertices x_i, their images phi_i, and a locator. */
+struct sphd_warp {
+    sphd_allocator alloc;
+    struct sphd_locator *loc;   /* on the icosphere (its v are the x_i) */
+    double *phi;                /* 3 nv */
+};
+
+SPHD__PRIV void sphd__interp_unit(const struct sphd_locator *L, const double *field, const double *p,
+                                  double *out)
+{
+    sphd__loc_hit h;
+    const uint32_t *t;
+    int k;
+    sphd__locate_unit(L, p, &h);
+    t = L->t + 3 * (size_t)h.tri;
+    for (k = 0; k < 3; k++)
+        out[k] = h.b[0] * field[3*(size_t)t[0]+k] + h.b[1] * field[3*(size_t)t[1]+k] + h.b[2] * field[3*(size_t)t[2]+k];
+    sphd__normalize(out);
+}
+
+SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, const sphd_real *pts,
+                                           size_t n)
+{
+    size_t i;
+    if (!w || !out || !pts || n == 0) return SPHD_ERR_ARG;
+    for (i = 0; i < n; i++) {
+        double q[3], o[3];
+        q[0] = pts[3*i]; q[1] = pts[3*i+1]; q[2] = pts[3*i+2];
+        if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2])) return SPHD_ERR_NONFINITE;
+        if (!(sphd__norm(q) > 0)) return SPHD_ERR_DEGENERATE;
+        sphd__normalize(q);
+        sphd__interp_unit(w->loc, w->phi, q, o);
+        out[3*i] = (sphd_real)o[0]; out[3*i+1] = (sphd_real)o[1]; out[3*i+2] = (sphd_real)o[2];
+    }
+    return SPHD_OK;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+/* ==== allocation ============================================================================= */
+SPHD__PRIV void *sphd__malloc(const sphd_allocator *al, size_t n)
+{
+    if (n == 0) n = 1;
+    if (al && al->alloc) return al->alloc(n, al->user);
+    return SPH_DEMONS_MALLOC(n, al ? al->user : NULL);
+}
+SPHD__PRIV void sphd__free(const sphd_allocator *al, void *p)
+{
+    if (!p) return;
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }
+    else SPH_DEMONS_FREE(p, al ? al->user : NULL);
+}
+SPHD__PRIV sphd_allocator sphd__copy_alloc(const sphd_allocator *al)
+{
+    sphd_allocator a;
+    memset(&a, 0, sizeof a);
+    if (al) a = *al;
+    if (!a.alloc) a.free = NULL;
+    return a;
+}
+/* One block carved into arrays: sphd__lay_add returns each array's offset (16-aligned); bad is
+   set when the total overflows size_t. */
+typedef struct sphd__lay { size_t total; int bad; } sphd__lay;
+SPHD__PRIV size_t sphd__lay_add(sphd__lay *l, size_t count, size_t elem)
+{
+    size_t off = (l->total + 15) & ~(size_t)15;
+    if (off < l->total || (elem && count > (((size_t)-1) - off) / elem)) { l->bad = 1; return 0; }
+    l->total = off + count * elem;
+    return off;
+}
+
+/* ==== adjacency: outgoing half-edges per vertex (CSR) ========================================= */
+typedef struct sphd__adj {
+    uint32_t *start;   /* nv + 1 */
+    uint32_t *he;      /* 3 nt half-edge ids h = 3 f + k, from t[h] to t[3f + (k+1)%3] */
+} sphd__adj;
+
+SPHD__PRIV uint32_t sphd__he_dst(const uint32_t *t, uint32_t h) { return t[h - h % 3 + (h % 3 + 1) % 3]; }
+
+SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t nv, size_t nt,
+                                       const sphd_allocator *al)
+{
+    size_t i;
+    a->start = (uint32_t *)sphd__malloc(al, (nv + 1) * sizeof(uint32_t));
+    a->he = (uint32_t *)sphd__malloc(al, 3 * nt * sizeof(uint32_t));
+    if (!a->start || !a->he) {
+        sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = NULL;
+        return SPHD_ERR_NOMEM;
+    }
+    memset(a->start, 0, (nv + 1) * sizeof(uint32_t));
+    for (i = 0; i < 3 * nt; i++) a->start[t[i] + 1]++;
+    for (i = 0; i < nv; i++) a->start[i + 1] += a->start[i];
+    for (i = 0; i < 3 * nt; i++) a->he[a->start[t[i]]++] = (uint32_t)i;
+    for (i = nv; i > 0; i--) a->start[i] = a->start[i - 1];
+    a->start[0] = 0;
+    return SPHD_OK;
+}
+SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
+{
+    sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = NULL;
+}
+
+SPHD__PRIV uint32_t sphd__find(uint32_t *uf, uint32_t x)
+{
+    while (uf[x] != x) { uf[x] = uf[uf[x]]; x = uf[x]; }
+    return x;
+}
+
+SPHD__PRIV int sphd__tri_degenerate(const sphd_real *v, const uint32_t *tt)
+{
+    double a[3], b[3], c[3], e1[3], e2[3], n[3], l1, l2, l3, mx;
+    int k;
+    if (tt[0] == tt[1] || tt[1] == tt[2] || tt[0] == tt[2]) return 1;
+    for (k = 0; k < 3; k++) { a[k] = v[3*(size_t)tt[0]+k]; b[k] = v[3*(size_t)tt[1]+k]; c[k] = v[3*(size_t)tt[2]+k]; }
+    sphd__sub(e1, b, a); sphd__sub(e2, c, a); sphd__cross(n, e1, e2);
+    l1 = sphd__dot(e1, e1); l2 = sphd__dot(e2, e2); sphd__sub(e1, c, b); l3 = sphd__dot(e1, e1);
+    mx = l1 > l2 ? l1 : l2;
+    if (l3 > mx) mx = l3;
+    return !(sphd__norm(n) > 1e-12 * mx);
+}
+
+/* Topology from the half-edge CSR (adj built by the caller, scratch uf of nv uint32). */
+SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, const uint32_t *t,
+                               size_t nt, const sphd__adj *A, uint32_t *uf)
+{
+    size_t i, f;
+    memset(T, 0, sizeof *T);
+    T->nt = nt;
+    for (f = 0; f < nt; f++) T->degenerate += (size_t)sphd__tri_degenerate(v, t + 3 * f);
+    for (i = 0; i < nv; i++) uf[i] = (uint32_t)i;
+    for (f = 0; f < nt; f++) {
+        uint32_t a = sphd__find(uf, t[3*f]), b = sphd__find(uf, t[3*f+1]), c = sphd__find(uf, t[3*f+2]);
+        uf[b] = a; c = sphd__find(uf, c); a = sphd__find(uf, a); uf[c] = a;
+    }
+    for (i = 0; i < nv; i++) {
+        if (A->start[i] == A->start[i + 1]) { T->unused_vertices++; continue; }
+        T->nv++;
+        if (sphd__find(uf, (uint32_t)i) == i) T->components++;
+    }
+    for (i = 0; i < 3 * nt; i++) {
+        uint32_t h = (uint32_t)i, a = t[h], b = sphd__he_dst(t, h), k;
+        size_t same = 0, rev = 0, first = 1;
+        if (a == b) continue;
+        for (k = A->start[a]; k < A->start[a + 1]; k++) {
+            uint32_t g = A->he[k];
+            if (sphd__he_dst(t, g) == b) { same++; if (g < h) first = 0; }
+        }
+        for (k = A->start[b]; k < A->start[b + 1]; k++) {
+            uint32_t g = A->he[k];
+            if (sphd__he_dst(t, g) == a) { rev++; if (g < h) first = 0; }
+        }
+        if (!first) continue;
+        T->ne++;
+        if (same + rev == 1) T->boundary_edges++;
+        else if (same != 1 || rev != 1) T->nonmanifold_edges++;
+    }
+    if (T->boundary_edges == 0 && T->nonmanifold_edges == 0) {
+        /* fan walk: v -> u (h), the half-edge before h in its face ends at v; its twin leaves v */
+        for (i = 0; i < nv; i++) {
+            uint32_t deg = A->start[i + 1] - A->start[i], h, steps = 0;
+            if (deg == 0) continue;
+            h = A->he[A->start[i]];
+            do {
+                uint32_t prev = h - h % 3 + (h % 3 + 2) % 3, from = t[prev], k, nx = SPHD_NONE;
+                for (k = A->start[i]; k < A->start[i + 1]; k++)
+                    if (sphd__he_dst(t, A->he[k]) == from) { nx = A->he[k]; break; }
+                if (nx == SPHD_NONE) break;
+                h = nx; steps++;
+            } while (h != A->he[A->start[i]] && steps <= deg);
+            if (steps != deg) T->nonmanifold_vertices++;
+        }
+    }
+    T->euler = (long)T->nv - (long)T->ne + (long)T->nt;
+    T->genus = -1;
+    if (!T->boundary_edges && !T->nonmanifold_edges && !T->nonmanifold_vertices && !T->degenerate &&
+        (2 * (long)T->components - T->euler) % 2 == 0)
+        T->genus = (2 * (long)T->components - T->euler) / 2;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts, size_t nv,
+                                              const uint32_t *tris, size_t nt,
+                                              const sphd_allocator *alloc)
+{
+    sphd__adj A;
+    uint32_t *uf;
+    sphd_result r;
+    if (!info) return SPHD_ERR_ARG;
+    memset(info, 0, sizeof *info);
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if ((r = sphd__adj_build(&A, tris, nv, nt, alloc)) != SPHD_OK) return r;
+    uf = (uint32_t *)sphd__malloc(alloc, nv * sizeof(uint32_t));
+    if (!uf) { sphd__adj_free(&A, alloc); return SPHD_ERR_NOMEM; }
+    sphd__topology(info, verts, nv, tris, nt, &A, uf);
+    sphd__free(alloc, uf);
+    sphd__adj_free(&A, alloc);
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF void sphd_mesh_free(sphd_mesh *m)
+{
+    sphd_allocator a;
+    if (!m) return;
+    a = m->alloc;
+    sphd__free(&a, m->verts); sphd__free(&a, m->tris); sphd__free(&a, m->source);
+    memset(m, 0, sizeof *m);
+}
+
+/* ==== icosphere ============================================================================== */
+/* midpoint index of edge (a,b) in an open-addressing table (keys a*2^32+b, a < b) */
+SPHD__PRIV uint32_t sphd__mid(uint64_t *keys, uint32_t *vals, size_t mask, uint32_t a, uint32_t b,
+                              double *v, uint32_t *nv)
+{
+    uint64_t key;
+    size_t s;
+    if (a > b) { uint32_t t = a; a = b; b = t; }
+    key = ((uint64_t)a << 32) | b;
+    s = (size_t)((key * 0x9E3779B97F4A7C15ull) >> 20) & mask;
+    while (keys[s] != ~(uint64_t)0) {
+        if (keys[s] == key) return vals[s];
+        s = (s + 1) & mask;
+    }
+    keys[s] = key; vals[s] = *nv;
+    {
+        double *m = v + 3 * (size_t)*nv;
+        m[0] = v[3*(size_t)a] + v[3*(size_t)b]; m[1] = v[3*(size_t)a+1] + v[3*(size_t)b+1];
+        m[2] = v[3*(size_t)a+2] + v[3*(size_t)b+2];
+        sphd__normalize(m);
+    }
+    return (*nv)++;
+}
+
+/* Icosphere in double (v: 3 nv, t: 3 nt of level's counts; scratch t2 3 nt, keys/vals 2^k >= 2 E).
+   Old vertices keep their ids at every level, so level l's vertices are the first of level l+1. */
+SPHD__PRIV sphd_result sphd__ico(double *v, uint32_t *t, unsigned level, const sphd_allocator *al)
+{
+    const double ph = 1.6180339887498948482;
+    static const double base[12][3] = {
+        {-1, 1, 0}, {1, 1, 0}, {-1, -1, 0}, {1, -1, 0}, {0, -1, 1}, {0, 1, 1},
+        {0, -1, -1}, {0, 1, -1}, {1, 0, -1}, {1, 0, 1}, {-1, 0, -1}, {-1, 0, 1}};
+    size_t nvL = 0, ntL = 0, cap = 1, nt = 0, f;
+    uint32_t nv = 12, i, j, k;
+    uint32_t *t2;
+    uint64_t *keys;
+    uint32_t *vals;
+    unsigned l;
+    sphd_icosphere_counts(level, &nvL, &ntL);
+    while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;
+    t2 = (uint32_t *)sphd__malloc(al, 3 * ntL * sizeof(uint32_t));
+    keys = (uint64_t *)sphd__malloc(al, cap * sizeof(uint64_t));
+    vals = (uint32_t *)sphd__malloc(al, cap * sizeof(uint32_t));
+    if (!t2 || !keys || !vals) {
+        sphd__free(al, t2); sphd__free(al, keys); sphd__free(al, vals);
+        return SPHD_ERR_NOMEM;
+    }
+    for (i = 0; i < 12; i++) {   /* (0, +-1, +-phi) and its cyclic permutations */
+        double *p = v + 3 * i;
+        for (k = 0; k < 3; k++) p[k] = base[i][k] == 0 ? 0 : base[i][k];
+        if (i < 4) p[1] *= ph; else if (i < 8) p[2] *= ph; else p[0] *= ph;
+        sphd__normalize(p);
+    }
+    /* faces: triples of mutually adjacent vertices (edge = the shortest distance), outward CCW */
+    for (i = 0; i < 12; i++) for (j = i + 1; j < 12; j++) for (k = j + 1; k < 12; k++) {
+        double d1[3], d2[3], d3[3], e = 1.1;   /* unit icosahedron edge 1.0515 */
+        sphd__sub(d1, v + 3*i, v + 3*j); sphd__sub(d2, v + 3*j, v + 3*k); sphd__sub(d3, v + 3*i, v + 3*k);
+        if (sphd__norm(d1) < e && sphd__norm(d2) < e && sphd__norm(d3) < e) {
+            if (sphd__det3(v + 3*i, v + 3*j, v + 3*k) > 0) { t[3*nt] = i; t[3*nt+1] = j; t[3*nt+2] = k; }
+            else { t[3*nt] = i; t[3*nt+1] = k; t[3*nt+2] = j; }
+            nt++;
+        }
+    }
+    for (l = 0; l < level; l++) {
+        for (f = 0; f < cap; f++) keys[f] = ~(uint64_t)0;
+        for (f = 0; f < nt; f++) {
+            uint32_t a = t[3*f], b = t[3*f+1], c = t[3*f+2];
+            uint32_t ab = sphd__mid(keys, vals, cap - 1, a, b, v, &nv);
+            uint32_t bc = sphd__mid(keys, vals, cap - 1, b, c, v, &nv);
+            uint32_t ca = sphd__mid(keys, vals, cap - 1, c, a, v, &nv);
+            uint32_t *o = t2 + 12 * f;
+            o[0] = a; o[1] = ab; o[2] = ca;   o[3] = ab; o[4] = b; o[5] = bc;
+            o[6] = ca; o[7] = bc; o[8] = c;   o[9] = ab; o[10] = bc; o[11] = ca;
+        }
+        nt *= 4;
+        memcpy(t, t2, 3 * nt * sizeof(uint32_t));
+    }
+    sphd__free(al, t2); sphd__free(al, keys); sphd__free(al, vals);
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level, const sphd_allocator *alloc)
+{
+    size_t nv, nt, i;
+    double *v;
+    sphd_result r;
+    if (!out) return SPHD_ERR_ARG;
+    memset(out, 0, sizeof *out);
+    if (sphd_icosphere_counts(level, &nv, &nt) != SPHD_OK) return SPHD_ERR_ARG;
+    v = (double *)sphd__malloc(alloc, 3 * nv * sizeof(double));
+    out->tris = (uint32_t *)sphd__malloc(alloc, 3 * nt * sizeof(uint32_t));
+    out->verts = (sphd_real *)sphd__malloc(alloc, 3 * nv * sizeof(sphd_real));
+    if (!v || !out->tris || !out->verts) {
+        sphd__free(alloc, v); sphd__free(alloc, out->tris); sphd__free(alloc, out->verts);
+        memset(out, 0, sizeof *out);
+        return SPHD_ERR_NOMEM;
+    }
+    r = sphd__ico(v, out->tris, level, alloc);
+    if (r != SPHD_OK) {
+        sphd__free(alloc, v); sphd__free(alloc, out->tris); sphd__free(alloc, out->verts);
+        memset(out, 0, sizeof *out);
+        return r;
+    }
+    for (i = 0; i < 3 * nv; i++) out->verts[i] = (sphd_real)v[i];
+    sphd__free(alloc, v);
+    out->nv = nv; out->nt = nt;
+    out->alloc = sphd__copy_alloc(alloc);
+    return SPHD_OK;
+}
+
+/* ==== locator ================================================================================ */
+SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, size_t nv, uint32_t *t,
+                                          size_t nt, const sphd_allocator *al)
+{
+    /* takes ownership of v and t (allocated with al) */
+    struct sphd_locator *L;
+    unsigned g;
+    size_t ncell, f, total = 0;
+    double gs;
+    *out = NULL;
+    L = (struct sphd_locator *)sphd__malloc(al, sizeof *L);
+    if (!L) { sphd__free(al, v); sphd__free(al, t); return SPHD_ERR_NOMEM; }
+    memset(L, 0, sizeof *L);
+    L->alloc = sphd__copy_alloc(al);
+    L->v = v; L->t = t; L->nv = nv; L->nt = nt;
+    gs = sqrt((double)nt) / 4.0;
+    g = gs < 1 ? 1u : gs > 128 ? 128u : (unsigned)gs;
+    L->g = g;
+    ncell = (size_t)g * g * g;
+    L->start = (uint32_t *)sphd__malloc(al, (ncell + 1) * sizeof(uint32_t));
+    if (!L->start) { sphd_locator_destroy(L); return SPHD_ERR_NOMEM; }
+    memset(L->start, 0, (ncell + 1) * sizeof(uint32_t));
+    {
+        int pass;
+        for (pass = 0; pass < 2; pass++) {
+            for (f = 0; f < nt; f++) {
+                const double *A = v + 3 * (size_t)t[3*f], *B = v + 3 * (size_t)t[3*f+1];
+                const double *C = v + 3 * (size_t)t[3*f+2];
+                double e1[3], e2[3], n[3], lo[3], hi[3], pad, nn;
+                unsigned c0[3], c1[3], x, y, z;
+                int k;
+                sphd__sub(e1, B, A); sphd__sub(e2, C, A); sphd__cross(n, e1, e2);
+                nn = sphd__norm(n);
+                /* the spherical patch lies between the plane ABC (distance d from the origin)
+                   and the sphere: within the box of A, B, C grown by 1 - d */
+                pad = nn > 0 ? 1.0 - fabs(sphd__dot(n, A)) / nn : 1.0;
+                if (pad < 0) pad = 0;
+                pad += 1e-9;
+                for (k = 0; k < 3; k++) {
+                    lo[k] = A[k] < B[k] ? A[k] : B[k]; if (C[k] < lo[k]) lo[k] = C[k];
+                    hi[k] = A[k] > B[k] ? A[k] : B[k]; if (C[k] > hi[k]) hi[k] = C[k];
+                    c0[k] = sphd__cell1(lo[k] - pad, g); c1[k] = sphd__cell1(hi[k] + pad, g);
+                }
+                for (z = c0[2]; z <= c1[2]; z++) for (y = c0[1]; y <= c1[1]; y++)
+                    for (x = c0[0]; x <= c1[0]; x++) {
+                        size_t c = ((size_t)z * g + y) * g + x;
+                        if (pass == 0) { L->start[c + 1]++; total++; }
+                        else L->items[L->start[c]++] = (uint32_t)f;
+                    }
+            }
+            if (pass == 0) {
+                size_t c;
+                if (total >= (size_t)SPHD_NONE) { sphd_locator_destroy(L); return SPHD_ERR_OVERFLOW; }
+                for (c = 0; c < ncell; c++) L->start[c + 1] += L->start[c];
+                L->items = (uint32_t *)sphd__malloc(al, (total ? total : 1) * sizeof(uint32_t));
+                if (!L->items) { sphd_locator_destroy(L); return SPHD_ERR_NOMEM; }
+            } else {
+                size_t c;
+                for (c = ncell; c > 0; c--) L->start[c] = L->start[c - 1];
+                L->start[0] = 0;
+            }
+        }
+    }
+    *out = L;
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc)
+{
+    sphd_allocator a;
+    if (!loc) return;
+    a = loc->alloc;
+    sphd__free(&a, loc->v); sphd__free(&a, loc->t); sphd__free(&a, loc->start); sphd__free(&a, loc->items);
+    sphd__free(&a, loc);
+}
+
+/* locator over a copy of (sphere, tris); vertices normalised */
+SPHD__PRIV sphd_result sphd__locator_copy(struct sphd_locator **loc, const sphd_real *s, size_t nv,
+                                          const uint32_t *tris, size_t nt, const sphd_allocator *al)
+{
+    double *v = (double *)sphd__malloc(al, 3 * nv * sizeof(double));
+    uint32_t *t = (uint32_t *)sphd__malloc(al, 3 * nt * sizeof(uint32_t));
+    size_t i;
+    *loc = NULL;
+    if (!v || !t) { sphd__free(al, v); sphd__free(al, t); return SPHD_ERR_NOMEM; }
+    for (i = 0; i < nv; i++) {
+        v[3*i] = s[3*i]; v[3*i+1] = s[3*i+1]; v[3*i+2] = s[3*i+2];
+        sphd__normalize(v + 3 * i);
+    }
+    memcpy(t, tris, 3 * nt * sizeof(uint32_t));
+    return sphd__locator_make(loc, v, nv, t, nt, al);
+}
+
+SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere, size_t nv,
+                                               const uint32_t *tris, size_t nt,
+                                               const sphd_allocator *alloc)
+{
+    sphd_result r;
+    size_t i;
+    if (!loc) return SPHD_ERR_ARG;
+    *loc = NULL;
+    if ((r = sphd__check_mesh(sphere, nv, tris, nt)) != SPHD_OK) return r;
+    for (i = 0; i < nv; i++) {
+        double q[3];
+        q[0] = sphere[3*i]; q[1] = sphere[3*i+1]; q[2] = sphere[3*i+2];
+        if (!(sphd__norm(q) > 0)) return SPHD_ERR_DEGENERATE;
+    }
+    return sphd__locator_copy(loc, sphere, nv, tris, nt, alloc);
+}
+
+/* ==== sparse symmetric matrices on a mesh's vertex graph ===================================== */
+typedef struct sphd__csr {
+    size_t n;
+    uint32_t *rs;    /* n + 1 */
+    uint32_t *ci;    /* columns, sorted, self included */
+    double *val;
+} sphd__csr;
+
+SPHD__PRIV void sphd__csr_free(sphd__csr *m, const sphd_allocator *al)
+{
+    sphd__free(al, m->rs); sphd__free(al, m->ci); sphd__free(al, m->val);
+    m->rs = m->ci = NULL; m->val = NULL;
+}
+
+/* pattern of the vertex graph plus diagonal, from a half-edge CSR */
+SPHD__PRIV sphd_result sphd__csr_build(sphd__csr *m, const uint32_t *t, size_t nv, const sphd__adj *A,
+                                       const sphd_allocator *al)
+{
+    size_t i, cap = 0, nnz = 0;
+    memset(m, 0, sizeof *m);
+    m->n = nv;
+    for (i = 0; i < nv; i++) cap += 1 + 2 * (size_t)(A->start[i + 1] - A->start[i]);
+    m->rs = (uint32_t *)sphd__malloc(al, (nv + 1) * sizeof(uint32_t));
+    m->ci = (uint32_t *)sphd__malloc(al, cap * sizeof(uint32_t));
+    m->val = (double *)sphd__malloc(al, cap * sizeof(double));
+    if (!m->rs || !m->ci || !m->val) { sphd__csr_free(m, al); return SPHD_ERR_NOMEM; }
+    for (i = 0; i < nv; i++) {
+        uint32_t k, *row = m->ci + nnz, c = 0, j;
+        row[c++] = (uint32_t)i;
+        for (k = A->start[i]; k < A->start[i + 1]; k++) {
+            uint32_t h = A->he[k];
+            row[c++] = sphd__he_dst(t, h);
+            row[c++] = t[h - h % 3 + (h % 3 + 2) % 3];
+        }
+        for (j = 1; j < c; j++) {   /* insertion sort, rows are short */
+            uint32_t x = row[j], q = j;
+            while (q > 0 && row[q - 1] > x) { row[q] = row[q - 1]; q--; }
+            row[q] = x;
+        }
+        m->rs[i] = (uint32_t)nnz;
+        {
+            uint32_t w = 0;
+            for (j = 0; j < c; j++) if (w == 0 || row[w - 1] != row[j]) row[w++] = row[j];
+            nnz += w;
+        }
+    }
+    m->rs[nv] = (uint32_t)nnz;
+    memset(m->val, 0, nnz * sizeof(double));
+    return SPHD_OK;
+}
+
+SPHD__PRIV double *sphd__csr_at(sphd__csr *m, uint32_t i, uint32_t j)
+{
+    uint32_t k;
+    for (k = m->rs[i]; k < m->rs[i + 1]; k++) if (m->ci[k] == j) return m->val + k;
+    return NULL;
+}
+SPHD__PRIV void sphd__csr_add_elem(sphd__csr *m, const uint32_t *tt, const double K[9])
+{
+    int a, b;
+    for (a = 0; a < 3; a++) for (b = 0; b < 3; b++) {
+        double *p = sphd__csr_at(m, tt[a], tt[b]);
+        if (p) *p += K[3*a+b];
+    }
+}
+
+/* cotangent stiffness of a 3-D triangle: K_ij = -cot(theta_k)/2 (Pinkall & Polthier 1993) */
+SPHD__PRIV int sphd__cot_elem(double K[9], const double *P0, const double *P1, const double *P2)
+{
+    const double *P[3];
+    int k;
+    P[0] = P0; P[1] = P1; P[2] = P2;
+    memset(K, 0, 9 * sizeof(double));
+    for (k = 0; k < 3; k++) {
+        int i = (k + 1) % 3, j = (k + 2) % 3;
+        double e1[3], e2[3], c[3], s, ct;
+        sphd__sub(e1, P[i], P[k]); sphd__sub(e2, P[j], P[k]); sphd__cross(c, e1, e2);
+        s = sphd__norm(c);
+        if (!(s > 0)) return 0;
+        ct = 0.5 * sphd__dot(e1, e2) / s;
+        K[3*i+j] -= ct; K[3*j+i] -= ct; K[3*i+i] += ct; K[3*j+j] += ct;
+    }
+    return 1;
+}
+
+/* Jacobi-preconditioned conjugate gradients on the free rows of K (SPD there), two
+   right-hand sides at once: x is 2n interleaved, fixed rows keep their x and act as boundary
+   values. work: 9 n doubles. Returns the iterations, or -1 when a component missed tol. */
+SPHD__PRIV long sphd__cg2(const sphd__csr *K, const unsigned char *fixed, double *x, double tol,
+                          unsigned maxit, double *work)
+{
+    size_t n = K->n, i;
+    double *r = work, *z = work + 2 * n, *p = work + 4 * n, *q = work + 6 * n, *dinv = work + 8 * n;
+    double rz[2] = {0, 0}, bn[2] = {0, 0};
+    unsigned it;
+    int c;
+    for (i = 0; i < n; i++) {
+        double s0 = 0, s1 = 0, b0 = 0, b1 = 0, d = 0;
+        uint32_t k;
+        dinv[i] = 0;
+        r[2*i] = r[2*i+1] = 0;
+        if (fixed[i]) continue;
+        for (k = K->rs[i]; k < K->rs[i + 1]; k++) {
+            uint32_t j = K->ci[k];
+            s0 += K->val[k] * x[2*j]; s1 += K->val[k] * x[2*j+1];
+            if (j == i) d = K->val[k];
+            if (fixed[j]) { b0 -= K->val[k] * x[2*j]; b1 -= K->val[k] * x[2*j+1]; }
+        }
+        r[2*i] = -s0; r[2*i+1] = -s1;   /* b - K x with b from the fixed columns */
+        bn[0] += b0 * b0; bn[1] += b1 * b1;
+        dinv[i] = d > 0 ? 1.0 / d : 0.0;
+    }
+    for (i = 0; i < n; i++) {
+        z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1];
+        p[2*i] = z[2*i]; p[2*i+1] = z[2*i+1];
+        rz[0] += r[2*i] * z[2*i]; rz[1] += r[2*i+1] * z[2*i+1];
+    }
+    for (c = 0; c < 2; c++) bn[c] = bn[c] > 0 ? sqrt(bn[c]) : 1e-300;
+    for (it = 0; it < maxit; it++) {
+        double pq[2] = {0, 0}, a[2], rz2[2] = {0, 0}, rn[2] = {0, 0}, bb[2];
+        for (i = 0; i < 2 * n; i++) rn[i & 1] += r[i] * r[i];
+        if (sqrt(rn[0]) <= tol * bn[0] && sqrt(rn[1]) <= tol * bn[1]) return (long)it;
+        for (i = 0; i < n; i++) {
+            double s0 = 0, s1 = 0;
+            uint32_t k;
+            q[2*i] = q[2*i+1] = 0;
+            if (fixed[i]) continue;
+            for (k = K->rs[i]; k < K->rs[i + 1]; k++) {
+                uint32_t j = K->ci[k];
+                s0 += K->val[k] * p[2*j]; s1 += K->val[k] * p[2*j+1];   /* p = 0 on fixed */
+            }
+            q[2*i] = s0; q[2*i+1] = s1;
+            pq[0] += p[2*i] * s0; pq[1] += p[2*i+1] * s1;
+        }
+        for (c = 0; c < 2; c++) a[c] = pq[c] != 0 ? rz[c] / pq[c] : 0;
+        for (i = 0; i < n; i++) {
+            x[2*i] += a[0] * p[2*i]; x[2*i+1] += a[1] * p[2*i+1];
+            r[2*i] -= a[0] * q[2*i]; r[2*i+1] -= a[1] * q[2*i+1];
+            z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1];
+            rz2[0] += r[2*i] * z[2*i]; rz2[1] += r[2*i+1] * z[2*i+1];
+        }
+        for (c = 0; c < 2; c++) { bb[c] = rz[c] != 0 ? rz2[c] / rz[c] : 0; rz[c] = rz2[c]; }
+        for (i = 0; i < 2 * n; i++) p[i] = z[i] + bb[i & 1] * p[i];
+        if (!sphd__finite(rz[0]) || !sphd__finite(rz[1])) return -1;
+    }
+    return -1;
+}
+
+/* ==== spherical conformal map (Choi, Lam & Lui 2015, FLASH) ================================== */
+typedef struct sphd__map_ws {
+    size_t nv, nt;
+    const uint32_t *t;
+    double *V, *S, *x, *work;
+    unsigned char *fixed;
+    sphd__csr K;
+    double tol;
+    unsigned maxit;
+    long iters;
+} sphd__map_ws;
+
+SPHD__PRIV void sphd__stereo_inv(double *S, double x, double y)
+{
+    /* plane -> sphere, the north pole (0,0,1) is infinity: S = (2x, 2y, |z|^2 - 1)/(1 + |z|^2) */
+    double r2 = x * x + y * y, d = 1 + r2;
+    if (!sphd__finite(r2)) { S[0] = 0; S[1] = 0; S[2] = 1; return; }
+    S[0] = 2 * x / d; S[1] = 2 * y / d; S[2] = (r2 - 1) / d;
+}
+
+SPHD__PRIV double sphd__oriented_volume(const double *S, const uint32_t *t, size_t nt)
+{
+    double s = 0;
+    size_t f;
+    for (f = 0; f < nt; f++)
+        s += sphd__det3(S + 3*(size_t)t[3*f], S + 3*(size_t)t[3*f+1], S + 3*(size_t)t[3*f+2]);
+    return s;
+}
+
+/* Step 1: harmonic map of the mesh onto the most regular triangle ("big triangle"), inverse
+   stereographic projection, then the big triangle's size chosen so the northernmost and the
+   southernmost triangles get the same size (FLASH, Choi et al. 2015, section 3). */
+SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri)
+{
+    size_t nv = w->nv, nt = w->nt, f, i, big = 0, inner = SPHD_NONE;
+    const uint32_t *t = w->t;
+    double best = 1e300, K[9], mean[2] = {0, 0}, north = 0, south = 0, sc, minsum = 1e300;
+    long it;
+    for (f = 0; f < nt; f++) {
+        double e[3], s, reg;
+        int k;
+        for (k = 0; k < 3; k++) {
+            double d[3];
+            sphd__sub(d, w->V + 3*(size_t)t[3*f+k], w->V + 3*(size_t)t[3*f+(k+1)%3]);
+            e[k] = sphd__norm(d);
+        }
+        s = e[0] + e[1] + e[2];
+        reg = fabs(e[0]/s - 1.0/3) + fabs(e[1]/s - 1.0/3) + fabs(e[2]/s - 1.0/3);
+        if (reg < best) { best = reg; big = f; }
+    }
+    *bigtri = (uint32_t)big;
+    memset(w->K.val, 0, w->K.rs[nv] * sizeof(double));
+    for (f = 0; f < nt; f++) {
+        if (!sphd__cot_elem(K, w->V + 3*(size_t)t[3*f], w->V + 3*(size_t)t[3*f+1], w->V + 3*(size_t)t[3*f+2]))
+            return SPHD_ERR_DEGENERATE;
+        sphd__csr_add_elem(&w->K, t + 3 * f, K);
+    }
+    memset(w->fixed, 0, nv);
+    memset(w->x, 0, 2 * nv * sizeof(double));
+    {   /* the big triangle keeps its shape: p1 -> 0, p2 -> 1, p3 above the real axis */
+        uint32_t p1 = t[3*big], p2 = t[3*big+1], p3 = t[3*big+2];
+        double a[3], b[3], la, lb, c;
+        sphd__sub(a, w->V + 3*(size_t)p2, w->V + 3*(size_t)p1);
+        sphd__sub(b, w->V + 3*(size_t)p3, w->V + 3*(size_t)p1);
+        la = sphd__norm(a); lb = sphd__norm(b);
+        c = sphd__dot(a, b) / (la * lb);
+        w->fixed[p1] = w->fixed[p2] = w->fixed[p3] = 1;
+        w->x[2*p2] = 1;
+        w->x[2*p3] = lb / la * c; w->x[2*p3+1] = lb / la * sqrt(c < 1 ? 1 - c * c : 0);
+    }
+    it = sphd__cg2(&w->K, w->fixed, w->x, w->tol, w->maxit, w->work);
+    if (it < 0) return SPHD_ERR_NOCONVERGE;
+    w->iters = it;
+    for (i = 0; i < nv; i++) { mean[0] += w->x[2*i]; mean[1] += w->x[2*i+1]; }
+    for (i = 0; i < nv; i++) { w->x[2*i] -= mean[0] / (double)nv; w->x[2*i+1] -= mean[1] / (double)nv; }
+    for (i = 0; i < nv; i++) sphd__stereo_inv(w->S + 3 * i, w->x[2*i], w->x[2*i+1]);
+    if (sphd__oriented_volume(w->S, t, nt) < 0) {   /* mirrored: conjugate */
+        for (i = 0; i < nv; i++) { w->x[2*i+1] = -w->x[2*i+1]; w->S[3*i+1] = -w->S[3*i+1]; }
+    }
+    for (f = 0; f < nt; f++) {   /* the southernmost triangle: smallest sum of |z| */
+        double s = 0;
+        int k;
+        if (f == big) continue;
+        for (k = 0; k < 3; k++) s += hypot(w->x[2*(size_t)t[3*f+k]], w->x[2*(size_t)t[3*f+k]+1]);
+        if (s < minsum) { minsum = s; inner = f; }
+    }
+    if (inner == SPHD_NONE) return SPHD_OK;
+    {
+        int k;
+        for (k = 0; k < 3; k++) {
+            uint32_t a = t[3*big+k], b = t[3*big+(k+1)%3], c = t[3*inner+k], d = t[3*inner+(k+1)%3];
+            const double *Sc = w->S + 3*(size_t)c, *Sd = w->S + 3*(size_t)d;
+            north += hypot(w->x[2*a] - w->x[2*b], w->x[2*a+1] - w->x[2*b+1]) / 3;
+            /* south-pole projection w = (S1 + i S2) / (1 + S3) */
+            south += hypot(Sc[0] / (1 + Sc[2]) - Sd[0] / (1 + Sd[2]), Sc[1] / (1 + Sc[2]) - Sd[1] / (1 + Sd[2])) / 3;
+        }
+    }
+    sc = (north > 0 && south > 0 && sphd__finite(south)) ? sqrt(north * south) / north : 1.0;
+    for (i = 0; i < nv; i++) {
+        w->x[2*i] *= sc; w->x[2*i+1] *= sc;
+        sphd__stereo_inv(w->S + 3 * i, w->x[2*i], w->x[2*i+1]);
+    }
+    return SPHD_OK;
+}
+
+typedef struct sphd__keyidx { double key; uint32_t idx; } sphd__keyidx;
+SPHD__PRIV int sphd__cmp_keyidx(const void *pa, const void *pb)
+{
+    const sphd__keyidx *a = (const sphd__keyidx *)pa, *b = (const sphd__keyidx *)pb;
+    if (a->key < b->key) return -1;
+    if (a->key > b->key) return 1;
+    return a->idx < b->idx ? -1 : a->idx > b->idx;
+}
+
+/* Step 2: the map is least conformal near the big triangle (north). Project from the south
+   pole, fix the southernmost fraction of vertices, and solve for the map whose Beltrami
+   coefficient is that of (plane -> surface), so that (surface -> plane) becomes conformal:
+   the linear Beltrami solver (Lui, Lam, Wong & Yau 2013), div(A grad u) = 0 with
+   A = [[(rho-1)^2 + tau^2, -2 tau], [-2 tau, (1+rho)^2 + tau^2]] / (1 - |mu|^2), mu = rho + i tau,
+   and mu = (E - G + 2iF) / (E + G + 2 sqrt(EG - F^2)) of the pulled-back metric. */
+SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyidx *ord)
+{
+    size_t nv = w->nv, nt = w->nt, i, f, nfix;
+    const uint32_t *t = w->t;
+    long it;
+    for (i = 0; i < nv; i++) { ord[i].key = w->S[3*i+2]; ord[i].idx = (uint32_t)i; }
+    qsort(ord, nv, sizeof *ord, sphd__cmp_keyidx);
+    nfix = (size_t)((double)nv * frac + 0.5);
+    if (nfix < 3) nfix = 3;
+    if (nfix > nv) nfix = nv;
+    memset(w->fixed, 0, nv);
+    for (i = 0; i < nfix; i++) w->fixed[ord[i].idx] = 1;
+    for (i = 0; i < nv; i++) {
+        double d = 1 + w->S[3*i+2];
+        if (d < 1e-150) d = 1e-150;
+        w->x[2*i] = w->S[3*i] / d; w->x[2*i+1] = w->S[3*i+1] / d;
+    }
+    memset(w->K.val, 0, w->K.rs[nv] * sizeof(double));
+    for (f = 0; f < nt; f++) {
+        const uint32_t *tt = t + 3 * f;
+        const double *p0 = w->x + 2*(size_t)tt[0], *p1 = w->x + 2*(size_t)tt[1], *p2 = w->x + 2*(size_t)tt[2];
+        double e1x = p1[0] - p0[0], e1y = p1[1] - p0[1], e2x = p2[0] - p0[0], e2y = p2[1] - p0[1];
+        double det = e1x * e2y - e2x * e1y, E1[3], E2[3], xu[3], xv[3], E, F, G, den, rho, tau, m2;
+        double A00, A01, A11, gx[3], gy[3], K[9];
+        int a, b, k;
+        if (w->fixed[tt[0]] && w->fixed[tt[1]] && w->fixed[tt[2]]) continue;
+        if (!(fabs(det) > 0) || !sphd__finite(det)) continue;
+        sphd__sub(E1, w->V + 3*(size_t)tt[1], w->V + 3*(size_t)tt[0]);
+        sphd__sub(E2, w->V + 3*(size_t)tt[2], w->V + 3*(size_t)tt[0]);
+        for (k = 0; k < 3; k++) {   /* J = [E1 E2] [e1 e2]^-1 */
+            xu[k] = (E1[k] * e2y - E2[k] * e1y) / det;
+            xv[k] = (-E1[k] * e2x + E2[k] * e1x) / det;
+        }
+        E = sphd__dot(xu, xu); F = sphd__dot(xu, xv); G = sphd__dot(xv, xv);
+        den = E + G + 2 * sqrt(fabs(E * G - F * F));
+        if (!(den > 0)) continue;
+        rho = (E - G) / den; tau = 2 * F / den;
+        m2 = rho * rho + tau * tau;
+        if (m2 > 0.999999) m2 = 0.999999;
+        A00 = ((rho - 1) * (rho - 1) + tau * tau) / (1 - m2);
+        A01 = -2 * tau / (1 - m2);
+        A11 = ((1 + rho) * (1 + rho) + tau * tau) / (1 - m2);
+        for (k = 0; k < 3; k++) {   /* grad of barycentric k: rot(p_{k+2} - p_{k+1}) / det */
+            const double *pa = w->x + 2*(size_t)tt[(k+1)%3], *pb = w->x + 2*(size_t)tt[(k+2)%3];
+            gx[k] = (pa[1] - pb[1]) / det; gy[k] = (pb[0] - pa[0]) / det;
+        }
+        for (a = 0; a < 3; a++) for (b = 0; b < 3; b++)
+            K[3*a+b] = 0.5 * fabs(det) * (gx[a] * (A00 * gx[b] + A01 * gy[b]) + gy[a] * (A01 * gx[b] + A11 * gy[b]));
+        sphd__csr_add_elem(&w->K, tt, K);
+    }
+    it = sphd__cg2(&w->K, w->fixed, w->x, w->tol, w->maxit, w->work);
+    if (it < 0) return SPHD_ERR_NOCONVERGE;
+    if (it > w->iters) w->iters = it;
+    for (i = 0; i < nv; i++) {   /* inverse of the south-pole projection */
+        double x = w->x[2*i], y = w->x[2*i+1], r2 = x * x + y * y;
+        if (w->fixed[i]) continue;
+        w->S[3*i] = 2 * x / (1 + r2); w->S[3*i+1] = 2 * y / (1 + r2); w->S[3*i+2] = (1 - r2) / (1 + r2);
+    }
+    return SPHD_OK;
+}
+
+SPHD__PRIV double sphd__tri_area(const double *V, const uint32_t *tt)
+{
+    double e1[3], e2[3], c[3];
+    sphd__sub(e1, V + 3*(size_t)tt[1], V + 3*(size_t)tt[0]);
+    sphd__sub(e2, V + 3*(size_t)tt[2], V + 3*(size_t)tt[0]);
+    sphd__cross(c, e1, e2);
+    return 0.5 * sphd__norm(c);
+}
+
+SPHD__PRIV void sphd__area_centroid(double *c, const double *S, const double *V, const uint32_t *t, size_t nt,
+                                    double atot)
+{
+    size_t f;
+    c[0] = c[1] = c[2] = 0;
+    for (f = 0; f < nt; f++) {
+        const uint32_t *tt = t + 3 * f;
+        double m[3], a = sphd__tri_area(V, tt) / atot;
+        int k;
+        for (k = 0; k < 3; k++) m[k] = S[3*(size_t)tt[0]+k] + S[3*(size_t)tt[1]+k] + S[3*(size_t)tt[2]+k];
+        sphd__normalize(m);
+        for (k = 0; k < 3; k++) c[k] += a * m[k];
+    }
+}
+
+/* Moebius area balancing: phi_a(x) = (1 - |a|^2)(x - a)/|x - a|^2 - a maps the sphere onto itself
+   and the point a of the ball to its centre; applied with a = the area-weighted centroid (surface
+   areas at the sphere's triangle centroids), halved while it does not shrink the centroid. */
+SPHD__PRIV unsigned sphd__map_balance(sphd__map_ws *w, unsigned maxit, double *cnorm)
+{
+    size_t nv = w->nv, i;
+    double atot = 0, c[3], cn, *T = w->work;
+    unsigned it;
+    size_t f;
+    for (f = 0; f < w->nt; f++) atot += sphd__tri_area(w->V, w->t + 3 * f);
+    sphd__area_centroid(c, w->S, w->V, w->t, w->nt, atot);
+    cn = sphd__norm(c);
+    for (it = 0; it < maxit && cn > 1e-9; it++) {
+        double s = 1.0, c2[3], cn2 = cn;
+        int tries;
+        for (tries = 0; tries < 30; tries++) {
+            double a[3], aa;
+            a[0] = s * c[0]; a[1] = s * c[1]; a[2] = s * c[2];
+            aa = sphd__dot(a, a);
+            for (i = 0; i < nv; i++) {
+                double d[3], dd;
+                sphd__sub(d, w->S + 3 * i, a);
+                dd = sphd__dot(d, d);
+                if (!(dd > 1e-300)) { T[3*i] = -a[0]; T[3*i+1] = -a[1]; T[3*i+2] = -a[2]; }
+                else { T[3*i] = (1 - aa) * d[0] / dd - a[0]; T[3*i+1] = (1 - aa) * d[1] / dd - a[1];
+                       T[3*i+2] = (1 - aa) * d[2] / dd - a[2]; }
+                sphd__normalize(T + 3 * i);
+            }
+            sphd__area_centroid(c2, T, w->V, w->t, w->nt, atot);
+            cn2 = sphd__norm(c2);
+            if (cn2 < cn) break;
+            s *= 0.5;
+        }
+        if (!(cn2 < cn)) break;
+        memcpy(w->S, T, 3 * nv * sizeof(double));
+        memcpy(c, c2, sizeof c);
+        cn = cn2;
+    }
+    *cnorm = cn;
+    return it;
+}
+
+/* Rotate the sphere so that S_i points along the surface's own direction from its centroid
+   (vertex areas as weights): Horn's absolute orientation, a deterministic frame that leaves only
+   a small rotation between subjects in similar poses. */
+SPHD__PRIV void sphd__map_orient(sphd__map_ws *w)
+{
+    size_t nv = w->nv, i, f;
+    double *wa = w->work, ctr[3] = {0, 0, 0}, at = 0, M[9], R[9];
+    memset(wa, 0, nv * sizeof(double));
+    memset(M, 0, sizeof M);
+    for (f = 0; f < w->nt; f++) {
+        double a = sphd__tri_area(w->V, w->t + 3 * f) / 3;
+        int k;
+        for (k = 0; k < 3; k++) wa[w->t[3*f+k]] += a;
+    }
+    for (i = 0; i < nv; i++) {
+        ctr[0] += wa[i] * w->V[3*i]; ctr[1] += wa[i] * w->V[3*i+1]; ctr[2] += wa[i] * w->V[3*i+2];
+        at += wa[i];
+    }
+    if (!(at > 0)) return;
+    ctr[0] /= at; ctr[1] /= at; ctr[2] /= at;
+    for (i = 0; i < nv; i++) {
+        double d[3];
+        int r, c;
+        sphd__sub(d, w->V + 3 * i, ctr);
+        sphd__normalize(d);
+        for (r = 0; r < 3; r++) for (c = 0; c < 3; c++) M[3*r+c] += wa[i] * w->S[3*i+r] * d[c];
+    }
+    sphd__horn(R, M);
+    for (i = 0; i < nv; i++) { sphd__matvec3(w->S + 3 * i, R, w->S + 3 * i); sphd__normalize(w->S + 3 * i); }
+}
+
+SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
+{
+    size_t f;
+    double as = 0, av = 0, sa = 0, sl = 0;
+    const double rad = 180.0 / 3.14159265358979323846;
+    info->angle_mean_deg = info->angle_max_deg = info->area_log_mean = info->area_log_max = 0;
+    info->flipped = 0;
+    for (f = 0; f < w->nt; f++) { as += sphd__tri_area(w->S, w->t + 3 * f); av += sphd__tri_area(w->V, w->t + 3 * f); }
+    for (f = 0; f < w->nt; f++) {
+        const uint32_t *tt = w->t + 3 * f;
+        double e1[3], e2[3], n[3], m[3], ls, lv;
+        int k;
+        for (k = 0; k < 3; k++) {
+            double a1[3], a2[3], b1[3], b2[3], ang_s, ang_v, d;
+            const double *Sk = w->S + 3*(size_t)tt[k], *Vk = w->V + 3*(size_t)tt[k];
+            sphd__sub(a1, w->S + 3*(size_t)tt[(k+1)%3], Sk); sphd__sub(a2, w->S + 3*(size_t)tt[(k+2)%3], Sk);
+            sphd__sub(b1, w->V + 3*(size_t)tt[(k+1)%3], Vk); sphd__sub(b2, w->V + 3*(size_t)tt[(k+2)%3], Vk);
+            sphd__cross(n, a1, a2); ang_s = atan2(sphd__norm(n), sphd__dot(a1, a2));
+            sphd__cross(n, b1, b2); ang_v = atan2(sphd__norm(n), sphd__dot(b1, b2));
+            d = fabs(ang_s - ang_v) * rad;
+            sa += d;
+            if (d > info->angle_max_deg) info->angle_max_deg = d;
+        }
+        sphd__sub(e1, w->S + 3*(size_t)tt[1], w->S + 3*(size_t)tt[0]);
+        sphd__sub(e2, w->S + 3*(size_t)tt[2], w->S + 3*(size_t)tt[0]);
+        sphd__cross(n, e1, e2);
+        for (k = 0; k < 3; k++) m[k] = w->S[3*(size_t)tt[0]+k] + w->S[3*(size_t)tt[1]+k] + w->S[3*(size_t)tt[2]+k];
+        if (!(sphd__dot(n, m) > 0)) info->flipped++;
+        ls = sphd__tri_area(w->S, tt) / as; lv = sphd__tri_area(w->V, tt) / av;
+        {
+            double l = (ls > 0 && lv > 0) ? fabs(log(ls / lv)) : 50.0;
+            sl += l;
+            if (l > info->area_log_max) info->area_log_max = l;
+        }
+    }
+    info->angle_mean_deg = sa / (3.0 * (double)w->nt);
+    info->area_log_mean = sl / (double)w->nt;
+}
+
+/* topology gate of the map: closed, manifold, one component, Euler characteristic 2 */
+SPHD__PRIV sphd_result sphd__genus0_check(const sphd_topology *T)
+{
+    if (T->degenerate) return SPHD_ERR_DEGENERATE;
+    if (T->nonmanifold_edges || T->nonmanifold_vertices || T->boundary_edges || T->components != 1 ||
+        T->unused_vertices || T->euler != 2)
+        return SPHD_ERR_TOPOLOGY;
+    return SPHD_OK;
+}
+
+/* Runs the whole map into w->S (double); the caller owns the workspace. */
+SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, const sphd_map_params *p,
+                                       const sphd__adj *A, const sphd_allocator *al)
+{
+    sphd_result r, r2 = SPHD_OK;
+    sphd__keyidx *ord;
+    sphd_map_params d;
+    memset(&d, 0, sizeof d);
+    if (p) d = *p;
+    if (!(d.cg_tol > 0)) d.cg_tol = 1e-10;
+    if (d.cg_max_iter == 0) d.cg_max_iter = 20000;
+    if (d.balance_max_iter == 0) d.balance_max_iter = 200;
+    if (!(d.south_fix_fraction > 0) || d.south_fix_fraction > 1) d.south_fix_fraction = 0.1;
+    w->tol = d.cg_tol; w->maxit = d.cg_max_iter; w->iters = 0;
+    if ((r = sphd__csr_build(&w->K, w->t, w->nv, A, al)) != SPHD_OK) return r;
+    ord = (sphd__keyidx *)sphd__malloc(al, w->nv * sizeof *ord);
+    if (!ord) { sphd__csr_free(&w->K, al); return SPHD_ERR_NOMEM; }
+    r = sphd__map_north(w, &info->big_triangle);
+    if (r == SPHD_OK) {
+        r2 = sphd__map_south(w, d.south_fix_fraction, ord);
+        if (r2 != SPHD_OK && r2 != SPHD_ERR_NOCONVERGE) r = r2;
+    }
+    sphd__free(al, ord);
+    sphd__csr_free(&w->K, al);
+    if (r != SPHD_OK) return r;
+    info->balance_iters = sphd__map_balance(w, d.balance_max_iter, &info->centroid_norm);
+    if (!d.keep_orientation) sphd__map_orient(w);
+    info->cg_iters = (unsigned)w->iters;
+    sphd__map_stats(w, info);
+    if (r2 != SPHD_OK) return r2;
+    return info->flipped ? SPHD_ERR_NOCONVERGE : SPHD_OK;
+}
+
+/* check, topology and workspace for one map; S (3 nv doubles) receives the result */
+SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_real *verts, size_t nv,
+                                     const uint32_t *tris, size_t nt, const sphd_map_params *p,
+                                     const sphd_allocator *al)
+{
+    sphd__adj A;
+    sphd__map_ws w;
+    sphd__lay lay = {0, 0};
+    size_t oV, ox, ow, of, ou, i;
+    char *blk;
+    sphd_result r;
+    memset(info, 0, sizeof *info);
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    oV = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    ox = sphd__lay_add(&lay, 2 * nv, sizeof(double));
+    ow = sphd__lay_add(&lay, 9 * nv, sizeof(double));
+    of = sphd__lay_add(&lay, nv, 1);
+    ou = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    if ((r = sphd__adj_build(&A, tris, nv, nt, al)) != SPHD_OK) return r;
+    blk = (char *)sphd__malloc(al, lay.total);
+    if (!blk) { sphd__adj_free(&A, al); return SPHD_ERR_NOMEM; }
+    memset(&w, 0, sizeof w);
+    w.nv = nv; w.nt = nt; w.t = tris; w.S = S;
+    w.V = (double *)(blk + oV); w.x = (double *)(blk + ox); w.work = (double *)(blk + ow);
+    w.fixed = (unsigned char *)(blk + of);
+    sphd__topology(&info->topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + ou));
+    r = sphd__genus0_check(&info->topo);
+    if (r == SPHD_OK) {
+        for (i = 0; i < 3 * nv; i++) w.V[i] = verts[i];
+        r = sphd__conformal(&w, info, p, &A, al);
+    }
+    sphd__free(al, blk);
+    sphd__adj_free(&A, al);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
+                                              const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                              size_t nt, const sphd_map_params *p,
+                                              const sphd_allocator *alloc)
+{
+    sphd_map_info tmp;
+    double *S;
+    sphd_result r;
+    size_t i;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    if (!sphere) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if (nv > ((size_t)-1) / (24 * sizeof(double))) return SPHD_ERR_OVERFLOW;
+    S = (double *)sphd__malloc(alloc, 3 * nv * sizeof(double));
+    if (!S) return SPHD_ERR_NOMEM;
+    r = sphd__map_run(S, info, verts, nv, tris, nt, p, alloc);
+    if (r == SPHD_OK || r == SPHD_ERR_NOCONVERGE)
+        for (i = 0; i < 3 * nv; i++) sphere[i] = (sphd_real)S[i];
+    sphd__free(alloc, S);
+    return r;
+}
+
+/* ==== mean curvature ========================================================================= */
+/* H (nv) of P after `smooth` cotangent Laplacian steps (lambda 1/2; P is smoothed in place);
+   acc, nrm: 3 nv, area: nv scratch. H_i = -(Delta x)_i . n_i / 2 with (Delta x)_i =
+   sum_j (cot a + cot b)/2 (x_j - x_i) / A_i, A_i a third of the incident areas (Meyer, Desbrun,
+   Schroeder & Barr 2003, barycentric cells) and n_i the area-weighted normal: unit sphere H = 1. */
+SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, double *area, size_t nv,
+                                const uint32_t *t, size_t nt, unsigned smooth)
+{
+    size_t i, f;
+    unsigned s;
+    for (s = 0; s < smooth; s++) {
+        /* cotangent weights (clamped at 0), normalised per vertex: the step is along the mean
+           curvature normal, so vertices do not drift tangentially (uniform weights do, and the
+           features of two samplings of one shape would then disagree) */
+        memset(acc, 0, 3 * nv * sizeof(double));
+        memset(area, 0, nv * sizeof(double));
+        for (f = 0; f < nt; f++) {
+            const uint32_t *tt = t + 3 * f;
+            int k, c;
+            for (k = 0; k < 3; k++) {
+                uint32_t i0 = tt[k], i1 = tt[(k+1)%3], i2 = tt[(k+2)%3];
+                double e1[3], e2[3], cr[3], sn, ct;
+                sphd__sub(e1, P + 3*(size_t)i1, P + 3*(size_t)i0); sphd__sub(e2, P + 3*(size_t)i2, P + 3*(size_t)i0);
+                sphd__cross(cr, e1, e2); sn = sphd__norm(cr);
+                ct = sn > 0 ? sphd__dot(e1, e2) / sn : 0;
+                if (!(ct > 0)) ct = 0;
+                ct += 1e-6;
+                for (c = 0; c < 3; c++) {
+                    double d = P[3*(size_t)i2+c] - P[3*(size_t)i1+c];
+                    acc[3*(size_t)i1+c] += ct * d; acc[3*(size_t)i2+c] -= ct * d;
+                }
+                area[i1] += ct; area[i2] += ct;
+            }
+        }
+        for (i = 0; i < nv; i++) if (area[i] > 0) {
+            int c;
+            for (c = 0; c < 3; c++) P[3*i+c] += 0.5 * acc[3*i+c] / area[i];
+        }
+    }
+    memset(acc, 0, 3 * nv * sizeof(double));
+    memset(nrm, 0, 3 * nv * sizeof(double));
+    memset(area, 0, nv * sizeof(double));
+    for (f = 0; f < nt; f++) {
+        const uint32_t *tt = t + 3 * f;
+        double e1[3], e2[3], n[3], a3;
+        int k, c;
+        sphd__sub(e1, P + 3*(size_t)tt[1], P + 3*(size_t)tt[0]);
+        sphd__sub(e2, P + 3*(size_t)tt[2], P + 3*(size_t)tt[0]);
+        sphd__cross(n, e1, e2);
+        a3 = sphd__norm(n) / 6;
+        for (k = 0; k < 3; k++) {
+            uint32_t i0 = tt[k], i1 = tt[(k+1)%3], i2 = tt[(k+2)%3];
+            double cr[3], sn, ct;
+            area[i0] += a3;
+            for (c = 0; c < 3; c++) nrm[3*(size_t)i0+c] += n[c];
+            sphd__sub(e1, P + 3*(size_t)i1, P + 3*(size_t)i0); sphd__sub(e2, P + 3*(size_t)i2, P + 3*(size_t)i0);
+            sphd__cross(cr, e1, e2); sn = sphd__norm(cr);
+            ct = sn > 0 ? 0.5 * sphd__dot(e1, e2) / sn : 0;   /* cot(theta_k) / 2, edge (i1, i2) */
+            for (c = 0; c < 3; c++) {
+                double d = P[3*(size_t)i2+c] - P[3*(size_t)i1+c];
+                acc[3*(size_t)i1+c] += ct * d; acc[3*(size_t)i2+c] -= ct * d;
+            }
+        }
+    }
+    for (i = 0; i < nv; i++) {
+        double nn = sphd__norm(nrm + 3 * i);
+        H[i] = (area[i] > 0 && nn > 0) ? -0.5 * sphd__dot(acc + 3 * i, nrm + 3 * i) / (nn * area[i]) : 0;
+    }
+}
+
+SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
+                                               const uint32_t *tris, size_t nt, unsigned smooth_iters,
+                                               const sphd_allocator *alloc)
+{
+    sphd__lay lay = {0, 0};
+    size_t oP, oa, on, oA, oH, i;
+    char *blk;
+    sphd_result r;
+    if (!H) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oa = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    on = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oA = sphd__lay_add(&lay, nv, sizeof(double));
+    oH = sphd__lay_add(&lay, nv, sizeof(double));
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    blk = (char *)sphd__malloc(alloc, lay.total);
+    if (!blk) return SPHD_ERR_NOMEM;
+    for (i = 0; i < 3 * nv; i++) ((double *)(blk + oP))[i] = verts[i];
+    sphd__curvature((double *)(blk + oH), (double *)(blk + oP), (double *)(blk + oa), (double *)(blk + on),
+                    (double *)(blk + oA), nv, tris, nt, smooth_iters);
+    for (i = 0; i < nv; i++) H[i] = (sphd_real)((double *)(blk + oH))[i];
+    sphd__free(alloc, blk);
+    return SPHD_OK;
+}
+
+/* ==== Spherical Demons (Yeo, Sabuncu, Vercauteren, Ayache, Fischl & Golland 2010) ============ */
+typedef struct sphd__lvl {
+    size_t nv, nt;
+    struct sphd_locator *loc;   /* icosphere: loc->v are the x_i, loc->t its triangles */
+    sphd__csr nb;               /* vertex graph (self included; values unused) */
+    double *F, *M, *W;          /* fixed, moving (both on the x_i), warped moving */
+    double *phi, *u, *e, *tmp;  /* 3 nv each */
+    double *gb, *fa;            /* per face: 3 gradient basis vectors (9), area */
+    double h;                   /* mean edge length */
+} sphd__lvl;
+
+typedef struct sphd__side {     /* one input surface: sphere locator and feature scratch */
+    struct sphd_locator *loc;
+    size_t nv, nt;
+    const sphd_real *verts;
+    const uint32_t *tris;
+    double *H, *P, *acc, *nrm, *area;
+} sphd__side;
+
+SPHD__PRIV void sphd__lvl_free(sphd__lvl *L, const sphd_allocator *al)
+{
+    sphd_locator_destroy(L->loc);
+    sphd__csr_free(&L->nb, al);
+    sphd__free(al, L->F);
+    memset(L, 0, sizeof *L);
+}
+
+SPHD__PRIV double sphd__interp_scalar(const struct sphd_locator *L, const double *val, const double *p)
+{
+    sphd__loc_hit h;
+    const uint32_t *t;
+    sphd__locate_unit(L, p, &h);
+    t = L->t + 3 * (size_t)h.tri;
+    return h.b[0] * val[t[0]] + h.b[1] * val[t[1]] + h.b[2] * val[t[2]];
+}
+
+/* icosphere, its locator, neighbour graph, per-face gradient basis and the level's arrays */
+SPHD__PRIV sphd_result sphd__lvl_make(sphd__lvl *L, unsigned level, const sphd_allocator *al)
+{
+    size_t nv = 0, nt = 0, f, i;
+    double *v;
+    uint32_t *t;
+    sphd__adj A;
+    sphd_result r;
+    sphd__lay lay = {0, 0};
+    size_t oF, oM, oW, op, ou, oe, ot, og, oa;
+    char *blk;
+    memset(L, 0, sizeof *L);
+    sphd_icosphere_counts(level, &nv, &nt);
+    L->nv = nv; L->nt = nt;
+    v = (double *)sphd__malloc(al, 3 * nv * sizeof(double));
+    t = (uint32_t *)sphd__malloc(al, 3 * nt * sizeof(uint32_t));
+    if (!v || !t) { sphd__free(al, v); sphd__free(al, t); return SPHD_ERR_NOMEM; }
+    if ((r = sphd__ico(v, t, level, al)) != SPHD_OK) { sphd__free(al, v); sphd__free(al, t); return r; }
+    if ((r = sphd__locator_make(&L->loc, v, nv, t, nt, al)) != SPHD_OK) return r;
+    if ((r = sphd__adj_build(&A, t, nv, nt, al)) != SPHD_OK) { sphd__lvl_free(L, al); return r; }
+    r = sphd__csr_build(&L->nb, t, nv, &A, al);
+    sphd__adj_free(&A, al);
+    if (r != SPHD_OK) { sphd__lvl_free(L, al); return r; }
+    oF = sphd__lay_add(&lay, nv, sizeof(double)); oM = sphd__lay_add(&lay, nv, sizeof(double));
+    oW = sphd__lay_add(&lay, nv, sizeof(double)); op = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    ou = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oe = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    ot = sphd__lay_add(&lay, 3 * nv, sizeof(double)); og = sphd__lay_add(&lay, 9 * nt, sizeof(double));
+    oa = sphd__lay_add(&lay, nt, sizeof(double));
+    blk = (char *)sphd__malloc(al, lay.total);
+    if (!blk) { sphd__lvl_free(L, al); return SPHD_ERR_NOMEM; }
+    L->F = (double *)(blk + oF); L->M = (double *)(blk + oM); L->W = (double *)(blk + oW);
+    L->phi = (double *)(blk + op); L->u = (double *)(blk + ou); L->e = (double *)(blk + oe);
+    L->tmp = (double *)(blk + ot); L->gb = (double *)(blk + og); L->fa = (double *)(blk + oa);
+    L->h = 0;
+    for (f = 0; f < nt; f++) {
+        /* grad of barycentric a in the chordal plane: N x (c - b) / |N|^2, N = (b-a) x (c-a) */
+        const double *P[3];
+        double e1[3], e2[3], N[3], n2, d[3];
+        int k;
+        for (k = 0; k < 3; k++) P[k] = v + 3 * (size_t)t[3*f+k];
+        sphd__sub(e1, P[1], P[0]); sphd__sub(e2, P[2], P[0]); sphd__cross(N, e1, e2);
+        n2 = sphd__dot(N, N);
+        L->fa[f] = 0.5 * sqrt(n2);
+        L->h += sphd__norm(e1);
+        for (k = 0; k < 3; k++) {
+            double *g = L->gb + 9 * f + 3 * k;
+            sphd__sub(d, P[(k+2)%3], P[(k+1)%3]);
+            sphd__cross(g, N, d);
+            g[0] /= n2; g[1] /= n2; g[2] /= n2;
+        }
+    }
+    L->h /= (double)nt;
+    for (i = 0; i < 3 * nv; i++) L->phi[i] = v[i];
+    return SPHD_OK;
+}
+
+/* features of one side at this level, sampled on the icosphere vertices, as z-scores */
+SPHD__PRIV void sphd__lvl_features(const sphd__lvl *L, sphd__side *s, unsigned smooth, double *out)
+{
+    size_t i;
+    double m = 0, q = 0, sd;
+    for (i = 0; i < 3 * s->nv; i++) s->P[i] = s->verts[i];
+    sphd__curvature(s->H, s->P, s->acc, s->nrm, s->area, s->nv, s->tris, s->nt, smooth);
+    for (i = 0; i < L->nv; i++) {
+        out[i] = sphd__interp_scalar(s->loc, s->H, L->loc->v + 3 * i);
+        m += out[i];
+    }
+    m /= (double)L->nv;
+    for (i = 0; i < L->nv; i++) q += (out[i] - m) * (out[i] - m);
+    sd = sqrt(q / (double)L->nv);
+    for (i = 0; i < L->nv; i++) out[i] = sd > 1e-12 * (fabs(m) + 1e-300) && sd > 0 ? (out[i] - m) / sd : 0;
+}
+
+SPHD__PRIV double sphd__rot_cost(const sphd__lvl *L, const double *R, size_t ns)
+{
+    size_t i;
+    double c = 0;
+    for (i = 0; i < ns; i++) {
+        double y[3], d;
+        sphd__matvec3(y, R, L->phi + 3 * i);
+        sphd__normalize(y);
+        d = L->F[i] - sphd__interp_scalar(L->loc, L->M, y);
+        c += d * d;
+    }
+    return c;
+}
+
+/* Rotation search (Yeo et al. 2010, section on the multiscale scheme): coarse grid of Euler
+   angles around the current best, then three halvings; only strict improvements are taken,
+   so equal costs keep the identity. Evaluated on the first <= 2562 vertices (the level-4 ones of
+   any finer icosphere). Returns the angle in degrees and applies R to phi. */
+SPHD__PRIV double sphd__rot_search(sphd__lvl *L, double range, int steps)
+{
+    double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, best, step = range / (steps > 0 ? steps : 1);
+    size_t ns = L->nv < 2562 ? L->nv : 2562, i;
+    int round, n = steps;
+    best = sphd__rot_cost(L, R, ns);
+    for (round = 0; round < 4; round++) {
+        double Rb[9];
+        int a, b, c;
+        memcpy(Rb, R, sizeof Rb);
+        for (a = -n; a <= n; a++) for (b = -n; b <= n; b++) for (c = -n; c <= n; c++) {
+            double E[9], Rc[9], cost;
+            if (!a && !b && !c) continue;
+            sphd__euler(E, a * step, b * step, c * step);
+            sphd__matmul3(Rc, E, Rb);
+            cost = sphd__rot_cost(L, Rc, ns);
+            if (cost < best) { best = cost; memcpy(R, Rc, sizeof R); }
+        }
+        step *= 0.5; n = 1;
+    }
+    for (i = 0; i < L->nv; i++) { sphd__matvec3(L->phi + 3 * i, R, L->phi + 3 * i); sphd__normalize(L->phi + 3 * i); }
+    return sphd__rot_angle_deg(R);
+}
+
+SPHD__PRIV double sphd__warp_cost(sphd__lvl *L)
+{
+    size_t i;
+    double c = 0;
+    for (i = 0; i < L->nv; i++) {
+        double d;
+        L->W[i] = sphd__interp_scalar(L->loc, L->M, L->phi + 3 * i);
+        d = L->F[i] - L->W[i];
+        c += d * d;
+    }
+    return c / (double)L->nv;
+}
+
+/* iterated weighted averaging of a 3-vector field over the vertex graph: v_i <- v_i + lam (mean
+   of neighbours - v_i); tangent fields are projected back onto the tangent planes of x_i, unit
+   fields renormalised */
+SPHD__PRIV void sphd__smooth_field(sphd__lvl *L, double *v, unsigned passes, double lam, int unit)
+{
+    size_t i;
+    unsigned s;
+    for (s = 0; s < passes; s++) {
+        for (i = 0; i < L->nv; i++) {
+            double m[3] = {0, 0, 0};
+            uint32_t k, deg = 0;
+            int c;
+            for (k = L->nb.rs[i]; k < L->nb.rs[i + 1]; k++) {
+                uint32_t j = L->nb.ci[k];
+                if (j == i) continue;
+                for (c = 0; c < 3; c++) m[c] += v[3*(size_t)j+c];
+                deg++;
+            }
+            if (unit) {   /* minus the identity's own average: the identity stays fixed */
+                const double *x = L->loc->v;
+                double mx[3] = {0, 0, 0};
+                for (k = L->nb.rs[i]; k < L->nb.rs[i + 1]; k++) {
+                    uint32_t j = L->nb.ci[k];
+                    if (j == i) continue;
+                    for (c = 0; c < 3; c++) mx[c] += x[3*(size_t)j+c];
+                }
+                for (c = 0; c < 3; c++) m[c] -= mx[c] - (double)deg * x[3*i+c];
+            }
+            for (c = 0; c < 3; c++) L->tmp[3*i+c] = v[3*i+c] + lam * (m[c] / (deg ? deg : 1) - v[3*i+c]);
+        }
+        for (i = 0; i < L->nv; i++) {
+            double *o = v + 3 * i;
+            memcpy(o, L->tmp + 3 * i, 3 * sizeof(double));
+            if (unit) sphd__normalize(o);
+            else {
+                const double *x = L->loc->v + 3 * i;
+                double d = sphd__dot(o, x);
+                o[0] -= d * x[0]; o[1] -= d * x[1]; o[2] -= d * x[2];
+            }
+        }
+    }
+}
+
+/* One demons iteration: Gauss-Newton step u = d g / (|g|^2 + d^2 / sigma^2) (d = F - M o phi,
+   g = tangent gradient of M o phi; |u| <= sigma / 2, Yeo et al. 2010 eq. 13 with the
+   Vercauteren et al. 2009 demons approximation), smoothed, then phi <- phi o exp(u) with exp by
+   scaling and squaring (Arsigny et al. 2006) on the sphere. */
+SPHD__PRIV void sphd__demons_step(sphd__lvl *L, double sigma, unsigned usmooth)
+{
+    size_t nv = L->nv, i, f;
+    double umax = 0, sc;
+    unsigned nsq = 0, s;
+    const double *x = L->loc->v;
+    const uint32_t *t = L->loc->t;
+    double *g = L->u, *wsum = L->e;   /* g accumulates into u, weights in e (reused below) */
+    (void)sphd__warp_cost(L);
+    memset(g, 0, 3 * nv * sizeof(double));
+    memset(wsum, 0, nv * sizeof(double));
+    for (f = 0; f < L->nt; f++) {
+        double gf[3] = {0, 0, 0}, a = L->fa[f];
+        int k, c;
+        for (k = 0; k < 3; k++) for (c = 0; c < 3; c++) gf[c] += L->W[t[3*f+k]] * L->gb[9*f+3*k+c];
+        for (k = 0; k < 3; k++) {
+            uint32_t vi = t[3*f+k];
+            for (c = 0; c < 3; c++) g[3*(size_t)vi+c] += a * gf[c];
+            wsum[vi] += a;
+        }
+    }
+    for (i = nv; i-- > 0;) {   /* backwards: wsum[i] lives in e[0..nv) and is read before u's row */
+        double *gi = g + 3 * i, w = wsum[i], d = L->F[i] - L->W[i], gg, den, xd;
+        const double *xi = x + 3 * i;
+        if (w > 0) { gi[0] /= w; gi[1] /= w; gi[2] /= w; }
+        xd = sphd__dot(gi, xi);
+        gi[0] -= xd * xi[0]; gi[1] -= xd * xi[1]; gi[2] -= xd * xi[2];
+        gg = sphd__dot(gi, gi);
+        den = gg + d * d / (sigma * sigma);
+        if (den > 1e-30) { gi[0] *= d / den; gi[1] *= d / den; gi[2] *= d / den; }
+        else gi[0] = gi[1] = gi[2] = 0;
+    }
+    sphd__smooth_field(L, L->u, usmooth, 1.0, 0);
+    for (i = 0; i < nv; i++) { double n = sphd__norm(L->u + 3 * i); if (n > umax) umax = n; }
+    while (umax / (double)(1u << nsq) > 0.25 * L->h && nsq < 20) nsq++;
+    sc = 1.0 / (double)(1u << nsq);
+    for (i = 0; i < nv; i++) {
+        int c;
+        for (c = 0; c < 3; c++) L->e[3*i+c] = x[3*i+c] + sc * L->u[3*i+c];
+        sphd__normalize(L->e + 3 * i);
+    }
+    for (s = 0; s < nsq; s++) {   /* e <- e o e */
+        for (i = 0; i < nv; i++) sphd__interp_unit(L->loc, L->e, L->e + 3 * i, L->tmp + 3 * i);
+        memcpy(L->e, L->tmp, 3 * nv * sizeof(double));
+    }
+    for (i = 0; i < nv; i++) sphd__interp_unit(L->loc, L->phi, L->e + 3 * i, L->tmp + 3 * i);
+    memcpy(L->phi, L->tmp, 3 * nv * sizeof(double));
+}
+
+SPHD__PRIV int sphd__face_flipped(const double *phi, const uint32_t *tt)
+{
+    const double *a = phi + 3*(size_t)tt[0], *b = phi + 3*(size_t)tt[1], *c = phi + 3*(size_t)tt[2];
+    double e1[3], e2[3], n[3], m[3];
+    sphd__sub(e1, b, a); sphd__sub(e2, c, a); sphd__cross(n, e1, e2);
+    m[0] = a[0] + b[0] + c[0]; m[1] = a[1] + b[1] + c[1]; m[2] = a[2] + b[2] + c[2];
+    return !(sphd__dot(n, m) > 0);
+}
+
+/* Unfolding: the vertices of inverted warp triangles move to their neighbours' mean, up to 30
+   passes (Yeo et al. 2010 remove folds the same way between iterations). Returns the count left. */
+SPHD__PRIV size_t sphd__unfold(sphd__lvl *L, unsigned char *mark)
+{
+    size_t nf = 0, f, i;
+    unsigned pass;
+    for (pass = 0; pass <= 30; pass++) {
+        nf = 0;
+        memset(mark, 0, L->nv);
+        for (f = 0; f < L->nt; f++) if (sphd__face_flipped(L->phi, L->loc->t + 3 * f)) {
+            nf++;
+            mark[L->loc->t[3*f]] = mark[L->loc->t[3*f+1]] = mark[L->loc->t[3*f+2]] = 1;
+        }
+        if (nf == 0 || pass == 30) break;
+        for (i = 0; i < L->nv; i++) if (mark[i]) {
+            double m[3] = {0, 0, 0};
+            uint32_t k;
+            for (k = L->nb.rs[i]; k < L->nb.rs[i + 1]; k++) {
+                uint32_t j = L->nb.ci[k];
+                if (j == i) continue;
+                m[0] += L->phi[3*(size_t)j]; m[1] += L->phi[3*(size_t)j+1]; m[2] += L->phi[3*(size_t)j+2];
+            }
+            sphd__normalize(m);
+            memcpy(L->phi + 3 * i, m, sizeof m);
+        }
+    }
+    return nf;
+}
+
+SPHD__PRIV void sphd__side_free(sphd__side *s, const sphd_allocator *al)
+{
+    sphd_locator_destroy(s->loc);
+    sphd__free(al, s->H);
+    s->loc = NULL; s->H = NULL;
+}
+
+SPHD__PRIV sphd_result sphd__side_make(sphd__side *s, const sphd_surface *in, const sphd_allocator *al)
+{
+    sphd__lay lay = {0, 0};
+    size_t oH, oP, oa, on, oA;
+    char *blk;
+    sphd_result r;
+    memset(s, 0, sizeof *s);
+    s->nv = in->nv; s->nt = in->nt; s->verts = in->verts; s->tris = in->tris;
+    oH = sphd__lay_add(&lay, in->nv, sizeof(double)); oP = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
+    oa = sphd__lay_add(&lay, 3 * in->nv, sizeof(double)); on = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
+    oA = sphd__lay_add(&lay, in->nv, sizeof(double));
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    if ((r = sphd__locator_copy(&s->loc, in->sphere, in->nv, in->tris, in->nt, al)) != SPHD_OK) return r;
+    blk = (char *)sphd__malloc(al, lay.total);
+    if (!blk) { sphd__side_free(s, al); return SPHD_ERR_NOMEM; }
+    s->H = (double *)(blk + oH); s->P = (double *)(blk + oP); s->acc = (double *)(blk + oa);
+    s->nrm = (double *)(blk + on); s->area = (double *)(blk + oA);
+    return SPHD_OK;
+}
+
+SPHD__PRIV sphd_result sphd__check_surface(const sphd_surface *s)
+{
+    sphd_result r;
+    size_t i;
+    if (!s || !s->sphere) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(s->verts, s->nv, s->tris, s->nt)) != SPHD_OK) return r;
+    if ((r = sphd__check_mesh(s->sphere, s->nv, s->tris, s->nt)) != SPHD_OK) return r;
+    for (i = 0; i < s->nv; i++) {
+        double q[3];
+        q[0] = s->sphere[3*i]; q[1] = s->sphere[3*i+1]; q[2] = s->sphere[3*i+2];
+        if (!(sphd__norm(q) > 0)) return SPHD_ERR_DEGENERATE;
+    }
+    return SPHD_OK;
+}
+
+SPHD__PRIV void sphd__demons_defaults(sphd_demons_params *d, const sphd_demons_params *p)
+{
+    static const unsigned lv[3] = {4, 5, 6}, it[3] = {15, 10, 6}, sm[3] = {20, 8, 3};
+    unsigned i;
+    memset(d, 0, sizeof *d);
+    if (p) *d = *p;
+    if (d->nlevels == 0) d->nlevels = 3;
+    if (d->nlevels > SPHD_MAX_LEVELS) d->nlevels = SPHD_MAX_LEVELS;
+    for (i = 0; i < d->nlevels; i++) {
+        unsigned j = i < 3 ? i : 2;
+        if (!p || p->levels[i] == 0) d->levels[i] = p && p->nlevels ? lv[j] + (i > 2 ? i - 2 : 0) : lv[j];
+        if (d->iters[i] == 0) d->iters[i] = it[j];
+        if (d->feature_smooth[i] == 0) d->feature_smooth[i] = sm[j];
+    }
+    if (!(d->sigma_x > 0)) d->sigma_x = 1.0;
+    if (d->update_smooth == 0) d->update_smooth = 10;
+    if (d->warp_smooth == 0) d->warp_smooth = 6;
+    if (d->rot_range_deg == 0) d->rot_range_deg = 30;
+}
+
+/* one level: features, phi from the previous level, rotation search, iterations, unfolding */
+SPHD__PRIV void sphd__demons_level(sphd__lvl *L, const sphd__lvl *prev, sphd__side *fx, sphd__side *mv,
+                                   const sphd_demons_params *d, unsigned li, sphd_demons_info *info,
+                                   unsigned char *mark)
+{
+    size_t i;
+    unsigned it;
+    const double deg = 3.14159265358979323846 / 180.0;
+    sphd__lvl_features(L, fx, d->feature_smooth[li], L->F);
+    sphd__lvl_features(L, mv, d->feature_smooth[li], L->M);
+    if (prev)
+        for (i = 0; i < L->nv; i++) sphd__interp_unit(prev->loc, prev->phi, L->loc->v + 3 * i, L->phi + 3 * i);
+    info->rotation_deg[li] = 0;
+    if (d->rot_range_deg > 0) {
+        if (li == 0) info->rotation_deg[li] = sphd__rot_search(L, d->rot_range_deg * deg, 3);
+        else info->rotation_deg[li] = sphd__rot_search(L, 2 * L->h, 1);
+    }
+    info->cost_start[li] = sphd__warp_cost(L);
+    for (it = 0; it < d->iters[li]; it++) {
+        sphd__demons_step(L, d->sigma_x * L->h, d->update_smooth);
+        sphd__smooth_field(L, L->phi, d->warp_smooth, 0.5, 1);
+        sphd__unfold(L, mark);
+    }
+    info->flipped = sphd__unfold(L, mark);
+    info->cost_end[li] = sphd__warp_cost(L);
+}
+
+SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w)
+{
+    sphd_allocator a;
+    if (!w) return;
+    a = w->alloc;
+    sphd_locator_destroy(w->loc);
+    sphd__free(&a, w->phi);
+    sphd__free(&a, w);
+}
+
+SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
+                                       const sphd_surface *fixed, const sphd_surface *moving,
+                                       const sphd_demons_params *p, const sphd_allocator *alloc)
+{
+    sphd_demons_params d;
+    sphd_demons_info tmpi;
+    sphd__side fx, mv;
+    sphd__lvl cur, prev;
+    unsigned li, maxlev = 0;
+    unsigned char *mark = NULL;
+    sphd_result r;
+    sphd_warp *w;
+    if (!info) info = &tmpi;
+    memset(info, 0, sizeof *info);
+    if (!warp) return SPHD_ERR_ARG;
+    *warp = NULL;
+    if ((r = sphd__check_surface(fixed)) != SPHD_OK) return r;
+    if ((r = sphd__check_surface(moving)) != SPHD_OK) return r;
+    sphd__demons_defaults(&d, p);
+    for (li = 0; li < d.nlevels; li++) {
+        if (d.levels[li] > 7) return SPHD_ERR_ARG;
+        if (li && d.levels[li] < d.levels[li - 1]) return SPHD_ERR_ARG;
+        if (d.levels[li] > maxlev) maxlev = d.levels[li];
+    }
+    if (!(d.sigma_x < 1e6) || !sphd__finite(d.rot_range_deg) || d.rot_range_deg > 180) return SPHD_ERR_ARG;
+    info->nlevels = d.nlevels;
+    memset(&cur, 0, sizeof cur); memset(&prev, 0, sizeof prev);
+    if ((r = sphd__side_make(&fx, fixed, alloc)) != SPHD_OK) return r;
+    if ((r = sphd__side_make(&mv, moving, alloc)) != SPHD_OK) { sphd__side_free(&fx, alloc); return r; }
+    {
+        size_t nvmax, ntmax;
+        sphd_icosphere_counts(maxlev, &nvmax, &ntmax);
+        mark = (unsigned char *)sphd__malloc(alloc, nvmax);
+    }
+    w = (sphd_warp *)sphd__malloc(alloc, sizeof *w);
+    if (w) memset(w, 0, sizeof *w);
+    if (!mark || !w) { r = SPHD_ERR_NOMEM; goto fail; }
+    for (li = 0; li < d.nlevels; li++) {
+        if ((r = sphd__lvl_make(&cur, d.levels[li], alloc)) != SPHD_OK) goto fail;
+        sphd__demons_level(&cur, li ? &prev : NULL, &fx, &mv, &d, li, info, mark);
+        sphd__lvl_free(&prev, alloc);
+        prev = cur;
+        memset(&cur, 0, sizeof cur);
+    }
+    /* the warp keeps the finest level's locator and phi */
+    w->phi = (double *)sphd__malloc(alloc, 3 * prev.nv * sizeof(double));
+    if (!w->phi) { r = SPHD_ERR_NOMEM; goto fail; }
+    memcpy(w->phi, prev.phi, 3 * prev.nv * sizeof(double));
+    w->loc = prev.loc; prev.loc = NULL;
+    w->alloc = sphd__copy_alloc(alloc);
+    sphd__lvl_free(&prev, alloc);
+    sphd__side_free(&fx, alloc); sphd__side_free(&mv, alloc);
+    sphd__free(alloc, mark);
+    *warp = w;
+    return SPHD_OK;
+fail:
+    sphd__lvl_free(&cur, alloc); sphd__lvl_free(&prev, alloc);
+    sphd__side_free(&fx, alloc); sphd__side_free(&mv, alloc);
+    sphd__free(alloc, mark);
+    if (w) { sphd__free(alloc, w->phi); sphd__free(alloc, w); }
+    return r;
+}
+
+/* ==== the chain: reference landmarks onto a subject ========================================== */
+SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface *out, sphd_real **own,
+                                           sphd_map_info *mi, const sphd_allocator *al)
+{
+    sphd_result r;
+    *own = NULL;
+    if (!in) return SPHD_ERR_ARG;
+    *out = *in;
+    if (in->sphere) return SPHD_OK;
+    if ((r = sphd__check_mesh(in->verts, in->nv, in->tris, in->nt)) != SPHD_OK) return r;
+    *own = (sphd_real *)sphd__malloc(al, 3 * in->nv * sizeof(sphd_real));
+    if (!*own) return SPHD_ERR_NOMEM;
+    r = sphd_conformal_map(*own, mi, in->verts, in->nv, in->tris, in->nt, NULL, al);
+    if (r == SPHD_ERR_NOCONVERGE && mi->flipped * 100 <= in->nt) r = SPHD_OK;   /* a few flips */
+    if (r != SPHD_OK) { sphd__free(al, *own); *own = NULL; return r; }
+    out->sphere = *own;
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
+                                         sphd_transfer_info *info, const sphd_surface *ref,
+                                         const uint32_t *ref_ids, size_t n, const sphd_surface *subject,
+                                         const sphd_demons_params *p, const sphd_allocator *alloc)
+{
+    sphd_transfer_info tmp;
+    sphd_surface rs, ss;
+    sphd_real *own_r = NULL, *own_s = NULL;
+    sphd_warp *w = NULL;
+    struct sphd_locator *sl = NULL;
+    sphd_result r;
+    size_t i;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    if (!points || !ref_ids || n == 0 || !ref || !subject) return SPHD_ERR_ARG;
+    for (i = 0; i < n; i++) if (ref_ids[i] >= ref->nv) return SPHD_ERR_ARG;
+    if ((r = sphd__ensure_sphere(ref, &rs, &own_r, &info->ref_map, alloc)) != SPHD_OK) return r;
+    if ((r = sphd__ensure_sphere(subject, &ss, &own_s, &info->subject_map, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd_demons(&w, &info->demons, &rs, &ss, p, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd__locator_copy(&sl, ss.sphere, ss.nv, ss.tris, ss.nt, alloc)) != SPHD_OK) goto done;
+    for (i = 0; i < n; i++) {
+        double q[3], y[3];
+        sphd__loc_hit h;
+        const uint32_t *tt;
+        int c;
+        q[0] = rs.sphere[3*(size_t)ref_ids[i]]; q[1] = rs.sphere[3*(size_t)ref_ids[i]+1];
+        q[2] = rs.sphere[3*(size_t)ref_ids[i]+2];
+        sphd__normalize(q);
+        sphd__interp_unit(w->loc, w->phi, q, y);
+        sphd__locate_unit(sl, y, &h);
+        tt = ss.tris + 3 * (size_t)h.tri;
+        for (c = 0; c < 3; c++)
+            points[3*i+c] = (sphd_real)(h.b[0] * ss.verts[3*(size_t)tt[0]+c] + h.b[1] * ss.verts[3*(size_t)tt[1]+c] +
+                                        h.b[2] * ss.verts[3*(size_t)tt[2]+c]);
+        if (tri) tri[i] = h.tri;
+        if (bary) { bary[3*i] = (sphd_real)h.b[0]; bary[3*i+1] = (sphd_real)h.b[1]; bary[3*i+2] = (sphd_real)h.b[2]; }
+    }
+done:
+    sphd_locator_destroy(sl);
+    sphd_warp_destroy(w);
+    sphd__free(alloc, own_r); sphd__free(alloc, own_s);
+    return r;
+}
+
+/* ==== QEM simplification (Garland & Heckbert 1997) =========================================== */
+#define SPHD__Q_LOCKED 1u
+#define SPHD__Q_BOUND 2u
+#define SPHD__Q_DEAD 4u
+
+typedef struct sphd__qe { double cost, p[3]; uint32_t s, r, vs, vr; } sphd__qe;
+typedef struct sphd__hn { double cost; uint32_t id, pad; } sphd__hn;   /* heap node -> pool[id] */
+
+typedef struct sphd__qem {
+    size_t nv, nt, alive, alive_t;
+    double *pos, *Q, *orig;
+    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring;
+    uint32_t stamp;
+    unsigned char *flag, *fdead;
+    sphd__qe *pool;         /* candidates, append-only between compactions */
+    sphd__hn *heap;         /* 4-ary min-heap on (cost, id) */
+    size_t hn, np, hcap;
+    double flip_cos;
+    int endpoint;
+} sphd__qem;
+
+SPHD__PRIV int sphd__qe_less(const sphd__qe *a, const sphd__qe *b)
+{
+    if (a->cost != b->cost) return a->cost < b->cost;
+    if (a->s != b->s) return a->s < b->s;
+    return a->r < b->r;
+}
+SPHD__PRIV int sphd__hn_less(const sphd__hn *a, const sphd__hn *b)
+{
+    return a->cost < b->cost || (a->cost == b->cost && a->id < b->id);
+}
+SPHD__PRIV void sphd__heap_up(sphd__hn *h, size_t i)
+{
+    sphd__hn e = h[i];
+    while (i > 0 && sphd__hn_less(&e, &h[(i - 1) / 4])) { h[i] = h[(i - 1) / 4]; i = (i - 1) / 4; }
+    h[i] = e;
+}
+SPHD__PRIV void sphd__heap_down(sphd__hn *h, size_t n, size_t i)
+{
+    sphd__hn e = h[i];
+    for (;;) {
+        size_t c = 4 * i + 1, m, k;
+        if (c >= n) break;
+        m = c;
+        for (k = c + 1; k < c + 4 && k < n; k++) if (sphd__hn_less(&h[k], &h[m])) m = k;
+        if (!sphd__hn_less(&h[m], &e)) break;
+        h[i] = h[m]; i = m;
+    }
+    h[i] = e;
+}
+SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
+{
+    return (q->flag[e->s] & SPHD__Q_DEAD) || (q->flag[e->r] & SPHD__Q_DEAD) || q->ver[e->s] != e->vs ||
+           q->ver[e->r] != e->vr;
+}
+/* version stamps: an entry is live while both vertices keep the versions it was made with */
+SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
+{
+    if (q->np == q->hcap) {   /* pool full: keep the live candidates in id order, re-heapify */
+        size_t j, w = 0;
+        for (j = 0; j < q->np; j++) if (!sphd__qe_stale(q, &q->pool[j])) q->pool[w++] = q->pool[j];
+        q->np = q->hn = w;
+        for (j = 0; j < w; j++) { q->heap[j].cost = q->pool[j].cost; q->heap[j].id = (uint32_t)j; q->heap[j].pad = 0; }
+        for (j = w / 4 + 1; j-- > 0;) if (j < w) sphd__heap_down(q->heap, q->hn, j);
+        if (q->np == q->hcap) return;
+    }
+    q->pool[q->np] = *e;
+    q->heap[q->hn].cost = e->cost; q->heap[q->hn].id = (uint32_t)q->np; q->heap[q->hn].pad = 0;
+    q->np++;
+    sphd__heap_up(q->heap, q->hn++);
+}
+
+/* the quadric of plane n.x + d = 0 added with weight w: [a2 ab ac ad b2 bc bd c2 cd d2] */
+SPHD__PRIV void sphd__quadric_add(double *Q, const double *n, double d, double w)
+{
+    Q[0] += w*n[0]*n[0]; Q[1] += w*n[0]*n[1]; Q[2] += w*n[0]*n[2]; Q[3] += w*n[0]*d;
+    Q[4] += w*n[1]*n[1]; Q[5] += w*n[1]*n[2]; Q[6] += w*n[1]*d; Q[7] += w*n[2]*n[2];
+    Q[8] += w*n[2]*d; Q[9] += w*d*d;
+}
+SPHD__PRIV double sphd__quadric_eval(const double *Q, const double *p)
+{
+    double x = p[0], y = p[1], z = p[2];
+    double c = Q[0]*x*x + 2*Q[1]*x*y + 2*Q[2]*x*z + 2*Q[3]*x + Q[4]*y*y + 2*Q[5]*y*z + 2*Q[6]*y +
+               Q[7]*z*z + 2*Q[8]*z + Q[9];
+    return c > 0 ? c : 0;
+}
+/* minimiser of the quadric; 0 when the 3x3 is (near) singular */
+SPHD__PRIV int sphd__quadric_opt(const double *Q, double *p)
+{
+    double a = Q[0], b = Q[1], c = Q[2], d = Q[4], e = Q[5], f = Q[7];
+    double c00 = d*f - e*e, c01 = c*e - b*f, c02 = b*e - c*d;
+    double det = a*c00 + b*c01 + c*c02, tr = a + d + f, r0 = -Q[3], r1 = -Q[6], r2 = -Q[8];
+    if (!(fabs(det) > 1e-10 * tr * tr * tr) || !(tr > 0)) return 0;
+    p[0] = (c00*r0 + c01*r1 + c02*r2) / det;
+    p[1] = (c01*r0 + (a*f - c*c)*r1 + (b*c - a*e)*r2) / det;
+    p[2] = (c02*r0 + (b*c - a*e)*r1 + (a*d - b*b)*r2) / det;
+    return sphd__finite(p[0]) && sphd__finite(p[1]) && sphd__finite(p[2]);
+}
+
+/* alive neighbours of v into q->ring (marks them with the current stamp); dead corners unlinked */
+SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
+{
+    uint32_t c = q->head[v], prev = SPHD_NONE;
+    size_t n = 0;
+    q->stamp++;
+    while (c != SPHD_NONE) {
+        uint32_t f = c / 3, nx = q->next[c];
+        if (q->fdead[f]) {
+            if (prev == SPHD_NONE) q->head[v] = nx; else q->next[prev] = nx;
+            if (q->tail[v] == c) q->tail[v] = prev;
+        } else {
+            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
+            if (q->mark[o1] != q->stamp) { q->mark[o1] = q->stamp; q->ring[n++] = o1; }
+            if (q->mark[o2] != q->stamp) { q->mark[o2] = q->stamp; q->ring[n++] = o2; }
+            prev = c;
+        }
+        c = nx;
+    }
+    return n;
+}
+SPHD__PRIV size_t sphd__qem_nfaces(const sphd__qem *q, uint32_t v)
+{
+    uint32_t c;
+    size_t n = 0;
+    for (c = q->head[v]; c != SPHD_NONE; c = q->next[c]) n += !q->fdead[c / 3];
+    return n;
+}
+
+/* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none */
+SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, sphd__qe *out)
+{
+    double Qs[10], p[3];
+    int dir, got = 0, k;
+    for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
+    for (dir = 0; dir < 2; dir++) {
+        uint32_t s = dir ? b : a, r = dir ? a : b;
+        unsigned fs = q->flag[s], fr = q->flag[r];
+        sphd__qe e;
+        if (fr & SPHD__Q_LOCKED) continue;
+        if ((fr & SPHD__Q_BOUND) && !(bedge && (fs & SPHD__Q_BOUND))) continue;
+        if (!q->endpoint && !(fs & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) && !(fr & SPHD__Q_BOUND)) {
+            if (dir == 1 && got) continue;   /* symmetric: one direction is enough */
+            if (!sphd__quadric_opt(Qs, p)) {   /* fallback: endpoints and midpoint */
+                const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
+                double m[3], cs, cr, cm;
+                for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
+                cs = sphd__quadric_eval(Qs, pa); cr = sphd__quadric_eval(Qs, pb); cm = sphd__quadric_eval(Qs, m);
+                if (cs <= cr && cs <= cm) memcpy(p, pa, sizeof p);
+                else if (cr <= cm) memcpy(p, pb, sizeof p);
+                else memcpy(p, m, sizeof p);
+            }
+        } else memcpy(p, q->pos + 3*(size_t)s, sizeof p);
+        e.cost = sphd__quadric_eval(Qs, p);
+        memcpy(e.p, p, sizeof p);
+        e.s = s; e.r = r; e.vs = q->ver[s]; e.vr = q->ver[r];
+        if (!got || sphd__qe_less(&e, out)) { *out = e; got = 1; }
+    }
+    return got;
+}
+
+/* faces around v (skipping those that also hold w) keep their orientation when v moves to p */
+SPHD__PRIV int sphd__qem_flip_ok(const sphd__qem *q, uint32_t v, uint32_t w, const double *p)
+{
+    uint32_t c;
+    for (c = q->head[v]; c != SPHD_NONE; c = q->next[c]) {
+        uint32_t f = c / 3, k = c % 3;
+        const double *P1, *P2, *P0;
+        double e1[3], e2[3], n0[3], n1[3], l0, l1;
+        if (q->fdead[f]) continue;
+        if (q->tri[3*f] == w || q->tri[3*f+1] == w || q->tri[3*f+2] == w) continue;
+        P0 = q->pos + 3*(size_t)v; P1 = q->pos + 3*(size_t)q->tri[3*f+(k+1)%3];
+        P2 = q->pos + 3*(size_t)q->tri[3*f+(k+2)%3];
+        sphd__sub(e1, P1, P0); sphd__sub(e2, P2, P0); sphd__cross(n0, e1, e2);
+        sphd__sub(e1, P1, p); sphd__sub(e2, P2, p); sphd__cross(n1, e1, e2);
+        l0 = sphd__norm(n0); l1 = sphd__norm(n1);
+        if (!(l1 > 1e-9 * l0)) return 0;
+        if (!(sphd__dot(n0, n1) > q->flip_cos * l0 * l1)) return 0;
+    }
+    return 1;
+}
+
+/* link condition (Dey, Edelsbrunner, Guha & Nekhayev 1999): the common neighbours of s and r are
+   exactly the apices of the triangles on the edge; apices keep enough triangles (no pinch) */
+SPHD__PRIV int sphd__qem_link_ok(sphd__qem *q, uint32_t s, uint32_t r, size_t *nshared)
+{
+    size_t i, common = 0, nsh = 0;
+    uint32_t c, apex[2] = {SPHD_NONE, SPHD_NONE};
+    sphd__qem_ring(q, s);   /* marks ring(s) with q->stamp */
+    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
+        uint32_t f = c / 3, k = c % 3, o[2];
+        int j;
+        if (q->fdead[f]) continue;
+        o[0] = q->tri[3*f+(k+1)%3]; o[1] = q->tri[3*f+(k+2)%3];
+        if (o[0] == s || o[1] == s) { if (nsh < 2) apex[nsh] = o[0] == s ? o[1] : o[0]; nsh++; }
+        for (j = 0; j < 2; j++) if (q->mark[o[j]] == q->stamp) { q->mark[o[j]] = 0; common++; }
+    }
+    q->stamp++;
+    *nshared = nsh;
+    if (nsh == 0) return 1;   /* not an edge (a non-edge pair): no link rule */
+    if (nsh > 2 || common != nsh) return 0;
+    for (i = 0; i < nsh; i++) {
+        size_t nf = sphd__qem_nfaces(q, apex[i]);
+        if (nf < ((q->flag[apex[i]] & SPHD__Q_BOUND) ? 2u : 4u)) return 0;
+    }
+    return 1;
+}
+
+SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e)
+{
+    uint32_t s = e->s, r = e->r, c;
+    int k;
+    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
+        uint32_t f = c / 3;
+        if (q->fdead[f]) continue;
+        if (q->tri[3*f] == s || q->tri[3*f+1] == s || q->tri[3*f+2] == s) { q->fdead[f] = 1; q->alive_t--; }
+        else q->tri[c] = s;
+    }
+    if (q->head[r] != SPHD_NONE) {
+        if (q->head[s] == SPHD_NONE) q->head[s] = q->head[r]; else q->next[q->tail[s]] = q->head[r];
+        q->tail[s] = q->tail[r];
+    }
+    q->head[r] = q->tail[r] = SPHD_NONE;
+    memcpy(q->pos + 3*(size_t)s, e->p, 3 * sizeof(double));
+    for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
+    q->flag[r] |= SPHD__Q_DEAD;
+    q->ver[s]++; q->ver[r]++;
+    q->alive--;
+}
+
+SPHD__PRIV void sphd__qem_push_ring(sphd__qem *q, uint32_t s)
+{
+    size_t n = sphd__qem_ring(q, s), i;
+    for (i = 0; i < n; i++) {
+        uint32_t o = q->ring[i], c;
+        int bedge = 0, cnt = 0;
+        sphd__qe e;
+        /* boundary edge: exactly one alive face holds both */
+        for (c = q->head[s]; c != SPHD_NONE; c = q->next[c]) {
+            uint32_t f = c / 3;
+            if (!q->fdead[f] && (q->tri[3*f] == o || q->tri[3*f+1] == o || q->tri[3*f+2] == o)) cnt++;
+        }
+        bedge = cnt == 1;
+        if (sphd__qem_eval(q, s, o, bedge, &e)) sphd__heap_push(q, &e);
+    }
+    q->stamp++;
+}
+
+/* quadrics, boundary flags and boundary quadrics, the initial heap */
+SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlocked, double pair_t)
+{
+    size_t f, i;
+    memset(q->Q, 0, 10 * q->nv * sizeof(double));
+    for (f = 0; f < q->nt; f++) {
+        const uint32_t *tt = q->tri + 3 * f;
+        double e1[3], e2[3], n[3];
+        int k;
+        sphd__sub(e1, q->pos + 3*(size_t)tt[1], q->pos + 3*(size_t)tt[0]);
+        sphd__sub(e2, q->pos + 3*(size_t)tt[2], q->pos + 3*(size_t)tt[0]);
+        sphd__cross(n, e1, e2); sphd__normalize(n);
+        for (k = 0; k < 3; k++) sphd__quadric_add(q->Q + 10*(size_t)tt[k], n, -sphd__dot(n, q->pos + 3*(size_t)tt[0]), 1.0);
+        for (k = 0; k < 3; k++) {   /* boundary half-edge a -> b: no face of b goes b -> a */
+            uint32_t a = tt[k], b = tt[(k+1)%3], c;
+            int twin = 0;
+            for (c = q->head[b]; c != SPHD_NONE && !twin; c = q->next[c])
+                if (q->tri[c - c % 3 + (c % 3 + 1) % 3] == a) twin = 1;
+            if (!twin) {   /* a plane through the edge, perpendicular to the face (weight 10) */
+                double m[3], d[3];
+                q->flag[a] |= SPHD__Q_BOUND; q->flag[b] |= SPHD__Q_BOUND;
+                sphd__sub(d, q->pos + 3*(size_t)b, q->pos + 3*(size_t)a);
+                sphd__cross(m, d, n); sphd__normalize(m);
+                sphd__quadric_add(q->Q + 10*(size_t)a, m, -sphd__dot(m, q->pos + 3*(size_t)a), 10.0);
+                sphd__quadric_add(q->Q + 10*(size_t)b, m, -sphd__dot(m, q->pos + 3*(size_t)a), 10.0);
+            }
+        }
+    }
+    for (i = 0; i < nlocked; i++) q->flag[locked[i]] |= SPHD__Q_LOCKED;
+    for (i = 0; i < q->nv; i++) {
+        size_t n = sphd__qem_ring(q, (uint32_t)i), j;
+        for (j = 0; j < n; j++) if (q->ring[j] > i) {
+            uint32_t o = q->ring[j], c;
+            int cnt = 0;
+            sphd__qe e;
+            for (c = q->head[i]; c != SPHD_NONE; c = q->next[c]) {
+                uint32_t f2 = c / 3;
+                if (q->tri[3*f2] == o || q->tri[3*f2+1] == o || q->tri[3*f2+2] == o) cnt++;
+            }
+            if (sphd__qem_eval(q, (uint32_t)i, o, cnt == 1, &e)) sphd__heap_push(q, &e);
+        }
+    }
+    if (pair_t > 0) {   /* non-edge pairs closer than pair_t (Garland-Heckbert's virtual pairs) */
+        size_t a, b, npair = 0;
+        for (a = 0; a < q->nv && npair < 4 * q->nv; a++) {
+            sphd__qem_ring(q, (uint32_t)a);
+            for (b = a + 1; b < q->nv; b++) {
+                double d[3];
+                sphd__qe e;
+                if (q->mark[b] == q->stamp) continue;
+                sphd__sub(d, q->pos + 3 * a, q->pos + 3 * b);
+                if (!(sphd__norm(d) < pair_t)) continue;
+                if (sphd__qem_eval(q, (uint32_t)a, (uint32_t)b, 0, &e)) { sphd__heap_push(q, &e); npair++; }
+            }
+        }
+    }
+}
+
+SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_qem_info *info)
+{
+    while (q->alive > target && q->hn > 0 && q->alive > 4) {
+        sphd__qe e = q->pool[q->heap[0].id];
+        size_t nsh;
+        q->heap[0] = q->heap[--q->hn];
+        if (q->hn) sphd__heap_down(q->heap, q->hn, 0);
+        if (sphd__qe_stale(q, &e)) continue;
+        if (max_err > 0 && sqrt(e.cost) > max_err) break;
+        if (!sphd__qem_link_ok(q, e.s, e.r, &nsh)) { info->rejected_link++; continue; }
+        if (!sphd__qem_flip_ok(q, e.r, e.s, e.p) ||
+            (memcmp(e.p, q->pos + 3*(size_t)e.s, 3 * sizeof(double)) != 0 && !sphd__qem_flip_ok(q, e.s, e.r, e.p))) {
+            info->rejected_flip++;
+            continue;
+        }
+        sphd__qem_collapse(q, &e);
+        info->collapses++;
+        if (sqrt(e.cost) > info->max_error) info->max_error = sqrt(e.cost);
+        sphd__qem_push_ring(q, e.s);
+    }
+}
+
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info, const sphd_real *verts,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             const uint32_t *locked, size_t nlocked,
+                                             const sphd_qem_params *p, const sphd_allocator *alloc)
+{
+    sphd_qem_info tmpi;
+    sphd_qem_params d;
+    sphd_topology T;
+    sphd__qem q;
+    sphd__lay lay = {0, 0};
+    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oHn, i, target, nvo = 0, nto = 0;
+    char *blk;
+    sphd_result r;
+    uint32_t *remap;
+    if (!info) info = &tmpi;
+    memset(info, 0, sizeof *info);
+    if (!out) return SPHD_ERR_ARG;
+    memset(out, 0, sizeof *out);
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if (nlocked && !locked) return SPHD_ERR_ARG;
+    for (i = 0; i < nlocked; i++) if (locked[i] >= nv) return SPHD_ERR_ARG;
+    memset(&d, 0, sizeof d);
+    if (p) d = *p;
+    if (d.placement != SPHD_QEM_OPTIMAL && d.placement != SPHD_QEM_ENDPOINT) return SPHD_ERR_ARG;
+    if (!(d.max_error >= 0) || !(d.pair_threshold >= 0) || !sphd__finite(d.max_error) ||
+        !sphd__finite(d.pair_threshold) || !(d.flip_cos < 1) || !(d.flip_cos >= -1))
+        return SPHD_ERR_ARG;
+    if (d.flip_cos == 0) d.flip_cos = 0.2;
+    target = d.target_vertices ? d.target_vertices : nv / 10;
+    if (target < 4) target = 4;
+    if ((r = sphd_mesh_topology(&T, verts, nv, tris, nt, alloc)) != SPHD_OK) return r;
+    if (T.degenerate) return SPHD_ERR_DEGENERATE;
+    if (T.nonmanifold_edges || T.nonmanifold_vertices) return SPHD_ERR_TOPOLOGY;
+    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oQ = sphd__lay_add(&lay, 10 * nv, sizeof(double));
+    oT = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t)); oH = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    oTl = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oN = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
+    oV = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oM = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
+    oD = sphd__lay_add(&lay, nt, 1);
+    q.hcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
+    oHp = sphd__lay_add(&lay, q.hcap, sizeof(sphd__qe));
+    oHn = sphd__lay_add(&lay, q.hcap, sizeof(sphd__hn));
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    blk = (char *)sphd__malloc(alloc, lay.total);
+    if (!blk) return SPHD_ERR_NOMEM;
+    q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0;
+    q.pos = (double *)(blk + oP); q.Q = (double *)(blk + oQ); q.tri = (uint32_t *)(blk + oT);
+    q.head = (uint32_t *)(blk + oH); q.tail = (uint32_t *)(blk + oTl); q.next = (uint32_t *)(blk + oN);
+    q.ver = (uint32_t *)(blk + oV); q.mark = (uint32_t *)(blk + oM); q.ring = (uint32_t *)(blk + oR);
+    q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
+    q.pool = (sphd__qe *)(blk + oHp); q.heap = (sphd__hn *)(blk + oHn); q.np = 0;
+    q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
+    q.orig = NULL;
+    for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i];
+    memcpy(q.tri, tris, 3 * nt * sizeof(uint32_t));
+    memset(q.ver, 0, nv * sizeof(uint32_t)); memset(q.mark, 0, nv * sizeof(uint32_t));
+    memset(q.flag, 0, nv); memset(q.fdead, 0, nt);
+    for (i = 0; i < nv; i++) q.head[i] = q.tail[i] = SPHD_NONE;
+    for (i = 3 * nt; i-- > 0;) {   /* corner lists in increasing corner order */
+        uint32_t v = tris[i];
+        q.next[i] = q.head[v];
+        if (q.head[v] == SPHD_NONE) q.tail[v] = (uint32_t)i;
+        q.head[v] = (uint32_t)i;
+    }
+    sphd__qem_setup(&q, locked, nlocked, d.pair_threshold);
+    sphd__qem_run(&q, target, d.max_error, info);
+    /* compact: vertices used by alive faces, in input order */
+    remap = q.mark;
+    for (i = 0; i < nv; i++) remap[i] = SPHD_NONE;
+    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
+        int k;
+        nto++;
+        for (k = 0; k < 3; k++) remap[q.tri[3*i+k]] = 0;
+    }
+    for (i = 0; i < nv; i++) if (remap[i] == 0) remap[i] = (uint32_t)nvo++;
+    out->verts = (sphd_real *)sphd__malloc(alloc, (nvo ? 3 * nvo : 1) * sizeof(sphd_real));
+    out->tris = (uint32_t *)sphd__malloc(alloc, (nto ? 3 * nto : 1) * sizeof(uint32_t));
+    out->source = (uint32_t *)sphd__malloc(alloc, (nvo ? nvo : 1) * sizeof(uint32_t));
+    if (!out->verts || !out->tris || !out->source) {
+        sphd__free(alloc, out->verts); sphd__free(alloc, out->tris); sphd__free(alloc, out->source);
+        memset(out, 0, sizeof *out);
+        sphd__free(alloc, blk);
+        return SPHD_ERR_NOMEM;
+    }
+    for (i = 0; i < nv; i++) if (remap[i] != SPHD_NONE) {
+        uint32_t o = remap[i];
+        int k, same = 1;
+        for (k = 0; k < 3; k++) {
+            out->verts[3*(size_t)o+k] = (sphd_real)q.pos[3*i+k];
+            if (out->verts[3*(size_t)o+k] != verts[3*i+k]) same = 0;
+        }
+        out->source[o] = same ? (uint32_t)i : SPHD_NONE;
+    }
+    nto = 0;
+    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
+        int k;
+        for (k = 0; k < 3; k++) out->tris[3*nto+k] = remap[q.tri[3*i+k]];
+        nto++;
+    }
+    out->nv = nvo; out->nt = nto;
+    out->alloc = sphd__copy_alloc(alloc);
+    info->nv_out = nvo; info->nt_out = nto;
+    sphd__free(alloc, blk);
+    return SPHD_OK;
+}
+#endif /* SPH_DEMONS_NO_MALLOC */
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* SPH_DEMONS_IMPLEMENTATION */

@@ -1,0 +1,865 @@
+/* Tests for sph_demons.h: icospheres and point location, the spherical conformal map (sphere,
+   ellipsoid, bean, refusals), mean curvature, Spherical Demons on a known rotation plus smooth
+   warp, the landmark transfer, QEM with locked vertices, bad input and every allocation failure.
+   Small meshes only (levels 2-4): the whole file runs in a few seconds. */
+#include "test_util.h"
+
+#define SPH_DEMONS_MALLOC(n, u) ((void)(u), tu_malloc(n))
+#define SPH_DEMONS_FREE(p, u) ((void)(u), test_free(p))
+#define SPH_DEMONS_ASSERT(x) mock_assert((int)(x), #x, __FILE__, __LINE__)
+#define SPH_DEMONS_IMPLEMENTATION
+#include "sph_demons.h"
+
+/* the real-data refusal reads a NIfTI and runs marching cubes (test only) */
+#define SHAPE_IO_IMPLEMENTATION
+#include "shape_io.h"
+#define SIMPLEX_MESH_IMPLEMENTATION
+#include "simplex_mesh.h"
+
+#ifdef SPH_DEMONS_USE_FLOAT
+#define TOLF(d, f) (f)
+#else
+#define TOLF(d, f) (d)
+#endif
+
+static const double PI = 3.14159265358979323846;
+
+static double vdist(const double *a, const double *b)
+{
+    return sqrt((a[0]-b[0])*(a[0]-b[0]) + (a[1]-b[1])*(a[1]-b[1]) + (a[2]-b[2])*(a[2]-b[2]));
+}
+
+/* icosphere with the default allocator of the tests (plain malloc'd copies, freed by free) */
+typedef struct tmesh { sphd_real *v; uint32_t *t; size_t nv, nt; } tmesh;
+static tmesh ico(unsigned level)
+{
+    sphd_mesh m;
+    tmesh o;
+    assert_int_equal(sphd_icosphere(&m, level, NULL), SPHD_OK);
+    o.nv = m.nv; o.nt = m.nt;
+    o.v = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    o.t = (uint32_t *)malloc(3 * m.nt * sizeof(uint32_t));
+    memcpy(o.v, m.verts, 3 * m.nv * sizeof(sphd_real));
+    memcpy(o.t, m.tris, 3 * m.nt * sizeof(uint32_t));
+    sphd_mesh_free(&m);
+    return o;
+}
+static void tfree(tmesh *m) { free(m->v); free(m->t); memset(m, 0, sizeof *m); }
+
+/* rotation R = Rz(c) Ry(b) Rx(a), row-major */
+static void rot(double *R, double a, double b, double c)
+{
+    double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
+    R[0] = cc*cb; R[1] = cc*sb*sa - sc*ca; R[2] = cc*sb*ca + sc*sa;
+    R[3] = sc*cb; R[4] = sc*sb*sa + cc*ca; R[5] = sc*sb*ca - cc*sa;
+    R[6] = -sb;   R[7] = cb*sa;            R[8] = cb*ca;
+}
+static void mv(double *o, const double *R, const double *v)
+{
+    double x = R[0]*v[0] + R[1]*v[1] + R[2]*v[2], y = R[3]*v[0] + R[4]*v[1] + R[5]*v[2];
+    double z = R[6]*v[0] + R[7]*v[1] + R[8]*v[2];
+    o[0] = x; o[1] = y; o[2] = z;
+}
+static void mtv(double *o, const double *R, const double *v)   /* R^T v */
+{
+    double x = R[0]*v[0] + R[3]*v[1] + R[6]*v[2], y = R[1]*v[0] + R[4]*v[1] + R[7]*v[2];
+    double z = R[2]*v[0] + R[5]*v[1] + R[8]*v[2];
+    o[0] = x; o[1] = y; o[2] = z;
+}
+/* a bumpy radial shape over the unit sphere: r(u) = 1 + 0.15 sin(3 u_x) cos(2 u_y) + 0.1 u_z^2 u_x */
+static double bump_r(const double *u) { return 1 + 0.15 * sin(3 * u[0]) * cos(2 * u[1]) + 0.1 * u[2] * u[2] * u[0]; }
+
+static void bean(double *p, const double *u)
+{
+    /* kidney-like: ellipsoid 3 x 1.4 x 1.2 bent about z, with a dent on the concave side */
+    double x = 3 * u[0], y = 1.4 * u[1], z = 1.2 * u[2], a = x / 3.0;
+    y += 0.8 * (1 - a * a) - 0.4 * exp(-(u[0] * u[0] + (u[1] - 1) * (u[1] - 1)) * 4);
+    p[0] = x; p[1] = y; p[2] = z;
+}
+
+/* ---- result codes, icospheres, locator ---- */
+static const char *str_(int r) { return sphd_result_string((sphd_result)r); }
+static void test_codes(void **state)
+{
+    const tu_code t[] = {
+        {SPHD_OK, 0, "success"}, {SPHD_ERR_ARG, -1, "invalid argument"}, {SPHD_ERR_NOMEM, -2, "out of memory"},
+        {SPHD_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SPHD_ERR_TOPOLOGY, -4, "wrong mesh topology"},
+        {SPHD_ERR_NOCONVERGE, -5, "iteration did not converge"}, {SPHD_ERR_OVERFLOW, -6, "size overflows"},
+        {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
+    (void)state;
+    tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
+    assert_int_equal(SPH_DEMONS_VERSION, 100);
+}
+
+static void test_icosphere(void **state)
+{
+    static const size_t want[8] = {12, 42, 162, 642, 2562, 10242, 40962, 163842};
+    unsigned l;
+    size_t nv, nt, i;
+    sphd_mesh m;
+    sphd_topology T;
+    (void)state;
+    for (l = 0; l < 8; l++) {
+        assert_int_equal(sphd_icosphere_counts(l, &nv, &nt), SPHD_OK);
+        assert_int_equal(nv, want[l]);
+        assert_int_equal(nt, 2 * nv - 4);
+    }
+    assert_int_equal(sphd_icosphere_counts(8, &nv, &nt), SPHD_ERR_ARG);
+    assert_int_equal(sphd_icosphere(&m, 8, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_icosphere(NULL, 2, NULL), SPHD_ERR_ARG);
+    for (l = 0; l <= 3; l++) {
+        assert_int_equal(sphd_icosphere(&m, l, NULL), SPHD_OK);
+        assert_int_equal(m.nv, want[l]);
+        for (i = 0; i < m.nv; i++) {
+            double p[3];
+            p[0] = m.verts[3*i]; p[1] = m.verts[3*i+1]; p[2] = m.verts[3*i+2];
+            assert_near(sqrt(p[0]*p[0] + p[1]*p[1] + p[2]*p[2]), 1.0, TOLF(1e-12, 1e-6));
+        }
+        assert_int_equal(sphd_mesh_topology(&T, m.verts, m.nv, m.tris, m.nt, NULL), SPHD_OK);
+        assert_int_equal(T.euler, 2);
+        assert_int_equal(T.genus, 0);
+        assert_int_equal(T.boundary_edges + T.nonmanifold_edges + T.nonmanifold_vertices + T.degenerate, 0);
+        {   /* outward orientation: every face's normal along its centroid */
+            size_t f;
+            for (f = 0; f < m.nt; f++) {
+                double a[3], b[3], c[3], e1[3], e2[3], n[3];
+                int k;
+                for (k = 0; k < 3; k++) { a[k] = m.verts[3*m.tris[3*f]+k]; b[k] = m.verts[3*m.tris[3*f+1]+k]; c[k] = m.verts[3*m.tris[3*f+2]+k]; }
+                for (k = 0; k < 3; k++) { e1[k] = b[k] - a[k]; e2[k] = c[k] - a[k]; }
+                n[0] = e1[1]*e2[2] - e1[2]*e2[1]; n[1] = e1[2]*e2[0] - e1[0]*e2[2]; n[2] = e1[0]*e2[1] - e1[1]*e2[0];
+                assert_true(n[0] * (a[0]+b[0]+c[0]) + n[1] * (a[1]+b[1]+c[1]) + n[2] * (a[2]+b[2]+c[2]) > 0);
+            }
+        }
+        sphd_mesh_free(&m);
+    }
+    memset(&m, 0, sizeof m);
+    sphd_mesh_free(&m);   /* a zeroed mesh frees */
+}
+
+/* location against brute force on a level-3 icosphere, random directions */
+static void test_locate(void **state)
+{
+    tmesh m = ico(3);
+    sphd_locator *L = NULL;
+    uint64_t rng = 7;
+    int i;
+    (void)state;
+    assert_int_equal(sphd_locator_create(&L, m.v, m.nv, m.t, m.nt, NULL), SPHD_OK);
+    for (i = 0; i < 500; i++) {
+        sphd_real p[3], b[3];
+        uint32_t tri, f, bestf = 0;
+        double best = -1e9, q[3];
+        int k;
+        for (k = 0; k < 3; k++) p[k] = (sphd_real)tu_rng_normal(&rng);
+        assert_int_equal(sphd_locate(L, p, &tri, b), SPHD_OK);
+        assert_near(b[0] + b[1] + b[2], 1.0, TOLF(1e-12, 1e-5));
+        assert_true(b[0] >= 0 && b[1] >= 0 && b[2] >= 0);
+        for (k = 0; k < 3; k++) q[k] = b[0] * m.v[3*m.t[3*tri]+k] + b[1] * m.v[3*m.t[3*tri+1]+k] + b[2] * m.v[3*m.t[3*tri+2]+k];
+        {   /* the barycentric point lies on the ray through p */
+            double n = sqrt(q[0]*q[0] + q[1]*q[1] + q[2]*q[2]), pn = sqrt((double)p[0]*p[0] + (double)p[1]*p[1] + (double)p[2]*p[2]);
+            double pp[3];
+            for (k = 0; k < 3; k++) { q[k] /= n; pp[k] = p[k] / pn; }
+            assert_true(vdist(q, pp) < TOLF(1e-9, 1e-5));
+        }
+        for (f = 0; f < m.nt; f++) {   /* brute force: the triangle with the largest min barycentric */
+            const sphd_real *A = m.v + 3*m.t[3*f], *B = m.v + 3*m.t[3*f+1], *C = m.v + 3*m.t[3*f+2];
+            double pa[3], ba[3], ca[3], d0, d1, d2, s, mn;
+            for (k = 0; k < 3; k++) { pa[k] = p[k]; ba[k] = B[k]; ca[k] = C[k]; }
+            d0 = pa[0]*(ba[1]*ca[2]-ba[2]*ca[1]) - pa[1]*(ba[0]*ca[2]-ba[2]*ca[0]) + pa[2]*(ba[0]*ca[1]-ba[1]*ca[0]);
+            d1 = A[0]*(pa[1]*ca[2]-pa[2]*ca[1]) - A[1]*(pa[0]*ca[2]-pa[2]*ca[0]) + A[2]*(pa[0]*ca[1]-pa[1]*ca[0]);
+            d2 = A[0]*(ba[1]*pa[2]-ba[2]*pa[1]) - A[1]*(ba[0]*pa[2]-ba[2]*pa[0]) + A[2]*(ba[0]*pa[1]-ba[1]*pa[0]);
+            s = d0 + d1 + d2;
+            if (!(s > 0)) continue;
+            mn = d0 / s < d1 / s ? d0 / s : d1 / s;
+            if (d2 / s < mn) mn = d2 / s;
+            if (mn > best) { best = mn; bestf = f; }
+        }
+        if (bestf != tri) assert_true(best < 1e-6);   /* only ties on an edge may differ */
+    }
+    {
+        sphd_real z[3] = {0, 0, 0}, nan3[3] = {0, 0, 0}, b[3];
+        uint32_t tri;
+        nan3[1] = (sphd_real)NAN;
+        assert_int_equal(sphd_locate(L, z, &tri, b), SPHD_ERR_DEGENERATE);
+        assert_int_equal(sphd_locate(L, nan3, &tri, b), SPHD_ERR_NONFINITE);
+        assert_int_equal(sphd_locate(NULL, z, &tri, b), SPHD_ERR_ARG);
+    }
+    sphd_locator_destroy(L);
+    sphd_locator_destroy(NULL);
+    tfree(&m);
+}
+
+/* ---- conformal map ---- */
+static void test_map_sphere(void **state)
+{
+    tmesh m = ico(3);
+    sphd_real *S = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_map_info mi;
+    double mx = 0;
+    size_t i;
+    (void)state;
+    assert_int_equal(sphd_conformal_map(S, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    /* the oriented map of a centred sphere is the identity (rotation included: the frame is the
+       surface's own directions); measured 0.0045 on level 3 */
+    for (i = 0; i < m.nv; i++) {
+        double a[3], b[3];
+        int k;
+        for (k = 0; k < 3; k++) { a[k] = S[3*i+k]; b[k] = m.v[3*i+k]; }
+        if (vdist(a, b) > mx) mx = vdist(a, b);
+    }
+    assert_true(mx < 0.01);
+    assert_int_equal(mi.flipped, 0);
+    assert_true(mi.angle_mean_deg < 0.3);
+    assert_true(mi.centroid_norm < 1e-6);
+    assert_int_equal(mi.topo.euler, 2);
+    /* a rotated, scaled, shifted sphere maps to the rotated identity (up to that rotation) */
+    {
+        double R[9], err = 0;
+        sphd_real *v2 = (sphd_real *)calloc(3 * m.nv, sizeof(sphd_real));
+        sphd_map_params p;
+        memset(&p, 0, sizeof p);
+        p.keep_orientation = 1;
+        rot(R, 0.3, -0.2, 1.0);
+        for (i = 0; i < m.nv; i++) {
+            double a[3], b[3];
+            int k;
+            for (k = 0; k < 3; k++) a[k] = m.v[3*i+k];
+            mv(b, R, a);
+            for (k = 0; k < 3; k++) v2[3*i+k] = (sphd_real)(5 * b[k] + 10 + k);
+        }
+        assert_int_equal(sphd_conformal_map(S, &mi, v2, m.nv, m.t, m.nt, &p, NULL), SPHD_OK);
+        /* S = Q x for some rotation Q: pairwise dot products are preserved */
+        for (i = 1; i < m.nv; i += 7) {
+            double a = 0, b = 0;
+            int k;
+            for (k = 0; k < 3; k++) { a += S[3*i+k] * S[k]; b += m.v[3*i+k] * m.v[k]; }
+            if (fabs(a - b) > err) err = fabs(a - b);
+        }
+        assert_true(err < 0.02);
+        free(v2);
+    }
+    free(S);
+    tfree(&m);
+}
+
+static void map_shape(int kind, double *angle_mean, double *angle_max, size_t *flipped)
+{
+    tmesh m = ico(3);
+    sphd_real *S = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_map_info mi;
+    size_t i;
+    for (i = 0; i < m.nv; i++) {
+        double u[3], p[3];
+        int k;
+        for (k = 0; k < 3; k++) u[k] = m.v[3*i+k];
+        if (kind == 0) { p[0] = 2.0 * u[0]; p[1] = 1.2 * u[1]; p[2] = 0.8 * u[2]; }
+        else bean(p, u);
+        for (k = 0; k < 3; k++) m.v[3*i+k] = (sphd_real)(30 * p[k]);
+    }
+    assert_int_equal(sphd_conformal_map(S, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    *angle_mean = mi.angle_mean_deg; *angle_max = mi.angle_max_deg; *flipped = mi.flipped;
+    for (i = 0; i < m.nv; i++) {
+        double n = sqrt((double)S[3*i]*S[3*i] + (double)S[3*i+1]*S[3*i+1] + (double)S[3*i+2]*S[3*i+2]);
+        assert_near(n, 1.0, TOLF(1e-9, 1e-5));
+    }
+    free(S);
+    tfree(&m);
+}
+
+/* angle distortion bounds, stated: ellipsoid 2:1.2:0.8 mean < 2 deg (measured 1.48), bean mean
+   < 3 deg (measured 1.91), both on 642 vertices; no flipped triangle */
+static void test_map_ellipsoid_bean(void **state)
+{
+    double am, ax;
+    size_t fl;
+    (void)state;
+    map_shape(0, &am, &ax, &fl);
+    fprintf(stderr, "ellipsoid: angle distortion mean %.3f max %.3f deg, flipped %lu\n", am, ax, (unsigned long)fl);
+    assert_true(am < 2.0);
+    assert_int_equal(fl, 0);
+    map_shape(1, &am, &ax, &fl);
+    fprintf(stderr, "bean: angle distortion mean %.3f max %.3f deg, flipped %lu\n", am, ax, (unsigned long)fl);
+    assert_true(am < 3.0);
+    assert_int_equal(fl, 0);
+}
+
+/* torus (n x m grid, genus 1): TOPOLOGY and a message naming the Euler characteristic */
+static void torus(sphd_real **v, uint32_t **t, size_t *nv, size_t *nt, int n, int m)
+{
+    int i, j;
+    *nv = (size_t)(n * m); *nt = (size_t)(2 * n * m);
+    *v = (sphd_real *)malloc(3 * *nv * sizeof(sphd_real));
+    *t = (uint32_t *)malloc(3 * *nt * sizeof(uint32_t));
+    for (i = 0; i < n; i++) for (j = 0; j < m; j++) {
+        double a = 2 * PI * i / n, b = 2 * PI * j / m;
+        sphd_real *p = *v + 3 * (i * m + j);
+        p[0] = (sphd_real)((3 + cos(b)) * cos(a)); p[1] = (sphd_real)((3 + cos(b)) * sin(a)); p[2] = (sphd_real)sin(b);
+    }
+    for (i = 0; i < n; i++) for (j = 0; j < m; j++) {
+        uint32_t a = (uint32_t)(i * m + j), b = (uint32_t)(((i + 1) % n) * m + j);
+        uint32_t c = (uint32_t)(((i + 1) % n) * m + (j + 1) % m), d = (uint32_t)(i * m + (j + 1) % m);
+        uint32_t *q = *t + 6 * (i * m + j);
+        q[0] = a; q[1] = b; q[2] = c; q[3] = a; q[4] = c; q[5] = d;
+    }
+}
+
+static void test_map_refusals(void **state)
+{
+    sphd_real *v, *S;
+    uint32_t *t;
+    size_t nv, nt;
+    sphd_map_info mi;
+    char msg[200];
+    (void)state;
+    torus(&v, &t, &nv, &nt, 16, 8);
+    S = (sphd_real *)malloc(3 * nv * sizeof(sphd_real));
+    assert_int_equal(sphd_conformal_map(S, &mi, v, nv, t, nt, NULL, NULL), SPHD_ERR_TOPOLOGY);
+    assert_int_equal(mi.topo.euler, 0);
+    assert_int_equal(mi.topo.genus, 1);
+    sphd_topology_describe(&mi.topo, msg, sizeof msg);
+    assert_non_null(strstr(msg, "Euler characteristic 0 (genus 1)"));
+    free(v); free(t); free(S);
+    {
+        tmesh m = ico(2);
+        sphd_real *S2 = (sphd_real *)malloc(3 * (m.nv + 2) * sizeof(sphd_real));
+        uint32_t *t2 = (uint32_t *)malloc(3 * (m.nt + 1) * sizeof(uint32_t));
+        sphd_real keep;
+        assert_int_equal(sphd_conformal_map(NULL, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_ERR_ARG);
+        assert_int_equal(sphd_conformal_map(S2, &mi, NULL, m.nv, m.t, m.nt, NULL, NULL), SPHD_ERR_ARG);
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, 0, m.t, m.nt, NULL, NULL), SPHD_ERR_ARG);
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, m.t, 0, NULL, NULL), SPHD_ERR_ARG);
+        /* index out of range */
+        memcpy(t2, m.t, 3 * m.nt * sizeof(uint32_t));
+        t2[5] = (uint32_t)m.nv;
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, t2, m.nt, NULL, NULL), SPHD_ERR_TOPOLOGY);
+        /* NaN and infinity */
+        keep = m.v[4];
+        m.v[4] = (sphd_real)NAN;
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_ERR_NONFINITE);
+        m.v[4] = (sphd_real)INFINITY;
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_ERR_NONFINITE);
+        m.v[4] = keep;
+        /* open mesh: one face removed */
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, m.t + 3, m.nt - 1, NULL, NULL), SPHD_ERR_TOPOLOGY);
+        assert_true(mi.topo.boundary_edges == 3);
+        sphd_topology_describe(&mi.topo, msg, sizeof msg);
+        assert_non_null(strstr(msg, "open mesh"));
+        /* non-manifold: a duplicated face puts three or four faces on its edges */
+        memcpy(t2, m.t, 3 * m.nt * sizeof(uint32_t));
+        memcpy(t2 + 3 * m.nt, m.t, 3 * sizeof(uint32_t));
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, t2, m.nt + 1, NULL, NULL), SPHD_ERR_TOPOLOGY);
+        assert_true(mi.topo.nonmanifold_edges >= 3);
+        /* degenerate: a repeated index, and a zero-area triangle (two vertices made equal) */
+        memcpy(t2, m.t, 3 * m.nt * sizeof(uint32_t));
+        t2[1] = t2[0];
+        assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, t2, m.nt, NULL, NULL), SPHD_ERR_DEGENERATE);
+        {
+            sphd_real *v2 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+            memcpy(v2, m.v, 3 * m.nv * sizeof(sphd_real));
+            memcpy(v2 + 3 * m.t[1], v2 + 3 * m.t[0], 3 * sizeof(sphd_real));
+            assert_int_equal(sphd_conformal_map(S2, &mi, v2, m.nv, m.t, m.nt, NULL, NULL), SPHD_ERR_DEGENERATE);
+            assert_true(mi.topo.degenerate >= 1);
+            free(v2);
+        }
+        /* two spheres: two components */
+        {
+            sphd_real *v2 = (sphd_real *)malloc(6 * m.nv * sizeof(sphd_real));
+            uint32_t *t3 = (uint32_t *)malloc(6 * m.nt * sizeof(uint32_t));
+            sphd_real *S3 = (sphd_real *)malloc(6 * m.nv * sizeof(sphd_real));
+            size_t i;
+            memcpy(v2, m.v, 3 * m.nv * sizeof(sphd_real));
+            for (i = 0; i < 3 * m.nv; i++) v2[3 * m.nv + i] = m.v[i] + 5;
+            memcpy(t3, m.t, 3 * m.nt * sizeof(uint32_t));
+            for (i = 0; i < 3 * m.nt; i++) t3[3 * m.nt + i] = m.t[i] + (uint32_t)m.nv;
+            assert_int_equal(sphd_conformal_map(S3, &mi, v2, 2 * m.nv, t3, 2 * m.nt, NULL, NULL), SPHD_ERR_TOPOLOGY);
+            assert_int_equal(mi.topo.components, 2);
+            assert_int_equal(mi.topo.euler, 4);
+            free(v2); free(t3); free(S3);
+        }
+        free(S2); free(t2);
+        tfree(&m);
+    }
+}
+
+/* the vertebra (genus > 0 by anatomy) is refused with the genus message */
+static void test_map_vertebra(void **state)
+{
+    char *path = tu_data_path("totalseg/vertebrae_L1.nii.gz");
+    sio_volume vol;
+    sio_error e;
+    smesh_grid g;
+    smesh_trimesh tm;
+    sphd_real *v, *S;
+    sphd_map_info mi;
+    uint8_t *mask;
+    size_t N, i;
+    char msg[200];
+    (void)state;
+    if (!path) { skip(); return; }
+    memset(&vol, 0, sizeof vol);
+    assert_int_equal(sio_read_volume_file(&vol, path, &e), SIO_OK);
+    free(path);
+    N = vol.nx * vol.ny * vol.nz;
+    mask = (uint8_t *)malloc(N);
+    for (i = 0; i < N; i++) mask[i] = vol.data[i] != 0;
+    memset(&g, 0, sizeof g);
+    g.data = mask; g.type = SMESH_U8;
+    g.dims[0] = vol.nx; g.dims[1] = vol.ny; g.dims[2] = vol.nz;
+    memcpy(g.spacing, vol.spacing, sizeof g.spacing);
+    assert_int_equal(smesh_mc(&tm, &g, NULL, NULL), SMESH_OK);
+    v = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
+    S = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
+    for (i = 0; i < 3 * tm.n_points; i++) v[i] = (sphd_real)tm.points[i];
+    assert_int_equal(sphd_conformal_map(S, &mi, v, tm.n_points, tm.tris, tm.n_tris, NULL, NULL), SPHD_ERR_TOPOLOGY);
+    sphd_topology_describe(&mi.topo, msg, sizeof msg);
+    fprintf(stderr, "vertebrae_L1: %s\n", msg);
+    assert_true(mi.topo.euler != 2);
+    assert_true(strstr(msg, "Euler characteristic") != NULL || strstr(msg, "components") != NULL);
+    free(v); free(S); free(mask);
+    smesh_trimesh_free(&tm);
+    sio_volume_free(&vol);
+}
+
+/* ---- mean curvature ---- */
+static void test_curvature(void **state)
+{
+    tmesh m = ico(4);
+    sphd_real *H = (sphd_real *)malloc(m.nv * sizeof(sphd_real));
+    double mean = 0;
+    size_t i;
+    (void)state;
+    for (i = 0; i < 3 * m.nv; i++) m.v[i] *= 2;
+    assert_int_equal(sphd_mean_curvature(H, m.v, m.nv, m.t, m.nt, 0, NULL), SPHD_OK);
+    for (i = 0; i < m.nv; i++) mean += H[i];
+    mean /= (double)m.nv;
+    assert_near(mean, 0.5, 0.01);   /* radius 2: H = 1/2 (discretisation ~0.3% on level 4) */
+    assert_int_equal(sphd_mean_curvature(NULL, m.v, m.nv, m.t, m.nt, 0, NULL), SPHD_ERR_ARG);
+    free(H);
+    tfree(&m);
+}
+
+/* ---- demons: a known rotation plus smooth warp between two spheres ---- */
+static void warp_psi(double *o, const double *y)   /* a smooth diffeomorphism of the sphere */
+{
+    double n;
+    o[0] = y[0] + 0.08 * sin(2 * y[2]); o[1] = y[1] + 0.08 * cos(2 * y[0]) * y[2]; o[2] = y[2];
+    n = sqrt(o[0]*o[0] + o[1]*o[1] + o[2]*o[2]);
+    o[0] /= n; o[1] /= n; o[2] /= n;
+}
+
+typedef struct dsetup {
+    tmesh a, b;
+    sphd_real *sa, *sb;
+    double R[9];
+} dsetup;
+
+/* fixed: bumpy shape on a level-3 icosphere, sphere = the icosphere; moving: the shape turned by
+   R^T, sampled on another (rotated) icosphere, its sphere coordinates warped by psi. The true
+   correspondence of the fixed sphere's point s is psi(R^T s) on the moving sphere. */
+static void dsetup_make(dsetup *d)
+{
+    double Q[9];
+    size_t i;
+    d->a = ico(3); d->b = ico(3);
+    rot(d->R, 0.35, 0.2, -0.15);
+    rot(Q, 0.7, 0.4, 1.1);
+    d->sa = (sphd_real *)malloc(3 * d->a.nv * sizeof(sphd_real));
+    d->sb = (sphd_real *)malloc(3 * d->b.nv * sizeof(sphd_real));
+    for (i = 0; i < d->a.nv; i++) {
+        double u[3], y[3], ry[3], s[3], r;
+        int k;
+        for (k = 0; k < 3; k++) u[k] = d->a.v[3*i+k];
+        r = bump_r(u);
+        for (k = 0; k < 3; k++) { d->sa[3*i+k] = (sphd_real)u[k]; d->a.v[3*i+k] = (sphd_real)(r * u[k]); }
+        for (k = 0; k < 3; k++) u[k] = d->b.v[3*i+k];
+        mv(y, Q, u);                 /* the moving sampling */
+        mv(ry, d->R, y);
+        r = bump_r(ry);              /* shape point of parameter y: r(R y) y */
+        warp_psi(s, y);
+        for (k = 0; k < 3; k++) { d->b.v[3*i+k] = (sphd_real)(r * y[k]); d->sb[3*i+k] = (sphd_real)s[k]; }
+    }
+}
+static void dsetup_free(dsetup *d) { tfree(&d->a); tfree(&d->b); free(d->sa); free(d->sb); }
+
+static void small_levels(sphd_demons_params *p)
+{
+    memset(p, 0, sizeof *p);
+    p->nlevels = 2; p->levels[0] = 3; p->levels[1] = 4;
+    p->iters[0] = 8; p->iters[1] = 4;
+}
+
+static void test_demons_recovers(void **state)
+{
+    dsetup d;
+    sphd_surface fs, ms;
+    sphd_demons_params p;
+    sphd_demons_info di;
+    sphd_warp *w = NULL, *w2 = NULL;
+    sphd_real *o, *o2;
+    double e = 0, e0 = 0, emax = 0;
+    size_t i;
+    (void)state;
+    dsetup_make(&d);
+    fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt;
+    ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt;
+    small_levels(&p);
+    assert_int_equal(sphd_demons(&w, &di, &fs, &ms, &p, NULL), SPHD_OK);
+    o = (sphd_real *)malloc(3 * d.a.nv * sizeof(sphd_real));
+    o2 = (sphd_real *)malloc(3 * d.a.nv * sizeof(sphd_real));
+    assert_int_equal(sphd_warp_apply(w, o, d.sa, d.a.nv), SPHD_OK);
+    for (i = 0; i < d.a.nv; i++) {
+        double s[3], t[3], tr[3], got[3];
+        int k;
+        for (k = 0; k < 3; k++) { s[k] = d.sa[3*i+k]; got[k] = o[3*i+k]; }
+        mtv(t, d.R, s);
+        warp_psi(tr, t);
+        e += vdist(got, tr); e0 += vdist(s, tr);
+        if (vdist(got, tr) > emax) emax = vdist(got, tr);
+    }
+    e /= (double)d.a.nv; e0 /= (double)d.a.nv;
+    fprintf(stderr, "demons: map error mean %.4f max %.4f rad (identity %.4f), rotation %.1f deg, "
+            "cost %.3f -> %.3f, flipped %lu\n", e, emax, e0, di.rotation_deg[0], di.cost_start[0],
+            di.cost_end[di.nlevels - 1], (unsigned long)di.flipped);
+    assert_true(e < 0.3 * e0);
+    assert_true(e < 0.06);
+    assert_int_equal(di.flipped, 0);
+    /* deterministic: same inputs, same bytes */
+    assert_int_equal(sphd_demons(&w2, NULL, &fs, &ms, &p, NULL), SPHD_OK);
+    assert_int_equal(sphd_warp_apply(w2, o2, d.sa, d.a.nv), SPHD_OK);
+    assert_memory_equal(o, o2, 3 * d.a.nv * sizeof(sphd_real));
+    /* bad input */
+    {
+        sphd_surface bad = fs;
+        sphd_warp *x = NULL;
+        bad.sphere = NULL;
+        assert_int_equal(sphd_demons(&x, NULL, &bad, &ms, &p, NULL), SPHD_ERR_ARG);
+        assert_int_equal(sphd_demons(NULL, NULL, &fs, &ms, &p, NULL), SPHD_ERR_ARG);
+        p.levels[1] = 9;
+        assert_int_equal(sphd_demons(&x, NULL, &fs, &ms, &p, NULL), SPHD_ERR_ARG);
+        assert_null(x);
+        assert_int_equal(sphd_warp_apply(NULL, o, d.sa, 1), SPHD_ERR_ARG);
+    }
+    sphd_warp_destroy(w); sphd_warp_destroy(w2);
+    free(o); free(o2);
+    dsetup_free(&d);
+}
+
+/* the chain: reference landmarks read back on a turned, scaled copy sampled differently */
+static void test_transfer(void **state)
+{
+    tmesh a = ico(3), b = ico(3);
+    double R[9], Q[9], e = 0, e0 = 0;
+    sphd_surface rs, ss;
+    sphd_demons_params p;
+    sphd_transfer_info ti;
+    uint32_t ids[40], tri[40];
+    sphd_real pts[120], bary[120];
+    size_t i;
+    (void)state;
+    rot(R, 0.2, -0.15, 0.25);
+    rot(Q, 0.7, 0.4, 1.1);
+    for (i = 0; i < a.nv; i++) {
+        double u[3], y[3], ry[3], pa[3], pb[3];
+        int k;
+        for (k = 0; k < 3; k++) u[k] = a.v[3*i+k];
+        bean(pa, u);
+        for (k = 0; k < 3; k++) a.v[3*i+k] = (sphd_real)(10 * pa[k]);
+        for (k = 0; k < 3; k++) u[k] = b.v[3*i+k];
+        mv(y, Q, u);
+        bean(pb, y);
+        mtv(ry, R, pb);   /* the subject: the bean turned by R^T and scaled by 1.1 */
+        for (k = 0; k < 3; k++) b.v[3*i+k] = (sphd_real)(11 * ry[k] + 3);
+    }
+    for (i = 0; i < 40; i++) ids[i] = (uint32_t)(i * 16);
+    rs.verts = a.v; rs.sphere = NULL; rs.nv = a.nv; rs.tris = a.t; rs.nt = a.nt;
+    ss.verts = b.v; ss.sphere = NULL; ss.nv = b.nv; ss.tris = b.t; ss.nt = b.nt;
+    small_levels(&p);
+    assert_int_equal(sphd_transfer(pts, tri, bary, &ti, &rs, ids, 40, &ss, &p, NULL), SPHD_OK);
+    for (i = 0; i < 40; i++) {
+        double u[3], pa[3], t[3], got[3], naive[3];
+        int k;
+        for (k = 0; k < 3; k++) u[k] = a.v[3*ids[i]+k] / 10.0;
+        (void)u;
+        for (k = 0; k < 3; k++) pa[k] = a.v[3*ids[i]+k] / 10.0;
+        mtv(t, R, pa);
+        for (k = 0; k < 3; k++) { t[k] = 11 * t[k] + 3; got[k] = pts[3*i+k]; naive[k] = 1.1 * a.v[3*ids[i]+k] + 3; }
+        e += vdist(got, t); e0 += vdist(naive, t);
+        assert_true(tri[i] < b.nt);
+        assert_near(bary[3*i] + bary[3*i+1] + bary[3*i+2], 1.0, TOLF(1e-9, 1e-5));
+    }
+    e /= 40; e0 /= 40;
+    fprintf(stderr, "transfer: landmark error mean %.3f (untransformed %.3f), bean length 66\n", e, e0);
+    assert_true(e < 0.25 * e0);
+    assert_true(e < 2.5);
+    ids[3] = (uint32_t)a.nv;
+    assert_int_equal(sphd_transfer(pts, NULL, NULL, NULL, &rs, ids, 40, &ss, &p, NULL), SPHD_ERR_ARG);
+    tfree(&a); tfree(&b);
+}
+
+/* ---- QEM ---- */
+static void bumpy_ico(tmesh *m, unsigned level)
+{
+    size_t i;
+    *m = ico(level);
+    for (i = 0; i < m->nv; i++) {
+        double u[3], r;
+        int k;
+        for (k = 0; k < 3; k++) u[k] = m->v[3*i+k];
+        r = 20 * bump_r(u);
+        for (k = 0; k < 3; k++) m->v[3*i+k] = (sphd_real)(r * u[k] * (k == 0 ? 1.5 : 1.0));
+    }
+}
+
+static void test_qem_locked(void **state)
+{
+    tmesh m;
+    uint32_t lk[20];
+    sphd_mesh o;
+    sphd_qem_params p;
+    sphd_qem_info qi;
+    sphd_topology T;
+    size_t i, j, found = 0;
+    int mode;
+    (void)state;
+    bumpy_ico(&m, 4);
+    for (i = 0; i < 20; i++) lk[i] = (uint32_t)(i * 127 + 3);
+    for (mode = 0; mode < 2; mode++) {
+        memset(&p, 0, sizeof p);
+        p.target_vertices = 200;
+        p.placement = mode ? SPHD_QEM_ENDPOINT : SPHD_QEM_OPTIMAL;
+        assert_int_equal(sphd_qem_simplify(&o, &qi, m.v, m.nv, m.t, m.nt, lk, 20, &p, NULL), SPHD_OK);
+        assert_int_equal(o.nv, 200);
+        assert_int_equal(qi.nv_out, 200);
+        assert_true(qi.max_error > 0);
+        found = 0;
+        for (j = 0; j < 20; j++) for (i = 0; i < o.nv; i++) if (o.source[i] == lk[j]) {
+            assert_memory_equal(o.verts + 3 * i, m.v + 3 * lk[j], 3 * sizeof(sphd_real));   /* bit-exact */
+            found++;
+        }
+        assert_int_equal(found, 20);
+        if (mode) for (i = 0; i < o.nv; i++) assert_true(o.source[i] != SPHD_NONE);
+        assert_int_equal(sphd_mesh_topology(&T, o.verts, o.nv, o.tris, o.nt, NULL), SPHD_OK);
+        assert_int_equal(T.euler, 2);
+        assert_int_equal(T.genus, 0);
+        assert_int_equal(T.degenerate + T.nonmanifold_edges + T.nonmanifold_vertices + T.boundary_edges, 0);
+        sphd_mesh_free(&o);
+    }
+    /* an error bound stops earlier */
+    memset(&p, 0, sizeof p);
+    p.target_vertices = 4; p.max_error = 0.05;
+    assert_int_equal(sphd_qem_simplify(&o, &qi, m.v, m.nv, m.t, m.nt, NULL, 0, &p, NULL), SPHD_OK);
+    assert_true(qi.max_error <= 0.05);
+    assert_true(o.nv > 4 && o.nv < m.nv);
+    sphd_mesh_free(&o);
+    tfree(&m);
+}
+
+/* genus kept on a torus; boundaries kept on an open mesh (every boundary vertex left is an input
+   vertex, the boundary edge count only drops by collapses along it) */
+static void test_qem_genus_boundary(void **state)
+{
+    sphd_real *v;
+    uint32_t *t;
+    size_t nv, nt, i;
+    sphd_mesh o;
+    sphd_qem_params p;
+    sphd_topology T;
+    tmesh m;
+    (void)state;
+    torus(&v, &t, &nv, &nt, 32, 16);
+    memset(&p, 0, sizeof p);
+    p.target_vertices = 40;
+    assert_int_equal(sphd_qem_simplify(&o, NULL, v, nv, t, nt, NULL, 0, &p, NULL), SPHD_OK);
+    assert_int_equal(sphd_mesh_topology(&T, o.verts, o.nv, o.tris, o.nt, NULL), SPHD_OK);
+    assert_int_equal(T.euler, 0);
+    assert_int_equal(T.genus, 1);
+    assert_true(o.nv <= 60);
+    sphd_mesh_free(&o);
+    free(v); free(t);
+    /* hemisphere-like open mesh: the faces of a level-3 icosphere with z > 0 */
+    m = ico(3);
+    {
+        uint32_t *t2 = (uint32_t *)malloc(3 * m.nt * sizeof(uint32_t));
+        size_t n2 = 0, f;
+        sphd_topology T0;
+        for (f = 0; f < m.nt; f++) {
+            double z = m.v[3*m.t[3*f]+2] + m.v[3*m.t[3*f+1]+2] + m.v[3*m.t[3*f+2]+2];
+            if (z > 0) { memcpy(t2 + 3 * n2, m.t + 3 * f, 3 * sizeof(uint32_t)); n2++; }
+        }
+        assert_int_equal(sphd_mesh_topology(&T0, m.v, m.nv, t2, n2, NULL), SPHD_OK);
+        assert_true(T0.boundary_edges > 0);
+        memset(&p, 0, sizeof p);
+        p.target_vertices = 60;
+        assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, t2, n2, NULL, 0, &p, NULL), SPHD_OK);
+        assert_int_equal(sphd_mesh_topology(&T, o.verts, o.nv, o.tris, o.nt, NULL), SPHD_OK);
+        assert_int_equal(T.euler, T0.euler);
+        assert_int_equal(T.nonmanifold_edges + T.nonmanifold_vertices + T.degenerate, 0);
+        assert_true(T.boundary_edges > 0);
+        {   /* boundary vertices of the output are unmoved input vertices */
+            sphd__adj A;
+            assert_int_equal(sphd__adj_build(&A, o.tris, o.nv, o.nt, NULL), SPHD_OK);
+            for (f = 0; f < 3 * o.nt; f++) {
+                uint32_t a = o.tris[f], b = sphd__he_dst(o.tris, (uint32_t)f), k;
+                int twin = 0;
+                for (k = A.start[b]; k < A.start[b + 1]; k++) if (sphd__he_dst(o.tris, A.he[k]) == a) twin = 1;
+                if (!twin) { assert_true(o.source[a] != SPHD_NONE); assert_true(o.source[b] != SPHD_NONE); }
+            }
+            sphd__adj_free(&A, NULL);
+        }
+        sphd_mesh_free(&o);
+        free(t2);
+    }
+    tfree(&m);
+    (void)i;
+}
+
+static void test_qem_bad(void **state)
+{
+    tmesh m = ico(2);
+    uint32_t *t2 = (uint32_t *)malloc(3 * (m.nt + 1) * sizeof(uint32_t));
+    uint32_t lk = (uint32_t)m.nv;
+    sphd_mesh o;
+    sphd_qem_params p;
+    (void)state;
+    assert_int_equal(sphd_qem_simplify(NULL, NULL, m.v, m.nv, m.t, m.nt, NULL, 0, NULL, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, m.t, m.nt, &lk, 1, NULL, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, m.t, m.nt, NULL, 1, NULL, NULL), SPHD_ERR_ARG);
+    memcpy(t2, m.t, 3 * m.nt * sizeof(uint32_t));
+    memcpy(t2 + 3 * m.nt, m.t, 3 * sizeof(uint32_t));
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, t2, m.nt + 1, NULL, 0, NULL, NULL), SPHD_ERR_TOPOLOGY);
+    t2[2] = t2[1];
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, t2, m.nt, NULL, 0, NULL, NULL), SPHD_ERR_DEGENERATE);
+    memset(&p, 0, sizeof p);
+    p.placement = (sphd_qem_placement)7;
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, m.t, m.nt, NULL, 0, &p, NULL), SPHD_ERR_ARG);
+    p.placement = SPHD_QEM_OPTIMAL; p.max_error = -1;
+    assert_int_equal(sphd_qem_simplify(&o, NULL, m.v, m.nv, m.t, m.nt, NULL, 0, &p, NULL), SPHD_ERR_ARG);
+    /* non-edge pairs join two spheres 0.01 apart */
+    {
+        sphd_real *v2 = (sphd_real *)malloc(6 * m.nv * sizeof(sphd_real));
+        uint32_t *t3 = (uint32_t *)malloc(6 * m.nt * sizeof(uint32_t));
+        sphd_qem_info qi;
+        size_t i;
+        memcpy(v2, m.v, 3 * m.nv * sizeof(sphd_real));
+        for (i = 0; i < m.nv; i++) {
+            v2[3*(m.nv+i)] = m.v[3*i] + (sphd_real)2.01; v2[3*(m.nv+i)+1] = m.v[3*i+1]; v2[3*(m.nv+i)+2] = m.v[3*i+2];
+        }
+        memcpy(t3, m.t, 3 * m.nt * sizeof(uint32_t));
+        for (i = 0; i < 3 * m.nt; i++) t3[3 * m.nt + i] = m.t[i] + (uint32_t)m.nv;
+        memset(&p, 0, sizeof p);
+        p.target_vertices = 2 * m.nv - 1; p.pair_threshold = 0.05;
+        assert_int_equal(sphd_qem_simplify(&o, &qi, v2, 2 * m.nv, t3, 2 * m.nt, NULL, 0, &p, NULL), SPHD_OK);
+        assert_int_equal(o.nv, 2 * m.nv - 1);
+        sphd_mesh_free(&o);
+        free(v2); free(t3);
+    }
+    free(t2);
+    tfree(&m);
+}
+
+/* ---- allocation failure: every k fails cleanly (cmocka checks the leaks) ---- */
+static void test_nomem(void **state)
+{
+    tmesh m = ico(2);
+    sphd_real *S = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real *H = (sphd_real *)malloc(m.nv * sizeof(sphd_real));
+    dsetup d;
+    long k;
+    int call;
+    (void)state;
+    dsetup_make(&d);
+    for (call = 0; call < 8; call++) {
+        for (k = 0; k < 10000; k++) {
+            sphd_result r = SPHD_OK;
+            sphd_mesh o;
+            sphd_topology T;
+            sphd_locator *L = NULL;
+            sphd_warp *w = NULL;
+            sphd_qem_params qp;
+            sphd_demons_params dp;
+            uint32_t lk[2] = {1, 5}, ids[3] = {0, 9, 17};
+            sphd_real pts[9];
+            sphd_surface fs, ms;
+            memset(&qp, 0, sizeof qp);
+            qp.target_vertices = 30;
+            memset(&dp, 0, sizeof dp);
+            dp.nlevels = 2; dp.levels[0] = 1; dp.levels[1] = 2; dp.iters[0] = 1; dp.iters[1] = 1;
+            fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt;
+            ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt;
+            tu_fail_after(k);
+            switch (call) {
+            case 0:
+                r = sphd_icosphere(&o, 2, NULL);
+                if (r == SPHD_OK) sphd_mesh_free(&o);
+                break;
+            case 1: r = sphd_mesh_topology(&T, m.v, m.nv, m.t, m.nt, NULL); break;
+            case 2: r = sphd_conformal_map(S, NULL, m.v, m.nv, m.t, m.nt, NULL, NULL); break;
+            case 3:
+                r = sphd_locator_create(&L, m.v, m.nv, m.t, m.nt, NULL);
+                if (r == SPHD_OK) sphd_locator_destroy(L); else assert_null(L);
+                break;
+            case 4: r = sphd_mean_curvature(H, m.v, m.nv, m.t, m.nt, 2, NULL); break;
+            case 5:
+                r = sphd_qem_simplify(&o, NULL, m.v, m.nv, m.t, m.nt, lk, 2, &qp, NULL);
+                if (r == SPHD_OK) sphd_mesh_free(&o);
+                break;
+            case 6:
+                r = sphd_demons(&w, NULL, &fs, &ms, &dp, NULL);
+                if (r == SPHD_OK) sphd_warp_destroy(w); else assert_null(w);
+                break;
+            default:
+                fs.sphere = NULL;
+                r = sphd_transfer(pts, NULL, NULL, NULL, &fs, ids, 3, &ms, &dp, NULL);
+                break;
+            }
+            tu_fail_off();
+            if (k >= tu_alloc_count) { assert_int_equal(r, SPHD_OK); break; }
+            assert_int_equal(r, SPHD_ERR_NOMEM);
+        }
+        assert_true(k > 0);
+    }
+    dsetup_free(&d);
+    free(S); free(H);
+    tfree(&m);
+}
+
+/* a user allocator gets every block back */
+static int ua_count = 0;
+static void *ua_alloc(size_t n, void *u) { (void)u; ua_count++; return test_malloc(n); }
+static void ua_free(void *p, void *u) { (void)u; ua_count--; test_free(p); }
+static void test_allocator(void **state)
+{
+    sphd_allocator al;
+    sphd_mesh o;
+    sphd_locator *L = NULL;
+    (void)state;
+    al.alloc = ua_alloc; al.free = ua_free; al.user = NULL;
+    assert_int_equal(sphd_icosphere(&o, 2, &al), SPHD_OK);
+    assert_int_equal(sphd_locator_create(&L, o.verts, o.nv, o.tris, o.nt, &al), SPHD_OK);
+    assert_true(ua_count > 0);
+    sphd_locator_destroy(L);
+    sphd_mesh_free(&o);
+    assert_int_equal(ua_count, 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_codes),
+        cmocka_unit_test(test_icosphere),
+        cmocka_unit_test(test_locate),
+        cmocka_unit_test(test_map_sphere),
+        cmocka_unit_test(test_map_ellipsoid_bean),
+        cmocka_unit_test(test_map_refusals),
+        cmocka_unit_test(test_map_vertebra),
+        cmocka_unit_test(test_curvature),
+        cmocka_unit_test(test_demons_recovers),
+        cmocka_unit_test(test_transfer),
+        cmocka_unit_test(test_qem_locked),
+        cmocka_unit_test(test_qem_genus_boundary),
+        cmocka_unit_test(test_qem_bad),
+        cmocka_unit_test(test_nomem),
+        cmocka_unit_test(test_allocator),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
