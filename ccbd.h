@@ -181,8 +181,8 @@ typedef struct ccbd_model_params {
                               negative = no offset (cage on the surface) */
     int solver;            /* ccbd_solver, 0 = ADMM */
     int admm_max_iter;     /* 0 = 200 */
-    double admm_tol;       /* max |w - z| and |z - z_prev| at the stop, 0 = 1e-3 */
-    double admm_rho;       /* penalty relative to the mean diagonal of Q_ff, 0 = 0.05 */
+    double admm_tol;       /* max |w - z| and |z - z_prev| at the stop, 0 = 3e-3 */
+    double admm_rho;       /* penalty, times (H / nv) x the mean diagonal of Q_ff, 0 = 1 */
     double drop_tol;       /* weights below are dropped (rows renormalised), 0 = 1e-3 */
     int topology_only;     /* non-zero: no cage, no weights (what the NRM baseline needs) */
 } ccbd_model_params;
@@ -834,11 +834,23 @@ CCBD__PRIV int ccbd__seg_tri(const double *p, const double *q, const double *a, 
     s1 = ccbd__orient(p, q, a, b); s2 = ccbd__orient(p, q, b, c); s3 = ccbd__orient(p, q, c, a);
     return (s1 > 0 && s2 > 0 && s3 > 0) || (s1 < 0 && s2 < 0 && s3 < 0);
 }
+/* all three points strictly on one side of the plane of t */
+CCBD__PRIV int ccbd__one_side(const double *const t[3], const double *const p[3])
+{
+    double e1[3], e2[3], n[3], d, s0, s1, s2;
+    ccbd__sub3(e1, t[1], t[0]); ccbd__sub3(e2, t[2], t[0]); ccbd__cross(n, e1, e2);
+    d = ccbd__dot3(n, t[0]);
+    s0 = ccbd__dot3(n, p[0]) - d; s1 = ccbd__dot3(n, p[1]) - d; s2 = ccbd__dot3(n, p[2]) - d;
+    return (s0 > 0 && s1 > 0 && s2 > 0) || (s0 < 0 && s1 < 0 && s2 < 0);
+}
 /* two triangles (no shared vertex) intersect iff an edge of one crosses the other
-   (coplanar overlaps are not detected; the flip and strain checks see those shapes) */
+   (coplanar overlaps are not detected; the fold and strain checks see those shapes). The
+   plane tests first reject most pairs (Moller 1997); they are conservative: a pair they
+   reject cannot cross. */
 CCBD__PRIV int ccbd__tri_tri(const double *const A[3], const double *const B[3])
 {
     int e;
+    if (ccbd__one_side(A, B) || ccbd__one_side(B, A)) return 0;
     for (e = 0; e < 3; ++e) {
         if (ccbd__seg_tri(A[e], A[(e + 1) % 3], B[0], B[1], B[2])) return 1;
         if (ccbd__seg_tri(B[e], B[(e + 1) % 3], A[0], A[1], A[2])) return 1;
@@ -849,36 +861,66 @@ CCBD__PRIV int ccbd__box_overlap(const double *a, const double *b)
 {
     return a[0] <= b[3] && b[0] <= a[3] && a[1] <= b[4] && b[1] <= a[4] && a[2] <= b[5] && b[2] <= a[5];
 }
-/* any crossing pair? stack: n_nodes entries */
+/* do triangles t and u (no shared vertex) cross? */
+CCBD__PRIV int ccbd__tri_pair(const ccbd_model *m, const double *x, uint32_t t, uint32_t u)
+{
+    const uint32_t *f = m->tris + 3 * (size_t)t, *g = m->tris + 3 * (size_t)u; const double *A[3], *B[3]; int k;
+    if (g[0] == f[0] || g[0] == f[1] || g[0] == f[2] || g[1] == f[0] || g[1] == f[1] || g[1] == f[2] ||
+        g[2] == f[0] || g[2] == f[1] || g[2] == f[2])
+        return 0;
+    for (k = 0; k < 3; ++k) { A[k] = x + 3 * (size_t)f[k]; B[k] = x + 3 * (size_t)g[k]; }
+    return ccbd__tri_tri(A, B);
+}
+/* Any crossing pair? Dual-tree self traversal (each pair of nodes at most once): a pair
+   (a, a) means "within a", (a, b) "between a and b". stack: 2 (2 n_nodes + 2) entries. */
 CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, const double *x, uint32_t *stack)
 {
-    size_t t;
-    for (t = 0; t < m->nt; ++t) {
-        const uint32_t *f = m->tris + 3 * t; double tb[6]; int c, k; size_t sp = 0;
-        const double *A[3];
-        for (k = 0; k < 3; ++k) A[k] = x + 3 * (size_t)f[k];
-        for (c = 0; c < 3; ++c) {
-            tb[c] = A[0][c]; tb[3 + c] = A[0][c];
-            for (k = 1; k < 3; ++k) { if (A[k][c] < tb[c]) tb[c] = A[k][c]; if (A[k][c] > tb[3 + c]) tb[3 + c] = A[k][c]; }
-        }
-        stack[sp++] = 0;
-        while (sp > 0) {
-            uint32_t nd = stack[--sp]; const uint32_t *nn = m->node_ + 3 * (size_t)nd;
-            if (!ccbd__box_overlap(tb, box + 6 * (size_t)nd)) continue;
-            if (nn[1] > 0) {
-                uint32_t q;
-                for (q = nn[0]; q < nn[0] + nn[1]; ++q) {
-                    uint32_t u = m->tri_order_[q]; const uint32_t *g = m->tris + 3 * (size_t)u;
-                    const double *B[3];
-                    if (u <= t) continue;
-                    if (g[0] == f[0] || g[0] == f[1] || g[0] == f[2] || g[1] == f[0] || g[1] == f[1] ||
-                        g[1] == f[2] || g[2] == f[0] || g[2] == f[1] || g[2] == f[2]) continue;
-                    for (k = 0; k < 3; ++k) B[k] = x + 3 * (size_t)g[k];
-                    if (ccbd__tri_tri(A, B)) return 1;
-                }
+    size_t sp = 0;
+    stack[sp++] = 0; stack[sp++] = 0;
+    while (sp > 0) {
+        uint32_t b = stack[--sp], a = stack[--sp];
+        const uint32_t *na = m->node_ + 3 * (size_t)a, *nb = m->node_ + 3 * (size_t)b;
+        if (a == b) {
+            if (na[1] > 0) {
+                uint32_t i, j;
+                for (i = na[0]; i < na[0] + na[1]; ++i)
+                    for (j = i + 1; j < na[0] + na[1]; ++j)
+                        if (ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j])) return 1;
             } else {
-                stack[sp++] = nn[0]; stack[sp++] = nn[2];
+                stack[sp++] = na[0]; stack[sp++] = na[0];
+                stack[sp++] = na[2]; stack[sp++] = na[2];
+                stack[sp++] = na[0]; stack[sp++] = na[2];
             }
+            continue;
+        }
+        if (!ccbd__box_overlap(box + 6 * (size_t)a, box + 6 * (size_t)b)) continue;
+        if (na[1] > 0 && nb[1] > 0) {
+            uint32_t i, j;
+            for (i = na[0]; i < na[0] + na[1]; ++i) {
+                const uint32_t *f = m->tris + 3 * (size_t)m->tri_order_[i]; double tb[6]; int c, k;
+                for (c = 0; c < 3; ++c) {
+                    tb[c] = tb[3 + c] = x[3 * (size_t)f[0] + c];
+                    for (k = 1; k < 3; ++k) {
+                        double v = x[3 * (size_t)f[k] + c];
+                        if (v < tb[c]) tb[c] = v;
+                        if (v > tb[3 + c]) tb[3 + c] = v;
+                    }
+                }
+                if (!ccbd__box_overlap(tb, box + 6 * (size_t)b)) continue;
+                for (j = nb[0]; j < nb[0] + nb[1]; ++j)
+                    if (ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j])) return 1;
+            }
+        } else if (nb[1] > 0 || (na[1] == 0 && box[6 * (size_t)a + 3] - box[6 * (size_t)a] +
+                                 box[6 * (size_t)a + 4] - box[6 * (size_t)a + 1] + box[6 * (size_t)a + 5] -
+                                 box[6 * (size_t)a + 2] >= box[6 * (size_t)b + 3] - box[6 * (size_t)b] +
+                                 box[6 * (size_t)b + 4] - box[6 * (size_t)b + 1] + box[6 * (size_t)b + 5] -
+                                 box[6 * (size_t)b + 2])) {
+            /* descend the inner node (the larger box when both are inner) */
+            stack[sp++] = na[0]; stack[sp++] = b;
+            stack[sp++] = na[2]; stack[sp++] = b;
+        } else {
+            stack[sp++] = a; stack[sp++] = nb[0];
+            stack[sp++] = a; stack[sp++] = nb[2];
         }
     }
     return 0;
@@ -1268,24 +1310,60 @@ CCBD__PRIV void ccbd__wrhs(double *b, const ccbd__wsys *s, const ccbd_model *m, 
 }
 
 /* dense block of weights (nf x nb) -> w_dense columns j0.. (vertex-major, H columns) */
+/* Weights of the free rows, dense nv x H into wd. Pass 1 (both solvers): factor Q_ff, solve
+   every handle's system, clamp to [0,1]. Pass 2 (ADMM): factor Q_ff + rho I once and run
+   ADMM per block of handles, warm-started from pass 1's clamped solution. */
+CCBD__PRIV void ccbd__block_io(double *wd, double *b, const ccbd__wsys *s, size_t H, size_t j0, size_t nb, int store)
+{
+    size_t k, q;
+    for (k = 0; k < s->nf; ++k) {
+        double *row = wd + (size_t)s->order[k] * H + j0;
+        if (store) for (q = 0; q < nb; ++q) row[q] = b[k * nb + q];
+        else for (q = 0; q < nb; ++q) b[k * nb + q] = row[q];
+    }
+}
+
+/* ADMM (Boyd et al. 2011, section 5.2) on min 1/2 w'Qw - b'w s.t. w = z, 0 <= z <= 1, over-
+   relaxed (alpha = 1.6, section 3.4.3): (Q + rho I) w = b + rho (z - u); z = clamp(w + u);
+   u += w - z. z holds the start and receives the result; returns the iterations. */
+CCBD__PRIV int ccbd__admm(const ccbd__chol *c, const double *b, double *z, double *u, double *rhs, size_t n,
+                          size_t nb, double rho, int maxit, double tol, double *res_out)
+{
+    int it; size_t q; double res = 0.0;
+    memset(u, 0, n * sizeof *u);
+    for (it = 1; it <= maxit; ++it) {
+        double dz = 0.0;
+        for (q = 0; q < n; ++q) rhs[q] = b[q] + rho * (z[q] - u[q]);
+        ccbd__chol_solve(c, rhs, nb);
+        res = 0.0;
+        for (q = 0; q < n; ++q) {
+            double wv = rhs[q], wh = 1.6 * wv - 0.6 * z[q], zn = wh + u[q];
+            zn = zn < 0.0 ? 0.0 : (zn > 1.0 ? 1.0 : zn);
+            if (fabs(zn - z[q]) > dz) dz = fabs(zn - z[q]);
+            if (fabs(wv - zn) > res) res = fabs(wv - zn);
+            z[q] = zn; u[q] += wh - zn;
+        }
+        if (res < tol && dz < tol) break;
+    }
+    *res_out = res;
+    return it > maxit ? maxit : it;
+}
+
 CCBD__PRIV ccbd_result ccbd__weights(ccbd_model *m, double *wd, const size_t *qp, const uint32_t *qj, const double *qx,
                                      const ccbd_model_params *p, const ccbd_allocator *a)
 {
     ccbd__wsys s; ccbd__chol c; size_t H = m->n_handles, j0, k, q, nb0 = H < CCBD__BLOCK ? H : CCBD__BLOCK;
-    double *b = NULL, *z = NULL, *u = NULL, *rhs = NULL, rho = 0.0, tol; int maxit, admm = p->solver == CCBD_SOLVER_ADMM;
+    double *b = NULL, *z = NULL, *u = NULL, *rhs = NULL, rho, tol; int maxit, admm = p->solver == CCBD_SOLVER_ADMM;
     ccbd_result r;
     memset(&c, 0, sizeof c);
     maxit = p->admm_max_iter > 0 ? p->admm_max_iter : 200;
-    tol = p->admm_tol > 0.0 ? p->admm_tol : 1e-3;
+    tol = p->admm_tol > 0.0 ? p->admm_tol : 3e-3;
+    m->admm_iterations = 0; m->admm_residual = 0.0;
     r = ccbd__wsys_build(&s, m, qp, qj, qx, a);
     if (r != CCBD_OK) return r;
     memset(wd, 0, m->nv * H * sizeof *wd);
     for (k = 0; k < H; ++k) wd[(size_t)m->handles[k] * H + k] = 1.0;
     if (s.nf == 0) { ccbd__wsys_free(&s, a); return CCBD_OK; }
-    if (admm) rho = (p->admm_rho > 0.0 ? p->admm_rho : 0.05) * s.diag_mean;
-    r = ccbd__chol_factor(&c, s.cp, s.ci, s.cx, s.nf, rho, a);
-    if (r != CCBD_OK) goto done;
-    m->factor_nnz = c.lp[s.nf];
     r = CCBD_ERR_NOMEM;
     b = (double *)ccbd__calloc(a, s.nf * nb0, sizeof *b);
     if (!b) goto done;
@@ -1294,42 +1372,32 @@ CCBD__PRIV ccbd_result ccbd__weights(ccbd_model *m, double *wd, const size_t *qp
         rhs = (double *)ccbd__calloc(a, s.nf * nb0, sizeof *rhs);
         if (!z || !u || !rhs) goto done;
     }
-    r = CCBD_OK;
-    m->admm_iterations = 0; m->admm_residual = 0.0;
+    r = ccbd__chol_factor(&c, s.cp, s.ci, s.cx, s.nf, 0.0, a);
+    if (r != CCBD_OK) goto done;
+    m->factor_nnz = c.lp[s.nf];
     for (j0 = 0; j0 < H; j0 += nb0) {
-        size_t nb = H - j0 < nb0 ? H - j0 : nb0, n = s.nf * nb; double res = 0.0;
+        size_t nb = H - j0 < nb0 ? H - j0 : nb0, n = s.nf * nb;
         ccbd__wrhs(b, &s, m, qp, qj, qx, j0, nb);
-        if (!admm) {
-            ccbd__chol_solve(&c, b, nb);
-            for (q = 0; q < n; ++q) b[q] = b[q] < 0.0 ? 0.0 : (b[q] > 1.0 ? 1.0 : b[q]);
-        } else {
-            /* ADMM (Boyd et al. 2011, section 5.2) on min 1/2 w'Qw - b'w s.t. w = z, 0 <= z <= 1:
-               (Q + rho I) w = b + rho (z - u); z = clamp(w + u); u += w - z */
-            int it;
-            memset(z, 0, n * sizeof *z); memset(u, 0, n * sizeof *u);
-            for (it = 1; it <= maxit; ++it) {
-                double dz = 0.0;
-                for (q = 0; q < n; ++q) rhs[q] = b[q] + rho * (z[q] - u[q]);
-                ccbd__chol_solve(&c, rhs, nb);
-                res = 0.0;
-                for (q = 0; q < n; ++q) {
-                    double wv = rhs[q], zn = wv + u[q];
-                    zn = zn < 0.0 ? 0.0 : (zn > 1.0 ? 1.0 : zn);
-                    if (fabs(zn - z[q]) > dz) dz = fabs(zn - z[q]);
-                    z[q] = zn; u[q] += wv - zn;
-                    if (fabs(wv - zn) > res) res = fabs(wv - zn);
-                }
-                if (it > m->admm_iterations) m->admm_iterations = it;
-                if (res < tol && dz < tol) break;
-            }
-            if (res > m->admm_residual) m->admm_residual = res;
-            if (res >= tol) r = CCBD_ERR_NOCONVERGE;
-            memcpy(b, z, n * sizeof *b);
-        }
-        for (k = 0; k < s.nf; ++k) {
-            double *row = wd + (size_t)s.order[k] * H + j0;
-            for (q = 0; q < nb; ++q) row[q] = b[k * nb + q];
-        }
+        ccbd__chol_solve(&c, b, nb);
+        for (q = 0; q < n; ++q) b[q] = b[q] < 0.0 ? 0.0 : (b[q] > 1.0 ? 1.0 : b[q]);
+        ccbd__block_io(wd, b, &s, H, j0, nb, 1);
+    }
+    if (!admm) goto done;
+    ccbd__chol_free(&c, a);
+    /* rho ~ sqrt(lambda_min lambda_max) of Q_ff: lambda_max ~ its diagonal, lambda_min /
+       lambda_max ~ (edge / handle spacing)^4 ~ (H / nv)^2 on a surface */
+    rho = (p->admm_rho > 0.0 ? p->admm_rho : 1.0) * ((double)H / (double)m->nv) * s.diag_mean;
+    r = ccbd__chol_factor(&c, s.cp, s.ci, s.cx, s.nf, rho, a);
+    if (r != CCBD_OK) goto done;
+    for (j0 = 0; j0 < H; j0 += nb0) {
+        size_t nb = H - j0 < nb0 ? H - j0 : nb0, n = s.nf * nb; double res; int it;
+        ccbd__wrhs(b, &s, m, qp, qj, qx, j0, nb);
+        ccbd__block_io(wd, z, &s, H, j0, nb, 0);
+        it = ccbd__admm(&c, b, z, u, rhs, n, nb, rho, maxit, tol, &res);
+        if (it > m->admm_iterations) m->admm_iterations = it;
+        if (res > m->admm_residual) m->admm_residual = res;
+        if (res >= tol) r = CCBD_ERR_NOCONVERGE;
+        ccbd__block_io(wd, z, &s, H, j0, nb, 1);
     }
 done:
     ccbd__chol_free(&c, a); ccbd__wsys_free(&s, a);
@@ -1610,8 +1678,8 @@ CCBD_DEF size_t ccbd_check_workspace_size(const ccbd_model *m)
     if (!ccbd__mul(m->n_nodes_, 6 * sizeof(double), &a) || !ccbd__mul(m->nv, 3 * sizeof(double), &b) ||
         !ccbd__mul(m->nt, 6 * sizeof(double), &c))
         return 0;
-    if (a > (size_t)-1 - b - c - m->n_nodes_ * sizeof(uint32_t) - 64) return 0;
-    return a + b + c + m->n_nodes_ * sizeof(uint32_t) + 64;
+    if (a > (size_t)-1 - b - c - (4 * m->n_nodes_ + 4) * sizeof(uint32_t) - 64) return 0;
+    return a + b + c + (4 * m->n_nodes_ + 4) * sizeof(uint32_t) + 64;
 }
 
 /* Per triangle: area ratio (degenerate), then per edge: a fold (the normals of two

@@ -128,7 +128,7 @@ static void test_weights(void **state)
     memset(&p, 0, sizeof p);
     assert_int_equal(ccbd_model_create(&a, s.v, s.nv, s.t, s.nt, &p, NULL), CCBD_OK);
     assert_int_equal(a.n_handles, 20);   /* default: max(20, 1% of 642) */
-    assert_true(a.admm_iterations > 0 && a.admm_residual < 1e-3);
+    assert_true(a.admm_iterations > 0 && a.admm_residual < 3e-3);
     check_weights(&a, TOLF(1e-12, 1e-6));
     p.solver = CCBD_SOLVER_CLAMP;
     assert_int_equal(ccbd_model_create(&c, s.v, s.nv, s.t, s.nt, &p, NULL), CCBD_OK);
@@ -146,6 +146,48 @@ static void test_weights(void **state)
     for (e = 0; e < a.n_edges; ++e) assert_true(a.edges[2 * e] < a.edges[2 * e + 1]);
     assert_true(a.n_edges >= a.n_handles);   /* a triangulated sphere of cells: ~3H edges */
     ccbd_model_free(&a); ccbd_model_free(&c);
+    mesh_free(&s);
+}
+
+/* the sparse Cholesky of Q_ff in nested-dissection order against a dense Cholesky */
+static void test_sparse_cholesky(void **state)
+{
+    mesh s = icosphere(3, 2.0, 1.4, 1.0);
+    ccbd_model m; size_t *ap, *qp; uint32_t *aj, *qj; double *lv, *ld, *mass, *qx, *dense, *x, *y;
+    ccbd__wsys sy; ccbd__chol c; size_t nf, i, k, p; uint64_t seed = 9; double err = 0, scale = 0;
+    (void)state;
+    assert_int_equal(ccbd_model_create(&m, s.v, s.nv, s.t, s.nt, NULL, NULL), CCBD_OK);
+    assert_int_equal(ccbd__adjacency(&ap, &aj, s.t, s.nv, s.nt, NULL), CCBD_OK);
+    lv = (double *)test_malloc(ap[s.nv] * sizeof *lv); ld = (double *)test_malloc(s.nv * sizeof *ld);
+    mass = (double *)test_malloc(s.nv * sizeof *mass);
+    assert_int_equal(ccbd__cotan(&m, ap, aj, lv, ld, mass), CCBD_OK);
+    for (i = 0; i < s.nv; ++i) assert_true(mass[i] > 0);
+    assert_int_equal(ccbd__biharmonic(&qp, &qj, &qx, s.nv, ap, aj, lv, ld, mass, NULL), CCBD_OK);
+    for (i = 0; i < s.nv; ++i) {   /* Q 1 = 0: constants are biharmonic */
+        double r = 0, d = 0;
+        for (p = qp[i]; p < qp[i + 1]; ++p) { r += qx[p]; if (qj[p] == i) d = qx[p]; }
+        assert_true(fabs(r) < 1e-9 * d);
+    }
+    assert_int_equal(ccbd__wsys_build(&sy, &m, qp, qj, qx, NULL), CCBD_OK);
+    nf = sy.nf;
+    assert_int_equal(nf, s.nv - m.n_handles);
+    assert_int_equal(ccbd__chol_factor(&c, sy.cp, sy.ci, sy.cx, nf, 0.0, NULL), CCBD_OK);
+    dense = (double *)test_malloc(nf * nf * sizeof *dense);
+    x = (double *)test_malloc(2 * nf * sizeof *x); y = (double *)test_malloc(2 * nf * sizeof *y);
+    memset(dense, 0, nf * nf * sizeof *dense);
+    for (k = 0; k < nf; ++k)
+        for (p = sy.cp[k]; p < sy.cp[k + 1]; ++p) { dense[k * nf + sy.ci[p]] += sy.cx[p]; if (sy.ci[p] != k) dense[sy.ci[p] * nf + k] += sy.cx[p]; }
+    for (i = 0; i < 2 * nf; ++i) x[i] = y[i] = tu_rng_normal(&seed);
+    ccbd__chol_solve(&c, x, 2);
+    assert_int_equal(ccbd__chol_dense(dense, nf), 1);
+    ccbd__chol_dense_solve(dense, nf, y, 2);
+    for (i = 0; i < 2 * nf; ++i) { if (fabs(x[i] - y[i]) > err) err = fabs(x[i] - y[i]); if (fabs(y[i]) > scale) scale = fabs(y[i]); }
+    assert_true(err <= 1e-9 * scale);
+    assert_true(c.lp[nf] < nf * (nf + 1) / 2);   /* sparse: the order keeps fill well below dense */
+    test_free(dense); test_free(x); test_free(y); test_free(lv); test_free(ld); test_free(mass);
+    test_free(ap); test_free(aj); test_free(qp); test_free(qj); test_free(qx);
+    ccbd__chol_free(&c, NULL); ccbd__wsys_free(&sy, NULL);
+    ccbd_model_free(&m);
     mesh_free(&s);
 }
 
@@ -518,6 +560,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_mesh_helper),
         cmocka_unit_test(test_weights),
+        cmocka_unit_test(test_sparse_cholesky),
         cmocka_unit_test(test_no_move_and_translation),
         cmocka_unit_test(test_filter),
         cmocka_unit_test(test_generate_deterministic),
