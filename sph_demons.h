@@ -193,7 +193,7 @@ typedef struct sphd_map_info {
     double area_log_mean, area_log_max;    /* |log(area share on sphere / share on surface)| */
     double centroid_norm;                  /* area-weighted centroid after balancing */
     size_t flipped;                        /* triangles inverted on the sphere (0 expected) */
-    unsigned cg_iters;                     /* both solves, the larger component count */
+    unsigned cg_iters, cg_iters_south;     /* CG iterations of the north and south solves */
     unsigned balance_iters;
     uint32_t big_triangle;
 } sphd_map_info;
@@ -1107,11 +1107,93 @@ SPHD__PRIV int sphd__cot_elem(double K[9], const double *P0, const double *P1, c
     return 1;
 }
 
-/* Jacobi-preconditioned conjugate gradients on the free rows of K (SPD there), two
-   right-hand sides at once: x is 2n interleaved, fixed rows keep their x and act as boundary
-   values. work: 9 n doubles. Returns the iterations, or -1 when a component missed tol. */
-SPHD__PRIV long sphd__cg2(const sphd__csr *K, const unsigned char *fixed, double *x, double tol,
-                          unsigned maxit, double *work)
+/* Incomplete Cholesky IC(0) of K restricted to the free rows: L has the lower pattern of K,
+   fixed rows are identity rows. A pivot <= 0 (cotangent matrices are not M-matrices when angles
+   are obtuse) restarts with K + alpha diag(K), alpha = 1e-3, 1e-2, ... (Manteuffel 1980). */
+typedef struct sphd__ic { uint32_t *rs, *ci; double *val; size_t n; } sphd__ic;
+
+SPHD__PRIV void sphd__ic_free(sphd__ic *L, const sphd_allocator *al)
+{
+    sphd__free(al, L->rs); sphd__free(al, L->ci); sphd__free(al, L->val);
+    L->rs = L->ci = NULL; L->val = NULL;
+}
+SPHD__PRIV sphd_result sphd__ic_alloc(sphd__ic *L, const sphd__csr *K, const sphd_allocator *al)
+{
+    size_t nnz = (K->rs[K->n] + K->n) / 2 + 1;
+    L->n = K->n;
+    L->rs = (uint32_t *)sphd__malloc(al, (K->n + 1) * sizeof(uint32_t));
+    L->ci = (uint32_t *)sphd__malloc(al, nnz * sizeof(uint32_t));
+    L->val = (double *)sphd__malloc(al, nnz * sizeof(double));
+    if (!L->rs || !L->ci || !L->val) { sphd__ic_free(L, al); return SPHD_ERR_NOMEM; }
+    return SPHD_OK;
+}
+SPHD__PRIV void sphd__ic_factor(sphd__ic *L, const sphd__csr *K, const unsigned char *fixed)
+{
+    size_t n = K->n, i;
+    double alpha = 0;
+    int attempt;
+    for (attempt = 0; attempt < 8; attempt++) {
+        uint32_t w = 0;
+        int ok = 1;
+        for (i = 0; i < n && ok; i++) {
+            uint32_t k, start = w;
+            L->rs[i] = w;
+            if (fixed[i]) { L->ci[w] = (uint32_t)i; L->val[w++] = 1.0; continue; }
+            for (k = K->rs[i]; k < K->rs[i + 1]; k++) {
+                uint32_t j = K->ci[k];
+                if (j > i || fixed[j]) continue;
+                L->ci[w] = j;
+                L->val[w++] = j == i ? K->val[k] * (1 + alpha) : K->val[k];
+            }
+            /* row i: L_ij = (A_ij - sum_{m<j} L_im L_jm) / L_jj, then the diagonal */
+            for (k = start; k < w; k++) {
+                uint32_t j = L->ci[k], a = start, b = L->rs[j], be;
+                double sum = L->val[k];
+                if (j == i) {
+                    for (a = start; a < k; a++) sum -= L->val[a] * L->val[a];
+                    if (!(sum > 0)) { ok = 0; break; }
+                    L->val[k] = sqrt(sum);
+                    break;
+                }
+                be = L->rs[j + 1];
+                while (a < k && b < be) {
+                    if (L->ci[a] == L->ci[b]) { if (L->ci[b] != j) sum -= L->val[a] * L->val[b]; a++; b++; }
+                    else if (L->ci[a] < L->ci[b]) a++;
+                    else b++;
+                }
+                L->val[k] = sum / L->val[be - 1];   /* L_jj is the last entry of row j */
+            }
+            L->rs[i + 1] = w;
+        }
+        L->rs[n] = w;
+        if (ok) return;
+        alpha = alpha == 0 ? 1e-3 : alpha * 10;
+    }
+}
+/* z = (L L^T)^-1 r for two interleaved right-hand sides */
+SPHD__PRIV void sphd__ic_apply(const sphd__ic *L, double *z, const double *r)
+{
+    size_t n = L->n, i;
+    for (i = 0; i < n; i++) {
+        double s0 = r[2*i], s1 = r[2*i+1];
+        uint32_t k, e = L->rs[i + 1] - 1;
+        for (k = L->rs[i]; k < e; k++) { s0 -= L->val[k] * z[2*(size_t)L->ci[k]]; s1 -= L->val[k] * z[2*(size_t)L->ci[k]+1]; }
+        z[2*i] = s0 / L->val[e]; z[2*i+1] = s1 / L->val[e];
+    }
+    for (i = n; i-- > 0;) {
+        uint32_t k, e = L->rs[i + 1] - 1;
+        double z0 = z[2*i] / L->val[e], z1 = z[2*i+1] / L->val[e];
+        z[2*i] = z0; z[2*i+1] = z1;
+        for (k = L->rs[i]; k < e; k++) { z[2*(size_t)L->ci[k]] -= L->val[k] * z0; z[2*(size_t)L->ci[k]+1] -= L->val[k] * z1; }
+    }
+}
+
+/* Preconditioned conjugate gradients on the free rows of K (SPD there), two right-hand sides at
+   once: x is 2n interleaved, fixed rows keep their x and act as boundary values; preconditioner
+   IC(0) (L != NULL) or Jacobi. work: 9 n doubles. Returns the iterations, or -1 when a
+   component missed tol. */
+SPHD__PRIV long sphd__cg2(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed, double *x,
+                          double tol, unsigned maxit, double *work)
 {
     size_t n = K->n, i;
     double *r = work, *z = work + 2 * n, *p = work + 4 * n, *q = work + 6 * n, *dinv = work + 8 * n;
@@ -1134,8 +1216,10 @@ SPHD__PRIV long sphd__cg2(const sphd__csr *K, const unsigned char *fixed, double
         bn[0] += b0 * b0; bn[1] += b1 * b1;
         dinv[i] = d > 0 ? 1.0 / d : 0.0;
     }
+    if (L) sphd__ic_apply(L, z, r);
+    else for (i = 0; i < n; i++) { z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1]; }
     for (i = 0; i < n; i++) {
-        z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1];
+        if (fixed[i]) z[2*i] = z[2*i+1] = 0;
         p[2*i] = z[2*i]; p[2*i+1] = z[2*i+1];
         rz[0] += r[2*i] * z[2*i]; rz[1] += r[2*i+1] * z[2*i+1];
     }
@@ -1160,7 +1244,11 @@ SPHD__PRIV long sphd__cg2(const sphd__csr *K, const unsigned char *fixed, double
         for (i = 0; i < n; i++) {
             x[2*i] += a[0] * p[2*i]; x[2*i+1] += a[1] * p[2*i+1];
             r[2*i] -= a[0] * q[2*i]; r[2*i+1] -= a[1] * q[2*i+1];
-            z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1];
+        }
+        if (L) sphd__ic_apply(L, z, r);
+        else for (i = 0; i < n; i++) { z[2*i] = dinv[i] * r[2*i]; z[2*i+1] = dinv[i] * r[2*i+1]; }
+        for (i = 0; i < n; i++) {
+            if (fixed[i]) z[2*i] = z[2*i+1] = 0;
             rz2[0] += r[2*i] * z[2*i]; rz2[1] += r[2*i+1] * z[2*i+1];
         }
         for (c = 0; c < 2; c++) { bb[c] = rz[c] != 0 ? rz2[c] / rz[c] : 0; rz[c] = rz2[c]; }
@@ -1177,9 +1265,10 @@ typedef struct sphd__map_ws {
     double *V, *S, *x, *work;
     unsigned char *fixed;
     sphd__csr K;
+    sphd__ic L;
     double tol;
     unsigned maxit;
-    long iters;
+    long iters, iters_south;
 } sphd__map_ws;
 
 SPHD__PRIV void sphd__stereo_inv(double *S, double x, double y)
@@ -1240,7 +1329,8 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri)
         w->x[2*p2] = 1;
         w->x[2*p3] = lb / la * c; w->x[2*p3+1] = lb / la * sqrt(c < 1 ? 1 - c * c : 0);
     }
-    it = sphd__cg2(&w->K, w->fixed, w->x, w->tol, w->maxit, w->work);
+    sphd__ic_factor(&w->L, &w->K, w->fixed);
+    it = sphd__cg2(&w->K, &w->L, w->fixed, w->x, w->tol, w->maxit, w->work);
     if (it < 0) return SPHD_ERR_NOCONVERGE;
     w->iters = it;
     for (i = 0; i < nv; i++) { mean[0] += w->x[2*i]; mean[1] += w->x[2*i+1]; }
@@ -1340,9 +1430,10 @@ SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyid
             K[3*a+b] = 0.5 * fabs(det) * (gx[a] * (A00 * gx[b] + A01 * gy[b]) + gy[a] * (A01 * gx[b] + A11 * gy[b]));
         sphd__csr_add_elem(&w->K, tt, K);
     }
-    it = sphd__cg2(&w->K, w->fixed, w->x, w->tol, w->maxit, w->work);
+    sphd__ic_factor(&w->L, &w->K, w->fixed);
+    it = sphd__cg2(&w->K, &w->L, w->fixed, w->x, w->tol, w->maxit, w->work);
     if (it < 0) return SPHD_ERR_NOCONVERGE;
-    if (it > w->iters) w->iters = it;
+    w->iters_south = it;
     for (i = 0; i < nv; i++) {   /* inverse of the south-pole projection */
         double x = w->x[2*i], y = w->x[2*i+1], r2 = x * x + y * y;
         if (w->fixed[i]) continue;
@@ -1510,21 +1601,24 @@ SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, con
     if (d.cg_max_iter == 0) d.cg_max_iter = 20000;
     if (d.balance_max_iter == 0) d.balance_max_iter = 200;
     if (!(d.south_fix_fraction > 0) || d.south_fix_fraction > 1) d.south_fix_fraction = 0.1;
-    w->tol = d.cg_tol; w->maxit = d.cg_max_iter; w->iters = 0;
+    w->tol = d.cg_tol; w->maxit = d.cg_max_iter; w->iters = w->iters_south = 0;
     if ((r = sphd__csr_build(&w->K, w->t, w->nv, A, al)) != SPHD_OK) return r;
+    if ((r = sphd__ic_alloc(&w->L, &w->K, al)) != SPHD_OK) { sphd__csr_free(&w->K, al); return r; }
     ord = (sphd__keyidx *)sphd__malloc(al, w->nv * sizeof *ord);
-    if (!ord) { sphd__csr_free(&w->K, al); return SPHD_ERR_NOMEM; }
+    if (!ord) { sphd__ic_free(&w->L, al); sphd__csr_free(&w->K, al); return SPHD_ERR_NOMEM; }
     r = sphd__map_north(w, &info->big_triangle);
     if (r == SPHD_OK) {
         r2 = sphd__map_south(w, d.south_fix_fraction, ord);
         if (r2 != SPHD_OK && r2 != SPHD_ERR_NOCONVERGE) r = r2;
     }
     sphd__free(al, ord);
+    sphd__ic_free(&w->L, al);
     sphd__csr_free(&w->K, al);
     if (r != SPHD_OK) return r;
     info->balance_iters = sphd__map_balance(w, d.balance_max_iter, &info->centroid_norm);
     if (!d.keep_orientation) sphd__map_orient(w);
     info->cg_iters = (unsigned)w->iters;
+    info->cg_iters_south = (unsigned)w->iters_south;
     sphd__map_stats(w, info);
     if (r2 != SPHD_OK) return r2;
     return info->flipped ? SPHD_ERR_NOCONVERGE : SPHD_OK;
