@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.2.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.3.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -35,6 +35,10 @@
                     its sd, in mean per-vertex mm and in squared 3N norm (Davies 2002).
      ssm_gram_*, ssm_scatter_*  streaming Gram / 3N x 3N scatter for populations that do not
                     fit in memory, shards merged (recipes in docs/ssm_pca.md).
+     ssm_model_fit_pcafem, ssm_model_fit_covedit  augmentation baselines for few samples: the
+                    sample covariance plus the low vibration modes of the mean (PCA-FEM, Cootes
+                    & Taylor 1995) or a Gaussian locality kernel (covariance editing), trace
+                    share `weight`; sample the model for artificial shapes (docs/ssm_pca.md).
 
    OPTIONS (define before including the implementation)
      SSM_PCA_STATIC          all functions static, private to the file (implies
@@ -42,7 +46,8 @@
      SSM_PCA_USE_FLOAT       (or SHAPEKIT_USE_FLOAT) ssm_real is float; sums, the Gram matrix
                              and the eigen-solver still run in double
      SSM_PCA_NO_MALLOC       removes the allocating calls (ssm_gpa, ssm_model_fit / _free,
-                             ssm_project, ssm_model_load_mem / _file, ssm_evaluate); _ws stay
+                             ssm_project, ssm_model_load_mem / _file, ssm_evaluate,
+                             ssm_model_fit_pcafem / _covedit); _ws stay
      SSM_PCA_MALLOC(n,u) + SSM_PCA_FREE(p,u)   default allocator (both or neither); u is the
                              user pointer of the ssm_allocator passed (NULL when none)
      SSM_PCA_ASSERT(x), SSM_PCA_SQRT(x)   programmer-error checks (assert), square root (sqrt)
@@ -59,7 +64,9 @@
      ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + 256 ceil4(K)) x 8, covariance
      (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
-     specificity included).  Workspaces must be aligned for double (malloc'd blocks are).
+     specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
+     E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks).
+     Workspaces must be aligned for double (malloc'd blocks are).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      Every fallible call returns ssm_result: OK 0, ARG -1, NOMEM -2, NONFINITE -3,
@@ -88,6 +95,8 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.3.0  (2026-12-17) ssm_model_fit_pcafem and ssm_model_fit_covedit (with their params
+            structs), the model-side baselines of ccbd.h's augmentation. Nothing else changed.
      0.2.0  (2026-12-17) Result codes renumbered to the project table (NOCONVERGE -4 -> -5,
             DEGENERATE -5 -> -8, MALFORMED -8 -> -16, VERSION -9 -> -19, TRUNCATED -10 -> -17,
             CHECKSUM -11 -> -18, IO -12 -> -22); SSM_ERR_SMALL_BUFFER split into
@@ -107,7 +116,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 2
+#define SSM_PCA_VERSION_MINOR 3
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
@@ -253,6 +262,26 @@ typedef struct ssm_eval_result {
     double *spec_mm, *spec_mm_sd, *spec_sq, *spec_sq_sd;
 } ssm_eval_result;
 
+/* PCA-FEM (Cootes & Taylor 1995): vibration modes of the mean shape added to the PCA modes.
+   Zeroed = defaults. */
+typedef struct ssm_pcafem_params {
+    int align; int max_iter; double tol;   /* GPA, as ssm_fit_params */
+    size_t n_vib;          /* vibration modes per axis (rigid and scale parts removed), 0 = 8 */
+    double sigma;          /* Gaussian interaction width, fraction of the mean's RMS radius, 0 = 0.5 */
+    double weight;         /* trace(alpha C_k) / trace(C_pca), 0 = 0.5 */
+    size_t n_landmarks;    /* Nystrom subsample of the mean's points, 0 = min(N, 300) */
+} ssm_pcafem_params;
+
+/* Blind covariance editing: a Gaussian locality kernel k(x_i, x_j) I_3 on the mean shape
+   added to the sample covariance (low-rank Nystrom form). Zeroed = defaults. */
+typedef struct ssm_covedit_params {
+    int align; int max_iter; double tol;   /* GPA, as ssm_fit_params */
+    double sigma;          /* kernel width, fraction of the mean's RMS radius, 0 = 0.25 */
+    double weight;         /* trace(alpha C_k) / trace(C_pca), 0 = 0.5 */
+    size_t rank;           /* kernel eigenfunctions kept per axis, 0 = 32 */
+    size_t n_landmarks;    /* Nystrom subsample, 0 = min(N, 300) */
+} ssm_covedit_params;
+
 SSM_PCA_DEF const char *ssm_result_string(ssm_result r);   /* never NULL */
 
 /* ---- alignment ---- */
@@ -375,6 +404,16 @@ SSM_PCA_DEF ssm_result ssm_model_load_file(ssm_model *m, const char *path, const
 SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t n_shapes, size_t n_points,
                                     const size_t *modes, size_t n_modes, const ssm_eval_params *p,
                                     ssm_eval_result *out, const ssm_allocator *a);
+/* Model-side augmentation baselines (0.3.0): a model of the GPA-aligned shapes whose
+   covariance is the sample covariance plus a smooth one, C = C_pca + alpha C_k; sample it
+   (ssm_sample) for artificial shapes. PCA-FEM: C_k from the low vibration modes of the mean
+   shape (Cootes & Taylor 1995); covariance editing: C_k a Gaussian locality kernel. */
+SSM_PCA_DEF ssm_result ssm_model_fit_pcafem(ssm_model *m, const ssm_real *shapes, size_t n_shapes,
+                                            size_t n_points, const ssm_pcafem_params *p,
+                                            const ssm_allocator *a);
+SSM_PCA_DEF ssm_result ssm_model_fit_covedit(ssm_model *m, const ssm_real *shapes, size_t n_shapes,
+                                             size_t n_points, const ssm_covedit_params *p,
+                                             const ssm_allocator *a);
 #endif
 
 #ifdef __cplusplus
@@ -2564,6 +2603,209 @@ SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t K, size_t N, 
     ssm_model_free(&e.full);
     ssm__free(a, e.want); ssm__free(a, e.acc); ssm__free(a, e.aligned); ssm__free(a, e.ws);
     return r;
+}
+/* ---------------------------------------------------------------- augmentation baselines */
+/* Kernel-augmented model: C = C_pca + alpha sum_k mu_k f_k f_k^T, f_k = phi_k (x) e_axis with
+   phi_k the Nystrom extension of the Gaussian kernel's eigenvectors on S farthest-point
+   landmarks of the mean, minus their similarity part (translations, rotations, scale of the
+   mean, which GPA removes from the data too); alpha sets trace(alpha C_k) = weight trace(C_pca).
+   Both covariances live in span(PCA modes, f_k): orthonormalise that span (Gram-Schmidt,
+   twice), take the small matrix Q C Q^T, its eigenvectors give the modes. */
+typedef struct ssm__kaug { int align, max_iter; double tol, sigma, weight; size_t n_eig, n_land; } ssm__kaug;
+
+SSM__PRIV void ssm__fps(size_t *sel, size_t S, const ssm_real *x, size_t N, double *d)
+{
+    size_t i, k, best = 0;
+    for (i = 0; i < N; ++i) d[i] = DBL_MAX;
+    for (k = 0; k < S; ++k) {
+        double bd = -1.0;
+        sel[k] = best;
+        for (i = 0; i < N; ++i) {
+            double dx = (double)x[3 * i] - x[3 * best], dy = (double)x[3 * i + 1] - x[3 * best + 1],
+                   dz = (double)x[3 * i + 2] - x[3 * best + 2], e = dx * dx + dy * dy + dz * dz;
+            if (e < d[i]) d[i] = e;
+        }
+        for (i = 0; i < N; ++i) if (d[i] > bd) { bd = d[i]; best = i; }
+    }
+}
+
+/* v -= sum (v.q_i) q_i over n orthonormal rows q (dim D), twice; returns |v| after */
+SSM__PRIV double ssm__orth(double *v, const double *q, size_t n, size_t D)
+{
+    size_t i, j; int pass;
+    for (pass = 0; pass < 2; ++pass)
+        for (i = 0; i < n; ++i) {
+            double c = ssm__dot(v, q + i * D, D);
+            for (j = 0; j < D; ++j) v[j] -= c * q[i * D + j];
+        }
+    return SSM_PCA_SQRT(ssm__dot(v, v, D));
+}
+
+SSM__PRIV ssm_result ssm__fit_kernel_aug(ssm_model *m, const ssm_real *shapes, size_t K, size_t N, const ssm__kaug *ka,
+                                         const ssm_allocator *a)
+{
+    ssm_model base; ssm_fit_params fp; ssm_result r; size_t D = 3 * N, S, E, R, i, j, k, nq = 0, nrig = 0, *sel = NULL;
+    double *G = NULL, *w = NULL, *work = NULL, *Q = NULL, *F = NULL, *mu = NULL, *Sm = NULL, *ev = NULL, *tmp = NULL, *PHI = NULL;
+    double c[3] = {0, 0, 0}, rr = 0.0, sig, trk = 0.0, alpha, totk;
+    memset(&base, 0, sizeof base);
+    if (!m) return SSM_ERR_ARG;
+    memset(m, 0, sizeof *m);
+    if (!shapes || K < 2 || N == 0) return SSM_ERR_ARG;
+    if (ka->align < 0 || ka->align > 3 || !(ka->sigma > 0.0) || !(ka->weight >= 0.0) || !ssm__finite(ka->sigma) ||
+        !ssm__finite(ka->weight) || ka->n_eig == 0 || ka->n_land < 2)
+        return SSM_ERR_ARG;
+    if (N > ((size_t)-1) / 64 / (ka->n_eig + K + 8)) return SSM_ERR_OVERFLOW;
+    memset(&fp, 0, sizeof fp);
+    fp.align = ka->align; fp.max_iter = ka->max_iter; fp.tol = ka->tol;
+    r = ssm_model_fit(&base, NULL, NULL, shapes, K, N, &fp, a);
+    if (r != SSM_OK) return r;
+    S = ka->n_land < N ? ka->n_land : N;
+    E = ka->n_eig < S ? ka->n_eig : S;
+    R = base.n_modes + 3 * E + 7;
+    r = SSM_ERR_NOMEM;
+    sel = (size_t *)ssm__alloc(a, S * sizeof *sel);
+    G = (double *)ssm__alloc(a, S * S * sizeof *G); w = (double *)ssm__alloc(a, (2 * S + N) * sizeof *w);
+    work = (double *)ssm__alloc(a, 2 * S * sizeof *work);
+    Q = (double *)ssm__alloc(a, R * D * sizeof *Q); F = (double *)ssm__alloc(a, 3 * E * D * sizeof *F);
+    mu = (double *)ssm__alloc(a, 3 * E * sizeof *mu); tmp = (double *)ssm__alloc(a, D * sizeof *tmp);
+    PHI = (double *)ssm__alloc(a, E * N * sizeof *PHI);
+    if (!sel || !G || !w || !work || !Q || !F || !mu || !tmp || !PHI) goto done;
+    for (i = 0; i < N; ++i) for (k = 0; k < 3; ++k) c[k] += base.mean[3 * i + k];
+    for (k = 0; k < 3; ++k) c[k] /= (double)N;
+    for (i = 0; i < N; ++i) for (k = 0; k < 3; ++k) rr += ((double)base.mean[3 * i + k] - c[k]) * ((double)base.mean[3 * i + k] - c[k]);
+    rr = SSM_PCA_SQRT(rr / (double)N);
+    if (!(rr > 0.0)) { r = SSM_ERR_DEGENERATE; goto done; }
+    sig = ka->sigma * rr;
+    /* kernel eigenvectors on the landmarks */
+    ssm__fps(sel, S, base.mean, N, w);
+    for (i = 0; i < S; ++i) for (j = 0; j < S; ++j) {
+        const ssm_real *p = base.mean + 3 * sel[i], *q = base.mean + 3 * sel[j];
+        double dx = (double)p[0] - q[0], dy = (double)p[1] - q[1], dz = (double)p[2] - q[2];
+        G[i * S + j] = exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * sig * sig));
+    }
+    r = ssm_eigen_sym(G, w, S, work);
+    if (r != SSM_OK) goto done;
+    /* similarity directions of the mean: 3 translations, 3 rotations, scale; orthonormal */
+    for (k = 0; k < 7; ++k) {
+        double *v = Q + nrig * D, nv;
+        for (i = 0; i < N; ++i) {
+            double x = (double)base.mean[3 * i] - c[0], y = (double)base.mean[3 * i + 1] - c[1], z = (double)base.mean[3 * i + 2] - c[2];
+            double t[3] = {0, 0, 0};
+            if (k < 3) t[k] = 1.0;
+            else if (k == 3) { t[1] = -z; t[2] = y; }
+            else if (k == 4) { t[0] = z; t[2] = -x; }
+            else if (k == 5) { t[0] = -y; t[1] = x; }
+            else { t[0] = x; t[1] = y; t[2] = z; }
+            v[3 * i] = t[0]; v[3 * i + 1] = t[1]; v[3 * i + 2] = t[2];
+        }
+        nv = ssm__orth(v, Q, nrig, D);
+        if (nv > 1e-9 * rr * SSM_PCA_SQRT((double)N)) { for (i = 0; i < D; ++i) v[i] /= nv; nrig++; }
+    }
+    /* Nystrom extension phi_k(x) = sum_s k(x, x_s) v_ks / w_k, per axis, similarity part removed */
+    for (k = 0; k < E; ++k) if (!(w[k] > 1e-12 * w[0])) { E = k; break; }
+    for (i = 0; i < N; ++i) {   /* phi_k(x_i) */
+        double *krow = w + S; size_t q;
+        for (q = 0; q < S; ++q) {
+            const ssm_real *p = base.mean + 3 * i, *l = base.mean + 3 * sel[q];
+            double dx = (double)p[0] - l[0], dy = (double)p[1] - l[1], dz = (double)p[2] - l[2];
+            krow[q] = exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * sig * sig));
+        }
+        for (k = 0; k < E; ++k) PHI[k * N + i] = ssm__dot(krow, G + k * S, S) / w[k];
+    }
+    for (k = 0; k < E; ++k) {
+        double nphi;
+        memcpy(tmp, PHI + k * N, N * sizeof *tmp);
+        nphi = SSM_PCA_SQRT(ssm__dot(tmp, tmp, N));
+        for (j = 0; j < 3; ++j) {
+            double *f = F + (3 * k + j) * D, nf;
+            memset(f, 0, D * sizeof *f);
+            for (i = 0; i < N; ++i) f[3 * i + j] = tmp[i] / nphi;
+            nf = ssm__orth(f, Q, nrig, D);
+            mu[3 * k + j] = w[k] * nf * nf;   /* variance left after the similarity part */
+            if (nf > 0.0) for (i = 0; i < D; ++i) f[i] /= nf;
+            trk += mu[3 * k + j];
+        }
+    }
+    if (!(trk > 0.0)) { r = SSM_ERR_DEGENERATE; goto done; }
+    {
+        double trp = 0.0;
+        for (j = 0; j < base.n_modes; ++j) trp += base.variances[j];
+        alpha = ka->weight * trp / trk;
+        totk = ka->weight * trp;
+    }
+    /* orthonormal basis of span(PCA modes, f_k), after the similarity rows (dropped below) */
+    nq = nrig;
+    for (j = 0; j < base.n_modes + 3 * E; ++j) {
+        double *v = Q + nq * D, nv;
+        if (j < base.n_modes) for (i = 0; i < D; ++i) v[i] = base.modes[j * D + i];
+        else memcpy(v, F + (j - base.n_modes) * D, D * sizeof *v);
+        nv = ssm__orth(v, Q + nrig * D, nq - nrig, D);
+        if (nv > 1e-8) { for (i = 0; i < D; ++i) v[i] /= nv; nq++; }
+    }
+    {
+        size_t n = nq - nrig; const double *B = Q + nrig * D; double *cv;
+        Sm = (double *)ssm__alloc(a, n * n * sizeof *Sm); ev = (double *)ssm__alloc(a, (3 * n + 1) * sizeof *ev);
+        cv = (double *)ssm__alloc(a, n * sizeof *cv);
+        if (!Sm || !ev || !cv) { ssm__free(a, cv); r = SSM_ERR_NOMEM; goto done; }
+        memset(Sm, 0, n * n * sizeof *Sm);
+        for (j = 0; j < base.n_modes + 3 * E; ++j) {
+            double var = j < base.n_modes ? (double)base.variances[j] : alpha * mu[j - base.n_modes]; size_t p, q;
+            if (j < base.n_modes) for (i = 0; i < D; ++i) tmp[i] = base.modes[j * D + i];
+            else memcpy(tmp, F + (j - base.n_modes) * D, D * sizeof *tmp);
+            for (p = 0; p < n; ++p) cv[p] = ssm__dot(tmp, B + p * D, D);
+            for (p = 0; p < n; ++p) for (q = 0; q < n; ++q) Sm[p * n + q] += var * cv[p] * cv[q];
+        }
+        ssm__free(a, cv);
+        r = ssm_eigen_sym(Sm, ev, n, ev + n);
+        if (r != SSM_OK) goto done;
+        {
+            size_t M = 0;
+            while (M < n && ev[M] > 1e-12 * ev[0]) M++;
+            r = ssm__model_alloc(m, N, M, a);
+            if (r != SSM_OK) goto done;
+            memcpy(m->mean, base.mean, D * sizeof *m->mean);
+            for (j = 0; j < M; ++j) {
+                size_t p; double big = 0.0; int sgn = 1;
+                for (i = 0; i < D; ++i) tmp[i] = 0.0;
+                for (p = 0; p < n; ++p) { double y = Sm[j * n + p]; for (i = 0; i < D; ++i) tmp[i] += y * B[p * D + i]; }
+                for (i = 0; i < D; ++i) if (fabs(tmp[i]) > big) { big = fabs(tmp[i]); sgn = tmp[i] > 0 ? 1 : -1; }
+                for (i = 0; i < D; ++i) m->modes[j * D + i] = (ssm_real)(sgn * tmp[i]);
+                m->variances[j] = (ssm_real)ev[j];
+            }
+            m->n_modes = M; m->n_train = K; m->align = ka->align;
+            m->total_variance = base.total_variance + totk;
+        }
+    }
+    r = SSM_OK;
+done:
+    ssm_model_free(&base);
+    ssm__free(a, sel); ssm__free(a, G); ssm__free(a, w); ssm__free(a, work); ssm__free(a, Q); ssm__free(a, F);
+    ssm__free(a, mu); ssm__free(a, tmp); ssm__free(a, Sm); ssm__free(a, ev); ssm__free(a, PHI);
+    return r;
+}
+
+SSM_PCA_DEF ssm_result ssm_model_fit_pcafem(ssm_model *m, const ssm_real *shapes, size_t K, size_t N,
+                                            const ssm_pcafem_params *p, const ssm_allocator *a)
+{
+    ssm__kaug k; ssm_pcafem_params q;
+    if (p) q = *p; else memset(&q, 0, sizeof q);
+    if (!(q.sigma >= 0.0) || !(q.weight >= 0.0)) { if (m) memset(m, 0, sizeof *m); return SSM_ERR_ARG; }
+    k.align = q.align; k.max_iter = q.max_iter; k.tol = q.tol;
+    k.n_eig = q.n_vib ? q.n_vib : 8; k.sigma = q.sigma > 0.0 ? q.sigma : 0.5;
+    k.weight = q.weight > 0.0 ? q.weight : 0.5; k.n_land = q.n_landmarks ? q.n_landmarks : 300;
+    return ssm__fit_kernel_aug(m, shapes, K, N, &k, a);
+}
+
+SSM_PCA_DEF ssm_result ssm_model_fit_covedit(ssm_model *m, const ssm_real *shapes, size_t K, size_t N,
+                                             const ssm_covedit_params *p, const ssm_allocator *a)
+{
+    ssm__kaug k; ssm_covedit_params q;
+    if (p) q = *p; else memset(&q, 0, sizeof q);
+    if (!(q.sigma >= 0.0) || !(q.weight >= 0.0)) { if (m) memset(m, 0, sizeof *m); return SSM_ERR_ARG; }
+    k.align = q.align; k.max_iter = q.max_iter; k.tol = q.tol;
+    k.n_eig = q.rank ? q.rank : 32; k.sigma = q.sigma > 0.0 ? q.sigma : 0.25;
+    k.weight = q.weight > 0.0 ? q.weight : 0.5; k.n_land = q.n_landmarks ? q.n_landmarks : 300;
+    return ssm__fit_kernel_aug(m, shapes, K, N, &k, a);
 }
 #endif /* SSM_PCA_NO_MALLOC */
 

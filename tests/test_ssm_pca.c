@@ -810,7 +810,7 @@ static void test_alloc_failures(void **st)
     sz = ssm_model_save_size(&m);
     buf = (unsigned char *)malloc(sz);
     assert_int_equal(ssm_model_save_mem(&m, buf, sz, NULL), SSM_OK);
-    for (entry = 0; entry < 5; ++entry) {
+    for (entry = 0; entry < 7; ++entry) {
         for (f = 0;; ++f) {
             ssm_result r = SSM_OK; ssm_model m2;
             tu_fail_after(f);
@@ -824,6 +824,8 @@ static void test_alloc_failures(void **st)
                 ep.n_samples = 20; er.gen_mm = v[0]; er.spec_mm = v[1]; er.spec_sq = v[2]; er.compactness = v[3];
                 r = ssm_evaluate(X, K, N, NULL, 4, &ep, &er, NULL);
             }
+            if (entry == 5) { r = ssm_model_fit_pcafem(&m2, X, K, N, NULL, NULL); if (r == SSM_OK) ssm_model_free(&m2); }
+            if (entry == 6) { r = ssm_model_fit_covedit(&m2, X, K, N, NULL, NULL); if (r == SSM_OK) ssm_model_free(&m2); }
             tu_fail_off();
             if (f >= tu_alloc_count) { assert_int_equal(r, SSM_OK); break; }   /* no failure was injected */
             assert_int_equal(r, SSM_ERR_NOMEM);
@@ -831,6 +833,61 @@ static void test_alloc_failures(void **st)
         assert_true(f >= 1);
     }
     ssm_model_free(&m); free(buf); free(X);
+}
+
+/* ------------------------------------------------------------------ augmentation baselines */
+/* PCA-FEM and covariance editing: orthonormal modes, descending variances, the trace adds up
+   (trace C_pca (1 + weight)), the mean is the GPA mean, and a tiny weight gives back the PCA
+   variances first (float: variances of ~1e3 mm^2 from float shapes, relative 1e-5). */
+static void test_augment_models(void **st)
+{
+    size_t K = 5, N = 150, D = 3 * N, i, j, q;
+    ssm_real *X = make_population(81, K, N, 3, 0.3, 1);
+    ssm_model base, m; int method;
+    (void)st;
+    assert_int_equal(ssm_model_fit(&base, NULL, NULL, X, K, N, NULL, NULL), SSM_OK);
+    for (method = 0; method < 2; ++method) {
+        ssm_pcafem_params fp; ssm_covedit_params cp; double tb = 0, tm = 0; ssm_rng rng; ssm_real b[200], out[450];
+        memset(&fp, 0, sizeof fp); memset(&cp, 0, sizeof cp);
+        if (method == 0) assert_int_equal(ssm_model_fit_pcafem(&m, X, K, N, &fp, NULL), SSM_OK);
+        else assert_int_equal(ssm_model_fit_covedit(&m, X, K, N, &cp, NULL), SSM_OK);
+        assert_true(m.n_modes > K - 1 + (method == 0 ? 12 : 40));
+        assert_int_equal(m.n_points, N); assert_int_equal(m.n_train, K);
+        for (q = 0; q < D; ++q) assert_true(m.mean[q] == base.mean[q]);
+        for (j = 0; j < m.n_modes; ++j) {
+            assert_true(m.variances[j] > 0);
+            if (j) assert_true(m.variances[j] <= m.variances[j - 1]);
+            for (i = 0; i <= j; i += (j > 8 ? j / 4 : 1)) {
+                double d = 0;
+                for (q = 0; q < D; ++q) d += (double)m.modes[j * D + q] * m.modes[i * D + q];
+                assert_near(d, i == j ? 1.0 : 0.0, TOLF(1e-9, 1e-5));
+            }
+        }
+        for (j = 0; j < base.n_modes; ++j) tb += base.variances[j];
+        for (j = 0; j < m.n_modes; ++j) tm += m.variances[j];
+        assert_near(tm / tb, 1.5, TOLF(1e-9, 1e-5));   /* default weight 0.5 */
+        assert_true(m.n_modes <= 200);
+        ssm_rng_seed(&rng, 3);
+        assert_int_equal(ssm_sample(&m, out, b, m.n_modes, SSM_SAMPLE_GAUSSIAN, &rng), SSM_OK);
+        ssm_model_free(&m);
+        fp.weight = 1e-9; cp.weight = 1e-9;
+        if (method == 0) assert_int_equal(ssm_model_fit_pcafem(&m, X, K, N, &fp, NULL), SSM_OK);
+        else assert_int_equal(ssm_model_fit_covedit(&m, X, K, N, &cp, NULL), SSM_OK);
+        for (j = 0; j < base.n_modes; ++j) assert_near(m.variances[j] / base.variances[j], 1.0, TOLF(1e-6, 1e-4));
+        ssm_model_free(&m);
+        /* bad input */
+        fp.weight = -1; cp.weight = -1;
+        if (method == 0) assert_int_equal(ssm_model_fit_pcafem(&m, X, K, N, &fp, NULL), SSM_ERR_ARG);
+        else assert_int_equal(ssm_model_fit_covedit(&m, X, K, N, &cp, NULL), SSM_ERR_ARG);
+        fp.weight = NAN; cp.sigma = NAN;
+        if (method == 0) assert_int_equal(ssm_model_fit_pcafem(&m, X, K, N, &fp, NULL), SSM_ERR_ARG);
+        else assert_int_equal(ssm_model_fit_covedit(&m, X, K, N, &cp, NULL), SSM_ERR_ARG);
+        if (method == 0) assert_int_equal(ssm_model_fit_pcafem(&m, X, 1, N, NULL, NULL), SSM_ERR_ARG);
+        else assert_int_equal(ssm_model_fit_covedit(&m, NULL, K, N, NULL, NULL), SSM_ERR_ARG);
+        assert_int_equal(m.n_modes, 0); assert_null(m.owned_);
+        assert_int_equal(ssm_model_fit_pcafem(NULL, X, K, N, NULL, NULL), SSM_ERR_ARG);
+    }
+    ssm_model_free(&base); free(X);
 }
 
 /* ------------------------------------------------------------------ result codes */
@@ -868,6 +925,7 @@ int main(void)
         cmocka_unit_test(test_spec_mm_blocks),
         cmocka_unit_test(test_eval_progress),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_augment_models),
         cmocka_unit_test(test_alloc_failures),
         cmocka_unit_test(test_result_codes),
     };
