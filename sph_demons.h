@@ -435,6 +435,16 @@ SPHD__PRIV double sphd__rot_angle_deg(const double *R)
     return acos(c) * (180.0 / 3.14159265358979323846);
 }
 
+/* largest |coordinate|: inputs are divided by it inside (huge finite values must not overflow
+   to infinity in areas, cotangents or quadrics; every method here is scale-invariant) */
+SPHD__PRIV double sphd__maxabs(const sphd_real *v, size_t n3)
+{
+    double m = 0;
+    size_t i;
+    for (i = 0; i < n3; i++) { double a = fabs((double)v[i]); if (a > m) m = a; }
+    return m > 0 ? m : 1.0;
+}
+
 /* Input checks shared by every mesh call: sizes, index range, finite coordinates. */
 SPHD__PRIV sphd_result sphd__check_mesh(const sphd_real *v, size_t nv, const uint32_t *t, size_t nt)
 {
@@ -703,12 +713,14 @@ SPHD__PRIV uint32_t sphd__find(uint32_t *uf, uint32_t x)
     return x;
 }
 
-SPHD__PRIV int sphd__tri_degenerate(const sphd_real *v, const uint32_t *tt)
+SPHD__PRIV int sphd__tri_degenerate(const sphd_real *v, const uint32_t *tt, double inv)
 {
     double a[3], b[3], c[3], e1[3], e2[3], n[3], l1, l2, l3, mx;
     int k;
     if (tt[0] == tt[1] || tt[1] == tt[2] || tt[0] == tt[2]) return 1;
-    for (k = 0; k < 3; k++) { a[k] = v[3*(size_t)tt[0]+k]; b[k] = v[3*(size_t)tt[1]+k]; c[k] = v[3*(size_t)tt[2]+k]; }
+    for (k = 0; k < 3; k++) {
+        a[k] = v[3*(size_t)tt[0]+k] * inv; b[k] = v[3*(size_t)tt[1]+k] * inv; c[k] = v[3*(size_t)tt[2]+k] * inv;
+    }
     sphd__sub(e1, b, a); sphd__sub(e2, c, a); sphd__cross(n, e1, e2);
     l1 = sphd__dot(e1, e1); l2 = sphd__dot(e2, e2); sphd__sub(e1, c, b); l3 = sphd__dot(e1, e1);
     mx = l1 > l2 ? l1 : l2;
@@ -721,9 +733,10 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
                                size_t nt, const sphd__adj *A, uint32_t *uf)
 {
     size_t i, f;
+    double inv = 1.0 / sphd__maxabs(v, 3 * nv);
     memset(T, 0, sizeof *T);
     T->nt = nt;
-    for (f = 0; f < nt; f++) T->degenerate += (size_t)sphd__tri_degenerate(v, t + 3 * f);
+    for (f = 0; f < nt; f++) T->degenerate += (size_t)sphd__tri_degenerate(v, t + 3 * f, inv);
     for (i = 0; i < nv; i++) uf[i] = (uint32_t)i;
     for (f = 0; f < nt; f++) {
         uint32_t a = sphd__find(uf, t[3*f]), b = sphd__find(uf, t[3*f+1]), c = sphd__find(uf, t[3*f+2]);
@@ -1653,7 +1666,8 @@ SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_
     sphd__topology(&info->topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + ou));
     r = sphd__genus0_check(&info->topo);
     if (r == SPHD_OK) {
-        for (i = 0; i < 3 * nv; i++) w.V[i] = verts[i];
+        double sc = 1.0 / sphd__maxabs(verts, 3 * nv);
+        for (i = 0; i < 3 * nv; i++) w.V[i] = verts[i] * sc;
         r = sphd__conformal(&w, info, p, &A, al);
     }
     sphd__free(al, blk);
@@ -1762,6 +1776,7 @@ SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *ve
     size_t oP, oa, on, oA, oH, i;
     char *blk;
     sphd_result r;
+    double sc;
     if (!H) return SPHD_ERR_ARG;
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
     oP = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oa = sphd__lay_add(&lay, 3 * nv, sizeof(double));
@@ -1770,10 +1785,11 @@ SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *ve
     if (lay.bad) return SPHD_ERR_OVERFLOW;
     blk = (char *)sphd__malloc(alloc, lay.total);
     if (!blk) return SPHD_ERR_NOMEM;
-    for (i = 0; i < 3 * nv; i++) ((double *)(blk + oP))[i] = verts[i];
+    sc = sphd__maxabs(verts, 3 * nv);
+    for (i = 0; i < 3 * nv; i++) ((double *)(blk + oP))[i] = verts[i] / sc;
     sphd__curvature((double *)(blk + oH), (double *)(blk + oP), (double *)(blk + oa), (double *)(blk + on),
                     (double *)(blk + oA), nv, tris, nt, smooth_iters);
-    for (i = 0; i < nv; i++) H[i] = (sphd_real)((double *)(blk + oH))[i];
+    for (i = 0; i < nv; i++) H[i] = (sphd_real)(((double *)(blk + oH))[i] / sc);   /* 1 / length */
     sphd__free(alloc, blk);
     return SPHD_OK;
 }
@@ -1875,8 +1891,10 @@ SPHD__PRIV void sphd__lvl_features(const sphd__lvl *L, sphd__side *s, unsigned s
 {
     size_t i;
     double m = 0, q = 0, sd;
-    for (i = 0; i < 3 * s->nv; i++) s->P[i] = s->verts[i];
+    double sc = 1.0 / sphd__maxabs(s->verts, 3 * s->nv);
+    for (i = 0; i < 3 * s->nv; i++) s->P[i] = s->verts[i] * sc;
     sphd__curvature(s->H, s->P, s->acc, s->nrm, s->area, s->nv, s->tris, s->nt, smooth);
+    for (i = 0; i < s->nv; i++) if (!sphd__finite(s->H[i])) s->H[i] = 0;
     for (i = 0; i < L->nv; i++) {
         out[i] = sphd__interp_scalar(s->loc, s->H, L->loc->v + 3 * i);
         m += out[i];
@@ -2305,6 +2323,7 @@ done:
 #define SPHD__Q_LOCKED 1u
 #define SPHD__Q_BOUND 2u
 #define SPHD__Q_DEAD 4u
+#define SPHD__Q_MOVED 8u
 
 typedef struct sphd__qe { double cost, p[3]; uint32_t s, r, vs, vr; } sphd__qe;
 typedef struct sphd__hn { double cost; uint32_t id, pad; } sphd__hn;   /* heap node -> pool[id] */
@@ -2318,7 +2337,7 @@ typedef struct sphd__qem {
     sphd__qe *pool;         /* candidates, append-only between compactions */
     sphd__hn *heap;         /* 4-ary min-heap on (cost, id) */
     size_t hn, np, hcap;
-    double flip_cos;
+    double flip_cos, scale;
     int endpoint;
 } sphd__qem;
 
@@ -2523,6 +2542,7 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e)
         q->tail[s] = q->tail[r];
     }
     q->head[r] = q->tail[r] = SPHD_NONE;
+    if (memcmp(q->pos + 3*(size_t)s, e->p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
     memcpy(q->pos + 3*(size_t)s, e->p, 3 * sizeof(double));
     for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
     q->flag[r] |= SPHD__Q_DEAD;
@@ -2681,7 +2701,8 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     q.pool = (sphd__qe *)(blk + oHp); q.heap = (sphd__hn *)(blk + oHn); q.np = 0;
     q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
     q.orig = NULL;
-    for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i];
+    q.scale = sphd__maxabs(verts, 3 * nv);
+    for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i] / q.scale;
     memcpy(q.tri, tris, 3 * nt * sizeof(uint32_t));
     memset(q.ver, 0, nv * sizeof(uint32_t)); memset(q.mark, 0, nv * sizeof(uint32_t));
     memset(q.flag, 0, nv); memset(q.fdead, 0, nt);
@@ -2692,8 +2713,9 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
         if (q.head[v] == SPHD_NONE) q.tail[v] = (uint32_t)i;
         q.head[v] = (uint32_t)i;
     }
-    sphd__qem_setup(&q, locked, nlocked, d.pair_threshold);
-    sphd__qem_run(&q, target, d.max_error, info);
+    sphd__qem_setup(&q, locked, nlocked, d.pair_threshold / q.scale);
+    sphd__qem_run(&q, target, d.max_error / q.scale, info);
+    info->max_error *= q.scale;
     /* compact: vertices used by alive faces, in input order */
     remap = q.mark;
     for (i = 0; i < nv; i++) remap[i] = SPHD_NONE;
@@ -2712,14 +2734,12 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
         sphd__free(alloc, blk);
         return SPHD_ERR_NOMEM;
     }
-    for (i = 0; i < nv; i++) if (remap[i] != SPHD_NONE) {
+    for (i = 0; i < nv; i++) if (remap[i] != SPHD_NONE) {   /* unmoved: the input's own bits */
         uint32_t o = remap[i];
-        int k, same = 1;
-        for (k = 0; k < 3; k++) {
-            out->verts[3*(size_t)o+k] = (sphd_real)q.pos[3*i+k];
-            if (out->verts[3*(size_t)o+k] != verts[3*i+k]) same = 0;
-        }
-        out->source[o] = same ? (uint32_t)i : SPHD_NONE;
+        int k, moved = (q.flag[i] & SPHD__Q_MOVED) != 0;
+        for (k = 0; k < 3; k++)
+            out->verts[3*(size_t)o+k] = moved ? (sphd_real)(q.pos[3*i+k] * q.scale) : verts[3*i+k];
+        out->source[o] = moved ? SPHD_NONE : (uint32_t)i;
     }
     nto = 0;
     for (i = 0; i < nt; i++) if (!q.fdead[i]) {

@@ -217,7 +217,7 @@ static void bench_qem(void)
         tm[k] = now() - t0;
         if (k < 4) sphd_mesh_free(&o);
     }
-    printf("  sph_demons.h: median of 5 %.1f ms, %lu faces, max error %.4f mm, %lu collapses\n",
+    printf("  sph_demons.h: median of 5 %.1f ms CPU, %lu faces, max error %.4f mm, %lu collapses\n",
            1e3 * median(tm, 5), (unsigned long)o.nt, qi.max_error, (unsigned long)qi.collapses);
     sphd_mesh_free(&o);
     f = fopen("/tmp/bench_sph_demons_qem.bin", "wb");
@@ -241,7 +241,7 @@ static void bench_qem(void)
                 }
                 pclose(pp);
             }
-            if (ms > 0) printf("  ratio sph_demons.h / meshoptimizer: %.1fx (target <= 2x)\n", 1e3 * median(tm, 5) / ms);
+            if (ms > 0) printf("  ratio sph_demons.h / meshoptimizer (CPU ms): %.1fx (target <= 2x)\n", 1e3 * median(tm, 5) / ms);
             else printf("  meshoptimizer not available (npm install meshoptimizer in /tmp/mo, or set MESHOPT_JS)\n");
         } else printf("  node not found: no meshoptimizer reference\n");
     }

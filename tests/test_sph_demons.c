@@ -757,6 +757,41 @@ static void test_qem_bad(void **state)
     tfree(&m);
 }
 
+/* huge finite coordinates: every call scales inside, so the results are the scaled ones */
+static void test_huge_values(void **state)
+{
+#ifndef SPH_DEMONS_USE_FLOAT
+    tmesh m = ico(3);
+    sphd_real *S = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real *S2 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real *H = (sphd_real *)malloc(m.nv * sizeof(sphd_real));
+    sphd_map_info mi;
+    sphd_mesh o;
+    sphd_qem_params p;
+    sphd_qem_info qi;
+    size_t i;
+    (void)state;
+    for (i = 0; i < m.nv; i++) m.v[3*i] *= 2;
+    assert_int_equal(sphd_conformal_map(S, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    for (i = 0; i < 3 * m.nv; i++) m.v[i] *= 1e300;
+    assert_int_equal(sphd_conformal_map(S2, &mi, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    for (i = 0; i < 3 * m.nv; i++) assert_near(S[i], S2[i], 1e-9);
+    assert_int_equal(sphd_mean_curvature(H, m.v, m.nv, m.t, m.nt, 0, NULL), SPHD_OK);
+    for (i = 0; i < m.nv; i++) assert_true(H[i] > 0 && H[i] < 1e-299);
+    memset(&p, 0, sizeof p);
+    p.target_vertices = 100;
+    assert_int_equal(sphd_qem_simplify(&o, &qi, m.v, m.nv, m.t, m.nt, NULL, 0, &p, NULL), SPHD_OK);
+    assert_int_equal(o.nv, 100);
+    for (i = 0; i < 3 * o.nv; i++) assert_true(o.verts[i] - o.verts[i] == 0);
+    assert_true(qi.max_error > 0 && qi.max_error - qi.max_error == 0);
+    sphd_mesh_free(&o);
+    free(S); free(S2); free(H);
+    tfree(&m);
+#else
+    (void)state;
+#endif
+}
+
 /* ---- allocation failure: every k fails cleanly (cmocka checks the leaks) ---- */
 static void test_nomem(void **state)
 {
@@ -858,6 +893,7 @@ int main(void)
         cmocka_unit_test(test_qem_locked),
         cmocka_unit_test(test_qem_genus_boundary),
         cmocka_unit_test(test_qem_bad),
+        cmocka_unit_test(test_huge_values),
         cmocka_unit_test(test_nomem),
         cmocka_unit_test(test_allocator),
     };
