@@ -15,8 +15,8 @@
 #include "ssm/raster.c"
 
 static char g_dir[256];
-TU_UNUSED static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
-TU_UNUSED static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
+static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
+static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
 
 static int setup(void **state)
 {
@@ -216,11 +216,244 @@ static void test_png_roundtrip(void **state)
     }
 }
 
+
+/* ------------------------------------------------------------ ssm build through the tool */
+#define NB 4
+static char g_in[NB + 1][300];
+
+/* NB small bean meshes (1000 vertices, true surfaces of a synth population) and one corrupt file */
+static void write_inputs(void)
+{
+    synth_population_params p;
+    size_t i;
+    FILE *f;
+    memset(&p, 0, sizeof p);
+    p.kind = SYNTH_BEAN; p.count = NB; p.seed = 5; p.target_vertices = 1000;
+    for (i = 0; i < NB; i++) {
+        synth_subject s;
+        sio_mesh m;
+        sio_error e;
+        size_t k;
+        assert_int_equal(synth_subject_generate(&p, i, 0, &s), SYNTH_OK);
+        memset(&m, 0, sizeof m);
+        m.nv = s.nv; m.nt = s.nt; m.t = s.tris;
+        m.v = (double *)malloc(sizeof(double) * 3 * s.nv);
+        assert_non_null(m.v);
+        for (k = 0; k < 3 * s.nv; k++) m.v[k] = (double)s.verts[k];
+        snprintf(g_in[i], sizeof g_in[i], "%s/in/bean%lu.vtk", g_dir, (unsigned long)i);
+        assert_int_equal(sio_write_mesh_file(g_in[i], &m, SIO_AUTO, &e), SIO_OK);
+        free(m.v);
+        synth_subject_free(&s);
+    }
+    snprintf(g_in[NB], sizeof g_in[NB], "%s/in/corrupt.vtk", g_dir);
+    f = fopen(g_in[NB], "w");
+    assert_non_null(f);
+    fputs("# vtk DataFile Version 3.0\nbroken\nASCII\nDATASET POLYDATA\nPOINTS 10 float\n1 2 3\n", f);
+    fclose(f);
+}
+
+/* Runs ssm build (naive, fast placement) on the inputs; returns the exit status; the
+   stderr+stdout log in g_dir/log<tag>.txt. */
+static int run_build(const char *tag, const char *extra)
+{
+    char cmd[4096];
+    size_t k, i;
+    int st;
+    k = (size_t)snprintf(cmd, sizeof cmd, "%s build --method naive --samples 200 --correspond-options \"--placement similarity --no-turn-search\""
+                         " %s --out %s/out", ssm_bin(), extra, g_dir);
+    for (i = 0; i <= NB; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", g_in[i]);
+    snprintf(cmd + k, sizeof cmd - k, " >%s/log%s.txt 2>&1", g_dir, tag);
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st));
+    return WEXITSTATUS(st);
+}
+
+static char *read_text(const char *rel)
+{
+    char path[400];
+    size_t n;
+    snprintf(path, sizeof path, "%s/%s", g_dir, rel);
+    return (char *)tu_read_file(path, &n);
+}
+
+static int has(const char *text, const char *needle)
+{
+    int r = text && strstr(text, needle) != NULL;
+    if (!r) print_message("  missing: %s\n", needle);
+    return r;
+}
+
+/* A corrupt input among good ones: the others complete, exit 1. Again: every finished subject is
+   reused (the corrupt one is retried). An input touched: only it is redone. --exclude: the model
+   before and after. */
+static void test_build_resume_failure(void **state)
+{
+    char path[400], *m, *log, *qc;
+    struct stat st0, st1;
+    (void)state;
+    snprintf(path, sizeof path, "%s/in", g_dir);
+    assert_int_equal(mkdir(path, 0777), 0);
+    write_inputs();
+    assert_int_equal(run_build("1", ""), 1);
+    m = read_text("out/metrics.json");
+    assert_true(has(m, "\"subjects\": 5, \"corresponded\": 4, \"failed\": 1, \"flagged\": 0, \"resumed\": 0"));
+    free(m);
+    snprintf(path, sizeof path, "%s/out/naive/bean2.vtk", g_dir);
+    assert_int_equal(stat(path, &st0), 0);
+    snprintf(path, sizeof path, "%s/out/naive/model.ssm", g_dir);
+    assert_int_equal(stat(path, &st1), 0);
+    qc = read_text("out/naive/qc.json");
+    assert_true(has(qc, "\"name\": \"corrupt\", \"error\": "));
+    free(qc);
+    /* the same inputs again: nothing corresponded but the corrupt one */
+    assert_int_equal(run_build("2", ""), 1);
+    log = read_text("log2.txt");
+    assert_true(has(log, "4 done before with the same inputs and options, 1 to correspond"));
+    free(log);
+    m = read_text("out/metrics.json");
+    assert_true(has(m, "\"corresponded\": 4, \"failed\": 1, \"flagged\": 0, \"resumed\": 4"));
+    free(m);
+    snprintf(path, sizeof path, "%s/out/naive/bean2.vtk", g_dir);
+    assert_int_equal(stat(path, &st1), 0);
+    assert_true(st1.st_mtime == st0.st_mtime && st1.st_ino == st0.st_ino);   /* not rewritten */
+    /* an input changed (rewritten with a new size): only it is redone; exclude bean3 */
+    {
+        FILE *f = fopen(g_in[1], "a");
+        assert_non_null(f);
+        fputs("\n", f);
+        fclose(f);
+    }
+    assert_int_equal(run_build("3", "--exclude bean3"), 1);
+    log = read_text("log3.txt");
+    assert_true(has(log, "3 done before with the same inputs and options, 2 to correspond"));
+    free(log);
+    m = read_text("out/metrics.json");
+    assert_true(has(m, "\"resumed\": 3"));
+    assert_true(has(m, "\"excluded\": \"bean3\""));
+    assert_non_null(strstr(m, "\"model_after_exclusion\": {\"shapes\": 3"));
+    free(m);
+    snprintf(path, sizeof path, "%s/out/naive/after_exclusion/mean.vtk", g_dir);
+    assert_int_equal(stat(path, &st1), 0);
+    snprintf(path, sizeof path, "%s/out/naive/mode1_plus3.vtk", g_dir);
+    assert_int_equal(stat(path, &st1), 0);
+    {   /* the mean mesh carries the variance scalars */
+        sio_mesh mm; sio_error e;
+        memset(&mm, 0, sizeof mm);
+        snprintf(path, sizeof path, "%s/out/naive/mean.vtk", g_dir);
+        assert_int_equal(sio_read_mesh_file(&mm, path, &e), SIO_OK);
+        assert_true(mm.nv > 100 && mm.nt > 100);
+        sio_mesh_free(&mm);
+        qc = read_text("out/naive/mean.vtk");
+        assert_true(has(qc, "SCALARS variance double 1"));
+        free(qc);
+    }
+}
+
+/* Decode an 8-bit RGB/RGBA PNG (any filter) with shape_io's inflate; returns the fraction of
+   pixels differing from the top-left one, and *colourful the fraction of saturated pixels. */
+static double png_nonblank(const unsigned char *png, size_t n, double *colourful)
+{
+    size_t off = 8, zn = 0, got = 0, row, y, x, bpp, w = 0, h = 0, diff = 0, sat = 0;
+    unsigned char *z = (unsigned char *)malloc(n), *raw, *img;
+    sio_error e;
+    int ct = 0;
+    assert_non_null(z);
+    while (off + 12 <= n) {
+        uint32_t len = be32(png + off);
+        const unsigned char *t = png + off + 4;
+        if (off + 12 + len > n) break;
+        if (!memcmp(t, "IHDR", 4)) { w = be32(t + 4); h = be32(t + 8); assert_int_equal(t[12], 8); ct = t[13]; }
+        else if (!memcmp(t, "IDAT", 4)) { memcpy(z + zn, t + 4, len); zn += len; }
+        off += 12 + len;
+    }
+    assert_true(w > 0 && h > 0 && (ct == 2 || ct == 6));
+    bpp = ct == 6 ? 4 : 3;
+    row = bpp * w;
+    raw = (unsigned char *)malloc((row + 1) * h);
+    img = (unsigned char *)malloc(row * h);
+    assert_non_null(raw); assert_non_null(img);
+    assert_int_equal(sio_inflate(raw, (row + 1) * h, &got, z, zn, SIO_INFLATE_ZLIB, NULL, &e), SIO_OK);
+    assert_int_equal(got, (row + 1) * h);
+    for (y = 0; y < h; y++) {
+        const unsigned char *r = raw + y * (row + 1) + 1;
+        unsigned char *o = img + y * row, *u = y ? img + (y - 1) * row : NULL;
+        int ft = raw[y * (row + 1)];
+        for (x = 0; x < row; x++) {
+            int a = x >= bpp ? o[x - bpp] : 0, b = u ? u[x] : 0, c = (u && x >= bpp) ? u[x - bpp] : 0, pr;
+            switch (ft) {
+            case 0: pr = 0; break;
+            case 1: pr = a; break;
+            case 2: pr = b; break;
+            case 3: pr = (a + b) / 2; break;
+            default: {
+                int p = a + b - c, pa = abs(p - a), pb = abs(p - b), pc = abs(p - c);
+                pr = pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+            }
+            }
+            o[x] = (unsigned char)(r[x] + pr);
+        }
+    }
+    for (y = 0; y < h; y++)
+        for (x = 0; x < w; x++) {
+            const unsigned char *p = img + y * row + x * bpp;
+            int mx = p[0] > p[1] ? (p[0] > p[2] ? p[0] : p[2]) : (p[1] > p[2] ? p[1] : p[2]);
+            int mn = p[0] < p[1] ? (p[0] < p[2] ? p[0] : p[2]) : (p[1] < p[2] ? p[1] : p[2]);
+            if (memcmp(p, img, 3)) diff++;
+            if (mx - mn > 60) sat++;
+        }
+    free(z); free(raw); free(img);
+    *colourful = (double)sat / (double)(w * h);
+    return (double)diff / (double)(w * h);
+}
+
+/* report.html in headless Chromium: no console message, a screenshot that is not blank and shows
+   the colour-mapped pictures. Needs the previous test's report. */
+static void test_report_chromium(void **state)
+{
+    char cmd[4096], shot[400], logp[400], udir[400], *log;
+    unsigned char *png;
+    size_t n;
+    double nonblank, colourful;
+    int st;
+    (void)state;
+    if (sanitized()) { print_message("  skipped under the sanitizers (Chromium is not the code under test; the plain run covers it)\n"); skip(); }
+    if (system("command -v chromium >/dev/null 2>&1") != 0) {
+        print_message("  skipped: chromium is not installed (apt-get install -y chromium)\n");
+        skip();
+    }
+    snprintf(shot, sizeof shot, "%s/shot.png", g_dir);
+    snprintf(logp, sizeof logp, "%s/chromium.log", g_dir);
+    snprintf(udir, sizeof udir, "%s/chromium-profile", g_dir);
+    assert_int_equal(mkdir(udir, 0700), 0);
+    snprintf(cmd, sizeof cmd,
+             "timeout 90 chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking "
+             "--user-data-dir=%s --enable-logging=stderr --v=0 --screenshot=%s --window-size=1200,2400 "
+             "file://%s/out/report.html >%s 2>&1", udir, shot, g_dir, logp);
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st));
+    log = read_text("chromium.log");
+    assert_non_null(log);
+    if (strstr(log, ":CONSOLE") || strstr(log, "Uncaught")) {
+        print_message("%s\n", log);
+        fail_msg("console messages from report.html");
+    }
+    free(log);
+    png = tu_read_file(shot, &n);
+    assert_non_null(png);
+    nonblank = png_nonblank(png, n, &colourful);
+    print_message("  screenshot: %.1f%% non-background pixels, %.1f%% colour-mapped\n", 100 * nonblank, 100 * colourful);
+    assert_true(nonblank > 0.05);
+    assert_true(colourful > 0.01);
+    free(png);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_raster_sphere),
         cmocka_unit_test(test_png_roundtrip),
+        cmocka_unit_test(test_build_resume_failure),
+        cmocka_unit_test(test_report_chromium),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

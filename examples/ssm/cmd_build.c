@@ -331,7 +331,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
     int *ok = NULL, *ok_after = NULL, rc = 0;
     uint64_t base;
     memset(rm, 0, sizeof *rm);
-    rm->corr_mean = rm->corr_p90 = rm->naive_mean = NAN;
+    rm->corr_mean = rm->corr_max = rm->naive_mean = NAN;
     snprintf(rm->name, sizeof rm->name, "%s", method);
     rm->K = K;
     rm->subj = (rep_subject *)calloc(K, sizeof *rm->subj);
@@ -427,7 +427,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
                 if (n && v) {
                     rm->corr_mean = sum / (double)n;
                     build_median(v, n);   /* sorts */
-                    rm->corr_p90 = v[(size_t)floor(0.9 * (double)(n - 1) + 0.5)];
+                    rm->corr_max = v[n - 1];
                 }
                 rm->naive_mean = naive;
                 free(v);

@@ -1,62 +1,231 @@
-/* ssm demo: the main job on a built-in default, so a newcomer sees it work end to end:
-   a synthetic bean-shaped population with known correspondence is written as label volumes
-   (examples/synth.h), corresponded by the seed method (ssm correspond --method gadsm), and
-   the corresponded meshes are modelled and evaluated (ssm model, ssm eval). */
+/* ssm demo: the whole pipeline on data that needs no download, so a newcomer sees it work end
+   to end and knows where to look: an anatomy-like synthetic bean population with known
+   correspondence (examples/synth.h, the suite's bean family) is written as label volumes and
+   run through `ssm build` with every available correspondence method; the report shows each
+   method's ground-truth correspondence error next to its compactness, generalisation and
+   specificity. When ../shared/data/adrenal/ (or $SHAPEKIT_DATA/adrenal) is present, the first
+   masks there are built too. Prints the reports' paths and a short table. */
+#define _POSIX_C_SOURCE 200809L
 #include "cli.h"
+#include "report.h"
 #include "synth.h"
+#include <dirent.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 int cli_synth_write(const char *cmd, const synth_population_params *p, const char *out, char ***files_out);
+void build_print_summary(FILE *f, const rep_build *b);
+
+/* Ground truth of the synthetic population: the correspondence error of each subject (the
+   method's point on the template subject carried by the true correspondence, against its point
+   on the subject) and the ideal naive reference (true similarity + closest point). */
+typedef struct demo_truth { synth_population_params p; } demo_truth;
+
+static int demo_truth_fn(void *user, const char *method, const double *X, const int *ok, size_t K, size_t N, size_t tk,
+                         double *corr, double *naive)
+{
+    const demo_truth *dt = (const demo_truth *)user;
+    synth_subject t, s;
+    synth_surface st, ss;
+    synth_real *tp = (synth_real *)malloc(sizeof(synth_real) * 3 * N), *ip = (synth_real *)malloc(sizeof(synth_real) * 3 * N);
+    synth_real *np = (synth_real *)malloc(sizeof(synth_real) * 3 * N);
+    double nsum = 0;
+    size_t k, i, nn = 0;
+    int rc = -1;
+    (void)method;
+    memset(&t, 0, sizeof t);
+    memset(&st, 0, sizeof st);
+    if (!tp || !ip || !np || synth_subject_generate(&dt->p, tk, 0, &t) != SYNTH_OK ||
+        synth_surface_init(&st, t.verts, t.nv, t.tris, t.nt) != SYNTH_OK) goto done;
+    for (i = 0; i < 3 * N; i++) tp[i] = (synth_real)X[3 * N * tk + i];
+    for (k = 0; k < K; k++) {
+        synth_stats sc, sn;
+        if (k == tk || !ok[k]) continue;
+        memset(&s, 0, sizeof s);
+        memset(&ss, 0, sizeof ss);
+        if (synth_subject_generate(&dt->p, k, 0, &s) != SYNTH_OK) continue;
+        for (i = 0; i < 3 * N; i++) ip[i] = (synth_real)X[3 * N * k + i];
+        if (synth_correspondence_error(&st, s.verts, s.nv, tp, ip, N, NULL, &sc) == SYNTH_OK) corr[k] = sc.mean;
+        if (synth_surface_init(&ss, s.verts, s.nv, s.tris, s.nt) == SYNTH_OK &&
+            synth_naive_landmarks(&t.truth, &s.truth, &ss, tp, N, np) == SYNTH_OK &&
+            synth_correspondence_error(&st, s.verts, s.nv, tp, np, N, NULL, &sn) == SYNTH_OK) { nsum += sn.mean; nn++; }
+        synth_surface_free(&ss);
+        synth_subject_free(&s);
+    }
+    *naive = nn ? nsum / (double)nn : NAN;
+    rc = 0;
+done:
+    synth_surface_free(&st);
+    synth_subject_free(&t);
+    free(tp); free(ip); free(np);
+    return rc;
+}
+
+static int demo_cmp(const void *a, const void *b) { return strcmp(*(char *const *)a, *(char *const *)b); }
+
+/* The first n label volumes of dir, sorted by name (malloc'd paths); returns their count. */
+static size_t demo_list(const char *dir, size_t n, char ***out)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    char **v = NULL;
+    size_t m = 0, cap = 0, i;
+    *out = NULL;
+    if (!d) return 0;
+    while ((e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        char *p;
+        if (l < 5 || e->d_name[0] == '.' || !(strstr(e->d_name, ".nii") || strstr(e->d_name, ".nrrd") || strstr(e->d_name, ".mha"))) continue;
+        if (m == cap) {
+            char **nv = (char **)realloc(v, (cap = cap ? 2 * cap : 64) * sizeof *nv);
+            if (!nv) break;
+            v = nv;
+        }
+        p = (char *)malloc(strlen(dir) + l + 2);
+        if (!p) break;
+        sprintf(p, "%s/%s", dir, e->d_name);
+        v[m++] = p;
+    }
+    closedir(d);
+    if (m) qsort(v, m, sizeof *v, demo_cmp);
+    for (i = n; i < m; i++) free(v[i]);
+    if (m > n) m = n;
+    *out = v;
+    return m;
+}
+
+/* The volumes are rewritten only when the population changed, so a second `ssm demo` resumes
+   (ssm build's stamps hold the inputs' modification times). */
+static void demo_key(char *buf, size_t n, const synth_population_params *p)
+{
+    snprintf(buf, n, "synth %d.%d kind %d count %lu seed %llu vertices %lu\n", SYNTH_VERSION_MAJOR, SYNTH_VERSION_MINOR, p->kind,
+             (unsigned long)p->count, (unsigned long long)p->seed, (unsigned long)p->target_vertices);
+}
+
+static void demo_mark(const char *vdir, const synth_population_params *p)
+{
+    char path[4300], key[256], err[256];
+    cli_join(path, sizeof path, vdir, ".population", "");
+    demo_key(key, sizeof key, p);
+    if (cli_write_atomic(path, key, strlen(key), err, sizeof err)) cli_progress("ssm demo: %s: %s\n", path, err);
+}
+
+static int demo_reuse(const char *vdir, const synth_population_params *p, char ***files)
+{
+    char path[4300], key[256], name[128], got[256];
+    size_t i;
+    FILE *f;
+    char **v;
+    cli_join(path, sizeof path, vdir, ".population", "");
+    demo_key(key, sizeof key, p);
+    f = fopen(path, "r");
+    if (!f) return 0;
+    if (!fgets(got, sizeof got, f) || strcmp(got, key)) { fclose(f); return 0; }
+    fclose(f);
+    v = (char **)calloc(p->count, sizeof *v);
+    if (!v) return 0;
+    for (i = 0; i < p->count; i++) {
+        FILE *g;
+        snprintf(name, sizeof name, "%s_%02lu", synth_kind_name(p->kind), (unsigned long)i);
+        v[i] = (char *)malloc(4400);
+        if (!v[i] || cli_join(v[i], 4400, vdir, name, ".nii.gz") || !(g = fopen(v[i], "rb"))) break;
+        fclose(g);
+    }
+    if (i < p->count) { size_t j; for (j = 0; j <= i && j < p->count; j++) free(v[j]); free(v); return 0; }
+    *files = v;
+    return 1;
+}
+
+static void demo_usage(FILE *f)
+{
+    fprintf(f, "usage: ssm demo [--out DIR] [--jobs N] [--count K] [--adrenal N]\n"
+               "  The whole pipeline (ssm build) on data that needs no download:\n"
+               "    DIR/synthetic/   K (default 8) anatomy-like synthetic bean volumes with known correspondence\n"
+               "                     (synth.h's suite, bean family), every available method (gadsm, nicp, naive);\n"
+               "                     report.html shows each method's ground-truth correspondence error\n"
+               "    DIR/adrenal/     the first N (default 10; 0 = none) masks of ../shared/data/adrenal\n"
+               "                     ($SHAPEKIT_DATA/adrenal), gadsm and nicp, when that directory exists\n"
+               "  --jobs N: worker processes (default 2). Rerunning reuses what is done (ssm build resumes).\n");
+}
 
 int cmd_demo(int argc, char **argv)
 {
-    const char *out = "build/demo";
+    const char *out = "build/demo", *root = getenv("SHAPEKIT_DATA");
     synth_population_params p;
-    size_t i, K = 10;
-    int a, rc = CLI_EFAIL;
-    char vdir[4096], cdir[4096], model[4096], tmpl_arg[] = "--template";
-    char **vols = NULL, **av = NULL, **meshes = NULL;
+    demo_truth dt;
+    build_truth bt;
+    build_opts o;
+    rep_build b;
+    size_t i, K = 8, jobs = 2, n_adr = 10, na = 0;
+    int a, rc = CLI_OK, r;
+    char sdir[4096], vdir[4200], adir[4096], data[4096], **vols = NULL, **adr = NULL, cmdline[8400];
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
+        else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &jobs, 1, 256)) return CLI_EUSAGE; }
+        else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &K, 3, 1000)) return CLI_EUSAGE; }
+        else if (!strcmp(argv[a], "--adrenal") && a + 1 < argc) { if (cli_parse_size("--adrenal", argv[++a], &n_adr, 0, 100000)) return CLI_EUSAGE; }
         else if (!strcmp(argv[a], "--quiet")) continue;
-        else { fprintf(stderr, "usage: ssm demo [--out DIR]\n"); return CLI_EUSAGE; }
+        else if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) { demo_usage(stdout); return CLI_OK; }
+        else { demo_usage(stderr); return CLI_EUSAGE; }
     }
-    if (cli_join(vdir, sizeof vdir, out, "volumes", "") || cli_join(cdir, sizeof cdir, out, "corresponded", "") ||
-        cli_join(model, sizeof model, out, "bean", ".ssm") || cli_mkdirs(vdir)) {
+    if (cli_join(sdir, sizeof sdir, out, "synthetic", "") || cli_join(vdir, sizeof vdir, sdir, "volumes", "") || cli_mkdirs(vdir)) {
         fprintf(stderr, "ssm demo: %s: cannot create directory\n", out);
         return CLI_EFAIL;
     }
-    memset(&p, 0, sizeof p);
-    p.kind = SYNTH_BEAN; p.count = K; p.seed = 2017; p.mode_scale = 2;
-    cli_progress("ssm demo: 1/4 writing %lu bean-shaped label volumes with known correspondence -> %s\n", (unsigned long)K, vdir);
-    if (cli_synth_write("demo", &p, vdir, &vols)) return CLI_EFAIL;
-    av = (char **)calloc(2 * K + 8, sizeof(char *));
-    meshes = (char **)calloc(K, sizeof(char *));
-    if (!av || !meshes) goto done;
-    cli_progress("ssm demo: 2/4 ssm correspond --method gadsm --template %s --out %s %s/*.nii.gz\n", vols[0], cdir, vdir);
-    av[0] = (char *)"--method"; av[1] = (char *)"gadsm"; av[2] = tmpl_arg; av[3] = vols[0]; av[4] = (char *)"--out"; av[5] = cdir;
-    for (i = 0; i < K; i++) av[6 + i] = vols[i];
-    rc = cmd_correspond((int)K + 6, av);
-    if (rc != CLI_OK) goto done;
-    for (i = 0; i < K; i++) {
-        char name[256];
-        meshes[i] = (char *)malloc(4400);
-        if (!meshes[i]) { rc = CLI_EFAIL; goto done; }
-        cli_basename_noext(name, sizeof name, vols[i]);
-        cli_join(meshes[i], 4400, cdir, name, ".vtk");
+    /* 1. the synthetic population: the suite's bean family (per-axis sizes of 12% sd, local modes
+       of several mm, poses up to 20 degrees), its first report seed */
+    if (synth_suite_population(SYNTH_SUITE_BEAN, synth_suite_seed(SYNTH_SPLIT_REPORT, 0), &p) != SYNTH_OK) return CLI_EFAIL;
+    p.count = K;
+    if (demo_reuse(vdir, &p, &vols)) {
+        cli_progress("ssm demo: 1/3 reusing the %lu synthetic bean label volumes in %s\n", (unsigned long)K, vdir);
+    } else {
+        cli_progress("ssm demo: 1/3 writing %lu synthetic bean label volumes with known correspondence -> %s\n", (unsigned long)K, vdir);
+        if (cli_synth_write("demo", &p, vdir, &vols)) return CLI_EFAIL;
+        demo_mark(vdir, &p);
     }
-    cli_progress("ssm demo: 3/4 ssm model --out %s %s/*.vtk\n", model, cdir);
-    av[0] = (char *)"--out"; av[1] = model;
-    for (i = 0; i < K; i++) av[2 + i] = meshes[i];
-    rc = cmd_model((int)K + 2, av);
-    if (rc != CLI_OK) goto done;
-    cli_progress("ssm demo: 4/4 ssm eval --samples 2000 %s/*.vtk   (per-subject QC in %s/qc.json)\n", cdir, cdir);
-    av[0] = (char *)"--samples"; av[1] = (char *)"2000";
-    rc = cmd_eval((int)K + 2, av);
-done:
-    for (i = 0; vols && i < K; i++) free(vols[i]);
-    for (i = 0; meshes && i < K; i++) free(meshes[i]);
-    free(vols); free(meshes); free(av);
+    dt.p = p;
+    bt.fn = demo_truth_fn; bt.user = &dt;
+    memset(&o, 0, sizeof o);
+    o.out = sdir; o.jobs = jobs; o.samples = 1000; o.extra = "";
+    o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.methods[2] = "naive"; o.n_methods = 3;
+    o.inputs = vols; o.n_inputs = K; o.truth = &bt;
+    o.title = "ssm demo: synthetic beans with known correspondence";
+    snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive --jobs %lu --out %s %s/*.nii.gz", (unsigned long)jobs, sdir, vdir);
+    o.command = cmdline;
+    cli_progress("ssm demo: 2/3 %s\n", cmdline);
+    r = build_run(&o, &b);
+    if (r != CLI_OK) rc = r;
+    printf("\nSynthetic beans (K = %lu, known correspondence; template %s):\n", (unsigned long)K, vols[0]);
+    build_print_summary(stdout, &b);
+    printf("report: %s/report.html\n", sdir);
+    build_summary_free(&b);
+    /* 2. real adrenal masks, when present */
+    snprintf(data, sizeof data, "%s/adrenal", root && *root ? root : "../shared/data");
+    if (n_adr) na = demo_list(data, n_adr, &adr);
+    if (na >= 3) {
+        cli_join(adir, sizeof adir, out, "adrenal", "");
+        memset(&o, 0, sizeof o);
+        o.out = adir; o.jobs = jobs; o.samples = 1000; o.extra = "";
+        o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.n_methods = 2;
+        o.inputs = adr; o.n_inputs = na;
+        o.title = "ssm demo: CT adrenal masks";
+        snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp --jobs %lu --out %s (the first %lu masks of %s)", (unsigned long)jobs,
+                 adir, (unsigned long)na, data);
+        o.command = cmdline;
+        cli_progress("ssm demo: 3/3 %s\n", cmdline);
+        r = build_run(&o, &b);
+        if (r != CLI_OK) rc = r;
+        printf("\nAdrenal masks (K = %lu of %s):\n", (unsigned long)na, data);
+        build_print_summary(stdout, &b);
+        printf("report: %s/report.html\n", adir);
+        build_summary_free(&b);
+    } else {
+        cli_progress("ssm demo: 3/3 skipped: no label volumes in %s (real data is optional)\n", data);
+    }
+    printf("\nOpen the report(s) in a browser; meshes (VTK, per-vertex variance scalars) are in each method's directory.\n");
+    for (i = 0; i < K; i++) free(vols[i]);
+    for (i = 0; i < na; i++) free(adr[i]);
+    free(vols); free(adr);
     return rc;
 }

@@ -424,7 +424,7 @@ int rep_write_metrics(const char *path, const rep_build *b, char *err, size_t en
                 (unsigned long)m->K, (unsigned long)m->n_ok, (unsigned long)m->n_failed, (unsigned long)m->n_flagged,
                 (unsigned long)m->n_resumed, m->seconds);
         fprintf(f, "      \"correspondence_error_mm\": "); rep__jnum(f, m->corr_mean);
-        fprintf(f, ", \"correspondence_error_p90_mm\": "); rep__jnum(f, m->corr_p90);
+        fprintf(f, ", \"correspondence_error_p90_mm\": "); rep__jnum(f, m->corr_max);
         fprintf(f, ", \"naive_reference_mm\": "); rep__jnum(f, m->naive_mean);
         fprintf(f, ",\n      \"model\": "); rep__jeval(f, &m->all);
         fprintf(f, ",\n      \"model_after_exclusion\": ");
@@ -475,7 +475,7 @@ static double rep__nice(double range)
 /* One SVG line plot with +-sd bars against M = 1..n. */
 static void rep__plot(FILE *f, const char *title, const char *ylab, const rep__series *s, size_t ns)
 {
-    const double W = 440, H = 290, L = 62, R = 16, T = 30, B = 44;
+    const double W = 410, H = 280, L = 62, R = 16, T = 30, B = 44;
     double ymin = HUGE_VAL, ymax = -HUGE_VAL, step, y0, y1, t;
     size_t i, j, nmax = 1;
     for (i = 0; i < ns; i++) {
@@ -489,6 +489,11 @@ static void rep__plot(FILE *f, const char *title, const char *ylab, const rep__s
     }
     if (!(ymax >= ymin)) { ymin = 0; ymax = 1; }
     if (ymin > 0 && ymin < 0.5 * ymax) ymin = 0;
+    if (ymin < 0) {   /* an sd bar below zero of a non-negative measure: the axis starts at 0 */
+        int neg = 0;
+        for (i = 0; i < ns; i++) for (j = 0; j < s[i].n; j++) neg |= s[i].y[j] < 0;
+        if (!neg) ymin = 0;
+    }
     if (ymax - ymin < 1e-12) { ymax += 0.5; ymin -= 0.5; }
     step = rep__nice((ymax - ymin) / 5);
     y0 = floor(ymin / step) * step; y1 = ceil(ymax / step) * step;
@@ -639,7 +644,7 @@ static void rep__summary(FILE *f, const rep_build *b)
     fprintf(f, "<table><caption>Summary (G and S at M = min(K-1, 5); mean per-vertex distance, mm)</caption>"
                "<tr><th>method</th><th>subjects</th><th>corresponded</th><th>failed</th><th>flagged</th>%s"
                "<th>modes (98%%)</th><th>G(M)</th><th>S(M)</th><th>time (s)</th></tr>\n",
-            gt ? "<th>correspondence error vs truth (mean / p90, mm)</th><th>ideal naive reference (mm)</th>" : "");
+            gt ? "<th>correspondence error vs truth (mean / worst subject, mm)</th><th>ideal naive reference (mm)</th>" : "");
     for (i = 0; i < b->n_methods; i++) {
         const rep_method *m = &b->m[i];
         const rep_eval *e = m->has_after ? &m->after : &m->all;
@@ -648,7 +653,7 @@ static void rep__summary(FILE *f, const rep_build *b)
         fprintf(f, "</a></td><td>%lu</td><td>%lu</td><td%s>%lu</td><td%s>%lu</td>", (unsigned long)m->K, (unsigned long)m->n_ok,
                 m->n_failed ? " class=\"bad\"" : "", (unsigned long)m->n_failed, m->n_flagged ? " class=\"warn\"" : "", (unsigned long)m->n_flagged);
         if (gt) {
-            if (isfinite(m->corr_mean)) fprintf(f, "<td><b>%.3f</b> / %.3f</td>", m->corr_mean, m->corr_p90); else fprintf(f, "<td>&ndash;</td>");
+            if (isfinite(m->corr_mean)) fprintf(f, "<td><b>%.3f</b> / %.3f</td>", m->corr_mean, m->corr_max); else fprintf(f, "<td>&ndash;</td>");
             if (isfinite(m->naive_mean)) fprintf(f, "<td>%.3f</td>", m->naive_mean); else fprintf(f, "<td>&ndash;</td>");
         }
         if (j) {

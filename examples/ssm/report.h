@@ -71,7 +71,7 @@ typedef struct rep_method {
     rep_eval all, after;                /* the model of every corresponded subject; after --exclude */
     int has_after;
     rep_pics pics;                      /* of the last model (after exclusion when there is one) */
-    double corr_mean, corr_p90;         /* ground truth over subjects, NaN when none */
+    double corr_mean, corr_max;         /* ground truth: mean and worst over subjects, NaN when none */
     double naive_mean;                  /* ideal naive reference, NaN when none */
     double seconds;
 } rep_method;
