@@ -32,8 +32,9 @@
                     (barycentric) mass M, Q = L M^-1 L, w_j = 1 at handle j and 0 at the
                     others, free rows solved with one sparse Cholesky (geometric nested-
                     dissection order), either clamped to [0,1] (CCBD_SOLVER_CLAMP) or with
-                    the bounds enforced by ADMM reusing one factorisation of Q_ff + rho I
-                    (CCBD_SOLVER_ADMM, default); weights < drop_tol dropped, rows sum to 1.
+                    the bounds enforced by ADMM reusing one factorisation of Q_ff + rho I,
+                    warm-started from the clamped solution (CCBD_SOLVER_ADMM, default);
+                    weights < drop_tol dropped, rows renormalised to sum 1 (libigl's way).
      ccbd_draw_cage random constrained cage move: handle-graph Laplacian with random
                     stiffness s_ij, n_moved handles moved at random (|d| <= max_move x the
                     handle's mean cage-edge length) as soft constraints, the others softly
@@ -41,10 +42,14 @@
                     one dense Cholesky, three right-hand sides; per-handle translations, or
                     local affine maps fitted to the neighbours' moves (CCBD_TRANSFORM_AFFINE).
      ccbd_blend     v' = v + sum_j w_vj (u_j + B_j (v_base - c_j)); zero moves give v exactly.
-     ccbd_check     plausibility filter: non-finite, degenerate (area ratio), flipped
-                    (normal against the source's), strain (deformation-gradient singular
-                    values outside [1/s, s]), self-intersection (BVH over triangles refitted
-                    per shape, triangle pairs sharing a vertex skipped); first reason found.
+     ccbd_check     plausibility filter, first reason found: non-finite; degenerate (area
+                    below min_area_ratio x the source's); fold, reported as FLIPPED (two
+                    edge-neighbours whose normals are < 90 deg apart in the source and >= 90
+                    in the candidate: a flip as its neighbours see it, so a part turned
+                    rigidly is not flagged); strain (deformation-gradient singular values
+                    outside [1/s, s]); self-intersection (BVH over the triangles refitted per
+                    shape, dual-tree traversal, pairs sharing a vertex skipped; coplanar
+                    overlaps are not detected).
      ccbd_generate  N instances from a seed; each attempt a picks its source shape and its
                     draw from its own stream (seed, a), runs the filter and counts rejections.
      ccbd_nrm_generate  baseline "non-rigid movement": a few random Gaussian RBF bumps along
@@ -1325,28 +1330,51 @@ CCBD__PRIV void ccbd__block_io(double *wd, double *b, const ccbd__wsys *s, size_
 
 /* ADMM (Boyd et al. 2011, section 5.2) on min 1/2 w'Qw - b'w s.t. w = z, 0 <= z <= 1, over-
    relaxed (alpha = 1.6, section 3.4.3): (Q + rho I) w = b + rho (z - u); z = clamp(w + u);
-   u += w - z. z holds the start and receives the result; returns the iterations. */
-CCBD__PRIV int ccbd__admm(const ccbd__chol *c, const double *b, double *z, double *u, double *rhs, size_t n,
-                          size_t nb, double rho, int maxit, double tol, double *res_out)
+   u += w - z. b, z (start) and u are nf x nb row-major for handles j0..j0+nb-1; a column
+   that has converged is written to wd and dropped from the block, so the solves run only on
+   the columns still moving. Returns the iterations of the slowest column. */
+CCBD__PRIV int ccbd__admm(const ccbd__chol *c, double *b, double *z, double *u, double *rhs, const ccbd__wsys *s,
+                          double *wd, size_t H, size_t j0, size_t nb, double rho, int maxit, double tol, double *res_out)
 {
-    int it; size_t q; double res = 0.0;
-    memset(u, 0, n * sizeof *u);
-    for (it = 1; it <= maxit; ++it) {
-        double dz = 0.0;
-        for (q = 0; q < n; ++q) rhs[q] = b[q] + rho * (z[q] - u[q]);
-        ccbd__chol_solve(c, rhs, nb);
-        res = 0.0;
-        for (q = 0; q < n; ++q) {
-            double wv = rhs[q], wh = 1.6 * wv - 0.6 * z[q], zn = wh + u[q];
-            zn = zn < 0.0 ? 0.0 : (zn > 1.0 ? 1.0 : zn);
-            if (fabs(zn - z[q]) > dz) dz = fabs(zn - z[q]);
-            if (fabs(wv - zn) > res) res = fabs(wv - zn);
-            z[q] = zn; u[q] += wh - zn;
+    size_t cols[CCBD__BLOCK], na = nb, nf = s->nf, k, q; int it, last = 0;
+    *res_out = 0.0;
+    for (q = 0; q < nb; ++q) cols[q] = j0 + q;
+    memset(u, 0, nf * nb * sizeof *u);
+    for (it = 1; it <= maxit && na > 0; ++it) {
+        double rc[CCBD__BLOCK], dc[CCBD__BLOCK]; size_t keep = 0, map[CCBD__BLOCK];
+        for (q = 0; q < nf * na; ++q) rhs[q] = b[q] + rho * (z[q] - u[q]);
+        ccbd__chol_solve(c, rhs, na);
+        for (q = 0; q < na; ++q) rc[q] = dc[q] = 0.0;
+        for (k = 0; k < nf; ++k) {
+            double *zr = z + k * na, *ur = u + k * na; const double *wr = rhs + k * na;
+            for (q = 0; q < na; ++q) {
+                double wv = wr[q], wh = 1.6 * wv - 0.6 * zr[q], zn = wh + ur[q];
+                zn = zn < 0.0 ? 0.0 : (zn > 1.0 ? 1.0 : zn);
+                if (fabs(zn - zr[q]) > dc[q]) dc[q] = fabs(zn - zr[q]);
+                if (fabs(wv - zn) > rc[q]) rc[q] = fabs(wv - zn);
+                zr[q] = zn; ur[q] += wh - zn;
+            }
         }
-        if (res < tol && dz < tol) break;
+        last = it;
+        for (q = 0; q < na; ++q) {
+            if ((rc[q] < tol && dc[q] < tol) || it == maxit) {
+                if (rc[q] > *res_out) *res_out = rc[q];
+                for (k = 0; k < nf; ++k) wd[(size_t)s->order[k] * H + cols[q]] = z[k * na + q];
+            } else {
+                map[keep++] = q;
+            }
+        }
+        if (keep < na) {   /* compact in place: new positions never pass old ones */
+            for (k = 0; k < nf; ++k)
+                for (q = 0; q < keep; ++q) {
+                    b[k * keep + q] = b[k * na + map[q]]; z[k * keep + q] = z[k * na + map[q]];
+                    u[k * keep + q] = u[k * na + map[q]];
+                }
+            for (q = 0; q < keep; ++q) cols[q] = cols[map[q]];
+            na = keep;
+        }
     }
-    *res_out = res;
-    return it > maxit ? maxit : it;
+    return last;
 }
 
 CCBD__PRIV ccbd_result ccbd__weights(ccbd_model *m, double *wd, const size_t *qp, const uint32_t *qj, const double *qx,
@@ -1390,14 +1418,13 @@ CCBD__PRIV ccbd_result ccbd__weights(ccbd_model *m, double *wd, const size_t *qp
     r = ccbd__chol_factor(&c, s.cp, s.ci, s.cx, s.nf, rho, a);
     if (r != CCBD_OK) goto done;
     for (j0 = 0; j0 < H; j0 += nb0) {
-        size_t nb = H - j0 < nb0 ? H - j0 : nb0, n = s.nf * nb; double res; int it;
+        size_t nb = H - j0 < nb0 ? H - j0 : nb0; double res; int it;
         ccbd__wrhs(b, &s, m, qp, qj, qx, j0, nb);
         ccbd__block_io(wd, z, &s, H, j0, nb, 0);
-        it = ccbd__admm(&c, b, z, u, rhs, n, nb, rho, maxit, tol, &res);
+        it = ccbd__admm(&c, b, z, u, rhs, &s, wd, H, j0, nb, rho, maxit, tol, &res);
         if (it > m->admm_iterations) m->admm_iterations = it;
         if (res > m->admm_residual) m->admm_residual = res;
         if (res >= tol) r = CCBD_ERR_NOCONVERGE;
-        ccbd__block_io(wd, z, &s, H, j0, nb, 1);
     }
 done:
     ccbd__chol_free(&c, a); ccbd__wsys_free(&s, a);
