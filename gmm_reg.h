@@ -1,180 +1,102 @@
-/* gmm_reg.h - v0.2.0 - GMM-L2 registration, k-d tree, mesh closest point, rigid ICP and
-   optimal-step non-rigid ICP for shapekit - MIT licence, see end
+/* gmm_reg.h - v0.3.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
+   rigid ICP and optimal-step non-rigid ICP for shapekit - MIT, see end
 
    Do this in ONE .c file:    #define GMM_REG_IMPLEMENTATION
                               #include "gmm_reg.h"
-   Other files just #include "gmm_reg.h".
+   Other files just #include "gmm_reg.h". Algorithm notes in full, accuracy and cost tables and
+   the commands that reproduce them: docs/gmm_reg.md.
 
-   WHAT IT DOES
-     gmmreg_gmm        GMM-L2 registration of two point sets, 2-D or 3-D (Jian & Vemuri 2011,
-                       conventions of the reference code bing-jian/gmmreg): rigid, similarity,
-                       affine A = QS (Q a rotation from an unnormalised quaternion / angle, S = L L^T
-                       symmetric positive semidefinite, L lower triangular; S is definite
-                       unless a diagonal entry of L reaches 0, which the L2 objective's
-                       GT(TM,TM) term resists since a collapsed model costs) or a plain affine
-                       matrix. Each set is normalised to its own centroid and RMS radius (rigid:
-                       both to the fixed set's radius, so the result stays rigid). Gauss transform
-                       GT(A,B,s) = sum_ij wa_i wb_j exp(-|a_i-b_j|^2/s^2) with weights normalised
-                       to sum 1 (uniform weights give (1/mn) sum ...). Objective
-                       GT(TM,TM) - 2 GT(TM,F) (similarity, affine), -GT(TM,F) (rigid), minimised by
-                       the header's own L-BFGS with a strong-Wolfe line search over a coarse to fine
-                       scale schedule (default s = 1.0, 0.5, 0.2, 0.1, 0.05 in normalised units), each
-                       level warm-started from the previous one.
-                       Result: the (d+1)x(d+1) homogeneous matrix, row major, mapping moving points
-                       onto fixed points in the caller's coordinates (y = T[0:d,0:d] x + T[0:d,d]).
-     gmmreg_gmm_objective  the objective of a given transform at one scale (exact or truncated).
-     gmmreg_lbfgs      the optimiser itself, for any smooth function (double precision): two-loop
-                       recursion, memory 7, line search of Nocedal & Wright Alg. 3.5/3.6 (cubic
-                       interpolation, strong Wolfe c1 = 1e-4, c2 = 0.9); if the zoom runs out of
-                       its 40 trials it accepts the best point with sufficient decrease, and a
-                       failed search restarts once along steepest descent before stopping.
-     gmmreg_kdtree_*   k-d tree over 2-D or 3-D points: nearest neighbour.
-     gmmreg_mesh_bvh_* / gmmreg_mesh_closest   closest point on a triangle mesh (a bounding
-                       volume hierarchy over triangles): point, triangle, barycentrics, feature.
-     gmmreg_icp        rigid ICP, point-to-point (Horn's quaternion) or point-to-plane
-                       (linearised, Rodrigues update), 3-D.
-     gmmreg_nicp       optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007) of a
-                       triangle mesh onto a target mesh; per-vertex affine X (4n x 3), stiffness
-                       over source edges with a decreasing schedule, gamma weighting the
-                       translation, pairs dropped on normal disagreement / target boundary /
-                       distance, optional landmarks; own CG solver with 4x4 block-Jacobi
-                       preconditioning, warm-started.
-     gmmreg_mesh_vertex_normals  area-weighted vertex normals.
-     gmmreg_mesh_vertex_areas    vertex areas (weights for GMM-L2 on mesh vertices).
+   CONTENTS  usage, what it does, options, data layout, memory, errors, threading, cost,
+             testing, changes
 
-   GAUSS TRANSFORM: EXACT AND TRUNCATED
-     Exact: all m*n pairs. Truncated: a uniform grid over one set, cell size >= cutoff r = c*s
-     (c = params.cutoff, default 4), only pairs closer than r are summed. Every dropped term is
-     below exp(-c^2) times its weight product, and the weight products sum to 1, so the absolute
-     error of each GT value is below exp(-c^2) (c = 4: 1.1e-7); each dropped gradient term is
-     below (2c/s) exp(-c^2) per unit weight. GMMREG_GAUSS_AUTO uses the exact transform when
-     m*n <= 4e6 and the truncated one above.
-   SUBSAMPLING (deterministic)
-     params.max_points (0 = all): a set larger than that is replaced, at every level, by a subset
-     of max_points points drawn without replacement by a seeded shuffle (params.seed).
-     Keep the subset's point spacing below the final scale: a random subset of a surface is
-     lumpy at finer scales and the fit follows the lumps (measured in shapekit's ssm tool,
-     affine placement of near-identical synthetic beans, final scale 0.1 ~ 1.7 mm: 500 / 1000 /
-     2000 random points per set left 2.9 / 1.2 / 0.3 mm of error, every point 0.17 mm).
-     params.coarse_points (0 = 1000; set to a huge value to disable): levels before the last use
-     at most this many points of each set (a second seeded subset), since coarse scales do not
-     resolve more. Same seed, same input -> same bytes out.
+   USAGE
+     gmmreg_real T[16];                      // moving -> fixed, row major, 4x4
+     gmmreg_place_info pi;
+     if (gmmreg_place(T, mv, nm, fx, nf, NULL, &pi, NULL) != GMMREG_OK) return 1;  // robust pose
+     gmmreg_gmm_params gp = {0};
+     gp.model = GMMREG_SIMILARITY;
+     gmmreg_gmm(T, mv, nm, fx, nf, &gp, NULL, NULL);      // or refine from the identity
+     gmmreg_nicp(out, sv, nsv, st, nst, dv, ndv, dt, ndt, NULL, NULL, NULL);   // mesh onto mesh
+     gmmreg_kdtree t; size_t k;
+     if (gmmreg_kdtree_build(&t, fx, nf, 3, NULL) == GMMREG_OK) {
+         k = gmmreg_kdtree_nearest(&t, q, NULL); gmmreg_kdtree_free(&t); }
 
-   SCHEDULE
-     Default scales 1.0, 0.5, 0.2, 0.1, 0.05 (normalised units; the leading 1.0 was added after a
-     2-D plain-affine case fell into a wrong basin from 0.5). Affine models first run a
-     similarity registration over the whole schedule, then the affine model over the finest two
-     levels from there (params.no_similarity_start = 1 skips that): this fixed partial-overlap
-     cases where affine from the identity ended in a wrong basin in 12 of 12 trials.
-     Non-final levels stop at a relative objective change of 1e-7, the final one at 1e-11.
-     For correspondence between differently deformed shapes a schedule ending at s = 0.1 gave
-     better correspondences on synth.h populations (bench: bean mean RMS 1.24 vs 1.84 mm, bone
-     2.85 vs 3.22 mm before NICP): pass scales = {1.0, 0.5, 0.2, 0.1} there.
-
-   ACCURACY (measured by tests/test_gmm_reg.c: 3-D clustered clouds of 300-400 points, random
-   rotations up to 1 rad, similarity scale 0.6-1.4, affine R(I + U(-0.25,0.25)); error = RMS
-   of |T x - T_true x| over the moving points / RMS radius of the fixed set)
-     noise-free rigid / similarity / affine (QS and plain), 3-D and 2-D: 1e-9 .. 1e-7;
-     1% Gaussian noise (sigma = 0.01 RMS radius, independent on both sets, 400 points): 1.7e-3 ..
-       4.1e-3, the noise limit (sigma / sqrt(N) x a few); tested < 1e-2;
-     20% uniform outliers in the fixed set's box (enlarged 20%): 3e-5 .. 7e-4; tested < 2e-3;
-     70% overlap (each set 85% of the cloud cut along x, rotations up to 0.5 rad): rigid /
-       similarity 2e-5 .. 7e-4, affine 3e-4 .. 2.1e-3; tested < 5e-3. With rotations up to 1 rad
-       affine ended in a wrong basin in 2 of 6 trials: GMM-L2 is a local method.
-     Meshes: use vertex areas as weights, otherwise the mixture follows the tessellation's
-     vertex density rather than the surface.
-
-   NICP DETAILS AND ACCURACY
-     Energy (Amberg et al. eq. 6-8): sum_i w_i |[v_i 1] X_i - u_i|^2 + alpha^2 sum_edges
-     |(X_i - X_j)^T G|^2 + beta^2 sum_landmarks |[v_l 1] X_l - l|^2, G = diag(1,1,1,gamma),
-     v_i the source vertices after normalising the source to its bounding-box centre and unit
-     diagonal (the target goes through the same map), u_i the closest point on the target of
-     the current deformed vertex (BVH, exact point on triangles). w_i = 0 when the target point
-     lies on a boundary edge or boundary vertex, when the angle between the deformed source
-     vertex normal and the target triangle normal exceeds normal_angle_deg, or beyond max_dist;
-     vertices in no triangle keep their position. Normal equations: 4x4 blocks, off-diagonal
-     blocks -alpha^2 G^2 per edge; solved for the three columns at once by CG with the inverse
-     diagonal blocks as preconditioner, warm-started from the previous X.
-     Measured (tests/test_gmm_reg.c): synth.h bean (60 x 30 x 30 mm) 642 -> 2562 vertices from
-     the true similarity: surface distance max 0.016 mm, correspondence RMS 0.40 mm (true
-     similarity + closest point: 0.87 mm). Bench on 2.5k-vertex populations: see
-     bench/bench_gmm_reg.c output; GMM-L2 affine before NICP can be worse than the (oracle)
-     true similarity, because the L2 optimum between differently deformed shapes is not the
-     generating pose, and NICP does not undo tangential sliding.
+   WHAT IT DOES (each call with a workspace has _workspace_size + _ws and an allocating form)
+     gmmreg_gmm(_ws)   GMM-L2 registration of two point sets, 2-D or 3-D (Jian & Vemuri 2011,
+                       conventions of bing-jian/gmmreg): rigid, similarity, affine A = QS,
+                       scaled A = R diag(s), plain affine; own L-BFGS over a coarse-to-fine
+                       scale schedule (1.0, 0.5, 0.2, 0.1, 0.05 of the RMS radius); exact or
+                       grid-truncated Gauss transform (error of each GT value < exp(-cutoff^2))
+     gmmreg_gmm_objective(_ws)   the objective of a given transform at one scale
+     gmmreg_place      robust initial pose: the identity and the principal-axes starts within
+                       max_rotation_deg, screened by GMM-L2 on grid subsets and a chamfer score,
+                       the winner refined (gmmreg__place_starts / _screen / _final)
+     gmmreg_grid_subsample   one point per occupied grid cell, count within 10% of a target
+     gmmreg_lbfgs(_ws) the optimiser for any smooth function (strong Wolfe, memory 7)
+     gmmreg_kdtree_*   k-d tree over 2-D or 3-D points: nearest neighbour
+     gmmreg_mesh_bvh_*, gmmreg_mesh_closest(_many)   closest point on a triangle mesh (BVH)
+     gmmreg_icp(_ws)   rigid ICP, point-to-point (Horn) or point-to-plane, 3-D
+     gmmreg_nicp(_ws)  optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007): per-
+                       vertex affine, decreasing stiffness, pairs dropped on normals / boundary /
+                       distance, optional landmarks; own block-Jacobi CG
+     gmmreg_mesh_vertex_normals / _areas   area-weighted normals; vertex areas (GMM weights)
+     Meshes: use vertex areas as GMM weights, or the mixture follows the tessellation density.
 
    OPTIONS (define before including the implementation)
-     GMM_REG_STATIC          all functions static
+     GMM_REG_STATIC          all functions static (implies GMM_REG_IMPLEMENTATION)
      GMM_REG_USE_FLOAT       (or SHAPEKIT_USE_FLOAT) gmmreg_real is float instead of double;
                              internal arithmetic (workspaces, optimiser) is always double
      GMM_REG_NO_MALLOC       removes every allocating function; the *_ws variants remain
-     GMM_REG_MALLOC(n,u) + GMM_REG_FREE(p,u)   allocator (both or neither); u is the
-                             alloc_user field of the params struct (NULL where there is none)
+     GMM_REG_MALLOC(n,u) + GMM_REG_FREE(p,u)   default allocator (both or neither); u is the
+                             gmmreg_allocator's user pointer (NULL with none)
      GMM_REG_ASSERT(x)       programmer-error checks (default assert)
 
-   MEMORY (one block per call, size = the matching *_workspace_size; nothing else allocated;
-   figures in double, 3-D)
-     kdtree:  ~30 bytes per point (double copy of the points, permutation, splits)
-     bvh:     ~55-67 bytes per triangle (permutation, node boxes, build-time centroids)
-     icp:     the k-d tree of the fixed set (~30 bytes per fixed point)
-     gmm:     ~126 bytes per point of both sets (normalised copies, level subsets, transformed
-              points and gradient, two truncation grids of 8n+64 cells, L-BFGS)
-     objective: the same as gmm
-     nicp:    ~1350 bytes per source vertex for a closed source and a target of the same size
-              (X, previous X, 4x4 blocks and inverses, 5 CG vectors, adjacency, edge keys,
-              target copy, normals, boundary flags and BVH)
+   DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
+               from outside; matrices row major, acting on column vectors (y = T x).
 
-   ERRORS
-     Every fallible call returns gmmreg_result (0 OK, negative error); gmmreg_result_string()
-     names it. Bad data (NaN, fewer than 4 points, all points coincident, a planar / collinear
-     set for an affine model, triangle index out of range) returns a code, never asserts.
-     Affine on a rank-deficient set returns GMMREG_ERR_DEGENERATE (no silent regularisation):
-     the covariance of the normalised set must have lambda_min / lambda_max >= 1e-6.
+   MEMORY (one block per call, size = the matching *_workspace_size; figures in double, 3-D)
+     Allocating calls take const gmmreg_allocator *alloc last (NULL = default). A k-d tree or
+     BVH from gmmreg_kdtree_build / gmmreg_mesh_bvh_build keeps a copy of it, so _free takes
+     only the tree (a zeroed one frees safely).
+     kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
+     gmm and objective ~126 bytes per point of both sets; nicp ~1350 bytes per source vertex
+     (target of the same size); place: grid subsets, two point buffers and gmm's block.
 
-   PLACEMENT   gmmreg_place: a pose of a moving surface on a fixed one that does not depend on
-               luck. Starts: the identity, and the principal axes of the moving set onto those of
-               the fixed one with every proper sign choice, each kept only when its turn from the
-               identity is within max_rotation_deg (default 90: subjects of one scanner frame
-               differ by less; a near-symmetric shape's flipped fits are never tried). Each start
-               is refined over s = 1, 0.5, 0.3 on 600-point grid subsets and scored by the
-               symmetric mean nearest-neighbour distance (the GMM-L2 objective was measured to
-               prefer wrong turns); a result turned beyond the limit is rejected; the winner is
-               refined over s = 0.3, 0.2 on 1500-point grid subsets (fewer left the final scale
-               under-sampled). Models: GMMREG_PLACE_AFFINE (A = QS), GMMREG_PLACE_SCALED (a
-               rotation after one size per principal axis of the moving set: anatomy varies in
-               size along its own axes; an affine can trade a turn for a shear, which on an
-               ellipsoid is a whole family of equally good fits), GMMREG_PLACE_SIMILARITY.
-               Measured in shapekit's ssm tool on the anatomy-like suite (docs/ground_truth.md).
-               Cost: 2-5 GMM-L2 screenings of 600 points and one 1500-point refinement, ~2 s.
-
-   CHANGES
-     0.2.0  (2026-12-17) gmmreg_place (robust initial pose, see PLACEMENT), GMMREG_SCALED
-            model, gmmreg_grid_subsample (the grid-stratified subset, worth about twice as many
-            random points for GMM-L2 on surfaces); version macros MAJOR/MINOR/PATCH.
-
-   TESTING     tests/test_gmm_place.c (placement, grid subsample); tests/test_gmm_reg.c (brute-force k-d tree and closest point, finite-difference
-               gradients, Rosenbrock, strong Wolfe, recovery, NICP against ground truth,
-               allocation failure at every index); tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg:
-               raw bytes as reals into every entry point).
+   ERRORS (numbers and strings from the project's one table, docs/conventions.md)
+     OK 0, ARG -1, NOMEM -2, NONFINITE -3, TOPOLOGY -4 (triangle index out of range, no edges),
+     NOCONVERGE -5 (no progress from the start), OVERFLOW -6, TOO_FEW -7 (fewer than 4 points
+     or usable pairs), DEGENERATE -8 (coincident points; rank-deficient for an affine model:
+     lambda_min / lambda_max of the normalised covariance < 1e-6, no silent regularisation),
+     WORKSPACE -9. Bad data returns a code, never asserts.
 
    THREADING   no globals; every function is reentrant; trees are read-only after building
                and may be queried from several threads.
 
-   DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
-               from outside; matrices row major, acting on column vectors.
+   COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native)
+     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.54 s (exact 4.4 s,
+     same transform to 1e-7); nicp 10k vertices 0.70 s; gmmreg_place ~2 s. docs/gmm_reg.md.
 
-   COST (bench/bench_gmm_reg.c, AMD EPYC shared 2-core VM, gcc 12 -O3 -march=native, one
-   thread, CPU seconds; wall time was 2-3x that under the load of other jobs)
-     kdtree build O(n log n), query ~O(log n); bvh likewise over triangles.
-     icp, 10k x 10k points: point-to-plane 5 iterations 0.014 s, point-to-point 16 iterations
-          0.035 s (DESIGN reference: Open3D 0.12 s). Point-to-point stopped in a local minimum
-          (1.7 mm RMS on a 200 mm bone, 11 deg + 3.9 mm offset); point-to-plane reached the truth.
-     gmm: per function evaluation O(m n d) exact, O((m+n) k) truncated (k = neighbours within
-          cutoff*s); ~100-150 evaluations in all. Affine 2k x 2k: exact 4.4 s, truncated 0.54 s,
-          same transform to 1e-7; 20k x 20k truncated 6.4 s (exact objective at its result
-          differs from the truncated one by 7.6e-11, bound 3.4e-7).
-     nicp: per round one closest-point query per source vertex plus a CG solve of
-          O(cg_iterations * (16 + 4 deg) * 3 * n) flops; ~12-20 rounds in all.
-          2.5k vertices 0.10 s, 10k 0.70 s, 40k 3.9 s (target mesh of the same size).
+   TESTING     tests/test_gmm_place.c (placement, grid subsample, codes, allocator; also in
+               float); tests/test_gmm_reg.c (k-d tree and closest point against brute force,
+               gradients, line search, recovery, NICP, allocation failure at every index);
+               tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg).
+
+   CHANGES
+     0.3.0  (2026-12-17) Allocator: gmmreg_allocator; every allocating call takes
+            const gmmreg_allocator *alloc last (gmmreg_icp, gmmreg_gmm, gmmreg_gmm_objective,
+            gmmreg_nicp, gmmreg_place gain it; gmmreg_kdtree_build, gmmreg_mesh_bvh_build,
+            gmmreg_lbfgs, gmmreg_grid_subsample take it instead of void *alloc_user); the
+            alloc_user fields of gmmreg_icp_params, gmmreg_gmm_params, gmmreg_nicp_params and
+            gmmreg_place_params are gone; gmmreg_kdtree and gmmreg_mesh_bvh keep a copy (field
+            alloc). GMM_REG_STATIC implies GMM_REG_IMPLEMENTATION (before, without it the
+            prototypes were extern). Result strings are the table's leading sentences (numbers
+            unchanged); the unknown string is "unknown gmmreg_result". Same results bit for bit.
+     0.2.0  (2026-12-17) gmmreg_place (robust initial pose), GMMREG_SCALED model,
+            gmmreg_grid_subsample (the grid-stratified subset, worth about twice as many random
+            points for GMM-L2 on surfaces); version macros MAJOR/MINOR/PATCH.
+     0.1.0  (2026-12-12) GMM-L2 rigid/similarity/affine (QS and plain), L-BFGS, exact and
+            grid-truncated Gauss transform, k-d tree, mesh BVH closest point, rigid ICP
+            (point-to-point, point-to-plane), optimal-step NICP.
 */
 #ifndef GMM_REG_H
 #define GMM_REG_H
@@ -183,16 +105,16 @@
 #include <stdint.h>
 
 #define GMM_REG_VERSION_MAJOR 0
-#define GMM_REG_VERSION_MINOR 2
+#define GMM_REG_VERSION_MINOR 3
 #define GMM_REG_VERSION_PATCH 0
 #define GMM_REG_VERSION (GMM_REG_VERSION_MAJOR * 10000 + GMM_REG_VERSION_MINOR * 100 + GMM_REG_VERSION_PATCH)
 
+/* a static copy has nothing to link against: GMM_REG_STATIC brings the implementation along */
+#if defined(GMM_REG_STATIC) && !defined(GMM_REG_IMPLEMENTATION)
+#  define GMM_REG_IMPLEMENTATION
+#endif
 #ifndef GMM_REG_DEF
-#  if defined(GMM_REG_STATIC) && !defined(GMM_REG_IMPLEMENTATION)
-     /* static build, but this file has no implementation: plain declarations (never defined
-        here; a static declaration without a definition would warn) */
-#    define GMM_REG_DEF extern
-#  elif defined(GMM_REG_STATIC)
+#  ifdef GMM_REG_STATIC
 #    if defined(__GNUC__) || defined(__clang__)
 #      define GMM_REG_DEF static __attribute__((unused))
 #    else
@@ -228,6 +150,15 @@ typedef enum gmmreg_result {
 
 GMM_REG_DEF const char *gmmreg_result_string(gmmreg_result r);
 
+/* Allocator (cgltf's way): the last argument of every allocating call. NULL, or alloc == NULL,
+   means GMM_REG_MALLOC / GMM_REG_FREE with u = user; alloc and free are set together. A tree
+   built by an allocating call keeps a copy, so its _free takes only the tree. */
+typedef struct gmmreg_allocator {
+    void *(*alloc)(size_t bytes, void *user);
+    void (*free)(void *ptr, void *user);
+    void *user;
+} gmmreg_allocator;
+
 /* ---------------------------------------------------------------- L-BFGS (double) */
 /* f(user, x, grad, n): value at x, gradient written to grad[n]. */
 typedef double (*gmmreg_fn)(void *user, const double *x, double *grad, size_t n);
@@ -252,7 +183,8 @@ typedef struct gmmreg_kdtree {
     uint32_t *perm;       /* leaf order -> original index */
     double *split;        /* 2^depth - 1 split values (heap order) */
     unsigned char *axis;  /* their axes */
-    void *mem; void *alloc_user;   /* owned block (gmmreg_kdtree_build only) */
+    void *mem;            /* owned block (gmmreg_kdtree_build only) */
+    gmmreg_allocator alloc;   /* copy of the allocator it was built with (zero = default) */
 } gmmreg_kdtree;
 GMM_REG_DEF size_t gmmreg_kdtree_workspace_size(size_t n, int dim);
 /* pts: n points of dim (2 or 3) reals. The tree copies them; ws must outlive the tree. */
@@ -268,7 +200,8 @@ typedef struct gmmreg_mesh_bvh {
     int depth;
     uint32_t *perm;       /* triangle order in leaves */
     double *box;          /* 6 per node (min xyz, max xyz), 2^(depth+1)-1 nodes */
-    void *mem; void *alloc_user;
+    void *mem;            /* owned block (gmmreg_mesh_bvh_build only) */
+    gmmreg_allocator alloc;   /* copy of the allocator it was built with (zero = default) */
 } gmmreg_mesh_bvh;
 typedef struct gmmreg_closest {
     gmmreg_real point[3];   /* closest point on the mesh */
@@ -299,7 +232,6 @@ typedef struct gmmreg_icp_params {   /* zero = default */
                                   (relative to the fixed RMS radius) are below, default 1e-7 */
     double max_dist;           /* reject pairs farther than this (caller units), 0 = keep all */
     const gmmreg_real *init;   /* 4x4 initial transform, NULL = identity */
-    void *alloc_user;
 } gmmreg_icp_params;
 typedef struct gmmreg_icp_info { double rms; int iterations; size_t pairs; } gmmreg_icp_info;
 GMM_REG_DEF size_t gmmreg_icp_workspace_size(size_t nmoving, size_t nfixed);
@@ -327,9 +259,8 @@ typedef struct gmmreg_gmm_params {   /* zero = default */
     size_t max_points;               /* 0 = all */
     size_t coarse_points;            /* 0 = 1000 */
     int no_similarity_start;         /* affine models: 1 = start from the identity instead of a
-                                        similarity registration over the schedule (see ACCURACY) */
+                                        similarity registration over the schedule (docs/gmm_reg.md) */
     uint64_t seed;
-    void *alloc_user;
 } gmmreg_gmm_params;
 typedef struct gmmreg_gmm_info {
     double objective;    /* at the final level (normalised units, the transform used there) */
@@ -369,7 +300,6 @@ typedef struct gmmreg_nicp_params {   /* zero = default */
     const uint32_t *landmark_src;     /* source vertex indices */
     const gmmreg_real *landmark_dst;  /* their target positions (3 each, caller units) */
     size_t nlandmarks;
-    void *alloc_user;
 } gmmreg_nicp_params;
 typedef struct gmmreg_nicp_info {
     int outer_iterations;   /* correspondence + solve rounds, all levels */
@@ -391,7 +321,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
 /* Robust initial pose of a moving surface (points) on a fixed one: several starts (the identity
    and the principal-axes alignments with every proper sign choice), each refined briefly by
    GMM-L2 on grid-stratified subsets, one chosen by a score, then refined at full resolution.
-   See PLACEMENT in the doc block for the measurements behind the defaults. */
+   See docs/gmm_reg.md (Placement) for the measurements behind the defaults. */
 typedef enum gmmreg_place_model {
     GMMREG_PLACE_AFFINE = 0,      /* affine A = QS (default) */
     GMMREG_PLACE_SCALED = 1,      /* rotation after one size per principal axis of the moving
@@ -413,7 +343,6 @@ typedef struct gmmreg_place_params {   /* zero = default */
     gmmreg_place_score score;
     double prior_deg;          /* score penalty: score *= 1 + (angle / prior_deg)^2 of the start's
                                   turn from the identity, 0 = off */
-    void *alloc_user;
 } gmmreg_place_params;
 #define GMMREG_PLACE_MAX_STARTS 8
 typedef struct gmmreg_place_info {
@@ -427,37 +356,39 @@ typedef struct gmmreg_place_info {
 } gmmreg_place_info;
 GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *moving, size_t m,
                                       const gmmreg_real *fixed, size_t n, const gmmreg_place_params *p,
-                                      gmmreg_place_info *info);
+                                      gmmreg_place_info *info, const gmmreg_allocator *alloc);
 /* Grid-stratified subset: one point per occupied cubic cell (the one nearest its centre), the
    cell size tuned (at most 8 rounds) so the count lands within 10% of target. idx (room for n)
    receives the chosen indices in increasing order, *count their number (all n when
    n <= target). Deterministic. For GMM-L2 on surfaces a grid subset is worth about twice as
-   many random points (see SUBSAMPLING). */
+   many random points (docs/gmm_reg.md). */
 GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *pts, size_t n,
-                                               size_t target, void *alloc_user);
+                                               size_t target, const gmmreg_allocator *alloc);
 /* Allocating variants: one block of *_workspace_size bytes from GMM_REG_MALLOC, freed before
    return (trees: freed by *_free). */
-GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, void *alloc_user);
+GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc);
 GMM_REG_DEF void gmmreg_kdtree_free(gmmreg_kdtree *t);
 GMM_REG_DEF gmmreg_result gmmreg_mesh_bvh_build(gmmreg_mesh_bvh *b, const gmmreg_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt, void *alloc_user);
+                                               const uint32_t *tris, size_t nt, const gmmreg_allocator *alloc);
 GMM_REG_DEF void gmmreg_mesh_bvh_free(gmmreg_mesh_bvh *b);
 GMM_REG_DEF gmmreg_result gmmreg_lbfgs(double *x, size_t n, gmmreg_fn f, void *user,
-                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, void *alloc_user);
+                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, const gmmreg_allocator *alloc);
 GMM_REG_DEF gmmreg_result gmmreg_icp(gmmreg_real T[16], const gmmreg_real *moving, size_t nm,
                                     const gmmreg_real *fixed, size_t nf, const gmmreg_real *fixed_normals,
-                                    const gmmreg_icp_params *p, gmmreg_icp_info *info);
+                                    const gmmreg_icp_params *p, gmmreg_icp_info *info,
+                                    const gmmreg_allocator *alloc);
 GMM_REG_DEF gmmreg_result gmmreg_gmm(gmmreg_real *T, const gmmreg_real *moving, size_t m,
                                     const gmmreg_real *fixed, size_t n, const gmmreg_gmm_params *p,
-                                    gmmreg_gmm_info *info);
+                                    gmmreg_gmm_info *info, const gmmreg_allocator *alloc);
 GMM_REG_DEF gmmreg_result gmmreg_gmm_objective(double *objective, const gmmreg_real *T, double s,
                                               const gmmreg_real *moving, size_t m, const gmmreg_real *fixed,
-                                              size_t n, const gmmreg_gmm_params *p);
+                                              size_t n, const gmmreg_gmm_params *p, const gmmreg_allocator *alloc);
 GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_verts, size_t nsv,
                                      const uint32_t *src_tris, size_t nst,
                                      const gmmreg_real *dst_verts, size_t ndv,
                                      const uint32_t *dst_tris, size_t ndt,
-                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info);
+                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info,
+                                     const gmmreg_allocator *alloc);
 #endif
 
 #ifdef __cplusplus
@@ -498,17 +429,17 @@ GMM_REG_DEF const char *gmmreg_result_string(gmmreg_result r)
 {
     switch (r) {
     case GMMREG_OK: return "success";
-    case GMMREG_ERR_ARG: return "invalid argument (NULL pointer, zero size or bad option)";
+    case GMMREG_ERR_ARG: return "invalid argument";
     case GMMREG_ERR_NOMEM: return "out of memory";
     case GMMREG_ERR_NONFINITE: return "input contains NaN or infinity";
-    case GMMREG_ERR_TOPOLOGY: return "bad mesh topology (triangle index out of range or no edges)";
-    case GMMREG_ERR_NOCONVERGE: return "the optimiser made no progress";
-    case GMMREG_ERR_OVERFLOW: return "size computation overflowed";
-    case GMMREG_ERR_TOO_FEW: return "too few points (at least 4 needed)";
+    case GMMREG_ERR_TOPOLOGY: return "wrong mesh topology (triangle index out of range or no edges)";
+    case GMMREG_ERR_NOCONVERGE: return "iteration did not converge (the optimiser made no progress)";
+    case GMMREG_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case GMMREG_ERR_TOO_FEW: return "too few elements for the method (at least 4 points)";
     case GMMREG_ERR_DEGENERATE: return "degenerate input (coincident points or rank-deficient for the model)";
     case GMMREG_ERR_WORKSPACE: return "workspace too small";
     }
-    return "unknown gmmreg result";
+    return "unknown gmmreg_result";
 }
 
 /* ---------------------------------------------------------------- arena */
@@ -2237,7 +2168,18 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
 
 /* ---------------------------------------------------------------- allocating wrappers */
 #ifndef GMM_REG_NO_MALLOC
-GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, void *alloc_user)
+GMMREG__PRIV void *gmmreg__alloc(const gmmreg_allocator *al, size_t n)
+{
+    if (al && al->alloc) return al->alloc(n, al->user);
+    return GMM_REG_MALLOC(n, al ? al->user : NULL);
+}
+GMMREG__PRIV void gmmreg__free(const gmmreg_allocator *al, void *p)
+{
+    if (!p) return;
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }  /* decided by alloc, as above */
+    else GMM_REG_FREE(p, al ? al->user : NULL);
+}
+GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc)
 {
     size_t sz; void *mem; gmmreg_result r;
     if (!t) return GMMREG_ERR_ARG;
@@ -2245,21 +2187,24 @@ GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_rea
     if (!pts || n == 0 || (dim != 2 && dim != 3)) return GMMREG_ERR_ARG;
     sz = gmmreg_kdtree_workspace_size(n, dim);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, alloc_user);
+    mem = gmmreg__alloc(alloc, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_kdtree_build_ws(t, pts, n, dim, mem, sz);
-    if (r != GMMREG_OK) { GMM_REG_FREE(mem, alloc_user); memset(t, 0, sizeof *t); return r; }
-    t->mem = mem; t->alloc_user = alloc_user;
+    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(t, 0, sizeof *t); return r; }
+    t->mem = mem;
+    if (alloc) t->alloc = *alloc;
     return GMMREG_OK;
 }
 GMM_REG_DEF void gmmreg_kdtree_free(gmmreg_kdtree *t)
 {
+    gmmreg_allocator al;
     if (!t) return;
-    if (t->mem) GMM_REG_FREE(t->mem, t->alloc_user);
+    al = t->alloc;
+    gmmreg__free(&al, t->mem);
     memset(t, 0, sizeof *t);
 }
 GMM_REG_DEF gmmreg_result gmmreg_mesh_bvh_build(gmmreg_mesh_bvh *b, const gmmreg_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt, void *alloc_user)
+                                               const uint32_t *tris, size_t nt, const gmmreg_allocator *alloc)
 {
     size_t sz; void *mem; gmmreg_result r;
     if (!b) return GMMREG_ERR_ARG;
@@ -2267,91 +2212,96 @@ GMM_REG_DEF gmmreg_result gmmreg_mesh_bvh_build(gmmreg_mesh_bvh *b, const gmmreg
     if (!verts || !tris || nv == 0 || nt == 0) return GMMREG_ERR_ARG;
     sz = gmmreg_mesh_bvh_workspace_size(nv, nt);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, alloc_user);
+    mem = gmmreg__alloc(alloc, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_mesh_bvh_build_ws(b, verts, nv, tris, nt, mem, sz);
-    if (r != GMMREG_OK) { GMM_REG_FREE(mem, alloc_user); memset(b, 0, sizeof *b); return r; }
-    b->mem = mem; b->alloc_user = alloc_user;
+    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(b, 0, sizeof *b); return r; }
+    b->mem = mem;
+    if (alloc) b->alloc = *alloc;
     return GMMREG_OK;
 }
 GMM_REG_DEF void gmmreg_mesh_bvh_free(gmmreg_mesh_bvh *b)
 {
+    gmmreg_allocator al;
     if (!b) return;
-    if (b->mem) GMM_REG_FREE(b->mem, b->alloc_user);
+    al = b->alloc;
+    gmmreg__free(&al, b->mem);
     memset(b, 0, sizeof *b);
 }
 GMM_REG_DEF gmmreg_result gmmreg_lbfgs(double *x, size_t n, gmmreg_fn f, void *user,
-                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, void *alloc_user)
+                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, const gmmreg_allocator *alloc)
 {
     size_t sz = gmmreg_lbfgs_workspace_size(n, p); void *mem; gmmreg_result r;
     if (!x || !f || n == 0) return GMMREG_ERR_ARG;
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, alloc_user);
+    mem = gmmreg__alloc(alloc, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_lbfgs_ws(x, n, f, user, p, info, mem, sz);
-    GMM_REG_FREE(mem, alloc_user);
+    gmmreg__free(alloc, mem);
     return r;
 }
 GMM_REG_DEF gmmreg_result gmmreg_icp(gmmreg_real T[16], const gmmreg_real *moving, size_t nm,
                                     const gmmreg_real *fixed, size_t nf, const gmmreg_real *fixed_normals,
-                                    const gmmreg_icp_params *p, gmmreg_icp_info *info)
+                                    const gmmreg_icp_params *p, gmmreg_icp_info *info,
+                                    const gmmreg_allocator *alloc)
 {
-    void *u = p ? p->alloc_user : NULL; size_t sz; void *mem; gmmreg_result r;
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
     if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
     if (nm < 4 || nf < 4) return GMMREG_ERR_TOO_FEW;
     sz = gmmreg_icp_workspace_size(nm, nf);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, u);
+    mem = gmmreg__alloc(u, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_icp_ws(T, moving, nm, fixed, nf, fixed_normals, p, info, mem, sz);
-    GMM_REG_FREE(mem, u);
+    gmmreg__free(u, mem);
     return r;
 }
 GMM_REG_DEF gmmreg_result gmmreg_gmm(gmmreg_real *T, const gmmreg_real *moving, size_t m,
                                     const gmmreg_real *fixed, size_t n, const gmmreg_gmm_params *p,
-                                    gmmreg_gmm_info *info)
+                                    gmmreg_gmm_info *info, const gmmreg_allocator *alloc)
 {
-    void *u = p ? p->alloc_user : NULL; size_t sz; void *mem; gmmreg_result r;
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
     if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
     if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
     sz = gmmreg_gmm_workspace_size(m, n, p);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, u);
+    mem = gmmreg__alloc(u, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_gmm_ws(T, moving, m, fixed, n, p, info, mem, sz);
-    GMM_REG_FREE(mem, u);
+    gmmreg__free(u, mem);
     return r;
 }
 GMM_REG_DEF gmmreg_result gmmreg_gmm_objective(double *objective, const gmmreg_real *T, double s,
                                               const gmmreg_real *moving, size_t m, const gmmreg_real *fixed,
-                                              size_t n, const gmmreg_gmm_params *p)
+                                              size_t n, const gmmreg_gmm_params *p, const gmmreg_allocator *alloc)
 {
-    void *u = p ? p->alloc_user : NULL; size_t sz; void *mem; gmmreg_result r;
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
     if (!objective || !T || !moving || !fixed) return GMMREG_ERR_ARG;
     if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
     sz = gmmreg_gmm_objective_workspace_size(m, n, p);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, u);
+    mem = gmmreg__alloc(u, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_gmm_objective_ws(objective, T, s, moving, m, fixed, n, p, mem, sz);
-    GMM_REG_FREE(mem, u);
+    gmmreg__free(u, mem);
     return r;
 }
 GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_verts, size_t nsv,
                                      const uint32_t *src_tris, size_t nst,
                                      const gmmreg_real *dst_verts, size_t ndv,
                                      const uint32_t *dst_tris, size_t ndt,
-                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info)
+                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info,
+                                     const gmmreg_allocator *alloc)
 {
-    void *u = p ? p->alloc_user : NULL; size_t sz; void *mem; gmmreg_result r;
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
     if (!out || !src_verts || !src_tris || !dst_verts || !dst_tris) return GMMREG_ERR_ARG;
     if (nsv < 4 || ndv < 3 || nst == 0 || ndt == 0) return GMMREG_ERR_TOO_FEW;
     sz = gmmreg_nicp_workspace_size(nsv, nst, ndv, ndt);
     if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = GMM_REG_MALLOC(sz, u);
+    mem = gmmreg__alloc(u, sz);
     if (!mem) return GMMREG_ERR_NOMEM;
     r = gmmreg_nicp_ws(out, src_verts, nsv, src_tris, nst, dst_verts, ndv, dst_tris, ndt, p, info, mem, sz);
-    GMM_REG_FREE(mem, u);
+    gmmreg__free(u, mem);
     return r;
 }
 
@@ -2371,7 +2321,7 @@ static int gmmreg__size_cmp(const void *a, const void *b)
 }
 
 GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *p, size_t n,
-                                               size_t target, void *alloc_user)
+                                               size_t target, const gmmreg_allocator *alloc)
 {
     double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, h, ex = 0;
     size_t i, cnt = 0;
@@ -2382,7 +2332,7 @@ GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, cons
     for (i = 0; i < 3 * n; ++i) if (!gmmreg__finite((double)p[i])) return GMMREG_ERR_NONFINITE;
     if (n <= target || target == 0) { for (i = 0; i < n; ++i) idx[i] = i; *count = n; return GMMREG_OK; }
     if (n > (size_t)-1 / sizeof *a) return GMMREG_ERR_OVERFLOW;
-    a = (gmmreg__cell *)GMM_REG_MALLOC(sizeof *a * n, alloc_user);
+    a = (gmmreg__cell *)gmmreg__alloc(alloc, sizeof *a * n);
     if (!a) return GMMREG_ERR_NOMEM;
     for (i = 0; i < n; ++i)
         for (k = 0; k < 3; ++k) {
@@ -2412,7 +2362,7 @@ GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, cons
     }
     for (cnt = 0, i = 0; i < n; ++i)
         if (i == 0 || a[i].key != a[i - 1].key) idx[cnt++] = a[i].i;
-    GMM_REG_FREE(a, alloc_user);
+    gmmreg__free(alloc, a);
     qsort(idx, cnt, sizeof *idx, gmmreg__size_cmp);
     *count = cnt;
     return GMMREG_OK;
@@ -2497,7 +2447,7 @@ GMMREG__PRIV void gmmreg__apply44(gmmreg_real *out, const gmmreg_real *in, size_
 
 /* Symmetric mean nearest-neighbour distance between points a (moved) and the tree of b. */
 GMMREG__PRIV gmmreg_result gmmreg__chamfer(double *out, const gmmreg_real *a, size_t na, const gmmreg_kdtree *tb,
-                                           const gmmreg_real *b, size_t nb, void *u)
+                                           const gmmreg_real *b, size_t nb, const gmmreg_allocator *u)
 {
     gmmreg_kdtree ta;
     gmmreg_result r;
@@ -2513,21 +2463,21 @@ GMMREG__PRIV gmmreg_result gmmreg__chamfer(double *out, const gmmreg_real *a, si
 }
 
 /* Grid subset of pts into a new gmmreg_real array. */
-GMMREG__PRIV gmmreg_result gmmreg__grid_copy(gmmreg_real **out, size_t *cnt, const gmmreg_real *p, size_t n, size_t target, void *u)
+GMMREG__PRIV gmmreg_result gmmreg__grid_copy(gmmreg_real **out, size_t *cnt, const gmmreg_real *p, size_t n, size_t target, const gmmreg_allocator *u)
 {
     size_t *idx, i;
     gmmreg_result r;
     *out = NULL;
     if (n > (size_t)-1 / (3 * sizeof(gmmreg_real))) return GMMREG_ERR_OVERFLOW;
-    idx = (size_t *)GMM_REG_MALLOC(sizeof(size_t) * n, u);
+    idx = (size_t *)gmmreg__alloc(u, sizeof(size_t) * n);
     if (!idx) return GMMREG_ERR_NOMEM;
     r = gmmreg_grid_subsample(idx, cnt, p, n, target, u);
     if (r == GMMREG_OK) {
-        *out = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * (*cnt ? *cnt : 1), u);
+        *out = (gmmreg_real *)gmmreg__alloc(u, sizeof(gmmreg_real) * 3 * (*cnt ? *cnt : 1));
         if (!*out) r = GMMREG_ERR_NOMEM;
         else for (i = 0; i < *cnt; ++i) memcpy(*out + 3 * i, p + 3 * idx[i], 3 * sizeof(gmmreg_real));
     }
-    GMM_REG_FREE(idx, u);
+    gmmreg__free(u, idx);
     return r;
 }
 
@@ -2537,7 +2487,7 @@ GMMREG__PRIV gmmreg_result gmmreg__grid_copy(gmmreg_real **out, size_t *cnt, con
 GMMREG__PRIV gmmreg_result gmmreg__place_run(double F[16], const double R[9], const double cm[3], const double Vm[9],
                                              const double cf[3], const gmmreg_real *ms, size_t nm, const gmmreg_real *fs,
                                              size_t nf, gmmreg_real *tm, gmmreg_real *tf, int model,
-                                             const double *scales, size_t nscales, double *objective, void *u)
+                                             const double *scales, size_t nscales, double *objective, const gmmreg_allocator *u)
 {
     gmmreg_gmm_params gp;
     gmmreg_gmm_info gi;
@@ -2566,8 +2516,7 @@ GMMREG__PRIV gmmreg_result gmmreg__place_run(double F[16], const double R[9], co
     memset(&gp, 0, sizeof gp);
     gp.model = (gmmreg_model)model; gp.dim = 3;
     gp.scales = scales; gp.nscales = nscales;
-    gp.alloc_user = u;
-    r = gmmreg_gmm(Tr, tm, nm, tf, nf, &gp, &gi);
+    r = gmmreg_gmm(Tr, tm, nm, tf, nf, &gp, &gi, u);
     if (r != GMMREG_OK) return r;
     for (i = 0; i < 16; ++i) Td[i] = (double)Tr[i];
     gmmreg__mul44(F, Td, Pre);
@@ -2579,7 +2528,7 @@ GMMREG__PRIV gmmreg_result gmmreg__place_run(double F[16], const double R[9], co
    there (identity in the normalised frames); F = the composed transform. */
 GMMREG__PRIV gmmreg_result gmmreg__place_refine(double F[16], const double S[16], const gmmreg_real *ms, size_t nm,
                                                 const gmmreg_real *fs, size_t nf, gmmreg_real *tm, int model,
-                                                const double *scales, size_t nscales, void *u)
+                                                const double *scales, size_t nscales, const gmmreg_allocator *u)
 {
     gmmreg_gmm_params gp;
     gmmreg_gmm_info gi;
@@ -2592,8 +2541,7 @@ GMMREG__PRIV gmmreg_result gmmreg__place_refine(double F[16], const double S[16]
     gp.model = (gmmreg_model)model; gp.dim = 3;
     gp.scales = scales; gp.nscales = nscales;
     gp.no_similarity_start = 1;
-    gp.alloc_user = u;
-    r = gmmreg_gmm(Tr, tm, nm, fs, nf, &gp, &gi);
+    r = gmmreg_gmm(Tr, tm, nm, fs, nf, &gp, &gi, u);
     if (r != GMMREG_OK) return r;
     for (i = 0; i < 16; ++i) Td[i] = (double)Tr[i];
     gmmreg__mul44(F, Td, S);
@@ -2620,128 +2568,169 @@ GMMREG__PRIV int gmmreg__affine_ok(const double *F)
     return gmmreg__det3(L) > 0.3 * c[0] * c[1] * c[2];
 }
 
+/* What the steps of gmmreg_place share: parameters with defaults, the two sets' moments, the
+   starts, the screening (s) and final (f) grid subsets and two scratch point arrays. */
+typedef struct gmmreg__placer {
+    gmmreg_place_params P;
+    int model;
+    double maxdeg, cm[3], cf[3], Vm[9], Vf[9], wm[3], wf[3];
+    double rot[GMMREG_PLACE_MAX_STARTS][9];
+    gmmreg_real *ms, *fs, *mf, *ff, *tm, *tf;
+    size_t nms, nfs, nmf, nff;
+    const gmmreg_allocator *u;
+} gmmreg__placer;
+
+/* Step 1, the starts: 0 = no turn (centroids and RMS sizes matched); then the principal axes
+   onto the principal axes with every proper sign choice, each within maxdeg of the identity. */
+GMMREG__PRIV int gmmreg__place_starts(gmmreg__placer *W, gmmreg_place_info *I)
+{
+    static const double signs[4][3] = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
+    int ns = 1, s, a, b;
+    for (a = 0; a < 9; ++a) W->rot[0][a] = a % 4 == 0;
+    I->start_deg[0] = 0;
+    if (W->wm[2] > 0 && W->wf[2] > 0) {
+        double flip = gmmreg__det3(W->Vm) * gmmreg__det3(W->Vf) < 0 ? -1.0 : 1.0;
+        for (s = 0; s < 4 && ns < GMMREG_PLACE_MAX_STARTS; ++s) {
+            double *R = W->rot[ns], deg, tr;
+            int k;
+            for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
+                double sr = 0;
+                for (k = 0; k < 3; ++k) sr += W->Vf[3 * a + k] * flip * signs[s][k] * W->Vm[3 * b + k];
+                R[3 * a + b] = sr;
+            }
+            tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
+            deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
+            if (deg > W->maxdeg) continue;
+            I->start_deg[ns] = deg;
+            ns++;
+        }
+    }
+    return ns;
+}
+
+/* Step 2, screening: each start refined over coarse scales on the screening subsets and scored
+   (symmetric mean NN distance or the objective, times the optional prior on its turn); a
+   failed, degenerate or over-turned result scores HUGE_VAL. Fbest = the winner's transform. */
+GMMREG__PRIV gmmreg_result gmmreg__place_screen(gmmreg__placer *W, gmmreg_place_info *I, int ns, double Fbest[16])
+{
+    static const double screen_sc[3] = {1.0, 0.5, 0.3};
+    gmmreg_kdtree tree;
+    gmmreg_result r = GMMREG_OK;
+    double best = HUGE_VAL, F[16];
+    int s, have_tree = 0, chamfer = W->P.score == GMMREG_SCORE_CHAMFER;
+    if (chamfer) {
+        r = gmmreg_kdtree_build(&tree, W->fs, W->nfs, 3, W->u);
+        have_tree = r == GMMREG_OK;
+    }
+    for (s = 0; s < ns && r == GMMREG_OK; ++s) {
+        double obj = 0, sc;
+        gmmreg_result rs = gmmreg__place_run(F, W->rot[s], W->cm, W->Vm, W->cf, W->ms, W->nms, W->fs, W->nfs, W->tm, W->tf,
+                                             W->model, screen_sc, 3, &obj, W->u);
+        if (rs == GMMREG_ERR_NOMEM) { r = rs; break; }
+        if (rs != GMMREG_OK || (W->model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) || gmmreg__turn_deg(F) > W->maxdeg) {
+            I->score[s] = HUGE_VAL;   /* failed, degenerate, or turned beyond the limit */
+            continue;
+        }
+        if (chamfer) {
+            gmmreg__apply44(W->tm, W->ms, W->nms, F);
+            rs = gmmreg__chamfer(&sc, W->tm, W->nms, &tree, W->fs, W->nfs, W->u);
+            if (rs != GMMREG_OK) { r = rs; break; }
+        } else sc = obj;
+        if (W->P.prior_deg > 0) {
+            double q = I->start_deg[s] / W->P.prior_deg;
+            sc = chamfer ? sc * (1 + q * q) : sc + fabs(sc) * q * q;
+        }
+        I->score[s] = sc;
+        if (sc < best) { best = sc; I->chosen = s; memcpy(Fbest, F, sizeof F); }
+    }
+    if (have_tree) gmmreg_kdtree_free(&tree);
+    if (r == GMMREG_OK && !(best < HUGE_VAL)) r = GMMREG_ERR_NOCONVERGE;
+    return r;
+}
+
+/* Step 3: the chosen screening result refined on the finer subsets over the final schedule
+   (one start: the whole schedule from it); an affine that fails or degenerates falls back to a
+   similarity from the chosen start. */
+GMMREG__PRIV gmmreg_result gmmreg__place_final(gmmreg__placer *W, gmmreg_place_info *I, int ns, const double Fbest[16],
+                                               double F[16])
+{
+    static const double full_sc[4] = {1.0, 0.5, 0.3, 0.2};
+    gmmreg_result rf;
+    if (ns > 1) rf = gmmreg__place_refine(F, Fbest, W->mf, W->nmf, W->ff, W->nff, W->tm, W->model, W->P.scales, W->P.nscales, W->u);
+    else rf = gmmreg__place_run(F, W->rot[0], W->cm, W->Vm, W->cf, W->mf, W->nmf, W->ff, W->nff, W->tm, W->tf, W->model,
+                                full_sc, 4, NULL, W->u);
+    I->affine = W->model != GMMREG_SIMILARITY;
+    if (rf == GMMREG_OK && W->model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) rf = GMMREG_ERR_DEGENERATE;
+    if (rf != GMMREG_OK && rf != GMMREG_ERR_NOMEM && W->model != GMMREG_SIMILARITY) {
+        rf = gmmreg__place_run(F, W->rot[I->chosen], W->cm, W->Vm, W->cf, W->mf, W->nmf, W->ff, W->nff, W->tm, W->tf,
+                               GMMREG_SIMILARITY, W->P.scales, W->P.nscales, NULL, W->u);
+        I->affine = 0;
+    }
+    return rf;
+}
+
+/* Check, defaults, subsets; then starts, screening, final refinement and the result's turn and
+   chamfer distance (docs/gmm_reg.md, Placement). */
 GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *moving, size_t m,
                                       const gmmreg_real *fixed, size_t n, const gmmreg_place_params *p,
-                                      gmmreg_place_info *info)
+                                      gmmreg_place_info *info, const gmmreg_allocator *alloc)
 {
-    static const double screen_sc[3] = {1.0, 0.5, 0.3}, final_sc[2] = {0.3, 0.2}, full_sc[4] = {1.0, 0.5, 0.3, 0.2};
-    static const double signs[4][3] = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
-    gmmreg_place_params P;
+    static const double final_sc[2] = {0.3, 0.2};
+    gmmreg__placer W;
     gmmreg_place_info I;
-    void *u;
-    gmmreg_real *ms = NULL, *fs = NULL, *mf = NULL, *ff = NULL, *tm = NULL, *tf = NULL;
-    size_t nms = 0, nfs = 0, nmf = 0, nff = 0, i, big;
-    double cm[3], cf[3], Vm[9], Vf[9], wm[3], wf[3], best = HUGE_VAL, maxdeg;
-    double rot[GMMREG_PLACE_MAX_STARTS][9], F[16], Fbest[16];
+    size_t i, big;
+    double F[16], Fbest[16];
     gmmreg_kdtree tree;
     gmmreg_result r;
-    int ns, s, a, b, model, have_tree = 0;
+    int ns, a, b, have_tree = 0;
     if (info) memset(info, 0, sizeof *info);
     if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
     if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
     for (i = 0; i < 3 * m; ++i) if (!gmmreg__finite((double)moving[i])) return GMMREG_ERR_NONFINITE;
     for (i = 0; i < 3 * n; ++i) if (!gmmreg__finite((double)fixed[i])) return GMMREG_ERR_NONFINITE;
-    memset(&P, 0, sizeof P);
-    if (p) P = *p;
-    if (!(P.max_rotation_deg >= 0) || !(P.prior_deg >= 0) || (P.scales && !P.nscales) ||
-        (int)P.model < 0 || (int)P.model > 2 || (int)P.score < 0 || (int)P.score > 1) return GMMREG_ERR_ARG;
-    maxdeg = P.max_rotation_deg > 0 ? P.max_rotation_deg : 90.0;
-    if (!P.screen_points) P.screen_points = 600;
-    if (!P.points) P.points = 1500;
-    if (!P.scales) { P.scales = final_sc; P.nscales = 2; }
-    u = P.alloc_user;
+    memset(&W, 0, sizeof W);
+    if (p) W.P = *p;
+    if (!(W.P.max_rotation_deg >= 0) || !(W.P.prior_deg >= 0) || (W.P.scales && !W.P.nscales) ||
+        (int)W.P.model < 0 || (int)W.P.model > 2 || (int)W.P.score < 0 || (int)W.P.score > 1) return GMMREG_ERR_ARG;
+    W.maxdeg = W.P.max_rotation_deg > 0 ? W.P.max_rotation_deg : 90.0;
+    if (!W.P.screen_points) W.P.screen_points = 600;
+    if (!W.P.points) W.P.points = 1500;
+    if (!W.P.scales) { W.P.scales = final_sc; W.P.nscales = 2; }
+    W.u = alloc;
     memset(&I, 0, sizeof I);
-    model = P.model == GMMREG_PLACE_SIMILARITY ? GMMREG_SIMILARITY : P.model == GMMREG_PLACE_AFFINE ? GMMREG_AFFINE : GMMREG_SCALED;
-    gmmreg__moments(moving, m, cm, Vm, wm);
-    gmmreg__moments(fixed, n, cf, Vf, wf);
-    if (!(wm[0] > 0) || !(wf[0] > 0)) return GMMREG_ERR_DEGENERATE;
-    /* start 0: no turn (centroids and RMS sizes matched) */
-    for (a = 0; a < 9; ++a) rot[0][a] = a % 4 == 0;
-    I.start_deg[0] = 0;
-    ns = 1;
-    /* starts 1-4: principal axes onto principal axes, every proper sign choice within reach */
-    if (wm[2] > 0 && wf[2] > 0) {
-        double flip = gmmreg__det3(Vm) * gmmreg__det3(Vf) < 0 ? -1.0 : 1.0;
-        for (s = 0; s < 4 && ns < GMMREG_PLACE_MAX_STARTS; ++s) {
-            double *R = rot[ns], deg, tr;
-            int k;
-            for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) {
-                double sr = 0;
-                for (k = 0; k < 3; ++k) sr += Vf[3 * a + k] * flip * signs[s][k] * Vm[3 * b + k];
-                R[3 * a + b] = sr;
-            }
-            tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
-            deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
-            if (deg > maxdeg) continue;
-            I.start_deg[ns] = deg;
-            ns++;
-        }
-    }
+    W.model = W.P.model == GMMREG_PLACE_SIMILARITY ? GMMREG_SIMILARITY : W.P.model == GMMREG_PLACE_AFFINE ? GMMREG_AFFINE : GMMREG_SCALED;
+    gmmreg__moments(moving, m, W.cm, W.Vm, W.wm);
+    gmmreg__moments(fixed, n, W.cf, W.Vf, W.wf);
+    if (!(W.wm[0] > 0) || !(W.wf[0] > 0)) return GMMREG_ERR_DEGENERATE;
+    ns = gmmreg__place_starts(&W, &I);
     I.n_starts = ns;
-    r = gmmreg__grid_copy(&ms, &nms, moving, m, P.screen_points, u);
-    if (r == GMMREG_OK) r = gmmreg__grid_copy(&fs, &nfs, fixed, n, P.screen_points, u);
-    if (r == GMMREG_OK) r = gmmreg__grid_copy(&mf, &nmf, moving, m, P.points, u);
-    if (r == GMMREG_OK) r = gmmreg__grid_copy(&ff, &nff, fixed, n, P.points, u);
-    big = nmf > nms ? nmf : nms;
-    if (nff > big) big = nff;
-    if (nfs > big) big = nfs;
+    r = gmmreg__grid_copy(&W.ms, &W.nms, moving, m, W.P.screen_points, W.u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&W.fs, &W.nfs, fixed, n, W.P.screen_points, W.u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&W.mf, &W.nmf, moving, m, W.P.points, W.u);
+    if (r == GMMREG_OK) r = gmmreg__grid_copy(&W.ff, &W.nff, fixed, n, W.P.points, W.u);
+    big = W.nmf > W.nms ? W.nmf : W.nms;
+    if (W.nff > big) big = W.nff;
+    if (W.nfs > big) big = W.nfs;
     if (r == GMMREG_OK) {
-        tm = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * big, u);
-        tf = (gmmreg_real *)GMM_REG_MALLOC(sizeof(gmmreg_real) * 3 * big, u);
-        if (!tm || !tf) r = GMMREG_ERR_NOMEM;
+        W.tm = (gmmreg_real *)gmmreg__alloc(W.u, sizeof(gmmreg_real) * 3 * big);
+        W.tf = (gmmreg_real *)gmmreg__alloc(W.u, sizeof(gmmreg_real) * 3 * big);
+        if (!W.tm || !W.tf) r = GMMREG_ERR_NOMEM;
     }
-    if (r == GMMREG_OK && P.score == GMMREG_SCORE_CHAMFER && ns > 1) {
-        r = gmmreg_kdtree_build(&tree, fs, nfs, 3, u);
-        have_tree = r == GMMREG_OK;
-    }
-    /* screening: each start refined over coarse scales and scored (one start: nothing to choose) */
-    for (s = 0; s < ns && ns > 1 && r == GMMREG_OK; ++s) {
-        double obj = 0, sc;
-        gmmreg_result rs = gmmreg__place_run(F, rot[s], cm, Vm, cf, ms, nms, fs, nfs, tm, tf, model, screen_sc, 3, &obj, u);
-        if (rs == GMMREG_ERR_NOMEM) { r = rs; break; }
-        if (rs != GMMREG_OK || (model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) || gmmreg__turn_deg(F) > maxdeg) {
-            I.score[s] = HUGE_VAL;   /* failed, degenerate, or turned beyond the limit */
-            continue;
-        }
-        if (P.score == GMMREG_SCORE_CHAMFER) {
-            gmmreg__apply44(tm, ms, nms, F);
-            rs = gmmreg__chamfer(&sc, tm, nms, &tree, fs, nfs, u);
-            if (rs != GMMREG_OK) { r = rs; break; }
-        } else sc = obj;
-        if (P.prior_deg > 0) {
-            double q = I.start_deg[s] / P.prior_deg;
-            sc = P.score == GMMREG_SCORE_CHAMFER ? sc * (1 + q * q) : sc + fabs(sc) * q * q;
-        }
-        I.score[s] = sc;
-        if (sc < best) { best = sc; I.chosen = s; memcpy(Fbest, F, sizeof F); }
-    }
-    if (have_tree) { gmmreg_kdtree_free(&tree); have_tree = 0; }
-    if (r == GMMREG_OK && ns > 1 && !(best < HUGE_VAL)) r = GMMREG_ERR_NOCONVERGE;
-    /* the chosen screening result refined on the finer subsets over the final schedule */
-    if (r == GMMREG_OK) {
-        gmmreg_result rf;
-        if (ns > 1) rf = gmmreg__place_refine(F, Fbest, mf, nmf, ff, nff, tm, model, P.scales, P.nscales, u);
-        else rf = gmmreg__place_run(F, rot[0], cm, Vm, cf, mf, nmf, ff, nff, tm, tf, model, full_sc, 4, NULL, u);
-        I.affine = model != GMMREG_SIMILARITY;
-        if (rf == GMMREG_OK && model != GMMREG_SIMILARITY && !gmmreg__affine_ok(F)) rf = GMMREG_ERR_DEGENERATE;
-        if (rf != GMMREG_OK && rf != GMMREG_ERR_NOMEM && model != GMMREG_SIMILARITY) {
-            rf = gmmreg__place_run(F, rot[I.chosen], cm, Vm, cf, mf, nmf, ff, nff, tm, tf, GMMREG_SIMILARITY, P.scales, P.nscales, NULL, u);
-            I.affine = 0;
-        }
-        r = rf;
-    }
+    /* one start: nothing to choose */
+    if (r == GMMREG_OK && ns > 1) r = gmmreg__place_screen(&W, &I, ns, Fbest);
+    if (r == GMMREG_OK) r = gmmreg__place_final(&W, &I, ns, Fbest, F);
     if (r == GMMREG_OK) {
         double L[9];
         for (a = 0; a < 3; ++a) for (b = 0; b < 3; ++b) L[3 * a + b] = F[4 * a + b];
         I.rotation_deg = gmmreg__polar_deg(L);
-        gmmreg__apply44(tm, mf, nmf, F);
-        r = gmmreg_kdtree_build(&tree, ff, nff, 3, u);
-        if (r == GMMREG_OK) { have_tree = 1; r = gmmreg__chamfer(&I.chamfer, tm, nmf, &tree, ff, nff, u); }
+        gmmreg__apply44(W.tm, W.mf, W.nmf, F);
+        r = gmmreg_kdtree_build(&tree, W.ff, W.nff, 3, W.u);
+        if (r == GMMREG_OK) { have_tree = 1; r = gmmreg__chamfer(&I.chamfer, W.tm, W.nmf, &tree, W.ff, W.nff, W.u); }
         if (r == GMMREG_OK) for (i = 0; i < 16; ++i) T[i] = (gmmreg_real)F[i];
     }
     if (have_tree) gmmreg_kdtree_free(&tree);
-    GMM_REG_FREE(ms, u); GMM_REG_FREE(fs, u); GMM_REG_FREE(mf, u); GMM_REG_FREE(ff, u);
-    GMM_REG_FREE(tm, u); GMM_REG_FREE(tf, u);
+    gmmreg__free(W.u, W.ms); gmmreg__free(W.u, W.fs); gmmreg__free(W.u, W.mf); gmmreg__free(W.u, W.ff);
+    gmmreg__free(W.u, W.tm); gmmreg__free(W.u, W.tf);
     if (info) *info = I;
     return r;
 }
@@ -2750,12 +2739,6 @@ GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *mov
 #endif /* GMM_REG_IMPLEMENTATION */
 
 /*
-   REVISION HISTORY
-     0.2.0 (2026-12-17)  gmmreg_place, GMMREG_SCALED, gmmreg_grid_subsample.
-     0.1.0 (2026-12-12)  first version: GMM-L2 rigid/similarity/affine (QS and plain), L-BFGS,
-                         exact and grid-truncated Gauss transform, k-d tree, mesh BVH closest
-                         point, rigid ICP (point-to-point, point-to-plane), optimal-step NICP.
-
    LICENCE
    MIT License
 

@@ -60,20 +60,20 @@ static void bench_gmm(size_t nvert, int do_exact)
     memset(&ie, 0, sizeof ie);
     if (do_exact) {
         p.gauss = GMMREG_GAUSS_EXACT;
-        t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T1, a.verts, a.nv, b.verts, b.nv, &p, &ie); te = wall() - t0; ce = cpu() - c0;
+        t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T1, a.verts, a.nv, b.verts, b.nv, &p, &ie, NULL); te = wall() - t0; ce = cpu() - c0;
         if (r) { printf("gmm exact: %s\n", gmmreg_result_string(r)); return; }
     }
     p.gauss = GMMREG_GAUSS_TRUNCATED;
-    t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T2, a.verts, a.nv, b.verts, b.nv, &p, &it); tt = wall() - t0; ct = cpu() - c0;
+    t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T2, a.verts, a.nv, b.verts, b.nv, &p, &it, NULL); tt = wall() - t0; ct = cpu() - c0;
     if (r) { printf("gmm truncated: %s\n", gmmreg_result_string(r)); return; }
     /* objectives at the final scale: exact and truncated transform at both results */
     p.gauss = GMMREG_GAUSS_EXACT;
-    gmmreg_gmm_objective(&fe2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p);
-    if (do_exact) gmmreg_gmm_objective(&fe1, T1, 0.05, a.verts, a.nv, b.verts, b.nv, &p);
+    gmmreg_gmm_objective(&fe2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
+    if (do_exact) gmmreg_gmm_objective(&fe1, T1, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
     p.gauss = GMMREG_GAUSS_TRUNCATED;
-    gmmreg_gmm_objective(&ft2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p);
+    gmmreg_gmm_objective(&ft2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
     ft1 = ft2;
-    if (do_exact) gmmreg_gmm_objective(&ft1, T1, 0.05, a.verts, a.nv, b.verts, b.nv, &p);
+    if (do_exact) gmmreg_gmm_objective(&ft1, T1, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
     printf("gmm affine %zu x %zu (bean subjects 0 -> 1, vertex-area weights, cutoff 4 s):\n", a.nv, b.nv);
     if (do_exact) {
         double d = 0; int k;
@@ -99,7 +99,7 @@ static void bench_nicp(size_t nvert)
     synth_pose_apply(&a.truth, a.verts, a.nv, init, 1);
     synth_pose_apply(&b.truth, init, a.nv, init, 0);
     t0 = wall(); c0 = cpu();
-    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, NULL, &info);
+    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, NULL, &info, NULL);
     t0 = wall() - t0; c0 = cpu() - c0;
     if (r) { printf("nicp: %s\n", gmmreg_result_string(r)); return; }
     synth_surface_init(&sb, b.verts, b.nv, b.tris, b.nt);
@@ -125,7 +125,7 @@ static void bench_icp(void)
         double e = 0;
         memset(&p, 0, sizeof p); p.point_to_plane = mode; p.max_iter = 100;
         t0 = wall(); c0 = cpu();
-        gmmreg_icp(T, M, a.nv, a.verts, a.nv, N, &p, &info);
+        gmmreg_icp(T, M, a.nv, a.verts, a.nv, N, &p, &info, NULL);
         t0 = wall() - t0; c0 = cpu() - c0;
         {   /* error of T * Tt against identity on the points */
             double *X = (double *)malloc(3 * a.nv * sizeof(double));
@@ -166,10 +166,10 @@ static void bench_population(int kind, size_t nvert, size_t nsub)
             memset(&gp, 0, sizeof gp); gp.model = GMMREG_AFFINE; gp.w_moving = wt; gp.w_fixed = ws;
             if (v == 1) { gp.scales = sched01; gp.nscales = 4; }
             t0 = cpu();
-            r = gmmreg_gmm(T, t.verts, t.nv, s.verts, s.nv, &gp, NULL);
+            r = gmmreg_gmm(T, t.verts, t.nv, s.verts, s.nv, &gp, NULL, NULL);
             if (r == GMMREG_OK) {
                 apply_T(T, t.verts, aff, t.nv);
-                r = gmmreg_nicp(out, aff, t.nv, t.tris, t.nt, s.verts, s.nv, s.tris, s.nt, NULL, NULL);
+                r = gmmreg_nicp(out, aff, t.nv, t.tris, t.nt, s.verts, s.nv, s.tris, s.nt, NULL, NULL, NULL);
             }
             tt[v] += cpu() - t0;
             if (r != GMMREG_OK) break;

@@ -100,7 +100,7 @@ static void test_place_recovers_affine(void **state)
     gmmreg_place_info pi;
     (void)state;
     memset(&pp, 0, sizeof pp);
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     print_message("place affine: %d starts, chosen %d, rotation %.2f deg, chamfer %.3f mm, max point error %.3f mm\n",
                   pi.n_starts, pi.chosen, pi.rotation_deg, pi.chamfer, max_diff(T, Tt, mv, nm));
     assert_true(pi.affine);
@@ -109,11 +109,11 @@ static void test_place_recovers_affine(void **state)
     assert_true(pi.chamfer < 1.2);   /* point to point between ~1.7 mm spaced subsets */
     /* a similarity cannot take per-axis sizes: clearly worse */
     pp.model = GMMREG_PLACE_SIMILARITY;
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_false(pi.affine);
     assert_true(max_diff(T, Tt, mv, nm) > 1.5);
     pp.model = GMMREG_PLACE_SCALED;
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_true(max_diff(T, Tt, mv, nm) < 1.0);
     free(mv); free(fx);
 }
@@ -130,14 +130,14 @@ static void test_place_starts_and_determinism(void **state)
     (void)state;
     memset(&pp, 0, sizeof pp);
     pp.max_rotation_deg = 180;
-    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_int_equal(pi.n_starts, 5);           /* identity + 4 proper sign choices */
     pp.max_rotation_deg = 45;
-    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_true(pi.n_starts >= 1 && pi.n_starts < 5);
     assert_true(pi.start_deg[0] == 0);
     for (i = 0; i < pi.n_starts; i++) assert_true(pi.start_deg[i] <= 45);
-    assert_int_equal(gmmreg_place(T2, mv, nm, fx, nf, &pp, &pi), GMMREG_OK);
+    assert_int_equal(gmmreg_place(T2, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     for (k = 0; k < 16; k++) assert_true(T1[k] == T2[k]);
     assert_true(max_diff(T1, Tt, mv, nm) < 0.6);
     free(mv); free(fx);
@@ -150,30 +150,30 @@ static void test_place_bad_input(void **state)
     gmmreg_place_params pp;
     (void)state;
     memset(&pp, 0, sizeof pp);
-    assert_int_equal(gmmreg_place(NULL, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
-    assert_int_equal(gmmreg_place(T, NULL, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
-    assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, NULL), GMMREG_ERR_TOO_FEW);
+    assert_int_equal(gmmreg_place(NULL, mv, nm, fx, nf, &pp, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, NULL, nm, fx, nf, &pp, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, NULL, NULL), GMMREG_ERR_TOO_FEW);
     {   /* a refused call still leaves a defined info (zeros) */
         gmmreg_place_info pi;
         memset(&pi, 0x5a, sizeof pi);
-        assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, &pi), GMMREG_ERR_TOO_FEW);
+        assert_int_equal(gmmreg_place(T, mv, 3, fx, nf, &pp, &pi, NULL), GMMREG_ERR_TOO_FEW);
         assert_int_equal(pi.n_starts, 0);
         assert_int_equal(pi.affine, 0);
     }
     keep = mv[7]; mv[7] = (gmmreg_real)NAN;
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL, NULL), GMMREG_ERR_NONFINITE);
     mv[7] = keep;
     pp.model = (gmmreg_place_model)7;
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL, NULL), GMMREG_ERR_ARG);
     pp.model = GMMREG_PLACE_AFFINE; pp.max_rotation_deg = -1;
-    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, NULL, NULL), GMMREG_ERR_ARG);
     pp.max_rotation_deg = 0;
     {   /* all points coincident: no pose */
         size_t i;
         gmmreg_real *c = (gmmreg_real *)calloc(3 * nf, sizeof(gmmreg_real));
         assert_non_null(c);
         for (i = 0; i < nf; i++) c[3 * i] = 1;
-        assert_int_equal(gmmreg_place(T, mv, nm, c, nf, &pp, NULL), GMMREG_ERR_DEGENERATE);
+        assert_int_equal(gmmreg_place(T, mv, nm, c, nf, &pp, NULL, NULL), GMMREG_ERR_DEGENERATE);
         free(c);
     }
     free(mv); free(fx);
@@ -192,7 +192,7 @@ static void test_place_alloc_failure(void **state)
     pp.points = 300; pp.screen_points = 200;
     for (k = 0; k < 400; k++) {
         tu_fail_after((long)k);
-        r = gmmreg_place(T, mv, nm, fx, nf, &pp, NULL);
+        r = gmmreg_place(T, mv, nm, fx, nf, &pp, NULL, NULL);
         tu_fail_off();
         if (r == GMMREG_OK) break;
         assert_int_equal(r, GMMREG_ERR_NOMEM);
@@ -231,6 +231,50 @@ static void test_grid_subsample(void **state)
     free(idx); free(idx2); free(p);
 }
 
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *gmmreg_str(int r) { return gmmreg_result_string((gmmreg_result)r); }
+static void test_result_codes(void **state)
+{
+    static const tu_code t[] = {
+        {GMMREG_OK, 0, "success"}, {GMMREG_ERR_ARG, -1, "invalid argument"}, {GMMREG_ERR_NOMEM, -2, "out of memory"},
+        {GMMREG_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {GMMREG_ERR_TOPOLOGY, -4, "wrong mesh topology"},
+        {GMMREG_ERR_NOCONVERGE, -5, "iteration did not converge"}, {GMMREG_ERR_OVERFLOW, -6, "size overflows"},
+        {GMMREG_ERR_TOO_FEW, -7, "too few elements for the method"}, {GMMREG_ERR_DEGENERATE, -8, "degenerate input"},
+        {GMMREG_ERR_WORKSPACE, -9, "workspace too small"}};
+    (void)state;
+    tu_check_codes(t, sizeof t / sizeof t[0], gmmreg_str, "unknown gmmreg_result");
+}
+
+/* a user allocator gets every block back, a tree through the copy it keeps; one with
+   alloc == NULL is the default allocator, its free never called */
+static int ga_count = 0;
+static void *ga_alloc(size_t n, void *u) { (void)u; ga_count++; return test_malloc(n); }
+static void ga_free(void *p, void *u) { (void)u; ga_count--; test_free(p); }
+static void ga_bad_free(void *p, void *u) { (void)p; (void)u; fail(); }
+static void test_allocator(void **state)
+{
+    gmmreg_allocator al = {ga_alloc, ga_free, NULL}, only_free = {NULL, ga_bad_free, NULL};
+    gmmreg_kdtree t;
+    size_t n = 0, *idx, cnt = 0;
+    gmmreg_real *p = bean_points(100, &n), T[16];
+    (void)state;
+    idx = (size_t *)malloc(sizeof(size_t) * n);
+    assert_non_null(idx);
+    assert_int_equal(gmmreg_kdtree_build(&t, p, n, 3, &al), GMMREG_OK);
+    assert_int_equal(ga_count, 1);
+    gmmreg_kdtree_free(&t);
+    assert_int_equal(ga_count, 0);
+    assert_int_equal(gmmreg_kdtree_build(&t, p, n, 3, &only_free), GMMREG_OK);
+    gmmreg_kdtree_free(&t);
+    assert_int_equal(gmmreg_gmm(T, p, n, p, n, NULL, NULL, &al), GMMREG_OK);
+    assert_int_equal(ga_count, 0);
+    assert_int_equal(gmmreg_grid_subsample(idx, &cnt, p, n, 30, &al), GMMREG_OK);
+    assert_int_equal(ga_count, 0);
+    memset(&t, 0, sizeof t);
+    gmmreg_kdtree_free(&t);   /* a zeroed tree frees safely */
+    free(idx); free(p);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -239,6 +283,8 @@ int main(void)
         cmocka_unit_test(test_place_bad_input),
         cmocka_unit_test(test_place_alloc_failure),
         cmocka_unit_test(test_grid_subsample),
+        cmocka_unit_test(test_result_codes),
+        cmocka_unit_test(test_allocator),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

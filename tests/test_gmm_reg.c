@@ -247,13 +247,13 @@ static void test_icp(void **state)
         Tinv[15] = 1;
         apply_T(Tinv, 3, V, M, nv);
         memset(&p, 0, sizeof p); p.point_to_plane = mode; p.max_iter = 100;
-        assert_int_equal(gmmreg_icp(T, M, nv, V, nv, N, &p, &info), GMMREG_OK);
+        assert_int_equal(gmmreg_icp(T, M, nv, V, nv, N, &p, &info, NULL), GMMREG_OK);
         assert_true(transform_err(T, Ttrue, 3, M, nv) < 1e-6);
         assert_true(info.rms < 1e-6);
     }
     {   /* point-to-plane without normals is an argument error */
         gmmreg_icp_params p; memset(&p, 0, sizeof p); p.point_to_plane = 1;
-        assert_int_equal(gmmreg_icp(T, M, nv, V, nv, NULL, &p, NULL), GMMREG_ERR_ARG);
+        assert_int_equal(gmmreg_icp(T, M, nv, V, nv, NULL, &p, NULL, NULL), GMMREG_ERR_ARG);
     }
     free(V); free(F); free(N); free(M);
 }
@@ -392,12 +392,12 @@ static double run_gmm(uint64_t seed, int model, int dim, double maxang, double n
         nf += no;
     }
     memset(&p, 0, sizeof p); p.model = (gmmreg_model)model; p.dim = dim; p.seed = 7;
-    r = gmmreg_gmm(T, mv, nm, fx, nf, &p, &info);
+    r = gmmreg_gmm(T, mv, nm, fx, nf, &p, &info, NULL);
     assert_int_equal(r, GMMREG_OK);
     err = transform_err(T, Tt, dim, P, m);
     if (getenv("GMMREG_VERBOSE")) {
         double ft = 0;
-        gmmreg_gmm_objective(&ft, Tt, 0.05, mv, nm, fx, nf, &p);
+        gmmreg_gmm_objective(&ft, Tt, 0.05, mv, nm, fx, nf, &p, NULL);
         print_message("    model %d: objective %.6e (at the true transform %.6e), %d iterations, err %.2e\n", model, info.objective, ft, info.iterations, err);
     }
     if (iters) *iters = info.iterations;
@@ -473,24 +473,24 @@ static void test_gmm_truncated(void **state)
     memset(&p, 0, sizeof p); p.model = GMMREG_AFFINE;
     for (k = 0; k < 3; ++k) {
         p.gauss = GMMREG_GAUSS_EXACT;
-        assert_int_equal(gmmreg_gmm_objective(&f1, Tt, scales[k], P, m, Q, m, &p), GMMREG_OK);
+        assert_int_equal(gmmreg_gmm_objective(&f1, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
         p.gauss = GMMREG_GAUSS_TRUNCATED; p.cutoff = 4;
-        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p), GMMREG_OK);
+        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
         /* f = GT(X,X) - 2 GT(X,F): at most 3 exp(-c^2) */
         assert_true(fabs(f1 - f2) <= 3 * exp(-16.0));
         p.cutoff = 2;
-        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p), GMMREG_OK);
+        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
         assert_true(fabs(f1 - f2) <= 3 * exp(-4.0));
     }
     p.cutoff = 0;
-    p.gauss = GMMREG_GAUSS_EXACT; assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL), GMMREG_OK);
-    p.gauss = GMMREG_GAUSS_TRUNCATED; assert_int_equal(gmmreg_gmm(T2, P, m, Q, m, &p, NULL), GMMREG_OK);
+    p.gauss = GMMREG_GAUSS_EXACT; assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
+    p.gauss = GMMREG_GAUSS_TRUNCATED; assert_int_equal(gmmreg_gmm(T2, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
     assert_true(transform_err(T1, T2, 3, P, m) < 1e-4);
     assert_true(transform_err(T1, Tt, 3, P, m) < 1e-2);
     /* determinism: same seed and input, same bytes */
     p.max_points = 300; p.coarse_points = 100; p.seed = 42;
-    assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL), GMMREG_OK);
-    assert_int_equal(gmmreg_gmm(T2, P, m, Q, m, &p, NULL), GMMREG_OK);
+    assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
+    assert_int_equal(gmmreg_gmm(T2, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
     assert_memory_equal(T1, T2, sizeof T1);
     assert_true(transform_err(T1, Tt, 3, P, m) < 2e-2);
     free(P); free(Q);
@@ -506,10 +506,10 @@ static void test_gmm_weights(void **state)
     apply_T(Tt, 3, P, Q, m);
     for (i = 0; i < m; ++i) { w[i] = 1; if (i % 5 == 0) { Q[3 * i] += 5; w[i] = 0; } }
     memset(&p, 0, sizeof p); p.model = GMMREG_RIGID; p.w_fixed = w;
-    assert_int_equal(gmmreg_gmm(T, P, m, Q, m, &p, NULL), GMMREG_OK);
+    assert_int_equal(gmmreg_gmm(T, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
     assert_true(transform_err(T, Tt, 3, P, m) < 1e-3);
     w[3] = -1;
-    assert_int_equal(gmmreg_gmm(T, P, m, Q, m, &p, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_gmm(T, P, m, Q, m, &p, NULL, NULL), GMMREG_ERR_ARG);
     free(P); free(Q); free(w);
 }
 
@@ -557,12 +557,12 @@ static double nicp_case(double amp, int affine_first, int verbose, double *surf_
                              weights, so the mixtures follow the surfaces, not the tessellations) */
         gmmreg_gmm_params gp; double T[16] = { 0 }, *ws = vertex_areas(SV, ns, SF, nsf), *wt = vertex_areas(TV, nt, TF, ntf);
         memset(&gp, 0, sizeof gp); gp.model = GMMREG_AFFINE; gp.w_moving = ws; gp.w_fixed = wt;
-        assert_int_equal(gmmreg_gmm(T, SV, ns, TV, nt, &gp, NULL), GMMREG_OK);
+        assert_int_equal(gmmreg_gmm(T, SV, ns, TV, nt, &gp, NULL, NULL), GMMREG_OK);
         apply_T(T, 3, SV, AV, ns);
         free(ws); free(wt);
     }
     memset(&p, 0, sizeof p);
-    assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_OK);
     assert_int_equal(gmmreg_mesh_bvh_build(&b, TV, nt, TF, ntf, NULL), GMMREG_OK);
     for (i = 0; i < ns; ++i) {
         gmmreg_closest cl, c0; double q[3], e = 0, e0 = 0; int k;
@@ -582,10 +582,10 @@ static double nicp_case(double amp, int affine_first, int verbose, double *surf_
         li[0] = 0; li[1] = (uint32_t)(ns / 3); li[2] = (uint32_t)(ns - 1);
         for (j = 0; j < 3; ++j) deform_gt(SV + 3 * li[j], ld + 3 * j);
         p.landmark_src = li; p.landmark_dst = ld; p.nlandmarks = 3; p.beta = 10;
-        assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info), GMMREG_OK);
+        assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_OK);
         for (j = 0; j < 3; ++j) { double e = 0; for (k = 0; k < 3; ++k) e += (out[3 * li[j] + k] - ld[3 * j + k]) * (out[3 * li[j] + k] - ld[3 * j + k]); assert_true(sqrt(e) < 0.02); }
         li[0] = (uint32_t)ns; p.nlandmarks = 1;
-        assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info), GMMREG_ERR_ARG);
+        assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_ERR_ARG);
     }
     gmmreg_mesh_bvh_free(&b);
     free(SV); free(SF); free(TV); free(TF); free(out); free(AV);
@@ -629,7 +629,7 @@ static void test_nicp_synth(void **state)
     init = (double *)malloc(3 * t.nv * sizeof(double)); out = (double *)malloc(3 * t.nv * sizeof(double)); naive = (double *)malloc(3 * t.nv * sizeof(double));
     synth_pose_apply(&t.truth, t.verts, t.nv, init, 1);
     synth_pose_apply(&s1.truth, init, t.nv, init, 0);
-    assert_int_equal(gmmreg_nicp(out, init, t.nv, t.tris, t.nt, s1f.verts, s1f.nv, s1f.tris, s1f.nt, NULL, &info), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, init, t.nv, t.tris, t.nt, s1f.verts, s1f.nv, s1f.tris, s1f.nt, NULL, &info, NULL), GMMREG_OK);
     assert_int_equal(synth_naive_landmarks(&t.truth, &s1.truth, &sf, t.verts, t.nv, naive), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, naive, t.nv, NULL, &en), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
@@ -663,13 +663,13 @@ static void test_nicp_boundary(void **state)
     assert_true(dropped_tris > 0);
     out = (double *)malloc(3 * ns * sizeof(double));
     memset(&p, 0, sizeof p);
-    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info, NULL), GMMREG_OK);
     p.keep_boundary = 1;
-    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info2), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info2, NULL), GMMREG_OK);
     assert_true(info.kept < info2.kept);
     /* with boundary pairs dropped the cap stays near the sphere (stiffness), radius ~1 */
     p.keep_boundary = 0;
-    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info, NULL), GMMREG_OK);
     {
         double r = sqrt(out[3 * (ns - 2)] * out[3 * (ns - 2)] + out[3 * (ns - 2) + 1] * out[3 * (ns - 2) + 1] + out[3 * (ns - 2) + 2] * out[3 * (ns - 2) + 2]);
         assert_true(fabs(r - 1) < 0.1);   /* north pole */
@@ -685,32 +685,32 @@ static void test_bad_input(void **state)
     gmmreg_mesh_bvh b; gmmreg_kdtree t; double out[12];
     (void)state;
     memset(&p, 0, sizeof p);
-    assert_int_equal(gmmreg_gmm(T, P, 3, P, 50, &p, NULL), GMMREG_ERR_TOO_FEW);
-    assert_int_equal(gmmreg_gmm(T, P, 50, P, 3, &p, NULL), GMMREG_ERR_TOO_FEW);
+    assert_int_equal(gmmreg_gmm(T, P, 3, P, 50, &p, NULL, NULL), GMMREG_ERR_TOO_FEW);
+    assert_int_equal(gmmreg_gmm(T, P, 50, P, 3, &p, NULL, NULL), GMMREG_ERR_TOO_FEW);
     for (i = 0; i < 150; ++i) Q[i] = 1.5;   /* all coincident */
-    assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL), GMMREG_ERR_DEGENERATE);
-    assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL), GMMREG_ERR_DEGENERATE);
+    assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
+    assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     /* planar set: fine for rigid/similarity, rank-deficient for affine */
     memcpy(Q, P, sizeof Q);
     for (i = 0; i < 50; ++i) Q[3 * i + 2] = 0.5;
-    p.model = GMMREG_RIGID; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL), GMMREG_OK);
-    p.model = GMMREG_SIMILARITY; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL), GMMREG_OK);
-    p.model = GMMREG_AFFINE; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL), GMMREG_ERR_DEGENERATE);
-    p.model = GMMREG_AFFINE_PLAIN; assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL), GMMREG_ERR_DEGENERATE);
+    p.model = GMMREG_RIGID; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_OK);
+    p.model = GMMREG_SIMILARITY; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_OK);
+    p.model = GMMREG_AFFINE; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
+    p.model = GMMREG_AFFINE_PLAIN; assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     p.model = GMMREG_AFFINE;
     memcpy(Q, P, sizeof Q); Q[7] = NAN;
-    assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_NONFINITE);
     Q[7] = INFINITY;
-    assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL), GMMREG_ERR_NONFINITE);
-    p.dim = 4; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL), GMMREG_ERR_ARG);
-    p.dim = 3; p.model = (gmmreg_model)9; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL), GMMREG_ERR_ARG);
-    p.model = GMMREG_RIGID; { double sc = -1; p.scales = &sc; p.nscales = 1; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL), GMMREG_ERR_ARG); }
-    assert_int_equal(gmmreg_gmm(NULL, P, 50, P, 50, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_NONFINITE);
+    p.dim = 4; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_ARG);
+    p.dim = 3; p.model = (gmmreg_model)9; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_ARG);
+    p.model = GMMREG_RIGID; { double sc = -1; p.scales = &sc; p.nscales = 1; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_ARG); }
+    assert_int_equal(gmmreg_gmm(NULL, P, 50, P, 50, NULL, NULL, NULL), GMMREG_ERR_ARG);
     /* ICP */
-    assert_int_equal(gmmreg_icp(T, P, 3, P, 50, NULL, NULL, NULL), GMMREG_ERR_TOO_FEW);
-    assert_int_equal(gmmreg_icp(T, Q, 50, P, 50, NULL, NULL, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_icp(T, P, 3, P, 50, NULL, NULL, NULL, NULL), GMMREG_ERR_TOO_FEW);
+    assert_int_equal(gmmreg_icp(T, Q, 50, P, 50, NULL, NULL, NULL, NULL), GMMREG_ERR_NONFINITE);
     for (i = 0; i < 150; ++i) Q[i] = 2;
-    assert_int_equal(gmmreg_icp(T, P, 50, Q, 50, NULL, NULL, NULL), GMMREG_ERR_DEGENERATE);
+    assert_int_equal(gmmreg_icp(T, P, 50, Q, 50, NULL, NULL, NULL, NULL), GMMREG_ERR_DEGENERATE);
     /* trees and meshes */
     assert_int_equal(gmmreg_kdtree_build(&t, P, 0, 3, NULL), GMMREG_ERR_ARG);
     assert_int_equal(gmmreg_kdtree_build(&t, P, 10, 4, NULL), GMMREG_ERR_ARG);
@@ -718,12 +718,12 @@ static void test_bad_input(void **state)
     assert_int_equal(gmmreg_mesh_bvh_build(&b, V, 4, Fbad, 1, NULL), GMMREG_ERR_TOPOLOGY);
     assert_int_equal(gmmreg_mesh_vertex_normals(out, V, 4, Fbad, 1), GMMREG_ERR_TOPOLOGY);
     V[5] = NAN; assert_int_equal(gmmreg_mesh_bvh_build(&b, V, 4, F, 4, NULL), GMMREG_ERR_NONFINITE);
-    assert_int_equal(gmmreg_nicp(out, V, 4, F, 4, V, 4, F, 4, NULL, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_nicp(out, V, 4, F, 4, V, 4, F, 4, NULL, NULL, NULL), GMMREG_ERR_NONFINITE);
     V[5] = 0;
-    assert_int_equal(gmmreg_nicp(out, V, 4, Fbad, 1, V, 4, F, 4, NULL, NULL), GMMREG_ERR_TOPOLOGY);
-    assert_int_equal(gmmreg_nicp(out, V, 3, F, 1, V, 4, F, 4, NULL, NULL), GMMREG_ERR_TOO_FEW);
+    assert_int_equal(gmmreg_nicp(out, V, 4, Fbad, 1, V, 4, F, 4, NULL, NULL, NULL), GMMREG_ERR_TOPOLOGY);
+    assert_int_equal(gmmreg_nicp(out, V, 3, F, 1, V, 4, F, 4, NULL, NULL, NULL), GMMREG_ERR_TOO_FEW);
     /* tetrahedron onto itself: already there */
-    assert_int_equal(gmmreg_nicp(out, V, 4, F, 4, V, 4, F, 4, NULL, NULL), GMMREG_OK);
+    assert_int_equal(gmmreg_nicp(out, V, 4, F, 4, V, 4, F, 4, NULL, NULL, NULL), GMMREG_OK);
     for (i = 0; i < 12; ++i) assert_near(out[i], V[i], 1e-3);
     /* workspace too small */
     {
@@ -732,7 +732,7 @@ static void test_bad_input(void **state)
         assert_int_equal(gmmreg_kdtree_build_ws(&t, P, 50, 3, small, sizeof small), GMMREG_ERR_WORKSPACE);
     }
     for (i = GMMREG_OK; (int)i >= GMMREG_ERR_WORKSPACE; --i) assert_non_null(gmmreg_result_string((gmmreg_result)(int)i));
-    assert_string_equal(gmmreg_result_string((gmmreg_result)-100), "unknown gmmreg result");
+    assert_string_equal(gmmreg_result_string((gmmreg_result)-100), "unknown gmmreg_result");
     free(P);
 }
 
@@ -753,10 +753,10 @@ static void test_alloc_failure(void **state)
             switch (call) {
             case 0: r = gmmreg_kdtree_build(&t, P, 60, 3, NULL); if (r == GMMREG_OK) gmmreg_kdtree_free(&t); break;
             case 1: r = gmmreg_mesh_bvh_build(&b, TV, nt, TF, ntf, NULL); if (r == GMMREG_OK) gmmreg_mesh_bvh_free(&b); break;
-            case 2: r = gmmreg_icp(T, P, 60, P, 60, NULL, NULL, NULL); break;
-            case 3: r = gmmreg_gmm(T, P, 60, P, 60, NULL, NULL); break;
-            case 4: r = gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, ntf, NULL, NULL); break;
-            case 5: r = gmmreg_lbfgs(x, 2, rosen, NULL, NULL, NULL, NULL); if (r == GMMREG_OK) r = gmmreg_gmm_objective(&f, T, 0.1, P, 60, P, 60, NULL); break;
+            case 2: r = gmmreg_icp(T, P, 60, P, 60, NULL, NULL, NULL, NULL); break;
+            case 3: r = gmmreg_gmm(T, P, 60, P, 60, NULL, NULL, NULL); break;
+            case 4: r = gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, ntf, NULL, NULL, NULL); break;
+            case 5: r = gmmreg_lbfgs(x, 2, rosen, NULL, NULL, NULL, NULL); if (r == GMMREG_OK) r = gmmreg_gmm_objective(&f, T, 0.1, P, 60, P, 60, NULL, NULL); break;
             }
             total = tu_alloc_count;
             if (k < 0) { assert_int_equal(r, GMMREG_OK); assert_true(total >= 1); continue; }

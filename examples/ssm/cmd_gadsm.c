@@ -573,7 +573,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             memset(&gp, 0, sizeof gp);
             gp.model = model == 0 ? GMMREG_SIMILARITY : GMMREG_AFFINE; gp.dim = 3;
             gp.scales = o->place_affine ? sc_affine : sc_sim; gp.nscales = 4;
-            gr = gmmreg_gmm(Ts, ga, na, gb, nb, &gp, &gi);
+            gr = gmmreg_gmm(Ts, ga, na, gb, nb, &gp, &gi, NULL);
             if (gr != GMMREG_OK) continue;
             det = Ts[0] * (Ts[5] * Ts[10] - Ts[6] * Ts[9]) - Ts[1] * (Ts[4] * Ts[10] - Ts[6] * Ts[8]) + Ts[2] * (Ts[4] * Ts[9] - Ts[5] * Ts[8]);
             c0 = sqrt(Ts[0] * Ts[0] + Ts[4] * Ts[4] + Ts[8] * Ts[8]);
@@ -615,7 +615,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
         tri_coords(bc, placed, n, fv, dm.tris);
         memset(&np, 0, sizeof np);
-        if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL) == GMMREG_OK) {
+        if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL, NULL) == GMMREG_OK) {
             int fin = 1;
             for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
             if (fin) {

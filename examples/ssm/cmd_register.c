@@ -130,7 +130,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
             double Tinit[16];
             memcpy(Tinit, T, sizeof Tinit);
             ip.init = Tinit;
-            r = gmmreg_icp(T, mv->v, mv->nv, fx->v, fx->nv, nrm, &ip, &ii);
+            r = gmmreg_icp(T, mv->v, mv->nv, fx->v, fx->nv, nrm, &ip, &ii, NULL);
         }
         free(nrm);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: icp: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
@@ -170,7 +170,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (!ga || !gb) { free(ga); free(gb); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
         gp.dim = 3;
         gp.scales = scales; gp.nscales = 4;
-        r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi);
+        r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi, NULL);
         free(ga); free(gb);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         apply_T(out, mv->v, mv->nv, T);
@@ -196,7 +196,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         gmmreg_nicp_params np;
         gmmreg_nicp_info ni;
         memset(&np, 0, sizeof np);
-        r = gmmreg_nicp(out, out, mv->nv, mv->t, mv->nt, fx->v, fx->nv, fx->t, fx->nt, &np, &ni);
+        r = gmmreg_nicp(out, out, mv->nv, mv->t, mv->nt, fx->v, fx->nv, fx->t, fx->nt, &np, &ni, NULL);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: nicp: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         *rms = ni.rms;
     }

@@ -42,7 +42,7 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
         if (!ga || !gb) { free(ga); free(gb); snprintf(err, en, "out of memory"); return -1; }
         memset(&gp, 0, sizeof gp);
         gp.model = GMMREG_SIMILARITY; gp.dim = 3; gp.scales = sc; gp.nscales = 4;
-        r = gmmreg_gmm(res->T, ga, na, gb, nb, &gp, &gi);
+        r = gmmreg_gmm(res->T, ga, na, gb, nb, &gp, &gi, NULL);
         free(ga); free(gb);
         snprintf(res->desc, sizeof res->desc, "gmm-similarity");
         res->starts = 1; res->affine = 0;
@@ -57,7 +57,7 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
         pp.max_rotation_deg = env_num("SSM_PLACE_MAXROT", 0);
         pp.points = (size_t)env_num("SSM_PLACE_POINTS", 0);
         pp.screen_points = (size_t)env_num("SSM_PLACE_SCREEN", 0);
-        r = gmmreg_place(res->T, mv, m, fx, n, &pp, &pi);
+        r = gmmreg_place(res->T, mv, m, fx, n, &pp, &pi, NULL);
         if (r == GMMREG_OK) {
             res->starts = pi.n_starts; res->chosen = pi.chosen; res->affine = pi.affine;
             res->rotation_deg = pi.rotation_deg; res->chamfer = pi.chamfer;

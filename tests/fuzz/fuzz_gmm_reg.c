@@ -42,24 +42,24 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     case 2: {
         gmmreg_icp_params p; memset(&p, 0, sizeof p);
         p.point_to_plane = (int)(rd_u8(&r) & 1); p.max_iter = 10; p.max_dist = (double)(rd_u8(&r) & 3);
-        gmmreg_icp(T, P, n, Q, m, N, &p, NULL);
+        gmmreg_icp(T, P, n, Q, m, N, &p, NULL, NULL);
         break; }
     case 3: case 4: {
         gmmreg_gmm_params p; double sc[2] = { 0.5, 0.1 }; unsigned o = rd_u8(&r);
         memset(&p, 0, sizeof p);
         p.model = (gmmreg_model)(o & 3); p.dim = 2 + (int)((o >> 2) & 1); p.gauss = (gmmreg_gauss)((o >> 3) % 3);
         p.scales = sc; p.nscales = 2; p.max_iter = 8; p.max_points = (o >> 5) & 1 ? 10 : 0; p.coarse_points = 6;
-        if (sel == 3) gmmreg_gmm(T, P, n * 3 / (size_t)p.dim, Q, m * 3 / (size_t)p.dim, &p, NULL);
+        if (sel == 3) gmmreg_gmm(T, P, n * 3 / (size_t)p.dim, Q, m * 3 / (size_t)p.dim, &p, NULL, NULL);
         else {
             for (i = 0; i < 16; ++i) T[i] = rd_real(&r);
-            gmmreg_gmm_objective(&f, T, 0.2, P, n * 3 / (size_t)p.dim, Q, m * 3 / (size_t)p.dim, &p);
+            gmmreg_gmm_objective(&f, T, 0.2, P, n * 3 / (size_t)p.dim, Q, m * 3 / (size_t)p.dim, &p, NULL);
         }
         break; }
     case 5: {
         gmmreg_nicp_params p; double al[2] = { 5, 1 }; uint32_t lm = (uint32_t)(rd_u8(&r) % (n + 1)); double ld[3] = { rd_real(&r), rd_real(&r), rd_real(&r) };
         memset(&p, 0, sizeof p); p.alphas = al; p.nalphas = 2; p.max_inner = 2; p.cg_max_iter = 30;
         if (rd_u8(&r) & 1) { p.landmark_src = &lm; p.landmark_dst = ld; p.nlandmarks = 1; }
-        gmmreg_nicp(out, P, n, tri, nt, Q, m, tri, nt, &p, NULL);
+        gmmreg_nicp(out, P, n, tri, nt, Q, m, tri, nt, &p, NULL, NULL);
         break; }
     }
     return 0;
