@@ -33,6 +33,9 @@ static const struct { const char *name; int available; const char *note; } build
 };
 #define BUILD_NMETHODS (sizeof build_methods / sizeof build_methods[0])
 static const int build_have_augment_ccbd = 0;   /* `ssm augment --method ccbd` (ccbd.h) */
+/* The correspondence entry point build calls; when demons / uniform land behind
+   cmd_correspond_all (jobs.h), point this there and flip their `available` above. */
+static int (*const build_correspond_cmd)(int, char **) = cmd_correspond;
 
 static double build_now(void)
 {
@@ -160,79 +163,124 @@ static size_t build_split(char *s, char **w, size_t max)
     return n;
 }
 
-/* Correspond the pending subjects of one method into mdir/.run, move each success into mdir with
-   its stamp; failures get their error. */
-static int build_correspond(const build_opts *o, const char *method, const char *mdir, const char *tmpl, build_subj *S, size_t K,
-                            const char *extra)
+/* Harvest one batch from mdir/.run: each success moves into mdir with its stamp; failures get
+   their error. batch[i] indexes S. */
+static void build_harvest(const char *mdir, const char *run, build_subj *S, const size_t *batch, size_t nb, int rc)
 {
-    char run[4200], path[4400], dst[4400], qcp[4400], jobs[32], ebuf[1024], *words[32];
-    char **av = (char **)calloc(K + 48, sizeof(char *));
-    size_t k, na = 0, npend = 0, nw;
+    char path[4400], dst[4400], qcp[4400];
+    size_t i, tn;
     rj_val qc;
     char *txt;
-    size_t tn;
-    int rc;
-    if (!av) return -1;
-    cli_join(run, sizeof run, mdir, ".run", "");
-    if (cli_mkdirs(run)) { free(av); return -1; }
+    const rj_val *subs;
     cli_join(qcp, sizeof qcp, run, "qc", ".json");
-    remove(qcp);
-    snprintf(jobs, sizeof jobs, "%lu", (unsigned long)(o->jobs ? o->jobs : 1));
-    av[na++] = (char *)"--method"; av[na++] = (char *)method;
-    av[na++] = (char *)"--template"; av[na++] = (char *)tmpl;
-    av[na++] = (char *)"--groupwise"; av[na++] = (char *)"0";
-    av[na++] = (char *)"--jobs"; av[na++] = jobs;
-    av[na++] = (char *)"--out"; av[na++] = run;
-    snprintf(ebuf, sizeof ebuf, "%s", extra ? extra : "");
-    nw = build_split(ebuf, words, 32);
-    for (k = 0; k < nw; k++) av[na++] = words[k];
-    for (k = 0; k < K; k++)
-        if (!S[k].resumed) {
-            av[na++] = (char *)S[k].input; npend++;
-            cli_join(path, sizeof path, run, S[k].name, ".vtk");
-            remove(path);
-        }
-    if (!npend) { free(av); rmdir(run); return 0; }
-    rc = cmd_correspond((int)na, av);
-    free(av);
     txt = build_read_file(qcp, &tn);
     if (!txt || rj_parse(&qc, txt, tn)) {
-        for (k = 0; k < K; k++)
-            if (!S[k].resumed) snprintf(S[k].error, sizeof S[k].error, "ssm correspond did not finish (exit %d; see its messages above)", rc);
+        for (i = 0; i < nb; i++)
+            snprintf(S[batch[i]].error, sizeof S[batch[i]].error, "ssm correspond did not finish (exit %d; see its messages above)", rc);
         free(txt);
-        return 0;
+        return;
     }
-    {
-        const rj_val *subs = rj_get(&qc, "subjects");
-        for (k = 0; k < K; k++) {
-            size_t j;
-            const rj_val *rec = NULL;
-            if (S[k].resumed) continue;
-            for (j = 0; subs && subs->type == RJ_ARR && j < subs->n; j++) {
-                const char *in = rj_str(rj_get(&subs->kids[j], "input"));
-                if (in && !strcmp(in, S[k].input)) { rec = &subs->kids[j]; break; }
-            }
-            cli_join(dst, sizeof dst, mdir, S[k].name, ".vtk");
-            if (!rec) { snprintf(S[k].error, sizeof S[k].error, "no record in %.200s", qcp); remove(dst); continue; }
-            if (rj_get(rec, "error") && rj_get(rec, "error")->type == RJ_STR) {
-                snprintf(S[k].error, sizeof S[k].error, "%s", rj_str(rj_get(rec, "error")));
-                remove(dst);
-                continue;
-            }
-            cli_join(path, sizeof path, run, S[k].name, ".vtk");
-            if (rename(path, dst) != 0) { snprintf(S[k].error, sizeof S[k].error, "no output mesh"); remove(dst); continue; }
-            S[k].record = (char *)malloc(rec->src_len + 1);
-            if (!S[k].record) { snprintf(S[k].error, sizeof S[k].error, "out of memory"); continue; }
-            memcpy(S[k].record, rec->src, rec->src_len); S[k].record[rec->src_len] = 0;
-            S[k].ok = 1;
-            cli_join(path, sizeof path, mdir, ".stamps", "");
-            cli_join(dst, sizeof dst, path, S[k].name, ".stamp");
-            if (build_save_stamp(dst, S[k].stamp, S[k].record)) cli_progress("ssm build: %s: cannot write (the subject will be redone)\n", dst);
+    subs = rj_get(&qc, "subjects");
+    for (i = 0; i < nb; i++) {
+        build_subj *b = &S[batch[i]];
+        size_t j;
+        const rj_val *rec = NULL;
+        for (j = 0; subs && subs->type == RJ_ARR && j < subs->n; j++) {
+            const char *in = rj_str(rj_get(&subs->kids[j], "input"));
+            if (in && !strcmp(in, b->input)) { rec = &subs->kids[j]; break; }
         }
+        cli_join(dst, sizeof dst, mdir, b->name, ".vtk");
+        if (!rec) { snprintf(b->error, sizeof b->error, "no record in %.200s", qcp); remove(dst); continue; }
+        if (rj_get(rec, "error") && rj_get(rec, "error")->type == RJ_STR) {
+            snprintf(b->error, sizeof b->error, "%s", rj_str(rj_get(rec, "error")));
+            remove(dst);
+            continue;
+        }
+        cli_join(path, sizeof path, run, b->name, ".vtk");
+        if (rename(path, dst) != 0) { snprintf(b->error, sizeof b->error, "no output mesh"); remove(dst); continue; }
+        b->record = (char *)malloc(rec->src_len + 1);
+        if (!b->record) { snprintf(b->error, sizeof b->error, "out of memory"); continue; }
+        memcpy(b->record, rec->src, rec->src_len); b->record[rec->src_len] = 0;
+        b->ok = 1;
+        cli_join(path, sizeof path, mdir, ".stamps", "");
+        cli_join(dst, sizeof dst, path, b->name, ".stamp");
+        if (build_save_stamp(dst, b->stamp, b->record)) cli_progress("ssm build: %s: cannot write (the subject will be redone)\n", dst);
     }
     rj_free(&qc);
     free(txt);
     remove(qcp);
+}
+
+/* Progress of a method's correspondence: a bar on a terminal, plain lines otherwise. */
+static void build_bar(const char *method, size_t done, size_t total, size_t failed, double elapsed, int tty)
+{
+    double eta = done ? elapsed / (double)done * (double)(total - done) : NAN;
+    char e[32];
+    if (isfinite(eta)) snprintf(e, sizeof e, "ETA %.0f s", eta); else snprintf(e, sizeof e, "ETA -");
+    if (tty) {
+        char bar[31];
+        size_t i, w = total ? 30 * done / total : 30;
+        for (i = 0; i < 30; i++) bar[i] = i < w ? '#' : '.';
+        bar[30] = 0;
+        fprintf(stderr, "\rssm build: %-7s [%s] %lu/%lu subjects, %lu failed, %.0f s, %s   %s", method, bar, (unsigned long)done,
+                (unsigned long)total, (unsigned long)failed, elapsed, e, done == total ? "\n" : "");
+        fflush(stderr);
+    } else {
+        cli_progress("ssm build: %s: %lu/%lu subjects corresponded, %lu failed, %.0f s, %s\n", method, (unsigned long)done,
+                     (unsigned long)total, (unsigned long)failed, elapsed, e);
+    }
+}
+
+/* Correspond the pending subjects of one method, in batches of max(4 jobs, 8) through mdir/.run
+   (an interrupted run keeps every finished batch; each batch builds the template again, under a
+   second). */
+static int build_correspond(const build_opts *o, const char *method, const char *mdir, const char *tmpl, build_subj *S, size_t K,
+                            const char *extra)
+{
+    char run[4200], path[4400], qcp[4400], jobs[32], ebuf[1024], *words[32];
+    char **av = (char **)calloc(K + 48, sizeof(char *));
+    size_t *batch = (size_t *)malloc(sizeof(size_t) * (K ? K : 1));
+    size_t k, na0 = 0, npend = 0, nw, done = 0, failed = 0, bs, next = 0;
+    size_t njobs = o->jobs ? o->jobs : 1;
+    int tty = isatty(2) && !cli_quiet, quiet0 = cli_quiet;
+    double t0 = build_now();
+    if (!av || !batch) { free(av); free(batch); return -1; }
+    for (k = 0; k < K; k++) npend += !S[k].resumed;
+    if (!npend) { free(av); free(batch); return 0; }
+    cli_join(run, sizeof run, mdir, ".run", "");
+    if (cli_mkdirs(run)) { free(av); free(batch); return -1; }
+    cli_join(qcp, sizeof qcp, run, "qc", ".json");
+    snprintf(jobs, sizeof jobs, "%lu", (unsigned long)njobs);
+    av[na0++] = (char *)"--method"; av[na0++] = (char *)method;
+    av[na0++] = (char *)"--template"; av[na0++] = (char *)tmpl;
+    av[na0++] = (char *)"--groupwise"; av[na0++] = (char *)"0";
+    av[na0++] = (char *)"--jobs"; av[na0++] = jobs;
+    av[na0++] = (char *)"--out"; av[na0++] = run;
+    snprintf(ebuf, sizeof ebuf, "%s", extra ? extra : "");
+    nw = build_split(ebuf, words, 32);
+    for (k = 0; k < nw; k++) av[na0++] = words[k];
+    bs = 4 * njobs > 8 ? 4 * njobs : 8;
+    if (tty) build_bar(method, 0, npend, 0, 0, tty);
+    while (done < npend) {
+        size_t na = na0, nb = 0, i;
+        int rc;
+        for (; next < K && nb < bs; next++) {
+            if (S[next].resumed) continue;
+            batch[nb++] = next;
+            av[na++] = (char *)S[next].input;
+            cli_join(path, sizeof path, run, S[next].name, ".vtk");
+            remove(path);
+        }
+        remove(qcp);
+        if (tty) cli_quiet = 1;   /* the bar instead of correspond's per-subject lines; errors still print */
+        rc = build_correspond_cmd((int)na, av);
+        cli_quiet = quiet0;
+        build_harvest(mdir, run, S, batch, nb, rc);
+        for (i = 0; i < nb; i++) failed += !S[batch[i]].ok;
+        done += nb;
+        build_bar(method, done, npend, failed, build_now() - t0, tty);
+    }
+    free(av); free(batch);
     cli_join(path, sizeof path, run, ".nicp_work", "");
     rmdir(path);
     rmdir(run);
