@@ -9,7 +9,8 @@
    subject's qc.json record, and a later run with the same hash reuses the mesh. The
    population-level steps of `ssm correspond` (template nearest the mean, groupwise rounds,
    entropy steps) would make every subject depend on every other, so build runs with
-   `--groupwise 0`; the model and evaluation are recomputed every run (seconds). */
+   `--groupwise 0`, in batches (an interrupted run keeps each finished batch); the model and
+   evaluation are recomputed every run (seconds). docs/report.md has the files and fields. */
 #define _POSIX_C_SOURCE 200809L
 #include "report.h"
 #include "cli.h"
