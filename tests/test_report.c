@@ -346,6 +346,9 @@ static void test_build_resume_failure(void **state)
         qc = read_text("out/naive/mean.vtk");
         assert_true(has(qc, "SCALARS variance double 1"));
         free(qc);
+        qc = read_text("out/naive/maps/bean2.vtk");
+        assert_true(has(qc, "SCALARS deviation_mm double 1"));
+        free(qc);
     }
 }
 

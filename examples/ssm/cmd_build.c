@@ -489,7 +489,9 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
         int has_after = 0;
         for (k = 0; k < K; k++) if (ok[k] && !ok_after[k]) has_after = 1;
         if (X) cli_progress("ssm build: %s: model and evaluation of %lu subjects\n", method, (unsigned long)rm->n_ok);
-        if (!X || rep_model_eval(&rm->all, has_after ? NULL : &rm->pics, mdir, X, ok, K, N, tris, nt, o->samples, err, sizeof err)) {
+        const char **names = (const char **)malloc(sizeof(char *) * (K ? K : 1));
+        if (names) for (k = 0; k < K; k++) names[k] = S[k].name;
+        if (!X || rep_model_eval(&rm->all, has_after ? NULL : &rm->pics, mdir, X, ok, K, N, tris, nt, o->samples, names, err, sizeof err)) {
             fprintf(stderr, "ssm build: %s: %s\n", method, X ? err : "no subject corresponded");
         }
         if (X && has_after) {
@@ -497,10 +499,11 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
             cli_join(adir, sizeof adir, mdir, "after_exclusion", "");
             cli_mkdirs(adir);
             cli_progress("ssm build: %s: model and evaluation without the excluded subjects\n", method);
-            if (rep_model_eval(&rm->after, &rm->pics, adir, X, ok_after, K, N, tris, nt, o->samples, err, sizeof err))
+            if (rep_model_eval(&rm->after, &rm->pics, adir, X, ok_after, K, N, tris, nt, o->samples, NULL, err, sizeof err))
                 fprintf(stderr, "ssm build: %s (after exclusion): %s\n", method, err);
             else rm->has_after = 1;
         }
+        free(names);
     }
     if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
     rm->seconds = build_now() - t0;
@@ -604,6 +607,7 @@ static void build_usage(FILE *f)
         "    DIR/<method>/<name>.vtk   corresponded meshes (one connectivity), qc.json (per subject)\n"
         "    DIR/<method>/model.ssm    the model (similarity GPA + PCA, 98%% of the variance)\n"
         "    DIR/<method>/mean.vtk, mode<m>_minus3.vtk, mode<m>_plus3.vtk   per-vertex variance scalars\n"
+        "    DIR/<method>/maps/<name>.vtk   each subject with point arrays variance and deviation_mm (from the mean)\n"
         "    DIR/<method>/after_exclusion/   the same without the --exclude subjects\n"
         "    DIR/metrics.json          C(M), G(M), S(M) with sd, per method; per-subject status\n"
         "    DIR/report.html           self-contained: plots, tables, QC table, pictures\n"

@@ -165,12 +165,13 @@ double rj_num(const rj_val *v, double dflt) { return v && (v->type == RJ_NUM || 
 const char *rj_str(const rj_val *v) { return v && v->type == RJ_STR ? v->str : NULL; }
 
 /* ---------------------------------------------------------------- meshes */
-int rep_write_vtk(const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt, const char *name,
-                  const double *scalar)
+/* ASCII VTK polydata with na per-vertex arrays (names[i], arrays[i]) */
+static int rep__write_vtk_n(const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt, size_t na,
+                            const char *const *names, const double *const *arrays)
 {
     char tmp[4200];
     FILE *f;
-    size_t i;
+    size_t i, a;
     int ok;
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     f = fopen(tmp, "w");
@@ -179,14 +180,24 @@ int rep_write_vtk(const char *path, const double *v, size_t nv, const uint32_t *
     for (i = 0; i < nv; i++) fprintf(f, "%.9g %.9g %.9g\n", v[3 * i], v[3 * i + 1], v[3 * i + 2]);
     fprintf(f, "POLYGONS %lu %lu\n", (unsigned long)nt, (unsigned long)(4 * nt));
     for (i = 0; i < nt; i++) fprintf(f, "3 %u %u %u\n", t[3 * i], t[3 * i + 1], t[3 * i + 2]);
-    if (scalar) {
-        fprintf(f, "POINT_DATA %lu\nSCALARS %s double 1\nLOOKUP_TABLE default\n", (unsigned long)nv, name ? name : "scalar");
-        for (i = 0; i < nv; i++) fprintf(f, "%.9g\n", scalar[i]);
+    for (a = 0; a < na; a++) {
+        if (a == 0) fprintf(f, "POINT_DATA %lu\n", (unsigned long)nv);
+        fprintf(f, "SCALARS %s double 1\nLOOKUP_TABLE default\n", names[a]);
+        for (i = 0; i < nv; i++) fprintf(f, "%.9g\n", arrays[a][i]);
     }
     ok = !ferror(f);
     if (fclose(f) != 0) ok = 0;
     if (!ok || rename(tmp, path) != 0) { remove(tmp); return -1; }
     return 0;
+}
+
+int rep_write_vtk(const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt, const char *name,
+                  const double *scalar)
+{
+    const char *names[1];
+    const double *arrays[1];
+    names[0] = name ? name : "scalar"; arrays[0] = scalar;
+    return rep__write_vtk_n(path, v, nv, t, nt, scalar ? 1 : 0, names, arrays);
 }
 
 void rep_eval_free(rep_eval *e)
@@ -297,9 +308,37 @@ static void rep__eval_progress(void *user, const char *stage, size_t done, size_
     if (done == total) cli_progress("ssm build:   %s %lu/%lu\n", stage, (unsigned long)done, (unsigned long)total);
 }
 
-int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *X, const int *ok, size_t K, size_t N,
-                   const uint32_t *tris, size_t nt, size_t samples, char *err, size_t en)
+/* dir/maps/<name>.vtk: each subject's corresponded mesh with the model's per-vertex variance and
+   its own distance from the mean after alignment (the model's frame, mm) */
+static int rep__maps(const char *dir, const char *const *names, const double *X, const int *ok, size_t K, size_t N,
+                     const uint32_t *tris, size_t nt, const double *aligned, const ssm_model *m, const double *var)
 {
+    char mdir[4200], path[4400];
+    const char *an[2] = {"variance", "deviation_mm"};
+    const double *arr[2];
+    double *dev = (double *)malloc(sizeof(double) * (N ? N : 1));
+    size_t k, i, p;
+    int rc = 0;
+    if (!dev || cli_join(mdir, sizeof mdir, dir, "maps", "") || cli_mkdirs(mdir)) { free(dev); return -1; }
+    arr[0] = var; arr[1] = dev;
+    for (k = 0, i = 0; k < K; k++) {
+        const double *a;
+        if (!ok[k]) continue;
+        a = aligned + 3 * N * i++;
+        for (p = 0; p < N; p++) {
+            double dx = a[3 * p] - (double)m->mean[3 * p], dy = a[3 * p + 1] - (double)m->mean[3 * p + 1], dz = a[3 * p + 2] - (double)m->mean[3 * p + 2];
+            dev[p] = sqrt(dx * dx + dy * dy + dz * dz);
+        }
+        if (cli_join(path, sizeof path, mdir, names[k], ".vtk") || rep__write_vtk_n(path, X + 3 * N * k, N, tris, nt, 2, an, arr)) rc = -1;
+    }
+    free(dev);
+    return rc;
+}
+
+int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *X, const int *ok, size_t K, size_t N,
+                   const uint32_t *tris, size_t nt, size_t samples, const char *const *names, char *err, size_t en)
+{
+    double *aligned = NULL;
     size_t k, Kk = 0, nm, i, p, *modes = NULL;
     double *S = NULL, *var = NULL;
     ssm_model m;
@@ -319,7 +358,11 @@ int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *
     for (k = 0, i = 0; k < K; k++) if (ok[k]) memcpy(S + 3 * N * i++, X + 3 * N * k, sizeof(double) * 3 * N);
     memset(&fp, 0, sizeof fp);
     fp.mode_rule = SSM_MODES_VARIANCE;
-    r = ssm_model_fit(&m, NULL, NULL, S, Kk, N, &fp, NULL);
+    if (names) {
+        aligned = (double *)malloc(sizeof(double) * 3 * N * Kk);
+        if (!aligned) { snprintf(err, en, "out of memory"); free(S); return -1; }
+    }
+    r = ssm_model_fit(&m, aligned, NULL, S, Kk, N, &fp, NULL);
     if (r != SSM_OK) { snprintf(err, en, "model: %s", ssm_result_string(r)); goto done; }
     nm = Kk - 1 < 10 ? Kk - 1 : 10;
     if (rep__alloc_eval(ev, nm)) { snprintf(err, en, "out of memory"); goto done; }
@@ -347,11 +390,12 @@ int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *
         snprintf(err, en, "%s: cannot write the model", path); goto done;
     }
     if (rep__modes_out(&m, var, pics, dir, tris, nt)) { snprintf(err, en, "%s: cannot write the mode meshes", dir); goto done; }
+    if (names && rep__maps(dir, names, X, ok, K, N, tris, nt, aligned, &m, var)) { snprintf(err, en, "%s/maps: cannot write", dir); goto done; }
     rc = 0;
 done:
     if (rc) rep_eval_free(ev);
     ssm_model_free(&m);
-    free(S); free(modes); free(var);
+    free(S); free(modes); free(var); free(aligned);
     return rc;
 }
 

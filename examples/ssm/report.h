@@ -87,9 +87,11 @@ typedef struct rep_build {
 /* Fit (similarity GPA + PCA, 98% of the variance) and evaluate (M = 1..min(K-1, 10), samples
    specificity draws) the ok rows of X (K x 3N); write DIR/model.ssm, DIR/mean.vtk and
    DIR/mode<m>_minus3.vtk / _plus3.vtk (per-vertex variance scalars) for the first modes; render
-   their pictures into pics (may be NULL). Returns 0, or -1 with a message in err. */
+   their pictures into pics (may be NULL); with names (K subject names, may be NULL) also
+   DIR/maps/<name>.vtk: each subject's mesh with the arrays `variance` and `deviation_mm`
+   (distance from the mean after alignment). Returns 0, or -1 with a message in err. */
 int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *X, const int *ok, size_t K, size_t N,
-                   const uint32_t *tris, size_t nt, size_t samples, char *err, size_t en);
+                   const uint32_t *tris, size_t nt, size_t samples, const char *const *names, char *err, size_t en);
 void rep_pics_free(rep_pics *p);
 /* A picture (front view, coloured by scalar or flat) of one mesh: data URI or NULL. */
 char *rep_picture(const double *v, size_t nv, const uint32_t *t, size_t nt, const double *scalar, double lo, double hi,
