@@ -714,6 +714,21 @@ int cmd_build(int argc, char **argv)
             t = strtok(NULL, ",");
         }
     }
+    for (i = 0; i < o.n_methods; i++) {
+        size_t j;
+        if (strcmp(o.methods[i], "gadsm")) continue;
+        for (j = 0; j < ni; j++)
+            if (!cli_is_volume_path(inputs[j])) {
+                fprintf(stderr, "ssm build: --method gadsm needs label volumes; %s is a mesh (use nicp or naive)\n", inputs[j]);
+                free(inputs); free(excl);
+                return CLI_EUSAGE;
+            }
+        if (o.tmpl && !cli_is_volume_path(o.tmpl)) {
+            fprintf(stderr, "ssm build: --method gadsm needs a label volume as --template, got %s\n", o.tmpl);
+            free(inputs); free(excl);
+            return CLI_EUSAGE;
+        }
+    }
     o.inputs = inputs; o.n_inputs = ni; o.exclude = excl; o.n_exclude = ne;
     o.title = o.title ? o.title : "ssm build report";
     o.command = cmdline;
