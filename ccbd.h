@@ -1,4 +1,4 @@
-/* ccbd.h - v0.1.0 - constrained cage-based deformation for shape-model data augmentation - MIT, see end
+/* ccbd.h - v0.1.0 - constrained cage-based deformation for data augmentation - MIT, see end
 
    Do this in ONE .c file:    #define CCBD_IMPLEMENTATION
                               #include "ccbd.h"
@@ -95,8 +95,9 @@
                same bytes with the same build, whatever the thread count.
 
    COST (one core of a 2-core AMD EPYC VM, gcc 12 -O3 -march=native; docs/ccbd.md)
-     weights, 10k vertices, 50 handles: see docs/ccbd.md (clamp and ADMM);
-     instances after precomputation: blend O(nnz W), filter O(nt log nt).
+     weights, 10242 vertices, 50 handles: CLAMP 0.30 s, ADMM 2.2 s (73 iterations);
+     instances after precomputation (blend O(nnz W) + cage O(H^3)): 1257/s with the filter
+     off, 131/s with it (self-intersection ~7 ms per 20k triangles, O(nt log nt)).
 
    CHANGES
      0.1.0  (2026-12-17) first release: cage, bounded biharmonic weights (clamp, ADMM),
@@ -796,29 +797,38 @@ CCBD__PRIV ccbd_result ccbd__bvh_create(ccbd_model *m, const ccbd_allocator *a)
     return CCBD_OK;
 }
 
-/* boxes (6 per node) of the triangles of x; children have larger numbers than parents */
-CCBD__PRIV void ccbd__bvh_refit(const ccbd_model *m, double *box, const double *x)
+/* triangle boxes (6 per triangle, by position in tri_order_), then node boxes (6 per node);
+   children have larger numbers than parents, so one backward pass refits the tree */
+CCBD__PRIV void ccbd__bvh_refit(const ccbd_model *m, double *box, double *tbox, const double *x)
 {
-    size_t nd = m->n_nodes_;
+    size_t nd = m->n_nodes_, q;
+    for (q = 0; q < m->nt; ++q) {
+        const uint32_t *f = m->tris + 3 * (size_t)m->tri_order_[q]; double *b = tbox + 6 * q; int c, k;
+        for (c = 0; c < 3; ++c) {
+            b[c] = b[3 + c] = x[3 * (size_t)f[0] + c];
+            for (k = 1; k < 3; ++k) {
+                double v = x[3 * (size_t)f[k] + c];
+                if (v < b[c]) b[c] = v;
+                if (v > b[3 + c]) b[3 + c] = v;
+            }
+        }
+    }
     while (nd-- > 0) {
         const uint32_t *nn = m->node_ + 3 * nd; double *b = box + 6 * nd; int c;
+        const double *l, *r;
         if (nn[1] > 0) {
-            uint32_t q;
-            for (c = 0; c < 3; ++c) { b[c] = DBL_MAX; b[3 + c] = -DBL_MAX; }
-            for (q = nn[0]; q < nn[0] + nn[1]; ++q) {
-                const uint32_t *f = m->tris + 3 * (size_t)m->tri_order_[q]; int k;
-                for (k = 0; k < 3; ++k) for (c = 0; c < 3; ++c) {
-                    double v = x[3 * (size_t)f[k] + c];
-                    if (v < b[c]) b[c] = v;
-                    if (v > b[3 + c]) b[3 + c] = v;
-                }
+            uint32_t i;
+            memcpy(b, tbox + 6 * (size_t)nn[0], 6 * sizeof *b);
+            for (i = nn[0] + 1; i < nn[0] + nn[1]; ++i) {
+                const double *t = tbox + 6 * (size_t)i;
+                for (c = 0; c < 3; ++c) { if (t[c] < b[c]) b[c] = t[c]; if (t[3 + c] > b[3 + c]) b[3 + c] = t[3 + c]; }
             }
-        } else {
-            const double *l = box + 6 * (size_t)nn[0], *r = box + 6 * (size_t)nn[2];
-            for (c = 0; c < 3; ++c) {
-                b[c] = l[c] < r[c] ? l[c] : r[c];
-                b[3 + c] = l[3 + c] > r[3 + c] ? l[3 + c] : r[3 + c];
-            }
+            continue;
+        }
+        l = box + 6 * (size_t)nn[0]; r = box + 6 * (size_t)nn[2];
+        for (c = 0; c < 3; ++c) {
+            b[c] = l[c] < r[c] ? l[c] : r[c];
+            b[3 + c] = l[3 + c] > r[3 + c] ? l[3 + c] : r[3 + c];
         }
     }
 }
@@ -878,7 +888,8 @@ CCBD__PRIV int ccbd__tri_pair(const ccbd_model *m, const double *x, uint32_t t, 
 }
 /* Any crossing pair? Dual-tree self traversal (each pair of nodes at most once): a pair
    (a, a) means "within a", (a, b) "between a and b". stack: 2 (2 n_nodes + 2) entries. */
-CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, const double *x, uint32_t *stack)
+CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, const double *tbox, const double *x,
+                                     uint32_t *stack)
 {
     size_t sp = 0;
     stack[sp++] = 0; stack[sp++] = 0;
@@ -890,7 +901,9 @@ CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, con
                 uint32_t i, j;
                 for (i = na[0]; i < na[0] + na[1]; ++i)
                     for (j = i + 1; j < na[0] + na[1]; ++j)
-                        if (ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j])) return 1;
+                        if (ccbd__box_overlap(tbox + 6 * (size_t)i, tbox + 6 * (size_t)j) &&
+                            ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j]))
+                            return 1;
             } else {
                 stack[sp++] = na[0]; stack[sp++] = na[0];
                 stack[sp++] = na[2]; stack[sp++] = na[2];
@@ -902,18 +915,11 @@ CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, con
         if (na[1] > 0 && nb[1] > 0) {
             uint32_t i, j;
             for (i = na[0]; i < na[0] + na[1]; ++i) {
-                const uint32_t *f = m->tris + 3 * (size_t)m->tri_order_[i]; double tb[6]; int c, k;
-                for (c = 0; c < 3; ++c) {
-                    tb[c] = tb[3 + c] = x[3 * (size_t)f[0] + c];
-                    for (k = 1; k < 3; ++k) {
-                        double v = x[3 * (size_t)f[k] + c];
-                        if (v < tb[c]) tb[c] = v;
-                        if (v > tb[3 + c]) tb[3 + c] = v;
-                    }
-                }
-                if (!ccbd__box_overlap(tb, box + 6 * (size_t)b)) continue;
+                if (!ccbd__box_overlap(tbox + 6 * (size_t)i, box + 6 * (size_t)b)) continue;
                 for (j = nb[0]; j < nb[0] + nb[1]; ++j)
-                    if (ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j])) return 1;
+                    if (ccbd__box_overlap(tbox + 6 * (size_t)i, tbox + 6 * (size_t)j) &&
+                        ccbd__tri_pair(m, x, m->tri_order_[i], m->tri_order_[j]))
+                        return 1;
             }
         } else if (nb[1] > 0 || (na[1] == 0 && box[6 * (size_t)a + 3] - box[6 * (size_t)a] +
                                  box[6 * (size_t)a + 4] - box[6 * (size_t)a + 1] + box[6 * (size_t)a + 5] -
@@ -1703,7 +1709,7 @@ CCBD_DEF size_t ccbd_check_workspace_size(const ccbd_model *m)
     size_t a, b, c;
     if (!m || !m->node_) return 0;
     if (!ccbd__mul(m->n_nodes_, 6 * sizeof(double), &a) || !ccbd__mul(m->nv, 3 * sizeof(double), &b) ||
-        !ccbd__mul(m->nt, 6 * sizeof(double), &c))
+        !ccbd__mul(m->nt, 12 * sizeof(double), &c))
         return 0;
     if (a > (size_t)-1 - b - c - (4 * m->n_nodes_ + 4) * sizeof(uint32_t) - 64) return 0;
     return a + b + c + (4 * m->n_nodes_ + 4) * sizeof(uint32_t) + 64;
@@ -1781,7 +1787,7 @@ CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_
     if (!ws || ws_bytes < need) return CCBD_ERR_WORKSPACE;
     w += (8 - ((uintptr_t)w & 7)) & 7;
     box = (double *)(void *)w; x = box + 6 * m->n_nodes_; tn = x + 3 * m->nv;
-    stack = (uint32_t *)(void *)(tn + 6 * m->nt);
+    stack = (uint32_t *)(void *)(tn + 12 * m->nt);
     *reason = CCBD_ACCEPTED;
     if (p.flags & CCBD_FILTER_OFF) return CCBD_OK;
     for (i = 0; i < 3 * m->nv; ++i) {
@@ -1792,8 +1798,8 @@ CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_
                                  p.max_strain > 0.0 ? p.max_strain : 3.0);
     if (why != CCBD_ACCEPTED) { *reason = why; return CCBD_OK; }
     if (!(p.flags & CCBD_FILTER_NO_SELF_INTERSECTION)) {
-        ccbd__bvh_refit(m, box, x);
-        if (ccbd__self_intersects(m, box, x, stack)) *reason = CCBD_REJECT_SELF_INTERSECTION;
+        ccbd__bvh_refit(m, box, tn + 6 * m->nt, x);   /* triangle boxes after the normals */
+        if (ccbd__self_intersects(m, box, tn + 6 * m->nt, x, stack)) *reason = CCBD_REJECT_SELF_INTERSECTION;
     }
     return CCBD_OK;
 }
