@@ -252,6 +252,11 @@ typedef struct ssm_eval_params {
        "specificity" (done/total samples); called from the calling thread, may be NULL */
     void (*progress)(void *user, const char *stage, size_t done, size_t total);
     void *progress_user;
+    /* the last n_train_only shapes (artificial ones from augmentation) are in every model -- the
+       full one and every leave-one-out fold -- but are never left out, and specificity measures
+       the distance to the nearest of the other (real) shapes only; 0 = none. At least 2 real
+       shapes must remain (3 with generalisation). */
+    size_t n_train_only;
 } ssm_eval_params;
 
 /* Output arrays, each of n_modes entries (entry k is for M = modes[k]); NULL = not wanted. */
@@ -2178,6 +2183,7 @@ SSM__PRIV void ssm__mean_sd(double sum, double sumsq, size_t n, double *mean, do
    they share: */
 typedef struct ssm__eval {
     const ssm_real *shapes; size_t K, N, D, KD;
+    size_t Kr;                   /* the real shapes: rows 0..Kr-1 (the rest training-only) */
     const size_t *modes; size_t nm, Mmax, Mfull;
     int align, dist, do_gen, do_gen_mm, do_spec, do_spec_mm;
     size_t ns;                   /* specificity samples */
@@ -2230,6 +2236,9 @@ SSM__PRIV ssm_result ssm__eval_setup(ssm__eval *e)
     e->do_spec = !(flags & SSM_EVAL_NO_SPECIFICITY);
     e->do_spec_mm = e->do_spec && !(flags & SSM_EVAL_NO_SPEC_MM);
     if (e->do_gen && e->K < 3) return SSM_ERR_ARG;
+    e->Kr = e->K - (p ? p->n_train_only : 0);
+    if (p && p->n_train_only >= e->K) return SSM_ERR_ARG;
+    if (e->Kr < 2 || (e->do_gen && e->K - e->Kr > 0 && e->Kr < 3)) return SSM_ERR_ARG;
     e->ns = (p && p->n_samples) ? p->n_samples : 10000;
     if (e->do_spec && e->ns < 2) return SSM_ERR_ARG;
     if (!ssm__all_finite(e->shapes, e->KD)) return SSM_ERR_NONFINITE;
@@ -2308,7 +2317,7 @@ SSM__PRIV ssm_result ssm__eval_generalisation(ssm__eval *e)
         }
         rad[i] = SSM_PCA_SQRT(s2 / (double)N);
     }
-    for (i = 0; i < K; ++i) {
+    for (i = 0; i < e->Kr; ++i) {   /* training-only shapes are never left out */
         size_t Mi, row = 0; ssm_transform t; double sq = 0.0;
         ssm_gpa_params gp; double tgt = 0.0, tv;
         /* GPA of the K-1 others, redone to convergence; warm start from their full-data
@@ -2325,7 +2334,7 @@ SSM__PRIV ssm_result ssm__eval_generalisation(ssm__eval *e)
         if (r != SSM_OK) goto done;
         r = ssm_pca_ws(loo.mean, loo.modes, loo.variances, &Mi, &tv, sub, K1, N, 0, e->ws, e->wsb);
         if (r != SSM_OK) goto done;
-        if (e->p && e->p->progress) e->p->progress(e->p->progress_user, "generalization", i + 1, K);
+        if (e->p && e->p->progress) e->p->progress(e->p->progress_user, "generalization", i + 1, e->Kr);
         r = ssm_align(&t, shapes + i * D, loo.mean, N, e->align);
         if (r != SSM_OK) goto done;
         ssm_transform_apply(&t, y, shapes + i * D, N);
@@ -2350,7 +2359,7 @@ SSM__PRIV ssm_result ssm__eval_generalisation(ssm__eval *e)
             }
         }
     }
-    ssm__eval_stats(e, 0, K, e->do_gen_mm, e->out->gen_mm, e->out->gen_mm_sd, e->out->gen_sq, e->out->gen_sq_sd);
+    ssm__eval_stats(e, 0, e->Kr, e->do_gen_mm, e->out->gen_mm, e->out->gen_mm_sd, e->out->gen_sq, e->out->gen_sq_sd);
 done:
     ssm_model_free(&loo);
     ssm__free(e->a, sub); ssm__free(e->a, y); ssm__free(e->a, resid); ssm__free(e->a, rad);
@@ -2503,7 +2512,7 @@ SSM__PRIV void ssm__spec_sq_block(ssm__eval *e, ssm__spec *s, ssm_rng *rng, size
             if (!e->want[M]) continue;
             for (i = 0; i < K; ++i) {
                 double v = s->d2now[i] > 0 ? s->d2now[i] : 0.0;
-                if (v < best) best = v;
+                if (v < best && i < e->Kr) best = v;   /* nearest real shape */
                 if (e->do_spec_mm) s->d2[(sb * s->nlist + li) * K + i] = v;
             }
             e->acc[8 * M + 6] += best; e->acc[8 * M + 7] += best * best;
@@ -2537,9 +2546,10 @@ SSM__PRIV void ssm__spec_mm_block(ssm__eval *e, ssm__spec *s, size_t nbk)
         for (sb = 0; sb < nbk; ++sb) {
             const double *dd = s->d2 + (sb * s->nlist + li) * K;
             size_t first = 0; double best;
-            for (i = 1; i < K; ++i) if (dd[i] < dd[first]) first = i;
+            for (i = 1; i < e->Kr; ++i) if (dd[i] < dd[first]) first = i;
             ssm__coarse(Ssc, Ss + 3 * NB * sb, NB);
             ssm__block_lb(s->lb, Ssc, Stc, NBc, K, N);   /* coarse bound for all */
+            for (i = e->Kr; i < K; ++i) s->lb[i] = DBL_MAX;   /* training-only: not candidates */
             best = ssm__mm_dist(s->xblk + sb * D, s->tsoa + first * D, N, DBL_MAX);
             s->lb[first] = DBL_MAX;
             for (;;) {
@@ -2784,15 +2794,23 @@ done:
     return r;
 }
 
+/* zero fields to their defaults; negative or NaN values are kept for the fit to refuse */
+SSM__PRIV void ssm__kaug_set(ssm__kaug *k, int align, int max_iter, double tol, size_t n_eig, size_t def_eig,
+                             double sigma, double def_sigma, double weight, size_t n_land)
+{
+    k->align = align; k->max_iter = max_iter; k->tol = tol;
+    k->n_eig = n_eig ? n_eig : def_eig;
+    k->sigma = sigma == 0.0 ? def_sigma : sigma;
+    k->weight = weight == 0.0 ? 0.5 : weight;
+    k->n_land = n_land ? n_land : 300;
+}
+
 SSM_PCA_DEF ssm_result ssm_model_fit_pcafem(ssm_model *m, const ssm_real *shapes, size_t K, size_t N,
                                             const ssm_pcafem_params *p, const ssm_allocator *a)
 {
     ssm__kaug k; ssm_pcafem_params q;
     if (p) q = *p; else memset(&q, 0, sizeof q);
-    if (!(q.sigma >= 0.0) || !(q.weight >= 0.0)) { if (m) memset(m, 0, sizeof *m); return SSM_ERR_ARG; }
-    k.align = q.align; k.max_iter = q.max_iter; k.tol = q.tol;
-    k.n_eig = q.n_vib ? q.n_vib : 8; k.sigma = q.sigma > 0.0 ? q.sigma : 0.5;
-    k.weight = q.weight > 0.0 ? q.weight : 0.5; k.n_land = q.n_landmarks ? q.n_landmarks : 300;
+    ssm__kaug_set(&k, q.align, q.max_iter, q.tol, q.n_vib, 8, q.sigma, 0.5, q.weight, q.n_landmarks);
     return ssm__fit_kernel_aug(m, shapes, K, N, &k, a);
 }
 
@@ -2801,10 +2819,7 @@ SSM_PCA_DEF ssm_result ssm_model_fit_covedit(ssm_model *m, const ssm_real *shape
 {
     ssm__kaug k; ssm_covedit_params q;
     if (p) q = *p; else memset(&q, 0, sizeof q);
-    if (!(q.sigma >= 0.0) || !(q.weight >= 0.0)) { if (m) memset(m, 0, sizeof *m); return SSM_ERR_ARG; }
-    k.align = q.align; k.max_iter = q.max_iter; k.tol = q.tol;
-    k.n_eig = q.rank ? q.rank : 32; k.sigma = q.sigma > 0.0 ? q.sigma : 0.25;
-    k.weight = q.weight > 0.0 ? q.weight : 0.5; k.n_land = q.n_landmarks ? q.n_landmarks : 300;
+    ssm__kaug_set(&k, q.align, q.max_iter, q.tol, q.rank, 32, q.sigma, 0.25, q.weight, q.n_landmarks);
     return ssm__fit_kernel_aug(m, shapes, K, N, &k, a);
 }
 #endif /* SSM_PCA_NO_MALLOC */
