@@ -83,8 +83,33 @@ asan: deps $(ASAN_TESTS) $(B)/asan/ssm
 matrix:
 	@sh tests/header_matrix.sh $(HEADERS) $(EX_HDRS)
 
-test: unit matrix asan
+# make test: every test binary (plain, float, sanitized) and the header matrix run as separate
+# jobs, TEST_JOBS at a time (2 cores on CI: about half the wall time of `make unit asan matrix`,
+# which run one after the other). Each job's output goes to $(B)/log/<name>.log; a failing
+# job prints its whole log, a passing one its last line. Slow jobs are listed first so the two
+# cores finish together.
+TEST_JOBS ?= 2
+SLOW_FIRST := test_cli test_correspondence
+ORDERED = $(filter $(addprefix %/,$(SLOW_FIRST)),$(1)) $(filter-out $(addprefix %/,$(SLOW_FIRST)),$(1))
+UNIT_RUNS := $(patsubst $(B)/%,run-unit/%,$(call ORDERED,$(TESTS)) $(FLOAT_TESTS))
+ASAN_RUNS := $(patsubst $(B)/asan/%,run-asan/%,$(call ORDERED,$(ASAN_TESTS)))
+test: deps
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(TESTS) $(FLOAT_TESTS) $(B)/ssm $(ASAN_TESTS) $(B)/asan/ssm $(B)/log
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS)
 	@echo "make test: all passed"
+run-unit/%: | $(B)/log
+	@if SSM=$(B)/ssm $(B)/$* > $(B)/log/$*.log 2>&1; then echo "== ok   $(B)/$*: $$(tail -n 1 $(B)/log/$*.log)"; \
+	 else cat $(B)/log/$*.log; echo "== FAIL $(B)/$* (log: $(B)/log/$*.log)"; exit 1; fi
+run-asan/%: | $(B)/log
+	@if SSM=$(B)/asan/ssm SHAPEKIT_SANITIZED=1 ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	   $(B)/asan/$* > $(B)/log/asan_$*.log 2>&1; then echo "== ok   $(B)/asan/$*: $$(tail -n 1 $(B)/log/asan_$*.log)"; \
+	 else cat $(B)/log/asan_$*.log; echo "== FAIL $(B)/asan/$* (log: $(B)/log/asan_$*.log)"; exit 1; fi
+run-matrix: | $(B)/log
+	@if sh tests/header_matrix.sh $(HEADERS) $(EX_HDRS) > $(B)/log/matrix.log 2>&1; then echo "== ok   matrix: $$(tail -n 1 $(B)/log/matrix.log)"; \
+	 else cat $(B)/log/matrix.log; echo "== FAIL matrix (log: $(B)/log/matrix.log)"; exit 1; fi
+$(B)/log:
+	@mkdir -p $@
+.PHONY: run-matrix
 
 # One component: make check T=ssm_pca   (its test plain, in float and sanitized, and the matrix of
 # its header)

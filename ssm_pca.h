@@ -2651,13 +2651,131 @@ SSM__PRIV double ssm__orth(double *v, const double *q, size_t n, size_t D)
     return SSM_PCA_SQRT(ssm__dot(v, v, D));
 }
 
+/* buffers and sizes of one kernel-augmented fit (steps below) */
+typedef struct ssm__kwork {
+    size_t N, D, S, E, nrig, *sel;
+    double *G, *w, *work, *Q, *F, *mu, *tmp, *PHI, c[3], rr, trk;
+} ssm__kwork;
+
+/* step 1: the similarity directions of the mean (3 translations, 3 rotations, scale),
+   orthonormal, into the first rows of Q */
+SSM__PRIV void ssm__kaug_similarity(ssm__kwork *w, const ssm_real *mean)
+{
+    size_t k, i, N = w->N, D = w->D;
+    w->nrig = 0;
+    for (k = 0; k < 7; ++k) {
+        double *v = w->Q + w->nrig * D, nv;
+        for (i = 0; i < N; ++i) {
+            double x = (double)mean[3 * i] - w->c[0], y = (double)mean[3 * i + 1] - w->c[1], z = (double)mean[3 * i + 2] - w->c[2];
+            double t[3] = {0, 0, 0};
+            if (k < 3) t[k] = 1.0;
+            else if (k == 3) { t[1] = -z; t[2] = y; }
+            else if (k == 4) { t[0] = z; t[2] = -x; }
+            else if (k == 5) { t[0] = -y; t[1] = x; }
+            else { t[0] = x; t[1] = y; t[2] = z; }
+            v[3 * i] = t[0]; v[3 * i + 1] = t[1]; v[3 * i + 2] = t[2];
+        }
+        nv = ssm__orth(v, w->Q, w->nrig, D);
+        if (nv > 1e-9 * w->rr * SSM_PCA_SQRT((double)N)) { for (i = 0; i < D; ++i) v[i] /= nv; w->nrig++; }
+    }
+}
+
+SSM__PRIV double ssm__gauss(const ssm_real *p, const ssm_real *q, double sig)
+{
+    double dx = (double)p[0] - q[0], dy = (double)p[1] - q[1], dz = (double)p[2] - q[2];
+    return exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * sig * sig));
+}
+
+/* step 2: kernel eigenvectors on S farthest-point landmarks, Nystrom extension
+   phi_k(x) = sum_s k(x, x_s) v_ks / w_k, one mode per axis with the similarity part removed
+   (rows of F, unit), mu_k = w_k |f_k after projection|^2; trk = sum mu */
+SSM__PRIV ssm_result ssm__kaug_kernel(ssm__kwork *w, const ssm_real *mean, double sig)
+{
+    size_t i, j, k, q, N = w->N, D = w->D, S = w->S; ssm_result r;
+    ssm__fps(w->sel, S, mean, N, w->w);
+    for (i = 0; i < S; ++i) for (j = 0; j < S; ++j) w->G[i * S + j] = ssm__gauss(mean + 3 * w->sel[i], mean + 3 * w->sel[j], sig);
+    r = ssm_eigen_sym(w->G, w->w, S, w->work);
+    if (r != SSM_OK) return r;
+    for (k = 0; k < w->E; ++k) if (!(w->w[k] > 1e-12 * w->w[0])) { w->E = k; break; }
+    for (i = 0; i < N; ++i) {
+        double *krow = w->w + S;
+        for (q = 0; q < S; ++q) krow[q] = ssm__gauss(mean + 3 * i, mean + 3 * w->sel[q], sig);
+        for (k = 0; k < w->E; ++k) w->PHI[k * N + i] = ssm__dot(krow, w->G + k * S, S) / w->w[k];
+    }
+    w->trk = 0.0;
+    for (k = 0; k < w->E; ++k) {
+        const double *phi = w->PHI + k * N; double nphi = SSM_PCA_SQRT(ssm__dot(phi, phi, N));
+        for (j = 0; j < 3; ++j) {
+            double *f = w->F + (3 * k + j) * D, nf;
+            memset(f, 0, D * sizeof *f);
+            for (i = 0; i < N; ++i) f[3 * i + j] = phi[i] / nphi;
+            nf = ssm__orth(f, w->Q, w->nrig, D);
+            w->mu[3 * k + j] = w->w[k] * nf * nf;   /* variance left after the similarity part */
+            if (nf > 0.0) for (i = 0; i < D; ++i) f[i] /= nf;
+            w->trk += w->mu[3 * k + j];
+        }
+    }
+    return w->trk > 0.0 ? SSM_OK : SSM_ERR_DEGENERATE;
+}
+
+/* row j of [PCA modes; F] into v */
+SSM__PRIV void ssm__kaug_row(double *v, const ssm_model *base, const ssm__kwork *w, size_t j)
+{
+    size_t i;
+    if (j < base->n_modes) for (i = 0; i < w->D; ++i) v[i] = base->modes[j * w->D + i];
+    else memcpy(v, w->F + (j - base->n_modes) * w->D, w->D * sizeof *v);
+}
+
+/* step 3: orthonormal basis B of span(PCA modes, f_k) after the similarity rows, the small
+   matrix B C B^T, its eigenvectors mapped back: the model */
+SSM__PRIV ssm_result ssm__kaug_combine(ssm_model *m, const ssm_model *base, ssm__kwork *w, double alpha,
+                                       const ssm_allocator *a)
+{
+    size_t D = w->D, nq = w->nrig, n, i, j, p, q, M = 0, rows = base->n_modes + 3 * w->E;
+    const double *B; double *Sm, *ev, *cv, *tmp = w->tmp; ssm_result r;
+    for (j = 0; j < rows; ++j) {
+        double *v = w->Q + nq * D, nv;
+        ssm__kaug_row(v, base, w, j);
+        nv = ssm__orth(v, w->Q + w->nrig * D, nq - w->nrig, D);
+        if (nv > 1e-8) { for (i = 0; i < D; ++i) v[i] /= nv; nq++; }
+    }
+    n = nq - w->nrig; B = w->Q + w->nrig * D;
+    Sm = (double *)ssm__alloc(a, n * n * sizeof *Sm); ev = (double *)ssm__alloc(a, (3 * n + 1) * sizeof *ev);
+    cv = (double *)ssm__alloc(a, n * sizeof *cv);
+    r = SSM_ERR_NOMEM;
+    if (!Sm || !ev || !cv) goto done;
+    memset(Sm, 0, n * n * sizeof *Sm);
+    for (j = 0; j < rows; ++j) {
+        double var = j < base->n_modes ? (double)base->variances[j] : alpha * w->mu[j - base->n_modes];
+        ssm__kaug_row(tmp, base, w, j);
+        for (p = 0; p < n; ++p) cv[p] = ssm__dot(tmp, B + p * D, D);
+        for (p = 0; p < n; ++p) for (q = 0; q < n; ++q) Sm[p * n + q] += var * cv[p] * cv[q];
+    }
+    r = ssm_eigen_sym(Sm, ev, n, ev + n);
+    if (r != SSM_OK) goto done;
+    while (M < n && ev[M] > 1e-12 * ev[0]) M++;
+    r = ssm__model_alloc(m, w->N, M, a);
+    if (r != SSM_OK) goto done;
+    memcpy(m->mean, base->mean, D * sizeof *m->mean);
+    for (j = 0; j < M; ++j) {
+        double big = 0.0; int sgn = 1;   /* sign: largest component positive, as ssm_pca_ws */
+        for (i = 0; i < D; ++i) tmp[i] = 0.0;
+        for (p = 0; p < n; ++p) { double y = Sm[j * n + p]; for (i = 0; i < D; ++i) tmp[i] += y * B[p * D + i]; }
+        for (i = 0; i < D; ++i) if (fabs(tmp[i]) > big) { big = fabs(tmp[i]); sgn = tmp[i] > 0 ? 1 : -1; }
+        for (i = 0; i < D; ++i) m->modes[j * D + i] = (ssm_real)(sgn * tmp[i]);
+        m->variances[j] = (ssm_real)ev[j];
+    }
+    m->n_modes = M;
+done:
+    ssm__free(a, Sm); ssm__free(a, ev); ssm__free(a, cv);
+    return r;
+}
+
 SSM__PRIV ssm_result ssm__fit_kernel_aug(ssm_model *m, const ssm_real *shapes, size_t K, size_t N, const ssm__kaug *ka,
                                          const ssm_allocator *a)
 {
-    ssm_model base; ssm_fit_params fp; ssm_result r; size_t D = 3 * N, S, E, R, i, j, k, nq = 0, nrig = 0, *sel = NULL;
-    double *G = NULL, *w = NULL, *work = NULL, *Q = NULL, *F = NULL, *mu = NULL, *Sm = NULL, *ev = NULL, *tmp = NULL, *PHI = NULL;
-    double c[3] = {0, 0, 0}, rr = 0.0, sig, trk = 0.0, alpha, totk;
-    memset(&base, 0, sizeof base);
+    ssm_model base; ssm_fit_params fp; ssm_result r; ssm__kwork w; size_t i, k, R; double trp = 0.0;
+    memset(&base, 0, sizeof base); memset(&w, 0, sizeof w);
     if (!m) return SSM_ERR_ARG;
     memset(m, 0, sizeof *m);
     if (!shapes || K < 2 || N == 0) return SSM_ERR_ARG;
@@ -2669,128 +2787,37 @@ SSM__PRIV ssm_result ssm__fit_kernel_aug(ssm_model *m, const ssm_real *shapes, s
     fp.align = ka->align; fp.max_iter = ka->max_iter; fp.tol = ka->tol;
     r = ssm_model_fit(&base, NULL, NULL, shapes, K, N, &fp, a);
     if (r != SSM_OK) return r;
-    S = ka->n_land < N ? ka->n_land : N;
-    E = ka->n_eig < S ? ka->n_eig : S;
-    R = base.n_modes + 3 * E + 7;
+    w.N = N; w.D = 3 * N;
+    w.S = ka->n_land < N ? ka->n_land : N;
+    w.E = ka->n_eig < w.S ? ka->n_eig : w.S;
+    R = base.n_modes + 3 * w.E + 7;
     r = SSM_ERR_NOMEM;
-    sel = (size_t *)ssm__alloc(a, S * sizeof *sel);
-    G = (double *)ssm__alloc(a, S * S * sizeof *G); w = (double *)ssm__alloc(a, (2 * S + N) * sizeof *w);
-    work = (double *)ssm__alloc(a, 2 * S * sizeof *work);
-    Q = (double *)ssm__alloc(a, R * D * sizeof *Q); F = (double *)ssm__alloc(a, 3 * E * D * sizeof *F);
-    mu = (double *)ssm__alloc(a, 3 * E * sizeof *mu); tmp = (double *)ssm__alloc(a, D * sizeof *tmp);
-    PHI = (double *)ssm__alloc(a, E * N * sizeof *PHI);
-    if (!sel || !G || !w || !work || !Q || !F || !mu || !tmp || !PHI) goto done;
-    for (i = 0; i < N; ++i) for (k = 0; k < 3; ++k) c[k] += base.mean[3 * i + k];
-    for (k = 0; k < 3; ++k) c[k] /= (double)N;
-    for (i = 0; i < N; ++i) for (k = 0; k < 3; ++k) rr += ((double)base.mean[3 * i + k] - c[k]) * ((double)base.mean[3 * i + k] - c[k]);
-    rr = SSM_PCA_SQRT(rr / (double)N);
-    if (!(rr > 0.0)) { r = SSM_ERR_DEGENERATE; goto done; }
-    sig = ka->sigma * rr;
-    /* kernel eigenvectors on the landmarks */
-    ssm__fps(sel, S, base.mean, N, w);
-    for (i = 0; i < S; ++i) for (j = 0; j < S; ++j) {
-        const ssm_real *p = base.mean + 3 * sel[i], *q = base.mean + 3 * sel[j];
-        double dx = (double)p[0] - q[0], dy = (double)p[1] - q[1], dz = (double)p[2] - q[2];
-        G[i * S + j] = exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * sig * sig));
-    }
-    r = ssm_eigen_sym(G, w, S, work);
+    w.sel = (size_t *)ssm__alloc(a, w.S * sizeof *w.sel);
+    w.G = (double *)ssm__alloc(a, w.S * w.S * sizeof *w.G); w.w = (double *)ssm__alloc(a, (2 * w.S + N) * sizeof *w.w);
+    w.work = (double *)ssm__alloc(a, 2 * w.S * sizeof *w.work);
+    w.Q = (double *)ssm__alloc(a, R * w.D * sizeof *w.Q); w.F = (double *)ssm__alloc(a, 3 * w.E * w.D * sizeof *w.F);
+    w.mu = (double *)ssm__alloc(a, 3 * w.E * sizeof *w.mu); w.tmp = (double *)ssm__alloc(a, w.D * sizeof *w.tmp);
+    w.PHI = (double *)ssm__alloc(a, w.E * N * sizeof *w.PHI);
+    if (!w.sel || !w.G || !w.w || !w.work || !w.Q || !w.F || !w.mu || !w.tmp || !w.PHI) goto done;
+    for (i = 0; i < N; ++i) for (k = 0; k < 3; ++k) w.c[k] += base.mean[3 * i + k];
+    for (k = 0; k < 3; ++k) w.c[k] /= (double)N;
+    for (i = 0; i < N; ++i)
+        for (k = 0; k < 3; ++k) w.rr += ((double)base.mean[3 * i + k] - w.c[k]) * ((double)base.mean[3 * i + k] - w.c[k]);
+    w.rr = SSM_PCA_SQRT(w.rr / (double)N);
+    r = SSM_ERR_DEGENERATE;
+    if (!(w.rr > 0.0)) goto done;
+    ssm__kaug_similarity(&w, base.mean);
+    r = ssm__kaug_kernel(&w, base.mean, ka->sigma * w.rr);
     if (r != SSM_OK) goto done;
-    /* similarity directions of the mean: 3 translations, 3 rotations, scale; orthonormal */
-    for (k = 0; k < 7; ++k) {
-        double *v = Q + nrig * D, nv;
-        for (i = 0; i < N; ++i) {
-            double x = (double)base.mean[3 * i] - c[0], y = (double)base.mean[3 * i + 1] - c[1], z = (double)base.mean[3 * i + 2] - c[2];
-            double t[3] = {0, 0, 0};
-            if (k < 3) t[k] = 1.0;
-            else if (k == 3) { t[1] = -z; t[2] = y; }
-            else if (k == 4) { t[0] = z; t[2] = -x; }
-            else if (k == 5) { t[0] = -y; t[1] = x; }
-            else { t[0] = x; t[1] = y; t[2] = z; }
-            v[3 * i] = t[0]; v[3 * i + 1] = t[1]; v[3 * i + 2] = t[2];
-        }
-        nv = ssm__orth(v, Q, nrig, D);
-        if (nv > 1e-9 * rr * SSM_PCA_SQRT((double)N)) { for (i = 0; i < D; ++i) v[i] /= nv; nrig++; }
-    }
-    /* Nystrom extension phi_k(x) = sum_s k(x, x_s) v_ks / w_k, per axis, similarity part removed */
-    for (k = 0; k < E; ++k) if (!(w[k] > 1e-12 * w[0])) { E = k; break; }
-    for (i = 0; i < N; ++i) {   /* phi_k(x_i) */
-        double *krow = w + S; size_t q;
-        for (q = 0; q < S; ++q) {
-            const ssm_real *p = base.mean + 3 * i, *l = base.mean + 3 * sel[q];
-            double dx = (double)p[0] - l[0], dy = (double)p[1] - l[1], dz = (double)p[2] - l[2];
-            krow[q] = exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * sig * sig));
-        }
-        for (k = 0; k < E; ++k) PHI[k * N + i] = ssm__dot(krow, G + k * S, S) / w[k];
-    }
-    for (k = 0; k < E; ++k) {
-        double nphi;
-        memcpy(tmp, PHI + k * N, N * sizeof *tmp);
-        nphi = SSM_PCA_SQRT(ssm__dot(tmp, tmp, N));
-        for (j = 0; j < 3; ++j) {
-            double *f = F + (3 * k + j) * D, nf;
-            memset(f, 0, D * sizeof *f);
-            for (i = 0; i < N; ++i) f[3 * i + j] = tmp[i] / nphi;
-            nf = ssm__orth(f, Q, nrig, D);
-            mu[3 * k + j] = w[k] * nf * nf;   /* variance left after the similarity part */
-            if (nf > 0.0) for (i = 0; i < D; ++i) f[i] /= nf;
-            trk += mu[3 * k + j];
-        }
-    }
-    if (!(trk > 0.0)) { r = SSM_ERR_DEGENERATE; goto done; }
-    {
-        double trp = 0.0;
-        for (j = 0; j < base.n_modes; ++j) trp += base.variances[j];
-        alpha = ka->weight * trp / trk;
-        totk = ka->weight * trp;
-    }
-    /* orthonormal basis of span(PCA modes, f_k), after the similarity rows (dropped below) */
-    nq = nrig;
-    for (j = 0; j < base.n_modes + 3 * E; ++j) {
-        double *v = Q + nq * D, nv;
-        if (j < base.n_modes) for (i = 0; i < D; ++i) v[i] = base.modes[j * D + i];
-        else memcpy(v, F + (j - base.n_modes) * D, D * sizeof *v);
-        nv = ssm__orth(v, Q + nrig * D, nq - nrig, D);
-        if (nv > 1e-8) { for (i = 0; i < D; ++i) v[i] /= nv; nq++; }
-    }
-    {
-        size_t n = nq - nrig; const double *B = Q + nrig * D; double *cv;
-        Sm = (double *)ssm__alloc(a, n * n * sizeof *Sm); ev = (double *)ssm__alloc(a, (3 * n + 1) * sizeof *ev);
-        cv = (double *)ssm__alloc(a, n * sizeof *cv);
-        if (!Sm || !ev || !cv) { ssm__free(a, cv); r = SSM_ERR_NOMEM; goto done; }
-        memset(Sm, 0, n * n * sizeof *Sm);
-        for (j = 0; j < base.n_modes + 3 * E; ++j) {
-            double var = j < base.n_modes ? (double)base.variances[j] : alpha * mu[j - base.n_modes]; size_t p, q;
-            if (j < base.n_modes) for (i = 0; i < D; ++i) tmp[i] = base.modes[j * D + i];
-            else memcpy(tmp, F + (j - base.n_modes) * D, D * sizeof *tmp);
-            for (p = 0; p < n; ++p) cv[p] = ssm__dot(tmp, B + p * D, D);
-            for (p = 0; p < n; ++p) for (q = 0; q < n; ++q) Sm[p * n + q] += var * cv[p] * cv[q];
-        }
-        ssm__free(a, cv);
-        r = ssm_eigen_sym(Sm, ev, n, ev + n);
-        if (r != SSM_OK) goto done;
-        {
-            size_t M = 0;
-            while (M < n && ev[M] > 1e-12 * ev[0]) M++;
-            r = ssm__model_alloc(m, N, M, a);
-            if (r != SSM_OK) goto done;
-            memcpy(m->mean, base.mean, D * sizeof *m->mean);
-            for (j = 0; j < M; ++j) {
-                size_t p; double big = 0.0; int sgn = 1;
-                for (i = 0; i < D; ++i) tmp[i] = 0.0;
-                for (p = 0; p < n; ++p) { double y = Sm[j * n + p]; for (i = 0; i < D; ++i) tmp[i] += y * B[p * D + i]; }
-                for (i = 0; i < D; ++i) if (fabs(tmp[i]) > big) { big = fabs(tmp[i]); sgn = tmp[i] > 0 ? 1 : -1; }
-                for (i = 0; i < D; ++i) m->modes[j * D + i] = (ssm_real)(sgn * tmp[i]);
-                m->variances[j] = (ssm_real)ev[j];
-            }
-            m->n_modes = M; m->n_train = K; m->align = ka->align;
-            m->total_variance = base.total_variance + totk;
-        }
-    }
-    r = SSM_OK;
+    for (k = 0; k < base.n_modes; ++k) trp += base.variances[k];
+    r = ssm__kaug_combine(m, &base, &w, ka->weight * trp / w.trk, a);
+    if (r != SSM_OK) goto done;
+    m->n_train = K; m->align = ka->align;
+    m->total_variance = base.total_variance + ka->weight * trp;
 done:
     ssm_model_free(&base);
-    ssm__free(a, sel); ssm__free(a, G); ssm__free(a, w); ssm__free(a, work); ssm__free(a, Q); ssm__free(a, F);
-    ssm__free(a, mu); ssm__free(a, tmp); ssm__free(a, Sm); ssm__free(a, ev); ssm__free(a, PHI);
+    ssm__free(a, w.sel); ssm__free(a, w.G); ssm__free(a, w.w); ssm__free(a, w.work); ssm__free(a, w.Q); ssm__free(a, w.F);
+    ssm__free(a, w.mu); ssm__free(a, w.tmp); ssm__free(a, w.PHI);
     return r;
 }
 

@@ -110,7 +110,7 @@ static void test_file_roundtrip_atomic(void **state)
     (void)state;
     make_mesh(&m, 30, 40, 11, 0);
     for (k = 0; k < 5; k++) {
-        snprintf(path, sizeof path, "build/test_io_tmp%s", ext[k]);
+        snprintf(path, sizeof path, "%s%s", tu_tmp_path("test_io_tmp"), ext[k]);
         assert_int_equal(sio_write_mesh_file(path, &m, SIO_AUTO, &err), SIO_OK);
         assert_int_equal(sio_read_mesh_file(&back, path, &err), SIO_OK);
         check_same(&m, &back, sio_format_from_path(path));
@@ -775,16 +775,16 @@ static void test_nifti_roundtrip(void **state)
         v.data[5] = 1;
         assert_int_equal(sio_write_nifti_mem(&buf, &n, &v, 8, 0, &err), SIO_ERR_ARG);
         /* files: atomic write then read */
-        assert_int_equal(sio_write_nifti_file("build/test_io_vol.nii.gz", &v, 2, 0, &err), SIO_OK);
+        assert_int_equal(sio_write_nifti_file(tu_tmp_path("test_io_vol.nii.gz"), &v, 2, 0, &err), SIO_OK);
         {
-            sio_volume back; size_t zn; unsigned char *z = tu_read_file("build/test_io_vol.nii.gz", &zn);
+            sio_volume back; size_t zn; unsigned char *z = tu_read_file(tu_tmp_path("test_io_vol.nii.gz"), &zn);
             assert_non_null(z); assert_int_equal(z[0], 0x1f);   /* .gz name forces gzip */
             free(z);
-            assert_int_equal(sio_read_volume_file(&back, "build/test_io_vol.nii.gz", &err), SIO_OK);
+            assert_int_equal(sio_read_volume_file(&back, tu_tmp_path("test_io_vol.nii.gz"), &err), SIO_OK);
             check_same_volume(&v, &back, 2e-6);
             sio_volume_free(&back);
         }
-        remove("build/test_io_vol.nii.gz");
+        remove(tu_tmp_path("test_io_vol.nii.gz"));
         free_vol_plain(&v);
     }
 }
@@ -956,24 +956,24 @@ static void test_metaimage(void **state)
         for (i = 0; i < 60; i++) assert_near(v.data[i], plain[i], 0);
         sio_volume_free(&v);
         assert_int_not_equal(sio_read_volume_mem(&v, buf, hn + zn - 3, &err), SIO_OK);
-        f = fopen("build/test_io_v.zraw", "wb"); fwrite(z, 1, zn, f); fclose(f);
-        f = fopen("build/test_io_v.raw", "wb"); fwrite(plain, 1, 60, f); fclose(f);
-        f = fopen("build/test_io_v.mhd", "wb");
+        f = fopen(tu_tmp_path("test_io_v.zraw"), "wb"); fwrite(z, 1, zn, f); fclose(f);
+        f = fopen(tu_tmp_path("test_io_v.raw"), "wb"); fwrite(plain, 1, 60, f); fclose(f);
+        f = fopen(tu_tmp_path("test_io_v.mhd"), "wb");
         fprintf(f, "ObjectType = Image\nNDims = 3\nDimSize = 5 4 3\nElementSpacing = 1 1 2.5\nElementType = MET_UCHAR\nCompressedData = True\nElementDataFile = test_io_v.zraw\n");
         fclose(f);
-        assert_int_equal(sio_read_volume_file(&v, "build/test_io_v.mhd", &err), SIO_OK);
+        assert_int_equal(sio_read_volume_file(&v, tu_tmp_path("test_io_v.mhd"), &err), SIO_OK);
         for (i = 0; i < 60; i++) assert_near(v.data[i], plain[i], 0);
         assert_near(v.spacing[2], 2.5, 0);
         sio_volume_free(&v);
-        f = fopen("build/test_io_v.mhd", "wb");
+        f = fopen(tu_tmp_path("test_io_v.mhd"), "wb");
         fprintf(f, "ObjectType = Image\nNDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\nElementDataFile = test_io_v.raw\n");
         fclose(f);
-        assert_int_equal(sio_read_volume_file(&v, "build/test_io_v.mhd", &err), SIO_OK);
+        assert_int_equal(sio_read_volume_file(&v, tu_tmp_path("test_io_v.mhd"), &err), SIO_OK);
         for (i = 0; i < 60; i++) assert_near(v.data[i], plain[i], 0);
         sio_volume_free(&v);
         assert_int_equal(sio_read_volume_mem(&v, hdr, 10, &err), SIO_ERR_TRUNCATED);
         {   /* detached data through the memory entry point is refused clearly */
-            unsigned char *m = tu_read_file("build/test_io_v.mhd", &n);
+            unsigned char *m = tu_read_file(tu_tmp_path("test_io_v.mhd"), &n);
             assert_int_equal(sio_read_volume_mem(&v, m, n, &err), SIO_ERR_UNSUPPORTED);
             free(m);
         }
@@ -986,7 +986,7 @@ static void test_metaimage(void **state)
             assert_non_null(strstr(err.msg, "byte "));
         }
         assert_int_not_equal(sio_read_volume_file(&v, "build", &err), SIO_OK);   /* a directory */
-        remove("build/test_io_v.zraw"); remove("build/test_io_v.raw"); remove("build/test_io_v.mhd");
+        remove(tu_tmp_path("test_io_v.zraw")); remove(tu_tmp_path("test_io_v.raw")); remove(tu_tmp_path("test_io_v.mhd"));
         free(z); sio_free(gz);
     }
     {   /* malformed */
@@ -1043,15 +1043,15 @@ static void test_nrrd(void **state)
         assert_near(v.origin[0], WS * -5, 0); assert_near(v.spacing[2], 2, 0);
         sio_volume_free(&v);
         assert_int_not_equal(sio_read_volume_mem(&v, buf, hn + gn - 1, &err), SIO_OK);
-        f = fopen("build/test_io_n.raw.gz", "wb"); fwrite(gz, 1, gn, f); fclose(f);
-        f = fopen("build/test_io_n.nhdr", "wb");
+        f = fopen(tu_tmp_path("test_io_n.raw.gz"), "wb"); fwrite(gz, 1, gn, f); fclose(f);
+        f = fopen(tu_tmp_path("test_io_n.nhdr"), "wb");
         fprintf(f, "NRRD0004\ntype: int16\ndimension: 3\nsizes: 4 3 2\nspacings: 1 1 5\nendian: big\nencoding: gz\ndata file: test_io_n.raw.gz\n\n");
         fclose(f);
-        assert_int_equal(sio_read_volume_file(&v, "build/test_io_n.nhdr", &err), SIO_OK);
+        assert_int_equal(sio_read_volume_file(&v, tu_tmp_path("test_io_n.nhdr"), &err), SIO_OK);
         for (i = 0; i < 24; i++) assert_near(v.data[i], (double)(i * 3) - 7, 0);
         assert_near(v.spacing[2], 5, 0);
         sio_volume_free(&v);
-        remove("build/test_io_n.raw.gz"); remove("build/test_io_n.nhdr");
+        remove(tu_tmp_path("test_io_n.raw.gz")); remove(tu_tmp_path("test_io_n.nhdr"));
         sio_free(gz);
         hn = (size_t)snprintf(hdr, sizeof hdr, "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 1\nencoding: ascii\n\n1 2\n3 4\n");
         assert_int_equal(sio_read_volume_mem(&v, hdr, hn, &err), SIO_OK);
@@ -1226,21 +1226,21 @@ static void test_allocator_ex(void **state)
     check_same_volume(&v, &vb, 2e-6);
     sio_volume_free(&vb); sio_free_ex(buf, &al);
     assert_true(ua_live == 0);
-    assert_int_equal(sio_write_nifti_file_ex("build/test_io_ex.nii.gz", &v, 2, 1, &err, &al), SIO_OK);
-    assert_int_equal(sio_read_volume_file_ex(&vb, "build/test_io_ex.nii.gz", &err, &al), SIO_OK);
+    assert_int_equal(sio_write_nifti_file_ex(tu_tmp_path("test_io_ex.nii.gz"), &v, 2, 1, &err, &al), SIO_OK);
+    assert_int_equal(sio_read_volume_file_ex(&vb, tu_tmp_path("test_io_ex.nii.gz"), &err, &al), SIO_OK);
     check_same_volume(&v, &vb, 2e-6);
     sio_volume_free(&vb);
-    remove("build/test_io_ex.nii.gz");
+    remove(tu_tmp_path("test_io_ex.nii.gz"));
     assert_int_equal(sio_gzip_mem_ex(&buf, &n, v.data, 9 * 8 * 7 * sizeof(float), &err, &al), SIO_OK);
     sio_free_ex(buf, &al);
     assert_true(ua_live == 0);
     free_vol_plain(&v);
     make_mesh(&m, 12, 10, 5, 0);
-    assert_int_equal(sio_write_mesh_file_ex("build/test_io_ex.off", &m, SIO_AUTO, &err, &al), SIO_OK);
-    assert_int_equal(sio_read_mesh_file_ex(&back, "build/test_io_ex.off", &err, &al), SIO_OK);
+    assert_int_equal(sio_write_mesh_file_ex(tu_tmp_path("test_io_ex.off"), &m, SIO_AUTO, &err, &al), SIO_OK);
+    assert_int_equal(sio_read_mesh_file_ex(&back, tu_tmp_path("test_io_ex.off"), &err, &al), SIO_OK);
     check_same(&m, &back, SIO_OFF);
     sio_mesh_free(&back);
-    remove("build/test_io_ex.off");
+    remove(tu_tmp_path("test_io_ex.off"));
     assert_true(ua_live == 0);
     free_plain(&m);
     memset(&back, 0, sizeof back);   /* a zeroed mesh frees with the default allocator */

@@ -508,7 +508,7 @@ static void test_save_load(void **st)
     buf[100] ^= 4;
     /* file round trip */
     {
-        const char *path = "build/test_ssm_pca_model.tmp";
+        const char *path = tu_tmp_path("test_ssm_pca_model.tmp");
         size_t n2; unsigned char *fb;
         assert_int_equal(ssm_model_save_file(&m, path), SSM_OK);
         fb = tu_read_file(path, &n2);

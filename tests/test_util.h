@@ -1,6 +1,9 @@
 /* Shared cmocka helpers for shapekit tests (tests only, never the headers). */
 #ifndef SHAPEKIT_TEST_UTIL_H
 #define SHAPEKIT_TEST_UTIL_H
+#if !defined(_POSIX_C_SOURCE) && !defined(_WIN32)
+#define _POSIX_C_SOURCE 200809L   /* getpid, for tu_tmp_path */
+#endif
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -81,6 +84,28 @@ TU_UNUSED static char *tu_data_path(const char *rel)
     if (!f) { free(p); return NULL; }
     fclose(f);
     return p;
+}
+
+/* A scratch file name unique to this process: "/tmp/shapekit_<pid>/<name>" (the directory made on
+   first use, removed at exit when empty). make test runs the plain, float and sanitized builds of
+   a test at the same time, so a fixed name would be written by several of them at once; files
+   that name each other by base name (.mhd + .raw) stay side by side. Eight names can be live at
+   a time (a ring of buffers). */
+#include <unistd.h>
+#include <sys/stat.h>
+TU_UNUSED static char tu__tmp_dir[128];
+TU_UNUSED static void tu__tmp_rmdir(void) { if (tu__tmp_dir[0]) rmdir(tu__tmp_dir); }
+TU_UNUSED static const char *tu_tmp_path(const char *name)
+{
+    static char ring[8][256];
+    static unsigned next;
+    char *b = ring[next++ % 8];
+    if (!tu__tmp_dir[0]) {
+        snprintf(tu__tmp_dir, sizeof tu__tmp_dir, "/tmp/shapekit_%ld", (long)getpid());
+        if (mkdir(tu__tmp_dir, 0700) == 0) atexit(tu__tmp_rmdir);
+    }
+    snprintf(b, sizeof ring[0], "%s/%s", tu__tmp_dir, name);
+    return b;
 }
 
 /* Read a whole file into memory (tests only). */

@@ -1,5 +1,6 @@
 /* ssm eval | model | sample | project: the statistical model and its quality figures. */
 #include "cli.h"
+#include "jobs.h"   /* cli_augment_files */
 #include "shape_io.h"
 #include "ssm_pca.h"
 #include <math.h>
@@ -38,7 +39,9 @@ static void eval_progress(void *user, const char *stage, size_t done, size_t tot
 int cmd_eval(int argc, char **argv)
 {
     int json = 0, a, nf = 0, align = SSM_ALIGN_SIMILARITY, uniform = 0, skip_spec_mm = 0;
-    size_t maxm = 0, samples = 10000, N = 0, K, nm, i;
+    size_t maxm = 0, samples = 10000, N = 0, K, nm, i, n_aug = 0, Kr;
+    const char *augment = NULL;
+    char **aug = NULL;
     uint64_t seed = 0;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     double *X = NULL;
@@ -58,13 +61,26 @@ int cmd_eval(int argc, char **argv)
         else if (!strcmp(argv[a], "--samples")) { NEED_ARG("--samples"); if (cli_parse_size("--samples", argv[++a], &samples, 1, 100000000)) goto usage; }
         else if (!strcmp(argv[a], "--seed")) { NEED_ARG("--seed"); if (cli_parse_u64("--seed", argv[++a], &seed)) goto usage; }
         else if (!strcmp(argv[a], "--align")) { NEED_ARG("--align"); if (parse_align(argv[++a], &align)) goto usage; }
+        else if (!strcmp(argv[a], "--augment")) { NEED_ARG("--augment"); augment = argv[++a]; }
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm eval: unknown option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
     if (nf < 2) { fprintf(stderr, "ssm eval: needs at least 2 shapes, got %d\n", nf); goto usage; }
-    if (cli_load_shapes("eval", nf, files, &X, &N, NULL, NULL)) goto done;
-    K = (size_t)nf;
+    Kr = (size_t)nf;
+    if (augment) {
+        /* the seed's protocol (CCBD): leave-one-out over the real shapes only, the artificial
+           ones always in training; specificity against the real shapes */
+        char **all;
+        if (nf < 3) { fprintf(stderr, "ssm eval: --augment needs at least 3 real shapes, got %d\n", nf); goto usage; }
+        if (cli_augment_files(augment, &aug, &n_aug)) goto done;
+        all = (char **)realloc(files, ((size_t)nf + n_aug + 1) * sizeof(char *));
+        if (!all) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
+        files = all;
+        for (i = 0; i < n_aug; i++) files[nf + (int)i] = aug[i];
+    }
+    if (cli_load_shapes("eval", nf + (int)n_aug, files, &X, &N, NULL, NULL)) goto done;
+    K = Kr + n_aug;
     nm = K - 1;
     if (maxm && maxm < nm) nm = maxm;
     if (3 * N < nm) nm = 3 * N;
@@ -73,7 +89,7 @@ int cmd_eval(int argc, char **argv)
     if (!modes || !arr) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
     for (i = 0; i < nm; i++) modes[i] = i + 1;
     memset(&ep, 0, sizeof ep);
-    ep.align = align; ep.n_samples = samples; ep.seed = seed;
+    ep.align = align; ep.n_samples = samples; ep.seed = seed; ep.n_train_only = n_aug;
     ep.distribution = uniform ? SSM_SAMPLE_UNIFORM3 : SSM_SAMPLE_GAUSSIAN;
     ep.flags = skip_spec_mm ? SSM_EVAL_NO_SPEC_MM : 0;
     /* Leave-one-out needs K >= 3: with two shapes G(M) is reported as null. */
@@ -95,7 +111,12 @@ int cmd_eval(int argc, char **argv)
     if (K < 3) for (i = 0; i < nm; i++) res.gen_mm[i] = res.gen_mm_sd[i] = res.gen_sq[i] = res.gen_sq_sd[i] = NAN;
     if (json) {
         printf("{\n  \"shapes\": %lu,\n  \"points\": %lu,\n  \"samples\": %lu,\n  \"seed\": %llu,\n",
-               (unsigned long)K, (unsigned long)N, (unsigned long)samples, (unsigned long long)seed);
+               (unsigned long)Kr, (unsigned long)N, (unsigned long)samples, (unsigned long long)seed);
+        if (augment) {
+            printf("  \"augment\": "); cli_json_string(stdout, augment);
+            printf(",\n  \"artificial_shapes\": %lu,\n  \"protocol\": \"leave-one-out over the real shapes, artificial ones always in training; specificity against the real shapes\",\n",
+                   (unsigned long)n_aug);
+        }
         printf("  \"align\": \"%s\",\n  \"sampling\": \"%s\",\n", align_name(align), uniform ? "uniform3" : "gaussian");
         printf("  \"conventions\": {\"_mm\": \"mean per-vertex Euclidean distance (input units, mm)\", "
                "\"_sq\": \"squared norm of the whole 3N shape-vector difference (Davies)\"},\n");
@@ -113,8 +134,11 @@ int cmd_eval(int argc, char **argv)
         printf("}\n");
     } else {
         printf("# %lu shapes, %lu points, %s alignment, %lu specificity samples (seed %llu, %s)\n",
-               (unsigned long)K, (unsigned long)N, align_name(align), (unsigned long)samples,
+               (unsigned long)Kr, (unsigned long)N, align_name(align), (unsigned long)samples,
                (unsigned long long)seed, uniform ? "uniform +-3 sd" : "gaussian");
+        if (augment)
+            printf("# + %lu artificial shapes from %s, always in training (leave-one-out over the real shapes only)\n",
+                   (unsigned long)n_aug, augment);
         printf("# _mm: mean per-vertex distance (mm); _sq: squared norm of the 3N shape vector (Davies)\n");
         printf("%4s %12s %12s %7s %10s %9s %10s %9s %12s %12s\n", "M", "variance", "C(M)", "C/total",
                "G_mm", "G_mm_sd", "S_mm", "S_mm_sd", "G_sq", "S_sq");
@@ -127,10 +151,13 @@ int cmd_eval(int argc, char **argv)
     goto done;
 usage:
     fprintf(stderr, "usage: ssm eval [--json] [--modes M] [--samples N] [--seed S] [--align similarity|rigid]\n"
-                    "                [--uniform] [--no-spec-mm] SHAPE...   (at least 2 corresponded meshes)\n");
+                    "                [--uniform] [--no-spec-mm] [--augment DIR] SHAPE...   (at least 2 corresponded meshes)\n"
+                    "       --augment DIR: the artificial shapes of `ssm augment --out DIR` join every model (leave-one-out\n"
+                    "       over the real SHAPEs only, specificity against them)\n");
     rc = CLI_EUSAGE;
 done:
     free(X); free(modes); free(arr); free(files);
+    cli_augment_files_free(aug, n_aug);
     return rc;
 }
 

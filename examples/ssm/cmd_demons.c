@@ -1,0 +1,646 @@
+/* ssm correspond --method demons|uniform: the prototype seed (issue 13). A reference surface is
+   simplified by QEM to the landmark count with key landmarks locked (demons), or sampled
+   uniformly (uniform, the seed's baseline); every surface is mapped conformally to the sphere and
+   the spheres are aligned by Spherical Demons on mean-curvature features (sph_demons.h); each
+   prototype vertex is read back on each subject. One mesh per input, the prototype's
+   connectivity, and qc.json. Label volumes are groomed and made genus 0 by simplex_mesh.h (through
+   cli_load_surface_groomed): the headers stay independent, this file composes them. */
+#define _POSIX_C_SOURCE 200809L
+#include "cli.h"
+#include "jobs.h"
+#include "shape_io.h"
+#define SPH_DEMONS_IMPLEMENTATION
+#include "sph_demons.h"
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static double dm_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+enum { DM_DEMONS = 0, DM_UNIFORM = 1 };
+
+typedef struct dm_opts {
+    const char *out, *tmpl, *landmarks, *ext;
+    int method, groom;
+    size_t count, jobs, key_count;
+} dm_opts;
+
+/* The reference and what was built on it. */
+typedef struct dm_ref {
+    cli_surf s;
+    double *sphere;               /* 3 nv: its conformal map */
+    sphd_map_info map;
+    uint32_t *ids;                /* n: the prototype's vertices as reference vertex ids */
+    uint32_t *tris;               /* 3 nt: the prototype's connectivity */
+    size_t n, nt;
+    uint32_t *keys;               /* key landmarks (reference ids), nkeys */
+    size_t nkeys;
+    const char *key_source;       /* "file", "curvature" */
+    double qem_max_error;
+} dm_ref;
+
+static void dm_ref_free(dm_ref *r)
+{
+    cli_surf_free(&r->s);
+    free(r->sphere); free(r->ids); free(r->tris); free(r->keys);
+    memset(r, 0, sizeof *r);
+}
+
+/* ---- key landmarks ------------------------------------------------------------------------- */
+
+static uint32_t dm_nearest_vertex(const cli_surf *s, const double p[3])
+{
+    size_t i, best = 0;
+    double bd = HUGE_VAL;
+    for (i = 0; i < s->nv; i++) {
+        double dx = s->v[3 * i] - p[0], dy = s->v[3 * i + 1] - p[1], dz = s->v[3 * i + 2] - p[2];
+        double d = dx * dx + dy * dy + dz * dz;
+        if (d < bd) { bd = d; best = i; }
+    }
+    return (uint32_t)best;
+}
+
+static int dm_has(const uint32_t *a, size_t n, uint32_t v)
+{
+    size_t i;
+    for (i = 0; i < n; i++) if (a[i] == v) return 1;
+    return 0;
+}
+
+/* A file of key landmarks: one per line, a vertex id of the reference (one integer) or a point
+   (three numbers, mm; the nearest reference vertex is taken). '#' starts a comment. */
+static int dm_read_landmarks(const char *path, const cli_surf *s, uint32_t **ids, size_t *n, char *err, size_t en)
+{
+    FILE *f = fopen(path, "r");
+    char line[1024];
+    size_t cap = 0, ln = 0;
+    *ids = NULL; *n = 0;
+    if (!f) { snprintf(err, en, "%s: %s", path, strerror(errno)); return -1; }
+    while (fgets(line, sizeof line, f)) {
+        double v[4];
+        char *p = line, *e;
+        int k = 0;
+        uint32_t id;
+        ln++;
+        if (strchr(line, '#')) *strchr(line, '#') = 0;
+        while (k < 4) {
+            v[k] = strtod(p, &e);
+            if (e == p) break;
+            if (!isfinite(v[k])) { snprintf(err, en, "%s:%lu: not a finite number", path, (unsigned long)ln); fclose(f); return -1; }
+            p = e; k++;
+            while (*p == ' ' || *p == '\t' || *p == ',') p++;
+        }
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') p++;
+        if (k == 0 && !*p) continue;
+        if (*p || (k != 1 && k != 3)) {
+            snprintf(err, en, "%s:%lu: expected a vertex id or three coordinates", path, (unsigned long)ln);
+            fclose(f); return -1;
+        }
+        if (k == 1) {
+            if (v[0] < 0 || v[0] != floor(v[0]) || v[0] >= (double)s->nv) {
+                snprintf(err, en, "%s:%lu: vertex id %g outside 0..%lu of the reference", path, (unsigned long)ln, v[0],
+                         (unsigned long)s->nv - 1);
+                fclose(f); return -1;
+            }
+            id = (uint32_t)v[0];
+        } else id = dm_nearest_vertex(s, v);
+        if (dm_has(*ids, *n, id)) continue;   /* two lines naming one vertex: one landmark */
+        if (*n == cap) {
+            size_t nc = cap ? 2 * cap : 16;
+            uint32_t *t = (uint32_t *)realloc(*ids, nc * sizeof *t);
+            if (!t) { snprintf(err, en, "out of memory"); fclose(f); return -1; }
+            *ids = t; cap = nc;
+        }
+        (*ids)[(*n)++] = id;
+    }
+    fclose(f);
+    if (!*n) { snprintf(err, en, "%s: no landmark in the file", path); return -1; }
+    return 0;
+}
+
+/* Without a file: up to `want` vertices of extreme smoothed mean curvature (the tips and
+   creases a person would mark first), each at least a third of the RMS radius from the
+   others; ties by index, so deterministic. */
+static int dm_curvature_landmarks(const cli_surf *s, size_t want, uint32_t **ids, size_t *n)
+{
+    double *H = (double *)malloc(sizeof(double) * s->nv), c[3] = {0, 0, 0}, rr = 0, r2;
+    size_t *ord = (size_t *)malloc(sizeof(size_t) * s->nv), i, j;
+    *ids = (uint32_t *)malloc(sizeof(uint32_t) * (want ? want : 1));
+    *n = 0;
+    if (!H || !ord || !*ids || sphd_mean_curvature(H, s->v, s->nv, s->t, s->nt, 10, NULL) != SPHD_OK) {
+        free(H); free(ord); free(*ids); *ids = NULL; return -1;
+    }
+    for (i = 0; i < s->nv; i++) { c[0] += s->v[3 * i]; c[1] += s->v[3 * i + 1]; c[2] += s->v[3 * i + 2]; }
+    for (j = 0; j < 3; j++) c[j] /= (double)s->nv;
+    for (i = 0; i < s->nv; i++) {
+        double dx = s->v[3 * i] - c[0], dy = s->v[3 * i + 1] - c[1], dz = s->v[3 * i + 2] - c[2];
+        rr += dx * dx + dy * dy + dz * dz;
+    }
+    r2 = rr / (double)s->nv / 9.0;   /* (RMS radius / 3)^2 */
+    for (i = 0; i < s->nv; i++) ord[i] = i;
+    /* insertion-free selection: repeatedly the largest |H| not yet taken nor suppressed */
+    for (;;) {
+        size_t best = s->nv;
+        double bh = -1;
+        if (*n >= want) break;
+        for (i = 0; i < s->nv; i++) {
+            double h = fabs(H[i]);
+            if (ord[i] == (size_t)-1 || !(h > bh)) continue;
+            bh = h; best = i;
+        }
+        if (best == s->nv) break;
+        (*ids)[(*n)++] = (uint32_t)best;
+        for (i = 0; i < s->nv; i++) {
+            double dx = s->v[3 * i] - s->v[3 * best], dy = s->v[3 * i + 1] - s->v[3 * best + 1], dz = s->v[3 * i + 2] - s->v[3 * best + 2];
+            if (dx * dx + dy * dy + dz * dz < r2) ord[i] = (size_t)-1;
+        }
+    }
+    free(H); free(ord);
+    return *n ? 0 : -1;
+}
+
+/* ---- the uniform baseline: farthest points and their spherical Delaunay triangulation ------ */
+
+static int dm_farthest_points(const cli_surf *s, const uint32_t *seed_ids, size_t nseed, size_t want, uint32_t *ids)
+{
+    double *d = (double *)malloc(sizeof(double) * s->nv);
+    size_t i, n = 0;
+    if (!d) return -1;
+    for (i = 0; i < s->nv; i++) d[i] = HUGE_VAL;
+    for (i = 0; i < nseed && n < want; i++) ids[n++] = seed_ids[i];
+    if (!n) ids[n++] = 0;
+    for (;;) {
+        const double *p = s->v + 3 * (size_t)ids[n - 1];
+        size_t best = 0;
+        double bd = -1;
+        for (i = 0; i < s->nv; i++) {
+            double dx = s->v[3 * i] - p[0], dy = s->v[3 * i + 1] - p[1], dz = s->v[3 * i + 2] - p[2];
+            double q = dx * dx + dy * dy + dz * dz;
+            if (q < d[i]) d[i] = q;
+        }
+        if (n >= want) break;
+        for (i = 0; i < s->nv; i++) if (d[i] > bd) { bd = d[i]; best = i; }
+        if (!(bd > 0)) break;   /* fewer distinct points than asked */
+        ids[n++] = (uint32_t)best;
+    }
+    free(d);
+    return n == want ? 0 : -1;
+}
+
+static double dm_orient(const double *a, const double *b, const double *c, const double *d)
+{
+    double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+    double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+    double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
+    return wx * (uy * vz - uz * vy) + wy * (uz * vx - ux * vz) + wz * (ux * vy - uy * vx);
+}
+
+/* Convex hull of n points on the unit sphere = their spherical Delaunay triangulation, faces
+   counter-clockwise seen from outside. Incremental (O(n^2), n <= a few thousand here). Every
+   point must end on the hull; returns the face count (2n - 4), or 0 when a point fell inside
+   (coincident or nearly coincident directions). */
+static size_t dm_sphere_hull(const double *p, size_t n, uint32_t *tris)
+{
+    size_t cap = 2 * n, nf = 0, i, f, j;
+    uint32_t *F = (uint32_t *)malloc(sizeof(uint32_t) * 3 * cap * 2);
+    unsigned char *alive = (unsigned char *)calloc(cap * 2, 1), *vis = (unsigned char *)calloc(cap * 2, 1);
+    unsigned char *used = (unsigned char *)calloc(n, 1);
+    const double eps = 1e-14;
+    size_t out = 0, i3 = 3;
+    if (!F || !alive || !vis || !used || n < 4) goto fail;
+    /* a first tetrahedron from points 0, 1, 2 and the first one off their plane */
+    while (i3 < n && fabs(dm_orient(p, p + 3, p + 6, p + 3 * i3)) < eps) i3++;
+    if (i3 == n) goto fail;
+    {
+        uint32_t a = 0, b = 1, c = 2, d = (uint32_t)i3;
+        if (dm_orient(p + 3 * a, p + 3 * b, p + 3 * c, p + 3 * d) > 0) { uint32_t t = b; b = c; c = t; }
+        /* now d is below abc (abc counter-clockwise from outside) */
+        {
+            uint32_t T[12] = {a, b, c, a, d, b, b, d, c, c, d, a};
+            memcpy(F, T, sizeof T);
+            nf = 4;
+            for (f = 0; f < 4; f++) alive[f] = 1;
+        }
+        used[a] = used[b] = used[c] = used[d] = 1;
+    }
+    for (i = 0; i < n; i++) {
+        size_t nvis = 0, first_new = nf;
+        if (used[i]) continue;
+        for (f = 0; f < nf; f++) {
+            vis[f] = 0;
+            if (alive[f] && dm_orient(p + 3 * F[3 * f], p + 3 * F[3 * f + 1], p + 3 * F[3 * f + 2], p + 3 * i) > eps) { vis[f] = 1; nvis++; }
+        }
+        if (!nvis) goto fail;   /* inside the hull: not in general position on the sphere */
+        /* horizon: edges of visible faces whose twin face is not visible */
+        for (f = 0; f < first_new; f++) {
+            if (!vis[f]) continue;
+            for (j = 0; j < 3; j++) {
+                uint32_t u = F[3 * f + j], v = F[3 * f + (j + 1) % 3];
+                size_t g;
+                int twin_visible = 0, found = 0;
+                for (g = 0; g < first_new && !found; g++) {
+                    size_t q;
+                    if (!alive[g] || g == f) continue;
+                    for (q = 0; q < 3; q++)
+                        if (F[3 * g + q] == v && F[3 * g + (q + 1) % 3] == u) { found = 1; twin_visible = vis[g]; break; }
+                }
+                if (found && !twin_visible) {
+                    if (nf >= 2 * cap) goto fail;
+                    F[3 * nf] = u; F[3 * nf + 1] = v; F[3 * nf + 2] = (uint32_t)i;
+                    alive[nf] = 1; vis[nf] = 0; nf++;
+                }
+            }
+        }
+        for (f = 0; f < first_new; f++) if (vis[f]) alive[f] = 0;
+        /* compact the face list so it stays O(n) */
+        {
+            size_t w = 0;
+            for (f = 0; f < nf; f++) if (alive[f]) {
+                if (w != f) { memcpy(F + 3 * w, F + 3 * f, 3 * sizeof(uint32_t)); }
+                alive[w] = 1; w++;
+            }
+            for (f = w; f < nf; f++) alive[f] = 0;
+            nf = w;
+        }
+        used[i] = 1;
+    }
+    if (nf != 2 * n - 4) goto fail;
+    memcpy(tris, F, sizeof(uint32_t) * 3 * nf);
+    out = nf;
+fail:
+    free(F); free(alive); free(vis); free(used);
+    return out;
+}
+
+/* ---- the reference and its prototype ------------------------------------------------------- */
+
+static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
+{
+    sphd_map_params mp;
+    sphd_result sr;
+    r->sphere = (double *)malloc(sizeof(double) * 3 * r->s.nv);
+    if (!r->sphere) { snprintf(err, en, "out of memory"); return -1; }
+    memset(&mp, 0, sizeof mp);
+    sr = sphd_conformal_map(r->sphere, &r->map, r->s.v, r->s.nv, r->s.t, r->s.nt, &mp, NULL);
+    if (sr != SPHD_OK) {
+        char d[256];
+        if (sr == SPHD_ERR_TOPOLOGY) snprintf(err, en, "spherical map: %s", sphd_topology_describe(&r->map.topo, d, sizeof d));
+        else snprintf(err, en, "spherical map: %s", sphd_result_string(sr));
+        return -1;
+    }
+    if (o->count > r->s.nv) { snprintf(err, en, "--count %lu exceeds the reference's %lu vertices", (unsigned long)o->count, (unsigned long)r->s.nv); return -1; }
+    if (o->landmarks) {
+        if (dm_read_landmarks(o->landmarks, &r->s, &r->keys, &r->nkeys, err, en)) return -1;
+        r->key_source = "file";
+    } else {
+        if (dm_curvature_landmarks(&r->s, o->key_count, &r->keys, &r->nkeys)) { snprintf(err, en, "cannot choose key landmarks by curvature"); return -1; }
+        r->key_source = "curvature";
+    }
+    if (r->nkeys > o->count) { snprintf(err, en, "%lu key landmarks but --count %lu", (unsigned long)r->nkeys, (unsigned long)o->count); return -1; }
+    if (o->method == DM_DEMONS) {
+        sphd_mesh pm;
+        sphd_qem_params qp;
+        sphd_qem_info qi;
+        size_t i;
+        memset(&pm, 0, sizeof pm); memset(&qp, 0, sizeof qp); memset(&qi, 0, sizeof qi);
+        qp.target_vertices = o->count;
+        qp.placement = SPHD_QEM_ENDPOINT;   /* every landmark is a point of the reference surface */
+        sr = sphd_qem_simplify(&pm, &qi, r->s.v, r->s.nv, r->s.t, r->s.nt, r->keys, r->nkeys, &qp, NULL);
+        if (sr != SPHD_OK) { snprintf(err, en, "QEM prototype: %s", sphd_result_string(sr)); return -1; }
+        r->n = pm.nv; r->nt = pm.nt;
+        r->ids = (uint32_t *)malloc(sizeof(uint32_t) * (pm.nv ? pm.nv : 1));
+        r->tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (pm.nt ? pm.nt : 1));
+        if (!r->ids || !r->tris) { sphd_mesh_free(&pm); snprintf(err, en, "out of memory"); return -1; }
+        for (i = 0; i < pm.nv; i++) {
+            if (!pm.source || pm.source[i] == SPHD_NONE) { sphd_mesh_free(&pm); snprintf(err, en, "QEM prototype: a vertex is not a reference vertex"); return -1; }
+            r->ids[i] = pm.source[i];
+        }
+        memcpy(r->tris, pm.tris, sizeof(uint32_t) * 3 * pm.nt);
+        r->qem_max_error = qi.max_error;
+        sphd_mesh_free(&pm);
+        for (i = 0; i < r->nkeys; i++)
+            if (!dm_has(r->ids, r->n, r->keys[i])) { snprintf(err, en, "QEM prototype lost key landmark %lu", (unsigned long)r->keys[i]); return -1; }
+    } else {
+        double *sp;
+        size_t i;
+        r->n = o->count; r->nt = 2 * o->count - 4;
+        r->ids = (uint32_t *)malloc(sizeof(uint32_t) * r->n);
+        r->tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * r->nt);
+        sp = (double *)malloc(sizeof(double) * 3 * r->n);
+        if (!r->ids || !r->tris || !sp) { free(sp); snprintf(err, en, "out of memory"); return -1; }
+        if (dm_farthest_points(&r->s, r->keys, r->nkeys, r->n, r->ids)) { free(sp); snprintf(err, en, "fewer distinct reference points than --count"); return -1; }
+        for (i = 0; i < r->n; i++) memcpy(sp + 3 * i, r->sphere + 3 * (size_t)r->ids[i], 3 * sizeof(double));
+        if (dm_sphere_hull(sp, r->n, r->tris) != r->nt) {
+            free(sp); snprintf(err, en, "uniform prototype: the landmarks' spherical triangulation failed (points too close on the sphere)"); return -1;
+        }
+        free(sp);
+    }
+    return 0;
+}
+
+/* ---- one subject --------------------------------------------------------------------------- */
+
+typedef struct dm_result {
+    int ok;
+    double seconds;
+    sphd_map_info map;
+    sphd_demons_info demons;
+    char err[200];
+} dm_result;   /* followed by 3 n doubles when ok */
+
+typedef struct dm_ctx {
+    const dm_ref *ref;
+    const cli_surf *subj;
+    char **argv;
+    size_t ref_index;             /* the input that is the reference, (size_t)-1 = none */
+} dm_ctx;
+
+static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
+{
+    const dm_ctx *c = (const dm_ctx *)user;
+    const dm_ref *r = c->ref;
+    const cli_surf *s = &c->subj[k];
+    size_t sz = sizeof(dm_result) + sizeof(double) * 3 * r->n, i;
+    unsigned char *buf = (unsigned char *)calloc(1, sz);
+    dm_result *res = (dm_result *)buf;
+    double *pts = (double *)(buf + sizeof(dm_result)), t0 = dm_now(), *sphere = NULL;
+    sphd_result sr;
+    *out = NULL; *bytes = 0;
+    if (!buf) return -1;
+    *out = buf; *bytes = sizeof(dm_result);
+    if (k == c->ref_index) {   /* the reference's own landmarks are its prototype vertices */
+        for (i = 0; i < r->n; i++) memcpy(pts + 3 * i, r->s.v + 3 * (size_t)r->ids[i], 3 * sizeof(double));
+        res->map = r->map;
+    } else {
+        sphd_surface fs, ms;
+        sphd_map_params mp;
+        sphere = (double *)malloc(sizeof(double) * 3 * s->nv);
+        if (!sphere) { snprintf(res->err, sizeof res->err, "out of memory"); return -1; }
+        memset(&mp, 0, sizeof mp);
+        sr = sphd_conformal_map(sphere, &res->map, s->v, s->nv, s->t, s->nt, &mp, NULL);
+        if (sr != SPHD_OK) {
+            char d[160];
+            if (sr == SPHD_ERR_TOPOLOGY) snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_topology_describe(&res->map.topo, d, sizeof d));
+            else snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_result_string(sr));
+            free(sphere); return -1;
+        }
+        fs.verts = r->s.v; fs.sphere = r->sphere; fs.nv = r->s.nv; fs.tris = r->s.t; fs.nt = r->s.nt;
+        ms.verts = s->v; ms.sphere = sphere; ms.nv = s->nv; ms.tris = s->t; ms.nt = s->nt;
+        {
+            sphd_transfer_info ti;
+            memset(&ti, 0, sizeof ti);
+            sr = sphd_transfer(pts, NULL, NULL, &ti, &fs, r->ids, r->n, &ms, NULL, NULL);
+            res->demons = ti.demons;
+        }
+        free(sphere);
+        if (sr != SPHD_OK) { snprintf(res->err, sizeof res->err, "spherical demons: %s", sphd_result_string(sr)); return -1; }
+    }
+    res->ok = 1;
+    res->seconds = dm_now() - t0;
+    *bytes = sz;
+    cli_progress("  %s: ok, %.2f s\n", c->argv[k], res->seconds);
+    return 0;
+}
+
+/* ---- the command --------------------------------------------------------------------------- */
+
+static int dm_load_reference(const char *path, int groom, cli_surf *s)
+{
+    return cli_load_surface_groomed("correspond", path, s, groom, groom);
+}
+
+static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char *ref_path, const char *ref_choice,
+                        int passes, char **argv, size_t K, const dm_result *const *res, const cli_surf *subj,
+                        const char *const *errs, const cli_qc *q, const char *const *flags, int failures, size_t flagged)
+{
+    size_t k, i;
+    fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", o->method == DM_DEMONS ? "demons" : "uniform");
+    cli_json_string(qc, ref_path);   /* "template" as in the other methods' qc.json: the reference */
+    fprintf(qc, ",\n  \"reference_choice\": \"%s\",\n  \"passes\": %d,\n", ref_choice, passes);
+    fprintf(qc, "  \"reference_sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu},\n",
+            r->map.angle_mean_deg, r->map.angle_max_deg, r->map.area_log_mean, (unsigned long)r->map.flipped);
+    fprintf(qc, "  \"landmarks\": %lu,\n  \"prototype_triangles\": %lu,\n  \"prototype\": \"%s\",\n",
+            (unsigned long)r->n, (unsigned long)r->nt, o->method == DM_DEMONS ? "QEM, key landmarks locked, endpoint placement" :
+            "farthest-point sampling, spherical Delaunay triangulation");
+    if (o->method == DM_DEMONS) fprintf(qc, "  \"qem_max_error_mm\": %.6g,\n", r->qem_max_error);
+    fprintf(qc, "  \"key_landmarks\": {\"source\": \"%s\", \"reference_vertex_ids\": [", r->key_source);
+    for (i = 0; i < r->nkeys; i++) fprintf(qc, "%s%lu", i ? ", " : "", (unsigned long)r->keys[i]);
+    fprintf(qc, "]},\n  \"grooming\": %s,\n  \"subjects\": [\n",
+            o->groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\", \"genus 0 (simplex_mesh.h)\"] for label volumes" : "[]");
+    for (k = 0; k < K; k++) {
+        char name[512];
+        const dm_result *d = res[k];
+        cli_basename_noext(name, sizeof name, argv[k]);
+        fprintf(qc, "    {\"input\": "); cli_json_string(qc, argv[k]);
+        fprintf(qc, ", \"name\": "); cli_json_string(qc, name);
+        fprintf(qc, ", \"input_kind\": \"%s\"", cli_is_volume_path(argv[k]) ? (o->groom ? "label volume, groomed, genus 0" : "label volume") : "mesh");
+        if (subj[k].v) fprintf(qc, ", \"surface_vertices\": %lu, \"surface_triangles\": %lu", (unsigned long)subj[k].nv, (unsigned long)subj[k].nt);
+        if (d && d->map.topo.nt)
+            fprintf(qc, ", \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu",
+                    d->map.topo.euler, d->map.topo.genus, (unsigned long)d->map.topo.components);
+        if (d && d->ok) {
+            fprintf(qc, ", \"output\": \"%s%s\"", name, o->ext);
+            fprintf(qc, ", \"sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu}",
+                    d->map.angle_mean_deg, d->map.angle_max_deg, d->map.area_log_mean, (unsigned long)d->map.flipped);
+            fprintf(qc, ", \"demons\": {\"levels\": %u, \"cost_start\": [", d->demons.nlevels);
+            for (i = 0; i < d->demons.nlevels; i++) fprintf(qc, "%s%.4g", i ? ", " : "", d->demons.cost_start[i]);
+            fprintf(qc, "], \"cost_end\": [");
+            for (i = 0; i < d->demons.nlevels; i++) fprintf(qc, "%s%.4g", i ? ", " : "", d->demons.cost_end[i]);
+            fprintf(qc, "], \"rotation_deg\": [");
+            for (i = 0; i < d->demons.nlevels; i++) fprintf(qc, "%s%.4g", i ? ", " : "", d->demons.rotation_deg[i]);
+            fprintf(qc, "], \"flipped\": %lu}", (unsigned long)d->demons.flipped);
+            if (q[k].valid)
+                fprintf(qc, ", \"mean_distance_mm\": %.4g, \"written_p95_distance_mm\": %.4g, \"written_max_distance_mm\": %.4g, \"written_flipped_faces\": %lu, \"written_degenerate_faces\": %lu",
+                        q[k].mean_mm, q[k].p95_mm, q[k].max_mm, (unsigned long)q[k].flipped, (unsigned long)q[k].degenerate);
+            fprintf(qc, ", \"seconds\": %.3f", d->seconds);
+        }
+        fprintf(qc, ", \"flags\": "); cli_json_string(qc, flags[k] ? flags[k] : "");
+        fprintf(qc, ", \"error\": ");
+        if (d && d->ok) fprintf(qc, "null"); else cli_json_string(qc, errs[k] ? errs[k] : "failed");
+        fprintf(qc, "}%s\n", k + 1 < K ? "," : "");
+    }
+    fprintf(qc, "  ],\n  \"failures\": %d,\n  \"flagged\": %lu\n}\n", failures, (unsigned long)flagged);
+}
+
+static int dm_run(int K_, char **argv, const dm_opts *o)
+{
+    size_t K = (size_t)K_, k, tk = 0, pass, passes = 1, flagged = 0;
+    cli_surf *subj = (cli_surf *)calloc(K, sizeof *subj);
+    dm_result **res = (dm_result **)calloc(K, sizeof *res);
+    char **errs = (char **)calloc(K, sizeof *errs), **flags = (char **)calloc(K, sizeof *flags);
+    int *rcs = (int *)calloc(K, sizeof *rcs), *ok = (int *)calloc(K, sizeof *ok), rc = CLI_EFAIL, failures = 0;
+    void **outs = (void **)calloc(K, sizeof *outs);
+    size_t *bytes = (size_t *)calloc(K, sizeof *bytes);
+    unsigned char *skip = (unsigned char *)calloc(K, 1);
+    cli_qc *q = (cli_qc *)calloc(K, sizeof *q);
+    double *X = NULL;
+    dm_ref ref;
+    const char *ref_path = NULL, *ref_choice = "given";
+    char err[400], work[4200], path[4200], qcpath[4200], qctmp[4300];
+    FILE *qc = NULL;
+    memset(&ref, 0, sizeof ref);
+    if (!subj || !res || !errs || !flags || !rcs || !ok || !outs || !bytes || !skip || !q) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    if (cli_mkdirs(o->out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", o->out); goto done; }
+    for (k = 0; k < K; k++) {
+        if (cli_load_surface_groomed("correspond", argv[k], &subj[k], o->groom, o->groom)) { errs[k] = strdup("could not read or extract a surface"); skip[k] = 1; }
+    }
+    if (o->tmpl) ref_path = o->tmpl;
+    else {
+        for (tk = 0; tk < K && skip[tk]; tk++) {}
+        if (tk == K) { fprintf(stderr, "ssm correspond: no readable input\n"); goto done; }
+        ref_path = argv[tk];
+        /* pass 1 with the first readable input, pass 2 with the one nearest the mean (ids in a
+           landmark file name the first input's vertices: then one pass) */
+        passes = K > 2 && !o->landmarks ? 2 : 1;
+        ref_choice = passes == 2 ? "first input, then the input nearest the mean" : "first input";
+    }
+    if (cli_join(work, sizeof work, o->out, ".demons_work", "")) { fprintf(stderr, "ssm correspond: %s: path too long\n", o->out); goto done; }
+    for (pass = 0; pass < passes; pass++) {
+        dm_ctx c;
+        dm_ref_free(&ref);
+        if (dm_load_reference(ref_path, o->groom, &ref.s)) goto done;
+        if (dm_build_reference(&ref, o, err, sizeof err)) { fprintf(stderr, "ssm correspond: reference %s: %s\n", ref_path, err); goto done; }
+        cli_progress("ssm correspond: pass %lu/%lu, reference %s (%lu vertices), prototype %lu landmarks (%lu key, %s)\n",
+                     (unsigned long)pass + 1, (unsigned long)passes, ref_path, (unsigned long)ref.s.nv, (unsigned long)ref.n,
+                     (unsigned long)ref.nkeys, ref.key_source);
+        c.ref = &ref; c.subj = subj; c.argv = argv; c.ref_index = o->tmpl ? (size_t)-1 : tk;
+        if (o->tmpl) for (k = 0; k < K; k++) if (!strcmp(argv[k], o->tmpl)) { c.ref_index = k; break; }
+        for (k = 0; k < K; k++) { free(outs[k]); outs[k] = NULL; }
+        if (cli_run_jobs(K, o->jobs, work, skip, dm_subject, &c, rcs, outs, bytes)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
+        free(X);
+        X = (double *)calloc(3 * ref.n * K, sizeof(double));
+        if (!X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        for (k = 0; k < K; k++) {
+            res[k] = bytes[k] >= sizeof(dm_result) ? (dm_result *)outs[k] : NULL;
+            ok[k] = res[k] && res[k]->ok && bytes[k] == sizeof(dm_result) + sizeof(double) * 3 * ref.n;
+            if (ok[k]) memcpy(X + 3 * ref.n * k, (const unsigned char *)outs[k] + sizeof(dm_result), sizeof(double) * 3 * ref.n);
+            if (!skip[k]) { free(errs[k]); errs[k] = ok[k] ? NULL : strdup(res[k] && res[k]->err[0] ? res[k]->err : "the worker ended without a result"); }
+        }
+        if (pass + 1 < passes) {
+            size_t nk = cli_nearest_to_mean(X, K, ref.n, ok);
+            if (nk >= K || nk == tk) { passes = pass + 1; ref_choice = "first input (also the one nearest the mean)"; break; }
+            tk = nk; ref_path = argv[tk];
+        }
+    }
+    for (k = 0; k < K; k++) {
+        char name[512], fl[400];
+        cli_basename_noext(name, sizeof name, argv[k]);
+        if (ok[k]) {
+            if (cli_join(path, sizeof path, o->out, name, o->ext) ||
+                cli_write_surface("correspond", path, X + 3 * ref.n * k, ref.n, ref.tris, ref.nt)) {
+                ok[k] = 0; free(errs[k]); errs[k] = strdup("could not write the output mesh");
+            } else {
+                size_t used;
+                cli_qc_mesh(X + 3 * ref.n * k, ref.n, ref.tris, ref.nt, &subj[k], &q[k]);
+                cli_qc_flags(&q[k], 0, 0, res[k]->map.topo.genus, res[k]->map.topo.components, 0, fl, sizeof fl);
+                used = strlen(fl);
+                if (res[k]->map.flipped && used + 40 < sizeof fl)
+                    used += (size_t)snprintf(fl + used, sizeof fl - used, "%s%lu triangles flipped on the sphere", used ? "; " : "", (unsigned long)res[k]->map.flipped);
+                if (res[k]->demons.flipped && used + 40 < sizeof fl)
+                    snprintf(fl + used, sizeof fl - used, "%s%lu warp triangles folded", used ? "; " : "", (unsigned long)res[k]->demons.flipped);
+                if (fl[0]) { flags[k] = strdup(fl); flagged++; }
+            }
+        }
+        if (!ok[k]) failures++;
+    }
+    if (cli_join(qcpath, sizeof qcpath, o->out, "qc", ".json")) goto done;
+    snprintf(qctmp, sizeof qctmp, "%s.tmp", qcpath);
+    qc = fopen(qctmp, "w");
+    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); goto done; }
+    {
+        const dm_result **cres = (const dm_result **)calloc(K, sizeof *cres);
+        if (!cres) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        for (k = 0; k < K; k++) cres[k] = res[k];
+        dm_write_qc(qc, o, &ref, ref_path, ref_choice, (int)passes, argv, K, cres, subj, (const char *const *)errs, q,
+                    (const char *const *)flags, failures, flagged);
+        free(cres);
+    }
+    if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { qc = NULL; fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
+    qc = NULL;
+    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
+    if (flagged) fprintf(stderr, "ssm correspond: %lu subjects flagged (see %s)\n", (unsigned long)flagged, qcpath);
+    rc = failures ? CLI_EFAIL : CLI_OK;
+done:
+    if (qc) { fclose(qc); remove(qctmp); }
+    for (k = 0; k < K; k++) {
+        if (subj) cli_surf_free(&subj[k]);
+        if (errs) free(errs[k]);
+        if (flags) free(flags[k]);
+        if (outs) free(outs[k]);
+    }
+    dm_ref_free(&ref);
+    free(subj); free(res); free(errs); free(flags); free(rcs); free(ok); free(outs); free(bytes); free(skip); free(q); free(X);
+    return rc;
+}
+
+static void dm_usage(void)
+{
+    fprintf(stderr, "usage: ssm correspond --method demons|uniform [--template VOLUME|MESH] [--landmarks FILE] [--count N]\n"
+                    "                      [--key-landmarks K] [--format vtk|ply|...] [--jobs N] [--no-groom] --out DIR INPUT...\n"
+                    "       demons: QEM prototype of the reference with the key landmarks locked; uniform: farthest-point\n"
+                    "       landmarks on the reference (the seed's baseline). Both transfer by spherical conformal maps\n"
+                    "       aligned by Spherical Demons. --count: landmarks (default 642; the seed used 642, 162, 42).\n"
+                    "       --landmarks FILE: one key landmark per line, a reference vertex id or x y z (mm); without it\n"
+                    "       K (default 8) are chosen by curvature. Reference: --template, else the input nearest the mean.\n"
+                    "       INPUT: closed genus-0 meshes or label volumes (groomed, made genus 0). Writes DIR/<name>.vtk\n"
+                    "       (the prototype's connectivity) and DIR/qc.json.\n");
+}
+
+int cmd_correspond_sphere(int argc, char **argv, int *handled)
+{
+    dm_opts o;
+    char **files, ext[16];
+    const char *fmt = "vtk";
+    int a, nf = 0, rc = CLI_EUSAGE;
+    *handled = 0;
+    for (a = 0; a + 1 < argc; a++)
+        if (!strcmp(argv[a], "--method")) {
+            if (!strcmp(argv[a + 1], "demons") || !strcmp(argv[a + 1], "uniform")) *handled = 1;
+            break;
+        }
+    if (!*handled) return 0;
+    memset(&o, 0, sizeof o);
+    o.groom = 1; o.count = 642; o.jobs = 1; o.key_count = 8;
+    files = (char **)calloc((size_t)argc + 1, sizeof(char *));
+    if (!files) { fprintf(stderr, "ssm correspond: out of memory\n"); return CLI_EFAIL; }
+    for (a = 0; a < argc; a++) {
+        if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help")) { dm_usage(); free(files); return CLI_OK; }
+        else if (!strcmp(argv[a], "--method") && a + 1 < argc) o.method = !strcmp(argv[++a], "uniform") ? DM_UNIFORM : DM_DEMONS;
+        else if (!strcmp(argv[a], "--out") && a + 1 < argc) o.out = argv[++a];
+        else if (!strcmp(argv[a], "--template") && a + 1 < argc) o.tmpl = argv[++a];
+        else if (!strcmp(argv[a], "--landmarks") && a + 1 < argc) o.landmarks = argv[++a];
+        else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
+        else if (!strcmp(argv[a], "--no-groom")) o.groom = 0;
+        else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &o.count, 4, 1000000)) goto usage; }
+        else if (!strcmp(argv[a], "--key-landmarks") && a + 1 < argc) { if (cli_parse_size("--key-landmarks", argv[++a], &o.key_count, 1, 10000)) goto usage; }
+        else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
+        else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: option %s is unknown, incomplete or not for --method demons|uniform\n", argv[a]); goto usage; }
+        else files[nf++] = argv[a];
+    }
+    if (!o.out || nf < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); goto usage; }
+    snprintf(ext, sizeof ext, ".%s", fmt);
+    { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
+      if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
+    o.ext = ext;
+    rc = dm_run(nf, files, &o);
+    free(files);
+    return rc;
+usage:
+    dm_usage();
+    free(files);
+    return CLI_EUSAGE;
+}
+
+int cmd_correspond_all(int argc, char **argv)
+{
+    int handled = 0, rc = cmd_correspond_sphere(argc, argv, &handled);
+    return handled ? rc : cmd_correspond(argc, argv);
+}
