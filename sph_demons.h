@@ -680,6 +680,7 @@ SPHD__PRIV size_t sphd__lay_add(sphd__lay *l, size_t count, size_t elem)
 typedef struct sphd__adj {
     uint32_t *start;   /* nv + 1 */
     uint32_t *he;      /* 3 nt half-edge ids h = 3 f + k, from t[h] to t[3f + (k+1)%3] */
+    uint32_t *dst;     /* 3 nt: the destination of he[k] (no % 3 in the inner loops) */
 } sphd__adj;
 
 SPHD__PRIV uint32_t sphd__he_dst(const uint32_t *t, uint32_t h) { return t[h - h % 3 + (h % 3 + 1) % 3]; }
@@ -689,22 +690,24 @@ SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t n
 {
     size_t i;
     a->start = (uint32_t *)sphd__malloc(al, (nv + 1) * sizeof(uint32_t));
-    a->he = (uint32_t *)sphd__malloc(al, 3 * nt * sizeof(uint32_t));
+    a->he = (uint32_t *)sphd__malloc(al, 6 * nt * sizeof(uint32_t));
     if (!a->start || !a->he) {
-        sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = NULL;
+        sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
         return SPHD_ERR_NOMEM;
     }
+    a->dst = a->he + 3 * nt;
     memset(a->start, 0, (nv + 1) * sizeof(uint32_t));
     for (i = 0; i < 3 * nt; i++) a->start[t[i] + 1]++;
     for (i = 0; i < nv; i++) a->start[i + 1] += a->start[i];
     for (i = 0; i < 3 * nt; i++) a->he[a->start[t[i]]++] = (uint32_t)i;
     for (i = nv; i > 0; i--) a->start[i] = a->start[i - 1];
     a->start[0] = 0;
+    for (i = 0; i < 3 * nt; i++) a->dst[i] = sphd__he_dst(t, a->he[i]);
     return SPHD_OK;
 }
 SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
 {
-    sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = NULL;
+    sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
 }
 
 SPHD__PRIV uint32_t sphd__find(uint32_t *uf, uint32_t x)
@@ -752,12 +755,10 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
         size_t same = 0, rev = 0, first = 1;
         if (a == b) continue;
         for (k = A->start[a]; k < A->start[a + 1]; k++) {
-            uint32_t g = A->he[k];
-            if (sphd__he_dst(t, g) == b) { same++; if (g < h) first = 0; }
+            if (A->dst[k] == b) { same++; if (A->he[k] < h) first = 0; }
         }
         for (k = A->start[b]; k < A->start[b + 1]; k++) {
-            uint32_t g = A->he[k];
-            if (sphd__he_dst(t, g) == a) { rev++; if (g < h) first = 0; }
+            if (A->dst[k] == a) { rev++; if (A->he[k] < h) first = 0; }
         }
         if (!first) continue;
         T->ne++;
@@ -773,7 +774,7 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
             do {
                 uint32_t prev = h - h % 3 + (h % 3 + 2) % 3, from = t[prev], k, nx = SPHD_NONE;
                 for (k = A->start[i]; k < A->start[i + 1]; k++)
-                    if (sphd__he_dst(t, A->he[k]) == from) { nx = A->he[k]; break; }
+                    if (A->dst[k] == from) { nx = A->he[k]; break; }
                 if (nx == SPHD_NONE) break;
                 h = nx; steps++;
             } while (h != A->he[A->start[i]] && steps <= deg);
@@ -1066,7 +1067,7 @@ SPHD__PRIV sphd_result sphd__csr_build(sphd__csr *m, const uint32_t *t, size_t n
         row[c++] = (uint32_t)i;
         for (k = A->start[i]; k < A->start[i + 1]; k++) {
             uint32_t h = A->he[k];
-            row[c++] = sphd__he_dst(t, h);
+            row[c++] = A->dst[k];
             row[c++] = t[h - h % 3 + (h % 3 + 2) % 3];
         }
         for (j = 1; j < c; j++) {   /* insertion sort, rows are short */
@@ -2325,18 +2326,18 @@ done:
 #define SPHD__Q_DEAD 4u
 #define SPHD__Q_MOVED 8u
 
-typedef struct sphd__qe { double cost, p[3]; uint32_t s, r, vs, vr; } sphd__qe;
-typedef struct sphd__hn { double cost; uint32_t id, pad; } sphd__hn;   /* heap node -> pool[id] */
+/* a candidate collapse (keep s, remove r), live while both keep the versions vs, vr; it is its
+   own heap node (24 bytes: a pop reads nothing else to know whether it is stale) */
+typedef struct sphd__qe { double cost; uint32_t s, r, vs, vr; } sphd__qe;
 
 typedef struct sphd__qem {
     size_t nv, nt, alive, alive_t;
-    double *pos, *Q, *orig;
-    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring;
+    double *pos, *Q;
+    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot;
     uint32_t stamp;
-    unsigned char *flag, *fdead;
-    sphd__qe *pool;         /* candidates, append-only between compactions */
-    sphd__hn *heap;         /* 4-ary min-heap on (cost, id) */
-    size_t hn, np, hcap;
+    unsigned char *flag, *fdead, *ringc;
+    sphd__qe *heap;         /* 4-ary min-heap on cost */
+    size_t hn, hcap;
     double flip_cos, scale;
     int endpoint;
 } sphd__qem;
@@ -2347,25 +2348,24 @@ SPHD__PRIV int sphd__qe_less(const sphd__qe *a, const sphd__qe *b)
     if (a->s != b->s) return a->s < b->s;
     return a->r < b->r;
 }
-SPHD__PRIV int sphd__hn_less(const sphd__hn *a, const sphd__hn *b)
+/* the heap orders by cost alone: ties need no key for determinism (the same inputs give the
+   same sequence of heap operations) */
+SPHD__PRIV void sphd__heap_up(sphd__qe *h, size_t i)
 {
-    return a->cost < b->cost || (a->cost == b->cost && a->id < b->id);
-}
-SPHD__PRIV void sphd__heap_up(sphd__hn *h, size_t i)
-{
-    sphd__hn e = h[i];
-    while (i > 0 && sphd__hn_less(&e, &h[(i - 1) / 4])) { h[i] = h[(i - 1) / 4]; i = (i - 1) / 4; }
+    sphd__qe e = h[i];
+    while (i > 0 && e.cost < h[(i - 1) / 4].cost) { h[i] = h[(i - 1) / 4]; i = (i - 1) / 4; }
     h[i] = e;
 }
-SPHD__PRIV void sphd__heap_down(sphd__hn *h, size_t n, size_t i)
+SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
 {
-    sphd__hn e = h[i];
+    sphd__qe e = h[i];
     for (;;) {
-        size_t c = 4 * i + 1, m, k;
+        size_t c = 4 * i + 1, m = c, k, end = c + 4 < n ? c + 4 : n;
+        double mc;
         if (c >= n) break;
-        m = c;
-        for (k = c + 1; k < c + 4 && k < n; k++) if (sphd__hn_less(&h[k], &h[m])) m = k;
-        if (!sphd__hn_less(&h[m], &e)) break;
+        mc = h[c].cost;
+        for (k = c + 1; k < end; k++) if (h[k].cost < mc) { mc = h[k].cost; m = k; }
+        if (!(mc < e.cost)) break;
         h[i] = h[m]; i = m;
     }
     h[i] = e;
@@ -2375,20 +2375,16 @@ SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
     return (q->flag[e->s] & SPHD__Q_DEAD) || (q->flag[e->r] & SPHD__Q_DEAD) || q->ver[e->s] != e->vs ||
            q->ver[e->r] != e->vr;
 }
-/* version stamps: an entry is live while both vertices keep the versions it was made with */
 SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
 {
-    if (q->np == q->hcap) {   /* pool full: keep the live candidates in id order, re-heapify */
+    if (q->hn == q->hcap) {   /* full: drop the stale entries and re-heapify (no growth) */
         size_t j, w = 0;
-        for (j = 0; j < q->np; j++) if (!sphd__qe_stale(q, &q->pool[j])) q->pool[w++] = q->pool[j];
-        q->np = q->hn = w;
-        for (j = 0; j < w; j++) { q->heap[j].cost = q->pool[j].cost; q->heap[j].id = (uint32_t)j; q->heap[j].pad = 0; }
+        for (j = 0; j < q->hn; j++) if (!sphd__qe_stale(q, &q->heap[j])) q->heap[w++] = q->heap[j];
+        q->hn = w;
         for (j = w / 4 + 1; j-- > 0;) if (j < w) sphd__heap_down(q->heap, q->hn, j);
-        if (q->np == q->hcap) return;
+        if (q->hn == q->hcap) return;
     }
-    q->pool[q->np] = *e;
-    q->heap[q->hn].cost = e->cost; q->heap[q->hn].id = (uint32_t)q->np; q->heap[q->hn].pad = 0;
-    q->np++;
+    q->heap[q->hn] = *e;
     sphd__heap_up(q->heap, q->hn++);
 }
 
@@ -2432,8 +2428,10 @@ SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
             if (q->tail[v] == c) q->tail[v] = prev;
         } else {
             uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
-            if (q->mark[o1] != q->stamp) { q->mark[o1] = q->stamp; q->ring[n++] = o1; }
-            if (q->mark[o2] != q->stamp) { q->mark[o2] = q->stamp; q->ring[n++] = o2; }
+            /* ringc: how many alive faces of v hold the neighbour (1 = boundary edge) */
+            if (q->mark[o1] != q->stamp) { q->mark[o1] = q->stamp; q->slot[o1] = (uint32_t)n; q->ringc[n] = 0; q->ring[n++] = o1; }
+            if (q->mark[o2] != q->stamp) { q->mark[o2] = q->stamp; q->slot[o2] = (uint32_t)n; q->ringc[n] = 0; q->ring[n++] = o2; }
+            q->ringc[q->slot[o1]]++; q->ringc[q->slot[o2]]++;
             prev = c;
         }
         c = nx;
@@ -2448,32 +2446,47 @@ SPHD__PRIV size_t sphd__qem_nfaces(const sphd__qem *q, uint32_t v)
     return n;
 }
 
+/* the placement of (keep s, remove r): the optimal point when both are free (endpoints or the
+   midpoint when the 3x3 is singular), else s's own position */
+SPHD__PRIV int sphd__qem_free_pair(const sphd__qem *q, uint32_t s, uint32_t r)
+{
+    return !q->endpoint && !(q->flag[s] & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) && !(q->flag[r] & SPHD__Q_BOUND);
+}
+SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, const double *Qs, double *p)
+{
+    const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
+    int k;
+    if (!sphd__qem_free_pair(q, s, r)) { memcpy(p, pa, 3 * sizeof(double)); return; }
+    if (!sphd__quadric_opt(Qs, p)) {
+        double m[3], cs, cr, cm;
+        for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
+        cs = sphd__quadric_eval(Qs, pa); cr = sphd__quadric_eval(Qs, pb); cm = sphd__quadric_eval(Qs, m);
+        if (cs <= cr && cs <= cm) memcpy(p, pa, 3 * sizeof(double));
+        else if (cr <= cm) memcpy(p, pb, 3 * sizeof(double));
+        else memcpy(p, m, 3 * sizeof(double));
+    }
+}
+SPHD__PRIV void sphd__qem_qsum(const sphd__qem *q, uint32_t a, uint32_t b, double *Qs)
+{
+    int k;
+    for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
+}
+
 /* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none */
 SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, sphd__qe *out)
 {
     double Qs[10], p[3];
-    int dir, got = 0, k;
-    for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
+    int dir, got = 0;
+    sphd__qem_qsum(q, a, b, Qs);
     for (dir = 0; dir < 2; dir++) {
         uint32_t s = dir ? b : a, r = dir ? a : b;
         unsigned fs = q->flag[s], fr = q->flag[r];
         sphd__qe e;
         if (fr & SPHD__Q_LOCKED) continue;
         if ((fr & SPHD__Q_BOUND) && !(bedge && (fs & SPHD__Q_BOUND))) continue;
-        if (!q->endpoint && !(fs & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) && !(fr & SPHD__Q_BOUND)) {
-            if (dir == 1 && got) continue;   /* symmetric: one direction is enough */
-            if (!sphd__quadric_opt(Qs, p)) {   /* fallback: endpoints and midpoint */
-                const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
-                double m[3], cs, cr, cm;
-                for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
-                cs = sphd__quadric_eval(Qs, pa); cr = sphd__quadric_eval(Qs, pb); cm = sphd__quadric_eval(Qs, m);
-                if (cs <= cr && cs <= cm) memcpy(p, pa, sizeof p);
-                else if (cr <= cm) memcpy(p, pb, sizeof p);
-                else memcpy(p, m, sizeof p);
-            }
-        } else memcpy(p, q->pos + 3*(size_t)s, sizeof p);
+        if (dir == 1 && got && sphd__qem_free_pair(q, s, r)) continue;   /* symmetric */
+        sphd__qem_place(q, s, r, Qs, p);
         e.cost = sphd__quadric_eval(Qs, p);
-        memcpy(e.p, p, sizeof p);
         e.s = s; e.r = r; e.vs = q->ver[s]; e.vr = q->ver[r];
         if (!got || sphd__qe_less(&e, out)) { *out = e; got = 1; }
     }
@@ -2527,7 +2540,7 @@ SPHD__PRIV int sphd__qem_link_ok(sphd__qem *q, uint32_t s, uint32_t r, size_t *n
     return 1;
 }
 
-SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e)
+SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double *p)
 {
     uint32_t s = e->s, r = e->r, c;
     int k;
@@ -2542,8 +2555,8 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e)
         q->tail[s] = q->tail[r];
     }
     q->head[r] = q->tail[r] = SPHD_NONE;
-    if (memcmp(q->pos + 3*(size_t)s, e->p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
-    memcpy(q->pos + 3*(size_t)s, e->p, 3 * sizeof(double));
+    if (memcmp(q->pos + 3*(size_t)s, p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
+    memcpy(q->pos + 3*(size_t)s, p, 3 * sizeof(double));
     for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
     q->flag[r] |= SPHD__Q_DEAD;
     q->ver[s]++; q->ver[r]++;
@@ -2554,16 +2567,8 @@ SPHD__PRIV void sphd__qem_push_ring(sphd__qem *q, uint32_t s)
 {
     size_t n = sphd__qem_ring(q, s), i;
     for (i = 0; i < n; i++) {
-        uint32_t o = q->ring[i], c;
-        int bedge = 0, cnt = 0;
         sphd__qe e;
-        /* boundary edge: exactly one alive face holds both */
-        for (c = q->head[s]; c != SPHD_NONE; c = q->next[c]) {
-            uint32_t f = c / 3;
-            if (!q->fdead[f] && (q->tri[3*f] == o || q->tri[3*f+1] == o || q->tri[3*f+2] == o)) cnt++;
-        }
-        bedge = cnt == 1;
-        if (sphd__qem_eval(q, s, o, bedge, &e)) sphd__heap_push(q, &e);
+        if (sphd__qem_eval(q, s, q->ring[i], q->ringc[i] == 1, &e)) sphd__heap_push(q, &e);
     }
     q->stamp++;
 }
@@ -2600,14 +2605,8 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
     for (i = 0; i < q->nv; i++) {
         size_t n = sphd__qem_ring(q, (uint32_t)i), j;
         for (j = 0; j < n; j++) if (q->ring[j] > i) {
-            uint32_t o = q->ring[j], c;
-            int cnt = 0;
             sphd__qe e;
-            for (c = q->head[i]; c != SPHD_NONE; c = q->next[c]) {
-                uint32_t f2 = c / 3;
-                if (q->tri[3*f2] == o || q->tri[3*f2+1] == o || q->tri[3*f2+2] == o) cnt++;
-            }
-            if (sphd__qem_eval(q, (uint32_t)i, o, cnt == 1, &e)) sphd__heap_push(q, &e);
+            if (sphd__qem_eval(q, (uint32_t)i, q->ring[j], q->ringc[j] == 1, &e)) sphd__heap_push(q, &e);
         }
     }
     if (pair_t > 0) {   /* non-edge pairs closer than pair_t (Garland-Heckbert's virtual pairs) */
@@ -2629,19 +2628,22 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
 SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_qem_info *info)
 {
     while (q->alive > target && q->hn > 0 && q->alive > 4) {
-        sphd__qe e = q->pool[q->heap[0].id];
+        sphd__qe e = q->heap[0];
+        double Qs[10], p[3];
         size_t nsh;
         q->heap[0] = q->heap[--q->hn];
         if (q->hn) sphd__heap_down(q->heap, q->hn, 0);
         if (sphd__qe_stale(q, &e)) continue;
         if (max_err > 0 && sqrt(e.cost) > max_err) break;
         if (!sphd__qem_link_ok(q, e.s, e.r, &nsh)) { info->rejected_link++; continue; }
-        if (!sphd__qem_flip_ok(q, e.r, e.s, e.p) ||
-            (memcmp(e.p, q->pos + 3*(size_t)e.s, 3 * sizeof(double)) != 0 && !sphd__qem_flip_ok(q, e.s, e.r, e.p))) {
+        sphd__qem_qsum(q, e.s, e.r, Qs);
+        sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
+        if (!sphd__qem_flip_ok(q, e.r, e.s, p) ||
+            (memcmp(p, q->pos + 3*(size_t)e.s, 3 * sizeof(double)) != 0 && !sphd__qem_flip_ok(q, e.s, e.r, p))) {
             info->rejected_flip++;
             continue;
         }
-        sphd__qem_collapse(q, &e);
+        sphd__qem_collapse(q, &e, p);
         info->collapses++;
         if (sqrt(e.cost) > info->max_error) info->max_error = sqrt(e.cost);
         sphd__qem_push_ring(q, e.s);
@@ -2658,7 +2660,7 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     sphd_topology T;
     sphd__qem q;
     sphd__lay lay = {0, 0};
-    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oHn, i, target, nvo = 0, nto = 0;
+    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oS, oC, i, target, nvo = 0, nto = 0;
     char *blk;
     sphd_result r;
     uint32_t *remap;
@@ -2686,10 +2688,10 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     oTl = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oN = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
     oV = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oM = sphd__lay_add(&lay, nv, sizeof(uint32_t));
     oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
+    oS = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oC = sphd__lay_add(&lay, nv, 1);
     oD = sphd__lay_add(&lay, nt, 1);
     q.hcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
     oHp = sphd__lay_add(&lay, q.hcap, sizeof(sphd__qe));
-    oHn = sphd__lay_add(&lay, q.hcap, sizeof(sphd__hn));
     if (lay.bad) return SPHD_ERR_OVERFLOW;
     blk = (char *)sphd__malloc(alloc, lay.total);
     if (!blk) return SPHD_ERR_NOMEM;
@@ -2698,9 +2700,9 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     q.head = (uint32_t *)(blk + oH); q.tail = (uint32_t *)(blk + oTl); q.next = (uint32_t *)(blk + oN);
     q.ver = (uint32_t *)(blk + oV); q.mark = (uint32_t *)(blk + oM); q.ring = (uint32_t *)(blk + oR);
     q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
-    q.pool = (sphd__qe *)(blk + oHp); q.heap = (sphd__hn *)(blk + oHn); q.np = 0;
+    q.slot = (uint32_t *)(blk + oS); q.ringc = (unsigned char *)(blk + oC);
+    q.heap = (sphd__qe *)(blk + oHp);
     q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
-    q.orig = NULL;
     q.scale = sphd__maxabs(verts, 3 * nv);
     for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i] / q.scale;
     memcpy(q.tri, tris, 3 * nt * sizeof(uint32_t));
