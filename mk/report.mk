@@ -7,3 +7,5 @@ check-report: $(B)/test_report $(B)/ssm
 	SSM=$(B)/ssm $(B)/test_report
 demo-synthetic: $(B)/ssm
 	$(B)/ssm demo --out $(B)/demo --adrenal 0
+# test_report includes examples/ssm/raster.c: rebuild it when the rasteriser changes.
+$(B)/test_report $(B)/asan/test_report: examples/ssm/raster.c examples/ssm/report.h
