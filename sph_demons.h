@@ -31,10 +31,11 @@
                           (FLASH): cotangent Laplacian with the most regular triangle fixed as the
                           "big triangle", inverse stereographic projection, size balancing of the
                           north and south triangles, south-pole correction by the linear Beltrami
-                          solver (Lui et al. 2013); then Moebius area balancing (the area-weighted
-                          centroid moved to the origin, Baden et al. 2018's normalisation) and a
-                          rotation to the surface's own directions (Horn 1987), so that only a
-                          small rotation is left between two subjects in similar poses.
+                          solver (Lui et al. 2013); then Moebius area balancing (the hyperbolic
+                          translation of the ball that takes the area-weighted centroid to the
+                          origin, repeated) and a rotation to the surface's own directions (Horn
+                          1987), so that only a small rotation is left between two subjects in
+                          similar poses. CG solves with an IC(0) preconditioner.
      sphd_icosphere       subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
      sphd_locator_*       point location on a spherical triangle mesh: 3-D grid of the triangles'
                           spherical patches, gnomonic barycentric coordinates.
@@ -65,11 +66,11 @@
      of its allocator: sphd_mesh_free(m), sphd_locator_destroy(l), sphd_warp_destroy(w).
      Zeroed parameter structs (or NULL) are the defaults.
 
-   MEMORY (peak, bytes, n = vertices, f = faces)
-     topology ~ 40 n + 16 f; conformal map ~ 200 n + 60 f (two sparse matrices in turn);
-     locator ~ 24 n + 12 f + 4 g^3 (g <= 128 grid cells per axis, ~ sqrt(f)/4) + 40 f entries;
-     demons: per level ~ 400 N of the icosphere (N = 40962: ~ 20 MB) + both inputs' locators;
-     QEM ~ 180 n + 40 f.
+   MEMORY (peak, bytes, estimates from the arrays allocated; n = vertices, f = faces ~ 2 n)
+     topology ~ 8 n + 24 f; conformal map ~ 350 n (40962 vertices: ~14 MB; matrix, IC(0)
+     factor, CG vectors); locator ~ 24 n + 12 f + 4 g^3 + 4 x (cells overlapped, ~ 8 f), grid
+     g = sqrt(f)/4 cells per axis, at most 128; demons ~ 500 N + 4 g^3 for the finest icosphere
+     (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 230 n + 75 f.
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n), NOMEM -2, NONFINITE -3,
@@ -81,10 +82,11 @@
 
    THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
 
-   COST
-     conformal map: two sparse SPD solves (Jacobi-preconditioned CG, two right-hand sides at
-     once); demons: O(iterations * N * (squarings + 2)) point locations; QEM O(f log f).
-     Headline figures (2-core AMD EPYC, gcc 12 -O3 -march=native): docs/sph_demons.md.
+   COST (one core of a 2-core AMD EPYC, gcc 12 -O3 -march=native, CPU time; docs/sph_demons.md)
+     conformal map: two sparse SPD solves (IC(0)-preconditioned CG, two right-hand sides at
+     once, iterations ~ sqrt(n)): 40962 vertices 1.0 s, 163842 8.6 s. Demons O(iterations N
+     (squarings + 2)) point locations: default levels 0.9 s. QEM O(f log f): 60k -> 6k faces
+     ~80-100 ms (meshoptimizer 1.3: 22 ms).
 
    CHANGES
      0.1.0  (2026-12-17) first version.
@@ -2761,3 +2763,28 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
 }
 #endif
 #endif /* SPH_DEMONS_IMPLEMENTATION */
+
+/*
+   LICENSE
+   MIT License
+
+   Copyright (c) 2026 the shapekit authors
+
+   Permission is hereby granted, free of charge, to any person obtaining a copy
+   of this software and associated documentation files (the "Software"), to deal
+   in the Software without restriction, including without limitation the rights
+   to use, copy, modify, merge, publish, distribute, sublicense, and/or sell
+   copies of the Software, and to permit persons to whom the Software is
+   furnished to do so, subject to the following conditions:
+
+   The above copyright notice and this permission notice shall be included in all
+   copies or substantial portions of the Software.
+
+   THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND, EXPRESS OR
+   IMPLIED, INCLUDING BUT NOT LIMITED TO THE WARRANTIES OF MERCHANTABILITY,
+   FITNESS FOR A PARTICULAR PURPOSE AND NONINFRINGEMENT. IN NO EVENT SHALL THE
+   AUTHORS OR COPYRIGHT HOLDERS BE LIABLE FOR ANY CLAIM, DAMAGES OR OTHER
+   LIABILITY, WHETHER IN AN ACTION OF CONTRACT, TORT OR OTHERWISE, ARISING FROM,
+   OUT OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE
+   SOFTWARE.
+*/
