@@ -1,39 +1,48 @@
-/* synth.h - v0.3.0 - synthetic shape populations with ground truth - MIT licence, see end
+/* synth.h - v0.4.0 - synthetic shape populations with ground truth - MIT licence, see end
 
    Generates populations of closed triangle meshes with KNOWN correspondence: a base shape
    deformed by known smooth modes with random coefficients, per-axis size factors and a random
    similarity transform, each subject optionally voxelised exactly into a label volume; and
    measures any method's output against that truth (distance to the true surface,
-   correspondence error in mm). A named suite of anatomy-like populations (SUITE) is shared by
-   bench_correspondence and the tests.
+   correspondence error in mm). The full description (shapes, modes and their sd, pose,
+   determinism, the suite, voxelisation, evaluation) and the measured costs:
+   docs/ground_truth.md, section "synth.h in detail".
 
-   CHANGES
-     0.3.0  per-axis size factors (aniso_sd), two local bump modes of several mm (local_sd),
-            population orientation in the scanner frame (SYNTH_RANDOM_ORIENTATION or
-            orientation[9]), SYNTH_LOBED, synth_surface_self_intersections, the suite
-            (synth_suite_population / _name / _seed). With the new fields zero every
-            population is bit-identical to 0.2.0's (tests/test_synth.c checks a checksum
-            computed with 0.2.0).
-     0.2.0  asymmetric bone.   0.1.0  first release.
+   CONTENTS  usage, what it does, options, data layout, memory, errors, threading, cost, changes
 
    USAGE
      Do this in ONE .c file:   #define SYNTH_IMPLEMENTATION
                                #include "synth.h"
-     Everything else just includes "synth.h". Depends only on libc and libm.
-
        synth_population_params p = {0};          (zero = defaults: bone, 20 subjects, ...)
        synth_subject t, s; synth_surface st; synth_stats err;
        p.kind = SYNTH_BEAN; p.seed = 7; p.target_vertices = 5000;
        synth_subject_generate(&p, 0, 1, &t);     (template subject: mesh + truth + labels)
        synth_subject_generate(&p, 3, 1, &s);     (any subject, independently of the others)
-       ... a method reads s.labels (s.dims, s.origin, s.spacing) and outputs n landmarks:
-           pts_t on the template, pts_s on subject 3 ...
+       ... a method reads s.labels and outputs n landmarks: pts_t on t, pts_s on s ...
        synth_surface_init(&st, t.verts, t.nv, t.tris, t.nt);
        synth_correspondence_error(&st, s.verts, s.nv, pts_t, pts_s, n, NULL, &err);
        synth_surface_free(&st); synth_subject_free(&t); synth_subject_free(&s);
-     Surface error of a result: synth_surface_init on s, then synth_distance_stats(points).
-     The true surface does not depend on the resolution: subject i at 2k and at 40k vertices
-     samples the same smooth surface (evaluate a method against a finer truth if wanted).
+
+   WHAT IT DOES
+     Shapes (synth_kind): SYNTH_BONE (femur-like, long axis z, 50 x 34 x 200 mm), SYNTH_BEAN
+       (kidney-like, 60 x 30 x 30), SYNTH_ELLIPSOID, SYNTH_TORUS (genus 1, bumpy tube),
+       SYNTH_LOBED (liver-like, 90 x 70 x 50); closed, CCW, the same smooth surface at any
+       resolution (target_vertices, default 2562).
+     Modes: LENGTH, WIDTH, BEND_A, BEND_B, TAPER, BUMP and (local_sd > 0) LOCAL_A, LOCAL_B,
+       smooth ambient fields; c_k ~ N(0,1) truncated at 3, redrawn while sum |c_k| sd_k Lip_k
+       > 0.95, so x -> x + u(x) is a diffeomorphism: no subject folds (Lip_k bounds |grad u_k|).
+     Pose: world = scale * Q R_i * diag(aniso) * deformed + translation; R_i up to
+       max_rotation_deg (15), translation up to 10 mm, scale 0.9-1.1, optional population
+       orientation Q, per-axis size factors (aniso_sd) that count as shape, not pose.
+     Determinism: subject i is a pure function of (params, i) (splitmix64 streams per part).
+     synth_voxelize: exact ray-parity voxelisation of voxel centres (integer predicates with
+       symbolic perturbation: watertight, no double counting).
+     synth_surface_init / synth_locate / synth_eval_location / synth_distance_stats /
+       synth_correspondence_error: BVH closest points, true correspondences through the shared
+       connectivity; synth_surface_self_intersections.
+     Suite: synth_suite_population(family, seed, &p), anatomy-like families bone, bean,
+       ellipsoid, lobed (+ gentle); tune on synth_suite_seed(SYNTH_SPLIT_TUNE, i), report on
+       SYNTH_SPLIT_REPORT.
 
    OPTIONS (define before including)
      SYNTH_STATIC          all functions static (implies SYNTH_IMPLEMENTATION; unused ones
@@ -46,141 +55,35 @@
      SYNTH_MALLOC(n,u) + SYNTH_FREE(p,u)   allocator override, both or neither (u is NULL)
      SYNTH_ASSERT(x)       programmer-error checks (default assert)
 
-   SHAPES (synth_kind; default sizes = bounding box of the base shape in mm, any size allowed)
-     SYNTH_BONE       femur-like: bowed shaft (radius ~11), round proximal head set 14 mm
-                      medially (-x) on a neck, distal end with two unequal condyles
-                      (cross-section r(psi) ~ 1 + 0.28 cos 2psi + 0.084 cos psi, the +x one
-                      larger, concave waist); long axis z; default 50 x 34 x 200. The offset
-                      head and the unequal condyles fix the rotation about the long axis, as
-                      on a real femur (0.1.0's bone was nearly 180-degree symmetric about it:
-                      GMM-L2 placed 9 of 19 subjects turned by more than 45 degrees). Built on
-                      a subdivided box (elongated cube-sphere) so triangles stay near-isotropic.
-     SYNTH_BEAN       kidney-like: bent ellipsoid with a hilum dent on the concave (+y) side;
-                      long axis x; default 60 x 30 x 30. Built on a geodesic icosphere.
-     SYNTH_ELLIPSOID  exact ellipsoid, semi-axes size/2; default 60 x 40 x 30 (equal sizes
-                      give a sphere). Geodesic icosphere (class I, frequency f: 10f^2+2 verts).
-     SYNTH_TORUS      genus 1, in the xy plane, tube radius r(u) = r0 (1 + 0.2 cos 3u)
-                      (bumpy, so no continuous symmetry); default 80 x 80 x 20, meaning
-                      R + max r = size_x / 2, max r = size_z / 2, y scaled by size_y/size_x
-                      (the bumps make the -x side ~3 mm short of the box). u-v grid.
-     SYNTH_LOBED      lobed organ (liver-like): star-shaped radial graph over the sphere,
-                      r(u) = 1 + sum_j A_j exp((u.c_j - 1) / s_j^2) with three lobes of
-                      different sizes (A = 0.8, 0.6, 0.45) and a shallow dent (A = -0.2) in
-                      generic directions (no symmetry), axes then fitted to the size; one
-                      point per ray and r >= 0.8, so it is embedded by construction; long
-                      axis x; default 90 x 70 x 50. Geodesic icosphere.
-     Every base mesh is a closed 2-manifold, CCW seen from outside (positive signed volume),
-     Euler characteristic 2 (torus 0). The bone and bean shapes are defined by a smooth map of
-     their parameter domain that does not depend on the resolution; their size is fixed by a
-     dense sampling of that map, so two resolutions describe the same surface.
-     Resolution: target_vertices (default 2562) picks the nearest available count.
-
-   MODES (synth_mode; each an ambient smooth vector field u_k on R^3, peak ~1 mm on the base)
-     With q = x / e (e = half size, long axis l, short axes a, b; canonical centred frame):
-       LENGTH u_l = q_l              WIDTH  u_a = q_a, u_b = q_b
-       BEND_A u_a = q_l^2 - 1/3      BEND_B u_b = q_l^2 - 1/3
-       TAPER  u_a = q_l q_a, u_b = q_l q_b
-       BUMP   u = n0 exp(-|x-p0|^2 / 2w^2), a Gaussian bump along the (approximate) outward
-              normal n0 at a base-surface point p0, w = 0.6 min(e_a, e_b)
-       LOCAL_A, LOCAL_B (0.3.0, off unless local_sd > 0): two more such bumps at other
-              base-surface sites (bone: proximal head and distal condyles), width
-              w_l = local_width (default 0.7 min(e_a, e_b)), sd local_sd mm each, drawn
-              from their own stream (truth.n_modes = 8 then, else 6)
-     subject (canonical) = base + sum_k c_k sd_k u_k(base), then
-     world = scale * R * diag(aniso) * canonical + translation (see POSE).
-     No folds: Lip_k bounds |grad u_k| on the bounding box (x1.1). If sum_k |c_k| sd_k Lip_k
-     < 1, x -> x + u(x) is a diffeomorphism and the subject a valid non-self-intersecting
-     surface (up to the chordal error of the triangles). So c_k ~ N(0,1), each truncated to
-     |c_k| <= 3, and the vector is redrawn (rejection) until sum_k |c_k| sd_k Lip_k <= 0.95.
-     Default sd_k = 0.05 / Lip_k: then 3 * sum = 0.9 and nothing is ever rejected (exact
-     truncated normals). mode_scale up to 2 keeps rejections rare (0.19% of subjects at 2, none
-     at 1.5, measured on 10^5 draws); params with
-     sum_k sd_k Lip_k > 0.6 (mode_scale > 2) give SYNTH_ERR_RANGE unless SYNTH_ALLOW_LARGE,
-     which also turns the rejection off (no guarantee). Default sd in mm
-     (LENGTH WIDTH BEND_A BEND_B TAPER BUMP):
-       bone 5.0 0.85 2.27 2.27 0.63 0.84     bean  1.5 0.75 0.68 0.68 0.43 0.74
-       ellipsoid 1.5 0.75 0.68 0.68 0.48 0.74     torus 2.0 0.50 0.91 0.91 0.42 0.50
-       lobed 2.25 1.25 1.02 1.02 0.78 1.24
-     (synth_subject_mesh reports the exact values used in synth_truth.mode_sd.)
-     The local modes share that budget (Lip = exp(-1/2) / w_l): the suite gives each 0.14,
-     i.e. sd = 0.14 w_l / exp(-1/2): 2.74 mm (bone), 2.42 (bean, ellipsoid), 4.03 (lobed),
-     so single subjects carry local bumps of up to 7-12 mm (|c| <= 3) and stay fold-free.
-     Checked: no self-intersection (synth_surface_self_intersections) on any of the 240
-     subjects of suite seeds 1-6 (all families, 40k vertices; tests check a sample).
-
-   POSE: rotation R_i about a uniformly random axis by an angle uniform in
-     [0, max_rotation_deg] (default 15), translation uniform in
-     [-max_translation, max_translation]^3 (default 10 mm), isotropic scale uniform in
-     [scale_min, scale_max] (default 0.9 .. 1.1). SYNTH_EXACT_POSE takes those four fields
-     verbatim (zeros = no rotation/translation; scale_min/max must then be > 0).
-     SYNTH_EXACT_MODES takes mode_sd[] verbatim (zeros = off; [6], [7] = the local modes).
-     Population orientation Q (0.3.0): one rotation for the whole population in the scanner
-     frame, uniform on SO(3) from the seed alone (SYNTH_RANDOM_ORIENTATION), or given in
-     orientation[9] (checked orthonormal to 1e-5, det +1), else identity. truth.rotation =
-     Q R_i is the full rotation applied, truth.population_rotation = Q; since the subject's
-     turn is taken in the population's frame, a population with Q is a rigid image of the
-     same population without it, subject by subject (pose-based references do not change).
-     Per-axis size (0.3.0): factors 1 + a_k, a_k ~ N(0, aniso_sd) truncated at 3 sd, along
-     the canonical x, y, z axes, in truth.aniso. They are SHAPE, not pose:
-     world = scale * Q R_i * diag(aniso) * deformed + translation, and synth_pose_apply and
-     synth_naive_landmarks use the similarity (scale, Q R_i, translation) only, so the
-     anisotropy is what a method must recover. aniso_sd <= 0.25 (factors >= 0.25).
-
-   DETERMINISM: subject i is a pure function of (params, i): same params -> same bytes, any
-     subject can be generated alone (tests, benches, parallel jobs). Per-subject RNG is
-     splitmix64 seeded from (seed, i): one stream for the 6 coefficients (with rejections),
-     another for the pose (axis, angle, scale, translation), so the pose of subject i does not
-     depend on the amplitudes; the anisotropy and the local-mode coefficients have streams of
-     their own, and Q one from the seed alone, so switching them on changes nothing else.
-
-   SUITE (synth_suite_population(family, seed, &p)): anatomy-like populations for ranking
-     correspondence methods (DESIGN.md section 4; docs/ground_truth.md has the figures).
-     Families bone, bean, ellipsoid, lobed: 8 subjects, truth target_vertices 40000, 1 mm
-     voxels, aniso_sd 0.12 (with the 0.9-1.1 scale, 12-13% SD per axis), global modes at
-     mode_scale 1, the two local modes (sd above), rotation up to 20 degrees about a random
-     axis, SYNTH_RANDOM_ORIENTATION, internal seed 1000 (family + 1) + seed. Family gentle:
-     the bean population bench_correspondence used before 0.3.0 (mode_scale 2, no local
-     modes, no anisotropy, no population orientation, seed 2019, ignores `seed`), 8 subjects.
-     Tune on odd seeds, report on even ones: synth_suite_seed(SYNTH_SPLIT_TUNE, i) = 2i + 1,
-     synth_suite_seed(SYNTH_SPLIT_REPORT, i) = 2i + 2 (the bench uses i < SYNTH_SUITE_SEEDS).
-
-   VOXELISATION (synth_voxelize): label 1 where the voxel CENTRE is inside the mesh (ray
-     parity along +z per (x,y) column), 0 elsewhere. Vertex x,y are snapped to 1/4096 of a
-     voxel and the column tests are exact integer predicates with symbolic perturbation of the
-     ray (x + eps, y + eps^2), so rays through edges and vertices are handled consistently:
-     watertight, no double counting. Each triangle is rasterised over the columns it covers and
-     toggles the first voxel above its crossing; a prefix XOR along z then fills. Cost
-     O(nt + columns covered + nx*ny*nz); no extra memory. The mesh may extend outside the
-     volume (up to 131072 voxels away in x and y, else SYNTH_ERR_RANGE). A centre exactly
-     on the surface may go either way. Layout uint8, x fastest; world = origin + spacing*index.
-
-   EVALUATION: synth_surface holds a BVH over a mesh's triangles (median split, leaves <= 4)
-     for exact closest points. synth_locate gives (triangle, barycentrics) of the closest
-     point; synth_eval_location maps such a location onto any mesh with the same
-     connectivity (e.g. another subject), which is how true correspondences are defined:
-     a template landmark is located on the template subject's true surface, carried to
-     subject i's true surface, and compared with the method's landmark on subject i.
-     synth_surface_self_intersections counts crossing triangle pairs through the same BVH.
+   DATA LAYOUT  points xyz interleaved synth_real, triangles uint32_t triples CCW from outside;
+     labels uint8, x fastest, world = origin + spacing * index; matrices row major.
 
    MEMORY (peak bytes)
      synth_subject_generate: 24 nv + 12 nt (+ nx ny nz with labels); float: 12 nv + 12 nt.
-     synth_surface_init: synth_surface_workspace_size(nt) = (2nt-1)(6 sizeof(synth_real) + 8)
-       + nt (4 + 3 sizeof(synth_real)) + 48, about 140 nt bytes in double.
+     synth_surface_init: synth_surface_workspace_size(nt), about 140 nt bytes in double.
      All other functions allocate nothing (stack only).
 
-   ERRORS: every fallible call returns synth_result (0 = SYNTH_OK, negative = error);
-     synth_result_string() gives a sentence. Bad data returns a code, never crashes.
-   THREADING: no globals; all functions reentrant; a synth_surface is read-only after init
+   ERRORS (numbers and strings from the project's one table, docs/conventions.md)
+     OK 0, ARG -1, NOMEM -2, NONFINITE -3, TOPOLOGY -4 (meshes do not share a connectivity),
+     OVERFLOW -6, RANGE -13 (mode_scale > 2 without SYNTH_ALLOW_LARGE, a mesh more than 131072
+     voxels outside the volume). Bad data returns a code, never crashes.
+
+   THREADING  no globals; all functions reentrant; a synth_surface is read-only after init
      and may be queried from several threads.
-   COST (measured 2026-12-12 on a shared 2-core AMD EPYC VM, gcc 12 -O2, one thread, CPU time
-     of a small timing program, bone subjects):
-     subject generation (bone): 2 ms (2.8k vertices), 5 ms (10k), 11 ms (40k), 21 ms (162k);
-     voxelisation of a bone subject into 128x128x256 at 1 mm: 1.5 ms (2.8k vertices),
-     2.8 ms (10k), 5 ms (40k), 12 ms (162k); 256x256x512 at 0.5 mm: 12-31 ms.
-     BVH build: 3 ms (5.6k triangles), 13 ms (20k), 57 ms (81k), 0.24 s (325k);
-     closest point: 1.5-9 us per query (points within 2 mm of the surface).
-     self-intersection check of a 40k-vertex suite subject (80k triangles): 0.1 s after its
-     BVH build (0.03-0.06 s); measured 2026-12-17, same machine and flags.
+
+   COST  bone subject generation 2 ms (2.8k vertices) .. 21 ms (162k); voxelisation into
+     128x128x256 1.5-12 ms; BVH build 13 ms per 20k triangles; closest point 1.5-9 us.
+
+   CHANGES
+     0.4.0  (2026-12-17) Result codes to the project table: OVERFLOW -5 -> -6, RANGE -6 -> -13
+            (use the names); strings are the table's leading sentences. Populations unchanged
+            bit for bit.
+     0.3.0  per-axis size factors (aniso_sd), two local bump modes of several mm (local_sd),
+            population orientation in the scanner frame (SYNTH_RANDOM_ORIENTATION or
+            orientation[9]), SYNTH_LOBED, synth_surface_self_intersections, the suite
+            (synth_suite_population / _name / _seed). With the new fields zero every
+            population is bit-identical to 0.2.0's (tests/test_synth.c checks a checksum).
+     0.2.0  asymmetric bone.   0.1.0  first release.
 */
 #ifndef SYNTH_H
 #define SYNTH_H
@@ -189,7 +92,7 @@
 #include <stdint.h>
 
 #define SYNTH_VERSION_MAJOR 0
-#define SYNTH_VERSION_MINOR 3
+#define SYNTH_VERSION_MINOR 4
 #define SYNTH_VERSION_PATCH 0
 #define SYNTH_VERSION (SYNTH_VERSION_MAJOR * 10000 + SYNTH_VERSION_MINOR * 100 + SYNTH_VERSION_PATCH)
 
@@ -228,8 +131,8 @@ typedef enum synth_result {
     SYNTH_ERR_NOMEM = -2,      /* allocation failed */
     SYNTH_ERR_NONFINITE = -3,  /* NaN or infinity in the input */
     SYNTH_ERR_TOPOLOGY = -4,   /* meshes do not share a connectivity */
-    SYNTH_ERR_OVERFLOW = -5,   /* a buffer size does not fit in size_t / uint32_t */
-    SYNTH_ERR_RANGE = -6       /* amplitudes could fold a subject, or geometry beyond limits */
+    SYNTH_ERR_OVERFLOW = -6,   /* a buffer size does not fit in size_t / uint32_t */
+    SYNTH_ERR_RANGE = -13      /* amplitudes could fold a subject, or geometry beyond limits */
 } synth_result;
 
 typedef enum synth_kind {
@@ -467,9 +370,9 @@ SYNTH_DEF const char *synth_result_string(synth_result r)
     case SYNTH_ERR_ARG: return "invalid argument (NULL pointer, index or value out of range)";
     case SYNTH_ERR_NOMEM: return "out of memory";
     case SYNTH_ERR_NONFINITE: return "input contains NaN or infinity";
-    case SYNTH_ERR_TOPOLOGY: return "meshes do not share the same connectivity";
-    case SYNTH_ERR_OVERFLOW: return "buffer size overflows size_t or uint32_t";
-    case SYNTH_ERR_RANGE: return "amplitudes could fold a subject, or geometry exceeds limits";
+    case SYNTH_ERR_TOPOLOGY: return "wrong mesh topology (meshes do not share a connectivity)";
+    case SYNTH_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SYNTH_ERR_RANGE: return "value out of range (amplitudes could fold a subject, or geometry exceeds limits)";
     }
     return "unknown synth_result";
 }
@@ -805,20 +708,13 @@ static synth_result synth__orientation(const synth_population_params *p, synth__
     return SYNTH_OK;
 }
 
-/* Defaults, validation, resolution, size fit, mode constants. */
-/* geom = 0: counts and validation only (skips the size fit and the bump site). */
-static synth_result synth__resolve(const synth_population_params *p, synth__cfg *c, int geom)
+/* Step 1 of synth__resolve: defaults and validation of the sizes, spacing, margins, pose
+   ranges and population orientation. */
+static synth_result synth__resolve_params(const synth_population_params *p, synth__cfg *c)
 {
     static const double defsize[SYNTH_KIND_COUNT][3] = {
         {50, 34, 200}, {60, 30, 30}, {60, 40, 30}, {80, 80, 20}, {90, 70, 50}};
-    size_t target;
-    double rho = 1.1, mscale, budget;
     int i, k;
-    if (!p || !c) return SYNTH_ERR_ARG;
-    memset(c, 0, sizeof *c);
-    if (p->kind < 0 || p->kind >= SYNTH_KIND_COUNT) return SYNTH_ERR_ARG;
-    if (p->flags & ~(unsigned)(SYNTH_EXACT_MODES | SYNTH_EXACT_POSE | SYNTH_ALLOW_LARGE | SYNTH_RANDOM_ORIENTATION))
-        return SYNTH_ERR_ARG;
     c->kind = p->kind;
     c->flags = p->flags;
     c->count = p->count ? p->count : 20;
@@ -862,8 +758,14 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         c->smax = p->scale_max > 0 ? p->scale_max : 1.1;
     }
     if (c->smin > c->smax || c->rot_max > 180.0 || c->smax > 1e3 || c->smin < 1e-3) return SYNTH_ERR_ARG;
+    return SYNTH_OK;
+}
 
-    /* resolution */
+/* Step 2: the resolution nearest target_vertices, per kind (icosphere frequency, bone box
+   cells, torus grid), and the vertex and triangle counts. */
+static synth_result synth__resolve_resolution(const synth_population_params *p, synth__cfg *c)
+{
+    size_t target;
     target = p->target_vertices ? p->target_vertices : 2562;
     if (target < 12 || target > 50000000u) return SYNTH_ERR_ARG;
     if (c->kind == SYNTH_BEAN || c->kind == SYNTH_ELLIPSOID || c->kind == SYNTH_LOBED) {
@@ -901,10 +803,14 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         c->nt = 2u * c->nv;
     }
     if (c->nv > 0xFFFFFFFEu || c->nt > 0x7FFFFFFFu) return SYNTH_ERR_OVERFLOW;
+    return SYNTH_OK;
+}
 
-    if (geom && (c->kind == SYNTH_BONE || c->kind == SYNTH_BEAN || c->kind == SYNTH_LOBED)) synth__fit_size(c);
-
-    /* canonical frame of the modes */
+/* Step 3: the canonical frame of the modes (half sizes e, long axis l, short axes a, b) and
+   the bump widths. */
+static synth_result synth__resolve_frame(const synth_population_params *p, synth__cfg *c)
+{
+    int i;
     for (i = 0; i < 3; i++) c->e[i] = 0.5 * c->size[i];
     if (c->kind == SYNTH_BONE) { c->l = 2; c->a = 0; c->b = 1; }
     else if (c->kind == SYNTH_ELLIPSOID) {
@@ -916,8 +822,16 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
     c->wl = p->local_width > 0 ? (double)p->local_width : SYNTH__LOCAL_W * (c->e[c->a] < c->e[c->b] ? c->e[c->a] : c->e[c->b]);
     if (c->wl < 1e-3) return SYNTH_ERR_ARG;
 
+    return SYNTH_OK;
+}
+
+/* Step 4 (geometry only): the BUMP site p0 and the two local sites on the base surface, with
+   their outward normals. */
+static void synth__resolve_sites(synth__cfg *c)
+{
+    int i;
     /* bump site p0 on the base surface and its (approximate) outward normal n0 */
-    if (geom) {
+    {
         double q[3], d[3], x[3];
         if (c->kind == SYNTH_BONE) {
             d[0] = 1; d[1] = 0; d[2] = 0;
@@ -950,7 +864,7 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
     }
     /* local bump sites: two more base-surface points per kind, away from the BUMP site (the
        bone's on the proximal head and the distal condyles; torus: (u, v) angles) */
-    if (geom) {
+    {
         static const double site[SYNTH_KIND_COUNT][2][3] = {
             {{-0.45, 0.35, 0.82}, {0.5, -0.55, -0.67}},
             {{-0.75, 0.35, 0.55}, {0.5, -0.35, -0.8}},
@@ -971,6 +885,13 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
         }
     }
 
+}
+
+/* Step 5: Lipschitz bounds of the unit fields, the modes' sd and the no-fold budget. */
+static synth_result synth__resolve_modes(const synth_population_params *p, synth__cfg *c)
+{
+    double rho = 1.1, mscale, budget;
+    int k;
     /* Lipschitz bounds of the unit fields on the (1.1x) bounding box */
     {
         double el = c->e[c->l], ea = c->e[c->a], eb = c->e[c->b], emin = ea < eb ? ea : eb;
@@ -1005,6 +926,24 @@ static synth_result synth__resolve(const synth_population_params *p, synth__cfg 
     /* typical subjects must lie well inside the no-fold region (see synth__draw) */
     if (!(p->flags & SYNTH_ALLOW_LARGE) && budget > 0.6 + 1e-9) return SYNTH_ERR_RANGE;
     return SYNTH_OK;
+}
+
+/* Defaults, validation, resolution, size fit, mode constants: the steps above in order.
+   geom = 0: counts and validation only (skips the size fit and the bump sites). */
+static synth_result synth__resolve(const synth_population_params *p, synth__cfg *c, int geom)
+{
+    synth_result r;
+    if (!p || !c) return SYNTH_ERR_ARG;
+    memset(c, 0, sizeof *c);
+    if (p->kind < 0 || p->kind >= SYNTH_KIND_COUNT) return SYNTH_ERR_ARG;
+    if (p->flags & ~(unsigned)(SYNTH_EXACT_MODES | SYNTH_EXACT_POSE | SYNTH_ALLOW_LARGE | SYNTH_RANDOM_ORIENTATION))
+        return SYNTH_ERR_ARG;
+    if ((r = synth__resolve_params(p, c)) != SYNTH_OK) return r;
+    if ((r = synth__resolve_resolution(p, c)) != SYNTH_OK) return r;
+    if (geom && (c->kind == SYNTH_BONE || c->kind == SYNTH_BEAN || c->kind == SYNTH_LOBED)) synth__fit_size(c);
+    if ((r = synth__resolve_frame(p, c)) != SYNTH_OK) return r;
+    if (geom) synth__resolve_sites(c);
+    return synth__resolve_modes(p, c);
 }
 
 /* ---------------------------------------------------------------- base meshes */

@@ -4,13 +4,7 @@
    orientation, the lobed shape, self-intersections, the ground-truth suite. */
 #include "test_util.h"
 
-static long g_alloc_count = 0, g_alloc_fail_at = -1;
-static void *t_malloc(size_t n)
-{
-    if (g_alloc_count++ == g_alloc_fail_at) return NULL;
-    return test_malloc(n);
-}
-#define SYNTH_MALLOC(n, u) ((void)(u), t_malloc(n))
+#define SYNTH_MALLOC(n, u) ((void)(u), tu_malloc(n))
 #define SYNTH_FREE(p, u) ((void)(u), test_free(p))
 #define SYNTH_IMPLEMENTATION
 #include "synth.h"
@@ -1550,14 +1544,25 @@ static void test_suite_valid(void **state)
     }
 }
 
+/* the project's one table (docs/conventions.md): number and leading sentence */
+static const char *synth_str(int r) { return synth_result_string((synth_result)r); }
+static void test_result_codes(void **state)
+{
+    static const tu_code t[] = {
+        {SYNTH_OK, 0, "success"}, {SYNTH_ERR_ARG, -1, "invalid argument"}, {SYNTH_ERR_NOMEM, -2, "out of memory"},
+        {SYNTH_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SYNTH_ERR_TOPOLOGY, -4, "wrong mesh topology"},
+        {SYNTH_ERR_OVERFLOW, -6, "size overflows"}, {SYNTH_ERR_RANGE, -13, "value out of range"}};
+    (void)state;
+    tu_check_codes(t, sizeof t / sizeof t[0], synth_str, "unknown synth_result");
+}
+
 /* Allocation failure at every allocation index: error code, nothing leaked (cmocka checks). */
 static void test_alloc_failures(void **state)
 {
     synth_population_params p = make_params(SYNTH_BEAN, 200);
     long i, n;
     (void)state;
-    g_alloc_fail_at = -1;
-    g_alloc_count = 0;
+    tu_fail_after(-1);
     {
         synth_subject s;
         synth_surface surf;
@@ -1566,14 +1571,13 @@ static void test_alloc_failures(void **state)
         synth_surface_free(&surf);
         synth_subject_free(&s);
     }
-    n = g_alloc_count;
+    n = tu_alloc_count;
     assert_int_equal(n, 4);
     for (i = 0; i < n; i++) {
         synth_subject s;
         synth_surface surf;
         synth_result r;
-        g_alloc_count = 0;
-        g_alloc_fail_at = i;
+        tu_fail_after(i);
         r = synth_subject_generate(&p, 1, 1, &s);
         if (i < 3) {
             assert_int_equal(r, SYNTH_ERR_NOMEM);
@@ -1587,7 +1591,7 @@ static void test_alloc_failures(void **state)
             synth_subject_free(&s);
         }
     }
-    g_alloc_fail_at = -1;
+    tu_fail_off();
 }
 
 /* Workspace path equals the allocating path. */
@@ -1637,6 +1641,7 @@ int main(void)
         cmocka_unit_test(test_bad_params),
         cmocka_unit_test(test_fuzz_numeric),
         cmocka_unit_test(test_alloc_failures),
+        cmocka_unit_test(test_result_codes),
         cmocka_unit_test(test_surface_ws),
         cmocka_unit_test(test_legacy_checksum),
         cmocka_unit_test(test_suite_params),
