@@ -75,7 +75,7 @@
      Weights: CSR over vertices (w_ptr nv+1, w_idx handle numbers, w_val), rows sum to 1.
 
    MEMORY (peak bytes, n = nv, H handles, f = nnz of the sparse Cholesky factor)
-     ccbd_model_create about 12 f + 200 n + 8 n min(H, 32) x 4 (ADMM block) + the model;
+     ccbd_model_create about 12 f + 200 n + 8 n H + 8 n min(H, 64) x 4 (ADMM) + the model;
      the model keeps 24 n + 12 nt + 12 nnz(W) + 112 nt (BVH) + O(H^2) bytes.
      ccbd_generate / ccbd_nrm_generate: ccbd_check_workspace_size + 8 (4n + H^2 + 13H).
 
@@ -1238,7 +1238,7 @@ CCBD__PRIV void ccbd__nd_order(uint32_t *order, const double *x, const size_t *q
 }
 
 /* ---------------------------------------------------------------- weights */
-#define CCBD__BLOCK 32   /* handles solved together (right-hand sides per pass over L) */
+#define CCBD__BLOCK 64   /* handles solved together (right-hand sides per pass over L) */
 
 typedef struct ccbd__wsys {
     size_t nf;           /* free vertices */
