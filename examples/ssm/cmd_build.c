@@ -331,15 +331,18 @@ static int build_write_qc(const char *mdir, const char *method, const char *tmpl
     return 0;
 }
 
-/* Population outliers of the placement: a subject whose chamfer distance after placement (or
-   mean distance) is beyond median + 5 MAD-sd and twice the median. */
+/* Population outliers of the placement: a subject whose chamfer distance after placement, mean
+   distance or extra turn of the curvature search is beyond median + 5 MAD-sd and twice the
+   median (on the demo's beans a turn of 23 deg against a median of 3.5 was the one subject with
+   a 6 mm correspondence error, which no surface distance shows). */
 static void build_outliers(rep_method *rm, const build_subj *S, size_t K)
 {
-    static const char *keys[2] = {"placement_chamfer_mm", "mean_distance_mm"};
+    static const char *keys[3] = {"placement_chamfer_mm", "mean_distance_mm", "placement_turn_deg"};
+    static const char *units[3] = {"mm", "mm", "deg"};
     double *v = (double *)malloc(sizeof(double) * (K ? K : 1)), *dev = (double *)malloc(sizeof(double) * (K ? K : 1));
     size_t k, n, q;
     if (!v || !dev) { free(v); free(dev); return; }
-    for (q = 0; q < 2; q++) {
+    for (q = 0; q < 3; q++) {
         double med, mad;
         for (k = 0, n = 0; k < K; k++) if (rm->subj[k].ok) {
             rj_val r;
@@ -359,7 +362,7 @@ static void build_outliers(rep_method *rm, const build_subj *S, size_t K)
                 double x = rj_num(rj_get(&r, keys[q]), NAN);
                 if (isfinite(x) && x > med + 5 * mad && x > 2 * med) {
                     char msg[160];
-                    snprintf(msg, sizeof msg, "%s %.3g mm: population outlier (median %.3g)", keys[q], x, med);
+                    snprintf(msg, sizeof msg, "%s %.3g %s: population outlier (median %.3g)", keys[q], x, units[q], med);
                     build_append(rm->subj[k].flags, sizeof rm->subj[k].flags, msg);
                 }
                 rj_free(&r);

@@ -719,7 +719,7 @@ static void rep__qc(FILE *f, const rep_method *m)
     for (k = 0; k < m->K; k++) gt |= isfinite(m->subj[k].corr_mm);
     fprintf(f, "<table class=\"qc\"><caption>Quality control: ");
     rep__esc(f, m->name);
-    fprintf(f, " (DIR/%s/qc.json; flagged rows in orange, failures in red)</caption>"
+    fprintf(f, " (DIR/%s/qc.json; flagged rows in orange, failures in red; a correspondence error above the ideal naive reference in red)</caption>"
                "<tr><th>subject</th><th>status</th><th>distance to own surface, mean / max (mm)</th>%s<th>seconds</th><th>flags or error</th><th>picture</th></tr>\n",
             m->name, gt ? "<th>correspondence error vs truth (mm)</th>" : "");
     for (k = 0; k < m->K; k++) {
@@ -730,7 +730,10 @@ static void rep__qc(FILE *f, const rep_method *m)
         if (isfinite(s->mean_mm) && isfinite(s->max_mm)) fprintf(f, "<td>%.3f / %.3f</td>", s->mean_mm, s->max_mm);
         else if (isfinite(s->mean_mm)) fprintf(f, "<td>%.3f / &ndash;</td>", s->mean_mm);
         else fprintf(f, "<td>&ndash;</td>");
-        if (gt) { if (isfinite(s->corr_mm)) fprintf(f, "<td>%.3f</td>", s->corr_mm); else fprintf(f, "<td>&ndash;</td>"); }
+        if (gt) {   /* worse than the ideal naive reference: red */
+            if (isfinite(s->corr_mm)) fprintf(f, "<td%s>%.3f</td>", isfinite(m->naive_mean) && s->corr_mm > m->naive_mean ? " class=\"bad\"" : "", s->corr_mm);
+            else fprintf(f, "<td>&ndash;</td>");
+        }
         if (isfinite(s->seconds)) fprintf(f, "<td>%.2f</td>", s->seconds); else fprintf(f, "<td>&ndash;</td>");
         fprintf(f, "<td>"); rep__esc(f, s->ok ? s->flags : s->error); fprintf(f, "</td><td>");
         rep__img(f, s->picture, s->name);
