@@ -172,13 +172,16 @@ typedef struct sphd_topology {
 } sphd_topology;
 
 /* A surface for sphd_demons / sphd_transfer: the mesh and its unit-sphere map (sphere NULL =
-   compute it with sphd_conformal_map's defaults where the call allows). */
+   compute it with sphd_conformal_map's defaults where the call allows). feature (nv values,
+   may be NULL): the registration's feature instead of the mean curvature, smoothed by the
+   level's feature_smooth passes of neighbour averaging on the mesh. */
 typedef struct sphd_surface {
     const sphd_real *verts;
     const sphd_real *sphere;
     size_t nv;
     const uint32_t *tris;
     size_t nt;
+    const sphd_real *feature;
 } sphd_surface;
 
 typedef struct sphd_map_params {
@@ -1811,7 +1814,7 @@ typedef struct sphd__lvl {
 typedef struct sphd__side {     /* one input surface: sphere locator and feature scratch */
     struct sphd_locator *loc;
     size_t nv, nt;
-    const sphd_real *verts;
+    const sphd_real *verts, *feature;
     const uint32_t *tris;
     double *H, *P, *acc, *nrm, *area;
 } sphd__side;
@@ -1889,14 +1892,39 @@ SPHD__PRIV sphd_result sphd__lvl_make(sphd__lvl *L, unsigned level, const sphd_a
     return SPHD_OK;
 }
 
+/* a given feature smoothed by `passes` of neighbour averaging (face-based: each neighbour
+   counted once per shared face) into s->H */
+SPHD__PRIV void sphd__smooth_scalar(sphd__side *s, unsigned passes)
+{
+    size_t i, f;
+    unsigned k;
+    for (i = 0; i < s->nv; i++) s->H[i] = s->feature[i];
+    for (k = 0; k < passes; k++) {
+        memset(s->acc, 0, s->nv * sizeof(double));
+        memset(s->area, 0, s->nv * sizeof(double));
+        for (f = 0; f < s->nt; f++) {
+            int c;
+            for (c = 0; c < 3; c++) {
+                uint32_t a = s->tris[3*f+c];
+                s->acc[a] += s->H[s->tris[3*f+(c+1)%3]] + s->H[s->tris[3*f+(c+2)%3]];
+                s->area[a] += 2;
+            }
+        }
+        for (i = 0; i < s->nv; i++) if (s->area[i] > 0) s->H[i] = 0.5 * (s->H[i] + s->acc[i] / s->area[i]);
+    }
+}
+
 /* features of one side at this level, sampled on the icosphere vertices, as z-scores */
 SPHD__PRIV void sphd__lvl_features(const sphd__lvl *L, sphd__side *s, unsigned smooth, double *out)
 {
     size_t i;
     double m = 0, q = 0, sd;
     double sc = 1.0 / sphd__maxabs(s->verts, 3 * s->nv);
-    for (i = 0; i < 3 * s->nv; i++) s->P[i] = s->verts[i] * sc;
-    sphd__curvature(s->H, s->P, s->acc, s->nrm, s->area, s->nv, s->tris, s->nt, smooth);
+    if (s->feature) sphd__smooth_scalar(s, smooth);
+    else {
+        for (i = 0; i < 3 * s->nv; i++) s->P[i] = s->verts[i] * sc;
+        sphd__curvature(s->H, s->P, s->acc, s->nrm, s->area, s->nv, s->tris, s->nt, smooth);
+    }
     for (i = 0; i < s->nv; i++) if (!sphd__finite(s->H[i])) s->H[i] = 0;
     for (i = 0; i < L->nv; i++) {
         out[i] = sphd__interp_scalar(s->loc, s->H, L->loc->v + 3 * i);
@@ -2111,7 +2139,7 @@ SPHD__PRIV sphd_result sphd__side_make(sphd__side *s, const sphd_surface *in, co
     char *blk;
     sphd_result r;
     memset(s, 0, sizeof *s);
-    s->nv = in->nv; s->nt = in->nt; s->verts = in->verts; s->tris = in->tris;
+    s->nv = in->nv; s->nt = in->nt; s->verts = in->verts; s->tris = in->tris; s->feature = in->feature;
     oH = sphd__lay_add(&lay, in->nv, sizeof(double)); oP = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
     oa = sphd__lay_add(&lay, 3 * in->nv, sizeof(double)); on = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
     oA = sphd__lay_add(&lay, in->nv, sizeof(double));
@@ -2130,6 +2158,8 @@ SPHD__PRIV sphd_result sphd__check_surface(const sphd_surface *s)
     size_t i;
     if (!s || !s->sphere) return SPHD_ERR_ARG;
     if ((r = sphd__check_mesh(s->verts, s->nv, s->tris, s->nt)) != SPHD_OK) return r;
+    if (s->feature)
+        for (i = 0; i < s->nv; i++) if (!sphd__finite(s->feature[i])) return SPHD_ERR_NONFINITE;
     if ((r = sphd__check_mesh(s->sphere, s->nv, s->tris, s->nt)) != SPHD_OK) return r;
     for (i = 0; i < s->nv; i++) {
         double q[3];

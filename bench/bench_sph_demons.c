@@ -1,5 +1,6 @@
 /* bench_sph_demons: sph_demons.h's figures (issue 13 item 7). Prints, never asserts on time.
-     make B=build build/bench_sph_demons && build/bench_sph_demons [--quick]
+     make B=build build/bench_sph_demons && build/bench_sph_demons [--quick | 1 | 2 | 3]
+   (--quick: no 160k map; 1, 2, 3: that section only)
    1. spherical conformal map at 10k, 40k, 160k vertices (icosphere beans) and on synth.h's bean
       at 40962 vertices (target 40k < 2 s);
    2. Spherical Demons between two synth.h bean subjects at the default levels (2562, 10242,
@@ -152,8 +153,8 @@ static void bench_demons(void)
     sphd_conformal_map(sa, &mi, a, nv, t, nt, NULL, NULL);
     sphd_conformal_map(sb, &mi, b, nv, t, nt, NULL, NULL);
     t1 = now();
-    fs.verts = a; fs.sphere = sa; fs.nv = nv; fs.tris = t; fs.nt = nt;
-    ms.verts = b; ms.sphere = sb; ms.nv = nv; ms.tris = t; ms.nt = nt;
+    fs.verts = a; fs.sphere = sa; fs.nv = nv; fs.tris = t; fs.nt = nt; fs.feature = NULL;
+    ms.verts = b; ms.sphere = sb; ms.nv = nv; ms.tris = t; ms.nt = nt; ms.feature = NULL;
     r = sphd_demons(&w, &di, &fs, &ms, NULL, NULL);
     t2 = now();
     printf("  two conformal maps %.3f s; demons %.3f s (%s), flipped %lu\n", t1 - t0, t2 - t1,
@@ -183,6 +184,50 @@ static void bench_demons(void)
     printf("  transfer (maps + demons + read-back) %.3f s (%s): %lu landmarks, error to synth.h's truth "
            "mean %.2f mm (reference's own positions, no registration: %.2f mm)\n", t3 - t2, sphd_result_string(r),
            (unsigned long)n, err / (double)n, err_naive / (double)n);
+    {   /* subjects 2..4 against the same reference (its sphere computed once) */
+        double sum = err / (double)n;
+        size_t j;
+        sphd_surface rs2 = fs;
+        for (j = 2; j <= 4; j++) {
+            double e = 0;
+            synth_subject_mesh(&p, j, vb, t, &tb);
+            for (i = 0; i < 3 * nv; i++) b[i] = (sphd_real)vb[i];
+            ms.sphere = NULL;
+            r = sphd_transfer(pts, NULL, NULL, NULL, &rs2, ids, n, &ms, NULL, NULL);
+            for (i = 0; i < n; i++) {
+                double d = 0;
+                int k;
+                for (k = 0; k < 3; k++) { double tr = b[3*(size_t)ids[i]+k]; d += (pts[3*i+k] - tr) * (pts[3*i+k] - tr); }
+                e += sqrt(d);
+            }
+            printf("    subject %lu: %s, error mean %.2f mm\n", (unsigned long)j, sphd_result_string(r), e / (double)n);
+            sum += e / (double)n;
+        }
+        printf("  mean over subjects 1-4: %.2f mm\n", sum / 4);
+        synth_subject_mesh(&p, 1, vb, t, &tb);
+        for (i = 0; i < 3 * nv; i++) b[i] = (sphd_real)vb[i];
+        ms.sphere = sb;
+    }
+    {   /* the same with caller features: the unsmoothed mean curvature, smoothed as a scalar */
+        sphd_real *Ha = (sphd_real *)malloc(nv * sizeof *Ha), *Hb = (sphd_real *)malloc(nv * sizeof *Hb);
+        sphd_surface f2 = fs, m2 = ms;
+        sphd_mean_curvature(Ha, a, nv, t, nt, 0, NULL);
+        sphd_mean_curvature(Hb, b, nv, t, nt, 0, NULL);
+        f2.feature = Ha; m2.feature = Hb;
+        t2 = now();
+        r = sphd_transfer(pts, NULL, NULL, NULL, &f2, ids, n, &m2, NULL, NULL);
+        t3 = now();
+        err = 0;
+        for (i = 0; i < n; i++) {
+            double d = 0;
+            int k;
+            for (k = 0; k < 3; k++) { double tr = b[3*(size_t)ids[i]+k]; d += (pts[3*i+k] - tr) * (pts[3*i+k] - tr); }
+            err += sqrt(d);
+        }
+        printf("  transfer with caller features (sphd_mean_curvature, no surface smoothing; scalar "
+               "smoothing per level) %.3f s (%s): error mean %.2f mm\n", t3 - t2, sphd_result_string(r), err / (double)n);
+        free(Ha); free(Hb);
+    }
     sphd_warp_destroy(w);
     free(va); free(vb); free(a); free(b); free(sa); free(sb); free(t); free(ids); free(pts);
 }
@@ -250,10 +295,10 @@ static void bench_qem(void)
 
 int main(int argc, char **argv)
 {
-    int quick = argc > 1 && !strcmp(argv[1], "--quick");
+    int quick = argc > 1 && !strcmp(argv[1], "--quick"), only = argc > 1 ? atoi(argv[1]) : 0;
     machine();
-    bench_map(quick);
-    bench_demons();
-    bench_qem();
+    if (!only || only == 1) bench_map(quick);
+    if (!only || only == 2) bench_demons();
+    if (!only || only == 3) bench_qem();
     return 0;
 }

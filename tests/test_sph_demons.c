@@ -500,8 +500,8 @@ static void test_demons_recovers(void **state)
     size_t i;
     (void)state;
     dsetup_make(&d);
-    fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt;
-    ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt;
+    fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt; fs.feature = NULL;
+    ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt; ms.feature = NULL;
     small_levels(&p);
     assert_int_equal(sphd_demons(&w, &di, &fs, &ms, &p, NULL), SPHD_OK);
     o = (sphd_real *)malloc(3 * d.a.nv * sizeof(sphd_real));
@@ -527,6 +527,33 @@ static void test_demons_recovers(void **state)
     assert_int_equal(sphd_demons(&w2, NULL, &fs, &ms, &p, NULL), SPHD_OK);
     assert_int_equal(sphd_warp_apply(w2, o2, d.sa, d.a.nv), SPHD_OK);
     assert_memory_equal(o, o2, 3 * d.a.nv * sizeof(sphd_real));
+    /* caller features (here the unsmoothed mean curvature): also recovers the map */
+    {
+        sphd_real *Ha = (sphd_real *)malloc(d.a.nv * sizeof(sphd_real)), *Hb = (sphd_real *)malloc(d.b.nv * sizeof(sphd_real));
+        sphd_surface f2 = fs, m2 = ms;
+        double ef = 0;
+        assert_int_equal(sphd_mean_curvature(Ha, d.a.v, d.a.nv, d.a.t, d.a.nt, 0, NULL), SPHD_OK);
+        assert_int_equal(sphd_mean_curvature(Hb, d.b.v, d.b.nv, d.b.t, d.b.nt, 0, NULL), SPHD_OK);
+        f2.feature = Ha; m2.feature = Hb;
+        sphd_warp_destroy(w2); w2 = NULL;
+        assert_int_equal(sphd_demons(&w2, NULL, &f2, &m2, &p, NULL), SPHD_OK);
+        assert_int_equal(sphd_warp_apply(w2, o2, d.sa, d.a.nv), SPHD_OK);
+        for (i = 0; i < d.a.nv; i++) {
+            double s3[3], t3[3], tr[3], got[3];
+            int k;
+            for (k = 0; k < 3; k++) { s3[k] = d.sa[3*i+k]; got[k] = o2[3*i+k]; }
+            mtv(t3, d.R, s3);
+            warp_psi(tr, t3);
+            ef += vdist(got, tr);
+        }
+        ef /= (double)d.a.nv;
+        fprintf(stderr, "demons with caller features: map error mean %.4f rad\n", ef);
+        assert_true(ef < 0.5 * e0);
+        Ha[0] = (sphd_real)NAN;
+        sphd_warp_destroy(w2); w2 = NULL;
+        assert_int_equal(sphd_demons(&w2, NULL, &f2, &m2, &p, NULL), SPHD_ERR_NONFINITE);
+        free(Ha); free(Hb);
+    }
     /* bad input */
     {
         sphd_surface bad = fs;
@@ -571,8 +598,8 @@ static void test_transfer(void **state)
         for (k = 0; k < 3; k++) b.v[3*i+k] = (sphd_real)(11 * ry[k] + 3);
     }
     for (i = 0; i < 40; i++) ids[i] = (uint32_t)(i * 16);
-    rs.verts = a.v; rs.sphere = NULL; rs.nv = a.nv; rs.tris = a.t; rs.nt = a.nt;
-    ss.verts = b.v; ss.sphere = NULL; ss.nv = b.nv; ss.tris = b.t; ss.nt = b.nt;
+    rs.verts = a.v; rs.sphere = NULL; rs.nv = a.nv; rs.tris = a.t; rs.nt = a.nt; rs.feature = NULL;
+    ss.verts = b.v; ss.sphere = NULL; ss.nv = b.nv; ss.tris = b.t; ss.nt = b.nt; ss.feature = NULL;
     small_levels(&p);
     assert_int_equal(sphd_transfer(pts, tri, bary, &ti, &rs, ids, 40, &ss, &p, NULL), SPHD_OK);
     for (i = 0; i < 40; i++) {
@@ -819,8 +846,8 @@ static void test_nomem(void **state)
             qp.target_vertices = 30;
             memset(&dp, 0, sizeof dp);
             dp.nlevels = 2; dp.levels[0] = 1; dp.levels[1] = 2; dp.iters[0] = 1; dp.iters[1] = 1;
-            fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt;
-            ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt;
+            fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt; fs.feature = NULL;
+            ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt; ms.feature = NULL;
             tu_fail_after(k);
             switch (call) {
             case 0:

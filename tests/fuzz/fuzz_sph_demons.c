@@ -78,8 +78,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         sphd_demons_params p;
         sphd_warp *w = NULL;
         if (sphd_icosphere(&f, 1, NULL) != SPHD_OK) return 0;
-        fs.verts = f.verts; fs.sphere = f.verts; fs.nv = f.nv; fs.tris = f.tris; fs.nt = f.nt;
-        ms.verts = v; ms.sphere = v; ms.nv = nv; ms.tris = t; ms.nt = nt;
+        fs.verts = f.verts; fs.sphere = f.verts; fs.nv = f.nv; fs.tris = f.tris; fs.nt = f.nt; fs.feature = NULL;
+        ms.verts = v; ms.sphere = v; ms.nv = nv; ms.tris = t; ms.nt = nt; ms.feature = NULL;
         memset(&p, 0, sizeof p);
         p.nlevels = 2; p.levels[0] = 1; p.levels[1] = 2; p.iters[0] = 1; p.iters[1] = 1;
         if (sphd_demons(&w, NULL, &fs, &ms, &p, NULL) == SPHD_OK) {
