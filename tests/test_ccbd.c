@@ -40,20 +40,23 @@ static mesh icosphere(int level, double ax, double ay, double az)
     memcpy(v, v0, sizeof v0);
     for (k = 0; k < 20; ++k) { t[3 * k] = t0[k][0]; t[3 * k + 1] = t0[k][2]; t[3 * k + 2] = t0[k][1]; }
     for (l = 0; l < level; ++l) {
-        uint32_t *mid = (uint32_t *)calloc(cap_v * cap_v, sizeof *mid), *tn = (uint32_t *)malloc(nt * 12 * sizeof *tn);
+        /* edge midpoints: each vertex keeps its (at most 6) higher neighbours and their midpoints */
+        uint32_t *nb = (uint32_t *)calloc(cap_v * 16, sizeof *nb), *tn = (uint32_t *)malloc(nt * 12 * sizeof *tn);
         for (k = 0; k < nt; ++k) {
             uint32_t a[3], mm[3]; int c;
             for (c = 0; c < 3; ++c) a[c] = t[3 * k + c];
             for (c = 0; c < 3; ++c) {
-                uint32_t p = a[c], q = a[(c + 1) % 3], lo = p < q ? p : q, hi = p < q ? q : p;
-                if (!mid[(size_t)lo * cap_v + hi]) {
+                uint32_t p = a[c], q = a[(c + 1) % 3], lo = p < q ? p : q, hi = p < q ? q : p, *row = nb + 16 * (size_t)lo;
+                int e = 0;
+                while (e < 8 && row[2 * e + 1] && row[2 * e] != hi) e++;
+                if (!row[2 * e + 1]) {
                     double pt[3], n; int d;
                     for (d = 0; d < 3; ++d) pt[d] = 0.5 * (v[3 * p + d] + v[3 * q + d]);
                     n = sqrt(pt[0] * pt[0] + pt[1] * pt[1] + pt[2] * pt[2]);
                     for (d = 0; d < 3; ++d) v[3 * nv + d] = pt[d] / n;
-                    mid[(size_t)lo * cap_v + hi] = (uint32_t)nv++;
+                    row[2 * e] = hi; row[2 * e + 1] = (uint32_t)nv++;
                 }
-                mm[c] = mid[(size_t)lo * cap_v + hi];
+                mm[c] = row[2 * e + 1];
             }
             /* corners a0 a1 a2, midpoints m01 m12 m20 */
             tn[12 * k + 0] = a[0]; tn[12 * k + 1] = mm[0]; tn[12 * k + 2] = mm[2];
@@ -63,7 +66,7 @@ static mesh icosphere(int level, double ax, double ay, double az)
         }
         memcpy(t, tn, nt * 12 * sizeof *tn);
         nt *= 4;
-        free(mid); free(tn);
+        free(nb); free(tn);
     }
     m.nv = nv; m.nt = nt;
     m.v = (ccbd_real *)malloc(3 * nv * sizeof *m.v);
