@@ -9,7 +9,7 @@
        until real corresponded adrenals exist.
    CPU seconds (the machine is shared). usage: build/bench_ccbd [--quick] [--experiment]
    [--only-experiment] [--family bean|bone|ellipsoid|lobed] [--real K] [--artificial A]
-   [--verts N (timings)] [--exp-verts N (experiment)] */
+   [--verts N (timings)] [--exp-verts N (experiment)] [--max-move F] [--moved N] (ccbd's move) */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -137,6 +137,7 @@ static void bench_instances(const pop *P, size_t H, size_t n)
 enum { M_REAL = 0, M_CCBD, M_NRM, M_PCAFEM, M_COVEDIT, N_METHODS };
 static const char *method_name[N_METHODS] = {"real only", "ccbd", "nrm", "pcafem", "covedit"};
 #define MAXM 8
+static ccbd_deform_params g_deform;   /* --max-move, --moved (zero: the defaults) */
 
 /* mean per-vertex distance between shape (aligned to the model) and its M-mode reconstruction */
 static double recon_error(const ssm_model *m, const double *shape, size_t N, size_t M)
@@ -164,7 +165,7 @@ static size_t make_artificial(int method, double *out, size_t A, const double *X
     ccbd_gen_params g; memset(&g, 0, sizeof g); g.seed = seed;
     memset(rep, 0, sizeof *rep);
     (void)base_row;
-    if (method == M_CCBD) { ccbd_generate(cm, out, A, NULL, rep, X, Kt, &g, NULL, NULL); return rep->accepted; }
+    if (method == M_CCBD) { ccbd_generate(cm, out, A, NULL, rep, X, Kt, &g, &g_deform, NULL); return rep->accepted; }
     if (method == M_NRM) { ccbd_nrm_generate(cm, out, A, NULL, rep, X, Kt, &g, NULL, NULL); return rep->accepted; }
     {
         ssm_model m; ssm_rng rng; ssm_real *b; ssm_result r;
@@ -192,7 +193,7 @@ static void experiment(int family, size_t K, size_t A, size_t target, int nseeds
            "    the fold; S(M): model of all K real (+ A artificial from them), 1000 Gaussian samples, mean\n"
            "    per-vertex distance to the nearest real shape. Mean per-vertex distance in mm, mean +- sd\n"
            "    over the seeds. Defaults of every method (ccbd: ~1%% handles, ADMM; nrm 4 bumps; pcafem\n"
-           "    8 vibration modes per axis; covedit rank 32; weight 0.5).\n",
+           "    8 vibration modes per axis; covedit rank 32; weight 0.5) unless the command says otherwise.\n",
            synth_suite_name(family), K, target, A, nseeds);
     for (s = 0; s < nseeds; ++s) {
         synth_population_params sp; pop P; size_t D, kk; synth_real *tmp;
@@ -308,6 +309,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--exp-verts") && i + 1 < argc) ev = (size_t)atol(argv[++i]);
         else if (!strcmp(argv[i], "--real") && i + 1 < argc) K = (size_t)atol(argv[++i]);
         else if (!strcmp(argv[i], "--artificial") && i + 1 < argc) A = (size_t)atol(argv[++i]);
+        else if (!strcmp(argv[i], "--max-move") && i + 1 < argc) g_deform.max_move = atof(argv[++i]);
+        else if (!strcmp(argv[i], "--moved") && i + 1 < argc) g_deform.n_moved = (size_t)atol(argv[++i]);
         else if (!strcmp(argv[i], "--family") && i + 1 < argc) {
             const char *f = argv[++i];
             family = !strcmp(f, "bone") ? SYNTH_SUITE_BONE : !strcmp(f, "ellipsoid") ? SYNTH_SUITE_ELLIPSOID
