@@ -28,7 +28,7 @@ enum { DM_DEMONS = 0, DM_UNIFORM = 1 };
 
 typedef struct dm_opts {
     const char *out, *tmpl, *landmarks, *ext;
-    int method, groom;
+    int method, groom, no_place;
     size_t count, jobs, key_count;
 } dm_opts;
 
@@ -43,6 +43,7 @@ typedef struct dm_ref {
     uint32_t *keys;               /* key landmarks (reference ids), nkeys */
     size_t nkeys;
     const char *key_source;       /* "file", "curvature" */
+    int no_place;                 /* 1: no pose normalisation (--no-placement) */
     double qem_max_error;
 } dm_ref;
 
@@ -235,7 +236,7 @@ static size_t dm_sphere_hull(const double *p, size_t n, uint32_t *tris)
         if (used[i]) continue;
         for (f = 0; f < nf; f++) {
             vis[f] = 0;
-            if (alive[f] && dm_orient(p + 3 * F[3 * f], p + 3 * F[3 * f + 1], p + 3 * F[3 * f + 2], p + 3 * i) > eps) { vis[f] = 1; nvis++; }
+            if (alive[f] && dm_orient(p + 3 * F[3 * f], p + 3 * F[3 * f + 1], p + 3 * F[3 * f + 2], p + 3 * i) > 0) { vis[f] = 1; nvis++; }
         }
         if (!nvis) goto fail;   /* inside the hull: not in general position on the sphere */
         /* horizon: edges of visible faces whose twin face is not visible */
@@ -350,6 +351,7 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
 typedef struct dm_result {
     int ok;
     double seconds;
+    cli_place_result place;       /* the reference placed on the subject (pose normalisation) */
     sphd_map_info map;
     sphd_demons_info demons;
     char err[200];
@@ -361,6 +363,36 @@ typedef struct dm_ctx {
     char **argv;
     size_t ref_index;             /* the input that is the reference, (size_t)-1 = none */
 } dm_ctx;
+
+/* in = row-major 4x4 affine (last row 0 0 0 1); out = its inverse; 0, or -1 when singular */
+static int dm_affine_inverse(const double T[16], double out[16])
+{
+    double a = T[0], b = T[1], c = T[2], d = T[4], e = T[5], f = T[6], g = T[8], h = T[9], i = T[10];
+    double det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g), m[9];
+    int r;
+    if (!(fabs(det) > 1e-300) || !isfinite(det)) return -1;
+    m[0] = (e * i - f * h) / det; m[1] = (c * h - b * i) / det; m[2] = (b * f - c * e) / det;
+    m[3] = (f * g - d * i) / det; m[4] = (a * i - c * g) / det; m[5] = (c * d - a * f) / det;
+    m[6] = (d * h - e * g) / det; m[7] = (b * g - a * h) / det; m[8] = (a * e - b * d) / det;
+    memset(out, 0, 16 * sizeof(double));
+    for (r = 0; r < 3; r++) {
+        out[4 * r] = m[3 * r]; out[4 * r + 1] = m[3 * r + 1]; out[4 * r + 2] = m[3 * r + 2];
+        out[4 * r + 3] = -(m[3 * r] * T[3] + m[3 * r + 1] * T[7] + m[3 * r + 2] * T[11]);
+    }
+    out[15] = 1;
+    return 0;
+}
+
+static void dm_apply(double *out, const double *in, size_t n, const double T[16])
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        double x = in[3 * i], y = in[3 * i + 1], z = in[3 * i + 2];
+        out[3 * i] = T[0] * x + T[1] * y + T[2] * z + T[3];
+        out[3 * i + 1] = T[4] * x + T[5] * y + T[6] * z + T[7];
+        out[3 * i + 2] = T[8] * x + T[9] * y + T[10] * z + T[11];
+    }
+}
 
 static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
 {
@@ -381,26 +413,46 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
     } else {
         sphd_surface fs, ms;
         sphd_map_params mp;
+        double Tinv[16], *sv;
         sphere = (double *)malloc(sizeof(double) * 3 * s->nv);
-        if (!sphere) { snprintf(res->err, sizeof res->err, "out of memory"); return -1; }
+        sv = (double *)malloc(sizeof(double) * 3 * s->nv);
+        if (!sphere || !sv) { free(sphere); free(sv); snprintf(res->err, sizeof res->err, "out of memory"); return -1; }
+        /* Pose normalisation: the conformal map turns each sphere to its surface's directions
+           (sphd_conformal_map's default), so both surfaces must first share a frame. The
+           reference is placed on the subject by the placement every method shares (place.c:
+           several starts, GMM-L2, chamfer-chosen) and the subject is mapped in the reference's
+           frame; without it, elongated shapes (the suite's bone) came out turned end over end
+           (tune seed 1: 45 mm, rotation 53-78 deg). */
+        if (r->no_place) memcpy(sv, s->v, sizeof(double) * 3 * s->nv);
+        else {
+            char pe[160];
+            if (cli_place(&res->place, r->s.v, r->s.nv, s->v, s->nv, CLI_PLACE_MULTI, pe, sizeof pe) ||
+                dm_affine_inverse(res->place.T, Tinv)) {
+                snprintf(res->err, sizeof res->err, "placement: %s", pe[0] ? pe : "singular transform");
+                free(sphere); free(sv); return -1;
+            }
+            dm_apply(sv, s->v, s->nv, Tinv);
+        }
         memset(&mp, 0, sizeof mp);
-        sr = sphd_conformal_map(sphere, &res->map, s->v, s->nv, s->t, s->nt, &mp, NULL);
+        sr = sphd_conformal_map(sphere, &res->map, sv, s->nv, s->t, s->nt, &mp, NULL);
         if (sr != SPHD_OK) {
             char d[160];
             if (sr == SPHD_ERR_TOPOLOGY) snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_topology_describe(&res->map.topo, d, sizeof d));
             else snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_result_string(sr));
-            free(sphere); return -1;
+            free(sphere); free(sv); return -1;
         }
+        memset(&fs, 0, sizeof fs); memset(&ms, 0, sizeof ms);
         fs.verts = r->s.v; fs.sphere = r->sphere; fs.nv = r->s.nv; fs.tris = r->s.t; fs.nt = r->s.nt;
-        ms.verts = s->v; ms.sphere = sphere; ms.nv = s->nv; ms.tris = s->t; ms.nt = s->nt;
+        ms.verts = sv; ms.sphere = sphere; ms.nv = s->nv; ms.tris = s->t; ms.nt = s->nt;
         {
             sphd_transfer_info ti;
             memset(&ti, 0, sizeof ti);
             sr = sphd_transfer(pts, NULL, NULL, &ti, &fs, r->ids, r->n, &ms, NULL, NULL);
             res->demons = ti.demons;
         }
-        free(sphere);
+        free(sphere); free(sv);
         if (sr != SPHD_OK) { snprintf(res->err, sizeof res->err, "spherical demons: %s", sphd_result_string(sr)); return -1; }
+        if (!r->no_place) dm_apply(pts, pts, r->n, res->place.T);   /* back to the subject's frame */
     }
     res->ok = 1;
     res->seconds = dm_now() - t0;
@@ -447,6 +499,11 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
                     d->map.topo.euler, d->map.topo.genus, (unsigned long)d->map.topo.components);
         if (d && d->ok) {
             fprintf(qc, ", \"output\": \"%s%s\"", name, o->ext);
+            if (!o->no_place && d->place.desc[0]) {
+                char pj[1024];
+                cli_place_json(pj, sizeof pj, &d->place);
+                fprintf(qc, ", \"placement\": \"%s\"%s", d->place.desc, pj);
+            }
             fprintf(qc, ", \"sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu}",
                     d->map.angle_mean_deg, d->map.angle_max_deg, d->map.area_log_mean, (unsigned long)d->map.flipped);
             fprintf(qc, ", \"demons\": {\"levels\": %u, \"cost_start\": [", d->demons.nlevels);
@@ -506,6 +563,7 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
         dm_ctx c;
         dm_ref_free(&ref);
         if (dm_load_reference(ref_path, o->groom, &ref.s)) goto done;
+        ref.no_place = o->no_place;
         if (dm_build_reference(&ref, o, err, sizeof err)) { fprintf(stderr, "ssm correspond: reference %s: %s\n", ref_path, err); goto done; }
         cli_progress("ssm correspond: pass %lu/%lu, reference %s (%lu vertices), prototype %lu landmarks (%lu key, %s)\n",
                      (unsigned long)pass + 1, (unsigned long)passes, ref_path, (unsigned long)ref.s.nv, (unsigned long)ref.n,
@@ -583,14 +641,16 @@ done:
 static void dm_usage(void)
 {
     fprintf(stderr, "usage: ssm correspond --method demons|uniform [--template VOLUME|MESH] [--landmarks FILE] [--count N]\n"
-                    "                      [--key-landmarks K] [--format vtk|ply|...] [--jobs N] [--no-groom] --out DIR INPUT...\n"
+                    "                      [--key-landmarks K] [--format vtk|ply|...] [--jobs N] [--no-groom] [--no-placement]\n"
+                    "                      --out DIR INPUT...\n"
                     "       demons: QEM prototype of the reference with the key landmarks locked; uniform: farthest-point\n"
                     "       landmarks on the reference (the seed's baseline). Both transfer by spherical conformal maps\n"
                     "       aligned by Spherical Demons. --count: landmarks (default 642; the seed used 642, 162, 42).\n"
                     "       --landmarks FILE: one key landmark per line, a reference vertex id or x y z (mm); without it\n"
                     "       K (default 8) are chosen by curvature. Reference: --template, else the input nearest the mean.\n"
                     "       INPUT: closed genus-0 meshes or label volumes (groomed, made genus 0). Writes DIR/<name>.vtk\n"
-                    "       (the prototype's connectivity) and DIR/qc.json.\n");
+                    "       (the prototype's connectivity) and DIR/qc.json. Each subject is first put in the reference's frame\n"
+                    "       by the shared placement (GMM-L2, several starts); --no-placement maps it as it lies.\n");
 }
 
 int cmd_correspond_sphere(int argc, char **argv, int *handled)
@@ -619,6 +679,7 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
         else if (!strcmp(argv[a], "--landmarks") && a + 1 < argc) o.landmarks = argv[++a];
         else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
         else if (!strcmp(argv[a], "--no-groom")) o.groom = 0;
+        else if (!strcmp(argv[a], "--no-placement")) o.no_place = 1;
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &o.count, 4, 1000000)) goto usage; }
         else if (!strcmp(argv[a], "--key-landmarks") && a + 1 < argc) { if (cli_parse_size("--key-landmarks", argv[++a], &o.key_count, 1, 10000)) goto usage; }
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
