@@ -595,6 +595,26 @@ static void build_print_table(FILE *f, const rep_build *b)
         fprintf(f, "\n");
     }
     if (b->n_methods) fprintf(f, "(G, S: mean per-vertex distance at M = min(K-1, 5)%s)\n", b->excluded[0] ? ", after exclusion" : "");
+    {   /* the flagged subjects not yet excluded, once each */
+        size_t k, j, n = 0;
+        for (i = 0; i < b->n_methods; i++)
+            for (k = 0; k < b->m[i].K; k++) {
+                const rep_subject *s = &b->m[i].subj[k];
+                int seen = 0;
+                if (!s->ok || !s->flags[0] || s->excluded) continue;
+                for (j = 0; j < i && !seen; j++) {
+                    size_t q;
+                    for (q = 0; q < b->m[j].K; q++)
+                        if (b->m[j].subj[q].ok && b->m[j].subj[q].flags[0] && !b->m[j].subj[q].excluded && !strcmp(b->m[j].subj[q].name, s->name)) seen = 1;
+                }
+                for (j = 0; j < k && !seen; j++)
+                    if (b->m[i].subj[j].ok && b->m[i].subj[j].flags[0] && !b->m[i].subj[j].excluded && !strcmp(b->m[i].subj[j].name, s->name)) seen = 1;
+                if (seen) continue;
+                fprintf(f, "%s --exclude %s", n ? "" : "flagged (see the report's QC tables; the same command with these options shows the model without them):\n ", s->name);
+                n++;
+            }
+        if (n) fprintf(f, "\n");
+    }
 }
 
 void build_print_summary(FILE *f, const rep_build *b);

@@ -143,7 +143,8 @@ static void demo_usage(FILE *f)
                "  The whole pipeline (ssm build) on data that needs no download:\n"
                "    DIR/synthetic/   K (default 8) anatomy-like synthetic bean volumes with known correspondence\n"
                "                     (synth.h's suite, bean family), every available method (gadsm, nicp, naive);\n"
-               "                     report.html shows each method's ground-truth correspondence error\n"
+               "                     report.html shows each method's ground-truth correspondence error; flagged\n"
+               "                     subjects are excluded in a second build, so it shows the model before and after\n"
                "    DIR/adrenal/     the first N (default 10; 0 = none) masks of ../shared/data/adrenal\n"
                "                     ($SHAPEKIT_DATA/adrenal), gadsm and nicp, when that directory exists\n"
                "  --jobs N: worker processes (default 2). Rerunning reuses what is done (ssm build resumes).\n");
@@ -195,6 +196,29 @@ int cmd_demo(int argc, char **argv)
     o.command = cmdline;
     cli_progress("ssm demo: 2/3 %s\n", cmdline);
     r = build_run(&o, &b);
+    {   /* the flagged subjects: build again without them (nothing is corresponded again), so the
+           report shows the model before and after, as `ssm build --exclude` does */
+        char *ex[64], exl[1024] = "";
+        size_t ne = 0, m, k, j;
+        for (m = 0; m < b.n_methods; m++)
+            for (k = 0; k < b.m[m].K && ne < 64; k++) {
+                const rep_subject *s = &b.m[m].subj[k];
+                int dup = 0;
+                if (!s->ok || !s->flags[0]) continue;
+                for (j = 0; j < ne; j++) dup |= !strcmp(ex[j], s->name);
+                if (!dup && (ex[ne] = (char *)malloc(strlen(s->name) + 1)) != NULL) { strcpy(ex[ne], s->name); ne++; }
+            }
+        if (ne && ne + 3 <= K) {
+            build_summary_free(&b);
+            for (j = 0; j < ne; j++) snprintf(exl + strlen(exl), sizeof exl - strlen(exl), " --exclude %s", ex[j]);
+            snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive --jobs %lu%s --out %s %s/*.nii.gz", (unsigned long)jobs, exl, sdir, vdir);
+            cli_progress("ssm demo: flagged subjects found; the model again without them: %s\n", cmdline);
+            o.exclude = ex; o.n_exclude = ne;
+            r = build_run(&o, &b);
+            o.exclude = NULL; o.n_exclude = 0;
+        }
+        for (j = 0; j < ne; j++) free(ex[j]);
+    }
     if (r != CLI_OK) rc = r;
     printf("\nSynthetic beans (K = %lu, known correspondence; template %s):\n", (unsigned long)K, vols[0]);
     build_print_summary(stdout, &b);
@@ -221,7 +245,8 @@ int cmd_demo(int argc, char **argv)
         printf("report: %s/report.html\n", adir);
         build_summary_free(&b);
     } else {
-        cli_progress("ssm demo: 3/3 skipped: no label volumes in %s (real data is optional)\n", data);
+        if (!n_adr) cli_progress("ssm demo: 3/3 skipped (--adrenal 0)\n");
+        else cli_progress("ssm demo: 3/3 skipped: no label volumes in %s (real data is optional)\n", data);
     }
     printf("\nOpen the report(s) in a browser; meshes (VTK, per-vertex variance scalars) are in each method's directory.\n");
     for (i = 0; i < K; i++) free(vols[i]);
