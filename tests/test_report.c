@@ -429,7 +429,7 @@ static void test_report_chromium(void **state)
     snprintf(udir, sizeof udir, "%s/chromium-profile", g_dir);
     assert_int_equal(mkdir(udir, 0700), 0);
     snprintf(cmd, sizeof cmd,
-             "timeout 90 chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking "
+             "timeout 90 chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking --disable-dev-shm-usage "
              "--user-data-dir=%s --enable-logging=stderr --v=0 --screenshot=%s --window-size=1200,2400 "
              "file://%s/out/report.html >%s 2>&1", udir, shot, g_dir, logp);
     st = system(cmd);
