@@ -200,6 +200,7 @@ typedef struct sphd_map_info {
     size_t flipped;                        /* triangles inverted on the sphere (0 expected) */
     unsigned cg_iters, cg_iters_south;     /* CG iterations of the north and south solves */
     unsigned balance_iters;
+    unsigned unfold_passes;                /* passes of the fold repair (0: none was needed) */
     uint32_t big_triangle;
 } sphd_map_info;
 
@@ -1307,10 +1308,19 @@ SPHD__PRIV double sphd__oriented_volume(const double *S, const uint32_t *t, size
     return s;
 }
 
+SPHD__PRIV double sphd__tri_area(const double *V, const uint32_t *tt)
+{
+    double e1[3], e2[3], c[3];
+    sphd__sub(e1, V + 3*(size_t)tt[1], V + 3*(size_t)tt[0]);
+    sphd__sub(e2, V + 3*(size_t)tt[2], V + 3*(size_t)tt[0]);
+    sphd__cross(c, e1, e2);
+    return 0.5 * sphd__norm(c);
+}
+
 /* Step 1: harmonic map of the mesh onto the most regular triangle ("big triangle"), inverse
    stereographic projection, then the big triangle's size chosen so the northernmost and the
    southernmost triangles get the same size (FLASH, Choi et al. 2015, section 3). */
-SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri)
+SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri, int attempt)
 {
     size_t nv = w->nv, nt = w->nt, f, i, big = 0, inner = SPHD_NONE;
     const uint32_t *t = w->t;
@@ -1326,6 +1336,14 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri)
         }
         s = e[0] + e[1] + e[2];
         reg = fabs(e[0]/s - 1.0/3) + fabs(e[1]/s - 1.0/3) + fabs(e[2]/s - 1.0/3);
+        /* attempt 0: the most regular triangle (Choi et al.); retries: a large regular one, then
+           a regular one far from the centroid (their advice when the first result is poor) */
+        if (attempt == 1) reg = -sphd__tri_area(w->V, t + 3 * f) * (1 - 1.5 * reg);
+        else if (attempt >= 2) {
+            double c[3];
+            for (k = 0; k < 3; k++) c[k] = (w->V[3*(size_t)t[3*f]+k] + w->V[3*(size_t)t[3*f+1]+k] + w->V[3*(size_t)t[3*f+2]+k]) / 3;
+            reg = -sphd__norm(c) * (1 - 1.5 * reg);   /* V is centred in sphd__conformal */
+        }
         if (reg < best) { best = reg; big = f; }
     }
     *bigtri = (uint32_t)big;
@@ -1461,14 +1479,6 @@ SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyid
     return SPHD_OK;
 }
 
-SPHD__PRIV double sphd__tri_area(const double *V, const uint32_t *tt)
-{
-    double e1[3], e2[3], c[3];
-    sphd__sub(e1, V + 3*(size_t)tt[1], V + 3*(size_t)tt[0]);
-    sphd__sub(e2, V + 3*(size_t)tt[2], V + 3*(size_t)tt[0]);
-    sphd__cross(c, e1, e2);
-    return 0.5 * sphd__norm(c);
-}
 
 SPHD__PRIV void sphd__area_centroid(double *c, const double *S, const double *V, const uint32_t *t, size_t nt,
                                     double atot)
@@ -1558,6 +1568,57 @@ SPHD__PRIV void sphd__map_orient(sphd__map_ws *w)
     for (i = 0; i < nv; i++) { sphd__matvec3(w->S + 3 * i, R, w->S + 3 * i); sphd__normalize(w->S + 3 * i); }
 }
 
+SPHD__PRIV int sphd__sph_flipped(const double *S, const uint32_t *tt)
+{
+    double e1[3], e2[3], n[3], m[3];
+    int k;
+    sphd__sub(e1, S + 3*(size_t)tt[1], S + 3*(size_t)tt[0]);
+    sphd__sub(e2, S + 3*(size_t)tt[2], S + 3*(size_t)tt[0]);
+    sphd__cross(n, e1, e2);
+    for (k = 0; k < 3; k++) m[k] = S[3*(size_t)tt[0]+k] + S[3*(size_t)tt[1]+k] + S[3*(size_t)tt[2]+k];
+    return !(sphd__dot(n, m) > 0);
+}
+
+/* Inverted triangles left by the linear solves (a harmonic map is not bijective when cotangent
+   weights are negative, e.g. on marching-cubes slivers): their vertices move to the spherical
+   mean of their neighbours, up to 50 passes; returns how many passes ran. */
+SPHD__PRIV unsigned sphd__map_unfold(sphd__map_ws *w)
+{
+    size_t nv = w->nv, nt = w->nt, f, i;
+    double *acc = w->work, *keep = w->work + 3 * nv;   /* 3 nv each */
+    unsigned char *mark = w->fixed;                     /* nv, free after the solves */
+    unsigned pass;
+    size_t nf0 = 0, nf = 0;
+    for (f = 0; f < nt; f++) nf0 += (size_t)sphd__sph_flipped(w->S, w->t + 3 * f);
+    if (nf0 == 0) return 0;
+    memcpy(keep, w->S, 3 * nv * sizeof(double));
+    for (pass = 0; pass < 50; pass++) {
+        nf = 0;
+        memset(mark, 0, nv);
+        for (f = 0; f < nt; f++) if (sphd__sph_flipped(w->S, w->t + 3 * f)) {
+            nf++;
+            mark[w->t[3*f]] = mark[w->t[3*f+1]] = mark[w->t[3*f+2]] = 1;
+        }
+        if (nf == 0) break;
+        memset(acc, 0, 3 * nv * sizeof(double));
+        for (f = 0; f < nt; f++) {
+            int k, c;
+            for (k = 0; k < 3; k++) {
+                uint32_t a = w->t[3*f+k];
+                if (!mark[a]) continue;
+                for (c = 0; c < 3; c++)
+                    acc[3*(size_t)a+c] += w->S[3*(size_t)w->t[3*f+(k+1)%3]+c] + w->S[3*(size_t)w->t[3*f+(k+2)%3]+c];
+            }
+        }
+        for (i = 0; i < nv; i++) if (mark[i]) {
+            sphd__normalize(acc + 3 * i);
+            memcpy(w->S + 3 * i, acc + 3 * i, 3 * sizeof(double));
+        }
+    }
+    if (nf > nf0) memcpy(w->S, keep, 3 * nv * sizeof(double));   /* never worse than before */
+    return pass;
+}
+
 SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
 {
     size_t f;
@@ -1568,7 +1629,7 @@ SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
     for (f = 0; f < w->nt; f++) { as += sphd__tri_area(w->S, w->t + 3 * f); av += sphd__tri_area(w->V, w->t + 3 * f); }
     for (f = 0; f < w->nt; f++) {
         const uint32_t *tt = w->t + 3 * f;
-        double e1[3], e2[3], n[3], m[3], ls, lv;
+        double n[3], ls, lv;
         int k;
         for (k = 0; k < 3; k++) {
             double a1[3], a2[3], b1[3], b2[3], ang_s, ang_v, d;
@@ -1581,11 +1642,7 @@ SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
             sa += d;
             if (d > info->angle_max_deg) info->angle_max_deg = d;
         }
-        sphd__sub(e1, w->S + 3*(size_t)tt[1], w->S + 3*(size_t)tt[0]);
-        sphd__sub(e2, w->S + 3*(size_t)tt[2], w->S + 3*(size_t)tt[0]);
-        sphd__cross(n, e1, e2);
-        for (k = 0; k < 3; k++) m[k] = w->S[3*(size_t)tt[0]+k] + w->S[3*(size_t)tt[1]+k] + w->S[3*(size_t)tt[2]+k];
-        if (!(sphd__dot(n, m) > 0)) info->flipped++;
+        if (sphd__sph_flipped(w->S, tt)) info->flipped++;
         ls = sphd__tri_area(w->S, tt) / as; lv = sphd__tri_area(w->V, tt) / av;
         {
             double l = (ls > 0 && lv > 0) ? fabs(log(ls / lv)) : 50.0;
@@ -1607,6 +1664,49 @@ SPHD__PRIV sphd_result sphd__genus0_check(const sphd_topology *T)
     return SPHD_OK;
 }
 
+/* Up to three big triangles (sphd__map_north's attempts): the first result without inverted
+   triangles after the repair is kept, else the one with the fewest (then the lowest angle
+   distortion). *r2: NOCONVERGE from the south step of the kept attempt. */
+SPHD__PRIV sphd_result sphd__map_attempts(sphd__map_ws *w, sphd_map_info *info, const sphd_map_params *d,
+                                          sphd__keyidx *ord, const sphd_allocator *al, sphd_result *r2)
+{
+    double *best = NULL, best_angle = 0;
+    size_t best_flips = 0;
+    int attempt;
+    sphd_result r = SPHD_OK, best_r2 = SPHD_OK;
+    uint32_t best_big = 0;
+    unsigned best_unfold = 0;
+    for (attempt = 0; attempt < 3; attempt++) {
+        sphd_map_info tmp;
+        sphd_result rs = SPHD_OK;
+        memset(&tmp, 0, sizeof tmp);
+        r = sphd__map_north(w, &tmp.big_triangle, attempt);
+        if (r == SPHD_OK) {
+            rs = sphd__map_south(w, d->south_fix_fraction, ord);
+            if (rs != SPHD_OK && rs != SPHD_ERR_NOCONVERGE) r = rs;
+        }
+        if (r != SPHD_OK) break;
+        tmp.unfold_passes = sphd__map_unfold(w);
+        sphd__map_stats(w, &tmp);
+        if (attempt == 0 || tmp.flipped < best_flips ||
+            (tmp.flipped == best_flips && tmp.angle_mean_deg < best_angle)) {
+            if (tmp.flipped == 0) { best_r2 = rs; best_big = tmp.big_triangle; best_unfold = tmp.unfold_passes;
+                                    sphd__free(al, best); best = NULL; break; }
+            if (!best) best = (double *)sphd__malloc(al, 3 * w->nv * sizeof(double));
+            if (!best) { r = SPHD_ERR_NOMEM; break; }
+            memcpy(best, w->S, 3 * w->nv * sizeof(double));
+            best_flips = tmp.flipped; best_angle = tmp.angle_mean_deg; best_r2 = rs;
+            best_big = tmp.big_triangle; best_unfold = tmp.unfold_passes;
+        }
+        if (attempt == 2 && best) memcpy(w->S, best, 3 * w->nv * sizeof(double));
+    }
+    sphd__free(al, best);
+    info->big_triangle = best_big;
+    info->unfold_passes = best_unfold;
+    *r2 = best_r2;
+    return r;
+}
+
 /* Runs the whole map into w->S (double); the caller owns the workspace. */
 SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, const sphd_map_params *p,
                                        const sphd__adj *A, const sphd_allocator *al)
@@ -1625,17 +1725,21 @@ SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, con
     if ((r = sphd__ic_alloc(&w->L, &w->K, al)) != SPHD_OK) { sphd__csr_free(&w->K, al); return r; }
     ord = (sphd__keyidx *)sphd__malloc(al, w->nv * sizeof *ord);
     if (!ord) { sphd__ic_free(&w->L, al); sphd__csr_free(&w->K, al); return SPHD_ERR_NOMEM; }
-    r = sphd__map_north(w, &info->big_triangle);
-    if (r == SPHD_OK) {
-        r2 = sphd__map_south(w, d.south_fix_fraction, ord);
-        if (r2 != SPHD_OK && r2 != SPHD_ERR_NOCONVERGE) r = r2;
+    {   /* centred copy: the retries' "far from the centroid" needs it; the map is shift-invariant */
+        double c[3] = {0, 0, 0};
+        size_t i;
+        int k;
+        for (i = 0; i < w->nv; i++) for (k = 0; k < 3; k++) c[k] += w->V[3*i+k] / (double)w->nv;
+        for (i = 0; i < w->nv; i++) for (k = 0; k < 3; k++) w->V[3*i+k] -= c[k];
     }
+    r = sphd__map_attempts(w, info, &d, ord, al, &r2);
     sphd__free(al, ord);
     sphd__ic_free(&w->L, al);
     sphd__csr_free(&w->K, al);
     if (r != SPHD_OK) return r;
     info->balance_iters = sphd__map_balance(w, d.balance_max_iter, &info->centroid_norm);
     if (!d.keep_orientation) sphd__map_orient(w);
+    info->unfold_passes += sphd__map_unfold(w);
     info->cg_iters = (unsigned)w->iters;
     info->cg_iters_south = (unsigned)w->iters_south;
     sphd__map_stats(w, info);

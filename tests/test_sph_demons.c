@@ -420,6 +420,60 @@ static void test_map_vertebra(void **state)
     sio_volume_free(&vol);
 }
 
+/* real adrenal masks made genus 0 by simplex_mesh.h (as the tool will): 0010 needs the retry
+   with another big triangle, 0001 the fold repair; both map with no inverted triangle. The
+   allocation failures of the retry path are checked on 0010. */
+static void test_map_adrenal(void **state)
+{
+    static const char *names[2] = {"adrenal/adrenal_train_0010.nii.gz", "adrenal/adrenal_train_0001.nii.gz"};
+    int q;
+    (void)state;
+    for (q = 0; q < 2; q++) {
+        char *path = tu_data_path(names[q]);
+        sio_volume vol;
+        sio_error e;
+        smesh_grid g;
+        smesh_trimesh tm;
+        smesh_g0_info g0;
+        sphd_real *v, *S;
+        sphd_map_info mi;
+        uint8_t *mask;
+        size_t N, i;
+        long k;
+        if (!path) { skip(); return; }
+        memset(&vol, 0, sizeof vol);
+        assert_int_equal(sio_read_volume_file(&vol, path, &e), SIO_OK);
+        free(path);
+        N = vol.nx * vol.ny * vol.nz;
+        mask = (uint8_t *)malloc(N);
+        for (i = 0; i < N; i++) mask[i] = vol.data[i] != 0;
+        memset(&g, 0, sizeof g);
+        g.data = mask; g.type = SMESH_U8;
+        g.dims[0] = vol.nx; g.dims[1] = vol.ny; g.dims[2] = vol.nz;
+        memcpy(g.spacing, vol.spacing, sizeof g.spacing);
+        assert_int_equal(smesh_genus0_surface(&tm, &g, NULL, &g0, NULL), SMESH_OK);
+        v = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
+        S = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
+        for (i = 0; i < 3 * tm.n_points; i++) v[i] = (sphd_real)tm.points[i];
+        assert_int_equal(sphd_conformal_map(S, &mi, v, tm.n_points, tm.tris, tm.n_tris, NULL, NULL), SPHD_OK);
+        fprintf(stderr, "%s: %lu vertices, angle distortion mean %.2f deg, flipped %lu, repair passes %u\n",
+                names[q], (unsigned long)tm.n_points, mi.angle_mean_deg, (unsigned long)mi.flipped, mi.unfold_passes);
+        assert_int_equal(mi.flipped, 0);
+        assert_true(mi.angle_mean_deg < 8);
+        for (k = 0; q == 0 && k < 1000; k++) {
+            sphd_result r;
+            tu_fail_after(k);
+            r = sphd_conformal_map(S, NULL, v, tm.n_points, tm.tris, tm.n_tris, NULL, NULL);
+            tu_fail_off();
+            if (k >= tu_alloc_count) { assert_int_equal(r, SPHD_OK); break; }
+            assert_int_equal(r, SPHD_ERR_NOMEM);
+        }
+        free(v); free(S); free(mask);
+        smesh_trimesh_free(&tm);
+        sio_volume_free(&vol);
+    }
+}
+
 /* ---- mean curvature ---- */
 static void test_curvature(void **state)
 {
@@ -914,6 +968,7 @@ int main(void)
         cmocka_unit_test(test_map_ellipsoid_bean),
         cmocka_unit_test(test_map_refusals),
         cmocka_unit_test(test_map_vertebra),
+        cmocka_unit_test(test_map_adrenal),
         cmocka_unit_test(test_curvature),
         cmocka_unit_test(test_demons_recovers),
         cmocka_unit_test(test_transfer),
