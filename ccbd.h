@@ -48,8 +48,10 @@
                     in the candidate: a flip as its neighbours see it, so a part turned
                     rigidly is not flagged); strain (deformation-gradient singular values
                     outside [1/s, s]); self-intersection (BVH over the triangles refitted per
-                    shape, dual-tree traversal, pairs sharing a vertex skipped; coplanar
-                    overlaps are not detected).
+                    shape, dual-tree traversal, pairs sharing a vertex skipped, coplanar
+                    overlaps not detected; a connected node whose normal cone is below 74 deg
+                    is not searched, Volino & Magnenat-Thalmann 1994, without their contour
+                    test; CCBD_FILTER_EXACT searches everything).
      ccbd_generate  N instances from a seed; each attempt a picks its source shape and its
                     draw from its own stream (seed, a), runs the filter and counts rejections.
      ccbd_nrm_generate  baseline "non-rigid movement": a few random Gaussian RBF bumps along
@@ -169,7 +171,8 @@ typedef enum ccbd_reject {
 typedef enum ccbd_solver { CCBD_SOLVER_ADMM = 0, CCBD_SOLVER_CLAMP = 1 } ccbd_solver;
 typedef enum ccbd_transform { CCBD_TRANSFORM_TRANSLATION = 0, CCBD_TRANSFORM_AFFINE = 1 } ccbd_transform;
 typedef enum ccbd_method { CCBD_METHOD_CCBD = 0, CCBD_METHOD_NRM = 1 } ccbd_method;
-enum { CCBD_FILTER_NO_SELF_INTERSECTION = 1, CCBD_FILTER_OFF = 2 };
+enum { CCBD_FILTER_NO_SELF_INTERSECTION = 1, CCBD_FILTER_OFF = 2,
+       CCBD_FILTER_EXACT = 4   /* self-intersection without normal-cone culling */ };
 
 /* Optional allocator; NULL (or alloc == NULL) uses CCBD_MALLOC/CCBD_FREE. */
 typedef struct ccbd_allocator {
@@ -256,6 +259,8 @@ typedef struct ccbd_model {
     uint32_t *node_;         /* 3 per node: first, count (0 = inner), right child */
     uint32_t *tri_order_;
     uint32_t *tri_nbr_;      /* 3 per triangle: the triangle across edge (c, c+1) */
+    uint32_t *node_range_;   /* 2 per node: its triangles are tri_order_[lo, hi) */
+    unsigned char *node_conn_; /* per node: its triangles form one edge-connected patch */
     ccbd_allocator alloc_;
 } ccbd_model;
 
@@ -797,6 +802,44 @@ CCBD__PRIV ccbd_result ccbd__bvh_create(ccbd_model *m, const ccbd_allocator *a)
     return CCBD_OK;
 }
 
+/* Per node: its range in tri_order_ (children split their parent's range) and whether its
+   triangles form one edge-connected patch (union-find over the neighbours inside the range).
+   Fixed by the topology, so computed once; ccbd_check's normal-cone culling needs it. */
+CCBD__PRIV uint32_t ccbd__uf_find(uint32_t *par, uint32_t x)
+{
+    while (par[x] != x) { par[x] = par[par[x]]; x = par[x]; }
+    return x;
+}
+CCBD__PRIV ccbd_result ccbd__bvh_patches(ccbd_model *m, const ccbd_allocator *a)
+{
+    size_t nd = m->n_nodes_, n, q; uint32_t *pos, *par;
+    m->node_range_ = (uint32_t *)ccbd__calloc(a, 2 * nd, sizeof *m->node_range_);
+    m->node_conn_ = (unsigned char *)ccbd__calloc(a, nd, 1);
+    pos = (uint32_t *)ccbd__calloc(a, m->nt, sizeof *pos); par = (uint32_t *)ccbd__calloc(a, m->nt, sizeof *par);
+    if (!m->node_range_ || !m->node_conn_ || !pos || !par) { ccbd__free(a, pos); ccbd__free(a, par); return CCBD_ERR_NOMEM; }
+    for (q = 0; q < m->nt; ++q) pos[m->tri_order_[q]] = (uint32_t)q;
+    for (n = nd; n-- > 0;) {
+        const uint32_t *nn = m->node_ + 3 * n; uint32_t lo, hi, i, comps = 0;
+        if (nn[1] > 0) { lo = nn[0]; hi = nn[0] + nn[1]; }
+        else { lo = m->node_range_[2 * (size_t)nn[0]]; hi = m->node_range_[2 * (size_t)nn[2] + 1]; }
+        m->node_range_[2 * n] = lo; m->node_range_[2 * n + 1] = hi;
+        for (i = lo; i < hi; ++i) par[i] = i;
+        for (i = lo; i < hi; ++i) {
+            int c;
+            for (c = 0; c < 3; ++c) {
+                uint32_t j = pos[m->tri_nbr_[3 * (size_t)m->tri_order_[i] + c]], ri, rj;
+                if (j < lo || j >= hi) continue;
+                ri = ccbd__uf_find(par, i); rj = ccbd__uf_find(par, j);
+                if (ri != rj) par[ri] = rj;
+            }
+        }
+        for (i = lo; i < hi; ++i) if (ccbd__uf_find(par, i) == i) comps++;
+        m->node_conn_[n] = (unsigned char)(comps == 1);
+    }
+    ccbd__free(a, pos); ccbd__free(a, par);
+    return CCBD_OK;
+}
+
 /* triangle boxes (6 per triangle, by position in tri_order_), then node boxes (6 per node);
    children have larger numbers than parents, so one backward pass refits the tree */
 CCBD__PRIV void ccbd__bvh_refit(const ccbd_model *m, double *box, double *tbox, const double *x)
@@ -829,6 +872,45 @@ CCBD__PRIV void ccbd__bvh_refit(const ccbd_model *m, double *box, double *tbox, 
         for (c = 0; c < 3; ++c) {
             b[c] = l[c] < r[c] ? l[c] : r[c];
             b[3 + c] = l[3 + c] > r[3 + c] ? l[3 + c] : r[3 + c];
+        }
+    }
+}
+
+/* Normal cones (Volino & Magnenat-Thalmann 1994): per node an axis and a half-angle bounding
+   the candidate's triangle normals (nd: 3 per triangle, unnormalised). A connected patch
+   whose normals fit in a cone below 90 degrees is a height field over the cone's plane
+   locally; ccbd_check skips its self-test (the contour test of the paper is not done: a patch
+   winding round on itself with bounded strain is not something a cage move produces). */
+#define CCBD__CONE_MAX 1.3   /* radians (74 degrees): culling threshold, with margin */
+CCBD__PRIV double ccbd__acos(double c) { return acos(c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c)); }
+CCBD__PRIV void ccbd__cones(const ccbd_model *m, double *cone, const double *nd)
+{
+    size_t n = m->n_nodes_;
+    while (n-- > 0) {
+        const uint32_t *nn = m->node_ + 3 * n; double *k = cone + 4 * n, s[3] = {0, 0, 0}, l, th = 0.0;
+        if (nn[1] > 0) {
+            uint32_t q;
+            for (q = nn[0]; q < nn[0] + nn[1]; ++q) {
+                const double *v = nd + 3 * (size_t)m->tri_order_[q]; double lv = sqrt(ccbd__dot3(v, v));
+                if (lv > 0.0) { s[0] += v[0] / lv; s[1] += v[1] / lv; s[2] += v[2] / lv; }
+            }
+            l = sqrt(ccbd__dot3(s, s));
+            if (!(l > 1e-12)) { k[0] = k[1] = k[2] = 0.0; k[3] = 4.0; continue; }
+            k[0] = s[0] / l; k[1] = s[1] / l; k[2] = s[2] / l;
+            for (q = nn[0]; q < nn[0] + nn[1]; ++q) {
+                const double *v = nd + 3 * (size_t)m->tri_order_[q]; double lv = sqrt(ccbd__dot3(v, v)), t;
+                t = lv > 0.0 ? ccbd__acos(ccbd__dot3(k, v) / lv) : 4.0;
+                if (t > th) th = t;
+            }
+            k[3] = th;
+        } else {
+            const double *L = cone + 4 * (size_t)nn[0], *R = cone + 4 * (size_t)nn[2]; double tl, tr;
+            s[0] = L[0] + R[0]; s[1] = L[1] + R[1]; s[2] = L[2] + R[2];
+            l = sqrt(ccbd__dot3(s, s));
+            if (!(l > 1e-12) || L[3] >= 4.0 || R[3] >= 4.0) { k[0] = k[1] = k[2] = 0.0; k[3] = 4.0; continue; }
+            k[0] = s[0] / l; k[1] = s[1] / l; k[2] = s[2] / l;
+            tl = ccbd__acos(ccbd__dot3(k, L)) + L[3]; tr = ccbd__acos(ccbd__dot3(k, R)) + R[3];
+            k[3] = tl > tr ? tl : tr;
         }
     }
 }
@@ -888,8 +970,8 @@ CCBD__PRIV int ccbd__tri_pair(const ccbd_model *m, const double *x, uint32_t t, 
 }
 /* Any crossing pair? Dual-tree self traversal (each pair of nodes at most once): a pair
    (a, a) means "within a", (a, b) "between a and b". stack: 2 (2 n_nodes + 2) entries. */
-CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, const double *tbox, const double *x,
-                                     uint32_t *stack)
+CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, const double *tbox, const double *cone,
+                                     const double *x, uint32_t *stack)
 {
     size_t sp = 0;
     stack[sp++] = 0; stack[sp++] = 0;
@@ -897,6 +979,7 @@ CCBD__PRIV int ccbd__self_intersects(const ccbd_model *m, const double *box, con
         uint32_t b = stack[--sp], a = stack[--sp];
         const uint32_t *na = m->node_ + 3 * (size_t)a, *nb = m->node_ + 3 * (size_t)b;
         if (a == b) {
+            if (cone && m->node_conn_[a] && cone[4 * (size_t)a + 3] < CCBD__CONE_MAX) continue;
             if (na[1] > 0) {
                 uint32_t i, j;
                 for (i = na[0]; i < na[0] + na[1]; ++i)
@@ -1478,6 +1561,7 @@ CCBD_DEF void ccbd_model_free(ccbd_model *m)
     ccbd__free(&al, m->handles); ccbd__free(&al, m->cage); ccbd__free(&al, m->edge_len); ccbd__free(&al, m->edges);
     ccbd__free(&al, m->w_ptr); ccbd__free(&al, m->w_idx); ccbd__free(&al, m->w_val);
     ccbd__free(&al, m->node_); ccbd__free(&al, m->tri_order_); ccbd__free(&al, m->tri_nbr_);
+    ccbd__free(&al, m->node_range_); ccbd__free(&al, m->node_conn_);
     memset(m, 0, sizeof *m);
 }
 
@@ -1535,6 +1619,8 @@ CCBD_DEF ccbd_result ccbd_model_create(ccbd_model *m, const ccbd_real *verts, si
     r = ccbd__tri_neighbours(&mm, ap, aj, a);
     if (r != CCBD_OK) goto fail;
     r = ccbd__bvh_create(&mm, a);
+    if (r != CCBD_OK) goto fail;
+    r = ccbd__bvh_patches(&mm, a);
     if (r != CCBD_OK) goto fail;
     if (p.topology_only) {
         /* still refuse disconnected meshes, as the full model does */
@@ -1708,7 +1794,7 @@ CCBD_DEF size_t ccbd_check_workspace_size(const ccbd_model *m)
 {
     size_t a, b, c;
     if (!m || !m->node_) return 0;
-    if (!ccbd__mul(m->n_nodes_, 6 * sizeof(double), &a) || !ccbd__mul(m->nv, 3 * sizeof(double), &b) ||
+    if (!ccbd__mul(m->n_nodes_, 10 * sizeof(double), &a) || !ccbd__mul(m->nv, 3 * sizeof(double), &b) ||
         !ccbd__mul(m->nt, 12 * sizeof(double), &c))
         return 0;
     if (a > (size_t)-1 - b - c - (4 * m->n_nodes_ + 4) * sizeof(uint32_t) - 64) return 0;
@@ -1769,7 +1855,7 @@ CCBD__PRIV int ccbd__filter_triangles(const ccbd_model *m, const double *x, cons
 CCBD__PRIV ccbd_result ccbd__check_filter(const ccbd_filter_params *p)
 {
     if (!ccbd__finite(p->min_area_ratio) || p->min_area_ratio < 0.0 || p->min_area_ratio >= 1.0 ||
-        !ccbd__finite(p->max_strain) || (p->max_strain != 0.0 && p->max_strain <= 1.0) || p->flags < 0 || p->flags > 3)
+        !ccbd__finite(p->max_strain) || (p->max_strain != 0.0 && p->max_strain <= 1.0) || p->flags < 0 || p->flags > 7)
         return CCBD_ERR_ARG;
     return CCBD_OK;
 }
@@ -1777,7 +1863,7 @@ CCBD__PRIV ccbd_result ccbd__check_filter(const ccbd_filter_params *p)
 CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_real *verts, const ccbd_real *ref,
                                    const ccbd_filter_params *pp, void *ws, size_t ws_bytes)
 {
-    ccbd_filter_params p; size_t need, i; double *box, *x, *tn; uint32_t *stack; int why;
+    ccbd_filter_params p; size_t need, i; double *box, *cone, *x, *tn; uint32_t *stack; int why;
     unsigned char *w = (unsigned char *)ws; ccbd_result r;
     if (!m || !reason || !verts || !m->node_) return CCBD_ERR_ARG;
     if (pp) p = *pp; else memset(&p, 0, sizeof p);
@@ -1786,7 +1872,7 @@ CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_
     if (need == 0) return CCBD_ERR_OVERFLOW;
     if (!ws || ws_bytes < need) return CCBD_ERR_WORKSPACE;
     w += (8 - ((uintptr_t)w & 7)) & 7;
-    box = (double *)(void *)w; x = box + 6 * m->n_nodes_; tn = x + 3 * m->nv;
+    box = (double *)(void *)w; cone = box + 6 * m->n_nodes_; x = cone + 4 * m->n_nodes_; tn = x + 3 * m->nv;
     stack = (uint32_t *)(void *)(tn + 12 * m->nt);
     *reason = CCBD_ACCEPTED;
     if (p.flags & CCBD_FILTER_OFF) return CCBD_OK;
@@ -1798,8 +1884,11 @@ CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_
                                  p.max_strain > 0.0 ? p.max_strain : 3.0);
     if (why != CCBD_ACCEPTED) { *reason = why; return CCBD_OK; }
     if (!(p.flags & CCBD_FILTER_NO_SELF_INTERSECTION)) {
+        int exact = (p.flags & CCBD_FILTER_EXACT) != 0;
         ccbd__bvh_refit(m, box, tn + 6 * m->nt, x);   /* triangle boxes after the normals */
-        if (ccbd__self_intersects(m, box, tn + 6 * m->nt, x, stack)) *reason = CCBD_REJECT_SELF_INTERSECTION;
+        if (!exact) ccbd__cones(m, cone, tn);
+        if (ccbd__self_intersects(m, box, tn + 6 * m->nt, exact ? NULL : cone, x, stack))
+            *reason = CCBD_REJECT_SELF_INTERSECTION;
     }
     return CCBD_OK;
 }

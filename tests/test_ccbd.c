@@ -293,6 +293,9 @@ static void test_filter(void **state)
     bend(x, e.v, e.nv, 4.0);
     assert_int_equal(ccbd_check(&me, &why, x, NULL, NULL, NULL), CCBD_OK);
     assert_int_equal(why, CCBD_REJECT_SELF_INTERSECTION);
+    fp.flags = CCBD_FILTER_EXACT;   /* without the normal-cone culling: the same answer */
+    assert_int_equal(ccbd_check(&me, &why, x, NULL, &fp, NULL), CCBD_OK);
+    assert_int_equal(why, CCBD_REJECT_SELF_INTERSECTION);
     fp.flags = CCBD_FILTER_NO_SELF_INTERSECTION;
     assert_int_equal(ccbd_check(&me, &why, x, NULL, &fp, NULL), CCBD_OK);
     assert_int_equal(why, CCBD_ACCEPTED);
@@ -308,6 +311,42 @@ static void test_filter(void **state)
     ccbd_model_free(&me);
     free(x);
     mesh_free(&s); mesh_free(&e);
+}
+
+/* the normal-cone culling of the self-intersection test against the exact traversal, on
+   heavily dented spheres (large NRM bumps: many cross themselves) */
+static void test_cone_culling(void **state)
+{
+    mesh s = icosphere(3, 1.0, 1.0, 1.0);
+    ccbd_model m; ccbd_model_params tp; ccbd_nrm_params q; size_t k, i, need, crossing = 0;
+    double *ws, *box, *cone, *x, *tn, *scr; uint32_t *stack; ccbd_real *out;
+    (void)state;
+    memset(&tp, 0, sizeof tp); memset(&q, 0, sizeof q);
+    tp.topology_only = 1; q.n_bumps = 6; q.amplitude = 1.5; q.width = 0.3;
+    assert_int_equal(ccbd_model_create(&m, s.v, s.nv, s.t, s.nt, &tp, NULL), CCBD_OK);
+    need = ccbd_check_workspace_size(&m);
+    ws = (double *)malloc(need); out = (ccbd_real *)malloc(3 * s.nv * sizeof *out); scr = (double *)malloc(9 * s.nv * sizeof *scr);
+    box = ws; cone = box + 6 * m.n_nodes_; x = cone + 4 * m.n_nodes_; tn = x + 3 * m.nv; stack = (uint32_t *)(void *)(tn + 12 * m.nt);
+    for (k = 0; k < 40; ++k) {
+        ccbd_rng rng; size_t t; int a, b;
+        ccbd_rng_seed(&rng, 100 + k);
+        ccbd__nrm_draw(&m, out, NULL, scr, scr + 3 * s.nv, &rng, &q);
+        for (i = 0; i < 3 * s.nv; ++i) x[i] = out[i];
+        for (t = 0; t < m.nt; ++t) {
+            const uint32_t *f = m.tris + 3 * t; double e1[3], e2[3];
+            ccbd__sub3(e1, x + 3 * f[1], x + 3 * f[0]); ccbd__sub3(e2, x + 3 * f[2], x + 3 * f[0]); ccbd__cross(tn + 3 * t, e1, e2);
+        }
+        ccbd__bvh_refit(&m, box, tn + 6 * m.nt, x);
+        ccbd__cones(&m, cone, tn);
+        a = ccbd__self_intersects(&m, box, tn + 6 * m.nt, NULL, x, stack);
+        b = ccbd__self_intersects(&m, box, tn + 6 * m.nt, cone, x, stack);
+        assert_int_equal(a, b);
+        crossing += (size_t)a;
+    }
+    assert_true(crossing > 3 && crossing < 37);   /* both kinds were tested */
+    free(ws); free(out); free(scr);
+    ccbd_model_free(&m);
+    mesh_free(&s);
 }
 
 static void test_generate_deterministic(void **state)
@@ -566,6 +605,7 @@ int main(void)
         cmocka_unit_test(test_sparse_cholesky),
         cmocka_unit_test(test_no_move_and_translation),
         cmocka_unit_test(test_filter),
+        cmocka_unit_test(test_cone_culling),
         cmocka_unit_test(test_generate_deterministic),
         cmocka_unit_test(test_augment),
         cmocka_unit_test(test_bad_input),
