@@ -78,8 +78,9 @@
 
    MEMORY (peak bytes, n = nv, H handles, f = nnz of the sparse Cholesky factor)
      ccbd_model_create about 12 f + 200 n + 8 n H + 8 n min(H, 64) x 4 (ADMM) + the model;
-     the model keeps 24 n + 12 nt + 12 nnz(W) + 112 nt (BVH) + O(H^2) bytes.
-     ccbd_generate / ccbd_nrm_generate: ccbd_check_workspace_size + 8 (4n + H^2 + 13H).
+     the model keeps about 56 n + 70 nt (copies, normals, BVH, neighbours) + 12 nnz(W).
+     ccbd_check_workspace_size about 24 n + 175 nt; ccbd_generate / ccbd_nrm_generate that
+     + 8 (9n + 12H), and ccbd_draw_cage 16 H (H + 1) per call.
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      ccbd_result: OK 0, ARG -1 (NULL, zero sizes, H < 2 or H > nv, bad params), NOMEM -2,

@@ -107,6 +107,9 @@ static void bench_instances(const pop *P, size_t H, size_t n)
 {
     ccbd_model m, mt; ccbd_model_params p; ccbd_gen_params g; ccbd_report rep; double t0, t1;
     double *out = (double *)malloc(n * 3 * P->nv * sizeof *out); int pass;
+    /* touch the output first: otherwise the first pass times the page faults of n x 3nv
+       fresh doubles (0.5 GB at 2000 x 10k), not the generation */
+    memset(out, 0, n * 3 * P->nv * sizeof *out);
     memset(&p, 0, sizeof p); memset(&g, 0, sizeof g);
     p.n_handles = H;
     ccbd_model_create(&m, P->v, P->nv, P->t, P->nt, &p, NULL);
