@@ -691,23 +691,30 @@ static void rep__summary(FILE *f, const rep_build *b)
             gt ? "<th>correspondence error vs truth (mean / worst subject, mm)</th><th>ideal naive reference (mm)</th>" : "");
     for (i = 0; i < b->n_methods; i++) {
         const rep_method *m = &b->m[i];
-        const rep_eval *e = m->has_after ? &m->after : &m->all;
-        size_t j = e->nm < 5 ? e->nm : 5;
-        fprintf(f, "<tr><td><a href=\"#m-%s\">", m->name); rep__esc(f, m->name);
-        fprintf(f, "</a></td><td>%lu</td><td>%lu</td><td%s>%lu</td><td%s>%lu</td>", (unsigned long)m->K, (unsigned long)m->n_ok,
-                m->n_failed ? " class=\"bad\"" : "", (unsigned long)m->n_failed, m->n_flagged ? " class=\"warn\"" : "", (unsigned long)m->n_flagged);
-        if (gt) {
-            if (isfinite(m->corr_mean)) fprintf(f, "<td><b>%.3f</b> / %.3f</td>", m->corr_mean, m->corr_max); else fprintf(f, "<td>&ndash;</td>");
-            if (isfinite(m->naive_mean)) fprintf(f, "<td>%.3f</td>", m->naive_mean); else fprintf(f, "<td>&ndash;</td>");
+        int q;
+        for (q = 0; q <= m->has_after; q++) {   /* with --exclude: the model before, then after */
+            const rep_eval *e = q ? &m->after : &m->all;
+            size_t j = e->nm < 5 ? e->nm : 5;
+            fprintf(f, "<tr><td><a href=\"#m-%s\">", m->name); rep__esc(f, m->name);
+            char lab[64];
+            snprintf(lab, sizeof lab, "%s", q ? ", after exclusion" : m->has_after ? ", all" : "");
+            if (m->has_after) snprintf(lab + strlen(lab), sizeof lab - strlen(lab), " (K = %lu)", (unsigned long)e->K);
+            fprintf(f, "</a>%s</td><td>%lu</td><td>%lu</td><td%s>%lu</td><td%s>%lu</td>", lab,
+                    (unsigned long)m->K, (unsigned long)m->n_ok, m->n_failed ? " class=\"bad\"" : "", (unsigned long)m->n_failed,
+                    m->n_flagged ? " class=\"warn\"" : "", (unsigned long)m->n_flagged);
+            if (gt) {
+                if (isfinite(m->corr_mean)) fprintf(f, "<td><b>%.3f</b> / %.3f</td>", m->corr_mean, m->corr_max); else fprintf(f, "<td>&ndash;</td>");
+                if (isfinite(m->naive_mean)) fprintf(f, "<td>%.3f</td>", m->naive_mean); else fprintf(f, "<td>&ndash;</td>");
+            }
+            if (j) {
+                fprintf(f, "<td>%lu</td>", (unsigned long)e->n_modes_model);
+                rep__cell(f, e->gen[j - 1], e->gen_sd[j - 1]);
+                rep__cell(f, e->spec[j - 1], e->spec_sd[j - 1]);
+            } else {
+                fprintf(f, "<td>&ndash;</td><td>&ndash;</td><td>&ndash;</td>");
+            }
+            fprintf(f, "<td>%.1f</td></tr>\n", m->seconds);
         }
-        if (j) {
-            fprintf(f, "<td>%lu</td>", (unsigned long)e->n_modes_model);
-            rep__cell(f, e->gen[j - 1], e->gen_sd[j - 1]);
-            rep__cell(f, e->spec[j - 1], e->spec_sd[j - 1]);
-        } else {
-            fprintf(f, "<td>&ndash;</td><td>&ndash;</td><td>&ndash;</td>");
-        }
-        fprintf(f, "<td>%.1f</td></tr>\n", m->seconds);
     }
     fprintf(f, "</table>\n");
 }
