@@ -257,6 +257,11 @@ typedef struct ssm_eval_params {
        the distance to the nearest of the other (real) shapes only; 0 = none. At least 2 real
        shapes must remain (3 with generalisation). */
     size_t n_train_only;
+    /* optional, n_train_only entries: the real shape (0 .. n_shapes - n_train_only - 1) each
+       training-only shape was made from, or any larger value for none. The fold that leaves
+       real shape i out also leaves out the training-only shapes made from it (an artificial
+       copy of the left-out shape would otherwise be in its own training set). NULL = none. */
+    const size_t *train_only_source;
 } ssm_eval_params;
 
 /* Output arrays, each of n_modes entries (entry k is for M = modes[k]); NULL = not wanted. */
@@ -2320,13 +2325,17 @@ SSM__PRIV ssm_result ssm__eval_generalisation(ssm__eval *e)
     for (i = 0; i < e->Kr; ++i) {   /* training-only shapes are never left out */
         size_t Mi, row = 0; ssm_transform t; double sq = 0.0;
         ssm_gpa_params gp; double tgt = 0.0, tv;
-        /* GPA of the K-1 others, redone to convergence; warm start from their full-data
-           alignment (the converged result does not depend on the start, only the number
-           of iterations does); similarity keeps the others' own average raw size */
-        for (j = 0; j < K; ++j) if (j != i) {
+        const size_t *src = e->p ? e->p->train_only_source : NULL;
+        /* GPA of the K-1 others (less the training-only shapes made from shape i), redone to
+           convergence; warm start from their full-data alignment (the converged result does
+           not depend on the start, only the number of iterations does); similarity keeps the
+           others' own average raw size */
+        for (j = 0; j < K; ++j) if (j != i && !(src && j >= e->Kr && src[j - e->Kr] == i)) {
             memcpy(sub + (row++) * D, e->aligned + j * D, D * sizeof(ssm_real));
             tgt += rad[j];
         }
+        K1 = row;
+        if (K1 < 2) { r = SSM_ERR_ARG; goto done; }   /* cannot happen: at least 2 real others */
         tgt /= (double)K1;
         gp.align = e->align; gp.max_iter = e->fp.max_iter; gp.tol = e->fp.tol;
         r = ssm__gpa_core(sub, loo.mean, NULL, NULL, sub, K1, N, &gp, e->ws, e->wsb,

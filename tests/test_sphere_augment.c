@@ -4,6 +4,8 @@
 #include "test_util.h"
 #define SHAPE_IO_IMPLEMENTATION
 #include "shape_io.h"
+#define SSM_PCA_IMPLEMENTATION
+#include "ssm_pca.h"
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -389,6 +391,44 @@ static void test_augment(void **state)
     free(out);
 }
 
+/* ssm_evaluate's training-only shapes (the protocol of `ssm eval --augment`): exact copies of
+   the real shapes as training-only shapes, each naming its source, leave G(M) exactly as without
+   them (each fold drops the copy of its left-out shape; duplicating the others changes no mode
+   direction); without the sources the left-out shape's copy is in its own training set and
+   G at the largest M is ~0 -- the leak the sources prevent. */
+static void test_eval_train_only(void **state)
+{
+    enum { KR = 5, NP = 30 };
+    double X[2 * KR][3 * NP], g0[KR - 1], g1[KR - 1], g2[2 * KR - 1];
+    size_t src[KR], i, j, modes[2 * KR - 1];
+    uint64_t seed = 7;
+    ssm_eval_params ep;
+    ssm_eval_result res;
+    (void)state;
+    for (i = 0; i < KR; i++)
+        for (j = 0; j < 3 * NP; j++) X[i][j] = 10 * sin(0.7 * (double)j + (double)(j % 3)) + tu_rng_normal(&seed);
+    for (i = 0; i < KR; i++) { memcpy(X[KR + i], X[i], sizeof X[i]); src[i] = i; }
+    for (i = 0; i < 2 * KR - 1; i++) modes[i] = i + 1;
+    memset(&ep, 0, sizeof ep);
+    ep.flags = SSM_EVAL_NO_SPECIFICITY;
+    memset(&res, 0, sizeof res);
+    res.gen_mm = g0;
+    assert_int_equal(ssm_evaluate(&X[0][0], KR, NP, modes, KR - 1, &ep, &res, NULL), SSM_OK);
+    ep.n_train_only = KR; ep.train_only_source = src;
+    res.gen_mm = g1;
+    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, KR - 1, &ep, &res, NULL), SSM_OK);
+    for (i = 0; i < KR - 1; i++) assert_near(g1[i], g0[i], 1e-9 * (1 + g0[i]));
+    ep.train_only_source = NULL;
+    res.gen_mm = g2;
+    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, 2 * KR - 1, &ep, &res, NULL), SSM_OK);
+    print_message("  G(M=%d): %.4g without copies, %.4g with sourced copies, %.4g with unsourced copies (M=%d)\n", KR - 1, g0[KR - 2], g1[KR - 2], g2[2 * KR - 2], 2 * KR - 1);
+    assert_true(g2[2 * KR - 2] < 0.1 * g0[KR - 2]);
+    assert_true(g0[KR - 2] > 0.1);
+    /* bad: every shape training-only */
+    ep.n_train_only = 2 * KR;
+    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, 1, &ep, &res, NULL), SSM_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -397,6 +437,7 @@ int main(void)
         cmocka_unit_test(test_landmark_file),
         cmocka_unit_test(test_bad_inputs),
         cmocka_unit_test(test_augment),
+        cmocka_unit_test(test_eval_train_only),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

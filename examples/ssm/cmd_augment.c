@@ -8,36 +8,94 @@
 #define CCBD_IMPLEMENTATION
 #include "ccbd.h"
 #include "shape_io.h"
+#include "ssm_pca.h"
 #include <stdlib.h>
 #include <string.h>
 
-enum { AUG_CCBD = 0, AUG_NRM = 1 };
+enum { AUG_CCBD = 0, AUG_NRM = 1, AUG_PCAFEM = 2, AUG_COVEDIT = 3 };
+static const char *const aug_names[4] = {"ccbd", "nrm", "pcafem", "covedit"};
 
-static const char *aug_method_name(int m) { return m == AUG_NRM ? "nrm" : "ccbd"; }
+static const char *aug_method_name(int m) { return aug_names[m >= 0 && m < 4 ? m : 0]; }
 
 static int aug_parse_method(const char *s, int *m)
 {
-    if (!strcmp(s, "ccbd")) *m = AUG_CCBD;
-    else if (!strcmp(s, "nrm")) *m = AUG_NRM;
-    else return -1;
-    return 0;
+    int i;
+    for (i = 0; i < 4; i++) if (!strcmp(s, aug_names[i])) { *m = i; return 0; }
+    return -1;
+}
+
+/* The model-side baselines (ssm_pca.h): a model whose covariance is the sample covariance plus a
+   smooth one (PCA-FEM: vibration modes of the mean, Cootes & Taylor 1995; covariance editing: a
+   Gaussian locality kernel), sampled b ~ N(0, lambda); every draw goes through ccbd.h's
+   plausibility filter against the model's mean, as the ccbd and nrm instances do. Instances are
+   in the model's (GPA) frame. */
+static int aug_model_side(int method, double *G, size_t count, uint32_t *source, ccbd_report *rep,
+                          const double *X, size_t K, size_t N, const uint32_t *tris, size_t nt, uint64_t seed, int no_filter)
+{
+    ssm_model m;
+    ssm_result r;
+    ccbd_model cm;
+    ccbd_model_params mp;
+    ssm_rng rng;
+    size_t att, max_att = 20 * count + 100;
+    double *mean = NULL, *b = NULL;
+    int rc = -1;
+    memset(&m, 0, sizeof m); memset(&cm, 0, sizeof cm); memset(&mp, 0, sizeof mp);
+    if (method == AUG_PCAFEM) {
+        ssm_pcafem_params pp;
+        memset(&pp, 0, sizeof pp);
+        r = ssm_model_fit_pcafem(&m, X, K, N, &pp, NULL);
+    } else {
+        ssm_covedit_params cp;
+        memset(&cp, 0, sizeof cp);
+        r = ssm_model_fit_covedit(&m, X, K, N, &cp, NULL);
+    }
+    if (r != SSM_OK) { fprintf(stderr, "ssm augment: %s model: %s\n", aug_method_name(method), ssm_result_string(r)); return -1; }
+    mean = (double *)malloc(sizeof(double) * 3 * N);
+    b = (double *)malloc(sizeof(double) * (m.n_modes ? m.n_modes : 1));
+    if (!mean || !b) { fprintf(stderr, "ssm augment: out of memory\n"); goto done; }
+    memcpy(mean, m.mean, sizeof(double) * 3 * N);
+    mp.topology_only = 1;
+    if (ccbd_model_create(&cm, mean, N, tris, nt, &mp, NULL) != CCBD_OK) { fprintf(stderr, "ssm augment: the mean shape is not a closed manifold mesh\n"); goto done; }
+    ssm_rng_seed(&rng, seed);
+    for (att = 0; att < max_att && rep->accepted < count; att++) {
+        double *g = G + 3 * N * rep->accepted;
+        int reason = 0;
+        rep->attempts++;
+        if ((r = ssm_sample(&m, g, b, m.n_modes, SSM_SAMPLE_GAUSSIAN, &rng)) != SSM_OK) {
+            fprintf(stderr, "ssm augment: sampling the %s model: %s\n", aug_method_name(method), ssm_result_string(r));
+            goto done;
+        }
+        if (!no_filter && ccbd_check(&cm, &reason, g, mean, NULL, NULL) != CCBD_OK) { fprintf(stderr, "ssm augment: the filter failed\n"); goto done; }
+        if (reason) { if (reason > 0 && reason < CCBD_REJECT_COUNT) rep->rejected[reason]++; continue; }
+        source[rep->accepted++] = (uint32_t)K;   /* from the model, not from one shape */
+    }
+    rc = 0;
+done:
+    ssm_model_free(&m);
+    ccbd_model_free(&cm);
+    free(mean); free(b);
+    return rc;
 }
 
 static void aug_usage(void)
 {
-    fprintf(stderr, "usage: ssm augment --method ccbd|nrm --count N [--seed S] [--handles H] [--format vtk|ply|...]\n"
+    fprintf(stderr, "usage: ssm augment --method ccbd|nrm|pcafem|covedit --count N [--seed S] [--handles H] [--no-filter]\n"
+                    "                   [--format vtk|ply|...]\n"
                     "                   --out DIR SHAPE...   (corresponded meshes, one connectivity)\n"
                     "       ccbd: random constrained cage moves (Laplacian of the handle graph, random stiffness), bounded\n"
-                    "             biharmonic weights; nrm: random smooth normal displacements (the seed's baseline).\n"
+                    "             biharmonic weights; nrm: random smooth normal displacements; pcafem (PCA + vibration modes of\n"
+                    "             the mean, Cootes & Taylor) and covedit (covariance + a locality kernel): samples of the edited\n"
+                    "             model, in its aligned frame (the seed's baselines).\n"
                     "       Every candidate passes a plausibility filter (no flipped, degenerate or self-intersecting\n"
-                    "       triangles, bounded strain). Writes DIR/aug_NNNN.<fmt> and DIR/augment.json (source of each,\n"
+                    "       triangles, bounded strain; --no-filter: none). Writes DIR/aug_NNNN.<fmt> and DIR/augment.json (source of each,\n"
                     "       rejections by reason). Same seed, same bytes. Then: ssm eval --augment DIR SHAPE...\n");
 }
 
 int cmd_augment(int argc, char **argv)
 {
     const char *out = NULL, *fmt = "vtk";
-    int a, nf = 0, method = -1, rc = CLI_EFAIL;
+    int a, nf = 0, method = -1, rc = CLI_EFAIL, no_filter = 0;
     size_t count = 0, handles = 0, N = 0, nt = 0, K, i, base;
     uint64_t seed = 0;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16], path[4200], tmp[4300], name[64];
@@ -53,9 +111,10 @@ int cmd_augment(int argc, char **argv)
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--help")) { aug_usage(); free(files); return CLI_OK; }
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) {
-            if (aug_parse_method(argv[++a], &method)) { fprintf(stderr, "ssm augment: --method expects ccbd|nrm, got '%s'\n", argv[a]); goto usage; }
+            if (aug_parse_method(argv[++a], &method)) { fprintf(stderr, "ssm augment: --method expects ccbd|nrm|pcafem|covedit, got '%s'\n", argv[a]); goto usage; }
         }
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
+        else if (!strcmp(argv[a], "--no-filter")) no_filter = 1;
         else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &count, 1, 100000)) goto usage; }
         else if (!strcmp(argv[a], "--handles") && a + 1 < argc) { if (cli_parse_size("--handles", argv[++a], &handles, 2, 100000)) goto usage; }
@@ -83,9 +142,14 @@ int cmd_augment(int argc, char **argv)
     ap.method = method == AUG_NRM ? CCBD_METHOD_NRM : CCBD_METHOD_CCBD;
     ap.model.n_handles = handles;
     ap.gen.seed = seed;
+    if (no_filter) ap.gen.filter.flags = CCBD_FILTER_OFF;
     cli_progress("ssm augment: %s, %lu shapes of %lu points, base %s, %lu instances, seed %llu\n", aug_method_name(method),
                  (unsigned long)K, (unsigned long)N, files[base], (unsigned long)count, (unsigned long long)seed);
-    r = ccbd_augment(G, count, source, &rep, X + 3 * N * base, N, tris, nt, X, K, &ap, NULL);
+    if (method == AUG_PCAFEM || method == AUG_COVEDIT) {
+        if (K < 2) { fprintf(stderr, "ssm augment: --method %s needs at least 2 shapes\n", aug_method_name(method)); goto done; }
+        if (aug_model_side(method, G, count, source, &rep, X, K, N, tris, nt, seed, no_filter)) goto done;
+        r = CCBD_OK;
+    } else r = ccbd_augment(G, count, source, &rep, X + 3 * N * base, N, tris, nt, X, K, &ap, NULL);
     if (r != CCBD_OK && !(r == CCBD_ERR_NOCONVERGE && rep.accepted > 0)) {
         fprintf(stderr, "ssm augment: %s: %s\n", files[base], ccbd_result_string(r));
         goto done;
@@ -99,8 +163,8 @@ int cmd_augment(int argc, char **argv)
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     js = fopen(tmp, "w");
     if (!js) { fprintf(stderr, "ssm augment: %s: cannot write\n", tmp); goto done; }
-    fprintf(js, "{\n  \"method\": \"%s\",\n  \"seed\": %llu,\n  \"requested\": %lu,\n  \"accepted\": %lu,\n  \"attempts\": %lu,\n",
-            aug_method_name(method), (unsigned long long)seed, (unsigned long)count, (unsigned long)rep.accepted, (unsigned long)rep.attempts);
+    fprintf(js, "{\n  \"method\": \"%s\",\n  \"filter\": %s,\n  \"seed\": %llu,\n  \"requested\": %lu,\n  \"accepted\": %lu,\n  \"attempts\": %lu,\n",
+            aug_method_name(method), no_filter ? "false" : "true", (unsigned long long)seed, (unsigned long)count, (unsigned long)rep.accepted, (unsigned long)rep.attempts);
     fprintf(js, "  \"base\": "); cli_json_string(js, files[base]);
     fprintf(js, ",\n  \"rejected\": {");
     for (i = 1; i < CCBD_REJECT_COUNT; i++) {
@@ -114,7 +178,8 @@ int cmd_augment(int argc, char **argv)
     for (i = 0; i < rep.accepted && i < count; i++) {
         snprintf(name, sizeof name, "aug_%04lu%s", (unsigned long)i, ext);
         fprintf(js, "    {\"file\": \"%s\", \"source\": ", name);
-        cli_json_string(js, files[source[i] < K ? source[i] : 0]);
+        if (source[i] < K) cli_json_string(js, files[source[i]]);
+        else fprintf(js, "\"the %s model\"", aug_method_name(method));
         fprintf(js, "}%s\n", i + 1 < rep.accepted && i + 1 < count ? "," : "");
     }
     fprintf(js, "  ]\n}\n");
@@ -138,14 +203,27 @@ done:
 }
 
 /* The artificial shapes `ssm augment` wrote into dir, in their order, from dir/augment.json's
-   "outputs" (so stale files from another run are not taken). */
-int cli_augment_files(const char *dir, char ***paths, size_t *n)
+   "outputs" (so stale files from another run are not taken), and the input each was made from
+   (NULL when it was sampled from a model). */
+static char *aug_json_string(char **p, const char *key)
 {
-    char path[4200], *buf = NULL, *p;
+    char *q = strstr(*p, key), *e;
+    if (!q) return NULL;
+    q += strlen(key);
+    e = strchr(q, '"');
+    if (!e) return NULL;
+    *e = 0;
+    *p = e + 1;
+    return q;
+}
+
+int cli_augment_files(const char *dir, char ***paths, char ***sources, size_t *n)
+{
+    char path[4200], *buf = NULL, *p, *end;
     FILE *f;
     long len;
     size_t cap = 0;
-    *paths = NULL; *n = 0;
+    *paths = NULL; *sources = NULL; *n = 0;
     if (cli_join(path, sizeof path, dir, "augment", ".json") || !(f = fopen(path, "rb"))) {
         fprintf(stderr, "ssm eval: --augment %s: no augment.json there (made by ssm augment)\n", dir);
         return -1;
@@ -159,14 +237,14 @@ int cli_augment_files(const char *dir, char ***paths, size_t *n)
     fclose(f);
     buf[len] = 0;
     p = strstr(buf, "\"outputs\"");
-    while (p && (p = strstr(p, "\"file\": \"")) != NULL) {
-        char *q, **t, full[4200];
-        p += 9;
-        q = strchr(p, '"');
-        if (!q) break;
-        *q = 0;
-        if (strchr(p, '/') || strchr(p, '\\') || !*p || cli_join(full, sizeof full, dir, p, "")) {
-            fprintf(stderr, "ssm eval: %s: bad output name '%s'\n", path, p);
+    while (p && (end = strchr(p, '}')) != NULL) {
+        char *name, *src, full[4200], **t, **u;
+        *end = 0;
+        name = aug_json_string(&p, "\"file\": \"");
+        if (!name) break;
+        src = strstr(p, "\"source\": \"the ") ? NULL : aug_json_string(&p, "\"source\": \"");
+        if (strchr(name, '/') || strchr(name, '\\') || !*name || cli_join(full, sizeof full, dir, name, "")) {
+            fprintf(stderr, "ssm eval: %s: bad output name '%s'\n", path, name);
             goto fail;
         }
         if (*n == cap) {
@@ -174,20 +252,26 @@ int cli_augment_files(const char *dir, char ***paths, size_t *n)
             t = (char **)realloc(*paths, cap * sizeof *t);
             if (!t) goto oom;
             *paths = t;
+            u = (char **)realloc(*sources, cap * sizeof *u);
+            if (!u) goto oom;
+            *sources = u;
         }
-        if (!((*paths)[*n] = strdup(full))) goto oom;
+        (*paths)[*n] = strdup(full);
+        (*sources)[*n] = src ? strdup(src) : NULL;
+        if (!(*paths)[*n] || (src && !(*sources)[*n])) { free((*paths)[*n]); free((*sources)[*n]); goto oom; }
         (*n)++;
-        p = q + 1;
+        p = end + 1;
     }
     free(buf);
-    if (!*n) { fprintf(stderr, "ssm eval: %s: lists no artificial shape\n", path); cli_augment_files_free(*paths, *n); *paths = NULL; return -1; }
+    if (!*n) { fprintf(stderr, "ssm eval: %s: lists no artificial shape\n", path); return -1; }
     return 0;
 oom:
     fprintf(stderr, "ssm eval: out of memory\n");
 fail:
     free(buf);
     cli_augment_files_free(*paths, *n);
-    *paths = NULL; *n = 0;
+    cli_augment_files_free(*sources, *n);
+    *paths = NULL; *sources = NULL; *n = 0;
     return -1;
 }
 

@@ -41,7 +41,8 @@ int cmd_eval(int argc, char **argv)
     int json = 0, a, nf = 0, align = SSM_ALIGN_SIMILARITY, uniform = 0, skip_spec_mm = 0;
     size_t maxm = 0, samples = 10000, N = 0, K, nm, i, n_aug = 0, Kr;
     const char *augment = NULL;
-    char **aug = NULL;
+    char **aug = NULL, **aug_src = NULL;
+    size_t *src = NULL, n_model_made = 0;
     uint64_t seed = 0;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     double *X = NULL;
@@ -73,7 +74,20 @@ int cmd_eval(int argc, char **argv)
            ones always in training; specificity against the real shapes */
         char **all;
         if (nf < 3) { fprintf(stderr, "ssm eval: --augment needs at least 3 real shapes, got %d\n", nf); goto usage; }
-        if (cli_augment_files(augment, &aug, &n_aug)) goto done;
+        if (cli_augment_files(augment, &aug, &aug_src, &n_aug)) goto done;
+        /* the real shape each artificial one was made from: left out with it */
+        src = (size_t *)malloc(n_aug * sizeof *src);
+        if (!src) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
+        for (i = 0; i < n_aug; i++) {
+            int f;
+            src[i] = (size_t)-1;
+            for (f = 0; f < nf; f++) if (aug_src[i] && !strcmp(aug_src[i], files[f])) { src[i] = (size_t)f; break; }
+            if (!aug_src[i]) n_model_made++;
+        }
+        if (n_model_made)
+            fprintf(stderr, "ssm eval: note: %lu artificial shapes were sampled from a model of all the real shapes "
+                            "(pcafem/covedit): every fold sees them, so G(M) is not an independent leave-one-out\n",
+                    (unsigned long)n_model_made);
         all = (char **)realloc(files, ((size_t)nf + n_aug + 1) * sizeof(char *));
         if (!all) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
         files = all;
@@ -89,7 +103,7 @@ int cmd_eval(int argc, char **argv)
     if (!modes || !arr) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
     for (i = 0; i < nm; i++) modes[i] = i + 1;
     memset(&ep, 0, sizeof ep);
-    ep.align = align; ep.n_samples = samples; ep.seed = seed; ep.n_train_only = n_aug;
+    ep.align = align; ep.n_samples = samples; ep.seed = seed; ep.n_train_only = n_aug; ep.train_only_source = src;
     ep.distribution = uniform ? SSM_SAMPLE_UNIFORM3 : SSM_SAMPLE_GAUSSIAN;
     ep.flags = skip_spec_mm ? SSM_EVAL_NO_SPEC_MM : 0;
     /* Leave-one-out needs K >= 3: with two shapes G(M) is reported as null. */
@@ -114,8 +128,9 @@ int cmd_eval(int argc, char **argv)
                (unsigned long)Kr, (unsigned long)N, (unsigned long)samples, (unsigned long long)seed);
         if (augment) {
             printf("  \"augment\": "); cli_json_string(stdout, augment);
-            printf(",\n  \"artificial_shapes\": %lu,\n  \"protocol\": \"leave-one-out over the real shapes, artificial ones always in training; specificity against the real shapes\",\n",
-                   (unsigned long)n_aug);
+            printf(",\n  \"artificial_shapes\": %lu,\n  \"artificial_from_a_model_of_all\": %lu,\n"
+                   "  \"protocol\": \"leave-one-out over the real shapes; the artificial ones in training except those made from the left-out shape; specificity against the real shapes\",\n",
+                   (unsigned long)n_aug, (unsigned long)n_model_made);
         }
         printf("  \"align\": \"%s\",\n  \"sampling\": \"%s\",\n", align_name(align), uniform ? "uniform3" : "gaussian");
         printf("  \"conventions\": {\"_mm\": \"mean per-vertex Euclidean distance (input units, mm)\", "
@@ -158,6 +173,8 @@ usage:
 done:
     free(X); free(modes); free(arr); free(files);
     cli_augment_files_free(aug, n_aug);
+    cli_augment_files_free(aug_src, n_aug);
+    free(src);
     return rc;
 }
 

@@ -26,9 +26,10 @@ int cmd_correspond_all(int argc, char **argv);
 
 /* ssm augment (cmd_augment.c). */
 int cmd_augment(int argc, char **argv);
-/* The artificial shapes listed in dir/augment.json, as paths (caller frees with
-   cli_augment_files_free); -1 with a message on stderr. */
-int cli_augment_files(const char *dir, char ***paths, size_t *n);
+/* The artificial shapes listed in dir/augment.json, as paths, and the input path each was made
+   from (NULL entries for samples of a model); both freed with cli_augment_files_free. -1 with a
+   message on stderr. */
+int cli_augment_files(const char *dir, char ***paths, char ***sources, size_t *n);
 void cli_augment_files_free(char **paths, size_t n);
 
 #endif
