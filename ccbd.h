@@ -98,9 +98,9 @@
                same bytes with the same build, whatever the thread count.
 
    COST (one core of a 2-core AMD EPYC VM, gcc 12 -O3 -march=native; docs/ccbd.md)
-     weights, 10242 vertices, 50 handles: CLAMP 0.29 s, ADMM 1.66 s (73 iterations);
-     instances after precomputation (blend O(nnz W) + cage O(H^3)): 1221/s with the filter
-     off, 140/s with it (self-intersection ~7 ms per 20k triangles, O(nt log nt)).
+     weights, 10242 vertices, 50 handles: CLAMP 0.31 s, ADMM 1.77 s (73 iterations);
+     instances after precomputation (blend O(nnz W) + cage O(H^3)): 5486/s with the filter
+     off, 317/s with it (self-intersection ~2.9 ms per 20k triangles, O(nt log nt)).
 
    CHANGES
      0.1.0  (2026-12-17) first release: cage, bounded biharmonic weights (clamp, ADMM),

@@ -109,7 +109,7 @@ static void bench_instances(const pop *P, size_t H, size_t n)
     double *out = (double *)malloc(n * 3 * P->nv * sizeof *out); int pass;
     /* touch the output first: otherwise the first pass times the page faults of n x 3nv
        fresh doubles (0.5 GB at 2000 x 10k), not the generation */
-    memset(out, 0, n * 3 * P->nv * sizeof *out);
+    memset(out, 1, n * 3 * P->nv * sizeof *out);   /* not 0: malloc + memset 0 may become calloc */
     memset(&p, 0, sizeof p); memset(&g, 0, sizeof g);
     p.n_handles = H;
     ccbd_model_create(&m, P->v, P->nv, P->t, P->nt, &p, NULL);
