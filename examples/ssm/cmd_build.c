@@ -14,6 +14,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "report.h"
 #include "cli.h"
+#include "jobs.h"
 #include "shape_io.h"
 #include <math.h>
 #include <stdlib.h>
@@ -29,14 +30,15 @@ static const struct { const char *name; int available; const char *note; } build
     {"gadsm", 1, "label volumes only"},
     {"nicp", 1, ""},
     {"naive", 1, ""},
-    {"demons", 0, "needs sph_demons.h and `ssm correspond --method demons`"},
-    {"uniform", 0, "needs `ssm correspond --method uniform`"},
+    {"demons", 1, "conformal maps + Spherical Demons (sph_demons.h); genus-0 surfaces"},
+    {"uniform", 1, "farthest points + spherical Delaunay (sph_demons.h); genus-0 surfaces"},
 };
 #define BUILD_NMETHODS (sizeof build_methods / sizeof build_methods[0])
 static const int build_have_augment_ccbd = 0;   /* `ssm augment --method ccbd` (ccbd.h) */
-/* The correspondence entry point build calls; when demons / uniform land behind
-   cmd_correspond_all (jobs.h), point this there and flip their `available` above. */
-static int (*const build_correspond_cmd)(int, char **) = cmd_correspond;
+/* The correspondence entry point: `ssm correspond` with every method (jobs.h). */
+static int (*const build_correspond_cmd)(int, char **) = cmd_correspond_all;
+/* demons / uniform have no groupwise stage (and no --groupwise option) */
+static int build_has_groupwise(const char *m) { return strcmp(m, "demons") && strcmp(m, "uniform"); }
 
 static double build_now(void)
 {
@@ -176,9 +178,29 @@ static void build_harvest(const char *mdir, const char *run, build_subj *S, cons
     cli_join(qcp, sizeof qcp, run, "qc", ".json");
     txt = build_read_file(qcp, &tn);
     if (!txt || rj_parse(&qc, txt, tn)) {
-        for (i = 0; i < nb; i++)
-            snprintf(S[batch[i]].error, sizeof S[batch[i]].error, "ssm correspond did not finish (exit %d; see its messages above)", rc);
+        /* no readable qc.json: a subject whose mesh was written is taken with a minimal record */
+        if (txt) cli_progress("ssm build: %s: not valid JSON; subjects with a written mesh are kept without their QC record\n", qcp);
+        for (i = 0; i < nb; i++) {
+            build_subj *b = &S[batch[i]];
+            char rec[1400];
+            cli_join(path, sizeof path, run, b->name, ".vtk");
+            cli_join(dst, sizeof dst, mdir, b->name, ".vtk");
+            if (!txt || rename(path, dst) != 0) {
+                snprintf(b->error, sizeof b->error, "ssm correspond did not finish (exit %d; see its messages above)", rc);
+                continue;
+            }
+            snprintf(rec, sizeof rec, "{\"name\": \"%.200s\", \"output\": \"%.200s.vtk\", \"qc\": \"ssm correspond's qc.json was not valid JSON\", \"error\": null}",
+                     b->name, b->name);
+            b->record = (char *)malloc(strlen(rec) + 1);
+            if (!b->record) { snprintf(b->error, sizeof b->error, "out of memory"); continue; }
+            strcpy(b->record, rec);
+            b->ok = 1;
+            cli_join(path, sizeof path, mdir, ".stamps", "");
+            cli_join(dst, sizeof dst, path, b->name, ".stamp");
+            if (build_save_stamp(dst, b->stamp, b->record)) cli_progress("ssm build: %s: cannot write (the subject will be redone)\n", dst);
+        }
         free(txt);
+        remove(qcp);
         return;
     }
     subs = rj_get(&qc, "subjects");
@@ -227,7 +249,7 @@ static void build_bar(const char *method, size_t done, size_t total, size_t fail
                 (unsigned long)total, (unsigned long)failed, elapsed, e, done == total ? "\n" : "");
         fflush(stderr);
     } else {
-        cli_progress("ssm build: %s: %lu/%lu subjects corresponded, %lu failed, %.0f s, %s\n", method, (unsigned long)done,
+        cli_progress("ssm build: %s: %lu/%lu subjects done, %lu failed, %.0f s, %s\n", method, (unsigned long)done,
                      (unsigned long)total, (unsigned long)failed, elapsed, e);
     }
 }
@@ -254,7 +276,7 @@ static int build_correspond(const build_opts *o, const char *method, const char 
     snprintf(jobs, sizeof jobs, "%lu", (unsigned long)njobs);
     av[na0++] = (char *)"--method"; av[na0++] = (char *)method;
     av[na0++] = (char *)"--template"; av[na0++] = (char *)tmpl;
-    av[na0++] = (char *)"--groupwise"; av[na0++] = (char *)"0";
+    if (build_has_groupwise(method)) { av[na0++] = (char *)"--groupwise"; av[na0++] = (char *)"0"; }
     av[na0++] = (char *)"--jobs"; av[na0++] = jobs;
     av[na0++] = (char *)"--out"; av[na0++] = run;
     snprintf(ebuf, sizeof ebuf, "%s", extra ? extra : "");

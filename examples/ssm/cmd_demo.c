@@ -142,7 +142,8 @@ static void demo_usage(FILE *f)
     fprintf(f, "usage: ssm demo [--out DIR] [--jobs N] [--count K] [--adrenal N]\n"
                "  The whole pipeline (ssm build) on data that needs no download:\n"
                "    DIR/synthetic/   K (default 8) anatomy-like synthetic bean volumes with known correspondence\n"
-               "                     (synth.h's suite, bean family), every available method (gadsm, nicp, naive);\n"
+               "                     (synth.h's suite, bean family), every correspondence method (gadsm, nicp,\n"
+               "                     naive, demons, uniform);\n"
                "                     report.html shows each method's ground-truth correspondence error; flagged\n"
                "                     subjects are excluded in a second build, so it shows the model before and after\n"
                "    DIR/adrenal/     the first N (default 10; 0 = none) masks of ../shared/data/adrenal\n"
@@ -189,10 +190,11 @@ int cmd_demo(int argc, char **argv)
     bt.fn = demo_truth_fn; bt.user = &dt;
     memset(&o, 0, sizeof o);
     o.out = sdir; o.jobs = jobs; o.samples = 1000; o.extra = "";
-    o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.methods[2] = "naive"; o.n_methods = 3;
+    o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.methods[2] = "naive"; o.methods[3] = "demons"; o.methods[4] = "uniform";
+    o.n_methods = 5;
     o.inputs = vols; o.n_inputs = K; o.truth = &bt;
     o.title = "ssm demo: synthetic beans with known correspondence";
-    snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive --jobs %lu --out %s %s/*.nii.gz", (unsigned long)jobs, sdir, vdir);
+    snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive,demons,uniform --jobs %lu --out %s %s/*.nii.gz", (unsigned long)jobs, sdir, vdir);
     o.command = cmdline;
     cli_progress("ssm demo: 2/3 %s\n", cmdline);
     r = build_run(&o, &b);
@@ -211,7 +213,7 @@ int cmd_demo(int argc, char **argv)
         if (ne && ne + 3 <= K) {
             build_summary_free(&b);
             for (j = 0; j < ne; j++) snprintf(exl + strlen(exl), sizeof exl - strlen(exl), " --exclude %s", ex[j]);
-            snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive --jobs %lu%s --out %s %s/*.nii.gz", (unsigned long)jobs, exl, sdir, vdir);
+            snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive,demons,uniform --jobs %lu%s --out %s %s/*.nii.gz", (unsigned long)jobs, exl, sdir, vdir);
             cli_progress("ssm demo: flagged subjects found; the model again without them: %s\n", cmdline);
             o.exclude = ex; o.n_exclude = ne;
             r = build_run(&o, &b);
