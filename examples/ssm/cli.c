@@ -231,6 +231,13 @@ double cli_det3(const double D[9])
 {
     return D[0] * (D[4] * D[8] - D[5] * D[7]) - D[1] * (D[3] * D[8] - D[5] * D[6]) + D[2] * (D[3] * D[7] - D[4] * D[6]);
 }
+void cli_mesh_to_world(double *p, size_t n, uint32_t *t, size_t nt, const double origin[3], const double D[9])
+{
+    size_t i;
+    cli_frame_to_world(p, n, origin, D);
+    if (cli_det3(D) < 0)
+        for (i = 0; i < nt; i++) { uint32_t s = t[3 * i + 1]; t[3 * i + 1] = t[3 * i + 2]; t[3 * i + 2] = s; }
+}
 
 /* gmm_reg.h holds the method (gmmreg_grid_subsample); this keeps the tool's call shape. */
 size_t cli_grid_subsample(const double *p, size_t n, size_t target, size_t *idx)

@@ -85,6 +85,9 @@ int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_
    columns the axis directions). */
 void cli_frame_to_world(double *p, size_t n, const double origin[3], const double D[9]);
 double cli_det3(const double D[9]);
+/* A mesh from q to world: the points by cli_frame_to_world, and the winding flipped when D is
+   left-handed (det < 0), so the triangles stay counter-clockwise seen from outside. */
+void cli_mesh_to_world(double *p, size_t n, uint32_t *t, size_t nt, const double origin[3], const double D[9]);
 
 /* Minimal JSON output onto a FILE. */
 void cli_json_array(FILE *f, const char *key, const double *v, size_t n, int last);

@@ -188,9 +188,7 @@ int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf 
         double *p = (double *)malloc(sizeof(double) * 3 * tm.n_points);
         if (!p) { smesh_trimesh_free(&tm); sio_volume_free(&v); snprintf(err, en, "out of memory"); return -1; }
         for (i = 0; i < 3 * tm.n_points; i++) p[i] = tm.points[i];
-        q_to_world(p, tm.n_points, &v);
-        if (cli_det3(v.direction) < 0)
-            for (i = 0; i < tm.n_tris; i++) { uint32_t t = tm.tris[3 * i + 1]; tm.tris[3 * i + 1] = tm.tris[3 * i + 2]; tm.tris[3 * i + 2] = t; }
+        cli_mesh_to_world(p, tm.n_points, tm.tris, tm.n_tris, v.origin, v.direction);
         for (i = 0; i < 3 * tm.n_points; i++) tm.points[i] = (smesh_real)p[i];
         free(p);
     }
@@ -454,87 +452,105 @@ out:
     return rc;
 }
 
-/* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n). */
-static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, double *out_pts, gadsm_out *q)
-{
+/* What the steps of gadsm_subject share: the subject's volume and surface (q frame), the
+   template's simplex mesh being moved, its vertices as read (pts), placed and the placed
+   reference of the fold test, the cropped box (lo, hi, cd) and its label image, edge map and
+   energy, and the stage clocks. */
+typedef struct gadsm_work {
     sio_volume v;
-    sio_error e;
     smesh_trimesh surf;
     smesh_simplex s;
-    smesh_result sr;
-    double Dinv[9], T[16], t0 = now_s(), t1;
-    double *pts = NULL, *spts = NULL, *placed = NULL, *placed_ref = NULL;
-    float *energy = NULL;
-    vfc_real *img = NULL, *edge = NULL;
-    size_t i, n = tmpl->n, lo[3], hi[3], cd[3], x, y, z;
-    int rc = -1;
-    memset(&v, 0, sizeof v); memset(&e, 0, sizeof e); memset(&surf, 0, sizeof surf);
-    memset(q, 0, sizeof *q);
-    s = *tmpl;
-    s.points = NULL;
-    if (sio_read_volume_file(&v, path, &e) != SIO_OK) { snprintf(q->error, sizeof q->error, "%s", e.msg); goto done; }
-    if (inv3(Dinv, v.direction)) { snprintf(q->error, sizeof q->error, "singular direction matrix"); goto done; }
-    for (i = 0; i < v.nx * v.ny * v.nz; i++)
-        if (!isfinite(v.data[i])) { snprintf(q->error, sizeof q->error, "non-finite voxel value"); goto done; }
+    double Dinv[9], T[16], t0, t1;
+    double *pts, *spts, *placed, *placed_ref;
+    float *energy;
+    vfc_real *img, *edge;
+    size_t n, lo[3], hi[3], cd[3];
+} gadsm_work;
+
+/* Step 1: the volume (direction inverted, grooming on request) and its foreground box. */
+static int gadsm_read(gadsm_work *W, const char *path, const gadsm_opts *o, gadsm_out *q)
+{
+    sio_error e;
+    size_t i, x, y, z;
+    memset(&e, 0, sizeof e);
+    if (sio_read_volume_file(&W->v, path, &e) != SIO_OK) { snprintf(q->error, sizeof q->error, "%s", e.msg); return -1; }
+    if (inv3(W->Dinv, W->v.direction)) { snprintf(q->error, sizeof q->error, "singular direction matrix"); return -1; }
+    for (i = 0; i < W->v.nx * W->v.ny * W->v.nz; i++)
+        if (!isfinite(W->v.data[i])) { snprintf(q->error, sizeof q->error, "non-finite voxel value"); return -1; }
     if (o->groom) {
         char ge[200];
         size_t any = 0;
-        for (i = 0; i < v.nx * v.ny * v.nz && !any; i++) any = v.data[i] != 0.0f;
+        for (i = 0; i < W->v.nx * W->v.ny * W->v.nz && !any; i++) any = W->v.data[i] != 0.0f;
         size_t before = 0, after = 0;
-        if (!any) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); goto done; }
-        for (i = 0; i < v.nx * v.ny * v.nz; i++) before += v.data[i] != 0.0f;
-        if (cli_groom_volume(&v, &q->components, &q->filled, ge, sizeof ge)) { snprintf(q->error, sizeof q->error, "%s", ge); goto done; }
-        for (i = 0; i < v.nx * v.ny * v.nz; i++) after += v.data[i] != 0.0f;
+        if (!any) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); return -1; }
+        for (i = 0; i < W->v.nx * W->v.ny * W->v.nz; i++) before += W->v.data[i] != 0.0f;
+        if (cli_groom_volume(&W->v, &q->components, &q->filled, ge, sizeof ge)) { snprintf(q->error, sizeof q->error, "%s", ge); return -1; }
+        for (i = 0; i < W->v.nx * W->v.ny * W->v.nz; i++) after += W->v.data[i] != 0.0f;
         /* kept = the largest component = after - filled cavities */
         q->groom_removed = before ? (double)(before - (after - q->filled < before ? after - q->filled : before)) / (double)before : 0;
     }
-    lo[0] = v.nx; lo[1] = v.ny; lo[2] = v.nz; hi[0] = hi[1] = hi[2] = 0;
-    for (z = 0; z < v.nz; z++) for (y = 0; y < v.ny; y++) for (x = 0; x < v.nx; x++) {
-        float f = v.data[(z * v.ny + y) * v.nx + x];
-        if (!isfinite(f)) { snprintf(q->error, sizeof q->error, "non-finite voxel value"); goto done; }
+    W->lo[0] = W->v.nx; W->lo[1] = W->v.ny; W->lo[2] = W->v.nz; W->hi[0] = W->hi[1] = W->hi[2] = 0;
+    for (z = 0; z < W->v.nz; z++) for (y = 0; y < W->v.ny; y++) for (x = 0; x < W->v.nx; x++) {
+        float f = W->v.data[(z * W->v.ny + y) * W->v.nx + x];
+        if (!isfinite(f)) { snprintf(q->error, sizeof q->error, "non-finite voxel value"); return -1; }
         if (f != 0.0f) {
-            if (x < lo[0]) lo[0] = x;
-            if (y < lo[1]) lo[1] = y;
-            if (z < lo[2]) lo[2] = z;
-            if (x > hi[0]) hi[0] = x;
-            if (y > hi[1]) hi[1] = y;
-            if (z > hi[2]) hi[2] = z;
+            if (x < W->lo[0]) W->lo[0] = x;
+            if (y < W->lo[1]) W->lo[1] = y;
+            if (z < W->lo[2]) W->lo[2] = z;
+            if (x > W->hi[0]) W->hi[0] = x;
+            if (y > W->hi[1]) W->hi[1] = y;
+            if (z > W->hi[2]) W->hi[2] = z;
         }
     }
-    if (hi[0] < lo[0]) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); goto done; }
+    if (W->hi[0] < W->lo[0]) { snprintf(q->error, sizeof q->error, "empty volume: no foreground voxel"); return -1; }
+    return 0;
+}
+
+/* Step 2: the subject's surface in the q frame and its topology for the QC record. */
+static int gadsm_surface(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
+{
+    smesh_result sr;
+    size_t i;
     /* Surface of the subject (q frame). */
     {
         size_t d[3];
-        float *lab = (float *)malloc(sizeof(float) * v.nx * v.ny * v.nz);
+        float *lab = (float *)malloc(sizeof(float) * W->v.nx * W->v.ny * W->v.nz);
         double sp[3];
-        if (!lab) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        for (i = 0; i < v.nx * v.ny * v.nz; i++) lab[i] = v.data[i] != 0.0f;
-        d[0] = v.nx; d[1] = v.ny; d[2] = v.nz;
-        memcpy(sp, v.spacing, sizeof sp);
-        sr = surface_q(&surf, lab, d, sp, 0, o->smooth);
+        if (!lab) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+        for (i = 0; i < W->v.nx * W->v.ny * W->v.nz; i++) lab[i] = W->v.data[i] != 0.0f;
+        d[0] = W->v.nx; d[1] = W->v.ny; d[2] = W->v.nz;
+        memcpy(sp, W->v.spacing, sizeof sp);
+        sr = surface_q(&W->surf, lab, d, sp, 0, o->smooth);
         free(lab);
-        if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "surface: %s", smesh_result_string(sr)); goto done; }
+        if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "surface: %s", smesh_result_string(sr)); return -1; }
         {
             smesh_topology tp;
             memset(&tp, 0, sizeof tp);
-            if (smesh_mesh_topology(&tp, surf.tris, surf.n_tris, surf.n_points, NULL) == SMESH_OK) {
+            if (smesh_mesh_topology(&tp, W->surf.tris, W->surf.n_tris, W->surf.n_points, NULL) == SMESH_OK) {
                 q->euler = tp.euler; q->genus = tp.genus; q->surf_components = tp.n_components; q->boundary = tp.n_boundary_edges;
             } else {
-                q->euler = (long)surf.n_points - (long)(surf.n_tris * 3 / 2) + (long)surf.n_tris; q->genus = -1;
+                q->euler = (long)W->surf.n_points - (long)(W->surf.n_tris * 3 / 2) + (long)W->surf.n_tris; q->genus = -1;
             }
         }
     }
-    t1 = now_s(); q->t_surface = t1 - t0;
+    W->t1 = now_s(); q->t_surface = W->t1 - W->t0;
+    return 0;
+}
+
+/* Step 3: the template's simplex vertices placed on the subject's surface points. */
+static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, gadsm_out *q)
+{
+    size_t i;
     /* GMM-L2 affine of the template's simplex vertices onto the subject's surface points. */
-    pts = (double *)malloc(sizeof(double) * 3 * n);
-    spts = (double *)malloc(sizeof(double) * 3 * surf.n_points);
-    placed = (double *)malloc(sizeof(double) * 3 * n);
-    placed_ref = (double *)malloc(sizeof(double) * 3 * n);
-    s.points = (smesh_real *)malloc(sizeof(smesh_real) * 3 * n);
-    if (!pts || !spts || !placed || !placed_ref || !s.points) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-    for (i = 0; i < 3 * n; i++) pts[i] = tmpl->points[i];
-    world_to_q(pts, n, &v, Dinv);
-    for (i = 0; i < 3 * surf.n_points; i++) spts[i] = surf.points[i];
+    W->pts = (double *)malloc(sizeof(double) * 3 * W->n);
+    W->spts = (double *)malloc(sizeof(double) * 3 * W->surf.n_points);
+    W->placed = (double *)malloc(sizeof(double) * 3 * W->n);
+    W->placed_ref = (double *)malloc(sizeof(double) * 3 * W->n);
+    W->s.points = (smesh_real *)malloc(sizeof(smesh_real) * 3 * W->n);
+    if (!W->pts || !W->spts || !W->placed || !W->placed_ref || !W->s.points) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+    for (i = 0; i < 3 * W->n; i++) W->pts[i] = tmpl->points[i];
+    world_to_q(W->pts, W->n, &W->v, W->Dinv);
+    for (i = 0; i < 3 * W->surf.n_points; i++) W->spts[i] = W->surf.points[i];
     {
         /* GMM-L2 placement of the template's simplex vertices on the subject's surface points,
            both replaced by grid-stratified subsets of o->gmm_points (cli_grid_subsample; the
@@ -553,21 +569,21 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
         double Ts[16], *ga, *gb;
         size_t na, nb;
         int model, done_ok = 0;
-        for (i = 0; i < 16; i++) T[i] = (i % 5 == 0);
+        for (i = 0; i < 16; i++) W->T[i] = (i % 5 == 0);
         if (!o->place_affine) {   /* the shared multi-start placement (place.c) */
             char pe[200];
-            if (cli_place(&q->place, pts, n, spts, surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); goto done; }
-            memcpy(T, q->place.T, sizeof T);
+            if (cli_place(&q->place, W->pts, W->n, W->spts, W->surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); return -1; }
+            memcpy(W->T, q->place.T, sizeof W->T);
             q->placement_affine = q->place.affine;
             done_ok = 1;
-            if (o->turn && turn_search(tmpl, pts, n, &surf, spts, T, &q->place.turn_deg) == 0) {
-                memcpy(q->place.T, T, sizeof T);
+            if (o->turn && turn_search(tmpl, W->pts, W->n, &W->surf, W->spts, W->T, &q->place.turn_deg) == 0) {
+                memcpy(q->place.T, W->T, sizeof W->T);
                 snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+turn");
             }
         }
-        ga = done_ok ? NULL : cli_grid_subset_points(pts, n, o->gmm_points, &na);
-        gb = done_ok ? NULL : cli_grid_subset_points(spts, surf.n_points, o->gmm_points, &nb);
-        if (!done_ok && (!ga || !gb)) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
+        ga = done_ok ? NULL : cli_grid_subset_points(W->pts, W->n, o->gmm_points, &na);
+        gb = done_ok ? NULL : cli_grid_subset_points(W->spts, W->surf.n_points, o->gmm_points, &nb);
+        if (!done_ok && (!ga || !gb)) { free(ga); free(gb); snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
         for (model = o->place_affine; model >= 0 && !done_ok; model--) {
             double det, c0, c1, c2;
             memset(&gp, 0, sizeof gp);
@@ -580,151 +596,190 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
             c1 = sqrt(Ts[1] * Ts[1] + Ts[5] * Ts[5] + Ts[9] * Ts[9]);
             c2 = sqrt(Ts[2] * Ts[2] + Ts[6] * Ts[6] + Ts[10] * Ts[10]);
             if (model == 1 && !(det > 0.3 * c0 * c1 * c2)) continue;
-            memcpy(T, Ts, sizeof Ts); q->placement_affine = model; done_ok = 1;
+            memcpy(W->T, Ts, sizeof Ts); q->placement_affine = model; done_ok = 1;
         }
         free(ga); free(gb);
-        if (!done_ok) { snprintf(q->error, sizeof q->error, "GMM-L2 placement: %s", gmmreg_result_string(gr)); goto done; }
-        for (i = 0; i < n; i++) {
-            double a = pts[3 * i], b = pts[3 * i + 1], c = pts[3 * i + 2];
-            placed[3 * i] = T[0] * a + T[1] * b + T[2] * c + T[3];
-            placed[3 * i + 1] = T[4] * a + T[5] * b + T[6] * c + T[7];
-            placed[3 * i + 2] = T[8] * a + T[9] * b + T[10] * c + T[11];
+        if (!done_ok) { snprintf(q->error, sizeof q->error, "GMM-L2 placement: %s", gmmreg_result_string(gr)); return -1; }
+        for (i = 0; i < W->n; i++) {
+            double a = W->pts[3 * i], b = W->pts[3 * i + 1], c = W->pts[3 * i + 2];
+            W->placed[3 * i] = W->T[0] * a + W->T[1] * b + W->T[2] * c + W->T[3];
+            W->placed[3 * i + 1] = W->T[4] * a + W->T[5] * b + W->T[6] * c + W->T[7];
+            W->placed[3 * i + 2] = W->T[8] * a + W->T[9] * b + W->T[10] * c + W->T[11];
         }
-        for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
-        memcpy(placed_ref, placed, sizeof(double) * 3 * n);   /* orientation reference (an affine keeps it) */
+        for (i = 0; i < 3 * W->n; i++) W->s.points[i] = (smesh_real)W->placed[i];
+        memcpy(W->placed_ref, W->placed, sizeof(double) * 3 * W->n);   /* orientation reference (an affine keeps it) */
     }
-    t0 = now_s(); q->t_register = t0 - t1; t1 = t0;
-    if (o->nicp) {
-        /* Non-rigid ICP (gmm_reg.h defaults) of the template's DUAL triangle form (face centres,
-           one triangle per simplex vertex) onto the subject's surface: a smooth deformation that
-           carries the template's correspondence tangentially, which the evolution along the
-           normals cannot. Each simplex vertex rides on its triangle (barycentric coordinates
-           and height). The fan triangulation (simplex vertices + face centres, 3x the unknowns)
-           measured the same on 20 synth subjects (bean 1.534 vs 1.530 mm, bone 3.59 vs 3.54)
-           at 3-4x the NICP time. If NICP fails the placement stays as it was (no "+nicp"). */
-        smesh_trimesh dm;
-        double *fv = NULL, *fo = NULL;
-        gmmreg_nicp_params np;
-        memset(&dm, 0, sizeof dm);
-        double *bc = NULL;
-        if (smesh_simplex_to_trimesh(&dm, &s, SMESH_TRI_DUAL, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        fv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
-        fo = (double *)malloc(sizeof(double) * 3 * dm.n_points);
-        bc = (double *)malloc(sizeof(double) * 4 * n);
-        if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm); snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
-        tri_coords(bc, placed, n, fv, dm.tris);
-        memset(&np, 0, sizeof np);
-        if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, spts, surf.n_points, surf.tris, surf.n_tris, &np, NULL, NULL) == GMMREG_OK) {
-            int fin = 1;
-            for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
-            if (fin) {
-                tri_points(placed, n, bc, fo, dm.tris);
-                q->nicp_done = 1;
-            }
-        }
-        free(bc);
-        free(fv); free(fo); smesh_trimesh_free(&dm);
-        for (i = 0; i < 3 * n; i++) s.points[i] = (smesh_real)placed[i];
-        t0 = now_s(); q->t_nicp = t0 - t1;
-    }
+    W->t0 = now_s(); q->t_register = W->t0 - W->t1; W->t1 = W->t0;
+    return 0;
+}
 
+/* Step 4 (o->nicp): non-rigid ICP of the template's dual triangle form onto the surface. */
+static int gadsm_nicp(gadsm_work *W, gadsm_out *q)
+{
+    size_t i;
+    /* Non-rigid ICP (gmm_reg.h defaults) of the template's DUAL triangle form (face centres,
+       one triangle per simplex vertex) onto the subject's surface: a smooth deformation that
+       carries the template's correspondence tangentially, which the evolution along the
+       normals cannot. Each simplex vertex rides on its triangle (barycentric coordinates
+       and height). The fan triangulation (simplex vertices + face centres, 3x the unknowns)
+       measured the same on 20 synth subjects (bean 1.534 vs 1.530 mm, bone 3.59 vs 3.54)
+       at 3-4x the NICP time. If NICP fails the placement stays as it was (no "+nicp"). */
+    smesh_trimesh dm;
+    double *fv = NULL, *fo = NULL;
+    gmmreg_nicp_params np;
+    memset(&dm, 0, sizeof dm);
+    double *bc = NULL;
+    if (smesh_simplex_to_trimesh(&dm, &W->s, SMESH_TRI_DUAL, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+    fv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
+    fo = (double *)malloc(sizeof(double) * 3 * dm.n_points);
+    bc = (double *)malloc(sizeof(double) * 4 * W->n);
+    if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm); snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+    for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
+    tri_coords(bc, W->placed, W->n, fv, dm.tris);
+    memset(&np, 0, sizeof np);
+    if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &np, NULL, NULL) == GMMREG_OK) {
+        int fin = 1;
+        for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
+        if (fin) {
+            tri_points(W->placed, W->n, bc, fo, dm.tris);
+            q->nicp_done = 1;
+        }
+    }
+    free(bc);
+    free(fv); free(fo); smesh_trimesh_free(&dm);
+    for (i = 0; i < 3 * W->n; i++) W->s.points[i] = (smesh_real)W->placed[i];
+    W->t0 = now_s(); q->t_nicp = W->t0 - W->t1;
+        return 0;
+}
+
+/* Step 5: the VFC energy on the cropped label volume, the greedy evolution, the sub-voxel
+   refinement and the fold guard. */
+static int gadsm_evolve(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, gadsm_out *q)
+{
+    size_t i, x, y, z;
+    smesh_result sr;
     /* VFC energy on the cropped label volume. */
     for (i = 0; i < 3; i++) {
-        size_t m = (size_t)ceil(o->margin_mm / v.spacing[i]), nmax = i == 0 ? v.nx : i == 1 ? v.ny : v.nz;
-        lo[i] = lo[i] > m ? lo[i] - m : 0;
-        hi[i] = hi[i] + m < nmax ? hi[i] + m : nmax - 1;
-        cd[i] = hi[i] - lo[i] + 1;
-        if (cd[i] < 2) cd[i] = 2 <= nmax ? 2 : nmax;
+        size_t m = (size_t)ceil(o->margin_mm / W->v.spacing[i]), nmax = i == 0 ? W->v.nx : i == 1 ? W->v.ny : W->v.nz;
+        W->lo[i] = W->lo[i] > m ? W->lo[i] - m : 0;
+        W->hi[i] = W->hi[i] + m < nmax ? W->hi[i] + m : nmax - 1;
+        W->cd[i] = W->hi[i] - W->lo[i] + 1;
+        if (W->cd[i] < 2) W->cd[i] = 2 <= nmax ? 2 : nmax;
     }
     {
-        size_t nc = cd[0] * cd[1] * cd[2];
+        size_t nc = W->cd[0] * W->cd[1] * W->cd[2];
         vfc_params vp = o->paper ? vfc_params_paper() : vfc_params_default();
         vfc_ctx *ctx = NULL;
         vfc_result vr;
         smesh_grid eg;
         smesh_evolve_params ep;
         smesh_evolve_info ei;
-        img = (vfc_real *)malloc(sizeof(vfc_real) * nc);
-        edge = (vfc_real *)malloc(sizeof(vfc_real) * nc);
-        energy = (float *)malloc(sizeof(float) * nc);
-        if (!img || !edge || !energy) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-        for (z = 0; z < cd[2]; z++) for (y = 0; y < cd[1]; y++) for (x = 0; x < cd[0]; x++) {
-            size_t sx = x + lo[0], sy = y + lo[1], sz = z + lo[2];
-            img[(z * cd[1] + y) * cd[0] + x] = sx < v.nx && sy < v.ny && sz < v.nz && v.data[(sz * v.ny + sy) * v.nx + sx] != 0.0f;
+        W->img = (vfc_real *)malloc(sizeof(vfc_real) * nc);
+        W->edge = (vfc_real *)malloc(sizeof(vfc_real) * nc);
+        W->energy = (float *)malloc(sizeof(float) * nc);
+        if (!W->img || !W->edge || !W->energy) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+        for (z = 0; z < W->cd[2]; z++) for (y = 0; y < W->cd[1]; y++) for (x = 0; x < W->cd[0]; x++) {
+            size_t sx = x + W->lo[0], sy = y + W->lo[1], sz = z + W->lo[2];
+            W->img[(z * W->cd[1] + y) * W->cd[0] + x] = sx < W->v.nx && sy < W->v.ny && sz < W->v.nz && W->v.data[(sz * W->v.ny + sy) * W->v.nx + sx] != 0.0f;
         }
-        vr = o->evolve ? vfc_edge_map(edge, img, cd[0], cd[1], cd[2], v.spacing, o->sigma_mm, NULL) : VFC_OK;
-        if (vr == VFC_OK && o->evolve) vr = vfc_ctx_create(&ctx, cd[0], cd[1], cd[2], v.spacing, &vp, 0, NULL);
-        if (vr == VFC_OK && o->evolve) vr = vfc_energy(ctx, energy, edge);
+        vr = o->evolve ? vfc_edge_map(W->edge, W->img, W->cd[0], W->cd[1], W->cd[2], W->v.spacing, o->sigma_mm, NULL) : VFC_OK;
+        if (vr == VFC_OK && o->evolve) vr = vfc_ctx_create(&ctx, W->cd[0], W->cd[1], W->cd[2], W->v.spacing, &vp, 0, NULL);
+        if (vr == VFC_OK && o->evolve) vr = vfc_energy(ctx, W->energy, W->edge);
         if (ctx) vfc_ctx_destroy(ctx);
-        if (vr != VFC_OK) { snprintf(q->error, sizeof q->error, "VFC energy: %s", vfc_result_string(vr)); goto done; }
-        t1 = now_s(); q->t_vfc = t1 - t0;
+        if (vr != VFC_OK) { snprintf(q->error, sizeof q->error, "VFC energy: %s", vfc_result_string(vr)); return -1; }
+        W->t1 = now_s(); q->t_vfc = W->t1 - W->t0;
         memset(&eg, 0, sizeof eg);
-        eg.data = energy; eg.type = SMESH_F32;
-        memcpy(eg.dims, cd, sizeof eg.dims);
-        memcpy(eg.spacing, v.spacing, sizeof eg.spacing);
-        for (i = 0; i < 3; i++) eg.origin[i] = v.spacing[i] * (double)lo[i];
+        eg.data = W->energy; eg.type = SMESH_F32;
+        memcpy(eg.dims, W->cd, sizeof eg.dims);
+        memcpy(eg.spacing, W->v.spacing, sizeof eg.spacing);
+        for (i = 0; i < 3; i++) eg.origin[i] = W->v.spacing[i] * (double)W->lo[i];
         memset(&ep, 0, sizeof ep);
         ep.search = o->paper ? SMESH_SEARCH_WINDOW : o->search;
         ep.max_iterations = o->max_iter;
         ep.alpha = o->alpha; ep.beta = o->beta;
         memset(&ei, 0, sizeof ei);
-        sr = o->evolve ? smesh_evolve(&s, &eg, &ep, &ei, NULL) : SMESH_OK;
-        if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "evolution: %s", smesh_result_string(sr)); goto done; }
+        sr = o->evolve ? smesh_evolve(&W->s, &eg, &ep, &ei, NULL) : SMESH_OK;
+        if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "evolution: %s", smesh_result_string(sr)); return -1; }
         q->iterations = ei.iterations; q->converged = ei.converged; q->evolved = o->evolve;
         if (o->refine) {
-            for (i = 0; i < nc; i++) energy[i] = (float)img[i];
-            if (blur3(energy, cd, v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); goto done; }
-            q->refined = refine_on_iso(&s, energy, cd, v.spacing, eg.origin, 1.5 * (v.spacing[0] + v.spacing[1] + v.spacing[2]) / 3);
+            for (i = 0; i < nc; i++) W->energy[i] = (float)W->img[i];
+            if (blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+            q->refined = refine_on_iso(&W->s, W->energy, W->cd, W->v.spacing, eg.origin, 1.5 * (W->v.spacing[0] + W->v.spacing[1] + W->v.spacing[2]) / 3);
         }
         /* fold guard: untangle, slide back onto the surface, and again (the slide can fold) */
         {
             size_t before = 0, j;
             int pass;
-            for (j = 0; j < n; j++) before += folded_at(tmpl, placed_ref, s.points, j) != 0;
+            for (j = 0; j < W->n; j++) before += folded_at(tmpl, W->placed_ref, W->s.points, j) != 0;
             q->folded_before_guard = before;
             for (pass = 0; pass < 3 && before; pass++) {
-                before = unfold(tmpl, placed_ref, s.points, 20);
-                if (o->refine) refine_on_iso(&s, energy, cd, v.spacing, eg.origin, 1.5 * (v.spacing[0] + v.spacing[1] + v.spacing[2]) / 3);
-                for (before = 0, j = 0; j < n; j++) before += folded_at(tmpl, placed_ref, s.points, j) != 0;
+                before = unfold(tmpl, W->placed_ref, W->s.points, 20);
+                if (o->refine) refine_on_iso(&W->s, W->energy, W->cd, W->v.spacing, eg.origin, 1.5 * (W->v.spacing[0] + W->v.spacing[1] + W->v.spacing[2]) / 3);
+                for (before = 0, j = 0; j < W->n; j++) before += folded_at(tmpl, W->placed_ref, W->s.points, j) != 0;
             }
         }
-        t0 = now_s(); q->t_evolve = t0 - t1;
+        W->t0 = now_s(); q->t_evolve = W->t0 - W->t1;
     }
+    return 0;
+}
+
+/* Step 6, QC: distance of the placed and evolved vertices to the surface; folded vertices. */
+static int gadsm_qc(gadsm_work *W, const smesh_simplex *tmpl, gadsm_out *q)
+{
+    size_t i;
     /* QC: distance of the evolved vertices to the subject's surface; flipped faces. */
     {
         gmmreg_mesh_bvh bvh;
         gmmreg_closest c;
         double sum = 0, mx = 0;
         memset(&bvh, 0, sizeof bvh);
-        if (gmmreg_mesh_bvh_build(&bvh, spts, surf.n_points, surf.tris, surf.n_tris, NULL) != GMMREG_OK) {
-            snprintf(q->error, sizeof q->error, "out of memory (QC)"); goto done;
+        if (gmmreg_mesh_bvh_build(&bvh, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, NULL) != GMMREG_OK) {
+            snprintf(q->error, sizeof q->error, "out of memory (QC)"); return -1;
         }
-        for (i = 0; i < n; i++) {
+        for (i = 0; i < W->n; i++) {
             double d;
-            gmmreg_mesh_closest(&bvh, placed + 3 * i, &c);
-            d = sqrt(c.dist2); q->placed_dist += d / (double)n;
+            gmmreg_mesh_closest(&bvh, W->placed + 3 * i, &c);
+            d = sqrt(c.dist2); q->placed_dist += d / (double)W->n;
         }
-        for (i = 0; i < n; i++) {
+        for (i = 0; i < W->n; i++) {
             double p[3], d;
-            p[0] = s.points[3 * i]; p[1] = s.points[3 * i + 1]; p[2] = s.points[3 * i + 2];
-            if (!isfinite(p[0]) || !isfinite(p[1]) || !isfinite(p[2])) { gmmreg_mesh_bvh_free(&bvh); snprintf(q->error, sizeof q->error, "non-finite vertex after evolution"); goto done; }
+            p[0] = W->s.points[3 * i]; p[1] = W->s.points[3 * i + 1]; p[2] = W->s.points[3 * i + 2];
+            if (!isfinite(p[0]) || !isfinite(p[1]) || !isfinite(p[2])) { gmmreg_mesh_bvh_free(&bvh); snprintf(q->error, sizeof q->error, "non-finite vertex after evolution"); return -1; }
             gmmreg_mesh_closest(&bvh, p, &c);
             d = sqrt(c.dist2); sum += d; if (d > mx) mx = d;
         }
         gmmreg_mesh_bvh_free(&bvh);
-        q->mean_dist = sum / (double)n; q->max_dist = mx;
+        q->mean_dist = sum / (double)W->n; q->max_dist = mx;
         /* A simplex vertex is folded when its neighbour-plane normal turned against the one it
            had when placed (before NICP). */
-        for (i = 0; i < n; i++) q->flipped += folded_at(tmpl, placed_ref, s.points, i) != 0;
+        for (i = 0; i < W->n; i++) q->flipped += folded_at(tmpl, W->placed_ref, W->s.points, i) != 0;
     }
-    for (i = 0; i < 3 * n; i++) out_pts[i] = s.points[i];
-    q_to_world(out_pts, n, &v);
+    return 0;
+}
+
+/* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n):
+   read, surface, place, NICP, energy and evolution, QC. */
+static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, double *out_pts, gadsm_out *q)
+{
+    gadsm_work W;
+    size_t i;
+    int rc = -1;
+    memset(&W, 0, sizeof W);
+    W.t0 = now_s();
+    W.n = tmpl->n;
+    memset(q, 0, sizeof *q);
+    W.s = *tmpl;
+    W.s.points = NULL;
+    if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, q)) goto done;
+    if (o->nicp && gadsm_nicp(&W, q)) goto done;
+    if (gadsm_evolve(&W, tmpl, o, q) || gadsm_qc(&W, tmpl, q)) goto done;
+    for (i = 0; i < 3 * W.n; i++) out_pts[i] = W.s.points[i];
+    q_to_world(out_pts, W.n, &W.v);
     rc = 0;
 done:
-    smesh_trimesh_free(&surf);
-    sio_volume_free(&v);
-    free(pts); free(spts); free(placed); free(placed_ref); free(s.points); free(energy); free(img); free(edge);
+    smesh_trimesh_free(&W.surf);
+    sio_volume_free(&W.v);
+    free(W.pts); free(W.spts); free(W.placed); free(W.placed_ref); free(W.s.points); free(W.energy); free(W.img); free(W.edge);
     return rc;
 }
 
@@ -856,195 +911,243 @@ static int read_result(const char *work, size_t k, size_t n, double *pts, gadsm_
     return ok;
 }
 
-int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
+/* The options of a gadsm run from the command line's (defaults and the paper preset);
+   CLI_EUSAGE after a message for a bad --preset or --search. */
+static int gadsm_options(gadsm_opts *o, const cli_corr_opts *co)
 {
-    const char *out = co->out, *tmpl_path = co->tmpl, *ext = co->ext, *preset = co->preset, *search = co->search;
-    size_t jobs = co->jobs;
+    const char *preset = co->preset, *search = co->search;
     double alpha = co->alpha, beta = co->beta;
     int groom = co->groom, nicp = co->nicp;
-    gadsm_opts o;
-    smesh_simplex tmpl;
-    size_t K = (size_t)argc, k, tk = 0, n;
-    int rc = CLI_EFAIL, failures = 0, flagged = 0, pass, passes;
-    double *X = NULL;
-    int *ok = NULL;
-    gadsm_out *qs = NULL;
-    char work[4200], err[512], name[512], path[4400], qcpath[4200], rec[8192];
-    double tmpl_seconds = 0, gw_seconds = 0, gw_move = 0;
-    int round, gw_rounds = 0;
-    cli_gw_info gwi;
-    FILE *qc;
-    memset(&o, 0, sizeof o);
-    memset(&tmpl, 0, sizeof tmpl);
-    memset(&gwi, 0, sizeof gwi);
-    o.smooth = 10; o.margin_mm = 10; o.sigma_mm = 1.0; o.max_iter = 100; o.template_faces = 5000;
+    memset(o, 0, sizeof *o);
+    o->smooth = 10; o->margin_mm = 10; o->sigma_mm = 1.0; o->max_iter = 100; o->template_faces = 5000;
     /* Grid-stratified GMM-L2 subsets (see gadsm_subject): 20 synth beans, correspondence error
        1.53 mm at 1500 points (0.79 s/subject in GMM-L2), 1.49 mm with every point (2.38 s). */
-    o.gmm_points = 1500;
-    o.nicp = nicp;   /* --no-nicp: GMM-L2 placement straight into the evolution */
-    o.search = SMESH_SEARCH_NORMAL;
-    o.refine = 1;
-    o.groom = groom;
-    o.genus0 = groom;
-    o.placement = co->placement;
+    o->gmm_points = 1500;
+    o->nicp = nicp;   /* --no-nicp: GMM-L2 placement straight into the evolution */
+    o->search = SMESH_SEARCH_NORMAL;
+    o->refine = 1;
+    o->groom = groom;
+    o->genus0 = groom;
+    o->placement = co->placement;
     /* The VFC evolution after NICP is off by default: measured on the ground-truth suite (tune
        seed 1, every family) it changed no correspondence (outputs identical to 0.001 mm; it stops
        after one iteration, NICP has already fitted the surface), and on 12 real adrenal masks it
        lowered the simplex vertices' mean distance 0.188 -> 0.154 mm but raised the folded
        vertices 109 -> 468 of 4748 and the worst vertex 2.8 -> 24.6 mm. --evolve turns it on;
        the paper preset (the seed method without NICP) keeps it. */
-    o.evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
-    o.turn = !co->no_turn;
-    if (preset && !strcmp(preset, "paper")) { o.paper = 1; o.search = SMESH_SEARCH_WINDOW; o.refine = 0; o.place_affine = 1; o.nicp = 0; o.evolve = co->no_evolve <= 0; }
+    o->evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
+    o->turn = !co->no_turn;
+    if (preset && !strcmp(preset, "paper")) { o->paper = 1; o->search = SMESH_SEARCH_WINDOW; o->refine = 0; o->place_affine = 1; o->nicp = 0; o->evolve = co->no_evolve <= 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
        [0, 1] the paper's beta 1 leaves the internal term in charge and nothing moves (measured
        on adrenal 0 -> 3: 1.38 mm after placement, 1.38 mm after evolution); beta 10 gives
        0.72 mm, larger beta lower distance but more folded vertices (beta 50: 0.37 mm). */
-    o.alpha = alpha > 0 ? alpha : 0.4;
-    o.beta = beta > 0 ? beta : (o.paper ? 1.0 : 10.0);
+    o->alpha = alpha > 0 ? alpha : 0.4;
+    o->beta = beta > 0 ? beta : (o->paper ? 1.0 : 10.0);
     if (search) {
-        if (!strcmp(search, "window")) o.search = SMESH_SEARCH_WINDOW;
-        else if (!strcmp(search, "normal")) o.search = SMESH_SEARCH_NORMAL;
+        if (!strcmp(search, "window")) o->search = SMESH_SEARCH_WINDOW;
+        else if (!strcmp(search, "normal")) o->search = SMESH_SEARCH_NORMAL;
         else { fprintf(stderr, "ssm correspond: --search expects window|normal\n"); return CLI_EUSAGE; }
     }
-    for (k = 0; k < K; k++)
-        if (!cli_is_volume_path(argv[k])) { fprintf(stderr, "ssm correspond: %s: gadsm needs label volumes (.nii, .nii.gz, .mha, .mhd, .nrrd)\n", argv[k]); return CLI_EUSAGE; }
-    if (cli_mkdirs(out) || cli_join(work, sizeof work, out, ".gadsm_work", "") || cli_mkdirs(work)) {
-        fprintf(stderr, "ssm correspond: %s: cannot create directory\n", out); return CLI_EFAIL;
-    }
-    ok = (int *)calloc(K, sizeof *ok);
-    qs = (gadsm_out *)calloc(K, sizeof *qs);
-    if (!ok || !qs) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-    tmpl_seconds = 0;
-    if (tmpl_path) {
-        if (template_timed(tmpl_path, &o, &tmpl, err, sizeof err, &tmpl_seconds)) { fprintf(stderr, "ssm correspond: %s: %s\n", tmpl_path, err); goto done; }
-        passes = 1;
-    } else {
-        passes = K > 2 ? 2 : 1;
-        for (tk = 0; tk < K; tk++) {
-            if (template_timed(argv[tk], &o, &tmpl, err, sizeof err, &tmpl_seconds) == 0) break;
-            cli_progress("ssm correspond: %s cannot be the template: %s\n", argv[tk], err);
-        }
-        if (tk == K) { fprintf(stderr, "ssm correspond: no input can serve as template\n"); goto done; }
-    }
-    for (pass = 0; pass < passes; pass++) {
-        n = tmpl.n;
-        free(X);
-        X = (double *)malloc(sizeof(double) * 3 * n * K);
-        if (!X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-        cli_progress("ssm correspond: gadsm pass %d/%d, template %s (%lu simplex vertices), %lu jobs\n", pass + 1, passes,
-                     tmpl_path ? tmpl_path : argv[tk], (unsigned long)n, (unsigned long)jobs);
-        run_all(&tmpl, argv, K, &o, work, jobs);
-        for (k = 0; k < K; k++) ok[k] = read_result(work, k, n, X + 3 * n * k, &qs[k]);
-        if (pass + 1 < passes) {
-            size_t nk = cli_nearest_to_mean(X, K, n, ok);
-            if (nk == tk) break;
-            cli_progress("ssm correspond: subject nearest the mean is %s: redoing with it as template\n", argv[nk]);
-            smesh_simplex_free(&tmpl);
-            memset(&tmpl, 0, sizeof tmpl);
-            if (template_timed(argv[nk], &o, &tmpl, err, sizeof err, &tmpl_seconds)) {
-                fprintf(stderr, "ssm correspond: %s: %s\n", argv[nk], err); goto done;
-            }
-            tk = nk;
-        }
-    }
+    return 0;
+}
+
+/* What the steps of cmd_correspond_gadsm share: the inputs, the template (and which input it
+   came from), the corresponded vertices X (3 n per subject), per-subject results, the worker
+   directory, and the groupwise figures for qc.json. */
+typedef struct gadsm_run {
+    char **argv;
+    size_t K, tk, jobs;
+    const char *tmpl_path, *work, *out, *ext;
+    smesh_simplex tmpl;
+    gadsm_opts o;
+    double *X;
+    int *ok;
+    gadsm_out *qs;
+    cli_gw_info gwi;
+    double tmpl_seconds, gw_seconds, gw_move;
+    int gw_rounds;
+} gadsm_run;
+
+/* Groupwise (a), co->groupwise rounds: the template moves to the population's Procrustes mean
+   and every subject is corresponded again. -1 after a message. */
+static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
+{
+    size_t k;
+    int round;
     /* One round of template re-estimation by default: on the report split of the suite (seeds 2
        and 4, 8 populations) gadsm's correspondence error fell 2.47 -> 2.14 mm (0.64 -> 0.56 of
        the ideal naive reference), the gentle population 5.87 -> 2.91 mm; it doubles the time. */
-    for (round = 0; round < co->groupwise && K >= 3; round++) {
+    for (round = 0; round < co->groupwise && R->K >= 3; round++) {
         /* groupwise (a): the template's simplex vertices become the Procrustes mean of the
            corresponded population (in the template subject's frame) and every subject is
            corresponded to it again */
-        double *mean = (double *)malloc(sizeof(double) * 3 * tmpl.n), chg = 0;
-        size_t ref = tk;
-        if (tmpl_path) for (ref = 0; ref < K && strcmp(argv[ref], tmpl_path); ref++) {}
-        if (ref >= K || !ok[ref]) for (ref = 0; ref < K && !ok[ref]; ref++) {}
-        if (!mean || ref >= K || cli_procrustes_mean(X, K, tmpl.n, ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean\n"); goto done; }
-        for (k = 0; k < 3 * tmpl.n; k++) { double d = mean[k] - tmpl.points[k]; chg += d * d; tmpl.points[k] = (smesh_real)mean[k]; }
+        double *mean = (double *)malloc(sizeof(double) * 3 * R->tmpl.n), chg = 0;
+        size_t ref = R->tk;
+        if (R->tmpl_path) for (ref = 0; ref < R->K && strcmp(R->argv[ref], R->tmpl_path); ref++) {}
+        if (ref >= R->K || !R->ok[ref]) for (ref = 0; ref < R->K && !R->ok[ref]; ref++) {}
+        if (!mean || ref >= R->K || cli_procrustes_mean(R->X, R->K, R->tmpl.n, R->ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean\n"); return -1; }
+        for (k = 0; k < 3 * R->tmpl.n; k++) { double d = mean[k] - R->tmpl.points[k]; chg += d * d; R->tmpl.points[k] = (smesh_real)mean[k]; }
         free(mean);
-        gw_rounds = round + 1; gw_move = sqrt(chg / (double)tmpl.n);
-        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, gw_move);
+        R->gw_rounds = round + 1; R->gw_move = sqrt(chg / (double)R->tmpl.n);
+        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, R->gw_move);
         {   /* a subject that fails against the new template keeps its previous round */
-            double *xr = (double *)malloc(sizeof(double) * 3 * tmpl.n);
+            double *xr = (double *)malloc(sizeof(double) * 3 * R->tmpl.n);
             gadsm_out qr;
-            run_all(&tmpl, argv, K, &o, work, jobs);
-            for (k = 0; k < K; k++) {
-                int okr = xr ? read_result(work, k, tmpl.n, xr, &qr) : 0;
-                if (okr) { memcpy(X + 3 * tmpl.n * k, xr, sizeof(double) * 3 * tmpl.n); qs[k] = qr; ok[k] = 1; }
-                else if (ok[k]) cli_progress("ssm correspond: %s: groupwise round %d failed (%s); the previous round is kept\n", argv[k], round + 1, xr ? qr.error : "out of memory");
-                else if (xr) qs[k] = qr;
+            run_all(&R->tmpl, R->argv, R->K, &R->o, R->work, R->jobs);
+            for (k = 0; k < R->K; k++) {
+                int okr = xr ? read_result(R->work, k, R->tmpl.n, xr, &qr) : 0;
+                if (okr) { memcpy(R->X + 3 * R->tmpl.n * k, xr, sizeof(double) * 3 * R->tmpl.n); R->qs[k] = qr; R->ok[k] = 1; }
+                else if (R->ok[k]) cli_progress("ssm correspond: %s: groupwise round %d failed (%s); the previous round is kept\n", R->argv[k], round + 1, xr ? qr.error : "out of memory");
+                else if (xr) R->qs[k] = qr;
             }
             free(xr);
         }
     }
+    return 0;
+}
+
+/* Groupwise (b), co->entropy_steps > 0: the entropy step on the simplex vertices. -1 after a
+   message (out of memory). */
+static int gadsm_entropy(gadsm_run *R, const cli_corr_opts *co)
+{
+    size_t k;
     if (co->entropy_steps > 0) {
         /* the groupwise entropy step (groupwise.c) on the simplex vertices, each subject's
            surface loaded again here (the workers' surfaces stay in their processes) */
-        cli_surf *sf = (cli_surf *)calloc(K, sizeof *sf);
-        uint32_t *as = (uint32_t *)malloc(sizeof(uint32_t) * (tmpl.n + 1)), *aj = (uint32_t *)malloc(sizeof(uint32_t) * 3 * tmpl.n);
-        int *gok = (int *)calloc(K, sizeof *gok);
+        cli_surf *sf = (cli_surf *)calloc(R->K, sizeof *sf);
+        uint32_t *as = (uint32_t *)malloc(sizeof(uint32_t) * (R->tmpl.n + 1)), *aj = (uint32_t *)malloc(sizeof(uint32_t) * 3 * R->tmpl.n);
+        int *gok = (int *)calloc(R->K, sizeof *gok);
         double t0 = now_s();
         cli_gw_opts go;
         char ge[200];
-        if (!sf || !as || !aj || !gok) { free(sf); free(as); free(aj); free(gok); fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-        for (k = 0; k <= tmpl.n; k++) as[k] = (uint32_t)(3 * k);
-        for (k = 0; k < 3 * tmpl.n; k++) aj[k] = tmpl.nbr[k];
-        for (k = 0; k < K; k++) gok[k] = ok[k] && cli_load_surface_groomed("correspond", argv[k], &sf[k], o.groom, 0) == 0;
+        if (!sf || !as || !aj || !gok) { free(sf); free(as); free(aj); free(gok); fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
+        for (k = 0; k <= R->tmpl.n; k++) as[k] = (uint32_t)(3 * k);
+        for (k = 0; k < 3 * R->tmpl.n; k++) aj[k] = R->tmpl.nbr[k];
+        for (k = 0; k < R->K; k++) gok[k] = R->ok[k] && cli_load_surface_groomed("correspond", R->argv[k], &sf[k], R->o.groom, 0) == 0;
         cli_gw_defaults(&go, co->entropy_steps);
         cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
-        if (cli_groupwise(X, K, tmpl.n, gok, sf, as, aj, &go, &gwi, ge, sizeof ge)) cli_progress("ssm correspond: groupwise skipped: %s\n", ge);
-        gw_seconds = now_s() - t0;
-        for (k = 0; k < K; k++) cli_surf_free(&sf[k]);
+        if (cli_groupwise(R->X, R->K, R->tmpl.n, gok, sf, as, aj, &go, &R->gwi, ge, sizeof ge)) cli_progress("ssm correspond: groupwise skipped: %s\n", ge);
+        R->gw_seconds = now_s() - t0;
+        for (k = 0; k < R->K; k++) cli_surf_free(&sf[k]);
         free(sf); free(as); free(aj); free(gok);
     }
-    cli_join(qcpath, sizeof qcpath, out, "qc", ".json");
+    return 0;
+}
+
+/* The output meshes, their QC and qc.json (written to a .tmp and renamed); the summary on
+   stderr. Returns CLI_OK, or CLI_EFAIL when a subject failed or qc.json could not be written. */
+static int gadsm_write_outputs(gadsm_run *R)
+{
+    size_t k;
+    int failures = 0, flagged = 0;
+    char err[512], name[512], path[4400], qcpath[4200], rec[8192];
+    FILE *qc;
+    cli_join(qcpath, sizeof qcpath, R->out, "qc", ".json");
     snprintf(path, sizeof path, "%s.tmp", qcpath);
     qc = fopen(path, "w");
-    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", path); goto done; }
+    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", path); return CLI_EFAIL; }
     fprintf(qc, "{\n  \"method\": \"gadsm\",\n  \"preset\": \"%s\",\n  \"search\": \"%s\",\n  \"alpha\": %g,\n  \"beta\": %g,\n  \"template\": ",
-            o.paper ? "paper" : "default", o.search == SMESH_SEARCH_WINDOW ? "window" : "normal", o.alpha, o.beta);
-    cli_json_string(qc, tmpl_path ? tmpl_path : argv[tk]);
+            R->o.paper ? "paper" : "default", R->o.search == SMESH_SEARCH_WINDOW ? "window" : "normal", R->o.alpha, R->o.beta);
+    cli_json_string(qc, R->tmpl_path ? R->tmpl_path : R->argv[R->tk]);
     fprintf(qc, ",\n  \"groupwise\": {\"template_rounds\": %d, \"last_template_move_mm\": %.4g, \"entropy_steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds_entropy\": %.3f}",
-            gw_rounds, gw_move, gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
-    fprintf(qc, ",\n  \"template_seconds\": %.3f,\n  \"template_simplex_vertices\": %lu,\n  \"template_genus0\": %s,\n  \"grooming\": %s,\n  \"subjects\": [\n", tmpl_seconds, (unsigned long)tmpl.n,
-            o.genus0 ? "true" : "false",
-            o.groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]");
-    for (k = 0; k < K; k++) {
-        cli_basename_noext(name, sizeof name, argv[k]);
-        if (ok[k]) {
+            R->gw_rounds, R->gw_move, R->gwi.iterations, R->gwi.entropy_start, R->gwi.entropy_end, R->gwi.rms_move_mm, R->gw_seconds);
+    fprintf(qc, ",\n  \"template_seconds\": %.3f,\n  \"template_simplex_vertices\": %lu,\n  \"template_genus0\": %s,\n  \"grooming\": %s,\n  \"subjects\": [\n", R->tmpl_seconds, (unsigned long)R->tmpl.n,
+            R->o.genus0 ? "true" : "false",
+            R->o.groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]");
+    for (k = 0; k < R->K; k++) {
+        cli_basename_noext(name, sizeof name, R->argv[k]);
+        if (R->ok[k]) {
             char p2[4700];
             cli_surf sf;
             memset(&sf, 0, sizeof sf);
             /* the subject's own surface again, for an independent QC of the mesh as written */
-            if (cli_load_surface_groomed("correspond", argv[k], &sf, o.groom, 0)) memset(&sf, 0, sizeof sf);
-            memset(&qs[k].wq, 0, sizeof qs[k].wq);
-            if (cli_join(p2, sizeof p2, out, name, ext) || write_simplex(p2, &tmpl, X + 3 * tmpl.n * k, &sf, &qs[k].wq, err, sizeof err)) {
-                ok[k] = 0; snprintf(qs[k].error, sizeof qs[k].error, "could not write the output mesh");
+            if (cli_load_surface_groomed("correspond", R->argv[k], &sf, R->o.groom, 0)) memset(&sf, 0, sizeof sf);
+            memset(&R->qs[k].wq, 0, sizeof R->qs[k].wq);
+            if (cli_join(p2, sizeof p2, R->out, name, R->ext) || write_simplex(p2, &R->tmpl, R->X + 3 * R->tmpl.n * k, &sf, &R->qs[k].wq, err, sizeof err)) {
+                R->ok[k] = 0; snprintf(R->qs[k].error, sizeof R->qs[k].error, "could not write the output mesh");
             }
             cli_surf_free(&sf);
-            if (ok[k]) {
-                qs[k].nflags = cli_qc_flags(&qs[k].wq, (double)qs[k].flipped / (double)(tmpl.n ? tmpl.n : 1), qs[k].groom_removed, qs[k].genus, qs[k].surf_components,
-                                            qs[k].place.desc[0] ? qs[k].place.rotation_deg : 0, qs[k].flags, sizeof qs[k].flags);
-                if (qs[k].nflags) { flagged++; cli_progress("  flagged %s: %s\n", name, qs[k].flags); }
+            if (R->ok[k]) {
+                R->qs[k].nflags = cli_qc_flags(&R->qs[k].wq, (double)R->qs[k].flipped / (double)(R->tmpl.n ? R->tmpl.n : 1), R->qs[k].groom_removed, R->qs[k].genus, R->qs[k].surf_components,
+                                            R->qs[k].place.desc[0] ? R->qs[k].place.rotation_deg : 0, R->qs[k].flags, sizeof R->qs[k].flags);
+                if (R->qs[k].nflags) { flagged++; cli_progress("  flagged %s: %s\n", name, R->qs[k].flags); }
             }
         }
-        if (!ok[k]) failures++;
-        qc_record(rec, sizeof rec, argv[k], name, ext, ok[k], &qs[k]);
-        fprintf(qc, "%s%s\n", rec, k + 1 < K ? "," : "");
+        if (!R->ok[k]) failures++;
+        qc_record(rec, sizeof rec, R->argv[k], name, R->ext, R->ok[k], &R->qs[k]);
+        fprintf(qc, "%s%s\n", rec, k + 1 < R->K ? "," : "");
     }
     fprintf(qc, "  ],\n  \"failures\": %d,\n  \"flagged\": %d\n}\n", failures, flagged);
-    if (fclose(qc) != 0 || rename(path, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
+    if (fclose(qc) != 0 || rename(path, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); return CLI_EFAIL; }
+    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)R->K, qcpath);
     if (flagged) {
-        fprintf(stderr, "ssm correspond: %d of %lu subjects out of bounds (see %s, \"flags\"):\n", flagged, (unsigned long)K, qcpath);
-        for (k = 0; k < K; k++)
-            if (ok[k] && qs[k].nflags) { cli_basename_noext(name, sizeof name, argv[k]); fprintf(stderr, "  %s: %s\n", name, qs[k].flags); }
+        fprintf(stderr, "ssm correspond: %d of %lu subjects out of bounds (see %s, \"flags\"):\n", flagged, (unsigned long)R->K, qcpath);
+        for (k = 0; k < R->K; k++)
+            if (R->ok[k] && R->qs[k].nflags) { cli_basename_noext(name, sizeof name, R->argv[k]); fprintf(stderr, "  %s: %s\n", name, R->qs[k].flags); }
     }
-    rc = failures ? CLI_EFAIL : CLI_OK;
+    return failures ? CLI_EFAIL : CLI_OK;
+}
+
+/* ssm correspond --method gadsm: options, template, pairwise passes (the second with the
+   subject nearest the mean as template), groupwise rounds, entropy steps, outputs. */
+int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
+{
+    gadsm_run R;
+    size_t K = (size_t)argc, k, n;
+    int rc = CLI_EFAIL, pass, passes;
+    char work[4200], err[512];
+    memset(&R, 0, sizeof R);
+    R.argv = argv; R.K = K; R.tmpl_path = co->tmpl; R.out = co->out; R.ext = co->ext; R.jobs = co->jobs; R.work = work;
+    if ((rc = gadsm_options(&R.o, co)) != 0) return rc;
+    rc = CLI_EFAIL;
+    for (k = 0; k < R.K; k++)
+        if (!cli_is_volume_path(R.argv[k])) { fprintf(stderr, "ssm correspond: %s: gadsm needs label volumes (.nii, .nii.gz, .mha, .mhd, .nrrd)\n", R.argv[k]); return CLI_EUSAGE; }
+    if (cli_mkdirs(R.out) || cli_join(work, sizeof work, R.out, ".gadsm_work", "") || cli_mkdirs(work)) {
+        fprintf(stderr, "ssm correspond: %s: cannot create directory\n", R.out); return CLI_EFAIL;
+    }
+    R.ok = (int *)calloc(R.K, sizeof *R.ok);
+    R.qs = (gadsm_out *)calloc(R.K, sizeof *R.qs);
+    if (!R.ok || !R.qs) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    R.tmpl_seconds = 0;
+    if (R.tmpl_path) {
+        if (template_timed(R.tmpl_path, &R.o, &R.tmpl, err, sizeof err, &R.tmpl_seconds)) { fprintf(stderr, "ssm correspond: %s: %s\n", R.tmpl_path, err); goto done; }
+        passes = 1;
+    } else {
+        passes = R.K > 2 ? 2 : 1;
+        for (R.tk = 0; R.tk < R.K; R.tk++) {
+            if (template_timed(R.argv[R.tk], &R.o, &R.tmpl, err, sizeof err, &R.tmpl_seconds) == 0) break;
+            cli_progress("ssm correspond: %s cannot be the template: %s\n", R.argv[R.tk], err);
+        }
+        if (R.tk == R.K) { fprintf(stderr, "ssm correspond: no input can serve as template\n"); goto done; }
+    }
+    for (pass = 0; pass < passes; pass++) {
+        n = R.tmpl.n;
+        free(R.X);
+        R.X = (double *)malloc(sizeof(double) * 3 * n * R.K);
+        if (!R.X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        cli_progress("ssm correspond: gadsm pass %d/%d, template %s (%lu simplex vertices), %lu jobs\n", pass + 1, passes,
+                     R.tmpl_path ? R.tmpl_path : R.argv[R.tk], (unsigned long)n, (unsigned long)R.jobs);
+        run_all(&R.tmpl, R.argv, R.K, &R.o, R.work, R.jobs);
+        for (k = 0; k < R.K; k++) R.ok[k] = read_result(R.work, k, n, R.X + 3 * n * k, &R.qs[k]);
+        if (pass + 1 < passes) {
+            size_t nk = cli_nearest_to_mean(R.X, R.K, n, R.ok);
+            if (nk == R.tk) break;
+            cli_progress("ssm correspond: subject nearest the mean is %s: redoing with it as template\n", R.argv[nk]);
+            smesh_simplex_free(&R.tmpl);
+            memset(&R.tmpl, 0, sizeof R.tmpl);
+            if (template_timed(R.argv[nk], &R.o, &R.tmpl, err, sizeof err, &R.tmpl_seconds)) {
+                fprintf(stderr, "ssm correspond: %s: %s\n", R.argv[nk], err); goto done;
+            }
+            R.tk = nk;
+        }
+    }
+    if (gadsm_template_rounds(&R, co) || gadsm_entropy(&R, co)) goto done;
+    rc = gadsm_write_outputs(&R);
 done:
     rmdir(work);
-    smesh_simplex_free(&tmpl);
-    free(X); free(ok); free(qs);
+    smesh_simplex_free(&R.tmpl);
+    free(R.X); free(R.ok); free(R.qs);
     return rc;
 }

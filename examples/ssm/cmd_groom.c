@@ -45,22 +45,6 @@ static const char *g0_name(smesh_g0_method m)
 }
 
 /* index space (spacing applied, origin 0) -> world: origin + D p; a left-handed D flips winding */
-static void to_world(smesh_real *p, size_t n, uint32_t *t, size_t nt, const sio_volume *v)
-{
-    const double *D = v->direction;
-    double det = D[0] * (D[4] * D[8] - D[5] * D[7]) - D[1] * (D[3] * D[8] - D[5] * D[6]) +
-                 D[2] * (D[3] * D[7] - D[4] * D[6]);
-    size_t i;
-    for (i = 0; i < n; i++) {
-        double x = p[3 * i], y = p[3 * i + 1], z = p[3 * i + 2];
-        p[3 * i] = (smesh_real)(v->origin[0] + D[0] * x + D[1] * y + D[2] * z);
-        p[3 * i + 1] = (smesh_real)(v->origin[1] + D[3] * x + D[4] * y + D[5] * z);
-        p[3 * i + 2] = (smesh_real)(v->origin[2] + D[6] * x + D[7] * y + D[8] * z);
-    }
-    if (det < 0)
-        for (i = 0; i < nt; i++) { uint32_t s = t[3 * i + 1]; t[3 * i + 1] = t[3 * i + 2]; t[3 * i + 2] = s; }
-}
-
 static smesh_grid grid_of(const void *data, smesh_dtype type, const size_t d[3], const double sp[3])
 {
     smesh_grid g;
@@ -101,161 +85,211 @@ static void add_step(groom_rec *r, const char *fmt, double a, double b)
     snprintf(r->steps + n, sizeof r->steps - n, "%s%s", n ? ", " : "", tmp);
 }
 
-/* Returns 0 or -1 after printing "ssm groom: FILE: reason". */
-static int groom_one(const char *path, const groom_opts *o, char *outpath, size_t outn, groom_rec *rec)
-{
+/* What the steps of groom_one share: the volume, the mask (or the antialiased field) with its
+   dims and spacing, the volume written, and what failed (the step's name and smesh code). */
+typedef struct groom_work {
     sio_volume v, w;
     sio_error e;
     sio_result sr;
-    smesh_result r = SMESH_OK;
-    size_t d[3], N, s;
+    smesh_result r;
+    size_t d[3], N;
     double sp[3];
-    uint8_t *m = NULL;
-    float *field = NULL;
+    uint8_t *m;
+    float *field;
     char name[512];
-    const char *what = "";
-    int rc = -1;
-    memset(&v, 0, sizeof v); memset(&w, 0, sizeof w); memset(&e, 0, sizeof e);
-    memset(rec, 0, sizeof *rec);
-    sr = sio_read_volume_file(&v, path, &e);
-    if (sr != SIO_OK) { gerr(rec, "%s: %s", path, e.msg[0] ? e.msg : sio_result_string(sr)); return -1; }
-    d[0] = v.nx; d[1] = v.ny; d[2] = v.nz; N = d[0] * d[1] * d[2];
-    memcpy(sp, v.spacing, sizeof sp);
-    m = (uint8_t *)malloc(N ? N : 1);
-    if (!m) { gerr(rec, "%s: out of memory", path); goto done; }
-    for (s = 0; s < N; s++) {
-        if (!isfinite(v.data[s])) { gerr(rec, "%s: voxel %lu is not finite", path, (unsigned long)s); goto done; }
-        m[s] = v.data[s] != 0.0f;
-    }
+    const char *what;
+} groom_work;
+
+/* Each step returns 0, 1 after an smesh_result failure (W->r, W->what: the caller prints it) or
+   -1 after printing its own message. */
+/* Step 1: the mask operations in order: mirror, largest component, fill, crop, close, open. */
+static int groom_mask(groom_work *W, const groom_opts *o, groom_rec *rec)
+{
     if (o->mirror) {
-        what = "mirror";
-        if ((r = smesh_mirror(m, 1, d, o->mirror - 1)) != SMESH_OK) goto fail;
+        W->what = "mirror";
+        if ((W->r = smesh_mirror(W->m, 1, W->d, o->mirror - 1)) != SMESH_OK) return 1;
         add_step(rec, o->mirror == 1 ? "mirror x" : o->mirror == 2 ? "mirror y" : "mirror z", 0, 0);
     }
     if (o->largest) {
         smesh_cc_info ci;
-        what = "largest component";
-        if ((r = smesh_components(m, d, sp, NULL, &ci, NULL)) != SMESH_OK) goto fail;
+        W->what = "largest component";
+        if ((W->r = smesh_components(W->m, W->d, W->sp, NULL, &ci, NULL)) != SMESH_OK) return 1;
         add_step(rec, "largest (1 of %.0f components)", (double)ci.n_components, 0);
     }
     if (o->fill) {
         size_t filled;
-        what = "fill";
-        if ((r = smesh_fill_cavities(m, d, 6, &filled, NULL)) != SMESH_OK) goto fail;
+        W->what = "fill";
+        if ((W->r = smesh_fill_cavities(W->m, W->d, 6, &filled, NULL)) != SMESH_OK) return 1;
         add_step(rec, "fill (%.0f voxels)", (double)filled, 0);
     }
     if (o->crop_mm > 0) {
-        smesh_grid g = grid_of(m, SMESH_U8, d, sp), c;
+        smesh_grid g = grid_of(W->m, SMESH_U8, W->d, W->sp), c;
         ptrdiff_t lo[3];
         size_t cd[3];
         int a;
-        what = "crop";
-        if ((r = smesh_crop_box(lo, cd, &g, o->crop_mm)) != SMESH_OK) goto fail;
-        if ((r = smesh_crop(&c, &g, o->crop_mm, NULL)) != SMESH_OK) goto fail;
-        free(m);
-        m = (uint8_t *)(uintptr_t)c.data; /* smesh's default allocator is malloc */
+        W->what = "crop";
+        if ((W->r = smesh_crop_box(lo, cd, &g, o->crop_mm)) != SMESH_OK) return 1;
+        if ((W->r = smesh_crop(&c, &g, o->crop_mm, NULL)) != SMESH_OK) return 1;
+        free(W->m);
+        W->m = (uint8_t *)(uintptr_t)c.data; /* smesh's default allocator is malloc */
         for (a = 0; a < 3; a++) { /* origin + D (lo .* spacing) */
-            double sh = (double)lo[0] * sp[0] * v.direction[3 * a] + (double)lo[1] * sp[1] * v.direction[3 * a + 1] +
-                        (double)lo[2] * sp[2] * v.direction[3 * a + 2];
-            v.origin[a] += sh;
+            double sh = (double)lo[0] * W->sp[0] * W->v.direction[3 * a] + (double)lo[1] * W->sp[1] * W->v.direction[3 * a + 1] +
+                        (double)lo[2] * W->sp[2] * W->v.direction[3 * a + 2];
+            W->v.origin[a] += sh;
         }
-        memcpy(d, cd, sizeof d);
-        N = d[0] * d[1] * d[2];
+        memcpy(W->d, cd, sizeof W->d);
+        W->N = W->d[0] * W->d[1] * W->d[2];
         add_step(rec, "crop %g mm", o->crop_mm, 0);
     }
     if (o->close_mm > 0) {
-        what = "closing";
-        if ((r = smesh_morph(m, d, sp, SMESH_CLOSE, o->close_mm, NULL)) != SMESH_OK) goto fail;
+        W->what = "closing";
+        if ((W->r = smesh_morph(W->m, W->d, W->sp, SMESH_CLOSE, o->close_mm, NULL)) != SMESH_OK) return 1;
         add_step(rec, "close %g mm", o->close_mm, 0);
     }
     if (o->open_mm > 0) {
-        what = "opening";
-        if ((r = smesh_morph(m, d, sp, SMESH_OPEN, o->open_mm, NULL)) != SMESH_OK) goto fail;
+        W->what = "opening";
+        if ((W->r = smesh_morph(W->m, W->d, W->sp, SMESH_OPEN, o->open_mm, NULL)) != SMESH_OK) return 1;
         add_step(rec, "open %g mm", o->open_mm, 0);
     }
+    return 0;
+}
+
+/* Step 2: antialiased field and isotropic resampling (labels nearest, field trilinear). */
+static int groom_field(groom_work *W, const groom_opts *o, groom_rec *rec)
+{
     if (o->sigma_mm > 0) {
         smesh_aa_params ap;
         memset(&ap, 0, sizeof ap);
         ap.method = o->sdf ? SMESH_AA_SDF : SMESH_AA_GAUSSIAN;
         ap.sigma_mm = o->sigma_mm;
-        what = "antialias";
-        if ((r = smesh_antialias(&field, m, d, sp, &ap, NULL)) != SMESH_OK) goto fail;
+        W->what = "antialias";
+        if ((W->r = smesh_antialias(&W->field, W->m, W->d, W->sp, &ap, NULL)) != SMESH_OK) return 1;
         add_step(rec, o->sdf ? "antialias sdf sigma %g mm" : "antialias gaussian sigma %g mm", o->sigma_mm, 0);
     }
     if (o->iso_mm > 0) {
-        smesh_grid g = grid_of(m, SMESH_U8, d, sp), out;
-        what = "isotropic resampling";
-        if ((r = smesh_resample(&out, &g, o->iso_mm, NULL)) != SMESH_OK) goto fail;
-        free(m);
-        m = (uint8_t *)(uintptr_t)out.data;
-        if (field) {
-            smesh_grid gf = grid_of(field, SMESH_F32, d, sp), of;
-            if ((r = smesh_resample(&of, &gf, o->iso_mm, NULL)) != SMESH_OK) goto fail;
-            free(field);
-            field = (float *)(uintptr_t)of.data;
+        smesh_grid g = grid_of(W->m, SMESH_U8, W->d, W->sp), out;
+        W->what = "isotropic resampling";
+        if ((W->r = smesh_resample(&out, &g, o->iso_mm, NULL)) != SMESH_OK) return 1;
+        free(W->m);
+        W->m = (uint8_t *)(uintptr_t)out.data;
+        if (W->field) {
+            smesh_grid gf = grid_of(W->field, SMESH_F32, W->d, W->sp), of;
+            if ((W->r = smesh_resample(&of, &gf, o->iso_mm, NULL)) != SMESH_OK) return 1;
+            free(W->field);
+            W->field = (float *)(uintptr_t)of.data;
         }
-        memcpy(d, out.dims, sizeof d);
-        sp[0] = sp[1] = sp[2] = o->iso_mm;
-        N = d[0] * d[1] * d[2];
-        add_step(rec, field ? "isotropic %g mm (trilinear field)" : "isotropic %g mm (nearest labels)", o->iso_mm, 0);
+        memcpy(W->d, out.dims, sizeof W->d);
+        W->sp[0] = W->sp[1] = W->sp[2] = o->iso_mm;
+        W->N = W->d[0] * W->d[1] * W->d[2];
+        add_step(rec, W->field ? "isotropic %g mm (trilinear field)" : "isotropic %g mm (nearest labels)", o->iso_mm, 0);
     }
+    return 0;
+}
+
+/* Step 3: the groomed volume written (uint8 labels or the float field). */
+static int groom_write(groom_work *W, const char *path, const groom_opts *o, char *outpath, size_t outn, groom_rec *rec)
+{
+    size_t s;
     /* write the volume */
-    w = v;
-    w.data = (float *)malloc(sizeof(float) * (N ? N : 1));
-    if (!w.data) { gerr(rec, "%s: out of memory", path); goto done; }
-    w.nx = d[0]; w.ny = d[1]; w.nz = d[2];
-    memcpy(w.spacing, sp, sizeof sp);
-    for (s = 0; s < N; s++) w.data[s] = field ? field[s] : (float)m[s];
-    cli_basename_noext(name, sizeof name, path);
-    if (cli_join(outpath, outn, o->out, name, ".nii.gz")) { gerr(rec, "%s: output path too long", path); goto done; }
-    sr = sio_write_nifti_file(outpath, &w, field ? 16 : 2, 1, &e);
-    if (sr != SIO_OK) { gerr(rec, "%s: %s", outpath, e.msg[0] ? e.msg : sio_result_string(sr)); goto done; }
-    memcpy(rec->dims, d, sizeof d);
-    memcpy(rec->spacing, sp, sizeof sp);
+    W->w = W->v;
+    W->w.data = (float *)malloc(sizeof(float) * (W->N ? W->N : 1));
+    if (!W->w.data) { gerr(rec, "%s: out of memory", path); return -1; }
+    W->w.nx = W->d[0]; W->w.ny = W->d[1]; W->w.nz = W->d[2];
+    memcpy(W->w.spacing, W->sp, sizeof W->sp);
+    for (s = 0; s < W->N; s++) W->w.data[s] = W->field ? W->field[s] : (float)W->m[s];
+    cli_basename_noext(W->name, sizeof W->name, path);
+    if (cli_join(outpath, outn, o->out, W->name, ".nii.gz")) { gerr(rec, "%s: output path too long", path); return -1; }
+    W->sr = sio_write_nifti_file(outpath, &W->w, W->field ? 16 : 2, 1, &W->e);
+    if (W->sr != SIO_OK) { gerr(rec, "%s: %s", outpath, W->e.msg[0] ? W->e.msg : sio_result_string(W->sr)); return -1; }
+    memcpy(rec->dims, W->d, sizeof W->d);
+    memcpy(rec->spacing, W->sp, sizeof W->sp);
+    return 0;
+}
+
+/* Step 4: the output's surface and its topology for the record. */
+static int groom_topology(groom_work *W, groom_rec *rec)
+{
     {   /* the output's surface */
-        smesh_grid g = grid_of(field ? (const void *)field : (const void *)m, field ? SMESH_F32 : SMESH_U8, d, sp);
+        smesh_grid g = grid_of(W->field ? (const void *)W->field : (const void *)W->m, W->field ? SMESH_F32 : SMESH_U8, W->d, W->sp);
         smesh_mc_params mp;
         smesh_trimesh tm;
         memset(&mp, 0, sizeof mp);
-        if (field) mp.mode = SMESH_MC_ISO;
-        what = "surface";
-        if ((r = smesh_mc(&tm, &g, &mp, NULL)) != SMESH_OK) goto fail;
-        r = smesh_mesh_topology(&rec->topo, tm.tris, tm.n_tris, tm.n_points, NULL);
+        if (W->field) mp.mode = SMESH_MC_ISO;
+        W->what = "surface";
+        if ((W->r = smesh_mc(&tm, &g, &mp, NULL)) != SMESH_OK) return 1;
+        W->r = smesh_mesh_topology(&rec->topo, tm.tris, tm.n_tris, tm.n_points, NULL);
         smesh_trimesh_free(&tm);
-        if (r != SMESH_OK) goto fail;
+        if (W->r != SMESH_OK) return 1;
     }
+    return 0;
+}
+
+/* Step 5 (--genus0): a genus-0 surface of the mask, written in world coordinates. */
+static int groom_genus0(groom_work *W, const char *path, const groom_opts *o, groom_rec *rec)
+{
+    size_t s;
     if (o->genus0) {
-        smesh_grid g = grid_of(m, SMESH_U8, d, sp);
+        smesh_grid g = grid_of(W->m, SMESH_U8, W->d, W->sp);
         smesh_g0_params gp;
         smesh_trimesh tm;
         sio_mesh sm;
+        double *wp;
         memset(&gp, 0, sizeof gp);
         gp.method = o->g0_method;
-        what = "genus-0 surface";
-        if ((r = smesh_genus0_surface(&tm, &g, &gp, &rec->g0, NULL)) != SMESH_OK) goto fail;
-        to_world(tm.points, tm.n_points, tm.tris, tm.n_tris, &v);
+        W->what = "genus-0 surface";
+        if ((W->r = smesh_genus0_surface(&tm, &g, &gp, &rec->g0, NULL)) != SMESH_OK) return 1;
         memset(&sm, 0, sizeof sm);
         sm.nv = tm.n_points; sm.nt = tm.n_tris; sm.t = tm.tris;
         sm.v = (sio_real *)malloc(sizeof(sio_real) * 3 * (tm.n_points ? tm.n_points : 1));
-        if (!sm.v) { smesh_trimesh_free(&tm); gerr(rec, "%s: out of memory", path); goto done; }
-        for (s = 0; s < 3 * tm.n_points; s++) sm.v[s] = (sio_real)tm.points[s];
-        if (cli_join(rec->g0_path, sizeof rec->g0_path, o->out, name, ".vtk")) {
+        wp = (double *)malloc(sizeof(double) * 3 * (tm.n_points ? tm.n_points : 1));
+        if (!sm.v || !wp) { free(sm.v); free(wp); smesh_trimesh_free(&tm); gerr(rec, "%s: out of memory", path); return -1; }
+        for (s = 0; s < 3 * tm.n_points; s++) wp[s] = tm.points[s];
+        cli_mesh_to_world(wp, tm.n_points, tm.tris, tm.n_tris, W->v.origin, W->v.direction);
+        for (s = 0; s < 3 * tm.n_points; s++) sm.v[s] = (sio_real)wp[s];
+        free(wp);
+        if (cli_join(rec->g0_path, sizeof rec->g0_path, o->out, W->name, ".vtk")) {
             gerr(rec, "%s: output path too long", path);
-            free(sm.v); smesh_trimesh_free(&tm); goto done;
+            free(sm.v); smesh_trimesh_free(&tm); return -1;
         }
-        sr = sio_write_mesh_file(rec->g0_path, &sm, SIO_AUTO, &e);
+        W->sr = sio_write_mesh_file(rec->g0_path, &sm, SIO_AUTO, &W->e);
         free(sm.v);
         smesh_trimesh_free(&tm);
-        if (sr != SIO_OK) { gerr(rec, "%s: %s", rec->g0_path, e.msg[0] ? e.msg : sio_result_string(sr)); goto done; }
+        if (W->sr != SIO_OK) { gerr(rec, "%s: %s", rec->g0_path, W->e.msg[0] ? W->e.msg : sio_result_string(W->sr)); return -1; }
         rec->have_g0 = 1;
     }
-    rc = 0;
-    goto done;
-fail:
-    gerr(rec, "%s: %s: %s", path, what, smesh_result_string(r));
+    return 0;
+}
+
+/* Returns 0 or -1 after printing "ssm groom: FILE: reason": read, then the steps above. */
+static int groom_one(const char *path, const groom_opts *o, char *outpath, size_t outn, groom_rec *rec)
+{
+    groom_work W;
+    size_t s;
+    int rc = -1, k;
+    memset(&W, 0, sizeof W);
+    W.r = SMESH_OK;
+    W.what = "";
+    memset(rec, 0, sizeof *rec);
+    W.sr = sio_read_volume_file(&W.v, path, &W.e);
+    if (W.sr != SIO_OK) { gerr(rec, "%s: %s", path, W.e.msg[0] ? W.e.msg : sio_result_string(W.sr)); return -1; }
+    W.d[0] = W.v.nx; W.d[1] = W.v.ny; W.d[2] = W.v.nz; W.N = W.d[0] * W.d[1] * W.d[2];
+    memcpy(W.sp, W.v.spacing, sizeof W.sp);
+    W.m = (uint8_t *)malloc(W.N ? W.N : 1);
+    if (!W.m) { gerr(rec, "%s: out of memory", path); goto done; }
+    for (s = 0; s < W.N; s++) {
+        if (!isfinite(W.v.data[s])) { gerr(rec, "%s: voxel %lu is not finite", path, (unsigned long)s); goto done; }
+        W.m[s] = W.v.data[s] != 0.0f;
+    }
+    k = groom_mask(&W, o, rec);
+    if (!k) k = groom_field(&W, o, rec);
+    if (!k) k = groom_write(&W, path, o, outpath, outn, rec);
+    if (!k) k = groom_topology(&W, rec);
+    if (!k) k = groom_genus0(&W, path, o, rec);
+    if (k == 1) gerr(rec, "%s: %s: %s", path, W.what, smesh_result_string(W.r));
+    if (!k) rc = 0;
 done:
-    free(m); free(field); free(w.data);
-    sio_volume_free(&v);
+    free(W.m); free(W.field); free(W.w.data);
+    sio_volume_free(&W.v);
     return rc;
 }
 

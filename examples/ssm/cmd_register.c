@@ -378,156 +378,191 @@ static void take_results(size_t K, const reg_out *R, const cli_surf *subj, int *
     }
 }
 
-static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int method)
-{
-    const char *out = co->out, *tmpl_path = co->tmpl, *fmt_ext = co->ext;
-    int groom = co->groom;
-    cli_surf tmpl, *subj = NULL;
-    int rc = CLI_EFAIL, failures = 0, pass, passes;
-    size_t K = (size_t)argc, k, tk = 0;
-    double *X = NULL, *sec = NULL, *st = NULL, *rmsv = NULL, *md = NULL;
-    int *ok = NULL;
-    char **errs = NULL;
-    cli_place_result *pl = NULL;
-    reg_out *R = NULL;
+/* What the steps of correspond_mesh share: the inputs and their surfaces, the template (and
+   which input it came from), the corresponded vertices X, the per-subject results of the
+   workers, and the groupwise figures for qc.json. */
+typedef struct mesh_run {
+    char **argv;
+    size_t K, tk;
+    int method, groom;
+    const char *out, *tmpl_path, *fmt_ext;
+    cli_surf tmpl, *subj;
+    double *X, *sec, *st, *rmsv, *md;
+    int *ok;
+    char **errs;
+    cli_place_result *pl;
+    reg_out *R;
     cli_gw_info gwi;
-    double gw_seconds = 0, gw_template_move = 0;
-    int round, gw_rounds = 0;
-    FILE *qc = NULL;
-    char path[4200], qctmp[4200], name[512], qcpath[4096];
-    memset(&tmpl, 0, sizeof tmpl);
-    memset(&gwi, 0, sizeof gwi);
-    if (cli_mkdirs(out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", out); return CLI_EFAIL; }
-    subj = (cli_surf *)calloc(K, sizeof *subj);
-    ok = (int *)calloc(K, sizeof *ok);
-    sec = (double *)calloc(K, sizeof *sec);
-    st = (double *)calloc(2 * K, sizeof *st);
-    rmsv = (double *)calloc(K, sizeof *rmsv);
-    md = (double *)calloc(K, sizeof *md);
-    errs = (char **)calloc(K, sizeof *errs);
-    pl = (cli_place_result *)calloc(K, sizeof *pl);
-    R = (reg_out *)calloc(K, sizeof *R);
-    if (!subj || !ok || !sec || !st || !rmsv || !md || !errs || !pl || !R) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-    for (k = 0; k < K; k++) {
-        ok[k] = cli_load_surface_groomed("correspond", argv[k], &subj[k], groom, 0) == 0;
-        if (!ok[k]) errs[k] = strdup("could not read or extract a surface");
-    }
-    if (tmpl_path) {
-        if (load_template(tmpl_path, co, &tmpl)) goto done;
-        passes = 1;
-    } else {
-        for (tk = 0; tk < K && !ok[tk]; tk++) {}
-        if (tk == K) { fprintf(stderr, "ssm correspond: no readable input\n"); goto done; }
-        passes = K > 2 ? 2 : 1;   /* pass 1 with the first subject, pass 2 with the one nearest the mean */
-    }
-    for (pass = 0; pass < passes; pass++) {
-        const cli_surf *T;
-        if (!tmpl_path) {   /* the chosen subject, made genus 0 when grooming */
-            cli_surf_free(&tmpl);
-            if (load_template(argv[tk], co, &tmpl)) goto done;
-        }
-        T = &tmpl;
-        free(X);
-        X = (double *)malloc(sizeof(double) * 3 * T->nv * K);
-        if (!X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-        cli_progress("ssm correspond: pass %d/%d, template %s (%lu vertices)\n", pass + 1, passes,
-                     tmpl_path ? tmpl_path : argv[tk], (unsigned long)T->nv);
-        memset(sec, 0, sizeof(double) * K);
-        if (register_all(argv, K, method, T, subj, co, X, R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
-        take_results(K, R, subj, ok, sec, st, rmsv, md, pl, errs);
-        if (pass + 1 < passes) {
-            size_t nk = cli_nearest_to_mean(X, K, T->nv, ok);
-            if (nk == tk) break;
-            tk = nk;
-        }
-    }
+    double gw_seconds, gw_template_move;
+    int gw_rounds;
+} mesh_run;
+
+/* Groupwise (a), co->groupwise rounds: the template becomes the Procrustes mean of the
+   corresponded population and every subject is registered to it again. -1 after a message. */
+static int mesh_template_rounds(mesh_run *M, const cli_corr_opts *co)
+{
+    size_t k;
+    int round;
     for (round = 0; round < co->groupwise; round++) {
         /* groupwise (a): the template becomes the Procrustes mean of the corresponded population
            (in the template subject's frame, the template's connectivity) and every subject is
            registered to it again */
-        double *mean = (double *)malloc(sizeof(double) * 3 * tmpl.nv), chg = 0;
+        double *mean = (double *)malloc(sizeof(double) * 3 * M->tmpl.nv), chg = 0;
         size_t okn = 0;
-        size_t ref = tk;
-        if (tmpl_path) for (ref = 0; ref < K && strcmp(argv[ref], tmpl_path); ref++) {}
-        if (ref >= K || !ok[ref]) for (ref = 0; ref < K && !ok[ref]; ref++) {}
-        if (ref >= K) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no corresponded subject\n"); goto done; }
-        if (!mean || cli_procrustes_mean(X, K, tmpl.nv, ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
-        for (k = 0; k < tmpl.nv * 3; k++) { double d = mean[k] - tmpl.v[k]; chg += d * d; }
-        memcpy(tmpl.v, mean, sizeof(double) * 3 * tmpl.nv);
+        size_t ref = M->tk;
+        if (M->tmpl_path) for (ref = 0; ref < M->K && strcmp(M->argv[ref], M->tmpl_path); ref++) {}
+        if (ref >= M->K || !M->ok[ref]) for (ref = 0; ref < M->K && !M->ok[ref]; ref++) {}
+        if (ref >= M->K) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no corresponded subject\n"); return -1; }
+        if (!mean || cli_procrustes_mean(M->X, M->K, M->tmpl.nv, M->ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
+        for (k = 0; k < M->tmpl.nv * 3; k++) { double d = mean[k] - M->tmpl.v[k]; chg += d * d; }
+        memcpy(M->tmpl.v, mean, sizeof(double) * 3 * M->tmpl.nv);
         free(mean);
-        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, sqrt(chg / (double)tmpl.nv));
-        gw_rounds = round + 1; gw_template_move = sqrt(chg / (double)tmpl.nv);
-        if (register_all(argv, K, method, &tmpl, subj, co, X, R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
-        take_results(K, R, subj, ok, sec, st, rmsv, md, pl, errs);
-        for (k = 0; k < K; k++) okn += ok[k] != 0;
+        cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, sqrt(chg / (double)M->tmpl.nv));
+        M->gw_rounds = round + 1; M->gw_template_move = sqrt(chg / (double)M->tmpl.nv);
+        if (register_all(M->argv, M->K, M->method, &M->tmpl, M->subj, co, M->X, M->R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); return -1; }
+        take_results(M->K, M->R, M->subj, M->ok, M->sec, M->st, M->rmsv, M->md, M->pl, M->errs);
+        for (k = 0; k < M->K; k++) okn += M->ok[k] != 0;
         (void)okn;
     }
+    return 0;
+}
+
+/* Groupwise (b), co->entropy_steps > 0: the entropy step on the corresponded vertices. */
+static int mesh_entropy(mesh_run *M, const cli_corr_opts *co)
+{
     if (co->entropy_steps > 0) {
         uint32_t *as = NULL, *aj = NULL;
         char e[200];
         double t0 = now_seconds();
         cli_gw_opts go;
         cli_gw_defaults(&go, co->entropy_steps);
-        if (cli_adjacency_from_tris(tmpl.t, tmpl.nt, tmpl.nv, &as, &aj)) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        if (cli_adjacency_from_tris(M->tmpl.t, M->tmpl.nt, M->tmpl.nv, &as, &aj)) { fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
         cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
-        if (cli_groupwise(X, K, tmpl.nv, ok, subj, as, aj, &go, &gwi, e, sizeof e)) cli_progress("ssm correspond: groupwise skipped: %s\n", e);
-        gw_seconds = now_seconds() - t0;
+        if (cli_groupwise(M->X, M->K, M->tmpl.nv, M->ok, M->subj, as, aj, &go, &M->gwi, e, sizeof e)) cli_progress("ssm correspond: groupwise skipped: %s\n", e);
+        M->gw_seconds = now_seconds() - t0;
         free(as); free(aj);
     }
+    return 0;
+}
+
+/* The output meshes and qc.json (written to a .tmp and renamed); CLI_OK, or CLI_EFAIL when a
+   subject failed or qc.json could not be written. */
+static int mesh_write_outputs(mesh_run *M)
+{
+    size_t k;
+    int failures = 0;
+    FILE *qc;
+    char path[4200], qctmp[4200], name[512], qcpath[4096];
     {
-        const cli_surf *T = &tmpl;
-        cli_join(qcpath, sizeof qcpath, out, "qc", ".json");
+        const cli_surf *T = &M->tmpl;
+        cli_join(qcpath, sizeof qcpath, M->out, "qc", ".json");
         snprintf(qctmp, sizeof qctmp, "%s.tmp", qcpath);
         qc = fopen(qctmp, "w");
-        if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); goto done; }
-        fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", method == M_NAIVE ? "naive" : "nicp");
-        cli_json_string(qc, tmpl_path ? tmpl_path : argv[tk]);
+        if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); return CLI_EFAIL; }
+        fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", M->method == M_NAIVE ? "naive" : "nicp");
+        cli_json_string(qc, M->tmpl_path ? M->tmpl_path : M->argv[M->tk]);
         fprintf(qc, ",\n  \"groupwise\": {\"template_rounds\": %d, \"last_template_move_mm\": %.4g, \"entropy_steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds_entropy\": %.3f}",
-                gw_rounds, gw_template_move, gwi.iterations, gwi.entropy_start, gwi.entropy_end, gwi.rms_move_mm, gw_seconds);
+                M->gw_rounds, M->gw_template_move, M->gwi.iterations, M->gwi.entropy_start, M->gwi.entropy_end, M->gwi.rms_move_mm, M->gw_seconds);
         fprintf(qc, ",\n  \"template_vertices\": %lu,\n  \"grooming\": %s,\n  \"template_genus0\": %s,\n  \"subjects\": [\n",
-                (unsigned long)T->nv, groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]",
-                groom && cli_is_volume_path(tmpl_path ? tmpl_path : argv[tk]) ? "true" : "false");
-        for (k = 0; k < K; k++) {
-            cli_basename_noext(name, sizeof name, argv[k]);
-            if (ok[k]) {
-                if (cli_join(path, sizeof path, out, name, fmt_ext) ||
-                    cli_write_surface("correspond", path, X + k * 3 * T->nv, T->nv, T->t, T->nt)) {
-                    ok[k] = 0; free(errs[k]); errs[k] = strdup("could not write the output mesh");
+                (unsigned long)T->nv, M->groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\"]" : "[]",
+                M->groom && cli_is_volume_path(M->tmpl_path ? M->tmpl_path : M->argv[M->tk]) ? "true" : "false");
+        for (k = 0; k < M->K; k++) {
+            cli_basename_noext(name, sizeof name, M->argv[k]);
+            if (M->ok[k]) {
+                if (cli_join(path, sizeof path, M->out, name, M->fmt_ext) ||
+                    cli_write_surface("correspond", path, M->X + k * 3 * T->nv, T->nv, T->t, T->nt)) {
+                    M->ok[k] = 0; free(M->errs[k]); M->errs[k] = strdup("could not write the output mesh");
                 }
             }
-            if (!ok[k]) failures++;
-            fprintf(qc, "    {\"input\": "); cli_json_string(qc, argv[k]);
+            if (!M->ok[k]) failures++;
+            fprintf(qc, "    {\"input\": "); cli_json_string(qc, M->argv[k]);
             fprintf(qc, ", \"name\": "); cli_json_string(qc, name);
-            if (ok[k]) {
-                fprintf(qc, ", \"output\": \"%s%s\", \"rms_mm\": %.6g, \"mean_distance_mm\": %.6g", name, fmt_ext, rmsv[k], md[k]);
+            if (M->ok[k]) {
+                fprintf(qc, ", \"output\": \"%s%s\", \"rms_mm\": %.6g, \"mean_distance_mm\": %.6g", name, M->fmt_ext, M->rmsv[k], M->md[k]);
                 char pj[1024];
-                cli_place_json(pj, sizeof pj, &pl[k]);
-                fprintf(qc, ", \"placement\": \"%s\"%s", pl[k].desc, pj);
+                cli_place_json(pj, sizeof pj, &M->pl[k]);
+                fprintf(qc, ", \"placement\": \"%s\"%s", M->pl[k].desc, pj);
             }
-            if (subj[k].v) {   /* topology of the (groomed) subject surface */
+            if (M->subj[k].v) {   /* topology of the (groomed) subject surface */
                 smesh_topology tp;
                 memset(&tp, 0, sizeof tp);
-                if (smesh_mesh_topology(&tp, subj[k].t, subj[k].nt, subj[k].nv, NULL) == SMESH_OK)
+                if (smesh_mesh_topology(&tp, M->subj[k].t, M->subj[k].nt, M->subj[k].nv, NULL) == SMESH_OK)
                     fprintf(qc, ", \"surface_euler\": %ld, \"surface_genus\": %ld, \"surface_components\": %lu, \"surface_boundary_edges\": %lu",
                             tp.euler, tp.genus, (unsigned long)tp.n_components, (unsigned long)tp.n_boundary_edges);
             }
-            fprintf(qc, ", \"seconds\": %.3f, \"seconds_register\": %.3f, \"seconds_%s\": %.3f, \"error\": ", sec[k], st[2 * k],
-                    method == M_NAIVE ? "closest" : "nicp", st[2 * k + 1]);
-            if (ok[k]) fprintf(qc, "null"); else cli_json_string(qc, errs[k] ? errs[k] : "failed");
-            fprintf(qc, "}%s\n", k + 1 < K ? "," : "");
+            fprintf(qc, ", \"seconds\": %.3f, \"seconds_register\": %.3f, \"seconds_%s\": %.3f, \"error\": ", M->sec[k], M->st[2 * k],
+                    M->method == M_NAIVE ? "closest" : "nicp", M->st[2 * k + 1]);
+            if (M->ok[k]) fprintf(qc, "null"); else cli_json_string(qc, M->errs[k] ? M->errs[k] : "failed");
+            fprintf(qc, "}%s\n", k + 1 < M->K ? "," : "");
         }
         fprintf(qc, "  ],\n  \"failures\": %d\n}\n", failures);
-        if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { qc = NULL; fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
-        qc = NULL;
+        if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); return CLI_EFAIL; }
     }
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
-    rc = failures ? CLI_EFAIL : CLI_OK;
+    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)M->K, qcpath);
+    return failures ? CLI_EFAIL : CLI_OK;
+}
+
+/* ssm correspond --method nicp|naive: surfaces, template, pairwise passes (the second with the
+   subject nearest the mean), groupwise rounds, entropy steps, outputs. */
+static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int method)
+{
+    mesh_run M;
+    size_t K = (size_t)argc, k;
+    int rc = CLI_EFAIL, pass, passes;
+    memset(&M, 0, sizeof M);
+    M.argv = argv; M.K = K; M.method = method; M.groom = co->groom;
+    M.out = co->out; M.tmpl_path = co->tmpl; M.fmt_ext = co->ext;
+    if (cli_mkdirs(M.out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", M.out); return CLI_EFAIL; }
+    M.subj = (cli_surf *)calloc(M.K, sizeof *M.subj);
+    M.ok = (int *)calloc(M.K, sizeof *M.ok);
+    M.sec = (double *)calloc(M.K, sizeof *M.sec);
+    M.st = (double *)calloc(2 * M.K, sizeof *M.st);
+    M.rmsv = (double *)calloc(M.K, sizeof *M.rmsv);
+    M.md = (double *)calloc(M.K, sizeof *M.md);
+    M.errs = (char **)calloc(M.K, sizeof *M.errs);
+    M.pl = (cli_place_result *)calloc(M.K, sizeof *M.pl);
+    M.R = (reg_out *)calloc(M.K, sizeof *M.R);
+    if (!M.subj || !M.ok || !M.sec || !M.st || !M.rmsv || !M.md || !M.errs || !M.pl || !M.R) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    for (k = 0; k < M.K; k++) {
+        M.ok[k] = cli_load_surface_groomed("correspond", M.argv[k], &M.subj[k], M.groom, 0) == 0;
+        if (!M.ok[k]) M.errs[k] = strdup("could not read or extract a surface");
+    }
+    if (M.tmpl_path) {
+        if (load_template(M.tmpl_path, co, &M.tmpl)) goto done;
+        passes = 1;
+    } else {
+        for (M.tk = 0; M.tk < M.K && !M.ok[M.tk]; M.tk++) {}
+        if (M.tk == M.K) { fprintf(stderr, "ssm correspond: no readable input\n"); goto done; }
+        passes = M.K > 2 ? 2 : 1;   /* pass 1 with the first subject, pass 2 with the one nearest the mean */
+    }
+    for (pass = 0; pass < passes; pass++) {
+        const cli_surf *T;
+        if (!M.tmpl_path) {   /* the chosen subject, made genus 0 when grooming */
+            cli_surf_free(&M.tmpl);
+            if (load_template(M.argv[M.tk], co, &M.tmpl)) goto done;
+        }
+        T = &M.tmpl;
+        free(M.X);
+        M.X = (double *)malloc(sizeof(double) * 3 * T->nv * M.K);
+        if (!M.X) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+        cli_progress("ssm correspond: pass %d/%d, template %s (%lu vertices)\n", pass + 1, passes,
+                     M.tmpl_path ? M.tmpl_path : M.argv[M.tk], (unsigned long)T->nv);
+        memset(M.sec, 0, sizeof(double) * M.K);
+        if (register_all(M.argv, M.K, M.method, T, M.subj, co, M.X, M.R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
+        take_results(M.K, M.R, M.subj, M.ok, M.sec, M.st, M.rmsv, M.md, M.pl, M.errs);
+        if (pass + 1 < passes) {
+            size_t nk = cli_nearest_to_mean(M.X, M.K, T->nv, M.ok);
+            if (nk == M.tk) break;
+            M.tk = nk;
+        }
+    }
+    if (mesh_template_rounds(&M, co) || mesh_entropy(&M, co)) goto done;
+    rc = mesh_write_outputs(&M);
 done:
-    if (qc) fclose(qc);
-    for (k = 0; subj && k < K; k++) cli_surf_free(&subj[k]);
-    for (k = 0; errs && k < K; k++) free(errs[k]);
-    cli_surf_free(&tmpl);
-    free(subj); free(ok); free(sec); free(st); free(rmsv); free(md); free(errs); free(X); free(pl); free(R);
+    for (k = 0; M.subj && k < K; k++) cli_surf_free(&M.subj[k]);
+    for (k = 0; M.errs && k < K; k++) free(M.errs[k]);
+    cli_surf_free(&M.tmpl);
+    free(M.subj); free(M.ok); free(M.sec); free(M.st); free(M.rmsv); free(M.md); free(M.errs); free(M.X); free(M.pl); free(M.R);
     return rc;
 }
 

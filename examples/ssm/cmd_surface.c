@@ -10,13 +10,6 @@
    the direction cosines and origin are applied here; a left-handed D flips the winding back. */
 /* MC runs with origin 0 and the spacing; direction cosines and origin are applied after,
    and a left-handed D flips the winding back to outward. */
-static void to_world(double *p, size_t n, uint32_t *t, size_t nt, const sio_volume *v)
-{
-    size_t i;
-    cli_frame_to_world(p, n, v->origin, v->direction);
-    if (cli_det3(v->direction) < 0)
-        for (i = 0; i < nt; i++) { uint32_t s = t[3 * i + 1]; t[3 * i + 1] = t[3 * i + 2]; t[3 * i + 2] = s; }
-}
 
 int cli_surface_from_volume(const char *cmd, const char *path, const cli_surface_opts *o,
                             double **pts, size_t *np, uint32_t **tris, size_t *nt)
@@ -102,7 +95,7 @@ have_mesh:
     for (i = 0; i < 3 * tm.n_points; i++) (*pts)[i] = (double)tm.points[i];
     memcpy(*tris, tm.tris, sizeof(uint32_t) * 3 * tm.n_tris);
     *np = tm.n_points; *nt = tm.n_tris;
-    to_world(*pts, *np, *tris, *nt, &v);
+    cli_mesh_to_world(*pts, *np, *tris, *nt, v.origin, v.direction);
     smesh_trimesh_free(&tm);
     sio_volume_free(&v);
     return 0;

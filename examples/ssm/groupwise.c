@@ -72,12 +72,142 @@ static void gw_similarity(const double *p, const double *q, size_t n, double M[9
     }
 }
 
+/* What the steps of one cli_groupwise iteration share: the Kk corresponded subjects (map into
+   the K inputs), their points X (N each), the aligned copies Y with their mean, each one's
+   similarity (M = s R, T, sc), the K x K Gram matrix G with its eigenvectors V and values w,
+   the entropy weights W, the step D, a scratch vector and each subject's surface BVH. */
+typedef struct gw_state {
+    double *X;
+    size_t N, Kk, *map;
+    const cli_surf *surf;
+    const uint32_t *adj_start, *adj;
+    double *Y, *mean, *M, *T, *sc, *G, *V, *w, *W, *D, *tmp;
+    gmmreg_mesh_bvh *bvh;
+} gw_state;
+
+/* Step 1: similarity GPA (mean initialised with the first shape, three rounds); Y centred. */
+static void gw_align(gw_state *GW)
+{
+    size_t i, j, r;
+    int g;
+    /* similarity GPA: mean initialised with the first shape, three rounds */
+    memcpy(GW->mean, GW->X + 3 * GW->N * GW->map[0], sizeof(double) * 3 * GW->N);
+    for (g = 0; g < 3; g++) {
+        memset(GW->tmp, 0, sizeof(double) * 3 * GW->N);
+        for (j = 0; j < GW->Kk; j++) {
+            const double *x = GW->X + 3 * GW->N * GW->map[j];
+            double *y = GW->Y + 3 * GW->N * j;
+            gw_similarity(x, GW->mean, GW->N, GW->M + 9 * j, GW->T + 3 * j, &GW->sc[j]);
+            for (i = 0; i < GW->N; i++) for (r = 0; r < 3; r++) {
+                y[3 * i + r] = GW->M[9 * j + 3 * r] * x[3 * i] + GW->M[9 * j + 3 * r + 1] * x[3 * i + 1] + GW->M[9 * j + 3 * r + 2] * x[3 * i + 2] + GW->T[3 * j + r];
+                GW->tmp[3 * i + r] += y[3 * i + r] / (double)GW->Kk;
+            }
+        }
+        memcpy(GW->mean, GW->tmp, sizeof(double) * 3 * GW->N);
+    }
+    for (j = 0; j < GW->Kk; j++) for (i = 0; i < 3 * GW->N; i++) GW->Y[3 * GW->N * j + i] -= GW->mean[i];
+}
+
+/* Step 2: dual PCA of Y, the entropy (log det of the regularised covariance) and its descent
+   step D = -step W Y. Returns the entropy. */
+static double gw_entropy_step(gw_state *GW, const cli_gw_opts *o, size_t it)
+{
+    size_t i, j, k;
+    double lsum = 0, alpha, ent = 0;
+    /* dual PCA: G = Y Y^T, lambda = eig / (K - 1) */
+    for (j = 0; j < GW->Kk; j++) for (k = j; k < GW->Kk; k++) {
+        double s = 0;
+        const double *a = GW->Y + 3 * GW->N * j, *b = GW->Y + 3 * GW->N * k;
+        for (i = 0; i < 3 * GW->N; i++) s += a[i] * b[i];
+        GW->G[j * GW->Kk + k] = GW->G[k * GW->Kk + j] = s;
+    }
+    cli_jacobi(GW->G, GW->Kk, GW->w, GW->V);
+    for (j = 0; j < GW->Kk; j++) { GW->w[j] = GW->w[j] > 0 ? GW->w[j] / (double)(GW->Kk - 1) : 0; lsum += GW->w[j]; }
+    /* alpha: a fraction of the mean variance per mode, annealed from o->alpha0 to o->alpha1 */
+    {
+        double f = o->iterations > 1 ? (double)it / (double)(o->iterations - 1) : 1.0;
+        alpha = lsum / (double)(GW->Kk - 1) * o->alpha0 * pow(o->alpha1 / o->alpha0, f);
+    }
+    for (j = 0; j < GW->Kk; j++) ent += 0.5 * log(GW->w[j] + alpha);
+    /* W = V diag(alpha / (lambda + alpha)) V^T; D = -W Y */
+    for (j = 0; j < GW->Kk; j++) for (k = 0; k < GW->Kk; k++) {
+        double s = 0;
+        size_t m;
+        for (m = 0; m < GW->Kk; m++) s += GW->V[j * GW->Kk + m] * GW->V[k * GW->Kk + m] * alpha / (GW->w[m] + alpha);
+        GW->W[j * GW->Kk + k] = s;
+    }
+    for (j = 0; j < GW->Kk; j++) {
+        double *d = GW->D + 3 * GW->N * j;
+        memset(d, 0, sizeof(double) * 3 * GW->N);
+        for (k = 0; k < GW->Kk; k++) {
+            double c = -o->step * GW->W[j * GW->Kk + k];
+            const double *y = GW->Y + 3 * GW->N * k;
+            if (c == 0) continue;
+            for (i = 0; i < 3 * GW->N; i++) d[i] += c * y[i];
+        }
+    }
+    return ent;
+}
+
+/* Step 3: the step back in each subject's frame, made tangential, smoothed over the template's
+   adjacency, capped and snapped onto the subject's surface. Returns the summed squared move. */
+static double gw_move(gw_state *GW, const cli_gw_opts *o)
+{
+    size_t i, j, r;
+    double moved = 0;
+    /* back to each subject's frame, tangential, smoothed, capped, snapped to its surface */
+    for (j = 0; j < GW->Kk; j++) {
+        double *x = GW->X + 3 * GW->N * GW->map[j], *d = GW->D + 3 * GW->N * j, *Mj = GW->M + 9 * j, s2 = GW->sc[j] * GW->sc[j];
+        int sm;
+        for (i = 0; i < GW->N; i++) {
+            double e[3], nrm[3], dn, l;
+            gmmreg_closest c;
+            const double *A, *B, *C;
+            const cli_surf *S = &GW->surf[GW->map[j]];
+            /* M = s R: M^-1 = M^T / s^2 */
+            for (r = 0; r < 3; r++) e[r] = (Mj[r] * d[3 * i] + Mj[3 + r] * d[3 * i + 1] + Mj[6 + r] * d[3 * i + 2]) / s2;
+            gmmreg_mesh_closest(&GW->bvh[j], x + 3 * i, &c);
+            A = S->v + 3 * S->t[3 * c.tri]; B = S->v + 3 * S->t[3 * c.tri + 1]; C = S->v + 3 * S->t[3 * c.tri + 2];
+            {
+                double u[3], v2[3];
+                for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; v2[r] = C[r] - A[r]; }
+                nrm[0] = u[1] * v2[2] - u[2] * v2[1]; nrm[1] = u[2] * v2[0] - u[0] * v2[2]; nrm[2] = u[0] * v2[1] - u[1] * v2[0];
+                l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+                if (l > 0) for (r = 0; r < 3; r++) nrm[r] /= l;
+            }
+            dn = e[0] * nrm[0] + e[1] * nrm[1] + e[2] * nrm[2];
+            for (r = 0; r < 3; r++) d[3 * i + r] = e[r] - dn * nrm[r];
+        }
+        for (sm = 0; sm < o->smooth; sm++) {
+            for (i = 0; i < GW->N; i++) {
+                double acc[3] = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+                uint32_t a0 = GW->adj_start[i], a1 = GW->adj_start[i + 1], q;
+                for (q = a0; q < a1; q++) for (r = 0; r < 3; r++) acc[r] += d[3 * GW->adj[q] + r];
+                for (r = 0; r < 3; r++) GW->tmp[3 * i + r] = acc[r] / (double)(1 + a1 - a0);
+            }
+            memcpy(d, GW->tmp, sizeof(double) * 3 * GW->N);
+        }
+        for (i = 0; i < GW->N; i++) {
+            double l = sqrt(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]), p[3];
+            gmmreg_closest c;
+            if (l > o->max_step_mm) for (r = 0; r < 3; r++) d[3 * i + r] *= o->max_step_mm / l;
+            for (r = 0; r < 3; r++) p[r] = x[3 * i + r] + d[3 * i + r];
+            gmmreg_mesh_closest(&GW->bvh[j], p, &c);
+            for (r = 0; r < 3; r++) { double nw = c.point[r]; moved += (nw - x[3 * i + r]) * (nw - x[3 * i + r]); x[3 * i + r] = nw; }
+        }
+    }
+    return moved;
+}
+
+/* Entropy-based groupwise correspondence (Cates et al. 2007, dual form): iterations of align,
+   entropy step, move (the named steps above). */
 int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *surf, const uint32_t *adj_start,
                   const uint32_t *adj, const cli_gw_opts *o, cli_gw_info *info, char *err, size_t en)
 {
-    size_t k, i, j, r, it, Kk = 0, *map = NULL;
+    size_t k, j, it, Kk = 0, *map = NULL;
     double *Y = NULL, *mean = NULL, *M = NULL, *T = NULL, *sc = NULL, *G = NULL, *V = NULL, *w = NULL, *W = NULL, *D = NULL, *tmp = NULL;
     gmmreg_mesh_bvh *bvh = NULL;
+    gw_state GW;
     int rc = -1;
     memset(info, 0, sizeof *info);
     for (k = 0; k < K; k++) Kk += ok[k] != 0;
@@ -101,100 +231,16 @@ int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *
         if (gmmreg_mesh_bvh_build(&bvh[j], surf[map[j]].v, surf[map[j]].nv, surf[map[j]].t, surf[map[j]].nt, NULL) != GMMREG_OK) {
             snprintf(err, en, "out of memory"); goto done;
         }
+    GW.X = X; GW.N = N; GW.Kk = Kk; GW.map = map; GW.surf = surf; GW.adj_start = adj_start; GW.adj = adj;
+    GW.Y = Y; GW.mean = mean; GW.M = M; GW.T = T; GW.sc = sc; GW.G = G; GW.V = V; GW.w = w; GW.W = W; GW.D = D;
+    GW.tmp = tmp; GW.bvh = bvh;
     for (it = 0; it < (size_t)o->iterations; it++) {
-        double lsum = 0, alpha, moved = 0, ent = 0;
-        int g;
-        /* similarity GPA: mean initialised with the first shape, three rounds */
-        memcpy(mean, X + 3 * N * map[0], sizeof(double) * 3 * N);
-        for (g = 0; g < 3; g++) {
-            memset(tmp, 0, sizeof(double) * 3 * N);
-            for (j = 0; j < Kk; j++) {
-                const double *x = X + 3 * N * map[j];
-                double *y = Y + 3 * N * j;
-                gw_similarity(x, mean, N, M + 9 * j, T + 3 * j, &sc[j]);
-                for (i = 0; i < N; i++) for (r = 0; r < 3; r++) {
-                    y[3 * i + r] = M[9 * j + 3 * r] * x[3 * i] + M[9 * j + 3 * r + 1] * x[3 * i + 1] + M[9 * j + 3 * r + 2] * x[3 * i + 2] + T[3 * j + r];
-                    tmp[3 * i + r] += y[3 * i + r] / (double)Kk;
-                }
-            }
-            memcpy(mean, tmp, sizeof(double) * 3 * N);
-        }
-        for (j = 0; j < Kk; j++) for (i = 0; i < 3 * N; i++) Y[3 * N * j + i] -= mean[i];
-        /* dual PCA: G = Y Y^T, lambda = eig / (K - 1) */
-        for (j = 0; j < Kk; j++) for (k = j; k < Kk; k++) {
-            double s = 0;
-            const double *a = Y + 3 * N * j, *b = Y + 3 * N * k;
-            for (i = 0; i < 3 * N; i++) s += a[i] * b[i];
-            G[j * Kk + k] = G[k * Kk + j] = s;
-        }
-        cli_jacobi(G, Kk, w, V);
-        for (j = 0; j < Kk; j++) { w[j] = w[j] > 0 ? w[j] / (double)(Kk - 1) : 0; lsum += w[j]; }
-        /* alpha: a fraction of the mean variance per mode, annealed from o->alpha0 to o->alpha1 */
-        {
-            double f = o->iterations > 1 ? (double)it / (double)(o->iterations - 1) : 1.0;
-            alpha = lsum / (double)(Kk - 1) * o->alpha0 * pow(o->alpha1 / o->alpha0, f);
-        }
-        for (j = 0; j < Kk; j++) ent += 0.5 * log(w[j] + alpha);
+        double ent, moved;
+        gw_align(&GW);
+        ent = gw_entropy_step(&GW, o, it);
         if (it == 0) info->entropy_start = ent;
         info->entropy_end = ent;
-        /* W = V diag(alpha / (lambda + alpha)) V^T; D = -W Y */
-        for (j = 0; j < Kk; j++) for (k = 0; k < Kk; k++) {
-            double s = 0;
-            size_t m;
-            for (m = 0; m < Kk; m++) s += V[j * Kk + m] * V[k * Kk + m] * alpha / (w[m] + alpha);
-            W[j * Kk + k] = s;
-        }
-        for (j = 0; j < Kk; j++) {
-            double *d = D + 3 * N * j;
-            memset(d, 0, sizeof(double) * 3 * N);
-            for (k = 0; k < Kk; k++) {
-                double c = -o->step * W[j * Kk + k];
-                const double *y = Y + 3 * N * k;
-                if (c == 0) continue;
-                for (i = 0; i < 3 * N; i++) d[i] += c * y[i];
-            }
-        }
-        /* back to each subject's frame, tangential, smoothed, capped, snapped to its surface */
-        for (j = 0; j < Kk; j++) {
-            double *x = X + 3 * N * map[j], *d = D + 3 * N * j, *Mj = M + 9 * j, s2 = sc[j] * sc[j];
-            int sm;
-            for (i = 0; i < N; i++) {
-                double e[3], nrm[3], dn, l;
-                gmmreg_closest c;
-                const double *A, *B, *C;
-                const cli_surf *S = &surf[map[j]];
-                /* M = s R: M^-1 = M^T / s^2 */
-                for (r = 0; r < 3; r++) e[r] = (Mj[r] * d[3 * i] + Mj[3 + r] * d[3 * i + 1] + Mj[6 + r] * d[3 * i + 2]) / s2;
-                gmmreg_mesh_closest(&bvh[j], x + 3 * i, &c);
-                A = S->v + 3 * S->t[3 * c.tri]; B = S->v + 3 * S->t[3 * c.tri + 1]; C = S->v + 3 * S->t[3 * c.tri + 2];
-                {
-                    double u[3], v2[3];
-                    for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; v2[r] = C[r] - A[r]; }
-                    nrm[0] = u[1] * v2[2] - u[2] * v2[1]; nrm[1] = u[2] * v2[0] - u[0] * v2[2]; nrm[2] = u[0] * v2[1] - u[1] * v2[0];
-                    l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
-                    if (l > 0) for (r = 0; r < 3; r++) nrm[r] /= l;
-                }
-                dn = e[0] * nrm[0] + e[1] * nrm[1] + e[2] * nrm[2];
-                for (r = 0; r < 3; r++) d[3 * i + r] = e[r] - dn * nrm[r];
-            }
-            for (sm = 0; sm < o->smooth; sm++) {
-                for (i = 0; i < N; i++) {
-                    double acc[3] = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
-                    uint32_t a0 = adj_start[i], a1 = adj_start[i + 1], q;
-                    for (q = a0; q < a1; q++) for (r = 0; r < 3; r++) acc[r] += d[3 * adj[q] + r];
-                    for (r = 0; r < 3; r++) tmp[3 * i + r] = acc[r] / (double)(1 + a1 - a0);
-                }
-                memcpy(d, tmp, sizeof(double) * 3 * N);
-            }
-            for (i = 0; i < N; i++) {
-                double l = sqrt(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]), p[3];
-                gmmreg_closest c;
-                if (l > o->max_step_mm) for (r = 0; r < 3; r++) d[3 * i + r] *= o->max_step_mm / l;
-                for (r = 0; r < 3; r++) p[r] = x[3 * i + r] + d[3 * i + r];
-                gmmreg_mesh_closest(&bvh[j], p, &c);
-                for (r = 0; r < 3; r++) { double nw = c.point[r]; moved += (nw - x[3 * i + r]) * (nw - x[3 * i + r]); x[3 * i + r] = nw; }
-            }
-        }
+        moved = gw_move(&GW, o);
         info->iterations = (int)it + 1;
         info->rms_move_mm = sqrt(moved / (double)(N * Kk));
     }
