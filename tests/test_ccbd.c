@@ -579,6 +579,30 @@ static void test_alloc_failures(void **state)
     mesh_free(&s);
 }
 
+/* a caller's allocator: every block goes through it, the model keeps a copy and frees with it */
+typedef struct counting { long live, calls; } counting;
+static void *cnt_alloc(size_t n, void *u) { counting *c = (counting *)u; c->live++; c->calls++; return test_malloc(n); }
+static void cnt_free(void *p, void *u) { counting *c = (counting *)u; c->live--; test_free(p); }
+static void test_custom_allocator(void **state)
+{
+    mesh s = icosphere(2, 2.0, 1.4, 1.0);
+    counting c = {0, 0}; ccbd_allocator al; ccbd_model m; ccbd_real *out = (ccbd_real *)malloc(2 * 3 * s.nv * sizeof *out);
+    long before;
+    (void)state;
+    al.alloc = cnt_alloc; al.free = cnt_free; al.user = &c;
+    assert_int_equal(ccbd_model_create(&m, s.v, s.nv, s.t, s.nt, NULL, &al), CCBD_OK);
+    assert_true(c.live > 5);   /* the model's arrays */
+    before = c.calls;
+    tu_fail_after(0);          /* the default allocator must not be touched */
+    assert_int_equal(ccbd_generate(&m, out, 2, NULL, NULL, NULL, 0, NULL, NULL, &al), CCBD_OK);
+    tu_fail_off();
+    assert_true(c.calls > before);
+    ccbd_model_free(&m);
+    assert_int_equal(c.live, 0);
+    free(out);
+    mesh_free(&s);
+}
+
 static const char *code_str(int r) { return ccbd_result_string((ccbd_result)r); }
 static void test_result_codes(void **state)
 {
@@ -610,6 +634,7 @@ int main(void)
         cmocka_unit_test(test_augment),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_alloc_failures),
+        cmocka_unit_test(test_custom_allocator),
         cmocka_unit_test(test_result_codes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
