@@ -96,7 +96,9 @@
 
    CHANGES
      0.3.0  (2026-12-17) ssm_model_fit_pcafem and ssm_model_fit_covedit (with their params
-            structs), the model-side baselines of ccbd.h's augmentation. Nothing else changed.
+            structs), the model-side baselines of ccbd.h's augmentation; ssm_eval_params
+            n_train_only and train_only_source (appended; zero = as before): augmented
+            shapes always in training, never left out, dropped from the fold of their source.
      0.2.0  (2026-12-17) Result codes renumbered to the project table (NOCONVERGE -4 -> -5,
             DEGENERATE -5 -> -8, MALFORMED -8 -> -16, VERSION -9 -> -19, TRUNCATED -10 -> -17,
             CHECKSUM -11 -> -18, IO -12 -> -22); SSM_ERR_SMALL_BUFFER split into
