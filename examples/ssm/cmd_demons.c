@@ -30,6 +30,7 @@ typedef struct dm_opts {
     const char *out, *tmpl, *landmarks, *ext;
     int method, groom, no_place;
     size_t count, jobs, key_count;
+    double rot_deg;               /* demons' first rotation search, +- degrees (0 = the header's 30) */
 } dm_opts;
 
 /* The reference and what was built on it. */
@@ -44,6 +45,7 @@ typedef struct dm_ref {
     size_t nkeys;
     const char *key_source;       /* "file", "curvature" */
     int no_place;                 /* 1: no pose normalisation (--no-placement) */
+    double rot_deg;
     double qem_max_error;
 } dm_ref;
 
@@ -290,7 +292,9 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
     if (!r->sphere) { snprintf(err, en, "out of memory"); return -1; }
     memset(&mp, 0, sizeof mp);
     sr = sphd_conformal_map(r->sphere, &r->map, r->s.v, r->s.nv, r->s.t, r->s.nt, &mp, NULL);
-    if (sr != SPHD_OK) {
+    /* NOCONVERGE: the sphere is written with a few inverted triangles (map.flipped, in qc.json);
+       sphd_transfer accepts up to 1% of them */
+    if (sr != SPHD_OK && sr != SPHD_ERR_NOCONVERGE) {
         char d[256];
         if (sr == SPHD_ERR_TOPOLOGY) snprintf(err, en, "spherical map: %s", sphd_topology_describe(&r->map.topo, d, sizeof d));
         else snprintf(err, en, "spherical map: %s", sphd_result_string(sr));
@@ -435,7 +439,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
         }
         memset(&mp, 0, sizeof mp);
         sr = sphd_conformal_map(sphere, &res->map, sv, s->nv, s->t, s->nt, &mp, NULL);
-        if (sr != SPHD_OK) {
+        if (sr != SPHD_OK && sr != SPHD_ERR_NOCONVERGE) {   /* NOCONVERGE: as for the reference */
             char d[160];
             if (sr == SPHD_ERR_TOPOLOGY) snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_topology_describe(&res->map.topo, d, sizeof d));
             else snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_result_string(sr));
@@ -447,7 +451,10 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
         {
             sphd_transfer_info ti;
             memset(&ti, 0, sizeof ti);
-            sr = sphd_transfer(pts, NULL, NULL, &ti, &fs, r->ids, r->n, &ms, NULL, NULL);
+            sphd_demons_params dp;
+            memset(&dp, 0, sizeof dp);
+            dp.rot_range_deg = r->rot_deg;
+            sr = sphd_transfer(pts, NULL, NULL, &ti, &fs, r->ids, r->n, &ms, &dp, NULL);
             res->demons = ti.demons;
         }
         free(sphere); free(sv);
@@ -563,7 +570,7 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
         dm_ctx c;
         dm_ref_free(&ref);
         if (dm_load_reference(ref_path, o->groom, &ref.s)) goto done;
-        ref.no_place = o->no_place;
+        ref.no_place = o->no_place; ref.rot_deg = o->rot_deg;
         if (dm_build_reference(&ref, o, err, sizeof err)) { fprintf(stderr, "ssm correspond: reference %s: %s\n", ref_path, err); goto done; }
         cli_progress("ssm correspond: pass %lu/%lu, reference %s (%lu vertices), prototype %lu landmarks (%lu key, %s)\n",
                      (unsigned long)pass + 1, (unsigned long)passes, ref_path, (unsigned long)ref.s.nv, (unsigned long)ref.n,
@@ -650,7 +657,8 @@ static void dm_usage(void)
                     "       K (default 8) are chosen by curvature. Reference: --template, else the input nearest the mean.\n"
                     "       INPUT: closed genus-0 meshes or label volumes (groomed, made genus 0). Writes DIR/<name>.vtk\n"
                     "       (the prototype's connectivity) and DIR/qc.json. Each subject is first put in the reference's frame\n"
-                    "       by the shared placement (GMM-L2, several starts); --no-placement maps it as it lies.\n");
+                    "       by the shared placement (GMM-L2, several starts); --no-placement maps it as it lies.\n"
+                    "       --rotation-search DEG: demons' first rotation search (default 30; 90 and 180 measured worse).\n");
 }
 
 int cmd_correspond_sphere(int argc, char **argv, int *handled)
@@ -680,6 +688,7 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
         else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
         else if (!strcmp(argv[a], "--no-groom")) o.groom = 0;
         else if (!strcmp(argv[a], "--no-placement")) o.no_place = 1;
+        else if (!strcmp(argv[a], "--rotation-search") && a + 1 < argc) { if (cli_parse_double("--rotation-search", argv[++a], &o.rot_deg) || o.rot_deg < 0 || o.rot_deg > 180) goto usage; }
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &o.count, 4, 1000000)) goto usage; }
         else if (!strcmp(argv[a], "--key-landmarks") && a + 1 < argc) { if (cli_parse_size("--key-landmarks", argv[++a], &o.key_count, 1, 10000)) goto usage; }
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
