@@ -285,7 +285,7 @@ static int has(const char *text, const char *needle)
 
 /* A corrupt input among good ones: the others complete, exit 1. Again: every finished subject is
    reused (the corrupt one is retried). An input touched: only it is redone. --exclude: the model
-   before and after. */
+   before and after, and --augment the evaluation with artificial shapes. */
 static void test_build_resume_failure(void **state)
 {
     char path[400], *m, *log, *qc;
@@ -323,7 +323,7 @@ static void test_build_resume_failure(void **state)
         fputs("\n", f);
         fclose(f);
     }
-    assert_int_equal(run_build("3", "--exclude bean3"), 1);
+    assert_int_equal(run_build("3", "--exclude bean3 --augment ccbd --count 3"), 1);
     log = read_text("log3.txt");
     assert_true(has(log, "3 done before with the same inputs and options, 2 to correspond"));
     free(log);
@@ -331,6 +331,8 @@ static void test_build_resume_failure(void **state)
     assert_true(has(m, "\"resumed\": 3"));
     assert_true(has(m, "\"excluded\": \"bean3\""));
     assert_non_null(strstr(m, "\"model_after_exclusion\": {\"shapes\": 3"));
+    assert_non_null(strstr(m, "\"augmentation\": \"+ 3 ccbd\""));
+    assert_non_null(strstr(m, "\"model_augmented\": {\"shapes\": 6"));
     free(m);
     snprintf(path, sizeof path, "%s/out/naive/after_exclusion/mean.vtk", g_dir);
     assert_int_equal(stat(path, &st1), 0);

@@ -34,7 +34,7 @@ static const struct { const char *name; int available; const char *note; } build
     {"uniform", 1, "farthest points + spherical Delaunay (sph_demons.h); genus-0 surfaces"},
 };
 #define BUILD_NMETHODS (sizeof build_methods / sizeof build_methods[0])
-static const int build_have_augment_ccbd = 0;   /* `ssm augment --method ccbd` (ccbd.h) */
+static const int build_have_augment_ccbd = 1;   /* `ssm augment --method ccbd` (ccbd.h) */
 /* The correspondence entry point: `ssm correspond` with every method (jobs.h). */
 static int (*const build_correspond_cmd)(int, char **) = cmd_correspond_all;
 /* demons / uniform have no groupwise stage (and no --groupwise option) */
@@ -394,6 +394,66 @@ static void build_outliers(rep_method *rm, const build_subj *S, size_t K)
     free(v); free(dev);
 }
 
+/* --augment ccbd --count N: `ssm augment` on the corresponded subjects that are in the model
+   (after exclusion) into DIR/<method>/augment/, then the evaluation with the artificial shapes
+   in every training set but never left out or sampled against (ssm_eval_params.n_train_only;
+   an artificial shape is left out with the real one it was made from). Redone every run (the
+   same seed gives the same bytes). */
+static void build_augment(const build_opts *o, rep_method *rm, const char *mdir, const build_subj *S, const double *X,
+                          const int *use, size_t K, size_t N)
+{
+    char adir[4400], cnt[32], err[512], **paths = NULL, **srcs = NULL;
+    char **av = (char **)calloc(K + 16, sizeof(char *)), **mesh = (char **)calloc(K, sizeof(char *));
+    size_t k, na = 0, n = 0, i, nk = 0, *src = NULL, *row = (size_t *)malloc(sizeof(size_t) * (K ? K : 1));
+    double *XA = NULL;
+    int rc;
+    if (!av || !mesh || !row) goto done;
+    cli_join(adir, sizeof adir, mdir, "augment", "");
+    snprintf(cnt, sizeof cnt, "%lu", (unsigned long)o->augment_count);
+    av[na++] = (char *)"--method"; av[na++] = (char *)o->augment;
+    av[na++] = (char *)"--count"; av[na++] = cnt;
+    av[na++] = (char *)"--seed"; av[na++] = (char *)"0";
+    av[na++] = (char *)"--out"; av[na++] = adir;
+    for (k = 0; k < K; k++) {
+        row[k] = (size_t)-1;
+        if (!use[k]) continue;
+        mesh[k] = (char *)malloc(4400);
+        if (!mesh[k]) goto done;
+        cli_join(mesh[k], 4400, mdir, S[k].name, ".vtk");
+        av[na++] = mesh[k];
+        row[k] = nk++;
+    }
+    cli_progress("ssm build: %s: ssm augment --method %s --count %lu --out %s (%lu subjects)\n", rm->name, o->augment,
+                 (unsigned long)o->augment_count, adir, (unsigned long)nk);
+    rc = cmd_augment((int)na, av);
+    if (rc != CLI_OK || cli_augment_files(adir, &paths, &srcs, &n) || !n) { fprintf(stderr, "ssm build: %s: augmentation failed\n", rm->name); goto done; }
+    XA = (double *)malloc(sizeof(double) * 3 * N * n);
+    src = (size_t *)malloc(sizeof(size_t) * n);
+    if (!XA || !src) goto done;
+    for (i = 0; i < n; i++) {
+        sio_mesh m;
+        sio_error e;
+        memset(&m, 0, sizeof m);
+        src[i] = (size_t)-1;
+        for (k = 0; k < K; k++) if (mesh[k] && srcs[i] && !strcmp(srcs[i], mesh[k])) src[i] = row[k];
+        if (sio_read_mesh_file(&m, paths[i], &e) != SIO_OK || m.nv != N) {
+            fprintf(stderr, "ssm build: %s: %s: not a shape of the model\n", rm->name, paths[i]);
+            sio_mesh_free(&m);
+            goto done;
+        }
+        memcpy(XA + 3 * N * i, m.v, sizeof(double) * 3 * N);
+        sio_mesh_free(&m);
+    }
+    cli_progress("ssm build: %s: evaluation with %lu artificial shapes\n", rm->name, (unsigned long)n);
+    if (rep_eval_augmented(&rm->aug, X, use, K, N, XA, n, src, o->samples, err, sizeof err)) fprintf(stderr, "ssm build: %s: %s\n", rm->name, err);
+    else { rm->has_aug = 1; snprintf(rm->aug_label, sizeof rm->aug_label, "+ %lu %s", (unsigned long)n, o->augment); }
+done:
+    for (k = 0; mesh && k < K; k++) free(mesh[k]);
+    cli_augment_files_free(paths, n);
+    cli_augment_files_free(srcs, n);
+    free(av); free(mesh); free(row); free(XA); free(src);
+}
+
 /* One method: correspondence (resumed where stamped), model(s), pictures. */
 static int build_method(const build_opts *o, const char *method, rep_method *rm, double t_start, size_t mi)
 {
@@ -530,6 +590,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
         }
         free(names);
     }
+    if (X && o->augment && o->augment_count) build_augment(o, rm, mdir, S, X, ok_after, K, N);
     if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
     rm->seconds = build_now() - t0;
     {
@@ -553,7 +614,7 @@ void build_summary_free(rep_build *b)
         rep_method *m = &b->m[i];
         for (k = 0; m->subj && k < m->K; k++) free(m->subj[k].picture);
         free(m->subj);
-        rep_eval_free(&m->all); rep_eval_free(&m->after); rep_pics_free(&m->pics);
+        rep_eval_free(&m->all); rep_eval_free(&m->after); rep_eval_free(&m->aug); rep_pics_free(&m->pics);
     }
     free(b->m);
     memset(b, 0, sizeof *b);
@@ -647,7 +708,7 @@ static void build_usage(FILE *f)
     size_t i;
     fprintf(f,
         "usage: ssm build [--method NAME]... [--jobs N] [--exclude NAME]... [--template PATH] [--samples N]\n"
-        "                 [--correspond-options \"OPTS\"] [--title TEXT] [--augment ccbd --count N] --out DIR INPUT...\n"
+        "                 [--correspond-options \"OPTS\"] [--title TEXT] [--augment ccbd|nrm --count N] --out DIR INPUT...\n"
         "  From label volumes or meshes to a model and a report, in one run:\n"
         "    DIR/<method>/<name>.vtk   corresponded meshes (one connectivity), qc.json (per subject)\n"
         "    DIR/<method>/model.ssm    the model (similarity GPA + PCA, 98%% of the variance)\n"
@@ -668,7 +729,8 @@ static void build_usage(FILE *f)
         "  --template PATH the template of every method (default: the first non-empty input)\n"
         "  --samples N     specificity samples (default 1000)\n"
         "  --correspond-options \"OPTS\"   passed to every `ssm correspond` (e.g. \"--placement similarity\")\n"
-        "  --augment ccbd --count N   artificial shapes by CCBD (%s)\n"
+        "  --augment ccbd|nrm --count N   N artificial shapes (ssm augment, seed 0) from the subjects in the model;\n"
+        "                  the report adds the evaluation with them in every training set (%s)\n"
         "  --title TEXT    the report's title\n"
         "  Resumable: a subject already corresponded with the same input file (path, size, mtime), template and\n"
         "  options is not redone (DIR/<method>/.stamps). Subjects are registered pairwise to the template\n"
@@ -733,7 +795,7 @@ int cmd_build(int argc, char **argv)
     }
     if (!o.out || ni < 1) { fprintf(stderr, "ssm build: --out DIR and at least one INPUT are required\n"); goto usage; }
     if (augment) {
-        if (strcmp(augment, "ccbd")) { fprintf(stderr, "ssm build: --augment expects ccbd\n"); goto usage; }
+        if (strcmp(augment, "ccbd") && strcmp(augment, "nrm")) { fprintf(stderr, "ssm build: --augment expects ccbd or nrm\n"); goto usage; }
         if (!build_have_augment_ccbd) { fprintf(stderr, "ssm build: --augment ccbd is not available in this build (needs ccbd.h and `ssm augment`)\n"); free(inputs); free(excl); return CLI_EUSAGE; }
         if (!count) { fprintf(stderr, "ssm build: --augment ccbd needs --count N\n"); goto usage; }
     }
@@ -775,6 +837,7 @@ int cmd_build(int argc, char **argv)
         }
     }
     o.inputs = inputs; o.n_inputs = ni; o.exclude = excl; o.n_exclude = ne;
+    o.augment = augment; o.augment_count = count;
     o.title = o.title ? o.title : "ssm build report";
     o.command = cmdline;
     rc = build_run(&o, &b);

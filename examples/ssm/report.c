@@ -399,6 +399,51 @@ done:
     return rc;
 }
 
+int rep_eval_augmented(rep_eval *ev, const double *X, const int *ok, size_t K, size_t N, const double *XA, size_t na,
+                       const size_t *src, size_t samples, char *err, size_t en)
+{
+    size_t k, Kk = 0, nm, i, *modes = NULL, *srcs = NULL;
+    double *S = NULL;
+    ssm_eval_params ep;
+    ssm_eval_result res;
+    ssm_result r;
+    int rc = -1;
+    memset(ev, 0, sizeof *ev);
+    for (k = 0; k < K; k++) Kk += ok[k] != 0;
+    if (Kk < 3 || !na) { snprintf(err, en, "augmentation needs at least 3 real subjects and 1 artificial shape"); return -1; }
+    S = (double *)malloc(sizeof(double) * 3 * N * (Kk + na));
+    srcs = (size_t *)malloc(sizeof(size_t) * na);
+    nm = Kk + na - 1 < 10 ? Kk + na - 1 : 10;   /* as `ssm eval --augment` */
+    modes = (size_t *)malloc(sizeof(size_t) * nm);
+    if (!S || !srcs || !modes || rep__alloc_eval(ev, nm)) { snprintf(err, en, "out of memory"); goto done; }
+    for (k = 0, i = 0; k < K; k++) if (ok[k]) memcpy(S + 3 * N * i++, X + 3 * N * k, sizeof(double) * 3 * N);
+    memcpy(S + 3 * N * Kk, XA, sizeof(double) * 3 * N * na);
+    for (i = 0; i < na; i++) srcs[i] = src ? src[i] : (size_t)-1;
+    for (i = 0; i < nm; i++) modes[i] = i + 1;
+    ev->K = Kk + na; ev->N = N;
+    memset(&ep, 0, sizeof ep);
+    ep.n_samples = samples ? samples : 1000;
+    ep.n_train_only = na; ep.train_only_source = srcs;
+    memset(&res, 0, sizeof res);
+    res.variance = ev->variance; res.compactness = ev->comp; res.compactness_sd = ev->comp_sd;
+    res.compactness_ratio = ev->comp_ratio; res.gen_mm = ev->gen; res.gen_mm_sd = ev->gen_sd;
+    res.spec_mm = ev->spec; res.spec_mm_sd = ev->spec_sd;
+    r = ssm_evaluate(S, Kk + na, N, modes, nm, &ep, &res, NULL);
+    if (r != SSM_OK) { snprintf(err, en, "evaluation with augmentation: %s", ssm_result_string(r)); goto done; }
+    {
+        double tot = 0;
+        for (i = 0; i < nm; i++) if (ev->comp_ratio[i] > 0 && ev->comp_ratio[i] <= 1) tot = ev->comp[i] / ev->comp_ratio[i];
+        ev->total_variance = tot;
+        for (i = 0; i < nm && ev->comp_ratio[i] < 0.98; i++) {}
+        ev->n_modes_model = i < nm ? i + 1 : nm;
+    }
+    rc = 0;
+done:
+    if (rc) rep_eval_free(ev);
+    free(S); free(srcs); free(modes);
+    return rc;
+}
+
 /* ---------------------------------------------------------------- metrics.json */
 static void rep__jnum(FILE *f, double x)
 {
@@ -473,6 +518,10 @@ int rep_write_metrics(const char *path, const rep_build *b, char *err, size_t en
         fprintf(f, ",\n      \"model\": "); rep__jeval(f, &m->all);
         fprintf(f, ",\n      \"model_after_exclusion\": ");
         if (m->has_after) rep__jeval(f, &m->after); else fprintf(f, "null");
+        fprintf(f, ",\n      \"augmentation\": ");
+        if (m->has_aug) cli_json_string(f, m->aug_label); else fprintf(f, "null");
+        fprintf(f, ",\n      \"model_augmented\": ");
+        if (m->has_aug) rep__jeval(f, &m->aug); else fprintf(f, "null");
         fprintf(f, ",\n      \"per_subject\": [");
         for (k = 0; k < m->K; k++) {
             const rep_subject *s = &m->subj[k];
@@ -560,7 +609,8 @@ static void rep__plot(FILE *f, const char *title, const char *ylab, const rep__s
     fprintf(f, "</text>\n");
     for (i = 0; i < ns; i++) {
         int first = 1;
-        fprintf(f, "<polyline fill=\"none\" stroke=\"%s\" stroke-width=\"2\"%s points=\"", s[i].colour, s[i].dashed ? " stroke-dasharray=\"6 4\"" : "");
+        fprintf(f, "<polyline fill=\"none\" stroke=\"%s\" stroke-width=\"2\"%s points=\"", s[i].colour,
+                s[i].dashed == 2 ? " stroke-dasharray=\"2 3\"" : s[i].dashed ? " stroke-dasharray=\"6 4\"" : "");
         for (j = 0; j < s[i].n; j++) {
             if (!isfinite(s[i].y[j])) continue;
             fprintf(f, "%s%.1f,%.1f", first ? "" : " ", PX(j + 1), PY(s[i].y[j]));
@@ -576,7 +626,8 @@ static void rep__plot(FILE *f, const char *title, const char *ylab, const rep__s
                         PY(s[i].y[j] - sd), PY(s[i].y[j] + sd), s[i].colour);
         }
         fprintf(f, "\n<line x1=\"%.1f\" x2=\"%.1f\" y1=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" stroke-width=\"2\"%s/>", L + 10, L + 30,
-                T + 14 + 16.0 * (double)i, T + 14 + 16.0 * (double)i, s[i].colour, s[i].dashed ? " stroke-dasharray=\"6 4\"" : "");
+                T + 14 + 16.0 * (double)i, T + 14 + 16.0 * (double)i, s[i].colour,
+                s[i].dashed == 2 ? " stroke-dasharray=\"2 3\"" : s[i].dashed ? " stroke-dasharray=\"6 4\"" : "");
         fprintf(f, "<text x=\"%.1f\" y=\"%.1f\" font-size=\"11\">", L + 35, T + 18 + 16.0 * (double)i);
         rep__esc(f, s[i].label);
         fprintf(f, "</text>\n");
@@ -630,16 +681,18 @@ static void rep__table(FILE *f, const rep_build *b, int which, const char *capti
         if (!b->m[i].all.nm) continue;
         fprintf(f, "<th>"); rep__esc(f, b->m[i].name); fprintf(f, "</th>");
         if (b->m[i].has_after) { fprintf(f, "<th>"); rep__esc(f, b->m[i].name); fprintf(f, " after exclusion</th>"); }
+        if (b->m[i].has_aug) { fprintf(f, "<th>"); rep__esc(f, b->m[i].name); fprintf(f, " "); rep__esc(f, b->m[i].aug_label); fprintf(f, "</th>"); }
     }
     fprintf(f, "</tr>\n");
     for (j = 0; j < nmax; j++) {
         fprintf(f, "<tr><td>%lu</td>", (unsigned long)(j + 1));
         for (i = 0; i < b->n_methods; i++) {
-            const rep_eval *e[2];
+            const rep_eval *e[3];
             int n = 1, q;
             if (!b->m[i].all.nm) continue;
             e[0] = &b->m[i].all;
             if (b->m[i].has_after) e[n++] = &b->m[i].after;
+            if (b->m[i].has_aug) e[n++] = &b->m[i].aug;
             for (q = 0; q < n; q++) {
                 if (j >= e[q]->nm) { fprintf(f, "<td>&ndash;</td>"); continue; }
                 if (which == 0) rep__cell(f, e[q]->comp[j], e[q]->comp_sd[j]);
@@ -658,17 +711,19 @@ static void rep__plots(FILE *f, const rep_build *b)
     size_t i, ns, which;
     static const char *titles[3] = {"Compactness C(M)", "Generalisation G(M)", "Specificity S(M)"};
     static const char *ylabs[3] = {"sum of the first M variances (mm\xc2\xb2)", "leave-one-out error (mm)", "distance to nearest training shape (mm)"};
-    char labels[16][96];
+    char labels[16][192];
     fprintf(f, "<div class=\"plots\">\n");
     for (which = 0; which < 3; which++) {
         ns = 0;
-        for (i = 0; i < b->n_methods && ns + 2 <= 16; i++) {
+        for (i = 0; i < b->n_methods && ns + 3 <= 16; i++) {
             const rep_method *m = &b->m[i];
             int q;
             if (!m->all.nm) continue;
-            for (q = 0; q < 1 + m->has_after; q++) {
-                const rep_eval *e = q ? &m->after : &m->all;
-                snprintf(labels[ns], sizeof labels[ns], "%s%s (K = %lu)", m->name, q ? " after exclusion" : "", (unsigned long)e->K);
+            for (q = 0; q < 3 && ns < 16; q++) {
+                const rep_eval *e = q == 2 ? &m->aug : q ? &m->after : &m->all;
+                if ((q == 1 && !m->has_after) || (q == 2 && !m->has_aug)) continue;
+                snprintf(labels[ns], sizeof labels[ns], "%s%s%s (K = %lu)", m->name, q == 1 ? " after exclusion" : q == 2 ? " " : "",
+                         q == 2 ? m->aug_label : "", (unsigned long)e->K);
                 s[ns].label = labels[ns]; s[ns].colour = rep__colours[i % 6]; s[ns].dashed = q; s[ns].n = e->nm;
                 s[ns].y = which == 0 ? e->comp : which == 1 ? e->gen : e->spec;
                 s[ns].sd = which == 0 ? e->comp_sd : which == 1 ? e->gen_sd : e->spec_sd;

@@ -70,6 +70,9 @@ typedef struct rep_method {
     size_t n_ok, n_failed, n_flagged, n_resumed;
     rep_eval all, after;                /* the model of every corresponded subject; after --exclude */
     int has_after;
+    rep_eval aug;                       /* --augment: the real subjects (after exclusion) + artificial ones */
+    int has_aug;
+    char aug_label[64];                 /* "+ 20 ccbd" */
     rep_pics pics;                      /* of the last model (after exclusion when there is one) */
     double corr_mean, corr_max;         /* ground truth: mean and worst over subjects, NaN when none */
     double naive_mean;                  /* ideal naive reference, NaN when none */
@@ -93,6 +96,10 @@ typedef struct rep_build {
 int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *X, const int *ok, size_t K, size_t N,
                    const uint32_t *tris, size_t nt, size_t samples, const char *const *names, char *err, size_t en);
 void rep_pics_free(rep_pics *p);
+/* Evaluation only (no files) of the ok rows of X with na training-only shapes XA (na x 3N; src[i]:
+   the index among the ok rows each was made from, or (size_t)-1): ssm_eval_params.n_train_only. */
+int rep_eval_augmented(rep_eval *ev, const double *X, const int *ok, size_t K, size_t N, const double *XA, size_t na,
+                       const size_t *src, size_t samples, char *err, size_t en);
 /* A picture (front view, coloured by scalar or flat) of one mesh: data URI or NULL. */
 char *rep_picture(const double *v, size_t nv, const uint32_t *t, size_t nt, const double *scalar, double lo, double hi,
                   int w, int h, int view);
@@ -139,6 +146,8 @@ typedef struct build_opts {
     const char *extra;                  /* extra options for every correspond call, "" none */
     const build_truth *truth;           /* NULL: none */
     const char *title, *command;        /* the report's title and the command line shown */
+    const char *augment;                /* "ccbd" (ssm augment --method), NULL none */
+    size_t augment_count;
 } build_opts;
 /* The whole pipeline; returns the exit status (0, 1 some subject failed or a stage failed). */
 int build_run(const build_opts *o, rep_build *summary_out);
