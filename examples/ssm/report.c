@@ -747,13 +747,15 @@ static void rep__summary(FILE *f, const rep_build *b)
     for (i = 0; i < b->n_methods; i++) {
         const rep_method *m = &b->m[i];
         int q;
-        for (q = 0; q <= m->has_after; q++) {   /* with --exclude: the model before, then after */
-            const rep_eval *e = q ? &m->after : &m->all;
+        for (q = 0; q < 3; q++) {   /* the model of all, after --exclude, with --augment */
+            const rep_eval *e = q == 2 ? &m->aug : q ? &m->after : &m->all;
             size_t j = e->nm < 5 ? e->nm : 5;
+            char lab[96];
+            if ((q == 1 && !m->has_after) || (q == 2 && !m->has_aug)) continue;
+            snprintf(lab, sizeof lab, "%s%s", q == 2 ? " " : q ? ", after exclusion" : (m->has_after || m->has_aug) ? ", all" : "",
+                     q == 2 ? m->aug_label : "");
+            if (m->has_after || m->has_aug) snprintf(lab + strlen(lab), sizeof lab - strlen(lab), " (K = %lu)", (unsigned long)e->K);
             fprintf(f, "<tr><td><a href=\"#m-%s\">", m->name); rep__esc(f, m->name);
-            char lab[64];
-            snprintf(lab, sizeof lab, "%s", q ? ", after exclusion" : m->has_after ? ", all" : "");
-            if (m->has_after) snprintf(lab + strlen(lab), sizeof lab - strlen(lab), " (K = %lu)", (unsigned long)e->K);
             fprintf(f, "</a>%s</td><td>%lu</td><td>%lu</td><td%s>%lu</td><td%s>%lu</td>", lab,
                     (unsigned long)m->K, (unsigned long)m->n_ok, m->n_failed ? " class=\"bad\"" : "", (unsigned long)m->n_failed,
                     m->n_flagged ? " class=\"warn\"" : "", (unsigned long)m->n_flagged);
