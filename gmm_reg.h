@@ -1987,6 +1987,140 @@ GMMREG__PRIV void gmmreg__deform(const gmmreg__nws *W, size_t n, const double *X
     }
 }
 
+/* NICP step: the source's undirected edges (sorted, unique) as CSR adjacency; 0 edges = none. */
+GMMREG__PRIV size_t gmmreg__nicp_adjacency(gmmreg__nws *W, const uint32_t *src_tris, size_t nst, size_t nsv)
+{
+    size_t i, ne;
+    int k;
+    ne = 0;
+    for (i = 0; i < nst; ++i) for (k = 0; k < 3; ++k) {
+        uint32_t u = src_tris[3*i+(size_t)k], v = src_tris[3*i+(size_t)((k+1)%3)];
+        if (u == v) continue;
+        W->keys[ne++] = u < v ? ((uint64_t)u << 32) | v : ((uint64_t)v << 32) | u;
+    }
+    gmmreg__sort_u64(W->keys, ne);
+    { size_t o = 0; for (i = 0; i < ne; ++i) if (i == 0 || W->keys[i] != W->keys[i-1]) W->keys[o++] = W->keys[i]; ne = o; }
+    if (ne == 0) return 0;
+    memset(W->adj_off, 0, (nsv + 1) * sizeof(uint32_t));
+    for (i = 0; i < ne; ++i) { W->adj_off[(W->keys[i] >> 32) + 1]++; W->adj_off[(W->keys[i] & 0xFFFFFFFFu) + 1]++; }
+    for (i = 0; i < nsv; ++i) W->adj_off[i + 1] += W->adj_off[i];
+    for (i = 0; i < ne; ++i) {
+        uint32_t u = (uint32_t)(W->keys[i] >> 32), v = (uint32_t)(W->keys[i] & 0xFFFFFFFFu);
+        W->adj[W->adj_off[u]++] = v; W->adj[W->adj_off[v]++] = u;
+    }
+    for (i = nsv; i > 0; --i) W->adj_off[i] = W->adj_off[i - 1];
+    W->adj_off[0] = 0;
+
+    return ne;
+}
+
+/* NICP step: the target's boundary edges and vertices (an edge of one triangle; unless
+   keep_boundary) and its unit triangle normals. */
+GMMREG__PRIV void gmmreg__nicp_target(gmmreg__nws *W, const uint32_t *dst_tris, size_t ndt, size_t ndv, int keep_boundary)
+{
+    size_t i;
+    int k;
+    /* target boundary edges: sorted undirected edge keys, an edge seen once is a boundary */
+    memset(W->dbnd, 0, ndt); memset(W->vbnd, 0, ndv);
+    if (!keep_boundary) {
+        size_t nk = 0, j;
+        for (i = 0; i < ndt; ++i) for (k = 0; k < 3; ++k) {
+            uint32_t u = dst_tris[3*i+(size_t)k], v = dst_tris[3*i+(size_t)((k+1)%3)];
+            W->keys[nk++] = ((uint64_t)(u < v ? u : v) << 32) | (uint64_t)(u < v ? v : u);
+        }
+        /* sort edges only, then count multiplicities per triangle edge with a binary search */
+        gmmreg__sort_u64(W->keys, nk);
+        for (i = 0; i < ndt; ++i) for (k = 0; k < 3; ++k) {
+            uint32_t u = dst_tris[3*i+(size_t)k], v = dst_tris[3*i+(size_t)((k+1)%3)];
+            uint64_t key = ((uint64_t)(u < v ? u : v) << 32) | (uint64_t)(u < v ? v : u);
+            size_t l = 0, h = nk, cnt = 0;
+            while (l < h) { size_t mid = l + (h - l) / 2; if (W->keys[mid] < key) l = mid + 1; else h = mid; }
+            for (j = l; j < nk && W->keys[j] == key; ++j) ++cnt;
+            if (cnt == 1 && u != v) { W->dbnd[i] |= (unsigned char)(1u << k); W->vbnd[u] = 1; W->vbnd[v] = 1; }
+        }
+    }
+    for (i = 0; i < ndt; ++i) {
+        const gmmreg_real *A0 = W->dV + 3 * (size_t)dst_tris[3*i], *B0 = W->dV + 3 * (size_t)dst_tris[3*i+1], *C0 = W->dV + 3 * (size_t)dst_tris[3*i+2];
+        double u[3], v[3], nn[3], l;
+        for (k = 0; k < 3; ++k) { u[k] = (double)B0[k] - (double)A0[k]; v[k] = (double)C0[k] - (double)A0[k]; }
+        nn[0] = u[1]*v[2] - u[2]*v[1]; nn[1] = u[2]*v[0] - u[0]*v[2]; nn[2] = u[0]*v[1] - u[1]*v[0];
+        l = sqrt(nn[0]*nn[0] + nn[1]*nn[1] + nn[2]*nn[2]);
+        for (k = 0; k < 3; ++k) W->dN[3*i+(size_t)k] = l > 0 ? nn[k] / l : 0;
+    }
+}
+
+/* NICP step: closest-point pairs on the current deformed surface (W->U), kept (W->w = 1) unless
+   too far, on a target boundary or with normals apart; returns the kept count, *s2 their summed
+   squared distance. */
+GMMREG__PRIV size_t gmmreg__nicp_pairs(gmmreg__nws *W, const gmmreg_mesh_bvh *bvh, const gmmreg_nicp_params *P,
+                               const uint32_t *src_tris, size_t nst, size_t nsv, const uint32_t *dst_tris,
+                               double maxd2, double cosmax, double *s2)
+{
+    size_t i, kept;
+    int k;
+    for (i = 0; i < 3 * nsv; ++i) W->curR[i] = (gmmreg_real)W->cur[i];
+    gmmreg_mesh_vertex_normals(W->nrm, W->curR, nsv, src_tris, nst);
+    kept = 0;
+    for (i = 0; i < nsv; ++i) {
+        gmmreg_closest cl; double dotn;
+        W->w[i] = 0;
+        if (W->adj_off[i + 1] == W->adj_off[i]) continue;   /* vertex in no triangle: fixed */
+        gmmreg_mesh_closest(bvh, W->curR + 3 * i, &cl);
+        for (k = 0; k < 3; ++k) W->U[3*i+(size_t)k] = (double)cl.point[k];
+        if ((double)cl.dist2 > maxd2) continue;
+        if (!P->keep_boundary) {
+            if (cl.feature >= 1 && cl.feature <= 3 && (W->dbnd[cl.tri] & (1u << (cl.feature - 1)))) continue;
+            if (cl.feature >= 4 && W->vbnd[dst_tris[3 * (size_t)cl.tri + (size_t)(cl.feature - 4)]]) continue;
+        }
+        dotn = (double)W->nrm[3*i] * W->dN[3*(size_t)cl.tri] + (double)W->nrm[3*i+1] * W->dN[3*(size_t)cl.tri+1] + (double)W->nrm[3*i+2] * W->dN[3*(size_t)cl.tri+2];
+        if (dotn < cosmax) continue;
+        W->w[i] = 1; ++kept; *s2 += (double)cl.dist2;
+    }
+    return kept;
+}
+
+/* NICP step: the normal equations' 4x4 diagonal blocks B_i = a2 deg G^2 + w_i v v^T (+ beta^2
+   per landmark), the right-hand sides and the inverse blocks (the CG preconditioner). */
+GMMREG__PRIV gmmreg_result gmmreg__nicp_blocks(gmmreg__nws *W, const gmmreg_nicp_params *P, size_t nsv, size_t nlm,
+                                       double a2, double b2, const double g2[4], const double ctr[3], double scl)
+{
+    size_t i, q;
+    int k;
+    for (i = 0; i < nsv; ++i) {
+        double *B = W->B + 16 * i, *rh = W->Rh + 12 * i, v4[4]; double deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int rr, cc;
+        v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
+        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] = W->w[i] * v4[rr] * v4[cc] + (rr == cc ? a2 * deg * g2[rr] : 0);
+        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] = W->w[i] * v4[rr] * W->U[3*i+(size_t)cc];
+    }
+    for (q = 0; q < nlm; ++q) {
+        size_t vi = P->landmark_src[q]; double *B = W->B + 16 * vi, *rh = W->Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
+        if (W->adj_off[vi + 1] == W->adj_off[vi]) continue;
+        v4[0] = W->V[3*vi]; v4[1] = W->V[3*vi+1]; v4[2] = W->V[3*vi+2]; v4[3] = 1;
+        for (k = 0; k < 3; ++k) l3[k] = ((double)P->landmark_dst[3*q+(size_t)k] - ctr[k]) * scl;
+        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] += b2 * v4[rr] * v4[cc];
+        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] += b2 * v4[rr] * l3[cc];
+    }
+    for (i = 0; i < nsv; ++i) {
+        double *B = W->B + 16 * i;
+        if (W->adj_off[i + 1] == W->adj_off[i] || !gmmreg__inv4(B, W->Pi + 16 * i)) {
+            /* isolated or singular block (alpha = 0 without data): keep X_i */
+            int rr;
+            if (W->adj_off[i + 1] == W->adj_off[i]) {
+                for (k = 0; k < 16; ++k) B[k] = (k % 5 == 0);
+                for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] = W->X[12*i+(size_t)k];
+            } else {
+                double tr = B[0] + B[5] + B[10] + B[15];
+                for (rr = 0; rr < 4; ++rr) B[rr*5] += 1e-9 * (tr > 0 ? tr : 1);
+                for (rr = 0; rr < 4; ++rr) for (k = 0; k < 3; ++k) W->Rh[12*i+(size_t)(rr*3+k)] += 1e-9 * (tr > 0 ? tr : 1) * W->X[12*i+(size_t)(rr*3+k)];
+            }
+            if (!gmmreg__inv4(B, W->Pi + 16 * i)) return GMMREG_ERR_DEGENERATE;
+        }
+    }
+    return GMMREG_OK;
+}
+
+/* Amberg et al. 2007: check and normalise, adjacency, target, then per stiffness level inner
+   rounds of pairs, blocks, CG solve (the named steps above). */
 GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *src_verts, size_t nsv,
                                         const uint32_t *src_tris, size_t nst,
                                         const gmmreg_real *dst_verts, size_t ndv,
@@ -1998,7 +2132,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
     gmmreg_nicp_params P; gmmreg__arena a; gmmreg__nws W; gmmreg_result r; gmmreg_mesh_bvh bvh;
     double lo[3] = { DBL_MAX, DBL_MAX, DBL_MAX }, hi[3] = { -DBL_MAX, -DBL_MAX, -DBL_MAX }, ctr[3], scl, diag;
     double g2[4], cosmax, maxd2, rms = 0;
-    const double *alphas; size_t nal, i, ne, q, kept = 0, nlm;
+    const double *alphas; size_t nal, i, ne, kept = 0, nlm;
     int outer = 0, k, lev; long cgit = 0;
     if (!out || !src_verts || !src_tris || !dst_verts || !dst_tris || !ws) return GMMREG_ERR_ARG;
     memset(&P, 0, sizeof P); if (p) P = *p;
@@ -2036,52 +2170,9 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
     for (i = 0; i < ndv; ++i) for (k = 0; k < 3; ++k) W.dV[3*i+(size_t)k] = (gmmreg_real)(((double)dst_verts[3*i+(size_t)k] - ctr[k]) * scl);
 
     /* source edges -> CSR adjacency */
-    ne = 0;
-    for (i = 0; i < nst; ++i) for (k = 0; k < 3; ++k) {
-        uint32_t u = src_tris[3*i+(size_t)k], v = src_tris[3*i+(size_t)((k+1)%3)];
-        if (u == v) continue;
-        W.keys[ne++] = u < v ? ((uint64_t)u << 32) | v : ((uint64_t)v << 32) | u;
-    }
-    gmmreg__sort_u64(W.keys, ne);
-    { size_t o = 0; for (i = 0; i < ne; ++i) if (i == 0 || W.keys[i] != W.keys[i-1]) W.keys[o++] = W.keys[i]; ne = o; }
-    if (ne == 0) return GMMREG_ERR_TOPOLOGY;
-    memset(W.adj_off, 0, (nsv + 1) * sizeof(uint32_t));
-    for (i = 0; i < ne; ++i) { W.adj_off[(W.keys[i] >> 32) + 1]++; W.adj_off[(W.keys[i] & 0xFFFFFFFFu) + 1]++; }
-    for (i = 0; i < nsv; ++i) W.adj_off[i + 1] += W.adj_off[i];
-    for (i = 0; i < ne; ++i) {
-        uint32_t u = (uint32_t)(W.keys[i] >> 32), v = (uint32_t)(W.keys[i] & 0xFFFFFFFFu);
-        W.adj[W.adj_off[u]++] = v; W.adj[W.adj_off[v]++] = u;
-    }
-    for (i = nsv; i > 0; --i) W.adj_off[i] = W.adj_off[i - 1];
-    W.adj_off[0] = 0;
+    if ((ne = gmmreg__nicp_adjacency(&W, src_tris, nst, nsv)) == 0) return GMMREG_ERR_TOPOLOGY;
 
-    /* target boundary edges: sorted undirected edge keys, an edge seen once is a boundary */
-    memset(W.dbnd, 0, ndt); memset(W.vbnd, 0, ndv);
-    if (!P.keep_boundary) {
-        size_t nk = 0, j;
-        for (i = 0; i < ndt; ++i) for (k = 0; k < 3; ++k) {
-            uint32_t u = dst_tris[3*i+(size_t)k], v = dst_tris[3*i+(size_t)((k+1)%3)];
-            W.keys[nk++] = ((uint64_t)(u < v ? u : v) << 32) | (uint64_t)(u < v ? v : u);
-        }
-        /* sort edges only, then count multiplicities per triangle edge with a binary search */
-        gmmreg__sort_u64(W.keys, nk);
-        for (i = 0; i < ndt; ++i) for (k = 0; k < 3; ++k) {
-            uint32_t u = dst_tris[3*i+(size_t)k], v = dst_tris[3*i+(size_t)((k+1)%3)];
-            uint64_t key = ((uint64_t)(u < v ? u : v) << 32) | (uint64_t)(u < v ? v : u);
-            size_t l = 0, h = nk, cnt = 0;
-            while (l < h) { size_t mid = l + (h - l) / 2; if (W.keys[mid] < key) l = mid + 1; else h = mid; }
-            for (j = l; j < nk && W.keys[j] == key; ++j) ++cnt;
-            if (cnt == 1 && u != v) { W.dbnd[i] |= (unsigned char)(1u << k); W.vbnd[u] = 1; W.vbnd[v] = 1; }
-        }
-    }
-    for (i = 0; i < ndt; ++i) {
-        const gmmreg_real *A0 = W.dV + 3 * (size_t)dst_tris[3*i], *B0 = W.dV + 3 * (size_t)dst_tris[3*i+1], *C0 = W.dV + 3 * (size_t)dst_tris[3*i+2];
-        double u[3], v[3], nn[3], l;
-        for (k = 0; k < 3; ++k) { u[k] = (double)B0[k] - (double)A0[k]; v[k] = (double)C0[k] - (double)A0[k]; }
-        nn[0] = u[1]*v[2] - u[2]*v[1]; nn[1] = u[2]*v[0] - u[0]*v[2]; nn[2] = u[0]*v[1] - u[1]*v[0];
-        l = sqrt(nn[0]*nn[0] + nn[1]*nn[1] + nn[2]*nn[2]);
-        for (k = 0; k < 3; ++k) W.dN[3*i+(size_t)k] = l > 0 ? nn[k] / l : 0;
-    }
+    gmmreg__nicp_target(&W, dst_tris, ndt, ndv, P.keep_boundary);
     if ((r = gmmreg_mesh_bvh_build_ws(&bvh, W.dV, ndv, dst_tris, ndt, W.bvh_ws, W.bvh_bytes)) != GMMREG_OK) return r;
 
     for (i = 0; i < nsv; ++i) { double *x = W.X + 12 * i; for (k = 0; k < 12; ++k) x[k] = 0; x[0] = x[4] = x[8] = 1; }
@@ -2096,56 +2187,9 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
         for (inner = 0; inner < P.max_inner; ++inner) {
             double chg = 0, s2 = 0;
             /* correspondences on the current deformed surface */
-            for (i = 0; i < 3 * nsv; ++i) W.curR[i] = (gmmreg_real)W.cur[i];
-            gmmreg_mesh_vertex_normals(W.nrm, W.curR, nsv, src_tris, nst);
-            kept = 0;
-            for (i = 0; i < nsv; ++i) {
-                gmmreg_closest cl; double dotn;
-                W.w[i] = 0;
-                if (W.adj_off[i + 1] == W.adj_off[i]) continue;   /* vertex in no triangle: fixed */
-                gmmreg_mesh_closest(&bvh, W.curR + 3 * i, &cl);
-                for (k = 0; k < 3; ++k) W.U[3*i+(size_t)k] = (double)cl.point[k];
-                if ((double)cl.dist2 > maxd2) continue;
-                if (!P.keep_boundary) {
-                    if (cl.feature >= 1 && cl.feature <= 3 && (W.dbnd[cl.tri] & (1u << (cl.feature - 1)))) continue;
-                    if (cl.feature >= 4 && W.vbnd[dst_tris[3 * (size_t)cl.tri + (size_t)(cl.feature - 4)]]) continue;
-                }
-                dotn = (double)W.nrm[3*i] * W.dN[3*(size_t)cl.tri] + (double)W.nrm[3*i+1] * W.dN[3*(size_t)cl.tri+1] + (double)W.nrm[3*i+2] * W.dN[3*(size_t)cl.tri+2];
-                if (dotn < cosmax) continue;
-                W.w[i] = 1; ++kept; s2 += (double)cl.dist2;
-            }
+            kept = gmmreg__nicp_pairs(&W, &bvh, &P, src_tris, nst, nsv, dst_tris, maxd2, cosmax, &s2);
             rms = kept ? sqrt(s2 / (double)kept) : 0;
-            /* blocks B_i = a2 deg G^2 + w_i v v^T (+ landmarks) and right-hand side */
-            for (i = 0; i < nsv; ++i) {
-                double *B = W.B + 16 * i, *rh = W.Rh + 12 * i, v4[4]; double deg = (double)(W.adj_off[i + 1] - W.adj_off[i]); int rr, cc;
-                v4[0] = W.V[3*i]; v4[1] = W.V[3*i+1]; v4[2] = W.V[3*i+2]; v4[3] = 1;
-                for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] = W.w[i] * v4[rr] * v4[cc] + (rr == cc ? a2 * deg * g2[rr] : 0);
-                for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] = W.w[i] * v4[rr] * W.U[3*i+(size_t)cc];
-            }
-            for (q = 0; q < nlm; ++q) {
-                size_t vi = P.landmark_src[q]; double *B = W.B + 16 * vi, *rh = W.Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
-                if (W.adj_off[vi + 1] == W.adj_off[vi]) continue;
-                v4[0] = W.V[3*vi]; v4[1] = W.V[3*vi+1]; v4[2] = W.V[3*vi+2]; v4[3] = 1;
-                for (k = 0; k < 3; ++k) l3[k] = ((double)P.landmark_dst[3*q+(size_t)k] - ctr[k]) * scl;
-                for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] += b2 * v4[rr] * v4[cc];
-                for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] += b2 * v4[rr] * l3[cc];
-            }
-            for (i = 0; i < nsv; ++i) {
-                double *B = W.B + 16 * i;
-                if (W.adj_off[i + 1] == W.adj_off[i] || !gmmreg__inv4(B, W.Pi + 16 * i)) {
-                    /* isolated or singular block (alpha = 0 without data): keep X_i */
-                    int rr;
-                    if (W.adj_off[i + 1] == W.adj_off[i]) {
-                        for (k = 0; k < 16; ++k) B[k] = (k % 5 == 0);
-                        for (k = 0; k < 12; ++k) W.Rh[12*i+(size_t)k] = W.X[12*i+(size_t)k];
-                    } else {
-                        double tr = B[0] + B[5] + B[10] + B[15];
-                        for (rr = 0; rr < 4; ++rr) B[rr*5] += 1e-9 * (tr > 0 ? tr : 1);
-                        for (rr = 0; rr < 4; ++rr) for (k = 0; k < 3; ++k) W.Rh[12*i+(size_t)(rr*3+k)] += 1e-9 * (tr > 0 ? tr : 1) * W.X[12*i+(size_t)(rr*3+k)];
-                    }
-                    if (!gmmreg__inv4(B, W.Pi + 16 * i)) return GMMREG_ERR_DEGENERATE;
-                }
-            }
+            if ((r = gmmreg__nicp_blocks(&W, &P, nsv, nlm, a2, b2, g2, ctr, scl)) != GMMREG_OK) return r;
             if (kept + nlm < 4 && a2 == 0) return GMMREG_ERR_TOO_FEW;
             memcpy(W.Xp, W.X, 12 * nsv * sizeof(double));
             cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol);
