@@ -21,7 +21,7 @@ static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); retur
 static int setup(void **state)
 {
     (void)state;
-    snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_report_%ld", (long)getpid());
+    snprintf(g_dir, sizeof g_dir, "%s", tu_tmp_path("report"));   /* /tmp/shapekit_<pid>/report */
     return mkdir(g_dir, 0777) == 0 ? 0 : -1;
 }
 static int teardown(void **state)
