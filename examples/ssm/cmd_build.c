@@ -23,9 +23,9 @@
 #include <time.h>
 #include <unistd.h>
 
-/* Methods build knows. `available` says whether `ssm correspond --method NAME` exists in this
-   build; the lead flips demons / uniform when cmd_demons.c lands (and ccbd below with
-   cmd_augment.c). "all" means every available method. */
+/* Methods build knows (`ssm correspond --method NAME`); a method added to correspond later is
+   added here with available = 1, or listed with 0 to be refused with its note. "all" means
+   every available method. */
 static const struct { const char *name; int available; const char *note; } build_methods[] = {
     {"gadsm", 1, "label volumes only"},
     {"nicp", 1, ""},
@@ -34,7 +34,7 @@ static const struct { const char *name; int available; const char *note; } build
     {"uniform", 1, "farthest points + spherical Delaunay (sph_demons.h); genus-0 surfaces"},
 };
 #define BUILD_NMETHODS (sizeof build_methods / sizeof build_methods[0])
-static const int build_have_augment_ccbd = 1;   /* `ssm augment --method ccbd` (ccbd.h) */
+static const int build_have_augment_ccbd = 1;   /* `ssm augment --method ccbd|nrm` (ccbd.h) */
 /* The correspondence entry point: `ssm correspond` with every method (jobs.h). */
 static int (*const build_correspond_cmd)(int, char **) = cmd_correspond_all;
 /* demons / uniform have no groupwise stage (and no --groupwise option) */
