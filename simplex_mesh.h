@@ -38,6 +38,9 @@
      smesh_mesh_topology(_ws)      Euler characteristic, genus, components, boundary edges
      smesh_genus0_surface          genus-0 surface of a mask with tunnels (REFINE default)
      smesh_surface_distance        mean / max distance of points to a triangle mesh
+     smesh_refine_to_level, smesh_folded_at / smesh_count_folded, smesh_unfold   after an
+                                   evolution: slide onto a field's level along the normals;
+                                   the fold test against a reference and the fold guard
 
    OPTIONS (define before including the implementation)
      SIMPLEX_MESH_STATIC      all functions static (implies SIMPLEX_MESH_IMPLEMENTATION)
@@ -70,6 +73,7 @@
      evolve 32 n + 8 (2 w^3 + 3 w^2 + 7 w) for the window search at step 1 (24 kB at w = 11);
      N voxels, m the largest dimension: components 8 N, fill_cavities 4 N, sqdist 32 m + 16,
      morph 4 N + 32 m, antialias Gaussian 8 (m + 3 R + 1) with R = ceil(3 sigma / spacing),
+     refine_to_level sizeof(smesh_geom) n, unfold n,
      SDF 4 N more (allocating form: the field 4 N); topology 8 n_points + 12 n_tris + 4;
      genus0_surface about 38 N + the surface, its simplex mesh and the evolution's 32 n;
      surface_distance 4 (cells + 1) + 4 (triangle-cell pairs), cells <= ~8 n_tris.
@@ -100,6 +104,8 @@
             then grid, params, workspace). smesh_simplex_to_trimesh_ws, smesh_resample_ws,
             smesh_crop_ws renamed _into (no workspace; old names are macros until 0.4).
             Version macros _MAJOR/_MINOR/_PATCH (SIMPLEX_MESH_VERSION keeps its form: 300).
+            New: smesh_refine_to_level, smesh_folded_at, smesh_count_folded, smesh_unfold
+            (ssm's sub-voxel refinement and fold guard, moved from the tool).
      0.2.0  (2026-12-12) grooming: components, cavity filling, exact EDT, ball morphology,
             antialiasing, isotropic resampling, mirroring, cropping; mesh topology; genus-0
             surfaces (escalate / refine / sphere); surface distance.
@@ -331,6 +337,12 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid
                                               const smesh_evolve_params *params, smesh_evolve_info *info,
                                               void *workspace, size_t workspace_bytes);
 
+/* ---- after the evolution: fold test (any build), fold guard and refinement (allocating) -- */
+/* Vertex i is folded when the normal of its neighbours' plane points against the one it has in
+   ref (3n doubles: the same mesh at a trusted earlier stage, e.g. as placed). */
+SIMPLEX_MESH_DEF int smesh_folded_at(const smesh_simplex *s, const double *ref, size_t i);
+SIMPLEX_MESH_DEF size_t smesh_count_folded(const smesh_simplex *s, const double *ref);
+
 /* ---- volume grooming (label masks: uint8, nonzero = foreground, x fastest) --------------- */
 /* Every grooming call validates dims (all > 0, product < 2^32) and spacing (finite, > 0):
    SMESH_ERR_ARG for NULL/zero dims/zero or negative spacing, SMESH_ERR_NONFINITE for NaN,
@@ -471,6 +483,17 @@ SIMPLEX_MESH_DEF void smesh_free(void *p);
 SIMPLEX_MESH_DEF void smesh_free_ex(void *p, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_mesh_topology(smesh_topology *t, const uint32_t *tris, size_t n_tris,
                                                   size_t n_points, const smesh_allocator *alloc);
+/* Sub-voxel refinement: each vertex slides along its simplex normal to the nearest crossing of
+   `level` by the trilinearly sampled field (type SMESH_F32, samples clamped to the grid) within
+   +-reach world units, searched at a tenth of the smallest spacing; degenerate vertices and those
+   without a crossing stay. Against the inward bias of an energy minimum (vfc.h measures 0.16 to
+   0.34 mm): level 0.5 of the blurred label volume. *moved (may be NULL) = vertices moved. */
+SIMPLEX_MESH_DEF smesh_result smesh_refine_to_level(smesh_simplex *s, const smesh_grid *field, double level,
+                                                   double reach, size_t *moved, const smesh_allocator *alloc);
+/* Fold guard: up to `sweeps` sweeps moving each folded vertex (smesh_folded_at against ref) and
+   its neighbours to the mean of their neighbours; *left (may be NULL) = folded vertices after. */
+SIMPLEX_MESH_DEF smesh_result smesh_unfold(smesh_simplex *s, const double *ref, int sweeps, size_t *left,
+                                          const smesh_allocator *alloc);
 /* ---- genus-0 surfaces and surface distance (allocating only) ----------------------------- */
 typedef enum smesh_g0_method {
     SMESH_G0_REFINE = 0,  /* ESCALATE, then that surface's simplex mesh evolved back onto the
@@ -1746,6 +1769,52 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid
     }
     return SMESH_OK;
 }
+
+/* ======================================================================================== */
+/* Fold test, fold guard and refinement after the evolution (ssm's gadsm method)             */
+SIMPLEX_MESH_DEF int smesh_folded_at(const smesh_simplex *s, const double *ref, size_t i)
+{
+    const uint32_t *nb = s->nbr + 3 * i;
+    const smesh_real *p = s->points;
+    double a[3], b[3], na[3], nc[3];
+    int k;
+    for (k = 0; k < 3; k++) { a[k] = ref[3 * nb[1] + k] - ref[3 * nb[0] + k]; b[k] = ref[3 * nb[2] + k] - ref[3 * nb[0] + k]; }
+    na[0] = a[1] * b[2] - a[2] * b[1]; na[1] = a[2] * b[0] - a[0] * b[2]; na[2] = a[0] * b[1] - a[1] * b[0];
+    for (k = 0; k < 3; k++) { a[k] = p[3 * nb[1] + k] - p[3 * nb[0] + k]; b[k] = p[3 * nb[2] + k] - p[3 * nb[0] + k]; }
+    nc[0] = a[1] * b[2] - a[2] * b[1]; nc[1] = a[2] * b[0] - a[0] * b[2]; nc[2] = a[0] * b[1] - a[1] * b[0];
+    return na[0] * nc[0] + na[1] * nc[1] + na[2] * nc[2] < 0;
+}
+
+SIMPLEX_MESH_DEF size_t smesh_count_folded(const smesh_simplex *s, const double *ref)
+{
+    size_t i, c = 0;
+    if (!s || !ref || !s->points || !s->nbr) return 0;
+    for (i = 0; i < s->n; i++) c += smesh_folded_at(s, ref, i) != 0;
+    return c;
+}
+
+#ifndef SIMPLEX_MESH_NO_MALLOC
+/* Trilinear sample with the position clamped into the grid (not smesh__esample's "outside =
+   maximum": the refinement reads a field that is defined up to the border). */
+static double smesh__trilinear_clamped(const float *g, const size_t d[3], const double sp[3], const double org[3],
+                                       const double p[3])
+{
+    double f[3], t[3], acc = 0;
+    size_t i0[3], a, b, c, k;
+    for (k = 0; k < 3; k++) {
+        f[k] = (p[k] - org[k]) / sp[k];
+        if (f[k] < 0) f[k] = 0;
+        if (f[k] > (double)(d[k] - 1)) f[k] = (double)(d[k] - 1);
+        i0[k] = (size_t)f[k];
+        if (i0[k] + 1 >= d[k]) i0[k] = d[k] >= 2 ? d[k] - 2 : 0;
+        t[k] = f[k] - (double)i0[k];
+    }
+    for (c = 0; c < 2; c++) for (b = 0; b < 2; b++) for (a = 0; a < 2; a++)
+        acc += (a ? t[0] : 1 - t[0]) * (b ? t[1] : 1 - t[1]) * (c ? t[2] : 1 - t[2]) *
+               g[((i0[2] + c) * d[1] + i0[1] + b) * d[0] + i0[0] + a];
+    return acc;
+}
+#endif
 
 /* ======================================================================================== */
 /* Allocating wrappers                                                                       */
@@ -3180,6 +3249,90 @@ SIMPLEX_MESH_DEF smesh_result smesh_genus0_surface(smesh_trimesh *out, const sme
     if (r == SMESH_OK) r = smesh_mesh_topology(&inf.topology, out->tris, out->n_tris, out->n_points, alloc);
     if (r != SMESH_OK) { smesh_trimesh_free(out); return r; }
     if (info) *info = inf;
+    return SMESH_OK;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_refine_to_level(smesh_simplex *s, const smesh_grid *field, double level,
+                                                   double reach, size_t *moved, const smesh_allocator *alloc)
+{
+    const double *sp;
+    const float *g;
+    smesh_geom *gm;
+    size_t i, nmv = 0, d;
+    double h;
+    int a;
+    if (moved) *moved = 0;
+    if (!s || !s->points || !s->nbr || s->n == 0 || !field || !field->data || field->type != SMESH_F32) return SMESH_ERR_ARG;
+    for (a = 0; a < 3; a++) {
+        if (field->dims[a] == 0 || !(field->spacing[a] > 0)) return SMESH_ERR_ARG;
+        if (!smesh__finite(field->spacing[a]) || !smesh__finite(field->origin[a])) return SMESH_ERR_NONFINITE;
+    }
+    if (!smesh__finite(level) || !smesh__finite(reach)) return SMESH_ERR_NONFINITE;
+    if (!smesh__mul(s->n, sizeof(smesh_geom), &d)) return SMESH_ERR_OVERFLOW;
+    sp = field->spacing;
+    g = (const float *)field->data;
+    gm = (smesh_geom *)smesh__alloc(alloc, d);
+    if (!gm) return SMESH_ERR_NOMEM;
+    h = (sp[0] < sp[1] ? (sp[0] < sp[2] ? sp[0] : sp[2]) : (sp[1] < sp[2] ? sp[1] : sp[2])) * 0.1;
+    (void)smesh_simplex_geometry(gm, s);   /* degenerate vertices keep a zero normal and stay */
+    for (i = 0; i < s->n; i++) {
+        double P[3], *nrm = gm[i].normal, best = HUGE_VAL, q[3], f0, t;
+        int k, dir;
+        for (k = 0; k < 3; k++) P[k] = s->points[3 * i + k];
+        if (nrm[0] == 0 && nrm[1] == 0 && nrm[2] == 0) continue;
+        f0 = smesh__trilinear_clamped(g, field->dims, sp, field->origin, P) - level;
+        for (dir = -1; dir <= 1; dir += 2) {
+            double fp = f0;
+            for (t = h; t <= reach + 1e-12; t += h) {
+                double f;
+                for (k = 0; k < 3; k++) q[k] = P[k] + dir * t * nrm[k];
+                f = smesh__trilinear_clamped(g, field->dims, sp, field->origin, q) - level;
+                if ((fp > 0) != (f > 0)) {
+                    double root = dir * (t - h + h * fp / (fp - f));
+                    if (fabs(root) < fabs(best)) best = root;
+                    break;
+                }
+                fp = f;
+            }
+        }
+        if (best < HUGE_VAL) {
+            for (k = 0; k < 3; k++) s->points[3 * i + k] = (smesh_real)(P[k] + best * nrm[k]);
+            nmv++;
+        }
+    }
+    smesh__free(alloc, gm);
+    if (moved) *moved = nmv;
+    return SMESH_OK;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_unfold(smesh_simplex *s, const double *ref, int sweeps, size_t *left,
+                                          const smesh_allocator *alloc)
+{
+    size_t i, n;
+    int sw;
+    unsigned char *mark;
+    if (left) *left = 0;
+    if (!s || !ref || !s->points || !s->nbr || sweeps < 0) return SMESH_ERR_ARG;
+    n = s->n;
+    for (i = 0; i < 3 * n; i++) if (s->nbr[i] >= n) return SMESH_ERR_ARG;
+    mark = (unsigned char *)smesh__alloc(alloc, n ? n : 1);
+    if (!mark) return SMESH_ERR_NOMEM;
+    for (sw = 0; sw < sweeps; sw++) {
+        size_t nf = 0;
+        memset(mark, 0, n);
+        for (i = 0; i < n; i++)
+            if (smesh_folded_at(s, ref, i)) { mark[i] = 1; mark[s->nbr[3 * i]] = mark[s->nbr[3 * i + 1]] = mark[s->nbr[3 * i + 2]] = 1; nf++; }
+        if (!nf) break;
+        for (i = 0; i < n; i++) {
+            const uint32_t *nb = s->nbr + 3 * i;
+            smesh_real *p = s->points;
+            int k;
+            if (!mark[i]) continue;
+            for (k = 0; k < 3; k++) p[3 * i + k] = (smesh_real)((p[3 * nb[0] + k] + p[3 * nb[1] + k] + p[3 * nb[2] + k]) / 3.0);
+        }
+    }
+    if (left) *left = smesh_count_folded(s, ref);
+    smesh__free(alloc, mark);
     return SMESH_OK;
 }
 #endif /* SIMPLEX_MESH_NO_MALLOC */

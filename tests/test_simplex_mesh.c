@@ -1049,6 +1049,57 @@ static void test_alloc_failures(void **st)
     free(v); free(f);
 }
 
+/* smesh_refine_to_level: a sphere of radius 8 inside a field whose 0.5 level is the sphere
+   of radius 10 (field = 1 - (r - 9) / 2, clamped to [0, 1]: linear across the level, so the
+   trilinear samples are exact up to the sampling of r) moves every vertex onto radius 10;
+   reach 1 leaves them all where they are. smesh_unfold: two neighbours of a vertex swapped turn
+   its neighbours' plane over, so it is folded against the sphere it came from, and the guard unfolds it. */
+static void test_refine_and_unfold(void **st)
+{
+    double c[3] = {16, 16, 16}, *ref;
+    size_t d[3] = {33, 33, 33}, i, j, k, moved = 9, left = 9;
+    float *f = (float *)malloc(sizeof(float) * 33 * 33 * 33);
+    smesh_grid g = {0};
+    smesh_simplex s = sphere_simplex(2, 8.0, c);
+    (void)st;
+    assert_non_null(f);
+    for (k = 0; k < 33; k++) for (j = 0; j < 33; j++) for (i = 0; i < 33; i++) {
+        double x = (double)i - 16, y = (double)j - 16, z = (double)k - 16, r = sqrt(x * x + y * y + z * z);
+        double v = 1 - (r - 9) / 2;
+        f[(k * 33 + j) * 33 + i] = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
+    }
+    g.data = f; g.type = SMESH_F32;
+    memcpy(g.dims, d, sizeof d);
+    g.spacing[0] = g.spacing[1] = g.spacing[2] = 1.0;
+    assert_int_equal(smesh_refine_to_level(&s, &g, 0.5, 1.0, &moved, NULL), SMESH_OK);
+    assert_int_equal(moved, 0);
+    assert_int_equal(smesh_refine_to_level(&s, &g, 0.5, 3.0, &moved, NULL), SMESH_OK);
+    assert_int_equal(moved, s.n);
+    for (i = 0; i < s.n; i++) {
+        double x = s.points[3 * i] - 16, y = s.points[3 * i + 1] - 16, z = s.points[3 * i + 2] - 16;
+        assert_near(sqrt(x * x + y * y + z * z), 10.0, 0.1);   /* chord of r on the voxel grid */
+    }
+    g.type = SMESH_U8;
+    assert_int_equal(smesh_refine_to_level(&s, &g, 0.5, 3.0, &moved, NULL), SMESH_ERR_ARG);
+    /* fold guard */
+    ref = (double *)malloc(sizeof(double) * 3 * s.n);
+    assert_non_null(ref);
+    for (i = 0; i < 3 * s.n; i++) ref[i] = s.points[i];
+    assert_int_equal(smesh_count_folded(&s, ref), 0);
+    {   /* two of vertex 0's neighbours swap places: its neighbours' plane turns over */
+        smesh_real *p = s.points + 3 * s.nbr[1], *q = s.points + 3 * s.nbr[2], t;
+        for (j = 0; j < 3; j++) { t = p[j]; p[j] = q[j]; q[j] = t; }
+    }
+    assert_true(smesh_count_folded(&s, ref) > 0);
+    assert_true(smesh_folded_at(&s, ref, 0));
+    assert_int_equal(smesh_unfold(&s, ref, 20, &left, NULL), SMESH_OK);
+    assert_int_equal(left, 0);
+    assert_int_equal(smesh_count_folded(&s, ref), 0);
+    assert_int_equal(smesh_unfold(NULL, ref, 20, &left, NULL), SMESH_ERR_ARG);
+    free(ref); free(f);
+    smesh_simplex_free(&s);
+}
+
 /* the project's one table (docs/conventions.md): number and leading sentence */
 static const char *smesh_str(int r) { return smesh_result_string((smesh_result)r); }
 static void test_result_strings(void **st)
@@ -1136,6 +1187,7 @@ int main(void)
         cmocka_unit_test(test_alloc_failures),
         cmocka_unit_test(test_result_strings),
         cmocka_unit_test(test_allocator),
+        cmocka_unit_test(test_refine_and_unfold),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

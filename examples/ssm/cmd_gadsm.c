@@ -254,64 +254,6 @@ static int blur3(float *g, const size_t d[3], const double sp[3], double sigma)
     return 0;
 }
 
-static double trilinear(const float *g, const size_t d[3], const double sp[3], const double org[3], const double p[3])
-{
-    double f[3], t[3], acc = 0;
-    size_t i0[3], a, b, c, k;
-    for (k = 0; k < 3; k++) {
-        f[k] = (p[k] - org[k]) / sp[k];
-        if (f[k] < 0) f[k] = 0;
-        if (f[k] > (double)(d[k] - 1)) f[k] = (double)(d[k] - 1);
-        i0[k] = (size_t)f[k];
-        if (i0[k] + 1 >= d[k]) i0[k] = d[k] >= 2 ? d[k] - 2 : 0;
-        t[k] = f[k] - (double)i0[k];
-    }
-    for (c = 0; c < 2; c++) for (b = 0; b < 2; b++) for (a = 0; a < 2; a++)
-        acc += (a ? t[0] : 1 - t[0]) * (b ? t[1] : 1 - t[1]) * (c ? t[2] : 1 - t[2]) *
-               g[((i0[2] + c) * d[1] + i0[1] + b) * d[0] + i0[0] + a];
-    return acc;
-}
-
-/* Sub-voxel refinement: each vertex slides along its simplex normal to the nearest 0.5
-   crossing of the blurred label volume within +-reach (mm), so the final positions do not
-   inherit the energy minimum's inward bias (vfc.h measures 0.16-0.34 mm). Returns vertices moved. */
-static size_t refine_on_iso(smesh_simplex *s, const float *blurred, const size_t d[3], const double sp[3],
-                            const double org[3], double reach)
-{
-    smesh_geom *gm = (smesh_geom *)malloc(sizeof(smesh_geom) * s->n);
-    size_t i, moved = 0;
-    double h = (sp[0] < sp[1] ? (sp[0] < sp[2] ? sp[0] : sp[2]) : (sp[1] < sp[2] ? sp[1] : sp[2])) * 0.1;
-    if (!gm) return 0;
-    smesh_simplex_geometry(gm, s);   /* degenerate vertices keep a zero normal and stay */
-    for (i = 0; i < s->n; i++) {
-        double P[3], *nrm = gm[i].normal, best = HUGE_VAL, q[3], f0, t;
-        int k, dir;
-        for (k = 0; k < 3; k++) P[k] = s->points[3 * i + k];
-        if (nrm[0] == 0 && nrm[1] == 0 && nrm[2] == 0) continue;
-        f0 = trilinear(blurred, d, sp, org, P) - 0.5;
-        for (dir = -1; dir <= 1; dir += 2) {
-            double fp = f0;
-            for (t = h; t <= reach + 1e-12; t += h) {
-                double f;
-                for (k = 0; k < 3; k++) q[k] = P[k] + dir * t * nrm[k];
-                f = trilinear(blurred, d, sp, org, q) - 0.5;
-                if ((fp > 0) != (f > 0)) {
-                    double root = dir * (t - h + h * fp / (fp - f));
-                    if (fabs(root) < fabs(best)) best = root;
-                    break;
-                }
-                fp = f;
-            }
-        }
-        if (best < HUGE_VAL) {
-            for (k = 0; k < 3; k++) s->points[3 * i + k] = (smesh_real)(P[k] + best * nrm[k]);
-            moved++;
-        }
-    }
-    free(gm);
-    return moved;
-}
-
 static int template_timed(const char *path, const gadsm_opts *o, smesh_simplex *s, char *err, size_t en, double *seconds)
 {
     double t = now_s();
@@ -378,47 +320,6 @@ static void tri_points(double *v, size_t n, const double *bc, const double *tp, 
         tri_frame(A, B, C, e1, e2, nr);
         for (k = 0; k < 3; k++) v[3 * i + k] = bc[4 * i] * A[k] + bc[4 * i + 1] * B[k] + bc[4 * i + 2] * C[k] + bc[4 * i + 3] * nr[k];
     }
-}
-
-/* Simplex vertex i is folded when the normal of its neighbours' plane turned against the one
-   it had in the placed template (ref). */
-static int folded_at(const smesh_simplex *t, const double *ref, const smesh_real *p, size_t i)
-{
-    const uint32_t *nb = t->nbr + 3 * i;
-    double a[3], b[3], na[3], nc[3];
-    int k;
-    for (k = 0; k < 3; k++) { a[k] = ref[3 * nb[1] + k] - ref[3 * nb[0] + k]; b[k] = ref[3 * nb[2] + k] - ref[3 * nb[0] + k]; }
-    na[0] = a[1] * b[2] - a[2] * b[1]; na[1] = a[2] * b[0] - a[0] * b[2]; na[2] = a[0] * b[1] - a[1] * b[0];
-    for (k = 0; k < 3; k++) { a[k] = p[3 * nb[1] + k] - p[3 * nb[0] + k]; b[k] = p[3 * nb[2] + k] - p[3 * nb[0] + k]; }
-    nc[0] = a[1] * b[2] - a[2] * b[1]; nc[1] = a[2] * b[0] - a[0] * b[2]; nc[2] = a[0] * b[1] - a[1] * b[0];
-    return na[0] * nc[0] + na[1] * nc[1] + na[2] * nc[2] < 0;
-}
-
-/* Fold guard: folded simplex vertices (and their neighbours) are moved to the mean of their
-   neighbours, a few sweeps, then slid back onto the blurred mask's 0.5 level by the caller's
-   refinement. Returns the folded count left. */
-static size_t unfold(const smesh_simplex *t, const double *ref, smesh_real *p, int sweeps)
-{
-    size_t i, n = t->n, left = 0;
-    int sw;
-    unsigned char *mark = (unsigned char *)malloc(n ? n : 1);
-    if (!mark) return 0;
-    for (sw = 0; sw < sweeps; sw++) {
-        size_t nf = 0;
-        memset(mark, 0, n);
-        for (i = 0; i < n; i++)
-            if (folded_at(t, ref, p, i)) { mark[i] = 1; mark[t->nbr[3 * i]] = mark[t->nbr[3 * i + 1]] = mark[t->nbr[3 * i + 2]] = 1; nf++; }
-        if (!nf) break;
-        for (i = 0; i < n; i++) {
-            const uint32_t *nb = t->nbr + 3 * i;
-            int k;
-            if (!mark[i]) continue;
-            for (k = 0; k < 3; k++) p[3 * i + k] = (smesh_real)((p[3 * nb[0] + k] + p[3 * nb[1] + k] + p[3 * nb[2] + k]) / 3.0);
-        }
-    }
-    for (i = 0; i < n; i++) left += folded_at(t, ref, p, i) != 0;
-    free(mark);
-    return left;
 }
 
 /* Curvature-guided turn of the placed template (place.c): the curvature of simplex vertex i is
@@ -654,7 +555,7 @@ static int gadsm_nicp(gadsm_work *W, gadsm_out *q)
 
 /* Step 5: the VFC energy on the cropped label volume, the greedy evolution, the sub-voxel
    refinement and the fold guard. */
-static int gadsm_evolve(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, gadsm_out *q)
+static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
 {
     size_t i, x, y, z;
     smesh_result sr;
@@ -668,6 +569,7 @@ static int gadsm_evolve(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_op
     }
     {
         size_t nc = W->cd[0] * W->cd[1] * W->cd[2];
+        double reach = 1.5 * (W->v.spacing[0] + W->v.spacing[1] + W->v.spacing[2]) / 3;
         vfc_params vp = o->paper ? vfc_params_paper() : vfc_params_default();
         vfc_ctx *ctx = NULL;
         vfc_result vr;
@@ -701,21 +603,24 @@ static int gadsm_evolve(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_op
         sr = o->evolve ? smesh_evolve(&W->s, &eg, &ep, &ei, NULL) : SMESH_OK;
         if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "evolution: %s", smesh_result_string(sr)); return -1; }
         q->iterations = ei.iterations; q->converged = ei.converged; q->evolved = o->evolve;
+        /* sub-voxel refinement onto the blurred mask's 0.5 level (simplex_mesh.h), within 1.5
+           mean voxels: the positions do not inherit the energy minimum's inward bias */
         if (o->refine) {
             for (i = 0; i < nc; i++) W->energy[i] = (float)W->img[i];
             if (blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
-            q->refined = refine_on_iso(&W->s, W->energy, W->cd, W->v.spacing, eg.origin, 1.5 * (W->v.spacing[0] + W->v.spacing[1] + W->v.spacing[2]) / 3);
+            (void)smesh_refine_to_level(&W->s, &eg, 0.5, reach, &q->refined, NULL);
         }
-        /* fold guard: untangle, slide back onto the surface, and again (the slide can fold) */
+        /* fold guard (simplex_mesh.h): untangle, slide back onto the surface, and again (the
+           slide can fold) */
         {
-            size_t before = 0, j;
+            size_t before;
             int pass;
-            for (j = 0; j < W->n; j++) before += folded_at(tmpl, W->placed_ref, W->s.points, j) != 0;
+            before = smesh_count_folded(&W->s, W->placed_ref);
             q->folded_before_guard = before;
             for (pass = 0; pass < 3 && before; pass++) {
-                before = unfold(tmpl, W->placed_ref, W->s.points, 20);
-                if (o->refine) refine_on_iso(&W->s, W->energy, W->cd, W->v.spacing, eg.origin, 1.5 * (W->v.spacing[0] + W->v.spacing[1] + W->v.spacing[2]) / 3);
-                for (before = 0, j = 0; j < W->n; j++) before += folded_at(tmpl, W->placed_ref, W->s.points, j) != 0;
+                (void)smesh_unfold(&W->s, W->placed_ref, 20, &before, NULL);
+                if (o->refine) (void)smesh_refine_to_level(&W->s, &eg, 0.5, reach, NULL, NULL);
+                before = smesh_count_folded(&W->s, W->placed_ref);
             }
         }
         W->t0 = now_s(); q->t_evolve = W->t0 - W->t1;
@@ -724,7 +629,7 @@ static int gadsm_evolve(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_op
 }
 
 /* Step 6, QC: distance of the placed and evolved vertices to the surface; folded vertices. */
-static int gadsm_qc(gadsm_work *W, const smesh_simplex *tmpl, gadsm_out *q)
+static int gadsm_qc(gadsm_work *W, gadsm_out *q)
 {
     size_t i;
     /* QC: distance of the evolved vertices to the subject's surface; flipped faces. */
@@ -752,7 +657,7 @@ static int gadsm_qc(gadsm_work *W, const smesh_simplex *tmpl, gadsm_out *q)
         q->mean_dist = sum / (double)W->n; q->max_dist = mx;
         /* A simplex vertex is folded when its neighbour-plane normal turned against the one it
            had when placed (before NICP). */
-        for (i = 0; i < W->n; i++) q->flipped += folded_at(tmpl, W->placed_ref, W->s.points, i) != 0;
+        q->flipped = smesh_count_folded(&W->s, W->placed_ref);
     }
     return 0;
 }
@@ -772,7 +677,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     W.s.points = NULL;
     if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, q)) goto done;
     if (o->nicp && gadsm_nicp(&W, q)) goto done;
-    if (gadsm_evolve(&W, tmpl, o, q) || gadsm_qc(&W, tmpl, q)) goto done;
+    if (gadsm_evolve(&W, o, q) || gadsm_qc(&W, q)) goto done;
     for (i = 0; i < 3 * W.n; i++) out_pts[i] = W.s.points[i];
     q_to_world(out_pts, W.n, &W.v);
     rc = 0;
