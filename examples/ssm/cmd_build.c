@@ -27,9 +27,9 @@
    added here with available = 1, or listed with 0 to be refused with its note. "all" means
    every available method. */
 static const struct { const char *name; int available; const char *note; } build_methods[] = {
-    {"gadsm", 1, "label volumes only"},
-    {"nicp", 1, ""},
-    {"naive", 1, ""},
+    {"gadsm", 1, "the seed method (placement, NICP, fold guard); label volumes only"},
+    {"nicp", 1, "placement + optimal-step non-rigid ICP"},
+    {"naive", 1, "placement + closest point (the reference to beat)"},
     {"demons", 1, "conformal maps + Spherical Demons (sph_demons.h); genus-0 surfaces"},
     {"uniform", 1, "farthest points + spherical Delaunay (sph_demons.h); genus-0 surfaces"},
 };
