@@ -84,6 +84,8 @@ int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_
 /* Volume frames: q = spacing .* index (axis-aligned), world = origin + D q (D row-major 3x3,
    columns the axis directions). */
 void cli_frame_to_world(double *p, size_t n, const double origin[3], const double D[9]);
+/* out = T in for n points (T row-major 4x4 affine, last row ignored); out may equal in. */
+void cli_apply_affine(double *out, const double *in, size_t n, const double T[16]);
 double cli_det3(const double D[9]);
 /* A mesh from q to world: the points by cli_frame_to_world, and the winding flipped when D is
    left-handed (det < 0), so the triangles stay counter-clockwise seen from outside. */

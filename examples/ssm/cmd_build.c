@@ -856,25 +856,3 @@ usage:
     return CLI_EUSAGE;
 }
 
-/* ssm help [COMMAND]: the command's own usage (each command prints it for --help). */
-int cmd_help(int argc, char **argv)
-{
-    static const struct { const char *name; cli_cmd_fn fn; } cmds[] = {
-        {"eval", cmd_eval}, {"model", cmd_model}, {"sample", cmd_sample}, {"project", cmd_project},
-        {"surface", cmd_surface}, {"simplex", cmd_simplex}, {"register", cmd_register},
-        {"correspond", cmd_correspond}, {"groom", cmd_groom}, {"synth", cmd_synth}, {"demo", cmd_demo},
-        {"build", cmd_build},
-    };
-    char help[] = "--help";
-    char *av[2];
-    size_t i;
-    av[0] = help; av[1] = NULL;
-    if (argc < 1) return CLI_EUSAGE;
-    for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
-        if (!strcmp(argv[0], cmds[i].name)) {
-            int r = cmds[i].fn(1, av);
-            return r == CLI_EUSAGE || r == CLI_OK ? CLI_OK : r;
-        }
-    fprintf(stderr, "ssm help: unknown command '%s' (ssm --help lists them)\n", argv[0]);
-    return CLI_EUSAGE;
-}

@@ -161,7 +161,7 @@ int cmd_demo(int argc, char **argv)
     rep_build b;
     size_t i, K = 8, jobs = 2, n_adr = 10, na = 0;
     int a, rc = CLI_OK, r;
-    char sdir[4096], vdir[4200], adir[4096], data[4096], **vols = NULL, **adr = NULL, cmdline[8400];
+    char sdir[4096], vdir[4200], adir[4096], data[4096], **vols = NULL, **adr = NULL, cmdline[9600];
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &jobs, 1, 256)) return CLI_EUSAGE; }

@@ -387,17 +387,6 @@ static int dm_affine_inverse(const double T[16], double out[16])
     return 0;
 }
 
-static void dm_apply(double *out, const double *in, size_t n, const double T[16])
-{
-    size_t i;
-    for (i = 0; i < n; i++) {
-        double x = in[3 * i], y = in[3 * i + 1], z = in[3 * i + 2];
-        out[3 * i] = T[0] * x + T[1] * y + T[2] * z + T[3];
-        out[3 * i + 1] = T[4] * x + T[5] * y + T[6] * z + T[7];
-        out[3 * i + 2] = T[8] * x + T[9] * y + T[10] * z + T[11];
-    }
-}
-
 static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
 {
     const dm_ctx *c = (const dm_ctx *)user;
@@ -435,7 +424,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
                 snprintf(res->err, sizeof res->err, "placement: %s", pe[0] ? pe : "singular transform");
                 free(sphere); free(sv); return -1;
             }
-            dm_apply(sv, s->v, s->nv, Tinv);
+            cli_apply_affine(sv, s->v, s->nv, Tinv);
         }
         memset(&mp, 0, sizeof mp);
         sr = sphd_conformal_map(sphere, &res->map, sv, s->nv, s->t, s->nt, &mp, NULL);
@@ -459,7 +448,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
         }
         free(sphere); free(sv);
         if (sr != SPHD_OK) { snprintf(res->err, sizeof res->err, "spherical demons: %s", sphd_result_string(sr)); return -1; }
-        if (!r->no_place) dm_apply(pts, pts, r->n, res->place.T);   /* back to the subject's frame */
+        if (!r->no_place) cli_apply_affine(pts, pts, r->n, res->place.T);   /* back to the subject's frame */
     }
     res->ok = 1;
     res->seconds = dm_now() - t0;
@@ -492,7 +481,7 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
     fprintf(qc, "  \"key_landmarks\": {\"source\": \"%s\", \"reference_vertex_ids\": [", r->key_source);
     for (i = 0; i < r->nkeys; i++) fprintf(qc, "%s%lu", i ? ", " : "", (unsigned long)r->keys[i]);
     fprintf(qc, "]},\n  \"grooming\": %s,\n  \"subjects\": [\n",
-            o->groom ? "[\"largest 6-connected component\", \"fill enclosed cavities\", \"genus 0 (simplex_mesh.h)\"] for label volumes" : "[]");
+            o->groom ? "[\"label volumes: largest 6-connected component\", \"fill enclosed cavities\", \"genus 0 (simplex_mesh.h)\"]" : "[]");
     for (k = 0; k < K; k++) {
         char name[512];
         const dm_result *d = res[k];

@@ -83,7 +83,7 @@ int cli_write_surface(const char *cmd, const char *path, const double *v, size_t
     return 0;
 }
 
-static void apply_T(double *out, const double *in, size_t n, const double T[16])
+void cli_apply_affine(double *out, const double *in, size_t n, const double T[16])
 {
     size_t i;
     for (i = 0; i < n; i++) {
@@ -135,7 +135,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         free(nrm);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: icp: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         *rms = ii.rms;
-        apply_T(out, mv->v, mv->nv, T);
+        cli_apply_affine(out, mv->v, mv->nv, T);
         return 0;
     }
     if (method == M_NAIVE || method == M_NICP) {
@@ -154,7 +154,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
             snprintf(pr.desc + strlen(pr.desc), sizeof pr.desc - strlen(pr.desc), "+turn");
         }
         if (pres) *pres = pr;
-        apply_T(out, mv->v, mv->nv, T);
+        cli_apply_affine(out, mv->v, mv->nv, T);
     } else {
         /* GMM-L2 on grid-stratified subsets of 1500 points per set (cli_grid_subsample; see
            cli.h for why more and stratified points). The nicp method places by
@@ -173,7 +173,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi, NULL);
         free(ga); free(gb);
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
-        apply_T(out, mv->v, mv->nv, T);
+        cli_apply_affine(out, mv->v, mv->nv, T);
     }
     if (stage) { double t = now_seconds(); stage[0] = t - t_lin; t_lin = t; }
     if (method == M_NAIVE) {

@@ -19,8 +19,9 @@ static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[
     {"augment", cmd_augment, "augment --method ccbd|nrm|pcafem|covedit --count N [--seed S] [--handles H] --out DIR SHAPE...   artificial shapes in the inputs' correspondence"},
     {"groom",   cmd_groom,   "groom [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf] [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere] [--json] --out DIR INPUT..."},
     {"synth", cmd_synth, "synth [--kind bone|bean|ellipsoid|torus] [--count N] [--seed S] [--spacing MM] --out DIR   ground-truth population"},
-    {"build",   cmd_build,   "build [--method gadsm|nicp|naive|all] [--jobs N] [--exclude NAME]... --out DIR INPUT...   correspondence -> model -> evaluation -> report.html, resumable"},
-    {"demo",    cmd_demo,    "demo [--out DIR]   volumes -> gadsm correspondence -> model -> evaluation, on a built-in synthetic population"},
+    {"build",   cmd_build,   "build [--method gadsm|nicp|naive|demons|uniform|all] [--augment ccbd|nrm --count N] [--jobs N] [--exclude NAME]... --out DIR INPUT...   correspondence -> model -> evaluation -> report.html, resumable"},
+    {"demo",    cmd_demo,    "demo [--out DIR]   ssm build on synthetic beans with known correspondence (every method), and the adrenal masks when present; prints the reports' paths"},
+    {"help",    NULL,        "help [COMMAND]   the list above, or COMMAND's own usage (= ssm COMMAND --help)"},
 };
 
 static void usage(FILE *f)
@@ -35,6 +36,17 @@ int main(int argc, char **argv)
 {
     size_t i;
     int a;
+    if (argc > 2 && !strcmp(argv[1], "help")) {   /* ssm help COMMAND = ssm COMMAND --help */
+        char help[] = "--help", *av[2];
+        av[0] = help; av[1] = NULL;
+        for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
+            if (cmds[i].fn && !strcmp(argv[2], cmds[i].name)) {
+                int r = cmds[i].fn(1, av);
+                return r == CLI_EUSAGE || r == CLI_OK ? CLI_OK : r;
+            }
+        fprintf(stderr, "ssm help: unknown command '%s' (ssm --help lists them)\n", argv[2]);
+        return CLI_EUSAGE;
+    }
     if (argc < 2 || !strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? CLI_EUSAGE : CLI_OK;
@@ -42,7 +54,7 @@ int main(int argc, char **argv)
     for (a = 2; a < argc; a++)
         if (!strcmp(argv[a], "--quiet")) cli_quiet = 1;
     for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
-        if (!strcmp(argv[1], cmds[i].name)) return cmds[i].fn(argc - 2, argv + 2);
+        if (cmds[i].fn && !strcmp(argv[1], cmds[i].name)) return cmds[i].fn(argc - 2, argv + 2);
     fprintf(stderr, "ssm: unknown command '%s' (ssm --help lists them)\n", argv[1]);
     return CLI_EUSAGE;
 }

@@ -129,7 +129,6 @@ const char *rj_str(const rj_val *v);                         /* string, or NULL 
 
 /* ---------------------------------------------------------------- cmd_build.c */
 int cmd_build(int argc, char **argv);
-int cmd_help(int argc, char **argv);
 /* Per-subject ground truth for the report (the demo): fills corr[k] (mm, NaN when unknown) for
    the corresponded rows of X (K x 3N, the template row tk), and the naive reference. */
 typedef struct build_truth {
