@@ -47,6 +47,7 @@ typedef struct dm_ref {
     int no_place;                 /* 1: no pose normalisation (--no-placement) */
     double rot_deg;
     double qem_max_error;
+    int uniform_qem;              /* uniform: the triangulation came from QEM (hull failed) */
 } dm_ref;
 
 static void dm_ref_free(dm_ref *r)
@@ -343,7 +344,26 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
         if (dm_farthest_points(&r->s, r->keys, r->nkeys, r->n, r->ids)) { free(sp); snprintf(err, en, "fewer distinct reference points than --count"); return -1; }
         for (i = 0; i < r->n; i++) memcpy(sp + 3 * i, r->sphere + 3 * (size_t)r->ids[i], 3 * sizeof(double));
         if (dm_sphere_hull(sp, r->n, r->tris) != r->nt) {
-            free(sp); snprintf(err, en, "uniform prototype: the landmarks' spherical triangulation failed (points too close on the sphere)"); return -1;
+            /* two landmarks (nearly) on one point of the sphere: their triangulation comes
+               instead from QEM with every landmark locked, collapsing all other vertices (the
+               surface's own connectivity; genus kept by the link condition) */
+            sphd_mesh pm;
+            sphd_qem_params qp;
+            sphd_qem_info qi;
+            memset(&pm, 0, sizeof pm); memset(&qp, 0, sizeof qp); memset(&qi, 0, sizeof qi);
+            qp.target_vertices = r->n;
+            qp.placement = SPHD_QEM_ENDPOINT;
+            if (sphd_qem_simplify(&pm, &qi, r->s.v, r->s.nv, r->s.t, r->s.nt, r->ids, r->n, &qp, NULL) != SPHD_OK ||
+                pm.nv != r->n || pm.nt != r->nt || !pm.source) {
+                sphd_mesh_free(&pm); free(sp);
+                snprintf(err, en, "uniform prototype: the landmarks' spherical triangulation failed (points too close on the sphere) and QEM stopped above %lu vertices", (unsigned long)r->n);
+                return -1;
+            }
+            /* QEM renumbers: the landmarks in its order */
+            for (i = 0; i < pm.nv; i++) r->ids[i] = pm.source[i];
+            memcpy(r->tris, pm.tris, sizeof(uint32_t) * 3 * pm.nt);
+            r->uniform_qem = 1;
+            sphd_mesh_free(&pm);
         }
         free(sp);
     }
@@ -476,6 +496,7 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
             r->map.angle_mean_deg, r->map.angle_max_deg, r->map.area_log_mean, (unsigned long)r->map.flipped);
     fprintf(qc, "  \"landmarks\": %lu,\n  \"prototype_triangles\": %lu,\n  \"prototype\": \"%s\",\n",
             (unsigned long)r->n, (unsigned long)r->nt, o->method == DM_DEMONS ? "QEM, key landmarks locked, endpoint placement" :
+            r->uniform_qem ? "farthest-point sampling, triangulated by QEM with every landmark locked" :
             "farthest-point sampling, spherical Delaunay triangulation");
     if (o->method == DM_DEMONS) fprintf(qc, "  \"qem_max_error_mm\": %.6g,\n", r->qem_max_error);
     fprintf(qc, "  \"key_landmarks\": {\"source\": \"%s\", \"reference_vertex_ids\": [", r->key_source);
