@@ -201,7 +201,7 @@ static void test_png_roundtrip(void **state)
     }
     {   /* checksums against the standard check values */
         const unsigned char *s9 = (const unsigned char *)"123456789";
-        assert_int_equal(rs_crc32(0, s9, 9), 0xCBF43926u);
+        assert_int_equal(sio_crc32(0, s9, 9), 0xCBF43926u);   /* the PNG chunks' CRC */
         assert_int_equal(rs_adler32(1, (const unsigned char *)"Wikipedia", 9), 0x11E60398u);
     }
     {

@@ -1,8 +1,9 @@
 /* The report's pictures: a small software rasteriser (orthographic camera, z-buffer, flat or
-   Gouraud Lambert shading, viridis colour map) and a PNG writer of its own (zlib: one
-   fixed-Huffman deflate block with LZ77 matches, CRC-32, Adler-32). libc and libm only, so a
-   test can include this file alone. */
+   Gouraud Lambert shading, viridis colour map) and a PNG writer (the deflate stream and CRC-32 of
+   shape_io.h, zlib framing and Adler-32 here). A test includes this file after shape_io.h's
+   implementation. */
 #include "report.h"
+#include "shape_io.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -273,18 +274,6 @@ int rs_draw_mesh(rs_image *im, const rs_view *v, const rs_light *l, const double
 }
 
 /* ---------------------------------------------------------------- PNG */
-uint32_t rs_crc32(uint32_t crc, const unsigned char *p, size_t n)
-{
-    size_t i;
-    int k;
-    crc = ~crc;
-    for (i = 0; i < n; i++) {
-        crc ^= p[i];
-        for (k = 0; k < 8; k++) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
-    }
-    return ~crc;
-}
-
 uint32_t rs_adler32(uint32_t a, const unsigned char *p, size_t n)
 {
     uint32_t s1 = a & 0xffff, s2 = a >> 16;
@@ -296,7 +285,7 @@ uint32_t rs_adler32(uint32_t a, const unsigned char *p, size_t n)
     return (s2 << 16) | s1;
 }
 
-typedef struct rs__bits { unsigned char *p; size_t n, cap; uint32_t acc; int nb; int fail; } rs__bits;
+typedef struct rs__bits { unsigned char *p; size_t n, cap; int fail; } rs__bits;
 
 static void rs__byte(rs__bits *b, unsigned char c)
 {
@@ -309,89 +298,22 @@ static void rs__byte(rs__bits *b, unsigned char c)
     b->p[b->n++] = c;
 }
 
-/* deflate's bit order: values LSB first */
-static void rs__put(rs__bits *b, uint32_t v, int n)
-{
-    b->acc |= v << b->nb; b->nb += n;
-    while (b->nb >= 8) { rs__byte(b, (unsigned char)(b->acc & 255)); b->acc >>= 8; b->nb -= 8; }
-}
-
-/* Huffman codes go MSB first: reverse, then put */
-static void rs__code(rs__bits *b, uint32_t code, int n)
-{
-    uint32_t r = 0;
-    int i;
-    for (i = 0; i < n; i++) r |= ((code >> i) & 1u) << (n - 1 - i);
-    rs__put(b, r, n);
-}
-
-static void rs__lit(rs__bits *b, int v)   /* RFC 1951 3.2.6 fixed literal/length codes */
-{
-    if (v < 144) rs__code(b, 0x30u + (uint32_t)v, 8);
-    else if (v < 256) rs__code(b, 0x190u + (uint32_t)(v - 144), 9);
-    else if (v < 280) rs__code(b, (uint32_t)(v - 256), 7);
-    else rs__code(b, 0xC0u + (uint32_t)(v - 280), 8);
-}
-
-static void rs__match(rs__bits *b, int len, int dist)
-{
-    static const int lbase[29] = {3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258};
-    static const int lext[29] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0};
-    static const int dbase[30] = {1, 2, 3, 4, 5, 7, 9, 13, 17, 25, 33, 49, 65, 97, 129, 193, 257, 385, 513, 769, 1025, 1537,
-                                  2049, 3073, 4097, 6145, 8193, 12289, 16385, 24577};
-    static const int dext[30] = {0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13};
-    int i = 28, j = 29;
-    while (lbase[i] > len) i--;
-    rs__lit(b, 257 + i);
-    if (lext[i]) rs__put(b, (uint32_t)(len - lbase[i]), lext[i]);
-    while (dbase[j] > dist) j--;
-    rs__code(b, (uint32_t)j, 5);
-    if (dext[j]) rs__put(b, (uint32_t)(dist - dbase[j]), dext[j]);
-}
-
-/* zlib stream of data: one final fixed-Huffman block, greedy LZ77 with a hash chain */
+/* zlib stream of data (RFC 1950): the deflate stream is shape_io.h's own (sio_gzip_mem writes a
+   10-byte gzip header without optional fields, the deflate data, then CRC-32 and size), wrapped
+   in the zlib header and Adler-32 instead */
 static int rs__zlib(rs__bits *b, const unsigned char *d, size_t n)
 {
-    enum { HB = 15, WIN = 32768, DEPTH = 32 };
-    int32_t *head = (int32_t *)malloc(sizeof(int32_t) << HB), *prev = (int32_t *)malloc(sizeof(int32_t) * WIN);
-    size_t i = 0;
+    void *gz = NULL;
+    size_t gn = 0, i;
+    sio_error e;
     uint32_t ad = rs_adler32(1, d, n);
     int k;
-    if (!head || !prev) { free(head); free(prev); return -1; }
-    for (k = 0; k < (1 << HB); k++) head[k] = -1;
+    memset(&e, 0, sizeof e);
+    if (sio_gzip_mem(&gz, &gn, d, n, &e) != SIO_OK || gn < 18) { free(gz); return -1; }
     rs__byte(b, 0x78); rs__byte(b, 0x01);   /* deflate, 32K window, no dictionary; 0x7801 % 31 == 0 */
-    rs__put(b, 1, 1); rs__put(b, 1, 2);     /* BFINAL, BTYPE = 01 fixed Huffman */
-    while (i < n) {
-        int best = 0, bd = 0;
-        if (i + 2 < n) {
-            uint32_t h = ((uint32_t)d[i] * 2654435761u ^ (uint32_t)d[i + 1] * 40503u ^ (uint32_t)d[i + 2]) & ((1u << HB) - 1);
-            int32_t c = head[h];
-            int depth = 0;
-            while (c >= 0 && i - (size_t)c <= WIN - 1 && depth++ < DEPTH) {
-                size_t L = 0, maxl = n - i < 258 ? n - i : 258;
-                while (L < maxl && d[(size_t)c + L] == d[i + L]) L++;
-                if ((int)L > best) { best = (int)L; bd = (int)(i - (size_t)c); if (L == maxl) break; }
-                c = prev[(size_t)c % WIN];
-            }
-            prev[i % WIN] = head[h]; head[h] = (int32_t)i;
-        }
-        if (best >= 3) {
-            size_t e = i + (size_t)best, j;
-            rs__match(b, best, bd);
-            for (j = i + 1; j < e; j++)   /* keep the chains complete through the match */
-                if (j + 2 < n) {
-                    uint32_t h = ((uint32_t)d[j] * 2654435761u ^ (uint32_t)d[j + 1] * 40503u ^ (uint32_t)d[j + 2]) & ((1u << HB) - 1);
-                    prev[j % WIN] = head[h]; head[h] = (int32_t)j;
-                }
-            i = e;
-        } else {
-            rs__lit(b, d[i]); i++;
-        }
-    }
-    rs__lit(b, 256);
-    if (b->nb) rs__put(b, 0, 8 - b->nb);
+    for (i = 10; i < gn - 8; i++) rs__byte(b, ((const unsigned char *)gz)[i]);
     for (k = 3; k >= 0; k--) rs__byte(b, (unsigned char)(ad >> (8 * k)));
-    free(head); free(prev);
+    free(gz);
     return b->fail ? -1 : 0;
 }
 
@@ -409,8 +331,8 @@ static void rs__chunk(rs__bits *o, const char *type, const unsigned char *data, 
     for (i = 0; i < 4; i++) rs__byte(o, len[i]);
     for (i = 0; i < 4; i++) rs__byte(o, (unsigned char)type[i]);
     for (i = 0; i < n; i++) rs__byte(o, data[i]);
-    c = rs_crc32(0, (const unsigned char *)type, 4);
-    c = rs_crc32(c, data, n);
+    c = sio_crc32(0, type, 4);
+    c = sio_crc32(c, data, n);
     rs__be32(crc, c);
     for (i = 0; i < 4; i++) rs__byte(o, crc[i]);
 }

@@ -35,7 +35,6 @@ void rs_viridis(double t, unsigned char rgb[3]);   /* t in [0, 1], clamped */
 /* PNG (8-bit RGB, filter Up, zlib with one fixed-Huffman deflate block and LZ77 matches) into a
    malloc'd buffer. 0, or -1 (memory / size). */
 int rs_png_encode(unsigned char **out, size_t *n, const unsigned char *rgb, int w, int h);
-uint32_t rs_crc32(uint32_t crc, const unsigned char *p, size_t n);    /* start with 0 */
 uint32_t rs_adler32(uint32_t a, const unsigned char *p, size_t n);    /* start with 1 */
 /* Base64 (RFC 4648) of n bytes, NUL-terminated, malloc'd; NULL when out of memory. */
 char *rs_base64(const unsigned char *p, size_t n);
