@@ -1,6 +1,7 @@
 /* ssm register | correspond --method nicp: mesh-to-mesh registration and correspondence. */
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
+#include "jobs.h"
 #include "shape_io.h"
 #include "gmm_reg.h"
 #include "simplex_mesh.h"
@@ -317,53 +318,49 @@ static void register_one(char **argv, size_t k, int method, const cli_surf *T, c
     cli_progress("  %s: %s, rms %.4g, %.2f s\n", argv[k], r->ok ? "ok" : "FAILED", r->rms, r->sec);
 }
 
+typedef struct reg_ctx { char **argv; int method; const cli_surf *T, *subj; const cli_corr_opts *co; } reg_ctx;
+
+/* one subject for cli_run_jobs: its reg_out, then (when ok) its 3 T->nv moved points */
+static int register_job(size_t k, void *user, void **out, size_t *bytes)
+{
+    const reg_ctx *c = (const reg_ctx *)user;
+    size_t pts = sizeof(double) * 3 * c->T->nv;
+    unsigned char *buf = (unsigned char *)malloc(sizeof(reg_out) + pts);
+    reg_out *r = (reg_out *)buf;
+    *out = buf; *bytes = 0;
+    if (!buf) return -1;
+    register_one(c->argv, k, c->method, c->T, &c->subj[k], c->co, (double *)(buf + sizeof(reg_out)), r);
+    *bytes = sizeof(reg_out) + (r->ok ? pts : 0);
+    return r->ok ? 0 : 1;
+}
+
 static int register_all(char **argv, size_t K, int method, const cli_surf *T, const cli_surf *subj, const cli_corr_opts *co,
                         double *X, reg_out *R)
 {
-    size_t k, j, jobs = co->jobs > 1 ? co->jobs : 1;
-    char work[4200], path[4400];
-    if (jobs > K) jobs = K;
-    if (jobs <= 1) {
-        for (k = 0; k < K; k++) if (subj[k].v) register_one(argv, k, method, T, &subj[k], co, X + 3 * T->nv * k, &R[k]);
-        return 0;
-    }
-    if (cli_join(work, sizeof work, co->out, ".nicp_work", "") || cli_mkdirs(work)) return -1;
-    fflush(stdout); fflush(stderr);
-    for (j = 0; j < jobs; j++) {
-        pid_t pid = fork();
-        if (pid < 0) return -1;
-        if (pid == 0) {
-            for (k = j; k < K; k += jobs) {
-                FILE *f;
-                if (!subj[k].v) continue;
-                register_one(argv, k, method, T, &subj[k], co, X + 3 * T->nv * k, &R[k]);
-                snprintf(path, sizeof path, "%s/%lu.bin", work, (unsigned long)k);
-                f = fopen(path, "wb");
-                if (f) {
-                    fwrite(&R[k], sizeof R[k], 1, f);
-                    if (R[k].ok) fwrite(X + 3 * T->nv * k, sizeof(double), 3 * T->nv, f);
-                    fclose(f);
-                }
-            }
-            fflush(stderr);
-            _exit(0);
-        }
-    }
-    while (wait(NULL) > 0) {}
+    size_t k, pts = sizeof(double) * 3 * T->nv;
+    char work[4200];
+    reg_ctx c;
+    unsigned char *skip = (unsigned char *)calloc(K, 1);
+    int *rc = (int *)calloc(K, sizeof *rc), res = -1;
+    void **outs = (void **)calloc(K, sizeof *outs);
+    size_t *bytes = (size_t *)calloc(K, sizeof *bytes);
+    if (!skip || !rc || !outs || !bytes || cli_join(work, sizeof work, co->out, ".nicp_work", "")) goto done;
+    for (k = 0; k < K; k++) skip[k] = !subj[k].v;
+    c.argv = argv; c.method = method; c.T = T; c.subj = subj; c.co = co;
+    if (cli_run_jobs(K, co->jobs > 1 ? co->jobs : 1, work, skip, register_job, &c, rc, outs, bytes)) goto done;
     for (k = 0; k < K; k++) {
-        FILE *f;
-        if (!subj[k].v) continue;
-        snprintf(path, sizeof path, "%s/%lu.bin", work, (unsigned long)k);
+        if (skip[k]) continue;
         memset(&R[k], 0, sizeof R[k]);
-        f = fopen(path, "rb");
-        if (!f) continue;
-        if (fread(&R[k], sizeof R[k], 1, f) != 1 || (R[k].ok && fread(X + 3 * T->nv * k, sizeof(double), 3 * T->nv, f) != 3 * T->nv))
-            memset(&R[k], 0, sizeof R[k]);
-        fclose(f);
-        remove(path);
+        if (bytes[k] < sizeof(reg_out)) continue;   /* the worker ended without a result */
+        memcpy(&R[k], outs[k], sizeof R[k]);
+        if (R[k].ok && bytes[k] == sizeof(reg_out) + pts) memcpy(X + 3 * T->nv * k, (unsigned char *)outs[k] + sizeof(reg_out), pts);
+        else R[k].ok = 0;
     }
-    rmdir(work);
-    return 0;
+    res = 0;
+done:
+    for (k = 0; outs && k < K; k++) free(outs[k]);
+    free(skip); free(rc); free(outs); free(bytes);
+    return res;
 }
 
 static void take_results(size_t K, const reg_out *R, const cli_surf *subj, int *ok, double *sec, double *st, double *rmsv, double *md,
