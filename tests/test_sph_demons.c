@@ -381,31 +381,39 @@ static void test_map_refusals(void **state)
     }
 }
 
+/* a label volume of ../shared/data as a binary mask grid (mask malloc'd, vol to free) */
+static void load_mask_grid(const char *path, sio_volume *vol, uint8_t **mask, smesh_grid *g)
+{
+    sio_error e;
+    size_t N, i;
+    memset(vol, 0, sizeof *vol);
+    assert_int_equal(sio_read_volume_file(vol, path, &e), SIO_OK);
+    N = vol->nx * vol->ny * vol->nz;
+    *mask = (uint8_t *)malloc(N);
+    assert_non_null(*mask);
+    for (i = 0; i < N; i++) (*mask)[i] = vol->data[i] != 0;
+    memset(g, 0, sizeof *g);
+    g->data = *mask; g->type = SMESH_U8;
+    g->dims[0] = vol->nx; g->dims[1] = vol->ny; g->dims[2] = vol->nz;
+    memcpy(g->spacing, vol->spacing, sizeof g->spacing);
+}
+
 /* the vertebra (genus > 0 by anatomy) is refused with the genus message */
 static void test_map_vertebra(void **state)
 {
     char *path = tu_data_path("totalseg/vertebrae_L1.nii.gz");
     sio_volume vol;
-    sio_error e;
     smesh_grid g;
     smesh_trimesh tm;
     sphd_real *v, *S;
     sphd_map_info mi;
     uint8_t *mask;
-    size_t N, i;
+    size_t i;
     char msg[200];
     (void)state;
     if (!path) { skip(); return; }
-    memset(&vol, 0, sizeof vol);
-    assert_int_equal(sio_read_volume_file(&vol, path, &e), SIO_OK);
+    load_mask_grid(path, &vol, &mask, &g);
     free(path);
-    N = vol.nx * vol.ny * vol.nz;
-    mask = (uint8_t *)malloc(N);
-    for (i = 0; i < N; i++) mask[i] = vol.data[i] != 0;
-    memset(&g, 0, sizeof g);
-    g.data = mask; g.type = SMESH_U8;
-    g.dims[0] = vol.nx; g.dims[1] = vol.ny; g.dims[2] = vol.nz;
-    memcpy(g.spacing, vol.spacing, sizeof g.spacing);
     assert_int_equal(smesh_mc(&tm, &g, NULL, NULL), SMESH_OK);
     v = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
     S = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
@@ -431,26 +439,17 @@ static void test_map_adrenal(void **state)
     for (q = 0; q < 2; q++) {
         char *path = tu_data_path(names[q]);
         sio_volume vol;
-        sio_error e;
         smesh_grid g;
         smesh_trimesh tm;
         smesh_g0_info g0;
         sphd_real *v, *S;
         sphd_map_info mi;
         uint8_t *mask;
-        size_t N, i;
+        size_t i;
         long k;
         if (!path) { skip(); return; }
-        memset(&vol, 0, sizeof vol);
-        assert_int_equal(sio_read_volume_file(&vol, path, &e), SIO_OK);
+        load_mask_grid(path, &vol, &mask, &g);
         free(path);
-        N = vol.nx * vol.ny * vol.nz;
-        mask = (uint8_t *)malloc(N);
-        for (i = 0; i < N; i++) mask[i] = vol.data[i] != 0;
-        memset(&g, 0, sizeof g);
-        g.data = mask; g.type = SMESH_U8;
-        g.dims[0] = vol.nx; g.dims[1] = vol.ny; g.dims[2] = vol.nz;
-        memcpy(g.spacing, vol.spacing, sizeof g.spacing);
         assert_int_equal(smesh_genus0_surface(&tm, &g, NULL, &g0, NULL), SMESH_OK);
         v = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
         S = (sphd_real *)malloc(3 * tm.n_points * sizeof(sphd_real));
