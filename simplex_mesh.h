@@ -1,4 +1,4 @@
-/* simplex_mesh.h - v0.3.0 - surfaces from label volumes, 2-simplex meshes and their greedy
+/* simplex_mesh.h - v0.4.0 - surfaces from label volumes, 2-simplex meshes and their greedy
    evolution (Wang & Shi 2017), grooming of label volumes, genus-0 surfaces - MIT, see end
 
    Do this in ONE C or C++ file:    #define SIMPLEX_MESH_IMPLEMENTATION
@@ -41,6 +41,10 @@
      smesh_refine_to_level, smesh_folded_at / smesh_count_folded, smesh_unfold   after an
                                    evolution: slide onto a field's level along the normals;
                                    the fold test against a reference and the fold guard
+     smesh_vertex_normals, smesh_sample_trilinear, smesh_normal_profiles,
+     smesh_boundary_search         active shape model search (Cootes et al. 1995): the level
+                                   crossing (labels) or strongest edge (images) along each
+                                   point's normal, with a per-point weight; no allocation
 
    OPTIONS (define before including the implementation)
      SIMPLEX_MESH_STATIC      all functions static (implies SIMPLEX_MESH_IMPLEMENTATION)
@@ -73,7 +77,7 @@
      evolve 32 n + 8 (2 w^3 + 3 w^2 + 7 w) for the window search at step 1 (24 kB at w = 11);
      N voxels, m the largest dimension: components 8 N, fill_cavities 4 N, sqdist 32 m + 16,
      morph 4 N + 32 m, antialias Gaussian 8 (m + 3 R + 1) with R = ceil(3 sigma / spacing),
-     refine_to_level sizeof(smesh_geom) n, unfold n,
+     refine_to_level sizeof(smesh_geom) n, unfold n, boundary_search 4 kB of stack (no heap),
      SDF 4 N more (allocating form: the field 4 N); topology 8 n_points + 12 n_tris + 4;
      genus0_surface about 38 N + the surface, its simplex mesh and the evolution's 32 n;
      surface_distance 4 (cells + 1) + 4 (triangle-cell pairs), cells <= ~8 n_tris.
@@ -93,6 +97,10 @@
      smesh_genus0_surface REFINE 0.15 s at 64^3. Every table: docs/simplex_mesh.md.
 
    CHANGES
+     0.4.0  (2026-12-17) New, allocating nothing: smesh_vertex_normals, smesh_sample_trilinear
+            (any dtype, clamped), smesh_normal_profiles, smesh_boundary_search with
+            smesh_boundary_params / _info (the profile search of the ssm tool's fit command).
+            Nothing else changed.
      0.3.0  (2026-12-17) Allocator: smesh_allocator, const smesh_allocator *alloc replaces the
             trailing void *alloc_user of every allocating call; smesh_trimesh, smesh_simplex and
             smesh_grid gain an alloc field, so smesh_trimesh_free(m), smesh_simplex_free(s),
@@ -119,7 +127,7 @@
 #include <stdint.h>
 
 #define SIMPLEX_MESH_VERSION_MAJOR 0
-#define SIMPLEX_MESH_VERSION_MINOR 3
+#define SIMPLEX_MESH_VERSION_MINOR 4
 #define SIMPLEX_MESH_VERSION_PATCH 0
 #define SIMPLEX_MESH_VERSION (SIMPLEX_MESH_VERSION_MAJOR * 10000 + SIMPLEX_MESH_VERSION_MINOR * 100 + \
                               SIMPLEX_MESH_VERSION_PATCH)
@@ -342,6 +350,68 @@ SIMPLEX_MESH_DEF smesh_result smesh_evolve_ws(smesh_simplex *s, const smesh_grid
    ref (3n doubles: the same mesh at a trusted earlier stage, e.g. as placed). */
 SIMPLEX_MESH_DEF int smesh_folded_at(const smesh_simplex *s, const double *ref, size_t i);
 SIMPLEX_MESH_DEF size_t smesh_count_folded(const smesh_simplex *s, const double *ref);
+
+/* ---- active shape model search (Cootes et al. 1995): normals, profiles, boundary --------- */
+/* Unit area-weighted vertex normals of a triangle mesh (counter-clockwise from outside, so they
+   point out); a vertex in no triangle, or only in zero-area ones, gets (0, 0, 0).
+   SMESH_ERR_ARG for NULL arrays, n_points 0 or an index >= n_points; NONFINITE for a
+   non-finite coordinate. No allocation; O(n_points + n_tris). */
+SIMPLEX_MESH_DEF smesh_result smesh_vertex_normals(smesh_real *normals, const smesh_real *points, size_t n_points,
+                                                   const uint32_t *tris, size_t n_tris);
+/* Trilinear sample of a grid of any smesh_dtype at world point p (index = (p - origin) /
+   spacing); outside the grid the position is clamped to its border (edge values replicated).
+   SMESH_ERR_ARG for a bad grid (NULL data, zero dims, spacing not > 0), NONFINITE for a
+   non-finite p, origin or sample. */
+SIMPLEX_MESH_DEF smesh_result smesh_sample_trilinear(double *value, const smesh_grid *g, const double p[3]);
+/* Normal profiles: values[i (2 half + 1) + j] = the grid (trilinear, clamped) at
+   points_i + (j - half) step normals_i, for n points (normals as smesh_vertex_normals gives,
+   world units; step > 0 world units). Cost n (2 half + 1) trilinear samples. */
+SIMPLEX_MESH_DEF smesh_result smesh_normal_profiles(double *values, const smesh_grid *g, const smesh_real *points,
+                                                    const smesh_real *normals, size_t n, size_t half, double step);
+
+typedef enum smesh_boundary_mode {
+    SMESH_BOUNDARY_LABEL = 0, /* the crossing of 0.5 (a 0/1 label mask, or a blurred one in [0, 1]) */
+    SMESH_BOUNDARY_LEVEL,     /* the crossing of params->level (0 of smesh_antialias's field) */
+    SMESH_BOUNDARY_EDGE       /* the strongest derivative along the normal (grey-level image) */
+} smesh_boundary_mode;
+typedef enum smesh_polarity {
+    SMESH_POLARITY_DEFAULT = 0, /* LABEL and LEVEL: inside high; EDGE: either sign */
+    SMESH_POLARITY_INSIDE_HIGH, /* the values fall along the outward normal */
+    SMESH_POLARITY_INSIDE_LOW,  /* the values rise along the outward normal */
+    SMESH_POLARITY_ANY
+} smesh_polarity;
+#define SMESH_BOUNDARY_MAX_STEPS 255   /* samples per side of a profile (a stack buffer) */
+typedef struct smesh_boundary_params {  /* zero-initialised = 0.5 crossing, +-5 voxels */
+    smesh_boundary_mode mode;
+    double level;         /* LEVEL only: the value whose crossing is the boundary */
+    double range;         /* search +-range world units along each normal; 0 = 5 smallest spacings */
+    double step;          /* sample spacing along the normal; 0 = a quarter of the smallest spacing */
+    smesh_polarity polarity;
+    double min_strength;  /* EDGE: a derivative (value units per world unit) at or below this is
+                             no edge; 0 = any positive one */
+} smesh_boundary_params;
+typedef struct smesh_boundary_info {
+    size_t found;         /* points with a boundary within range */
+    double mean_abs_offset; /* mean |offset| of those points, world units */
+    double max_strength;  /* the largest strength, the weights' unit */
+} smesh_boundary_info;
+/* Boundary search along each point's normal (the profile search of active shape models, Cootes,
+   Taylor, Cooper & Graham, CVIU 61(1) 1995): LABEL / LEVEL take the crossing of the level with
+   the requested polarity nearest the point (linear interpolation between samples), EDGE the
+   sample of the largest polarity-signed derivative (central differences; ties: the nearest;
+   parabolic sub-step peak). targets (3n): the boundary points, the point itself where none was
+   found; weights (n, may be NULL): the strength (|slope| at the crossing, or the derivative at
+   the edge) over the largest strength of this call, in (0, 1], 0 where none was found (also for
+   a zero normal); offsets (n, may be NULL): signed distance along the normal, 0 where none.
+   info may be NULL. SMESH_ERR_ARG for a bad grid, params out of range (negative range or step,
+   range / step above SMESH_BOUNDARY_MAX_STEPS, unknown enum) or n 0; NONFINITE for non-finite points, normals, level or samples met.
+   No allocation; cost n (2 range / step + 1) trilinear samples (2.5k points, +-5 mm at 0.25
+   mm: 0.1 M samples). */
+SIMPLEX_MESH_DEF smesh_result smesh_boundary_search(smesh_real *targets, double *weights, double *offsets,
+                                                    const smesh_grid *g, const smesh_real *points,
+                                                    const smesh_real *normals, size_t n,
+                                                    const smesh_boundary_params *params,
+                                                    smesh_boundary_info *info);
 
 /* ---- volume grooming (label masks: uint8, nonzero = foreground, x fastest) --------------- */
 /* Every grooming call validates dims (all > 0, product < 2^32) and spacing (finite, > 0):
@@ -1791,6 +1861,234 @@ SIMPLEX_MESH_DEF size_t smesh_count_folded(const smesh_simplex *s, const double 
     if (!s || !ref || !s->points || !s->nbr) return 0;
     for (i = 0; i < s->n; i++) c += smesh_folded_at(s, ref, i) != 0;
     return c;
+}
+
+/* ======================================================================================== */
+/* Active shape model search: vertex normals, normal profiles, boundary search               */
+SIMPLEX_MESH_DEF smesh_result smesh_vertex_normals(smesh_real *normals, const smesh_real *points, size_t n_points,
+                                                   const uint32_t *tris, size_t n_tris)
+{
+    size_t i, t;
+    if (!normals || !points || n_points == 0 || (n_tris && !tris)) return SMESH_ERR_ARG;
+    for (i = 0; i < 3 * n_tris; i++) if (tris[i] >= n_points) return SMESH_ERR_ARG;
+    for (i = 0; i < 3 * n_points; i++) if (!smesh__finite((double)points[i])) return SMESH_ERR_NONFINITE;
+    for (i = 0; i < 3 * n_points; i++) normals[i] = 0;
+    for (t = 0; t < n_tris; t++) {
+        const smesh_real *a = points + 3 * (size_t)tris[3 * t], *b = points + 3 * (size_t)tris[3 * t + 1],
+                         *c = points + 3 * (size_t)tris[3 * t + 2];
+        double u[3], v[3], w[3];
+        int k, j;
+        for (k = 0; k < 3; k++) { u[k] = (double)b[k] - a[k]; v[k] = (double)c[k] - a[k]; }
+        w[0] = u[1] * v[2] - u[2] * v[1]; w[1] = u[2] * v[0] - u[0] * v[2]; w[2] = u[0] * v[1] - u[1] * v[0];
+        /* |u x v| = twice the area: summing the raw cross products weights by area */
+        for (j = 0; j < 3; j++)
+            for (k = 0; k < 3; k++) normals[3 * (size_t)tris[3 * t + j] + k] += (smesh_real)w[k];
+    }
+    for (i = 0; i < n_points; i++) {
+        smesh_real *q = normals + 3 * i;
+        double l = sqrt((double)q[0] * q[0] + (double)q[1] * q[1] + (double)q[2] * q[2]);
+        if (l > 0 && smesh__finite(l)) { q[0] = (smesh_real)(q[0] / l); q[1] = (smesh_real)(q[1] / l); q[2] = (smesh_real)(q[2] / l); }
+        else q[0] = q[1] = q[2] = 0;
+    }
+    return SMESH_OK;
+}
+
+static smesh_result smesh__grid_ok(const smesh_grid *g)
+{
+    int a;
+    if (!g || !g->data || (unsigned)g->type > (unsigned)SMESH_F64) return SMESH_ERR_ARG;
+    for (a = 0; a < 3; a++) {
+        if (g->dims[a] == 0 || !(g->spacing[a] > 0)) return SMESH_ERR_ARG;
+        if (!smesh__finite(g->spacing[a]) || !smesh__finite(g->origin[a])) return SMESH_ERR_NONFINITE;
+    }
+    return SMESH_OK;
+}
+
+/* Trilinear sample, position clamped into the grid; the grid is valid (smesh__grid_ok). A grid
+   one sample thick along an axis is constant along it. */
+static double smesh__trilinear_any(const smesh_grid *g, const double p[3])
+{
+    double f[3], t[3], acc = 0;
+    size_t i0[3], i1[3], a, b, c;
+    int k;
+    for (k = 0; k < 3; k++) {
+        const size_t d = g->dims[k];
+        f[k] = (p[k] - g->origin[k]) / g->spacing[k];
+        if (!(f[k] > 0)) f[k] = 0;
+        if (f[k] > (double)(d - 1)) f[k] = (double)(d - 1);
+        i0[k] = (size_t)f[k];
+        if (i0[k] + 1 >= d) i0[k] = d >= 2 ? d - 2 : 0;
+        i1[k] = d >= 2 ? i0[k] + 1 : 0;
+        t[k] = d >= 2 ? f[k] - (double)i0[k] : 0.0;
+    }
+    for (c = 0; c < 2; c++) for (b = 0; b < 2; b++) for (a = 0; a < 2; a++) {
+        double w = (a ? t[0] : 1 - t[0]) * (b ? t[1] : 1 - t[1]) * (c ? t[2] : 1 - t[2]);
+        if (w == 0) continue;
+        acc += w * smesh__sample(g, ((c ? i1[2] : i0[2]) * g->dims[1] + (b ? i1[1] : i0[1])) * g->dims[0] +
+                                        (a ? i1[0] : i0[0]));
+    }
+    return acc;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_sample_trilinear(double *value, const smesh_grid *g, const double p[3])
+{
+    smesh_result r = smesh__grid_ok(g);
+    double v;
+    if (r != SMESH_OK) return r;
+    if (!value || !p) return SMESH_ERR_ARG;
+    if (!smesh__finite(p[0]) || !smesh__finite(p[1]) || !smesh__finite(p[2])) return SMESH_ERR_NONFINITE;
+    v = smesh__trilinear_any(g, p);
+    if (!smesh__finite(v)) return SMESH_ERR_NONFINITE;
+    *value = v;
+    return SMESH_OK;
+}
+
+/* Samples f[0 .. 2J] of the grid along p + (j - J) h nrm; SMESH_ERR_NONFINITE for a NaN met. */
+static smesh_result smesh__profile(double *f, const smesh_grid *g, const smesh_real *p, const smesh_real *nrm,
+                                   size_t J, double h)
+{
+    size_t j;
+    for (j = 0; j <= 2 * J; j++) {
+        double q[3], t = ((double)j - (double)J) * h;
+        int k;
+        for (k = 0; k < 3; k++) q[k] = (double)p[k] + t * nrm[k];
+        f[j] = smesh__trilinear_any(g, q);
+        if (!smesh__finite(f[j])) return SMESH_ERR_NONFINITE;
+    }
+    return SMESH_OK;
+}
+
+static int smesh__finite3(const smesh_real *v)
+{
+    return smesh__finite((double)v[0]) && smesh__finite((double)v[1]) && smesh__finite((double)v[2]);
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_normal_profiles(double *values, const smesh_grid *g, const smesh_real *points,
+                                                    const smesh_real *normals, size_t n, size_t half, double step)
+{
+    smesh_result r = smesh__grid_ok(g);
+    size_t i, len;
+    if (r != SMESH_OK) return r;
+    if (!values || !points || !normals || n == 0 || !(step > 0)) return SMESH_ERR_ARG;
+    if (!smesh__finite(step)) return SMESH_ERR_NONFINITE;
+    if (!smesh__mul(half, 2, &len) || !smesh__add(len, 1, &len) || !smesh__mul(len, n, &i)) return SMESH_ERR_OVERFLOW;
+    for (i = 0; i < n; i++) {
+        if (!smesh__finite3(points + 3 * i) || !smesh__finite3(normals + 3 * i)) return SMESH_ERR_NONFINITE;
+        r = smesh__profile(values + i * len, g, points + 3 * i, normals + 3 * i, half, step);
+        if (r != SMESH_OK) return r;
+    }
+    return SMESH_OK;
+}
+
+/* One point's boundary on its profile f[0 .. 2J] (sample j at offset (j - J) h): offset and
+   strength, or 0 when none qualifies. sgn: +1 inside high (values fall outward), -1 inside
+   low, 0 either. */
+static int smesh__level_crossing(const double *f, size_t J, double h, double level, int sgn, double *off, double *str)
+{
+    size_t j;
+    int found = 0;
+    double best = HUGE_VAL;
+    for (j = 0; j < 2 * J; j++) {
+        double a = f[j] - level, b = f[j + 1] - level, t;
+        int fall;
+        if ((a >= 0) == (b >= 0)) continue;
+        fall = a >= 0;   /* inside (>= level) to outside along +n */
+        if ((sgn > 0 && !fall) || (sgn < 0 && fall)) continue;
+        t = ((double)j - (double)J + a / (a - b)) * h;
+        if (fabs(t) < fabs(best)) { best = t; *str = fabs(b - a) / h; found = 1; }
+    }
+    if (found) *off = best;
+    return found;
+}
+
+static int smesh__edge_peak(const double *f, size_t J, double h, int sgn, double min_strength, double *off, double *str)
+{
+    size_t j, bj = 0;
+    double best = 0;
+    int found = 0;
+    for (j = 1; j + 1 <= 2 * J; j++) {
+        double d = (f[j + 1] - f[j - 1]) / (2 * h), s = sgn > 0 ? -d : sgn < 0 ? d : fabs(d);
+        double dist = fabs((double)j - (double)J), bdist = fabs((double)bj - (double)J);
+        if (!(s > min_strength)) continue;
+        if (!found || s > best || (s == best && dist < bdist)) { best = s; bj = j; found = 1; }
+    }
+    if (!found) return 0;
+    {   /* parabola through the derivative at bj - 1, bj, bj + 1 (where they exist) */
+        double t = ((double)bj - (double)J) * h, dl, dr, den;
+        if (bj >= 2 && bj + 2 <= 2 * J) {
+            dl = (f[bj] - f[bj - 2]) / (2 * h); dr = (f[bj + 2] - f[bj]) / (2 * h);
+            if (sgn > 0) { dl = -dl; dr = -dr; } else if (sgn == 0) { dl = fabs(dl); dr = fabs(dr); }
+            den = dl - 2 * best + dr;
+            if (den < 0) { double u = 0.5 * (dl - dr) / den; if (u > -0.5 && u < 0.5) t += u * h; }
+        }
+        *off = t;
+    }
+    *str = best;
+    return 1;
+}
+
+static smesh_result smesh__boundary_setup(const smesh_grid *g, const smesh_boundary_params *params,
+                                          smesh_boundary_params *p, size_t *J)
+{
+    double hmin, jd;
+    smesh_result r = smesh__grid_ok(g);
+    if (r != SMESH_OK) return r;
+    if (params) *p = *params; else memset(p, 0, sizeof *p);
+    if ((unsigned)p->mode > (unsigned)SMESH_BOUNDARY_EDGE || (unsigned)p->polarity > (unsigned)SMESH_POLARITY_ANY)
+        return SMESH_ERR_ARG;
+    if (!smesh__finite(p->range) || !smesh__finite(p->step) || !smesh__finite(p->level) ||
+        !smesh__finite(p->min_strength)) return SMESH_ERR_NONFINITE;
+    if (p->range < 0 || p->step < 0 || p->min_strength < 0) return SMESH_ERR_ARG;
+    hmin = g->spacing[0] < g->spacing[1] ? g->spacing[0] : g->spacing[1];
+    if (g->spacing[2] < hmin) hmin = g->spacing[2];
+    if (p->range == 0) p->range = 5 * hmin;
+    if (p->step == 0) p->step = 0.25 * hmin;
+    if (p->mode == SMESH_BOUNDARY_LABEL) p->level = 0.5;
+    jd = ceil(p->range / p->step - 1e-9);
+    if (jd < 1) jd = 1;
+    if (jd > (double)SMESH_BOUNDARY_MAX_STEPS) return SMESH_ERR_ARG;
+    *J = (size_t)jd;
+    p->step = p->range / jd;              /* samples land exactly on +-range */
+    return SMESH_OK;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_boundary_search(smesh_real *targets, double *weights, double *offsets,
+                                                    const smesh_grid *g, const smesh_real *points,
+                                                    const smesh_real *normals, size_t n,
+                                                    const smesh_boundary_params *params,
+                                                    smesh_boundary_info *info)
+{
+    smesh_boundary_params p;
+    size_t J, i, found = 0;
+    double f[2 * SMESH_BOUNDARY_MAX_STEPS + 1], *fp = f, maxs = 0, sumo = 0;
+    int sgn;
+    smesh_result r = smesh__boundary_setup(g, params, &p, &J);
+    if (info) memset(info, 0, sizeof *info);
+    if (r != SMESH_OK) return r;
+    if (!targets || !points || !normals || n == 0) return SMESH_ERR_ARG;
+    for (i = 0; i < n; i++)
+        if (!smesh__finite3(points + 3 * i) || !smesh__finite3(normals + 3 * i)) return SMESH_ERR_NONFINITE;
+    sgn = p.polarity == SMESH_POLARITY_INSIDE_HIGH ? 1 : p.polarity == SMESH_POLARITY_INSIDE_LOW ? -1
+        : p.polarity == SMESH_POLARITY_ANY ? 0 : (p.mode == SMESH_BOUNDARY_EDGE ? 0 : 1);
+    for (i = 0; i < n; i++) {
+        const smesh_real *P = points + 3 * i, *N = normals + 3 * i;
+        double off = 0, str = 0;
+        int k, ok = 0;
+        if (N[0] != 0 || N[1] != 0 || N[2] != 0) {
+            r = smesh__profile(fp, g, P, N, J, p.step);
+            if (r != SMESH_OK) return r;
+            ok = p.mode == SMESH_BOUNDARY_EDGE ? smesh__edge_peak(fp, J, p.step, sgn, p.min_strength, &off, &str)
+                                               : smesh__level_crossing(fp, J, p.step, p.level, sgn, &off, &str);
+        }
+        if (!ok) { off = 0; str = 0; }
+        for (k = 0; k < 3; k++) targets[3 * i + k] = (smesh_real)((double)P[k] + off * N[k]);
+        if (offsets) offsets[i] = off;
+        if (weights) weights[i] = str;
+        if (ok) { found++; sumo += fabs(off); if (str > maxs) maxs = str; }
+    }
+    if (weights) for (i = 0; i < n; i++) weights[i] = maxs > 0 ? weights[i] / maxs : 0.0;
+    if (info) { info->found = found; info->mean_abs_offset = found ? sumo / (double)found : 0.0; info->max_strength = maxs; }
+    return SMESH_OK;
 }
 
 #ifndef SIMPLEX_MESH_NO_MALLOC

@@ -227,7 +227,7 @@ static void test_mc_noise(void **st)
     for (trial = 0; trial < 30; trial++) {
         size_t nx = trial == 29 ? 40 : 5 + trial % 7, ny = trial == 29 ? 37 : 4 + trial % 5, nz = trial == 29 ? 33 : 3 + trial % 9, i, cnt = 0;
         uint8_t *v = (uint8_t *)malloc(nx * ny * nz);
-        float *f = (float *)malloc(nx * ny * nz * sizeof(float));
+        float *f = (float *)calloc(nx * ny * nz, sizeof(float));
         double pr = 0.2 + 0.6 * tu_rng_uniform(&rng);
         smesh_grid g = mkgrid(v, SMESH_U8, nx, ny, nz);
         smesh_mc_params prm;
@@ -1054,6 +1054,199 @@ static void test_alloc_failures(void **st)
    trilinear samples are exact up to the sampling of r) moves every vertex onto radius 10;
    reach 1 leaves them all where they are. smesh_unfold: two neighbours of a vertex swapped turn
    its neighbours' plane over, so it is folded against the sphere it came from, and the guard unfolds it. */
+/* ---- active shape model search: normals, trilinear samples, profiles, boundary search ---- */
+#ifdef SIMPLEX_MESH_USE_FLOAT
+#define ASM_TOL 1e-5   /* coordinates stored in float: unit roundoff 6e-8 times values ~30 */
+#else
+#define ASM_TOL 1e-9
+#endif
+static void test_vertex_normals(void **st)
+{
+    /* octahedron +-e_i, counter-clockwise from outside: by symmetry the area-weighted normal of
+       vertex +e_i is e_i; a 7th point in no triangle gets a zero normal */
+    static const smesh_real P[21] = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 5, 5, 5};
+    static const uint32_t T[24] = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+    smesh_real nrm[21], bad[21];
+    uint32_t tb[24];
+    size_t i;
+    int k;
+    (void)st;
+    assert_int_equal(smesh_vertex_normals(nrm, P, 7, T, 8), SMESH_OK);
+    for (i = 0; i < 6; i++)
+        for (k = 0; k < 3; k++) assert_near(nrm[3 * i + k], P[3 * i + k], ASM_TOL);
+    assert_true(nrm[18] == 0 && nrm[19] == 0 && nrm[20] == 0);
+    memcpy(tb, T, sizeof tb); tb[5] = 7;
+    assert_int_equal(smesh_vertex_normals(nrm, P, 7, tb, 8), SMESH_ERR_ARG);
+    assert_int_equal(smesh_vertex_normals(NULL, P, 7, T, 8), SMESH_ERR_ARG);
+    assert_int_equal(smesh_vertex_normals(nrm, P, 0, T, 0), SMESH_ERR_ARG);
+    memcpy(bad, P, sizeof bad); bad[4] = (smesh_real)NAN;
+    assert_int_equal(smesh_vertex_normals(nrm, bad, 7, T, 8), SMESH_ERR_NONFINITE);
+}
+
+static void test_trilinear_and_profiles(void **st)
+{
+    /* f = 2x + 3y - z + 1 in world coordinates on an anisotropic grid with an origin: trilinear
+       interpolation is exact for it inside; outside, the clamped border value */
+    const size_t nx = 9, ny = 7, nz = 5;
+    float *f = (float *)calloc(nx * ny * nz, sizeof(float));
+    smesh_grid g = mkgrid(f, SMESH_F32, nx, ny, nz);
+    size_t i, j, k;
+    double v, p[3], vals[3 * 5];
+    smesh_real pts[9] = {2.2, 3.1, 1.3, 4.0, 2.0, 2.0, 1.5, 1.5, 1.5}, nrm[9] = {1, 0, 0, 0, 0.6, 0.8, 0, 0, 0};
+    (void)st;
+    g.spacing[0] = 0.5; g.spacing[1] = 1.0; g.spacing[2] = 1.5;
+    g.origin[0] = 1; g.origin[1] = -2; g.origin[2] = 0.25;
+    for (k = 0; k < nz; k++) for (j = 0; j < ny; j++) for (i = 0; i < nx; i++) {
+        double x = 1 + 0.5 * (double)i, y = -2 + (double)j, z = 0.25 + 1.5 * (double)k;
+        f[(k * ny + j) * nx + i] = (float)(2 * x + 3 * y - z + 1);
+    }
+    p[0] = 2.3; p[1] = 1.7; p[2] = 3.2;
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_OK);
+    assert_near(v, 2 * 2.3 + 3 * 1.7 - 3.2 + 1, 1e-5);
+    p[0] = -10; p[1] = 1.0; p[2] = 3.25;   /* x clamped to the grid's first sample, x = 1 */
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_OK);
+    assert_near(v, 2 * 1.0 + 3 * 1.0 - 3.25 + 1, 1e-5);
+    assert_int_equal(smesh_normal_profiles(vals, &g, pts, nrm, 3, 2, 0.25), SMESH_OK);
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 5; j++) {
+            double t = ((double)j - 2) * 0.25, x = pts[3 * i] + t * nrm[3 * i], y = pts[3 * i + 1] + t * nrm[3 * i + 1],
+                   z = pts[3 * i + 2] + t * nrm[3 * i + 2];
+            assert_near(vals[i * 5 + j], 2 * x + 3 * y - z + 1, 1e-4);
+        }
+    /* bad input */
+    assert_int_equal(smesh_normal_profiles(vals, &g, pts, nrm, 3, 2, 0), SMESH_ERR_ARG);
+    p[0] = NAN;
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_ERR_NONFINITE);
+    g.spacing[1] = 0;
+    p[0] = 2;
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_ERR_ARG);
+    g.spacing[1] = 1; g.data = NULL;
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_ERR_ARG);
+    g.data = f; f[(2 * ny + 3) * nx + 4] = NAN;  /* the voxel the sample reads */
+    p[0] = 1 + 0.5 * 4.2; p[1] = -2 + 3.1; p[2] = 0.25 + 1.5 * 2.3;
+    assert_int_equal(smesh_sample_trilinear(&v, &g, p), SMESH_ERR_NONFINITE);
+    free(f);
+}
+
+/* points on a sphere of radius r about c with radial normals (times sgn) */
+static void sphere_points(smesh_real *p, smesh_real *nrm, size_t n, const double c[3], double r, double sgn)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {   /* a Fibonacci spiral: deterministic, spread over the sphere */
+        double z = 1 - (2 * (double)i + 1) / (double)n, rho = sqrt(1 - z * z), a = 2.399963229728653 * (double)i;
+        double u[3];
+        int k;
+        u[0] = rho * cos(a); u[1] = rho * sin(a); u[2] = z;
+        for (k = 0; k < 3; k++) { p[3 * i + k] = (smesh_real)(c[k] + r * u[k]); nrm[3 * i + k] = (smesh_real)(sgn * u[k]); }
+    }
+}
+
+static void test_boundary_search(void **st)
+{
+    /* a ball of radius 10 voxels (voxel centres within 10 of c are inside): the 0.5 crossing of
+       the trilinear mask lies between the last inside and first outside centre along a ray,
+       i.e. within one voxel diagonal (sqrt 3 / 2 of the rays' crossing of a cell) of r = 10 */
+    enum { NP = 200 };
+    const double c[3] = {20.3, 19.6, 20.1}, q[6] = {20.3, 19.6, 20.1, 10, 10, 10};
+    uint8_t *m = voxelise(41, 40, 42, in_ellipsoid, q);
+    smesh_grid g = mkgrid(m, SMESH_U8, 41, 40, 42);
+    smesh_real P[3 * NP], N[3 * NP], T[3 * NP];
+    double w[NP], off[NP], worst = 0;
+    smesh_boundary_params bp;
+    smesh_boundary_info bi;
+    size_t i;
+    (void)st;
+    memset(&bp, 0, sizeof bp);
+    sphere_points(P, N, NP, c, 7.0, 1.0);
+    bp.range = 5;
+    assert_int_equal(smesh_boundary_search(T, w, off, &g, P, N, NP, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, NP);
+    for (i = 0; i < NP; i++) {
+        double d = sqrt(((double)T[3 * i] - c[0]) * ((double)T[3 * i] - c[0]) + ((double)T[3 * i + 1] - c[1]) * ((double)T[3 * i + 1] - c[1]) +
+                        ((double)T[3 * i + 2] - c[2]) * ((double)T[3 * i + 2] - c[2]));
+        if (fabs(d - 10) > worst) worst = fabs(d - 10);
+        assert_true(w[i] > 0 && w[i] <= 1);
+        assert_near(off[i], d - 7, 1e-4);
+    }
+    assert_true(worst < 0.87);
+    /* from outside (radius 13), normals still outward: the crossing is behind the points */
+    sphere_points(P, N, NP, c, 13.0, 1.0);
+    assert_int_equal(smesh_boundary_search(T, w, off, &g, P, N, NP, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, NP);
+    for (i = 0; i < NP; i++) assert_true(off[i] < -2.1 && off[i] > -3.9);
+    /* out of reach: nothing found, targets are the points, weights 0 */
+    bp.range = 1.5;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 0);
+    for (i = 0; i < 3 * NP; i++) assert_true(T[i] == P[i]);
+    for (i = 0; i < NP; i++) assert_true(w[i] == 0);
+    /* normals pointing inward: along them the mask rises, so inside-high finds nothing and
+       inside-low finds every crossing */
+    sphere_points(P, N, NP, c, 13.0, -1.0);
+    bp.range = 5;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 0);
+    bp.polarity = SMESH_POLARITY_INSIDE_LOW;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, NP);
+    /* bad params */
+    bp.polarity = (smesh_polarity)7;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_ERR_ARG);
+    bp.polarity = SMESH_POLARITY_DEFAULT; bp.range = -1;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_ERR_ARG);
+    bp.range = 100; bp.step = 0.1;   /* 1000 steps per side */
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_ERR_ARG);
+    bp.range = 5; bp.step = 0;
+    P[4] = (smesh_real)NAN;
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, NP, &bp, &bi), SMESH_ERR_NONFINITE);
+    assert_int_equal(smesh_boundary_search(T, w, NULL, &g, P, N, 0, &bp, &bi), SMESH_ERR_ARG);
+    free(m);
+}
+
+static void test_boundary_level_and_edge(void **st)
+{
+    /* f = x on a 1 mm grid: the crossing of level 3.3 from x = 5 along -x is at offset 1.7
+       (falling values along the normal: inside high), exact for linear data */
+    const size_t nx = 40, ny = 6, nz = 6;
+    float *f = (float *)calloc(nx * ny * nz, sizeof(float));
+    smesh_grid g = mkgrid(f, SMESH_F32, nx, ny, nz);
+    smesh_real P[3] = {5, 2.5, 2.5}, N[3] = {-1, 0, 0}, T[3];
+    double w, off;
+    smesh_boundary_params bp;
+    smesh_boundary_info bi;
+    size_t i, j, k;
+    (void)st;
+    for (k = 0; k < nz; k++) for (j = 0; j < ny; j++) for (i = 0; i < nx; i++) f[(k * ny + j) * nx + i] = (float)i;
+    memset(&bp, 0, sizeof bp);
+    bp.mode = SMESH_BOUNDARY_LEVEL; bp.level = 3.3; bp.range = 4;
+    assert_int_equal(smesh_boundary_search(T, &w, &off, &g, P, N, 1, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 1);
+    assert_near(off, 1.7, 1e-5);
+    assert_near(T[0], 3.3, 1e-5);
+    assert_near(w, 1.0, 1e-12);
+    /* a smooth step 100 tanh((x - 20.3) / 2): its strongest derivative is at x = 20.3; the
+       values rise along +x (inside low), so inside-high finds no edge */
+    for (k = 0; k < nz; k++) for (j = 0; j < ny; j++) for (i = 0; i < nx; i++)
+        f[(k * ny + j) * nx + i] = (float)(100 * tanh(((double)i - 20.3) / 2));
+    P[0] = 17; N[0] = 1;
+    memset(&bp, 0, sizeof bp);
+    bp.mode = SMESH_BOUNDARY_EDGE; bp.range = 6;
+    assert_int_equal(smesh_boundary_search(T, &w, &off, &g, P, N, 1, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 1);
+    assert_near(off, 3.3, 0.15);
+    bp.polarity = SMESH_POLARITY_INSIDE_HIGH;
+    assert_int_equal(smesh_boundary_search(T, &w, &off, &g, P, N, 1, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 0);
+    assert_true(w == 0 && off == 0 && T[0] == P[0]);
+    bp.polarity = SMESH_POLARITY_INSIDE_LOW; bp.min_strength = 1e6;   /* stronger than any slope */
+    assert_int_equal(smesh_boundary_search(T, &w, &off, &g, P, N, 1, &bp, &bi), SMESH_OK);
+    assert_int_equal(bi.found, 0);
+    f[(2 * ny + 2) * nx + 20] = NAN;
+    bp.min_strength = 0;
+    assert_int_equal(smesh_boundary_search(T, &w, &off, &g, P, N, 1, &bp, &bi), SMESH_ERR_NONFINITE);
+    free(f);
+}
+
 static void test_refine_and_unfold(void **st)
 {
     double c[3] = {16, 16, 16}, *ref;
@@ -1114,7 +1307,7 @@ static void test_result_strings(void **st)
     (void)st;
     (void)tu_unused_;
     tu_check_codes(t, sizeof t / sizeof t[0], smesh_str, "unknown smesh_result");
-    assert_int_equal(SIMPLEX_MESH_VERSION, 300);
+    assert_int_equal(SIMPLEX_MESH_VERSION, 400);
 }
 
 /* a user allocator gets every block of a mesh back through the copy the mesh keeps; one with
@@ -1188,6 +1381,10 @@ int main(void)
         cmocka_unit_test(test_result_strings),
         cmocka_unit_test(test_allocator),
         cmocka_unit_test(test_refine_and_unfold),
+        cmocka_unit_test(test_vertex_normals),
+        cmocka_unit_test(test_trilinear_and_profiles),
+        cmocka_unit_test(test_boundary_search),
+        cmocka_unit_test(test_boundary_level_and_edge),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
