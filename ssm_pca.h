@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.3.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.4.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -39,6 +39,9 @@
                     sample covariance plus the low vibration modes of the mean (PCA-FEM, Cootes
                     & Taylor 1995) or a Gaussian locality kernel (covariance editing), trace
                     share `weight`; sample the model for artificial shapes (docs/ssm_pca.md).
+     ssm_fit_points pose (similarity / rigid / translation) + shape coefficients fitted to
+                    observed target points, weighted, with a box or Mahalanobis constraint and
+                    an optional Tikhonov (MAP) term; pose and shape steps alternated, each exact.
 
    OPTIONS (define before including the implementation)
      SSM_PCA_STATIC          all functions static, private to the file (implies
@@ -65,12 +68,13 @@
      (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
      specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
-     E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks).
+     E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks);  ssm_fit_points 8 (3 n
+     (M + 3) + n + 3 M^2 + 8 M) for n observed points and M modes.
      Workspaces must be aligned for double (malloc'd blocks are).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      Every fallible call returns ssm_result: OK 0, ARG -1, NOMEM -2, NONFINITE -3,
-     NOCONVERGE -5 (outputs still written), OVERFLOW -6, DEGENERATE -8, WORKSPACE -9,
+     NOCONVERGE -5 (outputs still written), OVERFLOW -6, TOO_FEW -7, DEGENERATE -8, WORKSPACE -9,
      CAPACITY -10 (*written = bytes needed), and for model files MALFORMED -16, TRUNCATED -17,
      CHECKSUM -18, VERSION -19, IO -22. ssm_result_string gives a sentence; bad data (NaN,
      sizes, corrupt files) never asserts.
@@ -95,6 +99,9 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
+            ssm_fit_points_info, ssm_constraint; SSM_ERR_TOO_FEW (-7, the project table's
+            number). Nothing existing changed.
      0.3.0  (2026-12-17) ssm_model_fit_pcafem and ssm_model_fit_covedit (with their params
             structs), the model-side baselines of ccbd.h's augmentation; ssm_eval_params
             n_train_only and train_only_source (appended; zero = as before): augmented
@@ -118,7 +125,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 3
+#define SSM_PCA_VERSION_MINOR 4
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
@@ -157,6 +164,7 @@ typedef enum ssm_result {
     SSM_ERR_NONFINITE = -3,    /* NaN or infinity in the input */
     SSM_ERR_NOCONVERGE = -5,   /* GPA or eigen-solver did not converge */
     SSM_ERR_OVERFLOW = -6,     /* a buffer size does not fit in size_t */
+    SSM_ERR_TOO_FEW = -7,      /* fewer usable observations than the call needs (0.4.0) */
     SSM_ERR_DEGENERATE = -8,   /* shape with all points coincident, or no variance at all */
     SSM_ERR_WORKSPACE = -9,    /* workspace or storage block NULL or below *_size() */
     SSM_ERR_CAPACITY = -10,    /* output buffer too small (ssm_model_save_mem) */
@@ -396,6 +404,65 @@ SSM_PCA_DEF ssm_result ssm_model_load_mem_into(ssm_model *m, const void *buf, si
 SSM_PCA_DEF ssm_result ssm_model_save_file(const ssm_model *m, const char *path);
 #endif
 
+/* ---- fitting pose + shape to target points (0.4.0) ----
+   ssm_fit_points finds the pose T (model frame -> target frame, ssm_align_mode) and the shape
+   coefficients b that minimise
+       E(T, b) = sum_j w_j |T(mean_j + V_j b) - y_j|^2  +  ridge sum_i b_i^2 / lambda_i
+   over observed points j (model point index[j], target y_j = points[3j..3j+2], weight w_j),
+   subject to the constraint on b:
+       SSM_CONSTRAIN_BOX          |b_i| <= k sqrt(lambda_i)          (Cootes et al. 1995, ASM)
+       SSM_CONSTRAIN_MAHALANOBIS  sum_i b_i^2 / lambda_i <= k^2
+       SSM_CONSTRAIN_NONE         none
+   It alternates an exact pose step (weighted Umeyama 1991, no reflection) and an exact shape
+   step (the constrained quadratic in b; box by projected Gauss-Seidel, Mahalanobis by the
+   Lagrange multiplier of the sphere in c = b / sqrt(lambda), More & Sorensen 1983) from b = 0;
+   E never increases, so it stops when E changes by <= tol x (E + sum w |y - ybar|^2).
+   MAP reading: with w_j = 1 / sd_j^2 (sd in target units) and ridge = 1 the unconstrained fit is
+   the posterior mode of b under the model's prior N(0, diag lambda); with w_j = 1 and ridge =
+   sigma^2 it is the MAP for isotropic noise sigma^2 (ssm_ppca_sigma2 gives one). A rank-
+   deficient shape step (fewer observed coordinates than modes, ridge 0) takes the smallest
+   sum b_i^2 / lambda_i among its minimisers. Duplicate indices are allowed (two observations
+   of one point). Pose needs >= 3 points of positive weight for rigid / similarity, 1 else. */
+typedef enum ssm_constraint {
+    SSM_CONSTRAIN_BOX = 0,           /* |b_i| <= k sqrt(lambda_i) (the default) */
+    SSM_CONSTRAIN_MAHALANOBIS = 1,   /* sum b_i^2 / lambda_i <= k^2 */
+    SSM_CONSTRAIN_NONE = 2
+} ssm_constraint;
+
+typedef struct ssm_fit_points_params {
+    int pose;          /* ssm_align_mode of the pose model -> target, 0 = similarity */
+    int constraint;    /* ssm_constraint, 0 = box */
+    double k;          /* constraint limit in standard deviations, 0 = 3 */
+    double ridge;      /* Tikhonov weight on sum b_i^2 / lambda_i (>= 0), 0 = none */
+    size_t n_modes;    /* modes fitted (entries of b), 0 = all of the model's */
+    int max_iter;      /* pose / shape alternations, 0 = 100 */
+    double tol;        /* relative change of E that stops, 0 = 1e-14 */
+} ssm_fit_points_params;
+
+typedef struct ssm_fit_points_info {
+    int iterations;    /* alternations done */
+    int constrained;   /* 1 if the constraint is active at the solution (some b at its limit) */
+    double rms;        /* sqrt(sum w |T x_j - y_j|^2 / sum w): weighted RMS residual, target units */
+    double objective;  /* E(T, b) at the solution */
+} ssm_fit_points_info;
+
+/* bytes for ssm_fit_points_ws: 8 (3 n_obs (n_modes + 3) + n_obs + 3 n_modes^2 + 8 n_modes); 0 on
+   overflow */
+SSM_PCA_DEF size_t ssm_fit_points_workspace_size(size_t n_obs, size_t n_modes);
+/* b: n_modes (p->n_modes or the model's; may be NULL when that is 0); pose: NULL ok; fitted:
+   NULL or 3N, the whole model instance T(mean + V b) in the target frame; info: NULL ok.
+   index: n_obs model point indices (< N), NULL = points 0 .. n_obs-1 in order (n_obs <= N);
+   points: n_obs x 3 in the target frame; weights: n_obs (finite, >= 0, not all 0) or NULL = 1.
+   Errors: ARG (NULL, n_obs 0, index >= N, bad params), NONFINITE (points, weights),
+   TOO_FEW (fewer points of positive weight than the pose needs), DEGENERATE (observed points
+   coincident for rigid / similarity), WORKSPACE, NOCONVERGE (max_iter reached; outputs
+   written). Cost per alternation O(n_obs n_modes + n_modes^2), once O(n_obs n_modes^2 +
+   n_modes^3); fitted adds O(N n_modes). */
+SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
+                                         ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
+                                         const ssm_real *weights, size_t n_obs, const ssm_fit_points_params *p,
+                                         void *ws, size_t ws_bytes);
+
 #ifndef SSM_PCA_NO_MALLOC
 SSM_PCA_DEF ssm_result ssm_gpa(ssm_real *aligned, ssm_real *mean, ssm_transform *xf, int *iterations,
                                const ssm_real *shapes, size_t n_shapes, size_t n_points,
@@ -426,6 +493,11 @@ SSM_PCA_DEF ssm_result ssm_model_fit_pcafem(ssm_model *m, const ssm_real *shapes
 SSM_PCA_DEF ssm_result ssm_model_fit_covedit(ssm_model *m, const ssm_real *shapes, size_t n_shapes,
                                              size_t n_points, const ssm_covedit_params *p,
                                              const ssm_allocator *a);
+/* ssm_fit_points_ws with its workspace allocated */
+SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
+                                      ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
+                                      const ssm_real *weights, size_t n_obs, const ssm_fit_points_params *p,
+                                      const ssm_allocator *a);
 #endif
 
 #ifdef __cplusplus
@@ -510,6 +582,7 @@ SSM_PCA_DEF const char *ssm_result_string(ssm_result r)
     case SSM_ERR_NONFINITE: return "input contains NaN or infinity";
     case SSM_ERR_NOCONVERGE: return "iteration did not converge";
     case SSM_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SSM_ERR_TOO_FEW: return "too few elements for the method: fewer observed points than the pose needs";
     case SSM_ERR_DEGENERATE: return "degenerate input: a shape with all points coincident, or no variance";
     case SSM_ERR_WORKSPACE: return "workspace too small";
     case SSM_ERR_CAPACITY: return "output buffer too small";
@@ -2861,6 +2934,319 @@ SSM_PCA_DEF ssm_result ssm_model_fit_covedit(ssm_model *m, const ssm_real *shape
     return ssm__fit_kernel_aug(m, shapes, K, N, &k, a);
 }
 #endif /* SSM_PCA_NO_MALLOC */
+
+/* ======================================================================== fitting to points */
+/* Weighted similarity / rigid / translation of x onto y (Umeyama 1991 with weights): A = sum w
+   (y - cy)(x - cx)^T, R = the best proper rotation, s = trace(S) / sum w |x - cx|^2. */
+SSM__PRIV ssm_result ssm__align_w(ssm_transform *xf, const double *x, const ssm_real *y, const double *w, size_t n,
+                                  int mode)
+{
+    double cx[3] = {0, 0, 0}, cy[3] = {0, 0, 0}, A[9] = {0}, sw = 0.0, xx = 0.0, tr; size_t j; int k, r, c;
+    ssm__identity(xf);
+    if (mode == SSM_ALIGN_NONE) return SSM_OK;
+    for (j = 0; j < n; ++j) {
+        sw += w[j];
+        for (k = 0; k < 3; ++k) { cx[k] += w[j] * x[3 * j + k]; cy[k] += w[j] * (double)y[3 * j + k]; }
+    }
+    for (k = 0; k < 3; ++k) { cx[k] /= sw; cy[k] /= sw; }
+    if (mode != SSM_ALIGN_TRANSLATION) {
+        for (j = 0; j < n; ++j) {
+            double a[3], t[3];
+            if (w[j] == 0.0) continue;
+            for (k = 0; k < 3; ++k) { a[k] = x[3 * j + k] - cx[k]; t[k] = (double)y[3 * j + k] - cy[k]; }
+            for (r = 0; r < 3; ++r) for (c = 0; c < 3; ++c) A[3 * r + c] += w[j] * t[r] * a[c];
+            xx += w[j] * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        }
+        if (!(xx > 0.0)) return SSM_ERR_DEGENERATE;
+        ssm__best_rotation(A, xf->R, &tr);
+        if (mode == SSM_ALIGN_SIMILARITY) {
+            if (!(tr > 0.0)) return SSM_ERR_DEGENERATE;
+            xf->s = tr / xx;
+        }
+    }
+    for (k = 0; k < 3; ++k)
+        xf->t[k] = cy[k] - xf->s * (xf->R[3 * k] * cx[0] + xf->R[3 * k + 1] * cx[1] + xf->R[3 * k + 2] * cx[2]);
+    return SSM_OK;
+}
+
+/* out = T^-1 y = R^T (y - t) / s */
+SSM__PRIV void ssm__untransform(double *out, const ssm_transform *T, const ssm_real *y, size_t n)
+{
+    size_t j; const double *R = T->R;
+    for (j = 0; j < n; ++j) {
+        double a = (double)y[3 * j] - T->t[0], b = (double)y[3 * j + 1] - T->t[1], c = (double)y[3 * j + 2] - T->t[2];
+        out[3 * j] = (R[0] * a + R[3] * b + R[6] * c) / T->s;
+        out[3 * j + 1] = (R[1] * a + R[4] * b + R[7] * c) / T->s;
+        out[3 * j + 2] = (R[2] * a + R[5] * b + R[8] * c) / T->s;
+    }
+}
+
+/* Shape step of a quadratic in c = b / sqrt(lambda): minimise 1/2 c^T H c - g^T c with
+   H = h U^T diag(d) U + ridge I (h = s^2, rows of U the eigenvectors of H0), subject to the
+   constraint. The eigen form gives the unconstrained (pseudo-inverse) and the sphere solutions
+   in O(M^2); the box goes through projected Gauss-Seidel on H (H0 kept in H0). */
+typedef struct ssm__qp {
+    size_t M; const double *U, *d, *H0; double h, ridge, k; int constraint;
+    double *e, *H;   /* M, M x M scratch */
+} ssm__qp;
+
+SSM__PRIV double ssm__qp_norm(const ssm__qp *q, double mu, double thr, double *dsum3)
+{
+    size_t j; double n2 = 0.0, s3 = 0.0;
+    for (j = 0; j < q->M; ++j) {
+        double den = q->h * q->d[j] + q->ridge;
+        if (den <= thr) continue;
+        den += mu;
+        n2 += q->e[j] * q->e[j] / (den * den);
+        s3 += q->e[j] * q->e[j] / (den * den * den);
+    }
+    if (dsum3) *dsum3 = s3;
+    return SSM_PCA_SQRT(n2);
+}
+
+/* c from e = U g at multiplier mu */
+SSM__PRIV void ssm__qp_back(const ssm__qp *q, double mu, double thr, double *c)
+{
+    size_t i, j, M = q->M;
+    for (i = 0; i < M; ++i) c[i] = 0.0;
+    for (j = 0; j < M; ++j) {
+        double den = q->h * q->d[j] + q->ridge, f;
+        if (den <= thr) continue;
+        f = q->e[j] / (den + mu);
+        for (i = 0; i < M; ++i) c[i] += f * q->U[j * M + i];
+    }
+}
+
+/* returns 1 if the constraint is active */
+SSM__PRIV int ssm__qp_solve(ssm__qp *q, const double *g, double *c)
+{
+    size_t i, j, M = q->M; int sweep, active = 0;
+    double dmax = 0.0, thr;
+    for (j = 0; j < M; ++j) { q->e[j] = ssm__dot(q->U + j * M, g, M); if (q->d[j] > dmax) dmax = q->d[j]; }
+    thr = 1e-12 * (q->h * dmax + q->ridge);
+    if (!(thr > 0.0)) thr = DBL_MIN;
+    ssm__qp_back(q, 0.0, thr, c);
+    if (q->constraint == SSM_CONSTRAIN_NONE || M == 0) return 0;
+    if (q->constraint == SSM_CONSTRAIN_MAHALANOBIS) {
+        double nc = ssm__qp_norm(q, 0.0, thr, NULL), mu = 0.0, s3;
+        int it;
+        if (nc <= q->k) return 0;
+        /* Newton on 1/|c(mu)| - 1/k, monotone from mu = 0 (More & Sorensen 1983) */
+        for (it = 0; it < 100; ++it) {
+            nc = ssm__qp_norm(q, mu, thr, &s3);
+            if (fabs(nc - q->k) <= 1e-13 * q->k || !(s3 > 0.0)) break;
+            mu += (1.0 / q->k - 1.0 / nc) * nc * nc * nc / s3;
+            if (mu < 0.0) mu = 0.0;
+        }
+        ssm__qp_back(q, mu, thr, c);
+        return 1;
+    }
+    for (i = 0; i < M; ++i) if (fabs(c[i]) > q->k) active = 1;
+    if (!active) return 0;
+    for (i = 0; i < M; ++i) {
+        for (j = 0; j < M; ++j) q->H[i * M + j] = q->h * q->H0[i * M + j];
+        q->H[i * M + i] += q->ridge;
+        if (c[i] > q->k) c[i] = q->k;
+        if (c[i] < -q->k) c[i] = -q->k;
+    }
+    for (sweep = 0; sweep < 5000; ++sweep) {
+        double moved = 0.0;
+        for (i = 0; i < M; ++i) {
+            double hii = q->H[i * M + i], r, ci;
+            if (!(hii > thr)) continue;
+            r = g[i] - ssm__dot(q->H + i * M, c, M) + hii * c[i];
+            ci = r / hii;
+            if (ci > q->k) ci = q->k;
+            if (ci < -q->k) ci = -q->k;
+            if (fabs(ci - c[i]) > moved) moved = fabs(ci - c[i]);
+            c[i] = ci;
+        }
+        if (moved <= 1e-13 * q->k) break;
+    }
+    active = 0;
+    for (i = 0; i < M; ++i) if (fabs(c[i]) >= q->k * (1.0 - 1e-12)) active = 1;
+    return active;
+}
+
+SSM_PCA_DEF size_t ssm_fit_points_workspace_size(size_t n, size_t M)
+{
+    size_t a, b, t;
+    if (!ssm__add(M, 3, &a) || !ssm__mul(a, n, &a) || !ssm__mul(a, 3, &a) || !ssm__add(a, n, &a)) return 0;
+    if (!ssm__mul(M, M, &b) || !ssm__mul(b, 3, &b) || !ssm__mul(M, 8, &t) || !ssm__add(b, t, &b) || !ssm__add(a, b, &a))
+        return 0;
+    return ssm__dbytes(a);
+}
+
+/* buffers of one fit (ssm_fit_points_ws) */
+typedef struct ssm__fitw {
+    size_t n, M, D; double *Q, *mo, *x, *yp, *w, *H0, *U, *d, *g, *c, *work;
+} ssm__fitw;
+
+SSM__PRIV ssm_result ssm__fit_check(const ssm_model *m, const ssm_real *b, const size_t *index, const ssm_real *points,
+                                    const ssm_real *weights, size_t n, const ssm_fit_points_params *p, size_t *M)
+{
+    size_t j, npos = 0;
+    if (ssm__check_model(m) != SSM_OK || !points || n == 0) return SSM_ERR_ARG;
+    *M = (p && p->n_modes) ? p->n_modes : m->n_modes;
+    if (*M > m->n_modes || (*M && !b)) return SSM_ERR_ARG;
+    if (p && (p->pose < 0 || p->pose > 3 || p->constraint < 0 || p->constraint > 2 || p->max_iter < 0 ||
+              !ssm__finite(p->k) || p->k < 0.0 || !ssm__finite(p->ridge) || p->ridge < 0.0 ||
+              !ssm__finite(p->tol) || p->tol < 0.0))
+        return SSM_ERR_ARG;
+    if (!index && n > m->n_points) return SSM_ERR_ARG;
+    if (index) for (j = 0; j < n; ++j) if (index[j] >= m->n_points) return SSM_ERR_ARG;
+    if (!ssm__all_finite(points, 3 * n)) return SSM_ERR_NONFINITE;
+    if (weights) {
+        if (!ssm__all_finite(weights, n)) return SSM_ERR_NONFINITE;
+        for (j = 0; j < n; ++j) { if (weights[j] < 0) return SSM_ERR_ARG; if (weights[j] > 0) npos++; }
+    } else npos = n;
+    if (npos == 0) return SSM_ERR_ARG;
+    if (npos < ((!p || p->pose == SSM_ALIGN_SIMILARITY || p->pose == SSM_ALIGN_RIGID) ? 3u : 1u)) return SSM_ERR_TOO_FEW;
+    if (!ssm__all_finite(m->mean, 3 * m->n_points) || (*M && !ssm__all_finite(m->variances, *M)))
+        return SSM_ERR_NONFINITE;
+    return SSM_OK;
+}
+
+/* gathered rows q_i = sqrt(lambda_i) v_i at the observed coordinates, mean there, weights, and
+   H0 = Q W Q^T with its eigen-decomposition (once per fit) */
+SSM__PRIV ssm_result ssm__fit_setup(ssm__fitw *f, const ssm_model *m, const size_t *index, const ssm_real *weights)
+{
+    size_t i, j, a, c, n = f->n, M = f->M, D = f->D;
+    for (j = 0; j < n; ++j) {
+        size_t id = index ? index[j] : j;
+        f->w[j] = weights ? (double)weights[j] : 1.0;
+        for (c = 0; c < 3; ++c) f->mo[3 * j + c] = m->mean[3 * id + c];
+    }
+    for (i = 0; i < M; ++i) {
+        double sl = m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0;
+        const ssm_real *v = m->modes + i * D;
+        double *q = f->Q + i * 3 * n;
+        if (!ssm__all_finite(v, D)) return SSM_ERR_NONFINITE;
+        for (j = 0; j < n; ++j) {
+            size_t id = index ? index[j] : j;
+            for (c = 0; c < 3; ++c) q[3 * j + c] = sl * (double)v[3 * id + c];
+        }
+    }
+    /* H0 = Q W Q^T: weighted copy of one row at a time (x as scratch) */
+    for (a = 0; a < M; ++a) {
+        const double *qa = f->Q + a * 3 * n;
+        for (j = 0; j < 3 * n; ++j) f->x[j] = qa[j] * f->w[j / 3];
+        for (i = a; i < M; ++i) f->H0[a * M + i] = f->H0[i * M + a] = ssm__dot(f->x, f->Q + i * 3 * n, 3 * n);
+    }
+    memcpy(f->U, f->H0, M * M * sizeof *f->U);
+    return M ? ssm_eigen_sym(f->U, f->d, M, f->work) : SSM_OK;
+}
+
+/* x = mean + Q^T c at the observed coordinates */
+SSM__PRIV void ssm__fit_x(ssm__fitw *f)
+{
+    size_t i, j, n3 = 3 * f->n;
+    memcpy(f->x, f->mo, n3 * sizeof *f->x);
+    for (i = 0; i < f->M; ++i) {
+        const double *q = f->Q + i * n3; double ci = f->c[i];
+        if (ci != 0.0) for (j = 0; j < n3; ++j) f->x[j] += ci * q[j];
+    }
+}
+
+/* y' = T^-1 y (so |T x - y|^2 = s^2 |x - y'|^2); returns E = sum w |T x - y|^2 + ridge |c|^2 */
+SSM__PRIV double ssm__fit_energy(ssm__fitw *f, const ssm_transform *T, const ssm_real *y, double ridge)
+{
+    size_t i, j, n3 = 3 * f->n; double E = 0.0, cc = 0.0;
+    for (i = 0; i < f->M; ++i) cc += f->c[i] * f->c[i];
+    ssm__untransform(f->yp, T, y, f->n);
+    for (j = 0; j < n3; ++j) { double r = f->x[j] - f->yp[j]; E += f->w[j / 3] * r * r; }
+    return T->s * T->s * E + ridge * cc;
+}
+
+SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
+                                         ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
+                                         const ssm_real *weights, size_t n, const ssm_fit_points_params *p,
+                                         void *ws, size_t ws_bytes)
+{
+    ssm__fitw f; ssm__qp q; ssm_transform T; ssm_result r; size_t M, need, i, j, n3;
+    double *blk, E, Eprev, syy = 0.0, sw = 0.0, yb[3] = {0, 0, 0};
+    int it = 0, maxit, mode, active = 0, conv = 0;
+    r = ssm__fit_check(m, b, index, points, weights, n, p, &M);
+    if (r != SSM_OK) return r;
+    need = ssm_fit_points_workspace_size(n, M);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    n3 = 3 * n;
+    f.n = n; f.M = M; f.D = 3 * m->n_points;
+    blk = (double *)ws;
+    f.Q = blk; blk += n3 * M; f.mo = blk; blk += n3; f.x = blk; blk += n3; f.yp = blk; blk += n3; f.w = blk; blk += n;
+    f.H0 = blk; blk += M * M; f.U = blk; blk += M * M; q.H = blk; blk += M * M; f.d = blk; blk += M;
+    f.g = blk; blk += M; f.c = blk; blk += M; f.work = blk; blk += 2 * M; q.e = blk;
+    r = ssm__fit_setup(&f, m, index, weights);
+    if (r != SSM_OK) return r;
+    q.M = M; q.U = f.U; q.d = f.d; q.H0 = f.H0; q.ridge = p ? p->ridge : 0.0;
+    q.k = (p && p->k > 0) ? p->k : 3.0; q.constraint = p ? p->constraint : 0;
+    mode = p ? p->pose : 0;
+    maxit = (p && p->max_iter > 0) ? p->max_iter : 100;
+    for (j = 0; j < n; ++j) {
+        sw += f.w[j];
+        for (i = 0; i < 3; ++i) yb[i] += f.w[j] * (double)points[3 * j + i];
+    }
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < 3; ++i) { double t = (double)points[3 * j + i] - yb[i] / sw; syy += f.w[j] * t * t; }
+    for (i = 0; i < M; ++i) f.c[i] = 0.0;
+    memcpy(f.x, f.mo, n3 * sizeof *f.x);
+    r = ssm__align_w(&T, f.x, points, f.w, n, mode);
+    if (r != SSM_OK) return r;
+    E = ssm__fit_energy(&f, &T, points, 0.0);
+    while (it < maxit && M > 0) {
+        Eprev = E;
+        ++it;
+        q.h = T.s * T.s;
+        for (i = 0; i < M; ++i) {   /* g = h Q W (y' - mean) */
+            const double *qi = f.Q + i * n3; double acc = 0.0;
+            for (j = 0; j < n3; ++j) acc += qi[j] * f.w[j / 3] * (f.yp[j] - f.mo[j]);
+            f.g[i] = q.h * acc;
+        }
+        active = ssm__qp_solve(&q, f.g, f.c);
+        ssm__fit_x(&f);
+        r = ssm__align_w(&T, f.x, points, f.w, n, mode);
+        if (r != SSM_OK) return r;
+        E = ssm__fit_energy(&f, &T, points, q.ridge);
+        if (Eprev - E <= ((p && p->tol > 0) ? p->tol : 1e-14) * (E + syy)) { conv = 1; break; }
+    }
+    if (M == 0) conv = 1;
+    for (i = 0; i < M; ++i) b[i] = (ssm_real)(f.c[i] * (m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0));
+    if (pose) *pose = T;
+    if (fitted) {
+        r = ssm_reconstruct(m, fitted, b, M);
+        if (r != SSM_OK) return r;
+        ssm_transform_apply(&T, fitted, fitted, m->n_points);
+    }
+    if (info) {
+        info->iterations = it; info->constrained = active; info->objective = E;
+        {
+            double cc = 0.0; for (i = 0; i < M; ++i) cc += f.c[i] * f.c[i];
+            info->rms = SSM_PCA_SQRT(fmax(E - q.ridge * cc, 0.0) / sw);
+        }
+    }
+    return conv ? SSM_OK : SSM_ERR_NOCONVERGE;
+}
+
+#ifndef SSM_PCA_NO_MALLOC
+SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
+                                      ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
+                                      const ssm_real *weights, size_t n, const ssm_fit_points_params *p,
+                                      const ssm_allocator *a)
+{
+    size_t need, M; void *ws; ssm_result r;
+    r = ssm__fit_check(m, b, index, points, weights, n, p, &M);
+    if (r != SSM_OK) return r;
+    need = ssm_fit_points_workspace_size(n, M);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    ws = ssm__alloc(a, need);
+    if (!ws) return SSM_ERR_NOMEM;
+    r = ssm_fit_points_ws(m, b, pose, fitted, info, index, points, weights, n, p, ws, need);
+    ssm__free(a, ws);
+    return r;
+}
+#endif
+
 
 #ifdef __cplusplus
 }

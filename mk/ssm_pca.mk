@@ -11,3 +11,8 @@ FUZZ_SSM_TIME ?= 60
 fuzz-ssm-pca: $(B)/fuzz_ssm_pca
 	@mkdir -p $(B)/fuzz_ssm_pca_corpus
 	$(B)/fuzz_ssm_pca -max_total_time=$(FUZZ_SSM_TIME) -max_len=8192 $(B)/fuzz_ssm_pca_corpus tests/fuzz/corpus/ssm_pca
+# ssm_pca.h's fitting and probabilistic-model tests (tests/test_posterior.c) run in float too, and
+# `make check T=posterior` runs the header's matrix.
+FLOAT_posterior = SSM_PCA_USE_FLOAT
+FLOAT_TESTS += $(B)/test_posterior_float
+HDR_posterior = ssm_pca.h
