@@ -1692,7 +1692,7 @@ GMMREG__PRIV gmmreg_result gmmreg__gmm_check(const gmmreg_real *moving, size_t m
 {
     if (!moving || !fixed) return GMMREG_ERR_ARG;
     if (P->dim != 2 && P->dim != 3) return GMMREG_ERR_ARG;
-    if ((int)P->model < 0 || (int)P->model > 4 || (int)P->gauss < 0 || (int)P->gauss > 2) return GMMREG_ERR_ARG;
+    if ((unsigned)P->model > 4u || (unsigned)P->gauss > 2u) return GMMREG_ERR_ARG;   /* unsigned: AAPCS short enums */
     if (P->scales && P->nscales == 0) return GMMREG_ERR_ARG;
     if (P->scales) { size_t i; for (i = 0; i < P->nscales; ++i) if (!(P->scales[i] > 0) || !gmmreg__finite(P->scales[i])) return GMMREG_ERR_ARG; }
     if (!gmmreg__finite(P->cutoff)) return GMMREG_ERR_ARG;
