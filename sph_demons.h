@@ -1,4 +1,4 @@
-/* sph_demons.h - v0.1.0 - QEM prototype, spherical conformal map, Spherical Demons - MIT, see end
+/* sph_demons.h - v0.2.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
 
    Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
                                               #include "sph_demons.h"
@@ -49,14 +49,26 @@
                           iterated weighted averaging, unfolding of flipped triangles.
      sphd_transfer        the chain: both surfaces mapped (unless given), demons, read-back of
                           reference vertex ids on the subject (position, triangle, barycentrics).
+     sphd_area_correct    area correction of a spherical map: Moser steps (a Poisson solve on the
+                          sphere per step, the linearised density-equalising flow of Choi &
+                          Rycroft 2018) until each triangle's share of the sphere is its share
+                          of the surface; backtracking keeps every triangle positively oriented.
+     sphd_sh_*            real orthonormal spherical harmonics (basis, evaluation), least-squares
+                          expansion of x, y, z up to degree L (Brechbuehler et al. 1995; Styner
+                          et al. 2006, SPHARM-PDM), first-order ellipsoid (poles on the major
+                          axis, axis signs by the surface's third moments).
+     sphd_spharm          SPHARM-PDM's chain: conformal map, area correction, expansion (L 12),
+                          ellipsoid alignment (optional flip template), resampling on an
+                          icosphere (level 4 = 2562 points): the correspondence.
 
    OPTIONS (define before the include that has SPH_DEMONS_IMPLEMENTATION)
      SPH_DEMONS_STATIC     all functions static (implies SPH_DEMONS_IMPLEMENTATION)
      SPH_DEMONS_DEF        linkage of the API (default extern)
      SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
-     SPH_DEMONS_NO_MALLOC  removes every allocating call (0.1.0 has no _ws forms yet: what stays
-                           is sphd_result_string, sphd_topology_describe, sphd_icosphere_counts,
-                           sphd_locate, sphd_warp_apply)
+     SPH_DEMONS_NO_MALLOC  removes every allocating call (no _ws forms yet: what stays is
+                           sphd_result_string, sphd_topology_describe, sphd_icosphere_counts,
+                           sphd_locate, sphd_warp_apply, sphd_sh_count, sphd_sh_basis,
+                           sphd_sh_eval, sphd_sh_ellipsoid)
      SPH_DEMONS_MALLOC(n,u), SPH_DEMONS_FREE(p,u)   allocator (both or neither)
      SPH_DEMONS_ASSERT(x)  programmer-error checks (default assert)
 
@@ -70,15 +82,19 @@
      topology ~ 8 n + 24 f; conformal map ~ 350 n (40962 vertices: ~14 MB; matrix, IC(0)
      factor, CG vectors); locator ~ 24 n + 12 f + 4 g^3 + 4 x (cells overlapped, ~ 8 f), grid
      g = sqrt(f)/4 cells per axis, at most 128; demons ~ 500 N + 4 g^3 for the finest icosphere
-     (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 230 n + 75 f.
+     (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 230 n + 75 f; area
+     correction ~ 250 n + 16 f (matrix, IC(0) factor, CG vectors); expansion 8 K^2 + 32 n
+     (K = (L+1)^2, 169 at L 12); sphd_spharm: the largest of these plus 3 n + 3 K reals.
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
-     OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n), NOMEM -2, NONFINITE -3,
+     OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n, degree > SPHD_SH_MAX_DEGREE,
+     an area-correction start with inverted triangles), NOMEM -2, NONFINITE -3,
      TOPOLOGY -4 (index >= n, boundary, non-manifold edge or vertex, several components, unused
      vertex, Euler characteristic other than 2 for the map: sphd_topology_describe() names it),
      NOCONVERGE -5 (conjugate gradients did not converge, or flipped triangles remain on the
-     sphere: outputs still written, the count in the info), OVERFLOW -6, DEGENERATE -8 (a
-     zero-area or repeated-index triangle). sphd_result_string() names each.
+     sphere: outputs still written, the count in the info), OVERFLOW -6, TOO_FEW -7 (fewer
+     vertices than (L+1)^2 basis functions), DEGENERATE -8 (a zero-area or repeated-index
+     triangle, a singular expansion or ellipsoid). sphd_result_string() names each.
 
    THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
 
@@ -86,9 +102,13 @@
      conformal map: two sparse SPD solves (IC(0)-preconditioned CG, two right-hand sides at
      once, iterations ~ sqrt(n)): 40962 vertices 1.0 s, 163842 8.6 s. Demons O(iterations N
      (squarings + 2)) point locations: default levels 0.9 s. QEM O(f log f): 60k -> 6k faces
-     ~80-100 ms (meshoptimizer 1.3: 22 ms).
+     ~80-100 ms (meshoptimizer 1.3: 22 ms). Area correction: one IC(0)-CG Poisson solve per
+     step, 3-40 steps: synth.h bean 10k vertices 0.14 s, bone 10k 2.4 s. Expansion O(n K^2):
+     10k vertices at L 12 0.15 s.
 
    CHANGES
+     0.2.0  (2026-12-17) SPHARM (issue 17): sphd_area_correct, sphd_sh_count, sphd_sh_basis,
+            sphd_sh_eval, sphd_sh_fit, sphd_sh_ellipsoid, sphd_spharm; SPHD_ERR_TOO_FEW (-7).
      0.1.0  (2026-12-17) first version.
 */
 #ifndef SPH_DEMONS_H
@@ -98,7 +118,7 @@
 #include <stdint.h>
 
 #define SPH_DEMONS_VERSION_MAJOR 0
-#define SPH_DEMONS_VERSION_MINOR 1
+#define SPH_DEMONS_VERSION_MINOR 2
 #define SPH_DEMONS_VERSION_PATCH 0
 #define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
                             SPH_DEMONS_VERSION_PATCH)
@@ -138,6 +158,7 @@ typedef enum sphd_result {
     SPHD_ERR_TOPOLOGY = -4,    /* index >= n, boundary, non-manifold, genus != 0 for the map */
     SPHD_ERR_NOCONVERGE = -5,  /* CG did not converge / flips remain (outputs still written) */
     SPHD_ERR_OVERFLOW = -6,    /* a size does not fit size_t or uint32_t indices */
+    SPHD_ERR_TOO_FEW = -7,     /* fewer vertices than the expansion's basis functions */
     SPHD_ERR_DEGENERATE = -8   /* zero-area or repeated-index triangle */
 } sphd_result;
 
@@ -252,6 +273,91 @@ typedef struct sphd_transfer_info {
 typedef struct sphd_locator sphd_locator;
 typedef struct sphd_warp sphd_warp;
 
+/* ---- SPHARM (Brechbuehler et al. 1995; Styner et al. 2006): area-corrected map, real
+   spherical harmonics, first-order ellipsoid alignment, icosahedral resampling ---- */
+#define SPHD_SH_MAX_DEGREE 60
+
+typedef struct sphd_area_params {
+    unsigned max_iter;      /* Poisson (Moser) steps; 0 = 60 */
+    double max_log_step;    /* a step aims at density ratios of at most e^this; 0 = 1 */
+    double tol;             /* stop when the area distortion (mean |log|) is below; 0 = 0.01 */
+    double min_gain;        /* stop when a step lowers it by less than this share; 0 = 0.002 */
+    double cg_tol;          /* relative residual of each Poisson solve; 0 = 1e-7 */
+} sphd_area_params;
+
+typedef struct sphd_area_info {
+    double area_log_mean_before, area_log_max_before;  /* |log(sphere share / surface share)| */
+    double area_log_mean, area_log_max;                /* after */
+    double angle_mean_deg_before, angle_mean_deg;      /* |corner angle change|, before / after */
+    unsigned iters, backtracks;                        /* accepted steps, step halvings */
+    size_t flipped;                                    /* inverted sphere triangles after (0) */
+} sphd_area_info;
+
+typedef struct sphd_sh_params {
+    unsigned degree;        /* L; 0 = 12; at most SPHD_SH_MAX_DEGREE; needs nv >= (L+1)^2 */
+    double reg;             /* Tikhonov weight on degree: reg * mean diag * (l(l+1)/(L(L+1)))^2;
+                               0 = 1e-4, < 0 = none (plain least squares) */
+    int unweighted;         /* 1: every vertex weight 1 (else its sphere area, a quadrature) */
+} sphd_sh_params;
+
+typedef struct sphd_sh_info {
+    unsigned degree;
+    double rms, max;        /* residual |x_i - expansion(u_i)| at the vertices, input units */
+} sphd_sh_info;
+
+/* The first-order (degree-1) ellipsoid x(u) = center + A u of an expansion. */
+typedef struct sphd_ellipsoid {
+    double center[3];
+    double semi_axes[3];       /* descending: major, middle, minor */
+    double frame[9];           /* row-major rotation: x_aligned = frame (x - center); rows = middle,
+                                  minor, major axis, so the aligned degree-1 term is
+                                  diag(middle, minor, major) u' (major along z, like the pole) */
+    double param_rotation[9];  /* row-major proper rotation: original parameter u = R u' */
+    double skew[3];            /* standardised third moment of the surface along the major,
+                                  middle, minor axis after the sign choice (>= 0 for the first
+                                  two; small values mean that axis's sign is weakly determined) */
+    int improper;              /* 1: det A < 0 (the map reverses orientation); frame is a reflection */
+} sphd_ellipsoid;
+
+typedef struct sphd_spharm_params {
+    unsigned degree;           /* 0 = 12 */
+    unsigned level;            /* icosphere level of the output, 1..7; 0 = 4 (2562 points) */
+    double reg;                /* as sphd_sh_params.reg */
+    int no_area_correction;    /* 1: the conformal map as it is */
+    int no_align;              /* 1: no first-order ellipsoid alignment of the parameter */
+    int object_frame;          /* 1: points in the ellipsoid's frame (centred, axes x, y, z) */
+    const sphd_real *flip_template;  /* NULL, or a template's points from this call with the same
+                                  level and object_frame = 1: of the four proper sign choices
+                                  of the axes, the one closest to it is kept (SPHARM-PDM's
+                                  flip template) */
+    sphd_map_params map;
+    sphd_area_params area;
+} sphd_spharm_params;
+
+typedef struct sphd_spharm_info {
+    sphd_map_info map;         /* the conformal map (before area correction) */
+    sphd_area_info area;
+    sphd_sh_info fit;
+    sphd_ellipsoid ellipsoid;
+    unsigned level;
+    size_t npoints;
+    int flip;                  /* axes negated by the flip template: 0 none, 1 major + middle,
+                                  2 major + minor, 3 middle + minor */
+    double flip_rms[4];        /* rms distance to the template of each choice (0 without one) */
+} sphd_spharm_info;
+
+/* (L+1)^2 basis functions, index l^2 + l + m (m = -l..l); 0 when degree > SPHD_SH_MAX_DEGREE */
+SPH_DEMONS_DEF size_t sphd_sh_count(unsigned degree);
+/* orthonormal real spherical harmonics at direction u (normalised here): Y[sphd_sh_count] */
+SPH_DEMONS_DEF sphd_result sphd_sh_basis(sphd_real *Y, const sphd_real u[3], unsigned degree);
+/* out[3i..] = sum_j coef[3j..] Y_j(dirs[3i..]): the expansion's points (O(n (L+1)^2), no memory) */
+SPH_DEMONS_DEF sphd_result sphd_sh_eval(sphd_real *out, const sphd_real *coef, unsigned degree,
+                                        const sphd_real *dirs, size_t n);
+/* first-order ellipsoid of coef (degree >= 1); the surface (verts, tris) decides the axis signs */
+SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef, unsigned degree,
+                                             const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                             size_t nt);
+
 SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r);   /* never NULL */
 /* "Euler characteristic 0 (genus 1): ..." into buf (always terminated); returns buf */
 SPH_DEMONS_DEF const char *sphd_topology_describe(const sphd_topology *t, char *buf, size_t bytes);
@@ -296,6 +402,21 @@ SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_
                                          sphd_transfer_info *info, const sphd_surface *ref,
                                          const uint32_t *ref_ids, size_t n, const sphd_surface *subject,
                                          const sphd_demons_params *p, const sphd_allocator *alloc);
+/* sphere (3 nv, a map without inverted triangles, e.g. sphd_conformal_map's) is moved on the
+   sphere so that each triangle's share of the sphere approaches its share of the surface */
+SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info, const sphd_real *verts,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             const sphd_area_params *p, const sphd_allocator *alloc);
+/* coef (3 sphd_sh_count(L), xyz per basis function): least squares of x(sphere_i) = verts_i;
+   tris (may be NULL with nt 0: unweighted) give the sphere-area weights. info may be NULL. */
+SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
+                                       const sphd_real *sphere, size_t nv, const uint32_t *tris, size_t nt,
+                                       const sphd_sh_params *p, const sphd_allocator *alloc);
+/* The chain: conformal map, area correction, expansion, ellipsoid alignment, resampling on the
+   icosphere of p->level (points: 3 x its vertex count; its triangles: sphd_icosphere). */
+SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info, const sphd_real *verts,
+                                       size_t nv, const uint32_t *tris, size_t nt,
+                                       const sphd_spharm_params *p, const sphd_allocator *alloc);
 #endif
 
 #ifdef __cplusplus
@@ -349,6 +470,7 @@ SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r)
     case SPHD_ERR_TOPOLOGY: return "wrong mesh topology";
     case SPHD_ERR_NOCONVERGE: return "iteration did not converge";
     case SPHD_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
+    case SPHD_ERR_TOO_FEW: return "too few elements for the method";
     case SPHD_ERR_DEGENERATE: return "degenerate input";
     }
     return "unknown sphd_result";
@@ -648,6 +770,215 @@ SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, c
     }
     return SPHD_OK;
 }
+
+/* ==== real spherical harmonics (no memory) =================================================== */
+/* Orthonormal real harmonics without the Condon-Shortley phase: Y_l0 = P_l0(z), Y_lm =
+   sqrt2 P_lm(z) Re (x + iy)^m, Y_l,-m = sqrt2 P_lm(z) Im (x + iy)^m, where P_lm is the fully
+   normalised associated Legendre function divided by sin^m(theta) (the sin^m sits in (x+iy)^m,
+   so nothing is singular at the poles). Recurrences of the fully normalised functions
+   (Holmes & Featherstone 2002, eqs. 11-13): P_00 = 1/sqrt(4 pi), P_mm = sqrt((2m+1)/(2m))
+   P_m-1,m-1, P_m+1,m = sqrt(2m+3) z P_mm, P_lm = a_lm (z P_l-1,m - b_lm P_l-2,m) with
+   a_lm = sqrt((4l^2-1)/(l^2-m^2)), b_lm = sqrt(((l-1)^2-m^2)/(4(l-1)^2-1)). */
+SPH_DEMONS_DEF size_t sphd_sh_count(unsigned degree)
+{
+    if (degree > SPHD_SH_MAX_DEGREE) return 0;
+    return (size_t)(degree + 1) * (degree + 1);
+}
+
+/* visits every (l, m >= 0) of direction u (unit), in order m = 0..L, l = m..L: fn gets
+   sqrt2-scaled P_lm times cos-part c and sin-part s (both P_lm c for m = 0, s = 0) */
+typedef struct sphd__shv { sphd_real *Y; const sphd_real *coef; double acc[3]; } sphd__shv;
+SPHD__PRIV void sphd__sh_walk(const double *u, unsigned L, sphd__shv *v)
+{
+    const double r4pi = 0.28209479177387814347;   /* 1/sqrt(4 pi) */
+    double pmm = r4pi, cm = 1, sm = 0;
+    unsigned m, l;
+    for (m = 0; m <= L; m++) {
+        double p2 = 0, p1, cs, sn;
+        if (m > 0) {
+            double c2 = cm * u[0] - sm * u[1], s2 = cm * u[1] + sm * u[0];
+            pmm *= sqrt((2.0 * m + 1) / (2.0 * m));
+            cm = c2; sm = s2;
+        }
+        p1 = pmm;
+        cs = m ? 1.41421356237309504880 * cm : 1.0;
+        sn = m ? 1.41421356237309504880 * sm : 0.0;
+        for (l = m; l <= L; l++) {
+            double p;
+            size_t jp = (size_t)l * l + l + m, jn = (size_t)l * l + l - m;
+            if (l == m) p = pmm;
+            else if (l == m + 1) p = sqrt(2.0 * m + 3) * u[2] * pmm;
+            else {
+                double ll = (double)l, mm = (double)m;
+                double a = sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
+                double b = sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
+                p = a * (u[2] * p1 - b * p2);
+            }
+            if (l > m) { p2 = p1; p1 = p; }
+            if (v->Y) { v->Y[jp] = (sphd_real)(p * cs); if (m) v->Y[jn] = (sphd_real)(p * sn); }
+            if (v->coef) {
+                int c;
+                for (c = 0; c < 3; c++) {
+                    v->acc[c] += (double)v->coef[3 * jp + c] * p * cs;
+                    if (m) v->acc[c] += (double)v->coef[3 * jn + c] * p * sn;
+                }
+            }
+        }
+    }
+}
+
+SPHD__PRIV int sphd__unit(double *o, const sphd_real *u)
+{
+    double n;
+    o[0] = (double)u[0]; o[1] = (double)u[1]; o[2] = (double)u[2];
+    n = sphd__norm(o);
+    if (!sphd__finite(n)) return -1;
+    if (!(n > 0)) return 0;
+    o[0] /= n; o[1] /= n; o[2] /= n;
+    return 1;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sh_basis(sphd_real *Y, const sphd_real u[3], unsigned degree)
+{
+    double d[3];
+    int ok;
+    sphd__shv v;
+    if (!Y || !u || sphd_sh_count(degree) == 0) return SPHD_ERR_ARG;
+    ok = sphd__unit(d, u);
+    if (ok < 0) return SPHD_ERR_NONFINITE;
+    if (ok == 0) return SPHD_ERR_DEGENERATE;
+    memset(&v, 0, sizeof v);
+    v.Y = Y;
+    sphd__sh_walk(d, degree, &v);
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sh_eval(sphd_real *out, const sphd_real *coef, unsigned degree,
+                                        const sphd_real *dirs, size_t n)
+{
+    size_t i, K = sphd_sh_count(degree);
+    if (!out || !coef || !dirs || n == 0 || K == 0) return SPHD_ERR_ARG;
+    for (i = 0; i < 3 * K; i++) if (!sphd__finite((double)coef[i])) return SPHD_ERR_NONFINITE;
+    for (i = 0; i < n; i++) {
+        double d[3];
+        int ok = sphd__unit(d, dirs + 3 * i), c;
+        sphd__shv v;
+        if (ok < 0) return SPHD_ERR_NONFINITE;
+        if (ok == 0) return SPHD_ERR_DEGENERATE;
+        memset(&v, 0, sizeof v);
+        v.coef = coef;
+        sphd__sh_walk(d, degree, &v);
+        for (c = 0; c < 3; c++) out[3 * i + c] = (sphd_real)v.acc[c];
+    }
+    return SPHD_OK;
+}
+
+/* eigen-decomposition of a symmetric 3x3 by cyclic Jacobi: w descending, V columns (row-major) */
+SPHD__PRIV void sphd__jacobi3(double *a, double *w, double *V)
+{
+    int i, j, k, sweep;
+    for (i = 0; i < 9; i++) V[i] = (i % 4 == 0) ? 1.0 : 0.0;
+    for (sweep = 0; sweep < 60; sweep++) {
+        double off = a[1]*a[1] + a[2]*a[2] + a[5]*a[5], tot = off + a[0]*a[0] + a[4]*a[4] + a[8]*a[8];
+        if (off <= 1e-32 * tot) break;
+        for (i = 0; i < 2; i++) for (j = i + 1; j < 3; j++) {
+            double apq = a[3*i+j], th, t, c, s;
+            if (fabs(apq) < 1e-300) continue;
+            th = (a[3*j+j] - a[3*i+i]) / (2 * apq);
+            t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th*th + 1));
+            c = 1 / sqrt(t*t + 1); s = t * c;
+            for (k = 0; k < 3; k++) { double x = a[3*k+i], y = a[3*k+j]; a[3*k+i] = c*x - s*y; a[3*k+j] = s*x + c*y; }
+            for (k = 0; k < 3; k++) { double x = a[3*i+k], y = a[3*j+k]; a[3*i+k] = c*x - s*y; a[3*j+k] = s*x + c*y; }
+            for (k = 0; k < 3; k++) { double x = V[3*k+i], y = V[3*k+j]; V[3*k+i] = c*x - s*y; V[3*k+j] = s*x + c*y; }
+        }
+    }
+    for (i = 0; i < 3; i++) w[i] = a[4*i];
+    for (i = 0; i < 2; i++) for (j = i + 1; j < 3; j++) if (w[j] > w[i]) {   /* sort descending */
+        double t = w[i];
+        w[i] = w[j]; w[j] = t;
+        for (k = 0; k < 3; k++) { t = V[3*k+i]; V[3*k+i] = V[3*k+j]; V[3*k+j] = t; }
+    }
+}
+
+/* First-order ellipsoid (Brechbuehler, Gerig & Kuebler 1995, section 5): the degree-1 terms give
+   x(u) = c + A u, A = U diag(s) V^T (from the eigenvectors of A^T A). The parameter is turned so
+   that the north pole goes to the major axis and the zero meridian (u' = x) to the middle axis:
+   R = [v_middle v_minor v_major]. Signs: the SVD leaves each pair (u_k, v_k) free up to a common
+   sign; SPHARM-PDM leaves that choice to the user (its "final flip"). Here the major and middle
+   axes point to the side where the surface's area-weighted third moment along them is positive
+   (a property of the object alone, so it turns with the object), and the minor axis's sign makes
+   R a proper rotation. */
+SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef, unsigned degree,
+                                             const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                             size_t nt)
+{
+    const double s1 = 0.48860251190291992159;   /* sqrt(3 / (4 pi)): Y_1m = s1 (y, z, x) */
+    double A[9], AtA[9], w[3], V[9], U[9], m2[3] = {0, 0, 0}, m3[3] = {0, 0, 0}, atot = 0;
+    size_t f, i;
+    int r, k;
+    sphd_result res;
+    if (!e || !coef || degree < 1 || degree > SPHD_SH_MAX_DEGREE) return SPHD_ERR_ARG;
+    memset(e, 0, sizeof *e);
+    if ((res = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return res;
+    for (i = 0; i < 12; i++) if (!sphd__finite((double)coef[i])) return SPHD_ERR_NONFINITE;
+    for (r = 0; r < 3; r++) {
+        e->center[r] = (double)coef[r] * 0.28209479177387814347;
+        A[3*r+0] = s1 * (double)coef[3*3 + r];   /* column x: Y_11 */
+        A[3*r+1] = s1 * (double)coef[3*1 + r];   /* column y: Y_1,-1 */
+        A[3*r+2] = s1 * (double)coef[3*2 + r];   /* column z: Y_10 */
+    }
+    for (r = 0; r < 3; r++) for (k = 0; k < 3; k++)
+        AtA[3*r+k] = A[r]*A[k] + A[3+r]*A[3+k] + A[6+r]*A[6+k];
+    sphd__jacobi3(AtA, w, V);
+    for (k = 0; k < 3; k++) e->semi_axes[k] = w[k] > 0 ? sqrt(w[k]) : 0;
+    if (!(e->semi_axes[2] > 1e-9 * e->semi_axes[0])) return SPHD_ERR_DEGENERATE;
+    for (k = 0; k < 3; k++) for (r = 0; r < 3; r++)
+        U[3*r+k] = (A[3*r]*V[k] + A[3*r+1]*V[3+k] + A[3*r+2]*V[6+k]) / e->semi_axes[k];
+    for (f = 0; f < nt; f++) {   /* area-weighted moments of the surface along the axes */
+        const uint32_t *tt = tris + 3 * f;
+        double P[9], a, c[3];
+        for (k = 0; k < 3; k++) for (r = 0; r < 3; r++) P[3*k+r] = (double)verts[3*(size_t)tt[k]+r];
+        {
+            double e1[3], e2[3], cr[3];
+            sphd__sub(e1, P + 3, P); sphd__sub(e2, P + 6, P); sphd__cross(cr, e1, e2);
+            a = 0.5 * sphd__norm(cr);
+        }
+        for (r = 0; r < 3; r++) c[r] = (P[r] + P[3+r] + P[6+r]) / 3 - e->center[r];
+        atot += a;
+        for (k = 0; k < 3; k++) {
+            double d = c[0]*U[k] + c[1]*U[3+k] + c[2]*U[6+k];
+            m2[k] += a * d * d; m3[k] += a * d * d * d;
+        }
+    }
+    if (!(atot > 0)) return SPHD_ERR_DEGENERATE;
+    for (k = 0; k < 3; k++) {
+        double sd = sqrt(m2[k] / atot);
+        e->skew[k] = sd > 0 ? (m3[k] / atot) / (sd * sd * sd) : 0;
+        if (k < 2 && e->skew[k] < 0) {
+            e->skew[k] = -e->skew[k];
+            for (r = 0; r < 3; r++) { U[3*r+k] = -U[3*r+k]; V[3*r+k] = -V[3*r+k]; }
+        }
+    }
+    {
+        double c0[3] = {V[0], V[3], V[6]}, c1[3] = {V[1], V[4], V[7]}, c2[3] = {V[2], V[5], V[8]};
+        if (sphd__det3(c0, c1, c2) < 0) {
+            for (r = 0; r < 3; r++) { U[3*r+2] = -U[3*r+2]; V[3*r+2] = -V[3*r+2]; }
+            e->skew[2] = -e->skew[2];
+        }
+    }
+    {
+        double u0[3] = {U[0], U[3], U[6]}, u1[3] = {U[1], U[4], U[7]}, u2[3] = {U[2], U[5], U[8]};
+        e->improper = sphd__det3(u0, u1, u2) < 0;
+    }
+    for (r = 0; r < 3; r++) {
+        e->param_rotation[3*r+0] = V[3*r+1];   /* u' = x -> middle axis */
+        e->param_rotation[3*r+1] = V[3*r+2];   /* u' = y -> minor axis */
+        e->param_rotation[3*r+2] = V[3*r+0];   /* u' = z (pole) -> major axis */
+        e->frame[0+r] = U[3*r+1]; e->frame[3+r] = U[3*r+2]; e->frame[6+r] = U[3*r+0];
+    }
+    return SPHD_OK;
+}
+
 
 #ifndef SPH_DEMONS_NO_MALLOC
 /* ==== allocation ============================================================================= */
@@ -2890,6 +3221,528 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     info->nv_out = nvo; info->nt_out = nto;
     sphd__free(alloc, blk);
     return SPHD_OK;
+}
+
+/* ==== SPHARM: area correction, least-squares expansion, the chain ============================ */
+/* Conjugate gradients for K x = b on the free rows (fixed rows keep x), IC(0) through its
+   two-column apply with the second column zero. work: 7 n doubles. Iterations, or -1. */
+SPHD__PRIV long sphd__cg1(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed, double *x,
+                          const double *b, double tol, unsigned maxit, double *work)
+{
+    size_t n = K->n, i;
+    double *r = work, *p = work + n, *q = work + 2 * n, *r2 = work + 3 * n, *z2 = work + 5 * n;
+    double rz = 0, bn = 0;
+    unsigned it;
+    for (i = 0; i < n; i++) {
+        double s = 0;
+        uint32_t k;
+        r[i] = 0;
+        if (fixed[i]) continue;
+        for (k = K->rs[i]; k < K->rs[i + 1]; k++) s += K->val[k] * x[K->ci[k]];
+        r[i] = b[i] - s;
+        bn += b[i] * b[i];
+    }
+    bn = bn > 0 ? sqrt(bn) : 1e-300;
+    for (i = 0; i < n; i++) { r2[2*i] = r[i]; r2[2*i+1] = 0; }
+    sphd__ic_apply(L, z2, r2);
+    for (i = 0; i < n; i++) { p[i] = fixed[i] ? 0 : z2[2*i]; rz += r[i] * p[i]; }
+    for (it = 0; it < maxit; it++) {
+        double rn = 0, pq = 0, a, rz2 = 0, be;
+        for (i = 0; i < n; i++) rn += r[i] * r[i];
+        if (sqrt(rn) <= tol * bn) return (long)it;
+        for (i = 0; i < n; i++) {
+            double s = 0;
+            uint32_t k;
+            q[i] = 0;
+            if (fixed[i]) continue;
+            for (k = K->rs[i]; k < K->rs[i + 1]; k++) s += K->val[k] * p[K->ci[k]];
+            q[i] = s; pq += p[i] * s;
+        }
+        a = pq != 0 ? rz / pq : 0;
+        for (i = 0; i < n; i++) { x[i] += a * p[i]; r[i] -= a * q[i]; }
+        for (i = 0; i < n; i++) { r2[2*i] = r[i]; r2[2*i+1] = 0; }
+        sphd__ic_apply(L, z2, r2);
+        for (i = 0; i < n; i++) { double z = fixed[i] ? 0 : z2[2*i]; z2[2*i] = z; rz2 += r[i] * z; }
+        be = rz != 0 ? rz2 / rz : 0;
+        rz = rz2;
+        for (i = 0; i < n; i++) p[i] = z2[2*i] + be * p[i];
+        if (!sphd__finite(rz)) return -1;
+    }
+    return -1;
+}
+
+typedef struct sphd__area_ws {
+    size_t nv, nt;
+    const uint32_t *t;
+    double *V, *S, *Sn, *vel, *T, *C, *rho, *phi, *b, *work, *tf, *fa;
+    unsigned char *fixed;
+    sphd__csr K;
+    sphd__ic L;
+} sphd__area_ws;
+
+/* mean |log(sphere share / surface share)| over the triangles; 1e300 when one is inverted */
+SPHD__PRIV double sphd__area_energy(const sphd__area_ws *w, const double *S)
+{
+    size_t f;
+    double as = 0, e = 0;
+    for (f = 0; f < w->nt; f++) {
+        if (sphd__sph_flipped(S, w->t + 3 * f)) return 1e300;
+        as += sphd__tri_area(S, w->t + 3 * f);
+    }
+    for (f = 0; f < w->nt; f++) {
+        double s = sphd__tri_area(S, w->t + 3 * f) / as;
+        if (!(s > 0) || !(w->tf[f] > 0)) return 1e300;
+        e += fabs(log(s / w->tf[f]));
+    }
+    return e / (double)w->nt;
+}
+
+/* One Moser step (Moser 1965; the linearised form of the density-equalising flow of Choi &
+   Rycroft 2018, here on the sphere): moving the sphere points with velocity v changes a
+   triangle's sphere share C by C div v to first order, so with rho = T / C (T its share of the
+   surface) v = grad phi with Delta phi = rho - 1 takes C to T. Weak form with the cotangent
+   stiffness K of the current sphere triangles and the lumped sphere areas M:
+   K phi = M (1 - rho). rho is clamped to e^+-kappa per step (on the bone's conformal map it
+   spans e^13, beyond a linearisation) and renormalised. Writes w->vel; returns 0, or -1 when
+   the solve failed or a triangle is degenerate. */
+SPHD__PRIV int sphd__area_velocity(sphd__area_ws *w, double cg_tol, double kappa)
+{
+    size_t nv = w->nv, nt = w->nt, f, i;
+    double as = 0, Kl[9];
+    memset(w->C, 0, nv * sizeof(double));
+    memset(w->K.val, 0, w->K.rs[nv] * sizeof(double));
+    for (f = 0; f < nt; f++) {
+        const uint32_t *tt = w->t + 3 * f;
+        w->fa[f] = sphd__tri_area(w->S, tt);
+        as += w->fa[f];
+        if (!sphd__cot_elem(Kl, w->S + 3*(size_t)tt[0], w->S + 3*(size_t)tt[1], w->S + 3*(size_t)tt[2])) return -1;
+        sphd__csr_add_elem(&w->K, tt, Kl);
+    }
+    for (f = 0; f < nt; f++) {
+        int k;
+        for (k = 0; k < 3; k++) w->C[w->t[3*f+k]] += w->fa[f] / (3 * as);
+    }
+    {   /* this step's target density: rho clamped to e^+-kappa, renormalised (one Moser step
+           is a linearisation: on the bone's conformal map rho spans e^13) */
+        double sum = 0;
+        for (i = 0; i < nv; i++) {
+            double l = w->C[i] > 0 && w->T[i] > 0 ? log(w->T[i] / w->C[i]) : 0;
+            if (l > kappa) l = kappa;
+            if (l < -kappa) l = -kappa;
+            w->rho[i] = exp(l);
+            sum += w->C[i] * w->rho[i];
+        }
+        for (i = 0; i < nv; i++) {
+            w->rho[i] /= sum;
+            w->b[i] = as * w->C[i] * (1 - w->rho[i]);
+            w->phi[i] = 0;
+        }
+    }
+    memset(w->fixed, 0, nv);
+    w->fixed[0] = 1;   /* phi is defined up to a constant */
+    sphd__ic_factor(&w->L, &w->K, w->fixed);
+    if (sphd__cg1(&w->K, &w->L, w->fixed, w->phi, w->b, cg_tol, 5000, w->work) < 0) return -1;
+    memset(w->vel, 0, 3 * nv * sizeof(double));
+    memset(w->work, 0, nv * sizeof(double));
+    for (f = 0; f < nt; f++) {   /* grad phi on the chord triangle: sum phi_k n x e_k / (2 a) */
+        const uint32_t *tt = w->t + 3 * f;
+        double e1[3], e2[3], n[3], g[3] = {0, 0, 0};
+        int k, c;
+        sphd__sub(e1, w->S + 3*(size_t)tt[1], w->S + 3*(size_t)tt[0]);
+        sphd__sub(e2, w->S + 3*(size_t)tt[2], w->S + 3*(size_t)tt[0]);
+        sphd__cross(n, e1, e2);
+        sphd__normalize(n);
+        for (k = 0; k < 3; k++) {
+            double e[3], ne[3];
+            sphd__sub(e, w->S + 3*(size_t)tt[(k+2)%3], w->S + 3*(size_t)tt[(k+1)%3]);
+            sphd__cross(ne, n, e);
+            for (c = 0; c < 3; c++) g[c] += w->phi[tt[k]] * ne[c] / (2 * w->fa[f]);
+        }
+        for (k = 0; k < 3; k++) {
+            for (c = 0; c < 3; c++) w->vel[3*(size_t)tt[k]+c] += w->fa[f] * g[c];
+            w->work[tt[k]] += w->fa[f];
+        }
+    }
+    for (i = 0; i < nv; i++) {
+        double *v = w->vel + 3 * i, *s = w->S + 3 * i, d;
+        int c;
+        for (c = 0; c < 3; c++) v[c] /= w->work[i] > 0 ? w->work[i] : 1;
+        d = sphd__dot(v, s);
+        for (c = 0; c < 3; c++) v[c] -= d * s[c];   /* tangent */
+    }
+    return 0;
+}
+
+/* the steps with backtracking (halve until no triangle inverts and the distortion drops) */
+SPHD__PRIV void sphd__area_run(sphd__area_ws *w, const sphd_area_params *d, sphd_area_info *info)
+{
+    double E = sphd__area_energy(w, w->S), tau = 1;
+    unsigned it;
+    size_t i;
+    for (it = 0; it < d->max_iter && E > d->tol; it++) {
+        double En = E;
+        int bt, ok = 0;
+        if (sphd__area_velocity(w, d->cg_tol, d->max_log_step)) break;
+        for (bt = 0; bt < 16; bt++) {
+            for (i = 0; i < w->nv; i++) {
+                int c;
+                for (c = 0; c < 3; c++) w->Sn[3*i+c] = w->S[3*i+c] + tau * w->vel[3*i+c];
+                sphd__normalize(w->Sn + 3 * i);
+            }
+            En = sphd__area_energy(w, w->Sn);
+            if (En < E) { ok = 1; break; }
+            tau *= 0.5;
+            info->backtracks++;
+        }
+        if (!ok) break;
+        memcpy(w->S, w->Sn, 3 * w->nv * sizeof(double));
+        info->iters++;
+        if (E - En < d->min_gain * E) { E = En; break; }
+        E = En;
+        tau = tau * 2 < 1 ? tau * 2 : 1;
+    }
+}
+
+SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info, const sphd_real *verts,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             const sphd_area_params *p, const sphd_allocator *alloc)
+{
+    sphd_area_params d;
+    sphd_area_info tmp;
+    sphd_map_info mi;
+    sphd__area_ws w;
+    sphd__map_ws mw;
+    sphd__adj A;
+    sphd__lay lay = {0, 0};
+    size_t oV, oS, oSn, ov, oT, oC, orh, op, ob, ow, otf, ofa, ofx, ou, i, f;
+    char *blk;
+    sphd_result r;
+    double sc, vs = 0;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    if (!sphere) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)sphere[i])) return SPHD_ERR_NONFINITE;
+    memset(&d, 0, sizeof d);
+    if (p) d = *p;
+    if (d.max_iter == 0) d.max_iter = 60;
+    if (!(d.tol > 0)) d.tol = 0.01;
+    if (!(d.min_gain > 0)) d.min_gain = 0.002;
+    if (!(d.cg_tol > 0)) d.cg_tol = 1e-7;
+    if (!(d.max_log_step > 0)) d.max_log_step = 1.0;
+    oV = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oS = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oSn = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    ov = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oT = sphd__lay_add(&lay, nv, sizeof(double));
+    oC = sphd__lay_add(&lay, nv, sizeof(double));
+    orh = sphd__lay_add(&lay, nv, sizeof(double));
+    op = sphd__lay_add(&lay, nv, sizeof(double));
+    ob = sphd__lay_add(&lay, nv, sizeof(double));
+    ow = sphd__lay_add(&lay, 7 * nv, sizeof(double));
+    otf = sphd__lay_add(&lay, nt, sizeof(double));
+    ofa = sphd__lay_add(&lay, nt, sizeof(double));
+    ofx = sphd__lay_add(&lay, nv, 1);
+    ou = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    if ((r = sphd__adj_build(&A, tris, nv, nt, alloc)) != SPHD_OK) return r;
+    blk = (char *)sphd__malloc(alloc, lay.total);
+    if (!blk) { sphd__adj_free(&A, alloc); return SPHD_ERR_NOMEM; }
+    memset(&w, 0, sizeof w);
+    w.nv = nv; w.nt = nt; w.t = tris;
+    w.V = (double *)(blk + oV); w.S = (double *)(blk + oS); w.Sn = (double *)(blk + oSn);
+    w.vel = (double *)(blk + ov); w.T = (double *)(blk + oT); w.C = (double *)(blk + oC); w.rho = (double *)(blk + orh);
+    w.phi = (double *)(blk + op); w.b = (double *)(blk + ob); w.work = (double *)(blk + ow);
+    w.tf = (double *)(blk + otf); w.fa = (double *)(blk + ofa); w.fixed = (unsigned char *)(blk + ofx);
+    memset(&mi, 0, sizeof mi);
+    sphd__topology(&mi.topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + ou));
+    r = sphd__genus0_check(&mi.topo);
+    if (r == SPHD_OK) r = sphd__csr_build(&w.K, tris, nv, &A, alloc);
+    sphd__adj_free(&A, alloc);
+    if (r != SPHD_OK) { sphd__free(alloc, blk); return r; }
+    if ((r = sphd__ic_alloc(&w.L, &w.K, alloc)) != SPHD_OK) { sphd__csr_free(&w.K, alloc); sphd__free(alloc, blk); return r; }
+    sc = 1.0 / sphd__maxabs(verts, 3 * nv);
+    for (i = 0; i < 3 * nv; i++) w.V[i] = (double)verts[i] * sc;
+    for (i = 0; i < nv; i++) {
+        int k;
+        for (k = 0; k < 3; k++) w.S[3*i+k] = (double)sphere[3*i+k];
+        if (!(sphd__norm(w.S + 3 * i) > 0)) { r = SPHD_ERR_DEGENERATE; break; }
+        sphd__normalize(w.S + 3 * i);
+    }
+    memset(w.T, 0, nv * sizeof(double));
+    for (f = 0; f < nt && r == SPHD_OK; f++) { w.tf[f] = sphd__tri_area(w.V, tris + 3 * f); vs += w.tf[f]; }
+    if (r == SPHD_OK && !(vs > 0)) r = SPHD_ERR_DEGENERATE;
+    for (f = 0; f < nt && r == SPHD_OK; f++) {
+        int k;
+        w.tf[f] /= vs;
+        for (k = 0; k < 3; k++) w.T[tris[3*f+k]] += w.tf[f] / 3;
+    }
+    memset(&mw, 0, sizeof mw);
+    mw.nv = nv; mw.nt = nt; mw.t = tris; mw.V = w.V; mw.S = w.S;
+    if (r == SPHD_OK) {
+        sphd__map_stats(&mw, &mi);
+        info->area_log_mean_before = mi.area_log_mean; info->area_log_max_before = mi.area_log_max;
+        info->angle_mean_deg_before = mi.angle_mean_deg;
+        if (mi.flipped) r = SPHD_ERR_ARG;   /* the start must be a valid map */
+    }
+    if (r == SPHD_OK) {
+        sphd__area_run(&w, &d, info);
+        sphd__map_stats(&mw, &mi);
+        info->area_log_mean = mi.area_log_mean; info->area_log_max = mi.area_log_max;
+        info->angle_mean_deg = mi.angle_mean_deg; info->flipped = mi.flipped;
+        for (i = 0; i < 3 * nv; i++) sphere[i] = (sphd_real)w.S[i];
+    }
+    sphd__ic_free(&w.L, alloc);
+    sphd__csr_free(&w.K, alloc);
+    sphd__free(alloc, blk);
+    return r;
+}
+
+/* in-place Cholesky of the K x K row-major SPD matrix G (lower triangle); -1 if not SPD */
+SPHD__PRIV int sphd__chol(double *G, size_t K)
+{
+    size_t i, j, k;
+    for (j = 0; j < K; j++) {
+        double s = G[j*K+j];
+        for (k = 0; k < j; k++) s -= G[j*K+k] * G[j*K+k];
+        if (!(s > 0)) return -1;
+        s = sqrt(s);
+        G[j*K+j] = s;
+        for (i = j + 1; i < K; i++) {
+            double t = G[i*K+j];
+            for (k = 0; k < j; k++) t -= G[i*K+k] * G[j*K+k];
+            G[i*K+j] = t / s;
+        }
+    }
+    return 0;
+}
+
+/* Least squares as in Brechbuehler et al. 1995 (section 4) and SPHARM-PDM's expansion: the
+   normal equations (B^T W B + reg D) c = B^T W x, B the basis at the vertices' sphere points,
+   W their sphere areas (a quadrature of the sphere, so B^T W B ~ the identity when the points
+   cover the sphere evenly), D = diag((l(l+1) / (L(L+1)))^2) times the mean diagonal. */
+SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
+                                       const sphd_real *sphere, size_t nv, const uint32_t *tris, size_t nt,
+                                       const sphd_sh_params *p, const sphd_allocator *alloc)
+{
+    sphd_sh_params d;
+    sphd_sh_info tmp;
+    size_t K, i, j, f;
+    double *G, *R, *wgt, *u, sc, mdiag = 0, ss = 0;
+    sphd_real *Y;
+    sphd_result r = SPHD_OK;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    memset(&d, 0, sizeof d);
+    if (p) d = *p;
+    if (d.degree == 0) d.degree = 12;
+    if (d.reg == 0) d.reg = 1e-4;
+    K = sphd_sh_count(d.degree);
+    info->degree = d.degree;
+    if (!coef || !verts || !sphere || nv == 0 || K == 0 || (nt && !tris) || !sphd__finite(d.reg))
+        return SPHD_ERR_ARG;
+    if (nt) { if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r; }
+    else if (nv >= (size_t)SPHD_NONE) return SPHD_ERR_OVERFLOW;
+    for (i = 0; i < 3 * nv; i++)
+        if (!sphd__finite((double)verts[i]) || !sphd__finite((double)sphere[i])) return SPHD_ERR_NONFINITE;
+    if (nv < K) return SPHD_ERR_TOO_FEW;
+    if (nv > ((size_t)-1) / (4 * sizeof(double)) || K > 4096) return SPHD_ERR_OVERFLOW;
+    G = (double *)sphd__malloc(alloc, K * K * sizeof(double));
+    R = (double *)sphd__malloc(alloc, 3 * K * sizeof(double));
+    wgt = (double *)sphd__malloc(alloc, 4 * nv * sizeof(double));
+    Y = (sphd_real *)sphd__malloc(alloc, K * sizeof(sphd_real));
+    if (!G || !R || !wgt || !Y) { r = SPHD_ERR_NOMEM; goto done; }
+    u = wgt + nv;
+    for (i = 0; i < nv; i++) {
+        int ok = sphd__unit(u + 3 * i, sphere + 3 * i);
+        if (ok <= 0) { r = ok < 0 ? SPHD_ERR_NONFINITE : SPHD_ERR_DEGENERATE; goto done; }
+        wgt[i] = (nt && !d.unweighted) ? 0 : 1;
+    }
+    if (nt && !d.unweighted) {
+        for (f = 0; f < nt; f++) {
+            double a = sphd__tri_area(u, tris + 3 * f) / 3;
+            int k;
+            for (k = 0; k < 3; k++) wgt[tris[3*f+k]] += a;
+        }
+    }
+    sc = 1.0 / sphd__maxabs(verts, 3 * nv);
+    memset(G, 0, K * K * sizeof(double));
+    memset(R, 0, 3 * K * sizeof(double));
+    for (i = 0; i < nv; i++) {
+        sphd__shv v;
+        double x[3];
+        memset(&v, 0, sizeof v);
+        v.Y = Y;
+        sphd__sh_walk(u + 3 * i, d.degree, &v);
+        for (j = 0; j < 3; j++) x[j] = (double)verts[3*i+j] * sc * wgt[i];
+        for (j = 0; j < K; j++) {
+            double yj = (double)Y[j], wy = wgt[i] * yj;
+            double *g = G + j * K;
+            size_t k;
+            for (k = 0; k <= j; k++) g[k] += wy * (double)Y[k];
+            R[3*j] += yj * x[0]; R[3*j+1] += yj * x[1]; R[3*j+2] += yj * x[2];
+        }
+    }
+    for (j = 0; j < K; j++) mdiag += G[j*K+j] / (double)K;
+    if (d.reg > 0 && d.degree > 0) {
+        double LL = (double)d.degree * (d.degree + 1);
+        unsigned l;
+        for (l = 1; l <= d.degree; l++) {
+            double q = (double)l * (l + 1) / LL, add = d.reg * mdiag * q * q;
+            for (j = (size_t)l * l; j < (size_t)(l + 1) * (l + 1); j++) G[j*K+j] += add;
+        }
+    }
+    if (sphd__chol(G, K)) { r = SPHD_ERR_DEGENERATE; goto done; }
+    for (j = 0; j < K; j++) {   /* forward: L z = R, three columns */
+        size_t k;
+        int c;
+        for (c = 0; c < 3; c++) {
+            double t = R[3*j+c];
+            for (k = 0; k < j; k++) t -= G[j*K+k] * R[3*k+c];
+            R[3*j+c] = t / G[j*K+j];
+        }
+    }
+    for (j = K; j-- > 0;) {   /* back: L^T c = z */
+        size_t k;
+        int c;
+        for (c = 0; c < 3; c++) {
+            double t = R[3*j+c];
+            for (k = j + 1; k < K; k++) t -= G[k*K+j] * R[3*k+c];
+            R[3*j+c] = t / G[j*K+j];
+        }
+    }
+    for (j = 0; j < 3 * K; j++) {
+        if (!sphd__finite(R[j])) { r = SPHD_ERR_DEGENERATE; goto done; }
+        coef[j] = (sphd_real)(R[j] / sc);
+    }
+    for (i = 0; i < nv; i++) {
+        sphd__shv v;
+        double e2 = 0;
+        int c;
+        memset(&v, 0, sizeof v);
+        v.coef = coef;
+        sphd__sh_walk(u + 3 * i, d.degree, &v);
+        for (c = 0; c < 3; c++) { double e = v.acc[c] - (double)verts[3*i+c]; e2 += e * e; }
+        ss += e2;
+        if (sqrt(e2) > info->max) info->max = sqrt(e2);
+    }
+    info->rms = sqrt(ss / (double)nv);
+done:
+    sphd__free(alloc, G); sphd__free(alloc, R); sphd__free(alloc, wgt); sphd__free(alloc, Y);
+    return r;
+}
+
+/* the expansion on the icosphere's directions, turned by the ellipsoid's parameter rotation
+   unless no_align, in the ellipsoid's frame when object_frame */
+SPHD__PRIV void sphd__spharm_sample(sphd_real *points, const sphd_real *coef, unsigned L, const sphd_mesh *ico,
+                                    const sphd_ellipsoid *e, int no_align, int object_frame)
+{
+    size_t i;
+    for (i = 0; i < ico->nv; i++) {
+        double w[3], u[3];
+        sphd__shv v;
+        int c;
+        for (c = 0; c < 3; c++) w[c] = (double)ico->verts[3*i+c];
+        sphd__normalize(w);
+        if (no_align) memcpy(u, w, sizeof u);
+        else sphd__matvec3(u, e->param_rotation, w);
+        memset(&v, 0, sizeof v);
+        v.coef = coef;
+        sphd__sh_walk(u, L, &v);
+        if (object_frame) {
+            double q[3];
+            for (c = 0; c < 3; c++) q[c] = v.acc[c] - e->center[c];
+            sphd__matvec3(v.acc, e->frame, q);
+        }
+        for (c = 0; c < 3; c++) points[3*i+c] = (sphd_real)v.acc[c];
+    }
+}
+
+/* negate two of the axes (0 major, 1 middle, 2 minor) with their parameter columns: the
+   ellipsoid stays the same and the parameter rotation proper */
+SPHD__PRIV void sphd__ellipsoid_negate(sphd_ellipsoid *e, int a, int b)
+{
+    static const int col[3] = {2, 0, 1};   /* the axis's column of param_rotation / row of frame */
+    int k, r;
+    for (k = 0; k < 2; k++) {
+        int ax = k ? b : a, c = col[ax];
+        for (r = 0; r < 3; r++) { e->param_rotation[3*r+c] = -e->param_rotation[3*r+c]; e->frame[3*c+r] = -e->frame[3*c+r]; }
+        e->skew[ax] = -e->skew[ax];
+    }
+}
+
+/* SPHARM-PDM's flip template: each of the four proper sign choices is sampled in the object
+   frame and compared with the template's points (same icosphere, so point i with point i) */
+SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, const sphd_real *coef, unsigned L,
+                                  const sphd_mesh *ico, const sphd_real *tmpl)
+{
+    static const int pair[4][2] = {{-1, -1}, {0, 1}, {0, 2}, {1, 2}};
+    int f, best = 0;
+    for (f = 0; f < 4; f++) {
+        sphd_ellipsoid e = info->ellipsoid;
+        double ss = 0;
+        size_t i;
+        if (f) sphd__ellipsoid_negate(&e, pair[f][0], pair[f][1]);
+        sphd__spharm_sample(scratch, coef, L, ico, &e, 0, 1);
+        for (i = 0; i < 3 * ico->nv; i++) { double d = (double)scratch[i] - (double)tmpl[i]; ss += d * d; }
+        info->flip_rms[f] = sqrt(ss / (double)ico->nv);
+        if (info->flip_rms[f] < info->flip_rms[best]) best = f;
+    }
+    info->flip = best;
+    if (best) sphd__ellipsoid_negate(&info->ellipsoid, pair[best][0], pair[best][1]);
+}
+
+SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info, const sphd_real *verts,
+                                       size_t nv, const uint32_t *tris, size_t nt,
+                                       const sphd_spharm_params *p, const sphd_allocator *alloc)
+{
+    sphd_spharm_params d;
+    sphd_spharm_info tmp;
+    sphd_sh_params sp;
+    sphd_mesh ico;
+    sphd_real *S = NULL, *coef = NULL;
+    size_t K, i, nico, tico;
+    sphd_result r;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    memset(&d, 0, sizeof d);
+    memset(&ico, 0, sizeof ico);
+    if (p) d = *p;
+    if (d.degree == 0) d.degree = 12;
+    if (d.level == 0) d.level = 4;
+    K = sphd_sh_count(d.degree);
+    info->level = d.level;
+    if (!points || K == 0 || d.level > 7 || sphd_icosphere_counts(d.level, &nico, &tico) != SPHD_OK)
+        return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if (nv < K) return SPHD_ERR_TOO_FEW;
+    S = (sphd_real *)sphd__malloc(alloc, 3 * nv * sizeof(sphd_real));
+    coef = (sphd_real *)sphd__malloc(alloc, 3 * K * sizeof(sphd_real));
+    if (!S || !coef) { r = SPHD_ERR_NOMEM; goto done; }
+    if ((r = sphd_conformal_map(S, &info->map, verts, nv, tris, nt, &d.map, alloc)) != SPHD_OK) goto done;
+    if (!d.no_area_correction) {
+        if ((r = sphd_area_correct(S, &info->area, verts, nv, tris, nt, &d.area, alloc)) != SPHD_OK) goto done;
+    } else {
+        info->area.area_log_mean_before = info->area.area_log_mean = info->map.area_log_mean;
+        info->area.area_log_max_before = info->area.area_log_max = info->map.area_log_max;
+        info->area.angle_mean_deg_before = info->area.angle_mean_deg = info->map.angle_mean_deg;
+    }
+    memset(&sp, 0, sizeof sp);
+    sp.degree = d.degree; sp.reg = d.reg;
+    if ((r = sphd_sh_fit(coef, &info->fit, verts, S, nv, tris, nt, &sp, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd_sh_ellipsoid(&info->ellipsoid, coef, d.degree, verts, nv, tris, nt)) != SPHD_OK) goto done;
+    if ((r = sphd_icosphere(&ico, d.level, alloc)) != SPHD_OK) goto done;
+    if (d.flip_template && !d.no_align) {
+        for (i = 0; i < 3 * nico; i++)
+            if (!sphd__finite((double)d.flip_template[i])) { r = SPHD_ERR_NONFINITE; goto done; }
+        sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
+    }
+    sphd__spharm_sample(points, coef, d.degree, &ico, &info->ellipsoid, d.no_align, d.object_frame);
+    info->npoints = nico;
+done:
+    sphd_mesh_free(&ico);
+    sphd__free(alloc, S); sphd__free(alloc, coef);
+    return r;
 }
 #endif /* SPH_DEMONS_NO_MALLOC */
 

@@ -85,10 +85,10 @@ static void test_codes(void **state)
         {SPHD_OK, 0, "success"}, {SPHD_ERR_ARG, -1, "invalid argument"}, {SPHD_ERR_NOMEM, -2, "out of memory"},
         {SPHD_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SPHD_ERR_TOPOLOGY, -4, "wrong mesh topology"},
         {SPHD_ERR_NOCONVERGE, -5, "iteration did not converge"}, {SPHD_ERR_OVERFLOW, -6, "size overflows"},
-        {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
+        {SPHD_ERR_TOO_FEW, -7, "too few elements for the method"}, {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
     (void)state;
     tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
-    assert_int_equal(SPH_DEMONS_VERSION, 100);
+    assert_int_equal(SPH_DEMONS_VERSION, 200);
 }
 
 static void test_icosphere(void **state)
