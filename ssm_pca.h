@@ -42,6 +42,11 @@
      ssm_fit_points pose (similarity / rigid / translation) + shape coefficients fitted to
                     observed target points, weighted, with a box or Mahalanobis constraint and
                     an optional Tikhonov (MAP) term; pose and shape steps alternated, each exact.
+     ssm_ppca_*     probabilistic PCA (Tipping & Bishop 1999): sigma^2 from the discarded
+                    eigenvalues, log-likelihood of a shape (outlier / QC score).
+     ssm_posterior  posterior shape model given observed points with per-point sd (Albrecht,
+                    Luthi et al. 2013), closed form in the M-dimensional basis, pose (similarity)
+                    estimated jointly; ssm_model_point_sd per-vertex sd of any model.
 
    OPTIONS (define before including the implementation)
      SSM_PCA_STATIC          all functions static, private to the file (implies
@@ -100,8 +105,10 @@
 
    CHANGES
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
-            ssm_fit_points_info, ssm_constraint; SSM_ERR_TOO_FEW (-7, the project table's
-            number). Nothing existing changed.
+            ssm_fit_points_info, ssm_constraint; probabilistic PCA (ssm_ppca_sigma2,
+            ssm_ppca_log_likelihood / _ws); posterior models (ssm_posterior / _ws / _coef_ws /
+            _workspace_size, ssm_posterior_params); ssm_model_point_sd; SSM_ERR_TOO_FEW (-7,
+            the project table's number). Nothing existing changed.
      0.3.0  (2026-12-17) ssm_model_fit_pcafem and ssm_model_fit_covedit (with their params
             structs), the model-side baselines of ccbd.h's augmentation; ssm_eval_params
             n_train_only and train_only_source (appended; zero = as before): augmented
@@ -463,6 +470,73 @@ SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_tr
                                          const ssm_real *weights, size_t n_obs, const ssm_fit_points_params *p,
                                          void *ws, size_t ws_bytes);
 
+/* ---- probabilistic PCA (Tipping & Bishop 1999) (0.4.0) ----
+   The model as a Gaussian in 3N dimensions: C = V_q diag(lambda') V_q^T + sigma^2 (I - V_q V_q^T)
+   with lambda'_i = max(lambda_i, sigma^2) (the ML W = V_q (Lambda_q - sigma^2 I)^1/2 of their
+   eq. 7, so a mode below the noise floor carries the noise only). sigma^2 either given or its
+   ML estimate, the mean of the 3N - q discarded eigenvalues (their eq. 8), from the model's
+   total variance: sigma^2 = (total_variance - sum_{i<q} lambda_i) / (3N - q).
+   DEGENERATE when nothing is left (all variance in the q modes). */
+SSM_PCA_DEF ssm_result ssm_ppca_sigma2(const ssm_model *m, size_t n_modes, double *sigma2);
+/* log p(x) for the shape after alignment to the mean (p->align, 0 = similarity, as
+   ssm_project; the density of the aligned shape, the pose itself is not scored):
+     -1/2 [3N log 2 pi + sum_i log lambda'_i + (3N - q) log sigma^2 + sum_i b_i^2 / lambda'_i
+           + (|x - mean|^2 - sum_i b_i^2) / sigma^2],   b = V_q^T (x - mean), q = n_modes.
+   Natural log, coordinates in model units. xf (NULL ok) receives the alignment. Workspace as
+   ssm_project_workspace_size. Errors: ARG (sigma2 <= 0, n_modes > M or >= 3N), NONFINITE. */
+SSM_PCA_DEF ssm_result ssm_ppca_log_likelihood_ws(const ssm_model *m, double *loglik, ssm_transform *xf,
+                                                  const ssm_real *shape, size_t n_modes, double sigma2,
+                                                  const ssm_project_params *p, void *ws, size_t ws_bytes);
+
+/* ---- posterior shape models (Albrecht, Luthi et al. 2013) (0.4.0) ----
+   Given observations y_j of model points index[j] with noise sd_j (isotropic, in the
+   observations' units), the model's shapes x = mean + V b, b ~ N(0, diag lambda), conditioned
+   on them. The pose T (model -> observation frame, p->pose) is estimated jointly with the
+   shape as the MAP of ssm_fit_points (weights 1 / sd^2, ridge 1, no constraint): a user's
+   landmarks are in the subject's frame. With T fixed, in c = b / sqrt(lambda) and
+   Q = rows sqrt(lambda_i) v_i at the observed coordinates (3n x M), S = diag(sd_j^2 / s^2)
+   (noise mapped into the model frame by T^-1), conditioning is closed form:
+       cov(c | y)  = (I + Q^T S^-1 Q)^-1,   E[c | y] = cov(c | y) Q^T S^-1 (T^-1 y - mean_obs);
+   the posterior shape covariance V diag(sqrt lambda) cov(c | y) diag(sqrt lambda) V^T is rank
+   M and its eigenvectors (an M x M eigenproblem) are the posterior modes: the posterior is a
+   model like the prior, in the prior's (model) frame. Noise variances below 1e-12 lambda_1
+   are raised to it (sd = 0: the observed points are interpolated within the model's span).
+   No observations (n_obs = 0, pose NONE): the prior itself. Duplicate indices are two
+   independent observations of one point. */
+typedef struct ssm_posterior_params {
+    int pose;          /* ssm_align_mode of model -> observations, 0 = similarity (jointly
+                          estimated); SSM_ALIGN_NONE: observations already in the model frame */
+    double sd;         /* noise sd of every observation when the sd array is NULL, 0 = exact */
+    size_t n_modes;    /* prior modes used, 0 = all */
+    int max_iter;      /* pose / shape alternations, 0 = 100 (as ssm_fit_points_params) */
+    double tol;        /* as ssm_fit_points_params, 0 = 1e-14 */
+} ssm_posterior_params;
+
+/* bytes for ssm_posterior_ws and _coef_ws: ssm_fit_points_workspace_size(n_obs, M) +
+   8 (2 M^2 + 4 M + 256 ceil4(M)); 0 on overflow */
+SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n_obs, size_t n_modes);
+/* Coefficient form: b_mean (M) = E[b | y], b_cov (M x M row-major, NULL ok) = cov(b | y), pose
+   (NULL ok), M = p->n_modes or the model's. Errors as ssm_fit_points (index >= N, NaN, sd < 0,
+   TOO_FEW for a pose with < 3 points, NOCONVERGE with outputs written). Cost O(n M^2 + M^3)
+   plus the pose alternation O(n M) per step. */
+SSM_PCA_DEF ssm_result ssm_posterior_coef_ws(const ssm_model *m, ssm_real *b_mean, ssm_real *b_cov,
+                                             ssm_transform *pose, const size_t *index, const ssm_real *points,
+                                             const ssm_real *sd, size_t n_obs, const ssm_posterior_params *p,
+                                             void *ws, size_t ws_bytes);
+/* Model form: post->mean (3N), post->modes (room post->n_modes >= M rows), post->variances
+   preset by the caller (not overlapping m's arrays); on return post is the posterior model (M
+   modes, descending variances, orthonormal, the prior's frame) and pose the estimated pose.
+   Cost: the coefficient form + O(3N M^2) for the modes (40962 points, M 50, 1000 observations:
+   figures in docs/ssm_pca.md). */
+SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm_transform *pose,
+                                        const size_t *index, const ssm_real *points, const ssm_real *sd,
+                                        size_t n_obs, const ssm_posterior_params *p, void *ws, size_t ws_bytes);
+/* Per-point standard deviation of a model: sd_p = sqrt(trace(cov_p) / 3 + sigma2), cov_p the
+   3 x 3 marginal covariance of point p over the first n_modes modes (the RMS over the three
+   axes); sigma2 >= 0 adds observation noise (predictive sd of a new observation). sd: N. */
+SSM_PCA_DEF ssm_result ssm_model_point_sd(const ssm_model *m, ssm_real *sd, size_t n_modes, double sigma2);
+
+
 #ifndef SSM_PCA_NO_MALLOC
 SSM_PCA_DEF ssm_result ssm_gpa(ssm_real *aligned, ssm_real *mean, ssm_transform *xf, int *iterations,
                                const ssm_real *shapes, size_t n_shapes, size_t n_points,
@@ -498,6 +572,14 @@ SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_trans
                                       ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
                                       const ssm_real *weights, size_t n_obs, const ssm_fit_points_params *p,
                                       const ssm_allocator *a);
+/* ssm_ppca_log_likelihood_ws with its workspace allocated */
+SSM_PCA_DEF ssm_result ssm_ppca_log_likelihood(const ssm_model *m, double *loglik, ssm_transform *xf,
+                                               const ssm_real *shape, size_t n_modes, double sigma2,
+                                               const ssm_project_params *p, const ssm_allocator *a);
+/* ssm_posterior_ws with the posterior model allocated (ssm_model_free) */
+SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_transform *pose,
+                                     const size_t *index, const ssm_real *points, const ssm_real *sd,
+                                     size_t n_obs, const ssm_posterior_params *p, const ssm_allocator *a);
 #endif
 
 #ifdef __cplusplus
@@ -3080,6 +3162,7 @@ SSM_PCA_DEF size_t ssm_fit_points_workspace_size(size_t n, size_t M)
 /* buffers of one fit (ssm_fit_points_ws) */
 typedef struct ssm__fitw {
     size_t n, M, D; double *Q, *mo, *x, *yp, *w, *H0, *U, *d, *g, *c, *work;
+    double vfloor, sd0;   /* vfloor > 0: the weights argument holds sds (posterior), sd0 when NULL */
 } ssm__fitw;
 
 SSM__PRIV ssm_result ssm__fit_check(const ssm_model *m, const ssm_real *b, const size_t *index, const ssm_real *points,
@@ -3114,7 +3197,10 @@ SSM__PRIV ssm_result ssm__fit_setup(ssm__fitw *f, const ssm_model *m, const size
     size_t i, j, a, c, n = f->n, M = f->M, D = f->D;
     for (j = 0; j < n; ++j) {
         size_t id = index ? index[j] : j;
-        f->w[j] = weights ? (double)weights[j] : 1.0;
+        if (f->vfloor > 0.0) {   /* weights are sds: w = 1 / max(sd^2, floor) */
+            double sd = weights ? (double)weights[j] : f->sd0, v = sd * sd;
+            f->w[j] = 1.0 / (v > f->vfloor ? v : f->vfloor);
+        } else f->w[j] = weights ? (double)weights[j] : 1.0;
         for (c = 0; c < 3; ++c) f->mo[3 * j + c] = m->mean[3 * id + c];
     }
     for (i = 0; i < M; ++i) {
@@ -3158,59 +3244,89 @@ SSM__PRIV double ssm__fit_energy(ssm__fitw *f, const ssm_transform *T, const ssm
     return T->s * T->s * E + ridge * cc;
 }
 
+/* the workspace carved into f and q (sizes as ssm_fit_points_workspace_size) */
+SSM__PRIV void ssm__fit_layout(ssm__fitw *f, ssm__qp *q, void *ws, size_t n, size_t M, size_t D)
+{
+    double *blk = (double *)ws; size_t n3 = 3 * n;
+    f->n = n; f->M = M; f->D = D;
+    f->Q = blk; blk += n3 * M; f->mo = blk; blk += n3; f->x = blk; blk += n3; f->yp = blk; blk += n3; f->w = blk; blk += n;
+    f->H0 = blk; blk += M * M; f->U = blk; blk += M * M; q->H = blk; blk += M * M; f->d = blk; blk += M;
+    f->g = blk; blk += M; f->c = blk; blk += M; f->work = blk; blk += 2 * M; q->e = blk;
+}
+
+/* g = h Q W (y' - mean) */
+SSM__PRIV void ssm__fit_gradient(ssm__fitw *f, double h)
+{
+    size_t i, j, n3 = 3 * f->n;
+    for (j = 0; j < n3; ++j) f->x[j] = f->w[j / 3] * (f->yp[j] - f->mo[j]);   /* x is rebuilt after */
+    for (i = 0; i < f->M; ++i) f->g[i] = h * ssm__dot(f->Q + i * n3, f->x, n3);
+}
+
+/* the alternation itself: pose T and c = b / sqrt(lambda) in f->c; *active, *iters, *E */
+SSM__PRIV ssm_result ssm__fit_run(ssm__fitw *f, ssm__qp *q, ssm_transform *T, int *active, int *iters, double *Eout,
+                                  const ssm_model *m, const size_t *index, const ssm_real *points,
+                                  const ssm_real *weights, const ssm_fit_points_params *p)
+{
+    size_t i, j, n = f->n, n3 = 3 * n, M = f->M;
+    double E, Eprev, syy = 0.0, sw = 0.0, yb[3] = {0, 0, 0};
+    int it = 0, maxit, mode, conv = 0; ssm_result r;
+    r = ssm__fit_setup(f, m, index, weights);
+    if (r != SSM_OK) return r;
+    q->M = M; q->U = f->U; q->d = f->d; q->H0 = f->H0; q->ridge = p ? p->ridge : 0.0;
+    q->k = (p && p->k > 0) ? p->k : 3.0; q->constraint = p ? p->constraint : 0;
+    mode = p ? p->pose : 0;
+    maxit = (p && p->max_iter > 0) ? p->max_iter : 100;
+    for (j = 0; j < n; ++j) {
+        sw += f->w[j];
+        for (i = 0; i < 3; ++i) yb[i] += f->w[j] * (double)points[3 * j + i];
+    }
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < 3; ++i) { double t = (double)points[3 * j + i] - yb[i] / sw; syy += f->w[j] * t * t; }
+    for (i = 0; i < M; ++i) f->c[i] = 0.0;
+    memcpy(f->x, f->mo, n3 * sizeof *f->x);
+    r = ssm__align_w(T, f->x, points, f->w, n, mode);
+    if (r != SSM_OK) return r;
+    E = ssm__fit_energy(f, T, points, 0.0);
+    *active = 0;
+    while (it < maxit && M > 0) {
+        Eprev = E;
+        ++it;
+        q->h = T->s * T->s;
+        ssm__fit_gradient(f, q->h);
+        *active = ssm__qp_solve(q, f->g, f->c);
+        ssm__fit_x(f);
+        r = ssm__align_w(T, f->x, points, f->w, n, mode);
+        if (r != SSM_OK) return r;
+        E = ssm__fit_energy(f, T, points, q->ridge);
+        if (Eprev - E <= ((p && p->tol > 0) ? p->tol : 1e-14) * (E + syy)) { conv = 1; break; }
+    }
+    q->h = T->s * T->s;
+    if (M > 0) {   /* last shape step at the final pose: c is exactly optimal for T */
+        ssm__fit_gradient(f, q->h);
+        *active = ssm__qp_solve(q, f->g, f->c);
+        ssm__fit_x(f);
+        E = ssm__fit_energy(f, T, points, q->ridge);
+    }
+    *iters = it; *Eout = E;
+    return (conv || M == 0) ? SSM_OK : SSM_ERR_NOCONVERGE;
+}
+
 SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
                                          ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
                                          const ssm_real *weights, size_t n, const ssm_fit_points_params *p,
                                          void *ws, size_t ws_bytes)
 {
-    ssm__fitw f; ssm__qp q; ssm_transform T; ssm_result r; size_t M, need, i, j, n3;
-    double *blk, E, Eprev, syy = 0.0, sw = 0.0, yb[3] = {0, 0, 0};
-    int it = 0, maxit, mode, active = 0, conv = 0;
+    ssm__fitw f; ssm__qp q; ssm_transform T; ssm_result r, rr; size_t M, need, i;
+    int active = 0, it = 0; double E = 0.0;
     r = ssm__fit_check(m, b, index, points, weights, n, p, &M);
     if (r != SSM_OK) return r;
     need = ssm_fit_points_workspace_size(n, M);
     if (need == 0) return SSM_ERR_OVERFLOW;
     if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
-    n3 = 3 * n;
-    f.n = n; f.M = M; f.D = 3 * m->n_points;
-    blk = (double *)ws;
-    f.Q = blk; blk += n3 * M; f.mo = blk; blk += n3; f.x = blk; blk += n3; f.yp = blk; blk += n3; f.w = blk; blk += n;
-    f.H0 = blk; blk += M * M; f.U = blk; blk += M * M; q.H = blk; blk += M * M; f.d = blk; blk += M;
-    f.g = blk; blk += M; f.c = blk; blk += M; f.work = blk; blk += 2 * M; q.e = blk;
-    r = ssm__fit_setup(&f, m, index, weights);
-    if (r != SSM_OK) return r;
-    q.M = M; q.U = f.U; q.d = f.d; q.H0 = f.H0; q.ridge = p ? p->ridge : 0.0;
-    q.k = (p && p->k > 0) ? p->k : 3.0; q.constraint = p ? p->constraint : 0;
-    mode = p ? p->pose : 0;
-    maxit = (p && p->max_iter > 0) ? p->max_iter : 100;
-    for (j = 0; j < n; ++j) {
-        sw += f.w[j];
-        for (i = 0; i < 3; ++i) yb[i] += f.w[j] * (double)points[3 * j + i];
-    }
-    for (j = 0; j < n; ++j)
-        for (i = 0; i < 3; ++i) { double t = (double)points[3 * j + i] - yb[i] / sw; syy += f.w[j] * t * t; }
-    for (i = 0; i < M; ++i) f.c[i] = 0.0;
-    memcpy(f.x, f.mo, n3 * sizeof *f.x);
-    r = ssm__align_w(&T, f.x, points, f.w, n, mode);
-    if (r != SSM_OK) return r;
-    E = ssm__fit_energy(&f, &T, points, 0.0);
-    while (it < maxit && M > 0) {
-        Eprev = E;
-        ++it;
-        q.h = T.s * T.s;
-        for (i = 0; i < M; ++i) {   /* g = h Q W (y' - mean) */
-            const double *qi = f.Q + i * n3; double acc = 0.0;
-            for (j = 0; j < n3; ++j) acc += qi[j] * f.w[j / 3] * (f.yp[j] - f.mo[j]);
-            f.g[i] = q.h * acc;
-        }
-        active = ssm__qp_solve(&q, f.g, f.c);
-        ssm__fit_x(&f);
-        r = ssm__align_w(&T, f.x, points, f.w, n, mode);
-        if (r != SSM_OK) return r;
-        E = ssm__fit_energy(&f, &T, points, q.ridge);
-        if (Eprev - E <= ((p && p->tol > 0) ? p->tol : 1e-14) * (E + syy)) { conv = 1; break; }
-    }
-    if (M == 0) conv = 1;
+    ssm__fit_layout(&f, &q, ws, n, M, 3 * m->n_points);
+    f.vfloor = 0.0; f.sd0 = 0.0;
+    rr = ssm__fit_run(&f, &q, &T, &active, &it, &E, m, index, points, weights, p);
+    if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
     for (i = 0; i < M; ++i) b[i] = (ssm_real)(f.c[i] * (m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0));
     if (pose) *pose = T;
     if (fitted) {
@@ -3219,13 +3335,219 @@ SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_tr
         ssm_transform_apply(&T, fitted, fitted, m->n_points);
     }
     if (info) {
+        double cc = 0.0, sw = 0.0;
+        for (i = 0; i < M; ++i) cc += f.c[i] * f.c[i];
+        for (i = 0; i < n; ++i) sw += f.w[i];
         info->iterations = it; info->constrained = active; info->objective = E;
-        {
-            double cc = 0.0; for (i = 0; i < M; ++i) cc += f.c[i] * f.c[i];
-            info->rms = SSM_PCA_SQRT(fmax(E - q.ridge * cc, 0.0) / sw);
+        info->rms = SSM_PCA_SQRT(fmax(E - q.ridge * cc, 0.0) / sw);
+    }
+    return rr;
+}
+
+/* ======================================================================== PPCA */
+SSM_PCA_DEF ssm_result ssm_ppca_sigma2(const ssm_model *m, size_t q, double *sigma2)
+{
+    size_t i, D; double s = 0.0, rest;
+    if (ssm__check_model(m) != SSM_OK || !sigma2 || q > m->n_modes) return SSM_ERR_ARG;
+    D = 3 * m->n_points;
+    if (q >= D) return SSM_ERR_ARG;
+    if (!ssm__finite(m->total_variance) || (q && !ssm__all_finite(m->variances, q))) return SSM_ERR_NONFINITE;
+    for (i = 0; i < q; ++i) s += m->variances[i];
+    rest = m->total_variance - s;
+    /* Tipping & Bishop 1999 eq. 8: the mean of the 3N - q discarded eigenvalues */
+    if (!(rest > 1e-12 * m->total_variance) || !(rest > 0.0)) return SSM_ERR_DEGENERATE;
+    *sigma2 = rest / (double)(D - q);
+    return SSM_OK;
+}
+
+SSM_PCA_DEF ssm_result ssm_ppca_log_likelihood_ws(const ssm_model *m, double *loglik, ssm_transform *xf,
+                                                  const ssm_real *shape, size_t q, double sigma2,
+                                                  const ssm_project_params *p, void *ws, size_t ws_bytes)
+{
+    size_t D, j, k, need; ssm_real *y; ssm_transform T; ssm_result r; int align = p ? p->align : 0;
+    double r2 = 0.0, bb = 0.0, quad = 0.0, logdet = 0.0;
+    if (ssm__check_model(m) != SSM_OK || !loglik || !shape || q > m->n_modes || align < 0 || align > 3) return SSM_ERR_ARG;
+    if (!ssm__finite(sigma2) || !(sigma2 > 0.0)) return SSM_ERR_ARG;
+    D = 3 * m->n_points;
+    if (q >= D) return SSM_ERR_ARG;
+    need = ssm_project_workspace_size(m->n_points);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    if (!ssm__all_finite(shape, D) || !ssm__all_finite(m->mean, D) || (q && !ssm__all_finite(m->variances, q)))
+        return SSM_ERR_NONFINITE;
+    y = (ssm_real *)ws;
+    r = ssm_align(&T, shape, m->mean, m->n_points, align);
+    if (r != SSM_OK) return r;
+    ssm_transform_apply(&T, y, shape, m->n_points);
+    for (k = 0; k < D; ++k) { double t = (double)y[k] - (double)m->mean[k]; r2 += t * t; }
+    for (j = 0; j < q; ++j) {
+        const ssm_real *v = m->modes + j * D; double b = 0.0, lam = m->variances[j];
+        for (k = 0; k < D; ++k) b += (double)v[k] * ((double)y[k] - (double)m->mean[k]);
+        if (lam < sigma2) lam = sigma2;
+        bb += b * b; quad += b * b / lam; logdet += log(lam);
+    }
+    quad += (r2 - bb > 0.0 ? r2 - bb : 0.0) / sigma2;
+    logdet += (double)(D - q) * log(sigma2);
+    *loglik = -0.5 * ((double)D * log(6.283185307179586) + logdet + quad);
+    if (xf) *xf = T;
+    return SSM_OK;
+}
+
+/* ======================================================================== posterior models */
+SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n, size_t M)
+{
+    size_t a = ssm_fit_points_workspace_size(n, M), b, t, u;
+    if (a == 0 || !ssm__mul(M, M, &b) || !ssm__mul(b, 2, &b) || !ssm__mul(M, 4, &t) || !ssm__add(b, t, &b) ||
+        !ssm__mul(SSM__W, ssm__round4(M), &u) || !ssm__add(b, u, &b) || (b = ssm__dbytes(b)) == 0 || !ssm__add(a, b, &a))
+        return 0;
+    return a;
+}
+
+/* E[c | y] into f->c, cov(b | y) into Cb (M x M); the pose into T. n == 0: the prior. */
+SSM__PRIV ssm_result ssm__post_run(const ssm_model *m, void *ws, size_t M, ssm_transform *T, double **cbar, double **Cb,
+                                   double **tail, const size_t *index, const ssm_real *points, const ssm_real *sd,
+                                   size_t n, const ssm_posterior_params *p)
+{
+    ssm__fitw f; ssm__qp q; ssm_fit_points_params fp; size_t i, j, k; int active, it; double E, l1;
+    ssm_result r = SSM_OK; double *C;
+    size_t nn = n ? n : 1;
+    ssm__fit_layout(&f, &q, ws, nn, M, 3 * m->n_points);
+    C = (double *)ws + ssm_fit_points_workspace_size(nn, M) / sizeof(double);
+    *Cb = C; *tail = C + M * M; *cbar = f.c;
+    memset(&fp, 0, sizeof fp);
+    fp.pose = p ? p->pose : 0; fp.constraint = SSM_CONSTRAIN_NONE; fp.ridge = 1.0; fp.n_modes = M;
+    fp.max_iter = p ? p->max_iter : 0; fp.tol = p ? p->tol : 0.0;
+    if (n == 0) {
+        ssm__identity(T);
+        for (i = 0; i < M; ++i) f.c[i] = 0.0;
+        for (i = 0; i < M * M; ++i) C[i] = 0.0;
+        for (i = 0; i < M; ++i) C[i * M + i] = m->variances[i] > 0 ? (double)m->variances[i] : 0.0;
+        return SSM_OK;
+    }
+    l1 = (M && m->variances[0] > 0) ? (double)m->variances[0] : 1.0;
+    f.vfloor = 1e-12 * l1; f.sd0 = p ? p->sd : 0.0;
+    r = ssm__fit_run(&f, &q, T, &active, &it, &E, m, index, points, sd, &fp);
+    if (r != SSM_OK && r != SSM_ERR_NOCONVERGE) return r;
+    /* cov(c | y) = U^T diag(1 / (1 + s^2 d)) U (H0 = Q W Q^T = U^T diag(d) U, W = 1 / sd^2 in the
+       observations' units, s^2 maps it to the model frame); cov(b) = sqrt(lambda) cov(c) sqrt(lambda) */
+    for (i = 0; i < M; ++i)
+        for (k = i; k < M; ++k) {
+            double acc = 0.0, li = m->variances[i] > 0 ? (double)m->variances[i] : 0.0,
+                   lk = m->variances[k] > 0 ? (double)m->variances[k] : 0.0;
+            for (j = 0; j < M; ++j) acc += f.U[j * M + i] * f.U[j * M + k] / (q.h * f.d[j] + 1.0);
+            C[i * M + k] = C[k * M + i] = acc * SSM_PCA_SQRT(li * lk);
+        }
+    return r;
+}
+
+SSM__PRIV ssm_result ssm__post_check(const ssm_model *m, const void *out, const size_t *index, const ssm_real *points,
+                                     const ssm_real *sd, size_t n, const ssm_posterior_params *p, size_t *M)
+{
+    ssm_fit_points_params fp; size_t j; ssm_result r;
+    if (ssm__check_model(m) != SSM_OK || !out) return SSM_ERR_ARG;
+    if (p && (!ssm__finite(p->sd) || p->sd < 0.0)) return SSM_ERR_ARG;
+    memset(&fp, 0, sizeof fp);
+    if (p) { fp.pose = p->pose; fp.n_modes = p->n_modes; fp.max_iter = p->max_iter; fp.tol = p->tol; }
+    fp.constraint = SSM_CONSTRAIN_NONE;
+    if (n == 0) {
+        *M = fp.n_modes ? fp.n_modes : m->n_modes;
+        if (*M > m->n_modes || fp.pose < 0 || fp.pose > 3) return SSM_ERR_ARG;
+        if (fp.pose != SSM_ALIGN_NONE) return SSM_ERR_TOO_FEW;
+        return (*M && !ssm__all_finite(m->variances, *M)) ? SSM_ERR_NONFINITE : SSM_OK;
+    }
+    r = ssm__fit_check(m, (const ssm_real *)out, index, points, NULL, n, &fp, M);
+    if (r != SSM_OK) return r;
+    if (sd) {
+        if (!ssm__all_finite(sd, n)) return SSM_ERR_NONFINITE;
+        for (j = 0; j < n; ++j) if (sd[j] < 0) return SSM_ERR_ARG;
+    }
+    return SSM_OK;
+}
+
+SSM_PCA_DEF ssm_result ssm_posterior_coef_ws(const ssm_model *m, ssm_real *b_mean, ssm_real *b_cov,
+                                             ssm_transform *pose, const size_t *index, const ssm_real *points,
+                                             const ssm_real *sd, size_t n, const ssm_posterior_params *p,
+                                             void *ws, size_t ws_bytes)
+{
+    size_t M = 0, need, i; ssm_result r, rr; ssm_transform T; double *c, *C, *tail;
+    r = ssm__post_check(m, b_mean ? (const void *)b_mean : (const void *)ws, index, points, sd, n, p, &M);
+    if (r != SSM_OK) return r;
+    if (M && !b_mean) return SSM_ERR_ARG;
+    need = ssm_posterior_workspace_size(n ? n : 1, M);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    rr = ssm__post_run(m, ws, M, &T, &c, &C, &tail, index, points, sd, n, p);
+    if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
+    for (i = 0; i < M; ++i) b_mean[i] = (ssm_real)(c[i] * (m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0));
+    if (b_cov) for (i = 0; i < M * M; ++i) b_cov[i] = (ssm_real)C[i];
+    if (pose) *pose = T;
+    return rr;
+}
+
+SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm_transform *pose,
+                                        const size_t *index, const ssm_real *points, const ssm_real *sd,
+                                        size_t n, const ssm_posterior_params *p, void *ws, size_t ws_bytes)
+{
+    size_t M = 0, need, i, c0, D; ssm_result r, rr; ssm_transform T; double *c, *C, *tail, *ev, *work, *P, tot = 0.0;
+    if (!post || !post->mean || !post->modes || !post->variances) return SSM_ERR_ARG;
+    r = ssm__post_check(m, post->mean, index, points, sd, n, p, &M);
+    if (r != SSM_OK) return r;
+    if (post->n_modes < M || post->mean == m->mean || (M && post->modes == m->modes)) return SSM_ERR_ARG;
+    need = ssm_posterior_workspace_size(n ? n : 1, M);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    if (M && !ssm__all_finite(m->modes, M * 3 * m->n_points)) return SSM_ERR_NONFINITE;
+    rr = ssm__post_run(m, ws, M, &T, &c, &C, &tail, index, points, sd, n, p);
+    if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
+    D = 3 * m->n_points;
+    ev = tail; work = ev + M; P = work + 2 * M;   /* P: packed prior modes, ceil4(M) x 256 */
+    /* posterior mean: mean + V (sqrt(lambda) c) */
+    for (i = 0; i < D; ++i) post->mean[i] = m->mean[i];
+    for (i = 0; i < M; ++i) {
+        double bi = c[i] * (m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0);
+        const ssm_real *v = m->modes + i * D; size_t k;
+        for (k = 0; k < D; ++k) post->mean[k] = (ssm_real)((double)post->mean[k] + bi * (double)v[k]);
+    }
+    if (M) {
+        r = ssm_eigen_sym(C, ev, M, work);   /* rows of C: eigenvectors of cov(b | y) */
+        if (r != SSM_OK) return r;
+        for (c0 = 0; c0 < D; c0 += SSM__W) {
+            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
+            ssm__pack(P, ssm__round4(M), m->modes, M, D, c0, nc, NULL, NULL);
+            ssm__combine_chunk(post->modes, D, c0, nc, C, M, M, P, M);
+        }
+        for (i = 0; i < M; ++i) {
+            ssm__fix_sign(post->modes + i * D, D);
+            post->variances[i] = (ssm_real)(ev[i] > 0.0 ? ev[i] : 0.0);
+            tot += ev[i] > 0.0 ? ev[i] : 0.0;
         }
     }
-    return conv ? SSM_OK : SSM_ERR_NOCONVERGE;
+    post->n_points = m->n_points; post->n_modes = M; post->n_train = m->n_train; post->total_variance = tot;
+    post->align = m->align;
+    if (pose) *pose = T;
+    return rr;
+}
+
+SSM_PCA_DEF ssm_result ssm_model_point_sd(const ssm_model *m, ssm_real *sd, size_t M, double sigma2)
+{
+    size_t i, j, N, D;
+    if (ssm__check_model(m) != SSM_OK || !sd || M > m->n_modes || !ssm__finite(sigma2) || sigma2 < 0.0) return SSM_ERR_ARG;
+    N = m->n_points; D = 3 * N;
+    if (M && !ssm__all_finite(m->variances, M)) return SSM_ERR_NONFINITE;
+    for (i = 0; i < N; ++i) sd[i] = 0;
+    for (j = 0; j < M; ++j) {
+        const ssm_real *v = m->modes + j * D; double lam = m->variances[j] > 0 ? (double)m->variances[j] : 0.0;
+        for (i = 0; i < N; ++i) {
+            double a = v[3 * i], b = v[3 * i + 1], c = v[3 * i + 2];
+            sd[i] = (ssm_real)((double)sd[i] + lam * (a * a + b * b + c * c));
+        }
+    }
+    for (i = 0; i < N; ++i) {
+        double t = (double)sd[i] / 3.0 + sigma2;
+        if (!ssm__finite(t)) return SSM_ERR_NONFINITE;
+        sd[i] = (ssm_real)SSM_PCA_SQRT(t);
+    }
+    return SSM_OK;
 }
 
 #ifndef SSM_PCA_NO_MALLOC
@@ -3243,6 +3565,47 @@ SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_trans
     if (!ws) return SSM_ERR_NOMEM;
     r = ssm_fit_points_ws(m, b, pose, fitted, info, index, points, weights, n, p, ws, need);
     ssm__free(a, ws);
+    return r;
+}
+
+SSM_PCA_DEF ssm_result ssm_ppca_log_likelihood(const ssm_model *m, double *loglik, ssm_transform *xf,
+                                               const ssm_real *shape, size_t q, double sigma2,
+                                               const ssm_project_params *p, const ssm_allocator *a)
+{
+    size_t need; void *ws; ssm_result r;
+    if (ssm__check_model(m) != SSM_OK) return SSM_ERR_ARG;
+    need = ssm_project_workspace_size(m->n_points);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    ws = ssm__alloc(a, need);
+    if (!ws) return SSM_ERR_NOMEM;
+    r = ssm_ppca_log_likelihood_ws(m, loglik, xf, shape, q, sigma2, p, ws, need);
+    ssm__free(a, ws);
+    return r;
+}
+
+SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_transform *pose,
+                                     const size_t *index, const ssm_real *points, const ssm_real *sd,
+                                     size_t n, const ssm_posterior_params *p, const ssm_allocator *a)
+{
+    size_t M = 0, need; void *ws; ssm_result r; ssm_model pm;
+    if (!post) return SSM_ERR_ARG;
+    memset(post, 0, sizeof *post);
+    r = ssm__post_check(m, m, index, points, sd, n, p, &M);
+    if (r != SSM_OK) return r;
+    need = ssm_posterior_workspace_size(n ? n : 1, M);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    r = ssm__model_alloc(&pm, m->n_points, M, a);
+    if (r != SSM_OK) return r;
+    ws = ssm__alloc(a, need);
+    if (!ws) { ssm_model_free(&pm); return SSM_ERR_NOMEM; }
+    {
+        void *owned = pm.owned_; ssm_allocator keep = pm.alloc_;
+        r = ssm_posterior_ws(m, &pm, pose, index, points, sd, n, p, ws, need);
+        pm.owned_ = owned; pm.alloc_ = keep;
+    }
+    ssm__free(a, ws);
+    if (r != SSM_OK && r != SSM_ERR_NOCONVERGE) { ssm_model_free(&pm); return r; }
+    *post = pm;
     return r;
 }
 #endif

@@ -1,4 +1,5 @@
-/* Tests for ssm_pca.h's fitting to points and probabilistic models (0.4.0): ssm_fit_points. */
+/* Tests for ssm_pca.h's fitting to points and probabilistic models (0.4.0): ssm_fit_points,
+   posterior shape models, PPCA. */
 #include "test_util.h"
 
 #define SSM_PCA_MALLOC(n, u) ((void)(u), tu_malloc(n))
@@ -273,6 +274,385 @@ static void test_fit_points_alloc(void **st)
     free_model(&t);
 }
 
+
+/* ------------------------------------------------------------------ dense references */
+/* Cholesky A = L L^T in place (lower), n x n; returns 0 if not positive definite */
+static int chol(double *A, size_t n)
+{
+    size_t i, j, k;
+    for (j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+        for (k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        if (!(d > 0)) return 0;
+        A[j * n + j] = sqrt(d);
+        for (i = j + 1; i < n; ++i) {
+            double t = A[i * n + j];
+            for (k = 0; k < j; ++k) t -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = t / A[j * n + j];
+        }
+    }
+    return 1;
+}
+/* x = A^-1 b with A = L L^T (chol'd), in place */
+static void chol_solve(const double *L, size_t n, double *x)
+{
+    size_t i, k;
+    for (i = 0; i < n; ++i) { for (k = 0; k < i; ++k) x[i] -= L[i * n + k] * x[k]; x[i] /= L[i * n + i]; }
+    for (i = n; i-- > 0;) { for (k = i + 1; k < n; ++k) x[i] -= L[k * n + i] * x[k]; x[i] /= L[i * n + i]; }
+}
+/* dense 3N x 3N covariance of a model: sum_j var_j v_j v_j^T (+ s2 (I - V V^T) when s2 > 0) */
+static double *dense_cov(const ssm_model *m, size_t M, double s2)
+{
+    size_t D = 3 * m->n_points, i, k, j;
+    double *C = (double *)calloc(D * D, sizeof *C);
+    for (j = 0; j < M; ++j) {
+        double lam = m->variances[j];
+        if (s2 > 0 && lam < s2) lam = s2;
+        for (i = 0; i < D; ++i) for (k = 0; k < D; ++k)
+            C[i * D + k] += (lam - s2) * m->modes[j * D + i] * m->modes[j * D + k];
+    }
+    if (s2 > 0) for (i = 0; i < D; ++i) C[i * D + i] += s2;
+    return C;
+}
+
+/* Gaussian conditioning done densely (the dual form, 3n x 3n): the header's M x M primal form
+   must give the same mean and covariance. No pose; per-point sds. */
+static void test_posterior_dense(void **st)
+{
+    tmodel t; size_t N = 30, D = 90, n = 8, i, k, a, c, idx[8] = {3, 7, 8, 12, 19, 22, 25, 29};
+    double bt[5] = {6, -4, 2, 1, -1}, x[90], var[5] = {40, 20, 9, 4, 1};
+    ssm_real y[24], sdv[8]; ssm_model post; ssm_posterior_params pp; ssm_transform T;
+    double *C, *S, *Kxo, mu[90], *Cp, *Cpost, r[24];
+    ssm_real psd[30], bm[5], bc[25]; size_t ws_n; void *ws;
+    uint64_t s = 17;
+    (void)st;
+    make_model(&t, 21, N, 5, var);
+    instance(&t, x, bt);
+    for (a = 0; a < n; ++a) {
+        sdv[a] = (ssm_real)(0.3 + 0.5 * (double)a / (double)n);
+        for (c = 0; c < 3; ++c) y[3 * a + c] = (ssm_real)(x[3 * idx[a] + c] + 0.7 * tu_rng_normal(&s));
+    }
+    C = dense_cov(&t.m, 5, 0.0);
+    S = (double *)malloc(24 * 24 * sizeof *S); Kxo = (double *)malloc(D * 24 * sizeof *Kxo);
+    for (a = 0; a < 24; ++a) for (c = 0; c < 24; ++c)
+        S[a * 24 + c] = C[(3 * idx[a / 3] + a % 3) * D + 3 * idx[c / 3] + c % 3] + (a == c ? (double)sdv[a / 3] * sdv[a / 3] : 0.0);
+    assert_true(chol(S, 24));
+    for (a = 0; a < 24; ++a) r[a] = (double)y[a] - t.mean[3 * idx[a / 3] + a % 3];
+    chol_solve(S, 24, r);
+    for (i = 0; i < D; ++i) {
+        mu[i] = t.mean[i];
+        for (a = 0; a < 24; ++a) mu[i] += C[i * D + 3 * idx[a / 3] + a % 3] * r[a];
+    }
+    /* Cpost = C - Kxo S^-1 Kox */
+    Cp = (double *)malloc(D * D * sizeof *Cp);
+    memcpy(Cp, C, D * D * sizeof *Cp);
+    for (k = 0; k < D; ++k) {
+        double col[24];
+        for (a = 0; a < 24; ++a) col[a] = C[(3 * idx[a / 3] + a % 3) * D + k];
+        chol_solve(S, 24, col);
+        for (i = 0; i < D; ++i) {
+            double acc = 0;
+            for (a = 0; a < 24; ++a) acc += C[i * D + 3 * idx[a / 3] + a % 3] * col[a];
+            Cp[i * D + k] -= acc;
+        }
+    }
+    memset(&pp, 0, sizeof pp);
+    pp.pose = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, idx, y, sdv, n, &pp, NULL), SSM_OK);
+    assert_int_equal(post.n_modes, 5);
+    assert_near(T.s, 1.0, 0.0);
+    for (i = 0; i < D; ++i) assert_near(post.mean[i], mu[i], TOLF(1e-9, 1e-4));
+    Cpost = dense_cov(&post, post.n_modes, 0.0);
+    for (i = 0; i < D * D; ++i) assert_near(Cpost[i], Cp[i], TOLF(1e-9, 1e-4));
+    for (i = 1; i < post.n_modes; ++i) assert_true(post.variances[i] <= post.variances[i - 1]);
+    /* per-point sd = sqrt(trace of the 3 x 3 block / 3) */
+    assert_int_equal(ssm_model_point_sd(&post, psd, post.n_modes, 0.0), SSM_OK);
+    for (i = 0; i < N; ++i) {
+        double tr = Cp[(3 * i) * D + 3 * i] + Cp[(3 * i + 1) * D + 3 * i + 1] + Cp[(3 * i + 2) * D + 3 * i + 2];
+        assert_near(psd[i], sqrt(tr / 3.0), TOLF(1e-9, 1e-4));
+    }
+    assert_int_equal(ssm_model_point_sd(&post, psd, post.n_modes, 4.0), SSM_OK);
+    {
+        double tr = Cp[0] + Cp[D + 1] + Cp[2 * D + 2];
+        assert_near(psd[0], sqrt(tr / 3.0 + 4.0), TOLF(1e-9, 1e-4));
+    }
+    /* coefficient form: mean + V b_mean is the posterior mean; V cov(b) V^T its covariance */
+    ws_n = ssm_posterior_workspace_size(n, 5);
+    ws = malloc(ws_n);
+    assert_int_equal(ssm_posterior_coef_ws(&t.m, bm, bc, NULL, idx, y, sdv, n, &pp, ws, ws_n), SSM_OK);
+    for (i = 0; i < D; ++i) {
+        double v = t.mean[i], cv = 0;
+        for (k = 0; k < 5; ++k) v += bm[k] * t.modes[k * D + i];
+        assert_near(v, mu[i], TOLF(1e-9, 1e-4));
+        for (a = 0; a < 5; ++a) for (c = 0; c < 5; ++c) cv += t.modes[a * D + i] * bc[a * 5 + c] * t.modes[c * D + i];
+        assert_near(cv, Cp[i * D + i], TOLF(1e-9, 1e-4));
+    }
+    free(ws); free(C); free(S); free(Kxo); free(Cp); free(Cpost);
+    ssm_model_free(&post); free_model(&t);
+}
+
+/* The pose is estimated (similarity); the same posterior comes back from the observations
+   mapped into the model frame by T^-1 with their sds divided by s and no pose. */
+static void test_posterior_pose(void **st)
+{
+    tmodel t; size_t N = 200, n = 60, i, j, idx[60];
+    double bt[6] = {8, -6, 4, 2, -2, 1}, *x = (double *)malloc(600 * sizeof(double)), R[9], tt[3] = {-20, 5, 40};
+    ssm_real y[180], y2[180], sdv[60], sd2[60]; ssm_model p1, p2; ssm_transform T, T2; ssm_posterior_params pp;
+    uint64_t s = 5;
+    (void)st;
+    make_model(&t, 31, N, 6, VAR6);
+    instance(&t, x, bt);
+    rotation(R, -0.4, 0.3, 0.2);
+    for (j = 0; j < n; ++j) {
+        double p[3];
+        idx[j] = (j * 13 + 1) % N;
+        for (i = 0; i < 3; ++i) p[i] = x[3 * idx[j] + i] + 0.5 * tu_rng_normal(&s);
+        similarity(y + 3 * j, p, 1, R, 1.2, tt);
+        sdv[j] = (ssm_real)(0.5 + (double)(j % 3) * 0.25);
+    }
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(ssm_posterior(&t.m, &p1, &T, idx, y, sdv, n, &pp, NULL), SSM_OK);
+    assert_near(T.s, 1.2, 0.02);
+    for (i = 0; i < 9; ++i) assert_near(T.R[i], R[i], 0.02);
+    {   /* T^-1 y, sd / s, no pose */
+        ssm_transform Ti; ssm_transform_invert(&Ti, &T);
+        ssm_transform_apply(&Ti, y2, y, n);
+        for (j = 0; j < n; ++j) sd2[j] = (ssm_real)(sdv[j] / T.s);
+    }
+    pp.pose = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_posterior(&t.m, &p2, &T2, idx, y2, sd2, n, &pp, NULL), SSM_OK);
+    for (i = 0; i < 3 * N; ++i) assert_near(p1.mean[i], p2.mean[i], TOLF(1e-7, 1e-3));
+    for (i = 0; i < 6; ++i) assert_near(p1.variances[i], p2.variances[i], TOLF(1e-8, 1e-4) * VAR6[0]);
+    /* the observations shrink the variance of every mode */
+    for (i = 0; i < 6; ++i) assert_true(p1.variances[i] < VAR6[i]);
+    {   /* the posterior mean is closer to the truth than the prior mean, by about what the
+           posterior covariance says (E|x - mean|^2 = its trace when the model is right) */
+        double e0 = 0, e1 = 0, tr = 0;
+        for (i = 0; i < 3 * N; ++i) { e0 += (t.mean[i] - x[i]) * (t.mean[i] - x[i]); e1 += (p1.mean[i] - x[i]) * (p1.mean[i] - x[i]); }
+        for (i = 0; i < 6; ++i) tr += p1.variances[i];
+        assert_true(e1 < 0.2 * e0);
+        assert_true(e1 < 3 * tr);
+    }
+    ssm_model_free(&p1); ssm_model_free(&p2); free(x); free_model(&t);
+}
+
+/* No observations: the prior. Huge noise: the prior again, to 1e-6. */
+static void test_posterior_no_obs(void **st)
+{
+    tmodel t; size_t N = 50, i, j, idx[5] = {0, 10, 20, 30, 40}; double x[150], bz[6] = {0};
+    ssm_model post; ssm_posterior_params pp; ssm_transform T; ssm_real y[15];
+    (void)st;
+    make_model(&t, 41, N, 6, VAR6);
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, NULL, NULL, NULL, 0, &pp, NULL), SSM_ERR_TOO_FEW);
+    pp.pose = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, NULL, NULL, NULL, 0, &pp, NULL), SSM_OK);
+    assert_int_equal(post.n_modes, 6);
+    for (i = 0; i < 150; ++i) assert_near(post.mean[i], t.mean[i], 0.0);
+    for (j = 0; j < 6; ++j) {
+        double dp = 0;
+        assert_near(post.variances[j], VAR6[j], TOLF(1e-12, 1e-5) * VAR6[j]);
+        for (i = 0; i < 150; ++i) dp += post.modes[j * 150 + i] * t.modes[j * 150 + i];
+        assert_near(fabs(dp), 1.0, TOLF(1e-12, 1e-6));
+    }
+    ssm_model_free(&post);
+    instance(&t, x, bz);
+    for (j = 0; j < 5; ++j) for (i = 0; i < 3; ++i) y[3 * j + i] = (ssm_real)(x[3 * idx[j] + i] + 3.0);
+    pp.sd = 1e5;
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, idx, y, NULL, 5, &pp, NULL), SSM_OK);
+    for (j = 0; j < 6; ++j) assert_near(post.variances[j], VAR6[j], 1e-6 * VAR6[j]);
+    for (i = 0; i < 150; ++i) assert_near(post.mean[i], t.mean[i], 1e-6);
+    ssm_model_free(&post);
+    free_model(&t);
+}
+
+/* Every point observed with zero noise: the posterior mean is the observed shape and no
+   variance is left; with a similarity pose the mean mapped by the pose is the observation. */
+static void test_posterior_exact(void **st)
+{
+    tmodel t; size_t N = 80, i; double x[240], bt[6] = {-7, 5, 3, -2, 2, -1}, R[9], tt[3] = {3, -4, 5};
+    ssm_real y[240], z[240]; ssm_model post; ssm_posterior_params pp; ssm_transform T;
+    (void)st;
+    make_model(&t, 51, N, 6, VAR6);
+    instance(&t, x, bt);
+    for (i = 0; i < 240; ++i) y[i] = (ssm_real)x[i];
+    memset(&pp, 0, sizeof pp);
+    pp.pose = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, NULL, y, NULL, N, &pp, NULL), SSM_OK);
+    for (i = 0; i < 240; ++i) assert_near(post.mean[i], x[i], TOLF(1e-8, 1e-3));
+    for (i = 0; i < 6; ++i) assert_true(post.variances[i] <= TOLF(1e-9, 1e-6) * VAR6[0]);
+    ssm_model_free(&post);
+    rotation(R, 0.5, 0.1, -0.2);
+    similarity(y, x, N, R, 0.8, tt);
+    pp.pose = SSM_ALIGN_SIMILARITY;
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, NULL, y, NULL, N, &pp, NULL), SSM_OK);
+    ssm_transform_apply(&T, z, post.mean, N);
+    for (i = 0; i < 240; ++i) assert_near(z[i], y[i], TOLF(1e-7, 2e-3));
+    for (i = 0; i < 6; ++i) assert_true(post.variances[i] <= TOLF(1e-9, 1e-6) * VAR6[0]);
+    ssm_model_free(&post);
+    free_model(&t);
+}
+
+static void test_posterior_bad_input(void **st)
+{
+    tmodel t; size_t N = 40, i, idx[4] = {1, 2, 3, 4}; ssm_real y[120], sdv[4] = {1, 1, 1, 1}, mean[120], modes[720], var[6];
+    ssm_model post, pm; ssm_posterior_params pp; unsigned char small[64]; long k; ssm_result r;
+    (void)st;
+    make_model(&t, 61, N, 6, VAR6);
+    for (i = 0; i < 120; ++i) y[i] = t.mean[i];
+    for (i = 0; i < 6; ++i) var[i] = 1;
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(ssm_posterior(NULL, &post, NULL, idx, y, NULL, 4, NULL, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_posterior(&t.m, NULL, NULL, idx, y, NULL, 4, NULL, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, NULL, NULL, 4, NULL, NULL), SSM_ERR_ARG);
+    idx[1] = N;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, NULL, 4, NULL, NULL), SSM_ERR_ARG);
+    idx[1] = 2;
+    sdv[2] = -1;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, sdv, 4, NULL, NULL), SSM_ERR_ARG);
+    sdv[2] = NAN;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, sdv, 4, NULL, NULL), SSM_ERR_NONFINITE);
+    sdv[2] = 1;
+    y[4] = NAN;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, sdv, 4, NULL, NULL), SSM_ERR_NONFINITE);
+    y[4] = t.mean[4];
+    pp.sd = -2;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, NULL, 4, &pp, NULL), SSM_ERR_ARG);
+    pp.sd = 0; pp.n_modes = 9;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, NULL, 4, &pp, NULL), SSM_ERR_ARG);
+    pp.n_modes = 0;
+    assert_int_equal(ssm_posterior(&t.m, &post, NULL, idx, y, NULL, 2, &pp, NULL), SSM_ERR_TOO_FEW);
+    /* _ws: room for too few modes, the prior's own arrays, a small workspace */
+    assert_int_equal(ssm_model_from_arrays(&pm, N, 5, mean, modes, var, 0, 0.0), SSM_OK);
+    assert_int_equal(ssm_posterior_ws(&t.m, &pm, NULL, idx, y, NULL, 4, NULL, small, sizeof small), SSM_ERR_ARG);
+    assert_int_equal(ssm_model_from_arrays(&pm, N, 6, mean, modes, var, 0, 0.0), SSM_OK);
+    assert_int_equal(ssm_posterior_ws(&t.m, &pm, NULL, idx, y, NULL, 4, NULL, small, sizeof small), SSM_ERR_WORKSPACE);
+    assert_int_equal(ssm_posterior_ws(&t.m, &t.m, NULL, idx, y, NULL, 4, NULL, small, sizeof small), SSM_ERR_ARG);
+    assert_int_equal(ssm_posterior_workspace_size((size_t)-1 / 8, 6), 0);
+    assert_int_equal(ssm_model_point_sd(&t.m, var, 7, 0.0), SSM_ERR_ARG);
+    assert_int_equal(ssm_model_point_sd(&t.m, var, 6, -1.0), SSM_ERR_ARG);
+    for (k = 0;; ++k) {
+        tu_fail_after(k);
+        r = ssm_posterior(&t.m, &post, NULL, idx, y, sdv, 4, NULL, NULL);
+        if (k < tu_alloc_count) assert_int_equal(r, SSM_ERR_NOMEM);
+        else { assert_int_equal(r, SSM_OK); break; }
+    }
+    tu_fail_off();
+    ssm_model_free(&post);
+    free_model(&t);
+}
+
+/* ------------------------------------------------------------------ PPCA */
+/* Shapes drawn from a PPCA model (5 modes + isotropic noise sigma^2 = 0.5 in all 300
+   dimensions, K = 1000): the ML sigma^2 from the discarded eigenvalues comes back. Its
+   expected bias (top sample eigenvalues absorb noise, about q (d / K) sigma^2 / (d - q)) is
+   0.5% and its sampling sd 0.3%. */
+static void test_ppca_recovers_sigma2(void **st)
+{
+    size_t K = 1000, N = 100, D = 300, q = 5, i, j, k;
+    double ell[5] = {400, 200, 100, 50, 25}, s2 = 0.5, s2hat = 0, var[5] = {1, 1, 1, 1, 1};
+    tmodel t; ssm_real *X = (ssm_real *)malloc(K * D * sizeof(ssm_real)); ssm_model m; ssm_fit_params fp;
+    uint64_t s = 2024;
+    (void)st;
+    make_model(&t, 71, N, q, var);   /* orthonormal directions */
+    for (k = 0; k < K; ++k)
+        for (i = 0; i < D; ++i) {
+            double v = t.mean[i] + sqrt(s2) * tu_rng_normal(&s);
+            X[k * D + i] = (ssm_real)v;
+        }
+    for (k = 0; k < K; ++k) {
+        double z[5];
+        for (j = 0; j < q; ++j) z[j] = sqrt(ell[j]) * tu_rng_normal(&s);
+        for (i = 0; i < D; ++i) {
+            double v = X[k * D + i];
+            for (j = 0; j < q; ++j) v += z[j] * t.modes[j * D + i];
+            X[k * D + i] = (ssm_real)v;
+        }
+    }
+    memset(&fp, 0, sizeof fp);
+    fp.align = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, N, &fp, NULL), SSM_OK);
+    assert_int_equal(ssm_ppca_sigma2(&m, q, &s2hat), SSM_OK);
+    assert_near(s2hat, s2, 0.03 * s2);
+    /* all modes kept: nothing left */
+    assert_int_equal(ssm_ppca_sigma2(&m, m.n_modes, &s2hat), m.n_modes < D ? SSM_ERR_DEGENERATE : SSM_ERR_ARG);
+    assert_int_equal(ssm_ppca_sigma2(&m, m.n_modes + 1, &s2hat), SSM_ERR_ARG);
+    ssm_model_free(&m); free(X); free_model(&t);
+}
+
+/* log p(x) against a dense Gaussian (Cholesky of the 12 x 12 covariance), and training shapes
+   score above a deformed one. */
+static void test_ppca_log_likelihood(void **st)
+{
+    tmodel t; size_t N = 4, D = 12, i, k; double var[2] = {9, 4}, *C, x[12], r[12], ll = 0, ref, logdet = 0, quad = 0;
+    ssm_real xs[12]; ssm_project_params pp; uint64_t s = 9;
+    (void)st;
+    make_model(&t, 81, N, 2, var);
+    for (i = 0; i < D; ++i) { x[i] = t.mean[i] + 2.0 * tu_rng_normal(&s); xs[i] = (ssm_real)x[i]; }
+    memset(&pp, 0, sizeof pp);
+    pp.align = SSM_ALIGN_NONE;
+    assert_int_equal(ssm_ppca_log_likelihood(&t.m, &ll, NULL, xs, 2, 0.25, &pp, NULL), SSM_OK);
+    C = dense_cov(&t.m, 2, 0.25);
+    assert_true(chol(C, D));
+    for (i = 0; i < D; ++i) { r[i] = (double)xs[i] - t.mean[i]; logdet += 2 * log(C[i * D + i]); }
+    for (i = 0; i < D; ++i) { for (k = 0; k < i; ++k) r[i] -= C[i * D + k] * r[k]; r[i] /= C[i * D + i]; quad += r[i] * r[i]; }
+    ref = -0.5 * ((double)D * log(2 * 3.14159265358979323846) + logdet + quad);
+    assert_near(ll, ref, TOLF(1e-9, 1e-4) * fabs(ref));
+    /* sigma^2 above a mode's variance: that mode carries sigma^2 (lambda' = max) */
+    assert_int_equal(ssm_ppca_log_likelihood(&t.m, &ll, NULL, xs, 2, 5.0, &pp, NULL), SSM_OK);
+    free(C);
+    C = dense_cov(&t.m, 2, 5.0);
+    assert_true(chol(C, D));
+    logdet = 0; quad = 0;
+    for (i = 0; i < D; ++i) { r[i] = (double)xs[i] - t.mean[i]; logdet += 2 * log(C[i * D + i]); }
+    for (i = 0; i < D; ++i) { for (k = 0; k < i; ++k) r[i] -= C[i * D + k] * r[k]; r[i] /= C[i * D + i]; quad += r[i] * r[i]; }
+    ref = -0.5 * ((double)D * log(2 * 3.14159265358979323846) + logdet + quad);
+    assert_near(ll, ref, TOLF(1e-9, 1e-4) * fabs(ref));
+    assert_int_equal(ssm_ppca_log_likelihood(&t.m, &ll, NULL, xs, 2, 0.0, &pp, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_ppca_log_likelihood(&t.m, &ll, NULL, xs, 3, 1.0, &pp, NULL), SSM_ERR_ARG);
+    xs[3] = NAN;
+    assert_int_equal(ssm_ppca_log_likelihood(&t.m, &ll, NULL, xs, 2, 1.0, &pp, NULL), SSM_ERR_NONFINITE);
+    free(C); free_model(&t);
+    {   /* 40 training shapes from a 6-mode model + noise 0.3 mm, similarity poses; a training
+           shape with a 4 mm bump on 12 neighbouring points scores below every training shape */
+        size_t K = 40, NN = 150, DD = 450, j; tmodel g; ssm_model m; ssm_fit_params fp; double sig2, worst = 1e300, bumped;
+        ssm_real *X = (ssm_real *)malloc(K * DD * sizeof(ssm_real)), Y[450]; double xx[450], b[6], R[9], tt[3];
+        long k2;
+        make_model(&g, 91, NN, 6, VAR6);
+        for (k = 0; k < K; ++k) {
+            for (j = 0; j < 6; ++j) b[j] = sqrt(VAR6[j]) * tu_rng_normal(&s);
+            instance(&g, xx, b);
+            for (i = 0; i < DD; ++i) xx[i] += 0.3 * tu_rng_normal(&s);
+            rotation(R, 0.2 * tu_rng_normal(&s), 0.2 * tu_rng_normal(&s), 0.2 * tu_rng_normal(&s));
+            tt[0] = 5 * tu_rng_normal(&s); tt[1] = 5 * tu_rng_normal(&s); tt[2] = 5 * tu_rng_normal(&s);
+            similarity(X + k * DD, xx, NN, R, 1.0 + 0.05 * tu_rng_normal(&s), tt);
+        }
+        memset(&fp, 0, sizeof fp);
+        fp.mode_rule = SSM_MODES_COUNT; fp.n_modes = 6;
+        assert_int_equal(ssm_model_fit(&m, NULL, NULL, X, K, NN, &fp, NULL), SSM_OK);
+        assert_int_equal(ssm_ppca_sigma2(&m, 6, &sig2), SSM_OK);
+        for (k = 0; k < K; ++k) {
+            double l;
+            assert_int_equal(ssm_ppca_log_likelihood(&m, &l, NULL, X + k * DD, 6, sig2, NULL, NULL), SSM_OK);
+            if (l < worst) worst = l;
+        }
+        memcpy(Y, X, sizeof Y);
+        for (k2 = 0; k2 < 150; ++k2) {   /* the 12 points nearest point 0 move 4 mm along x */
+            double d0 = 0; size_t closer = 0, p2;
+            for (i = 0; i < 3; ++i) d0 += (X[3 * k2 + i] - X[i]) * (X[3 * k2 + i] - X[i]);
+            for (p2 = 0; p2 < 150; ++p2) {
+                double d = 0;
+                for (i = 0; i < 3; ++i) d += (X[3 * p2 + i] - X[i]) * (X[3 * p2 + i] - X[i]);
+                if (d < d0) closer++;
+            }
+            if (closer < 12) Y[3 * k2] += 4;
+        }
+        assert_int_equal(ssm_ppca_log_likelihood(&m, &bumped, NULL, Y, 6, sig2, NULL, NULL), SSM_OK);
+        assert_true(bumped < worst);
+        ssm_model_free(&m); free(X); free_model(&g);
+    }
+}
+
 static const char *ssm_str(int r) { return ssm_result_string((ssm_result)r); }
 static void test_result_codes_too_few(void **st)
 {
@@ -293,6 +673,13 @@ int main(void)
         cmocka_unit_test(test_fit_points_weights),
         cmocka_unit_test(test_fit_points_bad_input),
         cmocka_unit_test(test_fit_points_alloc),
+        cmocka_unit_test(test_posterior_dense),
+        cmocka_unit_test(test_posterior_pose),
+        cmocka_unit_test(test_posterior_no_obs),
+        cmocka_unit_test(test_posterior_exact),
+        cmocka_unit_test(test_posterior_bad_input),
+        cmocka_unit_test(test_ppca_recovers_sigma2),
+        cmocka_unit_test(test_ppca_log_likelihood),
         cmocka_unit_test(test_result_codes_too_few),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
