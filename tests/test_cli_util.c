@@ -1,6 +1,7 @@
 /* Unit tests of the ssm tool's own helpers (examples/ssm/cli.c), compiled in directly:
    cli_grid_subsample (now gmm_reg.h's gmmreg_grid_subsample underneath). */
 #define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700   /* cli.c's realpath */
 #include "test_util.h"
 #define SHAPE_IO_IMPLEMENTATION
 #include "shape_io.h"

@@ -1,5 +1,6 @@
 /* Shared helpers of the ssm tool. */
 #define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700   /* realpath */
 #include "cli.h"
 #include "shape_io.h"
 #include "gmm_reg.h"
@@ -261,4 +262,327 @@ double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_
     }
     free(idx);
     return out;
+}
+
+/* ---- Inputs are never modified (docs/cli.md) ---------------------------------------------- */
+
+/* 1 when the directory d (its stat) is path itself (a directory) or one of its ancestors, after
+   symlinks (realpath), compared by device and inode so bind mounts and ".." spellings match. */
+static int cli__dir_holds(const struct stat *d, const char *path)
+{
+    char *rp = realpath(path, NULL), *s;
+    struct stat st;
+    int held = 0;
+    if (!rp) return 0;
+    if (stat(rp, &st) == 0 && S_ISDIR(st.st_mode) && st.st_dev == d->st_dev && st.st_ino == d->st_ino) held = 1;
+    while (!held && (s = strrchr(rp, '/')) != NULL) {
+        if (s == rp) s[1] = 0; else *s = 0;
+        if (stat(rp, &st) == 0 && st.st_dev == d->st_dev && st.st_ino == d->st_ino) held = 1;
+        if (s == rp) break;
+    }
+    free(rp);
+    return held;
+}
+
+int cli_check_io(const char *cmd, char *const *in, size_t nin, char *const *out_files, size_t nof,
+                 char *const *out_dirs, size_t nod)
+{
+    size_t i, j;
+    struct stat so, si;
+    for (j = 0; j < nof; j++) {
+        if (!out_files[j] || stat(out_files[j], &so) != 0) continue;   /* not there yet: nothing to overwrite */
+        for (i = 0; i < nin; i++)
+            if (in[i] && stat(in[i], &si) == 0 && si.st_dev == so.st_dev && si.st_ino == so.st_ino) {
+                fprintf(stderr, "ssm %s: --out %s is the input %s; refusing to overwrite an input (nothing written)\n", cmd,
+                        out_files[j], in[i]);
+                return -1;
+            }
+    }
+    for (j = 0; j < nod; j++) {
+        if (!out_dirs[j] || stat(out_dirs[j], &so) != 0 || !S_ISDIR(so.st_mode)) continue;
+        for (i = 0; i < nin; i++)
+            if (in[i] && cli__dir_holds(&so, in[i])) {
+                fprintf(stderr, "ssm %s: --out %s holds the input %s; choose an output directory apart from the inputs "
+                                "(nothing written)\n", cmd, out_dirs[j], in[i]);
+                return -1;
+            }
+    }
+    return 0;
+}
+
+int cli_check_argv(const char *cmd, int argc, char **argv)
+{
+    char **in = (char **)calloc((size_t)argc + 1, sizeof(char *)), **of = (char **)calloc((size_t)argc + 1, sizeof(char *));
+    char **od = (char **)calloc((size_t)argc + 1, sizeof(char *));
+    size_t nin = 0, nof = 0, nod = 0;
+    int a, r;
+    if (!in || !of || !od) { free(in); free(of); free(od); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
+    for (a = 0; a < argc; a++) {
+        struct stat st;
+        if (!strcmp(argv[a], "--out") && a + 1 < argc) {
+            a++;
+            if (stat(argv[a], &st) == 0 && S_ISDIR(st.st_mode)) od[nod++] = argv[a]; else of[nof++] = argv[a];
+        } else if (stat(argv[a], &st) == 0) in[nin++] = argv[a];
+    }
+    r = cli_check_io(cmd, in, nin, of, nof, od, nod);
+    free(in); free(of); free(od);
+    return r;
+}
+
+int cli_check_repeats(const char *cmd, int argc, char **argv, const char *const *repeatable)
+{
+    int a, b;
+    for (a = 0; a < argc; a++) {
+        const char *const *r;
+        int rep = 0;
+        if (strncmp(argv[a], "--", 2) || !argv[a][2] || strchr(argv[a], ' ') || strchr(argv[a], '=')) continue;
+        for (r = repeatable; r && *r; r++) if (!strcmp(*r, argv[a])) rep = 1;
+        if (rep) continue;
+        for (b = a + 1; b < argc; b++)
+            if (!strcmp(argv[a], argv[b])) {
+                fprintf(stderr, "ssm %s: %s given twice; give it once\n", cmd, argv[a]);
+                return -1;
+            }
+    }
+    return 0;
+}
+
+/* ---- Per-subject outputs of a run: stale ones marked, a manifest in qc.json ----------------- */
+
+static char *cli__slurp(const char *path, size_t *n)
+{
+    FILE *f = fopen(path, "rb");
+    char *b = NULL;
+    long len;
+    *n = 0;
+    if (!f) return NULL;
+    if (fseek(f, 0, SEEK_END) == 0 && (len = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0 &&
+        (b = (char *)malloc((size_t)len + 1)) != NULL) {
+        if (fread(b, 1, (size_t)len, f) != (size_t)len) { free(b); b = NULL; }
+        else { b[len] = 0; *n = (size_t)len; }
+    }
+    fclose(f);
+    return b;
+}
+
+/* The next JSON string after p (p at or before its opening quote) into out; returns the position
+   after its closing quote, NULL at the end or when it does not fit. Escapes kept simple: \" \\ \/. */
+static const char *cli__json_str(const char *p, char *out, size_t n)
+{
+    size_t k = 0;
+    while (*p == ' ' || *p == '\n' || *p == '\t' || *p == '\r') p++;
+    if (*p != '"') return NULL;
+    for (p++; *p && *p != '"'; p++) {
+        char c = *p;
+        if (c == '\\' && p[1]) c = *++p;
+        if (k + 1 >= n) return NULL;
+        out[k++] = c;
+    }
+    if (*p != '"') return NULL;
+    out[k] = 0;
+    return p + 1;
+}
+
+/* A file name of DIR that a qc.json may list: no directory part, not "." or "..". */
+static int cli__plain_name(const char *s)
+{
+    return *s && !strchr(s, '/') && strcmp(s, ".") && strcmp(s, "..");
+}
+
+int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output)
+{
+    char path[4200], name[1024], *txt, **v = NULL;
+    const char *p;
+    size_t len, cap = 0;
+    *names = NULL; *n = 0;
+    if (cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+    if ((p = strstr(txt, "\n  \"files\": [")) != NULL) {
+        p = strchr(p, '[') + 1;
+        for (;;) {
+            const char *q = cli__json_str(p, name, sizeof name);
+            if (!q) break;
+            if (cli__plain_name(name)) {
+                if (*n == cap) { char **w = (char **)realloc(v, (cap = cap ? 2 * cap : 16) * sizeof *v); if (!w) break; v = w; }
+                if ((v[*n] = strdup(name)) != NULL) (*n)++;
+            }
+            p = q;
+            while (*p == ' ' || *p == '\n') p++;
+            if (*p != ',') break;
+            p++;
+        }
+    } else if (any_output) {   /* a qc.json of before the manifest: every subject's "output" */
+        for (p = txt; (p = strstr(p, "\"output\": ")) != NULL;) {
+            const char *q = cli__json_str(p + 10, name, sizeof name);
+            p += 10;
+            if (!q || !cli__plain_name(name)) continue;
+            if (*n == cap) { char **w = (char **)realloc(v, (cap = cap ? 2 * cap : 16) * sizeof *v); if (!w) break; v = w; }
+            if ((v[*n] = strdup(name)) != NULL) (*n)++;
+        }
+    } else { free(txt); return -1; }
+    free(txt);
+    *names = v;
+    return 0;
+}
+
+void cli_names_free(char **names, size_t n)
+{
+    size_t i;
+    for (i = 0; names && i < n; i++) free(names[i]);
+    free(names);
+}
+
+static void cli__mark_stale(const char *cmd, const char *dir, const char *file, cli_run_files *rf)
+{
+    char p[4200], s[4300], **w;
+    struct stat st;
+    if (cli_join(p, sizeof p, dir, file, "") || stat(p, &st) != 0 || !S_ISREG(st.st_mode)) return;
+    snprintf(s, sizeof s, "%s.stale", p);
+    if (rename(p, s) != 0) { fprintf(stderr, "ssm %s: %s: cannot mark as stale: %s\n", cmd, p, strerror(errno)); return; }
+    w = (char **)realloc(rf->moved, (rf->n + 1) * sizeof *w);
+    if (!w || !(w[rf->n] = strdup(p))) { if (w) rf->moved = w; return; }
+    rf->moved = w; rf->n++;
+}
+
+void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf)
+{
+    char name[512], file[600], **old = NULL;
+    const char *fmt = "vtk";
+    size_t i, nold = 0;
+    int a;
+    memset(rf, 0, sizeof *rf);
+    for (a = 0; a + 1 < argc; a++) {
+        if (!strcmp(argv[a], "--out")) rf->dir = argv[++a];
+        else if (!strcmp(argv[a], "--format")) fmt = argv[++a];
+    }
+    for (a = 0; a < argc; a++) if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) rf->dir = NULL;
+    if (!rf->dir) return;
+    if (cli_manifest_list(rf->dir, &old, &nold, 1) == 0)
+        for (i = 0; i < nold; i++) cli__mark_stale(cmd, rf->dir, old[i], rf);
+    cli_names_free(old, nold);
+    for (a = 0; a < argc; a++) {
+        struct stat st;
+        if (!strcmp(argv[a], "--out") || !strcmp(argv[a], "--format")) { a++; continue; }
+        if (stat(argv[a], &st) != 0 || !S_ISREG(st.st_mode)) continue;   /* an input file (or the template) */
+        cli_basename_noext(name, sizeof name, argv[a]);
+        snprintf(file, sizeof file, "%s.%s", name, fmt);
+        cli__mark_stale(cmd, rf->dir, file, rf);
+    }
+    cli__mark_stale(cmd, rf->dir, "qc.json", rf);   /* a run that stops early leaves no qc.json naming stale files */
+}
+
+void cli_outputs_restore(cli_run_files *rf)
+{
+    char s[4300];
+    size_t i;
+    for (i = 0; i < rf->n; i++) {
+        struct stat st;
+        snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
+        if (stat(rf->moved[i], &st) != 0) rename(s, rf->moved[i]);
+    }
+    cli_names_free(rf->moved, rf->n);
+    memset(rf, 0, sizeof *rf);
+}
+
+int cli_outputs_end(const char *cmd, cli_run_files *rf)
+{
+    char path[4200], f[4300], s[4400], err[256], **out = NULL;
+    char *txt, *end, *buf;
+    const char *dir = rf->dir;
+    size_t len, i, n = 0, k, cap;
+    struct stat st;
+    size_t kept = 0;
+    for (i = 0; i < rf->n; i++) {   /* what this run did not write again stays marked; say so */
+        snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
+        if (stat(rf->moved[i], &st) == 0) remove(s);
+        else if (stat(s, &st) == 0) kept++;
+    }
+    if (kept) cli_progress("ssm %s: %lu output(s) of an earlier run not produced again are kept as <file>.stale in %s\n", cmd,
+                           (unsigned long)kept, dir);
+    cli_names_free(rf->moved, rf->n);
+    rf->moved = NULL; rf->n = 0;
+    if (!dir || cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return 0;   /* no qc.json: nothing to list */
+    if (strstr(txt, "\n  \"files\": [")) { free(txt); return 0; }   /* the method wrote its own */
+    end = strrchr(txt, '}');
+    if (!end || cli_manifest_list(dir, &out, &n, 1)) { free(txt); cli_names_free(out, n); return 0; }
+    cap = (size_t)(end - txt) + 64;
+    for (i = 0; i < n; i++) cap += strlen(out[i]) * 2 + 8;
+    buf = (char *)malloc(cap);
+    if (!buf) { free(txt); cli_names_free(out, n); fprintf(stderr, "ssm %s: out of memory\n", cmd); return -1; }
+    k = (size_t)(end - txt);
+    while (k > 0 && (txt[k - 1] == '\n' || txt[k - 1] == ' ')) k--;
+    memcpy(buf, txt, k);
+    k += (size_t)sprintf(buf + k, ",\n  \"files\": [");
+    for (i = 0; i < n; i++) {
+        /* listed only when written: a subject that failed has no output */
+        if (cli_join(f, sizeof f, dir, out[i], "") || stat(f, &st) != 0) continue;
+        k += (size_t)sprintf(buf + k, "%s\"", k && buf[k - 1] == '[' ? "" : ", ");
+        {
+            const char *c;
+            for (c = out[i]; *c; c++) { if (*c == '"' || *c == '\\') buf[k++] = '\\'; buf[k++] = *c; }
+        }
+        buf[k++] = '"';
+    }
+    k += (size_t)sprintf(buf + k, "]\n}\n");
+    free(txt);
+    cli_names_free(out, n);
+    if (cli_write_atomic(path, buf, k, err, sizeof err)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, path, err); free(buf); return -1; }
+    free(buf);
+    return 0;
+}
+
+int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size_t *nowned)
+{
+    char **in = *files, **out = NULL, **own = NULL, **names = NULL, path[4200];
+    size_t n = 0, no = 0, cap = (size_t)*nf + 1, nn = 0, j;
+    int f;
+    *owned = NULL; *nowned = 0;
+    out = (char **)malloc(cap * sizeof *out);
+    own = (char **)malloc(cap * sizeof *own);
+    if (!out || !own) goto nomem;
+    for (f = 0; f < *nf; f++) {
+        struct stat st;
+        if (stat(in[f], &st) != 0 || !S_ISDIR(st.st_mode)) { out[n++] = in[f]; continue; }
+        if (cli_manifest_list(in[f], &names, &nn, 0)) {
+            fprintf(stderr, "ssm %s: %s: a directory needs a qc.json with a \"files\" list (written by ssm correspond); "
+                            "none there\n", cmd, in[f]);
+            goto fail;
+        }
+        if (nn == 0) { fprintf(stderr, "ssm %s: %s: its qc.json lists no files (every subject failed?)\n", cmd, in[f]); goto fail; }
+        {
+            size_t c2 = cap + nn;
+            char **o2 = (char **)realloc(out, c2 * sizeof *out), **w2;
+            if (!o2) goto nomem;
+            out = o2;
+            w2 = (char **)realloc(own, c2 * sizeof *own);
+            if (!w2) goto nomem;
+            own = w2; cap = c2;
+        }
+        for (j = 0; j < nn; j++) {
+            if (cli_join(path, sizeof path, in[f], names[j], "")) { fprintf(stderr, "ssm %s: %s: path too long\n", cmd, in[f]); goto fail; }
+            if (!(own[no] = strdup(path))) goto nomem;
+            out[n++] = own[no++];
+        }
+        cli_names_free(names, nn); names = NULL; nn = 0;
+    }
+    out[n] = NULL;
+    free(in);
+    *files = out; *nf = (int)n; *owned = own; *nowned = no;
+    return 0;
+nomem:
+    fprintf(stderr, "ssm %s: out of memory\n", cmd);
+fail:
+    cli_names_free(names, nn);
+    cli_expand_free(own, no);
+    free(out);
+    return -1;
+}
+
+void cli_expand_free(char **owned, size_t nowned)
+{
+    cli_names_free(owned, nowned);
+}
+
+int cli_progress_tty(void)
+{
+    return !cli_quiet && isatty(2);
 }

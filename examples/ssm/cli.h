@@ -99,6 +99,43 @@ void cli_json_string(FILE *f, const char *s);
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
 
+/* Inputs are never modified (docs/cli.md). cli_check_io refuses (a message naming both, -1)
+   when an output file is an input (same device and inode, after symlinks) or an output
+   directory holds an input at any depth (or is an input directory); nothing is written before.
+   cli_check_argv takes them from a command line: the value of --out is the output (a directory
+   when one exists there), every other argument naming an existing file or directory an input;
+   main.c calls it for every command. */
+int cli_check_io(const char *cmd, char *const *in, size_t nin, char *const *out_files, size_t nof,
+                 char *const *out_dirs, size_t nod);
+int cli_check_argv(const char *cmd, int argc, char **argv);
+/* -1 with a message when an option (an argument "--name") is given twice, unless it is in the
+   NULL-terminated list repeatable. */
+int cli_check_repeats(const char *cmd, int argc, char **argv, const char *const *repeatable);
+/* A run's per-subject outputs in DIR = the --out of argv (ssm correspond). cli_outputs_begin,
+   before anything is written: the files an earlier run listed in DIR/qc.json (its "files", else
+   every "output"), DIR/<name>.<--format> of each input file and DIR/qc.json are renamed to
+   <file>.stale, so nothing of an earlier run looks current (a subject that now fails keeps only
+   <name>.vtk.stale, which no DIR/<name>.vtk glob takes). cli_outputs_restore undoes that (a usage
+   error: nothing ran). cli_outputs_end, after the method wrote DIR/qc.json: removes the .stale
+   copies of what was written again and appends "files" (the manifest: the outputs of this run
+   that exist) to qc.json. */
+typedef struct cli_run_files { const char *dir; char **moved; size_t n; } cli_run_files;
+void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf);
+void cli_outputs_restore(cli_run_files *rf);
+int cli_outputs_end(const char *cmd, cli_run_files *rf);
+/* The names (files of dir) listed in dir/qc.json's "files"; with any_output, a qc.json without
+   that list gives every "output". -1 when there is no qc.json (or no list). Freed with
+   cli_names_free. */
+int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output);
+void cli_names_free(char **names, size_t n);
+/* Shape arguments: a directory stands for the files of its qc.json manifest (ssm eval DIR).
+   *files is replaced by a malloc'd list (strings malloc'd when expanded; free with
+   cli_expand_free). -1 after a message. */
+int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size_t *nowned);
+void cli_expand_free(char **owned, size_t nowned);
+/* Progress lines that redraw in place ("\r") on a terminal only: on a log each is a line. */
+int cli_progress_tty(void);
+
 /* Grid-stratified subset of n points (3 each): one point per occupied cubic cell (the one nearest
    the cell centre, ties by index), the cell size tuned (at most 8 rounds) so the count lands
    within 10% of target. Used for GMM-L2 subsets: on near-identical beans (gadsm's affine

@@ -169,7 +169,7 @@ int cmd_demo(int argc, char **argv)
         else if (!strcmp(argv[a], "--adrenal") && a + 1 < argc) { if (cli_parse_size("--adrenal", argv[++a], &n_adr, 0, 100000)) return CLI_EUSAGE; }
         else if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) { demo_usage(stdout); return CLI_OK; }
-        else { demo_usage(stderr); return CLI_EUSAGE; }
+        else { fprintf(stderr, "ssm demo: unknown or incomplete option %s\n", argv[a]); demo_usage(stderr); return CLI_EUSAGE; }
     }
     if (cli_join(sdir, sizeof sdir, out, "synthetic", "") || cli_join(vdir, sizeof vdir, sdir, "volumes", "") || cli_mkdirs(vdir)) {
         fprintf(stderr, "ssm demo: %s: cannot create directory\n", out);

@@ -721,6 +721,12 @@ usage:
 
 int cmd_correspond_all(int argc, char **argv)
 {
-    int handled = 0, rc = cmd_correspond_sphere(argc, argv, &handled);
-    return handled ? rc : cmd_correspond(argc, argv);
+    int handled = 0, rc;
+    cli_run_files rf;
+    cli_outputs_begin("correspond", argc, argv, &rf);   /* earlier outputs in DIR marked .stale (cli.h) */
+    rc = cmd_correspond_sphere(argc, argv, &handled);
+    if (!handled) rc = cmd_correspond(argc, argv);
+    if (rc == CLI_EUSAGE) cli_outputs_restore(&rf);
+    else if (cli_outputs_end("correspond", &rf) && rc == CLI_OK) rc = CLI_EFAIL;   /* the manifest in qc.json */
+    return rc;
 }

@@ -339,6 +339,7 @@ int cmd_groom(int argc, char **argv)
     for (a = 0; a < argc; a++) {
         const char *s = argv[a];
         if (!strcmp(s, "--quiet")) continue;
+        else if (!strcmp(s, "--help")) goto usage;
         else if (!strcmp(s, "--largest")) o.largest = 1;
         else if (!strcmp(s, "--fill")) o.fill = 1;
         else if (!strcmp(s, "--genus0")) o.genus0 = 1;

@@ -31,7 +31,10 @@ static const char *align_name(int a)
 static void eval_progress(void *user, const char *stage, size_t done, size_t total)
 {
     (void)user;
-    cli_progress("\rssm eval: %s %lu/%lu%s", stage, (unsigned long)done, (unsigned long)total, done == total ? "\n" : "");
+    if (cli_progress_tty())   /* redrawn in place on a terminal; on a log one line per finished stage */
+        cli_progress("\rssm eval: %s %lu/%lu%s", stage, (unsigned long)done, (unsigned long)total, done == total ? "\n" : "");
+    else if (done == total)
+        cli_progress("ssm eval: %s %lu/%lu\n", stage, (unsigned long)done, (unsigned long)total);
 }
 
 #define NEED_ARG(opt) do { if (a + 1 >= argc) { fprintf(stderr, "ssm: %s needs a value\n", opt); goto usage; } } while (0)
@@ -41,8 +44,8 @@ int cmd_eval(int argc, char **argv)
     int json = 0, a, nf = 0, align = SSM_ALIGN_SIMILARITY, uniform = 0, skip_spec_mm = 0;
     size_t maxm = 0, samples = 10000, N = 0, K, nm, i, n_aug = 0, Kr;
     const char *augment = NULL;
-    char **aug = NULL, **aug_src = NULL;
-    size_t *src = NULL, n_model_made = 0;
+    char **aug = NULL, **aug_src = NULL, **owned = NULL;
+    size_t *src = NULL, n_model_made = 0, nowned = 0;
     uint64_t seed = 0;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     double *X = NULL;
@@ -67,6 +70,7 @@ int cmd_eval(int argc, char **argv)
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm eval: unknown option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
+    if (cli_expand_dirs("eval", &nf, &files, &owned, &nowned)) goto done;   /* DIR: the files of DIR/qc.json's manifest */
     if (nf < 2) { fprintf(stderr, "ssm eval: needs at least 2 shapes, got %d\n", nf); goto usage; }
     Kr = (size_t)nf;
     if (augment) {
@@ -172,6 +176,7 @@ usage:
     rc = CLI_EUSAGE;
 done:
     free(X); free(modes); free(arr); free(files);
+    cli_expand_free(owned, nowned);
     cli_augment_files_free(aug, n_aug);
     cli_augment_files_free(aug_src, n_aug);
     free(src);

@@ -228,6 +228,7 @@ int cmd_register(int argc, char **argv)
     memset(&fx, 0, sizeof fx);
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) {
             method = parse_method(argv[++a], 1);
@@ -576,6 +577,7 @@ int cmd_correspond(int argc, char **argv)
     if (!files) return CLI_EFAIL;
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--template") && a + 1 < argc) tmpl = argv[++a];
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) method = argv[++a];

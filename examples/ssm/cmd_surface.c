@@ -127,6 +127,7 @@ static int surface_or_simplex(int argc, char **argv, int simplex)
     o.smooth = 10;
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--smooth") && a + 1 < argc) { if (cli_parse_size("--smooth", argv[++a], &v, 0, 100000)) goto usage; o.smooth = (int)v; }
         else if (!strcmp(argv[a], "--label") && a + 1 < argc) { if (cli_parse_size("--label", argv[++a], &v, 1, 1u << 30)) goto usage; o.label = (int)v; }

@@ -89,6 +89,7 @@ int cmd_synth(int argc, char **argv)
     p.kind = SYNTH_BEAN;
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
+        else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--kind") && a + 1 < argc) {
             if ((k = parse_kind(argv[++a])) < 0) { fprintf(stderr, "ssm synth: unknown --kind %s\n", argv[a]); goto usage; }

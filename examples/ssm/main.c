@@ -1,15 +1,33 @@
 /* ssm - the shapekit command-line tool: statistical shape models from label volumes or meshes.
    One file per command group; this file only dispatches. Progress goes to stderr, results
    to stdout; every failure exits non-zero with a one-line message naming the file. */
+#define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 #include "jobs.h"     /* cmd_correspond_all, cmd_augment */
 #include "report.h"   /* cmd_build */
+#include "shape_io.h"
+#include "synth.h"
+#include "ssm_pca.h"
+#include "simplex_mesh.h"
+#include "gmm_reg.h"
+#include "vfc.h"
+#include "sph_demons.h"
+#include "ccbd.h"
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
+
+#define SSM_TOOL_VERSION "0.3.0"
+
+/* The options a command takes more than once (every other option given twice is refused). */
+static const char *const no_repeats[] = {"--quiet", NULL};
+static const struct { const char *name; const char *const opts[4]; } repeatable[] = {
+    {"build", {"--method", "--exclude", "--quiet", NULL}},
+};
 
 static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[] = {
     {"eval",    cmd_eval,    "eval [--json] [--modes M] [--samples N] [--seed S] SHAPE...   model quality: C, G, S"},
-    {"model",   cmd_model,   "model [--modes M|--variance F] [--no-scale] --out MODEL SHAPE...   build a PCA model"},
+    {"model",   cmd_model,   "model [--modes M|--variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...   build a PCA model"},
     {"sample",  cmd_sample,  "sample --model MODEL --count N --seed S [--uniform] [--format vtk|ply|...] --out DIR"},
     {"project", cmd_project, "project --model MODEL [--clamp] [--json] SHAPE...   print each shape's coefficients b"},
     {"surface", cmd_surface, "surface [--smooth N] [--label L] --out MESH VOLUME   marching cubes + Taubin smoothing"},
@@ -29,24 +47,59 @@ static void usage(FILE *f)
     size_t i;
     fprintf(f, "usage: ssm COMMAND [options] ...\n\ncommands:\n");
     for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++) fprintf(f, "  ssm %s\n", cmds[i].help);
-    fprintf(f, "\nCommon options: --quiet (no progress on stderr), --help.\n");
+    fprintf(f, "\nCommon options: --quiet (no progress on stderr), --help.  ssm --version: the versions.\n");
+}
+
+static void version(void)
+{
+    printf("ssm %s (shapekit)\n", SSM_TOOL_VERSION);
+    printf("  ssm_pca.h      %d.%d.%d\n", SSM_PCA_VERSION_MAJOR, SSM_PCA_VERSION_MINOR, SSM_PCA_VERSION_PATCH);
+    printf("  simplex_mesh.h %d.%d.%d\n", SIMPLEX_MESH_VERSION_MAJOR, SIMPLEX_MESH_VERSION_MINOR, SIMPLEX_MESH_VERSION_PATCH);
+    printf("  vfc.h          %d.%d.%d\n", VFC_VERSION_MAJOR, VFC_VERSION_MINOR, VFC_VERSION_PATCH);
+    printf("  gmm_reg.h      %d.%d.%d\n", GMM_REG_VERSION_MAJOR, GMM_REG_VERSION_MINOR, GMM_REG_VERSION_PATCH);
+    printf("  sph_demons.h   %d.%d.%d\n", SPH_DEMONS_VERSION_MAJOR, SPH_DEMONS_VERSION_MINOR, SPH_DEMONS_VERSION_PATCH);
+    printf("  ccbd.h         %d.%d.%d\n", CCBD_VERSION_MAJOR, CCBD_VERSION_MINOR, CCBD_VERSION_PATCH);
+    printf("  shape_io.h     %d.%d.%d\n", SHAPE_IO_VERSION_MAJOR, SHAPE_IO_VERSION_MINOR, SHAPE_IO_VERSION_PATCH);
+    printf("  synth.h        %d.%d.%d\n", SYNTH_VERSION_MAJOR, SYNTH_VERSION_MINOR, SYNTH_VERSION_PATCH);
+}
+
+/* ssm COMMAND ... --help: the usage on stdout and exit 0 (commands print it on stderr and
+   return CLI_EUSAGE); otherwise the shared checks (an option twice, an output that would touch an
+   input) before the command runs. */
+static int run_command(size_t i, int argc, char **argv)
+{
+    int a, help = 0, r;
+    size_t j;
+    const char *const *rep = no_repeats;
+    for (j = 0; j < sizeof repeatable / sizeof repeatable[0]; j++)
+        if (!strcmp(repeatable[j].name, cmds[i].name)) rep = repeatable[j].opts;
+    for (a = 0; a < argc; a++) if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) help = 1;
+    if (help) {
+        fflush(stdout); fflush(stderr);
+        dup2(1, 2);
+        r = cmds[i].fn(argc, argv);
+        return r == CLI_EUSAGE ? CLI_OK : r;
+    }
+    if (cli_check_repeats(cmds[i].name, argc, argv, rep)) return CLI_EUSAGE;
+    if (cli_check_argv(cmds[i].name, argc, argv)) return CLI_EUSAGE;
+    return cmds[i].fn(argc, argv);
 }
 
 int main(int argc, char **argv)
 {
     size_t i;
     int a;
-    if (argc > 2 && !strcmp(argv[1], "help")) {   /* ssm help COMMAND = ssm COMMAND --help */
-        char help[] = "--help", *av[2];
-        av[0] = help; av[1] = NULL;
+    if (argc > 2 && !strcmp(argv[1], "help")) {   /* ssm help COMMAND [ARGS] = ssm COMMAND [ARGS] --help */
+        char help[] = "--help", *av[64];
+        int n = 0;
+        for (a = 3; a < argc && n < 62; a++) av[n++] = argv[a];
+        av[n++] = help; av[n] = NULL;
         for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
-            if (cmds[i].fn && !strcmp(argv[2], cmds[i].name)) {
-                int r = cmds[i].fn(1, av);
-                return r == CLI_EUSAGE || r == CLI_OK ? CLI_OK : r;
-            }
+            if (cmds[i].fn && !strcmp(argv[2], cmds[i].name)) return run_command(i, n, av);
         fprintf(stderr, "ssm help: unknown command '%s' (ssm --help lists them)\n", argv[2]);
         return CLI_EUSAGE;
     }
+    if (argc == 2 && !strcmp(argv[1], "--version")) { version(); return CLI_OK; }
     if (argc < 2 || !strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? CLI_EUSAGE : CLI_OK;
@@ -54,7 +107,7 @@ int main(int argc, char **argv)
     for (a = 2; a < argc; a++)
         if (!strcmp(argv[a], "--quiet")) cli_quiet = 1;
     for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
-        if (cmds[i].fn && !strcmp(argv[1], cmds[i].name)) return cmds[i].fn(argc - 2, argv + 2);
+        if (cmds[i].fn && !strcmp(argv[1], cmds[i].name)) return run_command(i, argc - 2, argv + 2);
     fprintf(stderr, "ssm: unknown command '%s' (ssm --help lists them)\n", argv[1]);
     return CLI_EUSAGE;
 }
