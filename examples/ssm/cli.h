@@ -50,6 +50,8 @@ typedef struct cli_corr_opts {
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
 } cli_corr_opts;
 int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co);
+/* ssm correspond --method spharm (cmd_spharm.c); 0 with *handled = 0 when argv names another method */
+int cmd_correspond_spharm(int argc, char **argv, int *handled);
 int cli_write_surface(const char *cmd, const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt);
 
 /* Label volume -> marching cubes (world coordinates, direction cosines applied) -> Taubin. */

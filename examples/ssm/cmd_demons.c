@@ -725,6 +725,7 @@ int cmd_correspond_all(int argc, char **argv)
     cli_run_files rf;
     cli_outputs_begin("correspond", argc, argv, &rf);   /* earlier outputs in DIR marked .stale (cli.h) */
     rc = cmd_correspond_sphere(argc, argv, &handled);
+    if (!handled) rc = cmd_correspond_spharm(argc, argv, &handled);
     if (!handled) rc = cmd_correspond(argc, argv);
     if (rc == CLI_EUSAGE) cli_outputs_restore(&rf);
     else if (cli_outputs_end("correspond", &rf) && rc == CLI_OK) rc = CLI_EFAIL;   /* the manifest in qc.json */

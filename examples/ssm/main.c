@@ -33,7 +33,7 @@ static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[
     {"surface", cmd_surface, "surface [--smooth N] [--label L] --out MESH VOLUME   marching cubes + Taubin smoothing"},
     {"simplex", cmd_simplex, "simplex [--smooth N] [--label L] [--tri fan|dual] --out MESH VOLUME   dual 2-simplex mesh"},
     {"register", cmd_register, "register --method gmm-rigid|gmm-similarity|gmm-affine|icp|nicp --out MESH MOVING FIXED"},
-    {"correspond", cmd_correspond_all, "correspond --method gadsm|nicp|naive|demons|uniform [--template VOLUME|MESH] [--jobs N] [--groupwise N] [--entropy-steps N] --out DIR INPUT..."},
+    {"correspond", cmd_correspond_all, "correspond --method gadsm|nicp|naive|demons|uniform|spharm [--template VOLUME|MESH] [--jobs N] [--groupwise N] [--entropy-steps N] [--degree L] [--level S] --out DIR INPUT..."},
     {"augment", cmd_augment, "augment --method ccbd|nrm|pcafem|covedit --count N [--seed S] [--handles H] --out DIR SHAPE...   artificial shapes in the inputs' correspondence"},
     {"groom",   cmd_groom,   "groom [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf] [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere] [--json] --out DIR INPUT..."},
     {"synth", cmd_synth, "synth [--kind bone|bean|ellipsoid|torus] [--count N] [--seed S] [--spacing MM] --out DIR   ground-truth population"},
