@@ -1389,9 +1389,12 @@ VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t
     memcpy(tmp, image, n * sizeof(vfc_real));
     for (a = 0; a < 3; a++) {
         double sv = sigma / spacing[a], w[64], sum = 0;
-        long rad = (long)ceil(3.0 * sv), k;
+        long rad, k;
         if (sv <= 0 || dims[a] < 2) continue;
-        if (rad > 31) return VFC_ERR_ARG;   /* sigma > ~10 voxels: not an edge-map blur */
+        /* sigma > ~10 voxels: not an edge-map blur (tested before the cast: a tiny spacing
+           makes sv overflow long) */
+        if (!(3.0 * sv <= 31.0)) return VFC_ERR_ARG;
+        rad = (long)ceil(3.0 * sv);
         for (k = -rad; k <= rad; k++) { w[k + rad] = exp(-0.5 * (double)(k * k) / (sv * sv)); sum += w[k + rad]; }
         for (k = 0; k <= 2 * rad; k++) w[k] /= sum;
         vfc__blur_axis(edge, tmp, dims, a, w, rad);

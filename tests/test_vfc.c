@@ -350,6 +350,10 @@ static void test_errors(void **state)
     assert_int_equal(vfc_ctx_size(&b, (size_t)1 << 22, (size_t)1 << 22, (size_t)1 << 22, sp, &p, 0), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_ctx_size(&b, (size_t)1 << 21, (size_t)1 << 21, (size_t)1 << 20, sp, &p, 0), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_edge_map(vx, f, SIZE_MAX / 4, 4, 1, sp, 1.0, NULL), VFC_ERR_OVERFLOW);
+    {   /* fuzz_vfc (issue 16): a tiny spacing made sigma/spacing overflow the kernel radius's cast */
+        double tiny[3] = {1e-100, 1, 1};
+        assert_int_equal(vfc_edge_map(vx, f, 4, 4, 4, tiny, 1.0, NULL), VFC_ERR_ARG);
+    }
     assert_int_equal(vfc_gvf(vx, vx, vx, f, (size_t)1 << 40, (size_t)1 << 30, 1, sp, 0.1, 1, NULL), VFC_ERR_OVERFLOW);
     assert_int_equal(vfc_edge_map_workspace_size(SIZE_MAX, 2, 1), 0);
     assert_int_equal(vfc_edge_map_ws_size(5, 4, 3), vfc_edge_map_workspace_size(5, 4, 3));   /* deprecated name */
