@@ -18,6 +18,12 @@ int cmd_register(int argc, char **argv);
 int cmd_correspond(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_groom(int argc, char **argv);
+int cmd_fit(int argc, char **argv);
+int cmd_segment(int argc, char **argv);
+int cmd_dice(int argc, char **argv);
+/* ssm eval --segment DIR (cmd_fit.c): leave-one-out fitting of the model of the other shapes to
+   each shape's label volume DIR/<name>.nii.gz; init "gmm" (NULL) or "mean". Exit status. */
+int cli_eval_segment(int nf, char **files, const char *dir, const char *init, int json);
 
 /* A surface in world coordinates, from a mesh file or (by extension) a label volume. */
 typedef struct cli_surf { double *v; size_t nv; uint32_t *t; size_t nt; } cli_surf;

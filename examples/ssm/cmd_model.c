@@ -55,6 +55,7 @@ int cmd_eval(int argc, char **argv)
     ssm_eval_result res;
     ssm_result r;
     int rc = CLI_EFAIL;
+    const char *segment = NULL, *segment_init = NULL;   /* --segment DIR: cmd_fit.c */
     if (!files) { fprintf(stderr, "ssm eval: out of memory\n"); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--json")) json = 1;
@@ -66,6 +67,8 @@ int cmd_eval(int argc, char **argv)
         else if (!strcmp(argv[a], "--seed")) { NEED_ARG("--seed"); if (cli_parse_u64("--seed", argv[++a], &seed)) goto usage; }
         else if (!strcmp(argv[a], "--align")) { NEED_ARG("--align"); if (parse_align(argv[++a], &align)) goto usage; }
         else if (!strcmp(argv[a], "--augment")) { NEED_ARG("--augment"); augment = argv[++a]; }
+        else if (!strcmp(argv[a], "--segment")) { NEED_ARG("--segment"); segment = argv[++a]; }
+        else if (!strcmp(argv[a], "--segment-init")) { NEED_ARG("--segment-init"); segment_init = argv[++a]; }
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm eval: unknown option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
@@ -73,6 +76,7 @@ int cmd_eval(int argc, char **argv)
     if (cli_expand_dirs("eval", &nf, &files, &owned, &nowned)) goto done;   /* DIR: the files of DIR/qc.json's manifest */
     if (nf < 2) { fprintf(stderr, "ssm eval: needs at least 2 shapes, got %d\n", nf); goto usage; }
     Kr = (size_t)nf;
+    if (segment) { rc = cli_eval_segment(nf, files, segment, segment_init, json); goto done; }
     if (augment) {
         /* the seed's protocol (CCBD): leave-one-out over the real shapes only, the artificial
            ones always in training; specificity against the real shapes */
@@ -172,7 +176,9 @@ usage:
     fprintf(stderr, "usage: ssm eval [--json] [--modes M] [--samples N] [--seed S] [--align similarity|rigid]\n"
                     "                [--uniform] [--no-spec-mm] [--augment DIR] SHAPE...   (at least 2 corresponded meshes)\n"
                     "       --augment DIR: the artificial shapes of `ssm augment --out DIR` join every model (leave-one-out\n"
-                    "       over the real SHAPEs only, specificity against them)\n");
+                    "       over the real SHAPEs only, specificity against them)\n"
+                    "       --segment DIR [--segment-init gmm|mean]: leave-one-out fitting (ssm fit) of the model of the other\n"
+                    "       SHAPEs to each one's label volume DIR/<name>.nii.gz: Dice, mean and Hausdorff surface distance\n");
     rc = CLI_EUSAGE;
 done:
     free(X); free(modes); free(arr); free(files);

@@ -39,6 +39,9 @@ static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[
     {"synth", cmd_synth, "synth [--kind bone|bean|ellipsoid|torus] [--count N] [--seed S] [--spacing MM] --out DIR   ground-truth population"},
     {"build",   cmd_build,   "build [--method gadsm|nicp|naive|demons|uniform|all] [--augment ccbd|nrm --count N] [--jobs N] [--exclude NAME]... --out DIR INPUT...   correspondence -> model -> evaluation -> report.html, resumable"},
     {"demo",    cmd_demo,    "demo [--out DIR]   ssm build on synthetic beans with known correspondence (every method), and the adrenal masks when present; prints the reports' paths"},
+    {"fit",     cmd_fit,     "fit --model MODEL [--mesh MESH] [--init gmm|mean] [--image] --out MESH INPUT   active shape model fit to a label volume (or an image's edges)"},
+    {"segment", cmd_segment, "segment --model MODEL [--mesh MESH] [--init gmm|mean] --out LABEL.nii.gz INPUT   the fitted mesh voxelised on INPUT's grid"},
+    {"dice",    cmd_dice,    "dice [--surface] A B   Dice of two label volumes on one grid (and surface distances)"},
     {"help",    NULL,        "help [COMMAND]   the list above, or COMMAND's own usage (= ssm COMMAND --help)"},
 };
 
