@@ -510,6 +510,8 @@ typedef struct ssm_posterior_params {
     size_t n_modes;    /* prior modes used, 0 = all */
     int max_iter;      /* pose / shape alternations, 0 = 100 (as ssm_fit_points_params) */
     double tol;        /* as ssm_fit_points_params, 0 = 1e-14 */
+    double noise2;     /* variance added to every observation's (the model's own error, e.g.
+                          ssm_ppca_sigma2 in the observations' units), >= 0; 0 = none */
 } ssm_posterior_params;
 
 /* bytes for ssm_posterior_ws and _coef_ws: ssm_fit_points_workspace_size(n_obs, M) +
@@ -535,6 +537,10 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
    3 x 3 marginal covariance of point p over the first n_modes modes (the RMS over the three
    axes); sigma2 >= 0 adds observation noise (predictive sd of a new observation). sd: N. */
 SSM_PCA_DEF ssm_result ssm_model_point_sd(const ssm_model *m, ssm_real *sd, size_t n_modes, double sigma2);
+/* Maps a model by a similarity T: mean <- T(mean), each mode's points rotated by R (still
+   orthonormal), variances and total variance times s^2; e.g. a posterior model (prior frame)
+   into the observations' frame with the pose ssm_posterior returned. */
+SSM_PCA_DEF ssm_result ssm_model_transform(ssm_model *m, const ssm_transform *T);
 
 
 #ifndef SSM_PCA_NO_MALLOC
@@ -3162,7 +3168,8 @@ SSM_PCA_DEF size_t ssm_fit_points_workspace_size(size_t n, size_t M)
 /* buffers of one fit (ssm_fit_points_ws) */
 typedef struct ssm__fitw {
     size_t n, M, D; double *Q, *mo, *x, *yp, *w, *H0, *U, *d, *g, *c, *work;
-    double vfloor, sd0;   /* vfloor > 0: the weights argument holds sds (posterior), sd0 when NULL */
+    double vfloor, sd0, noise2;   /* vfloor > 0: the weights argument holds sds (posterior), sd0
+                                     when NULL; noise2 added to each sd^2 */
 } ssm__fitw;
 
 SSM__PRIV ssm_result ssm__fit_check(const ssm_model *m, const ssm_real *b, const size_t *index, const ssm_real *points,
@@ -3198,7 +3205,7 @@ SSM__PRIV ssm_result ssm__fit_setup(ssm__fitw *f, const ssm_model *m, const size
     for (j = 0; j < n; ++j) {
         size_t id = index ? index[j] : j;
         if (f->vfloor > 0.0) {   /* weights are sds: w = 1 / max(sd^2, floor) */
-            double sd = weights ? (double)weights[j] : f->sd0, v = sd * sd;
+            double sd = weights ? (double)weights[j] : f->sd0, v = sd * sd + f->noise2;
             f->w[j] = 1.0 / (v > f->vfloor ? v : f->vfloor);
         } else f->w[j] = weights ? (double)weights[j] : 1.0;
         for (c = 0; c < 3; ++c) f->mo[3 * j + c] = m->mean[3 * id + c];
@@ -3324,7 +3331,7 @@ SSM_PCA_DEF ssm_result ssm_fit_points_ws(const ssm_model *m, ssm_real *b, ssm_tr
     if (need == 0) return SSM_ERR_OVERFLOW;
     if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
     ssm__fit_layout(&f, &q, ws, n, M, 3 * m->n_points);
-    f.vfloor = 0.0; f.sd0 = 0.0;
+    f.vfloor = 0.0; f.sd0 = 0.0; f.noise2 = 0.0;
     rr = ssm__fit_run(&f, &q, &T, &active, &it, &E, m, index, points, weights, p);
     if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
     for (i = 0; i < M; ++i) b[i] = (ssm_real)(f.c[i] * (m->variances[i] > 0 ? SSM_PCA_SQRT((double)m->variances[i]) : 0.0));
@@ -3425,7 +3432,7 @@ SSM__PRIV ssm_result ssm__post_run(const ssm_model *m, void *ws, size_t M, ssm_t
         return SSM_OK;
     }
     l1 = (M && m->variances[0] > 0) ? (double)m->variances[0] : 1.0;
-    f.vfloor = 1e-12 * l1; f.sd0 = p ? p->sd : 0.0;
+    f.vfloor = 1e-12 * l1; f.sd0 = p ? p->sd : 0.0; f.noise2 = p ? p->noise2 : 0.0;
     r = ssm__fit_run(&f, &q, T, &active, &it, &E, m, index, points, sd, &fp);
     if (r != SSM_OK && r != SSM_ERR_NOCONVERGE) return r;
     /* cov(c | y) = U^T diag(1 / (1 + s^2 d)) U (H0 = Q W Q^T = U^T diag(d) U, W = 1 / sd^2 in the
@@ -3445,7 +3452,7 @@ SSM__PRIV ssm_result ssm__post_check(const ssm_model *m, const void *out, const 
 {
     ssm_fit_points_params fp; size_t j; ssm_result r;
     if (ssm__check_model(m) != SSM_OK || !out) return SSM_ERR_ARG;
-    if (p && (!ssm__finite(p->sd) || p->sd < 0.0)) return SSM_ERR_ARG;
+    if (p && (!ssm__finite(p->sd) || p->sd < 0.0 || !ssm__finite(p->noise2) || p->noise2 < 0.0)) return SSM_ERR_ARG;
     memset(&fp, 0, sizeof fp);
     if (p) { fp.pose = p->pose; fp.n_modes = p->n_modes; fp.max_iter = p->max_iter; fp.tol = p->tol; }
     fp.constraint = SSM_CONSTRAIN_NONE;
@@ -3547,6 +3554,24 @@ SSM_PCA_DEF ssm_result ssm_model_point_sd(const ssm_model *m, ssm_real *sd, size
         if (!ssm__finite(t)) return SSM_ERR_NONFINITE;
         sd[i] = (ssm_real)SSM_PCA_SQRT(t);
     }
+    return SSM_OK;
+}
+
+SSM_PCA_DEF ssm_result ssm_model_transform(ssm_model *m, const ssm_transform *T)
+{
+    ssm_transform R; size_t j, D; int k;
+    if (ssm__check_model(m) != SSM_OK || !T) return SSM_ERR_ARG;
+    for (k = 0; k < 9; ++k) if (!ssm__finite(T->R[k])) return SSM_ERR_NONFINITE;
+    if (!ssm__finite(T->s) || !ssm__finite(T->t[0]) || !ssm__finite(T->t[1]) || !ssm__finite(T->t[2])) return SSM_ERR_NONFINITE;
+    if (!(T->s > 0.0)) return SSM_ERR_ARG;
+    D = 3 * m->n_points;
+    ssm_transform_apply(T, m->mean, m->mean, m->n_points);
+    R = *T; R.s = 1.0; R.t[0] = R.t[1] = R.t[2] = 0.0;
+    for (j = 0; j < m->n_modes; ++j) {
+        ssm_transform_apply(&R, m->modes + j * D, m->modes + j * D, m->n_points);
+        m->variances[j] = (ssm_real)((double)m->variances[j] * T->s * T->s);
+    }
+    m->total_variance *= T->s * T->s;
     return SSM_OK;
 }
 

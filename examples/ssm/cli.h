@@ -18,6 +18,8 @@ int cmd_register(int argc, char **argv);
 int cmd_correspond(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_groom(int argc, char **argv);
+int cmd_posterior(int argc, char **argv);   /* cmd_posterior.c */
+int cmd_complete(int argc, char **argv);
 int cmd_fit(int argc, char **argv);
 int cmd_segment(int argc, char **argv);
 int cmd_dice(int argc, char **argv);

@@ -34,6 +34,8 @@ static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[
     {"simplex", cmd_simplex, "simplex [--smooth N] [--label L] [--tri fan|dual] --out MESH VOLUME   dual 2-simplex mesh"},
     {"register", cmd_register, "register --method gmm-rigid|gmm-similarity|gmm-affine|icp|nicp --out MESH MOVING FIXED"},
     {"correspond", cmd_correspond_all, "correspond --method gadsm|nicp|naive|demons|uniform|spharm [--template VOLUME|MESH] [--jobs N] [--groupwise N] [--entropy-steps N] [--degree L] [--level S] --out DIR INPUT..."},
+    {"posterior", cmd_posterior, "posterior --model MODEL --observe FILE [--sd MM] [--model-noise ppca|MM] [--pose similarity|rigid|translation|none] [--frame subject|model] [--json] --out MODEL2   posterior shape model given observed points"},
+    {"complete", cmd_complete, "complete --model MODEL --observe FILE [--like MESH] [--sd MM] [--model-noise ppca|MM] [--pose ...] [--json] --out MESH.vtk   the whole shape from observed points, with its per-vertex predictive sd"},
     {"augment", cmd_augment, "augment --method ccbd|nrm|pcafem|covedit --count N [--seed S] [--handles H] --out DIR SHAPE...   artificial shapes in the inputs' correspondence"},
     {"groom",   cmd_groom,   "groom [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf] [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere] [--json] --out DIR INPUT..."},
     {"synth", cmd_synth, "synth [--kind bone|bean|ellipsoid|torus] [--count N] [--seed S] [--spacing MM] --out DIR   ground-truth population"},
