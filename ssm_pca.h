@@ -46,7 +46,11 @@
                     eigenvalues, log-likelihood of a shape (outlier / QC score).
      ssm_posterior  posterior shape model given observed points with per-point sd (Albrecht,
                     Luthi et al. 2013), closed form in the M-dimensional basis, pose (similarity)
-                    estimated jointly; ssm_model_point_sd per-vertex sd of any model.
+                    estimated jointly; ssm_model_point_sd per-vertex sd of any model;
+                    ssm_model_transform maps a model by a similarity.
+     ssm_gp_model   Gaussian-process model on a reference shape (Luthi et al. 2018): Gaussian,
+                    multi-scale, custom scalar kernels and a PCA model's sample covariance,
+                    summed; low rank by the Nystrom method with a stated number of modes.
 
    OPTIONS (define before including the implementation)
      SSM_PCA_STATIC          all functions static, private to the file (implies
@@ -74,7 +78,9 @@
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
      specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
      E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks);  ssm_fit_points 8 (3 n
-     (M + 3) + n + 3 M^2 + 8 M) for n observed points and M modes.
+     (M + 3) + n + 3 M^2 + 8 M) for n observed points and M modes; ssm_posterior that + the
+     model + 8 (2 M^2 + 4 M + 256 ceil4(M)); ssm_gp_model the model + 8 (N + S^2 + 4 S + 2 r N
+     + r^2 + 3 r + c^2 + 3 c + 3N), r = ceil(rank / 3), c = M_pca + 3 r, S Nystrom points.
      Workspaces must be aligned for double (malloc'd blocks are).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
@@ -107,8 +113,10 @@
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
             ssm_fit_points_info, ssm_constraint; probabilistic PCA (ssm_ppca_sigma2,
             ssm_ppca_log_likelihood / _ws); posterior models (ssm_posterior / _ws / _coef_ws /
-            _workspace_size, ssm_posterior_params); ssm_model_point_sd; SSM_ERR_TOO_FEW (-7,
-            the project table's number). Nothing existing changed.
+            _workspace_size, ssm_posterior_params); ssm_model_point_sd, ssm_model_transform;
+            Gaussian-process models (ssm_gp_model / _ws / _workspace_size, ssm_kernel,
+            ssm_gp_params); SSM_ERR_TOO_FEW (-7, the project table's number). Nothing
+            existing changed.
      0.3.0  (2026-12-17) ssm_model_fit_pcafem and ssm_model_fit_covedit (with their params
             structs), the model-side baselines of ccbd.h's augmentation; ssm_eval_params
             n_train_only and train_only_source (appended; zero = as before): augmented
@@ -542,6 +550,57 @@ SSM_PCA_DEF ssm_result ssm_model_point_sd(const ssm_model *m, ssm_real *sd, size
    into the observations' frame with the pose ssm_posterior returned. */
 SSM_PCA_DEF ssm_result ssm_model_transform(ssm_model *m, const ssm_transform *T);
 
+/* ---- Gaussian-process models on a reference shape (Luthi et al. 2018) (0.4.0) ----
+   A GP u ~ GP(0, k) of displacements of the reference points; k is a sum of scalar kernels
+   times the 3 x 3 identity, plus optionally a PCA model's sample covariance (the matrix-valued
+   kernel sum_m lambda_m v_m(x) v_m(y)^T on its points). The result is a low-rank model like a
+   PCA one (mean = the reference, orthonormal modes, variances): a prior without training data,
+   or a PCA model augmented with smooth extra flexibility, for sampling, fitting, posteriors.
+   Low rank by the Nystrom method: S points drawn uniformly at random (seeded, as Luthi et al.)
+   give K_NN ~ K_NS K_SS^-1 K_SN; its factor F = K_NS U_r D_r^-1/2 (r = ceil(rank / 3) scalar
+   eigenpairs of K_SS) is orthonormalised through the r x r matrix F^T F, so the scalar kernel's
+   approximate eigenfunctions phi_j (unit over the N points) and eigenvalues omega_j come out;
+   each gives 3 modes phi_j (x) e_axis. With a PCA term, both low-rank covariances are combined
+   exactly through the Gram matrix of their scaled bases (M + 3r square) and its eigenvectors.
+   S = N makes the approximation exact (up to the rank). */
+typedef enum ssm_kernel_type {
+    SSM_KERNEL_GAUSSIAN = 0,     /* scale exp(-|x - y|^2 / sigma^2) (scalismo's convention) */
+    SSM_KERNEL_MULTISCALE = 1,   /* sum_{l < levels} scale 2^-l exp(-|x - y|^2 / (sigma 2^-l)^2):
+                                    coarse-to-fine Gaussians (after the multi-scale kernels of
+                                    Luthi et al. 2018, with Gaussians for their B-splines) */
+    SSM_KERNEL_CUSTOM = 2        /* fn(x, y, user): any symmetric positive semi-definite scalar kernel */
+} ssm_kernel_type;
+
+typedef struct ssm_kernel {
+    int type;          /* ssm_kernel_type */
+    double scale;      /* variance per coordinate at distance 0 (mm^2), > 0 (not CUSTOM) */
+    double sigma;      /* width in mm, > 0 (not CUSTOM) */
+    int levels;        /* MULTISCALE levels, 0 = 3, at most 30 */
+    double (*fn)(const double *x, const double *y, void *user);   /* CUSTOM: x, y are 3 doubles */
+    void *user;
+} ssm_kernel;
+
+typedef struct ssm_gp_params {
+    size_t rank;          /* modes of the model (basis functions), 0 = 100 */
+    size_t n_landmarks;   /* Nystrom points S, 0 = min(N, 2 ceil(rank / 3)); capped at N */
+    uint64_t seed;        /* the random choice of the S points */
+} ssm_gp_params;
+
+/* bytes for ssm_gp_model_ws (n_kernels > 0 or not, the PCA term's mode count, 0 if none) */
+SSM_PCA_DEF size_t ssm_gp_model_workspace_size(size_t n_points, size_t n_kernels, size_t pca_modes,
+                                               const ssm_gp_params *p);
+/* out->mean (3N), out->modes (room out->n_modes >= rank rows), out->variances preset by the
+   caller. ref: N x 3 reference points, or NULL for pca->mean; kernels: n_kernels terms (may be 0
+   with a pca); pca: NULL or a model on the same N points whose covariance is added. On return
+   out has min(rank, available) modes, variances descending (modes below 1e-12 of the largest
+   dropped). Errors: ARG (no term, bad kernel parameters, N mismatch, room), NONFINITE (points,
+   a custom kernel's value), DEGENERATE (the kernel matrix has no positive eigenvalue),
+   WORKSPACE, NOCONVERGE (eigen-solver). Cost: N S kernel evaluations + O(N S r + N r^2 + S^3);
+   with a PCA term + O(N (M + 3r) (M + rank) + (M + 3r)^3). */
+SSM_PCA_DEF ssm_result ssm_gp_model_ws(ssm_model *out, const ssm_real *ref, size_t n_points,
+                                       const ssm_kernel *kernels, size_t n_kernels, const ssm_model *pca,
+                                       const ssm_gp_params *p, void *ws, size_t ws_bytes);
+
 
 #ifndef SSM_PCA_NO_MALLOC
 SSM_PCA_DEF ssm_result ssm_gpa(ssm_real *aligned, ssm_real *mean, ssm_transform *xf, int *iterations,
@@ -582,6 +641,10 @@ SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_trans
 SSM_PCA_DEF ssm_result ssm_ppca_log_likelihood(const ssm_model *m, double *loglik, ssm_transform *xf,
                                                const ssm_real *shape, size_t n_modes, double sigma2,
                                                const ssm_project_params *p, const ssm_allocator *a);
+/* ssm_gp_model_ws with the model allocated (ssm_model_free) */
+SSM_PCA_DEF ssm_result ssm_gp_model(ssm_model *out, const ssm_real *ref, size_t n_points,
+                                    const ssm_kernel *kernels, size_t n_kernels, const ssm_model *pca,
+                                    const ssm_gp_params *p, const ssm_allocator *a);
 /* ssm_posterior_ws with the posterior model allocated (ssm_model_free) */
 SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_transform *pose,
                                      const size_t *index, const ssm_real *points, const ssm_real *sd,
@@ -3575,6 +3638,236 @@ SSM_PCA_DEF ssm_result ssm_model_transform(ssm_model *m, const ssm_transform *T)
     return SSM_OK;
 }
 
+/* ======================================================================== Gaussian-process models */
+SSM__PRIV double ssm__kernel_eval(const ssm_kernel *k, size_t nk, const double *x, const double *y)
+{
+    size_t t; double v = 0.0, d2 = 0.0; int c;
+    for (c = 0; c < 3; ++c) d2 += (x[c] - y[c]) * (x[c] - y[c]);
+    for (t = 0; t < nk; ++t) {
+        const ssm_kernel *kt = k + t;
+        if (kt->type == SSM_KERNEL_GAUSSIAN) v += kt->scale * exp(-d2 / (kt->sigma * kt->sigma));
+        else if (kt->type == SSM_KERNEL_MULTISCALE) {
+            int l, L = kt->levels > 0 ? kt->levels : 3; double s = kt->scale, w = kt->sigma;
+            for (l = 0; l < L; ++l) { v += s * exp(-d2 / (w * w)); s *= 0.5; w *= 0.5; }
+        } else v += kt->fn(x, y, kt->user);
+    }
+    return v;
+}
+
+SSM__PRIV void ssm__pt(double *o, const ssm_real *x, size_t i) { o[0] = x[3 * i]; o[1] = x[3 * i + 1]; o[2] = x[3 * i + 2]; }
+
+/* S Nystrom points, r scalar eigenpairs wanted, the rank */
+SSM__PRIV void ssm__gp_sizes(size_t N, size_t nk, const ssm_gp_params *p, size_t *S, size_t *r, size_t *rank)
+{
+    *rank = (p && p->rank) ? p->rank : 100;
+    *r = nk ? *rank / 3 + (*rank % 3 != 0) : 0;
+    if (*r > N) *r = N;
+    *S = nk ? ((p && p->n_landmarks) ? p->n_landmarks : 2 * *r) : 0;
+    if (*S > N) *S = N;
+    if (*r > *S) *r = *S;
+}
+
+/* tot += a * b doubles; 0 on overflow */
+SSM__PRIV int ssm__acc(size_t *tot, size_t a, size_t b)
+{
+    size_t t;
+    return ssm__mul(a, b, &t) && ssm__add(*tot, t, tot);
+}
+
+SSM_PCA_DEF size_t ssm_gp_model_workspace_size(size_t N, size_t nk, size_t M, const ssm_gp_params *p)
+{
+    size_t S, r, rank, c, tot = 0, D;
+    ssm__gp_sizes(N, nk, p, &S, &r, &rank);
+    if (!ssm__mul(N, 3, &D) || !ssm__mul(r, 3, &c) || !ssm__add(c, M, &c)) return 0;
+    /* indices (as doubles), K_SS + 4 S, F and PHI (r x N), r^2 + 3 r, Gram c^2 + 3 c, a 3N row */
+    if (!ssm__acc(&tot, N, sizeof(size_t) <= 8 ? 1 : 2) || !ssm__acc(&tot, S, S) || !ssm__acc(&tot, S, 4) ||
+        !ssm__acc(&tot, r, 2 * N) || !ssm__acc(&tot, r, r) || !ssm__acc(&tot, r, 3) || !ssm__acc(&tot, c, c) ||
+        !ssm__acc(&tot, c, 3) || !ssm__acc(&tot, D, 1))
+        return 0;
+    return ssm__dbytes(tot);
+}
+
+typedef struct ssm__gpw {
+    size_t N, D, S, r, M, rank; const ssm_real *x; const ssm_kernel *k; size_t nk;
+    size_t *idx; double *K, *ev, *work, *krow, *F, *G, *om, *PHI, *Z, *row;
+} ssm__gpw;
+
+/* the scalar kernel's approximate eigenfunctions PHI (r rows of N, unit) and eigenvalues om */
+SSM__PRIV ssm_result ssm__gp_nystrom(ssm__gpw *g, uint64_t seed)
+{
+    size_t i, j, k, l, N = g->N, S = g->S, r = g->r, r2 = (size_t)-1; ssm_rng rng; ssm_result res; double pi[3], pj[3];
+    for (i = 0; i < N; ++i) g->idx[i] = i;
+    ssm_rng_seed(&rng, seed);
+    for (k = 0; k < S; ++k) {   /* partial Fisher-Yates: a uniform sample without replacement */
+        size_t t = k + (size_t)(ssm_rng_uniform(&rng) * (double)(N - k)), sw;
+        if (t >= N) t = N - 1;
+        sw = g->idx[k]; g->idx[k] = g->idx[t]; g->idx[t] = sw;
+    }
+    for (i = 0; i < S; ++i)
+        for (j = 0; j <= i; ++j) {
+            ssm__pt(pi, g->x, g->idx[i]); ssm__pt(pj, g->x, g->idx[j]);
+            g->K[i * S + j] = g->K[j * S + i] = ssm__kernel_eval(g->k, g->nk, pi, pj);
+            if (!ssm__finite(g->K[i * S + j])) return SSM_ERR_NONFINITE;
+        }
+    res = ssm_eigen_sym(g->K, g->ev, S, g->work);
+    if (res != SSM_OK) return res;
+    if (!(g->ev[0] > 0.0)) return SSM_ERR_DEGENERATE;
+    for (k = 0; k < r; ++k) if (!(g->ev[k] > 1e-12 * g->ev[0])) { r = k; break; }
+    /* F = (K_NS U_r D_r^-1/2)^T: row k at point i */
+    for (i = 0; i < N; ++i) {
+        ssm__pt(pi, g->x, i);
+        for (l = 0; l < S; ++l) {
+            ssm__pt(pj, g->x, g->idx[l]);
+            g->krow[l] = ssm__kernel_eval(g->k, g->nk, pi, pj);
+        }
+        if (!ssm__finite(ssm__dot(g->krow, g->krow, S))) return SSM_ERR_NONFINITE;
+        for (k = 0; k < r; ++k) g->F[k * N + i] = ssm__dot(g->krow, g->K + k * S, S) / SSM_PCA_SQRT(g->ev[k]);
+    }
+    /* K_NN ~ F^T F = sum_j om_j phi_j phi_j^T with F F^T = W^T diag(om) W, phi_j = F^T w_j / sqrt(om_j) */
+    for (j = 0; j < r; ++j) for (k = 0; k <= j; ++k) g->G[j * r + k] = g->G[k * r + j] = ssm__dot(g->F + j * N, g->F + k * N, N);
+    res = ssm_eigen_sym(g->G, g->om, r, g->work);   /* work: 2 r <= 2 S doubles */
+    if (res != SSM_OK) return res;
+    if (!(g->om[0] > 0.0)) return SSM_ERR_DEGENERATE;
+    for (j = 0; j < r; ++j) {
+        double *ph = g->PHI + j * N, f = 1.0 / SSM_PCA_SQRT(g->om[j]);
+        if (!(g->om[j] > 1e-12 * g->om[0])) { r2 = j; break; }
+        for (i = 0; i < N; ++i) ph[i] = 0.0;
+        for (k = 0; k < r; ++k) {
+            double w = g->G[j * r + k] * f; const double *fr = g->F + k * N;
+            for (i = 0; i < N; ++i) ph[i] += w * fr[i];
+        }
+    }
+    g->r = r2 < r ? r2 : r;
+    return SSM_OK;
+}
+
+/* PCA term + scalar part: eigenvectors of the Gram matrix of Z = [sqrt(lambda_m) v_m;
+   sqrt(om_j) phi_j (x) e_a] give the modes of Z^T Z; returns the count written */
+SSM__PRIV ssm_result ssm__gp_combine(ssm__gpw *g, ssm_model *out, const ssm_model *pca, size_t *nout)
+{
+    size_t M = g->M, r = g->r, c = M + 3 * r, N = g->N, D = g->D, p, q, i, t, j, cnt; int a; ssm_result res;
+    double *Z = g->Z, *zev = Z + c * c, *zw = zev + c;
+    for (p = 0; p < M; ++p) {
+        const ssm_real *vp = pca->modes + p * D; double lp = pca->variances[p] > 0 ? (double)pca->variances[p] : 0.0;
+        for (q = 0; q <= p; ++q) {
+            const ssm_real *vq = pca->modes + q * D; double s = 0.0, lq = pca->variances[q] > 0 ? (double)pca->variances[q] : 0.0;
+            for (i = 0; i < D; ++i) s += (double)vp[i] * (double)vq[i];
+            Z[p * c + q] = Z[q * c + p] = s * SSM_PCA_SQRT(lp * lq);
+        }
+        for (j = 0; j < r; ++j) {
+            const double *ph = g->PHI + j * N; double s3[3] = {0, 0, 0}, f = SSM_PCA_SQRT(lp * g->om[j]);
+            for (i = 0; i < N; ++i) for (a = 0; a < 3; ++a) s3[a] += (double)vp[3 * i + a] * ph[i];
+            for (a = 0; a < 3; ++a) Z[p * c + M + 3 * j + a] = Z[(M + 3 * j + a) * c + p] = f * s3[a];
+        }
+    }
+    for (j = 0; j < r; ++j)
+        for (t = 0; t <= j; ++t) {
+            double s = ssm__dot(g->PHI + j * N, g->PHI + t * N, N) * SSM_PCA_SQRT(g->om[j] * g->om[t]);
+            for (a = 0; a < 3; ++a) {
+                int b;
+                for (b = 0; b < 3; ++b) {
+                    double v = a == b ? s : 0.0;
+                    Z[(M + 3 * j + a) * c + M + 3 * t + b] = Z[(M + 3 * t + b) * c + M + 3 * j + a] = v;
+                }
+            }
+        }
+    res = ssm_eigen_sym(Z, zev, c, zw);
+    if (res != SSM_OK) return res;
+    if (!(zev[0] > 0.0)) return SSM_ERR_DEGENERATE;
+    cnt = 0;
+    while (cnt < c && cnt < g->rank && zev[cnt] > 1e-12 * zev[0]) cnt++;
+    for (t = 0; t < cnt; ++t) {
+        const double *e = Z + t * c; double f = 1.0 / SSM_PCA_SQRT(zev[t]); ssm_real *o = out->modes + t * D;
+        for (i = 0; i < D; ++i) g->row[i] = 0.0;
+        for (p = 0; p < M; ++p) {
+            double w = e[p] * f * SSM_PCA_SQRT(pca->variances[p] > 0 ? (double)pca->variances[p] : 0.0);
+            const ssm_real *vp = pca->modes + p * D;
+            if (w != 0.0) for (i = 0; i < D; ++i) g->row[i] += w * (double)vp[i];
+        }
+        for (j = 0; j < r; ++j) {
+            double w[3], sq = SSM_PCA_SQRT(g->om[j]) * f; const double *ph = g->PHI + j * N;
+            for (a = 0; a < 3; ++a) w[a] = e[M + 3 * j + a] * sq;
+            for (i = 0; i < N; ++i) for (a = 0; a < 3; ++a) g->row[3 * i + a] += w[a] * ph[i];
+        }
+        for (i = 0; i < D; ++i) o[i] = (ssm_real)g->row[i];
+        out->variances[t] = (ssm_real)zev[t];
+    }
+    *nout = cnt;
+    return SSM_OK;
+}
+
+SSM__PRIV ssm_result ssm__gp_check(const ssm_model *out, const ssm_real *ref, size_t N, const ssm_kernel *k, size_t nk,
+                                   const ssm_model *pca, const ssm_gp_params *p)
+{
+    size_t t;
+    if (!out || !out->mean || !out->modes || !out->variances || N == 0 || (nk && !k) || (!nk && !pca)) return SSM_ERR_ARG;
+    if (!ref && !pca) return SSM_ERR_ARG;
+    if (pca && (ssm__check_model(pca) != SSM_OK || pca->n_points != N)) return SSM_ERR_ARG;
+    for (t = 0; t < nk; ++t) {
+        const ssm_kernel *kt = k + t;
+        if (kt->type < 0 || kt->type > 2) return SSM_ERR_ARG;
+        if (kt->type == SSM_KERNEL_CUSTOM) { if (!kt->fn) return SSM_ERR_ARG; continue; }
+        if (!ssm__finite(kt->scale) || !ssm__finite(kt->sigma) || !(kt->scale > 0.0) || !(kt->sigma > 0.0) ||
+            kt->levels < 0 || kt->levels > 30)
+            return SSM_ERR_ARG;
+    }
+    (void)p;
+    if (ref && !ssm__all_finite(ref, 3 * N)) return SSM_ERR_NONFINITE;
+    if (pca && (!ssm__all_finite(pca->mean, 3 * N) || (pca->n_modes && (!ssm__all_finite(pca->variances, pca->n_modes) ||
+                                                                        !ssm__all_finite(pca->modes, 3 * N * pca->n_modes)))))
+        return SSM_ERR_NONFINITE;
+    return SSM_OK;
+}
+
+SSM_PCA_DEF ssm_result ssm_gp_model_ws(ssm_model *out, const ssm_real *ref, size_t N, const ssm_kernel *k, size_t nk,
+                                       const ssm_model *pca, const ssm_gp_params *p, void *ws, size_t ws_bytes)
+{
+    ssm__gpw g; size_t need, i, j, nout = 0, D; double *blk, trace = 0.0; ssm_result r; int a;
+    r = ssm__gp_check(out, ref, N, k, nk, pca, p);
+    if (r != SSM_OK) return r;
+    need = ssm_gp_model_workspace_size(N, nk, pca ? pca->n_modes : 0, p);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    memset(&g, 0, sizeof g);
+    ssm__gp_sizes(N, nk, p, &g.S, &g.r, &g.rank);
+    if (out->n_modes < g.rank) return SSM_ERR_ARG;
+    g.N = N; g.D = D = 3 * N; g.M = pca ? pca->n_modes : 0; g.k = k; g.nk = nk;
+    g.x = ref ? ref : pca->mean;
+    blk = (double *)ws;
+    g.idx = (size_t *)(void *)blk; blk += sizeof(size_t) <= 8 ? N : 2 * N;
+    g.K = blk; blk += g.S * g.S; g.ev = blk; blk += g.S; g.work = blk; blk += 2 * g.S; g.krow = blk; blk += g.S;
+    g.F = blk; blk += g.r * N; g.PHI = blk; blk += g.r * N; g.G = blk; blk += g.r * g.r; g.om = blk; blk += 3 * g.r;
+    g.Z = blk; blk += (g.M + 3 * g.r) * (g.M + 3 * g.r) + 3 * (g.M + 3 * g.r); g.row = blk;
+    for (i = 0; i < N; ++i) {   /* the exact trace of the kernel at the points: total variance */
+        double pi[3];
+        ssm__pt(pi, g.x, i);
+        if (nk) trace += 3.0 * ssm__kernel_eval(k, nk, pi, pi);
+    }
+    if (!ssm__finite(trace)) return SSM_ERR_NONFINITE;
+    if (nk) {
+        r = ssm__gp_nystrom(&g, p ? p->seed : 0);
+        if (r != SSM_OK) return r;
+    }
+    if (pca && pca->n_modes) {
+        r = ssm__gp_combine(&g, out, pca, &nout);
+        if (r != SSM_OK) return r;
+    } else {
+        for (j = 0; j < g.r; ++j)
+            for (a = 0; a < 3 && nout < g.rank; ++a, ++nout) {
+                ssm_real *o = out->modes + nout * D;
+                for (i = 0; i < D; ++i) o[i] = 0;
+                for (i = 0; i < N; ++i) o[3 * i + a] = (ssm_real)g.PHI[j * N + i];
+                out->variances[nout] = (ssm_real)g.om[j];
+            }
+    }
+    for (j = 0; j < nout; ++j) ssm__fix_sign(out->modes + j * D, D);
+    for (i = 0; i < D; ++i) out->mean[i] = g.x[i];
+    out->n_points = N; out->n_modes = nout; out->n_train = pca ? pca->n_train : 0;
+    out->total_variance = trace + (pca ? pca->total_variance : 0.0);
+    out->align = pca ? pca->align : SSM_ALIGN_SIMILARITY;
+    return nout ? SSM_OK : SSM_ERR_DEGENERATE;
+}
+
 #ifndef SSM_PCA_NO_MALLOC
 SSM_PCA_DEF ssm_result ssm_fit_points(const ssm_model *m, ssm_real *b, ssm_transform *pose, ssm_real *fitted,
                                       ssm_fit_points_info *info, const size_t *index, const ssm_real *points,
@@ -3632,6 +3925,36 @@ SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_tr
     if (r != SSM_OK && r != SSM_ERR_NOCONVERGE) { ssm_model_free(&pm); return r; }
     *post = pm;
     return r;
+}
+
+SSM_PCA_DEF ssm_result ssm_gp_model(ssm_model *out, const ssm_real *ref, size_t N, const ssm_kernel *k, size_t nk,
+                                    const ssm_model *pca, const ssm_gp_params *p, const ssm_allocator *a)
+{
+    size_t need, S, r, rank; void *ws; ssm_result res; ssm_model pm;
+    if (!out) return SSM_ERR_ARG;
+    memset(out, 0, sizeof *out);
+    ssm__gp_sizes(N, nk, p, &S, &r, &rank);
+    {   /* the checks first, on a stand-in output */
+        ssm_real dummy = 0; ssm_model chk; memset(&chk, 0, sizeof chk);
+        chk.mean = chk.modes = chk.variances = &dummy;
+        res = ssm__gp_check(&chk, ref, N, k, nk, pca, p);
+        if (res != SSM_OK) return res;
+    }
+    need = ssm_gp_model_workspace_size(N, nk, pca ? pca->n_modes : 0, p);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    res = ssm__model_alloc(&pm, N, rank, a);
+    if (res != SSM_OK) return res;
+    ws = ssm__alloc(a, need);
+    if (!ws) { ssm_model_free(&pm); return SSM_ERR_NOMEM; }
+    {
+        void *owned = pm.owned_; ssm_allocator keep = pm.alloc_;
+        res = ssm_gp_model_ws(&pm, ref, N, k, nk, pca, p, ws, need);
+        pm.owned_ = owned; pm.alloc_ = keep;
+    }
+    ssm__free(a, ws);
+    if (res != SSM_OK) { ssm_model_free(&pm); return res; }
+    *out = pm;
+    return SSM_OK;
 }
 #endif
 

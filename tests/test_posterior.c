@@ -1,5 +1,5 @@
 /* Tests for ssm_pca.h's fitting to points and probabilistic models (0.4.0): ssm_fit_points,
-   posterior shape models, PPCA. */
+   posterior shape models, PPCA, Gaussian-process models with the Nystrom approximation. */
 #include "test_util.h"
 
 #define SSM_PCA_MALLOC(n, u) ((void)(u), tu_malloc(n))
@@ -653,6 +653,184 @@ static void test_ppca_log_likelihood(void **st)
     }
 }
 
+/* ------------------------------------------------------------------ Gaussian-process models */
+static double dist2(const ssm_real *a, const ssm_real *b)
+{
+    double d = 0; int c;
+    for (c = 0; c < 3; ++c) d += ((double)a[c] - b[c]) * ((double)a[c] - b[c]);
+    return d;
+}
+/* |C_model - C_ref|_F / |C_ref|_F over the x-x block, and the largest |entry| of the x-y block */
+static void gp_errors(const ssm_model *m, const double *Kref, double *rel, double *cross)
+{
+    size_t N = m->n_points, D = 3 * N, i, k, j; double e = 0, n = 0, cx = 0;
+    for (i = 0; i < N; ++i)
+        for (k = 0; k < N; ++k) {
+            double cxx = 0, cxy = 0;
+            for (j = 0; j < m->n_modes; ++j) {
+                cxx += m->variances[j] * m->modes[j * D + 3 * i] * m->modes[j * D + 3 * k];
+                cxy += m->variances[j] * m->modes[j * D + 3 * i] * m->modes[j * D + 3 * k + 1];
+            }
+            e += (cxx - Kref[i * N + k]) * (cxx - Kref[i * N + k]); n += Kref[i * N + k] * Kref[i * N + k];
+            if (fabs(cxy) > cx) cx = fabs(cxy);
+        }
+    *rel = sqrt(e / n); *cross = cx;
+}
+
+/* Nystrom of a Gaussian kernel converges as the rank grows (S = 2 ceil(rank / 3) random points);
+   the reference is the kernel evaluated directly, 4 exp(-|x-y|^2 / 30^2) on 300 ellipsoid points. */
+static void test_gp_nystrom_converges(void **st)
+{
+    tmodel t; size_t N = 300, i, k, ranks[4] = {9, 30, 90, 240}, q; double var[1] = {1}, *K, err[4], cross;
+    ssm_kernel ker; ssm_gp_params gp; ssm_model m;
+    (void)st;
+    make_model(&t, 101, N, 1, var);
+    K = (double *)malloc(N * N * sizeof *K);
+    for (i = 0; i < N; ++i) for (k = 0; k < N; ++k) K[i * N + k] = 4.0 * exp(-dist2(t.mean + 3 * i, t.mean + 3 * k) / 900.0);
+    memset(&ker, 0, sizeof ker);
+    ker.type = SSM_KERNEL_GAUSSIAN; ker.scale = 4.0; ker.sigma = 30.0;
+    for (q = 0; q < 4; ++q) {
+        memset(&gp, 0, sizeof gp);
+        gp.rank = ranks[q]; gp.seed = 7;
+        assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_OK);
+        assert_true(m.n_modes <= ranks[q]);
+        for (i = 0; i < 3 * N; ++i) assert_near(m.mean[i], t.mean[i], 0.0);
+        for (i = 1; i < m.n_modes; ++i) assert_true(m.variances[i] <= m.variances[i - 1] * (1 + 1e-12));
+        gp_errors(&m, K, &err[q], &cross);
+        assert_true(cross < TOLF(1e-12, 1e-6));
+        assert_near(m.total_variance, 3 * 4.0 * N, 1e-9 * N);
+        ssm_model_free(&m);
+    }
+    /* measured (seed 7): 0.71, 0.41, 0.087, 0.00085 */
+    for (q = 1; q < 4; ++q) assert_true(err[q] < 0.7 * err[q - 1]);
+    assert_true(err[0] > 0.05);            /* 3 eigenfunctions cannot hold this kernel */
+    assert_true(err[3] < 2e-3);
+    free(K); free_model(&t);
+}
+
+/* With every point a Nystrom point the approximation is exact: multi-scale and custom kernels
+   against direct evaluation, and the sum with a PCA model's sample covariance. */
+static double exp_kernel(const double *x, const double *y, void *user)
+{
+    double d = sqrt((x[0] - y[0]) * (x[0] - y[0]) + (x[1] - y[1]) * (x[1] - y[1]) + (x[2] - y[2]) * (x[2] - y[2]));
+    return 2.0 * exp(-d / *(const double *)user);
+}
+static void test_gp_exact_and_sum(void **st)
+{
+    tmodel t; size_t N = 40, D = 120, i, k, a, b; ssm_kernel ker[2]; ssm_gp_params gp; ssm_model m;
+    double *K, err, cross, len = 25.0, *C, *Cm;
+    (void)st;
+    make_model(&t, 111, N, 6, VAR6);
+    K = (double *)malloc(N * N * sizeof *K);
+    for (i = 0; i < N; ++i)
+        for (k = 0; k < N; ++k) {
+            double d2 = dist2(t.mean + 3 * i, t.mean + 3 * k);
+            K[i * N + k] = 3.0 * exp(-d2 / 1600.0) + 1.5 * exp(-d2 / 400.0) + 0.75 * exp(-d2 / 100.0)   /* 3 levels */
+                           + 2.0 * exp(-sqrt(d2) / len);
+        }
+    memset(ker, 0, sizeof ker);
+    ker[0].type = SSM_KERNEL_MULTISCALE; ker[0].scale = 3.0; ker[0].sigma = 40.0;
+    ker[1].type = SSM_KERNEL_CUSTOM; ker[1].fn = exp_kernel; ker[1].user = &len;
+    memset(&gp, 0, sizeof gp);
+    gp.rank = 3 * N; gp.n_landmarks = N;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, ker, 2, NULL, &gp, NULL), SSM_OK);
+    gp_errors(&m, K, &err, &cross);
+    assert_true(err < TOLF(1e-9, 1e-5));
+    assert_true(cross < TOLF(1e-9, 1e-5));
+    ssm_model_free(&m);
+    /* + the PCA covariance: C = V diag(lambda) V^T + K (x) I exactly */
+    assert_int_equal(ssm_gp_model(&m, NULL, N, ker, 2, &t.m, &gp, NULL), SSM_OK);
+    C = dense_cov(&t.m, 6, 0.0);
+    for (i = 0; i < N; ++i) for (k = 0; k < N; ++k) for (a = 0; a < 3; ++a) C[(3 * i + a) * D + 3 * k + a] += K[i * N + k];
+    Cm = dense_cov(&m, m.n_modes, 0.0);
+    {
+        double e = 0, n = 0;
+        for (i = 0; i < D * D; ++i) { e += (Cm[i] - C[i]) * (Cm[i] - C[i]); n += C[i] * C[i]; }
+        assert_true(sqrt(e / n) < TOLF(1e-9, 1e-5));
+    }
+    for (a = 0; a < m.n_modes; ++a)   /* orthonormal modes */
+        for (b = 0; b <= a; ++b) {
+            double dp = 0;
+            for (i = 0; i < D; ++i) dp += m.modes[a * D + i] * m.modes[b * D + i];
+            assert_near(dp, a == b ? 1.0 : 0.0, TOLF(1e-9, 1e-5));
+        }
+    assert_near(m.total_variance, t.m.total_variance + 3 * N * (3.0 + 1.5 + 0.75 + 2.0), 1e-9 * N);
+    free(C); free(Cm); ssm_model_free(&m);
+    /* PCA augmented at a lower rank: the rank is respected, the largest variances first */
+    gp.rank = 20; gp.n_landmarks = 0;
+    assert_int_equal(ssm_gp_model(&m, NULL, N, ker, 1, &t.m, &gp, NULL), SSM_OK);
+    assert_int_equal(m.n_modes, 20);
+    assert_true(m.variances[0] >= VAR6[0]);   /* adding a PSD kernel never lowers the top variance */
+    ssm_model_free(&m);
+    free(K); free_model(&t);
+}
+
+static double nan_kernel(const double *x, const double *y, void *user) { (void)x; (void)y; (void)user; return NAN; }
+static void test_gp_bad_input(void **st)
+{
+    tmodel t; size_t N = 30; ssm_kernel ker; ssm_gp_params gp; ssm_model m, m2; long k; ssm_result r; unsigned char small[32];
+    ssm_real mean[90], modes[900], var[10];
+    (void)st;
+    make_model(&t, 121, N, 6, VAR6);
+    memset(&ker, 0, sizeof ker); memset(&gp, 0, sizeof gp);
+    ker.type = SSM_KERNEL_GAUSSIAN; ker.scale = 1; ker.sigma = 10;
+    gp.rank = 10;
+    assert_int_equal(ssm_gp_model(NULL, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_gp_model(&m, NULL, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, NULL, 0, NULL, &gp, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_gp_model(&m, t.mean, N + 1, &ker, 1, &t.m, &gp, NULL), SSM_ERR_ARG);
+    ker.sigma = 0;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.sigma = NAN;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.sigma = 10; ker.scale = -1;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.scale = 1; ker.type = 7;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.type = SSM_KERNEL_CUSTOM;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.fn = nan_kernel;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_NONFINITE);
+    ker.type = SSM_KERNEL_MULTISCALE; ker.levels = 31;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_ARG);
+    ker.levels = 0;
+    t.mean[5] = NAN;
+    assert_int_equal(ssm_gp_model(&m, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_ERR_NONFINITE);
+    t.mean[5] = 1;
+    /* _ws: room below the rank, a small workspace */
+    for (k = 0; k < 10; ++k) var[k] = 1;
+    assert_int_equal(ssm_model_from_arrays(&m2, N, 9, mean, modes, var, 0, 1.0), SSM_OK);
+    assert_int_equal(ssm_gp_model_ws(&m2, t.mean, N, &ker, 1, NULL, &gp, small, sizeof small), SSM_ERR_WORKSPACE);
+    {
+        size_t need = ssm_gp_model_workspace_size(N, 1, 0, &gp); void *ws = malloc(need);
+        assert_int_equal(ssm_gp_model_ws(&m2, t.mean, N, &ker, 1, NULL, &gp, ws, need), SSM_ERR_ARG);
+        m2.n_modes = 10;
+        assert_int_equal(ssm_gp_model_ws(&m2, t.mean, N, &ker, 1, NULL, &gp, ws, need), SSM_OK);
+        assert_int_equal(m2.n_modes, 10);
+        free(ws);
+    }
+    assert_int_equal(ssm_gp_model_workspace_size((size_t)-1 / 2, 1, 0, &gp), 0);
+    /* same seed, same model */
+    {
+        ssm_model a1, a2; size_t i;
+        gp.n_landmarks = 12; gp.seed = 3;
+        assert_int_equal(ssm_gp_model(&a1, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_OK);
+        assert_int_equal(ssm_gp_model(&a2, t.mean, N, &ker, 1, NULL, &gp, NULL), SSM_OK);
+        for (i = 0; i < a1.n_modes; ++i) assert_near(a1.variances[i], a2.variances[i], 0.0);
+        ssm_model_free(&a1); ssm_model_free(&a2);
+        gp.n_landmarks = 0;
+    }
+    for (k = 0;; ++k) {
+        tu_fail_after(k);
+        r = ssm_gp_model(&m, NULL, N, &ker, 1, &t.m, &gp, NULL);
+        if (k < tu_alloc_count) assert_int_equal(r, SSM_ERR_NOMEM);
+        else { assert_int_equal(r, SSM_OK); break; }
+    }
+    tu_fail_off();
+    ssm_model_free(&m);
+    free_model(&t);
+}
+
 static const char *ssm_str(int r) { return ssm_result_string((ssm_result)r); }
 static void test_result_codes_too_few(void **st)
 {
@@ -680,6 +858,9 @@ int main(void)
         cmocka_unit_test(test_posterior_bad_input),
         cmocka_unit_test(test_ppca_recovers_sigma2),
         cmocka_unit_test(test_ppca_log_likelihood),
+        cmocka_unit_test(test_gp_nystrom_converges),
+        cmocka_unit_test(test_gp_exact_and_sum),
+        cmocka_unit_test(test_gp_bad_input),
         cmocka_unit_test(test_result_codes_too_few),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
