@@ -89,7 +89,7 @@ static void aug_usage(void)
                     "             model, in its aligned frame (the seed's baselines).\n"
                     "       Every candidate passes a plausibility filter (no flipped, degenerate or self-intersecting\n"
                     "       triangles, bounded strain; --no-filter: none). Writes DIR/aug_NNNN.<fmt> and DIR/augment.json (source of each,\n"
-                    "       rejections by reason). Same seed, same bytes. Then: ssm eval --augment DIR SHAPE...\n");
+                    "       rejections by reason). Same seed, same bytes. Then: `ssm eval --augment DIR SHAPE...`\n");
 }
 
 int cmd_augment(int argc, char **argv)

@@ -734,7 +734,7 @@ static void build_usage(FILE *f)
         "  --title TEXT    the report's title\n"
         "  Resumable: a subject already corresponded with the same input file (path, size, mtime), template and\n"
         "  options is not redone (DIR/<method>/.stamps). Subjects are registered pairwise to the template\n"
-        "  (--groupwise 0), so each depends only on its own input. A subject that fails is reported in qc.json\n"
+        "  (`--groupwise 0`), so each depends only on its own input. A subject that fails is reported in qc.json\n"
         "  and on stderr; the others complete; the exit status is then 1. Progress on stderr.\n",
         build_have_augment_ccbd ? "available" : "not available yet: needs ccbd.h and `ssm augment`");
 }

@@ -575,7 +575,7 @@ usage:
                     "  MESH: the triangles of the model's points (default: mean.vtk beside MODEL, as ssm build writes it);\n"
                     "  INPUT: a label volume (non-zero = the object)%s. Prints a JSON record (b, pose, iterations,\n"
                     "  residual, whether the constraint |b_m| <= K sqrt(lambda_m) (or the Mahalanobis bound K) is active).\n",
-            cmd, segment ? "" : " [--image]", segment ? "LABEL.nii.gz" : "MESH",
+            cmd, " [--image]", segment ? "LABEL.nii.gz" : "MESH",
             segment ? "; the fitted mesh is voxelised onto its grid" : ", or a grey-level image with --image (edges)");
     rc = CLI_EUSAGE;
 done:

@@ -173,8 +173,9 @@ int cmd_eval(int argc, char **argv)
     rc = CLI_OK;
     goto done;
 usage:
-    fprintf(stderr, "usage: ssm eval [--json] [--modes M] [--samples N] [--seed S] [--align similarity|rigid]\n"
+    fprintf(stderr, "usage: ssm eval [--json] [--modes M] [--samples N] [--seed S] [--align similarity|rigid|translation|none]\n"
                     "                [--uniform] [--no-spec-mm] [--augment DIR] SHAPE...   (at least 2 corresponded meshes)\n"
+                    "       SHAPE may be a directory of `ssm correspond`: the files its qc.json lists (\"files\": this run's)\n"
                     "       --augment DIR: the artificial shapes of `ssm augment --out DIR` join every model (leave-one-out\n"
                     "       over the real SHAPEs only, specificity against them)\n"
                     "       --segment DIR [--segment-init gmm|mean]: leave-one-out fitting (ssm fit) of the model of the other\n"
@@ -243,7 +244,7 @@ int cmd_model(int argc, char **argv)
     rc = CLI_OK;
     goto done;
 usage:
-    fprintf(stderr, "usage: ssm model [--modes M | --variance F] [--align similarity|rigid] --out MODEL SHAPE...\n"
+    fprintf(stderr, "usage: ssm model [--modes M | --variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...\n"
                     "       (default: modes explaining 98%% of the variance)\n");
     rc = CLI_EUSAGE;
 done:
@@ -404,7 +405,7 @@ int cmd_project(int argc, char **argv)
     rc = CLI_OK;
     goto done;
 usage:
-    fprintf(stderr, "usage: ssm project --model MODEL [--clamp] [--align similarity|rigid] [--json] SHAPE...\n");
+    fprintf(stderr, "usage: ssm project --model MODEL [--clamp] [--align similarity|rigid|translation|none] [--json] SHAPE...\n");
     rc = CLI_EUSAGE;
 done:
     ssm_model_free(&m);

@@ -619,9 +619,11 @@ int cmd_correspond(int argc, char **argv)
     return rc;
 usage:
     fprintf(stderr, "usage: ssm correspond --method gadsm|nicp|naive [--template VOLUME|MESH] [--format vtk|ply|...] [--jobs N] --out DIR INPUT...\n"
+                    "       (--method demons|uniform|spharm: ssm help correspond --method demons, and so on)\n"
                     "       every method: [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
                     "                     [--groupwise N] (template re-estimation rounds) [--entropy-steps N] [--no-groom]\n"
-                    "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve]; INPUT label volumes\n"
+                    "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve|--no-evolve]\n"
+                    "              INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"
                     "       nicp, naive (similarity + closest point): INPUT meshes or label volumes\n"
                     "       writes DIR/<name>.vtk (one connectivity for all) and DIR/qc.json\n");

@@ -90,6 +90,61 @@ static int run_command(size_t i, int argc, char **argv)
     return cmds[i].fn(argc, argv);
 }
 
+/* 1 when COMMAND's parser, given args (NULL-terminated), complained about the argument
+   --zz-probe (it got past everything before it); its output is swallowed. */
+static int probe_once(size_t i, char **args)
+{
+    int n = 0, ok = 0, e2, o1;
+    FILE *t = tmpfile(), *nul = fopen("/dev/null", "w");
+    char line[1024];
+    while (args[n]) n++;
+    if (!t || !nul) { if (t) fclose(t); if (nul) fclose(nul); return 0; }
+    fflush(stdout); fflush(stderr);
+    e2 = dup(2); o1 = dup(1);
+    dup2(fileno(t), 2); dup2(fileno(nul), 1);
+    cmds[i].fn(n, args);
+    fflush(stdout); fflush(stderr);
+    dup2(e2, 2); dup2(o1, 1); close(e2); close(o1);
+    rewind(t);
+    while (!ok && fgets(line, sizeof line, t))
+        if (strstr(line, "--zz-probe") && (strstr(line, "unknown") || strstr(line, "unexpected") || strstr(line, "not for"))) ok = 1;
+    fclose(t); fclose(nul);
+    return ok;
+}
+
+/* ssm --probe-flags COMMAND [ARGS...] -- FLAG[=VALUE]...: prints each FLAG that COMMAND (after
+   ARGS) accepts, one per line, for tests/test_cli_surface.c. Tried as FLAG --zz-probe --zz-probe,
+   then with the values 2, 64, 0.5 and VALUE before --zz-probe: accepted when the parser
+   gets as far as complaining about --zz-probe, so nothing runs (every parser reads all of its
+   options before acting); in this one process, since a process per probe is thousands. */
+static int probe_flags(int argc, char **argv)
+{
+    size_t i;
+    int a, sep = -1, k;
+    char *args[48], val[256], flag[128];
+    if (argc < 2) return CLI_EUSAGE;
+    for (i = 0; i < sizeof cmds / sizeof cmds[0]; i++) if (cmds[i].fn && !strcmp(cmds[i].name, argv[0])) break;
+    if (i == sizeof cmds / sizeof cmds[0]) { fprintf(stderr, "ssm --probe-flags: unknown command '%s'\n", argv[0]); return CLI_EUSAGE; }
+    for (a = 1; a < argc; a++) if (!strcmp(argv[a], "--")) { sep = a; break; }
+    if (sep < 0 || sep > 40) return CLI_EUSAGE;
+    for (a = sep + 1; a < argc; a++) {
+        const char *eq = strchr(argv[a], '=');
+        const char *vals[5] = {"--zz-probe", "2", "64", "0.5", NULL};
+        int ok = 0, v;
+        snprintf(flag, sizeof flag, "%.*s", eq ? (int)(eq - argv[a]) : (int)strlen(argv[a]), argv[a]);
+        if (eq) { snprintf(val, sizeof val, "%s", eq + 1); vals[4] = val; }
+        for (v = 0; v < 5 && !ok; v++) {
+            int n = 0;
+            if (!vals[v]) continue;
+            for (k = 1; k < sep; k++) args[n++] = argv[k];
+            args[n++] = flag; args[n++] = (char *)vals[v]; args[n++] = (char *)"--zz-probe"; args[n] = NULL;
+            ok = probe_once(i, args);
+        }
+        if (ok) printf("%s\n", flag);
+    }
+    return CLI_OK;
+}
+
 int main(int argc, char **argv)
 {
     size_t i;
@@ -105,6 +160,7 @@ int main(int argc, char **argv)
         return CLI_EUSAGE;
     }
     if (argc == 2 && !strcmp(argv[1], "--version")) { version(); return CLI_OK; }
+    if (argc > 2 && !strcmp(argv[1], "--probe-flags")) return probe_flags(argc - 2, argv + 2);
     if (argc < 2 || !strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help")) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? CLI_EUSAGE : CLI_OK;
