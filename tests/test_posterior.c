@@ -6,6 +6,9 @@
 #define SSM_PCA_FREE(p, u) ((void)(u), test_free(p))
 #define SSM_PCA_IMPLEMENTATION
 #include "ssm_pca.h"
+#define SHAPE_IO_IMPLEMENTATION
+#include "shape_io.h"
+#include <sys/wait.h>
 
 /* TOLF(d, f): d in the double build, f under SSM_PCA_USE_FLOAT. The model and the targets are
    stored in float (relative 6e-8 of coordinates up to ~100 mm, i.e. ~1e-5 mm), the sums and
@@ -831,6 +834,104 @@ static void test_gp_bad_input(void **st)
     free_model(&t);
 }
 
+/* ------------------------------------------------------------------ the ssm tool */
+static int run_tool(const char *args)
+{
+    char cmd[4200]; int st;
+    const char *bin = getenv("SSM");
+    if (strlen(bin) + strlen(args) + 20 > sizeof cmd) fail_msg("command too long");
+    snprintf(cmd, sizeof cmd, "%s %s >/dev/null 2>&1", bin, args);
+    st = system(cmd);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+}
+static void write_text(const char *path, const char *text)
+{
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    fputs(text, f);
+    fclose(f);
+}
+
+/* ssm complete / posterior against the library on the same data; bad observe files refused */
+static void test_cli_posterior_complete(void **st)
+{
+    tmodel t; size_t N = 60, n = 20, i, j; double x[180], bt[6] = {6, -5, 3, 2, -1, 1}, R[9], tt[3] = {10, -20, 30};
+    ssm_real y[180], obs[60], sdv[20]; size_t idx[20]; char args[2048], line[256], *text;
+    const char *mp = tu_tmp_path("post_model.ssm"), *op = tu_tmp_path("post_obs.txt"), *cp = tu_tmp_path("post_c.vtk");
+    const char *pp2 = tu_tmp_path("post_p.ssm"), *bp = tu_tmp_path("post_bad.txt");
+    ssm_model post, back; ssm_transform T; ssm_posterior_params pp; sio_mesh mh; sio_error e; ssm_real psd[60];
+    size_t len = 0;
+    (void)st;
+    if (!getenv("SSM") || access(getenv("SSM"), X_OK) != 0) { print_message("  SSM (the tool) not set: skipped\n"); skip(); }
+    make_model(&t, 131, N, 6, VAR6);
+    assert_int_equal(ssm_model_save_file(&t.m, mp), SSM_OK);
+    instance(&t, x, bt);
+    rotation(R, 0.2, -0.1, 0.3);
+    similarity(y, x, N, R, 1.05, tt);
+    text = (char *)malloc(64 * 1024);
+    len += (size_t)sprintf(text + len, "# observed points\n\n");
+    for (j = 0; j < n; ++j) {
+        idx[j] = 3 * j; sdv[j] = (ssm_real)0.5;
+        for (i = 0; i < 3; ++i) obs[3 * j + i] = y[3 * idx[j] + i];
+        len += (size_t)sprintf(text + len, "%lu %.17g %.17g %.17g 0.5\n", (unsigned long)idx[j], (double)obs[3 * j], (double)obs[3 * j + 1], (double)obs[3 * j + 2]);
+    }
+    write_text(op, text);
+    snprintf(args, sizeof args, "complete --model %s --observe %s --model-noise 0 --quiet --out %s", mp, op, cp);
+    assert_int_equal(run_tool(args), 0);
+    memset(&pp, 0, sizeof pp);
+    assert_int_equal(ssm_posterior(&t.m, &post, &T, idx, obs, sdv, n, &pp, NULL), SSM_OK);
+    assert_int_equal(ssm_model_point_sd(&post, psd, post.n_modes, 0.0), SSM_OK);
+    memset(&mh, 0, sizeof mh); memset(&e, 0, sizeof e);
+    assert_int_equal(sio_read_mesh_file(&mh, cp, &e), SIO_OK);
+    assert_int_equal(mh.nv, N);
+    assert_non_null(mh.scalars);
+    assert_string_equal(mh.scalars_name, "predictive_sd_mm");
+    for (i = 0; i < N; ++i) {
+        ssm_real q[3];
+        ssm_transform_apply(&T, q, post.mean + 3 * i, 1);
+        for (j = 0; j < 3; ++j) assert_near(mh.v[3 * i + j], q[j], TOLF(1e-6, 2e-3));
+        assert_near(mh.scalars[i], psd[i] * T.s, TOLF(1e-6, 1e-4));
+    }
+    sio_mesh_free(&mh);
+    /* posterior: saved in the subject's frame, variances x s^2 */
+    snprintf(args, sizeof args, "posterior --model %s --observe %s --model-noise 0 --quiet --out %s", mp, op, pp2);
+    assert_int_equal(run_tool(args), 0);
+    assert_int_equal(ssm_model_load_file(&back, pp2, NULL), SSM_OK);
+    assert_int_equal(back.n_modes, post.n_modes);
+    for (i = 0; i < post.n_modes; ++i) assert_near(back.variances[i], post.variances[i] * T.s * T.s, TOLF(1e-6, 1e-3) * VAR6[0]);
+    ssm_model_free(&back);
+    ssm_model_free(&post);
+    /* refusals: each must exit non-zero and write nothing */
+    {
+        static const char *bad[] = {"", "# nothing\n", "1 2 3\n", "1 2 3 4 5 6\n", "60 1 2 3\n", "1 1 2 3\n1 4 5 6\n2 1 1 1\n",
+                                    "1 nan 2 3\n2 1 1 1\n3 1 1 1\n", "1 1 2 3 -1\n2 1 1 1\n3 1 1 1\n", "x 1 2 3\n", "-1 1 2 3\n",
+                                    "1.5 1 2 3\n", "1 1e999 2 3\n", "1 2 3 4\n2 3 4 5\n"};
+        for (i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
+            remove(cp);
+            write_text(bp, bad[i]);
+            snprintf(args, sizeof args, "complete --model %s --observe %s --quiet --out %s", mp, bp, cp);
+            if (run_tool(args) == 0) fail_msg("observe file %lu accepted: '%s'", (unsigned long)i, bad[i]);
+            assert_int_not_equal(access(cp, F_OK), 0);
+        }
+    }
+    /* --out = an input: refused, the input untouched */
+    snprintf(args, sizeof args, "complete --model %s --observe %s --quiet --out %s", mp, op, op);
+    assert_int_not_equal(run_tool(args), 0);
+    {
+        size_t n2 = 0; unsigned char *again = tu_read_file(op, &n2);
+        assert_non_null(again);
+        assert_int_equal(n2, strlen(text));
+        assert_int_equal(memcmp(again, text, n2), 0);
+        free(again);
+    }
+    snprintf(args, sizeof args, "complete --model %s --observe %s --quiet --out %s.ply", mp, op, cp);
+    assert_int_not_equal(run_tool(args), 0);
+    snprintf(line, sizeof line, "%s.ply", cp);
+    remove(line);
+    remove(mp); remove(op); remove(cp); remove(pp2); remove(bp);
+    free(text); free_model(&t);
+}
+
 static const char *ssm_str(int r) { return ssm_result_string((ssm_result)r); }
 static void test_result_codes_too_few(void **st)
 {
@@ -861,6 +962,7 @@ int main(void)
         cmocka_unit_test(test_gp_nystrom_converges),
         cmocka_unit_test(test_gp_exact_and_sum),
         cmocka_unit_test(test_gp_bad_input),
+        cmocka_unit_test(test_cli_posterior_complete),
         cmocka_unit_test(test_result_codes_too_few),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
