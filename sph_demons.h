@@ -281,7 +281,7 @@ typedef struct sphd_area_params {
     unsigned max_iter;      /* Poisson (Moser) steps; 0 = 60 */
     double max_log_step;    /* a step aims at density ratios of at most e^this; 0 = 1 */
     double tol;             /* stop when the area distortion (mean |log|) is below; 0 = 0.01 */
-    double min_gain;        /* stop when a step lowers it by less than this share; 0 = 0.002 */
+    double min_gain;        /* stop when a step lowers it by less than this share; 0 = 0.02 */
     double cg_tol;          /* relative residual of each Poisson solve; 0 = 1e-7 */
 } sphd_area_params;
 
@@ -330,6 +330,14 @@ typedef struct sphd_spharm_params {
                                   level and object_frame = 1: of the four proper sign choices
                                   of the axes, the one closest to it is kept (SPHARM-PDM's
                                   flip template) */
+    int template_rotation;     /* 1 (with flip_template): then turn the parameter sphere to fit
+                                  the template best after a similarity (Shen et al. 2007,
+                                  SHREC), from 32 starts (4 sign choices x 8 turns about the
+                                  pole); 2: the start is chosen with translation and scale only
+                                  (the template's points then in the input frame, object_frame
+                                  0), so the poses decide between near-symmetric choices, and
+                                  refined as in 1;
+                                  0: the first-order ellipsoid's rotation as it is */
     sphd_map_params map;
     sphd_area_params area;
 } sphd_spharm_params;
@@ -344,6 +352,8 @@ typedef struct sphd_spharm_info {
     int flip;                  /* axes negated by the flip template: 0 none, 1 major + middle,
                                   2 major + minor, 3 middle + minor */
     double flip_rms[4];        /* rms distance to the template of each choice (0 without one) */
+    double template_rms;       /* template_rotation: rms after the similarity, mm (0 = not run) */
+    double template_turn_deg;  /* template_rotation: turn from the ellipsoid's (signed) rotation */
 } sphd_spharm_info;
 
 /* (L+1)^2 basis functions, index l^2 + l + m (m = -l..l); 0 when degree > SPHD_SH_MAX_DEGREE */
@@ -3390,6 +3400,14 @@ SPHD__PRIV void sphd__area_run(sphd__area_ws *w, const sphd_area_params *d, sphd
                 sphd__normalize(w->Sn + 3 * i);
             }
             En = sphd__area_energy(w, w->Sn);
+            if (!(En < 1e300)) {   /* a few inverted triangles (slivers of marching cubes): the
+                                      conformal map's own repair, then judge the step */
+                sphd__map_ws mw;
+                memset(&mw, 0, sizeof mw);
+                mw.nv = w->nv; mw.nt = w->nt; mw.t = w->t; mw.S = w->Sn; mw.work = w->work; mw.fixed = w->fixed;
+                sphd__map_unfold(&mw);
+                En = sphd__area_energy(w, w->Sn);
+            }
             if (En < E) { ok = 1; break; }
             tau *= 0.5;
             info->backtracks++;
@@ -3427,7 +3445,7 @@ SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *
     if (p) d = *p;
     if (d.max_iter == 0) d.max_iter = 60;
     if (!(d.tol > 0)) d.tol = 0.01;
-    if (!(d.min_gain > 0)) d.min_gain = 0.002;
+    if (!(d.min_gain > 0)) d.min_gain = 0.02;
     if (!(d.cg_tol > 0)) d.cg_tol = 1e-7;
     if (!(d.max_log_step > 0)) d.max_log_step = 1.0;
     oV = sphd__lay_add(&lay, 3 * nv, sizeof(double));
@@ -3692,6 +3710,98 @@ SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, co
     if (best) sphd__ellipsoid_negate(&info->ellipsoid, pair[best][0], pair[best][1]);
 }
 
+/* rms distance of the expansion at R w_i (first m icosphere vertices: the levels nest) to the
+   template's points after the best similarity (Horn 1987 for the rotation, least-squares scale) */
+SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsigned L, const sphd_mesh *ico,
+                                  size_t m, const sphd_real *tmpl, double *x, int pose)
+{
+    double ca[3] = {0, 0, 0}, cb[3] = {0, 0, 0}, S[9], Q[9], aa = 0, bb = 0, ab = 0, r2;
+    size_t i;
+    int c, k;
+    for (i = 0; i < m; i++) {
+        double w[3], u[3];
+        sphd__shv v;
+        for (c = 0; c < 3; c++) w[c] = (double)ico->verts[3*i+c];
+        sphd__normalize(w);
+        sphd__matvec3(u, R, w);
+        memset(&v, 0, sizeof v);
+        v.coef = coef;
+        sphd__sh_walk(u, L, &v);
+        for (c = 0; c < 3; c++) { x[3*i+c] = v.acc[c]; ca[c] += v.acc[c] / (double)m; cb[c] += (double)tmpl[3*i+c] / (double)m; }
+    }
+    memset(S, 0, sizeof S);
+    for (i = 0; i < m; i++) {
+        double a[3], b[3];
+        for (c = 0; c < 3; c++) { a[c] = x[3*i+c] - ca[c]; b[c] = (double)tmpl[3*i+c] - cb[c]; }
+        for (c = 0; c < 3; c++) for (k = 0; k < 3; k++) S[3*c+k] += a[c] * b[k];
+        aa += sphd__dot(a, a); bb += sphd__dot(b, b);
+    }
+    if (pose) { memset(Q, 0, sizeof Q); Q[0] = Q[4] = Q[8] = 1; }   /* no turn: the poses compared */
+    else sphd__horn(Q, S);
+    for (c = 0; c < 3; c++) for (k = 0; k < 3; k++) ab += Q[3*k+c] * S[3*c+k];   /* sum b . Q a */
+    r2 = aa > 0 ? bb - ab * ab / aa : bb;
+    return sqrt((r2 > 0 ? r2 : 0) / (double)m);
+}
+
+/* SHREC-style parameter rotation (Shen, Huang, Makedon & Saykin 2007): starts R_e D Rz(k 45 deg)
+   for the four proper sign matrices D and eight turns about the pole, the best four refined by
+   turns about the three axes of decreasing size (8 deg ... 0.25 deg); pose: the starts ranked
+   without the similarity's turn (the template in the input frame), the best one refined */
+SPHD__PRIV void sphd__spharm_rotate(sphd_spharm_info *info, double *x, const sphd_real *coef, unsigned L,
+                                    const sphd_mesh *ico, const sphd_real *tmpl, int pose)
+{
+    static const double D[4][3] = {{1, 1, 1}, {-1, 1, -1}, {1, -1, -1}, {-1, -1, 1}};
+    double Rs[32][9], cost[32], best[9], bc = 1e300, R0[9];
+    size_t m = ico->nv < 642 ? ico->nv : 642;
+    int s, order[4] = {0, 0, 0, 0}, q, r, c;
+    memcpy(R0, info->ellipsoid.param_rotation, sizeof R0);
+    for (s = 0; s < 32; s++) {
+        double a = (s % 8) * 0.78539816339744830962, M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 1};
+        const double *d = D[s / 8];
+        M[0] = cos(a); M[1] = -sin(a); M[3] = sin(a); M[4] = cos(a);
+        for (r = 0; r < 3; r++) for (c = 0; c < 3; c++) M[3*r+c] *= d[r];   /* D Rz(a) */
+        sphd__matmul3(Rs[s], R0, M);
+        cost[s] = sphd__tmpl_cost(Rs[s], coef, L, ico, m, tmpl, x, pose);
+    }
+    for (q = 0; q < 4; q++) {   /* the four cheapest starts, ties by index */
+        int b = -1;
+        for (s = 0; s < 32; s++) {
+            int used = 0, k;
+            for (k = 0; k < q; k++) used |= order[k] == s;
+            if (!used && (b < 0 || cost[s] < cost[b])) b = s;
+        }
+        order[q] = b;
+    }
+    for (q = 0; q < (pose ? 1 : 4); q++) {   /* pose: the start the poses chose, refined alone */
+        double R[9], cr, step;
+        memcpy(R, Rs[order[q]], sizeof R);
+        cr = pose ? sphd__tmpl_cost(R, coef, L, ico, m, tmpl, x, 0) : cost[order[q]];
+        for (step = 8.0; step >= 0.25; step *= 0.5) {
+            int improved = 1, guard = 0;
+            while (improved && guard++ < 20) {
+                int ax, sg;
+                improved = 0;
+                for (ax = 0; ax < 3; ax++) for (sg = -1; sg <= 1; sg += 2) {
+                    double Tn[9], Rn[9], cn, t = sg * step * 0.01745329251994329577;
+                    sphd__euler(Tn, ax == 0 ? t : 0, ax == 1 ? t : 0, ax == 2 ? t : 0);
+                    sphd__matmul3(Rn, R, Tn);
+                    cn = sphd__tmpl_cost(Rn, coef, L, ico, m, tmpl, x, 0);
+                    if (cn < cr) { cr = cn; memcpy(R, Rn, sizeof R); improved = 1; }
+                }
+            }
+        }
+        if (cr < bc) { bc = cr; memcpy(best, R, sizeof best); info->flip = order[q] / 8; }
+    }
+    {
+        double Rt[9], Rd[9];
+        for (r = 0; r < 3; r++) for (c = 0; c < 3; c++) Rt[3*r+c] = R0[3*c+r];
+        sphd__matmul3(Rd, Rt, best);
+        info->template_turn_deg = sphd__rot_angle_deg(Rd);
+    }
+    memcpy(info->ellipsoid.param_rotation, best, sizeof best);
+    info->template_rms = bc;
+}
+
 SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info, const sphd_real *verts,
                                        size_t nv, const uint32_t *tris, size_t nt,
                                        const sphd_spharm_params *p, const sphd_allocator *alloc)
@@ -3735,7 +3845,12 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
     if (d.flip_template && !d.no_align) {
         for (i = 0; i < 3 * nico; i++)
             if (!sphd__finite((double)d.flip_template[i])) { r = SPHD_ERR_NONFINITE; goto done; }
-        sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
+        if (d.template_rotation) {
+            double *x = (double *)sphd__malloc(alloc, 3 * 642 * sizeof(double));
+            if (!x) { r = SPHD_ERR_NOMEM; goto done; }
+            sphd__spharm_rotate(info, x, coef, d.degree, &ico, d.flip_template, d.template_rotation == 2);
+            sphd__free(alloc, x);
+        } else sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
     }
     sphd__spharm_sample(points, coef, d.degree, &ico, &info->ellipsoid, d.no_align, d.object_frame);
     info->npoints = nico;

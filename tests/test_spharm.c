@@ -248,7 +248,7 @@ static void test_area_correct(void **state)
 {
     (void)state;
     area_case(SYNTH_BEAN, 2562, 0.05);    /* measured 0.656 -> 0.006 */
-    area_case(SYNTH_BONE, 2562, 0.15);    /* measured 6.1 -> 0.36: coarse shaft, stops on no gain */
+    area_case(SYNTH_BONE, 2562, 0.03);    /* measured 6.12 -> 0.046 in 18 steps */
 }
 
 /* ---- reconstruction error against degree on synth.h's bean ---- */
@@ -386,6 +386,12 @@ static void test_flip_template(void **state)
     printf("    flip template: rms of the four choices %.2f %.2f %.2f %.2f mm\n",
            info.flip_rms[0], info.flip_rms[1], info.flip_rms[2], info.flip_rms[3]);
     for (i = 1; i < 4; i++) assert_true(info.flip_rms[i] > 5.0);   /* the shape is ~80 mm across */
+    /* the template rotation from 32 starts finds the template's own rotation again */
+    sp.template_rotation = 1;
+    assert_int_equal(sphd_spharm(P, &info, m.v, m.nv, m.t, m.nt, &sp, NULL), SPHD_OK);
+    printf("    template rotation on the template itself: rms %.2e mm, turn %.2f deg\n", info.template_rms, info.template_turn_deg);
+    assert_true(info.template_rms < TOLF(1e-4, 1e-2));   /* sqrt of a difference of sums ~1e4 mm^2 */
+    assert_true(info.template_turn_deg < 0.3);
     free(T); free(P); tfree(&m);
 }
 
@@ -487,6 +493,83 @@ static void test_nomem(void **state)
     free(V); tfree(&m);
 }
 
+
+/* ---- the tool: ssm correspond --method spharm ---- */
+#include <sys/wait.h>
+static const char *ssm_bin(void) { const char *e = getenv("SSM"); return e && *e ? e : "build/ssm"; }
+static int ssm_run(const char *args, char **err)
+{
+    char cmd[4096], ef[300];
+    size_t n;
+    int st;
+    snprintf(ef, sizeof ef, "%s", tu_tmp_path("spharm_stderr.txt"));
+    snprintf(cmd, sizeof cmd, "%s %s >/dev/null 2>%s", ssm_bin(), args, ef);
+    st = system(cmd);
+    if (err) { *err = (char *)tu_read_file(ef, &n); if (!*err) *err = strdup(""); }
+    remove(ef);
+    if (st == -1) return -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+}
+static void write_off(const char *path, const sphd_real *v, size_t nv, const uint32_t *t, size_t nt)
+{
+    FILE *f = fopen(path, "w");
+    size_t i;
+    assert_non_null(f);
+    fprintf(f, "OFF\n%lu %lu 0\n", (unsigned long)nv, (unsigned long)nt);
+    for (i = 0; i < nv; i++) fprintf(f, "%.9g %.9g %.9g\n", (double)v[3*i], (double)v[3*i+1], (double)v[3*i+2]);
+    for (i = 0; i < nt; i++) fprintf(f, "3 %u %u %u\n", t[3*i], t[3*i+1], t[3*i+2]);
+    fclose(f);
+}
+/* two ellipsoid meshes and a torus: the ellipsoids give 642-point outputs, the same bytes with
+   --jobs 1 and 2; the torus is refused with its genus named and the others still written */
+static void test_tool(void **state)
+{
+    tmesh m = ico(3);
+    sphd_real *v = (sphd_real *)calloc(3 * m.nv, sizeof(sphd_real)), *tv;
+    uint32_t *tt;
+    size_t tnv, tnt, i, n1, n2;
+    char a[300], b[300], tor[300], d1[300], d2[300], args[2000], *err = NULL, *qc, *o1, *o2, p1[400], p2[400];
+    FILE *probe = fopen(ssm_bin(), "rb");
+    (void)state;
+    if (!probe) { tfree(&m); free(v); skip(); return; }
+    fclose(probe);
+    snprintf(a, sizeof a, "%s", tu_tmp_path("ell_a.off")); snprintf(b, sizeof b, "%s", tu_tmp_path("ell_b.off"));
+    snprintf(tor, sizeof tor, "%s", tu_tmp_path("torus.off"));
+    snprintf(d1, sizeof d1, "%s", tu_tmp_path("spharm_out1")); snprintf(d2, sizeof d2, "%s", tu_tmp_path("spharm_out2"));
+    for (i = 0; i < m.nv; i++) { v[3*i] = 30 * m.v[3*i]; v[3*i+1] = 18 * m.v[3*i+1]; v[3*i+2] = 12 * m.v[3*i+2] + (sphd_real)(3 * m.v[3*i] * m.v[3*i]); }
+    write_off(a, v, m.nv, m.t, m.nt);
+    for (i = 0; i < m.nv; i++) { v[3*i] *= (sphd_real)1.1; v[3*i+1] += 2; }
+    write_off(b, v, m.nv, m.t, m.nt);
+    torus(&tv, &tt, &tnv, &tnt, 24, 12);
+    write_off(tor, tv, tnv, tt, tnt);
+    snprintf(args, sizeof args, "correspond --method spharm --level 3 --quiet --out %s %s %s %s", d1, a, b, tor);
+    assert_int_equal(ssm_run(args, &err), 1);   /* one subject failed */
+    assert_non_null(strstr(err, "genus 1"));
+    free(err);
+    snprintf(p1, sizeof p1, "%s/qc.json", d1);
+    qc = (char *)tu_read_file(p1, &n1);
+    assert_non_null(qc);
+    assert_non_null(strstr(qc, "\"method\": \"spharm\""));
+    assert_non_null(strstr(qc, "\"points\": 642"));
+    assert_non_null(strstr(qc, "\"failures\": 1"));
+    free(qc);
+    snprintf(args, sizeof args, "correspond --method spharm --level 3 --jobs 2 --quiet --out %s %s %s", d2, a, b);
+    assert_int_equal(ssm_run(args, NULL), 0);
+    snprintf(p1, sizeof p1, "%s/ell_b.vtk", d1); snprintf(p2, sizeof p2, "%s/ell_b.vtk", d2);
+    o1 = (char *)tu_read_file(p1, &n1); o2 = (char *)tu_read_file(p2, &n2);
+    assert_non_null(o1); assert_non_null(o2);
+    assert_int_equal((int)n1, (int)n2);
+    assert_memory_equal(o1, o2, n1);
+    free(o1); free(o2);
+    snprintf(args, sizeof args, "correspond --method spharm --degree 30 --level 3 --quiet --out %s %s", d2, a);
+    assert_int_equal(ssm_run(args, &err), 1);   /* 961 basis functions, 642 vertices */
+    assert_non_null(strstr(err, "needs at least 961 surface vertices"));
+    free(err);
+    snprintf(args, sizeof args, "rm -rf %s %s; rm -f %s %s %s", d1, d2, a, b, tor);
+    assert_int_equal(system(args), 0);
+    free(v); free(tv); free(tt); tfree(&m);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -501,6 +584,7 @@ int main(void)
         cmocka_unit_test(test_flip_template),
         cmocka_unit_test(test_refusals),
         cmocka_unit_test(test_nomem),
+        cmocka_unit_test(test_tool),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

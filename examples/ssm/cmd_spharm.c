@@ -26,7 +26,7 @@ static double sp_now(void)
 
 typedef struct sp_opts {
     const char *out, *tmpl, *ext;
-    int groom, no_area, no_align, no_flip;
+    int groom, no_area, no_align, no_flip, tmpl_rot;
     size_t degree, level, jobs;
 } sp_opts;
 
@@ -83,6 +83,7 @@ static int sp_subject(size_t k, void *user, void **out, size_t *bytes)
     *out = buf; *bytes = sizeof(sp_result);
     sp_params(&p, c->o);
     p.flip_template = c->flip;
+    p.template_rotation = c->o->tmpl_rot;
     r = sphd_spharm((double *)(buf + sizeof(sp_result)), &res->info, s->v, s->nv, s->t, s->nt, &p, NULL);
     if (r != SPHD_OK) { sp_error(res->err, sizeof res->err, r, &res->info, s, c->o); return -1; }
     res->ok = 1;
@@ -107,7 +108,7 @@ static int sp_template(const sp_opts *o, const char *path, const cli_surf *given
         s = &own;
     }
     sp_params(&p, o);
-    p.object_frame = 1;
+    p.object_frame = o->tmpl_rot != 2;   /* --align pose compares in the input frame */
     r = sphd_spharm(pts, &info, s->v, s->nv, s->t, s->nt, &p, NULL);
     if (r != SPHD_OK) sp_error(err, en, r, &info, s, o);
     cli_surf_free(&own);
@@ -136,7 +137,8 @@ static void sp_write_qc(FILE *qc, const sp_opts *o, const char *tmpl, size_t n, 
     fprintf(qc, "  \"parameterisation\": \"%s\",\n  \"alignment\": \"%s\",\n",
             o->no_area ? "conformal (FLASH + Moebius balancing), no area correction" :
             "conformal (FLASH + Moebius balancing), then area correction by Moser steps",
-            o->no_align ? "none" : "first-order ellipsoid: pole on the major axis, zero meridian on the middle axis");
+            o->no_align ? "none" : o->tmpl_rot == 2 ? "first-order ellipsoid, then the parameter rotation that fits the template best after translation and scale (the poses compared, --align pose)" : o->tmpl_rot ? "first-order ellipsoid, then the parameter rotation that fits the template best after a similarity (SHREC-style, --align template)" :
+            "first-order ellipsoid: pole on the major axis, zero meridian on the middle axis");
     fprintf(qc, "  \"grooming\": %s,\n  \"subjects\": [\n",
             o->groom ? "[\"label volumes: largest 6-connected component\", \"fill enclosed cavities\", \"genus 0 (simplex_mesh.h)\"]" : "[]");
     for (k = 0; k < K; k++) {
@@ -162,7 +164,8 @@ static void sp_write_qc(FILE *qc, const sp_opts *o, const char *tmpl, size_t n, 
             sp_json_doubles(qc, "ellipsoid_skew", in->ellipsoid.skew, 3);
             if (!o->no_flip && !o->no_align) {
                 fprintf(qc, ", \"flip\": %d", in->flip);
-                sp_json_doubles(qc, "flip_rms_mm", in->flip_rms, 4);
+                if (o->tmpl_rot) fprintf(qc, ", \"template_rms_mm\": %.4g, \"template_turn_deg\": %.4g", in->template_rms, in->template_turn_deg);
+                else sp_json_doubles(qc, "flip_rms_mm", in->flip_rms, 4);
             }
             if (q[k].valid)
                 fprintf(qc, ", \"mean_distance_mm\": %.4g, \"written_p95_distance_mm\": %.4g, \"written_max_distance_mm\": %.4g, \"written_flipped_faces\": %lu, \"written_degenerate_faces\": %lu",
@@ -288,14 +291,18 @@ done:
 static void sp_usage(void)
 {
     fprintf(stderr, "usage: ssm correspond --method spharm [--degree L] [--level S] [--template VOLUME|MESH] [--no-flip-template]\n"
-                    "                      [--no-area-correction] [--no-align] [--format vtk|ply|...] [--jobs N] [--no-groom]\n"
+                    "                      [--align ellipsoid|template|pose] [--no-area-correction] [--no-align] [--format vtk|ply|...]\n"
+                    "                      [--jobs N] [--no-groom]\n"
                     "                      --out DIR INPUT...\n"
                     "       SPHARM-PDM-style baseline: each surface mapped to the sphere (conformal, then area-corrected),\n"
                     "       x, y, z expanded in real spherical harmonics up to degree L (default 12) by least squares, the\n"
                     "       parameter turned by the first-order ellipsoid (pole on the major axis), and the expansion\n"
                     "       resampled on an icosphere of level S (default 4 = 2562 points; 3 = 642, 5 = 10242): point i of\n"
                     "       every output corresponds. Axis signs: the proper choice closest to the flip template (--template,\n"
-                    "       else the first input); --no-flip-template uses the surface's third moments alone.\n"
+                    "       else the first input); --no-flip-template uses the surface's third moments alone. --align template:\n"
+                    "       after the ellipsoid, the parameter rotation fitting the template best after a similarity (SHREC-\n"
+                    "       style; not in SPHARM-PDM); --align pose: the same with translation and scale only, so the\n"
+                    "       subjects' poses decide between near-symmetric choices (inputs in one frame, within ~45 deg).\n"
                     "       INPUT: closed genus-0 meshes or label volumes (groomed, made genus 0); other topologies are\n"
                     "       refused. Writes DIR/<name>.vtk (the icosphere's connectivity) and DIR/qc.json.\n");
 }
@@ -325,6 +332,12 @@ int cmd_correspond_spharm(int argc, char **argv, int *handled)
         else if (!strcmp(argv[a], "--no-area-correction")) o.no_area = 1;
         else if (!strcmp(argv[a], "--no-align")) o.no_align = 1;
         else if (!strcmp(argv[a], "--no-flip-template")) o.no_flip = 1;
+        else if (!strcmp(argv[a], "--align") && a + 1 < argc) {
+            a++;
+            if (!strcmp(argv[a], "template")) o.tmpl_rot = 1;
+            else if (!strcmp(argv[a], "pose")) o.tmpl_rot = 2;
+            else if (strcmp(argv[a], "ellipsoid")) { fprintf(stderr, "ssm correspond: --align ellipsoid|template|pose, not %s\n", argv[a]); goto usage; }
+        }
         else if (!strcmp(argv[a], "--degree") && a + 1 < argc) { if (cli_parse_size("--degree", argv[++a], &o.degree, 1, SPHD_SH_MAX_DEGREE)) goto usage; }
         else if (!strcmp(argv[a], "--level") && a + 1 < argc) { if (cli_parse_size("--level", argv[++a], &o.level, 1, 7)) goto usage; }
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
