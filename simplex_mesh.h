@@ -2469,7 +2469,7 @@ static void smesh__edt1d(double *f, size_t n, double s, size_t *v, double *z, do
             size_t p = v[k];
             /* intersection of parabolas q and p, in index units */
             x = ((f[q] + s2 * (double)q * (double)q) - (f[p] + s2 * (double)p * (double)p)) / (2.0 * s2 * (double)(q - p));
-            if (x <= z[k]) { k--; continue; } /* z[0] = -inf stops this at k = 0 */
+            if (k > 0 && x <= z[k]) { k--; continue; } /* k > 0: x = -inf (s*s underflows to 0) */
             break;
         }
         k++; v[k] = q; z[k] = x; z[k + 1] = HUGE_VAL;
