@@ -480,6 +480,8 @@ typedef struct method_result {
     size_t t_idx;                                   /* template subject */
     double s_i[MAXK], c_i[MAXK], n_i[MAXK], f_i[MAXK], it_i[MAXK], r_i[MAXK]; /* per subject (NAN = none) */
     acc rot;
+    double pair_corr, pair_naive;                   /* all ordered pairs (j, k), j != k: mean corr, naive-T */
+    size_t pair_n;
     char pl_i[MAXK][16];
 } method_result;
 
@@ -659,6 +661,32 @@ static void eval_cmd(const cfg *c, const char *label, const char *cmd, const cha
             }
         }
         free(tp); free(ip); free(np);
+        {   /* every ordered pair (j, k) of corresponded subjects: subject j's landmarks as the
+               template's, located on j's true surface and carried to k's (the template
+               subject is not special after groupwise rounds; the (0, k) pairs above weight
+               subject 0's own error seven times) */
+            synth_real *jp = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
+            synth_real *kp = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
+            synth_real *nq = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
+            size_t j2, k2, jj;
+            double sc = 0, sn = 0;
+            mr->pair_n = 0;
+            for (j2 = 0; jp && kp && nq && j2 < K; j2++) {
+                if (!out[j2].v || out[j2].nv != mt->nv) continue;
+                for (jj = 0; jj < 3 * mt->nv; jj++) jp[jj] = (synth_real)out[j2].v[jj];
+                for (k2 = 0; k2 < K; k2++) {
+                    synth_stats st, sn2;
+                    if (k2 == j2 || !out[k2].v || out[k2].nv != mt->nv) continue;
+                    for (jj = 0; jj < 3 * mt->nv; jj++) kp[jj] = (synth_real)out[k2].v[jj];
+                    if (synth_correspondence_error(&surf[j2], subj[k2].verts, subj[k2].nv, jp, kp, mt->nv, NULL, &st) != SYNTH_OK) continue;
+                    if (synth_naive_landmarks(&subj[j2].truth, &subj[k2].truth, &surf[k2], jp, mt->nv, nq) != SYNTH_OK ||
+                        synth_correspondence_error(&surf[j2], subj[k2].verts, subj[k2].nv, jp, nq, mt->nv, NULL, &sn2) != SYNTH_OK) continue;
+                    sc += st.mean; sn += sn2.mean; mr->pair_n++;
+                }
+            }
+            if (mr->pair_n) { mr->pair_corr = sc / (double)mr->pair_n; mr->pair_naive = sn / (double)mr->pair_n; }
+            free(jp); free(kp); free(nq);
+        }
     } else if (mr->n_ok) {
         printf("  %s: template '%s' is not among the inputs or has no output: no correspondence error\n", method, q.tmpl);
     }
@@ -1072,6 +1100,7 @@ static void run_suite_population(const cfg *c, int family, uint64_t seed, const 
             else printf("     -");
         }
         if (mr[i].rot.n) printf("  (max %.1f)", mr[i].rot.mx);
+        if (mr[i].pair_n) printf("; all %lu pairs: corr %.3f, naive-T %.3f, ratio %.2f", (unsigned long)mr[i].pair_n, mr[i].pair_corr, mr[i].pair_naive, mr[i].pair_corr / mr[i].pair_naive);
         if (mr[i].first_error[0]) printf("; first failure %s", mr[i].first_error);
         printf("\n");
     }

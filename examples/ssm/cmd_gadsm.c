@@ -5,7 +5,15 @@
      -> VFC energy of the subject's cropped label volume -> greedy simplex evolution
      -> the template's triangle connectivity with the evolved positions.
    Work happens in the subject's axis-aligned frame q = spacing .* index; outputs are mapped
-   to world coordinates (origin + D q, D the direction cosines). */
+   to world coordinates (origin + D q, D the direction cosines).
+   Measurement hooks (environment; for ground-truth experiments, not for users; figures in
+   docs/ground_truth.md):
+     SSM_HYP=DEG       NICP from the placement and from it turned +-DEG about each principal
+                       axis (7 starts), the most affine result kept (measured: does not pick
+                       the right start; the ellipsoid got 4x worse);
+     SSM_GW_INIT=1     groupwise rounds place the new template by the affine fit onto the
+                       subject's previous correspondence instead of the multi-start
+                       placement + turn search. */
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 #include "shape_io.h"
@@ -39,6 +47,10 @@ typedef struct gadsm_opts {
     int placement;            /* CLI_PLACE_* (place.c); the paper preset keeps its GMM-L2 affine */
     int evolve;               /* VFC energy + greedy evolution after NICP */
     int turn;                 /* curvature-guided turn search after the placement */
+    double hyp_deg;           /* NICP from the placement turned +-hyp_deg about each axis, 0 = off */
+    const double *init;       /* groupwise rounds: per subject 12 numbers (3x4 affine, world), the
+                                 template's pose from the previous round's correspondence, or NULL */
+    const int *init_ok;       /* which subjects have one */
 } gadsm_opts;
 
 static double now_s(void)
@@ -276,6 +288,8 @@ typedef struct gadsm_out {
     cli_qc wq;                /* QC of the written mesh (parent, after every stage) */
     int nflags;
     char flags[400];
+    double hyp_score[7];      /* hypotheses' scores (0 = not run), the chosen one */
+    int hyp_chosen;
     char error[256];
 } gadsm_out;
 
@@ -439,7 +453,7 @@ static int gadsm_surface(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
 }
 
 /* Step 3: the template's simplex vertices placed on the subject's surface points. */
-static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, gadsm_out *q)
+static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, const double *init, gadsm_out *q)
 {
     size_t i;
     /* GMM-L2 affine of the template's simplex vertices onto the subject's surface points. */
@@ -471,7 +485,24 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
         size_t na, nb;
         int model, done_ok = 0;
         for (i = 0; i < 16; i++) W->T[i] = (i % 5 == 0);
-        if (!o->place_affine) {   /* the shared multi-start placement (place.c) */
+        if (init) {
+            /* a groupwise round: the affine of the new template onto the subject's previous
+               correspondence (least squares over every vertex), in the q frame:
+               T = [Dinv A D | Dinv (A o + t - o)] */
+            const double *o3 = W->v.origin, *D = W->v.direction;
+            double AD[9], c[3];
+            int r, k2, j;
+            for (r = 0; r < 3; r++) for (j = 0; j < 3; j++) { double sum = 0; for (k2 = 0; k2 < 3; k2++) sum += init[4 * r + k2] * D[3 * k2 + j]; AD[3 * r + j] = sum; }
+            for (r = 0; r < 3; r++) { c[r] = init[4 * r + 3] - o3[r]; for (k2 = 0; k2 < 3; k2++) c[r] += init[4 * r + k2] * o3[k2]; }
+            for (r = 0; r < 3; r++) {
+                for (j = 0; j < 3; j++) { double sum = 0; for (k2 = 0; k2 < 3; k2++) sum += W->Dinv[3 * r + k2] * AD[3 * k2 + j]; W->T[4 * r + j] = sum; }
+                W->T[4 * r + 3] = W->Dinv[3 * r] * c[0] + W->Dinv[3 * r + 1] * c[1] + W->Dinv[3 * r + 2] * c[2];
+            }
+            snprintf(q->place.desc, sizeof q->place.desc, "previous-round-affine");
+            memcpy(q->place.T, W->T, sizeof W->T);
+            q->placement_affine = 1;
+            done_ok = 1;
+        } else if (!o->place_affine) {   /* the shared multi-start placement (place.c) */
             char pe[200];
             if (cli_place(&q->place, W->pts, W->n, W->spts, W->surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); return -1; }
             memcpy(W->T, q->place.T, sizeof W->T);
@@ -514,43 +545,160 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
     return 0;
 }
 
-/* Step 4 (o->nicp): non-rigid ICP of the template's dual triangle form onto the surface. */
-static int gadsm_nicp(gadsm_work *W, gadsm_out *q)
+/* Non-rigid ICP of the template's DUAL triangle form (face centres, one triangle per simplex
+   vertex) from the simplex vertices `from` (n) onto the subject's surface; the result into `to`
+   (may equal `from`). Each simplex vertex rides on its triangle (barycentric coordinates and
+   height). 0 ok, 1 NICP failed (to untouched), -1 out of memory. */
+static int nicp_from(gadsm_work *W, const double *from, double *to, double *rms)
 {
-    size_t i;
-    /* Non-rigid ICP (gmm_reg.h defaults) of the template's DUAL triangle form (face centres,
-       one triangle per simplex vertex) onto the subject's surface: a smooth deformation that
-       carries the template's correspondence tangentially, which the evolution along the
-       normals cannot. Each simplex vertex rides on its triangle (barycentric coordinates
-       and height). The fan triangulation (simplex vertices + face centres, 3x the unknowns)
-       measured the same on 20 synth subjects (bean 1.534 vs 1.530 mm, bone 3.59 vs 3.54)
-       at 3-4x the NICP time. If NICP fails the placement stays as it was (no "+nicp"). */
+    smesh_simplex s = W->s;
     smesh_trimesh dm;
-    double *fv = NULL, *fo = NULL;
+    double *fv = NULL, *fo = NULL, *bc = NULL;
+    smesh_real *sp = (smesh_real *)malloc(sizeof(smesh_real) * 3 * W->n);
     gmmreg_nicp_params np;
+    gmmreg_nicp_info ni;
+    size_t i;
+    int rc = 1;
     memset(&dm, 0, sizeof dm);
-    double *bc = NULL;
-    if (smesh_simplex_to_trimesh(&dm, &W->s, SMESH_TRI_DUAL, NULL) != SMESH_OK) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+    if (!sp) return -1;
+    for (i = 0; i < 3 * W->n; i++) sp[i] = (smesh_real)from[i];
+    s.points = sp;
+    if (smesh_simplex_to_trimesh(&dm, &s, SMESH_TRI_DUAL, NULL) != SMESH_OK) { free(sp); return -1; }
     fv = (double *)malloc(sizeof(double) * 3 * dm.n_points);
     fo = (double *)malloc(sizeof(double) * 3 * dm.n_points);
     bc = (double *)malloc(sizeof(double) * 4 * W->n);
-    if (!fv || !fo || !bc) { free(fv); free(fo); free(bc); smesh_trimesh_free(&dm); snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
-    for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
-    tri_coords(bc, W->placed, W->n, fv, dm.tris);
-    memset(&np, 0, sizeof np);
-    if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &np, NULL, NULL) == GMMREG_OK) {
-        int fin = 1;
-        for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
-        if (fin) {
-            tri_points(W->placed, W->n, bc, fo, dm.tris);
-            q->nicp_done = 1;
+    if (!fv || !fo || !bc) rc = -1;
+    else {
+        for (i = 0; i < 3 * dm.n_points; i++) fv[i] = dm.points[i];
+        tri_coords(bc, from, W->n, fv, dm.tris);
+        memset(&np, 0, sizeof np);
+        memset(&ni, 0, sizeof ni);
+        if (gmmreg_nicp(fo, fv, dm.n_points, dm.tris, dm.n_tris, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &np, &ni, NULL) == GMMREG_OK) {
+            int fin = 1;
+            for (i = 0; i < 3 * dm.n_points; i++) fin &= isfinite(fo[i]) != 0;
+            if (fin) { tri_points(to, W->n, bc, fo, dm.tris); rc = 0; if (rms) *rms = ni.rms; }
         }
     }
-    free(bc);
-    free(fv); free(fo); smesh_trimesh_free(&dm);
+    free(bc); free(fv); free(fo); free(sp); smesh_trimesh_free(&dm);
+    return rc;
+}
+
+/* Least-squares affine X ~ A P + t over n point pairs: A row-major 3x4 (t in column 3). -1 when
+   the points are degenerate (coplanar). */
+static int affine_fit(double A[12], const double *P, const double *X, size_t n)
+{
+    double M[16] = {0}, B[12] = {0}, Mi[16], G[12], c[3] = {0, 0, 0}, s = 0;
+    size_t i;
+    int r, k, j;
+    if (!n) return -1;
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) c[r] += P[3 * i + r] / (double)n;
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) s += (P[3 * i + r] - c[r]) * (P[3 * i + r] - c[r]);
+    s = s > 0 ? sqrt(s / (double)n) : 1;
+    for (i = 0; i < n; i++) {   /* normal equations in centred, scaled coordinates */
+        double h[4];
+        for (r = 0; r < 3; r++) h[r] = (P[3 * i + r] - c[r]) / s;
+        h[3] = 1;
+        for (r = 0; r < 4; r++) { for (k = 0; k < 4; k++) M[4 * r + k] += h[r] * h[k]; for (j = 0; j < 3; j++) B[3 * r + j] += h[r] * X[3 * i + j]; }
+    }
+    for (r = 0; r < 16; r++) Mi[r] = r % 5 == 0;
+    for (k = 0; k < 4; k++) {   /* Gauss-Jordan with partial pivoting */
+        int piv = k;
+        double d;
+        for (r = k + 1; r < 4; r++) if (fabs(M[4 * r + k]) > fabs(M[4 * piv + k])) piv = r;
+        if (!(fabs(M[4 * piv + k]) > 1e-9 * (double)n)) return -1;
+        for (j = 0; j < 4; j++) { double t = M[4 * k + j]; M[4 * k + j] = M[4 * piv + j]; M[4 * piv + j] = t; t = Mi[4 * k + j]; Mi[4 * k + j] = Mi[4 * piv + j]; Mi[4 * piv + j] = t; }
+        d = M[4 * k + k];
+        for (j = 0; j < 4; j++) { M[4 * k + j] /= d; Mi[4 * k + j] /= d; }
+        for (r = 0; r < 4; r++) if (r != k) {
+            double f = M[4 * r + k];
+            for (j = 0; j < 4; j++) { M[4 * r + j] -= f * M[4 * k + j]; Mi[4 * r + j] -= f * Mi[4 * k + j]; }
+        }
+    }
+    for (r = 0; r < 4; r++) for (j = 0; j < 3; j++) { double t = 0; for (k = 0; k < 4; k++) t += Mi[4 * r + k] * B[3 * k + j]; G[3 * r + j] = t; }
+    /* x = sum_r h_r G[r][.] with h = ((p - c) / s, 1): back to A p + t */
+    for (j = 0; j < 3; j++) {
+        double t = G[9 + j];
+        for (r = 0; r < 3; r++) { A[4 * j + r] = G[3 * r + j] / s; t -= G[3 * r + j] / s * c[r]; }
+        A[4 * j + 3] = t;
+    }
+    return 0;
+}
+
+/* RMS residual of the best affine map from the template's points P onto X (n points): what of
+   the deformation P -> X no affine explains (bends, bumps, and a wrong turn's moved features). */
+static double nonaffine_rms(const double *P, const double *X, size_t n)
+{
+    double A[12], acc = 0;
+    size_t i;
+    int j;
+    if (affine_fit(A, P, X, n)) return HUGE_VAL;
+    for (i = 0; i < n; i++) for (j = 0; j < 3; j++) {
+        double y = A[4 * j] * P[3 * i] + A[4 * j + 1] * P[3 * i + 1] + A[4 * j + 2] * P[3 * i + 2] + A[4 * j + 3] - X[3 * i + j];
+        acc += y * y;
+    }
+    return sqrt(acc / (double)n);
+}
+
+static void rot_about(double R[9], const double a[3], double deg)
+{
+    double c = cos(deg * 3.14159265358979323846 / 180), s = sin(deg * 3.14159265358979323846 / 180), C = 1 - c;
+    R[0] = c + a[0] * a[0] * C; R[1] = a[0] * a[1] * C - a[2] * s; R[2] = a[0] * a[2] * C + a[1] * s;
+    R[3] = a[1] * a[0] * C + a[2] * s; R[4] = c + a[1] * a[1] * C; R[5] = a[1] * a[2] * C - a[0] * s;
+    R[6] = a[2] * a[0] * C - a[1] * s; R[7] = a[2] * a[1] * C + a[0] * s; R[8] = c + a[2] * a[2] * C;
+}
+
+/* Step 4 (o->nicp): non-rigid ICP of the placed template onto the surface: a smooth deformation
+   that carries the template's correspondence tangentially, which the evolution along the
+   normals cannot. The fan triangulation (simplex vertices + face centres, 3x the unknowns)
+   measured the same on 20 synth subjects (bean 1.534 vs 1.530 mm, bone 3.59 vs 3.54) at 3-4x
+   the NICP time. If NICP fails the placement stays as it was (no "+nicp").
+   Hypotheses (o->hyp_deg > 0): the placement turned by +-hyp_deg about each principal axis of
+   the placed template (7 starts), NICP from each, and the result whose deformation is the most
+   affine (nonaffine_rms + NICP's RMS distance) is kept. */
+static int gadsm_nicp(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
+{
+    size_t i;
+    int r;
+    double rms = 0;
+    if (o->hyp_deg > 0) {
+        double c[3] = {0, 0, 0}, C[9] = {0}, w[3], V[9], best = HUGE_VAL, *cand = (double *)malloc(sizeof(double) * 3 * W->n),
+               *res = (double *)malloc(sizeof(double) * 3 * W->n), *bestx = (double *)malloc(sizeof(double) * 3 * W->n);
+        int h, k, best_h = -1, a;
+        if (!cand || !res || !bestx) { free(cand); free(res); free(bestx); snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+        for (i = 0; i < W->n; i++) for (a = 0; a < 3; a++) c[a] += W->placed[3 * i + a] / (double)W->n;
+        for (i = 0; i < W->n; i++) for (a = 0; a < 3; a++) for (k = 0; k < 3; k++) C[3 * a + k] += (W->placed[3 * i + a] - c[a]) * (W->placed[3 * i + k] - c[k]);
+        cli_jacobi(C, 3, w, V);
+        for (h = 0; h < 7; h++) {
+            double R[9], ax[3], e, nr = 0;
+            if (h == 0) memcpy(cand, W->placed, sizeof(double) * 3 * W->n);
+            else {
+                a = (h - 1) / 2;
+                ax[0] = V[a]; ax[1] = V[3 + a]; ax[2] = V[6 + a];
+                rot_about(R, ax, (h & 1) ? o->hyp_deg : -o->hyp_deg);
+                for (i = 0; i < W->n; i++) {
+                    double d[3];
+                    for (k = 0; k < 3; k++) d[k] = W->placed[3 * i + k] - c[k];
+                    for (k = 0; k < 3; k++) cand[3 * i + k] = c[k] + R[3 * k] * d[0] + R[3 * k + 1] * d[1] + R[3 * k + 2] * d[2];
+                }
+            }
+            r = nicp_from(W, cand, res, &nr);
+            if (r < 0) { free(cand); free(res); free(bestx); snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+            if (r) continue;
+            e = nonaffine_rms(W->pts, res, W->n) + nr;
+            q->hyp_score[h] = e;
+            if (e < best) { best = e; best_h = h; memcpy(bestx, res, sizeof(double) * 3 * W->n); memcpy(W->placed_ref, cand, sizeof(double) * 3 * W->n); }
+        }
+        q->hyp_chosen = best_h;
+        if (best_h >= 0) { memcpy(W->placed, bestx, sizeof(double) * 3 * W->n); q->nicp_done = 1; }
+        free(cand); free(res); free(bestx);
+    } else {
+        r = nicp_from(W, W->placed, W->placed, &rms);
+        if (r < 0) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+        q->nicp_done = r == 0;
+    }
     for (i = 0; i < 3 * W->n; i++) W->s.points[i] = (smesh_real)W->placed[i];
     W->t0 = now_s(); q->t_nicp = W->t0 - W->t1;
-        return 0;
+    return 0;
 }
 
 /* Step 5: the VFC energy on the cropped label volume, the greedy evolution, the sub-voxel
@@ -664,7 +812,7 @@ static int gadsm_qc(gadsm_work *W, gadsm_out *q)
 
 /* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n):
    read, surface, place, NICP, energy and evolution, QC. */
-static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, double *out_pts, gadsm_out *q)
+static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, const double *init, double *out_pts, gadsm_out *q)
 {
     gadsm_work W;
     size_t i;
@@ -675,8 +823,8 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     memset(q, 0, sizeof *q);
     W.s = *tmpl;
     W.s.points = NULL;
-    if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, q)) goto done;
-    if (o->nicp && gadsm_nicp(&W, q)) goto done;
+    if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, init, q)) goto done;
+    if (o->nicp && gadsm_nicp(&W, o, q)) goto done;
     if (gadsm_evolve(&W, o, q) || gadsm_qc(&W, q)) goto done;
     for (i = 0; i < 3 * W.n; i++) out_pts[i] = W.s.points[i];
     q_to_world(out_pts, W.n, &W.v);
@@ -743,6 +891,12 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
                               (unsigned long)q->boundary, (unsigned long)q->components, (unsigned long)q->filled);
         if (q->place.desc[0]) k += cli_place_json(buf + k, n - k, &q->place);
         k += (size_t)snprintf(buf + k, n - k, ", \"evolved\": %s", q->evolved ? "true" : "false");
+        if (q->hyp_chosen >= 0 && q->hyp_score[0] > 0) {
+            int h;
+            k += (size_t)snprintf(buf + k, n - k, ", \"hypothesis_chosen\": %d, \"hypothesis_scores_mm\": [", q->hyp_chosen);
+            for (h = 0; h < 7 && k < n; h++) k += (size_t)snprintf(buf + k, n - k, "%s%.4g", h ? ", " : "", q->hyp_score[h] > 0 ? q->hyp_score[h] : -1.0);
+            if (k < n) k += (size_t)snprintf(buf + k, n - k, "]");
+        }
     }
     k += (size_t)snprintf(buf + k, n - k, ", \"seconds\": %.3f, \"seconds_surface\": %.3f, \"seconds_register\": %.3f, \"seconds_nicp\": %.3f, "
                           "\"seconds_vfc\": %.3f, \"seconds_evolve\": %.3f, \"error\": ",
@@ -767,7 +921,7 @@ static void run_share(const smesh_simplex *tmpl, char **inputs, size_t K, const 
         char path[4300];
         FILE *f;
         double t0 = now_s();
-        int ok = pts && gadsm_subject(tmpl, inputs[k], o, pts, &q) == 0;
+        int ok = pts && gadsm_subject(tmpl, inputs[k], o, o->init && o->init_ok[k] ? o->init + 12 * k : NULL, pts, &q) == 0;
         if (!pts) snprintf(q.error, sizeof q.error, "out of memory");
         q.seconds = now_s() - t0;
         cli_progress("  %s: %s mean %.3f mm, %d iterations, %.2f s%s%s\n", inputs[k], ok ? "ok" : "FAILED", q.mean_dist,
@@ -842,6 +996,7 @@ static int gadsm_options(gadsm_opts *o, const cli_corr_opts *co)
        the paper preset (the seed method without NICP) keeps it. */
     o->evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
     o->turn = !co->no_turn;
+    o->hyp_deg = getenv("SSM_HYP") ? atof(getenv("SSM_HYP")) : 0;
     if (preset && !strcmp(preset, "paper")) { o->paper = 1; o->search = SMESH_SEARCH_WINDOW; o->refine = 0; o->place_affine = 1; o->nicp = 0; o->evolve = co->no_evolve <= 0; }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
@@ -873,6 +1028,8 @@ typedef struct gadsm_run {
     cli_gw_info gwi;
     double tmpl_seconds, gw_seconds, gw_move;
     int gw_rounds;
+    int init_mode;            /* groupwise rounds placed from the previous correspondence */
+    double *tmpl_world;       /* the current template's vertices in double (groupwise rounds) */
 } gadsm_run;
 
 /* Groupwise (a), co->groupwise rounds: the template moves to the population's Procrustes mean
@@ -894,13 +1051,20 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
         if (ref >= R->K || !R->ok[ref]) for (ref = 0; ref < R->K && !R->ok[ref]; ref++) {}
         if (!mean || ref >= R->K || cli_procrustes_mean(R->X, R->K, R->tmpl.n, R->ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean\n"); return -1; }
         for (k = 0; k < 3 * R->tmpl.n; k++) { double d = mean[k] - R->tmpl.points[k]; chg += d * d; R->tmpl.points[k] = (smesh_real)mean[k]; }
-        free(mean);
+        free(R->tmpl_world); R->tmpl_world = mean;
         R->gw_rounds = round + 1; R->gw_move = sqrt(chg / (double)R->tmpl.n);
         cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, R->gw_move);
         {   /* a subject that fails against the new template keeps its previous round */
             double *xr = (double *)malloc(sizeof(double) * 3 * R->tmpl.n);
             gadsm_out qr;
+            double *init = R->init_mode ? (double *)malloc(sizeof(double) * 12 * R->K) : NULL;
+            int *iok = R->init_mode ? (int *)calloc(R->K, sizeof(int)) : NULL;
+            for (k = 0; init && iok && k < R->K; k++)
+                iok[k] = R->ok[k] && affine_fit(init + 12 * k, R->tmpl_world, R->X + 3 * R->tmpl.n * k, R->tmpl.n) == 0;
+            R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
             run_all(&R->tmpl, R->argv, R->K, &R->o, R->work, R->jobs);
+            R->o.init = NULL; R->o.init_ok = NULL;
+            free(init); free(iok);
             for (k = 0; k < R->K; k++) {
                 int okr = xr ? read_result(R->work, k, R->tmpl.n, xr, &qr) : 0;
                 if (okr) { memcpy(R->X + 3 * R->tmpl.n * k, xr, sizeof(double) * 3 * R->tmpl.n); R->qs[k] = qr; R->ok[k] = 1; }
@@ -1006,6 +1170,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     memset(&R, 0, sizeof R);
     R.argv = argv; R.K = K; R.tmpl_path = co->tmpl; R.out = co->out; R.ext = co->ext; R.jobs = co->jobs; R.work = work;
     if ((rc = gadsm_options(&R.o, co)) != 0) return rc;
+    R.init_mode = getenv("SSM_GW_INIT") ? atoi(getenv("SSM_GW_INIT")) : 0;
     rc = CLI_EFAIL;
     for (k = 0; k < R.K; k++)
         if (!cli_is_volume_path(R.argv[k])) { fprintf(stderr, "ssm correspond: %s: gadsm needs label volumes (.nii, .nii.gz, .mha, .mhd, .nrrd)\n", R.argv[k]); return CLI_EUSAGE; }
@@ -1053,6 +1218,6 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
 done:
     rmdir(work);
     smesh_simplex_free(&R.tmpl);
-    free(R.X); free(R.ok); free(R.qs);
+    free(R.X); free(R.ok); free(R.qs); free(R.tmpl_world);
     return rc;
 }
