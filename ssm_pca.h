@@ -101,6 +101,8 @@
    COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
      PCA O(K^2 3N): Gram + eigen K = 200, N = 40962 0.11 s (numpy + OpenBLAS 0.13 s).
      Specificity, 10,000 samples, K = 100, N = 10242: squared 0.06 s, mm at one M 0.47 s.
+     Posterior, N = 40962, M = 50, 1000 observations, pose estimated: 6 ms coefficients, 29 ms
+     the whole posterior model; Nystrom GP model, N = 10000, 200 modes: 0.23 s.
 
    FILE FORMAT (version 1, little-endian; every byte covered by a CRC-32 at the end)
      off 0 magic "SSMPCA\n\032" | 8 u32 version 1 | 12 u32 header bytes 64 | 16 u64 N |
@@ -3468,7 +3470,8 @@ SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n, size_t M)
 {
     size_t a = ssm_fit_points_workspace_size(n, M), b, t, u;
     if (a == 0 || !ssm__mul(M, M, &b) || !ssm__mul(b, 2, &b) || !ssm__mul(M, 4, &t) || !ssm__add(b, t, &b) ||
-        !ssm__mul(SSM__W, ssm__round4(M), &u) || !ssm__add(b, u, &b) || (b = ssm__dbytes(b)) == 0 || !ssm__add(a, b, &a))
+        !ssm__mul(SSM__W, ssm__round4(M), &u) || !ssm__add(b, u, &b) || !ssm__mul(b, sizeof(double), &b) ||
+        !ssm__add(a, b, &a))
         return 0;
     return a;
 }

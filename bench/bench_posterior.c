@@ -279,7 +279,7 @@ static void bench_hands(void)
     char path[1024];
     size_t K = 17, N = 0, D, i, j, k, half;
     ssm_real *X = NULL;
-    double err_un = 0, sd_un = 0, err_ob = 0, inside = 0, cnt_un = 0, cnt_ob = 0, t_post = 0;
+    double err_un = 0, sd_un = 0, err_ob = 0, inside = 0, cnt_un = 0, cnt_ob = 0, t_post = 0, err_base = 0;
     if (!root || !*root) root = "../shared/data";
     for (i = 0; i < K; ++i) {
         sio_mesh mh; sio_error e;
@@ -307,6 +307,19 @@ static void bench_hands(void)
         t0 = now();
         ssm_posterior(&m, &post, &T, idx, obs, sd, half, &pp, NULL);
         t_post += now() - t0;
+        {   /* baseline: the model's mean placed by the same (similarity) pose estimate, no shape */
+            ssm_model m0 = m, p0; ssm_transform T0;
+            m0.n_modes = 0;
+            if (ssm_posterior(&m0, &p0, &T0, idx, obs, sd, half, &pp, NULL) == SSM_OK) {
+                ssm_transform_apply(&T0, full, p0.mean, N);
+                for (j = half; j < N; ++j) {
+                    double e = 0;
+                    for (k = 0; k < 3; ++k) e += (full[3 * j + k] - X[i * D + 3 * j + k]) * (full[3 * j + k] - X[i * D + 3 * j + k]);
+                    err_base += sqrt(e);
+                }
+                ssm_model_free(&p0);
+            }
+        }
         ssm_model_point_sd(&post, psd, post.n_modes, s2);
         ssm_transform_apply(&T, full, post.mean, N);
         for (j = 0; j < N; ++j) {
@@ -325,9 +338,10 @@ static void bench_hands(void)
     }
     printf("hands (statismo, 17 outlines x %lu points, leave-one-out, models at 98%% variance, points 0..%lu observed\n"
            "  with sd 0.5 mm + the model's PPCA noise, similarity pose estimated): mean error observed %.2f mm, unobserved\n"
-           "  %.2f mm; mean predictive sd unobserved %.2f mm; unobserved within 2 sd: %.0f%%; %.1f ms per posterior\n",
-           (unsigned long)N, (unsigned long)half - 1, err_ob / cnt_ob, err_un / cnt_un, sd_un / cnt_un, 100.0 * inside / cnt_un,
-           1e3 * t_post / (double)K);
+           "  %.2f mm (the mean shape placed by the pose alone: %.2f mm); mean predictive sd unobserved %.2f mm;\n"
+           "  unobserved within 2 sd: %.0f%%; %.1f ms per posterior\n",
+           (unsigned long)N, (unsigned long)half - 1, err_ob / cnt_ob, err_un / cnt_un, err_base / cnt_un, sd_un / cnt_un,
+           100.0 * inside / cnt_un, 1e3 * t_post / (double)K);
     free(X);
 }
 

@@ -466,6 +466,15 @@ static void test_posterior_no_obs(void **st)
     for (j = 0; j < 6; ++j) assert_near(post.variances[j], VAR6[j], 1e-6 * VAR6[j]);
     for (i = 0; i < 150; ++i) assert_near(post.mean[i], t.mean[i], 1e-6);
     ssm_model_free(&post);
+    {   /* a model without modes: the pose alone (the mean placed on the observations) */
+        ssm_model m0 = t.m;
+        m0.n_modes = 0;
+        pp.sd = 1.0; pp.pose = SSM_ALIGN_TRANSLATION;
+        assert_int_equal(ssm_posterior(&m0, &post, &T, idx, y, NULL, 5, &pp, NULL), SSM_OK);
+        assert_int_equal(post.n_modes, 0);
+        for (i = 0; i < 3; ++i) assert_near(T.t[i], 3.0, TOLF(1e-9, 1e-4));   /* every point moved by 3 */
+        ssm_model_free(&post);
+    }
     free_model(&t);
 }
 
