@@ -229,6 +229,12 @@ static double *read_points(const char *path, size_t n)
     return p;
 }
 
+/* Tolerance on b_m in units of its sd: an error of e sd moves the points by e sqrt(lambda_m /
+   N) RMS (unit modes in 3N), and through 1 mm voxels the surface is known to about 0.15 mm RMS
+   (the fits' residual), so a mode is resolved to 0.15 sqrt(N / lambda_m) sd (0.08 sd for this
+   model's first mode, about 0.4 sd for its fourth). */
+static double b_tol(size_t m) { return 0.15 * sqrt((double)g_N / (double)g_m.variances[m]); }
+
 /* Fitting to a voxelised instance of the model recovers b and the pose. Tolerances: the label
    is a 1 mm voxelisation, whose 0.5 crossings sit within about 0.3 mm of the true surface
    (test_simplex_mesh's ball: 0.87 worst, far less on average), so the pose is good to a few
@@ -254,12 +260,13 @@ static void test_fit_recovers_b_and_pose(void **st)
     assert_false(json_true(out, "constrained"));
     nb = json_array(out, "b_sd", b, 8);
     assert_int_equal(nb, 4);
-    for (i = 0; i < 4; i++) assert_near(b[i], bsd[i], 0.3);
+    for (i = 0; i < 4; i++) assert_near(b[i], bsd[i], b_tol(i));
     assert_near(json_num(out, "scale"), 1.04, 0.015);
     assert_int_equal(json_array(out, "rotation", Rf, 9), 9);
     assert_int_equal(json_array(out, "translation", tf, 3), 3);
-    for (i = 0; i < 9; i++) dR += fabs(Rf[i] - R[i]);
-    assert_true(dR < 9 * 0.02);   /* about 1 degree per entry */
+    for (i = 0; i < 3; i++) dR += Rf[3 * i] * R[3 * i] + Rf[3 * i + 1] * R[3 * i + 1] + Rf[3 * i + 2] * R[3 * i + 2];
+    dR = acos(fmin(1.0, (dR - 1) / 2)) * 180 / 3.14159265358979323846;   /* angle of R^T Rf, degrees */
+    assert_true(dR < 2.5);   /* 1.5 measured: the turn about the bean's long axis is weakly determined */
     for (i = 0; i < 3; i++) assert_near(tf[i], t[i], 0.6);
     y = read_points(fit, g_N);
     /* on the true surface (the voxelised instance), and in correspondence up to the pose's
@@ -292,7 +299,7 @@ static void test_fit_displaced_start_converges(void **st)
     assert_int_equal(rc, 0);
     assert_true(json_true(out, "converged"));
     assert_int_equal(json_array(out, "b_sd", b, 8), 4);
-    for (i = 0; i < 4; i++) assert_near(b[i], bsd[i], 0.35);
+    for (i = 0; i < 4; i++) assert_near(b[i], bsd[i], b_tol(i));
     y = read_points(fit, g_N);
     assert_true(surface_error(x, y) < 0.25);
     assert_true(vertex_error(x, y, g_N) < 1.0);

@@ -18,6 +18,7 @@
 #include "shape_io.h"
 #include "ssm_pca.h"
 #include "simplex_mesh.h"
+#include "gmm_reg.h"
 #include "synth.h"
 #include <math.h>
 #include <stdlib.h>
@@ -38,8 +39,9 @@ typedef struct fit_opts {
     int levels;           /* resolution levels (default 3) */
     int max_iter;         /* iterations per level (default 30) */
     double tol;           /* stop a level when the mean landmark move is below tol x the
-                             smallest spacing (default 0.02) */
+                             smallest spacing (the finest level; x2 per coarser level; 0.02) */
     double offset[3];     /* translation added to the initial pose (mm, world): tests, studies */
+    int inner;            /* point-to-plane steps per search (fit_planes; default 40, 1 = classic) */
 } fit_opts;
 
 typedef struct fit_info {
@@ -162,6 +164,32 @@ static double min_spacing(const fit_vol *v)
     return h;
 }
 
+/* GMM-L2 similarity (gmm_reg.h, Jian & Vemuri 2011) of the mean's points onto the mask's
+   surface points, on grid subsets of FIT_GMM_POINTS points each (the ASM iterations refine the
+   pose after it, so a coarse schedule suffices). */
+#ifndef FIT_GMM_POINTS
+#define FIT_GMM_POINTS 400
+#endif
+static int gmm_similarity(double T[16], const double *mv, size_t m, const double *fx, size_t n, char *err, size_t en)
+{
+    static const double sc[3] = {1.0, 0.5, 0.3};
+    size_t na, nb, target = FIT_GMM_POINTS;
+    gmmreg_gmm_params gp;
+    gmmreg_gmm_info gi;
+    gmmreg_result r;
+    double *ga, *gb;
+    if (getenv("SSM_FIT_GMM_POINTS")) target = (size_t)atol(getenv("SSM_FIT_GMM_POINTS"));
+    ga = cli_grid_subset_points(mv, m, target, &na);
+    gb = cli_grid_subset_points(fx, n, target, &nb);
+    if (!ga || !gb) { free(ga); free(gb); snprintf(err, en, "out of memory"); return -1; }
+    memset(&gp, 0, sizeof gp);
+    gp.model = GMMREG_SIMILARITY; gp.dim = 3; gp.scales = sc; gp.nscales = 3;
+    r = gmmreg_gmm(T, ga, na, gb, nb, &gp, &gi, NULL);
+    free(ga); free(gb);
+    if (r != GMMREG_OK) { snprintf(err, en, "GMM-L2 placement: %s", gmmreg_result_string(r)); return -1; }
+    return 0;
+}
+
 /* Initial shape (world): the mean in its own orientation, centred on the volume's centroid,
    then (gmm) the GMM-L2 similarity of it onto the mask's marching-cubes surface. */
 static int fit_init(const ssm_model *m, const fit_vol *v, const fit_opts *o, double *x, char *err, size_t en)
@@ -189,7 +217,7 @@ static int fit_init(const ssm_model *m, const fit_vol *v, const fit_opts *o, dou
         if (!sp) { smesh_trimesh_free(&tm); snprintf(err, en, "out of memory"); return -1; }
         for (i = 0; i < 3 * tm.n_points; i++) sp[i] = (double)tm.points[i];
         cli_frame_to_world(sp, tm.n_points, v->origin, v->D);
-        a = cli_place(&pr, x, N, sp, tm.n_points, CLI_PLACE_SIMILARITY, err, en);
+        a = gmm_similarity(pr.T, x, N, sp, tm.n_points, err, en);
         free(sp);
         smesh_trimesh_free(&tm);
         if (a) return -1;
@@ -233,6 +261,50 @@ static int fit_search(const fit_vol *v, const smesh_grid *g, const smesh_boundar
     memcpy(W->tw, W->tq, sizeof(double) * 3 * N);
     cli_frame_to_world(W->tw, N, v->origin, v->D);
     return 0;
+}
+
+/* Pose and b for the boundary points c = W->tw with the search normals n = W->nw (world) and
+   weights W->w. A boundary point only says where the surface crosses the normal line, so what is
+   known is the plane through c_i normal to n_i; fitting the model's points to the points c_i
+   themselves (as ssm_fit_points does) resists every tangential motion, and pose components or
+   modes that move the points mostly along the surface (a turn about a near-symmetry axis) then
+   converge by a few percent per search. So: fit, project the fitted points onto the planes,
+   y_i = x_i + omega (n_i . (c_i - x_i)) n_i + mu (the tangential part of c_i - x_i), fit again,
+   `inner` times (or until the points move less than stop). With mu = 0 the fixed point is the
+   point-to-plane least-squares fit (normal equations J^T N N^T (x - c) = 0 for any omega), each
+   step costs no search, and omega = 1.5 over-relaxes the slow directions (the step is
+   e <- (I - omega A) e, A's eigenvalues in (0, 1]: stable for omega < 2); mu = 0.25 keeps a
+   quarter of the point-to-point pull, without which a turn about a near-symmetry axis of the
+   shape (which the surface hardly determines) drifts with the modes. Measured on the test's
+   bean (1 mm voxels, 642 landmarks, 9 degrees off): classic ASM (inner 1) ended 6.6 degrees
+   off, inner 40 with mu 0.25 1.5 degrees, mu 0.5 2.7, at the same tolerance.
+   inner = 1 is the classic ASM step (Cootes et al. 1995). */
+static ssm_result fit_planes(const ssm_model *m, double *b, ssm_transform *pose, double *xn, ssm_fit_points_info *fi,
+                             const ssm_fit_points_params *fp, fit_work *W, size_t N, int inner, double stop)
+{
+    const double omega = 1.5;
+    const double mu = 0.25;
+    double *y = W->tq;   /* the q-frame targets are not needed after the search */
+    size_t i;
+    int k;
+    ssm_result sr = ssm_fit_points_ws(m, b, pose, xn, fi, NULL, W->tw, W->w, N, fp, W->ws, W->ws_bytes);
+    for (k = 1; k < inner && (sr == SSM_OK || sr == SSM_ERR_NOCONVERGE); k++) {
+        double mv = 0;
+        for (i = 0; i < N; i++) {
+            const double *c = W->tw + 3 * i, *n = W->nw + 3 * i, *x = xn + 3 * i;
+            double e[3] = {c[0] - x[0], c[1] - x[1], c[2] - x[2]}, dn = n[0] * e[0] + n[1] * e[1] + n[2] * e[2];
+            int a;
+            for (a = 0; a < 3; a++) y[3 * i + a] = x[a] + omega * dn * n[a] + mu * (e[a] - dn * n[a]);
+            W->q[3 * i] = x[0]; W->q[3 * i + 1] = x[1]; W->q[3 * i + 2] = x[2];
+        }
+        sr = ssm_fit_points_ws(m, b, pose, xn, fi, NULL, y, W->w, N, fp, W->ws, W->ws_bytes);
+        for (i = 0; i < N; i++) {
+            double dx = xn[3 * i] - W->q[3 * i], dy = xn[3 * i + 1] - W->q[3 * i + 1], dz = xn[3 * i + 2] - W->q[3 * i + 2];
+            mv += sqrt(dx * dx + dy * dy + dz * dz);
+        }
+        if (mv / (double)N < stop) break;
+    }
+    return sr;
 }
 
 /* The ASM fit of model m (triangles tris, nt) to v: x (3N, world) out, b (m->n_modes) out. */
@@ -300,7 +372,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
                          range, (unsigned long)bi.found, (unsigned long)N);
                 goto done;
             }
-            sr = ssm_fit_points_ws(m, b, &pose, xn, &fi, NULL, W.tw, W.w, N, &fp, W.ws, W.ws_bytes);
+            sr = fit_planes(m, b, &pose, xn, &fi, &fp, &W, N, o->inner, 0.1 * o->tol * h);
             if (sr != SSM_OK && sr != SSM_ERR_NOCONVERGE) { snprintf(err, en, "pose and shape: %s", ssm_result_string(sr)); goto done; }
             for (i = 0; i < N; i++) {
                 double dx = xn[3 * i] - x[3 * i], dy = xn[3 * i + 1] - x[3 * i + 1], dz = xn[3 * i + 2] - x[3 * i + 2];
@@ -312,7 +384,10 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
             info->last_move_mm = move;
             info->constrained = fi.constrained;
             info->rms_mm = fi.rms;
-            if (move < o->tol * h) { if (l == o->levels - 1) info->converged = 1; break; }
+            if (getenv("SSM_FIT_TRACE"))
+                fprintf(stderr, "ssm fit: level %d iteration %d: found %lu, move %.4g mm, rms %.4g mm, pose steps %d, %s\n", l + 1, it + 1,
+                        (unsigned long)bi.found, move, fi.rms, fi.iterations, fi.constrained ? "constrained" : "free");
+            if (move < o->tol * h * ldexp(1.0, o->levels - 1 - l)) { if (l == o->levels - 1) info->converged = 1; break; }
         }
         cli_progress("ssm fit: level %d/%d (sigma %.3g mm, range %.3g mm): %d iterations, last move %.3g mm\n", l + 1,
                      o->levels, sigma, range, info->iterations[l], info->last_move_mm);
@@ -369,6 +444,7 @@ static void fit_defaults(fit_opts *o)
     o->levels = 3;
     o->max_iter = 30;
     o->tol = 0.02;
+    o->inner = 40;
 }
 
 /* Options shared by fit and segment; returns 1 if argv[*a] was one (consumed), 0 if not, -1 on
