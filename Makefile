@@ -94,8 +94,8 @@ ORDERED = $(filter $(addprefix %/,$(SLOW_FIRST)),$(1)) $(filter-out $(addprefix 
 UNIT_RUNS := $(patsubst $(B)/%,run-unit/%,$(call ORDERED,$(TESTS)) $(FLOAT_TESTS))
 ASAN_RUNS := $(patsubst $(B)/asan/%,run-asan/%,$(call ORDERED,$(ASAN_TESTS)))
 test: deps
-	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(TESTS) $(FLOAT_TESTS) $(B)/ssm $(ASAN_TESTS) $(B)/asan/ssm $(B)/log
-	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS)
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(TESTS) $(FLOAT_TESTS) $(B)/ssm $(ASAN_TESTS) $(B)/asan/ssm $(FUZZ_TEST_BUILD) $(B)/log
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS) $(FUZZ_TEST_RUNS)
 	@echo "make test: all passed"
 run-unit/%: | $(B)/log
 	@if SSM=$(B)/ssm $(B)/$* > $(B)/log/$*.log 2>&1; then echo "== ok   $(B)/$*: $$(tail -n 1 $(B)/log/$*.log)"; \
@@ -120,10 +120,10 @@ check: deps $(B)/test_$(T) $(B)/asan/test_$(T) $(if $(FLOAT_$(T)),$(B)/test_$(T)
 	SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 $(B)/asan/test_$(T)
 	$(if $(CHECK_HDR),sh tests/header_matrix.sh $(CHECK_HDR))
 
-# Build every libFuzzer harness in tests/fuzz (clang); `make fuzz-<name>` runs one (mk/*.mk).
-fuzz: $(FUZZERS)
+# libFuzzer harnesses in tests/fuzz (clang): `make fuzz` runs each FUZZ_TIME s (mk/robust.mk),
+# `make fuzz-build` builds them, `make fuzz-<name>` runs one (mk/*.mk).
 $(B)/fuzz_%: tests/fuzz/fuzz_%.c $(HEADERS) $(EX_HDRS) | $(B)
-	clang -std=c99 -g -O1 -I. -Iexamples -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -o $@ $< -lm
+	clang -std=c99 -g -O1 -I. -Iexamples -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -Wno-pass-failed -o $@ $< -lm
 
 bench: $(BENCHES)
 	@set -e; for b in $(BENCHES); do echo "== $$b"; $$b; done

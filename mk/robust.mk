@@ -1,4 +1,4 @@
-# Robustness (issue 16, items 4-7): make fuzz-all / fuzz-short, valgrind, embedded.
+# Robustness (issue 16, items 4-7): make fuzz, valgrind, embedded (and make test's short fuzz pass).
 # docs/robustness.md says what each covers, for how long, and what was found.
 
 # --- embedded: each header cross-compiled for Cortex-M4F -------------------------------------
@@ -36,3 +36,64 @@ embedded: | $(B)
 
 # --- host side of the embedded build: tests/test_embedded.c (each header's no-malloc path with
 # a static workspace) is a normal tests/test_*.c, so make test runs it plain and sanitized.
+
+# --- valgrind: every plain test binary (the ssm tool they start included) under memcheck ---
+# --trace-children follows the tests' system() calls into $(B)/ssm (the shell and system
+# programs are skipped); SHAPEKIT_SANITIZED=1 picks the tests' smaller sanitizer-sized cases
+# (valgrind is ~20-50x slower). Two jobs at a time; logs in $(B)/log/vg_<name>.log.
+VALGRIND ?= valgrind
+VG_FLAGS ?= --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect \
+            --show-leak-kinds=definite,indirect --track-origins=yes -q \
+            --trace-children=yes --trace-children-skip='/bin/*,/usr/bin/*,/usr/sbin/*,/sbin/*'
+VG_TESTS ?= $(TESTS)
+VG_RUNS = $(patsubst $(B)/%,run-vg/%,$(call ORDERED,$(VG_TESTS)))
+.PHONY: valgrind
+valgrind: deps
+	@command -v $(VALGRIND) >/dev/null 2>&1 || { echo "valgrind: not installed (apt-get install valgrind)"; exit 1; }
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(VG_TESTS) $(B)/ssm $(B)/log
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(VG_RUNS)
+	@echo "make valgrind: clean ($(words $(VG_TESTS)) binaries)"
+run-vg/%: | $(B)/log
+	@if SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 $(VALGRIND) $(VG_FLAGS) $(B)/$* > $(B)/log/vg_$*.log 2>&1; \
+	 then echo "== ok   valgrind $(B)/$*: $$(tail -n 1 $(B)/log/vg_$*.log)"; \
+	 else cat $(B)/log/vg_$*.log; echo "== FAIL valgrind $(B)/$* (log: $(B)/log/vg_$*.log)"; exit 1; fi
+
+# --- fuzzing: every harness in tests/fuzz for FUZZ_TIME seconds --------------------------------
+# make fuzz [FUZZ_TIME=60]: each harness in turn from its seeds (tests/fuzz/corpus/<name>) plus
+# the corpus it grew before ($(B)/fuzz/<name>/corpus); prints executions and crashes per
+# harness, crash inputs in $(B)/fuzz/<name>/ (replay: $(B)/fuzz_<name> FILE). make test runs a
+# short pass (FUZZ_SHORT_TIME each, from the seeds only) and skips, saying so, without clang's
+# libFuzzer runtime. `make fuzz-build` only builds the harnesses.
+FUZZ_TIME       ?= 60
+FUZZ_SHORT_TIME ?= 4
+FUZZ_NAMES := $(patsubst tests/fuzz/fuzz_%.c,%,$(FUZZ_SRC))
+FUZZ_MAXLEN_io = 65536
+FUZZ_MAXLEN_ssm_pca = 8192
+HAVE_LIBFUZZER = $(shell printf 'int LLVMFuzzerTestOneInput(const unsigned char *d, unsigned long n){(void)d;(void)n;return 0;}\n' | \
+  clang -x c - -fsanitize=fuzzer -o /dev/null 2>/dev/null && echo 1)
+FUZZ_TEST_BUILD = $(if $(HAVE_LIBFUZZER),$(FUZZERS))
+FUZZ_TEST_RUNS  = $(addprefix run-fuzz/,$(FUZZ_NAMES))
+.PHONY: fuzz fuzz-build
+fuzz-build: $(FUZZERS)
+fuzz:
+	@[ -n "$(HAVE_LIBFUZZER)" ] || { echo "fuzz: clang's libFuzzer runtime not found (Debian: apt-get install clang)"; exit 1; }
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(FUZZERS) $(B)/log
+	@set -e; fail=0; for n in $(FUZZ_NAMES); do \
+	   $(MAKE) --no-print-directory fuzz-one N=$$n T=$(FUZZ_TIME) GROW=1 || fail=1; done; \
+	 [ $$fail = 0 ] && echo "make fuzz: no crash ($(words $(FUZZ_NAMES)) harnesses, $(FUZZ_TIME) s each)" || { echo "make fuzz: CRASHES (see above)"; exit 1; }
+# One harness: N=name T=seconds [GROW=1: keep the grown corpus in $(B)/fuzz/N/corpus].
+.PHONY: fuzz-one
+fuzz-one: | $(B)/log
+	@d=$(B)/fuzz/$(N); mkdir -p $$d/corpus $$d/run; rm -f $$d/run/*; \
+	 seeds=""; [ -d tests/fuzz/corpus/$(N) ] && seeds=tests/fuzz/corpus/$(N); \
+	 if [ -n "$(GROW)" ]; then dirs="$$d/corpus $$seeds"; else dirs="$$d/run $$seeds"; fi; \
+	 $(B)/fuzz_$(N) -max_total_time=$(T) -timeout=20 -rss_limit_mb=2048 -max_len=$(or $(FUZZ_MAXLEN_$(N)),4096) \
+	   -print_final_stats=1 -artifact_prefix=$$d/ $$dirs > $(B)/log/fuzz_$(N).log 2>&1; rc=$$?; \
+	 ex=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(B)/log/fuzz_$(N).log | tail -1); \
+	 cr=$$(ls $$d | grep -c '^\(crash\|leak\|timeout\|oom\)-' || true); \
+	 if [ $$rc = 0 ]; then echo "== ok   fuzz_$(N): $${ex:-?} executions in $(T) s, 0 crashes ($$(ls $$seeds 2>/dev/null | wc -l) seeds)"; \
+	 else tail -n 40 $(B)/log/fuzz_$(N).log; echo "== FAIL fuzz_$(N): $${ex:-?} executions, exit $$rc, $$cr crash file(s) in $$d (log: $(B)/log/fuzz_$(N).log)"; exit 1; fi
+run-fuzz/%: | $(B)/log
+	@if [ -z "$(HAVE_LIBFUZZER)" ]; then echo "== skip fuzz_$*: clang's libFuzzer runtime not found (apt-get install clang)"; \
+	 else $(MAKE) --no-print-directory fuzz-one N=$* T=$(FUZZ_SHORT_TIME); fi
+# make fuzz-<name> (fuzz-io, fuzz-gmm-reg, ... as the component fragments spell them) stay.

@@ -1,5 +1,7 @@
 /* libFuzzer harness for examples/shape_io.h memory entry points.
-   Byte 0 selects the parser: 0-8 mesh readers (sio_format value), 9 volume reader, 10 inflate.
+   Byte 0 selects the parser: 0-8 mesh readers (sio_format value), 9 volume reader (NIfTI,
+   NIfTI gzip, MetaImage, NRRD by content), 10-13 inflate with wrapper AUTO, RAW, ZLIB, GZIP
+   (14-15: the same into a 64-byte buffer, the capacity path).
    Build and run: make fuzz-io  (clang -fsanitize=fuzzer,address,undefined). */
 #include <stdint.h>
 #include <stdlib.h>
@@ -13,7 +15,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     unsigned char *buf; size_t n; int sel; sio_error err;
     if (size < 1) return 0;
-    sel = data[0] % 11;
+    sel = data[0] % 16;
     n = size - 1;
     buf = (unsigned char *)malloc(n ? n : 1);          /* exact size: overreads are caught */
     if (!buf) return 0;
@@ -36,8 +38,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         sio_volume v;
         if (sio_read_volume_mem(&v, buf, n, &err) == SIO_OK) sio_volume_free(&v);
     } else {
-        unsigned char out[1 << 16]; size_t got;
-        (void)sio_inflate(out, sizeof out, &got, buf, n, SIO_INFLATE_AUTO, NULL, &err);
+        static unsigned char out[1 << 16]; size_t got, used;
+        int wrapper = sel <= 13 ? sel - 10 : (sel == 14 ? SIO_INFLATE_AUTO : SIO_INFLATE_RAW);
+        if (sio_inflate(out, sel <= 13 ? sizeof out : 64, &got, buf, n, wrapper, &used, &err) == SIO_OK
+            && (used > n || got > sizeof out)) abort();
     }
     free(buf);
     return 0;
