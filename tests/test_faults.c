@@ -703,6 +703,26 @@ static int ss_load_file(void *c, fa *st)
     if (r == SSM_OK) ssm_model_free(&m);
     return r;
 }
+static size_t g_idx[SN];
+static int ss_fit_points(void *c, fa *st)
+{
+    ssm_allocator a; const ssm_model *m = (const ssm_model *)c; ssm_real b[SK]; ssm_transform T; FA_INIT(a, st);
+    return ssm_fit_points(m, b, &T, NULL, NULL, g_idx, g_shapes + 2 * 3 * SN, NULL, SN, NULL, &a);
+}
+static int ss_ppca(void *c, fa *st)
+{
+    ssm_allocator a; const ssm_model *m = (const ssm_model *)c; double ll; FA_INIT(a, st);
+    return ssm_ppca_log_likelihood(m, &ll, NULL, g_shapes + 3 * SN, m->n_modes, 0.01, NULL, &a);
+}
+static int ss_posterior(void *c, fa *st)
+{
+    ssm_allocator a; const ssm_model *m = (const ssm_model *)c; ssm_model post; ssm_posterior_params p; int r;
+    FA_INIT(a, st);
+    memset(&p, 0, sizeof p); p.sd = 0.1;
+    r = ssm_posterior(m, &post, NULL, g_idx, g_shapes + 3 * SN, NULL, SN / 2, &p, &a);
+    if (r == SSM_OK) ssm_model_free(&post);
+    return r;
+}
 static void test_faults_ssm_pca(void **state)
 {
     size_t k, i; uint64_t seed = 5; ssm_model m; buf b[2]; void *sv; size_t n, w; const char *path = tu_tmp_path("faults.ssm");
@@ -719,6 +739,10 @@ static void test_faults_ssm_pca(void **state)
     assert_int_equal(ssm_model_fit(&m, NULL, NULL, g_shapes, SK, SN, NULL, NULL), SSM_OK);
     b[1].p = m.modes; b[1].n = m.n_modes * 3 * SN * sizeof(ssm_real); b[1].inout = 0;
     fa_run("ssm_project", ss_project, &m, b, 2);
+    for (i = 0; i < SN; ++i) g_idx[i] = i;
+    fa_run("ssm_fit_points", ss_fit_points, &m, b, 2);
+    fa_run("ssm_ppca_log_likelihood", ss_ppca, &m, b, 2);
+    fa_run("ssm_posterior", ss_posterior, &m, b, 2);
     n = ssm_model_save_size(&m); sv = malloc(n);
     assert_int_equal(ssm_model_save_mem(&m, sv, n, &w), SSM_OK);
     b[0].p = sv; b[0].n = n;
