@@ -1,4 +1,4 @@
-/* shape_io.h - v0.2.0 - mesh and volume file formats for shapekit - MIT licence, see end
+/* shape_io.h - v0.2.1 - mesh and volume file formats for shapekit - MIT licence, see end
 
    Do this in ONE .c file:    #define SHAPE_IO_IMPLEMENTATION
                               #include "shape_io.h"
@@ -86,6 +86,12 @@
                sio_gzip_mem 29-310 MB/s (random bytes to a 256^3 label volume, docs/shape_io.md).
 
    CHANGES
+     0.2.1  (2026-12-17) NIfTI: a pixdim of a used axis that is zero, negative or not finite is
+            SIO_ERR_MALFORMED naming the field when the file has neither qform nor sform (it was
+            taken as 1 mm), and a non-finite one under a qform too. Error texts give the limit's
+            number instead of the macro's name (SIO_MAX_ELEMENTS); sio_result_string(LIMIT) is the
+            table's sentence alone. The file readers' err->msg no longer starts with the path
+            (every caller names the file already: "x.nii.gz: x.nii.gz: ..." in the tool).
      0.2.0  (2026-12-17) Result codes to the project table: MALFORMED -4 -> -16, TRUNCATED
             -5 -> -17, RANGE -6 -> -13, LIMIT -7 -> -14, UNSUPPORTED -8 -> -20, IO -9 -> -22,
             CHECKSUM -10 -> -18, FORMAT -11 -> -21; sio_inflate's "output exceeds cap" is
@@ -104,7 +110,7 @@
 
 #define SHAPE_IO_VERSION_MAJOR 0
 #define SHAPE_IO_VERSION_MINOR 2
-#define SHAPE_IO_VERSION_PATCH 0
+#define SHAPE_IO_VERSION_PATCH 1
 #define SHAPE_IO_VERSION (SHAPE_IO_VERSION_MAJOR * 10000 + SHAPE_IO_VERSION_MINOR * 100 + SHAPE_IO_VERSION_PATCH)
 
 /* a static copy has nothing to link against: SHAPE_IO_STATIC brings the implementation along */
@@ -283,7 +289,7 @@ SHAPE_IO_DEF const char *sio_result_string(sio_result r)
     case SIO_ERR_NONFINITE: return "input contains NaN or infinity";
     case SIO_ERR_CAPACITY: return "output buffer too small";
     case SIO_ERR_RANGE: return "value out of range: an index or a value the format cannot hold";
-    case SIO_ERR_LIMIT: return "count above the configured limit (SIO_MAX_ELEMENTS)";
+    case SIO_ERR_LIMIT: return "count above the configured limit";
     case SIO_ERR_MALFORMED: return "malformed data";
     case SIO_ERR_TRUNCATED: return "truncated data: the file ends before its header says";
     case SIO_ERR_CHECKSUM: return "checksum mismatch";
@@ -686,7 +692,7 @@ static sio_result sio__mb_vertex(sio__mb *b, double x, double y, double z, size_
     sio_real q[3];
     if (!(x - x == 0) || !(y - y == 0) || !(z - z == 0))
         return sio__fail(b->err, SIO_ERR_NONFINITE, line, off, "vertex %lu has a non-finite coordinate", (unsigned long)b->nv);
-    if (b->nv >= SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, line, off, "more than SIO_MAX_ELEMENTS vertices");
+    if (b->nv >= SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, line, off, "more than %lu vertices (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
     q[0] = (sio_real)x; q[1] = (sio_real)y; q[2] = (sio_real)z;
     if (!(q[0] - q[0] == 0) || !(q[1] - q[1] == 0) || !(q[2] - q[2] == 0))
         return sio__fail(b->err, SIO_ERR_NONFINITE, line, off, "vertex %lu overflows the real type", (unsigned long)b->nv);
@@ -699,7 +705,7 @@ static sio_result sio__mb_poly(sio__mb *b, const uint32_t *idx, size_t n)
 {
     size_t i;
     if (n < 3) return SIO_OK;
-    if (b->nt + (n - 2) > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than SIO_MAX_ELEMENTS triangles");
+    if (b->nt + (n - 2) > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than %lu triangles (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
     if (!sio__reserve(&b->t, (n - 2) * 3 * sizeof(uint32_t))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for triangles");
     for (i = 1; i + 1 < n; i++) {
         uint32_t tri[3]; tri[0] = idx[0]; tri[1] = idx[i]; tri[2] = idx[i + 1];
@@ -820,7 +826,7 @@ static sio_result sio__rd_int(sio__rd *r, long long *x, const char *what)
 static sio_result sio__check_count(sio_error *err, long long c, size_t min_bytes, size_t left, size_t line, size_t off, const char *what)
 {
     if (c < 0) return sio__fail(err, SIO_ERR_MALFORMED, line, off, "negative %s count %lld", what, c);
-    if ((unsigned long long)c > (unsigned long long)SIO_MAX_ELEMENTS) return sio__fail(err, SIO_ERR_LIMIT, line, off, "%s count %lld exceeds SIO_MAX_ELEMENTS", what, c);
+    if ((unsigned long long)c > (unsigned long long)SIO_MAX_ELEMENTS) return sio__fail(err, SIO_ERR_LIMIT, line, off, "%s count %lld exceeds the reader's limit of %lu", what, c, (unsigned long)SIO_MAX_ELEMENTS);
     if (min_bytes && (size_t)c > left / min_bytes) return sio__fail(err, SIO_ERR_TRUNCATED, line, off, "%s count %lld needs more than the %lu bytes left", what, c, (unsigned long)left);
     return SIO_OK;
 }
@@ -1342,7 +1348,7 @@ static sio_result sio__read_ply(sio__mb *b, const unsigned char *s, size_t n)
 static sio_result sio__weld(sio__mb *b, const double *cor, size_t nc)
 {
     size_t cap = 16, i; uint32_t *h; sio_result e = SIO_OK;
-    if (nc > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than SIO_MAX_ELEMENTS corners");
+    if (nc > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than %lu corners (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
     while (cap < 2 * nc) cap *= 2;
     h = (uint32_t *)sio__alloc(b->al, cap * sizeof(uint32_t));
     if (!h) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for welding");
@@ -1385,7 +1391,7 @@ static sio_result sio__read_stl(sio__mb *b, const unsigned char *s, size_t n)
         if (n < 84) return sio__fail(b->err, SIO_ERR_TRUNCATED, 0, n, "binary STL shorter than its 84-byte header");
         cnt = (size_t)s[80] | ((size_t)s[81] << 8) | ((size_t)s[82] << 16) | ((size_t)s[83] << 24);
         if (cnt > (n - 84) / 50) return sio__fail(b->err, SIO_ERR_TRUNCATED, 0, 80, "binary STL: %lu triangles need %lu bytes, file has %lu", (unsigned long)cnt, (unsigned long)(cnt * 50 + 84), (unsigned long)n);
-        if (cnt > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 80, "triangle count exceeds SIO_MAX_ELEMENTS");
+        if (cnt > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 80, "triangle count exceeds the reader's limit of %lu", (unsigned long)SIO_MAX_ELEMENTS);
         if (!sio__reserve(&cor, cnt * 9 * sizeof(double))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory");
         for (i = 0; i < cnt; i++) {
             size_t j;
@@ -1616,7 +1622,7 @@ static sio_result sio__check_mesh(const sio_mesh *m, sio_error *err)
 {
     size_t i;
     if (!m || (m->nv && !m->v) || (m->nt && !m->t)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "mesh with NULL arrays");
-    if (m->nv > SIO_MAX_ELEMENTS || m->nt > SIO_MAX_ELEMENTS) return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "mesh larger than SIO_MAX_ELEMENTS");
+    if (m->nv > SIO_MAX_ELEMENTS || m->nt > SIO_MAX_ELEMENTS) return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "mesh larger than the limit of %lu vertices or triangles", (unsigned long)SIO_MAX_ELEMENTS);
     for (i = 0; i < 3 * m->nv; i++) if (!(m->v[i] - m->v[i] == 0)) return sio__fail(err, SIO_ERR_NONFINITE, 0, 0, "vertex %lu is not finite", (unsigned long)(i / 3));
     for (i = 0; i < 3 * m->nt; i++) if (m->t[i] >= m->nv) return sio__fail(err, SIO_ERR_RANGE, 0, 0, "triangle %lu uses vertex %lu of %lu", (unsigned long)(i / 3), (unsigned long)m->t[i], (unsigned long)m->nv);
     return SIO_OK;
@@ -1888,7 +1894,7 @@ static sio_result sio__vol_fill(sio_volume *v, size_t nx, size_t ny, size_t nz, 
     size_t nvox, i, sz = sio__tsize[ty];
     if (nx == 0 || ny == 0 || nz == 0) return sio__fail(err, SIO_ERR_MALFORMED, 0, 0, "volume has a zero dimension");
     if (nx > SIO_MAX_ELEMENTS || ny > SIO_MAX_ELEMENTS / nx || nz > SIO_MAX_ELEMENTS / (nx * ny))
-        return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume %lux%lux%lu exceeds SIO_MAX_ELEMENTS voxels", (unsigned long)nx, (unsigned long)ny, (unsigned long)nz);
+        return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume %lux%lux%lu exceeds the limit of %lu voxels", (unsigned long)nx, (unsigned long)ny, (unsigned long)nz, (unsigned long)SIO_MAX_ELEMENTS);
     nvox = nx * ny * nz;
     if (nvox > avail / sz) return sio__fail(err, SIO_ERR_TRUNCATED, 0, base_off + avail, "voxel data needs %lu bytes, %lu present", (unsigned long)(nvox * sz), (unsigned long)avail);
     v->data = (float *)sio__alloc(&v->alloc, nvox * sizeof(float));
@@ -1940,6 +1946,15 @@ static sio_result sio__read_nifti(sio_volume *v, const unsigned char *s, size_t 
     slope = sio__get(s + 112, SIO__F32, be); inter = sio__get(s + 116, SIO__F32, be);
     if (slope == 0 || !(slope - slope == 0) || !(inter - inter == 0)) { slope = 1; inter = 0; }   /* 0 means unscaled */
     qcode = (int)sio__get(s + 252, SIO__I16, be); scode = (int)sio__get(s + 254, SIO__I16, be);
+    /* the spacing of a used axis: without qform/sform it is all there is (a 0 or NaN there was
+       taken as 1 mm before 0.2.1: a silent wrong geometry); a qform scales by it too */
+    for (i = 1; i <= 3 && i <= (int)dim[0]; i++) {
+        if (scode <= 0 && !(pix[i] - pix[i] == 0))
+            return sio__fail(err, SIO_ERR_MALFORMED, 0, (size_t)(76 + 4 * i), "pixdim[%d] = %g is not finite", i, pix[i]);
+        if (scode <= 0 && qcode <= 0 && !(pix[i] > 0))
+            return sio__fail(err, SIO_ERR_MALFORMED, 0, (size_t)(76 + 4 * i), "pixdim[%d] = %g (the voxel size along axis %d, no qform or sform "
+                             "to take it from) must be positive", i, pix[i], i);
+    }
     { sio_allocator keep = v->alloc; memset(v, 0, sizeof *v); v->alloc = keep; }
     sio__vol_identity(v);
     if (scode > 0) {
@@ -2005,7 +2020,7 @@ static sio_result sio__vh_decode(sio_volume *v, const sio__vh *h, const unsigned
     sz = sio__tsize[h->ty];
     if (h->dims[0] == 0 || h->dims[1] == 0 || h->dims[2] == 0) return sio__fail(err, SIO_ERR_MALFORMED, 0, 0, "zero volume dimension");
     if (h->dims[0] > SIO_MAX_ELEMENTS || h->dims[1] > SIO_MAX_ELEMENTS / h->dims[0] || h->dims[2] > SIO_MAX_ELEMENTS / (h->dims[0] * h->dims[1]))
-        return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume exceeds SIO_MAX_ELEMENTS voxels");
+        return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume exceeds the limit of %lu voxels", (unsigned long)SIO_MAX_ELEMENTS);
     nvox = h->dims[0] * h->dims[1] * h->dims[2];
     need = nvox * sz;
     if (h->enc == 0) {
@@ -2317,7 +2332,7 @@ SHAPE_IO_DEF sio_result sio_write_nifti_mem_ex(void **out, size_t *out_size, con
     *out = NULL; *out_size = 0;
     if (datatype_code != 2 && datatype_code != 4 && datatype_code != 16) return sio__fail(err, SIO_ERR_ARG, 0, 0, "datatype %d: use 2 (uint8), 4 (int16) or 16 (float32)", datatype_code);
     if (v->nx == 0 || v->ny == 0 || v->nz == 0 || v->nx > 32767 || v->ny > 32767 || v->nz > 32767) return sio__fail(err, SIO_ERR_ARG, 0, 0, "volume dimensions must be in 1..32767");
-    if (v->ny > SIO_MAX_ELEMENTS / v->nx || v->nz > SIO_MAX_ELEMENTS / (v->nx * v->ny)) return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume exceeds SIO_MAX_ELEMENTS");
+    if (v->ny > SIO_MAX_ELEMENTS / v->nx || v->nz > SIO_MAX_ELEMENTS / (v->nx * v->ny)) return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "volume exceeds the limit of %lu voxels", (unsigned long)SIO_MAX_ELEMENTS);
     for (i = 0; i < 3; i++) if (!(v->spacing[i] > 0) || !(v->spacing[i] - v->spacing[i] == 0) || !(v->origin[i] - v->origin[i] == 0)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "bad spacing or origin");
     ty = sio__nii_type(datatype_code); bpv = sio__tsize[ty];
     nvox = v->nx * v->ny * v->nz;
@@ -2463,12 +2478,12 @@ static sio_result sio__read_all(const char *path, unsigned char **data, size_t *
     *data = NULL; *size = 0;
     if (!path) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL path");
     f = fopen(path, "rb");
-    if (!f) return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot open '%.200s'", path);
-    if (fseek(f, 0, SEEK_END) != 0 || (len = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) { fclose(f); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot size '%.200s'", path); }
-    if ((unsigned long)len / 64 > (unsigned long)SIO_MAX_ELEMENTS) { fclose(f); return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "'%.200s' is too large (or not a regular file)", path); }
+    if (!f) return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot open for reading");
+    if (fseek(f, 0, SEEK_END) != 0 || (len = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) { fclose(f); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot find the size"); }
+    if ((unsigned long)len / 64 > (unsigned long)SIO_MAX_ELEMENTS) { fclose(f); return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "too large, or not a regular file (a directory?)"); }
     d = (unsigned char *)sio__alloc(a, (size_t)len + 1);
-    if (!d) { fclose(f); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory reading '%.200s'", path); }
-    if (len && fread(d, 1, (size_t)len, f) != (size_t)len) { fclose(f); sio__dealloc(a, d); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read '%.200s'", path); }
+    if (!d) { fclose(f); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory reading the file"); }
+    if (len && fread(d, 1, (size_t)len, f) != (size_t)len) { fclose(f); sio__dealloc(a, d); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read"); }
     fclose(f);
     d[len] = 0;
     *data = d; *size = (size_t)len;
@@ -2491,7 +2506,7 @@ static sio_result sio__write_atomic(const char *path, const void *data, size_t s
         f = fopen(tmp, "wb");
         if (f) break;
     }
-    if (!f) { sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot create a temporary file next to '%.200s'", path); sio__dealloc(a, tmp); return r; }
+    if (!f) { sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot create a temporary file in its directory"); sio__dealloc(a, tmp); return r; }
     ok = (size == 0 || fwrite(data, 1, size, f) == size);
     ok &= fflush(f) == 0;
     ok &= fclose(f) == 0;
@@ -2499,7 +2514,7 @@ static sio_result sio__write_atomic(const char *path, const void *data, size_t s
     if (ok) remove(path);   /* rename does not replace on Windows */
 #endif
     if (!ok || rename(tmp, path) != 0) {
-        sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot write '%.200s'", path);
+        sio_result r = sio__fail(err, SIO_ERR_IO, 0, 0, "cannot write");
         remove(tmp); sio__dealloc(a, tmp);
         return r;
     }
@@ -2517,12 +2532,7 @@ SHAPE_IO_DEF sio_result sio_read_mesh_file_ex(sio_mesh *m, const char *path, sio
     if (f == SIO_AUTO) f = sio_format_from_path(path);
     e = sio_read_mesh_mem_ex(m, d, n, f, err, a);
     sio__dealloc(a, d);
-    if (e && err) {   /* name the file */
-        char tmp[256];
-        memcpy(tmp, err->msg, sizeof tmp);
-        snprintf(err->msg, sizeof err->msg, "%.100s: %.150s", path, tmp);
-    }
-    return e;
+    return e;   /* err->msg does not repeat the path: the caller has it (0.2.1) */
 }
 SHAPE_IO_DEF sio_result sio_write_mesh_file_ex(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err,
                                                const sio_allocator *a)
@@ -2554,11 +2564,6 @@ SHAPE_IO_DEF sio_result sio_read_volume_file_ex(sio_volume *v, const char *path,
     else { dir[0] = 0; }
     e = sio__read_volume(v, d, n, 0, dir, err);
     sio__dealloc(a, dir); sio__dealloc(a, d);
-    if (e && err) {
-        char tmp[256];
-        memcpy(tmp, err->msg, sizeof tmp);
-        snprintf(err->msg, sizeof err->msg, "%.100s: %.150s", path, tmp);
-    }
     return e;
 }
 SHAPE_IO_DEF sio_result sio_write_nifti_file_ex(const char *path, const sio_volume *v, int datatype_code, int gzip,

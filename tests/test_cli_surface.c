@@ -10,7 +10,10 @@
    get as far as complaining about --zz-probe (every parser reads all options before acting). */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
+#define SHAPE_IO_IMPLEMENTATION
+#include "shape_io.h"
 #include <dirent.h>
+#include <sys/stat.h>
 #include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -140,6 +143,10 @@ static void usage_flaglist(const char *u, flaglist *L)
                    (r[m] != ',' || (r[0] >= 'A' && r[0] <= 'Z'))) m++;
             bar = memchr(r, '|', m);
             if (bar && r[0] != '-' && r[0] != '[' && bar - r < 63) { memcpy(L->c[L->n], r, (size_t)(bar - r)); L->c[L->n][bar - r] = 0; break; }
+            if (!bar && m > 0 && m < 40 && r[0] >= 'a' && r[0] <= 'z') {   /* "--labels all": the literal */
+                memcpy(L->c[L->n], r, m); L->c[L->n][m] = 0;
+                break;
+            }
             if (!bar && m < 40 && r[0] >= 'A' && r[0] <= 'Z' && memchr(r, ',', m)) {   /* "DX,DY,DZ": "1,1,1" */
                 size_t q, c = 0;
                 for (q = 0; q < m; q++) if (r[q] == ',') { L->c[L->n][c++] = '1'; L->c[L->n][c++] = ','; }
@@ -333,6 +340,34 @@ static void test_usage_flags_accepted(void **state)
         }
         set_free(&acc);
     }
+    {   /* the lines of `ssm --help`: each flag accepted by the command (by one of its --method variants) */
+        strset names = {0, 0, 0}, lines = {0, 0, 0};
+        commands(&names, &lines);
+        for (i = 0; i < names.n; i++) {
+            flaglist L;
+            char *list[128], buf[128][140];
+            size_t m = 0, q;
+            strset acc = {0, 0, 0};
+            usage_flaglist(lines.s[i], &L);
+            for (q = 0; q < n; q++) {   /* "--pose ...": the value spelled out in the command's own usage */
+                flaglist U;
+                size_t u;
+                if (strcmp(v[q].prefix[0], names.s[i])) continue;
+                usage_flaglist(v[q].usage, &U);
+                for (j = 0; j < L.n; j++)
+                    for (u = 0; u < U.n && !L.c[j][0]; u++) if (!strcmp(U.f[u], L.f[j])) memcpy(L.c[j], U.c[u], sizeof L.c[j]);
+            }
+            for (j = 0; j < L.n; j++) {
+                if (L.c[j][0]) snprintf(buf[m], sizeof buf[m], "%s=%s", L.f[j], L.c[j]); else snprintf(buf[m], sizeof buf[m], "%s", L.f[j]);
+                list[m] = buf[m]; m++;
+            }
+            for (q = 0; q < n; q++) if (!strcmp(v[q].prefix[0], names.s[i])) accepted_set(v[q].prefix, list, m, &acc);
+            for (j = 0; j < L.n; j++)
+                if (!set_has(&acc, L.f[j]) && strcmp(L.f[j], "--method")) { print_error("ssm --help: 'ssm %s' lists %s, the command refuses it\n", names.s[i], L.f[j]); bad++; }
+            set_free(&acc);
+        }
+        set_free(&names); set_free(&lines);
+    }
     print_message("  %lu usage variants, %lu flags probed\n", (unsigned long)n, (unsigned long)checked);
     variants_free(v, n);
     assert_true(checked > 50);
@@ -447,6 +482,385 @@ static void test_readme_matches_usage(void **state)
     assert_int_equal(bad, 0);
 }
 
+
+/* ---- items 1 and 2: inputs protected, stale outputs, no silent geometry -------------------- */
+
+static char g_dir[256];
+
+static const char *tmp(const char *name)
+{
+    static char buf[8][512];
+    static int k = 0;
+    k = (k + 1) % 8;
+    snprintf(buf[k], sizeof buf[k], "%s/%s", g_dir, name);
+    return buf[k];
+}
+
+/* ssm args... (NULL-terminated, at most 30): exit status, output in *out (freed by the caller) */
+static int ssm(char **out, ...)
+{
+    va_list ap;
+    char *av[32];
+    int n = 0;
+    va_start(ap, out);
+    while (n < 31 && (av[n] = va_arg(ap, char *)) != NULL) n++;
+    va_end(ap);
+    av[n] = NULL;
+    return run_ssm(av, out);
+}
+#define SSM(out, ...) ssm(out, __VA_ARGS__, (char *)NULL)
+
+/* icosahedron (closed), scaled along x by sx; drop > 0 leaves out that many faces (open) */
+static void write_ico(const char *path, double sx, int drop)
+{
+    static const double v[12][3] = {
+        {-1, 1.618034, 0}, {1, 1.618034, 0}, {-1, -1.618034, 0}, {1, -1.618034, 0},
+        {0, -1, 1.618034}, {0, 1, 1.618034}, {0, -1, -1.618034}, {0, 1, -1.618034},
+        {1.618034, 0, -1}, {1.618034, 0, 1}, {-1.618034, 0, -1}, {-1.618034, 0, 1}};
+    static const unsigned t[20][3] = {
+        {0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4}, {11, 10, 2},
+        {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8}, {3, 8, 9}, {4, 9, 5},
+        {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+    FILE *f = fopen(path, "w");
+    int i;
+    assert_non_null(f);
+    fprintf(f, "OFF\n12 %d 0\n", 20 - drop);
+    for (i = 0; i < 12; i++) fprintf(f, "%.17g %.17g %.17g\n", 10 * sx * v[i][0], 10 * v[i][1], 10 * (1 + 0.03 * sx) * v[i][2]);
+    for (i = drop; i < 20; i++) fprintf(f, "3 %u %u %u\n", t[i][0], t[i][1], t[i][2]);
+    fclose(f);
+}
+
+static unsigned char *slurp(const char *path, size_t *n)
+{
+    unsigned char *d = tu_read_file(path, n);
+    return d;
+}
+
+static void assert_same_file(const char *path, const unsigned char *want, size_t n)
+{
+    size_t m;
+    unsigned char *d = slurp(path, &m);
+    assert_non_null(d);
+    assert_int_equal(m, n);
+    assert_memory_equal(d, want, n);
+    free(d);
+}
+
+static int setup_dir(void **state)
+{
+    (void)state;
+    snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_cli_surface_%ld", (long)getpid());
+    mkdir(g_dir, 0777);
+    return 0;
+}
+
+static int teardown_dir(void **state)
+{
+    char cmd[600];
+    (void)state;
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static void test_inputs_never_modified(void **state)
+{
+    char *out, d1[600];
+    unsigned char *a0;
+    size_t na;
+    (void)state;
+    write_ico(tmp("a.off"), 1.0, 0); write_ico(tmp("b.off"), 1.2, 0); write_ico(tmp("c.off"), 0.9, 0);
+    a0 = slurp(tmp("a.off"), &na);
+    assert_non_null(a0);
+    /* --out is an input (model), a symlink to one (register), a hard link (model) */
+    assert_int_equal(SSM(&out, "model", "--out", tmp("a.off"), tmp("a.off"), tmp("b.off")), 2);
+    assert_non_null(strstr(out, "refusing to overwrite")); free(out);
+    assert_same_file(tmp("a.off"), a0, na);
+    assert_int_equal(symlink(tmp("a.off"), tmp("link.off")), 0);
+    assert_int_equal(SSM(&out, "register", "--method", "icp", "--out", tmp("link.off"), tmp("a.off"), tmp("b.off")), 2); free(out);
+    assert_same_file(tmp("a.off"), a0, na);
+    assert_int_equal(link(tmp("b.off"), tmp("hard.off")), 0);
+    assert_int_equal(SSM(&out, "model", "--out", tmp("hard.off"), tmp("a.off"), tmp("b.off")), 2); free(out);
+    /* an output directory that holds an input (correspond, augment, sample's --model) */
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--out", g_dir, tmp("a.off"), tmp("b.off"), tmp("c.off")), 2);
+    assert_non_null(strstr(out, "holds the input")); free(out);
+    assert_same_file(tmp("a.off"), a0, na);
+    snprintf(d1, sizeof d1, "%s/..", tmp("sub"));
+    mkdir(tmp("sub"), 0777);
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "1", "--out", d1, tmp("a.off"), tmp("b.off"), tmp("c.off")), 2); free(out);
+    /* options given twice, or in conflict */
+    assert_int_equal(SSM(&out, "model", "--modes", "1", "--modes", "2", "--out", tmp("m.ssm"), tmp("a.off"), tmp("b.off")), 2);
+    assert_non_null(strstr(out, "given twice")); free(out);
+    assert_int_equal(SSM(&out, "model", "--modes", "1", "--variance", "0.9", "--out", tmp("m.ssm"), tmp("a.off"), tmp("b.off")), 2);
+    assert_non_null(strstr(out, "give one")); free(out);
+    /* the refused runs wrote nothing */
+    {
+        struct stat st;
+        assert_int_not_equal(stat(tmp("m.ssm"), &st), 0);
+        assert_int_not_equal(stat(tmp("qc.json"), &st), 0);
+    }
+    free(a0);
+}
+
+static void test_stale_outputs_and_manifest(void **state)
+{
+    char *out, in[3][600], odir[600];
+    struct stat st;
+    (void)state;
+    mkdir(tmp("in"), 0777);
+    snprintf(in[0], sizeof in[0], "%s", tmp("in/s0.off")); snprintf(in[1], sizeof in[1], "%s", tmp("in/s1.off"));
+    snprintf(in[2], sizeof in[2], "%s", tmp("in/s2.off"));
+    write_ico(in[0], 1.0, 0); write_ico(in[1], 1.15, 0); write_ico(in[2], 0.9, 0);
+    snprintf(odir, sizeof odir, "%s", tmp("corr"));
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--quiet", "--out", odir, in[0], in[1], in[2]), 0); free(out);
+    assert_int_equal(stat(tmp("corr/s1.vtk"), &st), 0);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("corr/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"s0.vtk\", \"s1.vtk\", \"s2.vtk\"]"));
+        free(qc);
+    }
+    /* s1 now fails: no current-looking s1.vtk, the manifest without it, eval DIR takes 2 */
+    { FILE *f = fopen(in[1], "w"); assert_non_null(f); fputs("not a mesh\n", f); fclose(f); }
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--quiet", "--out", odir, in[0], in[1], in[2]), 1); free(out);
+    assert_int_not_equal(stat(tmp("corr/s1.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("corr/s1.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("corr/s0.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("corr/s0.vtk.stale"), &st), 0);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("corr/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"s0.vtk\", \"s2.vtk\"]"));
+        free(qc);
+    }
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", odir), 0);
+    assert_non_null(strstr(out, "# 2 shapes"));
+    /* two shapes: G is not computed, printed null as in --json, not nan */
+    assert_non_null(strstr(out, "null")); assert_null(strstr(out, "nan"));
+    free(out);
+    /* a usage error leaves the previous run as it was */
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--no-such-option", "--out", odir, in[0], in[2]), 2); free(out);
+    assert_int_equal(stat(tmp("corr/s0.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("corr/qc.json"), &st), 0);
+}
+
+/* a 16^3 NIfTI ball (labels lab inside x < 8, lab2 elsewhere) written by shape_io.h, then its
+   header patched: pixdim[axis] = pix, qform/sform codes 0 */
+static void write_ball(const char *path, float lab, float lab2, int axis, float pix)
+{
+    sio_volume v;
+    sio_error e;
+    size_t x, y, z, n;
+    unsigned char *d;
+    FILE *f;
+    memset(&v, 0, sizeof v);
+    v.nx = v.ny = v.nz = 16;
+    v.data = (float *)calloc(16 * 16 * 16, sizeof(float));
+    assert_non_null(v.data);
+    for (z = 0; z < 16; z++) for (y = 0; y < 16; y++) for (x = 0; x < 16; x++)
+        if ((x - 8.0) * (x - 8.0) + (y - 8.0) * (y - 8.0) + (z - 8.0) * (z - 8.0) < 25) v.data[(z * 16 + y) * 16 + x] = x < 8 ? lab : lab2;
+    v.spacing[0] = v.spacing[1] = v.spacing[2] = 1;
+    v.direction[0] = v.direction[4] = v.direction[8] = 1;
+    assert_int_equal(sio_write_nifti_file(path, &v, 16, 0, &e), SIO_OK);
+    free(v.data);
+    if (!axis) return;
+    d = slurp(path, &n);
+    assert_non_null(d);
+    memcpy(d + 76 + 4 * axis, &pix, 4);   /* little-endian host, as the writer */
+    d[252] = d[253] = d[254] = d[255] = 0;
+    f = fopen(path, "wb"); assert_non_null(f); assert_int_equal(fwrite(d, 1, n, f), n); fclose(f);
+    free(d);
+}
+
+static void test_no_silent_geometry(void **state)
+{
+    char *out;
+    (void)state;
+    /* several labels: named, and --label L / --labels all said out loud */
+    write_ball(tmp("two.nii"), 1, 2, 0, 0);
+    assert_int_equal(SSM(&out, "surface", "--out", tmp("two.vtk"), tmp("two.nii")), 1);
+    assert_non_null(strstr(out, "several labels (1, 2)")); free(out);
+    assert_int_equal(SSM(&out, "surface", "--label", "2", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
+    assert_int_equal(SSM(&out, "surface", "--labels", "all", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
+    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--out", tmp("c2"), tmp("two.nii"), tmp("two.nii")), 1);
+    assert_non_null(strstr(out, "several labels")); free(out);
+    /* NIfTI pixdim zero, negative, NaN without qform/sform: an error naming the field */
+    write_ball(tmp("p0.nii"), 1, 1, 2, 0.0f);
+    assert_int_equal(SSM(&out, "surface", "--out", tmp("p.vtk"), tmp("p0.nii")), 1);
+    assert_non_null(strstr(out, "pixdim[2] = 0")); free(out);
+    write_ball(tmp("pn.nii"), 1, 1, 1, -1.0f);
+    assert_int_equal(SSM(&out, "surface", "--out", tmp("p.vtk"), tmp("pn.nii")), 1);
+    assert_non_null(strstr(out, "pixdim[1] = -1")); free(out);
+    write_ball(tmp("pnan.nii"), 1, 1, 3, (float)NAN);
+    assert_int_equal(SSM(&out, "surface", "--out", tmp("p.vtk"), tmp("pnan.nii")), 1);
+    assert_non_null(strstr(out, "pixdim[3]")); assert_non_null(strstr(out, "not finite"));
+    /* the path once */
+    { const char *p = strstr(out, "pnan.nii"); assert_non_null(p); assert_null(strstr(p + 1, "pnan.nii")); }
+    free(out);
+    /* an open subject or template mesh for nicp: refused unless --allow-open */
+    write_ico(tmp("o0.off"), 1.0, 0); write_ico(tmp("o1.off"), 1.1, 2); write_ico(tmp("o2.off"), 0.95, 0);
+    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--quiet", "--out", tmp("co"), tmp("o0.off"), tmp("o1.off"), tmp("o2.off")), 1);
+    assert_non_null(strstr(out, "open surface")); free(out);
+    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--quiet", "--template", tmp("o1.off"), "--out", tmp("co2"), tmp("o0.off"), tmp("o2.off")), 1);
+    assert_non_null(strstr(out, "template")); free(out);
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--quiet", "--allow-open", "--out", tmp("co3"), tmp("o0.off"), tmp("o1.off"), tmp("o2.off")), 0); free(out);
+    /* out-of-range values say why; a directory as --model says so */
+    assert_int_equal(SSM(&out, "correspond", "--method", "gadsm", "--beta", "-1", "--out", tmp("cb"), tmp("two.nii")), 2);
+    assert_non_null(strstr(out, "--beta")); assert_non_null(strstr(out, "positive")); free(out);
+    assert_int_equal(SSM(&out, "project", "--model", g_dir, tmp("o0.off")), 1);
+    assert_non_null(strstr(out, "is a directory")); assert_null(strstr(out, "out of memory")); free(out);
+    /* identical shapes: the population is named, not one file */
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", tmp("o0.off"), tmp("o0.off"), tmp("o0.off")), 1);
+    assert_non_null(strstr(out, "the 3 shapes")); assert_null(strstr(out, "o0.off")); free(out);
+}
+
+
+/* ---- item 8: same inputs and seed, same bytes, whatever --jobs ------------------------------ */
+
+/* text with the number after every key holding "seconds" set to 0 (timings differ run to run) */
+static char *strip_seconds(const char *t)
+{
+    char *o = strdup(t), *p, *q;
+    assert_non_null(o);
+    for (p = o; (p = strstr(p, "seconds")) != NULL;) {
+        q = p + 7;
+        while (*q && *q != '"') q++;
+        if (q[0] == '"' && q[1] == ':' && q[2] == ' ') {
+            char *r = q + 3, *e = r;
+            while (*e && strchr("0123456789.e+-", *e)) e++;
+            if (e > r) { *r = '0'; memmove(r + 1, e, strlen(e) + 1); }
+        }
+        p = q;
+    }
+    return o;
+}
+
+static void assert_files_equal(const char *a, const char *b, int timings)
+{
+    size_t na, nb;
+    unsigned char *da = slurp(a, &na), *db = slurp(b, &nb);
+    if (!da || !db) print_error("missing: %s or %s\n", a, b);
+    assert_non_null(da); assert_non_null(db);
+    if (timings) {
+        char *sa = strip_seconds((char *)da), *sb = strip_seconds((char *)db);
+        if (strcmp(sa, sb)) print_error("%s and %s differ\n", a, b);
+        assert_string_equal(sa, sb);
+        free(sa); free(sb);
+    } else {
+        if (na != nb || memcmp(da, db, na)) print_error("%s and %s differ\n", a, b);
+        assert_int_equal(na, nb);
+        assert_memory_equal(da, db, na);
+    }
+    free(da); free(db);
+}
+
+/* every name file of dir a equals the one of dir b */
+static void assert_dirs_equal(const char *a, const char *b, const char *const *names, int timings_in_json)
+{
+    char pa[700], pb[700];
+    size_t i;
+    for (i = 0; names[i]; i++) {
+        size_t l = strlen(names[i]);
+        snprintf(pa, sizeof pa, "%s/%s", a, names[i]);
+        snprintf(pb, sizeof pb, "%s/%s", b, names[i]);
+        assert_files_equal(pa, pb, timings_in_json && l > 5 && !strcmp(names[i] + l - 5, ".json"));
+    }
+}
+
+static void test_determinism(void **state)
+{
+    static const char *const synth_files[] = {"bean_00.nii.gz", "bean_01.nii.gz", "bean_02.nii.gz", "truth/bean_00.vtk",
+                                              "truth/bean_02.vtk", "truth.json", NULL};
+    static const char *const corr_files[] = {"bean_00.vtk", "bean_01.vtk", "bean_02.vtk", "qc.json", NULL};
+    static const char *const build_files[] = {"naive/bean_01.vtk", "naive/model.ssm", "naive/mean.vtk", "naive/qc.json", "metrics.json", NULL};
+    /* every command taking --seed or --jobs, and what covers it here */
+    static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build",
+                                          "demo" /* = ssm build on synthetic beans with --jobs: build's check below */, NULL};
+    char *out, *o2, t[4][600];
+    const char *m1 = tmp("det/m1"), *m2 = tmp("det/m2");
+    int jobs_methods = 0;
+    (void)state;
+    mkdir(tmp("det"), 0777);
+    {   /* a command whose usage gains --seed or --jobs must be added here */
+        strset names = {0, 0, 0}, lines = {0, 0, 0};
+        size_t i;
+        commands(&names, &lines);
+        for (i = 0; i < names.n; i++) {
+            char *a[] = {names.s[i], (char *)"--help", NULL};
+            const char *const *c;
+            int known = 0;
+            assert_int_equal(run_ssm(a, &out), 0);
+            for (c = covered; *c; c++) known |= !strcmp(*c, names.s[i]);
+            if ((strstr(out, "--seed") || strstr(out, "--jobs")) && !known) { print_error("ssm %s takes --seed/--jobs: add it to test_determinism\n", names.s[i]); fail(); }
+            free(out);
+        }
+        set_free(&names); set_free(&lines);
+    }
+    /* synth: twice, the same bytes */
+    snprintf(t[0], sizeof t[0], "%s", tmp("det/s1")); snprintf(t[1], sizeof t[1], "%s", tmp("det/s2"));
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "3", "--seed", "5", "--vertices", "200", "--spacing", "2", "--quiet", "--out", t[0]), 0); free(out);
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "3", "--seed", "5", "--vertices", "200", "--spacing", "2", "--quiet", "--out", t[1]), 0); free(out);
+    assert_dirs_equal(t[0], t[1], synth_files, 0);
+    {
+        char v0[700], v1[700], v2[700], s0[700], s1[700], s2[700];
+        snprintf(v0, sizeof v0, "%s/bean_00.nii.gz", t[0]); snprintf(v1, sizeof v1, "%s/bean_01.nii.gz", t[0]); snprintf(v2, sizeof v2, "%s/bean_02.nii.gz", t[0]);
+        snprintf(s0, sizeof s0, "%s/truth/bean_00.vtk", t[0]); snprintf(s1, sizeof s1, "%s/truth/bean_01.vtk", t[0]); snprintf(s2, sizeof s2, "%s/truth/bean_02.vtk", t[0]);
+        /* eval --seed: the same figures twice */
+        assert_int_equal(SSM(&out, "eval", "--json", "--seed", "7", "--samples", "200", "--quiet", s0, s1, s2), 0);
+        assert_int_equal(SSM(&o2, "eval", "--json", "--seed", "7", "--samples", "200", "--quiet", s0, s1, s2), 0);
+        assert_string_equal(out, o2); free(out); free(o2);
+        /* sample --seed from one model, twice */
+        assert_int_equal(SSM(&out, "model", "--quiet", "--out", tmp("det/m.ssm"), s0, s1, s2), 0); free(out);
+        assert_int_equal(SSM(&out, "sample", "--model", tmp("det/m.ssm"), "--count", "2", "--seed", "3", "--like", s0, "--quiet", "--out", m1), 0);
+        assert_int_equal(SSM(&o2, "sample", "--model", tmp("det/m.ssm"), "--count", "2", "--seed", "3", "--like", s0, "--quiet", "--out", m2), 0);
+        {   /* the same b printed for each, the directories apart */
+            char *p;
+            for (p = out; (p = strstr(p, "/m1/")) != NULL; p += 4) p[2] = '2';
+            assert_string_equal(out, o2);
+        }
+        free(out); free(o2);
+        { static const char *const f[] = {"sample_0.vtk", "sample_1.vtk", NULL}; assert_dirs_equal(m1, m2, f, 0); }
+        /* augment --seed, twice */
+        assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "3", "--quiet", "--out", tmp("det/a1"), s0, s1, s2), 0); free(out);
+        assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "3", "--quiet", "--out", tmp("det/a2"), s0, s1, s2), 0); free(out);
+        { static const char *const f[] = {"aug_0000.vtk", "aug_0001.vtk", "augment.json", NULL}; assert_dirs_equal(tmp("det/a1"), tmp("det/a2"), f, 0); }
+        /* correspond --jobs 1 and 2: the same meshes and qc.json (but its timings) */
+        {
+            static const char *const methods[] = {"naive", "nicp", "gadsm", "demons", NULL};
+            size_t k;
+            for (k = 0; methods[k]; k++) {
+                char d1[700], d2[700];
+                int vol = !strcmp(methods[k], "gadsm");
+                if (!strcmp(methods[k], "demons") && getenv("SHAPEKIT_SANITIZED")) {
+                    print_message("  correspond --method demons --jobs: plain build only (seconds under ASan)\n");
+                    continue;
+                }
+                snprintf(d1, sizeof d1, "%s/%s_j1", tmp("det"), methods[k]); snprintf(d2, sizeof d2, "%s/%s_j2", tmp("det"), methods[k]);
+                if (vol) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", "gadsm", "--template", s0, "--groupwise", "0", "--no-turn-search",
+                                         "--jobs", "1", "--quiet", "--out", d1, v0, v1, v2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", "gadsm", "--template", s0, "--groupwise", "0", "--no-turn-search",
+                                         "--jobs", "2", "--quiet", "--out", d2, v0, v1, v2), 0); free(out);
+                } else if (!strcmp(methods[k], "demons")) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                } else {
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                }
+                assert_dirs_equal(d1, d2, corr_files, 1);
+                jobs_methods++;
+            }
+        }
+        /* build --jobs 1 and 2 */
+        assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "1", "--samples", "50", "--quiet", "--out", tmp("det/b1"), s0, s1, s2), 0); free(out);
+        assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "2", "--samples", "50", "--quiet", "--out", tmp("det/b2"), s0, s1, s2), 0); free(out);
+        assert_dirs_equal(tmp("det/b1"), tmp("det/b2"), build_files, 1);
+    }
+    assert_true(jobs_methods >= 3);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -454,6 +868,10 @@ int main(void)
         cmocka_unit_test(test_usage_flags_accepted),
         cmocka_unit_test(test_accepted_flags_in_usage),
         cmocka_unit_test(test_readme_matches_usage),
+        cmocka_unit_test(test_inputs_never_modified),
+        cmocka_unit_test(test_stale_outputs_and_manifest),
+        cmocka_unit_test(test_no_silent_geometry),
+        cmocka_unit_test(test_determinism),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return cmocka_run_group_tests(tests, setup_dir, teardown_dir);
 }

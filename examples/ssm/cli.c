@@ -586,3 +586,52 @@ int cli_progress_tty(void)
 {
     return !cli_quiet && isatty(2);
 }
+
+int cli_check_file(const char *cmd, const char *opt, const char *path)
+{
+    struct stat st;
+    if (stat(path, &st) != 0) { fprintf(stderr, "ssm %s: %s %s: %s\n", cmd, opt, path, strerror(errno)); return -1; }
+    if (S_ISDIR(st.st_mode)) { fprintf(stderr, "ssm %s: %s %s is a directory, not a file\n", cmd, opt, path); return -1; }
+    if (!S_ISREG(st.st_mode)) { fprintf(stderr, "ssm %s: %s %s is not a regular file\n", cmd, opt, path); return -1; }
+    return 0;
+}
+
+void cli_shapes_error(const char *cmd, int degenerate, const char *reason, size_t K)
+{
+    if (degenerate)   /* a property of the population, not of one file */
+        fprintf(stderr, "ssm %s: the %lu shapes do not vary after alignment (identical shapes, or too few distinct ones): %s\n", cmd,
+                (unsigned long)K, reason);
+    else
+        fprintf(stderr, "ssm %s: the %lu shapes: %s\n", cmd, (unsigned long)K, reason);
+}
+
+/* distinct non-zero values of a label volume, up to max of them into vals; returns their count
+   (stops counting at max + 1); 0 for a volume with a non-integer value (a field) */
+static size_t cli__labels(const float *d, size_t n, float *vals, size_t max)
+{
+    size_t i, k = 0, j;
+    for (i = 0; i < n; i++) {
+        if (d[i] == 0.0f) continue;
+        if (d[i] != floorf(d[i])) return 0;   /* a field (ssm groom --antialias, --sdf), not a label map */
+        for (j = 0; j < k && vals[j] != d[i]; j++) {}
+        if (j < k) continue;
+        if (k < max) vals[k] = d[i];
+        if (++k > max) break;
+    }
+    return k;
+}
+
+int cli_check_labels(const float *data, size_t n, int label, int all, const char *hint, char *err, size_t en)
+{
+    float v[3];
+    char list[96];
+    size_t k, i, w = 0;
+    if (label || all) return 0;
+    k = cli__labels(data, n, v, 3);
+    if (k < 2) return 0;
+    for (i = 0; i < k && i < 3; i++) w += (size_t)snprintf(list + w, sizeof list - w, "%s%g", i ? ", " : "", (double)v[i]);
+    if (k > 3) snprintf(list + w, sizeof list - w, ", ...");
+    snprintf(err, en, "holds several labels (%s); %s", list,
+             hint ? hint : "extract one structure first (ssm groom --label L), or merge them (ssm groom --labels all)");
+    return -1;
+}

@@ -35,6 +35,8 @@ int cli_load_surface(const char *cmd, const char *path, cli_surf *s);
    filled) and/or make the surface genus 0 (smesh_genus0_surface). Meshes are used as given. */
 int cli_load_surface_groomed(const char *cmd, const char *path, cli_surf *s, int groom, int genus0);
 void cli_surf_free(cli_surf *s);
+/* 1 when s is a closed edge-manifold; else 0 and why ("open surface (160 boundary edges ...)"). */
+int cli_surf_closed(const cli_surf *s, char *why, size_t n);
 /* Index of the ok shape nearest the mean after similarity GPA of the ok shapes (K x 3N). */
 size_t cli_nearest_to_mean(const double *X, size_t K, size_t N, const int *ok);
 /* Template surface from a label volume, coarsened to about target_faces triangles (cmd_gadsm.c). */
@@ -56,6 +58,7 @@ typedef struct cli_corr_opts {
     int groupwise;                  /* template re-estimation rounds after the pairwise stage */
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
+    int allow_open;                 /* nicp/naive: accept open or non-manifold surfaces (--allow-open) */
 } cli_corr_opts;
 int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co);
 /* ssm correspond --method spharm (cmd_spharm.c); 0 with *handled = 0 when argv names another method */
@@ -63,7 +66,8 @@ int cmd_correspond_spharm(int argc, char **argv, int *handled);
 int cli_write_surface(const char *cmd, const char *path, const double *v, size_t nv, const uint32_t *t, size_t nt);
 
 /* Label volume -> marching cubes (world coordinates, direction cosines applied) -> Taubin. */
-typedef struct cli_surface_opts { int smooth; int label; int groom; int genus0; } cli_surface_opts; /* label 0: any non-zero */
+/* label 0: any non-zero, and then a volume with several labels is refused unless all_labels */
+typedef struct cli_surface_opts { int smooth; int label; int groom; int genus0; int all_labels, label_hint; } cli_surface_opts;
 int cli_surface_from_volume(const char *cmd, const char *path, const cli_surface_opts *o,
                             double **pts, size_t *np, uint32_t **tris, size_t *nt);
 
@@ -143,6 +147,15 @@ void cli_names_free(char **names, size_t n);
    cli_expand_free). -1 after a message. */
 int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size_t *nowned);
 void cli_expand_free(char **owned, size_t nowned);
+/* -1 with a message when path (the value of option opt) is missing, a directory or not a regular
+   file. */
+int cli_check_file(const char *cmd, const char *opt, const char *path);
+/* "ssm cmd: the K shapes ...": a failure of a population (ssm_pca.h), naming no single file. */
+void cli_shapes_error(const char *cmd, int degenerate, const char *reason, size_t K);
+/* A label volume with several non-zero labels and neither label (L > 0) nor all chosen: -1 with
+   err "holds several labels (1, 2); <hint>" (hint NULL: extract one with ssm groom --label L). */
+#define CLI_LABEL_HINT "give --label L for one structure, or --labels all to merge them into one foreground"
+int cli_check_labels(const float *data, size_t n, int label, int all, const char *hint, char *err, size_t en);
 /* Progress lines that redraw in place ("\r") on a terminal only: on a log each is a line. */
 int cli_progress_tty(void);
 

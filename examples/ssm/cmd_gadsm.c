@@ -148,6 +148,7 @@ int cli_template_surface(const char *path, const cli_template_opts *o, cli_surf 
     memset(&v, 0, sizeof v); memset(&e, 0, sizeof e); memset(&tm, 0, sizeof tm);
     if (sio_read_volume_file(&v, path, &e) != SIO_OK) { snprintf(err, en, "%s", e.msg); return -1; }
     for (i = 0; i < v.nx * v.ny * v.nz; i++) if (!isfinite(v.data[i])) { snprintf(err, en, "non-finite voxel"); sio_volume_free(&v); return -1; }
+    if (cli_check_labels(v.data, v.nx * v.ny * v.nz, 0, 0, NULL, err, en)) { sio_volume_free(&v); return -1; }
     if (o->groom && cli_groom_volume(&v, NULL, NULL, err, en)) { sio_volume_free(&v); return -1; }
     for (pass = 0; pass < 2; pass++) {
         d[0] = (size_t)floor((double)(v.nx - 1) / f) + 1; d[1] = (size_t)floor((double)(v.ny - 1) / f) + 1; d[2] = (size_t)floor((double)(v.nz - 1) / f) + 1;
@@ -226,7 +227,9 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
     size_t i;
     memset(&to, 0, sizeof to);
     to.smooth = o->smooth; to.target_faces = o->template_faces; to.groom = o->groom; to.genus0 = o->genus0;
-    if (cli_template_surface(path, &to, &ts, err, en)) return -1;
+    if (!cli_is_volume_path(path)) {   /* --template MESH (README, usage): the mesh as given */
+        if (cli_load_surface("correspond", path, &ts)) { snprintf(err, en, "cannot read the template mesh"); return -1; }
+    } else if (cli_template_surface(path, &to, &ts, err, en)) return -1;
     p = (smesh_real *)malloc(sizeof(smesh_real) * 3 * ts.nv);
     if (!p) { cli_surf_free(&ts); snprintf(err, en, "out of memory"); return -1; }
     for (i = 0; i < 3 * ts.nv; i++) p[i] = (smesh_real)ts.v[i];
@@ -389,9 +392,15 @@ static int gadsm_read(gadsm_work *W, const char *path, const gadsm_opts *o, gads
     size_t i, x, y, z;
     memset(&e, 0, sizeof e);
     if (sio_read_volume_file(&W->v, path, &e) != SIO_OK) { snprintf(q->error, sizeof q->error, "%s", e.msg); return -1; }
+    if (W->v.nx < 2 || W->v.ny < 2 || W->v.nz < 2) {   /* was "evolution: invalid argument" (issue 16) */
+        snprintf(q->error, sizeof q->error, "the volume is one voxel thick along %c (%lux%lux%lu): gadsm needs a 3-D label volume",
+                 W->v.nx < 2 ? 'x' : W->v.ny < 2 ? 'y' : 'z', (unsigned long)W->v.nx, (unsigned long)W->v.ny, (unsigned long)W->v.nz);
+        return -1;
+    }
     if (inv3(W->Dinv, W->v.direction)) { snprintf(q->error, sizeof q->error, "singular direction matrix"); return -1; }
     for (i = 0; i < W->v.nx * W->v.ny * W->v.nz; i++)
         if (!isfinite(W->v.data[i])) { snprintf(q->error, sizeof q->error, "non-finite voxel value"); return -1; }
+    if (cli_check_labels(W->v.data, W->v.nx * W->v.ny * W->v.nz, 0, 0, NULL, q->error, sizeof q->error)) return -1;
     if (o->groom) {
         char ge[200];
         size_t any = 0;

@@ -34,6 +34,7 @@
 
 typedef struct groom_opts {
     int largest, fill, mirror, genus0, json, sdf;
+    int label, all_labels;     /* --label L: that label is the foreground; --labels all: every non-zero */
     smesh_g0_method g0_method;
     double close_mm, open_mm, sigma_mm, iso_mm, crop_mm; /* 0 = step off */
     const char *out;
@@ -276,9 +277,13 @@ static int groom_one(const char *path, const groom_opts *o, char *outpath, size_
     memcpy(W.sp, W.v.spacing, sizeof W.sp);
     W.m = (uint8_t *)malloc(W.N ? W.N : 1);
     if (!W.m) { gerr(rec, "%s: out of memory", path); goto done; }
+    {
+        char le[256];
+        if (cli_check_labels(W.v.data, W.N, o->label, o->all_labels, CLI_LABEL_HINT, le, sizeof le)) { gerr(rec, "%s: %s", path, le); goto done; }
+    }
     for (s = 0; s < W.N; s++) {
         if (!isfinite(W.v.data[s])) { gerr(rec, "%s: voxel %lu is not finite", path, (unsigned long)s); goto done; }
-        W.m[s] = W.v.data[s] != 0.0f;
+        W.m[s] = o->label ? W.v.data[s] == (float)o->label : W.v.data[s] != 0.0f;
     }
     k = groom_mask(&W, o, rec);
     if (!k) k = groom_field(&W, o, rec);
@@ -346,6 +351,11 @@ int cmd_groom(int argc, char **argv)
         else if (!strcmp(s, "--json")) o.json = 1;
         else if (!strcmp(s, "--sdf")) o.sdf = 1;
         else if (!strcmp(s, "--out") && a + 1 < argc) o.out = argv[++a];
+        else if (!strcmp(s, "--label") && a + 1 < argc) { size_t L; if (cli_parse_size("--label", argv[++a], &L, 1, 1u << 30)) goto usage; o.label = (int)L; }
+        else if (!strcmp(s, "--labels") && a + 1 < argc) {
+            if (strcmp(argv[++a], "all")) { fprintf(stderr, "ssm groom: --labels takes 'all' (every non-zero label as one foreground), got '%s'\n", argv[a]); goto usage; }
+            o.all_labels = 1;
+        }
         else if (!strcmp(s, "--close") && a + 1 < argc) { if (parse_mm(s, argv[++a], &o.close_mm, 1)) goto usage; }
         else if (!strcmp(s, "--open") && a + 1 < argc) { if (parse_mm(s, argv[++a], &o.open_mm, 1)) goto usage; }
         else if (!strcmp(s, "--antialias") && a + 1 < argc) { if (parse_mm(s, argv[++a], &o.sigma_mm, 0)) goto usage; }
@@ -368,6 +378,7 @@ int cmd_groom(int argc, char **argv)
         else { if (first_in < 0) first_in = a; nin++; }
     }
     if (!o.out || nin == 0) { fprintf(stderr, "ssm groom: --out DIR and at least one INPUT are required\n"); goto usage; }
+    if (o.label && o.all_labels) { fprintf(stderr, "ssm groom: --label and --labels all contradict each other; give one\n"); goto usage; }
     if (cli_mkdirs(o.out)) { fprintf(stderr, "ssm groom: %s: cannot create the directory\n", o.out); return CLI_EFAIL; }
     if (o.json) printf("[\n");
     for (a = 0; a < argc; a++) {
@@ -376,7 +387,7 @@ int cmd_groom(int argc, char **argv)
         groom_rec rec;
         /* skip options and their values */
         if (s[0] == '-' && s[1]) {
-            if (!strcmp(s, "--out") || !strcmp(s, "--close") || !strcmp(s, "--open") || !strcmp(s, "--antialias") ||
+            if (!strcmp(s, "--out") || !strcmp(s, "--label") || !strcmp(s, "--labels") || !strcmp(s, "--close") || !strcmp(s, "--open") || !strcmp(s, "--antialias") ||
                 !strcmp(s, "--isotropic") || !strcmp(s, "--crop") || !strcmp(s, "--mirror") || !strcmp(s, "--genus0-method")) a++;
             continue;
         }
@@ -398,7 +409,7 @@ int cmd_groom(int argc, char **argv)
     if (nbad) fprintf(stderr, "ssm groom: %d of %d inputs failed\n", nbad, nin);
     return nbad ? CLI_EFAIL : CLI_OK;
 usage:
-    fprintf(stderr, "usage: ssm groom [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf]\n"
+    fprintf(stderr, "usage: ssm groom [--label L | --labels all] [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf]\n"
                     "                 [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere]\n"
                     "                 [--json] --out DIR INPUT...\n");
     return CLI_EUSAGE;

@@ -37,6 +37,12 @@ static void eval_progress(void *user, const char *stage, size_t done, size_t tot
         cli_progress("ssm eval: %s %lu/%lu\n", stage, (unsigned long)done, (unsigned long)total);
 }
 
+/* v in fmt, or "null" right-aligned in width when it was not computed (NaN) */
+static void num_or_null(char *buf, size_t n, const char *fmt, int width, double v)
+{
+    if (isfinite(v)) snprintf(buf, n, fmt, v); else snprintf(buf, n, "%*s", width, "null");
+}
+
 #define NEED_ARG(opt) do { if (a + 1 >= argc) { fprintf(stderr, "ssm: %s needs a value\n", opt); goto usage; } } while (0)
 
 int cmd_eval(int argc, char **argv)
@@ -126,7 +132,7 @@ int cmd_eval(int argc, char **argv)
                  (unsigned long)K, (unsigned long)N, (unsigned long)nm, (unsigned long)samples);
     r = ssm_evaluate(X, K, N, modes, nm, &ep, &res, NULL);
     if (r != SSM_OK) {
-        fprintf(stderr, "ssm eval: %s: %s\n", files[0], ssm_result_string(r));
+        cli_shapes_error("eval", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K);
         goto done;
     }
     if (skip_spec_mm) for (i = 0; i < nm; i++) res.spec_mm[i] = res.spec_mm_sd[i] = NAN;
@@ -165,10 +171,14 @@ int cmd_eval(int argc, char **argv)
         printf("# _mm: mean per-vertex distance (mm); _sq: squared norm of the 3N shape vector (Davies)\n");
         printf("%4s %12s %12s %7s %10s %9s %10s %9s %12s %12s\n", "M", "variance", "C(M)", "C/total",
                "G_mm", "G_mm_sd", "S_mm", "S_mm_sd", "G_sq", "S_sq");
-        for (i = 0; i < nm; i++)
-            printf("%4lu %12.6g %12.6g %7.4f %10.5g %9.4g %10.5g %9.4g %12.6g %12.6g\n", (unsigned long)modes[i],
-                   res.variance[i], res.compactness[i], res.compactness_ratio[i], res.gen_mm[i], res.gen_mm_sd[i],
-                   res.spec_mm[i], res.spec_mm_sd[i], res.gen_sq[i], res.spec_sq[i]);
+        for (i = 0; i < nm; i++) {   /* a value not computed (G with K = 2, --no-spec-mm) is null, as in --json */
+            char c[6][16];
+            num_or_null(c[0], 16, "%10.5g", 10, res.gen_mm[i]); num_or_null(c[1], 16, "%9.4g", 9, res.gen_mm_sd[i]);
+            num_or_null(c[2], 16, "%10.5g", 10, res.spec_mm[i]); num_or_null(c[3], 16, "%9.4g", 9, res.spec_mm_sd[i]);
+            num_or_null(c[4], 16, "%12.6g", 12, res.gen_sq[i]); num_or_null(c[5], 16, "%12.6g", 12, res.spec_sq[i]);
+            printf("%4lu %12.6g %12.6g %7.4f %s %s %s %s %s %s\n", (unsigned long)modes[i],
+                   res.variance[i], res.compactness[i], res.compactness_ratio[i], c[0], c[1], c[2], c[3], c[4], c[5]);
+        }
     }
     rc = CLI_OK;
     goto done;
@@ -195,6 +205,7 @@ int cmd_model(int argc, char **argv)
     int a, nf = 0, align = SSM_ALIGN_SIMILARITY, rc = CLI_EFAIL;
     size_t N = 0, count = 0, K, bytes, written = 0, nt = 0;
     double frac = 0.98;
+    int have_frac = 0;
     const char *out = NULL;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     double *X = NULL;
@@ -210,12 +221,13 @@ int cmd_model(int argc, char **argv)
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
         else if (!strcmp(argv[a], "--modes")) { NEED_ARG("--modes"); if (cli_parse_size("--modes", argv[++a], &count, 1, 1000000)) goto usage; }
-        else if (!strcmp(argv[a], "--variance")) { NEED_ARG("--variance"); if (cli_parse_double("--variance", argv[++a], &frac) || frac <= 0 || frac > 1) { fprintf(stderr, "ssm model: --variance expects a fraction in (0, 1]\n"); goto usage; } }
+        else if (!strcmp(argv[a], "--variance")) { NEED_ARG("--variance"); if (cli_parse_double("--variance", argv[++a], &frac) || frac <= 0 || frac > 1) { fprintf(stderr, "ssm model: --variance expects a fraction in (0, 1], got '%s'\n", argv[a]); goto usage; } have_frac = 1; }
         else if (!strcmp(argv[a], "--align")) { NEED_ARG("--align"); if (parse_align(argv[++a], &align)) goto usage; }
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm model: unknown option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
+    if (count && have_frac) { fprintf(stderr, "ssm model: --modes and --variance both choose the number of modes; give one\n"); goto usage; }
     if (!out) { fprintf(stderr, "ssm model: --out MODEL is required\n"); goto usage; }
     if (nf < 2) { fprintf(stderr, "ssm model: needs at least 2 shapes, got %d\n", nf); goto usage; }
     if (cli_load_shapes("model", nf, files, &X, &N, &tris, &nt)) goto done;
@@ -225,7 +237,7 @@ int cmd_model(int argc, char **argv)
     if (count) { fp.mode_rule = SSM_MODES_COUNT; fp.n_modes = count; }
     else { fp.mode_rule = SSM_MODES_VARIANCE; fp.variance_fraction = frac; }
     r = ssm_model_fit(&m, NULL, NULL, X, K, N, &fp, NULL);
-    if (r != SSM_OK) { fprintf(stderr, "ssm model: %s: %s\n", files[0], ssm_result_string(r)); goto done; }
+    if (r != SSM_OK) { cli_shapes_error("model", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K); goto done; }
     bytes = ssm_model_save_size(&m);
     buf = bytes ? malloc(bytes) : NULL;
     if (!buf) { fprintf(stderr, "ssm model: out of memory\n"); goto done; }
@@ -255,7 +267,9 @@ done:
 
 static int load_model(const char *cmd, const char *path, ssm_model *m)
 {
-    ssm_result r = ssm_model_load_file(m, path, NULL);
+    ssm_result r;
+    if (cli_check_file(cmd, "--model", path)) return -1;
+    r = ssm_model_load_file(m, path, NULL);
     if (r != SSM_OK) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, path, ssm_result_string(r)); return -1; }
     return 0;
 }

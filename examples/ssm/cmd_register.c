@@ -67,6 +67,18 @@ int cli_load_surface_groomed(const char *cmd, const char *path, cli_surf *s, int
     }
 }
 
+int cli_surf_closed(const cli_surf *s, char *why, size_t n)
+{
+    smesh_topology tp;
+    memset(&tp, 0, sizeof tp);
+    if (smesh_mesh_topology(&tp, s->t, s->nt, s->nv, NULL) != SMESH_OK) { snprintf(why, n, "not a valid triangle mesh"); return 0; }
+    if (tp.n_boundary_edges == 0 && tp.n_nonmanifold_edges == 0) return 1;
+    snprintf(why, n, "%s surface (%lu boundary edges, %lu non-manifold edges); a closed manifold is needed "
+                     "(--allow-open takes it as it is)", tp.n_nonmanifold_edges ? "non-manifold" : "open",
+             (unsigned long)tp.n_boundary_edges, (unsigned long)tp.n_nonmanifold_edges);
+    return 0;
+}
+
 void cli_surf_free(cli_surf *s)
 {
     free(s->v); free(s->t);
@@ -522,11 +534,19 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     M.R = (reg_out *)calloc(M.K, sizeof *M.R);
     if (!M.subj || !M.ok || !M.sec || !M.st || !M.rmsv || !M.md || !M.errs || !M.pl || !M.R) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < M.K; k++) {
+        char why[256];
         M.ok[k] = cli_load_surface_groomed("correspond", M.argv[k], &M.subj[k], M.groom, 0) == 0;
         if (!M.ok[k]) M.errs[k] = strdup("could not read or extract a surface");
+        else if (!co->allow_open && !cli_surf_closed(&M.subj[k], why, sizeof why)) {   /* was "ok" with genus -1 in qc.json */
+            fprintf(stderr, "ssm correspond: %s: %s\n", M.argv[k], why);
+            M.ok[k] = 0; M.errs[k] = strdup(why);
+            cli_surf_free(&M.subj[k]);
+        }
     }
     if (M.tmpl_path) {
+        char why[256];
         if (load_template(M.tmpl_path, co, &M.tmpl)) goto done;
+        if (!co->allow_open && !cli_surf_closed(&M.tmpl, why, sizeof why)) { fprintf(stderr, "ssm correspond: template %s: %s\n", M.tmpl_path, why); goto done; }
         passes = 1;
     } else {
         for (M.tk = 0; M.tk < M.K && !M.ok[M.tk]; M.tk++) {}
@@ -569,7 +589,7 @@ int cmd_correspond(int argc, char **argv)
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
-    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0;
+    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0, allow_open = 0;
     size_t groupwise = (size_t)-1, entropy = 0;   /* groupwise: -1 = the method's default */
     cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
@@ -584,8 +604,9 @@ int cmd_correspond(int argc, char **argv)
         else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
         else if (!strcmp(argv[a], "--preset") && a + 1 < argc) preset = argv[++a];
         else if (!strcmp(argv[a], "--search") && a + 1 < argc) search = argv[++a];
-        else if (!strcmp(argv[a], "--alpha") && a + 1 < argc) { if (cli_parse_double("--alpha", argv[++a], &alpha) || alpha <= 0) goto usage; }
-        else if (!strcmp(argv[a], "--beta") && a + 1 < argc) { if (cli_parse_double("--beta", argv[++a], &beta) || beta <= 0) goto usage; }
+        else if (!strcmp(argv[a], "--alpha") && a + 1 < argc) { if (cli_parse_double("--alpha", argv[++a], &alpha)) goto usage; if (alpha <= 0) { fprintf(stderr, "ssm correspond: --alpha (the evolution's internal-force weight) must be positive, got %s\n", argv[a]); goto usage; } }
+        else if (!strcmp(argv[a], "--beta") && a + 1 < argc) { if (cli_parse_double("--beta", argv[++a], &beta)) goto usage; if (beta <= 0) { fprintf(stderr, "ssm correspond: --beta (the evolution's external-force weight) must be positive, got %s\n", argv[a]); goto usage; } }
+        else if (!strcmp(argv[a], "--allow-open")) allow_open = 1;
         else if (!strcmp(argv[a], "--no-groom")) groom = 0;
         else if (!strcmp(argv[a], "--no-nicp")) nicp = 0;
         else if (!strcmp(argv[a], "--no-evolve")) no_evolve = 1;
@@ -610,7 +631,7 @@ int cmd_correspond(int argc, char **argv)
       if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
-    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open;
     if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, &co, M_NICP);
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
     else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);
@@ -625,7 +646,8 @@ usage:
                     "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve|--no-evolve]\n"
                     "              INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"
-                    "       nicp, naive (similarity + closest point): INPUT meshes or label volumes\n"
+                    "       nicp, naive (similarity + closest point): INPUT meshes or label volumes, closed manifolds\n"
+                    "              ([--allow-open]: open or non-manifold subject and template surfaces taken as they are)\n"
                     "       writes DIR/<name>.vtk (one connectivity for all) and DIR/qc.json\n");
     free(files);
     return CLI_EUSAGE;

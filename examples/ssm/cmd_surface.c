@@ -28,6 +28,12 @@ int cli_surface_from_volume(const char *cmd, const char *path, const cli_surface
     sr = sio_read_volume_file(&v, path, &e);
     if (sr != SIO_OK) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, path, e.msg[0] ? e.msg : sio_result_string(sr)); return -1; }
     nvox = v.nx * v.ny * v.nz;
+    {
+        char le[256];
+        if (cli_check_labels(v.data, nvox, o->label, o->all_labels, o->label_hint ? CLI_LABEL_HINT : NULL, le, sizeof le)) {
+            fprintf(stderr, "ssm %s: %s: %s\n", cmd, path, le); sio_volume_free(&v); return -1;
+        }
+    }
     for (i = 0; i < nvox; i++) {
         if (!isfinite(v.data[i])) { fprintf(stderr, "ssm %s: %s: voxel %lu is not finite\n", cmd, path, (unsigned long)i); sio_volume_free(&v); return -1; }
         fg += o->label ? v.data[i] == (float)o->label : v.data[i] != 0.0f;
@@ -124,13 +130,17 @@ static int surface_or_simplex(int argc, char **argv, int simplex)
     size_t np = 0, nt = 0, v;
     int a, rc = CLI_EFAIL, fan = 1;
     memset(&o, 0, sizeof o);
-    o.smooth = 10;
+    o.smooth = 10; o.label_hint = 1;   /* this command takes --label / --labels all */
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--smooth") && a + 1 < argc) { if (cli_parse_size("--smooth", argv[++a], &v, 0, 100000)) goto usage; o.smooth = (int)v; }
         else if (!strcmp(argv[a], "--label") && a + 1 < argc) { if (cli_parse_size("--label", argv[++a], &v, 1, 1u << 30)) goto usage; o.label = (int)v; }
+        else if (!strcmp(argv[a], "--labels") && a + 1 < argc) {
+            if (strcmp(argv[++a], "all")) { fprintf(stderr, "ssm %s: --labels takes 'all' (every non-zero label as one foreground), got '%s'\n", cmd, argv[a]); goto usage; }
+            o.all_labels = 1;
+        }
         else if (simplex && !strcmp(argv[a], "--tri") && a + 1 < argc) {
             a++;
             if (!strcmp(argv[a], "fan")) fan = 1; else if (!strcmp(argv[a], "dual")) fan = 0;
@@ -141,6 +151,7 @@ static int surface_or_simplex(int argc, char **argv, int simplex)
         else { fprintf(stderr, "ssm %s: one VOLUME expected, got also %s\n", cmd, argv[a]); goto usage; }
     }
     if (!out || !in) { fprintf(stderr, "ssm %s: --out MESH and a VOLUME are required\n", cmd); goto usage; }
+    if (o.label && o.all_labels) { fprintf(stderr, "ssm %s: --label and --labels all contradict each other; give one\n", cmd); goto usage; }
     if (sio_format_from_path(out) == SIO_AUTO) { fprintf(stderr, "ssm %s: %s: unknown mesh extension (.vtk .ply .stl .obj .off)\n", cmd, out); goto usage; }
     if (cli_surface_from_volume(cmd, in, &o, &p, &np, &t, &nt)) goto done;
     if (simplex) {
@@ -179,8 +190,9 @@ static int surface_or_simplex(int argc, char **argv, int simplex)
     rc = CLI_OK;
     goto done;
 usage:
-    fprintf(stderr, simplex ? "usage: ssm simplex [--smooth N] [--label L] [--tri fan|dual] --out MESH VOLUME\n"
-                            : "usage: ssm surface [--smooth N] [--label L] --out MESH VOLUME\n");
+    fprintf(stderr, simplex ? "usage: ssm simplex [--smooth N] [--label L | --labels all] [--tri fan|dual] --out MESH VOLUME\n"
+                            : "usage: ssm surface [--smooth N] [--label L | --labels all] --out MESH VOLUME\n");
+    fprintf(stderr, "       a volume with several labels needs --label L (one structure) or --labels all (merged)\n");
     rc = CLI_EUSAGE;
 done:
     free(p); free(t);

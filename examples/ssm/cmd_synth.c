@@ -98,8 +98,8 @@ int cmd_synth(int argc, char **argv)
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &v, 1, 100000)) goto usage; p.count = v; }
         else if (!strcmp(argv[a], "--seed") && a + 1 < argc) { uint64_t s; if (cli_parse_u64("--seed", argv[++a], &s)) goto usage; p.seed = s; }
         else if (!strcmp(argv[a], "--vertices") && a + 1 < argc) { if (cli_parse_size("--vertices", argv[++a], &v, 12, 10000000)) goto usage; p.target_vertices = v; }
-        else if (!strcmp(argv[a], "--spacing") && a + 1 < argc) { if (cli_parse_double("--spacing", argv[++a], &d) || d <= 0) goto usage; p.spacing[0] = p.spacing[1] = p.spacing[2] = d; }
-        else if (!strcmp(argv[a], "--mode-scale") && a + 1 < argc) { if (cli_parse_double("--mode-scale", argv[++a], &d) || d <= 0) goto usage; p.mode_scale = d; }
+        else if (!strcmp(argv[a], "--spacing") && a + 1 < argc) { if (cli_parse_double("--spacing", argv[++a], &d)) goto usage; if (d <= 0) { fprintf(stderr, "ssm synth: --spacing (voxel size, mm) must be positive, got %s\n", argv[a]); goto usage; } p.spacing[0] = p.spacing[1] = p.spacing[2] = d; }
+        else if (!strcmp(argv[a], "--mode-scale") && a + 1 < argc) { if (cli_parse_double("--mode-scale", argv[++a], &d)) goto usage; if (d <= 0) { fprintf(stderr, "ssm synth: --mode-scale (factor on the modes' sd) must be positive, got %s\n", argv[a]); goto usage; } p.mode_scale = d; }
         else { fprintf(stderr, "ssm synth: unknown or incomplete option %s\n", argv[a]); goto usage; }
     }
     if (!out) { fprintf(stderr, "ssm synth: --out DIR is required\n"); goto usage; }
