@@ -21,7 +21,8 @@
       Skipped when the data is absent.
 
    usage: build/bench_fit [--quick] [--work DIR] [--no-speed] [--no-suite] [--no-adrenal]
-                          [--adrenal-dirs D642,D162,D42] [--init gmm|mean]
+                          [--adrenal-dirs D642,D162,D42] [--init gmm|mean] [--subjects N]
+   --subjects N: suite population size (default 20).
    --quick: speed on 2 cases, the suite on bean only with 8 subjects, adrenal skipped. */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
@@ -204,14 +205,14 @@ static void eval_row(const char *label, const char *meshes_glob, const char *seg
     free(js);
 }
 
-static void suite(const char *work, int quick, const char *init)
+static void suite(const char *work, int quick, const char *init, int subjects)
 {
     static const int fam[4] = {SYNTH_SUITE_BONE, SYNTH_SUITE_BEAN, SYNTH_SUITE_ELLIPSOID, SYNTH_SUITE_LOBED};
     static const size_t lm[3] = {642, 162, 42};
     uint64_t seed = synth_suite_seed(SYNTH_SPLIT_REPORT, 0);
     int f, l;
     printf("\n## 2. Leave-one-out segmentation, ground-truth suite (report split seed %llu, %d subjects, 1 mm voxels, init %s)\n",
-           (unsigned long long)seed, quick ? 8 : 20, init);
+           (unsigned long long)seed, quick ? 8 : subjects, init);
     printf("| population, landmarks | Dice | Dice sd | mean surface mm | Hausdorff mm | failed | fit s per case | CPU s all |\n"
            "|---|---|---|---|---|---|---|---|\n");
     for (f = 0; f < 4; f++) {
@@ -220,7 +221,7 @@ static void suite(const char *work, int quick, const char *init)
             synth_population_params p;
             char dir[4096], glob[4200], out[4200], label[128];
             if (synth_suite_population(fam[f], seed, &p) != SYNTH_OK) continue;
-            p.count = quick ? 8 : 20;
+            p.count = (size_t)(quick ? 8 : subjects);
             p.target_vertices = lm[l];
             snprintf(dir, sizeof dir, "%s/suite_%s_%lu", work, synth_suite_name(fam[f]), (unsigned long)lm[l]);
             if (write_population(&p, dir)) { printf("| %s | could not write the population |\n", dir); continue; }
@@ -274,7 +275,8 @@ static void adrenal(const char *work, const char *dirs_opt, const char *init)
 int main(int argc, char **argv)
 {
     const char *work = "build/bench_fit", *adr_dirs = NULL, *init = "gmm";
-    int a, quick = 0, do_speed = 1, do_suite = 1, do_adr = 1;
+    int a, quick = 0, do_speed = 1, do_suite = 1, do_adr = 1, subjects = 20;
+    setvbuf(stdout, NULL, _IOLBF, 0);   /* tables appear as they are measured, also in a log */
     g_ssm = getenv("SSM");
     if (!g_ssm || !*g_ssm) g_ssm = "build/ssm";
     for (a = 1; a < argc; a++) {
@@ -285,13 +287,14 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--work") && a + 1 < argc) work = argv[++a];
         else if (!strcmp(argv[a], "--adrenal-dirs") && a + 1 < argc) adr_dirs = argv[++a];
         else if (!strcmp(argv[a], "--init") && a + 1 < argc) init = argv[++a];
-        else { fprintf(stderr, "usage: bench_fit [--quick] [--work DIR] [--no-speed] [--no-suite] [--no-adrenal] [--adrenal-dirs A,B,C] [--init gmm|mean]\n"); return 2; }
+        else if (!strcmp(argv[a], "--subjects") && a + 1 < argc) { subjects = atoi(argv[++a]); if (subjects < 3 || subjects > 200) subjects = 20; }
+        else { fprintf(stderr, "usage: bench_fit [--quick] [--work DIR] [--no-speed] [--no-suite] [--no-adrenal] [--adrenal-dirs A,B,C] [--init gmm|mean] [--subjects N]\n"); return 2; }
     }
     if (strlen(work) > 1000 || (adr_dirs && strlen(adr_dirs) > 3000)) { fprintf(stderr, "bench_fit: paths too long\n"); return 2; }
     if (mkdirs(work)) { fprintf(stderr, "bench_fit: cannot create %s\n", work); return 1; }
     printf("# bench_fit: ssm = %s, work = %s, init = %s%s\n", g_ssm, work, init, quick ? ", --quick" : "");
     if (do_speed) speed(work, quick ? 2 : 5, init);
-    if (do_suite) suite(work, quick, init);
+    if (do_suite) suite(work, quick, init, subjects);
     if (do_adr && !quick) adrenal(work, adr_dirs, init);
     return 0;
 }

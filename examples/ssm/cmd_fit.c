@@ -41,6 +41,7 @@ typedef struct fit_opts {
     double tol;           /* stop a level when the mean landmark move is below tol x the
                              smallest spacing (the finest level; x2 per coarser level; 0.02) */
     double offset[3];     /* translation added to the initial pose (mm, world): tests, studies */
+    int verbose;          /* progress per level on stderr (fit, segment; not eval) */
     int inner;            /* point-to-plane steps per search (fit_planes; default 40, 1 = classic) */
 } fit_opts;
 
@@ -389,7 +390,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
                         (unsigned long)bi.found, move, fi.rms, fi.iterations, fi.constrained ? "constrained" : "free");
             if (move < o->tol * h * ldexp(1.0, o->levels - 1 - l)) { if (l == o->levels - 1) info->converged = 1; break; }
         }
-        cli_progress("ssm fit: level %d/%d (sigma %.3g mm, range %.3g mm): %d iterations, last move %.3g mm\n", l + 1,
+        if (o->verbose) cli_progress("ssm fit: level %d/%d (sigma %.3g mm, range %.3g mm): %d iterations, last move %.3g mm\n", l + 1,
                      o->levels, sigma, range, info->iterations[l], info->last_move_mm);
         if (l == o->levels - 1) {   /* the residual against a fresh search at the finest level */
             double s = 0;
@@ -597,6 +598,7 @@ static int fit_command(const char *cmd, int segment, int argc, char **argv)
     char err[512];
     int a, rc = CLI_EFAIL, r;
     fit_defaults(&o);
+    o.verbose = 1;
     memset(&m, 0, sizeof m);
     memset(&v, 0, sizeof v);
     for (a = 0; a < argc; a++) {
