@@ -59,7 +59,8 @@
                              and the eigen-solver still run in double
      SSM_PCA_NO_MALLOC       removes the allocating calls (ssm_gpa, ssm_model_fit / _free,
                              ssm_project, ssm_model_load_mem / _file, ssm_evaluate,
-                             ssm_model_fit_pcafem / _covedit); _ws stay
+                             ssm_model_fit_pcafem / _covedit, ssm_fit_points,
+                             ssm_ppca_log_likelihood, ssm_posterior, ssm_gp_model); _ws stay
      SSM_PCA_MALLOC(n,u) + SSM_PCA_FREE(p,u)   default allocator (both or neither); u is the
                              user pointer of the ssm_allocator passed (NULL when none)
      SSM_PCA_ASSERT(x), SSM_PCA_SQRT(x)   programmer-error checks (assert), square root (sqrt)
