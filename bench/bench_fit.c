@@ -105,7 +105,7 @@ static int mkdirs(const char *d)
 }
 
 /* A population written as ssm synth does: DIR/<kind>_<i>.nii.gz and DIR/truth/<kind>_<i>.vtk. */
-static int write_population(const synth_population_params *p, const char *dir)
+static int write_population(const synth_population_params *p, const char *dir, size_t *nv)
 {
     char path[4300], name[64];
     size_t i, k;
@@ -135,6 +135,7 @@ static int write_population(const synth_population_params *p, const char *dir)
         m.nv = s.nv; m.nt = s.nt; m.v = s.verts; m.t = s.tris;
         snprintf(path, sizeof path, "%s/truth/%s.vtk", dir, name);
         if (sio_write_mesh_file(path, &m, SIO_VTK, &e) != SIO_OK) { synth_subject_free(&s); return -1; }
+        if (i == 0 && nv) *nv = s.nv;
         if (i == 0) printf("#   %s: %lu x %lu x %lu voxels, %lu landmarks\n", name, (unsigned long)s.dims[0], (unsigned long)s.dims[1],
                            (unsigned long)s.dims[2], (unsigned long)s.nv);
         synth_subject_free(&s);
@@ -159,7 +160,7 @@ static void speed(const char *work, int cases, const char *init)
     p.spacing[0] = p.spacing[1] = p.spacing[2] = 0.35;
     snprintf(dir, sizeof dir, "%s/speed", work);
     printf("\n## 1. Speed: ssm fit, 2562 landmarks, bean population (synth.h, 10 subjects, seed 5, 0.35 mm voxels)\n");
-    if (write_population(&p, dir)) { printf("# could not write the population\n"); return; }
+    if (write_population(&p, dir, NULL)) { printf("# could not write the population\n"); return; }
     snprintf(out, sizeof out, "%s/fit.json", dir);
     printf("| case | wall s | CPU s | fit's own wall s (init) | iterations | residual mm |\n|---|---|---|---|---|---|\n");
     for (i = 0; i < cases && i < 10; i++) {
@@ -220,14 +221,16 @@ static void suite(const char *work, int quick, const char *init, int subjects)
         for (l = 0; l < 3; l++) {
             synth_population_params p;
             char dir[4096], glob[4200], out[4200], label[128];
+            size_t nv = 0;
             if (synth_suite_population(fam[f], seed, &p) != SYNTH_OK) continue;
             p.count = (size_t)(quick ? 8 : subjects);
             p.target_vertices = lm[l];
             snprintf(dir, sizeof dir, "%s/suite_%s_%lu", work, synth_suite_name(fam[f]), (unsigned long)lm[l]);
-            if (write_population(&p, dir)) { printf("| %s | could not write the population |\n", dir); continue; }
+            if (write_population(&p, dir, &nv)) { printf("| %s | could not write the population |\n", dir); continue; }
             snprintf(glob, sizeof glob, "%s/truth/*.vtk", dir);
             snprintf(out, sizeof out, "%s/eval.json", dir);
-            snprintf(label, sizeof label, "%s, %lu", synth_suite_name(fam[f]), (unsigned long)lm[l]);
+            /* the base mesh's count is the nearest the kind allows (bone: 562 for 642, 146 below) */
+            snprintf(label, sizeof label, "%s, %lu (asked %lu)", synth_suite_name(fam[f]), (unsigned long)nv, (unsigned long)lm[l]);
             eval_row(label, glob, dir, init, out);
         }
     }

@@ -318,6 +318,31 @@ static void test_fit_displaced_start_converges(void **st)
     remove(vol); remove(fit);
 }
 
+/* A grey-level image (--image): the strongest edge along each normal. The 0/1 label read as an
+   image has its edge where the label's 0.5 crossing is, so the fit lands on the same surface. */
+static void test_fit_image_edges(void **st)
+{
+    const double bsd[4] = {0.5, -0.5, 0.0, 0.0}, t[3] = {1.0, 1.0, -1.0};
+    double R[9], *x = (double *)malloc(sizeof(double) * 3 * g_N), *y;
+    char args[2048], *out, *err;
+    const char *vol = tu_tmp_path("fit_img.nii.gz"), *fit = tu_tmp_path("fit_img.vtk");
+    int rc;
+    (void)st;
+    assert_non_null(x);
+    pose_R(5.0, R);
+    instance(x, bsd, 1.0, R, t);
+    write_label(vol, x, g_N, NULL);
+    snprintf(args, sizeof args, "fit --quiet --image --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
+    rc = run(args, &out, &err);
+    if (rc != 0) print_error("%s\n%s", out, err);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "\"search\": \"edge\""));
+    y = read_points(fit, g_N);
+    assert_true(surface_error(x, y) < 0.3);
+    free(out); free(err); free(x); free(y);
+    remove(vol); remove(fit);
+}
+
 /* A target far outside the model's range (6 sd along mode 1): the fit stays within the box
    (|b_1| <= 3 sd) and says the constraint is active; the Mahalanobis bound keeps
    sqrt(sum b^2 / lambda) <= 3; without a constraint b_1 goes well past 3 sd. */
@@ -607,6 +632,7 @@ int main(void)
         cmocka_unit_test(test_fit_recovers_b_and_pose),
         cmocka_unit_test(test_fit_displaced_start_converges),
         cmocka_unit_test(test_fit_constraint),
+        cmocka_unit_test(test_fit_image_edges),
         cmocka_unit_test(test_dice),
         cmocka_unit_test(test_segment),
         cmocka_unit_test(test_bad_inputs),
