@@ -405,12 +405,15 @@ CCBD__PRIV void ccbd__free(const ccbd_allocator *a, void *p)
     CCBD_FREE(p, a ? a->user : NULL);
 #endif
 }
-/* n elements of size sz, NULL on overflow or failure */
+/* n elements of size sz, zeroed (callers accumulate into them: the cage's radii, edge lengths
+   and counts were read uninitialised before, found by valgrind), NULL on overflow or failure */
 CCBD__PRIV void *ccbd__calloc(const ccbd_allocator *a, size_t n, size_t sz)
 {
-    size_t b;
+    size_t b; void *p;
     if (!ccbd__mul(n, sz, &b)) return NULL;
-    return ccbd__alloc(a, b);
+    p = ccbd__alloc(a, b);
+    if (p) memset(p, 0, b);
+    return p;
 }
 CCBD__PRIV int ccbd__no_allocator(const ccbd_allocator *a)
 {

@@ -951,6 +951,22 @@ static void test_fuzz_edt_tiny_spacing(void **state)
     if (r == SMESH_OK) smesh_free(f);
 }
 
+/* valgrind (make valgrind): ccbd.h's cage read its radii, edge lengths and counts from
+   uninitialised allocations. An allocator that hands out 0xFF-filled blocks (NaN doubles) makes
+   that visible without valgrind: every mean cage-edge length must come out finite and > 0. */
+static void *dirty_alloc(size_t n, void *u) { void *p = _test_malloc(n, __FILE__, __LINE__); (void)u; if (p) memset(p, 0xFF, n); return p; }
+static void dirty_free(void *p, void *u) { (void)u; _test_free(p, __FILE__, __LINE__); }
+static void test_valgrind_ccbd_uninit(void **state)
+{
+    ccbd_allocator a; ccbd_model m; ccbd_model_params p = cb_params(); size_t j; int r;
+    (void)state;
+    a.alloc = dirty_alloc; a.free = dirty_free; a.user = NULL;
+    r = ccbd_model_create(&m, g_v, NV, g_t, NT, &p, &a);
+    assert_true(r == CCBD_OK || r == CCBD_ERR_NOCONVERGE);
+    for (j = 0; j < m.n_handles; ++j) assert_true(isfinite(m.edge_len[j]) && m.edge_len[j] > 0);
+    ccbd_model_free(&m);
+}
+
 static int group_setup(void **state) { (void)state; setup_inputs(); return 0; }
 
 int main(void)
@@ -968,6 +984,7 @@ int main(void)
         cmocka_unit_test(test_faults_ccbd),
         cmocka_unit_test(test_faults_synth),
         cmocka_unit_test(test_fuzz_edt_tiny_spacing),
+        cmocka_unit_test(test_valgrind_ccbd_uninit),
     };
     return cmocka_run_group_tests(tests, group_setup, NULL);
 }
