@@ -778,10 +778,11 @@ static void test_determinism(void **state)
     static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build",
                                           "demo" /* = ssm build on synthetic beans with --jobs: build's check below */, NULL};
     char *out, *o2, t[4][600];
-    const char *m1 = tmp("det/m1"), *m2 = tmp("det/m2");
+    char m1[600], m2[600];   /* copies: tmp()'s buffers rotate */
     int jobs_methods = 0;
     (void)state;
     mkdir(tmp("det"), 0777);
+    snprintf(m1, sizeof m1, "%s", tmp("det/m1")); snprintf(m2, sizeof m2, "%s", tmp("det/m2"));
     {   /* a command whose usage gains --seed or --jobs must be added here */
         strset names = {0, 0, 0}, lines = {0, 0, 0};
         size_t i;
@@ -821,6 +822,17 @@ static void test_determinism(void **state)
         }
         free(out); free(o2);
         { static const char *const f[] = {"sample_0.vtk", "sample_1.vtk", NULL}; assert_dirs_equal(m1, m2, f, 0); }
+        {   /* a rerun with fewer samples leaves no earlier sample_1.vtk looking current */
+            struct stat st;
+            char p1[700], p1s[700];
+            assert_int_equal(SSM(&out, "sample", "--model", tmp("det/m.ssm"), "--count", "1", "--seed", "3", "--like", s0, "--quiet", "--out", m1), 0); free(out);
+            snprintf(p1, sizeof p1, "%s/sample_1.vtk", m1); snprintf(p1s, sizeof p1s, "%s/sample_1.vtk.stale", m1);
+            assert_int_not_equal(stat(p1, &st), 0);
+            assert_int_equal(stat(p1s, &st), 0);
+            snprintf(p1, sizeof p1, "%s/sample_0.vtk", m1); snprintf(p1s, sizeof p1s, "%s/sample_0.vtk.stale", m1);
+            assert_int_equal(stat(p1, &st), 0);
+            assert_int_not_equal(stat(p1s, &st), 0);
+        }
         /* augment --seed, twice */
         assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "3", "--quiet", "--out", tmp("det/a1"), s0, s1, s2), 0); free(out);
         assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "3", "--quiet", "--out", tmp("det/a2"), s0, s1, s2), 0); free(out);

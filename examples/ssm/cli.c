@@ -11,6 +11,7 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <sys/types.h>
+#include <dirent.h>
 #include <unistd.h>
 
 int cli_quiet = 0;
@@ -634,4 +635,21 @@ int cli_check_labels(const float *data, size_t n, int label, int all, const char
     snprintf(err, en, "holds several labels (%s); %s", list,
              hint ? hint : "extract one structure first (ssm groom --label L), or merge them (ssm groom --labels all)");
     return -1;
+}
+
+void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix, const char *ext)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    size_t lp = strlen(prefix), le = strlen(ext);
+    cli_run_files rf;
+    memset(&rf, 0, sizeof rf);
+    if (!d) return;
+    while ((e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        if (l > lp + le && !strncmp(e->d_name, prefix, lp) && !strcmp(e->d_name + l - le, ext)) cli__mark_stale(cmd, dir, e->d_name, &rf);
+    }
+    closedir(d);
+    if (rf.n) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)rf.n, prefix, ext, dir);
+    cli_names_free(rf.moved, rf.n);
 }

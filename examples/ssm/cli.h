@@ -137,6 +137,9 @@ typedef struct cli_run_files { const char *dir; char **moved; size_t n; } cli_ru
 void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf);
 void cli_outputs_restore(cli_run_files *rf);
 int cli_outputs_end(const char *cmd, cli_run_files *rf);
+/* Every file prefix*ext of dir (an earlier run's numbered outputs, ssm sample) renamed
+   <file>.stale before a run writes its own, so a rerun with fewer leaves none looking current. */
+void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix, const char *ext);
 /* The names (files of dir) listed in dir/qc.json's "files"; with any_output, a qc.json without
    that list gives every "output". -1 when there is no qc.json (or no list). Freed with
    cli_names_free. */

@@ -319,6 +319,7 @@ int cmd_sample(int argc, char **argv)
         }
     }
     if (cli_mkdirs(out)) { fprintf(stderr, "ssm sample: %s: cannot create directory\n", out); goto done; }
+    { char ext[16]; snprintf(ext, sizeof ext, ".%s", fmtname); cli_mark_stale_prefix("sample", out, "sample_", ext); }
     shape = (double *)malloc(sizeof(double) * 3 * m.n_points);
     b = (double *)malloc(sizeof(double) * (m.n_modes ? m.n_modes : 1));
     if (!shape || !b) { fprintf(stderr, "ssm sample: out of memory\n"); goto done; }
@@ -335,6 +336,7 @@ int cmd_sample(int argc, char **argv)
         if (like) { sm.nt = ref.nt; sm.t = ref.t; }
         memset(&e, 0, sizeof e);
         if (sio_write_mesh_file(path, &sm, fmt, &e) != SIO_OK) { fprintf(stderr, "ssm sample: %s: %s\n", path, e.msg); goto done; }
+        { char st[4200]; snprintf(st, sizeof st, "%s.stale", path); remove(st); }   /* written again: the earlier copy goes */
         printf("%s", path);
         for (j = 0; j < m.n_modes; j++) printf(" %.6g", b[j]);
         printf("\n");
