@@ -653,3 +653,24 @@ void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix,
     if (rf.n) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)rf.n, prefix, ext, dir);
     cli_names_free(rf.moved, rf.n);
 }
+
+int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n)
+{
+    char probe[40];
+    snprintf(ext, n, ".%s", fmt);
+    snprintf(probe, sizeof probe, "x%s", ext);
+    if (strlen(fmt) + 2 > n || strlen(fmt) + 2 > sizeof probe || sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm %s: unknown --format %s\n", cmd, fmt); return -1; }
+    return 0;
+}
+
+int cli_method_is(int argc, char **argv, const char *const *names)
+{
+    int a;
+    size_t k;
+    for (a = 0; a + 1 < argc; a++)
+        if (!strcmp(argv[a], "--method")) {
+            for (k = 0; names[k]; k++) if (!strcmp(argv[a + 1], names[k])) return 1;
+            return 0;
+        }
+    return 0;
+}

@@ -86,6 +86,11 @@ int cli_write_atomic(const char *path, const void *data, size_t size, char *err,
 
 /* Parse helpers: return 0 on success, print a one-line message and return -1 otherwise. */
 int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_t hi);
+/* --format FMT -> ext ".FMT" (n bytes); -1 after "ssm CMD: unknown --format FMT" when no writer
+   knows it. */
+int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
+/* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
+int cli_method_is(int argc, char **argv, const char *const *names);
 int cli_parse_u64(const char *opt, const char *s, uint64_t *out);
 int cli_parse_double(const char *opt, const char *s, double *out);
 

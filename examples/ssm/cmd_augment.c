@@ -123,9 +123,7 @@ int cmd_augment(int argc, char **argv)
         else files[nf++] = argv[a];
     }
     if (method < 0 || !out || !count || nf < 1) { fprintf(stderr, "ssm augment: --method, --count, --out and at least one SHAPE are required\n"); goto usage; }
-    snprintf(ext, sizeof ext, ".%s", fmt);
-    { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
-      if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm augment: unknown --format %s\n", fmt); goto usage; } }
+    if (cli_format_ext("augment", fmt, ext, sizeof ext)) goto usage;
     if (cli_load_shapes("augment", nf, files, &X, &N, &tris, &nt)) goto done;
     if (!tris || !nt) { fprintf(stderr, "ssm augment: %s: needs triangles (a surface mesh)\n", files[0]); goto done; }
     K = (size_t)nf;

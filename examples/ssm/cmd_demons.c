@@ -677,13 +677,8 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
     char **files, ext[16];
     const char *fmt = "vtk";
     int a, nf = 0, rc = CLI_EUSAGE;
-    *handled = 0;
-    for (a = 0; a + 1 < argc; a++)
-        if (!strcmp(argv[a], "--method")) {
-            if (!strcmp(argv[a + 1], "demons") || !strcmp(argv[a + 1], "uniform")) *handled = 1;
-            break;
-        }
-    if (!*handled) return 0;
+    static const char *const mine[] = {"demons", "uniform", NULL};
+    if (!(*handled = cli_method_is(argc, argv, mine))) return 0;
     memset(&o, 0, sizeof o);
     o.groom = 1; o.count = 642; o.jobs = 1; o.key_count = 8;
     files = (char **)calloc((size_t)argc + 1, sizeof(char *));
@@ -706,9 +701,7 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
         else files[nf++] = argv[a];
     }
     if (!o.out || nf < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); goto usage; }
-    snprintf(ext, sizeof ext, ".%s", fmt);
-    { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
-      if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
+    if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
     o.ext = ext;
     rc = dm_run(nf, files, &o);
     free(files);

@@ -626,9 +626,7 @@ int cmd_correspond(int argc, char **argv)
         else files[nf++] = argv[a];
     }
     if (!out || !method || nf < 1) { fprintf(stderr, "ssm correspond: --method, --out and at least one INPUT are required\n"); goto usage; }
-    snprintf(ext, sizeof ext, ".%s", fmt);
-    { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
-      if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
+    if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
     co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open;

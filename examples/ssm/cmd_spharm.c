@@ -313,10 +313,8 @@ int cmd_correspond_spharm(int argc, char **argv, int *handled)
     char **files, ext[16];
     const char *fmt = "vtk";
     int a, nf = 0, rc = CLI_EUSAGE;
-    *handled = 0;
-    for (a = 0; a + 1 < argc; a++)
-        if (!strcmp(argv[a], "--method")) { if (!strcmp(argv[a + 1], "spharm")) *handled = 1; break; }
-    if (!*handled) return 0;
+    static const char *const mine[] = {"spharm", NULL};
+    if (!(*handled = cli_method_is(argc, argv, mine))) return 0;
     memset(&o, 0, sizeof o);
     o.groom = 1; o.degree = 12; o.level = 4; o.jobs = 1;
     files = (char **)calloc((size_t)argc + 1, sizeof(char *));
@@ -345,9 +343,7 @@ int cmd_correspond_spharm(int argc, char **argv, int *handled)
         else files[nf++] = argv[a];
     }
     if (!o.out || nf < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); goto usage; }
-    snprintf(ext, sizeof ext, ".%s", fmt);
-    { char probe[32]; snprintf(probe, sizeof probe, "x%s", ext);
-      if (sio_format_from_path(probe) == SIO_AUTO) { fprintf(stderr, "ssm correspond: unknown --format %s\n", fmt); goto usage; } }
+    if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
     o.ext = ext;
     rc = sp_run((size_t)nf, files, &o);
     free(files);
