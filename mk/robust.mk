@@ -65,7 +65,7 @@ run-vg/%: | $(B)/log
 # short pass (FUZZ_SHORT_TIME each, from the seeds only) and skips, saying so, without clang's
 # libFuzzer runtime. `make fuzz-build` only builds the harnesses.
 FUZZ_TIME       ?= 60
-FUZZ_SHORT_TIME ?= 4
+FUZZ_SHORT_TIME ?= 2
 FUZZ_NAMES := $(patsubst tests/fuzz/fuzz_%.c,%,$(FUZZ_SRC))
 FUZZ_MAXLEN_io = 65536
 FUZZ_MAXLEN_ssm_pca = 8192

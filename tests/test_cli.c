@@ -10,22 +10,14 @@
 #include <sys/wait.h>
 
 static char g_dir[256];
-static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
 
-/* Run a shell command; capture stdout into out (malloc'd), stderr into err; return exit status. */
+/* Run the tool; stdout into out, stderr into err (malloc'd, may be NULL); the exit status. */
 static int run(const char *args, char **out, char **err)
 {
-    char cmd[8192], of[300], ef[300];
-    size_t n;
-    int st;
+    char of[300], ef[300];
     snprintf(of, sizeof of, "%s/stdout.txt", g_dir);
     snprintf(ef, sizeof ef, "%s/stderr.txt", g_dir);
-    snprintf(cmd, sizeof cmd, "%s %s >%s 2>%s", ssm_bin(), args, of, ef);
-    st = system(cmd);
-    if (out) { *out = (char *)tu_read_file(of, &n); if (!*out) *out = strdup(""); }
-    if (err) { *err = (char *)tu_read_file(ef, &n); if (!*err) *err = strdup(""); }
-    if (st == -1) return -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+    return tu_run_ssm(args, of, ef, out, err);
 }
 
 /* A small closed mesh: octahedron-subdivided sphere with n points is overkill; use a UV-less
@@ -86,32 +78,7 @@ static int teardown(void **state)
     return system(cmd) == -1;
 }
 
-/* Parse "key": [numbers] from a JSON text; returns count. */
-static size_t json_array(const char *js, const char *key, double *v, size_t cap)
-{
-    char pat[128];
-    const char *p;
-    size_t n = 0;
-    snprintf(pat, sizeof pat, "\"%s\":", key);
-    p = strstr(js, pat);
-    if (!p) return 0;
-    p = strchr(p, '[');
-    if (!p) return 0;
-    p++;
-    while (*p && *p != ']') {
-        char *e;
-        double x;
-        while (*p == ' ' || *p == ',' || *p == '\n') p++;
-        if (*p == ']') break;
-        if (!strncmp(p, "null", 4)) { x = NAN; e = (char *)p + 4; }
-        else x = strtod(p, &e);
-        if (e == p) return 0;
-        if (n < cap) v[n] = x;
-        n++;
-        p = e;
-    }
-    return n;
-}
+#define json_array tu_json_array
 
 static void all_files(char *buf, size_t n)
 {

@@ -844,8 +844,10 @@ static void test_determinism(void **state)
             for (k = 0; methods[k]; k++) {
                 char d1[700], d2[700];
                 int vol = !strcmp(methods[k], "gadsm");
-                if (!strcmp(methods[k], "demons") && getenv("SHAPEKIT_SANITIZED")) {
-                    print_message("  correspond --method demons --jobs: plain build only (seconds under ASan)\n");
+                if (strcmp(methods[k], "naive") && getenv("SHAPEKIT_SANITIZED")) {
+                    /* the --jobs paths are the tool's, the same for every method: the sanitized
+                       build checks them on naive; the others cost 5-40 s each under ASan */
+                    print_message("  correspond --method %s --jobs: plain build only (seconds under ASan)\n", methods[k]);
                     continue;
                 }
                 snprintf(d1, sizeof d1, "%s/%s_j1", tmp("det"), methods[k]); snprintf(d2, sizeof d2, "%s/%s_j2", tmp("det"), methods[k]);
@@ -870,7 +872,7 @@ static void test_determinism(void **state)
         assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "2", "--samples", "50", "--quiet", "--out", tmp("det/b2"), s0, s1, s2), 0); free(out);
         assert_dirs_equal(tmp("det/b1"), tmp("det/b2"), build_files, 1);
     }
-    assert_true(jobs_methods >= 3);
+    assert_true(jobs_methods >= (getenv("SHAPEKIT_SANITIZED") ? 1 : 4));
 }
 
 int main(void)

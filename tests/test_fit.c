@@ -14,46 +14,19 @@
 #define SSM_PCA_IMPLEMENTATION
 #include "ssm_pca.h"
 
-static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
-
 static int run(const char *args, char **out, char **err)
 {
     static char of[300], ef[300];   /* made once: tu_tmp_path's ring holds the tests' own names */
-    char cmd[8192];
-    size_t n;
-    int st;
     if (!of[0]) {
         snprintf(of, sizeof of, "%s", tu_tmp_path("fit_stdout.txt"));
         snprintf(ef, sizeof ef, "%s", tu_tmp_path("fit_stderr.txt"));
     }
-    snprintf(cmd, sizeof cmd, "%s %s >%s 2>%s", ssm_bin(), args, of, ef);
-    st = system(cmd);
-    if (out) { *out = (char *)tu_read_file(of, &n); if (!*out) *out = strdup(""); }
-    if (err) { *err = (char *)tu_read_file(ef, &n); if (!*err) *err = strdup(""); }
-    if (st == -1) return -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+    return tu_run_ssm(args, of, ef, out, err);
 }
 
-/* Numbers of a JSON array "key": [...] (first occurrence); returns the count read. */
-static size_t json_array(const char *js, const char *key, double *v, size_t cap)
-{
-    char pat[128];
-    const char *p;
-    size_t n = 0;
-    snprintf(pat, sizeof pat, "\"%s\": [", key);
-    p = strstr(js, pat);
-    if (!p) return 0;
-    p += strlen(pat);
-    while (*p && *p != ']' && n < cap) {
-        char *e;
-        double x = strtod(p, &e);
-        if (e == p) break;
-        v[n++] = x;
-        p = e;
-        while (*p == ',' || *p == ' ') p++;
-    }
-    return n;
-}
+
+
+#define json_array tu_json_array
 static double json_num(const char *js, const char *key)
 {
     char pat[128];

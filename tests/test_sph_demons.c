@@ -29,22 +29,7 @@ static double vdist(const double *a, const double *b)
     return sqrt((a[0]-b[0])*(a[0]-b[0]) + (a[1]-b[1])*(a[1]-b[1]) + (a[2]-b[2])*(a[2]-b[2]));
 }
 
-/* icosphere with the default allocator of the tests (plain malloc'd copies, freed by free) */
-typedef struct tmesh { sphd_real *v; uint32_t *t; size_t nv, nt; } tmesh;
-static tmesh ico(unsigned level)
-{
-    sphd_mesh m;
-    tmesh o;
-    assert_int_equal(sphd_icosphere(&m, level, NULL), SPHD_OK);
-    o.nv = m.nv; o.nt = m.nt;
-    o.v = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
-    o.t = (uint32_t *)malloc(3 * m.nt * sizeof(uint32_t));
-    memcpy(o.v, m.verts, 3 * m.nv * sizeof(sphd_real));
-    memcpy(o.t, m.tris, 3 * m.nt * sizeof(uint32_t));
-    sphd_mesh_free(&m);
-    return o;
-}
-static void tfree(tmesh *m) { free(m->v); free(m->t); memset(m, 0, sizeof *m); }
+#include "test_sphd_util.h"
 
 /* rotation R = Rz(c) Ry(b) Rx(a), row-major */
 static void rot(double *R, double a, double b, double c)

@@ -11,23 +11,15 @@
 #include <unistd.h>
 
 static char g_dir[256];
-static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
 static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s == '1'; }
 
 /* Run the tool; stdout / stderr into out / err (malloc'd, may be NULL); return the exit status. */
 static int run(const char *args, char **out, char **err)
 {
-    char cmd[8192], of[300], ef[300];
-    size_t n;
-    int st;
+    char of[300], ef[300];
     snprintf(of, sizeof of, "%s/stdout.txt", g_dir);
     snprintf(ef, sizeof ef, "%s/stderr.txt", g_dir);
-    snprintf(cmd, sizeof cmd, "%s %s >%s 2>%s", ssm_bin(), args, of, ef);
-    st = system(cmd);
-    if (out) { *out = (char *)tu_read_file(of, &n); if (!*out) *out = strdup(""); }
-    if (err) { *err = (char *)tu_read_file(ef, &n); if (!*err) *err = strdup(""); }
-    if (st == -1) return -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+    return tu_run_ssm(args, of, ef, out, err);
 }
 
 static char *slurp(const char *dir, const char *name)

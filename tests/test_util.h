@@ -138,4 +138,55 @@ TU_UNUSED static double tu_rng_normal(uint64_t *s)
 }
 /* Kept for tests that reference it to silence unused-function warnings. */
 TU_UNUSED static void tu_unused_(void) {}
+
+/* The ssm tool the tests run: $SSM, else build/ssm. */
+TU_UNUSED static const char *tu_ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
+
+#ifndef _WIN32
+#include <sys/wait.h>
+/* Run `$SSM args` through the shell with stdout into the file of, stderr into ef, then read them
+   into *out / *err (malloc'd, "" when empty; either may be NULL). Returns the tool's exit
+   status, 128 when it was killed, -1 when no shell ran. */
+TU_UNUSED static int tu_run_ssm(const char *args, const char *of, const char *ef, char **out, char **err)
+{
+    char cmd[8192];
+    size_t n;
+    int st;
+    snprintf(cmd, sizeof cmd, "%s %s >%s 2>%s", tu_ssm_bin(), args, of, ef);
+    st = system(cmd);
+    if (out) { *out = (char *)tu_read_file(of, &n); if (!*out) *out = strdup(""); }
+    if (err) { *err = (char *)tu_read_file(ef, &n); if (!*err) *err = strdup(""); }
+    if (st == -1) return -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+}
+#endif
+
+/* The numbers of the JSON array "key": [...] (its first occurrence; null reads as NaN) into v
+   (at most cap kept); returns how many the array has, 0 when it is absent or malformed. */
+TU_UNUSED static size_t tu_json_array(const char *js, const char *key, double *v, size_t cap)
+{
+    char pat[128];
+    const char *p;
+    size_t n = 0;
+    snprintf(pat, sizeof pat, "\"%s\":", key);
+    p = strstr(js, pat);
+    if (!p) return 0;
+    p = strchr(p, '[');
+    if (!p) return 0;
+    p++;
+    while (*p && *p != ']') {
+        char *e;
+        double x;
+        while (*p == ' ' || *p == ',' || *p == '\n') p++;
+        if (*p == ']') break;
+        if (!strncmp(p, "null", 4)) { x = NAN; e = (char *)p + 4; }
+        else x = strtod(p, &e);
+        if (e == p) return 0;
+        if (n < cap) v[n] = x;
+        n++;
+        p = e;
+    }
+    return n;
+}
+
 #endif

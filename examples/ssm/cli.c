@@ -674,3 +674,29 @@ int cli_method_is(int argc, char **argv, const char *const *names)
         }
     return 0;
 }
+
+FILE *cli_qc_open(const char *cmd, const char *dir, char *qcpath, size_t qn, char *tmp, size_t tn)
+{
+    FILE *f;
+    if (cli_join(qcpath, qn, dir, "qc", ".json") || (size_t)snprintf(tmp, tn, "%s.tmp", qcpath) >= tn) {
+        fprintf(stderr, "ssm %s: %s: path too long\n", cmd, dir);
+        return NULL;
+    }
+    f = fopen(tmp, "w");
+    if (!f) fprintf(stderr, "ssm %s: %s: cannot write\n", cmd, tmp);
+    return f;
+}
+
+int cli_qc_close(const char *cmd, FILE *f, const char *tmp, const char *qcpath, int failures, long flagged, size_t K)
+{
+    int bad = ferror(f) != 0;
+    bad |= fclose(f) != 0;
+    if (bad || rename(tmp, qcpath) != 0) {
+        remove(tmp);
+        fprintf(stderr, "ssm %s: %s: cannot write\n", cmd, qcpath);
+        return -1;
+    }
+    if (failures) fprintf(stderr, "ssm %s: %d of %lu subjects failed (see %s)\n", cmd, failures, (unsigned long)K, qcpath);
+    if (flagged > 0) fprintf(stderr, "ssm %s: %ld subjects flagged (see %s)\n", cmd, flagged, qcpath);
+    return 0;
+}

@@ -91,6 +91,13 @@ int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
 /* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
 int cli_method_is(int argc, char **argv, const char *const *names);
+/* qc.json of a correspond run, written to DIR/qc.json.tmp and renamed when complete, so an
+   interrupted run leaves nothing that looks finished. cli_qc_open: the open file (qcpath and tmp
+   filled), or NULL with the message printed. cli_qc_close: closes and renames (-1, message
+   printed, when that fails; the .tmp is then removed), then prints the summary line of failed
+   subjects and, when flagged >= 0, of flagged ones (a command with its own list passes -1). */
+FILE *cli_qc_open(const char *cmd, const char *dir, char *qcpath, size_t qn, char *tmp, size_t tn);
+int cli_qc_close(const char *cmd, FILE *f, const char *tmp, const char *qcpath, int failures, long flagged, size_t K);
 int cli_parse_u64(const char *opt, const char *s, uint64_t *out);
 int cli_parse_double(const char *opt, const char *s, double *out);
 
@@ -198,6 +205,15 @@ int cli_place(cli_place_result *res, const double *mv, size_t m, const double *f
 /* The placement fields of a qc.json subject record (", \"placement_starts\": ..."), into buf
    (n bytes); returns the length written (truncated at n). */
 size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
+/* Robust refinement of a placement T (moving -> fixed, 4x4 row-major; in/out) of the moving
+   points mv (m) on the fixed surface (fv, fn points; ft, fnt triangles): rotation, one size per
+   principal axis of the moving points and translation (9 parameters), by Gauss-Newton on
+   point-to-plane distances with Tukey weights (scale from the median residual), so that local
+   shape differences (bumps, lobes) do not turn the fit. Returns 0 (T updated; *turn_deg the
+   rotation it added, *sigma the final robust scale, mm), -1 out of memory or degenerate (T
+   untouched). */
+int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv, size_t fn, const uint32_t *ft,
+                     size_t fnt, double *turn_deg, double *sigma);
 
 /* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
 int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);

@@ -625,10 +625,7 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
         }
         if (!ok[k]) failures++;
     }
-    if (cli_join(qcpath, sizeof qcpath, o->out, "qc", ".json")) goto done;
-    snprintf(qctmp, sizeof qctmp, "%s.tmp", qcpath);
-    qc = fopen(qctmp, "w");
-    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); goto done; }
+    if (!(qc = cli_qc_open("correspond", o->out, qcpath, sizeof qcpath, qctmp, sizeof qctmp))) goto done;
     {
         const dm_result **cres = (const dm_result **)calloc(K, sizeof *cres);
         if (!cres) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
@@ -637,10 +634,11 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
                     (const char *const *)flags, failures, flagged);
         free(cres);
     }
-    if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { qc = NULL; fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
-    qc = NULL;
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
-    if (flagged) fprintf(stderr, "ssm correspond: %lu subjects flagged (see %s)\n", (unsigned long)flagged, qcpath);
+    {
+        int qrc = cli_qc_close("correspond", qc, qctmp, qcpath, failures, (long)flagged, K);
+        qc = NULL;
+        if (qrc) goto done;
+    }
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     if (qc) { fclose(qc); remove(qctmp); }

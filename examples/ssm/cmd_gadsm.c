@@ -521,6 +521,13 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
                 memcpy(q->place.T, W->T, sizeof W->T);
                 snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+turn");
             }
+            if (getenv("SSM_ROBUST") && atoi(getenv("SSM_ROBUST")) > 0) {
+                double rt = 0, rs = 0;
+                if (cli_place_robust(W->T, W->pts, W->n, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &rt, &rs) == 0) {
+                    memcpy(q->place.T, W->T, sizeof W->T);
+                    snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+robust");
+                }
+            }
         }
         ga = done_ok ? NULL : cli_grid_subset_points(W->pts, W->n, o->gmm_points, &na);
         gb = done_ok ? NULL : cli_grid_subset_points(W->spts, W->surf.n_points, o->gmm_points, &nb);
@@ -1122,10 +1129,7 @@ static int gadsm_write_outputs(gadsm_run *R)
     int failures = 0, flagged = 0;
     char err[512], name[512], path[4400], qcpath[4200], rec[8192];
     FILE *qc;
-    cli_join(qcpath, sizeof qcpath, R->out, "qc", ".json");
-    snprintf(path, sizeof path, "%s.tmp", qcpath);
-    qc = fopen(path, "w");
-    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", path); return CLI_EFAIL; }
+    if (!(qc = cli_qc_open("correspond", R->out, qcpath, sizeof qcpath, path, sizeof path))) return CLI_EFAIL;
     fprintf(qc, "{\n  \"method\": \"gadsm\",\n  \"preset\": \"%s\",\n  \"search\": \"%s\",\n  \"alpha\": %g,\n  \"beta\": %g,\n  \"template\": ",
             R->o.paper ? "paper" : "default", R->o.search == SMESH_SEARCH_WINDOW ? "window" : "normal", R->o.alpha, R->o.beta);
     cli_json_string(qc, R->tmpl_path ? R->tmpl_path : R->argv[R->tk]);
@@ -1158,8 +1162,7 @@ static int gadsm_write_outputs(gadsm_run *R)
         fprintf(qc, "%s%s\n", rec, k + 1 < R->K ? "," : "");
     }
     fprintf(qc, "  ],\n  \"failures\": %d,\n  \"flagged\": %d\n}\n", failures, flagged);
-    if (fclose(qc) != 0 || rename(path, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); return CLI_EFAIL; }
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)R->K, qcpath);
+    if (cli_qc_close("correspond", qc, path, qcpath, failures, -1, R->K)) return CLI_EFAIL;
     if (flagged) {
         fprintf(stderr, "ssm correspond: %d of %lu subjects out of bounds (see %s, \"flags\"):\n", flagged, (unsigned long)R->K, qcpath);
         for (k = 0; k < R->K; k++)

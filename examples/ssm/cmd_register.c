@@ -465,10 +465,7 @@ static int mesh_write_outputs(mesh_run *M)
     char path[4200], qctmp[4200], name[512], qcpath[4096];
     {
         const cli_surf *T = &M->tmpl;
-        cli_join(qcpath, sizeof qcpath, M->out, "qc", ".json");
-        snprintf(qctmp, sizeof qctmp, "%s.tmp", qcpath);
-        qc = fopen(qctmp, "w");
-        if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); return CLI_EFAIL; }
+        if (!(qc = cli_qc_open("correspond", M->out, qcpath, sizeof qcpath, qctmp, sizeof qctmp))) return CLI_EFAIL;
         fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", M->method == M_NAIVE ? "naive" : "nicp");
         cli_json_string(qc, M->tmpl_path ? M->tmpl_path : M->argv[M->tk]);
         fprintf(qc, ",\n  \"groupwise\": {\"template_rounds\": %d, \"last_template_move_mm\": %.4g, \"entropy_steps\": %d, \"entropy_start\": %.6g, \"entropy_end\": %.6g, \"rms_move_mm\": %.4g, \"seconds_entropy\": %.3f}",
@@ -506,9 +503,8 @@ static int mesh_write_outputs(mesh_run *M)
             fprintf(qc, "}%s\n", k + 1 < M->K ? "," : "");
         }
         fprintf(qc, "  ],\n  \"failures\": %d\n}\n", failures);
-        if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); return CLI_EFAIL; }
+        if (cli_qc_close("correspond", qc, qctmp, qcpath, failures, -1, M->K)) return CLI_EFAIL;
     }
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)M->K, qcpath);
     return failures ? CLI_EFAIL : CLI_OK;
 }
 

@@ -261,18 +261,16 @@ static int sp_run(size_t K, char **argv, const sp_opts *o)
     }
     flagged = sp_outputs(o, argv, K, X, n, &ico, subj, (const sp_result *const *)res, ok, errs, flags, q);
     for (k = 0; k < K; k++) if (!ok[k]) failures++;
-    if (cli_join(qcpath, sizeof qcpath, o->out, "qc", ".json")) goto done;
-    snprintf(qctmp, sizeof qctmp, "%s.tmp", qcpath);
-    qc = fopen(qctmp, "w");
-    if (!qc) { fprintf(stderr, "ssm correspond: %s: cannot write\n", qctmp); goto done; }
+    if (!(qc = cli_qc_open("correspond", o->out, qcpath, sizeof qcpath, qctmp, sizeof qctmp))) goto done;
     sp_write_qc(qc, o, tmpl, n, nt, argv, K, (const sp_result *const *)res, subj, load_s, (const char *const *)errs, q,
                 (const char *const *)flags, failures, flagged);
-    if (fclose(qc) != 0 || rename(qctmp, qcpath) != 0) { qc = NULL; fprintf(stderr, "ssm correspond: %s: cannot write\n", qcpath); goto done; }
-    qc = NULL;
     for (k = 0; k < K; k++)
         if (!ok[k]) fprintf(stderr, "ssm correspond: %s: %s\n", argv[k], errs[k] ? errs[k] : "failed");
-    if (failures) fprintf(stderr, "ssm correspond: %d of %lu subjects failed (see %s)\n", failures, (unsigned long)K, qcpath);
-    if (flagged) fprintf(stderr, "ssm correspond: %lu subjects flagged (see %s)\n", (unsigned long)flagged, qcpath);
+    {
+        int qrc = cli_qc_close("correspond", qc, qctmp, qcpath, failures, (long)flagged, K);
+        qc = NULL;
+        if (qrc) goto done;
+    }
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     if (qc) { fclose(qc); remove(qctmp); }

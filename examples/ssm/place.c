@@ -5,7 +5,9 @@
                                     isolates what the later stages do from placement errors);
      SSM_PLACE_MODEL (0 affine, 1 scaled, 2 similarity), SSM_PLACE_SCORE (0 chamfer,
      1 GMM objective), SSM_PLACE_PRIOR, SSM_PLACE_MAXROT, SSM_PLACE_POINTS, SSM_PLACE_SCREEN:
-                                    gmmreg_place_params fields, for tuning runs. */
+                                    gmmreg_place_params fields, for tuning runs;
+     SSM_ROBUST=1 (gadsm)           cli_place_robust after the placement and turn search
+                                    (SSM_ROBUST_ITERS, SSM_ROBUST_C, SSM_ROBUST_FLOOR). */
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 #include "gmm_reg.h"
@@ -328,4 +330,158 @@ int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, 
     if (turn_deg > CLI_QC_TURN_DEG) CLI__FLAG("placement turned the template %.0f deg (> %.0f)", turn_deg, CLI_QC_TURN_DEG);
 #undef CLI__FLAG
     return f;
+}
+
+/* ---------------------------------------------------------------- robust 9-parameter refinement */
+/* Solve the n x n SPD system A x = b (A destroyed) by Cholesky; -1 when not positive definite. */
+static int chol_solve(double *A, double *b, int n)
+{
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double d = A[n * j + j];
+        for (k = 0; k < j; k++) d -= A[n * j + k] * A[n * j + k];
+        if (!(d > 0)) return -1;
+        d = sqrt(d);
+        A[n * j + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double s = A[n * i + j];
+            for (k = 0; k < j; k++) s -= A[n * i + k] * A[n * j + k];
+            A[n * i + j] = s / d;
+        }
+    }
+    for (i = 0; i < n; i++) { double s = b[i]; for (k = 0; k < i; k++) s -= A[n * i + k] * b[k]; b[i] = s / A[n * i + i]; }
+    for (i = n - 1; i >= 0; i--) { double s = b[i]; for (k = i + 1; k < n; k++) s -= A[n * k + i] * b[k]; b[i] = s / A[n * i + i]; }
+    return 0;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv, size_t fn, const uint32_t *ft,
+                     size_t fnt, double *turn_deg, double *sigma)
+{
+    const double pi = 3.14159265358979323846;
+    const int iters = (int)env_num("SSM_ROBUST_ITERS", 40);
+    const double tukey_c = env_num("SSM_ROBUST_C", 4.685), sig_floor = env_num("SSM_ROBUST_FLOOR", 0.3);
+    gmmreg_mesh_bvh b;
+    size_t *idx = (size_t *)malloc(sizeof(size_t) * (m + 1)), ns, i;
+    double *x = NULL, *r = NULL, *ar = NULL, *J = NULL;
+    double c[3] = {0, 0, 0}, C[9] = {0}, ev[3], V[9], AtA[9], w2[3], P[9], Pi[9], U[9], U0[9], s[3], d[3], sig = 0;
+    int it, k, q, j, rc = -1;
+    if (!idx) return -1;
+    ns = cli_grid_subsample(mv, m, 2000, idx);
+    x = (double *)malloc(sizeof(double) * 3 * (ns + 1));
+    r = (double *)malloc(sizeof(double) * (ns + 1));
+    ar = (double *)malloc(sizeof(double) * (ns + 1));
+    J = (double *)malloc(sizeof(double) * 9 * (ns + 1));
+    memset(&b, 0, sizeof b);
+    if (ns < 12 || !x || !r || !ar || !J) goto out;
+    for (i = 0; i < ns; i++) memcpy(x + 3 * i, mv + 3 * idx[i], 3 * sizeof(double));
+    if (gmmreg_mesh_bvh_build(&b, fv, fn, ft, fnt, NULL) != GMMREG_OK) goto out;
+    /* principal axes V of the moving sample about its centroid c */
+    for (i = 0; i < ns; i++) for (k = 0; k < 3; k++) c[k] += x[3 * i + k] / (double)ns;
+    for (i = 0; i < ns; i++) for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) C[3 * k + q] += (x[3 * i + k] - c[k]) * (x[3 * i + q] - c[q]);
+    cli_jacobi(C, 3, ev, V);
+    /* T's linear part A = U P (polar); the sizes s_k = v_k' P v_k along those axes; d = T(c) */
+    for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) { double a = 0; for (j = 0; j < 3; j++) a += T[4 * j + k] * T[4 * j + q]; AtA[3 * k + q] = a; }
+    {
+        double Vp[9];
+        cli_jacobi(AtA, 3, w2, Vp);
+        for (k = 0; k < 3; k++) if (!(w2[k] > 0)) goto out;
+        for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) {
+            double a = 0, ai = 0;
+            for (j = 0; j < 3; j++) { a += Vp[3 * k + j] * sqrt(w2[j]) * Vp[3 * q + j]; ai += Vp[3 * k + j] / sqrt(w2[j]) * Vp[3 * q + j]; }
+            P[3 * k + q] = a; Pi[3 * k + q] = ai;
+        }
+    }
+    for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) { double a = 0; for (j = 0; j < 3; j++) a += T[4 * k + j] * Pi[3 * j + q]; U[3 * k + q] = a; }
+    for (k = 0; k < 3; k++) { double a = 0; for (j = 0; j < 3; j++) for (q = 0; q < 3; q++) a += V[3 * j + k] * P[3 * j + q] * V[3 * q + k]; s[k] = a; }
+    for (k = 0; k < 3; k++) d[k] = T[4 * k] * c[0] + T[4 * k + 1] * c[1] + T[4 * k + 2] * c[2] + T[4 * k + 3];
+    memcpy(U0, U, sizeof U);
+    for (it = 0; it < iters; it++) {
+        double H[81] = {0}, g[9] = {0}, med, step2 = 0;
+        /* residuals and Jacobian rows at the current pose */
+        for (i = 0; i < ns; i++) {
+            double e[3], z[3], wv[3], y[3], nrm[3], pl[3], l;
+            gmmreg_closest cl;
+            const uint32_t *t3;
+            const double *p0, *p1, *p2;
+            for (k = 0; k < 3; k++) { e[k] = 0; for (j = 0; j < 3; j++) e[k] += V[3 * j + k] * (x[3 * i + j] - c[j]); }   /* V' (x - c) */
+            for (k = 0; k < 3; k++) { z[k] = 0; for (j = 0; j < 3; j++) z[k] += V[3 * k + j] * s[j] * e[j]; }               /* S (x - c) */
+            for (k = 0; k < 3; k++) { wv[k] = U[3 * k] * z[0] + U[3 * k + 1] * z[1] + U[3 * k + 2] * z[2]; y[k] = wv[k] + d[k]; }
+            gmmreg_mesh_closest(&b, y, &cl);
+            t3 = ft + 3 * cl.tri; p0 = fv + 3 * t3[0]; p1 = fv + 3 * t3[1]; p2 = fv + 3 * t3[2];
+            {
+                double u1[3], u2[3];
+                for (k = 0; k < 3; k++) { u1[k] = p1[k] - p0[k]; u2[k] = p2[k] - p0[k]; }
+                nrm[0] = u1[1] * u2[2] - u1[2] * u2[1]; nrm[1] = u1[2] * u2[0] - u1[0] * u2[2]; nrm[2] = u1[0] * u2[1] - u1[1] * u2[0];
+                l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+            }
+            if (!(l > 0)) { r[i] = 0; for (k = 0; k < 9; k++) J[9 * i + k] = 0; ar[i] = 0; continue; }
+            for (k = 0; k < 3; k++) { nrm[k] /= l; pl[k] = cl.point[k]; }
+            r[i] = nrm[0] * (y[0] - pl[0]) + nrm[1] * (y[1] - pl[1]) + nrm[2] * (y[2] - pl[2]);
+            ar[i] = fabs(r[i]);
+            /* d r / d theta = w x n; d r / d s_k = n . U v_k (v_k . (x - c)); d r / d d = n */
+            J[9 * i] = wv[1] * nrm[2] - wv[2] * nrm[1]; J[9 * i + 1] = wv[2] * nrm[0] - wv[0] * nrm[2]; J[9 * i + 2] = wv[0] * nrm[1] - wv[1] * nrm[0];
+            for (k = 0; k < 3; k++) {
+                double uv[3];
+                for (q = 0; q < 3; q++) uv[q] = U[3 * q] * V[k] + U[3 * q + 1] * V[3 + k] + U[3 * q + 2] * V[6 + k];
+                J[9 * i + 3 + k] = (nrm[0] * uv[0] + nrm[1] * uv[1] + nrm[2] * uv[2]) * e[k];
+            }
+            for (k = 0; k < 3; k++) J[9 * i + 6 + k] = nrm[k];
+        }
+        qsort(ar, ns, sizeof(double), cmp_double);
+        med = ar[ns / 2];
+        sig = 1.4826 * med;
+        if (sig < sig_floor) sig = sig_floor;
+        for (i = 0; i < ns; i++) {
+            double u = r[i] / (tukey_c * sig), wgt = fabs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0;
+            if (wgt == 0) continue;
+            for (k = 0; k < 9; k++) { g[k] -= wgt * J[9 * i + k] * r[i]; for (q = 0; q < 9; q++) H[9 * k + q] += wgt * J[9 * i + k] * J[9 * i + q]; }
+        }
+        for (k = 0; k < 9; k++) H[10 * k] *= 1.0 + 1e-6;
+        if (chol_solve(H, g, 9)) goto out;
+        /* update: U <- exp(dtheta) U, s += ds, d += dd */
+        {
+            double th = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+            if (th > 1e-12) {
+                double ax[3] = {g[0] / th, g[1] / th, g[2] / th}, R[9], N[9];
+                rot_axis(R, ax, th * 180.0 / pi);
+                for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) N[3 * k + q] = R[3 * k] * U[q] + R[3 * k + 1] * U[3 + q] + R[3 * k + 2] * U[6 + q];
+                memcpy(U, N, sizeof N);
+            }
+            for (k = 0; k < 3; k++) { s[k] += g[3 + k]; d[k] += g[6 + k]; if (!(s[k] > 0)) goto out; }
+            for (k = 0; k < 9; k++) step2 += g[k] * g[k];
+        }
+        if (step2 < 1e-12) break;
+    }
+    /* T = [U S | d - U S c] */
+    {
+        double US[9];
+        for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) {
+            double a = 0;
+            for (j = 0; j < 3; j++) a += U[3 * k + j] * (V[3 * j] * s[0] * V[3 * q] + V[3 * j + 1] * s[1] * V[3 * q + 1] + V[3 * j + 2] * s[2] * V[3 * q + 2]);
+            US[3 * k + q] = a;
+        }
+        for (k = 0; k < 3; k++) {
+            for (q = 0; q < 3; q++) T[4 * k + q] = US[3 * k + q];
+            T[4 * k + 3] = d[k] - (US[3 * k] * c[0] + US[3 * k + 1] * c[1] + US[3 * k + 2] * c[2]);
+        }
+        T[12] = T[13] = T[14] = 0; T[15] = 1;
+    }
+    if (turn_deg) {
+        double tr = 0;
+        for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) tr += U[3 * k + q] * U0[3 * k + q];
+        tr = 0.5 * (tr - 1.0);
+        *turn_deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / pi;
+    }
+    if (sigma) *sigma = sig;
+    rc = 0;
+out:
+    gmmreg_mesh_bvh_free(&b);
+    free(idx); free(x); free(r); free(ar); free(J);
+    return rc;
 }
