@@ -316,6 +316,117 @@ static void test_fit_image_edges(void **st)
     remove(vol); remove(fit);
 }
 
+/* A CT-like grey image of the label file at path (rewritten in place): 40 outside, 120 inside,
+   partial volume by a Gaussian of sigma 1 voxel, then Gaussian noise of sd `noise` (seeded). */
+static void label_to_grey(const char *path, double noise, unsigned seed)
+{
+    sio_volume v;
+    sio_error e;
+    size_t n, i, ax, d[3];
+    float *tmp;
+    uint64_t st = 0x9E3779B97F4A7C15ULL ^ seed;
+    memset(&v, 0, sizeof v);
+    memset(&e, 0, sizeof e);
+    assert_int_equal(sio_read_volume_file(&v, path, &e), SIO_OK);
+    d[0] = v.nx; d[1] = v.ny; d[2] = v.nz;
+    n = d[0] * d[1] * d[2];
+    tmp = (float *)malloc(sizeof(float) * n);
+    assert_non_null(tmp);
+    for (i = 0; i < n; i++) v.data[i] = v.data[i] != 0 ? 120.0f : 40.0f;
+    for (ax = 0; ax < 3; ax++) {   /* separable Gaussian, sigma 1 voxel, radius 3, clamped */
+        static const double w[4] = {0.39894228, 0.24197072, 0.05399097, 0.00443185};
+        size_t stride = ax == 0 ? 1 : ax == 1 ? d[0] : d[0] * d[1], m = d[ax];
+        for (i = 0; i < n; i++) {
+            size_t c = (i / stride) % m;
+            double acc = w[0] * v.data[i];
+            int k;
+            for (k = 1; k <= 3; k++) {
+                size_t a = c >= (size_t)k ? c - (size_t)k : 0, b = c + (size_t)k < m ? c + (size_t)k : m - 1;
+                acc += w[k] * (v.data[i + (a - c) * stride] + v.data[i + (b - c) * stride]);
+            }
+            tmp[i] = (float)(acc / 0.99766942);
+        }
+        memcpy(v.data, tmp, sizeof(float) * n);
+    }
+    for (i = 0; i < n; i += 2) {   /* Box-Muller on a 64-bit LCG */
+        double u1, u2, r;
+        st = st * 6364136223846793005ULL + 1442695040888963407ULL; u1 = ((double)(st >> 11) + 0.5) / 9007199254740992.0;
+        st = st * 6364136223846793005ULL + 1442695040888963407ULL; u2 = ((double)(st >> 11) + 0.5) / 9007199254740992.0;
+        r = sqrt(-2 * log(u1)) * noise;
+        v.data[i] += (float)(r * cos(6.283185307179586 * u2));
+        if (i + 1 < n) v.data[i + 1] += (float)(r * sin(6.283185307179586 * u2));
+    }
+    assert_int_equal(sio_write_nifti_file(path, &v, 16, 1, &e), SIO_OK);
+    free(tmp);
+    sio_volume_free(&v);
+}
+
+/* A noisy grey image (contrast 80, noise sd 40: CNR 2; partial volume): the default edge map (the
+   image blurred by one voxel at the finest level) fits the surface, better than the raw image
+   (measured on this seed: 0.158 vs 0.221 mm; at noise sd 12 and 25 the raw image was 0.02 mm
+   better, 0.130 / 0.150 vs 0.162 / 0.170); the edge of the wrong polarity does not fit; ssm
+   segment --image gives a label close to the truth (Dice through ssm dice). */
+static void test_fit_grey_image(void **st)
+{
+    const double bsd[4] = {0.8, -0.6, 0.3, 0.0}, t[3] = {1.5, -1.0, 0.5};
+    double R[9], *x = (double *)malloc(sizeof(double) * 3 * g_N), *y, e_def, e_raw, e_wrong = 1e9;
+    char args[2048], *out, *err;
+    const char *vol = tu_tmp_path("fit_grey.nii.gz"), *lab = tu_tmp_path("fit_grey_truth.nii.gz"),
+               *fit = tu_tmp_path("fit_grey.vtk"), *seg = tu_tmp_path("fit_grey_seg.nii.gz");
+    int rc;
+    (void)st;
+    assert_non_null(x);
+    pose_R(4.0, R);
+    instance(x, bsd, 1.02, R, t);
+    write_label(lab, x, g_N, NULL);
+    write_label(vol, x, g_N, NULL);
+    label_to_grey(vol, 40.0, 7);
+    snprintf(args, sizeof args, "fit --quiet --image --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
+    rc = run(args, &out, &err);
+    if (rc != 0) print_error("%s\n%s", out, err);
+    assert_int_equal(rc, 0);
+    assert_true(json_true(out, "converged"));
+    y = read_points(fit, g_N);
+    e_def = surface_error(x, y);
+    free(out); free(err); free(y);
+    snprintf(args, sizeof args, "fit --quiet --image --image-sigma 0 --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
+    rc = run(args, &out, &err);
+    e_raw = 1e9;
+    if (rc == 0) { y = read_points(fit, g_N); e_raw = surface_error(x, y); free(y); }
+    free(out); free(err);
+    snprintf(args, sizeof args, "fit --quiet --image --polarity dark-inside --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
+    rc = run(args, &out, &err);
+    if (rc == 0) { y = read_points(fit, g_N); e_wrong = surface_error(x, y); free(y); }
+    free(out); free(err);
+    print_message("  grey image (noise sd 40, contrast 80): surface error %.3f mm (default), %.3f mm (raw image), %.3f mm (wrong polarity)\n",
+                  e_def, e_raw, e_wrong);
+    assert_true(e_def < 0.5);
+    assert_true(e_def < e_raw);
+    assert_true(e_wrong > 2 * e_def);
+    /* bright-inside is this image's polarity: as good as either sign */
+    snprintf(args, sizeof args, "fit --quiet --image --polarity bright-inside --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
+    assert_int_equal(run(args, &out, &err), 0);
+    y = read_points(fit, g_N);
+    assert_true(surface_error(x, y) < 0.5);
+    free(out); free(err); free(y);
+    /* segment --image: Dice against the true label */
+    snprintf(args, sizeof args, "segment --quiet --image --model %s --mesh %s --out %s %s", g_model, g_mesh, seg, vol);
+    rc = run(args, &out, &err);
+    if (rc != 0) print_error("%s\n%s", out, err);
+    assert_int_equal(rc, 0);
+    free(out); free(err);
+    snprintf(args, sizeof args, "dice %s %s", seg, lab);
+    assert_int_equal(run(args, &out, &err), 0);
+    {
+        const char *p = strstr(out, "\"dice\":");
+        double dice = p ? atof(p + 7) : 0;
+        print_message("  segment --image: Dice %.4f against the true label\n", dice);
+        assert_true(dice > 0.9);
+    }
+    free(out); free(err); free(x);
+    remove(vol); remove(lab); remove(fit); remove(seg);
+}
+
 /* A target far outside the model's range (6 sd along mode 1): the fit stays within the box
    (|b_1| <= 3 sd) and says the constraint is active; the Mahalanobis bound keeps
    sqrt(sum b^2 / lambda) <= 3; without a constraint b_1 goes well past 3 sd. */
@@ -606,6 +717,7 @@ int main(void)
         cmocka_unit_test(test_fit_displaced_start_converges),
         cmocka_unit_test(test_fit_constraint),
         cmocka_unit_test(test_fit_image_edges),
+        cmocka_unit_test(test_fit_grey_image),
         cmocka_unit_test(test_dice),
         cmocka_unit_test(test_segment),
         cmocka_unit_test(test_bad_inputs),

@@ -91,6 +91,9 @@ int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
 /* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
 int cli_method_is(int argc, char **argv, const char *const *names);
+/* Separable Gaussian blur of a float grid in place (d[0] fastest; sigma in mm, spacing sp in mm,
+   kernel cut at 3 sigma (at most 63 samples a side), edges clamped). 0, or -1 out of memory. */
+int cli_blur3(float *g, const size_t d[3], const double sp[3], double sigma);
 /* qc.json of a correspond run, written to DIR/qc.json.tmp and renamed when complete, so an
    interrupted run leaves nothing that looks finished. cli_qc_open: the open file (qcpath and tmp
    filled), or NULL with the message printed. cli_qc_close: closes and renames (-1, message
@@ -208,12 +211,13 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
 /* Robust refinement of a placement T (moving -> fixed, 4x4 row-major; in/out) of the moving
    points mv (m) on the fixed surface (fv, fn points; ft, fnt triangles): rotation, one size per
    principal axis of the moving points and translation (9 parameters), by Gauss-Newton on
-   point-to-plane distances with Tukey weights (scale from the median residual), so that local
+   point-to-plane distances with Tukey weights times the prior weights mw (per moving point, NULL
+   = all 1) (scale from the median residual), so that local
    shape differences (bumps, lobes) do not turn the fit. Returns 0 (T updated; *turn_deg the
    rotation it added, *sigma the final robust scale, mm), -1 out of memory or degenerate (T
    untouched). */
-int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv, size_t fn, const uint32_t *ft,
-                     size_t fnt, double *turn_deg, double *sigma);
+int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
+                     const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma);
 
 /* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
 int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);
@@ -255,6 +259,10 @@ void cli_gw_defaults(cli_gw_opts *o, int steps);
 /* Procrustes mean (similarity GPA) of the ok shapes of X (K x 3N), returned in the frame and
    size of shape ref: the template of groupwise template re-estimation. 0, or -1 (memory). */
 int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean);
+/* Per-point variance of the corresponded shapes X (K x N x 3, ok[k] = usable) about mean (N x 3):
+   each shape put on the mean by its least-squares similarity, var[i] the mean squared distance
+   of its point i from mean[i] (mm^2). 0, or -1 (fewer than two usable shapes). */
+int cli_procrustes_point_var(const double *X, size_t K, size_t N, const int *ok, const double *mean, double *var);
 /* Symmetric eigen-decomposition of a small n x n matrix by cyclic Jacobi (a destroyed; w the
    eigenvalues, v the eigenvectors in columns, row major). */
 void cli_jacobi(double *a, size_t n, double *w, double *v);

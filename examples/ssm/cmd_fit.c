@@ -43,6 +43,9 @@ typedef struct fit_opts {
     double offset[3];     /* translation added to the initial pose (mm, world): tests, studies */
     int verbose;          /* progress per level on stderr (fit, segment; not eval) */
     int inner;            /* point-to-plane steps per search (fit_planes; default 40, 1 = classic) */
+    double image_sigma;   /* --image: the least Gaussian blur (mm) of the image before the edge
+                             search at every level (default: the smallest spacing; 0 = raw) */
+    int polarity;         /* --image: smesh_polarity of the edge (default either sign) */
 } fit_opts;
 
 typedef struct fit_info {
@@ -315,7 +318,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
     size_t N = m->n_points, M = m->n_modes, i;
     int l, it, rc = -1, a;
     double h = min_spacing(v), t0 = now_s(), *xn = NULL;
-    float *field = NULL;
+    float *field = NULL, *blur = NULL;
     fit_work W;
     ssm_fit_points_params fp;
     ssm_fit_points_info fi;
@@ -347,8 +350,20 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
         for (a = 0; a < 3; a++) { g.dims[a] = v->dims[a]; g.spacing[a] = v->spacing[a]; }
         bp.range = range;
         if (o->image) {
+            /* the edge map of this level: the image blurred by max(level sigma, --image-sigma),
+               searched for its strongest derivative along the normal (the gradient of the
+               Gaussian-smoothed image, Canny's edge strength, in the normal's direction) */
+            double s_img = o->image_sigma < 0 ? h : o->image_sigma, s_l = sigma > s_img ? sigma : s_img;
             g.data = v->data; g.type = SMESH_F32;
+            if (s_l > 0) {
+                if (!blur) blur = (float *)malloc(sizeof(float) * v->n);
+                if (!blur) { snprintf(err, en, "out of memory"); goto done; }
+                memcpy(blur, v->data, sizeof(float) * v->n);
+                if (cli_blur3(blur, v->dims, v->spacing, s_l)) { snprintf(err, en, "out of memory"); goto done; }
+                g.data = blur;
+            }
             bp.mode = SMESH_BOUNDARY_EDGE;
+            bp.polarity = (smesh_polarity)o->polarity;
         } else if (sigma > 0) {
             smesh_aa_params ap;
             smesh_result r;
@@ -416,6 +431,7 @@ done:
     fit_work_free(&W);
     free(xn);
     if (field) smesh_free(field);
+    free(blur);
     return rc;
 }
 
@@ -446,6 +462,8 @@ static void fit_defaults(fit_opts *o)
     o->max_iter = 30;
     o->tol = 0.02;
     o->inner = 40;
+    o->image_sigma = -1;   /* = the smallest spacing, set once the volume is read */
+    o->polarity = SMESH_POLARITY_ANY;
 }
 
 /* Options shared by fit and segment; returns 1 if argv[*a] was one (consumed), 0 if not, -1 on
@@ -457,7 +475,8 @@ static int fit_option(int argc, char **argv, int *a, fit_opts *o, const char **m
     size_t n;
     if (!strcmp(s, "--image")) { o->image = 1; if (o->init == FIT_INIT_GMM) o->init = FIT_INIT_MEAN; return 1; }
     if (strcmp(s, "--model") && strcmp(s, "--mesh") && strcmp(s, "--init") && strcmp(s, "--pose") && strcmp(s, "--constraint") &&
-        strcmp(s, "--k") && strcmp(s, "--levels") && strcmp(s, "--iterations") && strcmp(s, "--init-offset"))
+        strcmp(s, "--k") && strcmp(s, "--levels") && strcmp(s, "--iterations") && strcmp(s, "--init-offset") &&
+        strcmp(s, "--image-sigma") && strcmp(s, "--polarity"))
         return 0;
     if (!v) { fprintf(stderr, "ssm: %s needs a value\n", s); return -1; }
     (*a)++;
@@ -479,6 +498,15 @@ static int fit_option(int argc, char **argv, int *a, fit_opts *o, const char **m
     } else if (!strcmp(s, "--levels")) {
         if (cli_parse_size("--levels", v, &n, 1, FIT_MAX_LEVELS)) return -1;
         o->levels = (int)n;
+    } else if (!strcmp(s, "--image-sigma")) {
+        if (cli_parse_double("--image-sigma", v, &o->image_sigma) || !(o->image_sigma >= 0) || o->image_sigma > 100) {
+            fprintf(stderr, "ssm: --image-sigma expects mm in [0, 100]\n"); return -1;
+        }
+    } else if (!strcmp(s, "--polarity")) {
+        if (!strcmp(v, "any")) o->polarity = SMESH_POLARITY_ANY;
+        else if (!strcmp(v, "bright-inside")) o->polarity = SMESH_POLARITY_INSIDE_HIGH;
+        else if (!strcmp(v, "dark-inside")) o->polarity = SMESH_POLARITY_INSIDE_LOW;
+        else { fprintf(stderr, "ssm: --polarity expects any|bright-inside|dark-inside, got '%s'\n", v); return -1; }
     } else if (!strcmp(s, "--iterations")) {
         if (cli_parse_size("--iterations", v, &n, 1, 10000)) return -1;
         o->max_iter = (int)n;
@@ -616,7 +644,6 @@ static int fit_command(const char *cmd, int segment, int argc, char **argv)
     if (same_file(out, in) || same_file(out, model) || (mesh && same_file(out, mesh))) {
         fprintf(stderr, "ssm %s: %s: the output would overwrite an input\n", cmd, out); goto done;
     }
-    if (segment && o.image) { fprintf(stderr, "ssm segment: needs a label volume (--image is for ssm fit)\n"); goto usage; }
     if (load_model_mesh(cmd, model, mesh, &m, &tris, &nt)) goto done;
     if (fit_vol_load(cmd, in, o.image, &v)) goto done;
     x = (double *)malloc(sizeof(double) * 3 * m.n_points);
@@ -653,8 +680,10 @@ usage:
                     "  MESH: the triangles of the model's points (default: mean.vtk beside MODEL, as ssm build writes it);\n"
                     "  INPUT: a label volume (non-zero = the object)%s. Prints a JSON record (b, pose, iterations,\n"
                     "  residual, whether the constraint |b_m| <= K sqrt(lambda_m) (or the Mahalanobis bound K) is active).\n",
-            cmd, " [--image]", segment ? "LABEL.nii.gz" : "MESH",
-            segment ? "; the fitted mesh is voxelised onto its grid" : ", or a grey-level image with --image (edges)");
+            cmd, "\n       [--image [--image-sigma MM] [--polarity any|bright-inside|dark-inside]]", segment ? "LABEL.nii.gz" : "MESH",
+            segment ? ", or a grey-level image with --image; the fitted mesh is voxelised onto its grid"
+                    : ", or a grey-level image with --image (edges of the image blurred by --image-sigma,\n"
+                      "  default the smallest spacing, at least; --polarity: the edge's sign, default any)");
     rc = CLI_EUSAGE;
 done:
     ssm_model_free(&m);

@@ -51,6 +51,9 @@ typedef struct gadsm_opts {
     const double *init;       /* groupwise rounds: per subject 12 numbers (3x4 affine, world), the
                                  template's pose from the previous round's correspondence, or NULL */
     const int *init_ok;       /* which subjects have one */
+    const double *place_w;    /* groupwise rounds (SSM_ROBUST=2): per template vertex, the weight of
+                                 the robust placement refinement (low where the population varies) */
+    int robust;               /* SSM_ROBUST: 1 every placement, 2 groupwise rounds only */
 } gadsm_opts;
 
 static double now_s(void)
@@ -237,35 +240,6 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
     free(p);
     cli_surf_free(&ts);
     if (r != SMESH_OK) { snprintf(err, en, "template simplex mesh: %s (the template surface must be a closed manifold)", smesh_result_string(r)); return -1; }
-    return 0;
-}
-
-/* Separable Gaussian blur of a float grid (sigma in mm, kernel cut at 3 sigma, clamped edges). */
-static int blur3(float *g, const size_t d[3], const double sp[3], double sigma)
-{
-    size_t ax, i, n = d[0] * d[1] * d[2], len = d[0] > d[1] ? (d[0] > d[2] ? d[0] : d[2]) : (d[1] > d[2] ? d[1] : d[2]);
-    float *line = (float *)malloc(sizeof(float) * len * 2);
-    if (!line) return -1;
-    for (ax = 0; ax < 3; ax++) {
-        size_t r = (size_t)ceil(3.0 * sigma / sp[ax]), stride = ax == 0 ? 1 : ax == 1 ? d[0] : d[0] * d[1], m = d[ax], k, j;
-        double w[64], ws = 0;
-        if (r > 63) r = 63;
-        for (k = 0; k <= r; k++) { w[k] = exp(-0.5 * (k * sp[ax]) * (k * sp[ax]) / (sigma * sigma)); ws += k ? 2 * w[k] : w[k]; }
-        for (i = 0; i < n; i++) {
-            size_t c = (i / stride) % m;
-            if (c != 0) continue;   /* i is the first sample of a line along ax */
-            for (j = 0; j < m; j++) line[j] = g[i + j * stride];
-            for (j = 0; j < m; j++) {
-                double acc = w[0] * line[j];
-                for (k = 1; k <= r; k++) {
-                    size_t a = j >= k ? j - k : 0, b = j + k < m ? j + k : m - 1;
-                    acc += w[k] * (line[a] + line[b]);
-                }
-                g[i + j * stride] = (float)(acc / ws);
-            }
-        }
-    }
-    free(line);
     return 0;
 }
 
@@ -521,9 +495,9 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
                 memcpy(q->place.T, W->T, sizeof W->T);
                 snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+turn");
             }
-            if (getenv("SSM_ROBUST") && atoi(getenv("SSM_ROBUST")) > 0) {
+            if (o->robust == 1 || (o->robust == 2 && o->place_w)) {
                 double rt = 0, rs = 0;
-                if (cli_place_robust(W->T, W->pts, W->n, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &rt, &rs) == 0) {
+                if (cli_place_robust(W->T, W->pts, o->place_w, W->n, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &rt, &rs) == 0) {
                     memcpy(q->place.T, W->T, sizeof W->T);
                     snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+robust");
                 }
@@ -771,7 +745,7 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
            mean voxels: the positions do not inherit the energy minimum's inward bias */
         if (o->refine) {
             for (i = 0; i < nc; i++) W->energy[i] = (float)W->img[i];
-            if (blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+            if (cli_blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
             (void)smesh_refine_to_level(&W->s, &eg, 0.5, reach, &q->refined, NULL);
         }
         /* fold guard (simplex_mesh.h): untangle, slide back onto the surface, and again (the
@@ -1048,6 +1022,12 @@ typedef struct gadsm_run {
     double *tmpl_world;       /* the current template's vertices in double (groupwise rounds) */
 } gadsm_run;
 
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
 /* Groupwise (a), co->groupwise rounds: the template moves to the population's Procrustes mean
    and every subject is corresponded again. -1 after a message. */
 static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
@@ -1077,10 +1057,23 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
             int *iok = R->init_mode ? (int *)calloc(R->K, sizeof(int)) : NULL;
             for (k = 0; init && iok && k < R->K; k++)
                 iok[k] = R->ok[k] && affine_fit(init + 12 * k, R->tmpl_world, R->X + 3 * R->tmpl.n * k, R->tmpl.n) == 0;
+            double *pw = R->o.robust == 2 ? (double *)malloc(sizeof(double) * (R->tmpl.n + 1)) : NULL;
             R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
+            if (pw && cli_procrustes_point_var(R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world, pw) == 0) {
+                /* weights 1 / (var + median var): the placement leans on where the population agrees */
+                double *srt = (double *)malloc(sizeof(double) * (R->tmpl.n + 1)), med = 0;
+                if (srt) {
+                    memcpy(srt, pw, sizeof(double) * R->tmpl.n);
+                    qsort(srt, R->tmpl.n, sizeof(double), cmp_dbl);
+                    med = srt[R->tmpl.n / 2];
+                    free(srt);
+                }
+                for (k = 0; k < R->tmpl.n; k++) pw[k] = med > 0 ? med / (pw[k] + med) : 1.0;
+                R->o.place_w = pw;
+            }
             run_all(&R->tmpl, R->argv, R->K, &R->o, R->work, R->jobs);
-            R->o.init = NULL; R->o.init_ok = NULL;
-            free(init); free(iok);
+            R->o.init = NULL; R->o.init_ok = NULL; R->o.place_w = NULL;
+            free(init); free(iok); free(pw);
             for (k = 0; k < R->K; k++) {
                 int okr = xr ? read_result(R->work, k, R->tmpl.n, xr, &qr) : 0;
                 if (okr) { memcpy(R->X + 3 * R->tmpl.n * k, xr, sizeof(double) * 3 * R->tmpl.n); R->qs[k] = qr; R->ok[k] = 1; }
@@ -1183,6 +1176,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
     R.argv = argv; R.K = K; R.tmpl_path = co->tmpl; R.out = co->out; R.ext = co->ext; R.jobs = co->jobs; R.work = work;
     if ((rc = gadsm_options(&R.o, co)) != 0) return rc;
     R.init_mode = getenv("SSM_GW_INIT") ? atoi(getenv("SSM_GW_INIT")) : 0;
+    R.o.robust = getenv("SSM_ROBUST") ? atoi(getenv("SSM_ROBUST")) : 0;
     rc = CLI_EFAIL;
     for (k = 0; k < R.K; k++)
         if (!cli_is_volume_path(R.argv[k])) { fprintf(stderr, "ssm correspond: %s: gadsm needs label volumes (.nii, .nii.gz, .mha, .mhd, .nrrd)\n", R.argv[k]); return CLI_EUSAGE; }

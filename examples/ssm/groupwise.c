@@ -330,3 +330,24 @@ int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size
     free(acc);
     return 0;
 }
+
+int cli_procrustes_point_var(const double *X, size_t K, size_t N, const int *ok, const double *mean, double *var)
+{
+    double M[9], t[3], sc;
+    size_t k, i, n = 0;
+    int r;
+    memset(var, 0, sizeof(double) * N);
+    for (k = 0; k < K; k++) {
+        const double *x = X + 3 * N * k;
+        if (!ok[k]) continue;
+        gw_similarity(x, mean, N, M, t, &sc);
+        for (i = 0; i < N; i++) for (r = 0; r < 3; r++) {
+            double y = M[3 * r] * x[3 * i] + M[3 * r + 1] * x[3 * i + 1] + M[3 * r + 2] * x[3 * i + 2] + t[r] - mean[3 * i + r];
+            var[i] += y * y;
+        }
+        n++;
+    }
+    if (n < 2) return -1;
+    for (i = 0; i < N; i++) var[i] /= (double)n;
+    return 0;
+}

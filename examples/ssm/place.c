@@ -360,15 +360,15 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv, size_t fn, const uint32_t *ft,
-                     size_t fnt, double *turn_deg, double *sigma)
+int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
+                     const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma)
 {
     const double pi = 3.14159265358979323846;
     const int iters = (int)env_num("SSM_ROBUST_ITERS", 40);
     const double tukey_c = env_num("SSM_ROBUST_C", 4.685), sig_floor = env_num("SSM_ROBUST_FLOOR", 0.3);
     gmmreg_mesh_bvh b;
     size_t *idx = (size_t *)malloc(sizeof(size_t) * (m + 1)), ns, i;
-    double *x = NULL, *r = NULL, *ar = NULL, *J = NULL;
+    double *x = NULL, *r = NULL, *ar = NULL, *J = NULL, *pw = NULL;
     double c[3] = {0, 0, 0}, C[9] = {0}, ev[3], V[9], AtA[9], w2[3], P[9], Pi[9], U[9], U0[9], s[3], d[3], sig = 0;
     int it, k, q, j, rc = -1;
     if (!idx) return -1;
@@ -377,9 +377,10 @@ int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv,
     r = (double *)malloc(sizeof(double) * (ns + 1));
     ar = (double *)malloc(sizeof(double) * (ns + 1));
     J = (double *)malloc(sizeof(double) * 9 * (ns + 1));
+    pw = (double *)malloc(sizeof(double) * (ns + 1));
     memset(&b, 0, sizeof b);
-    if (ns < 12 || !x || !r || !ar || !J) goto out;
-    for (i = 0; i < ns; i++) memcpy(x + 3 * i, mv + 3 * idx[i], 3 * sizeof(double));
+    if (ns < 12 || !x || !r || !ar || !J || !pw) goto out;
+    for (i = 0; i < ns; i++) { memcpy(x + 3 * i, mv + 3 * idx[i], 3 * sizeof(double)); pw[i] = mw ? mw[idx[i]] : 1.0; }
     if (gmmreg_mesh_bvh_build(&b, fv, fn, ft, fnt, NULL) != GMMREG_OK) goto out;
     /* principal axes V of the moving sample about its centroid c */
     for (i = 0; i < ns; i++) for (k = 0; k < 3; k++) c[k] += x[3 * i + k] / (double)ns;
@@ -438,7 +439,7 @@ int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv,
         sig = 1.4826 * med;
         if (sig < sig_floor) sig = sig_floor;
         for (i = 0; i < ns; i++) {
-            double u = r[i] / (tukey_c * sig), wgt = fabs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0;
+            double u = r[i] / (tukey_c * sig), wgt = fabs(u) < 1 ? pw[i] * (1 - u * u) * (1 - u * u) : 0;
             if (wgt == 0) continue;
             for (k = 0; k < 9; k++) { g[k] -= wgt * J[9 * i + k] * r[i]; for (q = 0; q < 9; q++) H[9 * k + q] += wgt * J[9 * i + k] * J[9 * i + q]; }
         }
@@ -482,6 +483,6 @@ int cli_place_robust(double T[16], const double *mv, size_t m, const double *fv,
     rc = 0;
 out:
     gmmreg_mesh_bvh_free(&b);
-    free(idx); free(x); free(r); free(ar); free(J);
+    free(idx); free(x); free(r); free(ar); free(J); free(pw);
     return rc;
 }
