@@ -53,7 +53,8 @@ typedef struct gadsm_opts {
     const int *init_ok;       /* which subjects have one */
     const double *place_w;    /* groupwise rounds (SSM_ROBUST=2): per template vertex, the weight of
                                  the robust placement refinement (low where the population varies) */
-    int robust;               /* SSM_ROBUST: 1 every placement, 2 groupwise rounds only */
+    int robust;               /* SSM_ROBUST: 1 every placement, 2 groupwise rounds only (weighted),
+                                 3 every placement, weighted in the groupwise rounds */
 } gadsm_opts;
 
 static double now_s(void)
@@ -495,7 +496,7 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
                 memcpy(q->place.T, W->T, sizeof W->T);
                 snprintf(q->place.desc + strlen(q->place.desc), sizeof q->place.desc - strlen(q->place.desc), "+turn");
             }
-            if (o->robust == 1 || (o->robust == 2 && o->place_w)) {
+            if (o->robust == 1 || o->robust == 3 || (o->robust == 2 && o->place_w)) {
                 double rt = 0, rs = 0;
                 if (cli_place_robust(W->T, W->pts, o->place_w, W->n, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, &rt, &rs) == 0) {
                     memcpy(q->place.T, W->T, sizeof W->T);
@@ -1057,7 +1058,7 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
             int *iok = R->init_mode ? (int *)calloc(R->K, sizeof(int)) : NULL;
             for (k = 0; init && iok && k < R->K; k++)
                 iok[k] = R->ok[k] && affine_fit(init + 12 * k, R->tmpl_world, R->X + 3 * R->tmpl.n * k, R->tmpl.n) == 0;
-            double *pw = R->o.robust == 2 ? (double *)malloc(sizeof(double) * (R->tmpl.n + 1)) : NULL;
+            double *pw = R->o.robust >= 2 ? (double *)malloc(sizeof(double) * (R->tmpl.n + 1)) : NULL;
             R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
             if (pw && cli_procrustes_point_var(R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world, pw) == 0) {
                 /* weights 1 / (var + median var): the placement leans on where the population agrees */
