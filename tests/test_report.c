@@ -352,6 +352,27 @@ static void test_build_resume_failure(void **state)
         assert_true(has(qc, "SCALARS deviation_mm double 1"));
         free(qc);
     }
+    {   /* the method directory's qc.json lists the model's meshes (not the excluded, not the failed)
+           for ssm eval DIR; the build directory itself is refused with the method directories named */
+        char args[1200], of[400], ef[400], *out, *err, *files;
+        qc = read_text("out/naive/qc.json");
+        files = qc ? strstr(qc, "\n  \"files\": [") : NULL;
+        assert_non_null(files);
+        assert_true(has(files, "\"bean2.vtk\""));
+        assert_null(strstr(files, "bean3.vtk"));
+        assert_null(strstr(files, "corrupt"));
+        free(qc);
+        snprintf(of, sizeof of, "%s/eval_out.txt", g_dir); snprintf(ef, sizeof ef, "%s/eval_err.txt", g_dir);
+        snprintf(args, sizeof args, "eval --samples 20 %s/out/naive", g_dir);
+        assert_int_equal(tu_run_ssm(args, of, ef, &out, &err), 0);
+        assert_true(has(err, "ssm eval: 3 shapes"));
+        free(out); free(err);
+        snprintf(args, sizeof args, "eval --samples 20 %s/out", g_dir);
+        assert_int_not_equal(tu_run_ssm(args, of, ef, &out, &err), 0);
+        assert_true(has(err, "an ssm build directory; give one method's directory:"));
+        assert_true(has(err, "/out/naive"));
+        free(out); free(err);
+    }
 }
 
 /* Decode an 8-bit RGB/RGBA PNG (any filter) with shape_io's inflate; returns the fraction of

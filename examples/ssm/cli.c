@@ -544,8 +544,23 @@ int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size
         struct stat st;
         if (stat(in[f], &st) != 0 || !S_ISDIR(st.st_mode)) { out[n++] = in[f]; continue; }
         if (cli_manifest_list(in[f], &names, &nn, 0)) {
-            fprintf(stderr, "ssm %s: %s: a directory needs a qc.json with a \"files\" list (written by ssm correspond); "
-                            "none there\n", cmd, in[f]);
+            char mp[4200];
+            struct stat ms;
+            if (!cli_join(mp, sizeof mp, in[f], "metrics", ".json") && stat(mp, &ms) == 0) {
+                /* an ssm build directory: its models are in DIR/<method>/ */
+                DIR *d = opendir(in[f]);
+                struct dirent *de;
+                fprintf(stderr, "ssm %s: %s: an ssm build directory; give one method's directory:", cmd, in[f]);
+                while (d && (de = readdir(d)) != NULL) {
+                    char q[4200];
+                    if (de->d_name[0] == '.' || cli_join(mp, sizeof mp, in[f], de->d_name, "") || cli_join(q, sizeof q, mp, "qc", ".json")) continue;
+                    if (stat(q, &ms) == 0) fprintf(stderr, " %s", mp);
+                }
+                if (d) closedir(d);
+                fprintf(stderr, "\n");
+            } else
+                fprintf(stderr, "ssm %s: %s: a directory needs a qc.json with a \"files\" list (written by ssm correspond or ssm build); "
+                                "none there\n", cmd, in[f]);
             goto fail;
         }
         if (nn == 0) { fprintf(stderr, "ssm %s: %s: its qc.json lists no files (every subject failed?)\n", cmd, in[f]); goto fail; }

@@ -343,7 +343,12 @@ static int build_write_qc(const char *mdir, const char *method, const char *tmpl
         }
         fprintf(f, "%s\n", k + 1 < K ? "," : "");
     }
-    fprintf(f, "  ],\n  \"failures\": %lu,\n  \"flagged\": [", (unsigned long)rm->n_failed);
+    /* the manifest ssm eval DIR reads: the meshes of the model (corresponded, not excluded) */
+    fprintf(f, "  ],\n  \"files\": [");
+    for (k = 0, first = 1; k < K; k++)
+        if (S[k].ok && !S[k].excluded) { char fn[160]; snprintf(fn, sizeof fn, "%s.vtk", S[k].name); fprintf(f, "%s", first ? "" : ", "); cli_json_string(f, fn); first = 0; }
+    first = 1;
+    fprintf(f, "],\n  \"failures\": %lu,\n  \"flagged\": [", (unsigned long)rm->n_failed);
     for (k = 0; k < K; k++)
         if (rm->subj[k].ok && rm->subj[k].flags[0]) { fprintf(f, "%s", first ? "" : ", "); cli_json_string(f, S[k].name); first = 0; }
     fprintf(f, "]\n}\n");
