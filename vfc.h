@@ -1,4 +1,4 @@
-/* vfc.h - v0.2.0 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
+/* vfc.h - v0.3.0 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
 
    Do this in ONE .c file before including:   #define VFC_IMPLEMENTATION
                                               #include "vfc.h"
@@ -8,13 +8,14 @@
              errors, threading, cost, changes
 
    USAGE (an edge map, then the default energy for a deformable model)
+     size_t dims[3] = {nx, ny, nz}, n = nx * ny * nz; // x fastest
      double sp[3] = {1, 1, 2};                        // voxel spacing in mm
-     vfc_real *edge = malloc(nx * ny * nz * sizeof *edge);
-     float *energy = malloc(nx * ny * nz * sizeof *energy);
+     vfc_real *edge = malloc(n * sizeof *edge);
+     float *energy = malloc(n * sizeof *energy);
      vfc_params p = {0};                              // zero = defaults (the potential)
      vfc_ctx *ctx = NULL;
-     if (vfc_edge_map(edge, image, nx, ny, nz, sp, 1.0, NULL) != VFC_OK) return 1;   // sigma 1 mm
-     if (vfc_ctx_create(&ctx, nx, ny, nz, sp, &p, 0, NULL) != VFC_OK) return 1;
+     if (vfc_edge_map(edge, image, dims, sp, 1.0, NULL) != VFC_OK) return 1;   // sigma 1 mm
+     if (vfc_ctx_create(&ctx, dims, sp, &p, 0, NULL) != VFC_OK) return 1;
      vfc_energy(ctx, energy, edge);                   // lowest on the edges, in [0,1]
      vfc_ctx_destroy(ctx);                            // a ctx is reusable for more volumes
      free(edge); free(energy);                        //   of the same size and spacing
@@ -25,7 +26,7 @@
      m1 = (r + eps)^-gamma or m2 = exp(-r^2/zeta^2), distances in mm); an energy grid for a
      deformable model; Gradient Vector Flow (Xu & Prince 1998) as the baseline. Convolutions
      are linear (zero padded, nothing wraps) on the header's own real multi-dimensional FFT
-     (sizes 2^a 3^b 5^c, vfc_fft_* usable alone). 2-D volumes are nz = 1.
+     (sizes 2^a 3^b 5^c, vfc_fft_* usable alone). 2-D volumes are dims[2] = 1.
 
    OPTIONS (define before the include that has VFC_IMPLEMENTATION, and consistently elsewhere)
      VFC_STATIC            all functions static, private to the file (implies VFC_IMPLEMENTATION)
@@ -50,7 +51,8 @@
      magnitude, Li & Acton) shrinks meshes: its |v| minima are not on the surface.
 
    DATA LAYOUT
-     Volumes nx*ny*nz, x fastest, index (z*ny + y)*nx + x, spacing[3] in mm. Field components
+     Volumes: data, const size_t dims[3], const double spacing[3] (mm), x fastest, index
+     (z * dims[1] + y) * dims[0] + x (the project's one volume form). Field components
      are separate vfc_real grids vx, vy, vz; energies are float grids. vfc_fft grids: n2 planes
      of n1 rows of 2*(n0/2+1) reals (in-place r2c); c2r is unnormalised (c2r(r2c(x)) = n x).
 
@@ -58,7 +60,7 @@
            kernel spectrum; N_a = smallest 2,3,5-smooth size >= n_a + R_a, R_a = kernel radius
            in voxels clamped to n_a - 1: enough, since only outputs inside the volume are kept)
      context: potential 1 G + 1 Q, field or magnitude 2 G + 3 Q, both 2 G + 4 Q (+ small);
-     vfc_energy / vfc_field allocate nothing. vfc_edge_map one nx*ny*nz grid, vfc_gvf three.
+     vfc_energy / vfc_field allocate nothing. vfc_edge_map one dims-sized grid, vfc_gvf three.
      A context made by vfc_ctx_create keeps a copy of its allocator: vfc_ctx_destroy(ctx).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
@@ -76,6 +78,12 @@
      MEASURE on the same transforms 0.264 s). GVF, 100 steps: 2.3 s. Tables: docs/vfc.md.
 
    CHANGES
+     0.3.0  (2026-12-17) Volumes as const size_t dims[3] (docs/conventions.md section 6) in
+            vfc_ctx_size / _init / _create, vfc_edge_map(_ws, _workspace_size), vfc_gvf(_ws,
+            _workspace_size): the three counts nx, ny, nz become one dims argument. The 0.2
+            calls still compile (deprecated until 0.4: the name dispatches on its argument
+            count to a static inline wrapper); results are bit-identical. A NULL dims is ARG
+            (the size queries return 0). The 0.1 names of 0.2.0 stay until 0.4 with them.
      0.2.0  (2026-12-17) Zeroed vfc_params (or NULL) are the defaults: gamma 0 = 4, zeta 0 = 8,
             radius 0 = 16, and VFC_ENERGY_POTENTIAL is now 0 (MAGNITUDE 1; use the names).
             vfc_params_default() returns the same values, filled in. Result codes to the project
@@ -92,7 +100,7 @@
 #include <stddef.h>
 
 #define VFC_VERSION_MAJOR 0
-#define VFC_VERSION_MINOR 2
+#define VFC_VERSION_MINOR 3
 #define VFC_VERSION_PATCH 0
 #define VFC_VERSION (VFC_VERSION_MAJOR * 10000 + VFC_VERSION_MINOR * 100 + VFC_VERSION_PATCH)
 
@@ -131,7 +139,7 @@ typedef enum vfc_result {
     VFC_ERR_OVERFLOW = -6,   /* a buffer size would overflow size_t */
     VFC_ERR_WORKSPACE = -9   /* workspace or plan/context memory NULL or below its size */
 } vfc_result;
-#define VFC_ERR_SIZE VFC_ERR_WORKSPACE   /* deprecated name (0.1), removed in 0.3 */
+#define VFC_ERR_SIZE VFC_ERR_WORKSPACE   /* deprecated name (0.1), removed in 0.4 */
 
 typedef enum vfc_kernel_kind { VFC_KERNEL_POWER = 0, VFC_KERNEL_GAUSS = 1 } vfc_kernel_kind;
 /* 0 is the default (the potential); 0.1 numbered MAGNITUDE 0, POTENTIAL 1 */
@@ -183,13 +191,14 @@ VFC_DEF void vfc_fft_r2c(vfc_fft *plan, vfc_real *grid);   /* in place, forward 
 VFC_DEF void vfc_fft_c2r(vfc_fft *plan, vfc_real *grid);   /* in place, unnormalised inverse */
 
 /* ---- VFC context: padded grids + kernel spectra for one volume size, spacing, params. ---- */
-VFC_DEF vfc_result vfc_ctx_size(size_t *bytes, size_t nx, size_t ny, size_t nz, const double spacing[3],
-                                const vfc_params *p, unsigned flags);
-VFC_DEF vfc_result vfc_ctx_init(vfc_ctx **ctx, void *mem, size_t bytes, size_t nx, size_t ny, size_t nz,
-                                const double spacing[3], const vfc_params *p, unsigned flags);
+VFC_DEF vfc_result (vfc_ctx_size)(size_t *bytes, const size_t dims[3], const double spacing[3],
+                                  const vfc_params *p, unsigned flags);
+VFC_DEF vfc_result (vfc_ctx_init)(vfc_ctx **ctx, void *mem, size_t bytes, const size_t dims[3],
+                                  const double spacing[3], const vfc_params *p, unsigned flags);
 /* padded FFT size and clamped kernel radius in voxels (either may be NULL) */
 VFC_DEF void vfc_ctx_info(const vfc_ctx *ctx, size_t padded[3], size_t radius_vox[3]);
-/* energy[nx*ny*nz] from edge map edge[nx*ny*nz] (finite values), kind = params->energy */
+/* energy[n] from edge map edge[n], n = dims[0]*dims[1]*dims[2] (finite values), kind =
+   params->energy */
 VFC_DEF vfc_result vfc_energy(vfc_ctx *ctx, float *energy, const vfc_real *edge);
 /* the field itself (needs VFC_CTX_FIELD); honours params->unit_field */
 VFC_DEF vfc_result vfc_field(vfc_ctx *ctx, vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge);
@@ -197,19 +206,20 @@ VFC_DEF vfc_result vfc_field(vfc_ctx *ctx, vfc_real *vx, vfc_real *vy, vfc_real 
 /* ---- Edge map: |grad(G_sigma * image)| / max, sigma in mm (0 = no blur; the Gaussian's
         half-width ceil(3 sigma / spacing) must stay <= 31 voxels, else VFC_ERR_ARG).
         Replicated borders; central differences in mm (one-sided at the border). ---- */
-VFC_DEF size_t vfc_edge_map_workspace_size(size_t nx, size_t ny, size_t nz);   /* 0 on overflow */
-VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
-                                   const double spacing[3], double sigma, void *ws, size_t ws_bytes);
+VFC_DEF size_t (vfc_edge_map_workspace_size)(const size_t dims[3]);   /* 0 on overflow/NULL */
+VFC_DEF vfc_result (vfc_edge_map_ws)(vfc_real *edge, const vfc_real *image, const size_t dims[3],
+                                     const double spacing[3], double sigma, void *ws,
+                                     size_t ws_bytes);
 
 /* ---- GVF (Xu & Prince 1998): u_t = mu lap u - |grad f|^2 (u - grad f), explicit steps of
         dt = 0.9 / (2 mu sum 1/h_a^2 + max |grad f|^2), Neumann boundary, `iters` steps. ---- */
-VFC_DEF size_t vfc_gvf_workspace_size(size_t nx, size_t ny, size_t nz);        /* 0 on overflow */
-/* deprecated names (0.1), removed in 0.3 */
+VFC_DEF size_t (vfc_gvf_workspace_size)(const size_t dims[3]);        /* 0 on overflow/NULL */
+/* deprecated names (0.1), removed in 0.4 */
 #define vfc_edge_map_ws_size vfc_edge_map_workspace_size
 #define vfc_gvf_ws_size vfc_gvf_workspace_size
-VFC_DEF vfc_result vfc_gvf_ws(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
-                              size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
-                              unsigned iters, void *ws, size_t ws_bytes);
+VFC_DEF vfc_result (vfc_gvf_ws)(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
+                                const size_t dims[3], const double spacing[3], double mu,
+                                unsigned iters, void *ws, size_t ws_bytes);
 
 /* energy = |v| / max|v| for any field (e.g. GVF); unit: v /= |v| in place */
 VFC_DEF vfc_result vfc_field_magnitude(float *energy, const vfc_real *vx, const vfc_real *vy,
@@ -220,14 +230,111 @@ VFC_DEF void vfc_field_normalize(vfc_real *vx, vfc_real *vy, vfc_real *vz, size_
 /* allocating wrappers; alloc NULL = VFC_MALLOC/VFC_FREE */
 VFC_DEF vfc_result vfc_fft_create(vfc_fft **plan, size_t n0, size_t n1, size_t n2, const vfc_allocator *alloc);
 VFC_DEF void vfc_fft_destroy(vfc_fft *plan);
-VFC_DEF vfc_result vfc_ctx_create(vfc_ctx **ctx, size_t nx, size_t ny, size_t nz, const double spacing[3],
-                                  const vfc_params *p, unsigned flags, const vfc_allocator *alloc);
+VFC_DEF vfc_result (vfc_ctx_create)(vfc_ctx **ctx, const size_t dims[3], const double spacing[3],
+                                    const vfc_params *p, unsigned flags,
+                                    const vfc_allocator *alloc);
 VFC_DEF void vfc_ctx_destroy(vfc_ctx *ctx);   /* frees what _create allocated; no-op after _init */
-VFC_DEF vfc_result vfc_edge_map(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
-                                const double spacing[3], double sigma, const vfc_allocator *alloc);
-VFC_DEF vfc_result vfc_gvf(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
-                           size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
-                           unsigned iters, const vfc_allocator *alloc);
+VFC_DEF vfc_result (vfc_edge_map)(vfc_real *edge, const vfc_real *image, const size_t dims[3],
+                                  const double spacing[3], double sigma,
+                                  const vfc_allocator *alloc);
+VFC_DEF vfc_result (vfc_gvf)(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
+                             const size_t dims[3], const double spacing[3], double mu,
+                             unsigned iters, const vfc_allocator *alloc);
+#endif
+
+/* Deprecated (0.2 forms, removed in 0.4): the volume as three counts nx, ny, nz in place of
+   dims[3]. Each call's name dispatches on its argument count (the 0.2 form has two more), so
+   code written against 0.2 compiles unchanged; the names in parentheses are the functions. */
+#if defined(__GNUC__) || defined(__clang__)
+#  define VFC__INLINE static __inline__ __attribute__((unused))
+#else
+#  define VFC__INLINE static
+#endif
+#define VFC__X(x) x   /* MSVC's traditional preprocessor passes __VA_ARGS__ as one argument */
+#define VFC__NARG(...) \
+    VFC__X(VFC__NARG_(__VA_ARGS__, 16, 15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0))
+#define VFC__NARG_(a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16, n, ...) n
+#define VFC__CAT(a, b) VFC__CAT_(a, b)
+#define VFC__CAT_(a, b) a##b
+#define VFC__PICK(name, ...) VFC__X(VFC__CAT(name, VFC__NARG(__VA_ARGS__))(__VA_ARGS__))
+#define vfc_ctx_size(...) VFC__PICK(vfc__ctx_size_, __VA_ARGS__)
+#define vfc_ctx_init(...) VFC__PICK(vfc__ctx_init_, __VA_ARGS__)
+#define vfc_edge_map_workspace_size(...) VFC__PICK(vfc__edge_map_workspace_size_, __VA_ARGS__)
+#define vfc_edge_map_ws(...) VFC__PICK(vfc__edge_map_ws_, __VA_ARGS__)
+#define vfc_gvf_workspace_size(...) VFC__PICK(vfc__gvf_workspace_size_, __VA_ARGS__)
+#define vfc_gvf_ws(...) VFC__PICK(vfc__gvf_ws_, __VA_ARGS__)
+#define vfc__ctx_size_5 (vfc_ctx_size)
+#define vfc__ctx_init_7 (vfc_ctx_init)
+#define vfc__edge_map_workspace_size_1 (vfc_edge_map_workspace_size)
+#define vfc__edge_map_ws_7 (vfc_edge_map_ws)
+#define vfc__gvf_workspace_size_1 (vfc_gvf_workspace_size)
+#define vfc__gvf_ws_10 (vfc_gvf_ws)
+VFC__INLINE vfc_result vfc__ctx_size_7(size_t *bytes, size_t nx, size_t ny, size_t nz,
+                                       const double spacing[3], const vfc_params *p, unsigned flags)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_ctx_size)(bytes, d, spacing, p, flags);
+}
+VFC__INLINE vfc_result vfc__ctx_init_9(vfc_ctx **ctx, void *mem, size_t bytes, size_t nx, size_t ny,
+                                       size_t nz, const double spacing[3], const vfc_params *p,
+                                       unsigned flags)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_ctx_init)(ctx, mem, bytes, d, spacing, p, flags);
+}
+VFC__INLINE size_t vfc__edge_map_workspace_size_3(size_t nx, size_t ny, size_t nz)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_edge_map_workspace_size)(d);
+}
+VFC__INLINE vfc_result vfc__edge_map_ws_9(vfc_real *edge, const vfc_real *image, size_t nx,
+                                          size_t ny, size_t nz, const double spacing[3],
+                                          double sigma, void *ws, size_t ws_bytes)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_edge_map_ws)(edge, image, d, spacing, sigma, ws, ws_bytes);
+}
+VFC__INLINE size_t vfc__gvf_workspace_size_3(size_t nx, size_t ny, size_t nz)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_gvf_workspace_size)(d);
+}
+VFC__INLINE vfc_result vfc__gvf_ws_12(vfc_real *vx, vfc_real *vy, vfc_real *vz,
+                                      const vfc_real *edge, size_t nx, size_t ny, size_t nz,
+                                      const double spacing[3], double mu, unsigned iters,
+                                      void *ws, size_t ws_bytes)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_gvf_ws)(vx, vy, vz, edge, d, spacing, mu, iters, ws, ws_bytes);
+}
+#ifndef VFC_NO_MALLOC
+#define vfc_ctx_create(...) VFC__PICK(vfc__ctx_create_, __VA_ARGS__)
+#define vfc_edge_map(...) VFC__PICK(vfc__edge_map_, __VA_ARGS__)
+#define vfc_gvf(...) VFC__PICK(vfc__gvf_, __VA_ARGS__)
+#define vfc__ctx_create_6 (vfc_ctx_create)
+#define vfc__edge_map_6 (vfc_edge_map)
+#define vfc__gvf_9 (vfc_gvf)
+VFC__INLINE vfc_result vfc__ctx_create_8(vfc_ctx **ctx, size_t nx, size_t ny, size_t nz,
+                                         const double spacing[3], const vfc_params *p,
+                                         unsigned flags, const vfc_allocator *alloc)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_ctx_create)(ctx, d, spacing, p, flags, alloc);
+}
+VFC__INLINE vfc_result vfc__edge_map_8(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny,
+                                       size_t nz, const double spacing[3], double sigma,
+                                       const vfc_allocator *alloc)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_edge_map)(edge, image, d, spacing, sigma, alloc);
+}
+VFC__INLINE vfc_result vfc__gvf_11(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
+                                   size_t nx, size_t ny, size_t nz, const double spacing[3],
+                                   double mu, unsigned iters, const vfc_allocator *alloc)
+{
+    const size_t d[3] = {nx, ny, nz};
+    return (vfc_gvf)(vx, vy, vz, edge, d, spacing, mu, iters, alloc);
+}
 #endif
 
 #ifdef __cplusplus
@@ -980,8 +1087,8 @@ static void vfc__ctx_layout(vfc__bump *bp, vfc_ctx *c, char *base, const size_t 
     if (flags & VFC_CTX_POTENTIAL) { o = vfc__take(bp, q, sizeof(vfc_real)); if (c) c->KP = (vfc_real *)(base + o); }
 }
 
-VFC_DEF vfc_result vfc_ctx_size(size_t *bytes, size_t nx, size_t ny, size_t nz, const double spacing[3],
-                                const vfc_params *params, unsigned flags)
+VFC_DEF vfc_result (vfc_ctx_size)(size_t *bytes, const size_t dims[3], const double spacing[3],
+                                  const vfc_params *params, unsigned flags)
 {
     size_t N[3], R[3];
     vfc__bump bp;
@@ -992,7 +1099,8 @@ VFC_DEF vfc_result vfc_ctx_size(size_t *bytes, size_t nx, size_t ny, size_t nz, 
     *bytes = 0;
     r = vfc__resolve(params, &q);
     if (r != VFC_OK) return r;
-    r = vfc__ctx_dims(nx, ny, nz, spacing, p, N, R);
+    if (!dims) return VFC_ERR_ARG;
+    r = vfc__ctx_dims(dims[0], dims[1], dims[2], spacing, p, N, R);
     if (r != VFC_OK) return r;
     r = vfc__fft_check(N[0], N[1], N[2]);
     if (r != VFC_OK) return r;
@@ -1048,8 +1156,8 @@ static void vfc__extract(const vfc_ctx *c, const vfc_real *g, vfc_real *q, int p
         }
 }
 
-VFC_DEF vfc_result vfc_ctx_init(vfc_ctx **ctx, void *mem, size_t bytes, size_t nx, size_t ny, size_t nz,
-                                const double spacing[3], const vfc_params *params, unsigned flags)
+VFC_DEF vfc_result (vfc_ctx_init)(vfc_ctx **ctx, void *mem, size_t bytes, const size_t dims[3],
+                                  const double spacing[3], const vfc_params *params, unsigned flags)
 {
     size_t need, N[3], R[3], g, rs, a;
     vfc__bump bp;
@@ -1063,11 +1171,11 @@ VFC_DEF vfc_result vfc_ctx_init(vfc_ctx **ctx, void *mem, size_t bytes, size_t n
     *ctx = NULL;
     r = vfc__resolve(params, &q);
     if (r != VFC_OK) return r;
-    r = vfc_ctx_size(&need, nx, ny, nz, spacing, p, flags);
+    r = (vfc_ctx_size)(&need, dims, spacing, p, flags);
     if (r != VFC_OK) return r;
     if (!mem) return VFC_ERR_ARG;
     if (bytes < need) return VFC_ERR_WORKSPACE;
-    vfc__ctx_dims(nx, ny, nz, spacing, p, N, R);
+    vfc__ctx_dims(dims[0], dims[1], dims[2], spacing, p, N, R);
     flags = vfc__flags(p, flags);
     base = vfc__align(mem);
     c = (vfc_ctx *)base;
@@ -1075,7 +1183,7 @@ VFC_DEF vfc_result vfc_ctx_init(vfc_ctx **ctx, void *mem, size_t bytes, size_t n
     bp.off = 0; bp.ovf = 0;
     vfc__ctx_layout(&bp, c, base, N, flags);
     vfc__fft_setup(&c->fft, N[0], N[1], N[2]);
-    c->nx = nx; c->ny = ny; c->nz = nz;
+    c->nx = dims[0]; c->ny = dims[1]; c->nz = dims[2];
     for (a = 0; a < 3; a++) { c->N[a] = N[a]; c->R[a] = R[a]; c->h[a] = spacing[a]; }
     c->par = *p;
     c->flags = flags;
@@ -1319,23 +1427,26 @@ VFC_DEF vfc_result vfc_field_magnitude(float *energy, const vfc_real *vx, const 
 }
 
 /* ---------------------------------------------------------------------- edge map */
-static vfc_result vfc__grid_check(size_t nx, size_t ny, size_t nz, const double sp[3], size_t *n)
+static vfc_result vfc__grid_check(const size_t dims[3], const double sp[3], size_t *n)
 {
     size_t t;
     int a;
-    if (!nx || !ny || !nz || !sp) return VFC_ERR_ARG;
+    if (!dims || !dims[0] || !dims[1] || !dims[2] || !sp) return VFC_ERR_ARG;
     for (a = 0; a < 3; a++) if (!(sp[a] > 0 && sp[a] < 1e30)) return VFC_ERR_ARG;
-    if (!vfc__mul(&t, nx, ny) || !vfc__mul(&t, t, nz) || !vfc__mul(n, t, sizeof(vfc_real)) ||
+    if (!vfc__mul(&t, dims[0], dims[1]) || !vfc__mul(&t, t, dims[2]) ||
+        !vfc__mul(n, t, sizeof(vfc_real)) ||
         *n > SIZE_MAX - 4096)
         return VFC_ERR_OVERFLOW;
     *n = t;
     return VFC_OK;
 }
 
-VFC_DEF size_t vfc_edge_map_workspace_size(size_t nx, size_t ny, size_t nz)
+VFC_DEF size_t (vfc_edge_map_workspace_size)(const size_t dims[3])
 {
     size_t t;
-    if (!vfc__mul(&t, nx, ny) || !vfc__mul(&t, t, nz) || !vfc__mul(&t, t, sizeof(vfc_real))) return 0;
+    if (!dims || !vfc__mul(&t, dims[0], dims[1]) || !vfc__mul(&t, t, dims[2]) ||
+        !vfc__mul(&t, t, sizeof(vfc_real)))
+        return 0;
     if (t > SIZE_MAX - 64 * sizeof(double) - 64) return 0;
     return t + 64 * sizeof(double) + 64;
 }
@@ -1368,23 +1479,24 @@ static double vfc__diff(const vfc_real *g, size_t i, size_t pos, size_t len, siz
     return ((double)g[i + st] - (double)g[i - st]) / (2 * h);
 }
 
-VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
-                                   const double spacing[3], double sigma, void *ws, size_t ws_bytes)
+VFC_DEF vfc_result (vfc_edge_map_ws)(vfc_real *edge, const vfc_real *image, const size_t dims[3],
+                                     const double spacing[3], double sigma, void *ws,
+                                     size_t ws_bytes)
 {
-    size_t n, i, dims[3];
+    size_t n, i, nx, ny, nz;
     vfc_real *tmp;
     double mx = 0;
     vfc_result r;
     int a;
     if (!edge || !image) return VFC_ERR_ARG;
-    r = vfc__grid_check(nx, ny, nz, spacing, &n);
+    r = vfc__grid_check(dims, spacing, &n);
     if (r != VFC_OK) return r;
     if (!(sigma >= 0 && sigma < 1e6)) return VFC_ERR_ARG;
-    if (!ws || ws_bytes < vfc_edge_map_workspace_size(nx, ny, nz)) return VFC_ERR_WORKSPACE;
+    if (!ws || ws_bytes < (vfc_edge_map_workspace_size)(dims)) return VFC_ERR_WORKSPACE;
     r = vfc__check_finite(image, n);
     if (r != VFC_OK) return r;
     tmp = (vfc_real *)vfc__align(ws);
-    dims[0] = nx; dims[1] = ny; dims[2] = nz;
+    nx = dims[0]; ny = dims[1]; nz = dims[2];
     /* blur: image -> tmp (x) -> edge (y) -> tmp (z); ends in tmp */
     memcpy(tmp, image, n * sizeof(vfc_real));
     for (a = 0; a < 3; a++) {
@@ -1416,35 +1528,36 @@ VFC_DEF vfc_result vfc_edge_map_ws(vfc_real *edge, const vfc_real *image, size_t
 }
 
 /* ---------------------------------------------------------------------- GVF */
-VFC_DEF size_t vfc_gvf_workspace_size(size_t nx, size_t ny, size_t nz)
+VFC_DEF size_t (vfc_gvf_workspace_size)(const size_t dims[3])
 {
     size_t t;
-    if (!vfc__mul(&t, nx, ny) || !vfc__mul(&t, t, nz) || !vfc__mul(&t, t, sizeof(vfc_real)) ||
+    if (!dims || !vfc__mul(&t, dims[0], dims[1]) || !vfc__mul(&t, t, dims[2]) ||
+        !vfc__mul(&t, t, sizeof(vfc_real)) ||
         !vfc__mul(&t, t, 3) || t > SIZE_MAX - 256)
         return 0;
     return t + 256;
 }
 
-VFC_DEF vfc_result vfc_gvf_ws(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
-                              size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
-                              unsigned iters, void *ws, size_t ws_bytes)
+VFC_DEF vfc_result (vfc_gvf_ws)(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
+                                const size_t dims[3], const double spacing[3], double mu,
+                                unsigned iters, void *ws, size_t ws_bytes)
 {
-    size_t n, i, dims[3], st[3];
+    size_t n, i, nx, ny, nz, st[3];
     vfc_real *fc, *bb, *tmp, *out[3];
     double bmax = 0, dt, ih2[3];
     unsigned it;
     vfc_result r;
     int a, c;
     if (!vx || !vy || !vz || !edge) return VFC_ERR_ARG;
-    r = vfc__grid_check(nx, ny, nz, spacing, &n);
+    r = vfc__grid_check(dims, spacing, &n);
     if (r != VFC_OK) return r;
     if (!(mu > 0 && mu < 1e6)) return VFC_ERR_ARG;
-    if (!ws || ws_bytes < vfc_gvf_workspace_size(nx, ny, nz)) return VFC_ERR_WORKSPACE;
+    if (!ws || ws_bytes < (vfc_gvf_workspace_size)(dims)) return VFC_ERR_WORKSPACE;
     r = vfc__check_finite(edge, n);
     if (r != VFC_OK) return r;
     fc = (vfc_real *)vfc__align(ws);
     bb = fc + n; tmp = bb + n;
-    dims[0] = nx; dims[1] = ny; dims[2] = nz;
+    nx = dims[0]; ny = dims[1]; nz = dims[2];
     st[0] = 1; st[1] = nx; st[2] = nx * ny;
     out[0] = vx; out[1] = vy; out[2] = vz;
     for (i = 0; i < n; i++) {
@@ -1539,19 +1652,20 @@ VFC_DEF void vfc_fft_destroy(vfc_fft *plan)
     if (plan) vfc__release(plan->owned, &plan->alloc);
 }
 
-VFC_DEF vfc_result vfc_ctx_create(vfc_ctx **ctx, size_t nx, size_t ny, size_t nz, const double spacing[3],
-                                  const vfc_params *p, unsigned flags, const vfc_allocator *alloc)
+VFC_DEF vfc_result (vfc_ctx_create)(vfc_ctx **ctx, const size_t dims[3], const double spacing[3],
+                                    const vfc_params *p, unsigned flags,
+                                    const vfc_allocator *alloc)
 {
     size_t bytes;
     void *mem;
     vfc_result r;
     if (!ctx) return VFC_ERR_ARG;
     *ctx = NULL;
-    r = vfc_ctx_size(&bytes, nx, ny, nz, spacing, p, flags);
+    r = (vfc_ctx_size)(&bytes, dims, spacing, p, flags);
     if (r != VFC_OK) return r;
     mem = vfc__alloc(alloc, bytes);
     if (!mem) return VFC_ERR_NOMEM;
-    r = vfc_ctx_init(ctx, mem, bytes, nx, ny, nz, spacing, p, flags);
+    r = (vfc_ctx_init)(ctx, mem, bytes, dims, spacing, p, flags);
     if (r != VFC_OK) { vfc__free(alloc, mem); return r; }
     (*ctx)->owned = mem;
     if (alloc) (*ctx)->alloc = *alloc;
@@ -1564,11 +1678,11 @@ VFC_DEF void vfc_ctx_destroy(vfc_ctx *ctx)
 }
 
 /* the allocating form of a _ws call on a grid: check the grid, then one block of bytes */
-static vfc_result vfc__grid_ws(void **ws, size_t nx, size_t ny, size_t nz, const double spacing[3], size_t bytes,
-                               const vfc_allocator *alloc)
+static vfc_result vfc__grid_ws(void **ws, const size_t dims[3], const double spacing[3],
+                               size_t bytes, const vfc_allocator *alloc)
 {
     size_t n;
-    vfc_result r = vfc__grid_check(nx, ny, nz, spacing, &n);
+    vfc_result r = vfc__grid_check(dims, spacing, &n);
     *ws = NULL;
     if (r != VFC_OK) return r;
     if (!bytes) return VFC_ERR_OVERFLOW;
@@ -1576,29 +1690,30 @@ static vfc_result vfc__grid_ws(void **ws, size_t nx, size_t ny, size_t nz, const
     return *ws ? VFC_OK : VFC_ERR_NOMEM;
 }
 
-VFC_DEF vfc_result vfc_edge_map(vfc_real *edge, const vfc_real *image, size_t nx, size_t ny, size_t nz,
-                                const double spacing[3], double sigma, const vfc_allocator *alloc)
+VFC_DEF vfc_result (vfc_edge_map)(vfc_real *edge, const vfc_real *image, const size_t dims[3],
+                                  const double spacing[3], double sigma,
+                                  const vfc_allocator *alloc)
 {
-    size_t bytes = vfc_edge_map_workspace_size(nx, ny, nz);
+    size_t bytes = (vfc_edge_map_workspace_size)(dims);
     void *ws;
     vfc_result r;
     if (!edge || !image) return VFC_ERR_ARG;
-    r = vfc__grid_ws(&ws, nx, ny, nz, spacing, bytes, alloc);
-    if (r == VFC_OK) r = vfc_edge_map_ws(edge, image, nx, ny, nz, spacing, sigma, ws, bytes);
+    r = vfc__grid_ws(&ws, dims, spacing, bytes, alloc);
+    if (r == VFC_OK) r = (vfc_edge_map_ws)(edge, image, dims, spacing, sigma, ws, bytes);
     vfc__free(alloc, ws);
     return r;
 }
 
-VFC_DEF vfc_result vfc_gvf(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
-                           size_t nx, size_t ny, size_t nz, const double spacing[3], double mu,
-                           unsigned iters, const vfc_allocator *alloc)
+VFC_DEF vfc_result (vfc_gvf)(vfc_real *vx, vfc_real *vy, vfc_real *vz, const vfc_real *edge,
+                             const size_t dims[3], const double spacing[3], double mu,
+                             unsigned iters, const vfc_allocator *alloc)
 {
-    size_t bytes = vfc_gvf_workspace_size(nx, ny, nz);
+    size_t bytes = (vfc_gvf_workspace_size)(dims);
     void *ws;
     vfc_result r;
     if (!vx || !vy || !vz || !edge) return VFC_ERR_ARG;
-    r = vfc__grid_ws(&ws, nx, ny, nz, spacing, bytes, alloc);
-    if (r == VFC_OK) r = vfc_gvf_ws(vx, vy, vz, edge, nx, ny, nz, spacing, mu, iters, ws, bytes);
+    r = vfc__grid_ws(&ws, dims, spacing, bytes, alloc);
+    if (r == VFC_OK) r = (vfc_gvf_ws)(vx, vy, vz, edge, dims, spacing, mu, iters, ws, bytes);
     vfc__free(alloc, ws);
     return r;
 }

@@ -162,7 +162,8 @@ int main(int argc, char **argv)
     printf("| grid | preset | padded | ctx init s | energy s | vfc peak MB | 3 float grids MB | FFTW MEASURE s (plan s) | ratio | FFTW ESTIMATE s | ratio | max |diff| |\n");
     printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (si = 0; si < nsz; si++) {
-        size_t nx = sizes[si][0], ny = sizes[si][1], nz = sizes[si][2], n = nx * ny * nz, i, N[3], R[3];
+        const size_t *dims = sizes[si];
+        size_t nx = dims[0], ny = dims[1], nz = dims[2], n = nx * ny * nz, i, N[3], R[3];
         float *img = (float *)malloc(n * sizeof(float)), *edge = (float *)malloc(n * sizeof(float));
         float *e = (float *)malloc(n * sizeof(float)), *e2 = (float *)malloc(n * sizeof(float));
         int preset, reps = (si < 3) ? 5 : 3;
@@ -172,7 +173,7 @@ int main(int argc, char **argv)
             double z = ((double)(i / (nx * ny)) - nz / 2.0) / (0.42 * nz);
             img[i] = (x * x + y * y + z * z <= 1) ? 1.0f : 0.0f;
         }
-        if (vfc_edge_map(edge, img, nx, ny, nz, sp, 1.0, NULL) != VFC_OK) return 1;
+        if (vfc_edge_map(edge, img, dims, sp, 1.0, NULL) != VFC_OK) return 1;
         for (preset = 0; preset < 2; preset++) {
             vfc_params p = preset ? vfc_params_default() : vfc_params_paper();
             counter cnt = {0, 0};
@@ -182,7 +183,7 @@ int main(int argc, char **argv)
             int r;
             al.alloc = c_alloc; al.free = c_free; al.user = &cnt;
             t0 = now();
-            if (vfc_ctx_create(&ctx, nx, ny, nz, sp, &p, 0, &al) != VFC_OK) { printf("ctx failed\n"); return 1; }
+            if (vfc_ctx_create(&ctx, dims, sp, &p, 0, &al) != VFC_OK) { printf("ctx failed\n"); return 1; }
             tinit = now() - t0;
             vfc_ctx_info(ctx, N, R);
             for (r = 0; r < reps; r++) {
@@ -241,7 +242,7 @@ int main(int argc, char **argv)
         if (si == 0 || si == 2) {
             float *v = (float *)malloc(3 * n * sizeof(float));
             double t0 = now(), tg;
-            vfc_gvf(v, v + n, v + 2 * n, edge, nx, ny, nz, sp, 0.2, 100, NULL);
+            vfc_gvf(v, v + n, v + 2 * n, edge, dims, sp, 0.2, 100, NULL);
             tg = now() - t0;
             printf("GVF %zux%zux%zu: mu 0.2, 100 explicit steps (diffusion length sqrt(2 mu t) ~ 5 mm, like a "
                    "short VFC kernel): %.2f s for the field; VFC field (3 conv, paper preset) above\n", nx, ny, nz, tg);

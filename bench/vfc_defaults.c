@@ -179,12 +179,12 @@ static void synth_check(void)
                 double l = sqrt(nrm[3 * v] * nrm[3 * v] + nrm[3 * v + 1] * nrm[3 * v + 1] + nrm[3 * v + 2] * nrm[3 * v + 2]);
                 nrm[3 * v] /= l; nrm[3 * v + 1] /= l; nrm[3 * v + 2] /= l;
             }
-            if (vfc_edge_map(edge, img, sub.dims[0], sub.dims[1], sub.dims[2], hs, 1.0, NULL) != VFC_OK) return;
+            if (vfc_edge_map(edge, img, sub.dims, hs, 1.0, NULL) != VFC_OK) return;
             for (pr = 0; pr < 2; pr++) {
                 vfc_params p = pr ? vfc_params_default() : vfc_params_paper();
                 vfc_ctx *ctx = NULL;
                 synth_stats st[2];
-                if (vfc_ctx_create(&ctx, sub.dims[0], sub.dims[1], sub.dims[2], hs, &p, 0, NULL) != VFC_OK) return;
+                if (vfc_ctx_create(&ctx, sub.dims, hs, &p, 0, NULL) != VFC_OK) return;
                 vfc_energy(ctx, e, edge);
                 vfc_ctx_destroy(ctx);
                 for (sgn = 0; sgn < 2; sgn++) {
@@ -233,12 +233,13 @@ int main(void)
         for (spc = 0; spc < 2; spc++) {
             const double *ax = shape ? ell : sph;
             TORUS = shape == 2;
-            size_t n, i;
+            size_t n, i, dims[3];
             vfc_real *img, *edge;
             float *e;
             SP[0] = 1; SP[1] = 1; SP[2] = spc ? 2 : 1;
             NX = 64; NY = 64; NZ = spc ? 32 : 64;
             n = NX * NY * NZ;
+            dims[0] = NX; dims[1] = NY; dims[2] = NZ;
             C[0] = (NX - 1) * SP[0] / 2 + 0.3; C[1] = (NY - 1) * SP[1] / 2 - 0.2; C[2] = (NZ - 1) * SP[2] / 2 + 0.1;
             img = (vfc_real *)malloc(n * sizeof *img); edge = (vfc_real *)malloc(n * sizeof *edge);
             e = (float *)malloc(n * sizeof *e);
@@ -248,7 +249,7 @@ int main(void)
                 img[i] = (x * x / (ax[0] * ax[0]) + y * y / (ax[1] * ax[1]) + z * z / (ax[2] * ax[2]) <= 1) ? 1 : 0;
                 if (TORUS) { double rr = sqrt(x * x + y * y) - 18; img[i] = (rr * rr + z * z <= 49) ? 1 : 0; }
             }
-            if (vfc_edge_map(edge, img, NX, NY, NZ, SP, 1.0, NULL) != VFC_OK) return 1;
+            if (vfc_edge_map(edge, img, dims, SP, 1.0, NULL) != VFC_OK) return 1;
             for (en = 0; en < 3; en++)
                 for (gi = 0; gi < 5; gi++)
                     for (ri = 0; ri < 3; ri++) {
@@ -260,7 +261,7 @@ int main(void)
                         p.energy = en ? VFC_ENERGY_POTENTIAL : VFC_ENERGY_MAGNITUDE;
                         p.gamma = gammas[gi];
                         p.radius = radii[ri];
-                        if (vfc_ctx_create(&ctx, NX, NY, NZ, SP, &p, 0, NULL) != VFC_OK) return 1;
+                        if (vfc_ctx_create(&ctx, dims, SP, &p, 0, NULL) != VFC_OK) return 1;
                         if (vfc_energy(ctx, e, edge) != VFC_OK) return 1;
                         if (en == 2) for (i = 0; i < n; i++) e[i] = (float)(1 - edge[i]);
                         vfc_ctx_destroy(ctx);

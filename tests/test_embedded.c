@@ -130,6 +130,7 @@ static void test_simplex_mesh(void **state)
 #define VN 12
 static vfc_real g_edge[VN * VN * VN];
 static float g_energy[VN * VN * VN];
+static const size_t g_vdims[3] = {VN, VN, VN};
 static void test_vfc(void **state)
 {
     size_t bytes, i, x, y, z; double sp[3] = {1, 1, 1}; vfc_ctx *c = NULL; vfc_params p = vfc_params_default();
@@ -140,10 +141,10 @@ static void test_vfc(void **state)
         g_edge[(z * VN + y) * VN + x] = (vfc_real)exp(-(r - 3.5) * (r - 3.5));
     }
     p.radius = 6;
-    assert_int_equal(vfc_ctx_size(&bytes, VN, VN, VN, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_size(&bytes, g_vdims, sp, &p, 0), VFC_OK);
     assert_true(bytes > 0 && bytes <= ARENA_BYTES);
-    assert_int_equal(vfc_ctx_init(&c, arena.b, bytes - 1, VN, VN, VN, sp, &p, 0), VFC_ERR_WORKSPACE);
-    assert_int_equal(vfc_ctx_init(&c, arena.b, bytes, VN, VN, VN, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_init(&c, arena.b, bytes - 1, g_vdims, sp, &p, 0), VFC_ERR_WORKSPACE);
+    assert_int_equal(vfc_ctx_init(&c, arena.b, bytes, g_vdims, sp, &p, 0), VFC_OK);
     assert_int_equal(vfc_energy(c, g_energy, g_edge), VFC_OK);
     for (i = 0; i < VN * VN * VN; ++i) {
         assert_true(isfinite(g_energy[i]));

@@ -527,6 +527,7 @@ static void test_faults_simplex_mesh(void **state)
 
 /* ---- vfc.h ---- */
 static vfc_real g_edge[GN * GN * GN], g_vx[GN * GN * GN], g_vy[GN * GN * GN], g_vz[GN * GN * GN];
+static const size_t g_vdims[3] = {GN, GN, GN};
 static int vf_fft(void *c, fa *st)
 {
     vfc_allocator a; vfc_fft *f = NULL; int r; (void)c; FA_INIT(a, st);
@@ -538,19 +539,19 @@ static int vf_ctx(void *c, fa *st)
 {
     vfc_allocator a; vfc_ctx *x = NULL; double sp[3] = {1, 1.2, 0.9}; vfc_params p; int r; (void)c; FA_INIT(a, st);
     memset(&p, 0, sizeof p); p.radius = 4;
-    r = vfc_ctx_create(&x, GN, GN, GN, sp, &p, VFC_CTX_FIELD | VFC_CTX_POTENTIAL, &a);
+    r = vfc_ctx_create(&x, g_vdims, sp, &p, VFC_CTX_FIELD | VFC_CTX_POTENTIAL, &a);
     if (r == VFC_OK) vfc_ctx_destroy(x);
     return r;
 }
 static int vf_edge(void *c, fa *st)
 {
     vfc_allocator a; double sp[3] = {1, 1.2, 0.9}; (void)c; FA_INIT(a, st);
-    return vfc_edge_map(g_edge, (const vfc_real *)c, GN, GN, GN, sp, 1.0, &a);
+    return vfc_edge_map(g_edge, (const vfc_real *)c, g_vdims, sp, 1.0, &a);
 }
 static int vf_gvf(void *c, fa *st)
 {
     vfc_allocator a; double sp[3] = {1, 1.2, 0.9}; FA_INIT(a, st);
-    return vfc_gvf(g_vx, g_vy, g_vz, (const vfc_real *)c, GN, GN, GN, sp, 0.2, 3, &a);
+    return vfc_gvf(g_vx, g_vy, g_vz, (const vfc_real *)c, g_vdims, sp, 0.2, 3, &a);
 }
 static void test_faults_vfc(void **state)
 {

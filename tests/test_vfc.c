@@ -7,6 +7,10 @@
 #define VFC_IMPLEMENTATION
 #include "vfc.h"
 
+/* a volume's dims[3] in one argument (the parentheses keep the literal's commas from the
+   argument-count dispatch of the deprecated 0.2 forms) */
+#define D3(a, b, c) ((const size_t[3]){(a), (b), (c)})
+
 #ifdef VFC_USE_FLOAT
 #define TOL 1e-5
 #else
@@ -118,11 +122,11 @@ static void test_unit_field(void **state)
     uint64_t seed = 21;
     (void)state;
     for (i = 0; i < n; i++) f[i] = (vfc_real)tu_rng_uniform(&seed);
-    assert_int_equal(vfc_ctx_create(&c, 10, 8, 6, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(10, 8, 6), sp, &p, 0, NULL), VFC_OK);
     assert_int_equal(vfc_field(c, v, v + n, v + 2 * n, f), VFC_OK);
     vfc_ctx_destroy(c);
     p.unit_field = 1;
-    assert_int_equal(vfc_ctx_create(&c, 10, 8, 6, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(10, 8, 6), sp, &p, 0, NULL), VFC_OK);
     assert_int_equal(vfc_field(c, u, u + n, u + 2 * n, f), VFC_OK);
     for (i = 0; i < n; i++) {
         double m = sqrt((double)v[i] * v[i] + (double)v[n + i] * v[n + i] + (double)v[2 * n + i] * v[2 * n + i]);
@@ -210,7 +214,7 @@ static void check_conv(size_t nx, size_t ny, size_t nz, const double sp[3], cons
     vfc_ctx *c = NULL;
     double mx = 0;
     for (i = 0; i < n; i++) { f[i] = (vfc_real)tu_rng_uniform(&seed); fd[i] = f[i]; }
-    assert_int_equal(vfc_ctx_create(&c, nx, ny, nz, sp, p, VFC_CTX_FIELD, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(nx, ny, nz), sp, p, VFC_CTX_FIELD, NULL), VFC_OK);
     assert_int_equal(vfc_field(c, v, v + n, v + 2 * n, f), VFC_OK);
     direct_field(vd, fd, nx, ny, nz, sp, p);
     for (i = 0; i < 3 * n; i++) vg[i] = v[i];
@@ -267,7 +271,7 @@ static void test_potential_direct(void **state)
     (void)state;
     p.radius = 4.0;
     for (i = 0; i < n; i++) f[i] = (vfc_real)tu_rng_uniform(&seed);
-    assert_int_equal(vfc_ctx_create(&c, nx, ny, nz, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(nx, ny, nz), sp, &p, 0, NULL), VFC_OK);
     vfc_ctx_info(c, NULL, R);
     for (a = 0, diag = 0; a < 3; a++) diag += (R[a] * sp[a]) * (R[a] * sp[a]);
     diag = sqrt(diag);
@@ -330,41 +334,49 @@ static void test_errors(void **state)
     int i;
     (void)state;
     for (i = 0; i < 64; i++) f[i] = (vfc_real)(i % 5);
-    assert_int_equal(vfc_ctx_create(&c, 0, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(0, 4, 4), sp, &p, 0, NULL), VFC_ERR_ARG);
     assert_null(c);
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, bad, &p, 0, NULL), VFC_ERR_ARG);
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, NULL, &p, 0, NULL), VFC_ERR_ARG);
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, NULL, 0, NULL), VFC_OK);   /* NULL = defaults */
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), bad, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), NULL, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, NULL, 0, NULL), VFC_OK);   /* NULL = defaults */
     vfc_ctx_destroy(c); c = NULL;
     p.radius = -1;
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, 0, NULL), VFC_ERR_ARG);
     p.radius = 0.5;   /* no neighbour inside */
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, 0, NULL), VFC_ERR_ARG);
     p.radius = NAN;
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, 0, NULL), VFC_ERR_ARG);
     p = vfc_params_default(); p.gamma = -1;
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, 0, NULL), VFC_ERR_ARG);
     p = vfc_params_default();
-    assert_int_equal(vfc_ctx_create(&c, 1, 1, 1, sp, &p, 0, NULL), VFC_ERR_ARG);   /* one voxel: R = 0 */
-    assert_int_equal(vfc_ctx_size(&b, SIZE_MAX / 2, 4, 4, sp, &p, 0), VFC_ERR_OVERFLOW);
-    assert_int_equal(vfc_ctx_size(&b, (size_t)1 << 22, (size_t)1 << 22, (size_t)1 << 22, sp, &p, 0), VFC_ERR_OVERFLOW);
-    assert_int_equal(vfc_ctx_size(&b, (size_t)1 << 21, (size_t)1 << 21, (size_t)1 << 20, sp, &p, 0), VFC_ERR_OVERFLOW);
-    assert_int_equal(vfc_edge_map(vx, f, SIZE_MAX / 4, 4, 1, sp, 1.0, NULL), VFC_ERR_OVERFLOW);
+    assert_int_equal(vfc_ctx_create(&c, D3(1, 1, 1), sp, &p, 0, NULL), VFC_ERR_ARG);   /* one voxel: R = 0 */
+    assert_int_equal(vfc_ctx_size(&b, D3(SIZE_MAX / 2, 4, 4), sp, &p, 0), VFC_ERR_OVERFLOW);
+    assert_int_equal(vfc_ctx_size(&b, D3((size_t)1 << 22, (size_t)1 << 22, (size_t)1 << 22), sp, &p, 0), VFC_ERR_OVERFLOW);
+    assert_int_equal(vfc_ctx_size(&b, D3((size_t)1 << 21, (size_t)1 << 21, (size_t)1 << 20), sp, &p, 0), VFC_ERR_OVERFLOW);
+    assert_int_equal(vfc_edge_map(vx, f, D3(SIZE_MAX / 4, 4, 1), sp, 1.0, NULL), VFC_ERR_OVERFLOW);
     {   /* fuzz_vfc (issue 16): a tiny spacing made sigma/spacing overflow the kernel radius's cast */
         double tiny[3] = {1e-100, 1, 1};
-        assert_int_equal(vfc_edge_map(vx, f, 4, 4, 4, tiny, 1.0, NULL), VFC_ERR_ARG);
+        assert_int_equal(vfc_edge_map(vx, f, D3(4, 4, 4), tiny, 1.0, NULL), VFC_ERR_ARG);
     }
-    assert_int_equal(vfc_gvf(vx, vx, vx, f, (size_t)1 << 40, (size_t)1 << 30, 1, sp, 0.1, 1, NULL), VFC_ERR_OVERFLOW);
-    assert_int_equal(vfc_edge_map_workspace_size(SIZE_MAX, 2, 1), 0);
-    assert_int_equal(vfc_edge_map_ws_size(5, 4, 3), vfc_edge_map_workspace_size(5, 4, 3));   /* deprecated name */
-    assert_int_equal(vfc_gvf_ws_size(5, 4, 3), vfc_gvf_workspace_size(5, 4, 3));
+    assert_int_equal(vfc_gvf(vx, vx, vx, f, D3((size_t)1 << 40, (size_t)1 << 30, 1), sp, 0.1, 1, NULL), VFC_ERR_OVERFLOW);
+    assert_int_equal(vfc_edge_map_workspace_size(D3(SIZE_MAX, 2, 1)), 0);
+    assert_int_equal(vfc_edge_map_ws_size(5, 4, 3), vfc_edge_map_workspace_size(D3(5, 4, 3)));   /* deprecated name */
+    assert_int_equal(vfc_gvf_ws_size(5, 4, 3), vfc_gvf_workspace_size(D3(5, 4, 3)));
+    /* dims NULL */
+    assert_int_equal(vfc_ctx_create(&c, NULL, sp, &p, 0, NULL), VFC_ERR_ARG);
+    assert_null(c);
+    assert_int_equal(vfc_ctx_size(&b, NULL, sp, &p, 0), VFC_ERR_ARG);
+    assert_int_equal(vfc_edge_map(vx, f, NULL, sp, 1.0, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_gvf(vx, vx, vx, f, NULL, sp, 0.1, 1, NULL), VFC_ERR_ARG);
+    assert_int_equal(vfc_edge_map_workspace_size(NULL), 0);
+    assert_int_equal(vfc_gvf_workspace_size(NULL), 0);
     /* NaN input */
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, VFC_CTX_FIELD, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, VFC_CTX_FIELD, NULL), VFC_OK);
     f[17] = (vfc_real)NAN;
     assert_int_equal(vfc_energy(c, e, f), VFC_ERR_NONFINITE);
     assert_int_equal(vfc_field(c, vx, vx, vx, f), VFC_ERR_NONFINITE);
-    assert_int_equal(vfc_edge_map(vx, f, 4, 4, 4, sp, 1.0, NULL), VFC_ERR_NONFINITE);
-    assert_int_equal(vfc_gvf(vx, vx, vx, f, 4, 4, 4, sp, 0.1, 3, NULL), VFC_ERR_NONFINITE);
+    assert_int_equal(vfc_edge_map(vx, f, D3(4, 4, 4), sp, 1.0, NULL), VFC_ERR_NONFINITE);
+    assert_int_equal(vfc_gvf(vx, vx, vx, f, D3(4, 4, 4), sp, 0.1, 3, NULL), VFC_ERR_NONFINITE);
     f[17] = (vfc_real)INFINITY;
     assert_int_equal(vfc_energy(c, e, f), VFC_ERR_NONFINITE);
     /* huge finite values overflow inside the sums: a code, never inf/NaN output */
@@ -377,7 +389,7 @@ static void test_errors(void **state)
         if (r == VFC_OK) for (i = 0; i < 3 * 64; i++) assert_true(v3[i] - v3[i] == 0);
     }
     {   /* the edge map works in double: a code when that overflows, else a valid [0,1] map */
-        vfc_result r = vfc_edge_map(vx, f, 4, 4, 4, sp, 0.0, NULL);
+        vfc_result r = vfc_edge_map(vx, f, D3(4, 4, 4), sp, 0.0, NULL);
         assert_true(r == VFC_ERR_NONFINITE || r == VFC_OK);
         if (r == VFC_OK) for (i = 0; i < 64; i++) assert_true(vx[i] >= 0 && vx[i] <= 1);
     }
@@ -388,15 +400,15 @@ static void test_errors(void **state)
     /* field needs the field kernels */
     f[17] = 0;
     p.energy = VFC_ENERGY_POTENTIAL;
-    assert_int_equal(vfc_ctx_create(&c, 4, 4, 4, sp, &p, VFC_CTX_POTENTIAL, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(4, 4, 4), sp, &p, VFC_CTX_POTENTIAL, NULL), VFC_OK);
     assert_int_equal(vfc_field(c, vx, vx, vx, f), VFC_ERR_ARG);
     vfc_ctx_destroy(c);
     /* workspace too small */
     {
         char small[128];
-        assert_int_equal(vfc_ctx_init(&c, small, sizeof small, 4, 4, 4, sp, &p, 0), VFC_ERR_WORKSPACE);
-        assert_int_equal(vfc_edge_map_ws(vx, f, 4, 4, 4, sp, 1.0, small, 8), VFC_ERR_WORKSPACE);
-        assert_int_equal(vfc_edge_map_ws(vx, f, 4, 4, 4, sp, 1.0, NULL, 0), VFC_ERR_WORKSPACE);
+        assert_int_equal(vfc_ctx_init(&c, small, sizeof small, D3(4, 4, 4), sp, &p, 0), VFC_ERR_WORKSPACE);
+        assert_int_equal(vfc_edge_map_ws(vx, f, D3(4, 4, 4), sp, 1.0, small, 8), VFC_ERR_WORKSPACE);
+        assert_int_equal(vfc_edge_map_ws(vx, f, D3(4, 4, 4), sp, 1.0, NULL, 0), VFC_ERR_WORKSPACE);
     }
 }
 
@@ -426,7 +438,7 @@ static void test_allocator(void **state)
     vfc_ctx *c = NULL;
     vfc_fft *pl = NULL;
     (void)state;
-    assert_int_equal(vfc_ctx_create(&c, 8, 8, 8, sp, NULL, 0, &al), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(8, 8, 8), sp, NULL, 0, &al), VFC_OK);
     assert_int_equal(va_count, 1);
     vfc_ctx_destroy(c);
     assert_int_equal(va_count, 0);
@@ -434,7 +446,7 @@ static void test_allocator(void **state)
     assert_int_equal(va_count, 1);
     vfc_fft_destroy(pl);
     assert_int_equal(va_count, 0);
-    assert_int_equal(vfc_ctx_create(&c, 8, 8, 8, sp, NULL, 0, &only_free), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c, D3(8, 8, 8), sp, NULL, 0, &only_free), VFC_OK);
     vfc_ctx_destroy(c);
 }
 
@@ -454,20 +466,20 @@ static void test_zero_params(void **state)
     assert_int_equal(d.energy, VFC_ENERGY_POTENTIAL);
     assert_int_equal((int)VFC_ENERGY_POTENTIAL, 0);
     for (i = 0; i < n; i++) f[i] = (vfc_real)((i * 7919) % 13 == 0);
-    assert_int_equal(vfc_ctx_create(&c1, 12, 11, 10, sp, &z, 0, NULL), VFC_OK);
-    assert_int_equal(vfc_ctx_create(&c2, 12, 11, 10, sp, &d, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c1, D3(12, 11, 10), sp, &z, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c2, D3(12, 11, 10), sp, &d, 0, NULL), VFC_OK);
     assert_int_equal(vfc_energy(c1, e1, f), VFC_OK);
     assert_int_equal(vfc_energy(c2, e2, f), VFC_OK);
     assert_memory_equal(e1, e2, sizeof e1);
     vfc_ctx_destroy(c1); vfc_ctx_destroy(c2);
-    assert_int_equal(vfc_ctx_create(&c1, 12, 11, 10, sp, NULL, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c1, D3(12, 11, 10), sp, NULL, 0, NULL), VFC_OK);
     assert_int_equal(vfc_energy(c1, e1, f), VFC_OK);
     assert_memory_equal(e1, e2, sizeof e1);
     vfc_ctx_destroy(c1);
     {   /* the context sizes agree too */
         size_t b1, b2;
-        assert_int_equal(vfc_ctx_size(&b1, 12, 11, 10, sp, &z, 0), VFC_OK);
-        assert_int_equal(vfc_ctx_size(&b2, 12, 11, 10, sp, &d, 0), VFC_OK);
+        assert_int_equal(vfc_ctx_size(&b1, D3(12, 11, 10), sp, &z, 0), VFC_OK);
+        assert_int_equal(vfc_ctx_size(&b2, D3(12, 11, 10), sp, &d, 0), VFC_OK);
         assert_int_equal(b1, b2);
     }
     for (fld = 0; fld < 3; fld++) {   /* one zero field at a time, the rest explicit */
@@ -499,13 +511,13 @@ static void test_alloc_failure(void **state)
         vfc_result r;
         tu_fail_after(k);
         c = NULL;
-        r = vfc_ctx_create(&c, 6, 5, 4, sp, &p, 0, NULL);
+        r = vfc_ctx_create(&c, D3(6, 5, 4), sp, &p, 0, NULL);
         if (k == 0) { assert_int_equal(r, VFC_ERR_NOMEM); assert_null(c); } else { assert_int_equal(r, VFC_OK); vfc_ctx_destroy(c); }
         tu_fail_after(k);
-        r = vfc_edge_map(v, f, 6, 5, 4, sp, 1.0, NULL);
+        r = vfc_edge_map(v, f, D3(6, 5, 4), sp, 1.0, NULL);
         assert_int_equal(r, k == 0 ? VFC_ERR_NOMEM : VFC_OK);
         tu_fail_after(k);
-        r = vfc_gvf(v, v + 120, v + 240, f, 6, 5, 4, sp, 0.2, 3, NULL);
+        r = vfc_gvf(v, v + 120, v + 240, f, D3(6, 5, 4), sp, 0.2, 3, NULL);
         assert_int_equal(r, k == 0 ? VFC_ERR_NOMEM : VFC_OK);
         tu_fail_after(k); pl = NULL;
         r = vfc_fft_create(&pl, 6, 5, 4, NULL);
@@ -528,11 +540,11 @@ static void test_workspace_path(void **state)
     uint64_t seed = 5;
     (void)state;
     for (i = 0; i < n; i++) f[i] = (vfc_real)tu_rng_uniform(&seed);
-    assert_int_equal(vfc_ctx_size(&bytes, 10, 9, 8, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_size(&bytes, D3(10, 9, 8), sp, &p, 0), VFC_OK);
     mem = test_malloc(bytes + 3);
-    assert_int_equal(vfc_ctx_init(&c, (char *)mem + 3, bytes, 10, 9, 8, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_init(&c, (char *)mem + 3, bytes, D3(10, 9, 8), sp, &p, 0), VFC_OK);
     assert_int_equal(vfc_energy(c, e1, f), VFC_OK);
-    assert_int_equal(vfc_ctx_create(&c2, 10, 9, 8, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c2, D3(10, 9, 8), sp, &p, 0, NULL), VFC_OK);
     assert_int_equal(vfc_energy(c2, e2, f), VFC_OK);
     assert_memory_equal(e1, e2, sizeof e1);
     /* a second subject through the same context repeats the first result */
@@ -541,6 +553,59 @@ static void test_workspace_path(void **state)
     vfc_ctx_destroy(c2);
     vfc_ctx_destroy(c);   /* not owned: no-op */
     test_free(mem);
+}
+
+/* the deprecated 0.2 forms (nx, ny, nz, dispatched on the argument count) give the same bytes
+   as the dims[3] calls */
+static void test_deprecated_xyz(void **state)
+{
+    enum { NX = 9, NY = 7, NZ = 6, N = NX * NY * NZ };
+    const size_t dims[3] = {NX, NY, NZ};
+    double sp[3] = {1.0, 1.25, 1.5};
+    vfc_real img[N], e1[N], e2[N], v1[3 * N], v2[3 * N];
+    float en1[N], en2[N];
+    vfc_params p = vfc_params_default();
+    vfc_ctx *c1 = NULL, *c2 = NULL;
+    size_t b1 = 0, b2 = 0, i;
+    uint64_t seed = 5;
+    void *ws, *mem1, *mem2;
+    (void)state;
+    for (i = 0; i < N; i++) img[i] = (vfc_real)tu_rng_uniform(&seed);
+    assert_int_equal(vfc_edge_map_workspace_size(NX, NY, NZ), vfc_edge_map_workspace_size(dims));
+    assert_int_equal(vfc_gvf_workspace_size(NX, NY, NZ), vfc_gvf_workspace_size(dims));
+    assert_int_equal(vfc_edge_map(e1, img, NX, NY, NZ, sp, 1.0, NULL), VFC_OK);
+    assert_int_equal(vfc_edge_map(e2, img, dims, sp, 1.0, NULL), VFC_OK);
+    assert_memory_equal(e1, e2, sizeof e1);
+    ws = test_malloc(vfc_edge_map_workspace_size(dims));
+    assert_int_equal(vfc_edge_map_ws(e1, img, NX, NY, NZ, sp, 0.5, ws, vfc_edge_map_workspace_size(dims)),
+                     VFC_OK);
+    assert_int_equal(vfc_edge_map_ws(e2, img, dims, sp, 0.5, ws, vfc_edge_map_workspace_size(dims)), VFC_OK);
+    assert_memory_equal(e1, e2, sizeof e1);
+    test_free(ws);
+    assert_int_equal(vfc_gvf(v1, v1 + N, v1 + 2 * N, e1, NX, NY, NZ, sp, 0.2, 5, NULL), VFC_OK);
+    assert_int_equal(vfc_gvf(v2, v2 + N, v2 + 2 * N, e1, dims, sp, 0.2, 5, NULL), VFC_OK);
+    assert_memory_equal(v1, v2, sizeof v1);
+    ws = test_malloc(vfc_gvf_workspace_size(dims));
+    assert_int_equal(vfc_gvf_ws(v1, v1 + N, v1 + 2 * N, e1, NX, NY, NZ, sp, 0.2, 5, ws,
+                                vfc_gvf_workspace_size(dims)), VFC_OK);
+    assert_memory_equal(v1, v2, sizeof v1);
+    test_free(ws);
+    assert_int_equal(vfc_ctx_create(&c1, NX, NY, NZ, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&c2, dims, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_energy(c1, en1, e1), VFC_OK);
+    assert_int_equal(vfc_energy(c2, en2, e1), VFC_OK);
+    assert_memory_equal(en1, en2, sizeof en1);
+    vfc_ctx_destroy(c1); vfc_ctx_destroy(c2); c1 = c2 = NULL;
+    assert_int_equal(vfc_ctx_size(&b1, NX, NY, NZ, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_size(&b2, dims, sp, &p, 0), VFC_OK);
+    assert_int_equal(b1, b2);
+    mem1 = test_malloc(b1); mem2 = test_malloc(b2);
+    assert_int_equal(vfc_ctx_init(&c1, mem1, b1, NX, NY, NZ, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_ctx_init(&c2, mem2, b2, dims, sp, &p, 0), VFC_OK);
+    assert_int_equal(vfc_energy(c1, en1, e1), VFC_OK);
+    assert_int_equal(vfc_energy(c2, en2, e1), VFC_OK);
+    assert_memory_equal(en1, en2, sizeof en1);
+    test_free(mem1); test_free(mem2);
 }
 
 /* edge map of a linear ramp along y (blur keeps it linear away from borders) = |slope| */
@@ -555,7 +620,7 @@ static void test_edge_map(void **state)
         size_t y = (i / nx) % ny;
         img[i] = (vfc_real)(3.0 * (double)y * sp[1]);
     }
-    assert_int_equal(vfc_edge_map(e, img, nx, ny, nz, sp, 1.0, NULL), VFC_OK);
+    assert_int_equal(vfc_edge_map(e, img, D3(nx, ny, nz), sp, 1.0, NULL), VFC_OK);
     for (i = 0; i < n; i++) {
         size_t y = (i / nx) % ny;
         assert_true(e[i] >= 0 && e[i] <= 1);
@@ -563,7 +628,7 @@ static void test_edge_map(void **state)
     }
     /* a step edge along x: maximum at the step */
     for (i = 0; i < n; i++) img[i] = (vfc_real)((i % nx) >= 5 ? 1 : 0);
-    assert_int_equal(vfc_edge_map(e, img, nx, ny, nz, sp, 1.0, NULL), VFC_OK);
+    assert_int_equal(vfc_edge_map(e, img, D3(nx, ny, nz), sp, 1.0, NULL), VFC_OK);
     for (i = 0; i < n; i++) {
         size_t x = i % nx;
         if (x == 1) assert_true(e[i] < 0.05);
@@ -580,13 +645,13 @@ static void test_gvf(void **state)
     size_t i;
     (void)state;
     for (i = 0; i < n; i++) { double x = (double)(i % nx); f[i] = (vfc_real)exp(-0.5 * (x - 12) * (x - 12)); }
-    assert_int_equal(vfc_gvf(v, v + n, v + 2 * n, f, nx, ny, nz, sp, 0.2, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_gvf(v, v + n, v + 2 * n, f, D3(nx, ny, nz), sp, 0.2, 0, NULL), VFC_OK);
     for (i = 0; i < n; i++) {
         size_t x = i % nx;
         if (x > 0 && x + 1 < nx) assert_near(v[i], (f[i + 1] - f[i - 1]) / 2.0, 1e-6);
         assert_near(v[n + i], 0, 1e-12);
     }
-    assert_int_equal(vfc_gvf(v, v + n, v + 2 * n, f, nx, ny, nz, sp, 0.2, 400, NULL), VFC_OK);
+    assert_int_equal(vfc_gvf(v, v + n, v + 2 * n, f, D3(nx, ny, nz), sp, 0.2, 400, NULL), VFC_OK);
     for (i = 0; i < n; i++) {
         size_t x = i % nx;
         if (x >= 3 && x <= 9) assert_true(v[i] > 1e-6);          /* points to +x, toward the edge */
@@ -633,8 +698,8 @@ static double check_surface(const double ax[3], const double sp[3], size_t nx, s
         double z = (double)(i / (nx * ny)) * sp[2] - c[2];
         img[i] = (x * x / (ax[0] * ax[0]) + y * y / (ax[1] * ax[1]) + z * z / (ax[2] * ax[2]) <= 1) ? 1 : 0;
     }
-    assert_int_equal(vfc_edge_map(edge, img, nx, ny, nz, sp, 1.0, NULL), VFC_OK);
-    assert_int_equal(vfc_ctx_create(&ctx, nx, ny, nz, sp, &p, 0, NULL), VFC_OK);
+    assert_int_equal(vfc_edge_map(edge, img, D3(nx, ny, nz), sp, 1.0, NULL), VFC_OK);
+    assert_int_equal(vfc_ctx_create(&ctx, D3(nx, ny, nz), sp, &p, 0, NULL), VFC_OK);
     assert_int_equal(vfc_energy(ctx, e, edge), VFC_OK);
     for (d = 0; d < 30; d++) {
         /* random surface point and its normal */
@@ -710,6 +775,7 @@ int main(void)
         cmocka_unit_test(test_workspace_path),
         cmocka_unit_test(test_edge_map),
         cmocka_unit_test(test_gvf),
+        cmocka_unit_test(test_deprecated_xyz),
         cmocka_unit_test(test_default_surface),
         cmocka_unit_test(test_paper_shrinks),
         cmocka_unit_test(test_result_codes),

@@ -748,8 +748,8 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
             size_t sx = x + W->lo[0], sy = y + W->lo[1], sz = z + W->lo[2];
             W->img[(z * W->cd[1] + y) * W->cd[0] + x] = sx < W->v.nx && sy < W->v.ny && sz < W->v.nz && W->v.data[(sz * W->v.ny + sy) * W->v.nx + sx] != 0.0f;
         }
-        vr = o->evolve ? vfc_edge_map(W->edge, W->img, W->cd[0], W->cd[1], W->cd[2], W->v.spacing, o->sigma_mm, NULL) : VFC_OK;
-        if (vr == VFC_OK && o->evolve) vr = vfc_ctx_create(&ctx, W->cd[0], W->cd[1], W->cd[2], W->v.spacing, &vp, 0, NULL);
+        vr = o->evolve ? vfc_edge_map(W->edge, W->img, W->cd, W->v.spacing, o->sigma_mm, NULL) : VFC_OK;
+        if (vr == VFC_OK && o->evolve) vr = vfc_ctx_create(&ctx, W->cd, W->v.spacing, &vp, 0, NULL);
         if (vr == VFC_OK && o->evolve) vr = vfc_energy(ctx, W->energy, W->edge);
         if (ctx) vfc_ctx_destroy(ctx);
         if (vr != VFC_OK) { snprintf(q->error, sizeof q->error, "VFC energy: %s", vfc_result_string(vr)); return -1; }

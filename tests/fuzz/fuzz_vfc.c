@@ -34,12 +34,13 @@ static float en[MAXN * MAXN * MAXN];
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    rd r; unsigned sel; size_t nx, ny, nz, n, i; double sp[3];
+    rd r; unsigned sel; size_t nx, ny, nz, n, i, dims[3]; double sp[3];
     r.p = data; r.n = size;
     sel = rd_u8(&r) % 4;
     nx = 1 + rd_u8(&r) % MAXN; ny = 1 + rd_u8(&r) % MAXN; nz = 1 + rd_u8(&r) % MAXN;
     if (rd_u8(&r) == 255) { nx = 0; }
     n = nx * ny * nz;
+    dims[0] = nx; dims[1] = ny; dims[2] = nz;
     sp[0] = rd_pos(&r, 1); sp[1] = rd_pos(&r, 1); sp[2] = rd_pos(&r, 1);
     for (i = 0; i < n; ++i) {   /* a ball, with raw values where the input says so */
         double x = (double)(i % nx) - 0.5 * (double)nx, y = (double)((i / nx) % ny) - 0.5 * (double)ny,
@@ -82,7 +83,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (o & 128) p.kernel = (vfc_kernel_kind)rd_u8(&r);
         (void)vfc_kernel_value(&p, rd_real(&r), rd_real(&r), rd_real(&r), k);
         for (i = 0; i < n; ++i) edge[i] = img[i];
-        if (vfc_ctx_create(&c, nx, ny, nz, sp, &p, rd_u8(&r) % 4, NULL) == VFC_OK) {
+        if (vfc_ctx_create(&c, dims, sp, &p, rd_u8(&r) % 4, NULL) == VFC_OK) {
             size_t pad[3], rad[3];
             vfc_ctx_info(c, pad, rad);
             (void)vfc_energy(c, en, edge);
@@ -92,8 +93,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         break; }
     case 2: {   /* edge map, then GVF and its magnitude */
         double sigma = rd_u8(&r) < 200 ? rd_pos(&r, 1) : rd_real(&r), mu = rd_u8(&r) < 200 ? 0.2 : rd_real(&r);
-        if (vfc_edge_map(edge, img, nx, ny, nz, sp, sigma, NULL) == VFC_OK) {
-            if (vfc_gvf(vx, vy, vz, edge, nx, ny, nz, sp, mu, rd_u8(&r) % 8, NULL) == VFC_OK) {
+        if (vfc_edge_map(edge, img, dims, sp, sigma, NULL) == VFC_OK) {
+            if (vfc_gvf(vx, vy, vz, edge, dims, sp, mu, rd_u8(&r) % 8, NULL) == VFC_OK) {
                 (void)vfc_field_magnitude(en, vx, vy, vz, n);
                 vfc_field_normalize(vx, vy, vz, n);
             }
@@ -103,8 +104,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         vfc_ctx *c = NULL; vfc_params p;
         memset(&p, 0, sizeof p); p.radius = 3;
         for (i = 0; i < n; ++i) edge[i] = img[i];
-        if (vfc_ctx_create(&c, nx, ny, nz, sp, &p, 0, NULL) == VFC_OK) { (void)vfc_energy(c, en, edge); vfc_ctx_destroy(c); }
-        (void)vfc_gvf(vx, vy, vz, edge, nx, ny, nz, sp, 0.2, 2, NULL);
+        if (vfc_ctx_create(&c, dims, sp, &p, 0, NULL) == VFC_OK) { (void)vfc_energy(c, en, edge); vfc_ctx_destroy(c); }
+        (void)vfc_gvf(vx, vy, vz, edge, dims, sp, 0.2, 2, NULL);
         (void)vfc_field_magnitude(en, edge, edge, edge, n);
         break; }
     }
