@@ -1,4 +1,4 @@
-/* sph_demons.h - v0.2.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
+/* sph_demons.h - v0.3.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
 
    Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
                                               #include "sph_demons.h"
@@ -41,6 +41,11 @@
                           spherical patches, gnomonic barycentric coordinates.
      sphd_mean_curvature  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al. 2003),
                           after k steps of cotangent Laplacian smoothing (unit sphere: H = 1).
+     sphd_curvature_landmarks  key landmarks: extreme |H|, a third of the RMS radius apart.
+     sphd_farthest_points  farthest-point sampling from seed vertices (Euclidean).
+     sphd_sphere_delaunay  spherical Delaunay triangulation of points on the unit sphere as their
+                          convex hull (incremental; the empty-circumcircle property on the sphere
+                          is the hull's faces being supporting planes).
      sphd_demons          Spherical Demons (Yeo et al. 2010) on icosahedral levels (default 4, 5,
                           6 = 2562, 10242, 40962 vertices): features from increasingly less
                           smoothed surfaces, rotation search before each level, Gauss-Newton demons
@@ -83,7 +88,8 @@
      factor, CG vectors); locator ~ 24 n + 12 f + 4 g^3 + 4 x (cells overlapped, ~ 8 f), grid
      g = sqrt(f)/4 cells per axis, at most 128; demons ~ 500 N + 4 g^3 for the finest icosphere
      (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 230 n + 75 f; area
-     correction ~ 250 n + 16 f (matrix, IC(0) factor, CG vectors); expansion 8 K^2 + 32 n
+     correction ~ 250 n + 16 f (matrix, IC(0) factor, CG vectors); curvature landmarks the
+     mean curvature's + 9 n; farthest points 8 n; Delaunay ~ 80 n; expansion 8 K^2 + 32 n
      (K = (L+1)^2, 169 at L 12); sphd_spharm: the largest of these plus 3 n + 3 K reals.
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
@@ -93,8 +99,10 @@
      vertex, Euler characteristic other than 2 for the map: sphd_topology_describe() names it),
      NOCONVERGE -5 (conjugate gradients did not converge, or flipped triangles remain on the
      sphere: outputs still written, the count in the info), OVERFLOW -6, TOO_FEW -7 (fewer
-     vertices than (L+1)^2 basis functions), DEGENERATE -8 (a zero-area or repeated-index
-     triangle, a singular expansion or ellipsoid). sphd_result_string() names each.
+     vertices than (L+1)^2 basis functions, fewer distinct points than farthest points asked),
+     DEGENERATE -8 (a zero-area or repeated-index triangle, a singular expansion or ellipsoid,
+     points not in general position for the Delaunay triangulation). sphd_result_string()
+     names each.
 
    THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
 
@@ -107,6 +115,9 @@
      10k vertices at L 12 0.15 s.
 
    CHANGES
+     0.3.0  (2026-12-17) New, from the ssm tool's demons/uniform prototype (outputs unchanged):
+            sphd_curvature_landmarks, sphd_farthest_points, sphd_sphere_delaunay. Code lines
+            wrapped to 100 columns (no change in the compiled code). Nothing else changed.
      0.2.0  (2026-12-17) SPHARM (issue 17): sphd_area_correct, sphd_sh_count, sphd_sh_basis,
             sphd_sh_eval, sphd_sh_fit, sphd_sh_ellipsoid, sphd_spharm; SPHD_ERR_TOO_FEW (-7).
      0.1.0  (2026-12-17) first version.
@@ -118,7 +129,7 @@
 #include <stdint.h>
 
 #define SPH_DEMONS_VERSION_MAJOR 0
-#define SPH_DEMONS_VERSION_MINOR 2
+#define SPH_DEMONS_VERSION_MINOR 3
 #define SPH_DEMONS_VERSION_PATCH 0
 #define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
                             SPH_DEMONS_VERSION_PATCH)
@@ -316,7 +327,7 @@ typedef struct sphd_ellipsoid {
     double skew[3];            /* standardised third moment of the surface along the major,
                                   middle, minor axis after the sign choice (>= 0 for the first
                                   two; small values mean that axis's sign is weakly determined) */
-    int improper;              /* 1: det A < 0 (the map reverses orientation); frame is a reflection */
+    int improper; /* 1: det A < 0 (the map reverses orientation); frame is a reflection */
 } sphd_ellipsoid;
 
 typedef struct sphd_spharm_params {
@@ -364,9 +375,9 @@ SPH_DEMONS_DEF sphd_result sphd_sh_basis(sphd_real *Y, const sphd_real u[3], uns
 SPH_DEMONS_DEF sphd_result sphd_sh_eval(sphd_real *out, const sphd_real *coef, unsigned degree,
                                         const sphd_real *dirs, size_t n);
 /* first-order ellipsoid of coef (degree >= 1); the surface (verts, tris) decides the axis signs */
-SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef, unsigned degree,
-                                             const sphd_real *verts, size_t nv, const uint32_t *tris,
-                                             size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef,
+                                             unsigned degree, const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt);
 
 SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r);   /* never NULL */
 /* "Euler characteristic 0 (genus 1): ..." into buf (always terminated); returns buf */
@@ -381,26 +392,50 @@ SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, c
                                            size_t n);
 
 #ifndef SPH_DEMONS_NO_MALLOC
-SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts, size_t nv,
-                                              const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
+                                              size_t nv, const uint32_t *tris, size_t nt,
                                               const sphd_allocator *alloc);
-SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level, const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level,
+                                          const sphd_allocator *alloc);
 SPH_DEMONS_DEF void sphd_mesh_free(sphd_mesh *m);
-SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info, const sphd_real *verts,
-                                             size_t nv, const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info,
+                                             const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt,
                                              const uint32_t *locked, size_t nlocked,
                                              const sphd_qem_params *p, const sphd_allocator *alloc);
 SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
-                                              const sphd_real *verts, size_t nv, const uint32_t *tris,
-                                              size_t nt, const sphd_map_params *p,
+                                              const sphd_real *verts, size_t nv,
+                                              const uint32_t *tris, size_t nt,
+                                              const sphd_map_params *p,
                                               const sphd_allocator *alloc);
-SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere, size_t nv,
-                                               const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
+                                               size_t nv, const uint32_t *tris, size_t nt,
                                                const sphd_allocator *alloc);
 SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc);
 SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt, unsigned smooth_iters,
-                                               const sphd_allocator *alloc);
+                                               const uint32_t *tris, size_t nt,
+                                               unsigned smooth_iters, const sphd_allocator *alloc);
+/* Key landmarks: up to `want` vertices (ids: want entries, *n found) of extreme mean curvature
+   (|H| after 10 smoothing steps: the tips and creases a person marks first), each at least a
+   third of the RMS radius from those chosen before; ties by the lower index. */
+SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
+                                                    const sphd_real *verts, size_t nv,
+                                                    const uint32_t *tris, size_t nt, size_t want,
+                                                    const sphd_allocator *alloc);
+/* Farthest-point sampling: ids[0..want) begin with the first seeds (vertex 0 when nseed is 0),
+   then each next id is the vertex farthest (Euclidean) from the last seed and the ids added
+   after it. Only the last seed starts the distances (the ssm tool's behaviour, kept so its
+   uniform outputs stay the same): with several seeds an earlier seed can be chosen again.
+   TOO_FEW: fewer distinct points than want (ids partly written). */
+SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
+                                                const uint32_t *seeds, size_t nseed, size_t want,
+                                                const sphd_allocator *alloc);
+/* Spherical Delaunay triangulation of n >= 4 points on the unit sphere = their convex hull:
+   tris (3 (2n - 4)) counter-clockwise from outside, *nt = 2n - 4. Incremental, for n up to a
+   few thousand. DEGENERATE (*nt = 0) when a point does not end on the hull (coincident or
+   nearly coincident directions, all points on one plane). */
+SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, const sphd_real *pts,
+                                                size_t n, const sphd_allocator *alloc);
 /* fixed and moving need their sphere maps (sphere != NULL) */
 SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
                                        const sphd_surface *fixed, const sphd_surface *moving,
@@ -410,23 +445,28 @@ SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w);
    subject. info may be NULL. */
 SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
                                          sphd_transfer_info *info, const sphd_surface *ref,
-                                         const uint32_t *ref_ids, size_t n, const sphd_surface *subject,
-                                         const sphd_demons_params *p, const sphd_allocator *alloc);
+                                         const uint32_t *ref_ids, size_t n,
+                                         const sphd_surface *subject, const sphd_demons_params *p,
+                                         const sphd_allocator *alloc);
 /* sphere (3 nv, a map without inverted triangles, e.g. sphd_conformal_map's) is moved on the
    sphere so that each triangle's share of the sphere approaches its share of the surface */
-SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info, const sphd_real *verts,
-                                             size_t nv, const uint32_t *tris, size_t nt,
-                                             const sphd_area_params *p, const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info,
+                                             const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt,
+                                             const sphd_area_params *p,
+                                             const sphd_allocator *alloc);
 /* coef (3 sphd_sh_count(L), xyz per basis function): least squares of x(sphere_i) = verts_i;
    tris (may be NULL with nt 0: unweighted) give the sphere-area weights. info may be NULL. */
 SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
-                                       const sphd_real *sphere, size_t nv, const uint32_t *tris, size_t nt,
-                                       const sphd_sh_params *p, const sphd_allocator *alloc);
+                                       const sphd_real *sphere, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_sh_params *p,
+                                       const sphd_allocator *alloc);
 /* The chain: conformal map, area correction, expansion, ellipsoid alignment, resampling on the
    icosphere of p->level (points: 3 x its vertex count; its triangles: sphd_icosphere). */
-SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info, const sphd_real *verts,
-                                       size_t nv, const uint32_t *tris, size_t nt,
-                                       const sphd_spharm_params *p, const sphd_allocator *alloc);
+SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info,
+                                       const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_spharm_params *p,
+                                       const sphd_allocator *alloc);
 #endif
 
 #ifdef __cplusplus
@@ -523,7 +563,10 @@ SPH_DEMONS_DEF sphd_result sphd_icosphere_counts(unsigned level, size_t *nv, siz
 /* ---- small vector helpers ------------------------------------------------------------------ */
 /* NaN and infinities fail x - x == 0 (C++'s std::isfinite would export a weak template symbol) */
 SPHD__PRIV int sphd__finite(double x) { return x - x == 0.0; }
-SPHD__PRIV double sphd__dot(const double *a, const double *b) { return a[0]*b[0] + a[1]*b[1] + a[2]*b[2]; }
+SPHD__PRIV double sphd__dot(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 SPHD__PRIV void sphd__cross(double *o, const double *a, const double *b)
 {
     double x = a[1]*b[2] - a[2]*b[1], y = a[2]*b[0] - a[0]*b[2], z = a[0]*b[1] - a[1]*b[0];
@@ -611,7 +654,11 @@ SPHD__PRIV void sphd__horn(double *R, const double *S)
     for (i = 0; i < 16; i++) V[i] = (i % 5 == 0) ? 1.0 : 0.0;
     for (sweep = 0; sweep < 50; sweep++) {
         double off = 0, tot = 0;
-        for (i = 0; i < 4; i++) for (j = 0; j < 4; j++) { tot += N[4*i+j]*N[4*i+j]; if (i != j) off += N[4*i+j]*N[4*i+j]; }
+        for (i = 0; i < 4; i++)
+            for (j = 0; j < 4; j++) {
+                tot += N[4 * i + j] * N[4 * i + j];
+                if (i != j) off += N[4 * i + j] * N[4 * i + j];
+            }
         if (off <= 1e-30 * tot || off == 0) break;
         for (i = 0; i < 3; i++) for (j = i + 1; j < 4; j++) {
             double apq = N[4*i+j], th, t, c, s;
@@ -681,7 +728,8 @@ SPHD__PRIV unsigned sphd__cell1(double x, unsigned g)
 
 SPHD__PRIV void sphd__locate_unit(const struct sphd_locator *L, const double *p, sphd__loc_hit *h)
 {
-    unsigned g = L->g, cx = sphd__cell1(p[0], g), cy = sphd__cell1(p[1], g), cz = sphd__cell1(p[2], g);
+    unsigned g = L->g, cx = sphd__cell1(p[0], g), cy = sphd__cell1(p[1], g),
+             cz = sphd__cell1(p[2], g);
     double best = -1e300, b[3];
     int r, found = 0;
     uint32_t k;
@@ -700,7 +748,13 @@ SPHD__PRIV void sphd__locate_unit(const struct sphd_locator *L, const double *p,
                 if (!sphd__tri_bary(L, f, p, b)) continue;
                 m = b[0] < b[1] ? b[0] : b[1];
                 if (b[2] < m) m = b[2];
-                if (m > best) { best = m; h->tri = f; h->b[0] = b[0]; h->b[1] = b[1]; h->b[2] = b[2]; }
+                if (m > best) {
+                    best = m;
+                    h->tri = f;
+                    h->b[0] = b[0];
+                    h->b[1] = b[1];
+                    h->b[2] = b[2];
+                }
                 if (m >= -1e-12) { found = 1; goto done; }
             }
         }
@@ -734,7 +788,8 @@ SPH_DEMONS_DEF sphd_result sphd_locate(const sphd_locator *loc, const sphd_real 
     sphd__loc_hit h;
     if (!loc || !p || !tri || !bary) return SPHD_ERR_ARG;
     q[0] = p[0]; q[1] = p[1]; q[2] = p[2];
-    if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2])) return SPHD_ERR_NONFINITE;
+    if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2]))
+        return SPHD_ERR_NONFINITE;
     n = sphd__norm(q);
     if (!(n > 0) || !sphd__finite(n)) return SPHD_ERR_DEGENERATE;
     q[0] /= n; q[1] /= n; q[2] /= n;
@@ -751,8 +806,8 @@ struct sphd_warp {
     double *phi;                /* 3 nv */
 };
 
-SPHD__PRIV void sphd__interp_unit(const struct sphd_locator *L, const double *field, const double *p,
-                                  double *out)
+SPHD__PRIV void sphd__interp_unit(const struct sphd_locator *L, const double *field,
+                                  const double *p, double *out)
 {
     sphd__loc_hit h;
     const uint32_t *t;
@@ -760,7 +815,8 @@ SPHD__PRIV void sphd__interp_unit(const struct sphd_locator *L, const double *fi
     sphd__locate_unit(L, p, &h);
     t = L->t + 3 * (size_t)h.tri;
     for (k = 0; k < 3; k++)
-        out[k] = h.b[0] * field[3*(size_t)t[0]+k] + h.b[1] * field[3*(size_t)t[1]+k] + h.b[2] * field[3*(size_t)t[2]+k];
+        out[k] = h.b[0] * field[3 * (size_t)t[0] + k] + h.b[1] * field[3 * (size_t)t[1] + k] +
+                 h.b[2] * field[3 * (size_t)t[2] + k];
     sphd__normalize(out);
 }
 
@@ -772,7 +828,8 @@ SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, c
     for (i = 0; i < n; i++) {
         double q[3], o[3];
         q[0] = pts[3*i]; q[1] = pts[3*i+1]; q[2] = pts[3*i+2];
-        if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2])) return SPHD_ERR_NONFINITE;
+        if (!sphd__finite(q[0]) || !sphd__finite(q[1]) || !sphd__finite(q[2]))
+            return SPHD_ERR_NONFINITE;
         if (!(sphd__norm(q) > 0)) return SPHD_ERR_DEGENERATE;
         sphd__normalize(q);
         sphd__interp_unit(w->loc, w->phi, q, o);
@@ -889,7 +946,8 @@ SPHD__PRIV void sphd__jacobi3(double *a, double *w, double *V)
     int i, j, k, sweep;
     for (i = 0; i < 9; i++) V[i] = (i % 4 == 0) ? 1.0 : 0.0;
     for (sweep = 0; sweep < 60; sweep++) {
-        double off = a[1]*a[1] + a[2]*a[2] + a[5]*a[5], tot = off + a[0]*a[0] + a[4]*a[4] + a[8]*a[8];
+        double off = a[1] * a[1] + a[2] * a[2] + a[5] * a[5],
+               tot = off + a[0] * a[0] + a[4] * a[4] + a[8] * a[8];
         if (off <= 1e-32 * tot) break;
         for (i = 0; i < 2; i++) for (j = i + 1; j < 3; j++) {
             double apq = a[3*i+j], th, t, c, s;
@@ -897,9 +955,21 @@ SPHD__PRIV void sphd__jacobi3(double *a, double *w, double *V)
             th = (a[3*j+j] - a[3*i+i]) / (2 * apq);
             t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th*th + 1));
             c = 1 / sqrt(t*t + 1); s = t * c;
-            for (k = 0; k < 3; k++) { double x = a[3*k+i], y = a[3*k+j]; a[3*k+i] = c*x - s*y; a[3*k+j] = s*x + c*y; }
-            for (k = 0; k < 3; k++) { double x = a[3*i+k], y = a[3*j+k]; a[3*i+k] = c*x - s*y; a[3*j+k] = s*x + c*y; }
-            for (k = 0; k < 3; k++) { double x = V[3*k+i], y = V[3*k+j]; V[3*k+i] = c*x - s*y; V[3*k+j] = s*x + c*y; }
+            for (k = 0; k < 3; k++) {
+                double x = a[3 * k + i], y = a[3 * k + j];
+                a[3 * k + i] = c * x - s * y;
+                a[3 * k + j] = s * x + c * y;
+            }
+            for (k = 0; k < 3; k++) {
+                double x = a[3 * i + k], y = a[3 * j + k];
+                a[3 * i + k] = c * x - s * y;
+                a[3 * j + k] = s * x + c * y;
+            }
+            for (k = 0; k < 3; k++) {
+                double x = V[3 * k + i], y = V[3 * k + j];
+                V[3 * k + i] = c * x - s * y;
+                V[3 * k + j] = s * x + c * y;
+            }
         }
     }
     for (i = 0; i < 3; i++) w[i] = a[4*i];
@@ -918,9 +988,9 @@ SPHD__PRIV void sphd__jacobi3(double *a, double *w, double *V)
    axes point to the side where the surface's area-weighted third moment along them is positive
    (a property of the object alone, so it turns with the object), and the minor axis's sign makes
    R a proper rotation. */
-SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef, unsigned degree,
-                                             const sphd_real *verts, size_t nv, const uint32_t *tris,
-                                             size_t nt)
+SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real *coef,
+                                             unsigned degree, const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt)
 {
     const double s1 = 0.48860251190291992159;   /* sqrt(3 / (4 pi)): Y_1m = s1 (y, z, x) */
     double A[9], AtA[9], w[3], V[9], U[9], m2[3] = {0, 0, 0}, m3[3] = {0, 0, 0}, atot = 0;
@@ -1030,7 +1100,10 @@ typedef struct sphd__adj {
     uint32_t *dst;     /* 3 nt: the destination of he[k] (no % 3 in the inner loops) */
 } sphd__adj;
 
-SPHD__PRIV uint32_t sphd__he_dst(const uint32_t *t, uint32_t h) { return t[h - h % 3 + (h % 3 + 1) % 3]; }
+SPHD__PRIV uint32_t sphd__he_dst(const uint32_t *t, uint32_t h)
+{
+    return t[h - h % 3 + (h % 3 + 1) % 3];
+}
 
 SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t nv, size_t nt,
                                        const sphd_allocator *al)
@@ -1069,7 +1142,9 @@ SPHD__PRIV int sphd__tri_degenerate(const sphd_real *v, const uint32_t *tt, doub
     int k;
     if (tt[0] == tt[1] || tt[1] == tt[2] || tt[0] == tt[2]) return 1;
     for (k = 0; k < 3; k++) {
-        a[k] = v[3*(size_t)tt[0]+k] * inv; b[k] = v[3*(size_t)tt[1]+k] * inv; c[k] = v[3*(size_t)tt[2]+k] * inv;
+        a[k] = v[3 * (size_t)tt[0] + k] * inv;
+        b[k] = v[3 * (size_t)tt[1] + k] * inv;
+        c[k] = v[3 * (size_t)tt[2] + k] * inv;
     }
     sphd__sub(e1, b, a); sphd__sub(e2, c, a); sphd__cross(n, e1, e2);
     l1 = sphd__dot(e1, e1); l2 = sphd__dot(e2, e2); sphd__sub(e1, c, b); l3 = sphd__dot(e1, e1);
@@ -1089,7 +1164,8 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
     for (f = 0; f < nt; f++) T->degenerate += (size_t)sphd__tri_degenerate(v, t + 3 * f, inv);
     for (i = 0; i < nv; i++) uf[i] = (uint32_t)i;
     for (f = 0; f < nt; f++) {
-        uint32_t a = sphd__find(uf, t[3*f]), b = sphd__find(uf, t[3*f+1]), c = sphd__find(uf, t[3*f+2]);
+        uint32_t a = sphd__find(uf, t[3 * f]), b = sphd__find(uf, t[3 * f + 1]),
+                 c = sphd__find(uf, t[3 * f + 2]);
         uf[b] = a; c = sphd__find(uf, c); a = sphd__find(uf, a); uf[c] = a;
     }
     for (i = 0; i < nv; i++) {
@@ -1135,8 +1211,8 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
         T->genus = (2 * (long)T->components - T->euler) / 2;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts, size_t nv,
-                                              const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
+                                              size_t nv, const uint32_t *tris, size_t nt,
                                               const sphd_allocator *alloc)
 {
     sphd__adj A;
@@ -1219,10 +1295,19 @@ SPHD__PRIV sphd_result sphd__ico(double *v, uint32_t *t, unsigned level, const s
     /* faces: triples of mutually adjacent vertices (edge = the shortest distance), outward CCW */
     for (i = 0; i < 12; i++) for (j = i + 1; j < 12; j++) for (k = j + 1; k < 12; k++) {
         double d1[3], d2[3], d3[3], e = 1.1;   /* unit icosahedron edge 1.0515 */
-        sphd__sub(d1, v + 3*i, v + 3*j); sphd__sub(d2, v + 3*j, v + 3*k); sphd__sub(d3, v + 3*i, v + 3*k);
+        sphd__sub(d1, v + 3 * i, v + 3 * j);
+        sphd__sub(d2, v + 3 * j, v + 3 * k);
+        sphd__sub(d3, v + 3 * i, v + 3 * k);
         if (sphd__norm(d1) < e && sphd__norm(d2) < e && sphd__norm(d3) < e) {
-            if (sphd__det3(v + 3*i, v + 3*j, v + 3*k) > 0) { t[3*nt] = i; t[3*nt+1] = j; t[3*nt+2] = k; }
-            else { t[3*nt] = i; t[3*nt+1] = k; t[3*nt+2] = j; }
+            if (sphd__det3(v + 3 * i, v + 3 * j, v + 3 * k) > 0) {
+                t[3 * nt] = i;
+                t[3 * nt + 1] = j;
+                t[3 * nt + 2] = k;
+            } else {
+                t[3 * nt] = i;
+                t[3 * nt + 1] = k;
+                t[3 * nt + 2] = j;
+            }
             nt++;
         }
     }
@@ -1244,7 +1329,8 @@ SPHD__PRIV sphd_result sphd__ico(double *v, uint32_t *t, unsigned level, const s
     return SPHD_OK;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level, const sphd_allocator *alloc)
+SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level,
+                                          const sphd_allocator *alloc)
 {
     size_t nv, nt, i;
     double *v;
@@ -1274,8 +1360,8 @@ SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level, const 
 }
 
 /* ==== locator ================================================================================ */
-SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, size_t nv, uint32_t *t,
-                                          size_t nt, const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, size_t nv,
+                                          uint32_t *t, size_t nt, const sphd_allocator *al)
 {
     /* takes ownership of v and t (allocated with al) */
     struct sphd_locator *L;
@@ -1325,7 +1411,10 @@ SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, 
             }
             if (pass == 0) {
                 size_t c;
-                if (total >= (size_t)SPHD_NONE) { sphd_locator_destroy(L); return SPHD_ERR_OVERFLOW; }
+                if (total >= (size_t)SPHD_NONE) {
+                    sphd_locator_destroy(L);
+                    return SPHD_ERR_OVERFLOW;
+                }
                 for (c = 0; c < ncell; c++) L->start[c + 1] += L->start[c];
                 L->items = (uint32_t *)sphd__malloc(al, (total ? total : 1) * sizeof(uint32_t));
                 if (!L->items) { sphd_locator_destroy(L); return SPHD_ERR_NOMEM; }
@@ -1345,7 +1434,10 @@ SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc)
     sphd_allocator a;
     if (!loc) return;
     a = loc->alloc;
-    sphd__free(&a, loc->v); sphd__free(&a, loc->t); sphd__free(&a, loc->start); sphd__free(&a, loc->items);
+    sphd__free(&a, loc->v);
+    sphd__free(&a, loc->t);
+    sphd__free(&a, loc->start);
+    sphd__free(&a, loc->items);
     sphd__free(&a, loc);
 }
 
@@ -1366,8 +1458,8 @@ SPHD__PRIV sphd_result sphd__locator_copy(struct sphd_locator **loc, const sphd_
     return sphd__locator_make(loc, v, nv, t, nt, al);
 }
 
-SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere, size_t nv,
-                                               const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
+                                               size_t nv, const uint32_t *tris, size_t nt,
                                                const sphd_allocator *alloc)
 {
     sphd_result r;
@@ -1398,8 +1490,8 @@ SPHD__PRIV void sphd__csr_free(sphd__csr *m, const sphd_allocator *al)
 }
 
 /* pattern of the vertex graph plus diagonal, from a half-edge CSR */
-SPHD__PRIV sphd_result sphd__csr_build(sphd__csr *m, const uint32_t *t, size_t nv, const sphd__adj *A,
-                                       const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__csr_build(sphd__csr *m, const uint32_t *t, size_t nv,
+                                       const sphd__adj *A, const sphd_allocator *al)
 {
     size_t i, cap = 0, nnz = 0;
     memset(m, 0, sizeof *m);
@@ -1518,8 +1610,11 @@ SPHD__PRIV void sphd__ic_factor(sphd__ic *L, const sphd__csr *K, const unsigned 
                 }
                 be = L->rs[j + 1];
                 while (a < k && b < be) {
-                    if (L->ci[a] == L->ci[b]) { if (L->ci[b] != j) sum -= L->val[a] * L->val[b]; a++; b++; }
-                    else if (L->ci[a] < L->ci[b]) a++;
+                    if (L->ci[a] == L->ci[b]) {
+                        if (L->ci[b] != j) sum -= L->val[a] * L->val[b];
+                        a++;
+                        b++;
+                    } else if (L->ci[a] < L->ci[b]) a++;
                     else b++;
                 }
                 L->val[k] = sum / L->val[be - 1];   /* L_jj is the last entry of row j */
@@ -1538,14 +1633,20 @@ SPHD__PRIV void sphd__ic_apply(const sphd__ic *L, double *z, const double *r)
     for (i = 0; i < n; i++) {
         double s0 = r[2*i], s1 = r[2*i+1];
         uint32_t k, e = L->rs[i + 1] - 1;
-        for (k = L->rs[i]; k < e; k++) { s0 -= L->val[k] * z[2*(size_t)L->ci[k]]; s1 -= L->val[k] * z[2*(size_t)L->ci[k]+1]; }
+        for (k = L->rs[i]; k < e; k++) {
+            s0 -= L->val[k] * z[2 * (size_t)L->ci[k]];
+            s1 -= L->val[k] * z[2 * (size_t)L->ci[k] + 1];
+        }
         z[2*i] = s0 / L->val[e]; z[2*i+1] = s1 / L->val[e];
     }
     for (i = n; i-- > 0;) {
         uint32_t k, e = L->rs[i + 1] - 1;
         double z0 = z[2*i] / L->val[e], z1 = z[2*i+1] / L->val[e];
         z[2*i] = z0; z[2*i+1] = z1;
-        for (k = L->rs[i]; k < e; k++) { z[2*(size_t)L->ci[k]] -= L->val[k] * z0; z[2*(size_t)L->ci[k]+1] -= L->val[k] * z1; }
+        for (k = L->rs[i]; k < e; k++) {
+            z[2 * (size_t)L->ci[k]] -= L->val[k] * z0;
+            z[2 * (size_t)L->ci[k] + 1] -= L->val[k] * z1;
+        }
     }
 }
 
@@ -1553,8 +1654,8 @@ SPHD__PRIV void sphd__ic_apply(const sphd__ic *L, double *z, const double *r)
    once: x is 2n interleaved, fixed rows keep their x and act as boundary values; preconditioner
    IC(0) (L != NULL) or Jacobi. work: 9 n doubles. Returns the iterations, or -1 when a
    component missed tol. */
-SPHD__PRIV long sphd__cg2(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed, double *x,
-                          double tol, unsigned maxit, double *work)
+SPHD__PRIV long sphd__cg2(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed,
+                          double *x, double tol, unsigned maxit, double *work)
 {
     size_t n = K->n, i;
     double *r = work, *z = work + 2 * n, *p = work + 4 * n, *q = work + 6 * n, *dinv = work + 8 * n;
@@ -1682,7 +1783,10 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri, int at
         if (attempt == 1) reg = -sphd__tri_area(w->V, t + 3 * f) * (1 - 1.5 * reg);
         else if (attempt >= 2) {
             double c[3];
-            for (k = 0; k < 3; k++) c[k] = (w->V[3*(size_t)t[3*f]+k] + w->V[3*(size_t)t[3*f+1]+k] + w->V[3*(size_t)t[3*f+2]+k]) / 3;
+            for (k = 0; k < 3; k++)
+                c[k] = (w->V[3 * (size_t)t[3 * f] + k] + w->V[3 * (size_t)t[3 * f + 1] + k] +
+                        w->V[3 * (size_t)t[3 * f + 2] + k]) /
+                       3;
             reg = -sphd__norm(c) * (1 - 1.5 * reg);   /* V is centred in sphd__conformal */
         }
         if (reg < best) { best = reg; big = f; }
@@ -1690,7 +1794,8 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri, int at
     *bigtri = (uint32_t)big;
     memset(w->K.val, 0, w->K.rs[nv] * sizeof(double));
     for (f = 0; f < nt; f++) {
-        if (!sphd__cot_elem(K, w->V + 3*(size_t)t[3*f], w->V + 3*(size_t)t[3*f+1], w->V + 3*(size_t)t[3*f+2]))
+        if (!sphd__cot_elem(K, w->V + 3 * (size_t)t[3 * f], w->V + 3 * (size_t)t[3 * f + 1],
+                            w->V + 3 * (size_t)t[3 * f + 2]))
             return SPHD_ERR_DEGENERATE;
         sphd__csr_add_elem(&w->K, t + 3 * f, K);
     }
@@ -1712,7 +1817,10 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri, int at
     if (it < 0) return SPHD_ERR_NOCONVERGE;
     w->iters = it;
     for (i = 0; i < nv; i++) { mean[0] += w->x[2*i]; mean[1] += w->x[2*i+1]; }
-    for (i = 0; i < nv; i++) { w->x[2*i] -= mean[0] / (double)nv; w->x[2*i+1] -= mean[1] / (double)nv; }
+    for (i = 0; i < nv; i++) {
+        w->x[2 * i] -= mean[0] / (double)nv;
+        w->x[2 * i + 1] -= mean[1] / (double)nv;
+    }
     for (i = 0; i < nv; i++) sphd__stereo_inv(w->S + 3 * i, w->x[2*i], w->x[2*i+1]);
     if (sphd__oriented_volume(w->S, t, nt) < 0) {   /* mirrored: conjugate */
         for (i = 0; i < nv; i++) { w->x[2*i+1] = -w->x[2*i+1]; w->S[3*i+1] = -w->S[3*i+1]; }
@@ -1732,7 +1840,9 @@ SPHD__PRIV sphd_result sphd__map_north(sphd__map_ws *w, uint32_t *bigtri, int at
             const double *Sc = w->S + 3*(size_t)c, *Sd = w->S + 3*(size_t)d;
             north += hypot(w->x[2*a] - w->x[2*b], w->x[2*a+1] - w->x[2*b+1]) / 3;
             /* south-pole projection w = (S1 + i S2) / (1 + S3) */
-            south += hypot(Sc[0] / (1 + Sc[2]) - Sd[0] / (1 + Sd[2]), Sc[1] / (1 + Sc[2]) - Sd[1] / (1 + Sd[2])) / 3;
+            south += hypot(Sc[0] / (1 + Sc[2]) - Sd[0] / (1 + Sd[2]),
+                           Sc[1] / (1 + Sc[2]) - Sd[1] / (1 + Sd[2])) /
+                     3;
         }
     }
     sc = (north > 0 && south > 0 && sphd__finite(south)) ? sqrt(north * south) / north : 1.0;
@@ -1778,7 +1888,8 @@ SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyid
     memset(w->K.val, 0, w->K.rs[nv] * sizeof(double));
     for (f = 0; f < nt; f++) {
         const uint32_t *tt = t + 3 * f;
-        const double *p0 = w->x + 2*(size_t)tt[0], *p1 = w->x + 2*(size_t)tt[1], *p2 = w->x + 2*(size_t)tt[2];
+        const double *p0 = w->x + 2 * (size_t)tt[0], *p1 = w->x + 2 * (size_t)tt[1],
+                     *p2 = w->x + 2 * (size_t)tt[2];
         double e1x = p1[0] - p0[0], e1y = p1[1] - p0[1], e2x = p2[0] - p0[0], e2y = p2[1] - p0[1];
         double det = e1x * e2y - e2x * e1y, E1[3], E2[3], xu[3], xv[3], E, F, G, den, rho, tau, m2;
         double A00, A01, A11, gx[3], gy[3], K[9];
@@ -1805,7 +1916,9 @@ SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyid
             gx[k] = (pa[1] - pb[1]) / det; gy[k] = (pb[0] - pa[0]) / det;
         }
         for (a = 0; a < 3; a++) for (b = 0; b < 3; b++)
-            K[3*a+b] = 0.5 * fabs(det) * (gx[a] * (A00 * gx[b] + A01 * gy[b]) + gy[a] * (A01 * gx[b] + A11 * gy[b]));
+                K[3 * a + b] =
+                    0.5 * fabs(det) *
+                    (gx[a] * (A00 * gx[b] + A01 * gy[b]) + gy[a] * (A01 * gx[b] + A11 * gy[b]));
         sphd__csr_add_elem(&w->K, tt, K);
     }
     sphd__ic_factor(&w->L, &w->K, w->fixed);
@@ -1815,14 +1928,16 @@ SPHD__PRIV sphd_result sphd__map_south(sphd__map_ws *w, double frac, sphd__keyid
     for (i = 0; i < nv; i++) {   /* inverse of the south-pole projection */
         double x = w->x[2*i], y = w->x[2*i+1], r2 = x * x + y * y;
         if (w->fixed[i]) continue;
-        w->S[3*i] = 2 * x / (1 + r2); w->S[3*i+1] = 2 * y / (1 + r2); w->S[3*i+2] = (1 - r2) / (1 + r2);
+        w->S[3 * i] = 2 * x / (1 + r2);
+        w->S[3 * i + 1] = 2 * y / (1 + r2);
+        w->S[3 * i + 2] = (1 - r2) / (1 + r2);
     }
     return SPHD_OK;
 }
 
 
-SPHD__PRIV void sphd__area_centroid(double *c, const double *S, const double *V, const uint32_t *t, size_t nt,
-                                    double atot)
+SPHD__PRIV void sphd__area_centroid(double *c, const double *S, const double *V, const uint32_t *t,
+                                    size_t nt, double atot)
 {
     size_t f;
     c[0] = c[1] = c[2] = 0;
@@ -1830,7 +1945,8 @@ SPHD__PRIV void sphd__area_centroid(double *c, const double *S, const double *V,
         const uint32_t *tt = t + 3 * f;
         double m[3], a = sphd__tri_area(V, tt) / atot;
         int k;
-        for (k = 0; k < 3; k++) m[k] = S[3*(size_t)tt[0]+k] + S[3*(size_t)tt[1]+k] + S[3*(size_t)tt[2]+k];
+        for (k = 0; k < 3; k++)
+            m[k] = S[3 * (size_t)tt[0] + k] + S[3 * (size_t)tt[1] + k] + S[3 * (size_t)tt[2] + k];
         sphd__normalize(m);
         for (k = 0; k < 3; k++) c[k] += a * m[k];
     }
@@ -1906,7 +2022,10 @@ SPHD__PRIV void sphd__map_orient(sphd__map_ws *w)
         for (r = 0; r < 3; r++) for (c = 0; c < 3; c++) M[3*r+c] += wa[i] * w->S[3*i+r] * d[c];
     }
     sphd__horn(R, M);
-    for (i = 0; i < nv; i++) { sphd__matvec3(w->S + 3 * i, R, w->S + 3 * i); sphd__normalize(w->S + 3 * i); }
+    for (i = 0; i < nv; i++) {
+        sphd__matvec3(w->S + 3 * i, R, w->S + 3 * i);
+        sphd__normalize(w->S + 3 * i);
+    }
 }
 
 SPHD__PRIV int sphd__sph_flipped(const double *S, const uint32_t *tt)
@@ -1916,7 +2035,8 @@ SPHD__PRIV int sphd__sph_flipped(const double *S, const uint32_t *tt)
     sphd__sub(e1, S + 3*(size_t)tt[1], S + 3*(size_t)tt[0]);
     sphd__sub(e2, S + 3*(size_t)tt[2], S + 3*(size_t)tt[0]);
     sphd__cross(n, e1, e2);
-    for (k = 0; k < 3; k++) m[k] = S[3*(size_t)tt[0]+k] + S[3*(size_t)tt[1]+k] + S[3*(size_t)tt[2]+k];
+    for (k = 0; k < 3; k++)
+        m[k] = S[3 * (size_t)tt[0] + k] + S[3 * (size_t)tt[1] + k] + S[3 * (size_t)tt[2] + k];
     return !(sphd__dot(n, m) > 0);
 }
 
@@ -1948,7 +2068,8 @@ SPHD__PRIV unsigned sphd__map_unfold(sphd__map_ws *w)
                 uint32_t a = w->t[3*f+k];
                 if (!mark[a]) continue;
                 for (c = 0; c < 3; c++)
-                    acc[3*(size_t)a+c] += w->S[3*(size_t)w->t[3*f+(k+1)%3]+c] + w->S[3*(size_t)w->t[3*f+(k+2)%3]+c];
+                    acc[3 * (size_t)a + c] += w->S[3 * (size_t)w->t[3 * f + (k + 1) % 3] + c] +
+                                              w->S[3 * (size_t)w->t[3 * f + (k + 2) % 3] + c];
             }
         }
         for (i = 0; i < nv; i++) if (mark[i]) {
@@ -1967,7 +2088,10 @@ SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
     const double rad = 180.0 / 3.14159265358979323846;
     info->angle_mean_deg = info->angle_max_deg = info->area_log_mean = info->area_log_max = 0;
     info->flipped = 0;
-    for (f = 0; f < w->nt; f++) { as += sphd__tri_area(w->S, w->t + 3 * f); av += sphd__tri_area(w->V, w->t + 3 * f); }
+    for (f = 0; f < w->nt; f++) {
+        as += sphd__tri_area(w->S, w->t + 3 * f);
+        av += sphd__tri_area(w->V, w->t + 3 * f);
+    }
     for (f = 0; f < w->nt; f++) {
         const uint32_t *tt = w->t + 3 * f;
         double n[3], ls, lv;
@@ -1975,8 +2099,10 @@ SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
         for (k = 0; k < 3; k++) {
             double a1[3], a2[3], b1[3], b2[3], ang_s, ang_v, d;
             const double *Sk = w->S + 3*(size_t)tt[k], *Vk = w->V + 3*(size_t)tt[k];
-            sphd__sub(a1, w->S + 3*(size_t)tt[(k+1)%3], Sk); sphd__sub(a2, w->S + 3*(size_t)tt[(k+2)%3], Sk);
-            sphd__sub(b1, w->V + 3*(size_t)tt[(k+1)%3], Vk); sphd__sub(b2, w->V + 3*(size_t)tt[(k+2)%3], Vk);
+            sphd__sub(a1, w->S + 3 * (size_t)tt[(k + 1) % 3], Sk);
+            sphd__sub(a2, w->S + 3 * (size_t)tt[(k + 2) % 3], Sk);
+            sphd__sub(b1, w->V + 3 * (size_t)tt[(k + 1) % 3], Vk);
+            sphd__sub(b2, w->V + 3 * (size_t)tt[(k + 2) % 3], Vk);
             sphd__cross(n, a1, a2); ang_s = atan2(sphd__norm(n), sphd__dot(a1, a2));
             sphd__cross(n, b1, b2); ang_v = atan2(sphd__norm(n), sphd__dot(b1, b2));
             d = fabs(ang_s - ang_v) * rad;
@@ -1999,8 +2125,8 @@ SPHD__PRIV void sphd__map_stats(const sphd__map_ws *w, sphd_map_info *info)
 SPHD__PRIV sphd_result sphd__genus0_check(const sphd_topology *T)
 {
     if (T->degenerate) return SPHD_ERR_DEGENERATE;
-    if (T->nonmanifold_edges || T->nonmanifold_vertices || T->boundary_edges || T->components != 1 ||
-        T->unused_vertices || T->euler != 2)
+    if (T->nonmanifold_edges || T->nonmanifold_vertices || T->boundary_edges ||
+        T->components != 1 || T->unused_vertices || T->euler != 2)
         return SPHD_ERR_TOPOLOGY;
     return SPHD_OK;
 }
@@ -2008,8 +2134,9 @@ SPHD__PRIV sphd_result sphd__genus0_check(const sphd_topology *T)
 /* Up to three big triangles (sphd__map_north's attempts): the first result without inverted
    triangles after the repair is kept, else the one with the fewest (then the lowest angle
    distortion). *r2: NOCONVERGE from the south step of the kept attempt. */
-SPHD__PRIV sphd_result sphd__map_attempts(sphd__map_ws *w, sphd_map_info *info, const sphd_map_params *d,
-                                          sphd__keyidx *ord, const sphd_allocator *al, sphd_result *r2)
+SPHD__PRIV sphd_result sphd__map_attempts(sphd__map_ws *w, sphd_map_info *info,
+                                          const sphd_map_params *d, sphd__keyidx *ord,
+                                          const sphd_allocator *al, sphd_result *r2)
 {
     double *best = NULL, best_angle = 0;
     size_t best_flips = 0;
@@ -2031,8 +2158,14 @@ SPHD__PRIV sphd_result sphd__map_attempts(sphd__map_ws *w, sphd_map_info *info, 
         sphd__map_stats(w, &tmp);
         if (attempt == 0 || tmp.flipped < best_flips ||
             (tmp.flipped == best_flips && tmp.angle_mean_deg < best_angle)) {
-            if (tmp.flipped == 0) { best_r2 = rs; best_big = tmp.big_triangle; best_unfold = tmp.unfold_passes;
-                                    sphd__free(al, best); best = NULL; break; }
+            if (tmp.flipped == 0) {
+                best_r2 = rs;
+                best_big = tmp.big_triangle;
+                best_unfold = tmp.unfold_passes;
+                sphd__free(al, best);
+                best = NULL;
+                break;
+            }
             if (!best) best = (double *)sphd__malloc(al, 3 * w->nv * sizeof(double));
             if (!best) { r = SPHD_ERR_NOMEM; break; }
             memcpy(best, w->S, 3 * w->nv * sizeof(double));
@@ -2049,8 +2182,9 @@ SPHD__PRIV sphd_result sphd__map_attempts(sphd__map_ws *w, sphd_map_info *info, 
 }
 
 /* Runs the whole map into w->S (double); the caller owns the workspace. */
-SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, const sphd_map_params *p,
-                                       const sphd__adj *A, const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info,
+                                       const sphd_map_params *p, const sphd__adj *A,
+                                       const sphd_allocator *al)
 {
     sphd_result r, r2 = SPHD_OK;
     sphd__keyidx *ord;
@@ -2066,7 +2200,7 @@ SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, con
     if ((r = sphd__ic_alloc(&w->L, &w->K, al)) != SPHD_OK) { sphd__csr_free(&w->K, al); return r; }
     ord = (sphd__keyidx *)sphd__malloc(al, w->nv * sizeof *ord);
     if (!ord) { sphd__ic_free(&w->L, al); sphd__csr_free(&w->K, al); return SPHD_ERR_NOMEM; }
-    {   /* centred copy: the retries' "far from the centroid" needs it; the map is shift-invariant */
+    { /* centred copy: the retries' "far from the centroid" needs it; the map is shift-invariant */
         double c[3] = {0, 0, 0};
         size_t i;
         int k;
@@ -2089,9 +2223,9 @@ SPHD__PRIV sphd_result sphd__conformal(sphd__map_ws *w, sphd_map_info *info, con
 }
 
 /* check, topology and workspace for one map; S (3 nv doubles) receives the result */
-SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_real *verts, size_t nv,
-                                     const uint32_t *tris, size_t nt, const sphd_map_params *p,
-                                     const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_real *verts,
+                                     size_t nv, const uint32_t *tris, size_t nt,
+                                     const sphd_map_params *p, const sphd_allocator *al)
 {
     sphd__adj A;
     sphd__map_ws w;
@@ -2127,9 +2261,9 @@ SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_
 }
 
 SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
-                                              const sphd_real *verts, size_t nv, const uint32_t *tris,
-                                              size_t nt, const sphd_map_params *p,
-                                              const sphd_allocator *alloc)
+                                              const sphd_real *verts, size_t nv,
+                                              const uint32_t *tris, size_t nt,
+                                              const sphd_map_params *p, const sphd_allocator *alloc)
 {
     sphd_map_info tmp;
     double *S;
@@ -2154,8 +2288,8 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *
    acc, nrm: 3 nv, area: nv scratch. H_i = -(Delta x)_i . n_i / 2 with (Delta x)_i =
    sum_j (cot a + cot b)/2 (x_j - x_i) / A_i, A_i a third of the incident areas (Meyer, Desbrun,
    Schroeder & Barr 2003, barycentric cells) and n_i the area-weighted normal: unit sphere H = 1. */
-SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, double *area, size_t nv,
-                                const uint32_t *t, size_t nt, unsigned smooth)
+SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, double *area,
+                                size_t nv, const uint32_t *t, size_t nt, unsigned smooth)
 {
     size_t i, f;
     unsigned s;
@@ -2171,7 +2305,8 @@ SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, 
             for (k = 0; k < 3; k++) {
                 uint32_t i0 = tt[k], i1 = tt[(k+1)%3], i2 = tt[(k+2)%3];
                 double e1[3], e2[3], cr[3], sn, ct;
-                sphd__sub(e1, P + 3*(size_t)i1, P + 3*(size_t)i0); sphd__sub(e2, P + 3*(size_t)i2, P + 3*(size_t)i0);
+                sphd__sub(e1, P + 3 * (size_t)i1, P + 3 * (size_t)i0);
+                sphd__sub(e2, P + 3 * (size_t)i2, P + 3 * (size_t)i0);
                 sphd__cross(cr, e1, e2); sn = sphd__norm(cr);
                 ct = sn > 0 ? sphd__dot(e1, e2) / sn : 0;
                 if (!(ct > 0)) ct = 0;
@@ -2204,7 +2339,8 @@ SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, 
             double cr[3], sn, ct;
             area[i0] += a3;
             for (c = 0; c < 3; c++) nrm[3*(size_t)i0+c] += n[c];
-            sphd__sub(e1, P + 3*(size_t)i1, P + 3*(size_t)i0); sphd__sub(e2, P + 3*(size_t)i2, P + 3*(size_t)i0);
+            sphd__sub(e1, P + 3 * (size_t)i1, P + 3 * (size_t)i0);
+            sphd__sub(e2, P + 3 * (size_t)i2, P + 3 * (size_t)i0);
             sphd__cross(cr, e1, e2); sn = sphd__norm(cr);
             ct = sn > 0 ? 0.5 * sphd__dot(e1, e2) / sn : 0;   /* cot(theta_k) / 2, edge (i1, i2) */
             for (c = 0; c < 3; c++) {
@@ -2215,13 +2351,14 @@ SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, 
     }
     for (i = 0; i < nv; i++) {
         double nn = sphd__norm(nrm + 3 * i);
-        H[i] = (area[i] > 0 && nn > 0) ? -0.5 * sphd__dot(acc + 3 * i, nrm + 3 * i) / (nn * area[i]) : 0;
+        H[i] = (area[i] > 0 && nn > 0) ? -0.5 * sphd__dot(acc + 3 * i, nrm + 3 * i) / (nn * area[i])
+                                       : 0;
     }
 }
 
 SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt, unsigned smooth_iters,
-                                               const sphd_allocator *alloc)
+                                               const uint32_t *tris, size_t nt,
+                                               unsigned smooth_iters, const sphd_allocator *alloc)
 {
     sphd__lay lay = {0, 0};
     size_t oP, oa, on, oA, oH, i;
@@ -2230,7 +2367,8 @@ SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *ve
     double sc;
     if (!H) return SPHD_ERR_ARG;
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oa = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oa = sphd__lay_add(&lay, 3 * nv, sizeof(double));
     on = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oA = sphd__lay_add(&lay, nv, sizeof(double));
     oH = sphd__lay_add(&lay, nv, sizeof(double));
     if (lay.bad) return SPHD_ERR_OVERFLOW;
@@ -2238,11 +2376,233 @@ SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *ve
     if (!blk) return SPHD_ERR_NOMEM;
     sc = sphd__maxabs(verts, 3 * nv);
     for (i = 0; i < 3 * nv; i++) ((double *)(blk + oP))[i] = verts[i] / sc;
-    sphd__curvature((double *)(blk + oH), (double *)(blk + oP), (double *)(blk + oa), (double *)(blk + on),
-                    (double *)(blk + oA), nv, tris, nt, smooth_iters);
+    sphd__curvature((double *)(blk + oH), (double *)(blk + oP), (double *)(blk + oa),
+                    (double *)(blk + on), (double *)(blk + oA), nv, tris, nt, smooth_iters);
     for (i = 0; i < nv; i++) H[i] = (sphd_real)(((double *)(blk + oH))[i] / sc);   /* 1 / length */
     sphd__free(alloc, blk);
     return SPHD_OK;
+}
+
+/* ==== Landmark choosers and the spherical Delaunay triangulation (from ssm's cmd_demons.c) === */
+SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
+                                                    const sphd_real *verts, size_t nv,
+                                                    const uint32_t *tris, size_t nt, size_t want,
+                                                    const sphd_allocator *alloc)
+{
+    sphd__lay lay = {0, 0};
+    size_t oH, oX, i, j;
+    double c[3] = {0, 0, 0}, rr = 0, r2;
+    sphd_real *H;
+    unsigned char *out;
+    char *blk;
+    sphd_result r;
+    if (!ids || !n) return SPHD_ERR_ARG;
+    *n = 0;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    oH = sphd__lay_add(&lay, nv, sizeof(sphd_real));
+    oX = sphd__lay_add(&lay, nv, 1);
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    blk = (char *)sphd__malloc(alloc, lay.total);
+    if (!blk) return SPHD_ERR_NOMEM;
+    H = (sphd_real *)(blk + oH);
+    out = (unsigned char *)(blk + oX);
+    r = sphd_mean_curvature(H, verts, nv, tris, nt, 10, alloc);
+    if (r != SPHD_OK) { sphd__free(alloc, blk); return r; }
+    for (i = 0; i < nv; i++)
+        for (j = 0; j < 3; j++) c[j] += (double)verts[3 * i + j];
+    for (j = 0; j < 3; j++) c[j] /= (double)nv;
+    for (i = 0; i < nv; i++) {
+        double dx = verts[3 * i] - c[0], dy = verts[3 * i + 1] - c[1], dz = verts[3 * i + 2] - c[2];
+        rr += dx * dx + dy * dy + dz * dz;
+    }
+    r2 = rr / (double)nv / 9.0;   /* (RMS radius / 3)^2 */
+    memset(out, 0, nv);
+    /* repeatedly the largest |H| not yet taken nor suppressed */
+    while (*n < want) {
+        size_t best = nv;
+        double bh = -1;
+        const sphd_real *b;
+        for (i = 0; i < nv; i++) {
+            double h = fabs((double)H[i]);
+            if (out[i] || !(h > bh)) continue;
+            bh = h; best = i;
+        }
+        if (best == nv) break;
+        ids[(*n)++] = (uint32_t)best;
+        b = verts + 3 * best;
+        for (i = 0; i < nv; i++) {
+            double dx = verts[3 * i] - b[0], dy = verts[3 * i + 1] - b[1];
+            double dz = verts[3 * i + 2] - b[2];
+            if (dx * dx + dy * dy + dz * dz < r2) out[i] = 1;
+        }
+    }
+    sphd__free(alloc, blk);
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
+                                                const uint32_t *seeds, size_t nseed, size_t want,
+                                                const sphd_allocator *alloc)
+{
+    double *d;
+    size_t i, n = 0;
+    if (!ids || !verts || !nv || !want || (nseed && !seeds)) return SPHD_ERR_ARG;
+    if (nv >= (size_t)SPHD_NONE || nv > ((size_t)-1) / 3 / sizeof(double)) return SPHD_ERR_OVERFLOW;
+    for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)verts[i])) return SPHD_ERR_NONFINITE;
+    for (i = 0; i < nseed; i++) if (seeds[i] >= nv) return SPHD_ERR_ARG;
+    d = (double *)sphd__malloc(alloc, sizeof(double) * nv);
+    if (!d) return SPHD_ERR_NOMEM;
+    for (i = 0; i < nv; i++) d[i] = HUGE_VAL;
+    for (i = 0; i < nseed && n < want; i++) ids[n++] = seeds[i];
+    if (!n) ids[n++] = 0;
+    for (;;) {
+        const sphd_real *p = verts + 3 * (size_t)ids[n - 1];
+        size_t best = 0;
+        double bd = -1;
+        for (i = 0; i < nv; i++) {
+            double dx = verts[3 * i] - p[0], dy = verts[3 * i + 1] - p[1];
+            double dz = verts[3 * i + 2] - p[2], q = dx * dx + dy * dy + dz * dz;
+            if (q < d[i]) d[i] = q;
+        }
+        if (n >= want) break;
+        for (i = 0; i < nv; i++) if (d[i] > bd) { bd = d[i]; best = i; }
+        if (!(bd > 0)) break;   /* fewer distinct points than asked */
+        ids[n++] = (uint32_t)best;
+    }
+    sphd__free(alloc, d);
+    return n == want ? SPHD_OK : SPHD_ERR_TOO_FEW;
+}
+
+SPHD__PRIV double sphd__orient(const double *a, const double *b, const double *c, const double *d)
+{
+    double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+    double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+    double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
+    return wx * (uy * vz - uz * vy) + wy * (uz * vx - ux * vz) + wz * (ux * vy - uy * vx);
+}
+
+/* The incremental hull's working arrays: faces F (3 per face, room for 4 n), their alive and
+   visible flags, and which points are in. */
+typedef struct sphd__hull {
+    const double *p;
+    uint32_t *F;
+    unsigned char *alive, *vis, *used;
+    size_t nf, cap;
+} sphd__hull;
+
+/* the first tetrahedron: points 0, 1, 2 and the first one off their plane; 0 when none is */
+SPHD__PRIV int sphd__hull_start(sphd__hull *h, size_t n)
+{
+    const double *p = h->p, eps = 1e-14;
+    size_t i3 = 3, f;
+    uint32_t a = 0, b = 1, c = 2, d;
+    while (i3 < n && fabs(sphd__orient(p, p + 3, p + 6, p + 3 * i3)) < eps) i3++;
+    if (i3 == n) return 0;
+    d = (uint32_t)i3;
+    if (sphd__orient(p + 3 * a, p + 3 * b, p + 3 * c, p + 3 * d) > 0) {
+        uint32_t t = b;
+        b = c; c = t;
+    }
+    {   /* now d is below abc (abc counter-clockwise from outside) */
+        uint32_t T[12];
+        T[0] = a; T[1] = b; T[2] = c; T[3] = a; T[4] = d; T[5] = b;
+        T[6] = b; T[7] = d; T[8] = c; T[9] = c; T[10] = d; T[11] = a;
+        memcpy(h->F, T, sizeof T);
+        h->nf = 4;
+        for (f = 0; f < 4; f++) h->alive[f] = 1;
+    }
+    h->used[a] = h->used[b] = h->used[c] = h->used[d] = 1;
+    return 1;
+}
+
+/* point i into the hull: the faces it sees go, the horizon's edges get a face each; 0 when it
+   sees none (inside: not in general position on the sphere) or the face list would overflow */
+SPHD__PRIV int sphd__hull_add(sphd__hull *h, size_t i)
+{
+    const double *p = h->p;
+    uint32_t *F = h->F;
+    size_t nvis = 0, first_new = h->nf, f, j, w;
+    for (f = 0; f < h->nf; f++) {
+        const uint32_t *t = F + 3 * f;
+        h->vis[f] = 0;
+        if (h->alive[f] && sphd__orient(p + 3 * t[0], p + 3 * t[1], p + 3 * t[2], p + 3 * i) > 0) {
+            h->vis[f] = 1;
+            nvis++;
+        }
+    }
+    if (!nvis) return 0;
+    /* horizon: edges of visible faces whose twin face is not visible */
+    for (f = 0; f < first_new; f++) {
+        if (!h->vis[f]) continue;
+        for (j = 0; j < 3; j++) {
+            uint32_t u = F[3 * f + j], v = F[3 * f + (j + 1) % 3];
+            size_t g;
+            int twin_visible = 0, found = 0;
+            for (g = 0; g < first_new && !found; g++) {
+                size_t q;
+                if (!h->alive[g] || g == f) continue;
+                for (q = 0; q < 3; q++)
+                    if (F[3 * g + q] == v && F[3 * g + (q + 1) % 3] == u) {
+                        found = 1;
+                        twin_visible = h->vis[g];
+                        break;
+                    }
+            }
+            if (found && !twin_visible) {
+                if (h->nf >= 2 * h->cap) return 0;
+                F[3 * h->nf] = u; F[3 * h->nf + 1] = v; F[3 * h->nf + 2] = (uint32_t)i;
+                h->alive[h->nf] = 1; h->vis[h->nf] = 0; h->nf++;
+            }
+        }
+    }
+    for (f = 0; f < first_new; f++) if (h->vis[f]) h->alive[f] = 0;
+    /* compact the face list so it stays O(n) */
+    for (f = 0, w = 0; f < h->nf; f++) if (h->alive[f]) {
+        if (w != f) memcpy(F + 3 * w, F + 3 * f, 3 * sizeof(uint32_t));
+        h->alive[w] = 1; w++;
+    }
+    for (f = w; f < h->nf; f++) h->alive[f] = 0;
+    h->nf = w;
+    h->used[i] = 1;
+    return 1;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, const sphd_real *pts,
+                                                size_t n, const sphd_allocator *alloc)
+{
+    sphd__lay lay = {0, 0};
+    size_t oP, oF, oA, oV, oU, i;
+    sphd__hull h;
+    char *blk;
+    int ok;
+    if (!tris || !nt || !pts || n < 4) return SPHD_ERR_ARG;
+    *nt = 0;
+    if (n >= (size_t)0x40000000u) return SPHD_ERR_OVERFLOW;   /* 2n - 4 faces, 12 n indices */
+    for (i = 0; i < 3 * n; i++) if (!sphd__finite((double)pts[i])) return SPHD_ERR_NONFINITE;
+    h.cap = 2 * n;
+    oP = sphd__lay_add(&lay, 3 * n, sizeof(double));
+    oF = sphd__lay_add(&lay, 3 * h.cap * 2, sizeof(uint32_t));
+    oA = sphd__lay_add(&lay, h.cap * 2, 1);
+    oV = sphd__lay_add(&lay, h.cap * 2, 1);
+    oU = sphd__lay_add(&lay, n, 1);
+    if (lay.bad) return SPHD_ERR_OVERFLOW;
+    blk = (char *)sphd__malloc(alloc, lay.total);
+    if (!blk) return SPHD_ERR_NOMEM;
+    for (i = 0; i < 3 * n; i++) ((double *)(blk + oP))[i] = (double)pts[i];
+    h.p = (const double *)(blk + oP);
+    h.F = (uint32_t *)(blk + oF);
+    h.alive = (unsigned char *)(blk + oA); h.vis = (unsigned char *)(blk + oV);
+    h.used = (unsigned char *)(blk + oU);
+    memset(h.alive, 0, h.cap * 2); memset(h.vis, 0, h.cap * 2); memset(h.used, 0, n);
+    h.nf = 0;
+    ok = sphd__hull_start(&h, n);
+    for (i = 0; ok && i < n; i++) if (!h.used[i]) ok = sphd__hull_add(&h, i);
+    if (ok && h.nf == 2 * n - 4) {
+        memcpy(tris, h.F, sizeof(uint32_t) * 3 * h.nf);
+        *nt = h.nf;
+    }
+    sphd__free(alloc, blk);
+    return *nt ? SPHD_OK : SPHD_ERR_DEGENERATE;
 }
 
 /* ==== Spherical Demons (Yeo, Sabuncu, Vercauteren, Ayache, Fischl & Golland 2010) ============ */
@@ -2272,7 +2632,8 @@ SPHD__PRIV void sphd__lvl_free(sphd__lvl *L, const sphd_allocator *al)
     memset(L, 0, sizeof *L);
 }
 
-SPHD__PRIV double sphd__interp_scalar(const struct sphd_locator *L, const double *val, const double *p)
+SPHD__PRIV double sphd__interp_scalar(const struct sphd_locator *L, const double *val,
+                                      const double *p)
 {
     sphd__loc_hit h;
     const uint32_t *t;
@@ -2298,7 +2659,11 @@ SPHD__PRIV sphd_result sphd__lvl_make(sphd__lvl *L, unsigned level, const sphd_a
     v = (double *)sphd__malloc(al, 3 * nv * sizeof(double));
     t = (uint32_t *)sphd__malloc(al, 3 * nt * sizeof(uint32_t));
     if (!v || !t) { sphd__free(al, v); sphd__free(al, t); return SPHD_ERR_NOMEM; }
-    if ((r = sphd__ico(v, t, level, al)) != SPHD_OK) { sphd__free(al, v); sphd__free(al, t); return r; }
+    if ((r = sphd__ico(v, t, level, al)) != SPHD_OK) {
+        sphd__free(al, v);
+        sphd__free(al, t);
+        return r;
+    }
     if ((r = sphd__locator_make(&L->loc, v, nv, t, nt, al)) != SPHD_OK) return r;
     if ((r = sphd__adj_build(&A, t, nv, nt, al)) != SPHD_OK) { sphd__lvl_free(L, al); return r; }
     r = sphd__csr_build(&L->nb, t, nv, &A, al);
@@ -2306,8 +2671,10 @@ SPHD__PRIV sphd_result sphd__lvl_make(sphd__lvl *L, unsigned level, const sphd_a
     if (r != SPHD_OK) { sphd__lvl_free(L, al); return r; }
     oF = sphd__lay_add(&lay, nv, sizeof(double)); oM = sphd__lay_add(&lay, nv, sizeof(double));
     oW = sphd__lay_add(&lay, nv, sizeof(double)); op = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    ou = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oe = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    ot = sphd__lay_add(&lay, 3 * nv, sizeof(double)); og = sphd__lay_add(&lay, 9 * nt, sizeof(double));
+    ou = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oe = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    ot = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    og = sphd__lay_add(&lay, 9 * nt, sizeof(double));
     oa = sphd__lay_add(&lay, nt, sizeof(double));
     blk = (char *)sphd__malloc(al, lay.total);
     if (!blk) { sphd__lvl_free(L, al); return SPHD_ERR_NOMEM; }
@@ -2355,7 +2722,8 @@ SPHD__PRIV void sphd__smooth_scalar(sphd__side *s, unsigned passes)
                 s->area[a] += 2;
             }
         }
-        for (i = 0; i < s->nv; i++) if (s->area[i] > 0) s->H[i] = 0.5 * (s->H[i] + s->acc[i] / s->area[i]);
+        for (i = 0; i < s->nv; i++)
+            if (s->area[i] > 0) s->H[i] = 0.5 * (s->H[i] + s->acc[i] / s->area[i]);
     }
 }
 
@@ -2378,7 +2746,8 @@ SPHD__PRIV void sphd__lvl_features(const sphd__lvl *L, sphd__side *s, unsigned s
     m /= (double)L->nv;
     for (i = 0; i < L->nv; i++) q += (out[i] - m) * (out[i] - m);
     sd = sqrt(q / (double)L->nv);
-    for (i = 0; i < L->nv; i++) out[i] = sd > 1e-12 * (fabs(m) + 1e-300) && sd > 0 ? (out[i] - m) / sd : 0;
+    for (i = 0; i < L->nv; i++)
+        out[i] = sd > 1e-12 * (fabs(m) + 1e-300) && sd > 0 ? (out[i] - m) / sd : 0;
 }
 
 SPHD__PRIV double sphd__rot_cost(const sphd__lvl *L, const double *R, size_t ns)
@@ -2419,7 +2788,10 @@ SPHD__PRIV double sphd__rot_search(sphd__lvl *L, double range, int steps)
         }
         step *= 0.5; n = 1;
     }
-    for (i = 0; i < L->nv; i++) { sphd__matvec3(L->phi + 3 * i, R, L->phi + 3 * i); sphd__normalize(L->phi + 3 * i); }
+    for (i = 0; i < L->nv; i++) {
+        sphd__matvec3(L->phi + 3 * i, R, L->phi + 3 * i);
+        sphd__normalize(L->phi + 3 * i);
+    }
     return sphd__rot_angle_deg(R);
 }
 
@@ -2464,7 +2836,8 @@ SPHD__PRIV void sphd__smooth_field(sphd__lvl *L, double *v, unsigned passes, dou
                 }
                 for (c = 0; c < 3; c++) m[c] -= mx[c] - (double)deg * x[3*i+c];
             }
-            for (c = 0; c < 3; c++) L->tmp[3*i+c] = v[3*i+c] + lam * (m[c] / (deg ? deg : 1) - v[3*i+c]);
+            for (c = 0; c < 3; c++)
+                L->tmp[3 * i + c] = v[3 * i + c] + lam * (m[c] / (deg ? deg : 1) - v[3 * i + c]);
         }
         for (i = 0; i < L->nv; i++) {
             double *o = v + 3 * i;
@@ -2561,7 +2934,9 @@ SPHD__PRIV size_t sphd__unfold(sphd__lvl *L, unsigned char *mark)
             for (k = L->nb.rs[i]; k < L->nb.rs[i + 1]; k++) {
                 uint32_t j = L->nb.ci[k];
                 if (j == i) continue;
-                m[0] += L->phi[3*(size_t)j]; m[1] += L->phi[3*(size_t)j+1]; m[2] += L->phi[3*(size_t)j+2];
+                m[0] += L->phi[3 * (size_t)j];
+                m[1] += L->phi[3 * (size_t)j + 1];
+                m[2] += L->phi[3 * (size_t)j + 2];
             }
             sphd__normalize(m);
             memcpy(L->phi + 3 * i, m, sizeof m);
@@ -2577,19 +2952,27 @@ SPHD__PRIV void sphd__side_free(sphd__side *s, const sphd_allocator *al)
     s->loc = NULL; s->H = NULL;
 }
 
-SPHD__PRIV sphd_result sphd__side_make(sphd__side *s, const sphd_surface *in, const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__side_make(sphd__side *s, const sphd_surface *in,
+                                       const sphd_allocator *al)
 {
     sphd__lay lay = {0, 0};
     size_t oH, oP, oa, on, oA;
     char *blk;
     sphd_result r;
     memset(s, 0, sizeof *s);
-    s->nv = in->nv; s->nt = in->nt; s->verts = in->verts; s->tris = in->tris; s->feature = in->feature;
-    oH = sphd__lay_add(&lay, in->nv, sizeof(double)); oP = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
-    oa = sphd__lay_add(&lay, 3 * in->nv, sizeof(double)); on = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
+    s->nv = in->nv;
+    s->nt = in->nt;
+    s->verts = in->verts;
+    s->tris = in->tris;
+    s->feature = in->feature;
+    oH = sphd__lay_add(&lay, in->nv, sizeof(double));
+    oP = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
+    oa = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
+    on = sphd__lay_add(&lay, 3 * in->nv, sizeof(double));
     oA = sphd__lay_add(&lay, in->nv, sizeof(double));
     if (lay.bad) return SPHD_ERR_OVERFLOW;
-    if ((r = sphd__locator_copy(&s->loc, in->sphere, in->nv, in->tris, in->nt, al)) != SPHD_OK) return r;
+    if ((r = sphd__locator_copy(&s->loc, in->sphere, in->nv, in->tris, in->nt, al)) != SPHD_OK)
+        return r;
     blk = (char *)sphd__malloc(al, lay.total);
     if (!blk) { sphd__side_free(s, al); return SPHD_ERR_NOMEM; }
     s->H = (double *)(blk + oH); s->P = (double *)(blk + oP); s->acc = (double *)(blk + oa);
@@ -2624,7 +3007,8 @@ SPHD__PRIV void sphd__demons_defaults(sphd_demons_params *d, const sphd_demons_p
     if (d->nlevels > SPHD_MAX_LEVELS) d->nlevels = SPHD_MAX_LEVELS;
     for (i = 0; i < d->nlevels; i++) {
         unsigned j = i < 3 ? i : 2;
-        if (!p || p->levels[i] == 0) d->levels[i] = p && p->nlevels ? lv[j] + (i > 2 ? i - 2 : 0) : lv[j];
+        if (!p || p->levels[i] == 0)
+            d->levels[i] = p && p->nlevels ? lv[j] + (i > 2 ? i - 2 : 0) : lv[j];
         if (d->iters[i] == 0) d->iters[i] = it[j];
         if (d->feature_smooth[i] == 0) d->feature_smooth[i] = sm[j];
     }
@@ -2635,9 +3019,9 @@ SPHD__PRIV void sphd__demons_defaults(sphd_demons_params *d, const sphd_demons_p
 }
 
 /* one level: features, phi from the previous level, rotation search, iterations, unfolding */
-SPHD__PRIV void sphd__demons_level(sphd__lvl *L, const sphd__lvl *prev, sphd__side *fx, sphd__side *mv,
-                                   const sphd_demons_params *d, unsigned li, sphd_demons_info *info,
-                                   unsigned char *mark)
+SPHD__PRIV void sphd__demons_level(sphd__lvl *L, const sphd__lvl *prev, sphd__side *fx,
+                                   sphd__side *mv, const sphd_demons_params *d, unsigned li,
+                                   sphd_demons_info *info, unsigned char *mark)
 {
     size_t i;
     unsigned it;
@@ -2645,7 +3029,8 @@ SPHD__PRIV void sphd__demons_level(sphd__lvl *L, const sphd__lvl *prev, sphd__si
     sphd__lvl_features(L, fx, d->feature_smooth[li], L->F);
     sphd__lvl_features(L, mv, d->feature_smooth[li], L->M);
     if (prev)
-        for (i = 0; i < L->nv; i++) sphd__interp_unit(prev->loc, prev->phi, L->loc->v + 3 * i, L->phi + 3 * i);
+        for (i = 0; i < L->nv; i++)
+            sphd__interp_unit(prev->loc, prev->phi, L->loc->v + 3 * i, L->phi + 3 * i);
     info->rotation_deg[li] = 0;
     if (d->rot_range_deg > 0) {
         if (li == 0) info->rotation_deg[li] = sphd__rot_search(L, d->rot_range_deg * deg, 3);
@@ -2695,11 +3080,15 @@ SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
         if (li && d.levels[li] < d.levels[li - 1]) return SPHD_ERR_ARG;
         if (d.levels[li] > maxlev) maxlev = d.levels[li];
     }
-    if (!(d.sigma_x < 1e6) || !sphd__finite(d.rot_range_deg) || d.rot_range_deg > 180) return SPHD_ERR_ARG;
+    if (!(d.sigma_x < 1e6) || !sphd__finite(d.rot_range_deg) || d.rot_range_deg > 180)
+        return SPHD_ERR_ARG;
     info->nlevels = d.nlevels;
     memset(&cur, 0, sizeof cur); memset(&prev, 0, sizeof prev);
     if ((r = sphd__side_make(&fx, fixed, alloc)) != SPHD_OK) return r;
-    if ((r = sphd__side_make(&mv, moving, alloc)) != SPHD_OK) { sphd__side_free(&fx, alloc); return r; }
+    if ((r = sphd__side_make(&mv, moving, alloc)) != SPHD_OK) {
+        sphd__side_free(&fx, alloc);
+        return r;
+    }
     {
         size_t nvmax, ntmax;
         sphd_icosphere_counts(maxlev, &nvmax, &ntmax);
@@ -2735,8 +3124,9 @@ fail:
 }
 
 /* ==== the chain: reference landmarks onto a subject ========================================== */
-SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface *out, sphd_real **own,
-                                           sphd_map_info *mi, const sphd_allocator *al)
+SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface *out,
+                                           sphd_real **own, sphd_map_info *mi,
+                                           const sphd_allocator *al)
 {
     sphd_result r;
     *own = NULL;
@@ -2755,8 +3145,9 @@ SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface 
 
 SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
                                          sphd_transfer_info *info, const sphd_surface *ref,
-                                         const uint32_t *ref_ids, size_t n, const sphd_surface *subject,
-                                         const sphd_demons_params *p, const sphd_allocator *alloc)
+                                         const uint32_t *ref_ids, size_t n,
+                                         const sphd_surface *subject, const sphd_demons_params *p,
+                                         const sphd_allocator *alloc)
 {
     sphd_transfer_info tmp;
     sphd_surface rs, ss;
@@ -2770,9 +3161,11 @@ SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_
     if (!points || !ref_ids || n == 0 || !ref || !subject) return SPHD_ERR_ARG;
     for (i = 0; i < n; i++) if (ref_ids[i] >= ref->nv) return SPHD_ERR_ARG;
     if ((r = sphd__ensure_sphere(ref, &rs, &own_r, &info->ref_map, alloc)) != SPHD_OK) return r;
-    if ((r = sphd__ensure_sphere(subject, &ss, &own_s, &info->subject_map, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd__ensure_sphere(subject, &ss, &own_s, &info->subject_map, alloc)) != SPHD_OK)
+        goto done;
     if ((r = sphd_demons(&w, &info->demons, &rs, &ss, p, alloc)) != SPHD_OK) goto done;
-    if ((r = sphd__locator_copy(&sl, ss.sphere, ss.nv, ss.tris, ss.nt, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd__locator_copy(&sl, ss.sphere, ss.nv, ss.tris, ss.nt, alloc)) != SPHD_OK)
+        goto done;
     for (i = 0; i < n; i++) {
         double q[3], y[3];
         sphd__loc_hit h;
@@ -2785,10 +3178,15 @@ SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_
         sphd__locate_unit(sl, y, &h);
         tt = ss.tris + 3 * (size_t)h.tri;
         for (c = 0; c < 3; c++)
-            points[3*i+c] = (sphd_real)(h.b[0] * ss.verts[3*(size_t)tt[0]+c] + h.b[1] * ss.verts[3*(size_t)tt[1]+c] +
-                                        h.b[2] * ss.verts[3*(size_t)tt[2]+c]);
+            points[3 * i + c] = (sphd_real)(h.b[0] * ss.verts[3 * (size_t)tt[0] + c] +
+                                            h.b[1] * ss.verts[3 * (size_t)tt[1] + c] +
+                                            h.b[2] * ss.verts[3 * (size_t)tt[2] + c]);
         if (tri) tri[i] = h.tri;
-        if (bary) { bary[3*i] = (sphd_real)h.b[0]; bary[3*i+1] = (sphd_real)h.b[1]; bary[3*i+2] = (sphd_real)h.b[2]; }
+        if (bary) {
+            bary[3 * i] = (sphd_real)h.b[0];
+            bary[3 * i + 1] = (sphd_real)h.b[1];
+            bary[3 * i + 2] = (sphd_real)h.b[2];
+        }
     }
 done:
     sphd_locator_destroy(sl);
@@ -2849,8 +3247,8 @@ SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
 }
 SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
 {
-    return (q->flag[e->s] & SPHD__Q_DEAD) || (q->flag[e->r] & SPHD__Q_DEAD) || q->ver[e->s] != e->vs ||
-           q->ver[e->r] != e->vr;
+    return (q->flag[e->s] & SPHD__Q_DEAD) || (q->flag[e->r] & SPHD__Q_DEAD) ||
+           q->ver[e->s] != e->vs || q->ver[e->r] != e->vr;
 }
 SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
 {
@@ -2906,8 +3304,18 @@ SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
         } else {
             uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
             /* ringc: how many alive faces of v hold the neighbour (1 = boundary edge) */
-            if (q->mark[o1] != q->stamp) { q->mark[o1] = q->stamp; q->slot[o1] = (uint32_t)n; q->ringc[n] = 0; q->ring[n++] = o1; }
-            if (q->mark[o2] != q->stamp) { q->mark[o2] = q->stamp; q->slot[o2] = (uint32_t)n; q->ringc[n] = 0; q->ring[n++] = o2; }
+            if (q->mark[o1] != q->stamp) {
+                q->mark[o1] = q->stamp;
+                q->slot[o1] = (uint32_t)n;
+                q->ringc[n] = 0;
+                q->ring[n++] = o1;
+            }
+            if (q->mark[o2] != q->stamp) {
+                q->mark[o2] = q->stamp;
+                q->slot[o2] = (uint32_t)n;
+                q->ringc[n] = 0;
+                q->ring[n++] = o2;
+            }
             q->ringc[q->slot[o1]]++; q->ringc[q->slot[o2]]++;
             prev = c;
         }
@@ -2927,9 +3335,11 @@ SPHD__PRIV size_t sphd__qem_nfaces(const sphd__qem *q, uint32_t v)
    midpoint when the 3x3 is singular), else s's own position */
 SPHD__PRIV int sphd__qem_free_pair(const sphd__qem *q, uint32_t s, uint32_t r)
 {
-    return !q->endpoint && !(q->flag[s] & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) && !(q->flag[r] & SPHD__Q_BOUND);
+    return !q->endpoint && !(q->flag[s] & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) &&
+           !(q->flag[r] & SPHD__Q_BOUND);
 }
-SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, const double *Qs, double *p)
+SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, const double *Qs,
+                                double *p)
 {
     const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
     int k;
@@ -2937,7 +3347,9 @@ SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, cons
     if (!sphd__quadric_opt(Qs, p)) {
         double m[3], cs, cr, cm;
         for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
-        cs = sphd__quadric_eval(Qs, pa); cr = sphd__quadric_eval(Qs, pb); cm = sphd__quadric_eval(Qs, m);
+        cs = sphd__quadric_eval(Qs, pa);
+        cr = sphd__quadric_eval(Qs, pb);
+        cm = sphd__quadric_eval(Qs, m);
         if (cs <= cr && cs <= cm) memcpy(p, pa, 3 * sizeof(double));
         else if (cr <= cm) memcpy(p, pb, 3 * sizeof(double));
         else memcpy(p, m, 3 * sizeof(double));
@@ -3024,8 +3436,10 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double
     for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
         uint32_t f = c / 3;
         if (q->fdead[f]) continue;
-        if (q->tri[3*f] == s || q->tri[3*f+1] == s || q->tri[3*f+2] == s) { q->fdead[f] = 1; q->alive_t--; }
-        else q->tri[c] = s;
+        if (q->tri[3 * f] == s || q->tri[3 * f + 1] == s || q->tri[3 * f + 2] == s) {
+            q->fdead[f] = 1;
+            q->alive_t--;
+        } else q->tri[c] = s;
     }
     if (q->head[r] != SPHD_NONE) {
         if (q->head[s] == SPHD_NONE) q->head[s] = q->head[r]; else q->next[q->tail[s]] = q->head[r];
@@ -3062,7 +3476,9 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
         sphd__sub(e1, q->pos + 3*(size_t)tt[1], q->pos + 3*(size_t)tt[0]);
         sphd__sub(e2, q->pos + 3*(size_t)tt[2], q->pos + 3*(size_t)tt[0]);
         sphd__cross(n, e1, e2); sphd__normalize(n);
-        for (k = 0; k < 3; k++) sphd__quadric_add(q->Q + 10*(size_t)tt[k], n, -sphd__dot(n, q->pos + 3*(size_t)tt[0]), 1.0);
+        for (k = 0; k < 3; k++)
+            sphd__quadric_add(q->Q + 10 * (size_t)tt[k], n,
+                              -sphd__dot(n, q->pos + 3 * (size_t)tt[0]), 1.0);
         for (k = 0; k < 3; k++) {   /* boundary half-edge a -> b: no face of b goes b -> a */
             uint32_t a = tt[k], b = tt[(k+1)%3], c;
             int twin = 0;
@@ -3073,8 +3489,10 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
                 q->flag[a] |= SPHD__Q_BOUND; q->flag[b] |= SPHD__Q_BOUND;
                 sphd__sub(d, q->pos + 3*(size_t)b, q->pos + 3*(size_t)a);
                 sphd__cross(m, d, n); sphd__normalize(m);
-                sphd__quadric_add(q->Q + 10*(size_t)a, m, -sphd__dot(m, q->pos + 3*(size_t)a), 10.0);
-                sphd__quadric_add(q->Q + 10*(size_t)b, m, -sphd__dot(m, q->pos + 3*(size_t)a), 10.0);
+                sphd__quadric_add(q->Q + 10 * (size_t)a, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
+                                  10.0);
+                sphd__quadric_add(q->Q + 10 * (size_t)b, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
+                                  10.0);
             }
         }
     }
@@ -3083,7 +3501,8 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
         size_t n = sphd__qem_ring(q, (uint32_t)i), j;
         for (j = 0; j < n; j++) if (q->ring[j] > i) {
             sphd__qe e;
-            if (sphd__qem_eval(q, (uint32_t)i, q->ring[j], q->ringc[j] == 1, &e)) sphd__heap_push(q, &e);
+            if (sphd__qem_eval(q, (uint32_t)i, q->ring[j], q->ringc[j] == 1, &e))
+                sphd__heap_push(q, &e);
         }
     }
     if (pair_t > 0) {   /* non-edge pairs closer than pair_t (Garland-Heckbert's virtual pairs) */
@@ -3096,7 +3515,10 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
                 if (q->mark[b] == q->stamp) continue;
                 sphd__sub(d, q->pos + 3 * a, q->pos + 3 * b);
                 if (!(sphd__norm(d) < pair_t)) continue;
-                if (sphd__qem_eval(q, (uint32_t)a, (uint32_t)b, 0, &e)) { sphd__heap_push(q, &e); npair++; }
+                if (sphd__qem_eval(q, (uint32_t)a, (uint32_t)b, 0, &e)) {
+                    sphd__heap_push(q, &e);
+                    npair++;
+                }
             }
         }
     }
@@ -3116,7 +3538,8 @@ SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_
         sphd__qem_qsum(q, e.s, e.r, Qs);
         sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
         if (!sphd__qem_flip_ok(q, e.r, e.s, p) ||
-            (memcmp(p, q->pos + 3*(size_t)e.s, 3 * sizeof(double)) != 0 && !sphd__qem_flip_ok(q, e.s, e.r, p))) {
+            (memcmp(p, q->pos + 3 * (size_t)e.s, 3 * sizeof(double)) != 0 &&
+             !sphd__qem_flip_ok(q, e.s, e.r, p))) {
             info->rejected_flip++;
             continue;
         }
@@ -3127,8 +3550,9 @@ SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_
     }
 }
 
-SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info, const sphd_real *verts,
-                                             size_t nv, const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info,
+                                             const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt,
                                              const uint32_t *locked, size_t nlocked,
                                              const sphd_qem_params *p, const sphd_allocator *alloc)
 {
@@ -3160,9 +3584,12 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     if ((r = sphd_mesh_topology(&T, verts, nv, tris, nt, alloc)) != SPHD_OK) return r;
     if (T.degenerate) return SPHD_ERR_DEGENERATE;
     if (T.nonmanifold_edges || T.nonmanifold_vertices) return SPHD_ERR_TOPOLOGY;
-    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oQ = sphd__lay_add(&lay, 10 * nv, sizeof(double));
-    oT = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t)); oH = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    oTl = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oN = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
+    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    oQ = sphd__lay_add(&lay, 10 * nv, sizeof(double));
+    oT = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
+    oH = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    oTl = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    oN = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
     oV = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oM = sphd__lay_add(&lay, nv, sizeof(uint32_t));
     oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
     oS = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oC = sphd__lay_add(&lay, nv, 1);
@@ -3174,8 +3601,12 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     if (!blk) return SPHD_ERR_NOMEM;
     q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0;
     q.pos = (double *)(blk + oP); q.Q = (double *)(blk + oQ); q.tri = (uint32_t *)(blk + oT);
-    q.head = (uint32_t *)(blk + oH); q.tail = (uint32_t *)(blk + oTl); q.next = (uint32_t *)(blk + oN);
-    q.ver = (uint32_t *)(blk + oV); q.mark = (uint32_t *)(blk + oM); q.ring = (uint32_t *)(blk + oR);
+    q.head = (uint32_t *)(blk + oH);
+    q.tail = (uint32_t *)(blk + oTl);
+    q.next = (uint32_t *)(blk + oN);
+    q.ver = (uint32_t *)(blk + oV);
+    q.mark = (uint32_t *)(blk + oM);
+    q.ring = (uint32_t *)(blk + oR);
     q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
     q.slot = (uint32_t *)(blk + oS); q.ringc = (unsigned char *)(blk + oC);
     q.heap = (sphd__qe *)(blk + oHp);
@@ -3236,8 +3667,8 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
 /* ==== SPHARM: area correction, least-squares expansion, the chain ============================ */
 /* Conjugate gradients for K x = b on the free rows (fixed rows keep x), IC(0) through its
    two-column apply with the second column zero. work: 7 n doubles. Iterations, or -1. */
-SPHD__PRIV long sphd__cg1(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed, double *x,
-                          const double *b, double tol, unsigned maxit, double *work)
+SPHD__PRIV long sphd__cg1(const sphd__csr *K, const sphd__ic *L, const unsigned char *fixed,
+                          double *x, const double *b, double tol, unsigned maxit, double *work)
 {
     size_t n = K->n, i;
     double *r = work, *p = work + n, *q = work + 2 * n, *r2 = work + 3 * n, *z2 = work + 5 * n;
@@ -3325,7 +3756,9 @@ SPHD__PRIV int sphd__area_velocity(sphd__area_ws *w, double cg_tol, double kappa
         const uint32_t *tt = w->t + 3 * f;
         w->fa[f] = sphd__tri_area(w->S, tt);
         as += w->fa[f];
-        if (!sphd__cot_elem(Kl, w->S + 3*(size_t)tt[0], w->S + 3*(size_t)tt[1], w->S + 3*(size_t)tt[2])) return -1;
+        if (!sphd__cot_elem(Kl, w->S + 3 * (size_t)tt[0], w->S + 3 * (size_t)tt[1],
+                            w->S + 3 * (size_t)tt[2]))
+            return -1;
         sphd__csr_add_elem(&w->K, tt, Kl);
     }
     for (f = 0; f < nt; f++) {
@@ -3404,7 +3837,12 @@ SPHD__PRIV void sphd__area_run(sphd__area_ws *w, const sphd_area_params *d, sphd
                                       conformal map's own repair, then judge the step */
                 sphd__map_ws mw;
                 memset(&mw, 0, sizeof mw);
-                mw.nv = w->nv; mw.nt = w->nt; mw.t = w->t; mw.S = w->Sn; mw.work = w->work; mw.fixed = w->fixed;
+                mw.nv = w->nv;
+                mw.nt = w->nt;
+                mw.t = w->t;
+                mw.S = w->Sn;
+                mw.work = w->work;
+                mw.fixed = w->fixed;
                 sphd__map_unfold(&mw);
                 En = sphd__area_energy(w, w->Sn);
             }
@@ -3421,8 +3859,9 @@ SPHD__PRIV void sphd__area_run(sphd__area_ws *w, const sphd_area_params *d, sphd
     }
 }
 
-SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info, const sphd_real *verts,
-                                             size_t nv, const uint32_t *tris, size_t nt,
+SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info,
+                                             const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt,
                                              const sphd_area_params *p, const sphd_allocator *alloc)
 {
     sphd_area_params d;
@@ -3469,16 +3908,25 @@ SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *
     memset(&w, 0, sizeof w);
     w.nv = nv; w.nt = nt; w.t = tris;
     w.V = (double *)(blk + oV); w.S = (double *)(blk + oS); w.Sn = (double *)(blk + oSn);
-    w.vel = (double *)(blk + ov); w.T = (double *)(blk + oT); w.C = (double *)(blk + oC); w.rho = (double *)(blk + orh);
+    w.vel = (double *)(blk + ov);
+    w.T = (double *)(blk + oT);
+    w.C = (double *)(blk + oC);
+    w.rho = (double *)(blk + orh);
     w.phi = (double *)(blk + op); w.b = (double *)(blk + ob); w.work = (double *)(blk + ow);
-    w.tf = (double *)(blk + otf); w.fa = (double *)(blk + ofa); w.fixed = (unsigned char *)(blk + ofx);
+    w.tf = (double *)(blk + otf);
+    w.fa = (double *)(blk + ofa);
+    w.fixed = (unsigned char *)(blk + ofx);
     memset(&mi, 0, sizeof mi);
     sphd__topology(&mi.topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + ou));
     r = sphd__genus0_check(&mi.topo);
     if (r == SPHD_OK) r = sphd__csr_build(&w.K, tris, nv, &A, alloc);
     sphd__adj_free(&A, alloc);
     if (r != SPHD_OK) { sphd__free(alloc, blk); return r; }
-    if ((r = sphd__ic_alloc(&w.L, &w.K, alloc)) != SPHD_OK) { sphd__csr_free(&w.K, alloc); sphd__free(alloc, blk); return r; }
+    if ((r = sphd__ic_alloc(&w.L, &w.K, alloc)) != SPHD_OK) {
+        sphd__csr_free(&w.K, alloc);
+        sphd__free(alloc, blk);
+        return r;
+    }
     sc = 1.0 / sphd__maxabs(verts, 3 * nv);
     for (i = 0; i < 3 * nv; i++) w.V[i] = (double)verts[i] * sc;
     for (i = 0; i < nv; i++) {
@@ -3488,7 +3936,10 @@ SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *
         sphd__normalize(w.S + 3 * i);
     }
     memset(w.T, 0, nv * sizeof(double));
-    for (f = 0; f < nt && r == SPHD_OK; f++) { w.tf[f] = sphd__tri_area(w.V, tris + 3 * f); vs += w.tf[f]; }
+    for (f = 0; f < nt && r == SPHD_OK; f++) {
+        w.tf[f] = sphd__tri_area(w.V, tris + 3 * f);
+        vs += w.tf[f];
+    }
     if (r == SPHD_OK && !(vs > 0)) r = SPHD_ERR_DEGENERATE;
     for (f = 0; f < nt && r == SPHD_OK; f++) {
         int k;
@@ -3540,8 +3991,9 @@ SPHD__PRIV int sphd__chol(double *G, size_t K)
    W their sphere areas (a quadrature of the sphere, so B^T W B ~ the identity when the points
    cover the sphere evenly), D = diag((l(l+1) / (L(L+1)))^2) times the mean diagonal. */
 SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
-                                       const sphd_real *sphere, size_t nv, const uint32_t *tris, size_t nt,
-                                       const sphd_sh_params *p, const sphd_allocator *alloc)
+                                       const sphd_real *sphere, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_sh_params *p,
+                                       const sphd_allocator *alloc)
 {
     sphd_sh_params d;
     sphd_sh_info tmp;
@@ -3562,7 +4014,8 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
     if (nt) { if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r; }
     else if (nv >= (size_t)SPHD_NONE) return SPHD_ERR_OVERFLOW;
     for (i = 0; i < 3 * nv; i++)
-        if (!sphd__finite((double)verts[i]) || !sphd__finite((double)sphere[i])) return SPHD_ERR_NONFINITE;
+        if (!sphd__finite((double)verts[i]) || !sphd__finite((double)sphere[i]))
+            return SPHD_ERR_NONFINITE;
     if (nv < K) return SPHD_ERR_TOO_FEW;
     if (nv > ((size_t)-1) / (4 * sizeof(double)) || K > 4096) return SPHD_ERR_OVERFLOW;
     G = (double *)sphd__malloc(alloc, K * K * sizeof(double));
@@ -3652,8 +4105,9 @@ done:
 
 /* the expansion on the icosphere's directions, turned by the ellipsoid's parameter rotation
    unless no_align, in the ellipsoid's frame when object_frame */
-SPHD__PRIV void sphd__spharm_sample(sphd_real *points, const sphd_real *coef, unsigned L, const sphd_mesh *ico,
-                                    const sphd_ellipsoid *e, int no_align, int object_frame)
+SPHD__PRIV void sphd__spharm_sample(sphd_real *points, const sphd_real *coef, unsigned L,
+                                    const sphd_mesh *ico, const sphd_ellipsoid *e, int no_align,
+                                    int object_frame)
 {
     size_t i;
     for (i = 0; i < ico->nv; i++) {
@@ -3684,15 +4138,18 @@ SPHD__PRIV void sphd__ellipsoid_negate(sphd_ellipsoid *e, int a, int b)
     int k, r;
     for (k = 0; k < 2; k++) {
         int ax = k ? b : a, c = col[ax];
-        for (r = 0; r < 3; r++) { e->param_rotation[3*r+c] = -e->param_rotation[3*r+c]; e->frame[3*c+r] = -e->frame[3*c+r]; }
+        for (r = 0; r < 3; r++) {
+            e->param_rotation[3 * r + c] = -e->param_rotation[3 * r + c];
+            e->frame[3 * c + r] = -e->frame[3 * c + r];
+        }
         e->skew[ax] = -e->skew[ax];
     }
 }
 
 /* SPHARM-PDM's flip template: each of the four proper sign choices is sampled in the object
    frame and compared with the template's points (same icosphere, so point i with point i) */
-SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, const sphd_real *coef, unsigned L,
-                                  const sphd_mesh *ico, const sphd_real *tmpl)
+SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, const sphd_real *coef,
+                                  unsigned L, const sphd_mesh *ico, const sphd_real *tmpl)
 {
     static const int pair[4][2] = {{-1, -1}, {0, 1}, {0, 2}, {1, 2}};
     int f, best = 0;
@@ -3702,7 +4159,10 @@ SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, co
         size_t i;
         if (f) sphd__ellipsoid_negate(&e, pair[f][0], pair[f][1]);
         sphd__spharm_sample(scratch, coef, L, ico, &e, 0, 1);
-        for (i = 0; i < 3 * ico->nv; i++) { double d = (double)scratch[i] - (double)tmpl[i]; ss += d * d; }
+        for (i = 0; i < 3 * ico->nv; i++) {
+            double d = (double)scratch[i] - (double)tmpl[i];
+            ss += d * d;
+        }
         info->flip_rms[f] = sqrt(ss / (double)ico->nv);
         if (info->flip_rms[f] < info->flip_rms[best]) best = f;
     }
@@ -3712,8 +4172,9 @@ SPHD__PRIV void sphd__spharm_flip(sphd_spharm_info *info, sphd_real *scratch, co
 
 /* rms distance of the expansion at R w_i (first m icosphere vertices: the levels nest) to the
    template's points after the best similarity (Horn 1987 for the rotation, least-squares scale) */
-SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsigned L, const sphd_mesh *ico,
-                                  size_t m, const sphd_real *tmpl, double *x, int pose)
+SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsigned L,
+                                  const sphd_mesh *ico, size_t m, const sphd_real *tmpl, double *x,
+                                  int pose)
 {
     double ca[3] = {0, 0, 0}, cb[3] = {0, 0, 0}, S[9], Q[9], aa = 0, bb = 0, ab = 0, r2;
     size_t i;
@@ -3727,7 +4188,11 @@ SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsign
         memset(&v, 0, sizeof v);
         v.coef = coef;
         sphd__sh_walk(u, L, &v);
-        for (c = 0; c < 3; c++) { x[3*i+c] = v.acc[c]; ca[c] += v.acc[c] / (double)m; cb[c] += (double)tmpl[3*i+c] / (double)m; }
+        for (c = 0; c < 3; c++) {
+            x[3 * i + c] = v.acc[c];
+            ca[c] += v.acc[c] / (double)m;
+            cb[c] += (double)tmpl[3 * i + c] / (double)m;
+        }
     }
     memset(S, 0, sizeof S);
     for (i = 0; i < m; i++) {
@@ -3736,8 +4201,12 @@ SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsign
         for (c = 0; c < 3; c++) for (k = 0; k < 3; k++) S[3*c+k] += a[c] * b[k];
         aa += sphd__dot(a, a); bb += sphd__dot(b, b);
     }
-    if (pose) { memset(Q, 0, sizeof Q); Q[0] = Q[4] = Q[8] = 1; }   /* no turn: the poses compared */
-    else sphd__horn(Q, S);
+    if (pose) {
+        memset(Q, 0, sizeof Q);
+        Q[0] = Q[4] = Q[8] = 1;
+    } /* no turn: the poses compared */
+    else
+        sphd__horn(Q, S);
     for (c = 0; c < 3; c++) for (k = 0; k < 3; k++) ab += Q[3*k+c] * S[3*c+k];   /* sum b . Q a */
     r2 = aa > 0 ? bb - ab * ab / aa : bb;
     return sqrt((r2 > 0 ? r2 : 0) / (double)m);
@@ -3747,8 +4216,9 @@ SPHD__PRIV double sphd__tmpl_cost(const double *R, const sphd_real *coef, unsign
    for the four proper sign matrices D and eight turns about the pole, the best four refined by
    turns about the three axes of decreasing size (8 deg ... 0.25 deg); pose: the starts ranked
    without the similarity's turn (the template in the input frame), the best one refined */
-SPHD__PRIV void sphd__spharm_rotate(sphd_spharm_info *info, double *x, const sphd_real *coef, unsigned L,
-                                    const sphd_mesh *ico, const sphd_real *tmpl, int pose)
+SPHD__PRIV void sphd__spharm_rotate(sphd_spharm_info *info, double *x, const sphd_real *coef,
+                                    unsigned L, const sphd_mesh *ico, const sphd_real *tmpl,
+                                    int pose)
 {
     static const double D[4][3] = {{1, 1, 1}, {-1, 1, -1}, {1, -1, -1}, {-1, -1, 1}};
     double Rs[32][9], cost[32], best[9], bc = 1e300, R0[9];
@@ -3802,9 +4272,10 @@ SPHD__PRIV void sphd__spharm_rotate(sphd_spharm_info *info, double *x, const sph
     info->template_rms = bc;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info, const sphd_real *verts,
-                                       size_t nv, const uint32_t *tris, size_t nt,
-                                       const sphd_spharm_params *p, const sphd_allocator *alloc)
+SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info,
+                                       const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_spharm_params *p,
+                                       const sphd_allocator *alloc)
 {
     sphd_spharm_params d;
     sphd_spharm_info tmp;
@@ -3829,9 +4300,11 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
     S = (sphd_real *)sphd__malloc(alloc, 3 * nv * sizeof(sphd_real));
     coef = (sphd_real *)sphd__malloc(alloc, 3 * K * sizeof(sphd_real));
     if (!S || !coef) { r = SPHD_ERR_NOMEM; goto done; }
-    if ((r = sphd_conformal_map(S, &info->map, verts, nv, tris, nt, &d.map, alloc)) != SPHD_OK) goto done;
+    if ((r = sphd_conformal_map(S, &info->map, verts, nv, tris, nt, &d.map, alloc)) != SPHD_OK)
+        goto done;
     if (!d.no_area_correction) {
-        if ((r = sphd_area_correct(S, &info->area, verts, nv, tris, nt, &d.area, alloc)) != SPHD_OK) goto done;
+        if ((r = sphd_area_correct(S, &info->area, verts, nv, tris, nt, &d.area, alloc)) != SPHD_OK)
+            goto done;
     } else {
         info->area.area_log_mean_before = info->area.area_log_mean = info->map.area_log_mean;
         info->area.area_log_max_before = info->area.area_log_max = info->map.area_log_max;
@@ -3839,8 +4312,10 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
     }
     memset(&sp, 0, sizeof sp);
     sp.degree = d.degree; sp.reg = d.reg;
-    if ((r = sphd_sh_fit(coef, &info->fit, verts, S, nv, tris, nt, &sp, alloc)) != SPHD_OK) goto done;
-    if ((r = sphd_sh_ellipsoid(&info->ellipsoid, coef, d.degree, verts, nv, tris, nt)) != SPHD_OK) goto done;
+    if ((r = sphd_sh_fit(coef, &info->fit, verts, S, nv, tris, nt, &sp, alloc)) != SPHD_OK)
+        goto done;
+    if ((r = sphd_sh_ellipsoid(&info->ellipsoid, coef, d.degree, verts, nv, tris, nt)) != SPHD_OK)
+        goto done;
     if ((r = sphd_icosphere(&ico, d.level, alloc)) != SPHD_OK) goto done;
     if (d.flip_template && !d.no_align) {
         for (i = 0; i < 3 * nico; i++)
@@ -3848,7 +4323,8 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
         if (d.template_rotation) {
             double *x = (double *)sphd__malloc(alloc, 3 * 642 * sizeof(double));
             if (!x) { r = SPHD_ERR_NOMEM; goto done; }
-            sphd__spharm_rotate(info, x, coef, d.degree, &ico, d.flip_template, d.template_rotation == 2);
+            sphd__spharm_rotate(info, x, coef, d.degree, &ico, d.flip_template,
+                                d.template_rotation == 2);
             sphd__free(alloc, x);
         } else sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
     }

@@ -73,7 +73,7 @@ static void test_codes(void **state)
         {SPHD_ERR_TOO_FEW, -7, "too few elements for the method"}, {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
     (void)state;
     tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
-    assert_int_equal(SPH_DEMONS_VERSION, 200);
+    assert_int_equal(SPH_DEMONS_VERSION, 300);
 }
 
 static void test_icosphere(void **state)
@@ -476,6 +476,166 @@ static void test_curvature(void **state)
     tfree(&m);
 }
 
+/* ---- landmark choosers and the spherical Delaunay triangulation ---- */
+
+/* an ellipsoid 3 x 1 x 1: the two largest-|H| vertices far enough apart are its tips (+-x) */
+static void test_curvature_landmarks(void **state)
+{
+    tmesh m = ico(3);
+    uint32_t ids[8];
+    size_t n = 99, i, j;
+    double rr = 0;
+    (void)state;
+    for (i = 0; i < m.nv; i++) m.v[3 * i] *= 3;
+    assert_int_equal(sphd_curvature_landmarks(ids, &n, m.v, m.nv, m.t, m.nt, 2, NULL), SPHD_OK);
+    assert_int_equal(n, 2);
+    assert_near(fabs((double)m.v[3 * ids[0]]), 3.0, 1e-6);
+    assert_near(fabs((double)m.v[3 * ids[1]]), 3.0, 1e-6);
+    assert_true((double)m.v[3 * ids[0]] * (double)m.v[3 * ids[1]] < 0);
+    /* more: every pair at least a third of the RMS radius apart (the centroid is the origin) */
+    assert_int_equal(sphd_curvature_landmarks(ids, &n, m.v, m.nv, m.t, m.nt, 8, NULL), SPHD_OK);
+    assert_true(n >= 2 && n <= 8);
+    for (i = 0; i < m.nv; i++)
+        rr += (double)(m.v[3 * i] * m.v[3 * i] + m.v[3 * i + 1] * m.v[3 * i + 1] +
+                       m.v[3 * i + 2] * m.v[3 * i + 2]);
+    rr /= (double)m.nv;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < i; j++) {
+            double a[3], b[3];
+            int c;
+            for (c = 0; c < 3; c++) { a[c] = m.v[3 * ids[i] + c]; b[c] = m.v[3 * ids[j] + c]; }
+            assert_true(vdist(a, b) * vdist(a, b) >= rr / 9 * (1 - 1e-6));
+        }
+    assert_int_equal(sphd_curvature_landmarks(ids, &n, m.v, m.nv, m.t, m.nt, 0, NULL), SPHD_OK);
+    assert_int_equal(n, 0);
+    assert_int_equal(sphd_curvature_landmarks(NULL, &n, m.v, m.nv, m.t, m.nt, 2, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_curvature_landmarks(ids, NULL, m.v, m.nv, m.t, m.nt, 2, NULL), SPHD_ERR_ARG);
+    m.t[5] = (uint32_t)m.nv;
+    assert_int_equal(sphd_curvature_landmarks(ids, &n, m.v, m.nv, m.t, m.nt, 2, NULL),
+                     SPHD_ERR_TOPOLOGY);
+    tfree(&m);
+}
+
+static double pdist(const sphd_real *v, uint32_t a, uint32_t b)
+{
+    double x[3], y[3];
+    int c;
+    for (c = 0; c < 3; c++) { x[c] = v[3 * (size_t)a + c]; y[c] = v[3 * (size_t)b + c]; }
+    return vdist(x, y);
+}
+
+static void test_farthest_points(void **state)
+{
+    tmesh m = ico(2);
+    uint32_t ids[40], seed = 7;
+    size_t i, j;
+    double prev = HUGE_VAL;
+    (void)state;
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, NULL, 0, 40, NULL), SPHD_OK);
+    assert_int_equal(ids[0], 0);
+    assert_near(pdist(m.v, ids[0], ids[1]), 2.0, TOLF(1e-12, 1e-6));   /* the antipode */
+    /* each new point is the farthest from those before: distinct, and the covering radius
+       (its distance to the nearest earlier point) never grows */
+    for (i = 1; i < 40; i++) {
+        double dmin = HUGE_VAL;
+        for (j = 0; j < i; j++) {
+            assert_true(ids[i] != ids[j]);
+            if (pdist(m.v, ids[i], ids[j]) < dmin) dmin = pdist(m.v, ids[i], ids[j]);
+        }
+        assert_true(dmin <= prev * (1 + 1e-6));
+        prev = dmin;
+    }
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, &seed, 1, 3, NULL), SPHD_OK);
+    assert_int_equal(ids[0], 7);
+    assert_near(pdist(m.v, ids[0], ids[1]), 2.0, TOLF(1e-12, 1e-6));
+    /* all vertices, then one more than there are */
+    assert_int_equal(sphd_farthest_points(ids, m.v, 12, NULL, 0, 12, NULL), SPHD_OK);
+    assert_int_equal(sphd_farthest_points(ids, m.v, 12, NULL, 0, 13, NULL), SPHD_ERR_TOO_FEW);
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, NULL, 0, 0, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, NULL, 1, 3, NULL), SPHD_ERR_ARG);
+    seed = (uint32_t)m.nv;
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, &seed, 1, 3, NULL), SPHD_ERR_ARG);
+    m.v[4] = (sphd_real)NAN;
+    assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, NULL, 0, 3, NULL), SPHD_ERR_NONFINITE);
+    tfree(&m);
+}
+
+/* the triangulation of n points: 2n - 4 faces, each edge once each way, faces counter-clockwise
+   from outside, and every other point below each face's plane (the empty circumcircle) */
+static void check_delaunay(const sphd_real *p, size_t n, const uint32_t *t, size_t nt)
+{
+    size_t f, g, i;
+    assert_int_equal(nt, 2 * n - 4);
+    for (f = 0; f < nt; f++) {
+        double a[3], b[3], c[3], u[3], v[3], nn[3], off;
+        int k;
+        for (k = 0; k < 3; k++) {
+            a[k] = p[3 * (size_t)t[3 * f] + k]; b[k] = p[3 * (size_t)t[3 * f + 1] + k];
+            c[k] = p[3 * (size_t)t[3 * f + 2] + k];
+            u[k] = b[k] - a[k]; v[k] = c[k] - a[k];
+        }
+        nn[0] = u[1] * v[2] - u[2] * v[1]; nn[1] = u[2] * v[0] - u[0] * v[2];
+        nn[2] = u[0] * v[1] - u[1] * v[0];
+        off = nn[0] * a[0] + nn[1] * a[1] + nn[2] * a[2];
+        assert_true(off > 0);   /* outward normal: the origin is below */
+        for (i = 0; i < n; i++) {
+            double d = nn[0] * p[3 * i] + nn[1] * p[3 * i + 1] + nn[2] * p[3 * i + 2] - off;
+            assert_true(d <= TOLF(1e-12, 1e-5));
+        }
+        for (k = 0; k < 3; k++) {
+            uint32_t e0 = t[3 * f + k], e1 = t[3 * f + (k + 1) % 3];
+            size_t twins = 0, same = 0;
+            for (g = 0; g < nt; g++) {
+                int q;
+                for (q = 0; q < 3; q++) {
+                    if (t[3 * g + q] == e1 && t[3 * g + (q + 1) % 3] == e0) twins++;
+                    if (t[3 * g + q] == e0 && t[3 * g + (q + 1) % 3] == e1) same++;
+                }
+            }
+            assert_int_equal(twins, 1);
+            assert_int_equal(same, 1);
+        }
+    }
+}
+
+static void test_sphere_delaunay(void **state)
+{
+    enum { NR = 150 };
+    tmesh m = ico(2);
+    sphd_real p[3 * NR], q[3 * 8];
+    uint32_t *t = (uint32_t *)malloc(3 * (2 * m.nv - 4) * sizeof(uint32_t));
+    size_t nt = 0, i;
+    uint64_t seed = 11;
+    (void)state;
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, m.v, m.nv, NULL), SPHD_OK);
+    check_delaunay(m.v, m.nv, t, nt);
+    for (i = 0; i < NR; i++) {   /* random directions */
+        double z = 2 * tu_rng_uniform(&seed) - 1, ph = 2 * PI * tu_rng_uniform(&seed);
+        p[3 * i] = (sphd_real)(sqrt(1 - z * z) * cos(ph));
+        p[3 * i + 1] = (sphd_real)(sqrt(1 - z * z) * sin(ph));
+        p[3 * i + 2] = (sphd_real)z;
+    }
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, p, NR, NULL), SPHD_OK);
+    check_delaunay(p, NR, t, nt);
+    /* a repeated point never ends on the hull; points on one great circle are coplanar */
+    memcpy(p + 3 * 9, p + 3 * 4, 3 * sizeof(sphd_real));
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, p, NR, NULL), SPHD_ERR_DEGENERATE);
+    assert_int_equal(nt, 0);
+    for (i = 0; i < 8; i++) {
+        q[3 * i] = (sphd_real)cos(2 * PI * (double)i / 8);
+        q[3 * i + 1] = (sphd_real)sin(2 * PI * (double)i / 8);
+        q[3 * i + 2] = 0;
+    }
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, q, 8, NULL), SPHD_ERR_DEGENERATE);
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, m.v, 3, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_sphere_delaunay(NULL, &nt, m.v, m.nv, NULL), SPHD_ERR_ARG);
+    assert_int_equal(sphd_sphere_delaunay(t, NULL, m.v, m.nv, NULL), SPHD_ERR_ARG);
+    m.v[7] = (sphd_real)INFINITY;
+    assert_int_equal(sphd_sphere_delaunay(t, &nt, m.v, m.nv, NULL), SPHD_ERR_NONFINITE);
+    free(t);
+    tfree(&m);
+}
+
 /* ---- demons: a known rotation plus smooth warp between two spheres ---- */
 static void warp_psi(double *o, const double *y)   /* a smooth diffeomorphism of the sphere */
 {
@@ -868,7 +1028,7 @@ static void test_nomem(void **state)
     int call;
     (void)state;
     dsetup_make(&d);
-    for (call = 0; call < 8; call++) {
+    for (call = 0; call < 11; call++) {
         for (k = 0; k < 10000; k++) {
             sphd_result r = SPHD_OK;
             sphd_mesh o;
@@ -877,7 +1037,8 @@ static void test_nomem(void **state)
             sphd_warp *w = NULL;
             sphd_qem_params qp;
             sphd_demons_params dp;
-            uint32_t lk[2] = {1, 5}, ids[3] = {0, 9, 17};
+            uint32_t lk[2] = {1, 5}, ids[3] = {0, 9, 17}, tt[3 * 320], li[4];
+            size_t nt = 0;
             sphd_real pts[9];
             sphd_surface fs, ms;
             memset(&qp, 0, sizeof qp);
@@ -907,10 +1068,13 @@ static void test_nomem(void **state)
                 r = sphd_demons(&w, NULL, &fs, &ms, &dp, NULL);
                 if (r == SPHD_OK) sphd_warp_destroy(w); else assert_null(w);
                 break;
-            default:
+            case 7:
                 fs.sphere = NULL;
                 r = sphd_transfer(pts, NULL, NULL, NULL, &fs, ids, 3, &ms, &dp, NULL);
                 break;
+            case 8: r = sphd_curvature_landmarks(li, &nt, m.v, m.nv, m.t, m.nt, 4, NULL); break;
+            case 9: r = sphd_farthest_points(li, m.v, m.nv, lk, 2, 4, NULL); break;
+            default: r = sphd_sphere_delaunay(tt, &nt, m.v, m.nv, NULL); break;
             }
             tu_fail_off();
             if (k >= tu_alloc_count) { assert_int_equal(r, SPHD_OK); break; }
@@ -954,6 +1118,9 @@ int main(void)
         cmocka_unit_test(test_map_vertebra),
         cmocka_unit_test(test_map_adrenal),
         cmocka_unit_test(test_curvature),
+        cmocka_unit_test(test_curvature_landmarks),
+        cmocka_unit_test(test_farthest_points),
+        cmocka_unit_test(test_sphere_delaunay),
         cmocka_unit_test(test_demons_recovers),
         cmocka_unit_test(test_transfer),
         cmocka_unit_test(test_qem_locked),

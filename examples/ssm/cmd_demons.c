@@ -129,160 +129,6 @@ static int dm_read_landmarks(const char *path, const cli_surf *s, uint32_t **ids
     return 0;
 }
 
-/* Without a file: up to `want` vertices of extreme smoothed mean curvature (the tips and
-   creases a person would mark first), each at least a third of the RMS radius from the
-   others; ties by index, so deterministic. */
-static int dm_curvature_landmarks(const cli_surf *s, size_t want, uint32_t **ids, size_t *n)
-{
-    double *H = (double *)malloc(sizeof(double) * s->nv), c[3] = {0, 0, 0}, rr = 0, r2;
-    size_t *ord = (size_t *)malloc(sizeof(size_t) * s->nv), i, j;
-    *ids = (uint32_t *)malloc(sizeof(uint32_t) * (want ? want : 1));
-    *n = 0;
-    if (!H || !ord || !*ids || sphd_mean_curvature(H, s->v, s->nv, s->t, s->nt, 10, NULL) != SPHD_OK) {
-        free(H); free(ord); free(*ids); *ids = NULL; return -1;
-    }
-    for (i = 0; i < s->nv; i++) { c[0] += s->v[3 * i]; c[1] += s->v[3 * i + 1]; c[2] += s->v[3 * i + 2]; }
-    for (j = 0; j < 3; j++) c[j] /= (double)s->nv;
-    for (i = 0; i < s->nv; i++) {
-        double dx = s->v[3 * i] - c[0], dy = s->v[3 * i + 1] - c[1], dz = s->v[3 * i + 2] - c[2];
-        rr += dx * dx + dy * dy + dz * dz;
-    }
-    r2 = rr / (double)s->nv / 9.0;   /* (RMS radius / 3)^2 */
-    for (i = 0; i < s->nv; i++) ord[i] = i;
-    /* insertion-free selection: repeatedly the largest |H| not yet taken nor suppressed */
-    for (;;) {
-        size_t best = s->nv;
-        double bh = -1;
-        if (*n >= want) break;
-        for (i = 0; i < s->nv; i++) {
-            double h = fabs(H[i]);
-            if (ord[i] == (size_t)-1 || !(h > bh)) continue;
-            bh = h; best = i;
-        }
-        if (best == s->nv) break;
-        (*ids)[(*n)++] = (uint32_t)best;
-        for (i = 0; i < s->nv; i++) {
-            double dx = s->v[3 * i] - s->v[3 * best], dy = s->v[3 * i + 1] - s->v[3 * best + 1], dz = s->v[3 * i + 2] - s->v[3 * best + 2];
-            if (dx * dx + dy * dy + dz * dz < r2) ord[i] = (size_t)-1;
-        }
-    }
-    free(H); free(ord);
-    return *n ? 0 : -1;
-}
-
-/* ---- the uniform baseline: farthest points and their spherical Delaunay triangulation ------ */
-
-static int dm_farthest_points(const cli_surf *s, const uint32_t *seed_ids, size_t nseed, size_t want, uint32_t *ids)
-{
-    double *d = (double *)malloc(sizeof(double) * s->nv);
-    size_t i, n = 0;
-    if (!d) return -1;
-    for (i = 0; i < s->nv; i++) d[i] = HUGE_VAL;
-    for (i = 0; i < nseed && n < want; i++) ids[n++] = seed_ids[i];
-    if (!n) ids[n++] = 0;
-    for (;;) {
-        const double *p = s->v + 3 * (size_t)ids[n - 1];
-        size_t best = 0;
-        double bd = -1;
-        for (i = 0; i < s->nv; i++) {
-            double dx = s->v[3 * i] - p[0], dy = s->v[3 * i + 1] - p[1], dz = s->v[3 * i + 2] - p[2];
-            double q = dx * dx + dy * dy + dz * dz;
-            if (q < d[i]) d[i] = q;
-        }
-        if (n >= want) break;
-        for (i = 0; i < s->nv; i++) if (d[i] > bd) { bd = d[i]; best = i; }
-        if (!(bd > 0)) break;   /* fewer distinct points than asked */
-        ids[n++] = (uint32_t)best;
-    }
-    free(d);
-    return n == want ? 0 : -1;
-}
-
-static double dm_orient(const double *a, const double *b, const double *c, const double *d)
-{
-    double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
-    double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
-    double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
-    return wx * (uy * vz - uz * vy) + wy * (uz * vx - ux * vz) + wz * (ux * vy - uy * vx);
-}
-
-/* Convex hull of n points on the unit sphere = their spherical Delaunay triangulation, faces
-   counter-clockwise seen from outside. Incremental (O(n^2), n <= a few thousand here). Every
-   point must end on the hull; returns the face count (2n - 4), or 0 when a point fell inside
-   (coincident or nearly coincident directions). */
-static size_t dm_sphere_hull(const double *p, size_t n, uint32_t *tris)
-{
-    size_t cap = 2 * n, nf = 0, i, f, j;
-    uint32_t *F = (uint32_t *)malloc(sizeof(uint32_t) * 3 * cap * 2);
-    unsigned char *alive = (unsigned char *)calloc(cap * 2, 1), *vis = (unsigned char *)calloc(cap * 2, 1);
-    unsigned char *used = (unsigned char *)calloc(n, 1);
-    const double eps = 1e-14;
-    size_t out = 0, i3 = 3;
-    if (!F || !alive || !vis || !used || n < 4) goto fail;
-    /* a first tetrahedron from points 0, 1, 2 and the first one off their plane */
-    while (i3 < n && fabs(dm_orient(p, p + 3, p + 6, p + 3 * i3)) < eps) i3++;
-    if (i3 == n) goto fail;
-    {
-        uint32_t a = 0, b = 1, c = 2, d = (uint32_t)i3;
-        if (dm_orient(p + 3 * a, p + 3 * b, p + 3 * c, p + 3 * d) > 0) { uint32_t t = b; b = c; c = t; }
-        /* now d is below abc (abc counter-clockwise from outside) */
-        {
-            uint32_t T[12] = {a, b, c, a, d, b, b, d, c, c, d, a};
-            memcpy(F, T, sizeof T);
-            nf = 4;
-            for (f = 0; f < 4; f++) alive[f] = 1;
-        }
-        used[a] = used[b] = used[c] = used[d] = 1;
-    }
-    for (i = 0; i < n; i++) {
-        size_t nvis = 0, first_new = nf;
-        if (used[i]) continue;
-        for (f = 0; f < nf; f++) {
-            vis[f] = 0;
-            if (alive[f] && dm_orient(p + 3 * F[3 * f], p + 3 * F[3 * f + 1], p + 3 * F[3 * f + 2], p + 3 * i) > 0) { vis[f] = 1; nvis++; }
-        }
-        if (!nvis) goto fail;   /* inside the hull: not in general position on the sphere */
-        /* horizon: edges of visible faces whose twin face is not visible */
-        for (f = 0; f < first_new; f++) {
-            if (!vis[f]) continue;
-            for (j = 0; j < 3; j++) {
-                uint32_t u = F[3 * f + j], v = F[3 * f + (j + 1) % 3];
-                size_t g;
-                int twin_visible = 0, found = 0;
-                for (g = 0; g < first_new && !found; g++) {
-                    size_t q;
-                    if (!alive[g] || g == f) continue;
-                    for (q = 0; q < 3; q++)
-                        if (F[3 * g + q] == v && F[3 * g + (q + 1) % 3] == u) { found = 1; twin_visible = vis[g]; break; }
-                }
-                if (found && !twin_visible) {
-                    if (nf >= 2 * cap) goto fail;
-                    F[3 * nf] = u; F[3 * nf + 1] = v; F[3 * nf + 2] = (uint32_t)i;
-                    alive[nf] = 1; vis[nf] = 0; nf++;
-                }
-            }
-        }
-        for (f = 0; f < first_new; f++) if (vis[f]) alive[f] = 0;
-        /* compact the face list so it stays O(n) */
-        {
-            size_t w = 0;
-            for (f = 0; f < nf; f++) if (alive[f]) {
-                if (w != f) { memcpy(F + 3 * w, F + 3 * f, 3 * sizeof(uint32_t)); }
-                alive[w] = 1; w++;
-            }
-            for (f = w; f < nf; f++) alive[f] = 0;
-            nf = w;
-        }
-        used[i] = 1;
-    }
-    if (nf != 2 * n - 4) goto fail;
-    memcpy(tris, F, sizeof(uint32_t) * 3 * nf);
-    out = nf;
-fail:
-    free(F); free(alive); free(vis); free(used);
-    return out;
-}
-
 /* ---- the reference and its prototype ------------------------------------------------------- */
 
 static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
@@ -306,7 +152,10 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
         if (dm_read_landmarks(o->landmarks, &r->s, &r->keys, &r->nkeys, err, en)) return -1;
         r->key_source = "file";
     } else {
-        if (dm_curvature_landmarks(&r->s, o->key_count, &r->keys, &r->nkeys)) { snprintf(err, en, "cannot choose key landmarks by curvature"); return -1; }
+        /* without a file: extreme mean curvature, spread out (sph_demons.h) */
+        r->keys = (uint32_t *)malloc(sizeof(uint32_t) * (o->key_count ? o->key_count : 1));
+        if (!r->keys || sphd_curvature_landmarks(r->keys, &r->nkeys, r->s.v, r->s.nv, r->s.t, r->s.nt, o->key_count, NULL) != SPHD_OK ||
+            !r->nkeys) { snprintf(err, en, "cannot choose key landmarks by curvature"); return -1; }
         r->key_source = "curvature";
     }
     if (r->nkeys > o->count) { snprintf(err, en, "%lu key landmarks but --count %lu", (unsigned long)r->nkeys, (unsigned long)o->count); return -1; }
@@ -335,15 +184,16 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
             if (!dm_has(r->ids, r->n, r->keys[i])) { snprintf(err, en, "QEM prototype lost key landmark %lu", (unsigned long)r->keys[i]); return -1; }
     } else {
         double *sp;
-        size_t i;
+        size_t i, hull_nt = 0;
         r->n = o->count; r->nt = 2 * o->count - 4;
         r->ids = (uint32_t *)malloc(sizeof(uint32_t) * r->n);
         r->tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * r->nt);
         sp = (double *)malloc(sizeof(double) * 3 * r->n);
         if (!r->ids || !r->tris || !sp) { free(sp); snprintf(err, en, "out of memory"); return -1; }
-        if (dm_farthest_points(&r->s, r->keys, r->nkeys, r->n, r->ids)) { free(sp); snprintf(err, en, "fewer distinct reference points than --count"); return -1; }
+        /* the uniform baseline: farthest points and their spherical Delaunay triangulation */
+        if (sphd_farthest_points(r->ids, r->s.v, r->s.nv, r->keys, r->nkeys, r->n, NULL) != SPHD_OK) { free(sp); snprintf(err, en, "fewer distinct reference points than --count"); return -1; }
         for (i = 0; i < r->n; i++) memcpy(sp + 3 * i, r->sphere + 3 * (size_t)r->ids[i], 3 * sizeof(double));
-        if (dm_sphere_hull(sp, r->n, r->tris) != r->nt) {
+        if (sphd_sphere_delaunay(r->tris, &hull_nt, sp, r->n, NULL) != SPHD_OK || hull_nt != r->nt) {
             /* two landmarks (nearly) on one point of the sphere: their triangulation comes
                instead from QEM with every landmark locked, collapsing all other vertices (the
                surface's own connectivity; genus kept by the link condition) */
