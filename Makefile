@@ -26,9 +26,10 @@ FLOAT_io           = SHAPE_IO_USE_FLOAT
 FLOAT_simplex_mesh = SIMPLEX_MESH_USE_FLOAT
 FLOAT_groom        = SIMPLEX_MESH_USE_FLOAT
 FLOAT_synth        = SYNTH_USE_FLOAT
-# gmm_reg.h in float through test_gmm_place (test_gmm_reg.c calls double-typed internals)
+# gmm_reg.h in float through test_gmm_reg and test_gmm_place
+FLOAT_gmm_reg      = GMM_REG_USE_FLOAT
 FLOAT_gmm_place    = GMM_REG_USE_FLOAT
-FLOAT_NAMES := ssm_pca vfc io simplex_mesh groom synth gmm_place
+FLOAT_NAMES := ssm_pca vfc io simplex_mesh groom synth gmm_reg gmm_place
 FLOAT_TESTS := $(patsubst %,$(B)/test_%_float,$(FLOAT_NAMES))
 # The header a component's tests are about (its matrix in `make check`).
 HDR_io    = examples/shape_io.h

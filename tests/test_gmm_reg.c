@@ -13,6 +13,25 @@
 
 #define PI 3.14159265358979323846
 
+/* Point sets, meshes and transforms are gmmreg_real (float under GMM_REG_USE_FLOAT); the
+   internals tested directly (closest point on a triangle, the GMM objective, the line search)
+   take double. A bound that compares a stored float with a double reference uses
+   TOLF(double_tol, float_tol): float's unit roundoff 6e-8 times the magnitude stored (up to
+   about 5 here, so squared distances about 25) with a margin of 10 to 100. */
+#ifdef GMM_REG_USE_FLOAT
+#define TOLF(d, f) (f)
+#else
+#define TOLF(d, f) (d)
+#endif
+
+static gmmreg_real *to_real(const double *p, size_t n)
+{
+    gmmreg_real *q = (gmmreg_real *)malloc((n ? n : 1) * sizeof(gmmreg_real));
+    size_t i;
+    for (i = 0; i < n; ++i) q[i] = (gmmreg_real)p[i];
+    return q;
+}
+
 /* ------------------------------------------------------------------ helpers */
 static void rand_rot(uint64_t *s, double maxang, double R[9])
 {
@@ -23,8 +42,9 @@ static void rand_rot(uint64_t *s, double maxang, double R[9])
     gmmreg__rodrigues(w, R);
 }
 
-/* asymmetric clustered 3-D cloud */
-static double *make_cloud(uint64_t *s, size_t n, int dim)
+/* asymmetric clustered 3-D cloud (double for the internals; make_cloud: the same points as
+   gmmreg_real) */
+static double *make_cloud_d(uint64_t *s, size_t n, int dim)
 {
     double *p = (double *)malloc(n * (size_t)dim * sizeof(double));
     static const double C[6][3] = { { 0, 0, 0 }, { 1.5, 0.2, -0.3 }, { -0.8, 1.2, 0.5 }, { 0.3, -1.1, 1.0 }, { 2.2, 1.4, 0.9 }, { -1.5, -0.7, -1.2 } };
@@ -36,18 +56,25 @@ static double *make_cloud(uint64_t *s, size_t n, int dim)
     }
     return p;
 }
+static gmmreg_real *make_cloud(uint64_t *s, size_t n, int dim)
+{
+    double *p = make_cloud_d(s, n, dim);
+    gmmreg_real *q = to_real(p, n * (size_t)dim);
+    free(p);
+    return q;
+}
 
-static void apply_T(const double *T, int d, const double *in, double *out, size_t n)
+static void apply_T(const gmmreg_real *T, int d, const gmmreg_real *in, gmmreg_real *out, size_t n)
 {
     size_t i; int r, k;
     for (i = 0; i < n; ++i) for (r = 0; r < d; ++r) {
         double v = T[r * (d + 1) + d];
-        for (k = 0; k < d; ++k) v += T[r * (d + 1) + k] * in[i * (size_t)d + (size_t)k];
-        out[i * (size_t)d + (size_t)r] = v;
+        for (k = 0; k < d; ++k) v += (double)T[r * (d + 1) + k] * in[i * (size_t)d + (size_t)k];
+        out[i * (size_t)d + (size_t)r] = (gmmreg_real)v;
     }
 }
 
-static double rms_radius(const double *p, size_t n, int d)
+static double rms_radius(const gmmreg_real *p, size_t n, int d)
 {
     double c[3] = { 0, 0, 0 }, s = 0; size_t i; int k;
     for (i = 0; i < n; ++i) for (k = 0; k < d; ++k) c[k] += p[i * (size_t)d + (size_t)k] / (double)n;
@@ -56,19 +83,20 @@ static double rms_radius(const double *p, size_t n, int d)
 }
 
 /* RMS over the moving points of |T1 x - T2 x| relative to the RMS radius of T2(moving) */
-static double transform_err(const double *T1, const double *T2, int d, const double *mov, size_t n)
+static double transform_err(const gmmreg_real *T1, const gmmreg_real *T2, int d, const gmmreg_real *mov, size_t n)
 {
-    double *a = (double *)malloc(n * (size_t)d * sizeof(double)), *b = (double *)malloc(n * (size_t)d * sizeof(double)), s = 0, r;
+    gmmreg_real *a = (gmmreg_real *)malloc(n * (size_t)d * sizeof(gmmreg_real)), *b = (gmmreg_real *)malloc(n * (size_t)d * sizeof(gmmreg_real));
+    double s = 0, r;
     size_t i;
     apply_T(T1, d, mov, a, n); apply_T(T2, d, mov, b, n);
-    for (i = 0; i < n * (size_t)d; ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+    for (i = 0; i < n * (size_t)d; ++i) s += ((double)a[i] - b[i]) * ((double)a[i] - b[i]);
     r = rms_radius(b, n, d);
     free(a); free(b);
     return sqrt(s / (double)n) / r;
 }
 
 /* random transform of a model: rotation up to maxang, scale, affine part */
-static void make_T(uint64_t *s, int model, int d, double maxang, double *T)
+static void make_T(uint64_t *s, int model, int d, double maxang, gmmreg_real *T)
 {
     double R[9], A[9]; int i, k;
     if (d == 3) rand_rot(s, maxang, R);
@@ -81,20 +109,20 @@ static void make_T(uint64_t *s, int model, int d, double maxang, double *T)
         for (i = 0; i < d; ++i) for (k = 0; k < d; ++k) { int j; double v = 0; for (j = 0; j < d; ++j) v += R[i * d + j] * M[j * d + k]; A[i * d + k] = v; }
     }
     for (i = 0; i < (d + 1) * (d + 1); ++i) T[i] = 0;
-    for (i = 0; i < d; ++i) { for (k = 0; k < d; ++k) T[i * (d + 1) + k] = A[i * d + k]; T[i * (d + 1) + d] = 3 * (2 * tu_rng_uniform(s) - 1); }
+    for (i = 0; i < d; ++i) { for (k = 0; k < d; ++k) T[i * (d + 1) + k] = (gmmreg_real)A[i * d + k]; T[i * (d + 1) + d] = (gmmreg_real)(3 * (2 * tu_rng_uniform(s) - 1)); }
     T[(d + 1) * (d + 1) - 1] = 1;
 }
 
 /* UV sphere: nlat rings (without poles) x nlon, plus two poles; CCW from outside */
-static void uv_sphere(int nlat, int nlon, double **V, size_t *nv, uint32_t **F, size_t *nf)
+static void uv_sphere(int nlat, int nlon, gmmreg_real **V, size_t *nv, uint32_t **F, size_t *nf)
 {
     size_t n = (size_t)nlat * (size_t)nlon + 2, t = 2 * (size_t)nlon * (size_t)nlat, i, c = 0;
     int a, b;
-    double *v = (double *)malloc(3 * n * sizeof(double)); uint32_t *f = (uint32_t *)malloc(3 * t * sizeof(uint32_t));
+    gmmreg_real *v = (gmmreg_real *)malloc(3 * n * sizeof(gmmreg_real)); uint32_t *f = (uint32_t *)malloc(3 * t * sizeof(uint32_t));
     for (a = 0; a < nlat; ++a) for (b = 0; b < nlon; ++b) {
         double th = PI * (a + 1) / (nlat + 1), ph = 2 * PI * b / nlon;
         i = (size_t)a * (size_t)nlon + (size_t)b;
-        v[3 * i] = sin(th) * cos(ph); v[3 * i + 1] = sin(th) * sin(ph); v[3 * i + 2] = cos(th);
+        v[3 * i] = (gmmreg_real)(sin(th) * cos(ph)); v[3 * i + 1] = (gmmreg_real)(sin(th) * sin(ph)); v[3 * i + 2] = (gmmreg_real)cos(th);
     }
     i = n - 2; v[3 * i] = 0; v[3 * i + 1] = 0; v[3 * i + 2] = 1;
     i = n - 1; v[3 * i] = 0; v[3 * i + 1] = 0; v[3 * i + 2] = -1;
@@ -123,24 +151,24 @@ static void test_kdtree_bruteforce(void **state)
         size_t sizes[4] = { 1, 7, 100, 3001 }, z;
         for (z = 0; z < 4; ++z) {
             size_t n = sizes[z], i, j, q; gmmreg_kdtree t;
-            double *p = (double *)malloc(n * (size_t)dim * sizeof(double));
-            for (i = 0; i < n * (size_t)dim; ++i) p[i] = tu_rng_uniform(&s) * (i % 3 == 0 ? 4 : 1);
-            if (n > 50) for (i = 0; i < 20; ++i) memcpy(p + i * (size_t)dim, p + (i + 20) * (size_t)dim, (size_t)dim * sizeof(double)); /* duplicates */
+            gmmreg_real *p = (gmmreg_real *)malloc(n * (size_t)dim * sizeof(gmmreg_real));
+            for (i = 0; i < n * (size_t)dim; ++i) p[i] = (gmmreg_real)(tu_rng_uniform(&s) * (i % 3 == 0 ? 4 : 1));
+            if (n > 50) for (i = 0; i < 20; ++i) memcpy(p + i * (size_t)dim, p + (i + 20) * (size_t)dim, (size_t)dim * sizeof(gmmreg_real)); /* duplicates */
             assert_int_equal(gmmreg_kdtree_build(&t, p, n, dim, NULL), GMMREG_OK);
             for (q = 0; q < 300; ++q) {
-                double x[3], bd = DBL_MAX, d2; size_t got;
-                for (j = 0; j < (size_t)dim; ++j) x[j] = tu_rng_uniform(&s) * 5 - 0.5;
+                gmmreg_real x[3], d2; double bd = DBL_MAX; size_t got;
+                for (j = 0; j < (size_t)dim; ++j) x[j] = (gmmreg_real)(tu_rng_uniform(&s) * 5 - 0.5);
                 got = gmmreg_kdtree_nearest(&t, x, &d2);
                 for (i = 0; i < n; ++i) {
                     double e = 0; int k;
-                    for (k = 0; k < dim; ++k) e += (p[i * (size_t)dim + (size_t)k] - x[k]) * (p[i * (size_t)dim + (size_t)k] - x[k]);
+                    for (k = 0; k < dim; ++k) e += ((double)p[i * (size_t)dim + (size_t)k] - x[k]) * ((double)p[i * (size_t)dim + (size_t)k] - x[k]);
                     if (e < bd) bd = e;
                 }
-                assert_near(d2, bd, 1e-12);
+                assert_near(d2, bd, TOLF(1e-12, 1e-5));   /* d2 stored in float: 6e-8 x up to 25 */
                 {
                     double e = 0; int k;
-                    for (k = 0; k < dim; ++k) e += (p[got * (size_t)dim + (size_t)k] - x[k]) * (p[got * (size_t)dim + (size_t)k] - x[k]);
-                    assert_near(e, bd, 1e-12);
+                    for (k = 0; k < dim; ++k) e += ((double)p[got * (size_t)dim + (size_t)k] - x[k]) * ((double)p[got * (size_t)dim + (size_t)k] - x[k]);
+                    assert_near(e, bd, 1e-12);   /* the same point: exact in both builds */
                 }
             }
             gmmreg_kdtree_free(&t);
@@ -151,17 +179,17 @@ static void test_kdtree_bruteforce(void **state)
 
 static void test_mesh_closest_bruteforce(void **state)
 {
-    uint64_t s = 5; double *V; uint32_t *F; size_t nv, nf, i, q; gmmreg_mesh_bvh b;
+    uint64_t s = 5; gmmreg_real *V; uint32_t *F; size_t nv, nf, i, q; gmmreg_mesh_bvh b;
     (void)state;
     uv_sphere(12, 24, &V, &nv, &F, &nf);
-    for (i = 0; i < nv; ++i) { V[3 * i] *= 1.5; V[3 * i + 2] += 0.3 * sin(3 * V[3 * i]); }
+    for (i = 0; i < nv; ++i) { V[3 * i] *= (gmmreg_real)1.5; V[3 * i + 2] += (gmmreg_real)(0.3 * sin(3 * V[3 * i])); }
     /* a degenerate (zero-area) triangle must not break anything */
     F[0] = F[1]; F[2] = F[1];
     assert_int_equal(gmmreg_mesh_bvh_build(&b, V, nv, F, nf, NULL), GMMREG_OK);
     for (q = 0; q < 400; ++q) {
-        double x[3], bd = DBL_MAX, p[3]; gmmreg_closest cl; size_t t; int k;
-        for (k = 0; k < 3; ++k) x[k] = 4 * tu_rng_uniform(&s) - 2;
-        gmmreg_mesh_closest(&b, x, &cl);
+        double x[3], bd = DBL_MAX, p[3]; gmmreg_real xr[3]; gmmreg_closest cl; size_t t; int k;
+        for (k = 0; k < 3; ++k) { xr[k] = (gmmreg_real)(4 * tu_rng_uniform(&s) - 2); x[k] = xr[k]; }
+        gmmreg_mesh_closest(&b, xr, &cl);
         /* brute force: dense barycentric sampling lower-bounds nothing; use the exact routine per
            triangle plus a check that the returned point is on its triangle */
         for (t = 0; t < nf; ++t) {
@@ -171,11 +199,11 @@ static void test_mesh_closest_bruteforce(void **state)
             for (k = 0; k < 3; ++k) { double e = bc[0] * a[k] + bc[1] * bb[k] + bc[2] * c[k] - x[k]; d2 += e * e; }
             if (d2 < bd) bd = d2;
         }
-        assert_near(cl.dist2, bd, 1e-12);
-        for (k = 0; k < 3; ++k) p[k] = cl.bary[0] * V[3 * F[3 * cl.tri] + k] + cl.bary[1] * V[3 * F[3 * cl.tri + 1] + k] + cl.bary[2] * V[3 * F[3 * cl.tri + 2] + k];
-        for (k = 0; k < 3; ++k) assert_near(p[k], cl.point[k], 1e-12);
+        assert_near(cl.dist2, bd, TOLF(1e-12, 1e-5));   /* float: 6e-8 x up to 25 */
+        for (k = 0; k < 3; ++k) p[k] = (double)cl.bary[0] * V[3 * F[3 * cl.tri] + k] + (double)cl.bary[1] * V[3 * F[3 * cl.tri + 1] + k] + (double)cl.bary[2] * V[3 * F[3 * cl.tri + 2] + k];
+        for (k = 0; k < 3; ++k) assert_near(p[k], cl.point[k], TOLF(1e-12, 1e-6));   /* 6e-8 x up to 2 */
         assert_true(cl.bary[0] >= -1e-12 && cl.bary[1] >= -1e-12 && cl.bary[2] >= -1e-12);
-        assert_near(cl.bary[0] + cl.bary[1] + cl.bary[2], 1, 1e-12);
+        assert_near(cl.bary[0] + cl.bary[1] + cl.bary[2], 1, TOLF(1e-12, 1e-6));
     }
     /* the per-triangle routine itself against dense sampling of one triangle */
     for (q = 0; q < 200; ++q) {
@@ -197,59 +225,65 @@ static void test_mesh_closest_bruteforce(void **state)
     free(V); free(F);
 }
 
-static double *vertex_areas(const double *V, size_t nv, const uint32_t *F, size_t nf)
+static gmmreg_real *vertex_areas(const gmmreg_real *V, size_t nv, const uint32_t *F, size_t nf)
 {
     double *w = (double *)calloc(nv, sizeof(double)); size_t i;
+    gmmreg_real *wr;
     for (i = 0; i < nf; ++i) {
-        const double *a = V + 3 * F[3 * i], *b = V + 3 * F[3 * i + 1], *c = V + 3 * F[3 * i + 2];
+        const gmmreg_real *a = V + 3 * F[3 * i], *b = V + 3 * F[3 * i + 1], *c = V + 3 * F[3 * i + 2];
         double u[3], v[3], n[3], ar; int k;
-        for (k = 0; k < 3; ++k) { u[k] = b[k] - a[k]; v[k] = c[k] - a[k]; }
+        for (k = 0; k < 3; ++k) { u[k] = (double)b[k] - a[k]; v[k] = (double)c[k] - a[k]; }
         n[0] = u[1] * v[2] - u[2] * v[1]; n[1] = u[2] * v[0] - u[0] * v[2]; n[2] = u[0] * v[1] - u[1] * v[0];
         ar = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) / 6;
         for (k = 0; k < 3; ++k) w[F[3 * i + (size_t)k]] += ar;
     }
-    return w;
+    wr = to_real(w, nv);
+    free(w);
+    return wr;
 }
 
 /* ------------------------------------------------------------------ ICP */
 static void test_icp(void **state)
 {
-    uint64_t s = 21; double *V, *N, *M, R[9], T[16], Ttrue[16], Tinv[16]; uint32_t *F; size_t nv, nf, i; int mode, k;
+    uint64_t s = 21; gmmreg_real *V, *N, *M, T[16], Ttrue[16], Tinv[16]; double R[9]; uint32_t *F; size_t nv, nf, i; int mode, k;
     (void)state;
     uv_sphere(30, 60, &V, &nv, &F, &nf);
-    for (i = 0; i < nv; ++i) { V[3 * i] *= 1.6; V[3 * i + 1] *= 0.8; V[3 * i + 2] *= 0.5; V[3 * i] += 0.2 * V[3 * i + 1] * V[3 * i + 1]; }
-    N = (double *)malloc(3 * nv * sizeof(double)); M = (double *)malloc(3 * nv * sizeof(double));
+    for (i = 0; i < nv; ++i) { V[3 * i] *= (gmmreg_real)1.6; V[3 * i + 1] *= (gmmreg_real)0.8; V[3 * i + 2] *= (gmmreg_real)0.5; V[3 * i] += (gmmreg_real)(0.2 * V[3 * i + 1] * V[3 * i + 1]); }
+    N = (gmmreg_real *)malloc(3 * nv * sizeof(gmmreg_real)); M = (gmmreg_real *)malloc(3 * nv * sizeof(gmmreg_real));
     assert_int_equal(gmmreg_mesh_vertex_normals(N, V, nv, F, nf), GMMREG_OK);
     {   /* vertex areas sum to the total area and match the test's own computation */
-        double *w1 = vertex_areas(V, nv, F, nf), *w2 = (double *)malloc(nv * sizeof(double)), s1 = 0, s2 = 0;
+        gmmreg_real *w1 = vertex_areas(V, nv, F, nf), *w2 = (gmmreg_real *)malloc(nv * sizeof(gmmreg_real));
+        double s1 = 0, s2 = 0;
         assert_int_equal(gmmreg_mesh_vertex_areas(w2, V, nv, F, nf), GMMREG_OK);
-        for (i = 0; i < nv; ++i) { assert_near(w2[i], w1[i], 1e-12); s2 += w2[i]; }
+        /* float: per-triangle areas ~1e-3 summed in float, 6e-8 x a few 1e-3 */
+        for (i = 0; i < nv; ++i) { assert_near(w2[i], w1[i], TOLF(1e-12, 1e-8)); s2 += w2[i]; }
         for (i = 0; i < nf; ++i) {
-            const double *a = V + 3 * F[3 * i], *b = V + 3 * F[3 * i + 1], *c = V + 3 * F[3 * i + 2];
+            const gmmreg_real *a = V + 3 * F[3 * i], *b = V + 3 * F[3 * i + 1], *c = V + 3 * F[3 * i + 2];
             double u[3], v[3], n[3]; int kk;
-            for (kk = 0; kk < 3; ++kk) { u[kk] = b[kk] - a[kk]; v[kk] = c[kk] - a[kk]; }
+            for (kk = 0; kk < 3; ++kk) { u[kk] = (double)b[kk] - a[kk]; v[kk] = (double)c[kk] - a[kk]; }
             n[0] = u[1] * v[2] - u[2] * v[1]; n[1] = u[2] * v[0] - u[0] * v[2]; n[2] = u[0] * v[1] - u[1] * v[0];
             s1 += 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         }
-        assert_near(s2, s1, 1e-9 * s1);
+        assert_near(s2, s1, TOLF(1e-9, 1e-5) * s1);   /* float: 3600 vertex areas added */
         free(w1); free(w2);
     }
     for (mode = 0; mode < 2; ++mode) {
         gmmreg_icp_params p; gmmreg_icp_info info;
         rand_rot(&s, 0.25, R);
         for (k = 0; k < 16; ++k) Ttrue[k] = 0;
-        for (i = 0; i < 3; ++i) { for (k = 0; k < 3; ++k) Ttrue[i * 4 + k] = R[i * 3 + k]; Ttrue[i * 4 + 3] = 0.05 * tu_rng_normal(&s); }
+        for (i = 0; i < 3; ++i) { for (k = 0; k < 3; ++k) Ttrue[i * 4 + k] = (gmmreg_real)R[i * 3 + k]; Ttrue[i * 4 + 3] = (gmmreg_real)(0.05 * tu_rng_normal(&s)); }
         Ttrue[15] = 1;
         /* moving = Ttrue^-1 (fixed): ICP must return Ttrue */
         for (k = 0; k < 16; ++k) Tinv[k] = 0;
-        for (i = 0; i < 3; ++i) { for (k = 0; k < 3; ++k) Tinv[i * 4 + k] = R[k * 3 + i]; }
-        for (i = 0; i < 3; ++i) { double v = 0; for (k = 0; k < 3; ++k) v -= R[k * 3 + i] * Ttrue[k * 4 + 3]; Tinv[i * 4 + 3] = v; }
+        for (i = 0; i < 3; ++i) { for (k = 0; k < 3; ++k) Tinv[i * 4 + k] = (gmmreg_real)R[k * 3 + i]; }
+        for (i = 0; i < 3; ++i) { double v = 0; for (k = 0; k < 3; ++k) v -= R[k * 3 + i] * Ttrue[k * 4 + 3]; Tinv[i * 4 + 3] = (gmmreg_real)v; }
         Tinv[15] = 1;
         apply_T(Tinv, 3, V, M, nv);
         memset(&p, 0, sizeof p); p.point_to_plane = mode; p.max_iter = 100;
         assert_int_equal(gmmreg_icp(T, M, nv, V, nv, N, &p, &info, NULL), GMMREG_OK);
-        assert_true(transform_err(T, Ttrue, 3, M, nv) < 1e-6);
-        assert_true(info.rms < 1e-6);
+        /* float: moving and the transforms are rounded to float (6e-8 relative, shape ~1.6) */
+        assert_true(transform_err(T, Ttrue, 3, M, nv) < TOLF(1e-6, 1e-5));
+        assert_true(info.rms < TOLF(1e-6, 1e-5));
     }
     {   /* point-to-plane without normals is an argument error */
         gmmreg_icp_params p; memset(&p, 0, sizeof p); p.point_to_plane = 1;
@@ -319,7 +353,7 @@ static void test_gradient_fd(void **state)
     (void)state;
     for (d = 2; d <= 3; ++d) for (model = 0; model < 4; ++model) for (trunc = 0; trunc < 2; ++trunc) {
         size_t m = 60, n = 70, np = gmmreg__nparams(model, d), i, k;
-        double *M = make_cloud(&s, m, d), *F = make_cloud(&s, n, d), *wm = (double *)malloc(m * sizeof(double)), *wf = (double *)malloc(n * sizeof(double));
+        double *M = make_cloud_d(&s, m, d), *F = make_cloud_d(&s, n, d), *wm = (double *)malloc(m * sizeof(double)), *wf = (double *)malloc(n * sizeof(double));
         double th[13], g[13], gp[13], X[400], GX[400], maxerr = 0, gsc = 0;
         gmmreg__gmm c; gmmreg__arena a; void *ws; size_t sz;
         for (i = 0; i < m; ++i) wm[i] = (0.5 + tu_rng_uniform(&s)) / (double)m;
@@ -355,12 +389,12 @@ typedef struct gcase { int model, dim; double maxang; } gcase;
 
 static double run_gmm(uint64_t seed, int model, int dim, double maxang, double noise, double outliers, int partial, size_t m, double *iters)
 {
-    uint64_t s = seed; double Tt[16], T[16], *P = make_cloud(&s, m, dim), *Q, *mv, *fx, err;
+    uint64_t s = seed; gmmreg_real Tt[16], T[16], *P = make_cloud(&s, m, dim), *Q, *mv, *fx; double err;
     size_t i, nm = 0, nf = 0, no = (size_t)(outliers * (double)m); int k;
     gmmreg_gmm_params p; gmmreg_gmm_info info; gmmreg_result r;
     make_T(&s, model, dim, maxang, Tt);
-    Q = (double *)malloc((m + no) * (size_t)dim * sizeof(double));
-    mv = (double *)malloc(m * (size_t)dim * sizeof(double)); fx = (double *)malloc((m + no) * (size_t)dim * sizeof(double));
+    Q = (gmmreg_real *)malloc((m + no) * (size_t)dim * sizeof(gmmreg_real));
+    mv = (gmmreg_real *)malloc(m * (size_t)dim * sizeof(gmmreg_real)); fx = (gmmreg_real *)malloc((m + no) * (size_t)dim * sizeof(gmmreg_real));
     apply_T(Tt, dim, P, Q, m);
     /* partial overlap: moving keeps the lowest 85% along x, fixed the highest 85% (70% shared) */
     {
@@ -377,8 +411,8 @@ static double run_gmm(uint64_t seed, int model, int dim, double maxang, double n
         (void)lo; (void)hi;
         for (i = 0; i < m; ++i) {
             double x = P[i * (size_t)dim];
-            if (!partial || x <= a) { for (k = 0; k < dim; ++k) mv[nm * (size_t)dim + (size_t)k] = P[i * (size_t)dim + (size_t)k] + noise * tu_rng_normal(&s); ++nm; }
-            if (!partial || x >= b) { for (k = 0; k < dim; ++k) fx[nf * (size_t)dim + (size_t)k] = Q[i * (size_t)dim + (size_t)k] + noise * tu_rng_normal(&s); ++nf; }
+            if (!partial || x <= a) { for (k = 0; k < dim; ++k) mv[nm * (size_t)dim + (size_t)k] = (gmmreg_real)(P[i * (size_t)dim + (size_t)k] + noise * tu_rng_normal(&s)); ++nm; }
+            if (!partial || x >= b) { for (k = 0; k < dim; ++k) fx[nf * (size_t)dim + (size_t)k] = (gmmreg_real)(Q[i * (size_t)dim + (size_t)k] + noise * tu_rng_normal(&s)); ++nf; }
         }
     }
     if (no) {   /* uniform outliers in the fixed set's bounding box (enlarged 20%) */
@@ -387,7 +421,7 @@ static double run_gmm(uint64_t seed, int model, int dim, double maxang, double n
         for (i = 0; i < nf; ++i) for (k = 0; k < dim; ++k) { double x = fx[i * (size_t)dim + (size_t)k]; if (x < lo[k]) lo[k] = x; if (x > hi[k]) hi[k] = x; }
         for (i = 0; i < no; ++i) for (k = 0; k < dim; ++k) {
             double w = hi[k] - lo[k];
-            fx[(nf + i) * (size_t)dim + (size_t)k] = lo[k] - 0.1 * w + 1.2 * w * tu_rng_uniform(&s);
+            fx[(nf + i) * (size_t)dim + (size_t)k] = (gmmreg_real)(lo[k] - 0.1 * w + 1.2 * w * tu_rng_uniform(&s));
         }
         nf += no;
     }
@@ -422,7 +456,7 @@ static void test_gmm_noise(void **state)
 {
     int model, t; double rad;
     (void)state;
-    { uint64_t s = 1; double *P = make_cloud(&s, 400, 3); rad = rms_radius(P, 400, 3); free(P); }
+    { uint64_t s = 1; gmmreg_real *P = make_cloud(&s, 400, 3); rad = rms_radius(P, 400, 3); free(P); }
     for (model = 0; model < 4; ++model) for (t = 0; t < 1; ++t) {
         double e = run_gmm((uint64_t)(300 + 10 * model + t), model, 3, 1.0, 0.01 * rad, 0, 0, 400, NULL);
         print_message("  noise 1%%: model %d trial %d rel err %.2e\n", model, t, e);
@@ -464,12 +498,12 @@ static void test_gmm_partial(void **state)
 /* truncated transform agrees with the exact one within the stated bound */
 static void test_gmm_truncated(void **state)
 {
-    uint64_t s = 9; size_t m = 500, i; double *P = make_cloud(&s, m, 3), *Q = (double *)malloc(m * 3 * sizeof(double)), Tt[16], T1[16], T2[16], f1, f2;
+    uint64_t s = 9; size_t m = 500, i; gmmreg_real *P = make_cloud(&s, m, 3), *Q = (gmmreg_real *)malloc(m * 3 * sizeof(gmmreg_real)), Tt[16], T1[16], T2[16]; double f1, f2;
     gmmreg_gmm_params p; double scales[3] = { 0.5, 0.1, 0.03 }; int k;
     (void)state;
     make_T(&s, GMMREG_AFFINE, 3, 0.8, Tt);
     apply_T(Tt, 3, P, Q, m);
-    for (i = 0; i < m * 3; ++i) Q[i] += 0.01 * tu_rng_normal(&s);
+    for (i = 0; i < m * 3; ++i) Q[i] += (gmmreg_real)(0.01 * tu_rng_normal(&s));
     memset(&p, 0, sizeof p); p.model = GMMREG_AFFINE;
     for (k = 0; k < 3; ++k) {
         p.gauss = GMMREG_GAUSS_EXACT;
@@ -499,7 +533,7 @@ static void test_gmm_truncated(void **state)
 /* per-point weights: zero weight on a block of corrupted points removes their influence */
 static void test_gmm_weights(void **state)
 {
-    uint64_t s = 77; size_t m = 300, i; double *P = make_cloud(&s, m, 3), *Q = (double *)malloc(m * 3 * sizeof(double)), *w = (double *)malloc(m * sizeof(double)), Tt[16], T[16];
+    uint64_t s = 77; size_t m = 300, i; gmmreg_real *P = make_cloud(&s, m, 3), *Q = (gmmreg_real *)malloc(m * 3 * sizeof(gmmreg_real)), *w = (gmmreg_real *)malloc(m * sizeof(gmmreg_real)), Tt[16], T[16];
     gmmreg_gmm_params p;
     (void)state;
     make_T(&s, GMMREG_RIGID, 3, 0.7, Tt);
@@ -515,20 +549,20 @@ static void test_gmm_weights(void **state)
 
 /* ------------------------------------------------------------------ NICP */
 /* the base shape: an asymmetric, bean-like deformation of the unit sphere */
-static void base_shape(double *p)
+static void base_shape(gmmreg_real *p)
 {
     double x = p[0], y = p[1], z = p[2];
-    p[0] = 1.3 * x + 0.25 * y * y;
-    p[1] = 0.8 * y + 0.15 * x * z;
-    p[2] = 0.6 * z + 0.2 * x * x - 0.1 * y;
+    p[0] = (gmmreg_real)(1.3 * x + 0.25 * y * y);
+    p[1] = (gmmreg_real)(0.8 * y + 0.15 * x * z);
+    p[2] = (gmmreg_real)(0.6 * z + 0.2 * x * x - 0.1 * y);
 }
 static double g_amp = 1;
-static void deform_gt(const double *p, double *q)
+static void deform_gt(const gmmreg_real *p, gmmreg_real *q)
 {
-    double a = g_amp;
-    q[0] = (1 + 0.2 * a) * p[0] + a * 0.08 * sin(2.0 * p[1] + 0.5);
-    q[1] = (1 - 0.1 * a) * p[1] + a * 0.08 * sin(2.0 * p[2]);
-    q[2] = (1 - 0.2 * a) * p[2] + a * (0.06 * cos(2.0 * p[0]) + 0.05 * p[0] * p[1]);
+    double a = g_amp, x = p[0], y = p[1], z = p[2];
+    q[0] = (gmmreg_real)((1 + 0.2 * a) * x + a * 0.08 * sin(2.0 * y + 0.5));
+    q[1] = (gmmreg_real)((1 - 0.1 * a) * y + a * 0.08 * sin(2.0 * z));
+    q[2] = (gmmreg_real)((1 - 0.2 * a) * z + a * (0.06 * cos(2.0 * x) + 0.05 * x * y));
 }
 
 /* NICP of a bean-like mesh onto a smoothly deformed copy with another tessellation; ground
@@ -536,7 +570,7 @@ static void deform_gt(const double *p, double *q)
    point of each start vertex on the target). */
 static double nicp_case(double amp, int affine_first, int verbose, double *surf_out, double *corr_out, double *naive_out)
 {
-    double *SV, *TV, *out, *AV, R[9]; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf, i; uint64_t s = 13;
+    gmmreg_real *SV, *TV, *out, *AV; double R[9]; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf, i; uint64_t s = 13;
     gmmreg_nicp_params p; gmmreg_nicp_info info; gmmreg_mesh_bvh b; double surf = 0, corr = 0, naive = 0, surfmax = 0;
     uv_sphere(16, 32, &SV, &ns, &SF, &nsf);      /* source: 514 vertices on the base shape */
     uv_sphere(30, 60, &TV, &nt, &TF, &ntf);      /* target: other tessellation, rotated, deformed */
@@ -544,18 +578,18 @@ static double nicp_case(double amp, int affine_first, int verbose, double *surf_
     rand_rot(&s, 3.0, R);
     g_amp = amp;
     for (i = 0; i < nt; ++i) {
-        double p0[3], q[3]; int k;
-        for (k = 0; k < 3; ++k) p0[k] = R[k * 3] * TV[3 * i] + R[k * 3 + 1] * TV[3 * i + 1] + R[k * 3 + 2] * TV[3 * i + 2];
+        gmmreg_real p0[3], q[3]; int k;
+        for (k = 0; k < 3; ++k) p0[k] = (gmmreg_real)(R[k * 3] * TV[3 * i] + R[k * 3 + 1] * TV[3 * i + 1] + R[k * 3 + 2] * TV[3 * i + 2]);
         base_shape(p0);
         deform_gt(p0, q);
         memcpy(TV + 3 * i, q, sizeof q);
     }
-    out = (double *)malloc(3 * ns * sizeof(double));
-    AV = (double *)calloc(3 * ns, sizeof(double));
-    memcpy(AV, SV, 3 * ns * sizeof(double));
+    out = (gmmreg_real *)malloc(3 * ns * sizeof(gmmreg_real));
+    AV = (gmmreg_real *)calloc(3 * ns, sizeof(gmmreg_real));
+    memcpy(AV, SV, 3 * ns * sizeof(gmmreg_real));
     if (affine_first) {   /* the pipeline of DESIGN.md: GMM-L2 affine first (vertex areas as
                              weights, so the mixtures follow the surfaces, not the tessellations) */
-        gmmreg_gmm_params gp; double T[16] = { 0 }, *ws = vertex_areas(SV, ns, SF, nsf), *wt = vertex_areas(TV, nt, TF, ntf);
+        gmmreg_gmm_params gp; gmmreg_real T[16] = { 0 }, *ws = vertex_areas(SV, ns, SF, nsf), *wt = vertex_areas(TV, nt, TF, ntf);
         memset(&gp, 0, sizeof gp); gp.model = GMMREG_AFFINE; gp.w_moving = ws; gp.w_fixed = wt;
         assert_int_equal(gmmreg_gmm(T, SV, ns, TV, nt, &gp, NULL, NULL), GMMREG_OK);
         apply_T(T, 3, SV, AV, ns);
@@ -565,12 +599,12 @@ static double nicp_case(double amp, int affine_first, int verbose, double *surf_
     assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_OK);
     assert_int_equal(gmmreg_mesh_bvh_build(&b, TV, nt, TF, ntf, NULL), GMMREG_OK);
     for (i = 0; i < ns; ++i) {
-        gmmreg_closest cl, c0; double q[3], e = 0, e0 = 0; int k;
+        gmmreg_closest cl, c0; gmmreg_real q[3]; double e = 0, e0 = 0; int k;
         gmmreg_mesh_closest(&b, out + 3 * i, &cl);
         gmmreg_mesh_closest(&b, AV + 3 * i, &c0);
         surf += cl.dist2; if (sqrt(cl.dist2) > surfmax) surfmax = sqrt(cl.dist2);
         deform_gt(SV + 3 * i, q);
-        for (k = 0; k < 3; ++k) { e += (out[3 * i + k] - q[k]) * (out[3 * i + k] - q[k]); e0 += (c0.point[k] - q[k]) * (c0.point[k] - q[k]); }
+        for (k = 0; k < 3; ++k) { e += ((double)out[3 * i + k] - q[k]) * ((double)out[3 * i + k] - q[k]); e0 += ((double)c0.point[k] - q[k]) * ((double)c0.point[k] - q[k]); }
         corr += e; naive += e0;
     }
     surf = sqrt(surf / (double)ns); corr = sqrt(corr / (double)ns); naive = sqrt(naive / (double)ns);
@@ -578,12 +612,12 @@ static double nicp_case(double amp, int affine_first, int verbose, double *surf_
                                amp, affine_first ? " (affine first)" : "", ns, nt, surf, surfmax, corr, naive, info.outer_iterations, info.cg_iterations);
     *surf_out = surfmax; *corr_out = corr; *naive_out = naive;
     if (verbose > 1) {   /* landmarks pull the marked vertices to their targets */
-        uint32_t li[3]; double ld[9]; int k, j;
+        uint32_t li[3]; gmmreg_real ld[9]; int k, j;
         li[0] = 0; li[1] = (uint32_t)(ns / 3); li[2] = (uint32_t)(ns - 1);
         for (j = 0; j < 3; ++j) deform_gt(SV + 3 * li[j], ld + 3 * j);
         p.landmark_src = li; p.landmark_dst = ld; p.nlandmarks = 3; p.beta = 10;
         assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_OK);
-        for (j = 0; j < 3; ++j) { double e = 0; for (k = 0; k < 3; ++k) e += (out[3 * li[j] + k] - ld[3 * j + k]) * (out[3 * li[j] + k] - ld[3 * j + k]); assert_true(sqrt(e) < 0.02); }
+        for (j = 0; j < 3; ++j) { double e = 0; for (k = 0; k < 3; ++k) e += ((double)out[3 * li[j] + k] - ld[3 * j + k]) * ((double)out[3 * li[j] + k] - ld[3 * j + k]); assert_true(sqrt(e) < 0.02); }
         li[0] = (uint32_t)ns; p.nlandmarks = 1;
         assert_int_equal(gmmreg_nicp(out, AV, ns, SF, nsf, TV, nt, TF, ntf, &p, &info, NULL), GMMREG_ERR_ARG);
     }
@@ -617,7 +651,7 @@ static void test_nicp(void **state)
 static void test_nicp_synth(void **state)
 {
     synth_population_params sp; synth_subject t, s1, s1f; synth_surface ts, sf; synth_stats en, em, sd;
-    double *init, *out, *naive; gmmreg_nicp_info info;
+    synth_real *init, *out, *naive; gmmreg_real *ginit, *gout, *gdst; size_t i; gmmreg_nicp_info info;
     (void)state;
     memset(&sp, 0, sizeof sp); sp.kind = SYNTH_BEAN; sp.seed = 5; sp.count = 4; sp.target_vertices = 642;
     assert_int_equal(synth_subject_generate(&sp, 0, 0, &t), SYNTH_OK);
@@ -626,10 +660,17 @@ static void test_nicp_synth(void **state)
     assert_int_equal(synth_subject_generate(&sp, 1, 0, &s1f), SYNTH_OK);
     assert_int_equal(synth_surface_init(&ts, t.verts, t.nv, t.tris, t.nt), SYNTH_OK);
     assert_int_equal(synth_surface_init(&sf, s1f.verts, s1f.nv, s1f.tris, s1f.nt), SYNTH_OK);
-    init = (double *)malloc(3 * t.nv * sizeof(double)); out = (double *)malloc(3 * t.nv * sizeof(double)); naive = (double *)malloc(3 * t.nv * sizeof(double));
+    init = (synth_real *)malloc(3 * t.nv * sizeof(synth_real)); out = (synth_real *)malloc(3 * t.nv * sizeof(synth_real)); naive = (synth_real *)malloc(3 * t.nv * sizeof(synth_real));
     synth_pose_apply(&t.truth, t.verts, t.nv, init, 1);
     synth_pose_apply(&s1.truth, init, t.nv, init, 0);
-    assert_int_equal(gmmreg_nicp(out, init, t.nv, t.tris, t.nt, s1f.verts, s1f.nv, s1f.tris, s1f.nt, NULL, &info, NULL), GMMREG_OK);
+    /* synth_real (double here) to gmmreg_real and back */
+    ginit = (gmmreg_real *)calloc(3 * t.nv, sizeof(gmmreg_real)); gout = (gmmreg_real *)calloc(3 * t.nv, sizeof(gmmreg_real));
+    gdst = (gmmreg_real *)calloc(3 * s1f.nv, sizeof(gmmreg_real));
+    for (i = 0; i < 3 * t.nv; ++i) ginit[i] = (gmmreg_real)init[i];
+    for (i = 0; i < 3 * s1f.nv; ++i) gdst[i] = (gmmreg_real)s1f.verts[i];
+    assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, NULL, &info, NULL), GMMREG_OK);
+    for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
+    free(ginit); free(gout); free(gdst);
     assert_int_equal(synth_naive_landmarks(&t.truth, &s1.truth, &sf, t.verts, t.nv, naive), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, naive, t.nv, NULL, &en), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
@@ -649,7 +690,7 @@ static void test_nicp_synth(void **state)
 /* open target: pairs on its boundary are dropped, so the source is not dragged onto the rim */
 static void test_nicp_boundary(void **state)
 {
-    double *SV, *TV, *out; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf, i, keep = 0, dropped_tris;
+    gmmreg_real *SV, *TV, *out; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf, i, keep = 0, dropped_tris;
     gmmreg_nicp_params p; gmmreg_nicp_info info, info2;
     (void)state;
     uv_sphere(12, 24, &SV, &ns, &SF, &nsf);
@@ -661,7 +702,7 @@ static void test_nicp_boundary(void **state)
     }
     dropped_tris = ntf - keep;
     assert_true(dropped_tris > 0);
-    out = (double *)malloc(3 * ns * sizeof(double));
+    out = (gmmreg_real *)malloc(3 * ns * sizeof(gmmreg_real));
     memset(&p, 0, sizeof p);
     assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info, NULL), GMMREG_OK);
     p.keep_boundary = 1;
@@ -671,7 +712,7 @@ static void test_nicp_boundary(void **state)
     p.keep_boundary = 0;
     assert_int_equal(gmmreg_nicp(out, SV, ns, SF, nsf, TV, nt, TF, keep, &p, &info, NULL), GMMREG_OK);
     {
-        double r = sqrt(out[3 * (ns - 2)] * out[3 * (ns - 2)] + out[3 * (ns - 2) + 1] * out[3 * (ns - 2) + 1] + out[3 * (ns - 2) + 2] * out[3 * (ns - 2) + 2]);
+        double r = sqrt((double)out[3 * (ns - 2)] * out[3 * (ns - 2)] + (double)out[3 * (ns - 2) + 1] * out[3 * (ns - 2) + 1] + (double)out[3 * (ns - 2) + 2] * out[3 * (ns - 2) + 2]);
         assert_true(fabs(r - 1) < 0.1);   /* north pole */
     }
     free(SV); free(SF); free(TV); free(TF); free(out);
@@ -680,27 +721,27 @@ static void test_nicp_boundary(void **state)
 /* ------------------------------------------------------------------ bad input */
 static void test_bad_input(void **state)
 {
-    uint64_t s = 1; double *P = make_cloud(&s, 50, 3), T[16], Q[150]; gmmreg_gmm_params p; size_t i;
-    double V[12] = { 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1 }; uint32_t F[12] = { 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3 }, Fbad[3] = { 0, 1, 9 };
-    gmmreg_mesh_bvh b; gmmreg_kdtree t; double out[12];
+    uint64_t s = 1; gmmreg_real *P = make_cloud(&s, 50, 3), T[16], Q[150]; gmmreg_gmm_params p; size_t i;
+    gmmreg_real V[12] = { 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1 }; uint32_t F[12] = { 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3 }, Fbad[3] = { 0, 1, 9 };
+    gmmreg_mesh_bvh b; gmmreg_kdtree t; gmmreg_real out[12];
     (void)state;
     memset(&p, 0, sizeof p);
     assert_int_equal(gmmreg_gmm(T, P, 3, P, 50, &p, NULL, NULL), GMMREG_ERR_TOO_FEW);
     assert_int_equal(gmmreg_gmm(T, P, 50, P, 3, &p, NULL, NULL), GMMREG_ERR_TOO_FEW);
-    for (i = 0; i < 150; ++i) Q[i] = 1.5;   /* all coincident */
+    for (i = 0; i < 150; ++i) Q[i] = 1.5f;   /* all coincident */
     assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     /* planar set: fine for rigid/similarity, rank-deficient for affine */
     memcpy(Q, P, sizeof Q);
-    for (i = 0; i < 50; ++i) Q[3 * i + 2] = 0.5;
+    for (i = 0; i < 50; ++i) Q[3 * i + 2] = 0.5f;
     p.model = GMMREG_RIGID; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_OK);
     p.model = GMMREG_SIMILARITY; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_OK);
     p.model = GMMREG_AFFINE; assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     p.model = GMMREG_AFFINE_PLAIN; assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_DEGENERATE);
     p.model = GMMREG_AFFINE;
-    memcpy(Q, P, sizeof Q); Q[7] = NAN;
+    memcpy(Q, P, sizeof Q); Q[7] = (gmmreg_real)NAN;
     assert_int_equal(gmmreg_gmm(T, Q, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_NONFINITE);
-    Q[7] = INFINITY;
+    Q[7] = (gmmreg_real)INFINITY;
     assert_int_equal(gmmreg_gmm(T, P, 50, Q, 50, &p, NULL, NULL), GMMREG_ERR_NONFINITE);
     p.dim = 4; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_ARG);
     p.dim = 3; p.model = (gmmreg_model)9; assert_int_equal(gmmreg_gmm(T, P, 50, P, 50, &p, NULL, NULL), GMMREG_ERR_ARG);
@@ -714,10 +755,10 @@ static void test_bad_input(void **state)
     /* trees and meshes */
     assert_int_equal(gmmreg_kdtree_build(&t, P, 0, 3, NULL), GMMREG_ERR_ARG);
     assert_int_equal(gmmreg_kdtree_build(&t, P, 10, 4, NULL), GMMREG_ERR_ARG);
-    Q[4] = NAN; assert_int_equal(gmmreg_kdtree_build(&t, Q, 10, 3, NULL), GMMREG_ERR_NONFINITE);
+    Q[4] = (gmmreg_real)NAN; assert_int_equal(gmmreg_kdtree_build(&t, Q, 10, 3, NULL), GMMREG_ERR_NONFINITE);
     assert_int_equal(gmmreg_mesh_bvh_build(&b, V, 4, Fbad, 1, NULL), GMMREG_ERR_TOPOLOGY);
     assert_int_equal(gmmreg_mesh_vertex_normals(out, V, 4, Fbad, 1), GMMREG_ERR_TOPOLOGY);
-    V[5] = NAN; assert_int_equal(gmmreg_mesh_bvh_build(&b, V, 4, F, 4, NULL), GMMREG_ERR_NONFINITE);
+    V[5] = (gmmreg_real)NAN; assert_int_equal(gmmreg_mesh_bvh_build(&b, V, 4, F, 4, NULL), GMMREG_ERR_NONFINITE);
     assert_int_equal(gmmreg_nicp(out, V, 4, F, 4, V, 4, F, 4, NULL, NULL, NULL), GMMREG_ERR_NONFINITE);
     V[5] = 0;
     assert_int_equal(gmmreg_nicp(out, V, 4, Fbad, 1, V, 4, F, 4, NULL, NULL, NULL), GMMREG_ERR_TOPOLOGY);
@@ -740,11 +781,11 @@ static void test_bad_input(void **state)
    leaks at the end of the test */
 static void test_alloc_failure(void **state)
 {
-    uint64_t s = 2; double *P = make_cloud(&s, 60, 3), T[16], *SV, *TV, *out; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf;
+    uint64_t s = 2; gmmreg_real *P = make_cloud(&s, 60, 3), T[16], *SV, *TV, *out; uint32_t *SF, *TF; size_t ns, nsf, nt, ntf;
     gmmreg_kdtree t; gmmreg_mesh_bvh b; int call; long k;
     (void)state;
     uv_sphere(5, 10, &SV, &ns, &SF, &nsf); uv_sphere(6, 12, &TV, &nt, &TF, &ntf);
-    out = (double *)malloc(3 * ns * sizeof(double));
+    out = (gmmreg_real *)malloc(3 * ns * sizeof(gmmreg_real));
     for (call = 0; call < 6; ++call) {
         long total;
         for (k = -1; ; ++k) {
