@@ -454,33 +454,29 @@ done:
     free(av); free(mesh); free(row); free(XA); free(src);
 }
 
-/* One method: correspondence (resumed where stamped), model(s), pictures. */
-static int build_method(const build_opts *o, const char *method, rep_method *rm, double t_start, size_t mi)
+/* ---- one method: named steps of build_method ---------------------------------------------- */
+
+/* The template: --template, else the first input that is not empty; *tk its input index. */
+static void build_template(const build_opts *o, char *tmpl, size_t n, size_t *tk)
 {
-    char mdir[4200], sdir[4300], path[4400], err[512], tmpl[1024], opt[2048];
-    size_t K = o->n_inputs, k, N = 0, nt = 0, tk = 0;
-    build_subj *S = (build_subj *)calloc(K, sizeof *S);
-    double *X = NULL, t0 = build_now();
-    uint32_t *tris = NULL;
-    int *ok = NULL, *ok_after = NULL, rc = 0;
-    uint64_t base;
-    memset(rm, 0, sizeof *rm);
-    rm->corr_mean = rm->corr_max = rm->naive_mean = NAN;
-    snprintf(rm->name, sizeof rm->name, "%s", method);
-    rm->K = K;
-    rm->subj = (rep_subject *)calloc(K, sizeof *rm->subj);
-    if (!S || !rm->subj) { free(S); return -1; }
-    if (cli_join(mdir, sizeof mdir, o->out, method, "") || cli_join(sdir, sizeof sdir, mdir, ".stamps", "") || cli_mkdirs(sdir)) {
-        fprintf(stderr, "ssm build: %s: cannot create directory\n", mdir); free(S); return -1;
-    }
-    /* template: --template, else the first input that is not empty */
-    if (o->tmpl) snprintf(tmpl, sizeof tmpl, "%s", o->tmpl);
+    size_t K = o->n_inputs, k;
+    if (o->tmpl) snprintf(tmpl, n, "%s", o->tmpl);
     else {
         for (k = 0; k < K && build_file_size(o->inputs[k]) <= 0; k++) {}
-        snprintf(tmpl, sizeof tmpl, "%s", k < K ? o->inputs[k] : o->inputs[0]);
+        snprintf(tmpl, n, "%s", k < K ? o->inputs[k] : o->inputs[0]);
     }
-    snprintf(rm->tmpl, sizeof rm->tmpl, "%s", tmpl);
-    for (k = 0; k < K; k++) if (!strcmp(o->inputs[k], tmpl)) tk = k;
+    *tk = 0;
+    for (k = 0; k < K; k++) if (!strcmp(o->inputs[k], tmpl)) *tk = k;
+}
+
+/* Each subject's stamp (method, options, template and its input hashed); a subject whose stamp
+   file matches and whose mesh exists is resumed with its qc record. */
+static void build_resume(const build_opts *o, const char *method, const char *mdir, const char *sdir,
+                         const char *tmpl, build_subj *S, rep_method *rm)
+{
+    char path[4400], opt[2048];
+    size_t K = o->n_inputs, k;
+    uint64_t base;
     snprintf(opt, sizeof opt, "build v1; method %s; groupwise 0; options %s", method, o->extra ? o->extra : "");
     base = build_hash_str(1469598103934665603ull, opt);
     base = build_hash_file(base, tmpl);
@@ -498,112 +494,188 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
             else { free(S[k].record); S[k].record = NULL; }
         }
     }
-    cli_progress("ssm build: [%lu/%lu] %s: %lu subjects, %lu done before with the same inputs and options, %lu to correspond (template %s)\n",
-                 (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)K, (unsigned long)rm->n_resumed,
-                 (unsigned long)(K - rm->n_resumed), tmpl);
-    if (build_correspond(o, method, mdir, tmpl, S, K, o->extra)) { fprintf(stderr, "ssm build: %s: cannot run the correspondence\n", method); rc = -1; goto done; }
-    /* subjects for the report; meshes into X */
-    ok = (int *)calloc(K, sizeof *ok);
-    ok_after = (int *)calloc(K, sizeof *ok_after);
-    if (!ok || !ok_after) { rc = -1; goto done; }
+}
+
+/* The corresponded meshes, one connectivity. */
+typedef struct build_meshes {
+    double *X;                 /* 3 N per subject, K subjects */
+    uint32_t *tris;            /* 3 nt */
+    size_t N, nt;
+} build_meshes;
+
+/* Subject k's report entry from its qc record, and its mesh into M (the first mesh read sets N
+   and the connectivity; another vertex count fails that subject). -1: out of memory. */
+static int build_collect_one(build_subj *Sk, rep_subject *s, const char *mdir, build_meshes *M, size_t k, size_t K)
+{
+    char path[4400];
+    sio_mesh m;
+    sio_error e;
+    snprintf(s->name, sizeof s->name, "%s", Sk->name);
+    snprintf(s->input, sizeof s->input, "%s", Sk->input);
+    s->excluded = Sk->excluded; s->resumed = Sk->resumed;
+    s->mean_mm = s->max_mm = s->seconds = s->corr_mm = NAN;
+    if (!Sk->ok || !Sk->record) return 0;
+    {
+        rj_val r;
+        if (rj_parse(&r, Sk->record, strlen(Sk->record)) == 0) {
+            s->mean_mm = rj_num(rj_get(&r, "mean_distance_mm"), NAN);
+            s->max_mm = rj_num(rj_get(&r, "max_distance_mm"), NAN);
+            s->seconds = rj_num(rj_get(&r, "seconds"), NAN);
+            build_flags(&r, s->flags, sizeof s->flags);
+            rj_free(&r);
+        }
+    }
+    memset(&m, 0, sizeof m);
+    cli_join(path, sizeof path, mdir, Sk->name, ".vtk");
+    if (sio_read_mesh_file(&m, path, &e) != SIO_OK) { Sk->ok = 0; snprintf(Sk->error, sizeof Sk->error, "%.100s: %.140s", Sk->name, e.msg); }
+    else if (M->X && m.nv != M->N) { Sk->ok = 0; snprintf(Sk->error, sizeof Sk->error, "%lu vertices, the others %lu", (unsigned long)m.nv, (unsigned long)M->N); }
+    else {
+        if (!M->X) {
+            M->N = m.nv; M->nt = m.nt;
+            M->X = (double *)malloc(sizeof(double) * 3 * M->N * K);
+            M->tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (M->nt ? M->nt : 1));
+            if (!M->X || !M->tris) { sio_mesh_free(&m); return -1; }
+            memcpy(M->tris, m.t, sizeof(uint32_t) * 3 * M->nt);
+        }
+        memcpy(M->X + 3 * M->N * k, m.v, sizeof(double) * 3 * M->N);
+    }
+    sio_mesh_free(&m);
+    return 0;
+}
+
+/* Every subject into the report and M; ok[k]: corresponded, ok_after[k]: and not excluded. */
+static int build_collect(rep_method *rm, build_subj *S, size_t K, const char *mdir, build_meshes *M, int *ok, int *ok_after)
+{
+    size_t k;
     for (k = 0; k < K; k++) {
         rep_subject *s = &rm->subj[k];
-        sio_mesh m;
-        sio_error e;
-        snprintf(s->name, sizeof s->name, "%s", S[k].name);
-        snprintf(s->input, sizeof s->input, "%s", S[k].input);
-        s->excluded = S[k].excluded; s->resumed = S[k].resumed;
-        s->mean_mm = s->max_mm = s->seconds = s->corr_mm = NAN;
-        if (S[k].ok && S[k].record) {
-            rj_val r;
-            if (rj_parse(&r, S[k].record, strlen(S[k].record)) == 0) {
-                s->mean_mm = rj_num(rj_get(&r, "mean_distance_mm"), NAN);
-                s->max_mm = rj_num(rj_get(&r, "max_distance_mm"), NAN);
-                s->seconds = rj_num(rj_get(&r, "seconds"), NAN);
-                build_flags(&r, s->flags, sizeof s->flags);
-                rj_free(&r);
-            }
-            memset(&m, 0, sizeof m);
-            cli_join(path, sizeof path, mdir, S[k].name, ".vtk");
-            if (sio_read_mesh_file(&m, path, &e) != SIO_OK) { S[k].ok = 0; snprintf(S[k].error, sizeof S[k].error, "%.100s: %.140s", S[k].name, e.msg); }
-            else if (X && m.nv != N) { S[k].ok = 0; snprintf(S[k].error, sizeof S[k].error, "%lu vertices, the others %lu", (unsigned long)m.nv, (unsigned long)N); }
-            else {
-                if (!X) {
-                    N = m.nv; nt = m.nt;
-                    X = (double *)malloc(sizeof(double) * 3 * N * K);
-                    tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * (nt ? nt : 1));
-                    if (!X || !tris) { sio_mesh_free(&m); rc = -1; goto done; }
-                    memcpy(tris, m.t, sizeof(uint32_t) * 3 * nt);
-                }
-                memcpy(X + 3 * N * k, m.v, sizeof(double) * 3 * N);
-            }
-            sio_mesh_free(&m);
-        }
+        if (build_collect_one(&S[k], s, mdir, M, k, K)) return -1;
         s->ok = ok[k] = S[k].ok;
         ok_after[k] = S[k].ok && !S[k].excluded;
         if (!s->ok) snprintf(s->error, sizeof s->error, "%s", S[k].error[0] ? S[k].error : "failed");
         if (s->ok) rm->n_ok++; else rm->n_failed++;
     }
+    return 0;
+}
+
+/* Outlier flags, with a picture of each flagged subject. */
+static void build_flag(rep_method *rm, const build_subj *S, size_t K, const char *method, const build_meshes *M)
+{
+    size_t k;
     build_outliers(rm, S, K);
     for (k = 0; k < K; k++) if (rm->subj[k].ok && rm->subj[k].flags[0]) {
         rm->n_flagged++;
-        rm->subj[k].picture = rep_picture(X + 3 * N * k, N, tris, nt, NULL, 0, 1, 150, 130, 0);
+        rm->subj[k].picture = rep_picture(M->X + 3 * M->N * k, M->N, M->tris, M->nt, NULL, 0, 1, 150, 130, 0);
         cli_progress("ssm build: %s: flagged %s: %s\n", method, S[k].name, rm->subj[k].flags);
     }
-    if (o->truth && X && ok[tk]) {
-        double *corr = (double *)malloc(sizeof(double) * K), naive = NAN;
-        if (corr) {
-            for (k = 0; k < K; k++) corr[k] = NAN;
-            if (o->truth->fn(o->truth->user, method, X, ok, K, N, tk, corr, &naive) == 0) {
-                double *v = (double *)malloc(sizeof(double) * K), sum = 0;
-                size_t n = 0;
-                for (k = 0; k < K; k++) { rm->subj[k].corr_mm = corr[k]; if (isfinite(corr[k]) && v) { v[n++] = corr[k]; sum += corr[k]; } }
-                if (n && v) {
-                    rm->corr_mean = sum / (double)n;
-                    build_median(v, n);   /* sorts */
-                    rm->corr_max = v[n - 1];
-                }
-                rm->naive_mean = naive;
-                free(v);
-            }
-            free(corr);
+}
+
+/* With a known truth (ssm demo): per-subject correspondence error, its mean and maximum, and
+   the naive baseline's mean. */
+static void build_truth_error(const build_opts *o, rep_method *rm, const char *method, const build_meshes *M, const int *ok,
+                              size_t K, size_t tk)
+{
+    double *corr, naive = NAN;
+    size_t k;
+    if (!o->truth || !M->X || !ok[tk]) return;
+    corr = (double *)malloc(sizeof(double) * K);
+    if (!corr) return;
+    for (k = 0; k < K; k++) corr[k] = NAN;
+    if (o->truth->fn(o->truth->user, method, M->X, ok, K, M->N, tk, corr, &naive) == 0) {
+        double *v = (double *)malloc(sizeof(double) * K), sum = 0;
+        size_t n = 0;
+        for (k = 0; k < K; k++) { rm->subj[k].corr_mm = corr[k]; if (isfinite(corr[k]) && v) { v[n++] = corr[k]; sum += corr[k]; } }
+        if (n && v) {
+            rm->corr_mean = sum / (double)n;
+            build_median(v, n);   /* sorts */
+            rm->corr_max = v[n - 1];
         }
+        rm->naive_mean = naive;
+        free(v);
     }
-    /* model of every corresponded subject, then (with --exclude) without the excluded ones */
-    {
-        int has_after = 0;
-        for (k = 0; k < K; k++) if (ok[k] && !ok_after[k]) has_after = 1;
-        if (X) cli_progress("ssm build: %s: model and evaluation of %lu subjects\n", method, (unsigned long)rm->n_ok);
-        const char **names = (const char **)malloc(sizeof(char *) * (K ? K : 1));
-        if (names) for (k = 0; k < K; k++) names[k] = S[k].name;
-        if (!X || rep_model_eval(&rm->all, has_after ? NULL : &rm->pics, mdir, X, ok, K, N, tris, nt, o->samples, names, err, sizeof err)) {
-            fprintf(stderr, "ssm build: %s: %s\n", method, X ? err : "no subject corresponded");
-        }
-        if (X && has_after) {
-            char adir[4400];
-            cli_join(adir, sizeof adir, mdir, "after_exclusion", "");
-            cli_mkdirs(adir);
-            cli_progress("ssm build: %s: model and evaluation without the excluded subjects\n", method);
-            if (rep_model_eval(&rm->after, &rm->pics, adir, X, ok_after, K, N, tris, nt, o->samples, NULL, err, sizeof err))
-                fprintf(stderr, "ssm build: %s (after exclusion): %s\n", method, err);
-            else rm->has_after = 1;
-        }
-        free(names);
+    free(corr);
+}
+
+/* The model of every corresponded subject, then (with --exclude) without the excluded ones. */
+static void build_models(const build_opts *o, rep_method *rm, const char *method, const char *mdir, const build_subj *S,
+                         const build_meshes *M, int *ok, int *ok_after, size_t K)
+{
+    char err[512];
+    int has_after = 0;
+    size_t k;
+    const char **names;
+    for (k = 0; k < K; k++) if (ok[k] && !ok_after[k]) has_after = 1;
+    if (M->X) cli_progress("ssm build: %s: model and evaluation of %lu subjects\n", method, (unsigned long)rm->n_ok);
+    names = (const char **)malloc(sizeof(char *) * (K ? K : 1));
+    if (names) for (k = 0; k < K; k++) names[k] = S[k].name;
+    if (!M->X || rep_model_eval(&rm->all, has_after ? NULL : &rm->pics, mdir, M->X, ok, K, M->N, M->tris, M->nt, o->samples,
+                                names, err, sizeof err)) {
+        fprintf(stderr, "ssm build: %s: %s\n", method, M->X ? err : "no subject corresponded");
     }
-    if (X && o->augment && o->augment_count) build_augment(o, rm, mdir, S, X, ok_after, K, N);
+    if (M->X && has_after) {
+        char adir[4400];
+        cli_join(adir, sizeof adir, mdir, "after_exclusion", "");
+        cli_mkdirs(adir);
+        cli_progress("ssm build: %s: model and evaluation without the excluded subjects\n", method);
+        if (rep_model_eval(&rm->after, &rm->pics, adir, M->X, ok_after, K, M->N, M->tris, M->nt, o->samples, NULL, err, sizeof err))
+            fprintf(stderr, "ssm build: %s (after exclusion): %s\n", method, err);
+        else rm->has_after = 1;
+    }
+    free(names);
+}
+
+/* "[i/n] method done: ..." with the elapsed time and, before the last method, an ETA. */
+static void build_report_done(const build_opts *o, const rep_method *rm, const char *method, size_t mi, double t_start)
+{
+    size_t K = o->n_inputs;
+    double el = build_now() - t_start, per = el / (double)(mi + 1);
+    cli_progress("ssm build: [%lu/%lu] %s done: %lu/%lu corresponded (%lu resumed), %lu failed, %lu flagged; %.1f s, elapsed %.0f s%s",
+                 (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)rm->n_ok, (unsigned long)K,
+                 (unsigned long)rm->n_resumed, (unsigned long)rm->n_failed, (unsigned long)rm->n_flagged, rm->seconds, el,
+                 mi + 1 < o->n_methods ? "" : "\n");
+    if (mi + 1 < o->n_methods) cli_progress(", ETA %.0f s\n", per * (double)(o->n_methods - mi - 1));
+}
+
+/* One method: template, resume stamps, correspondence, collection, flags, truth, models,
+   augmentation, qc.json. */
+static int build_method(const build_opts *o, const char *method, rep_method *rm, double t_start, size_t mi)
+{
+    char mdir[4200], sdir[4300], tmpl[1024];
+    size_t K = o->n_inputs, k, tk = 0;
+    build_subj *S = (build_subj *)calloc(K, sizeof *S);
+    build_meshes M;
+    double t0 = build_now();
+    int *ok = NULL, *ok_after = NULL, rc = 0;
+    memset(&M, 0, sizeof M);
+    memset(rm, 0, sizeof *rm);
+    rm->corr_mean = rm->corr_max = rm->naive_mean = NAN;
+    snprintf(rm->name, sizeof rm->name, "%s", method);
+    rm->K = K;
+    rm->subj = (rep_subject *)calloc(K, sizeof *rm->subj);
+    if (!S || !rm->subj) { free(S); return -1; }
+    if (cli_join(mdir, sizeof mdir, o->out, method, "") || cli_join(sdir, sizeof sdir, mdir, ".stamps", "") || cli_mkdirs(sdir)) {
+        fprintf(stderr, "ssm build: %s: cannot create directory\n", mdir); free(S); return -1;
+    }
+    build_template(o, tmpl, sizeof tmpl, &tk);
+    snprintf(rm->tmpl, sizeof rm->tmpl, "%s", tmpl);
+    build_resume(o, method, mdir, sdir, tmpl, S, rm);
+    cli_progress("ssm build: [%lu/%lu] %s: %lu subjects, %lu done before with the same inputs and options, %lu to correspond (template %s)\n",
+                 (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)K, (unsigned long)rm->n_resumed,
+                 (unsigned long)(K - rm->n_resumed), tmpl);
+    if (build_correspond(o, method, mdir, tmpl, S, K, o->extra)) { fprintf(stderr, "ssm build: %s: cannot run the correspondence\n", method); rc = -1; goto done; }
+    ok = (int *)calloc(K, sizeof *ok);
+    ok_after = (int *)calloc(K, sizeof *ok_after);
+    if (!ok || !ok_after || build_collect(rm, S, K, mdir, &M, ok, ok_after)) { rc = -1; goto done; }
+    build_flag(rm, S, K, method, &M);
+    build_truth_error(o, rm, method, &M, ok, K, tk);
+    build_models(o, rm, method, mdir, S, &M, ok, ok_after, K);
+    if (M.X && o->augment && o->augment_count) build_augment(o, rm, mdir, S, M.X, ok_after, K, M.N);
     if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
     rm->seconds = build_now() - t0;
-    {
-        double el = build_now() - t_start, per = el / (double)(mi + 1);
-        cli_progress("ssm build: [%lu/%lu] %s done: %lu/%lu corresponded (%lu resumed), %lu failed, %lu flagged; %.1f s, elapsed %.0f s%s",
-                     (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)rm->n_ok, (unsigned long)K,
-                     (unsigned long)rm->n_resumed, (unsigned long)rm->n_failed, (unsigned long)rm->n_flagged, rm->seconds, el,
-                     mi + 1 < o->n_methods ? "" : "\n");
-        if (mi + 1 < o->n_methods) cli_progress(", ETA %.0f s\n", per * (double)(o->n_methods - mi - 1));
-    }
+    build_report_done(o, rm, method, mi, t_start);
 done:
     for (k = 0; k < K; k++) free(S[k].record);
-    free(S); free(X); free(tris); free(ok); free(ok_after);
+    free(S); free(M.X); free(M.tris); free(ok); free(ok_after);
     return rc;
 }
 
