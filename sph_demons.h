@@ -1,4 +1,4 @@
-/* sph_demons.h - v0.3.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
+/* sph_demons.h - v0.3.1 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
 
    Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
                                               #include "sph_demons.h"
@@ -115,6 +115,9 @@
      10k vertices at L 12 0.15 s.
 
    CHANGES
+     0.3.1  (2026-12-17) sphd_farthest_points measures from every seed (it took the distances
+            from the last seed only, so an earlier seed could be picked again: the uniform
+            prototype's spherical triangulation then failed and fell back to QEM).
      0.3.0  (2026-12-17) New, from the ssm tool's demons/uniform prototype (outputs unchanged):
             sphd_curvature_landmarks, sphd_farthest_points, sphd_sphere_delaunay. Code lines
             wrapped to 100 columns (no change in the compiled code). Nothing else changed.
@@ -130,7 +133,7 @@
 
 #define SPH_DEMONS_VERSION_MAJOR 0
 #define SPH_DEMONS_VERSION_MINOR 3
-#define SPH_DEMONS_VERSION_PATCH 0
+#define SPH_DEMONS_VERSION_PATCH 1
 #define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
                             SPH_DEMONS_VERSION_PATCH)
 
@@ -2455,6 +2458,18 @@ SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *
     for (i = 0; i < nv; i++) d[i] = HUGE_VAL;
     for (i = 0; i < nseed && n < want; i++) ids[n++] = seeds[i];
     if (!n) ids[n++] = 0;
+    {   /* the distances from every seed but the last (the loop adds the last one's): before 0.3.1
+           only the last seed counted, so an earlier seed could be chosen again */
+        size_t j;
+        for (j = 0; j + 1 < n; j++) {
+            const sphd_real *p = verts + 3 * (size_t)ids[j];
+            for (i = 0; i < nv; i++) {
+                double dx = verts[3 * i] - p[0], dy = verts[3 * i + 1] - p[1];
+                double dz = verts[3 * i + 2] - p[2], q = dx * dx + dy * dy + dz * dz;
+                if (q < d[i]) d[i] = q;
+            }
+        }
+    }
     for (;;) {
         const sphd_real *p = verts + 3 * (size_t)ids[n - 1];
         size_t best = 0;

@@ -41,7 +41,6 @@ static void t_free(void *p) { test_free(p); }
 #define NSUBJ 5
 
 static char g_dir[256];
-static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
 
 static int setup(void **state)
 {
@@ -113,7 +112,7 @@ static void run_population(const synth_population_params *pp, size_t ns, const c
         assert_int_equal(synth_surface_init(&surf[i], subj[i].verts, subj[i].nv, subj[i].tris, subj[i].nt), SYNTH_OK);
     }
     snprintf(odir, sizeof odir, "%s/gadsm_%s", g_dir, tag);
-    k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet %s --template %s --out %s", ssm_bin(), extra, vol[0], odir);
+    k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet %s --template %s --out %s", tu_ssm_bin(), extra, vol[0], odir);
     for (i = 0; i < ns; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", vol[i]);
     snprintf(cmd + k, sizeof cmd - k, " >%s/log.txt 2>&1", g_dir);
     st = system(cmd);

@@ -15,7 +15,6 @@
 #include "ssm/raster.c"
 
 static char g_dir[256];
-static const char *ssm_bin(void) { const char *s = getenv("SSM"); return s && *s ? s : "build/ssm"; }
 static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
 
 static int setup(void **state)
@@ -260,7 +259,7 @@ static int run_build(const char *tag, const char *extra)
     size_t k, i;
     int st;
     k = (size_t)snprintf(cmd, sizeof cmd, "%s build --method naive --samples 200 --correspond-options \"--placement similarity --no-turn-search\""
-                         " %s --out %s/out", ssm_bin(), extra, g_dir);
+                         " %s --out %s/out", tu_ssm_bin(), extra, g_dir);
     for (i = 0; i <= NB; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", g_in[i]);
     snprintf(cmd + k, sizeof cmd - k, " >%s/log%s.txt 2>&1", g_dir, tag);
     st = system(cmd);

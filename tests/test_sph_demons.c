@@ -73,7 +73,7 @@ static void test_codes(void **state)
         {SPHD_ERR_TOO_FEW, -7, "too few elements for the method"}, {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
     (void)state;
     tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
-    assert_int_equal(SPH_DEMONS_VERSION, 300);
+    assert_int_equal(SPH_DEMONS_VERSION, 301);
 }
 
 static void test_icosphere(void **state)
@@ -548,6 +548,25 @@ static void test_farthest_points(void **state)
     assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, &seed, 1, 3, NULL), SPHD_OK);
     assert_int_equal(ids[0], 7);
     assert_near(pdist(m.v, ids[0], ids[1]), 2.0, TOLF(1e-12, 1e-6));
+    {   /* several seeds: no seed is chosen again, and every new point is the farthest from all
+           of them and the points before it (0.3.0 measured from the last seed only) */
+        uint32_t sd[4] = {3, 40, 77, 120};
+        size_t k;
+        assert_int_equal(sphd_farthest_points(ids, m.v, m.nv, sd, 4, 30, NULL), SPHD_OK);
+        for (k = 0; k < 4; k++) assert_int_equal(ids[k], sd[k]);
+        for (i = 1; i < 30; i++) for (j = 0; j < i; j++) assert_true(ids[i] != ids[j]);
+        for (i = 4; i < 30; i++) {
+            double best = -1, got = HUGE_VAL;
+            size_t v;
+            for (j = 0; j < i; j++) if (pdist(m.v, ids[i], ids[j]) < got) got = pdist(m.v, ids[i], ids[j]);
+            for (v = 0; v < m.nv; v++) {
+                double dv = HUGE_VAL;
+                for (j = 0; j < i; j++) if (pdist(m.v, (uint32_t)v, ids[j]) < dv) dv = pdist(m.v, (uint32_t)v, ids[j]);
+                if (dv > best) best = dv;
+            }
+            assert_near(got, best, TOLF(1e-12, 1e-5));
+        }
+    }
     /* all vertices, then one more than there are */
     assert_int_equal(sphd_farthest_points(ids, m.v, 12, NULL, 0, 12, NULL), SPHD_OK);
     assert_int_equal(sphd_farthest_points(ids, m.v, 12, NULL, 0, 13, NULL), SPHD_ERR_TOO_FEW);
