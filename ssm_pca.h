@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.4.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.5.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -66,6 +66,8 @@
      SSM_PCA_ASSERT(x), SSM_PCA_SQRT(x)   programmer-error checks (assert), square root (sqrt)
      SSM_PCA_NO_STDIO        removes ssm_model_save_file / ssm_model_load_file
      SSM_PCA_NO_VECTOR_EXT, SSM_PCA_NO_SIMD   plain C instead of vector extensions / AVX
+                             (NO_SIMD: no run-time dispatch, the portable kernel only)
+     SSM_PCA_NO_AVX512       dispatch stops at AVX2+FMA (e.g. to avoid AVX-512 clock drops)
 
    DATA LAYOUT
      A shape is N points xyz interleaved: 3N ssm_real; a population K shapes, one per row
@@ -74,13 +76,13 @@
 
    MEMORY (peak bytes, D = 3N, r = sizeof(ssm_real); allocating calls take an optional
            const ssm_allocator * last; a model keeps a copy, so ssm_model_free needs nothing)
-     ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + 256 ceil4(K)) x 8, covariance
+     ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + ceil24(K) (max(K, 256) + 256)) x 8, covariance
      (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
      specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
      E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks);  ssm_fit_points 8 (3 n
      (M + 3) + n + 3 M^2 + 8 M) for n observed points and M modes; ssm_posterior that + the
-     model + 8 (2 M^2 + 4 M + 256 ceil4(M)); ssm_gp_model the model + 8 (N + S^2 + 4 S + 2 r N
+     model + 8 (2 M^2 + 4 M + ceil24(M) (M + 256)); ssm_gp_model the model + 8 (N + S^2 + 4 S + 2 r N
      + r^2 + 3 r + c^2 + 3 c + 3N), r = ceil(rank / 3), c = M_pca + 3 r, S Nystrom points.
      Workspaces must be aligned for double (malloc'd blocks are).
 
@@ -98,9 +100,18 @@
      log: the same bits on every IEEE-754 platform (the RNG functions are compiled without fma
      contraction). Hot kernels may use fma and SIMD, other code follows your -ffp-contract, so
      fitted models can differ in the last bits between builds, never with timing or threads.
+     KERNELS  The Gram (X X^T) and mode-combination (coef X) products run on register-tiled
+     kernels chosen at run time on x86-64 gcc/clang (ssm_kernel_isa() names it): AVX-512 8 x 24,
+     AVX2+FMA 6 x 8, else the portable one (SSE2 4 x 4, NEON 8 x 6, scalar 4 x 4). Every entry
+     is summed in the same order on every path (256-coordinate chunk sums, then over chunks;
+     the combination over the K shapes in order), so AVX2 and AVX-512 give the same bits; a
+     path without FMA (the portable kernel of a build without -mfma) differs by at most
+     gamma_n sum_k |x_ik x_jk| per Gram entry, n = 256 + ceil(3N / 256) (gamma_n = n u / (1 - n u),
+     u = 2^-53), and by 2 gamma_K sum_i |c_ji x_iq| per mode entry; after the eigen-solver,
+     variances agree to 1e-12 of the largest and well-separated modes to 1e-10 (tested).
 
    COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
-     PCA O(K^2 3N): Gram + eigen K = 200, N = 40962 0.11 s (numpy + OpenBLAS 0.13 s).
+     PCA O(K^2 3N): K = 200, N = 40962 see docs/ssm_pca.md (bench/bench_ssm_pca.c, make bench-quick).
      Specificity, 10,000 samples, K = 100, N = 10242: squared 0.06 s, mm at one M 0.47 s.
      Posterior, N = 40962, M = 50, 1000 observations, pose estimated: 6 ms coefficients, 29 ms
      the whole posterior model; Nystrom GP model, N = 10000, 200 modes: 0.23 s.
@@ -113,6 +124,10 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
+            with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512);
+            ssm_pca_workspace_size, ssm_gram_storage_size and ssm_posterior_workspace_size
+            grow (rows padded to 24). Models differ in the last bits from 0.4.0.
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
             ssm_fit_points_info, ssm_constraint; probabilistic PCA (ssm_ppca_sigma2,
             ssm_ppca_log_likelihood / _ws); posterior models (ssm_posterior / _ws / _coef_ws /
@@ -143,7 +158,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 4
+#define SSM_PCA_VERSION_MINOR 5
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
@@ -348,6 +363,9 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
                                   size_t *n_modes, double *total_variance, const ssm_real *aligned,
                                   size_t n_shapes, size_t n_points, size_t max_modes, void *ws,
                                   size_t ws_bytes);
+/* The kernel family the Gram and mode-combination products run on this CPU: "avx512f",
+   "avx2+fma" (x86-64 gcc/clang, chosen at run time), "sse2", "neon" or "scalar" (0.5.0). */
+SSM_PCA_DEF const char *ssm_kernel_isa(void);
 
 /* ---- streaming Gram ---- */
 SSM_PCA_DEF size_t ssm_gram_storage_size(size_t n_shapes, size_t max_rows);
@@ -1235,126 +1253,197 @@ SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *wor
     return SSM_OK;
 }
 
-/* ---------------------------------------------------------------- Gram kernels */
-/* P (rows_pad x SSM__W): P[r][k] = x[r*ld + c0 + k] - ref[c0 + k], zero-padded. */
-SSM__PRIV void ssm__pack(double *P, size_t rows_pad, const ssm_real *x, size_t rows, size_t ld, size_t c0,
-                         size_t nc, const double *refd, const ssm_real *refr)
+/* ---------------------------------------------------------------- Gram / combination kernels */
+/* One register-tiled product C (MR x NR) (+)= sum_k a[k][0..MR) (x) b[k][0..NR), a and b packed
+   k-major (a[k*MR + i], b[k*NR + j]). Every C entry is summed over k in order, one fused (or,
+   without FMA, a multiply then an add) step per k, then added to C: the order does not depend
+   on the tile, so the AVX2 and AVX-512 kernels give the same bits; the SSE2 / scalar kernel
+   without FMA differs in the last bits (tolerance in the doc block, tested).
+   The tile is sized to the register file of the ISA so the MR*NR/VW accumulators, NR/VW loads
+   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 6 x 8 (12 of
+   16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 8 x 6 (24 of 32
+   q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
+   and __builtin_cpu_supports, so a plain -O2 build uses AVX2/AVX-512 where the CPU has them. */
+#define SSM__RP 24   /* rows padded to a multiple of every kernel's MR and NR */
+typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, const double *b, size_t kc, int add);
+typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm__kern;
+#if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
+#define SSM__UNROLL _Pragma("GCC unroll 8")
+#else
+#define SSM__UNROLL
+#endif
+#define SSM__MK_DEFINE(NAME, ATTR, VT, VW, MR, NRV)                                               \
+    ATTR void NAME(double *c, size_t ldc, const double *a, const double *b, size_t kc, int add) \
+    {                                                                                             \
+        SSM__CONTRACT                                                                             \
+        VT acc[MR][NRV], bv[NRV];                                                                 \
+        size_t k; int i_, v_;                                                                     \
+        memset(acc, 0, sizeof acc);                                                               \
+        for (k = 0; k < kc; ++k) {                                                                \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_)                                              \
+                memcpy(&bv[v_], b + k * (NRV * VW) + (size_t)v_ * VW, sizeof(VT));                \
+            SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                             \
+                double s_ = a[k * MR + (size_t)i_];                                               \
+                SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) acc[i_][v_] += s_ * bv[v_];             \
+            }                                                                                     \
+        }                                                                                         \
+        SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                                 \
+            double *ci = c + (size_t)i_ * ldc;                                                    \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) {                                            \
+                VT t_;                                                                            \
+                if (add) { memcpy(&t_, ci + (size_t)v_ * VW, sizeof(VT)); t_ += acc[i_][v_]; }   \
+                else t_ = acc[i_][v_];                                                            \
+                memcpy(ci + (size_t)v_ * VW, &t_, sizeof(VT));                                    \
+            }                                                                                     \
+        }                                                                                         \
+    }
+
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
+    (defined(__SSE2__) || defined(__aarch64__))
+typedef double ssm__v2d __attribute__((vector_size(16)));
+#  ifdef __aarch64__
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 8, 3)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 8, 6, "neon" };
+#  else
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2" };
+#  endif
+#else
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, double, 1, 4, 4)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar" };
+#endif
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
+    !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
+#define SSM__DISPATCH 1
+typedef double ssm__v4d __attribute__((vector_size(32)));
+typedef double ssm__v8d __attribute__((vector_size(64)));
+#  ifdef __clang__
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s)))
+#  else
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=fast", "no-math-errno")))
+#  endif
+SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 6, 2)
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 6, 8, "avx2+fma" };
+#  ifndef SSM_PCA_NO_AVX512
+SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
+static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f" };
+#  endif
+#endif
+
+/* isa: 0 the portable kernel, 2 at most AVX2, 3 (or any other) the best the CPU runs */
+SSM__PRIV const ssm__kern *ssm__kern_get(int isa)
 {
-    size_t r, k;
-    for (r = 0; r < rows_pad; ++r) {
-        double *dst = P + r * SSM__W;
-        if (r < rows) {
-            const ssm_real *src = x + r * ld + c0;
-            if (refd) for (k = 0; k < nc; ++k) dst[k] = (double)src[k] - refd[c0 + k];
-            else if (refr) for (k = 0; k < nc; ++k) dst[k] = (double)src[k] - (double)refr[c0 + k];
-            else for (k = 0; k < nc; ++k) dst[k] = (double)src[k];
-            for (; k < SSM__W; ++k) dst[k] = 0.0;
+#ifdef SSM__DISPATCH
+    __builtin_cpu_init();
+#  ifndef SSM_PCA_NO_AVX512
+    if (isa != 0 && isa != 2 && __builtin_cpu_supports("avx512f")) return &ssm__kern_avx512;
+#  endif
+    if (isa != 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &ssm__kern_avx2;
+#endif
+    (void)isa;
+    return &ssm__kern_gen;
+}
+
+SSM_PCA_DEF const char *ssm_kernel_isa(void) { return ssm__kern_get(3)->name; }
+
+SSM__PRIV size_t ssm__roundrp(size_t n) { return (n + SSM__RP - 1) / SSM__RP * SSM__RP; }
+
+/* Rows r of x (or xd), columns c0..c0+nc, minus ref, into panels of pw rows, k-major:
+   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. */
+SSM__PRIV void ssm__pack_rows(double *P, size_t pw, const ssm_real *x, const double *xd, size_t rows, size_t ld,
+                              size_t c0, size_t nc, const double *refd, const ssm_real *refr)
+{
+    size_t r, k, rpad = (rows + pw - 1) / pw * pw;
+    for (r = 0; r < rpad; ++r) {
+        double *dst = P + (r / pw) * nc * pw + r % pw;
+        if (r >= rows) { for (k = 0; k < nc; ++k) dst[k * pw] = 0.0; continue; }
+        if (xd) {
+            const double *src = xd + r * ld + c0;
+            for (k = 0; k < nc; ++k) dst[k * pw] = src[k];
         } else {
-            for (k = 0; k < SSM__W; ++k) dst[k] = 0.0;
+            const ssm_real *src = x + r * ld + c0;
+            if (refd) for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k] - refd[c0 + k];
+            else if (refr) for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k] - (double)refr[c0 + k];
+            else for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k];
         }
     }
 }
 
-/* 4x4 tile of PA rows against PB rows: out[4x+y] = PA_x . PB_y over SSM__W coordinates,
-   eight partial sums per product (lane l takes coordinates k = l mod 8). */
+/* G[(gi+i)*ldg + gj+j] += PA_i . PB_j over kc (PA in MR panels, PB in NR panels, from
+   ssm__pack_rows); tri: PA == PB and only j <= i is written. */
+SSM__PRIV void ssm__gram_tiles(double *G, size_t ldg, size_t gi, size_t gj, const double *PA, size_t na,
+                               const double *PB, size_t nb, size_t kc, int tri, const ssm__kern *kn)
+{
+    size_t MR = kn->mr, NR = kn->nr, i0, j0, i, j;
+    double t[8 * 24];
+    for (j0 = 0; j0 < nb; j0 += NR) {
+        const double *pb = PB + (j0 / NR) * kc * NR;
+        for (i0 = tri ? j0 / MR * MR : 0; i0 < na; i0 += MR) {
+            const double *pa = PA + (i0 / MR) * kc * MR;
+            if (i0 + MR <= na && j0 + NR <= nb && (!tri || j0 + NR <= i0 + 1)) {
+                kn->mk(G + (gi + i0) * ldg + gj + j0, ldg, pa, pb, kc, 1);
+                continue;
+            }
+            kn->mk(t, NR, pa, pb, kc, 0);
+            for (i = 0; i < MR && i0 + i < na; ++i)
+                for (j = 0; j < NR && j0 + j < nb && (!tri || j0 + j <= i0 + i); ++j)
+                    G[(gi + i0 + i) * ldg + gj + j0 + j] += t[i * NR + j];
+        }
+    }
+}
+
+/* copy the block rows r0..r0+nr, columns q0..q0+nq of G to its transpose (tri: the lower
+   triangle of a diagonal block, r0 == q0) */
+SSM__PRIV void ssm__gram_mirror(double *G, size_t ldg, size_t r0, size_t nr, size_t q0, size_t nq, int tri)
+{
+    size_t i, j;
+    for (i = 0; i < nr; ++i)
+        for (j = 0; j < (tri ? i : nq); ++j) G[(q0 + j) * ldg + r0 + i] = G[(r0 + i) * ldg + q0 + j];
+}
+
+/* out[j*ldo + c] = sum_i coef[j*ldc + i] (x[i*ldx + c] - ref[c]) for j < M, c < D: the mode
+   combination (modes = coef X_centred), coordinate chunks of up to SSM__W. PA holds
+   ceil24(M) x K, PB K x SSM__W doubles. */
+SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_t ldc, size_t M,
+                            const ssm_real *x, size_t ldx, size_t K, size_t D, const double *refd,
+                            double *PA, double *PB, const ssm__kern *kn)
+{
+    size_t MR = kn->mr, NR = kn->nr, W = SSM__W / NR * NR, c0, i0, j0, i, j, k;
+    double t[8 * 24];
+    ssm__pack_rows(PA, MR, NULL, coef, M, ldc, 0, K, NULL, NULL);
+    for (c0 = 0; c0 < D; c0 += W) {
+        size_t nc = D - c0 < W ? D - c0 : W;
+        for (j0 = 0; j0 < nc; j0 += NR) {   /* B panel: NR coordinates of every shape, k-major */
+            double *pb = PB + (j0 / NR) * K * NR;
+            size_t w = nc - j0 < NR ? nc - j0 : NR;
+            for (k = 0; k < K; ++k) {
+                const ssm_real *src = x + k * ldx + c0 + j0;
+                for (j = 0; j < w; ++j) pb[k * NR + j] = (double)src[j] - (refd ? refd[c0 + j0 + j] : 0.0);
+                for (; j < NR; ++j) pb[k * NR + j] = 0.0;
+            }
+        }
+        for (j0 = 0; j0 < nc; j0 += NR) {
+            const double *pb = PB + (j0 / NR) * K * NR;
+            for (i0 = 0; i0 < M; i0 += MR) {
+                const double *pa = PA + (i0 / MR) * K * MR;
+                if (sizeof(ssm_real) == sizeof(double) && i0 + MR <= M && j0 + NR <= nc) {
+                    kn->mk((double *)(void *)(out + i0 * ldo + c0 + j0), ldo, pa, pb, K, 0);
+                    continue;
+                }
+                kn->mk(t, NR, pa, pb, K, 0);
+                for (i = 0; i < MR && i0 + i < M; ++i)
+                    for (j = 0; j < NR && j0 + j < nc; ++j) out[(i0 + i) * ldo + c0 + j0 + j] = (ssm_real)t[i * NR + j];
+            }
+        }
+    }
+}
+
+/* 8-wide vectors for the specificity reconstruction (ssm__recon_block) */
 #if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT)
 typedef double ssm__v8 __attribute__((vector_size(64)));
 #define SSM__V8 1
-SSM__PRIV SSM__HOT void ssm__tile4x4(double out[16], const double *pa, const double *pb)
-{
-    SSM__CONTRACT
-    ssm__v8 acc[16];
-    size_t k; int x;
-    memset(acc, 0, sizeof acc);
-    for (k = 0; k < SSM__W; k += 8) {
-        ssm__v8 a0, a1, a2, a3, b0, b1, b2, b3;
-        memcpy(&a0, pa + k, 64); memcpy(&a1, pa + SSM__W + k, 64);
-        memcpy(&a2, pa + 2 * SSM__W + k, 64); memcpy(&a3, pa + 3 * SSM__W + k, 64);
-        memcpy(&b0, pb + k, 64); memcpy(&b1, pb + SSM__W + k, 64);
-        memcpy(&b2, pb + 2 * SSM__W + k, 64); memcpy(&b3, pb + 3 * SSM__W + k, 64);
-        acc[0] += a0 * b0; acc[1] += a0 * b1; acc[2] += a0 * b2; acc[3] += a0 * b3;
-        acc[4] += a1 * b0; acc[5] += a1 * b1; acc[6] += a1 * b2; acc[7] += a1 * b3;
-        acc[8] += a2 * b0; acc[9] += a2 * b1; acc[10] += a2 * b2; acc[11] += a2 * b3;
-        acc[12] += a3 * b0; acc[13] += a3 * b1; acc[14] += a3 * b2; acc[15] += a3 * b3;
-    }
-    for (x = 0; x < 16; ++x)
-        out[x] = ((acc[x][0] + acc[x][1]) + (acc[x][2] + acc[x][3])) + ((acc[x][4] + acc[x][5]) + (acc[x][6] + acc[x][7]));
-}
-#else
-SSM__PRIV SSM__HOT void ssm__tile4x4(double out[16], const double *pa, const double *pb)
-{
-    SSM__CONTRACT
-    double acc[16][8];
-    size_t k; int x, y, l;
-    for (x = 0; x < 16; ++x) for (l = 0; l < 8; ++l) acc[x][l] = 0.0;
-    for (k = 0; k < SSM__W; k += 8)
-        for (x = 0; x < 4; ++x) for (y = 0; y < 4; ++y) for (l = 0; l < 8; ++l)
-            acc[4 * x + y][l] += pa[(size_t)x * SSM__W + k + (size_t)l] * pb[(size_t)y * SSM__W + k + (size_t)l];
-    for (x = 0; x < 16; ++x)
-        out[x] = ((acc[x][0] + acc[x][1]) + (acc[x][2] + acc[x][3])) + ((acc[x][4] + acc[x][5]) + (acc[x][6] + acc[x][7]));
-}
 #endif
-
-/* G[(a0+i)*ldg + b0+j] += PA_i . PB_j (and the mirror). sym 1: PA == PB, a0 == b0, lower tiles
-   only; sym -1: rectangular, no mirror. */
-SSM__PRIV void ssm__gram_chunk(double *G, size_t ldg, const double *PA, size_t na, size_t a0,
-                               const double *PB, size_t nb, size_t b0, int sym)
-{
-    size_t i0, j0; int x, y; double t[16];
-    for (i0 = 0; i0 < na; i0 += 4) {
-        size_t jend = sym == 1 ? i0 + 1 : nb;
-        for (j0 = 0; j0 < jend; j0 += 4) {
-            ssm__tile4x4(t, PA + i0 * SSM__W, PB + j0 * SSM__W);
-            for (x = 0; x < 4; ++x) for (y = 0; y < 4; ++y) {
-                size_t i = i0 + (size_t)x, j = j0 + (size_t)y;
-                if (i >= na || j >= nb) continue;
-                if (sym == 1) {
-                    if (j > i) continue;
-                    G[(a0 + i) * ldg + a0 + j] += t[4 * x + y];
-                    if (j != i) G[(a0 + j) * ldg + a0 + i] += t[4 * x + y];
-                } else {
-                    G[(a0 + i) * ldg + b0 + j] += t[4 * x + y];
-                    if (sym == 0) G[(b0 + j) * ldg + a0 + i] += t[4 * x + y];
-                }
-            }
-        }
-    }
-}
-
-/* out rows j (M of them) cols c0..c0+nc: sum_i coef[j*ldc + i] P[i]; coef rows padded to 4. */
-SSM__PRIV SSM__HOT void ssm__combine_chunk(ssm_real *out, size_t ldo, size_t c0, size_t nc, const double *coef,
-                                  size_t ldc, size_t M, const double *P, size_t K)
-{
-    SSM__CONTRACT
-    size_t j0, w0, i; int a, l;
-    /* column slices outermost: the K x 16 slice of P stays in L1 while all modes use it */
-    for (w0 = 0; w0 < nc; w0 += 16) {
-        for (j0 = 0; j0 < M; j0 += 8) {
-            const double *cr[8];
-            double res[8][16];
-            for (a = 0; a < 8; ++a) cr[a] = coef + (j0 + (size_t)a < M ? j0 + (size_t)a : j0) * ldc;
-#ifdef SSM__V8
-            ssm__v8 acc[8][2];
-            memset(acc, 0, sizeof acc);
-            for (i = 0; i < K; ++i) {
-                ssm__v8 p0, p1;
-                memcpy(&p0, P + i * SSM__W + w0, 64); memcpy(&p1, P + i * SSM__W + w0 + 8, 64);
-                for (a = 0; a < 8; ++a) { double c = cr[a][i]; acc[a][0] += c * p0; acc[a][1] += c * p1; }
-            }
-            for (a = 0; a < 8; ++a) { memcpy(res[a], &acc[a][0], 64); memcpy(res[a] + 8, &acc[a][1], 64); }
-#else
-            for (a = 0; a < 8; ++a) for (l = 0; l < 16; ++l) res[a][l] = 0.0;
-            for (i = 0; i < K; ++i) {
-                const double *pr = P + i * SSM__W + w0;
-                for (a = 0; a < 8; ++a) { double c = cr[a][i]; for (l = 0; l < 16; ++l) res[a][l] += c * pr[l]; }
-            }
-#endif
-            for (a = 0; a < 8 && j0 + (size_t)a < M; ++a)
-                for (l = 0; l < 16 && w0 + (size_t)l < nc; ++l)
-                    out[(j0 + (size_t)a) * ldo + c0 + w0 + (size_t)l] = (ssm_real)res[a][l];
-        }
-    }
-}
 
 /* xblk rows sb (nbk of them, stride D) += sum_{j in [j0, j1)} b[sb][j] modes_j (stride D) */
 SSM__PRIV SSM__HOT void ssm__recon_block(double *xblk, size_t nbk, const double *modes, size_t D,
@@ -1402,7 +1491,6 @@ SSM_PCA_DEF size_t ssm_pca_max_modes(size_t K, size_t N)
     return (K - 1 < D) ? K - 1 : D;
 }
 
-SSM__PRIV size_t ssm__round4(size_t n) { return (n + 3) & ~(size_t)3; }
 
 SSM_PCA_DEF size_t ssm_pca_workspace_size(size_t K, size_t N)
 {
@@ -1411,7 +1499,8 @@ SSM_PCA_DEF size_t ssm_pca_workspace_size(size_t K, size_t N)
     if (K < D) {
         if (!ssm__mul(K, K, &t)) return 0;
         if (!ssm__add(t, 4 * K, &t) || !ssm__add(t, D, &t)) return 0;
-        if (!ssm__mul(ssm__round4(K), SSM__W, &u) || !ssm__add(t, u, &tot)) return 0;
+        /* packed panels: Gram ceil24(K) x 256 twice; combination ceil24(M) x K + K x 256 */
+        if (!ssm__mul(ssm__roundrp(K), (K > SSM__W ? K : SSM__W) + SSM__W, &u) || !ssm__add(t, u, &tot)) return 0;
     } else {
         if (!ssm__mul(D, D, &t) || !ssm__add(t, 4 * D, &tot)) return 0;
     }
@@ -1443,9 +1532,10 @@ SSM__PRIV size_t ssm__count_nonzero(const double *lam, size_t n, size_t cap)
     return k;
 }
 
-SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
-                                  double *total_variance, const ssm_real *X, size_t K, size_t N,
-                                  size_t max_modes, void *ws, size_t ws_bytes)
+/* ssm_pca_ws with a given kernel (the tests compare the paths) */
+SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
+                                   double *total_variance, const ssm_real *X, size_t K, size_t N,
+                                   size_t max_modes, void *ws, size_t ws_bytes, const ssm__kern *kn)
 {
     size_t D, KD, need, i, j, c0, cap, M;
     double *meand, tot;
@@ -1460,18 +1550,21 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
     cap = ssm_pca_max_modes(K, N);
     if (max_modes && max_modes < cap) cap = max_modes;
     if (K < D) {
-        double *G = (double *)ws, *work = G + K * K, *lam = work + 2 * K, *P;
+        double *G = (double *)ws, *work = G + K * K, *lam = work + 2 * K, *PA, *PB;
         meand = lam + K;
-        P = meand + D;
+        PA = meand + D;
+        PB = PA + ssm__roundrp(K) * (K > SSM__W ? K : SSM__W);
         for (j = 0; j < D; ++j) meand[j] = 0.0;
         for (i = 0; i < K; ++i) for (j = 0; j < D; ++j) meand[j] += X[i * D + j];
         for (j = 0; j < D; ++j) meand[j] /= (double)K;
         for (i = 0; i < K * K; ++i) G[i] = 0.0;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(K), X, K, D, c0, nc, meand, NULL);
-            ssm__gram_chunk(G, K, P, K, 0, P, K, 0, 1);
+            ssm__pack_rows(PA, kn->mr, X, NULL, K, D, c0, nc, meand, NULL);
+            ssm__pack_rows(PB, kn->nr, X, NULL, K, D, c0, nc, meand, NULL);
+            ssm__gram_tiles(G, K, 0, 0, PA, K, PB, K, nc, 1, kn);
         }
+        ssm__gram_mirror(G, K, 0, K, 0, K, 1);
         tot = 0.0;
         for (i = 0; i < K; ++i) tot += G[i * K + i];
         ssm__centre_gram(G, K, lam);   /* mean already removed; re-centring is exact and cheap */
@@ -1484,11 +1577,7 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
             for (i = 0; i < K; ++i) G[j * K + i] *= f;
             variances[j] = (ssm_real)(lam[j] / (double)(K - 1));
         }
-        for (c0 = 0; c0 < D && M > 0; c0 += SSM__W) {
-            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(K), X, K, D, c0, nc, meand, NULL);
-            ssm__combine_chunk(modes, D, c0, nc, G, K, M, P, K);
-        }
+        if (M > 0) ssm__combine(modes, D, G, K, M, X, D, K, D, meand, PA, PB, kn);
     } else {
         double *C = (double *)ws, *work = C + D * D, *lam = work + 2 * D;
         meand = lam + D;
@@ -1522,11 +1611,19 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
     return SSM_OK;
 }
 
+SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
+                                  double *total_variance, const ssm_real *X, size_t K, size_t N,
+                                  size_t max_modes, void *ws, size_t ws_bytes)
+{
+    return ssm__pca_ws_k(mean, modes, variances, n_modes, total_variance, X, K, N, max_modes, ws, ws_bytes,
+                         ssm__kern_get(3));
+}
+
 /* ---------------------------------------------------------------- streaming Gram */
 SSM_PCA_DEF size_t ssm_gram_storage_size(size_t K, size_t max_rows)
 {
     size_t a, b, t;
-    if (!ssm__mul(K, K, &a) || !ssm__mul(ssm__round4(max_rows), 2 * SSM__W, &b) || !ssm__add(a, b, &t)) return 0;
+    if (!ssm__mul(K, K, &a) || !ssm__mul(ssm__roundrp(max_rows), 2 * SSM__W, &b) || !ssm__add(a, b, &t)) return 0;
     return ssm__dbytes(t);
 }
 
@@ -1549,7 +1646,7 @@ SSM_PCA_DEF ssm_result ssm_gram_init(ssm_gram *g, size_t K, size_t dim, const ss
 SSM_PCA_DEF ssm_result ssm_gram_add(ssm_gram *g, const ssm_real *a, size_t a0, size_t na, size_t lda,
                                     const ssm_real *b, size_t b0, size_t nb, size_t ldb, size_t c0, size_t nc)
 {
-    int sym; size_t c, i;
+    int sym; size_t c, i; const ssm__kern *kn = ssm__kern_get(3);
     if (!g || !g->g || !a || !b || na == 0 || nb == 0 || nc == 0) return SSM_ERR_ARG;
     if (na > g->max_rows || nb > g->max_rows || a0 > g->n_shapes || na > g->n_shapes - a0 ||
         b0 > g->n_shapes || nb > g->n_shapes - b0 || c0 > g->dim || nc > g->dim - c0 || lda < nc || ldb < nc)
@@ -1560,15 +1657,15 @@ SSM_PCA_DEF ssm_result ssm_gram_add(ssm_gram *g, const ssm_real *a, size_t a0, s
     if (!sym) for (i = 0; i < nb; ++i) if (!ssm__all_finite(b + i * ldb, nc)) return SSM_ERR_NONFINITE;
     for (c = 0; c < nc; c += SSM__W) {
         size_t w = nc - c < SSM__W ? nc - c : SSM__W;
-        double *PA = g->scratch_, *PB = PA + ssm__round4(g->max_rows) * SSM__W;
+        double *PA = g->scratch_, *PB = PA + ssm__roundrp(g->max_rows) * SSM__W;
+        const ssm_real *rf = g->ref ? g->ref + c0 + c : NULL;
         /* the packed chunk is columns c0+c.. of the shape; ref is indexed from c0 */
-        ssm__pack(PA, ssm__round4(na), a + c, na, lda, 0, w, NULL, g->ref ? g->ref + c0 + c : NULL);
-        if (sym) ssm__gram_chunk(g->g, g->n_shapes, PA, na, a0, PA, na, a0, 1);
-        else {
-            ssm__pack(PB, ssm__round4(nb), b + c, nb, ldb, 0, w, NULL, g->ref ? g->ref + c0 + c : NULL);
-            ssm__gram_chunk(g->g, g->n_shapes, PA, na, a0, PB, nb, b0, 0);
-        }
+        ssm__pack_rows(PA, kn->mr, a + c, NULL, na, lda, 0, w, NULL, rf);
+        ssm__pack_rows(PB, kn->nr, sym ? a + c : b + c, NULL, sym ? na : nb, sym ? lda : ldb, 0, w, NULL, rf);
+        ssm__gram_tiles(g->g, g->n_shapes, a0, sym ? a0 : b0, PA, na, PB, sym ? na : nb, w, sym, kn);
     }
+    /* the block just summed is the authoritative copy: mirror it (G stays symmetric) */
+    ssm__gram_mirror(g->g, g->n_shapes, a0, na, sym ? a0 : b0, sym ? na : nb, sym);
     return SSM_OK;
 }
 
@@ -2671,14 +2768,15 @@ SSM__PRIV ssm_result ssm__spec_beta(const ssm__eval *e, ssm__spec *s)
     if (Ml) {
         double *PA, *PB;
         size_t c0;
-        s->pack = (double *)ssm__alloc(e->a, ssm__dbytes((ssm__round4(Ml) + ssm__round4(K)) * SSM__W));
+        const ssm__kern *kn = ssm__kern_get(3);
+        s->pack = (double *)ssm__alloc(e->a, ssm__dbytes((ssm__roundrp(Ml) + ssm__roundrp(K)) * SSM__W));
         if (!s->pack) return SSM_ERR_NOMEM;
-        PA = s->pack; PB = PA + ssm__round4(Ml) * SSM__W;
+        PA = s->pack; PB = PA + ssm__roundrp(Ml) * SSM__W;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(PA, ssm__round4(Ml), e->full.modes, Ml, D, c0, nc, NULL, NULL);
-            ssm__pack(PB, ssm__round4(K), e->aligned, K, D, c0, nc, NULL, e->full.mean);
-            ssm__gram_chunk(s->beta, K, PA, Ml, 0, PB, K, 0, -1);
+            ssm__pack_rows(PA, kn->mr, e->full.modes, NULL, Ml, D, c0, nc, NULL, NULL);
+            ssm__pack_rows(PB, kn->nr, e->aligned, NULL, K, D, c0, nc, NULL, e->full.mean);
+            ssm__gram_tiles(s->beta, K, 0, 0, PA, Ml, PB, K, nc, 0, kn);
         }
     }
     for (i = 0; i < K; ++i) {
@@ -3471,7 +3569,7 @@ SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n, size_t M)
 {
     size_t a = ssm_fit_points_workspace_size(n, M), b, t, u;
     if (a == 0 || !ssm__mul(M, M, &b) || !ssm__mul(b, 2, &b) || !ssm__mul(M, 4, &t) || !ssm__add(b, t, &b) ||
-        !ssm__mul(SSM__W, ssm__round4(M), &u) || !ssm__add(b, u, &b) || !ssm__mul(b, sizeof(double), &b) ||
+        !ssm__mul(SSM__W + M, ssm__roundrp(M), &u) || !ssm__add(b, u, &b) || !ssm__mul(b, sizeof(double), &b) ||
         !ssm__add(a, b, &a))
         return 0;
     return a;
@@ -3562,7 +3660,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
                                         const size_t *index, const ssm_real *points, const ssm_real *sd,
                                         size_t n, const ssm_posterior_params *p, void *ws, size_t ws_bytes)
 {
-    size_t M = 0, need, i, c0, D; ssm_result r, rr; ssm_transform T; double *c, *C, *tail, *ev, *work, *P, tot = 0.0;
+    size_t M = 0, need, i, D; ssm_result r, rr; ssm_transform T; double *c, *C, *tail, *ev, *work, *P, tot = 0.0;
     if (!post || !post->mean || !post->modes || !post->variances) return SSM_ERR_ARG;
     r = ssm__post_check(m, post->mean, index, points, sd, n, p, &M);
     if (r != SSM_OK) return r;
@@ -3574,7 +3672,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
     rr = ssm__post_run(m, ws, M, &T, &c, &C, &tail, index, points, sd, n, p);
     if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
     D = 3 * m->n_points;
-    ev = tail; work = ev + M; P = work + 2 * M;   /* P: packed prior modes, ceil4(M) x 256 */
+    ev = tail; work = ev + M; P = work + 2 * M;   /* P: packed panels, ceil24(M) x M + M x 256 */
     /* posterior mean: mean + V (sqrt(lambda) c) */
     for (i = 0; i < D; ++i) post->mean[i] = m->mean[i];
     for (i = 0; i < M; ++i) {
@@ -3585,11 +3683,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
     if (M) {
         r = ssm_eigen_sym(C, ev, M, work);   /* rows of C: eigenvectors of cov(b | y) */
         if (r != SSM_OK) return r;
-        for (c0 = 0; c0 < D; c0 += SSM__W) {
-            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(M), m->modes, M, D, c0, nc, NULL, NULL);
-            ssm__combine_chunk(post->modes, D, c0, nc, C, M, M, P, M);
-        }
+        ssm__combine(post->modes, D, C, M, M, m->modes, D, M, D, NULL, P, P + ssm__roundrp(M) * M, ssm__kern_get(3));
         for (i = 0; i < M; ++i) {
             ssm__fix_sign(post->modes + i * D, D);
             post->variances[i] = (ssm_real)(ev[i] > 0.0 ? ev[i] : 0.0);

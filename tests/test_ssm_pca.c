@@ -907,6 +907,92 @@ static void test_result_codes(void **st)
     tu_check_codes(t, sizeof t / sizeof t[0], ssm_str, "unknown ssm_result");
 }
 
+/* ------------------------------------------------------------------ kernel paths */
+/* The Gram and mode-combination kernels: every path the CPU runs (portable, AVX2, AVX-512)
+   against a long-double reference within the stated bound |dG_ij| <= gamma_n sum_k |x_ik x_jk|,
+   n = 256 + ceil(D / 256) (chunk sums, then the sum over chunks); AVX2 and AVX-512 bit-identical
+   (same order, both fused); ssm_pca_ws on the portable path against the dispatched one. */
+static void test_kernel_paths(void **st)
+{
+    const size_t K = 37, N = 101, D = 3 * N, nk = 3;
+    const ssm__kern *kn[3];
+    ssm_real *X = make_population(77, K, N, 6, 0.5, 0);
+    double *G[3], *ref = (double *)malloc(K * K * sizeof(double)), *aref = (double *)malloc(K * K * sizeof(double));
+    double *meand = (double *)malloc(D * sizeof(double)), *PA = (double *)malloc(ssm__roundrp(K) * 256 * sizeof(double));
+    double *PB = (double *)malloc(ssm__roundrp(K) * (K + 256) * sizeof(double)), *coef = (double *)malloc(K * K * sizeof(double));
+    ssm_real *out[3];
+    size_t i, j, q, c0, p, wsb = ssm_pca_workspace_size(K, N), Mp[2];
+    double nu = (double)(256 + (D + 255) / 256) * 1.1102230246251565e-16, gam = nu / (1 - nu);
+    uint64_t s = 5;
+    (void)st;
+    kn[0] = ssm__kern_get(0); kn[1] = ssm__kern_get(2); kn[2] = ssm__kern_get(3);
+    print_message("kernel paths: portable %s, at most AVX2 %s, best %s (ssm_kernel_isa %s)\n", kn[0]->name,
+                  kn[1]->name, kn[2]->name, ssm_kernel_isa());
+    assert_string_equal(ssm_kernel_isa(), kn[2]->name);
+    for (q = 0; q < D; ++q) {
+        meand[q] = 0;
+        for (i = 0; i < K; ++i) meand[q] += X[i * D + q];
+        meand[q] /= (double)K;
+    }
+    for (i = 0; i < K; ++i) for (j = 0; j < K; ++j) {
+        long double t = 0, a = 0;
+        for (q = 0; q < D; ++q) {
+            long double u = ((long double)X[i * D + q] - meand[q]) * ((long double)X[j * D + q] - meand[q]);
+            t += u; a += u < 0 ? -u : u;
+        }
+        ref[i * K + j] = (double)t; aref[i * K + j] = (double)a;
+    }
+    for (i = 0; i < K * K; ++i) coef[i] = tu_rng_normal(&s);
+    for (p = 0; p < nk; ++p) {
+        G[p] = (double *)calloc(K * K, sizeof(double));
+        out[p] = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+        for (c0 = 0; c0 < D; c0 += 256) {
+            size_t nc = D - c0 < 256 ? D - c0 : 256;
+            ssm__pack_rows(PA, kn[p]->mr, X, NULL, K, D, c0, nc, meand, NULL);
+            ssm__pack_rows(PB, kn[p]->nr, X, NULL, K, D, c0, nc, meand, NULL);
+            ssm__gram_tiles(G[p], K, 0, 0, PA, K, PB, K, nc, 1, kn[p]);
+        }
+        ssm__gram_mirror(G[p], K, 0, K, 0, K, 1);
+        for (i = 0; i < K; ++i) for (j = 0; j < K; ++j) {
+            assert_true(G[p][i * K + j] == G[p][j * K + i]);
+            assert_true(fabs(G[p][i * K + j] - ref[i * K + j]) <= gam * aref[i * K + j] + 1e-300);
+        }
+        /* combination: out = coef (K x K, rows of K) times the centred data; K - 2 rows (edges) */
+        ssm__combine(out[p], D, coef, K, K - 2, X, D, K, D, meand, PB, PA, kn[p]);
+        for (j = 0; j < K - 2; ++j) for (q = 0; q < D; q += 7) {
+            long double t = 0, a = 0;
+            for (i = 0; i < K; ++i) {
+                long double u = (long double)coef[j * K + i] * ((long double)X[i * D + q] - meand[q]);
+                t += u; a += u < 0 ? -u : u;
+            }
+            assert_true(fabs((double)out[p][j * D + q] - (double)t) <=
+                        TOLF(2.0 * (double)K * 1.2e-16 * (double)a, 1.2e-7 * (double)(a + (t < 0 ? -t : t))) + 1e-300);
+        }
+    }
+    if (kn[1] != kn[0] && kn[2] != kn[1]) {   /* AVX2 and AVX-512: the same bits */
+        assert_memory_equal(G[1], G[2], K * K * sizeof(double));
+        assert_memory_equal(out[1], out[2], (K - 2) * D * sizeof(ssm_real));
+    }
+    {   /* whole PCA: portable against dispatched */
+        ssm_real *mean[2], *modes[2], *var[2];
+        void *ws = malloc(wsb);
+        for (p = 0; p < 2; ++p) {
+            mean[p] = (ssm_real *)malloc(D * sizeof(ssm_real)); modes[p] = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+            var[p] = (ssm_real *)malloc(K * sizeof(ssm_real));
+            assert_int_equal(ssm__pca_ws_k(mean[p], modes[p], var[p], &Mp[p], NULL, X, K, N, 0, ws, wsb, kn[p ? 2 : 0]), SSM_OK);
+        }
+        assert_int_equal(Mp[0], Mp[1]);
+        assert_memory_equal(mean[0], mean[1], D * sizeof(ssm_real));
+        for (j = 0; j < Mp[0]; ++j) assert_true(fabs((double)var[0][j] - (double)var[1][j]) <= TOLF(1e-12, 1e-6) * (double)var[0][0]);
+        for (j = 0; j < 3; ++j)   /* well-separated leading modes (30 / (j + 1) amplitudes) */
+            for (q = 0; q < D; ++q) assert_true(fabs((double)modes[0][j * D + q] - (double)modes[1][j * D + q]) <= TOLF(1e-10, 1e-6));
+        for (p = 0; p < 2; ++p) { free(mean[p]); free(modes[p]); free(var[p]); }
+        free(ws);
+    }
+    for (p = 0; p < nk; ++p) { free(G[p]); free(out[p]); }
+    free(X); free(ref); free(aref); free(meand); free(PA); free(PB); free(coef);
+}
+
 int main(void)
 {
     (void)tu_unused_;
@@ -928,6 +1014,7 @@ int main(void)
         cmocka_unit_test(test_augment_models),
         cmocka_unit_test(test_alloc_failures),
         cmocka_unit_test(test_result_codes),
+        cmocka_unit_test(test_kernel_paths),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
