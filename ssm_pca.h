@@ -1532,10 +1532,11 @@ SSM__PRIV size_t ssm__count_nonzero(const double *lam, size_t n, size_t cap)
     return k;
 }
 
-/* ssm_pca_ws with a given kernel (the tests compare the paths) */
+/* ssm_pca_ws with a given kernel (the tests compare the paths); frac > 0: only the modes that
+   ssm_modes_for_variance(frac) keeps are formed (ssm_model_fit's variance rule) */
 SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
                                    double *total_variance, const ssm_real *X, size_t K, size_t N,
-                                   size_t max_modes, void *ws, size_t ws_bytes, const ssm__kern *kn)
+                                   size_t max_modes, void *ws, size_t ws_bytes, const ssm__kern *kn, double frac)
 {
     size_t D, KD, need, i, j, c0, cap, M;
     double *meand, tot;
@@ -1577,6 +1578,7 @@ SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *va
             for (i = 0; i < K; ++i) G[j * K + i] *= f;
             variances[j] = (ssm_real)(lam[j] / (double)(K - 1));
         }
+        if (frac > 0.0 && M > 0) M = ssm_modes_for_variance(variances, M, tot / (double)(K - 1), frac);
         if (M > 0) ssm__combine(modes, D, G, K, M, X, D, K, D, meand, PA, PB, kn);
     } else {
         double *C = (double *)ws, *work = C + D * D, *lam = work + 2 * D;
@@ -1616,7 +1618,7 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
                                   size_t max_modes, void *ws, size_t ws_bytes)
 {
     return ssm__pca_ws_k(mean, modes, variances, n_modes, total_variance, X, K, N, max_modes, ws, ws_bytes,
-                         ssm__kern_get(3));
+                         ssm__kern_get(3), 0.0);
 }
 
 /* ---------------------------------------------------------------- streaming Gram */
@@ -1882,7 +1884,10 @@ SSM_PCA_DEF ssm_result ssm_model_fit_ws(ssm_model *m, ssm_real *aligned, ssm_tra
     gp.align = p ? p->align : 0; gp.max_iter = p ? p->max_iter : 0; gp.tol = p ? p->tol : 0.0;
     r = ssm_gpa_ws(aligned, m->mean, xf, NULL, shapes, K, N, &gp, ws, ws_bytes);
     if (r != SSM_OK) return r;
-    r = ssm_pca_ws(m->mean, m->modes, m->variances, &M, &tot, aligned, K, N, cap, ws, ws_bytes);
+    /* form only the modes the rule keeps (the same count ssm__apply_rule gives afterwards) */
+    if (p && p->mode_rule == SSM_MODES_COUNT && p->n_modes < cap) cap = p->n_modes;
+    r = ssm__pca_ws_k(m->mean, m->modes, m->variances, &M, &tot, aligned, K, N, cap, ws, ws_bytes, ssm__kern_get(3),
+                      p && p->mode_rule == SSM_MODES_VARIANCE ? (p->variance_fraction > 0.0 && p->variance_fraction <= 1.0 ? p->variance_fraction : 0.98) : 0.0);
     if (r != SSM_OK) return r;
     m->n_points = N; m->n_modes = M; m->n_train = K; m->total_variance = tot;
     m->align = gp.align; m->owned_ = NULL;

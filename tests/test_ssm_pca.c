@@ -979,7 +979,7 @@ static void test_kernel_paths(void **st)
         for (p = 0; p < 2; ++p) {
             mean[p] = (ssm_real *)malloc(D * sizeof(ssm_real)); modes[p] = (ssm_real *)malloc(K * D * sizeof(ssm_real));
             var[p] = (ssm_real *)malloc(K * sizeof(ssm_real));
-            assert_int_equal(ssm__pca_ws_k(mean[p], modes[p], var[p], &Mp[p], NULL, X, K, N, 0, ws, wsb, kn[p ? 2 : 0]), SSM_OK);
+            assert_int_equal(ssm__pca_ws_k(mean[p], modes[p], var[p], &Mp[p], NULL, X, K, N, 0, ws, wsb, kn[p ? 2 : 0], 0.0), SSM_OK);
         }
         assert_int_equal(Mp[0], Mp[1]);
         assert_memory_equal(mean[0], mean[1], D * sizeof(ssm_real));
