@@ -3,7 +3,10 @@
    N = 10242; leave-one-out generalisation at K = 50. Synthetic shapes: a sphere of N points
    deformed by 12 smooth random fields with decaying amplitude, noise, random similarity.
    Memory: peak bytes held by ssm_pca.h allocations (counting allocator) and ru_maxrss.
-   usage: build/bench_ssm_pca [--quick]   (quick: only the smallest size) */
+   numpy's Gram route, sklearn's PCA and a numpy GPA run in the same process run (bench/ref_ssm_pca.py;
+   SSM_BENCH_BLAS_DIR=dir puts dir on numpy's LD_LIBRARY_PATH, e.g. an OpenBLAS).
+   usage: build/bench_ssm_pca [--quick]   (quick: the 50x10242, 200x10242, 200x40962 PCA rows only, no
+   sklearn or numpy GPA on the last: about 25 s CPU) */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -119,45 +122,79 @@ static int have_numpy(void)
     return system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") == 0;
 }
 
-/* runs the numpy reference on the centred matrix; returns gram+eigh seconds or -1 */
-static double numpy_ref(const ssm_real *A, const ssm_real *mean, size_t K, size_t D, double *np_top, char *blas, size_t bl)
+static double loadavg(void)
 {
-    char path[64], cmd[512], line[512];
-    FILE *f, *pp;
+    double l = -1;
+    FILE *f = fopen("/proc/loadavg", "r");
+    if (f) { if (fscanf(f, "%lf", &l) != 1) l = -1; fclose(f); }
+    return l;
+}
+
+/* K x D reals as little-endian float64 into a fresh /tmp file (x86-64: already little-endian) */
+static int write_f64(char *path, size_t pl, const ssm_real *A, size_t K, size_t D)
+{
     size_t i, q;
-    double t = -1;
     int fd;
+    FILE *f;
     double *row = (double *)malloc(D * sizeof(double));
-    snprintf(path, sizeof path, "/tmp/bench_ssm_pca_XXXXXX");
+    snprintf(path, pl, "/tmp/bench_ssm_pca_XXXXXX");
     fd = mkstemp(path);
     if (fd < 0 || !row) { free(row); return -1; }
     f = fdopen(fd, "wb");
     for (i = 0; i < K; ++i) {
-        for (q = 0; q < D; ++q) row[q] = (double)A[i * D + q] - (double)mean[q];
-        fwrite(row, sizeof(double), D, f);   /* x86-64: little-endian already */
+        for (q = 0; q < D; ++q) row[q] = (double)A[i * D + q];
+        fwrite(row, sizeof(double), D, f);
     }
     fclose(f);
     free(row);
-    snprintf(cmd, sizeof cmd, "OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 /usr/bin/python3 bench/ref_ssm_pca.py %s %zu %zu 3", path, K, D);
+    return 0;
+}
+
+/* runs bench/ref_ssm_pca.py MODE on the matrix; fills the named values (missing: -1) */
+typedef struct ref_out {
+    double gram, eigh, route, route_modes, route_peak, route_top, sk, sk_peak, gpa, gpa_peak, gpa_it;
+    char blas[512], sk_ver[32];
+} ref_out;
+static void numpy_ref(const char *mode, const ssm_real *A, size_t K, size_t D, int reps, ref_out *o)
+{
+    char path[64], cmd[1024], line[1024];
+    const char *blas_dir = getenv("SSM_BENCH_BLAS_DIR");   /* e.g. an OpenBLAS unpacked from its .deb */
+    FILE *pp;
+    if (write_f64(path, sizeof path, A, K, D) != 0) return;
+    snprintf(cmd, sizeof cmd, "%s%s%sOPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 /usr/bin/python3 "
+             "bench/ref_ssm_pca.py %s %s %zu %zu %d", blas_dir && *blas_dir ? "LD_LIBRARY_PATH=" : "",
+             blas_dir && *blas_dir ? blas_dir : "", blas_dir && *blas_dir ? " " : "", mode, path, K, D, reps);
     pp = popen(cmd, "r");
     if (pp) {
         while (fgets(line, sizeof line, pp)) {
             double v;
-            if (sscanf(line, "gram_eigh_seconds %lf", &v) == 1) t = v;
-            if (sscanf(line, "top_eigenvalue %lf", &v) == 1) *np_top = v;
-            if (strncmp(line, "blas ", 5) == 0) { snprintf(blas, bl, "%s", line + 5); blas[strcspn(blas, "\n")] = 0; }
+            if (sscanf(line, "route_gram_seconds %lf", &v) == 1) o->gram = v;
+            if (sscanf(line, "route_eigh_seconds %lf", &v) == 1) o->eigh = v;
+            if (sscanf(line, "route_modes_seconds %lf", &v) == 1) o->route_modes = v;
+            if (sscanf(line, "route_seconds %lf", &v) == 1) o->route = v;
+            if (sscanf(line, "route_peak_bytes %lf", &v) == 1) o->route_peak = v;
+            if (sscanf(line, "route_top_eigenvalue %lf", &v) == 1) o->route_top = v;
+            if (sscanf(line, "sklearn_seconds %lf", &v) == 1) o->sk = v;
+            if (sscanf(line, "sklearn_peak_bytes %lf", &v) == 1) o->sk_peak = v;
+            if (sscanf(line, "gpa_seconds %lf", &v) == 1) o->gpa = v;
+            if (sscanf(line, "gpa_peak_bytes %lf", &v) == 1) o->gpa_peak = v;
+            if (sscanf(line, "gpa_iterations %lf", &v) == 1) o->gpa_it = v;
+            if (strncmp(line, "sklearn ", 8) == 0) { snprintf(o->sk_ver, sizeof o->sk_ver, "%.31s", line + 8); o->sk_ver[strcspn(o->sk_ver, "\n")] = 0; }
+            if (strncmp(line, "blas ", 5) == 0) { snprintf(o->blas, sizeof o->blas, "%.511s", line + 5); o->blas[strcspn(o->blas, "\n")] = 0; }
         }
         pclose(pp);
     }
     remove(path);
-    return t;
 }
+
+static double mb(double bytes) { return bytes / 1048576.0; }
+static double ratio(double a, double b) { return a > 0 && b > 0 ? a / b : 0.0; }
 
 int main(int argc, char **argv)
 {
-    size_t Ks[2] = {50, 200}, Ns[2] = {10242, 40962}, ki, ni;
+    size_t Ks[4] = {50, 50, 200, 200}, Ns[4] = {10242, 40962, 10242, 40962}, ri;
     int quick = argc > 1 && strcmp(argv[1], "--quick") == 0, np = have_numpy();
-    char cpu[256] = "unknown", blas[512] = "";
+    char cpu[256] = "unknown", blas[512] = "", skv[32] = "";
     FILE *ci = fopen("/proc/cpuinfo", "r");
     if (ci) {
         char line[512];
@@ -168,49 +205,64 @@ int main(int argc, char **argv)
         }
         fclose(ci);
     }
-    printf("bench_ssm_pca: CPU %s (%ld online), compiler %s, flags -std=c99 -O3 -march=native%s%s, ssm_real %s\n",
+    printf("bench_ssm_pca: CPU %s (%ld online), compiler %s, compiled for %s%s, ssm_real %s\n",
            cpu, sysconf(_SC_NPROCESSORS_ONLN), __VERSION__,
 #ifdef __AVX512F__
-           " (AVX-512)",
+           "AVX-512F (-march=native or similar)",
 #elif defined(__AVX2__)
-           " (AVX2)",
+           "AVX2",
 #else
-           "",
+           "the baseline ISA (no -march: what a user who copies the header gets)",
 #endif
-#ifdef __FP_FAST_FMA
-           " fma",
+#ifdef __FMA__
+           " + FMA",
 #else
            "",
 #endif
            sizeof(ssm_real) == 8 ? "double" : "float");
-    printf("one thread; all times are process CPU seconds (machine shared: indicative). Gram+eigh: best of 3 (ours and numpy).\n");
-    printf("%5s %6s | %7s %7s | %7s %7s %7s | %8s %6s | %9s %9s\n", "K", "N", "gpa_s", "pca_s",
-           "gram_s", "eig_s", "ours_s", "numpy_s", "ratio", "lib_MB", "rss_MB");
-    for (ki = 0; ki < 2; ++ki) for (ni = 0; ni < 2; ++ni) {
-        size_t K = Ks[ki], N = Ns[ni], D = 3 * N, M = 0, rep, wsb;
+    printf("kernel path taken (ssm_kernel_isa, run-time dispatch): %s\n", ssm_kernel_isa());
+    printf("one thread; process CPU seconds (machine shared: indicative), best of 3 unless said; load = 1-min load average\n");
+    printf("%5s %6s | %6s %6s %5s | %6s %6s %6s %6s %5s | %6s %6s %6s %5s %6s | %6s %6s %6s %6s | %5s\n",
+           "K", "N", "gpa_s", "np_gpa", "ratio", "gram_s", "eig_s", "g+e_s", "np_g+e", "ratio",
+           "pca_s", "cold_s", "np_rt", "ratio", "sk_pca", "gpa_MB", "pca_MB", "np_MB", "sk_MB", "load");
+    for (ri = 0; ri < 4; ++ri) {
+        size_t K = Ks[ri], N = Ns[ri], D = 3 * N, M = 0, rep, wsb;
         ssm_real *X, *A, *mean, *modes, *var;
-        double t0, t_gpa, t_pca, t_gram = 1e30, t_eig = 1e30, tot, npt = -1, np_top = 0, ours_top = 0;
+        double t0, t_gpa = 1e30, t_pca = 1e30, t_cold = 0, t_gram = 1e30, t_eig = 1e30, tot, ours_top = 0, gpa_b, pca_b;
+        ref_out ro, rg;
+        int gpa_it = 0;
         void *ws;
-        if (quick && (ki || ni)) continue;
+        if (quick && ri == 1) continue;
+        memset(&ro, 0, sizeof ro); memset(&rg, 0, sizeof rg);
+        ro.gram = ro.eigh = ro.route = ro.sk = rg.gpa = -1;
         X = make_shapes(K, N);
-        g_peak = g_cur;
-        A = (ssm_real *)cnt_malloc(K * D * sizeof(ssm_real));
-        mean = (ssm_real *)cnt_malloc(D * sizeof(ssm_real));
-        t0 = now();
-        if (ssm_gpa(A, mean, NULL, NULL, X, K, N, NULL, NULL) != SSM_OK) { printf("gpa failed\n"); return 1; }
-        t_gpa = now() - t0;
+        A = (ssm_real *)malloc(K * D * sizeof(ssm_real));
+        mean = (ssm_real *)malloc(D * sizeof(ssm_real));
+        for (rep = 0; rep < 3; ++rep) {   /* GPA: peak = the library's own allocations + aligned + mean */
+            g_peak = g_cur = 0;
+            t0 = now();
+            if (ssm_gpa(A, mean, NULL, &gpa_it, X, K, N, NULL, NULL) != SSM_OK) { printf("gpa failed\n"); return 1; }
+            t0 = now() - t0;
+            if (t0 < t_gpa) t_gpa = t0;
+        }
+        gpa_b = (double)g_peak + (double)(K * D + D) * sizeof(ssm_real);
         wsb = ssm_pca_workspace_size(K, N);
-        ws = cnt_malloc(wsb);
-        modes = (ssm_real *)cnt_malloc((K - 1) * D * sizeof(ssm_real));
-        var = (ssm_real *)cnt_malloc(K * sizeof(ssm_real));
-        t0 = now();
-        if (ssm_pca_ws(mean, modes, var, &M, &tot, A, K, N, 0, ws, wsb) != SSM_OK) { printf("pca failed\n"); return 1; }
-        t_pca = now() - t0;
-        /* Gram + eigen only, the part numpy is compared on (streaming API, same kernel) */
+        ws = malloc(wsb);
+        modes = (ssm_real *)malloc((K - 1) * D * sizeof(ssm_real));
+        var = (ssm_real *)malloc(K * sizeof(ssm_real));
+        pca_b = (double)wsb + (double)((K - 1) * D + D + K) * sizeof(ssm_real);   /* workspace + outputs: all it uses */
+        for (rep = 0; rep < 3; ++rep) {   /* the first run touches fresh modes pages (cold) */
+            t0 = now();
+            if (ssm_pca_ws(mean, modes, var, &M, &tot, A, K, N, 0, ws, wsb) != SSM_OK) { printf("pca failed\n"); return 1; }
+            t0 = now() - t0;
+            if (rep == 0) t_cold = t0;
+            if (t0 < t_pca) t_pca = t0;
+        }
+        /* Gram + eigen only, the part numpy's X X^T + eigh is compared on (streaming API, same kernel) */
         for (rep = 0; rep < 3; ++rep) {
-            ssm_gram g; size_t gb = ssm_gram_storage_size(K, K), Mg = 0; void *gs = cnt_malloc(gb);
-            double *coef = (double *)cnt_malloc(K * K * sizeof(double)), *work = (double *)cnt_malloc(3 * K * sizeof(double));
-            ssm_real *v2 = (ssm_real *)cnt_malloc(K * sizeof(ssm_real));
+            ssm_gram g; size_t gb = ssm_gram_storage_size(K, K), Mg = 0; void *gs = malloc(gb);
+            double *coef = (double *)malloc(K * K * sizeof(double)), *work = (double *)malloc(3 * K * sizeof(double));
+            ssm_real *v2 = (ssm_real *)malloc(K * sizeof(ssm_real));
             double t1, t2;
             ssm_gram_init(&g, K, D, mean, K, gs, gb);
             t0 = now();
@@ -221,23 +273,34 @@ int main(int argc, char **argv)
             if (t1 - t0 < t_gram) t_gram = t1 - t0;
             if (t2 - t1 < t_eig) t_eig = t2 - t1;
             ours_top = (double)v2[0] * (double)(K - 1);
-            cnt_free(gs); cnt_free(coef); cnt_free(work); cnt_free(v2);
+            free(gs); free(coef); free(work); free(v2);
         }
-        if (np) npt = numpy_ref(A, mean, K, D, &np_top, blas, sizeof blas);
-        printf("%5zu %6zu | %7.3f %7.3f | %7.3f %7.3f %7.3f | %8.3f %6.2f | %9.1f %9.1f\n", K, N, t_gpa, t_pca,
-               t_gram, t_eig, t_gram + t_eig, npt, npt > 0 ? (t_gram + t_eig) / npt : 0.0,
-               (double)g_peak / 1048576.0, maxrss_mb());
-        if (np && npt > 0 && fabs(np_top - ours_top) > 1e-9 * fabs(np_top))
-            printf("      note: top eigenvalue differs from numpy: %.17g vs %.17g\n", ours_top, np_top);
-        cnt_free(A); cnt_free(mean); cnt_free(ws); cnt_free(modes); cnt_free(var); free(X);
+        if (np) {
+            int big = quick && K * N > 200 * 10242;   /* --quick: no sklearn / numpy GPA on the largest row (15 s) */
+            numpy_ref(big ? "route-nosk" : "route", A, K, D, 3, &ro);
+            if (!big) numpy_ref("gpa", X, K, D, quick ? 1 : 3, &rg);
+            if (ro.blas[0]) snprintf(blas, sizeof blas, "%s", ro.blas);
+            if (ro.sk_ver[0]) snprintf(skv, sizeof skv, "%s", ro.sk_ver);
+        }
+        printf("%5zu %6zu | %6.3f %6.3f %5.2f | %6.3f %6.3f %6.3f %6.3f %5.2f | %6.3f %6.3f %6.3f %5.2f %6.3f | %6.0f %6.0f %6.0f %6.0f | %5.2f\n",
+               K, N, t_gpa, rg.gpa, ratio(t_gpa, rg.gpa), t_gram, t_eig, t_gram + t_eig, ro.gram + ro.eigh,
+               ratio(t_gram + t_eig, ro.gram + ro.eigh), t_pca, t_cold, ro.route, ratio(t_pca, ro.route), ro.sk,
+               mb(gpa_b), mb(pca_b), mb(ro.route_peak), mb(ro.sk_peak), loadavg());
+        printf("      GPA iterations: ours %d, numpy %.0f; numpy GPA peak %.0f MB; modes of numpy's route %.3f s\n",
+               gpa_it, rg.gpa_it, mb(rg.gpa_peak), ro.route_modes);
+        if (np && ro.route_top > 0 && fabs(ro.route_top - ours_top) > 1e-9 * fabs(ro.route_top))
+            printf("      note: top eigenvalue differs from numpy: %.17g vs %.17g\n", ours_top, ro.route_top);
+        free(A); free(mean); free(ws); free(modes); free(var); free(X);
         fflush(stdout);
     }
-    if (np) printf("numpy reference: %s\n", blas[0] ? blas : "(blas unknown)");
+    if (np) printf("numpy reference: %s; sklearn %s\n", blas[0] ? blas : "(blas unknown)", skv[0] ? skv : "not installed");
     else printf("numpy reference: /usr/bin/python3 with numpy (or bench/ref_ssm_pca.py from the repo root) not found, skipped\n");
-    printf("columns: gpa_s = ssm_gpa (similarity); pca_s = ssm_pca_ws (mean, Gram, eigen, modes);\n"
-           "  gram_s/eig_s = ssm_gram_add/ssm_gram_finish (centred Gram, eigen); numpy_s = X@X.T + eigh;\n"
-           "  ratio = ours_s / numpy_s; lib_MB = peak bytes of the arrays of this row (counting allocator);\n"
-           "  rss_MB = ru_maxrss of the process so far (includes the input shapes and earlier rows)\n");
+    printf("columns: gpa_s = ssm_gpa (similarity), np_gpa = the same GPA in numpy (Umeyama per shape, same stop rule);\n"
+           "  gram_s/eig_s = ssm_gram_add/ssm_gram_finish (centred Gram, eigen); np_g+e = numpy X@X.T + eigh;\n"
+           "  pca_s = ssm_pca_ws (mean, Gram, eigen, modes), warm output; cold_s = its first run (fresh output pages);\n"
+           "  np_rt = numpy's Gram route (mean, centre, X X^T, eigh, X^T V), best of 3; sk_pca = sklearn PCA(svd_solver='full').fit;\n"
+           "  *_MB: peak bytes per stage: ours = library allocations + workspace + outputs; numpy/sklearn = tracemalloc peak\n");
+    if (quick) return 0;
 
     /* specificity and generalisation */
     {
