@@ -544,7 +544,7 @@ typedef struct ssm_posterior_params {
 } ssm_posterior_params;
 
 /* bytes for ssm_posterior_ws and _coef_ws: ssm_fit_points_workspace_size(n_obs, M) +
-   8 (2 M^2 + 4 M + 256 ceil4(M)); 0 on overflow */
+   8 (2 M^2 + 4 M + ceil24(M) (M + 256)); 0 on overflow */
 SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n_obs, size_t n_modes);
 /* Coefficient form: b_mean (M) = E[b | y], b_cov (M x M row-major, NULL ok) = cov(b | y), pose
    (NULL ok), M = p->n_modes or the model's. Errors as ssm_fit_points (index >= N, NaN, sd < 0,
