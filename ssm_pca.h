@@ -102,7 +102,7 @@
      fitted models can differ in the last bits between builds, never with timing or threads.
      KERNELS  The Gram (X X^T) and mode-combination (coef X) products run on register-tiled
      kernels chosen at run time on x86-64 gcc/clang (ssm_kernel_isa() names it): AVX-512 8 x 24,
-     AVX2+FMA 6 x 8, else the portable one (SSE2 4 x 4, NEON 8 x 6, scalar 4 x 4). Every entry
+     AVX2+FMA 4 x 12, else the portable one (SSE2 4 x 4, NEON 6 x 6, scalar 4 x 4). Every entry
      is summed in the same order on every path (256-coordinate chunk sums, then over chunks;
      the combination over the K shapes in order), so AVX2 and AVX-512 give the same bits; a
      path without FMA (the portable kernel of a build without -mfma) differs by at most
@@ -1255,17 +1255,18 @@ SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *wor
 
 /* ---------------------------------------------------------------- Gram / combination kernels */
 /* One register-tiled product C (MR x NR) (+)= sum_k a[k][0..MR) (x) b[k][0..NR), a and b packed
-   k-major (a[k*MR + i], b[k*NR + j]). Every C entry is summed over k in order, one fused (or,
+   k-major (a[k*lda + i], b[k*NR + j]); MR divides NR, so the A operand is read inside a panel
+   packed for B (stride NR) and the data is packed once. Every C entry is summed over k in order, one fused (or,
    without FMA, a multiply then an add) step per k, then added to C: the order does not depend
    on the tile, so the AVX2 and AVX-512 kernels give the same bits; the SSE2 / scalar kernel
    without FMA differs in the last bits (tolerance in the doc block, tested).
    The tile is sized to the register file of the ISA so the MR*NR/VW accumulators, NR/VW loads
-   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 6 x 8 (12 of
-   16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 8 x 6 (24 of 32
-   q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
+   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 4 x 12 (12 + 3
+   + 1 = all 16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 6 x 6
+   (18 of 32 q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
    and __builtin_cpu_supports, so a plain -O2 build uses AVX2/AVX-512 where the CPU has them. */
 #define SSM__RP 24   /* rows padded to a multiple of every kernel's MR and NR */
-typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, const double *b, size_t kc, int add);
+typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add);
 typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm__kern;
 #if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
 #define SSM__UNROLL _Pragma("GCC unroll 8")
@@ -1273,7 +1274,7 @@ typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm
 #define SSM__UNROLL
 #endif
 #define SSM__MK_DEFINE(NAME, ATTR, VT, VW, MR, NRV)                                               \
-    ATTR void NAME(double *c, size_t ldc, const double *a, const double *b, size_t kc, int add) \
+    ATTR void NAME(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add) \
     {                                                                                             \
         SSM__CONTRACT                                                                             \
         VT acc[MR][NRV], bv[NRV];                                                                 \
@@ -1283,7 +1284,7 @@ typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm
             SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_)                                              \
                 memcpy(&bv[v_], b + k * (NRV * VW) + (size_t)v_ * VW, sizeof(VT));                \
             SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                             \
-                double s_ = a[k * MR + (size_t)i_];                                               \
+                double s_ = a[k * lda + (size_t)i_];                                              \
                 SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) acc[i_][v_] += s_ * bv[v_];             \
             }                                                                                     \
         }                                                                                         \
@@ -1302,8 +1303,8 @@ typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm
     (defined(__SSE2__) || defined(__aarch64__))
 typedef double ssm__v2d __attribute__((vector_size(16)));
 #  ifdef __aarch64__
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 8, 3)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 8, 6, "neon" };
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 6, 3)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon" };
 #  else
 SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
 static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2" };
@@ -1323,8 +1324,8 @@ typedef double ssm__v8d __attribute__((vector_size(64)));
 #  else
 #    define SSM__TGT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=fast", "no-math-errno")))
 #  endif
-SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 6, 2)
-static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 6, 8, "avx2+fma" };
+SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 4, 3)
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma" };
 #  ifndef SSM_PCA_NO_AVX512
 SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
 static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f" };
@@ -1350,28 +1351,27 @@ SSM_PCA_DEF const char *ssm_kernel_isa(void) { return ssm__kern_get(3)->name; }
 SSM__PRIV size_t ssm__roundrp(size_t n) { return (n + SSM__RP - 1) / SSM__RP * SSM__RP; }
 
 /* Rows r of x (or xd), columns c0..c0+nc, minus ref, into panels of pw rows, k-major:
-   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. */
+   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. A panel's rows
+   are read together (pw sequential streams) so the stores are contiguous. */
 SSM__PRIV void ssm__pack_rows(double *P, size_t pw, const ssm_real *x, const double *xd, size_t rows, size_t ld,
                               size_t c0, size_t nc, const double *refd, const ssm_real *refr)
 {
-    size_t r, k, rpad = (rows + pw - 1) / pw * pw;
-    for (r = 0; r < rpad; ++r) {
-        double *dst = P + (r / pw) * nc * pw + r % pw;
-        if (r >= rows) { for (k = 0; k < nc; ++k) dst[k * pw] = 0.0; continue; }
-        if (xd) {
-            const double *src = xd + r * ld + c0;
-            for (k = 0; k < nc; ++k) dst[k * pw] = src[k];
-        } else {
-            const ssm_real *src = x + r * ld + c0;
-            if (refd) for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k] - refd[c0 + k];
-            else if (refr) for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k] - (double)refr[c0 + k];
-            else for (k = 0; k < nc; ++k) dst[k * pw] = (double)src[k];
+    size_t r0, r, k;
+    for (r0 = 0; r0 < rows; r0 += pw) {
+        double *dst = P + (r0 / pw) * nc * pw;
+        size_t n = rows - r0 < pw ? rows - r0 : pw;
+        for (k = 0; k < nc; ++k) {
+            double *d = dst + k * pw, f = refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0;
+            if (xd) for (r = 0; r < n; ++r) d[r] = xd[(r0 + r) * ld + c0 + k];
+            else for (r = 0; r < n; ++r) d[r] = (double)x[(r0 + r) * ld + c0 + k] - f;
+            for (; r < pw; ++r) d[r] = 0.0;
         }
     }
 }
 
-/* G[(gi+i)*ldg + gj+j] += PA_i . PB_j over kc (PA in MR panels, PB in NR panels, from
-   ssm__pack_rows); tri: PA == PB and only j <= i is written. */
+/* G[(gi+i)*ldg + gj+j] += PA_i . PB_j over kc, both packed in NR panels (ssm__pack_rows); the
+   MR-row A operand is read inside PA's panel (MR divides NR for every kernel, stride NR).
+   tri: PA == PB and only j <= i is written. */
 SSM__PRIV void ssm__gram_tiles(double *G, size_t ldg, size_t gi, size_t gj, const double *PA, size_t na,
                                const double *PB, size_t nb, size_t kc, int tri, const ssm__kern *kn)
 {
@@ -1379,13 +1379,13 @@ SSM__PRIV void ssm__gram_tiles(double *G, size_t ldg, size_t gi, size_t gj, cons
     double t[8 * 24];
     for (j0 = 0; j0 < nb; j0 += NR) {
         const double *pb = PB + (j0 / NR) * kc * NR;
-        for (i0 = tri ? j0 / MR * MR : 0; i0 < na; i0 += MR) {
-            const double *pa = PA + (i0 / MR) * kc * MR;
+        for (i0 = tri ? j0 : 0; i0 < na; i0 += MR) {
+            const double *pa = PA + (i0 / NR) * kc * NR + i0 % NR;
             if (i0 + MR <= na && j0 + NR <= nb && (!tri || j0 + NR <= i0 + 1)) {
-                kn->mk(G + (gi + i0) * ldg + gj + j0, ldg, pa, pb, kc, 1);
+                kn->mk(G + (gi + i0) * ldg + gj + j0, ldg, pa, NR, pb, kc, 1);
                 continue;
             }
-            kn->mk(t, NR, pa, pb, kc, 0);
+            kn->mk(t, NR, pa, NR, pb, kc, 0);
             for (i = 0; i < MR && i0 + i < na; ++i)
                 for (j = 0; j < NR && j0 + j < nb && (!tri || j0 + j <= i0 + i); ++j)
                     G[(gi + i0 + i) * ldg + gj + j0 + j] += t[i * NR + j];
@@ -1411,7 +1411,7 @@ SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_
 {
     size_t MR = kn->mr, NR = kn->nr, W = SSM__W / NR * NR, c0, i0, j0, i, j, k;
     double t[8 * 24];
-    ssm__pack_rows(PA, MR, NULL, coef, M, ldc, 0, K, NULL, NULL);
+    ssm__pack_rows(PA, NR, NULL, coef, M, ldc, 0, K, NULL, NULL);
     for (c0 = 0; c0 < D; c0 += W) {
         size_t nc = D - c0 < W ? D - c0 : W;
         for (j0 = 0; j0 < nc; j0 += NR) {   /* B panel: NR coordinates of every shape, k-major */
@@ -1426,12 +1426,12 @@ SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_
         for (j0 = 0; j0 < nc; j0 += NR) {
             const double *pb = PB + (j0 / NR) * K * NR;
             for (i0 = 0; i0 < M; i0 += MR) {
-                const double *pa = PA + (i0 / MR) * K * MR;
+                const double *pa = PA + (i0 / NR) * K * NR + i0 % NR;
                 if (sizeof(ssm_real) == sizeof(double) && i0 + MR <= M && j0 + NR <= nc) {
-                    kn->mk((double *)(void *)(out + i0 * ldo + c0 + j0), ldo, pa, pb, K, 0);
+                    kn->mk((double *)(void *)(out + i0 * ldo + c0 + j0), ldo, pa, NR, pb, K, 0);
                     continue;
                 }
-                kn->mk(t, NR, pa, pb, K, 0);
+                kn->mk(t, NR, pa, NR, pb, K, 0);
                 for (i = 0; i < MR && i0 + i < M; ++i)
                     for (j = 0; j < NR && j0 + j < nc; ++j) out[(i0 + i) * ldo + c0 + j0 + j] = (ssm_real)t[i * NR + j];
             }
@@ -1561,9 +1561,8 @@ SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *va
         for (i = 0; i < K * K; ++i) G[i] = 0.0;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack_rows(PA, kn->mr, X, NULL, K, D, c0, nc, meand, NULL);
             ssm__pack_rows(PB, kn->nr, X, NULL, K, D, c0, nc, meand, NULL);
-            ssm__gram_tiles(G, K, 0, 0, PA, K, PB, K, nc, 1, kn);
+            ssm__gram_tiles(G, K, 0, 0, PB, K, PB, K, nc, 1, kn);
         }
         ssm__gram_mirror(G, K, 0, K, 0, K, 1);
         tot = 0.0;
@@ -1662,9 +1661,9 @@ SSM_PCA_DEF ssm_result ssm_gram_add(ssm_gram *g, const ssm_real *a, size_t a0, s
         double *PA = g->scratch_, *PB = PA + ssm__roundrp(g->max_rows) * SSM__W;
         const ssm_real *rf = g->ref ? g->ref + c0 + c : NULL;
         /* the packed chunk is columns c0+c.. of the shape; ref is indexed from c0 */
-        ssm__pack_rows(PA, kn->mr, a + c, NULL, na, lda, 0, w, NULL, rf);
-        ssm__pack_rows(PB, kn->nr, sym ? a + c : b + c, NULL, sym ? na : nb, sym ? lda : ldb, 0, w, NULL, rf);
-        ssm__gram_tiles(g->g, g->n_shapes, a0, sym ? a0 : b0, PA, na, PB, sym ? na : nb, w, sym, kn);
+        ssm__pack_rows(PA, kn->nr, a + c, NULL, na, lda, 0, w, NULL, rf);
+        if (!sym) ssm__pack_rows(PB, kn->nr, b + c, NULL, nb, ldb, 0, w, NULL, rf);
+        ssm__gram_tiles(g->g, g->n_shapes, a0, sym ? a0 : b0, PA, na, sym ? PA : PB, sym ? na : nb, w, sym, kn);
     }
     /* the block just summed is the authoritative copy: mirror it (G stays symmetric) */
     ssm__gram_mirror(g->g, g->n_shapes, a0, na, sym ? a0 : b0, sym ? na : nb, sym);
@@ -2779,7 +2778,7 @@ SSM__PRIV ssm_result ssm__spec_beta(const ssm__eval *e, ssm__spec *s)
         PA = s->pack; PB = PA + ssm__roundrp(Ml) * SSM__W;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack_rows(PA, kn->mr, e->full.modes, NULL, Ml, D, c0, nc, NULL, NULL);
+            ssm__pack_rows(PA, kn->nr, e->full.modes, NULL, Ml, D, c0, nc, NULL, NULL);
             ssm__pack_rows(PB, kn->nr, e->aligned, NULL, K, D, c0, nc, NULL, e->full.mean);
             ssm__gram_tiles(s->beta, K, 0, 0, PA, Ml, PB, K, nc, 0, kn);
         }

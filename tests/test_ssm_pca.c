@@ -948,9 +948,8 @@ static void test_kernel_paths(void **st)
         out[p] = (ssm_real *)malloc(K * D * sizeof(ssm_real));
         for (c0 = 0; c0 < D; c0 += 256) {
             size_t nc = D - c0 < 256 ? D - c0 : 256;
-            ssm__pack_rows(PA, kn[p]->mr, X, NULL, K, D, c0, nc, meand, NULL);
             ssm__pack_rows(PB, kn[p]->nr, X, NULL, K, D, c0, nc, meand, NULL);
-            ssm__gram_tiles(G[p], K, 0, 0, PA, K, PB, K, nc, 1, kn[p]);
+            ssm__gram_tiles(G[p], K, 0, 0, PB, K, PB, K, nc, 1, kn[p]);
         }
         ssm__gram_mirror(G[p], K, 0, K, 0, K, 1);
         for (i = 0; i < K; ++i) for (j = 0; j < K; ++j) {
