@@ -109,6 +109,8 @@
      gamma_n sum_k |x_ik x_jk| per Gram entry, n = 256 + ceil(3N / 256) (gamma_n = n u / (1 - n u),
      u = 2^-53), and by 2 gamma_K sum_i |c_ji x_iq| per mode entry; after the eigen-solver,
      variances agree to 1e-12 of the largest and well-separated modes to 1e-10 (tested).
+     The eigen-solver's Givens rotations are dispatched too, never fused (same bits on every
+     path); AVX2 and AVX-512 give the same ssm_pca_ws results bit for bit (tested).
 
    COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
      PCA O(K^2 3N): K = 200, N = 40962 see docs/ssm_pca.md (bench/bench_ssm_pca.c, make bench-quick).
@@ -125,7 +127,8 @@
 
    CHANGES
      0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
-            with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512);
+            with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512),
+            the eigen-solver's rotations too; ssm_model_fit forms only the modes its rule keeps;
             ssm_pca_workspace_size, ssm_gram_storage_size and ssm_posterior_workspace_size
             grow (rows padded to 24). Models differ in the last bits from 0.4.0.
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
@@ -1114,6 +1117,129 @@ SSM_PCA_DEF ssm_result ssm_gpa_ws(ssm_real *aligned, ssm_real *mean, ssm_transfo
     return ssm__gpa_core(aligned, mean, xf, iterations, shapes, K, N, p, ws, ws_bytes, 0.0, 0);
 }
 
+/* ---------------------------------------------------------------- Gram / combination kernels */
+/* One register-tiled product C (MR x NR) (+)= sum_k a[k][0..MR) (x) b[k][0..NR), a and b packed
+   k-major (a[k*lda + i], b[k*NR + j]); MR divides NR, so the A operand is read inside a panel
+   packed for B (stride NR) and the data is packed once. Every C entry is summed over k in order, one fused (or,
+   without FMA, a multiply then an add) step per k, then added to C: the order does not depend
+   on the tile, so the AVX2 and AVX-512 kernels give the same bits; the SSE2 / scalar kernel
+   without FMA differs in the last bits (tolerance in the doc block, tested).
+   The tile is sized to the register file of the ISA so the MR*NR/VW accumulators, NR/VW loads
+   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 4 x 12 (12 + 3
+   + 1 = all 16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 6 x 6
+   (18 of 32 q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
+   and __builtin_cpu_supports, so a plain -O2 build uses AVX2/AVX-512 where the CPU has them. */
+#define SSM__RP 24   /* rows padded to a multiple of every kernel's MR and NR */
+typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add);
+/* the eigen-solver's Givens rotation of two rows: z1 = s z0 + c z1, z0 = c z0 - s z1, never
+   fused (compilers fuse the vector and the scalar tail differently), so every path gives the
+   same bits */
+typedef void (*ssm__rot_fn)(double *z0, double *z1, size_t n, double c, double s);
+typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; } ssm__kern;
+#if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
+#define SSM__UNROLL _Pragma("GCC unroll 8")
+#else
+#define SSM__UNROLL
+#endif
+#define SSM__MK_DEFINE(NAME, ATTR, VT, VW, MR, NRV)                                               \
+    ATTR void NAME(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add) \
+    {                                                                                             \
+        SSM__CONTRACT                                                                             \
+        VT acc[MR][NRV], bv[NRV];                                                                 \
+        size_t k; int i_, v_;                                                                     \
+        memset(acc, 0, sizeof acc);                                                               \
+        for (k = 0; k < kc; ++k) {                                                                \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_)                                              \
+                memcpy(&bv[v_], b + k * (NRV * VW) + (size_t)v_ * VW, sizeof(VT));                \
+            SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                             \
+                double s_ = a[k * lda + (size_t)i_];                                              \
+                SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) acc[i_][v_] += s_ * bv[v_];             \
+            }                                                                                     \
+        }                                                                                         \
+        SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                                 \
+            double *ci = c + (size_t)i_ * ldc;                                                    \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) {                                            \
+                VT t_;                                                                            \
+                if (add) { memcpy(&t_, ci + (size_t)v_ * VW, sizeof(VT)); t_ += acc[i_][v_]; }   \
+                else t_ = acc[i_][v_];                                                            \
+                memcpy(ci + (size_t)v_ * VW, &t_, sizeof(VT));                                    \
+            }                                                                                     \
+        }                                                                                         \
+    }
+
+#define SSM__ROT_DEFINE(NAME, ATTR, VT, VW)                                                  \
+    ATTR void NAME(double *z0, double *z1, size_t n, double c, double s)                     \
+    {                                                                                        \
+        SSM__NOFMA_BODY                                                                      \
+        size_t q = 0;                                                                        \
+        for (; q + VW <= n; q += VW) {                                                       \
+            VT t0, t1, u0, u1;                                                               \
+            memcpy(&t0, z0 + q, sizeof(VT)); memcpy(&t1, z1 + q, sizeof(VT));               \
+            u1 = s * t0 + c * t1; u0 = c * t0 - s * t1;                                      \
+            memcpy(z1 + q, &u1, sizeof(VT)); memcpy(z0 + q, &u0, sizeof(VT));               \
+        }                                                                                    \
+        for (; q < n; ++q) {                                                                 \
+            double t1 = z1[q], t0 = z0[q];                                                   \
+            z1[q] = s * t0 + c * t1; z0[q] = c * t0 - s * t1;                                \
+        }                                                                                    \
+    }
+
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
+    (defined(__SSE2__) || defined(__aarch64__))
+typedef double ssm__v2d __attribute__((vector_size(16)));
+#  ifdef __aarch64__
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 6, 3)
+SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon", ssm__rot_gen };
+#  else
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
+SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2", ssm__rot_gen };
+#  endif
+#else
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, double, 1, 4, 4)
+SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, double, 1)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar", ssm__rot_gen };
+#endif
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
+    !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
+#define SSM__DISPATCH 1
+typedef double ssm__v4d __attribute__((vector_size(32)));
+typedef double ssm__v8d __attribute__((vector_size(64)));
+#  ifdef __clang__
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s)))
+#    define SSM__TGT_EXACT(s) SSM__PRIV __attribute__((target(s)))
+#  else
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=fast", "no-math-errno")))
+#    define SSM__TGT_EXACT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=off")))
+#  endif
+SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 4, 3)
+SSM__ROT_DEFINE(ssm__rot_avx2, SSM__TGT_EXACT("avx2,fma"), ssm__v4d, 4)
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2 };
+#  ifndef SSM_PCA_NO_AVX512
+SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
+SSM__ROT_DEFINE(ssm__rot_avx512, SSM__TGT_EXACT("avx2,fma,avx512f"), ssm__v8d, 8)
+static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512 };
+#  endif
+#endif
+
+/* isa: 0 the portable kernel, 2 at most AVX2, 3 (or any other) the best the CPU runs */
+SSM__PRIV const ssm__kern *ssm__kern_get(int isa)
+{
+#ifdef SSM__DISPATCH
+    __builtin_cpu_init();
+#  ifndef SSM_PCA_NO_AVX512
+    if (isa != 0 && isa != 2 && __builtin_cpu_supports("avx512f")) return &ssm__kern_avx512;
+#  endif
+    if (isa != 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &ssm__kern_avx2;
+#endif
+    (void)isa;
+    return &ssm__kern_gen;
+}
+
+SSM_PCA_DEF const char *ssm_kernel_isa(void) { return ssm__kern_get(3)->name; }
+
 /* ---------------------------------------------------------------- eigen-solver */
 /* Step 1: Householder tridiagonalisation of the symmetric a (n x n), then Q = H_0 ... H_{n-3}
    accumulated in place and transposed, so row j of a is column j of Q. On return w = diagonal,
@@ -1185,7 +1311,7 @@ SSM__PRIV SSM__HOT void ssm__tridiagonalise(double *a, double *w, double *e, dou
 
 /* Step 2: implicit QL with Wilkinson shifts (Bowdler et al. 1968, "tql2") on the tridiagonal
    (w, e), the rotations applied to the rows of a. */
-SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t n)
+SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t n, const ssm__kern *kn)
 {
     SSM__CONTRACT
     size_t l;
@@ -1209,7 +1335,6 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
             for (ii = m; ii-- > l;) {
                 double f = s * e[ii], b = c * e[ii];
                 double *z0 = a + ii * n, *z1 = a + (ii + 1) * n;
-                size_t q;
                 r = ssm__hypot(f, g);
                 e[ii + 1] = r;
                 if (r == 0.0) { w[ii + 1] -= pp; e[m] = 0.0; restart = 1; break; }
@@ -1219,11 +1344,7 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
                 pp = s * r;
                 w[ii + 1] = g + pp;
                 g = c * r - b;
-                for (q = 0; q < n; ++q) {
-                    double t1 = z1[q], t0 = z0[q];
-                    z1[q] = s * t0 + c * t1;
-                    z0[q] = c * t0 - s * t1;
-                }
+                kn->rot(z0, z1, n, c, s);
             }
             if (restart) continue;
             w[l] -= pp; e[l] = g; e[m] = 0.0;
@@ -1232,14 +1353,15 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
     return SSM_OK;
 }
 
-SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
+/* ssm_eigen_sym with a given kernel (the rotations; the tests compare the paths) */
+SSM__PRIV ssm_result ssm__eigen_sym_k(double *a, double *w, size_t n, double *work, const ssm__kern *kn)
 {
     size_t i, j;
     ssm_result r;
     if (!a || !w || !work || n == 0) return SSM_ERR_ARG;
     for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
     ssm__tridiagonalise(a, w, work, work + n, n);
-    r = ssm__tql2(a, w, work, n);
+    r = ssm__tql2(a, w, work, n, kn);
     if (r != SSM_OK) return r;
     /* sort descending (selection), swapping rows */
     for (i = 0; i + 1 < n; ++i) {
@@ -1253,100 +1375,10 @@ SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *wor
     return SSM_OK;
 }
 
-/* ---------------------------------------------------------------- Gram / combination kernels */
-/* One register-tiled product C (MR x NR) (+)= sum_k a[k][0..MR) (x) b[k][0..NR), a and b packed
-   k-major (a[k*lda + i], b[k*NR + j]); MR divides NR, so the A operand is read inside a panel
-   packed for B (stride NR) and the data is packed once. Every C entry is summed over k in order, one fused (or,
-   without FMA, a multiply then an add) step per k, then added to C: the order does not depend
-   on the tile, so the AVX2 and AVX-512 kernels give the same bits; the SSE2 / scalar kernel
-   without FMA differs in the last bits (tolerance in the doc block, tested).
-   The tile is sized to the register file of the ISA so the MR*NR/VW accumulators, NR/VW loads
-   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 4 x 12 (12 + 3
-   + 1 = all 16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 6 x 6
-   (18 of 32 q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
-   and __builtin_cpu_supports, so a plain -O2 build uses AVX2/AVX-512 where the CPU has them. */
-#define SSM__RP 24   /* rows padded to a multiple of every kernel's MR and NR */
-typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add);
-typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; } ssm__kern;
-#if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
-#define SSM__UNROLL _Pragma("GCC unroll 8")
-#else
-#define SSM__UNROLL
-#endif
-#define SSM__MK_DEFINE(NAME, ATTR, VT, VW, MR, NRV)                                               \
-    ATTR void NAME(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add) \
-    {                                                                                             \
-        SSM__CONTRACT                                                                             \
-        VT acc[MR][NRV], bv[NRV];                                                                 \
-        size_t k; int i_, v_;                                                                     \
-        memset(acc, 0, sizeof acc);                                                               \
-        for (k = 0; k < kc; ++k) {                                                                \
-            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_)                                              \
-                memcpy(&bv[v_], b + k * (NRV * VW) + (size_t)v_ * VW, sizeof(VT));                \
-            SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                             \
-                double s_ = a[k * lda + (size_t)i_];                                              \
-                SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) acc[i_][v_] += s_ * bv[v_];             \
-            }                                                                                     \
-        }                                                                                         \
-        SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                                 \
-            double *ci = c + (size_t)i_ * ldc;                                                    \
-            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) {                                            \
-                VT t_;                                                                            \
-                if (add) { memcpy(&t_, ci + (size_t)v_ * VW, sizeof(VT)); t_ += acc[i_][v_]; }   \
-                else t_ = acc[i_][v_];                                                            \
-                memcpy(ci + (size_t)v_ * VW, &t_, sizeof(VT));                                    \
-            }                                                                                     \
-        }                                                                                         \
-    }
-
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
-    (defined(__SSE2__) || defined(__aarch64__))
-typedef double ssm__v2d __attribute__((vector_size(16)));
-#  ifdef __aarch64__
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 6, 3)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon" };
-#  else
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2" };
-#  endif
-#else
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, double, 1, 4, 4)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar" };
-#endif
-
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
-    !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
-#define SSM__DISPATCH 1
-typedef double ssm__v4d __attribute__((vector_size(32)));
-typedef double ssm__v8d __attribute__((vector_size(64)));
-#  ifdef __clang__
-#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s)))
-#  else
-#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=fast", "no-math-errno")))
-#  endif
-SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 4, 3)
-static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma" };
-#  ifndef SSM_PCA_NO_AVX512
-SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
-static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f" };
-#  endif
-#endif
-
-/* isa: 0 the portable kernel, 2 at most AVX2, 3 (or any other) the best the CPU runs */
-SSM__PRIV const ssm__kern *ssm__kern_get(int isa)
+SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
 {
-#ifdef SSM__DISPATCH
-    __builtin_cpu_init();
-#  ifndef SSM_PCA_NO_AVX512
-    if (isa != 0 && isa != 2 && __builtin_cpu_supports("avx512f")) return &ssm__kern_avx512;
-#  endif
-    if (isa != 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &ssm__kern_avx2;
-#endif
-    (void)isa;
-    return &ssm__kern_gen;
+    return ssm__eigen_sym_k(a, w, n, work, ssm__kern_get(3));
 }
-
-SSM_PCA_DEF const char *ssm_kernel_isa(void) { return ssm__kern_get(3)->name; }
 
 SSM__PRIV size_t ssm__roundrp(size_t n) { return (n + SSM__RP - 1) / SSM__RP * SSM__RP; }
 
@@ -1568,7 +1600,7 @@ SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *va
         tot = 0.0;
         for (i = 0; i < K; ++i) tot += G[i * K + i];
         ssm__centre_gram(G, K, lam);   /* mean already removed; re-centring is exact and cheap */
-        r = ssm_eigen_sym(G, lam, K, work);
+        r = ssm__eigen_sym_k(G, lam, K, work, kn);
         if (r != SSM_OK) return r;
         M = ssm__count_nonzero(lam, K, cap);
         /* coef rows j: u_j / sqrt(mu_j) */

@@ -985,6 +985,13 @@ static void test_kernel_paths(void **st)
         for (j = 0; j < Mp[0]; ++j) assert_true(fabs((double)var[0][j] - (double)var[1][j]) <= TOLF(1e-12, 1e-6) * (double)var[0][0]);
         for (j = 0; j < 3; ++j)   /* well-separated leading modes (30 / (j + 1) amplitudes) */
             for (q = 0; q < D; ++q) assert_true(fabs((double)modes[0][j * D + q] - (double)modes[1][j * D + q]) <= TOLF(1e-10, 1e-6));
+        if (kn[1] != kn[0] && kn[2] != kn[1]) {   /* AVX2 against AVX-512: Gram, rotations, modes the same bits */
+            size_t M2;
+            assert_int_equal(ssm__pca_ws_k(mean[0], modes[0], var[0], &M2, NULL, X, K, N, 0, ws, wsb, kn[1], 0.0), SSM_OK);
+            assert_int_equal(M2, Mp[1]);
+            assert_memory_equal(var[0], var[1], M2 * sizeof(ssm_real));
+            assert_memory_equal(modes[0], modes[1], M2 * D * sizeof(ssm_real));
+        }
         for (p = 0; p < 2; ++p) { free(mean[p]); free(modes[p]); free(var[p]); }
         free(ws);
     }
