@@ -9,8 +9,10 @@
 BENCH_BLAS_DIR ?=
 BENCHES_O2 := $(patsubst bench/%.c,$(B)/%_O2,$(BENCH_SRC))
 BENCHES += $(BENCHES_O2)
+# warnings shown but not fatal here: at plain -O2 gcc 12 reports a maybe-uninitialized false
+# positive in bench_sph_demons.c (ids, malloc'd before use) that the -O3 build does not
 $(B)/bench_%_O2: bench/bench_%.c $(HEADERS) $(EX_HDRS) | $(B)
-	$(CC) -std=c99 $(WARN) -O2 -g -I. -Iexamples -Itests $(BENCH_FLAGS) -o $@ $< $(BENCH_LIBS) $(LDLIBS_)
+	$(CC) -std=c99 $(filter-out -Werror,$(WARN)) -O2 -g -I. -Iexamples -Itests $(BENCH_FLAGS) -o $@ $< $(BENCH_LIBS) $(LDLIBS_)
 .PHONY: bench-quick
 bench-quick: $(B)/bench_ssm_pca_O2 $(B)/bench_ssm_pca
 	@for b in $^; do echo "== $$b --quick (load $$(cut -d' ' -f1-3 /proc/loadavg))"; \
