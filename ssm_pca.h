@@ -1383,8 +1383,9 @@ SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *wor
 SSM__PRIV size_t ssm__roundrp(size_t n) { return (n + SSM__RP - 1) / SSM__RP * SSM__RP; }
 
 /* Rows r of x (or xd), columns c0..c0+nc, minus ref, into panels of pw rows, k-major:
-   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. A panel's rows
-   are read together (pw sequential streams) so the stores are contiguous. */
+   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. Four rows are
+   read together (four streams, contiguous stores, no index products in the loop: twice as fast
+   as row by row or whole-panel gathers, measured). */
 SSM__PRIV void ssm__pack_rows(double *P, size_t pw, const ssm_real *x, const double *xd, size_t rows, size_t ld,
                               size_t c0, size_t nc, const double *refd, const ssm_real *refr)
 {
@@ -1392,11 +1393,20 @@ SSM__PRIV void ssm__pack_rows(double *P, size_t pw, const ssm_real *x, const dou
     for (r0 = 0; r0 < rows; r0 += pw) {
         double *dst = P + (r0 / pw) * nc * pw;
         size_t n = rows - r0 < pw ? rows - r0 : pw;
-        for (k = 0; k < nc; ++k) {
-            double *d = dst + k * pw, f = refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0;
-            if (xd) for (r = 0; r < n; ++r) d[r] = xd[(r0 + r) * ld + c0 + k];
-            else for (r = 0; r < n; ++r) d[r] = (double)x[(r0 + r) * ld + c0 + k] - f;
-            for (; r < pw; ++r) d[r] = 0.0;
+        for (r = 0; !xd && r + 4 <= n; r += 4) {
+            const ssm_real *s0 = x + (r0 + r) * ld + c0, *s1 = s0 + ld, *s2 = s1 + ld, *s3 = s2 + ld;
+            double *d = dst + r;
+            for (k = 0; k < nc; ++k, d += pw) {
+                double f = refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0;
+                d[0] = (double)s0[k] - f; d[1] = (double)s1[k] - f; d[2] = (double)s2[k] - f; d[3] = (double)s3[k] - f;
+            }
+        }
+        for (; r < pw; ++r) {   /* the rest of the panel row by row, zero past the last row */
+            double *d = dst + r;
+            if (r >= n) for (k = 0; k < nc; ++k) d[k * pw] = 0.0;
+            else if (xd) for (k = 0; k < nc; ++k) d[k * pw] = xd[(r0 + r) * ld + c0 + k];
+            else for (k = 0; k < nc; ++k)
+                d[k * pw] = (double)x[(r0 + r) * ld + c0 + k] - (refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0);
         }
     }
 }
@@ -1446,15 +1456,15 @@ SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_
     ssm__pack_rows(PA, NR, NULL, coef, M, ldc, 0, K, NULL, NULL);
     for (c0 = 0; c0 < D; c0 += W) {
         size_t nc = D - c0 < W ? D - c0 : W;
-        for (j0 = 0; j0 < nc; j0 += NR) {   /* B panel: NR coordinates of every shape, k-major */
-            double *pb = PB + (j0 / NR) * K * NR;
-            size_t w = nc - j0 < NR ? nc - j0 : NR;
-            for (k = 0; k < K; ++k) {
+        for (k = 0; k < K; ++k)   /* B panels: NR coordinates of every shape, k-major; a row's chunk read in order */
+            for (j0 = 0; j0 < nc; j0 += NR) {
+                double *pb = PB + (j0 / NR) * K * NR + k * NR;
                 const ssm_real *src = x + k * ldx + c0 + j0;
-                for (j = 0; j < w; ++j) pb[k * NR + j] = (double)src[j] - (refd ? refd[c0 + j0 + j] : 0.0);
-                for (; j < NR; ++j) pb[k * NR + j] = 0.0;
+                size_t w = nc - j0 < NR ? nc - j0 : NR;
+                if (refd) for (j = 0; j < w; ++j) pb[j] = (double)src[j] - refd[c0 + j0 + j];
+                else for (j = 0; j < w; ++j) pb[j] = (double)src[j];
+                for (; j < NR; ++j) pb[j] = 0.0;
             }
-        }
         for (j0 = 0; j0 < nc; j0 += NR) {
             const double *pb = PB + (j0 / NR) * K * NR;
             for (i0 = 0; i0 < M; i0 += MR) {
