@@ -709,10 +709,6 @@ SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_tr
 #define SSM_PCA_SQRT(x) sqrt(x)
 #endif
 
-#if defined(__AVX__) && !defined(SSM_PCA_NO_SIMD)
-#include <immintrin.h>   /* vector square roots in the specificity kernels */
-#define SSM__AVX 1
-#endif
 #if defined(__GNUC__) || defined(__clang__)
 #define SSM__PRIV static __attribute__((unused))
 #else
@@ -1135,7 +1131,13 @@ typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, size_t lda, c
    fused (compilers fuse the vector and the scalar tail differently), so every path gives the
    same bits */
 typedef void (*ssm__rot_fn)(double *z0, double *z1, size_t n, double c, double s);
-typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; } ssm__kern;
+/* the specificity distances: acc[l] += sum over p = l mod 8 (blocks of 8) of |a_p - b_p|, a and
+   b SoA triples (components sa / sb doubles apart), sqrt of (dx^2 + dy^2) + dz^2, never fused:
+   the same bits on every path (n a multiple of 8; the caller adds the tail) */
+typedef void (*ssm__dist_fn)(double acc[8], const double *a, size_t sa, const double *b, size_t sb, size_t n);
+typedef struct ssm__kern {
+    ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; ssm__dist_fn dist8;
+} ssm__kern;
 #if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
 #define SSM__UNROLL _Pragma("GCC unroll 8")
 #else
@@ -1184,27 +1186,40 @@ typedef struct ssm__kern { ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__
         }                                                                                    \
     }
 
+SSM__PRIV SSM__NOFMA void ssm__dist8_gen(double acc[8], const double *a, size_t sa, const double *b, size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    size_t p; int l;
+    for (p = 0; p + 8 <= n; p += 8)
+        for (l = 0; l < 8; ++l) {
+            size_t h = p + (size_t)l;
+            double dx = a[h] - b[h], dy = a[sa + h] - b[sb + h], dz = a[2 * sa + h] - b[2 * sb + h];
+            acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
+        }
+}
+
 #if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
     (defined(__SSE2__) || defined(__aarch64__))
 typedef double ssm__v2d __attribute__((vector_size(16)));
 #  ifdef __aarch64__
 SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 6, 3)
 SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon", ssm__rot_gen };
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon", ssm__rot_gen, ssm__dist8_gen };
 #  else
 SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
 SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2", ssm__rot_gen };
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2", ssm__rot_gen, ssm__dist8_gen };
 #  endif
 #else
 SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, double, 1, 4, 4)
 SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, double, 1)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar", ssm__rot_gen };
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar", ssm__rot_gen, ssm__dist8_gen };
 #endif
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
     !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
 #define SSM__DISPATCH 1
+#include <immintrin.h>   /* intrinsics inside the target("avx2") / target("avx512f") functions */
 typedef double ssm__v4d __attribute__((vector_size(32)));
 typedef double ssm__v8d __attribute__((vector_size(64)));
 #  ifdef __clang__
@@ -1216,11 +1231,44 @@ typedef double ssm__v8d __attribute__((vector_size(64)));
 #  endif
 SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 4, 3)
 SSM__ROT_DEFINE(ssm__rot_avx2, SSM__TGT_EXACT("avx2,fma"), ssm__v4d, 4)
-static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2 };
+SSM__TGT_EXACT("avx2,fma") void ssm__dist8_avx2(double acc[8], const double *a, size_t sa, const double *b,
+                                                size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    __m256d a0 = _mm256_loadu_pd(acc), a1 = _mm256_loadu_pd(acc + 4);
+    size_t p;
+    for (p = 0; p + 8 <= n; p += 8) {
+        __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(a + p), _mm256_loadu_pd(b + p));
+        __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(a + sa + p), _mm256_loadu_pd(b + sb + p));
+        __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(a + 2 * sa + p), _mm256_loadu_pd(b + 2 * sb + p));
+        __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(a + p + 4), _mm256_loadu_pd(b + p + 4));
+        __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(a + sa + p + 4), _mm256_loadu_pd(b + sb + p + 4));
+        __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(a + 2 * sa + p + 4), _mm256_loadu_pd(b + 2 * sb + p + 4));
+        a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
+        a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
+    }
+    _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
+}
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2, ssm__dist8_avx2 };
 #  ifndef SSM_PCA_NO_AVX512
 SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
 SSM__ROT_DEFINE(ssm__rot_avx512, SSM__TGT_EXACT("avx2,fma,avx512f"), ssm__v8d, 8)
-static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512 };
+SSM__TGT_EXACT("avx2,fma,avx512f") void ssm__dist8_avx512(double acc[8], const double *a, size_t sa, const double *b,
+                                                          size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    __m512d a0 = _mm512_loadu_pd(acc);
+    size_t p;
+    for (p = 0; p + 8 <= n; p += 8) {
+        __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(a + p), _mm512_loadu_pd(b + p));
+        __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(a + sa + p), _mm512_loadu_pd(b + sb + p));
+        __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(a + 2 * sa + p), _mm512_loadu_pd(b + 2 * sb + p));
+        __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+        a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
+    }
+    _mm512_storeu_pd(acc, a0);
+}
+static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512, ssm__dist8_avx512 };
 #  endif
 #endif
 
@@ -2405,46 +2453,17 @@ SSM_PCA_DEF ssm_result ssm_model_load_file(ssm_model *m, const char *path, const
 /* (1/N) sum_p |x_p - y_p|, both in SoA layout (x[0..N) then y's, z's); stops (returns a value
    > bound) once the partial sum exceeds bound N. Partial sums are lower bounds of the full
    sum, so the nearest shape found with this cut-off is still the exact nearest. */
-SSM__PRIV SSM__HOT double ssm__mm_dist(const double *x, const double *y, size_t N, double bound)
+SSM__PRIV SSM__NOFMA double ssm__mm_dist(const double *x, const double *y, size_t N, double bound)
 {
-    SSM__CONTRACT
+    SSM__NOFMA_BODY
     size_t p, p0; double tot = 0.0, lim = bound * (double)N;
+    const ssm__kern *kn = ssm__kern_get(3);
     const double *x1 = x + N, *x2 = x + 2 * N, *y1 = y + N, *y2 = y + 2 * N;
     for (p0 = 0; p0 < N; p0 += 1024) {
         size_t pe = p0 + 1024 < N ? p0 + 1024 : N;
         double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#if defined(SSM__AVX) && defined(__AVX512F__)
-        __m512d a0 = _mm512_setzero_pd();
-        for (p = p0; p + 8 <= pe; p += 8) {
-            __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(x + p), _mm512_loadu_pd(y + p));
-            __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(x1 + p), _mm512_loadu_pd(y1 + p));
-            __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(x2 + p), _mm512_loadu_pd(y2 + p));
-            __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-            a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
-        }
-        _mm512_storeu_pd(acc, a0);
-#elif defined(SSM__AVX)
-        __m256d a0 = _mm256_setzero_pd(), a1 = _mm256_setzero_pd();
-        for (p = p0; p + 8 <= pe; p += 8) {
-            __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(x + p), _mm256_loadu_pd(y + p));
-            __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(x1 + p), _mm256_loadu_pd(y1 + p));
-            __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(x2 + p), _mm256_loadu_pd(y2 + p));
-            __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(x + p + 4), _mm256_loadu_pd(y + p + 4));
-            __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(x1 + p + 4), _mm256_loadu_pd(y1 + p + 4));
-            __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(x2 + p + 4), _mm256_loadu_pd(y2 + p + 4));
-            a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
-            a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
-        }
-        _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
-#else
-        int l;
-        for (p = p0; p + 8 <= pe; p += 8)
-            for (l = 0; l < 8; ++l) {
-                double dx = x[p + (size_t)l] - y[p + (size_t)l], dy = x1[p + (size_t)l] - y1[p + (size_t)l];
-                double dz = x2[p + (size_t)l] - y2[p + (size_t)l];
-                acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
-            }
-#endif
+        kn->dist8(acc, x + p0, N, y + p0, N, pe - p0);
+        p = p0 + (pe - p0) / 8 * 8;
         for (; p < pe; ++p) {
             double dx = x[p] - y[p], dy = x1[p] - y1[p], dz = x2[p] - y2[p];
             acc[0] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
@@ -2499,45 +2518,16 @@ SSM__PRIV void ssm__block_sums(double *out, const double *x, const uint64_t *per
 }
 /* lb[i] = (1/N) sum_g |S_g(sample) - S_g(train i)|, a lower bound of the mm distance
    (triangle inequality inside each block). */
-SSM__PRIV SSM__HOT void ssm__block_lb(double *lb, const double *Ss, const double *St, size_t NB, size_t K, size_t N)
+SSM__PRIV SSM__NOFMA void ssm__block_lb(double *lb, const double *Ss, const double *St, size_t NB, size_t K, size_t N)
 {
-    SSM__CONTRACT
+    SSM__NOFMA_BODY
     size_t i, g;
+    const ssm__kern *kn = ssm__kern_get(3);
     for (i = 0; i < K; ++i) {
         const double *t = St + 3 * NB * i;
         double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#if defined(SSM__AVX) && defined(__AVX512F__)
-        __m512d a0 = _mm512_setzero_pd();
-        for (g = 0; g + 8 <= NB; g += 8) {
-            __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(Ss + g), _mm512_loadu_pd(t + g));
-            __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(Ss + NB + g), _mm512_loadu_pd(t + NB + g));
-            __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(Ss + 2 * NB + g), _mm512_loadu_pd(t + 2 * NB + g));
-            __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-            a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
-        }
-        _mm512_storeu_pd(acc, a0);
-#elif defined(SSM__AVX)
-        __m256d a0 = _mm256_setzero_pd(), a1 = _mm256_setzero_pd();
-        for (g = 0; g + 8 <= NB; g += 8) {
-            __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(Ss + g), _mm256_loadu_pd(t + g));
-            __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(Ss + NB + g), _mm256_loadu_pd(t + NB + g));
-            __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(Ss + 2 * NB + g), _mm256_loadu_pd(t + 2 * NB + g));
-            __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(Ss + g + 4), _mm256_loadu_pd(t + g + 4));
-            __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(Ss + NB + g + 4), _mm256_loadu_pd(t + NB + g + 4));
-            __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(Ss + 2 * NB + g + 4), _mm256_loadu_pd(t + 2 * NB + g + 4));
-            a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
-            a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
-        }
-        _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
-#else
-        int l;
-        for (g = 0; g + 8 <= NB; g += 8)
-            for (l = 0; l < 8; ++l) {
-                size_t h = g + (size_t)l;
-                double dx = Ss[h] - t[h], dy = Ss[NB + h] - t[NB + h], dz = Ss[2 * NB + h] - t[2 * NB + h];
-                acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
-            }
-#endif
+        kn->dist8(acc, Ss, NB, t, NB, NB);
+        g = NB / 8 * 8;
         for (; g < NB; ++g) {
             double dx = Ss[g] - t[g], dy = Ss[NB + g] - t[NB + g], dz = Ss[2 * NB + g] - t[2 * NB + g];
             acc[0] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);

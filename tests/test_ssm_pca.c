@@ -968,6 +968,15 @@ static void test_kernel_paths(void **st)
                         TOLF(2.0 * (double)K * 1.2e-16 * (double)a, 1.2e-7 * (double)(a + (t < 0 ? -t : t))) + 1e-300);
         }
     }
+    {   /* specificity distances: every path the same bits (never fused, same lanes) */
+        double acc[3][8];
+        for (p = 0; p < nk; ++p) {
+            memset(acc[p], 0, sizeof acc[p]);
+            kn[p]->dist8(acc[p], meand, 101, ref, 101, 96);
+            assert_memory_equal(acc[p], acc[0], sizeof acc[0]);
+        }
+        assert_true(acc[0][0] > 0.0);
+    }
     if (kn[1] != kn[0] && kn[2] != kn[1]) {   /* AVX2 and AVX-512: the same bits */
         assert_memory_equal(G[1], G[2], K * K * sizeof(double));
         assert_memory_equal(out[1], out[2], (K - 2) * D * sizeof(ssm_real));
