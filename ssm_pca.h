@@ -1135,9 +1135,36 @@ typedef void (*ssm__rot_fn)(double *z0, double *z1, size_t n, double c, double s
    b SoA triples (components sa / sb doubles apart), sqrt of (dx^2 + dy^2) + dz^2, never fused:
    the same bits on every path (n a multiple of 8; the caller adds the tail) */
 typedef void (*ssm__dist_fn)(double acc[8], const double *a, size_t sa, const double *b, size_t sb, size_t n);
+typedef void (*ssm__recon_fn)(double *xblk, size_t nbk, const double *modes, size_t D, const double *b,
+                              size_t ldb, size_t j0, size_t j1);
 typedef struct ssm__kern {
-    ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; ssm__dist_fn dist8;
+    ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; ssm__dist_fn dist8; ssm__recon_fn recon;
 } ssm__kern;
+#define SSM__RECON_DEFINE(NAME, ATTR, VT, VW)                                                    \
+    ATTR void NAME(double *xblk, size_t nbk, const double *modes, size_t D, const double *b,    \
+                   size_t ldb, size_t j0, size_t j1)                                            \
+    {                                                                                           \
+        SSM__CONTRACT                                                                           \
+        size_t q0, q, j, sb;                                                                    \
+        for (q0 = 0; q0 < D; q0 += SSM__W) {                                                    \
+            size_t qe = q0 + SSM__W < D ? q0 + SSM__W : D;                                      \
+            for (q = q0; q + VW <= qe; q += VW) {                                               \
+                VT acc[8], v;                                                                   \
+                for (sb = 0; sb < nbk; ++sb) memcpy(&acc[sb], xblk + sb * D + q, sizeof(VT));   \
+                for (j = j0; j < j1; ++j) {                                                     \
+                    memcpy(&v, modes + j * D + q, sizeof(VT));                                  \
+                    for (sb = 0; sb < nbk; ++sb) acc[sb] += b[sb * ldb + j] * v;                \
+                }                                                                               \
+                for (sb = 0; sb < nbk; ++sb) memcpy(xblk + sb * D + q, &acc[sb], sizeof(VT));   \
+            }                                                                                   \
+            for (; q < qe; ++q)                                                                 \
+                for (sb = 0; sb < nbk; ++sb) {                                                  \
+                    double t = xblk[sb * D + q];                                                \
+                    for (j = j0; j < j1; ++j) t += b[sb * ldb + j] * modes[j * D + q];          \
+                    xblk[sb * D + q] = t;                                                       \
+                }                                                                               \
+        }                                                                                       \
+    }
 #if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
 #define SSM__UNROLL _Pragma("GCC unroll 8")
 #else
@@ -1198,23 +1225,33 @@ SSM__PRIV SSM__NOFMA void ssm__dist8_gen(double acc[8], const double *a, size_t 
         }
 }
 
+/* the portable kernel: GNU 2-wide vectors (SSE2, NEON) or plain doubles */
 #if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
     (defined(__SSE2__) || defined(__aarch64__))
 typedef double ssm__v2d __attribute__((vector_size(16)));
+#  define SSM__GEN_VT ssm__v2d
+#  define SSM__GEN_VW 2
 #  ifdef __aarch64__
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 6, 3)
-SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 6, 6, "neon", ssm__rot_gen, ssm__dist8_gen };
+#    define SSM__GEN_MR 6
+#    define SSM__GEN_NRV 3
+#    define SSM__GEN_NAME "neon"
 #  else
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, ssm__v2d, 2, 4, 2)
-SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, ssm__v2d, 2)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "sse2", ssm__rot_gen, ssm__dist8_gen };
+#    define SSM__GEN_MR 4
+#    define SSM__GEN_NRV 2
+#    define SSM__GEN_NAME "sse2"
 #  endif
 #else
-SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, double, 1, 4, 4)
-SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, double, 1)
-static const ssm__kern ssm__kern_gen = { ssm__mk_gen, 4, 4, "scalar", ssm__rot_gen, ssm__dist8_gen };
+#  define SSM__GEN_VT double
+#  define SSM__GEN_VW 1
+#  define SSM__GEN_MR 4
+#  define SSM__GEN_NRV 4
+#  define SSM__GEN_NAME "scalar"
 #endif
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, SSM__GEN_VT, SSM__GEN_VW, SSM__GEN_MR, SSM__GEN_NRV)
+SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, SSM__GEN_VT, SSM__GEN_VW)
+SSM__RECON_DEFINE(ssm__recon_gen, SSM__PRIV SSM__HOT, SSM__GEN_VT, SSM__GEN_VW)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, SSM__GEN_MR, SSM__GEN_NRV * SSM__GEN_VW, SSM__GEN_NAME,
+                                         ssm__rot_gen, ssm__dist8_gen, ssm__recon_gen };
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
     !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
@@ -1249,7 +1286,9 @@ SSM__TGT_EXACT("avx2,fma") void ssm__dist8_avx2(double acc[8], const double *a, 
     }
     _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
 }
-static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2, ssm__dist8_avx2 };
+SSM__RECON_DEFINE(ssm__recon_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4)
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2, ssm__dist8_avx2,
+                                          ssm__recon_avx2 };
 #  ifndef SSM_PCA_NO_AVX512
 SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
 SSM__ROT_DEFINE(ssm__rot_avx512, SSM__TGT_EXACT("avx2,fma,avx512f"), ssm__v8d, 8)
@@ -1268,7 +1307,9 @@ SSM__TGT_EXACT("avx2,fma,avx512f") void ssm__dist8_avx512(double acc[8], const d
     }
     _mm512_storeu_pd(acc, a0);
 }
-static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512, ssm__dist8_avx512 };
+SSM__RECON_DEFINE(ssm__recon_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8)
+static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512, ssm__dist8_avx512,
+                                            ssm__recon_avx512 };
 #  endif
 #endif
 
@@ -1529,40 +1570,13 @@ SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_
     }
 }
 
-/* 8-wide vectors for the specificity reconstruction (ssm__recon_block) */
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT)
-typedef double ssm__v8 __attribute__((vector_size(64)));
-#define SSM__V8 1
-#endif
-
-/* xblk rows sb (nbk of them, stride D) += sum_{j in [j0, j1)} b[sb][j] modes_j (stride D) */
-SSM__PRIV SSM__HOT void ssm__recon_block(double *xblk, size_t nbk, const double *modes, size_t D,
-                                         const double *b, size_t ldb, size_t j0, size_t j1)
+/* xblk rows sb (nbk <= 8 of them, stride D) += sum_{j in [j0, j1)} b[sb][j] modes_j (stride D):
+   the specificity reconstruction, on the dispatched kernel (each entry summed over j in order,
+   fused where the path has FMA) */
+SSM__PRIV void ssm__recon_block(double *xblk, size_t nbk, const double *modes, size_t D,
+                                const double *b, size_t ldb, size_t j0, size_t j1)
 {
-    SSM__CONTRACT
-    size_t q0, q, j, sb;
-    for (q0 = 0; q0 < D; q0 += SSM__W) {
-        size_t qe = q0 + SSM__W < D ? q0 + SSM__W : D;
-#ifdef SSM__V8
-        for (q = q0; q + 8 <= qe; q += 8) {
-            ssm__v8 acc[8], v;
-            for (sb = 0; sb < nbk; ++sb) memcpy(&acc[sb], xblk + sb * D + q, 64);
-            for (j = j0; j < j1; ++j) {
-                memcpy(&v, modes + j * D + q, 64);
-                for (sb = 0; sb < nbk; ++sb) acc[sb] += b[sb * ldb + j] * v;
-            }
-            for (sb = 0; sb < nbk; ++sb) memcpy(xblk + sb * D + q, &acc[sb], 64);
-        }
-#else
-        q = q0;
-#endif
-        for (; q < qe; ++q)
-            for (sb = 0; sb < nbk; ++sb) {
-                double t = xblk[sb * D + q];
-                for (j = j0; j < j1; ++j) t += b[sb * ldb + j] * modes[j * D + q];
-                xblk[sb * D + q] = t;
-            }
-    }
+    ssm__kern_get(3)->recon(xblk, nbk, modes, D, b, ldb, j0, j1);
 }
 
 /* Fix the sign of a vector so that its largest-magnitude component is positive. */
