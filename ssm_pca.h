@@ -109,8 +109,9 @@
      gamma_n sum_k |x_ik x_jk| per Gram entry, n = 256 + ceil(3N / 256) (gamma_n = n u / (1 - n u),
      u = 2^-53), and by 2 gamma_K sum_i |c_ji x_iq| per mode entry; after the eigen-solver,
      variances agree to 1e-12 of the largest and well-separated modes to 1e-10 (tested).
-     The eigen-solver's Givens rotations are dispatched too, never fused (same bits on every
-     path); AVX2 and AVX-512 give the same ssm_pca_ws results bit for bit (tested).
+     The eigen-solver's Givens rotations and the specificity distances are dispatched too,
+     never fused (same bits on every path), and the specificity reconstruction (fused where
+     the path has FMA); AVX2 and AVX-512 give the same ssm_pca_ws results bit for bit (tested).
 
    COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
      PCA O(K^2 3N): K = 200, N = 40962 see docs/ssm_pca.md (bench/bench_ssm_pca.c, make bench-quick).
@@ -128,7 +129,8 @@
    CHANGES
      0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
             with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512),
-            the eigen-solver's rotations too; ssm_model_fit forms only the modes its rule keeps;
+            the eigen-solver's rotations and the specificity kernels too (no longer chosen at
+            compile time by __AVX__); ssm_model_fit forms only the modes its rule keeps;
             ssm_pca_workspace_size, ssm_gram_storage_size and ssm_posterior_workspace_size
             grow (rows padded to 24). Models differ in the last bits from 0.4.0.
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
