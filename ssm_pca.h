@@ -113,9 +113,11 @@
      never fused (same bits on every path), and the specificity reconstruction (fused where
      the path has FMA); AVX2 and AVX-512 give the same ssm_pca_ws results bit for bit (tested).
 
-   COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
-     PCA O(K^2 3N): K = 200, N = 40962 see docs/ssm_pca.md (bench/bench_ssm_pca.c, make bench-quick).
-     Specificity, 10,000 samples, K = 100, N = 10242: squared 0.06 s, mm at one M 0.47 s.
+   COST (one core of an AMD EPYC, gcc 12 -O2, kernels dispatched to AVX-512; all figures, AVX2
+         and -march=native rows in docs/ssm_pca.md; make bench-quick)
+     PCA O(K^2 3N): K = 200, N = 40962: Gram + eigen 0.11 s, ssm_pca_ws (199 modes) 0.32 s
+     (numpy + OpenBLAS, same run: 0.15 s and 0.46 s; the AVX2 path 0.14 s and 0.41 s).
+     Specificity, 10,000 samples, K = 100, N = 10242: squared 0.14 s, mm at one M 0.57 s.
      Posterior, N = 40962, M = 50, 1000 observations, pose estimated: 6 ms coefficients, 29 ms
      the whole posterior model; Nystrom GP model, N = 10000, 200 modes: 0.23 s.
 
