@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.4.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.5.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -66,6 +66,8 @@
      SSM_PCA_ASSERT(x), SSM_PCA_SQRT(x)   programmer-error checks (assert), square root (sqrt)
      SSM_PCA_NO_STDIO        removes ssm_model_save_file / ssm_model_load_file
      SSM_PCA_NO_VECTOR_EXT, SSM_PCA_NO_SIMD   plain C instead of vector extensions / AVX
+                             (NO_SIMD: no run-time dispatch, the portable kernel only)
+     SSM_PCA_NO_AVX512       dispatch stops at AVX2+FMA (e.g. to avoid AVX-512 clock drops)
 
    DATA LAYOUT
      A shape is N points xyz interleaved: 3N ssm_real; a population K shapes, one per row
@@ -74,13 +76,13 @@
 
    MEMORY (peak bytes, D = 3N, r = sizeof(ssm_real); allocating calls take an optional
            const ssm_allocator * last; a model keeps a copy, so ssm_model_free needs nothing)
-     ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + 256 ceil4(K)) x 8, covariance
+     ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + ceil24(K) (max(K, 256) + 256)) x 8, covariance
      (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
      specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
      E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks);  ssm_fit_points 8 (3 n
      (M + 3) + n + 3 M^2 + 8 M) for n observed points and M modes; ssm_posterior that + the
-     model + 8 (2 M^2 + 4 M + 256 ceil4(M)); ssm_gp_model the model + 8 (N + S^2 + 4 S + 2 r N
+     model + 8 (2 M^2 + 4 M + ceil24(M) (M + 256)); ssm_gp_model the model + 8 (N + S^2 + 4 S + 2 r N
      + r^2 + 3 r + c^2 + 3 c + 3N), r = ceil(rank / 3), c = M_pca + 3 r, S Nystrom points.
      Workspaces must be aligned for double (malloc'd blocks are).
 
@@ -98,10 +100,24 @@
      log: the same bits on every IEEE-754 platform (the RNG functions are compiled without fma
      contraction). Hot kernels may use fma and SIMD, other code follows your -ffp-contract, so
      fitted models can differ in the last bits between builds, never with timing or threads.
+     KERNELS  The Gram (X X^T) and mode-combination (coef X) products run on register-tiled
+     kernels chosen at run time on x86-64 gcc/clang (ssm_kernel_isa() names it): AVX-512 8 x 24,
+     AVX2+FMA 4 x 12, else the portable one (SSE2 4 x 4, NEON 6 x 6, scalar 4 x 4). Every entry
+     is summed in the same order on every path (256-coordinate chunk sums, then over chunks;
+     the combination over the K shapes in order), so AVX2 and AVX-512 give the same bits; a
+     path without FMA (the portable kernel of a build without -mfma) differs by at most
+     gamma_n sum_k |x_ik x_jk| per Gram entry, n = 256 + ceil(3N / 256) (gamma_n = n u / (1 - n u),
+     u = 2^-53), and by 2 gamma_K sum_i |c_ji x_iq| per mode entry; after the eigen-solver,
+     variances agree to 1e-12 of the largest and well-separated modes to 1e-10 (tested).
+     The eigen-solver's Givens rotations and the specificity distances are dispatched too,
+     never fused (same bits on every path), and the specificity reconstruction (fused where
+     the path has FMA); AVX2 and AVX-512 give the same ssm_pca_ws results bit for bit (tested).
 
-   COST (one core, gcc 12 -O3 -march=native; all figures in docs/ssm_pca.md)
-     PCA O(K^2 3N): Gram + eigen K = 200, N = 40962 0.11 s (numpy + OpenBLAS 0.13 s).
-     Specificity, 10,000 samples, K = 100, N = 10242: squared 0.06 s, mm at one M 0.47 s.
+   COST (one core of an AMD EPYC, gcc 12 -O2, kernels dispatched to AVX-512; all figures, AVX2
+         and -march=native rows in docs/ssm_pca.md; make bench-quick)
+     PCA O(K^2 3N): K = 200, N = 40962: Gram + eigen 0.11 s, ssm_pca_ws (199 modes) 0.32 s
+     (numpy + OpenBLAS, same run: 0.15 s and 0.46 s; the AVX2 path 0.14 s and 0.41 s).
+     Specificity, 10,000 samples, K = 100, N = 10242: squared 0.14 s, mm at one M 0.57 s.
      Posterior, N = 40962, M = 50, 1000 observations, pose estimated: 6 ms coefficients, 29 ms
      the whole posterior model; Nystrom GP model, N = 10000, 200 modes: 0.23 s.
 
@@ -113,6 +129,12 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
+            with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512),
+            the eigen-solver's rotations and the specificity kernels too (no longer chosen at
+            compile time by __AVX__); ssm_model_fit forms only the modes its rule keeps;
+            ssm_pca_workspace_size, ssm_gram_storage_size and ssm_posterior_workspace_size
+            grow (rows padded to 24). Models differ in the last bits from 0.4.0.
      0.4.0  (2026-12-17) ssm_fit_points / _ws / _workspace_size with ssm_fit_points_params,
             ssm_fit_points_info, ssm_constraint; probabilistic PCA (ssm_ppca_sigma2,
             ssm_ppca_log_likelihood / _ws); posterior models (ssm_posterior / _ws / _coef_ws /
@@ -143,7 +165,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 4
+#define SSM_PCA_VERSION_MINOR 5
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
@@ -348,6 +370,9 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
                                   size_t *n_modes, double *total_variance, const ssm_real *aligned,
                                   size_t n_shapes, size_t n_points, size_t max_modes, void *ws,
                                   size_t ws_bytes);
+/* The kernel family the Gram and mode-combination products run on this CPU: "avx512f",
+   "avx2+fma" (x86-64 gcc/clang, chosen at run time), "sse2", "neon" or "scalar" (0.5.0). */
+SSM_PCA_DEF const char *ssm_kernel_isa(void);
 
 /* ---- streaming Gram ---- */
 SSM_PCA_DEF size_t ssm_gram_storage_size(size_t n_shapes, size_t max_rows);
@@ -526,7 +551,7 @@ typedef struct ssm_posterior_params {
 } ssm_posterior_params;
 
 /* bytes for ssm_posterior_ws and _coef_ws: ssm_fit_points_workspace_size(n_obs, M) +
-   8 (2 M^2 + 4 M + 256 ceil4(M)); 0 on overflow */
+   8 (2 M^2 + 4 M + ceil24(M) (M + 256)); 0 on overflow */
 SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n_obs, size_t n_modes);
 /* Coefficient form: b_mean (M) = E[b | y], b_cov (M x M row-major, NULL ok) = cov(b | y), pose
    (NULL ok), M = p->n_modes or the model's. Errors as ssm_fit_points (index >= N, NaN, sd < 0,
@@ -688,10 +713,6 @@ SSM_PCA_DEF ssm_result ssm_posterior(const ssm_model *m, ssm_model *post, ssm_tr
 #define SSM_PCA_SQRT(x) sqrt(x)
 #endif
 
-#if defined(__AVX__) && !defined(SSM_PCA_NO_SIMD)
-#include <immintrin.h>   /* vector square roots in the specificity kernels */
-#define SSM__AVX 1
-#endif
 #if defined(__GNUC__) || defined(__clang__)
 #define SSM__PRIV static __attribute__((unused))
 #else
@@ -1096,6 +1117,222 @@ SSM_PCA_DEF ssm_result ssm_gpa_ws(ssm_real *aligned, ssm_real *mean, ssm_transfo
     return ssm__gpa_core(aligned, mean, xf, iterations, shapes, K, N, p, ws, ws_bytes, 0.0, 0);
 }
 
+/* ---------------------------------------------------------------- Gram / combination kernels */
+/* One register-tiled product C (MR x NR) (+)= sum_k a[k][0..MR) (x) b[k][0..NR), a and b packed
+   k-major (a[k*lda + i], b[k*NR + j]); MR divides NR, so the A operand is read inside a panel
+   packed for B (stride NR) and the data is packed once. Every C entry is summed over k in order, one fused (or,
+   without FMA, a multiply then an add) step per k, then added to C: the order does not depend
+   on the tile, so the AVX2 and AVX-512 kernels give the same bits; the SSE2 / scalar kernel
+   without FMA differs in the last bits (tolerance in the doc block, tested).
+   The tile is sized to the register file of the ISA so the MR*NR/VW accumulators, NR/VW loads
+   and one broadcast fit without spills: AVX-512 8 x 24 (24 of 32 zmm), AVX2+FMA 4 x 12 (12 + 3
+   + 1 = all 16 ymm), SSE2 4 x 4 (8 of 16 xmm, no FMA: mul and add need a temporary), NEON 6 x 6
+   (18 of 32 q registers), scalar 4 x 4. Runtime dispatch (x86-64 gcc/clang only): target attributes
+   and __builtin_cpu_supports, so a plain -O2 build uses AVX2/AVX-512 where the CPU has them. */
+#define SSM__RP 24   /* rows padded to a multiple of every kernel's MR and NR */
+typedef void (*ssm__mk_fn)(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add);
+/* the eigen-solver's Givens rotation of two rows: z1 = s z0 + c z1, z0 = c z0 - s z1, never
+   fused (compilers fuse the vector and the scalar tail differently), so every path gives the
+   same bits */
+typedef void (*ssm__rot_fn)(double *z0, double *z1, size_t n, double c, double s);
+/* the specificity distances: acc[l] += sum over p = l mod 8 (blocks of 8) of |a_p - b_p|, a and
+   b SoA triples (components sa / sb doubles apart), sqrt of (dx^2 + dy^2) + dz^2, never fused:
+   the same bits on every path (n a multiple of 8; the caller adds the tail) */
+typedef void (*ssm__dist_fn)(double acc[8], const double *a, size_t sa, const double *b, size_t sb, size_t n);
+typedef void (*ssm__recon_fn)(double *xblk, size_t nbk, const double *modes, size_t D, const double *b,
+                              size_t ldb, size_t j0, size_t j1);
+typedef struct ssm__kern {
+    ssm__mk_fn mk; size_t mr, nr; const char *name; ssm__rot_fn rot; ssm__dist_fn dist8; ssm__recon_fn recon;
+} ssm__kern;
+#define SSM__RECON_DEFINE(NAME, ATTR, VT, VW)                                                    \
+    ATTR void NAME(double *xblk, size_t nbk, const double *modes, size_t D, const double *b,    \
+                   size_t ldb, size_t j0, size_t j1)                                            \
+    {                                                                                           \
+        SSM__CONTRACT                                                                           \
+        size_t q0, q, j, sb;                                                                    \
+        for (q0 = 0; q0 < D; q0 += SSM__W) {                                                    \
+            size_t qe = q0 + SSM__W < D ? q0 + SSM__W : D;                                      \
+            for (q = q0; q + VW <= qe; q += VW) {                                               \
+                VT acc[8], v;                                                                   \
+                for (sb = 0; sb < nbk; ++sb) memcpy(&acc[sb], xblk + sb * D + q, sizeof(VT));   \
+                for (j = j0; j < j1; ++j) {                                                     \
+                    memcpy(&v, modes + j * D + q, sizeof(VT));                                  \
+                    for (sb = 0; sb < nbk; ++sb) acc[sb] += b[sb * ldb + j] * v;                \
+                }                                                                               \
+                for (sb = 0; sb < nbk; ++sb) memcpy(xblk + sb * D + q, &acc[sb], sizeof(VT));   \
+            }                                                                                   \
+            for (; q < qe; ++q)                                                                 \
+                for (sb = 0; sb < nbk; ++sb) {                                                  \
+                    double t = xblk[sb * D + q];                                                \
+                    for (j = j0; j < j1; ++j) t += b[sb * ldb + j] * modes[j * D + q];          \
+                    xblk[sb * D + q] = t;                                                       \
+                }                                                                               \
+        }                                                                                       \
+    }
+#if (defined(__GNUC__) && __GNUC__ >= 8) || defined(__clang__)
+#define SSM__UNROLL _Pragma("GCC unroll 8")
+#else
+#define SSM__UNROLL
+#endif
+#define SSM__MK_DEFINE(NAME, ATTR, VT, VW, MR, NRV)                                               \
+    ATTR void NAME(double *c, size_t ldc, const double *a, size_t lda, const double *b, size_t kc, int add) \
+    {                                                                                             \
+        SSM__CONTRACT                                                                             \
+        VT acc[MR][NRV], bv[NRV];                                                                 \
+        size_t k; int i_, v_;                                                                     \
+        memset(acc, 0, sizeof acc);                                                               \
+        for (k = 0; k < kc; ++k) {                                                                \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_)                                              \
+                memcpy(&bv[v_], b + k * (NRV * VW) + (size_t)v_ * VW, sizeof(VT));                \
+            SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                             \
+                double s_ = a[k * lda + (size_t)i_];                                              \
+                SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) acc[i_][v_] += s_ * bv[v_];             \
+            }                                                                                     \
+        }                                                                                         \
+        SSM__UNROLL for (i_ = 0; i_ < MR; ++i_) {                                                 \
+            double *ci = c + (size_t)i_ * ldc;                                                    \
+            SSM__UNROLL for (v_ = 0; v_ < NRV; ++v_) {                                            \
+                VT t_;                                                                            \
+                if (add) { memcpy(&t_, ci + (size_t)v_ * VW, sizeof(VT)); t_ += acc[i_][v_]; }   \
+                else t_ = acc[i_][v_];                                                            \
+                memcpy(ci + (size_t)v_ * VW, &t_, sizeof(VT));                                    \
+            }                                                                                     \
+        }                                                                                         \
+    }
+
+#define SSM__ROT_DEFINE(NAME, ATTR, VT, VW)                                                  \
+    ATTR void NAME(double *z0, double *z1, size_t n, double c, double s)                     \
+    {                                                                                        \
+        SSM__NOFMA_BODY                                                                      \
+        size_t q = 0;                                                                        \
+        for (; q + VW <= n; q += VW) {                                                       \
+            VT t0, t1, u0, u1;                                                               \
+            memcpy(&t0, z0 + q, sizeof(VT)); memcpy(&t1, z1 + q, sizeof(VT));               \
+            u1 = s * t0 + c * t1; u0 = c * t0 - s * t1;                                      \
+            memcpy(z1 + q, &u1, sizeof(VT)); memcpy(z0 + q, &u0, sizeof(VT));               \
+        }                                                                                    \
+        for (; q < n; ++q) {                                                                 \
+            double t1 = z1[q], t0 = z0[q];                                                   \
+            z1[q] = s * t0 + c * t1; z0[q] = c * t0 - s * t1;                                \
+        }                                                                                    \
+    }
+
+SSM__PRIV SSM__NOFMA void ssm__dist8_gen(double acc[8], const double *a, size_t sa, const double *b, size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    size_t p; int l;
+    for (p = 0; p + 8 <= n; p += 8)
+        for (l = 0; l < 8; ++l) {
+            size_t h = p + (size_t)l;
+            double dx = a[h] - b[h], dy = a[sa + h] - b[sb + h], dz = a[2 * sa + h] - b[2 * sb + h];
+            acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
+        }
+}
+
+/* the portable kernel: GNU 2-wide vectors (SSE2, NEON) or plain doubles */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT) && \
+    (defined(__SSE2__) || defined(__aarch64__))
+typedef double ssm__v2d __attribute__((vector_size(16)));
+#  define SSM__GEN_VT ssm__v2d
+#  define SSM__GEN_VW 2
+#  ifdef __aarch64__
+#    define SSM__GEN_MR 6
+#    define SSM__GEN_NRV 3
+#    define SSM__GEN_NAME "neon"
+#  else
+#    define SSM__GEN_MR 4
+#    define SSM__GEN_NRV 2
+#    define SSM__GEN_NAME "sse2"
+#  endif
+#else
+#  define SSM__GEN_VT double
+#  define SSM__GEN_VW 1
+#  define SSM__GEN_MR 4
+#  define SSM__GEN_NRV 4
+#  define SSM__GEN_NAME "scalar"
+#endif
+SSM__MK_DEFINE(ssm__mk_gen, SSM__PRIV SSM__HOT, SSM__GEN_VT, SSM__GEN_VW, SSM__GEN_MR, SSM__GEN_NRV)
+SSM__ROT_DEFINE(ssm__rot_gen, SSM__PRIV SSM__NOFMA, SSM__GEN_VT, SSM__GEN_VW)
+SSM__RECON_DEFINE(ssm__recon_gen, SSM__PRIV SSM__HOT, SSM__GEN_VT, SSM__GEN_VW)
+static const ssm__kern ssm__kern_gen = { ssm__mk_gen, SSM__GEN_MR, SSM__GEN_NRV * SSM__GEN_VW, SSM__GEN_NAME,
+                                         ssm__rot_gen, ssm__dist8_gen, ssm__recon_gen };
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__INTEL_COMPILER) && \
+    !defined(SSM_PCA_NO_SIMD) && !defined(SSM_PCA_NO_VECTOR_EXT) && (__GNUC__ >= 5 || defined(__clang__))
+#define SSM__DISPATCH 1
+#include <immintrin.h>   /* intrinsics inside the target("avx2") / target("avx512f") functions */
+typedef double ssm__v4d __attribute__((vector_size(32)));
+typedef double ssm__v8d __attribute__((vector_size(64)));
+#  ifdef __clang__
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s)))
+#    define SSM__TGT_EXACT(s) SSM__PRIV __attribute__((target(s)))
+#  else
+#    define SSM__TGT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=fast", "no-math-errno")))
+#    define SSM__TGT_EXACT(s) SSM__PRIV __attribute__((target(s), optimize("fp-contract=off")))
+#  endif
+SSM__MK_DEFINE(ssm__mk_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4, 4, 3)
+SSM__ROT_DEFINE(ssm__rot_avx2, SSM__TGT_EXACT("avx2,fma"), ssm__v4d, 4)
+SSM__TGT_EXACT("avx2,fma") void ssm__dist8_avx2(double acc[8], const double *a, size_t sa, const double *b,
+                                                size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    __m256d a0 = _mm256_loadu_pd(acc), a1 = _mm256_loadu_pd(acc + 4);
+    size_t p;
+    for (p = 0; p + 8 <= n; p += 8) {
+        __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(a + p), _mm256_loadu_pd(b + p));
+        __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(a + sa + p), _mm256_loadu_pd(b + sb + p));
+        __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(a + 2 * sa + p), _mm256_loadu_pd(b + 2 * sb + p));
+        __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(a + p + 4), _mm256_loadu_pd(b + p + 4));
+        __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(a + sa + p + 4), _mm256_loadu_pd(b + sb + p + 4));
+        __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(a + 2 * sa + p + 4), _mm256_loadu_pd(b + 2 * sb + p + 4));
+        a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
+        a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
+    }
+    _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
+}
+SSM__RECON_DEFINE(ssm__recon_avx2, SSM__TGT("avx2,fma"), ssm__v4d, 4)
+static const ssm__kern ssm__kern_avx2 = { ssm__mk_avx2, 4, 12, "avx2+fma", ssm__rot_avx2, ssm__dist8_avx2,
+                                          ssm__recon_avx2 };
+#  ifndef SSM_PCA_NO_AVX512
+SSM__MK_DEFINE(ssm__mk_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8, 8, 3)
+SSM__ROT_DEFINE(ssm__rot_avx512, SSM__TGT_EXACT("avx2,fma,avx512f"), ssm__v8d, 8)
+SSM__TGT_EXACT("avx2,fma,avx512f") void ssm__dist8_avx512(double acc[8], const double *a, size_t sa, const double *b,
+                                                          size_t sb, size_t n)
+{
+    SSM__NOFMA_BODY
+    __m512d a0 = _mm512_loadu_pd(acc);
+    size_t p;
+    for (p = 0; p + 8 <= n; p += 8) {
+        __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(a + p), _mm512_loadu_pd(b + p));
+        __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(a + sa + p), _mm512_loadu_pd(b + sb + p));
+        __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(a + 2 * sa + p), _mm512_loadu_pd(b + 2 * sb + p));
+        __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+        a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
+    }
+    _mm512_storeu_pd(acc, a0);
+}
+SSM__RECON_DEFINE(ssm__recon_avx512, SSM__TGT("avx2,fma,avx512f"), ssm__v8d, 8)
+static const ssm__kern ssm__kern_avx512 = { ssm__mk_avx512, 8, 24, "avx512f", ssm__rot_avx512, ssm__dist8_avx512,
+                                            ssm__recon_avx512 };
+#  endif
+#endif
+
+/* isa: 0 the portable kernel, 2 at most AVX2, 3 (or any other) the best the CPU runs */
+SSM__PRIV const ssm__kern *ssm__kern_get(int isa)
+{
+#ifdef SSM__DISPATCH
+    __builtin_cpu_init();
+#  ifndef SSM_PCA_NO_AVX512
+    if (isa != 0 && isa != 2 && __builtin_cpu_supports("avx512f")) return &ssm__kern_avx512;
+#  endif
+    if (isa != 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return &ssm__kern_avx2;
+#endif
+    (void)isa;
+    return &ssm__kern_gen;
+}
+
+SSM_PCA_DEF const char *ssm_kernel_isa(void) { return ssm__kern_get(3)->name; }
+
 /* ---------------------------------------------------------------- eigen-solver */
 /* Step 1: Householder tridiagonalisation of the symmetric a (n x n), then Q = H_0 ... H_{n-3}
    accumulated in place and transposed, so row j of a is column j of Q. On return w = diagonal,
@@ -1167,7 +1404,7 @@ SSM__PRIV SSM__HOT void ssm__tridiagonalise(double *a, double *w, double *e, dou
 
 /* Step 2: implicit QL with Wilkinson shifts (Bowdler et al. 1968, "tql2") on the tridiagonal
    (w, e), the rotations applied to the rows of a. */
-SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t n)
+SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t n, const ssm__kern *kn)
 {
     SSM__CONTRACT
     size_t l;
@@ -1191,7 +1428,6 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
             for (ii = m; ii-- > l;) {
                 double f = s * e[ii], b = c * e[ii];
                 double *z0 = a + ii * n, *z1 = a + (ii + 1) * n;
-                size_t q;
                 r = ssm__hypot(f, g);
                 e[ii + 1] = r;
                 if (r == 0.0) { w[ii + 1] -= pp; e[m] = 0.0; restart = 1; break; }
@@ -1201,11 +1437,7 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
                 pp = s * r;
                 w[ii + 1] = g + pp;
                 g = c * r - b;
-                for (q = 0; q < n; ++q) {
-                    double t1 = z1[q], t0 = z0[q];
-                    z1[q] = s * t0 + c * t1;
-                    z0[q] = c * t0 - s * t1;
-                }
+                kn->rot(z0, z1, n, c, s);
             }
             if (restart) continue;
             w[l] -= pp; e[l] = g; e[m] = 0.0;
@@ -1214,14 +1446,15 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
     return SSM_OK;
 }
 
-SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
+/* ssm_eigen_sym with a given kernel (the rotations; the tests compare the paths) */
+SSM__PRIV ssm_result ssm__eigen_sym_k(double *a, double *w, size_t n, double *work, const ssm__kern *kn)
 {
     size_t i, j;
     ssm_result r;
     if (!a || !w || !work || n == 0) return SSM_ERR_ARG;
     for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
     ssm__tridiagonalise(a, w, work, work + n, n);
-    r = ssm__tql2(a, w, work, n);
+    r = ssm__tql2(a, w, work, n, kn);
     if (r != SSM_OK) return r;
     /* sort descending (selection), swapping rows */
     for (i = 0; i + 1 < n; ++i) {
@@ -1235,155 +1468,119 @@ SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *wor
     return SSM_OK;
 }
 
-/* ---------------------------------------------------------------- Gram kernels */
-/* P (rows_pad x SSM__W): P[r][k] = x[r*ld + c0 + k] - ref[c0 + k], zero-padded. */
-SSM__PRIV void ssm__pack(double *P, size_t rows_pad, const ssm_real *x, size_t rows, size_t ld, size_t c0,
-                         size_t nc, const double *refd, const ssm_real *refr)
+SSM_PCA_DEF ssm_result ssm_eigen_sym(double *a, double *w, size_t n, double *work)
 {
-    size_t r, k;
-    for (r = 0; r < rows_pad; ++r) {
-        double *dst = P + r * SSM__W;
-        if (r < rows) {
-            const ssm_real *src = x + r * ld + c0;
-            if (refd) for (k = 0; k < nc; ++k) dst[k] = (double)src[k] - refd[c0 + k];
-            else if (refr) for (k = 0; k < nc; ++k) dst[k] = (double)src[k] - (double)refr[c0 + k];
-            else for (k = 0; k < nc; ++k) dst[k] = (double)src[k];
-            for (; k < SSM__W; ++k) dst[k] = 0.0;
-        } else {
-            for (k = 0; k < SSM__W; ++k) dst[k] = 0.0;
+    return ssm__eigen_sym_k(a, w, n, work, ssm__kern_get(3));
+}
+
+SSM__PRIV size_t ssm__roundrp(size_t n) { return (n + SSM__RP - 1) / SSM__RP * SSM__RP; }
+
+/* Rows r of x (or xd), columns c0..c0+nc, minus ref, into panels of pw rows, k-major:
+   P[(r / pw) * nc * pw + k * pw + r % pw]; rows up to ceil(rows, pw) are zero. Four rows are
+   read together (four streams, contiguous stores, no index products in the loop: twice as fast
+   as row by row or whole-panel gathers, measured). */
+SSM__PRIV void ssm__pack_rows(double *P, size_t pw, const ssm_real *x, const double *xd, size_t rows, size_t ld,
+                              size_t c0, size_t nc, const double *refd, const ssm_real *refr)
+{
+    size_t r0, r, k;
+    for (r0 = 0; r0 < rows; r0 += pw) {
+        double *dst = P + (r0 / pw) * nc * pw;
+        size_t n = rows - r0 < pw ? rows - r0 : pw;
+        for (r = 0; !xd && r + 4 <= n; r += 4) {
+            const ssm_real *s0 = x + (r0 + r) * ld + c0, *s1 = s0 + ld, *s2 = s1 + ld, *s3 = s2 + ld;
+            double *d = dst + r;
+            for (k = 0; k < nc; ++k, d += pw) {
+                double f = refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0;
+                d[0] = (double)s0[k] - f; d[1] = (double)s1[k] - f; d[2] = (double)s2[k] - f; d[3] = (double)s3[k] - f;
+            }
+        }
+        for (; r < pw; ++r) {   /* the rest of the panel row by row, zero past the last row */
+            double *d = dst + r;
+            if (r >= n) for (k = 0; k < nc; ++k) d[k * pw] = 0.0;
+            else if (xd) for (k = 0; k < nc; ++k) d[k * pw] = xd[(r0 + r) * ld + c0 + k];
+            else for (k = 0; k < nc; ++k)
+                d[k * pw] = (double)x[(r0 + r) * ld + c0 + k] - (refd ? refd[c0 + k] : refr ? (double)refr[c0 + k] : 0.0);
         }
     }
 }
 
-/* 4x4 tile of PA rows against PB rows: out[4x+y] = PA_x . PB_y over SSM__W coordinates,
-   eight partial sums per product (lane l takes coordinates k = l mod 8). */
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(SSM_PCA_NO_VECTOR_EXT)
-typedef double ssm__v8 __attribute__((vector_size(64)));
-#define SSM__V8 1
-SSM__PRIV SSM__HOT void ssm__tile4x4(double out[16], const double *pa, const double *pb)
+/* G[(gi+i)*ldg + gj+j] += PA_i . PB_j over kc, both packed in NR panels (ssm__pack_rows); the
+   MR-row A operand is read inside PA's panel (MR divides NR for every kernel, stride NR).
+   tri: PA == PB and only j <= i is written. */
+SSM__PRIV void ssm__gram_tiles(double *G, size_t ldg, size_t gi, size_t gj, const double *PA, size_t na,
+                               const double *PB, size_t nb, size_t kc, int tri, const ssm__kern *kn)
 {
-    SSM__CONTRACT
-    ssm__v8 acc[16];
-    size_t k; int x;
-    memset(acc, 0, sizeof acc);
-    for (k = 0; k < SSM__W; k += 8) {
-        ssm__v8 a0, a1, a2, a3, b0, b1, b2, b3;
-        memcpy(&a0, pa + k, 64); memcpy(&a1, pa + SSM__W + k, 64);
-        memcpy(&a2, pa + 2 * SSM__W + k, 64); memcpy(&a3, pa + 3 * SSM__W + k, 64);
-        memcpy(&b0, pb + k, 64); memcpy(&b1, pb + SSM__W + k, 64);
-        memcpy(&b2, pb + 2 * SSM__W + k, 64); memcpy(&b3, pb + 3 * SSM__W + k, 64);
-        acc[0] += a0 * b0; acc[1] += a0 * b1; acc[2] += a0 * b2; acc[3] += a0 * b3;
-        acc[4] += a1 * b0; acc[5] += a1 * b1; acc[6] += a1 * b2; acc[7] += a1 * b3;
-        acc[8] += a2 * b0; acc[9] += a2 * b1; acc[10] += a2 * b2; acc[11] += a2 * b3;
-        acc[12] += a3 * b0; acc[13] += a3 * b1; acc[14] += a3 * b2; acc[15] += a3 * b3;
+    size_t MR = kn->mr, NR = kn->nr, i0, j0, i, j;
+    double t[8 * 24];
+    for (j0 = 0; j0 < nb; j0 += NR) {
+        const double *pb = PB + (j0 / NR) * kc * NR;
+        for (i0 = tri ? j0 : 0; i0 < na; i0 += MR) {
+            const double *pa = PA + (i0 / NR) * kc * NR + i0 % NR;
+            if (i0 + MR <= na && j0 + NR <= nb && (!tri || j0 + NR <= i0 + 1)) {
+                kn->mk(G + (gi + i0) * ldg + gj + j0, ldg, pa, NR, pb, kc, 1);
+                continue;
+            }
+            kn->mk(t, NR, pa, NR, pb, kc, 0);
+            for (i = 0; i < MR && i0 + i < na; ++i)
+                for (j = 0; j < NR && j0 + j < nb && (!tri || j0 + j <= i0 + i); ++j)
+                    G[(gi + i0 + i) * ldg + gj + j0 + j] += t[i * NR + j];
+        }
     }
-    for (x = 0; x < 16; ++x)
-        out[x] = ((acc[x][0] + acc[x][1]) + (acc[x][2] + acc[x][3])) + ((acc[x][4] + acc[x][5]) + (acc[x][6] + acc[x][7]));
 }
-#else
-SSM__PRIV SSM__HOT void ssm__tile4x4(double out[16], const double *pa, const double *pb)
-{
-    SSM__CONTRACT
-    double acc[16][8];
-    size_t k; int x, y, l;
-    for (x = 0; x < 16; ++x) for (l = 0; l < 8; ++l) acc[x][l] = 0.0;
-    for (k = 0; k < SSM__W; k += 8)
-        for (x = 0; x < 4; ++x) for (y = 0; y < 4; ++y) for (l = 0; l < 8; ++l)
-            acc[4 * x + y][l] += pa[(size_t)x * SSM__W + k + (size_t)l] * pb[(size_t)y * SSM__W + k + (size_t)l];
-    for (x = 0; x < 16; ++x)
-        out[x] = ((acc[x][0] + acc[x][1]) + (acc[x][2] + acc[x][3])) + ((acc[x][4] + acc[x][5]) + (acc[x][6] + acc[x][7]));
-}
-#endif
 
-/* G[(a0+i)*ldg + b0+j] += PA_i . PB_j (and the mirror). sym 1: PA == PB, a0 == b0, lower tiles
-   only; sym -1: rectangular, no mirror. */
-SSM__PRIV void ssm__gram_chunk(double *G, size_t ldg, const double *PA, size_t na, size_t a0,
-                               const double *PB, size_t nb, size_t b0, int sym)
+/* copy the block rows r0..r0+nr, columns q0..q0+nq of G to its transpose (tri: the lower
+   triangle of a diagonal block, r0 == q0) */
+SSM__PRIV void ssm__gram_mirror(double *G, size_t ldg, size_t r0, size_t nr, size_t q0, size_t nq, int tri)
 {
-    size_t i0, j0; int x, y; double t[16];
-    for (i0 = 0; i0 < na; i0 += 4) {
-        size_t jend = sym == 1 ? i0 + 1 : nb;
-        for (j0 = 0; j0 < jend; j0 += 4) {
-            ssm__tile4x4(t, PA + i0 * SSM__W, PB + j0 * SSM__W);
-            for (x = 0; x < 4; ++x) for (y = 0; y < 4; ++y) {
-                size_t i = i0 + (size_t)x, j = j0 + (size_t)y;
-                if (i >= na || j >= nb) continue;
-                if (sym == 1) {
-                    if (j > i) continue;
-                    G[(a0 + i) * ldg + a0 + j] += t[4 * x + y];
-                    if (j != i) G[(a0 + j) * ldg + a0 + i] += t[4 * x + y];
-                } else {
-                    G[(a0 + i) * ldg + b0 + j] += t[4 * x + y];
-                    if (sym == 0) G[(b0 + j) * ldg + a0 + i] += t[4 * x + y];
+    size_t i, j;
+    for (i = 0; i < nr; ++i)
+        for (j = 0; j < (tri ? i : nq); ++j) G[(q0 + j) * ldg + r0 + i] = G[(r0 + i) * ldg + q0 + j];
+}
+
+/* out[j*ldo + c] = sum_i coef[j*ldc + i] (x[i*ldx + c] - ref[c]) for j < M, c < D: the mode
+   combination (modes = coef X_centred), coordinate chunks of up to SSM__W. PA holds
+   ceil24(M) x K, PB K x SSM__W doubles. */
+SSM__PRIV void ssm__combine(ssm_real *out, size_t ldo, const double *coef, size_t ldc, size_t M,
+                            const ssm_real *x, size_t ldx, size_t K, size_t D, const double *refd,
+                            double *PA, double *PB, const ssm__kern *kn)
+{
+    size_t MR = kn->mr, NR = kn->nr, W = SSM__W / NR * NR, c0, i0, j0, i, j, k;
+    double t[8 * 24];
+    ssm__pack_rows(PA, NR, NULL, coef, M, ldc, 0, K, NULL, NULL);
+    for (c0 = 0; c0 < D; c0 += W) {
+        size_t nc = D - c0 < W ? D - c0 : W;
+        for (k = 0; k < K; ++k)   /* B panels: NR coordinates of every shape, k-major; a row's chunk read in order */
+            for (j0 = 0; j0 < nc; j0 += NR) {
+                double *pb = PB + (j0 / NR) * K * NR + k * NR;
+                const ssm_real *src = x + k * ldx + c0 + j0;
+                size_t w = nc - j0 < NR ? nc - j0 : NR;
+                if (refd) for (j = 0; j < w; ++j) pb[j] = (double)src[j] - refd[c0 + j0 + j];
+                else for (j = 0; j < w; ++j) pb[j] = (double)src[j];
+                for (; j < NR; ++j) pb[j] = 0.0;
+            }
+        for (j0 = 0; j0 < nc; j0 += NR) {
+            const double *pb = PB + (j0 / NR) * K * NR;
+            for (i0 = 0; i0 < M; i0 += MR) {
+                const double *pa = PA + (i0 / NR) * K * NR + i0 % NR;
+                if (sizeof(ssm_real) == sizeof(double) && i0 + MR <= M && j0 + NR <= nc) {
+                    kn->mk((double *)(void *)(out + i0 * ldo + c0 + j0), ldo, pa, NR, pb, K, 0);
+                    continue;
                 }
+                kn->mk(t, NR, pa, NR, pb, K, 0);
+                for (i = 0; i < MR && i0 + i < M; ++i)
+                    for (j = 0; j < NR && j0 + j < nc; ++j) out[(i0 + i) * ldo + c0 + j0 + j] = (ssm_real)t[i * NR + j];
             }
         }
     }
 }
 
-/* out rows j (M of them) cols c0..c0+nc: sum_i coef[j*ldc + i] P[i]; coef rows padded to 4. */
-SSM__PRIV SSM__HOT void ssm__combine_chunk(ssm_real *out, size_t ldo, size_t c0, size_t nc, const double *coef,
-                                  size_t ldc, size_t M, const double *P, size_t K)
+/* xblk rows sb (nbk <= 8 of them, stride D) += sum_{j in [j0, j1)} b[sb][j] modes_j (stride D):
+   the specificity reconstruction, on the dispatched kernel (each entry summed over j in order,
+   fused where the path has FMA) */
+SSM__PRIV void ssm__recon_block(double *xblk, size_t nbk, const double *modes, size_t D,
+                                const double *b, size_t ldb, size_t j0, size_t j1)
 {
-    SSM__CONTRACT
-    size_t j0, w0, i; int a, l;
-    /* column slices outermost: the K x 16 slice of P stays in L1 while all modes use it */
-    for (w0 = 0; w0 < nc; w0 += 16) {
-        for (j0 = 0; j0 < M; j0 += 8) {
-            const double *cr[8];
-            double res[8][16];
-            for (a = 0; a < 8; ++a) cr[a] = coef + (j0 + (size_t)a < M ? j0 + (size_t)a : j0) * ldc;
-#ifdef SSM__V8
-            ssm__v8 acc[8][2];
-            memset(acc, 0, sizeof acc);
-            for (i = 0; i < K; ++i) {
-                ssm__v8 p0, p1;
-                memcpy(&p0, P + i * SSM__W + w0, 64); memcpy(&p1, P + i * SSM__W + w0 + 8, 64);
-                for (a = 0; a < 8; ++a) { double c = cr[a][i]; acc[a][0] += c * p0; acc[a][1] += c * p1; }
-            }
-            for (a = 0; a < 8; ++a) { memcpy(res[a], &acc[a][0], 64); memcpy(res[a] + 8, &acc[a][1], 64); }
-#else
-            for (a = 0; a < 8; ++a) for (l = 0; l < 16; ++l) res[a][l] = 0.0;
-            for (i = 0; i < K; ++i) {
-                const double *pr = P + i * SSM__W + w0;
-                for (a = 0; a < 8; ++a) { double c = cr[a][i]; for (l = 0; l < 16; ++l) res[a][l] += c * pr[l]; }
-            }
-#endif
-            for (a = 0; a < 8 && j0 + (size_t)a < M; ++a)
-                for (l = 0; l < 16 && w0 + (size_t)l < nc; ++l)
-                    out[(j0 + (size_t)a) * ldo + c0 + w0 + (size_t)l] = (ssm_real)res[a][l];
-        }
-    }
-}
-
-/* xblk rows sb (nbk of them, stride D) += sum_{j in [j0, j1)} b[sb][j] modes_j (stride D) */
-SSM__PRIV SSM__HOT void ssm__recon_block(double *xblk, size_t nbk, const double *modes, size_t D,
-                                         const double *b, size_t ldb, size_t j0, size_t j1)
-{
-    SSM__CONTRACT
-    size_t q0, q, j, sb;
-    for (q0 = 0; q0 < D; q0 += SSM__W) {
-        size_t qe = q0 + SSM__W < D ? q0 + SSM__W : D;
-#ifdef SSM__V8
-        for (q = q0; q + 8 <= qe; q += 8) {
-            ssm__v8 acc[8], v;
-            for (sb = 0; sb < nbk; ++sb) memcpy(&acc[sb], xblk + sb * D + q, 64);
-            for (j = j0; j < j1; ++j) {
-                memcpy(&v, modes + j * D + q, 64);
-                for (sb = 0; sb < nbk; ++sb) acc[sb] += b[sb * ldb + j] * v;
-            }
-            for (sb = 0; sb < nbk; ++sb) memcpy(xblk + sb * D + q, &acc[sb], 64);
-        }
-#else
-        q = q0;
-#endif
-        for (; q < qe; ++q)
-            for (sb = 0; sb < nbk; ++sb) {
-                double t = xblk[sb * D + q];
-                for (j = j0; j < j1; ++j) t += b[sb * ldb + j] * modes[j * D + q];
-                xblk[sb * D + q] = t;
-            }
-    }
+    ssm__kern_get(3)->recon(xblk, nbk, modes, D, b, ldb, j0, j1);
 }
 
 /* Fix the sign of a vector so that its largest-magnitude component is positive. */
@@ -1402,7 +1599,6 @@ SSM_PCA_DEF size_t ssm_pca_max_modes(size_t K, size_t N)
     return (K - 1 < D) ? K - 1 : D;
 }
 
-SSM__PRIV size_t ssm__round4(size_t n) { return (n + 3) & ~(size_t)3; }
 
 SSM_PCA_DEF size_t ssm_pca_workspace_size(size_t K, size_t N)
 {
@@ -1411,7 +1607,8 @@ SSM_PCA_DEF size_t ssm_pca_workspace_size(size_t K, size_t N)
     if (K < D) {
         if (!ssm__mul(K, K, &t)) return 0;
         if (!ssm__add(t, 4 * K, &t) || !ssm__add(t, D, &t)) return 0;
-        if (!ssm__mul(ssm__round4(K), SSM__W, &u) || !ssm__add(t, u, &tot)) return 0;
+        /* packed panels: Gram ceil24(K) x 256 twice; combination ceil24(M) x K + K x 256 */
+        if (!ssm__mul(ssm__roundrp(K), (K > SSM__W ? K : SSM__W) + SSM__W, &u) || !ssm__add(t, u, &tot)) return 0;
     } else {
         if (!ssm__mul(D, D, &t) || !ssm__add(t, 4 * D, &tot)) return 0;
     }
@@ -1443,9 +1640,11 @@ SSM__PRIV size_t ssm__count_nonzero(const double *lam, size_t n, size_t cap)
     return k;
 }
 
-SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
-                                  double *total_variance, const ssm_real *X, size_t K, size_t N,
-                                  size_t max_modes, void *ws, size_t ws_bytes)
+/* ssm_pca_ws with a given kernel (the tests compare the paths); frac > 0: only the modes that
+   ssm_modes_for_variance(frac) keeps are formed (ssm_model_fit's variance rule) */
+SSM__PRIV ssm_result ssm__pca_ws_k(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
+                                   double *total_variance, const ssm_real *X, size_t K, size_t N,
+                                   size_t max_modes, void *ws, size_t ws_bytes, const ssm__kern *kn, double frac)
 {
     size_t D, KD, need, i, j, c0, cap, M;
     double *meand, tot;
@@ -1460,22 +1659,24 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
     cap = ssm_pca_max_modes(K, N);
     if (max_modes && max_modes < cap) cap = max_modes;
     if (K < D) {
-        double *G = (double *)ws, *work = G + K * K, *lam = work + 2 * K, *P;
+        double *G = (double *)ws, *work = G + K * K, *lam = work + 2 * K, *PA, *PB;
         meand = lam + K;
-        P = meand + D;
+        PA = meand + D;
+        PB = PA + ssm__roundrp(K) * (K > SSM__W ? K : SSM__W);
         for (j = 0; j < D; ++j) meand[j] = 0.0;
         for (i = 0; i < K; ++i) for (j = 0; j < D; ++j) meand[j] += X[i * D + j];
         for (j = 0; j < D; ++j) meand[j] /= (double)K;
         for (i = 0; i < K * K; ++i) G[i] = 0.0;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(K), X, K, D, c0, nc, meand, NULL);
-            ssm__gram_chunk(G, K, P, K, 0, P, K, 0, 1);
+            ssm__pack_rows(PB, kn->nr, X, NULL, K, D, c0, nc, meand, NULL);
+            ssm__gram_tiles(G, K, 0, 0, PB, K, PB, K, nc, 1, kn);
         }
+        ssm__gram_mirror(G, K, 0, K, 0, K, 1);
         tot = 0.0;
         for (i = 0; i < K; ++i) tot += G[i * K + i];
         ssm__centre_gram(G, K, lam);   /* mean already removed; re-centring is exact and cheap */
-        r = ssm_eigen_sym(G, lam, K, work);
+        r = ssm__eigen_sym_k(G, lam, K, work, kn);
         if (r != SSM_OK) return r;
         M = ssm__count_nonzero(lam, K, cap);
         /* coef rows j: u_j / sqrt(mu_j) */
@@ -1484,11 +1685,8 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
             for (i = 0; i < K; ++i) G[j * K + i] *= f;
             variances[j] = (ssm_real)(lam[j] / (double)(K - 1));
         }
-        for (c0 = 0; c0 < D && M > 0; c0 += SSM__W) {
-            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(K), X, K, D, c0, nc, meand, NULL);
-            ssm__combine_chunk(modes, D, c0, nc, G, K, M, P, K);
-        }
+        if (frac > 0.0 && M > 0) M = ssm_modes_for_variance(variances, M, tot / (double)(K - 1), frac);
+        if (M > 0) ssm__combine(modes, D, G, K, M, X, D, K, D, meand, PA, PB, kn);
     } else {
         double *C = (double *)ws, *work = C + D * D, *lam = work + 2 * D;
         meand = lam + D;
@@ -1522,11 +1720,19 @@ SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *var
     return SSM_OK;
 }
 
+SSM_PCA_DEF ssm_result ssm_pca_ws(ssm_real *mean, ssm_real *modes, ssm_real *variances, size_t *n_modes,
+                                  double *total_variance, const ssm_real *X, size_t K, size_t N,
+                                  size_t max_modes, void *ws, size_t ws_bytes)
+{
+    return ssm__pca_ws_k(mean, modes, variances, n_modes, total_variance, X, K, N, max_modes, ws, ws_bytes,
+                         ssm__kern_get(3), 0.0);
+}
+
 /* ---------------------------------------------------------------- streaming Gram */
 SSM_PCA_DEF size_t ssm_gram_storage_size(size_t K, size_t max_rows)
 {
     size_t a, b, t;
-    if (!ssm__mul(K, K, &a) || !ssm__mul(ssm__round4(max_rows), 2 * SSM__W, &b) || !ssm__add(a, b, &t)) return 0;
+    if (!ssm__mul(K, K, &a) || !ssm__mul(ssm__roundrp(max_rows), 2 * SSM__W, &b) || !ssm__add(a, b, &t)) return 0;
     return ssm__dbytes(t);
 }
 
@@ -1549,7 +1755,7 @@ SSM_PCA_DEF ssm_result ssm_gram_init(ssm_gram *g, size_t K, size_t dim, const ss
 SSM_PCA_DEF ssm_result ssm_gram_add(ssm_gram *g, const ssm_real *a, size_t a0, size_t na, size_t lda,
                                     const ssm_real *b, size_t b0, size_t nb, size_t ldb, size_t c0, size_t nc)
 {
-    int sym; size_t c, i;
+    int sym; size_t c, i; const ssm__kern *kn = ssm__kern_get(3);
     if (!g || !g->g || !a || !b || na == 0 || nb == 0 || nc == 0) return SSM_ERR_ARG;
     if (na > g->max_rows || nb > g->max_rows || a0 > g->n_shapes || na > g->n_shapes - a0 ||
         b0 > g->n_shapes || nb > g->n_shapes - b0 || c0 > g->dim || nc > g->dim - c0 || lda < nc || ldb < nc)
@@ -1560,15 +1766,15 @@ SSM_PCA_DEF ssm_result ssm_gram_add(ssm_gram *g, const ssm_real *a, size_t a0, s
     if (!sym) for (i = 0; i < nb; ++i) if (!ssm__all_finite(b + i * ldb, nc)) return SSM_ERR_NONFINITE;
     for (c = 0; c < nc; c += SSM__W) {
         size_t w = nc - c < SSM__W ? nc - c : SSM__W;
-        double *PA = g->scratch_, *PB = PA + ssm__round4(g->max_rows) * SSM__W;
+        double *PA = g->scratch_, *PB = PA + ssm__roundrp(g->max_rows) * SSM__W;
+        const ssm_real *rf = g->ref ? g->ref + c0 + c : NULL;
         /* the packed chunk is columns c0+c.. of the shape; ref is indexed from c0 */
-        ssm__pack(PA, ssm__round4(na), a + c, na, lda, 0, w, NULL, g->ref ? g->ref + c0 + c : NULL);
-        if (sym) ssm__gram_chunk(g->g, g->n_shapes, PA, na, a0, PA, na, a0, 1);
-        else {
-            ssm__pack(PB, ssm__round4(nb), b + c, nb, ldb, 0, w, NULL, g->ref ? g->ref + c0 + c : NULL);
-            ssm__gram_chunk(g->g, g->n_shapes, PA, na, a0, PB, nb, b0, 0);
-        }
+        ssm__pack_rows(PA, kn->nr, a + c, NULL, na, lda, 0, w, NULL, rf);
+        if (!sym) ssm__pack_rows(PB, kn->nr, b + c, NULL, nb, ldb, 0, w, NULL, rf);
+        ssm__gram_tiles(g->g, g->n_shapes, a0, sym ? a0 : b0, PA, na, sym ? PA : PB, sym ? na : nb, w, sym, kn);
     }
+    /* the block just summed is the authoritative copy: mirror it (G stays symmetric) */
+    ssm__gram_mirror(g->g, g->n_shapes, a0, na, sym ? a0 : b0, sym ? na : nb, sym);
     return SSM_OK;
 }
 
@@ -1785,7 +1991,10 @@ SSM_PCA_DEF ssm_result ssm_model_fit_ws(ssm_model *m, ssm_real *aligned, ssm_tra
     gp.align = p ? p->align : 0; gp.max_iter = p ? p->max_iter : 0; gp.tol = p ? p->tol : 0.0;
     r = ssm_gpa_ws(aligned, m->mean, xf, NULL, shapes, K, N, &gp, ws, ws_bytes);
     if (r != SSM_OK) return r;
-    r = ssm_pca_ws(m->mean, m->modes, m->variances, &M, &tot, aligned, K, N, cap, ws, ws_bytes);
+    /* form only the modes the rule keeps (the same count ssm__apply_rule gives afterwards) */
+    if (p && p->mode_rule == SSM_MODES_COUNT && p->n_modes < cap) cap = p->n_modes;
+    r = ssm__pca_ws_k(m->mean, m->modes, m->variances, &M, &tot, aligned, K, N, cap, ws, ws_bytes, ssm__kern_get(3),
+                      p && p->mode_rule == SSM_MODES_VARIANCE ? (p->variance_fraction > 0.0 && p->variance_fraction <= 1.0 ? p->variance_fraction : 0.98) : 0.0);
     if (r != SSM_OK) return r;
     m->n_points = N; m->n_modes = M; m->n_train = K; m->total_variance = tot;
     m->align = gp.align; m->owned_ = NULL;
@@ -2262,46 +2471,17 @@ SSM_PCA_DEF ssm_result ssm_model_load_file(ssm_model *m, const char *path, const
 /* (1/N) sum_p |x_p - y_p|, both in SoA layout (x[0..N) then y's, z's); stops (returns a value
    > bound) once the partial sum exceeds bound N. Partial sums are lower bounds of the full
    sum, so the nearest shape found with this cut-off is still the exact nearest. */
-SSM__PRIV SSM__HOT double ssm__mm_dist(const double *x, const double *y, size_t N, double bound)
+SSM__PRIV SSM__NOFMA double ssm__mm_dist(const double *x, const double *y, size_t N, double bound)
 {
-    SSM__CONTRACT
+    SSM__NOFMA_BODY
     size_t p, p0; double tot = 0.0, lim = bound * (double)N;
+    const ssm__kern *kn = ssm__kern_get(3);
     const double *x1 = x + N, *x2 = x + 2 * N, *y1 = y + N, *y2 = y + 2 * N;
     for (p0 = 0; p0 < N; p0 += 1024) {
         size_t pe = p0 + 1024 < N ? p0 + 1024 : N;
         double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#if defined(SSM__AVX) && defined(__AVX512F__)
-        __m512d a0 = _mm512_setzero_pd();
-        for (p = p0; p + 8 <= pe; p += 8) {
-            __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(x + p), _mm512_loadu_pd(y + p));
-            __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(x1 + p), _mm512_loadu_pd(y1 + p));
-            __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(x2 + p), _mm512_loadu_pd(y2 + p));
-            __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-            a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
-        }
-        _mm512_storeu_pd(acc, a0);
-#elif defined(SSM__AVX)
-        __m256d a0 = _mm256_setzero_pd(), a1 = _mm256_setzero_pd();
-        for (p = p0; p + 8 <= pe; p += 8) {
-            __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(x + p), _mm256_loadu_pd(y + p));
-            __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(x1 + p), _mm256_loadu_pd(y1 + p));
-            __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(x2 + p), _mm256_loadu_pd(y2 + p));
-            __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(x + p + 4), _mm256_loadu_pd(y + p + 4));
-            __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(x1 + p + 4), _mm256_loadu_pd(y1 + p + 4));
-            __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(x2 + p + 4), _mm256_loadu_pd(y2 + p + 4));
-            a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
-            a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
-        }
-        _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
-#else
-        int l;
-        for (p = p0; p + 8 <= pe; p += 8)
-            for (l = 0; l < 8; ++l) {
-                double dx = x[p + (size_t)l] - y[p + (size_t)l], dy = x1[p + (size_t)l] - y1[p + (size_t)l];
-                double dz = x2[p + (size_t)l] - y2[p + (size_t)l];
-                acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
-            }
-#endif
+        kn->dist8(acc, x + p0, N, y + p0, N, pe - p0);
+        p = p0 + (pe - p0) / 8 * 8;
         for (; p < pe; ++p) {
             double dx = x[p] - y[p], dy = x1[p] - y1[p], dz = x2[p] - y2[p];
             acc[0] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
@@ -2356,45 +2536,16 @@ SSM__PRIV void ssm__block_sums(double *out, const double *x, const uint64_t *per
 }
 /* lb[i] = (1/N) sum_g |S_g(sample) - S_g(train i)|, a lower bound of the mm distance
    (triangle inequality inside each block). */
-SSM__PRIV SSM__HOT void ssm__block_lb(double *lb, const double *Ss, const double *St, size_t NB, size_t K, size_t N)
+SSM__PRIV SSM__NOFMA void ssm__block_lb(double *lb, const double *Ss, const double *St, size_t NB, size_t K, size_t N)
 {
-    SSM__CONTRACT
+    SSM__NOFMA_BODY
     size_t i, g;
+    const ssm__kern *kn = ssm__kern_get(3);
     for (i = 0; i < K; ++i) {
         const double *t = St + 3 * NB * i;
         double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#if defined(SSM__AVX) && defined(__AVX512F__)
-        __m512d a0 = _mm512_setzero_pd();
-        for (g = 0; g + 8 <= NB; g += 8) {
-            __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(Ss + g), _mm512_loadu_pd(t + g));
-            __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(Ss + NB + g), _mm512_loadu_pd(t + NB + g));
-            __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(Ss + 2 * NB + g), _mm512_loadu_pd(t + 2 * NB + g));
-            __m512d q2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-            a0 = _mm512_add_pd(a0, _mm512_mask_sqrt_pd(q2, (__mmask8)0xFF, q2));   /* masked form: no undefined source (g++ 12 warns) */
-        }
-        _mm512_storeu_pd(acc, a0);
-#elif defined(SSM__AVX)
-        __m256d a0 = _mm256_setzero_pd(), a1 = _mm256_setzero_pd();
-        for (g = 0; g + 8 <= NB; g += 8) {
-            __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(Ss + g), _mm256_loadu_pd(t + g));
-            __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(Ss + NB + g), _mm256_loadu_pd(t + NB + g));
-            __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(Ss + 2 * NB + g), _mm256_loadu_pd(t + 2 * NB + g));
-            __m256d ex = _mm256_sub_pd(_mm256_loadu_pd(Ss + g + 4), _mm256_loadu_pd(t + g + 4));
-            __m256d ey = _mm256_sub_pd(_mm256_loadu_pd(Ss + NB + g + 4), _mm256_loadu_pd(t + NB + g + 4));
-            __m256d ez = _mm256_sub_pd(_mm256_loadu_pd(Ss + 2 * NB + g + 4), _mm256_loadu_pd(t + 2 * NB + g + 4));
-            a0 = _mm256_add_pd(a0, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz))));
-            a1 = _mm256_add_pd(a1, _mm256_sqrt_pd(_mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)), _mm256_mul_pd(ez, ez))));
-        }
-        _mm256_storeu_pd(acc, a0); _mm256_storeu_pd(acc + 4, a1);
-#else
-        int l;
-        for (g = 0; g + 8 <= NB; g += 8)
-            for (l = 0; l < 8; ++l) {
-                size_t h = g + (size_t)l;
-                double dx = Ss[h] - t[h], dy = Ss[NB + h] - t[NB + h], dz = Ss[2 * NB + h] - t[2 * NB + h];
-                acc[l] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
-            }
-#endif
+        kn->dist8(acc, Ss, NB, t, NB, NB);
+        g = NB / 8 * 8;
         for (; g < NB; ++g) {
             double dx = Ss[g] - t[g], dy = Ss[NB + g] - t[NB + g], dz = Ss[2 * NB + g] - t[2 * NB + g];
             acc[0] += SSM_PCA_SQRT(dx * dx + dy * dy + dz * dz);
@@ -2671,14 +2822,15 @@ SSM__PRIV ssm_result ssm__spec_beta(const ssm__eval *e, ssm__spec *s)
     if (Ml) {
         double *PA, *PB;
         size_t c0;
-        s->pack = (double *)ssm__alloc(e->a, ssm__dbytes((ssm__round4(Ml) + ssm__round4(K)) * SSM__W));
+        const ssm__kern *kn = ssm__kern_get(3);
+        s->pack = (double *)ssm__alloc(e->a, ssm__dbytes((ssm__roundrp(Ml) + ssm__roundrp(K)) * SSM__W));
         if (!s->pack) return SSM_ERR_NOMEM;
-        PA = s->pack; PB = PA + ssm__round4(Ml) * SSM__W;
+        PA = s->pack; PB = PA + ssm__roundrp(Ml) * SSM__W;
         for (c0 = 0; c0 < D; c0 += SSM__W) {
             size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(PA, ssm__round4(Ml), e->full.modes, Ml, D, c0, nc, NULL, NULL);
-            ssm__pack(PB, ssm__round4(K), e->aligned, K, D, c0, nc, NULL, e->full.mean);
-            ssm__gram_chunk(s->beta, K, PA, Ml, 0, PB, K, 0, -1);
+            ssm__pack_rows(PA, kn->nr, e->full.modes, NULL, Ml, D, c0, nc, NULL, NULL);
+            ssm__pack_rows(PB, kn->nr, e->aligned, NULL, K, D, c0, nc, NULL, e->full.mean);
+            ssm__gram_tiles(s->beta, K, 0, 0, PA, Ml, PB, K, nc, 0, kn);
         }
     }
     for (i = 0; i < K; ++i) {
@@ -3471,7 +3623,7 @@ SSM_PCA_DEF size_t ssm_posterior_workspace_size(size_t n, size_t M)
 {
     size_t a = ssm_fit_points_workspace_size(n, M), b, t, u;
     if (a == 0 || !ssm__mul(M, M, &b) || !ssm__mul(b, 2, &b) || !ssm__mul(M, 4, &t) || !ssm__add(b, t, &b) ||
-        !ssm__mul(SSM__W, ssm__round4(M), &u) || !ssm__add(b, u, &b) || !ssm__mul(b, sizeof(double), &b) ||
+        !ssm__mul(SSM__W + M, ssm__roundrp(M), &u) || !ssm__add(b, u, &b) || !ssm__mul(b, sizeof(double), &b) ||
         !ssm__add(a, b, &a))
         return 0;
     return a;
@@ -3562,7 +3714,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
                                         const size_t *index, const ssm_real *points, const ssm_real *sd,
                                         size_t n, const ssm_posterior_params *p, void *ws, size_t ws_bytes)
 {
-    size_t M = 0, need, i, c0, D; ssm_result r, rr; ssm_transform T; double *c, *C, *tail, *ev, *work, *P, tot = 0.0;
+    size_t M = 0, need, i, D; ssm_result r, rr; ssm_transform T; double *c, *C, *tail, *ev, *work, *P, tot = 0.0;
     if (!post || !post->mean || !post->modes || !post->variances) return SSM_ERR_ARG;
     r = ssm__post_check(m, post->mean, index, points, sd, n, p, &M);
     if (r != SSM_OK) return r;
@@ -3574,7 +3726,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
     rr = ssm__post_run(m, ws, M, &T, &c, &C, &tail, index, points, sd, n, p);
     if (rr != SSM_OK && rr != SSM_ERR_NOCONVERGE) return rr;
     D = 3 * m->n_points;
-    ev = tail; work = ev + M; P = work + 2 * M;   /* P: packed prior modes, ceil4(M) x 256 */
+    ev = tail; work = ev + M; P = work + 2 * M;   /* P: packed panels, ceil24(M) x M + M x 256 */
     /* posterior mean: mean + V (sqrt(lambda) c) */
     for (i = 0; i < D; ++i) post->mean[i] = m->mean[i];
     for (i = 0; i < M; ++i) {
@@ -3585,11 +3737,7 @@ SSM_PCA_DEF ssm_result ssm_posterior_ws(const ssm_model *m, ssm_model *post, ssm
     if (M) {
         r = ssm_eigen_sym(C, ev, M, work);   /* rows of C: eigenvectors of cov(b | y) */
         if (r != SSM_OK) return r;
-        for (c0 = 0; c0 < D; c0 += SSM__W) {
-            size_t nc = D - c0 < SSM__W ? D - c0 : SSM__W;
-            ssm__pack(P, ssm__round4(M), m->modes, M, D, c0, nc, NULL, NULL);
-            ssm__combine_chunk(post->modes, D, c0, nc, C, M, M, P, M);
-        }
+        ssm__combine(post->modes, D, C, M, M, m->modes, D, M, D, NULL, P, P + ssm__roundrp(M) * M, ssm__kern_get(3));
         for (i = 0; i < M; ++i) {
             ssm__fix_sign(post->modes + i * D, D);
             post->variances[i] = (ssm_real)(ev[i] > 0.0 ? ev[i] : 0.0);
