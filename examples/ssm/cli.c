@@ -62,17 +62,19 @@ int cli_mkdirs(const char *dir)
     return (stat(dir, &st) == 0 && S_ISDIR(st.st_mode)) ? 0 : -1;
 }
 
-int cli_write_atomic(const char *path, const void *data, size_t size, char *err, size_t errn)
+FILE *cli_atomic_open(const char *path, char *tmp, size_t n, char *err, size_t errn)
 {
-    char tmp[4200];
     FILE *f;
-    if (snprintf(tmp, sizeof tmp, "%s.tmp.%ld", path, (long)getpid()) >= (int)sizeof tmp) {
-        snprintf(err, errn, "path too long");
-        return -1;
-    }
+    int w = snprintf(tmp, n, "%s.tmp.%ld", path, (long)getpid());
+    if (w < 0 || (size_t)w >= n) { snprintf(err, errn, "path too long"); return NULL; }
     f = fopen(tmp, "wb");
-    if (!f) { snprintf(err, errn, "cannot create %s: %s", tmp, strerror(errno)); return -1; }
-    if (fwrite(data, 1, size, f) != size || fflush(f) != 0) {
+    if (!f) snprintf(err, errn, "cannot create %s: %s", tmp, strerror(errno));
+    return f;
+}
+
+int cli_atomic_commit(FILE *f, const char *tmp, const char *path, char *err, size_t errn)
+{
+    if (ferror(f) || fflush(f) != 0) {
         snprintf(err, errn, "cannot write %s: %s", tmp, strerror(errno));
         fclose(f); remove(tmp); return -1;
     }
@@ -82,6 +84,24 @@ int cli_write_atomic(const char *path, const void *data, size_t size, char *err,
         remove(tmp); return -1;
     }
     return 0;
+}
+
+void cli_atomic_abort(FILE *f, const char *tmp)
+{
+    if (f) fclose(f);
+    remove(tmp);
+}
+
+int cli_write_atomic(const char *path, const void *data, size_t size, char *err, size_t errn)
+{
+    char tmp[4200];
+    FILE *f = cli_atomic_open(path, tmp, sizeof tmp, err, errn);
+    if (!f) return -1;
+    if (fwrite(data, 1, size, f) != size) {
+        snprintf(err, errn, "cannot write %s: %s", tmp, strerror(errno));
+        cli_atomic_abort(f, tmp); return -1;
+    }
+    return cli_atomic_commit(f, tmp, path, err, errn);
 }
 
 int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_t hi)

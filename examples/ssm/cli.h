@@ -59,7 +59,32 @@ typedef struct cli_corr_opts {
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
     int allow_open;                 /* nicp/naive: accept open or non-manifold surfaces (--allow-open) */
+    const char *template_out;       /* ssm template: write the chosen template's file here after the
+                                       first pass and stop (cmd_scale.c), NULL otherwise */
+    const char *canon;              /* the options that decide the outputs, canonical (cli_corr_canon) */
 } cli_corr_opts;
+/* ssm correspond (cmd_register.c) with template_out: ssm template's run (cmd_scale.c). */
+int cli_correspond_run(int argc, char **argv, const char *template_out);
+/* Template files of ssm template (cmd_scale.c): a text file naming the input chosen (its real
+   path, size and CRC-32, checked on use), the method and the canonical options. _write: 0, or
+   -1 after a message. _is: 1 when path starts with the file's magic line. _read: the source path
+   and the canonical options; -1 after a message naming path (unreadable, malformed, or the
+   source changed since). */
+int cli_template_file_write(const char *path, const char *source, const char *canon, size_t K);
+int cli_template_file_is(const char *path);
+int cli_template_file_read(const char *path, char *source, size_t sn, char *canon, size_t cn);
+/* ssm template / gram (cmd_scale.c) */
+int cmd_template(int argc, char **argv);
+int cmd_gram(int argc, char **argv);
+/* ssm model --merge SHARD... (cmd_scale.c), called by cmd_model; and ssm model --reference R
+   (single-process, every shape aligned to R then PCA). Exit status. */
+int cli_model_merge(int argc, char **argv);
+/* Stream writing with the all-or-nothing rule of cli_write_atomic: cli_atomic_open creates
+   <path>.tmp.<pid> (its name into tmp, n bytes); cli_atomic_commit closes and renames it onto
+   path (0), or removes it (-1, message in err); cli_atomic_abort closes and removes it. */
+FILE *cli_atomic_open(const char *path, char *tmp, size_t n, char *err, size_t errn);
+int cli_atomic_commit(FILE *f, const char *tmp, const char *path, char *err, size_t errn);
+void cli_atomic_abort(FILE *f, const char *tmp);
 int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co);
 /* ssm correspond --method spharm (cmd_spharm.c); 0 with *handled = 0 when argv names another method */
 int cmd_correspond_spharm(int argc, char **argv, int *handled);

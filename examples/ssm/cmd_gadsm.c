@@ -1200,6 +1200,7 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
             cli_progress("ssm correspond: %s cannot be the template: %s\n", R.argv[R.tk], err);
         }
         if (R.tk == R.K) { fprintf(stderr, "ssm correspond: no input can serve as template\n"); goto done; }
+        if (co->template_out && passes == 1) { rc = cli_template_file_write(co->template_out, R.argv[R.tk], co->canon, R.K) ? CLI_EFAIL : CLI_OK; goto done; }
     }
     for (pass = 0; pass < passes; pass++) {
         n = R.tmpl.n;
@@ -1212,6 +1213,10 @@ int cmd_correspond_gadsm(int argc, char **argv, const cli_corr_opts *co)
         for (k = 0; k < R.K; k++) R.ok[k] = read_result(R.work, k, n, R.X + 3 * n * k, &R.qs[k]);
         if (pass + 1 < passes) {
             size_t nk = cli_nearest_to_mean(R.X, R.K, n, R.ok);
+            if (co->template_out) {   /* ssm template: the choice the second pass would make */
+                rc = cli_template_file_write(co->template_out, R.argv[nk], co->canon, R.K) ? CLI_EFAIL : CLI_OK;
+                goto done;
+            }
             if (nk == R.tk) break;
             cli_progress("ssm correspond: subject nearest the mean is %s: redoing with it as template\n", R.argv[nk]);
             smesh_simplex_free(&R.tmpl);

@@ -552,6 +552,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         for (M.tk = 0; M.tk < M.K && !M.ok[M.tk]; M.tk++) {}
         if (M.tk == M.K) { fprintf(stderr, "ssm correspond: no readable input\n"); goto done; }
         passes = M.K > 2 ? 2 : 1;   /* pass 1 with the first subject, pass 2 with the one nearest the mean */
+        if (co->template_out && passes == 1) { rc = cli_template_file_write(co->template_out, M.argv[M.tk], co->canon, M.K) ? CLI_EFAIL : CLI_OK; goto done; }
     }
     for (pass = 0; pass < passes; pass++) {
         const cli_surf *T;
@@ -570,6 +571,10 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
         take_results(M.K, M.R, M.subj, M.ok, M.sec, M.st, M.rmsv, M.md, M.pl, M.errs);
         if (pass + 1 < passes) {
             size_t nk = cli_nearest_to_mean(M.X, M.K, T->nv, M.ok);
+            if (co->template_out) {   /* ssm template: the choice the second pass would make */
+                rc = cli_template_file_write(co->template_out, M.argv[nk], co->canon, M.K) ? CLI_EFAIL : CLI_OK;
+                goto done;
+            }
             if (nk == M.tk) break;
             M.tk = nk;
         }
@@ -584,8 +589,23 @@ done:
     return rc;
 }
 
-int cmd_correspond(int argc, char **argv)
+/* The options that decide a run's outputs besides the template and the inputs (not --out,
+   --jobs, --format, --quiet, --groupwise, --entropy-steps), in one fixed order: what a template
+   file records and what ssm correspond --template FILE must match. */
+static void corr_canon(char *buf, size_t n, const char *method, const cli_corr_opts *co)
 {
+    snprintf(buf, n, "method=%s groom=%d nicp=%d placement=%d evolve=%d turn_search=%d preset=%s search=%s alpha=%.17g beta=%.17g "
+                     "allow_open=%d template_faces=%lu", method, co->groom, co->nicp, co->placement, -co->no_evolve, !co->no_turn,
+             co->preset ? co->preset : "default", co->search ? co->search : "normal", co->alpha, co->beta, co->allow_open,
+             (unsigned long)co->template_faces);
+}
+
+int cmd_correspond(int argc, char **argv) { return cli_correspond_run(argc, argv, NULL); }
+
+int cli_correspond_run(int argc, char **argv, const char *template_out)
+{
+    char canon[512], tsrc[4096], tcanon[512];
+    int tfile = 0;
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
@@ -625,11 +645,39 @@ int cmd_correspond(int argc, char **argv)
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: unknown or incomplete option %s\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
-    if (!out || !method || nf < 1) { fprintf(stderr, "ssm correspond: --method, --out and at least one INPUT are required\n"); goto usage; }
+    if (!out || !method || nf < 1) { fprintf(stderr, "ssm %s: --method, --out and at least one INPUT are required\n", template_out ? "template" : "correspond"); goto usage; }
     if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
+    if (template_out && tmpl) { fprintf(stderr, "ssm template: --template: the template is what this command chooses; give none\n"); goto usage; }
+    if (tmpl && cli_template_file_is(tmpl)) {
+        /* a file of ssm template: its input, and its options must be these; every subject on its
+           own (the all-at-once run it equals is the one with --groupwise 0) */
+        if (cli_template_file_read(tmpl, tsrc, sizeof tsrc, tcanon, sizeof tcanon)) { free(files); return CLI_EFAIL; }
+        if ((groupwise != (size_t)-1 && groupwise > 0) || entropy > 0) {
+            fprintf(stderr, "ssm correspond: --template %s (from ssm template) corresponds each subject on its own; --groupwise and "
+                            "--entropy-steps depend on the whole population and are refused with it\n", tmpl);
+            goto usage;
+        }
+        groupwise = 0;
+        tfile = 1;
+    }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
     co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open;
+    corr_canon(canon, sizeof canon, method, &co);
+    co.canon = canon; co.template_out = template_out;
+    if (tfile) {
+        if (strcmp(canon, tcanon)) {
+            fprintf(stderr, "ssm correspond: --template %s was chosen with other options; its outputs would not be the all-at-once run's.\n"
+                            "  template file: %s\n  this run:      %s\n", tmpl, tcanon, canon);
+            free(files);
+            return CLI_EUSAGE;
+        }
+        co.tmpl = tsrc;
+    }
+    if (template_out && strcmp(method, "nicp") && strcmp(method, "naive") && strcmp(method, "gadsm")) {
+        fprintf(stderr, "ssm template: --method %s: ssm template chooses templates for gadsm, nicp and naive\n", method);
+        goto usage;
+    }
     if (!strcmp(method, "nicp")) rc = correspond_mesh(nf, files, &co, M_NICP);
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
     else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);
@@ -637,7 +685,19 @@ int cmd_correspond(int argc, char **argv)
     free(files);
     return rc;
 usage:
-    fprintf(stderr, "usage: ssm correspond --method gadsm|nicp|naive [--template VOLUME|MESH] [--format vtk|ply|...] [--jobs N] --out DIR INPUT...\n"
+    if (template_out) {
+        fprintf(stderr, "usage: ssm template --method gadsm|nicp|naive [correspond's options] [--jobs N] --out T INPUT...\n"
+                        "       the input the all-at-once `ssm correspond` would take as template (the subject nearest the mean\n"
+                        "       after a first pass with the first input), written to the text file T with its method and options;\n"
+                        "       `ssm correspond --template T --method M [the same options] --out DIR ONE_INPUT` then gives the\n"
+                        "       bytes the all-at-once run gives for that input (with --groupwise 0: gadsm's default round\n"
+                        "       re-estimates the template from the whole population)\n");
+        free(files);
+        return CLI_EUSAGE;
+    }
+    fprintf(stderr, "usage: ssm correspond --method gadsm|nicp|naive [--template VOLUME|MESH|T] [--format vtk|ply|...] [--jobs N] --out DIR INPUT...\n"
+                    "       --template T (a file of ssm template): each subject on its own against T's input, with T's options;\n"
+                    "              the mesh equals the all-at-once run's with --groupwise 0 (--groupwise/--entropy-steps refused)\n"
                     "       (--method demons|uniform|spharm: ssm help correspond --method demons, and so on)\n"
                     "       every method: [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
                     "                     [--groupwise N] (template re-estimation rounds) [--entropy-steps N] [--no-groom]\n"

@@ -27,13 +27,15 @@ static const struct { const char *name; const char *const opts[4]; } repeatable[
 
 static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[] = {
     {"eval",    cmd_eval,    "eval [--json] [--modes M] [--samples N] [--seed S] SHAPE...   model quality: C, G, S"},
-    {"model",   cmd_model,   "model [--modes M|--variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...   build a PCA model"},
+    {"model",   cmd_model,   "model [--modes M|--variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...   build a PCA model (--merge SHARD...: from ssm gram's shards; --reference MESH: aligned to MESH)"},
+    {"gram",    cmd_gram,    "gram --reference MESH [--block I/P] [--list FILE] --out SHARD SHAPE...   one shard of the Gram matrix (ssm model --merge joins them)"},
     {"sample",  cmd_sample,  "sample --model MODEL --count N --seed S [--uniform] [--format vtk|ply|...] --out DIR"},
     {"project", cmd_project, "project --model MODEL [--clamp] [--json] SHAPE...   print each shape's coefficients b"},
     {"surface", cmd_surface, "surface [--smooth N] [--label L] --out MESH VOLUME   marching cubes + Taubin smoothing"},
     {"simplex", cmd_simplex, "simplex [--smooth N] [--label L] [--tri fan|dual] --out MESH VOLUME   dual 2-simplex mesh"},
     {"register", cmd_register, "register --method gmm-rigid|gmm-similarity|gmm-affine|icp|nicp --out MESH MOVING FIXED"},
     {"correspond", cmd_correspond_all, "correspond --method gadsm|nicp|naive|demons|uniform|spharm [--template VOLUME|MESH] [--jobs N] [--groupwise N] [--entropy-steps N] [--degree L] [--level S] --out DIR INPUT..."},
+    {"template", cmd_template, "template --method gadsm|nicp|naive [correspond's options] --out T INPUT...   the template the all-at-once correspond would choose, for per-subject runs"},
     {"posterior", cmd_posterior, "posterior --model MODEL --observe FILE [--sd MM] [--model-noise ppca|MM] [--pose similarity|rigid|translation|none] [--frame subject|model] [--json] --out MODEL2   posterior shape model given observed points"},
     {"complete", cmd_complete, "complete --model MODEL --observe FILE [--like MESH] [--sd MM] [--model-noise ppca|MM] [--pose ...] [--json] --out MESH.vtk   the whole shape from observed points, with its per-vertex predictive sd"},
     {"augment", cmd_augment, "augment --method ccbd|nrm|pcafem|covedit --count N [--seed S] [--handles H] --out DIR SHAPE...   artificial shapes in the inputs' correspondence"},
