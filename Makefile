@@ -95,7 +95,7 @@ UNIT_RUNS := $(patsubst $(B)/%,run-unit/%,$(call ORDERED,$(TESTS)) $(FLOAT_TESTS
 ASAN_RUNS := $(patsubst $(B)/asan/%,run-asan/%,$(call ORDERED,$(ASAN_TESTS)))
 test: deps
 	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(TESTS) $(FLOAT_TESTS) $(B)/ssm $(ASAN_TESTS) $(B)/asan/ssm $(FUZZ_TEST_BUILD) $(B)/log
-	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS) $(FUZZ_TEST_RUNS)
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS) $(FUZZ_TEST_RUNS) $(EXTRA_TEST_RUNS)
 	@echo "make test: all passed"
 run-unit/%: | $(B)/log
 	@if SSM=$(B)/ssm $(B)/$* > $(B)/log/$*.log 2>&1; then echo "== ok   $(B)/$*: $$(tail -n 1 $(B)/log/$*.log)"; \
