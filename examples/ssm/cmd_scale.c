@@ -153,6 +153,8 @@ int cmd_template(int argc, char **argv)
 
 /* ---- shards ---------------------------------------------------------------------------------- */
 
+#define GRAM_BATCH 32   /* shapes of the paired block held at once */
+
 static const unsigned char gram_magic[8] = {'S', 'K', 'G', 'R', 'A', 'M', '\n', 0x1A};
 
 /* block b of P over K shapes: [b0, b0 + nb) */
@@ -173,13 +175,25 @@ static size_t block_pairs(size_t P, size_t I, size_t *J)
     return n;
 }
 
-/* writer with a running CRC */
-typedef struct wr { FILE *f; uint32_t crc; int bad; } wr;
+/* writer with a running CRC, buffered (sio_crc32 builds its table on every call: one call per
+   64 KiB, not per number) */
+typedef struct wr { FILE *f; uint32_t crc; int bad; size_t n; unsigned char buf[65536]; } wr;
+static void wr_flush(wr *w)
+{
+    if (!w->n) return;
+    w->crc = sio_crc32(w->crc, w->buf, w->n);
+    if (!w->bad && fwrite(w->buf, 1, w->n, w->f) != w->n) w->bad = 1;
+    w->n = 0;
+}
 static void wr_bytes(wr *w, const void *p, size_t n)
 {
-    if (w->bad || !n) return;
-    if (fwrite(p, 1, n, w->f) != n) w->bad = 1;
-    w->crc = sio_crc32(w->crc, p, n);
+    const unsigned char *q = (const unsigned char *)p;
+    while (n) {
+        size_t k = sizeof w->buf - w->n < n ? sizeof w->buf - w->n : n;
+        memcpy(w->buf + w->n, q, k);
+        w->n += k; q += k; n -= k;
+        if (w->n == sizeof w->buf) wr_flush(w);
+    }
 }
 static void wr_u32(wr *w, uint32_t v) { unsigned char b[4]; int k; for (k = 0; k < 4; k++) b[k] = (unsigned char)(v >> (8 * k)); wr_bytes(w, b, 4); }
 static void wr_u64(wr *w, uint64_t v) { unsigned char b[8]; int k; for (k = 0; k < 8; k++) b[k] = (unsigned char)(v >> (8 * k)); wr_bytes(w, b, 8); }
@@ -205,9 +219,16 @@ static void rd_f64s(rd *r, double *v, size_t n) { size_t i; for (i = 0; i < n; i
 
 static uint32_t crc_doubles(const double *v, size_t n)
 {
+    unsigned char b[4096];
     uint32_t c = 0;
-    size_t i;
-    for (i = 0; i < n; i++) { unsigned char b[8]; uint64_t u; int k; memcpy(&u, &v[i], 8); for (k = 0; k < 8; k++) b[k] = (unsigned char)(u >> (8 * k)); c = sio_crc32(c, b, 8); }
+    size_t i, k = 0;
+    for (i = 0; i < n; i++) {
+        uint64_t u;
+        int j;
+        memcpy(&u, &v[i], 8);
+        for (j = 0; j < 8; j++) b[k++] = (unsigned char)(u >> (8 * j));
+        if (k == sizeof b || i + 1 == n) { c = sio_crc32(c, b, k); k = 0; }
+    }
     return c;
 }
 
@@ -286,8 +307,8 @@ int cmd_gram(int argc, char **argv)
     uint32_t *crcs = NULL;
     void *gst = NULL;
     FILE *f = NULL;
-    wr w;
-    if (!pos) return CLI_EFAIL;
+    wr *wp = (wr *)malloc(sizeof(wr));
+    if (!pos || !wp) { free(pos); free(wp); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
@@ -324,7 +345,7 @@ int cmd_gram(int argc, char **argv)
     block_range(K, P, I, &b0, &nb);
     np = block_pairs(P, I, J);
     XI = (double *)malloc(sizeof(double) * D * nb);
-    x = (double *)malloc(sizeof(double) * D);
+    x = (double *)malloc(sizeof(double) * D * GRAM_BATCH);
     sum = (double *)calloc(D, sizeof(double));
     crcs = (uint32_t *)malloc(sizeof(uint32_t) * nb);
     if (!XI || !x || !sum || !crcs) { fprintf(stderr, "ssm gram: out of memory\n"); goto done; }
@@ -335,15 +356,15 @@ int cmd_gram(int argc, char **argv)
         for (j = 0; j < D; j++) sum[j] += XI[D * i + j] - ref[j];
     }
     if (!(f = cli_atomic_open(out, tmp, sizeof tmp, err, sizeof err))) { fprintf(stderr, "ssm gram: %s: %s\n", out, err); goto done; }
-    w.f = f; w.crc = 0; w.bad = 0;
-    wr_bytes(&w, gram_magic, 8); wr_u32(&w, 1); wr_u32(&w, 0);
-    wr_u64(&w, K); wr_u64(&w, N); wr_u64(&w, P); wr_u64(&w, I);
-    wr_u32(&w, crc_doubles(ref, D)); wr_u32(&w, crc_list(files, K));
-    wr_str(&w, refpath); wr_f64s(&w, ref, D);
-    wr_u64(&w, b0); wr_u64(&w, nb);
-    for (i = 0; i < nb; i++) { wr_str(&w, files[b0 + i]); wr_u32(&w, crcs[i]); }
-    wr_f64s(&w, sum, D);
-    wr_u64(&w, np);
+    wp->f = f; wp->crc = 0; wp->bad = 0; wp->n = 0;
+    wr_bytes(wp, gram_magic, 8); wr_u32(wp, 1); wr_u32(wp, 0);
+    wr_u64(wp, K); wr_u64(wp, N); wr_u64(wp, P); wr_u64(wp, I);
+    wr_u32(wp, crc_doubles(ref, D)); wr_u32(wp, crc_list(files, K));
+    wr_str(wp, refpath); wr_f64s(wp, ref, D);
+    wr_u64(wp, b0); wr_u64(wp, nb);
+    for (i = 0; i < nb; i++) { wr_str(wp, files[b0 + i]); wr_u32(wp, crcs[i]); }
+    wr_f64s(wp, sum, D);
+    wr_u64(wp, np);
     for (p = 0; p < np; p++) {
         size_t c0, nc, ng, gsz;
         ssm_gram g;
@@ -351,24 +372,30 @@ int cmd_gram(int argc, char **argv)
         block_range(K, P, J[p], &c0, &nc);
         ng = J[p] == I ? nb : nb + nc;
         /* a local Gram over block I (rows 0..nb-1) and block J (rows nb..), one shape of J at a time */
-        gsz = ssm_gram_storage_size(ng, nb > 0 ? nb : 1);
+        gsz = ssm_gram_storage_size(ng, nb > GRAM_BATCH ? nb : GRAM_BATCH);
         free(gst);
         gst = malloc(gsz);
         if (!gst) { fprintf(stderr, "ssm gram: out of memory (%lu bytes)\n", (unsigned long)gsz); goto done; }
-        r = ssm_gram_init(&g, ng, D, ref, nb, gst, gsz);
+        r = ssm_gram_init(&g, ng, D, ref, nb > GRAM_BATCH ? nb : GRAM_BATCH, gst, gsz);
         if (r == SSM_OK && J[p] == I) r = ssm_gram_add(&g, XI, 0, nb, D, XI, 0, nb, D, 0, D);
-        for (j = 0; r == SSM_OK && J[p] != I && j < nc; j++) {
-            if (load_aligned("gram", files[c0 + j], ref, N, x, NULL)) goto done;
-            r = ssm_gram_add(&g, XI, 0, nb, D, x, nb + j, 1, D, 0, D);
+        for (j = 0; r == SSM_OK && J[p] != I && j < nc; j += GRAM_BATCH) {   /* block J in batches: the tiles reuse block I */
+            size_t q, nq = nc - j < GRAM_BATCH ? nc - j : GRAM_BATCH;
+            for (q = 0; q < nq; q++) if (load_aligned("gram", files[c0 + j + q], ref, N, x + D * q, NULL)) goto done;
+            r = ssm_gram_add(&g, XI, 0, nb, D, x, nb + j, nq, D, 0, D);
         }
         if (r != SSM_OK) { fprintf(stderr, "ssm gram: %s\n", ssm_result_string(r)); goto done; }
-        wr_u64(&w, J[p]);
+        wr_u64(wp, J[p]);
         gs = g.g;
-        for (i = 0; i < nb; i++) wr_f64s(&w, gs + i * ng + (J[p] == I ? 0 : nb), J[p] == I ? nb : nc);
+        for (i = 0; i < nb; i++) wr_f64s(wp, gs + i * ng + (J[p] == I ? 0 : nb), J[p] == I ? nb : nc);
         cli_progress("ssm gram: block pair (%lu, %lu) done\n", (unsigned long)I, (unsigned long)J[p]);
     }
-    wr_u32(&w, w.crc);
-    if (w.bad) { fprintf(stderr, "ssm gram: %s: write failed: %s\n", tmp, strerror(errno)); cli_atomic_abort(f, tmp); f = NULL; goto done; }
+    wr_flush(wp);
+    {
+        uint32_t c = wp->crc;
+        wr_u32(wp, c);
+        wr_flush(wp);
+    }
+    if (wp->bad) { fprintf(stderr, "ssm gram: %s: write failed: %s\n", tmp, strerror(errno)); cli_atomic_abort(f, tmp); f = NULL; goto done; }
     if (cli_atomic_commit(f, tmp, out, err, sizeof err)) { f = NULL; fprintf(stderr, "ssm gram: %s: %s\n", out, err); goto done; }
     f = NULL;
     printf("{\"shard\": "); cli_json_string(stdout, out);
@@ -385,7 +412,7 @@ usage:
 done:
     if (f) cli_atomic_abort(f, tmp);
     free(pos); free(files); free(listbuf); cli_expand_free(owned, nowned);
-    free(ref); free(XI); free(x); free(sum); free(crcs); free(gst);
+    free(ref); free(XI); free(x); free(sum); free(crcs); free(gst); free(wp);
     return rc;
 }
 
