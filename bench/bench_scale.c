@@ -8,7 +8,7 @@
    models compared (mean, variances, modes: largest relative difference). Correspondence is
    skipped (the shapes are corresponded by construction).
    Usage: bench_scale [--ssm PATH] [--k K1,K2,...] [--shards P1,P2,...] [--modes M] [--dir DIR]
-          [--no-single] [--keep]
+          [--no-single] [--keep]  |  bench_scale --compare MODEL_A MODEL_B
    default --k 1000,10000 --shards 4,16 (one P per K; the last repeats). Prints the command line,
    the CPU, its vector ISA, the load average before and after. */
 #define _POSIX_C_SOURCE 200809L
@@ -199,7 +199,15 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--dir") && a + 1 < argc) root = argv[++a];
         else if (!strcmp(argv[a], "--no-single")) single = 0;
         else if (!strcmp(argv[a], "--keep")) keep = 1;
-        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--keep]\n"); return 2; }
+        else if (!strcmp(argv[a], "--compare") && a + 2 < argc) {   /* two model files: the d_* figures */
+            double dm, dv, dd;
+            size_t ma, mb;
+            compare(argv[a + 1], argv[a + 2], &dm, &dv, &dd, &ma, &mb);
+            printf("%s vs %s: modes %lu / %lu, d_mean %.3g, d_var %.3g, d_mode %.3g\n", argv[a + 1], argv[a + 2], (unsigned long)ma,
+                   (unsigned long)mb, dm, dv, dd);
+            return 0;
+        }
+        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--keep] | --compare MODEL_A MODEL_B\n"); return 2; }
     }
     for (e = (char *)kl; *e && nk < 16;) { Ks[nk++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
     for (e = (char *)pl; *e && np < 16;) { Ps[np++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
