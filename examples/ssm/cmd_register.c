@@ -619,6 +619,10 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
+        else if (template_out && (!strcmp(argv[a], "--template") || !strcmp(argv[a], "--format"))) {
+            fprintf(stderr, "ssm template: %s: not an option of ssm template (it chooses the template and writes no mesh)\n", argv[a]);
+            goto usage;
+        }
         else if (!strcmp(argv[a], "--template") && a + 1 < argc) tmpl = argv[++a];
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) method = argv[++a];
         else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
@@ -686,12 +690,14 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     return rc;
 usage:
     if (template_out) {
-        fprintf(stderr, "usage: ssm template --method gadsm|nicp|naive [correspond's options] [--jobs N] --out T INPUT...\n"
+        fprintf(stderr, "usage: ssm template --method gadsm|nicp|naive [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
+                        "                    [--no-groom] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp]\n"
+                        "                    [--evolve|--no-evolve] [--allow-open] [--groupwise N] [--entropy-steps N] [--jobs N] --out T INPUT...\n"
                         "       the input the all-at-once `ssm correspond` would take as template (the subject nearest the mean\n"
-                        "       after a first pass with the first input), written to the text file T with its method and options;\n"
-                        "       `ssm correspond --template T --method M [the same options] --out DIR ONE_INPUT` then gives the\n"
-                        "       bytes the all-at-once run gives for that input (with --groupwise 0: gadsm's default round\n"
-                        "       re-estimates the template from the whole population)\n");
+                        "       after a first pass with the first input), written to the text file T with its method and options\n"
+                        "       (correspond's; the groupwise ones do not change the choice); `ssm correspond --template T` with the\n"
+                        "       same method and options then gives, for ONE_INPUT, the bytes the all-at-once run gives for it when\n"
+                        "       that run has no groupwise round (gadsm's default round re-estimates the template from everyone)\n");
         free(files);
         return CLI_EUSAGE;
     }

@@ -299,7 +299,7 @@ static int gather_inputs(const char *cmd, const char *list, int nf, char **pos, 
 
 int cmd_gram(int argc, char **argv)
 {
-    const char *out = NULL, *refpath = NULL, *list = NULL;
+    const char *out = NULL, *refpath = NULL, *list = NULL, *block = NULL;
     char **pos = (char **)calloc((size_t)argc + 1, sizeof(char *)), **files = NULL, **owned = NULL, *listbuf = NULL, tmp[4200], err[300];
     size_t nowned = 0, K, N = 0, P = 1, I = 0, D, b0, nb, J[64], np, p, i, j;
     int a, nf = 0, n = 0, rc = CLI_EFAIL;
@@ -314,24 +314,20 @@ int cmd_gram(int argc, char **argv)
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
         else if (!strcmp(argv[a], "--reference")) { NEED_ARG("--reference"); refpath = argv[++a]; }
         else if (!strcmp(argv[a], "--list")) { NEED_ARG("--list"); list = argv[++a]; }
-        else if (!strcmp(argv[a], "--block")) {
-            char *e;
-            unsigned long bi, bp;
-            NEED_ARG("--block");
-            errno = 0;
-            bi = strtoul(argv[++a], &e, 10);
-            if (errno || *e != '/' || argv[a][0] == '-') goto badblock;
-            bp = strtoul(e + 1, &e, 10);
-            if (errno || *e || bp < 1 || bp > 4096 || bi >= bp) goto badblock;
-            I = bi; P = bp;
-            continue;
-        badblock:
-            fprintf(stderr, "ssm gram: --block expects I/P with 0 <= I < P <= 4096 (shard I of P), got '%s'\n", argv[a]);
-            goto usage;
-        }
+        else if (!strcmp(argv[a], "--block")) { NEED_ARG("--block"); block = argv[++a]; }
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm gram: unknown option %s\n", argv[a]); goto usage; }
         else pos[nf++] = argv[a];
+    }
+    if (block) {   /* I/P, checked after the parse */
+        char *e;
+        unsigned long bi, bp;
+        errno = 0;
+        bi = strtoul(block, &e, 10);
+        if (errno || *e != '/' || block[0] == '-' || block[0] == '/') goto badblock;
+        bp = strtoul(e + 1, &e, 10);
+        if (errno || *e || bp < 1 || bp > 4096 || bi >= bp) goto badblock;
+        I = bi; P = bp;
     }
     if (!out || !refpath) { fprintf(stderr, "ssm gram: --reference MESH and --out SHARD are required\n"); goto usage; }
     if (gather_inputs("gram", list, nf, pos, &files, &n, &owned, &nowned, &listbuf)) goto done;
@@ -403,11 +399,13 @@ int cmd_gram(int argc, char **argv)
            (unsigned long)P, (unsigned long)K, (unsigned long)nb, (unsigned long)N, (unsigned long)np);
     rc = CLI_OK;
     goto done;
+badblock:
+    fprintf(stderr, "ssm gram: --block expects I/P with 0 <= I < P <= 4096 (shard I of P), got '%s'\n", block);
 usage:
     fprintf(stderr, "usage: ssm gram --reference MESH [--block I/P] [--list FILE] --out SHARD SHAPE...\n"
                     "       shard I of P (default 0/1: all) of the K x K Gram matrix of the SHAPEs (corresponded meshes, or\n"
                     "       directories of ssm correspond; --list: one path a line, before them), each aligned (similarity)\n"
-                    "       to MESH; every shard takes the same list. ssm model --merge SHARD... --out MODEL joins them.\n");
+                    "       to MESH; every shard takes the same list; the model of all shards: ssm model's merge (its usage).\n");
     rc = CLI_EUSAGE;
 done:
     if (f) cli_atomic_abort(f, tmp);
@@ -573,12 +571,13 @@ int cli_model_merge(int argc, char **argv)
         else if (!strcmp(argv[a], "--modes")) { NEED_ARG("--modes"); if (cli_parse_size("--modes", argv[++a], &count, 1, 1000000)) goto usage; }
         else if (!strcmp(argv[a], "--variance")) { NEED_ARG("--variance"); if (cli_parse_double("--variance", argv[++a], &frac) || frac <= 0 || frac > 1) { fprintf(stderr, "ssm model: --variance expects a fraction in (0, 1], got '%s'\n", argv[a]); goto usage; } have_frac = 1; }
         else if (!strcmp(argv[a], "--help")) goto usage;
-        else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm model: %s is not an option of --merge/--reference\n", argv[a]); goto usage; }
+        else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm model: unknown option %s (with --merge or --reference)\n", argv[a]); goto usage; }
         else pos[nf++] = argv[a];
     }
     if (count && have_frac) { fprintf(stderr, "ssm model: --modes and --variance both choose the number of modes; give one\n"); goto usage; }
     if (!out) { fprintf(stderr, "ssm model: --out MODEL is required\n"); goto usage; }
     if (merge && (refpath || list)) { fprintf(stderr, "ssm model: --merge takes shards only (their reference and shapes are recorded in them)\n"); goto usage; }
+    if (!merge && !refpath) { fprintf(stderr, "ssm model: --list goes with --reference MESH\n"); goto usage; }
     if (!merge) {
         /* one process: every shape aligned to the reference, then the PCA of ssm_model_fit */
         double *X;

@@ -28,7 +28,7 @@ static const struct { const char *name; const char *const opts[4]; } repeatable[
 static const struct { const char *name; cli_cmd_fn fn; const char *help; } cmds[] = {
     {"eval",    cmd_eval,    "eval [--json] [--modes M] [--samples N] [--seed S] SHAPE...   model quality: C, G, S"},
     {"model",   cmd_model,   "model [--modes M|--variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...   build a PCA model (--merge SHARD...: from ssm gram's shards; --reference MESH: aligned to MESH)"},
-    {"gram",    cmd_gram,    "gram --reference MESH [--block I/P] [--list FILE] --out SHARD SHAPE...   one shard of the Gram matrix (ssm model --merge joins them)"},
+    {"gram",    cmd_gram,    "gram --reference MESH [--block I/P] [--list FILE] --out SHARD SHAPE...   one shard of the Gram matrix of shapes aligned to MESH, for ssm model's merge"},
     {"sample",  cmd_sample,  "sample --model MODEL --count N --seed S [--uniform] [--format vtk|ply|...] --out DIR"},
     {"project", cmd_project, "project --model MODEL [--clamp] [--json] SHAPE...   print each shape's coefficients b"},
     {"surface", cmd_surface, "surface [--smooth N] [--label L] --out MESH VOLUME   marching cubes + Taubin smoothing"},
