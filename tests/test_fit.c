@@ -361,6 +361,25 @@ static void label_to_grey(const char *path, double noise, unsigned seed)
     sio_volume_free(&v);
 }
 
+/* ssm fit --image OPTS of the model onto the image vol, written to fit: the mean surface error
+   against the instance x, or HUGE_VAL when the fit fails (want_ok: it must succeed and converge). */
+static double grey_fit_error(const char *opts, const char *vol, const char *fit, const double *x, int want_ok)
+{
+    char args[2048], *out, *err;
+    double e = HUGE_VAL;
+    int rc;
+    snprintf(args, sizeof args, "fit --quiet --image %s --model %s --mesh %s --out %s %s", opts, g_model, g_mesh, fit, vol);
+    rc = run(args, &out, &err);
+    if (want_ok) {
+        if (rc != 0) print_error("%s\n%s", out, err);
+        assert_int_equal(rc, 0);
+        assert_true(json_true(out, "converged"));
+    }
+    if (rc == 0) { double *y = read_points(fit, g_N); e = surface_error(x, y); free(y); }
+    free(out); free(err);
+    return e;
+}
+
 /* A noisy grey image (contrast 80, noise sd 40: CNR 2; partial volume): the default edge map (the
    image blurred by one voxel at the finest level) fits the surface, better than the raw image
    (measured on this seed: 0.158 vs 0.221 mm; at noise sd 12 and 25 the raw image was 0.02 mm
@@ -369,7 +388,7 @@ static void label_to_grey(const char *path, double noise, unsigned seed)
 static void test_fit_grey_image(void **st)
 {
     const double bsd[4] = {0.8, -0.6, 0.3, 0.0}, t[3] = {1.5, -1.0, 0.5};
-    double R[9], *x = (double *)malloc(sizeof(double) * 3 * g_N), *y, e_def, e_raw, e_wrong = 1e9;
+    double R[9], *x = (double *)malloc(sizeof(double) * 3 * g_N), e_def, e_raw, e_wrong;
     char args[2048], *out, *err;
     const char *vol = tu_tmp_path("fit_grey.nii.gz"), *lab = tu_tmp_path("fit_grey_truth.nii.gz"),
                *fit = tu_tmp_path("fit_grey.vtk"), *seg = tu_tmp_path("fit_grey_seg.nii.gz");
@@ -381,34 +400,16 @@ static void test_fit_grey_image(void **st)
     write_label(lab, x, g_N, NULL);
     write_label(vol, x, g_N, NULL);
     label_to_grey(vol, 40.0, 7);
-    snprintf(args, sizeof args, "fit --quiet --image --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
-    rc = run(args, &out, &err);
-    if (rc != 0) print_error("%s\n%s", out, err);
-    assert_int_equal(rc, 0);
-    assert_true(json_true(out, "converged"));
-    y = read_points(fit, g_N);
-    e_def = surface_error(x, y);
-    free(out); free(err); free(y);
-    snprintf(args, sizeof args, "fit --quiet --image --image-sigma 0 --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
-    rc = run(args, &out, &err);
-    e_raw = 1e9;
-    if (rc == 0) { y = read_points(fit, g_N); e_raw = surface_error(x, y); free(y); }
-    free(out); free(err);
-    snprintf(args, sizeof args, "fit --quiet --image --polarity dark-inside --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
-    rc = run(args, &out, &err);
-    if (rc == 0) { y = read_points(fit, g_N); e_wrong = surface_error(x, y); free(y); }
-    free(out); free(err);
+    e_def = grey_fit_error("", vol, fit, x, 1);
+    e_raw = grey_fit_error("--image-sigma 0", vol, fit, x, 0);
+    e_wrong = grey_fit_error("--polarity dark-inside", vol, fit, x, 0);
     print_message("  grey image (noise sd 40, contrast 80): surface error %.3f mm (default), %.3f mm (raw image), %.3f mm (wrong polarity)\n",
                   e_def, e_raw, e_wrong);
     assert_true(e_def < 0.5);
     assert_true(e_def < e_raw);
     assert_true(e_wrong > 2 * e_def);
     /* bright-inside is this image's polarity: as good as either sign */
-    snprintf(args, sizeof args, "fit --quiet --image --polarity bright-inside --model %s --mesh %s --out %s %s", g_model, g_mesh, fit, vol);
-    assert_int_equal(run(args, &out, &err), 0);
-    y = read_points(fit, g_N);
-    assert_true(surface_error(x, y) < 0.5);
-    free(out); free(err); free(y);
+    assert_true(grey_fit_error("--polarity bright-inside", vol, fit, x, 1) < 0.5);
     /* segment --image: Dice against the true label */
     snprintf(args, sizeof args, "segment --quiet --image --model %s --mesh %s --out %s %s", g_model, g_mesh, seg, vol);
     rc = run(args, &out, &err);
