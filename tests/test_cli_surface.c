@@ -775,7 +775,7 @@ static void test_determinism(void **state)
     static const char *const corr_files[] = {"bean_00.vtk", "bean_01.vtk", "bean_02.vtk", "qc.json", NULL};
     static const char *const build_files[] = {"naive/bean_01.vtk", "naive/model.ssm", "naive/mean.vtk", "naive/qc.json", "metrics.json", NULL};
     /* every command taking --seed or --jobs, and what covers it here */
-    static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build",
+    static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build", "template",
                                           "demo" /* = ssm build on synthetic beans with --jobs: build's check below */, NULL};
     char *out, *o2, t[4][600];
     char m1[600], m2[600];   /* copies: tmp()'s buffers rotate */
@@ -866,6 +866,20 @@ static void test_determinism(void **state)
                 assert_dirs_equal(d1, d2, corr_files, 1);
                 jobs_methods++;
             }
+        }
+        /* template --jobs 1 and 2: the same template file */
+        {
+            char f1[700], f2[700];
+            unsigned char *b1, *b2;
+            size_t n1, n2;
+            snprintf(f1, sizeof f1, "%s", tmp("det/t1.txt")); snprintf(f2, sizeof f2, "%s", tmp("det/t2.txt"));
+            assert_int_equal(SSM(&out, "template", "--method", "naive", "--no-turn-search", "--jobs", "1", "--out", f1, s0, s1, s2), 0); free(out);
+            assert_int_equal(SSM(&out, "template", "--method", "naive", "--no-turn-search", "--jobs", "2", "--out", f2, s0, s1, s2), 0); free(out);
+            b1 = tu_read_file(f1, &n1); b2 = tu_read_file(f2, &n2);
+            assert_non_null(b1); assert_non_null(b2);
+            assert_int_equal(n1, n2);
+            assert_memory_equal(b1, b2, n1);
+            free(b1); free(b2);
         }
         /* build --jobs 1 and 2 */
         assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "1", "--samples", "50", "--quiet", "--out", tmp("det/b1"), s0, s1, s2), 0); free(out);
