@@ -310,6 +310,7 @@ static void test_fit_image_edges(void **st)
     if (rc != 0) print_error("%s\n%s", out, err);
     assert_int_equal(rc, 0);
     assert_non_null(strstr(out, "\"search\": \"edge\""));
+    assert_non_null(strstr(out, "\"image_sigma_mm\": 1, \"polarity\": \"any\""));   /* the defaults, recorded */
     y = read_points(fit, g_N);
     assert_true(surface_error(x, y) < 0.3);
     free(out); free(err); free(x); free(y);

@@ -597,7 +597,11 @@ static void print_fit_json(const char *in, const char *out, const ssm_model *m, 
            (unsigned long)m->n_points, (unsigned long)m->n_modes, o->init == FIT_INIT_GMM ? "gmm" : "mean",
            o->image ? "edge" : "label", fi->levels);
     for (l = 0; l < fi->levels; l++) printf("%s%d", l ? ", " : "", fi->iterations[l]);
-    printf("], \"iterations_total\": %d, \"converged\": %s, \"last_move_mm\": %.6g, \"residual_mm\": %.6g, \"rms_mm\": %.6g, "
+    printf("]");
+    if (o->image)
+        printf(", \"image_sigma_mm\": %.6g, \"polarity\": \"%s\"", o->image_sigma,
+               o->polarity == SMESH_POLARITY_INSIDE_HIGH ? "bright-inside" : o->polarity == SMESH_POLARITY_INSIDE_LOW ? "dark-inside" : "any");
+    printf(", \"iterations_total\": %d, \"converged\": %s, \"last_move_mm\": %.6g, \"residual_mm\": %.6g, \"rms_mm\": %.6g, "
            "\"found_fraction\": %.6g, \"constraint\": \"%s\", \"k\": %.6g, \"constrained\": %s, \"mahalanobis\": %.6g, \"b\": [",
            fi->total_iterations, fi->converged ? "true" : "false", fi->last_move_mm, fi->residual_mm, fi->rms_mm, fi->found,
            o->constraint == SSM_CONSTRAIN_BOX ? "box" : o->constraint == SSM_CONSTRAIN_MAHALANOBIS ? "mahalanobis" : "none", o->k,
@@ -646,6 +650,7 @@ static int fit_command(const char *cmd, int segment, int argc, char **argv)
     }
     if (load_model_mesh(cmd, model, mesh, &m, &tris, &nt)) goto done;
     if (fit_vol_load(cmd, in, o.image, &v)) goto done;
+    if (o.image && o.image_sigma < 0) o.image_sigma = min_spacing(&v);   /* the default: one voxel */
     x = (double *)malloc(sizeof(double) * 3 * m.n_points);
     b = (double *)calloc(m.n_modes, sizeof(double));
     if (!x || !b) { fprintf(stderr, "ssm %s: out of memory\n", cmd); goto done; }
