@@ -99,14 +99,14 @@ test: deps
 	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(wordlist 1,2,$(ASAN_RUNS)) run-matrix $(wordlist 3,999,$(ASAN_RUNS)) $(UNIT_RUNS) $(FUZZ_TEST_RUNS) $(EXTRA_TEST_RUNS)
 	@echo "make test: all passed"
 run-unit/%: | $(B)/log
-	@if SSM=$(B)/ssm $(B)/$* > $(B)/log/$*.log 2>&1; then echo "== ok   $(B)/$*: $$(tail -n 1 $(B)/log/$*.log)"; \
+	@t0=$$(date +%s); if SSM=$(B)/ssm $(B)/$* > $(B)/log/$*.log 2>&1; then echo "== ok   $(B)/$* ($$(($$(date +%s) - t0)) s): $$(tail -n 1 $(B)/log/$*.log)"; \
 	 else cat $(B)/log/$*.log; echo "== FAIL $(B)/$* (log: $(B)/log/$*.log)"; exit 1; fi
 run-asan/%: | $(B)/log
-	@if SSM=$(B)/asan/ssm SHAPEKIT_SANITIZED=1 ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	   $(B)/asan/$* > $(B)/log/asan_$*.log 2>&1; then echo "== ok   $(B)/asan/$*: $$(tail -n 1 $(B)/log/asan_$*.log)"; \
+	@t0=$$(date +%s); if SSM=$(B)/asan/ssm SHAPEKIT_SANITIZED=1 ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	   $(B)/asan/$* > $(B)/log/asan_$*.log 2>&1; then echo "== ok   $(B)/asan/$* ($$(($$(date +%s) - t0)) s): $$(tail -n 1 $(B)/log/asan_$*.log)"; \
 	 else cat $(B)/log/asan_$*.log; echo "== FAIL $(B)/asan/$* (log: $(B)/log/asan_$*.log)"; exit 1; fi
 run-matrix: | $(B)/log
-	@if sh tests/header_matrix.sh $(HEADERS) $(EX_HDRS) > $(B)/log/matrix.log 2>&1; then echo "== ok   matrix: $$(tail -n 1 $(B)/log/matrix.log)"; \
+	@t0=$$(date +%s); if sh tests/header_matrix.sh $(HEADERS) $(EX_HDRS) > $(B)/log/matrix.log 2>&1; then echo "== ok   matrix ($$(($$(date +%s) - t0)) s): $$(tail -n 1 $(B)/log/matrix.log)"; \
 	 else cat $(B)/log/matrix.log; echo "== FAIL matrix (log: $(B)/log/matrix.log)"; exit 1; fi
 $(B)/log:
 	@mkdir -p $@

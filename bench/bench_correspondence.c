@@ -407,10 +407,12 @@ static void face_check(const synth_surface *truth, const sio_mesh *m, size_t *fl
 
 /* Rotation angle (degrees) of the best rigid fit of points a onto points b (Horn 1987, unit
    quaternion = top eigenvector of the 4x4 matrix built from the cross-covariance; cyclic
-   Jacobi for the eigenproblem). Here a = a method's landmarks on subject i, b = their true
+   Jacobi for the eigenproblem); R (row-major, b ~ R (a - ca) + cb) and the centroids are
+   returned when asked for. Here a = a method's landmarks on subject i, b = their true
    correspondents there: a large angle means the method's correspondence is globally rotated
    (for instance a placement flipped about the long axis), not merely sliding. */
-static double residual_rotation_deg(const double *a, const synth_real *b, size_t n)
+static double best_rigid_deg(const double *a, const synth_real *b, size_t n, double Rout[9],
+                             double ca_out[3], double cb_out[3])
 {
     double ca[3] = {0, 0, 0}, cb[3] = {0, 0, 0}, S[3][3] = {{0}}, N[4][4], V[4][4];
     size_t i;
@@ -464,9 +466,20 @@ static double residual_rotation_deg(const double *a, const synth_real *b, size_t
                                                 V[2][best] * V[2][best] + V[3][best] * V[3][best]);
         w = nrm > 0 ? w / nrm : 1;
         if (w > 1) w = 1;
+        if (Rout && nrm > 0) { /* the rotation of the unit quaternion (q0, q1, q2, q3) */
+            double q0 = V[0][best] / nrm, q1 = V[1][best] / nrm, q2 = V[2][best] / nrm,
+                   q3 = V[3][best] / nrm;
+            Rout[0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3; Rout[1] = 2 * (q1 * q2 - q0 * q3);
+            Rout[2] = 2 * (q1 * q3 + q0 * q2); Rout[3] = 2 * (q1 * q2 + q0 * q3);
+            Rout[4] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3; Rout[5] = 2 * (q2 * q3 - q0 * q1);
+            Rout[6] = 2 * (q1 * q3 - q0 * q2); Rout[7] = 2 * (q2 * q3 + q0 * q1);
+            Rout[8] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3;
+        }
+        if (ca_out) for (r = 0; r < 3; r++) { ca_out[r] = ca[r]; cb_out[r] = cb[r]; }
         return 2 * acos(w) * 180.0 / 3.14159265358979323846;
     }
 }
+
 
 #define MAXK 64 /* per-subject detail kept for synthetic populations up to this size */
 typedef struct method_result {
@@ -480,6 +493,7 @@ typedef struct method_result {
     size_t t_idx;                                   /* template subject */
     double s_i[MAXK], c_i[MAXK], n_i[MAXK], f_i[MAXK], it_i[MAXK], r_i[MAXK]; /* per subject (NAN = none) */
     acc rot;
+    acc derot; /* correspondence error with the residual rotation removed */
     double pair_corr, pair_naive;                   /* all ordered pairs (j, k), j != k: mean corr, naive-T */
     size_t pair_n;
     char pl_i[MAXK][16];
@@ -649,9 +663,28 @@ static void eval_cmd(const cfg *c, const char *label, const char *cmd, const cha
                           synth_eval_location(&mk, tri, bary, np + 3 * j) == SYNTH_OK;
                 }
                 if (okl) {
-                    double ang = residual_rotation_deg(out[k].v, np, mt->nv);
+                    double Rb[9], ca[3], cb[3];
+                    double ang = best_rigid_deg(out[k].v, np, mt->nv, Rb, ca, cb);
                     acc_add(&mr->rot, ang);
                     if (k < MAXK) mr->r_i[k] = ang;
+                    /* the same landmarks with that turn taken out (rotated about their
+                       centroid onto the truth's, then to the closest point of the true
+                       surface): what is left is sliding, not turning */
+                    for (j = 0; j < mt->nv && okl; j++) {
+                        synth_real qp[3], cl[3];
+                        uint32_t tri;
+                        synth_real bary[3];
+                        int r;
+                        const double *a = out[k].v + 3 * j;
+                        for (r = 0; r < 3; r++)
+                            qp[r] = (synth_real)(Rb[3 * r] * (a[0] - ca[0]) + Rb[3 * r + 1] * (a[1] - ca[1]) +
+                                                Rb[3 * r + 2] * (a[2] - ca[2]) + cb[r]);
+                        okl = synth_locate(&surf[k], qp, &tri, bary, cl, NULL) == SYNTH_OK;
+                        for (r = 0; r < 3; r++) ip[3 * j + r] = cl[r];
+                    }
+                    if (okl && synth_correspondence_error(&surf[t_idx], subj[k].verts, subj[k].nv, tp, ip,
+                                                          mt->nv, NULL, &st) == SYNTH_OK)
+                        acc_add(&mr->derot, st.mean);
                 }
             }
             if (synth_naive_landmarks(&subj[t_idx].truth, &subj[k].truth, &surf[k], tp, mt->nv, np) == SYNTH_OK &&
@@ -852,6 +885,7 @@ static void run_synthetic(const cfg *c, int kind, int do_jobs)
         if (mr[i].qc_flipped.n) printf(", qc flipped_faces mean %.1f max %.0f", acc_mean(&mr[i].qc_flipped), mr[i].qc_flipped.mx);
         if (mr[i].degen.n && mr[i].degen.mx > 0) printf(", degenerate faces max %.0f", mr[i].degen.mx);
         if (mr[i].rot.n) printf(", residual rotation mean %.1f max %.1f deg", acc_mean(&mr[i].rot), mr[i].rot.mx);
+        if (mr[i].derot.n) printf(", corr with it removed %.2f mm", acc_mean(&mr[i].derot));
         if (mr[i].first_error[0]) printf(", first failure %s", mr[i].first_error);
         printf("\n");
         if (mr[i].corr.n && mr[i].naive_corr.n)
@@ -1100,6 +1134,7 @@ static void run_suite_population(const cfg *c, int family, uint64_t seed, const 
             else printf("     -");
         }
         if (mr[i].rot.n) printf("  (max %.1f)", mr[i].rot.mx);
+        if (mr[i].derot.n) printf("; corr with each subject's residual rotation removed %.3f", acc_mean(&mr[i].derot));
         if (mr[i].pair_n) printf("; all %lu pairs: corr %.3f, naive-T %.3f, ratio %.2f", (unsigned long)mr[i].pair_n, mr[i].pair_corr, mr[i].pair_naive, mr[i].pair_corr / mr[i].pair_naive);
         if (mr[i].first_error[0]) printf("; first failure %s", mr[i].first_error);
         printf("\n");

@@ -1,8 +1,8 @@
 #!/bin/sh
 # Header matrix: each header alone, declarations only and with its implementation, as C99 and
-# C++11, with gcc and clang, in default / float / no-malloc / static configurations; then nm
-# must show only the header's own prefix among exported symbols; and the version on line 1 of the
-# doc block must be the one the version macros give.
+# C++11, with gcc in default / float / no-malloc / static configurations and clang in the
+# default one; then nm must show only the header's own prefix among exported symbols; and the
+# version on line 1 of the doc block must be the one the version macros give.
 # usage: tests/header_matrix.sh [header.h ...]   (default: *.h and examples/*.h)
 set -u
 top=$(cd "$(dirname "$0")/.." && pwd)
@@ -55,7 +55,10 @@ for h in "$@"; do
       if [ $impl = impl ]; then printf '#define %s_IMPLEMENTATION\n#include "%s"\n#include "%s"\nint main(void){return 0;}\n' "$M" "$hp" "$hp" > "$src"
       else printf '#include "%s"\n#include "%s"\nint main(void){return 0;}\n' "$hp" "$hp" > "$src"; fi
       cp "$src" "$t/u.cpp"
-      for cc in $compilers; do
+      # clang (when present) in the default configuration only: the other configurations'
+      # code is the same C under other macros, which gcc and g++ compile in every configuration
+      ccs="gcc g++"; [ $cfg = default ] && ccs=$compilers
+      for cc in $ccs; do
         case $cc in *++) f="$t/u.cpp"; std=-std=c++11;; *) f="$t/u.c"; std=-std=c99;; esac
         n=$((n+1))
         if ! $cc $std $W $D -c "$f" -o "$t/u.o" 2>"$t/err"; then

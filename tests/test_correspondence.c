@@ -175,7 +175,14 @@ static void run_beans(double mode_scale, size_t ns, const char *tag, double *sur
 static void test_gadsm_beats_naive(void **state)
 {
     double se, ce, ne;
+    const char *san = getenv("SHAPEKIT_SANITIZED");
     (void)state;
+    if (san && *san && strcmp(san, "0")) {
+        /* the pairwise pipeline runs under the sanitizers as the first pass of the suite test
+           and in test_cli; the quality assertion here is the plain and float builds' */
+        print_message("  skipped under the sanitizers (the suite test runs the same pairwise stages)\n");
+        skip();
+    }
     run_beans(2.0, NSUBJ, "bean", &se, &ce, &ne);
     assert_true(se < 0.5);
     assert_true(ce < ne);

@@ -274,6 +274,9 @@ typedef struct cli_gw_opts {
     double step;          /* fraction of the entropy step taken (1 = the full shrinkage) */
     int smooth;           /* neighbour-averaging passes over each step field */
     double max_step_mm;   /* cap of a point's move per step */
+    double rigid_deg;     /* > 0: each subject's step is only the rotation (about its centroid)
+                             that best fits its tangential step field, at most this many degrees
+                             per step: the points slide on the surface as one body */
 } cli_gw_opts;
 typedef struct cli_gw_info { int iterations; double entropy_start, entropy_end, rms_move_mm; } cli_gw_info;
 int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *surf, const uint32_t *adj_start,

@@ -149,6 +149,44 @@ static double gw_entropy_step(gw_state *GW, const cli_gw_opts *o, size_t it)
     return ent;
 }
 
+/* The rotation-only form of a step field d on points x (n): the small rotation w (about the
+   points' centroid c) whose field w x (x_i - c) fits d in the least-squares sense,
+   (sum [r_i]x^T [r_i]x) w = sum r_i x d_i, capped at max_deg; d is replaced by that field. */
+static void gw_rigid_field(const double *x, double *d, size_t n, double max_deg)
+{
+    double c[3] = {0, 0, 0}, A[9] = {0}, b[3] = {0, 0, 0}, w[3], det, l, cap = max_deg * 3.14159265358979323846 / 180;
+    size_t i;
+    int r;
+    if (!n) return;
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) c[r] += x[3 * i + r] / (double)n;
+    for (i = 0; i < n; i++) {
+        double q[3], rr;
+        for (r = 0; r < 3; r++) q[r] = x[3 * i + r] - c[r];
+        rr = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+        /* [q]x^T [q]x = |q|^2 I - q q^T */
+        A[0] += rr - q[0] * q[0]; A[4] += rr - q[1] * q[1]; A[8] += rr - q[2] * q[2];
+        A[1] -= q[0] * q[1]; A[2] -= q[0] * q[2]; A[5] -= q[1] * q[2];
+        b[0] += q[1] * d[3 * i + 2] - q[2] * d[3 * i + 1];
+        b[1] += q[2] * d[3 * i] - q[0] * d[3 * i + 2];
+        b[2] += q[0] * d[3 * i + 1] - q[1] * d[3 * i];
+    }
+    A[3] = A[1]; A[6] = A[2]; A[7] = A[5];
+    det = A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * A[7] - A[4] * A[6]);
+    if (!(fabs(det) > 0)) { memset(d, 0, sizeof(double) * 3 * n); return; }
+    w[0] = (b[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (b[1] * A[8] - A[5] * b[2]) + A[2] * (b[1] * A[7] - A[4] * b[2])) / det;
+    w[1] = (A[0] * (b[1] * A[8] - A[5] * b[2]) - b[0] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * b[2] - b[1] * A[6])) / det;
+    w[2] = (A[0] * (A[4] * b[2] - b[1] * A[7]) - A[1] * (A[3] * b[2] - b[1] * A[6]) + b[0] * (A[3] * A[7] - A[4] * A[6])) / det;
+    l = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    if (l > cap) for (r = 0; r < 3; r++) w[r] *= cap / l;
+    for (i = 0; i < n; i++) {
+        double q[3];
+        for (r = 0; r < 3; r++) q[r] = x[3 * i + r] - c[r];
+        d[3 * i] = w[1] * q[2] - w[2] * q[1];
+        d[3 * i + 1] = w[2] * q[0] - w[0] * q[2];
+        d[3 * i + 2] = w[0] * q[1] - w[1] * q[0];
+    }
+}
+
 /* Step 3: the step back in each subject's frame, made tangential, smoothed over the template's
    adjacency, capped and snapped onto the subject's surface. Returns the summed squared move. */
 static double gw_move(gw_state *GW, const cli_gw_opts *o)
@@ -178,7 +216,8 @@ static double gw_move(gw_state *GW, const cli_gw_opts *o)
             dn = e[0] * nrm[0] + e[1] * nrm[1] + e[2] * nrm[2];
             for (r = 0; r < 3; r++) d[3 * i + r] = e[r] - dn * nrm[r];
         }
-        for (sm = 0; sm < o->smooth; sm++) {
+        if (o->rigid_deg > 0) gw_rigid_field(x, d, GW->N, o->rigid_deg);
+        for (sm = 0; sm < (o->rigid_deg > 0 ? 0 : o->smooth); sm++) {
             for (i = 0; i < GW->N; i++) {
                 double acc[3] = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
                 uint32_t a0 = GW->adj_start[i], a1 = GW->adj_start[i + 1], q;
@@ -190,7 +229,7 @@ static double gw_move(gw_state *GW, const cli_gw_opts *o)
         for (i = 0; i < GW->N; i++) {
             double l = sqrt(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]), p[3];
             gmmreg_closest c;
-            if (l > o->max_step_mm) for (r = 0; r < 3; r++) d[3 * i + r] *= o->max_step_mm / l;
+            if (l > o->max_step_mm && !(o->rigid_deg > 0)) for (r = 0; r < 3; r++) d[3 * i + r] *= o->max_step_mm / l;
             for (r = 0; r < 3; r++) p[r] = x[3 * i + r] + d[3 * i + r];
             gmmreg_mesh_closest(&GW->bvh[j], p, &c);
             for (r = 0; r < 3; r++) { double nw = c.point[r]; moved += (nw - x[3 * i + r]) * (nw - x[3 * i + r]); x[3 * i + r] = nw; }
@@ -298,6 +337,7 @@ void cli_gw_defaults(cli_gw_opts *o, int steps)
     o->step = gw_env("SSM_GW_STEP", 0.5);
     o->smooth = (int)gw_env("SSM_GW_SMOOTH", 10);
     o->max_step_mm = gw_env("SSM_GW_MAXSTEP", 1.0);
+    o->rigid_deg = gw_env("SSM_GW_RIGID", 0);
 }
 
 int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean)
