@@ -249,6 +249,18 @@ void cli_frame_to_world(double *p, size_t n, const double origin[3], const doubl
     }
 }
 
+static int cli__cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+double cli_median_sort(double *a, size_t n)
+{
+    qsort(a, n, sizeof(double), cli__cmp_double);
+    return a[n / 2];
+}
+
 double cli_det3(const double D[9])
 {
     return D[0] * (D[4] * D[8] - D[5] * D[7]) - D[1] * (D[3] * D[8] - D[5] * D[6]) + D[2] * (D[3] * D[7] - D[4] * D[6]);

@@ -30,6 +30,8 @@ int cli_eval_segment(int nf, char **files, const char *dir, const char *init, in
 /* A surface in world coordinates, from a mesh file or (by extension) a label volume. */
 typedef struct cli_surf { double *v; size_t nv; uint32_t *t; size_t nt; } cli_surf;
 int cli_is_volume_path(const char *path);
+/* a[n / 2] after sorting a (n >= 1) in place, ascending: the (upper) median. */
+double cli_median_sort(double *a, size_t n);
 int cli_load_surface(const char *cmd, const char *path, cli_surf *s);
 /* As cli_load_surface; for a label volume, groom (largest 6-connected component + cavities
    filled) and/or make the surface genus 0 (smesh_genus0_surface). Meshes are used as given. */

@@ -1023,12 +1023,6 @@ typedef struct gadsm_run {
     double *tmpl_world;       /* the current template's vertices in double (groupwise rounds) */
 } gadsm_run;
 
-static int cmp_dbl(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return x < y ? -1 : x > y;
-}
-
 /* Groupwise (a), co->groupwise rounds: the template moves to the population's Procrustes mean
    and every subject is corresponded again. -1 after a message. */
 static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
@@ -1065,8 +1059,7 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
                 double *srt = (double *)malloc(sizeof(double) * (R->tmpl.n + 1)), med = 0;
                 if (srt) {
                     memcpy(srt, pw, sizeof(double) * R->tmpl.n);
-                    qsort(srt, R->tmpl.n, sizeof(double), cmp_dbl);
-                    med = srt[R->tmpl.n / 2];
+                    med = cli_median_sort(srt, R->tmpl.n);
                     free(srt);
                 }
                 for (k = 0; k < R->tmpl.n; k++) pw[k] = med > 0 ? med / (pw[k] + med) : 1.0;

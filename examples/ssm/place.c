@@ -354,12 +354,6 @@ static int chol_solve(double *A, double *b, int n)
     return 0;
 }
 
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return x < y ? -1 : x > y;
-}
-
 int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
                      const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma)
 {
@@ -434,8 +428,7 @@ int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m,
             }
             for (k = 0; k < 3; k++) J[9 * i + 6 + k] = nrm[k];
         }
-        qsort(ar, ns, sizeof(double), cmp_double);
-        med = ar[ns / 2];
+        med = cli_median_sort(ar, ns);
         sig = 1.4826 * med;
         if (sig < sig_floor) sig = sig_floor;
         for (i = 0; i < ns; i++) {
