@@ -480,6 +480,104 @@ static double best_rigid_deg(const double *a, const synth_real *b, size_t n, dou
     }
 }
 
+/* Compactness of a corresponded population X (K shapes of n points, xyz): similarity GPA (mean
+   initialised with shape 0, five rounds; Horn rotation and least-squares scale per shape, the
+   mean kept at shape 0's size and place), then the eigenvalues lambda of the covariance of the
+   aligned shapes (K x K dual, cyclic Jacobi). Returns the total variance sum lambda (mm^2 over
+   the 3n coordinates); *ent = sum 1/2 log(lambda_i + alpha) over the K - 1 largest with the
+   given alpha (ShapeWorks' entropy; alpha <= 0: 0.1 x the mean mode variance, returned in
+   *alpha_used). It asks whether the true correspondence is more compact than a method's: if it
+   is not, no criterion of compactness (entropy, MDL, fit to the mean) can prefer the truth. */
+static double population_compactness(const double *X, size_t K, size_t n, double alpha, double *ent,
+                                     double *alpha_used)
+{
+    double *Y = (double *)malloc(sizeof(double) * 3 * n * K), *mean = (double *)malloc(sizeof(double) * 3 * n);
+    double *sumy = (double *)malloc(sizeof(double) * 3 * n), *G = (double *)calloc(K * K, sizeof(double));
+    synth_real *mb = (synth_real *)malloc(sizeof(synth_real) * 3 * n);
+    double tot = 0;
+    size_t k, i, j, g;
+    int r, c;
+    *ent = NAN;
+    if (!Y || !mean || !sumy || !G || !mb || K < 3 || K > 64) {
+        free(Y); free(mean); free(sumy); free(G); free(mb);
+        return NAN;
+    }
+    memcpy(mean, X, sizeof(double) * 3 * n);
+    for (g = 0; g < 5; g++) {
+        double s0 = 0, s1 = 0, m0[3] = {0, 0, 0}, x0[3] = {0, 0, 0};
+        for (i = 0; i < 3 * n; i++) mb[i] = (synth_real)mean[i];
+        memset(sumy, 0, sizeof(double) * 3 * n);
+        for (k = 0; k < K; k++) {
+            const double *x = X + 3 * n * k;
+            double R[9], ca[3], cb[3], num = 0, den = 0, sc;
+            double *y = Y + 3 * n * k;
+            best_rigid_deg(x, mb, n, R, ca, cb);
+            for (i = 0; i < n; i++) {
+                double q[3], p2[3];
+                for (r = 0; r < 3; r++) q[r] = x[3 * i + r] - ca[r];
+                for (r = 0; r < 3; r++) p2[r] = R[3 * r] * q[0] + R[3 * r + 1] * q[1] + R[3 * r + 2] * q[2];
+                for (r = 0; r < 3; r++) { num += p2[r] * (mean[3 * i + r] - cb[r]); den += q[r] * q[r]; }
+                for (r = 0; r < 3; r++) y[3 * i + r] = p2[r];
+            }
+            sc = den > 0 ? num / den : 1;
+            for (i = 0; i < 3 * n; i++) { y[i] = sc * y[i] + cb[i % 3]; sumy[i] += y[i] / (double)K; }
+        }
+        for (i = 0; i < n; i++) for (r = 0; r < 3; r++) { m0[r] += sumy[3 * i + r] / (double)n; x0[r] += X[3 * i + r] / (double)n; }
+        for (i = 0; i < n; i++) for (r = 0; r < 3; r++) {
+            s0 += (sumy[3 * i + r] - m0[r]) * (sumy[3 * i + r] - m0[r]);
+            s1 += (X[3 * i + r] - x0[r]) * (X[3 * i + r] - x0[r]);
+        }
+        for (i = 0; i < n; i++) for (r = 0; r < 3; r++)
+            mean[3 * i + r] = (sumy[3 * i + r] - m0[r]) * (s0 > 0 ? sqrt(s1 / s0) : 1) + x0[r];
+    }
+    for (i = 0; i < 3 * n; i++) { sumy[i] = 0; for (k = 0; k < K; k++) sumy[i] += Y[3 * n * k + i] / (double)K; }
+    for (j = 0; j < K; j++) for (k = j; k < K; k++) {
+        double sum = 0;
+        for (i = 0; i < 3 * n; i++) sum += (Y[3 * n * j + i] - sumy[i]) * (Y[3 * n * k + i] - sumy[i]);
+        G[j * K + k] = G[k * K + j] = sum / (double)(K - 1);
+    }
+    {   /* cyclic Jacobi on G (eigenvalues only) */
+        int sweep;
+        for (sweep = 0; sweep < 60; sweep++) {
+            double off = 0;
+            for (r = 0; r < (int)K; r++) for (c = r + 1; c < (int)K; c++) off += G[r * K + c] * G[r * K + c];
+            if (off < 1e-24) break;
+            for (r = 0; r < (int)K; r++) for (c = r + 1; c < (int)K; c++) {
+                double th, t, cs, sn, apq = G[r * K + c];
+                int m;
+                if (fabs(apq) < 1e-300) continue;
+                th = (G[c * K + c] - G[r * K + r]) / (2 * apq);
+                t = (th >= 0 ? 1.0 : -1.0) / (fabs(th) + sqrt(th * th + 1));
+                cs = 1 / sqrt(t * t + 1); sn = t * cs;
+                for (m = 0; m < (int)K; m++) {
+                    double a1 = G[m * K + r], a2 = G[m * K + c];
+                    G[m * K + r] = cs * a1 - sn * a2; G[m * K + c] = sn * a1 + cs * a2;
+                }
+                for (m = 0; m < (int)K; m++) {
+                    double a1 = G[r * K + m], a2 = G[c * K + m];
+                    G[r * K + m] = cs * a1 - sn * a2; G[c * K + m] = sn * a1 + cs * a2;
+                }
+            }
+        }
+    }
+    {
+        double lam[64], e = 0;
+        for (k = 0; k < K; k++) { lam[k] = G[k * K + k] > 0 ? G[k * K + k] : 0; tot += lam[k]; }
+        for (j = 1; j < K; j++) {
+            double v = lam[j];
+            size_t m = j;
+            while (m > 0 && lam[m - 1] < v) { lam[m] = lam[m - 1]; m--; }
+            lam[m] = v;
+        }
+        if (!(alpha > 0)) alpha = 0.1 * tot / (double)(K - 1);
+        for (k = 0; k + 1 < K; k++) e += 0.5 * log(lam[k] + alpha);
+        *ent = e;
+        if (alpha_used) *alpha_used = alpha;
+    }
+    free(Y); free(mean); free(sumy); free(G); free(mb);
+    return tot;
+}
+
 
 #define MAXK 64 /* per-subject detail kept for synthetic populations up to this size */
 typedef struct method_result {
@@ -494,6 +592,10 @@ typedef struct method_result {
     double s_i[MAXK], c_i[MAXK], n_i[MAXK], f_i[MAXK], it_i[MAXK], r_i[MAXK]; /* per subject (NAN = none) */
     acc rot;
     acc derot; /* correspondence error with the residual rotation removed */
+    /* compactness of the population (population_compactness): total variance and entropy of the
+       true correspondence and of the method's, same alpha */
+    double comp_true, comp_method, ent_true, ent_method;
+    size_t comp_n, comp_np;
     double pair_corr, pair_naive;                   /* all ordered pairs (j, k), j != k: mean corr, naive-T */
     size_t pair_n;
     char pl_i[MAXK][16];
@@ -626,6 +728,8 @@ static void eval_cmd(const cfg *c, const char *label, const char *cmd, const cha
         synth_real *tp = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
         synth_real *ip = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
         synth_real *np = (synth_real *)malloc(sizeof(synth_real) * 3 * mt->nv);
+        double *TX = (double *)calloc(3 * mt->nv * K, sizeof(double)), *MX = (double *)calloc(3 * mt->nv * K, sizeof(double));
+        int *tx_ok = (int *)calloc(K, sizeof(int));
         mr->n_vert = mt->nv; mr->n_tri = mt->nt;
         for (k = 0; tp && k < 3 * mt->nv; k++) tp[k] = (synth_real)mt->v[k];
         for (k = 0; tp && ip && np && k < K; k++) {
@@ -662,6 +766,10 @@ static void eval_cmd(const cfg *c, const char *label, const char *cmd, const cha
                     okl = synth_locate(&surf[t_idx], tp + 3 * j, &tri, bary, NULL, NULL) == SYNTH_OK &&
                           synth_eval_location(&mk, tri, bary, np + 3 * j) == SYNTH_OK;
                 }
+                if (okl && TX && MX && tx_ok) { /* the population's true and found landmarks */
+                    for (j = 0; j < 3 * mt->nv; j++) { TX[3 * mt->nv * k + j] = np[j]; MX[3 * mt->nv * k + j] = out[k].v[j]; }
+                    tx_ok[k] = 1;
+                }
                 if (okl) {
                     double Rb[9], ca[3], cb[3];
                     double ang = best_rigid_deg(out[k].v, np, mt->nv, Rb, ca, cb);
@@ -693,6 +801,25 @@ static void eval_cmd(const cfg *c, const char *label, const char *cmd, const cha
                 if (k < MAXK) mr->n_i[k] = st.mean;
             }
         }
+        if (TX && MX && tx_ok) { /* the template's own landmarks are their truth */
+            size_t a = 0, j3;
+            for (j3 = 0; j3 < 3 * mt->nv; j3++) TX[3 * mt->nv * t_idx + j3] = MX[3 * mt->nv * t_idx + j3] = mt->v[j3];
+            tx_ok[t_idx] = 1;
+            for (k = 0; k < K; k++) if (tx_ok[k]) {
+                if (a != k) {
+                    memmove(TX + 3 * mt->nv * a, TX + 3 * mt->nv * k, sizeof(double) * 3 * mt->nv);
+                    memmove(MX + 3 * mt->nv * a, MX + 3 * mt->nv * k, sizeof(double) * 3 * mt->nv);
+                }
+                a++;
+            }
+            if (a >= 3) {
+                double al = 0;
+                mr->comp_true = population_compactness(TX, a, mt->nv, 0, &mr->ent_true, &al);
+                mr->comp_method = population_compactness(MX, a, mt->nv, al, &mr->ent_method, NULL);
+                mr->comp_n = a; mr->comp_np = mt->nv;
+            }
+        }
+        free(TX); free(MX); free(tx_ok);
         free(tp); free(ip); free(np);
         {   /* every ordered pair (j, k) of corresponded subjects: subject j's landmarks as the
                template's, located on j's true surface and carried to k's (the template
@@ -1135,6 +1262,12 @@ static void run_suite_population(const cfg *c, int family, uint64_t seed, const 
         }
         if (mr[i].rot.n) printf("  (max %.1f)", mr[i].rot.mx);
         if (mr[i].derot.n) printf("; corr with each subject's residual rotation removed %.3f", acc_mean(&mr[i].derot));
+        if (mr[i].comp_n)
+            printf("; compactness (rms mm to the mean / entropy) truth %.3f / %.2f, %s %.3f / %.2f",
+                   sqrt(mr[i].comp_true * (double)(mr[i].comp_n - 1) / (double)mr[i].comp_n / (double)mr[i].comp_np),
+                   mr[i].ent_true, mr[i].name,
+                   sqrt(mr[i].comp_method * (double)(mr[i].comp_n - 1) / (double)mr[i].comp_n / (double)mr[i].comp_np),
+                   mr[i].ent_method);
         if (mr[i].pair_n) printf("; all %lu pairs: corr %.3f, naive-T %.3f, ratio %.2f", (unsigned long)mr[i].pair_n, mr[i].pair_corr, mr[i].pair_naive, mr[i].pair_corr / mr[i].pair_naive);
         if (mr[i].first_error[0]) printf("; first failure %s", mr[i].first_error);
         printf("\n");
