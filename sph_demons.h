@@ -258,6 +258,7 @@ typedef struct sphd_qem_info {
     double max_error;           /* largest collapse error done, mm */
     size_t collapses, nv_out, nt_out;
     size_t rejected_link, rejected_flip;
+    double mean_error;          /* mean collapse error, mm */
 } sphd_qem_info;
 
 typedef struct sphd_demons_params {
@@ -3216,30 +3217,30 @@ done:
 #define SPHD__Q_DEAD 4u
 #define SPHD__Q_MOVED 8u
 
-/* a candidate collapse (keep s, remove r), live while both keep the versions vs, vr; it is its
-   own heap node (24 bytes: a pop reads nothing else to know whether it is stale) */
-typedef struct sphd__qe { double cost; uint32_t s, r, vs, vr; } sphd__qe;
+/* a candidate collapse (keep s, remove r) pushed after collapse number t: live while neither
+   vertex has changed since (ver[] holds the number of the last collapse that changed a vertex:
+   a version stamp). 16 bytes, so the four children of a 4-ary heap node share one 64-byte
+   cache line; the key is the cost rounded to float (monotone, so the order is the double
+   order up to ties; the double cost is recomputed at the pop). */
+typedef struct sphd__qe { float cost; uint32_t s, r, t; } sphd__qe;
 
 typedef struct sphd__qem {
     size_t nv, nt, alive, alive_t;
     double *pos, *Q;
     uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot;
-    uint32_t stamp;
+    uint32_t stamp, ncoll;
     unsigned char *flag, *fdead, *ringc;
-    sphd__qe *heap;         /* 4-ary min-heap on cost */
-    size_t hn, hcap;
+    /* Candidates in one pool of pcap nodes: the hot 4-ary min-heap in pool[0, hn), the cold
+       ones (cost > thr) unordered in pool[pcap - cn, pcap). Only the hot part is sifted, so
+       the heap stays small and cache-resident; when it runs dry the cheapest share of the
+       cold part moves in (refill). The heap minimum is therefore the global minimum. */
+    sphd__qe *pool;
+    size_t hn, cn, pcap;
+    float thr;
     double flip_cos, scale;
     int endpoint;
 } sphd__qem;
 
-SPHD__PRIV int sphd__qe_less(const sphd__qe *a, const sphd__qe *b)
-{
-    if (a->cost != b->cost) return a->cost < b->cost;
-    if (a->s != b->s) return a->s < b->s;
-    return a->r < b->r;
-}
-/* the heap orders by cost alone: ties need no key for determinism (the same inputs give the
-   same sequence of heap operations) */
 SPHD__PRIV void sphd__heap_up(sphd__qe *h, size_t i)
 {
     sphd__qe e = h[i];
@@ -3251,7 +3252,7 @@ SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
     sphd__qe e = h[i];
     for (;;) {
         size_t c = 4 * i + 1, m = c, k, end = c + 4 < n ? c + 4 : n;
-        double mc;
+        float mc;
         if (c >= n) break;
         mc = h[c].cost;
         for (k = c + 1; k < end; k++) if (h[k].cost < mc) { mc = h[k].cost; m = k; }
@@ -3260,22 +3261,75 @@ SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
     }
     h[i] = e;
 }
+SPHD__PRIV void sphd__heapify(sphd__qe *h, size_t n)
+{
+    size_t j;
+    for (j = n / 4 + 1; j-- > 0;) if (j < n) sphd__heap_down(h, n, j);
+}
 SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
 {
-    return (q->flag[e->s] & SPHD__Q_DEAD) || (q->flag[e->r] & SPHD__Q_DEAD) ||
-           q->ver[e->s] != e->vs || q->ver[e->r] != e->vr;
+    return q->ver[e->s] > e->t || q->ver[e->r] > e->t;
+}
+/* drops the stale nodes of the hot and the cold part (order kept: deterministic) */
+SPHD__PRIV void sphd__pool_compact(sphd__qem *q)
+{
+    size_t j, w = 0, top = q->pcap;
+    for (j = 0; j < q->hn; j++) if (!sphd__qe_stale(q, &q->pool[j])) q->pool[w++] = q->pool[j];
+    q->hn = w;
+    sphd__heapify(q->pool, q->hn);
+    for (j = q->pcap; j-- > q->pcap - q->cn;)   /* from the top down: writes never pass reads */
+        if (!sphd__qe_stale(q, &q->pool[j])) q->pool[--top] = q->pool[j];
+    q->cn = q->pcap - top;
 }
 SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
 {
-    if (q->hn == q->hcap) {   /* full: drop the stale entries and re-heapify (no growth) */
-        size_t j, w = 0;
-        for (j = 0; j < q->hn; j++) if (!sphd__qe_stale(q, &q->heap[j])) q->heap[w++] = q->heap[j];
-        q->hn = w;
-        for (j = w / 4 + 1; j-- > 0;) if (j < w) sphd__heap_down(q->heap, q->hn, j);
-        if (q->hn == q->hcap) return;
+    if (q->hn + q->cn == q->pcap) {   /* full: drop the stale nodes (no growth) */
+        sphd__pool_compact(q);
+        if (q->hn + q->cn == q->pcap) return;
     }
-    q->heap[q->hn] = *e;
-    sphd__heap_up(q->heap, q->hn++);
+    if (e->cost > q->thr) { q->pool[q->pcap - ++q->cn] = *e; return; }
+    q->pool[q->hn] = *e;
+    sphd__heap_up(q->pool, q->hn++);
+}
+/* k-th smallest cost of c[0, n) (Wirth's selection; reorders c) */
+SPHD__PRIV float sphd__select(sphd__qe *c, size_t n, size_t k)
+{
+    ptrdiff_t lo = 0, hi = (ptrdiff_t)n - 1, kk = (ptrdiff_t)k;
+    while (lo < hi) {
+        float x = c[kk].cost;
+        ptrdiff_t i = lo, j = hi;
+        do {
+            while (c[i].cost < x) i++;
+            while (x < c[j].cost) j--;
+            if (i <= j) { sphd__qe tmp = c[i]; c[i] = c[j]; c[j] = tmp; i++; j--; }
+        } while (i <= j);
+        if (j < kk) lo = i;
+        if (kk < i) hi = j;
+    }
+    return c[kk].cost;
+}
+/* hot heap empty: the cheapest eighth (at least 2048) of the live cold nodes move in; 0 = none
+   left */
+SPHD__PRIV int sphd__heap_refill(sphd__qem *q)
+{
+    size_t i, j, k, n;
+    sphd__qe *cold;
+    sphd__pool_compact(q);
+    if (q->cn == 0) return 0;
+    n = q->cn;
+    cold = q->pool + q->pcap - n;
+    k = n / 8 > 2048 ? n / 8 : (n < 2048 ? n : 2048);
+    q->thr = sphd__select(cold, n, k - 1);
+    for (i = 0, j = n; i < j;) {   /* cost <= thr first: they become the hot part */
+        if (cold[i].cost <= q->thr) { i++; continue; }
+        j--;
+        { sphd__qe tmp = cold[i]; cold[i] = cold[j]; cold[j] = tmp; }
+    }
+    memmove(q->pool + q->hn, cold, i * sizeof *cold);   /* hn is 0: no overlap with cold[i..) */
+    q->hn += i;
+    q->cn = n - i;
+    sphd__heapify(q->pool, q->hn);
+    return 1;
 }
 
 /* the quadric of plane n.x + d = 0 added with weight w: [a2 ab ac ad b2 bc bd c2 cd d2] */
@@ -3376,24 +3430,28 @@ SPHD__PRIV void sphd__qem_qsum(const sphd__qem *q, uint32_t a, uint32_t b, doubl
     for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
 }
 
-/* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none */
+/* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none.
+   Ties between the two directions go to the lower s. */
 SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, sphd__qe *out)
 {
-    double Qs[10], p[3];
+    double Qs[10], p[3], best = 0;
     int dir, got = 0;
     sphd__qem_qsum(q, a, b, Qs);
     for (dir = 0; dir < 2; dir++) {
         uint32_t s = dir ? b : a, r = dir ? a : b;
         unsigned fs = q->flag[s], fr = q->flag[r];
-        sphd__qe e;
+        double c;
         if (fr & SPHD__Q_LOCKED) continue;
         if ((fr & SPHD__Q_BOUND) && !(bedge && (fs & SPHD__Q_BOUND))) continue;
         if (dir == 1 && got && sphd__qem_free_pair(q, s, r)) continue;   /* symmetric */
         sphd__qem_place(q, s, r, Qs, p);
-        e.cost = sphd__quadric_eval(Qs, p);
-        e.s = s; e.r = r; e.vs = q->ver[s]; e.vr = q->ver[r];
-        if (!got || sphd__qe_less(&e, out)) { *out = e; got = 1; }
+        c = sphd__quadric_eval(Qs, p);
+        if (!got || c < best || (c == best && s < out->s)) {
+            best = c; out->s = s; out->r = r; got = 1;
+        }
     }
+    out->cost = (float)best;
+    out->t = q->ncoll;
     return got;
 }
 
@@ -3465,7 +3523,8 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double
     memcpy(q->pos + 3*(size_t)s, p, 3 * sizeof(double));
     for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
     q->flag[r] |= SPHD__Q_DEAD;
-    q->ver[s]++; q->ver[r]++;
+    q->ncoll++;
+    q->ver[s] = q->ver[r] = q->ncoll;
     q->alive--;
 }
 
@@ -3541,17 +3600,21 @@ SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlo
 
 SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_qem_info *info)
 {
-    while (q->alive > target && q->hn > 0 && q->alive > 4) {
-        sphd__qe e = q->heap[0];
-        double Qs[10], p[3];
+    double sum = 0;
+    while (q->alive > target && q->alive > 4) {
+        sphd__qe e;
+        double Qs[10], p[3], cost;
         size_t nsh;
-        q->heap[0] = q->heap[--q->hn];
-        if (q->hn) sphd__heap_down(q->heap, q->hn, 0);
+        if (q->hn == 0 && !sphd__heap_refill(q)) break;
+        e = q->pool[0];
+        q->pool[0] = q->pool[--q->hn];
+        if (q->hn) sphd__heap_down(q->pool, q->hn, 0);
         if (sphd__qe_stale(q, &e)) continue;
-        if (max_err > 0 && sqrt(e.cost) > max_err) break;
-        if (!sphd__qem_link_ok(q, e.s, e.r, &nsh)) { info->rejected_link++; continue; }
         sphd__qem_qsum(q, e.s, e.r, Qs);
         sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
+        cost = sphd__quadric_eval(Qs, p);
+        if (max_err > 0 && sqrt(cost) > max_err) break;
+        if (!sphd__qem_link_ok(q, e.s, e.r, &nsh)) { info->rejected_link++; continue; }
         if (!sphd__qem_flip_ok(q, e.r, e.s, p) ||
             (memcmp(p, q->pos + 3 * (size_t)e.s, 3 * sizeof(double)) != 0 &&
              !sphd__qem_flip_ok(q, e.s, e.r, p))) {
@@ -3560,9 +3623,11 @@ SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_
         }
         sphd__qem_collapse(q, &e, p);
         info->collapses++;
-        if (sqrt(e.cost) > info->max_error) info->max_error = sqrt(e.cost);
+        sum += sqrt(cost);
+        if (sqrt(cost) > info->max_error) info->max_error = sqrt(cost);
         sphd__qem_push_ring(q, e.s);
     }
+    info->mean_error = info->collapses ? sum / (double)info->collapses : 0;
 }
 
 SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info,
@@ -3609,12 +3674,13 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
     oS = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oC = sphd__lay_add(&lay, nv, 1);
     oD = sphd__lay_add(&lay, nt, 1);
-    q.hcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
-    oHp = sphd__lay_add(&lay, q.hcap, sizeof(sphd__qe));
+    q.pcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
+    oHp = sphd__lay_add(&lay, q.pcap + 4, sizeof(sphd__qe));   /* + 4: cache-line shift */
     if (lay.bad) return SPHD_ERR_OVERFLOW;
     blk = (char *)sphd__malloc(alloc, lay.total);
     if (!blk) return SPHD_ERR_NOMEM;
-    q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0;
+    q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0; q.cn = 0;
+    q.ncoll = 0; q.thr = -1.0f;   /* every initial candidate starts cold */
     q.pos = (double *)(blk + oP); q.Q = (double *)(blk + oQ); q.tri = (uint32_t *)(blk + oT);
     q.head = (uint32_t *)(blk + oH);
     q.tail = (uint32_t *)(blk + oTl);
@@ -3624,7 +3690,8 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     q.ring = (uint32_t *)(blk + oR);
     q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
     q.slot = (uint32_t *)(blk + oS); q.ringc = (unsigned char *)(blk + oC);
-    q.heap = (sphd__qe *)(blk + oHp);
+    q.pool = (sphd__qe *)(blk + oHp);
+    while (((uintptr_t)(q.pool + 1)) % 64 != 0) q.pool++;   /* node 4i+1..4i+4 on one line */
     q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
     q.scale = sphd__maxabs(verts, 3 * nv);
     for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i] / q.scale;
@@ -3641,6 +3708,7 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     sphd__qem_setup(&q, locked, nlocked, d.pair_threshold / q.scale);
     sphd__qem_run(&q, target, d.max_error / q.scale, info);
     info->max_error *= q.scale;
+    info->mean_error *= q.scale;
     /* compact: vertices used by alive faces, in input order */
     remap = q.mark;
     for (i = 0; i < nv; i++) remap[i] = SPHD_NONE;
