@@ -3227,7 +3227,7 @@ typedef struct sphd__qe { float cost; uint32_t s, r, t; } sphd__qe;
 typedef struct sphd__qem {
     size_t nv, nt, alive, alive_t;
     double *pos, *Q;
-    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot;
+    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot, *nf;
     uint32_t stamp, ncoll;
     unsigned char *flag, *fdead, *ringc;
     /* Candidates in one pool of pcap nodes: the hot 4-ary min-heap in pool[0, hn), the cold
@@ -3392,14 +3392,6 @@ SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
     }
     return n;
 }
-SPHD__PRIV size_t sphd__qem_nfaces(const sphd__qem *q, uint32_t v)
-{
-    uint32_t c;
-    size_t n = 0;
-    for (c = q->head[v]; c != SPHD_NONE; c = q->next[c]) n += !q->fdead[c / 3];
-    return n;
-}
-
 /* the placement of (keep s, remove r): the optimal point when both are free (endpoints or the
    midpoint when the 3x3 is singular), else s's own position */
 SPHD__PRIV int sphd__qem_free_pair(const sphd__qem *q, uint32_t s, uint32_t r)
@@ -3455,51 +3447,62 @@ SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, s
     return got;
 }
 
-/* faces around v (skipping those that also hold w) keep their orientation when v moves to p */
-SPHD__PRIV int sphd__qem_flip_ok(const sphd__qem *q, uint32_t v, uint32_t w, const double *p)
+/* the triangle (P0 -> o1 -> o2) keeps its orientation when its corner P0 moves to p */
+SPHD__PRIV int sphd__qem_face_ok(const sphd__qem *q, const double *P0, uint32_t o1, uint32_t o2,
+                                 const double *p)
 {
-    uint32_t c;
-    for (c = q->head[v]; c != SPHD_NONE; c = q->next[c]) {
-        uint32_t f = c / 3, k = c % 3;
-        const double *P1, *P2, *P0;
-        double e1[3], e2[3], n0[3], n1[3], l0, l1;
-        if (q->fdead[f]) continue;
-        if (q->tri[3*f] == w || q->tri[3*f+1] == w || q->tri[3*f+2] == w) continue;
-        P0 = q->pos + 3*(size_t)v; P1 = q->pos + 3*(size_t)q->tri[3*f+(k+1)%3];
-        P2 = q->pos + 3*(size_t)q->tri[3*f+(k+2)%3];
-        sphd__sub(e1, P1, P0); sphd__sub(e2, P2, P0); sphd__cross(n0, e1, e2);
-        sphd__sub(e1, P1, p); sphd__sub(e2, P2, p); sphd__cross(n1, e1, e2);
-        l0 = sphd__norm(n0); l1 = sphd__norm(n1);
-        if (!(l1 > 1e-9 * l0)) return 0;
-        if (!(sphd__dot(n0, n1) > q->flip_cos * l0 * l1)) return 0;
-    }
-    return 1;
+    const double *P1 = q->pos + 3*(size_t)o1, *P2 = q->pos + 3*(size_t)o2;
+    double e1[3], e2[3], n0[3], n1[3], l0, l1;
+    sphd__sub(e1, P1, P0); sphd__sub(e2, P2, P0); sphd__cross(n0, e1, e2);
+    sphd__sub(e1, P1, p); sphd__sub(e2, P2, p); sphd__cross(n1, e1, e2);
+    l0 = sphd__norm(n0); l1 = sphd__norm(n1);
+    if (!(l1 > 1e-9 * l0)) return 0;
+    return sphd__dot(n0, n1) > q->flip_cos * l0 * l1;
 }
 
-/* link condition (Dey, Edelsbrunner, Guha & Nekhayev 1999): the common neighbours of s and r are
-   exactly the apices of the triangles on the edge; apices keep enough triangles (no pinch) */
-SPHD__PRIV int sphd__qem_link_ok(sphd__qem *q, uint32_t s, uint32_t r, size_t *nshared)
+/* The tests of a collapse (keep s at p, remove r) in one walk over each fan: 0 = allowed,
+   1 = link condition fails, 2 = a face would flip. Link condition (Dey, Edelsbrunner, Guha &
+   Nekhayev 1999): the common neighbours of s and r are exactly the apices of the triangles on
+   the edge, and each apex keeps enough triangles (no pinch). Flip test: every face of r without
+   s, and of s without r when s moves, keeps its normal within acos(flip_cos). Dead corners met
+   on s's fan are unlinked. */
+SPHD__PRIV int sphd__qem_check(sphd__qem *q, uint32_t s, uint32_t r, const double *p, int smoves)
 {
+    uint32_t c, prev = SPHD_NONE, apex[2] = {SPHD_NONE, SPHD_NONE};
     size_t i, common = 0, nsh = 0;
-    uint32_t c, apex[2] = {SPHD_NONE, SPHD_NONE};
-    sphd__qem_ring(q, s);   /* marks ring(s) with q->stamp */
+    const double *Ps = q->pos + 3*(size_t)s, *Pr = q->pos + 3*(size_t)r;
+    int flip = 0;
+    q->stamp++;
+    for (c = q->head[s]; c != SPHD_NONE;) {
+        uint32_t f = c / 3, nx = q->next[c];
+        if (q->fdead[f]) {
+            if (prev == SPHD_NONE) q->head[s] = nx; else q->next[prev] = nx;
+            if (q->tail[s] == c) q->tail[s] = prev;
+        } else {
+            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
+            q->mark[o1] = q->mark[o2] = q->stamp;
+            if (smoves && !flip && o1 != r && o2 != r && !sphd__qem_face_ok(q, Ps, o1, o2, p))
+                flip = 1;
+            prev = c;
+        }
+        c = nx;
+    }
     for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
         uint32_t f = c / 3, k = c % 3, o[2];
         int j;
         if (q->fdead[f]) continue;
         o[0] = q->tri[3*f+(k+1)%3]; o[1] = q->tri[3*f+(k+2)%3];
         if (o[0] == s || o[1] == s) { if (nsh < 2) apex[nsh] = o[0] == s ? o[1] : o[0]; nsh++; }
+        else if (!flip && !sphd__qem_face_ok(q, Pr, o[0], o[1], p)) flip = 1;
         for (j = 0; j < 2; j++) if (q->mark[o[j]] == q->stamp) { q->mark[o[j]] = 0; common++; }
     }
     q->stamp++;
-    *nshared = nsh;
-    if (nsh == 0) return 1;   /* not an edge (a non-edge pair): no link rule */
-    if (nsh > 2 || common != nsh) return 0;
-    for (i = 0; i < nsh; i++) {
-        size_t nf = sphd__qem_nfaces(q, apex[i]);
-        if (nf < ((q->flag[apex[i]] & SPHD__Q_BOUND) ? 2u : 4u)) return 0;
+    if (nsh > 0) {   /* nsh 0: not an edge (a non-edge pair): no link rule */
+        if (nsh > 2 || common != nsh) return 1;
+        for (i = 0; i < nsh; i++)
+            if (q->nf[apex[i]] < ((q->flag[apex[i]] & SPHD__Q_BOUND) ? 2u : 4u)) return 1;
     }
-    return 1;
+    return flip ? 2 : 0;
 }
 
 SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double *p)
@@ -3512,13 +3515,15 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double
         if (q->tri[3 * f] == s || q->tri[3 * f + 1] == s || q->tri[3 * f + 2] == s) {
             q->fdead[f] = 1;
             q->alive_t--;
-        } else q->tri[c] = s;
+            q->nf[q->tri[3 * f]]--; q->nf[q->tri[3 * f + 1]]--; q->nf[q->tri[3 * f + 2]]--;
+        } else { q->tri[c] = s; q->nf[s]++; }
     }
     if (q->head[r] != SPHD_NONE) {
         if (q->head[s] == SPHD_NONE) q->head[s] = q->head[r]; else q->next[q->tail[s]] = q->head[r];
         q->tail[s] = q->tail[r];
     }
     q->head[r] = q->tail[r] = SPHD_NONE;
+    q->nf[r] = 0;
     if (memcmp(q->pos + 3*(size_t)s, p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
     memcpy(q->pos + 3*(size_t)s, p, 3 * sizeof(double));
     for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
@@ -3604,7 +3609,7 @@ SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_
     while (q->alive > target && q->alive > 4) {
         sphd__qe e;
         double Qs[10], p[3], cost;
-        size_t nsh;
+        int chk;
         if (q->hn == 0 && !sphd__heap_refill(q)) break;
         e = q->pool[0];
         q->pool[0] = q->pool[--q->hn];
@@ -3614,13 +3619,10 @@ SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_
         sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
         cost = sphd__quadric_eval(Qs, p);
         if (max_err > 0 && sqrt(cost) > max_err) break;
-        if (!sphd__qem_link_ok(q, e.s, e.r, &nsh)) { info->rejected_link++; continue; }
-        if (!sphd__qem_flip_ok(q, e.r, e.s, p) ||
-            (memcmp(p, q->pos + 3 * (size_t)e.s, 3 * sizeof(double)) != 0 &&
-             !sphd__qem_flip_ok(q, e.s, e.r, p))) {
-            info->rejected_flip++;
-            continue;
-        }
+        chk = sphd__qem_check(q, e.s, e.r, p, memcmp(p, q->pos + 3 * (size_t)e.s,
+                                                     3 * sizeof(double)) != 0);
+        if (chk == 1) { info->rejected_link++; continue; }
+        if (chk == 2) { info->rejected_flip++; continue; }
         sphd__qem_collapse(q, &e, p);
         info->collapses++;
         sum += sqrt(cost);
@@ -3641,7 +3643,7 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     sphd_topology T;
     sphd__qem q;
     sphd__lay lay = {0, 0};
-    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oS, oC, i, target, nvo = 0, nto = 0;
+    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oS, oC, oNf, i, target, nvo = 0, nto = 0;
     char *blk;
     sphd_result r;
     uint32_t *remap;
@@ -3673,6 +3675,7 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     oV = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oM = sphd__lay_add(&lay, nv, sizeof(uint32_t));
     oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
     oS = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oC = sphd__lay_add(&lay, nv, 1);
+    oNf = sphd__lay_add(&lay, nv, sizeof(uint32_t));
     oD = sphd__lay_add(&lay, nt, 1);
     q.pcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
     oHp = sphd__lay_add(&lay, q.pcap + 4, sizeof(sphd__qe));   /* + 4: cache-line shift */
@@ -3689,7 +3692,7 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     q.mark = (uint32_t *)(blk + oM);
     q.ring = (uint32_t *)(blk + oR);
     q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
-    q.slot = (uint32_t *)(blk + oS); q.ringc = (unsigned char *)(blk + oC);
+    q.slot = (uint32_t *)(blk + oS); q.nf = (uint32_t *)(blk + oNf); q.ringc = (unsigned char *)(blk + oC);
     q.pool = (sphd__qe *)(blk + oHp);
     while (((uintptr_t)(q.pool + 1)) % 64 != 0) q.pool++;   /* node 4i+1..4i+4 on one line */
     q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
@@ -3699,6 +3702,8 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     memset(q.ver, 0, nv * sizeof(uint32_t)); memset(q.mark, 0, nv * sizeof(uint32_t));
     memset(q.flag, 0, nv); memset(q.fdead, 0, nt);
     for (i = 0; i < nv; i++) q.head[i] = q.tail[i] = SPHD_NONE;
+    memset(q.nf, 0, nv * sizeof(uint32_t));
+    for (i = 0; i < 3 * nt; i++) q.nf[tris[i]]++;
     for (i = 3 * nt; i-- > 0;) {   /* corner lists in increasing corner order */
         uint32_t v = tris[i];
         q.next[i] = q.head[v];
