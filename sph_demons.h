@@ -173,7 +173,8 @@ typedef enum sphd_result {
     SPHD_ERR_NOCONVERGE = -5,  /* CG did not converge / flips remain (outputs still written) */
     SPHD_ERR_OVERFLOW = -6,    /* a size does not fit size_t or uint32_t indices */
     SPHD_ERR_TOO_FEW = -7,     /* fewer vertices than the expansion's basis functions */
-    SPHD_ERR_DEGENERATE = -8   /* zero-area or repeated-index triangle */
+    SPHD_ERR_DEGENERATE = -8,  /* zero-area or repeated-index triangle */
+    SPHD_ERR_WORKSPACE = -9    /* workspace NULL or below its _workspace_size() */
 } sphd_result;
 
 #define SPHD_NONE 0xffffffffu   /* "no vertex": a QEM output vertex that was moved */
@@ -395,6 +396,20 @@ SPH_DEMONS_DEF sphd_result sphd_locate(const sphd_locator *loc, const sphd_real 
 SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, const sphd_real *pts,
                                            size_t n);
 
+/* QEM without allocation: ws of sphd_qem_workspace_size(nv, nt, p) bytes (any alignment; 0 =
+   sizes overflow); out_verts 3 nv reals, out_tris 3 nt, out_source nv (may be NULL) receive the
+   simplified mesh in their first *out_nv / *out_nt entries. The same outputs as
+   sphd_qem_simplify, which allocates that workspace and calls this. */
+SPH_DEMONS_DEF size_t sphd_qem_workspace_size(size_t nv, size_t nt, const sphd_qem_params *p);
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify_ws(sphd_real *out_verts, uint32_t *out_tris,
+                                                uint32_t *out_source, size_t *out_nv,
+                                                size_t *out_nt, sphd_qem_info *info,
+                                                const sphd_real *verts, size_t nv,
+                                                const uint32_t *tris, size_t nt,
+                                                const uint32_t *locked, size_t nlocked,
+                                                const sphd_qem_params *p, void *ws,
+                                                size_t ws_bytes);
+
 #ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
                                               size_t nv, const uint32_t *tris, size_t nt,
@@ -526,6 +541,7 @@ SPH_DEMONS_DEF const char *sphd_result_string(sphd_result r)
     case SPHD_ERR_OVERFLOW: return "size overflows size_t or uint32_t";
     case SPHD_ERR_TOO_FEW: return "too few elements for the method";
     case SPHD_ERR_DEGENERATE: return "degenerate input";
+    case SPHD_ERR_WORKSPACE: return "workspace too small";
     }
     return "unknown sphd_result";
 }
@@ -1064,28 +1080,6 @@ SPH_DEMONS_DEF sphd_result sphd_sh_ellipsoid(sphd_ellipsoid *e, const sphd_real 
 }
 
 
-#ifndef SPH_DEMONS_NO_MALLOC
-/* ==== allocation ============================================================================= */
-SPHD__PRIV void *sphd__malloc(const sphd_allocator *al, size_t n)
-{
-    if (n == 0) n = 1;
-    if (al && al->alloc) return al->alloc(n, al->user);
-    return SPH_DEMONS_MALLOC(n, al ? al->user : NULL);
-}
-SPHD__PRIV void sphd__free(const sphd_allocator *al, void *p)
-{
-    if (!p) return;
-    if (al && al->alloc) { if (al->free) al->free(p, al->user); }
-    else SPH_DEMONS_FREE(p, al ? al->user : NULL);
-}
-SPHD__PRIV sphd_allocator sphd__copy_alloc(const sphd_allocator *al)
-{
-    sphd_allocator a;
-    memset(&a, 0, sizeof a);
-    if (al) a = *al;
-    if (!a.alloc) a.free = NULL;
-    return a;
-}
 /* One block carved into arrays: sphd__lay_add returns each array's offset (16-aligned); bad is
    set when the total overflows size_t. */
 typedef struct sphd__lay { size_t total; int bad; } sphd__lay;
@@ -1109,16 +1103,10 @@ SPHD__PRIV uint32_t sphd__he_dst(const uint32_t *t, uint32_t h)
     return t[h - h % 3 + (h % 3 + 1) % 3];
 }
 
-SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t nv, size_t nt,
-                                       const sphd_allocator *al)
+/* fills a->start (nv + 1) and a->he (6 nt: the ids, then a->dst) in memory the caller set */
+SPHD__PRIV void sphd__adj_fill(sphd__adj *a, const uint32_t *t, size_t nv, size_t nt)
 {
     size_t i;
-    a->start = (uint32_t *)sphd__malloc(al, (nv + 1) * sizeof(uint32_t));
-    a->he = (uint32_t *)sphd__malloc(al, 6 * nt * sizeof(uint32_t));
-    if (!a->start || !a->he) {
-        sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
-        return SPHD_ERR_NOMEM;
-    }
     a->dst = a->he + 3 * nt;
     memset(a->start, 0, (nv + 1) * sizeof(uint32_t));
     for (i = 0; i < 3 * nt; i++) a->start[t[i] + 1]++;
@@ -1127,13 +1115,7 @@ SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t n
     for (i = nv; i > 0; i--) a->start[i] = a->start[i - 1];
     a->start[0] = 0;
     for (i = 0; i < 3 * nt; i++) a->dst[i] = sphd__he_dst(t, a->he[i]);
-    return SPHD_OK;
 }
-SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
-{
-    sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
-}
-
 SPHD__PRIV uint32_t sphd__find(uint32_t *uf, uint32_t x)
 {
     while (uf[x] != x) { uf[x] = uf[uf[x]]; x = uf[x]; }
@@ -1213,6 +1195,613 @@ SPHD__PRIV void sphd__topology(sphd_topology *T, const sphd_real *v, size_t nv, 
     if (!T->boundary_edges && !T->nonmanifold_edges && !T->nonmanifold_vertices && !T->degenerate &&
         (2 * (long)T->components - T->euler) % 2 == 0)
         T->genus = (2 * (long)T->components - T->euler) / 2;
+}
+
+/* ==== QEM simplification (Garland & Heckbert 1997) =========================================== */
+#define SPHD__Q_LOCKED 1u
+#define SPHD__Q_BOUND 2u
+#define SPHD__Q_DEAD 4u
+#define SPHD__Q_MOVED 8u
+
+/* a candidate collapse (keep s, remove r) pushed after collapse number t: live while neither
+   vertex has changed since (ver[] holds the number of the last collapse that changed a vertex:
+   a version stamp). 16 bytes, so the four children of a 4-ary heap node share one 64-byte
+   cache line; the key is the cost rounded to float (monotone, so the order is the double
+   order up to ties; the double cost is recomputed at the pop). */
+typedef struct sphd__qe { float cost; uint32_t s, r, t; } sphd__qe;
+
+typedef struct sphd__qem {
+    size_t nv, nt, alive, alive_t;
+    double *pos, *Q;
+    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot, *nf;
+    uint32_t stamp, ncoll;
+    unsigned char *flag, *fdead, *ringc;
+    /* Candidates in one pool of pcap nodes: the hot 4-ary min-heap in pool[0, hn), the cold
+       ones (cost > thr) unordered in pool[pcap - cn, pcap). Only the hot part is sifted, so
+       the heap stays small and cache-resident; when it runs dry the cheapest share of the
+       cold part moves in (refill). The heap minimum is therefore the global minimum. */
+    sphd__qe *pool;
+    size_t hn, cn, pcap;
+    float thr;
+    double flip_cos, scale;
+    int endpoint;
+} sphd__qem;
+
+SPHD__PRIV void sphd__heap_up(sphd__qe *h, size_t i)
+{
+    sphd__qe e = h[i];
+    while (i > 0 && e.cost < h[(i - 1) / 4].cost) { h[i] = h[(i - 1) / 4]; i = (i - 1) / 4; }
+    h[i] = e;
+}
+SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
+{
+    sphd__qe e = h[i];
+    for (;;) {
+        size_t c = 4 * i + 1, m = c, k, end = c + 4 < n ? c + 4 : n;
+        float mc;
+        if (c >= n) break;
+        mc = h[c].cost;
+        for (k = c + 1; k < end; k++) if (h[k].cost < mc) { mc = h[k].cost; m = k; }
+        if (!(mc < e.cost)) break;
+        h[i] = h[m]; i = m;
+    }
+    h[i] = e;
+}
+SPHD__PRIV void sphd__heapify(sphd__qe *h, size_t n)
+{
+    size_t j;
+    for (j = n / 4 + 1; j-- > 0;) if (j < n) sphd__heap_down(h, n, j);
+}
+SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
+{
+    return q->ver[e->s] > e->t || q->ver[e->r] > e->t;
+}
+/* drops the stale nodes of the hot and the cold part (order kept: deterministic) */
+SPHD__PRIV void sphd__pool_compact(sphd__qem *q)
+{
+    size_t j, w = 0, top = q->pcap;
+    for (j = 0; j < q->hn; j++) if (!sphd__qe_stale(q, &q->pool[j])) q->pool[w++] = q->pool[j];
+    q->hn = w;
+    sphd__heapify(q->pool, q->hn);
+    for (j = q->pcap; j-- > q->pcap - q->cn;)   /* from the top down: writes never pass reads */
+        if (!sphd__qe_stale(q, &q->pool[j])) q->pool[--top] = q->pool[j];
+    q->cn = q->pcap - top;
+}
+SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
+{
+    if (q->hn + q->cn == q->pcap) {   /* full: drop the stale nodes (no growth) */
+        sphd__pool_compact(q);
+        if (q->hn + q->cn == q->pcap) return;
+    }
+    if (e->cost > q->thr) { q->pool[q->pcap - ++q->cn] = *e; return; }
+    q->pool[q->hn] = *e;
+    sphd__heap_up(q->pool, q->hn++);
+}
+/* k-th smallest cost of c[0, n) (Wirth's selection; reorders c) */
+SPHD__PRIV float sphd__select(sphd__qe *c, size_t n, size_t k)
+{
+    ptrdiff_t lo = 0, hi = (ptrdiff_t)n - 1, kk = (ptrdiff_t)k;
+    while (lo < hi) {
+        float x = c[kk].cost;
+        ptrdiff_t i = lo, j = hi;
+        do {
+            while (c[i].cost < x) i++;
+            while (x < c[j].cost) j--;
+            if (i <= j) { sphd__qe tmp = c[i]; c[i] = c[j]; c[j] = tmp; i++; j--; }
+        } while (i <= j);
+        if (j < kk) lo = i;
+        if (kk < i) hi = j;
+    }
+    return c[kk].cost;
+}
+/* hot heap empty: the cheapest eighth (at least 2048) of the live cold nodes move in; 0 = none
+   left */
+SPHD__PRIV int sphd__heap_refill(sphd__qem *q)
+{
+    size_t i, j, k, n;
+    sphd__qe *cold;
+    sphd__pool_compact(q);
+    if (q->cn == 0) return 0;
+    n = q->cn;
+    cold = q->pool + q->pcap - n;
+    k = n / 8 > 2048 ? n / 8 : (n < 2048 ? n : 2048);
+    q->thr = sphd__select(cold, n, k - 1);
+    for (i = 0, j = n; i < j;) {   /* cost <= thr first: they become the hot part */
+        if (cold[i].cost <= q->thr) { i++; continue; }
+        j--;
+        { sphd__qe tmp = cold[i]; cold[i] = cold[j]; cold[j] = tmp; }
+    }
+    memmove(q->pool + q->hn, cold, i * sizeof *cold);   /* hn is 0: no overlap with cold[i..) */
+    q->hn += i;
+    q->cn = n - i;
+    sphd__heapify(q->pool, q->hn);
+    return 1;
+}
+
+/* the quadric of plane n.x + d = 0 added with weight w: [a2 ab ac ad b2 bc bd c2 cd d2] */
+SPHD__PRIV void sphd__quadric_add(double *Q, const double *n, double d, double w)
+{
+    Q[0] += w*n[0]*n[0]; Q[1] += w*n[0]*n[1]; Q[2] += w*n[0]*n[2]; Q[3] += w*n[0]*d;
+    Q[4] += w*n[1]*n[1]; Q[5] += w*n[1]*n[2]; Q[6] += w*n[1]*d; Q[7] += w*n[2]*n[2];
+    Q[8] += w*n[2]*d; Q[9] += w*d*d;
+}
+SPHD__PRIV double sphd__quadric_eval(const double *Q, const double *p)
+{
+    double x = p[0], y = p[1], z = p[2];
+    double c = Q[0]*x*x + 2*Q[1]*x*y + 2*Q[2]*x*z + 2*Q[3]*x + Q[4]*y*y + 2*Q[5]*y*z + 2*Q[6]*y +
+               Q[7]*z*z + 2*Q[8]*z + Q[9];
+    return c > 0 ? c : 0;
+}
+/* minimiser of the quadric; 0 when the 3x3 is (near) singular */
+SPHD__PRIV int sphd__quadric_opt(const double *Q, double *p)
+{
+    double a = Q[0], b = Q[1], c = Q[2], d = Q[4], e = Q[5], f = Q[7];
+    double c00 = d*f - e*e, c01 = c*e - b*f, c02 = b*e - c*d;
+    double det = a*c00 + b*c01 + c*c02, tr = a + d + f, r0 = -Q[3], r1 = -Q[6], r2 = -Q[8];
+    if (!(fabs(det) > 1e-10 * tr * tr * tr) || !(tr > 0)) return 0;
+    p[0] = (c00*r0 + c01*r1 + c02*r2) / det;
+    p[1] = (c01*r0 + (a*f - c*c)*r1 + (b*c - a*e)*r2) / det;
+    p[2] = (c02*r0 + (b*c - a*e)*r1 + (a*d - b*b)*r2) / det;
+    return sphd__finite(p[0]) && sphd__finite(p[1]) && sphd__finite(p[2]);
+}
+
+/* alive neighbours of v into q->ring (marks them with the current stamp); dead corners unlinked */
+SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
+{
+    uint32_t c = q->head[v], prev = SPHD_NONE;
+    size_t n = 0;
+    q->stamp++;
+    while (c != SPHD_NONE) {
+        uint32_t f = c / 3, nx = q->next[c];
+        if (q->fdead[f]) {
+            if (prev == SPHD_NONE) q->head[v] = nx; else q->next[prev] = nx;
+            if (q->tail[v] == c) q->tail[v] = prev;
+        } else {
+            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
+            /* ringc: how many alive faces of v hold the neighbour (1 = boundary edge) */
+            if (q->mark[o1] != q->stamp) {
+                q->mark[o1] = q->stamp;
+                q->slot[o1] = (uint32_t)n;
+                q->ringc[n] = 0;
+                q->ring[n++] = o1;
+            }
+            if (q->mark[o2] != q->stamp) {
+                q->mark[o2] = q->stamp;
+                q->slot[o2] = (uint32_t)n;
+                q->ringc[n] = 0;
+                q->ring[n++] = o2;
+            }
+            q->ringc[q->slot[o1]]++; q->ringc[q->slot[o2]]++;
+            prev = c;
+        }
+        c = nx;
+    }
+    return n;
+}
+/* the placement of (keep s, remove r): the optimal point when both are free (endpoints or the
+   midpoint when the 3x3 is singular), else s's own position */
+SPHD__PRIV int sphd__qem_free_pair(const sphd__qem *q, uint32_t s, uint32_t r)
+{
+    return !q->endpoint && !(q->flag[s] & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) &&
+           !(q->flag[r] & SPHD__Q_BOUND);
+}
+SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, const double *Qs,
+                                double *p)
+{
+    const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
+    int k;
+    if (!sphd__qem_free_pair(q, s, r)) { memcpy(p, pa, 3 * sizeof(double)); return; }
+    if (!sphd__quadric_opt(Qs, p)) {
+        double m[3], cs, cr, cm;
+        for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
+        cs = sphd__quadric_eval(Qs, pa);
+        cr = sphd__quadric_eval(Qs, pb);
+        cm = sphd__quadric_eval(Qs, m);
+        if (cs <= cr && cs <= cm) memcpy(p, pa, 3 * sizeof(double));
+        else if (cr <= cm) memcpy(p, pb, 3 * sizeof(double));
+        else memcpy(p, m, 3 * sizeof(double));
+    }
+}
+SPHD__PRIV void sphd__qem_qsum(const sphd__qem *q, uint32_t a, uint32_t b, double *Qs)
+{
+    int k;
+    for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
+}
+
+/* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none.
+   Ties between the two directions go to the lower s. */
+SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, sphd__qe *out)
+{
+    double Qs[10], p[3], best = 0;
+    int dir, got = 0;
+    sphd__qem_qsum(q, a, b, Qs);
+    for (dir = 0; dir < 2; dir++) {
+        uint32_t s = dir ? b : a, r = dir ? a : b;
+        unsigned fs = q->flag[s], fr = q->flag[r];
+        double c;
+        if (fr & SPHD__Q_LOCKED) continue;
+        if ((fr & SPHD__Q_BOUND) && !(bedge && (fs & SPHD__Q_BOUND))) continue;
+        if (dir == 1 && got && sphd__qem_free_pair(q, s, r)) continue;   /* symmetric */
+        sphd__qem_place(q, s, r, Qs, p);
+        c = sphd__quadric_eval(Qs, p);
+        if (!got || c < best || (c == best && s < out->s)) {
+            best = c; out->s = s; out->r = r; got = 1;
+        }
+    }
+    out->cost = (float)best;
+    out->t = q->ncoll;
+    return got;
+}
+
+/* the triangle (P0 -> o1 -> o2) keeps its orientation when its corner P0 moves to p */
+SPHD__PRIV int sphd__qem_face_ok(const sphd__qem *q, const double *P0, uint32_t o1, uint32_t o2,
+                                 const double *p)
+{
+    const double *P1 = q->pos + 3*(size_t)o1, *P2 = q->pos + 3*(size_t)o2;
+    double e1[3], e2[3], n0[3], n1[3], l0, l1, d, b;
+    sphd__sub(e1, P1, P0); sphd__sub(e2, P2, P0); sphd__cross(n0, e1, e2);
+    sphd__sub(e1, P1, p); sphd__sub(e2, P2, p); sphd__cross(n1, e1, e2);
+    l0 = sphd__dot(n0, n0); l1 = sphd__dot(n1, n1);   /* squared: no square roots */
+    if (!(l1 > 1e-18 * l0)) return 0;
+    d = sphd__dot(n0, n1);
+    b = q->flip_cos * q->flip_cos * l0 * l1;   /* d > flip_cos |n0| |n1|, squared by sign */
+    return q->flip_cos >= 0 ? d > 0 && d * d > b : d >= 0 || d * d < b;
+}
+
+/* The tests of a collapse (keep s at p, remove r) in one walk over each fan: 0 = allowed,
+   1 = link condition fails, 2 = a face would flip. Link condition (Dey, Edelsbrunner, Guha &
+   Nekhayev 1999): the common neighbours of s and r are exactly the apices of the triangles on
+   the edge, and each apex keeps enough triangles (no pinch). Flip test: every face of r without
+   s, and of s without r when s moves, keeps its normal within acos(flip_cos). Dead corners met
+   on s's fan are unlinked. */
+SPHD__PRIV int sphd__qem_check(sphd__qem *q, uint32_t s, uint32_t r, const double *p, int smoves)
+{
+    uint32_t c, prev = SPHD_NONE, apex[2] = {SPHD_NONE, SPHD_NONE};
+    size_t i, common = 0, nsh = 0;
+    const double *Ps = q->pos + 3*(size_t)s, *Pr = q->pos + 3*(size_t)r;
+    int flip = 0;
+    q->stamp++;
+    for (c = q->head[s]; c != SPHD_NONE;) {
+        uint32_t f = c / 3, nx = q->next[c];
+        if (q->fdead[f]) {
+            if (prev == SPHD_NONE) q->head[s] = nx; else q->next[prev] = nx;
+            if (q->tail[s] == c) q->tail[s] = prev;
+        } else {
+            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
+            q->mark[o1] = q->mark[o2] = q->stamp;
+            if (smoves && !flip && o1 != r && o2 != r && !sphd__qem_face_ok(q, Ps, o1, o2, p))
+                flip = 1;
+            prev = c;
+        }
+        c = nx;
+    }
+    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
+        uint32_t f = c / 3, k = c % 3, o[2];
+        int j;
+        if (q->fdead[f]) continue;
+        o[0] = q->tri[3*f+(k+1)%3]; o[1] = q->tri[3*f+(k+2)%3];
+        if (o[0] == s || o[1] == s) { if (nsh < 2) apex[nsh] = o[0] == s ? o[1] : o[0]; nsh++; }
+        else if (!flip && !sphd__qem_face_ok(q, Pr, o[0], o[1], p)) flip = 1;
+        for (j = 0; j < 2; j++) if (q->mark[o[j]] == q->stamp) { q->mark[o[j]] = 0; common++; }
+    }
+    q->stamp++;
+    if (nsh > 0) {   /* nsh 0: not an edge (a non-edge pair): no link rule */
+        if (nsh > 2 || common != nsh) return 1;
+        for (i = 0; i < nsh; i++)
+            if (q->nf[apex[i]] < ((q->flag[apex[i]] & SPHD__Q_BOUND) ? 2u : 4u)) return 1;
+    }
+    return flip ? 2 : 0;
+}
+
+SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double *p)
+{
+    uint32_t s = e->s, r = e->r, c;
+    int k;
+    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
+        uint32_t f = c / 3;
+        if (q->fdead[f]) continue;
+        if (q->tri[3 * f] == s || q->tri[3 * f + 1] == s || q->tri[3 * f + 2] == s) {
+            q->fdead[f] = 1;
+            q->alive_t--;
+            q->nf[q->tri[3 * f]]--; q->nf[q->tri[3 * f + 1]]--; q->nf[q->tri[3 * f + 2]]--;
+        } else { q->tri[c] = s; q->nf[s]++; }
+    }
+    if (q->head[r] != SPHD_NONE) {
+        if (q->head[s] == SPHD_NONE) q->head[s] = q->head[r]; else q->next[q->tail[s]] = q->head[r];
+        q->tail[s] = q->tail[r];
+    }
+    q->head[r] = q->tail[r] = SPHD_NONE;
+    q->nf[r] = 0;
+    if (memcmp(q->pos + 3*(size_t)s, p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
+    memcpy(q->pos + 3*(size_t)s, p, 3 * sizeof(double));
+    for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
+    q->flag[r] |= SPHD__Q_DEAD;
+    q->ncoll++;
+    q->ver[s] = q->ver[r] = q->ncoll;
+    q->alive--;
+}
+
+SPHD__PRIV void sphd__qem_push_ring(sphd__qem *q, uint32_t s)
+{
+    size_t n = sphd__qem_ring(q, s), i;
+    for (i = 0; i < n; i++) {
+        sphd__qe e;
+        if (sphd__qem_eval(q, s, q->ring[i], q->ringc[i] == 1, &e)) sphd__heap_push(q, &e);
+    }
+    q->stamp++;
+}
+
+/* quadrics, boundary flags and boundary quadrics, the initial heap */
+SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const sphd__adj *A, const uint32_t *locked,
+                                size_t nlocked, double pair_t)
+{
+    size_t f, i;
+    memset(q->Q, 0, 10 * q->nv * sizeof(double));
+    for (f = 0; f < q->nt; f++) {
+        const uint32_t *tt = q->tri + 3 * f;
+        double e1[3], e2[3], n[3];
+        int k;
+        sphd__sub(e1, q->pos + 3*(size_t)tt[1], q->pos + 3*(size_t)tt[0]);
+        sphd__sub(e2, q->pos + 3*(size_t)tt[2], q->pos + 3*(size_t)tt[0]);
+        sphd__cross(n, e1, e2); sphd__normalize(n);
+        for (k = 0; k < 3; k++)
+            sphd__quadric_add(q->Q + 10 * (size_t)tt[k], n,
+                              -sphd__dot(n, q->pos + 3 * (size_t)tt[0]), 1.0);
+        for (k = 0; k < 3; k++) {   /* boundary half-edge a -> b: no face of b goes b -> a */
+            uint32_t a = tt[k], b = tt[(k+1)%3], c;
+            int twin = 0;
+            for (c = A->start[b]; c < A->start[b + 1] && !twin; c++) twin = A->dst[c] == a;
+            if (!twin) {   /* a plane through the edge, perpendicular to the face (weight 10) */
+                double m[3], d[3];
+                q->flag[a] |= SPHD__Q_BOUND; q->flag[b] |= SPHD__Q_BOUND;
+                sphd__sub(d, q->pos + 3*(size_t)b, q->pos + 3*(size_t)a);
+                sphd__cross(m, d, n); sphd__normalize(m);
+                sphd__quadric_add(q->Q + 10 * (size_t)a, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
+                                  10.0);
+                sphd__quadric_add(q->Q + 10 * (size_t)b, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
+                                  10.0);
+            }
+        }
+    }
+    for (i = 0; i < nlocked; i++) q->flag[locked[i]] |= SPHD__Q_LOCKED;
+    for (i = 0; i < q->nv; i++) {
+        size_t n = sphd__qem_ring(q, (uint32_t)i), j;
+        for (j = 0; j < n; j++) if (q->ring[j] > i) {
+            sphd__qe e;
+            if (sphd__qem_eval(q, (uint32_t)i, q->ring[j], q->ringc[j] == 1, &e))
+                sphd__heap_push(q, &e);
+        }
+    }
+    if (pair_t > 0) {   /* non-edge pairs closer than pair_t (Garland-Heckbert's virtual pairs) */
+        size_t a, b, npair = 0;
+        for (a = 0; a < q->nv && npair < 4 * q->nv; a++) {
+            sphd__qem_ring(q, (uint32_t)a);
+            for (b = a + 1; b < q->nv; b++) {
+                double d[3];
+                sphd__qe e;
+                if (q->mark[b] == q->stamp) continue;
+                sphd__sub(d, q->pos + 3 * a, q->pos + 3 * b);
+                if (!(sphd__norm(d) < pair_t)) continue;
+                if (sphd__qem_eval(q, (uint32_t)a, (uint32_t)b, 0, &e)) {
+                    sphd__heap_push(q, &e);
+                    npair++;
+                }
+            }
+        }
+    }
+}
+
+SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_qem_info *info)
+{
+    double sum = 0;
+    while (q->alive > target && q->alive > 4) {
+        sphd__qe e;
+        double Qs[10], p[3], cost;
+        int chk;
+        if (q->hn == 0 && !sphd__heap_refill(q)) break;
+        e = q->pool[0];
+        q->pool[0] = q->pool[--q->hn];
+        if (q->hn) sphd__heap_down(q->pool, q->hn, 0);
+        if (sphd__qe_stale(q, &e)) continue;
+        sphd__qem_qsum(q, e.s, e.r, Qs);
+        sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
+        cost = sphd__quadric_eval(Qs, p);
+        if (max_err > 0 && sqrt(cost) > max_err) break;
+        chk = sphd__qem_check(q, e.s, e.r, p, memcmp(p, q->pos + 3 * (size_t)e.s,
+                                                     3 * sizeof(double)) != 0);
+        if (chk == 1) { info->rejected_link++; continue; }
+        if (chk == 2) { info->rejected_flip++; continue; }
+        sphd__qem_collapse(q, &e, p);
+        info->collapses++;
+        sum += sqrt(cost);
+        if (sqrt(cost) > info->max_error) info->max_error = sqrt(cost);
+        sphd__qem_push_ring(q, e.s);
+    }
+    info->mean_error = info->collapses ? sum / (double)info->collapses : 0;
+}
+
+/* The QEM workspace, one layout for the size query and the call. */
+typedef struct sphd__qem_lay {
+    size_t P, Q, T, H, Tl, N, V, M, R, F, D, Hp, S, C, Nf, As, Ah, pcap, total;
+} sphd__qem_lay;
+SPHD__PRIV int sphd__qem_layout(sphd__qem_lay *o, size_t nv, size_t nt, double pair_threshold)
+{
+    sphd__lay lay = {0, 0};
+    if (nv >= (size_t)SPHD_NONE || nt >= (size_t)SPHD_NONE / 6) return 0;
+    o->P = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    o->Q = sphd__lay_add(&lay, 10 * nv, sizeof(double));
+    o->T = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
+    o->H = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->Tl = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->N = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
+    o->V = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->M = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->R = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->F = sphd__lay_add(&lay, nv, 1);
+    o->S = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->C = sphd__lay_add(&lay, nv, 1);
+    o->Nf = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    o->D = sphd__lay_add(&lay, nt, 1);
+    o->As = sphd__lay_add(&lay, nv + 1, sizeof(uint32_t));   /* half-edge CSR for the checks */
+    o->Ah = sphd__lay_add(&lay, 6 * nt, sizeof(uint32_t));
+    o->pcap = 2 * nt + 4 * nv + (pair_threshold > 0 ? 4 * nv : 0) + 64;
+    o->Hp = sphd__lay_add(&lay, o->pcap + 4, sizeof(sphd__qe));   /* + 4: cache-line shift */
+    o->total = lay.total + 64;   /* + 64: the caller's pointer aligned up */
+    return !lay.bad && o->total > lay.total;
+}
+
+/* parameters resolved (zero = default); ARG when outside their ranges */
+SPHD__PRIV sphd_result sphd__qem_params(sphd_qem_params *d, const sphd_qem_params *p)
+{
+    memset(d, 0, sizeof *d);
+    if (p) *d = *p;
+    if (d->placement != SPHD_QEM_OPTIMAL && d->placement != SPHD_QEM_ENDPOINT) return SPHD_ERR_ARG;
+    if (!(d->max_error >= 0) || !(d->pair_threshold >= 0) || !sphd__finite(d->max_error) ||
+        !sphd__finite(d->pair_threshold) || !(d->flip_cos < 1) || !(d->flip_cos >= -1))
+        return SPHD_ERR_ARG;
+    if (d->flip_cos == 0) d->flip_cos = 0.2;
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF size_t sphd_qem_workspace_size(size_t nv, size_t nt, const sphd_qem_params *p)
+{
+    sphd__qem_lay L;
+    if (!sphd__qem_layout(&L, nv, nt, p && p->pair_threshold > 0 ? p->pair_threshold : 0))
+        return 0;
+    return L.total;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_qem_simplify_ws(sphd_real *out_verts, uint32_t *out_tris,
+                                                uint32_t *out_source, size_t *out_nv,
+                                                size_t *out_nt, sphd_qem_info *info,
+                                                const sphd_real *verts, size_t nv,
+                                                const uint32_t *tris, size_t nt,
+                                                const uint32_t *locked, size_t nlocked,
+                                                const sphd_qem_params *p, void *ws,
+                                                size_t ws_bytes)
+{
+    sphd_qem_info tmpi;
+    sphd_qem_params d;
+    sphd_topology T;
+    sphd__qem q;
+    sphd__qem_lay L;
+    sphd__adj A;
+    size_t i, target, nvo = 0, nto = 0;
+    char *blk;
+    sphd_result r;
+    uint32_t *remap;
+    if (!info) info = &tmpi;
+    memset(info, 0, sizeof *info);
+    if (out_nv) *out_nv = 0;
+    if (out_nt) *out_nt = 0;
+    if (!out_verts || !out_tris || !out_nv || !out_nt) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if (nlocked && !locked) return SPHD_ERR_ARG;
+    for (i = 0; i < nlocked; i++) if (locked[i] >= nv) return SPHD_ERR_ARG;
+    if ((r = sphd__qem_params(&d, p)) != SPHD_OK) return r;
+    if (!sphd__qem_layout(&L, nv, nt, d.pair_threshold)) return SPHD_ERR_OVERFLOW;
+    if (!ws || ws_bytes < L.total) return SPHD_ERR_WORKSPACE;
+    blk = (char *)ws + ((64 - (uintptr_t)ws % 64) % 64);
+    target = d.target_vertices ? d.target_vertices : nv / 10;
+    if (target < 4) target = 4;
+    A.start = (uint32_t *)(blk + L.As); A.he = (uint32_t *)(blk + L.Ah);
+    sphd__adj_fill(&A, tris, nv, nt);
+    sphd__topology(&T, verts, nv, tris, nt, &A, (uint32_t *)(blk + L.M));
+    if (T.degenerate) return SPHD_ERR_DEGENERATE;
+    if (T.nonmanifold_edges || T.nonmanifold_vertices) return SPHD_ERR_TOPOLOGY;
+    q.pcap = L.pcap;
+    q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0; q.cn = 0;
+    q.ncoll = 0; q.thr = -1.0f;   /* every initial candidate starts cold */
+    q.pos = (double *)(blk + L.P); q.Q = (double *)(blk + L.Q); q.tri = (uint32_t *)(blk + L.T);
+    q.head = (uint32_t *)(blk + L.H); q.tail = (uint32_t *)(blk + L.Tl);
+    q.next = (uint32_t *)(blk + L.N); q.ver = (uint32_t *)(blk + L.V);
+    q.mark = (uint32_t *)(blk + L.M); q.ring = (uint32_t *)(blk + L.R);
+    q.flag = (unsigned char *)(blk + L.F); q.fdead = (unsigned char *)(blk + L.D);
+    q.slot = (uint32_t *)(blk + L.S); q.nf = (uint32_t *)(blk + L.Nf);
+    q.ringc = (unsigned char *)(blk + L.C);
+    q.pool = (sphd__qe *)(blk + L.Hp);
+    while (((uintptr_t)(q.pool + 1)) % 64 != 0) q.pool++;   /* node 4i+1..4i+4 on one line */
+    q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
+    q.scale = sphd__maxabs(verts, 3 * nv);
+    for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i] / q.scale;
+    memcpy(q.tri, tris, 3 * nt * sizeof(uint32_t));
+    memset(q.ver, 0, nv * sizeof(uint32_t)); memset(q.mark, 0, nv * sizeof(uint32_t));
+    memset(q.flag, 0, nv); memset(q.fdead, 0, nt);
+    for (i = 0; i < nv; i++) q.head[i] = q.tail[i] = SPHD_NONE;
+    memset(q.nf, 0, nv * sizeof(uint32_t));
+    for (i = 0; i < 3 * nt; i++) q.nf[tris[i]]++;
+    for (i = 3 * nt; i-- > 0;) {   /* corner lists in increasing corner order */
+        uint32_t v = tris[i];
+        q.next[i] = q.head[v];
+        if (q.head[v] == SPHD_NONE) q.tail[v] = (uint32_t)i;
+        q.head[v] = (uint32_t)i;
+    }
+    sphd__qem_setup(&q, &A, locked, nlocked, d.pair_threshold / q.scale);
+    sphd__qem_run(&q, target, d.max_error / q.scale, info);
+    info->max_error *= q.scale;
+    info->mean_error *= q.scale;
+    /* compact: vertices used by alive faces, in input order */
+    remap = q.mark;
+    for (i = 0; i < nv; i++) remap[i] = SPHD_NONE;
+    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
+        int k;
+        for (k = 0; k < 3; k++) remap[q.tri[3*i+k]] = 0;
+    }
+    for (i = 0; i < nv; i++) if (remap[i] == 0) remap[i] = (uint32_t)nvo++;
+    for (i = 0; i < nv; i++) if (remap[i] != SPHD_NONE) {   /* unmoved: the input's own bits */
+        uint32_t o = remap[i];
+        int k, moved = (q.flag[i] & SPHD__Q_MOVED) != 0;
+        for (k = 0; k < 3; k++)
+            out_verts[3*(size_t)o+k] = moved ? (sphd_real)(q.pos[3*i+k] * q.scale) : verts[3*i+k];
+        if (out_source) out_source[o] = moved ? SPHD_NONE : (uint32_t)i;
+    }
+    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
+        int k;
+        for (k = 0; k < 3; k++) out_tris[3*nto+k] = remap[q.tri[3*i+k]];
+        nto++;
+    }
+    *out_nv = nvo; *out_nt = nto;
+    info->nv_out = nvo; info->nt_out = nto;
+    return SPHD_OK;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+/* ==== allocation ============================================================================= */
+SPHD__PRIV void *sphd__malloc(const sphd_allocator *al, size_t n)
+{
+    if (n == 0) n = 1;
+    if (al && al->alloc) return al->alloc(n, al->user);
+    return SPH_DEMONS_MALLOC(n, al ? al->user : NULL);
+}
+SPHD__PRIV void sphd__free(const sphd_allocator *al, void *p)
+{
+    if (!p) return;
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }
+    else SPH_DEMONS_FREE(p, al ? al->user : NULL);
+}
+SPHD__PRIV sphd_allocator sphd__copy_alloc(const sphd_allocator *al)
+{
+    sphd_allocator a;
+    memset(&a, 0, sizeof a);
+    if (al) a = *al;
+    if (!a.alloc) a.free = NULL;
+    return a;
+}
+SPHD__PRIV sphd_result sphd__adj_build(sphd__adj *a, const uint32_t *t, size_t nv, size_t nt,
+                                       const sphd_allocator *al)
+{
+    a->start = (uint32_t *)sphd__malloc(al, (nv + 1) * sizeof(uint32_t));
+    a->he = (uint32_t *)sphd__malloc(al, 6 * nt * sizeof(uint32_t));
+    if (!a->start || !a->he) {
+        sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
+        return SPHD_ERR_NOMEM;
+    }
+    sphd__adj_fill(a, t, nv, nt);
+    return SPHD_OK;
+}
+SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
+{
+    sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
 }
 
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
@@ -3211,427 +3800,6 @@ done:
     return r;
 }
 
-/* ==== QEM simplification (Garland & Heckbert 1997) =========================================== */
-#define SPHD__Q_LOCKED 1u
-#define SPHD__Q_BOUND 2u
-#define SPHD__Q_DEAD 4u
-#define SPHD__Q_MOVED 8u
-
-/* a candidate collapse (keep s, remove r) pushed after collapse number t: live while neither
-   vertex has changed since (ver[] holds the number of the last collapse that changed a vertex:
-   a version stamp). 16 bytes, so the four children of a 4-ary heap node share one 64-byte
-   cache line; the key is the cost rounded to float (monotone, so the order is the double
-   order up to ties; the double cost is recomputed at the pop). */
-typedef struct sphd__qe { float cost; uint32_t s, r, t; } sphd__qe;
-
-typedef struct sphd__qem {
-    size_t nv, nt, alive, alive_t;
-    double *pos, *Q;
-    uint32_t *tri, *head, *tail, *next, *ver, *mark, *ring, *slot, *nf;
-    uint32_t stamp, ncoll;
-    unsigned char *flag, *fdead, *ringc;
-    /* Candidates in one pool of pcap nodes: the hot 4-ary min-heap in pool[0, hn), the cold
-       ones (cost > thr) unordered in pool[pcap - cn, pcap). Only the hot part is sifted, so
-       the heap stays small and cache-resident; when it runs dry the cheapest share of the
-       cold part moves in (refill). The heap minimum is therefore the global minimum. */
-    sphd__qe *pool;
-    size_t hn, cn, pcap;
-    float thr;
-    double flip_cos, scale;
-    int endpoint;
-} sphd__qem;
-
-SPHD__PRIV void sphd__heap_up(sphd__qe *h, size_t i)
-{
-    sphd__qe e = h[i];
-    while (i > 0 && e.cost < h[(i - 1) / 4].cost) { h[i] = h[(i - 1) / 4]; i = (i - 1) / 4; }
-    h[i] = e;
-}
-SPHD__PRIV void sphd__heap_down(sphd__qe *h, size_t n, size_t i)
-{
-    sphd__qe e = h[i];
-    for (;;) {
-        size_t c = 4 * i + 1, m = c, k, end = c + 4 < n ? c + 4 : n;
-        float mc;
-        if (c >= n) break;
-        mc = h[c].cost;
-        for (k = c + 1; k < end; k++) if (h[k].cost < mc) { mc = h[k].cost; m = k; }
-        if (!(mc < e.cost)) break;
-        h[i] = h[m]; i = m;
-    }
-    h[i] = e;
-}
-SPHD__PRIV void sphd__heapify(sphd__qe *h, size_t n)
-{
-    size_t j;
-    for (j = n / 4 + 1; j-- > 0;) if (j < n) sphd__heap_down(h, n, j);
-}
-SPHD__PRIV int sphd__qe_stale(const sphd__qem *q, const sphd__qe *e)
-{
-    return q->ver[e->s] > e->t || q->ver[e->r] > e->t;
-}
-/* drops the stale nodes of the hot and the cold part (order kept: deterministic) */
-SPHD__PRIV void sphd__pool_compact(sphd__qem *q)
-{
-    size_t j, w = 0, top = q->pcap;
-    for (j = 0; j < q->hn; j++) if (!sphd__qe_stale(q, &q->pool[j])) q->pool[w++] = q->pool[j];
-    q->hn = w;
-    sphd__heapify(q->pool, q->hn);
-    for (j = q->pcap; j-- > q->pcap - q->cn;)   /* from the top down: writes never pass reads */
-        if (!sphd__qe_stale(q, &q->pool[j])) q->pool[--top] = q->pool[j];
-    q->cn = q->pcap - top;
-}
-SPHD__PRIV void sphd__heap_push(sphd__qem *q, const sphd__qe *e)
-{
-    if (q->hn + q->cn == q->pcap) {   /* full: drop the stale nodes (no growth) */
-        sphd__pool_compact(q);
-        if (q->hn + q->cn == q->pcap) return;
-    }
-    if (e->cost > q->thr) { q->pool[q->pcap - ++q->cn] = *e; return; }
-    q->pool[q->hn] = *e;
-    sphd__heap_up(q->pool, q->hn++);
-}
-/* k-th smallest cost of c[0, n) (Wirth's selection; reorders c) */
-SPHD__PRIV float sphd__select(sphd__qe *c, size_t n, size_t k)
-{
-    ptrdiff_t lo = 0, hi = (ptrdiff_t)n - 1, kk = (ptrdiff_t)k;
-    while (lo < hi) {
-        float x = c[kk].cost;
-        ptrdiff_t i = lo, j = hi;
-        do {
-            while (c[i].cost < x) i++;
-            while (x < c[j].cost) j--;
-            if (i <= j) { sphd__qe tmp = c[i]; c[i] = c[j]; c[j] = tmp; i++; j--; }
-        } while (i <= j);
-        if (j < kk) lo = i;
-        if (kk < i) hi = j;
-    }
-    return c[kk].cost;
-}
-/* hot heap empty: the cheapest eighth (at least 2048) of the live cold nodes move in; 0 = none
-   left */
-SPHD__PRIV int sphd__heap_refill(sphd__qem *q)
-{
-    size_t i, j, k, n;
-    sphd__qe *cold;
-    sphd__pool_compact(q);
-    if (q->cn == 0) return 0;
-    n = q->cn;
-    cold = q->pool + q->pcap - n;
-    k = n / 8 > 2048 ? n / 8 : (n < 2048 ? n : 2048);
-    q->thr = sphd__select(cold, n, k - 1);
-    for (i = 0, j = n; i < j;) {   /* cost <= thr first: they become the hot part */
-        if (cold[i].cost <= q->thr) { i++; continue; }
-        j--;
-        { sphd__qe tmp = cold[i]; cold[i] = cold[j]; cold[j] = tmp; }
-    }
-    memmove(q->pool + q->hn, cold, i * sizeof *cold);   /* hn is 0: no overlap with cold[i..) */
-    q->hn += i;
-    q->cn = n - i;
-    sphd__heapify(q->pool, q->hn);
-    return 1;
-}
-
-/* the quadric of plane n.x + d = 0 added with weight w: [a2 ab ac ad b2 bc bd c2 cd d2] */
-SPHD__PRIV void sphd__quadric_add(double *Q, const double *n, double d, double w)
-{
-    Q[0] += w*n[0]*n[0]; Q[1] += w*n[0]*n[1]; Q[2] += w*n[0]*n[2]; Q[3] += w*n[0]*d;
-    Q[4] += w*n[1]*n[1]; Q[5] += w*n[1]*n[2]; Q[6] += w*n[1]*d; Q[7] += w*n[2]*n[2];
-    Q[8] += w*n[2]*d; Q[9] += w*d*d;
-}
-SPHD__PRIV double sphd__quadric_eval(const double *Q, const double *p)
-{
-    double x = p[0], y = p[1], z = p[2];
-    double c = Q[0]*x*x + 2*Q[1]*x*y + 2*Q[2]*x*z + 2*Q[3]*x + Q[4]*y*y + 2*Q[5]*y*z + 2*Q[6]*y +
-               Q[7]*z*z + 2*Q[8]*z + Q[9];
-    return c > 0 ? c : 0;
-}
-/* minimiser of the quadric; 0 when the 3x3 is (near) singular */
-SPHD__PRIV int sphd__quadric_opt(const double *Q, double *p)
-{
-    double a = Q[0], b = Q[1], c = Q[2], d = Q[4], e = Q[5], f = Q[7];
-    double c00 = d*f - e*e, c01 = c*e - b*f, c02 = b*e - c*d;
-    double det = a*c00 + b*c01 + c*c02, tr = a + d + f, r0 = -Q[3], r1 = -Q[6], r2 = -Q[8];
-    if (!(fabs(det) > 1e-10 * tr * tr * tr) || !(tr > 0)) return 0;
-    p[0] = (c00*r0 + c01*r1 + c02*r2) / det;
-    p[1] = (c01*r0 + (a*f - c*c)*r1 + (b*c - a*e)*r2) / det;
-    p[2] = (c02*r0 + (b*c - a*e)*r1 + (a*d - b*b)*r2) / det;
-    return sphd__finite(p[0]) && sphd__finite(p[1]) && sphd__finite(p[2]);
-}
-
-/* alive neighbours of v into q->ring (marks them with the current stamp); dead corners unlinked */
-SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
-{
-    uint32_t c = q->head[v], prev = SPHD_NONE;
-    size_t n = 0;
-    q->stamp++;
-    while (c != SPHD_NONE) {
-        uint32_t f = c / 3, nx = q->next[c];
-        if (q->fdead[f]) {
-            if (prev == SPHD_NONE) q->head[v] = nx; else q->next[prev] = nx;
-            if (q->tail[v] == c) q->tail[v] = prev;
-        } else {
-            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
-            /* ringc: how many alive faces of v hold the neighbour (1 = boundary edge) */
-            if (q->mark[o1] != q->stamp) {
-                q->mark[o1] = q->stamp;
-                q->slot[o1] = (uint32_t)n;
-                q->ringc[n] = 0;
-                q->ring[n++] = o1;
-            }
-            if (q->mark[o2] != q->stamp) {
-                q->mark[o2] = q->stamp;
-                q->slot[o2] = (uint32_t)n;
-                q->ringc[n] = 0;
-                q->ring[n++] = o2;
-            }
-            q->ringc[q->slot[o1]]++; q->ringc[q->slot[o2]]++;
-            prev = c;
-        }
-        c = nx;
-    }
-    return n;
-}
-/* the placement of (keep s, remove r): the optimal point when both are free (endpoints or the
-   midpoint when the 3x3 is singular), else s's own position */
-SPHD__PRIV int sphd__qem_free_pair(const sphd__qem *q, uint32_t s, uint32_t r)
-{
-    return !q->endpoint && !(q->flag[s] & (SPHD__Q_LOCKED | SPHD__Q_BOUND)) &&
-           !(q->flag[r] & SPHD__Q_BOUND);
-}
-SPHD__PRIV void sphd__qem_place(const sphd__qem *q, uint32_t s, uint32_t r, const double *Qs,
-                                double *p)
-{
-    const double *pa = q->pos + 3*(size_t)s, *pb = q->pos + 3*(size_t)r;
-    int k;
-    if (!sphd__qem_free_pair(q, s, r)) { memcpy(p, pa, 3 * sizeof(double)); return; }
-    if (!sphd__quadric_opt(Qs, p)) {
-        double m[3], cs, cr, cm;
-        for (k = 0; k < 3; k++) m[k] = 0.5 * (pa[k] + pb[k]);
-        cs = sphd__quadric_eval(Qs, pa);
-        cr = sphd__quadric_eval(Qs, pb);
-        cm = sphd__quadric_eval(Qs, m);
-        if (cs <= cr && cs <= cm) memcpy(p, pa, 3 * sizeof(double));
-        else if (cr <= cm) memcpy(p, pb, 3 * sizeof(double));
-        else memcpy(p, m, 3 * sizeof(double));
-    }
-}
-SPHD__PRIV void sphd__qem_qsum(const sphd__qem *q, uint32_t a, uint32_t b, double *Qs)
-{
-    int k;
-    for (k = 0; k < 10; k++) Qs[k] = q->Q[10*(size_t)a+k] + q->Q[10*(size_t)b+k];
-}
-
-/* best (keep s, remove r) for the pair {a, b} under the lock / boundary rules; 0 if none.
-   Ties between the two directions go to the lower s. */
-SPHD__PRIV int sphd__qem_eval(sphd__qem *q, uint32_t a, uint32_t b, int bedge, sphd__qe *out)
-{
-    double Qs[10], p[3], best = 0;
-    int dir, got = 0;
-    sphd__qem_qsum(q, a, b, Qs);
-    for (dir = 0; dir < 2; dir++) {
-        uint32_t s = dir ? b : a, r = dir ? a : b;
-        unsigned fs = q->flag[s], fr = q->flag[r];
-        double c;
-        if (fr & SPHD__Q_LOCKED) continue;
-        if ((fr & SPHD__Q_BOUND) && !(bedge && (fs & SPHD__Q_BOUND))) continue;
-        if (dir == 1 && got && sphd__qem_free_pair(q, s, r)) continue;   /* symmetric */
-        sphd__qem_place(q, s, r, Qs, p);
-        c = sphd__quadric_eval(Qs, p);
-        if (!got || c < best || (c == best && s < out->s)) {
-            best = c; out->s = s; out->r = r; got = 1;
-        }
-    }
-    out->cost = (float)best;
-    out->t = q->ncoll;
-    return got;
-}
-
-/* the triangle (P0 -> o1 -> o2) keeps its orientation when its corner P0 moves to p */
-SPHD__PRIV int sphd__qem_face_ok(const sphd__qem *q, const double *P0, uint32_t o1, uint32_t o2,
-                                 const double *p)
-{
-    const double *P1 = q->pos + 3*(size_t)o1, *P2 = q->pos + 3*(size_t)o2;
-    double e1[3], e2[3], n0[3], n1[3], l0, l1;
-    sphd__sub(e1, P1, P0); sphd__sub(e2, P2, P0); sphd__cross(n0, e1, e2);
-    sphd__sub(e1, P1, p); sphd__sub(e2, P2, p); sphd__cross(n1, e1, e2);
-    l0 = sphd__norm(n0); l1 = sphd__norm(n1);
-    if (!(l1 > 1e-9 * l0)) return 0;
-    return sphd__dot(n0, n1) > q->flip_cos * l0 * l1;
-}
-
-/* The tests of a collapse (keep s at p, remove r) in one walk over each fan: 0 = allowed,
-   1 = link condition fails, 2 = a face would flip. Link condition (Dey, Edelsbrunner, Guha &
-   Nekhayev 1999): the common neighbours of s and r are exactly the apices of the triangles on
-   the edge, and each apex keeps enough triangles (no pinch). Flip test: every face of r without
-   s, and of s without r when s moves, keeps its normal within acos(flip_cos). Dead corners met
-   on s's fan are unlinked. */
-SPHD__PRIV int sphd__qem_check(sphd__qem *q, uint32_t s, uint32_t r, const double *p, int smoves)
-{
-    uint32_t c, prev = SPHD_NONE, apex[2] = {SPHD_NONE, SPHD_NONE};
-    size_t i, common = 0, nsh = 0;
-    const double *Ps = q->pos + 3*(size_t)s, *Pr = q->pos + 3*(size_t)r;
-    int flip = 0;
-    q->stamp++;
-    for (c = q->head[s]; c != SPHD_NONE;) {
-        uint32_t f = c / 3, nx = q->next[c];
-        if (q->fdead[f]) {
-            if (prev == SPHD_NONE) q->head[s] = nx; else q->next[prev] = nx;
-            if (q->tail[s] == c) q->tail[s] = prev;
-        } else {
-            uint32_t k = c % 3, o1 = q->tri[3*f + (k+1)%3], o2 = q->tri[3*f + (k+2)%3];
-            q->mark[o1] = q->mark[o2] = q->stamp;
-            if (smoves && !flip && o1 != r && o2 != r && !sphd__qem_face_ok(q, Ps, o1, o2, p))
-                flip = 1;
-            prev = c;
-        }
-        c = nx;
-    }
-    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
-        uint32_t f = c / 3, k = c % 3, o[2];
-        int j;
-        if (q->fdead[f]) continue;
-        o[0] = q->tri[3*f+(k+1)%3]; o[1] = q->tri[3*f+(k+2)%3];
-        if (o[0] == s || o[1] == s) { if (nsh < 2) apex[nsh] = o[0] == s ? o[1] : o[0]; nsh++; }
-        else if (!flip && !sphd__qem_face_ok(q, Pr, o[0], o[1], p)) flip = 1;
-        for (j = 0; j < 2; j++) if (q->mark[o[j]] == q->stamp) { q->mark[o[j]] = 0; common++; }
-    }
-    q->stamp++;
-    if (nsh > 0) {   /* nsh 0: not an edge (a non-edge pair): no link rule */
-        if (nsh > 2 || common != nsh) return 1;
-        for (i = 0; i < nsh; i++)
-            if (q->nf[apex[i]] < ((q->flag[apex[i]] & SPHD__Q_BOUND) ? 2u : 4u)) return 1;
-    }
-    return flip ? 2 : 0;
-}
-
-SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double *p)
-{
-    uint32_t s = e->s, r = e->r, c;
-    int k;
-    for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
-        uint32_t f = c / 3;
-        if (q->fdead[f]) continue;
-        if (q->tri[3 * f] == s || q->tri[3 * f + 1] == s || q->tri[3 * f + 2] == s) {
-            q->fdead[f] = 1;
-            q->alive_t--;
-            q->nf[q->tri[3 * f]]--; q->nf[q->tri[3 * f + 1]]--; q->nf[q->tri[3 * f + 2]]--;
-        } else { q->tri[c] = s; q->nf[s]++; }
-    }
-    if (q->head[r] != SPHD_NONE) {
-        if (q->head[s] == SPHD_NONE) q->head[s] = q->head[r]; else q->next[q->tail[s]] = q->head[r];
-        q->tail[s] = q->tail[r];
-    }
-    q->head[r] = q->tail[r] = SPHD_NONE;
-    q->nf[r] = 0;
-    if (memcmp(q->pos + 3*(size_t)s, p, 3 * sizeof(double)) != 0) q->flag[s] |= SPHD__Q_MOVED;
-    memcpy(q->pos + 3*(size_t)s, p, 3 * sizeof(double));
-    for (k = 0; k < 10; k++) q->Q[10*(size_t)s+k] += q->Q[10*(size_t)r+k];
-    q->flag[r] |= SPHD__Q_DEAD;
-    q->ncoll++;
-    q->ver[s] = q->ver[r] = q->ncoll;
-    q->alive--;
-}
-
-SPHD__PRIV void sphd__qem_push_ring(sphd__qem *q, uint32_t s)
-{
-    size_t n = sphd__qem_ring(q, s), i;
-    for (i = 0; i < n; i++) {
-        sphd__qe e;
-        if (sphd__qem_eval(q, s, q->ring[i], q->ringc[i] == 1, &e)) sphd__heap_push(q, &e);
-    }
-    q->stamp++;
-}
-
-/* quadrics, boundary flags and boundary quadrics, the initial heap */
-SPHD__PRIV void sphd__qem_setup(sphd__qem *q, const uint32_t *locked, size_t nlocked, double pair_t)
-{
-    size_t f, i;
-    memset(q->Q, 0, 10 * q->nv * sizeof(double));
-    for (f = 0; f < q->nt; f++) {
-        const uint32_t *tt = q->tri + 3 * f;
-        double e1[3], e2[3], n[3];
-        int k;
-        sphd__sub(e1, q->pos + 3*(size_t)tt[1], q->pos + 3*(size_t)tt[0]);
-        sphd__sub(e2, q->pos + 3*(size_t)tt[2], q->pos + 3*(size_t)tt[0]);
-        sphd__cross(n, e1, e2); sphd__normalize(n);
-        for (k = 0; k < 3; k++)
-            sphd__quadric_add(q->Q + 10 * (size_t)tt[k], n,
-                              -sphd__dot(n, q->pos + 3 * (size_t)tt[0]), 1.0);
-        for (k = 0; k < 3; k++) {   /* boundary half-edge a -> b: no face of b goes b -> a */
-            uint32_t a = tt[k], b = tt[(k+1)%3], c;
-            int twin = 0;
-            for (c = q->head[b]; c != SPHD_NONE && !twin; c = q->next[c])
-                if (q->tri[c - c % 3 + (c % 3 + 1) % 3] == a) twin = 1;
-            if (!twin) {   /* a plane through the edge, perpendicular to the face (weight 10) */
-                double m[3], d[3];
-                q->flag[a] |= SPHD__Q_BOUND; q->flag[b] |= SPHD__Q_BOUND;
-                sphd__sub(d, q->pos + 3*(size_t)b, q->pos + 3*(size_t)a);
-                sphd__cross(m, d, n); sphd__normalize(m);
-                sphd__quadric_add(q->Q + 10 * (size_t)a, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
-                                  10.0);
-                sphd__quadric_add(q->Q + 10 * (size_t)b, m, -sphd__dot(m, q->pos + 3 * (size_t)a),
-                                  10.0);
-            }
-        }
-    }
-    for (i = 0; i < nlocked; i++) q->flag[locked[i]] |= SPHD__Q_LOCKED;
-    for (i = 0; i < q->nv; i++) {
-        size_t n = sphd__qem_ring(q, (uint32_t)i), j;
-        for (j = 0; j < n; j++) if (q->ring[j] > i) {
-            sphd__qe e;
-            if (sphd__qem_eval(q, (uint32_t)i, q->ring[j], q->ringc[j] == 1, &e))
-                sphd__heap_push(q, &e);
-        }
-    }
-    if (pair_t > 0) {   /* non-edge pairs closer than pair_t (Garland-Heckbert's virtual pairs) */
-        size_t a, b, npair = 0;
-        for (a = 0; a < q->nv && npair < 4 * q->nv; a++) {
-            sphd__qem_ring(q, (uint32_t)a);
-            for (b = a + 1; b < q->nv; b++) {
-                double d[3];
-                sphd__qe e;
-                if (q->mark[b] == q->stamp) continue;
-                sphd__sub(d, q->pos + 3 * a, q->pos + 3 * b);
-                if (!(sphd__norm(d) < pair_t)) continue;
-                if (sphd__qem_eval(q, (uint32_t)a, (uint32_t)b, 0, &e)) {
-                    sphd__heap_push(q, &e);
-                    npair++;
-                }
-            }
-        }
-    }
-}
-
-SPHD__PRIV void sphd__qem_run(sphd__qem *q, size_t target, double max_err, sphd_qem_info *info)
-{
-    double sum = 0;
-    while (q->alive > target && q->alive > 4) {
-        sphd__qe e;
-        double Qs[10], p[3], cost;
-        int chk;
-        if (q->hn == 0 && !sphd__heap_refill(q)) break;
-        e = q->pool[0];
-        q->pool[0] = q->pool[--q->hn];
-        if (q->hn) sphd__heap_down(q->pool, q->hn, 0);
-        if (sphd__qe_stale(q, &e)) continue;
-        sphd__qem_qsum(q, e.s, e.r, Qs);
-        sphd__qem_place(q, e.s, e.r, Qs, p);   /* the same point as when it was pushed */
-        cost = sphd__quadric_eval(Qs, p);
-        if (max_err > 0 && sqrt(cost) > max_err) break;
-        chk = sphd__qem_check(q, e.s, e.r, p, memcmp(p, q->pos + 3 * (size_t)e.s,
-                                                     3 * sizeof(double)) != 0);
-        if (chk == 1) { info->rejected_link++; continue; }
-        if (chk == 2) { info->rejected_flip++; continue; }
-        sphd__qem_collapse(q, &e, p);
-        info->collapses++;
-        sum += sqrt(cost);
-        if (sqrt(cost) > info->max_error) info->max_error = sqrt(cost);
-        sphd__qem_push_ring(q, e.s);
-    }
-    info->mean_error = info->collapses ? sum / (double)info->collapses : 0;
-}
-
 SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info,
                                              const sphd_real *verts, size_t nv,
                                              const uint32_t *tris, size_t nt,
@@ -3640,116 +3808,46 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
 {
     sphd_qem_info tmpi;
     sphd_qem_params d;
-    sphd_topology T;
-    sphd__qem q;
     sphd__lay lay = {0, 0};
-    size_t oP, oQ, oT, oH, oTl, oN, oV, oM, oR, oF, oD, oHp, oS, oC, oNf, i, target, nvo = 0, nto = 0;
+    size_t wsz, oW, oV, oT, oS, nvo, nto;
     char *blk;
     sphd_result r;
-    uint32_t *remap;
     if (!info) info = &tmpi;
     memset(info, 0, sizeof *info);
     if (!out) return SPHD_ERR_ARG;
     memset(out, 0, sizeof *out);
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    if (nlocked && !locked) return SPHD_ERR_ARG;
-    for (i = 0; i < nlocked; i++) if (locked[i] >= nv) return SPHD_ERR_ARG;
-    memset(&d, 0, sizeof d);
-    if (p) d = *p;
-    if (d.placement != SPHD_QEM_OPTIMAL && d.placement != SPHD_QEM_ENDPOINT) return SPHD_ERR_ARG;
-    if (!(d.max_error >= 0) || !(d.pair_threshold >= 0) || !sphd__finite(d.max_error) ||
-        !sphd__finite(d.pair_threshold) || !(d.flip_cos < 1) || !(d.flip_cos >= -1))
-        return SPHD_ERR_ARG;
-    if (d.flip_cos == 0) d.flip_cos = 0.2;
-    target = d.target_vertices ? d.target_vertices : nv / 10;
-    if (target < 4) target = 4;
-    if ((r = sphd_mesh_topology(&T, verts, nv, tris, nt, alloc)) != SPHD_OK) return r;
-    if (T.degenerate) return SPHD_ERR_DEGENERATE;
-    if (T.nonmanifold_edges || T.nonmanifold_vertices) return SPHD_ERR_TOPOLOGY;
-    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    oQ = sphd__lay_add(&lay, 10 * nv, sizeof(double));
+    if ((r = sphd__qem_params(&d, p)) != SPHD_OK) return r;
+    if ((wsz = sphd_qem_workspace_size(nv, nt, &d)) == 0) return SPHD_ERR_OVERFLOW;
+    oW = sphd__lay_add(&lay, wsz, 1);   /* the workspace, then the outputs at input size */
+    oV = sphd__lay_add(&lay, 3 * nv, sizeof(sphd_real));
     oT = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
-    oH = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    oTl = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    oN = sphd__lay_add(&lay, 3 * nt, sizeof(uint32_t));
-    oV = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oM = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    oR = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oF = sphd__lay_add(&lay, nv, 1);
-    oS = sphd__lay_add(&lay, nv, sizeof(uint32_t)); oC = sphd__lay_add(&lay, nv, 1);
-    oNf = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    oD = sphd__lay_add(&lay, nt, 1);
-    q.pcap = 2 * nt + 4 * nv + (d.pair_threshold > 0 ? 4 * nv : 0) + 64;
-    oHp = sphd__lay_add(&lay, q.pcap + 4, sizeof(sphd__qe));   /* + 4: cache-line shift */
+    oS = sphd__lay_add(&lay, nv, sizeof(uint32_t));
     if (lay.bad) return SPHD_ERR_OVERFLOW;
     blk = (char *)sphd__malloc(alloc, lay.total);
     if (!blk) return SPHD_ERR_NOMEM;
-    q.nv = nv; q.nt = nt; q.alive = T.nv; q.alive_t = nt; q.stamp = 0; q.hn = 0; q.cn = 0;
-    q.ncoll = 0; q.thr = -1.0f;   /* every initial candidate starts cold */
-    q.pos = (double *)(blk + oP); q.Q = (double *)(blk + oQ); q.tri = (uint32_t *)(blk + oT);
-    q.head = (uint32_t *)(blk + oH);
-    q.tail = (uint32_t *)(blk + oTl);
-    q.next = (uint32_t *)(blk + oN);
-    q.ver = (uint32_t *)(blk + oV);
-    q.mark = (uint32_t *)(blk + oM);
-    q.ring = (uint32_t *)(blk + oR);
-    q.flag = (unsigned char *)(blk + oF); q.fdead = (unsigned char *)(blk + oD);
-    q.slot = (uint32_t *)(blk + oS); q.nf = (uint32_t *)(blk + oNf); q.ringc = (unsigned char *)(blk + oC);
-    q.pool = (sphd__qe *)(blk + oHp);
-    while (((uintptr_t)(q.pool + 1)) % 64 != 0) q.pool++;   /* node 4i+1..4i+4 on one line */
-    q.flip_cos = d.flip_cos; q.endpoint = d.placement == SPHD_QEM_ENDPOINT;
-    q.scale = sphd__maxabs(verts, 3 * nv);
-    for (i = 0; i < 3 * nv; i++) q.pos[i] = verts[i] / q.scale;
-    memcpy(q.tri, tris, 3 * nt * sizeof(uint32_t));
-    memset(q.ver, 0, nv * sizeof(uint32_t)); memset(q.mark, 0, nv * sizeof(uint32_t));
-    memset(q.flag, 0, nv); memset(q.fdead, 0, nt);
-    for (i = 0; i < nv; i++) q.head[i] = q.tail[i] = SPHD_NONE;
-    memset(q.nf, 0, nv * sizeof(uint32_t));
-    for (i = 0; i < 3 * nt; i++) q.nf[tris[i]]++;
-    for (i = 3 * nt; i-- > 0;) {   /* corner lists in increasing corner order */
-        uint32_t v = tris[i];
-        q.next[i] = q.head[v];
-        if (q.head[v] == SPHD_NONE) q.tail[v] = (uint32_t)i;
-        q.head[v] = (uint32_t)i;
+    r = sphd_qem_simplify_ws((sphd_real *)(blk + oV), (uint32_t *)(blk + oT),
+                             (uint32_t *)(blk + oS), &nvo, &nto, info, verts, nv, tris, nt,
+                             locked, nlocked, &d, blk + oW, wsz);
+    if (r == SPHD_OK) {
+        out->verts = (sphd_real *)sphd__malloc(alloc, (nvo ? 3 * nvo : 1) * sizeof(sphd_real));
+        out->tris = (uint32_t *)sphd__malloc(alloc, (nto ? 3 * nto : 1) * sizeof(uint32_t));
+        out->source = (uint32_t *)sphd__malloc(alloc, (nvo ? nvo : 1) * sizeof(uint32_t));
+        if (!out->verts || !out->tris || !out->source) {
+            sphd__free(alloc, out->verts); sphd__free(alloc, out->tris);
+            sphd__free(alloc, out->source);
+            memset(out, 0, sizeof *out);
+            r = SPHD_ERR_NOMEM;
+        } else {
+            memcpy(out->verts, blk + oV, 3 * nvo * sizeof(sphd_real));
+            memcpy(out->tris, blk + oT, 3 * nto * sizeof(uint32_t));
+            memcpy(out->source, blk + oS, nvo * sizeof(uint32_t));
+            out->nv = nvo; out->nt = nto;
+            out->alloc = sphd__copy_alloc(alloc);
+        }
     }
-    sphd__qem_setup(&q, locked, nlocked, d.pair_threshold / q.scale);
-    sphd__qem_run(&q, target, d.max_error / q.scale, info);
-    info->max_error *= q.scale;
-    info->mean_error *= q.scale;
-    /* compact: vertices used by alive faces, in input order */
-    remap = q.mark;
-    for (i = 0; i < nv; i++) remap[i] = SPHD_NONE;
-    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
-        int k;
-        nto++;
-        for (k = 0; k < 3; k++) remap[q.tri[3*i+k]] = 0;
-    }
-    for (i = 0; i < nv; i++) if (remap[i] == 0) remap[i] = (uint32_t)nvo++;
-    out->verts = (sphd_real *)sphd__malloc(alloc, (nvo ? 3 * nvo : 1) * sizeof(sphd_real));
-    out->tris = (uint32_t *)sphd__malloc(alloc, (nto ? 3 * nto : 1) * sizeof(uint32_t));
-    out->source = (uint32_t *)sphd__malloc(alloc, (nvo ? nvo : 1) * sizeof(uint32_t));
-    if (!out->verts || !out->tris || !out->source) {
-        sphd__free(alloc, out->verts); sphd__free(alloc, out->tris); sphd__free(alloc, out->source);
-        memset(out, 0, sizeof *out);
-        sphd__free(alloc, blk);
-        return SPHD_ERR_NOMEM;
-    }
-    for (i = 0; i < nv; i++) if (remap[i] != SPHD_NONE) {   /* unmoved: the input's own bits */
-        uint32_t o = remap[i];
-        int k, moved = (q.flag[i] & SPHD__Q_MOVED) != 0;
-        for (k = 0; k < 3; k++)
-            out->verts[3*(size_t)o+k] = moved ? (sphd_real)(q.pos[3*i+k] * q.scale) : verts[3*i+k];
-        out->source[o] = moved ? SPHD_NONE : (uint32_t)i;
-    }
-    nto = 0;
-    for (i = 0; i < nt; i++) if (!q.fdead[i]) {
-        int k;
-        for (k = 0; k < 3; k++) out->tris[3*nto+k] = remap[q.tri[3*i+k]];
-        nto++;
-    }
-    out->nv = nvo; out->nt = nto;
-    out->alloc = sphd__copy_alloc(alloc);
-    info->nv_out = nvo; info->nt_out = nto;
     sphd__free(alloc, blk);
-    return SPHD_OK;
+    return r;
 }
 
 /* ==== SPHARM: area correction, least-squares expansion, the chain ============================ */
