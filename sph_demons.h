@@ -409,6 +409,14 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify_ws(sphd_real *out_verts, uint32_t *
                                                 const uint32_t *locked, size_t nlocked,
                                                 const sphd_qem_params *p, void *ws,
                                                 size_t ws_bytes);
+/* The conformal map without allocation: ws of sphd_conformal_map_workspace_size(nv, nt) bytes
+   (0 = sizes overflow); the same outputs as sphd_conformal_map, which allocates. */
+SPH_DEMONS_DEF size_t sphd_conformal_map_workspace_size(size_t nv, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_conformal_map_ws(sphd_real *sphere, sphd_map_info *info,
+                                                 const sphd_real *verts, size_t nv,
+                                                 const uint32_t *tris, size_t nt,
+                                                 const sphd_map_params *p, void *ws,
+                                                 size_t ws_bytes);
 
 #ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
@@ -500,6 +508,7 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
 #include <math.h>
 #include <string.h>
 #include <stdio.h>
+#include <stdlib.h>   /* qsort (also without the default allocator) */
 
 #ifndef SPH_DEMONS_NO_MALLOC
 #  if defined(SPH_DEMONS_MALLOC) && !defined(SPH_DEMONS_FREE)
@@ -1765,19 +1774,25 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify_ws(sphd_real *out_verts, uint32_t *
     return SPHD_OK;
 }
 
-#ifndef SPH_DEMONS_NO_MALLOC
 /* ==== allocation ============================================================================= */
+/* Under SPH_DEMONS_NO_MALLOC only a caller allocator exists (the _ws calls' workspace arena). */
 SPHD__PRIV void *sphd__malloc(const sphd_allocator *al, size_t n)
 {
     if (n == 0) n = 1;
     if (al && al->alloc) return al->alloc(n, al->user);
+#ifndef SPH_DEMONS_NO_MALLOC
     return SPH_DEMONS_MALLOC(n, al ? al->user : NULL);
+#else
+    return NULL;
+#endif
 }
 SPHD__PRIV void sphd__free(const sphd_allocator *al, void *p)
 {
     if (!p) return;
     if (al && al->alloc) { if (al->free) al->free(p, al->user); }
+#ifndef SPH_DEMONS_NO_MALLOC
     else SPH_DEMONS_FREE(p, al ? al->user : NULL);
+#endif
 }
 SPHD__PRIV sphd_allocator sphd__copy_alloc(const sphd_allocator *al)
 {
@@ -1803,6 +1818,8 @@ SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
 {
     sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
 }
+
+#ifndef SPH_DEMONS_NO_MALLOC
 
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
                                               size_t nv, const uint32_t *tris, size_t nt,
@@ -2067,6 +2084,8 @@ SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_re
     }
     return sphd__locator_copy(loc, sphere, nv, tris, nt, alloc);
 }
+
+#endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== sparse symmetric matrices on a mesh's vertex graph ===================================== */
 typedef struct sphd__csr {
@@ -2852,6 +2871,100 @@ SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_
     sphd__adj_free(&A, al);
     return r;
 }
+
+/* A bump allocator over a caller's block: the allocating internals run unchanged on a
+   workspace. free rolls back only the newest block (the internals free in reverse order or at
+   the end, and the workspace size counts every block as if none were freed). */
+typedef struct sphd__arena { char *base; size_t cap, used, last; } sphd__arena;
+SPHD__PRIV void *sphd__arena_alloc(size_t n, void *user)
+{
+    sphd__arena *a = (sphd__arena *)user;
+    size_t off = (a->used + 15) & ~(size_t)15;
+    if (off < a->used || off > a->cap || n > a->cap - off) return NULL;
+    a->last = off; a->used = off + n;
+    return a->base + off;
+}
+SPHD__PRIV void sphd__arena_free(void *p, void *user)
+{
+    sphd__arena *a = (sphd__arena *)user;
+    if (p == (void *)(a->base + a->last)) a->used = a->last;
+}
+SPHD__PRIV sphd_allocator sphd__arena_init(sphd__arena *a, void *ws, size_t bytes)
+{
+    sphd_allocator al;
+    a->base = (char *)ws; a->cap = bytes; a->used = a->last = 0;
+    al.alloc = sphd__arena_alloc; al.free = sphd__arena_free; al.user = a;
+    return al;
+}
+/* bytes of n arena blocks of `count` elements of `elem` bytes each (with the 16-byte rounding);
+   0 on overflow */
+SPHD__PRIV size_t sphd__arena_need(size_t total, size_t count, size_t elem)
+{
+    size_t b;
+    if (total == 0) return 0;
+    if (elem && count > ((size_t)-1 - 64) / elem) return 0;
+    b = (count ? count * elem : 1) + 16;
+    return total > (size_t)-1 - b ? 0 : total + b;
+}
+
+/* Every block the map asks for (sphd_conformal_map, sphd__map_run, sphd__conformal,
+   sphd__csr_build, sphd__ic_alloc, sphd__map_attempts), summed as if none were freed. */
+SPH_DEMONS_DEF size_t sphd_conformal_map_workspace_size(size_t nv, size_t nt)
+{
+    sphd__lay lay = {0, 0};
+    size_t t = 16, cap, nnz;
+    if (nv == 0 || nt == 0 || nv >= (size_t)SPHD_NONE || nt >= (size_t)SPHD_NONE / 6) return 0;
+    if (nv > ((size_t)-1) / (24 * sizeof(double))) return 0;
+    cap = nv + 6 * nt;          /* csr_build: 1 + 2 deg per row */
+    nnz = (cap + nv) / 2 + 1;   /* ic_alloc's bound from the csr's nnz <= cap */
+    sphd__lay_add(&lay, 3 * nv, sizeof(double)); sphd__lay_add(&lay, 2 * nv, sizeof(double));
+    sphd__lay_add(&lay, 9 * nv, sizeof(double)); sphd__lay_add(&lay, nv, 1);
+    sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    if (lay.bad) return 0;
+    t = sphd__arena_need(t, 3 * nv, sizeof(double));             /* S */
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* half-edge CSR */
+    t = sphd__arena_need(t, 6 * nt, sizeof(uint32_t));
+    t = sphd__arena_need(t, lay.total, 1);                       /* map_run's block */
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* Laplacian */
+    t = sphd__arena_need(t, cap, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(double));
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* IC(0) factor */
+    t = sphd__arena_need(t, nnz, sizeof(uint32_t));
+    t = sphd__arena_need(t, nnz, sizeof(double));
+    t = sphd__arena_need(t, nv, sizeof(sphd__keyidx));           /* south-pole order */
+    t = sphd__arena_need(t, 3 * nv, sizeof(double));             /* best retry */
+    return t;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_conformal_map_ws(sphd_real *sphere, sphd_map_info *info,
+                                                 const sphd_real *verts, size_t nv,
+                                                 const uint32_t *tris, size_t nt,
+                                                 const sphd_map_params *p, void *ws,
+                                                 size_t ws_bytes)
+{
+    sphd_map_info tmp;
+    sphd__arena ar;
+    sphd_allocator al;
+    double *S;
+    sphd_result r;
+    size_t i, need;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    if (!sphere) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if ((need = sphd_conformal_map_workspace_size(nv, nt)) == 0) return SPHD_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SPHD_ERR_WORKSPACE;
+    al = sphd__arena_init(&ar, ws, ws_bytes);
+    S = (double *)sphd__malloc(&al, 3 * nv * sizeof(double));
+    if (!S) return SPHD_ERR_WORKSPACE;
+    r = sphd__map_run(S, info, verts, nv, tris, nt, p, &al);
+    if (r == SPHD_ERR_NOMEM) return SPHD_ERR_WORKSPACE;   /* not reached: the size is a bound */
+    if (r == SPHD_OK || r == SPHD_ERR_NOCONVERGE)
+        for (i = 0; i < 3 * nv; i++) sphere[i] = (sphd_real)S[i];
+    return r;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
 
 SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
                                               const sphd_real *verts, size_t nv,
