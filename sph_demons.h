@@ -1,4 +1,4 @@
-/* sph_demons.h - v0.3.1 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
+/* sph_demons.h - v0.4.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
 
    Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
                                               #include "sph_demons.h"
@@ -132,8 +132,8 @@
 #include <stdint.h>
 
 #define SPH_DEMONS_VERSION_MAJOR 0
-#define SPH_DEMONS_VERSION_MINOR 3
-#define SPH_DEMONS_VERSION_PATCH 1
+#define SPH_DEMONS_VERSION_MINOR 4
+#define SPH_DEMONS_VERSION_PATCH 0
 #define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
                             SPH_DEMONS_VERSION_PATCH)
 

@@ -2,7 +2,7 @@
    the header has the switch), run on the host: every header in one translation unit, each
    doing real work with workspaces that are static arrays (no heap). ccbd.h under CCBD_NO_MALLOC
    still has its allocating calls and needs a caller allocator: a bump allocator over a static
-   arena here. sph_demons.h 0.1.0 has no _ws forms: its no-malloc API is what is tested. */
+   arena here. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
 #include "test_util.h"
 
 #define SIMPLEX_MESH_USE_FLOAT
@@ -205,10 +205,14 @@ static void test_ssm_pca(void **state)
     assert_true(sqrt(err / rad) < 1e-3);
 }
 
-/* sph_demons.h: what stays under SPH_DEMONS_NO_MALLOC. */
+/* sph_demons.h: the no-malloc API, and QEM and the conformal map on the static arena (_ws). */
+static sphd_real g_sv[3 * MAXV], g_sphere[3 * MAXV];
+static uint32_t g_st[3 * MAXT], g_src[MAXV];
 static void test_sph_demons(void **state)
 {
-    size_t nv, nt; sphd_topology T; char msg[160]; sphd_real o[3], in[3] = {0, 0, 1}; uint32_t tri; sphd_real bary[3];
+    size_t nv, nt, need, i, j, nvo = 0, nto = 0, kept = 0; sphd_topology T; char msg[160];
+    sphd_real o[3], in[3] = {0, 0, 1}; uint32_t tri, lk[3] = {0, 17, 101}; sphd_real bary[3];
+    sphd_qem_params qp; sphd_qem_info qi; sphd_map_info mi;
     (void)state;
     assert_int_equal(sphd_icosphere_counts(2, &nv, &nt), SPHD_OK);
     assert_int_equal(nv, 162);
@@ -220,6 +224,34 @@ static void test_sph_demons(void **state)
     assert_int_equal(sphd_warp_apply(NULL, o, in, 1), SPHD_ERR_ARG);
     assert_int_equal(sphd_locate(NULL, in, &tri, bary), SPHD_ERR_ARG);
     assert_string_equal(sphd_result_string(SPHD_ERR_NOMEM), "out of memory");
+    base_mesh(642);
+    for (i = 0; i < 3 * g_nv; ++i) g_sv[i] = (sphd_real)g_v[i];
+    /* QEM to 100 vertices with three locked ones (bit-exact in the output) */
+    memset(&qp, 0, sizeof qp); qp.target_vertices = 100;
+    need = sphd_qem_workspace_size(g_nv, g_nt, &qp);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_qem_simplify_ws(g_sphere, g_st, g_src, &nvo, &nto, &qi, g_sv, g_nv, g_t, g_nt,
+                                          lk, 3, &qp, arena.b, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_qem_simplify_ws(g_sphere, g_st, g_src, &nvo, &nto, &qi, g_sv, g_nv, g_t, g_nt,
+                                          lk, 3, &qp, arena.b, need), SPHD_OK);
+    assert_int_equal(nvo, 100);
+    assert_int_equal(nto, 2 * nvo - 4);
+    for (j = 0; j < 3; ++j) for (i = 0; i < nvo; ++i)
+        if (g_src[i] == lk[j]) { assert_memory_equal(g_sphere + 3 * i, g_sv + 3 * lk[j], 3 * sizeof(sphd_real)); kept++; }
+    assert_int_equal(kept, 3);
+    assert_true(qi.max_error > 0);
+    /* the conformal map of the ellipsoid: unit sphere, no flipped triangle */
+    need = sphd_conformal_map_workspace_size(g_nv, g_nt);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_conformal_map_ws(g_sphere, &mi, g_sv, g_nv, g_t, g_nt, NULL, arena.b, need - 1),
+                     SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_conformal_map_ws(g_sphere, &mi, g_sv, g_nv, g_t, g_nt, NULL, arena.b, need), SPHD_OK);
+    assert_int_equal(mi.flipped, 0);
+    for (i = 0; i < g_nv; ++i) {
+        double r = sqrt((double)g_sphere[3 * i] * g_sphere[3 * i] + (double)g_sphere[3 * i + 1] * g_sphere[3 * i + 1] +
+                        (double)g_sphere[3 * i + 2] * g_sphere[3 * i + 2]);
+        assert_true(fabs(r - 1) < 1e-4);
+    }
 }
 
 /* ccbd.h: the caller's allocator over a static arena (bump, frees counted). */

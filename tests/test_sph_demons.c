@@ -70,10 +70,11 @@ static void test_codes(void **state)
         {SPHD_OK, 0, "success"}, {SPHD_ERR_ARG, -1, "invalid argument"}, {SPHD_ERR_NOMEM, -2, "out of memory"},
         {SPHD_ERR_NONFINITE, -3, "input contains NaN or infinity"}, {SPHD_ERR_TOPOLOGY, -4, "wrong mesh topology"},
         {SPHD_ERR_NOCONVERGE, -5, "iteration did not converge"}, {SPHD_ERR_OVERFLOW, -6, "size overflows"},
-        {SPHD_ERR_TOO_FEW, -7, "too few elements for the method"}, {SPHD_ERR_DEGENERATE, -8, "degenerate input"}};
+        {SPHD_ERR_TOO_FEW, -7, "too few elements for the method"}, {SPHD_ERR_DEGENERATE, -8, "degenerate input"},
+        {SPHD_ERR_WORKSPACE, -9, "workspace too small"}};
     (void)state;
     tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
-    assert_int_equal(SPH_DEMONS_VERSION, 301);
+    assert_int_equal(SPH_DEMONS_VERSION, 400);
 }
 
 static void test_icosphere(void **state)
@@ -1037,6 +1038,83 @@ static void test_huge_values(void **state)
 }
 
 /* ---- allocation failure: every k fails cleanly (cmocka checks the leaks) ---- */
+/* _ws forms: the same bytes as the allocating forms (which wrap them), any workspace alignment,
+   and WORKSPACE (never NOMEM, never a write) below the size the query gives */
+static void test_ws_forms(void **state)
+{
+    tmesh m;
+    uint32_t lk[5] = {3, 40, 77, 300, 601};
+    sphd_mesh o;
+    sphd_qem_params p;
+    sphd_qem_info qa, qb;
+    sphd_map_info ma, mb;
+    size_t need, nvo = 0, nto = 0, off;
+    unsigned char *ws;
+    sphd_real *ov, *S1, *S2;
+    uint32_t *ot, *os;
+    (void)state;
+    bumpy_ico(&m, 3);
+    memset(&p, 0, sizeof p);
+    p.target_vertices = 100;
+    assert_int_equal(sphd_qem_workspace_size(m.nv, m.nt, NULL), sphd_qem_workspace_size(m.nv, m.nt, &p));
+    need = sphd_qem_workspace_size(m.nv, m.nt, &p);
+    assert_true(need > 0);
+    assert_int_equal(sphd_qem_workspace_size((size_t)-1 / 4, 8, &p), 0);   /* overflow */
+    ws = (unsigned char *)malloc(need + 8);
+    ov = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    ot = (uint32_t *)malloc(3 * m.nt * sizeof(uint32_t));
+    os = (uint32_t *)malloc(m.nv * sizeof(uint32_t));
+    assert_int_equal(sphd_qem_simplify(&o, &qa, m.v, m.nv, m.t, m.nt, lk, 5, &p, NULL), SPHD_OK);
+    for (off = 0; off < 8; off += 3) {   /* an unaligned workspace works the same */
+        memset(ov, 0, 3 * m.nv * sizeof(sphd_real));
+        assert_int_equal(sphd_qem_simplify_ws(ov, ot, os, &nvo, &nto, &qb, m.v, m.nv, m.t, m.nt, lk, 5,
+                                              &p, ws + off, need), SPHD_OK);
+        assert_int_equal(nvo, o.nv);
+        assert_int_equal(nto, o.nt);
+        assert_memory_equal(ov, o.verts, 3 * o.nv * sizeof(sphd_real));
+        assert_memory_equal(ot, o.tris, 3 * o.nt * sizeof(uint32_t));
+        assert_memory_equal(os, o.source, o.nv * sizeof(uint32_t));
+        assert_true(qb.max_error == qa.max_error && qb.mean_error == qa.mean_error);
+        assert_true(qb.mean_error > 0 && qb.mean_error <= qb.max_error);
+    }
+    assert_int_equal(sphd_qem_simplify_ws(ov, ot, NULL, &nvo, &nto, NULL, m.v, m.nv, m.t, m.nt, lk, 5,
+                                          &p, ws, need), SPHD_OK);   /* source is optional */
+    assert_int_equal(nvo, o.nv);
+    nvo = 7;
+    assert_int_equal(sphd_qem_simplify_ws(ov, ot, os, &nvo, &nto, NULL, m.v, m.nv, m.t, m.nt, lk, 5,
+                                          &p, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(nvo, 0);
+    assert_int_equal(sphd_qem_simplify_ws(ov, ot, os, &nvo, &nto, NULL, m.v, m.nv, m.t, m.nt, lk, 5,
+                                          &p, NULL, need), SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_qem_simplify_ws(NULL, ot, os, &nvo, &nto, NULL, m.v, m.nv, m.t, m.nt, lk, 5,
+                                          &p, ws, need), SPHD_ERR_ARG);
+    assert_string_equal(sphd_result_string(SPHD_ERR_WORKSPACE), "workspace too small");
+    sphd_mesh_free(&o);
+    free(ws); free(ov); free(ot); free(os);
+
+    /* conformal map */
+    need = sphd_conformal_map_workspace_size(m.nv, m.nt);
+    assert_true(need > 0);
+    assert_int_equal(sphd_conformal_map_workspace_size(0, m.nt), 0);
+    ws = (unsigned char *)malloc(need + 8);
+    S1 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    S2 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    assert_int_equal(sphd_conformal_map(S1, &ma, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    for (off = 0; off < 8; off += 5) {
+        memset(S2, 0, 3 * m.nv * sizeof(sphd_real));
+        assert_int_equal(sphd_conformal_map_ws(S2, &mb, m.v, m.nv, m.t, m.nt, NULL, ws + off, need), SPHD_OK);
+        assert_memory_equal(S1, S2, 3 * m.nv * sizeof(sphd_real));
+        assert_int_equal(mb.cg_iters, ma.cg_iters);
+        assert_true(mb.angle_mean_deg == ma.angle_mean_deg);
+    }
+    S2[0] = 5;
+    assert_int_equal(sphd_conformal_map_ws(S2, &mb, m.v, m.nv, m.t, m.nt, NULL, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_true(S2[0] == 5);   /* nothing written */
+    assert_int_equal(sphd_conformal_map_ws(S2, &mb, m.v, m.nv, m.t, m.nt, NULL, NULL, 0), SPHD_ERR_WORKSPACE);
+    free(ws); free(S1); free(S2);
+    tfree(&m);
+}
+
 static void test_nomem(void **state)
 {
     tmesh m = ico(2);
@@ -1146,6 +1224,7 @@ int main(void)
         cmocka_unit_test(test_qem_genus_boundary),
         cmocka_unit_test(test_qem_bad),
         cmocka_unit_test(test_huge_values),
+        cmocka_unit_test(test_ws_forms),
         cmocka_unit_test(test_nomem),
         cmocka_unit_test(test_allocator),
     };

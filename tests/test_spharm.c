@@ -91,7 +91,7 @@ static void test_codes(void **state)
     (void)state;
     assert_int_equal(SPHD_ERR_TOO_FEW, -7);
     assert_string_equal(sphd_result_string(SPHD_ERR_TOO_FEW), "too few elements for the method");
-    assert_int_equal(SPH_DEMONS_VERSION, 301);
+    assert_int_equal(SPH_DEMONS_VERSION, 400);
     assert_int_equal((int)sphd_sh_count(0), 1);
     assert_int_equal((int)sphd_sh_count(12), 169);
     assert_int_equal((int)sphd_sh_count(SPHD_SH_MAX_DEGREE + 1), 0);
