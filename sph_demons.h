@@ -392,6 +392,10 @@ SPH_DEMONS_DEF sphd_result sphd_icosphere_counts(unsigned level, size_t *nv, siz
 /* triangle containing unit direction p (normalised here) and its barycentrics */
 SPH_DEMONS_DEF sphd_result sphd_locate(const sphd_locator *loc, const sphd_real p[3], uint32_t *tri,
                                        sphd_real bary[3]);
+/* free what the allocating calls made (NULL is fine); a warp from sphd_demons_ws lives in its
+   workspace and needs no destroy (calling it is harmless) */
+SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc);
+SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w);
 /* out[3i..] = the warp of the fixed sphere's point pts[3i..] on the moving sphere */
 SPH_DEMONS_DEF sphd_result sphd_warp_apply(const sphd_warp *w, sphd_real *out, const sphd_real *pts,
                                            size_t n);
@@ -417,6 +421,16 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map_ws(sphd_real *sphere, sphd_map_inf
                                                  const uint32_t *tris, size_t nt,
                                                  const sphd_map_params *p, void *ws,
                                                  size_t ws_bytes);
+/* Spherical Demons without allocation: the size depends on the inputs' sphere maps (their point
+   locators), so the query takes the same arguments and writes the bytes through its first one.
+   The warp lives in ws (valid while ws is; sphd_warp_destroy not needed). The same warp as
+   sphd_demons, which allocates that workspace, calls this and copies the warp out. */
+SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_surface *fixed,
+                                                      const sphd_surface *moving,
+                                                      const sphd_demons_params *p);
+SPH_DEMONS_DEF sphd_result sphd_demons_ws(sphd_warp **warp, sphd_demons_info *info,
+                                          const sphd_surface *fixed, const sphd_surface *moving,
+                                          const sphd_demons_params *p, void *ws, size_t ws_bytes);
 
 #ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
@@ -438,7 +452,6 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *
 SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
                                                size_t nv, const uint32_t *tris, size_t nt,
                                                const sphd_allocator *alloc);
-SPH_DEMONS_DEF void sphd_locator_destroy(sphd_locator *loc);
 SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
                                                const uint32_t *tris, size_t nt,
                                                unsigned smooth_iters, const sphd_allocator *alloc);
@@ -467,7 +480,6 @@ SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, cons
 SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
                                        const sphd_surface *fixed, const sphd_surface *moving,
                                        const sphd_demons_params *p, const sphd_allocator *alloc);
-SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w);
 /* points[3i..], tri[i], bary[3i..] (tri, bary may be NULL): reference vertex ref_ids[i] on the
    subject. info may be NULL. */
 SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
@@ -1848,6 +1860,7 @@ SPH_DEMONS_DEF void sphd_mesh_free(sphd_mesh *m)
     sphd__free(&a, m->verts); sphd__free(&a, m->tris); sphd__free(&a, m->source);
     memset(m, 0, sizeof *m);
 }
+#endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== icosphere ============================================================================== */
 /* midpoint index of edge (a,b) in an open-addressing table (keys a*2^32+b, a < b) */
@@ -1939,6 +1952,7 @@ SPHD__PRIV sphd_result sphd__ico(double *v, uint32_t *t, unsigned level, const s
     return SPHD_OK;
 }
 
+#ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level,
                                           const sphd_allocator *alloc)
 {
@@ -1968,8 +1982,33 @@ SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level,
     out->alloc = sphd__copy_alloc(alloc);
     return SPHD_OK;
 }
+#endif
 
 /* ==== locator ================================================================================ */
+/* cells per axis of a locator over nt triangles */
+SPHD__PRIV unsigned sphd__loc_grid(size_t nt)
+{
+    double gs = sqrt((double)nt) / 4.0;
+    return gs < 1 ? 1u : gs > 128 ? 128u : (unsigned)gs;
+}
+/* the cell range of triangle ABC's spherical patch: it lies between the plane ABC (distance d
+   from the origin) and the sphere, within the box of A, B, C grown by 1 - d */
+SPHD__PRIV void sphd__patch_cells(const double *A, const double *B, const double *C, unsigned g,
+                                  unsigned *c0, unsigned *c1)
+{
+    double e1[3], e2[3], n[3], lo, hi, pad, nn;
+    int k;
+    sphd__sub(e1, B, A); sphd__sub(e2, C, A); sphd__cross(n, e1, e2);
+    nn = sphd__norm(n);
+    pad = nn > 0 ? 1.0 - fabs(sphd__dot(n, A)) / nn : 1.0;
+    if (pad < 0) pad = 0;
+    pad += 1e-9;
+    for (k = 0; k < 3; k++) {
+        lo = A[k] < B[k] ? A[k] : B[k]; if (C[k] < lo) lo = C[k];
+        hi = A[k] > B[k] ? A[k] : B[k]; if (C[k] > hi) hi = C[k];
+        c0[k] = sphd__cell1(lo - pad, g); c1[k] = sphd__cell1(hi + pad, g);
+    }
+}
 SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, size_t nv,
                                           uint32_t *t, size_t nt, const sphd_allocator *al)
 {
@@ -1977,15 +2016,13 @@ SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, 
     struct sphd_locator *L;
     unsigned g;
     size_t ncell, f, total = 0;
-    double gs;
     *out = NULL;
     L = (struct sphd_locator *)sphd__malloc(al, sizeof *L);
     if (!L) { sphd__free(al, v); sphd__free(al, t); return SPHD_ERR_NOMEM; }
     memset(L, 0, sizeof *L);
     L->alloc = sphd__copy_alloc(al);
     L->v = v; L->t = t; L->nv = nv; L->nt = nt;
-    gs = sqrt((double)nt) / 4.0;
-    g = gs < 1 ? 1u : gs > 128 ? 128u : (unsigned)gs;
+    g = sphd__loc_grid(nt);
     L->g = g;
     ncell = (size_t)g * g * g;
     L->start = (uint32_t *)sphd__malloc(al, (ncell + 1) * sizeof(uint32_t));
@@ -1995,23 +2032,9 @@ SPHD__PRIV sphd_result sphd__locator_make(struct sphd_locator **out, double *v, 
         int pass;
         for (pass = 0; pass < 2; pass++) {
             for (f = 0; f < nt; f++) {
-                const double *A = v + 3 * (size_t)t[3*f], *B = v + 3 * (size_t)t[3*f+1];
-                const double *C = v + 3 * (size_t)t[3*f+2];
-                double e1[3], e2[3], n[3], lo[3], hi[3], pad, nn;
                 unsigned c0[3], c1[3], x, y, z;
-                int k;
-                sphd__sub(e1, B, A); sphd__sub(e2, C, A); sphd__cross(n, e1, e2);
-                nn = sphd__norm(n);
-                /* the spherical patch lies between the plane ABC (distance d from the origin)
-                   and the sphere: within the box of A, B, C grown by 1 - d */
-                pad = nn > 0 ? 1.0 - fabs(sphd__dot(n, A)) / nn : 1.0;
-                if (pad < 0) pad = 0;
-                pad += 1e-9;
-                for (k = 0; k < 3; k++) {
-                    lo[k] = A[k] < B[k] ? A[k] : B[k]; if (C[k] < lo[k]) lo[k] = C[k];
-                    hi[k] = A[k] > B[k] ? A[k] : B[k]; if (C[k] > hi[k]) hi[k] = C[k];
-                    c0[k] = sphd__cell1(lo[k] - pad, g); c1[k] = sphd__cell1(hi[k] + pad, g);
-                }
+                sphd__patch_cells(v + 3 * (size_t)t[3*f], v + 3 * (size_t)t[3*f+1],
+                                  v + 3 * (size_t)t[3*f+2], g, c0, c1);
                 for (z = c0[2]; z <= c1[2]; z++) for (y = c0[1]; y <= c1[1]; y++)
                     for (x = c0[0]; x <= c1[0]; x++) {
                         size_t c = ((size_t)z * g + y) * g + x;
@@ -2068,6 +2091,7 @@ SPHD__PRIV sphd_result sphd__locator_copy(struct sphd_locator **loc, const sphd_
     return sphd__locator_make(loc, v, nv, t, nt, al);
 }
 
+#ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
                                                size_t nv, const uint32_t *tris, size_t nt,
                                                const sphd_allocator *alloc)
@@ -2084,8 +2108,8 @@ SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_re
     }
     return sphd__locator_copy(loc, sphere, nv, tris, nt, alloc);
 }
+#endif
 
-#endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== sparse symmetric matrices on a mesh's vertex graph ===================================== */
 typedef struct sphd__csr {
@@ -2988,6 +3012,7 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *
     sphd__free(alloc, S);
     return r;
 }
+#endif
 
 /* ==== mean curvature ========================================================================= */
 /* H (nv) of P after `smooth` cotangent Laplacian steps (lambda 1/2; P is smoothed in place);
@@ -3062,6 +3087,7 @@ SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, 
     }
 }
 
+#ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
                                                const uint32_t *tris, size_t nt,
                                                unsigned smooth_iters, const sphd_allocator *alloc)
@@ -3322,6 +3348,8 @@ SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, cons
     sphd__free(alloc, blk);
     return *nt ? SPHD_OK : SPHD_ERR_DEGENERATE;
 }
+
+#endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== Spherical Demons (Yeo, Sabuncu, Vercauteren, Ayache, Fischl & Golland 2010) ============ */
 typedef struct sphd__lvl {
@@ -3774,32 +3802,39 @@ SPH_DEMONS_DEF void sphd_warp_destroy(sphd_warp *w)
     sphd__free(&a, w);
 }
 
-SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
-                                       const sphd_surface *fixed, const sphd_surface *moving,
-                                       const sphd_demons_params *p, const sphd_allocator *alloc)
+/* parameters resolved and checked (the levels' range and order) */
+SPHD__PRIV sphd_result sphd__demons_params(sphd_demons_params *d, const sphd_demons_params *p,
+                                           unsigned *maxlev)
+{
+    unsigned li;
+    sphd__demons_defaults(d, p);
+    *maxlev = 0;
+    for (li = 0; li < d->nlevels; li++) {
+        if (d->levels[li] > 7) return SPHD_ERR_ARG;
+        if (li && d->levels[li] < d->levels[li - 1]) return SPHD_ERR_ARG;
+        if (d->levels[li] > *maxlev) *maxlev = d->levels[li];
+    }
+    if (!(d->sigma_x < 1e6) || !sphd__finite(d->rot_range_deg) || d->rot_range_deg > 180)
+        return SPHD_ERR_ARG;
+    return SPHD_OK;
+}
+
+/* the whole registration on allocator al (the body of sphd_demons and sphd_demons_ws) */
+SPHD__PRIV sphd_result sphd__demons_run(sphd_warp **warp, sphd_demons_info *info,
+                                        const sphd_surface *fixed, const sphd_surface *moving,
+                                        const sphd_demons_params *p, const sphd_allocator *alloc)
 {
     sphd_demons_params d;
-    sphd_demons_info tmpi;
     sphd__side fx, mv;
     sphd__lvl cur, prev;
     unsigned li, maxlev = 0;
     unsigned char *mark = NULL;
     sphd_result r;
     sphd_warp *w;
-    if (!info) info = &tmpi;
-    memset(info, 0, sizeof *info);
-    if (!warp) return SPHD_ERR_ARG;
     *warp = NULL;
     if ((r = sphd__check_surface(fixed)) != SPHD_OK) return r;
     if ((r = sphd__check_surface(moving)) != SPHD_OK) return r;
-    sphd__demons_defaults(&d, p);
-    for (li = 0; li < d.nlevels; li++) {
-        if (d.levels[li] > 7) return SPHD_ERR_ARG;
-        if (li && d.levels[li] < d.levels[li - 1]) return SPHD_ERR_ARG;
-        if (d.levels[li] > maxlev) maxlev = d.levels[li];
-    }
-    if (!(d.sigma_x < 1e6) || !sphd__finite(d.rot_range_deg) || d.rot_range_deg > 180)
-        return SPHD_ERR_ARG;
+    if ((r = sphd__demons_params(&d, p, &maxlev)) != SPHD_OK) return r;
     info->nlevels = d.nlevels;
     memset(&cur, 0, sizeof cur); memset(&prev, 0, sizeof prev);
     if ((r = sphd__side_make(&fx, fixed, alloc)) != SPHD_OK) return r;
@@ -3808,7 +3843,7 @@ SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
         return r;
     }
     {
-        size_t nvmax, ntmax;
+        size_t nvmax = 0, ntmax = 0;
         sphd_icosphere_counts(maxlev, &nvmax, &ntmax);
         mark = (unsigned char *)sphd__malloc(alloc, nvmax);
     }
@@ -3841,6 +3876,181 @@ fail:
     return r;
 }
 
+/* locator items of a caller's sphere map, counted as sphd__locator_copy + _make build them */
+SPHD__PRIV size_t sphd__sphere_items(const sphd_real *s, const uint32_t *t, size_t nt)
+{
+    unsigned g = sphd__loc_grid(nt), c0[3], c1[3];
+    size_t f, n = 0;
+    for (f = 0; f < nt; f++) {
+        double P[9];
+        int k;
+        for (k = 0; k < 3; k++) {
+            const sphd_real *q = s + 3 * (size_t)t[3 * f + k];
+            P[3*k] = q[0]; P[3*k+1] = q[1]; P[3*k+2] = q[2];
+            sphd__normalize(P + 3 * k);
+        }
+        sphd__patch_cells(P, P + 3, P + 6, g, c0, c1);
+        n += (size_t)(c1[0] - c0[0] + 1) * (c1[1] - c0[1] + 1) * (c1[2] - c0[2] + 1);
+    }
+    return n;
+}
+/* arena bytes of a locator's own blocks (struct, cell starts, items) */
+SPHD__PRIV size_t sphd__loc_need(size_t t, size_t nt, size_t items)
+{
+    size_t g = sphd__loc_grid(nt);
+    t = sphd__arena_need(t, 1, sizeof(struct sphd_locator));
+    t = sphd__arena_need(t, g * g * g + 1, sizeof(uint32_t));
+    return sphd__arena_need(t, items, sizeof(uint32_t));
+}
+/* Every block sphd__demons_run asks for, summed as if none were freed. The icosphere levels'
+   locators are bounded by 8 items per triangle: at every level an icosphere triangle's patch
+   box is narrower than a grid cell, so it meets at most 2 cells per axis (measured: 1.0-3.4
+   per triangle at levels 0-7). The inputs' locators are counted on their sphere maps. */
+SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_surface *fixed,
+                                                      const sphd_surface *moving,
+                                                      const sphd_demons_params *p)
+{
+    sphd_demons_params d;
+    const sphd_surface *in[2];
+    unsigned li, maxlev;
+    size_t t = sizeof(sphd__arena) + 32, k, nvmax = 0, ntmax = 0, nvL = 0;
+    sphd_result r;
+    if (!bytes) return SPHD_ERR_ARG;
+    *bytes = 0;
+    if ((r = sphd__check_surface(fixed)) != SPHD_OK) return r;
+    if ((r = sphd__check_surface(moving)) != SPHD_OK) return r;
+    if ((r = sphd__demons_params(&d, p, &maxlev)) != SPHD_OK) return r;
+    in[0] = fixed; in[1] = moving;
+    for (k = 0; k < 2; k++) {   /* sphd__side_make */
+        size_t nv = in[k]->nv, nt = in[k]->nt;
+        sphd__lay lay = {0, 0};
+        sphd__lay_add(&lay, nv, sizeof(double)); sphd__lay_add(&lay, 3 * nv, sizeof(double));
+        sphd__lay_add(&lay, 3 * nv, sizeof(double)); sphd__lay_add(&lay, 3 * nv, sizeof(double));
+        sphd__lay_add(&lay, nv, sizeof(double));
+        if (lay.bad) return SPHD_ERR_OVERFLOW;
+        t = sphd__arena_need(t, 3 * nv, sizeof(double));
+        t = sphd__arena_need(t, 3 * nt, sizeof(uint32_t));
+        t = sphd__loc_need(t, nt, sphd__sphere_items(in[k]->sphere, in[k]->tris, nt));
+        t = sphd__arena_need(t, lay.total, 1);
+    }
+    sphd_icosphere_counts(maxlev, &nvmax, &ntmax);
+    t = sphd__arena_need(t, nvmax, 1);
+    t = sphd__arena_need(t, 1, sizeof(struct sphd_warp));
+    for (li = 0; li < d.nlevels; li++) {   /* sphd__lvl_make */
+        size_t ntL = 0, cap = 1;
+        sphd__lay lay = {0, 0};
+        sphd_icosphere_counts(d.levels[li], &nvL, &ntL);
+        while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;   /* sphd__ico's hash */
+        t = sphd__arena_need(t, 3 * nvL, sizeof(double));
+        t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
+        t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
+        t = sphd__arena_need(t, cap, sizeof(uint64_t));
+        t = sphd__arena_need(t, cap, sizeof(uint32_t));
+        t = sphd__loc_need(t, ntL, 8 * ntL);
+        t = sphd__arena_need(t, nvL + 1, sizeof(uint32_t));      /* half-edge CSR */
+        t = sphd__arena_need(t, 6 * ntL, sizeof(uint32_t));
+        t = sphd__arena_need(t, nvL + 1, sizeof(uint32_t));      /* neighbour matrix */
+        t = sphd__arena_need(t, nvL + 6 * ntL, sizeof(uint32_t));
+        t = sphd__arena_need(t, nvL + 6 * ntL, sizeof(double));
+        sphd__lay_add(&lay, nvL, sizeof(double)); sphd__lay_add(&lay, nvL, sizeof(double));
+        sphd__lay_add(&lay, nvL, sizeof(double)); sphd__lay_add(&lay, 3 * nvL, sizeof(double));
+        sphd__lay_add(&lay, 3 * nvL, sizeof(double)); sphd__lay_add(&lay, 3 * nvL, sizeof(double));
+        sphd__lay_add(&lay, 3 * nvL, sizeof(double)); sphd__lay_add(&lay, 9 * ntL, sizeof(double));
+        sphd__lay_add(&lay, ntL, sizeof(double));
+        t = sphd__arena_need(t, lay.total, 1);
+    }
+    t = sphd__arena_need(t, 3 * nvL, sizeof(double));   /* the warp's phi */
+    if (t == 0) return SPHD_ERR_OVERFLOW;
+    *bytes = t;
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_demons_ws(sphd_warp **warp, sphd_demons_info *info,
+                                          const sphd_surface *fixed, const sphd_surface *moving,
+                                          const sphd_demons_params *p, void *ws, size_t ws_bytes)
+{
+    sphd_demons_info tmpi;
+    sphd__arena *ar;
+    sphd_allocator al;
+    size_t need = 0, skip;
+    sphd_result r;
+    if (!info) info = &tmpi;
+    memset(info, 0, sizeof *info);
+    if (!warp) return SPHD_ERR_ARG;
+    *warp = NULL;
+    if ((r = sphd_demons_workspace_size(&need, fixed, moving, p)) != SPHD_OK) return r;
+    if (!ws || ws_bytes < need) return SPHD_ERR_WORKSPACE;
+    /* the arena's own state sits at the start, so the warp's copy of the allocator stays valid
+       as long as the workspace does */
+    skip = (16 - (uintptr_t)ws % 16) % 16;
+    ar = (sphd__arena *)((char *)ws + skip);
+    skip += (sizeof *ar + 15) & ~(size_t)15;
+    al = sphd__arena_init(ar, (char *)ws + skip, ws_bytes - skip);
+    r = sphd__demons_run(warp, info, fixed, moving, p, &al);
+    return r == SPHD_ERR_NOMEM ? SPHD_ERR_WORKSPACE : r;   /* not reached: the size is a bound */
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+/* sphd_demons_ws on an allocated workspace; the warp (finest phi and its locator) is copied out
+   so that the workspace can go */
+SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
+                                       const sphd_surface *fixed, const sphd_surface *moving,
+                                       const sphd_demons_params *p, const sphd_allocator *alloc)
+{
+    sphd_demons_info tmpi;
+    size_t need = 0, ncell, items;
+    void *ws;
+    sphd_warp *tw = NULL, *w = NULL;
+    struct sphd_locator *L = NULL;
+    const struct sphd_locator *S;
+    sphd_result r;
+    if (!info) info = &tmpi;
+    memset(info, 0, sizeof *info);
+    if (!warp) return SPHD_ERR_ARG;
+    *warp = NULL;
+    if ((r = sphd_demons_workspace_size(&need, fixed, moving, p)) != SPHD_OK) return r;
+    ws = sphd__malloc(alloc, need);
+    if (!ws) return SPHD_ERR_NOMEM;
+    r = sphd_demons_ws(&tw, info, fixed, moving, p, ws, need);
+    if (r != SPHD_OK) { sphd__free(alloc, ws); return r; }
+    S = tw->loc;
+    ncell = (size_t)S->g * S->g * S->g;
+    items = S->start[ncell];
+    w = (sphd_warp *)sphd__malloc(alloc, sizeof *w);
+    L = (struct sphd_locator *)sphd__malloc(alloc, sizeof *L);
+    if (w) memset(w, 0, sizeof *w);
+    if (L) {
+        *L = *S;
+        L->alloc = sphd__copy_alloc(alloc);
+        L->v = (double *)sphd__malloc(alloc, 3 * S->nv * sizeof(double));
+        L->t = (uint32_t *)sphd__malloc(alloc, 3 * S->nt * sizeof(uint32_t));
+        L->start = (uint32_t *)sphd__malloc(alloc, (ncell + 1) * sizeof(uint32_t));
+        L->items = (uint32_t *)sphd__malloc(alloc, (items ? items : 1) * sizeof(uint32_t));
+    }
+    if (w) w->phi = (double *)sphd__malloc(alloc, 3 * S->nv * sizeof(double));
+    if (!w || !L || !L->v || !L->t || !L->start || !L->items || !w->phi) {
+        if (L) {
+            sphd__free(alloc, L->v); sphd__free(alloc, L->t); sphd__free(alloc, L->start);
+            sphd__free(alloc, L->items); sphd__free(alloc, L);
+        }
+        if (w) { sphd__free(alloc, w->phi); sphd__free(alloc, w); }
+        sphd__free(alloc, ws);
+        return SPHD_ERR_NOMEM;
+    }
+    memcpy(L->v, S->v, 3 * S->nv * sizeof(double));
+    memcpy(L->t, S->t, 3 * S->nt * sizeof(uint32_t));
+    memcpy(L->start, S->start, (ncell + 1) * sizeof(uint32_t));
+    memcpy(L->items, S->items, items * sizeof(uint32_t));
+    memcpy(w->phi, tw->phi, 3 * S->nv * sizeof(double));
+    w->loc = L;
+    w->alloc = sphd__copy_alloc(alloc);
+    sphd__free(alloc, ws);
+    *warp = w;
+    return SPHD_OK;
+}
+#endif
+
+#ifndef SPH_DEMONS_NO_MALLOC
 /* ==== the chain: reference landmarks onto a subject ========================================== */
 SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface *out,
                                            sphd_real **own, sphd_map_info *mi,
