@@ -252,6 +252,20 @@ static void test_sph_demons(void **state)
                         (double)g_sphere[3 * i + 2] * g_sphere[3 * i + 2]);
         assert_true(fabs(r - 1) < 1e-4);
     }
+    /* Spherical Demons of the surface onto itself (levels 2, 3): the warp is near the identity */
+    {
+        sphd_surface fs; sphd_demons_params dp; sphd_demons_info di; sphd_warp *w = NULL;
+        fs.verts = g_sv; fs.sphere = g_sphere; fs.nv = g_nv; fs.tris = g_t; fs.nt = g_nt; fs.feature = NULL;
+        memset(&dp, 0, sizeof dp);
+        dp.nlevels = 2; dp.levels[0] = 2; dp.levels[1] = 3;
+        assert_int_equal(sphd_demons_workspace_size(&need, &fs, &fs, &dp), SPHD_OK);
+        assert_true(need > 0 && need <= ARENA_BYTES);
+        assert_int_equal(sphd_demons_ws(&w, &di, &fs, &fs, &dp, arena.b, need - 1), SPHD_ERR_WORKSPACE);
+        assert_int_equal(sphd_demons_ws(&w, &di, &fs, &fs, &dp, arena.b, need), SPHD_OK);
+        assert_int_equal(sphd_warp_apply(w, o, in, 1), SPHD_OK);
+        assert_true(fabs((double)o[2] - 1) < 0.05);   /* the north pole stays near itself */
+        assert_true(di.cost_end[1] < 0.05);
+    }
 }
 
 /* ccbd.h: the caller's allocator over a static arena (bump, frees counted). */

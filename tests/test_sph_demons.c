@@ -1038,6 +1038,51 @@ static void test_huge_values(void **state)
 }
 
 /* ---- allocation failure: every k fails cleanly (cmocka checks the leaks) ---- */
+/* sphd_demons_ws: the same warp as sphd_demons (same mapped points, bit for bit), also at the
+   default levels (2562-40962 vertices: the 8-items-per-triangle bound of the icosphere locators
+   is exercised at its sizes); WORKSPACE one byte below the size */
+static void test_demons_ws(void **state)
+{
+    dsetup d;
+    sphd_surface fs, ms;
+    sphd_demons_params p;
+    sphd_demons_info da, db;
+    sphd_warp *w = NULL, *w2 = NULL;
+    sphd_real *o, *o2;
+    size_t need = 0;
+    unsigned char *ws;
+    int pass;
+    (void)state;
+    dsetup_make(&d);
+    fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt; fs.feature = NULL;
+    ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt; ms.feature = NULL;
+    o = (sphd_real *)malloc(3 * d.a.nv * sizeof(sphd_real));
+    o2 = (sphd_real *)malloc(3 * d.a.nv * sizeof(sphd_real));
+    for (pass = 0; pass < 2; pass++) {
+        if (pass == 0) small_levels(&p); else memset(&p, 0, sizeof p);
+        assert_int_equal(sphd_demons_workspace_size(&need, &fs, &ms, &p), SPHD_OK);
+        assert_true(need > 0);
+        ws = (unsigned char *)malloc(need + 3);
+        assert_int_equal(sphd_demons(&w, &da, &fs, &ms, &p, NULL), SPHD_OK);
+        assert_int_equal(sphd_demons_ws(&w2, &db, &fs, &ms, &p, ws + 3, need), SPHD_OK);
+        assert_int_equal(sphd_warp_apply(w, o, d.sa, d.a.nv), SPHD_OK);
+        assert_int_equal(sphd_warp_apply(w2, o2, d.sa, d.a.nv), SPHD_OK);
+        assert_memory_equal(o, o2, 3 * d.a.nv * sizeof(sphd_real));
+        assert_memory_equal(da.cost_end, db.cost_end, sizeof da.cost_end);
+        assert_int_equal(da.flipped, db.flipped);
+        sphd_warp_destroy(w);
+        w2 = NULL;
+        assert_int_equal(sphd_demons_ws(&w2, &db, &fs, &ms, &p, ws, need - 1), SPHD_ERR_WORKSPACE);
+        assert_null(w2);
+        free(ws);
+    }
+    assert_int_equal(sphd_demons_workspace_size(NULL, &fs, &ms, &p), SPHD_ERR_ARG);
+    p.levels[0] = 9;
+    assert_int_equal(sphd_demons_workspace_size(&need, &fs, &ms, &p), SPHD_ERR_ARG);
+    free(o); free(o2);
+    dsetup_free(&d);
+}
+
 /* _ws forms: the same bytes as the allocating forms (which wrap them), any workspace alignment,
    and WORKSPACE (never NOMEM, never a write) below the size the query gives */
 static void test_ws_forms(void **state)
@@ -1225,6 +1270,7 @@ int main(void)
         cmocka_unit_test(test_qem_bad),
         cmocka_unit_test(test_huge_values),
         cmocka_unit_test(test_ws_forms),
+        cmocka_unit_test(test_demons_ws),
         cmocka_unit_test(test_nomem),
         cmocka_unit_test(test_allocator),
     };
