@@ -2916,7 +2916,8 @@ SPHD__PRIV void sphd__arena_free(void *p, void *user)
 SPHD__PRIV sphd_allocator sphd__arena_init(sphd__arena *a, void *ws, size_t bytes)
 {
     sphd_allocator al;
-    a->base = (char *)ws; a->cap = bytes; a->used = a->last = 0;
+    size_t skip = (16 - (uintptr_t)ws % 16) % 16;   /* blocks 16-aligned in memory */
+    a->base = (char *)ws + skip; a->cap = bytes > skip ? bytes - skip : 0; a->used = a->last = 0;
     al.alloc = sphd__arena_alloc; al.free = sphd__arena_free; al.user = a;
     return al;
 }
