@@ -21,13 +21,13 @@
 
    WHAT IT DOES
      sphd_mesh_topology   V - E + F, components, boundary / non-manifold edges, genus.
-     sphd_qem_simplify    Garland & Heckbert 1997 quadric error metrics: binary heap with version
+     sphd_qem_simplify(_ws)  Garland & Heckbert 1997 quadric error metrics: 4-ary heap with version
                           stamps, optimal placement (endpoints / midpoint when the 3x3 is singular),
                           link condition (Dey et al. 1999) so genus is kept, normal-flip test,
                           locked vertices never move and are never removed, boundary vertices
                           only slide along the boundary onto boundary vertices; non-edge pairs
                           under a distance threshold optional (off).
-     sphd_conformal_map   genus-0 closed manifold mesh -> unit sphere: Choi, Lam & Lui 2015
+     sphd_conformal_map(_ws)  genus-0 closed manifold mesh -> unit sphere: Choi, Lam & Lui 2015
                           (FLASH): cotangent Laplacian with the most regular triangle fixed as the
                           "big triangle", inverse stereographic projection, size balancing of the
                           north and south triangles, south-pole correction by the linear Beltrami
@@ -46,7 +46,7 @@
      sphd_sphere_delaunay  spherical Delaunay triangulation of points on the unit sphere as their
                           convex hull (incremental; the empty-circumcircle property on the sphere
                           is the hull's faces being supporting planes).
-     sphd_demons          Spherical Demons (Yeo et al. 2010) on icosahedral levels (default 4, 5,
+     sphd_demons(_ws)     Spherical Demons (Yeo et al. 2010) on icosahedral levels (default 4, 5,
                           6 = 2562, 10242, 40962 vertices): features from increasingly less
                           smoothed surfaces, rotation search before each level, Gauss-Newton demons
                           step in tangent planes (step <= sigma_x / 2), smoothing of the update,
@@ -70,10 +70,11 @@
      SPH_DEMONS_STATIC     all functions static (implies SPH_DEMONS_IMPLEMENTATION)
      SPH_DEMONS_DEF        linkage of the API (default extern)
      SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
-     SPH_DEMONS_NO_MALLOC  removes every allocating call (no _ws forms yet: what stays is
-                           sphd_result_string, sphd_topology_describe, sphd_icosphere_counts,
-                           sphd_locate, sphd_warp_apply, sphd_sh_count, sphd_sh_basis,
-                           sphd_sh_eval, sphd_sh_ellipsoid)
+     SPH_DEMONS_NO_MALLOC  removes every allocating call; what stays: the _ws calls and their
+                           _workspace_size queries (QEM, conformal map, demons), sphd_result_string,
+                           sphd_topology_describe, sphd_icosphere_counts, sphd_locate,
+                           sphd_warp_apply, sphd_locator_destroy, sphd_warp_destroy,
+                           sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid
      SPH_DEMONS_MALLOC(n,u), SPH_DEMONS_FREE(p,u)   allocator (both or neither)
      SPH_DEMONS_ASSERT(x)  programmer-error checks (default assert)
 
@@ -87,10 +88,15 @@
      topology ~ 8 n + 24 f; conformal map ~ 350 n (40962 vertices: ~14 MB; matrix, IC(0)
      factor, CG vectors); locator ~ 24 n + 12 f + 4 g^3 + 4 x (cells overlapped, ~ 8 f), grid
      g = sqrt(f)/4 cells per axis, at most 128; demons ~ 500 N + 4 g^3 for the finest icosphere
-     (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 230 n + 75 f; area
+     (N = 40962: ~ 22 MB) plus a locator and 80 n per input; QEM ~ 200 n + 80 f; area
      correction ~ 250 n + 16 f (matrix, IC(0) factor, CG vectors); curvature landmarks the
      mean curvature's + 9 n; farthest points 8 n; Delaunay ~ 80 n; expansion 8 K^2 + 32 n
      (K = (L+1)^2, 169 at L 12); sphd_spharm: the largest of these plus 3 n + 3 K reals.
+     The _ws calls need exactly their _workspace_size (any alignment; WORKSPACE below it), and
+     the allocating forms allocate that. The map's and demons' sizes count every block of the
+     code as if none were freed (a bump arena), so they exceed the peaks above: map ~ 480 n
+     (40962 vertices: 19.7 MB), demons the sum over its levels (defaults, 10k-vertex inputs:
+     41 MB); QEM 29524 vertices / 59044 faces: 10.8 MB.
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n, degree > SPHD_SH_MAX_DEGREE,
@@ -101,8 +107,8 @@
      sphere: outputs still written, the count in the info), OVERFLOW -6, TOO_FEW -7 (fewer
      vertices than (L+1)^2 basis functions, fewer distinct points than farthest points asked),
      DEGENERATE -8 (a zero-area or repeated-index triangle, a singular expansion or ellipsoid,
-     points not in general position for the Delaunay triangulation). sphd_result_string()
-     names each.
+     points not in general position for the Delaunay triangulation), WORKSPACE -9 (a _ws call's
+     workspace NULL or below its _workspace_size). sphd_result_string() names each.
 
    THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
 
@@ -110,11 +116,23 @@
      conformal map: two sparse SPD solves (IC(0)-preconditioned CG, two right-hand sides at
      once, iterations ~ sqrt(n)): 40962 vertices 1.0 s, 163842 8.6 s. Demons O(iterations N
      (squarings + 2)) point locations: default levels 0.9 s. QEM O(f log f): 60k -> 6k faces
-     ~80-100 ms (meshoptimizer 1.3: 22 ms). Area correction: one IC(0)-CG Poisson solve per
-     step, 3-40 steps: synth.h bean 10k vertices 0.14 s, bone 10k 2.4 s. Expansion O(n K^2):
-     10k vertices at L 12 0.15 s.
+     ~40-50 ms (meshoptimizer 1.3 in the same runs ~22-26 ms). Area correction: one IC(0)-CG
+     Poisson solve per step, 3-40 steps: synth.h bean 10k vertices 0.14 s, bone 10k 2.4 s.
+     Expansion O(n K^2): 10k vertices at L 12 0.15 s.
 
    CHANGES
+     0.4.0  (2026-12-17) Caller-workspace forms (issue 11's convention): sphd_qem_workspace_size +
+            sphd_qem_simplify_ws, sphd_conformal_map_workspace_size + sphd_conformal_map_ws,
+            sphd_demons_workspace_size (data-dependent: returns a code, the size through its
+            first argument) + sphd_demons_ws; they remain under SPH_DEMONS_NO_MALLOC and the
+            allocating calls wrap them (same outputs). SPHD_ERR_WORKSPACE (-9).
+            sphd_qem_info.mean_error (appended). QEM about 2x faster (16-byte heap nodes with
+            one version stamp, a small hot heap over cold candidates, one fan walk for the link
+            and flip tests): the same output bytes on the bench mesh; candidates whose costs
+            round to the same float may be taken in another order than in 0.3 (other meshes
+            can differ in a few collapses). sphd_locator_destroy / sphd_warp_destroy declared in
+            every configuration. The allocating map and demons now hold their whole workspace
+            (MEMORY).
      0.3.1  (2026-12-17) sphd_farthest_points measures from every seed (it took the distances
             from the last seed only, so an earlier seed could be picked again: the uniform
             prototype's spherical triangulation then failed and fell back to QEM).
@@ -463,10 +481,8 @@ SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
                                                     const uint32_t *tris, size_t nt, size_t want,
                                                     const sphd_allocator *alloc);
 /* Farthest-point sampling: ids[0..want) begin with the first seeds (vertex 0 when nseed is 0),
-   then each next id is the vertex farthest (Euclidean) from the last seed and the ids added
-   after it. Only the last seed starts the distances (the ssm tool's behaviour, kept so its
-   uniform outputs stay the same): with several seeds an earlier seed can be chosen again.
-   TOO_FEW: fewer distinct points than want (ids partly written). */
+   then each next id is the vertex farthest (Euclidean) from all the ids so far, seeds included
+   (since 0.3.1). TOO_FEW: fewer distinct points than want (ids partly written). */
 SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
                                                 const uint32_t *seeds, size_t nseed, size_t want,
                                                 const sphd_allocator *alloc);
@@ -1374,7 +1390,7 @@ SPHD__PRIV size_t sphd__qem_ring(sphd__qem *q, uint32_t v)
     q->stamp++;
     while (c != SPHD_NONE) {
         uint32_t f = c / 3, nx = q->next[c];
-        if (q->fdead[f]) {
+        if (q->tri[3 * f] == SPHD_NONE) {
             if (prev == SPHD_NONE) q->head[v] = nx; else q->next[prev] = nx;
             if (q->tail[v] == c) q->tail[v] = prev;
         } else {
@@ -1484,7 +1500,7 @@ SPHD__PRIV int sphd__qem_check(sphd__qem *q, uint32_t s, uint32_t r, const doubl
     q->stamp++;
     for (c = q->head[s]; c != SPHD_NONE;) {
         uint32_t f = c / 3, nx = q->next[c];
-        if (q->fdead[f]) {
+        if (q->tri[3 * f] == SPHD_NONE) {
             if (prev == SPHD_NONE) q->head[s] = nx; else q->next[prev] = nx;
             if (q->tail[s] == c) q->tail[s] = prev;
         } else {
@@ -1499,7 +1515,7 @@ SPHD__PRIV int sphd__qem_check(sphd__qem *q, uint32_t s, uint32_t r, const doubl
     for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
         uint32_t f = c / 3, k = c % 3, o[2];
         int j;
-        if (q->fdead[f]) continue;
+        if (q->tri[3 * f] == SPHD_NONE) continue;
         o[0] = q->tri[3*f+(k+1)%3]; o[1] = q->tri[3*f+(k+2)%3];
         if (o[0] == s || o[1] == s) { if (nsh < 2) apex[nsh] = o[0] == s ? o[1] : o[0]; nsh++; }
         else if (!flip && !sphd__qem_face_ok(q, Pr, o[0], o[1], p)) flip = 1;
@@ -1520,11 +1536,12 @@ SPHD__PRIV void sphd__qem_collapse(sphd__qem *q, const sphd__qe *e, const double
     int k;
     for (c = q->head[r]; c != SPHD_NONE; c = q->next[c]) {
         uint32_t f = c / 3;
-        if (q->fdead[f]) continue;
+        if (q->tri[3 * f] == SPHD_NONE) continue;
         if (q->tri[3 * f] == s || q->tri[3 * f + 1] == s || q->tri[3 * f + 2] == s) {
             q->fdead[f] = 1;
             q->alive_t--;
             q->nf[q->tri[3 * f]]--; q->nf[q->tri[3 * f + 1]]--; q->nf[q->tri[3 * f + 2]]--;
+            q->tri[3 * f] = SPHD_NONE;   /* the fan walks read this, not fdead (one line less) */
         } else { q->tri[c] = s; q->nf[s]++; }
     }
     if (q->head[r] != SPHD_NONE) {
