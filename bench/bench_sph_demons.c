@@ -262,8 +262,9 @@ static void bench_qem(void)
         tm[k] = now() - t0;
         if (k < 4) sphd_mesh_free(&o);
     }
-    printf("  sph_demons.h: median of 5 %.1f ms CPU, %lu faces, max error %.4f mm, %lu collapses\n",
-           1e3 * median(tm, 5), (unsigned long)o.nt, qi.max_error, (unsigned long)qi.collapses);
+    printf("  sph_demons.h: median of 5 %.1f ms CPU, %lu faces, collapse error max %.4f mean %.5f mm, "
+           "%lu collapses\n", 1e3 * median(tm, 5), (unsigned long)o.nt, qi.max_error, qi.mean_error,
+           (unsigned long)qi.collapses);
     sphd_mesh_free(&o);
     f = fopen("/tmp/bench_sph_demons_qem.bin", "wb");
     if (f) {
