@@ -3008,26 +3008,25 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map_ws(sphd_real *sphere, sphd_map_inf
 
 #ifndef SPH_DEMONS_NO_MALLOC
 
+/* sphd_conformal_map_ws on an allocated workspace */
 SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *info,
                                               const sphd_real *verts, size_t nv,
                                               const uint32_t *tris, size_t nt,
                                               const sphd_map_params *p, const sphd_allocator *alloc)
 {
     sphd_map_info tmp;
-    double *S;
+    size_t need;
+    void *ws;
     sphd_result r;
-    size_t i;
     if (!info) info = &tmp;
     memset(info, 0, sizeof *info);
     if (!sphere) return SPHD_ERR_ARG;
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    if (nv > ((size_t)-1) / (24 * sizeof(double))) return SPHD_ERR_OVERFLOW;
-    S = (double *)sphd__malloc(alloc, 3 * nv * sizeof(double));
-    if (!S) return SPHD_ERR_NOMEM;
-    r = sphd__map_run(S, info, verts, nv, tris, nt, p, alloc);
-    if (r == SPHD_OK || r == SPHD_ERR_NOCONVERGE)
-        for (i = 0; i < 3 * nv; i++) sphere[i] = (sphd_real)S[i];
-    sphd__free(alloc, S);
+    if ((need = sphd_conformal_map_workspace_size(nv, nt)) == 0) return SPHD_ERR_OVERFLOW;
+    ws = sphd__malloc(alloc, need);
+    if (!ws) return SPHD_ERR_NOMEM;
+    r = sphd_conformal_map_ws(sphere, info, verts, nv, tris, nt, p, ws, need);
+    sphd__free(alloc, ws);
     return r;
 }
 #endif
