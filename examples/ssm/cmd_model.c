@@ -45,6 +45,93 @@ static void num_or_null(char *buf, size_t n, const char *fmt, int width, double 
 
 #define NEED_ARG(opt) do { if (a + 1 >= argc) { fprintf(stderr, "ssm: %s needs a value\n", opt); goto usage; } } while (0)
 
+/* Step of cmd_eval: the artificial shapes of `ssm augment --out DIR` appended to the nf real
+   files (the seed's protocol, CCBD: leave-one-out over the real shapes only, the artificial ones
+   always in training, specificity against the real shapes); src[i] = the real shape artificial
+   shape i was made from (left out with it), (size_t)-1 for shapes sampled from a model of all
+   (counted in *n_model_made). 0, or -1 with the message printed. */
+static int eval_add_augment(const char *augment, int nf, char ***files, char ***aug, char ***aug_src, size_t *n_aug,
+                            size_t **src_out, size_t *n_model_made)
+{
+    char **all;
+    size_t i, *src;
+    if (cli_augment_files(augment, aug, aug_src, n_aug)) return -1;
+    src = (size_t *)malloc((*n_aug ? *n_aug : 1) * sizeof *src);
+    if (!src) { fprintf(stderr, "ssm eval: out of memory\n"); return -1; }
+    *src_out = src;
+    for (i = 0; i < *n_aug; i++) {
+        int f;
+        src[i] = (size_t)-1;
+        for (f = 0; f < nf; f++) if ((*aug_src)[i] && !strcmp((*aug_src)[i], (*files)[f])) { src[i] = (size_t)f; break; }
+        if (!(*aug_src)[i]) (*n_model_made)++;
+    }
+    if (*n_model_made)
+        fprintf(stderr, "ssm eval: note: %lu artificial shapes were sampled from a model of all the real shapes "
+                        "(pcafem/covedit): every fold sees them, so G(M) is not an independent leave-one-out\n",
+                (unsigned long)*n_model_made);
+    all = (char **)realloc(*files, ((size_t)nf + *n_aug + 1) * sizeof(char *));
+    if (!all) { fprintf(stderr, "ssm eval: out of memory\n"); return -1; }
+    *files = all;
+    for (i = 0; i < *n_aug; i++) all[nf + (int)i] = (*aug)[i];
+    return 0;
+}
+
+/* Steps of cmd_eval: the result as JSON (docs/cli.md) or as the table; a value not computed (G
+   with K = 2, --no-spec-mm) is null in both. */
+static void eval_print_json(const ssm_eval_result *rp, const size_t *modes, size_t nm, size_t Kr, size_t N,
+                            size_t samples, uint64_t seed, const char *augment, size_t n_aug, size_t n_model_made,
+                            int align, int uniform)
+{
+    const ssm_eval_result res = *rp;
+    printf("{\n  \"shapes\": %lu,\n  \"points\": %lu,\n  \"samples\": %lu,\n  \"seed\": %llu,\n",
+           (unsigned long)Kr, (unsigned long)N, (unsigned long)samples, (unsigned long long)seed);
+    if (augment) {
+        printf("  \"augment\": "); cli_json_string(stdout, augment);
+        printf(",\n  \"artificial_shapes\": %lu,\n  \"artificial_from_a_model_of_all\": %lu,\n"
+               "  \"protocol\": \"leave-one-out over the real shapes; the artificial ones in training except those made from the left-out shape; specificity against the real shapes\",\n",
+               (unsigned long)n_aug, (unsigned long)n_model_made);
+    }
+    printf("  \"align\": \"%s\",\n  \"sampling\": \"%s\",\n", align_name(align), uniform ? "uniform3" : "gaussian");
+    printf("  \"conventions\": {\"_mm\": \"mean per-vertex Euclidean distance (input units, mm)\", "
+           "\"_sq\": \"squared norm of the whole 3N shape-vector difference (Davies)\"},\n");
+    cli_json_size_array(stdout, "modes", modes, nm, 0);
+    {
+        const struct { const char *key; const double *v; } cols[] = {
+            {"variance", res.variance}, {"compactness", res.compactness}, {"compactness_sd", res.compactness_sd},
+            {"compactness_ratio", res.compactness_ratio}, {"generalization_mm", res.gen_mm},
+            {"generalization_mm_sd", res.gen_mm_sd}, {"generalization_sq", res.gen_sq},
+            {"generalization_sq_sd", res.gen_sq_sd}, {"specificity_mm", res.spec_mm},
+            {"specificity_mm_sd", res.spec_mm_sd}, {"specificity_sq", res.spec_sq}, {"specificity_sq_sd", res.spec_sq_sd}};
+        size_t c, ncol = sizeof cols / sizeof cols[0];
+        for (c = 0; c < ncol; c++) cli_json_array(stdout, cols[c].key, cols[c].v, nm, c + 1 == ncol);
+    }
+    printf("}\n");
+}
+
+static void eval_print_table(const ssm_eval_result *rp, const size_t *modes, size_t nm, size_t Kr, size_t N,
+                             size_t samples, uint64_t seed, const char *augment, size_t n_aug, int align, int uniform)
+{
+    const ssm_eval_result res = *rp;
+    size_t i;
+    printf("# %lu shapes, %lu points, %s alignment, %lu specificity samples (seed %llu, %s)\n",
+           (unsigned long)Kr, (unsigned long)N, align_name(align), (unsigned long)samples,
+           (unsigned long long)seed, uniform ? "uniform +-3 sd" : "gaussian");
+    if (augment)
+        printf("# + %lu artificial shapes from %s, always in training (leave-one-out over the real shapes only)\n",
+               (unsigned long)n_aug, augment);
+    printf("# _mm: mean per-vertex distance (mm); _sq: squared norm of the 3N shape vector (Davies)\n");
+    printf("%4s %12s %12s %7s %10s %9s %10s %9s %12s %12s\n", "M", "variance", "C(M)", "C/total",
+           "G_mm", "G_mm_sd", "S_mm", "S_mm_sd", "G_sq", "S_sq");
+    for (i = 0; i < nm; i++) {   /* a value not computed (G with K = 2, --no-spec-mm) is null, as in --json */
+        char c[6][16];
+        num_or_null(c[0], 16, "%10.5g", 10, res.gen_mm[i]); num_or_null(c[1], 16, "%9.4g", 9, res.gen_mm_sd[i]);
+        num_or_null(c[2], 16, "%10.5g", 10, res.spec_mm[i]); num_or_null(c[3], 16, "%9.4g", 9, res.spec_mm_sd[i]);
+        num_or_null(c[4], 16, "%12.6g", 12, res.gen_sq[i]); num_or_null(c[5], 16, "%12.6g", 12, res.spec_sq[i]);
+        printf("%4lu %12.6g %12.6g %7.4f %s %s %s %s %s %s\n", (unsigned long)modes[i],
+               res.variance[i], res.compactness[i], res.compactness_ratio[i], c[0], c[1], c[2], c[3], c[4], c[5]);
+    }
+}
+
 int cmd_eval(int argc, char **argv)
 {
     int json = 0, a, nf = 0, align = SSM_ALIGN_SIMILARITY, uniform = 0, skip_spec_mm = 0;
@@ -84,28 +171,8 @@ int cmd_eval(int argc, char **argv)
     Kr = (size_t)nf;
     if (segment) { rc = cli_eval_segment(nf, files, segment, segment_init, json); goto done; }
     if (augment) {
-        /* the seed's protocol (CCBD): leave-one-out over the real shapes only, the artificial
-           ones always in training; specificity against the real shapes */
-        char **all;
         if (nf < 3) { fprintf(stderr, "ssm eval: --augment needs at least 3 real shapes, got %d\n", nf); goto usage; }
-        if (cli_augment_files(augment, &aug, &aug_src, &n_aug)) goto done;
-        /* the real shape each artificial one was made from: left out with it */
-        src = (size_t *)malloc(n_aug * sizeof *src);
-        if (!src) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
-        for (i = 0; i < n_aug; i++) {
-            int f;
-            src[i] = (size_t)-1;
-            for (f = 0; f < nf; f++) if (aug_src[i] && !strcmp(aug_src[i], files[f])) { src[i] = (size_t)f; break; }
-            if (!aug_src[i]) n_model_made++;
-        }
-        if (n_model_made)
-            fprintf(stderr, "ssm eval: note: %lu artificial shapes were sampled from a model of all the real shapes "
-                            "(pcafem/covedit): every fold sees them, so G(M) is not an independent leave-one-out\n",
-                    (unsigned long)n_model_made);
-        all = (char **)realloc(files, ((size_t)nf + n_aug + 1) * sizeof(char *));
-        if (!all) { fprintf(stderr, "ssm eval: out of memory\n"); goto done; }
-        files = all;
-        for (i = 0; i < n_aug; i++) files[nf + (int)i] = aug[i];
+        if (eval_add_augment(augment, nf, &files, &aug, &aug_src, &n_aug, &src, &n_model_made)) goto done;
     }
     if (cli_load_shapes("eval", nf + (int)n_aug, files, &X, &N, NULL, NULL)) goto done;
     K = Kr + n_aug;
@@ -137,49 +204,8 @@ int cmd_eval(int argc, char **argv)
     }
     if (skip_spec_mm) for (i = 0; i < nm; i++) res.spec_mm[i] = res.spec_mm_sd[i] = NAN;
     if (K < 3) for (i = 0; i < nm; i++) res.gen_mm[i] = res.gen_mm_sd[i] = res.gen_sq[i] = res.gen_sq_sd[i] = NAN;
-    if (json) {
-        printf("{\n  \"shapes\": %lu,\n  \"points\": %lu,\n  \"samples\": %lu,\n  \"seed\": %llu,\n",
-               (unsigned long)Kr, (unsigned long)N, (unsigned long)samples, (unsigned long long)seed);
-        if (augment) {
-            printf("  \"augment\": "); cli_json_string(stdout, augment);
-            printf(",\n  \"artificial_shapes\": %lu,\n  \"artificial_from_a_model_of_all\": %lu,\n"
-                   "  \"protocol\": \"leave-one-out over the real shapes; the artificial ones in training except those made from the left-out shape; specificity against the real shapes\",\n",
-                   (unsigned long)n_aug, (unsigned long)n_model_made);
-        }
-        printf("  \"align\": \"%s\",\n  \"sampling\": \"%s\",\n", align_name(align), uniform ? "uniform3" : "gaussian");
-        printf("  \"conventions\": {\"_mm\": \"mean per-vertex Euclidean distance (input units, mm)\", "
-               "\"_sq\": \"squared norm of the whole 3N shape-vector difference (Davies)\"},\n");
-        cli_json_size_array(stdout, "modes", modes, nm, 0);
-        {
-            const struct { const char *key; const double *v; } cols[] = {
-                {"variance", res.variance}, {"compactness", res.compactness}, {"compactness_sd", res.compactness_sd},
-                {"compactness_ratio", res.compactness_ratio}, {"generalization_mm", res.gen_mm},
-                {"generalization_mm_sd", res.gen_mm_sd}, {"generalization_sq", res.gen_sq},
-                {"generalization_sq_sd", res.gen_sq_sd}, {"specificity_mm", res.spec_mm},
-                {"specificity_mm_sd", res.spec_mm_sd}, {"specificity_sq", res.spec_sq}, {"specificity_sq_sd", res.spec_sq_sd}};
-            size_t c, ncol = sizeof cols / sizeof cols[0];
-            for (c = 0; c < ncol; c++) cli_json_array(stdout, cols[c].key, cols[c].v, nm, c + 1 == ncol);
-        }
-        printf("}\n");
-    } else {
-        printf("# %lu shapes, %lu points, %s alignment, %lu specificity samples (seed %llu, %s)\n",
-               (unsigned long)Kr, (unsigned long)N, align_name(align), (unsigned long)samples,
-               (unsigned long long)seed, uniform ? "uniform +-3 sd" : "gaussian");
-        if (augment)
-            printf("# + %lu artificial shapes from %s, always in training (leave-one-out over the real shapes only)\n",
-                   (unsigned long)n_aug, augment);
-        printf("# _mm: mean per-vertex distance (mm); _sq: squared norm of the 3N shape vector (Davies)\n");
-        printf("%4s %12s %12s %7s %10s %9s %10s %9s %12s %12s\n", "M", "variance", "C(M)", "C/total",
-               "G_mm", "G_mm_sd", "S_mm", "S_mm_sd", "G_sq", "S_sq");
-        for (i = 0; i < nm; i++) {   /* a value not computed (G with K = 2, --no-spec-mm) is null, as in --json */
-            char c[6][16];
-            num_or_null(c[0], 16, "%10.5g", 10, res.gen_mm[i]); num_or_null(c[1], 16, "%9.4g", 9, res.gen_mm_sd[i]);
-            num_or_null(c[2], 16, "%10.5g", 10, res.spec_mm[i]); num_or_null(c[3], 16, "%9.4g", 9, res.spec_mm_sd[i]);
-            num_or_null(c[4], 16, "%12.6g", 12, res.gen_sq[i]); num_or_null(c[5], 16, "%12.6g", 12, res.spec_sq[i]);
-            printf("%4lu %12.6g %12.6g %7.4f %s %s %s %s %s %s\n", (unsigned long)modes[i],
-                   res.variance[i], res.compactness[i], res.compactness_ratio[i], c[0], c[1], c[2], c[3], c[4], c[5]);
-        }
-    }
+    if (json) eval_print_json(&res, modes, nm, Kr, N, samples, seed, augment, n_aug, n_model_made, align, uniform);
+    else eval_print_table(&res, modes, nm, Kr, N, samples, seed, augment, n_aug, align, uniform);
     rc = CLI_OK;
     goto done;
 usage:
