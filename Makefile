@@ -66,6 +66,14 @@ $(B)/test_%_float: tests/test_%.c $(HEADERS) $(EX_HDRS) $(wildcard tests/*.c tes
 $(B)/asan/test_%: tests/test_%.c $(HEADERS) $(EX_HDRS) $(wildcard tests/*.c tests/*.h) | $(B)/asan
 	$(CC) $(CFLAGS_) -O1 $(SAN) -o $@ $< -lcmocka $(LDLIBS_)
 
+# Tests that only drive the ssm tool (their own code is the harness: shape_io/synth calls that
+# test_io, test_synth and test_faults run under the sanitizers themselves): their sanitized run
+# is the plain binary driving the sanitized tool ($(B)/asan/ssm, SHAPEKIT_SANITIZED=1), which is
+# what that run is for; compiling the harness with ASan too cost about 30 s of CPU each.
+ASAN_HARNESS := test_cli test_cli_surface test_correspondence test_report
+$(patsubst %,$(B)/asan/%,$(ASAN_HARNESS)): $(B)/asan/%: $(B)/% | $(B)/asan
+	cp $< $@
+
 $(B)/bench_%: bench/bench_%.c $(HEADERS) $(EX_HDRS) | $(B)
 	$(CC) $(CFLAGS_) -O3 -march=native $(BENCH_FLAGS) -o $@ $< $(BENCH_LIBS) $(LDLIBS_)
 
