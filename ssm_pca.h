@@ -391,6 +391,54 @@ SSM_PCA_DEF ssm_result ssm_gram_finish(ssm_gram *g, double *coef, ssm_real *vari
 SSM_PCA_DEF void ssm_modes_add_shape(ssm_real *modes, double *sum, const double *coef, size_t n_modes,
                                      size_t i, const ssm_real *x, const ssm_real *ref, size_t dim);
 
+/* ---- the leading eigenpairs only (0.6.0) ----
+   ssm_eigen_top_ws: the n_want largest eigenvalues and their unit eigenvectors of a symmetric
+   positive semidefinite n x n matrix a (a Gram or a covariance; row-major, not modified), by
+   Chebyshev-filtered subspace iteration with Rayleigh-Ritz and locking (Zhou & Saad 2007,
+   "A Chebyshev-Davidson algorithm for large symmetric eigenproblems", SIAM J. Matrix Anal.
+   Appl. 29; Saad, "Numerical Methods for Large Eigenvalue Problems", 2nd ed. 2011, sections
+   4.3 and 7.4): a block of b vectors (seeded random start) is filtered by the Chebyshev
+   polynomial that damps [0, theta_b] (theta_b the block's smallest Ritz value) and amplifies
+   what lies above, orthonormalised (Gram-Schmidt twice), rotated to the Ritz vectors of
+   a restricted to it; a leading Ritz pair is locked (deflated from the next filters) once
+   |a v - theta v| <= tol theta_1. Cost per product O(n^2 b) on the Gram kernels, against the
+   O(n^3) of ssm_eigen_sym; a vector's accuracy is about residual / gap (info->vector_error).
+   Deterministic: the same seed gives the same bits. w: n_want, descending; v: n_want x n
+   (row j the unit eigenvector of w[j]); info may be NULL. NOCONVERGE after max_iter rounds:
+   the best pairs so far are written and info says how far they are. Eigenvalues below 0
+   (an indefinite a) are amplified like wanted ones: give PSD matrices. When b >= n the dense
+   solver (ssm_eigen_sym) runs on a copy instead. */
+typedef struct ssm_eigen_top_params {
+    size_t block;      /* vectors iterated together, 0 = n_want + max(16, n_want / 2), at most n */
+    int max_iter;      /* filter + Rayleigh-Ritz rounds, 0 = 500 */
+    int degree;        /* highest Chebyshev degree per round, 0 = 16 (lower while the block's
+                          Ritz values are far apart, so no vector outgrows another by 1e10) */
+    double tol;        /* converged: |a v - theta v| <= tol theta_1, 0 = 1e-12 */
+    uint64_t seed;     /* random start (ssm_rng), 0 = 0x5EED; the same seed, the same bits */
+} ssm_eigen_top_params;
+
+typedef struct ssm_eigen_top_info {
+    int rounds;            /* filter + Rayleigh-Ritz rounds run */
+    size_t products;       /* vectors multiplied by a (block products x vectors) */
+    double residual;       /* largest |a v_j - w_j v_j| / w_0 over the pairs returned */
+    double vector_error;   /* largest residual_j / gap_j (gap to the nearest other Ritz value):
+                              the Davis-Kahan estimate of sin(angle to the true eigenvector) */
+} ssm_eigen_top_info;
+
+SSM_PCA_DEF size_t ssm_eigen_top_workspace_size(size_t n, size_t n_want, const ssm_eigen_top_params *p);
+SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t n_want, double *w, double *v,
+                                        const ssm_eigen_top_params *p, ssm_eigen_top_info *info,
+                                        void *ws, size_t ws_bytes);
+/* ssm_gram_finish for the n_want leading modes only, by ssm_eigen_top_ws on the centred Gram:
+   coef (K x n_modes, as ssm_gram_finish), variances (n_want), n_modes (<= n_want: the non-zero
+   ones), total variance (the trace: every mode's, without solving for them). g->g is centred
+   in place (calling again is harmless). ws: ssm_gram_finish_top_workspace_size bytes. */
+SSM_PCA_DEF size_t ssm_gram_finish_top_workspace_size(size_t n_shapes, size_t n_want, const ssm_eigen_top_params *p);
+SSM_PCA_DEF ssm_result ssm_gram_finish_top(ssm_gram *g, double *coef, ssm_real *variances, size_t n_want,
+                                           size_t *n_modes, double *total_variance,
+                                           const ssm_eigen_top_params *p, ssm_eigen_top_info *info,
+                                           void *ws, size_t ws_bytes);
+
 /* ---- streaming 3N x 3N scatter: one pass, shapes in any order, memory O(9N^2) ---- */
 SSM_PCA_DEF size_t ssm_scatter_storage_size(size_t dim, size_t max_rows);
 SSM_PCA_DEF ssm_result ssm_scatter_init(ssm_scatter *s, size_t dim, const ssm_real *ref, size_t max_rows,
@@ -1822,6 +1870,247 @@ SSM_PCA_DEF void ssm_modes_add_shape(ssm_real *modes, double *sum, const double 
         else for (q = 0; q < dim; ++q) mj[q] = (ssm_real)(mj[q] + c * (double)x[q]);
     }
     if (sum) for (q = 0; q < dim; ++q) sum[q] += x[q];
+}
+
+/* ---------------------------------------------------------------- leading eigenpairs */
+SSM__PRIV size_t ssm__top_block(size_t n, size_t nw, const ssm_eigen_top_params *p)
+{
+    size_t b = (p && p->block) ? p->block : nw + (nw / 2 > 16 ? nw / 2 : 16);
+    if (b < nw) b = nw;
+    return b > n ? n : b;
+}
+
+SSM_PCA_DEF size_t ssm_eigen_top_workspace_size(size_t n, size_t nw, const ssm_eigen_top_params *p)
+{
+    size_t b, t, u;
+    if (n == 0 || nw == 0 || nw > n) return 0;
+    b = ssm__top_block(n, nw, p);
+    if (b >= n) {   /* dense: a copy, eigenvalues, 2n work */
+        if (!ssm__mul(n, n, &t) || !ssm__add(t, 3 * n, &t)) return 0;
+        return ssm__dbytes(t);
+    }
+    /* V, Y (b x n), C (n x b); packed panels ceil24(n) and ceil24(b) x 256; H (b x b); 6b */
+    if (!ssm__mul(b, n, &t) || !ssm__mul(t, 3, &t)) return 0;
+    if (!ssm__mul(ssm__roundrp(n) + ssm__roundrp(b), SSM__W, &u) || !ssm__add(t, u, &t)) return 0;
+    if (!ssm__mul(b, b, &u) || !ssm__add(t, u, &t) || !ssm__add(t, 6 * b, &t)) return 0;
+    return ssm__dbytes(t);
+}
+
+/* C (n x q, row stride q) = a (n x n) V^T, V q rows of n: the Gram kernels with a's rows as
+   the "shapes" of one operand, V's of the other (each entry summed in the fixed chunk order) */
+SSM__PRIV void ssm__top_product(double *C, const double *a, size_t n, const double *V, size_t q,
+                                double *PA, double *PB, const ssm__kern *kn)
+{
+    size_t c0, i;
+    for (i = 0; i < n * q; ++i) C[i] = 0.0;
+    for (c0 = 0; c0 < n; c0 += SSM__W) {
+        size_t w = n - c0 < SSM__W ? n - c0 : SSM__W;
+        ssm__pack_rows(PA, kn->nr, NULL, a, n, n, c0, w, NULL, NULL);
+        ssm__pack_rows(PB, kn->nr, NULL, V, q, n, c0, w, NULL, NULL);
+        ssm__gram_tiles(C, q, 0, 0, PA, n, PB, q, w, 0, kn);
+    }
+}
+
+/* rows r0..r1 of V orthonormal against rows 0..r1 (classical Gram-Schmidt twice: "twice is
+   enough", Giraud et al. 2005); a row that vanishes is redrawn from rng */
+SSM__PRIV void ssm__top_orth(double *V, size_t n, size_t r0, size_t r1, ssm_rng *rng)
+{
+    size_t j, i, q; int pass, tries;
+    for (j = r0; j < r1; ++j) {
+        double *vj = V + j * n;
+        for (tries = 0; tries < 4; ++tries) {
+            double before = SSM_PCA_SQRT(ssm__dot(vj, vj, n)), after;
+            for (pass = 0; pass < 2; ++pass)
+                for (i = 0; i < j; ++i) {
+                    const double *vi = V + i * n; double c = ssm__dot(vi, vj, n);
+                    for (q = 0; q < n; ++q) vj[q] -= c * vi[q];
+                }
+            after = SSM_PCA_SQRT(ssm__dot(vj, vj, n));
+            if (after > 1e-10 * before && after > 0.0) {
+                for (q = 0; q < n; ++q) vj[q] /= after;
+                break;
+            }
+            for (q = 0; q < n; ++q) vj[q] = ssm_rng_normal(rng);
+        }
+    }
+}
+
+/* log(x + sqrt(x^2 - 1)), x >= 1 */
+SSM__PRIV double ssm__acosh(double x) { return x <= 1.0 ? 0.0 : log(x + SSM_PCA_SQRT(x * x - 1.0)); }
+
+SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t nw, double *w, double *v,
+                                        const ssm_eigen_top_params *p, ssm_eigen_top_info *info,
+                                        void *ws, size_t ws_bytes)
+{
+    size_t b, need, i, j, k, L = 0, q;
+    int maxit = (p && p->max_iter > 0) ? p->max_iter : 500, dmax = (p && p->degree > 0) ? p->degree : 16, it = 0;
+    double tol = (p && p->tol > 0) ? p->tol : 1e-12, scale = 0.0;
+    double *V, *Y, *C, *PA, *PB, *H, *th, *wk, *res, *lw, *lres;
+    const ssm__kern *kn = ssm__kern_get(3);
+    ssm_eigen_top_info inf;
+    ssm_rng rng;
+    ssm_result r = SSM_ERR_NOCONVERGE;
+    memset(&inf, 0, sizeof inf);
+    if (info) *info = inf;
+    if (!a || !w || !v || n == 0 || nw == 0 || nw > n) return SSM_ERR_ARG;
+    need = ssm_eigen_top_workspace_size(n, nw, p);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
+    b = ssm__top_block(n, nw, p);
+    if (b >= n) {   /* the block is the whole space: the dense solver */
+        double *A = (double *)ws, *ev = A + n * n;
+        memcpy(A, a, n * n * sizeof(double));
+        r = ssm_eigen_sym(A, ev, n, ev + n);
+        if (r != SSM_OK) return r;
+        for (j = 0; j < nw; ++j) { w[j] = ev[j]; memcpy(v + j * n, A + j * n, n * sizeof(double)); }
+        inf.rounds = 1; inf.products = n;
+        if (info) *info = inf;
+        return SSM_OK;
+    }
+    V = (double *)ws; Y = V + b * n; C = Y + b * n; PA = C + b * n; PB = PA + ssm__roundrp(n) * SSM__W;
+    H = PB + ssm__roundrp(b) * SSM__W; th = H + b * b; wk = th + b; res = wk + 2 * b; lw = res + b; lres = lw + b;
+    ssm_rng_seed(&rng, (p && p->seed) ? p->seed : 0x5EEDu);
+    for (i = 0; i < b * n; ++i) V[i] = ssm_rng_normal(&rng);
+    ssm__top_orth(V, n, 0, b, &rng);
+    for (it = 1; it <= maxit; ++it) {
+        double cut, c, e, xt; int d, deg;
+        q = b - L;
+        /* Rayleigh-Ritz on the active rows L..b-1: H = V_u a V_u^T, rotated to its eigenvectors */
+        ssm__top_product(C, a, n, V + L * n, q, PA, PB, kn);
+        inf.products += q;
+        for (j = 0; j < q; ++j) for (i = 0; i < n; ++i) Y[j * n + i] = C[i * q + j];   /* Y = (a V_u^T)^T */
+        for (j = 0; j < q; ++j) for (k = 0; k <= j; ++k) H[j * q + k] = H[k * q + j] = ssm__dot(V + (L + j) * n, Y + k * n, n) * 0.5 +
+                                                                                     ssm__dot(V + (L + k) * n, Y + j * n, n) * 0.5;
+        r = ssm_eigen_sym(H, th, q, wk);
+        if (r != SSM_OK) return r;
+        r = SSM_ERR_NOCONVERGE;   /* until the pairs converge */
+        for (i = 0; i < n; ++i) {   /* rows j of V_u and Y <- sum_k H[j][k] row k (column i at a time, C as scratch) */
+            double *cv = C, *cy = C + q;
+            for (j = 0; j < q; ++j) {
+                double sv = 0.0, sy = 0.0;
+                for (k = 0; k < q; ++k) { sv += H[j * q + k] * V[(L + k) * n + i]; sy += H[j * q + k] * Y[k * n + i]; }
+                cv[j] = sv; cy[j] = sy;
+            }
+            for (j = 0; j < q; ++j) { V[(L + j) * n + i] = cv[j]; Y[j * n + i] = cy[j]; }
+        }
+        if (scale == 0.0) scale = th[0] > 0.0 ? th[0] : 0.0;
+        if (L == 0 && th[0] > scale) scale = th[0];
+        for (j = 0; j < q; ++j) {
+            double s2 = 0.0;
+            for (i = 0; i < n; ++i) { double d0 = Y[j * n + i] - th[j] * V[(L + j) * n + i]; s2 += d0 * d0; }
+            res[j] = SSM_PCA_SQRT(s2);
+        }
+        if (!(scale > 0.0)) {   /* a = 0 (or negative definite): nothing to filter */
+            for (j = 0; L < nw; ++j, ++L) { lw[L] = th[j]; lres[L] = res[j]; }
+            r = SSM_OK; break;
+        }
+        /* lock the leading converged pairs; the other Ritz values follow, aligned with rows L.. */
+        {
+            size_t L0 = L;
+            for (j = 0; j < q && L < nw && res[j] <= tol * scale; ++j) { lw[L] = th[j]; lres[L] = res[j]; ++L; }
+            for (j = 0; j + (L - L0) < q; ++j) { th[j] = th[j + (L - L0)]; res[j] = res[j + (L - L0)]; }
+            if (L >= nw) { r = SSM_OK; break; }
+        }
+        if (it == maxit) break;
+        q = b - L;
+        /* Chebyshev filter of the active rows: damps [0, cut], degree so the largest active
+           value grows at most ~1e10 times the cut-off's */
+        cut = th[q - 1];
+        if (!(cut > 1e-14 * scale)) { c = 0.0; e = scale; deg = 1; }
+        else {
+            c = 0.5 * cut; e = 0.5 * cut;
+            xt = (th[0] - c) / e;
+            deg = xt > 1.0 ? (int)(23.0 / ssm__acosh(xt)) : dmax;
+            if (deg < 1) deg = 1;
+            if (deg > dmax) deg = dmax;
+        }
+        for (d = 1; d <= deg; ++d) {
+            ssm__top_product(C, a, n, V + L * n, q, PA, PB, kn);
+            inf.products += q;
+            for (j = 0; j < q; ++j) {
+                double *vj = V + (L + j) * n, *yj = Y + j * n, nn = 0.0;
+                for (i = 0; i < n; ++i) {
+                    double t = (C[i * q + j] - c * vj[i]) / e;
+                    if (d > 1) t = 2.0 * t - yj[i];
+                    yj[i] = vj[i]; vj[i] = t;
+                }
+                /* deflate the locked vectors (the filter runs on (I - V_L V_L^T) a) */
+                for (k = 0; k < L; ++k) {
+                    const double *vk = V + k * n; double cc = ssm__dot(vk, vj, n);
+                    for (i = 0; i < n; ++i) vj[i] -= cc * vk[i];
+                }
+                nn = SSM_PCA_SQRT(ssm__dot(vj, vj, n));
+                if (nn > 0.0) for (i = 0; i < n; ++i) { vj[i] /= nn; yj[i] /= nn; }   /* the same factor on both iterates */
+            }
+        }
+        ssm__top_orth(V, n, L, b, &rng);
+    }
+    inf.rounds = it > maxit ? maxit : it;
+    /* the pairs: the locked ones, then (not converged) the best active Ritz pairs; the gap of
+       each to the nearest other Ritz value (the rest of the spectrum: the largest Ritz value
+       after the pairs returned) */
+    for (j = 0; L + j < nw; ++j) { lw[L + j] = th[j]; lres[L + j] = res[j]; }
+    for (j = 0; j < nw; ++j) {
+        double gap = HUGE_VAL, rr = lres[j];
+        for (k = 0; k < nw; ++k) if (k != j && fabs(lw[k] - lw[j]) < gap) gap = fabs(lw[k] - lw[j]);
+        if (nw < b && fabs(lw[j] - th[nw - L]) < gap) gap = fabs(lw[j] - th[nw - L]);
+        if (rr / (scale > 0.0 ? scale : 1.0) > inf.residual) inf.residual = rr / (scale > 0.0 ? scale : 1.0);
+        if (!(gap > 0.0)) inf.vector_error = HUGE_VAL;
+        else if (rr / gap > inf.vector_error) inf.vector_error = rr / gap;
+        w[j] = lw[j];
+        memcpy(v + j * n, V + j * n, n * sizeof(double));
+    }
+    /* descending order (locking keeps it; a late pair may still sit out of place) */
+    for (j = 0; j + 1 < nw; ++j) {
+        size_t best = j;
+        for (k = j + 1; k < nw; ++k) if (w[k] > w[best]) best = k;
+        if (best != j) {
+            double t = w[j]; w[j] = w[best]; w[best] = t;
+            for (i = 0; i < n; ++i) { t = v[j * n + i]; v[j * n + i] = v[best * n + i]; v[best * n + i] = t; }
+        }
+    }
+    if (info) *info = inf;
+    return r;
+}
+
+SSM_PCA_DEF size_t ssm_gram_finish_top_workspace_size(size_t K, size_t nw, const ssm_eigen_top_params *p)
+{
+    size_t t, u;
+    if (K == 0 || nw == 0 || nw > K || !ssm__mul(K, nw, &u) || !ssm__add(u, K + nw, &u)) return 0;
+    t = ssm_eigen_top_workspace_size(K, nw, p);
+    if (t == 0 || !ssm__add(t, ssm__dbytes(u), &t)) return 0;
+    return t;
+}
+
+SSM_PCA_DEF ssm_result ssm_gram_finish_top(ssm_gram *g, double *coef, ssm_real *variances, size_t nw,
+                                           size_t *n_modes, double *total_variance,
+                                           const ssm_eigen_top_params *p, ssm_eigen_top_info *info,
+                                           void *ws, size_t ws_bytes)
+{
+    size_t K, i, j, M, cap, need, tw; double tot = 0.0, *ev, *vec, *rowm; ssm_result r;
+    if (n_modes) *n_modes = 0;
+    if (!g || !g->g || !coef || !variances || !n_modes || g->n_shapes < 2 || nw == 0) return SSM_ERR_ARG;
+    K = g->n_shapes;
+    cap = K - 1 < g->dim ? K - 1 : g->dim;
+    if (nw > cap) nw = cap;
+    need = ssm_gram_finish_top_workspace_size(K, nw, p);
+    if (need == 0) return SSM_ERR_OVERFLOW;
+    if (!ws || ws_bytes < need) return SSM_ERR_WORKSPACE;
+    for (i = 0; i < K * K; ++i) if (!ssm__finite(g->g[i])) return SSM_ERR_NONFINITE;
+    tw = ssm_eigen_top_workspace_size(K, nw, p);
+    vec = (double *)ws + tw / sizeof(double); ev = vec + K * nw; rowm = ev + nw;
+    ssm__centre_gram(g->g, K, rowm);
+    for (i = 0; i < K; ++i) tot += g->g[i * K + i];
+    r = ssm_eigen_top_ws(g->g, K, nw, ev, vec, p, info, ws, tw);
+    if (r != SSM_OK && r != SSM_ERR_NOCONVERGE) return r;
+    M = ssm__count_nonzero(ev, nw, nw);
+    for (j = 0; j < M; ++j) variances[j] = (ssm_real)(ev[j] / (double)(K - 1));
+    for (i = 0; i < K; ++i) for (j = 0; j < M; ++j) coef[i * M + j] = vec[j * K + i] / SSM_PCA_SQRT(ev[j]);
+    *n_modes = M;
+    if (total_variance) *total_variance = tot / (double)(K - 1);
+    if (r != SSM_OK) return r;
+    return M ? SSM_OK : SSM_ERR_DEGENERATE;
 }
 
 /* ---------------------------------------------------------------- streaming scatter */

@@ -8,7 +8,9 @@
    models compared (mean, variances, modes: largest relative difference). Correspondence is
    skipped (the shapes are corresponded by construction).
    Usage: bench_scale [--ssm PATH] [--k K1,K2,...] [--shards P1,P2,...] [--modes M] [--dir DIR]
-          [--no-single] [--keep]  |  bench_scale --compare MODEL_A MODEL_B
+          [--no-single] [--no-merge] [--keep] [--reuse]  |  bench_scale --compare MODEL_A MODEL_B
+   --reuse: the files of an earlier --keep run under DIR, not generated again (implies --keep);
+   --no-merge: no shards and no merge (the single-process model alone)
    default --k 1000,10000 --shards 4,16 (one P per K; the last repeats). Prints the command line,
    the CPU, its vector ISA, the load average before and after. */
 #define _POSIX_C_SOURCE 200809L
@@ -189,7 +191,7 @@ int main(int argc, char **argv)
 {
     const char *ssm = "build/ssm", *kl = "1000,10000", *pl = "4,16", *root = "/tmp/shapekit_bench_scale";
     size_t Ks[16], Ps[16], nk = 0, np = 0, modes = 20, t;
-    int a, single = 1, keep = 0;
+    int a, single = 1, keep = 0, reuse = 0, merge = 1;
     char *e;
     for (a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--ssm") && a + 1 < argc) ssm = argv[++a];
@@ -199,6 +201,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--dir") && a + 1 < argc) root = argv[++a];
         else if (!strcmp(argv[a], "--no-single")) single = 0;
         else if (!strcmp(argv[a], "--keep")) keep = 1;
+        else if (!strcmp(argv[a], "--reuse")) reuse = keep = 1;   /* the files of an earlier --keep run, not written again */
+        else if (!strcmp(argv[a], "--no-merge")) merge = 0;
         else if (!strcmp(argv[a], "--compare") && a + 2 < argc) {   /* two model files: the d_* figures */
             double dm, dv, dd;
             size_t ma, mb;
@@ -207,7 +211,7 @@ int main(int argc, char **argv)
                    (unsigned long)mb, dm, dv, dd);
             return 0;
         }
-        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--keep] | --compare MODEL_A MODEL_B\n"); return 2; }
+        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--no-merge] [--keep] [--reuse] | --compare MODEL_A MODEL_B\n"); return 2; }
     }
     for (e = (char *)kl; *e && nk < 16;) { Ks[nk++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
     for (e = (char *)pl; *e && np < 16;) { Ps[np++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
@@ -231,11 +235,14 @@ int main(int argc, char **argv)
         snprintf(dir, sizeof dir, "%s/k%lu", root, (unsigned long)K);
         mkdir(root, 0777); mkdir(dir, 0777);
         t0 = now();
-        if (write_population(dir, K, list, sizeof list)) return 1;
+        snprintf(list, sizeof list, "%s/list.txt", dir);
+        if (!(reuse && access(list, R_OK) == 0) && write_population(dir, K, list, sizeof list)) return 1;
         gen = now() - t0;
         snprintf(ref, sizeof ref, "%s/s000000.vtk", dir);
         snprintf(modes_s, sizeof modes_s, "%lu", (unsigned long)modes);
-        for (i = 0; i < P; i++) {
+        memset(&mi, 0, sizeof mi);
+        snprintf(merged_m, sizeof merged_m, "%s/merged.ssm", dir);
+        for (i = 0; merge && i < P; i++) {
             char *av[12];
             snprintf(blk, sizeof blk, "%lu/%lu", (unsigned long)i, (unsigned long)P);
             snprintf(out, sizeof out, "%s/g%lu.shard", dir, (unsigned long)i);
@@ -247,7 +254,7 @@ int main(int argc, char **argv)
             if (ri.wall > smax) smax = ri.wall;
             if (ri.maxrss_mb > smb) smb = ri.maxrss_mb;
         }
-        {
+        if (merge) {
             char **av = (char **)calloc(P + 10, sizeof(char *));
             char (*sh)[700] = (char (*)[700])calloc(P, 700);
             snprintf(merged_m, sizeof merged_m, "%s/merged.ssm", dir);
@@ -265,7 +272,7 @@ int main(int argc, char **argv)
             av[0] = (char *)ssm; av[1] = "model"; av[2] = "--reference"; av[3] = ref; av[4] = "--list"; av[5] = list; av[6] = "--modes"; av[7] = modes_s;
             av[8] = "--out"; av[9] = single_m; av[10] = "--quiet"; av[11] = NULL;
             if (run(av, log, &si)) { fprintf(stderr, "bench_scale: single-process model failed (%d), log %s\n", si.status, log); return 1; }
-            compare(single_m, merged_m, &dmean, &dvar, &dmode, &ma, &mb);
+            if (merge) compare(single_m, merged_m, &dmean, &dvar, &dmode, &ma, &mb);
         }
         printf("%7lu %4lu %9.2f | %9.2f %9.2f %9.2f %9.1f | %9.2f %9.2f %9.1f | %9.2f %9.2f %9.1f | %9.2g %9.2g %9.2g\n", (unsigned long)K, (unsigned long)P, gen,
                sw, sc, smax, smb, mi.wall, mi.cpu, mi.maxrss_mb, si.wall, si.cpu, si.maxrss_mb, dmean, dvar, dmode);

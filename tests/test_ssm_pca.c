@@ -342,6 +342,137 @@ static void test_gram_streaming(void **st)
     free(X); free(mean); free(modes); free(modes2); free(sum); free(ws); free(s1); free(s2);
 }
 
+/* ssm_eigen_top_ws against the dense solver: a PSD matrix of known spectrum (a few separated
+   eigenvalues, a close pair, a bulk), and the Gram route against ssm_gram_finish */
+static void test_eigen_top(void **st)
+{
+    size_t n = 240, nw = 6, i, j, k, wsb;
+    uint64_t s = 99;
+    double *Q = (double *)malloc(n * n * sizeof(double)), *A = (double *)calloc(n * n, sizeof(double));
+    double *Ad = (double *)malloc(n * n * sizeof(double)), *wd = (double *)malloc(n * sizeof(double));
+    double *wk = (double *)malloc(2 * n * sizeof(double)), lam[240], w[6], w2[6], *v, *v2;
+    void *ws;
+    ssm_eigen_top_params p;
+    ssm_eigen_top_info info;
+    (void)st;
+    rand_orthonormal(&s, Q, n, n);
+    for (j = 0; j < n; ++j) lam[j] = 1.0 + 0.5 * tu_rng_uniform(&s);         /* the bulk in [1, 1.5] */
+    lam[0] = 1000; lam[1] = 400; lam[2] = 150; lam[3] = 149; lam[4] = 60; lam[5] = 20; lam[6] = 5;
+    for (k = 0; k < n; ++k) {   /* A = sum_k lam_k q_k q_k^T */
+        const double *qk = Q + k * n;
+        for (i = 0; i < n; ++i) for (j = 0; j < n; ++j) A[i * n + j] += lam[k] * qk[i] * qk[j];
+    }
+    for (i = 0; i < n; ++i) for (j = 0; j < i; ++j) A[i * n + j] = A[j * n + i];
+    memcpy(Ad, A, n * n * sizeof(double));
+    assert_int_equal(ssm_eigen_sym(Ad, wd, n, wk), SSM_OK);
+    memset(&p, 0, sizeof p);
+    wsb = ssm_eigen_top_workspace_size(n, nw, &p);
+    assert_true(wsb > 0);
+    ws = malloc(wsb);
+    v = (double *)malloc(nw * n * sizeof(double)); v2 = (double *)malloc(nw * n * sizeof(double));
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w, v, &p, &info, ws, wsb), SSM_OK);
+    assert_true(info.rounds >= 1 && info.products > 0);
+    assert_true(info.residual <= 1e-12);
+    for (j = 0; j < nw; ++j) {
+        double dm = 0, dpl = 0, sn;
+        assert_near(w[j], wd[j], 1e-11 * wd[0]);
+        assert_near(w[j], lam[j], 1e-10 * lam[0]);
+        for (i = 0; i < n; ++i) {   /* |v -+ v_dense|: the distance up to sign (about sin of the angle) */
+            dm += (v[j * n + i] - Ad[j * n + i]) * (v[j * n + i] - Ad[j * n + i]);
+            dpl += (v[j * n + i] + Ad[j * n + i]) * (v[j * n + i] + Ad[j * n + i]);
+        }
+        sn = sqrt(dm < dpl ? dm : dpl);
+        if (getenv("SSM_TEST_VERBOSE")) fprintf(stderr, "eigen_top %lu: |dv| %.3g, estimate %.3g, rounds %d, products %lu\n", (unsigned long)j, sn, info.vector_error, info.rounds, (unsigned long)info.products);
+        /* the close pair (150, 149) included: every vector within 1e-9 of the dense one, and
+           the reported estimate is not an underestimate by more than 10x */
+        assert_true(sn <= 1e-9);
+        assert_true(sn <= 10 * info.vector_error + 1e-12);
+    }
+    /* determinism: the same seed gives the same bits; another seed the same pairs */
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w2, v2, &p, NULL, ws, wsb), SSM_OK);
+    assert_memory_equal(w, w2, sizeof w);
+    assert_memory_equal(v, v2, nw * n * sizeof(double));
+    p.seed = 12345;
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w2, v2, &p, NULL, ws, wsb), SSM_OK);
+    for (j = 0; j < nw; ++j) assert_near(w[j], w2[j], 1e-11 * w[0]);
+    /* a round limit: NOCONVERGE, the best pairs written, the residual says how far */
+    p.seed = 0; p.max_iter = 1;
+    for (j = 0; j < nw; ++j) w2[j] = -1;
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w2, v2, &p, &info, ws, wsb), SSM_ERR_NOCONVERGE);
+    assert_true(w2[0] > 0 && info.residual > 1e-12);
+    /* block >= n: the dense solver on a copy */
+    p.max_iter = 0; p.block = n;
+    {
+        size_t wb = ssm_eigen_top_workspace_size(n, nw, &p);
+        void *wd2 = malloc(wb);
+        assert_true(wb >= n * n * sizeof(double));
+        assert_int_equal(ssm_eigen_top_ws(A, n, nw, w2, v2, &p, NULL, wd2, wb), SSM_OK);
+        for (j = 0; j < nw; ++j) assert_near(w2[j], wd[j], 1e-12 * wd[0]);
+        free(wd2);
+    }
+    p.block = 0;
+    /* bad input */
+    assert_int_equal(ssm_eigen_top_ws(NULL, n, nw, w, v, &p, NULL, ws, wsb), SSM_ERR_ARG);
+    assert_int_equal(ssm_eigen_top_ws(A, n, 0, w, v, &p, NULL, ws, wsb), SSM_ERR_ARG);
+    assert_int_equal(ssm_eigen_top_ws(A, 3, 4, w, v, &p, NULL, ws, wsb), SSM_ERR_ARG);
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w, v, &p, NULL, ws, wsb - 8), SSM_ERR_WORKSPACE);
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w, v, &p, NULL, NULL, wsb), SSM_ERR_WORKSPACE);
+    assert_int_equal(ssm_eigen_top_workspace_size(n, 0, &p), 0);
+    A[5] = NAN;
+    assert_int_equal(ssm_eigen_top_ws(A, n, nw, w, v, &p, NULL, ws, wsb), SSM_ERR_NONFINITE);
+    free(Q); free(A); free(Ad); free(wd); free(wk); free(ws); free(v); free(v2);
+}
+
+static void test_gram_finish_top(void **st)
+{
+    size_t K = 300, N = 60, D = 3 * N, i, j, q, M1 = 0, M2 = 0, nw = 5, gb, tb;
+    ssm_real *X = make_population(17, K, N, 8, 0.3, 0), var1[8], var2[8];
+    double *coef1 = (double *)malloc(K * (K - 1) * sizeof(double)), *coef2 = (double *)malloc(K * nw * sizeof(double));
+    double *work = (double *)malloc(3 * K * sizeof(double)), tot1, tot2;
+    ssm_real *m1 = (ssm_real *)calloc(nw * D, sizeof(ssm_real)), *m2 = (ssm_real *)calloc(nw * D, sizeof(ssm_real));
+    void *s1, *s2, *ws;
+    ssm_gram g1, g2;
+    ssm_eigen_top_info info;
+    (void)st;
+    memset(&g1, 0, sizeof g1); memset(&g2, 0, sizeof g2);
+    gb = ssm_gram_storage_size(K, K);
+    s1 = malloc(gb); s2 = malloc(gb);
+    assert_int_equal(ssm_gram_init(&g1, K, D, X, K, s1, gb), SSM_OK);
+    assert_int_equal(ssm_gram_add(&g1, X, 0, K, D, X, 0, K, D, 0, D), SSM_OK);
+    assert_int_equal(ssm_gram_init(&g2, K, D, X, K, s2, gb), SSM_OK);
+    memcpy(g2.g, g1.g, K * K * sizeof(double));
+    {
+        ssm_real *v1 = (ssm_real *)malloc((K - 1) * sizeof(ssm_real));
+        size_t Mall = 0;
+        assert_int_equal(ssm_gram_finish(&g1, coef1, v1, 0, &Mall, &tot1, work), SSM_OK);
+        M1 = nw;
+        for (j = 0; j < nw; ++j) var1[j] = v1[j];
+        for (i = 0; i < K; ++i) for (j = 0; j < nw; ++j) coef1[i * nw + j] = coef1[i * Mall + j];
+        free(v1);
+    }
+    tb = ssm_gram_finish_top_workspace_size(K, nw, NULL);
+    ws = malloc(tb);
+    assert_int_equal(ssm_gram_finish_top(&g2, coef2, var2, nw, &M2, &tot2, NULL, &info, ws, tb), SSM_OK);
+    assert_int_equal(M2, M1);
+    /* float: the same stored floats summed in double; the variances and modes are stored as
+       floats (relative 6e-8) */
+    assert_near(tot2, tot1, 1e-12 * tot1);   /* the trace, no eigen-solve */
+    for (j = 0; j < nw; ++j) assert_near(var2[j], var1[j], TOLF(1e-11, 1e-6) * var1[0]);
+    for (i = 0; i < K; ++i) {
+        ssm_modes_add_shape(m1, NULL, coef1, nw, i, X + i * D, X, D);
+        ssm_modes_add_shape(m2, NULL, coef2, nw, i, X + i * D, X, D);
+    }
+    for (j = 0; j < nw; ++j) {   /* unit modes, equal up to sign */
+        double dp = 0, n1 = 0;
+        for (q = 0; q < D; ++q) { dp += m1[j * D + q] * m2[j * D + q]; n1 += m1[j * D + q] * m1[j * D + q]; }
+        assert_near(n1, 1.0, TOLF(1e-9, 1e-5));
+        assert_near(fabs(dp), 1.0, TOLF(1e-10, 1e-5));
+    }
+    assert_int_equal(ssm_gram_finish_top(&g2, coef2, var2, nw, &M2, &tot2, NULL, NULL, ws, tb - 8), SSM_ERR_WORKSPACE);
+    assert_int_equal(ssm_gram_finish_top(&g2, coef2, var2, 0, &M2, &tot2, NULL, NULL, ws, tb), SSM_ERR_ARG);
+    free(X); free(coef1); free(coef2); free(work); free(m1); free(m2); free(s1); free(s2); free(ws);
+}
+
 static void test_scatter_streaming(void **st)
 {
     size_t K = 20, N = 4, D = 12, i, j, q, M1 = 0, M2 = 0;
@@ -1017,6 +1148,8 @@ int main(void)
         cmocka_unit_test(test_eigen),
         cmocka_unit_test(test_pca_known_modes),
         cmocka_unit_test(test_gram_streaming),
+        cmocka_unit_test(test_eigen_top),
+        cmocka_unit_test(test_gram_finish_top),
         cmocka_unit_test(test_scatter_streaming),
         cmocka_unit_test(test_project_reconstruct_sample),
         cmocka_unit_test(test_rng),
