@@ -218,7 +218,8 @@ int cmd_model(int argc, char **argv)
     memset(&m, 0, sizeof m);
     if (!files) return CLI_EFAIL;
     for (a = 0; a < argc; a++)   /* sharded / fixed-reference models: cmd_scale.c */
-        if (!strcmp(argv[a], "--merge") || !strcmp(argv[a], "--reference") || !strcmp(argv[a], "--list")) { free(files); return cli_model_merge(argc, argv); }
+        if (!strcmp(argv[a], "--merge") || !strcmp(argv[a], "--reference") || !strcmp(argv[a], "--list") || !strcmp(argv[a], "--eigen") ||
+            !strcmp(argv[a], "--merge-mean")) { free(files); return cli_model_merge(argc, argv); }
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
@@ -260,7 +261,8 @@ int cmd_model(int argc, char **argv)
 usage:
     fprintf(stderr, "usage: ssm model [--modes M | --variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...\n"
                     "       (default: modes explaining 98%% of the variance)\n"
-                    "       ssm model --merge [--modes M | --variance F] --out MODEL SHARD...   (the shards of ssm gram)\n"
+                    "       ssm model --merge [--modes M | --variance F] [--eigen auto|partial|dense] --out MODEL SHARD...   (the shards of ssm gram)\n"
+                    "       ssm model --merge-mean --out MEAN.vtk SHARD...   (the next reference of a sharded GPA: ssm gram --mean-pass)\n"
                     "       ssm model --reference MESH [--list FILE] [--modes M | --variance F] --out MODEL SHAPE...   (aligned to MESH, one process)\n");
     rc = CLI_EUSAGE;
 done:

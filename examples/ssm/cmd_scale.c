@@ -550,6 +550,77 @@ static int save_model(ssm_model *m, const char *out, size_t K, const char *how)
     return 0;
 }
 
+/* The merged Gram's kept modes: coef (K x keep, allocated), var, M (modes solved), keep, tot (the
+   trace). eigen: 0 auto, 1 partial (ssm_gram_finish_top: only the modes kept, O(K^2 b) per
+   product), 2 dense (ssm_gram_finish: every mode, O(K^3)). auto = partial when the solver's block
+   is at most K / 8. frac > 0: the variance rule (the partial solve doubles its modes until the
+   fraction is reached). A partial solve that does not converge falls back to the dense one. */
+static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t count, double frac, int eigen,
+                       double **coef, double **var, size_t *M, size_t *keep, double *tot)
+{
+    size_t cap = K - 1 < D ? K - 1 : D, nw = count ? (count < cap ? count : cap) : (cap < 16 ? cap : 16);
+    ssm_gram g;
+    ssm_result r;
+    memset(&g, 0, sizeof g);
+    g.n_shapes = K; g.dim = D; g.g = G; g.ref = ref;
+    *coef = NULL; *var = NULL; *M = 0; *keep = 0;
+    while (eigen != 2) {
+        ssm_eigen_top_params ep;
+        ssm_eigen_top_info info;
+        size_t wsb;
+        void *ws;
+        memset(&ep, 0, sizeof ep);
+        if (eigen == 0 && (nw + (nw / 2 > 16 ? nw / 2 : 16)) * 8 > K) break;   /* small K: the dense solve is as fast */
+        wsb = ssm_gram_finish_top_workspace_size(K, nw, &ep);
+        free(*coef); free(*var);
+        *coef = (double *)malloc(sizeof(double) * K * nw);
+        *var = (double *)malloc(sizeof(double) * nw);
+        ws = wsb ? malloc(wsb) : NULL;
+        if (!*coef || !*var || !ws) { free(ws); fprintf(stderr, "ssm model: out of memory (K = %lu)\n", (unsigned long)K); return -1; }
+        r = ssm_gram_finish_top(&g, *coef, *var, nw, M, tot, &ep, &info, ws, wsb);
+        free(ws);
+        if (r == SSM_ERR_NOCONVERGE) {
+            cli_progress("ssm model: the partial eigen-solve did not converge in %d rounds (residual %.2g of the largest eigenvalue); "
+                         "solving the whole Gram instead\n", info.rounds, info.residual);
+            break;
+        }
+        if (r != SSM_OK) { cli_shapes_error("model", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K); return -1; }
+        cli_progress("ssm model: partial eigen-solve: %lu modes in %d rounds (%lu vector products), residual %.2g of the largest "
+                     "eigenvalue, eigenvector error estimate %.2g\n", (unsigned long)*M, info.rounds, (unsigned long)info.products,
+                     info.residual, info.vector_error);
+        if (count) { *keep = *M; return 0; }
+        *keep = ssm_modes_for_variance(*var, *M, *tot, frac);
+        {
+            double s = 0;
+            size_t i, j;
+            for (j = 0; j < *M; j++) s += (*var)[j];
+            if (*keep < *M || s >= frac * *tot * (1.0 - 1e-12) || *M < nw || nw >= cap) {
+                for (i = 0; i < K; i++) for (j = 0; j < *keep; j++) (*coef)[i * *keep + j] = (*coef)[i * *M + j];
+                return 0;
+            }
+        }
+        nw = 2 * nw < cap ? 2 * nw : cap;   /* the fraction needs more modes */
+        if (eigen == 0 && (nw + (nw / 2 > 16 ? nw / 2 : 16)) * 8 > K) break;
+    }
+    free(*coef); free(*var);
+    *coef = (double *)malloc(sizeof(double) * K * cap);
+    *var = (double *)malloc(sizeof(double) * cap);
+    {
+        double *work = (double *)malloc(sizeof(double) * 3 * K);
+        if (!*coef || !*var || !work) { free(work); fprintf(stderr, "ssm model: out of memory (K = %lu)\n", (unsigned long)K); return -1; }
+        r = ssm_gram_finish(&g, *coef, *var, 0, M, tot, work);
+        free(work);
+    }
+    if (r != SSM_OK) { cli_shapes_error("model", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K); return -1; }
+    *keep = count ? (count < *M ? count : *M) : ssm_modes_for_variance(*var, *M, *tot, frac);
+    if (*keep == 0) *keep = 1;
+    if (*keep < *M) {   /* coef rows compacted to the kept modes */
+        size_t i, j;
+        for (i = 0; i < K; i++) for (j = 0; j < *keep; j++) (*coef)[i * *keep + j] = (*coef)[i * *M + j];
+    }
+    return 0;
+}
+
 /* ssm model --merge SHARD... | --reference R SHAPE... [--modes M | --variance F] --out MODEL */
 int cli_model_merge(int argc, char **argv)
 {
@@ -557,7 +628,7 @@ int cli_model_merge(int argc, char **argv)
     char **pos = (char **)calloc((size_t)argc + 1, sizeof(char *)), **files = NULL, **owned = NULL, *listbuf = NULL;
     size_t count = 0, nowned = 0, K = 0, N = 0, D, P = 0, i, j, s, M = 0, keep;
     double frac = 0.98, *ref = NULL, *sum = NULL, *G = NULL, *coef = NULL, *work = NULL, *modes = NULL, *var = NULL, *x = NULL, *mean = NULL, tot = 0;
-    int a, nf = 0, merge = 0, have_frac = 0, rc = CLI_EFAIL, n = 0;
+    int a, nf = 0, merge = 0, have_frac = 0, rc = CLI_EFAIL, n = 0, eigen = 0;
     shard_hdr *H = NULL;
     ssm_model m;
     memset(&m, 0, sizeof m);
@@ -565,6 +636,12 @@ int cli_model_merge(int argc, char **argv)
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--merge")) merge = 1;
+        else if (!strcmp(argv[a], "--eigen")) {
+            NEED_ARG("--eigen");
+            a++;
+            if (!strcmp(argv[a], "auto")) eigen = 0; else if (!strcmp(argv[a], "partial")) eigen = 1; else if (!strcmp(argv[a], "dense")) eigen = 2;
+            else { fprintf(stderr, "ssm model: --eigen expects auto|partial|dense, got '%s'\n", argv[a]); goto usage; }
+        }
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
         else if (!strcmp(argv[a], "--reference")) { NEED_ARG("--reference"); refpath = argv[++a]; }
         else if (!strcmp(argv[a], "--list")) { NEED_ARG("--list"); list = argv[++a]; }
@@ -632,35 +709,18 @@ int cli_model_merge(int argc, char **argv)
     if (K > 200000) { fprintf(stderr, "ssm model: %lu shapes: the K x K Gram would not fit\n", (unsigned long)K); goto done; }
     G = (double *)malloc(sizeof(double) * K * K);
     sum = (double *)calloc(D, sizeof(double));
-    work = (double *)malloc(sizeof(double) * 3 * K);
-    if (!G || !sum || !work) { fprintf(stderr, "ssm model: out of memory (K = %lu)\n", (unsigned long)K); goto done; }
+    if (!G || !sum) { fprintf(stderr, "ssm model: out of memory (K = %lu)\n", (unsigned long)K); goto done; }
     for (s = 0; s < (size_t)nf; s++) {
         shard_hdr h2;
         if (shard_read(pos[s], &h2, NULL, ref, sum, G)) goto done;
         shard_hdr_free(&h2);
     }
-    {
-        ssm_gram g;
-        ssm_result r;
-        size_t cap = K - 1 < D ? K - 1 : D;
-        coef = (double *)malloc(sizeof(double) * K * cap);
-        var = (double *)malloc(sizeof(double) * cap);
-        if (!coef || !var) { fprintf(stderr, "ssm model: out of memory\n"); goto done; }
-        memset(&g, 0, sizeof g);
-        g.n_shapes = K; g.dim = D; g.g = G; g.ref = ref;
-        r = ssm_gram_finish(&g, coef, var, 0, &M, &tot, work);
-        if (r != SSM_OK) { cli_shapes_error("model", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K); goto done; }
-    }
+    if (merge_solve(G, K, D, ref, count, frac, eigen, &coef, &var, &M, &keep, &tot)) goto done;
     free(G); G = NULL;
-    keep = count ? (count < M ? count : M) : ssm_modes_for_variance(var, M, tot, frac);
-    if (keep == 0) keep = 1;
     modes = (double *)calloc(keep * D, sizeof(double));
     x = (double *)malloc(sizeof(double) * D);
     mean = (double *)malloc(sizeof(double) * D);
     if (!modes || !x || !mean) { fprintf(stderr, "ssm model: out of memory\n"); goto done; }
-    if (keep < M) {   /* coef rows compacted to the kept modes */
-        for (i = 0; i < K; i++) for (j = 0; j < keep; j++) coef[i * keep + j] = coef[i * M + j];
-    }
     cli_progress("ssm model: %lu shards merged, %lu shapes, %lu modes kept; the modes pass over the shapes\n", (unsigned long)P, (unsigned long)K, (unsigned long)keep);
     for (s = 0; s < (size_t)nf; s++)
         for (i = 0; i < H[s].nb; i++) {
@@ -682,7 +742,9 @@ int cli_model_merge(int argc, char **argv)
     rc = CLI_OK;
     goto done;
 usage:
-    fprintf(stderr, "usage: ssm model --merge [--modes M | --variance F] --out MODEL SHARD...   (the shards of ssm gram, every block once)\n"
+    fprintf(stderr, "usage: ssm model --merge [--modes M | --variance F] [--eigen auto|partial|dense] --out MODEL SHARD...\n"
+                    "       (the shards of ssm gram, every block once; --eigen: the kept modes only (partial) or every mode of the\n"
+                    "       K x K Gram (dense); auto: partial when K is at least 8x the solver's block, about 8 (M + 16))\n"
                     "       ssm model --reference MESH [--list FILE] [--modes M | --variance F] --out MODEL SHAPE...\n"
                     "       (the same model in one process: every shape aligned to MESH by a similarity, then PCA)\n");
     rc = CLI_EUSAGE;
