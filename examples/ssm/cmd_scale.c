@@ -241,7 +241,7 @@ static uint32_t crc_list(char **files, size_t K)
 }
 
 /* One shape read (3N doubles into x, N checked), its CRC as read, and aligned to ref in place. */
-static int load_aligned(const char *cmd, const char *path, const double *ref, size_t N, double *x, uint32_t *crc)
+static int load_aligned(const char *cmd, const char *path, const double *ref, size_t N, double *x, uint32_t *crc, double *rms)
 {
     double *X = NULL;
     size_t n = 0;
@@ -251,6 +251,15 @@ static int load_aligned(const char *cmd, const char *path, const double *ref, si
     if (cli_load_shapes(cmd, 1, &f, &X, &n, NULL, NULL)) return -1;
     if (n != N) { fprintf(stderr, "ssm %s: %s: has %lu points, the reference %lu\n", cmd, path, (unsigned long)n, (unsigned long)N); free(X); return -1; }
     if (crc) *crc = crc_doubles(X, 3 * N);
+    if (rms) {   /* the RMS radius about its centroid, as read: GPA's size target (ssm_pca.h's ssm__gpa_core) */
+        double c[3] = {0, 0, 0}, s2 = 0;
+        size_t i;
+        int k;
+        for (i = 0; i < N; i++) for (k = 0; k < 3; k++) c[k] += X[3 * i + k];
+        for (k = 0; k < 3; k++) c[k] /= (double)N;
+        for (i = 0; i < N; i++) for (k = 0; k < 3; k++) s2 += (X[3 * i + k] - c[k]) * (X[3 * i + k] - c[k]);
+        *rms = sqrt(s2 / (double)N);
+    }
     r = ssm_align(&xf, X, ref, N, SSM_ALIGN_SIMILARITY);
     if (r != SSM_OK) { fprintf(stderr, "ssm %s: %s: alignment to the reference: %s\n", cmd, path, ssm_result_string(r)); free(X); return -1; }
     ssm_transform_apply(&xf, x, X, N);
@@ -302,8 +311,8 @@ int cmd_gram(int argc, char **argv)
     const char *out = NULL, *refpath = NULL, *list = NULL, *block = NULL;
     char **pos = (char **)calloc((size_t)argc + 1, sizeof(char *)), **files = NULL, **owned = NULL, *listbuf = NULL, tmp[4200], err[300];
     size_t nowned = 0, K, N = 0, P = 1, I = 0, D, b0, nb, J[64], np, p, i, j;
-    int a, nf = 0, n = 0, rc = CLI_EFAIL;
-    double *ref = NULL, *XI = NULL, *x = NULL, *sum = NULL, *gs = NULL;
+    int a, nf = 0, n = 0, rc = CLI_EFAIL, mean_pass = 0;
+    double *ref = NULL, *XI = NULL, *x = NULL, *sum = NULL, *gs = NULL, rad = 0, radsum = 0;
     uint32_t *crcs = NULL;
     void *gst = NULL;
     FILE *f = NULL;
@@ -315,6 +324,7 @@ int cmd_gram(int argc, char **argv)
         else if (!strcmp(argv[a], "--reference")) { NEED_ARG("--reference"); refpath = argv[++a]; }
         else if (!strcmp(argv[a], "--list")) { NEED_ARG("--list"); list = argv[++a]; }
         else if (!strcmp(argv[a], "--block")) { NEED_ARG("--block"); block = argv[++a]; }
+        else if (!strcmp(argv[a], "--mean-pass")) mean_pass = 1;
         else if (!strcmp(argv[a], "--help")) goto usage;
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm gram: unknown option %s\n", argv[a]); goto usage; }
         else pos[nf++] = argv[a];
@@ -339,7 +349,7 @@ int cmd_gram(int argc, char **argv)
     }
     D = 3 * N;
     block_range(K, P, I, &b0, &nb);
-    np = block_pairs(P, I, J);
+    np = mean_pass ? 0 : block_pairs(P, I, J);
     XI = (double *)malloc(sizeof(double) * D * nb);
     x = (double *)malloc(sizeof(double) * D * GRAM_BATCH);
     sum = (double *)calloc(D, sizeof(double));
@@ -348,18 +358,20 @@ int cmd_gram(int argc, char **argv)
     cli_progress("ssm gram: block %lu/%lu: shapes %lu..%lu of %lu, %lu block pairs, %lu points\n", (unsigned long)I, (unsigned long)P,
                  (unsigned long)b0, (unsigned long)(b0 + nb - 1), (unsigned long)K, (unsigned long)np, (unsigned long)N);
     for (i = 0; i < nb; i++) {
-        if (load_aligned("gram", files[b0 + i], ref, N, XI + D * i, &crcs[i])) goto done;
+        if (load_aligned("gram", files[b0 + i], ref, N, XI + D * i, &crcs[i], &rad)) goto done;
+        radsum += rad;
         for (j = 0; j < D; j++) sum[j] += XI[D * i + j] - ref[j];
     }
     if (!(f = cli_atomic_open(out, tmp, sizeof tmp, err, sizeof err))) { fprintf(stderr, "ssm gram: %s: %s\n", out, err); goto done; }
     wp->f = f; wp->crc = 0; wp->bad = 0; wp->n = 0;
-    wr_bytes(wp, gram_magic, 8); wr_u32(wp, 1); wr_u32(wp, 0);
+    wr_bytes(wp, gram_magic, 8); wr_u32(wp, 2); wr_u32(wp, mean_pass ? 1u : 0u);
     wr_u64(wp, K); wr_u64(wp, N); wr_u64(wp, P); wr_u64(wp, I);
     wr_u32(wp, crc_doubles(ref, D)); wr_u32(wp, crc_list(files, K));
     wr_str(wp, refpath); wr_f64s(wp, ref, D);
     wr_u64(wp, b0); wr_u64(wp, nb);
     for (i = 0; i < nb; i++) { wr_str(wp, files[b0 + i]); wr_u32(wp, crcs[i]); }
     wr_f64s(wp, sum, D);
+    wr_f64s(wp, &radsum, 1);
     wr_u64(wp, np);
     for (p = 0; p < np; p++) {
         size_t c0, nc, ng, gsz;
@@ -376,7 +388,7 @@ int cmd_gram(int argc, char **argv)
         if (r == SSM_OK && J[p] == I) r = ssm_gram_add(&g, XI, 0, nb, D, XI, 0, nb, D, 0, D);
         for (j = 0; r == SSM_OK && J[p] != I && j < nc; j += GRAM_BATCH) {   /* block J in batches: the tiles reuse block I */
             size_t q, nq = nc - j < GRAM_BATCH ? nc - j : GRAM_BATCH;
-            for (q = 0; q < nq; q++) if (load_aligned("gram", files[c0 + j + q], ref, N, x + D * q, NULL)) goto done;
+            for (q = 0; q < nq; q++) if (load_aligned("gram", files[c0 + j + q], ref, N, x + D * q, NULL, NULL)) goto done;
             r = ssm_gram_add(&g, XI, 0, nb, D, x, nb + j, nq, D, 0, D);
         }
         if (r != SSM_OK) { fprintf(stderr, "ssm gram: %s\n", ssm_result_string(r)); goto done; }
@@ -395,6 +407,7 @@ int cmd_gram(int argc, char **argv)
     if (cli_atomic_commit(f, tmp, out, err, sizeof err)) { f = NULL; fprintf(stderr, "ssm gram: %s: %s\n", out, err); goto done; }
     f = NULL;
     printf("{\"shard\": "); cli_json_string(stdout, out);
+    printf(", \"kind\": \"%s\"", mean_pass ? "mean" : "gram");
     printf(", \"block\": %lu, \"blocks\": %lu, \"shapes\": %lu, \"block_shapes\": %lu, \"points\": %lu, \"block_pairs\": %lu}\n", (unsigned long)I,
            (unsigned long)P, (unsigned long)K, (unsigned long)nb, (unsigned long)N, (unsigned long)np);
     rc = CLI_OK;
@@ -402,10 +415,12 @@ int cmd_gram(int argc, char **argv)
 badblock:
     fprintf(stderr, "ssm gram: --block expects I/P with 0 <= I < P <= 4096 (shard I of P), got '%s'\n", block);
 usage:
-    fprintf(stderr, "usage: ssm gram --reference MESH [--block I/P] [--list FILE] --out SHARD SHAPE...\n"
+    fprintf(stderr, "usage: ssm gram --reference MESH [--block I/P] [--list FILE] [--mean-pass] --out SHARD SHAPE...\n"
                     "       shard I of P (default 0/1: all) of the K x K Gram matrix of the SHAPEs (corresponded meshes, or\n"
                     "       directories of ssm correspond; --list: one path a line, before them), each aligned (similarity)\n"
-                    "       to MESH; every shard takes the same list; the model of all shards: ssm model's merge (its usage).\n");
+                    "       to MESH; every shard takes the same list; the model of all shards: ssm model's merge (its usage).\n"
+                    "       --mean-pass: only block I's sums (aligned shapes, sizes), for one pass of a sharded GPA: ssm model\n"
+                    "       --merge-mean makes the next reference from such shards (docs/scale.md).\n");
     rc = CLI_EUSAGE;
 done:
     if (f) cli_atomic_abort(f, tmp);
@@ -418,8 +433,9 @@ done:
 
 typedef struct shard_hdr {
     size_t K, N, P, I, b0, nb;
-    uint32_t ref_crc, list_crc;
-    char **paths;
+    uint32_t ref_crc, list_crc, version, flags;   /* flags bit 0: a mean-pass shard (no Gram entries) */
+    double radsum;                                /* sum of the block's RMS radii (version 2), else -1 */
+    char **paths, *refpath;
     uint32_t *crcs;
 } shard_hdr;
 
@@ -427,7 +443,7 @@ static void shard_hdr_free(shard_hdr *h)
 {
     size_t i;
     for (i = 0; h->paths && i < h->nb; i++) free(h->paths[i]);
-    free(h->paths); free(h->crcs);
+    free(h->paths); free(h->crcs); free(h->refpath);
     memset(h, 0, sizeof *h);
 }
 
@@ -461,13 +477,20 @@ static int shard_read(const char *path, shard_hdr *h, double **refout, const dou
         r.n = len - 4;
     }
     rd_take(&r, 8);
-    if (rd_u32(&r) != 1) { why = "unknown shard version"; goto bad; }
-    rd_u32(&r);
+    h->version = rd_u32(&r);
+    if (h->version != 1 && h->version != 2) { why = "unknown shard version"; goto bad; }
+    h->flags = rd_u32(&r);
+    if (h->flags > (h->version == 2 ? 1u : 0u)) { why = "unknown shard flags"; goto bad; }
     h->K = (size_t)rd_u64(&r); h->N = (size_t)rd_u64(&r); h->P = (size_t)rd_u64(&r); h->I = (size_t)rd_u64(&r);
     h->ref_crc = rd_u32(&r); h->list_crc = rd_u32(&r);
     if (r.bad || h->K < 2 || h->N == 0 || h->P == 0 || h->P > 4096 || h->I >= h->P || h->K < h->P || h->N > len / 24) { why = "malformed header"; goto bad; }
     D = 3 * h->N;
-    { size_t sl = (size_t)rd_u64(&r); rd_take(&r, sl); }
+    {
+        size_t sl = (size_t)rd_u64(&r);
+        const unsigned char *sp = rd_take(&r, sl);
+        if (!sp || !(h->refpath = (char *)malloc(sl + 1))) { why = "malformed"; goto bad; }
+        memcpy(h->refpath, sp, sl); h->refpath[sl] = 0;
+    }
     tmp = (double *)malloc(sizeof(double) * D);
     if (!tmp) { why = "out of memory"; goto bad; }
     rd_f64s(&r, tmp, D);
@@ -496,8 +519,10 @@ static int shard_read(const char *path, shard_hdr *h, double **refout, const dou
     if (!tmp) { why = "out of memory"; goto bad; }
     rd_f64s(&r, tmp, D);
     if (sum) for (i = 0; i < D; i++) sum[i] += tmp[i];
+    h->radsum = -1;
+    if (h->version == 2) rd_f64s(&r, &h->radsum, 1);
     np = (size_t)rd_u64(&r);
-    nj = block_pairs(h->P, h->I, J);
+    nj = (h->flags & 1) ? 0 : block_pairs(h->P, h->I, J);
     if (r.bad || np != nj) { why = "malformed block-pair list"; goto bad; }
     for (p = 0; p < np; p++) {
         size_t c0, nc;
@@ -548,6 +573,50 @@ static int save_model(ssm_model *m, const char *out, size_t K, const char *how)
     printf(", \"shapes\": %lu, \"points\": %lu, \"modes\": %lu, \"alignment\": \"%s\"}\n", (unsigned long)K, (unsigned long)m->n_points,
            (unsigned long)m->n_modes, how);
     return 0;
+}
+
+/* ssm model --merge-mean: one pass of generalised Procrustes over the shards (ssm_pca.h's
+   ssm__gpa_core, one iteration): the mean of the shapes aligned to the shards' reference,
+   centred and scaled to the shapes' average RMS radius, written as a mesh (the reference's
+   triangles when it can be read) for the next pass's --reference. "moved": |new - reference| /
+   |new|, GPA's convergence measure (ssm_gpa stops below 1e-10). */
+static int merge_mean_write(const char *out, const shard_hdr *H, char **pos, size_t nf, const double *ref, size_t K, size_t N)
+{
+    size_t D = 3 * N, s, i, k;
+    double *sum = (double *)calloc(D, sizeof(double)), *m = (double *)malloc(sizeof(double) * D), c[3] = {0, 0, 0}, s2 = 0, rs = 0, dd = 0, nn = 0, f;
+    sio_mesh mesh, refm;
+    sio_error e;
+    int rc = -1;
+    memset(&refm, 0, sizeof refm);
+    if (!sum || !m) { fprintf(stderr, "ssm model: out of memory\n"); goto done; }
+    for (s = 0; s < nf; s++) {
+        shard_hdr h2;
+        if (shard_read(pos[s], &h2, NULL, ref, sum, NULL)) goto done;
+        shard_hdr_free(&h2);
+        rs += H[s].radsum;
+    }
+    for (i = 0; i < D; i++) m[i] = ref[i] + sum[i] / (double)K;
+    for (i = 0; i < N; i++) for (k = 0; k < 3; k++) c[k] += m[3 * i + k];
+    for (k = 0; k < 3; k++) c[k] /= (double)N;
+    for (i = 0; i < N; i++) for (k = 0; k < 3; k++) { m[3 * i + k] -= c[k]; s2 += m[3 * i + k] * m[3 * i + k]; }
+    if (!(s2 > 0) || !(rs > 0)) { fprintf(stderr, "ssm model: the mean shape is degenerate (all points coincide)\n"); goto done; }
+    f = (rs / (double)K) / sqrt(s2 / (double)N);
+    for (i = 0; i < D; i++) { m[i] *= f; dd += (m[i] - ref[i]) * (m[i] - ref[i]); nn += m[i] * m[i]; }
+    memset(&mesh, 0, sizeof mesh);
+    mesh.nv = N; mesh.v = m;
+    memset(&e, 0, sizeof e);
+    if (H[0].refpath && sio_read_mesh_file(&refm, H[0].refpath, &e) == SIO_OK && refm.nv == N) { mesh.nt = refm.nt; mesh.t = refm.t; }
+    memset(&e, 0, sizeof e);
+    if (sio_write_mesh_file(out, &mesh, SIO_AUTO, &e) != SIO_OK) { fprintf(stderr, "ssm model: %s: %s\n", out, e.msg); goto done; }
+    cli_progress("ssm model: the mean of %lu shapes (%lu shards) -> %s; moved %.3g relative from the reference\n", (unsigned long)K,
+                 (unsigned long)nf, out, sqrt(dd / nn));
+    printf("{\"mean\": "); cli_json_string(stdout, out);
+    printf(", \"shapes\": %lu, \"points\": %lu, \"moved\": %.6g, \"rms_radius\": %.10g}\n", (unsigned long)K, (unsigned long)N, sqrt(dd / nn), rs / (double)K);
+    rc = 0;
+done:
+    sio_mesh_free(&refm);
+    free(sum); free(m);
+    return rc;
 }
 
 /* The merged Gram's kept modes: coef (K x keep, allocated), var, M (modes solved), keep, tot (the
@@ -628,7 +697,7 @@ int cli_model_merge(int argc, char **argv)
     char **pos = (char **)calloc((size_t)argc + 1, sizeof(char *)), **files = NULL, **owned = NULL, *listbuf = NULL;
     size_t count = 0, nowned = 0, K = 0, N = 0, D, P = 0, i, j, s, M = 0, keep;
     double frac = 0.98, *ref = NULL, *sum = NULL, *G = NULL, *coef = NULL, *work = NULL, *modes = NULL, *var = NULL, *x = NULL, *mean = NULL, tot = 0;
-    int a, nf = 0, merge = 0, have_frac = 0, rc = CLI_EFAIL, n = 0, eigen = 0;
+    int a, nf = 0, merge = 0, have_frac = 0, rc = CLI_EFAIL, n = 0, eigen = 0, merge_mean = 0, eigen_given = 0;
     shard_hdr *H = NULL;
     ssm_model m;
     memset(&m, 0, sizeof m);
@@ -636,11 +705,13 @@ int cli_model_merge(int argc, char **argv)
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--merge")) merge = 1;
+        else if (!strcmp(argv[a], "--merge-mean")) merge = merge_mean = 1;
         else if (!strcmp(argv[a], "--eigen")) {
             NEED_ARG("--eigen");
             a++;
             if (!strcmp(argv[a], "auto")) eigen = 0; else if (!strcmp(argv[a], "partial")) eigen = 1; else if (!strcmp(argv[a], "dense")) eigen = 2;
             else { fprintf(stderr, "ssm model: --eigen expects auto|partial|dense, got '%s'\n", argv[a]); goto usage; }
+            eigen_given = 1;
         }
         else if (!strcmp(argv[a], "--out")) { NEED_ARG("--out"); out = argv[++a]; }
         else if (!strcmp(argv[a], "--reference")) { NEED_ARG("--reference"); refpath = argv[++a]; }
@@ -654,6 +725,8 @@ int cli_model_merge(int argc, char **argv)
     if (count && have_frac) { fprintf(stderr, "ssm model: --modes and --variance both choose the number of modes; give one\n"); goto usage; }
     if (!out) { fprintf(stderr, "ssm model: --out MODEL is required\n"); goto usage; }
     if (merge && (refpath || list)) { fprintf(stderr, "ssm model: --merge takes shards only (their reference and shapes are recorded in them)\n"); goto usage; }
+    if (merge_mean && (count || have_frac || eigen_given)) { fprintf(stderr, "ssm model: --merge-mean makes a mean shape: no --modes, --variance or --eigen\n"); goto usage; }
+    if (!merge && eigen_given) { fprintf(stderr, "ssm model: --eigen goes with --merge\n"); goto usage; }
     if (!merge && !refpath) { fprintf(stderr, "ssm model: --list goes with --reference MESH\n"); goto usage; }
     if (!merge) {
         /* one process: every shape aligned to the reference, then the PCA of ssm_model_fit */
@@ -668,7 +741,7 @@ int cli_model_merge(int argc, char **argv)
         D = 3 * N;
         X = (double *)malloc(sizeof(double) * D * K);
         if (!X) { fprintf(stderr, "ssm model: out of memory\n"); goto done; }
-        for (i = 0; i < K; i++) if (load_aligned("model", files[i], ref, N, X + D * i, NULL)) { free(X); goto done; }
+        for (i = 0; i < K; i++) if (load_aligned("model", files[i], ref, N, X + D * i, NULL, NULL)) { free(X); goto done; }
         memset(&fp, 0, sizeof fp);
         fp.align = SSM_ALIGN_NONE;
         if (count) { fp.mode_rule = SSM_MODES_COUNT; fp.n_modes = count; } else { fp.mode_rule = SSM_MODES_VARIANCE; fp.variance_fraction = frac; }
@@ -705,7 +778,19 @@ int cli_model_merge(int argc, char **argv)
         fprintf(stderr, "ssm model: %d of %lu shards given; nothing written\n", nf, (unsigned long)P);
         goto done;
     }
+    for (s = 0; s < (size_t)nf; s++) {
+        if (!merge_mean && (H[s].flags & 1)) {
+            fprintf(stderr, "ssm model: shard %s: is a mean-pass shard (ssm gram --mean-pass): the model needs the Gram shards; "
+                            "its next reference: ssm model --merge-mean\n", pos[s]);
+            goto done;
+        }
+        if (merge_mean && H[s].version < 2) {
+            fprintf(stderr, "ssm model: shard %s: a version 1 shard holds no shape sizes; rerun its ssm gram\n", pos[s]);
+            goto done;
+        }
+    }
     D = 3 * N;
+    if (merge_mean) { rc = merge_mean_write(out, H, pos, (size_t)nf, ref, K, N) ? CLI_EFAIL : CLI_OK; goto done; }
     if (K > 200000) { fprintf(stderr, "ssm model: %lu shapes: the K x K Gram would not fit\n", (unsigned long)K); goto done; }
     G = (double *)malloc(sizeof(double) * K * K);
     sum = (double *)calloc(D, sizeof(double));
@@ -725,7 +810,7 @@ int cli_model_merge(int argc, char **argv)
     for (s = 0; s < (size_t)nf; s++)
         for (i = 0; i < H[s].nb; i++) {
             uint32_t c;
-            if (load_aligned("model", H[s].paths[i], ref, N, x, &c)) { fprintf(stderr, "ssm model: (shape %lu of shard %s)\n", (unsigned long)(H[s].b0 + i), pos[s]); goto done; }
+            if (load_aligned("model", H[s].paths[i], ref, N, x, &c, NULL)) { fprintf(stderr, "ssm model: (shape %lu of shard %s)\n", (unsigned long)(H[s].b0 + i), pos[s]); goto done; }
             if (c != H[s].crcs[i]) {
                 fprintf(stderr, "ssm model: %s changed since shard %s read it (CRC-32 of its points %08lx, recorded %08lx); rerun that shard\n",
                         H[s].paths[i], pos[s], (unsigned long)c, (unsigned long)H[s].crcs[i]);
@@ -745,6 +830,8 @@ usage:
     fprintf(stderr, "usage: ssm model --merge [--modes M | --variance F] [--eigen auto|partial|dense] --out MODEL SHARD...\n"
                     "       (the shards of ssm gram, every block once; --eigen: the kept modes only (partial) or every mode of the\n"
                     "       K x K Gram (dense); auto: partial when K is at least 8x the solver's block, about 8 (M + 16))\n"
+                    "       ssm model --merge-mean --out MEAN.vtk SHARD...   (one pass of a sharded GPA: the mean of the shapes aligned\n"
+                    "       to the shards' reference, centred and scaled as ssm model's GPA, for the next --reference)\n"
                     "       ssm model --reference MESH [--list FILE] [--modes M | --variance F] --out MODEL SHAPE...\n"
                     "       (the same model in one process: every shape aligned to MESH by a similarity, then PCA)\n");
     rc = CLI_EUSAGE;
