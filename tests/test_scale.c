@@ -193,6 +193,19 @@ static void test_merge_equals_single(void **st)
     assert_int_equal(ssm("model --reference pop/truth/bean_00.vtk --modes 3 --quiet --out s3.ssm " SHAPES, &err), 0);
     free(err);
     models_close("s3.ssm", "m3.ssm", 1e-9);
+    /* the partial eigen-solve (only the kept modes; auto picks it at K >= 8x its block) gives the
+       same model: --modes, and --variance (the modes doubled until the fraction is reached) */
+    assert_int_equal(ssm("model --merge --modes 3 --eigen partial --quiet --out p3.ssm l.shard", &err), 0);
+    free(err);
+    models_close("s3.ssm", "p3.ssm", 1e-9);
+    assert_int_equal(ssm("model --merge --variance 0.995 --eigen partial --quiet --out pv.ssm l.shard", &err), 0);
+    free(err);
+    assert_int_equal(ssm("model --reference pop/truth/bean_00.vtk --variance 0.995 --quiet --out sv.ssm " SHAPES, &err), 0);
+    free(err);
+    models_close("sv.ssm", "pv.ssm", 1e-9);
+    assert_int_equal(ssm("model --merge --eigen fast --quiet --out z.ssm l.shard", &err), 2);
+    free(err);
+    assert_false(exists("z.ssm"));
 }
 
 /* ---- slice 3: failures ------------------------------------------------------------------------ */
@@ -205,6 +218,106 @@ static void refused(const char *args, const char *needle)
     assert_non_null(strstr(err, needle));
     free(err);
     assert_false(exists("bad.ssm"));
+}
+
+/* the "moved" figure of ssm model --merge-mean's JSON line in g_dir/rel; -1 when absent */
+static double moved_in(const char *rel)
+{
+    char p[2400], *t, *q;
+    size_t n = 0;
+    double v = -1;
+    snprintf(p, sizeof p, "%s/%s", g_dir, rel);
+    t = (char *)tu_read_file(p, &n);
+    if (t && (q = strstr(t, "\"moved\": "))) v = strtod(q + 9, NULL);
+    free(t);
+    return v;
+}
+
+/* passes of the sharded GPA from reference start (3 mean-pass shards each) until the mean moves
+   less than 1e-13; the last mean's name into last; the number of passes */
+static int gpa_passes(const char *start, const char *tag, char *last, size_t ln)
+{
+    char c[2000], *abs = realpath(ssm_bin(), NULL), ref[200];
+    int pass, i;
+    double prev = 1e300;
+    snprintf(ref, sizeof ref, "%s", start);
+    for (pass = 1; pass <= 12; pass++) {
+        double mv;
+        for (i = 0; i < 3; i++) {
+            snprintf(c, sizeof c, "gram --mean-pass --reference %s --block %d/3 --quiet --out %s_m%d.shard " SHAPES, ref, i, tag, i);
+            assert_int_equal(ssm(c, NULL), 0);
+        }
+        snprintf(c, sizeof c, "sh -c '%s model --merge-mean --quiet --out %s_r%d.vtk %s_m0.shard %s_m1.shard %s_m2.shard > %s_mv.txt'",
+                 abs ? abs : ssm_bin(), tag, pass, tag, tag, tag, tag);
+        assert_int_equal(sh(c, NULL), 0);
+        snprintf(c, sizeof c, "%s_mv.txt", tag);
+        mv = moved_in(c);
+        assert_true(mv >= 0);
+        if (pass > 2) assert_true(mv < prev || mv < 1e-14);   /* GPA's fixed-point iteration contracts */
+        prev = mv;
+        snprintf(ref, sizeof ref, "%s_r%d.vtk", tag, pass);
+        if (mv < 1e-13) break;
+    }
+    free(abs);
+    snprintf(last, ln, "%s", ref);
+    return pass;
+}
+
+/* ---- slice 2b: GPA across shards = ssm model's GPA ------------------------------------------ */
+
+static void test_sharded_gpa(void **st)
+{
+    char *err = NULL, c[2000], ref[200];
+    int passes;
+    (void)st;
+    assert_int_equal(ssm("model --quiet --out gsingle.ssm " SHAPES, &err), 0);   /* one process, GPA */
+    free(err);
+    /* from the first shape of the list (ssm_gpa's start): the same frame, so the same model */
+    passes = gpa_passes("pop/truth/bean_00.vtk", "a", ref, sizeof ref);
+    assert_true(passes <= 10);
+    snprintf(c, sizeof c, "gram --reference %s --block 0/2 --quiet --out a_g0.shard " SHAPES, ref);
+    assert_int_equal(ssm(c, &err), 0);
+    free(err);
+    snprintf(c, sizeof c, "gram --reference %s --block 1/2 --quiet --out a_g1.shard " SHAPES, ref);
+    assert_int_equal(ssm(c, &err), 0);
+    free(err);
+    assert_int_equal(ssm("model --merge --quiet --out gsh.ssm a_g0.shard a_g1.shard", &err), 0);
+    free(err);
+    models_close("gsingle.ssm", "gsh.ssm", 1e-9);
+    /* from another start: the model up to a rotation (GPA's frame is its start's): the variances */
+    passes = gpa_passes("pop/truth/bean_07.vtk", "b", ref, sizeof ref);
+    assert_true(passes <= 10);
+    snprintf(c, sizeof c, "gram --reference %s --quiet --out b_g.shard " SHAPES, ref);
+    assert_int_equal(ssm(c, &err), 0);
+    free(err);
+    assert_int_equal(ssm("model --merge --quiet --out gsh_b.ssm b_g.shard", &err), 0);
+    free(err);
+    {
+        char pa[600], pb[600];
+        ssm_model x, y;
+        size_t j;
+        snprintf(pa, sizeof pa, "%s/gsingle.ssm", g_dir);
+        snprintf(pb, sizeof pb, "%s/gsh_b.ssm", g_dir);
+        memset(&x, 0, sizeof x); memset(&y, 0, sizeof y);
+        assert_int_equal(ssm_model_load_file(&x, pa, NULL), SSM_OK);
+        assert_int_equal(ssm_model_load_file(&y, pb, NULL), SSM_OK);
+        assert_int_equal(x.n_modes, y.n_modes);
+        assert_near(x.total_variance, y.total_variance, 1e-9 * x.total_variance);
+        for (j = 0; j < x.n_modes; j++) assert_near(x.variances[j], y.variances[j], 1e-9 * x.variances[0]);
+        ssm_model_free(&x); ssm_model_free(&y);
+    }
+    /* refusals, nothing written: mean-pass shards are not a model's; a missing or corrupt block */
+    refused("model --merge --quiet --out bad.ssm a_m0.shard a_m1.shard a_m2.shard", "shard a_m0.shard: is a mean-pass shard");
+    refused("model --merge-mean --quiet --out bad.ssm a_m0.shard a_m2.shard", "block 1/3 is missing");
+    assert_int_equal(sh("cp a_m1.shard c_m1.shard && printf 'X' | dd of=c_m1.shard bs=1 seek=300 conv=notrunc 2>/dev/null", NULL), 0);
+    refused("model --merge-mean --quiet --out bad.ssm a_m0.shard c_m1.shard a_m2.shard", "shard c_m1.shard: checksum mismatch");
+    assert_int_equal(ssm("model --merge-mean --modes 3 --quiet --out bad.vtk a_m0.shard a_m1.shard a_m2.shard", &err), 2);
+    free(err);
+    assert_false(exists("bad.vtk"));
+    /* a Gram shard holds the sums too: it serves as a mean-pass shard */
+    assert_int_equal(ssm("model --merge-mean --quiet --out from_gram.vtk a_g0.shard a_g1.shard", &err), 0);
+    free(err);
+    assert_true(exists("from_gram.vtk"));
 }
 
 static void test_shard_failures(void **st)
@@ -282,6 +395,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_merge_equals_single),
+        cmocka_unit_test(test_sharded_gpa),
         cmocka_unit_test(test_shard_failures),
         cmocka_unit_test(test_template_per_subject_bytes),
     };

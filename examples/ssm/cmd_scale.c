@@ -639,6 +639,8 @@ static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t 
         size_t wsb;
         void *ws;
         memset(&ep, 0, sizeof ep);
+        ep.tol = 1e-13;   /* 10x below the library's default: modes within 1e-9 of the dense solve with a gap of 1e-4 of the
+                             largest eigenvalue (measured: 5e-11 at K = 10^3); the residual floor is ~1e-15 sqrt(K) */
         if (eigen == 0 && (nw + (nw / 2 > 16 ? nw / 2 : 16)) * 8 > K) break;   /* small K: the dense solve is as fast */
         wsb = ssm_gram_finish_top_workspace_size(K, nw, &ep);
         free(*coef); free(*var);
