@@ -262,7 +262,7 @@ usage:
     fprintf(stderr, "usage: ssm model [--modes M | --variance F] [--align similarity|rigid|translation|none] --out MODEL SHAPE...\n"
                     "       (default: modes explaining 98%% of the variance)\n"
                     "       ssm model --merge [--modes M | --variance F] [--eigen auto|partial|dense] --out MODEL SHARD...   (the shards of ssm gram)\n"
-                    "       ssm model --merge-mean --out MEAN.vtk SHARD...   (the next reference of a sharded GPA: ssm gram --mean-pass)\n"
+                    "       ssm model --merge-mean --out MEAN.vtk SHARD...   (the next reference of a sharded GPA, from the shards of a mean pass of ssm gram)\n"
                     "       ssm model --reference MESH [--list FILE] [--modes M | --variance F] --out MODEL SHAPE...   (aligned to MESH, one process)\n");
     rc = CLI_EUSAGE;
 done:

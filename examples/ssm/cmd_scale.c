@@ -420,7 +420,7 @@ usage:
                     "       directories of ssm correspond; --list: one path a line, before them), each aligned (similarity)\n"
                     "       to MESH; every shard takes the same list; the model of all shards: ssm model's merge (its usage).\n"
                     "       --mean-pass: only block I's sums (aligned shapes, sizes), for one pass of a sharded GPA: ssm model\n"
-                    "       --merge-mean makes the next reference from such shards (docs/scale.md).\n");
+                    "       ssm model makes the next reference from such shards (docs/scale.md).\n");
     rc = CLI_EUSAGE;
 done:
     if (f) cli_atomic_abort(f, tmp);
