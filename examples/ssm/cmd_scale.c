@@ -419,8 +419,8 @@ usage:
                     "       shard I of P (default 0/1: all) of the K x K Gram matrix of the SHAPEs (corresponded meshes, or\n"
                     "       directories of ssm correspond; --list: one path a line, before them), each aligned (similarity)\n"
                     "       to MESH; every shard takes the same list; the model of all shards: ssm model's merge (its usage).\n"
-                    "       --mean-pass: only block I's sums (aligned shapes, sizes), for one pass of a sharded GPA: ssm model\n"
-                    "       ssm model makes the next reference from such shards (docs/scale.md).\n");
+                    "       --mean-pass: only block I's sums (aligned shapes, sizes), for one pass of a sharded GPA (ssm model's\n"
+                    "       mean merge makes the next reference from such shards; docs/scale.md).\n");
     rc = CLI_EUSAGE;
 done:
     if (f) cli_atomic_abort(f, tmp);
