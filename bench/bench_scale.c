@@ -10,7 +10,10 @@
    Usage: bench_scale [--ssm PATH] [--k K1,K2,...] [--shards P1,P2,...] [--modes M] [--dir DIR]
           [--no-single] [--no-merge] [--keep] [--reuse]  |  bench_scale --compare MODEL_A MODEL_B
    --reuse: the files of an earlier --keep run under DIR, not generated again (implies --keep);
-   --no-merge: no shards and no merge (the single-process model alone)
+   --no-merge: no shards and no merge (the single-process model alone); --gpa: the sharded GPA
+   (ssm gram --mean-pass shards + ssm model --merge-mean, from the first shape, until the mean
+   moves less than 1e-12, at most 10 passes), the Gram shards against its mean, and ssm model's
+   one-process GPA model as the single-process one
    default --k 1000,10000 --shards 4,16 (one P per K; the last repeats). Prints the command line,
    the CPU, its vector ISA, the load average before and after. */
 #define _POSIX_C_SOURCE 200809L
@@ -191,8 +194,8 @@ int main(int argc, char **argv)
 {
     const char *ssm = "build/ssm", *kl = "1000,10000", *pl = "4,16", *root = "/tmp/shapekit_bench_scale";
     size_t Ks[16], Ps[16], nk = 0, np = 0, modes = 20, t;
-    int a, single = 1, keep = 0, reuse = 0, merge = 1;
-    char *e;
+    int a, single = 1, keep = 0, reuse = 0, merge = 1, gpa = 0;
+    char *e, cwd[4096];
     for (a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--ssm") && a + 1 < argc) ssm = argv[++a];
         else if (!strcmp(argv[a], "--k") && a + 1 < argc) kl = argv[++a];
@@ -203,6 +206,7 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--keep")) keep = 1;
         else if (!strcmp(argv[a], "--reuse")) reuse = keep = 1;   /* the files of an earlier --keep run, not written again */
         else if (!strcmp(argv[a], "--no-merge")) merge = 0;
+        else if (!strcmp(argv[a], "--gpa")) gpa = 1;
         else if (!strcmp(argv[a], "--compare") && a + 2 < argc) {   /* two model files: the d_* figures */
             double dm, dv, dd;
             size_t ma, mb;
@@ -211,8 +215,10 @@ int main(int argc, char **argv)
                    (unsigned long)mb, dm, dv, dd);
             return 0;
         }
-        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--no-merge] [--keep] [--reuse] | --compare MODEL_A MODEL_B\n"); return 2; }
+        else { fprintf(stderr, "usage: bench_scale [--ssm PATH] [--k K1,K2] [--shards P1,P2] [--modes M] [--dir DIR] [--no-single] [--no-merge] [--keep] [--reuse] [--gpa] | --compare MODEL_A MODEL_B\n"); return 2; }
     }
+    if (!getcwd(cwd, sizeof cwd)) return 2;
+    if (access(ssm, X_OK) == 0) { char *abs = realpath(ssm, NULL); if (abs) ssm = abs; }   /* the GPA run works in DIR (kept for the run) */
     for (e = (char *)kl; *e && nk < 16;) { Ks[nk++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
     for (e = (char *)pl; *e && np < 16;) { Ps[np++] = (size_t)strtoul(e, &e, 10); if (*e == ',') e++; else break; }
     if (!nk || !np || access(ssm, X_OK)) { fprintf(stderr, "bench_scale: needs --k, --shards and the ssm tool (%s)\n", ssm); return 2; }
@@ -239,6 +245,42 @@ int main(int argc, char **argv)
         if (!(reuse && access(list, R_OK) == 0) && write_population(dir, K, list, sizeof list)) return 1;
         gen = now() - t0;
         snprintf(ref, sizeof ref, "%s/s000000.vtk", dir);
+        if (gpa && merge) {   /* the sharded GPA's passes: P mean-pass shards, then the mean merge */
+            double mc = 0, mw = 0, mmb = 0, moved = 1;
+            int pass;
+            for (pass = 1; pass <= 10 && moved >= 1e-12; pass++) {
+                char mean[700], *av[14], **avm = (char **)calloc(P + 8, sizeof(char *)), (*shm)[700] = (char (*)[700])calloc(P, 700);
+                FILE *lf;
+                for (i = 0; i < P; i++) {
+                    snprintf(blk, sizeof blk, "%lu/%lu", (unsigned long)i, (unsigned long)P);
+                    snprintf(shm[i], 700, "%s/m%lu.shard", dir, (unsigned long)i);
+                    snprintf(log, sizeof log, "%s/m%lu.log", dir, (unsigned long)i);
+                    av[0] = (char *)ssm; av[1] = "gram"; av[2] = "--mean-pass"; av[3] = "--reference"; av[4] = ref; av[5] = "--list"; av[6] = list;
+                    av[7] = "--block"; av[8] = blk; av[9] = "--out"; av[10] = shm[i]; av[11] = "--quiet"; av[12] = NULL;
+                    if (run(av, log, &ri)) { fprintf(stderr, "bench_scale: mean pass %d shard %lu failed, log %s\n", pass, (unsigned long)i, log); return 1; }
+                    mc += ri.cpu; mw += ri.wall;
+                    if (ri.maxrss_mb > mmb) mmb = ri.maxrss_mb;
+                }
+                snprintf(mean, sizeof mean, "%s/mean%d.vtk", dir, pass);
+                snprintf(log, sizeof log, "%s/mean%d.log", dir, pass);
+                avm[0] = (char *)ssm; avm[1] = "model"; avm[2] = "--merge-mean"; avm[3] = "--out"; avm[4] = mean; avm[5] = "--quiet";
+                for (i = 0; i < P; i++) avm[6 + i] = shm[i];
+                if (run(avm, log, &ri)) { fprintf(stderr, "bench_scale: mean merge %d failed, log %s\n", pass, log); return 1; }
+                mc += ri.cpu; mw += ri.wall;
+                free(avm); free(shm);
+                moved = -1;
+                if ((lf = fopen(log, "r"))) {
+                    char l[1000], *q;
+                    while (fgets(l, sizeof l, lf)) if ((q = strstr(l, "\"moved\": "))) moved = strtod(q + 9, NULL);
+                    fclose(lf);
+                }
+                printf("# GPA pass %d: moved %.3g\n", pass, moved);
+                if (moved < 0) { fprintf(stderr, "bench_scale: no \"moved\" in %s\n", log); return 1; }
+                snprintf(ref, sizeof ref, "%s", mean);
+            }
+            printf("# GPA: %d passes of %lu mean-pass shards + the mean merge: %.2f CPU s, %.2f wall s in all, %.1f MB peak per process\n",
+                   pass - 1, (unsigned long)P, mc, mw, mmb);
+        }
         snprintf(modes_s, sizeof modes_s, "%lu", (unsigned long)modes);
         memset(&mi, 0, sizeof mi);
         snprintf(merged_m, sizeof merged_m, "%s/merged.ssm", dir);
@@ -271,7 +313,14 @@ int main(int argc, char **argv)
             snprintf(log, sizeof log, "%s/single.log", dir);
             av[0] = (char *)ssm; av[1] = "model"; av[2] = "--reference"; av[3] = ref; av[4] = "--list"; av[5] = list; av[6] = "--modes"; av[7] = modes_s;
             av[8] = "--out"; av[9] = single_m; av[10] = "--quiet"; av[11] = NULL;
-            if (run(av, log, &si)) { fprintf(stderr, "bench_scale: single-process model failed (%d), log %s\n", si.status, log); return 1; }
+            if (gpa) {   /* ssm model's own GPA: every file on the command line */
+                char **avg = (char **)calloc(K + 8, sizeof(char *)), (*fl)[64] = (char (*)[64])calloc(K, 64);
+                for (i = 0; i < K; i++) { snprintf(fl[i], 64, "s%06lu.vtk", (unsigned long)i); avg[6 + i] = fl[i]; }
+                avg[0] = (char *)ssm; avg[1] = "model"; avg[2] = "--modes"; avg[3] = modes_s; avg[4] = "--out"; avg[5] = single_m; avg[6 + K] = "--quiet";
+                if (chdir(dir) || run(avg, log, &si)) { fprintf(stderr, "bench_scale: single-process GPA model failed (%d), log %s\n", si.status, log); return 1; }
+                if (chdir(cwd)) return 1;
+                free(avg); free(fl);
+            } else if (run(av, log, &si)) { fprintf(stderr, "bench_scale: single-process model failed (%d), log %s\n", si.status, log); return 1; }
             if (merge) compare(single_m, merged_m, &dmean, &dvar, &dmode, &ma, &mb);
         }
         printf("%7lu %4lu %9.2f | %9.2f %9.2f %9.2f %9.1f | %9.2f %9.2f %9.1f | %9.2f %9.2f %9.1f | %9.2g %9.2g %9.2g\n", (unsigned long)K, (unsigned long)P, gen,
