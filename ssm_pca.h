@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.5.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.6.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -35,6 +35,9 @@
                     its sd, in mean per-vertex mm and in squared 3N norm (Davies 2002).
      ssm_gram_*, ssm_scatter_*  streaming Gram / 3N x 3N scatter for populations that do not
                     fit in memory, shards merged (recipes in docs/ssm_pca.md).
+     ssm_eigen_top_ws  the leading eigenpairs only of a PSD matrix (Chebyshev-filtered subspace
+                    iteration, Rayleigh-Ritz, locking; seeded, deterministic), O(n^2 b) per
+                    product; ssm_gram_finish_top: ssm_gram_finish for the kept modes only.
      ssm_model_fit_pcafem, ssm_model_fit_covedit  augmentation baselines for few samples: the
                     sample covariance plus the low vibration modes of the mean (PCA-FEM, Cootes
                     & Taylor 1995) or a Gaussian locality kernel (covariance editing), trace
@@ -78,6 +81,8 @@
            const ssm_allocator * last; a model keeps a copy, so ssm_model_free needs nothing)
      ssm_gpa_ws 2 D x 8;  ssm_pca_ws Gram (K^2 + 4K + D + ceil24(K) (max(K, 256) + 256)) x 8, covariance
      (D^2 + 4D) x 8;  ssm_model_fit the model (D + M + M D) r + K D r + PCA workspace;
+     ssm_eigen_top_ws 8 (3 b n + 256 (ceil24(n) + ceil24(b)) + b^2 + 6 b), b = the block
+     (n_want + max(16, n_want / 2)), or 8 (n^2 + 3n) when b >= n; ssm_gram_finish_top that + 8 (K M + K + M);
      ssm_project D r;  ssm_evaluate about 4 K D x 8 (98 MB at K = 100, N = 10242, mm
      specificity included); ssm_model_fit_pcafem / _covedit the model fit + 8 (R D + 3E D +
      E N + S^2) with R = K + 3E + 7 (E = n_vib or rank, S landmarks);  ssm_fit_points 8 (3 n
@@ -129,6 +134,10 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.6.0  (2026-12-17) ssm_eigen_top_ws / _workspace_size with ssm_eigen_top_params and
+            ssm_eigen_top_info; ssm_gram_finish_top / _workspace_size (the K x K Gram's kept
+            modes without the O(K^3) solve: K = 10^4, 20 modes in seconds instead of ~40 min).
+            Nothing existing changed.
      0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
             with register tiles per ISA and run-time AVX2/AVX-512 dispatch (SSM_PCA_NO_AVX512),
             the eigen-solver's rotations and the specificity kernels too (no longer chosen at
@@ -165,7 +174,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 5
+#define SSM_PCA_VERSION_MINOR 6
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
