@@ -639,8 +639,11 @@ static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t 
         size_t wsb;
         void *ws;
         memset(&ep, 0, sizeof ep);
-        ep.tol = 1e-13;   /* 10x below the library's default: modes within 1e-9 of the dense solve with a gap of 1e-4 of the
-                             largest eigenvalue (measured: 5e-11 at K = 10^3); the residual floor is ~1e-15 sqrt(K) */
+        /* 100x below the library's default (measured: the same 5 rounds at K = 10^3 and 10^4, residuals 2e-15 and 8e-15 of
+           the largest eigenvalue); 60 rounds at most (2 CPU min at K = 10^4), then a result within the library's default
+           (1e-12) is kept with a note, anything worse solved densely */
+        ep.tol = 1e-14;
+        ep.max_iter = 60;
         if (eigen == 0 && (nw + (nw / 2 > 16 ? nw / 2 : 16)) * 8 > K) break;   /* small K: the dense solve is as fast */
         wsb = ssm_gram_finish_top_workspace_size(K, nw, &ep);
         free(*coef); free(*var);
@@ -650,6 +653,11 @@ static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t 
         if (!*coef || !*var || !ws) { free(ws); fprintf(stderr, "ssm model: out of memory (K = %lu)\n", (unsigned long)K); return -1; }
         r = ssm_gram_finish_top(&g, *coef, *var, nw, M, tot, &ep, &info, ws, wsb);
         free(ws);
+        if (r == SSM_ERR_NOCONVERGE && info.residual <= 1e-12) {
+            fprintf(stderr, "ssm model: note: the partial eigen-solve stopped at %d rounds with residual %.2g of the largest eigenvalue "
+                            "(asked 1e-14; kept, eigenvector error estimate %.2g)\n", info.rounds, info.residual, info.vector_error);
+            r = SSM_OK;
+        }
         if (r == SSM_ERR_NOCONVERGE) {
             cli_progress("ssm model: the partial eigen-solve did not converge in %d rounds (residual %.2g of the largest eigenvalue); "
                          "solving the whole Gram instead\n", info.rounds, info.residual);
