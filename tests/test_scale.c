@@ -198,6 +198,10 @@ static void test_merge_equals_single(void **st)
     assert_int_equal(ssm("model --merge --modes 3 --eigen partial --quiet --out p3.ssm l.shard", &err), 0);
     free(err);
     models_close("s3.ssm", "p3.ssm", 1e-9);
+    /* the solver's random start is seeded: the same shards, the same bytes */
+    assert_int_equal(ssm("model --merge --modes 3 --eigen partial --quiet --out p3b.ssm l.shard", &err), 0);
+    free(err);
+    assert_true(same_bytes("p3.ssm", "p3b.ssm"));
     assert_int_equal(ssm("model --merge --variance 0.995 --eigen partial --quiet --out pv.ssm l.shard", &err), 0);
     free(err);
     assert_int_equal(ssm("model --reference pop/truth/bean_00.vtk --variance 0.995 --quiet --out sv.ssm " SHAPES, &err), 0);
