@@ -8,15 +8,20 @@
    so every pair of blocks is computed by exactly one shard and every shard does about the same
    work. Alignment: every shape is aligned (similarity, ssm_align) to one fixed reference shape,
    so a shape's aligned form depends on nothing else and shards never talk to each other. The
-   merge fills the K x K Gram, solves it (ssm_gram_finish), then streams every shape once more to
-   accumulate the modes (ssm_modes_add_shape). Memory: a shard (4 B^2 + B 3N + 3N) doubles,
-   B = ceil(K / P); the merge 2 K^2 + (M + 2) 3N doubles (Gram, coefficients, modes).
+   merge fills the K x K Gram, solves it for the kept modes (ssm_gram_finish_top, or every mode:
+   ssm_gram_finish), then streams every shape once more to accumulate the modes
+   (ssm_modes_add_shape). Memory: a shard (4 B^2 + B 3N + 3N) doubles, B = ceil(K / P); the merge
+   K^2 + K M + (M + 2) 3N doubles and the solver's workspace (Gram, coefficients, modes).
+   GPA across shards: ssm gram --mean-pass writes a shard with block I's sums only (aligned
+   shapes, RMS radii), ssm model --merge-mean the next reference (ssm_gpa's update); passes repeat
+   until the mean stops moving, then the Gram shards are built against it (docs/scale.md).
 
    Shard file (little-endian; CRC-32 of shape_io.h over every byte before it at the end):
-     "SKGRAM\n\x1a" | u32 version (1) | u32 0 | u64 K, N, P, I | u32 crc of the reference's 3N
+     "SKGRAM\n\x1a" | u32 version (2; 1 is read by --merge) | u32 flags (bit 0: mean pass) | u64 K, N, P, I | u32 crc of the reference's 3N
      doubles | u32 crc of the whole input list | u64 length + reference path | f64 reference[3N] |
      u64 first shape index, count of block I | per shape: u64 length + path, u32 crc of its 3N
-     doubles as read | f64 sum over block I of (aligned - reference)[3N] | u64 pairs | per pair:
+     doubles as read | f64 sum over block I of (aligned - reference)[3N] | (version 2) f64 sum of
+     the block's RMS radii | u64 pairs (0 for a mean pass) | per pair:
      u64 J, f64 entries (rows block I, columns block J) | u32 crc. */
 #define _POSIX_C_SOURCE 200809L
 #define _XOPEN_SOURCE 700   /* realpath */
