@@ -644,10 +644,11 @@ static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t 
         size_t wsb;
         void *ws;
         memset(&ep, 0, sizeof ep);
-        /* 100x below the library's default (measured: the same 5 rounds at K = 10^3 and 10^4, residuals 2e-15 and 8e-15 of
-           the largest eigenvalue); 60 rounds at most (2 CPU min at K = 10^4), then a result within the library's default
-           (1e-12) is kept with a note, anything worse solved densely */
-        ep.tol = 1e-14;
+        /* 1000x below the library's default (measured: 6 rounds at K = 10^3 and 10^4, residuals 5e-16 and 9e-16 of the
+           largest eigenvalue; the modes then within 2e-12 of the dense solve at 10^3, where 1e-13 left 2e-10 in the last
+           kept mode); 60 rounds at most (about 2 CPU min at K = 10^4), then a result within the library's default (1e-12)
+           is kept with a note, anything worse solved densely */
+        ep.tol = 1e-15;
         ep.max_iter = 60;
         if (eigen == 0 && (nw + (nw / 2 > 16 ? nw / 2 : 16)) * 8 > K) break;   /* small K: the dense solve is as fast */
         wsb = ssm_gram_finish_top_workspace_size(K, nw, &ep);
@@ -660,7 +661,7 @@ static int merge_solve(double *G, size_t K, size_t D, const double *ref, size_t 
         free(ws);
         if (r == SSM_ERR_NOCONVERGE && info.residual <= 1e-12) {
             fprintf(stderr, "ssm model: note: the partial eigen-solve stopped at %d rounds with residual %.2g of the largest eigenvalue "
-                            "(asked 1e-14; kept, eigenvector error estimate %.2g)\n", info.rounds, info.residual, info.vector_error);
+                            "(asked 1e-15; kept, eigenvector error estimate %.2g)\n", info.rounds, info.residual, info.vector_error);
             r = SSM_OK;
         }
         if (r == SSM_ERR_NOCONVERGE) {
