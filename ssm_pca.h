@@ -125,8 +125,8 @@
      Specificity, 10,000 samples, K = 100, N = 10242: squared 0.14 s, mm at one M 0.57 s.
      Posterior, N = 40962, M = 50, 1000 observations, pose estimated: 6 ms coefficients, 29 ms
      the whole posterior model; Nystrom GP model, N = 10000, 200 modes: 0.23 s.
-     ssm_eigen_top_ws on a K = 10^4 Gram, 20 modes, tol 1e-14: 5 rounds, 342 vector products
-     (the whole sharded merge around it 16 CPU s; ssm_eigen_sym on it: about 2300 s).
+     ssm_eigen_top_ws on a K = 10^4 Gram, 20 modes, tol 1e-15: 6 rounds, 406 vector products
+     (the whole sharded merge around it 14.4 CPU s; ssm_eigen_sym on it: about 2300 s).
 
    FILE FORMAT (version 1, little-endian; every byte covered by a CRC-32 at the end)
      off 0 magic "SSMPCA\n\032" | 8 u32 version 1 | 12 u32 header bytes 64 | 16 u64 N |
@@ -138,7 +138,7 @@
    CHANGES
      0.6.0  (2026-12-17) ssm_eigen_top_ws / _workspace_size with ssm_eigen_top_params and
             ssm_eigen_top_info; ssm_gram_finish_top / _workspace_size (the K x K Gram's kept
-            modes without the O(K^3) solve: `ssm model --merge` at K = 10^4, 20 modes, 16 CPU s
+            modes without the O(K^3) solve: `ssm model --merge` at K = 10^4, 20 modes, 14 CPU s
             in all instead of 2294, docs/scale.md).
             Nothing existing changed.
      0.5.0  (2026-12-17) ssm_kernel_isa; Gram and mode combination on cache-blocked kernels
