@@ -37,26 +37,37 @@ embedded: | $(B)
 # --- host side of the embedded build: tests/test_embedded.c (each header's no-malloc path with
 # a static workspace) is a normal tests/test_*.c, so make test runs it plain and sanitized.
 
-# --- valgrind: every plain test binary (the ssm tool they start included) under memcheck ---
-# --trace-children follows the tests' system() calls into $(B)/ssm (the shell and system
-# programs are skipped); SHAPEKIT_SANITIZED=1 picks the tests' smaller sanitizer-sized cases
-# (valgrind is ~20-50x slower). Two jobs at a time; logs in $(B)/log/vg_<name>.log.
+# --- valgrind: every test binary (plain and float builds) and every ssm run they start ------
+# memcheck with leak check; --trace-children follows the tests into $(B)/ssm, whether they
+# fork+exec it or start it through system()'s /bin/sh (the shell is traced so that its child is;
+# programs under /usr, /sbin, /root, /opt -- rm, cmp, gzip, python -- are skipped). Every process
+# writes its own log ($(B)/log/vg/<test>/<pid>.log, -q: empty when clean), so a report from an
+# ssm run whose failure a test expects (exit 1 or 2) still fails the binary: a binary is clean
+# when it exits 0 and every log is empty. SHAPEKIT_SANITIZED=1 picks the tests' smaller
+# sanitizer-sized cases (valgrind is ~20-50x slower). One binary at a time (VG_JOBS), niced
+# (VG_NICE); each line gives the binary's wall time. tests/valgrind.supp: system noise only.
 VALGRIND ?= valgrind
-VG_FLAGS ?= --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect \
-            --show-leak-kinds=definite,indirect --track-origins=yes -q \
-            --trace-children=yes --trace-children-skip='/bin/*,/usr/bin/*,/usr/sbin/*,/sbin/*'
-VG_TESTS ?= $(TESTS)
+VG_JOBS  ?= 1
+VG_NICE  ?= nice -n 10
+VG_FLAGS ?= --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect \
+            --show-leak-kinds=definite,indirect --track-origins=yes -q --suppressions=tests/valgrind.supp \
+            --trace-children=yes --trace-children-skip='/usr/*,/sbin/*,/root/*,/opt/*'
+VG_TESTS ?= $(TESTS) $(FLOAT_TESTS)
 VG_RUNS = $(patsubst $(B)/%,run-vg/%,$(call ORDERED,$(VG_TESTS)))
 .PHONY: valgrind
 valgrind: deps
 	@command -v $(VALGRIND) >/dev/null 2>&1 || { echo "valgrind: not installed (apt-get install valgrind)"; exit 1; }
 	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(VG_TESTS) $(B)/ssm $(B)/log
-	@$(MAKE) --no-print-directory -j$(TEST_JOBS) $(VG_RUNS)
-	@echo "make valgrind: clean ($(words $(VG_TESTS)) binaries)"
+	@$(MAKE) --no-print-directory -j$(VG_JOBS) $(VG_RUNS)
+	@echo "make valgrind: clean ($(words $(VG_TESTS)) binaries and the ssm runs they start)"
 run-vg/%: | $(B)/log
-	@if SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 $(VALGRIND) $(VG_FLAGS) $(B)/$* > $(B)/log/vg_$*.log 2>&1; \
-	 then echo "== ok   valgrind $(B)/$*: $$(tail -n 1 $(B)/log/vg_$*.log)"; \
-	 else cat $(B)/log/vg_$*.log; echo "== FAIL valgrind $(B)/$* (log: $(B)/log/vg_$*.log)"; exit 1; fi
+	@d=$(B)/log/vg/$*; rm -rf $$d; mkdir -p $$d; t0=$$(date +%s); \
+	 SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 SHAPEKIT_VALGRIND=1 $(VG_NICE) $(VALGRIND) $(VG_FLAGS) --log-file=$$d/%p.log \
+	   $(B)/$* > $(B)/log/vg_$*.log 2>&1; rc=$$?; t=$$(( $$(date +%s) - t0 )); \
+	 bad=$$(find $$d -name '*.log' -size +0 | wc -l); n=$$(ls $$d | wc -l); \
+	 if [ $$rc = 0 ] && [ $$bad = 0 ]; then echo "== ok   valgrind $(B)/$*: $${t} s, $$n processes clean; $$(tail -n 1 $(B)/log/vg_$*.log)"; \
+	 else cat $(B)/log/vg_$*.log; for f in $$(find $$d -name '*.log' -size +0); do echo "--- $$f"; cat $$f; done; \
+	   echo "== FAIL valgrind $(B)/$*: exit $$rc, $$bad of $$n process logs with reports, $${t} s (logs: $(B)/log/vg_$*.log, $$d)"; exit 1; fi
 
 # --- fuzzing: every harness in tests/fuzz for FUZZ_TIME seconds --------------------------------
 # make fuzz [FUZZ_TIME=60]: each harness in turn from its seeds (tests/fuzz/corpus/<name>) plus

@@ -715,6 +715,80 @@ static void test_no_silent_geometry(void **state)
     assert_non_null(strstr(out, "the 3 shapes")); assert_null(strstr(out, "o0.off")); free(out);
 }
 
+/* ssm groom and ssm augment, like correspond: a rerun marks the earlier run's per-subject outputs
+   it does not write again <file>.stale, and its manifest (qc.json, augment.json "files") lists
+   only this run's files, which is all ssm eval DIR takes */
+static void test_stale_groom_and_augment(void **state)
+{
+    char *out, in[3][600], gdir[600], adir[600];
+    struct stat st;
+    int i;
+    (void)state;
+    mkdir(tmp("gin"), 0777);
+    for (i = 0; i < 3; i++) { snprintf(in[i], sizeof in[i], "%s/g%d.nii", tmp("gin"), i); write_ball(in[i], 1, 1, 0, 0); }
+    snprintf(gdir, sizeof gdir, "%s", tmp("groomed"));
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 0); free(out);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("groomed/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"g0.nii.gz\", \"g0.vtk\", \"g1.nii.gz\", \"g1.vtk\", \"g2.nii.gz\", \"g2.vtk\"]"));
+        free(qc);
+    }
+    /* eval DIR takes the three meshes (not the volumes): three copies of one ball do not vary */
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", gdir), 1);
+    assert_non_null(strstr(out, "the 3 shapes")); free(out);
+    /* g1 now fails: its outputs become .stale, the manifest and eval DIR leave it out */
+    { FILE *f = fopen(in[1], "w"); assert_non_null(f); fputs("not a volume\n", f); fclose(f); }
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 1);
+    assert_non_null(strstr(out, "g1.nii")); free(out);
+    assert_int_not_equal(stat(tmp("groomed/g1.nii.gz"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g1.nii.gz.stale"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g1.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g0.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g0.vtk.stale"), &st), 0);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("groomed/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"g0.nii.gz\", \"g0.vtk\", \"g2.nii.gz\", \"g2.vtk\"]"));
+        assert_non_null(strstr(qc, "\"error\""));
+        free(qc);
+    }
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", gdir), 1);
+    assert_non_null(strstr(out, "the 2 shapes")); free(out);
+    /* two inputs of one name would write one output: refused before anything is written */
+    assert_int_equal(SSM(&out, "groom", "--quiet", "--out", tmp("groomed2"), in[0], in[0]), 2);
+    assert_non_null(strstr(out, "distinct names")); free(out);
+    assert_int_not_equal(stat(tmp("groomed2/g0.nii.gz"), &st), 0);
+
+    /* augment: 3 instances, then 2: aug_0002 is stale and eval DIR takes 2 */
+    write_ico(tmp("gin/a.off"), 1.0, 0); write_ico(tmp("gin/b.off"), 1.15, 0); write_ico(tmp("gin/c.off"), 0.9, 0);
+    snprintf(adir, sizeof adir, "%s", tmp("aug"));
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "3", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 0); free(out);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 0);
+    assert_non_null(strstr(out, "# 3 shapes")); free(out);
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 0); free(out);
+    assert_int_not_equal(stat(tmp("aug/aug_0002.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0002.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0001.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("aug/aug_0001.vtk.stale"), &st), 0);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 0);
+    assert_non_null(strstr(out, "# 2 shapes")); free(out);
+    /* a rerun that fails (an input is not a mesh): nothing of the earlier run looks current */
+    { FILE *f = fopen(tmp("gin/b.off"), "w"); assert_non_null(f); fputs("not a mesh\n", f); fclose(f); }
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 1); free(out);
+    assert_int_not_equal(stat(tmp("aug/aug_0000.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0000.vtk.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("aug/augment.json"), &st), 0);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 1);
+    assert_non_null(strstr(out, "none there")); free(out);
+}
+
 
 /* ---- item 8: same inputs and seed, same bytes, whatever --jobs ------------------------------ */
 
@@ -899,6 +973,7 @@ int main(void)
         cmocka_unit_test(test_inputs_never_modified),
         cmocka_unit_test(test_stale_outputs_and_manifest),
         cmocka_unit_test(test_no_silent_geometry),
+        cmocka_unit_test(test_stale_groom_and_augment),
         cmocka_unit_test(test_determinism),
     };
     return cmocka_run_group_tests(tests, setup_dir, teardown_dir);

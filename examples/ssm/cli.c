@@ -285,6 +285,17 @@ double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_
     return out;
 }
 
+int cli_is_volume_path(const char *p)
+{
+    static const char *ext[] = {".nii", ".nii.gz", ".mha", ".mhd", ".nrrd", ".nhdr"};
+    size_t n = strlen(p), i;
+    for (i = 0; i < sizeof ext / sizeof ext[0]; i++) {
+        size_t e = strlen(ext[i]);
+        if (n > e && !strcmp(p + n - e, ext[i])) return 1;
+    }
+    return 0;
+}
+
 /* ---- Inputs are never modified (docs/cli.md) ---------------------------------------------- */
 
 /* 1 when the directory d (its stat) is path itself (a directory) or one of its ancestors, after
@@ -416,7 +427,11 @@ int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output)
     const char *p;
     size_t len, cap = 0;
     *names = NULL; *n = 0;
-    if (cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+    if (cli_join(path, sizeof path, dir, "qc", ".json")) return -1;
+    if (!(txt = cli__slurp(path, &len))) {   /* ssm augment's directory: its augment.json carries the list */
+        if (cli_join(path, sizeof path, dir, "augment", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+        any_output = 0;
+    }
     if ((p = strstr(txt, "\n  \"files\": [")) != NULL) {
         p = strchr(p, '[') + 1;
         for (;;) {
@@ -464,17 +479,14 @@ static void cli__mark_stale(const char *cmd, const char *dir, const char *file, 
     rf->moved = w; rf->n++;
 }
 
-void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf)
+void cli_outputs_begin_ext(const char *cmd, int argc, char **argv, const char *const *exts, cli_run_files *rf)
 {
     char name[512], file[600], **old = NULL;
-    const char *fmt = "vtk";
     size_t i, nold = 0;
     int a;
+    const char *const *x;
     memset(rf, 0, sizeof *rf);
-    for (a = 0; a + 1 < argc; a++) {
-        if (!strcmp(argv[a], "--out")) rf->dir = argv[++a];
-        else if (!strcmp(argv[a], "--format")) fmt = argv[++a];
-    }
+    for (a = 0; a + 1 < argc; a++) if (!strcmp(argv[a], "--out")) rf->dir = argv[++a];
     for (a = 0; a < argc; a++) if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) rf->dir = NULL;
     if (!rf->dir) return;
     if (cli_manifest_list(rf->dir, &old, &nold, 1) == 0)
@@ -485,10 +497,53 @@ void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf
         if (!strcmp(argv[a], "--out") || !strcmp(argv[a], "--format")) { a++; continue; }
         if (stat(argv[a], &st) != 0 || !S_ISREG(st.st_mode)) continue;   /* an input file (or the template) */
         cli_basename_noext(name, sizeof name, argv[a]);
-        snprintf(file, sizeof file, "%s.%s", name, fmt);
-        cli__mark_stale(cmd, rf->dir, file, rf);
+        for (x = exts; x && *x; x++) {
+            snprintf(file, sizeof file, "%s.%s", name, *x);
+            cli__mark_stale(cmd, rf->dir, file, rf);
+        }
     }
     cli__mark_stale(cmd, rf->dir, "qc.json", rf);   /* a run that stops early leaves no qc.json naming stale files */
+}
+
+void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf)
+{
+    const char *ext[2] = {"vtk", NULL};
+    int a;
+    for (a = 0; a + 1 < argc; a++) if (!strcmp(argv[a], "--format")) ext[0] = argv[++a];
+    cli_outputs_begin_ext(cmd, argc, argv, ext, rf);
+}
+
+void cli_outputs_begin_prefix(const char *cmd, const char *dir, const char *prefix, const char *manifest, cli_run_files *rf)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    size_t lp = strlen(prefix);
+    memset(rf, 0, sizeof *rf);
+    rf->dir = dir;
+    if (!d) return;
+    while ((e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        if (l <= lp || strncmp(e->d_name, prefix, lp)) continue;
+        if ((l > 6 && !strcmp(e->d_name + l - 6, ".stale")) || strstr(e->d_name, ".tmp")) continue;   /* already stale, or a writer's temporary */
+        cli__mark_stale(cmd, dir, e->d_name, rf);
+    }
+    closedir(d);
+    if (manifest) cli__mark_stale(cmd, dir, manifest, rf);
+}
+
+int cli_write_manifest_list(FILE *f, const char *dir, char *const *names, size_t n)
+{
+    char p[4200];
+    size_t i, k = 0;
+    struct stat st;
+    fprintf(f, "\"files\": [");
+    for (i = 0; i < n; i++) {
+        if (!names[i] || cli_join(p, sizeof p, dir, names[i], "") || stat(p, &st) != 0) continue;   /* listed only when written */
+        fprintf(f, "%s", k++ ? ", " : "");
+        cli_json_string(f, names[i]);
+    }
+    fprintf(f, "]");
+    return (int)k;
 }
 
 void cli_outputs_restore(cli_run_files *rf)
@@ -579,11 +634,16 @@ int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size
                 if (d) closedir(d);
                 fprintf(stderr, "\n");
             } else
-                fprintf(stderr, "ssm %s: %s: a directory needs a qc.json with a \"files\" list (written by ssm correspond or ssm build); "
-                                "none there\n", cmd, in[f]);
+                fprintf(stderr, "ssm %s: %s: a directory needs a qc.json (or augment.json) with a \"files\" list (written by ssm correspond, "
+                                "groom, augment or build); none there\n", cmd, in[f]);
             goto fail;
         }
-        if (nn == 0) { fprintf(stderr, "ssm %s: %s: its qc.json lists no files (every subject failed?)\n", cmd, in[f]); goto fail; }
+        for (j = 0; j < nn && cli_is_volume_path(names[j]); j++) {}
+        if (j == nn) {
+            fprintf(stderr, "ssm %s: %s: its manifest lists no mesh files (%s)\n", cmd, in[f],
+                    nn ? "only volumes: ssm groom --genus0 writes meshes" : "every subject failed?");
+            goto fail;
+        }
         {
             size_t c2 = cap + nn;
             char **o2 = (char **)realloc(out, c2 * sizeof *out), **w2;
@@ -594,6 +654,7 @@ int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size
             own = w2; cap = c2;
         }
         for (j = 0; j < nn; j++) {
+            if (cli_is_volume_path(names[j])) continue;   /* shapes are meshes: ssm groom's volumes stay out */
             if (cli_join(path, sizeof path, in[f], names[j], "")) { fprintf(stderr, "ssm %s: %s: path too long\n", cmd, in[f]); goto fail; }
             if (!(own[no] = strdup(path))) goto nomem;
             out[n++] = own[no++];

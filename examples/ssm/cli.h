@@ -175,17 +175,29 @@ int cli_check_repeats(const char *cmd, int argc, char **argv, const char *const 
    that exist) to qc.json. */
 typedef struct cli_run_files { const char *dir; char **moved; size_t n; } cli_run_files;
 void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf);
+/* As cli_outputs_begin with the outputs DIR/<name>.<ext> for each ext of the NULL-terminated
+   exts (ssm groom: nii.gz and vtk) instead of the --format one. */
+void cli_outputs_begin_ext(const char *cmd, int argc, char **argv, const char *const *exts, cli_run_files *rf);
+/* Numbered outputs (ssm augment: aug_NNNN.<fmt>): every file prefix* of dir (but .stale ones
+   and writers' temporaries) and the file manifest (NULL: none) renamed <file>.stale; then
+   cli_outputs_end / cli_outputs_restore as above. */
+void cli_outputs_begin_prefix(const char *cmd, const char *dir, const char *prefix, const char *manifest, cli_run_files *rf);
+/* The manifest member `"files": [...]` onto f: the names (files of dir; NULL entries skipped)
+   that exist now, i.e. were written. Returns how many were listed. A reader finds it
+   (cli_manifest_list) when it starts a line indented by two spaces. */
+int cli_write_manifest_list(FILE *f, const char *dir, char *const *names, size_t n);
 void cli_outputs_restore(cli_run_files *rf);
 int cli_outputs_end(const char *cmd, cli_run_files *rf);
 /* Every file prefix*ext of dir (an earlier run's numbered outputs, ssm sample) renamed
    <file>.stale before a run writes its own, so a rerun with fewer leaves none looking current. */
 void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix, const char *ext);
-/* The names (files of dir) listed in dir/qc.json's "files"; with any_output, a qc.json without
-   that list gives every "output". -1 when there is no qc.json (or no list). Freed with
-   cli_names_free. */
+/* The names (files of dir) listed in dir/qc.json's "files" (no qc.json: dir/augment.json's);
+   with any_output, a qc.json without that list gives every "output". -1 when there is no
+   manifest file (or no list). Freed with cli_names_free. */
 int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output);
 void cli_names_free(char **names, size_t n);
-/* Shape arguments: a directory stands for the files of its qc.json manifest (ssm eval DIR).
+/* Shape arguments: a directory stands for the mesh files of its manifest (ssm eval DIR; volumes
+   listed by ssm groom are left out).
    *files is replaced by a malloc'd list (strings malloc'd when expanded; free with
    cli_expand_free). -1 after a message. */
 int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size_t *nowned);

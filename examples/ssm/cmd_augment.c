@@ -106,6 +106,9 @@ int cmd_augment(int argc, char **argv)
     ccbd_report rep;
     ccbd_result r;
     FILE *js = NULL;
+    cli_run_files rf;
+    int begun = 0;
+    memset(&rf, 0, sizeof rf);
     if (!files) { fprintf(stderr, "ssm augment: out of memory\n"); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
         if (!strcmp(argv[a], "--quiet")) continue;
@@ -124,6 +127,11 @@ int cmd_augment(int argc, char **argv)
     }
     if (method < 0 || !out || !count || nf < 1) { fprintf(stderr, "ssm augment: --method, --count, --out and at least one SHAPE are required\n"); goto usage; }
     if (cli_format_ext("augment", fmt, ext, sizeof ext)) goto usage;
+    /* an earlier run's aug_* files (any format) and augment.json become <file>.stale: what this run
+       does not write again (fewer instances, a failed run) is then not taken by DIR/aug_*.vtk or
+       ssm eval DIR; the ones written again lose their .stale copy (cli_outputs_end) */
+    cli_outputs_begin_prefix("augment", out, "aug_", "augment.json", &rf);
+    begun = 1;
     if (cli_load_shapes("augment", nf, files, &X, &N, &tris, &nt)) goto done;
     if (!tris || !nt) { fprintf(stderr, "ssm augment: %s: needs triangles (a surface mesh)\n", files[0]); goto done; }
     K = (size_t)nf;
@@ -172,7 +180,20 @@ int cmd_augment(int argc, char **argv)
     }
     fprintf(js, "},\n  \"inputs\": [");
     for (i = 0; i < K; i++) { fprintf(js, "%s", i ? ", " : ""); cli_json_string(js, files[i]); }
-    fprintf(js, "],\n  \"outputs\": [\n");
+    fprintf(js, "],\n  ");
+    {   /* the manifest (cli_manifest_list): the files of this run, which ssm eval DIR takes */
+        size_t nw = rep.accepted < count ? rep.accepted : count;
+        char **written = (char **)calloc(nw + 1, sizeof *written);
+        if (!written) { fprintf(stderr, "ssm augment: out of memory\n"); goto done; }
+        for (i = 0; i < nw; i++) {
+            snprintf(name, sizeof name, "aug_%04lu%s", (unsigned long)i, ext);
+            if (!(written[i] = strdup(name))) break;
+        }
+        if (i < nw) { cli_names_free(written, nw); fprintf(stderr, "ssm augment: out of memory\n"); goto done; }
+        cli_write_manifest_list(js, out, written, nw);
+        cli_names_free(written, nw);
+    }
+    fprintf(js, ",\n  \"outputs\": [\n");
     for (i = 0; i < rep.accepted && i < count; i++) {
         snprintf(name, sizeof name, "aug_%04lu%s", (unsigned long)i, ext);
         fprintf(js, "    {\"file\": \"%s\", \"source\": ", name);
@@ -196,6 +217,7 @@ usage:
     rc = CLI_EUSAGE;
 done:
     if (js) { fclose(js); remove(tmp); }
+    if (begun && cli_outputs_end("augment", &rf) && rc == CLI_OK) rc = CLI_EFAIL;
     free(files); free(X); free(G); free(tris); free(source); free(ok);
     return rc;
 }

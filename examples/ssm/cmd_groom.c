@@ -24,6 +24,7 @@
    step 6, resampled like step 8), method refine (default), escalate or sphere.
    Each subject gives one record (text, or a JSON array with --json); a bad input is reported
    naming the file and the others are still processed; the exit status is then 1. */
+#define _POSIX_C_SOURCE 200809L   /* strdup */
 #include "cli.h"
 #include "shape_io.h"
 #include "simplex_mesh.h"
@@ -329,6 +330,16 @@ static void print_record(const groom_opts *o, const char *in, const char *out, c
     printf("}");
 }
 
+/* the options of ssm groom that take a value */
+static int groom_takes_value(const char *s)
+{
+    static const char *const v[] = {"--out", "--label", "--labels", "--close", "--open", "--antialias", "--isotropic", "--crop",
+                                    "--mirror", "--genus0-method", NULL};
+    size_t i;
+    for (i = 0; v[i]; i++) if (!strcmp(s, v[i])) return 1;
+    return 0;
+}
+
 static int parse_mm(const char *opt, const char *s, double *out, int allow_zero)
 {
     if (cli_parse_double(opt, s, out)) return -1;
@@ -336,11 +347,35 @@ static int parse_mm(const char *opt, const char *s, double *out, int allow_zero)
     return 0;
 }
 
+/* one subject's line of DIR/qc.json */
+static void qc_subject(FILE *f, const char *in, const char *nii, const char *vtk, const char *err, int first)
+{
+    fprintf(f, "%s    {\"input\": ", first ? "" : ",\n");
+    cli_json_string(f, in);
+    if (nii) { fprintf(f, ", \"output\": "); cli_json_string(f, nii); }
+    if (vtk) { fprintf(f, ", \"surface\": "); cli_json_string(f, vtk); }
+    if (err) { fprintf(f, ", \"error\": "); cli_json_string(f, err); }
+    fprintf(f, "}");
+}
+
+/* A subject that failed keeps nothing of this run (a volume written before its surface failed
+   would look current); an earlier run's copy stays <file>.stale (cli_outputs_begin_ext). */
+static void remove_partial(const char *dir, const char *name, const char *ext)
+{
+    char p[4200];
+    if (!cli_join(p, sizeof p, dir, name, ext)) remove(p);
+}
+
 int cmd_groom(int argc, char **argv)
 {
+    static const char *const exts[] = {"nii.gz", "vtk", NULL};
     groom_opts o;
-    int a, first_in = -1, nbad = 0, first = 1, nin = 0;
+    int a, first_in = -1, nbad = 0, first = 1, nin = 0, k = 0, rc;
+    char **names = NULL, qcpath[4200], qctmp[4300];
+    FILE *qc = NULL;
+    cli_run_files rf;
     memset(&o, 0, sizeof o);
+    memset(&rf, 0, sizeof rf);
     for (a = 0; a < argc; a++) {
         const char *s = argv[a];
         if (!strcmp(s, "--quiet")) continue;
@@ -379,21 +414,46 @@ int cmd_groom(int argc, char **argv)
     }
     if (!o.out || nin == 0) { fprintf(stderr, "ssm groom: --out DIR and at least one INPUT are required\n"); goto usage; }
     if (o.label && o.all_labels) { fprintf(stderr, "ssm groom: --label and --labels all contradict each other; give one\n"); goto usage; }
-    if (cli_mkdirs(o.out)) { fprintf(stderr, "ssm groom: %s: cannot create the directory\n", o.out); return CLI_EFAIL; }
+    names = (char **)calloc(2 * (size_t)nin + 1, sizeof *names);
+    if (!names) { fprintf(stderr, "ssm groom: out of memory\n"); return CLI_EFAIL; }
+    for (a = 0; a < argc; a++) {   /* two inputs of one name would write one output */
+        int b;
+        char na[512], nb[512];
+        if (argv[a][0] == '-' && argv[a][1]) { if (groom_takes_value(argv[a])) a++; continue; }
+        cli_basename_noext(na, sizeof na, argv[a]);
+        for (b = a + 1; b < argc; b++) {
+            if (argv[b][0] == '-' && argv[b][1]) { if (groom_takes_value(argv[b])) b++; continue; }
+            cli_basename_noext(nb, sizeof nb, argv[b]);
+            if (!strcmp(na, nb)) {
+                fprintf(stderr, "ssm groom: %s and %s would both write %s/%s.nii.gz; give inputs distinct names\n", argv[a], argv[b], o.out, na);
+                free(names);
+                goto usage;
+            }
+        }
+    }
+    if (cli_mkdirs(o.out)) { fprintf(stderr, "ssm groom: %s: cannot create the directory\n", o.out); free(names); return CLI_EFAIL; }
+    cli_outputs_begin_ext("groom", argc, argv, exts, &rf);   /* earlier outputs in DIR marked .stale (cli.h) */
+    if (!(qc = cli_qc_open("groom", o.out, qcpath, sizeof qcpath, qctmp, sizeof qctmp))) { cli_outputs_restore(&rf); free(names); return CLI_EFAIL; }
+    fprintf(qc, "{\n  \"command\": \"groom\",\n  \"subjects\": [\n");
     if (o.json) printf("[\n");
     for (a = 0; a < argc; a++) {
         const char *s = argv[a];
         char outpath[4096];
         groom_rec rec;
+        char name[512];
         /* skip options and their values */
         if (s[0] == '-' && s[1]) {
-            if (!strcmp(s, "--out") || !strcmp(s, "--label") || !strcmp(s, "--labels") || !strcmp(s, "--close") || !strcmp(s, "--open") || !strcmp(s, "--antialias") ||
-                !strcmp(s, "--isotropic") || !strcmp(s, "--crop") || !strcmp(s, "--mirror") || !strcmp(s, "--genus0-method")) a++;
+            if (groom_takes_value(s)) a++;
             continue;
         }
         cli_progress("ssm groom: %s\n", s);
+        cli_basename_noext(name, sizeof name, s);
         if (groom_one(s, &o, outpath, sizeof outpath, &rec)) {
             nbad++;
+            remove_partial(o.out, name, ".nii.gz");
+            if (o.genus0) remove_partial(o.out, name, ".vtk");
+            qc_subject(qc, s, NULL, NULL, rec.err, k == 0);
+            k++;
             if (o.json) {
                 printf("%s{\"input\": ", first ? "" : ",\n");
                 cli_json_string(stdout, s);
@@ -404,10 +464,31 @@ int cmd_groom(int argc, char **argv)
         }
         print_record(&o, s, outpath, &rec, first);
         first = 0;
+        {
+            char nii[600], vtk[600];
+            snprintf(nii, sizeof nii, "%s.nii.gz", name);
+            snprintf(vtk, sizeof vtk, "%s.vtk", name);
+            qc_subject(qc, s, nii, rec.have_g0 ? vtk : NULL, NULL, k == 0);
+            k++;
+            names[2 * (size_t)(k - 1)] = strdup(nii);
+            if (rec.have_g0) names[2 * (size_t)(k - 1) + 1] = strdup(vtk);
+            if (!names[2 * (size_t)(k - 1)] || (rec.have_g0 && !names[2 * (size_t)(k - 1) + 1])) {
+                fprintf(stderr, "ssm groom: out of memory\n");
+                nbad++;
+            }
+        }
     }
     if (o.json) printf("\n]\n");
-    if (nbad) fprintf(stderr, "ssm groom: %d of %d inputs failed\n", nbad, nin);
-    return nbad ? CLI_EFAIL : CLI_OK;
+    /* the manifest: this run's files, which ssm eval DIR (its meshes) takes */
+    fprintf(qc, "\n  ],\n  ");
+    cli_write_manifest_list(qc, o.out, names, 2 * (size_t)nin);
+    fprintf(qc, "\n}\n");
+    cli_names_free(names, 2 * (size_t)nin);
+    rc = nbad ? CLI_EFAIL : CLI_OK;
+    if (cli_qc_close("groom", qc, qctmp, qcpath, 0, -1, (size_t)nin)) rc = CLI_EFAIL;
+    if (cli_outputs_end("groom", &rf)) rc = CLI_EFAIL;
+    if (nbad) fprintf(stderr, "ssm groom: %d of %d inputs failed (see %s)\n", nbad, nin, qcpath);
+    return rc;
 usage:
     fprintf(stderr, "usage: ssm groom [--label L | --labels all] [--largest] [--fill] [--close MM] [--open MM] [--antialias SIGMA_MM] [--sdf]\n"
                     "                 [--isotropic MM] [--mirror x|y|z] [--crop MM] [--genus0] [--genus0-method refine|escalate|sphere]\n"

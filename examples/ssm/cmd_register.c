@@ -20,16 +20,6 @@ static double now_seconds(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-int cli_is_volume_path(const char *p)
-{
-    static const char *ext[] = {".nii", ".nii.gz", ".mha", ".mhd", ".nrrd", ".nhdr"};
-    size_t n = strlen(p), i;
-    for (i = 0; i < sizeof ext / sizeof ext[0]; i++) {
-        size_t e = strlen(ext[i]);
-        if (n > e && !strcmp(p + n - e, ext[i])) return 1;
-    }
-    return 0;
-}
 
 int cli_load_surface(const char *cmd, const char *path, cli_surf *s)
 {
