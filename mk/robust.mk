@@ -46,11 +46,13 @@ embedded: | $(B)
 # when it exits 0 and every log is empty. SHAPEKIT_SANITIZED=1 picks the tests' smaller
 # sanitizer-sized cases (valgrind is ~20-50x slower). One binary at a time (VG_JOBS), niced
 # (VG_NICE); each line gives the binary's wall time. tests/valgrind.supp: system noise only.
+# No --track-origins (it doubles the time): add it to VG_FLAGS to find where an uninitialised
+# value came from. SHAPEKIT_VALGRIND=1 lets the slowest tests shrink their largest cases.
 VALGRIND ?= valgrind
 VG_JOBS  ?= 1
 VG_NICE  ?= nice -n 10
 VG_FLAGS ?= --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect \
-            --show-leak-kinds=definite,indirect --track-origins=yes -q --suppressions=tests/valgrind.supp \
+            --show-leak-kinds=definite,indirect -q --suppressions=tests/valgrind.supp \
             --trace-children=yes --trace-children-skip='/usr/*,/sbin/*,/root/*,/opt/*'
 VG_TESTS ?= $(TESTS) $(FLOAT_TESTS)
 VG_RUNS = $(patsubst $(B)/%,run-vg/%,$(call ORDERED,$(VG_TESTS)))

@@ -850,7 +850,7 @@ static void test_determinism(void **state)
     static const char *const build_files[] = {"naive/bean_01.vtk", "naive/model.ssm", "naive/mean.vtk", "naive/qc.json", "metrics.json", NULL};
     /* every command taking --seed or --jobs, and what covers it here */
     static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build", "template",
-                                          "demo" /* = ssm build on synthetic beans with --jobs: build's check below */, NULL};
+                                          "demo", NULL};
     char *out, *o2, t[4][600];
     char m1[600], m2[600];   /* copies: tmp()'s buffers rotate */
     int jobs_methods = 0;
@@ -913,7 +913,7 @@ static void test_determinism(void **state)
         { static const char *const f[] = {"aug_0000.vtk", "aug_0001.vtk", "augment.json", NULL}; assert_dirs_equal(tmp("det/a1"), tmp("det/a2"), f, 0); }
         /* correspond --jobs 1 and 2: the same meshes and qc.json (but its timings) */
         {
-            static const char *const methods[] = {"naive", "nicp", "gadsm", "demons", NULL};
+            static const char *const methods[] = {"naive", "nicp", "gadsm", "demons", "uniform", "spharm", NULL};
             size_t k;
             for (k = 0; methods[k]; k++) {
                 char d1[700], d2[700];
@@ -930,9 +930,12 @@ static void test_determinism(void **state)
                                          "--jobs", "1", "--quiet", "--out", d1, v0, v1, v2), 0); free(out);
                     assert_int_equal(SSM(&out, "correspond", "--method", "gadsm", "--template", s0, "--groupwise", "0", "--no-turn-search",
                                          "--jobs", "2", "--quiet", "--out", d2, v0, v1, v2), 0); free(out);
-                } else if (!strcmp(methods[k], "demons")) {
-                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
-                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                } else if (!strcmp(methods[k], "demons") || !strcmp(methods[k], "uniform")) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--count", "42", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--count", "42", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                } else if (!strcmp(methods[k], "spharm")) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", "spharm", "--degree", "4", "--level", "2", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", "spharm", "--degree", "4", "--level", "2", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
                 } else {
                     assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
                     assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
@@ -960,7 +963,25 @@ static void test_determinism(void **state)
         assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "2", "--samples", "50", "--quiet", "--out", tmp("det/b2"), s0, s1, s2), 0); free(out);
         assert_dirs_equal(tmp("det/b1"), tmp("det/b2"), build_files, 1);
     }
-    assert_true(jobs_methods >= (getenv("SHAPEKIT_SANITIZED") ? 1 : 4));
+    /* demo in its quick form (--count 3 --method naive --spacing 2: about 4 s), --jobs 1 then 2
+       into the same DIR (its paths are in qc.json), the first run moved aside: the same
+       volumes, truth, meshes, model, qc.json and metrics.json (but timings), the same stdout */
+    if (getenv("SHAPEKIT_SANITIZED")) print_message("  demo --jobs: plain build only (a minute under ASan)\n");
+    else {
+        static const char *const demo_files[] = {"synthetic/volumes/bean_00.nii.gz", "synthetic/volumes/bean_02.nii.gz",
+                                                 "synthetic/volumes/truth.json", "synthetic/naive/bean_01.vtk", "synthetic/naive/model.ssm",
+                                                 "synthetic/naive/mean.vtk", "synthetic/naive/qc.json", "synthetic/metrics.json", NULL};
+        char dd[700], dd1[700];
+        snprintf(dd, sizeof dd, "%s", tmp("det/demo")); snprintf(dd1, sizeof dd1, "%s", tmp("det/demo_j1"));
+        assert_int_equal(SSM(&out, "demo", "--count", "3", "--adrenal", "0", "--method", "naive", "--spacing", "2", "--jobs", "1", "--quiet",
+                             "--out", dd), 0);
+        assert_int_equal(rename(dd, dd1), 0);
+        assert_int_equal(SSM(&o2, "demo", "--count", "3", "--adrenal", "0", "--method", "naive", "--spacing", "2", "--jobs", "2", "--quiet",
+                             "--out", dd), 0);
+        assert_string_equal(out, o2); free(out); free(o2);
+        assert_dirs_equal(dd1, dd, demo_files, 1);
+    }
+    assert_true(jobs_methods >= (getenv("SHAPEKIT_SANITIZED") ? 1 : 6));
 }
 
 int main(void)

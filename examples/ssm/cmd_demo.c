@@ -99,8 +99,8 @@ static size_t demo_list(const char *dir, size_t n, char ***out)
    (ssm build's stamps hold the inputs' modification times). */
 static void demo_key(char *buf, size_t n, const synth_population_params *p)
 {
-    snprintf(buf, n, "synth %d.%d kind %d count %lu seed %llu vertices %lu\n", SYNTH_VERSION_MAJOR, SYNTH_VERSION_MINOR, p->kind,
-             (unsigned long)p->count, (unsigned long long)p->seed, (unsigned long)p->target_vertices);
+    snprintf(buf, n, "synth %d.%d kind %d count %lu seed %llu vertices %lu spacing %.17g\n", SYNTH_VERSION_MAJOR, SYNTH_VERSION_MINOR, p->kind,
+             (unsigned long)p->count, (unsigned long long)p->seed, (unsigned long)p->target_vertices, (double)p->spacing[0]);
 }
 
 static void demo_mark(const char *vdir, const synth_population_params *p)
@@ -139,7 +139,7 @@ static int demo_reuse(const char *vdir, const synth_population_params *p, char *
 
 static void demo_usage(FILE *f)
 {
-    fprintf(f, "usage: ssm demo [--out DIR] [--jobs N] [--count K] [--adrenal N]\n"
+    fprintf(f, "usage: ssm demo [--out DIR] [--jobs N] [--count K] [--adrenal N] [--method M,...] [--spacing MM]\n"
                "  The whole pipeline (ssm build) on data that needs no download:\n"
                "    DIR/synthetic/   K (default 8) anatomy-like synthetic bean volumes with known correspondence\n"
                "                     (synth.h's suite, bean family), every correspondence method (gadsm, nicp,\n"
@@ -148,7 +148,10 @@ static void demo_usage(FILE *f)
                "                     subjects are excluded in a second build, so it shows the model before and after\n"
                "    DIR/adrenal/     the first N (default 10; 0 = none) masks of ../shared/data/adrenal\n"
                "                     ($SHAPEKIT_DATA/adrenal), gadsm and nicp, when that directory exists\n"
-               "  --jobs N: worker processes (default 2). Rerunning reuses what is done (ssm build resumes).\n");
+               "  --jobs N: worker processes (default 2). Rerunning reuses what is done (ssm build resumes).\n"
+               "  --method M,...: the synthetic build's methods, a comma-separated subset of gadsm,nicp,naive,demons,uniform\n"
+               "                  (default all five); --spacing MM: the synthetic volumes' voxel size (default 1 mm).\n"
+               "                  A small, quick demo: --count 3 --adrenal 0 --method naive --spacing 2\n");
 }
 
 int cmd_demo(int argc, char **argv)
@@ -159,10 +162,20 @@ int cmd_demo(int argc, char **argv)
     build_truth bt;
     build_opts o;
     rep_build b;
-    size_t i, K = 8, jobs = 2, n_adr = 10, na = 0;
+    static const char *const all_methods[] = {"gadsm", "nicp", "naive", "demons", "uniform", NULL};
+    const char *methods[5];
+    size_t i, K = 8, jobs = 2, n_adr = 10, na = 0, nm = 0;
+    double spacing = 1;
+    const char *mstr = NULL;
     int a, rc = CLI_OK, r;
-    char sdir[4096], vdir[4200], adir[4096], data[4096], **vols = NULL, **adr = NULL, cmdline[9600];
+    char sdir[4096], vdir[4200], adir[4096], data[4096], **vols = NULL, **adr = NULL, cmdline[9600], mlist[64] = "";
     for (a = 0; a < argc; a++) {
+        if (!strcmp(argv[a], "--method") && a + 1 < argc) { mstr = argv[++a]; continue; }
+        if (!strcmp(argv[a], "--spacing") && a + 1 < argc) {
+            if (cli_parse_double("--spacing", argv[++a], &spacing)) return CLI_EUSAGE;
+            if (spacing < 0.25 || spacing > 4) { fprintf(stderr, "ssm demo: --spacing expects a voxel size in [0.25, 4] mm, got '%s'\n", argv[a]); return CLI_EUSAGE; }
+            continue;
+        }
         if (!strcmp(argv[a], "--out") && a + 1 < argc) out = argv[++a];
         else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &jobs, 1, 256)) return CLI_EUSAGE; }
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &K, 3, 1000)) return CLI_EUSAGE; }
@@ -170,6 +183,22 @@ int cmd_demo(int argc, char **argv)
         else if (!strcmp(argv[a], "--quiet")) continue;
         else if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) { demo_usage(stdout); return CLI_OK; }
         else { fprintf(stderr, "ssm demo: unknown or incomplete option %s\n", argv[a]); demo_usage(stderr); return CLI_EUSAGE; }
+    }
+    if (mstr) {   /* after every option is read, so an unknown option is reported first */
+        const char *q = mstr;
+        while (*q) {
+            size_t l = strcspn(q, ","), j;
+            for (j = 0; all_methods[j] && (strlen(all_methods[j]) != l || strncmp(all_methods[j], q, l)); j++) {}
+            if (!all_methods[j]) {
+                fprintf(stderr, "ssm demo: --method expects a comma-separated subset of gadsm,nicp,naive,demons,uniform, got '%s'\n", mstr);
+                demo_usage(stderr); return CLI_EUSAGE;
+            }
+            for (i = 0; i < nm && methods[i] != all_methods[j]; i++) {}
+            if (i == nm) methods[nm++] = all_methods[j];
+            q += l;
+            if (*q == ',') q++;
+        }
+        if (!nm) { fprintf(stderr, "ssm demo: --method expects at least one method\n"); demo_usage(stderr); return CLI_EUSAGE; }
     }
     if (cli_join(sdir, sizeof sdir, out, "synthetic", "") || cli_join(vdir, sizeof vdir, sdir, "volumes", "") || cli_mkdirs(vdir)) {
         fprintf(stderr, "ssm demo: %s: cannot create directory\n", out);
@@ -179,6 +208,9 @@ int cmd_demo(int argc, char **argv)
        of several mm, poses up to 20 degrees), its first report seed */
     if (synth_suite_population(SYNTH_SUITE_BEAN, synth_suite_seed(SYNTH_SPLIT_REPORT, 0), &p) != SYNTH_OK) return CLI_EFAIL;
     p.count = K;
+    p.spacing[0] = p.spacing[1] = p.spacing[2] = (synth_real)spacing;
+    if (!nm) for (nm = 0; all_methods[nm]; nm++) methods[nm] = all_methods[nm];
+    for (i = 0; i < nm; i++) snprintf(mlist + strlen(mlist), sizeof mlist - strlen(mlist), "%s%s", i ? "," : "", methods[i]);
     if (demo_reuse(vdir, &p, &vols)) {
         cli_progress("ssm demo: 1/3 reusing the %lu synthetic bean label volumes in %s\n", (unsigned long)K, vdir);
     } else {
@@ -190,11 +222,11 @@ int cmd_demo(int argc, char **argv)
     bt.fn = demo_truth_fn; bt.user = &dt;
     memset(&o, 0, sizeof o);
     o.out = sdir; o.jobs = jobs; o.samples = 1000; o.extra = "";
-    o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.methods[2] = "naive"; o.methods[3] = "demons"; o.methods[4] = "uniform";
-    o.n_methods = 5;
+    for (i = 0; i < nm; i++) o.methods[i] = methods[i];
+    o.n_methods = nm;
     o.inputs = vols; o.n_inputs = K; o.truth = &bt;
     o.title = "ssm demo: synthetic beans with known correspondence";
-    snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive,demons,uniform --jobs %lu --out %s %s/*.nii.gz", (unsigned long)jobs, sdir, vdir);
+    snprintf(cmdline, sizeof cmdline, "ssm build --method %s --jobs %lu --out %s %s/*.nii.gz", mlist, (unsigned long)jobs, sdir, vdir);
     o.command = cmdline;
     cli_progress("ssm demo: 2/3 %s\n", cmdline);
     r = build_run(&o, &b);
@@ -213,7 +245,7 @@ int cmd_demo(int argc, char **argv)
         if (ne && ne + 3 <= K) {
             build_summary_free(&b);
             for (j = 0; j < ne; j++) snprintf(exl + strlen(exl), sizeof exl - strlen(exl), " --exclude %s", ex[j]);
-            snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp,naive,demons,uniform --jobs %lu%s --out %s %s/*.nii.gz", (unsigned long)jobs, exl, sdir, vdir);
+            snprintf(cmdline, sizeof cmdline, "ssm build --method %s --jobs %lu%s --out %s %s/*.nii.gz", mlist, (unsigned long)jobs, exl, sdir, vdir);
             cli_progress("ssm demo: flagged subjects found; the model again without them: %s\n", cmdline);
             o.exclude = ex; o.n_exclude = ne;
             r = build_run(&o, &b);
