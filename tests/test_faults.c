@@ -724,6 +724,19 @@ static int ss_posterior(void *c, fa *st)
     if (r == SSM_OK) ssm_model_free(&post);
     return r;
 }
+/* Gaussian-process models: a Gaussian kernel term alone on g_shapes' first shape, and a
+   multi-scale kernel added to the PCA model c (ref NULL: the PCA mean) */
+static int ss_gp(void *c, fa *st)
+{
+    ssm_allocator a; ssm_model out; ssm_kernel k; ssm_gp_params p; int r; FA_INIT(a, st);
+    memset(&k, 0, sizeof k); memset(&p, 0, sizeof p);
+    k.type = SSM_KERNEL_GAUSSIAN; k.scale = 4; k.sigma = 20;
+    p.rank = 6; p.n_landmarks = 12; p.seed = 3;
+    if (c) { k.type = SSM_KERNEL_MULTISCALE; k.levels = 2; }
+    r = ssm_gp_model(&out, c ? NULL : g_shapes, SN, &k, 1, (const ssm_model *)c, &p, &a);
+    if (r == SSM_OK) ssm_model_free(&out);
+    return r;
+}
 static void test_faults_ssm_pca(void **state)
 {
     size_t k, i; uint64_t seed = 5; ssm_model m; buf b[2]; void *sv; size_t n, w; const char *path = tu_tmp_path("faults.ssm");
@@ -744,6 +757,14 @@ static void test_faults_ssm_pca(void **state)
     fa_run("ssm_fit_points", ss_fit_points, &m, b, 2);
     fa_run("ssm_ppca_log_likelihood", ss_ppca, &m, b, 2);
     fa_run("ssm_posterior", ss_posterior, &m, b, 2);
+    fa_run("ssm_gp_model", ss_gp, NULL, b, 1);
+    {   /* with a PCA term: its mean, modes and variances unchanged too */
+        buf g[3];
+        g[0] = b[1];
+        g[1].p = m.mean; g[1].n = 3 * SN * sizeof(ssm_real); g[1].inout = 0;
+        g[2].p = m.variances; g[2].n = m.n_modes * sizeof(m.variances[0]); g[2].inout = 0;
+        fa_run("ssm_gp_model (kernel + PCA)", ss_gp, &m, g, 3);
+    }
     n = ssm_model_save_size(&m); sv = malloc(n);
     assert_int_equal(ssm_model_save_mem(&m, sv, n, &w), SSM_OK);
     b[0].p = sv; b[0].n = n;
@@ -832,6 +853,21 @@ static int sp_spharm(void *c, fa *st)
     memset(&p, 0, sizeof p); p.degree = 3; p.level = 2;
     return sphd_spharm(pts, NULL, g_v, NV, g_t, NT, &p, &a);
 }
+static int sp_landmarks(void *c, fa *st)
+{
+    sphd_allocator a; uint32_t ids[6]; size_t n = 0; (void)c; FA_INIT(a, st);
+    return sphd_curvature_landmarks(ids, &n, g_v, NV, g_t, NT, 6, &a);
+}
+static int sp_farthest(void *c, fa *st)
+{
+    sphd_allocator a; uint32_t ids[30], seeds[2] = {3, 77}; (void)c; FA_INIT(a, st);
+    return sphd_farthest_points(ids, g_v, NV, seeds, 2, 30, &a);
+}
+static int sp_delaunay(void *c, fa *st)
+{
+    sphd_allocator a; sp_ctx *x = (sp_ctx *)c; static uint32_t tris[3 * (2 * NV - 4)]; size_t nt = 0; FA_INIT(a, st);
+    return sphd_sphere_delaunay(tris, &nt, x->S, NV, &a);   /* the conformal map: NV points on the unit sphere */
+}
 static void test_faults_sph_demons(void **state)
 {
     static sp_ctx c; buf b[3];
@@ -857,6 +893,9 @@ static void test_faults_sph_demons(void **state)
     }
     fa_run("sphd_sh_fit", sp_shfit, &c, b, 3);
     fa_run("sphd_spharm", sp_spharm, &c, b, 2);
+    fa_run("sphd_curvature_landmarks", sp_landmarks, &c, b, 2);
+    fa_run("sphd_farthest_points", sp_farthest, &c, b, 1);
+    fa_run("sphd_sphere_delaunay", sp_delaunay, &c, b + 2, 1);
 }
 
 /* ---- ccbd.h ---- */
