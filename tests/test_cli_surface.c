@@ -683,7 +683,8 @@ static void test_no_silent_geometry(void **state)
     assert_non_null(strstr(out, "several labels (1, 2)")); free(out);
     assert_int_equal(SSM(&out, "surface", "--label", "2", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
     assert_int_equal(SSM(&out, "surface", "--labels", "all", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
-    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--out", tmp("c2"), tmp("two.nii"), tmp("two.nii")), 1);
+    write_ball(tmp("two2.nii"), 1, 2, 0, 0);
+    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--out", tmp("c2"), tmp("two.nii"), tmp("two2.nii")), 1);
     assert_non_null(strstr(out, "several labels")); free(out);
     /* NIfTI pixdim zero, negative, NaN without qform/sform: an error naming the field */
     write_ball(tmp("p0.nii"), 1, 1, 2, 0.0f);
@@ -717,7 +718,8 @@ static void test_no_silent_geometry(void **state)
 
 /* ssm groom and ssm augment, like correspond: a rerun marks the earlier run's per-subject outputs
    it does not write again <file>.stale, and its manifest (qc.json, augment.json "files") lists
-   only this run's files, which is all ssm eval DIR takes */
+   only this run's files, which is all ssm eval DIR takes; ssm synth's numbered outputs likewise;
+   inputs of one name (one output) are refused by groom and correspond */
 static void test_stale_groom_and_augment(void **state)
 {
     char *out, in[3][600], gdir[600], adir[600];
@@ -758,6 +760,12 @@ static void test_stale_groom_and_augment(void **state)
     }
     assert_int_equal(SSM(&out, "eval", "--samples", "10", gdir), 1);
     assert_non_null(strstr(out, "the 2 shapes")); free(out);
+    /* g1 readable again: written again, its .stale copies of the first run dropped */
+    write_ball(in[1], 1, 1, 0, 0);
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 0); free(out);
+    assert_int_equal(stat(tmp("groomed/g1.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.vtk.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.nii.gz.stale"), &st), 0);
     /* two inputs of one name would write one output: refused before anything is written */
     assert_int_equal(SSM(&out, "groom", "--quiet", "--out", tmp("groomed2"), in[0], in[0]), 2);
     assert_non_null(strstr(out, "distinct names")); free(out);
@@ -787,6 +795,24 @@ static void test_stale_groom_and_augment(void **state)
     assert_int_not_equal(stat(tmp("aug/augment.json"), &st), 0);
     assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 1);
     assert_non_null(strstr(out, "none there")); free(out);
+
+    /* correspond: two inputs of one name would write one DIR/<name>.vtk: refused, nothing written */
+    mkdir(tmp("gin/x"), 0777);
+    write_ico(tmp("gin/x/a.off"), 1.05, 0);
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--quiet", "--out", tmp("dupc"), tmp("gin/a.off"), tmp("gin/x/a.off"),
+                         tmp("gin/c.off")), 2);
+    assert_non_null(strstr(out, "same name")); free(out);
+    assert_int_not_equal(stat(tmp("dupc"), &st), 0);
+
+    /* synth: a rerun with fewer subjects leaves the earlier bean_02 only as .stale (volume and truth) */
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "3", "--vertices", "200", "--spacing", "3", "--quiet", "--out", tmp("syn")), 0); free(out);
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "2", "--vertices", "200", "--spacing", "3", "--quiet", "--out", tmp("syn")), 0); free(out);
+    assert_int_not_equal(stat(tmp("syn/bean_02.nii.gz"), &st), 0);
+    assert_int_equal(stat(tmp("syn/bean_02.nii.gz.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("syn/truth/bean_02.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("syn/truth/bean_02.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("syn/bean_01.nii.gz"), &st), 0);
+    assert_int_not_equal(stat(tmp("syn/bean_01.nii.gz.stale"), &st), 0);
 }
 
 

@@ -467,16 +467,31 @@ void cli_names_free(char **names, size_t n)
     free(names);
 }
 
+/* DIR/file renamed DIR/file.stale and recorded in rf; a file that is not there but has a .stale
+   copy (an even earlier run's) is recorded too, not renamed, so that cli_outputs_end drops that
+   copy when this run writes the file again. */
 static void cli__mark_stale(const char *cmd, const char *dir, const char *file, cli_run_files *rf)
 {
     char p[4200], s[4300], **w;
+    unsigned char *r;
     struct stat st;
-    if (cli_join(p, sizeof p, dir, file, "") || stat(p, &st) != 0 || !S_ISREG(st.st_mode)) return;
+    int renamed = 1;
+    if (cli_join(p, sizeof p, dir, file, "")) return;
     snprintf(s, sizeof s, "%s.stale", p);
-    if (rename(p, s) != 0) { fprintf(stderr, "ssm %s: %s: cannot mark as stale: %s\n", cmd, p, strerror(errno)); return; }
+    if (stat(p, &st) != 0) {
+        if (stat(s, &st) != 0 || !S_ISREG(st.st_mode)) return;
+        renamed = 0;
+    } else if (!S_ISREG(st.st_mode)) return;
+    else if (rename(p, s) != 0) { fprintf(stderr, "ssm %s: %s: cannot mark as stale: %s\n", cmd, p, strerror(errno)); return; }
     w = (char **)realloc(rf->moved, (rf->n + 1) * sizeof *w);
-    if (!w || !(w[rf->n] = strdup(p))) { if (w) rf->moved = w; return; }
-    rf->moved = w; rf->n++;
+    if (!w) return;
+    rf->moved = w;
+    r = (unsigned char *)realloc(rf->renamed, rf->n + 1);
+    if (!r) return;
+    rf->renamed = r;
+    if (!(w[rf->n] = strdup(p))) return;
+    r[rf->n] = (unsigned char)renamed;
+    rf->n++;
 }
 
 void cli_outputs_begin_ext(const char *cmd, int argc, char **argv, const char *const *exts, cli_run_files *rf)
@@ -518,13 +533,24 @@ void cli_outputs_begin_prefix(const char *cmd, const char *dir, const char *pref
     DIR *d = opendir(dir);
     struct dirent *e;
     size_t lp = strlen(prefix);
+    char p2[4200];
     memset(rf, 0, sizeof *rf);
     rf->dir = dir;
     if (!d) return;
     while ((e = readdir(d)) != NULL) {
         size_t l = strlen(e->d_name);
         if (l <= lp || strncmp(e->d_name, prefix, lp)) continue;
-        if ((l > 6 && !strcmp(e->d_name + l - 6, ".stale")) || strstr(e->d_name, ".tmp")) continue;   /* already stale, or a writer's temporary */
+        if (strstr(e->d_name, ".tmp")) continue;   /* a writer's temporary */
+        if (l > 6 && !strcmp(e->d_name + l - 6, ".stale")) {   /* an earlier copy: dropped if written again */
+            char base[1024];
+            struct stat st;
+            if (l - 6 >= sizeof base) continue;
+            memcpy(base, e->d_name, l - 6);
+            base[l - 6] = 0;
+            if (!cli_join(p2, sizeof p2, dir, base, "") && stat(p2, &st) == 0) continue;   /* renamed below when the scan meets it */
+            cli__mark_stale(cmd, dir, base, rf);
+            continue;
+        }
         cli__mark_stale(cmd, dir, e->d_name, rf);
     }
     closedir(d);
@@ -553,9 +579,10 @@ void cli_outputs_restore(cli_run_files *rf)
     for (i = 0; i < rf->n; i++) {
         struct stat st;
         snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
-        if (stat(rf->moved[i], &st) != 0) rename(s, rf->moved[i]);
+        if (rf->renamed[i] && stat(rf->moved[i], &st) != 0) rename(s, rf->moved[i]);
     }
     cli_names_free(rf->moved, rf->n);
+    free(rf->renamed);
     memset(rf, 0, sizeof *rf);
 }
 
@@ -570,12 +597,13 @@ int cli_outputs_end(const char *cmd, cli_run_files *rf)
     for (i = 0; i < rf->n; i++) {   /* what this run did not write again stays marked; say so */
         snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
         if (stat(rf->moved[i], &st) == 0) remove(s);
-        else if (stat(s, &st) == 0) kept++;
+        else if (rf->renamed[i] && stat(s, &st) == 0) kept++;
     }
     if (kept) cli_progress("ssm %s: %lu output(s) of an earlier run not produced again are kept as <file>.stale in %s\n", cmd,
                            (unsigned long)kept, dir);
     cli_names_free(rf->moved, rf->n);
-    rf->moved = NULL; rf->n = 0;
+    free(rf->renamed);
+    rf->moved = NULL; rf->renamed = NULL; rf->n = 0;
     if (!dir || cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return 0;   /* no qc.json: nothing to list */
     if (strstr(txt, "\n  \"files\": [")) { free(txt); return 0; }   /* the method wrote its own */
     end = strrchr(txt, '}');
@@ -746,8 +774,13 @@ void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix,
         if (l > lp + le && !strncmp(e->d_name, prefix, lp) && !strcmp(e->d_name + l - le, ext)) cli__mark_stale(cmd, dir, e->d_name, &rf);
     }
     closedir(d);
-    if (rf.n) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)rf.n, prefix, ext, dir);
+    {
+        size_t i, nr = 0;
+        for (i = 0; i < rf.n; i++) nr += rf.renamed[i];
+        if (nr) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)nr, prefix, ext, dir);
+    }
     cli_names_free(rf.moved, rf.n);
+    free(rf.renamed);
 }
 
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n)

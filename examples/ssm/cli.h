@@ -173,7 +173,7 @@ int cli_check_repeats(const char *cmd, int argc, char **argv, const char *const 
    error: nothing ran). cli_outputs_end, after the method wrote DIR/qc.json: removes the .stale
    copies of what was written again and appends "files" (the manifest: the outputs of this run
    that exist) to qc.json. */
-typedef struct cli_run_files { const char *dir; char **moved; size_t n; } cli_run_files;
+typedef struct cli_run_files { const char *dir; char **moved; unsigned char *renamed; size_t n; } cli_run_files;
 void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf);
 /* As cli_outputs_begin with the outputs DIR/<name>.<ext> for each ext of the NULL-terminated
    exts (ssm groom: nii.gz and vtk) instead of the --format one. */

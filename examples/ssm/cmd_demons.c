@@ -15,6 +15,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 static double dm_now(void)
@@ -560,10 +561,38 @@ usage:
     return CLI_EUSAGE;
 }
 
+/* Two inputs of one base name would write one DIR/<name>.<fmt> (the second silently replacing
+   the first): refused before anything runs. Inputs: the arguments naming regular files, but the
+   values of --template, --landmarks and --out. */
+static int corr_distinct_names(int argc, char **argv)
+{
+    int a, b;
+    char na[512], nb[512];
+    struct stat st;
+    for (a = 0; a < argc; a++) {
+        if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) return 0;
+        if (!strcmp(argv[a], "--template") || !strcmp(argv[a], "--landmarks") || !strcmp(argv[a], "--out")) { a++; continue; }
+        if (!strncmp(argv[a], "--", 2) || stat(argv[a], &st) != 0 || !S_ISREG(st.st_mode)) continue;
+        cli_basename_noext(na, sizeof na, argv[a]);
+        for (b = a + 1; b < argc; b++) {
+            if (!strcmp(argv[b], "--template") || !strcmp(argv[b], "--landmarks") || !strcmp(argv[b], "--out")) { b++; continue; }
+            if (!strncmp(argv[b], "--", 2) || stat(argv[b], &st) != 0 || !S_ISREG(st.st_mode)) continue;
+            cli_basename_noext(nb, sizeof nb, argv[b]);
+            if (!strcmp(na, nb)) {
+                fprintf(stderr, "ssm correspond: %s and %s have the same name '%s' (one output DIR/%s.<fmt>); give inputs distinct names "
+                                "(nothing written)\n", argv[a], argv[b], na, na);
+                return -1;
+            }
+        }
+    }
+    return 0;
+}
+
 int cmd_correspond_all(int argc, char **argv)
 {
     int handled = 0, rc;
     cli_run_files rf;
+    if (corr_distinct_names(argc, argv)) return CLI_EUSAGE;
     cli_outputs_begin("correspond", argc, argv, &rf);   /* earlier outputs in DIR marked .stale (cli.h) */
     rc = cmd_correspond_sphere(argc, argv, &handled);
     if (!handled) rc = cmd_correspond_spharm(argc, argv, &handled);

@@ -14,14 +14,39 @@ static int parse_kind(const char *s)
     return -1;
 }
 
+static int cli_synth_write_(const char *cmd, const synth_population_params *p, const char *out, const char *tdir, char **files, char ***files_out);
+
 int cli_synth_write(const char *cmd, const synth_population_params *p, const char *out, char ***files_out)
 {
-    char tdir[4096], path[4300], name[128], jpath[4300], jtmp[4400];
-    size_t i, k;
-    FILE *js;
+    char tdir[4096];
     char **files = NULL;
+    int rc;
+    cli_run_files rv[SYNTH_KIND_COUNT], rt[SYNTH_KIND_COUNT];
+    int kd;
     if (cli_join(tdir, sizeof tdir, out, "truth", "") || cli_mkdirs(tdir)) { fprintf(stderr, "ssm %s: %s: cannot create directory\n", cmd, out); return -1; }
     if (files_out) { files = (char **)calloc(p->count, sizeof(char *)); if (!files) return -1; }
+    /* an earlier population in DIR (any kind, any count) becomes <file>.stale, so a rerun with fewer
+       subjects leaves no DIR/bean_07.nii.gz or truth/bean_07.vtk looking current; the files written
+       again lose their .stale copy (cli_outputs_end) */
+    for (kd = 0; kd < SYNTH_KIND_COUNT; kd++) {
+        char pre[64];
+        snprintf(pre, sizeof pre, "%s_", synth_kind_name(kd));
+        cli_outputs_begin_prefix(cmd, out, pre, kd == 0 ? "truth.json" : NULL, &rv[kd]);
+        cli_outputs_begin_prefix(cmd, tdir, pre, NULL, &rt[kd]);
+    }
+    rc = cli_synth_write_(cmd, p, out, tdir, files, files_out);
+    for (kd = 0; kd < SYNTH_KIND_COUNT; kd++) {   /* rf.dir must outlive the call: out and tdir do */
+        cli_outputs_end(cmd, &rv[kd]);
+        cli_outputs_end(cmd, &rt[kd]);
+    }
+    return rc;
+}
+
+static int cli_synth_write_(const char *cmd, const synth_population_params *p, const char *out, const char *tdir, char **files, char ***files_out)
+{
+    char path[4300], name[128], jpath[4300], jtmp[4400];
+    size_t i, k;
+    FILE *js;
     cli_join(jpath, sizeof jpath, out, "truth", ".json");
     snprintf(jtmp, sizeof jtmp, "%s.tmp", jpath);
     js = fopen(jtmp, "w");
