@@ -739,10 +739,11 @@ static void test_genus0_alloc_failures(void **state)
    average 0.084 mm; asserted with margin. */
 static void test_genus0_adrenal(void **state)
 {
-    int i, n = 0;
+    int i, n = 0, nmask = tu_valgrind() ? 4 : 40;
     double sum = 0;
     (void)state;
-    for (i = 0; i < 40; i++) {
+    if (nmask < 40) print_message("  valgrind mode: the first %d of the 40 adrenal masks\n", nmask);
+    for (i = 0; i < nmask; i++) {
         char rel[64], *path;
         sio_volume v;
         sio_error e;

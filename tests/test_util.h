@@ -69,6 +69,10 @@ TU_UNUSED static void tu_check_codes(const tu_code *t, size_t n, const char *(*s
     assert_string_equal(str(-99), unknown);
 }
 
+/* 1 under `make valgrind` (SHAPEKIT_VALGRIND=1, mk/robust.mk): the slowest tests shrink their
+   largest cases (fewer real masks, a coarser sampling) and say so, instead of being left out. */
+TU_UNUSED static int tu_valgrind(void) { const char *s = getenv("SHAPEKIT_VALGRIND"); return s && *s && strcmp(s, "0"); }
+
 /* Real data lives in ../shared/data (or $SHAPEKIT_DATA). Returns a malloc'd path, or NULL when
    the file is absent, in which case the caller calls skip(). */
 TU_UNUSED static char *tu_data_path(const char *rel)
