@@ -683,7 +683,8 @@ static void test_no_silent_geometry(void **state)
     assert_non_null(strstr(out, "several labels (1, 2)")); free(out);
     assert_int_equal(SSM(&out, "surface", "--label", "2", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
     assert_int_equal(SSM(&out, "surface", "--labels", "all", "--out", tmp("two.vtk"), tmp("two.nii")), 0); free(out);
-    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--out", tmp("c2"), tmp("two.nii"), tmp("two.nii")), 1);
+    write_ball(tmp("two2.nii"), 1, 2, 0, 0);
+    assert_int_equal(SSM(&out, "correspond", "--method", "nicp", "--out", tmp("c2"), tmp("two.nii"), tmp("two2.nii")), 1);
     assert_non_null(strstr(out, "several labels")); free(out);
     /* NIfTI pixdim zero, negative, NaN without qform/sform: an error naming the field */
     write_ball(tmp("p0.nii"), 1, 1, 2, 0.0f);
@@ -713,6 +714,105 @@ static void test_no_silent_geometry(void **state)
     /* identical shapes: the population is named, not one file */
     assert_int_equal(SSM(&out, "eval", "--samples", "10", tmp("o0.off"), tmp("o0.off"), tmp("o0.off")), 1);
     assert_non_null(strstr(out, "the 3 shapes")); assert_null(strstr(out, "o0.off")); free(out);
+}
+
+/* ssm groom and ssm augment, like correspond: a rerun marks the earlier run's per-subject outputs
+   it does not write again <file>.stale, and its manifest (qc.json, augment.json "files") lists
+   only this run's files, which is all ssm eval DIR takes; ssm synth's numbered outputs likewise;
+   inputs of one name (one output) are refused by groom and correspond */
+static void test_stale_groom_and_augment(void **state)
+{
+    char *out, in[3][600], gdir[600], adir[600];
+    struct stat st;
+    int i;
+    (void)state;
+    mkdir(tmp("gin"), 0777);
+    for (i = 0; i < 3; i++) { snprintf(in[i], sizeof in[i], "%s/g%d.nii", tmp("gin"), i); write_ball(in[i], 1, 1, 0, 0); }
+    snprintf(gdir, sizeof gdir, "%s", tmp("groomed"));
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 0); free(out);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("groomed/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"g0.nii.gz\", \"g0.vtk\", \"g1.nii.gz\", \"g1.vtk\", \"g2.nii.gz\", \"g2.vtk\"]"));
+        free(qc);
+    }
+    /* eval DIR takes the three meshes (not the volumes): three copies of one ball do not vary */
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", gdir), 1);
+    assert_non_null(strstr(out, "the 3 shapes")); free(out);
+    /* g1 now fails: its outputs become .stale, the manifest and eval DIR leave it out */
+    { FILE *f = fopen(in[1], "w"); assert_non_null(f); fputs("not a volume\n", f); fclose(f); }
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 1);
+    assert_non_null(strstr(out, "g1.nii")); free(out);
+    assert_int_not_equal(stat(tmp("groomed/g1.nii.gz"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g1.nii.gz.stale"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g1.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("groomed/g0.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g0.vtk.stale"), &st), 0);
+    {
+        size_t n;
+        char *qc = (char *)slurp(tmp("groomed/qc.json"), &n);
+        assert_non_null(qc);
+        assert_non_null(strstr(qc, "\"files\": [\"g0.nii.gz\", \"g0.vtk\", \"g2.nii.gz\", \"g2.vtk\"]"));
+        assert_non_null(strstr(qc, "\"error\""));
+        free(qc);
+    }
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", gdir), 1);
+    assert_non_null(strstr(out, "the 2 shapes")); free(out);
+    /* g1 readable again: written again, its .stale copies of the first run dropped */
+    write_ball(in[1], 1, 1, 0, 0);
+    assert_int_equal(SSM(&out, "groom", "--genus0", "--quiet", "--out", gdir, in[0], in[1], in[2]), 0); free(out);
+    assert_int_equal(stat(tmp("groomed/g1.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.vtk.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("groomed/g1.nii.gz.stale"), &st), 0);
+    /* two inputs of one name would write one output: refused before anything is written */
+    assert_int_equal(SSM(&out, "groom", "--quiet", "--out", tmp("groomed2"), in[0], in[0]), 2);
+    assert_non_null(strstr(out, "distinct names")); free(out);
+    assert_int_not_equal(stat(tmp("groomed2/g0.nii.gz"), &st), 0);
+
+    /* augment: 3 instances, then 2: aug_0002 is stale and eval DIR takes 2 */
+    write_ico(tmp("gin/a.off"), 1.0, 0); write_ico(tmp("gin/b.off"), 1.15, 0); write_ico(tmp("gin/c.off"), 0.9, 0);
+    snprintf(adir, sizeof adir, "%s", tmp("aug"));
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "3", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 0); free(out);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 0);
+    assert_non_null(strstr(out, "# 3 shapes")); free(out);
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 0); free(out);
+    assert_int_not_equal(stat(tmp("aug/aug_0002.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0002.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0001.vtk"), &st), 0);
+    assert_int_not_equal(stat(tmp("aug/aug_0001.vtk.stale"), &st), 0);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 0);
+    assert_non_null(strstr(out, "# 2 shapes")); free(out);
+    /* a rerun that fails (an input is not a mesh): nothing of the earlier run looks current */
+    { FILE *f = fopen(tmp("gin/b.off"), "w"); assert_non_null(f); fputs("not a mesh\n", f); fclose(f); }
+    assert_int_equal(SSM(&out, "augment", "--method", "nrm", "--count", "2", "--seed", "1", "--quiet", "--out", adir,
+                         tmp("gin/a.off"), tmp("gin/b.off"), tmp("gin/c.off")), 1); free(out);
+    assert_int_not_equal(stat(tmp("aug/aug_0000.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("aug/aug_0000.vtk.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("aug/augment.json"), &st), 0);
+    assert_int_equal(SSM(&out, "eval", "--samples", "10", "--quiet", adir), 1);
+    assert_non_null(strstr(out, "none there")); free(out);
+
+    /* correspond: two inputs of one name would write one DIR/<name>.vtk: refused, nothing written */
+    mkdir(tmp("gin/x"), 0777);
+    write_ico(tmp("gin/x/a.off"), 1.05, 0);
+    assert_int_equal(SSM(&out, "correspond", "--method", "naive", "--quiet", "--out", tmp("dupc"), tmp("gin/a.off"), tmp("gin/x/a.off"),
+                         tmp("gin/c.off")), 2);
+    assert_non_null(strstr(out, "same name")); free(out);
+    assert_int_not_equal(stat(tmp("dupc"), &st), 0);
+
+    /* synth: a rerun with fewer subjects leaves the earlier bean_02 only as .stale (volume and truth) */
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "3", "--vertices", "200", "--spacing", "3", "--quiet", "--out", tmp("syn")), 0); free(out);
+    assert_int_equal(SSM(&out, "synth", "--kind", "bean", "--count", "2", "--vertices", "200", "--spacing", "3", "--quiet", "--out", tmp("syn")), 0); free(out);
+    assert_int_not_equal(stat(tmp("syn/bean_02.nii.gz"), &st), 0);
+    assert_int_equal(stat(tmp("syn/bean_02.nii.gz.stale"), &st), 0);
+    assert_int_not_equal(stat(tmp("syn/truth/bean_02.vtk"), &st), 0);
+    assert_int_equal(stat(tmp("syn/truth/bean_02.vtk.stale"), &st), 0);
+    assert_int_equal(stat(tmp("syn/bean_01.nii.gz"), &st), 0);
+    assert_int_not_equal(stat(tmp("syn/bean_01.nii.gz.stale"), &st), 0);
 }
 
 
@@ -776,7 +876,7 @@ static void test_determinism(void **state)
     static const char *const build_files[] = {"naive/bean_01.vtk", "naive/model.ssm", "naive/mean.vtk", "naive/qc.json", "metrics.json", NULL};
     /* every command taking --seed or --jobs, and what covers it here */
     static const char *const covered[] = {"eval", "sample", "augment", "synth", "correspond", "build", "template",
-                                          "demo" /* = ssm build on synthetic beans with --jobs: build's check below */, NULL};
+                                          "demo", NULL};
     char *out, *o2, t[4][600];
     char m1[600], m2[600];   /* copies: tmp()'s buffers rotate */
     int jobs_methods = 0;
@@ -839,7 +939,7 @@ static void test_determinism(void **state)
         { static const char *const f[] = {"aug_0000.vtk", "aug_0001.vtk", "augment.json", NULL}; assert_dirs_equal(tmp("det/a1"), tmp("det/a2"), f, 0); }
         /* correspond --jobs 1 and 2: the same meshes and qc.json (but its timings) */
         {
-            static const char *const methods[] = {"naive", "nicp", "gadsm", "demons", NULL};
+            static const char *const methods[] = {"naive", "nicp", "gadsm", "demons", "uniform", "spharm", NULL};
             size_t k;
             for (k = 0; methods[k]; k++) {
                 char d1[700], d2[700];
@@ -856,9 +956,12 @@ static void test_determinism(void **state)
                                          "--jobs", "1", "--quiet", "--out", d1, v0, v1, v2), 0); free(out);
                     assert_int_equal(SSM(&out, "correspond", "--method", "gadsm", "--template", s0, "--groupwise", "0", "--no-turn-search",
                                          "--jobs", "2", "--quiet", "--out", d2, v0, v1, v2), 0); free(out);
-                } else if (!strcmp(methods[k], "demons")) {
-                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
-                    assert_int_equal(SSM(&out, "correspond", "--method", "demons", "--count", "42", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                } else if (!strcmp(methods[k], "demons") || !strcmp(methods[k], "uniform")) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--count", "42", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--count", "42", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
+                } else if (!strcmp(methods[k], "spharm")) {
+                    assert_int_equal(SSM(&out, "correspond", "--method", "spharm", "--degree", "4", "--level", "2", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
+                    assert_int_equal(SSM(&out, "correspond", "--method", "spharm", "--degree", "4", "--level", "2", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
                 } else {
                     assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "1", "--quiet", "--out", d1, s0, s1, s2), 0); free(out);
                     assert_int_equal(SSM(&out, "correspond", "--method", methods[k], "--no-turn-search", "--jobs", "2", "--quiet", "--out", d2, s0, s1, s2), 0); free(out);
@@ -886,7 +989,25 @@ static void test_determinism(void **state)
         assert_int_equal(SSM(&out, "build", "--method", "naive", "--jobs", "2", "--samples", "50", "--quiet", "--out", tmp("det/b2"), s0, s1, s2), 0); free(out);
         assert_dirs_equal(tmp("det/b1"), tmp("det/b2"), build_files, 1);
     }
-    assert_true(jobs_methods >= (getenv("SHAPEKIT_SANITIZED") ? 1 : 4));
+    /* demo in its quick form (--count 3 --method naive --spacing 2: about 4 s), --jobs 1 then 2
+       into the same DIR (its paths are in qc.json), the first run moved aside: the same
+       volumes, truth, meshes, model, qc.json and metrics.json (but timings), the same stdout */
+    if (getenv("SHAPEKIT_SANITIZED")) print_message("  demo --jobs: plain build only (a minute under ASan)\n");
+    else {
+        static const char *const demo_files[] = {"synthetic/volumes/bean_00.nii.gz", "synthetic/volumes/bean_02.nii.gz",
+                                                 "synthetic/volumes/truth.json", "synthetic/naive/bean_01.vtk", "synthetic/naive/model.ssm",
+                                                 "synthetic/naive/mean.vtk", "synthetic/naive/qc.json", "synthetic/metrics.json", NULL};
+        char dd[700], dd1[700];
+        snprintf(dd, sizeof dd, "%s", tmp("det/demo")); snprintf(dd1, sizeof dd1, "%s", tmp("det/demo_j1"));
+        assert_int_equal(SSM(&out, "demo", "--count", "3", "--adrenal", "0", "--method", "naive", "--spacing", "2", "--jobs", "1", "--quiet",
+                             "--out", dd), 0);
+        assert_int_equal(rename(dd, dd1), 0);
+        assert_int_equal(SSM(&o2, "demo", "--count", "3", "--adrenal", "0", "--method", "naive", "--spacing", "2", "--jobs", "2", "--quiet",
+                             "--out", dd), 0);
+        assert_string_equal(out, o2); free(out); free(o2);
+        assert_dirs_equal(dd1, dd, demo_files, 1);
+    }
+    assert_true(jobs_methods >= (getenv("SHAPEKIT_SANITIZED") ? 1 : 6));
 }
 
 int main(void)
@@ -899,6 +1020,7 @@ int main(void)
         cmocka_unit_test(test_inputs_never_modified),
         cmocka_unit_test(test_stale_outputs_and_manifest),
         cmocka_unit_test(test_no_silent_geometry),
+        cmocka_unit_test(test_stale_groom_and_augment),
         cmocka_unit_test(test_determinism),
     };
     return cmocka_run_group_tests(tests, setup_dir, teardown_dir);

@@ -297,6 +297,17 @@ double *cli_grid_subset_points(const double *pts, size_t n, size_t target, size_
     return out;
 }
 
+int cli_is_volume_path(const char *p)
+{
+    static const char *ext[] = {".nii", ".nii.gz", ".mha", ".mhd", ".nrrd", ".nhdr"};
+    size_t n = strlen(p), i;
+    for (i = 0; i < sizeof ext / sizeof ext[0]; i++) {
+        size_t e = strlen(ext[i]);
+        if (n > e && !strcmp(p + n - e, ext[i])) return 1;
+    }
+    return 0;
+}
+
 /* ---- Inputs are never modified (docs/cli.md) ---------------------------------------------- */
 
 /* 1 when the directory d (its stat) is path itself (a directory) or one of its ancestors, after
@@ -428,7 +439,11 @@ int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output)
     const char *p;
     size_t len, cap = 0;
     *names = NULL; *n = 0;
-    if (cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+    if (cli_join(path, sizeof path, dir, "qc", ".json")) return -1;
+    if (!(txt = cli__slurp(path, &len))) {   /* ssm augment's directory: its augment.json carries the list */
+        if (cli_join(path, sizeof path, dir, "augment", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+        any_output = 0;
+    }
     if ((p = strstr(txt, "\n  \"files\": [")) != NULL) {
         p = strchr(p, '[') + 1;
         for (;;) {
@@ -464,29 +479,41 @@ void cli_names_free(char **names, size_t n)
     free(names);
 }
 
+/* DIR/file renamed DIR/file.stale and recorded in rf; a file that is not there but has a .stale
+   copy (an even earlier run's) is recorded too, not renamed, so that cli_outputs_end drops that
+   copy when this run writes the file again. */
 static void cli__mark_stale(const char *cmd, const char *dir, const char *file, cli_run_files *rf)
 {
     char p[4200], s[4300], **w;
+    unsigned char *r;
     struct stat st;
-    if (cli_join(p, sizeof p, dir, file, "") || stat(p, &st) != 0 || !S_ISREG(st.st_mode)) return;
+    int renamed = 1;
+    if (cli_join(p, sizeof p, dir, file, "")) return;
     snprintf(s, sizeof s, "%s.stale", p);
-    if (rename(p, s) != 0) { fprintf(stderr, "ssm %s: %s: cannot mark as stale: %s\n", cmd, p, strerror(errno)); return; }
+    if (stat(p, &st) != 0) {
+        if (stat(s, &st) != 0 || !S_ISREG(st.st_mode)) return;
+        renamed = 0;
+    } else if (!S_ISREG(st.st_mode)) return;
+    else if (rename(p, s) != 0) { fprintf(stderr, "ssm %s: %s: cannot mark as stale: %s\n", cmd, p, strerror(errno)); return; }
     w = (char **)realloc(rf->moved, (rf->n + 1) * sizeof *w);
-    if (!w || !(w[rf->n] = strdup(p))) { if (w) rf->moved = w; return; }
-    rf->moved = w; rf->n++;
+    if (!w) return;
+    rf->moved = w;
+    r = (unsigned char *)realloc(rf->renamed, rf->n + 1);
+    if (!r) return;
+    rf->renamed = r;
+    if (!(w[rf->n] = strdup(p))) return;
+    r[rf->n] = (unsigned char)renamed;
+    rf->n++;
 }
 
-void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf)
+void cli_outputs_begin_ext(const char *cmd, int argc, char **argv, const char *const *exts, cli_run_files *rf)
 {
     char name[512], file[600], **old = NULL;
-    const char *fmt = "vtk";
     size_t i, nold = 0;
     int a;
+    const char *const *x;
     memset(rf, 0, sizeof *rf);
-    for (a = 0; a + 1 < argc; a++) {
-        if (!strcmp(argv[a], "--out")) rf->dir = argv[++a];
-        else if (!strcmp(argv[a], "--format")) fmt = argv[++a];
-    }
+    for (a = 0; a + 1 < argc; a++) if (!strcmp(argv[a], "--out")) rf->dir = argv[++a];
     for (a = 0; a < argc; a++) if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h")) rf->dir = NULL;
     if (!rf->dir) return;
     if (cli_manifest_list(rf->dir, &old, &nold, 1) == 0)
@@ -497,10 +524,64 @@ void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf
         if (!strcmp(argv[a], "--out") || !strcmp(argv[a], "--format")) { a++; continue; }
         if (stat(argv[a], &st) != 0 || !S_ISREG(st.st_mode)) continue;   /* an input file (or the template) */
         cli_basename_noext(name, sizeof name, argv[a]);
-        snprintf(file, sizeof file, "%s.%s", name, fmt);
-        cli__mark_stale(cmd, rf->dir, file, rf);
+        for (x = exts; x && *x; x++) {
+            snprintf(file, sizeof file, "%s.%s", name, *x);
+            cli__mark_stale(cmd, rf->dir, file, rf);
+        }
     }
     cli__mark_stale(cmd, rf->dir, "qc.json", rf);   /* a run that stops early leaves no qc.json naming stale files */
+}
+
+void cli_outputs_begin(const char *cmd, int argc, char **argv, cli_run_files *rf)
+{
+    const char *ext[2] = {"vtk", NULL};
+    int a;
+    for (a = 0; a + 1 < argc; a++) if (!strcmp(argv[a], "--format")) ext[0] = argv[++a];
+    cli_outputs_begin_ext(cmd, argc, argv, ext, rf);
+}
+
+void cli_outputs_begin_prefix(const char *cmd, const char *dir, const char *prefix, const char *manifest, cli_run_files *rf)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    size_t lp = strlen(prefix);
+    char p2[4200];
+    memset(rf, 0, sizeof *rf);
+    rf->dir = dir;
+    if (!d) return;
+    while ((e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        if (l <= lp || strncmp(e->d_name, prefix, lp)) continue;
+        if (strstr(e->d_name, ".tmp")) continue;   /* a writer's temporary */
+        if (l > 6 && !strcmp(e->d_name + l - 6, ".stale")) {   /* an earlier copy: dropped if written again */
+            char base[1024];
+            struct stat st;
+            if (l - 6 >= sizeof base) continue;
+            memcpy(base, e->d_name, l - 6);
+            base[l - 6] = 0;
+            if (!cli_join(p2, sizeof p2, dir, base, "") && stat(p2, &st) == 0) continue;   /* renamed below when the scan meets it */
+            cli__mark_stale(cmd, dir, base, rf);
+            continue;
+        }
+        cli__mark_stale(cmd, dir, e->d_name, rf);
+    }
+    closedir(d);
+    if (manifest) cli__mark_stale(cmd, dir, manifest, rf);
+}
+
+int cli_write_manifest_list(FILE *f, const char *dir, char *const *names, size_t n)
+{
+    char p[4200];
+    size_t i, k = 0;
+    struct stat st;
+    fprintf(f, "\"files\": [");
+    for (i = 0; i < n; i++) {
+        if (!names[i] || cli_join(p, sizeof p, dir, names[i], "") || stat(p, &st) != 0) continue;   /* listed only when written */
+        fprintf(f, "%s", k++ ? ", " : "");
+        cli_json_string(f, names[i]);
+    }
+    fprintf(f, "]");
+    return (int)k;
 }
 
 void cli_outputs_restore(cli_run_files *rf)
@@ -510,9 +591,10 @@ void cli_outputs_restore(cli_run_files *rf)
     for (i = 0; i < rf->n; i++) {
         struct stat st;
         snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
-        if (stat(rf->moved[i], &st) != 0) rename(s, rf->moved[i]);
+        if (rf->renamed[i] && stat(rf->moved[i], &st) != 0) rename(s, rf->moved[i]);
     }
     cli_names_free(rf->moved, rf->n);
+    free(rf->renamed);
     memset(rf, 0, sizeof *rf);
 }
 
@@ -527,12 +609,13 @@ int cli_outputs_end(const char *cmd, cli_run_files *rf)
     for (i = 0; i < rf->n; i++) {   /* what this run did not write again stays marked; say so */
         snprintf(s, sizeof s, "%s.stale", rf->moved[i]);
         if (stat(rf->moved[i], &st) == 0) remove(s);
-        else if (stat(s, &st) == 0) kept++;
+        else if (rf->renamed[i] && stat(s, &st) == 0) kept++;
     }
     if (kept) cli_progress("ssm %s: %lu output(s) of an earlier run not produced again are kept as <file>.stale in %s\n", cmd,
                            (unsigned long)kept, dir);
     cli_names_free(rf->moved, rf->n);
-    rf->moved = NULL; rf->n = 0;
+    free(rf->renamed);
+    rf->moved = NULL; rf->renamed = NULL; rf->n = 0;
     if (!dir || cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return 0;   /* no qc.json: nothing to list */
     if (strstr(txt, "\n  \"files\": [")) { free(txt); return 0; }   /* the method wrote its own */
     end = strrchr(txt, '}');
@@ -591,11 +674,16 @@ int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size
                 if (d) closedir(d);
                 fprintf(stderr, "\n");
             } else
-                fprintf(stderr, "ssm %s: %s: a directory needs a qc.json with a \"files\" list (written by ssm correspond or ssm build); "
-                                "none there\n", cmd, in[f]);
+                fprintf(stderr, "ssm %s: %s: a directory needs a qc.json (or augment.json) with a \"files\" list (written by ssm correspond, "
+                                "groom, augment or build); none there\n", cmd, in[f]);
             goto fail;
         }
-        if (nn == 0) { fprintf(stderr, "ssm %s: %s: its qc.json lists no files (every subject failed?)\n", cmd, in[f]); goto fail; }
+        for (j = 0; j < nn && cli_is_volume_path(names[j]); j++) {}
+        if (j == nn) {
+            fprintf(stderr, "ssm %s: %s: its manifest lists no mesh files (%s)\n", cmd, in[f],
+                    nn ? "only volumes: ssm groom --genus0 writes meshes" : "every subject failed?");
+            goto fail;
+        }
         {
             size_t c2 = cap + nn;
             char **o2 = (char **)realloc(out, c2 * sizeof *out), **w2;
@@ -606,6 +694,7 @@ int cli_expand_dirs(const char *cmd, int *nf, char ***files, char ***owned, size
             own = w2; cap = c2;
         }
         for (j = 0; j < nn; j++) {
+            if (cli_is_volume_path(names[j])) continue;   /* shapes are meshes: ssm groom's volumes stay out */
             if (cli_join(path, sizeof path, in[f], names[j], "")) { fprintf(stderr, "ssm %s: %s: path too long\n", cmd, in[f]); goto fail; }
             if (!(own[no] = strdup(path))) goto nomem;
             out[n++] = own[no++];
@@ -697,8 +786,13 @@ void cli_mark_stale_prefix(const char *cmd, const char *dir, const char *prefix,
         if (l > lp + le && !strncmp(e->d_name, prefix, lp) && !strcmp(e->d_name + l - le, ext)) cli__mark_stale(cmd, dir, e->d_name, &rf);
     }
     closedir(d);
-    if (rf.n) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)rf.n, prefix, ext, dir);
+    {
+        size_t i, nr = 0;
+        for (i = 0; i < rf.n; i++) nr += rf.renamed[i];
+        if (nr) cli_progress("ssm %s: %lu file(s) %s*%s of an earlier run in %s renamed <file>.stale\n", cmd, (unsigned long)nr, prefix, ext, dir);
+    }
     cli_names_free(rf.moved, rf.n);
+    free(rf.renamed);
 }
 
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n)
