@@ -1506,25 +1506,34 @@ SSM__PRIV SSM__HOT ssm_result ssm__tql2(double *a, double *w, double *e, size_t 
     return SSM_OK;
 }
 
+/* Eigenpairs in descending order of w (count of them; selection sort, stable for equal
+   values): row i of rows (len doubles) moves with w[i]. */
+SSM__PRIV void ssm__sort_pairs_desc(double *w, double *rows, size_t count, size_t len)
+{
+    size_t i, j;
+    for (i = 0; i + 1 < count; ++i) {
+        size_t best = i;
+        for (j = i + 1; j < count; ++j) if (w[j] > w[best]) best = j;
+        if (best != i) {
+            double t = w[i]; w[i] = w[best]; w[best] = t;
+            for (j = 0; j < len; ++j) {
+                t = rows[i * len + j]; rows[i * len + j] = rows[best * len + j]; rows[best * len + j] = t;
+            }
+        }
+    }
+}
+
 /* ssm_eigen_sym with a given kernel (the rotations; the tests compare the paths) */
 SSM__PRIV ssm_result ssm__eigen_sym_k(double *a, double *w, size_t n, double *work, const ssm__kern *kn)
 {
-    size_t i, j;
+    size_t i;
     ssm_result r;
     if (!a || !w || !work || n == 0) return SSM_ERR_ARG;
     for (i = 0; i < n * n; ++i) if (!ssm__finite(a[i])) return SSM_ERR_NONFINITE;
     ssm__tridiagonalise(a, w, work, work + n, n);
     r = ssm__tql2(a, w, work, n, kn);
     if (r != SSM_OK) return r;
-    /* sort descending (selection), swapping rows */
-    for (i = 0; i + 1 < n; ++i) {
-        size_t best = i;
-        for (j = i + 1; j < n; ++j) if (w[j] > w[best]) best = j;
-        if (best != i) {
-            double t = w[i]; w[i] = w[best]; w[best] = t;
-            for (j = 0; j < n; ++j) { t = a[i * n + j]; a[i * n + j] = a[best * n + j]; a[best * n + j] = t; }
-        }
-    }
+    ssm__sort_pairs_desc(w, a, n, n);
     return SSM_OK;
 }
 
@@ -2074,14 +2083,7 @@ SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t nw, do
         memcpy(v + j * n, V + j * n, n * sizeof(double));
     }
     /* descending order (locking keeps it; a late pair may still sit out of place) */
-    for (j = 0; j + 1 < nw; ++j) {
-        size_t best = j;
-        for (k = j + 1; k < nw; ++k) if (w[k] > w[best]) best = k;
-        if (best != j) {
-            double t = w[j]; w[j] = w[best]; w[best] = t;
-            for (i = 0; i < n; ++i) { t = v[j * n + i]; v[j * n + i] = v[best * n + i]; v[best * n + i] = t; }
-        }
-    }
+    ssm__sort_pairs_desc(w, v, nw, n);
     if (info) *info = inf;
     return r;
 }
