@@ -48,6 +48,8 @@ embedded: | $(B)
 # (VG_NICE); each line gives the binary's wall time. tests/valgrind.supp: system noise only.
 # No --track-origins (it doubles the time): add it to VG_FLAGS to find where an uninitialised
 # value came from. SHAPEKIT_VALGRIND=1 lets the slowest tests shrink their largest cases.
+# The log directory is an absolute path: a test that cds before starting the tool (test_scale)
+# made valgrind fail to open a relative one, and the run failed with empty logs.
 VALGRIND ?= valgrind
 VG_JOBS  ?= 1
 VG_NICE  ?= nice -n 10
@@ -63,7 +65,7 @@ valgrind: deps
 	@$(MAKE) --no-print-directory -j$(VG_JOBS) $(VG_RUNS)
 	@echo "make valgrind: clean ($(words $(VG_TESTS)) binaries and the ssm runs they start)"
 run-vg/%: | $(B)/log
-	@d=$(B)/log/vg/$*; rm -rf $$d; mkdir -p $$d; t0=$$(date +%s); \
+	@d=$(abspath $(B)/log/vg/$*); rm -rf $$d; mkdir -p $$d; t0=$$(date +%s); \
 	 SSM=$(B)/ssm SHAPEKIT_SANITIZED=1 SHAPEKIT_VALGRIND=1 $(VG_NICE) $(VALGRIND) $(VG_FLAGS) --log-file=$$d/%p.log \
 	   $(B)/$* > $(B)/log/vg_$*.log 2>&1; rc=$$?; t=$$(( $$(date +%s) - t0 )); \
 	 bad=$$(find $$d -name '*.log' -size +0 | wc -l); n=$$(ls $$d | wc -l); \
