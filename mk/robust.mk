@@ -48,13 +48,13 @@ embedded: | $(B)
 # (VG_NICE); each line gives the binary's wall time. tests/valgrind.supp: system noise only.
 # No --track-origins (it doubles the time): add it to VG_FLAGS to find where an uninitialised
 # value came from. SHAPEKIT_VALGRIND=1 lets the slowest tests shrink their largest cases.
-# The log directory is an absolute path: a test that cds before starting the tool (test_scale)
-# made valgrind fail to open a relative one, and the run failed with empty logs.
+# The log directory and the suppressions file are absolute paths: a test that cds before
+# starting the tool (test_scale) made valgrind fail to open relative ones in the child.
 VALGRIND ?= valgrind
 VG_JOBS  ?= 1
 VG_NICE  ?= nice -n 10
 VG_FLAGS ?= --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect \
-            --show-leak-kinds=definite,indirect -q --suppressions=tests/valgrind.supp \
+            --show-leak-kinds=definite,indirect -q --suppressions=$(abspath tests/valgrind.supp) \
             --trace-children=yes --trace-children-skip='/usr/*,/sbin/*,/root/*,/opt/*'
 VG_TESTS ?= $(TESTS) $(FLOAT_TESTS)
 VG_RUNS = $(patsubst $(B)/%,run-vg/%,$(call ORDERED,$(VG_TESTS)))
