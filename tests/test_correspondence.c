@@ -217,12 +217,104 @@ static void test_gadsm_suite_bean(void **state)
     assert_true(ce < ne);
 }
 
+/* "reflected": true|false of the subject record whose "name" is name in qc.json; -1 when absent.
+   The record's two placement fits into ch (as given, mirrored). */
+static int qc_reflected(const char *qc, const char *name, double ch[2])
+{
+    char key[300];
+    const char *p, *r, *c;
+    snprintf(key, sizeof key, "\"name\": \"%s\"", name);
+    if (!(p = strstr(qc, key))) return -1;
+    if (!(r = strstr(p, "\"reflected\": "))) return -1;
+    if ((c = strstr(p, "\"reflection_chamfer_mm\": [")) != NULL) sscanf(c + 26, "%lf, %lf", &ch[0], &ch[1]);
+    return !strncmp(r + 13, "true", 4);
+}
+
+/* --reflect auto (populations of left and right organs): a bone-like subject and its mirror image
+   (the label array reversed along x: a left femur made right; the bone's offset head and unequal
+   condyles make it chiral, no rotation maps one onto the other). gadsm mirrors the right one back
+   (its volume mid-plane: the same array again), so its output equals the unmirrored subject's;
+   naive mirrors about the surface centroid, so its output is the unmirrored one's up to a shift
+   along x. Without --reflect the mirror image is corresponded wrongly (outputs far apart). */
+static void test_reflect_left_right(void **state)
+{
+    synth_population_params p;
+    synth_subject s[2];
+    sio_mesh m[3];
+    sio_error e;
+    char vol[3][300], odir[300], cmd[2400], path[400];
+    const char *method[3] = {"gadsm", "naive", "naive"};
+    size_t i, k, x, yz, nx;
+    int mth;
+    (void)state;
+    memset(&p, 0, sizeof p);
+    p.kind = SYNTH_BONE; p.count = 2; p.seed = 77; p.target_vertices = 2562; p.mode_scale = 1.0;
+    for (i = 0; i < 2; i++) {
+        assert_int_equal(synth_subject_generate(&p, i, 1, &s[i]), SYNTH_OK);
+        snprintf(vol[i], sizeof vol[i], "%s/lr%lu.nii.gz", g_dir, (unsigned long)i);
+        write_volume(vol[i], &s[i]);
+    }
+    nx = s[1].dims[0];
+    for (yz = 0; yz < s[1].dims[1] * s[1].dims[2]; yz++)
+        for (x = 0; x < nx / 2; x++) {
+            unsigned char t = s[1].labels[yz * nx + x];
+            s[1].labels[yz * nx + x] = s[1].labels[yz * nx + nx - 1 - x]; s[1].labels[yz * nx + nx - 1 - x] = t;
+        }
+    snprintf(vol[2], sizeof vol[2], "%s/lr1_mirrored.nii.gz", g_dir);
+    write_volume(vol[2], &s[1]);
+    for (mth = 0; mth < 3; mth++) {
+        unsigned char *qc;
+        size_t qn;
+        double ch0[2] = {0, 0}, ch1[2] = {0, 0}, shift = 0, dev = 0, mx = 0;
+        int st;
+        snprintf(odir, sizeof odir, "%s/lr_%s%d", g_dir, method[mth], mth);
+        snprintf(cmd, sizeof cmd, "%s correspond --method %s %s --groupwise 0 --quiet --template %s --out %s %s %s %s >%s/lr.log 2>&1",
+                 tu_ssm_bin(), method[mth], mth < 2 ? "--reflect auto" : "", vol[0], odir, vol[0], vol[1], vol[2], g_dir);
+        st = system(cmd);
+        assert_true(st != -1 && WIFEXITED(st));
+        assert_int_equal(WEXITSTATUS(st), 0);
+        snprintf(path, sizeof path, "%s/qc.json", odir);
+        qc = tu_read_file(path, &qn);
+        assert_non_null(qc);
+        if (mth == 2) {   /* without --reflect: no such field, and the mirror image is not found */
+            assert_int_equal(qc_reflected((const char *)qc, "lr1_mirrored", ch1), -1);
+            goto outputs;
+        }
+        assert_int_equal(qc_reflected((const char *)qc, "lr0", ch0), 0);
+        assert_int_equal(qc_reflected((const char *)qc, "lr1", ch0), 0);
+        assert_int_equal(qc_reflected((const char *)qc, "lr1_mirrored", ch1), 1);
+        assert_true(ch0[0] < ch0[1] && ch1[1] < ch1[0]);   /* each choice by a lower fit distance */
+        assert_non_null(strstr((const char *)qc, "\"reflection_matrix\""));
+    outputs:
+        free(qc);
+        for (i = 0; i < 3; i++) {
+            snprintf(path, sizeof path, "%s/%s.vtk", odir, i == 0 ? "lr0" : i == 1 ? "lr1" : "lr1_mirrored");
+            assert_int_equal(sio_read_mesh_file(&m[i], path, &e), SIO_OK);
+        }
+        assert_int_equal(m[1].nv, m[2].nv);
+        for (k = 0; k < m[1].nv; k++) shift += (m[2].v[3 * k] - m[1].v[3 * k]) / (double)m[1].nv;
+        for (k = 0; k < m[1].nv; k++) {
+            double dx = m[2].v[3 * k] - m[1].v[3 * k] - shift, dy = m[2].v[3 * k + 1] - m[1].v[3 * k + 1], dz = m[2].v[3 * k + 2] - m[1].v[3 * k + 2];
+            double d = sqrt(dx * dx + dy * dy + dz * dz);
+            dev += d / (double)m[1].nv; if (d > mx) mx = d;
+        }
+        print_message("  %s%s: mirrored subject's output vs the subject's: shift %.3f mm along x, then mean %.4f / max %.4f mm apart\n",
+                      method[mth], mth < 2 ? " --reflect auto" : "", shift, dev, mx);
+        if (mth == 0) assert_true(fabs(shift) < 0.05);   /* the same array: no shift */
+        if (mth < 2) assert_true(dev < 0.6);   /* measured 0.37 (gadsm), 0.48 mm (naive): the surfaces' triangulations differ */
+        else assert_true(dev > 3.0);
+        for (i = 0; i < 3; i++) sio_mesh_free(&m[i]);
+    }
+    for (i = 0; i < 2; i++) synth_subject_free(&s[i]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_gadsm_suite_bean),
         cmocka_unit_test(test_gadsm_beats_naive),
         cmocka_unit_test(test_gadsm_similar_shapes),
+        cmocka_unit_test(test_reflect_left_right),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -61,6 +61,7 @@ typedef struct cli_corr_opts {
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
     int allow_open;                 /* nicp/naive: accept open or non-manifold surfaces (--allow-open) */
+    int reflect;                    /* --reflect auto: each subject or its mirror image, the better placed */
     const char *template_out;       /* ssm template: write the chosen template's file here after the
                                        first pass and stop (cmd_scale.c), NULL otherwise */
     const char *canon;              /* the options that decide the outputs, canonical (cli_corr_canon) */
@@ -244,6 +245,15 @@ typedef struct cli_place_result {
 } cli_place_result;
 int cli_place(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, int mode,
               char *err, size_t en);
+/* Placement onto the surface fx (triangles ft) and onto its mirror image x -> 2 cx - x, the
+   better fit kept (mean of the posed points' distance to the surface and the surface points'
+   distance to the nearest posed point): 1 the mirror won (res onto the mirrored points), 0 the
+   surface as given, -1 after a message. chamfer[0], [1]: the two fits (mm). Multi-start modes. */
+int cli_place_reflect(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, const uint32_t *ft, size_t nt,
+                      double cx, int mode, double chamfer[2], char *err, size_t en);
+/* Mirror points across the plane x = cx and reverse every triangle (t may be NULL), so a closed
+   surface keeps its outward orientation. */
+void cli_mirror_x(double *v, size_t nv, uint32_t *t, size_t nt, double cx);
 /* The placement fields of a qc.json subject record (", \"placement_starts\": ..."), into buf
    (n bytes); returns the length written (truncated at n). */
 size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);

@@ -55,6 +55,8 @@ typedef struct gadsm_opts {
                                  the robust placement refinement (low where the population varies) */
     int robust;               /* SSM_ROBUST: 1 every placement, 2 groupwise rounds only (weighted),
                                  3 every placement, weighted in the groupwise rounds */
+    int reflect;              /* --reflect auto: each subject or its mirror image, the better placed */
+    const signed char *reflect_fixed;   /* groupwise rounds: per subject the pairwise pass's choice */
 } gadsm_opts;
 
 static double now_s(void)
@@ -268,6 +270,9 @@ typedef struct gadsm_out {
     char flags[400];
     double hyp_score[7];      /* hypotheses' scores (0 = not run), the chosen one */
     int hyp_chosen;
+    int reflect_mode, reflected;   /* --reflect auto; 1 when the subject's mirror image was used */
+    double reflect_chamfer[2];     /* placement fit of the subject as given and of its mirror (mm) */
+    double reflect_T[12];          /* the mirror in world coordinates (3x4, det -1) when reflected */
     char error[256];
 } gadsm_out;
 
@@ -436,8 +441,33 @@ static int gadsm_surface(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
     return 0;
 }
 
+/* --reflect: the subject replaced by its mirror image across the volume's mid-plane normal to
+   the first index axis (the label array reversed along x, the q frame's x -> L - x with
+   L = (nx - 1) sx): surface, its points and triangles (reversed, so still outward), volume and
+   foreground box. q->reflect_T receives that mirror in world coordinates (world = o + D q). */
+static void gadsm_mirror(gadsm_work *W, gadsm_out *q)
+{
+    size_t i, x, y, z, nx = W->v.nx;
+    double L = (double)(nx - 1) * W->v.spacing[0], M[9], DM[9], c[3];
+    const double *D = W->v.direction, *o3 = W->v.origin;
+    int r, j;
+    for (z = 0; z < W->v.nz; z++) for (y = 0; y < W->v.ny; y++) {
+        float *row = W->v.data + (z * W->v.ny + y) * nx;
+        for (x = 0; x < nx / 2; x++) { float t = row[x]; row[x] = row[nx - 1 - x]; row[nx - 1 - x] = t; }
+    }
+    x = W->lo[0]; W->lo[0] = nx - 1 - W->hi[0]; W->hi[0] = nx - 1 - x;
+    for (i = 0; i < W->surf.n_points; i++) W->surf.points[3 * i] = (smesh_real)(L - W->surf.points[3 * i]);
+    cli_mirror_x(W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, 0.5 * L);
+    /* world: p' = D F D^-1 p + o + D (L, 0, 0) - D F D^-1 o, F = diag(-1, 1, 1) */
+    for (r = 0; r < 3; r++) for (j = 0; j < 3; j++) DM[3 * r + j] = D[3 * r + j] * (j == 0 ? -1.0 : 1.0);
+    for (r = 0; r < 3; r++) for (j = 0; j < 3; j++) M[3 * r + j] = DM[3 * r] * W->Dinv[j] + DM[3 * r + 1] * W->Dinv[3 + j] + DM[3 * r + 2] * W->Dinv[6 + j];
+    for (r = 0; r < 3; r++) c[r] = o3[r] + D[3 * r] * L - (M[3 * r] * o3[0] + M[3 * r + 1] * o3[1] + M[3 * r + 2] * o3[2]);
+    for (r = 0; r < 3; r++) { for (j = 0; j < 3; j++) q->reflect_T[4 * r + j] = M[3 * r + j]; q->reflect_T[4 * r + 3] = c[r]; }
+    q->reflected = 1;
+}
+
 /* Step 3: the template's simplex vertices placed on the subject's surface points. */
-static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, const double *init, gadsm_out *q)
+static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opts *o, const double *init, int mirror, gadsm_out *q)
 {
     size_t i;
     /* GMM-L2 affine of the template's simplex vertices onto the subject's surface points. */
@@ -450,6 +480,8 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
     for (i = 0; i < 3 * W->n; i++) W->pts[i] = tmpl->points[i];
     world_to_q(W->pts, W->n, &W->v, W->Dinv);
     for (i = 0; i < 3 * W->surf.n_points; i++) W->spts[i] = W->surf.points[i];
+    q->reflect_mode = o->reflect;
+    if (o->reflect && mirror == 1) gadsm_mirror(W, q);   /* a groupwise round: the pairwise pass's choice */
     {
         /* GMM-L2 placement of the template's simplex vertices on the subject's surface points,
            both replaced by grid-stratified subsets of o->gmm_points (cli_grid_subsample; the
@@ -488,7 +520,12 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
             done_ok = 1;
         } else if (!o->place_affine) {   /* the shared multi-start placement (place.c) */
             char pe[200];
-            if (cli_place(&q->place, W->pts, W->n, W->spts, W->surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); return -1; }
+            if (o->reflect && mirror < 0) {
+                int m = cli_place_reflect(&q->place, W->pts, W->n, W->spts, W->surf.n_points, W->surf.tris, W->surf.n_tris, 0.5 * (double)(W->v.nx - 1) * W->v.spacing[0],
+                                          o->placement, q->reflect_chamfer, pe, sizeof pe);
+                if (m < 0) { snprintf(q->error, sizeof q->error, "%s", pe); return -1; }
+                if (m == 1) gadsm_mirror(W, q);
+            } else if (cli_place(&q->place, W->pts, W->n, W->spts, W->surf.n_points, o->placement, pe, sizeof pe)) { snprintf(q->error, sizeof q->error, "%s", pe); return -1; }
             memcpy(W->T, q->place.T, sizeof W->T);
             q->placement_affine = q->place.affine;
             done_ok = 1;
@@ -803,7 +840,7 @@ static int gadsm_qc(gadsm_work *W, gadsm_out *q)
 
 /* One subject: out_pts receives the evolved simplex vertices in world coordinates (tmpl->n):
    read, surface, place, NICP, energy and evolution, QC. */
-static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, const double *init, double *out_pts, gadsm_out *q)
+static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gadsm_opts *o, const double *init, int mirror, double *out_pts, gadsm_out *q)
 {
     gadsm_work W;
     size_t i;
@@ -814,7 +851,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     memset(q, 0, sizeof *q);
     W.s = *tmpl;
     W.s.points = NULL;
-    if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, init, q)) goto done;
+    if (gadsm_read(&W, path, o, q) || gadsm_surface(&W, o, q) || gadsm_place(&W, tmpl, o, init, mirror, q)) goto done;
     if (o->nicp && gadsm_nicp(&W, o, q)) goto done;
     if (gadsm_evolve(&W, o, q) || gadsm_qc(&W, q)) goto done;
     for (i = 0; i < 3 * W.n; i++) out_pts[i] = W.s.points[i];
@@ -882,6 +919,16 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
                               (unsigned long)q->boundary, (unsigned long)q->components, (unsigned long)q->filled);
         if (q->place.desc[0]) k += cli_place_json(buf + k, n - k, &q->place);
         k += (size_t)snprintf(buf + k, n - k, ", \"evolved\": %s", q->evolved ? "true" : "false");
+        if (q->reflect_mode) {
+            int r2;
+            k += (size_t)snprintf(buf + k, n - k, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", q->reflected ? "true" : "false",
+                                  q->reflect_chamfer[0], q->reflect_chamfer[1]);
+            if (q->reflected) {
+                k += (size_t)snprintf(buf + k, n - k, ", \"reflection_matrix\": [");
+                for (r2 = 0; r2 < 12 && k < n; r2++) k += (size_t)snprintf(buf + k, n - k, "%s%.9g", r2 ? ", " : "", q->reflect_T[r2]);
+                if (k < n) k += (size_t)snprintf(buf + k, n - k, "]");
+            }
+        }
         if (q->hyp_chosen >= 0 && q->hyp_score[0] > 0) {
             int h;
             k += (size_t)snprintf(buf + k, n - k, ", \"hypothesis_chosen\": %d, \"hypothesis_scores_mm\": [", q->hyp_chosen);
@@ -912,11 +959,12 @@ static void run_share(const smesh_simplex *tmpl, char **inputs, size_t K, const 
         char path[4300];
         FILE *f;
         double t0 = now_s();
-        int ok = pts && gadsm_subject(tmpl, inputs[k], o, o->init && o->init_ok[k] ? o->init + 12 * k : NULL, pts, &q) == 0;
+        int ok = pts && gadsm_subject(tmpl, inputs[k], o, o->init && o->init_ok[k] ? o->init + 12 * k : NULL,
+                                      o->reflect_fixed ? o->reflect_fixed[k] : -1, pts, &q) == 0;
         if (!pts) snprintf(q.error, sizeof q.error, "out of memory");
         q.seconds = now_s() - t0;
-        cli_progress("  %s: %s mean %.3f mm, %d iterations, %.2f s%s%s\n", inputs[k], ok ? "ok" : "FAILED", q.mean_dist,
-                     q.iterations, q.seconds, ok ? "" : ": ", ok ? "" : q.error);
+        cli_progress("  %s: %s%s mean %.3f mm, %d iterations, %.2f s%s%s\n", inputs[k], ok ? "ok" : "FAILED", ok && q.reflected ? " (mirrored)" : "",
+                     q.mean_dist, q.iterations, q.seconds, ok ? "" : ": ", ok ? "" : q.error);
         snprintf(path, sizeof path, "%s/%lu.pts", work, (unsigned long)k);
         f = fopen(path, "wb");
         if (f) {
@@ -987,8 +1035,13 @@ static int gadsm_options(gadsm_opts *o, const cli_corr_opts *co)
        the paper preset (the seed method without NICP) keeps it. */
     o->evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
     o->turn = !co->no_turn;
+    o->reflect = co->reflect;
     o->hyp_deg = getenv("SSM_HYP") ? atof(getenv("SSM_HYP")) : 0;
     if (preset && !strcmp(preset, "paper")) { o->paper = 1; o->search = SMESH_SEARCH_WINDOW; o->refine = 0; o->place_affine = 1; o->nicp = 0; o->evolve = co->no_evolve <= 0; }
+    if (o->reflect && (o->place_affine || o->placement == CLI_PLACE_SIMILARITY)) {
+        fprintf(stderr, "ssm correspond: --reflect auto needs the multi-start placement (not --preset paper or --placement similarity)\n");
+        return CLI_EUSAGE;
+    }
     else if (preset && strcmp(preset, "default")) { fprintf(stderr, "ssm correspond: unknown --preset %s (default|paper)\n", preset); return CLI_EUSAGE; }
     /* Default weights: the paper's alpha 0.4 with beta 10. With the VFC potential scaled to
        [0, 1] the paper's beta 1 leaves the internal term in charge and nothing moves (measured
@@ -1023,6 +1076,22 @@ typedef struct gadsm_run {
     double *tmpl_world;       /* the current template's vertices in double (groupwise rounds) */
 } gadsm_run;
 
+/* A subject's surface loaded again (QC of the written mesh, entropy steps) put where its
+   correspondence is: the mirror image when the subject was reflected (q->reflect_T). */
+static void reflect_surf(cli_surf *sf, const gadsm_out *q)
+{
+    size_t i;
+    const double *T = q->reflect_T;
+    if (!q->reflected || !sf->v) return;
+    for (i = 0; i < sf->nv; i++) {
+        double *p = sf->v + 3 * i, a = p[0], b = p[1], c = p[2];
+        p[0] = T[0] * a + T[1] * b + T[2] * c + T[3];
+        p[1] = T[4] * a + T[5] * b + T[6] * c + T[7];
+        p[2] = T[8] * a + T[9] * b + T[10] * c + T[11];
+    }
+    for (i = 0; i < sf->nt; i++) { uint32_t t = sf->t[3 * i + 1]; sf->t[3 * i + 1] = sf->t[3 * i + 2]; sf->t[3 * i + 2] = t; }
+}
+
 /* Groupwise (a), co->groupwise rounds: the template moves to the population's Procrustes mean
    and every subject is corresponded again. -1 after a message. */
 static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
@@ -1053,6 +1122,9 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
             for (k = 0; init && iok && k < R->K; k++)
                 iok[k] = R->ok[k] && affine_fit(init + 12 * k, R->tmpl_world, R->X + 3 * R->tmpl.n * k, R->tmpl.n) == 0;
             double *pw = R->o.robust >= 2 ? (double *)malloc(sizeof(double) * (R->tmpl.n + 1)) : NULL;
+            signed char *rf = R->o.reflect ? (signed char *)malloc(R->K) : NULL;
+            for (k = 0; rf && k < R->K; k++) rf[k] = (signed char)(R->ok[k] ? R->qs[k].reflected : -1);
+            R->o.reflect_fixed = rf;
             R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
             if (pw && cli_procrustes_point_var(R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world, pw) == 0) {
                 /* weights 1 / (var + median var): the placement leans on where the population agrees */
@@ -1066,15 +1138,16 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
                 R->o.place_w = pw;
             }
             run_all(&R->tmpl, R->argv, R->K, &R->o, R->work, R->jobs);
-            R->o.init = NULL; R->o.init_ok = NULL; R->o.place_w = NULL;
+            R->o.init = NULL; R->o.init_ok = NULL; R->o.place_w = NULL; R->o.reflect_fixed = NULL;
             free(init); free(iok); free(pw);
             for (k = 0; k < R->K; k++) {
                 int okr = xr ? read_result(R->work, k, R->tmpl.n, xr, &qr) : 0;
+                if (okr && rf && rf[k] >= 0) memcpy(qr.reflect_chamfer, R->qs[k].reflect_chamfer, sizeof qr.reflect_chamfer);   /* decided in the pairwise pass */
                 if (okr) { memcpy(R->X + 3 * R->tmpl.n * k, xr, sizeof(double) * 3 * R->tmpl.n); R->qs[k] = qr; R->ok[k] = 1; }
                 else if (R->ok[k]) cli_progress("ssm correspond: %s: groupwise round %d failed (%s); the previous round is kept\n", R->argv[k], round + 1, xr ? qr.error : "out of memory");
                 else if (xr) R->qs[k] = qr;
             }
-            free(xr);
+            free(xr); free(rf);
         }
     }
     return 0;
@@ -1097,7 +1170,10 @@ static int gadsm_entropy(gadsm_run *R, const cli_corr_opts *co)
         if (!sf || !as || !aj || !gok) { free(sf); free(as); free(aj); free(gok); fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
         for (k = 0; k <= R->tmpl.n; k++) as[k] = (uint32_t)(3 * k);
         for (k = 0; k < 3 * R->tmpl.n; k++) aj[k] = R->tmpl.nbr[k];
-        for (k = 0; k < R->K; k++) gok[k] = R->ok[k] && cli_load_surface_groomed("correspond", R->argv[k], &sf[k], R->o.groom, 0) == 0;
+        for (k = 0; k < R->K; k++) {
+            gok[k] = R->ok[k] && cli_load_surface_groomed("correspond", R->argv[k], &sf[k], R->o.groom, 0) == 0;
+            if (gok[k]) reflect_surf(&sf[k], &R->qs[k]);
+        }
         cli_gw_defaults(&go, co->entropy_steps);
         cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
         if (cli_groupwise(R->X, R->K, R->tmpl.n, gok, sf, as, aj, &go, &R->gwi, ge, sizeof ge)) cli_progress("ssm correspond: groupwise skipped: %s\n", ge);
@@ -1133,6 +1209,7 @@ static int gadsm_write_outputs(gadsm_run *R)
             memset(&sf, 0, sizeof sf);
             /* the subject's own surface again, for an independent QC of the mesh as written */
             if (cli_load_surface_groomed("correspond", R->argv[k], &sf, R->o.groom, 0)) memset(&sf, 0, sizeof sf);
+            reflect_surf(&sf, &R->qs[k]);
             memset(&R->qs[k].wq, 0, sizeof R->qs[k].wq);
             if (cli_join(p2, sizeof p2, R->out, name, R->ext) || write_simplex(p2, &R->tmpl, R->X + 3 * R->tmpl.n * k, &sf, &R->qs[k].wq, err, sizeof err)) {
                 R->ok[k] = 0; snprintf(R->qs[k].error, sizeof R->qs[k].error, "could not write the output mesh");

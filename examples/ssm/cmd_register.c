@@ -101,10 +101,11 @@ enum { M_GMM_RIGID, M_GMM_SIM, M_GMM_AFFINE, M_ICP, M_NICP, M_NAIVE };
 
 /* Registers moving onto fixed; writes moved vertices (moving->nv) and the 4x4 transform of
    the linear stage; stage (optional): seconds of the linear stage and of the NICP / closest-point
-   stage. Returns 0 or prints an error and returns -1. */
+   stage. given: *pres already holds the placement (correspond --reflect chose it). Returns 0 or
+   prints an error and returns -1. */
 static int register_pair(const char *cmd, const char *name, int method, int plane, const cli_surf *mv,
                          const cli_surf *fx, double *out, double T[16], double *rms, double stage[2],
-                         int placement, cli_place_result *pres, int turn)
+                         int placement, cli_place_result *pres, int turn, int given)
 {
     gmmreg_result r;
     size_t i;
@@ -145,7 +146,8 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         /* the correspondence methods share gadsm's placement (place.c) */
         cli_place_result pr;
         char e[200];
-        if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
+        if (given && pres) pr = *pres;
+        else if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
         memcpy(T, pr.T, sizeof pr.T);
         if (turn) {
             /* curvature-guided turn (place.c): what positions alone cannot tell apart */
@@ -246,7 +248,7 @@ int cmd_register(int argc, char **argv)
     if (cli_load_surface("register", files[0], &mv) || cli_load_surface("register", files[1], &fx)) goto done;
     moved = (double *)malloc(sizeof(double) * 3 * mv.nv);
     if (!moved) { fprintf(stderr, "ssm register: out of memory\n"); goto done; }
-    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL, CLI_PLACE_MULTI, NULL, 1)) goto done;
+    if (register_pair("register", files[0], method, plane, &mv, &fx, moved, T, &rms, NULL, CLI_PLACE_MULTI, NULL, 1, 0)) goto done;
     if (cli_write_surface("register", out, moved, mv.nv, mv.t, mv.nt)) goto done;
     printf("{\"moving\": "); cli_json_string(stdout, files[0]);
     printf(", \"fixed\": "); cli_json_string(stdout, files[1]);
@@ -309,16 +311,40 @@ static int load_template(const char *path, const cli_corr_opts *co, cli_surf *t)
    (subject k in worker k % jobs), each result passed back through DIR/.nicp_work/<k>.bin, so the
    outputs are the same bytes whatever the job count (registration is a pure function of
    template and subject). */
-typedef struct reg_out { int ok; double sec, st[2], rms, md; cli_place_result pl; } reg_out;
+typedef struct reg_out { int ok, reflected; double sec, st[2], rms, md, chamfer[2], cx; cli_place_result pl; } reg_out;
 static void register_one(char **argv, size_t k, int method, const cli_surf *T, const cli_surf *S, const cli_corr_opts *co,
                          double *x, reg_out *r)
 {
     double t0 = now_seconds(), Tm[16];
+    cli_surf Sm;
+    const cli_surf *use = S;
+    int given = 0;
     memset(r, 0, sizeof *r);
-    r->ok = register_pair("correspond", argv[k], method, 0, T, S, x, Tm, &r->rms, r->st, co->placement, &r->pl, !co->no_turn) == 0;
+    memset(&Sm, 0, sizeof Sm);
+    if (co->reflect) {
+        /* --reflect auto: the subject or its mirror image across the plane x = its centroid's x,
+           whichever the placement fits better (place.c) */
+        char e[200];
+        size_t i;
+        int m;
+        for (i = 0; i < S->nv; i++) r->cx += S->v[3 * i] / (double)S->nv;
+        m = cli_place_reflect(&r->pl, T->v, T->nv, S->v, S->nv, S->t, S->nt, r->cx, co->placement, r->chamfer, e, sizeof e);
+        if (m < 0) { fprintf(stderr, "ssm correspond: %s: %s\n", argv[k], e); r->sec = now_seconds() - t0; return; }
+        if (m == 1) {
+            Sm.nv = S->nv; Sm.nt = S->nt;
+            Sm.v = (double *)malloc(sizeof(double) * 3 * S->nv); Sm.t = (uint32_t *)malloc(sizeof(uint32_t) * 3 * S->nt);
+            if (!Sm.v || !Sm.t) { cli_surf_free(&Sm); fprintf(stderr, "ssm correspond: %s: out of memory\n", argv[k]); return; }
+            memcpy(Sm.v, S->v, sizeof(double) * 3 * S->nv); memcpy(Sm.t, S->t, sizeof(uint32_t) * 3 * S->nt);
+            cli_mirror_x(Sm.v, Sm.nv, Sm.t, Sm.nt, r->cx);
+            use = &Sm; r->reflected = 1;
+        }
+        given = 1;
+    }
+    r->ok = register_pair("correspond", argv[k], method, 0, T, use, x, Tm, &r->rms, r->st, co->placement, &r->pl, !co->no_turn, given) == 0;
     r->sec = now_seconds() - t0;
-    if (r->ok) r->md = mean_surface_distance(x, T->nv, S);
-    cli_progress("  %s: %s, rms %.4g, %.2f s\n", argv[k], r->ok ? "ok" : "FAILED", r->rms, r->sec);
+    if (r->ok) r->md = mean_surface_distance(x, T->nv, use);
+    cli_surf_free(&Sm);
+    cli_progress("  %s: %s%s, rms %.4g, %.2f s\n", argv[k], r->ok ? "ok" : "FAILED", r->ok && r->reflected ? " (mirrored)" : "", r->rms, r->sec);
 }
 
 typedef struct reg_ctx { char **argv; int method; const cli_surf *T, *subj; const cli_corr_opts *co; } reg_ctx;
@@ -366,12 +392,20 @@ done:
     return res;
 }
 
-static void take_results(size_t K, const reg_out *R, const cli_surf *subj, int *ok, double *sec, double *st, double *rmsv, double *md,
-                         cli_place_result *pl, char **errs)
+/* The workers' results into the run's arrays; a subject the worker mirrored (--reflect) is
+   mirrored here too (refl[k] toggles: the surface in memory is what the next pass, the rounds and
+   the entropy steps see). */
+static void take_results(size_t K, const reg_out *R, cli_surf *subj, int *ok, double *sec, double *st, double *rmsv, double *md,
+                         cli_place_result *pl, char **errs, int *refl, double *rch, double *rcx)
 {
     size_t k;
     for (k = 0; k < K; k++) {
         if (!subj[k].v) continue;
+        if (refl && R[k].ok) {
+            int s0 = refl[k];   /* 1: the surface this pass saw was already the mirror image */
+            if (R[k].chamfer[0] > 0) { rch[2 * k] = R[k].chamfer[s0]; rch[2 * k + 1] = R[k].chamfer[1 - s0]; rcx[k] = R[k].cx; }
+            if (R[k].reflected) { cli_mirror_x(subj[k].v, subj[k].nv, subj[k].t, subj[k].nt, R[k].cx); refl[k] ^= 1; }
+        }
         ok[k] = R[k].ok; sec[k] += R[k].sec; st[2 * k] = R[k].st[0]; st[2 * k + 1] = R[k].st[1];
         rmsv[k] = R[k].rms; md[k] = R[k].md; pl[k] = R[k].pl;
         if (!ok[k]) { free(errs[k]); errs[k] = strdup("registration failed"); }
@@ -395,6 +429,8 @@ typedef struct mesh_run {
     cli_gw_info gwi;
     double gw_seconds, gw_template_move;
     int gw_rounds;
+    int *refl;                /* --reflect auto: 1 when subject k is corresponded as its mirror image */
+    double *rch, *rcx;        /* its placement fits as given and mirrored (2 per subject), mirror plane x */
 } mesh_run;
 
 /* Groupwise (a), co->groupwise rounds: the template becomes the Procrustes mean of the
@@ -419,8 +455,12 @@ static int mesh_template_rounds(mesh_run *M, const cli_corr_opts *co)
         free(mean);
         cli_progress("ssm correspond: groupwise round %d/%d: template moved %.3f mm RMS\n", round + 1, co->groupwise, sqrt(chg / (double)M->tmpl.nv));
         M->gw_rounds = round + 1; M->gw_template_move = sqrt(chg / (double)M->tmpl.nv);
-        if (register_all(M->argv, M->K, M->method, &M->tmpl, M->subj, co, M->X, M->R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); return -1; }
-        take_results(M->K, M->R, M->subj, M->ok, M->sec, M->st, M->rmsv, M->md, M->pl, M->errs);
+        {   /* the rounds keep the pairwise pass's mirror choice (the surfaces in memory carry it) */
+            cli_corr_opts cr = *co;
+            cr.reflect = 0;
+            if (register_all(M->argv, M->K, M->method, &M->tmpl, M->subj, &cr, M->X, M->R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); return -1; }
+        }
+        take_results(M->K, M->R, M->subj, M->ok, M->sec, M->st, M->rmsv, M->md, M->pl, M->errs, NULL, NULL, NULL);
         for (k = 0; k < M->K; k++) okn += M->ok[k] != 0;
         (void)okn;
     }
@@ -479,6 +519,10 @@ static int mesh_write_outputs(mesh_run *M)
                 char pj[1024];
                 cli_place_json(pj, sizeof pj, &M->pl[k]);
                 fprintf(qc, ", \"placement\": \"%s\"%s", M->pl[k].desc, pj);
+                if (M->refl) {
+                    fprintf(qc, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", M->refl[k] ? "true" : "false", M->rch[2 * k], M->rch[2 * k + 1]);
+                    if (M->refl[k]) fprintf(qc, ", \"reflection_matrix\": [-1, 0, 0, %.9g, 0, 1, 0, 0, 0, 0, 1, 0]", 2.0 * M->rcx[k]);
+                }
             }
             if (M->subj[k].v) {   /* topology of the (groomed) subject surface */
                 smesh_topology tp;
@@ -518,7 +562,8 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     M.errs = (char **)calloc(M.K, sizeof *M.errs);
     M.pl = (cli_place_result *)calloc(M.K, sizeof *M.pl);
     M.R = (reg_out *)calloc(M.K, sizeof *M.R);
-    if (!M.subj || !M.ok || !M.sec || !M.st || !M.rmsv || !M.md || !M.errs || !M.pl || !M.R) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    if (co->reflect) { M.refl = (int *)calloc(M.K, sizeof *M.refl); M.rch = (double *)calloc(2 * M.K, sizeof *M.rch); M.rcx = (double *)calloc(M.K, sizeof *M.rcx); }
+    if (!M.subj || !M.ok || !M.sec || !M.st || !M.rmsv || !M.md || !M.errs || !M.pl || !M.R || (co->reflect && (!M.refl || !M.rch || !M.rcx))) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < M.K; k++) {
         char why[256];
         M.ok[k] = cli_load_surface_groomed("correspond", M.argv[k], &M.subj[k], M.groom, 0) == 0;
@@ -554,7 +599,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
                      M.tmpl_path ? M.tmpl_path : M.argv[M.tk], (unsigned long)T->nv);
         memset(M.sec, 0, sizeof(double) * M.K);
         if (register_all(M.argv, M.K, M.method, T, M.subj, co, M.X, M.R)) { fprintf(stderr, "ssm correspond: cannot start the workers\n"); goto done; }
-        take_results(M.K, M.R, M.subj, M.ok, M.sec, M.st, M.rmsv, M.md, M.pl, M.errs);
+        take_results(M.K, M.R, M.subj, M.ok, M.sec, M.st, M.rmsv, M.md, M.pl, M.errs, M.refl, M.rch, M.rcx);
         if (pass + 1 < passes) {
             size_t nk = cli_nearest_to_mean(M.X, M.K, T->nv, M.ok);
             if (co->template_out) {   /* ssm template: the choice the second pass would make */
@@ -572,6 +617,7 @@ done:
     for (k = 0; M.errs && k < K; k++) free(M.errs[k]);
     cli_surf_free(&M.tmpl);
     free(M.subj); free(M.ok); free(M.sec); free(M.st); free(M.rmsv); free(M.md); free(M.errs); free(M.X); free(M.pl); free(M.R);
+    free(M.refl); free(M.rch); free(M.rcx);
     return rc;
 }
 
@@ -581,9 +627,9 @@ done:
 static void corr_canon(char *buf, size_t n, const char *method, const cli_corr_opts *co)
 {
     snprintf(buf, n, "method=%s groom=%d nicp=%d placement=%d evolve=%d turn_search=%d preset=%s search=%s alpha=%.17g beta=%.17g "
-                     "allow_open=%d template_faces=%lu", method, co->groom, co->nicp, co->placement, -co->no_evolve, !co->no_turn,
+                     "allow_open=%d template_faces=%lu%s", method, co->groom, co->nicp, co->placement, -co->no_evolve, !co->no_turn,
              co->preset ? co->preset : "default", co->search ? co->search : "normal", co->alpha, co->beta, co->allow_open,
-             (unsigned long)co->template_faces);
+             (unsigned long)co->template_faces, co->reflect ? " reflect=auto" : "");
 }
 
 int cmd_correspond(int argc, char **argv) { return cli_correspond_run(argc, argv, NULL); }
@@ -595,7 +641,7 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     const char *out = NULL, *tmpl = NULL, *method = NULL, *fmt = "vtk", *preset = NULL, *search = NULL;
     size_t jobs = 1;
     double alpha = 0, beta = 0;
-    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0, allow_open = 0;
+    int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0, allow_open = 0, reflect = 0;
     size_t groupwise = (size_t)-1, entropy = 0;   /* groupwise: -1 = the method's default */
     cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
@@ -622,6 +668,12 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
         else if (!strcmp(argv[a], "--no-evolve")) no_evolve = 1;
         else if (!strcmp(argv[a], "--evolve")) no_evolve = -1;
         else if (!strcmp(argv[a], "--no-turn-search")) no_turn = 1;
+        else if (!strcmp(argv[a], "--reflect") && a + 1 < argc) {
+            const char *rm = argv[++a];
+            if (!strcmp(rm, "auto")) reflect = 1;
+            else if (!strcmp(rm, "none")) reflect = 0;
+            else { fprintf(stderr, "ssm correspond: --reflect expects none|auto, got %s\n", rm); goto usage; }
+        }
         else if (!strcmp(argv[a], "--groupwise") && a + 1 < argc) { if (cli_parse_size("--groupwise", argv[++a], &groupwise, 0, 100)) goto usage; }
         else if (!strcmp(argv[a], "--entropy-steps") && a + 1 < argc) { if (cli_parse_size("--entropy-steps", argv[++a], &entropy, 0, 1000)) goto usage; }
         else if (!strcmp(argv[a], "--placement") && a + 1 < argc) {
@@ -637,6 +689,7 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     }
     if (!out || !method || nf < 1) { fprintf(stderr, "ssm %s: --method, --out and at least one INPUT are required\n", template_out ? "template" : "correspond"); goto usage; }
     if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
+    if (reflect && placement == CLI_PLACE_SIMILARITY) { fprintf(stderr, "ssm correspond: --reflect auto needs a multi-start placement (not --placement similarity)\n"); goto usage; }
     if (template_out && tmpl) { fprintf(stderr, "ssm template: --template: the template is what this command chooses; give none\n"); goto usage; }
     if (tmpl && cli_template_file_is(tmpl)) {
         /* a file of ssm template: its input, and its options must be these; every subject on its
@@ -652,7 +705,7 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
-    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open; co.reflect = reflect;
     corr_canon(canon, sizeof canon, method, &co);
     co.canon = canon; co.template_out = template_out;
     if (tfile) {
@@ -677,7 +730,7 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
 usage:
     if (template_out) {
         fprintf(stderr, "usage: ssm template --method gadsm|nicp|naive [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
-                        "                    [--no-groom] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp]\n"
+                        "                    [--reflect none|auto] [--no-groom] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp]\n"
                         "                    [--evolve|--no-evolve] [--allow-open] [--groupwise N] [--entropy-steps N] [--jobs N] --out T INPUT...\n"
                         "       the input the all-at-once `ssm correspond` would take as template (the subject nearest the mean\n"
                         "       after a first pass with the first input), written to the text file T with its method and options\n"
@@ -693,6 +746,8 @@ usage:
                     "       (--method demons|uniform|spharm: ssm help correspond --method demons, and so on)\n"
                     "       every method: [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
                     "                     [--groupwise N] (template re-estimation rounds) [--entropy-steps N] [--no-groom]\n"
+                    "                     [--reflect none|auto] (auto: each subject or its mirror image, the better placed;\n"
+                    "                     for populations of left and right organs; a mirrored output lies on the mirror image)\n"
                     "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve|--no-evolve]\n"
                     "              INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"

@@ -479,3 +479,64 @@ out:
     free(idx); free(x); free(r); free(ar); free(J); free(pw);
     return rc;
 }
+
+/* ---------------------------------------------------------------- left / right (mirror) */
+/* Fit of a placement T: the mean of (a) the distance of each posed moving point to the fixed
+   surface (triangles) and (b) the distance of each of up to 5000 grid-stratified fixed points to
+   its nearest posed moving point; no sampling floor in (a), (b) sees fixed parts the moving
+   points do not cover. -1 when out of memory. */
+static double place_fit(const double T[16], const double *mv, size_t m, const double *fx, size_t n, const uint32_t *ft, size_t nt)
+{
+    size_t nb = 0, i;
+    double *a = (double *)malloc(sizeof(double) * 3 * (m ? m : 1)), *b = cli_grid_subset_points(fx, n, 5000, &nb), s0 = 0, s1 = 0;
+    gmmreg_kdtree ta;
+    gmmreg_mesh_bvh bvh;
+    int okA = 0, okB = 0;
+    memset(&ta, 0, sizeof ta); memset(&bvh, 0, sizeof bvh);
+    if (a && b) {
+        cli_apply_affine(a, mv, m, T);
+        okA = gmmreg_kdtree_build(&ta, a, m, 3, NULL) == GMMREG_OK;
+        okB = okA && gmmreg_mesh_bvh_build(&bvh, fx, n, ft, nt, NULL) == GMMREG_OK;
+    }
+    if (okB) {
+        for (i = 0; i < m; i++) { gmmreg_closest c; gmmreg_mesh_closest(&bvh, a + 3 * i, &c); s0 += sqrt(c.dist2); }
+        for (i = 0; i < nb; i++) { double d2 = 0; gmmreg_kdtree_nearest(&ta, b + 3 * i, &d2); s1 += sqrt(d2); }
+        s0 /= (double)m; s1 /= (double)nb;
+    }
+    if (okA) gmmreg_kdtree_free(&ta);
+    if (okB) gmmreg_mesh_bvh_free(&bvh);
+    free(a); free(b);
+    return okB ? 0.5 * (s0 + s1) : -1;
+}
+
+/* Placement onto the surface points fx and onto their mirror image across the plane x = cx
+   (x -> 2 cx - x in the frame of fx; triangles ft), the better fit kept (lower place_fit): a population that mixes left and right organs (adrenal glands,
+   kidneys, femurs of both sides) cannot be put in correspondence by proper rotations alone.
+   Returns 1 when the mirror image won (res is its placement, onto the mirrored points), 0 when
+   the surface as given won, -1 after a message in err. */
+int cli_place_reflect(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, const uint32_t *ft, size_t nt,
+                      double cx, int mode, double chamfer[2], char *err, size_t en)
+{
+    cli_place_result rm;
+    double *mx;
+    size_t i;
+    if (mode == CLI_PLACE_SIMILARITY) { snprintf(err, en, "--reflect auto needs a multi-start placement (not --placement similarity)"); return -1; }
+    if (cli_place(res, mv, m, fx, n, mode, err, en)) return -1;
+    if (!(mx = (double *)malloc(sizeof(double) * 3 * (n ? n : 1)))) { snprintf(err, en, "out of memory"); return -1; }
+    for (i = 0; i < n; i++) { mx[3 * i] = 2.0 * cx - fx[3 * i]; mx[3 * i + 1] = fx[3 * i + 1]; mx[3 * i + 2] = fx[3 * i + 2]; }
+    chamfer[0] = place_fit(res->T, mv, m, fx, n, ft, nt);
+    if (cli_place(&rm, mv, m, mx, n, mode, err, en)) { free(mx); return -1; }
+    chamfer[1] = place_fit(rm.T, mv, m, mx, n, ft, nt);   /* the mirror's triangles reversed: distances alike */
+    free(mx);
+    if (chamfer[0] < 0 || chamfer[1] < 0) { snprintf(err, en, "out of memory"); return -1; }
+    if (!(chamfer[1] < chamfer[0])) return 0;
+    *res = rm;
+    return 1;
+}
+
+void cli_mirror_x(double *v, size_t nv, uint32_t *t, size_t nt, double cx)
+{
+    size_t i;
+    for (i = 0; i < nv; i++) v[3 * i] = 2.0 * cx - v[3 * i];
+    for (i = 0; t && i < nt; i++) { uint32_t s = t[3 * i + 1]; t[3 * i + 1] = t[3 * i + 2]; t[3 * i + 2] = s; }
+}
