@@ -1,4 +1,4 @@
-/* ssm_pca.h - v0.6.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
+/* ssm_pca.h - v0.7.0 - Procrustes alignment, PCA shape models and their evaluation - MIT, see end
 
    Do this in ONE .c file:    #define SSM_PCA_IMPLEMENTATION
                               #include "ssm_pca.h"
@@ -136,6 +136,10 @@
      magic or sizes (MALFORMED), other versions, short files, CRC mismatch, NaN or negatives.
 
    CHANGES
+     0.7.0  (2026-12-17) ssm_evaluate takes its output first, as every other call does:
+            ssm_evaluate(&out, shapes, K, N, modes, n_modes, &params, alloc) (was
+            (shapes, ..., &params, &out, alloc); a call in the old order no longer compiles in
+            C++ and draws incompatible-pointer diagnostics in C). Nothing else changed.
      0.6.0  (2026-12-17) ssm_eigen_top_ws / _workspace_size with ssm_eigen_top_params and
             ssm_eigen_top_info; ssm_gram_finish_top / _workspace_size (the K x K Gram's kept
             modes without the O(K^3) solve: `ssm model --merge` at K = 10^4, 20 modes, 14 CPU s
@@ -177,7 +181,7 @@
 #include <stdint.h>
 
 #define SSM_PCA_VERSION_MAJOR 0
-#define SSM_PCA_VERSION_MINOR 6
+#define SSM_PCA_VERSION_MINOR 7
 #define SSM_PCA_VERSION_PATCH 0
 #define SSM_PCA_VERSION (SSM_PCA_VERSION_MAJOR * 10000 + SSM_PCA_VERSION_MINOR * 100 + SSM_PCA_VERSION_PATCH)
 #define SSM_PCA_FILE_VERSION 1
@@ -707,9 +711,9 @@ SSM_PCA_DEF ssm_result ssm_model_load_mem(ssm_model *m, const void *buf, size_t 
 SSM_PCA_DEF ssm_result ssm_model_load_file(ssm_model *m, const char *path, const ssm_allocator *a);
 #endif
 /* modes: n_modes values of M in 1..K-1 (NULL: M = 1..n_modes). */
-SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t n_shapes, size_t n_points,
-                                    const size_t *modes, size_t n_modes, const ssm_eval_params *p,
-                                    ssm_eval_result *out, const ssm_allocator *a);
+SSM_PCA_DEF ssm_result ssm_evaluate(ssm_eval_result *out, const ssm_real *shapes, size_t n_shapes,
+                                    size_t n_points, const size_t *modes, size_t n_modes,
+                                    const ssm_eval_params *p, const ssm_allocator *a);
 /* Model-side augmentation baselines (0.3.0): a model of the GPA-aligned shapes whose
    covariance is the sample covariance plus a smooth one, C = C_pca + alpha C_k; sample it
    (ssm_sample) for artificial shapes. PCA-FEM: C_k from the low vibration modes of the mean
@@ -3290,8 +3294,9 @@ SSM__PRIV ssm_result ssm__eval_specificity(ssm__eval *e)
     return SSM_OK;
 }
 
-SSM_PCA_DEF ssm_result ssm_evaluate(const ssm_real *shapes, size_t K, size_t N, const size_t *modes, size_t nm,
-                                    const ssm_eval_params *p, ssm_eval_result *out, const ssm_allocator *a)
+SSM_PCA_DEF ssm_result ssm_evaluate(ssm_eval_result *out, const ssm_real *shapes, size_t K, size_t N,
+                                    const size_t *modes, size_t nm, const ssm_eval_params *p,
+                                    const ssm_allocator *a)
 {
     ssm__eval e;
     ssm_result r;

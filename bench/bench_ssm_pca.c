@@ -321,7 +321,7 @@ int main(int argc, char **argv)
         ep.n_samples = ns; ep.seed = 1; ep.flags = SSM_EVAL_NO_GENERALIZATION | SSM_EVAL_NO_SPEC_MM;
         er.spec_sq = sq;
         t0 = now();
-        if (ssm_evaluate(X, K, N, ml, K - 1, &ep, &er, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
+        if (ssm_evaluate(&er, X, K, N, ml, K - 1, &ep, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
         t_sq = now() - t0;
         printf("\nspecificity K=%zu N=%zu samples=%zu: model fit %.3f s; squared-norm S(M) for all M=1..%zu: %.3f s "
                "including a fit, %.3f s net (target < 1 s); S_sq(1)=%.4g S_sq(%zu)=%.4g\n",
@@ -329,7 +329,7 @@ int main(int argc, char **argv)
         ep.flags = SSM_EVAL_NO_GENERALIZATION;
         er.spec_mm = mm;
         t0 = now();
-        if (ssm_evaluate(X, K, N, &M98, 1, &ep, &er, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
+        if (ssm_evaluate(&er, X, K, N, &M98, 1, &ep, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
         t_mm = now() - t0;
         printf("specificity mm (exact nearest by mm distance) at M=%zu (98%% rule): %.3f s including a fit, "
                "%.3f s net; S_mm=%.4f mm; lib peak %.1f MB, rss %.1f MB\n",
@@ -342,7 +342,7 @@ int main(int argc, char **argv)
             double *mmall = (double *)malloc((K - 1) * sizeof(double));
             er.spec_mm = mmall; er.spec_sq = NULL;
             t0 = now();
-            if (ssm_evaluate(X, K, N, ml, K - 1, &ep, &er, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
+            if (ssm_evaluate(&er, X, K, N, ml, K - 1, &ep, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
             printf("specificity mm for every M = 1..%zu (one run, shared draws): %.3f s including a fit; "
                    "S_mm(1)=%.4f S_mm(%zu)=%.4f mm\n", K - 1, now() - t0, mmall[0], K - 1, mmall[K - 2]);
             free(mmall);
@@ -358,7 +358,7 @@ int main(int argc, char **argv)
             ep.flags = SSM_EVAL_NO_SPECIFICITY;
             g_peak = g_cur;
             t0 = now();
-            if (ssm_evaluate(X, K2, N, NULL, K2 - 1, &ep, &er, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
+            if (ssm_evaluate(&er, X, K2, N, NULL, K2 - 1, &ep, NULL) != SSM_OK) { printf("eval failed\n"); return 1; }
             printf("generalisation K=%zu N=%zu leave-one-out (GPA + PCA redone %zu times), all M, both conventions: "
                    "%.3f s; G_mm(1)=%.4f G_mm(10)=%.4f mm; lib peak %.1f MB\n",
                    K2, N, K2, now() - t0, gm[0], gm[9], (double)g_peak / 1048576.0);

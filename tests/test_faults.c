@@ -679,7 +679,7 @@ static int ss_eval(void *c, fa *st)
     FA_INIT(a, st);
     memset(&p, 0, sizeof p); memset(&er, 0, sizeof er);
     p.n_samples = 20; er.gen_mm = g; er.spec_mm = s;
-    return ssm_evaluate(g_shapes, SK, SN, modes, 2, &p, &er, &a);
+    return ssm_evaluate(&er, g_shapes, SK, SN, modes, 2, &p, &a);
 }
 static int ss_pcafem(void *c, fa *st)
 {

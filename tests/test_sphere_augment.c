@@ -405,20 +405,20 @@ static void test_eval_train_only(void **state)
     ep.flags = SSM_EVAL_NO_SPECIFICITY;
     memset(&res, 0, sizeof res);
     res.gen_mm = g0;
-    assert_int_equal(ssm_evaluate(&X[0][0], KR, NP, modes, KR - 1, &ep, &res, NULL), SSM_OK);
+    assert_int_equal(ssm_evaluate(&res, &X[0][0], KR, NP, modes, KR - 1, &ep, NULL), SSM_OK);
     ep.n_train_only = KR; ep.train_only_source = src;
     res.gen_mm = g1;
-    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, KR - 1, &ep, &res, NULL), SSM_OK);
+    assert_int_equal(ssm_evaluate(&res, &X[0][0], 2 * KR, NP, modes, KR - 1, &ep, NULL), SSM_OK);
     for (i = 0; i < KR - 1; i++) assert_near(g1[i], g0[i], 1e-9 * (1 + g0[i]));
     ep.train_only_source = NULL;
     res.gen_mm = g2;
-    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, 2 * KR - 1, &ep, &res, NULL), SSM_OK);
+    assert_int_equal(ssm_evaluate(&res, &X[0][0], 2 * KR, NP, modes, 2 * KR - 1, &ep, NULL), SSM_OK);
     print_message("  G(M=%d): %.4g without copies, %.4g with sourced copies, %.4g with unsourced copies (M=%d)\n", KR - 1, g0[KR - 2], g1[KR - 2], g2[2 * KR - 2], 2 * KR - 1);
     assert_true(g2[2 * KR - 2] < 0.1 * g0[KR - 2]);
     assert_true(g0[KR - 2] > 0.1);
     /* bad: every shape training-only */
     ep.n_train_only = 2 * KR;
-    assert_int_equal(ssm_evaluate(&X[0][0], 2 * KR, NP, modes, 1, &ep, &res, NULL), SSM_ERR_ARG);
+    assert_int_equal(ssm_evaluate(&res, &X[0][0], 2 * KR, NP, modes, 1, &ep, NULL), SSM_ERR_ARG);
 }
 
 int main(void)

@@ -672,7 +672,7 @@ static void test_evaluate_brute(void **st)
         er.gen_mm = res[3]; er.gen_mm_sd = res[4]; er.gen_sq = res[5]; er.gen_sq_sd = res[6];
         er.spec_mm = res[7]; er.spec_mm_sd = res[8]; er.spec_sq = res[9]; er.spec_sq_sd = res[10];
         er.compactness_ratio = res[11];
-        assert_int_equal(ssm_evaluate(X, K, N, NULL, Mmax, &ep, &er, NULL), SSM_OK);
+        assert_int_equal(ssm_evaluate(&er, X, K, N, NULL, Mmax, &ep, NULL), SSM_OK);
         memset(g_mm, 0, sizeof g_mm); memset(g_mm2, 0, sizeof g_mm2); memset(g_sq, 0, sizeof g_sq); memset(g_sq2, 0, sizeof g_sq2);
         memset(s_mm, 0, sizeof s_mm); memset(s_mm2, 0, sizeof s_mm2); memset(s_sq, 0, sizeof s_sq); memset(s_sq2, 0, sizeof s_sq2);
         /* brute-force generalisation with the public pieces */
@@ -765,7 +765,7 @@ static void test_evaluate_brute(void **st)
         memset(&er, 0, sizeof er);
         er.gen_sq = r2[0]; er.spec_sq = r2[1]; er.spec_mm = r2[2]; er.gen_mm = r2[3];
         ep.align = 1;
-        assert_int_equal(ssm_evaluate(X, K, N, ml, 2, &ep, &er, NULL), SSM_OK);
+        assert_int_equal(ssm_evaluate(&er, X, K, N, ml, 2, &ep, NULL), SSM_OK);
         assert_near(r2[0][0], res[5][3], 1e-12 * res[5][3]); assert_near(r2[0][1], res[5][1], 1e-12 * res[5][1]);
         assert_near(r2[1][0], res[9][3], 1e-12 * res[9][3]); assert_near(r2[2][1], res[7][1], 1e-12 * res[7][1]);
     }
@@ -789,7 +789,7 @@ static void test_eval_progress(void **st)
     (void)st;
     memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er);
     ep.n_samples = 2500; ep.progress = count_progress; ep.progress_user = &g_prog_gen; er.spec_mm = v;
-    assert_int_equal(ssm_evaluate(X, K, N, NULL, 4, &ep, &er, NULL), SSM_OK);
+    assert_int_equal(ssm_evaluate(&er, X, K, N, NULL, 4, &ep, NULL), SSM_OK);
     assert_int_equal(g_prog_gen, K);
     assert_int_equal(g_prog_spec, 2500);
     free(X);
@@ -839,7 +839,7 @@ static void test_spec_mm_blocks(void **st)
         memset(&fp, 0, sizeof fp); memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er);
         ep.n_samples = ns; ep.seed = 17; ep.distribution = distn; ep.flags = SSM_EVAL_NO_GENERALIZATION;
         er.spec_mm = mm; er.spec_sq = sq;
-        assert_int_equal(ssm_evaluate(X, K, N, ml, 3, &ep, &er, NULL), SSM_OK);
+        assert_int_equal(ssm_evaluate(&er, X, K, N, ml, 3, &ep, NULL), SSM_OK);
         assert_int_equal(ssm_model_fit(&m, A, NULL, X, K, N, &fp, NULL), SSM_OK);
         ssm_rng_seed(&rng, 17);
         for (s = 0; s < ns; ++s) {
@@ -895,7 +895,7 @@ static void test_bad_input(void **st)
         Y[17] = (ssm_real)INFINITY;
         assert_int_equal(ssm_pca_ws(mean, modes, var, &M, &tot, Y, K, N, 0, ws, wsb), SSM_ERR_NONFINITE);
         memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er); er.gen_sq = r1; ep.n_samples = 10;
-        assert_int_equal(ssm_evaluate(Y, K, N, NULL, 4, &ep, &er, NULL), SSM_ERR_NONFINITE);
+        assert_int_equal(ssm_evaluate(&er, Y, K, N, NULL, 4, &ep, NULL), SSM_ERR_NONFINITE);
         /* identical points: degenerate */
         memset(Y, 0, K * D * sizeof(ssm_real));
         assert_int_equal(ssm_model_fit(&m, NULL, NULL, Y, K, N, NULL, NULL), SSM_ERR_DEGENERATE);
@@ -919,13 +919,13 @@ static void test_bad_input(void **st)
     memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er); er.gen_sq = r1; ep.n_samples = 10;
     {
         size_t ml[1] = {K};   /* M must be <= K-1 */
-        assert_int_equal(ssm_evaluate(X, K, N, ml, 1, &ep, &er, NULL), SSM_ERR_ARG);
+        assert_int_equal(ssm_evaluate(&er, X, K, N, ml, 1, &ep, NULL), SSM_ERR_ARG);
         ml[0] = 0;
-        assert_int_equal(ssm_evaluate(X, K, N, ml, 1, &ep, &er, NULL), SSM_ERR_ARG);
+        assert_int_equal(ssm_evaluate(&er, X, K, N, ml, 1, &ep, NULL), SSM_ERR_ARG);
     }
-    assert_int_equal(ssm_evaluate(X, 2, N, NULL, 1, &ep, &er, NULL), SSM_ERR_ARG);   /* LOO needs K >= 3 */
+    assert_int_equal(ssm_evaluate(&er, X, 2, N, NULL, 1, &ep, NULL), SSM_ERR_ARG);   /* LOO needs K >= 3 */
     ep.flags = SSM_EVAL_NO_GENERALIZATION;
-    assert_int_equal(ssm_evaluate(X, 2, N, NULL, 1, &ep, &er, NULL), SSM_OK);
+    assert_int_equal(ssm_evaluate(&er, X, 2, N, NULL, 1, &ep, NULL), SSM_OK);
     assert_true(strlen(ssm_result_string(SSM_ERR_CHECKSUM)) > 10);
     free(X); free(ws);
 }
@@ -953,7 +953,7 @@ static void test_alloc_failures(void **st)
                 ssm_eval_params ep; ssm_eval_result er; double v[4][4];
                 memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er);
                 ep.n_samples = 20; er.gen_mm = v[0]; er.spec_mm = v[1]; er.spec_sq = v[2]; er.compactness = v[3];
-                r = ssm_evaluate(X, K, N, NULL, 4, &ep, &er, NULL);
+                r = ssm_evaluate(&er, X, K, N, NULL, 4, &ep, NULL);
             }
             if (entry == 5) { r = ssm_model_fit_pcafem(&m2, X, K, N, NULL, NULL); if (r == SSM_OK) ssm_model_free(&m2); }
             if (entry == 6) { r = ssm_model_fit_covedit(&m2, X, K, N, NULL, NULL); if (r == SSM_OK) ssm_model_free(&m2); }

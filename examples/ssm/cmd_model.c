@@ -197,7 +197,7 @@ int cmd_eval(int argc, char **argv)
     res.spec_mm_sd = arr + 9 * nm; res.spec_sq = arr + 10 * nm; res.spec_sq_sd = arr + 11 * nm;
     cli_progress("ssm eval: %lu shapes of %lu points, M = 1..%lu, %lu specificity samples\n",
                  (unsigned long)K, (unsigned long)N, (unsigned long)nm, (unsigned long)samples);
-    r = ssm_evaluate(X, K, N, modes, nm, &ep, &res, NULL);
+    r = ssm_evaluate(&res, X, K, N, modes, nm, &ep, NULL);
     if (r != SSM_OK) {
         cli_shapes_error("eval", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K);
         goto done;

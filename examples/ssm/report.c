@@ -378,7 +378,7 @@ int rep_model_eval(rep_eval *ev, rep_pics *pics, const char *dir, const double *
     res.variance = ev->variance; res.compactness = ev->comp; res.compactness_sd = ev->comp_sd;
     res.compactness_ratio = ev->comp_ratio; res.gen_mm = ev->gen; res.gen_mm_sd = ev->gen_sd;
     res.spec_mm = ev->spec; res.spec_mm_sd = ev->spec_sd;
-    r = ssm_evaluate(S, Kk, N, modes, nm, &ep, &res, NULL);
+    r = ssm_evaluate(&res, S, Kk, N, modes, nm, &ep, NULL);
     if (r != SSM_OK) { snprintf(err, en, "evaluation: %s", ssm_result_string(r)); goto done; }
     /* per-vertex variance of the model: sum over kept modes of lambda_m |phi_m,i|^2 (mm^2) */
     for (k = 0; k < m.n_modes; k++)
@@ -428,7 +428,7 @@ int rep_eval_augmented(rep_eval *ev, const double *X, const int *ok, size_t K, s
     res.variance = ev->variance; res.compactness = ev->comp; res.compactness_sd = ev->comp_sd;
     res.compactness_ratio = ev->comp_ratio; res.gen_mm = ev->gen; res.gen_mm_sd = ev->gen_sd;
     res.spec_mm = ev->spec; res.spec_mm_sd = ev->spec_sd;
-    r = ssm_evaluate(S, Kk + na, N, modes, nm, &ep, &res, NULL);
+    r = ssm_evaluate(&res, S, Kk + na, N, modes, nm, &ep, NULL);
     if (r != SSM_OK) { snprintf(err, en, "evaluation with augmentation: %s", ssm_result_string(r)); goto done; }
     {
         double tot = 0;

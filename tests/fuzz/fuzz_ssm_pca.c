@@ -49,7 +49,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             ssm_eval_params ep; ssm_eval_result er; double g[2];
             memset(&ep, 0, sizeof ep); memset(&er, 0, sizeof er);
             ep.n_samples = 16; er.gen_mm = g; er.spec_mm = g + 1;
-            (void)ssm_evaluate(X, K, N, NULL, 1, &ep, &er, NULL);
+            (void)ssm_evaluate(&er, X, K, N, NULL, 1, &ep, NULL);
         }
         free(X);
     }
