@@ -1,4 +1,4 @@
-/* ccbd.h - v0.1.0 - constrained cage-based deformation for data augmentation - MIT, see end
+/* ccbd.h - v0.2.0 - constrained cage-based deformation for data augmentation - MIT, see end
 
    Do this in ONE .c file:    #define CCBD_IMPLEMENTATION
                               #include "ccbd.h"
@@ -63,9 +63,11 @@
      CCBD_STATIC        all functions static (implies CCBD_IMPLEMENTATION)
      CCBD_USE_FLOAT     (or SHAPEKIT_USE_FLOAT) ccbd_real is float; every solve, sum and
                         test runs in double, only the caller's arrays and weights are float
-     CCBD_NO_MALLOC     no malloc/free referenced: every allocating call then needs a
-                        ccbd_allocator with alloc set (else CCBD_ERR_ARG); ccbd_check_ws
-                        and the other _ws/plain calls never allocate
+     CCBD_NO_MALLOC     no malloc/free referenced; removes ccbd_check, ccbd_draw_cage,
+                        ccbd_generate, ccbd_nrm_generate and ccbd_augment (their _ws forms
+                        stay). The one exception: ccbd_model_create stays and then needs a
+                        ccbd_allocator with alloc set (else CCBD_ERR_ARG), because its sizes
+                        (Cholesky fill, handle graph, nnz W) are found while it builds (MEMORY)
      CCBD_MALLOC(n,u) + CCBD_FREE(p,u)   default allocator (both or neither)
      CCBD_ASSERT(x)     programmer-error checks (assert)
 
@@ -79,8 +81,15 @@
    MEMORY (peak bytes, n = nv, H handles, f = nnz of the sparse Cholesky factor)
      ccbd_model_create about 12 f + 200 n + 8 n H + 8 n min(H, 64) x 4 (ADMM) + the model;
      the model keeps about 56 n + 70 nt (copies, normals, BVH, neighbours) + 12 nnz(W).
-     ccbd_check_workspace_size about 24 n + 175 nt; ccbd_generate / ccbd_nrm_generate that
-     + 8 (9n + 12H), and ccbd_draw_cage 16 H (H + 1) per call.
+     ccbd_check_workspace_size about 24 n + 175 nt; ccbd_draw_cage_workspace_size 16 H (H + 1);
+     ccbd_generate_workspace_size the sum of both + 8 (9n + 12H) (ccbd_generate / _nrm_ and
+     their _ws forms). ccbd_model_create has no _ws form and no size query: the factor's fill
+     f is known only after the handles (farthest-point sampling), the nested-dissection order
+     and the symbolic factorisation, i.e. most of the build, and the only bound known in
+     advance, n (n + 1) / 2 entries, is 0.6 GB at n = 10242; the handle-graph edges and nnz W
+     are found during the build too. Without malloc, pass an arena as the ccbd_allocator:
+     frees come in no fixed order, so a bump allocator that ignores them is enough (peak =
+     the sum of the allocations; tests/test_embedded.c does it over a static block).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      ccbd_result: OK 0, ARG -1 (NULL, zero sizes, H < 2 or H > nv, bad params), NOMEM -2,
@@ -103,6 +112,12 @@
      off, 317/s with it (self-intersection ~2.9 ms per 20k triangles, O(nt log nt)).
 
    CHANGES
+     0.2.0  (2026-12-17) CCBD_NO_MALLOC removes the allocating calls (ccbd_check,
+            ccbd_draw_cage, ccbd_generate, ccbd_nrm_generate, ccbd_augment) as the project's
+            conventions say; ccbd_model_create / _free stay (a caller allocator, MEMORY says
+            why). New: ccbd_draw_cage_ws / _workspace_size, ccbd_generate_ws,
+            ccbd_nrm_generate_ws, ccbd_generate_workspace_size (same bytes out as the
+            allocating forms for the same seed). Nothing else changed.
      0.1.0  (2026-12-17) first release: cage, bounded biharmonic weights (clamp, ADMM),
             constrained cage moves (translations, local affine), blending, filter with
             reasons, seeded generation, NRM baseline, ccbd_augment.
@@ -114,7 +129,7 @@
 #include <stdint.h>
 
 #define CCBD_VERSION_MAJOR 0
-#define CCBD_VERSION_MINOR 1
+#define CCBD_VERSION_MINOR 2
 #define CCBD_VERSION_PATCH 0
 #define CCBD_VERSION (CCBD_VERSION_MAJOR * 10000 + CCBD_VERSION_MINOR * 100 + CCBD_VERSION_PATCH)
 
@@ -279,9 +294,11 @@ CCBD_DEF ccbd_result ccbd_model_create(ccbd_model *m, const ccbd_real *verts, si
 CCBD_DEF void ccbd_model_free(ccbd_model *m);   /* a zeroed model is fine */
 
 /* Random constrained cage move: disp H x 3; affine H x 9 or NULL (then translations only,
-   whatever p->transform says). Draws from rng. */
-CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *affine,
-                                    ccbd_rng *rng, const ccbd_deform_params *p);
+   whatever p->transform says). Draws from rng. _ws: scratch 8 (2 H^2 + 2 H) bytes. */
+CCBD_DEF size_t ccbd_draw_cage_workspace_size(const ccbd_model *m);
+CCBD_DEF ccbd_result ccbd_draw_cage_ws(const ccbd_model *m, double *disp, double *affine,
+                                       ccbd_rng *rng, const ccbd_deform_params *p,
+                                       void *ws, size_t ws_bytes);
 /* out (3 nv) = src (NULL = base) blended with the cage move; affine may be NULL. */
 CCBD_DEF ccbd_result ccbd_blend(const ccbd_model *m, ccbd_real *out, const ccbd_real *src,
                                 const double *disp, const double *affine);
@@ -291,12 +308,30 @@ CCBD_DEF size_t ccbd_check_workspace_size(const ccbd_model *m);
 CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_real *verts,
                                    const ccbd_real *ref, const ccbd_filter_params *p,
                                    void *ws, size_t ws_bytes);
+
+/* n_out accepted shapes into out (n_out x 3nv); source (n_out, may be NULL) = the shape each
+   came from (row of shapes, or 0 for the base when shapes is NULL). report may be NULL.
+   _ws: one workspace of ccbd_generate_workspace_size(m) bytes serves both generators. */
+CCBD_DEF size_t ccbd_generate_workspace_size(const ccbd_model *m);
+CCBD_DEF ccbd_result ccbd_generate_ws(const ccbd_model *m, ccbd_real *out, size_t n_out,
+                                      uint32_t *source, ccbd_report *report,
+                                      const ccbd_real *shapes, size_t n_shapes,
+                                      const ccbd_gen_params *g, const ccbd_deform_params *p,
+                                      void *ws, size_t ws_bytes);
+CCBD_DEF ccbd_result ccbd_nrm_generate_ws(const ccbd_model *m, ccbd_real *out, size_t n_out,
+                                          uint32_t *source, ccbd_report *report,
+                                          const ccbd_real *shapes, size_t n_shapes,
+                                          const ccbd_gen_params *g, const ccbd_nrm_params *p,
+                                          void *ws, size_t ws_bytes);
+
+#ifndef CCBD_NO_MALLOC
+/* the _ws calls above with their workspace allocated (ccbd_draw_cage: by the model's
+   allocator); gone under CCBD_NO_MALLOC */
+CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *affine,
+                                    ccbd_rng *rng, const ccbd_deform_params *p);
 CCBD_DEF ccbd_result ccbd_check(const ccbd_model *m, int *reason, const ccbd_real *verts,
                                 const ccbd_real *ref, const ccbd_filter_params *p,
                                 const ccbd_allocator *alloc);
-
-/* n_out accepted shapes into out (n_out x 3nv); source (n_out, may be NULL) = the shape each
-   came from (row of shapes, or 0 for the base when shapes is NULL). report may be NULL. */
 CCBD_DEF ccbd_result ccbd_generate(const ccbd_model *m, ccbd_real *out, size_t n_out,
                                    uint32_t *source, ccbd_report *report,
                                    const ccbd_real *shapes, size_t n_shapes,
@@ -312,6 +347,7 @@ CCBD_DEF ccbd_result ccbd_augment(ccbd_real *out, size_t n_out, uint32_t *source
                                   const uint32_t *tris, size_t nt, const ccbd_real *shapes,
                                   size_t n_shapes, const ccbd_augment_params *p,
                                   const ccbd_allocator *alloc);
+#endif /* CCBD_NO_MALLOC */
 
 #ifdef __cplusplus
 }
@@ -1690,8 +1726,17 @@ CCBD__PRIV ccbd_result ccbd__check_deform(const ccbd_deform_params *p)
 /* The cage solve in displacement form, u = x - c: min |L u|^2 + sum_j W_j |u_j - d_j|^2
    (d_j = the drawn move of a moved handle, 0 for the others: L c - delta = 0 exactly, so
    no move gives u = 0 exactly). Normal equations (L^T L + W) u = W d, H x H dense. */
-CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *affine, ccbd_rng *rng,
-                                    const ccbd_deform_params *pp)
+CCBD_DEF size_t ccbd_draw_cage_workspace_size(const ccbd_model *m)
+{
+    size_t H2, b;
+    if (!m || !m->n_handles) return 0;
+    if (!ccbd__mul(m->n_handles, m->n_handles, &H2) || H2 > ((size_t)-1 - 2 * m->n_handles) / 2) return 0;
+    if (!ccbd__mul(2 * H2 + 2 * m->n_handles, sizeof(double), &b)) return 0;
+    return b;
+}
+
+CCBD_DEF ccbd_result ccbd_draw_cage_ws(const ccbd_model *m, double *disp, double *affine, ccbd_rng *rng,
+                                       const ccbd_deform_params *pp, void *ws, size_t ws_bytes)
 {
     ccbd_deform_params p; size_t H, e, i, j, k, nmov; double smin, smax, wm, wr, mv;
     double *L, *A, *W, *F; ccbd_result r;
@@ -1707,9 +1752,9 @@ CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *a
     wm = p.move_weight > 0.0 ? p.move_weight : 10.0;
     wr = p.rest_weight > 0.0 ? p.rest_weight : 1.0;
     mv = p.max_move > 0.0 ? p.max_move : 0.5;
-    /* scratch L (H^2), A (H^2), W (H), moved flags (H), with the model's allocator */
-    L = (double *)ccbd__calloc(&m->alloc_, 2 * H * H + 2 * H, sizeof(double));
-    if (!L) return CCBD_ERR_NOMEM;
+    /* scratch L (H^2), A (H^2), W (H), moved flags (H) */
+    if (!ws || ws_bytes < ccbd_draw_cage_workspace_size(m)) return CCBD_ERR_WORKSPACE;
+    L = (double *)ws;
     A = L + H * H; W = A + H * H; F = W + H;
     memset(L, 0, (2 * H * H + 2 * H) * sizeof *L);
     for (e = 0; e < m->n_edges; ++e) {
@@ -1733,7 +1778,7 @@ CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *a
         A[i * H + j] = s; A[j * H + i] = s;
     }
     for (i = 0; i < H; ++i) A[i * H + i] += W[i];
-    if (!ccbd__chol_dense(A, H)) { ccbd__free(&m->alloc_, L); return CCBD_ERR_DEGENERATE; }
+    if (!ccbd__chol_dense(A, H)) return CCBD_ERR_DEGENERATE;
     ccbd__chol_dense_solve(A, H, disp, 3);
     if (affine && p.transform == CCBD_TRANSFORM_AFFINE) {
         /* B_j = argmin sum_k s_jk |B (c_k - c_j) - (u_k - u_j)|^2 + lambda |B|^2, over the
@@ -1759,9 +1804,24 @@ CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *a
     } else if (affine) {
         memset(affine, 0, 9 * H * sizeof *affine);
     }
-    ccbd__free(&m->alloc_, L);
     return CCBD_OK;
 }
+
+#ifndef CCBD_NO_MALLOC
+CCBD_DEF ccbd_result ccbd_draw_cage(const ccbd_model *m, double *disp, double *affine, ccbd_rng *rng,
+                                    const ccbd_deform_params *p)
+{
+    size_t need; void *ws; ccbd_result r;
+    if (!m || !disp || !rng || !m->n_handles || !m->cage) return CCBD_ERR_ARG;
+    need = ccbd_draw_cage_workspace_size(m);
+    if (need == 0) return CCBD_ERR_OVERFLOW;
+    ws = ccbd__alloc(&m->alloc_, need);
+    if (!ws) return CCBD_ERR_NOMEM;
+    r = ccbd_draw_cage_ws(m, disp, affine, rng, p, ws, need);
+    ccbd__free(&m->alloc_, ws);
+    return r;
+}
+#endif
 
 CCBD_DEF ccbd_result ccbd_blend(const ccbd_model *m, ccbd_real *out, const ccbd_real *src, const double *disp,
                                 const double *affine)
@@ -1897,6 +1957,7 @@ CCBD_DEF ccbd_result ccbd_check_ws(const ccbd_model *m, int *reason, const ccbd_
     return CCBD_OK;
 }
 
+#ifndef CCBD_NO_MALLOC
 CCBD_DEF ccbd_result ccbd_check(const ccbd_model *m, int *reason, const ccbd_real *verts, const ccbd_real *ref,
                                 const ccbd_filter_params *p, const ccbd_allocator *alloc)
 {
@@ -1910,6 +1971,7 @@ CCBD_DEF ccbd_result ccbd_check(const ccbd_model *m, int *reason, const ccbd_rea
     ccbd__free(alloc, ws);
     return r;
 }
+#endif
 
 /* ---------------------------------------------------------------- generation */
 /* NRM draw: n_bumps Gaussian bumps along the source's vertex normals */
@@ -1939,26 +2001,38 @@ CCBD__PRIV void ccbd__nrm_draw(const ccbd_model *m, ccbd_real *out, const ccbd_r
     }
 }
 
-CCBD__PRIV ccbd_result ccbd__generate(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
-                                      ccbd_report *report, const ccbd_real *shapes, size_t K,
-                                      const ccbd_gen_params *gp, const ccbd_deform_params *dp,
-                                      const ccbd_nrm_params *np, const ccbd_allocator *alloc)
+CCBD_DEF size_t ccbd_generate_workspace_size(const ccbd_model *m)
 {
-    ccbd_gen_params g; ccbd_deform_params d; ccbd_nrm_params q; ccbd_report rep; size_t need, H, maxa, att, i, D;
-    unsigned char *blk; double *disp, *aff, *scratch; void *ws; ccbd_result r = CCBD_OK;
-    if (report) memset(report, 0, sizeof *report);
-    if (!m || !out || n_out == 0 || !m->node_ || (shapes && K == 0) || (!shapes && K != 0) || ccbd__no_allocator(alloc))
-        return CCBD_ERR_ARG;
-    if (gp) g = *gp; else memset(&g, 0, sizeof g);
-    if (dp) d = *dp; else memset(&d, 0, sizeof d);
-    if (np) q = *np; else memset(&q, 0, sizeof q);
-    if ((r = ccbd__check_filter(&g.filter)) != CCBD_OK) return r;
+    /* check workspace (16-aligned) | disp 3H | affine 9H | NRM scratch 9 nv | cage scratch */
+    size_t need = ccbd_check_workspace_size(m), cage = 0, extra;
+    if (need == 0 || need > (size_t)-1 - 16) return 0;
+    need = (need + 15) & ~(size_t)15;
+    if (m->n_handles && (cage = ccbd_draw_cage_workspace_size(m)) == 0) return 0;
+    if (m->n_handles > (size_t)-1 / 128 || m->nv > (size_t)-1 / 128) return 0;
+    extra = (12 * m->n_handles + 9 * m->nv) * sizeof(double);
+    if (extra > (size_t)-1 - cage || need > (size_t)-1 - extra - cage) return 0;
+    return need + extra + cage;
+}
+
+/* the argument checks of both generators (before any allocation); resolves the params */
+CCBD__PRIV ccbd_result ccbd__generate_args(const ccbd_model *m, const ccbd_real *out, size_t n_out,
+                                           const ccbd_real *shapes, size_t K, const ccbd_gen_params *gp,
+                                           const ccbd_deform_params *dp, const ccbd_nrm_params *np,
+                                           ccbd_gen_params *g, ccbd_deform_params *d, ccbd_nrm_params *q)
+{
+    ccbd_result r; size_t i, D;
+    if (!m || !out || n_out == 0 || !m->node_ || (shapes && K == 0) || (!shapes && K != 0)) return CCBD_ERR_ARG;
+    if (gp) *g = *gp; else memset(g, 0, sizeof *g);
+    if (dp) *d = *dp; else memset(d, 0, sizeof *d);
+    if (np) *q = *np; else memset(q, 0, sizeof *q);
+    if ((r = ccbd__check_filter(&g->filter)) != CCBD_OK) return r;
     if (!np) {
         if (!m->w_ptr) return CCBD_ERR_ARG;
-        if ((r = ccbd__check_deform(&d)) != CCBD_OK) return r;
-        if (d.n_moved > m->n_handles) return CCBD_ERR_ARG;
-        if (d.stiffness_max > 0.0 && d.stiffness_max < (d.stiffness_min > 0.0 ? d.stiffness_min : 0.5)) return CCBD_ERR_ARG;
-    } else if (!ccbd__finite(q.amplitude) || q.amplitude < 0.0 || !ccbd__finite(q.width) || q.width < 0.0) {
+        if ((r = ccbd__check_deform(d)) != CCBD_OK) return r;
+        if (d->n_moved > m->n_handles) return CCBD_ERR_ARG;
+        if (d->stiffness_max > 0.0 && d->stiffness_max < (d->stiffness_min > 0.0 ? d->stiffness_min : 0.5))
+            return CCBD_ERR_ARG;
+    } else if (!ccbd__finite(q->amplitude) || q->amplitude < 0.0 || !ccbd__finite(q->width) || q->width < 0.0) {
         return CCBD_ERR_ARG;
     }
     D = 3 * m->nv;
@@ -1968,44 +2042,91 @@ CCBD__PRIV ccbd_result ccbd__generate(const ccbd_model *m, ccbd_real *out, size_
         for (i = 0; i < tot; ++i) if (!ccbd__finite((double)shapes[i])) return CCBD_ERR_NONFINITE;
     }
     if (K > UINT32_MAX) return CCBD_ERR_OVERFLOW;
-    H = m->n_handles;
-    maxa = g.max_attempts ? g.max_attempts : (n_out > ((size_t)-1 - 100) / 20 ? (size_t)-1 : 20 * n_out + 100);
+    if (ccbd_generate_workspace_size(m) == 0) return CCBD_ERR_OVERFLOW;
+    return CCBD_OK;
+}
+
+/* np == NULL: CCBD draws with d; else NRM with np. Arguments already checked. */
+CCBD__PRIV ccbd_result ccbd__generate(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
+                                      ccbd_report *report, const ccbd_real *shapes, size_t K,
+                                      const ccbd_gen_params *g, const ccbd_deform_params *d,
+                                      const ccbd_nrm_params *np, void *ws, size_t ws_bytes)
+{
+    ccbd_report rep; size_t need, cage, H = m->n_handles, maxa, att, D = 3 * m->nv;
+    unsigned char *blk = (unsigned char *)ws; double *disp, *aff, *scratch; void *cws; ccbd_result r = CCBD_OK;
+    if (!ws || ws_bytes < ccbd_generate_workspace_size(m)) return CCBD_ERR_WORKSPACE;
     need = ccbd_check_workspace_size(m);
-    if (need == 0) return CCBD_ERR_OVERFLOW;
-    /* check workspace | disp 3H | affine 9H | NRM scratch 9 nv */
-    {
-        size_t extra = (12 * H + 3 * D) * sizeof(double) + 16;
-        if (need > (size_t)-1 - extra) return CCBD_ERR_OVERFLOW;
-        blk = (unsigned char *)ccbd__alloc(alloc, need + extra);
-        if (!blk) return CCBD_ERR_NOMEM;
-    }
-    ws = blk;
+    cage = H ? ccbd_draw_cage_workspace_size(m) : 0;
+    maxa = g->max_attempts ? g->max_attempts : (n_out > ((size_t)-1 - 100) / 20 ? (size_t)-1 : 20 * n_out + 100);
     disp = (double *)(void *)(blk + ((need + 15) & ~(size_t)15));
-    aff = disp + 3 * H; scratch = aff + 9 * H;
+    aff = disp + 3 * H; scratch = aff + 9 * H; cws = scratch + 3 * D;
     memset(&rep, 0, sizeof rep);
     for (att = 0; att < maxa && rep.accepted < n_out; ++att) {
         ccbd_rng rng; size_t s = 0; const ccbd_real *src; ccbd_real *o = out + rep.accepted * D; int why;
-        ccbd__rng_attempt(&rng, g.seed, att);
+        ccbd__rng_attempt(&rng, g->seed, att);
         if (K) s = ccbd__rng_index(&rng, K);
         src = shapes ? shapes + s * D : NULL;
         rep.attempts++;
         if (np) {
-            ccbd__nrm_draw(m, o, src, scratch, scratch + D, &rng, &q);
+            ccbd__nrm_draw(m, o, src, scratch, scratch + D, &rng, np);
         } else {
-            int affine = d.transform == CCBD_TRANSFORM_AFFINE;
-            r = ccbd_draw_cage(m, disp, affine ? aff : NULL, &rng, &d);
+            int affine = d->transform == CCBD_TRANSFORM_AFFINE;
+            r = ccbd_draw_cage_ws(m, disp, affine ? aff : NULL, &rng, d, cws, cage);
             if (r != CCBD_OK) break;
             ccbd_blend(m, o, src, disp, affine ? aff : NULL);
         }
-        r = ccbd_check_ws(m, &why, o, src, &g.filter, ws, need);
+        r = ccbd_check_ws(m, &why, o, src, &g->filter, ws, need);
         if (r != CCBD_OK) break;
         if (why != CCBD_ACCEPTED) { rep.rejected[why]++; continue; }
         if (source) source[rep.accepted] = (uint32_t)s;
         rep.accepted++;
     }
-    ccbd__free(alloc, blk);
     if (report) *report = rep;
     if (r == CCBD_OK && rep.accepted < n_out) r = CCBD_ERR_NOCONVERGE;
+    return r;
+}
+
+CCBD_DEF ccbd_result ccbd_generate_ws(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
+                                      ccbd_report *report, const ccbd_real *shapes, size_t n_shapes,
+                                      const ccbd_gen_params *gp, const ccbd_deform_params *dp,
+                                      void *ws, size_t ws_bytes)
+{
+    ccbd_gen_params g; ccbd_deform_params d; ccbd_nrm_params q; ccbd_result r;
+    if (report) memset(report, 0, sizeof *report);
+    r = ccbd__generate_args(m, out, n_out, shapes, n_shapes, gp, dp, NULL, &g, &d, &q);
+    if (r != CCBD_OK) return r;
+    return ccbd__generate(m, out, n_out, source, report, shapes, n_shapes, &g, &d, NULL, ws, ws_bytes);
+}
+
+CCBD_DEF ccbd_result ccbd_nrm_generate_ws(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
+                                          ccbd_report *report, const ccbd_real *shapes, size_t n_shapes,
+                                          const ccbd_gen_params *gp, const ccbd_nrm_params *np,
+                                          void *ws, size_t ws_bytes)
+{
+    ccbd_gen_params g; ccbd_deform_params d; ccbd_nrm_params q, q0; ccbd_result r;
+    if (report) memset(report, 0, sizeof *report);
+    if (np) q0 = *np; else memset(&q0, 0, sizeof q0);
+    r = ccbd__generate_args(m, out, n_out, shapes, n_shapes, gp, NULL, &q0, &g, &d, &q);
+    if (r != CCBD_OK) return r;
+    return ccbd__generate(m, out, n_out, source, report, shapes, n_shapes, &g, &d, &q, ws, ws_bytes);
+}
+
+#ifndef CCBD_NO_MALLOC
+/* both generators with their workspace allocated (arguments checked before allocating) */
+CCBD__PRIV ccbd_result ccbd__generate_alloc(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
+                                            ccbd_report *report, const ccbd_real *shapes, size_t K,
+                                            const ccbd_gen_params *gp, const ccbd_deform_params *dp,
+                                            const ccbd_nrm_params *np, const ccbd_allocator *alloc)
+{
+    ccbd_gen_params g; ccbd_deform_params d; ccbd_nrm_params q; ccbd_result r; size_t need; void *ws;
+    if (report) memset(report, 0, sizeof *report);
+    r = ccbd__generate_args(m, out, n_out, shapes, K, gp, dp, np, &g, &d, &q);
+    if (r != CCBD_OK) return r;
+    need = ccbd_generate_workspace_size(m);
+    ws = ccbd__alloc(alloc, need);
+    if (!ws) return CCBD_ERR_NOMEM;
+    r = ccbd__generate(m, out, n_out, source, report, shapes, K, &g, &d, np ? &q : NULL, ws, need);
+    ccbd__free(alloc, ws);
     return r;
 }
 
@@ -2013,7 +2134,7 @@ CCBD_DEF ccbd_result ccbd_generate(const ccbd_model *m, ccbd_real *out, size_t n
                                    ccbd_report *report, const ccbd_real *shapes, size_t n_shapes,
                                    const ccbd_gen_params *g, const ccbd_deform_params *p, const ccbd_allocator *alloc)
 {
-    return ccbd__generate(m, out, n_out, source, report, shapes, n_shapes, g, p, NULL, alloc);
+    return ccbd__generate_alloc(m, out, n_out, source, report, shapes, n_shapes, g, p, NULL, alloc);
 }
 
 CCBD_DEF ccbd_result ccbd_nrm_generate(const ccbd_model *m, ccbd_real *out, size_t n_out, uint32_t *source,
@@ -2022,7 +2143,7 @@ CCBD_DEF ccbd_result ccbd_nrm_generate(const ccbd_model *m, ccbd_real *out, size
 {
     ccbd_nrm_params q;
     if (p) q = *p; else memset(&q, 0, sizeof q);
-    return ccbd__generate(m, out, n_out, source, report, shapes, n_shapes, g, NULL, &q, alloc);
+    return ccbd__generate_alloc(m, out, n_out, source, report, shapes, n_shapes, g, NULL, &q, alloc);
 }
 
 CCBD_DEF ccbd_result ccbd_augment(ccbd_real *out, size_t n_out, uint32_t *source, ccbd_report *report,
@@ -2044,6 +2165,7 @@ CCBD_DEF ccbd_result ccbd_augment(ccbd_real *out, size_t n_out, uint32_t *source
     ccbd_model_free(&m);
     return rg;
 }
+#endif /* CCBD_NO_MALLOC */
 
 #ifdef __cplusplus
 }

@@ -10,8 +10,8 @@ ARM_SIZE ?= arm-none-eabi-size
 ARM_NM   ?= arm-none-eabi-nm
 EMB_CFLAGS = -std=c99 -Wall -Wextra -pedantic -Werror -Os -mthumb -mcpu=cortex-m4 \
              -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections -fdata-sections -I. -Iexamples
-# header:MACRO:extra flags (no-stdio where the header supports it; ccbd.h's NO_MALLOC keeps the
-# allocating calls, which then need a caller allocator: docs/robustness.md)
+# header:MACRO:extra flags (no-stdio where the header supports it; ccbd.h's NO_MALLOC keeps one
+# allocating call, ccbd_model_create, which then needs a caller allocator: docs/ccbd.md)
 EMB_LIST = simplex_mesh.h:SIMPLEX_MESH: vfc.h:VFC: gmm_reg.h:GMM_REG: ssm_pca.h:SSM_PCA:-DSSM_PCA_NO_STDIO \
            sph_demons.h:SPH_DEMONS: ccbd.h:CCBD: examples/shape_io.h:SHAPE_IO:-DSIO_NO_STDIO \
            examples/synth.h:SYNTH:

@@ -402,6 +402,58 @@ static void test_generate_deterministic(void **state)
     mesh_free(&s);
 }
 
+/* the _ws forms (0.2.0): the same bytes as the allocating calls for the same seed, nothing
+   allocated (the fail-at-k shim would make any allocation fail), WORKSPACE when one byte short */
+static void test_workspace_forms(void **state)
+{
+    mesh s = icosphere(2, 2.0, 1.4, 1.0);
+    ccbd_model m; ccbd_gen_params g; ccbd_deform_params d; ccbd_report r1, r2; size_t n = 4, D = 3 * s.nv, need, H;
+    ccbd_real *a = (ccbd_real *)malloc(n * D * sizeof *a), *b = (ccbd_real *)malloc(n * D * sizeof *b);
+    double *d1, *d2, *f1, *f2; void *ws; uint32_t s1[4], s2[4]; ccbd_rng q1, q2;
+    (void)state;
+    memset(&g, 0, sizeof g); memset(&d, 0, sizeof d);
+    assert_int_equal(ccbd_model_create(&m, s.v, s.nv, s.t, s.nt, NULL, NULL), CCBD_OK);
+    H = m.n_handles;
+    need = ccbd_generate_workspace_size(&m);
+    assert_true(need >= ccbd_check_workspace_size(&m) + ccbd_draw_cage_workspace_size(&m) + 8 * (9 * s.nv + 12 * H));
+    assert_int_equal(ccbd_draw_cage_workspace_size(&m), 16 * H * (H + 1));
+    assert_int_equal(ccbd_generate_workspace_size(NULL), 0);
+    ws = malloc(need);
+    g.seed = 21; d.transform = CCBD_TRANSFORM_AFFINE; d.n_moved = 2;
+    assert_int_equal(ccbd_generate(&m, a, n, s1, &r1, s.v, 1, &g, &d, NULL), CCBD_OK);
+    tu_fail_after(0);
+    assert_int_equal(ccbd_generate_ws(&m, b, n, s2, &r2, s.v, 1, &g, &d, ws, need), CCBD_OK);
+    assert_int_equal(tu_alloc_count, 0);
+    tu_fail_off();
+    assert_memory_equal(a, b, n * D * sizeof *a);
+    assert_memory_equal(s1, s2, sizeof s1);
+    assert_memory_equal(&r1, &r2, sizeof r1);
+    assert_int_equal(ccbd_generate_ws(&m, b, n, NULL, &r2, NULL, 0, &g, &d, ws, need - 1), CCBD_ERR_WORKSPACE);
+    assert_int_equal(r2.attempts, 0);
+    assert_int_equal(ccbd_generate_ws(&m, b, n, NULL, NULL, NULL, 0, &g, &d, NULL, need), CCBD_ERR_WORKSPACE);
+    assert_int_equal(ccbd_generate_ws(&m, NULL, n, NULL, NULL, NULL, 0, &g, &d, ws, need), CCBD_ERR_ARG);
+    /* NRM through the same workspace */
+    assert_int_equal(ccbd_nrm_generate(&m, a, n, NULL, &r1, s.v, 1, &g, NULL, NULL), CCBD_OK);
+    assert_int_equal(ccbd_nrm_generate_ws(&m, b, n, NULL, &r2, s.v, 1, &g, NULL, ws, need), CCBD_OK);
+    assert_memory_equal(a, b, n * D * sizeof *a);
+    assert_int_equal(r2.accepted, n);
+    /* one cage draw */
+    d1 = (double *)malloc(3 * H * sizeof *d1); d2 = (double *)malloc(3 * H * sizeof *d2);
+    f1 = (double *)malloc(9 * H * sizeof *f1); f2 = (double *)malloc(9 * H * sizeof *f2);
+    ccbd_rng_seed(&q1, 9); ccbd_rng_seed(&q2, 9);
+    assert_int_equal(ccbd_draw_cage(&m, d1, f1, &q1, &d), CCBD_OK);
+    assert_int_equal(ccbd_draw_cage_ws(&m, d2, f2, &q2, &d, ws, ccbd_draw_cage_workspace_size(&m)), CCBD_OK);
+    assert_memory_equal(d1, d2, 3 * H * sizeof *d1);
+    assert_memory_equal(f1, f2, 9 * H * sizeof *f1);
+    assert_memory_equal(&q1, &q2, sizeof q1);
+    assert_int_equal(ccbd_draw_cage_ws(&m, d2, f2, &q2, &d, ws, ccbd_draw_cage_workspace_size(&m) - 1),
+                     CCBD_ERR_WORKSPACE);
+    free(d1); free(d2); free(f1); free(f2); free(ws);
+    ccbd_model_free(&m);
+    free(a); free(b);
+    mesh_free(&s);
+}
+
 static void test_augment(void **state)
 {
     mesh s = icosphere(2, 2.0, 1.4, 1.0);
@@ -631,6 +683,7 @@ int main(void)
         cmocka_unit_test(test_filter),
         cmocka_unit_test(test_cone_culling),
         cmocka_unit_test(test_generate_deterministic),
+        cmocka_unit_test(test_workspace_forms),
         cmocka_unit_test(test_augment),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_alloc_failures),

@@ -1,8 +1,9 @@
 /* The configuration `make embedded` cross-compiles (X_USE_FLOAT + X_NO_MALLOC, no stdio where
    the header has the switch), run on the host: every header in one translation unit, each
    doing real work with workspaces that are static arrays (no heap). ccbd.h under CCBD_NO_MALLOC
-   still has its allocating calls and needs a caller allocator: a bump allocator over a static
-   arena here. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
+   (0.2.0) keeps one allocating call, ccbd_model_create, which needs a caller allocator (its
+   sizes are found while it builds): a bump allocator over a static arena here; generation
+   runs through ccbd_generate_ws. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
 #include "test_util.h"
 
 #define SIMPLEX_MESH_USE_FLOAT
@@ -268,7 +269,8 @@ static void test_sph_demons(void **state)
     }
 }
 
-/* ccbd.h: the caller's allocator over a static arena (bump, frees counted). */
+/* ccbd.h: the model through the caller's allocator over a static arena (bump, frees counted),
+   generation in the arena's rest through ccbd_generate_ws */
 typedef struct bump { size_t used, allocs, frees; } bump;
 static void *bump_alloc(size_t n, void *u)
 {
@@ -292,7 +294,13 @@ static void test_ccbd(void **state)
     assert_int_equal(ccbd_model_create(&m, g_v, g_nv, g_t, g_nt, &mp, NULL), CCBD_ERR_ARG);
     assert_int_equal(ccbd_model_create(&m, g_v, g_nv, g_t, g_nt, &mp, &a), CCBD_OK);
     assert_int_equal(m.n_handles, 8);
-    assert_int_equal(ccbd_generate(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, &a), CCBD_OK);
+    {
+        size_t at = (b.used + 15) & ~(size_t)15, need = ccbd_generate_workspace_size(&m);
+        assert_true(need > 0 && at + need <= ARENA_BYTES);
+        assert_int_equal(ccbd_generate_ws(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, arena.b + at, need - 1),
+                         CCBD_ERR_WORKSPACE);
+        assert_int_equal(ccbd_generate_ws(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, arena.b + at, need), CCBD_OK);
+    }
     for (i = 0; i < 3 * 3 * g_nv; ++i) assert_true(isfinite(g_out[i]));
     ccbd_model_free(&m);
     assert_true(b.allocs > 0);
