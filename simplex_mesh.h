@@ -1,4 +1,4 @@
-/* simplex_mesh.h - v0.4.0 - surfaces from label volumes, 2-simplex meshes and their greedy
+/* simplex_mesh.h - v0.5.0 - surfaces from label volumes, 2-simplex meshes and their greedy
    evolution (Wang & Shi 2017), grooming of label volumes, genus-0 surfaces - MIT, see end
 
    Do this in ONE C or C++ file:    #define SIMPLEX_MESH_IMPLEMENTATION
@@ -33,7 +33,8 @@
                                    T from the *reference* angle (not ITK's current angle)
      smesh_components(_ws), smesh_fill_cavities(_ws), smesh_sqdist_ws (exact anisotropic EDT,
      Felzenszwalb & Huttenlocher 2012), smesh_morph(_ws) (Euclidean ball in mm, O(N) any
-     radius), smesh_antialias(_ws) (Gaussian or blurred SDF field), smesh_resample(_into),
+     radius), smesh_antialias(_ws) (Gaussian or blurred SDF field), smesh_blur(_ws) (Gaussian
+     of a float grid, edges clamped or zero), smesh_resample(_into),
      smesh_mirror, smesh_crop(_into)   grooming of u8 label masks (outputs 0/1)
      smesh_mesh_topology(_ws)      Euler characteristic, genus, components, boundary edges
      smesh_genus0_surface          genus-0 surface of a mask with tunnels (REFINE default)
@@ -77,6 +78,7 @@
      evolve 32 n + 8 (2 w^3 + 3 w^2 + 7 w) for the window search at step 1 (24 kB at w = 11);
      N voxels, m the largest dimension: components 8 N, fill_cavities 4 N, sqdist 32 m + 16,
      morph 4 N + 32 m, antialias Gaussian 8 (m + 3 R + 1) with R = ceil(3 sigma / spacing),
+     blur 128 (m + 2 R) + 8 (R + 1) with R = min(ceil(3 sigma / spacing), 63),
      refine_to_level sizeof(smesh_geom) n, unfold n, boundary_search 4 kB of stack (no heap),
      SDF 4 N more (allocating form: the field 4 N); topology 8 n_points + 12 n_tris + 4;
      genus0_surface about 38 N + the surface, its simplex mesh and the evolution's 32 n;
@@ -97,6 +99,10 @@
      smesh_genus0_surface REFINE 0.15 s at 64^3. Every table: docs/simplex_mesh.md.
 
    CHANGES
+     0.5.0  (2026-12-17) New: smesh_blur / smesh_blur_ws / smesh_blur_workspace_size with
+            smesh_blur_params and smesh_edge_mode (Gaussian of a float grid in place, edges
+            clamped or zero; the ssm tool's blur3, moved from the tool bit for bit).
+            Nothing else changed.
      0.4.0  (2026-12-17) New, allocating nothing: smesh_vertex_normals, smesh_sample_trilinear
             (any dtype, clamped), smesh_normal_profiles, smesh_boundary_search with
             smesh_boundary_params / _info (the profile search of the ssm tool's fit command).
@@ -127,7 +133,7 @@
 #include <stdint.h>
 
 #define SIMPLEX_MESH_VERSION_MAJOR 0
-#define SIMPLEX_MESH_VERSION_MINOR 4
+#define SIMPLEX_MESH_VERSION_MINOR 5
 #define SIMPLEX_MESH_VERSION_PATCH 0
 #define SIMPLEX_MESH_VERSION (SIMPLEX_MESH_VERSION_MAJOR * 10000 + SIMPLEX_MESH_VERSION_MINOR * 100 + \
                               SIMPLEX_MESH_VERSION_PATCH)
@@ -477,6 +483,21 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias_ws(float *field, const uint8_t *ma
                                                  const double spacing[3], const smesh_aa_params *params,
                                                  void *workspace, size_t workspace_bytes);
 
+/* Gaussian blur of a float grid in place (separable, kernel truncated at ceil(3 sigma /
+   spacing) samples a side, at most 63, divided by its sum); outside the grid the edge sample
+   (CLAMP) or 0 (ZERO). Sums in double, each pair of samples added in float (the ssm tool's
+   arithmetic, kept bit for bit). NaN or infinity in the grid: NONFINITE, grid untouched. */
+typedef enum smesh_edge_mode { SMESH_EDGE_CLAMP = 0, SMESH_EDGE_ZERO } smesh_edge_mode;
+typedef struct smesh_blur_params {   /* zero = sigma the smallest spacing, edges clamped */
+    double sigma_mm;      /* Gaussian sigma in world units, 0 = the smallest spacing, < 0: ARG */
+    smesh_edge_mode edge; /* outside the grid, 0 = CLAMP (the edge sample) */
+} smesh_blur_params;
+SIMPLEX_MESH_DEF size_t smesh_blur_workspace_size(const size_t dims[3], const double spacing[3],
+                                                  const smesh_blur_params *params);
+SIMPLEX_MESH_DEF smesh_result smesh_blur_ws(float *grid, const size_t dims[3], const double spacing[3],
+                                            const smesh_blur_params *params, void *workspace,
+                                            size_t workspace_bytes);
+
 /* Resampling to isotropic spacing iso: index 0 keeps its world position (origin unchanged),
    out_dims[a] = floor((dims[a] - 1) spacing[a] / iso) + 1, so the new grid covers the old
    one's sample extent. U8 input: nearest neighbour; F32: trilinear. No workspace. */
@@ -543,6 +564,8 @@ SIMPLEX_MESH_DEF smesh_result smesh_morph(uint8_t *mask, const size_t dims[3], c
 SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask, const size_t dims[3],
                                               const double spacing[3], const smesh_aa_params *params,
                                               const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF smesh_result smesh_blur(float *grid, const size_t dims[3], const double spacing[3],
+                                         const smesh_blur_params *params, const smesh_allocator *alloc);
 /* out->data allocated (free with smesh_grid_free); out gets dims, spacing, origin, type. */
 SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, const smesh_allocator *alloc);
@@ -2656,20 +2679,36 @@ SIMPLEX_MESH_DEF size_t smesh_antialias_workspace_size(const size_t dims[3], con
     return l.ok ? l.total : 0;
 }
 
+/* smesh_blur's kernel radius on an axis: ceil(3 sigma / spacing) samples, at most 63 */
+#define SMESH__BLUR_MAX_R 63
+static size_t smesh__blur_radius(double sigma, double spacing)
+{
+    double R = ceil(3.0 * sigma / spacing);
+    return R > (double)SMESH__BLUR_MAX_R ? SMESH__BLUR_MAX_R : (size_t)R;
+}
+
 /* Separable Gaussian in place; outside the grid: the constant c, or the edge sample (replicate).
-   Lines are processed SMESH__EDT_BLOCK at a time (neighbours in x) so memory is read in rows. */
+   Lines are processed SMESH__EDT_BLOCK at a time (neighbours in x) so memory is read in rows.
+   Two arithmetics, each kept bit for bit for its callers: plain == 0 (the antialias) has the
+   kernel normalised first, in sigma / spacing units, sample pairs added in double; plain != 0
+   (smesh_blur, the ssm tool's blur before 0.5.0) has the kernel in mm, pairs added in float,
+   the sum divided by the kernel's sum at the end, and radius smesh__blur_radius. */
 static void smesh__blur(float *g, const size_t dims[3], const double spacing[3], double sigma, int replicate,
-                        double c, double *buf, double *kern)
+                        double c, int plain, double *buf, double *kern)
 {
     size_t stride[3], a, w, q, t, nx = dims[0];
     stride[0] = 1; stride[1] = dims[0]; stride[2] = dims[0] * dims[1];
     for (a = 0; a < 3; a++) {
-        size_t n = dims[a], R = smesh__aa_radius(sigma, spacing[a], n), L = n + 2 * R;
-        size_t nw = a == 0 ? dims[1] * dims[2] : dims[a == 1 ? 2 : 1], i0;
+        size_t n = dims[a], R = plain ? smesh__blur_radius(sigma, spacing[a]) : smesh__aa_radius(sigma, spacing[a], n);
+        size_t nw = a == 0 ? dims[1] * dims[2] : dims[a == 1 ? 2 : 1], i0, L = n + 2 * R;
         double sum = 0.0, sg = sigma / spacing[a];
         if (R == 0) continue;
-        for (t = 0; t <= R; t++) { kern[t] = exp(-0.5 * (double)(t * t) / (sg * sg)); sum += t ? 2.0 * kern[t] : kern[t]; }
-        for (t = 0; t <= R; t++) kern[t] /= sum;
+        for (t = 0; t <= R; t++) {
+            double x = plain ? (double)t * spacing[a] : 0.0;
+            kern[t] = plain ? exp(-0.5 * x * x / (sigma * sigma)) : exp(-0.5 * (double)(t * t) / (sg * sg));
+            sum += t ? 2.0 * kern[t] : kern[t];
+        }
+        if (!plain) for (t = 0; t <= R; t++) kern[t] /= sum;
         for (w = 0; w < nw; w++)
             for (i0 = 0; i0 < (a == 0 ? 1 : nx); i0 += SMESH__EDT_BLOCK) {
                 /* a = 0: one x line (row w); else nb x-neighbouring lines along a at plane w */
@@ -2692,7 +2731,12 @@ static void smesh__blur(float *g, const size_t dims[3], const double spacing[3],
                     for (k = 0; k < nb; k++) {
                         const double *b = buf + k * L + R + q;
                         double acc = kern[0] * b[0];
-                        for (t = 1; t <= R; t++) acc += kern[t] * (b[-(ptrdiff_t)t] + b[t]);
+                        if (plain) {
+                            for (t = 1; t <= R; t++) acc += kern[t] * ((float)b[-(ptrdiff_t)t] + (float)b[t]);
+                            acc /= sum;
+                        } else {
+                            for (t = 1; t <= R; t++) acc += kern[t] * (b[-(ptrdiff_t)t] + b[t]);
+                        }
                         row[k] = (float)acc;
                     }
                 }
@@ -2733,7 +2777,56 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias_ws(float *field, const uint8_t *ma
     buf = (double *)((unsigned char *)workspace + off);
     kern = (double *)((unsigned char *)buf + ((SMESH__EDT_BLOCK * (m + 2 * R) * sizeof(double) + 15) & ~(size_t)15));
     if (p.sigma_mm > 0.0)
-        smesh__blur(field, dims, spacing, p.sigma_mm, p.method == SMESH_AA_SDF, -0.5, buf, kern);
+        smesh__blur(field, dims, spacing, p.sigma_mm, p.method == SMESH_AA_SDF, -0.5, 0, buf, kern);
+    return SMESH_OK;
+}
+
+/* smesh_blur's parameters resolved: sigma 0 = the smallest spacing; the largest radius */
+static smesh_result smesh__blur_setup(double *sigma, size_t *R, const size_t dims[3], const double spacing[3],
+                                      const smesh_blur_params *p, size_t *N)
+{
+    smesh_result r;
+    size_t a;
+    if (!spacing) return SMESH_ERR_ARG;
+    if ((r = smesh__vcheck(dims, spacing, N)) != SMESH_OK) return r;
+    if (p && !smesh__finite(p->sigma_mm)) return SMESH_ERR_NONFINITE;
+    if (p && (p->sigma_mm < 0.0 || (p->edge != SMESH_EDGE_CLAMP && p->edge != SMESH_EDGE_ZERO))) return SMESH_ERR_ARG;
+    *sigma = spacing[0];
+    if (spacing[1] < *sigma) *sigma = spacing[1];
+    if (spacing[2] < *sigma) *sigma = spacing[2];
+    if (p && p->sigma_mm > 0.0) *sigma = p->sigma_mm;
+    for (*R = 0, a = 0; a < 3; a++) { size_t ra = smesh__blur_radius(*sigma, spacing[a]); if (ra > *R) *R = ra; }
+    return SMESH_OK;
+}
+
+SIMPLEX_MESH_DEF size_t smesh_blur_workspace_size(const size_t dims[3], const double spacing[3],
+                                                  const smesh_blur_params *params)
+{
+    size_t N, R;
+    double sigma;
+    smesh__layout l = {0, 1};
+    if (smesh__blur_setup(&sigma, &R, dims, spacing, params, &N) != SMESH_OK) return 0;
+    smesh__block(&l, SMESH__EDT_BLOCK * (smesh__max3(dims) + 2 * R), sizeof(double)); /* padded lines */
+    smesh__block(&l, R + 1, sizeof(double));                                            /* kernel */
+    return l.ok ? l.total : 0;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_blur_ws(float *grid, const size_t dims[3], const double spacing[3],
+                                            const smesh_blur_params *params, void *workspace,
+                                            size_t workspace_bytes)
+{
+    size_t N, R, s, lines;
+    double sigma, *buf;
+    smesh_result r;
+    if (!grid) return SMESH_ERR_ARG;
+    if ((r = smesh__blur_setup(&sigma, &R, dims, spacing, params, &N)) != SMESH_OK) return r;
+    if (!workspace || workspace_bytes < smesh_blur_workspace_size(dims, spacing, params))
+        return SMESH_ERR_WORKSPACE;
+    for (s = 0; s < N; s++) if (!smesh__finite((double)grid[s])) return SMESH_ERR_NONFINITE;
+    buf = (double *)workspace;   /* padded lines, then the kernel (the layout of the size query) */
+    lines = (SMESH__EDT_BLOCK * (smesh__max3(dims) + 2 * R) * sizeof(double) + 15) & ~(size_t)15;
+    smesh__blur(grid, dims, spacing, sigma, !params || params->edge == SMESH_EDGE_CLAMP, 0.0, 1, buf,
+                buf + lines / sizeof(double));
     return SMESH_OK;
 }
 
@@ -3091,6 +3184,22 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask
     else r = smesh_antialias_ws(*field, mask, dims, spacing, params, ws, need);
     smesh__free(alloc, ws);
     if (r != SMESH_OK && *field) { smesh__free(alloc, *field); *field = NULL; }
+    return r;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_blur(float *grid, const size_t dims[3], const double spacing[3],
+                                         const smesh_blur_params *params, const smesh_allocator *alloc)
+{
+    size_t N, R, need;
+    double sigma;
+    smesh_result r;
+    void *ws;
+    if (!grid) return SMESH_ERR_ARG;
+    if ((r = smesh__blur_setup(&sigma, &R, dims, spacing, params, &N)) != SMESH_OK) return r;
+    if ((need = smesh_blur_workspace_size(dims, spacing, params)) == 0) return SMESH_ERR_OVERFLOW;
+    if (!(ws = smesh__ws_alloc(need, &r, alloc))) return r;
+    r = smesh_blur_ws(grid, dims, spacing, params, ws, need);
+    smesh__free(alloc, ws);
     return r;
 }
 

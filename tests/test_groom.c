@@ -377,6 +377,106 @@ static void test_antialias_impulse(void **state)
     free(m);
 }
 
+/* Direct (non-separable) reference of smesh_blur: the 3-D sum over the whole box of offsets
+   with weights w_x w_y w_z / (S_x S_y S_z), samples outside clamped to the edge or zero. */
+static double blur_ref(const float *g, const size_t d[3], const double sp[3], double sigma, int zero,
+                       long i, long j, long k)
+{
+    long R[3], a, b, c, o[3];
+    double S[3], acc = 0;
+    int e;
+    for (e = 0; e < 3; e++) {
+        long t;
+        R[e] = (long)ceil(3 * sigma / sp[e]);
+        if (R[e] > 63) R[e] = 63;
+        for (S[e] = 0, t = -R[e]; t <= R[e]; t++) S[e] += exp(-0.5 * (t * sp[e]) * (t * sp[e]) / (sigma * sigma));
+    }
+    for (c = -R[2]; c <= R[2]; c++) for (b = -R[1]; b <= R[1]; b++) for (a = -R[0]; a <= R[0]; a++) {
+        double w = exp(-0.5 * ((a * sp[0]) * (a * sp[0]) + (b * sp[1]) * (b * sp[1]) + (c * sp[2]) * (c * sp[2])) /
+                       (sigma * sigma));
+        int out = 0;
+        o[0] = i + a; o[1] = j + b; o[2] = k + c;
+        for (e = 0; e < 3; e++) {
+            if (o[e] < 0) { out = 1; o[e] = 0; }
+            if (o[e] >= (long)d[e]) { out = 1; o[e] = (long)d[e] - 1; }
+        }
+        if (!(zero && out)) acc += w * g[IDX(o[0], o[1], o[2])];
+    }
+    return acc / (S[0] * S[1] * S[2]);
+}
+
+static void test_blur(void **state)
+{
+    size_t d[3] = {11, 9, 7}, n = 11 * 9 * 7, s, need, i, j, k;
+    double sp[3] = {1.0, 0.7, 1.6}, sig[2] = {1.3, 4.0};   /* 4.0: R = 8 > 7 samples along z */
+    float *g0 = (float *)malloc(n * sizeof *g0), *f = (float *)malloc(n * sizeof *f), *h = (float *)malloc(n * sizeof *h);
+    void *ws;
+    smesh_blur_params p;
+    uint32_t x = 12345u;
+    int c, e;
+    (void)state;
+    for (s = 0; s < n; s++) { x = x * 1664525u + 1013904223u; g0[s] = (float)(x >> 8) / 16777216.0f; }
+    /* against the direct reference: both edge modes, two sigmas. Three float passes and float
+       pair sums (values in [0, 1], unit roundoff 6e-8, ~40 terms per pass) stay below 1e-5. */
+    for (c = 0; c < 2; c++) for (e = 0; e < 2; e++) {
+        memset(&p, 0, sizeof p);
+        p.sigma_mm = sig[c]; p.edge = e ? SMESH_EDGE_ZERO : SMESH_EDGE_CLAMP;
+        memcpy(f, g0, n * sizeof *f);
+        assert_int_equal(smesh_blur(f, d, sp, &p, NULL), SMESH_OK);
+        for (k = 0; k < d[2]; k++) for (j = 0; j < d[1]; j++) for (i = 0; i < d[0]; i++)
+            assert_near(f[IDX(i, j, k)], blur_ref(g0, d, sp, sig[c], e, (long)i, (long)j, (long)k), 1e-5);
+        /* the _ws form gives the same bits and allocates nothing */
+        need = smesh_blur_workspace_size(d, sp, &p);
+        assert_true(need > 0);
+        ws = malloc(need);
+        memcpy(h, g0, n * sizeof *h);
+        tu_fail_after(0);
+        assert_int_equal(smesh_blur_ws(h, d, sp, &p, ws, need), SMESH_OK);
+        tu_fail_off();
+        assert_memory_equal(f, h, n * sizeof *f);
+        memcpy(h, g0, n * sizeof *h);
+        assert_int_equal(smesh_blur_ws(h, d, sp, &p, ws, need - 1), SMESH_ERR_WORKSPACE);
+        assert_memory_equal(h, g0, n * sizeof *h);
+        free(ws);
+    }
+    /* a constant stays constant with clamped edges and falls off at a corner with zero edges */
+    for (s = 0; s < n; s++) f[s] = h[s] = 2.5f;
+    memset(&p, 0, sizeof p);
+    p.sigma_mm = 1.3;
+    assert_int_equal(smesh_blur(f, d, sp, &p, NULL), SMESH_OK);
+    for (s = 0; s < n; s++) assert_near(f[s], 2.5, 2e-6);
+    p.edge = SMESH_EDGE_ZERO;
+    assert_int_equal(smesh_blur(h, d, sp, &p, NULL), SMESH_OK);
+    assert_true(h[0] < 1.0f && h[IDX(5, 4, 3)] > h[0]);
+    /* zero params: sigma = the smallest spacing, clamped edges */
+    memcpy(f, g0, n * sizeof *f); memcpy(h, g0, n * sizeof *h);
+    assert_int_equal(smesh_blur(f, d, sp, NULL, NULL), SMESH_OK);
+    memset(&p, 0, sizeof p);
+    p.sigma_mm = 0.7;
+    assert_int_equal(smesh_blur(h, d, sp, &p, NULL), SMESH_OK);
+    assert_memory_equal(f, h, n * sizeof *f);
+    /* errors leave the grid untouched */
+    memcpy(f, g0, n * sizeof *f);
+    assert_int_equal(smesh_blur(NULL, d, sp, NULL, NULL), SMESH_ERR_ARG);
+    p.sigma_mm = -1;
+    assert_int_equal(smesh_blur(f, d, sp, &p, NULL), SMESH_ERR_ARG);
+    assert_int_equal(smesh_blur_workspace_size(d, sp, &p), 0);
+    p.sigma_mm = 1; p.edge = (smesh_edge_mode)7;
+    assert_int_equal(smesh_blur(f, d, sp, &p, NULL), SMESH_ERR_ARG);
+    p.edge = SMESH_EDGE_CLAMP; p.sigma_mm = NAN;
+    assert_int_equal(smesh_blur(f, d, sp, &p, NULL), SMESH_ERR_NONFINITE);
+    assert_int_equal(smesh_blur_ws(f, d, sp, NULL, NULL, 0), SMESH_ERR_WORKSPACE);
+    f[17] = NAN;
+    assert_int_equal(smesh_blur(f, d, sp, NULL, NULL), SMESH_ERR_NONFINITE);
+    assert_true(isnan(f[17]) && f[16] == g0[16]);
+    f[17] = g0[17];
+    tu_fail_after(0);
+    assert_int_equal(smesh_blur(f, d, sp, NULL, NULL), SMESH_ERR_NOMEM);
+    tu_fail_off();
+    assert_memory_equal(f, g0, n * sizeof *f);
+    free(g0); free(f); free(h);
+}
+
 static void test_resample(void **state)
 {
     size_t d[3] = {30, 30, 16}, od[3], n = 30 * 30 * 16, s, i, j, k;
@@ -801,6 +901,7 @@ int main(void)
         cmocka_unit_test(test_genus0_torus),
         cmocka_unit_test(test_genus0_alloc_failures),
         cmocka_unit_test(test_genus0_adrenal),
+        cmocka_unit_test(test_blur),
         cmocka_unit_test(test_errors),
         cmocka_unit_test(test_alloc_failures),
     };

@@ -841,31 +841,3 @@ int cli_qc_close(const char *cmd, FILE *f, const char *tmp, const char *qcpath, 
     if (flagged > 0) fprintf(stderr, "ssm %s: %ld subjects flagged (see %s)\n", cmd, flagged, qcpath);
     return 0;
 }
-
-int cli_blur3(float *g, const size_t d[3], const double sp[3], double sigma)
-{
-    size_t ax, i, n = d[0] * d[1] * d[2], len = d[0] > d[1] ? (d[0] > d[2] ? d[0] : d[2]) : (d[1] > d[2] ? d[1] : d[2]);
-    float *line = (float *)malloc(sizeof(float) * len * 2);
-    if (!line) return -1;
-    for (ax = 0; ax < 3; ax++) {
-        size_t r = (size_t)ceil(3.0 * sigma / sp[ax]), stride = ax == 0 ? 1 : ax == 1 ? d[0] : d[0] * d[1], m = d[ax], k, j;
-        double w[64], ws = 0;
-        if (r > 63) r = 63;
-        for (k = 0; k <= r; k++) { w[k] = exp(-0.5 * (k * sp[ax]) * (k * sp[ax]) / (sigma * sigma)); ws += k ? 2 * w[k] : w[k]; }
-        for (i = 0; i < n; i++) {
-            size_t c = (i / stride) % m;
-            if (c != 0) continue;   /* i is the first sample of a line along ax */
-            for (j = 0; j < m; j++) line[j] = g[i + j * stride];
-            for (j = 0; j < m; j++) {
-                double acc = w[0] * line[j];
-                for (k = 1; k <= r; k++) {
-                    size_t a = j >= k ? j - k : 0, b = j + k < m ? j + k : m - 1;
-                    acc += w[k] * (line[a] + line[b]);
-                }
-                g[i + j * stride] = (float)(acc / ws);
-            }
-        }
-    }
-    free(line);
-    return 0;
-}

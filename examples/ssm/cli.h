@@ -118,9 +118,6 @@ int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
 /* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
 int cli_method_is(int argc, char **argv, const char *const *names);
-/* Separable Gaussian blur of a float grid in place (d[0] fastest; sigma in mm, spacing sp in mm,
-   kernel cut at 3 sigma (at most 63 samples a side), edges clamped). 0, or -1 out of memory. */
-int cli_blur3(float *g, const size_t d[3], const double sp[3], double sigma);
 /* qc.json of a correspond run, written to DIR/qc.json.tmp and renamed when complete, so an
    interrupted run leaves nothing that looks finished. cli_qc_open: the open file (qcpath and tmp
    filled), or NULL with the message printed. cli_qc_close: closes and renames (-1, message

@@ -359,7 +359,13 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
                 if (!blur) blur = (float *)malloc(sizeof(float) * v->n);
                 if (!blur) { snprintf(err, en, "out of memory"); goto done; }
                 memcpy(blur, v->data, sizeof(float) * v->n);
-                if (cli_blur3(blur, v->dims, v->spacing, s_l)) { snprintf(err, en, "out of memory"); goto done; }
+                smesh_blur_params gb;
+                smesh_result br;
+                memset(&gb, 0, sizeof gb);
+                gb.sigma_mm = s_l; gb.edge = SMESH_EDGE_CLAMP;
+                if ((br = smesh_blur(blur, v->dims, v->spacing, &gb, NULL)) != SMESH_OK) {
+                    snprintf(err, en, "blur: %s", smesh_result_string(br)); goto done;
+                }
                 g.data = blur;
             }
             bp.mode = SMESH_BOUNDARY_EDGE;

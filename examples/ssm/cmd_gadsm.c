@@ -745,8 +745,12 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
         /* sub-voxel refinement onto the blurred mask's 0.5 level (simplex_mesh.h), within 1.5
            mean voxels: the positions do not inherit the energy minimum's inward bias */
         if (o->refine) {
+            smesh_blur_params bp;
             for (i = 0; i < nc; i++) W->energy[i] = (float)W->img[i];
-            if (cli_blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+            memset(&bp, 0, sizeof bp);
+            bp.sigma_mm = o->sigma_mm; bp.edge = SMESH_EDGE_CLAMP;
+            sr = smesh_blur(W->energy, W->cd, W->v.spacing, &bp, NULL);
+            if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "blur: %s", smesh_result_string(sr)); return -1; }
             (void)smesh_refine_to_level(&W->s, &eg, 0.5, reach, &q->refined, NULL);
         }
         /* fold guard (simplex_mesh.h): untangle, slide back onto the surface, and again (the
