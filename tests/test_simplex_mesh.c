@@ -1307,7 +1307,7 @@ static void test_result_strings(void **st)
     (void)st;
     (void)tu_unused_;
     tu_check_codes(t, sizeof t / sizeof t[0], smesh_str, "unknown smesh_result");
-    assert_int_equal(SIMPLEX_MESH_VERSION, 400);
+    assert_int_equal(SIMPLEX_MESH_VERSION, 500);
 }
 
 /* a user allocator gets every block of a mesh back through the copy the mesh keeps; one with
