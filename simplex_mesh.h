@@ -37,6 +37,7 @@
      of a float grid, edges clamped or zero), smesh_resample(_into),
      smesh_mirror, smesh_crop(_into)   grooming of u8 label masks (outputs 0/1)
      smesh_mesh_topology(_ws)      Euler characteristic, genus, components, boundary edges
+     smesh_mesh_curvature(_ws)     dimensionless umbrella mean curvature per vertex, smoothed
      smesh_genus0_surface          genus-0 surface of a mask with tunnels (REFINE default)
      smesh_surface_distance        mean / max distance of points to a triangle mesh
      smesh_refine_to_level, smesh_folded_at / smesh_count_folded, smesh_unfold   after an
@@ -74,6 +75,7 @@
      (a zeroed one frees safely); smesh_antialias's field goes to smesh_free(p), or to
      smesh_free_ex(p, alloc) with the allocator it was made with.
      mc 27 (nx+2)(ny+2) + 8 ny nz + 9.5 kB (2.2 MB at 256^3); taubin 28 n_points + 24 n_tris;
+     mesh_curvature 44 n_points + 24 n_tris;
      dual 4 n_points + 12 n_tris (output (3 sizeof(real) + 36) n_tris + 4 (n_points + 1));
      evolve 32 n + 8 (2 w^3 + 3 w^2 + 7 w) for the window search at step 1 (24 kB at w = 11);
      N voxels, m the largest dimension: components 8 N, fill_cavities 4 N, sqdist 32 m + 16,
@@ -101,7 +103,9 @@
    CHANGES
      0.5.0  (2026-12-17) New: smesh_blur / smesh_blur_ws / smesh_blur_workspace_size with
             smesh_blur_params and smesh_edge_mode (Gaussian of a float grid in place, edges
-            clamped or zero; the ssm tool's blur3, moved from the tool bit for bit).
+            clamped or zero; the ssm tool's blur3, moved from the tool bit for bit);
+            smesh_mesh_curvature / _ws / _workspace_size (the tool's cli_mesh_curvature, with
+            the header's sorted neighbour lists: the same values up to the order of sums).
             Nothing else changed.
      0.4.0  (2026-12-17) New, allocating nothing: smesh_vertex_normals, smesh_sample_trilinear
             (any dtype, clamped), smesh_normal_profiles, smesh_boundary_search with
@@ -252,6 +256,17 @@ SIMPLEX_MESH_DEF smesh_result smesh_taubin_ws(smesh_real *points, size_t n_point
                                               const uint32_t *tris, size_t n_tris,
                                               const smesh_taubin_params *params,
                                               void *workspace, size_t workspace_bytes);
+
+/* Mean curvature per vertex of a closed triangle mesh, made dimensionless by the mesh's RMS
+   radius about its centroid: the umbrella vector (mean of the neighbours minus the vertex)
+   along the area-weighted normal over the mean squared edge length to the neighbours (points
+   on a sphere: exactly 1 with radial normals; convex > 0 with outward normals), then `smooth`
+   passes of averaging each vertex with its neighbours. Isolated vertices and vertices with a
+   zero normal get 0. The ssm tool's measure for telling apart turns of a placement. */
+SIMPLEX_MESH_DEF size_t smesh_mesh_curvature_workspace_size(size_t n_points, size_t n_tris);
+SIMPLEX_MESH_DEF smesh_result smesh_mesh_curvature_ws(smesh_real *H, const smesh_real *points, size_t n_points,
+                                                      const uint32_t *tris, size_t n_tris, int smooth,
+                                                      void *workspace, size_t workspace_bytes);
 
 /* ---- 2-simplex meshes ------------------------------------------------------------------- */
 typedef struct smesh_simplex {
@@ -566,6 +581,9 @@ SIMPLEX_MESH_DEF smesh_result smesh_antialias(float **field, const uint8_t *mask
                                               const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_blur(float *grid, const size_t dims[3], const double spacing[3],
                                          const smesh_blur_params *params, const smesh_allocator *alloc);
+SIMPLEX_MESH_DEF smesh_result smesh_mesh_curvature(smesh_real *H, const smesh_real *points, size_t n_points,
+                                                   const uint32_t *tris, size_t n_tris, int smooth,
+                                                   const smesh_allocator *alloc);
 /* out->data allocated (free with smesh_grid_free); out gets dims, spacing, origin, type. */
 SIMPLEX_MESH_DEF smesh_result smesh_resample(smesh_grid *out, const smesh_grid *in, double iso, const smesh_allocator *alloc);
 SIMPLEX_MESH_DEF smesh_result smesh_crop(smesh_grid *out, const smesh_grid *in, double margin_mm, const smesh_allocator *alloc);
@@ -1224,7 +1242,8 @@ static smesh_result smesh__adjacency(uint32_t *off, uint32_t *adj, size_t n_poin
     return SMESH_OK;
 }
 
-static size_t smesh__taubin_layout(size_t n_points, size_t n_tris, size_t off[3])
+/* vertex adjacency (offsets, lists) + `per` doubles per point: Taubin 3, curvature 5 */
+static size_t smesh__adj_layout(size_t n_points, size_t n_tris, size_t per, size_t off[3])
 {
     smesh__layout l;
     size_t n6;
@@ -1232,9 +1251,10 @@ static size_t smesh__taubin_layout(size_t n_points, size_t n_tris, size_t off[3]
     if (!smesh__mul(n_tris, 6, &n6) || n6 > 0xffffffffu || n_points >= 0xffffffffu) return 0;
     off[0] = smesh__block(&l, n_points + 1, sizeof(uint32_t));
     off[1] = smesh__block(&l, n6, sizeof(uint32_t));
-    off[2] = smesh__block(&l, n_points, 3 * sizeof(double));
+    off[2] = smesh__block(&l, n_points, per * sizeof(double));
     return l.ok ? l.total : 0;
 }
+#define smesh__taubin_layout(n_points, n_tris, off) smesh__adj_layout(n_points, n_tris, 3, off)
 
 SIMPLEX_MESH_DEF size_t smesh_taubin_workspace_size(size_t n_points, size_t n_tris)
 {
@@ -1295,6 +1315,80 @@ SIMPLEX_MESH_DEF smesh_result smesh_taubin_ws(smesh_real *points, size_t n_point
         smesh__umbrella(points, n_points, o, adj, lam, tmp);
         smesh__umbrella(points, n_points, o, adj, mu, tmp);
     }
+    return SMESH_OK;
+}
+
+SIMPLEX_MESH_DEF size_t smesh_mesh_curvature_workspace_size(size_t n_points, size_t n_tris)
+{
+    size_t off[3];
+    return smesh__adj_layout(n_points, n_tris, 5, off);
+}
+
+/* The umbrella curvature of smesh_mesh_curvature_ws; nrm 3n, h and tmp n doubles. */
+static void smesh__curvature(double *h, double *tmp, double *nrm, const smesh_real *x, size_t n,
+                             const uint32_t *tris, size_t nt, const uint32_t *off, const uint32_t *adj, int smooth)
+{
+    double c[3] = {0, 0, 0}, rr = 0;
+    size_t i;
+    int r, s;
+    memset(nrm, 0, 3 * n * sizeof *nrm);
+    for (i = 0; i < nt; i++) {   /* area-weighted vertex normals: sums of the faces' cross products */
+        double a[3], b[3], q[3], u[3], w[3], f[3];
+        int k;
+        smesh__load(a, x + 3 * (size_t)tris[3 * i]); smesh__load(b, x + 3 * (size_t)tris[3 * i + 1]);
+        smesh__load(q, x + 3 * (size_t)tris[3 * i + 2]);
+        for (r = 0; r < 3; r++) { u[r] = b[r] - a[r]; w[r] = q[r] - a[r]; }
+        f[0] = u[1] * w[2] - u[2] * w[1]; f[1] = u[2] * w[0] - u[0] * w[2]; f[2] = u[0] * w[1] - u[1] * w[0];
+        for (k = 0; k < 3; k++) for (r = 0; r < 3; r++) nrm[3 * (size_t)tris[3 * i + k] + r] += f[r];
+    }
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) c[r] += (double)x[3 * i + r] / (double)n;
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) rr += ((double)x[3 * i + r] - c[r]) * ((double)x[3 * i + r] - c[r]) / (double)n;
+    rr = sqrt(rr);
+    for (i = 0; i < n; i++) {
+        const double *nv = nrm + 3 * i;
+        double m[3] = {0, 0, 0}, e2 = 0, l = sqrt(nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]), dn = 0;
+        uint32_t q, a0 = off[i], a1 = off[i + 1];
+        if (a1 == a0 || !(l > 0)) { h[i] = 0; continue; }
+        for (q = a0; q < a1; q++) {
+            const smesh_real *p = x + 3 * (size_t)adj[q];
+            for (r = 0; r < 3; r++) {
+                double d = (double)p[r] - (double)x[3 * i + r];
+                m[r] += d / (double)(a1 - a0); e2 += d * d / (double)(a1 - a0);
+            }
+        }
+        for (r = 0; r < 3; r++) dn += m[r] * nv[r] / l;
+        h[i] = e2 > 0 ? -2.0 * dn / e2 * rr : 0;   /* a sphere: m.n = -e2 / (2 r) */
+    }
+    for (s = 0; s < smooth; s++) {
+        for (i = 0; i < n; i++) {
+            double acc = h[i];
+            uint32_t q;
+            for (q = off[i]; q < off[i + 1]; q++) acc += h[adj[q]];
+            tmp[i] = acc / (double)(1 + off[i + 1] - off[i]);
+        }
+        memcpy(h, tmp, n * sizeof *h);
+    }
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_mesh_curvature_ws(smesh_real *H, const smesh_real *points, size_t n_points,
+                                                      const uint32_t *tris, size_t n_tris, int smooth,
+                                                      void *workspace, size_t workspace_bytes)
+{
+    size_t off[3], need, v;
+    uint32_t *o, *adj;
+    double *h;
+    if (!H || !points || n_points == 0 || !tris || n_tris == 0 || smooth < 0) return SMESH_ERR_ARG;
+    need = smesh__adj_layout(n_points, n_tris, 5, off);
+    if (need == 0) return SMESH_ERR_OVERFLOW;
+    if (!workspace || workspace_bytes < need) return SMESH_ERR_WORKSPACE;
+    for (v = 0; v < 3 * n_tris; v++) if (tris[v] >= n_points) return SMESH_ERR_TOPOLOGY;
+    for (v = 0; v < 3 * n_points; v++) if (!smesh__finite(points[v])) return SMESH_ERR_NONFINITE;
+    o = (uint32_t *)(void *)((unsigned char *)workspace + off[0]);
+    adj = (uint32_t *)(void *)((unsigned char *)workspace + off[1]);
+    h = (double *)(void *)((unsigned char *)workspace + off[2]);
+    (void)smesh__adjacency(o, adj, n_points, tris, n_tris);   /* indices checked above */
+    smesh__curvature(h, h + n_points, h + 2 * n_points, points, n_points, tris, n_tris, o, adj, smooth);
+    for (v = 0; v < n_points; v++) H[v] = (smesh_real)h[v];
     return SMESH_OK;
 }
 
@@ -3199,6 +3293,21 @@ SIMPLEX_MESH_DEF smesh_result smesh_blur(float *grid, const size_t dims[3], cons
     if ((need = smesh_blur_workspace_size(dims, spacing, params)) == 0) return SMESH_ERR_OVERFLOW;
     if (!(ws = smesh__ws_alloc(need, &r, alloc))) return r;
     r = smesh_blur_ws(grid, dims, spacing, params, ws, need);
+    smesh__free(alloc, ws);
+    return r;
+}
+
+SIMPLEX_MESH_DEF smesh_result smesh_mesh_curvature(smesh_real *H, const smesh_real *points, size_t n_points,
+                                                   const uint32_t *tris, size_t n_tris, int smooth,
+                                                   const smesh_allocator *alloc)
+{
+    size_t need;
+    smesh_result r;
+    void *ws;
+    if (!H || !points || n_points == 0 || !tris || n_tris == 0 || smooth < 0) return SMESH_ERR_ARG;
+    if ((need = smesh_mesh_curvature_workspace_size(n_points, n_tris)) == 0) return SMESH_ERR_OVERFLOW;
+    if (!(ws = smesh__ws_alloc(need, &r, alloc))) return r;
+    r = smesh_mesh_curvature_ws(H, points, n_points, tris, n_tris, smooth, ws, need);
     smesh__free(alloc, ws);
     return r;
 }

@@ -1060,6 +1060,76 @@ static void test_alloc_failures(void **st)
 #else
 #define ASM_TOL 1e-9
 #endif
+/* smesh_mesh_curvature: exact on the octahedron (each vertex: umbrella -e_i, mean squared edge
+   2, RMS radius 1, so H = 1), near 1 on an icosphere, -1 turned inside out, invariant under
+   scale and translation, larger at an ellipsoid's tips than at its waist. */
+static void test_mesh_curvature(void **st)
+{
+    static const smesh_real P[18] = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+    static const uint32_t T[24] = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+    tmesh ico = icosphere(3);
+    smesh_real *x = to_real(ico.p, ico.np), *y = to_real(ico.p, ico.np), H6[6];
+    smesh_real *h0 = (smesh_real *)malloc(ico.np * sizeof *h0), *h1 = (smesh_real *)malloc(ico.np * sizeof *h1);
+    smesh_real *h2 = (smesh_real *)malloc(ico.np * sizeof *h2);
+    uint32_t *rev = (uint32_t *)calloc(3 * ico.nt, sizeof *rev), tb[24];
+    size_t i, need, tip = 0, waist = 0;
+    double dev0 = 0, dev10 = 0;
+    void *ws;
+    (void)st;
+    assert_int_equal(smesh_mesh_curvature(H6, P, 6, T, 8, 0, NULL), SMESH_OK);
+    for (i = 0; i < 6; i++) assert_near(H6[i], 1.0, ASM_TOL);
+    assert_int_equal(smesh_mesh_curvature(H6, P, 6, T, 8, 3, NULL), SMESH_OK);
+    for (i = 0; i < 6; i++) assert_near(H6[i], 1.0, ASM_TOL);
+    /* icosphere (642 vertices): area-weighted normals are nearly radial, so H is near 1 */
+    assert_int_equal(smesh_mesh_curvature(h0, x, ico.np, ico.t, ico.nt, 0, NULL), SMESH_OK);
+    assert_int_equal(smesh_mesh_curvature(h1, x, ico.np, ico.t, ico.nt, 10, NULL), SMESH_OK);
+    for (i = 0; i < ico.np; i++) {
+        if (fabs(h0[i] - 1) > dev0) dev0 = fabs(h0[i] - 1);
+        if (fabs(h1[i] - 1) > dev10) dev10 = fabs(h1[i] - 1);
+    }
+    assert_true(dev0 < 0.02);
+    assert_true(dev10 <= dev0);
+    /* scale 2.5 and a shift: the same numbers (up to rounding) */
+    for (i = 0; i < 3 * ico.np; i++) y[i] = (smesh_real)(2.5 * ico.p[i] + (i % 3 == 1 ? 7.0 : -3.0));
+    assert_int_equal(smesh_mesh_curvature(h2, y, ico.np, ico.t, ico.nt, 0, NULL), SMESH_OK);
+    for (i = 0; i < ico.np; i++) assert_near(h2[i], h0[i], ASM_TOL * 100);
+    /* inside out: inward normals give -H */
+    for (i = 0; i < ico.nt; i++) { rev[3 * i] = ico.t[3 * i]; rev[3 * i + 1] = ico.t[3 * i + 2]; rev[3 * i + 2] = ico.t[3 * i + 1]; }
+    assert_int_equal(smesh_mesh_curvature(h2, x, ico.np, rev, ico.nt, 0, NULL), SMESH_OK);
+    for (i = 0; i < ico.np; i++) assert_near(h2[i], -h0[i], ASM_TOL);
+    /* a prolate spheroid 3 x 1 x 1: mean curvature 3 at the tips, (1 + 1/9) / 2 at the waist */
+    for (i = 0; i < ico.np; i++) {
+        y[3 * i] = (smesh_real)(3.0 * ico.p[3 * i]); y[3 * i + 1] = (smesh_real)ico.p[3 * i + 1];
+        y[3 * i + 2] = (smesh_real)ico.p[3 * i + 2];
+        if (ico.p[3 * i] > ico.p[3 * tip]) tip = i;
+        if (fabs(ico.p[3 * i]) < fabs(ico.p[3 * waist])) waist = i;
+    }
+    assert_int_equal(smesh_mesh_curvature(h2, y, ico.np, ico.t, ico.nt, 0, NULL), SMESH_OK);
+    assert_true(h2[tip] > 2.0 * h2[waist] && h2[waist] > 0);
+    /* the _ws form: the same bits, no allocation; errors */
+    need = smesh_mesh_curvature_workspace_size(ico.np, ico.nt);
+    assert_true(need > 0);
+    ws = malloc(need);
+    tu_fail_after(0);
+    assert_int_equal(smesh_mesh_curvature_ws(h2, x, ico.np, ico.t, ico.nt, 10, ws, need), SMESH_OK);
+    assert_int_equal(tu_alloc_count, 0);
+    assert_int_equal(smesh_mesh_curvature(h2, x, ico.np, ico.t, ico.nt, 10, NULL), SMESH_ERR_NOMEM);
+    tu_fail_off();
+    assert_int_equal(smesh_mesh_curvature_ws(h2, x, ico.np, ico.t, ico.nt, 10, ws, need), SMESH_OK);
+    assert_memory_equal(h1, h2, ico.np * sizeof *h1);
+    assert_int_equal(smesh_mesh_curvature_ws(h2, x, ico.np, ico.t, ico.nt, 10, ws, need - 1), SMESH_ERR_WORKSPACE);
+    free(ws);
+    memcpy(tb, T, sizeof tb); tb[7] = 6;
+    assert_int_equal(smesh_mesh_curvature(H6, P, 6, tb, 8, 0, NULL), SMESH_ERR_TOPOLOGY);
+    assert_int_equal(smesh_mesh_curvature(H6, P, 6, T, 8, -1, NULL), SMESH_ERR_ARG);
+    assert_int_equal(smesh_mesh_curvature(NULL, P, 6, T, 8, 0, NULL), SMESH_ERR_ARG);
+    assert_int_equal(smesh_mesh_curvature(H6, P, 6, T, 0, 0, NULL), SMESH_ERR_ARG);
+    y[4] = (smesh_real)NAN;
+    assert_int_equal(smesh_mesh_curvature(h2, y, ico.np, ico.t, ico.nt, 0, NULL), SMESH_ERR_NONFINITE);
+    assert_int_equal(smesh_mesh_curvature_workspace_size(0xffffffffu, 1), 0);
+    free(x); free(y); free(h0); free(h1); free(h2); free(rev); free(ico.p); free(ico.t);
+}
+
 static void test_vertex_normals(void **st)
 {
     /* octahedron +-e_i, counter-clockwise from outside: by symmetry the area-weighted normal of
@@ -1381,6 +1451,7 @@ int main(void)
         cmocka_unit_test(test_result_strings),
         cmocka_unit_test(test_allocator),
         cmocka_unit_test(test_refine_and_unfold),
+        cmocka_unit_test(test_mesh_curvature),
         cmocka_unit_test(test_vertex_normals),
         cmocka_unit_test(test_trilinear_and_profiles),
         cmocka_unit_test(test_boundary_search),

@@ -255,8 +255,6 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
 int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
                      const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma);
 
-/* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
-int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);
 /* Turns of the placed moving points about their principal axes (within +-range_deg) that lower
    the curvature mismatch against the fixed mesh; T updated in place. */
 int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,

@@ -335,9 +335,9 @@ static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, c
     hf = (double *)malloc(sizeof(double) * surf->n_points);
     if (!dv || !hd || !hm || !hf) goto out;
     for (i = 0; i < 3 * dm.n_points; i++) dv[i] = dm.points[i];
-    if (cli_mesh_curvature(dv, dm.n_points, dm.tris, dm.n_tris, 5, hd)) goto out;
+    if (smesh_mesh_curvature(hd, dv, dm.n_points, dm.tris, dm.n_tris, 5, NULL) != SMESH_OK) goto out;
     for (i = 0; i < n; i++) hm[i] = (hd[dm.tris[3 * i]] + hd[dm.tris[3 * i + 1]] + hd[dm.tris[3 * i + 2]]) / 3.0;
-    if (cli_mesh_curvature(spts, surf->n_points, surf->tris, surf->n_tris, 10, hf)) goto out;
+    if (smesh_mesh_curvature(hf, spts, surf->n_points, surf->tris, surf->n_tris, 10, NULL) != SMESH_OK) goto out;
     rc = cli_place_turn_search(T, pts, hm, n, spts, surf->n_points, surf->tris, surf->n_tris, hf, turn_deg);
 out:
     smesh_trimesh_free(&dm);

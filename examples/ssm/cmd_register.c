@@ -148,9 +148,11 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
         memcpy(T, pr.T, sizeof pr.T);
         if (turn) {
-            /* curvature-guided turn (place.c): what positions alone cannot tell apart */
+            /* curvature-guided turn (place.c; the curvature from simplex_mesh.h): what positions
+               alone cannot tell apart */
             double *hm = (double *)malloc(sizeof(double) * mv->nv), *hf = (double *)malloc(sizeof(double) * fx->nv);
-            if (hm && hf && !cli_mesh_curvature(mv->v, mv->nv, mv->t, mv->nt, 5, hm) && !cli_mesh_curvature(fx->v, fx->nv, fx->t, fx->nt, 10, hf))
+            if (hm && hf && smesh_mesh_curvature(hm, mv->v, mv->nv, mv->t, mv->nt, 5, NULL) == SMESH_OK &&
+                smesh_mesh_curvature(hf, fx->v, fx->nv, fx->t, fx->nt, 10, NULL) == SMESH_OK)
                 cli_place_turn_search(T, mv->v, hm, mv->nv, fx->v, fx->nv, fx->t, fx->nt, hf, &pr.turn_deg);
             free(hm); free(hf);
             memcpy(pr.T, T, sizeof pr.T);

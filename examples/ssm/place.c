@@ -97,53 +97,6 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r)
 }
 
 /* ---------------------------------------------------------------- curvature-guided turn */
-/* Mean curvature per vertex, made dimensionless by the mesh's RMS radius: the umbrella operator
-   (neighbour mean minus the vertex) along the area-weighted normal, over the mean squared edge
-   length to the neighbours (a sphere of radius r gives 1/r), then `smooth` passes of neighbour
-   averaging. Used to tell turns apart that the surfaces' positions alone cannot (a bean's
-   bending against its roll): the curvature of local features (a dent, the ends) does. */
-int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H)
-{
-    uint32_t *as = NULL, *aj = NULL;
-    double *nrm = (double *)calloc(3 * nv + 1, sizeof(double)), *tmp = (double *)malloc(sizeof(double) * (nv + 1));
-    double c[3] = {0, 0, 0}, rr = 0;
-    size_t i, k;
-    int s, r;
-    if (!nrm || !tmp || cli_adjacency_from_tris(t, nt, nv, &as, &aj)) { free(nrm); free(tmp); return -1; }
-    for (i = 0; i < nt; i++) {
-        const double *A = v + 3 * t[3 * i], *B = v + 3 * t[3 * i + 1], *C = v + 3 * t[3 * i + 2];
-        double u[3], w[3], n[3];
-        for (r = 0; r < 3; r++) { u[r] = B[r] - A[r]; w[r] = C[r] - A[r]; }
-        n[0] = u[1] * w[2] - u[2] * w[1]; n[1] = u[2] * w[0] - u[0] * w[2]; n[2] = u[0] * w[1] - u[1] * w[0];
-        for (k = 0; k < 3; k++) for (r = 0; r < 3; r++) nrm[3 * t[3 * i + k] + r] += n[r];
-    }
-    for (i = 0; i < nv; i++) for (r = 0; r < 3; r++) c[r] += v[3 * i + r] / (double)nv;
-    for (i = 0; i < nv; i++) for (r = 0; r < 3; r++) rr += (v[3 * i + r] - c[r]) * (v[3 * i + r] - c[r]) / (double)nv;
-    rr = sqrt(rr);
-    for (i = 0; i < nv; i++) {
-        double m[3] = {0, 0, 0}, e2 = 0, l = sqrt(nrm[3 * i] * nrm[3 * i] + nrm[3 * i + 1] * nrm[3 * i + 1] + nrm[3 * i + 2] * nrm[3 * i + 2]), dn = 0;
-        uint32_t q, a0 = as[i], a1 = as[i + 1];
-        if (a1 == a0 || !(l > 0)) { H[i] = 0; continue; }
-        for (q = a0; q < a1; q++) {
-            const double *p = v + 3 * aj[q];
-            for (r = 0; r < 3; r++) { double d = p[r] - v[3 * i + r]; m[r] += d / (double)(a1 - a0); e2 += d * d / (double)(a1 - a0); }
-        }
-        for (r = 0; r < 3; r++) dn += m[r] * nrm[3 * i + r] / l;
-        H[i] = e2 > 0 ? -2.0 * dn / e2 * rr : 0;   /* outward normals: convex > 0 */
-    }
-    for (s = 0; s < smooth; s++) {
-        for (i = 0; i < nv; i++) {
-            double acc = H[i];
-            uint32_t q;
-            for (q = as[i]; q < as[i + 1]; q++) acc += H[aj[q]];
-            tmp[i] = acc / (double)(1 + as[i + 1] - as[i]);
-        }
-        memcpy(H, tmp, sizeof(double) * nv);
-    }
-    free(nrm); free(tmp); free(as); free(aj);
-    return 0;
-}
-
 static void rot_axis(double R[9], const double a[3], double deg)
 {
     double c = cos(deg * 3.14159265358979323846 / 180), s = sin(deg * 3.14159265358979323846 / 180), C = 1 - c;
