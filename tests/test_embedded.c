@@ -94,6 +94,7 @@ static uint32_t g_tris[3 * 8000];
 static smesh_real s_pts[3 * 8000];
 static uint32_t s_nbr[3 * 8000], s_fv[3 * 8000], s_vf[3 * 8000], s_fs[4001];
 static smesh_geom s_geom[8000];
+static smesh_real s_curv[4000];
 static void test_simplex_mesh(void **state)
 {
     smesh_grid g; smesh_simplex s; size_t x, y, z, np, nt, ws; double h = 0;
@@ -125,6 +126,26 @@ static void test_simplex_mesh(void **state)
     for (x = 0; x < s.n; ++x) h += s_geom[x].H;
     h /= (double)s.n;
     assert_true(h > 1.0 / 8 && h < 1.0 / 3);   /* a sphere of radius about 4.5 voxels: H = 1/r */
+    /* 0.5.0: the dimensionless mesh curvature of the smoothed ball (near 1 on a sphere) and a
+       clamped Gaussian blur of the mask as floats (a constant far from the ball stays 0) */
+    ws = smesh_mesh_curvature_workspace_size(np, nt);
+    assert_true(ws > 0 && ws <= ARENA_BYTES);
+    assert_int_equal(smesh_mesh_curvature_ws(s_curv, g_pts, np, g_tris, nt, 5, arena.b, ws), SMESH_OK);
+    for (h = 0, x = 0; x < np; ++x) h += s_curv[x];
+    h /= (double)np;
+    assert_true(h > 0.8 && h < 1.2);
+    {
+        static float fv[GN * GN * GN];
+        smesh_blur_params bp;
+        const double sp1[3] = {1, 1, 1};
+        for (x = 0; x < GN * GN * GN; ++x) fv[x] = g_vol[x];
+        memset(&bp, 0, sizeof bp);
+        bp.sigma_mm = 1.0;
+        ws = smesh_blur_workspace_size(g.dims, sp1, &bp);
+        assert_true(ws > 0 && ws <= ARENA_BYTES);
+        assert_int_equal(smesh_blur_ws(fv, g.dims, sp1, &bp, arena.b, ws), SMESH_OK);
+        assert_true(fv[0] == 0.0f && fv[(7 * GN + 7) * GN + 7] > 0.9f);
+    }
 }
 
 /* vfc.h: a context placed in the static arena (its exact size, and one byte less refused). */
