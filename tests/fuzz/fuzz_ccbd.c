@@ -6,6 +6,7 @@
    codes, never a crash, a hang or a sanitizer report.   make fuzz-ccbd */
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <stddef.h>
 #include <string.h>
 #define CCBD_IMPLEMENTATION
@@ -108,10 +109,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 (void)ccbd_check(&m, &why, out, NULL, &fp, NULL);
             }
         }
-    } else if (sel == 1) {
-        (void)ccbd_generate(&m, out, NOUT, src, &rep, rd_u8(&r) & 1 ? pop : NULL, 4, &gp, &dp, NULL);
     } else {
-        (void)ccbd_nrm_generate(&m, out, NOUT, src, &rep, rd_u8(&r) & 1 ? pop : NULL, 4, &gp, &np, NULL);
+        /* the allocating generators, or (0.2.0) their _ws forms with a workspace of the queried
+           size or a byte less (which must be refused) */
+        unsigned how = rd_u8(&r) % 3; size_t need = ccbd_generate_workspace_size(&m);
+        void *ws = how && need ? malloc(need) : NULL; size_t wb = how == 2 && need ? need - 1 : need;
+        const ccbd_real *sh = rd_u8(&r) & 1 ? pop : NULL;
+        if (sel == 1)
+            o = (unsigned)(how ? ccbd_generate_ws(&m, out, NOUT, src, &rep, sh, 4, &gp, &dp, ws, wb)
+                               : ccbd_generate(&m, out, NOUT, src, &rep, sh, 4, &gp, &dp, NULL));
+        else
+            o = (unsigned)(how ? ccbd_nrm_generate_ws(&m, out, NOUT, src, &rep, sh, 4, &gp, &np, ws, wb)
+                               : ccbd_nrm_generate(&m, out, NOUT, src, &rep, sh, 4, &gp, &np, NULL));
+        if (how == 2 && ws && o == CCBD_OK) __builtin_trap();   /* one byte short must not pass */
+        free(ws);
     }
     ccbd_model_free(&m);
     return 0;
