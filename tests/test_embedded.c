@@ -1,8 +1,9 @@
 /* The configuration `make embedded` cross-compiles (X_USE_FLOAT + X_NO_MALLOC, no stdio where
    the header has the switch), run on the host: every header in one translation unit, each
    doing real work with workspaces that are static arrays (no heap). ccbd.h under CCBD_NO_MALLOC
-   still has its allocating calls and needs a caller allocator: a bump allocator over a static
-   arena here. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
+   (0.2.0) keeps one allocating call, ccbd_model_create, which needs a caller allocator (its
+   sizes are found while it builds): a bump allocator over a static arena here; generation
+   runs through ccbd_generate_ws. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
 #include "test_util.h"
 
 #define SIMPLEX_MESH_USE_FLOAT
@@ -93,6 +94,7 @@ static uint32_t g_tris[3 * 8000];
 static smesh_real s_pts[3 * 8000];
 static uint32_t s_nbr[3 * 8000], s_fv[3 * 8000], s_vf[3 * 8000], s_fs[4001];
 static smesh_geom s_geom[8000];
+static smesh_real s_curv[4000];
 static void test_simplex_mesh(void **state)
 {
     smesh_grid g; smesh_simplex s; size_t x, y, z, np, nt, ws; double h = 0;
@@ -124,6 +126,26 @@ static void test_simplex_mesh(void **state)
     for (x = 0; x < s.n; ++x) h += s_geom[x].H;
     h /= (double)s.n;
     assert_true(h > 1.0 / 8 && h < 1.0 / 3);   /* a sphere of radius about 4.5 voxels: H = 1/r */
+    /* 0.5.0: the dimensionless mesh curvature of the smoothed ball (near 1 on a sphere) and a
+       clamped Gaussian blur of the mask as floats (a constant far from the ball stays 0) */
+    ws = smesh_mesh_curvature_workspace_size(np, nt);
+    assert_true(ws > 0 && ws <= ARENA_BYTES);
+    assert_int_equal(smesh_mesh_curvature_ws(s_curv, g_pts, np, g_tris, nt, 5, arena.b, ws), SMESH_OK);
+    for (h = 0, x = 0; x < np; ++x) h += s_curv[x];
+    h /= (double)np;
+    assert_true(h > 0.8 && h < 1.2);
+    {
+        static float fv[GN * GN * GN];
+        smesh_blur_params bp;
+        const double sp1[3] = {1, 1, 1};
+        for (x = 0; x < GN * GN * GN; ++x) fv[x] = g_vol[x];
+        memset(&bp, 0, sizeof bp);
+        bp.sigma_mm = 1.0;
+        ws = smesh_blur_workspace_size(g.dims, sp1, &bp);
+        assert_true(ws > 0 && ws <= ARENA_BYTES);
+        assert_int_equal(smesh_blur_ws(fv, g.dims, sp1, &bp, arena.b, ws), SMESH_OK);
+        assert_true(fv[0] == 0.0f && fv[(7 * GN + 7) * GN + 7] > 0.9f);
+    }
 }
 
 /* vfc.h: a context placed in the static arena (its exact size, and one byte less refused). */
@@ -268,7 +290,8 @@ static void test_sph_demons(void **state)
     }
 }
 
-/* ccbd.h: the caller's allocator over a static arena (bump, frees counted). */
+/* ccbd.h: the model through the caller's allocator over a static arena (bump, frees counted),
+   generation in the arena's rest through ccbd_generate_ws */
 typedef struct bump { size_t used, allocs, frees; } bump;
 static void *bump_alloc(size_t n, void *u)
 {
@@ -292,7 +315,13 @@ static void test_ccbd(void **state)
     assert_int_equal(ccbd_model_create(&m, g_v, g_nv, g_t, g_nt, &mp, NULL), CCBD_ERR_ARG);
     assert_int_equal(ccbd_model_create(&m, g_v, g_nv, g_t, g_nt, &mp, &a), CCBD_OK);
     assert_int_equal(m.n_handles, 8);
-    assert_int_equal(ccbd_generate(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, &a), CCBD_OK);
+    {
+        size_t at = (b.used + 15) & ~(size_t)15, need = ccbd_generate_workspace_size(&m);
+        assert_true(need > 0 && at + need <= ARENA_BYTES);
+        assert_int_equal(ccbd_generate_ws(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, arena.b + at, need - 1),
+                         CCBD_ERR_WORKSPACE);
+        assert_int_equal(ccbd_generate_ws(&m, g_out, 3, NULL, NULL, NULL, 0, &gp, &dp, arena.b + at, need), CCBD_OK);
+    }
     for (i = 0; i < 3 * 3 * g_nv; ++i) assert_true(isfinite(g_out[i]));
     ccbd_model_free(&m);
     assert_true(b.allocs > 0);

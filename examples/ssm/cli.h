@@ -119,9 +119,6 @@ int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
 /* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
 int cli_method_is(int argc, char **argv, const char *const *names);
-/* Separable Gaussian blur of a float grid in place (d[0] fastest; sigma in mm, spacing sp in mm,
-   kernel cut at 3 sigma (at most 63 samples a side), edges clamped). 0, or -1 out of memory. */
-int cli_blur3(float *g, const size_t d[3], const double sp[3], double sigma);
 /* qc.json of a correspond run, written to DIR/qc.json.tmp and renamed when complete, so an
    interrupted run leaves nothing that looks finished. cli_qc_open: the open file (qcpath and tmp
    filled), or NULL with the message printed. cli_qc_close: closes and renames (-1, message
@@ -268,8 +265,6 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
 int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
                      const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma);
 
-/* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
-int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);
 /* Turns of the placed moving points about their principal axes (within +-range_deg) that lower
    the curvature mismatch against the fixed mesh; T updated in place. */
 int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,

@@ -340,9 +340,9 @@ static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, c
     hf = (double *)malloc(sizeof(double) * surf->n_points);
     if (!dv || !hd || !hm || !hf) goto out;
     for (i = 0; i < 3 * dm.n_points; i++) dv[i] = dm.points[i];
-    if (cli_mesh_curvature(dv, dm.n_points, dm.tris, dm.n_tris, 5, hd)) goto out;
+    if (smesh_mesh_curvature(hd, dv, dm.n_points, dm.tris, dm.n_tris, 5, NULL) != SMESH_OK) goto out;
     for (i = 0; i < n; i++) hm[i] = (hd[dm.tris[3 * i]] + hd[dm.tris[3 * i + 1]] + hd[dm.tris[3 * i + 2]]) / 3.0;
-    if (cli_mesh_curvature(spts, surf->n_points, surf->tris, surf->n_tris, 10, hf)) goto out;
+    if (smesh_mesh_curvature(hf, spts, surf->n_points, surf->tris, surf->n_tris, 10, NULL) != SMESH_OK) goto out;
     rc = cli_place_turn_search(T, pts, hm, n, spts, surf->n_points, surf->tris, surf->n_tris, hf, turn_deg);
 out:
     smesh_trimesh_free(&dm);
@@ -782,8 +782,12 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
         /* sub-voxel refinement onto the blurred mask's 0.5 level (simplex_mesh.h), within 1.5
            mean voxels: the positions do not inherit the energy minimum's inward bias */
         if (o->refine) {
+            smesh_blur_params bp;
             for (i = 0; i < nc; i++) W->energy[i] = (float)W->img[i];
-            if (cli_blur3(W->energy, W->cd, W->v.spacing, o->sigma_mm)) { snprintf(q->error, sizeof q->error, "out of memory"); return -1; }
+            memset(&bp, 0, sizeof bp);
+            bp.sigma_mm = o->sigma_mm; bp.edge = SMESH_EDGE_CLAMP;
+            sr = smesh_blur(W->energy, W->cd, W->v.spacing, &bp, NULL);
+            if (sr != SMESH_OK) { snprintf(q->error, sizeof q->error, "blur: %s", smesh_result_string(sr)); return -1; }
             (void)smesh_refine_to_level(&W->s, &eg, 0.5, reach, &q->refined, NULL);
         }
         /* fold guard (simplex_mesh.h): untangle, slide back onto the surface, and again (the
