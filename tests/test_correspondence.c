@@ -262,7 +262,10 @@ static void test_reflect_left_right(void **state)
         }
     snprintf(vol[2], sizeof vol[2], "%s/lr1_mirrored.nii.gz", g_dir);
     write_volume(vol[2], &s[1]);
-    for (mth = 0; mth < 3; mth++) {
+    /* under the sanitizers the control run without --reflect (naive, no new code) is left out */
+    const char *san = getenv("SHAPEKIT_SANITIZED");
+    int sanitized = san && *san && strcmp(san, "0");
+    for (mth = 0; mth < (sanitized ? 2 : 3); mth++) {
         unsigned char *qc;
         size_t qn;
         double ch0[2] = {0, 0}, ch1[2] = {0, 0}, shift = 0, dev = 0, mx = 0;
