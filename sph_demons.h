@@ -1,4 +1,4 @@
-/* sph_demons.h - v0.4.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
+/* sph_demons.h - v0.5.0 - QEM prototype, conformal map, Spherical Demons, SPHARM - MIT, see end
 
    Do this in ONE .c file before including:   #define SPH_DEMONS_IMPLEMENTATION
                                               #include "sph_demons.h"
@@ -39,22 +39,23 @@
      sphd_icosphere       subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
      sphd_locator_*       point location on a spherical triangle mesh: 3-D grid of the triangles'
                           spherical patches, gnomonic barycentric coordinates.
-     sphd_mean_curvature  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al. 2003),
-                          after k steps of cotangent Laplacian smoothing (unit sphere: H = 1).
-     sphd_curvature_landmarks  key landmarks: extreme |H|, a third of the RMS radius apart.
-     sphd_farthest_points  farthest-point sampling from seed vertices (Euclidean).
-     sphd_sphere_delaunay  spherical Delaunay triangulation of points on the unit sphere as their
-                          convex hull (incremental; the empty-circumcircle property on the sphere
-                          is the hull's faces being supporting planes).
+     sphd_mean_curvature(_ws)  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al.
+                          2003), after k steps of cotangent Laplacian smoothing (unit sphere:
+                          H = 1).
+     sphd_curvature_landmarks(_ws)  key landmarks: extreme |H|, a third of the RMS radius apart.
+     sphd_farthest_points(_ws)  farthest-point sampling from seed vertices (Euclidean).
+     sphd_sphere_delaunay(_ws)  spherical Delaunay triangulation of points on the unit sphere as
+                          their convex hull (incremental; the empty-circumcircle property on the
+                          sphere is the hull's faces being supporting planes).
      sphd_demons(_ws)     Spherical Demons (Yeo et al. 2010) on icosahedral levels (default 4, 5,
                           6 = 2562, 10242, 40962 vertices): features from increasingly less
                           smoothed surfaces, rotation search before each level, Gauss-Newton demons
                           step in tangent planes (step <= sigma_x / 2), smoothing of the update,
                           exponential map by scaling and squaring, composition, warp smoothing by
                           iterated weighted averaging, unfolding of flipped triangles.
-     sphd_transfer        the chain: both surfaces mapped (unless given), demons, read-back of
+     sphd_transfer(_ws)   the chain: both surfaces mapped (unless given), demons, read-back of
                           reference vertex ids on the subject (position, triangle, barycentrics).
-     sphd_area_correct    area correction of a spherical map: Moser steps (a Poisson solve on the
+     sphd_area_correct(_ws)  area correction of a spherical map: Moser steps (a Poisson solve on the
                           sphere per step, the linearised density-equalising flow of Choi &
                           Rycroft 2018) until each triangle's share of the sphere is its share
                           of the surface; backtracking keeps every triangle positively oriented.
@@ -62,7 +63,7 @@
                           expansion of x, y, z up to degree L (Brechbuehler et al. 1995; Styner
                           et al. 2006, SPHARM-PDM), first-order ellipsoid (poles on the major
                           axis, axis signs by the surface's third moments).
-     sphd_spharm          SPHARM-PDM's chain: conformal map, area correction, expansion (L 12),
+     sphd_spharm(_ws)     SPHARM-PDM's chain: conformal map, area correction, expansion (L 12),
                           ellipsoid alignment (optional flip template), resampling on an
                           icosphere (level 4 = 2562 points): the correspondence.
 
@@ -71,10 +72,14 @@
      SPH_DEMONS_DEF        linkage of the API (default extern)
      SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
      SPH_DEMONS_NO_MALLOC  removes every allocating call; what stays: the _ws calls and their
-                           _workspace_size queries (QEM, conformal map, demons), sphd_result_string,
+                           _workspace_size queries (QEM, conformal map, demons, mean curvature,
+                           curvature landmarks, farthest points, spherical Delaunay, transfer,
+                           area correction, sh_fit, spharm), sphd_result_string,
                            sphd_topology_describe, sphd_icosphere_counts, sphd_locate,
                            sphd_warp_apply, sphd_locator_destroy, sphd_warp_destroy,
-                           sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid
+                           sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid.
+                           Gone with it: sphd_mesh_topology, sphd_icosphere, sphd_locator_create
+                           (objects the header allocates)
      SPH_DEMONS_MALLOC(n,u), SPH_DEMONS_FREE(p,u)   allocator (both or neither)
      SPH_DEMONS_ASSERT(x)  programmer-error checks (default assert)
 
@@ -93,10 +98,16 @@
      mean curvature's + 9 n; farthest points 8 n; Delaunay ~ 80 n; expansion 8 K^2 + 32 n
      (K = (L+1)^2, 169 at L 12); sphd_spharm: the largest of these plus 3 n + 3 K reals.
      The _ws calls need exactly their _workspace_size (any alignment; WORKSPACE below it), and
-     the allocating forms allocate that. The map's and demons' sizes count every block of the
-     code as if none were freed (a bump arena), so they exceed the peaks above: map ~ 480 n
-     (40962 vertices: 19.7 MB), demons the sum over its levels (defaults, 10k-vertex inputs:
-     41 MB); QEM 29524 vertices / 59044 faces: 10.8 MB.
+     the allocating forms allocate that. The map's, demons' and the area correction's sizes
+     count every block of the code as if none were freed (a bump arena), so they exceed the
+     peaks above: map ~ 480 n (40962 vertices: 19.7 MB), demons the sum over its levels
+     (defaults, 10k-vertex inputs: 41 MB); QEM 29524 vertices / 59044 faces: 10.8 MB. The
+     chains reuse one tail for their steps: transfer = the maps it computes (3 n reals each)
+     + the larger of a map's and demons' + the read-back locator; spharm = 3 n + 3 K reals +
+     the icosphere + the largest of map, correction, expansion. sphd_transfer_workspace_size is
+     exact when both spheres are given; for a map it computes it assumes at most 8 locator
+     items per triangle + one per grid cell (measured 3.0-3.6) and the call returns WORKSPACE
+     above that (sphd_transfer maps first and never hits it).
 
    ERRORS (numbers from the project's one table, docs/conventions.md)
      OK 0, ARG -1 (NULL, zero size, level > 7, locked id >= n, degree > SPHD_SH_MAX_DEGREE,
@@ -108,7 +119,8 @@
      vertices than (L+1)^2 basis functions, fewer distinct points than farthest points asked),
      DEGENERATE -8 (a zero-area or repeated-index triangle, a singular expansion or ellipsoid,
      points not in general position for the Delaunay triangulation), WORKSPACE -9 (a _ws call's
-     workspace NULL or below its _workspace_size). sphd_result_string() names each.
+     workspace NULL or below its _workspace_size; sphd_transfer_ws also when a map it computed
+     needs more locator items than its query assumed). sphd_result_string() names each.
 
    THREADING   no globals, every call reentrant; a locator or warp is read-only once made.
 
@@ -121,6 +133,14 @@
      Expansion O(n K^2): 10k vertices at L 12 0.15 s.
 
    CHANGES
+     0.5.0  (2026-12-17) Caller-workspace forms of the remaining calls: sphd_mean_curvature_ws,
+            sphd_curvature_landmarks_ws, sphd_farthest_points_ws, sphd_sphere_delaunay_ws,
+            sphd_transfer_ws, sphd_area_correct_ws, sphd_sh_fit_ws, sphd_spharm_ws, each with
+            its _workspace_size (transfer's returns a code and the size through its first
+            argument, like demons'); they remain under SPH_DEMONS_NO_MALLOC and the allocating
+            calls wrap them (same output bytes; each now makes one allocation, sphd_transfer one
+            per map it computes plus one). sphd_transfer checks the demons parameters before
+            mapping (a bad parameter with a mesh the map refuses is now ARG, was the map's code).
      0.4.0  (2026-12-17) Caller-workspace forms (issue 11's convention): sphd_qem_workspace_size +
             sphd_qem_simplify_ws, sphd_conformal_map_workspace_size + sphd_conformal_map_ws,
             sphd_demons_workspace_size (data-dependent: returns a code, the size through its
@@ -150,7 +170,7 @@
 #include <stdint.h>
 
 #define SPH_DEMONS_VERSION_MAJOR 0
-#define SPH_DEMONS_VERSION_MINOR 4
+#define SPH_DEMONS_VERSION_MINOR 5
 #define SPH_DEMONS_VERSION_PATCH 0
 #define SPH_DEMONS_VERSION (SPH_DEMONS_VERSION_MAJOR * 10000 + SPH_DEMONS_VERSION_MINOR * 100 + \
                             SPH_DEMONS_VERSION_PATCH)
@@ -449,6 +469,62 @@ SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_
 SPH_DEMONS_DEF sphd_result sphd_demons_ws(sphd_warp **warp, sphd_demons_info *info,
                                           const sphd_surface *fixed, const sphd_surface *moving,
                                           const sphd_demons_params *p, void *ws, size_t ws_bytes);
+
+/* The other calls without allocation (0.5.0), each sized by its query (0 = invalid or
+   overflowing sizes; the call then returns the precise code) and giving the same outputs as its
+   allocating form, which allocates that size and calls it. */
+SPH_DEMONS_DEF size_t sphd_mean_curvature_workspace_size(size_t nv, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_mean_curvature_ws(sphd_real *H, const sphd_real *verts, size_t nv,
+                                                  const uint32_t *tris, size_t nt,
+                                                  unsigned smooth_iters, void *ws,
+                                                  size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_curvature_landmarks_workspace_size(size_t nv, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks_ws(uint32_t *ids, size_t *n,
+                                                       const sphd_real *verts, size_t nv,
+                                                       const uint32_t *tris, size_t nt,
+                                                       size_t want, void *ws, size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_farthest_points_workspace_size(size_t nv);
+SPH_DEMONS_DEF sphd_result sphd_farthest_points_ws(uint32_t *ids, const sphd_real *verts,
+                                                   size_t nv, const uint32_t *seeds,
+                                                   size_t nseed, size_t want, void *ws,
+                                                   size_t ws_bytes);
+/* Delaunay: the hull's face list is bounded by 4 n faces (k points in: 2k - 4 faces, plus at most
+   2k - 2 new ones before the visible ones go), so the size depends on n alone; a step that would
+   pass it (predicates inconsistent on nearly coincident points) is DEGENERATE, as before. */
+SPH_DEMONS_DEF size_t sphd_sphere_delaunay_workspace_size(size_t n);
+SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay_ws(uint32_t *tris, size_t *nt,
+                                                   const sphd_real *pts, size_t n, void *ws,
+                                                   size_t ws_bytes);
+/* Transfer: exact when both surfaces carry their sphere maps. A map the call computes is
+   counted with a bound on its point locator (8 items per triangle + one per grid cell; conformal
+   maps of the synth.h shapes at 500-40k vertices measured 3.0-3.6 per triangle): a map above it
+   returns WORKSPACE (map it with sphd_conformal_map_ws first, then query again). */
+SPH_DEMONS_DEF sphd_result sphd_transfer_workspace_size(size_t *bytes, const sphd_surface *ref,
+                                                        const sphd_surface *subject,
+                                                        const sphd_demons_params *p);
+SPH_DEMONS_DEF sphd_result sphd_transfer_ws(sphd_real *points, uint32_t *tri, sphd_real *bary,
+                                            sphd_transfer_info *info, const sphd_surface *ref,
+                                            const uint32_t *ref_ids, size_t n,
+                                            const sphd_surface *subject,
+                                            const sphd_demons_params *p, void *ws,
+                                            size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_area_correct_workspace_size(size_t nv, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_area_correct_ws(sphd_real *sphere, sphd_area_info *info,
+                                                const sphd_real *verts, size_t nv,
+                                                const uint32_t *tris, size_t nt,
+                                                const sphd_area_params *p, void *ws,
+                                                size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_sh_fit_workspace_size(size_t nv, const sphd_sh_params *p);
+SPH_DEMONS_DEF sphd_result sphd_sh_fit_ws(sphd_real *coef, sphd_sh_info *info,
+                                          const sphd_real *verts, const sphd_real *sphere,
+                                          size_t nv, const uint32_t *tris, size_t nt,
+                                          const sphd_sh_params *p, void *ws, size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_spharm_workspace_size(size_t nv, size_t nt,
+                                                 const sphd_spharm_params *p);
+SPH_DEMONS_DEF sphd_result sphd_spharm_ws(sphd_real *points, sphd_spharm_info *info,
+                                          const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                          size_t nt, const sphd_spharm_params *p, void *ws,
+                                          size_t ws_bytes);
 
 #ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
@@ -2948,31 +3024,60 @@ SPHD__PRIV size_t sphd__arena_need(size_t total, size_t count, size_t elem)
     b = (count ? count * elem : 1) + 16;
     return total > (size_t)-1 - b ? 0 : total + b;
 }
+/* A one-block _ws call: its size is the block plus 16 bytes, so that the block can start
+   16-aligned in a workspace of any alignment (0: the block's size overflowed) */
+SPHD__PRIV size_t sphd__ws_need(size_t total)
+{
+    return total && total <= (size_t)-1 - 16 ? total + 16 : 0;
+}
+SPHD__PRIV char *sphd__ws_align(void *ws) { return (char *)ws + (16 - (uintptr_t)ws % 16) % 16; }
+/* OVERFLOW when the query gave 0, WORKSPACE when ws is NULL or smaller than need */
+SPHD__PRIV sphd_result sphd__ws_check(const void *ws, size_t ws_bytes, size_t need)
+{
+    if (need == 0) return SPHD_ERR_OVERFLOW;
+    return !ws || ws_bytes < need ? SPHD_ERR_WORKSPACE : SPHD_OK;
+}
+/* the mesh sizes sphd__check_mesh accepts (the queries return 0 for the others) */
+SPHD__PRIV int sphd__mesh_sizes_ok(size_t nv, size_t nt)
+{
+    return nv && nt && nv < (size_t)SPHD_NONE && nt <= ((size_t)-1) / 3 &&
+           nt < (size_t)0x55555555u;
+}
+/* arena bytes of a half-edge CSR (sphd__adj_build) */
+SPHD__PRIV size_t sphd__adj_need(size_t t, size_t nv, size_t nt)
+{
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    return sphd__arena_need(t, 6 * nt, sizeof(uint32_t));
+}
+/* arena bytes of the cotangent matrix and its IC(0) factor (sphd__csr_build, sphd__ic_alloc):
+   1 + 2 deg entries per row, the factor's bound from that */
+SPHD__PRIV size_t sphd__lap_need(size_t t, size_t nv, size_t nt)
+{
+    size_t cap = nv + 6 * nt, nnz = (cap + nv) / 2 + 1;
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(double));
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    t = sphd__arena_need(t, nnz, sizeof(uint32_t));
+    return sphd__arena_need(t, nnz, sizeof(double));
+}
 
 /* Every block the map asks for (sphd_conformal_map, sphd__map_run, sphd__conformal,
    sphd__csr_build, sphd__ic_alloc, sphd__map_attempts), summed as if none were freed. */
 SPH_DEMONS_DEF size_t sphd_conformal_map_workspace_size(size_t nv, size_t nt)
 {
     sphd__lay lay = {0, 0};
-    size_t t = 16, cap, nnz;
+    size_t t = 16;
     if (nv == 0 || nt == 0 || nv >= (size_t)SPHD_NONE || nt >= (size_t)SPHD_NONE / 6) return 0;
     if (nv > ((size_t)-1) / (24 * sizeof(double))) return 0;
-    cap = nv + 6 * nt;          /* csr_build: 1 + 2 deg per row */
-    nnz = (cap + nv) / 2 + 1;   /* ic_alloc's bound from the csr's nnz <= cap */
     sphd__lay_add(&lay, 3 * nv, sizeof(double)); sphd__lay_add(&lay, 2 * nv, sizeof(double));
     sphd__lay_add(&lay, 9 * nv, sizeof(double)); sphd__lay_add(&lay, nv, 1);
     sphd__lay_add(&lay, nv, sizeof(uint32_t));
     if (lay.bad) return 0;
     t = sphd__arena_need(t, 3 * nv, sizeof(double));             /* S */
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* half-edge CSR */
-    t = sphd__arena_need(t, 6 * nt, sizeof(uint32_t));
+    t = sphd__adj_need(t, nv, nt);
     t = sphd__arena_need(t, lay.total, 1);                       /* map_run's block */
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* Laplacian */
-    t = sphd__arena_need(t, cap, sizeof(uint32_t));
-    t = sphd__arena_need(t, cap, sizeof(double));
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));           /* IC(0) factor */
-    t = sphd__arena_need(t, nnz, sizeof(uint32_t));
-    t = sphd__arena_need(t, nnz, sizeof(double));
+    t = sphd__lap_need(t, nv, nt);                               /* Laplacian, IC(0) factor */
     t = sphd__arena_need(t, nv, sizeof(sphd__keyidx));           /* south-pole order */
     t = sphd__arena_need(t, 3 * nv, sizeof(double));             /* best retry */
     return t;
@@ -3104,42 +3209,72 @@ SPHD__PRIV void sphd__curvature(double *H, double *P, double *acc, double *nrm, 
     }
 }
 
-#ifndef SPH_DEMONS_NO_MALLOC
-SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt,
-                                               unsigned smooth_iters, const sphd_allocator *alloc)
+/* the curvature's arrays P, acc, nrm (3 nv), area, H (nv) in one block; 0 on overflow */
+SPHD__PRIV size_t sphd__curv_layout(size_t *o, size_t nv)
 {
     sphd__lay lay = {0, 0};
-    size_t oP, oa, on, oA, oH, i;
+    o[0] = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    o[1] = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    o[2] = sphd__lay_add(&lay, 3 * nv, sizeof(double));
+    o[3] = sphd__lay_add(&lay, nv, sizeof(double));
+    o[4] = sphd__lay_add(&lay, nv, sizeof(double));
+    return lay.bad ? 0 : lay.total;
+}
+
+SPH_DEMONS_DEF size_t sphd_mean_curvature_workspace_size(size_t nv, size_t nt)
+{
+    size_t o[5];
+    if (!sphd__mesh_sizes_ok(nv, nt)) return 0;
+    return sphd__ws_need(sphd__curv_layout(o, nv));
+}
+
+SPH_DEMONS_DEF sphd_result sphd_mean_curvature_ws(sphd_real *H, const sphd_real *verts, size_t nv,
+                                                  const uint32_t *tris, size_t nt,
+                                                  unsigned smooth_iters, void *ws,
+                                                  size_t ws_bytes)
+{
+    size_t o[5], i;
     char *blk;
     sphd_result r;
     double sc;
     if (!H) return SPHD_ERR_ARG;
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    oP = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    oa = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    on = sphd__lay_add(&lay, 3 * nv, sizeof(double)); oA = sphd__lay_add(&lay, nv, sizeof(double));
-    oH = sphd__lay_add(&lay, nv, sizeof(double));
-    if (lay.bad) return SPHD_ERR_OVERFLOW;
-    blk = (char *)sphd__malloc(alloc, lay.total);
-    if (!blk) return SPHD_ERR_NOMEM;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_mean_curvature_workspace_size(nv, nt))) != SPHD_OK)
+        return r;
+    blk = sphd__ws_align(ws);
+    sphd__curv_layout(o, nv);
     sc = sphd__maxabs(verts, 3 * nv);
-    for (i = 0; i < 3 * nv; i++) ((double *)(blk + oP))[i] = verts[i] / sc;
-    sphd__curvature((double *)(blk + oH), (double *)(blk + oP), (double *)(blk + oa),
-                    (double *)(blk + on), (double *)(blk + oA), nv, tris, nt, smooth_iters);
-    for (i = 0; i < nv; i++) H[i] = (sphd_real)(((double *)(blk + oH))[i] / sc);   /* 1 / length */
-    sphd__free(alloc, blk);
+    for (i = 0; i < 3 * nv; i++) ((double *)(blk + o[0]))[i] = verts[i] / sc;
+    sphd__curvature((double *)(blk + o[4]), (double *)(blk + o[0]), (double *)(blk + o[1]),
+                    (double *)(blk + o[2]), (double *)(blk + o[3]), nv, tris, nt, smooth_iters);
+    for (i = 0; i < nv; i++) H[i] = (sphd_real)(((double *)(blk + o[4]))[i] / sc);   /* 1/length */
     return SPHD_OK;
 }
 
 /* ==== Landmark choosers and the spherical Delaunay triangulation (from ssm's cmd_demons.c) === */
-SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
-                                                    const sphd_real *verts, size_t nv,
-                                                    const uint32_t *tris, size_t nt, size_t want,
-                                                    const sphd_allocator *alloc)
+/* H (nv reals) and the suppression marks (nv bytes); the curvature's workspace follows */
+SPHD__PRIV size_t sphd__lmk_layout(size_t *o, size_t nv)
 {
     sphd__lay lay = {0, 0};
-    size_t oH, oX, i, j;
+    o[0] = sphd__lay_add(&lay, nv, sizeof(sphd_real));
+    o[1] = sphd__lay_add(&lay, nv, 1);
+    return lay.bad ? 0 : lay.total;
+}
+
+SPH_DEMONS_DEF size_t sphd_curvature_landmarks_workspace_size(size_t nv, size_t nt)
+{
+    size_t o[2], a = sphd_mean_curvature_workspace_size(nv, nt), b;
+    if (!a) return 0;
+    b = sphd__ws_need(sphd__lmk_layout(o, nv));
+    return b && a <= (size_t)-1 - b ? a + b : 0;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks_ws(uint32_t *ids, size_t *n,
+                                                       const sphd_real *verts, size_t nv,
+                                                       const uint32_t *tris, size_t nt,
+                                                       size_t want, void *ws, size_t ws_bytes)
+{
+    size_t o[2], i, j, total;
     double c[3] = {0, 0, 0}, rr = 0, r2;
     sphd_real *H;
     unsigned char *out;
@@ -3148,15 +3283,15 @@ SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
     if (!ids || !n) return SPHD_ERR_ARG;
     *n = 0;
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    oH = sphd__lay_add(&lay, nv, sizeof(sphd_real));
-    oX = sphd__lay_add(&lay, nv, 1);
-    if (lay.bad) return SPHD_ERR_OVERFLOW;
-    blk = (char *)sphd__malloc(alloc, lay.total);
-    if (!blk) return SPHD_ERR_NOMEM;
-    H = (sphd_real *)(blk + oH);
-    out = (unsigned char *)(blk + oX);
-    r = sphd_mean_curvature(H, verts, nv, tris, nt, 10, alloc);
-    if (r != SPHD_OK) { sphd__free(alloc, blk); return r; }
+    r = sphd__ws_check(ws, ws_bytes, sphd_curvature_landmarks_workspace_size(nv, nt));
+    if (r != SPHD_OK) return r;
+    blk = sphd__ws_align(ws);
+    total = sphd__lmk_layout(o, nv);
+    H = (sphd_real *)(blk + o[0]);
+    out = (unsigned char *)(blk + o[1]);
+    r = sphd_mean_curvature_ws(H, verts, nv, tris, nt, 10, blk + total,
+                               sphd_mean_curvature_workspace_size(nv, nt));
+    if (r != SPHD_OK) return r;
     for (i = 0; i < nv; i++)
         for (j = 0; j < 3; j++) c[j] += (double)verts[3 * i + j];
     for (j = 0; j < 3; j++) c[j] /= (double)nv;
@@ -3185,22 +3320,30 @@ SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
             if (dx * dx + dy * dy + dz * dz < r2) out[i] = 1;
         }
     }
-    sphd__free(alloc, blk);
     return SPHD_OK;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
-                                                const uint32_t *seeds, size_t nseed, size_t want,
-                                                const sphd_allocator *alloc)
+SPH_DEMONS_DEF size_t sphd_farthest_points_workspace_size(size_t nv)
+{
+    if (nv == 0 || nv >= (size_t)SPHD_NONE || nv > ((size_t)-1) / 3 / sizeof(double)) return 0;
+    return sphd__ws_need(nv * sizeof(double));
+}
+
+SPH_DEMONS_DEF sphd_result sphd_farthest_points_ws(uint32_t *ids, const sphd_real *verts,
+                                                   size_t nv, const uint32_t *seeds,
+                                                   size_t nseed, size_t want, void *ws,
+                                                   size_t ws_bytes)
 {
     double *d;
     size_t i, n = 0;
+    sphd_result r;
     if (!ids || !verts || !nv || !want || (nseed && !seeds)) return SPHD_ERR_ARG;
     if (nv >= (size_t)SPHD_NONE || nv > ((size_t)-1) / 3 / sizeof(double)) return SPHD_ERR_OVERFLOW;
     for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)verts[i])) return SPHD_ERR_NONFINITE;
     for (i = 0; i < nseed; i++) if (seeds[i] >= nv) return SPHD_ERR_ARG;
-    d = (double *)sphd__malloc(alloc, sizeof(double) * nv);
-    if (!d) return SPHD_ERR_NOMEM;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_farthest_points_workspace_size(nv))) != SPHD_OK)
+        return r;
+    d = (double *)sphd__ws_align(ws);
     for (i = 0; i < nv; i++) d[i] = HUGE_VAL;
     for (i = 0; i < nseed && n < want; i++) ids[n++] = seeds[i];
     if (!n) ids[n++] = 0;
@@ -3230,7 +3373,6 @@ SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *
         if (!(bd > 0)) break;   /* fewer distinct points than asked */
         ids[n++] = (uint32_t)best;
     }
-    sphd__free(alloc, d);
     return n == want ? SPHD_OK : SPHD_ERR_TOO_FEW;
 }
 
@@ -3328,32 +3470,49 @@ SPHD__PRIV int sphd__hull_add(sphd__hull *h, size_t i)
     return 1;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, const sphd_real *pts,
-                                                size_t n, const sphd_allocator *alloc)
+/* the hull's arrays: points in double (3 n), faces (3 x 4 n), alive and visible flags (4 n),
+   points in (n); 0 when n < 4 or on overflow */
+SPHD__PRIV size_t sphd__hull_layout(size_t *o, size_t n)
 {
     sphd__lay lay = {0, 0};
-    size_t oP, oF, oA, oV, oU, i;
+    if (n < 4 || n >= (size_t)0x40000000u) return 0;   /* 2n - 4 faces, 12 n indices */
+    o[0] = sphd__lay_add(&lay, 3 * n, sizeof(double));
+    o[1] = sphd__lay_add(&lay, 12 * n, sizeof(uint32_t));
+    o[2] = sphd__lay_add(&lay, 4 * n, 1);
+    o[3] = sphd__lay_add(&lay, 4 * n, 1);
+    o[4] = sphd__lay_add(&lay, n, 1);
+    return lay.bad ? 0 : lay.total;
+}
+
+SPH_DEMONS_DEF size_t sphd_sphere_delaunay_workspace_size(size_t n)
+{
+    size_t o[5];
+    return sphd__ws_need(sphd__hull_layout(o, n));
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay_ws(uint32_t *tris, size_t *nt,
+                                                   const sphd_real *pts, size_t n, void *ws,
+                                                   size_t ws_bytes)
+{
+    size_t o[5], i;
     sphd__hull h;
     char *blk;
+    sphd_result r;
     int ok;
     if (!tris || !nt || !pts || n < 4) return SPHD_ERR_ARG;
     *nt = 0;
-    if (n >= (size_t)0x40000000u) return SPHD_ERR_OVERFLOW;   /* 2n - 4 faces, 12 n indices */
+    if (n >= (size_t)0x40000000u) return SPHD_ERR_OVERFLOW;
     for (i = 0; i < 3 * n; i++) if (!sphd__finite((double)pts[i])) return SPHD_ERR_NONFINITE;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_sphere_delaunay_workspace_size(n))) != SPHD_OK)
+        return r;
+    blk = sphd__ws_align(ws);
+    sphd__hull_layout(o, n);
     h.cap = 2 * n;
-    oP = sphd__lay_add(&lay, 3 * n, sizeof(double));
-    oF = sphd__lay_add(&lay, 3 * h.cap * 2, sizeof(uint32_t));
-    oA = sphd__lay_add(&lay, h.cap * 2, 1);
-    oV = sphd__lay_add(&lay, h.cap * 2, 1);
-    oU = sphd__lay_add(&lay, n, 1);
-    if (lay.bad) return SPHD_ERR_OVERFLOW;
-    blk = (char *)sphd__malloc(alloc, lay.total);
-    if (!blk) return SPHD_ERR_NOMEM;
-    for (i = 0; i < 3 * n; i++) ((double *)(blk + oP))[i] = (double)pts[i];
-    h.p = (const double *)(blk + oP);
-    h.F = (uint32_t *)(blk + oF);
-    h.alive = (unsigned char *)(blk + oA); h.vis = (unsigned char *)(blk + oV);
-    h.used = (unsigned char *)(blk + oU);
+    for (i = 0; i < 3 * n; i++) ((double *)(blk + o[0]))[i] = (double)pts[i];
+    h.p = (const double *)(blk + o[0]);
+    h.F = (uint32_t *)(blk + o[1]);
+    h.alive = (unsigned char *)(blk + o[2]); h.vis = (unsigned char *)(blk + o[3]);
+    h.used = (unsigned char *)(blk + o[4]);
     memset(h.alive, 0, h.cap * 2); memset(h.vis, 0, h.cap * 2); memset(h.used, 0, n);
     h.nf = 0;
     ok = sphd__hull_start(&h, n);
@@ -3362,10 +3521,67 @@ SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, cons
         memcpy(tris, h.F, sizeof(uint32_t) * 3 * h.nf);
         *nt = h.nf;
     }
-    sphd__free(alloc, blk);
     return *nt ? SPHD_OK : SPHD_ERR_DEGENERATE;
 }
 
+#ifndef SPH_DEMONS_NO_MALLOC
+/* The allocating forms: the _ws call without a workspace checks the arguments (WORKSPACE when
+   they are fine), then once more on an allocated workspace of the query's size. */
+SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
+                                               const uint32_t *tris, size_t nt,
+                                               unsigned smooth_iters, const sphd_allocator *alloc)
+{
+    size_t need = sphd_mean_curvature_workspace_size(nv, nt);
+    sphd_result r = sphd_mean_curvature_ws(H, verts, nv, tris, nt, smooth_iters, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_mean_curvature_ws(H, verts, nv, tris, nt, smooth_iters, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
+                                                    const sphd_real *verts, size_t nv,
+                                                    const uint32_t *tris, size_t nt, size_t want,
+                                                    const sphd_allocator *alloc)
+{
+    size_t need = sphd_curvature_landmarks_workspace_size(nv, nt);
+    sphd_result r = sphd_curvature_landmarks_ws(ids, n, verts, nv, tris, nt, want, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_curvature_landmarks_ws(ids, n, verts, nv, tris, nt, want, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
+                                                const uint32_t *seeds, size_t nseed, size_t want,
+                                                const sphd_allocator *alloc)
+{
+    size_t need = sphd_farthest_points_workspace_size(nv);
+    sphd_result r = sphd_farthest_points_ws(ids, verts, nv, seeds, nseed, want, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_farthest_points_ws(ids, verts, nv, seeds, nseed, want, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, const sphd_real *pts,
+                                                size_t n, const sphd_allocator *alloc)
+{
+    size_t need = sphd_sphere_delaunay_workspace_size(n);
+    sphd_result r = sphd_sphere_delaunay_ws(tris, nt, pts, n, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_sphere_delaunay_ws(tris, nt, pts, n, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
 #endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== Spherical Demons (Yeo, Sabuncu, Vercauteren, Ayache, Fischl & Golland 2010) ============ */
@@ -3919,24 +4135,36 @@ SPHD__PRIV size_t sphd__loc_need(size_t t, size_t nt, size_t items)
     t = sphd__arena_need(t, g * g * g + 1, sizeof(uint32_t));
     return sphd__arena_need(t, items, sizeof(uint32_t));
 }
-/* Every block sphd__demons_run asks for, summed as if none were freed. The icosphere levels'
-   locators are bounded by 8 items per triangle: at every level an icosphere triangle's patch
-   box is narrower than a grid cell, so it meets at most 2 cells per axis (measured: 1.0-3.4
-   per triangle at levels 0-7). The inputs' locators are counted on their sphere maps. */
-SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_surface *fixed,
-                                                      const sphd_surface *moving,
-                                                      const sphd_demons_params *p)
+/* arena bytes of a locator over a copy of a sphere (sphd__locator_copy: points, triangles, then
+   the locator's own blocks) */
+SPHD__PRIV size_t sphd__copy_need(size_t t, size_t nv, size_t nt, size_t items)
 {
-    sphd_demons_params d;
+    t = sphd__arena_need(t, 3 * nv, sizeof(double));
+    t = sphd__arena_need(t, 3 * nt, sizeof(uint32_t));
+    return sphd__loc_need(t, nt, items);
+}
+/* arena bytes of sphd__ico's scratch at a level (subdivided faces, the midpoint hash) */
+SPHD__PRIV size_t sphd__ico_need(size_t t, unsigned level)
+{
+    size_t nvL = 0, ntL = 0, cap = 1;
+    sphd_icosphere_counts(level, &nvL, &ntL);
+    while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;
+    t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(uint64_t));
+    return sphd__arena_need(t, cap, sizeof(uint32_t));
+}
+/* Every block sphd__demons_run asks for, summed as if none were freed (0 on overflow), with
+   the inputs' locators holding items[0] and items[1] (d resolved, maxlev its finest level). The
+   icosphere levels' locators are bounded by 8 items per triangle: at every level an icosphere
+   triangle's patch box is narrower than a grid cell, so it meets at most 2 cells per axis
+   (measured: 1.0-3.4 per triangle at levels 0-7). */
+SPHD__PRIV size_t sphd__demons_need(const sphd_surface *fixed, const sphd_surface *moving,
+                                    const size_t *items, const sphd_demons_params *d,
+                                    unsigned maxlev)
+{
     const sphd_surface *in[2];
-    unsigned li, maxlev;
+    unsigned li;
     size_t t = sizeof(sphd__arena) + 32, k, nvmax = 0, ntmax = 0, nvL = 0;
-    sphd_result r;
-    if (!bytes) return SPHD_ERR_ARG;
-    *bytes = 0;
-    if ((r = sphd__check_surface(fixed)) != SPHD_OK) return r;
-    if ((r = sphd__check_surface(moving)) != SPHD_OK) return r;
-    if ((r = sphd__demons_params(&d, p, &maxlev)) != SPHD_OK) return r;
     in[0] = fixed; in[1] = moving;
     for (k = 0; k < 2; k++) {   /* sphd__side_make */
         size_t nv = in[k]->nv, nt = in[k]->nt;
@@ -3944,28 +4172,22 @@ SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_
         sphd__lay_add(&lay, nv, sizeof(double)); sphd__lay_add(&lay, 3 * nv, sizeof(double));
         sphd__lay_add(&lay, 3 * nv, sizeof(double)); sphd__lay_add(&lay, 3 * nv, sizeof(double));
         sphd__lay_add(&lay, nv, sizeof(double));
-        if (lay.bad) return SPHD_ERR_OVERFLOW;
-        t = sphd__arena_need(t, 3 * nv, sizeof(double));
-        t = sphd__arena_need(t, 3 * nt, sizeof(uint32_t));
-        t = sphd__loc_need(t, nt, sphd__sphere_items(in[k]->sphere, in[k]->tris, nt));
+        if (lay.bad) return 0;
+        t = sphd__copy_need(t, nv, nt, items[k]);
         t = sphd__arena_need(t, lay.total, 1);
     }
     sphd_icosphere_counts(maxlev, &nvmax, &ntmax);
     t = sphd__arena_need(t, nvmax, 1);
     t = sphd__arena_need(t, 1, sizeof(struct sphd_warp));
-    for (li = 0; li < d.nlevels; li++) {   /* sphd__lvl_make */
-        size_t ntL = 0, cap = 1;
+    for (li = 0; li < d->nlevels; li++) {   /* sphd__lvl_make */
+        size_t ntL = 0;
         sphd__lay lay = {0, 0};
-        sphd_icosphere_counts(d.levels[li], &nvL, &ntL);
-        while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;   /* sphd__ico's hash */
+        sphd_icosphere_counts(d->levels[li], &nvL, &ntL);
         t = sphd__arena_need(t, 3 * nvL, sizeof(double));
         t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
-        t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
-        t = sphd__arena_need(t, cap, sizeof(uint64_t));
-        t = sphd__arena_need(t, cap, sizeof(uint32_t));
+        t = sphd__ico_need(t, d->levels[li]);
         t = sphd__loc_need(t, ntL, 8 * ntL);
-        t = sphd__arena_need(t, nvL + 1, sizeof(uint32_t));      /* half-edge CSR */
-        t = sphd__arena_need(t, 6 * ntL, sizeof(uint32_t));
+        t = sphd__adj_need(t, nvL, ntL);                          /* half-edge CSR */
         t = sphd__arena_need(t, nvL + 1, sizeof(uint32_t));      /* neighbour matrix */
         t = sphd__arena_need(t, nvL + 6 * ntL, sizeof(uint32_t));
         t = sphd__arena_need(t, nvL + 6 * ntL, sizeof(double));
@@ -3976,8 +4198,26 @@ SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_
         sphd__lay_add(&lay, ntL, sizeof(double));
         t = sphd__arena_need(t, lay.total, 1);
     }
-    t = sphd__arena_need(t, 3 * nvL, sizeof(double));   /* the warp's phi */
-    if (t == 0) return SPHD_ERR_OVERFLOW;
+    return sphd__arena_need(t, 3 * nvL, sizeof(double));   /* the warp's phi */
+}
+
+/* The inputs' locators are counted on their sphere maps. */
+SPH_DEMONS_DEF sphd_result sphd_demons_workspace_size(size_t *bytes, const sphd_surface *fixed,
+                                                      const sphd_surface *moving,
+                                                      const sphd_demons_params *p)
+{
+    sphd_demons_params d;
+    unsigned maxlev;
+    size_t t, items[2];
+    sphd_result r;
+    if (!bytes) return SPHD_ERR_ARG;
+    *bytes = 0;
+    if ((r = sphd__check_surface(fixed)) != SPHD_OK) return r;
+    if ((r = sphd__check_surface(moving)) != SPHD_OK) return r;
+    if ((r = sphd__demons_params(&d, p, &maxlev)) != SPHD_OK) return r;
+    items[0] = sphd__sphere_items(fixed->sphere, fixed->tris, fixed->nt);
+    items[1] = sphd__sphere_items(moving->sphere, moving->tris, moving->nt);
+    if ((t = sphd__demons_need(fixed, moving, items, &d, maxlev)) == 0) return SPHD_ERR_OVERFLOW;
     *bytes = t;
     return SPHD_OK;
 }
@@ -4067,65 +4307,126 @@ SPH_DEMONS_DEF sphd_result sphd_demons(sphd_warp **warp, sphd_demons_info *info,
 }
 #endif
 
-#ifndef SPH_DEMONS_NO_MALLOC
 /* ==== the chain: reference landmarks onto a subject ========================================== */
-SPHD__PRIV sphd_result sphd__ensure_sphere(const sphd_surface *in, sphd_surface *out,
-                                           sphd_real **own, sphd_map_info *mi,
-                                           const sphd_allocator *al)
+/* locator items of a transfer input: counted on its sphere map, else the bound for the map the
+   call will compute (8 per triangle + one per grid cell; 0 on overflow) */
+SPHD__PRIV size_t sphd__side_items(const sphd_surface *s)
 {
+    size_t g = sphd__loc_grid(s->nt);
+    if (s->sphere) return sphd__sphere_items(s->sphere, s->tris, s->nt);
+    return s->nt > (((size_t)-1) - g * g * g) / 8 ? 0 : 8 * s->nt + g * g * g;
+}
+
+/* the map the transfer computes for a surface without one, into own (3 nv); a few flipped
+   triangles (at most 1 %) are accepted */
+SPHD__PRIV sphd_result sphd__transfer_map(sphd_real *own, sphd_map_info *mi, const sphd_surface *in,
+                                          void *ws, size_t bytes)
+{
+    sphd_result r = sphd_conformal_map_ws(own, mi, in->verts, in->nv, in->tris, in->nt, NULL, ws,
+                                          bytes);
+    if (r == SPHD_ERR_NOCONVERGE && mi->flipped * 100 <= in->nt) r = SPHD_OK;
+    return r;
+}
+
+/* the arrays of the maps computed here, then the larger of a map's workspace and demons' plus
+   the read-back locator's */
+SPH_DEMONS_DEF sphd_result sphd_transfer_workspace_size(size_t *bytes, const sphd_surface *ref,
+                                                        const sphd_surface *subject,
+                                                        const sphd_demons_params *p)
+{
+    const sphd_surface *in[2];
+    sphd_demons_params d;
+    size_t items[2], t = 16, tail = 0, x, y, k;
+    unsigned maxlev = 0;
     sphd_result r;
-    *own = NULL;
-    if (!in) return SPHD_ERR_ARG;
-    *out = *in;
-    if (in->sphere) return SPHD_OK;
-    if ((r = sphd__check_mesh(in->verts, in->nv, in->tris, in->nt)) != SPHD_OK) return r;
-    *own = (sphd_real *)sphd__malloc(al, 3 * in->nv * sizeof(sphd_real));
-    if (!*own) return SPHD_ERR_NOMEM;
-    r = sphd_conformal_map(*own, mi, in->verts, in->nv, in->tris, in->nt, NULL, al);
-    if (r == SPHD_ERR_NOCONVERGE && mi->flipped * 100 <= in->nt) r = SPHD_OK;   /* a few flips */
-    if (r != SPHD_OK) { sphd__free(al, *own); *own = NULL; return r; }
-    out->sphere = *own;
+    if (!bytes) return SPHD_ERR_ARG;
+    *bytes = 0;
+    if (!ref || !subject) return SPHD_ERR_ARG;
+    in[0] = ref; in[1] = subject;
+    for (k = 0; k < 2; k++) {
+        const sphd_surface *s = in[k];
+        r = s->sphere ? sphd__check_surface(s) : sphd__check_mesh(s->verts, s->nv, s->tris, s->nt);
+        if (r != SPHD_OK) return r;
+        items[k] = sphd__side_items(s);
+        if (s->sphere) continue;
+        t = sphd__arena_need(t, 3 * s->nv, sizeof(sphd_real));
+        if ((x = sphd_conformal_map_workspace_size(s->nv, s->nt)) == 0) return SPHD_ERR_OVERFLOW;
+        if (x > tail) tail = x;
+    }
+    if ((r = sphd__demons_params(&d, p, &maxlev)) != SPHD_OK) return r;
+    x = items[0] && items[1] ? sphd__demons_need(ref, subject, items, &d, maxlev) : 0;
+    y = items[1] ? sphd__copy_need(16, subject->nv, subject->nt, items[1]) : 0;
+    if (!x || !y || !t || x > ((size_t)-1) - y) return SPHD_ERR_OVERFLOW;
+    if (x + y > tail) tail = x + y;
+    if (tail > ((size_t)-1) - t) return SPHD_ERR_OVERFLOW;
+    *bytes = t + tail;
     return SPHD_OK;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
-                                         sphd_transfer_info *info, const sphd_surface *ref,
-                                         const uint32_t *ref_ids, size_t n,
-                                         const sphd_surface *subject, const sphd_demons_params *p,
-                                         const sphd_allocator *alloc)
+/* the maps (where missing) on the workspace's tail, then demons on it, the subject's locator
+   after demons' part, and the read-back */
+SPH_DEMONS_DEF sphd_result sphd_transfer_ws(sphd_real *points, uint32_t *tri, sphd_real *bary,
+                                            sphd_transfer_info *info, const sphd_surface *ref,
+                                            const uint32_t *ref_ids, size_t n,
+                                            const sphd_surface *subject,
+                                            const sphd_demons_params *p, void *ws,
+                                            size_t ws_bytes)
 {
     sphd_transfer_info tmp;
-    sphd_surface rs, ss;
-    sphd_real *own_r = NULL, *own_s = NULL;
+    sphd_surface s[2];
+    sphd_real *own[2] = {NULL, NULL};
+    sphd__arena ar;
+    sphd_allocator al;
     sphd_warp *w = NULL;
     struct sphd_locator *sl = NULL;
+    size_t need = 0, dneed = 0, lneed, i, k, tail_bytes;
+    char *tail;
     sphd_result r;
-    size_t i;
     if (!info) info = &tmp;
     memset(info, 0, sizeof *info);
     if (!points || !ref_ids || n == 0 || !ref || !subject) return SPHD_ERR_ARG;
     for (i = 0; i < n; i++) if (ref_ids[i] >= ref->nv) return SPHD_ERR_ARG;
-    if ((r = sphd__ensure_sphere(ref, &rs, &own_r, &info->ref_map, alloc)) != SPHD_OK) return r;
-    if ((r = sphd__ensure_sphere(subject, &ss, &own_s, &info->subject_map, alloc)) != SPHD_OK)
-        goto done;
-    if ((r = sphd_demons(&w, &info->demons, &rs, &ss, p, alloc)) != SPHD_OK) goto done;
-    if ((r = sphd__locator_copy(&sl, ss.sphere, ss.nv, ss.tris, ss.nt, alloc)) != SPHD_OK)
-        goto done;
+    if ((r = sphd_transfer_workspace_size(&need, ref, subject, p)) != SPHD_OK) return r;
+    if (!ws || ws_bytes < need) return SPHD_ERR_WORKSPACE;
+    al = sphd__arena_init(&ar, ws, ws_bytes);
+    s[0] = *ref; s[1] = *subject;
+    for (k = 0; k < 2; k++) if (!s[k].sphere) {
+        own[k] = (sphd_real *)sphd__malloc(&al, 3 * s[k].nv * sizeof(sphd_real));
+        if (!own[k]) return SPHD_ERR_WORKSPACE;   /* not reached: the size is a bound */
+    }
+    tail = ar.base + ar.used;
+    tail_bytes = ar.cap - ar.used;
+    for (k = 0; k < 2; k++) if (own[k]) {
+        r = sphd__transfer_map(own[k], k ? &info->subject_map : &info->ref_map, &s[k], tail,
+                               tail_bytes);
+        if (r != SPHD_OK) return r;
+        s[k].sphere = own[k];
+    }
+    if ((r = sphd_demons_workspace_size(&dneed, &s[0], &s[1], p)) != SPHD_OK) return r;
+    lneed = sphd__copy_need(16, s[1].nv, s[1].nt, sphd__sphere_items(s[1].sphere, s[1].tris,
+                                                                      s[1].nt));
+    if (!lneed || dneed > tail_bytes || lneed > tail_bytes - dneed)
+        return SPHD_ERR_WORKSPACE;   /* a map computed here above the locator bound */
+    if ((r = sphd_demons_ws(&w, &info->demons, &s[0], &s[1], p, tail, dneed)) != SPHD_OK)
+        return r;
+    al = sphd__arena_init(&ar, tail + dneed, tail_bytes - dneed);
+    r = sphd__locator_copy(&sl, s[1].sphere, s[1].nv, s[1].tris, s[1].nt, &al);
+    if (r != SPHD_OK) return r == SPHD_ERR_NOMEM ? SPHD_ERR_WORKSPACE : r;
     for (i = 0; i < n; i++) {
         double q[3], y[3];
         sphd__loc_hit h;
         const uint32_t *tt;
+        const sphd_real *rp = s[0].sphere + 3 * (size_t)ref_ids[i];
         int c;
-        q[0] = rs.sphere[3*(size_t)ref_ids[i]]; q[1] = rs.sphere[3*(size_t)ref_ids[i]+1];
-        q[2] = rs.sphere[3*(size_t)ref_ids[i]+2];
+        q[0] = rp[0]; q[1] = rp[1]; q[2] = rp[2];
         sphd__normalize(q);
         sphd__interp_unit(w->loc, w->phi, q, y);
         sphd__locate_unit(sl, y, &h);
-        tt = ss.tris + 3 * (size_t)h.tri;
+        tt = s[1].tris + 3 * (size_t)h.tri;
         for (c = 0; c < 3; c++)
-            points[3 * i + c] = (sphd_real)(h.b[0] * ss.verts[3 * (size_t)tt[0] + c] +
-                                            h.b[1] * ss.verts[3 * (size_t)tt[1] + c] +
-                                            h.b[2] * ss.verts[3 * (size_t)tt[2] + c]);
+            points[3 * i + c] = (sphd_real)(h.b[0] * s[1].verts[3 * (size_t)tt[0] + c] +
+                                            h.b[1] * s[1].verts[3 * (size_t)tt[1] + c] +
+                                            h.b[2] * s[1].verts[3 * (size_t)tt[2] + c]);
         if (tri) tri[i] = h.tri;
         if (bary) {
             bary[3 * i] = (sphd_real)h.b[0];
@@ -4133,10 +4434,48 @@ SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_
             bary[3 * i + 2] = (sphd_real)h.b[2];
         }
     }
-done:
-    sphd_locator_destroy(sl);
-    sphd_warp_destroy(w);
-    sphd__free(alloc, own_r); sphd__free(alloc, own_s);
+    return SPHD_OK;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+/* The maps first (each on a workspace of its own), so that the transfer's workspace is the exact
+   one of two mapped surfaces and the locator bound never applies. */
+SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_real *bary,
+                                         sphd_transfer_info *info, const sphd_surface *ref,
+                                         const uint32_t *ref_ids, size_t n,
+                                         const sphd_surface *subject, const sphd_demons_params *p,
+                                         const sphd_allocator *alloc)
+{
+    sphd_transfer_info tmp, ti;
+    sphd_surface s[2];
+    sphd_real *own[2] = {NULL, NULL};
+    size_t need = 0, k;
+    void *ws = NULL;
+    sphd_result r;
+    if (!info) info = &tmp;
+    r = sphd_transfer_ws(points, tri, bary, info, ref, ref_ids, n, subject, p, NULL, 0);
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    s[0] = *ref; s[1] = *subject;
+    for (k = 0; k < 2 && r == SPHD_ERR_WORKSPACE; k++) if (!s[k].sphere) {
+        need = sphd_conformal_map_workspace_size(s[k].nv, s[k].nt);
+        own[k] = (sphd_real *)sphd__malloc(alloc, 3 * s[k].nv * sizeof(sphd_real));
+        ws = own[k] ? sphd__malloc(alloc, need) : NULL;
+        if (!ws) r = SPHD_ERR_NOMEM;
+        else if ((r = sphd__transfer_map(own[k], k ? &info->subject_map : &info->ref_map, &s[k],
+                                         ws, need)) == SPHD_OK)
+            r = SPHD_ERR_WORKSPACE;   /* still to do */
+        sphd__free(alloc, ws);
+        ws = NULL;
+        s[k].sphere = own[k];
+    }
+    if (r == SPHD_ERR_WORKSPACE && (r = sphd_transfer_workspace_size(&need, &s[0], &s[1], p)) ==
+        SPHD_OK) {
+        if (!(ws = sphd__malloc(alloc, need))) r = SPHD_ERR_NOMEM;
+        else r = sphd_transfer_ws(points, tri, bary, &ti, &s[0], ref_ids, n, &s[1], p, ws, need);
+        if (ws) info->demons = ti.demons;
+        sphd__free(alloc, ws);
+    }
+    sphd__free(alloc, own[0]); sphd__free(alloc, own[1]);
     return r;
 }
 
@@ -4189,6 +4528,8 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify(sphd_mesh *out, sphd_qem_info *info
     sphd__free(alloc, blk);
     return r;
 }
+
+#endif /* SPH_DEMONS_NO_MALLOC */
 
 /* ==== SPHARM: area correction, least-squares expansion, the chain ============================ */
 /* Conjugate gradients for K x = b on the free rows (fixed rows keep x), IC(0) through its
@@ -4385,72 +4726,63 @@ SPHD__PRIV void sphd__area_run(sphd__area_ws *w, const sphd_area_params *d, sphd
     }
 }
 
-SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info,
-                                             const sphd_real *verts, size_t nv,
-                                             const uint32_t *tris, size_t nt,
-                                             const sphd_area_params *p, const sphd_allocator *alloc)
+/* the area correction's arrays (sphd__area_ws, its topology scratch last) in one block */
+SPHD__PRIV size_t sphd__area_layout(size_t *o, size_t nv, size_t nt)
 {
-    sphd_area_params d;
-    sphd_area_info tmp;
+    sphd__lay lay = {0, 0};
+    int k;
+    for (k = 0; k < 4; k++) o[k] = sphd__lay_add(&lay, 3 * nv, sizeof(double));   /* V S Sn vel */
+    for (k = 4; k < 9; k++) o[k] = sphd__lay_add(&lay, nv, sizeof(double));   /* T C rho phi b */
+    o[9] = sphd__lay_add(&lay, 7 * nv, sizeof(double));                      /* CG work */
+    o[10] = sphd__lay_add(&lay, nt, sizeof(double));                         /* tf */
+    o[11] = sphd__lay_add(&lay, nt, sizeof(double));                         /* fa */
+    o[12] = sphd__lay_add(&lay, nv, 1);                                      /* fixed */
+    o[13] = sphd__lay_add(&lay, nv, sizeof(uint32_t));                       /* topology */
+    return lay.bad ? 0 : lay.total;
+}
+
+/* Every block the correction asks for (sphd__area_body), summed as if none were freed. */
+SPH_DEMONS_DEF size_t sphd_area_correct_workspace_size(size_t nv, size_t nt)
+{
+    size_t o[14], total;
+    if (!sphd__mesh_sizes_ok(nv, nt) || nt >= (size_t)SPHD_NONE / 6) return 0;
+    if ((total = sphd__area_layout(o, nv, nt)) == 0) return 0;
+    return sphd__lap_need(sphd__arena_need(sphd__adj_need(16, nv, nt), total, 1), nv, nt);
+}
+
+/* the correction on allocator al (the arena of sphd_area_correct_ws); d resolved */
+SPHD__PRIV sphd_result sphd__area_body(sphd_real *sphere, sphd_area_info *info,
+                                       const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_area_params *d,
+                                       const sphd_allocator *al)
+{
     sphd_map_info mi;
     sphd__area_ws w;
     sphd__map_ws mw;
     sphd__adj A;
-    sphd__lay lay = {0, 0};
-    size_t oV, oS, oSn, ov, oT, oC, orh, op, ob, ow, otf, ofa, ofx, ou, i, f;
+    size_t o[14], i, f;
     char *blk;
     sphd_result r;
     double sc, vs = 0;
-    if (!info) info = &tmp;
-    memset(info, 0, sizeof *info);
-    if (!sphere) return SPHD_ERR_ARG;
-    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)sphere[i])) return SPHD_ERR_NONFINITE;
-    memset(&d, 0, sizeof d);
-    if (p) d = *p;
-    if (d.max_iter == 0) d.max_iter = 60;
-    if (!(d.tol > 0)) d.tol = 0.01;
-    if (!(d.min_gain > 0)) d.min_gain = 0.02;
-    if (!(d.cg_tol > 0)) d.cg_tol = 1e-7;
-    if (!(d.max_log_step > 0)) d.max_log_step = 1.0;
-    oV = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    oS = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    oSn = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    ov = sphd__lay_add(&lay, 3 * nv, sizeof(double));
-    oT = sphd__lay_add(&lay, nv, sizeof(double));
-    oC = sphd__lay_add(&lay, nv, sizeof(double));
-    orh = sphd__lay_add(&lay, nv, sizeof(double));
-    op = sphd__lay_add(&lay, nv, sizeof(double));
-    ob = sphd__lay_add(&lay, nv, sizeof(double));
-    ow = sphd__lay_add(&lay, 7 * nv, sizeof(double));
-    otf = sphd__lay_add(&lay, nt, sizeof(double));
-    ofa = sphd__lay_add(&lay, nt, sizeof(double));
-    ofx = sphd__lay_add(&lay, nv, 1);
-    ou = sphd__lay_add(&lay, nv, sizeof(uint32_t));
-    if (lay.bad) return SPHD_ERR_OVERFLOW;
-    if ((r = sphd__adj_build(&A, tris, nv, nt, alloc)) != SPHD_OK) return r;
-    blk = (char *)sphd__malloc(alloc, lay.total);
-    if (!blk) { sphd__adj_free(&A, alloc); return SPHD_ERR_NOMEM; }
+    if ((r = sphd__adj_build(&A, tris, nv, nt, al)) != SPHD_OK) return r;
+    blk = (char *)sphd__malloc(al, sphd__area_layout(o, nv, nt));
+    if (!blk) { sphd__adj_free(&A, al); return SPHD_ERR_NOMEM; }
     memset(&w, 0, sizeof w);
     w.nv = nv; w.nt = nt; w.t = tris;
-    w.V = (double *)(blk + oV); w.S = (double *)(blk + oS); w.Sn = (double *)(blk + oSn);
-    w.vel = (double *)(blk + ov);
-    w.T = (double *)(blk + oT);
-    w.C = (double *)(blk + oC);
-    w.rho = (double *)(blk + orh);
-    w.phi = (double *)(blk + op); w.b = (double *)(blk + ob); w.work = (double *)(blk + ow);
-    w.tf = (double *)(blk + otf);
-    w.fa = (double *)(blk + ofa);
-    w.fixed = (unsigned char *)(blk + ofx);
+    w.V = (double *)(blk + o[0]); w.S = (double *)(blk + o[1]); w.Sn = (double *)(blk + o[2]);
+    w.vel = (double *)(blk + o[3]); w.T = (double *)(blk + o[4]); w.C = (double *)(blk + o[5]);
+    w.rho = (double *)(blk + o[6]); w.phi = (double *)(blk + o[7]); w.b = (double *)(blk + o[8]);
+    w.work = (double *)(blk + o[9]); w.tf = (double *)(blk + o[10]);
+    w.fa = (double *)(blk + o[11]); w.fixed = (unsigned char *)(blk + o[12]);
     memset(&mi, 0, sizeof mi);
-    sphd__topology(&mi.topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + ou));
+    sphd__topology(&mi.topo, verts, nv, tris, nt, &A, (uint32_t *)(blk + o[13]));
     r = sphd__genus0_check(&mi.topo);
-    if (r == SPHD_OK) r = sphd__csr_build(&w.K, tris, nv, &A, alloc);
-    sphd__adj_free(&A, alloc);
-    if (r != SPHD_OK) { sphd__free(alloc, blk); return r; }
-    if ((r = sphd__ic_alloc(&w.L, &w.K, alloc)) != SPHD_OK) {
-        sphd__csr_free(&w.K, alloc);
-        sphd__free(alloc, blk);
+    if (r == SPHD_OK) r = sphd__csr_build(&w.K, tris, nv, &A, al);
+    sphd__adj_free(&A, al);
+    if (r != SPHD_OK) { sphd__free(al, blk); return r; }
+    if ((r = sphd__ic_alloc(&w.L, &w.K, al)) != SPHD_OK) {
+        sphd__csr_free(&w.K, al);
+        sphd__free(al, blk);
         return r;
     }
     sc = 1.0 / sphd__maxabs(verts, 3 * nv);
@@ -4481,16 +4813,47 @@ SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *
         if (mi.flipped) r = SPHD_ERR_ARG;   /* the start must be a valid map */
     }
     if (r == SPHD_OK) {
-        sphd__area_run(&w, &d, info);
+        sphd__area_run(&w, d, info);
         sphd__map_stats(&mw, &mi);
         info->area_log_mean = mi.area_log_mean; info->area_log_max = mi.area_log_max;
         info->angle_mean_deg = mi.angle_mean_deg; info->flipped = mi.flipped;
         for (i = 0; i < 3 * nv; i++) sphere[i] = (sphd_real)w.S[i];
     }
-    sphd__ic_free(&w.L, alloc);
-    sphd__csr_free(&w.K, alloc);
-    sphd__free(alloc, blk);
+    sphd__ic_free(&w.L, al);
+    sphd__csr_free(&w.K, al);
+    sphd__free(al, blk);
     return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_area_correct_ws(sphd_real *sphere, sphd_area_info *info,
+                                                const sphd_real *verts, size_t nv,
+                                                const uint32_t *tris, size_t nt,
+                                                const sphd_area_params *p, void *ws,
+                                                size_t ws_bytes)
+{
+    sphd_area_params d;
+    sphd_area_info tmp;
+    sphd__arena ar;
+    sphd_allocator al;
+    sphd_result r;
+    size_t i;
+    if (!info) info = &tmp;
+    memset(info, 0, sizeof *info);
+    if (!sphere) return SPHD_ERR_ARG;
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    for (i = 0; i < 3 * nv; i++) if (!sphd__finite((double)sphere[i])) return SPHD_ERR_NONFINITE;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_area_correct_workspace_size(nv, nt))) != SPHD_OK)
+        return r;
+    memset(&d, 0, sizeof d);
+    if (p) d = *p;
+    if (d.max_iter == 0) d.max_iter = 60;
+    if (!(d.tol > 0)) d.tol = 0.01;
+    if (!(d.min_gain > 0)) d.min_gain = 0.02;
+    if (!(d.cg_tol > 0)) d.cg_tol = 1e-7;
+    if (!(d.max_log_step > 0)) d.max_log_step = 1.0;
+    al = sphd__arena_init(&ar, ws, ws_bytes);
+    r = sphd__area_body(sphere, info, verts, nv, tris, nt, &d, &al);
+    return r == SPHD_ERR_NOMEM ? SPHD_ERR_WORKSPACE : r;   /* not reached: the size is a bound */
 }
 
 /* in-place Cholesky of the K x K row-major SPD matrix G (lower triangle); -1 if not SPD */
@@ -4512,21 +4875,42 @@ SPHD__PRIV int sphd__chol(double *G, size_t K)
     return 0;
 }
 
+/* the expansion's arrays: normal matrix G (K^2), right sides R (3 K), weights and unit points
+   (4 nv), one basis row Y (K reals); 0 on overflow */
+SPHD__PRIV size_t sphd__fit_layout(size_t *o, size_t nv, size_t K)
+{
+    sphd__lay lay = {0, 0};
+    if (nv > ((size_t)-1) / (4 * sizeof(double)) || K > 4096) return 0;
+    o[0] = sphd__lay_add(&lay, K * K, sizeof(double));
+    o[1] = sphd__lay_add(&lay, 3 * K, sizeof(double));
+    o[2] = sphd__lay_add(&lay, 4 * nv, sizeof(double));
+    o[3] = sphd__lay_add(&lay, K, sizeof(sphd_real));
+    return lay.bad ? 0 : lay.total;
+}
+
+SPH_DEMONS_DEF size_t sphd_sh_fit_workspace_size(size_t nv, const sphd_sh_params *p)
+{
+    size_t o[4], K = sphd_sh_count(p && p->degree ? p->degree : 12);
+    if (nv == 0 || K == 0) return 0;
+    return sphd__ws_need(sphd__fit_layout(o, nv, K));
+}
+
 /* Least squares as in Brechbuehler et al. 1995 (section 4) and SPHARM-PDM's expansion: the
    normal equations (B^T W B + reg D) c = B^T W x, B the basis at the vertices' sphere points,
    W their sphere areas (a quadrature of the sphere, so B^T W B ~ the identity when the points
    cover the sphere evenly), D = diag((l(l+1) / (L(L+1)))^2) times the mean diagonal. */
-SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
-                                       const sphd_real *sphere, size_t nv, const uint32_t *tris,
-                                       size_t nt, const sphd_sh_params *p,
-                                       const sphd_allocator *alloc)
+SPH_DEMONS_DEF sphd_result sphd_sh_fit_ws(sphd_real *coef, sphd_sh_info *info,
+                                          const sphd_real *verts, const sphd_real *sphere,
+                                          size_t nv, const uint32_t *tris, size_t nt,
+                                          const sphd_sh_params *p, void *ws, size_t ws_bytes)
 {
     sphd_sh_params d;
     sphd_sh_info tmp;
-    size_t K, i, j, f;
+    size_t K, i, j, f, o[4];
     double *G, *R, *wgt, *u, sc, mdiag = 0, ss = 0;
     sphd_real *Y;
     sphd_result r = SPHD_OK;
+    char *blk;
     if (!info) info = &tmp;
     memset(info, 0, sizeof *info);
     memset(&d, 0, sizeof d);
@@ -4543,16 +4927,15 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
         if (!sphd__finite((double)verts[i]) || !sphd__finite((double)sphere[i]))
             return SPHD_ERR_NONFINITE;
     if (nv < K) return SPHD_ERR_TOO_FEW;
-    if (nv > ((size_t)-1) / (4 * sizeof(double)) || K > 4096) return SPHD_ERR_OVERFLOW;
-    G = (double *)sphd__malloc(alloc, K * K * sizeof(double));
-    R = (double *)sphd__malloc(alloc, 3 * K * sizeof(double));
-    wgt = (double *)sphd__malloc(alloc, 4 * nv * sizeof(double));
-    Y = (sphd_real *)sphd__malloc(alloc, K * sizeof(sphd_real));
-    if (!G || !R || !wgt || !Y) { r = SPHD_ERR_NOMEM; goto done; }
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_sh_fit_workspace_size(nv, &d))) != SPHD_OK) return r;
+    blk = sphd__ws_align(ws);
+    sphd__fit_layout(o, nv, K);
+    G = (double *)(blk + o[0]); R = (double *)(blk + o[1]); wgt = (double *)(blk + o[2]);
+    Y = (sphd_real *)(blk + o[3]);
     u = wgt + nv;
     for (i = 0; i < nv; i++) {
         int ok = sphd__unit(u + 3 * i, sphere + 3 * i);
-        if (ok <= 0) { r = ok < 0 ? SPHD_ERR_NONFINITE : SPHD_ERR_DEGENERATE; goto done; }
+        if (ok <= 0) return ok < 0 ? SPHD_ERR_NONFINITE : SPHD_ERR_DEGENERATE;
         wgt[i] = (nt && !d.unweighted) ? 0 : 1;
     }
     if (nt && !d.unweighted) {
@@ -4589,7 +4972,7 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
             for (j = (size_t)l * l; j < (size_t)(l + 1) * (l + 1); j++) G[j*K+j] += add;
         }
     }
-    if (sphd__chol(G, K)) { r = SPHD_ERR_DEGENERATE; goto done; }
+    if (sphd__chol(G, K)) return SPHD_ERR_DEGENERATE;
     for (j = 0; j < K; j++) {   /* forward: L z = R, three columns */
         size_t k;
         int c;
@@ -4609,7 +4992,7 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
         }
     }
     for (j = 0; j < 3 * K; j++) {
-        if (!sphd__finite(R[j])) { r = SPHD_ERR_DEGENERATE; goto done; }
+        if (!sphd__finite(R[j])) return SPHD_ERR_DEGENERATE;
         coef[j] = (sphd_real)(R[j] / sc);
     }
     for (i = 0; i < nv; i++) {
@@ -4624,9 +5007,7 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
         if (sqrt(e2) > info->max) info->max = sqrt(e2);
     }
     info->rms = sqrt(ss / (double)nv);
-done:
-    sphd__free(alloc, G); sphd__free(alloc, R); sphd__free(alloc, wgt); sphd__free(alloc, Y);
-    return r;
+    return SPHD_OK;
 }
 
 /* the expansion on the icosphere's directions, turned by the ellipsoid's parameter rotation
@@ -4798,39 +5179,93 @@ SPHD__PRIV void sphd__spharm_rotate(sphd_spharm_info *info, double *x, const sph
     info->template_rms = bc;
 }
 
-SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info,
-                                       const sphd_real *verts, size_t nv, const uint32_t *tris,
-                                       size_t nt, const sphd_spharm_params *p,
-                                       const sphd_allocator *alloc)
+/* parameters resolved (degree 12, level 4); 0 when outside their ranges */
+SPHD__PRIV int sphd__spharm_params(sphd_spharm_params *d, const sphd_spharm_params *p)
+{
+    memset(d, 0, sizeof *d);
+    if (p) *d = *p;
+    if (d->degree == 0) d->degree = 12;
+    if (d->level == 0) d->level = 4;
+    return sphd_sh_count(d->degree) != 0 && d->level <= 7;
+}
+
+/* The chain's own arrays (sphere map, coefficients, icosphere, the template search's points),
+   then the largest of the map's, the correction's, the expansion's and the icosphere's
+   workspaces, which run one after the other on the rest. */
+SPH_DEMONS_DEF size_t sphd_spharm_workspace_size(size_t nv, size_t nt,
+                                                 const sphd_spharm_params *p)
+{
+    sphd_spharm_params d;
+    sphd_sh_params sp;
+    size_t t = 16, tail, m, a, f, c, nico = 0, tico = 0, K;
+    if (!sphd__spharm_params(&d, p) || !sphd__mesh_sizes_ok(nv, nt)) return 0;
+    K = sphd_sh_count(d.degree);
+    sphd_icosphere_counts(d.level, &nico, &tico);
+    t = sphd__arena_need(t, 3 * nv, sizeof(sphd_real));
+    t = sphd__arena_need(t, 3 * K, sizeof(sphd_real));
+    t = sphd__arena_need(t, 3 * nico, sizeof(sphd_real));
+    t = sphd__arena_need(t, 3 * tico, sizeof(uint32_t));
+    t = sphd__arena_need(t, 3 * nico, sizeof(double));
+    if (d.template_rotation) t = sphd__arena_need(t, 3 * 642, sizeof(double));
+    memset(&sp, 0, sizeof sp);
+    sp.degree = d.degree;
+    m = sphd_conformal_map_workspace_size(nv, nt);
+    a = sphd_area_correct_workspace_size(nv, nt);
+    f = sphd_sh_fit_workspace_size(nv, &sp);
+    c = sphd__ico_need(16, d.level);
+    if (!t || !m || !a || !f || !c) return 0;
+    tail = m;
+    if (!d.no_area_correction && a > tail) tail = a;
+    if (f > tail) tail = f;
+    if (c > tail) tail = c;
+    if (tail > ((size_t)-1) - t) return 0;
+    return t + tail;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_spharm_ws(sphd_real *points, sphd_spharm_info *info,
+                                          const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                          size_t nt, const sphd_spharm_params *p, void *ws,
+                                          size_t ws_bytes)
 {
     sphd_spharm_params d;
     sphd_spharm_info tmp;
     sphd_sh_params sp;
     sphd_mesh ico;
-    sphd_real *S = NULL, *coef = NULL;
-    size_t K, i, nico, tico;
+    sphd__arena ar;
+    sphd_allocator al;
+    sphd_real *S, *coef;
+    double *iv, *x = NULL;
+    size_t K, i, nico = 0, tico = 0, tail_bytes;
+    char *tail;
     sphd_result r;
     if (!info) info = &tmp;
     memset(info, 0, sizeof *info);
-    memset(&d, 0, sizeof d);
     memset(&ico, 0, sizeof ico);
-    if (p) d = *p;
-    if (d.degree == 0) d.degree = 12;
-    if (d.level == 0) d.level = 4;
+    if (!sphd__spharm_params(&d, p) || !points) return SPHD_ERR_ARG;
     K = sphd_sh_count(d.degree);
     info->level = d.level;
-    if (!points || K == 0 || d.level > 7 || sphd_icosphere_counts(d.level, &nico, &tico) != SPHD_OK)
-        return SPHD_ERR_ARG;
+    sphd_icosphere_counts(d.level, &nico, &tico);
     if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
     if (nv < K) return SPHD_ERR_TOO_FEW;
-    S = (sphd_real *)sphd__malloc(alloc, 3 * nv * sizeof(sphd_real));
-    coef = (sphd_real *)sphd__malloc(alloc, 3 * K * sizeof(sphd_real));
-    if (!S || !coef) { r = SPHD_ERR_NOMEM; goto done; }
-    if ((r = sphd_conformal_map(S, &info->map, verts, nv, tris, nt, &d.map, alloc)) != SPHD_OK)
-        goto done;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_spharm_workspace_size(nv, nt, &d))) != SPHD_OK)
+        return r;
+    al = sphd__arena_init(&ar, ws, ws_bytes);
+    S = (sphd_real *)sphd__malloc(&al, 3 * nv * sizeof(sphd_real));
+    coef = (sphd_real *)sphd__malloc(&al, 3 * K * sizeof(sphd_real));
+    ico.verts = (sphd_real *)sphd__malloc(&al, 3 * nico * sizeof(sphd_real));
+    ico.tris = (uint32_t *)sphd__malloc(&al, 3 * tico * sizeof(uint32_t));
+    iv = (double *)sphd__malloc(&al, 3 * nico * sizeof(double));
+    if (d.template_rotation) x = (double *)sphd__malloc(&al, 3 * 642 * sizeof(double));
+    if (!S || !coef || !ico.verts || !ico.tris || !iv || (d.template_rotation && !x))
+        return SPHD_ERR_WORKSPACE;   /* not reached: the size is a bound */
+    ico.nv = nico; ico.nt = tico;
+    tail = ar.base + ar.used;
+    tail_bytes = ar.cap - ar.used;
+    r = sphd_conformal_map_ws(S, &info->map, verts, nv, tris, nt, &d.map, tail, tail_bytes);
+    if (r != SPHD_OK) return r;
     if (!d.no_area_correction) {
-        if ((r = sphd_area_correct(S, &info->area, verts, nv, tris, nt, &d.area, alloc)) != SPHD_OK)
-            goto done;
+        r = sphd_area_correct_ws(S, &info->area, verts, nv, tris, nt, &d.area, tail, tail_bytes);
+        if (r != SPHD_OK) return r;
     } else {
         info->area.area_log_mean_before = info->area.area_log_mean = info->map.area_log_mean;
         info->area.area_log_max_before = info->area.area_log_max = info->map.area_log_max;
@@ -4838,27 +5273,69 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
     }
     memset(&sp, 0, sizeof sp);
     sp.degree = d.degree; sp.reg = d.reg;
-    if ((r = sphd_sh_fit(coef, &info->fit, verts, S, nv, tris, nt, &sp, alloc)) != SPHD_OK)
-        goto done;
+    r = sphd_sh_fit_ws(coef, &info->fit, verts, S, nv, tris, nt, &sp, tail, tail_bytes);
+    if (r != SPHD_OK) return r;
     if ((r = sphd_sh_ellipsoid(&info->ellipsoid, coef, d.degree, verts, nv, tris, nt)) != SPHD_OK)
-        goto done;
-    if ((r = sphd_icosphere(&ico, d.level, alloc)) != SPHD_OK) goto done;
+        return r;
+    al = sphd__arena_init(&ar, tail, tail_bytes);
+    if ((r = sphd__ico(iv, ico.tris, d.level, &al)) != SPHD_OK) return SPHD_ERR_WORKSPACE;
+    for (i = 0; i < 3 * nico; i++) ico.verts[i] = (sphd_real)iv[i];
     if (d.flip_template && !d.no_align) {
         for (i = 0; i < 3 * nico; i++)
-            if (!sphd__finite((double)d.flip_template[i])) { r = SPHD_ERR_NONFINITE; goto done; }
-        if (d.template_rotation) {
-            double *x = (double *)sphd__malloc(alloc, 3 * 642 * sizeof(double));
-            if (!x) { r = SPHD_ERR_NOMEM; goto done; }
+            if (!sphd__finite((double)d.flip_template[i])) return SPHD_ERR_NONFINITE;
+        if (d.template_rotation)
             sphd__spharm_rotate(info, x, coef, d.degree, &ico, d.flip_template,
                                 d.template_rotation == 2);
-            sphd__free(alloc, x);
-        } else sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
+        else sphd__spharm_flip(info, points, coef, d.degree, &ico, d.flip_template);
     }
     sphd__spharm_sample(points, coef, d.degree, &ico, &info->ellipsoid, d.no_align, d.object_frame);
     info->npoints = nico;
-done:
-    sphd_mesh_free(&ico);
-    sphd__free(alloc, S); sphd__free(alloc, coef);
+    return SPHD_OK;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *info,
+                                             const sphd_real *verts, size_t nv,
+                                             const uint32_t *tris, size_t nt,
+                                             const sphd_area_params *p, const sphd_allocator *alloc)
+{
+    size_t need = sphd_area_correct_workspace_size(nv, nt);
+    sphd_result r = sphd_area_correct_ws(sphere, info, verts, nv, tris, nt, p, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_area_correct_ws(sphere, info, verts, nv, tris, nt, p, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
+                                       const sphd_real *sphere, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_sh_params *p,
+                                       const sphd_allocator *alloc)
+{
+    size_t need = sphd_sh_fit_workspace_size(nv, p);
+    sphd_result r = sphd_sh_fit_ws(coef, info, verts, sphere, nv, tris, nt, p, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_sh_fit_ws(coef, info, verts, sphere, nv, tris, nt, p, ws, need);
+    sphd__free(alloc, ws);
+    return r;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info,
+                                       const sphd_real *verts, size_t nv, const uint32_t *tris,
+                                       size_t nt, const sphd_spharm_params *p,
+                                       const sphd_allocator *alloc)
+{
+    size_t need = sphd_spharm_workspace_size(nv, nt, p);
+    sphd_result r = sphd_spharm_ws(points, info, verts, nv, tris, nt, p, NULL, 0);
+    void *ws;
+    if (r != SPHD_ERR_WORKSPACE) return r;
+    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
+    r = sphd_spharm_ws(points, info, verts, nv, tris, nt, p, ws, need);
+    sphd__free(alloc, ws);
     return r;
 }
 #endif /* SPH_DEMONS_NO_MALLOC */

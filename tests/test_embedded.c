@@ -2,7 +2,7 @@
    the header has the switch), run on the host: every header in one translation unit, each
    doing real work with workspaces that are static arrays (no heap). ccbd.h under CCBD_NO_MALLOC
    still has its allocating calls and needs a caller allocator: a bump allocator over a static
-   arena here. sph_demons.h (0.4.0): QEM and the conformal map through their _ws forms. */
+   arena here. sph_demons.h (0.5.0): every method call through its _ws form. */
 #include "test_util.h"
 
 #define SIMPLEX_MESH_USE_FLOAT
@@ -208,6 +208,67 @@ static void test_ssm_pca(void **state)
 /* sph_demons.h: the no-malloc API, and QEM and the conformal map on the static arena (_ws). */
 static sphd_real g_sv[3 * MAXV], g_sphere[3 * MAXV];
 static uint32_t g_st[3 * MAXT], g_src[MAXV];
+/* sph_demons.h 0.5.0: the other _ws forms on the static arena, on the ellipsoid (g_sv) and its
+   conformal map (g_sphere): curvature, landmark choosers, Delaunay, area correction, expansion,
+   SPHARM, and the transfer with the reference's map computed inside. */
+static sphd_real g_H[MAXV], g_S2[3 * MAXV], g_hp[3 * 162];
+static uint32_t g_dt[3 * (2 * MAXV - 4)];
+static void sph_demons_more(void)
+{
+    size_t need, i, n = 0, nt = 0; uint32_t ids[40], seeds[1] = {0}, tri[4], rid[4] = {0, 50, 300, 600};
+    sphd_real coef[3 * 16], pts[12], bary[12]; double hm = 0, size = 0;
+    sphd_area_info ai; sphd_sh_params sp; sphd_sh_info si; sphd_spharm_params hp; sphd_spharm_info hi;
+    sphd_surface rs, ss; sphd_demons_params dp; sphd_transfer_info ti;
+    for (i = 0; i < 3 * g_nv; ++i) if (fabs((double)g_sv[i]) > size) size = fabs((double)g_sv[i]);
+    need = sphd_mean_curvature_workspace_size(g_nv, g_nt);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_mean_curvature_ws(g_H, g_sv, g_nv, g_t, g_nt, 2, arena.b, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_mean_curvature_ws(g_H, g_sv, g_nv, g_t, g_nt, 2, arena.b, need), SPHD_OK);
+    for (i = 0; i < g_nv; ++i) hm += (double)g_H[i] / (double)g_nv;
+    assert_true(hm > 0);   /* a convex closed surface: positive mean curvature */
+    need = sphd_curvature_landmarks_workspace_size(g_nv, g_nt);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_curvature_landmarks_ws(ids, &n, g_sv, g_nv, g_t, g_nt, 6, arena.b, need), SPHD_OK);
+    assert_true(n >= 2 && n <= 6);
+    need = sphd_farthest_points_workspace_size(g_nv);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_farthest_points_ws(ids, g_sv, g_nv, seeds, 1, 40, arena.b, need), SPHD_OK);
+    for (i = 1; i < 40; ++i) assert_true(ids[i] != ids[0]);
+    need = sphd_sphere_delaunay_workspace_size(g_nv);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_sphere_delaunay_ws(g_dt, &nt, g_sphere, g_nv, arena.b, need), SPHD_OK);
+    assert_int_equal(nt, 2 * g_nv - 4);
+    memcpy(g_S2, g_sphere, 3 * g_nv * sizeof(sphd_real));
+    need = sphd_area_correct_workspace_size(g_nv, g_nt);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_area_correct_ws(g_S2, &ai, g_sv, g_nv, g_t, g_nt, NULL, arena.b, need), SPHD_OK);
+    assert_true(ai.area_log_mean <= ai.area_log_mean_before);
+    assert_int_equal(ai.flipped, 0);
+    memset(&sp, 0, sizeof sp); sp.degree = 3;
+    need = sphd_sh_fit_workspace_size(g_nv, &sp);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_sh_fit_ws(coef, &si, g_sv, g_S2, g_nv, g_t, g_nt, &sp, arena.b, need), SPHD_OK);
+    assert_true(si.rms > 0 && si.rms < 0.05 * size);   /* an ellipsoid: degree 1 is nearly all */
+    memset(&hp, 0, sizeof hp); hp.degree = 3; hp.level = 2;
+    need = sphd_spharm_workspace_size(g_nv, g_nt, &hp);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_spharm_ws(g_hp, &hi, g_sv, g_nv, g_t, g_nt, &hp, arena.b, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_spharm_ws(g_hp, &hi, g_sv, g_nv, g_t, g_nt, &hp, arena.b, need), SPHD_OK);
+    assert_int_equal(hi.npoints, 162);
+    rs.verts = g_sv; rs.sphere = NULL; rs.nv = g_nv; rs.tris = g_t; rs.nt = g_nt; rs.feature = NULL;
+    ss = rs; ss.sphere = g_sphere;
+    memset(&dp, 0, sizeof dp);
+    dp.nlevels = 2; dp.levels[0] = 2; dp.levels[1] = 3;
+    assert_int_equal(sphd_transfer_workspace_size(&need, &rs, &ss, &dp), SPHD_OK);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_transfer_ws(pts, tri, bary, &ti, &rs, rid, 4, &ss, &dp, arena.b, need), SPHD_OK);
+    for (i = 0; i < 12; ++i) {   /* the surface onto itself: each id comes back near its vertex */
+        double e = (double)pts[i] - (double)g_sv[3 * rid[i / 3] + i % 3];
+        assert_true(fabs(e) < 0.05 * size);
+    }
+    assert_int_equal(ti.ref_map.flipped, 0);
+}
+
 static void test_sph_demons(void **state)
 {
     size_t nv, nt, need, i, j, nvo = 0, nto = 0, kept = 0; sphd_topology T; char msg[160];
@@ -266,6 +327,7 @@ static void test_sph_demons(void **state)
         assert_true(fabs((double)o[2] - 1) < 0.05);   /* the north pole stays near itself */
         assert_true(di.cost_end[1] < 0.05);
     }
+    sph_demons_more();
 }
 
 /* ccbd.h: the caller's allocator over a static arena (bump, frees counted). */

@@ -835,6 +835,13 @@ static int sp_transfer(void *c, fa *st)
     sphd_real pts[9], bary[9]; FA_INIT(a, st);
     return sphd_transfer(pts, tri, bary, NULL, &x->fs, ids, 3, &x->ms, &p, &a);
 }
+static int sp_transfer_maps(void *c, fa *st)   /* both sphere maps computed inside: one block each */
+{
+    sphd_allocator a; sp_ctx *x = (sp_ctx *)c; sphd_demons_params p = small_demons(); uint32_t ids[3] = {1, 40, 90};
+    sphd_surface fs = x->fs, ms = x->ms; sphd_real pts[9]; FA_INIT(a, st);
+    fs.sphere = NULL; ms.sphere = NULL;
+    return sphd_transfer(pts, NULL, NULL, NULL, &fs, ids, 3, &ms, &p, &a);
+}
 static int sp_area(void *c, fa *st)
 {
     sphd_allocator a; sp_ctx *x = (sp_ctx *)c; sphd_area_params p; FA_INIT(a, st);
@@ -886,6 +893,7 @@ static void test_faults_sph_demons(void **state)
     fa_run("sphd_mean_curvature", sp_curv, &c, b, 2);
     fa_run("sphd_demons", sp_demons, &c, b, 3);
     fa_run("sphd_transfer", sp_transfer, &c, b, 3);
+    fa_run("sphd_transfer (maps)", sp_transfer_maps, &c, b, 2);
     memcpy(c.A, c.S, sizeof c.S);
     {
         buf ab[3]; ab[0] = b[0]; ab[1] = b[1]; ab[2].p = c.A; ab[2].n = sizeof c.A; ab[2].inout = 1;

@@ -74,7 +74,7 @@ static void test_codes(void **state)
         {SPHD_ERR_WORKSPACE, -9, "workspace too small"}};
     (void)state;
     tu_check_codes(t, sizeof t / sizeof t[0], str_, "unknown sphd_result");
-    assert_int_equal(SPH_DEMONS_VERSION, 400);
+    assert_int_equal(SPH_DEMONS_VERSION, 500);
 }
 
 static void test_icosphere(void **state)
@@ -1160,6 +1160,128 @@ static void test_ws_forms(void **state)
     tfree(&m);
 }
 
+/* 0.5.0's _ws forms (curvature, landmark choosers, Delaunay, transfer): the same bytes as the
+   allocating forms, at an unaligned workspace of exactly the query's size; WORKSPACE, with the
+   outputs untouched, one byte below it and without one; 0 from the queries on invalid sizes */
+static void test_ws_forms_more(void **state)
+{
+    tmesh m;
+    dsetup d;
+    sphd_surface fs, ms;
+    sphd_demons_params dp;
+    size_t need, n1 = 0, n2 = 0, k;
+    unsigned char *ws;
+    sphd_real *H1, *H2, *S, P1[3 * 6], P2[3 * 6], B1[3 * 6], B2[3 * 6];
+    uint32_t i1[40], i2[40], seeds[2] = {5, 90}, *t1, *t2, ids[6] = {0, 7, 33, 80, 120, 161};
+    uint32_t f1[6], f2[6];
+    sphd_transfer_info xa, xb;
+    (void)state;
+    bumpy_ico(&m, 3);
+    H1 = (sphd_real *)malloc(m.nv * sizeof(sphd_real));
+    H2 = (sphd_real *)malloc(m.nv * sizeof(sphd_real));
+    /* mean curvature */
+    need = sphd_mean_curvature_workspace_size(m.nv, m.nt);
+    assert_true(need >= 11 * m.nv * sizeof(double));
+    assert_int_equal(sphd_mean_curvature_workspace_size(0, m.nt), 0);
+    assert_int_equal(sphd_mean_curvature_workspace_size(m.nv, 0), 0);
+    ws = (unsigned char *)malloc(need + 3);
+    assert_int_equal(sphd_mean_curvature(H1, m.v, m.nv, m.t, m.nt, 3, NULL), SPHD_OK);
+    assert_int_equal(sphd_mean_curvature_ws(H2, m.v, m.nv, m.t, m.nt, 3, ws + 3, need), SPHD_OK);
+    assert_memory_equal(H1, H2, m.nv * sizeof(sphd_real));
+    H2[0] = 7;
+    assert_int_equal(sphd_mean_curvature_ws(H2, m.v, m.nv, m.t, m.nt, 3, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(sphd_mean_curvature_ws(H2, m.v, m.nv, m.t, m.nt, 3, NULL, need), SPHD_ERR_WORKSPACE);
+    assert_true(H2[0] == 7);
+    assert_int_equal(sphd_mean_curvature_ws(NULL, m.v, m.nv, m.t, m.nt, 3, ws, need), SPHD_ERR_ARG);
+    free(ws);
+    /* curvature landmarks */
+    need = sphd_curvature_landmarks_workspace_size(m.nv, m.nt);
+    assert_true(need > sphd_mean_curvature_workspace_size(m.nv, m.nt));
+    ws = (unsigned char *)malloc(need + 5);
+    assert_int_equal(sphd_curvature_landmarks(i1, &n1, m.v, m.nv, m.t, m.nt, 8, NULL), SPHD_OK);
+    assert_int_equal(sphd_curvature_landmarks_ws(i2, &n2, m.v, m.nv, m.t, m.nt, 8, ws + 5, need), SPHD_OK);
+    assert_true(n1 > 0 && n1 == n2);
+    assert_memory_equal(i1, i2, n1 * sizeof(uint32_t));
+    assert_int_equal(sphd_curvature_landmarks_ws(i2, &n2, m.v, m.nv, m.t, m.nt, 8, ws, need - 1),
+                     SPHD_ERR_WORKSPACE);
+    assert_int_equal(n2, 0);
+    free(ws);
+    /* farthest points */
+    need = sphd_farthest_points_workspace_size(m.nv);
+    assert_true(need >= m.nv * sizeof(double));
+    assert_int_equal(sphd_farthest_points_workspace_size(0), 0);
+    ws = (unsigned char *)malloc(need + 1);
+    assert_int_equal(sphd_farthest_points(i1, m.v, m.nv, seeds, 2, 40, NULL), SPHD_OK);
+    memset(i2, 0, sizeof i2);
+    assert_int_equal(sphd_farthest_points_ws(i2, m.v, m.nv, seeds, 2, 40, ws + 1, need), SPHD_OK);
+    assert_memory_equal(i1, i2, sizeof i1);
+    assert_int_equal(sphd_farthest_points_ws(i2, m.v, m.nv, seeds, 2, 40, ws, need - 1), SPHD_ERR_WORKSPACE);
+    seeds[1] = (uint32_t)m.nv;   /* argument errors come before the workspace's */
+    assert_int_equal(sphd_farthest_points_ws(i2, m.v, m.nv, seeds, 2, 40, NULL, 0), SPHD_ERR_ARG);
+    free(ws);
+    /* spherical Delaunay of the icosphere's points (the sphere of the bumpy mesh) */
+    S = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    for (k = 0; k < m.nv; k++) {
+        double r = sqrt((double)m.v[3*k] * m.v[3*k] / 2.25 + (double)m.v[3*k+1] * m.v[3*k+1] +
+                        (double)m.v[3*k+2] * m.v[3*k+2]);
+        S[3*k] = (sphd_real)(m.v[3*k] / 1.5 / r); S[3*k+1] = (sphd_real)(m.v[3*k+1] / r);
+        S[3*k+2] = (sphd_real)(m.v[3*k+2] / r);
+    }
+    need = sphd_sphere_delaunay_workspace_size(m.nv);
+    assert_int_equal(sphd_sphere_delaunay_workspace_size(3), 0);
+    assert_int_equal(sphd_sphere_delaunay_workspace_size((size_t)0x40000000u), 0);
+    ws = (unsigned char *)malloc(need + 7);
+    t1 = (uint32_t *)malloc(3 * (2 * m.nv - 4) * sizeof(uint32_t));
+    t2 = (uint32_t *)malloc(3 * (2 * m.nv - 4) * sizeof(uint32_t));
+    assert_int_equal(sphd_sphere_delaunay(t1, &n1, S, m.nv, NULL), SPHD_OK);
+    assert_int_equal(sphd_sphere_delaunay_ws(t2, &n2, S, m.nv, ws + 7, need), SPHD_OK);
+    assert_int_equal(n1, 2 * m.nv - 4);
+    assert_int_equal(n2, n1);
+    assert_memory_equal(t1, t2, 3 * n1 * sizeof(uint32_t));
+    assert_int_equal(sphd_sphere_delaunay_ws(t2, &n2, S, m.nv, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_int_equal(n2, 0);
+    free(ws); free(t1); free(t2); free(S);
+    free(H1); free(H2);
+    tfree(&m);
+
+    /* transfer: with both sphere maps given (exact size) and with the reference's computed here
+       (the locator bound) */
+    dsetup_make(&d);
+    fs.verts = d.a.v; fs.sphere = d.sa; fs.nv = d.a.nv; fs.tris = d.a.t; fs.nt = d.a.nt; fs.feature = NULL;
+    ms.verts = d.b.v; ms.sphere = d.sb; ms.nv = d.b.nv; ms.tris = d.b.t; ms.nt = d.b.nt; ms.feature = NULL;
+    memset(&dp, 0, sizeof dp);
+    dp.nlevels = 2; dp.levels[0] = 2; dp.levels[1] = 3; dp.iters[0] = 4; dp.iters[1] = 2;
+    for (k = 0; k < 2; k++) {
+        size_t dneed = 0;
+        if (k == 1) fs.sphere = NULL;
+        assert_int_equal(sphd_transfer_workspace_size(&need, &fs, &ms, &dp), SPHD_OK);
+        if (k == 0) {   /* demons' workspace and the read-back locator */
+            assert_int_equal(sphd_demons_workspace_size(&dneed, &fs, &ms, &dp), SPHD_OK);
+            assert_true(need > dneed);
+        }
+        ws = (unsigned char *)malloc(need + 3);
+        assert_int_equal(sphd_transfer(P1, f1, B1, &xa, &fs, ids, 6, &ms, &dp, NULL), SPHD_OK);
+        memset(P2, 0, sizeof P2);
+        assert_int_equal(sphd_transfer_ws(P2, f2, B2, &xb, &fs, ids, 6, &ms, &dp, ws + 3, need), SPHD_OK);
+        assert_memory_equal(P1, P2, sizeof P1);
+        assert_memory_equal(f1, f2, sizeof f1);
+        assert_memory_equal(B1, B2, sizeof B1);
+        assert_memory_equal(xa.demons.cost_end, xb.demons.cost_end, sizeof xa.demons.cost_end);
+        assert_true(xa.ref_map.angle_mean_deg == xb.ref_map.angle_mean_deg);
+        assert_true(k == 0 || xb.ref_map.angle_mean_deg > 0);   /* the map was computed */
+        P2[0] = 9;
+        assert_int_equal(sphd_transfer_ws(P2, f2, B2, &xb, &fs, ids, 6, &ms, &dp, ws, need - 1),
+                         SPHD_ERR_WORKSPACE);
+        assert_true(P2[0] == 9);
+        free(ws);
+    }
+    assert_int_equal(sphd_transfer_workspace_size(NULL, &fs, &ms, &dp), SPHD_ERR_ARG);
+    assert_int_equal(sphd_transfer_workspace_size(&need, &fs, NULL, &dp), SPHD_ERR_ARG);
+    dp.levels[0] = 9;
+    assert_int_equal(sphd_transfer_workspace_size(&need, &fs, &ms, &dp), SPHD_ERR_ARG);
+    dsetup_free(&d);
+}
+
 static void test_nomem(void **state)
 {
     tmesh m = ico(2);
@@ -1271,6 +1393,7 @@ int main(void)
         cmocka_unit_test(test_huge_values),
         cmocka_unit_test(test_ws_forms),
         cmocka_unit_test(test_demons_ws),
+        cmocka_unit_test(test_ws_forms_more),
         cmocka_unit_test(test_nomem),
         cmocka_unit_test(test_allocator),
     };

@@ -91,7 +91,7 @@ static void test_codes(void **state)
     (void)state;
     assert_int_equal(SPHD_ERR_TOO_FEW, -7);
     assert_string_equal(sphd_result_string(SPHD_ERR_TOO_FEW), "too few elements for the method");
-    assert_int_equal(SPH_DEMONS_VERSION, 400);
+    assert_int_equal(SPH_DEMONS_VERSION, 500);
     assert_int_equal((int)sphd_sh_count(0), 1);
     assert_int_equal((int)sphd_sh_count(12), 169);
     assert_int_equal((int)sphd_sh_count(SPHD_SH_MAX_DEGREE + 1), 0);
@@ -455,6 +455,85 @@ static void test_refusals(void **state)
     free(P); tfree(&m); tfree(&small);
 }
 
+/* 0.5.0's _ws forms of the area correction, the expansion and the chain: the same bytes as the
+   allocating forms at an unaligned workspace of exactly the query's size, WORKSPACE (outputs
+   untouched) one byte below it; the queries 0 on invalid sizes */
+static void test_ws_forms(void **state)
+{
+    tmesh m = synth_base(SYNTH_BEAN, 500);
+    sphd_real *S0 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real *S1 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real *S2 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+    sphd_real c1[3 * 49], c2[3 * 49], P1[3 * 162], P2[3 * 162];
+    sphd_area_info a1, a2;
+    sphd_sh_params sp;
+    sphd_sh_info f1, f2;
+    sphd_spharm_params hp;
+    sphd_spharm_info h1, h2;
+    unsigned char *ws;
+    size_t need;
+    int pass;
+    (void)state;
+    assert_int_equal(sphd_conformal_map(S0, NULL, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    /* area correction (in place on a copy of the map) */
+    need = sphd_area_correct_workspace_size(m.nv, m.nt);
+    assert_true(need > 0);
+    assert_int_equal(sphd_area_correct_workspace_size(0, m.nt), 0);
+    ws = (unsigned char *)malloc(need + 3);
+    memcpy(S1, S0, 3 * m.nv * sizeof(sphd_real));
+    memcpy(S2, S0, 3 * m.nv * sizeof(sphd_real));
+    assert_int_equal(sphd_area_correct(S1, &a1, m.v, m.nv, m.t, m.nt, NULL, NULL), SPHD_OK);
+    assert_int_equal(sphd_area_correct_ws(S2, &a2, m.v, m.nv, m.t, m.nt, NULL, ws + 3, need), SPHD_OK);
+    assert_memory_equal(S1, S2, 3 * m.nv * sizeof(sphd_real));
+    assert_true(a1.area_log_mean == a2.area_log_mean && a1.iters == a2.iters && a2.iters > 0);
+    memcpy(S2, S0, 3 * m.nv * sizeof(sphd_real));
+    assert_int_equal(sphd_area_correct_ws(S2, &a2, m.v, m.nv, m.t, m.nt, NULL, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_memory_equal(S2, S0, 3 * m.nv * sizeof(sphd_real));
+    free(ws);
+    /* expansion at degree 6 on the corrected map */
+    memset(&sp, 0, sizeof sp);
+    sp.degree = 6;
+    need = sphd_sh_fit_workspace_size(m.nv, &sp);
+    assert_true(need >= 49 * 49 * sizeof(double));
+    assert_true(sphd_sh_fit_workspace_size(m.nv, NULL) > need);   /* default degree 12 */
+    sp.degree = SPHD_SH_MAX_DEGREE + 1;
+    assert_int_equal(sphd_sh_fit_workspace_size(m.nv, &sp), 0);
+    sp.degree = 6;
+    ws = (unsigned char *)malloc(need + 5);
+    assert_int_equal(sphd_sh_fit(c1, &f1, m.v, S1, m.nv, m.t, m.nt, &sp, NULL), SPHD_OK);
+    assert_int_equal(sphd_sh_fit_ws(c2, &f2, m.v, S1, m.nv, m.t, m.nt, &sp, ws + 5, need), SPHD_OK);
+    assert_memory_equal(c1, c2, sizeof c1);
+    assert_true(f1.rms == f2.rms && f2.rms > 0);
+    c2[0] = 4;
+    assert_int_equal(sphd_sh_fit_ws(c2, &f2, m.v, S1, m.nv, m.t, m.nt, &sp, ws, need - 1), SPHD_ERR_WORKSPACE);
+    assert_true(c2[0] == 4);
+    free(ws);
+    /* the chain: without a template (its output then the template), then with the template
+       rotation (its own 642-point block) */
+    for (pass = 0; pass < 2; pass++) {
+        sphd_real *want = pass ? P2 : P1, Q[3 * 162];
+        memset(&hp, 0, sizeof hp);
+        hp.degree = 6; hp.level = 2; hp.object_frame = 1;
+        if (pass) { hp.flip_template = P1; hp.template_rotation = 1; }
+        need = sphd_spharm_workspace_size(m.nv, m.nt, &hp);
+        assert_true(need > sphd_conformal_map_workspace_size(m.nv, m.nt));
+        ws = (unsigned char *)malloc(need + 1);
+        assert_int_equal(sphd_spharm(want, &h1, m.v, m.nv, m.t, m.nt, &hp, NULL), SPHD_OK);
+        assert_int_equal(sphd_spharm_ws(Q, &h2, m.v, m.nv, m.t, m.nt, &hp, ws + 1, need), SPHD_OK);
+        assert_memory_equal(Q, want, sizeof Q);
+        assert_true(h1.fit.rms == h2.fit.rms && h1.template_rms == h2.template_rms);
+        assert_true(pass == 0 || h2.template_rms > 0);
+        assert_int_equal(h2.npoints, 162);
+        Q[0] = 3;
+        assert_int_equal(sphd_spharm_ws(Q, &h2, m.v, m.nv, m.t, m.nt, &hp, ws, need - 1), SPHD_ERR_WORKSPACE);
+        assert_true(Q[0] == 3);
+        free(ws);
+    }
+    hp.level = 8;
+    assert_int_equal(sphd_spharm_workspace_size(m.nv, m.nt, &hp), 0);
+    free(S0); free(S1); free(S2); tfree(&m);
+}
+
 /* every allocation of the chain failing in turn: NOMEM and no leak (cmocka counts blocks) */
 static void test_nomem(void **state)
 {
@@ -475,7 +554,7 @@ static void test_nomem(void **state)
         if (k >= tu_alloc_count) { assert_int_equal(r, SPHD_OK); break; }
         assert_int_equal(r, SPHD_ERR_NOMEM);
     }
-    assert_true(k > 5);
+    assert_int_equal(k, 1);   /* since 0.5.0 the chain allocates its one workspace */
     free(V); tfree(&m);
 }
 
@@ -569,6 +648,7 @@ int main(void)
         cmocka_unit_test(test_rotation_invariance),
         cmocka_unit_test(test_flip_template),
         cmocka_unit_test(test_refusals),
+        cmocka_unit_test(test_ws_forms),
         cmocka_unit_test(test_nomem),
         cmocka_unit_test(test_tool),
     };
