@@ -1899,6 +1899,22 @@ SPHD__PRIV void sphd__free(const sphd_allocator *al, void *p)
     else SPH_DEMONS_FREE(p, al ? al->user : NULL);
 #endif
 }
+/* The allocating form of a _ws call (the body of a function returning sphd_result): the call
+   without a workspace checks the arguments (WORKSPACE when they are fine), then it runs once more
+   on an allocated workspace of the query's size. call names the workspace ws, ws_bytes. */
+#define SPHD__ALLOCATING(alloc, need, call)                                                    \
+    do {                                                                                       \
+        size_t ws_bytes = 0, sphd__need = (need);                                              \
+        void *ws = NULL;                                                                       \
+        sphd_result sphd__r = (call);                                                          \
+        if (sphd__r != SPHD_ERR_WORKSPACE) return sphd__r;                                     \
+        if (!(ws = sphd__malloc(alloc, sphd__need))) return SPHD_ERR_NOMEM;                    \
+        ws_bytes = sphd__need;                                                                 \
+        sphd__r = (call);                                                                      \
+        sphd__free(alloc, ws);                                                                 \
+        return sphd__r;                                                                        \
+    } while (0)
+
 SPHD__PRIV sphd_allocator sphd__copy_alloc(const sphd_allocator *al)
 {
     sphd_allocator a;
@@ -3119,20 +3135,8 @@ SPH_DEMONS_DEF sphd_result sphd_conformal_map(sphd_real *sphere, sphd_map_info *
                                               const uint32_t *tris, size_t nt,
                                               const sphd_map_params *p, const sphd_allocator *alloc)
 {
-    sphd_map_info tmp;
-    size_t need;
-    void *ws;
-    sphd_result r;
-    if (!info) info = &tmp;
-    memset(info, 0, sizeof *info);
-    if (!sphere) return SPHD_ERR_ARG;
-    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    if ((need = sphd_conformal_map_workspace_size(nv, nt)) == 0) return SPHD_ERR_OVERFLOW;
-    ws = sphd__malloc(alloc, need);
-    if (!ws) return SPHD_ERR_NOMEM;
-    r = sphd_conformal_map_ws(sphere, info, verts, nv, tris, nt, p, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_conformal_map_workspace_size(nv, nt),
+                     sphd_conformal_map_ws(sphere, info, verts, nv, tris, nt, p, ws, ws_bytes));
 }
 #endif
 
@@ -3525,20 +3529,12 @@ SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay_ws(uint32_t *tris, size_t *nt,
 }
 
 #ifndef SPH_DEMONS_NO_MALLOC
-/* The allocating forms: the _ws call without a workspace checks the arguments (WORKSPACE when
-   they are fine), then once more on an allocated workspace of the query's size. */
 SPH_DEMONS_DEF sphd_result sphd_mean_curvature(sphd_real *H, const sphd_real *verts, size_t nv,
                                                const uint32_t *tris, size_t nt,
                                                unsigned smooth_iters, const sphd_allocator *alloc)
 {
-    size_t need = sphd_mean_curvature_workspace_size(nv, nt);
-    sphd_result r = sphd_mean_curvature_ws(H, verts, nv, tris, nt, smooth_iters, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_mean_curvature_ws(H, verts, nv, tris, nt, smooth_iters, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_mean_curvature_workspace_size(nv, nt),
+                     sphd_mean_curvature_ws(H, verts, nv, tris, nt, smooth_iters, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
@@ -3546,41 +3542,23 @@ SPH_DEMONS_DEF sphd_result sphd_curvature_landmarks(uint32_t *ids, size_t *n,
                                                     const uint32_t *tris, size_t nt, size_t want,
                                                     const sphd_allocator *alloc)
 {
-    size_t need = sphd_curvature_landmarks_workspace_size(nv, nt);
-    sphd_result r = sphd_curvature_landmarks_ws(ids, n, verts, nv, tris, nt, want, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_curvature_landmarks_ws(ids, n, verts, nv, tris, nt, want, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_curvature_landmarks_workspace_size(nv, nt),
+                     sphd_curvature_landmarks_ws(ids, n, verts, nv, tris, nt, want, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF sphd_result sphd_farthest_points(uint32_t *ids, const sphd_real *verts, size_t nv,
                                                 const uint32_t *seeds, size_t nseed, size_t want,
                                                 const sphd_allocator *alloc)
 {
-    size_t need = sphd_farthest_points_workspace_size(nv);
-    sphd_result r = sphd_farthest_points_ws(ids, verts, nv, seeds, nseed, want, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_farthest_points_ws(ids, verts, nv, seeds, nseed, want, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_farthest_points_workspace_size(nv),
+                     sphd_farthest_points_ws(ids, verts, nv, seeds, nseed, want, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF sphd_result sphd_sphere_delaunay(uint32_t *tris, size_t *nt, const sphd_real *pts,
                                                 size_t n, const sphd_allocator *alloc)
 {
-    size_t need = sphd_sphere_delaunay_workspace_size(n);
-    sphd_result r = sphd_sphere_delaunay_ws(tris, nt, pts, n, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_sphere_delaunay_ws(tris, nt, pts, n, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_sphere_delaunay_workspace_size(n),
+                     sphd_sphere_delaunay_ws(tris, nt, pts, n, ws, ws_bytes));
 }
 #endif /* SPH_DEMONS_NO_MALLOC */
 
@@ -5299,14 +5277,8 @@ SPH_DEMONS_DEF sphd_result sphd_area_correct(sphd_real *sphere, sphd_area_info *
                                              const uint32_t *tris, size_t nt,
                                              const sphd_area_params *p, const sphd_allocator *alloc)
 {
-    size_t need = sphd_area_correct_workspace_size(nv, nt);
-    sphd_result r = sphd_area_correct_ws(sphere, info, verts, nv, tris, nt, p, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_area_correct_ws(sphere, info, verts, nv, tris, nt, p, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_area_correct_workspace_size(nv, nt),
+                     sphd_area_correct_ws(sphere, info, verts, nv, tris, nt, p, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, const sphd_real *verts,
@@ -5314,14 +5286,8 @@ SPH_DEMONS_DEF sphd_result sphd_sh_fit(sphd_real *coef, sphd_sh_info *info, cons
                                        size_t nt, const sphd_sh_params *p,
                                        const sphd_allocator *alloc)
 {
-    size_t need = sphd_sh_fit_workspace_size(nv, p);
-    sphd_result r = sphd_sh_fit_ws(coef, info, verts, sphere, nv, tris, nt, p, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_sh_fit_ws(coef, info, verts, sphere, nv, tris, nt, p, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_sh_fit_workspace_size(nv, p),
+                     sphd_sh_fit_ws(coef, info, verts, sphere, nv, tris, nt, p, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info,
@@ -5329,14 +5295,8 @@ SPH_DEMONS_DEF sphd_result sphd_spharm(sphd_real *points, sphd_spharm_info *info
                                        size_t nt, const sphd_spharm_params *p,
                                        const sphd_allocator *alloc)
 {
-    size_t need = sphd_spharm_workspace_size(nv, nt, p);
-    sphd_result r = sphd_spharm_ws(points, info, verts, nv, tris, nt, p, NULL, 0);
-    void *ws;
-    if (r != SPHD_ERR_WORKSPACE) return r;
-    if (!(ws = sphd__malloc(alloc, need))) return SPHD_ERR_NOMEM;
-    r = sphd_spharm_ws(points, info, verts, nv, tris, nt, p, ws, need);
-    sphd__free(alloc, ws);
-    return r;
+    SPHD__ALLOCATING(alloc, sphd_spharm_workspace_size(nv, nt, p),
+                     sphd_spharm_ws(points, info, verts, nv, tris, nt, p, ws, ws_bytes));
 }
 #endif /* SPH_DEMONS_NO_MALLOC */
 
