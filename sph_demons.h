@@ -20,7 +20,7 @@
      sphd_mesh_free(&proto); free(rs);
 
    WHAT IT DOES
-     sphd_mesh_topology   V - E + F, components, boundary / non-manifold edges, genus.
+     sphd_mesh_topology(_ws)  V - E + F, components, boundary / non-manifold edges, genus.
      sphd_qem_simplify(_ws)  Garland & Heckbert 1997 quadric error metrics: 4-ary heap with version
                           stamps, optimal placement (endpoints / midpoint when the 3x3 is singular),
                           link condition (Dey et al. 1999) so genus is kept, normal-flip test,
@@ -36,7 +36,7 @@
                           origin, repeated) and a rotation to the surface's own directions (Horn
                           1987), so that only a small rotation is left between two subjects in
                           similar poses. CG solves with an IC(0) preconditioner.
-     sphd_icosphere       subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
+     sphd_icosphere(_ws)  subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
      sphd_locator_*       point location on a spherical triangle mesh: 3-D grid of the triangles'
                           spherical patches, gnomonic barycentric coordinates.
      sphd_mean_curvature(_ws)  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al.
@@ -72,14 +72,13 @@
      SPH_DEMONS_DEF        linkage of the API (default extern)
      SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
      SPH_DEMONS_NO_MALLOC  removes every allocating call; what stays: the _ws calls and their
-                           _workspace_size queries (QEM, conformal map, demons, mean curvature,
-                           curvature landmarks, farthest points, spherical Delaunay, transfer,
-                           area correction, sh_fit, spharm), sphd_result_string,
+                           _workspace_size queries (every call but sphd_locator_create: QEM,
+                           conformal map, demons, topology, icosphere into caller arrays, mean
+                           curvature, curvature landmarks, farthest points, spherical Delaunay,
+                           transfer, area correction, sh_fit, spharm), sphd_result_string,
                            sphd_topology_describe, sphd_icosphere_counts, sphd_locate,
                            sphd_warp_apply, sphd_locator_destroy, sphd_warp_destroy,
-                           sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid.
-                           Gone with it: sphd_mesh_topology, sphd_icosphere, sphd_locator_create
-                           (objects the header allocates)
+                           sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid
      SPH_DEMONS_MALLOC(n,u), SPH_DEMONS_FREE(p,u)   allocator (both or neither)
      SPH_DEMONS_ASSERT(x)  programmer-error checks (default assert)
 
@@ -133,14 +132,16 @@
      Expansion O(n K^2): 10k vertices at L 12 0.15 s.
 
    CHANGES
-     0.5.0  (2026-12-17) Caller-workspace forms of the remaining calls: sphd_mean_curvature_ws,
+     0.5.0  (2026-12-18) Caller-workspace forms of the remaining calls: sphd_mesh_topology_ws,
+            sphd_icosphere_ws (into caller arrays), sphd_mean_curvature_ws,
             sphd_curvature_landmarks_ws, sphd_farthest_points_ws, sphd_sphere_delaunay_ws,
             sphd_transfer_ws, sphd_area_correct_ws, sphd_sh_fit_ws, sphd_spharm_ws, each with
             its _workspace_size (transfer's returns a code and the size through its first
             argument, like demons'); they remain under SPH_DEMONS_NO_MALLOC and the allocating
-            calls wrap them (same output bytes; each now makes one allocation, sphd_transfer one
-            per map it computes plus one). sphd_transfer checks the demons parameters before
-            mapping (a bad parameter with a mesh the map refuses is now ARG, was the map's code).
+            calls wrap them (same output bytes; one workspace allocation each, plus the outputs
+            of sphd_icosphere, plus a sphere and a map workspace per map sphd_transfer computes).
+            sphd_transfer checks the demons parameters before mapping (a bad parameter with a
+            mesh the map refuses is now ARG, was the map's code).
      0.4.0  (2026-12-17) Caller-workspace forms (issue 11's convention): sphd_qem_workspace_size +
             sphd_qem_simplify_ws, sphd_conformal_map_workspace_size + sphd_conformal_map_ws,
             sphd_demons_workspace_size (data-dependent: returns a code, the size through its
@@ -488,6 +489,14 @@ SPH_DEMONS_DEF sphd_result sphd_farthest_points_ws(uint32_t *ids, const sphd_rea
                                                    size_t nv, const uint32_t *seeds,
                                                    size_t nseed, size_t want, void *ws,
                                                    size_t ws_bytes);
+SPH_DEMONS_DEF size_t sphd_mesh_topology_workspace_size(size_t nv, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology_ws(sphd_topology *info, const sphd_real *verts,
+                                                 size_t nv, const uint32_t *tris, size_t nt,
+                                                 void *ws, size_t ws_bytes);
+/* icosphere into caller arrays: verts 3 nv reals, tris 3 nt (sphd_icosphere_counts) */
+SPH_DEMONS_DEF size_t sphd_icosphere_workspace_size(unsigned level);
+SPH_DEMONS_DEF sphd_result sphd_icosphere_ws(sphd_real *verts, uint32_t *tris, unsigned level,
+                                             void *ws, size_t ws_bytes);
 /* Delaunay: the hull's face list is bounded by 4 n faces (k points in: 2k - 4 faces, plus at most
    2k - 2 new ones before the visible ones go), so the size depends on n alone; a step that would
    pass it (predicates inconsistent on nearly coincident points) is DEGENERATE, as before. */
@@ -1879,6 +1888,89 @@ SPH_DEMONS_DEF sphd_result sphd_qem_simplify_ws(sphd_real *out_verts, uint32_t *
     return SPHD_OK;
 }
 
+/* A bump allocator over a caller's block: the allocating internals run unchanged on a
+   workspace. free rolls back only the newest block (the internals free in reverse order or at
+   the end, and the workspace size counts every block as if none were freed). */
+typedef struct sphd__arena { char *base; size_t cap, used, last; } sphd__arena;
+SPHD__PRIV void *sphd__arena_alloc(size_t n, void *user)
+{
+    sphd__arena *a = (sphd__arena *)user;
+    size_t off = (a->used + 15) & ~(size_t)15;
+    if (off < a->used || off > a->cap || n > a->cap - off) return NULL;
+    a->last = off; a->used = off + n;
+    return a->base + off;
+}
+SPHD__PRIV void sphd__arena_free(void *p, void *user)
+{
+    sphd__arena *a = (sphd__arena *)user;
+    if (p == (void *)(a->base + a->last)) a->used = a->last;
+}
+SPHD__PRIV sphd_allocator sphd__arena_init(sphd__arena *a, void *ws, size_t bytes)
+{
+    sphd_allocator al;
+    size_t skip = (16 - (uintptr_t)ws % 16) % 16;   /* blocks 16-aligned in memory */
+    a->base = (char *)ws + skip; a->cap = bytes > skip ? bytes - skip : 0; a->used = a->last = 0;
+    al.alloc = sphd__arena_alloc; al.free = sphd__arena_free; al.user = a;
+    return al;
+}
+/* bytes of n arena blocks of `count` elements of `elem` bytes each (with the 16-byte rounding);
+   0 on overflow */
+SPHD__PRIV size_t sphd__arena_need(size_t total, size_t count, size_t elem)
+{
+    size_t b;
+    if (total == 0) return 0;
+    if (elem && count > ((size_t)-1 - 64) / elem) return 0;
+    b = (count ? count * elem : 1) + 16;
+    return total > (size_t)-1 - b ? 0 : total + b;
+}
+/* A one-block _ws call: its size is the block plus 16 bytes, so that the block can start
+   16-aligned in a workspace of any alignment (0: the block's size overflowed) */
+SPHD__PRIV size_t sphd__ws_need(size_t total)
+{
+    return total && total <= (size_t)-1 - 16 ? total + 16 : 0;
+}
+SPHD__PRIV char *sphd__ws_align(void *ws) { return (char *)ws + (16 - (uintptr_t)ws % 16) % 16; }
+/* OVERFLOW when the query gave 0, WORKSPACE when ws is NULL or smaller than need */
+SPHD__PRIV sphd_result sphd__ws_check(const void *ws, size_t ws_bytes, size_t need)
+{
+    if (need == 0) return SPHD_ERR_OVERFLOW;
+    return !ws || ws_bytes < need ? SPHD_ERR_WORKSPACE : SPHD_OK;
+}
+/* the mesh sizes sphd__check_mesh accepts (the queries return 0 for the others) */
+SPHD__PRIV int sphd__mesh_sizes_ok(size_t nv, size_t nt)
+{
+    return nv && nt && nv < (size_t)SPHD_NONE && nt <= ((size_t)-1) / 3 &&
+           nt < (size_t)0x55555555u;
+}
+/* arena bytes of a half-edge CSR (sphd__adj_build) */
+SPHD__PRIV size_t sphd__adj_need(size_t t, size_t nv, size_t nt)
+{
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    return sphd__arena_need(t, 6 * nt, sizeof(uint32_t));
+}
+/* arena bytes of the cotangent matrix and its IC(0) factor (sphd__csr_build, sphd__ic_alloc):
+   1 + 2 deg entries per row, the factor's bound from that */
+SPHD__PRIV size_t sphd__lap_need(size_t t, size_t nv, size_t nt)
+{
+    size_t cap = nv + 6 * nt, nnz = (cap + nv) / 2 + 1;
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(double));
+    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
+    t = sphd__arena_need(t, nnz, sizeof(uint32_t));
+    return sphd__arena_need(t, nnz, sizeof(double));
+}
+/* arena bytes of sphd__ico's scratch at a level (subdivided faces, the midpoint hash) */
+SPHD__PRIV size_t sphd__ico_need(size_t t, unsigned level)
+{
+    size_t nvL = 0, ntL = 0, cap = 1;
+    sphd_icosphere_counts(level, &nvL, &ntL);
+    while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;
+    t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
+    t = sphd__arena_need(t, cap, sizeof(uint64_t));
+    return sphd__arena_need(t, cap, sizeof(uint32_t));
+}
+
 /* ==== allocation ============================================================================= */
 /* Under SPH_DEMONS_NO_MALLOC only a caller allocator exists (the _ws calls' workspace arena). */
 SPHD__PRIV void *sphd__malloc(const sphd_allocator *al, size_t n)
@@ -1940,25 +2032,52 @@ SPHD__PRIV void sphd__adj_free(sphd__adj *a, const sphd_allocator *al)
     sphd__free(al, a->start); sphd__free(al, a->he); a->start = a->he = a->dst = NULL;
 }
 
+/* the half-edge CSR and the union-find of sphd__topology in one block */
+SPHD__PRIV size_t sphd__topo_layout(size_t *o, size_t nv, size_t nt)
+{
+    sphd__lay lay = {0, 0};
+    o[0] = sphd__lay_add(&lay, nv + 1, sizeof(uint32_t));
+    o[1] = sphd__lay_add(&lay, 6 * nt, sizeof(uint32_t));
+    o[2] = sphd__lay_add(&lay, nv, sizeof(uint32_t));
+    return lay.bad ? 0 : lay.total;
+}
+
+SPH_DEMONS_DEF size_t sphd_mesh_topology_workspace_size(size_t nv, size_t nt)
+{
+    size_t o[3];
+    if (!sphd__mesh_sizes_ok(nv, nt)) return 0;
+    return sphd__ws_need(sphd__topo_layout(o, nv, nt));
+}
+
+SPH_DEMONS_DEF sphd_result sphd_mesh_topology_ws(sphd_topology *info, const sphd_real *verts,
+                                                 size_t nv, const uint32_t *tris, size_t nt,
+                                                 void *ws, size_t ws_bytes)
+{
+    sphd__adj A;
+    size_t o[3];
+    char *blk;
+    sphd_result r;
+    if (!info) return SPHD_ERR_ARG;
+    memset(info, 0, sizeof *info);
+    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_mesh_topology_workspace_size(nv, nt))) != SPHD_OK)
+        return r;
+    blk = sphd__ws_align(ws);
+    sphd__topo_layout(o, nv, nt);
+    A.start = (uint32_t *)(blk + o[0]); A.he = (uint32_t *)(blk + o[1]);
+    sphd__adj_fill(&A, tris, nv, nt);
+    sphd__topology(info, verts, nv, tris, nt, &A, (uint32_t *)(blk + o[2]));
+    return SPHD_OK;
+}
+
 #ifndef SPH_DEMONS_NO_MALLOC
 
 SPH_DEMONS_DEF sphd_result sphd_mesh_topology(sphd_topology *info, const sphd_real *verts,
                                               size_t nv, const uint32_t *tris, size_t nt,
                                               const sphd_allocator *alloc)
 {
-    sphd__adj A;
-    uint32_t *uf;
-    sphd_result r;
-    if (!info) return SPHD_ERR_ARG;
-    memset(info, 0, sizeof *info);
-    if ((r = sphd__check_mesh(verts, nv, tris, nt)) != SPHD_OK) return r;
-    if ((r = sphd__adj_build(&A, tris, nv, nt, alloc)) != SPHD_OK) return r;
-    uf = (uint32_t *)sphd__malloc(alloc, nv * sizeof(uint32_t));
-    if (!uf) { sphd__adj_free(&A, alloc); return SPHD_ERR_NOMEM; }
-    sphd__topology(info, verts, nv, tris, nt, &A, uf);
-    sphd__free(alloc, uf);
-    sphd__adj_free(&A, alloc);
-    return SPHD_OK;
+    SPHD__ALLOCATING(alloc, sphd_mesh_topology_workspace_size(nv, nt),
+                     sphd_mesh_topology_ws(info, verts, nv, tris, nt, ws, ws_bytes));
 }
 
 SPH_DEMONS_DEF void sphd_mesh_free(sphd_mesh *m)
@@ -2061,32 +2180,54 @@ SPHD__PRIV sphd_result sphd__ico(double *v, uint32_t *t, unsigned level, const s
     return SPHD_OK;
 }
 
+/* the icosphere's vertices in double (3 nv) and sphd__ico's scratch, on an arena */
+SPH_DEMONS_DEF size_t sphd_icosphere_workspace_size(unsigned level)
+{
+    size_t nv, nt;
+    if (sphd_icosphere_counts(level, &nv, &nt) != SPHD_OK) return 0;
+    return sphd__ico_need(sphd__arena_need(16, 3 * nv, sizeof(double)), level);
+}
+
+SPH_DEMONS_DEF sphd_result sphd_icosphere_ws(sphd_real *verts, uint32_t *tris, unsigned level,
+                                             void *ws, size_t ws_bytes)
+{
+    sphd__arena ar;
+    sphd_allocator al;
+    size_t nv, nt, i;
+    double *v;
+    sphd_result r;
+    if (!verts || !tris || sphd_icosphere_counts(level, &nv, &nt) != SPHD_OK) return SPHD_ERR_ARG;
+    if ((r = sphd__ws_check(ws, ws_bytes, sphd_icosphere_workspace_size(level))) != SPHD_OK)
+        return r;
+    al = sphd__arena_init(&ar, ws, ws_bytes);
+    v = (double *)sphd__malloc(&al, 3 * nv * sizeof(double));
+    if (!v || sphd__ico(v, tris, level, &al) != SPHD_OK)
+        return SPHD_ERR_WORKSPACE;   /* not reached: the size is a bound */
+    for (i = 0; i < 3 * nv; i++) verts[i] = (sphd_real)v[i];
+    return SPHD_OK;
+}
+
 #ifndef SPH_DEMONS_NO_MALLOC
 SPH_DEMONS_DEF sphd_result sphd_icosphere(sphd_mesh *out, unsigned level,
                                           const sphd_allocator *alloc)
 {
-    size_t nv, nt, i;
-    double *v;
+    size_t nv, nt, need = sphd_icosphere_workspace_size(level);
+    void *ws;
     sphd_result r;
     if (!out) return SPHD_ERR_ARG;
     memset(out, 0, sizeof *out);
     if (sphd_icosphere_counts(level, &nv, &nt) != SPHD_OK) return SPHD_ERR_ARG;
-    v = (double *)sphd__malloc(alloc, 3 * nv * sizeof(double));
-    out->tris = (uint32_t *)sphd__malloc(alloc, 3 * nt * sizeof(uint32_t));
     out->verts = (sphd_real *)sphd__malloc(alloc, 3 * nv * sizeof(sphd_real));
-    if (!v || !out->tris || !out->verts) {
-        sphd__free(alloc, v); sphd__free(alloc, out->tris); sphd__free(alloc, out->verts);
-        memset(out, 0, sizeof *out);
-        return SPHD_ERR_NOMEM;
-    }
-    r = sphd__ico(v, out->tris, level, alloc);
+    out->tris = (uint32_t *)sphd__malloc(alloc, 3 * nt * sizeof(uint32_t));
+    ws = sphd__malloc(alloc, need);
+    r = ws && out->verts && out->tris ? sphd_icosphere_ws(out->verts, out->tris, level, ws, need)
+                                      : SPHD_ERR_NOMEM;
+    sphd__free(alloc, ws);
     if (r != SPHD_OK) {
-        sphd__free(alloc, v); sphd__free(alloc, out->tris); sphd__free(alloc, out->verts);
+        sphd__free(alloc, out->verts); sphd__free(alloc, out->tris);
         memset(out, 0, sizeof *out);
         return r;
     }
-    for (i = 0; i < 3 * nv; i++) out->verts[i] = (sphd_real)v[i];
-    sphd__free(alloc, v);
     out->nv = nv; out->nt = nt;
     out->alloc = sphd__copy_alloc(alloc);
     return SPHD_OK;
@@ -3005,78 +3146,6 @@ SPHD__PRIV sphd_result sphd__map_run(double *S, sphd_map_info *info, const sphd_
     return r;
 }
 
-/* A bump allocator over a caller's block: the allocating internals run unchanged on a
-   workspace. free rolls back only the newest block (the internals free in reverse order or at
-   the end, and the workspace size counts every block as if none were freed). */
-typedef struct sphd__arena { char *base; size_t cap, used, last; } sphd__arena;
-SPHD__PRIV void *sphd__arena_alloc(size_t n, void *user)
-{
-    sphd__arena *a = (sphd__arena *)user;
-    size_t off = (a->used + 15) & ~(size_t)15;
-    if (off < a->used || off > a->cap || n > a->cap - off) return NULL;
-    a->last = off; a->used = off + n;
-    return a->base + off;
-}
-SPHD__PRIV void sphd__arena_free(void *p, void *user)
-{
-    sphd__arena *a = (sphd__arena *)user;
-    if (p == (void *)(a->base + a->last)) a->used = a->last;
-}
-SPHD__PRIV sphd_allocator sphd__arena_init(sphd__arena *a, void *ws, size_t bytes)
-{
-    sphd_allocator al;
-    size_t skip = (16 - (uintptr_t)ws % 16) % 16;   /* blocks 16-aligned in memory */
-    a->base = (char *)ws + skip; a->cap = bytes > skip ? bytes - skip : 0; a->used = a->last = 0;
-    al.alloc = sphd__arena_alloc; al.free = sphd__arena_free; al.user = a;
-    return al;
-}
-/* bytes of n arena blocks of `count` elements of `elem` bytes each (with the 16-byte rounding);
-   0 on overflow */
-SPHD__PRIV size_t sphd__arena_need(size_t total, size_t count, size_t elem)
-{
-    size_t b;
-    if (total == 0) return 0;
-    if (elem && count > ((size_t)-1 - 64) / elem) return 0;
-    b = (count ? count * elem : 1) + 16;
-    return total > (size_t)-1 - b ? 0 : total + b;
-}
-/* A one-block _ws call: its size is the block plus 16 bytes, so that the block can start
-   16-aligned in a workspace of any alignment (0: the block's size overflowed) */
-SPHD__PRIV size_t sphd__ws_need(size_t total)
-{
-    return total && total <= (size_t)-1 - 16 ? total + 16 : 0;
-}
-SPHD__PRIV char *sphd__ws_align(void *ws) { return (char *)ws + (16 - (uintptr_t)ws % 16) % 16; }
-/* OVERFLOW when the query gave 0, WORKSPACE when ws is NULL or smaller than need */
-SPHD__PRIV sphd_result sphd__ws_check(const void *ws, size_t ws_bytes, size_t need)
-{
-    if (need == 0) return SPHD_ERR_OVERFLOW;
-    return !ws || ws_bytes < need ? SPHD_ERR_WORKSPACE : SPHD_OK;
-}
-/* the mesh sizes sphd__check_mesh accepts (the queries return 0 for the others) */
-SPHD__PRIV int sphd__mesh_sizes_ok(size_t nv, size_t nt)
-{
-    return nv && nt && nv < (size_t)SPHD_NONE && nt <= ((size_t)-1) / 3 &&
-           nt < (size_t)0x55555555u;
-}
-/* arena bytes of a half-edge CSR (sphd__adj_build) */
-SPHD__PRIV size_t sphd__adj_need(size_t t, size_t nv, size_t nt)
-{
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
-    return sphd__arena_need(t, 6 * nt, sizeof(uint32_t));
-}
-/* arena bytes of the cotangent matrix and its IC(0) factor (sphd__csr_build, sphd__ic_alloc):
-   1 + 2 deg entries per row, the factor's bound from that */
-SPHD__PRIV size_t sphd__lap_need(size_t t, size_t nv, size_t nt)
-{
-    size_t cap = nv + 6 * nt, nnz = (cap + nv) / 2 + 1;
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
-    t = sphd__arena_need(t, cap, sizeof(uint32_t));
-    t = sphd__arena_need(t, cap, sizeof(double));
-    t = sphd__arena_need(t, nv + 1, sizeof(uint32_t));
-    t = sphd__arena_need(t, nnz, sizeof(uint32_t));
-    return sphd__arena_need(t, nnz, sizeof(double));
-}
 
 /* Every block the map asks for (sphd_conformal_map, sphd__map_run, sphd__conformal,
    sphd__csr_build, sphd__ic_alloc, sphd__map_attempts), summed as if none were freed. */
@@ -4120,16 +4189,6 @@ SPHD__PRIV size_t sphd__copy_need(size_t t, size_t nv, size_t nt, size_t items)
     t = sphd__arena_need(t, 3 * nv, sizeof(double));
     t = sphd__arena_need(t, 3 * nt, sizeof(uint32_t));
     return sphd__loc_need(t, nt, items);
-}
-/* arena bytes of sphd__ico's scratch at a level (subdivided faces, the midpoint hash) */
-SPHD__PRIV size_t sphd__ico_need(size_t t, unsigned level)
-{
-    size_t nvL = 0, ntL = 0, cap = 1;
-    sphd_icosphere_counts(level, &nvL, &ntL);
-    while (cap < 2 * (ntL / 4) * 3 / 2 + 16) cap <<= 1;
-    t = sphd__arena_need(t, 3 * ntL, sizeof(uint32_t));
-    t = sphd__arena_need(t, cap, sizeof(uint64_t));
-    return sphd__arena_need(t, cap, sizeof(uint32_t));
 }
 /* Every block sphd__demons_run asks for, summed as if none were freed (0 on overflow), with
    the inputs' locators holding items[0] and items[1] (d resolved, maxlev its finest level). The
@@ -5183,14 +5242,13 @@ SPH_DEMONS_DEF size_t sphd_spharm_workspace_size(size_t nv, size_t nt,
     t = sphd__arena_need(t, 3 * K, sizeof(sphd_real));
     t = sphd__arena_need(t, 3 * nico, sizeof(sphd_real));
     t = sphd__arena_need(t, 3 * tico, sizeof(uint32_t));
-    t = sphd__arena_need(t, 3 * nico, sizeof(double));
     if (d.template_rotation) t = sphd__arena_need(t, 3 * 642, sizeof(double));
     memset(&sp, 0, sizeof sp);
     sp.degree = d.degree;
     m = sphd_conformal_map_workspace_size(nv, nt);
     a = sphd_area_correct_workspace_size(nv, nt);
     f = sphd_sh_fit_workspace_size(nv, &sp);
-    c = sphd__ico_need(16, d.level);
+    c = sphd_icosphere_workspace_size(d.level);
     if (!t || !m || !a || !f || !c) return 0;
     tail = m;
     if (!d.no_area_correction && a > tail) tail = a;
@@ -5212,7 +5270,7 @@ SPH_DEMONS_DEF sphd_result sphd_spharm_ws(sphd_real *points, sphd_spharm_info *i
     sphd__arena ar;
     sphd_allocator al;
     sphd_real *S, *coef;
-    double *iv, *x = NULL;
+    double *x = NULL;
     size_t K, i, nico = 0, tico = 0, tail_bytes;
     char *tail;
     sphd_result r;
@@ -5232,9 +5290,8 @@ SPH_DEMONS_DEF sphd_result sphd_spharm_ws(sphd_real *points, sphd_spharm_info *i
     coef = (sphd_real *)sphd__malloc(&al, 3 * K * sizeof(sphd_real));
     ico.verts = (sphd_real *)sphd__malloc(&al, 3 * nico * sizeof(sphd_real));
     ico.tris = (uint32_t *)sphd__malloc(&al, 3 * tico * sizeof(uint32_t));
-    iv = (double *)sphd__malloc(&al, 3 * nico * sizeof(double));
     if (d.template_rotation) x = (double *)sphd__malloc(&al, 3 * 642 * sizeof(double));
-    if (!S || !coef || !ico.verts || !ico.tris || !iv || (d.template_rotation && !x))
+    if (!S || !coef || !ico.verts || !ico.tris || (d.template_rotation && !x))
         return SPHD_ERR_WORKSPACE;   /* not reached: the size is a bound */
     ico.nv = nico; ico.nt = tico;
     tail = ar.base + ar.used;
@@ -5255,9 +5312,8 @@ SPH_DEMONS_DEF sphd_result sphd_spharm_ws(sphd_real *points, sphd_spharm_info *i
     if (r != SPHD_OK) return r;
     if ((r = sphd_sh_ellipsoid(&info->ellipsoid, coef, d.degree, verts, nv, tris, nt)) != SPHD_OK)
         return r;
-    al = sphd__arena_init(&ar, tail, tail_bytes);
-    if ((r = sphd__ico(iv, ico.tris, d.level, &al)) != SPHD_OK) return SPHD_ERR_WORKSPACE;
-    for (i = 0; i < 3 * nico; i++) ico.verts[i] = (sphd_real)iv[i];
+    if ((r = sphd_icosphere_ws(ico.verts, ico.tris, d.level, tail, tail_bytes)) != SPHD_OK)
+        return r;
     if (d.flip_template && !d.no_align) {
         for (i = 0; i < 3 * nico; i++)
             if (!sphd__finite((double)d.flip_template[i])) return SPHD_ERR_NONFINITE;

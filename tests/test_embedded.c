@@ -278,6 +278,14 @@ static void test_sph_demons(void **state)
     assert_int_equal(sphd_icosphere_counts(2, &nv, &nt), SPHD_OK);
     assert_int_equal(nv, 162);
     assert_int_equal(nt, 320);
+    need = sphd_icosphere_workspace_size(2);   /* the icosphere and its topology (0.5.0) */
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_icosphere_ws(g_sphere, g_st, 2, arena.b, need), SPHD_OK);
+    need = sphd_mesh_topology_workspace_size(nv, nt);
+    assert_true(need > 0 && need <= ARENA_BYTES);
+    assert_int_equal(sphd_mesh_topology_ws(&T, g_sphere, nv, g_st, nt, arena.b, need), SPHD_OK);
+    assert_int_equal(T.euler, 2);
+    assert_int_equal(T.ne, 480);
     memset(&T, 0, sizeof T);
     T.nv = 162; T.ne = 480; T.nt = 320; T.euler = 2; T.genus = 0; T.components = 1;
     assert_non_null(sphd_topology_describe(&T, msg, sizeof msg));

@@ -1160,9 +1160,10 @@ static void test_ws_forms(void **state)
     tfree(&m);
 }
 
-/* 0.5.0's _ws forms (curvature, landmark choosers, Delaunay, transfer): the same bytes as the
-   allocating forms, at an unaligned workspace of exactly the query's size; WORKSPACE, with the
-   outputs untouched, one byte below it and without one; 0 from the queries on invalid sizes */
+/* 0.5.0's _ws forms (curvature, landmark choosers, Delaunay, topology, icosphere, transfer): the
+   same bytes as the allocating forms, at an unaligned workspace of exactly the query's size;
+   WORKSPACE, with the outputs untouched, one byte below it and without one; 0 from the queries
+   on invalid sizes */
 static void test_ws_forms_more(void **state)
 {
     tmesh m;
@@ -1242,6 +1243,34 @@ static void test_ws_forms_more(void **state)
     assert_int_equal(n2, 0);
     free(ws); free(t1); free(t2); free(S);
     free(H1); free(H2);
+    {   /* topology and icosphere (level 3 = this mesh's connectivity) */
+        sphd_topology T1, T2;
+        sphd_mesh o;
+        sphd_real *v2 = (sphd_real *)malloc(3 * m.nv * sizeof(sphd_real));
+        uint32_t *tt = (uint32_t *)malloc(3 * m.nt * sizeof(uint32_t));
+        need = sphd_mesh_topology_workspace_size(m.nv, m.nt);
+        assert_int_equal(sphd_mesh_topology_workspace_size(m.nv, 0), 0);
+        ws = (unsigned char *)malloc(need + 2);
+        assert_int_equal(sphd_mesh_topology(&T1, m.v, m.nv, m.t, m.nt, NULL), SPHD_OK);
+        assert_int_equal(sphd_mesh_topology_ws(&T2, m.v, m.nv, m.t, m.nt, ws + 2, need), SPHD_OK);
+        assert_memory_equal(&T1, &T2, sizeof T1);
+        assert_int_equal(T2.euler, 2);
+        assert_int_equal(sphd_mesh_topology_ws(&T2, m.v, m.nv, m.t, m.nt, ws, need - 1), SPHD_ERR_WORKSPACE);
+        free(ws);
+        need = sphd_icosphere_workspace_size(3);
+        assert_int_equal(sphd_icosphere_workspace_size(8), 0);
+        ws = (unsigned char *)malloc(need + 9);
+        assert_int_equal(sphd_icosphere(&o, 3, NULL), SPHD_OK);
+        assert_int_equal(o.nv, m.nv);
+        assert_int_equal(sphd_icosphere_ws(v2, tt, 3, ws + 9, need), SPHD_OK);
+        assert_memory_equal(v2, o.verts, 3 * o.nv * sizeof(sphd_real));
+        assert_memory_equal(tt, o.tris, 3 * o.nt * sizeof(uint32_t));
+        assert_memory_equal(tt, m.t, 3 * m.nt * sizeof(uint32_t));
+        assert_int_equal(sphd_icosphere_ws(v2, tt, 3, ws, need - 1), SPHD_ERR_WORKSPACE);
+        assert_int_equal(sphd_icosphere_ws(v2, tt, 8, ws, need), SPHD_ERR_ARG);
+        sphd_mesh_free(&o);
+        free(ws); free(v2); free(tt);
+    }
     tfree(&m);
 
     /* transfer: with both sphere maps given (exact size) and with the reference's computed here
