@@ -4493,20 +4493,20 @@ SPH_DEMONS_DEF sphd_result sphd_transfer(sphd_real *points, uint32_t *tri, sphd_
     r = sphd_transfer_ws(points, tri, bary, info, ref, ref_ids, n, subject, p, NULL, 0);
     if (r != SPHD_ERR_WORKSPACE) return r;
     s[0] = *ref; s[1] = *subject;
-    for (k = 0; k < 2 && r == SPHD_ERR_WORKSPACE; k++) if (!s[k].sphere) {
+    r = SPHD_OK;
+    for (k = 0; k < 2 && r == SPHD_OK; k++) if (!s[k].sphere) {
         need = sphd_conformal_map_workspace_size(s[k].nv, s[k].nt);
         own[k] = (sphd_real *)sphd__malloc(alloc, 3 * s[k].nv * sizeof(sphd_real));
         ws = own[k] ? sphd__malloc(alloc, need) : NULL;
-        if (!ws) r = SPHD_ERR_NOMEM;
-        else if ((r = sphd__transfer_map(own[k], k ? &info->subject_map : &info->ref_map, &s[k],
-                                         ws, need)) == SPHD_OK)
-            r = SPHD_ERR_WORKSPACE;   /* still to do */
+        r = ws ? sphd__transfer_map(own[k], k ? &info->subject_map : &info->ref_map, &s[k], ws,
+                                    need)
+               : SPHD_ERR_NOMEM;
         sphd__free(alloc, ws);
         ws = NULL;
         s[k].sphere = own[k];
     }
-    if (r == SPHD_ERR_WORKSPACE && (r = sphd_transfer_workspace_size(&need, &s[0], &s[1], p)) ==
-        SPHD_OK) {
+    if (r == SPHD_OK) r = sphd_transfer_workspace_size(&need, &s[0], &s[1], p);
+    if (r == SPHD_OK) {
         if (!(ws = sphd__malloc(alloc, need))) r = SPHD_ERR_NOMEM;
         else r = sphd_transfer_ws(points, tri, bary, &ti, &s[0], ref_ids, n, &s[1], p, ws, need);
         if (ws) info->demons = ti.demons;
