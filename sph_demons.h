@@ -37,8 +37,9 @@
                           1987), so that only a small rotation is left between two subjects in
                           similar poses. CG solves with an IC(0) preconditioner.
      sphd_icosphere(_ws)  subdivided icosahedra, levels 0..7 (12 ... 163842 vertices).
-     sphd_locator_*       point location on a spherical triangle mesh: 3-D grid of the triangles'
-                          spherical patches, gnomonic barycentric coordinates.
+     sphd_locator_*       point location on a spherical triangle mesh (create, or init in caller
+                          storage): 3-D grid of the triangles' spherical patches, gnomonic
+                          barycentric coordinates.
      sphd_mean_curvature(_ws)  H = -(Laplace-Beltrami x . n)/2, cotangent weights (Meyer et al.
                           2003), after k steps of cotangent Laplacian smoothing (unit sphere:
                           H = 1).
@@ -72,10 +73,11 @@
      SPH_DEMONS_DEF        linkage of the API (default extern)
      SPH_DEMONS_USE_FLOAT  sphd_real = float (also SHAPEKIT_USE_FLOAT); internals stay double
      SPH_DEMONS_NO_MALLOC  removes every allocating call; what stays: the _ws calls and their
-                           _workspace_size queries (every call but sphd_locator_create: QEM,
-                           conformal map, demons, topology, icosphere into caller arrays, mean
-                           curvature, curvature landmarks, farthest points, spherical Delaunay,
-                           transfer, area correction, sh_fit, spharm), sphd_result_string,
+                           _workspace_size queries (QEM, conformal map, demons, topology,
+                           icosphere into caller arrays, mean curvature, curvature landmarks,
+                           farthest points, spherical Delaunay, transfer, area correction,
+                           sh_fit, spharm), sphd_locator_init + sphd_locator_storage_size,
+                           sphd_result_string,
                            sphd_topology_describe, sphd_icosphere_counts, sphd_locate,
                            sphd_warp_apply, sphd_locator_destroy, sphd_warp_destroy,
                            sphd_sh_count, sphd_sh_basis, sphd_sh_eval, sphd_sh_ellipsoid
@@ -137,11 +139,13 @@
             sphd_curvature_landmarks_ws, sphd_farthest_points_ws, sphd_sphere_delaunay_ws,
             sphd_transfer_ws, sphd_area_correct_ws, sphd_sh_fit_ws, sphd_spharm_ws, each with
             its _workspace_size (transfer's returns a code and the size through its first
-            argument, like demons'); they remain under SPH_DEMONS_NO_MALLOC and the allocating
-            calls wrap them (same output bytes; one workspace allocation each, plus the outputs
-            of sphd_icosphere, plus a sphere and a map workspace per map sphd_transfer computes).
-            sphd_transfer checks the demons parameters before mapping (a bad parameter with a
-            mesh the map refuses is now ARG, was the map's code).
+            argument, like demons'), and sphd_locator_init with sphd_locator_storage_size (a
+            code too: the size depends on the sphere). They remain under SPH_DEMONS_NO_MALLOC;
+            the allocating calls wrap them (same output bytes; one workspace allocation each,
+            plus the outputs of sphd_icosphere, plus a sphere and a map workspace per map
+            sphd_transfer computes; sphd_locator_create is unchanged). sphd_transfer checks the
+            demons parameters before mapping (a bad parameter with a mesh the map refuses is
+            now ARG, was the map's code).
      0.4.0  (2026-12-17) Caller-workspace forms (issue 11's convention): sphd_qem_workspace_size +
             sphd_qem_simplify_ws, sphd_conformal_map_workspace_size + sphd_conformal_map_ws,
             sphd_demons_workspace_size (data-dependent: returns a code, the size through its
@@ -497,6 +501,13 @@ SPH_DEMONS_DEF sphd_result sphd_mesh_topology_ws(sphd_topology *info, const sphd
 SPH_DEMONS_DEF size_t sphd_icosphere_workspace_size(unsigned level);
 SPH_DEMONS_DEF sphd_result sphd_icosphere_ws(sphd_real *verts, uint32_t *tris, unsigned level,
                                              void *ws, size_t ws_bytes);
+/* a locator placed in caller storage (sphd_locate reads it; valid while storage is; destroy not
+   needed, harmless): the size depends on the sphere (its grid's items), so the query takes it */
+SPH_DEMONS_DEF sphd_result sphd_locator_storage_size(size_t *bytes, const sphd_real *sphere,
+                                                     size_t nv, const uint32_t *tris, size_t nt);
+SPH_DEMONS_DEF sphd_result sphd_locator_init(sphd_locator **loc, const sphd_real *sphere,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             void *storage, size_t bytes);
 /* Delaunay: the hull's face list is bounded by 4 n faces (k points in: 2k - 4 faces, plus at most
    2k - 2 new ones before the visible ones go), so the size depends on n alone; a step that would
    pass it (predicates inconsistent on nearly coincident points) is DEGENERATE, as before. */
@@ -1913,6 +1924,16 @@ SPHD__PRIV sphd_allocator sphd__arena_init(sphd__arena *a, void *ws, size_t byte
     al.alloc = sphd__arena_alloc; al.free = sphd__arena_free; al.user = a;
     return al;
 }
+/* An arena whose own state sits at the start of ws (16-aligned), so that an object made on it
+   (a warp, a locator) keeps a valid copy of the allocator as long as ws lives; its _size
+   counts sizeof(sphd__arena) + 32 for this */
+SPHD__PRIV sphd_allocator sphd__arena_in(void *ws, size_t bytes)
+{
+    size_t skip = (16 - (uintptr_t)ws % 16) % 16;
+    sphd__arena *ar = (sphd__arena *)((char *)ws + skip);
+    skip += (sizeof *ar + 15) & ~(size_t)15;
+    return sphd__arena_init(ar, (char *)ws + skip, bytes - skip);
+}
 /* bytes of n arena blocks of `count` elements of `elem` bytes each (with the 16-byte rounding);
    0 on overflow */
 SPHD__PRIV size_t sphd__arena_need(size_t total, size_t count, size_t elem)
@@ -2341,21 +2362,30 @@ SPHD__PRIV sphd_result sphd__locator_copy(struct sphd_locator **loc, const sphd_
     return sphd__locator_make(loc, v, nv, t, nt, al);
 }
 
-#ifndef SPH_DEMONS_NO_MALLOC
-SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
-                                               size_t nv, const uint32_t *tris, size_t nt,
-                                               const sphd_allocator *alloc)
+/* the sphere checks of a locator's input: a mesh whose points are not at the origin */
+SPHD__PRIV sphd_result sphd__check_sphere(const sphd_real *sphere, size_t nv, const uint32_t *tris,
+                                          size_t nt)
 {
     sphd_result r;
     size_t i;
-    if (!loc) return SPHD_ERR_ARG;
-    *loc = NULL;
     if ((r = sphd__check_mesh(sphere, nv, tris, nt)) != SPHD_OK) return r;
     for (i = 0; i < nv; i++) {
         double q[3];
         q[0] = sphere[3*i]; q[1] = sphere[3*i+1]; q[2] = sphere[3*i+2];
         if (!(sphd__norm(q) > 0)) return SPHD_ERR_DEGENERATE;
     }
+    return SPHD_OK;
+}
+
+#ifndef SPH_DEMONS_NO_MALLOC
+SPH_DEMONS_DEF sphd_result sphd_locator_create(sphd_locator **loc, const sphd_real *sphere,
+                                               size_t nv, const uint32_t *tris, size_t nt,
+                                               const sphd_allocator *alloc)
+{
+    sphd_result r;
+    if (!loc) return SPHD_ERR_ARG;
+    *loc = NULL;
+    if ((r = sphd__check_sphere(sphere, nv, tris, nt)) != SPHD_OK) return r;
     return sphd__locator_copy(loc, sphere, nv, tris, nt, alloc);
 }
 #endif
@@ -4264,9 +4294,8 @@ SPH_DEMONS_DEF sphd_result sphd_demons_ws(sphd_warp **warp, sphd_demons_info *in
                                           const sphd_demons_params *p, void *ws, size_t ws_bytes)
 {
     sphd_demons_info tmpi;
-    sphd__arena *ar;
     sphd_allocator al;
-    size_t need = 0, skip;
+    size_t need = 0;
     sphd_result r;
     if (!info) info = &tmpi;
     memset(info, 0, sizeof *info);
@@ -4274,13 +4303,39 @@ SPH_DEMONS_DEF sphd_result sphd_demons_ws(sphd_warp **warp, sphd_demons_info *in
     *warp = NULL;
     if ((r = sphd_demons_workspace_size(&need, fixed, moving, p)) != SPHD_OK) return r;
     if (!ws || ws_bytes < need) return SPHD_ERR_WORKSPACE;
-    /* the arena's own state sits at the start, so the warp's copy of the allocator stays valid
-       as long as the workspace does */
-    skip = (16 - (uintptr_t)ws % 16) % 16;
-    ar = (sphd__arena *)((char *)ws + skip);
-    skip += (sizeof *ar + 15) & ~(size_t)15;
-    al = sphd__arena_init(ar, (char *)ws + skip, ws_bytes - skip);
+    al = sphd__arena_in(ws, ws_bytes);
     r = sphd__demons_run(warp, info, fixed, moving, p, &al);
+    return r == SPHD_ERR_NOMEM ? SPHD_ERR_WORKSPACE : r;   /* not reached: the size is a bound */
+}
+
+/* the arena state and then the locator's blocks (sphd__locator_copy) */
+SPH_DEMONS_DEF sphd_result sphd_locator_storage_size(size_t *bytes, const sphd_real *sphere,
+                                                     size_t nv, const uint32_t *tris, size_t nt)
+{
+    sphd_result r;
+    size_t t;
+    if (!bytes) return SPHD_ERR_ARG;
+    *bytes = 0;
+    if ((r = sphd__check_sphere(sphere, nv, tris, nt)) != SPHD_OK) return r;
+    t = sphd__copy_need(sizeof(sphd__arena) + 32, nv, nt, sphd__sphere_items(sphere, tris, nt));
+    if (t == 0) return SPHD_ERR_OVERFLOW;
+    *bytes = t;
+    return SPHD_OK;
+}
+
+SPH_DEMONS_DEF sphd_result sphd_locator_init(sphd_locator **loc, const sphd_real *sphere,
+                                             size_t nv, const uint32_t *tris, size_t nt,
+                                             void *storage, size_t bytes)
+{
+    sphd_allocator al;
+    size_t need = 0;
+    sphd_result r;
+    if (!loc) return SPHD_ERR_ARG;
+    *loc = NULL;
+    if ((r = sphd_locator_storage_size(&need, sphere, nv, tris, nt)) != SPHD_OK) return r;
+    if (!storage || bytes < need) return SPHD_ERR_WORKSPACE;
+    al = sphd__arena_in(storage, bytes);
+    r = sphd__locator_copy(loc, sphere, nv, tris, nt, &al);
     return r == SPHD_ERR_NOMEM ? SPHD_ERR_WORKSPACE : r;   /* not reached: the size is a bound */
 }
 

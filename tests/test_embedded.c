@@ -286,6 +286,15 @@ static void test_sph_demons(void **state)
     assert_int_equal(sphd_mesh_topology_ws(&T, g_sphere, nv, g_st, nt, arena.b, need), SPHD_OK);
     assert_int_equal(T.euler, 2);
     assert_int_equal(T.ne, 480);
+    {   /* a locator in the arena: vertex 17 of the icosphere lies in a triangle that has it */
+        sphd_locator *L = NULL; uint32_t tr; sphd_real b[3];
+        assert_int_equal(sphd_locator_storage_size(&need, g_sphere, nv, g_st, nt), SPHD_OK);
+        assert_true(need > 0 && need <= ARENA_BYTES);
+        assert_int_equal(sphd_locator_init(&L, g_sphere, nv, g_st, nt, arena.b, need), SPHD_OK);
+        assert_int_equal(sphd_locate(L, g_sphere + 3 * 17, &tr, b), SPHD_OK);
+        assert_true(g_st[3 * tr] == 17 || g_st[3 * tr + 1] == 17 || g_st[3 * tr + 2] == 17);
+        assert_true(b[0] > 0.999f || b[1] > 0.999f || b[2] > 0.999f);
+    }
     memset(&T, 0, sizeof T);
     T.nv = 162; T.ne = 480; T.nt = 320; T.euler = 2; T.genus = 0; T.components = 1;
     assert_non_null(sphd_topology_describe(&T, msg, sizeof msg));

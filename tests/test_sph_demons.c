@@ -1160,10 +1160,10 @@ static void test_ws_forms(void **state)
     tfree(&m);
 }
 
-/* 0.5.0's _ws forms (curvature, landmark choosers, Delaunay, topology, icosphere, transfer): the
-   same bytes as the allocating forms, at an unaligned workspace of exactly the query's size;
-   WORKSPACE, with the outputs untouched, one byte below it and without one; 0 from the queries
-   on invalid sizes */
+/* 0.5.0's _ws forms (curvature, landmark choosers, Delaunay, locator, topology, icosphere,
+   transfer): the same bytes as the allocating forms, at an unaligned workspace of exactly the
+   query's size; WORKSPACE, with the outputs untouched, one byte below it and without one; 0 from
+   the queries on invalid sizes */
 static void test_ws_forms_more(void **state)
 {
     tmesh m;
@@ -1241,7 +1241,32 @@ static void test_ws_forms_more(void **state)
     assert_memory_equal(t1, t2, 3 * n1 * sizeof(uint32_t));
     assert_int_equal(sphd_sphere_delaunay_ws(t2, &n2, S, m.nv, ws, need - 1), SPHD_ERR_WORKSPACE);
     assert_int_equal(n2, 0);
-    free(ws); free(t1); free(t2); free(S);
+    free(ws); free(t1); free(t2);
+    {   /* a locator in caller storage answers like the allocated one */
+        sphd_locator *L1 = NULL, *L2 = NULL;
+        uint32_t a1, a2;
+        sphd_real b1[3], b2[3], q[3];
+        assert_int_equal(sphd_locator_storage_size(&need, S, m.nv, m.t, m.nt), SPHD_OK);
+        assert_int_equal(sphd_locator_storage_size(NULL, S, m.nv, m.t, m.nt), SPHD_ERR_ARG);
+        ws = (unsigned char *)malloc(need + 6);
+        assert_int_equal(sphd_locator_create(&L1, S, m.nv, m.t, m.nt, NULL), SPHD_OK);
+        assert_int_equal(sphd_locator_init(&L2, S, m.nv, m.t, m.nt, ws, need - 1), SPHD_ERR_WORKSPACE);
+        assert_null(L2);
+        assert_int_equal(sphd_locator_init(&L2, S, m.nv, m.t, m.nt, ws + 6, need), SPHD_OK);
+        for (k = 0; k < 500; k++) {   /* directions spread by the golden angle */
+            double z = 1 - (2.0 * (double)k + 1) / 500.0, ph = 2.39996322972865332 * (double)k;
+            q[0] = (sphd_real)(sqrt(1 - z * z) * cos(ph)); q[1] = (sphd_real)(sqrt(1 - z * z) * sin(ph));
+            q[2] = (sphd_real)z;
+            assert_int_equal(sphd_locate(L1, q, &a1, b1), SPHD_OK);
+            assert_int_equal(sphd_locate(L2, q, &a2, b2), SPHD_OK);
+            assert_int_equal(a1, a2);
+            assert_memory_equal(b1, b2, sizeof b1);
+        }
+        sphd_locator_destroy(L1);
+        sphd_locator_destroy(L2);   /* harmless: it lives in ws */
+        free(ws);
+    }
+    free(S);
     free(H1); free(H2);
     {   /* topology and icosphere (level 3 = this mesh's connectivity) */
         sphd_topology T1, T2;
