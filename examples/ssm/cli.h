@@ -61,6 +61,7 @@ typedef struct cli_corr_opts {
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
     int allow_open;                 /* nicp/naive: accept open or non-manifold surfaces (--allow-open) */
+    int reflect;                    /* --reflect auto: each subject or its mirror image, the better placed */
     const char *template_out;       /* ssm template: write the chosen template's file here after the
                                        first pass and stop (cmd_scale.c), NULL otherwise */
     const char *canon;              /* the options that decide the outputs, canonical (cli_corr_canon) */
@@ -118,9 +119,6 @@ int cli_parse_size(const char *opt, const char *s, size_t *out, size_t lo, size_
 int cli_format_ext(const char *cmd, const char *fmt, char *ext, size_t n);
 /* 1 when the first --method among argv names one of names (NULL-terminated), else 0. */
 int cli_method_is(int argc, char **argv, const char *const *names);
-/* Separable Gaussian blur of a float grid in place (d[0] fastest; sigma in mm, spacing sp in mm,
-   kernel cut at 3 sigma (at most 63 samples a side), edges clamped). 0, or -1 out of memory. */
-int cli_blur3(float *g, const size_t d[3], const double sp[3], double sigma);
 /* qc.json of a correspond run, written to DIR/qc.json.tmp and renamed when complete, so an
    interrupted run leaves nothing that looks finished. cli_qc_open: the open file (qcpath and tmp
    filled), or NULL with the message printed. cli_qc_close: closes and renames (-1, message
@@ -244,6 +242,15 @@ typedef struct cli_place_result {
 } cli_place_result;
 int cli_place(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, int mode,
               char *err, size_t en);
+/* Placement onto the surface fx (triangles ft) and onto its mirror image x -> 2 cx - x, the
+   better fit kept (mean of the posed points' distance to the surface and the surface points'
+   distance to the nearest posed point): 1 the mirror won (res onto the mirrored points), 0 the
+   surface as given, -1 after a message. chamfer[0], [1]: the two fits (mm). Multi-start modes. */
+int cli_place_reflect(cli_place_result *res, const double *mv, size_t m, const double *fx, size_t n, const uint32_t *ft, size_t nt,
+                      double cx, int mode, double chamfer[2], char *err, size_t en);
+/* Mirror points across the plane x = cx and reverse every triangle (t may be NULL), so a closed
+   surface keeps its outward orientation. */
+void cli_mirror_x(double *v, size_t nv, uint32_t *t, size_t nt, double cx);
 /* The placement fields of a qc.json subject record (", \"placement_starts\": ..."), into buf
    (n bytes); returns the length written (truncated at n). */
 size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
@@ -258,8 +265,6 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
 int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
                      const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma);
 
-/* Dimensionless mean curvature per vertex of a triangle mesh (place.c). */
-int cli_mesh_curvature(const double *v, size_t nv, const uint32_t *t, size_t nt, int smooth, double *H);
 /* Turns of the placed moving points about their principal axes (within +-range_deg) that lower
    the curvature mismatch against the fixed mesh; T updated in place. */
 int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
