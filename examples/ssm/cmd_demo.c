@@ -264,11 +264,13 @@ int cmd_demo(int argc, char **argv)
     if (na >= 3) {
         cli_join(adir, sizeof adir, out, "adrenal", "");
         memset(&o, 0, sizeof o);
-        o.out = adir; o.jobs = jobs; o.samples = 1000; o.extra = "";
+        /* the masks mix left and right glands (../shared/data/README): --reflect auto (40 masks,
+           gadsm: S(10) 1.98 -> 1.68 mm, G(10) 0.82 either way; docs/ground_truth.md) */
+        o.out = adir; o.jobs = jobs; o.samples = 1000; o.extra = "--reflect auto";
         o.methods[0] = "gadsm"; o.methods[1] = "nicp"; o.n_methods = 2;
         o.inputs = adr; o.n_inputs = na;
         o.title = "ssm demo: CT adrenal masks";
-        snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp --jobs %lu --out %s (the first %lu masks of %s)", (unsigned long)jobs,
+        snprintf(cmdline, sizeof cmdline, "ssm build --method gadsm,nicp --correspond-options \"--reflect auto\" --jobs %lu --out %s (the first %lu masks of %s)", (unsigned long)jobs,
                  adir, (unsigned long)na, data);
         o.command = cmdline;
         cli_progress("ssm demo: 3/3 %s\n", cmdline);
