@@ -1,4 +1,4 @@
-/* gmm_reg.h - v0.3.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
+/* gmm_reg.h - v0.4.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
    rigid ICP and optimal-step non-rigid ICP for shapekit - MIT, see end
 
    Do this in ONE .c file:    #define GMM_REG_IMPLEMENTATION
@@ -31,6 +31,9 @@
      gmmreg_place      robust initial pose: the identity and the principal-axes starts within
                        max_rotation_deg, screened by GMM-L2 on grid subsets and a chamfer score,
                        the winner refined (gmmreg__place_starts / _screen / _final)
+     gmmreg_turn_search(_ws)   after a placement, turns about the moving set's principal axes
+                       (within 25 degrees) that lower a per-vertex curvature mismatch: what
+                       positions alone cannot tell apart; the curvatures are the caller's arrays
      gmmreg_grid_subsample   one point per occupied grid cell, count within 10% of a target
      gmmreg_lbfgs(_ws) the optimiser for any smooth function (strong Wolfe, memory 7)
      gmmreg_kdtree_*   k-d tree over 2-D or 3-D points: nearest neighbour
@@ -60,7 +63,8 @@
      only the tree (a zeroed one frees safely).
      kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
      gmm and objective ~126 bytes per point of both sets; nicp ~1350 bytes per source vertex
-     (target of the same size); place: grid subsets, two point buffers and gmm's block.
+     (target of the same size); place: grid subsets, two point buffers and gmm's block;
+     turn_search ~64 bytes per moving point plus the fixed mesh's bvh.
 
    ERRORS (numbers and strings from the project's one table, docs/conventions.md)
      OK 0, ARG -1, NOMEM -2, NONFINITE -3, TOPOLOGY -4 (triangle index out of range, no edges),
@@ -76,12 +80,16 @@
      icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.54 s (exact 4.4 s,
      same transform to 1e-7); nicp 10k vertices 0.70 s; gmmreg_place ~2 s. docs/gmm_reg.md.
 
-   TESTING     tests/test_gmm_place.c (placement, grid subsample, codes, allocator; also in
-               float); tests/test_gmm_reg.c (k-d tree and closest point against brute force,
-               gradients, line search, recovery, NICP, allocation failure at every index);
+   TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, codes, allocator;
+               also in float); tests/test_gmm_reg.c (k-d tree and closest point against brute
+               force, gradients, line search, recovery, NICP, allocation failure at every index);
                tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg).
 
    CHANGES
+     0.4.0  (2026-12-18) gmmreg_turn_search, _ws and _workspace_size: the curvature-guided turn
+            after a placement (moved from the ssm tool's place.c, same results bit for bit),
+            with gmmreg_turn_params (zero = the tool's defaults: 25 degrees, position weight
+            0.6, 1500 points) and gmmreg_turn_info (turn, cost before and after).
      0.3.0  (2026-12-17) Allocator: gmmreg_allocator; every allocating call takes
             const gmmreg_allocator *alloc last (gmmreg_icp, gmmreg_gmm, gmmreg_gmm_objective,
             gmmreg_nicp, gmmreg_place gain it; gmmreg_kdtree_build, gmmreg_mesh_bvh_build,
@@ -105,7 +113,7 @@
 #include <stdint.h>
 
 #define GMM_REG_VERSION_MAJOR 0
-#define GMM_REG_VERSION_MINOR 3
+#define GMM_REG_VERSION_MINOR 4
 #define GMM_REG_VERSION_PATCH 0
 #define GMM_REG_VERSION (GMM_REG_VERSION_MAJOR * 10000 + GMM_REG_VERSION_MINOR * 100 + GMM_REG_VERSION_PATCH)
 
@@ -316,6 +324,34 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
                                         const gmmreg_nicp_params *p, gmmreg_nicp_info *info,
                                         void *ws, size_t ws_bytes);
 
+/* ---------------------------------------------------------------- curvature-guided turn (3-D) */
+/* After a placement T (moving -> fixed), turns of the moving points about their own principal
+   axes and centroid that lower a curvature mismatch against the fixed mesh: what positions alone
+   cannot tell apart (a bean turned about its long axis). Coordinate descent: two rounds over the
+   three axes at 2-degree steps within +-range_deg, one at 0.5-degree steps within +-1.5, the
+   accumulated turn kept within range_deg. Cost of a pose: mean over a grid subset of the moving
+   points of |moving_curv - fixed_curv interpolated at the closest fixed point| plus
+   position_weight / (RMS radius of the subset) times the distance. The curvatures are any signed
+   per-vertex scalar on both sets, in the same units (mean curvature, e.g. simplex_mesh.h's
+   smesh_mesh_curvature). T is updated in place (untouched on error). */
+typedef struct gmmreg_turn_params {   /* zero = default */
+    double range_deg;          /* largest turn tried, 0 = 25 (at most 180) */
+    double position_weight;    /* distance term per RMS radius of the moving subset, against the
+                                  curvature term; 0 = 0.6, < 0 = curvature only */
+    size_t points;             /* grid subset of the moving points scored, 0 = 1500 */
+} gmmreg_turn_params;
+typedef struct gmmreg_turn_info {
+    double turn_deg;           /* turn added to T */
+    double cost_before;        /* cost at the given T */
+    double cost_after;         /* at the result (<= cost_before) */
+    size_t points;             /* moving points scored */
+} gmmreg_turn_info;
+GMM_REG_DEF size_t gmmreg_turn_search_workspace_size(size_t m, size_t nf, size_t nft, const gmmreg_turn_params *p);
+GMM_REG_DEF gmmreg_result gmmreg_turn_search_ws(gmmreg_real T[16], const gmmreg_real *moving, const gmmreg_real *moving_curv,
+                                               size_t m, const gmmreg_real *fixed, const gmmreg_real *fixed_curv, size_t nf,
+                                               const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
+                                               gmmreg_turn_info *info, void *ws, size_t ws_bytes);
+
 #ifndef GMM_REG_NO_MALLOC
 /* ---------------------------------------------------------------- placement (3-D) */
 /* Robust initial pose of a moving surface (points) on a fixed one: several starts (the identity
@@ -364,6 +400,10 @@ GMM_REG_DEF gmmreg_result gmmreg_place(gmmreg_real T[16], const gmmreg_real *mov
    many random points (docs/gmm_reg.md). */
 GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *pts, size_t n,
                                                size_t target, const gmmreg_allocator *alloc);
+GMM_REG_DEF gmmreg_result gmmreg_turn_search(gmmreg_real T[16], const gmmreg_real *moving, const gmmreg_real *moving_curv,
+                                            size_t m, const gmmreg_real *fixed, const gmmreg_real *fixed_curv, size_t nf,
+                                            const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
+                                            gmmreg_turn_info *info, const gmmreg_allocator *alloc);
 /* Allocating variants: one block of *_workspace_size bytes from GMM_REG_MALLOC, freed before
    return (trees: freed by *_free). */
 GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc);
@@ -499,15 +539,16 @@ GMMREG__PRIV uint64_t gmmreg__rng(uint64_t *s)
 
 /* ---------------------------------------------------------------- small linear algebra */
 /* Symmetric eigen-decomposition by cyclic Jacobi, n <= 4: a (n*n, destroyed), w eigenvalues,
-   v eigenvectors in columns (row major). */
-GMMREG__PRIV void gmmreg__jacobi(double *a, int n, double *w, double *v)
+   v eigenvectors in columns (row major); stops when the off-diagonal sum of squares is at most
+   tol times the total, or after sweeps sweeps (gmmreg__jacobi: 1e-30, 60). */
+GMMREG__PRIV void gmmreg__jacobi_tol(double *a, int n, double *w, double *v, double tol, int sweeps)
 {
     int i, j, k, sweep;
     for (i = 0; i < n; ++i) for (j = 0; j < n; ++j) v[i * n + j] = (i == j);
-    for (sweep = 0; sweep < 60; ++sweep) {
+    for (sweep = 0; sweep < sweeps; ++sweep) {
         double off = 0, tot = 0;
         for (i = 0; i < n; ++i) for (j = 0; j < n; ++j) { tot += a[i*n+j]*a[i*n+j]; if (i != j) off += a[i*n+j]*a[i*n+j]; }
-        if (off <= 1e-30 * tot || off == 0) break;
+        if (off <= tol * tot || off == 0) break;
         for (i = 0; i < n - 1; ++i) for (j = i + 1; j < n; ++j) {
             double aij = a[i*n+j], th, t, c, s;
             if (fabs(aij) < 1e-300) continue;
@@ -530,6 +571,7 @@ GMMREG__PRIV void gmmreg__jacobi(double *a, int n, double *w, double *v)
     }
     for (i = 0; i < n; ++i) w[i] = a[i*n+i];
 }
+GMMREG__PRIV void gmmreg__jacobi(double *a, int n, double *w, double *v) { gmmreg__jacobi_tol(a, n, w, v, 1e-30, 60); }
 
 /* Cholesky solve of an SPD n x n system in place (n <= 6). Returns 0 if not SPD. */
 GMMREG__PRIV int gmmreg__chol_solve(double *a, double *b, int n)
@@ -2210,146 +2252,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
     return GMMREG_OK;
 }
 
-/* ---------------------------------------------------------------- allocating wrappers */
-#ifndef GMM_REG_NO_MALLOC
-GMMREG__PRIV void *gmmreg__alloc(const gmmreg_allocator *al, size_t n)
-{
-    if (al && al->alloc) return al->alloc(n, al->user);
-    return GMM_REG_MALLOC(n, al ? al->user : NULL);
-}
-GMMREG__PRIV void gmmreg__free(const gmmreg_allocator *al, void *p)
-{
-    if (!p) return;
-    if (al && al->alloc) { if (al->free) al->free(p, al->user); }  /* decided by alloc, as above */
-    else GMM_REG_FREE(p, al ? al->user : NULL);
-}
-GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc)
-{
-    size_t sz; void *mem; gmmreg_result r;
-    if (!t) return GMMREG_ERR_ARG;
-    memset(t, 0, sizeof *t);
-    if (!pts || n == 0 || (dim != 2 && dim != 3)) return GMMREG_ERR_ARG;
-    sz = gmmreg_kdtree_workspace_size(n, dim);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(alloc, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_kdtree_build_ws(t, pts, n, dim, mem, sz);
-    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(t, 0, sizeof *t); return r; }
-    t->mem = mem;
-    if (alloc) t->alloc = *alloc;
-    return GMMREG_OK;
-}
-GMM_REG_DEF void gmmreg_kdtree_free(gmmreg_kdtree *t)
-{
-    gmmreg_allocator al;
-    if (!t) return;
-    al = t->alloc;
-    gmmreg__free(&al, t->mem);
-    memset(t, 0, sizeof *t);
-}
-GMM_REG_DEF gmmreg_result gmmreg_mesh_bvh_build(gmmreg_mesh_bvh *b, const gmmreg_real *verts, size_t nv,
-                                               const uint32_t *tris, size_t nt, const gmmreg_allocator *alloc)
-{
-    size_t sz; void *mem; gmmreg_result r;
-    if (!b) return GMMREG_ERR_ARG;
-    memset(b, 0, sizeof *b);
-    if (!verts || !tris || nv == 0 || nt == 0) return GMMREG_ERR_ARG;
-    sz = gmmreg_mesh_bvh_workspace_size(nv, nt);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(alloc, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_mesh_bvh_build_ws(b, verts, nv, tris, nt, mem, sz);
-    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(b, 0, sizeof *b); return r; }
-    b->mem = mem;
-    if (alloc) b->alloc = *alloc;
-    return GMMREG_OK;
-}
-GMM_REG_DEF void gmmreg_mesh_bvh_free(gmmreg_mesh_bvh *b)
-{
-    gmmreg_allocator al;
-    if (!b) return;
-    al = b->alloc;
-    gmmreg__free(&al, b->mem);
-    memset(b, 0, sizeof *b);
-}
-GMM_REG_DEF gmmreg_result gmmreg_lbfgs(double *x, size_t n, gmmreg_fn f, void *user,
-                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, const gmmreg_allocator *alloc)
-{
-    size_t sz = gmmreg_lbfgs_workspace_size(n, p); void *mem; gmmreg_result r;
-    if (!x || !f || n == 0) return GMMREG_ERR_ARG;
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(alloc, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_lbfgs_ws(x, n, f, user, p, info, mem, sz);
-    gmmreg__free(alloc, mem);
-    return r;
-}
-GMM_REG_DEF gmmreg_result gmmreg_icp(gmmreg_real T[16], const gmmreg_real *moving, size_t nm,
-                                    const gmmreg_real *fixed, size_t nf, const gmmreg_real *fixed_normals,
-                                    const gmmreg_icp_params *p, gmmreg_icp_info *info,
-                                    const gmmreg_allocator *alloc)
-{
-    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
-    if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
-    if (nm < 4 || nf < 4) return GMMREG_ERR_TOO_FEW;
-    sz = gmmreg_icp_workspace_size(nm, nf);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(u, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_icp_ws(T, moving, nm, fixed, nf, fixed_normals, p, info, mem, sz);
-    gmmreg__free(u, mem);
-    return r;
-}
-GMM_REG_DEF gmmreg_result gmmreg_gmm(gmmreg_real *T, const gmmreg_real *moving, size_t m,
-                                    const gmmreg_real *fixed, size_t n, const gmmreg_gmm_params *p,
-                                    gmmreg_gmm_info *info, const gmmreg_allocator *alloc)
-{
-    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
-    if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
-    if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
-    sz = gmmreg_gmm_workspace_size(m, n, p);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(u, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_gmm_ws(T, moving, m, fixed, n, p, info, mem, sz);
-    gmmreg__free(u, mem);
-    return r;
-}
-GMM_REG_DEF gmmreg_result gmmreg_gmm_objective(double *objective, const gmmreg_real *T, double s,
-                                              const gmmreg_real *moving, size_t m, const gmmreg_real *fixed,
-                                              size_t n, const gmmreg_gmm_params *p, const gmmreg_allocator *alloc)
-{
-    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
-    if (!objective || !T || !moving || !fixed) return GMMREG_ERR_ARG;
-    if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
-    sz = gmmreg_gmm_objective_workspace_size(m, n, p);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(u, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_gmm_objective_ws(objective, T, s, moving, m, fixed, n, p, mem, sz);
-    gmmreg__free(u, mem);
-    return r;
-}
-GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_verts, size_t nsv,
-                                     const uint32_t *src_tris, size_t nst,
-                                     const gmmreg_real *dst_verts, size_t ndv,
-                                     const uint32_t *dst_tris, size_t ndt,
-                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info,
-                                     const gmmreg_allocator *alloc)
-{
-    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
-    if (!out || !src_verts || !src_tris || !dst_verts || !dst_tris) return GMMREG_ERR_ARG;
-    if (nsv < 4 || ndv < 3 || nst == 0 || ndt == 0) return GMMREG_ERR_TOO_FEW;
-    sz = gmmreg_nicp_workspace_size(nsv, nst, ndv, ndt);
-    if (sz == 0) return GMMREG_ERR_OVERFLOW;
-    mem = gmmreg__alloc(u, sz);
-    if (!mem) return GMMREG_ERR_NOMEM;
-    r = gmmreg_nicp_ws(out, src_verts, nsv, src_tris, nst, dst_verts, ndv, dst_tris, ndt, p, info, mem, sz);
-    gmmreg__free(u, mem);
-    return r;
-}
-
-/* ---------------------------------------------------------------- grid subsampling, placement */
+/* ---------------------------------------------------------------- grid subsampling (core) */
 typedef struct gmmreg__cell { uint64_t key; double d; size_t i; } gmmreg__cell;
 static int gmmreg__cell_cmp(const void *a, const void *b)
 {
@@ -2364,20 +2267,13 @@ static int gmmreg__size_cmp(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *p, size_t n,
-                                               size_t target, const gmmreg_allocator *alloc)
+/* gmmreg_grid_subsample for n > target > 0 and finite points; a: room for n cells */
+GMMREG__PRIV void gmmreg__grid_pick(size_t *idx, size_t *count, const gmmreg_real *p, size_t n, size_t target,
+                                    gmmreg__cell *a)
 {
     double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, h, ex = 0;
     size_t i, cnt = 0;
     int k, it;
-    gmmreg__cell *a;
-    if (!idx || !count || (!p && n)) return GMMREG_ERR_ARG;
-    *count = 0;
-    for (i = 0; i < 3 * n; ++i) if (!gmmreg__finite((double)p[i])) return GMMREG_ERR_NONFINITE;
-    if (n <= target || target == 0) { for (i = 0; i < n; ++i) idx[i] = i; *count = n; return GMMREG_OK; }
-    if (n > (size_t)-1 / sizeof *a) return GMMREG_ERR_OVERFLOW;
-    a = (gmmreg__cell *)gmmreg__alloc(alloc, sizeof *a * n);
-    if (!a) return GMMREG_ERR_NOMEM;
     for (i = 0; i < n; ++i)
         for (k = 0; k < 3; ++k) {
             if (p[3 * i + k] < lo[k]) lo[k] = p[3 * i + k];
@@ -2406,10 +2302,347 @@ GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, cons
     }
     for (cnt = 0, i = 0; i < n; ++i)
         if (i == 0 || a[i].key != a[i - 1].key) idx[cnt++] = a[i].i;
-    gmmreg__free(alloc, a);
     qsort(idx, cnt, sizeof *idx, gmmreg__size_cmp);
     *count = cnt;
+}
+
+/* 4x4 row-major homogeneous: C = A B. */
+GMMREG__PRIV void gmmreg__mul44(double *C, const double *A, const double *B)
+{
+    double t[16];
+    int i, j, k;
+    for (i = 0; i < 4; ++i) for (j = 0; j < 4; ++j) {
+        double s = 0;
+        for (k = 0; k < 4; ++k) s += A[4 * i + k] * B[4 * k + j];
+        t[4 * i + j] = s;
+    }
+    memcpy(C, t, sizeof t);
+}
+
+/* ---------------------------------------------------------------- curvature-guided turn */
+#define GMMREG__PI 3.14159265358979323846
+
+/* angle (degrees) of a rotation whose cosine is c, clamped against rounding */
+GMMREG__PRIV double gmmreg__acos_deg(double c) { return acos(c > 1 ? 1 : c < -1 ? -1 : c) * 180.0 / GMMREG__PI; }
+
+/* R: rotation by deg degrees about the unit axis a (Rodrigues) */
+GMMREG__PRIV void gmmreg__rot_axis(double R[9], const double a[3], double deg)
+{
+    double c = cos(deg * GMMREG__PI / 180), s = sin(deg * GMMREG__PI / 180), C = 1 - c;
+    R[0] = c + a[0] * a[0] * C; R[1] = a[0] * a[1] * C - a[2] * s; R[2] = a[0] * a[2] * C + a[1] * s;
+    R[3] = a[1] * a[0] * C + a[2] * s; R[4] = c + a[1] * a[1] * C; R[5] = a[1] * a[2] * C - a[0] * s;
+    R[6] = a[2] * a[0] * C - a[1] * s; R[7] = a[2] * a[1] * C + a[0] * s; R[8] = c + a[2] * a[2] * C;
+}
+
+/* The turn search's workspace: the grid subset of the moving points (indices, cells, copies of
+   the points and their curvature) and the fixed mesh's BVH. */
+typedef struct gmmreg__turn_ws {
+    size_t *idx; gmmreg__cell *cells; double *sp, *sh; void *bvh; size_t bvh_bytes;
+} gmmreg__turn_ws;
+GMMREG__PRIV void gmmreg__turn_layout(gmmreg__arena *a, gmmreg__turn_ws *W, size_t m, size_t nf, size_t nft)
+{
+    W->idx = (size_t *)gmmreg__take(a, m, sizeof(size_t));
+    W->cells = (gmmreg__cell *)gmmreg__take(a, m, sizeof(gmmreg__cell));
+    W->sp = (double *)gmmreg__take(a, m, 3 * sizeof(double));
+    W->sh = (double *)gmmreg__take(a, m, sizeof(double));
+    W->bvh_bytes = gmmreg_mesh_bvh_workspace_size(nf, nft);
+    if (W->bvh_bytes == 0) a->overflow = 1;
+    W->bvh = gmmreg__take(a, W->bvh_bytes, 1);
+}
+GMM_REG_DEF size_t gmmreg_turn_search_workspace_size(size_t m, size_t nf, size_t nft, const gmmreg_turn_params *p)
+{
+    gmmreg__arena a; gmmreg__turn_ws W;
+    (void)p;
+    gmmreg__arena_init(&a, NULL, 0);
+    gmmreg__turn_layout(&a, &W, m, nf, nft);
+    return gmmreg__arena_size(&a);
+}
+
+/* mean |curvature of a moving point - curvature at its closest fixed point| + pos_w * distance,
+   for the moving points under T */
+GMMREG__PRIV double gmmreg__turn_cost(const double T[16], const double *mv, const double *hm, size_t m,
+                                      const gmmreg_mesh_bvh *b, const gmmreg_real *hf, double pos_w)
+{
+    size_t i;
+    double acc = 0;
+    for (i = 0; i < m; i++) {
+        gmmreg_real p[3];
+        gmmreg_closest c;
+        const uint32_t *tt;
+        double h;
+        int r;
+        for (r = 0; r < 3; r++)
+            p[r] = (gmmreg_real)(T[4 * r] * mv[3 * i] + T[4 * r + 1] * mv[3 * i + 1] + T[4 * r + 2] * mv[3 * i + 2] + T[4 * r + 3]);
+        gmmreg_mesh_closest(b, p, &c);
+        tt = b->tris + 3 * (size_t)c.tri;
+        h = (double)c.bary[0] * (double)hf[tt[0]] + (double)c.bary[1] * (double)hf[tt[1]] + (double)c.bary[2] * (double)hf[tt[2]];
+        acc += fabs(h - hm[i]) + pos_w * sqrt((double)c.dist2);
+    }
+    return acc / (double)m;
+}
+
+/* Best turn about one axis: steps of inc degrees within +-lim (the accumulated turn Racc R kept
+   within range_deg), each applied about the moving centroid c after T. Returns 1 and writes
+   bestT, bestR when one lowers *best. */
+GMMREG__PRIV int gmmreg__turn_axis(double bestT[16], double bestR[9], double *best, const double T[16],
+                                   const double Racc[9], const double ax[3], const double c[3], double lim,
+                                   double inc, double range_deg, const double *sp, const double *sh, size_t ns,
+                                   const gmmreg_mesh_bvh *b, const gmmreg_real *hf, double pos_w)
+{
+    double step;
+    int found = 0;
+    for (step = -lim; step <= lim + 1e-9; step += inc) {
+        double R[9], Tt[16], Rt[16], e, tr = 0;
+        int p, q;
+        if (fabs(step) < 1e-9) continue;
+        gmmreg__rot_axis(R, ax, step);
+        for (p = 0; p < 3; p++) for (q = 0; q < 3; q++) tr += Racc[3 * p + q] * R[3 * q + p];
+        if (gmmreg__acos_deg(0.5 * (tr - 1.0)) > range_deg + 1e-9) continue;
+        memset(Rt, 0, sizeof Rt);
+        for (p = 0; p < 3; p++) {
+            double t = c[p];
+            for (q = 0; q < 3; q++) { Rt[4 * p + q] = R[3 * p + q]; t -= R[3 * p + q] * c[q]; }
+            Rt[4 * p + 3] = t;
+        }
+        Rt[15] = 1;
+        gmmreg__mul44(Tt, T, Rt);
+        e = gmmreg__turn_cost(Tt, sp, sh, ns, b, hf, pos_w);
+        if (e < *best) { *best = e; memcpy(bestT, Tt, sizeof Tt); memcpy(bestR, R, sizeof R); found = 1; }
+    }
+    return found;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_turn_search_ws(gmmreg_real T[16], const gmmreg_real *moving, const gmmreg_real *moving_curv,
+                                               size_t m, const gmmreg_real *fixed, const gmmreg_real *fixed_curv, size_t nf,
+                                               const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
+                                               gmmreg_turn_info *info, void *ws, size_t ws_bytes)
+{
+    double range_deg = 25, pos_w = 0.6, Td[16], Racc[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double c[3] = {0, 0, 0}, C[9] = {0}, w[3], V[9], best, before, rr = 0;
+    size_t i, ns = 0, target = 1500;
+    gmmreg__arena A; gmmreg__turn_ws W; gmmreg_mesh_bvh b; gmmreg_result r;
+    int a, k, round;
+    if (!T || !moving || !moving_curv || !fixed || !fixed_curv || !fixed_tris || nf == 0 || nft == 0) return GMMREG_ERR_ARG;
+    if (p) {
+        if (!(p->range_deg >= 0 && p->range_deg <= 180) || !gmmreg__finite(p->position_weight)) return GMMREG_ERR_ARG;
+        if (p->range_deg > 0) range_deg = p->range_deg;
+        if (p->position_weight != 0) pos_w = p->position_weight;
+        if (p->points) target = p->points;
+    }
+    if (m < 4) return GMMREG_ERR_TOO_FEW;
+    if (!gmmreg__all_finite(T, 16) || !gmmreg__all_finite(moving, 3 * m) || !gmmreg__all_finite(moving_curv, m)
+        || !gmmreg__all_finite(fixed_curv, nf)) return GMMREG_ERR_NONFINITE;
+    gmmreg__arena_init(&A, ws, ws_bytes);
+    gmmreg__turn_layout(&A, &W, m, nf, nft);
+    if (!ws) return GMMREG_ERR_WORKSPACE;
+    if ((r = gmmreg__arena_check(&A)) != GMMREG_OK) return r;
+    if ((r = gmmreg_mesh_bvh_build_ws(&b, fixed, nf, fixed_tris, nft, W.bvh, W.bvh_bytes)) != GMMREG_OK) return r;
+    if (m <= target) { for (i = 0; i < m; ++i) W.idx[i] = i; ns = m; }
+    else gmmreg__grid_pick(W.idx, &ns, moving, m, target, W.cells);
+    for (i = 0; i < ns; i++) {
+        for (k = 0; k < 3; k++) W.sp[3 * i + (size_t)k] = (double)moving[3 * W.idx[i] + (size_t)k];
+        W.sh[i] = (double)moving_curv[W.idx[i]];
+    }
+    for (i = 0; i < 16; i++) Td[i] = (double)T[i];
+    /* principal axes of the moving subset; the distance term per RMS radius */
+    for (i = 0; i < ns; i++) for (a = 0; a < 3; a++) c[a] += W.sp[3 * i + (size_t)a] / (double)ns;
+    for (i = 0; i < ns; i++) for (a = 0; a < 3; a++) for (k = 0; k < 3; k++)
+        C[3 * a + k] += (W.sp[3 * i + (size_t)a] - c[a]) * (W.sp[3 * i + (size_t)k] - c[k]) / (double)ns;
+    for (a = 0; a < 3; a++) rr += C[4 * a];
+    rr = sqrt(rr);
+    if (!(rr > 0)) return GMMREG_ERR_DEGENERATE;
+    pos_w = pos_w > 0 ? pos_w / rr : 0;
+    gmmreg__jacobi_tol(C, 3, w, V, 1e-28, 100);   /* the ssm tool's values: its axes, its results */
+    best = before = gmmreg__turn_cost(Td, W.sp, W.sh, ns, &b, fixed_curv, pos_w);
+    /* coordinate descent over the three principal axes: two rounds at 2-degree steps within
+       +-range, then one at 0.5-degree steps within +-1.5 */
+    for (round = 0; round < 3; round++)
+        for (a = 0; a < 3; a++) {
+            double ax[3], bestT[16], bestR[9], N[9];
+            int q;
+            ax[0] = V[a]; ax[1] = V[3 + a]; ax[2] = V[6 + a];
+            if (!gmmreg__turn_axis(bestT, bestR, &best, Td, Racc, ax, c, round < 2 ? range_deg : 1.5,
+                                   round < 2 ? 2.0 : 0.5, range_deg, W.sp, W.sh, ns, &b, fixed_curv, pos_w)) continue;
+            memcpy(Td, bestT, sizeof Td);
+            for (k = 0; k < 3; k++) for (q = 0; q < 3; q++) {
+                double s = 0;
+                int j;
+                for (j = 0; j < 3; j++) s += Racc[3 * k + j] * bestR[3 * j + q];
+                N[3 * k + q] = s;
+            }
+            memcpy(Racc, N, sizeof N);
+        }
+    for (i = 0; i < 16; i++) T[i] = (gmmreg_real)Td[i];
+    if (info) {
+        info->turn_deg = gmmreg__acos_deg(0.5 * (Racc[0] + Racc[4] + Racc[8] - 1.0));
+        info->cost_before = before; info->cost_after = best; info->points = ns;
+    }
     return GMMREG_OK;
+}
+
+/* ---------------------------------------------------------------- allocating wrappers */
+#ifndef GMM_REG_NO_MALLOC
+GMMREG__PRIV void *gmmreg__alloc(const gmmreg_allocator *al, size_t n)
+{
+    if (al && al->alloc) return al->alloc(n, al->user);
+    return GMM_REG_MALLOC(n, al ? al->user : NULL);
+}
+GMMREG__PRIV void gmmreg__free(const gmmreg_allocator *al, void *p)
+{
+    if (!p) return;
+    if (al && al->alloc) { if (al->free) al->free(p, al->user); }  /* decided by alloc, as above */
+    else GMM_REG_FREE(p, al ? al->user : NULL);
+}
+/* the block of an allocating form: sz bytes (0 = the sizes overflow) */
+GMMREG__PRIV gmmreg_result gmmreg__block(const gmmreg_allocator *al, size_t sz, void **mem)
+{
+    if (sz == 0) return GMMREG_ERR_OVERFLOW;
+    *mem = gmmreg__alloc(al, sz);
+    return *mem ? GMMREG_OK : GMMREG_ERR_NOMEM;
+}
+GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc)
+{
+    size_t sz; void *mem; gmmreg_result r;
+    if (!t) return GMMREG_ERR_ARG;
+    memset(t, 0, sizeof *t);
+    if (!pts || n == 0 || (dim != 2 && dim != 3)) return GMMREG_ERR_ARG;
+    sz = gmmreg_kdtree_workspace_size(n, dim);
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_kdtree_build_ws(t, pts, n, dim, mem, sz);
+    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(t, 0, sizeof *t); return r; }
+    t->mem = mem;
+    if (alloc) t->alloc = *alloc;
+    return GMMREG_OK;
+}
+GMM_REG_DEF void gmmreg_kdtree_free(gmmreg_kdtree *t)
+{
+    gmmreg_allocator al;
+    if (!t) return;
+    al = t->alloc;
+    gmmreg__free(&al, t->mem);
+    memset(t, 0, sizeof *t);
+}
+GMM_REG_DEF gmmreg_result gmmreg_mesh_bvh_build(gmmreg_mesh_bvh *b, const gmmreg_real *verts, size_t nv,
+                                               const uint32_t *tris, size_t nt, const gmmreg_allocator *alloc)
+{
+    size_t sz; void *mem; gmmreg_result r;
+    if (!b) return GMMREG_ERR_ARG;
+    memset(b, 0, sizeof *b);
+    if (!verts || !tris || nv == 0 || nt == 0) return GMMREG_ERR_ARG;
+    sz = gmmreg_mesh_bvh_workspace_size(nv, nt);
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_mesh_bvh_build_ws(b, verts, nv, tris, nt, mem, sz);
+    if (r != GMMREG_OK) { gmmreg__free(alloc, mem); memset(b, 0, sizeof *b); return r; }
+    b->mem = mem;
+    if (alloc) b->alloc = *alloc;
+    return GMMREG_OK;
+}
+GMM_REG_DEF void gmmreg_mesh_bvh_free(gmmreg_mesh_bvh *b)
+{
+    gmmreg_allocator al;
+    if (!b) return;
+    al = b->alloc;
+    gmmreg__free(&al, b->mem);
+    memset(b, 0, sizeof *b);
+}
+GMM_REG_DEF gmmreg_result gmmreg_lbfgs(double *x, size_t n, gmmreg_fn f, void *user,
+                                      const gmmreg_lbfgs_params *p, gmmreg_lbfgs_info *info, const gmmreg_allocator *alloc)
+{
+    size_t sz = gmmreg_lbfgs_workspace_size(n, p); void *mem; gmmreg_result r;
+    if (!x || !f || n == 0) return GMMREG_ERR_ARG;
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_lbfgs_ws(x, n, f, user, p, info, mem, sz);
+    gmmreg__free(alloc, mem);
+    return r;
+}
+GMM_REG_DEF gmmreg_result gmmreg_icp(gmmreg_real T[16], const gmmreg_real *moving, size_t nm,
+                                    const gmmreg_real *fixed, size_t nf, const gmmreg_real *fixed_normals,
+                                    const gmmreg_icp_params *p, gmmreg_icp_info *info,
+                                    const gmmreg_allocator *alloc)
+{
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
+    if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
+    if (nm < 4 || nf < 4) return GMMREG_ERR_TOO_FEW;
+    sz = gmmreg_icp_workspace_size(nm, nf);
+    if ((r = gmmreg__block(u, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_icp_ws(T, moving, nm, fixed, nf, fixed_normals, p, info, mem, sz);
+    gmmreg__free(u, mem);
+    return r;
+}
+GMM_REG_DEF gmmreg_result gmmreg_gmm(gmmreg_real *T, const gmmreg_real *moving, size_t m,
+                                    const gmmreg_real *fixed, size_t n, const gmmreg_gmm_params *p,
+                                    gmmreg_gmm_info *info, const gmmreg_allocator *alloc)
+{
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
+    if (!T || !moving || !fixed) return GMMREG_ERR_ARG;
+    if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
+    sz = gmmreg_gmm_workspace_size(m, n, p);
+    if ((r = gmmreg__block(u, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_gmm_ws(T, moving, m, fixed, n, p, info, mem, sz);
+    gmmreg__free(u, mem);
+    return r;
+}
+GMM_REG_DEF gmmreg_result gmmreg_gmm_objective(double *objective, const gmmreg_real *T, double s,
+                                              const gmmreg_real *moving, size_t m, const gmmreg_real *fixed,
+                                              size_t n, const gmmreg_gmm_params *p, const gmmreg_allocator *alloc)
+{
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
+    if (!objective || !T || !moving || !fixed) return GMMREG_ERR_ARG;
+    if (m < 4 || n < 4) return GMMREG_ERR_TOO_FEW;
+    sz = gmmreg_gmm_objective_workspace_size(m, n, p);
+    if ((r = gmmreg__block(u, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_gmm_objective_ws(objective, T, s, moving, m, fixed, n, p, mem, sz);
+    gmmreg__free(u, mem);
+    return r;
+}
+GMM_REG_DEF gmmreg_result gmmreg_nicp(gmmreg_real *out, const gmmreg_real *src_verts, size_t nsv,
+                                     const uint32_t *src_tris, size_t nst,
+                                     const gmmreg_real *dst_verts, size_t ndv,
+                                     const uint32_t *dst_tris, size_t ndt,
+                                     const gmmreg_nicp_params *p, gmmreg_nicp_info *info,
+                                     const gmmreg_allocator *alloc)
+{
+    const gmmreg_allocator *u = alloc; size_t sz; void *mem; gmmreg_result r;
+    if (!out || !src_verts || !src_tris || !dst_verts || !dst_tris) return GMMREG_ERR_ARG;
+    if (nsv < 4 || ndv < 3 || nst == 0 || ndt == 0) return GMMREG_ERR_TOO_FEW;
+    sz = gmmreg_nicp_workspace_size(nsv, nst, ndv, ndt);
+    if ((r = gmmreg__block(u, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_nicp_ws(out, src_verts, nsv, src_tris, nst, dst_verts, ndv, dst_tris, ndt, p, info, mem, sz);
+    gmmreg__free(u, mem);
+    return r;
+}
+
+/* ---------------------------------------------------------------- grid subsampling, placement */
+GMM_REG_DEF gmmreg_result gmmreg_grid_subsample(size_t *idx, size_t *count, const gmmreg_real *p, size_t n,
+                                               size_t target, const gmmreg_allocator *alloc)
+{
+    size_t i;
+    gmmreg__cell *a;
+    if (!idx || !count || (!p && n)) return GMMREG_ERR_ARG;
+    *count = 0;
+    if (!gmmreg__all_finite(p, 3 * n)) return GMMREG_ERR_NONFINITE;
+    if (n <= target || target == 0) { for (i = 0; i < n; ++i) idx[i] = i; *count = n; return GMMREG_OK; }
+    if (n > (size_t)-1 / sizeof *a) return GMMREG_ERR_OVERFLOW;
+    a = (gmmreg__cell *)gmmreg__alloc(alloc, sizeof *a * n);
+    if (!a) return GMMREG_ERR_NOMEM;
+    gmmreg__grid_pick(idx, count, p, n, target, a);
+    gmmreg__free(alloc, a);
+    return GMMREG_OK;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_turn_search(gmmreg_real T[16], const gmmreg_real *moving, const gmmreg_real *moving_curv,
+                                            size_t m, const gmmreg_real *fixed, const gmmreg_real *fixed_curv, size_t nf,
+                                            const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
+                                            gmmreg_turn_info *info, const gmmreg_allocator *alloc)
+{
+    size_t sz; void *mem; gmmreg_result r;
+    if (!T || !moving || !moving_curv || !fixed || !fixed_curv || !fixed_tris || nf == 0 || nft == 0) return GMMREG_ERR_ARG;
+    if (m < 4) return GMMREG_ERR_TOO_FEW;
+    sz = gmmreg_turn_search_workspace_size(m, nf, nft, p);
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_turn_search_ws(T, moving, moving_curv, m, fixed, fixed_curv, nf, fixed_tris, nft, p, info, mem, sz);
+    gmmreg__free(alloc, mem);
+    return r;
 }
 
 /* Centroid c and covariance eigenvectors V (columns, row major) with eigenvalues w descending. */
@@ -2460,23 +2693,9 @@ GMMREG__PRIV double gmmreg__polar_deg(const double *L)
         R[3 * a + b] = s;
     }
     tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
-    if (tr > 1) tr = 1;
-    if (tr < -1) tr = -1;
-    return acos(tr) * 180.0 / 3.14159265358979323846;
+    return gmmreg__acos_deg(tr);
 }
 
-/* 4x4 row-major homogeneous: C = A B. */
-GMMREG__PRIV void gmmreg__mul44(double *C, const double *A, const double *B)
-{
-    double t[16];
-    int i, j, k;
-    for (i = 0; i < 4; ++i) for (j = 0; j < 4; ++j) {
-        double s = 0;
-        for (k = 0; k < 4; ++k) s += A[4 * i + k] * B[4 * k + j];
-        t[4 * i + j] = s;
-    }
-    memcpy(C, t, sizeof t);
-}
 
 GMMREG__PRIV void gmmreg__apply44(gmmreg_real *out, const gmmreg_real *in, size_t n, const double *T)
 {
@@ -2643,7 +2862,7 @@ GMMREG__PRIV int gmmreg__place_starts(gmmreg__placer *W, gmmreg_place_info *I)
                 R[3 * a + b] = sr;
             }
             tr = 0.5 * (R[0] + R[4] + R[8] - 1.0);
-            deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
+            deg = gmmreg__acos_deg(tr);
             if (deg > W->maxdeg) continue;
             I->start_deg[ns] = deg;
             ns++;

@@ -626,6 +626,14 @@ static int gm_grid(void *c, fa *st)
     gmmreg_allocator a; size_t idx[NV], cnt; (void)c; FA_INIT(a, st);
     return gmmreg_grid_subsample(idx, &cnt, g_v, NV, 50, &a);
 }
+static double g_h[NV];   /* a per-vertex scalar standing in for curvature */
+static int gm_turn(void *c, fa *st)
+{
+    gmmreg_allocator a; double T[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}; gmmreg_turn_params p; (void)c;
+    FA_INIT(a, st);
+    memset(&p, 0, sizeof p); p.range_deg = 4;
+    return gmmreg_turn_search(T, g_v2, g_h, NV, g_v, g_h, NV, g_t, NT, &p, NULL, &a);
+}
 static void test_faults_gmm_reg(void **state)
 {
     buf b[3]; double x[6] = {0};
@@ -641,6 +649,8 @@ static void test_faults_gmm_reg(void **state)
     fa_run("gmmreg_nicp", gm_nicp, NULL, b, 3);
     fa_run("gmmreg_place", gm_place, NULL, b, 2);
     fa_run("gmmreg_grid_subsample", gm_grid, NULL, b, 1);
+    { size_t i; for (i = 0; i < NV; ++i) g_h[i] = g_v[3 * i + 2]; }
+    fa_run("gmmreg_turn_search", gm_turn, NULL, b, 3);
     b[0].p = x; b[0].n = sizeof x; b[0].inout = 1;
     fa_run("gmmreg_lbfgs", gm_lbfgs, x, b, 1);
 }

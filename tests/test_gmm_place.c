@@ -1,6 +1,7 @@
-/* Tests for gmm_reg.h's placement (gmmreg_place) and grid subsampling (gmmreg_grid_subsample):
-   recovery of a known affine pose between two independently sampled copies of a surface,
-   the rotation limit on the starts, determinism, bad input and allocation failure. */
+/* Tests for gmm_reg.h's placement (gmmreg_place), grid subsampling (gmmreg_grid_subsample) and
+   curvature-guided turn (gmmreg_turn_search): recovery of a known affine pose between two
+   independently sampled copies of a surface, the rotation limit on the starts, a known turn
+   about the long axis, determinism, bad input and allocation failure. */
 #include "test_util.h"
 
 #define GMM_REG_MALLOC(n, u) ((void)(u), tu_malloc(n))
@@ -231,6 +232,156 @@ static void test_grid_subsample(void **state)
     free(idx); free(idx2); free(p);
 }
 
+/* ---------------------------------------------------------------- curvature-guided turn */
+/* A bean mesh (points and triangles, canonical frame) and a per-vertex "curvature" with two
+   features: bumps exp(-d^2 / (8 mm)^2) around two vertices off the long axis. */
+static gmmreg_real *bean_mesh(size_t target, size_t *nv, uint32_t **tris, size_t *nt, gmmreg_real **h)
+{
+    synth_population_params p;
+    size_t i, f[2];
+    synth_real *v;
+    gmmreg_real *out;
+    int k;
+    memset(&p, 0, sizeof p);
+    p.kind = SYNTH_BEAN; p.target_vertices = target;
+    assert_int_equal(synth_base_counts(&p, nv, nt), SYNTH_OK);
+    v = (synth_real *)malloc(sizeof(synth_real) * 3 * *nv);
+    out = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * *nv);
+    *tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * *nt);
+    *h = (gmmreg_real *)malloc(sizeof(gmmreg_real) * *nv);
+    assert_non_null(v); assert_non_null(out); assert_non_null(*tris); assert_non_null(*h);
+    assert_int_equal(synth_base_mesh(&p, v, *tris), SYNTH_OK);
+    for (i = 0; i < 3 * *nv; i++) out[i] = (gmmreg_real)v[i];
+    f[0] = *nv / 3; f[1] = (2 * *nv) / 3 + 7;
+    for (i = 0; i < *nv; i++) {
+        double s = 0;
+        for (k = 0; k < 2; k++) {
+            double d2 = 0;
+            int a;
+            for (a = 0; a < 3; a++) d2 += ((double)v[3 * i + a] - v[3 * f[k] + a]) * ((double)v[3 * i + a] - v[3 * f[k] + a]);
+            s += exp(-d2 / 64.0);
+        }
+        (*h)[i] = (gmmreg_real)s;
+    }
+    free(v);
+    return out;
+}
+
+/* M: turn by deg about the unit axis ax through c (4x4) */
+static void turn_about(double M[16], const double ax[3], const double c[3], double deg)
+{
+    double R[9];
+    int a, b;
+    gmmreg__rot_axis(R, ax, deg);
+    memset(M, 0, 16 * sizeof(double));
+    for (a = 0; a < 3; a++) {
+        double t = c[a];
+        for (b = 0; b < 3; b++) { M[4 * a + b] = R[3 * a + b]; t -= R[3 * a + b] * c[b]; }
+        M[4 * a + 3] = t;
+    }
+    M[15] = 1;
+}
+
+/* The fixed bean and the moving one: the same mesh turned by 13 degrees about the bean's long
+   axis (the header's own gmmreg__moments) through its centroid, the features carried along.
+   From the identity the search must find the inverse turn: the rotation left after it, and the
+   turn it reports, within 1 degree. Why that size: the last round's steps are 0.5 degrees, and
+   the search turns about the axes of its grid subset (1466 of 2562 points), not exactly the
+   full mesh's axis the test turned about (measured: 13.01 degrees found, 0.57 left, double and
+   float). */
+static void test_turn_recovers_known_turn(void **state)
+{
+    size_t nv, nt, i;
+    uint32_t *tris;
+    gmmreg_real *h, *fx = bean_mesh(2562, &nv, &tris, &nt, &h), *mv = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * nv);
+    gmmreg_real T[16], T2[16];
+    double c[3], V[9], w[3], ax[3], M[16], Md[16], L[9], Td[16];
+    gmmreg_turn_info ti;
+    gmmreg_turn_params tp;
+    void *ws;
+    size_t wsb;
+    int a, b;
+    (void)state;
+    assert_non_null(mv);
+    gmmreg__moments(fx, nv, c, V, w);
+    ax[0] = V[0]; ax[1] = V[3]; ax[2] = V[6];
+    turn_about(M, ax, c, 13.0);
+    for (i = 0; i < 16; i++) Md[i] = M[i];
+    apply(mv, fx, nv, Md);
+    for (i = 0; i < 16; i++) T[i] = (gmmreg_real)(i % 5 == 0);
+    assert_int_equal(gmmreg_turn_search(T, mv, h, nv, fx, h, nv, tris, nt, NULL, &ti, NULL), GMMREG_OK);
+    assert_near(ti.turn_deg, 13.0, 1.0);
+    assert_true(ti.cost_after < ti.cost_before);
+    assert_true(ti.points > 0 && ti.points <= nv);
+    for (i = 0; i < 16; i++) Td[i] = (double)T[i];
+    gmmreg__mul44(Td, Td, M);   /* should be the identity */
+    for (a = 0; a < 3; a++) for (b = 0; b < 3; b++) L[3 * a + b] = Td[4 * a + b];
+    print_message("turn search: %.3f of 13 deg found, %.3f deg left, cost %.4g -> %.4g on %zu points\n", ti.turn_deg,
+                  gmmreg__acos_deg(0.5 * (L[0] + L[4] + L[8] - 1.0)), ti.cost_before, ti.cost_after, ti.points);
+    assert_true(gmmreg__acos_deg(0.5 * (L[0] + L[4] + L[8] - 1.0)) < 1.0);
+    /* the _ws form gives the same transform; a block too small is refused (the size holds 16
+       bytes of alignment room, which an aligned block does not use: 17 short) */
+    memset(&tp, 0, sizeof tp);
+    wsb = gmmreg_turn_search_workspace_size(nv, nv, nt, &tp);
+    assert_true(wsb > 0);
+    ws = malloc(wsb);
+    assert_non_null(ws);
+    for (i = 0; i < 16; i++) T2[i] = (gmmreg_real)(i % 5 == 0);
+    assert_int_equal(gmmreg_turn_search_ws(T2, mv, h, nv, fx, h, nv, tris, nt, &tp, NULL, ws, wsb), GMMREG_OK);
+    assert_memory_equal(T, T2, sizeof T);
+    assert_int_equal(gmmreg_turn_search_ws(T2, mv, h, nv, fx, h, nv, tris, nt, &tp, NULL, ws, wsb - 17), GMMREG_ERR_WORKSPACE);
+    assert_int_equal(gmmreg_turn_search_ws(T2, mv, h, nv, fx, h, nv, tris, nt, &tp, NULL, NULL, wsb), GMMREG_ERR_WORKSPACE);
+    /* the range holds: at most 5 degrees when asked */
+    tp.range_deg = 5;
+    for (i = 0; i < 16; i++) T2[i] = (gmmreg_real)(i % 5 == 0);
+    assert_int_equal(gmmreg_turn_search(T2, mv, h, nv, fx, h, nv, tris, nt, &tp, &ti, NULL), GMMREG_OK);
+    assert_true(ti.turn_deg <= 5.0 + 1e-6 && ti.turn_deg > 3.0);
+    free(ws); free(mv); free(fx); free(tris); free(h);
+}
+
+/* bad arguments return ARG (T untouched), too few points TOO_FEW, NaN NONFINITE, a triangle
+   index beyond the vertices TOPOLOGY; every allocation failing in turn returns NOMEM */
+static void test_turn_bad_input_and_nomem(void **state)
+{
+    size_t nv, nt, i, k;
+    uint32_t *tris;
+    gmmreg_real *h, *fx = bean_mesh(642, &nv, &tris, &nt, &h), T[16], T0[16];
+    gmmreg_turn_params tp;
+    gmmreg_result r = GMMREG_OK;
+    (void)state;
+    for (i = 0; i < 16; i++) T[i] = T0[i] = (gmmreg_real)(i % 5 == 0);
+    memset(&tp, 0, sizeof tp);
+    assert_int_equal(gmmreg_turn_search(NULL, fx, h, nv, fx, h, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_turn_search(T, fx, NULL, nv, fx, h, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, NULL, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, 0, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    tp.range_deg = -1;
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, &tp, NULL, NULL), GMMREG_ERR_ARG);
+    tp.range_deg = 181;
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, &tp, NULL, NULL), GMMREG_ERR_ARG);
+    tp.range_deg = 0; tp.position_weight = NAN;
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, &tp, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_turn_search(T, fx, h, 3, fx, h, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_TOO_FEW);
+    h[4] = (gmmreg_real)NAN;
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_NONFINITE);
+    h[4] = 0;
+    tris[7] = (uint32_t)nv;
+    assert_int_equal(gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, NULL, NULL, NULL), GMMREG_ERR_TOPOLOGY);
+    tris[7] = 0;
+    assert_memory_equal(T, T0, sizeof T);
+    for (k = 0; k < 10; k++) {
+        tu_fail_after((long)k);
+        r = gmmreg_turn_search(T, fx, h, nv, fx, h, nv, tris, nt, NULL, NULL, NULL);
+        tu_fail_off();
+        if (r == GMMREG_OK) break;
+        assert_int_equal(r, GMMREG_ERR_NOMEM);
+        assert_memory_equal(T, T0, sizeof T);
+    }
+    assert_int_equal(r, GMMREG_OK);
+    assert_true(k > 0);
+    free(fx); free(tris); free(h);
+}
+
 /* the project's one table (docs/conventions.md): number and leading sentence */
 static const char *gmmreg_str(int r) { return gmmreg_result_string((gmmreg_result)r); }
 static void test_result_codes(void **state)
@@ -283,6 +434,8 @@ int main(void)
         cmocka_unit_test(test_place_bad_input),
         cmocka_unit_test(test_place_alloc_failure),
         cmocka_unit_test(test_grid_subsample),
+        cmocka_unit_test(test_turn_recovers_known_turn),
+        cmocka_unit_test(test_turn_bad_input_and_nomem),
         cmocka_unit_test(test_result_codes),
         cmocka_unit_test(test_allocator),
     };

@@ -265,10 +265,10 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r);
 int cli_place_robust(double T[16], const double *mv, const double *mw, size_t m, const double *fv, size_t fn,
                      const uint32_t *ft, size_t fnt, double *turn_deg, double *sigma);
 
-/* Turns of the placed moving points about their principal axes (within +-range_deg) that lower
-   the curvature mismatch against the fixed mesh; T updated in place. */
-int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
-                          const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg);
+/* The curvature-guided turn after a placement is gmm_reg.h's gmmreg_turn_search; this reads its
+   tuning hooks (place.c: SSM_TURN_RANGE, SSM_TURN_POSW) into gmmreg_turn_params' range_deg and
+   position_weight. Returns -1 when SSM_TURN_RANGE turns the search off. */
+int cli_turn_params(double *range_deg, double *position_weight);
 
 /* QC of a written corresponded mesh against its subject's surface (place.c): vertex distances
    (mean, 95th percentile, max, mm), faces whose normal opposes the subject's at their centre,

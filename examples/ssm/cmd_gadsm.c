@@ -319,17 +319,21 @@ static void tri_points(double *v, size_t n, const double *bc, const double *tp, 
     }
 }
 
-/* Curvature-guided turn of the placed template (place.c): the curvature of simplex vertex i is
-   the mean over triangle i of its DUAL form (whose vertices are the simplex faces' centres). */
+/* Curvature-guided turn of the placed template (gmmreg_turn_search): the curvature of simplex
+   vertex i is the mean over triangle i of its DUAL form (whose vertices are the simplex faces'
+   centres). */
 static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, const smesh_trimesh *surf, const double *spts,
                        double T[16], double *turn_deg)
 {
     smesh_simplex tq = *tmpl;
     smesh_trimesh dm;
+    gmmreg_turn_params tp;
+    gmmreg_turn_info ti;
     double *dv = NULL, *hd = NULL, *hm = NULL, *hf = NULL;
     size_t i;
     int rc = -1;
     memset(&dm, 0, sizeof dm);
+    memset(&tp, 0, sizeof tp);
     tq.points = (smesh_real *)malloc(sizeof(smesh_real) * 3 * n);
     if (!tq.points) return -1;
     for (i = 0; i < 3 * n; i++) tq.points[i] = (smesh_real)pts[i];
@@ -343,7 +347,11 @@ static int turn_search(const smesh_simplex *tmpl, const double *pts, size_t n, c
     if (smesh_mesh_curvature(hd, dv, dm.n_points, dm.tris, dm.n_tris, 5, NULL) != SMESH_OK) goto out;
     for (i = 0; i < n; i++) hm[i] = (hd[dm.tris[3 * i]] + hd[dm.tris[3 * i + 1]] + hd[dm.tris[3 * i + 2]]) / 3.0;
     if (smesh_mesh_curvature(hf, spts, surf->n_points, surf->tris, surf->n_tris, 10, NULL) != SMESH_OK) goto out;
-    rc = cli_place_turn_search(T, pts, hm, n, spts, surf->n_points, surf->tris, surf->n_tris, hf, turn_deg);
+    if (cli_turn_params(&tp.range_deg, &tp.position_weight) == 0 &&
+        gmmreg_turn_search(T, pts, hm, n, spts, hf, surf->n_points, surf->tris, surf->n_tris, &tp, &ti, NULL) == GMMREG_OK) {
+        *turn_deg = ti.turn_deg;
+        rc = 0;
+    }
 out:
     smesh_trimesh_free(&dm);
     free(tq.points); free(dv); free(hd); free(hm); free(hf);

@@ -150,12 +150,17 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         else if (cli_place(&pr, mv->v, mv->nv, fx->v, fx->nv, placement, e, sizeof e)) { fprintf(stderr, "ssm %s: %s: %s\n", cmd, name, e); return -1; }
         memcpy(T, pr.T, sizeof pr.T);
         if (turn) {
-            /* curvature-guided turn (place.c; the curvature from simplex_mesh.h): what positions
-               alone cannot tell apart */
+            /* curvature-guided turn (gmmreg_turn_search; the curvature from simplex_mesh.h): what
+               positions alone cannot tell apart */
             double *hm = (double *)malloc(sizeof(double) * mv->nv), *hf = (double *)malloc(sizeof(double) * fx->nv);
-            if (hm && hf && smesh_mesh_curvature(hm, mv->v, mv->nv, mv->t, mv->nt, 5, NULL) == SMESH_OK &&
-                smesh_mesh_curvature(hf, fx->v, fx->nv, fx->t, fx->nt, 10, NULL) == SMESH_OK)
-                cli_place_turn_search(T, mv->v, hm, mv->nv, fx->v, fx->nv, fx->t, fx->nt, hf, &pr.turn_deg);
+            gmmreg_turn_params tp;
+            gmmreg_turn_info ti;
+            memset(&tp, 0, sizeof tp);
+            if (hm && hf && cli_turn_params(&tp.range_deg, &tp.position_weight) == 0 &&
+                smesh_mesh_curvature(hm, mv->v, mv->nv, mv->t, mv->nt, 5, NULL) == SMESH_OK &&
+                smesh_mesh_curvature(hf, fx->v, fx->nv, fx->t, fx->nt, 10, NULL) == SMESH_OK &&
+                gmmreg_turn_search(T, mv->v, hm, mv->nv, fx->v, hf, fx->nv, fx->t, fx->nt, &tp, &ti, NULL) == GMMREG_OK)
+                pr.turn_deg = ti.turn_deg;
             free(hm); free(hf);
             memcpy(pr.T, T, sizeof pr.T);
             snprintf(pr.desc + strlen(pr.desc), sizeof pr.desc - strlen(pr.desc), "+turn");

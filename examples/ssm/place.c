@@ -7,7 +7,9 @@
      1 GMM objective), SSM_PLACE_PRIOR, SSM_PLACE_MAXROT, SSM_PLACE_POINTS, SSM_PLACE_SCREEN:
                                     gmmreg_place_params fields, for tuning runs;
      SSM_ROBUST=1 (gadsm)           cli_place_robust after the placement and turn search
-                                    (SSM_ROBUST_ITERS, SSM_ROBUST_C, SSM_ROBUST_FLOOR). */
+                                    (SSM_ROBUST_ITERS, SSM_ROBUST_C, SSM_ROBUST_FLOOR);
+     SSM_TURN_RANGE, SSM_TURN_POSW  gmmreg_turn_params range_deg (default 25; <= 0 or > 180:
+                                    no turn search) and position_weight (default 0.6; 0: off). */
 #define _POSIX_C_SOURCE 200809L
 #include "cli.h"
 #include "gmm_reg.h"
@@ -97,6 +99,7 @@ size_t cli_place_json(char *buf, size_t n, const cli_place_result *r)
 }
 
 /* ---------------------------------------------------------------- curvature-guided turn */
+/* rotation by deg degrees about the unit axis a (cli_place_robust's steps) */
 static void rot_axis(double R[9], const double a[3], double deg)
 {
     double c = cos(deg * 3.14159265358979323846 / 180), s = sin(deg * 3.14159265358979323846 / 180), C = 1 - c;
@@ -105,107 +108,12 @@ static void rot_axis(double R[9], const double a[3], double deg)
     R[6] = a[2] * a[0] * C - a[1] * s; R[7] = a[2] * a[1] * C + a[0] * s; R[8] = c + a[2] * a[2] * C;
 }
 
-/* mean |hm - hf at the closest fixed point| + position mismatch, for moving points under T */
-static double curv_mismatch(const double T[16], const double *mv, const double *hm, size_t m, const gmmreg_mesh_bvh *b,
-                            const double *hf, const uint32_t *ft, double pos_w)
+int cli_turn_params(double *range_deg, double *position_weight)
 {
-    size_t i;
-    double acc = 0;
-    for (i = 0; i < m; i++) {
-        double p[3];
-        gmmreg_closest c;
-        int r;
-        for (r = 0; r < 3; r++) p[r] = T[4 * r] * mv[3 * i] + T[4 * r + 1] * mv[3 * i + 1] + T[4 * r + 2] * mv[3 * i + 2] + T[4 * r + 3];
-        gmmreg_mesh_closest(b, p, &c);
-        {
-            const uint32_t *tt = ft + 3 * c.tri;
-            double h = c.bary[0] * hf[tt[0]] + c.bary[1] * hf[tt[1]] + c.bary[2] * hf[tt[2]];
-            acc += fabs(h - hm[i]) + pos_w * sqrt(c.dist2);
-        }
-    }
-    return acc / (double)m;
-}
-
-int cli_place_turn_search(double T[16], const double *mv, const double *hm, size_t m, const double *fv, size_t fn,
-                          const uint32_t *ft, size_t fnt, const double *hf, double *turn_deg)
-{
-    double range_deg = env_num("SSM_TURN_RANGE", 25.0), Racc[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    gmmreg_mesh_bvh b;
-    double c[3] = {0, 0, 0}, C[9] = {0}, w[3], V[9], best, pos_w = env_num("SSM_TURN_POSW", 0.6), rr = 0;
-    size_t i, *idx = (size_t *)malloc(sizeof(size_t) * (m + 1)), ns = 0;
-    double *sp = NULL, *sh = NULL;
-    int a, r, round, k;
-    if (!idx) return -1;
-    ns = cli_grid_subsample(mv, m, 1500, idx);
-    sp = (double *)malloc(sizeof(double) * 3 * (ns + 1)); sh = (double *)malloc(sizeof(double) * (ns + 1));
-    if (!ns || !sp || !sh) { free(idx); free(sp); free(sh); return -1; }
-    for (i = 0; i < ns; i++) { memcpy(sp + 3 * i, mv + 3 * idx[i], 3 * sizeof(double)); sh[i] = hm[idx[i]]; }
-    free(idx);
-    memset(&b, 0, sizeof b);
-    if (gmmreg_mesh_bvh_build(&b, fv, fn, ft, fnt, NULL) != GMMREG_OK) { free(sp); free(sh); return -1; }
-    /* principal axes of the moving points (Jacobi on the 3x3 covariance) */
-    for (i = 0; i < ns; i++) for (r = 0; r < 3; r++) c[r] += sp[3 * i + r] / (double)ns;
-    for (i = 0; i < ns; i++) for (r = 0; r < 3; r++) for (k = 0; k < 3; k++) C[3 * r + k] += (sp[3 * i + r] - c[r]) * (sp[3 * i + k] - c[k]) / (double)ns;
-    for (r = 0; r < 3; r++) rr += C[4 * r];
-    rr = sqrt(rr);
-    pos_w = pos_w > 0 ? pos_w / rr : 0;
-    cli_jacobi(C, 3, w, V);
-    (void)w;
-    best = curv_mismatch(T, sp, sh, ns, &b, hf, ft, pos_w);
-    /* coordinate descent over the three principal axes: two rounds at 2-degree steps within
-       +-range, then one at 0.5-degree steps within +-1.5 */
-    for (round = 0; round < 3; round++)
-        for (a = 0; a < 3; a++) {
-            double lim = round < 2 ? range_deg : 1.5, inc = round < 2 ? 2.0 : 0.5;
-            double ax[3] = {V[a], V[3 + a], V[6 + a]}, bestT[16], step, bestR[9];
-            int found = 0;
-            memcpy(bestT, T, sizeof bestT);
-            for (step = -lim; step <= lim + 1e-9; step += inc) {
-                double R[9], Tt[16], Rt[16], e;
-                int p, q;
-                if (fabs(step) < 1e-9) continue;
-                rot_axis(R, ax, step);
-                {   /* the accumulated turn stays within range */
-                    double tr = 0;
-                    for (p = 0; p < 3; p++) for (q = 0; q < 3; q++) tr += Racc[3 * p + q] * R[3 * q + p];
-                    tr = 0.5 * (tr - 1.0);
-                    if (acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846 > range_deg + 1e-9) continue;
-                }
-                /* Tt = T * (turn about the moving centroid) */
-                memset(Rt, 0, sizeof Rt);
-                for (p = 0; p < 3; p++) {
-                    double tr = c[p];
-                    for (q = 0; q < 3; q++) { Rt[4 * p + q] = R[3 * p + q]; tr -= R[3 * p + q] * c[q]; }
-                    Rt[4 * p + 3] = tr;
-                }
-                Rt[15] = 1;
-                for (p = 0; p < 4; p++) for (q = 0; q < 4; q++) {
-                    double s = 0;
-                    for (k = 0; k < 4; k++) s += T[4 * p + k] * Rt[4 * k + q];
-                    Tt[4 * p + q] = s;
-                }
-                e = curv_mismatch(Tt, sp, sh, ns, &b, hf, ft, pos_w);
-                if (e < best) { best = e; memcpy(bestT, Tt, sizeof bestT); memcpy(bestR, R, sizeof bestR); found = 1; }
-            }
-            if (found) {
-                double N[9];
-                int p, q;
-                memcpy(T, bestT, sizeof bestT);
-                for (p = 0; p < 3; p++) for (q = 0; q < 3; q++) {
-                    double sum = 0;
-                    for (k = 0; k < 3; k++) sum += Racc[3 * p + k] * bestR[3 * k + q];
-                    N[3 * p + q] = sum;
-                }
-                memcpy(Racc, N, sizeof N);
-            }
-        }
-    gmmreg_mesh_bvh_free(&b);
-    free(sp); free(sh);
-    {
-        double tr = 0.5 * (Racc[0] + Racc[4] + Racc[8] - 1.0);
-        *turn_deg = acos(tr > 1 ? 1 : tr < -1 ? -1 : tr) * 180.0 / 3.14159265358979323846;
-    }
-    return 0;
+    double r = env_num("SSM_TURN_RANGE", 25.0), w = env_num("SSM_TURN_POSW", 0.6);
+    *range_deg = r;
+    *position_weight = w > 0 ? w : -1.0;
+    return r > 0 && r <= 180 ? 0 : -1;
 }
 
 /* ---------------------------------------------------------------- QC of a written mesh */
