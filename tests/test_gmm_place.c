@@ -88,6 +88,22 @@ static double max_diff(const gmmreg_real *T1, const double *T2, const gmmreg_rea
     return sqrt(mx);
 }
 
+/* Under valgrind (SHAPEKIT_VALGRIND=1, tu_valgrind()) the placement tests use smaller subsets
+   (gmmreg_place_params points/screen_points 800/300 instead of the default 1500/600): the
+   GMM-L2 cost is quadratic in them, and at the default sizes the first test alone took 23
+   minutes under memcheck. The same code paths run (grid subsets, screening of the starts,
+   refinement over the scales, the affine/similarity/scaled models, the rotation limit,
+   determinism) on the same beans; a smaller subset fits the pose less closely, so the
+   tolerances are wider there (vg_tol; measured 2026-12-17: affine 0.80 mm and 28.1 deg for 30,
+   chamfer 1.03 mm, scaled 0.39 mm, starts 0.88 mm). A wrong start would be off by tens of mm. */
+static void vg_subsets(gmmreg_place_params *pp)
+{
+    if (!tu_valgrind()) return;
+    pp->points = 800; pp->screen_points = 300;
+    print_message("  valgrind mode: 800/300-point subsets (normal 1500/600)\n");
+}
+static double vg_tol(double normal, double small) { return tu_valgrind() ? small : normal; }
+
 /* An independently sampled bean (10242 vertices) under a known anisotropic affine is found from
    the 2562-vertex bean: every point within 0.6 mm (the bean is 60 x 30 x 30 mm; the two samplings
    differ by their chordal error), turned and sized as the truth, with each model. */
@@ -100,20 +116,23 @@ static void test_place_recovers_affine(void **state)
     gmmreg_place_info pi;
     (void)state;
     memset(&pp, 0, sizeof pp);
+    vg_subsets(&pp);
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     print_message("place affine: %d starts, chosen %d, rotation %.2f deg, chamfer %.3f mm, max point error %.3f mm\n",
                   pi.n_starts, pi.chosen, pi.rotation_deg, pi.chamfer, max_diff(T, Tt, mv, nm));
     assert_true(pi.affine);
-    assert_true(max_diff(T, Tt, mv, nm) < 0.6);
-    assert_near(pi.rotation_deg, 30.0, 1.0);
-    assert_true(pi.chamfer < 1.2);   /* point to point between ~1.7 mm spaced subsets */
+    assert_true(max_diff(T, Tt, mv, nm) < vg_tol(0.6, 1.0));
+    assert_near(pi.rotation_deg, 30.0, vg_tol(1.0, 2.5));
+    assert_true(pi.chamfer < vg_tol(1.2, 1.5));   /* point to point between ~1.7 mm spaced subsets */
     /* a similarity cannot take per-axis sizes: clearly worse */
     pp.model = GMMREG_PLACE_SIMILARITY;
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_false(pi.affine);
+    print_message("place similarity: max point error %.3f mm\n", max_diff(T, Tt, mv, nm));
     assert_true(max_diff(T, Tt, mv, nm) > 1.5);
     pp.model = GMMREG_PLACE_SCALED;
     assert_int_equal(gmmreg_place(T, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
+    print_message("place scaled: max point error %.3f mm\n", max_diff(T, Tt, mv, nm));
     assert_true(max_diff(T, Tt, mv, nm) < 1.0);
     free(mv); free(fx);
 }
@@ -129,6 +148,7 @@ static void test_place_starts_and_determinism(void **state)
     int i;
     (void)state;
     memset(&pp, 0, sizeof pp);
+    vg_subsets(&pp);
     pp.max_rotation_deg = 180;
     assert_int_equal(gmmreg_place(T1, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     assert_int_equal(pi.n_starts, 5);           /* identity + 4 proper sign choices */
@@ -139,7 +159,8 @@ static void test_place_starts_and_determinism(void **state)
     for (i = 0; i < pi.n_starts; i++) assert_true(pi.start_deg[i] <= 45);
     assert_int_equal(gmmreg_place(T2, mv, nm, fx, nf, &pp, &pi, NULL), GMMREG_OK);
     for (k = 0; k < 16; k++) assert_true(T1[k] == T2[k]);
-    assert_true(max_diff(T1, Tt, mv, nm) < 0.6);
+    print_message("place starts: max point error %.3f mm\n", max_diff(T1, Tt, mv, nm));
+    assert_true(max_diff(T1, Tt, mv, nm) < vg_tol(0.6, 1.2));
     free(mv); free(fx);
 }
 
