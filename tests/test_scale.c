@@ -82,22 +82,40 @@ static int teardown(void **state)
 
 /* ---- slice 1: template + per-subject correspondence --------------------------------------- */
 
+/* Under valgrind (SHAPEKIT_VALGRIND=1) the naive runs here go without the turn search and with
+   smaller placement subsets (SSM_PLACE_POINTS/SSM_PLACE_SCREEN, place.c's hooks): at the normal
+   options this test is 27 s of CPU plain, the curvature-guided turn and the 1500-point placement
+   nearly all of it, far beyond valgrind's budget. What it checks is unchanged: the template
+   file plus one subject at a time gives the all-at-once run's bytes, and a template records its
+   options (the refusal is then of the default options, the turn search being the difference).
+   The turn search and the default placement run under valgrind in test_cli's and
+   test_correspondence's gadsm runs. */
+static const char *tpl_opts(void) { return tu_valgrind() ? "--no-turn-search " : ""; }
+static const char *tpl_other(void) { return tu_valgrind() ? "" : "--no-turn-search "; }
+
 static void test_template_per_subject_bytes(void **st)
 {
     char *err = NULL, c[4000];
     int k;
     (void)st;
+    if (tu_valgrind()) {
+        setenv("SSM_PLACE_POINTS", "500", 1);
+        setenv("SSM_PLACE_SCREEN", "200", 1);
+        print_message("  valgrind mode: naive runs with --no-turn-search, 500/200-point placement subsets\n");
+    }
     assert_int_equal(ssm("synth --kind bean --count 3 --seed 11 --spacing 1.5 --quiet --out vols", NULL), 0);
     /* the all-at-once run (naive: no groupwise round by default) */
-    assert_int_equal(ssm("correspond --method naive --quiet --out all vols/bean_00.nii.gz vols/bean_01.nii.gz vols/bean_02.nii.gz", &err), 0);
+    snprintf(c, sizeof c, "correspond --method naive %s--quiet --out all vols/bean_00.nii.gz vols/bean_01.nii.gz vols/bean_02.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 0);
     free(err);
-    assert_int_equal(ssm("template --method naive --quiet --out T vols/bean_00.nii.gz vols/bean_01.nii.gz vols/bean_02.nii.gz", &err), 0);
+    snprintf(c, sizeof c, "template --method naive %s--quiet --out T vols/bean_00.nii.gz vols/bean_01.nii.gz vols/bean_02.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 0);
     free(err);
     assert_true(exists("T"));
     assert_false(exists("T.work"));
     for (k = 0; k < 3; k++) {
         char a[64], b[64];
-        snprintf(c, sizeof c, "correspond --method naive --quiet --template T --out one/bean_%02d vols/bean_%02d.nii.gz", k, k);
+        snprintf(c, sizeof c, "correspond --method naive %s--quiet --template T --out one/bean_%02d vols/bean_%02d.nii.gz", tpl_opts(), k, k);
         assert_int_equal(ssm(c, &err), 0);
         free(err);
         snprintf(a, sizeof a, "all/bean_%02d.vtk", k);
@@ -105,31 +123,37 @@ static void test_template_per_subject_bytes(void **st)
         assert_true(same_bytes(a, b));
     }
     /* T records its options: another option set is refused (exit 2), naming both */
-    assert_int_equal(ssm("correspond --method naive --no-turn-search --quiet --template T --out x vols/bean_00.nii.gz", &err), 2);
+    snprintf(c, sizeof c, "correspond --method naive %s--quiet --template T --out x vols/bean_00.nii.gz", tpl_other());
+    assert_int_equal(ssm(c, &err), 2);
     assert_non_null(strstr(err, "other options"));
     free(err);
     assert_int_equal(ssm("correspond --method nicp --quiet --template T --out x vols/bean_00.nii.gz", &err), 2);
     free(err);
     /* the population-dependent stages are refused with a template file */
-    assert_int_equal(ssm("correspond --method naive --groupwise 1 --quiet --template T --out x vols/bean_00.nii.gz", &err), 2);
+    snprintf(c, sizeof c, "correspond --method naive %s--groupwise 1 --quiet --template T --out x vols/bean_00.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 2);
     assert_non_null(strstr(err, "--groupwise"));
     free(err);
     assert_false(exists("x/bean_00.vtk"));
     /* a template whose input changed since is refused, naming it */
     assert_int_equal(sh("mkdir -p v2 && cp vols/bean_00.nii.gz vols/bean_01.nii.gz v2/", NULL), 0);
-    assert_int_equal(ssm("template --method naive --quiet --out T2 v2/bean_00.nii.gz v2/bean_01.nii.gz", &err), 0);
+    snprintf(c, sizeof c, "template --method naive %s--quiet --out T2 v2/bean_00.nii.gz v2/bean_01.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 0);
     free(err);
     assert_int_equal(sh("cp vols/bean_02.nii.gz v2/bean_00.nii.gz", NULL), 0);
-    assert_int_equal(ssm("correspond --method naive --quiet --template T2 --out y vols/bean_01.nii.gz", &err), 1);
+    snprintf(c, sizeof c, "correspond --method naive %s--quiet --template T2 --out y vols/bean_01.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 1);
     assert_non_null(strstr(err, "changed since"));
     free(err);
     /* a truncated template file */
     assert_int_equal(sh("head -c 40 T > T3", NULL), 0);
-    assert_int_equal(ssm("correspond --method naive --quiet --template T3 --out y vols/bean_01.nii.gz", &err), 1);
+    snprintf(c, sizeof c, "correspond --method naive %s--quiet --template T3 --out y vols/bean_01.nii.gz", tpl_opts());
+    assert_int_equal(ssm(c, &err), 1);
     assert_non_null(strstr(err, "T3"));
     free(err);
     assert_int_equal(ssm("template --method spharm --quiet --out T4 vols/bean_00.nii.gz vols/bean_01.nii.gz", &err), 2);
     free(err);
+    if (tu_valgrind()) { unsetenv("SSM_PLACE_POINTS"); unsetenv("SSM_PLACE_SCREEN"); }
 }
 
 /* ---- slice 2: shards merged = single process --------------------------------------------- */
