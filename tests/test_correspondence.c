@@ -42,9 +42,27 @@ static void t_free(void *p) { test_free(p); }
 
 static char g_dir[256];
 
+/* Under valgrind (SHAPEKIT_VALGRIND=1) the tool's placement works on smaller subsets
+   (SSM_PLACE_POINTS/SSM_PLACE_SCREEN 500/200 instead of 1500/600) and its curvature-guided turn
+   searches +-8 degrees instead of +-25 (SSM_TURN_RANGE), place.c's measurement hooks: at the
+   defaults the registration stage alone took 90-200 s per subject under memcheck (qc.json's
+   seconds_register), and this binary did not finish in 37 minutes. Every stage still runs
+   (grooming, placement with its starts, turn search, NICP, evolution, the groupwise round), on
+   the same populations and with the same assertions; measured plain with these settings
+   (2026-12-17): suite 1.23 mm vs naive 3.15 mm, similar shapes 0.25 mm. */
+static void valgrind_sizes(void)
+{
+    if (!tu_valgrind()) return;
+    setenv("SSM_PLACE_POINTS", "500", 1);
+    setenv("SSM_PLACE_SCREEN", "200", 1);
+    setenv("SSM_TURN_RANGE", "8", 1);
+    print_message("  valgrind mode: placement subsets 500/200, turn search +-8 deg\n");
+}
+
 static int setup(void **state)
 {
     (void)state;
+    valgrind_sizes();
     snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_corr_%ld", (long)getpid());
     return mkdir(g_dir, 0777) == 0 ? 0 : -1;
 }
