@@ -62,9 +62,27 @@ static void make_population(void)
     }
 }
 
+/* Under valgrind (SHAPEKIT_VALGRIND=1) the correspondence runs place on smaller subsets
+   (SSM_PLACE_POINTS/SSM_PLACE_SCREEN 500/200 instead of 1500/600) and turn within +-8 degrees
+   instead of +-25 (SSM_TURN_RANGE), place.c's measurement hooks, and the NICP run takes the
+   gadsm output (about 2500 vertices) as its mesh template instead of the marching-cubes surface
+   (about 8000): test_surface_register_correspond was 68 s of CPU plain at the defaults, some
+   50 minutes under memcheck. The same commands run, every stage of them, with the same
+   assertions (none of them is on placement accuracy: test_correspondence and test_gmm_place
+   check that). */
+static void valgrind_sizes(void)
+{
+    if (!tu_valgrind()) return;
+    setenv("SSM_PLACE_POINTS", "500", 1);
+    setenv("SSM_PLACE_SCREEN", "200", 1);
+    setenv("SSM_TURN_RANGE", "8", 1);
+    print_message("  valgrind mode: placement subsets 500/200, turn search +-8 deg, NICP onto the gadsm mesh\n");
+}
+
 static int setup(void **state)
 {
     (void)state;
+    valgrind_sizes();
     snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_cli_%ld", (long)getpid());
     mkdir(g_dir, 0777);
     make_population();
@@ -476,13 +494,13 @@ static void test_surface_register_correspond(void **state)
     }
     /* correspond nicp with a mesh template: every output has the template's vertex count. */
     {
-        char p3[400];
+        char p3[400], tm[400];
+        snprintf(tm, sizeof tm, tu_valgrind() ? "%s/corr/bean0.vtk" : "%s/s0.vtk", g_dir);
         snprintf(out, sizeof out, "%s/nicp", g_dir);
-        snprintf(args, sizeof args, "correspond --method nicp --template %s/s0.vtk --out %s %s %s", g_dir, out, vol[1], vol[3]);
+        snprintf(args, sizeof args, "correspond --method nicp --template %s --out %s %s %s", tm, out, vol[1], vol[3]);
         assert_int_equal(run(args, &o, &e), 0);
         free(o); free(e);
-        snprintf(p3, sizeof p3, "%s/s0.vtk", g_dir);
-        read_mesh(p3, &m2);
+        read_mesh(tm, &m2);
         snprintf(p3, sizeof p3, "%s/bean3.vtk", out);
         read_mesh(p3, &m);
         assert_int_equal(m.nv, m2.nv);
