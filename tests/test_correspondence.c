@@ -107,6 +107,21 @@ static void qc_template(const char *qc, char *out, size_t n)
     out[k] = 0;
 }
 
+/* Runs cmd (a shell line), asserts exit status 0, returns odir/qc.json's bytes (caller frees). */
+static unsigned char *run_ok_read_qc(const char *cmd, const char *odir)
+{
+    char path[400];
+    size_t qn;
+    unsigned char *qc;
+    int st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st));
+    assert_int_equal(WEXITSTATUS(st), 0);
+    snprintf(path, sizeof path, "%s/qc.json", odir);
+    qc = tu_read_file(path, &qn);
+    assert_non_null(qc);
+    return qc;
+}
+
 /* Runs gadsm on subjects 0..ns-1 of a bean population (template subject 0) and returns the mean
    surface, correspondence and naive-reference errors over the non-template subjects. */
 static void run_population(const synth_population_params *pp, size_t ns, const char *tag, const char *extra, double *surf_out,
@@ -120,8 +135,6 @@ static void run_population(const synth_population_params *pp, size_t ns, const c
     size_t i, t = NSUBJ, k, n_eval = 0;
     double surf_err = 0, corr_err = 0, naive_err = 0;
     unsigned char *qc;
-    size_t qn;
-    int st;
     assert_true(ns >= 2 && ns <= NSUBJ);
     for (i = 0; i < ns; i++) {
         assert_int_equal(synth_subject_generate(&p, i, 1, &subj[i]), SYNTH_OK);
@@ -133,12 +146,7 @@ static void run_population(const synth_population_params *pp, size_t ns, const c
     k = (size_t)snprintf(cmd, sizeof cmd, "%s correspond --method gadsm --quiet %s --template %s --out %s", tu_ssm_bin(), extra, vol[0], odir);
     for (i = 0; i < ns; i++) k += (size_t)snprintf(cmd + k, sizeof cmd - k, " %s", vol[i]);
     snprintf(cmd + k, sizeof cmd - k, " >%s/log.txt 2>&1", g_dir);
-    st = system(cmd);
-    assert_true(st != -1 && WIFEXITED(st));
-    assert_int_equal(WEXITSTATUS(st), 0);
-    snprintf(path, sizeof path, "%s/qc.json", odir);
-    qc = tu_read_file(path, &qn);
-    assert_non_null(qc);
+    qc = run_ok_read_qc(cmd, odir);
     qc_template((const char *)qc, tmpl, sizeof tmpl);
     free(qc);
     for (i = 0; i < ns; i++)
@@ -285,18 +293,11 @@ static void test_reflect_left_right(void **state)
     int sanitized = san && *san && strcmp(san, "0");
     for (mth = 0; mth < (sanitized ? 2 : 3); mth++) {
         unsigned char *qc;
-        size_t qn;
         double ch0[2] = {0, 0}, ch1[2] = {0, 0}, shift = 0, dev = 0, mx = 0;
-        int st;
         snprintf(odir, sizeof odir, "%s/lr_%s%d", g_dir, method[mth], mth);
         snprintf(cmd, sizeof cmd, "%s correspond --method %s %s --groupwise 0 --quiet --template %s --out %s %s %s %s >%s/lr.log 2>&1",
                  tu_ssm_bin(), method[mth], mth < 2 ? "--reflect auto" : "", vol[0], odir, vol[0], vol[1], vol[2], g_dir);
-        st = system(cmd);
-        assert_true(st != -1 && WIFEXITED(st));
-        assert_int_equal(WEXITSTATUS(st), 0);
-        snprintf(path, sizeof path, "%s/qc.json", odir);
-        qc = tu_read_file(path, &qn);
-        assert_non_null(qc);
+        qc = run_ok_read_qc(cmd, odir);
         if (mth == 2) {   /* without --reflect: no such field, and the mirror image is not found */
             assert_int_equal(qc_reflected((const char *)qc, "lr1_mirrored", ch1), -1);
             goto outputs;
