@@ -1,5 +1,5 @@
-/* gmm_reg.h - v0.4.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
-   rigid ICP and optimal-step non-rigid ICP for shapekit - MIT, see end
+/* gmm_reg.h - v0.5.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
+   rigid ICP, optimal-step non-rigid ICP and groupwise refinement for shapekit - MIT, see end
 
    Do this in ONE .c file:    #define GMM_REG_IMPLEMENTATION
                               #include "gmm_reg.h"
@@ -43,6 +43,10 @@
                        vertex affine, decreasing stiffness, pairs dropped on normals / boundary /
                        distance, optional landmarks; own block-Jacobi CG
      gmmreg_mesh_vertex_normals / _areas   area-weighted normals; vertex areas (GMM weights)
+     gmmreg_groupwise(_ws)   corresponded shapes slide on their surfaces to lower the
+                       population's shape entropy (Cates et al. 2007, K x K dual form)
+     gmmreg_procrustes_mean(_ws), _point_var   similarity GPA mean in a reference's frame;
+                       per-point variance about a mean
      Meshes: use vertex areas as GMM weights, or the mixture follows the tessellation density.
 
    OPTIONS (define before including the implementation)
@@ -64,7 +68,8 @@
      kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
      gmm and objective ~126 bytes per point of both sets; nicp ~1350 bytes per source vertex
      (target of the same size); place: grid subsets, two point buffers and gmm's block;
-     turn_search ~64 bytes per moving point plus the fixed mesh's bvh.
+     turn_search ~64 bytes per moving point plus the fixed mesh's bvh; groupwise 48 bytes per
+     point per subject + 24 K^2 (the surfaces' BVHs are the caller's); procrustes_mean 48 per point.
 
    ERRORS (numbers and strings from the project's one table, docs/conventions.md)
      OK 0, ARG -1, NOMEM -2, NONFINITE -3, TOPOLOGY -4 (triangle index out of range, no edges),
@@ -80,12 +85,18 @@
      icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.54 s (exact 4.4 s,
      same transform to 1e-7); nicp 10k vertices 0.70 s; gmmreg_place ~2 s. docs/gmm_reg.md.
 
-   TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, codes, allocator;
+   TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, groupwise step and
+               Procrustes mean, codes, allocator;
                also in float); tests/test_gmm_reg.c (k-d tree and closest point against brute
                force, gradients, line search, recovery, NICP, allocation failure at every index);
                tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg).
 
    CHANGES
+     0.5.0  (2026-12-18) gmmreg_groupwise(_ws, _workspace_size) with gmmreg_groupwise_params
+            (zero = the ssm tool's defaults: 10 steps, alpha 1.0 -> 0.1, step 0.5, 10 smoothing
+            rounds, cap 1.0) and gmmreg_groupwise_info; gmmreg_procrustes_mean(_ws,
+            _workspace_size), gmmreg_procrustes_point_var: the tool's groupwise entropy step and
+            Procrustes mean moved into the header (same results bit for bit).
      0.4.0  (2026-12-18) gmmreg_turn_search, _ws and _workspace_size: the curvature-guided turn
             after a placement (moved from the ssm tool's place.c, same results bit for bit),
             with gmmreg_turn_params (zero = the tool's defaults: 25 degrees, position weight
@@ -113,7 +124,7 @@
 #include <stdint.h>
 
 #define GMM_REG_VERSION_MAJOR 0
-#define GMM_REG_VERSION_MINOR 4
+#define GMM_REG_VERSION_MINOR 5
 #define GMM_REG_VERSION_PATCH 0
 #define GMM_REG_VERSION (GMM_REG_VERSION_MAJOR * 10000 + GMM_REG_VERSION_MINOR * 100 + GMM_REG_VERSION_PATCH)
 
@@ -352,6 +363,50 @@ GMM_REG_DEF gmmreg_result gmmreg_turn_search_ws(gmmreg_real T[16], const gmmreg_
                                                const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
                                                gmmreg_turn_info *info, void *ws, size_t ws_bytes);
 
+/* ---------------------------------------------------------------- groupwise correspondence (3-D) */
+/* After a pairwise correspondence, K shapes of N corresponded points each (X, K x N x 3, in
+   place) slide on their own surfaces to lower the population's shape entropy (Cates et al.
+   2007, the ShapeWorks cost H = 1/2 log det(Sigma + alpha I), Sigma the covariance of the
+   similarity-aligned shapes), in the K x K dual: each step shrinks aligned shape k's principal
+   component i by lambda_i / (lambda_i + alpha) (the weak directions go first), maps the step
+   back into the subject's frame, makes it tangent to the surface at the point, smooths it over
+   the template's vertex adjacency (adj_start[N + 1], adj: CSR, so points move together and stay
+   spread), caps it and snaps each point to the closest point of its surface. surf[k] is
+   subject k's closed surface (a gmmreg_mesh_bvh built by the caller); subjects with ok[k] == 0
+   are left alone and take no part. Each iteration: similarity GPA (Horn's quaternion, symmetric
+   scale, three rounds from the first used subject), the dual PCA and step, the move. */
+typedef struct gmmreg_groupwise_params {   /* zero = default */
+    int iterations;            /* entropy steps, 0 = 10 */
+    double alpha0, alpha1;     /* regulariser as a fraction of the mean variance per mode,
+                                  annealed geometrically from alpha0 to alpha1; 0 = 1.0, 0.1 */
+    double step;               /* fraction of the descent step taken, 0 = 0.5 */
+    int smooth;                /* rounds of neighbour averaging of the step, 0 = 10, < 0 = none */
+    double max_step;           /* cap per point and iteration (the points' unit), 0 = 1.0 */
+    double rigid_deg;          /* > 0: replace each subject's step by its best small rotation,
+                                  capped at this angle (no smoothing, no cap); 0 = off */
+} gmmreg_groupwise_params;
+typedef struct gmmreg_groupwise_info {
+    int iterations;            /* done */
+    double entropy_start, entropy_end;   /* H at the first and the last iteration */
+    double rms_move;           /* RMS move of the points in the last iteration */
+    size_t used;               /* subjects with ok[k] != 0 */
+} gmmreg_groupwise_info;
+GMM_REG_DEF size_t gmmreg_groupwise_workspace_size(size_t K, size_t N);
+GMM_REG_DEF gmmreg_result gmmreg_groupwise_ws(gmmreg_real *X, size_t K, size_t N, const int *ok,
+                                             const gmmreg_mesh_bvh *surf, const uint32_t *adj_start,
+                                             const uint32_t *adj, const gmmreg_groupwise_params *p,
+                                             gmmreg_groupwise_info *info, void *ws, size_t ws_bytes);
+/* Procrustes mean of the used shapes (ok[k] != 0; ok NULL = all): similarity GPA (Horn's
+   quaternion, symmetric scale sqrt(|q|^2 / |p|^2)), four rounds from shape ref, the result
+   mapped into shape ref's frame and size. mean: N x 3. */
+GMM_REG_DEF size_t gmmreg_procrustes_mean_workspace_size(size_t N);
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_mean_ws(gmmreg_real *mean, const gmmreg_real *X, size_t K, size_t N,
+                                                   const int *ok, size_t ref, void *ws, size_t ws_bytes);
+/* Per-point variance about a mean (N x 3): each used shape similarity-aligned onto mean, var[i] =
+   the mean over them of the squared distance of point i to mean point i (at least 2 used). */
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_point_var(double *var, const gmmreg_real *X, size_t K, size_t N,
+                                                     const int *ok, const gmmreg_real *mean);
+
 #ifndef GMM_REG_NO_MALLOC
 /* ---------------------------------------------------------------- placement (3-D) */
 /* Robust initial pose of a moving surface (points) on a fixed one: several starts (the identity
@@ -404,6 +459,12 @@ GMM_REG_DEF gmmreg_result gmmreg_turn_search(gmmreg_real T[16], const gmmreg_rea
                                             size_t m, const gmmreg_real *fixed, const gmmreg_real *fixed_curv, size_t nf,
                                             const uint32_t *fixed_tris, size_t nft, const gmmreg_turn_params *p,
                                             gmmreg_turn_info *info, const gmmreg_allocator *alloc);
+GMM_REG_DEF gmmreg_result gmmreg_groupwise(gmmreg_real *X, size_t K, size_t N, const int *ok,
+                                          const gmmreg_mesh_bvh *surf, const uint32_t *adj_start,
+                                          const uint32_t *adj, const gmmreg_groupwise_params *p,
+                                          gmmreg_groupwise_info *info, const gmmreg_allocator *alloc);
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_mean(gmmreg_real *mean, const gmmreg_real *X, size_t K, size_t N,
+                                                const int *ok, size_t ref, const gmmreg_allocator *alloc);
 /* Allocating variants: one block of *_workspace_size bytes from GMM_REG_MALLOC, freed before
    return (trees: freed by *_free). */
 GMM_REG_DEF gmmreg_result gmmreg_kdtree_build(gmmreg_kdtree *t, const gmmreg_real *pts, size_t n, int dim, const gmmreg_allocator *alloc);
@@ -2480,6 +2541,381 @@ GMM_REG_DEF gmmreg_result gmmreg_turn_search_ws(gmmreg_real T[16], const gmmreg_
     return GMMREG_OK;
 }
 
+/* ---------------------------------------------------------------- groupwise correspondence */
+/* Similarity (s R, t) taking points p onto q (n) in the least-squares sense: Horn 1987 (the unit
+   quaternion of the top eigenvector of the 4x4 matrix built from the cross-covariance), with the
+   symmetric scale s = sqrt(|q - cq|^2 / |p - cp|^2). M = s R row major, y = M x + t. Each set is
+   given either as gmmreg_real (pr, qr) or as double (pd, qd), the other pointer NULL. */
+#define GMMREG__AT(r, d, i) ((r) ? (double)(r)[i] : (d)[i])
+GMMREG__PRIV void gmmreg__similarity_sym(const gmmreg_real *pr, const double *pd, const gmmreg_real *qr,
+                                         const double *qd, size_t n, double M[9], double t[3], double *scale)
+{
+    double cp[3] = {0, 0, 0}, cq[3] = {0, 0, 0}, S[9] = {0}, Nq[16], V[16], w[4], sp = 0, sq = 0, R[9], a, b, c, d;
+    size_t i;
+    int r, k, best = 0;
+    for (i = 0; i < n; i++) for (k = 0; k < 3; k++) { cp[k] += GMMREG__AT(pr, pd, 3 * i + k); cq[k] += GMMREG__AT(qr, qd, 3 * i + k); }
+    for (k = 0; k < 3; k++) { cp[k] /= (double)n; cq[k] /= (double)n; }
+    for (i = 0; i < n; i++)
+        for (r = 0; r < 3; r++) {
+            double x = GMMREG__AT(pr, pd, 3 * i + r) - cp[r], y = GMMREG__AT(qr, qd, 3 * i + r) - cq[r];
+            sp += x * x; sq += y * y;
+            for (k = 0; k < 3; k++) S[3 * r + k] += x * (GMMREG__AT(qr, qd, 3 * i + k) - cq[k]);
+        }
+    Nq[0] = S[0] + S[4] + S[8]; Nq[5] = S[0] - S[4] - S[8]; Nq[10] = -S[0] + S[4] - S[8]; Nq[15] = -S[0] - S[4] + S[8];
+    Nq[1] = Nq[4] = S[5] - S[7]; Nq[2] = Nq[8] = S[6] - S[2]; Nq[3] = Nq[12] = S[1] - S[3];
+    Nq[6] = Nq[9] = S[1] + S[3]; Nq[7] = Nq[13] = S[6] + S[2]; Nq[11] = Nq[14] = S[5] + S[7];
+    gmmreg__jacobi_tol(Nq, 4, w, V, 1e-28, 100);
+    for (k = 1; k < 4; k++) if (w[k] > w[best]) best = k;
+    a = V[best]; b = V[4 + best]; c = V[8 + best]; d = V[12 + best];
+    R[0] = a * a + b * b - c * c - d * d; R[1] = 2 * (b * c - a * d); R[2] = 2 * (b * d + a * c);
+    R[3] = 2 * (b * c + a * d); R[4] = a * a - b * b + c * c - d * d; R[5] = 2 * (c * d - a * b);
+    R[6] = 2 * (b * d - a * c); R[7] = 2 * (c * d + a * b); R[8] = a * a - b * b - c * c + d * d;
+    *scale = sp > 0 ? sqrt(sq / sp) : 1.0;
+    for (r = 0; r < 3; r++) {
+        t[r] = cq[r];
+        for (k = 0; k < 3; k++) { M[3 * r + k] = *scale * R[3 * r + k]; t[r] -= M[3 * r + k] * cp[k]; }
+    }
+}
+
+/* What the steps of one groupwise iteration share: the Kk used subjects (map into the K), their
+   points X (N each), the aligned copies Y with their mean, each one's similarity (M = s R, T,
+   sc), the K x K Gram matrix G with its eigenvectors V and values w, the entropy weights W, the
+   step D and a scratch vector; the parameters with defaults filled in. */
+typedef struct gmmreg__gw {
+    gmmreg_real *X;
+    size_t N, Kk, *map;
+    const gmmreg_mesh_bvh *surf;
+    const uint32_t *adj_start, *adj;
+    double *Y, *mean, *M, *T, *sc, *G, *V, *w, *W, *D, *tmp;
+    int iterations, smooth;
+    double alpha0, alpha1, step, max_step, rigid_deg;
+} gmmreg__gw;
+
+GMMREG__PRIV void gmmreg__gw_layout(gmmreg__arena *a, gmmreg__gw *G, size_t K, size_t N)
+{
+    G->map = (size_t *)gmmreg__take(a, K, sizeof(size_t));
+    G->Y = (double *)gmmreg__take(a, K, sizeof(double) * 3 * N);
+    G->D = (double *)gmmreg__take(a, K, sizeof(double) * 3 * N);
+    G->mean = (double *)gmmreg__take(a, N, 3 * sizeof(double));
+    G->tmp = (double *)gmmreg__take(a, N, 3 * sizeof(double));
+    G->M = (double *)gmmreg__take(a, K, 9 * sizeof(double));
+    G->T = (double *)gmmreg__take(a, K, 3 * sizeof(double));
+    G->sc = (double *)gmmreg__take(a, K, sizeof(double));
+    G->w = (double *)gmmreg__take(a, K, sizeof(double));
+    if (K > ((size_t)-1) / K) { a->overflow = 1; return; }
+    G->G = (double *)gmmreg__take(a, K * K, sizeof(double));
+    G->V = (double *)gmmreg__take(a, K * K, sizeof(double));
+    G->W = (double *)gmmreg__take(a, K * K, sizeof(double));
+}
+GMM_REG_DEF size_t gmmreg_groupwise_workspace_size(size_t K, size_t N)
+{
+    gmmreg__arena a; gmmreg__gw G;
+    if (N > ((size_t)-1) / (3 * sizeof(double))) return 0;
+    gmmreg__arena_init(&a, NULL, 0);
+    gmmreg__gw_layout(&a, &G, K, N);
+    return gmmreg__arena_size(&a);
+}
+
+/* Step 1: similarity GPA of the used shapes (mean started from the first, three rounds); Y
+   centred on the mean. */
+GMMREG__PRIV void gmmreg__gw_align(gmmreg__gw *G)
+{
+    size_t i, j, r;
+    int g;
+    for (i = 0; i < 3 * G->N; i++) G->mean[i] = (double)G->X[3 * G->N * G->map[0] + i];
+    for (g = 0; g < 3; g++) {
+        memset(G->tmp, 0, sizeof(double) * 3 * G->N);
+        for (j = 0; j < G->Kk; j++) {
+            const gmmreg_real *x = G->X + 3 * G->N * G->map[j];
+            double *y = G->Y + 3 * G->N * j, *Mj = G->M + 9 * j, *Tj = G->T + 3 * j;
+            gmmreg__similarity_sym(x, NULL, NULL, G->mean, G->N, Mj, Tj, &G->sc[j]);
+            for (i = 0; i < G->N; i++) for (r = 0; r < 3; r++) {
+                y[3 * i + r] = Mj[3 * r] * x[3 * i] + Mj[3 * r + 1] * x[3 * i + 1] + Mj[3 * r + 2] * x[3 * i + 2] + Tj[r];
+                G->tmp[3 * i + r] += y[3 * i + r] / (double)G->Kk;
+            }
+        }
+        memcpy(G->mean, G->tmp, sizeof(double) * 3 * G->N);
+    }
+    for (j = 0; j < G->Kk; j++) for (i = 0; i < 3 * G->N; i++) G->Y[3 * G->N * j + i] -= G->mean[i];
+}
+
+/* Step 2: dual PCA of Y (G = Y Y^T, lambda = eig / (K - 1)), the entropy (log det of the
+   regularised covariance) and its descent step D = -step W Y, W = V diag(alpha / (lambda +
+   alpha)) V^T. Returns the entropy. */
+GMMREG__PRIV double gmmreg__gw_entropy_step(gmmreg__gw *G, int it)
+{
+    size_t i, j, k, K = G->Kk, n3 = 3 * G->N;
+    double lsum = 0, alpha, ent = 0, f;
+    for (j = 0; j < K; j++) for (k = j; k < K; k++) {
+        double s = 0;
+        const double *a = G->Y + n3 * j, *b = G->Y + n3 * k;
+        for (i = 0; i < n3; i++) s += a[i] * b[i];
+        G->G[j * K + k] = G->G[k * K + j] = s;
+    }
+    gmmreg__jacobi_tol(G->G, (int)K, G->w, G->V, 1e-28, 100);
+    for (j = 0; j < K; j++) { G->w[j] = G->w[j] > 0 ? G->w[j] / (double)(K - 1) : 0; lsum += G->w[j]; }
+    f = G->iterations > 1 ? (double)it / (double)(G->iterations - 1) : 1.0;
+    alpha = lsum / (double)(K - 1) * G->alpha0 * pow(G->alpha1 / G->alpha0, f);
+    for (j = 0; j < K; j++) ent += 0.5 * log(G->w[j] + alpha);
+    for (j = 0; j < K; j++) for (k = 0; k < K; k++) {
+        double s = 0;
+        size_t m;
+        for (m = 0; m < K; m++) s += G->V[j * K + m] * G->V[k * K + m] * alpha / (G->w[m] + alpha);
+        G->W[j * K + k] = s;
+    }
+    for (j = 0; j < K; j++) {
+        double *d = G->D + n3 * j;
+        memset(d, 0, sizeof(double) * n3);
+        for (k = 0; k < K; k++) {
+            double c = -G->step * G->W[j * K + k];
+            const double *y = G->Y + n3 * k;
+            if (c == 0) continue;
+            for (i = 0; i < n3; i++) d[i] += c * y[i];
+        }
+    }
+    return ent;
+}
+
+/* The rotation-only form of a step field d on points x (n): the small rotation w about the
+   points' centroid c whose field w x (x_i - c) fits d in the least-squares sense,
+   (sum [r_i]x^T [r_i]x) w = sum r_i x d_i, capped at max_deg; d is replaced by that field. */
+GMMREG__PRIV void gmmreg__gw_rigid_field(const gmmreg_real *x, double *d, size_t n, double max_deg)
+{
+    double c[3] = {0, 0, 0}, A[9] = {0}, b[3] = {0, 0, 0}, w[3], det, l, cap = max_deg * 3.14159265358979323846 / 180;
+    size_t i;
+    int r;
+    if (!n) return;
+    for (i = 0; i < n; i++) for (r = 0; r < 3; r++) c[r] += x[3 * i + r] / (double)n;
+    for (i = 0; i < n; i++) {
+        double q[3], rr;
+        for (r = 0; r < 3; r++) q[r] = x[3 * i + r] - c[r];
+        rr = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+        A[0] += rr - q[0] * q[0]; A[4] += rr - q[1] * q[1]; A[8] += rr - q[2] * q[2];   /* |q|^2 I - q q^T */
+        A[1] -= q[0] * q[1]; A[2] -= q[0] * q[2]; A[5] -= q[1] * q[2];
+        b[0] += q[1] * d[3 * i + 2] - q[2] * d[3 * i + 1];
+        b[1] += q[2] * d[3 * i] - q[0] * d[3 * i + 2];
+        b[2] += q[0] * d[3 * i + 1] - q[1] * d[3 * i];
+    }
+    A[3] = A[1]; A[6] = A[2]; A[7] = A[5];
+    det = A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * A[7] - A[4] * A[6]);
+    if (!(fabs(det) > 0)) { memset(d, 0, sizeof(double) * 3 * n); return; }
+    w[0] = (b[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (b[1] * A[8] - A[5] * b[2]) + A[2] * (b[1] * A[7] - A[4] * b[2])) / det;
+    w[1] = (A[0] * (b[1] * A[8] - A[5] * b[2]) - b[0] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * b[2] - b[1] * A[6])) / det;
+    w[2] = (A[0] * (A[4] * b[2] - b[1] * A[7]) - A[1] * (A[3] * b[2] - b[1] * A[6]) + b[0] * (A[3] * A[7] - A[4] * A[6])) / det;
+    l = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    if (l > cap) for (r = 0; r < 3; r++) w[r] *= cap / l;
+    for (i = 0; i < n; i++) {
+        double q[3];
+        for (r = 0; r < 3; r++) q[r] = x[3 * i + r] - c[r];
+        d[3 * i] = w[1] * q[2] - w[2] * q[1];
+        d[3 * i + 1] = w[2] * q[0] - w[0] * q[2];
+        d[3 * i + 2] = w[0] * q[1] - w[1] * q[0];
+    }
+}
+
+/* Step 3 for subject j: the step back in its frame (M^-1 = M^T / s^2), made tangent to the
+   triangle under each point, smoothed over the adjacency (or replaced by its rotation form),
+   capped and snapped onto the surface. Returns the summed squared move. */
+GMMREG__PRIV double gmmreg__gw_move_one(gmmreg__gw *G, size_t j)
+{
+    size_t i, r;
+    const gmmreg_mesh_bvh *b = &G->surf[G->map[j]];
+    gmmreg_real *x = G->X + 3 * G->N * G->map[j];
+    double *d = G->D + 3 * G->N * j, *Mj = G->M + 9 * j, s2 = G->sc[j] * G->sc[j], moved = 0;
+    int sm, rounds = G->rigid_deg > 0 ? 0 : G->smooth;
+    for (i = 0; i < G->N; i++) {
+        double e[3], nrm[3], u[3], v[3], dn, l;
+        gmmreg_closest c;
+        const gmmreg_real *A, *B, *C;
+        for (r = 0; r < 3; r++) e[r] = (Mj[r] * d[3 * i] + Mj[3 + r] * d[3 * i + 1] + Mj[6 + r] * d[3 * i + 2]) / s2;
+        gmmreg_mesh_closest(b, x + 3 * i, &c);
+        A = b->verts + 3 * (size_t)b->tris[3 * (size_t)c.tri]; B = b->verts + 3 * (size_t)b->tris[3 * (size_t)c.tri + 1];
+        C = b->verts + 3 * (size_t)b->tris[3 * (size_t)c.tri + 2];
+        for (r = 0; r < 3; r++) { u[r] = (double)B[r] - (double)A[r]; v[r] = (double)C[r] - (double)A[r]; }
+        nrm[0] = u[1] * v[2] - u[2] * v[1]; nrm[1] = u[2] * v[0] - u[0] * v[2]; nrm[2] = u[0] * v[1] - u[1] * v[0];
+        l = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+        if (l > 0) for (r = 0; r < 3; r++) nrm[r] /= l;
+        dn = e[0] * nrm[0] + e[1] * nrm[1] + e[2] * nrm[2];
+        for (r = 0; r < 3; r++) d[3 * i + r] = e[r] - dn * nrm[r];
+    }
+    if (G->rigid_deg > 0) gmmreg__gw_rigid_field(x, d, G->N, G->rigid_deg);
+    for (sm = 0; sm < rounds; sm++) {
+        for (i = 0; i < G->N; i++) {
+            double acc[3];
+            uint32_t a0 = G->adj_start[i], a1 = G->adj_start[i + 1], q;
+            for (r = 0; r < 3; r++) acc[r] = d[3 * i + r];
+            for (q = a0; q < a1; q++) for (r = 0; r < 3; r++) acc[r] += d[3 * (size_t)G->adj[q] + r];
+            for (r = 0; r < 3; r++) G->tmp[3 * i + r] = acc[r] / (double)(1 + a1 - a0);
+        }
+        memcpy(d, G->tmp, sizeof(double) * 3 * G->N);
+    }
+    for (i = 0; i < G->N; i++) {
+        double l = sqrt(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]);
+        gmmreg_real p[3];
+        gmmreg_closest c;
+        if (l > G->max_step && !(G->rigid_deg > 0)) for (r = 0; r < 3; r++) d[3 * i + r] *= G->max_step / l;
+        for (r = 0; r < 3; r++) p[r] = (gmmreg_real)(x[3 * i + r] + d[3 * i + r]);
+        gmmreg_mesh_closest(b, p, &c);
+        for (r = 0; r < 3; r++) {
+            double nw = (double)c.point[r], o = (double)x[3 * i + r];
+            moved += (nw - o) * (nw - o);
+            x[3 * i + r] = c.point[r];
+        }
+    }
+    return moved;
+}
+
+/* Arguments and parameters: 0 or an error code; fills the defaults into G. */
+GMMREG__PRIV gmmreg_result gmmreg__gw_check(gmmreg__gw *G, const gmmreg_real *X, size_t K, size_t N, const int *ok,
+                                            const gmmreg_mesh_bvh *surf, const uint32_t *adj_start,
+                                            const uint32_t *adj, const gmmreg_groupwise_params *p)
+{
+    size_t k, i, used = 0;
+    G->iterations = 10; G->smooth = 10; G->alpha0 = 1.0; G->alpha1 = 0.1; G->step = 0.5; G->max_step = 1.0; G->rigid_deg = 0;
+    if (!X || !ok || !surf || !adj_start || !adj || N == 0) return GMMREG_ERR_ARG;
+    if (p) {
+        if (p->iterations < 0 || !(p->alpha0 >= 0) || !(p->alpha1 >= 0) || !(p->step >= 0) || !(p->max_step >= 0)
+            || !(p->rigid_deg >= 0) || !gmmreg__finite(p->alpha0) || !gmmreg__finite(p->alpha1) || !gmmreg__finite(p->step)
+            || !gmmreg__finite(p->max_step) || !gmmreg__finite(p->rigid_deg)) return GMMREG_ERR_ARG;
+        if (p->iterations) G->iterations = p->iterations;
+        if (p->smooth) G->smooth = p->smooth < 0 ? 0 : p->smooth;
+        if (p->alpha0 > 0) G->alpha0 = p->alpha0;
+        if (p->alpha1 > 0) G->alpha1 = p->alpha1;
+        if (p->step > 0) G->step = p->step;
+        if (p->max_step > 0) G->max_step = p->max_step;
+        G->rigid_deg = p->rigid_deg;
+    }
+    for (k = 0; k < K; k++) {
+        if (!ok[k]) continue;
+        used++;
+        if (!surf[k].verts || !surf[k].tris || !surf[k].nt || !surf[k].box) return GMMREG_ERR_ARG;
+        if (!gmmreg__all_finite(X + 3 * N * k, 3 * N)) return GMMREG_ERR_NONFINITE;
+    }
+    if (used < 3) return GMMREG_ERR_TOO_FEW;
+    if (adj_start[0] != 0) return GMMREG_ERR_TOPOLOGY;
+    for (i = 0; i < N; i++) {
+        uint32_t q;
+        if (adj_start[i + 1] < adj_start[i]) return GMMREG_ERR_TOPOLOGY;
+        for (q = adj_start[i]; q < adj_start[i + 1]; q++) if (adj[q] >= N) return GMMREG_ERR_TOPOLOGY;
+    }
+    G->Kk = used;
+    return GMMREG_OK;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_groupwise_ws(gmmreg_real *X, size_t K, size_t N, const int *ok,
+                                             const gmmreg_mesh_bvh *surf, const uint32_t *adj_start,
+                                             const uint32_t *adj, const gmmreg_groupwise_params *p,
+                                             gmmreg_groupwise_info *info, void *ws, size_t ws_bytes)
+{
+    gmmreg__gw G;
+    gmmreg__arena A;
+    gmmreg_result r;
+    gmmreg_groupwise_info I;
+    size_t k, j;
+    int it;
+    memset(&I, 0, sizeof I);
+    if (info) *info = I;
+    memset(&G, 0, sizeof G);
+    if ((r = gmmreg__gw_check(&G, X, K, N, ok, surf, adj_start, adj, p)) != GMMREG_OK) return r;
+    if (N > ((size_t)-1) / (3 * sizeof(double))) return GMMREG_ERR_OVERFLOW;
+    gmmreg__arena_init(&A, ws, ws_bytes);
+    gmmreg__gw_layout(&A, &G, K, N);
+    if ((r = gmmreg__arena_check(&A)) != GMMREG_OK) return r;
+    if (!ws) return GMMREG_ERR_WORKSPACE;
+    G.X = X; G.N = N; G.surf = surf; G.adj_start = adj_start; G.adj = adj;
+    for (k = 0, j = 0; k < K; k++) if (ok[k]) G.map[j++] = k;
+    I.used = G.Kk;
+    for (it = 0; it < G.iterations; it++) {
+        double ent, moved = 0;
+        gmmreg__gw_align(&G);
+        ent = gmmreg__gw_entropy_step(&G, it);
+        if (it == 0) I.entropy_start = ent;
+        I.entropy_end = ent;
+        for (j = 0; j < G.Kk; j++) moved += gmmreg__gw_move_one(&G, j);
+        I.iterations = it + 1;
+        I.rms_move = sqrt(moved / (double)(N * G.Kk));
+    }
+    if (info) *info = I;
+    return GMMREG_OK;
+}
+
+GMM_REG_DEF size_t gmmreg_procrustes_mean_workspace_size(size_t N)
+{
+    gmmreg__arena a;
+    if (N > ((size_t)-1) / (6 * sizeof(double))) return 0;
+    gmmreg__arena_init(&a, NULL, 0);
+    (void)gmmreg__take(&a, N, 3 * sizeof(double));
+    (void)gmmreg__take(&a, N, 3 * sizeof(double));
+    return gmmreg__arena_size(&a);
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_mean_ws(gmmreg_real *mean, const gmmreg_real *X, size_t K, size_t N,
+                                                   const int *ok, size_t ref, void *ws, size_t ws_bytes)
+{
+    gmmreg__arena a;
+    gmmreg_result r;
+    double *acc, *md, M[9], t[3], s;
+    size_t k, i, used = 0;
+    int g, c;
+    if (!mean || !X || N == 0 || ref >= K) return GMMREG_ERR_ARG;
+    for (k = 0; k < K; k++) if (!ok || ok[k]) {
+        used++;
+        if (!gmmreg__all_finite(X + 3 * N * k, 3 * N)) return GMMREG_ERR_NONFINITE;
+    }
+    if (!gmmreg__all_finite(X + 3 * N * ref, 3 * N)) return GMMREG_ERR_NONFINITE;
+    if (!used) return GMMREG_ERR_TOO_FEW;
+    if (N > ((size_t)-1) / (6 * sizeof(double))) return GMMREG_ERR_OVERFLOW;
+    gmmreg__arena_init(&a, ws, ws_bytes);
+    acc = (double *)gmmreg__take(&a, N, 3 * sizeof(double));
+    md = (double *)gmmreg__take(&a, N, 3 * sizeof(double));
+    if ((r = gmmreg__arena_check(&a)) != GMMREG_OK) return r;
+    if (!ws) return GMMREG_ERR_WORKSPACE;
+    for (i = 0; i < 3 * N; i++) md[i] = (double)X[3 * N * ref + i];
+    for (g = 0; g < 4; g++) {
+        memset(acc, 0, sizeof(double) * 3 * N);
+        for (k = 0; k < K; k++) {
+            const gmmreg_real *x = X + 3 * N * k;
+            if (ok && !ok[k]) continue;
+            gmmreg__similarity_sym(x, NULL, NULL, md, N, M, t, &s);
+            for (i = 0; i < N; i++) for (c = 0; c < 3; c++)
+                acc[3 * i + c] += M[3 * c] * x[3 * i] + M[3 * c + 1] * x[3 * i + 1] + M[3 * c + 2] * x[3 * i + 2] + t[c];
+        }
+        for (i = 0; i < 3 * N; i++) md[i] = acc[i] / (double)used;
+    }
+    /* into the reference shape's frame and size */
+    gmmreg__similarity_sym(NULL, md, X + 3 * N * ref, NULL, N, M, t, &s);
+    for (i = 0; i < N; i++) for (c = 0; c < 3; c++)
+        mean[3 * i + c] = (gmmreg_real)(M[3 * c] * md[3 * i] + M[3 * c + 1] * md[3 * i + 1] + M[3 * c + 2] * md[3 * i + 2] + t[c]);
+    return GMMREG_OK;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_point_var(double *var, const gmmreg_real *X, size_t K, size_t N,
+                                                     const int *ok, const gmmreg_real *mean)
+{
+    double M[9], t[3], sc;
+    size_t k, i, used = 0;
+    int c;
+    if (!var || !X || !mean || N == 0) return GMMREG_ERR_ARG;
+    for (k = 0; k < K; k++) if (!ok || ok[k]) {
+        used++;
+        if (!gmmreg__all_finite(X + 3 * N * k, 3 * N)) return GMMREG_ERR_NONFINITE;
+    }
+    if (!gmmreg__all_finite(mean, 3 * N)) return GMMREG_ERR_NONFINITE;
+    if (used < 2) return GMMREG_ERR_TOO_FEW;
+    memset(var, 0, sizeof(double) * N);
+    for (k = 0; k < K; k++) {
+        const gmmreg_real *x = X + 3 * N * k;
+        if (ok && !ok[k]) continue;
+        gmmreg__similarity_sym(x, NULL, mean, NULL, N, M, t, &sc);
+        for (i = 0; i < N; i++) for (c = 0; c < 3; c++) {
+            double y = M[3 * c] * x[3 * i] + M[3 * c + 1] * x[3 * i + 1] + M[3 * c + 2] * x[3 * i + 2] + t[c] - (double)mean[3 * i + c];
+            var[i] += y * y;
+        }
+    }
+    for (i = 0; i < N; i++) var[i] /= (double)used;
+    return GMMREG_OK;
+}
+
 /* ---------------------------------------------------------------- allocating wrappers */
 #ifndef GMM_REG_NO_MALLOC
 GMMREG__PRIV void *gmmreg__alloc(const gmmreg_allocator *al, size_t n)
@@ -2641,6 +3077,35 @@ GMM_REG_DEF gmmreg_result gmmreg_turn_search(gmmreg_real T[16], const gmmreg_rea
     sz = gmmreg_turn_search_workspace_size(m, nf, nft, p);
     if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
     r = gmmreg_turn_search_ws(T, moving, moving_curv, m, fixed, fixed_curv, nf, fixed_tris, nft, p, info, mem, sz);
+    gmmreg__free(alloc, mem);
+    return r;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_groupwise(gmmreg_real *X, size_t K, size_t N, const int *ok,
+                                          const gmmreg_mesh_bvh *surf, const uint32_t *adj_start,
+                                          const uint32_t *adj, const gmmreg_groupwise_params *p,
+                                          gmmreg_groupwise_info *info, const gmmreg_allocator *alloc)
+{
+    gmmreg__gw G;
+    size_t sz; void *mem; gmmreg_result r;
+    if (info) memset(info, 0, sizeof *info);
+    memset(&G, 0, sizeof G);
+    if ((r = gmmreg__gw_check(&G, X, K, N, ok, surf, adj_start, adj, p)) != GMMREG_OK) return r;
+    if ((sz = gmmreg_groupwise_workspace_size(K, N)) == 0) return GMMREG_ERR_OVERFLOW;
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_groupwise_ws(X, K, N, ok, surf, adj_start, adj, p, info, mem, sz);
+    gmmreg__free(alloc, mem);
+    return r;
+}
+
+GMM_REG_DEF gmmreg_result gmmreg_procrustes_mean(gmmreg_real *mean, const gmmreg_real *X, size_t K, size_t N,
+                                                const int *ok, size_t ref, const gmmreg_allocator *alloc)
+{
+    size_t sz; void *mem; gmmreg_result r;
+    if (!mean || !X || N == 0 || ref >= K) return GMMREG_ERR_ARG;
+    if ((sz = gmmreg_procrustes_mean_workspace_size(N)) == 0) return GMMREG_ERR_OVERFLOW;
+    if ((r = gmmreg__block(alloc, sz, &mem)) != GMMREG_OK) return r;
+    r = gmmreg_procrustes_mean_ws(mean, X, K, N, ok, ref, mem, sz);
     gmmreg__free(alloc, mem);
     return r;
 }

@@ -403,6 +403,300 @@ static void test_turn_bad_input_and_nomem(void **state)
     free(fx); free(tris); free(h);
 }
 
+
+/* ---------------------------------------------------------------- groupwise correspondence */
+/* K copies of one bean mesh, each under its own similarity pose (subject k's surface), and on
+   each the template's points slid along the surface by a smooth field of its own (amplitude amp
+   in the bean's frame, snapped back onto the bean). The true correspondence is the unslid
+   vertex; err() is the mean distance to it, in the bean's frame (divided by the pose's scale). */
+#define GW_K 5
+typedef struct gw_pop {
+    size_t nv, nt;
+    uint32_t *tris, *as, *aj;
+    gmmreg_real *v, *h, *surf[GW_K], *X;
+    double T[GW_K][16], s[GW_K];
+    gmmreg_mesh_bvh bvh[GW_K];
+} gw_pop;
+/* vertex adjacency of the template (CSR, each neighbour once) */
+static void gw_adjacency(gw_pop *P)
+{
+    size_t i, e, n = 0;
+    P->as = (uint32_t *)calloc(P->nv + 1, sizeof(uint32_t));
+    P->aj = (uint32_t *)malloc(sizeof(uint32_t) * 6 * P->nt);
+    assert_non_null(P->as); assert_non_null(P->aj);
+    for (i = 0; i < P->nv; i++) {
+        P->as[i] = (uint32_t)n;
+        for (e = 0; e < 3 * P->nt; e++) {
+            uint32_t q = P->tris[e], o = P->tris[3 * (e / 3) + (e + 1) % 3];
+            size_t z, dup = 0;
+            if (q != i) continue;
+            for (z = P->as[i]; z < n; z++) dup |= P->aj[z] == o;
+            if (!dup) P->aj[n++] = o;
+        }
+    }
+    P->as[P->nv] = (uint32_t)n;
+}
+static void gw_pop_make(gw_pop *P, size_t target, double amp)
+{
+    size_t i, k;
+    gmmreg_mesh_bvh rest;
+    P->v = bean_mesh(target, &P->nv, &P->tris, &P->nt, &P->h);
+    P->X = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * P->nv * GW_K);
+    assert_non_null(P->X);
+    assert_int_equal(gmmreg_mesh_bvh_build(&rest, P->v, P->nv, P->tris, P->nt, NULL), GMMREG_OK);
+    for (k = 0; k < GW_K; k++) {
+        double ax[3] = {0.3 + 0.2 * (double)k, 1.0 - 0.15 * (double)k, 0.5}, l, sc[3], t[3];
+        gmmreg_real *x = P->X + 3 * P->nv * k;
+        l = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
+        P->s[k] = 0.9 + 0.05 * (double)k;
+        sc[0] = sc[1] = sc[2] = P->s[k];
+        t[0] = 10.0 * (double)k; t[1] = -5.0; t[2] = 3.0 * (double)k;
+        make_affine(P->T[k], 7.0 + 9.0 * (double)k, sc, t);
+        {   /* make_affine turns about z: turn that result about ax as well */
+            double M[16], c0[3] = {0, 0, 0}, u[3];
+            int a;
+            for (a = 0; a < 3; a++) u[a] = ax[a] / l;
+            turn_about(M, u, c0, 11.0 * (double)k);
+            gmmreg__mul44(P->T[k], M, P->T[k]);
+        }
+        P->surf[k] = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * P->nv);
+        assert_non_null(P->surf[k]);
+        apply(P->surf[k], P->v, P->nv, P->T[k]);
+        assert_int_equal(gmmreg_mesh_bvh_build(&P->bvh[k], P->surf[k], P->nv, P->tris, P->nt, NULL), GMMREG_OK);
+        for (i = 0; i < P->nv; i++) {
+            const gmmreg_real *p = P->v + 3 * i;
+            double ph = 0.7 * (double)k;
+            gmmreg_real q[3];
+            gmmreg_closest c;
+            q[0] = (gmmreg_real)(p[0] + amp * sin(p[1] / 9.0 + ph));
+            q[1] = (gmmreg_real)(p[1] + amp * cos(p[2] / 7.0 - ph));
+            q[2] = (gmmreg_real)(p[2] + amp * sin(p[0] / 11.0 + 2 * ph));
+            gmmreg_mesh_closest(&rest, q, &c);
+            memcpy(x + 3 * i, c.point, sizeof c.point);
+        }
+        apply(x, x, P->nv, P->T[k]);
+    }
+    gmmreg_mesh_bvh_free(&rest);
+    gw_adjacency(P);
+}
+static void gw_pop_free(gw_pop *P)
+{
+    size_t k;
+    for (k = 0; k < GW_K; k++) { gmmreg_mesh_bvh_free(&P->bvh[k]); free(P->surf[k]); }
+    free(P->v); free(P->h); free(P->tris); free(P->as); free(P->aj); free(P->X);
+}
+/* mean distance of the points of X to their true correspondents, in the bean's frame */
+static double gw_err(const gw_pop *P, const gmmreg_real *X)
+{
+    size_t i, k;
+    double acc = 0;
+    for (k = 0; k < GW_K; k++) for (i = 0; i < P->nv; i++) {
+        double d2 = 0;
+        int a;
+        for (a = 0; a < 3; a++) {
+            double t = (double)P->surf[k][3 * i + a] - (double)X[3 * P->nv * k + 3 * i + a];
+            d2 += t * t;
+        }
+        acc += sqrt(d2) / P->s[k];
+    }
+    return acc / (double)(GW_K * P->nv);
+}
+
+/* the spread of the correspondence: each subject's points taken back into the bean's frame
+   (the inverse of its pose), the mean distance of point i to the mean over the subjects of
+   point i. The true correspondence has none; a slide common to all subjects is not spread. */
+static double gw_spread(const gw_pop *P, const gmmreg_real *X)
+{
+    size_t i, k;
+    double acc = 0, *b = (double *)malloc(sizeof(double) * 3 * P->nv * GW_K);
+    assert_non_null(b);
+    for (k = 0; k < GW_K; k++) for (i = 0; i < P->nv; i++) {
+        const double *T = P->T[k];
+        double d[3], s2 = P->s[k] * P->s[k];
+        int a, c;
+        for (a = 0; a < 3; a++) d[a] = (double)X[3 * P->nv * k + 3 * i + a] - T[4 * a + 3];
+        for (c = 0; c < 3; c++) b[3 * P->nv * k + 3 * i + c] = (T[c] * d[0] + T[4 + c] * d[1] + T[8 + c] * d[2]) / s2;
+    }
+    for (i = 0; i < P->nv; i++) {
+        double m[3] = {0, 0, 0};
+        int a;
+        for (k = 0; k < GW_K; k++) for (a = 0; a < 3; a++) m[a] += b[3 * P->nv * k + 3 * i + a] / GW_K;
+        for (k = 0; k < GW_K; k++) {
+            double d2 = 0;
+            for (a = 0; a < 3; a++) d2 += (b[3 * P->nv * k + 3 * i + a] - m[a]) * (b[3 * P->nv * k + 3 * i + a] - m[a]);
+            acc += sqrt(d2);
+        }
+    }
+    free(b);
+    return acc / (double)(GW_K * P->nv);
+}
+
+/* The entropy step lowers the spread a slide of the points along their surfaces made: the
+   shapes are one bean under five similarity poses, each with its own smooth slide (2 mm), so
+   the spread is variation the true correspondence does not have. Each point stays on its own
+   surface; the _ws form gives the same bytes; the entropy falls. Measured (642-vertex bean,
+   the default 10 steps): spread 1.59 -> 1.14 mm, distance to the truth 1.89 -> 1.50 mm (the
+   slide's mean over the subjects is no spread and stays), double and float alike. */
+static void test_groupwise_undoes_slide(void **state)
+{
+    gw_pop P;
+    gmmreg_groupwise_info gi;
+    gmmreg_groupwise_params gp;
+    int ok[GW_K] = {1, 1, 1, 1, 1};
+    double e0, e1, s0, s1, worst = 0;
+    gmmreg_real *X2;
+    size_t k, i, wsb;
+    void *ws;
+    (void)state;
+    gw_pop_make(&P, 642, 2.0);
+    X2 = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    assert_non_null(X2);
+    memcpy(X2, P.X, sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    e0 = gw_err(&P, P.X);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, NULL, &gi, NULL), GMMREG_OK);
+    e1 = gw_err(&P, P.X);
+    s0 = gw_spread(&P, X2); s1 = gw_spread(&P, P.X);
+    print_message("groupwise: spread %.3f -> %.3f mm, distance to the truth %.3f -> %.3f mm, entropy %.4g -> %.4g, %d steps, last RMS move %.4f\n",
+                  s0, s1, e0, e1, gi.entropy_start, gi.entropy_end, gi.iterations, gi.rms_move);
+    assert_int_equal(gi.iterations, 10);
+    assert_true(gi.used == GW_K);
+    assert_true(gi.entropy_end < gi.entropy_start);
+    assert_true(s0 > 1.0);
+    assert_true(s1 < 0.8 * s0);
+    assert_true(e1 < 0.9 * e0);
+    for (k = 0; k < GW_K; k++) for (i = 0; i < P.nv; i++) {
+        gmmreg_closest c;
+        gmmreg_mesh_closest(&P.bvh[k], P.X + 3 * P.nv * k + 3 * i, &c);
+        if ((double)c.dist2 > worst) worst = (double)c.dist2;
+    }
+    assert_true(sqrt(worst) < (sizeof(gmmreg_real) == 4 ? 1e-3 : 1e-9));
+    /* the _ws form: same bytes; a block too small (17 short: the size includes 16 bytes of
+       alignment room) or none is refused before anything moves */
+    memset(&gp, 0, sizeof gp);
+    wsb = gmmreg_groupwise_workspace_size(GW_K, P.nv);
+    assert_true(wsb > 0);
+    ws = malloc(wsb);
+    assert_non_null(ws);
+    memcpy(P.X, X2, sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    assert_int_equal(gmmreg_groupwise_ws(X2, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, ws, wsb - 17), GMMREG_ERR_WORKSPACE);
+    assert_int_equal(gmmreg_groupwise_ws(X2, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL, wsb), GMMREG_ERR_WORKSPACE);
+    assert_memory_equal(X2, P.X, sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    assert_int_equal(gmmreg_groupwise_ws(X2, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, ws, wsb), GMMREG_OK);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, NULL, NULL, NULL), GMMREG_OK);
+    assert_memory_equal(X2, P.X, sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    /* a subject left out (ok 0) is not touched; the rigid form moves the others */
+    memcpy(X2, P.X, sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    ok[2] = 0;
+    gp.iterations = 3; gp.rigid_deg = 2;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, &gi, NULL), GMMREG_OK);
+    assert_true(gi.used == GW_K - 1 && gi.iterations == 3);
+    assert_memory_equal(X2 + 3 * P.nv * 2, P.X + 3 * P.nv * 2, sizeof(gmmreg_real) * 3 * P.nv);
+    assert_true(memcmp(X2, P.X, sizeof(gmmreg_real) * 3 * P.nv) != 0);
+    free(ws); free(X2);
+    gw_pop_free(&P);
+}
+
+/* The Procrustes mean of one shape under five similarity poses is that shape in the reference
+   subject's pose; the per-point variance about it is zero (to rounding). */
+static void test_procrustes_mean_and_var(void **state)
+{
+    gw_pop P;
+    gmmreg_real *mean, *S;
+    double *var, dmax = 0, vmax = 0, size = 0, tol = sizeof(gmmreg_real) == 4 ? 1e-4 : 1e-10;
+    int ok[GW_K] = {1, 1, 1, 1, 1};
+    size_t i, k;
+    (void)state;
+    gw_pop_make(&P, 642, 0.0);
+    S = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * P.nv * GW_K);
+    mean = (gmmreg_real *)malloc(sizeof(gmmreg_real) * 3 * P.nv);
+    var = (double *)malloc(sizeof(double) * P.nv);
+    assert_non_null(S); assert_non_null(mean); assert_non_null(var);
+    for (k = 0; k < GW_K; k++) memcpy(S + 3 * P.nv * k, P.surf[k], sizeof(gmmreg_real) * 3 * P.nv);
+    for (i = 0; i < 3 * P.nv; i++) if (fabs((double)P.v[i]) > size) size = fabs((double)P.v[i]);
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, P.nv, ok, 3, NULL), GMMREG_OK);
+    for (i = 0; i < 3 * P.nv; i++) {
+        double d = fabs((double)mean[i] - (double)P.surf[3][i]);
+        if (d > dmax) dmax = d;
+    }
+    assert_int_equal(gmmreg_procrustes_point_var(var, S, GW_K, P.nv, NULL, mean), GMMREG_OK);
+    for (i = 0; i < P.nv; i++) if (var[i] > vmax) vmax = var[i];
+    print_message("procrustes mean: %.3g from the reference pose (shape size %.3g), largest variance %.3g\n", dmax, size, vmax);
+    assert_true(dmax < tol * size);
+    assert_true(vmax < tol * tol * size * size);
+    /* one point moved on one shape: that point's variance is the move's share, others stay 0 */
+    S[3 * P.nv * 1 + 3 * 10] += (gmmreg_real)(0.1 * size);
+    assert_int_equal(gmmreg_procrustes_point_var(var, S, GW_K, P.nv, ok, mean), GMMREG_OK);
+    assert_true(var[10] > 1e-4 * size * size);
+    /* bad input */
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, P.nv, ok, GW_K, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_procrustes_mean(NULL, S, GW_K, P.nv, ok, 0, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, 0, ok, 0, NULL), GMMREG_ERR_ARG);
+    memset(ok, 0, sizeof ok);
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, P.nv, ok, 0, NULL), GMMREG_ERR_TOO_FEW);
+    ok[0] = 1;
+    assert_int_equal(gmmreg_procrustes_point_var(var, S, GW_K, P.nv, ok, mean), GMMREG_ERR_TOO_FEW);
+    ok[1] = 1;
+    S[5] = (gmmreg_real)NAN;
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, P.nv, ok, 0, NULL), GMMREG_ERR_NONFINITE);
+    assert_int_equal(gmmreg_procrustes_point_var(var, S, GW_K, P.nv, ok, mean), GMMREG_ERR_NONFINITE);
+    S[5] = 0;
+    tu_fail_after(0);
+    assert_int_equal(gmmreg_procrustes_mean(mean, S, GW_K, P.nv, ok, 0, NULL), GMMREG_ERR_NOMEM);
+    tu_fail_off();
+    free(S); free(mean); free(var);
+    gw_pop_free(&P);
+}
+
+/* bad arguments: ARG, too few used subjects TOO_FEW, NaN in a used subject NONFINITE (in an
+   unused one: fine), an adjacency index past N TOPOLOGY; X untouched by each; every allocation
+   failing returns NOMEM with X untouched */
+static void test_groupwise_bad_input(void **state)
+{
+    gw_pop P;
+    gmmreg_groupwise_params gp;
+    gmmreg_real *X0;
+    int ok[GW_K] = {1, 1, 1, 0, 0};
+    size_t n3;
+    (void)state;
+    gw_pop_make(&P, 162, 1.0);
+    n3 = 3 * P.nv * GW_K;
+    X0 = (gmmreg_real *)malloc(sizeof(gmmreg_real) * n3);
+    assert_non_null(X0);
+    memcpy(X0, P.X, sizeof(gmmreg_real) * n3);
+    memset(&gp, 0, sizeof gp);
+    assert_int_equal(gmmreg_groupwise(NULL, GW_K, P.nv, ok, P.bvh, P.as, P.aj, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, NULL, P.bvh, P.as, P.aj, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, NULL, P.as, P.aj, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, 0, ok, P.bvh, P.as, P.aj, NULL, NULL, NULL), GMMREG_ERR_ARG);
+    gp.iterations = -1;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_ARG);
+    gp.iterations = 0; gp.step = NAN;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_ARG);
+    gp.step = 0; gp.alpha0 = -1;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_ARG);
+    gp.alpha0 = 0;
+    ok[2] = 0;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_TOO_FEW);
+    ok[2] = 1;
+    P.X[3 * P.nv * 4 + 2] = (gmmreg_real)NAN;   /* subject 4 is not used */
+    X0[3 * P.nv * 4 + 2] = (gmmreg_real)NAN;
+    P.X[3 * P.nv * 1 + 5] = (gmmreg_real)INFINITY;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_NONFINITE);
+    P.X[3 * P.nv * 1 + 5] = X0[3 * P.nv * 1 + 5];
+    P.aj[P.as[3]] = (uint32_t)P.nv;
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_TOPOLOGY);
+    P.aj[P.as[3]] = 0;
+    assert_memory_equal(P.X, X0, sizeof(gmmreg_real) * n3);
+    tu_fail_after(0);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_ERR_NOMEM);
+    tu_fail_off();
+    assert_memory_equal(P.X, X0, sizeof(gmmreg_real) * n3);
+    assert_int_equal(gmmreg_groupwise(P.X, GW_K, P.nv, ok, P.bvh, P.as, P.aj, &gp, NULL, NULL), GMMREG_OK);
+    assert_true(isnan((double)P.X[3 * P.nv * 4 + 2]));
+    free(X0);
+    gw_pop_free(&P);
+}
+
 /* the project's one table (docs/conventions.md): number and leading sentence */
 static const char *gmmreg_str(int r) { return gmmreg_result_string((gmmreg_result)r); }
 static void test_result_codes(void **state)
@@ -457,6 +751,9 @@ int main(void)
         cmocka_unit_test(test_grid_subsample),
         cmocka_unit_test(test_turn_recovers_known_turn),
         cmocka_unit_test(test_turn_bad_input_and_nomem),
+        cmocka_unit_test(test_groupwise_undoes_slide),
+        cmocka_unit_test(test_procrustes_mean_and_var),
+        cmocka_unit_test(test_groupwise_bad_input),
         cmocka_unit_test(test_result_codes),
         cmocka_unit_test(test_allocator),
     };

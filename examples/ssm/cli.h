@@ -303,13 +303,8 @@ int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *
 /* Defaults for `steps` steps (tuning hooks: SSM_GW_ALPHA0, SSM_GW_ALPHA1, SSM_GW_STEP,
    SSM_GW_SMOOTH, SSM_GW_MAXSTEP in the environment). */
 void cli_gw_defaults(cli_gw_opts *o, int steps);
-/* Procrustes mean (similarity GPA) of the ok shapes of X (K x 3N), returned in the frame and
-   size of shape ref: the template of groupwise template re-estimation. 0, or -1 (memory). */
-int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean);
-/* Per-point variance of the corresponded shapes X (K x N x 3, ok[k] = usable) about mean (N x 3):
-   each shape put on the mean by its least-squares similarity, var[i] the mean squared distance
-   of its point i from mean[i] (mm^2). 0, or -1 (fewer than two usable shapes). */
-int cli_procrustes_point_var(const double *X, size_t K, size_t N, const int *ok, const double *mean, double *var);
+/* The Procrustes mean and per-point variance are gmm_reg.h's gmmreg_procrustes_mean and
+   gmmreg_procrustes_point_var. */
 /* Symmetric eigen-decomposition of a small n x n matrix by cyclic Jacobi (a destroyed; w the
    eigenvalues, v the eigenvectors in columns, row major). */
 void cli_jacobi(double *a, size_t n, double *w, double *v);

@@ -1121,7 +1121,11 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
         size_t ref = R->tk;
         if (R->tmpl_path) for (ref = 0; ref < R->K && strcmp(R->argv[ref], R->tmpl_path); ref++) {}
         if (ref >= R->K || !R->ok[ref]) for (ref = 0; ref < R->K && !R->ok[ref]; ref++) {}
-        if (!mean || ref >= R->K || cli_procrustes_mean(R->X, R->K, R->tmpl.n, R->ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean\n"); return -1; }
+        {
+            gmmreg_result gr = !mean ? GMMREG_ERR_NOMEM : ref >= R->K ? GMMREG_ERR_TOO_FEW
+                             : gmmreg_procrustes_mean(mean, R->X, R->K, R->tmpl.n, R->ok, ref, NULL);
+            if (gr != GMMREG_OK) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean: %s\n", gmmreg_result_string(gr)); return -1; }
+        }
         for (k = 0; k < 3 * R->tmpl.n; k++) { double d = mean[k] - R->tmpl.points[k]; chg += d * d; R->tmpl.points[k] = (smesh_real)mean[k]; }
         free(R->tmpl_world); R->tmpl_world = mean;
         R->gw_rounds = round + 1; R->gw_move = sqrt(chg / (double)R->tmpl.n);
@@ -1138,7 +1142,7 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
             for (k = 0; rf && k < R->K; k++) rf[k] = (signed char)(R->ok[k] ? R->qs[k].reflected : -1);
             R->o.reflect_fixed = rf;
             R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
-            if (pw && cli_procrustes_point_var(R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world, pw) == 0) {
+            if (pw && gmmreg_procrustes_point_var(pw, R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world) == GMMREG_OK) {
                 /* weights 1 / (var + median var): the placement leans on where the population agrees */
                 double *srt = (double *)malloc(sizeof(double) * (R->tmpl.n + 1)), med = 0;
                 if (srt) {

@@ -456,7 +456,10 @@ static int mesh_template_rounds(mesh_run *M, const cli_corr_opts *co)
         if (M->tmpl_path) for (ref = 0; ref < M->K && strcmp(M->argv[ref], M->tmpl_path); ref++) {}
         if (ref >= M->K || !M->ok[ref]) for (ref = 0; ref < M->K && !M->ok[ref]; ref++) {}
         if (ref >= M->K) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no corresponded subject\n"); return -1; }
-        if (!mean || cli_procrustes_mean(M->X, M->K, M->tmpl.nv, M->ok, ref, mean)) { free(mean); fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
+        {
+            gmmreg_result gr = mean ? gmmreg_procrustes_mean(mean, M->X, M->K, M->tmpl.nv, M->ok, ref, NULL) : GMMREG_ERR_NOMEM;
+            if (gr != GMMREG_OK) { free(mean); fprintf(stderr, "ssm correspond: groupwise: no mean: %s\n", gmmreg_result_string(gr)); return -1; }
+        }
         for (k = 0; k < M->tmpl.nv * 3; k++) { double d = mean[k] - M->tmpl.v[k]; chg += d * d; }
         memcpy(M->tmpl.v, mean, sizeof(double) * 3 * M->tmpl.nv);
         free(mean);
