@@ -62,27 +62,25 @@ static void make_population(void)
     }
 }
 
-/* Under valgrind (SHAPEKIT_VALGRIND=1) the correspondence runs place on smaller subsets
-   (SSM_PLACE_POINTS/SSM_PLACE_SCREEN 500/200 instead of 1500/600) and turn within +-8 degrees
-   instead of +-25 (SSM_TURN_RANGE), place.c's measurement hooks, and the NICP run takes the
+/* Under valgrind and the sanitizers the correspondence runs place on smaller subsets
+   (tu_small_placement, test_util.h: SSM_PLACE_POINTS/SSM_PLACE_SCREEN 500/200 instead of
+   1500/600) and turn within +-8 degrees instead of +-25 (SSM_TURN_RANGE), and the NICP run takes the
    gadsm output (about 2500 vertices) as its mesh template instead of the marching-cubes surface
    (about 8000): test_surface_register_correspond was 68 s of CPU plain at the defaults, some
    50 minutes under memcheck. The same commands run, every stage of them, with the same
    assertions (none of them is on placement accuracy: test_correspondence and test_gmm_place
    check that). */
-static void valgrind_sizes(void)
+static int g_small;   /* set by tu_small_placement */
+static void small_placement(void)
 {
-    if (!tu_valgrind()) return;
-    setenv("SSM_PLACE_POINTS", "500", 1);
-    setenv("SSM_PLACE_SCREEN", "200", 1);
-    setenv("SSM_TURN_RANGE", "8", 1);
-    print_message("  valgrind mode: placement subsets 500/200, turn search +-8 deg, NICP onto the gadsm mesh\n");
+    g_small = tu_small_placement();
+    if (g_small) print_message("  %s mode: placement subsets 500/200, turn search +-8 deg, NICP onto the gadsm mesh\n", tu_valgrind() ? "valgrind" : "sanitizer");
 }
 
 static int setup(void **state)
 {
     (void)state;
-    valgrind_sizes();
+    small_placement();
     snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_cli_%ld", (long)getpid());
     mkdir(g_dir, 0777);
     make_population();
@@ -495,7 +493,7 @@ static void test_surface_register_correspond(void **state)
     /* correspond nicp with a mesh template: every output has the template's vertex count. */
     {
         char p3[400], tm[400];
-        snprintf(tm, sizeof tm, tu_valgrind() ? "%s/corr/bean0.vtk" : "%s/s0.vtk", g_dir);
+        snprintf(tm, sizeof tm, g_small ? "%s/corr/bean0.vtk" : "%s/s0.vtk", g_dir);
         snprintf(out, sizeof out, "%s/nicp", g_dir);
         snprintf(args, sizeof args, "correspond --method nicp --template %s --out %s %s %s", tm, out, vol[1], vol[3]);
         assert_int_equal(run(args, &o, &e), 0);

@@ -42,27 +42,21 @@ static void t_free(void *p) { test_free(p); }
 
 static char g_dir[256];
 
-/* Under valgrind (SHAPEKIT_VALGRIND=1) the tool's placement works on smaller subsets
-   (SSM_PLACE_POINTS/SSM_PLACE_SCREEN 500/200 instead of 1500/600) and its curvature-guided turn
-   searches +-8 degrees instead of +-25 (SSM_TURN_RANGE), place.c's measurement hooks: at the
-   defaults the registration stage alone took 90-200 s per subject under memcheck (qc.json's
-   seconds_register), and this binary did not finish in 37 minutes. Every stage still runs
-   (grooming, placement with its starts, turn search, NICP, evolution, the groupwise round), on
-   the same populations and with the same assertions; measured plain with these settings
-   (2026-12-17): suite 1.23 mm vs naive 3.15 mm, similar shapes 0.25 mm. */
-static void valgrind_sizes(void)
+/* Under valgrind and the sanitizers the tool's placement works on smaller subsets
+   (tu_small_placement, test_util.h): at the defaults this binary did not finish in 37 minutes
+   under memcheck. Every stage still runs (grooming, placement with its starts, turn search,
+   NICP, evolution, the groupwise round), on the same populations and with the same assertions;
+   measured plain with these settings (2026-12-17): suite 1.23 mm vs naive 3.15 mm, similar
+   shapes 0.25 mm. */
+static void small_placement(void)
 {
-    if (!tu_valgrind()) return;
-    setenv("SSM_PLACE_POINTS", "500", 1);
-    setenv("SSM_PLACE_SCREEN", "200", 1);
-    setenv("SSM_TURN_RANGE", "8", 1);
-    print_message("  valgrind mode: placement subsets 500/200, turn search +-8 deg\n");
+    if (tu_small_placement()) print_message("  %s mode: placement subsets 500/200, turn search +-8 deg\n", tu_valgrind() ? "valgrind" : "sanitizer");
 }
 
 static int setup(void **state)
 {
     (void)state;
-    valgrind_sizes();
+    small_placement();
     snprintf(g_dir, sizeof g_dir, "/tmp/shapekit_corr_%ld", (long)getpid());
     return mkdir(g_dir, 0777) == 0 ? 0 : -1;
 }
@@ -201,9 +195,8 @@ static void run_beans(double mode_scale, size_t ns, const char *tag, double *sur
 static void test_gadsm_beats_naive(void **state)
 {
     double se, ce, ne;
-    const char *san = getenv("SHAPEKIT_SANITIZED");
     (void)state;
-    if (san && *san && strcmp(san, "0")) {
+    if (tu_sanitized()) {
         /* the pairwise pipeline runs under the sanitizers as the first pass of the suite test
            and in test_cli; the quality assertion here is the plain and float builds' */
         print_message("  skipped under the sanitizers (the suite test runs the same pairwise stages)\n");
@@ -289,8 +282,7 @@ static void test_reflect_left_right(void **state)
     snprintf(vol[2], sizeof vol[2], "%s/lr1_mirrored.nii.gz", g_dir);
     write_volume(vol[2], &s[1]);
     /* under the sanitizers the control run without --reflect (naive, no new code) is left out */
-    const char *san = getenv("SHAPEKIT_SANITIZED");
-    int sanitized = san && *san && strcmp(san, "0");
+    int sanitized = tu_sanitized();
     for (mth = 0; mth < (sanitized ? 2 : 3); mth++) {
         unsigned char *qc;
         double ch0[2] = {0, 0}, ch1[2] = {0, 0}, shift = 0, dev = 0, mx = 0;

@@ -15,7 +15,6 @@
 #include "ssm/raster.c"
 
 static char g_dir[256];
-static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
 
 static int setup(void **state)
 {
@@ -441,7 +440,7 @@ static void test_report_chromium(void **state)
     double nonblank, colourful;
     int st;
     (void)state;
-    if (sanitized()) { print_message("  skipped under the sanitizers (Chromium is not the code under test; the plain run covers it)\n"); skip(); }
+    if (tu_sanitized()) { print_message("  skipped under the sanitizers (Chromium is not the code under test; the plain run covers it)\n"); skip(); }
     if (system("command -v chromium >/dev/null 2>&1") != 0) {
         print_message("  skipped: chromium is not installed (apt-get install -y chromium)\n");
         skip();

@@ -11,7 +11,6 @@
 #include <unistd.h>
 
 static char g_dir[256];
-static int sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s == '1'; }
 
 /* Run the tool; stdout / stderr into out / err (malloc'd, may be NULL); return the exit status. */
 static int run(const char *args, char **out, char **err)
@@ -210,7 +209,7 @@ static void check_method(const char *method, const char *extra, double *err_out,
     inputs(in, sizeof in);
     snprintf(dir, sizeof dir, "%s/out_%s", g_dir, method);
     snprintf(args, sizeof args, "correspond --method %s --count %s --template %s/s0.off %s --quiet --out %s%s",
-             method, sanitized() ? "42" : "162", g_dir, extra, dir, in);
+             method, tu_sanitized() ? "42" : "162", g_dir, extra, dir, in);
     k = (size_t)run(args, NULL, &err);
     if (k != 0) print_message("stderr: %s\n", err);
     free(err);
@@ -221,7 +220,7 @@ static void check_method(const char *method, const char *extra, double *err_out,
     assert_non_null(strstr(qc, "\"template\""));
     memset(&o0, 0, sizeof o0);
     read_out(dir, 0, &o0);
-    assert_int_equal(o0.nv, sanitized() ? 42 : 162);
+    assert_int_equal(o0.nv, tu_sanitized() ? 42 : 162);
     assert_int_equal(o0.nt, 2 * o0.nv - 4);   /* closed genus-0 prototype */
     for (k = 1; k < NS; k++) {
         memset(&ok, 0, sizeof ok);
@@ -267,7 +266,7 @@ static void test_landmark_file(void **state)
     size_t i, j;
     const uint32_t ids[3] = {0, 200, (uint32_t)(bean_nv() - 1)};
     (void)state;
-    if (sanitized()) { print_message("  (sanitized build: skipped, test_demons covers the code)\n"); return; }
+    if (tu_sanitized()) { print_message("  (sanitized build: skipped, test_demons covers the code)\n"); return; }
     inputs(in, sizeof in);
     snprintf(lf, sizeof lf, "%s/keys.txt", g_dir);
     f = fopen(lf, "w");

@@ -72,6 +72,26 @@ TU_UNUSED static void tu_check_codes(const tu_code *t, size_t n, const char *(*s
 /* 1 under `make valgrind` (SHAPEKIT_VALGRIND=1, mk/robust.mk): the slowest tests shrink their
    largest cases (fewer real masks, a coarser sampling) and say so, instead of being left out. */
 TU_UNUSED static int tu_valgrind(void) { const char *s = getenv("SHAPEKIT_VALGRIND"); return s && *s && strcmp(s, "0"); }
+/* 1 in make test's sanitized jobs (SHAPEKIT_SANITIZED=1, the asan/ builds). */
+TU_UNUSED static int tu_sanitized(void) { const char *s = getenv("SHAPEKIT_SANITIZED"); return s && *s && strcmp(s, "0"); }
+#if defined(_POSIX_C_SOURCE) && _POSIX_C_SOURCE >= 200112L
+/* The tests that drive the tool's whole correspondence pipeline (test_correspondence, test_cli)
+   run its placement on smaller subsets under valgrind and the sanitizers: SSM_PLACE_POINTS /
+   SSM_PLACE_SCREEN 500 / 200 instead of 1500 / 600 and the curvature-guided turn within +-8
+   degrees instead of +-25 (SSM_TURN_RANGE), place.c's measurement hooks. Placement is most of
+   each subject's time (gadsm on a bone: 4.9 of 6.8 s), and under memcheck the registration
+   stage alone took 90-200 s per subject at the defaults. Every stage still runs, on the same
+   populations, with the same assertions (held under memcheck at these sizes: docs/robustness.md).
+   Returns 1 when it set them. */
+TU_UNUSED static int tu_small_placement(void)
+{
+    if (!tu_valgrind() && !tu_sanitized()) return 0;
+    setenv("SSM_PLACE_POINTS", "500", 1);
+    setenv("SSM_PLACE_SCREEN", "200", 1);
+    setenv("SSM_TURN_RANGE", "8", 1);
+    return 1;
+}
+#endif
 
 /* Real data lives in ../shared/data (or $SHAPEKIT_DATA). Returns a malloc'd path, or NULL when
    the file is absent, in which case the caller calls skip(). */
