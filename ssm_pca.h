@@ -1963,6 +1963,36 @@ SSM__PRIV void ssm__top_orth(double *V, size_t n, size_t r0, size_t r1, ssm_rng 
 /* log(x + sqrt(x^2 - 1)), x >= 1 */
 SSM__PRIV double ssm__acosh(double x) { return x <= 1.0 ? 0.0 : log(x + SSM_PCA_SQRT(x * x - 1.0)); }
 
+/* Chebyshev filter of degree deg on the active rows L..L+q-1 of V (Y the previous iterate):
+   damps [c - e, c + e] of a, deflated against the locked rows 0..L-1, each row normalised (the
+   same factor on both iterates). Returns the products of a with a vector it took. */
+SSM__PRIV size_t ssm__top_filter(double *V, double *Y, double *C, const double *a, size_t n, size_t L, size_t q,
+                                 double c, double e, int deg, double *PA, double *PB, const ssm__kern *kn)
+{
+    size_t i, j, k, products = 0;
+    int d;
+    for (d = 1; d <= deg; ++d) {
+        ssm__top_product(C, a, n, V + L * n, q, PA, PB, kn);
+        products += q;
+        for (j = 0; j < q; ++j) {
+            double *vj = V + (L + j) * n, *yj = Y + j * n, nn = 0.0;
+            for (i = 0; i < n; ++i) {
+                double t = (C[i * q + j] - c * vj[i]) / e;
+                if (d > 1) t = 2.0 * t - yj[i];
+                yj[i] = vj[i]; vj[i] = t;
+            }
+            /* deflate the locked vectors (the filter runs on (I - V_L V_L^T) a) */
+            for (k = 0; k < L; ++k) {
+                const double *vk = V + k * n; double cc = ssm__dot(vk, vj, n);
+                for (i = 0; i < n; ++i) vj[i] -= cc * vk[i];
+            }
+            nn = SSM_PCA_SQRT(ssm__dot(vj, vj, n));
+            if (nn > 0.0) for (i = 0; i < n; ++i) { vj[i] /= nn; yj[i] /= nn; }
+        }
+    }
+    return products;
+}
+
 SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t nw, double *w, double *v,
                                         const ssm_eigen_top_params *p, ssm_eigen_top_info *info,
                                         void *ws, size_t ws_bytes)
@@ -1999,7 +2029,7 @@ SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t nw, do
     for (i = 0; i < b * n; ++i) V[i] = ssm_rng_normal(&rng);
     ssm__top_orth(V, n, 0, b, &rng);
     for (it = 1; it <= maxit; ++it) {
-        double cut, c, e, xt; int d, deg;
+        double cut, c, e, xt; int deg;
         q = b - L;
         /* Rayleigh-Ritz on the active rows L..b-1: H = V_u a V_u^T, rotated to its eigenvectors */
         ssm__top_product(C, a, n, V + L * n, q, PA, PB, kn);
@@ -2050,25 +2080,7 @@ SSM_PCA_DEF ssm_result ssm_eigen_top_ws(const double *a, size_t n, size_t nw, do
             if (deg < 1) deg = 1;
             if (deg > dmax) deg = dmax;
         }
-        for (d = 1; d <= deg; ++d) {
-            ssm__top_product(C, a, n, V + L * n, q, PA, PB, kn);
-            inf.products += q;
-            for (j = 0; j < q; ++j) {
-                double *vj = V + (L + j) * n, *yj = Y + j * n, nn = 0.0;
-                for (i = 0; i < n; ++i) {
-                    double t = (C[i * q + j] - c * vj[i]) / e;
-                    if (d > 1) t = 2.0 * t - yj[i];
-                    yj[i] = vj[i]; vj[i] = t;
-                }
-                /* deflate the locked vectors (the filter runs on (I - V_L V_L^T) a) */
-                for (k = 0; k < L; ++k) {
-                    const double *vk = V + k * n; double cc = ssm__dot(vk, vj, n);
-                    for (i = 0; i < n; ++i) vj[i] -= cc * vk[i];
-                }
-                nn = SSM_PCA_SQRT(ssm__dot(vj, vj, n));
-                if (nn > 0.0) for (i = 0; i < n; ++i) { vj[i] /= nn; yj[i] /= nn; }   /* the same factor on both iterates */
-            }
-        }
+        inf.products += ssm__top_filter(V, Y, C, a, n, L, q, c, e, deg, PA, PB, kn);
         ssm__top_orth(V, n, L, b, &rng);
     }
     inf.rounds = it > maxit ? maxit : it;
