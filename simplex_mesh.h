@@ -936,6 +936,17 @@ static void smesh__mc_range(const smesh__mc *m, size_t J, size_t S, int32_t *lo,
     } else { *lo = 1; *hi = 0; }
 }
 
+/* Columns of the cubes between rows J, J + 1 of slabs K and S that can hold surface: the union
+   of the four rows' ranges (lo > hi when none). */
+static void smesh__mc_cell_range(const smesh__mc *m, size_t J, size_t K, size_t S, int32_t *lo, int32_t *hi)
+{
+    int32_t l2, h2;
+    smesh__mc_range(m, J, K, lo, hi);
+    smesh__mc_range(m, J + 1, K, &l2, &h2); if (l2 < *lo) *lo = l2; if (h2 > *hi) *hi = h2;
+    smesh__mc_range(m, J, S, &l2, &h2); if (l2 < *lo) *lo = l2; if (h2 > *hi) *hi = h2;
+    smesh__mc_range(m, J + 1, S, &l2, &h2); if (l2 < *lo) *lo = l2; if (h2 > *hi) *hi = h2;
+}
+
 static unsigned char *smesh__mc_flags(smesh__mc *m, size_t S, int slots) { return m->flags + (S % (size_t)slots) * m->plane; }
 
 /* Non-zero when samples I..I+8 of the four rows all hold the same value: then cubes I..I+7 hold
@@ -976,14 +987,11 @@ static void smesh__mc_count(smesh__mc *m)
             memset(slab, 0, m->plane);
         }
         for (J = 0; J + 1 < m->NY; J++) {
-            int32_t lo, hi, l2, h2;
+            int32_t lo, hi;
             const unsigned char *A = s0 + J * m->NX, *B = A + m->NX, *C = slab + J * m->NX, *D = C + m->NX;
             unsigned col0;
             size_t nv = 0, nt = 0;
-            smesh__mc_range(m, J, K, &lo, &hi);
-            smesh__mc_range(m, J + 1, K, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
-            smesh__mc_range(m, J, S, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
-            smesh__mc_range(m, J + 1, S, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
+            smesh__mc_cell_range(m, J, K, S, &lo, &hi);
             if (lo > hi) continue;
             I = (size_t)lo - 1;
             col0 = (unsigned)A[I] | (unsigned)B[I] << 2 | (unsigned)C[I] << 4 | (unsigned)D[I] << 6;
@@ -1072,15 +1080,12 @@ static void smesh__mc_slab_tris(smesh__mc *m, size_t K)
     const uint32_t *xa0 = smesh__mc_ids(m, K, 0), *ya0 = smesh__mc_ids(m, K, 1), *za0 = smesh__mc_ids(m, K, 2);
     const uint32_t *xc0 = smesh__mc_ids(m, S, 0), *yc0 = smesh__mc_ids(m, S, 1);
     for (J = 0; J + 1 < m->NY; J++) {
-        int32_t lo, hi, l2, h2;
+        int32_t lo, hi;
         const unsigned char *A = f0 + J * m->NX, *B = A + m->NX, *C = f1 + J * m->NX, *D = C + m->NX;
         const uint32_t *xa = xa0 + J * m->NX, *xb = xa + m->NX, *xc = xc0 + J * m->NX, *xd = xc + m->NX;
         const uint32_t *ya = ya0 + J * m->NX, *yc = yc0 + J * m->NX, *za = za0 + J * m->NX, *zb = za + m->NX;
         unsigned col0;
-        smesh__mc_range(m, J, K, &lo, &hi);
-        smesh__mc_range(m, J + 1, K, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
-        smesh__mc_range(m, J, S, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
-        smesh__mc_range(m, J + 1, S, &l2, &h2); if (l2 < lo) lo = l2; if (h2 > hi) hi = h2;
+        smesh__mc_cell_range(m, J, K, S, &lo, &hi);
         if (lo > hi) continue;
         I = (size_t)lo - 1;
         col0 = (unsigned)A[I] | (unsigned)B[I] << 2 | (unsigned)C[I] << 4 | (unsigned)D[I] << 6;
