@@ -152,6 +152,8 @@ void cli_json_string(FILE *f, const char *s);
 
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
+/* Seconds on the monotonic clock (for durations). */
+double cli_now(void);
 
 /* Inputs are never modified (docs/cli.md). cli_check_io refuses (a message naming both, -1)
    when an output file is an input (same device and inode, after symlinks) or an output
@@ -283,6 +285,27 @@ typedef struct cli_qc { int valid; double mean_mm, p95_mm, max_mm; size_t flippe
 void cli_qc_mesh(const double *v, size_t nv, const uint32_t *t, size_t nt, const cli_surf *subj, cli_qc *q);
 int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, long genus, size_t components, double turn_deg,
                  char *buf, size_t n);
+
+/* The per-subject state of a correspondence command whose subjects run through cli_run_jobs:
+   surfaces, errors, QC flags, the workers' status and results (rcs, outs, bytes), ok, skip
+   (unreadable: not run) and QC records, K of each, calloc'd. */
+typedef struct cli_subjects {
+    size_t K;
+    cli_surf *subj;
+    char **errs, **flags;
+    int *rcs, *ok;
+    void **outs;
+    size_t *bytes;
+    unsigned char *skip;
+    cli_qc *q;
+} cli_subjects;
+/* 0, or -1 out of memory (then every array is NULL). */
+int cli_subjects_init(cli_subjects *s, size_t K);
+/* Each input's surface (groomed when groom): an unreadable one gets its error and skip[k] = 1;
+   load_s (NULL: not timed) receives each load's seconds. */
+void cli_subjects_load(cli_subjects *s, char **argv, int groom, double *load_s);
+/* Frees the surfaces, strings, worker outputs and arrays; s zeroed. */
+void cli_subjects_free(cli_subjects *s);
 
 /* Groupwise step (groupwise.c): X (K x 3N, world) slides on the subjects' surfaces to lower the
    shape entropy of the population; adjacency (CSR: adj[adj_start[i] .. adj_start[i+1]) the

@@ -40,13 +40,6 @@ static int (*const build_correspond_cmd)(int, char **) = cmd_correspond_all;
 /* demons / uniform have no groupwise stage (and no --groupwise option) */
 static int build_has_groupwise(const char *m) { return strcmp(m, "demons") && strcmp(m, "uniform"); }
 
-static double build_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 /* FNV-1a, 64 bit */
 static uint64_t build_hash(uint64_t h, const void *p, size_t n)
 {
@@ -266,7 +259,7 @@ static int build_correspond(const build_opts *o, const char *method, const char 
     size_t k, na0 = 0, npend = 0, nw, done = 0, failed = 0, bs, next = 0;
     size_t njobs = o->jobs ? o->jobs : 1;
     int tty = isatty(2) && !cli_quiet, quiet0 = cli_quiet;
-    double t0 = build_now();
+    double t0 = cli_now();
     if (!av || !batch) { free(av); free(batch); return -1; }
     for (k = 0; k < K; k++) npend += !S[k].resumed;
     if (!npend) { free(av); free(batch); return 0; }
@@ -301,7 +294,7 @@ static int build_correspond(const build_opts *o, const char *method, const char 
         build_harvest(mdir, run, S, batch, nb, rc);
         for (i = 0; i < nb; i++) failed += !S[batch[i]].ok;
         done += nb;
-        build_bar(method, done, npend, failed, build_now() - t0, tty);
+        build_bar(method, done, npend, failed, cli_now() - t0, tty);
     }
     free(av); free(batch);
     cli_join(path, sizeof path, run, ".nicp_work", "");
@@ -633,7 +626,7 @@ static void build_models(const build_opts *o, rep_method *rm, const char *method
 static void build_report_done(const build_opts *o, const rep_method *rm, const char *method, size_t mi, double t_start)
 {
     size_t K = o->n_inputs;
-    double el = build_now() - t_start, per = el / (double)(mi + 1);
+    double el = cli_now() - t_start, per = el / (double)(mi + 1);
     cli_progress("ssm build: [%lu/%lu] %s done: %lu/%lu corresponded (%lu resumed), %lu failed, %lu flagged; %.1f s, elapsed %.0f s%s",
                  (unsigned long)(mi + 1), (unsigned long)o->n_methods, method, (unsigned long)rm->n_ok, (unsigned long)K,
                  (unsigned long)rm->n_resumed, (unsigned long)rm->n_failed, (unsigned long)rm->n_flagged, rm->seconds, el,
@@ -649,7 +642,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
     size_t K = o->n_inputs, k, tk = 0;
     build_subj *S = (build_subj *)calloc(K, sizeof *S);
     build_meshes M;
-    double t0 = build_now();
+    double t0 = cli_now();
     int *ok = NULL, *ok_after = NULL, rc = 0;
     memset(&M, 0, sizeof M);
     memset(rm, 0, sizeof *rm);
@@ -676,7 +669,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
     build_models(o, rm, method, mdir, S, &M, ok, ok_after, K);
     if (M.X && o->augment && o->augment_count) build_augment(o, rm, mdir, S, M.X, ok_after, K, M.N);
     if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
-    rm->seconds = build_now() - t0;
+    rm->seconds = cli_now() - t0;
     build_report_done(o, rm, method, mi, t_start);
 done:
     for (k = 0; k < K; k++) free(S[k].record);
@@ -701,7 +694,7 @@ int build_run(const build_opts *o, rep_build *b)
 {
     char path[4200], err[512];
     size_t i, k, j, failed = 0;
-    double t0 = build_now();
+    double t0 = cli_now();
     int rc = CLI_OK;
     memset(b, 0, sizeof *b);
     b->title = o->title ? o->title : "ssm build report";
@@ -727,7 +720,7 @@ int build_run(const build_opts *o, rep_build *b)
         if (build_method(o, o->methods[i], &b->m[i], t0, i)) rc = CLI_EFAIL;
         failed += b->m[i].n_failed;
     }
-    b->seconds = build_now() - t0;
+    b->seconds = cli_now() - t0;
     cli_join(path, sizeof path, o->out, "metrics", ".json");
     if (rep_write_metrics(path, b, err, sizeof err)) { fprintf(stderr, "ssm build: %s\n", err); rc = CLI_EFAIL; }
     cli_join(path, sizeof path, o->out, "report", ".html");

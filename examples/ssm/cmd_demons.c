@@ -18,13 +18,6 @@
 #include <sys/stat.h>
 #include <time.h>
 
-static double dm_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 enum { DM_DEMONS = 0, DM_UNIFORM = 1 };
 
 typedef struct dm_opts {
@@ -266,7 +259,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
     size_t sz = sizeof(dm_result) + sizeof(double) * 3 * r->n, i;
     unsigned char *buf = (unsigned char *)calloc(1, sz);
     dm_result *res = (dm_result *)buf;
-    double *pts = (double *)(buf + sizeof(dm_result)), t0 = dm_now(), *sphere = NULL;
+    double *pts = (double *)(buf + sizeof(dm_result)), t0 = cli_now(), *sphere = NULL;
     sphd_result sr;
     *out = NULL; *bytes = 0;
     if (!buf) return -1;
@@ -322,7 +315,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
         if (!r->no_place) cli_apply_affine(pts, pts, r->n, res->place.T);   /* back to the subject's frame */
     }
     res->ok = 1;
-    res->seconds = dm_now() - t0;
+    res->seconds = cli_now() - t0;
     *bytes = sz;
     cli_progress("  %s: ok, %.2f s\n", c->argv[k], res->seconds);
     return 0;
@@ -397,25 +390,25 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
 static int dm_run(int K_, char **argv, const dm_opts *o)
 {
     size_t K = (size_t)K_, k, tk = 0, pass, passes = 1, flagged = 0;
-    cli_surf *subj = (cli_surf *)calloc(K, sizeof *subj);
-    dm_result **res = (dm_result **)calloc(K, sizeof *res);
-    char **errs = (char **)calloc(K, sizeof *errs), **flags = (char **)calloc(K, sizeof *flags);
-    int *rcs = (int *)calloc(K, sizeof *rcs), *ok = (int *)calloc(K, sizeof *ok), rc = CLI_EFAIL, failures = 0;
-    void **outs = (void **)calloc(K, sizeof *outs);
-    size_t *bytes = (size_t *)calloc(K, sizeof *bytes);
-    unsigned char *skip = (unsigned char *)calloc(K, 1);
-    cli_qc *q = (cli_qc *)calloc(K, sizeof *q);
+    cli_subjects S;
+    int mem = cli_subjects_init(&S, K), rc = CLI_EFAIL, failures = 0;
+    cli_surf *subj = S.subj;
+    dm_result **res = (dm_result **)calloc(K ? K : 1, sizeof *res);
+    char **errs = S.errs, **flags = S.flags;
+    int *rcs = S.rcs, *ok = S.ok;
+    void **outs = S.outs;
+    size_t *bytes = S.bytes;
+    unsigned char *skip = S.skip;
+    cli_qc *q = S.q;
     double *X = NULL;
     dm_ref ref;
     const char *ref_path = NULL, *ref_choice = "given";
     char err[400], work[4200], path[4200], qcpath[4200], qctmp[4300];
     FILE *qc = NULL;
     memset(&ref, 0, sizeof ref);
-    if (!subj || !res || !errs || !flags || !rcs || !ok || !outs || !bytes || !skip || !q) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    if (mem || !res) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     if (cli_mkdirs(o->out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", o->out); goto done; }
-    for (k = 0; k < K; k++) {
-        if (cli_load_surface_groomed("correspond", argv[k], &subj[k], o->groom, o->groom)) { errs[k] = strdup("could not read or extract a surface"); skip[k] = 1; }
-    }
+    cli_subjects_load(&S, argv, o->groom, NULL);
     if (o->tmpl) ref_path = o->tmpl;
     else {
         for (tk = 0; tk < K && skip[tk]; tk++) {}
@@ -493,14 +486,9 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     if (qc) { fclose(qc); remove(qctmp); }
-    for (k = 0; k < K; k++) {
-        if (subj) cli_surf_free(&subj[k]);
-        if (errs) free(errs[k]);
-        if (flags) free(flags[k]);
-        if (outs) free(outs[k]);
-    }
+    cli_subjects_free(&S);
     dm_ref_free(&ref);
-    free(subj); free(res); free(errs); free(flags); free(rcs); free(ok); free(outs); free(bytes); free(skip); free(q); free(X);
+    free(res); free(X);
     return rc;
 }
 

@@ -69,13 +69,6 @@ typedef struct fit_vol {
     double centroid[3];   /* world: of the foreground (labels) or of the grid (images) */
 } fit_vol;
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static void fit_vol_free(fit_vol *v)
 {
     free(v->data); free(v->mask);
@@ -317,7 +310,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
 {
     size_t N = m->n_points, M = m->n_modes, i;
     int l, it, rc = -1, a;
-    double h = min_spacing(v), t0 = now_s(), *xn = NULL;
+    double h = min_spacing(v), t0 = cli_now(), *xn = NULL;
     float *field = NULL, *blur = NULL;
     fit_work W;
     ssm_fit_points_params fp;
@@ -335,7 +328,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
     W.ws = W.ws_bytes ? malloc(W.ws_bytes) : NULL;
     if (!W.q || !W.nw || !W.nq || !W.tq || !W.tw || !W.w || !xn || !W.ws) { snprintf(err, en, "out of memory"); goto done; }
     if (fit_init(m, v, o, x, err, en)) goto done;
-    info->seconds_init = now_s() - t0;
+    info->seconds_init = cli_now() - t0;
     memset(&fp, 0, sizeof fp);
     fp.pose = o->pose; fp.constraint = o->constraint; fp.k = o->k;
     info->levels = o->levels;
@@ -431,7 +424,7 @@ static int fit_run(const ssm_model *m, const uint32_t *tris, size_t nt, const fi
     info->scale = pose.s;
     memcpy(info->R, pose.R, sizeof info->R);
     memcpy(info->t, pose.t, sizeof info->t);
-    info->seconds = now_s() - t0;
+    info->seconds = cli_now() - t0;
     rc = 0;
 done:
     fit_work_free(&W);

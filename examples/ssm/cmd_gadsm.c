@@ -59,13 +59,6 @@ typedef struct gadsm_opts {
     const signed char *reflect_fixed;   /* groupwise rounds: per subject the pairwise pass's choice */
 } gadsm_opts;
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static int inv3(double inv[9], const double m[9])
 {
     double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) + m[2] * (m[3] * m[7] - m[4] * m[6]);
@@ -248,9 +241,9 @@ static int template_from_volume(const char *path, const gadsm_opts *o, smesh_sim
 
 static int template_timed(const char *path, const gadsm_opts *o, smesh_simplex *s, char *err, size_t en, double *seconds)
 {
-    double t = now_s();
+    double t = cli_now();
     int r = template_from_volume(path, o, s, err, en);
-    *seconds += now_s() - t;
+    *seconds += cli_now() - t;
     return r;
 }
 
@@ -445,7 +438,7 @@ static int gadsm_surface(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
             }
         }
     }
-    W->t1 = now_s(); q->t_surface = W->t1 - W->t0;
+    W->t1 = cli_now(); q->t_surface = W->t1 - W->t0;
     return 0;
 }
 
@@ -577,7 +570,7 @@ static int gadsm_place(gadsm_work *W, const smesh_simplex *tmpl, const gadsm_opt
         for (i = 0; i < 3 * W->n; i++) W->s.points[i] = (smesh_real)W->placed[i];
         memcpy(W->placed_ref, W->placed, sizeof(double) * 3 * W->n);   /* orientation reference (an affine keeps it) */
     }
-    W->t0 = now_s(); q->t_register = W->t0 - W->t1; W->t1 = W->t0;
+    W->t0 = cli_now(); q->t_register = W->t0 - W->t1; W->t1 = W->t0;
     return 0;
 }
 
@@ -733,7 +726,7 @@ static int gadsm_nicp(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
         q->nicp_done = r == 0;
     }
     for (i = 0; i < 3 * W->n; i++) W->s.points[i] = (smesh_real)W->placed[i];
-    W->t0 = now_s(); q->t_nicp = W->t0 - W->t1;
+    W->t0 = cli_now(); q->t_nicp = W->t0 - W->t1;
     return 0;
 }
 
@@ -773,7 +766,7 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
         if (vr == VFC_OK && o->evolve) vr = vfc_energy(ctx, W->energy, W->edge);
         if (ctx) vfc_ctx_destroy(ctx);
         if (vr != VFC_OK) { snprintf(q->error, sizeof q->error, "VFC energy: %s", vfc_result_string(vr)); return -1; }
-        W->t1 = now_s(); q->t_vfc = W->t1 - W->t0;
+        W->t1 = cli_now(); q->t_vfc = W->t1 - W->t0;
         memset(&eg, 0, sizeof eg);
         eg.data = W->energy; eg.type = SMESH_F32;
         memcpy(eg.dims, W->cd, sizeof eg.dims);
@@ -811,7 +804,7 @@ static int gadsm_evolve(gadsm_work *W, const gadsm_opts *o, gadsm_out *q)
                 before = smesh_count_folded(&W->s, W->placed_ref);
             }
         }
-        W->t0 = now_s(); q->t_evolve = W->t0 - W->t1;
+        W->t0 = cli_now(); q->t_evolve = W->t0 - W->t1;
     }
     return 0;
 }
@@ -858,7 +851,7 @@ static int gadsm_subject(const smesh_simplex *tmpl, const char *path, const gads
     size_t i;
     int rc = -1;
     memset(&W, 0, sizeof W);
-    W.t0 = now_s();
+    W.t0 = cli_now();
     W.n = tmpl->n;
     memset(q, 0, sizeof *q);
     W.s = *tmpl;
@@ -970,11 +963,11 @@ static void run_share(const smesh_simplex *tmpl, char **inputs, size_t K, const 
         gadsm_out q;
         char path[4300];
         FILE *f;
-        double t0 = now_s();
+        double t0 = cli_now();
         int ok = pts && gadsm_subject(tmpl, inputs[k], o, o->init && o->init_ok[k] ? o->init + 12 * k : NULL,
                                       o->reflect_fixed ? o->reflect_fixed[k] : -1, pts, &q) == 0;
         if (!pts) snprintf(q.error, sizeof q.error, "out of memory");
-        q.seconds = now_s() - t0;
+        q.seconds = cli_now() - t0;
         cli_progress("  %s: %s%s mean %.3f mm, %d iterations, %.2f s%s%s\n", inputs[k], ok ? "ok" : "FAILED", ok && q.reflected ? " (mirrored)" : "",
                      q.mean_dist, q.iterations, q.seconds, ok ? "" : ": ", ok ? "" : q.error);
         snprintf(path, sizeof path, "%s/%lu.pts", work, (unsigned long)k);
@@ -1180,7 +1173,7 @@ static int gadsm_entropy(gadsm_run *R, const cli_corr_opts *co)
         cli_surf *sf = (cli_surf *)calloc(R->K, sizeof *sf);
         uint32_t *as = (uint32_t *)malloc(sizeof(uint32_t) * (R->tmpl.n + 1)), *aj = (uint32_t *)malloc(sizeof(uint32_t) * 3 * R->tmpl.n);
         int *gok = (int *)calloc(R->K, sizeof *gok);
-        double t0 = now_s();
+        double t0 = cli_now();
         cli_gw_opts go;
         char ge[200];
         if (!sf || !as || !aj || !gok) { free(sf); free(as); free(aj); free(gok); fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
@@ -1193,7 +1186,7 @@ static int gadsm_entropy(gadsm_run *R, const cli_corr_opts *co)
         cli_gw_defaults(&go, co->entropy_steps);
         cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
         if (cli_groupwise(R->X, R->K, R->tmpl.n, gok, sf, as, aj, &go, &R->gwi, ge, sizeof ge)) cli_progress("ssm correspond: groupwise skipped: %s\n", ge);
-        R->gw_seconds = now_s() - t0;
+        R->gw_seconds = cli_now() - t0;
         for (k = 0; k < R->K; k++) cli_surf_free(&sf[k]);
         free(sf); free(as); free(aj); free(gok);
     }

@@ -13,13 +13,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-static double now_seconds(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 
 int cli_load_surface(const char *cmd, const char *path, cli_surf *s)
 {
@@ -109,7 +102,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
 {
     gmmreg_result r;
     size_t i;
-    double t_lin = now_seconds();
+    double t_lin = cli_now();
     if (stage) stage[0] = stage[1] = 0;
     for (i = 0; i < 16; i++) T[i] = (i % 5 == 0) ? 1.0 : 0.0;
     *rms = NAN;
@@ -187,7 +180,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: gmm: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         cli_apply_affine(out, mv->v, mv->nv, T);
     }
-    if (stage) { double t = now_seconds(); stage[0] = t - t_lin; t_lin = t; }
+    if (stage) { double t = cli_now(); stage[0] = t - t_lin; t_lin = t; }
     if (method == M_NAIVE) {
         /* The naive reference: similarity placement, then each vertex moved to its closest
            point on the target surface. */
@@ -212,7 +205,7 @@ static int register_pair(const char *cmd, const char *name, int method, int plan
         if (r != GMMREG_OK) { fprintf(stderr, "ssm %s: %s: nicp: %s\n", cmd, name, gmmreg_result_string(r)); return -1; }
         *rms = ni.rms;
     }
-    if (stage) stage[1] = now_seconds() - t_lin;
+    if (stage) stage[1] = cli_now() - t_lin;
     return 0;
 }
 
@@ -322,7 +315,7 @@ typedef struct reg_out { int ok, reflected; double sec, st[2], rms, md, chamfer[
 static void register_one(char **argv, size_t k, int method, const cli_surf *T, const cli_surf *S, const cli_corr_opts *co,
                          double *x, reg_out *r)
 {
-    double t0 = now_seconds(), Tm[16];
+    double t0 = cli_now(), Tm[16];
     cli_surf Sm;
     const cli_surf *use = S;
     int given = 0;
@@ -336,7 +329,7 @@ static void register_one(char **argv, size_t k, int method, const cli_surf *T, c
         int m;
         for (i = 0; i < S->nv; i++) r->cx += S->v[3 * i] / (double)S->nv;
         m = cli_place_reflect(&r->pl, T->v, T->nv, S->v, S->nv, S->t, S->nt, r->cx, co->placement, r->chamfer, e, sizeof e);
-        if (m < 0) { fprintf(stderr, "ssm correspond: %s: %s\n", argv[k], e); r->sec = now_seconds() - t0; return; }
+        if (m < 0) { fprintf(stderr, "ssm correspond: %s: %s\n", argv[k], e); r->sec = cli_now() - t0; return; }
         if (m == 1) {
             Sm.nv = S->nv; Sm.nt = S->nt;
             Sm.v = (double *)malloc(sizeof(double) * 3 * S->nv); Sm.t = (uint32_t *)malloc(sizeof(uint32_t) * 3 * S->nt);
@@ -348,7 +341,7 @@ static void register_one(char **argv, size_t k, int method, const cli_surf *T, c
         given = 1;
     }
     r->ok = register_pair("correspond", argv[k], method, 0, T, use, x, Tm, &r->rms, r->st, co->placement, &r->pl, !co->no_turn, given) == 0;
-    r->sec = now_seconds() - t0;
+    r->sec = cli_now() - t0;
     if (r->ok) r->md = mean_surface_distance(x, T->nv, use);
     cli_surf_free(&Sm);
     cli_progress("  %s: %s%s, rms %.4g, %.2f s\n", argv[k], r->ok ? "ok" : "FAILED", r->ok && r->reflected ? " (mirrored)" : "", r->rms, r->sec);
@@ -483,13 +476,13 @@ static int mesh_entropy(mesh_run *M, const cli_corr_opts *co)
     if (co->entropy_steps > 0) {
         uint32_t *as = NULL, *aj = NULL;
         char e[200];
-        double t0 = now_seconds();
+        double t0 = cli_now();
         cli_gw_opts go;
         cli_gw_defaults(&go, co->entropy_steps);
         if (cli_adjacency_from_tris(M->tmpl.t, M->tmpl.nt, M->tmpl.nv, &as, &aj)) { fprintf(stderr, "ssm correspond: out of memory\n"); return -1; }
         cli_progress("ssm correspond: groupwise, %d steps\n", go.iterations);
         if (cli_groupwise(M->X, M->K, M->tmpl.nv, M->ok, M->subj, as, aj, &go, &M->gwi, e, sizeof e)) cli_progress("ssm correspond: groupwise skipped: %s\n", e);
-        M->gw_seconds = now_seconds() - t0;
+        M->gw_seconds = cli_now() - t0;
         free(as); free(aj);
     }
     return 0;

@@ -17,13 +17,6 @@
 #include <string.h>
 #include <time.h>
 
-static double sp_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 typedef struct sp_opts {
     const char *out, *tmpl, *ext;
     int groom, no_area, no_align, no_flip, tmpl_rot;
@@ -77,7 +70,7 @@ static int sp_subject(size_t k, void *user, void **out, size_t *bytes)
     sp_result *res = (sp_result *)buf;
     sphd_spharm_params p;
     sphd_result r;
-    double t0 = sp_now();
+    double t0 = cli_now();
     *out = NULL; *bytes = 0;
     if (!buf) return -1;
     *out = buf; *bytes = sizeof(sp_result);
@@ -87,7 +80,7 @@ static int sp_subject(size_t k, void *user, void **out, size_t *bytes)
     r = sphd_spharm((double *)(buf + sizeof(sp_result)), &res->info, s->v, s->nv, s->t, s->nt, &p, NULL);
     if (r != SPHD_OK) { sp_error(res->err, sizeof res->err, r, &res->info, s, c->o); return -1; }
     res->ok = 1;
-    res->seconds = sp_now() - t0;
+    res->seconds = cli_now() - t0;
     *bytes = sz;
     cli_progress("  %s: ok, %.2f s (area distortion %.2f -> %.3f, fit rms %.3f mm)\n", c->argv[k],
                  res->seconds, res->info.area.area_log_mean_before, res->info.area.area_log_mean, res->info.fit.rms);
@@ -209,15 +202,17 @@ static size_t sp_outputs(const sp_opts *o, char **argv, size_t K, const double *
 
 static int sp_run(size_t K, char **argv, const sp_opts *o)
 {
-    cli_surf *subj = (cli_surf *)calloc(K, sizeof *subj);
-    sp_result **res = (sp_result **)calloc(K, sizeof *res);
-    char **errs = (char **)calloc(K, sizeof *errs), **flags = (char **)calloc(K, sizeof *flags);
-    int *rcs = (int *)calloc(K, sizeof *rcs), *ok = (int *)calloc(K, sizeof *ok), rc = CLI_EFAIL, failures = 0;
-    void **outs = (void **)calloc(K, sizeof *outs);
-    size_t *bytes = (size_t *)calloc(K, sizeof *bytes), k, n = 0, nt = 0, tk = K, flagged;
-    unsigned char *skip = (unsigned char *)calloc(K, 1);
-    double *load_s = (double *)calloc(K, sizeof *load_s), *X = NULL;
-    cli_qc *q = (cli_qc *)calloc(K, sizeof *q);
+    cli_subjects S;
+    int mem = cli_subjects_init(&S, K), rc = CLI_EFAIL, failures = 0;
+    cli_surf *subj = S.subj;
+    sp_result **res = (sp_result **)calloc(K ? K : 1, sizeof *res);
+    char **errs = S.errs, **flags = S.flags;
+    int *rcs = S.rcs, *ok = S.ok;
+    void **outs = S.outs;
+    size_t *bytes = S.bytes, k, n = 0, nt = 0, tk = K, flagged;
+    unsigned char *skip = S.skip;
+    double *load_s = (double *)calloc(K ? K : 1, sizeof *load_s), *X = NULL;
+    cli_qc *q = S.q;
     sphd_real *flip = NULL;
     sphd_mesh ico;
     const char *tmpl = o->tmpl;
@@ -225,14 +220,12 @@ static int sp_run(size_t K, char **argv, const sp_opts *o)
     FILE *qc = NULL;
     sp_ctx c;
     memset(&ico, 0, sizeof ico);
-    if (!subj || !res || !errs || !flags || !rcs || !ok || !outs || !bytes || !skip || !load_s || !q) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
+    if (mem || !res || !load_s) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     if (sphd_icosphere(&ico, (unsigned)o->level, NULL) != SPHD_OK) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     n = ico.nv; nt = ico.nt;
     if (cli_mkdirs(o->out)) { fprintf(stderr, "ssm correspond: %s: cannot create directory\n", o->out); goto done; }
+    cli_subjects_load(&S, argv, o->groom, load_s);
     for (k = 0; k < K; k++) {
-        double t0 = sp_now();
-        if (cli_load_surface_groomed("correspond", argv[k], &subj[k], o->groom, o->groom)) { errs[k] = strdup("could not read or extract a surface"); skip[k] = 1; }
-        load_s[k] = sp_now() - t0;
         if (!skip[k] && tk == K && !o->tmpl) tk = k;
         if (o->tmpl && tk == K && !skip[k] && !strcmp(argv[k], o->tmpl)) tk = k;
     }
@@ -274,15 +267,9 @@ static int sp_run(size_t K, char **argv, const sp_opts *o)
     rc = failures ? CLI_EFAIL : CLI_OK;
 done:
     if (qc) { fclose(qc); remove(qctmp); }
-    for (k = 0; k < K; k++) {
-        if (subj) cli_surf_free(&subj[k]);
-        if (errs) free(errs[k]);
-        if (flags) free(flags[k]);
-        if (outs) free(outs[k]);
-    }
+    cli_subjects_free(&S);
     sphd_mesh_free(&ico);
-    free(subj); free(res); free(errs); free(flags); free(rcs); free(ok); free(outs); free(bytes); free(skip);
-    free(load_s); free(q); free(X); free(flip);
+    free(res); free(load_s); free(X); free(flip);
     return rc;
 }
 
