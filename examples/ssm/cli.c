@@ -24,47 +24,25 @@ double cli_now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-int cli_subjects_init(cli_subjects *s, size_t K)
+int cli_corr_option(int argc, char **argv, int *a, cli_corr_common *c)
 {
-    memset(s, 0, sizeof *s);
-    s->K = K;
-    s->subj = (cli_surf *)calloc(K ? K : 1, sizeof *s->subj);
-    s->errs = (char **)calloc(K ? K : 1, sizeof *s->errs);
-    s->flags = (char **)calloc(K ? K : 1, sizeof *s->flags);
-    s->rcs = (int *)calloc(K ? K : 1, sizeof *s->rcs);
-    s->ok = (int *)calloc(K ? K : 1, sizeof *s->ok);
-    s->outs = (void **)calloc(K ? K : 1, sizeof *s->outs);
-    s->bytes = (size_t *)calloc(K ? K : 1, sizeof *s->bytes);
-    s->skip = (unsigned char *)calloc(K ? K : 1, 1);
-    s->q = (cli_qc *)calloc(K ? K : 1, sizeof *s->q);
-    if (s->subj && s->errs && s->flags && s->rcs && s->ok && s->outs && s->bytes && s->skip && s->q) return 0;
-    cli_subjects_free(s);
-    return -1;
+    const char *s = argv[*a];
+    int more = *a + 1 < argc;
+    if (!strcmp(s, "--quiet")) return 1;
+    if (!strcmp(s, "--no-groom")) { c->groom = 0; return 1; }
+    if (!more) return 0;
+    if (!strcmp(s, "--out")) c->out = argv[++*a];
+    else if (!strcmp(s, "--template")) c->tmpl = argv[++*a];
+    else if (!strcmp(s, "--format")) c->fmt = argv[++*a];
+    else if (!strcmp(s, "--jobs")) return cli_parse_size("--jobs", argv[++*a], &c->jobs, 1, 256) ? -1 : 1;
+    else return 0;
+    return 1;
 }
 
-void cli_subjects_load(cli_subjects *s, char **argv, int groom, double *load_s)
+int cli_corr_options_done(const cli_corr_common *c, int ninputs, char *ext, size_t en)
 {
-    size_t k;
-    for (k = 0; k < s->K; k++) {
-        double t0 = cli_now();
-        if (cli_load_surface_groomed("correspond", argv[k], &s->subj[k], groom, groom)) {
-            free(s->errs[k]); s->errs[k] = strdup("could not read or extract a surface"); s->skip[k] = 1;
-        }
-        if (load_s) load_s[k] = cli_now() - t0;
-    }
-}
-
-void cli_subjects_free(cli_subjects *s)
-{
-    size_t k;
-    for (k = 0; k < s->K; k++) {
-        if (s->subj) cli_surf_free(&s->subj[k]);
-        if (s->errs) free(s->errs[k]);
-        if (s->flags) free(s->flags[k]);
-        if (s->outs) free(s->outs[k]);
-    }
-    free(s->subj); free(s->errs); free(s->flags); free(s->rcs); free(s->ok); free(s->outs); free(s->bytes); free(s->skip); free(s->q);
-    memset(s, 0, sizeof *s);
+    if (!c->out || ninputs < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); return -1; }
+    return cli_format_ext("correspond", c->fmt ? c->fmt : "vtk", ext, en) ? -1 : 0;
 }
 
 void cli_progress(const char *fmt, ...)

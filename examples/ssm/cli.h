@@ -286,6 +286,14 @@ void cli_qc_mesh(const double *v, size_t nv, const uint32_t *t, size_t nt, const
 int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, long genus, size_t components, double turn_deg,
                  char *buf, size_t n);
 
+/* The options the sphere methods' parsers (demons, uniform, spharm) share: --quiet, --out DIR,
+   --template F, --format F, --no-groom, --jobs N. cli_corr_option: 1 when argv[*a] was one of
+   them (*a moved past its value), 0 when not, -1 when its value is bad (said on stderr).
+   cli_corr_options_done: 0, or -1 (said) when --out or the inputs are missing or the format is
+   unknown; ext receives the output extension. */
+typedef struct cli_corr_common { const char *out, *tmpl, *fmt; int groom; size_t jobs; } cli_corr_common;
+int cli_corr_option(int argc, char **argv, int *a, cli_corr_common *c);
+int cli_corr_options_done(const cli_corr_common *c, int ninputs, char *ext, size_t en);
 /* The per-subject state of a correspondence command whose subjects run through cli_run_jobs:
    surfaces, errors, QC flags, the workers' status and results (rcs, outs, bytes), ok, skip
    (unreadable: not run) and QC records, K of each, calloc'd. */

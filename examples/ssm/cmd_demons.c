@@ -511,35 +511,31 @@ static void dm_usage(void)
 int cmd_correspond_sphere(int argc, char **argv, int *handled)
 {
     dm_opts o;
+    cli_corr_common cc;
     char **files, ext[16];
-    const char *fmt = "vtk";
-    int a, nf = 0, rc = CLI_EUSAGE;
+    int a, nf = 0, rc = CLI_EUSAGE, got;
     static const char *const mine[] = {"demons", "uniform", NULL};
     if (!(*handled = cli_method_is(argc, argv, mine))) return 0;
     memset(&o, 0, sizeof o);
-    o.groom = 1; o.count = 642; o.jobs = 1; o.key_count = 8;
+    memset(&cc, 0, sizeof cc);
+    cc.groom = 1; cc.jobs = 1; o.count = 642; o.key_count = 8;
     files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     if (!files) { fprintf(stderr, "ssm correspond: out of memory\n"); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
-        if (!strcmp(argv[a], "--quiet")) continue;
+        if ((got = cli_corr_option(argc, argv, &a, &cc)) < 0) goto usage;
+        else if (got) continue;
         else if (!strcmp(argv[a], "--help")) { dm_usage(); free(files); return CLI_OK; }
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) o.method = !strcmp(argv[++a], "uniform") ? DM_UNIFORM : DM_DEMONS;
-        else if (!strcmp(argv[a], "--out") && a + 1 < argc) o.out = argv[++a];
-        else if (!strcmp(argv[a], "--template") && a + 1 < argc) o.tmpl = argv[++a];
         else if (!strcmp(argv[a], "--landmarks") && a + 1 < argc) o.landmarks = argv[++a];
-        else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
-        else if (!strcmp(argv[a], "--no-groom")) o.groom = 0;
         else if (!strcmp(argv[a], "--no-placement")) o.no_place = 1;
         else if (!strcmp(argv[a], "--rotation-search") && a + 1 < argc) { if (cli_parse_double("--rotation-search", argv[++a], &o.rot_deg) || o.rot_deg < 0 || o.rot_deg > 180) goto usage; }
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &o.count, 4, 1000000)) goto usage; }
         else if (!strcmp(argv[a], "--key-landmarks") && a + 1 < argc) { if (cli_parse_size("--key-landmarks", argv[++a], &o.key_count, 1, 10000)) goto usage; }
-        else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: option %s is unknown, incomplete or not for --method demons|uniform\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
-    if (!o.out || nf < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); goto usage; }
-    if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
-    o.ext = ext;
+    if (cli_corr_options_done(&cc, nf, ext, sizeof ext)) goto usage;
+    o.out = cc.out; o.tmpl = cc.tmpl; o.groom = cc.groom; o.jobs = cc.jobs; o.ext = ext;
     rc = dm_run(nf, files, &o);
     free(files);
     return rc;

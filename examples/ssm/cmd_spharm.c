@@ -295,23 +295,21 @@ static void sp_usage(void)
 int cmd_correspond_spharm(int argc, char **argv, int *handled)
 {
     sp_opts o;
+    cli_corr_common cc;
     char **files, ext[16];
-    const char *fmt = "vtk";
-    int a, nf = 0, rc = CLI_EUSAGE;
+    int a, nf = 0, rc = CLI_EUSAGE, got;
     static const char *const mine[] = {"spharm", NULL};
     if (!(*handled = cli_method_is(argc, argv, mine))) return 0;
     memset(&o, 0, sizeof o);
-    o.groom = 1; o.degree = 12; o.level = 4; o.jobs = 1;
+    memset(&cc, 0, sizeof cc);
+    cc.groom = 1; cc.jobs = 1; o.degree = 12; o.level = 4;
     files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     if (!files) { fprintf(stderr, "ssm correspond: out of memory\n"); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
-        if (!strcmp(argv[a], "--quiet")) continue;
+        if ((got = cli_corr_option(argc, argv, &a, &cc)) < 0) goto usage;
+        else if (got) continue;
         else if (!strcmp(argv[a], "--help")) { sp_usage(); free(files); return CLI_OK; }
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) a++;
-        else if (!strcmp(argv[a], "--out") && a + 1 < argc) o.out = argv[++a];
-        else if (!strcmp(argv[a], "--template") && a + 1 < argc) o.tmpl = argv[++a];
-        else if (!strcmp(argv[a], "--format") && a + 1 < argc) fmt = argv[++a];
-        else if (!strcmp(argv[a], "--no-groom")) o.groom = 0;
         else if (!strcmp(argv[a], "--no-area-correction")) o.no_area = 1;
         else if (!strcmp(argv[a], "--no-align")) o.no_align = 1;
         else if (!strcmp(argv[a], "--no-flip-template")) o.no_flip = 1;
@@ -323,13 +321,11 @@ int cmd_correspond_spharm(int argc, char **argv, int *handled)
         }
         else if (!strcmp(argv[a], "--degree") && a + 1 < argc) { if (cli_parse_size("--degree", argv[++a], &o.degree, 1, SPHD_SH_MAX_DEGREE)) goto usage; }
         else if (!strcmp(argv[a], "--level") && a + 1 < argc) { if (cli_parse_size("--level", argv[++a], &o.level, 1, 7)) goto usage; }
-        else if (!strcmp(argv[a], "--jobs") && a + 1 < argc) { if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
         else if (argv[a][0] == '-' && argv[a][1]) { fprintf(stderr, "ssm correspond: option %s is unknown, incomplete or not for --method spharm\n", argv[a]); goto usage; }
         else files[nf++] = argv[a];
     }
-    if (!o.out || nf < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); goto usage; }
-    if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
-    o.ext = ext;
+    if (cli_corr_options_done(&cc, nf, ext, sizeof ext)) goto usage;
+    o.out = cc.out; o.tmpl = cc.tmpl; o.groom = cc.groom; o.jobs = cc.jobs; o.ext = ext;
     rc = sp_run((size_t)nf, files, &o);
     free(files);
     return rc;
