@@ -13,8 +13,37 @@
 #include <sys/types.h>
 #include <dirent.h>
 #include <unistd.h>
+#include <time.h>
 
 int cli_quiet = 0;
+
+double cli_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int cli_corr_option(int argc, char **argv, int *a, cli_corr_common *c)
+{
+    const char *s = argv[*a];
+    int more = *a + 1 < argc;
+    if (!strcmp(s, "--quiet")) return 1;
+    if (!strcmp(s, "--no-groom")) { c->groom = 0; return 1; }
+    if (!more) return 0;
+    if (!strcmp(s, "--out")) c->out = argv[++*a];
+    else if (!strcmp(s, "--template")) c->tmpl = argv[++*a];
+    else if (!strcmp(s, "--format")) c->fmt = argv[++*a];
+    else if (!strcmp(s, "--jobs")) return cli_parse_size("--jobs", argv[++*a], &c->jobs, 1, 256) ? -1 : 1;
+    else return 0;
+    return 1;
+}
+
+int cli_corr_options_done(const cli_corr_common *c, int ninputs, char *ext, size_t en)
+{
+    if (!c->out || ninputs < 1) { fprintf(stderr, "ssm correspond: --out and at least one INPUT are required\n"); return -1; }
+    return cli_format_ext("correspond", c->fmt ? c->fmt : "vtk", ext, en) ? -1 : 0;
+}
 
 void cli_progress(const char *fmt, ...)
 {

@@ -152,6 +152,8 @@ void cli_json_string(FILE *f, const char *s);
 
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
+/* Seconds on the monotonic clock (for durations). */
+double cli_now(void);
 
 /* Inputs are never modified (docs/cli.md). cli_check_io refuses (a message naming both, -1)
    when an output file is an input (same device and inode, after symlinks) or an output
@@ -284,6 +286,35 @@ void cli_qc_mesh(const double *v, size_t nv, const uint32_t *t, size_t nt, const
 int cli_qc_flags(const cli_qc *q, double folded_fraction, double groom_removed, long genus, size_t components, double turn_deg,
                  char *buf, size_t n);
 
+/* The options the sphere methods' parsers (demons, uniform, spharm) share: --quiet, --out DIR,
+   --template F, --format F, --no-groom, --jobs N. cli_corr_option: 1 when argv[*a] was one of
+   them (*a moved past its value), 0 when not, -1 when its value is bad (said on stderr).
+   cli_corr_options_done: 0, or -1 (said) when --out or the inputs are missing or the format is
+   unknown; ext receives the output extension. */
+typedef struct cli_corr_common { const char *out, *tmpl, *fmt; int groom; size_t jobs; } cli_corr_common;
+int cli_corr_option(int argc, char **argv, int *a, cli_corr_common *c);
+int cli_corr_options_done(const cli_corr_common *c, int ninputs, char *ext, size_t en);
+/* The per-subject state of a correspondence command whose subjects run through cli_run_jobs:
+   surfaces, errors, QC flags, the workers' status and results (rcs, outs, bytes), ok, skip
+   (unreadable: not run) and QC records, K of each, calloc'd. */
+typedef struct cli_subjects {
+    size_t K;
+    cli_surf *subj;
+    char **errs, **flags;
+    int *rcs, *ok;
+    void **outs;
+    size_t *bytes;
+    unsigned char *skip;
+    cli_qc *q;
+} cli_subjects;
+/* 0, or -1 out of memory (then every array is NULL). */
+int cli_subjects_init(cli_subjects *s, size_t K);
+/* Each input's surface (groomed when groom): an unreadable one gets its error and skip[k] = 1;
+   load_s (NULL: not timed) receives each load's seconds. */
+void cli_subjects_load(cli_subjects *s, char **argv, int groom, double *load_s);
+/* Frees the surfaces, strings, worker outputs and arrays; s zeroed. */
+void cli_subjects_free(cli_subjects *s);
+
 /* Groupwise step (groupwise.c): X (K x 3N, world) slides on the subjects' surfaces to lower the
    shape entropy of the population; adjacency (CSR: adj[adj_start[i] .. adj_start[i+1]) the
    neighbours of point i) smooths the steps. Subjects with ok[k] == 0 are left out. */
@@ -303,13 +334,8 @@ int cli_groupwise(double *X, size_t K, size_t N, const int *ok, const cli_surf *
 /* Defaults for `steps` steps (tuning hooks: SSM_GW_ALPHA0, SSM_GW_ALPHA1, SSM_GW_STEP,
    SSM_GW_SMOOTH, SSM_GW_MAXSTEP in the environment). */
 void cli_gw_defaults(cli_gw_opts *o, int steps);
-/* Procrustes mean (similarity GPA) of the ok shapes of X (K x 3N), returned in the frame and
-   size of shape ref: the template of groupwise template re-estimation. 0, or -1 (memory). */
-int cli_procrustes_mean(const double *X, size_t K, size_t N, const int *ok, size_t ref, double *mean);
-/* Per-point variance of the corresponded shapes X (K x N x 3, ok[k] = usable) about mean (N x 3):
-   each shape put on the mean by its least-squares similarity, var[i] the mean squared distance
-   of its point i from mean[i] (mm^2). 0, or -1 (fewer than two usable shapes). */
-int cli_procrustes_point_var(const double *X, size_t K, size_t N, const int *ok, const double *mean, double *var);
+/* The Procrustes mean and per-point variance are gmm_reg.h's gmmreg_procrustes_mean and
+   gmmreg_procrustes_point_var. */
 /* Symmetric eigen-decomposition of a small n x n matrix by cyclic Jacobi (a destroyed; w the
    eigenvalues, v the eigenvectors in columns, row major). */
 void cli_jacobi(double *a, size_t n, double *w, double *v);
