@@ -1,4 +1,4 @@
-/* shape_io.h - v0.2.1 - mesh and volume file formats for shapekit - MIT licence, see end
+/* shape_io.h - v0.3.0 - mesh and volume file formats for shapekit - MIT licence, see end
 
    Do this in ONE .c file:    #define SHAPE_IO_IMPLEMENTATION
                               #include "shape_io.h"
@@ -109,8 +109,8 @@
 #include <stdint.h>
 
 #define SHAPE_IO_VERSION_MAJOR 0
-#define SHAPE_IO_VERSION_MINOR 2
-#define SHAPE_IO_VERSION_PATCH 1
+#define SHAPE_IO_VERSION_MINOR 3
+#define SHAPE_IO_VERSION_PATCH 0
 #define SHAPE_IO_VERSION (SHAPE_IO_VERSION_MAJOR * 10000 + SHAPE_IO_VERSION_MINOR * 100 + SHAPE_IO_VERSION_PATCH)
 
 /* a static copy has nothing to link against: SHAPE_IO_STATIC brings the implementation along */
@@ -213,6 +213,17 @@ SHAPE_IO_DEF const char *sio_result_string(sio_result r);   /* never NULL */
 SHAPE_IO_DEF sio_result sio_read_mesh_mem(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err);
 SHAPE_IO_DEF sio_result sio_read_mesh_mem_ex(sio_mesh *m, const void *data, size_t size, sio_format fmt, sio_error *err,
                                              const sio_allocator *a);
+/* Points only (0.3.0), for many corresponded shapes: the file's vertices into the caller's v
+   (room for cap points, 3 cap reals), *nv = its point count; SIO_ERR_CAPACITY with *nv written
+   when it has more than cap (v may be NULL with cap 0 to learn the count). Everything else in
+   the file is checked as sio_read_mesh_mem checks it (same codes, same messages) but not kept.
+   VTK is parsed straight into v (no allocation for a binary VTK of points and triangles beyond
+   8 bytes per cell entry while its cells are checked; CAPACITY is known at POINTS, before the
+   rest is read); the other formats go through a sio_mesh and a copy. */
+SHAPE_IO_DEF sio_result sio_read_points_mem(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
+                                            sio_format fmt, sio_error *err);
+SHAPE_IO_DEF sio_result sio_read_points_mem_ex(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
+                                               sio_format fmt, sio_error *err, const sio_allocator *a);
 SHAPE_IO_DEF sio_result sio_write_mesh_mem(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err);
 SHAPE_IO_DEF sio_result sio_write_mesh_mem_ex(void **out, size_t *out_size, const sio_mesh *m, sio_format fmt, sio_error *err,
                                               const sio_allocator *a);
@@ -238,6 +249,14 @@ SHAPE_IO_DEF sio_result sio_write_mesh_file(const char *path, const sio_mesh *m,
 SHAPE_IO_DEF sio_result sio_read_volume_file(sio_volume *v, const char *path, sio_error *err); /* also .mhd + data file, detached .nhdr */
 SHAPE_IO_DEF sio_result sio_write_nifti_file(const char *path, const sio_volume *v, int datatype_code, int gzip, sio_error *err); /* atomic */
 SHAPE_IO_DEF sio_result sio_read_mesh_file_ex(sio_mesh *m, const char *path, sio_error *err, const sio_allocator *a);
+/* sio_read_points_mem on a file's bytes, read in one fread into rd's buffer, which is kept for
+   the next call (it grows to the largest file, never shrinks); rd NULL: a buffer for this call
+   only. A zeroed sio_reader is empty and uses the default allocator (set rd->alloc for another);
+   sio_reader_free releases the buffer. (0.3.0) */
+typedef struct sio_reader { unsigned char *buf; size_t cap; sio_allocator alloc; } sio_reader;
+SHAPE_IO_DEF sio_result sio_read_points_file(sio_reader *rd, const char *path, sio_real *v, size_t cap, size_t *nv,
+                                             sio_error *err);
+SHAPE_IO_DEF void sio_reader_free(sio_reader *rd);
 SHAPE_IO_DEF sio_result sio_write_mesh_file_ex(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err,
                                                const sio_allocator *a);
 SHAPE_IO_DEF sio_result sio_read_volume_file_ex(sio_volume *v, const char *path, sio_error *err, const sio_allocator *a);
@@ -683,6 +702,8 @@ typedef struct sio__mb {
     sio_real *scalars; char sname[64];
     sio_error *err;
     const sio_allocator *al;
+    /* points only (VTK): vertices go to dst (room for dst_cap), cells are checked, not kept */
+    int points_only; sio_real *dst; size_t dst_cap;
 } sio__mb;
 
 static void sio__mb_free(sio__mb *b) { sio__dealloc(b->al, b->v.p); sio__dealloc(b->al, b->t.p); sio__dealloc(b->al, b->scalars); memset(b, 0, sizeof *b); }
@@ -700,12 +721,32 @@ static sio_result sio__mb_vertex(sio__mb *b, double x, double y, double z, size_
     b->nv++;
     return SIO_OK;
 }
+/* nvert vertices x[0..3 nvert) with sio__mb_vertex's checks in its order, into room the caller
+   made (b->dst, or b->v reserved) */
+static sio_result sio__mb_vertices(sio__mb *b, const double *x, size_t nvert, size_t line, size_t off)
+{
+    size_t i; sio_real *q;
+    if (nvert == 0) return SIO_OK;   /* (the room may be a NULL pointer then) */
+    q = b->points_only ? b->dst + 3 * b->nv : (sio_real *)(void *)(b->v.p + b->v.n);
+    for (i = 0; i < nvert; i++, x += 3, q += 3) {
+        if (!(x[0] - x[0] == 0) || !(x[1] - x[1] == 0) || !(x[2] - x[2] == 0))
+            return sio__fail(b->err, SIO_ERR_NONFINITE, line, off, "vertex %lu has a non-finite coordinate", (unsigned long)b->nv);
+        if (b->nv >= SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, line, off, "more than %lu vertices (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
+        q[0] = (sio_real)x[0]; q[1] = (sio_real)x[1]; q[2] = (sio_real)x[2];
+        if (!(q[0] - q[0] == 0) || !(q[1] - q[1] == 0) || !(q[2] - q[2] == 0))
+            return sio__fail(b->err, SIO_ERR_NONFINITE, line, off, "vertex %lu overflows the real type", (unsigned long)b->nv);
+        b->nv++;
+        if (!b->points_only) b->v.n += 3 * sizeof(sio_real);
+    }
+    return SIO_OK;
+}
 /* Fan-triangulate polygon idx[0..n) (0-based, already range-checked); n < 3 is dropped. */
 static sio_result sio__mb_poly(sio__mb *b, const uint32_t *idx, size_t n)
 {
     size_t i;
     if (n < 3) return SIO_OK;
     if (b->nt + (n - 2) > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than %lu triangles (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
+    if (b->points_only) { b->nt += n - 2; return SIO_OK; }   /* indices were checked by the caller */
     if (!sio__reserve(&b->t, (n - 2) * 3 * sizeof(uint32_t))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for triangles");
     for (i = 1; i + 1 < n; i++) {
         uint32_t tri[3]; tri[0] = idx[0]; tri[1] = idx[i]; tri[2] = idx[i + 1];
@@ -860,6 +901,34 @@ static double sio__get(const unsigned char *p, int ty, int be)
     }
     }
 }
+/* count values of type ty from p (big-endian if be) into out: sio__get's results, the type and
+   byte order chosen once per call, not per value */
+static void sio__get_n(double *out, const unsigned char *p, int ty, int be, size_t count)
+{
+    size_t i;
+    if (ty == SIO__F64 || ty == SIO__I64 || ty == SIO__U64) {
+        for (i = 0; i < count; i++, p += 8) {
+            uint64_t u; double d;
+            if (be) u = ((uint64_t)p[0] << 56) | ((uint64_t)p[1] << 48) | ((uint64_t)p[2] << 40) | ((uint64_t)p[3] << 32) |
+                        ((uint64_t)p[4] << 24) | ((uint64_t)p[5] << 16) | ((uint64_t)p[6] << 8) | (uint64_t)p[7];
+            else u = ((uint64_t)p[7] << 56) | ((uint64_t)p[6] << 48) | ((uint64_t)p[5] << 40) | ((uint64_t)p[4] << 32) |
+                     ((uint64_t)p[3] << 24) | ((uint64_t)p[2] << 16) | ((uint64_t)p[1] << 8) | (uint64_t)p[0];
+            if (ty == SIO__F64) { memcpy(&d, &u, 8); out[i] = d; }
+            else out[i] = ty == SIO__I64 ? (double)(int64_t)u : (double)u;
+        }
+    } else if (ty == SIO__F32 || ty == SIO__I32 || ty == SIO__U32) {
+        for (i = 0; i < count; i++, p += 4) {
+            uint32_t u; float f;
+            if (be) u = ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | (uint32_t)p[3];
+            else u = ((uint32_t)p[3] << 24) | ((uint32_t)p[2] << 16) | ((uint32_t)p[1] << 8) | (uint32_t)p[0];
+            if (ty == SIO__F32) { memcpy(&f, &u, 4); out[i] = (double)f; }
+            else out[i] = ty == SIO__I32 ? (double)(int32_t)u : (double)u;
+        }
+    } else {
+        size_t sz = sio__tsize[ty];
+        for (i = 0; i < count; i++) out[i] = sio__get(p + i * sz, ty, be);
+    }
+}
 static void sio__put_u32(unsigned char *p, uint32_t u, int be)
 {
     int i; for (i = 0; i < 4; i++) p[be ? 3 - i : i] = (unsigned char)(u >> (8 * i));
@@ -910,7 +979,7 @@ static sio_result sio__vtk_values(sio__rd *r, int ty, size_t count, double **out
         if (out) {
             double *d = (double *)sio__alloc(r->al, count * sizeof(double));
             if (!d) return sio__fail(r->err, SIO_ERR_NOMEM, 0, 0, "out of memory for %s", what);
-            for (i = 0; i < count; i++) d[i] = sio__get(r->s + r->pos + i * sz, ty, 1);
+            sio__get_n(d, r->s + r->pos, ty, 1, count);
             *out = d;
         }
         r->pos += count * sz;
@@ -998,10 +1067,26 @@ static sio_result sio__vtk_points(sio__vtk *v, size_t kwline, size_t kwpos)
     if (v->have_points) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "second POINTS section");
     if ((e = sio__rd_int(r, &a, "the point count")) || (e = sio__vtk_rtype(r, &ty))) return e;
     if ((e = sio__check_count(b->err, a, r->bin ? 3u * sio__tsize[ty] : 6u, v->n - r->pos + 1, kwline, kwpos, "point"))) return e;
-    if (!sio__reserve(&b->v, (size_t)a * 3 * sizeof(sio_real))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for points");
-    if ((e = sio__vtk_values(r, ty, (size_t)a * 3, &vals, "POINTS"))) return e;
-    for (i = 0; i < (size_t)a && !e; i++) e = sio__mb_vertex(b, vals[3 * i], vals[3 * i + 1], vals[3 * i + 2], kwline, kwpos);
-    sio__dealloc(b->al, vals);
+    if (b->points_only) {
+        if ((size_t)a > b->dst_cap) { b->nv = (size_t)a; return sio__fail(b->err, SIO_ERR_CAPACITY, kwline, kwpos, "%lld points, room for %lu", a, (unsigned long)b->dst_cap); }
+    } else if (!sio__reserve(&b->v, (size_t)a * 3 * sizeof(sio_real))) return sio__fail(b->err, SIO_ERR_NOMEM, 0, 0, "out of memory for points");
+    if (r->bin) {   /* decoded in blocks on the stack: no parse error is possible past the size check */
+        double blk[3 * 128];
+        size_t sz = sio__tsize[ty], cnt = (size_t)a * 3, k;
+        sio__next_line(r);
+        if (cnt > (r->n - r->pos) / sz)
+            return sio__fail(r->err, SIO_ERR_TRUNCATED, 0, r->pos, "%s: %lu values of %lu bytes do not fit in the %lu bytes left", "POINTS", (unsigned long)cnt, (unsigned long)sz, (unsigned long)(r->n - r->pos));
+        for (i = 0; i < (size_t)a && !e; i += k) {
+            k = (size_t)a - i < 128 ? (size_t)a - i : 128;
+            sio__get_n(blk, r->s + r->pos + 3 * i * sz, ty, 1, 3 * k);
+            e = sio__mb_vertices(b, blk, k, kwline, kwpos);
+        }
+        r->pos += cnt * sz;
+    } else {
+        if ((e = sio__vtk_values(r, ty, (size_t)a * 3, &vals, "POINTS"))) return e;
+        e = sio__mb_vertices(b, vals, (size_t)a, kwline, kwpos);
+        sio__dealloc(b->al, vals);
+    }
     if (!e) v->have_points = 1;
     return e;
 }
@@ -1118,7 +1203,7 @@ static sio_result sio__vtk_attribute(sio__vtk *v, const char *t, size_t k, size_
             if (k2 && sio__ieq(t2, k2, "LOOKUP_TABLE")) { sio__tok_line(r, &t2); }
             else { r->pos = sp; r->line = sl; }
         }
-        want = v->attr_mode == 1 && mult == 1 && !b->scalars;
+        want = v->attr_mode == 1 && mult == 1 && !b->scalars && !b->points_only;
     } else if (sio__ieq(t, k, "COLOR_SCALARS")) {
         if ((e = sio__rd_int(r, &a, "the color component count"))) return e;
         if (a < 1 || a > 4) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "bad COLOR_SCALARS component count");
@@ -1615,6 +1700,37 @@ SHAPE_IO_DEF sio_result sio_read_mesh_mem_ex(sio_mesh *m, const void *data, size
     }
     if (e) { sio__mb_free(&b); return e; }
     return sio__mb_finish(&b, m);
+}
+
+SHAPE_IO_DEF sio_result sio_read_points_mem_ex(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
+                                               sio_format fmt, sio_error *err, const sio_allocator *a)
+{
+    sio__mb b; sio_result e; const unsigned char *s = (const unsigned char *)data;
+    if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
+    if (!nv || (!data && size) || (!v && cap)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "sio_read_points_mem: NULL argument");
+    *nv = 0;
+    if (fmt == SIO_AUTO) fmt = sio__detect_mesh(s, size);
+    if (fmt == SIO_AUTO && sio__looks_obj(s, size)) fmt = SIO_OBJ;
+    if (fmt != SIO_VTK && fmt != SIO_VTK_ASCII) {   /* the whole mesh, then a copy */
+        sio_mesh m;
+        if ((e = sio_read_mesh_mem_ex(&m, data, size, fmt, err, a))) return e;
+        *nv = m.nv;
+        if (m.nv > cap) e = sio__fail(err, SIO_ERR_CAPACITY, 0, 0, "%lu points, room for %lu", (unsigned long)m.nv, (unsigned long)cap);
+        else if (m.nv) memcpy(v, m.v, 3 * m.nv * sizeof(sio_real));
+        sio_mesh_free(&m);
+        return e;
+    }
+    memset(&b, 0, sizeof b); b.err = err; b.al = a; b.v.al = a; b.t.al = a;
+    b.points_only = 1; b.dst = v; b.dst_cap = cap;
+    e = sio__read_vtk(&b, s, size);
+    if (!e || e == SIO_ERR_CAPACITY) *nv = b.nv;
+    sio__mb_free(&b);   /* the cells' and attributes' scratch only: v is the caller's */
+    return e;
+}
+SHAPE_IO_DEF sio_result sio_read_points_mem(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
+                                            sio_format fmt, sio_error *err)
+{
+    return sio_read_points_mem_ex(v, cap, nv, data, size, fmt, err, NULL);
 }
 
 /* ---------------------------------------------------------------- writers */
@@ -2472,22 +2588,36 @@ static sio_result sio__read_volume(sio_volume *v, const unsigned char *s, size_t
 
 /* ---------------------------------------------------------------- files */
 #ifndef SIO_NO_STDIO
-static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err, const sio_allocator *a)
+/* The file's bytes (NUL-terminated) into *buf (room *cap; a larger one replaces it when the file
+   needs more, *buf NULL: a new one), in one fread. */
+static sio_result sio__read_into(const char *path, unsigned char **buf, size_t *cap, size_t *size, sio_error *err, const sio_allocator *a)
 {
-    FILE *f; long len; unsigned char *d;
-    *data = NULL; *size = 0;
+    FILE *f; long len;
+    *size = 0;
     if (!path) return sio__fail(err, SIO_ERR_ARG, 0, 0, "NULL path");
     f = fopen(path, "rb");
     if (!f) return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot open for reading");
     if (fseek(f, 0, SEEK_END) != 0 || (len = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) { fclose(f); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot find the size"); }
     if ((unsigned long)len / 64 > (unsigned long)SIO_MAX_ELEMENTS) { fclose(f); return sio__fail(err, SIO_ERR_LIMIT, 0, 0, "too large, or not a regular file (a directory?)"); }
-    d = (unsigned char *)sio__alloc(a, (size_t)len + 1);
-    if (!d) { fclose(f); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory reading the file"); }
-    if (len && fread(d, 1, (size_t)len, f) != (size_t)len) { fclose(f); sio__dealloc(a, d); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read"); }
+    if (!*buf || *cap < (size_t)len + 1) {
+        unsigned char *d = (unsigned char *)sio__alloc(a, (size_t)len + 1);
+        if (!d) { fclose(f); return sio__fail(err, SIO_ERR_NOMEM, 0, 0, "out of memory reading the file"); }
+        sio__dealloc(a, *buf);
+        *buf = d; *cap = (size_t)len + 1;
+    }
+    if (len && fread(*buf, 1, (size_t)len, f) != (size_t)len) { fclose(f); return sio__fail(err, SIO_ERR_IO, 0, 0, "cannot read"); }
     fclose(f);
-    d[len] = 0;
-    *data = d; *size = (size_t)len;
+    (*buf)[len] = 0;
+    *size = (size_t)len;
     return SIO_OK;
+}
+static sio_result sio__read_all(const char *path, unsigned char **data, size_t *size, sio_error *err, const sio_allocator *a)
+{
+    size_t cap = 0; sio_result e;
+    *data = NULL;
+    e = sio__read_into(path, data, &cap, size, err, a);
+    if (e) { sio__dealloc(a, *data); *data = NULL; }
+    return e;
 }
 /* Write path atomically: path.tmp.<n> then rename over path. */
 static sio_result sio__write_atomic(const char *path, const void *data, size_t size, sio_error *err, const sio_allocator *a)
@@ -2533,6 +2663,29 @@ SHAPE_IO_DEF sio_result sio_read_mesh_file_ex(sio_mesh *m, const char *path, sio
     e = sio_read_mesh_mem_ex(m, d, n, f, err, a);
     sio__dealloc(a, d);
     return e;   /* err->msg does not repeat the path: the caller has it (0.2.1) */
+}
+SHAPE_IO_DEF sio_result sio_read_points_file(sio_reader *rd, const char *path, sio_real *v, size_t cap, size_t *nv,
+                                             sio_error *err)
+{
+    sio_reader tmp; sio_result e; size_t n; sio_format f; const sio_allocator *a;
+    if (err) { err->msg[0] = 0; err->line = 0; err->offset = 0; }
+    if (!nv || (!v && cap)) return sio__fail(err, SIO_ERR_ARG, 0, 0, "sio_read_points_file: NULL argument");
+    *nv = 0;
+    if (!rd) { memset(&tmp, 0, sizeof tmp); rd = &tmp; }
+    a = &rd->alloc;
+    if ((e = sio__read_into(path, &rd->buf, &rd->cap, &n, err, a)) == SIO_OK) {
+        f = sio__detect_mesh(rd->buf, n);
+        if (f == SIO_AUTO) f = sio_format_from_path(path);
+        e = sio_read_points_mem_ex(v, cap, nv, rd->buf, n, f, err, a);
+    }
+    if (rd == &tmp) sio_reader_free(&tmp);
+    return e;
+}
+SHAPE_IO_DEF void sio_reader_free(sio_reader *rd)
+{
+    if (!rd) return;
+    sio__dealloc(&rd->alloc, rd->buf);
+    rd->buf = NULL; rd->cap = 0;
 }
 SHAPE_IO_DEF sio_result sio_write_mesh_file_ex(const char *path, const sio_mesh *m, sio_format fmt, sio_error *err,
                                                const sio_allocator *a)

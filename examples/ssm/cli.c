@@ -151,26 +151,34 @@ int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_
                     uint32_t **tris, size_t *nt)
 {
     double *M = NULL;
-    size_t n = 0, i, k;
+    size_t n = 0;
     int f;
+    sio_reader rd;   /* one file buffer for files 1.., each parsed straight into its row of M */
     *X = NULL; *N = 0;
     if (tris) { *tris = NULL; *nt = 0; }
+    memset(&rd, 0, sizeof rd);
     for (f = 0; f < nfiles; f++) {
         sio_mesh m;
         sio_error e;
         sio_result r;
-        memset(&m, 0, sizeof m);
+        size_t nv = 0;
         memset(&e, 0, sizeof e);
-        r = sio_read_mesh_file(&m, files[f], &e);
+        if (f == 0) {   /* the whole mesh: its point count sizes M, its triangles are handed back */
+            memset(&m, 0, sizeof m);
+            r = sio_read_mesh_file(&m, files[f], &e);
+            nv = m.nv;
+        } else {        /* the reader refuses non-finite coordinates, as sio_read_mesh_file does */
+            r = sio_read_points_file(&rd, files[f], M + (size_t)f * 3 * n, n, &nv, &e);
+            if (r == SIO_ERR_CAPACITY) r = SIO_OK;   /* more points than the first: reported below */
+        }
         if (r != SIO_OK) {
             fprintf(stderr, "ssm %s: %s: %s\n", cmd, files[f], e.msg[0] ? e.msg : sio_result_string(r));
-            free(M); if (tris) { free(*tris); *tris = NULL; }
-            return -1;
+            goto fail;
         }
-        if (m.nv == 0) {
+        if (nv == 0) {
             fprintf(stderr, "ssm %s: %s: no points\n", cmd, files[f]);
-            sio_mesh_free(&m); free(M); if (tris) { free(*tris); *tris = NULL; }
-            return -1;
+            if (f == 0) sio_mesh_free(&m);
+            goto fail;
         }
         if (f == 0) {
             n = m.nv;
@@ -186,25 +194,21 @@ int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_
                 memcpy(*tris, m.t, sizeof(uint32_t) * 3 * m.nt);
                 *nt = m.nt;
             }
-        } else if (m.nv != n) {
+            memcpy(M, m.v, sizeof(double) * 3 * n);
+            sio_mesh_free(&m);
+        } else if (nv != n) {
             fprintf(stderr, "ssm %s: %s: has %lu points but %s has %lu; shapes must be in correspondence\n",
-                    cmd, files[f], (unsigned long)m.nv, files[0], (unsigned long)n);
-            sio_mesh_free(&m); free(M); if (tris) { free(*tris); *tris = NULL; }
-            return -1;
+                    cmd, files[f], (unsigned long)nv, files[0], (unsigned long)n);
+            goto fail;
         }
-        for (i = 0; i < 3 * n; i++) {
-            if (!isfinite(m.v[i])) {
-                k = i / 3;
-                fprintf(stderr, "ssm %s: %s: point %lu is not finite\n", cmd, files[f], (unsigned long)k);
-                sio_mesh_free(&m); free(M); if (tris) { free(*tris); *tris = NULL; }
-                return -1;
-            }
-        }
-        memcpy(M + (size_t)f * 3 * n, m.v, sizeof(double) * 3 * n);
-        sio_mesh_free(&m);
     }
+    sio_reader_free(&rd);
     *X = M; *N = n;
     return 0;
+fail:
+    sio_reader_free(&rd);
+    free(M); if (tris) { free(*tris); *tris = NULL; *nt = 0; }
+    return -1;
 }
 
 void cli_json_string(FILE *f, const char *s)

@@ -265,7 +265,9 @@ int cmd_model(int argc, char **argv)
     fp.align = align;
     if (count) { fp.mode_rule = SSM_MODES_COUNT; fp.n_modes = count; }
     else { fp.mode_rule = SSM_MODES_VARIANCE; fp.variance_fraction = frac; }
-    r = ssm_model_fit(&m, NULL, NULL, X, K, N, &fp, NULL);
+    /* X is not needed afterwards: GPA aligns it in place (aligned may equal shapes), which saves a
+       K x 3N copy and its first touch (0.2 s of page faults at 200 x 40962) */
+    r = ssm_model_fit(&m, X, NULL, X, K, N, &fp, NULL);
     if (r != SSM_OK) { cli_shapes_error("model", r == SSM_ERR_DEGENERATE, ssm_result_string(r), K); goto done; }
     bytes = ssm_model_save_size(&m);
     buf = bytes ? malloc(bytes) : NULL;
