@@ -19,6 +19,7 @@
 #include <string.h>
 #include <math.h>
 #include <errno.h>
+#include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/types.h>
@@ -170,6 +171,25 @@ static int same_file(const char *a, const char *b)
     return same;
 }
 
+#if SHAPE_IO_VERSION >= 300
+/* the matrix as cli_load_shapes allocates it since shape_io.h 0.3.0 (examples/ssm/cli.c):
+   2 MiB-aligned and madvise(MADV_HUGEPAGE) on Linux */
+static double *shapes_alloc(size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const size_t huge = (size_t)2 << 20;
+    if (bytes >= 4 * huge) {
+        void *p = NULL;
+        size_t round = (bytes + huge - 1) / huge * huge;
+        if (posix_memalign(&p, huge, round) != 0) return NULL;
+        (void)madvise(p, round, MADV_HUGEPAGE);
+        return (double *)p;
+    }
+#endif
+    return (double *)malloc(bytes);
+}
+#endif
+
 typedef struct stamp { double u, s; long flt; } stamp;
 static stamp now(void)
 {
@@ -205,7 +225,7 @@ static void stages(char **files, size_t K, const char *out)
             memset(&rd, 0, sizeof rd); memset(&ms, 0, sizeof ms);
             if (sio_read_mesh_file(&ms, files[0], &e) != SIO_OK) { fprintf(stderr, "%s: %s\n", files[0], e.msg); _exit(1); }
             N = ms.nv;
-            X = (double *)malloc(K * 3 * N * sizeof(double));
+            X = shapes_alloc(K * 3 * N * sizeof(double));
             if (!X) _exit(1);
             memcpy(X, ms.v, 3 * N * sizeof(double));
             sio_mesh_free(&ms);

@@ -1,6 +1,9 @@
 /* Shared helpers of the ssm tool. */
 #define _POSIX_C_SOURCE 200809L
 #define _XOPEN_SOURCE 700   /* realpath */
+#ifdef __linux__
+#define _DEFAULT_SOURCE     /* madvise, MADV_HUGEPAGE */
+#endif
 #include "cli.h"
 #include "shape_io.h"
 #include "gmm_reg.h"
@@ -11,6 +14,9 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <sys/types.h>
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
 #include <dirent.h>
 #include <unistd.h>
 
@@ -147,6 +153,25 @@ bad:
     return -1;
 }
 
+/* The K x 3N matrix of cli_load_shapes (freed with free): on Linux in 2 MiB pages where the
+   kernel gives them on request (transparent huge pages "madvise"), which turns the 48,000 page
+   faults of first touching 200 x 40962 shapes, and the TLB misses of every pass over them, into
+   about a hundred (0.3 s of system time on the 2-core VM, docs/ssm_pca.md). */
+static double *shapes_alloc(size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const size_t huge = (size_t)2 << 20;
+    if (bytes >= 4 * huge) {
+        void *p = NULL;
+        size_t round = (bytes + huge - 1) / huge * huge;
+        if (posix_memalign(&p, huge, round) != 0) return NULL;
+        (void)madvise(p, round, MADV_HUGEPAGE);   /* advice only: without it the pages are 4 KiB */
+        return (double *)p;
+    }
+#endif
+    return (double *)malloc(bytes);
+}
+
 int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_t *N,
                     uint32_t **tris, size_t *nt)
 {
@@ -186,7 +211,7 @@ int cli_load_shapes(const char *cmd, int nfiles, char **files, double **X, size_
                 fprintf(stderr, "ssm %s: %s: too many points\n", cmd, files[f]);
                 sio_mesh_free(&m); return -1;
             }
-            M = (double *)malloc(sizeof(double) * 3 * n * (size_t)nfiles);
+            M = shapes_alloc(sizeof(double) * 3 * n * (size_t)nfiles);
             if (!M) { fprintf(stderr, "ssm %s: out of memory\n", cmd); sio_mesh_free(&m); return -1; }
             if (tris && m.nt) {
                 *tris = (uint32_t *)malloc(sizeof(uint32_t) * 3 * m.nt);
