@@ -1247,6 +1247,129 @@ static void test_allocator_ex(void **state)
     sio_mesh_free(&back);
 }
 
+/* sio_read_points_mem / _file (0.3.0) against sio_read_mesh_mem on the same bytes: the same code
+   and message for every prefix of every format and for byte mutations of a binary VTK, the same
+   points when they succeed; CAPACITY; the reader's buffer reused across files; failing
+   allocations free everything. */
+static void points_same_as_mesh(const unsigned char *s, size_t len, sio_format f)
+{
+    sio_mesh back; sio_error e1, e2; sio_real pts[3 * 64]; size_t nv = 12345; sio_result r1, r2;
+    unsigned char *cp = (unsigned char *)malloc(len + 1);   /* exact size: ASan sees overreads */
+    if (len) memcpy(cp, s, len);
+    r1 = sio_read_mesh_mem(&back, len ? cp : NULL, len, f, &e1);
+    r2 = sio_read_points_mem(pts, 64, &nv, len ? cp : NULL, len, f, &e2);
+    if (r1 != r2 || strcmp(e1.msg, e2.msg) != 0)
+        print_error("%s, %lu bytes: mesh %d '%s', points %d '%s'\n", fmt_names[f], (unsigned long)len, (int)r1, e1.msg, (int)r2, e2.msg);
+    assert_int_equal(r1, r2);
+    assert_string_equal(e1.msg, e2.msg);
+    assert_int_equal(e1.line, e2.line); assert_int_equal(e1.offset, e2.offset);
+    if (r1 == SIO_OK) {
+        assert_int_equal(nv, back.nv);
+        if (nv) assert_memory_equal(pts, back.v, 3 * nv * sizeof(sio_real));
+        sio_mesh_free(&back);
+    } else {
+        assert_int_equal(nv, 0);
+    }
+    free(cp);
+}
+static void test_points_reader(void **state)
+{
+    size_t k, len, i;
+    sio_error err;
+    (void)state;
+    for (k = 0; k < NFMT; k++) {
+        int sc;
+        for (sc = 0; sc < 2; sc++) {
+            sio_mesh m; void *buf; size_t n, nv; sio_format f = all_fmts[k]; sio_real pts[3 * 64];
+            if (sc && f != SIO_VTK && f != SIO_VTK_ASCII) continue;
+            make_mesh(&m, 9, 14, 500 + k, sc);
+            assert_int_equal(sio_write_mesh_mem(&buf, &n, &m, f, &err), SIO_OK);
+            for (len = 0; len <= n; len++) points_same_as_mesh((const unsigned char *)buf, len, f);
+            points_same_as_mesh((const unsigned char *)buf, n, SIO_AUTO);
+            if (f == SIO_VTK) {   /* every byte replaced by a few values */
+                static const unsigned char repl[] = {0, 0xFF, '9', ' ', '\n', 0x7F};
+                unsigned char *mu = (unsigned char *)malloc(n);
+                for (i = 0; i < n; i++) {
+                    size_t j;
+                    for (j = 0; j < sizeof repl; j++) {
+                        memcpy(mu, buf, n);
+                        mu[i] = repl[j];
+                        points_same_as_mesh(mu, n, SIO_VTK);
+                    }
+                }
+                free(mu);
+            }
+            /* too small: CAPACITY and the count (v NULL with cap 0 too) */
+            assert_int_equal(sio_read_points_mem(pts, 8, &nv, buf, n, f, &err), SIO_ERR_CAPACITY);
+            assert_int_equal(nv, 9);
+            assert_int_equal(sio_read_points_mem(NULL, 0, &nv, buf, n, f, &err), SIO_ERR_CAPACITY);
+            assert_int_equal(nv, 9);
+            assert_int_equal(sio_read_points_mem(pts, 9, &nv, buf, n, f, &err), SIO_OK);
+            assert_int_equal(nv, 9);
+            assert_int_equal(sio_read_points_mem(NULL, 9, &nv, buf, n, f, &err), SIO_ERR_ARG);
+            assert_int_equal(sio_read_points_mem(pts, 9, NULL, buf, n, f, &err), SIO_ERR_ARG);
+            sio_free(buf);
+            free_plain(&m);
+        }
+    }
+    {   /* files of different sizes and formats through one reader */
+        static const sio_format ff[] = {SIO_VTK, SIO_PLY, SIO_VTK_ASCII, SIO_VTK, SIO_OFF};
+        static const size_t nvs[] = {30, 50, 10, 40, 20};
+        sio_reader rd; sio_real pts[3 * 50]; size_t nv, f; long it;
+        memset(&rd, 0, sizeof rd);
+        for (f = 0; f < 5; f++) {
+            sio_mesh m, back; char name[32];
+            snprintf(name, sizeof name, "test_io_pts%lu.%s", (unsigned long)f, ff[f] == SIO_PLY ? "ply" : ff[f] == SIO_OFF ? "off" : "vtk");
+            make_mesh(&m, nvs[f], 20, 600 + f, f == 3);
+            assert_int_equal(sio_write_mesh_file(tu_tmp_path(name), &m, ff[f], &err), SIO_OK);
+            assert_int_equal(sio_read_mesh_file(&back, tu_tmp_path(name), &err), SIO_OK);
+            assert_int_equal(sio_read_points_file(&rd, tu_tmp_path(name), pts, 50, &nv, &err), SIO_OK);
+            assert_int_equal(nv, nvs[f]);
+            assert_memory_equal(pts, back.v, 3 * nv * sizeof(sio_real));
+            assert_int_equal(sio_read_points_file(NULL, tu_tmp_path(name), pts, 50, &nv, &err), SIO_OK);   /* no reader */
+            assert_memory_equal(pts, back.v, 3 * nv * sizeof(sio_real));
+            assert_int_equal(sio_read_points_file(&rd, tu_tmp_path(name), pts, nvs[f] - 1, &nv, &err), SIO_ERR_CAPACITY);
+            assert_int_equal(nv, nvs[f]);
+            for (it = 0;; it++) {   /* a fresh reader (its buffer) and the cells' scratch failing in turn */
+                sio_reader r2; sio_result r;
+                memset(&r2, 0, sizeof r2);
+                tu_fail_after(it);
+                r = sio_read_points_file(&r2, tu_tmp_path(name), pts, 50, &nv, &err);
+                tu_fail_off();
+                sio_reader_free(&r2);
+                if (r == SIO_OK) break;
+                assert_int_equal(r, SIO_ERR_NOMEM);
+                assert_int_equal(nv, 0);
+            }
+            assert_true(it > 0);
+            assert_memory_equal(pts, back.v, 3 * nv * sizeof(sio_real));
+            sio_mesh_free(&back);
+            free_plain(&m);
+        }
+        assert_true(rd.buf != NULL && rd.cap > 0);
+        assert_int_equal(sio_read_points_file(&rd, tu_tmp_path("test_io_pts_missing.vtk"), pts, 50, &nv, &err), SIO_ERR_IO);
+        assert_int_equal(sio_read_points_file(&rd, tu_tmp_path("test_io_pts0.vtk"), pts, 50, &nv, &err), SIO_OK);   /* still usable */
+        assert_int_equal(nv, 30);
+        sio_reader_free(&rd);
+        assert_null(rd.buf);
+        sio_reader_free(&rd);   /* twice is harmless */
+        {   /* a reader with the user's allocator: its buffer is the only block it keeps */
+            sio_allocator al = {ua_alloc, ua_free, &ua_live};
+            memset(&rd, 0, sizeof rd); rd.alloc = al;
+            assert_int_equal(sio_read_points_file(&rd, tu_tmp_path("test_io_pts3.vtk"), pts, 50, &nv, &err), SIO_OK);
+            assert_int_equal(nv, 40);
+            assert_true(ua_live == 1);
+            sio_reader_free(&rd);
+            assert_true(ua_live == 0);
+        }
+        for (f = 0; f < 5; f++) {
+            char name[32];
+            snprintf(name, sizeof name, "test_io_pts%lu.%s", (unsigned long)f, ff[f] == SIO_PLY ? "ply" : ff[f] == SIO_OFF ? "off" : "vtk");
+            remove(tu_tmp_path(name));
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1275,6 +1398,7 @@ int main(void)
         cmocka_unit_test(test_femur_world_convention),
         cmocka_unit_test(test_result_codes),
         cmocka_unit_test(test_allocator_ex),
+        cmocka_unit_test(test_points_reader),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
