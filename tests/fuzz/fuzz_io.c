@@ -1,7 +1,8 @@
 /* libFuzzer harness for examples/shape_io.h memory entry points.
    Byte 0 selects the parser: 0-8 mesh readers (sio_format value), 9 volume reader (NIfTI,
    NIfTI gzip, MetaImage, NRRD by content), 10-13 inflate with wrapper AUTO, RAW, ZLIB, GZIP
-   (14-15: the same into a 64-byte buffer, the capacity path).
+   (14-15: the same into a 64-byte buffer, the capacity path). The mesh selectors also run
+   sio_read_points_mem (count, then the points) and abort unless it agrees with sio_read_mesh_mem.
    Build and run: make fuzz-io  (clang -fsanitize=fuzzer,address,undefined). */
 #include <stdint.h>
 #include <stdlib.h>
@@ -21,8 +22,21 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (!buf) return 0;
     memcpy(buf, data + 1, n);
     if (sel <= 8) {
-        sio_mesh m;
-        if (sio_read_mesh_mem(&m, buf, n, (sio_format)sel, &err) == SIO_OK) {
+        sio_mesh m; sio_result rm = sio_read_mesh_mem(&m, buf, n, (sio_format)sel, &err);
+        {   /* sio_read_points_mem (0.3.0) must agree: code, message, points */
+            sio_error e2; size_t nv = 0, nv2 = 0; sio_real *pv = NULL;
+            sio_result rp = sio_read_points_mem(NULL, 0, &nv, buf, n, (sio_format)sel, &e2);
+            if (rp == SIO_ERR_CAPACITY) {
+                pv = (sio_real *)malloc(3 * nv * sizeof(sio_real));
+                if (!pv) abort();
+                rp = sio_read_points_mem(pv, nv, &nv2, buf, n, (sio_format)sel, &e2);
+                if (rp == SIO_OK && nv2 != nv) abort();
+            }
+            if (rp != rm || strcmp(e2.msg, err.msg) != 0 || e2.line != err.line || e2.offset != err.offset) abort();
+            if (rm == SIO_OK && (nv2 != m.nv || (nv2 && memcmp(pv, m.v, 3 * nv2 * sizeof(sio_real)) != 0))) abort();
+            free(pv);
+        }
+        if (rm == SIO_OK) {
             int f;
             for (f = 1; f <= 8; f++) {   /* whatever parses must write and parse again identically */
                 void *out; size_t on; sio_mesh b;
