@@ -292,6 +292,11 @@ int main(int argc, char **argv)
     }
     if (!nssm) ssm[nssm++] = getenv("SSM") ? getenv("SSM") : "build/ssm";
     if (K < 2 || N < 3 || reps < 1) return 2;
+    for (a = 0; a < nssm; ++a)
+        if (access(ssm[a], X_OK) != 0) {   /* `make bench` runs every bench without arguments */
+            printf("bench_model_cli: %s not found, skipped (make bench-model builds and runs it)\n", ssm[a]);
+            return 0;
+        }
     printf("bench_model_cli: compiled for %s, ssm_pca kernel path %s; %zu %s VTK files of %zu points, seed %llu, in %s\n",
 #ifdef __AVX512F__
            "AVX-512F",

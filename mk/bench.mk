@@ -17,3 +17,16 @@ $(B)/bench_%_O2: bench/bench_%.c $(HEADERS) $(EX_HDRS) | $(B)
 bench-quick: $(B)/bench_ssm_pca_O2 $(B)/bench_ssm_pca
 	@for b in $^; do echo "== $$b --quick (load $$(cut -d' ' -f1-3 /proc/loadavg))"; \
 	  SSM_BENCH_BLAS_DIR=$(BENCH_BLAS_DIR) $$b --quick; done
+
+# `ssm model` on 200 binary VTK files of 40962 points (issue 12's target: under 1 s of CPU for the
+# whole process, one thread), and the same steps stage by stage: make bench-model
+# [BENCH_MODEL_SSM="build/ssm_before build/ssm"] (several tools alternate, their models are
+# compared byte for byte) [BENCH_MODEL_ARGS="--reps 5 --ascii ..."]. The files (197 MB, seed
+# 12345) are written once to BENCH_MODEL_DIR.
+BENCH_MODEL_DIR ?= /tmp/shapekit_bench_model
+BENCH_MODEL_SSM ?= $(B)/ssm
+BENCH_MODEL_ARGS ?=
+.PHONY: bench-model
+bench-model: $(B)/bench_model_cli_O2 $(B)/ssm
+	@echo "== $(B)/bench_model_cli_O2 (load $$(cut -d' ' -f1-3 /proc/loadavg))"
+	@$(B)/bench_model_cli_O2 --dir $(BENCH_MODEL_DIR) $(foreach s,$(BENCH_MODEL_SSM),--ssm $(s)) $(BENCH_MODEL_ARGS)
