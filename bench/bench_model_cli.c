@@ -3,14 +3,15 @@
    The files: bench_ssm_pca's synthetic population (a Fibonacci sphere of N points deformed by 12
    smooth random fields, noise, a random similarity per shape; splitmix64 seeded with --seed,
    default 12345), written once by shape_io.h as DIR/shape_NNN.vtk (points only, double, binary;
-   --ascii: DIR/ascii/shape_NNN.vtk, %.17g text). 200 x 40962: 197 MB (189 MiB with du).
+   --ascii: DIR/ascii/shape_NNN.vtk, %.17g text; --tris: with 2N-4 triangles (i, i+1, i+2 mod N),
+   DIR/tris/ or DIR/ascii_tris/). 200 x 40962: 197 MB (189 MiB with du), with triangles 459 MB.
    Whole process: fork + exec of `SSM model --out DIR/model_<i>.ssm DIR/shape_*.vtk`, CPU user +
    sys of the child from wait4's rusage, best and all of --reps runs; with several --ssm the runs
    alternate and the models are compared byte for byte. Stages: a forked child reads the files
    the way the tool at this header version does (shape_io.h), fits (ssm_model_fit), saves,
    each stage's user / sys from getrusage(RUSAGE_SELF) and its minor page faults.
    usage: bench_model_cli [--ssm PATH]... [--dir DIR] [--reps R] [--K K] [--N N] [--seed S]
-                          [--ascii] [--no-stages]
+                          [--ascii] [--tris] [--no-stages]
    (no --ssm: $SSM, else build/ssm; DIR default /tmp/shapekit_bench_model) */
 #define _POSIX_C_SOURCE 200809L
 #define _DEFAULT_SOURCE   /* wait4 */
@@ -93,17 +94,25 @@ static void make_shape(double *out, double *tmp, const double *base, const doubl
 }
 
 /* DIR/shape_NNN.vtk and DIR/ascii/shape_NNN.vtk, written unless DIR/stamp_K_N_seed exists */
-static int make_files(const char *dir, size_t K, size_t N, uint64_t seed, int ascii)
+static const char *subdir(int ascii, int tris) { return ascii ? (tris ? "ascii_tris/" : "ascii/") : (tris ? "tris/" : ""); }
+static int make_files(const char *dir, size_t K, size_t N, uint64_t seed, int ascii, int tris)
 {
     const size_t NM = 12;
     char path[4096], stamp[4096];
     size_t i, D = 3 * N;
     double *base, *F, *tmp, *x;
     FILE *f;
-    snprintf(stamp, sizeof stamp, "%s/stamp_%zu_%zu_%llu%s", dir, K, N, (unsigned long long)seed, ascii ? "_ascii" : "");
+    uint32_t *t = NULL;
+    size_t nt = tris ? 2 * N - 4 : 0;
+    snprintf(stamp, sizeof stamp, "%s/stamp_%zu_%zu_%llu%s%s", dir, K, N, (unsigned long long)seed, ascii ? "_ascii" : "", tris ? "_tris" : "");
     if (access(stamp, R_OK) == 0) return 0;
     mkdir(dir, 0777);
-    if (ascii) { snprintf(path, sizeof path, "%s/ascii", dir); mkdir(path, 0777); }
+    if (ascii || tris) { snprintf(path, sizeof path, "%s/%s", dir, subdir(ascii, tris)); mkdir(path, 0777); }
+    if (tris) {   /* as many triangles as a closed mesh of N vertices has; any valid indices do */
+        t = (uint32_t *)malloc(3 * nt * sizeof(uint32_t));
+        if (!t) return -1;
+        for (i = 0; i < nt; ++i) { t[3 * i] = (uint32_t)(i % N); t[3 * i + 1] = (uint32_t)((i + 1) % N); t[3 * i + 2] = (uint32_t)((i + 2) % N); }
+    }
     base = (double *)malloc(D * sizeof(double)); F = (double *)malloc(NM * D * sizeof(double));
     tmp = (double *)malloc(D * sizeof(double)); x = (double *)malloc(D * sizeof(double));
     if (!base || !F || !tmp || !x) { fprintf(stderr, "out of memory\n"); return -1; }
@@ -113,11 +122,11 @@ static int make_files(const char *dir, size_t K, size_t N, uint64_t seed, int as
         sio_mesh m; sio_error e;
         make_shape(x, tmp, base, F, N, NM);
         memset(&m, 0, sizeof m);
-        m.nv = N; m.v = x;
-        snprintf(path, sizeof path, "%s/%sshape_%03zu.vtk", dir, ascii ? "ascii/" : "", i);
+        m.nv = N; m.v = x; m.nt = nt; m.t = t;
+        snprintf(path, sizeof path, "%s/%sshape_%03zu.vtk", dir, subdir(ascii, tris), i);
         if (sio_write_mesh_file(path, &m, ascii ? SIO_VTK_ASCII : SIO_VTK, &e) != SIO_OK) { fprintf(stderr, "%s: %s\n", path, e.msg); return -1; }
     }
-    free(base); free(F); free(tmp); free(x);
+    free(base); free(F); free(tmp); free(x); free(t);
     f = fopen(stamp, "w");
     if (f) fclose(f);
     return 0;
@@ -275,7 +284,7 @@ static void stages(char **files, size_t K, const char *out)
 int main(int argc, char **argv)
 {
     const char *ssm[8], *dir = "/tmp/shapekit_bench_model";
-    int nssm = 0, reps = 3, a, ascii = 0, do_stages = 1;
+    int nssm = 0, reps = 3, a, ascii = 0, tris = 0, do_stages = 1;
     size_t K = 200, N = 40962, i, r;
     uint64_t seed = 12345;
     char **files, path[4096];
@@ -287,8 +296,9 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--N") && a + 1 < argc) N = (size_t)strtoul(argv[++a], NULL, 10);
         else if (!strcmp(argv[a], "--seed") && a + 1 < argc) seed = strtoull(argv[++a], NULL, 10);
         else if (!strcmp(argv[a], "--ascii")) ascii = 1;
+        else if (!strcmp(argv[a], "--tris")) tris = 1;
         else if (!strcmp(argv[a], "--no-stages")) do_stages = 0;
-        else { fprintf(stderr, "usage: bench_model_cli [--ssm PATH]... [--dir DIR] [--reps R] [--K K] [--N N] [--seed S] [--ascii] [--no-stages]\n"); return 2; }
+        else { fprintf(stderr, "usage: bench_model_cli [--ssm PATH]... [--dir DIR] [--reps R] [--K K] [--N N] [--seed S] [--ascii] [--tris] [--no-stages]\n"); return 2; }
     }
     if (!nssm) ssm[nssm++] = getenv("SSM") ? getenv("SSM") : "build/ssm";
     if (K < 2 || N < 3 || reps < 1) return 2;
@@ -297,7 +307,7 @@ int main(int argc, char **argv)
             printf("bench_model_cli: %s not found, skipped (make bench-model builds and runs it)\n", ssm[a]);
             return 0;
         }
-    printf("bench_model_cli: compiled for %s, ssm_pca kernel path %s; %zu %s VTK files of %zu points, seed %llu, in %s\n",
+    printf("bench_model_cli: compiled for %s, ssm_pca kernel path %s; %zu %s VTK files of %zu points%s, seed %llu, in %s\n",
 #ifdef __AVX512F__
            "AVX-512F",
 #elif defined(__AVX2__)
@@ -305,11 +315,11 @@ int main(int argc, char **argv)
 #else
            "the baseline ISA (no -march)",
 #endif
-           ssm_kernel_isa(), K, ascii ? "ASCII" : "binary", N, (unsigned long long)seed, dir);
-    if (make_files(dir, K, N, seed, ascii)) return 1;
+           ssm_kernel_isa(), K, ascii ? "ASCII" : "binary", N, tris ? " and 2N-4 triangles" : "", (unsigned long long)seed, dir);
+    if (make_files(dir, K, N, seed, ascii, tris)) return 1;
     files = (char **)calloc(K, sizeof(char *));
     for (i = 0; i < K; ++i) {
-        snprintf(path, sizeof path, "%s/%sshape_%03zu.vtk", dir, ascii ? "ascii/" : "", i);
+        snprintf(path, sizeof path, "%s/%sshape_%03zu.vtk", dir, subdir(ascii, tris), i);
         files[i] = strdup(path);
     }
     {

@@ -18,6 +18,12 @@
      sio_write_nifti_file("copy.nii.gz", &v, 2, 1, &err);   // uint8, gzip
      sio_volume_free(&v);
      // from memory: sio_read_mesh_mem / sio_read_volume_mem; own allocator: the _ex forms
+     // many corresponded shapes: points only, straight into the caller's K x 3N rows, one
+     // file buffer reused (0.3.0; the first file's count sizes X, CAPACITY if a file has more)
+     sio_reader rd = {0}; size_t nv;
+     for (k = 1; k < K; k++)
+         if (sio_read_points_file(&rd, path[k], X + 3 * N * k, N, &nv, &err) != SIO_OK || nv != N) ...
+     sio_reader_free(&rd);
 
    WHAT IT DOES
      Meshes (triangles, CCW, uint32 indices, points xyz interleaved):
@@ -62,6 +68,9 @@
      readers: the file bytes (file wrappers) + growable arrays up to 2x the result + for cells
        8 bytes per connectivity entry; STL 24 bytes per corner + an 8-byte hash per corner;
        volumes the decompressed file + the float voxels.
+     points readers (sio_read_points_*): VTK nothing but 8 bytes per cell entry (ASCII also 8
+       per coordinate) while they are checked; the file bytes in the sio_reader, kept between
+       calls; the other formats what their mesh reader needs, then a copy into v.
      writers: the output bytes (grown by doubling); sio_gzip_mem 256 KiB of match tables.
      stack: sio_inflate ~6 KiB of Huffman tables, sio_crc32 4 KiB; no recursion beyond one
        level (gzip around a volume).
@@ -84,8 +93,19 @@
 
    COST        linear in the file size. One core, gcc 12 -O2: inflate 230-1270 MB/s of output,
                sio_gzip_mem 29-310 MB/s (random bytes to a 256^3 label volume, docs/shape_io.md).
+               Binary VTK points through sio_read_points_file: 200 files of 40962 double points
+               (197 MB) into one K x 3N matrix in 0.08-0.13 s, 1.5-2.5 GB/s (0.2.1's
+               sio_read_mesh_file + a copy: 2.4 s, page faults of per-file buffers most of it);
+               ASCII (%.17g) 3.6 s for the same points, strtod most of it (docs/ssm_pca.md).
 
    CHANGES
+     0.3.0  (2026-12-18) sio_read_points_mem(_ex) / sio_read_points_file + sio_reader: a mesh
+            file's vertices into the caller's array (CAPACITY with the count when it holds
+            more), one file buffer reused across files; VTK parsed straight into it, cells and
+            attributes checked (same codes and messages as sio_read_mesh_mem, tested on every
+            prefix and fuzzed against it) but not kept. Binary values of VTK (and so every
+            binary VTK read) decoded in bulk, the type and byte order chosen once per array;
+            VTK points no longer go through a temporary double array. Results unchanged.
      0.2.1  (2026-12-17) NIfTI: a pixdim of a used axis that is zero, negative or not finite is
             SIO_ERR_MALFORMED naming the field when the file has neither qform nor sform (it was
             taken as 1 mm), and a non-finite one under a qform too. Error texts give the limit's
@@ -1117,6 +1137,41 @@ static sio_result sio__vtk_cells_offsets(sio__vtk *v, int kind, long long a, lon
     return e;
 }
 
+/* Points only, binary legacy cells: the checks of sio__vtk_values + sio__vtk_cell + sio__mb_poly
+   below, in their order and with their messages, straight from the big-endian int32 entries
+   (nothing allocated, no triangle kept). */
+static uint32_t sio__be32(const unsigned char *p)
+{
+    return ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | (uint32_t)p[3];
+}
+static sio_result sio__vtk_cells_check(sio__vtk *v, int kind, size_t ncell, size_t nconn, size_t kwline, size_t kwpos)
+{
+    sio__mb *b = v->b; sio__rd *r = v->r; size_t i, j, k; const unsigned char *p;
+    sio__next_line(r);
+    if (nconn > (r->n - r->pos) / 4)
+        return sio__fail(r->err, SIO_ERR_TRUNCATED, 0, r->pos, "%s: %lu values of %lu bytes do not fit in the %lu bytes left", "cells", (unsigned long)nconn, 4ul, (unsigned long)(r->n - r->pos));
+    p = r->s + r->pos;
+    r->pos += nconn * 4;
+    for (i = 0, k = 0; i < ncell; i++) {
+        int32_t cnt; size_t c, ntri;
+        if (k >= nconn) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu starts past the %lu entries", (unsigned long)i, (unsigned long)nconn);
+        cnt = (int32_t)sio__be32(p + 4 * k);
+        if (cnt < 0 || (size_t)cnt > nconn - k - 1) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cell %lu: bad size %.17g", (unsigned long)i, (double)cnt);
+        c = (size_t)cnt;
+        for (j = 0; j < c; j++) {
+            int32_t x = (int32_t)sio__be32(p + 4 * (k + 1 + j));
+            if (x < 0 || (size_t)x >= b->nv)
+                return sio__fail(r->err, SIO_ERR_RANGE, SIO__LN(r), kwpos, "cell index %.17g out of range (%lu points)", (double)x, (unsigned long)b->nv);
+        }
+        ntri = (kind == 1 || kind == 2) && c >= 3 ? c - 2 : 0;
+        if (ntri && b->nt + ntri > SIO_MAX_ELEMENTS) return sio__fail(b->err, SIO_ERR_LIMIT, 0, 0, "more than %lu triangles (the reader's limit)", (unsigned long)SIO_MAX_ELEMENTS);
+        b->nt += ntri;
+        k += c + 1;
+    }
+    if (k != nconn) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "cells use %lu entries, header says %lu", (unsigned long)k, (unsigned long)nconn);
+    return SIO_OK;
+}
+
 /* legacy cells: c2 entries, each cell its size then its indices */
 static sio_result sio__vtk_cells_legacy(sio__vtk *v, int kind, long long a, long long c2, size_t kwline, size_t kwpos)
 {
@@ -1126,6 +1181,7 @@ static sio_result sio__vtk_cells_legacy(sio__vtk *v, int kind, long long a, long
     if ((e = sio__check_count(b->err, a, 0, 0, kwline, kwpos, "cell"))) return e;
     ncell = (size_t)a; nconn = (size_t)c2;
     if (ncell > nconn) return sio__fail(b->err, SIO_ERR_MALFORMED, kwline, kwpos, "%lu cells cannot fit in %lu entries", (unsigned long)ncell, (unsigned long)nconn);
+    if (r->bin && b->points_only) return sio__vtk_cells_check(v, kind, ncell, nconn, kwline, kwpos);
     if ((e = sio__vtk_values(r, SIO__I32, nconn, &vals, "cells"))) return e;
     for (i = 0, k = 0; i < ncell && !e; i++) {
         double cnt;
