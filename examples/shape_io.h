@@ -68,9 +68,9 @@
      readers: the file bytes (file wrappers) + growable arrays up to 2x the result + for cells
        8 bytes per connectivity entry; STL 24 bytes per corner + an 8-byte hash per corner;
        volumes the decompressed file + the float voxels.
-     points readers (sio_read_points_*): VTK nothing but 8 bytes per cell entry (ASCII also 8
-       per coordinate) while they are checked; the file bytes in the sio_reader, kept between
-       calls; the other formats what their mesh reader needs, then a copy into v.
+     points readers (sio_read_points_*): binary VTK with legacy cells nothing (a 3 KiB stack
+       block), ASCII or VTK 5.1 cells 8 bytes per value while checked; the file bytes in the
+       sio_reader, kept between calls; other formats their mesh reader's, then a copy into v.
      writers: the output bytes (grown by doubling); sio_gzip_mem 256 KiB of match tables.
      stack: sio_inflate ~6 KiB of Huffman tables, sio_crc32 4 KiB; no recursion beyond one
        level (gzip around a volume).
@@ -95,7 +95,7 @@
                sio_gzip_mem 29-310 MB/s (random bytes to a 256^3 label volume, docs/shape_io.md).
                Binary VTK points through sio_read_points_file: 200 files of 40962 double points
                (197 MB) into one K x 3N matrix in 0.08-0.13 s, 1.5-2.5 GB/s (0.2.1's
-               sio_read_mesh_file + a copy: 2.4 s, page faults of per-file buffers most of it);
+               sio_read_mesh_file + a copy: 2.4-3.2 s, page faults of per-file buffers most of it);
                ASCII (%.17g) 3.6 s for the same points, strtod most of it (docs/ssm_pca.md).
 
    CHANGES
@@ -237,9 +237,9 @@ SHAPE_IO_DEF sio_result sio_read_mesh_mem_ex(sio_mesh *m, const void *data, size
    (room for cap points, 3 cap reals), *nv = its point count; SIO_ERR_CAPACITY with *nv written
    when it has more than cap (v may be NULL with cap 0 to learn the count). Everything else in
    the file is checked as sio_read_mesh_mem checks it (same codes, same messages) but not kept.
-   VTK is parsed straight into v (no allocation for a binary VTK of points and triangles beyond
-   8 bytes per cell entry while its cells are checked; CAPACITY is known at POINTS, before the
-   rest is read); the other formats go through a sio_mesh and a copy. */
+   VTK is parsed straight into v (binary with legacy cells: no allocation at all; ASCII and
+   VTK 5.1 OFFSETS/CONNECTIVITY: 8 bytes per value while it is checked; CAPACITY is known at
+   POINTS, before the rest is read); the other formats go through a sio_mesh and a copy. */
 SHAPE_IO_DEF sio_result sio_read_points_mem(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
                                             sio_format fmt, sio_error *err);
 SHAPE_IO_DEF sio_result sio_read_points_mem_ex(sio_real *v, size_t cap, size_t *nv, const void *data, size_t size,
