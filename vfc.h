@@ -848,11 +848,13 @@ static void vfc__r2c(vfc_fft *f, vfc_real *g, size_t nyp, size_t nzp)
 {
     const size_t n1 = f->n1, n2 = f->n2, h = f->h, B = VFC__B;
     size_t z, y0, c0;
-    for (z = 0; z < nzp; z++)
+    /* x then y plane by plane, while the plane is in cache (the same operations as all x passes
+       then all y passes: the planes are independent) */
+    for (z = 0; z < nzp; z++) {
         for (y0 = 0; y0 < nyp; y0 += B) vfc__x_fwd(f, g, z * n1 + y0, vfc__min(B, nyp - y0));
-    if (n1 > 1)
-        for (z = 0; z < nzp; z++)
+        if (n1 > 1)
             for (c0 = 0; c0 < h; c0 += B) vfc__col_fft(f, &f->ay, g, z * n1 * h + c0, h, vfc__min(B, h - c0), 0);
+    }
     if (n2 > 1)
         for (c0 = 0; c0 < n1 * h; c0 += B) vfc__col_fft(f, &f->az, g, c0, n1 * h, vfc__min(B, n1 * h - c0), 0);
 }
@@ -862,11 +864,11 @@ static void vfc__c2r_yx(vfc_fft *f, vfc_real *g, size_t nyo, size_t nzo)
 {
     const size_t n1 = f->n1, h = f->h, B = VFC__B;
     size_t z, y0, c0;
-    if (n1 > 1)
-        for (z = 0; z < nzo; z++)
+    for (z = 0; z < nzo; z++) {   /* plane by plane, as in vfc__r2c */
+        if (n1 > 1)
             for (c0 = 0; c0 < h; c0 += B) vfc__col_fft(f, &f->ay, g, z * n1 * h + c0, h, vfc__min(B, h - c0), 1);
-    for (z = 0; z < nzo; z++)
         for (y0 = 0; y0 < nyo; y0 += B) vfc__x_inv(f, g, z * n1 + y0, vfc__min(B, nyo - y0));
+    }
 }
 
 static void vfc__c2r(vfc_fft *f, vfc_real *g, size_t nyo, size_t nzo)
