@@ -430,6 +430,60 @@ static double png_nonblank(const unsigned char *png, size_t n, double *colourful
     return (double)diff / (double)(w * h);
 }
 
+
+/* --groupwise 1: the meshes are `ssm correspond --groupwise 1`'s with the same template and
+   options, byte for byte; a rerun resumes every subject; one input touched redoes them all
+   (each depends on every input through the template round). */
+static void test_build_groupwise(void **state)
+{
+    char cmd[4096], a[400], b[400];
+    size_t k, i, na, nb;
+    int st;
+    unsigned char *ma, *mb;
+    char *m;
+    (void)state;
+    k = (size_t)snprintf(cmd, sizeof cmd, "%s build --method naive --samples 200 --groupwise 1 --correspond-options \"--placement similarity --no-turn-search\""
+                         " --out %s/gw %s %s %s %s >%s/loggw1.txt 2>&1", tu_ssm_bin(), g_dir, g_in[0], g_in[1], g_in[2], g_in[3], g_dir);
+    assert_true(k < sizeof cmd);
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    snprintf(cmd, sizeof cmd, "%s correspond --method naive --template %s --groupwise 1 --jobs 1 --placement similarity --no-turn-search"
+             " --quiet --out %s/gwc %s %s %s %s >%s/loggwc.txt 2>&1", tu_ssm_bin(), g_in[0], g_dir, g_in[0], g_in[1], g_in[2], g_in[3], g_dir);
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    for (i = 0; i < NB; i++) {
+        snprintf(a, sizeof a, "%s/gw/naive/bean%lu.vtk", g_dir, (unsigned long)i);
+        snprintf(b, sizeof b, "%s/gwc/bean%lu.vtk", g_dir, (unsigned long)i);
+        ma = tu_read_file(a, &na); mb = tu_read_file(b, &nb);
+        assert_non_null(ma); assert_non_null(mb);
+        assert_int_equal(na, nb);
+        assert_memory_equal(ma, mb, na);
+        free(ma); free(mb);
+    }
+    m = read_text("gw/naive/qc.json");
+    assert_true(has(m, "\"pairwise\": false, \"groupwise\": 1"));
+    free(m);
+    k = (size_t)snprintf(cmd, sizeof cmd, "%s build --method naive --samples 200 --groupwise 1 --correspond-options \"--placement similarity --no-turn-search\""
+                         " --out %s/gw %s %s %s %s >%s/loggw2.txt 2>&1", tu_ssm_bin(), g_dir, g_in[0], g_in[1], g_in[2], g_in[3], g_dir);
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    m = read_text("gw/metrics.json");
+    assert_true(has(m, "\"corresponded\": 4, \"failed\": 0, \"flagged\": 0, \"resumed\": 4"));
+    free(m);
+    /* one input changed (a new size): every subject is redone */
+    {
+        FILE *f = fopen(g_in[2], "a");
+        assert_non_null(f);
+        fputs("\n", f);
+        fclose(f);
+    }
+    st = system(cmd);
+    assert_true(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    m = read_text("gw/metrics.json");
+    assert_true(has(m, "\"corresponded\": 4, \"failed\": 0, \"flagged\": 0, \"resumed\": 0"));
+    free(m);
+}
+
 /* report.html in headless Chromium: no console message, a screenshot that is not blank and shows
    the colour-mapped pictures. Needs the previous test's report. */
 static void test_report_chromium(void **state)
@@ -477,6 +531,7 @@ int main(void)
         cmocka_unit_test(test_raster_sphere),
         cmocka_unit_test(test_png_roundtrip),
         cmocka_unit_test(test_build_resume_failure),
+        cmocka_unit_test(test_build_groupwise),
         cmocka_unit_test(test_report_chromium),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

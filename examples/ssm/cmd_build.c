@@ -9,8 +9,11 @@
    subject's qc.json record, and a later run with the same hash reuses the mesh. The
    population-level steps of `ssm correspond` (template nearest the mean, groupwise rounds,
    entropy steps) would make every subject depend on every other, so build runs with
-   `--groupwise 0`, in batches (an interrupted run keeps each finished batch); the model and
-   evaluation are recomputed every run (seconds). docs/report.md has the files and fields. */
+   `--groupwise 0` by default, in batches (an interrupted run keeps each finished batch).
+   `--groupwise N` runs the template re-estimation rounds too (as correspond does): every
+   subject then depends on every input, so the stamps hash all of them, one correspond call
+   takes every subject, and a run is resumed whole or redone whole. The model and evaluation
+   are recomputed every run (seconds). docs/report.md has the files and fields. */
 #define _POSIX_C_SOURCE 200809L
 #include "report.h"
 #include "cli.h"
@@ -253,7 +256,7 @@ static void build_bar(const char *method, size_t done, size_t total, size_t fail
 static int build_correspond(const build_opts *o, const char *method, const char *mdir, const char *tmpl, build_subj *S, size_t K,
                             const char *extra)
 {
-    char run[4200], path[4400], qcp[4400], jobs[32], ebuf[1024], *words[32];
+    char run[4200], path[4400], qcp[4400], jobs[32], gw[32], ebuf[1024], *words[32];
     char **av = (char **)calloc(K + 48, sizeof(char *));
     size_t *batch = (size_t *)malloc(sizeof(size_t) * (K ? K : 1));
     size_t k, na0 = 0, npend = 0, nw, done = 0, failed = 0, bs, next = 0;
@@ -267,15 +270,17 @@ static int build_correspond(const build_opts *o, const char *method, const char 
     if (cli_mkdirs(run)) { free(av); free(batch); return -1; }
     cli_join(qcp, sizeof qcp, run, "qc", ".json");
     snprintf(jobs, sizeof jobs, "%lu", (unsigned long)njobs);
+    snprintf(gw, sizeof gw, "%lu", (unsigned long)o->groupwise);
     av[na0++] = (char *)"--method"; av[na0++] = (char *)method;
     av[na0++] = (char *)"--template"; av[na0++] = (char *)tmpl;
-    if (build_has_groupwise(method)) { av[na0++] = (char *)"--groupwise"; av[na0++] = (char *)"0"; }
+    if (build_has_groupwise(method)) { av[na0++] = (char *)"--groupwise"; av[na0++] = gw; }
     av[na0++] = (char *)"--jobs"; av[na0++] = jobs;
     av[na0++] = (char *)"--out"; av[na0++] = run;
     snprintf(ebuf, sizeof ebuf, "%s", extra ? extra : "");
     nw = build_split(ebuf, words, 32);
     for (k = 0; k < nw; k++) av[na0++] = words[k];
     bs = 4 * njobs > 8 ? 4 * njobs : 8;
+    if (o->groupwise && build_has_groupwise(method)) bs = K;   /* the rounds need every subject in one call */
     if (tty) build_bar(method, 0, npend, 0, 0, tty);
     while (done < npend) {
         size_t na = na0, nb = 0, i;
@@ -305,7 +310,7 @@ static int build_correspond(const build_opts *o, const char *method, const char 
 
 /* DIR/<method>/qc.json: the build's header and every subject's record in input order. */
 static int build_write_qc(const char *mdir, const char *method, const char *tmpl, const char *extra, const build_subj *S, size_t K,
-                          const rep_method *rm)
+                          const rep_method *rm, size_t gwr)
 {
     char path[4400], tmp[4500];
     FILE *f;
@@ -317,7 +322,8 @@ static int build_write_qc(const char *mdir, const char *method, const char *tmpl
     if (!f) return -1;
     fprintf(f, "{\n  \"method\": "); cli_json_string(f, method);
     fprintf(f, ",\n  \"template\": "); cli_json_string(f, tmpl);
-    fprintf(f, ",\n  \"build\": {\"pairwise\": true, \"groupwise\": 0, \"options\": "); cli_json_string(f, extra ? extra : "");
+    fprintf(f, ",\n  \"build\": {\"pairwise\": %s, \"groupwise\": %lu, \"options\": ", gwr ? "false" : "true", (unsigned long)gwr);
+    cli_json_string(f, extra ? extra : "");
     fprintf(f, ", \"resumed\": %lu},\n  \"subjects\": [\n", (unsigned long)rm->n_resumed);
     for (k = 0; k < K; k++) {
         fprintf(f, "    ");
@@ -475,9 +481,11 @@ static void build_resume(const build_opts *o, const char *method, const char *md
     char path[4400], opt[2048];
     size_t K = o->n_inputs, k;
     uint64_t base;
-    snprintf(opt, sizeof opt, "build v1; method %s; groupwise 0; options %s", method, o->extra ? o->extra : "");
+    size_t gwr = build_has_groupwise(method) ? o->groupwise : 0;
+    snprintf(opt, sizeof opt, "build v1; method %s; groupwise %lu; options %s", method, (unsigned long)gwr, o->extra ? o->extra : "");
     base = build_hash_str(1469598103934665603ull, opt);
     base = build_hash_file(base, tmpl);
+    if (gwr) for (k = 0; k < K; k++) base = build_hash_file(base, o->inputs[k]);   /* each result depends on every input */
     for (k = 0; k < K; k++) {
         size_t e;
         S[k].input = o->inputs[k];
@@ -491,6 +499,10 @@ static void build_resume(const build_opts *o, const char *method, const char *md
             if (build_file_exists(mesh)) { S[k].resumed = S[k].ok = 1; rm->n_resumed++; }
             else { free(S[k].record); S[k].record = NULL; }
         }
+    }
+    if (gwr && rm->n_resumed < K) {   /* groupwise: all of them or none */
+        for (k = 0; k < K; k++) { S[k].resumed = S[k].ok = 0; free(S[k].record); S[k].record = NULL; }
+        rm->n_resumed = 0;
     }
 }
 
@@ -668,7 +680,7 @@ static int build_method(const build_opts *o, const char *method, rep_method *rm,
     build_truth_error(o, rm, method, &M, ok, K, tk);
     build_models(o, rm, method, mdir, S, &M, ok, ok_after, K);
     if (M.X && o->augment && o->augment_count) build_augment(o, rm, mdir, S, M.X, ok_after, K, M.N);
-    if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
+    if (build_write_qc(mdir, method, tmpl, o->extra, S, K, rm, build_has_groupwise(method) ? o->groupwise : 0)) fprintf(stderr, "ssm build: %s/qc.json: cannot write\n", mdir);
     rm->seconds = cli_now() - t0;
     build_report_done(o, rm, method, mi, t_start);
 done:
@@ -778,7 +790,8 @@ static void build_usage(FILE *f)
     size_t i;
     fprintf(f,
         "usage: ssm build [--method NAME]... [--jobs N] [--exclude NAME]... [--template PATH] [--samples N]\n"
-        "                 [--correspond-options \"OPTS\"] [--title TEXT] [--augment ccbd|nrm --count N] --out DIR INPUT...\n"
+        "                 [--correspond-options \"OPTS\"] [--groupwise N] [--title TEXT] [--augment ccbd|nrm --count N]\n"
+        "                 --out DIR INPUT...\n"
         "  From label volumes or meshes to a model and a report, in one run:\n"
         "    DIR/<method>/<name>.vtk   corresponded meshes (one connectivity), qc.json (per subject)\n"
         "    DIR/<method>/model.ssm    the model (similarity GPA + PCA, 98%% of the variance)\n"
@@ -802,6 +815,9 @@ static void build_usage(FILE *f)
         "  --augment ccbd|nrm --count N   N artificial shapes (ssm augment, seed 0) from the subjects in the model;\n"
         "                  the report adds the evaluation with them in every training set (%s)\n"
         "  --title TEXT    the report's title\n"
+        "  --groupwise N   template re-estimation rounds (ssm correspond --groupwise; gadsm, nicp, naive),\n"
+        "                  default 0: pairwise to the template. With N > 0 every subject depends on every\n"
+        "                  input: a run is resumed only when nothing changed, else every subject is redone\n"
         "  Resumable: a subject already corresponded with the same input file (path, size, mtime), template and\n"
         "  options is not redone (DIR/<method>/.stamps). Subjects are registered pairwise to the template\n"
         "  (`--groupwise 0`), so each depends only on its own input. A subject that fails is reported in qc.json\n"
@@ -851,6 +867,7 @@ int cmd_build(int argc, char **argv)
         else if (!strcmp(argv[a], "--correspond-options")) { BUILD_NEED("--correspond-options"); o.extra = argv[++a]; }
         else if (!strcmp(argv[a], "--exclude")) { BUILD_NEED("--exclude"); excl[ne++] = argv[++a]; }
         else if (!strcmp(argv[a], "--jobs")) { BUILD_NEED("--jobs"); if (cli_parse_size("--jobs", argv[++a], &o.jobs, 1, 256)) goto usage; }
+        else if (!strcmp(argv[a], "--groupwise")) { BUILD_NEED("--groupwise"); if (cli_parse_size("--groupwise", argv[++a], &o.groupwise, 0, 10)) goto usage; }
         else if (!strcmp(argv[a], "--samples")) { BUILD_NEED("--samples"); if (cli_parse_size("--samples", argv[++a], &o.samples, 1, 10000000)) goto usage; }
         else if (!strcmp(argv[a], "--count")) { BUILD_NEED("--count"); if (cli_parse_size("--count", argv[++a], &count, 1, 100000)) goto usage; }
         else if (!strcmp(argv[a], "--augment")) { BUILD_NEED("--augment"); augment = argv[++a]; }

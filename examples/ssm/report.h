@@ -146,6 +146,7 @@ typedef struct build_opts {
     const char *title, *command;        /* the report's title and the command line shown */
     const char *augment;                /* "ccbd" (ssm augment --method), NULL none */
     size_t augment_count;
+    size_t groupwise;                   /* groupwise rounds of the methods that have them, 0 = pairwise */
 } build_opts;
 /* The whole pipeline; returns the exit status (0, 1 some subject failed or a stage failed). */
 int build_run(const build_opts *o, rep_build *summary_out);
