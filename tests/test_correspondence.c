@@ -249,7 +249,7 @@ static int qc_reflected(const char *qc, const char *name, double ch[2])
     return !strncmp(r + 13, "true", 4);
 }
 
-/* --reflect auto (populations of left and right organs): a bone-like subject and its mirror image
+/* --reflect auto and --reflect FILE (populations of left and right organs): a bone-like subject and its mirror image
    (the label array reversed along x: a left femur made right; the bone's offset head and unequal
    condyles make it chiral, no rotation maps one onto the other). gadsm mirrors the right one back
    (its volume mid-plane: the same array again), so its output equals the unmirrored subject's;
@@ -262,7 +262,8 @@ static void test_reflect_left_right(void **state)
     sio_mesh m[3];
     sio_error e;
     char vol[3][300], odir[300], cmd[2400], path[400];
-    const char *method[3] = {"gadsm", "naive", "naive"};
+    const char *method[4] = {"gadsm", "naive", "naive", "naive"};
+    char list[300], flag[400];
     size_t i, k, x, yz, nx;
     int mth;
     (void)state;
@@ -281,14 +282,47 @@ static void test_reflect_left_right(void **state)
         }
     snprintf(vol[2], sizeof vol[2], "%s/lr1_mirrored.nii.gz", g_dir);
     write_volume(vol[2], &s[1]);
+    /* --reflect FILE: the inputs to mirror by name (a comment and a path-like line too) */
+    snprintf(list, sizeof list, "%s/mirror.txt", g_dir);
+    {
+        FILE *f = fopen(list, "w");
+        assert_non_null(f);
+        fprintf(f, "# the right-side subjects\n\n  %s/elsewhere/lr1_mirrored.nii.gz  \n", g_dir);
+        fclose(f);
+    }
+    /* a name that is no input's: a usage error before anything runs */
+    {
+        char bad[300];
+        int st;
+        FILE *f;
+        snprintf(bad, sizeof bad, "%s/mirror_bad.txt", g_dir);
+        f = fopen(bad, "w");
+        assert_non_null(f);
+        fprintf(f, "lr1_mirrored\nlr7\n");
+        fclose(f);
+        snprintf(cmd, sizeof cmd, "%s correspond --method naive --reflect %s --quiet --out %s/lr_bad %s %s >%s/lr_bad.log 2>&1",
+                 tu_ssm_bin(), bad, g_dir, vol[0], vol[2], g_dir);
+        st = system(cmd);
+        assert_true(st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 2);
+        snprintf(path, sizeof path, "%s/lr_bad.log", g_dir);
+        {
+            size_t n;
+            char *log = (char *)tu_read_file(path, &n);
+            assert_non_null(log);
+            assert_non_null(strstr(log, "line 2: lr7 is not the name of any input"));
+            free(log);
+        }
+    }
     /* under the sanitizers the control run without --reflect (naive, no new code) is left out */
     int sanitized = tu_sanitized();
-    for (mth = 0; mth < (sanitized ? 2 : 3); mth++) {
+    for (mth = 0; mth < 4; mth++) {
         unsigned char *qc;
         double ch0[2] = {0, 0}, ch1[2] = {0, 0}, shift = 0, dev = 0, mx = 0;
+        if (sanitized && mth == 2) continue;
         snprintf(odir, sizeof odir, "%s/lr_%s%d", g_dir, method[mth], mth);
+        snprintf(flag, sizeof flag, "--reflect %s", mth < 2 ? "auto" : list);
         snprintf(cmd, sizeof cmd, "%s correspond --method %s %s --groupwise 0 --quiet --template %s --out %s %s %s %s >%s/lr.log 2>&1",
-                 tu_ssm_bin(), method[mth], mth < 2 ? "--reflect auto" : "", vol[0], odir, vol[0], vol[1], vol[2], g_dir);
+                 tu_ssm_bin(), method[mth], mth == 2 ? "" : flag, vol[0], odir, vol[0], vol[1], vol[2], g_dir);
         qc = run_ok_read_qc(cmd, odir);
         if (mth == 2) {   /* without --reflect: no such field, and the mirror image is not found */
             assert_int_equal(qc_reflected((const char *)qc, "lr1_mirrored", ch1), -1);
@@ -297,7 +331,8 @@ static void test_reflect_left_right(void **state)
         assert_int_equal(qc_reflected((const char *)qc, "lr0", ch0), 0);
         assert_int_equal(qc_reflected((const char *)qc, "lr1", ch0), 0);
         assert_int_equal(qc_reflected((const char *)qc, "lr1_mirrored", ch1), 1);
-        assert_true(ch0[0] < ch0[1] && ch1[1] < ch1[0]);   /* each choice by a lower fit distance */
+        if (mth < 2) assert_true(ch0[0] < ch0[1] && ch1[1] < ch1[0]);   /* each choice by a lower fit distance */
+        else assert_non_null(strstr((const char *)qc, "\"reflection_source\": \"list\""));   /* the list's choice */
         assert_non_null(strstr((const char *)qc, "\"reflection_matrix\""));
     outputs:
         free(qc);
@@ -313,9 +348,9 @@ static void test_reflect_left_right(void **state)
             dev += d / (double)m[1].nv; if (d > mx) mx = d;
         }
         print_message("  %s%s: mirrored subject's output vs the subject's: shift %.3f mm along x, then mean %.4f / max %.4f mm apart\n",
-                      method[mth], mth < 2 ? " --reflect auto" : "", shift, dev, mx);
+                      method[mth], mth < 2 ? " --reflect auto" : mth == 3 ? " --reflect FILE" : "", shift, dev, mx);
         if (mth == 0) assert_true(fabs(shift) < 0.05);   /* the same array: no shift */
-        if (mth < 2) assert_true(dev < 0.6);   /* measured 0.37 (gadsm), 0.48 mm (naive): the surfaces' triangulations differ */
+        if (mth != 2) assert_true(dev < 0.6);   /* measured 0.37 (gadsm), 0.48 mm (naive): the surfaces' triangulations differ */
         else assert_true(dev > 3.0);
         for (i = 0; i < 3; i++) sio_mesh_free(&m[i]);
     }

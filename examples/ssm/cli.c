@@ -451,7 +451,7 @@ int cli_check_repeats(const char *cmd, int argc, char **argv, const char *const 
 
 /* ---- Per-subject outputs of a run: stale ones marked, a manifest in qc.json ----------------- */
 
-static char *cli__slurp(const char *path, size_t *n)
+char *cli_read_text_file(const char *path, size_t *n)
 {
     FILE *f = fopen(path, "rb");
     char *b = NULL;
@@ -498,8 +498,8 @@ int cli_manifest_list(const char *dir, char ***names, size_t *n, int any_output)
     size_t len, cap = 0;
     *names = NULL; *n = 0;
     if (cli_join(path, sizeof path, dir, "qc", ".json")) return -1;
-    if (!(txt = cli__slurp(path, &len))) {   /* ssm augment's directory: its augment.json carries the list */
-        if (cli_join(path, sizeof path, dir, "augment", ".json") || !(txt = cli__slurp(path, &len))) return -1;
+    if (!(txt = cli_read_text_file(path, &len))) {   /* ssm augment's directory: its augment.json carries the list */
+        if (cli_join(path, sizeof path, dir, "augment", ".json") || !(txt = cli_read_text_file(path, &len))) return -1;
         any_output = 0;
     }
     if ((p = strstr(txt, "\n  \"files\": [")) != NULL) {
@@ -674,7 +674,7 @@ int cli_outputs_end(const char *cmd, cli_run_files *rf)
     cli_names_free(rf->moved, rf->n);
     free(rf->renamed);
     rf->moved = NULL; rf->renamed = NULL; rf->n = 0;
-    if (!dir || cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli__slurp(path, &len))) return 0;   /* no qc.json: nothing to list */
+    if (!dir || cli_join(path, sizeof path, dir, "qc", ".json") || !(txt = cli_read_text_file(path, &len))) return 0;   /* no qc.json: nothing to list */
     if (strstr(txt, "\n  \"files\": [")) { free(txt); return 0; }   /* the method wrote its own */
     end = strrchr(txt, '}');
     if (!end || cli_manifest_list(dir, &out, &n, 1)) { free(txt); cli_names_free(out, n); return 0; }

@@ -61,7 +61,9 @@ typedef struct cli_corr_opts {
     int entropy_steps;              /* groupwise entropy steps after those rounds, 0 = none */
     size_t template_faces;          /* triangles of a template made from a volume, 0 = 5000 */
     int allow_open;                 /* nicp/naive: accept open or non-manifold surfaces (--allow-open) */
-    int reflect;                    /* --reflect auto: each subject or its mirror image, the better placed */
+    int reflect;                    /* --reflect: 1 auto (each subject or its mirror image, the better
+                                       placed), 2 a list (reflect_list) */
+    const signed char *reflect_list;   /* --reflect FILE: per input 1 = mirror it, 0 = as given */
     const char *template_out;       /* ssm template: write the chosen template's file here after the
                                        first pass and stop (cmd_scale.c), NULL otherwise */
     const char *canon;              /* the options that decide the outputs, canonical (cli_corr_canon) */
@@ -152,6 +154,8 @@ void cli_json_string(FILE *f, const char *s);
 
 extern int cli_quiet; /* progress on stderr unless --quiet */
 void cli_progress(const char *fmt, ...);
+/* A whole file, NUL-terminated (malloc'd; *n its length), or NULL (unreadable, out of memory). */
+char *cli_read_text_file(const char *path, size_t *n);
 /* Seconds on the monotonic clock (for durations). */
 double cli_now(void);
 

@@ -11,6 +11,7 @@
 #include "ssm_pca.h"
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 enum { AUG_CCBD = 0, AUG_NRM = 1, AUG_PCAFEM = 2, AUG_COVEDIT = 3 };
 static const char *const aug_names[4] = {"ccbd", "nrm", "pcafem", "covedit"};
@@ -240,22 +241,14 @@ static char *aug_json_string(char **p, const char *key)
 int cli_augment_files(const char *dir, char ***paths, char ***sources, size_t *n)
 {
     char path[4200], *buf = NULL, *p, *end;
-    FILE *f;
-    long len;
-    size_t cap = 0;
+    size_t cap = 0, len;
+    struct stat st;
     *paths = NULL; *sources = NULL; *n = 0;
-    if (cli_join(path, sizeof path, dir, "augment", ".json") || !(f = fopen(path, "rb"))) {
+    if (cli_join(path, sizeof path, dir, "augment", ".json") || stat(path, &st) != 0) {
         fprintf(stderr, "ssm eval: --augment %s: no augment.json there (made by ssm augment)\n", dir);
         return -1;
     }
-    if (fseek(f, 0, SEEK_END) || (len = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) || !(buf = (char *)malloc((size_t)len + 1)) ||
-        fread(buf, 1, (size_t)len, f) != (size_t)len) {
-        fclose(f); free(buf);
-        fprintf(stderr, "ssm eval: %s: cannot read\n", path);
-        return -1;
-    }
-    fclose(f);
-    buf[len] = 0;
+    if (!(buf = cli_read_text_file(path, &len))) { fprintf(stderr, "ssm eval: %s: cannot read\n", path); return -1; }
     p = strstr(buf, "\"outputs\"");
     while (p && (end = strchr(p, '}')) != NULL) {
         char *name, *src, full[4200], **t, **u;

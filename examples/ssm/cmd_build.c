@@ -64,22 +64,6 @@ static uint64_t build_hash_file(uint64_t h, const char *path)
 static int build_file_exists(const char *p) { struct stat st; return stat(p, &st) == 0 && S_ISREG(st.st_mode); }
 static long long build_file_size(const char *p) { struct stat st; return stat(p, &st) == 0 ? (long long)st.st_size : -1; }
 
-static char *build_read_file(const char *path, size_t *n)
-{
-    FILE *f = fopen(path, "rb");
-    char *b = NULL;
-    long sz;
-    *n = 0;
-    if (!f) return NULL;
-    if (fseek(f, 0, SEEK_END) == 0 && (sz = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0) {
-        b = (char *)malloc((size_t)sz + 1);
-        if (b && fread(b, 1, (size_t)sz, f) == (size_t)sz) { b[sz] = 0; *n = (size_t)sz; }
-        else { free(b); b = NULL; }
-    }
-    fclose(f);
-    return b;
-}
-
 static double build_median(double *v, size_t n)
 {
     size_t i, j;
@@ -127,7 +111,7 @@ typedef struct build_subj {
 static int build_load_stamp(const char *path, uint64_t want, char **record)
 {
     size_t n;
-    char *b = build_read_file(path, &n), *nl;
+    char *b = cli_read_text_file(path, &n), *nl;
     unsigned long long got;
     *record = NULL;
     if (!b) return 0;
@@ -172,7 +156,7 @@ static void build_harvest(const char *mdir, const char *run, build_subj *S, cons
     char *txt;
     const rj_val *subs;
     cli_join(qcp, sizeof qcp, run, "qc", ".json");
-    txt = build_read_file(qcp, &tn);
+    txt = cli_read_text_file(qcp, &tn);
     if (!txt || rj_parse(&qc, txt, tn)) {
         /* no readable qc.json: a subject whose mesh was written is taken with a minimal record */
         if (txt) cli_progress("ssm build: %s: not valid JSON; subjects with a written mesh are kept without their QC record\n", qcp);

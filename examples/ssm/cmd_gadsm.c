@@ -55,8 +55,10 @@ typedef struct gadsm_opts {
                                  the robust placement refinement (low where the population varies) */
     int robust;               /* SSM_ROBUST: 1 every placement, 2 groupwise rounds only (weighted),
                                  3 every placement, weighted in the groupwise rounds */
-    int reflect;              /* --reflect auto: each subject or its mirror image, the better placed */
-    const signed char *reflect_fixed;   /* groupwise rounds: per subject the pairwise pass's choice */
+    int reflect;              /* --reflect: 1 auto (each subject or its mirror image, the better placed), 2 a list */
+    const signed char *reflect_fixed;   /* per subject 1 mirror / 0 not / -1 decide: the list (--reflect
+                                           FILE), or in the groupwise rounds the pairwise pass's choice */
+    const signed char *reflect_list;    /* --reflect FILE's flags (NULL otherwise) */
 } gadsm_opts;
 
 static int inv3(double inv[9], const double m[9])
@@ -926,8 +928,9 @@ static void qc_record(char *buf, size_t n, const char *input, const char *name, 
         k += (size_t)snprintf(buf + k, n - k, ", \"evolved\": %s", q->evolved ? "true" : "false");
         if (q->reflect_mode) {
             int r2;
-            k += (size_t)snprintf(buf + k, n - k, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", q->reflected ? "true" : "false",
-                                  q->reflect_chamfer[0], q->reflect_chamfer[1]);
+            if (q->reflect_mode == 2) k += (size_t)snprintf(buf + k, n - k, ", \"reflected\": %s, \"reflection_source\": \"list\"", q->reflected ? "true" : "false");
+            else k += (size_t)snprintf(buf + k, n - k, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", q->reflected ? "true" : "false",
+                                       q->reflect_chamfer[0], q->reflect_chamfer[1]);
             if (q->reflected) {
                 k += (size_t)snprintf(buf + k, n - k, ", \"reflection_matrix\": [");
                 for (r2 = 0; r2 < 12 && k < n; r2++) k += (size_t)snprintf(buf + k, n - k, "%s%.9g", r2 ? ", " : "", q->reflect_T[r2]);
@@ -1041,9 +1044,10 @@ static int gadsm_options(gadsm_opts *o, const cli_corr_opts *co)
     o->evolve = co->no_evolve < 0 || (!nicp && co->no_evolve == 0);   /* --no-nicp: placement into the evolution */
     o->turn = !co->no_turn;
     o->reflect = co->reflect;
+    o->reflect_fixed = o->reflect_list = co->reflect_list;   /* --reflect FILE: the list decides */
     o->hyp_deg = getenv("SSM_HYP") ? atof(getenv("SSM_HYP")) : 0;
     if (preset && !strcmp(preset, "paper")) { o->paper = 1; o->search = SMESH_SEARCH_WINDOW; o->refine = 0; o->place_affine = 1; o->nicp = 0; o->evolve = co->no_evolve <= 0; }
-    if (o->reflect && (o->place_affine || o->placement == CLI_PLACE_SIMILARITY)) {
+    if (o->reflect == 1 && (o->place_affine || o->placement == CLI_PLACE_SIMILARITY)) {
         fprintf(stderr, "ssm correspond: --reflect auto needs the multi-start placement (not --preset paper or --placement similarity)\n");
         return CLI_EUSAGE;
     }
@@ -1132,7 +1136,7 @@ static int gadsm_template_rounds(gadsm_run *R, const cli_corr_opts *co)
                 iok[k] = R->ok[k] && affine_fit(init + 12 * k, R->tmpl_world, R->X + 3 * R->tmpl.n * k, R->tmpl.n) == 0;
             double *pw = R->o.robust >= 2 ? (double *)malloc(sizeof(double) * (R->tmpl.n + 1)) : NULL;
             signed char *rf = R->o.reflect ? (signed char *)malloc(R->K) : NULL;
-            for (k = 0; rf && k < R->K; k++) rf[k] = (signed char)(R->ok[k] ? R->qs[k].reflected : -1);
+            for (k = 0; rf && k < R->K; k++) rf[k] = (signed char)(R->ok[k] ? R->qs[k].reflected : R->o.reflect_list ? R->o.reflect_list[k] : -1);
             R->o.reflect_fixed = rf;
             R->o.init = init && iok ? init : NULL; R->o.init_ok = iok;
             if (pw && gmmreg_procrustes_point_var(pw, R->X, R->K, R->tmpl.n, R->ok, R->tmpl_world) == GMMREG_OK) {

@@ -323,12 +323,13 @@ static void register_one(char **argv, size_t k, int method, const cli_surf *T, c
     memset(&Sm, 0, sizeof Sm);
     if (co->reflect) {
         /* --reflect auto: the subject or its mirror image across the plane x = its centroid's x,
-           whichever the placement fits better (place.c) */
+           whichever the placement fits better (place.c); --reflect FILE: as the list says */
         char e[200];
         size_t i;
-        int m;
+        int m = co->reflect_list ? co->reflect_list[k] : 0;
         for (i = 0; i < S->nv; i++) r->cx += S->v[3 * i] / (double)S->nv;
-        m = cli_place_reflect(&r->pl, T->v, T->nv, S->v, S->nv, S->t, S->nt, r->cx, co->placement, r->chamfer, e, sizeof e);
+        if (!co->reflect_list)
+            m = cli_place_reflect(&r->pl, T->v, T->nv, S->v, S->nv, S->t, S->nt, r->cx, co->placement, r->chamfer, e, sizeof e);
         if (m < 0) { fprintf(stderr, "ssm correspond: %s: %s\n", argv[k], e); r->sec = cli_now() - t0; return; }
         if (m == 1) {
             Sm.nv = S->nv; Sm.nt = S->nt;
@@ -338,7 +339,7 @@ static void register_one(char **argv, size_t k, int method, const cli_surf *T, c
             cli_mirror_x(Sm.v, Sm.nv, Sm.t, Sm.nt, r->cx);
             use = &Sm; r->reflected = 1;
         }
-        given = 1;
+        given = !co->reflect_list;   /* auto placed both already */
     }
     r->ok = register_pair("correspond", argv[k], method, 0, T, use, x, Tm, &r->rms, r->st, co->placement, &r->pl, !co->no_turn, given) == 0;
     r->sec = cli_now() - t0;
@@ -429,7 +430,8 @@ typedef struct mesh_run {
     cli_gw_info gwi;
     double gw_seconds, gw_template_move;
     int gw_rounds;
-    int *refl;                /* --reflect auto: 1 when subject k is corresponded as its mirror image */
+    int *refl;                /* --reflect: 1 when subject k is corresponded as its mirror image */
+    int refl_list;            /* --reflect FILE: the choice was the list's (no placement fits) */
     double *rch, *rcx;        /* its placement fits as given and mirrored (2 per subject), mirror plane x */
 } mesh_run;
 
@@ -523,7 +525,8 @@ static int mesh_write_outputs(mesh_run *M)
                 cli_place_json(pj, sizeof pj, &M->pl[k]);
                 fprintf(qc, ", \"placement\": \"%s\"%s", M->pl[k].desc, pj);
                 if (M->refl) {
-                    fprintf(qc, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", M->refl[k] ? "true" : "false", M->rch[2 * k], M->rch[2 * k + 1]);
+                    if (M->refl_list) fprintf(qc, ", \"reflected\": %s, \"reflection_source\": \"list\"", M->refl[k] ? "true" : "false");
+                    else fprintf(qc, ", \"reflected\": %s, \"reflection_chamfer_mm\": [%.4g, %.4g]", M->refl[k] ? "true" : "false", M->rch[2 * k], M->rch[2 * k + 1]);
                     if (M->refl[k]) fprintf(qc, ", \"reflection_matrix\": [-1, 0, 0, %.9g, 0, 1, 0, 0, 0, 0, 1, 0]", 2.0 * M->rcx[k]);
                 }
             }
@@ -565,7 +568,7 @@ static int correspond_mesh(int argc, char **argv, const cli_corr_opts *co, int m
     M.errs = (char **)calloc(M.K, sizeof *M.errs);
     M.pl = (cli_place_result *)calloc(M.K, sizeof *M.pl);
     M.R = (reg_out *)calloc(M.K, sizeof *M.R);
-    if (co->reflect) { M.refl = (int *)calloc(M.K, sizeof *M.refl); M.rch = (double *)calloc(2 * M.K, sizeof *M.rch); M.rcx = (double *)calloc(M.K, sizeof *M.rcx); }
+    if (co->reflect) { M.refl_list = co->reflect_list != NULL; M.refl = (int *)calloc(M.K, sizeof *M.refl); M.rch = (double *)calloc(2 * M.K, sizeof *M.rch); M.rcx = (double *)calloc(M.K, sizeof *M.rcx); }
     if (!M.subj || !M.ok || !M.sec || !M.st || !M.rmsv || !M.md || !M.errs || !M.pl || !M.R || (co->reflect && (!M.refl || !M.rch || !M.rcx))) { fprintf(stderr, "ssm correspond: out of memory\n"); goto done; }
     for (k = 0; k < M.K; k++) {
         char why[256];
@@ -632,7 +635,44 @@ static void corr_canon(char *buf, size_t n, const char *method, const cli_corr_o
     snprintf(buf, n, "method=%s groom=%d nicp=%d placement=%d evolve=%d turn_search=%d preset=%s search=%s alpha=%.17g beta=%.17g "
                      "allow_open=%d template_faces=%lu%s", method, co->groom, co->nicp, co->placement, -co->no_evolve, !co->no_turn,
              co->preset ? co->preset : "default", co->search ? co->search : "normal", co->alpha, co->beta, co->allow_open,
-             (unsigned long)co->template_faces, co->reflect ? " reflect=auto" : "");
+             (unsigned long)co->template_faces, co->reflect == 2 ? " reflect=list" : co->reflect ? " reflect=auto" : "");
+}
+
+/* --reflect FILE: the inputs to mirror, one per line (an input's path or its base name without
+   extension; blank lines and lines starting with # skipped). Returns a calloc'd flag per input
+   (1 = mirror), or NULL after saying why (unreadable file, a name no input has). */
+static signed char *reflect_list_read(const char *path, char **files, size_t K)
+{
+    size_t n, k, line = 0;
+    char *text = cli_read_text_file(path, &n), *p, *e;
+    signed char *fl = (signed char *)calloc(K ? K : 1, 1);
+    if (!text || !fl) {
+        fprintf(stderr, "ssm correspond: --reflect %s: %s (expects none, auto or a file listing the inputs to mirror)\n", path, text ? "out of memory" : "cannot read");
+        free(text); free(fl); return NULL;
+    }
+    for (p = text; p && *p; p = e) {
+        char want[512];
+        size_t hits = 0, l;
+        e = strchr(p, '\n');
+        if (e) *e++ = 0;
+        line++;
+        while (*p == ' ' || *p == '\t' || *p == '\r') p++;
+        l = strlen(p);
+        while (l && (p[l - 1] == ' ' || p[l - 1] == '\t' || p[l - 1] == '\r')) p[--l] = 0;
+        if (!*p || *p == '#') continue;
+        cli_basename_noext(want, sizeof want, p);
+        for (k = 0; k < K; k++) {
+            char have[512];
+            cli_basename_noext(have, sizeof have, files[k]);
+            if (!strcmp(have, want)) { fl[k] = 1; hits++; }
+        }
+        if (!hits) {
+            fprintf(stderr, "ssm correspond: --reflect %s: line %lu: %s is not the name of any input\n", path, (unsigned long)line, p);
+            free(text); free(fl); return NULL;
+        }
+    }
+    free(text);
+    return fl;
 }
 
 int cmd_correspond(int argc, char **argv) { return cli_correspond_run(argc, argv, NULL); }
@@ -645,6 +685,8 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     size_t jobs = 1;
     double alpha = 0, beta = 0;
     int groom = 1, nicp = 1, placement = CLI_PLACE_MULTI, no_evolve = 0, no_turn = 0, allow_open = 0, reflect = 0;
+    const char *reflect_file = NULL;
+    signed char *rlist = NULL;
     size_t groupwise = (size_t)-1, entropy = 0;   /* groupwise: -1 = the method's default */
     cli_corr_opts co;
     char **files = (char **)calloc((size_t)argc + 1, sizeof(char *)), ext[16];
@@ -675,7 +717,7 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
             const char *rm = argv[++a];
             if (!strcmp(rm, "auto")) reflect = 1;
             else if (!strcmp(rm, "none")) reflect = 0;
-            else { fprintf(stderr, "ssm correspond: --reflect expects none|auto, got %s\n", rm); goto usage; }
+            else { reflect = 2; reflect_file = rm; }   /* a list of the inputs to mirror */
         }
         else if (!strcmp(argv[a], "--groupwise") && a + 1 < argc) { if (cli_parse_size("--groupwise", argv[++a], &groupwise, 0, 100)) goto usage; }
         else if (!strcmp(argv[a], "--entropy-steps") && a + 1 < argc) { if (cli_parse_size("--entropy-steps", argv[++a], &entropy, 0, 1000)) goto usage; }
@@ -692,12 +734,13 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     }
     if (!out || !method || nf < 1) { fprintf(stderr, "ssm %s: --method, --out and at least one INPUT are required\n", template_out ? "template" : "correspond"); goto usage; }
     if (cli_format_ext("correspond", fmt, ext, sizeof ext)) goto usage;
-    if (reflect && placement == CLI_PLACE_SIMILARITY) { fprintf(stderr, "ssm correspond: --reflect auto needs a multi-start placement (not --placement similarity)\n"); goto usage; }
+    if (reflect == 2 && !(rlist = reflect_list_read(reflect_file, files, (size_t)nf))) { free(files); free(rlist); return CLI_EUSAGE; }
+    if (reflect == 1 && placement == CLI_PLACE_SIMILARITY) { fprintf(stderr, "ssm correspond: --reflect auto needs a multi-start placement (not --placement similarity)\n"); goto usage; }
     if (template_out && tmpl) { fprintf(stderr, "ssm template: --template: the template is what this command chooses; give none\n"); goto usage; }
     if (tmpl && cli_template_file_is(tmpl)) {
         /* a file of ssm template: its input, and its options must be these; every subject on its
            own (the all-at-once run it equals is the one with --groupwise 0) */
-        if (cli_template_file_read(tmpl, tsrc, sizeof tsrc, tcanon, sizeof tcanon)) { free(files); return CLI_EFAIL; }
+        if (cli_template_file_read(tmpl, tsrc, sizeof tsrc, tcanon, sizeof tcanon)) { free(files); free(rlist); return CLI_EFAIL; }
         if ((groupwise != (size_t)-1 && groupwise > 0) || entropy > 0) {
             fprintf(stderr, "ssm correspond: --template %s (from ssm template) corresponds each subject on its own; --groupwise and "
                             "--entropy-steps depend on the whole population and are refused with it\n", tmpl);
@@ -708,14 +751,14 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     }
     memset(&co, 0, sizeof co);
     co.out = out; co.tmpl = tmpl; co.ext = ext; co.jobs = jobs; co.preset = preset; co.search = search;
-    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open; co.reflect = reflect;
+    co.alpha = alpha; co.beta = beta; co.groom = groom; co.nicp = nicp; co.placement = placement; co.no_evolve = no_evolve; co.no_turn = no_turn; co.groupwise = groupwise == (size_t)-1 ? (!strcmp(method, "gadsm") ? 1 : 0) : (int)groupwise; co.entropy_steps = (int)entropy; co.allow_open = allow_open; co.reflect = reflect; co.reflect_list = rlist;
     corr_canon(canon, sizeof canon, method, &co);
     co.canon = canon; co.template_out = template_out;
     if (tfile) {
         if (strcmp(canon, tcanon)) {
             fprintf(stderr, "ssm correspond: --template %s was chosen with other options; its outputs would not be the all-at-once run's.\n"
                             "  template file: %s\n  this run:      %s\n", tmpl, tcanon, canon);
-            free(files);
+            free(files); free(rlist);
             return CLI_EUSAGE;
         }
         co.tmpl = tsrc;
@@ -728,19 +771,19 @@ int cli_correspond_run(int argc, char **argv, const char *template_out)
     else if (!strcmp(method, "naive")) rc = correspond_mesh(nf, files, &co, M_NAIVE);
     else if (!strcmp(method, "gadsm")) rc = cmd_correspond_gadsm(nf, files, &co);
     else { fprintf(stderr, "ssm correspond: unknown --method %s (gadsm, nicp, naive)\n", method); goto usage; }
-    free(files);
+    free(files); free(rlist);
     return rc;
 usage:
     if (template_out) {
         fprintf(stderr, "usage: ssm template --method gadsm|nicp|naive [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
-                        "                    [--reflect none|auto] [--no-groom] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp]\n"
+                        "                    [--reflect none|auto|FILE] [--no-groom] [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp]\n"
                         "                    [--evolve|--no-evolve] [--allow-open] [--groupwise N] [--entropy-steps N] [--jobs N] --out T INPUT...\n"
                         "       the input the all-at-once `ssm correspond` would take as template (the subject nearest the mean\n"
                         "       after a first pass with the first input), written to the text file T with its method and options\n"
                         "       (correspond's; the groupwise ones do not change the choice); `ssm correspond --template T` with the\n"
                         "       same method and options then gives, for ONE_INPUT, the bytes the all-at-once run gives for it when\n"
                         "       that run has no groupwise round (gadsm's default round re-estimates the template from everyone)\n");
-        free(files);
+        free(files); free(rlist);
         return CLI_EUSAGE;
     }
     fprintf(stderr, "usage: ssm correspond --method gadsm|nicp|naive [--template VOLUME|MESH|T] [--format vtk|ply|...] [--jobs N] --out DIR INPUT...\n"
@@ -749,14 +792,15 @@ usage:
                     "       (--method demons|uniform|spharm: ssm help correspond --method demons, and so on)\n"
                     "       every method: [--placement multistart|multistart-similarity|similarity] [--no-turn-search]\n"
                     "                     [--groupwise N] (template re-estimation rounds) [--entropy-steps N] [--no-groom]\n"
-                    "                     [--reflect none|auto] (auto: each subject or its mirror image, the better placed;\n"
-                    "                     for populations of left and right organs; a mirrored output lies on the mirror image)\n"
+                    "                     [--reflect none|auto|FILE] (auto: each subject or its mirror image, the better placed;\n"
+                    "                     FILE: the inputs to mirror, one name or path per line; for populations of left and\n"
+                    "                     right organs; a mirrored output lies on the mirror image)\n"
                     "       gadsm: [--preset default|paper] [--search normal|window] [--alpha A] [--beta B] [--no-nicp] [--evolve|--no-evolve]\n"
                     "              INPUT label volumes\n"
                     "              grooming by default: largest component + cavities filled; genus-0 template\n"
                     "       nicp, naive (similarity + closest point): INPUT meshes or label volumes, closed manifolds\n"
                     "              ([--allow-open]: open or non-manifold subject and template surfaces taken as they are)\n"
                     "       writes DIR/<name>.vtk (one connectivity for all) and DIR/qc.json\n");
-    free(files);
+    free(files); free(rlist);
     return CLI_EUSAGE;
 }
