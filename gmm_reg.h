@@ -1276,19 +1276,26 @@ GMM_REG_DEF gmmreg_result gmmreg_lbfgs_ws(double *x, size_t n, gmmreg_fn fn, voi
 }
 
 /* ---------------------------------------------------------------- Gauss transform grid */
+/* A uniform grid over one point set, its points copied in cell order as structure-of-arrays
+   (x, y, z, w; z = 0 in 2-D) so the points of consecutive cells along x are one contiguous run
+   for the vector kernel below. */
 typedef struct gmmreg__grid {
-    int dim; double lo[3]; double h; double g[3]; size_t ncell, cap;
+    int dim; double lo[3]; double h; double g[3]; size_t ncell, cap, n;
     uint32_t *start;   /* cap + 1 */
-    uint32_t *idx;     /* n */
+    uint32_t *idx;     /* n: position in cell order -> original index */
+    double *s;         /* 4n: x, y, z, w in cell order */
+    double *gs;        /* 3n (the moving set's grid only): gradient in cell order */
 } gmmreg__grid;
 
 GMMREG__PRIV size_t gmmreg__grid_cap(size_t n) { return 8 * n + 64; }
 
-GMMREG__PRIV void gmmreg__grid_layout(gmmreg__arena *a, gmmreg__grid *G, size_t n)
+GMMREG__PRIV void gmmreg__grid_layout(gmmreg__arena *a, gmmreg__grid *G, size_t n, int with_grad)
 {
     G->cap = gmmreg__grid_cap(n);
     G->start = (uint32_t *)gmmreg__take(a, G->cap + 1, sizeof(uint32_t));
     G->idx = (uint32_t *)gmmreg__take(a, n, sizeof(uint32_t));
+    G->s = (double *)gmmreg__take(a, n, 4 * sizeof(double));
+    G->gs = with_grad ? (double *)gmmreg__take(a, n, 3 * sizeof(double)) : NULL;
 }
 
 GMMREG__PRIV size_t gmmreg__grid_cell(const gmmreg__grid *G, const double *p)
@@ -1303,17 +1310,18 @@ GMMREG__PRIV size_t gmmreg__grid_cell(const gmmreg__grid *G, const double *p)
     return c;
 }
 
-/* cell size >= h (enlarged until the cell count fits cap) */
-GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, size_t n, int dim, double h)
+/* cell size >= h (enlarged until the cell count fits cap); w: the points' weights */
+GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, const double *w, size_t n, int dim, double h)
 {
     double hi[3] = { -DBL_MAX, -DBL_MAX, -DBL_MAX }, tot; size_t i, c; int k;
-    G->dim = dim;
-    for (k = 0; k < 3; ++k) G->lo[k] = DBL_MAX;
+    G->dim = dim; G->n = n;
+    for (k = 0; k < 3; ++k) { G->lo[k] = DBL_MAX; G->g[k] = 1; }
     for (i = 0; i < n; ++i) for (k = 0; k < dim; ++k) {
         double x = P[i * (size_t)dim + (size_t)k];
         if (x < G->lo[k]) G->lo[k] = x;
         if (x > hi[k]) hi[k] = x;
     }
+    if (dim == 2) G->lo[2] = 0;
     for (;;) {
         tot = 1;
         for (k = 0; k < dim; ++k) { G->g[k] = floor((hi[k] - G->lo[k]) / h) + 1; tot *= G->g[k]; }
@@ -1329,24 +1337,147 @@ GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, size_t n,
     memset(G->start, 0, (G->ncell + 1) * sizeof(uint32_t));
     for (i = 0; i < n; ++i) G->start[gmmreg__grid_cell(G, P + i * (size_t)dim) + 1]++;
     for (c = 0; c < G->ncell; ++c) G->start[c + 1] += G->start[c];
-    for (i = 0; i < n; ++i) { c = gmmreg__grid_cell(G, P + i * (size_t)dim); G->idx[G->start[c]++] = (uint32_t)i; }
+    for (i = 0; i < n; ++i) {
+        size_t q; c = gmmreg__grid_cell(G, P + i * (size_t)dim); q = G->start[c]++;
+        G->idx[q] = (uint32_t)i;
+        for (k = 0; k < 3; ++k) G->s[(size_t)k * n + q] = k < dim ? P[i * (size_t)dim + (size_t)k] : 0;
+        G->s[3 * n + q] = w[i];
+    }
     for (c = G->ncell; c > 0; --c) G->start[c] = G->start[c - 1];
     G->start[0] = 0;
 }
 
-/* neighbour cell ranges of point p: lo/hi cell coordinates per axis; returns 0 if none */
-GMMREG__PRIV int gmmreg__grid_range(const gmmreg__grid *G, const double *p, long *clo, long *chi)
+/* exp(-t) for t >= 0, lane by lane (GMMREG__VW lanes, a loop the compiler vectorises):
+   Cody & Waite range reduction t = k ln2 + r, |r| <= ln2/2 (ln2 split in a 32-bit head and a
+   tail, as in fdlibm's e_exp.c constants), exp(-r) by its Taylor polynomial of degree 12
+   (remainder < (ln2/2)^13/13! = 1.8e-16; Estrin's order), times 2^-k built in the exponent bits; k comes
+   from the rounding trick y + 1.5*2^52. t is clamped to 708 (exp(-708) = 3e-308, still
+   normal). Maximum relative error against libm's exp over [0, 708], measured in
+   tests/test_gmm_reg.c: below 1e-15 (asserted). */
+#define GMMREG__VW 8
+#ifdef __FMA__   /* fused where the target has it (ISO C modes do not contract a * b + c) */
+#  define GMMREG__MADD(a, b, c) fma(a, b, c)
+#else
+#  define GMMREG__MADD(a, b, c) ((a) * (b) + (c))
+#endif
+GMMREG__PRIV void gmmreg__expneg_v(double *e, const double *tin)
 {
-    int k;
-    for (k = 0; k < G->dim; ++k) {
-        double u = floor((p[k] - G->lo[k]) / G->h);
-        if (!(u >= -1 && u <= G->g[k])) return 0;   /* also NaN */
-        clo[k] = (long)u - 1; chi[k] = (long)u + 1;
-        if (clo[k] < 0) clo[k] = 0;
-        if (chi[k] > (long)G->g[k] - 1) chi[k] = (long)G->g[k] - 1;
+    double t[GMMREG__VW], kf[GMMREG__VW], r[GMMREG__VW]; uint64_t b[GMMREG__VW]; int l;
+    for (l = 0; l < GMMREG__VW; ++l) t[l] = tin[l] < 708.0 ? tin[l] : 708.0;
+    for (l = 0; l < GMMREG__VW; ++l) {
+        double y = t[l] * 1.4426950408889634074 + 6755399441055744.0;
+        memcpy(&b[l], &y, sizeof y);
+        kf[l] = y - 6755399441055744.0;
     }
-    for (; k < 3; ++k) { clo[k] = 0; chi[k] = 0; }
-    return 1;
+    for (l = 0; l < GMMREG__VW; ++l) r[l] = (t[l] - kf[l] * 6.93147180369123816490e-01) - kf[l] * 1.90821492927058770002e-10;
+    for (l = 0; l < GMMREG__VW; ++l) {   /* Estrin's scheme: depth 5 instead of Horner's 12 */
+        double x = -r[l], x2 = x * x, x4 = x2 * x2, x8 = x4 * x4, q, sc; uint64_t sb;
+        double p01 = GMMREG__MADD(x, 1.0, 1.0), p23 = GMMREG__MADD(x, 1.0 / 6.0, 0.5);
+        double p45 = GMMREG__MADD(x, 1.0 / 120.0, 1.0 / 24.0), p67 = GMMREG__MADD(x, 1.0 / 5040.0, 1.0 / 720.0);
+        double p89 = GMMREG__MADD(x, 1.0 / 362880.0, 1.0 / 40320.0), pab = GMMREG__MADD(x, 1.0 / 39916800.0, 1.0 / 3628800.0);
+        double q0 = GMMREG__MADD(x2, p23, p01), q1 = GMMREG__MADD(x2, p67, p45), q2 = GMMREG__MADD(x2, pab, p89);
+        double r0 = GMMREG__MADD(x4, q1, q0), r1 = GMMREG__MADD(x4, 1.0 / 479001600.0, q2);
+        q = GMMREG__MADD(x8, r1, r0);
+        sb = (uint64_t)(1023 - (int64_t)(b[l] & 0xFFFFFFFFu)) << 52;   /* 2^-k, k in [0, 1022] */
+        memcpy(&sc, &sb, sizeof sc);
+        e[l] = q * sc;
+    }
+}
+
+/* GMMREG__VW points (x, y, z, w arrays) against p: acc[l] += w e, g*[l] += w e (p - y);
+   e = exp(-|p - y|^2 is2) where |p - y|^2 <= rc2, else 0. de (may be NULL): the terms w e (p - y)
+   per lane, for the self term's scatter. */
+GMMREG__PRIV void gmmreg__gt_lanes(const double *x, const double *y, const double *z, const double *w, const double *p,
+                                   double is2, double rc2, double *acc, double *gx, double *gy, double *gz, double *de)
+{
+    double dx[GMMREG__VW], dy[GMMREG__VW], dz[GMMREG__VW], d2[GMMREG__VW], t[GMMREG__VW], e[GMMREG__VW]; int l;
+    for (l = 0; l < GMMREG__VW; ++l) {
+        dx[l] = p[0] - x[l]; dy[l] = p[1] - y[l]; dz[l] = p[2] - z[l];
+        d2[l] = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+        t[l] = d2[l] * is2;
+    }
+    gmmreg__expneg_v(e, t);
+    for (l = 0; l < GMMREG__VW; ++l) {
+        double v = d2[l] <= rc2 ? w[l] * e[l] : 0.0;
+        acc[l] += v; dx[l] *= v; dy[l] *= v; dz[l] *= v;
+        gx[l] += dx[l]; gy[l] += dy[l]; gz[l] += dz[l];
+    }
+    if (de) for (l = 0; l < GMMREG__VW; ++l) { de[l] = dx[l]; de[GMMREG__VW + l] = dy[l]; de[2 * GMMREG__VW + l] = dz[l]; }
+}
+
+/* the run [j0, j1) of G's cell-ordered points against p (see gmmreg__gt_lanes); coef != 0:
+   G->gs[j] += coef * (term of j) (the self term: each pair once, from its lower index) */
+GMMREG__PRIV void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2,
+                                 double coef, double *acc, double *gx, double *gy, double *gz)
+{
+    size_t n = G->n, j; int l;
+    const double *X = G->s, *Y = X + n, *Z = Y + n, *Wt = Z + n;
+    double de[3 * GMMREG__VW];
+    for (j = j0; j + GMMREG__VW <= j1; j += GMMREG__VW) {
+        gmmreg__gt_lanes(X + j, Y + j, Z + j, Wt + j, p, is2, rc2, acc, gx, gy, gz, coef != 0 ? de : NULL);
+        if (coef != 0) {
+            double *g0 = G->gs + j, *g1 = G->gs + n + j, *g2 = G->gs + 2 * n + j;
+            for (l = 0; l < GMMREG__VW; ++l) { g0[l] += coef * de[l]; g1[l] += coef * de[GMMREG__VW + l]; g2[l] += coef * de[2 * GMMREG__VW + l]; }
+        }
+    }
+    if (j < j1) {   /* tail, padded with weight-0 points beyond the cutoff */
+        double tx[GMMREG__VW], ty[GMMREG__VW], tz[GMMREG__VW], tw[GMMREG__VW], far = p[0] + 2 * sqrt(rc2) + 1;
+        size_t cnt = j1 - j;
+        for (l = 0; l < GMMREG__VW; ++l) {
+            int in = (size_t)l < cnt;
+            tx[l] = in ? X[j + (size_t)l] : far; ty[l] = in ? Y[j + (size_t)l] : p[1];
+            tz[l] = in ? Z[j + (size_t)l] : p[2]; tw[l] = in ? Wt[j + (size_t)l] : 0;
+        }
+        gmmreg__gt_lanes(tx, ty, tz, tw, p, is2, rc2, acc, gx, gy, gz, coef != 0 ? de : NULL);
+        if (coef != 0) for (l = 0; (size_t)l < cnt; ++l) {
+            G->gs[j + (size_t)l] += coef * de[l]; G->gs[n + j + (size_t)l] += coef * de[GMMREG__VW + l];
+            G->gs[2 * n + j + (size_t)l] += coef * de[2 * GMMREG__VW + l];
+        }
+    }
+}
+
+/* Truncated Gauss transform of p against the grid's points closer than r = sqrt(rc2) (only
+   those with cell-order position >= qmin): out[0] = sum w e, out[1..3] = sum w e (p - y).
+   Visits the rows of cells (along x) that meet the cube p +- r, skips a row whose distance to
+   p across y and z exceeds r, and trims its x extent to p_x +- sqrt(rc2 - that distance^2);
+   the cell bounds are widened by 1e-9 h so that rounding of the cell index never drops a
+   point within r. Every pair within r is summed (the same pairs as testing all of them). */
+GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, double is2, double rc2, size_t qmin,
+                                   double coef, double *out)
+{
+    double acc[GMMREG__VW], gx[GMMREG__VW], gy[GMMREG__VW], gz[GMMREG__VW], h = G->h, r = sqrt(rc2), eps = 1e-9 * G->h;
+    long lo[3] = { 0, 0, 0 }, hi[3] = { 0, 0, 0 }, a1, a2, c0, c1; int k, l;
+    for (l = 0; l < GMMREG__VW; ++l) acc[l] = gx[l] = gy[l] = gz[l] = 0;
+    out[0] = out[1] = out[2] = out[3] = 0;
+    for (k = 0; k < G->dim; ++k) {
+        double u0 = floor((p[k] - r - eps - G->lo[k]) / h), u1 = floor((p[k] + r + eps - G->lo[k]) / h);
+        if (!(u1 >= 0 && u0 <= G->g[k] - 1)) return;   /* outside the grid (also NaN) */
+        lo[k] = u0 < 0 ? 0 : (long)u0; hi[k] = u1 > G->g[k] - 1 ? (long)G->g[k] - 1 : (long)u1;
+    }
+    for (a2 = lo[2]; a2 <= hi[2]; ++a2) {
+        double dz2 = 0;
+        if (G->dim == 3) {
+            double b0 = G->lo[2] + (double)a2 * h - eps, b1 = G->lo[2] + (double)(a2 + 1) * h + eps;
+            double dz = p[2] < b0 ? b0 - p[2] : p[2] > b1 ? p[2] - b1 : 0;
+            dz2 = dz * dz;
+        }
+        for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
+            double b0 = G->lo[1] + (double)a1 * h - eps, b1 = G->lo[1] + (double)(a1 + 1) * h + eps, rem, rx, u0, u1;
+            double dy = p[1] < b0 ? b0 - p[1] : p[1] > b1 ? p[1] - b1 : 0;
+            size_t base, j0, j1;
+            rem = rc2 - dz2 - dy * dy;
+            if (rem < 0) continue;
+            rx = sqrt(rem);
+            u0 = floor((p[0] - rx - eps - G->lo[0]) / h); u1 = floor((p[0] + rx + eps - G->lo[0]) / h);
+            c0 = u0 < (double)lo[0] ? lo[0] : (long)u0; c1 = u1 > (double)hi[0] ? hi[0] : (long)u1;
+            if (c0 > c1) continue;
+            base = ((size_t)a2 * (size_t)G->g[1] + (size_t)a1) * (size_t)G->g[0];
+            j0 = G->start[base + (size_t)c0]; j1 = G->start[base + (size_t)c1 + 1];
+            if (j0 < qmin) j0 = qmin;
+            if (j0 < j1) gmmreg__gt_run(G, j0, j1, p, is2, rc2, coef, acc, gx, gy, gz);
+        }
+    }
+    for (l = 0; l < GMMREG__VW; ++l) { out[0] += acc[l]; out[1] += gx[l]; out[2] += gy[l]; out[3] += gz[l]; }
 }
 
 /* ---------------------------------------------------------------- GMM-L2 */
@@ -1469,6 +1600,44 @@ GMMREG__PRIV void gmmreg__chain(int model, int d, const double *th, const double
     for (k = 0; k < nr; ++k) { double s = 0; for (e = 0; e < d * d; ++e) s += GR[e] * dR[k][e]; g[k] = s; }
 }
 
+/* cells of size cutoff*s / GMMREG__GSUB: a finer grid wastes fewer candidates outside the
+   cutoff sphere (measured: 2 beat 1 on the 20k-point bench) */
+#define GMMREG__GSUB 2
+
+/* the truncated objective and dE/dX: the moving points in the cell order of their own grid
+   (built here, X changes every evaluation), the cross term against the fixed set's grid, the
+   self term over pairs (q, j > q) of that order, every pair closer than cutoff*s summed */
+GMMREG__PRIV double gmmreg__gmm_eval_trunc(gmmreg__gmm *c, int want_grad)
+{
+    int d = c->dim, k;
+    size_t q, m = c->m;
+    double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2, o[4], pq[3];
+    gmmreg__grid *G = &c->gX;
+    const double *S;
+    gmmreg__grid_build(G, c->X, c->wm, m, d, sqrt(c->rc2) / GMMREG__GSUB);
+    S = G->s;
+    memset(G->gs, 0, 3 * m * sizeof(double));
+    for (q = 0; q < m; ++q) {   /* cross term: -cc * GT(X, F) */
+        double wq = S[3 * m + q];
+        pq[0] = S[q]; pq[1] = S[m + q]; pq[2] = S[2 * m + q];
+        gmmreg__gt_point(&c->gF, pq, is2, c->rc2, 0, 0, o);
+        f -= cc * wq * o[0];
+        for (k = 0; k < 3; ++k) G->gs[(size_t)k * m + q] += cc * g2 * wq * o[1 + k];
+    }
+    if (c->self) {   /* GT(X, X): the m diagonal terms, twice each pair */
+        for (q = 0; q < m; ++q) f += S[3 * m + q] * S[3 * m + q];
+        for (q = 0; q < m; ++q) {
+            double wq = S[3 * m + q];
+            pq[0] = S[q]; pq[1] = S[m + q]; pq[2] = S[2 * m + q];
+            gmmreg__gt_point(G, pq, is2, c->rc2, q + 1, 2 * g2 * wq, o);
+            f += 2 * wq * o[0];
+            for (k = 0; k < 3; ++k) G->gs[(size_t)k * m + q] -= 2 * g2 * wq * o[1 + k];
+        }
+    }
+    if (want_grad) for (q = 0; q < m; ++q) for (k = 0; k < d; ++k) c->GX[(size_t)G->idx[q] * (size_t)d + (size_t)k] = G->gs[(size_t)k * m + q];
+    return f;
+}
+
 /* objective and dE/dX at the current X (already transformed) */
 GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
 {
@@ -1476,8 +1645,9 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
     size_t i, j, m = c->m, n = c->n;
     double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2;
     if (want_grad) memset(c->GX, 0, m * (size_t)d * sizeof(double));
+    if (c->trunc) return gmmreg__gmm_eval_trunc(c, want_grad);
     /* cross term: -cc * GT(X, F) */
-    if (!c->trunc) {
+    {
         for (i = 0; i < m; ++i) {
             const double *x = c->X + i * (size_t)d; double acc = 0, gx[3] = { 0, 0, 0 };
             for (j = 0; j < n; ++j) {
@@ -1490,33 +1660,11 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
             f -= cc * c->wm[i] * acc;
             if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] += cc * g2 * c->wm[i] * gx[k];
         }
-    } else {
-        for (i = 0; i < m; ++i) {
-            const double *x = c->X + i * (size_t)d; double acc = 0, gx[3] = { 0, 0, 0 };
-            long lo[3], hi[3], a0, a1, a2;
-            if (!gmmreg__grid_range(&c->gF, x, lo, hi)) continue;
-            for (a2 = lo[2]; a2 <= hi[2]; ++a2) for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
-                size_t base = d == 3 ? ((size_t)a2 * (size_t)c->gF.g[1] + (size_t)a1) * (size_t)c->gF.g[0] : (size_t)a1 * (size_t)c->gF.g[0];
-                for (a0 = lo[0]; a0 <= hi[0]; ++a0) {
-                    size_t cell = base + (size_t)a0, q;
-                    for (q = c->gF.start[cell]; q < c->gF.start[cell + 1]; ++q) {
-                        size_t jj = c->gF.idx[q]; const double *y = c->F + jj * (size_t)d; double dx[3], d2 = 0, e;
-                        for (k = 0; k < d; ++k) { dx[k] = x[k] - y[k]; d2 += dx[k] * dx[k]; }
-                        if (d2 > c->rc2) continue;
-                        e = c->wf[jj] * exp(-d2 * is2);
-                        acc += e;
-                        for (k = 0; k < d; ++k) gx[k] += e * dx[k];
-                    }
-                }
-            }
-            f -= cc * c->wm[i] * acc;
-            if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] += cc * g2 * c->wm[i] * gx[k];
-        }
     }
     if (!c->self) return f;
     /* self term GT(X, X), all ordered pairs including i = k */
     for (i = 0; i < m; ++i) f += c->wm[i] * c->wm[i];
-    if (!c->trunc) {
+    {
         for (i = 0; i < m; ++i) {
             const double *x = c->X + i * (size_t)d; double gx[3] = { 0, 0, 0 }, acc = 0;
             for (j = i + 1; j < m; ++j) {
@@ -1525,31 +1673,6 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
                 e = c->wm[j] * exp(-d2 * is2);
                 acc += e;
                 if (want_grad) for (k = 0; k < d; ++k) { gx[k] += e * dx[k]; c->GX[j * (size_t)d + (size_t)k] += 2 * g2 * c->wm[i] * e * dx[k]; }
-            }
-            f += 2 * c->wm[i] * acc;
-            if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] -= 2 * g2 * c->wm[i] * gx[k];
-        }
-    } else {
-        gmmreg__grid_build(&c->gX, c->X, m, d, sqrt(c->rc2));
-        for (i = 0; i < m; ++i) {
-            const double *x = c->X + i * (size_t)d; double gx[3] = { 0, 0, 0 }, acc = 0;
-            long lo[3], hi[3], a0, a1, a2;
-            gmmreg__grid_range(&c->gX, x, lo, hi);
-            for (a2 = lo[2]; a2 <= hi[2]; ++a2) for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
-                size_t base = d == 3 ? ((size_t)a2 * (size_t)c->gX.g[1] + (size_t)a1) * (size_t)c->gX.g[0] : (size_t)a1 * (size_t)c->gX.g[0];
-                for (a0 = lo[0]; a0 <= hi[0]; ++a0) {
-                    size_t cell = base + (size_t)a0, q;
-                    for (q = c->gX.start[cell]; q < c->gX.start[cell + 1]; ++q) {
-                        size_t jj = c->gX.idx[q]; const double *y; double dx[3], d2 = 0, e;
-                        if (jj <= i) continue;
-                        y = c->X + jj * (size_t)d;
-                        for (k = 0; k < d; ++k) { dx[k] = x[k] - y[k]; d2 += dx[k] * dx[k]; }
-                        if (d2 > c->rc2) continue;
-                        e = c->wm[jj] * exp(-d2 * is2);
-                        acc += e;
-                        if (want_grad) for (k = 0; k < d; ++k) { gx[k] += e * dx[k]; c->GX[jj * (size_t)d + (size_t)k] += 2 * g2 * c->wm[i] * e * dx[k]; }
-                    }
-                }
             }
             f += 2 * c->wm[i] * acc;
             if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] -= 2 * g2 * c->wm[i] * gx[k];
@@ -1655,8 +1778,8 @@ GMMREG__PRIV void gmmreg__gmm_layout(gmmreg__arena *a, gmmreg__gws *W, size_t m,
     W->shuf = (uint32_t *)gmmreg__take(a, mx, sizeof(uint32_t));
     W->X = (double *)gmmreg__take(a, m, d * sizeof(double));
     W->GX = (double *)gmmreg__take(a, m, d * sizeof(double));
-    gmmreg__grid_layout(a, &W->gF, n);
-    gmmreg__grid_layout(a, &W->gX, m);
+    gmmreg__grid_layout(a, &W->gF, n, 0);
+    gmmreg__grid_layout(a, &W->gX, m, 1);
     memset(&lp, 0, sizeof lp);
     W->lb_bytes = gmmreg_lbfgs_workspace_size(13, &lp);
     W->lb = gmmreg__take(a, W->lb_bytes, 1);
@@ -1751,7 +1874,7 @@ GMMREG__PRIV void gmmreg__ctx_level(gmmreg__gmm *c, gmmreg__gws *W, const gmmreg
     c->s = s; c->inv_s2 = 1 / (s * s); c->rc2 = (P->cutoff * s) * (P->cutoff * s);
     c->X = W->X; c->GX = W->GX; c->gF = W->gF; c->gX = W->gX;
     c->trunc = P->gauss == GMMREG_GAUSS_TRUNCATED || (P->gauss == GMMREG_GAUSS_AUTO && (double)m * (double)n > 4e6);
-    if (c->trunc) gmmreg__grid_build(&c->gF, c->F, n, c->dim, P->cutoff * s);
+    if (c->trunc) gmmreg__grid_build(&c->gF, c->F, c->wf, n, c->dim, P->cutoff * s / GMMREG__GSUB);
 }
 
 GMM_REG_DEF gmmreg_result gmmreg_gmm_ws(gmmreg_real *T, const gmmreg_real *moving, size_t m,

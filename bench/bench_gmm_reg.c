@@ -2,7 +2,8 @@
    vertices, rigid ICP on 10k points, and the ground-truth correspondence error of
    "GMM-L2 affine + NICP" against "ideal similarity alignment + closest point" on a synthetic
    population (examples/synth.h). Single thread. Prints wall and CPU seconds.
-   usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases) */
+   usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases)
+          build/bench_gmm_reg nicp N | gmm N [exact] | icp | population   (one case) */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -206,6 +207,10 @@ int main(int argc, char **argv)
         printf("compiler: %s, flags: -std=c99 -O3 -march=native (Makefile bench rule)\n", __VERSION__);
 #endif
     }
+    if (argc > 1 && strcmp(argv[1], "nicp") == 0) { bench_nicp(argc > 2 ? (size_t)atol(argv[2]) : 10000); return 0; }
+    if (argc > 1 && strcmp(argv[1], "gmm") == 0) { bench_gmm(argc > 2 ? (size_t)atol(argv[2]) : 2000, argc > 3 && strcmp(argv[3], "exact") == 0); return 0; }
+    if (argc > 1 && strcmp(argv[1], "icp") == 0) { bench_icp(); return 0; }
+    if (argc > 1 && strcmp(argv[1], "population") == 0) { bench_population(SYNTH_BEAN, 2500, 8); bench_population(SYNTH_BONE, 2500, 4); return 0; }
     bench_icp();
     bench_nicp(2500);
     bench_nicp(10000);
