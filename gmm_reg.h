@@ -1276,6 +1276,7 @@ GMM_REG_DEF gmmreg_result gmmreg_lbfgs_ws(double *x, size_t n, gmmreg_fn fn, voi
 }
 
 /* ---------------------------------------------------------------- Gauss transform grid */
+#define GMMREG__VW 8   /* lanes of the Gauss transform kernel (8 doubles: one AVX-512 vector) */
 /* A uniform grid over one point set, its points copied in cell order as structure-of-arrays
    (x, y, z, w; z = 0 in 2-D) so the points of consecutive cells along x are one contiguous run
    for the vector kernel below. */
@@ -1283,8 +1284,8 @@ typedef struct gmmreg__grid {
     int dim; double lo[3]; double h; double g[3]; size_t ncell, cap, n;
     uint32_t *start;   /* cap + 1 */
     uint32_t *idx;     /* n: position in cell order -> original index */
-    double *s;         /* 4n: x, y, z, w in cell order */
-    double *gs;        /* 3n (the moving set's grid only): gradient in cell order */
+    double *s;         /* 4 arrays of n + GMMREG__VW (zero padding): x, y, z, w in cell order */
+    double *gs;        /* 3 arrays of n + GMMREG__VW (the moving set's grid only): gradient in cell order */
 } gmmreg__grid;
 
 GMMREG__PRIV size_t gmmreg__grid_cap(size_t n) { return 8 * n + 64; }
@@ -1294,8 +1295,8 @@ GMMREG__PRIV void gmmreg__grid_layout(gmmreg__arena *a, gmmreg__grid *G, size_t 
     G->cap = gmmreg__grid_cap(n);
     G->start = (uint32_t *)gmmreg__take(a, G->cap + 1, sizeof(uint32_t));
     G->idx = (uint32_t *)gmmreg__take(a, n, sizeof(uint32_t));
-    G->s = (double *)gmmreg__take(a, n, 4 * sizeof(double));
-    G->gs = with_grad ? (double *)gmmreg__take(a, n, 3 * sizeof(double)) : NULL;
+    G->s = (double *)gmmreg__take(a, n + GMMREG__VW, 4 * sizeof(double));   /* + padding read by the last vector */
+    G->gs = with_grad ? (double *)gmmreg__take(a, n + GMMREG__VW, 3 * sizeof(double)) : NULL;
 }
 
 GMMREG__PRIV size_t gmmreg__grid_cell(const gmmreg__grid *G, const double *p)
@@ -1340,9 +1341,10 @@ GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, const dou
     for (i = 0; i < n; ++i) {
         size_t q; c = gmmreg__grid_cell(G, P + i * (size_t)dim); q = G->start[c]++;
         G->idx[q] = (uint32_t)i;
-        for (k = 0; k < 3; ++k) G->s[(size_t)k * n + q] = k < dim ? P[i * (size_t)dim + (size_t)k] : 0;
-        G->s[3 * n + q] = w[i];
+        for (k = 0; k < 3; ++k) G->s[(size_t)k * (n + GMMREG__VW) + q] = k < dim ? P[i * (size_t)dim + (size_t)k] : 0;
+        G->s[3 * (n + GMMREG__VW) + q] = w[i];
     }
+    for (k = 0; k < 4; ++k) for (i = n; i < n + GMMREG__VW; ++i) G->s[(size_t)k * (n + GMMREG__VW) + i] = 0;
     for (c = G->ncell; c > 0; --c) G->start[c] = G->start[c - 1];
     G->start[0] = 0;
 }
@@ -1354,87 +1356,137 @@ GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, const dou
    from the rounding trick y + 1.5*2^52. t is clamped to 708 (exp(-708) = 3e-308, still
    normal). Maximum relative error against libm's exp over [0, 708], measured in
    tests/test_gmm_reg.c: below 1e-15 (asserted). */
-#define GMMREG__VW 8
+#if defined(__GNUC__) || defined(__clang__)
+#  define GMMREG__INL static inline __attribute__((always_inline, unused))
+#else
+#  define GMMREG__INL static
+#endif
 #ifdef __FMA__   /* fused where the target has it (ISO C modes do not contract a * b + c) */
 #  define GMMREG__MADD(a, b, c) fma(a, b, c)
 #else
 #  define GMMREG__MADD(a, b, c) ((a) * (b) + (c))
 #endif
-GMMREG__PRIV void gmmreg__expneg_v(double *e, const double *tin)
+GMMREG__INL double gmmreg__expneg(double t)
 {
-    double t[GMMREG__VW], kf[GMMREG__VW], r[GMMREG__VW]; uint64_t b[GMMREG__VW]; int l;
-    for (l = 0; l < GMMREG__VW; ++l) t[l] = tin[l] < 708.0 ? tin[l] : 708.0;
-    for (l = 0; l < GMMREG__VW; ++l) {
-        double y = t[l] * 1.4426950408889634074 + 6755399441055744.0;
-        memcpy(&b[l], &y, sizeof y);
-        kf[l] = y - 6755399441055744.0;
-    }
-    for (l = 0; l < GMMREG__VW; ++l) r[l] = (t[l] - kf[l] * 6.93147180369123816490e-01) - kf[l] * 1.90821492927058770002e-10;
-    for (l = 0; l < GMMREG__VW; ++l) {   /* Estrin's scheme: depth 5 instead of Horner's 12 */
-        double x = -r[l], x2 = x * x, x4 = x2 * x2, x8 = x4 * x4, q, sc; uint64_t sb;
-        double p01 = GMMREG__MADD(x, 1.0, 1.0), p23 = GMMREG__MADD(x, 1.0 / 6.0, 0.5);
-        double p45 = GMMREG__MADD(x, 1.0 / 120.0, 1.0 / 24.0), p67 = GMMREG__MADD(x, 1.0 / 5040.0, 1.0 / 720.0);
-        double p89 = GMMREG__MADD(x, 1.0 / 362880.0, 1.0 / 40320.0), pab = GMMREG__MADD(x, 1.0 / 39916800.0, 1.0 / 3628800.0);
-        double q0 = GMMREG__MADD(x2, p23, p01), q1 = GMMREG__MADD(x2, p67, p45), q2 = GMMREG__MADD(x2, pab, p89);
-        double r0 = GMMREG__MADD(x4, q1, q0), r1 = GMMREG__MADD(x4, 1.0 / 479001600.0, q2);
-        q = GMMREG__MADD(x8, r1, r0);
-        sb = (uint64_t)(1023 - (int64_t)(b[l] & 0xFFFFFFFFu)) << 52;   /* 2^-k, k in [0, 1022] */
-        memcpy(&sc, &sb, sizeof sc);
-        e[l] = q * sc;
-    }
+    double y, kf, r, x, x2, x4, x8, q, sc, p01, p23, p45, p67, p89, pab, q0, q1, q2, r0, r1; uint64_t b, sb;
+    t = t < 708.0 ? t : 708.0;
+    y = t * 1.4426950408889634074 + 6755399441055744.0;
+    memcpy(&b, &y, sizeof y);
+    kf = y - 6755399441055744.0;
+    r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10;
+    /* Estrin's scheme: depth 5 instead of Horner's 12 */
+    x = -r; x2 = x * x; x4 = x2 * x2; x8 = x4 * x4;
+    p01 = GMMREG__MADD(x, 1.0, 1.0); p23 = GMMREG__MADD(x, 1.0 / 6.0, 0.5);
+    p45 = GMMREG__MADD(x, 1.0 / 120.0, 1.0 / 24.0); p67 = GMMREG__MADD(x, 1.0 / 5040.0, 1.0 / 720.0);
+    p89 = GMMREG__MADD(x, 1.0 / 362880.0, 1.0 / 40320.0); pab = GMMREG__MADD(x, 1.0 / 39916800.0, 1.0 / 3628800.0);
+    q0 = GMMREG__MADD(x2, p23, p01); q1 = GMMREG__MADD(x2, p67, p45); q2 = GMMREG__MADD(x2, pab, p89);
+    r0 = GMMREG__MADD(x4, q1, q0); r1 = GMMREG__MADD(x4, 1.0 / 479001600.0, q2);
+    q = GMMREG__MADD(x8, r1, r0);
+    sb = (uint64_t)(1023 - (int64_t)(b & 0xFFFFFFFFu)) << 52;   /* 2^-k, k in [0, 1022] */
+    memcpy(&sc, &sb, sizeof sc);
+    return q * sc;
 }
 
-/* GMMREG__VW points (x, y, z, w arrays) against p: acc[l] += w e, g*[l] += w e (p - y);
-   e = exp(-|p - y|^2 is2) where |p - y|^2 <= rc2, else 0. de (may be NULL): the terms w e (p - y)
-   per lane, for the self term's scatter. */
-GMMREG__PRIV void gmmreg__gt_lanes(const double *x, const double *y, const double *z, const double *w, const double *p,
-                                   double is2, double rc2, double *acc, double *gx, double *gy, double *gz, double *de)
+/* one term of the Gauss transform: w exp(-|p - y|^2 is2) if |p - y|^2 <= rc2, else 0; d: p - y
+   on input, times the term on output */
+GMMREG__INL double gmmreg__gt_term(const double *p, double x, double y, double z, double w, double is2, double rc2,
+                                   double *dx, double *dy, double *dz)
 {
-    double dx[GMMREG__VW], dy[GMMREG__VW], dz[GMMREG__VW], d2[GMMREG__VW], t[GMMREG__VW], e[GMMREG__VW]; int l;
-    for (l = 0; l < GMMREG__VW; ++l) {
-        dx[l] = p[0] - x[l]; dy[l] = p[1] - y[l]; dz[l] = p[2] - z[l];
-        d2[l] = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
-        t[l] = d2[l] * is2;
-    }
-    gmmreg__expneg_v(e, t);
-    for (l = 0; l < GMMREG__VW; ++l) {
-        double v = d2[l] <= rc2 ? w[l] * e[l] : 0.0;
-        acc[l] += v; dx[l] *= v; dy[l] *= v; dz[l] *= v;
-        gx[l] += dx[l]; gy[l] += dy[l]; gz[l] += dz[l];
-    }
-    if (de) for (l = 0; l < GMMREG__VW; ++l) { de[l] = dx[l]; de[GMMREG__VW + l] = dy[l]; de[2 * GMMREG__VW + l] = dz[l]; }
+    double ax = p[0] - x, ay = p[1] - y, az = p[2] - z, d2 = ax * ax + ay * ay + az * az, e, v;
+    e = gmmreg__expneg(d2 * is2);
+    v = d2 <= rc2 ? w * e : 0.0;
+    *dx = ax * v; *dy = ay * v; *dz = az * v;
+    return v;
 }
 
-/* the run [j0, j1) of G's cell-ordered points against p (see gmmreg__gt_lanes); coef != 0:
-   G->gs[j] += coef * (term of j) (the self term: each pair once, from its lower index) */
-GMMREG__PRIV void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2,
-                                 double coef, double *acc, double *gx, double *gy, double *gz)
+/* the run [j0, j1) of G's cell-ordered points against p into the lane accumulators a (4 x
+   GMMREG__VW: sum of the terms, sum of the terms times (p - y) per axis); coef != 0:
+   G->gs[j] += coef * term (p - y) (the self term: each pair once, from its lower index).
+   GMMREG__VW lanes at a time, each lane its own accumulators (a loop the compiler vectorises
+   without reassociating sums); the last vector reads on past j1 into the arrays' padding and
+   masks those lanes to 0. */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER)
+/* The same with GCC/Clang vector extensions (8 doubles; the compiler lowers them to the
+   target's registers: one zmm with AVX-512, two ymm with AVX2, four xmm with SSE2), each
+   lane the scalar steps of gmmreg__expneg / gmmreg__gt_term. */
+#define GMMREG__SIMD_NAME "vector extensions, 8 doubles"
+typedef double gmmreg__vd __attribute__((vector_size(8 * GMMREG__VW)));
+typedef int64_t gmmreg__vi __attribute__((vector_size(8 * GMMREG__VW)));
+#  if defined(__clang__)
+#    define GMMREG__CONTRACT
+#  else
+#    define GMMREG__CONTRACT __attribute__((optimize("fp-contract=fast")))
+#  endif
+GMMREG__PRIV GMMREG__CONTRACT void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2,
+                                                  double rc2, double coef, double *a)
+{
+    const gmmreg__vi lane = { 0, 1, 2, 3, 4, 5, 6, 7 };
+    const gmmreg__vd zero = { 0, 0, 0, 0, 0, 0, 0, 0 };
+    size_t n = G->n, ld = n + GMMREG__VW, j;
+    const double *X = G->s, *Y = X + ld, *Z = Y + ld, *Wt = Z + ld;
+    gmmreg__vd A0, A1, A2, A3, px = zero + p[0], py = zero + p[1], pz = zero + p[2];
+    memcpy(&A0, a, sizeof A0); memcpy(&A1, a + GMMREG__VW, sizeof A1);
+    memcpy(&A2, a + 2 * GMMREG__VW, sizeof A2); memcpy(&A3, a + 3 * GMMREG__VW, sizeof A3);
+    for (j = j0; j < j1; j += GMMREG__VW) {
+        gmmreg__vd x, y, z, w, dx, dy, dz, d2, t, yv, kf, r, u, u2, u4, u8, q, v;
+        gmmreg__vi big, keep, sb;
+        memcpy(&x, X + j, sizeof x); memcpy(&y, Y + j, sizeof y); memcpy(&z, Z + j, sizeof z); memcpy(&w, Wt + j, sizeof w);
+        dx = px - x; dy = py - y; dz = pz - z;
+        d2 = dx * dx + dy * dy + dz * dz;
+        t = d2 * is2;
+        big = t > 708.0;
+        t = (gmmreg__vd)(((gmmreg__vi)t & ~big) | ((gmmreg__vi)(zero + 708.0) & big));
+        yv = t * 1.4426950408889634074 + 6755399441055744.0;
+        kf = yv - 6755399441055744.0;
+        r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10;
+        u = -r; u2 = u * u; u4 = u2 * u2; u8 = u4 * u4;
+        q = ((u * 1.0 + 1.0) + u2 * (u * (1.0 / 6.0) + 0.5))
+          + u4 * ((u * (1.0 / 120.0) + 1.0 / 24.0) + u2 * (u * (1.0 / 5040.0) + 1.0 / 720.0))
+          + u8 * (((u * (1.0 / 362880.0) + 1.0 / 40320.0) + u2 * (u * (1.0 / 39916800.0) + 1.0 / 3628800.0)) + u4 * (1.0 / 479001600.0));
+        sb = (1023 - ((gmmreg__vi)yv & 0xFFFFFFFF)) << 52;
+        keep = (d2 <= rc2) & ((lane + (int64_t)j) < (int64_t)j1);
+        v = (gmmreg__vd)((gmmreg__vi)(w * (q * (gmmreg__vd)sb)) & keep);
+        dx *= v; dy *= v; dz *= v;
+        A0 += v; A1 += dx; A2 += dy; A3 += dz;
+        if (coef != 0) {
+            double *g0 = G->gs + j, *g1 = g0 + ld, *g2 = g1 + ld; gmmreg__vd h0, h1, h2;
+            memcpy(&h0, g0, sizeof h0); memcpy(&h1, g1, sizeof h1); memcpy(&h2, g2, sizeof h2);
+            h0 += coef * dx; h1 += coef * dy; h2 += coef * dz;
+            memcpy(g0, &h0, sizeof h0); memcpy(g1, &h1, sizeof h1); memcpy(g2, &h2, sizeof h2);
+        }
+    }
+    memcpy(a, &A0, sizeof A0); memcpy(a + GMMREG__VW, &A1, sizeof A1);
+    memcpy(a + 2 * GMMREG__VW, &A2, sizeof A2); memcpy(a + 3 * GMMREG__VW, &A3, sizeof A3);
+}
+#else
+#define GMMREG__SIMD_NAME "scalar lanes"
+GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2,
+                                double coef, double *a)
 {
     size_t n = G->n, j; int l;
-    const double *X = G->s, *Y = X + n, *Z = Y + n, *Wt = Z + n;
-    double de[3 * GMMREG__VW];
-    for (j = j0; j + GMMREG__VW <= j1; j += GMMREG__VW) {
-        gmmreg__gt_lanes(X + j, Y + j, Z + j, Wt + j, p, is2, rc2, acc, gx, gy, gz, coef != 0 ? de : NULL);
-        if (coef != 0) {
-            double *g0 = G->gs + j, *g1 = G->gs + n + j, *g2 = G->gs + 2 * n + j;
-            for (l = 0; l < GMMREG__VW; ++l) { g0[l] += coef * de[l]; g1[l] += coef * de[GMMREG__VW + l]; g2[l] += coef * de[2 * GMMREG__VW + l]; }
+    const double *X = G->s, *Y = X + n + GMMREG__VW, *Z = Y + n + GMMREG__VW, *Wt = Z + n + GMMREG__VW;
+    double tx[GMMREG__VW], ty[GMMREG__VW], tz[GMMREG__VW];
+    if (coef == 0) {
+        for (j = j0; j < j1; j += GMMREG__VW) for (l = 0; l < GMMREG__VW; ++l) {
+            double dx, dy, dz, v = gmmreg__gt_term(p, X[j + (size_t)l], Y[j + (size_t)l], Z[j + (size_t)l],
+                                                   j + (size_t)l < j1 ? Wt[j + (size_t)l] : 0.0, is2, rc2, &dx, &dy, &dz);
+            a[l] += v; a[GMMREG__VW + l] += dx; a[2 * GMMREG__VW + l] += dy; a[3 * GMMREG__VW + l] += dz;
         }
-    }
-    if (j < j1) {   /* tail, padded with weight-0 points beyond the cutoff */
-        double tx[GMMREG__VW], ty[GMMREG__VW], tz[GMMREG__VW], tw[GMMREG__VW], far = p[0] + 2 * sqrt(rc2) + 1;
-        size_t cnt = j1 - j;
-        for (l = 0; l < GMMREG__VW; ++l) {
-            int in = (size_t)l < cnt;
-            tx[l] = in ? X[j + (size_t)l] : far; ty[l] = in ? Y[j + (size_t)l] : p[1];
-            tz[l] = in ? Z[j + (size_t)l] : p[2]; tw[l] = in ? Wt[j + (size_t)l] : 0;
-        }
-        gmmreg__gt_lanes(tx, ty, tz, tw, p, is2, rc2, acc, gx, gy, gz, coef != 0 ? de : NULL);
-        if (coef != 0) for (l = 0; (size_t)l < cnt; ++l) {
-            G->gs[j + (size_t)l] += coef * de[l]; G->gs[n + j + (size_t)l] += coef * de[GMMREG__VW + l];
-            G->gs[2 * n + j + (size_t)l] += coef * de[2 * GMMREG__VW + l];
+    } else {
+        double *g0 = G->gs, *g1 = G->gs + n + GMMREG__VW, *g2 = g1 + n + GMMREG__VW;
+        for (j = j0; j < j1; j += GMMREG__VW) {
+            for (l = 0; l < GMMREG__VW; ++l) {
+                double dx, dy, dz, v = gmmreg__gt_term(p, X[j + (size_t)l], Y[j + (size_t)l], Z[j + (size_t)l],
+                                                       j + (size_t)l < j1 ? Wt[j + (size_t)l] : 0.0, is2, rc2, &dx, &dy, &dz);
+                a[l] += v; a[GMMREG__VW + l] += dx; a[2 * GMMREG__VW + l] += dy; a[3 * GMMREG__VW + l] += dz;
+                tx[l] = dx; ty[l] = dy; tz[l] = dz;
+            }
+            for (l = 0; l < GMMREG__VW; ++l) { g0[j + (size_t)l] += coef * tx[l]; g1[j + (size_t)l] += coef * ty[l]; g2[j + (size_t)l] += coef * tz[l]; }
         }
     }
 }
+
+#endif
 
 /* Truncated Gauss transform of p against the grid's points closer than r = sqrt(rc2) (only
    those with cell-order position >= qmin): out[0] = sum w e, out[1..3] = sum w e (p - y).
@@ -1445,10 +1497,10 @@ GMMREG__PRIV void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, co
 GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, double is2, double rc2, size_t qmin,
                                    double coef, double *out)
 {
-    double acc[GMMREG__VW], gx[GMMREG__VW], gy[GMMREG__VW], gz[GMMREG__VW], h = G->h, r = sqrt(rc2), eps = 1e-9 * G->h;
+    double h = G->h, r = sqrt(rc2), eps = 1e-9 * G->h, a[4 * GMMREG__VW];
     long lo[3] = { 0, 0, 0 }, hi[3] = { 0, 0, 0 }, a1, a2, c0, c1; int k, l;
-    for (l = 0; l < GMMREG__VW; ++l) acc[l] = gx[l] = gy[l] = gz[l] = 0;
     out[0] = out[1] = out[2] = out[3] = 0;
+    for (l = 0; l < 4 * GMMREG__VW; ++l) a[l] = 0;
     for (k = 0; k < G->dim; ++k) {
         double u0 = floor((p[k] - r - eps - G->lo[k]) / h), u1 = floor((p[k] + r + eps - G->lo[k]) / h);
         if (!(u1 >= 0 && u0 <= G->g[k] - 1)) return;   /* outside the grid (also NaN) */
@@ -1474,10 +1526,10 @@ GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, doubl
             base = ((size_t)a2 * (size_t)G->g[1] + (size_t)a1) * (size_t)G->g[0];
             j0 = G->start[base + (size_t)c0]; j1 = G->start[base + (size_t)c1 + 1];
             if (j0 < qmin) j0 = qmin;
-            if (j0 < j1) gmmreg__gt_run(G, j0, j1, p, is2, rc2, coef, acc, gx, gy, gz);
+            if (j0 < j1) gmmreg__gt_run(G, j0, j1, p, is2, rc2, coef, a);
         }
     }
-    for (l = 0; l < GMMREG__VW; ++l) { out[0] += acc[l]; out[1] += gx[l]; out[2] += gy[l]; out[3] += gz[l]; }
+    for (l = 0; l < GMMREG__VW; ++l) { out[0] += a[l]; out[1] += a[GMMREG__VW + l]; out[2] += a[2 * GMMREG__VW + l]; out[3] += a[3 * GMMREG__VW + l]; }
 }
 
 /* ---------------------------------------------------------------- GMM-L2 */
@@ -1600,9 +1652,10 @@ GMMREG__PRIV void gmmreg__chain(int model, int d, const double *th, const double
     for (k = 0; k < nr; ++k) { double s = 0; for (e = 0; e < d * d; ++e) s += GR[e] * dR[k][e]; g[k] = s; }
 }
 
-/* cells of size cutoff*s / GMMREG__GSUB: a finer grid wastes fewer candidates outside the
-   cutoff sphere (measured: 2 beat 1 on the 20k-point bench) */
-#define GMMREG__GSUB 2
+/* cells of size cutoff*s / GMMREG__GSUB. A finer grid wastes fewer candidates outside the
+   cutoff sphere but makes shorter runs; measured on the 20k-point bench (AVX-512, vector
+   kernel): 1 took 1.37 s, 2 1.50 s, 3 2.0 s. */
+#define GMMREG__GSUB 1
 
 /* the truncated objective and dE/dX: the moving points in the cell order of their own grid
    (built here, X changes every evaluation), the cross term against the fixed set's grid, the
@@ -1610,31 +1663,31 @@ GMMREG__PRIV void gmmreg__chain(int model, int d, const double *th, const double
 GMMREG__PRIV double gmmreg__gmm_eval_trunc(gmmreg__gmm *c, int want_grad)
 {
     int d = c->dim, k;
-    size_t q, m = c->m;
+    size_t q, m = c->m, ld = m + GMMREG__VW;
     double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2, o[4], pq[3];
     gmmreg__grid *G = &c->gX;
     const double *S;
     gmmreg__grid_build(G, c->X, c->wm, m, d, sqrt(c->rc2) / GMMREG__GSUB);
     S = G->s;
-    memset(G->gs, 0, 3 * m * sizeof(double));
+    memset(G->gs, 0, 3 * ld * sizeof(double));
     for (q = 0; q < m; ++q) {   /* cross term: -cc * GT(X, F) */
-        double wq = S[3 * m + q];
-        pq[0] = S[q]; pq[1] = S[m + q]; pq[2] = S[2 * m + q];
+        double wq = S[3 * ld + q];
+        pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
         gmmreg__gt_point(&c->gF, pq, is2, c->rc2, 0, 0, o);
         f -= cc * wq * o[0];
-        for (k = 0; k < 3; ++k) G->gs[(size_t)k * m + q] += cc * g2 * wq * o[1 + k];
+        for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] += cc * g2 * wq * o[1 + k];
     }
     if (c->self) {   /* GT(X, X): the m diagonal terms, twice each pair */
-        for (q = 0; q < m; ++q) f += S[3 * m + q] * S[3 * m + q];
+        for (q = 0; q < m; ++q) f += S[3 * ld + q] * S[3 * ld + q];
         for (q = 0; q < m; ++q) {
-            double wq = S[3 * m + q];
-            pq[0] = S[q]; pq[1] = S[m + q]; pq[2] = S[2 * m + q];
+            double wq = S[3 * ld + q];
+            pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
             gmmreg__gt_point(G, pq, is2, c->rc2, q + 1, 2 * g2 * wq, o);
             f += 2 * wq * o[0];
-            for (k = 0; k < 3; ++k) G->gs[(size_t)k * m + q] -= 2 * g2 * wq * o[1 + k];
+            for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] -= 2 * g2 * wq * o[1 + k];
         }
     }
-    if (want_grad) for (q = 0; q < m; ++q) for (k = 0; k < d; ++k) c->GX[(size_t)G->idx[q] * (size_t)d + (size_t)k] = G->gs[(size_t)k * m + q];
+    if (want_grad) for (q = 0; q < m; ++q) for (k = 0; k < d; ++k) c->GX[(size_t)G->idx[q] * (size_t)d + (size_t)k] = G->gs[(size_t)k * ld + q];
     return f;
 }
 

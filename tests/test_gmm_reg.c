@@ -363,9 +363,9 @@ static void test_gradient_fd(void **state)
         memset(&c, 0, sizeof c);
         c.dim = d; c.model = model; c.self = model != GMMREG_RIGID; c.m = m; c.n = n; c.M = M; c.wm = wm; c.F = F; c.wf = wf;
         c.s = 0.3; c.inv_s2 = 1 / (0.3 * 0.3); c.rc2 = (6 * 0.3) * (6 * 0.3); c.X = X; c.GX = GX; c.trunc = trunc;
-        gmmreg__arena_init(&a, NULL, 0); gmmreg__grid_layout(&a, &c.gF, n); gmmreg__grid_layout(&a, &c.gX, m); sz = gmmreg__arena_size(&a);
-        ws = malloc(sz); gmmreg__arena_init(&a, ws, sz); gmmreg__grid_layout(&a, &c.gF, n); gmmreg__grid_layout(&a, &c.gX, m);
-        if (trunc) gmmreg__grid_build(&c.gF, F, n, d, sqrt(c.rc2));
+        gmmreg__arena_init(&a, NULL, 0); gmmreg__grid_layout(&a, &c.gF, n, 0); gmmreg__grid_layout(&a, &c.gX, m, 1); sz = gmmreg__arena_size(&a);
+        ws = malloc(sz); gmmreg__arena_init(&a, ws, sz); gmmreg__grid_layout(&a, &c.gF, n, 0); gmmreg__grid_layout(&a, &c.gX, m, 1);
+        if (trunc) gmmreg__grid_build(&c.gF, F, wf, n, d, sqrt(c.rc2) / GMMREG__GSUB);
         gmmreg__params_init(model, d, th);
         for (k = 0; k < np; ++k) th[k] += 0.2 * tu_rng_normal(&s);
         gmmreg__gmm_fn(&c, th, g, np);
@@ -495,6 +495,19 @@ static void test_gmm_partial(void **state)
     }
 }
 
+/* the truncated transform's exp(-t): relative error against libm over [0, 708] below 1e-15 */
+static void test_expneg(void **state)
+{
+    double t, maxr = 0;
+    (void)state;
+    for (t = 0; t <= 708; t += 0.000713) {
+        double e = gmmreg__expneg(t), x = exp(-t), r = fabs(e - x) / x;
+        if (r > maxr) maxr = r;
+    }
+    print_message("expneg: max relative error %.3g over [0, 708]\n", maxr);
+    assert_true(maxr < 1e-15);
+}
+
 /* truncated transform agrees with the exact one within the stated bound */
 static void test_gmm_truncated(void **state)
 {
@@ -515,6 +528,12 @@ static void test_gmm_truncated(void **state)
         p.cutoff = 2;
         assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
         assert_true(fabs(f1 - f2) <= 3 * exp(-4.0));
+        /* a cutoff beyond every pair: the truncated kernel (its own exp) = the exact sum to
+           rounding; the terms sum to at most 3 (weights sum to 1) */
+        p.cutoff = 40;
+        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
+        if (fabs(f1 - f2) > 3e-14) print_error("scale %g: truncated (cutoff 40) %.17g exact %.17g\n", scales[k], f2, f1);
+        assert_true(fabs(f1 - f2) <= 3e-14);
     }
     p.cutoff = 0;
     p.gauss = GMMREG_GAUSS_EXACT; assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
@@ -822,6 +841,7 @@ int main(void)
         cmocka_unit_test(test_gmm_noise),
         cmocka_unit_test(test_gmm_outliers),
         cmocka_unit_test(test_gmm_partial),
+        cmocka_unit_test(test_expneg),
         cmocka_unit_test(test_gmm_truncated),
         cmocka_unit_test(test_gmm_weights),
         cmocka_unit_test(test_nicp),
