@@ -2043,8 +2043,9 @@ GMM_REG_DEF gmmreg_result gmmreg_gmm_objective_ws(double *objective, const gmmre
 typedef struct gmmreg__nws {
     double *V;        /* source, normalised, 3n */
     double *X, *Xp;   /* 4n x 3 (vertex-major 4x3 blocks) */
-    double *B;        /* 16 per vertex: diagonal block */
-    double *Pi;       /* 16 per vertex: its inverse (block Jacobi) */
+    double *K;        /* 10 per vertex: the diagonal block B_i = D_i + c_i v v^T as D_i (4),
+                         1/D_i (4), c_i, c_i / (1 + c_i v^T D_i^-1 v) (its inverse by
+                         Sherman-Morrison, the block-Jacobi preconditioner) */
     double *Rh, *Rs, *Z, *Pd, *Q;   /* CG vectors, 12 per vertex */
     double *U;        /* 3n closest points */
     double *w;        /* n data weights */
@@ -2067,8 +2068,7 @@ GMMREG__PRIV void gmmreg__nicp_layout(gmmreg__arena *a, gmmreg__nws *W, size_t n
     W->V = (double *)gmmreg__take(a, nsv, 3 * sizeof(double));
     W->X = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Xp = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
-    W->B = (double *)gmmreg__take(a, nsv, 16 * sizeof(double));
-    W->Pi = (double *)gmmreg__take(a, nsv, 16 * sizeof(double));
+    W->K = (double *)gmmreg__take(a, nsv, 10 * sizeof(double));
     W->Rh = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Rs = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Z = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
@@ -2116,82 +2116,170 @@ GMMREG__PRIV void gmmreg__sort_u64(uint64_t *a, size_t n)
     }
 }
 
-/* 4x4 SPD inverse via Cholesky; returns 0 if not SPD */
-GMMREG__PRIV int gmmreg__inv4(const double *B, double *Pinv)
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER)
+/* The NICP kernels with vector extensions: a vertex's 12 entries X[4 rows][3 columns] as three
+   vectors of 4 doubles; entry l of vector j is row (4j + l) / 3, column (4j + l) % 3. */
+#define GMMREG__NICP_VEC 1
+typedef double gmmreg__v4 __attribute__((vector_size(32)));
+GMMREG__INL gmmreg__v4 gmmreg__ld4(const double *p) { gmmreg__v4 v; memcpy(&v, p, sizeof v); return v; }
+GMMREG__INL void gmmreg__st4(double *p, gmmreg__v4 v) { memcpy(p, &v, sizeof v); }
+/* per-row values a[4] spread over the three vectors; per-column values c[3] likewise */
+GMMREG__INL void gmmreg__rows4(const double *a, gmmreg__v4 *o)
 {
-    int c, k;
-    for (c = 0; c < 4; ++c) {
-        double A[16], b[4];
-        memcpy(A, B, sizeof A);
-        for (k = 0; k < 4; ++k) b[k] = (k == c);
-        if (!gmmreg__chol_solve(A, b, 4)) return 0;
-        for (k = 0; k < 4; ++k) Pinv[k * 4 + c] = b[k];
-    }
-    return 1;
+    gmmreg__v4 o0 = { a[0], a[0], a[0], a[1] }, o1 = { a[1], a[1], a[2], a[2] }, o2 = { a[2], a[3], a[3], a[3] };
+    o[0] = o0; o[1] = o1; o[2] = o2;
+}
+GMMREG__INL void gmmreg__cols4(const double *c, gmmreg__v4 *o)
+{
+    gmmreg__v4 o0 = { c[0], c[1], c[2], c[0] }, o1 = { c[1], c[2], c[0], c[1] }, o2 = { c[2], c[0], c[1], c[2] };
+    o[0] = o0; o[1] = o1; o[2] = o2;
+}
+/* column sums of the three vectors */
+GMMREG__INL void gmmreg__colsum4(const gmmreg__v4 *A, double *c)
+{
+    c[0] = (A[0][0] + A[0][3]) + (A[1][2] + A[2][1]);
+    c[1] = (A[0][1] + A[1][0]) + (A[1][3] + A[2][2]);
+    c[2] = (A[0][2] + A[1][1]) + (A[2][0] + A[2][3]);
 }
 
-/* Y = K X for the NICP system: Y_i = B_i X_i - a2 G2 sum_j X_j */
-GMMREG__PRIV void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y)
+GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y, double *pq)
 {
-    size_t i, q; int r, k;
+    size_t i, q; int j;
     double ag[4];
-    for (r = 0; r < 4; ++r) ag[r] = a2 * g2[r];
+    gmmreg__v4 AG[3], acc[3], zero = { 0, 0, 0, 0 };
+    for (j = 0; j < 4; ++j) ag[j] = a2 * g2[j];
+    gmmreg__rows4(ag, AG);
+    acc[0] = acc[1] = acc[2] = zero;
     for (i = 0; i < n; ++i) {
-        const double *B = W->B + 16 * i, *x = X + 12 * i; double *y = Y + 12 * i, s[12] = { 0 };
-        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) { const double *xj = X + 12 * (size_t)W->adj[q]; for (k = 0; k < 12; ++k) s[k] += xj[k]; }
-        for (r = 0; r < 4; ++r) {
-            double v0 = 0, v1 = 0, v2 = 0;
-            for (k = 0; k < 4; ++k) { double b = B[r * 4 + k]; v0 += b * x[k * 3]; v1 += b * x[k * 3 + 1]; v2 += b * x[k * 3 + 2]; }
-            y[r * 3] = v0 - ag[r] * s[r * 3]; y[r * 3 + 1] = v1 - ag[r] * s[r * 3 + 1]; y[r * 3 + 2] = v2 - ag[r] * s[r * 3 + 2];
+        const double *K = W->K + 10 * i, *v = W->V + 3 * i, *x = X + 12 * i; double *y = Y + 12 * i, vx[3], v4[4];
+        gmmreg__v4 S0 = zero, S1 = zero, S2 = zero, x0 = gmmreg__ld4(x), x1 = gmmreg__ld4(x + 4), x2 = gmmreg__ld4(x + 8), KR[3], VR[3], VC[3], y0, y1, y2;
+        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) {
+            const double *xj = X + 12 * (size_t)W->adj[q];
+            S0 += gmmreg__ld4(xj); S1 += gmmreg__ld4(xj + 4); S2 += gmmreg__ld4(xj + 8);
         }
+        v4[0] = v[0]; v4[1] = v[1]; v4[2] = v[2]; v4[3] = 1;
+        for (j = 0; j < 3; ++j) vx[j] = K[8] * (v4[0] * x[j] + v4[1] * x[3 + j] + v4[2] * x[6 + j] + x[9 + j]);
+        gmmreg__rows4(K, KR); gmmreg__rows4(v4, VR); gmmreg__cols4(vx, VC);
+        y0 = KR[0] * x0 + VR[0] * VC[0] - AG[0] * S0;
+        y1 = KR[1] * x1 + VR[1] * VC[1] - AG[1] * S1;
+        y2 = KR[2] * x2 + VR[2] * VC[2] - AG[2] * S2;
+        gmmreg__st4(y, y0); gmmreg__st4(y + 4, y1); gmmreg__st4(y + 8, y2);
+        acc[0] += x0 * y0; acc[1] += x1 * y1; acc[2] += x2 * y2;
     }
+    gmmreg__colsum4(acc, pq);
 }
+
+/* z = B_i^-1 r (Sherman-Morrison, see the scalar gmmreg__nicp_prec1 below) */
+GMMREG__INL void gmmreg__nicp_prec4(const double *K, const double *v, const gmmreg__v4 *r, const double *rs, gmmreg__v4 *z)
+{
+    double u[4], t[3]; int k; gmmreg__v4 DR[3], UR[3], TC[3];
+    u[0] = K[4] * v[0]; u[1] = K[5] * v[1]; u[2] = K[6] * v[2]; u[3] = K[7];
+    for (k = 0; k < 3; ++k) t[k] = K[9] * (u[0] * rs[k] + u[1] * rs[3 + k] + u[2] * rs[6 + k] + u[3] * rs[9 + k]);
+    gmmreg__rows4(K + 4, DR); gmmreg__rows4(u, UR); gmmreg__cols4(t, TC);
+    for (k = 0; k < 3; ++k) z[k] = DR[k] * r[k] - UR[k] * TC[k];
+}
+
+/* one CG step's vertex pass: X += al P, R -= al Q, Z = M R; rr, rz per column */
+GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al, double *X, const double *P,
+                                                       const double *Q, double *R, double *Z, double *rr, double *rz)
+{
+    size_t i; int k; gmmreg__v4 AL[3], arr[3], arz[3], zero = { 0, 0, 0, 0 };
+    gmmreg__cols4(al, AL);
+    for (k = 0; k < 3; ++k) arr[k] = arz[k] = zero;
+    for (i = 0; i < n; ++i) {
+        double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
+        gmmreg__v4 rv[3], zv[3];
+        for (k = 0; k < 3; ++k) {
+            gmmreg__st4(x + 4 * k, gmmreg__ld4(x + 4 * k) + AL[k] * gmmreg__ld4(pp + 4 * k));
+            rv[k] = gmmreg__ld4(r + 4 * k) - AL[k] * gmmreg__ld4(q + 4 * k);
+            gmmreg__st4(r + 4 * k, rv[k]);
+            arr[k] += rv[k] * rv[k];
+        }
+        gmmreg__nicp_prec4(W->K + 10 * i, W->V + 3 * i, rv, r, zv);
+        for (k = 0; k < 3; ++k) { gmmreg__st4(z + 4 * k, zv[k]); arz[k] += rv[k] * zv[k]; }
+    }
+    gmmreg__colsum4(arr, rr); gmmreg__colsum4(arz, rz);
+}
+#else
+/* Y = K X for the NICP system, Y_i = B_i X_i - a2 G2 sum_j X_j with B_i = D_i + c_i v v^T
+   (v = [v_i 1]) formed from W->K, never stored as 4x4; pq[c] = sum X.Y per column (the CG
+   step's p^T K p). The 12 entries of a vertex (4 rows x 3 columns) are one loop of 12, which
+   the compiler vectorises. */
+GMMREG__PRIV void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y, double *pq)
+{
+    size_t i, q; int k;
+    double ag[12], acc[12];
+    for (k = 0; k < 12; ++k) { ag[k] = a2 * g2[k / 3]; acc[k] = 0; }
+    for (i = 0; i < n; ++i) {
+        const double *K = W->K + 10 * i, *v = W->V + 3 * i, *x = X + 12 * i; double *y = Y + 12 * i, s[12], vx[3], v4[4];
+        for (k = 0; k < 12; ++k) s[k] = 0;
+        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) { const double *xj = X + 12 * (size_t)W->adj[q]; for (k = 0; k < 12; ++k) s[k] += xj[k]; }
+        v4[0] = v[0]; v4[1] = v[1]; v4[2] = v[2]; v4[3] = 1;
+        for (k = 0; k < 3; ++k) vx[k] = K[8] * (v4[0] * x[k] + v4[1] * x[3 + k] + v4[2] * x[6 + k] + x[9 + k]);
+        for (k = 0; k < 12; ++k) { y[k] = K[k / 3] * x[k] + v4[k / 3] * vx[k % 3] - ag[k] * s[k]; acc[k] += x[k] * y[k]; }
+    }
+    for (k = 0; k < 3; ++k) pq[k] = acc[k] + acc[3 + k] + acc[6 + k] + acc[9 + k];
+}
+
+#endif
+
+/* z = B_i^-1 r for one vertex (block Jacobi), by Sherman-Morrison:
+   (D + c v v^T)^-1 r = D^-1 r - c/(1 + c v^T D^-1 v) (D^-1 v) (v^T D^-1 r) */
+GMMREG__INL void gmmreg__nicp_prec1(const double *K, const double *v, const double *r, double *z)
+{
+    double u[4], t[3]; int k;
+    u[0] = K[4] * v[0]; u[1] = K[5] * v[1]; u[2] = K[6] * v[2]; u[3] = K[7];
+    for (k = 0; k < 3; ++k) t[k] = K[9] * (u[0] * r[k] + u[1] * r[3 + k] + u[2] * r[6 + k] + u[3] * r[9 + k]);
+    for (k = 0; k < 12; ++k) z[k] = K[4 + k / 3] * r[k] - u[k / 3] * t[k % 3];
+}
+
+#ifndef GMMREG__NICP_VEC
+GMMREG__PRIV void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al3, double *X, const double *P,
+                                      const double *Q, double *R, double *Z, double *rr, double *rz)
+{
+    size_t i; int k; double al[12], a_rr[12], a_rz[12];
+    for (k = 0; k < 12; ++k) { al[k] = al3[k % 3]; a_rr[k] = a_rz[k] = 0; }
+    for (i = 0; i < n; ++i) {
+        double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
+        for (k = 0; k < 12; ++k) { x[k] += al[k] * pp[k]; r[k] -= al[k] * q[k]; a_rr[k] += r[k] * r[k]; }
+        gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
+        for (k = 0; k < 12; ++k) a_rz[k] += r[k] * z[k];
+    }
+    for (k = 0; k < 3; ++k) { rr[k] = a_rr[k] + a_rr[3 + k] + a_rr[6 + k] + a_rr[9 + k]; rz[k] = a_rz[k] + a_rz[3 + k] + a_rz[6 + k] + a_rz[9 + k]; }
+}
+#endif
 
 /* block-Jacobi preconditioned CG, three right-hand sides (columns) at once, warm start in X.
-   Returns the iterations used (max over columns). */
-GMMREG__PRIV void gmmreg__nicp_prec(const gmmreg__nws *W, size_t n, const double *src, double *dst)
-{
-    size_t i; int r, k;
-    for (i = 0; i < n; ++i) {
-        const double *Pm = W->Pi + 16 * i, *x = src + 12 * i; double *y = dst + 12 * i;
-        for (r = 0; r < 4; ++r) {
-            double v0 = 0, v1 = 0, v2 = 0;
-            for (k = 0; k < 4; ++k) { double pk = Pm[r * 4 + k]; v0 += pk * x[k * 3]; v1 += pk * x[k * 3 + 1]; v2 += pk * x[k * 3 + 2]; }
-            y[r * 3] = v0; y[r * 3 + 1] = v1; y[r * 3 + 2] = v2;
-        }
-    }
-}
-
+   Per iteration three passes over the vertices: Q = K P with p^T Q; X += al P, R -= al Q,
+   Z = M R with r^T r and r^T Z; P = Z + be P. Returns the iterations used (max over columns). */
 GMMREG__PRIV int gmmreg__nicp_cg(gmmreg__nws *W, size_t n, double a2, const double *g2, const double *Bv, double *X, int maxit, double tol)
 {
-    double rz[3] = { 0, 0, 0 }, bn[3] = { 0, 0, 0 }, rr[3] = { 0, 0, 0 }, al[3], be[3], pq[3], rzn[3];
-    size_t i, N = 12 * n; int it, c, done[3] = { 0, 0, 0 };
+    double rz[3] = { 0, 0, 0 }, bn[3] = { 0, 0, 0 }, rr[3] = { 0, 0, 0 }, al[3], be[12], pq[3], rzn[3];
+    double a_rr[12], a_rz[12], a_bn[12];
+    size_t i; int it, c, k, done[3] = { 0, 0, 0 };
     double *Rr = W->Rs, *Z = W->Z, *P = W->Pd, *Q = W->Q;
-    gmmreg__nicp_mv(W, n, a2, g2, X, Q);
-    for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) {
-        double r = Bv[i + (size_t)c] - Q[i + (size_t)c];
-        Rr[i + (size_t)c] = r; bn[c] += Bv[i + (size_t)c] * Bv[i + (size_t)c]; rr[c] += r * r;
+    gmmreg__nicp_mv(W, n, a2, g2, X, Q, pq);
+    for (k = 0; k < 12; ++k) a_rr[k] = a_rz[k] = a_bn[k] = 0;
+    for (i = 0; i < n; ++i) {
+        double *r = Rr + 12 * i, *z = Z + 12 * i, *pp = P + 12 * i; const double *b = Bv + 12 * i, *q = Q + 12 * i;
+        for (k = 0; k < 12; ++k) { r[k] = b[k] - q[k]; a_bn[k] += b[k] * b[k]; a_rr[k] += r[k] * r[k]; }
+        gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
+        for (k = 0; k < 12; ++k) { pp[k] = z[k]; a_rz[k] += r[k] * z[k]; }
     }
-    gmmreg__nicp_prec(W, n, Rr, Z);
-    for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) { P[i + (size_t)c] = Z[i + (size_t)c]; rz[c] += Rr[i + (size_t)c] * Z[i + (size_t)c]; }
+    for (c = 0; c < 3; ++c) {
+        bn[c] = a_bn[c] + a_bn[3 + c] + a_bn[6 + c] + a_bn[9 + c];
+        rr[c] = a_rr[c] + a_rr[3 + c] + a_rr[6 + c] + a_rr[9 + c];
+        rz[c] = a_rz[c] + a_rz[3 + c] + a_rz[6 + c] + a_rz[9 + c];
+    }
     for (it = 0; it < maxit; ++it) {
         for (c = 0; c < 3; ++c) done[c] = bn[c] == 0 || rr[c] <= tol * tol * bn[c];
         if (done[0] && done[1] && done[2]) break;
-        gmmreg__nicp_mv(W, n, a2, g2, P, Q);
-        pq[0] = pq[1] = pq[2] = 0;
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) pq[c] += P[i + (size_t)c] * Q[i + (size_t)c];
-        for (c = 0; c < 3; ++c) { al[c] = (!done[c] && pq[c] > 0) ? rz[c] / pq[c] : 0; rr[c] = 0; }
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) {
-            double r;
-            X[i + (size_t)c] += al[c] * P[i + (size_t)c];
-            r = Rr[i + (size_t)c] - al[c] * Q[i + (size_t)c];
-            Rr[i + (size_t)c] = r; rr[c] += r * r;
-        }
-        gmmreg__nicp_prec(W, n, Rr, Z);
-        rzn[0] = rzn[1] = rzn[2] = 0;
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) rzn[c] += Rr[i + (size_t)c] * Z[i + (size_t)c];
-        for (c = 0; c < 3; ++c) { be[c] = rz[c] > 0 ? rzn[c] / rz[c] : 0; rz[c] = rzn[c]; }
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) P[i + (size_t)c] = Z[i + (size_t)c] + be[c] * P[i + (size_t)c];
+        gmmreg__nicp_mv(W, n, a2, g2, P, Q, pq);
+        for (c = 0; c < 3; ++c) al[c] = (!done[c] && pq[c] > 0) ? rz[c] / pq[c] : 0;
+        gmmreg__nicp_update(W, n, al, X, P, Q, Rr, Z, rr, rzn);
+        for (k = 0; k < 12; ++k) { c = k % 3; be[k] = rz[c] > 0 ? rzn[c] / rz[c] : 0; }
+        for (c = 0; c < 3; ++c) rz[c] = rzn[c];
+        for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + be[k] * P[i + (size_t)k];
     }
     return it;
 }
@@ -2297,42 +2385,50 @@ GMMREG__PRIV size_t gmmreg__nicp_pairs(gmmreg__nws *W, const gmmreg_mesh_bvh *bv
     return kept;
 }
 
-/* NICP step: the normal equations' 4x4 diagonal blocks B_i = a2 deg G^2 + w_i v v^T (+ beta^2
-   per landmark), the right-hand sides and the inverse blocks (the CG preconditioner). */
+/* NICP step: the normal equations' 4x4 diagonal blocks B_i = a2 deg G^2 + (w_i + beta^2 per
+   landmark) v v^T, kept as D_i = a2 deg G^2 and c_i (W->K), the right-hand sides, and the
+   Sherman-Morrison factor of the inverse blocks (the CG preconditioner). A vertex in no
+   triangle gets B = I and X_i as right-hand side (it keeps X_i); a singular block (alpha = 0)
+   gets 1e-9 trace(B) I added, and the same times X_i on its right-hand side. */
 GMMREG__PRIV gmmreg_result gmmreg__nicp_blocks(gmmreg__nws *W, const gmmreg_nicp_params *P, size_t nsv, size_t nlm,
                                        double a2, double b2, const double g2[4], const double ctr[3], double scl)
 {
     size_t i, q;
     int k;
     for (i = 0; i < nsv; ++i) {
-        double *B = W->B + 16 * i, *rh = W->Rh + 12 * i, v4[4]; double deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int rr, cc;
+        double *K = W->K + 10 * i, *rh = W->Rh + 12 * i, v4[4]; double deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int rr, cc;
         v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
-        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] = W->w[i] * v4[rr] * v4[cc] + (rr == cc ? a2 * deg * g2[rr] : 0);
+        for (rr = 0; rr < 4; ++rr) K[rr] = a2 * deg * g2[rr];
+        K[8] = W->w[i];
         for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] = W->w[i] * v4[rr] * W->U[3*i+(size_t)cc];
     }
     for (q = 0; q < nlm; ++q) {
-        size_t vi = P->landmark_src[q]; double *B = W->B + 16 * vi, *rh = W->Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
+        size_t vi = P->landmark_src[q]; double *rh = W->Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
         if (W->adj_off[vi + 1] == W->adj_off[vi]) continue;
         v4[0] = W->V[3*vi]; v4[1] = W->V[3*vi+1]; v4[2] = W->V[3*vi+2]; v4[3] = 1;
         for (k = 0; k < 3; ++k) l3[k] = ((double)P->landmark_dst[3*q+(size_t)k] - ctr[k]) * scl;
-        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] += b2 * v4[rr] * v4[cc];
+        W->K[10 * vi + 8] += b2;
         for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] += b2 * v4[rr] * l3[cc];
     }
     for (i = 0; i < nsv; ++i) {
-        double *B = W->B + 16 * i;
-        if (W->adj_off[i + 1] == W->adj_off[i] || !gmmreg__inv4(B, W->Pi + 16 * i)) {
-            /* isolated or singular block (alpha = 0 without data): keep X_i */
-            int rr;
-            if (W->adj_off[i + 1] == W->adj_off[i]) {
-                for (k = 0; k < 16; ++k) B[k] = (k % 5 == 0);
-                for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] = W->X[12*i+(size_t)k];
-            } else {
-                double tr = B[0] + B[5] + B[10] + B[15];
-                for (rr = 0; rr < 4; ++rr) B[rr*5] += 1e-9 * (tr > 0 ? tr : 1);
-                for (rr = 0; rr < 4; ++rr) for (k = 0; k < 3; ++k) W->Rh[12*i+(size_t)(rr*3+k)] += 1e-9 * (tr > 0 ? tr : 1) * W->X[12*i+(size_t)(rr*3+k)];
-            }
-            if (!gmmreg__inv4(B, W->Pi + 16 * i)) return GMMREG_ERR_DEGENERATE;
+        double *K = W->K + 10 * i, v4[4], vdv = 0; int rr;
+        v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
+        if (W->adj_off[i + 1] == W->adj_off[i]) {   /* isolated: B = I, keep X_i */
+            for (rr = 0; rr < 4; ++rr) K[rr] = 1;
+            K[8] = 0;
+            for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] = W->X[12*i+(size_t)k];
+        } else if (!(K[0] > 0 && K[1] > 0 && K[2] > 0 && K[3] > 0)) {   /* singular (alpha = 0) */
+            double tr = K[0] + K[1] + K[2] + K[3] + K[8] * (v4[0] * v4[0] + v4[1] * v4[1] + v4[2] * v4[2] + 1), e;
+            e = 1e-9 * (tr > 0 ? tr : 1);
+            for (rr = 0; rr < 4; ++rr) K[rr] += e;
+            for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] += e * W->X[12*i+(size_t)k];
         }
+        for (rr = 0; rr < 4; ++rr) {
+            if (!(K[rr] > 0) || !gmmreg__finite(K[rr])) return GMMREG_ERR_DEGENERATE;
+            K[4 + rr] = 1 / K[rr];
+            vdv += v4[rr] * v4[rr] * K[4 + rr];
+        }
+        K[9] = K[8] / (1 + K[8] * vdv);
     }
     return GMMREG_OK;
 }
