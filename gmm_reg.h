@@ -1,4 +1,4 @@
-/* gmm_reg.h - v0.4.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
+/* gmm_reg.h - v0.5.0 - GMM-L2 registration, robust placement, k-d tree, mesh closest point,
    rigid ICP and optimal-step non-rigid ICP for shapekit - MIT, see end
 
    Do this in ONE .c file:    #define GMM_REG_IMPLEMENTATION
@@ -26,7 +26,8 @@
                        conventions of bing-jian/gmmreg): rigid, similarity, affine A = QS,
                        scaled A = R diag(s), plain affine; own L-BFGS over a coarse-to-fine
                        scale schedule (1.0, 0.5, 0.2, 0.1, 0.05 of the RMS radius); exact or
-                       grid-truncated Gauss transform (error of each GT value < exp(-cutoff^2))
+                       grid-truncated Gauss transform (error of each GT value < exp(-cutoff^2),
+                       plus its exp's relative error < 1e-15)
      gmmreg_gmm_objective(_ws)   the objective of a given transform at one scale
      gmmreg_place      robust initial pose: the identity and the principal-axes starts within
                        max_rotation_deg, screened by GMM-L2 on grid subsets and a chamfer score,
@@ -53,6 +54,10 @@
      GMM_REG_MALLOC(n,u) + GMM_REG_FREE(p,u)   default allocator (both or neither); u is the
                              gmmreg_allocator's user pointer (NULL with none)
      GMM_REG_ASSERT(x)       programmer-error checks (default assert)
+     GMM_REG_NO_SIMD         plain C loops instead of the GCC/Clang vector extensions used by
+                             the truncated Gauss transform and the NICP solver (same results to
+                             rounding; the vector code is what -march decides: AVX-512, AVX2,
+                             SSE2 registers; no run-time dispatch)
 
    DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
                from outside; matrices row major, acting on column vectors (y = T x).
@@ -62,7 +67,7 @@
      BVH from gmmreg_kdtree_build / gmmreg_mesh_bvh_build keeps a copy of it, so _free takes
      only the tree (a zeroed one frees safely).
      kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
-     gmm and objective ~126 bytes per point of both sets; nicp ~1350 bytes per source vertex
+     gmm and objective ~170 bytes per point of both sets; nicp ~1170 bytes per source vertex
      (target of the same size); place: grid subsets, two point buffers and gmm's block;
      turn_search ~64 bytes per moving point plus the fixed mesh's bvh.
 
@@ -76,9 +81,10 @@
    THREADING   no globals; every function is reentrant; trees are read-only after building
                and may be queried from several threads.
 
-   COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native)
-     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.54 s (exact 4.4 s,
-     same transform to 1e-7); nicp 10k vertices 0.70 s; gmmreg_place ~2 s. docs/gmm_reg.md.
+   COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native, AVX-512)
+     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.2 s (exact 4.7 s,
+     same transform to 1e-7), 20k x 20k truncated 1.5 s; nicp 10k vertices 0.4 s, 40k 2.4 s;
+     gmmreg_place ~2 s (exact transform there: unchanged). docs/gmm_reg.md.
 
    TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, codes, allocator;
                also in float); tests/test_gmm_reg.c (k-d tree and closest point against brute
@@ -86,6 +92,17 @@
                tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg).
 
    CHANGES
+     0.5.0  (2026-12-18) Speed (issue 12). Truncated Gauss transform: each set copied in cell
+            order as structure-of-arrays, rows of cells trimmed to the cutoff sphere, a kernel
+            of 8 lanes (GCC/Clang vector extensions, GMM_REG_NO_SIMD for plain C) with its own
+            exp(-t) (Cody-Waite + degree-12 Taylor, relative error < 1e-15, tested); the same
+            pairs are summed, so the truncation bound is unchanged (20k x 20k affine 7.1 ->
+            ~1.5 s CPU, same iterations, objective equal to 1e-15). NICP: the 4x4 blocks are
+            no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
+            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 6.2 ->
+            2.4 s CPU, same CG iteration counts; results equal to rounding, docs/gmm_reg.md).
+            The exact transform (gmmreg_place, the ssm tool's sizes) is unchanged. Workspaces:
+            gmm ~170 (was 126) bytes per point, nicp ~1170 (was 1350) per vertex.
      0.4.0  (2026-12-18) gmmreg_turn_search, _ws and _workspace_size: the curvature-guided turn
             after a placement (moved from the ssm tool's place.c, same results bit for bit),
             with gmmreg_turn_params (zero = the tool's defaults: 25 degrees, position weight
@@ -113,7 +130,7 @@
 #include <stdint.h>
 
 #define GMM_REG_VERSION_MAJOR 0
-#define GMM_REG_VERSION_MINOR 4
+#define GMM_REG_VERSION_MINOR 5
 #define GMM_REG_VERSION_PATCH 0
 #define GMM_REG_VERSION (GMM_REG_VERSION_MAJOR * 10000 + GMM_REG_VERSION_MINOR * 100 + GMM_REG_VERSION_PATCH)
 
@@ -2121,8 +2138,9 @@ GMMREG__PRIV void gmmreg__sort_u64(uint64_t *a, size_t n)
    vectors of 4 doubles; entry l of vector j is row (4j + l) / 3, column (4j + l) % 3. */
 #define GMMREG__NICP_VEC 1
 typedef double gmmreg__v4 __attribute__((vector_size(32)));
-GMMREG__INL gmmreg__v4 gmmreg__ld4(const double *p) { gmmreg__v4 v; memcpy(&v, p, sizeof v); return v; }
-GMMREG__INL void gmmreg__st4(double *p, gmmreg__v4 v) { memcpy(p, &v, sizeof v); }
+/* loads and stores as macros: a vector passed by value changes the ABI without AVX (-Wpsabi) */
+#define GMMREG__LD4(v, p) memcpy(&(v), (p), sizeof(gmmreg__v4))
+#define GMMREG__ST4(p, v) memcpy((p), &(v), sizeof(gmmreg__v4))
 /* per-row values a[4] spread over the three vectors; per-column values c[3] likewise */
 GMMREG__INL void gmmreg__rows4(const double *a, gmmreg__v4 *o)
 {
@@ -2152,10 +2170,12 @@ GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_mv(const gmmreg__nws *W, size_t 
     acc[0] = acc[1] = acc[2] = zero;
     for (i = 0; i < n; ++i) {
         const double *K = W->K + 10 * i, *v = W->V + 3 * i, *x = X + 12 * i; double *y = Y + 12 * i, vx[3], v4[4];
-        gmmreg__v4 S0 = zero, S1 = zero, S2 = zero, x0 = gmmreg__ld4(x), x1 = gmmreg__ld4(x + 4), x2 = gmmreg__ld4(x + 8), KR[3], VR[3], VC[3], y0, y1, y2;
+        gmmreg__v4 S0 = zero, S1 = zero, S2 = zero, x0, x1, x2, KR[3], VR[3], VC[3], y0, y1, y2;
+        GMMREG__LD4(x0, x); GMMREG__LD4(x1, x + 4); GMMREG__LD4(x2, x + 8);
         for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) {
-            const double *xj = X + 12 * (size_t)W->adj[q];
-            S0 += gmmreg__ld4(xj); S1 += gmmreg__ld4(xj + 4); S2 += gmmreg__ld4(xj + 8);
+            const double *xj = X + 12 * (size_t)W->adj[q]; gmmreg__v4 t0, t1, t2;
+            GMMREG__LD4(t0, xj); GMMREG__LD4(t1, xj + 4); GMMREG__LD4(t2, xj + 8);
+            S0 += t0; S1 += t1; S2 += t2;
         }
         v4[0] = v[0]; v4[1] = v[1]; v4[2] = v[2]; v4[3] = 1;
         for (j = 0; j < 3; ++j) vx[j] = K[8] * (v4[0] * x[j] + v4[1] * x[3 + j] + v4[2] * x[6 + j] + x[9 + j]);
@@ -2163,7 +2183,7 @@ GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_mv(const gmmreg__nws *W, size_t 
         y0 = KR[0] * x0 + VR[0] * VC[0] - AG[0] * S0;
         y1 = KR[1] * x1 + VR[1] * VC[1] - AG[1] * S1;
         y2 = KR[2] * x2 + VR[2] * VC[2] - AG[2] * S2;
-        gmmreg__st4(y, y0); gmmreg__st4(y + 4, y1); gmmreg__st4(y + 8, y2);
+        GMMREG__ST4(y, y0); GMMREG__ST4(y + 4, y1); GMMREG__ST4(y + 8, y2);
         acc[0] += x0 * y0; acc[1] += x1 * y1; acc[2] += x2 * y2;
     }
     gmmreg__colsum4(acc, pq);
@@ -2190,13 +2210,14 @@ GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_update(const gmmreg__nws *W, siz
         double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
         gmmreg__v4 rv[3], zv[3];
         for (k = 0; k < 3; ++k) {
-            gmmreg__st4(x + 4 * k, gmmreg__ld4(x + 4 * k) + AL[k] * gmmreg__ld4(pp + 4 * k));
-            rv[k] = gmmreg__ld4(r + 4 * k) - AL[k] * gmmreg__ld4(q + 4 * k);
-            gmmreg__st4(r + 4 * k, rv[k]);
+            gmmreg__v4 xv, pv, qv;
+            GMMREG__LD4(xv, x + 4 * k); GMMREG__LD4(pv, pp + 4 * k); GMMREG__LD4(qv, q + 4 * k); GMMREG__LD4(rv[k], r + 4 * k);
+            xv += AL[k] * pv; rv[k] -= AL[k] * qv;
+            GMMREG__ST4(x + 4 * k, xv); GMMREG__ST4(r + 4 * k, rv[k]);
             arr[k] += rv[k] * rv[k];
         }
         gmmreg__nicp_prec4(W->K + 10 * i, W->V + 3 * i, rv, r, zv);
-        for (k = 0; k < 3; ++k) { gmmreg__st4(z + 4 * k, zv[k]); arz[k] += rv[k] * zv[k]; }
+        for (k = 0; k < 3; ++k) { GMMREG__ST4(z + 4 * k, zv[k]); arz[k] += rv[k] * zv[k]; }
     }
     gmmreg__colsum4(arr, rr); gmmreg__colsum4(arz, rz);
 }

@@ -3,7 +3,9 @@
    "GMM-L2 affine + NICP" against "ideal similarity alignment + closest point" on a synthetic
    population (examples/synth.h). Single thread. Prints wall and CPU seconds.
    usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases)
-          build/bench_gmm_reg nicp N | gmm N [exact] | icp | population   (one case) */
+          build/bench_gmm_reg nicp N | gmm N [exact] | icp | population   (one case)
+   BENCH_DUMP_DIR=dir: also write each NICP result (dir/nicp_N.bin, doubles) and GMM transform
+   (dir/gmm_N.bin) there, to compare two builds (e.g. this bench against an older gmm_reg.h). */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +44,14 @@ static void apply_T(const double *T, const double *in, double *out, size_t n)
     }
 }
 
+static void dump(const char *what, size_t n, const double *v, size_t count)
+{
+    const char *dir = getenv("BENCH_DUMP_DIR"); char path[512]; FILE *f;
+    if (!dir) return;
+    snprintf(path, sizeof path, "%s/%s_%zu.bin", dir, what, n);
+    if ((f = fopen(path, "wb")) != NULL) { fwrite(v, sizeof(double), count, f); fclose(f); }
+}
+
 static int gen(int kind, size_t nvert, size_t index, synth_subject *s)
 {
     synth_population_params p; synth_result r;
@@ -67,6 +77,7 @@ static void bench_gmm(size_t nvert, int do_exact)
     p.gauss = GMMREG_GAUSS_TRUNCATED;
     t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T2, a.verts, a.nv, b.verts, b.nv, &p, &it, NULL); tt = wall() - t0; ct = cpu() - c0;
     if (r) { printf("gmm truncated: %s\n", gmmreg_result_string(r)); return; }
+    dump("gmm", nvert, T2, 16);
     /* objectives at the final scale: exact and truncated transform at both results */
     p.gauss = GMMREG_GAUSS_EXACT;
     gmmreg_gmm_objective(&fe2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
@@ -103,6 +114,7 @@ static void bench_nicp(size_t nvert)
     r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, NULL, &info, NULL);
     t0 = wall() - t0; c0 = cpu() - c0;
     if (r) { printf("nicp: %s\n", gmmreg_result_string(r)); return; }
+    dump("nicp", nvert, out, 3 * a.nv);
     synth_surface_init(&sb, b.verts, b.nv, b.tris, b.nt);
     synth_distance_stats(&sb, out, a.nv, NULL, &st);
     printf("nicp %6zu -> %6zu vertices: %6.2f s wall %6.2f s cpu, %3d rounds, %6ld CG iterations, surface distance mean %.3f max %.3f mm\n",
@@ -206,11 +218,31 @@ int main(int argc, char **argv)
 #ifdef __VERSION__
         printf("compiler: %s, flags: -std=c99 -O3 -march=native (Makefile bench rule)\n", __VERSION__);
 #endif
+        printf("gmm_reg.h %d.%d.%d, ISA the compiler targets: %s%s\n", GMM_REG_VERSION_MAJOR, GMM_REG_VERSION_MINOR, GMM_REG_VERSION_PATCH,
+#if defined(__AVX512F__)
+               "AVX-512F (8-double vectors = one zmm)",
+#elif defined(__AVX2__)
+               "AVX2 (8-double vectors = two ymm)",
+#elif defined(__SSE2__)
+               "SSE2 (8-double vectors = four xmm)",
+#else
+               "generic",
+#endif
+#ifdef GMMREG__SIMD_NAME
+               ", Gauss transform kernel: " GMMREG__SIMD_NAME
+#else
+               ", Gauss transform kernel: libm exp, no vector kernel (gmm_reg.h before 0.5.0)"
+#endif
+               );
+        printf("load (cut -d' ' -f1-3 /proc/loadavg): ");
+        fflush(stdout);
+        if (system("cut -d' ' -f1-3 /proc/loadavg") != 0) printf("?\n");
     }
     if (argc > 1 && strcmp(argv[1], "nicp") == 0) { bench_nicp(argc > 2 ? (size_t)atol(argv[2]) : 10000); return 0; }
     if (argc > 1 && strcmp(argv[1], "gmm") == 0) { bench_gmm(argc > 2 ? (size_t)atol(argv[2]) : 2000, argc > 3 && strcmp(argv[3], "exact") == 0); return 0; }
     if (argc > 1 && strcmp(argv[1], "icp") == 0) { bench_icp(); return 0; }
     if (argc > 1 && strcmp(argv[1], "population") == 0) { bench_population(SYNTH_BEAN, 2500, 8); bench_population(SYNTH_BONE, 2500, 4); return 0; }
+
     bench_icp();
     bench_nicp(2500);
     bench_nicp(10000);
