@@ -929,12 +929,22 @@ GMMREG__PRIV void gmmreg__bvh_search(const gmmreg_mesh_bvh *b, gmmreg__bq *s, si
     }
 }
 
-GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], gmmreg_closest *out)
+/* closest point; hint < nt: a triangle to bound the search first (its distance, widened by
+   1e-9 relative, is above the minimum, so every triangle the unbounded search would keep is
+   still visited in the same order: the same result, fewer nodes; NICP's previous round) */
+GMMREG__PRIV void gmmreg__mesh_closest_hint(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], uint32_t hint, gmmreg_closest *out)
 {
     gmmreg__bq s; int k; const uint32_t *tr;
-    GMM_REG_ASSERT(b && b->nt > 0 && q && out);
     for (k = 0; k < 3; ++k) s.q[k] = (double)q[k];
     s.best = DBL_MAX; s.tri = 0; s.feat = 0; s.bary[0] = 1; s.bary[1] = s.bary[2] = 0;
+    if ((size_t)hint < b->nt) {
+        double v[3][3], bc[3], d2 = 0; int c;
+        tr = b->tris + 3 * (size_t)hint;
+        for (c = 0; c < 3; ++c) for (k = 0; k < 3; ++k) v[c][k] = (double)b->verts[3 * (size_t)tr[c] + (size_t)k];
+        gmmreg__closest_tri(s.q, v[0], v[1], v[2], bc);
+        for (k = 0; k < 3; ++k) { double x = bc[0]*v[0][k] + bc[1]*v[1][k] + bc[2]*v[2][k] - s.q[k]; d2 += x * x; }
+        if (d2 * (1 + 1e-9) + 1e-300 < DBL_MAX) s.best = d2 * (1 + 1e-9) + 1e-300;
+    }
     gmmreg__bvh_search(b, &s, 0, 0, b->nt, 0);
     tr = b->tris + 3 * (size_t)s.tri;
     for (k = 0; k < 3; ++k) {
@@ -944,6 +954,12 @@ GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real
         out->bary[k] = (gmmreg_real)s.bary[k];
     }
     out->dist2 = (gmmreg_real)s.best; out->tri = s.tri; out->feature = s.feat;
+}
+
+GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], gmmreg_closest *out)
+{
+    GMM_REG_ASSERT(b && b->nt > 0 && q && out);
+    gmmreg__mesh_closest_hint(b, q, 0xFFFFFFFFu, out);
 }
 
 GMM_REG_DEF void gmmreg_mesh_closest_many(const gmmreg_mesh_bvh *b, const gmmreg_real *q, size_t nq, gmmreg_closest *out)
@@ -2070,6 +2086,7 @@ typedef struct gmmreg__nws {
     gmmreg_real *nrm; /* 3n deformed normals */
     gmmreg_real *curR;/* 3n deformed in gmmreg_real for queries */
     uint32_t *adj_off, *adj;   /* CSR neighbours */
+    uint32_t *ctri;   /* n closest target triangle of the previous round (search bound) */
     uint64_t *keys;   /* 3 nst edge keys, then target half-edges */
     unsigned char *dbnd;       /* target: per triangle 3 bits boundary edge, per vertex flag */
     unsigned char *vbnd;
@@ -2097,6 +2114,7 @@ GMMREG__PRIV void gmmreg__nicp_layout(gmmreg__arena *a, gmmreg__nws *W, size_t n
     W->nrm = (gmmreg_real *)gmmreg__take(a, nsv, 3 * sizeof(gmmreg_real));
     W->curR = (gmmreg_real *)gmmreg__take(a, nsv, 3 * sizeof(gmmreg_real));
     W->adj_off = (uint32_t *)gmmreg__take(a, nsv + 1, sizeof(uint32_t));
+    W->ctri = (uint32_t *)gmmreg__take(a, nsv, sizeof(uint32_t));
     W->adj = (uint32_t *)gmmreg__take(a, nst, 6 * sizeof(uint32_t));
     W->keys = (uint64_t *)gmmreg__take(a, ke, sizeof(uint64_t));
     W->dbnd = (unsigned char *)gmmreg__take(a, ndt, 1);
@@ -2392,7 +2410,8 @@ GMMREG__PRIV size_t gmmreg__nicp_pairs(gmmreg__nws *W, const gmmreg_mesh_bvh *bv
         gmmreg_closest cl; double dotn;
         W->w[i] = 0;
         if (W->adj_off[i + 1] == W->adj_off[i]) continue;   /* vertex in no triangle: fixed */
-        gmmreg_mesh_closest(bvh, W->curR + 3 * i, &cl);
+        gmmreg__mesh_closest_hint(bvh, W->curR + 3 * i, W->ctri[i], &cl);
+        W->ctri[i] = cl.tri;
         for (k = 0; k < 3; ++k) W->U[3*i+(size_t)k] = (double)cl.point[k];
         if ((double)cl.dist2 > maxd2) continue;
         if (!P->keep_boundary) {
@@ -2515,6 +2534,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
     cosmax = P.normal_angle_deg < 0 ? -2.0 : cos(P.normal_angle_deg * 3.14159265358979323846 / 180);
     maxd2 = P.max_dist > 0 ? P.max_dist * P.max_dist : DBL_MAX;
     gmmreg__deform(&W, nsv, W.X, W.cur);
+    for (i = 0; i < nsv; ++i) W.ctri[i] = 0xFFFFFFFFu;   /* no bound in the first round */
 
     for (lev = 0; lev < (int)nal; ++lev) {
         double a2 = alphas[lev] * alphas[lev], b2 = P.beta * P.beta;
