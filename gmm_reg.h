@@ -325,6 +325,10 @@ typedef struct gmmreg_nicp_params {   /* zero = default */
     const uint32_t *landmark_src;     /* source vertex indices */
     const gmmreg_real *landmark_dst;  /* their target positions (3 each, caller units) */
     size_t nlandmarks;
+    int cg_block_jacobi;       /* 1: CG preconditioned by the diagonal blocks only (gmm_reg.h
+                                  before 0.5.0; same results to rounding); 0: plus the coarse
+                                  correction (one affine map for all vertices), 2-4x fewer CG
+                                  iterations at high stiffness (docs/gmm_reg.md) */
 } gmmreg_nicp_params;
 typedef struct gmmreg_nicp_info {
     int outer_iterations;   /* correspondence + solve rounds, all levels */
@@ -2219,11 +2223,11 @@ GMMREG__INL void gmmreg__nicp_prec4(const double *K, const double *v, const gmmr
 
 /* one CG step's vertex pass: X += al P, R -= al Q, Z = M R; rr, rz per column */
 GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al, double *X, const double *P,
-                                                       const double *Q, double *R, double *Z, double *rr, double *rz)
+                                                       const double *Q, double *R, double *Z, double *rr, double *rz, double *rs)
 {
-    size_t i; int k; gmmreg__v4 AL[3], arr[3], arz[3], zero = { 0, 0, 0, 0 };
+    size_t i; int k; gmmreg__v4 AL[3], arr[3], arz[3], ars[3], zero = { 0, 0, 0, 0 };
     gmmreg__cols4(al, AL);
-    for (k = 0; k < 3; ++k) arr[k] = arz[k] = zero;
+    for (k = 0; k < 3; ++k) arr[k] = arz[k] = ars[k] = zero;
     for (i = 0; i < n; ++i) {
         double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
         gmmreg__v4 rv[3], zv[3];
@@ -2232,12 +2236,13 @@ GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_update(const gmmreg__nws *W, siz
             GMMREG__LD4(xv, x + 4 * k); GMMREG__LD4(pv, pp + 4 * k); GMMREG__LD4(qv, q + 4 * k); GMMREG__LD4(rv[k], r + 4 * k);
             xv += AL[k] * pv; rv[k] -= AL[k] * qv;
             GMMREG__ST4(x + 4 * k, xv); GMMREG__ST4(r + 4 * k, rv[k]);
-            arr[k] += rv[k] * rv[k];
+            arr[k] += rv[k] * rv[k]; ars[k] += rv[k];
         }
         gmmreg__nicp_prec4(W->K + 10 * i, W->V + 3 * i, rv, r, zv);
         for (k = 0; k < 3; ++k) { GMMREG__ST4(z + 4 * k, zv[k]); arz[k] += rv[k] * zv[k]; }
     }
     gmmreg__colsum4(arr, rr); gmmreg__colsum4(arz, rz);
+    for (k = 0; k < 3; ++k) { GMMREG__ST4(rs + 4 * k, ars[k]); }
 }
 #else
 /* Y = K X for the NICP system, Y_i = B_i X_i - a2 G2 sum_j X_j with B_i = D_i + c_i v v^T
@@ -2274,13 +2279,13 @@ GMMREG__INL void gmmreg__nicp_prec1(const double *K, const double *v, const doub
 
 #ifndef GMMREG__NICP_VEC
 GMMREG__PRIV void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al3, double *X, const double *P,
-                                      const double *Q, double *R, double *Z, double *rr, double *rz)
+                                      const double *Q, double *R, double *Z, double *rr, double *rz, double *rs)
 {
     size_t i; int k; double al[12], a_rr[12], a_rz[12];
-    for (k = 0; k < 12; ++k) { al[k] = al3[k % 3]; a_rr[k] = a_rz[k] = 0; }
+    for (k = 0; k < 12; ++k) { al[k] = al3[k % 3]; a_rr[k] = a_rz[k] = rs[k] = 0; }
     for (i = 0; i < n; ++i) {
         double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
-        for (k = 0; k < 12; ++k) { x[k] += al[k] * pp[k]; r[k] -= al[k] * q[k]; a_rr[k] += r[k] * r[k]; }
+        for (k = 0; k < 12; ++k) { x[k] += al[k] * pp[k]; r[k] -= al[k] * q[k]; a_rr[k] += r[k] * r[k]; rs[k] += r[k]; }
         gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
         for (k = 0; k < 12; ++k) a_rz[k] += r[k] * z[k];
     }
@@ -2291,34 +2296,67 @@ GMMREG__PRIV void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const doub
 /* block-Jacobi preconditioned CG, three right-hand sides (columns) at once, warm start in X.
    Per iteration three passes over the vertices: Q = K P with p^T Q; X += al P, R -= al Q,
    Z = M R with r^T r and r^T Z; P = Z + be P. Returns the iterations used (max over columns). */
-GMMREG__PRIV int gmmreg__nicp_cg(gmmreg__nws *W, size_t n, double a2, const double *g2, const double *Bv, double *X, int maxit, double tol)
+/* the coarse part of the preconditioner: C = Kc^-1 (sum_i r_i) per column, added to every
+   vertex (see gmmreg__nicp_cg); rz[c] += (sum_i r_i) . C per column */
+GMMREG__PRIV void gmmreg__nicp_coarse(const double *Kc, const double *rs, double *C, double *rz)
+{
+    int c, k;
+    for (c = 0; c < 3; ++c) {
+        double A[16], b[4];
+        memcpy(A, Kc, sizeof A);
+        for (k = 0; k < 4; ++k) b[k] = rs[3 * k + c];
+        if (!gmmreg__chol_solve(A, b, 4)) for (k = 0; k < 4; ++k) b[k] = 0;
+        for (k = 0; k < 4; ++k) { C[3 * k + c] = b[k]; rz[c] += rs[3 * k + c] * b[k]; }
+    }
+}
+
+/* preconditioned CG, three right-hand sides (columns) at once, warm start in X. Two-level
+   additive preconditioner: block Jacobi plus a coarse correction in the space of one affine
+   map for every vertex (X_i = C for all i), M^-1 r = B^-1 r + 1 Kc^-1 1^T r with Kc = 1^T K 1
+   = sum_i c_i v v^T (+ the regularised / isolated diagonals; the edge terms cancel). That
+   space holds the smooth modes block Jacobi cannot reach when the stiffness alpha^2 is large
+   (additive Schwarz, e.g. Smith, Bjorstad & Gropp 1996, ch. 1-2). Per iteration: Q = K P with
+   p^T Q; X += al P, R -= al Q, Z = B^-1 R with r^T r, r^T Z, sum R; P = Z + C + be P.
+   Returns the iterations used (max over columns). */
+GMMREG__PRIV int gmmreg__nicp_cg(gmmreg__nws *W, size_t n, double a2, const double *g2, const double *Bv, double *X, int maxit, double tol,
+                                 int coarse)
 {
     double rz[3] = { 0, 0, 0 }, bn[3] = { 0, 0, 0 }, rr[3] = { 0, 0, 0 }, al[3], be[12], pq[3], rzn[3];
-    double a_rr[12], a_rz[12], a_bn[12];
+    double a_rr[12], a_rz[12], a_bn[12], Kc[16], rs[12], C[12];
     size_t i; int it, c, k, done[3] = { 0, 0, 0 };
     double *Rr = W->Rs, *Z = W->Z, *P = W->Pd, *Q = W->Q;
-    gmmreg__nicp_mv(W, n, a2, g2, X, Q, pq);
-    for (k = 0; k < 12; ++k) a_rr[k] = a_rz[k] = a_bn[k] = 0;
+    for (k = 0; k < 16; ++k) Kc[k] = 0;
     for (i = 0; i < n; ++i) {
-        double *r = Rr + 12 * i, *z = Z + 12 * i, *pp = P + 12 * i; const double *b = Bv + 12 * i, *q = Q + 12 * i;
-        for (k = 0; k < 12; ++k) { r[k] = b[k] - q[k]; a_bn[k] += b[k] * b[k]; a_rr[k] += r[k] * r[k]; }
+        const double *K = W->K + 10 * i; double v4[4], deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int r2;
+        v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
+        for (k = 0; k < 4; ++k) { Kc[5 * k] += K[k] - a2 * deg * g2[k]; for (r2 = 0; r2 < 4; ++r2) Kc[4 * k + r2] += K[8] * v4[k] * v4[r2]; }
+    }
+    gmmreg__nicp_mv(W, n, a2, g2, X, Q, pq);
+    for (k = 0; k < 12; ++k) a_rr[k] = a_rz[k] = a_bn[k] = rs[k] = 0;
+    for (i = 0; i < n; ++i) {
+        double *r = Rr + 12 * i, *z = Z + 12 * i; const double *b = Bv + 12 * i, *q = Q + 12 * i;
+        for (k = 0; k < 12; ++k) { r[k] = b[k] - q[k]; a_bn[k] += b[k] * b[k]; a_rr[k] += r[k] * r[k]; rs[k] += r[k]; }
         gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
-        for (k = 0; k < 12; ++k) { pp[k] = z[k]; a_rz[k] += r[k] * z[k]; }
+        for (k = 0; k < 12; ++k) a_rz[k] += r[k] * z[k];
     }
     for (c = 0; c < 3; ++c) {
         bn[c] = a_bn[c] + a_bn[3 + c] + a_bn[6 + c] + a_bn[9 + c];
         rr[c] = a_rr[c] + a_rr[3 + c] + a_rr[6 + c] + a_rr[9 + c];
         rz[c] = a_rz[c] + a_rz[3 + c] + a_rz[6 + c] + a_rz[9 + c];
     }
+    for (k = 0; k < 12; ++k) C[k] = 0;
+    if (coarse) gmmreg__nicp_coarse(Kc, rs, C, rz);
+    for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + C[k];
     for (it = 0; it < maxit; ++it) {
         for (c = 0; c < 3; ++c) done[c] = bn[c] == 0 || rr[c] <= tol * tol * bn[c];
         if (done[0] && done[1] && done[2]) break;
         gmmreg__nicp_mv(W, n, a2, g2, P, Q, pq);
         for (c = 0; c < 3; ++c) al[c] = (!done[c] && pq[c] > 0) ? rz[c] / pq[c] : 0;
-        gmmreg__nicp_update(W, n, al, X, P, Q, Rr, Z, rr, rzn);
+        gmmreg__nicp_update(W, n, al, X, P, Q, Rr, Z, rr, rzn, rs);
+        if (coarse) gmmreg__nicp_coarse(Kc, rs, C, rzn);
         for (k = 0; k < 12; ++k) { c = k % 3; be[k] = rz[c] > 0 ? rzn[c] / rz[c] : 0; }
         for (c = 0; c < 3; ++c) rz[c] = rzn[c];
-        for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + be[k] * P[i + (size_t)k];
+        for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + C[k] + be[k] * P[i + (size_t)k];
     }
     return it;
 }
@@ -2547,7 +2585,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
             if ((r = gmmreg__nicp_blocks(&W, &P, nsv, nlm, a2, b2, g2, ctr, scl)) != GMMREG_OK) return r;
             if (kept + nlm < 4 && a2 == 0) return GMMREG_ERR_TOO_FEW;
             memcpy(W.Xp, W.X, 12 * nsv * sizeof(double));
-            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol);
+            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol, !P.cg_block_jacobi);
             ++outer;
             for (i = 0; i < 12 * nsv; ++i) if (!gmmreg__finite(W.X[i])) return GMMREG_ERR_NOCONVERGE;
             /* change of the deformed vertices */

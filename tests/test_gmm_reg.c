@@ -670,7 +670,7 @@ static void test_nicp(void **state)
 static void test_nicp_synth(void **state)
 {
     synth_population_params sp; synth_subject t, s1, s1f; synth_surface ts, sf; synth_stats en, em, sd;
-    synth_real *init, *out, *naive; gmmreg_real *ginit, *gout, *gdst; size_t i; gmmreg_nicp_info info;
+    synth_real *init, *out, *naive; gmmreg_real *ginit, *gout, *gdst; size_t i; gmmreg_nicp_info info; int pc; long cgits[2];
     (void)state;
     memset(&sp, 0, sizeof sp); sp.kind = SYNTH_BEAN; sp.seed = 5; sp.count = 4; sp.target_vertices = 642;
     assert_int_equal(synth_subject_generate(&sp, 0, 0, &t), SYNTH_OK);
@@ -687,20 +687,28 @@ static void test_nicp_synth(void **state)
     gdst = (gmmreg_real *)calloc(3 * s1f.nv, sizeof(gmmreg_real));
     for (i = 0; i < 3 * t.nv; ++i) ginit[i] = (gmmreg_real)init[i];
     for (i = 0; i < 3 * s1f.nv; ++i) gdst[i] = (gmmreg_real)s1f.verts[i];
-    assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, NULL, &info, NULL), GMMREG_OK);
-    for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
-    free(ginit); free(gout); free(gdst);
     assert_int_equal(synth_naive_landmarks(&t.truth, &s1.truth, &sf, t.verts, t.nv, naive), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, naive, t.nv, NULL, &en), SYNTH_OK);
-    assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
-    assert_int_equal(synth_distance_stats(&sf, out, t.nv, NULL, &sd), SYNTH_OK);
-    print_message("  nicp synth bean 642 -> 2562: surface mean %.4f max %.4f mm; correspondence RMS %.3f max %.3f mm "
-                  "(true similarity + closest point: RMS %.3f max %.3f); %d rounds\n", sd.mean, sd.max, em.rms, em.max, en.rms, en.max, info.outer_iterations);
-    /* measured: surface mean 0.004 max 0.016 mm; correspondence RMS 0.40 max 1.04 mm against
-       0.87 / 1.65 for the reference (the bean is 60 x 30 x 30 mm) */
-    assert_true(sd.max < 0.05);
-    assert_true(em.rms < 0.6 && em.max < 1.5);
-    assert_true(em.rms < 0.7 * en.rms);
+    for (pc = 0; pc < 2; ++pc) {   /* 0: the default CG preconditioner (with the coarse part), 1: block Jacobi only */
+        gmmreg_nicp_params np;
+        memset(&np, 0, sizeof np); np.cg_block_jacobi = pc;
+        assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, &np, &info, NULL), GMMREG_OK);
+        for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
+        assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
+        assert_int_equal(synth_distance_stats(&sf, out, t.nv, NULL, &sd), SYNTH_OK);
+        print_message("  nicp synth bean 642 -> 2562 (%s): surface mean %.4f max %.4f mm; correspondence RMS %.3f max %.3f mm "
+                      "(true similarity + closest point: RMS %.3f max %.3f); %d rounds, %ld CG its\n", pc ? "block Jacobi" : "default",
+                      sd.mean, sd.max, em.rms, em.max, en.rms, en.max, info.outer_iterations, info.cg_iterations);
+        /* measured (default / block Jacobi, the pre-0.5.0 solver): surface mean 0.004 / 0.004
+           max 0.017 / 0.016 mm; correspondence RMS 0.46 / 0.40 max 1.05 / 1.04 mm against
+           0.87 / 1.65 for the reference (the bean is 60 x 30 x 30 mm) */
+        assert_true(sd.max < 0.05);
+        assert_true(em.rms < 0.6 && em.max < 1.5);
+        assert_true(em.rms < 0.7 * en.rms);
+        cgits[pc] = info.cg_iterations;
+    }
+    assert_true(cgits[0] < cgits[1]);
+    free(ginit); free(gout); free(gdst);
     free(init); free(out); free(naive);
     synth_surface_free(&ts); synth_surface_free(&sf);
     synth_subject_free(&t); synth_subject_free(&s1); synth_subject_free(&s1f);
