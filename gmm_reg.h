@@ -42,7 +42,8 @@
      gmmreg_icp(_ws)   rigid ICP, point-to-point (Horn) or point-to-plane, 3-D
      gmmreg_nicp(_ws)  optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007): per-
                        vertex affine, decreasing stiffness, pairs dropped on normals / boundary /
-                       distance, optional landmarks; own block-Jacobi CG
+                       distance, optional landmarks; own CG (block Jacobi + a coarse affine
+                       correction)
      gmmreg_mesh_vertex_normals / _areas   area-weighted normals; vertex areas (GMM weights)
      Meshes: use vertex areas as GMM weights, or the mixture follows the tessellation density.
 
@@ -99,10 +100,16 @@
             pairs are summed, so the truncation bound is unchanged (20k x 20k affine 7.1 ->
             ~1.5 s CPU, same iterations, objective equal to 1e-15). NICP: the 4x4 blocks are
             no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
-            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 6.2 ->
-            2.4 s CPU, same CG iteration counts; results equal to rounding, docs/gmm_reg.md).
-            The exact transform (gmmreg_place, the ssm tool's sizes) is unchanged. Workspaces:
-            gmm ~170 (was 126) bytes per point, nicp ~1170 (was 1350) per vertex.
+            Sherman-Morrison), K X / the CG update are vector kernels, and the preconditioner
+            adds a coarse correction (one affine map for all vertices) so the stiff levels
+            converge instead of stopping at cg_max_iter (40k vertices: 6.2 -> ~1.4 s CPU, CG
+            iterations 1682 -> 563). Results change by ~0.05 mm RMS on a 60 mm bean, ground-
+            truth correspondence slightly better on the bench populations (docs/gmm_reg.md);
+            gmmreg_nicp_params.cg_block_jacobi = 1 gives the 0.4.0 results to rounding.
+            Closest-point queries start from the previous round's triangle as a bound (same
+            result). The exact transform (gmmreg_place, the ssm tool's GMM sizes) is
+            unchanged. Workspaces: gmm ~170 (was 126) bytes per point, nicp ~1170 (was 1350)
+            per vertex.
      0.4.0  (2026-12-18) gmmreg_turn_search, _ws and _workspace_size: the curvature-guided turn
             after a placement (moved from the ssm tool's place.c, same results bit for bit),
             with gmmreg_turn_params (zero = the tool's defaults: 25 degrees, position weight

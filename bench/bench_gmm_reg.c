@@ -4,6 +4,8 @@
    population (examples/synth.h). Single thread. Prints wall and CPU seconds.
    usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases)
           build/bench_gmm_reg nicp N | gmm N [exact] | icp | population   (one case)
+          build/bench_gmm_reg compare DIR_OLD DIR_NEW   (differences between two BENCH_DUMP_DIRs;
+          `make bench-gmm-compare` runs an older gmm_reg.h's build and this one back to back)
    BENCH_DUMP_DIR=dir: also write each NICP result (dir/nicp_N.bin, doubles) and GMM transform
    (dir/gmm_N.bin) there, to compare two builds (e.g. this bench against an older gmm_reg.h). */
 #define _POSIX_C_SOURCE 200809L
@@ -50,6 +52,41 @@ static void dump(const char *what, size_t n, const double *v, size_t count)
     if (!dir) return;
     snprintf(path, sizeof path, "%s/%s_%zu.bin", dir, what, n);
     if ((f = fopen(path, "wb")) != NULL) { fwrite(v, sizeof(double), count, f); fclose(f); }
+}
+
+static double *load_dump(const char *dir, const char *name, size_t *count)
+{
+    char path[512]; FILE *f; long sz; double *v;
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    if (!(f = fopen(path, "rb"))) return NULL;
+    fseek(f, 0, SEEK_END); sz = ftell(f); fseek(f, 0, SEEK_SET);
+    v = (double *)malloc(sz > 0 ? (size_t)sz : 1); *count = sz > 0 ? (size_t)sz / sizeof(double) : 0;
+    if (fread(v, sizeof(double), *count, f) != *count) *count = 0;
+    fclose(f);
+    return v;
+}
+
+/* the dumps of two builds: NICP vertices |new - old| RMS / max, GMM transform entries */
+static void compare(const char *da, const char *db)
+{
+    static const char *names[] = { "nicp_2500.bin", "nicp_10000.bin", "nicp_40000.bin", "gmm_2000.bin", "gmm_20000.bin" };
+    size_t q;
+    for (q = 0; q < sizeof names / sizeof names[0]; ++q) {
+        size_t na = 0, nb = 0, i; double *a = load_dump(da, names[q], &na), *b = load_dump(db, names[q], &nb), s = 0, mx = 0;
+        if (a && b && na == nb && na > 0) {
+            if (names[q][0] == 'n') {
+                for (i = 0; i < na / 3; ++i) {
+                    double d = sqrt((a[3*i]-b[3*i])*(a[3*i]-b[3*i]) + (a[3*i+1]-b[3*i+1])*(a[3*i+1]-b[3*i+1]) + (a[3*i+2]-b[3*i+2])*(a[3*i+2]-b[3*i+2]));
+                    s += d * d; if (d > mx) mx = d;
+                }
+                printf("%s: %zu vertices, |new - old| RMS %.3e mm, max %.3e mm\n", names[q], na / 3, sqrt(s / (double)(na / 3)), mx);
+            } else {
+                for (i = 0; i < 12; ++i) if (fabs(a[i] - b[i]) > mx) mx = fabs(a[i] - b[i]);
+                printf("%s: max |T_new - T_old| entry %.3e\n", names[q], mx);
+            }
+        }
+        free(a); free(b);
+    }
 }
 
 static int gen(int kind, size_t nvert, size_t index, synth_subject *s)
@@ -211,6 +248,7 @@ static void bench_population(int kind, size_t nvert, size_t nsub)
 int main(int argc, char **argv)
 {
     int quick = argc > 1 && strcmp(argv[1], "quick") == 0;
+    if (argc > 3 && strcmp(argv[1], "compare") == 0) { compare(argv[2], argv[3]); return 0; }
     printf("bench_gmm_reg: one thread; CPU and compiler below; machine shared with other jobs, timings indicative\n");
     {
         FILE *f = fopen("/proc/cpuinfo", "r"); char line[256];
