@@ -42,8 +42,8 @@
      gmmreg_icp(_ws)   rigid ICP, point-to-point (Horn) or point-to-plane, 3-D
      gmmreg_nicp(_ws)  optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007): per-
                        vertex affine, decreasing stiffness, pairs dropped on normals / boundary /
-                       distance, optional landmarks; own CG (block Jacobi + a coarse affine
-                       correction)
+                       distance, optional landmarks; own block-Jacobi CG (optionally with a
+                       coarse affine correction)
      gmmreg_mesh_vertex_normals / _areas   area-weighted normals; vertex areas (GMM weights)
      Meshes: use vertex areas as GMM weights, or the mixture follows the tessellation density.
 
@@ -100,12 +100,13 @@
             pairs are summed, so the truncation bound is unchanged (20k x 20k affine 7.1 ->
             ~1.5 s CPU, same iterations, objective equal to 1e-15). NICP: the 4x4 blocks are
             no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
-            Sherman-Morrison), K X / the CG update are vector kernels, and the preconditioner
-            adds a coarse correction (one affine map for all vertices) so the stiff levels
-            converge instead of stopping at cg_max_iter (40k vertices: 6.2 -> ~1.4 s CPU, CG
-            iterations 1682 -> 563). Results change by ~0.05 mm RMS on a 60 mm bean, ground-
-            truth correspondence slightly better on the bench populations (docs/gmm_reg.md);
-            gmmreg_nicp_params.cg_block_jacobi = 1 gives the 0.4.0 results to rounding.
+            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 6.2 ->
+            ~2.4 s CPU, the same CG iterations, results equal to 4e-11 mm). Optional
+            gmmreg_nicp_params.cg_coarse = 1: a coarse correction (one affine map for all
+            vertices) in the preconditioner, so the stiff levels converge instead of stopping
+            at cg_max_iter (40k: ~1.4 s, 1682 -> 563 CG iterations; results move ~0.05 mm RMS
+            on a 60 mm bean; not the default: the ssm tool's gadsm correspondence measured
+            2-4% worse with it, docs/gmm_reg.md).
             Closest-point queries start from the previous round's triangle as a bound (same
             result). The exact transform (gmmreg_place, the ssm tool's GMM sizes) is
             unchanged. Workspaces: gmm ~170 (was 126) bytes per point, nicp ~1170 (was 1350)
@@ -332,10 +333,11 @@ typedef struct gmmreg_nicp_params {   /* zero = default */
     const uint32_t *landmark_src;     /* source vertex indices */
     const gmmreg_real *landmark_dst;  /* their target positions (3 each, caller units) */
     size_t nlandmarks;
-    int cg_block_jacobi;       /* 1: CG preconditioned by the diagonal blocks only (gmm_reg.h
-                                  before 0.5.0; same results to rounding); 0: plus the coarse
-                                  correction (one affine map for all vertices), 2-4x fewer CG
-                                  iterations at high stiffness (docs/gmm_reg.md) */
+    int cg_coarse;             /* 1: CG preconditioner = diagonal blocks + a coarse correction
+                                  (one affine map for all vertices): the stiff levels converge,
+                                  3x fewer CG iterations, results differ by ~0.05 mm RMS on a
+                                  60 mm bean (docs/gmm_reg.md); 0 (default): diagonal blocks
+                                  only, as before gmm_reg.h 0.5.0 (same results to rounding) */
 } gmmreg_nicp_params;
 typedef struct gmmreg_nicp_info {
     int outer_iterations;   /* correspondence + solve rounds, all levels */
@@ -1536,17 +1538,18 @@ GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, con
    those with cell-order position >= qmin): out[0] = sum w e, out[1..3] = sum w e (p - y).
    Visits the rows of cells (along x) that meet the cube p +- r, skips a row whose distance to
    p across y and z exceeds r, and trims its x extent to p_x +- sqrt(rc2 - that distance^2);
-   the cell bounds are widened by 1e-9 h so that rounding of the cell index never drops a
-   point within r. Every pair within r is summed (the same pairs as testing all of them). */
+   the cell bounds are widened by 1e-9 h so that rounding of the cell index (here a product
+   with 1/h, in gmmreg__grid_cell a quotient) never drops a point within r. Every pair within
+   r is summed (the same pairs as testing all of them). */
 GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, double is2, double rc2, size_t qmin,
                                    double coef, double *out)
 {
-    double h = G->h, r = sqrt(rc2), eps = 1e-9 * G->h, a[4 * GMMREG__VW];
+    double h = G->h, ih = 1 / G->h, r = sqrt(rc2), eps = 1e-9 * G->h, a[4 * GMMREG__VW];
     long lo[3] = { 0, 0, 0 }, hi[3] = { 0, 0, 0 }, a1, a2, c0, c1; int k, l;
     out[0] = out[1] = out[2] = out[3] = 0;
     for (l = 0; l < 4 * GMMREG__VW; ++l) a[l] = 0;
     for (k = 0; k < G->dim; ++k) {
-        double u0 = floor((p[k] - r - eps - G->lo[k]) / h), u1 = floor((p[k] + r + eps - G->lo[k]) / h);
+        double u0 = floor((p[k] - r - eps - G->lo[k]) * ih), u1 = floor((p[k] + r + eps - G->lo[k]) * ih);
         if (!(u1 >= 0 && u0 <= G->g[k] - 1)) return;   /* outside the grid (also NaN) */
         lo[k] = u0 < 0 ? 0 : (long)u0; hi[k] = u1 > G->g[k] - 1 ? (long)G->g[k] - 1 : (long)u1;
     }
@@ -1564,7 +1567,7 @@ GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, doubl
             rem = rc2 - dz2 - dy * dy;
             if (rem < 0) continue;
             rx = sqrt(rem);
-            u0 = floor((p[0] - rx - eps - G->lo[0]) / h); u1 = floor((p[0] + rx + eps - G->lo[0]) / h);
+            u0 = floor((p[0] - rx - eps - G->lo[0]) * ih); u1 = floor((p[0] + rx + eps - G->lo[0]) * ih);
             c0 = u0 < (double)lo[0] ? lo[0] : (long)u0; c1 = u1 > (double)hi[0] ? hi[0] : (long)u1;
             if (c0 > c1) continue;
             base = ((size_t)a2 * (size_t)G->g[1] + (size_t)a1) * (size_t)G->g[0];
@@ -2317,9 +2320,9 @@ GMMREG__PRIV void gmmreg__nicp_coarse(const double *Kc, const double *rs, double
     }
 }
 
-/* preconditioned CG, three right-hand sides (columns) at once, warm start in X. Two-level
-   additive preconditioner: block Jacobi plus a coarse correction in the space of one affine
-   map for every vertex (X_i = C for all i), M^-1 r = B^-1 r + 1 Kc^-1 1^T r with Kc = 1^T K 1
+/* preconditioned CG, three right-hand sides (columns) at once, warm start in X. Block
+   Jacobi; with coarse != 0 (gmmreg_nicp_params.cg_coarse) two-level additive: block Jacobi
+   plus a coarse correction in the space of one affine map for every vertex (X_i = C for all i), M^-1 r = B^-1 r + 1 Kc^-1 1^T r with Kc = 1^T K 1
    = sum_i c_i v v^T (+ the regularised / isolated diagonals; the edge terms cancel). That
    space holds the smooth modes block Jacobi cannot reach when the stiffness alpha^2 is large
    (additive Schwarz, e.g. Smith, Bjorstad & Gropp 1996, ch. 1-2). Per iteration: Q = K P with
@@ -2592,7 +2595,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
             if ((r = gmmreg__nicp_blocks(&W, &P, nsv, nlm, a2, b2, g2, ctr, scl)) != GMMREG_OK) return r;
             if (kept + nlm < 4 && a2 == 0) return GMMREG_ERR_TOO_FEW;
             memcpy(W.Xp, W.X, 12 * nsv * sizeof(double));
-            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol, !P.cg_block_jacobi);
+            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol, P.cg_coarse);
             ++outer;
             for (i = 0; i < 12 * nsv; ++i) if (!gmmreg__finite(W.X[i])) return GMMREG_ERR_NOCONVERGE;
             /* change of the deformed vertices */

@@ -66,23 +66,27 @@ static double *load_dump(const char *dir, const char *name, size_t *count)
     return v;
 }
 
-/* the dumps of two builds: NICP vertices |new - old| RMS / max, GMM transform entries */
+/* the dumps of two builds: NICP vertices |new - old| RMS / max (new default and new with
+   cg_coarse against old), GMM transform entries */
 static void compare(const char *da, const char *db)
 {
-    static const char *names[] = { "nicp_2500.bin", "nicp_10000.bin", "nicp_40000.bin", "gmm_2000.bin", "gmm_20000.bin" };
+    static const char *pairs[][2] = { { "nicp_2500.bin", "nicp_2500.bin" }, { "nicp_2500.bin", "nicpc_2500.bin" },
+                                      { "nicp_10000.bin", "nicp_10000.bin" }, { "nicp_10000.bin", "nicpc_10000.bin" },
+                                      { "nicp_40000.bin", "nicp_40000.bin" }, { "nicp_40000.bin", "nicpc_40000.bin" },
+                                      { "gmm_2000.bin", "gmm_2000.bin" }, { "gmm_20000.bin", "gmm_20000.bin" } };
     size_t q;
-    for (q = 0; q < sizeof names / sizeof names[0]; ++q) {
-        size_t na = 0, nb = 0, i; double *a = load_dump(da, names[q], &na), *b = load_dump(db, names[q], &nb), s = 0, mx = 0;
+    for (q = 0; q < sizeof pairs / sizeof pairs[0]; ++q) {
+        size_t na = 0, nb = 0, i; double *a = load_dump(da, pairs[q][0], &na), *b = load_dump(db, pairs[q][1], &nb), s = 0, mx = 0;
         if (a && b && na == nb && na > 0) {
-            if (names[q][0] == 'n') {
+            if (pairs[q][0][0] == 'n') {
                 for (i = 0; i < na / 3; ++i) {
                     double d = sqrt((a[3*i]-b[3*i])*(a[3*i]-b[3*i]) + (a[3*i+1]-b[3*i+1])*(a[3*i+1]-b[3*i+1]) + (a[3*i+2]-b[3*i+2])*(a[3*i+2]-b[3*i+2]));
                     s += d * d; if (d > mx) mx = d;
                 }
-                printf("%s: %zu vertices, |new - old| RMS %.3e mm, max %.3e mm\n", names[q], na / 3, sqrt(s / (double)(na / 3)), mx);
+                printf("%s (new) against %s (old): %zu vertices, |new - old| RMS %.3e mm, max %.3e mm\n", pairs[q][1], pairs[q][0], na / 3, sqrt(s / (double)(na / 3)), mx);
             } else {
                 for (i = 0; i < 12; ++i) if (fabs(a[i] - b[i]) > mx) mx = fabs(a[i] - b[i]);
-                printf("%s: max |T_new - T_old| entry %.3e\n", names[q], mx);
+                printf("%s: max |T_new - T_old| entry %.3e\n", pairs[q][0], mx);
             }
         }
         free(a); free(b);
@@ -139,25 +143,39 @@ static void bench_gmm(size_t nvert, int do_exact)
     free(wa); free(wb); synth_subject_free(&a); synth_subject_free(&b);
 }
 
-/* NICP of subject 0 (placed by its ideal similarity onto subject 1) onto subject 1 */
-static void bench_nicp(size_t nvert)
+/* NICP of subject 0 (placed by its ideal similarity onto subject 1) onto subject 1; coarse:
+   gmmreg_nicp_params.cg_coarse (gmm_reg.h 0.5.0) */
+static void bench_nicp_one(size_t nvert, int coarse)
 {
     synth_subject a, b; double *init, *out, t0, c0; gmmreg_nicp_info info; gmmreg_result r; synth_surface sb; synth_stats st;
+    gmmreg_nicp_params np;
     if (!gen(SYNTH_BEAN, nvert, 0, &a) || !gen(SYNTH_BEAN, nvert, 1, &b)) return;
     init = (double *)malloc(3 * a.nv * sizeof(double)); out = (double *)malloc(3 * a.nv * sizeof(double));
     synth_pose_apply(&a.truth, a.verts, a.nv, init, 1);
     synth_pose_apply(&b.truth, init, a.nv, init, 0);
+    memset(&np, 0, sizeof np);
+#if GMM_REG_VERSION >= 500
+    np.cg_coarse = coarse;
+#endif
     t0 = wall(); c0 = cpu();
-    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, NULL, &info, NULL);
+    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, &np, &info, NULL);
     t0 = wall() - t0; c0 = cpu() - c0;
     if (r) { printf("nicp: %s\n", gmmreg_result_string(r)); return; }
-    dump("nicp", nvert, out, 3 * a.nv);
+    dump(coarse ? "nicpc" : "nicp", nvert, out, 3 * a.nv);
     synth_surface_init(&sb, b.verts, b.nv, b.tris, b.nt);
     synth_distance_stats(&sb, out, a.nv, NULL, &st);
-    printf("nicp %6zu -> %6zu vertices: %6.2f s wall %6.2f s cpu, %3d rounds, %6ld CG iterations, surface distance mean %.3f max %.3f mm\n",
-           a.nv, b.nv, t0, c0, info.outer_iterations, info.cg_iterations, st.mean, st.max);
+    printf("nicp%s %6zu -> %6zu vertices: %6.2f s wall %6.2f s cpu, %3d rounds, %6ld CG iterations, surface distance mean %.3f max %.3f mm\n",
+           coarse ? " (cg_coarse)" : "", a.nv, b.nv, t0, c0, info.outer_iterations, info.cg_iterations, st.mean, st.max);
     synth_surface_free(&sb);
     free(init); free(out); synth_subject_free(&a); synth_subject_free(&b);
+}
+
+static void bench_nicp(size_t nvert)
+{
+    bench_nicp_one(nvert, 0);
+#if GMM_REG_VERSION >= 500
+    bench_nicp_one(nvert, 1);
+#endif
 }
 
 static void bench_icp(void)

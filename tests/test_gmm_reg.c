@@ -689,25 +689,25 @@ static void test_nicp_synth(void **state)
     for (i = 0; i < 3 * s1f.nv; ++i) gdst[i] = (gmmreg_real)s1f.verts[i];
     assert_int_equal(synth_naive_landmarks(&t.truth, &s1.truth, &sf, t.verts, t.nv, naive), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, naive, t.nv, NULL, &en), SYNTH_OK);
-    for (pc = 0; pc < 2; ++pc) {   /* 0: the default CG preconditioner (with the coarse part), 1: block Jacobi only */
+    for (pc = 0; pc < 2; ++pc) {   /* 0: the default CG preconditioner (block Jacobi), 1: with the coarse correction */
         gmmreg_nicp_params np;
-        memset(&np, 0, sizeof np); np.cg_block_jacobi = pc;
+        memset(&np, 0, sizeof np); np.cg_coarse = pc;
         assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, &np, &info, NULL), GMMREG_OK);
         for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
         assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
         assert_int_equal(synth_distance_stats(&sf, out, t.nv, NULL, &sd), SYNTH_OK);
         print_message("  nicp synth bean 642 -> 2562 (%s): surface mean %.4f max %.4f mm; correspondence RMS %.3f max %.3f mm "
-                      "(true similarity + closest point: RMS %.3f max %.3f); %d rounds, %ld CG its\n", pc ? "block Jacobi" : "default",
+                      "(true similarity + closest point: RMS %.3f max %.3f); %d rounds, %ld CG its\n", pc ? "cg_coarse" : "default",
                       sd.mean, sd.max, em.rms, em.max, en.rms, en.max, info.outer_iterations, info.cg_iterations);
-        /* measured (default / block Jacobi, the pre-0.5.0 solver): surface mean 0.004 / 0.004
-           max 0.017 / 0.016 mm; correspondence RMS 0.46 / 0.40 max 1.05 / 1.04 mm against
+        /* measured (default, as before 0.5.0 / cg_coarse): surface mean 0.004 / 0.004 max
+           0.016 / 0.017 mm; correspondence RMS 0.40 / 0.46 max 1.04 / 1.05 mm against
            0.87 / 1.65 for the reference (the bean is 60 x 30 x 30 mm) */
         assert_true(sd.max < 0.05);
         assert_true(em.rms < 0.6 && em.max < 1.5);
         assert_true(em.rms < 0.7 * en.rms);
         cgits[pc] = info.cg_iterations;
     }
-    assert_true(cgits[0] < cgits[1]);
+    assert_true(cgits[1] < cgits[0]);
     free(ginit); free(gout); free(gdst);
     free(init); free(out); free(naive);
     synth_surface_free(&ts); synth_surface_free(&sf);
