@@ -56,9 +56,9 @@
                              gmmreg_allocator's user pointer (NULL with none)
      GMM_REG_ASSERT(x)       programmer-error checks (default assert)
      GMM_REG_NO_SIMD         plain C loops instead of the GCC/Clang vector extensions used by
-                             the truncated Gauss transform and the NICP solver (same results to
-                             rounding; the vector code is what -march decides: AVX-512, AVX2,
-                             SSE2 registers; no run-time dispatch)
+                             the truncated Gauss transform and the NICP solver on x86-64 and
+                             AArch64 (same results to rounding; the registers are what -march
+                             decides: AVX-512, AVX2, SSE2; no run-time dispatch)
 
    DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
                from outside; matrices row major, acting on column vectors (y = T x).
@@ -1451,7 +1451,13 @@ GMMREG__INL double gmmreg__gt_term(const double *p, double x, double y, double z
    GMMREG__VW lanes at a time, each lane its own accumulators (a loop the compiler vectorises
    without reassociating sums); the last vector reads on past j1 into the arrays' padding and
    masks those lanes to 0. */
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER)
+/* vector extensions only where the target has vector registers for doubles (elsewhere, e.g.
+   a Cortex-M4, they are lowered to scalar code that measured 11 KB larger than the loops) */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER) && \
+    (defined(__SSE2__) || defined(__aarch64__))
+#define GMMREG__VECEXT 1
+#endif
+#ifdef GMMREG__VECEXT
 /* The same with GCC/Clang vector extensions (8 doubles; the compiler lowers them to the
    target's registers: one zmm with AVX-512, two ymm with AVX2, four xmm with SSE2), each
    lane the scalar steps of gmmreg__expneg / gmmreg__gt_term. */
@@ -2165,7 +2171,7 @@ GMMREG__PRIV void gmmreg__sort_u64(uint64_t *a, size_t n)
     }
 }
 
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER)
+#ifdef GMMREG__VECEXT
 /* The NICP kernels with vector extensions: a vertex's 12 entries X[4 rows][3 columns] as three
    vectors of 4 doubles; entry l of vector j is row (4j + l) / 3, column (4j + l) % 3. */
 #define GMMREG__NICP_VEC 1
