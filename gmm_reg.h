@@ -83,9 +83,9 @@
                and may be queried from several threads.
 
    COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native, AVX-512)
-     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.2 s (exact 4.7 s,
-     same transform to 1e-7), 20k x 20k truncated 1.5 s; nicp 10k vertices 0.4 s, 40k 2.4 s;
-     gmmreg_place ~2 s (exact transform there: unchanged). docs/gmm_reg.md.
+     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.11 s (exact 4.6 s,
+     same transform to 1e-7), 20k x 20k truncated 1.55 s; nicp 10k vertices 0.38 s, 40k
+     2.3 s (cg_coarse: 1.2 s); gmmreg_place ~2 s (exact transform: unchanged). docs/gmm_reg.md.
 
    TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, codes, allocator;
                also in float); tests/test_gmm_reg.c (k-d tree and closest point against brute
@@ -97,14 +97,14 @@
             order as structure-of-arrays, rows of cells trimmed to the cutoff sphere, a kernel
             of 8 lanes (GCC/Clang vector extensions, GMM_REG_NO_SIMD for plain C) with its own
             exp(-t) (Cody-Waite + degree-12 Taylor, relative error < 1e-15, tested); the same
-            pairs are summed, so the truncation bound is unchanged (20k x 20k affine 7.1 ->
-            ~1.5 s CPU, same iterations, objective equal to 1e-15). NICP: the 4x4 blocks are
+            pairs are summed, so the truncation bound is unchanged (20k x 20k affine 6.7 ->
+            1.55 s CPU, same iterations, transform equal to 3e-13). NICP: the 4x4 blocks are
             no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
-            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 6.2 ->
-            ~2.4 s CPU, the same CG iterations, results equal to 4e-11 mm). Optional
+            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 5.2 ->
+            2.3 s CPU, the same CG iterations, results equal to 4e-11 mm). Optional
             gmmreg_nicp_params.cg_coarse = 1: a coarse correction (one affine map for all
             vertices) in the preconditioner, so the stiff levels converge instead of stopping
-            at cg_max_iter (40k: ~1.4 s, 1682 -> 563 CG iterations; results move ~0.05 mm RMS
+            at cg_max_iter (40k: 1.2 s, 1682 -> 563 CG iterations; results move ~0.05 mm RMS
             on a 60 mm bean; not the default: the ssm tool's gadsm correspondence measured
             2-4% worse with it, docs/gmm_reg.md).
             Closest-point queries start from the previous round's triangle as a bound (same
