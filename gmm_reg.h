@@ -1395,13 +1395,14 @@ GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, const dou
     G->start[0] = 0;
 }
 
-/* exp(-t) for t >= 0, lane by lane (GMMREG__VW lanes, a loop the compiler vectorises):
-   Cody & Waite range reduction t = k ln2 + r, |r| <= ln2/2 (ln2 split in a 32-bit head and a
-   tail, as in fdlibm's e_exp.c constants), exp(-r) by its Taylor polynomial of degree 12
-   (remainder < (ln2/2)^13/13! = 1.8e-16; Estrin's order), times 2^-k built in the exponent bits; k comes
-   from the rounding trick y + 1.5*2^52. t is clamped to 708 (exp(-708) = 3e-308, still
-   normal). Maximum relative error against libm's exp over [0, 708], measured in
-   tests/test_gmm_reg.c: below 1e-15 (asserted). */
+/* exp(-t) for t >= 0, the Gauss transform kernel's own (the vector kernel below repeats these
+   steps lane by lane): Cody & Waite range reduction t = k ln2 + r, |r| <= ln2/2 (ln2 split in
+   a 32-bit head and a tail, the constants of fdlibm's e_exp.c), exp(-r) by its Taylor
+   polynomial of degree 12 (remainder < (ln2/2)^13/13! = 1.8e-16; Estrin's order), times 2^-k
+   built in the exponent bits; k comes from the rounding trick y + 1.5*2^52. t is clamped to
+   708 (exp(-708) = 3e-308, still normal). Relative error against libm's exp over [0, 708]:
+   below 1e-15 (test_expneg, this scalar form); the vector form is checked through the
+   objective (test_gmm_truncated: truncated = exact to 3e-14 at a cutoff beyond every pair). */
 #if defined(__GNUC__) || defined(__clang__)
 #  define GMMREG__INL static inline __attribute__((always_inline, unused))
 #else
