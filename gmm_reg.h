@@ -68,7 +68,7 @@
      BVH from gmmreg_kdtree_build / gmmreg_mesh_bvh_build keeps a copy of it, so _free takes
      only the tree (a zeroed one frees safely).
      kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
-     gmm and objective ~170 bytes per point of both sets; nicp ~1170 bytes per source vertex
+     gmm and objective ~170 bytes per point of both sets; nicp ~1180 bytes per source vertex
      (target of the same size); place: grid subsets, two point buffers and gmm's block;
      turn_search ~64 bytes per moving point plus the fixed mesh's bvh.
 
@@ -109,7 +109,7 @@
             2-4% worse with it, docs/gmm_reg.md).
             Closest-point queries start from the previous round's triangle as a bound (same
             result). The exact transform (gmmreg_place, the ssm tool's GMM sizes) is
-            unchanged. Workspaces: gmm ~170 (was 126) bytes per point, nicp ~1170 (was 1350)
+            unchanged. Workspaces: gmm ~170 (was 126) bytes per point, nicp ~1180 (was 1350)
             per vertex.
      0.4.0  (2026-12-18) gmmreg_turn_search, _ws and _workspace_size: the curvature-guided turn
             after a placement (moved from the ssm tool's place.c, same results bit for bit),
