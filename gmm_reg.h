@@ -57,8 +57,11 @@
      GMM_REG_ASSERT(x)       programmer-error checks (default assert)
      GMM_REG_NO_SIMD         plain C loops instead of the GCC/Clang vector extensions used by
                              the truncated Gauss transform and the NICP solver on x86-64 and
-                             AArch64 (same results to rounding; the registers are what -march
-                             decides: AVX-512, AVX2, SSE2; no run-time dispatch)
+                             AArch64 (same results to rounding). The NICP kernels use what
+                             -march allows (AVX2, AVX-512, else SSE2); the Gauss transform
+                             kernel is also compiled for AVX2+FMA and AVX-512 and picked at run
+                             time on x86-64 (__builtin_cpu_supports), so -O2 builds use them
+     GMM_REG_NO_DISPATCH     no run-time choice: the Gauss transform kernel -march allows
 
    DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
                from outside; matrices row major, acting on column vectors (y = T x).
@@ -95,8 +98,10 @@
    CHANGES
      0.5.0  (2026-12-18) Speed (issue 12). Truncated Gauss transform: each set copied in cell
             order as structure-of-arrays, rows of cells trimmed to the cutoff sphere, a kernel
-            of 8 lanes (GCC/Clang vector extensions, GMM_REG_NO_SIMD for plain C) with its own
-            exp(-t) (Cody-Waite + degree-12 Taylor, relative error < 1e-15, tested); the same
+            of 8 lanes (GCC/Clang vector extensions, GMM_REG_NO_SIMD for plain C; on x86-64
+            also built for AVX2+FMA and AVX-512 and picked at run time, GMM_REG_NO_DISPATCH
+            keeps the build's target) with its own exp(-t) (Cody-Waite + degree-12 Taylor,
+            relative error < 1e-15, tested); the same
             pairs are summed, so the truncation bound is unchanged (20k x 20k affine 6.7 ->
             1.55 s CPU, same iterations, transform equal to 3e-13). NICP: the 4x4 blocks are
             no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
@@ -1458,6 +1463,7 @@ GMMREG__INL double gmmreg__gt_term(const double *p, double x, double y, double z
     (defined(__SSE2__) || defined(__aarch64__))
 #define GMMREG__VECEXT 1
 #endif
+typedef void (*gmmreg__gt_run_fn)(const gmmreg__grid *, size_t, size_t, const double *, double, double, double, double *);
 #ifdef GMMREG__VECEXT
 /* The same with GCC/Clang vector extensions (8 doubles; the compiler lowers them to the
    target's registers: one zmm with AVX-512, two ymm with AVX2, four xmm with SSE2), each
@@ -1470,47 +1476,74 @@ typedef int64_t gmmreg__vi __attribute__((vector_size(8 * GMMREG__VW)));
 #  else
 #    define GMMREG__CONTRACT __attribute__((optimize("fp-contract=fast")))
 #  endif
-GMMREG__PRIV GMMREG__CONTRACT void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2,
-                                                  double rc2, double coef, double *a)
-{
-    const gmmreg__vi lane = { 0, 1, 2, 3, 4, 5, 6, 7 };
-    const gmmreg__vd zero = { 0, 0, 0, 0, 0, 0, 0, 0 };
-    size_t n = G->n, ld = n + GMMREG__VW, j;
-    const double *X = G->s, *Y = X + ld, *Z = Y + ld, *Wt = Z + ld;
-    gmmreg__vd A0, A1, A2, A3, px = zero + p[0], py = zero + p[1], pz = zero + p[2];
-    memcpy(&A0, a, sizeof A0); memcpy(&A1, a + GMMREG__VW, sizeof A1);
-    memcpy(&A2, a + 2 * GMMREG__VW, sizeof A2); memcpy(&A3, a + 3 * GMMREG__VW, sizeof A3);
-    for (j = j0; j < j1; j += GMMREG__VW) {
-        gmmreg__vd x, y, z, w, dx, dy, dz, d2, t, yv, kf, r, u, u2, u4, u8, q, v;
-        gmmreg__vi big, keep, sb;
-        memcpy(&x, X + j, sizeof x); memcpy(&y, Y + j, sizeof y); memcpy(&z, Z + j, sizeof z); memcpy(&w, Wt + j, sizeof w);
-        dx = px - x; dy = py - y; dz = pz - z;
-        d2 = dx * dx + dy * dy + dz * dz;
-        t = d2 * is2;
-        big = t > 708.0;
-        t = (gmmreg__vd)(((gmmreg__vi)t & ~big) | ((gmmreg__vi)(zero + 708.0) & big));
-        yv = t * 1.4426950408889634074 + 6755399441055744.0;
-        kf = yv - 6755399441055744.0;
-        r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10;
-        u = -r; u2 = u * u; u4 = u2 * u2; u8 = u4 * u4;
-        q = ((u * 1.0 + 1.0) + u2 * (u * (1.0 / 6.0) + 0.5))
-          + u4 * ((u * (1.0 / 120.0) + 1.0 / 24.0) + u2 * (u * (1.0 / 5040.0) + 1.0 / 720.0))
-          + u8 * (((u * (1.0 / 362880.0) + 1.0 / 40320.0) + u2 * (u * (1.0 / 39916800.0) + 1.0 / 3628800.0)) + u4 * (1.0 / 479001600.0));
-        sb = (1023 - ((gmmreg__vi)yv & 0xFFFFFFFF)) << 52;
-        keep = (d2 <= rc2) & ((lane + (int64_t)j) < (int64_t)j1);
-        v = (gmmreg__vd)((gmmreg__vi)(w * (q * (gmmreg__vd)sb)) & keep);
-        dx *= v; dy *= v; dz *= v;
-        A0 += v; A1 += dx; A2 += dy; A3 += dz;
-        if (coef != 0) {
-            double *g0 = G->gs + j, *g1 = g0 + ld, *g2 = g1 + ld; gmmreg__vd h0, h1, h2;
-            memcpy(&h0, g0, sizeof h0); memcpy(&h1, g1, sizeof h1); memcpy(&h2, g2, sizeof h2);
-            h0 += coef * dx; h1 += coef * dy; h2 += coef * dz;
-            memcpy(g0, &h0, sizeof h0); memcpy(g1, &h1, sizeof h1); memcpy(g2, &h2, sizeof h2);
-        }
-    }
-    memcpy(a, &A0, sizeof A0); memcpy(a + GMMREG__VW, &A1, sizeof A1);
-    memcpy(a + 2 * GMMREG__VW, &A2, sizeof A2); memcpy(a + 3 * GMMREG__VW, &A3, sizeof A3);
+#define GMMREG__GT_RUN_DEFINE(name, attrs) \
+attrs void name(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2, double coef, double *a) \
+{ \
+    const gmmreg__vi lane = { 0, 1, 2, 3, 4, 5, 6, 7 }; \
+    const gmmreg__vd zero = { 0, 0, 0, 0, 0, 0, 0, 0 }; \
+    size_t n = G->n, ld = n + GMMREG__VW, j; \
+    const double *X = G->s, *Y = X + ld, *Z = Y + ld, *Wt = Z + ld; \
+    gmmreg__vd A0, A1, A2, A3, px = zero + p[0], py = zero + p[1], pz = zero + p[2]; \
+    memcpy(&A0, a, sizeof A0); memcpy(&A1, a + GMMREG__VW, sizeof A1); \
+    memcpy(&A2, a + 2 * GMMREG__VW, sizeof A2); memcpy(&A3, a + 3 * GMMREG__VW, sizeof A3); \
+    for (j = j0; j < j1; j += GMMREG__VW) { \
+        gmmreg__vd x, y, z, w, dx, dy, dz, d2, t, yv, kf, r, u, u2, u4, u8, q, v; \
+        gmmreg__vi big, keep, sb; \
+        memcpy(&x, X + j, sizeof x); memcpy(&y, Y + j, sizeof y); memcpy(&z, Z + j, sizeof z); memcpy(&w, Wt + j, sizeof w); \
+        dx = px - x; dy = py - y; dz = pz - z; \
+        d2 = dx * dx + dy * dy + dz * dz; \
+        t = d2 * is2; \
+        big = t > 708.0; \
+        t = (gmmreg__vd)(((gmmreg__vi)t & ~big) | ((gmmreg__vi)(zero + 708.0) & big)); \
+        yv = t * 1.4426950408889634074 + 6755399441055744.0; \
+        kf = yv - 6755399441055744.0; \
+        r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10; \
+        u = -r; u2 = u * u; u4 = u2 * u2; u8 = u4 * u4; \
+        q = ((u * 1.0 + 1.0) + u2 * (u * (1.0 / 6.0) + 0.5)) \
+          + u4 * ((u * (1.0 / 120.0) + 1.0 / 24.0) + u2 * (u * (1.0 / 5040.0) + 1.0 / 720.0)) \
+          + u8 * (((u * (1.0 / 362880.0) + 1.0 / 40320.0) + u2 * (u * (1.0 / 39916800.0) + 1.0 / 3628800.0)) + u4 * (1.0 / 479001600.0)); \
+        sb = (1023 - ((gmmreg__vi)yv & 0xFFFFFFFF)) << 52; \
+        keep = (d2 <= rc2) & ((lane + (int64_t)j) < (int64_t)j1); \
+        v = (gmmreg__vd)((gmmreg__vi)(w * (q * (gmmreg__vd)sb)) & keep); \
+        dx *= v; dy *= v; dz *= v; \
+        A0 += v; A1 += dx; A2 += dy; A3 += dz; \
+        if (coef != 0) { \
+            double *g0 = G->gs + j, *g1 = g0 + ld, *g2 = g1 + ld; gmmreg__vd h0, h1, h2; \
+            memcpy(&h0, g0, sizeof h0); memcpy(&h1, g1, sizeof h1); memcpy(&h2, g2, sizeof h2); \
+            h0 += coef * dx; h1 += coef * dy; h2 += coef * dz; \
+            memcpy(g0, &h0, sizeof h0); memcpy(g1, &h1, sizeof h1); memcpy(g2, &h2, sizeof h2); \
+        } \
+    } \
+    memcpy(a, &A0, sizeof A0); memcpy(a + GMMREG__VW, &A1, sizeof A1); \
+    memcpy(a + 2 * GMMREG__VW, &A2, sizeof A2); memcpy(a + 3 * GMMREG__VW, &A3, sizeof A3); \
 }
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_base, GMMREG__PRIV GMMREG__CONTRACT)
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_DISPATCH) && \
+    (defined(__clang__) || __GNUC__ >= 6)
+/* run-time dispatch (x86-64): the same kernel compiled for AVX2+FMA and for AVX-512, chosen by
+   __builtin_cpu_supports, so a plain -O2 build uses the vector units the CPU has (ssm_pca.h
+   does the same for its kernels) */
+#  define GMMREG__GT_DISPATCH 1
+#  if defined(__clang__)
+#    define GMMREG__TGT(s) __attribute__((target(s)))
+#  else
+#    define GMMREG__TGT(s) __attribute__((target(s), optimize("fp-contract=fast")))
+#  endif
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_avx2, GMMREG__PRIV GMMREG__TGT("avx2,fma"))
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_avx512, GMMREG__PRIV GMMREG__TGT("avx512f,avx2,fma"))
+#endif
+/* the kernel for this CPU and its name */
+GMMREG__PRIV gmmreg__gt_run_fn gmmreg__gt_pick(const char **name)
+{
+#ifdef GMMREG__GT_DISPATCH
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) { if (name) *name = "vector extensions, run-time dispatch: avx512f"; return gmmreg__gt_run_avx512; }
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) { if (name) *name = "vector extensions, run-time dispatch: avx2+fma"; return gmmreg__gt_run_avx2; }
+#endif
+    if (name) *name = "vector extensions, compile-time target";
+    return gmmreg__gt_run_base;
+}
+
 #else
 #define GMMREG__SIMD_NAME "scalar lanes"
 GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2,
@@ -1538,7 +1571,11 @@ GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, con
         }
     }
 }
-
+GMMREG__PRIV gmmreg__gt_run_fn gmmreg__gt_pick(const char **name)
+{
+    if (name) *name = "scalar lanes";
+    return gmmreg__gt_run;
+}
 #endif
 
 /* Truncated Gauss transform of p against the grid's points closer than r = sqrt(rc2) (only
@@ -1548,8 +1585,8 @@ GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, con
    the cell bounds are widened by 1e-9 h so that rounding of the cell index (here a product
    with 1/h, in gmmreg__grid_cell a quotient) never drops a point within r. Every pair within
    r is summed (the same pairs as testing all of them). */
-GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, double is2, double rc2, size_t qmin,
-                                   double coef, double *out)
+GMMREG__PRIV void gmmreg__gt_point(gmmreg__gt_run_fn run, const gmmreg__grid *G, const double *p, double is2, double rc2,
+                                   size_t qmin, double coef, double *out)
 {
     double h = G->h, ih = 1 / G->h, r = sqrt(rc2), eps = 1e-9 * G->h, a[4 * GMMREG__VW];
     long lo[3] = { 0, 0, 0 }, hi[3] = { 0, 0, 0 }, a1, a2, c0, c1; int k, l;
@@ -1580,7 +1617,7 @@ GMMREG__PRIV void gmmreg__gt_point(const gmmreg__grid *G, const double *p, doubl
             base = ((size_t)a2 * (size_t)G->g[1] + (size_t)a1) * (size_t)G->g[0];
             j0 = G->start[base + (size_t)c0]; j1 = G->start[base + (size_t)c1 + 1];
             if (j0 < qmin) j0 = qmin;
-            if (j0 < j1) gmmreg__gt_run(G, j0, j1, p, is2, rc2, coef, a);
+            if (j0 < j1) run(G, j0, j1, p, is2, rc2, coef, a);
         }
     }
     for (l = 0; l < GMMREG__VW; ++l) { out[0] += a[l]; out[1] += a[GMMREG__VW + l]; out[2] += a[2 * GMMREG__VW + l]; out[3] += a[3 * GMMREG__VW + l]; }
@@ -1721,13 +1758,14 @@ GMMREG__PRIV double gmmreg__gmm_eval_trunc(gmmreg__gmm *c, int want_grad)
     double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2, o[4], pq[3];
     gmmreg__grid *G = &c->gX;
     const double *S;
+    gmmreg__gt_run_fn run = gmmreg__gt_pick(NULL);
     gmmreg__grid_build(G, c->X, c->wm, m, d, sqrt(c->rc2) / GMMREG__GSUB);
     S = G->s;
     memset(G->gs, 0, 3 * ld * sizeof(double));
     for (q = 0; q < m; ++q) {   /* cross term: -cc * GT(X, F) */
         double wq = S[3 * ld + q];
         pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
-        gmmreg__gt_point(&c->gF, pq, is2, c->rc2, 0, 0, o);
+        gmmreg__gt_point(run, &c->gF, pq, is2, c->rc2, 0, 0, o);
         f -= cc * wq * o[0];
         for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] += cc * g2 * wq * o[1 + k];
     }
@@ -1736,7 +1774,7 @@ GMMREG__PRIV double gmmreg__gmm_eval_trunc(gmmreg__gmm *c, int want_grad)
         for (q = 0; q < m; ++q) {
             double wq = S[3 * ld + q];
             pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
-            gmmreg__gt_point(G, pq, is2, c->rc2, q + 1, 2 * g2 * wq, o);
+            gmmreg__gt_point(run, G, pq, is2, c->rc2, q + 1, 2 * g2 * wq, o);
             f += 2 * wq * o[0];
             for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] -= 2 * g2 * wq * o[1 + k];
         }

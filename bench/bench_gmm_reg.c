@@ -274,7 +274,7 @@ int main(int argc, char **argv)
 #ifdef __VERSION__
         printf("compiler: %s, flags: -std=c99 -O3 -march=native (Makefile bench rule)\n", __VERSION__);
 #endif
-        printf("gmm_reg.h %d.%d.%d, ISA the compiler targets: %s%s\n", GMM_REG_VERSION_MAJOR, GMM_REG_VERSION_MINOR, GMM_REG_VERSION_PATCH,
+        printf("gmm_reg.h %d.%d.%d, ISA the compiler targets: %s%s", GMM_REG_VERSION_MAJOR, GMM_REG_VERSION_MINOR, GMM_REG_VERSION_PATCH,
 #if defined(__AVX512F__)
                "AVX-512F (8-double vectors = one zmm)",
 #elif defined(__AVX2__)
@@ -285,11 +285,16 @@ int main(int argc, char **argv)
                "generic",
 #endif
 #ifdef GMMREG__SIMD_NAME
-               ", Gauss transform kernel: " GMMREG__SIMD_NAME
+               ", Gauss transform kernel: "
 #else
                ", Gauss transform kernel: libm exp, no vector kernel (gmm_reg.h before 0.5.0)"
 #endif
                );
+#ifdef GMMREG__SIMD_NAME
+        { const char *kn = ""; gmmreg__gt_pick(&kn); printf("%s\n", kn); }
+#else
+        printf("\n");
+#endif
         printf("load (cut -d' ' -f1-3 /proc/loadavg): ");
         fflush(stdout);
         if (system("cut -d' ' -f1-3 /proc/loadavg") != 0) printf("?\n");
