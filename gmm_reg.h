@@ -26,7 +26,8 @@
                        conventions of bing-jian/gmmreg): rigid, similarity, affine A = QS,
                        scaled A = R diag(s), plain affine; own L-BFGS over a coarse-to-fine
                        scale schedule (1.0, 0.5, 0.2, 0.1, 0.05 of the RMS radius); exact or
-                       grid-truncated Gauss transform (error of each GT value < exp(-cutoff^2))
+                       grid-truncated Gauss transform (error of each GT value < exp(-cutoff^2),
+                       plus its exp's relative error < 1e-15)
      gmmreg_gmm_objective(_ws)   the objective of a given transform at one scale
      gmmreg_place      robust initial pose: the identity and the principal-axes starts within
                        max_rotation_deg, screened by GMM-L2 on grid subsets and a chamfer score,
@@ -41,7 +42,8 @@
      gmmreg_icp(_ws)   rigid ICP, point-to-point (Horn) or point-to-plane, 3-D
      gmmreg_nicp(_ws)  optimal-step non-rigid ICP (Amberg, Romdhani & Vetter, CVPR 2007): per-
                        vertex affine, decreasing stiffness, pairs dropped on normals / boundary /
-                       distance, optional landmarks; own block-Jacobi CG
+                       distance, optional landmarks; own block-Jacobi CG (optionally with a
+                       coarse affine correction)
      gmmreg_mesh_vertex_normals / _areas   area-weighted normals; vertex areas (GMM weights)
      gmmreg_groupwise(_ws)   corresponded shapes slide on their surfaces to lower the
                        population's shape entropy (Cates et al. 2007, K x K dual form)
@@ -57,6 +59,13 @@
      GMM_REG_MALLOC(n,u) + GMM_REG_FREE(p,u)   default allocator (both or neither); u is the
                              gmmreg_allocator's user pointer (NULL with none)
      GMM_REG_ASSERT(x)       programmer-error checks (default assert)
+     GMM_REG_NO_SIMD         plain C loops instead of the GCC/Clang vector extensions used by
+                             the truncated Gauss transform and the NICP solver on x86-64 and
+                             AArch64 (same results to rounding). The NICP kernels use what
+                             -march allows (AVX2, AVX-512, else SSE2); the Gauss transform
+                             kernel is also compiled for AVX2+FMA and AVX-512 and picked at run
+                             time on x86-64 (__builtin_cpu_supports), so -O2 builds use them
+     GMM_REG_NO_DISPATCH     no run-time choice: the Gauss transform kernel -march allows
 
    DATA LAYOUT points interleaved (x y [z]) gmmreg_real; triangles uint32_t triples, CCW seen
                from outside; matrices row major, acting on column vectors (y = T x).
@@ -66,7 +75,7 @@
      BVH from gmmreg_kdtree_build / gmmreg_mesh_bvh_build keeps a copy of it, so _free takes
      only the tree (a zeroed one frees safely).
      kdtree ~30 bytes per point; bvh ~55-67 bytes per triangle; icp the fixed set's k-d tree;
-     gmm and objective ~126 bytes per point of both sets; nicp ~1350 bytes per source vertex
+     gmm and objective ~170 bytes per point of both sets; nicp ~1180 bytes per source vertex
      (target of the same size); place: grid subsets, two point buffers and gmm's block;
      turn_search ~64 bytes per moving point plus the fixed mesh's bvh; groupwise 48 bytes per
      point per subject + 24 K^2 (the surfaces' BVHs are the caller's); procrustes_mean 48 per point.
@@ -81,9 +90,10 @@
    THREADING   no globals; every function is reentrant; trees are read-only after building
                and may be queried from several threads.
 
-   COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native)
-     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.54 s (exact 4.4 s,
-     same transform to 1e-7); nicp 10k vertices 0.70 s; gmmreg_place ~2 s. docs/gmm_reg.md.
+   COST (bench/bench_gmm_reg.c, one core of a 2-core EPYC VM, gcc 12 -O3 -march=native, AVX-512)
+     icp 10k x 10k point-to-plane 0.014 s; gmm affine 2k x 2k truncated 0.11 s (exact 4.6 s,
+     same transform to 1e-7), 20k x 20k truncated 1.55 s; nicp 10k vertices 0.38 s, 40k
+     2.3 s (cg_coarse: 1.2 s); gmmreg_place ~2 s (exact transform: unchanged). docs/gmm_reg.md.
 
    TESTING     tests/test_gmm_place.c (placement, grid subsample, turn search, groupwise step and
                Procrustes mean, codes, allocator;
@@ -92,7 +102,27 @@
                tests/fuzz/fuzz_gmm_reg.c (make fuzz-gmm-reg).
 
    CHANGES
-     0.5.0  (2026-12-18) gmmreg_groupwise(_ws, _workspace_size) with gmmreg_groupwise_params
+     0.5.0  (2026-12-18) Speed (issue 12). Truncated Gauss transform: each set copied in cell
+            order as structure-of-arrays, rows of cells trimmed to the cutoff sphere, a kernel
+            of 8 lanes (GCC/Clang vector extensions, GMM_REG_NO_SIMD for plain C; on x86-64
+            also built for AVX2+FMA and AVX-512 and picked at run time, GMM_REG_NO_DISPATCH
+            keeps the build's target) with its own exp(-t) (Cody-Waite + degree-12 Taylor,
+            relative error < 1e-15, tested); the same
+            pairs are summed, so the truncation bound is unchanged (20k x 20k affine 6.7 ->
+            1.55 s CPU, same iterations, transform equal to 3e-13). NICP: the 4x4 blocks are
+            no longer stored (D_i + c_i v v^T formed on the fly, the block-Jacobi inverse by
+            Sherman-Morrison) and K X / the CG update are vector kernels (40k vertices 5.2 ->
+            2.3 s CPU, the same CG iterations, results equal to 4e-11 mm). Optional
+            gmmreg_nicp_params.cg_coarse = 1: a coarse correction (one affine map for all
+            vertices) in the preconditioner, so the stiff levels converge instead of stopping
+            at cg_max_iter (40k: 1.2 s, 1682 -> 563 CG iterations; results move ~0.05 mm RMS
+            on a 60 mm bean; not the default: the ssm tool's gadsm correspondence measured
+            2-4% worse with it, docs/gmm_reg.md).
+            Closest-point queries start from the previous round's triangle as a bound (same
+            result). The exact transform (gmmreg_place, the ssm tool's GMM sizes) is
+            unchanged. Workspaces: gmm ~170 (was 126) bytes per point, nicp ~1180 (was 1350)
+            per vertex.
+            Also: gmmreg_groupwise(_ws, _workspace_size) with gmmreg_groupwise_params
             (zero = the ssm tool's defaults: 10 steps, alpha 1.0 -> 0.1, step 0.5, 10 smoothing
             rounds, cap 1.0) and gmmreg_groupwise_info; gmmreg_procrustes_mean(_ws,
             _workspace_size), gmmreg_procrustes_point_var: the tool's groupwise entropy step and
@@ -319,6 +349,11 @@ typedef struct gmmreg_nicp_params {   /* zero = default */
     const uint32_t *landmark_src;     /* source vertex indices */
     const gmmreg_real *landmark_dst;  /* their target positions (3 each, caller units) */
     size_t nlandmarks;
+    int cg_coarse;             /* 1: CG preconditioner = diagonal blocks + a coarse correction
+                                  (one affine map for all vertices): the stiff levels converge,
+                                  3x fewer CG iterations, results differ by ~0.05 mm RMS on a
+                                  60 mm bean (docs/gmm_reg.md); 0 (default): diagonal blocks
+                                  only, as before gmm_reg.h 0.5.0 (same results to rounding) */
 } gmmreg_nicp_params;
 typedef struct gmmreg_nicp_info {
     int outer_iterations;   /* correspondence + solve rounds, all levels */
@@ -973,12 +1008,22 @@ GMMREG__PRIV void gmmreg__bvh_search(const gmmreg_mesh_bvh *b, gmmreg__bq *s, si
     }
 }
 
-GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], gmmreg_closest *out)
+/* closest point; hint < nt: a triangle to bound the search first (its distance, widened by
+   1e-9 relative, is above the minimum, so every triangle the unbounded search would keep is
+   still visited in the same order: the same result, fewer nodes; NICP's previous round) */
+GMMREG__PRIV void gmmreg__mesh_closest_hint(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], uint32_t hint, gmmreg_closest *out)
 {
     gmmreg__bq s; int k; const uint32_t *tr;
-    GMM_REG_ASSERT(b && b->nt > 0 && q && out);
     for (k = 0; k < 3; ++k) s.q[k] = (double)q[k];
     s.best = DBL_MAX; s.tri = 0; s.feat = 0; s.bary[0] = 1; s.bary[1] = s.bary[2] = 0;
+    if ((size_t)hint < b->nt) {
+        double v[3][3], bc[3], d2 = 0; int c;
+        tr = b->tris + 3 * (size_t)hint;
+        for (c = 0; c < 3; ++c) for (k = 0; k < 3; ++k) v[c][k] = (double)b->verts[3 * (size_t)tr[c] + (size_t)k];
+        gmmreg__closest_tri(s.q, v[0], v[1], v[2], bc);
+        for (k = 0; k < 3; ++k) { double x = bc[0]*v[0][k] + bc[1]*v[1][k] + bc[2]*v[2][k] - s.q[k]; d2 += x * x; }
+        if (d2 * (1 + 1e-9) + 1e-300 < DBL_MAX) s.best = d2 * (1 + 1e-9) + 1e-300;
+    }
     gmmreg__bvh_search(b, &s, 0, 0, b->nt, 0);
     tr = b->tris + 3 * (size_t)s.tri;
     for (k = 0; k < 3; ++k) {
@@ -988,6 +1033,12 @@ GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real
         out->bary[k] = (gmmreg_real)s.bary[k];
     }
     out->dist2 = (gmmreg_real)s.best; out->tri = s.tri; out->feature = s.feat;
+}
+
+GMM_REG_DEF void gmmreg_mesh_closest(const gmmreg_mesh_bvh *b, const gmmreg_real q[3], gmmreg_closest *out)
+{
+    GMM_REG_ASSERT(b && b->nt > 0 && q && out);
+    gmmreg__mesh_closest_hint(b, q, 0xFFFFFFFFu, out);
 }
 
 GMM_REG_DEF void gmmreg_mesh_closest_many(const gmmreg_mesh_bvh *b, const gmmreg_real *q, size_t nq, gmmreg_closest *out)
@@ -1337,19 +1388,27 @@ GMM_REG_DEF gmmreg_result gmmreg_lbfgs_ws(double *x, size_t n, gmmreg_fn fn, voi
 }
 
 /* ---------------------------------------------------------------- Gauss transform grid */
+#define GMMREG__VW 8   /* lanes of the Gauss transform kernel (8 doubles: one AVX-512 vector) */
+/* A uniform grid over one point set, its points copied in cell order as structure-of-arrays
+   (x, y, z, w; z = 0 in 2-D) so the points of consecutive cells along x are one contiguous run
+   for the vector kernel below. */
 typedef struct gmmreg__grid {
-    int dim; double lo[3]; double h; double g[3]; size_t ncell, cap;
+    int dim; double lo[3]; double h; double g[3]; size_t ncell, cap, n;
     uint32_t *start;   /* cap + 1 */
-    uint32_t *idx;     /* n */
+    uint32_t *idx;     /* n: position in cell order -> original index */
+    double *s;         /* 4 arrays of n + GMMREG__VW (zero padding): x, y, z, w in cell order */
+    double *gs;        /* 3 arrays of n + GMMREG__VW (the moving set's grid only): gradient in cell order */
 } gmmreg__grid;
 
 GMMREG__PRIV size_t gmmreg__grid_cap(size_t n) { return 8 * n + 64; }
 
-GMMREG__PRIV void gmmreg__grid_layout(gmmreg__arena *a, gmmreg__grid *G, size_t n)
+GMMREG__PRIV void gmmreg__grid_layout(gmmreg__arena *a, gmmreg__grid *G, size_t n, int with_grad)
 {
     G->cap = gmmreg__grid_cap(n);
     G->start = (uint32_t *)gmmreg__take(a, G->cap + 1, sizeof(uint32_t));
     G->idx = (uint32_t *)gmmreg__take(a, n, sizeof(uint32_t));
+    G->s = (double *)gmmreg__take(a, n + GMMREG__VW, 4 * sizeof(double));   /* + padding read by the last vector */
+    G->gs = with_grad ? (double *)gmmreg__take(a, n + GMMREG__VW, 3 * sizeof(double)) : NULL;
 }
 
 GMMREG__PRIV size_t gmmreg__grid_cell(const gmmreg__grid *G, const double *p)
@@ -1364,17 +1423,18 @@ GMMREG__PRIV size_t gmmreg__grid_cell(const gmmreg__grid *G, const double *p)
     return c;
 }
 
-/* cell size >= h (enlarged until the cell count fits cap) */
-GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, size_t n, int dim, double h)
+/* cell size >= h (enlarged until the cell count fits cap); w: the points' weights */
+GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, const double *w, size_t n, int dim, double h)
 {
     double hi[3] = { -DBL_MAX, -DBL_MAX, -DBL_MAX }, tot; size_t i, c; int k;
-    G->dim = dim;
-    for (k = 0; k < 3; ++k) G->lo[k] = DBL_MAX;
+    G->dim = dim; G->n = n;
+    for (k = 0; k < 3; ++k) { G->lo[k] = DBL_MAX; G->g[k] = 1; }
     for (i = 0; i < n; ++i) for (k = 0; k < dim; ++k) {
         double x = P[i * (size_t)dim + (size_t)k];
         if (x < G->lo[k]) G->lo[k] = x;
         if (x > hi[k]) hi[k] = x;
     }
+    if (dim == 2) G->lo[2] = 0;
     for (;;) {
         tot = 1;
         for (k = 0; k < dim; ++k) { G->g[k] = floor((hi[k] - G->lo[k]) / h) + 1; tot *= G->g[k]; }
@@ -1390,24 +1450,238 @@ GMMREG__PRIV void gmmreg__grid_build(gmmreg__grid *G, const double *P, size_t n,
     memset(G->start, 0, (G->ncell + 1) * sizeof(uint32_t));
     for (i = 0; i < n; ++i) G->start[gmmreg__grid_cell(G, P + i * (size_t)dim) + 1]++;
     for (c = 0; c < G->ncell; ++c) G->start[c + 1] += G->start[c];
-    for (i = 0; i < n; ++i) { c = gmmreg__grid_cell(G, P + i * (size_t)dim); G->idx[G->start[c]++] = (uint32_t)i; }
+    for (i = 0; i < n; ++i) {
+        size_t q; c = gmmreg__grid_cell(G, P + i * (size_t)dim); q = G->start[c]++;
+        G->idx[q] = (uint32_t)i;
+        for (k = 0; k < 3; ++k) G->s[(size_t)k * (n + GMMREG__VW) + q] = k < dim ? P[i * (size_t)dim + (size_t)k] : 0;
+        G->s[3 * (n + GMMREG__VW) + q] = w[i];
+    }
+    for (k = 0; k < 4; ++k) for (i = n; i < n + GMMREG__VW; ++i) G->s[(size_t)k * (n + GMMREG__VW) + i] = 0;
     for (c = G->ncell; c > 0; --c) G->start[c] = G->start[c - 1];
     G->start[0] = 0;
 }
 
-/* neighbour cell ranges of point p: lo/hi cell coordinates per axis; returns 0 if none */
-GMMREG__PRIV int gmmreg__grid_range(const gmmreg__grid *G, const double *p, long *clo, long *chi)
+/* exp(-t) for t >= 0, the Gauss transform kernel's own (the vector kernel below repeats these
+   steps lane by lane): Cody & Waite range reduction t = k ln2 + r, |r| <= ln2/2 (ln2 split in
+   a 32-bit head and a tail, the constants of fdlibm's e_exp.c), exp(-r) by its Taylor
+   polynomial of degree 12 (remainder < (ln2/2)^13/13! = 1.8e-16; Estrin's order), times 2^-k
+   built in the exponent bits; k comes from the rounding trick y + 1.5*2^52. t is clamped to
+   708 (exp(-708) = 3e-308, still normal). Relative error against libm's exp over [0, 708]:
+   below 1e-15 (test_expneg, this scalar form); the vector form is checked through the
+   objective (test_gmm_truncated: truncated = exact to 3e-14 at a cutoff beyond every pair). */
+#if defined(__GNUC__) || defined(__clang__)
+#  define GMMREG__INL static inline __attribute__((always_inline, unused))
+#else
+#  define GMMREG__INL static
+#endif
+#ifdef __FMA__   /* fused where the target has it (ISO C modes do not contract a * b + c) */
+#  define GMMREG__MADD(a, b, c) fma(a, b, c)
+#else
+#  define GMMREG__MADD(a, b, c) ((a) * (b) + (c))
+#endif
+GMMREG__INL double gmmreg__expneg(double t)
 {
-    int k;
-    for (k = 0; k < G->dim; ++k) {
-        double u = floor((p[k] - G->lo[k]) / G->h);
-        if (!(u >= -1 && u <= G->g[k])) return 0;   /* also NaN */
-        clo[k] = (long)u - 1; chi[k] = (long)u + 1;
-        if (clo[k] < 0) clo[k] = 0;
-        if (chi[k] > (long)G->g[k] - 1) chi[k] = (long)G->g[k] - 1;
+    double y, kf, r, x, x2, x4, x8, q, sc, p01, p23, p45, p67, p89, pab, q0, q1, q2, r0, r1; uint64_t b, sb;
+    t = t < 708.0 ? t : 708.0;
+    y = t * 1.4426950408889634074 + 6755399441055744.0;
+    memcpy(&b, &y, sizeof y);
+    kf = y - 6755399441055744.0;
+    r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10;
+    /* Estrin's scheme: depth 5 instead of Horner's 12 */
+    x = -r; x2 = x * x; x4 = x2 * x2; x8 = x4 * x4;
+    p01 = GMMREG__MADD(x, 1.0, 1.0); p23 = GMMREG__MADD(x, 1.0 / 6.0, 0.5);
+    p45 = GMMREG__MADD(x, 1.0 / 120.0, 1.0 / 24.0); p67 = GMMREG__MADD(x, 1.0 / 5040.0, 1.0 / 720.0);
+    p89 = GMMREG__MADD(x, 1.0 / 362880.0, 1.0 / 40320.0); pab = GMMREG__MADD(x, 1.0 / 39916800.0, 1.0 / 3628800.0);
+    q0 = GMMREG__MADD(x2, p23, p01); q1 = GMMREG__MADD(x2, p67, p45); q2 = GMMREG__MADD(x2, pab, p89);
+    r0 = GMMREG__MADD(x4, q1, q0); r1 = GMMREG__MADD(x4, 1.0 / 479001600.0, q2);
+    q = GMMREG__MADD(x8, r1, r0);
+    sb = (uint64_t)(1023 - (int64_t)(b & 0xFFFFFFFFu)) << 52;   /* 2^-k, k in [0, 1022] */
+    memcpy(&sc, &sb, sizeof sc);
+    return q * sc;
+}
+
+/* one term of the Gauss transform: w exp(-|p - y|^2 is2) if |p - y|^2 <= rc2, else 0; d: p - y
+   on input, times the term on output */
+GMMREG__INL double gmmreg__gt_term(const double *p, double x, double y, double z, double w, double is2, double rc2,
+                                   double *dx, double *dy, double *dz)
+{
+    double ax = p[0] - x, ay = p[1] - y, az = p[2] - z, d2 = ax * ax + ay * ay + az * az, e, v;
+    e = gmmreg__expneg(d2 * is2);
+    v = d2 <= rc2 ? w * e : 0.0;
+    *dx = ax * v; *dy = ay * v; *dz = az * v;
+    return v;
+}
+
+/* the run [j0, j1) of G's cell-ordered points against p into the lane accumulators a (4 x
+   GMMREG__VW: sum of the terms, sum of the terms times (p - y) per axis); coef != 0:
+   G->gs[j] += coef * term (p - y) (the self term: each pair once, from its lower index).
+   GMMREG__VW lanes at a time, each lane its own accumulators (a loop the compiler vectorises
+   without reassociating sums); the last vector reads on past j1 into the arrays' padding and
+   masks those lanes to 0. */
+/* vector extensions only where the target has vector registers for doubles (elsewhere, e.g.
+   a Cortex-M4, they are lowered to scalar code that measured 11 KB larger than the loops) */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_SIMD) && !defined(__INTEL_COMPILER) && \
+    (defined(__SSE2__) || defined(__aarch64__))
+#define GMMREG__VECEXT 1
+#endif
+typedef void (*gmmreg__gt_run_fn)(const gmmreg__grid *, size_t, size_t, const double *, double, double, double, double *);
+#ifdef GMMREG__VECEXT
+/* The same with GCC/Clang vector extensions (8 doubles; the compiler lowers them to the
+   target's registers: one zmm with AVX-512, two ymm with AVX2, four xmm with SSE2), each
+   lane the scalar steps of gmmreg__expneg / gmmreg__gt_term. */
+#define GMMREG__SIMD_NAME "vector extensions, 8 doubles"
+typedef double gmmreg__vd __attribute__((vector_size(8 * GMMREG__VW)));
+typedef int64_t gmmreg__vi __attribute__((vector_size(8 * GMMREG__VW)));
+#  if defined(__clang__)
+#    define GMMREG__CONTRACT
+#  else
+#    define GMMREG__CONTRACT __attribute__((optimize("fp-contract=fast")))
+#  endif
+#define GMMREG__GT_RUN_DEFINE(name, attrs) \
+attrs void name(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2, double coef, double *a) \
+{ \
+    const gmmreg__vi lane = { 0, 1, 2, 3, 4, 5, 6, 7 }; \
+    const gmmreg__vd zero = { 0, 0, 0, 0, 0, 0, 0, 0 }; \
+    size_t n = G->n, ld = n + GMMREG__VW, j; \
+    const double *X = G->s, *Y = X + ld, *Z = Y + ld, *Wt = Z + ld; \
+    gmmreg__vd A0, A1, A2, A3, px = zero + p[0], py = zero + p[1], pz = zero + p[2]; \
+    memcpy(&A0, a, sizeof A0); memcpy(&A1, a + GMMREG__VW, sizeof A1); \
+    memcpy(&A2, a + 2 * GMMREG__VW, sizeof A2); memcpy(&A3, a + 3 * GMMREG__VW, sizeof A3); \
+    for (j = j0; j < j1; j += GMMREG__VW) { \
+        gmmreg__vd x, y, z, w, dx, dy, dz, d2, t, yv, kf, r, u, u2, u4, u8, q, v; \
+        gmmreg__vi big, keep, sb; \
+        memcpy(&x, X + j, sizeof x); memcpy(&y, Y + j, sizeof y); memcpy(&z, Z + j, sizeof z); memcpy(&w, Wt + j, sizeof w); \
+        dx = px - x; dy = py - y; dz = pz - z; \
+        d2 = dx * dx + dy * dy + dz * dz; \
+        t = d2 * is2; \
+        big = t > 708.0; \
+        t = (gmmreg__vd)(((gmmreg__vi)t & ~big) | ((gmmreg__vi)(zero + 708.0) & big)); \
+        yv = t * 1.4426950408889634074 + 6755399441055744.0; \
+        kf = yv - 6755399441055744.0; \
+        r = (t - kf * 6.93147180369123816490e-01) - kf * 1.90821492927058770002e-10; \
+        u = -r; u2 = u * u; u4 = u2 * u2; u8 = u4 * u4; \
+        q = ((u * 1.0 + 1.0) + u2 * (u * (1.0 / 6.0) + 0.5)) \
+          + u4 * ((u * (1.0 / 120.0) + 1.0 / 24.0) + u2 * (u * (1.0 / 5040.0) + 1.0 / 720.0)) \
+          + u8 * (((u * (1.0 / 362880.0) + 1.0 / 40320.0) + u2 * (u * (1.0 / 39916800.0) + 1.0 / 3628800.0)) + u4 * (1.0 / 479001600.0)); \
+        sb = (1023 - ((gmmreg__vi)yv & 0xFFFFFFFF)) << 52; \
+        keep = (d2 <= rc2) & ((lane + (int64_t)j) < (int64_t)j1); \
+        v = (gmmreg__vd)((gmmreg__vi)(w * (q * (gmmreg__vd)sb)) & keep); \
+        dx *= v; dy *= v; dz *= v; \
+        A0 += v; A1 += dx; A2 += dy; A3 += dz; \
+        if (coef != 0) { \
+            double *g0 = G->gs + j, *g1 = g0 + ld, *g2 = g1 + ld; gmmreg__vd h0, h1, h2; \
+            memcpy(&h0, g0, sizeof h0); memcpy(&h1, g1, sizeof h1); memcpy(&h2, g2, sizeof h2); \
+            h0 += coef * dx; h1 += coef * dy; h2 += coef * dz; \
+            memcpy(g0, &h0, sizeof h0); memcpy(g1, &h1, sizeof h1); memcpy(g2, &h2, sizeof h2); \
+        } \
+    } \
+    memcpy(a, &A0, sizeof A0); memcpy(a + GMMREG__VW, &A1, sizeof A1); \
+    memcpy(a + 2 * GMMREG__VW, &A2, sizeof A2); memcpy(a + 3 * GMMREG__VW, &A3, sizeof A3); \
+}
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_base, GMMREG__PRIV GMMREG__CONTRACT)
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(GMM_REG_NO_DISPATCH) && \
+    (defined(__clang__) || __GNUC__ >= 6)
+/* run-time dispatch (x86-64): the same kernel compiled for AVX2+FMA and for AVX-512, chosen by
+   __builtin_cpu_supports, so a plain -O2 build uses the vector units the CPU has (ssm_pca.h
+   does the same for its kernels) */
+#  define GMMREG__GT_DISPATCH 1
+#  if defined(__clang__)
+#    define GMMREG__TGT(s) __attribute__((target(s)))
+#  else
+#    define GMMREG__TGT(s) __attribute__((target(s), optimize("fp-contract=fast")))
+#  endif
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_avx2, GMMREG__PRIV GMMREG__TGT("avx2,fma"))
+GMMREG__GT_RUN_DEFINE(gmmreg__gt_run_avx512, GMMREG__PRIV GMMREG__TGT("avx512f,avx2,fma"))
+#endif
+/* the kernel for this CPU and its name */
+GMMREG__PRIV gmmreg__gt_run_fn gmmreg__gt_pick(const char **name)
+{
+#ifdef GMMREG__GT_DISPATCH
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) { if (name) *name = "vector extensions, run-time dispatch: avx512f"; return gmmreg__gt_run_avx512; }
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) { if (name) *name = "vector extensions, run-time dispatch: avx2+fma"; return gmmreg__gt_run_avx2; }
+#endif
+    if (name) *name = "vector extensions, compile-time target";
+    return gmmreg__gt_run_base;
+}
+
+#else
+#define GMMREG__SIMD_NAME "scalar lanes"
+GMMREG__INL void gmmreg__gt_run(const gmmreg__grid *G, size_t j0, size_t j1, const double *p, double is2, double rc2,
+                                double coef, double *a)
+{
+    size_t n = G->n, j; int l;
+    const double *X = G->s, *Y = X + n + GMMREG__VW, *Z = Y + n + GMMREG__VW, *Wt = Z + n + GMMREG__VW;
+    double tx[GMMREG__VW], ty[GMMREG__VW], tz[GMMREG__VW];
+    if (coef == 0) {
+        for (j = j0; j < j1; j += GMMREG__VW) for (l = 0; l < GMMREG__VW; ++l) {
+            double dx, dy, dz, v = gmmreg__gt_term(p, X[j + (size_t)l], Y[j + (size_t)l], Z[j + (size_t)l],
+                                                   j + (size_t)l < j1 ? Wt[j + (size_t)l] : 0.0, is2, rc2, &dx, &dy, &dz);
+            a[l] += v; a[GMMREG__VW + l] += dx; a[2 * GMMREG__VW + l] += dy; a[3 * GMMREG__VW + l] += dz;
+        }
+    } else {
+        double *g0 = G->gs, *g1 = G->gs + n + GMMREG__VW, *g2 = g1 + n + GMMREG__VW;
+        for (j = j0; j < j1; j += GMMREG__VW) {
+            for (l = 0; l < GMMREG__VW; ++l) {
+                double dx, dy, dz, v = gmmreg__gt_term(p, X[j + (size_t)l], Y[j + (size_t)l], Z[j + (size_t)l],
+                                                       j + (size_t)l < j1 ? Wt[j + (size_t)l] : 0.0, is2, rc2, &dx, &dy, &dz);
+                a[l] += v; a[GMMREG__VW + l] += dx; a[2 * GMMREG__VW + l] += dy; a[3 * GMMREG__VW + l] += dz;
+                tx[l] = dx; ty[l] = dy; tz[l] = dz;
+            }
+            for (l = 0; l < GMMREG__VW; ++l) { g0[j + (size_t)l] += coef * tx[l]; g1[j + (size_t)l] += coef * ty[l]; g2[j + (size_t)l] += coef * tz[l]; }
+        }
     }
-    for (; k < 3; ++k) { clo[k] = 0; chi[k] = 0; }
-    return 1;
+}
+GMMREG__PRIV gmmreg__gt_run_fn gmmreg__gt_pick(const char **name)
+{
+    if (name) *name = "scalar lanes";
+    return gmmreg__gt_run;
+}
+#endif
+
+/* Truncated Gauss transform of p against the grid's points closer than r = sqrt(rc2) (only
+   those with cell-order position >= qmin): out[0] = sum w e, out[1..3] = sum w e (p - y).
+   Visits the rows of cells (along x) that meet the cube p +- r, skips a row whose distance to
+   p across y and z exceeds r, and trims its x extent to p_x +- sqrt(rc2 - that distance^2);
+   the cell bounds are widened by 1e-9 h so that rounding of the cell index (here a product
+   with 1/h, in gmmreg__grid_cell a quotient) never drops a point within r. Every pair within
+   r is summed (the same pairs as testing all of them). */
+GMMREG__PRIV void gmmreg__gt_point(gmmreg__gt_run_fn run, const gmmreg__grid *G, const double *p, double is2, double rc2,
+                                   size_t qmin, double coef, double *out)
+{
+    double h = G->h, ih = 1 / G->h, r = sqrt(rc2), eps = 1e-9 * G->h, a[4 * GMMREG__VW];
+    long lo[3] = { 0, 0, 0 }, hi[3] = { 0, 0, 0 }, a1, a2, c0, c1; int k, l;
+    out[0] = out[1] = out[2] = out[3] = 0;
+    for (l = 0; l < 4 * GMMREG__VW; ++l) a[l] = 0;
+    for (k = 0; k < G->dim; ++k) {
+        double u0 = floor((p[k] - r - eps - G->lo[k]) * ih), u1 = floor((p[k] + r + eps - G->lo[k]) * ih);
+        if (!(u1 >= 0 && u0 <= G->g[k] - 1)) return;   /* outside the grid (also NaN) */
+        lo[k] = u0 < 0 ? 0 : (long)u0; hi[k] = u1 > G->g[k] - 1 ? (long)G->g[k] - 1 : (long)u1;
+    }
+    for (a2 = lo[2]; a2 <= hi[2]; ++a2) {
+        double dz2 = 0;
+        if (G->dim == 3) {
+            double b0 = G->lo[2] + (double)a2 * h - eps, b1 = G->lo[2] + (double)(a2 + 1) * h + eps;
+            double dz = p[2] < b0 ? b0 - p[2] : p[2] > b1 ? p[2] - b1 : 0;
+            dz2 = dz * dz;
+        }
+        for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
+            double b0 = G->lo[1] + (double)a1 * h - eps, b1 = G->lo[1] + (double)(a1 + 1) * h + eps, rem, rx, u0, u1;
+            double dy = p[1] < b0 ? b0 - p[1] : p[1] > b1 ? p[1] - b1 : 0;
+            size_t base, j0, j1;
+            rem = rc2 - dz2 - dy * dy;
+            if (rem < 0) continue;
+            rx = sqrt(rem);
+            u0 = floor((p[0] - rx - eps - G->lo[0]) * ih); u1 = floor((p[0] + rx + eps - G->lo[0]) * ih);
+            c0 = u0 < (double)lo[0] ? lo[0] : (long)u0; c1 = u1 > (double)hi[0] ? hi[0] : (long)u1;
+            if (c0 > c1) continue;
+            base = ((size_t)a2 * (size_t)G->g[1] + (size_t)a1) * (size_t)G->g[0];
+            j0 = G->start[base + (size_t)c0]; j1 = G->start[base + (size_t)c1 + 1];
+            if (j0 < qmin) j0 = qmin;
+            if (j0 < j1) run(G, j0, j1, p, is2, rc2, coef, a);
+        }
+    }
+    for (l = 0; l < GMMREG__VW; ++l) { out[0] += a[l]; out[1] += a[GMMREG__VW + l]; out[2] += a[2 * GMMREG__VW + l]; out[3] += a[3 * GMMREG__VW + l]; }
 }
 
 /* ---------------------------------------------------------------- GMM-L2 */
@@ -1530,6 +1804,46 @@ GMMREG__PRIV void gmmreg__chain(int model, int d, const double *th, const double
     for (k = 0; k < nr; ++k) { double s = 0; for (e = 0; e < d * d; ++e) s += GR[e] * dR[k][e]; g[k] = s; }
 }
 
+/* cells of size cutoff*s / GMMREG__GSUB. A finer grid wastes fewer candidates outside the
+   cutoff sphere but makes shorter runs; measured on the 20k-point bench (AVX-512, vector
+   kernel): 1 took 1.37 s, 2 1.50 s, 3 2.0 s. */
+#define GMMREG__GSUB 1
+
+/* the truncated objective and dE/dX: the moving points in the cell order of their own grid
+   (built here, X changes every evaluation), the cross term against the fixed set's grid, the
+   self term over pairs (q, j > q) of that order, every pair closer than cutoff*s summed */
+GMMREG__PRIV double gmmreg__gmm_eval_trunc(gmmreg__gmm *c, int want_grad)
+{
+    int d = c->dim, k;
+    size_t q, m = c->m, ld = m + GMMREG__VW;
+    double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2, o[4], pq[3];
+    gmmreg__grid *G = &c->gX;
+    const double *S;
+    gmmreg__gt_run_fn run = gmmreg__gt_pick(NULL);
+    gmmreg__grid_build(G, c->X, c->wm, m, d, sqrt(c->rc2) / GMMREG__GSUB);
+    S = G->s;
+    memset(G->gs, 0, 3 * ld * sizeof(double));
+    for (q = 0; q < m; ++q) {   /* cross term: -cc * GT(X, F) */
+        double wq = S[3 * ld + q];
+        pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
+        gmmreg__gt_point(run, &c->gF, pq, is2, c->rc2, 0, 0, o);
+        f -= cc * wq * o[0];
+        for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] += cc * g2 * wq * o[1 + k];
+    }
+    if (c->self) {   /* GT(X, X): the m diagonal terms, twice each pair */
+        for (q = 0; q < m; ++q) f += S[3 * ld + q] * S[3 * ld + q];
+        for (q = 0; q < m; ++q) {
+            double wq = S[3 * ld + q];
+            pq[0] = S[q]; pq[1] = S[ld + q]; pq[2] = S[2 * ld + q];
+            gmmreg__gt_point(run, G, pq, is2, c->rc2, q + 1, 2 * g2 * wq, o);
+            f += 2 * wq * o[0];
+            for (k = 0; k < 3; ++k) G->gs[(size_t)k * ld + q] -= 2 * g2 * wq * o[1 + k];
+        }
+    }
+    if (want_grad) for (q = 0; q < m; ++q) for (k = 0; k < d; ++k) c->GX[(size_t)G->idx[q] * (size_t)d + (size_t)k] = G->gs[(size_t)k * ld + q];
+    return f;
+}
+
 /* objective and dE/dX at the current X (already transformed) */
 GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
 {
@@ -1537,8 +1851,9 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
     size_t i, j, m = c->m, n = c->n;
     double f = 0, cc = c->self ? 2.0 : 1.0, is2 = c->inv_s2, g2 = 2 * is2;
     if (want_grad) memset(c->GX, 0, m * (size_t)d * sizeof(double));
+    if (c->trunc) return gmmreg__gmm_eval_trunc(c, want_grad);
     /* cross term: -cc * GT(X, F) */
-    if (!c->trunc) {
+    {
         for (i = 0; i < m; ++i) {
             const double *x = c->X + i * (size_t)d; double acc = 0, gx[3] = { 0, 0, 0 };
             for (j = 0; j < n; ++j) {
@@ -1551,33 +1866,11 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
             f -= cc * c->wm[i] * acc;
             if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] += cc * g2 * c->wm[i] * gx[k];
         }
-    } else {
-        for (i = 0; i < m; ++i) {
-            const double *x = c->X + i * (size_t)d; double acc = 0, gx[3] = { 0, 0, 0 };
-            long lo[3], hi[3], a0, a1, a2;
-            if (!gmmreg__grid_range(&c->gF, x, lo, hi)) continue;
-            for (a2 = lo[2]; a2 <= hi[2]; ++a2) for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
-                size_t base = d == 3 ? ((size_t)a2 * (size_t)c->gF.g[1] + (size_t)a1) * (size_t)c->gF.g[0] : (size_t)a1 * (size_t)c->gF.g[0];
-                for (a0 = lo[0]; a0 <= hi[0]; ++a0) {
-                    size_t cell = base + (size_t)a0, q;
-                    for (q = c->gF.start[cell]; q < c->gF.start[cell + 1]; ++q) {
-                        size_t jj = c->gF.idx[q]; const double *y = c->F + jj * (size_t)d; double dx[3], d2 = 0, e;
-                        for (k = 0; k < d; ++k) { dx[k] = x[k] - y[k]; d2 += dx[k] * dx[k]; }
-                        if (d2 > c->rc2) continue;
-                        e = c->wf[jj] * exp(-d2 * is2);
-                        acc += e;
-                        for (k = 0; k < d; ++k) gx[k] += e * dx[k];
-                    }
-                }
-            }
-            f -= cc * c->wm[i] * acc;
-            if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] += cc * g2 * c->wm[i] * gx[k];
-        }
     }
     if (!c->self) return f;
     /* self term GT(X, X), all ordered pairs including i = k */
     for (i = 0; i < m; ++i) f += c->wm[i] * c->wm[i];
-    if (!c->trunc) {
+    {
         for (i = 0; i < m; ++i) {
             const double *x = c->X + i * (size_t)d; double gx[3] = { 0, 0, 0 }, acc = 0;
             for (j = i + 1; j < m; ++j) {
@@ -1586,31 +1879,6 @@ GMMREG__PRIV double gmmreg__gmm_eval_X(gmmreg__gmm *c, int want_grad)
                 e = c->wm[j] * exp(-d2 * is2);
                 acc += e;
                 if (want_grad) for (k = 0; k < d; ++k) { gx[k] += e * dx[k]; c->GX[j * (size_t)d + (size_t)k] += 2 * g2 * c->wm[i] * e * dx[k]; }
-            }
-            f += 2 * c->wm[i] * acc;
-            if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] -= 2 * g2 * c->wm[i] * gx[k];
-        }
-    } else {
-        gmmreg__grid_build(&c->gX, c->X, m, d, sqrt(c->rc2));
-        for (i = 0; i < m; ++i) {
-            const double *x = c->X + i * (size_t)d; double gx[3] = { 0, 0, 0 }, acc = 0;
-            long lo[3], hi[3], a0, a1, a2;
-            gmmreg__grid_range(&c->gX, x, lo, hi);
-            for (a2 = lo[2]; a2 <= hi[2]; ++a2) for (a1 = lo[1]; a1 <= hi[1]; ++a1) {
-                size_t base = d == 3 ? ((size_t)a2 * (size_t)c->gX.g[1] + (size_t)a1) * (size_t)c->gX.g[0] : (size_t)a1 * (size_t)c->gX.g[0];
-                for (a0 = lo[0]; a0 <= hi[0]; ++a0) {
-                    size_t cell = base + (size_t)a0, q;
-                    for (q = c->gX.start[cell]; q < c->gX.start[cell + 1]; ++q) {
-                        size_t jj = c->gX.idx[q]; const double *y; double dx[3], d2 = 0, e;
-                        if (jj <= i) continue;
-                        y = c->X + jj * (size_t)d;
-                        for (k = 0; k < d; ++k) { dx[k] = x[k] - y[k]; d2 += dx[k] * dx[k]; }
-                        if (d2 > c->rc2) continue;
-                        e = c->wm[jj] * exp(-d2 * is2);
-                        acc += e;
-                        if (want_grad) for (k = 0; k < d; ++k) { gx[k] += e * dx[k]; c->GX[jj * (size_t)d + (size_t)k] += 2 * g2 * c->wm[i] * e * dx[k]; }
-                    }
-                }
             }
             f += 2 * c->wm[i] * acc;
             if (want_grad) for (k = 0; k < d; ++k) c->GX[i * (size_t)d + (size_t)k] -= 2 * g2 * c->wm[i] * gx[k];
@@ -1716,8 +1984,8 @@ GMMREG__PRIV void gmmreg__gmm_layout(gmmreg__arena *a, gmmreg__gws *W, size_t m,
     W->shuf = (uint32_t *)gmmreg__take(a, mx, sizeof(uint32_t));
     W->X = (double *)gmmreg__take(a, m, d * sizeof(double));
     W->GX = (double *)gmmreg__take(a, m, d * sizeof(double));
-    gmmreg__grid_layout(a, &W->gF, n);
-    gmmreg__grid_layout(a, &W->gX, m);
+    gmmreg__grid_layout(a, &W->gF, n, 0);
+    gmmreg__grid_layout(a, &W->gX, m, 1);
     memset(&lp, 0, sizeof lp);
     W->lb_bytes = gmmreg_lbfgs_workspace_size(13, &lp);
     W->lb = gmmreg__take(a, W->lb_bytes, 1);
@@ -1812,7 +2080,7 @@ GMMREG__PRIV void gmmreg__ctx_level(gmmreg__gmm *c, gmmreg__gws *W, const gmmreg
     c->s = s; c->inv_s2 = 1 / (s * s); c->rc2 = (P->cutoff * s) * (P->cutoff * s);
     c->X = W->X; c->GX = W->GX; c->gF = W->gF; c->gX = W->gX;
     c->trunc = P->gauss == GMMREG_GAUSS_TRUNCATED || (P->gauss == GMMREG_GAUSS_AUTO && (double)m * (double)n > 4e6);
-    if (c->trunc) gmmreg__grid_build(&c->gF, c->F, n, c->dim, P->cutoff * s);
+    if (c->trunc) gmmreg__grid_build(&c->gF, c->F, c->wf, n, c->dim, P->cutoff * s / GMMREG__GSUB);
 }
 
 GMM_REG_DEF gmmreg_result gmmreg_gmm_ws(gmmreg_real *T, const gmmreg_real *moving, size_t m,
@@ -1928,8 +2196,9 @@ GMM_REG_DEF gmmreg_result gmmreg_gmm_objective_ws(double *objective, const gmmre
 typedef struct gmmreg__nws {
     double *V;        /* source, normalised, 3n */
     double *X, *Xp;   /* 4n x 3 (vertex-major 4x3 blocks) */
-    double *B;        /* 16 per vertex: diagonal block */
-    double *Pi;       /* 16 per vertex: its inverse (block Jacobi) */
+    double *K;        /* 10 per vertex: the diagonal block B_i = D_i + c_i v v^T as D_i (4),
+                         1/D_i (4), c_i, c_i / (1 + c_i v^T D_i^-1 v) (its inverse by
+                         Sherman-Morrison, the block-Jacobi preconditioner) */
     double *Rh, *Rs, *Z, *Pd, *Q;   /* CG vectors, 12 per vertex */
     double *U;        /* 3n closest points */
     double *w;        /* n data weights */
@@ -1937,6 +2206,7 @@ typedef struct gmmreg__nws {
     gmmreg_real *nrm; /* 3n deformed normals */
     gmmreg_real *curR;/* 3n deformed in gmmreg_real for queries */
     uint32_t *adj_off, *adj;   /* CSR neighbours */
+    uint32_t *ctri;   /* n closest target triangle of the previous round (search bound) */
     uint64_t *keys;   /* 3 nst edge keys, then target half-edges */
     unsigned char *dbnd;       /* target: per triangle 3 bits boundary edge, per vertex flag */
     unsigned char *vbnd;
@@ -1952,8 +2222,7 @@ GMMREG__PRIV void gmmreg__nicp_layout(gmmreg__arena *a, gmmreg__nws *W, size_t n
     W->V = (double *)gmmreg__take(a, nsv, 3 * sizeof(double));
     W->X = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Xp = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
-    W->B = (double *)gmmreg__take(a, nsv, 16 * sizeof(double));
-    W->Pi = (double *)gmmreg__take(a, nsv, 16 * sizeof(double));
+    W->K = (double *)gmmreg__take(a, nsv, 10 * sizeof(double));
     W->Rh = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Rs = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
     W->Z = (double *)gmmreg__take(a, nsv, 12 * sizeof(double));
@@ -1965,6 +2234,7 @@ GMMREG__PRIV void gmmreg__nicp_layout(gmmreg__arena *a, gmmreg__nws *W, size_t n
     W->nrm = (gmmreg_real *)gmmreg__take(a, nsv, 3 * sizeof(gmmreg_real));
     W->curR = (gmmreg_real *)gmmreg__take(a, nsv, 3 * sizeof(gmmreg_real));
     W->adj_off = (uint32_t *)gmmreg__take(a, nsv + 1, sizeof(uint32_t));
+    W->ctri = (uint32_t *)gmmreg__take(a, nsv, sizeof(uint32_t));
     W->adj = (uint32_t *)gmmreg__take(a, nst, 6 * sizeof(uint32_t));
     W->keys = (uint64_t *)gmmreg__take(a, ke, sizeof(uint64_t));
     W->dbnd = (unsigned char *)gmmreg__take(a, ndt, 1);
@@ -2001,82 +2271,208 @@ GMMREG__PRIV void gmmreg__sort_u64(uint64_t *a, size_t n)
     }
 }
 
-/* 4x4 SPD inverse via Cholesky; returns 0 if not SPD */
-GMMREG__PRIV int gmmreg__inv4(const double *B, double *Pinv)
+#ifdef GMMREG__VECEXT
+/* The NICP kernels with vector extensions: a vertex's 12 entries X[4 rows][3 columns] as three
+   vectors of 4 doubles; entry l of vector j is row (4j + l) / 3, column (4j + l) % 3. */
+#define GMMREG__NICP_VEC 1
+typedef double gmmreg__v4 __attribute__((vector_size(32)));
+/* loads and stores as macros: a vector passed by value changes the ABI without AVX (-Wpsabi) */
+#define GMMREG__LD4(v, p) memcpy(&(v), (p), sizeof(gmmreg__v4))
+#define GMMREG__ST4(p, v) memcpy((p), &(v), sizeof(gmmreg__v4))
+/* per-row values a[4] spread over the three vectors; per-column values c[3] likewise */
+GMMREG__INL void gmmreg__rows4(const double *a, gmmreg__v4 *o)
 {
-    int c, k;
-    for (c = 0; c < 4; ++c) {
-        double A[16], b[4];
-        memcpy(A, B, sizeof A);
-        for (k = 0; k < 4; ++k) b[k] = (k == c);
-        if (!gmmreg__chol_solve(A, b, 4)) return 0;
-        for (k = 0; k < 4; ++k) Pinv[k * 4 + c] = b[k];
-    }
-    return 1;
+    gmmreg__v4 o0 = { a[0], a[0], a[0], a[1] }, o1 = { a[1], a[1], a[2], a[2] }, o2 = { a[2], a[3], a[3], a[3] };
+    o[0] = o0; o[1] = o1; o[2] = o2;
+}
+GMMREG__INL void gmmreg__cols4(const double *c, gmmreg__v4 *o)
+{
+    gmmreg__v4 o0 = { c[0], c[1], c[2], c[0] }, o1 = { c[1], c[2], c[0], c[1] }, o2 = { c[2], c[0], c[1], c[2] };
+    o[0] = o0; o[1] = o1; o[2] = o2;
+}
+/* column sums of the three vectors */
+GMMREG__INL void gmmreg__colsum4(const gmmreg__v4 *A, double *c)
+{
+    c[0] = (A[0][0] + A[0][3]) + (A[1][2] + A[2][1]);
+    c[1] = (A[0][1] + A[1][0]) + (A[1][3] + A[2][2]);
+    c[2] = (A[0][2] + A[1][1]) + (A[2][0] + A[2][3]);
 }
 
-/* Y = K X for the NICP system: Y_i = B_i X_i - a2 G2 sum_j X_j */
-GMMREG__PRIV void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y)
+GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y, double *pq)
 {
-    size_t i, q; int r, k;
+    size_t i, q; int j;
     double ag[4];
-    for (r = 0; r < 4; ++r) ag[r] = a2 * g2[r];
+    gmmreg__v4 AG[3], acc[3], zero = { 0, 0, 0, 0 };
+    for (j = 0; j < 4; ++j) ag[j] = a2 * g2[j];
+    gmmreg__rows4(ag, AG);
+    acc[0] = acc[1] = acc[2] = zero;
     for (i = 0; i < n; ++i) {
-        const double *B = W->B + 16 * i, *x = X + 12 * i; double *y = Y + 12 * i, s[12] = { 0 };
-        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) { const double *xj = X + 12 * (size_t)W->adj[q]; for (k = 0; k < 12; ++k) s[k] += xj[k]; }
-        for (r = 0; r < 4; ++r) {
-            double v0 = 0, v1 = 0, v2 = 0;
-            for (k = 0; k < 4; ++k) { double b = B[r * 4 + k]; v0 += b * x[k * 3]; v1 += b * x[k * 3 + 1]; v2 += b * x[k * 3 + 2]; }
-            y[r * 3] = v0 - ag[r] * s[r * 3]; y[r * 3 + 1] = v1 - ag[r] * s[r * 3 + 1]; y[r * 3 + 2] = v2 - ag[r] * s[r * 3 + 2];
+        const double *K = W->K + 10 * i, *v = W->V + 3 * i, *x = X + 12 * i; double *y = Y + 12 * i, vx[3], v4[4];
+        gmmreg__v4 S0 = zero, S1 = zero, S2 = zero, x0, x1, x2, KR[3], VR[3], VC[3], y0, y1, y2;
+        GMMREG__LD4(x0, x); GMMREG__LD4(x1, x + 4); GMMREG__LD4(x2, x + 8);
+        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) {
+            const double *xj = X + 12 * (size_t)W->adj[q]; gmmreg__v4 t0, t1, t2;
+            GMMREG__LD4(t0, xj); GMMREG__LD4(t1, xj + 4); GMMREG__LD4(t2, xj + 8);
+            S0 += t0; S1 += t1; S2 += t2;
         }
+        v4[0] = v[0]; v4[1] = v[1]; v4[2] = v[2]; v4[3] = 1;
+        for (j = 0; j < 3; ++j) vx[j] = K[8] * (v4[0] * x[j] + v4[1] * x[3 + j] + v4[2] * x[6 + j] + x[9 + j]);
+        gmmreg__rows4(K, KR); gmmreg__rows4(v4, VR); gmmreg__cols4(vx, VC);
+        y0 = KR[0] * x0 + VR[0] * VC[0] - AG[0] * S0;
+        y1 = KR[1] * x1 + VR[1] * VC[1] - AG[1] * S1;
+        y2 = KR[2] * x2 + VR[2] * VC[2] - AG[2] * S2;
+        GMMREG__ST4(y, y0); GMMREG__ST4(y + 4, y1); GMMREG__ST4(y + 8, y2);
+        acc[0] += x0 * y0; acc[1] += x1 * y1; acc[2] += x2 * y2;
     }
+    gmmreg__colsum4(acc, pq);
 }
+
+/* z = B_i^-1 r (Sherman-Morrison, see the scalar gmmreg__nicp_prec1 below) */
+GMMREG__INL void gmmreg__nicp_prec4(const double *K, const double *v, const gmmreg__v4 *r, const double *rs, gmmreg__v4 *z)
+{
+    double u[4], t[3]; int k; gmmreg__v4 DR[3], UR[3], TC[3];
+    u[0] = K[4] * v[0]; u[1] = K[5] * v[1]; u[2] = K[6] * v[2]; u[3] = K[7];
+    for (k = 0; k < 3; ++k) t[k] = K[9] * (u[0] * rs[k] + u[1] * rs[3 + k] + u[2] * rs[6 + k] + u[3] * rs[9 + k]);
+    gmmreg__rows4(K + 4, DR); gmmreg__rows4(u, UR); gmmreg__cols4(t, TC);
+    for (k = 0; k < 3; ++k) z[k] = DR[k] * r[k] - UR[k] * TC[k];
+}
+
+/* one CG step's vertex pass: X += al P, R -= al Q, Z = M R; rr, rz per column */
+GMMREG__PRIV GMMREG__CONTRACT void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al, double *X, const double *P,
+                                                       const double *Q, double *R, double *Z, double *rr, double *rz, double *rs)
+{
+    size_t i; int k; gmmreg__v4 AL[3], arr[3], arz[3], ars[3], zero = { 0, 0, 0, 0 };
+    gmmreg__cols4(al, AL);
+    for (k = 0; k < 3; ++k) arr[k] = arz[k] = ars[k] = zero;
+    for (i = 0; i < n; ++i) {
+        double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
+        gmmreg__v4 rv[3], zv[3];
+        for (k = 0; k < 3; ++k) {
+            gmmreg__v4 xv, pv, qv;
+            GMMREG__LD4(xv, x + 4 * k); GMMREG__LD4(pv, pp + 4 * k); GMMREG__LD4(qv, q + 4 * k); GMMREG__LD4(rv[k], r + 4 * k);
+            xv += AL[k] * pv; rv[k] -= AL[k] * qv;
+            GMMREG__ST4(x + 4 * k, xv); GMMREG__ST4(r + 4 * k, rv[k]);
+            arr[k] += rv[k] * rv[k]; ars[k] += rv[k];
+        }
+        gmmreg__nicp_prec4(W->K + 10 * i, W->V + 3 * i, rv, r, zv);
+        for (k = 0; k < 3; ++k) { GMMREG__ST4(z + 4 * k, zv[k]); arz[k] += rv[k] * zv[k]; }
+    }
+    gmmreg__colsum4(arr, rr); gmmreg__colsum4(arz, rz);
+    for (k = 0; k < 3; ++k) { GMMREG__ST4(rs + 4 * k, ars[k]); }
+}
+#else
+/* Y = K X for the NICP system, Y_i = B_i X_i - a2 G2 sum_j X_j with B_i = D_i + c_i v v^T
+   (v = [v_i 1]) formed from W->K, never stored as 4x4; pq[c] = sum X.Y per column (the CG
+   step's p^T K p). The 12 entries of a vertex (4 rows x 3 columns) are one loop of 12, which
+   the compiler vectorises. */
+GMMREG__PRIV void gmmreg__nicp_mv(const gmmreg__nws *W, size_t n, double a2, const double *g2, const double *X, double *Y, double *pq)
+{
+    size_t i, q; int k;
+    double ag[12], acc[12];
+    for (k = 0; k < 12; ++k) { ag[k] = a2 * g2[k / 3]; acc[k] = 0; }
+    for (i = 0; i < n; ++i) {
+        const double *K = W->K + 10 * i, *v = W->V + 3 * i, *x = X + 12 * i; double *y = Y + 12 * i, s[12], vx[3], v4[4];
+        for (k = 0; k < 12; ++k) s[k] = 0;
+        for (q = W->adj_off[i]; q < W->adj_off[i + 1]; ++q) { const double *xj = X + 12 * (size_t)W->adj[q]; for (k = 0; k < 12; ++k) s[k] += xj[k]; }
+        v4[0] = v[0]; v4[1] = v[1]; v4[2] = v[2]; v4[3] = 1;
+        for (k = 0; k < 3; ++k) vx[k] = K[8] * (v4[0] * x[k] + v4[1] * x[3 + k] + v4[2] * x[6 + k] + x[9 + k]);
+        for (k = 0; k < 12; ++k) { y[k] = K[k / 3] * x[k] + v4[k / 3] * vx[k % 3] - ag[k] * s[k]; acc[k] += x[k] * y[k]; }
+    }
+    for (k = 0; k < 3; ++k) pq[k] = acc[k] + acc[3 + k] + acc[6 + k] + acc[9 + k];
+}
+
+#endif
+
+/* z = B_i^-1 r for one vertex (block Jacobi), by Sherman-Morrison:
+   (D + c v v^T)^-1 r = D^-1 r - c/(1 + c v^T D^-1 v) (D^-1 v) (v^T D^-1 r) */
+GMMREG__INL void gmmreg__nicp_prec1(const double *K, const double *v, const double *r, double *z)
+{
+    double u[4], t[3]; int k;
+    u[0] = K[4] * v[0]; u[1] = K[5] * v[1]; u[2] = K[6] * v[2]; u[3] = K[7];
+    for (k = 0; k < 3; ++k) t[k] = K[9] * (u[0] * r[k] + u[1] * r[3 + k] + u[2] * r[6 + k] + u[3] * r[9 + k]);
+    for (k = 0; k < 12; ++k) z[k] = K[4 + k / 3] * r[k] - u[k / 3] * t[k % 3];
+}
+
+#ifndef GMMREG__NICP_VEC
+GMMREG__PRIV void gmmreg__nicp_update(const gmmreg__nws *W, size_t n, const double *al3, double *X, const double *P,
+                                      const double *Q, double *R, double *Z, double *rr, double *rz, double *rs)
+{
+    size_t i; int k; double al[12], a_rr[12], a_rz[12];
+    for (k = 0; k < 12; ++k) { al[k] = al3[k % 3]; a_rr[k] = a_rz[k] = rs[k] = 0; }
+    for (i = 0; i < n; ++i) {
+        double *x = X + 12 * i, *r = R + 12 * i, *z = Z + 12 * i; const double *pp = P + 12 * i, *q = Q + 12 * i;
+        for (k = 0; k < 12; ++k) { x[k] += al[k] * pp[k]; r[k] -= al[k] * q[k]; a_rr[k] += r[k] * r[k]; rs[k] += r[k]; }
+        gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
+        for (k = 0; k < 12; ++k) a_rz[k] += r[k] * z[k];
+    }
+    for (k = 0; k < 3; ++k) { rr[k] = a_rr[k] + a_rr[3 + k] + a_rr[6 + k] + a_rr[9 + k]; rz[k] = a_rz[k] + a_rz[3 + k] + a_rz[6 + k] + a_rz[9 + k]; }
+}
+#endif
 
 /* block-Jacobi preconditioned CG, three right-hand sides (columns) at once, warm start in X.
-   Returns the iterations used (max over columns). */
-GMMREG__PRIV void gmmreg__nicp_prec(const gmmreg__nws *W, size_t n, const double *src, double *dst)
+   Per iteration three passes over the vertices: Q = K P with p^T Q; X += al P, R -= al Q,
+   Z = M R with r^T r and r^T Z; P = Z + be P. Returns the iterations used (max over columns). */
+/* the coarse part of the preconditioner: C = Kc^-1 (sum_i r_i) per column, added to every
+   vertex (see gmmreg__nicp_cg); rz[c] += (sum_i r_i) . C per column */
+GMMREG__PRIV void gmmreg__nicp_coarse(const double *Kc, const double *rs, double *C, double *rz)
 {
-    size_t i; int r, k;
-    for (i = 0; i < n; ++i) {
-        const double *Pm = W->Pi + 16 * i, *x = src + 12 * i; double *y = dst + 12 * i;
-        for (r = 0; r < 4; ++r) {
-            double v0 = 0, v1 = 0, v2 = 0;
-            for (k = 0; k < 4; ++k) { double pk = Pm[r * 4 + k]; v0 += pk * x[k * 3]; v1 += pk * x[k * 3 + 1]; v2 += pk * x[k * 3 + 2]; }
-            y[r * 3] = v0; y[r * 3 + 1] = v1; y[r * 3 + 2] = v2;
-        }
+    int c, k;
+    for (c = 0; c < 3; ++c) {
+        double A[16], b[4];
+        memcpy(A, Kc, sizeof A);
+        for (k = 0; k < 4; ++k) b[k] = rs[3 * k + c];
+        if (!gmmreg__chol_solve(A, b, 4)) for (k = 0; k < 4; ++k) b[k] = 0;
+        for (k = 0; k < 4; ++k) { C[3 * k + c] = b[k]; rz[c] += rs[3 * k + c] * b[k]; }
     }
 }
 
-GMMREG__PRIV int gmmreg__nicp_cg(gmmreg__nws *W, size_t n, double a2, const double *g2, const double *Bv, double *X, int maxit, double tol)
+/* preconditioned CG, three right-hand sides (columns) at once, warm start in X. Block
+   Jacobi; with coarse != 0 (gmmreg_nicp_params.cg_coarse) two-level additive: block Jacobi
+   plus a coarse correction in the space of one affine map for every vertex (X_i = C for all i), M^-1 r = B^-1 r + 1 Kc^-1 1^T r with Kc = 1^T K 1
+   = sum_i c_i v v^T (+ the regularised / isolated diagonals; the edge terms cancel). That
+   space holds the smooth modes block Jacobi cannot reach when the stiffness alpha^2 is large
+   (additive Schwarz, e.g. Smith, Bjorstad & Gropp 1996, ch. 1-2). Per iteration: Q = K P with
+   p^T Q; X += al P, R -= al Q, Z = B^-1 R with r^T r, r^T Z, sum R; P = Z + C + be P.
+   Returns the iterations used (max over columns). */
+GMMREG__PRIV int gmmreg__nicp_cg(gmmreg__nws *W, size_t n, double a2, const double *g2, const double *Bv, double *X, int maxit, double tol,
+                                 int coarse)
 {
-    double rz[3] = { 0, 0, 0 }, bn[3] = { 0, 0, 0 }, rr[3] = { 0, 0, 0 }, al[3], be[3], pq[3], rzn[3];
-    size_t i, N = 12 * n; int it, c, done[3] = { 0, 0, 0 };
+    double rz[3] = { 0, 0, 0 }, bn[3] = { 0, 0, 0 }, rr[3] = { 0, 0, 0 }, al[3], be[12], pq[3], rzn[3];
+    double a_rr[12], a_rz[12], a_bn[12], Kc[16], rs[12], C[12];
+    size_t i; int it, c, k, done[3] = { 0, 0, 0 };
     double *Rr = W->Rs, *Z = W->Z, *P = W->Pd, *Q = W->Q;
-    gmmreg__nicp_mv(W, n, a2, g2, X, Q);
-    for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) {
-        double r = Bv[i + (size_t)c] - Q[i + (size_t)c];
-        Rr[i + (size_t)c] = r; bn[c] += Bv[i + (size_t)c] * Bv[i + (size_t)c]; rr[c] += r * r;
+    for (k = 0; k < 16; ++k) Kc[k] = 0;
+    for (i = 0; i < n; ++i) {
+        const double *K = W->K + 10 * i; double v4[4], deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int r2;
+        v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
+        for (k = 0; k < 4; ++k) { Kc[5 * k] += K[k] - a2 * deg * g2[k]; for (r2 = 0; r2 < 4; ++r2) Kc[4 * k + r2] += K[8] * v4[k] * v4[r2]; }
     }
-    gmmreg__nicp_prec(W, n, Rr, Z);
-    for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) { P[i + (size_t)c] = Z[i + (size_t)c]; rz[c] += Rr[i + (size_t)c] * Z[i + (size_t)c]; }
+    gmmreg__nicp_mv(W, n, a2, g2, X, Q, pq);
+    for (k = 0; k < 12; ++k) a_rr[k] = a_rz[k] = a_bn[k] = rs[k] = 0;
+    for (i = 0; i < n; ++i) {
+        double *r = Rr + 12 * i, *z = Z + 12 * i; const double *b = Bv + 12 * i, *q = Q + 12 * i;
+        for (k = 0; k < 12; ++k) { r[k] = b[k] - q[k]; a_bn[k] += b[k] * b[k]; a_rr[k] += r[k] * r[k]; rs[k] += r[k]; }
+        gmmreg__nicp_prec1(W->K + 10 * i, W->V + 3 * i, r, z);
+        for (k = 0; k < 12; ++k) a_rz[k] += r[k] * z[k];
+    }
+    for (c = 0; c < 3; ++c) {
+        bn[c] = a_bn[c] + a_bn[3 + c] + a_bn[6 + c] + a_bn[9 + c];
+        rr[c] = a_rr[c] + a_rr[3 + c] + a_rr[6 + c] + a_rr[9 + c];
+        rz[c] = a_rz[c] + a_rz[3 + c] + a_rz[6 + c] + a_rz[9 + c];
+    }
+    for (k = 0; k < 12; ++k) C[k] = 0;
+    if (coarse) gmmreg__nicp_coarse(Kc, rs, C, rz);
+    for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + C[k];
     for (it = 0; it < maxit; ++it) {
         for (c = 0; c < 3; ++c) done[c] = bn[c] == 0 || rr[c] <= tol * tol * bn[c];
         if (done[0] && done[1] && done[2]) break;
-        gmmreg__nicp_mv(W, n, a2, g2, P, Q);
-        pq[0] = pq[1] = pq[2] = 0;
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) pq[c] += P[i + (size_t)c] * Q[i + (size_t)c];
-        for (c = 0; c < 3; ++c) { al[c] = (!done[c] && pq[c] > 0) ? rz[c] / pq[c] : 0; rr[c] = 0; }
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) {
-            double r;
-            X[i + (size_t)c] += al[c] * P[i + (size_t)c];
-            r = Rr[i + (size_t)c] - al[c] * Q[i + (size_t)c];
-            Rr[i + (size_t)c] = r; rr[c] += r * r;
-        }
-        gmmreg__nicp_prec(W, n, Rr, Z);
-        rzn[0] = rzn[1] = rzn[2] = 0;
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) rzn[c] += Rr[i + (size_t)c] * Z[i + (size_t)c];
-        for (c = 0; c < 3; ++c) { be[c] = rz[c] > 0 ? rzn[c] / rz[c] : 0; rz[c] = rzn[c]; }
-        for (i = 0; i < N; i += 3) for (c = 0; c < 3; ++c) P[i + (size_t)c] = Z[i + (size_t)c] + be[c] * P[i + (size_t)c];
+        gmmreg__nicp_mv(W, n, a2, g2, P, Q, pq);
+        for (c = 0; c < 3; ++c) al[c] = (!done[c] && pq[c] > 0) ? rz[c] / pq[c] : 0;
+        gmmreg__nicp_update(W, n, al, X, P, Q, Rr, Z, rr, rzn, rs);
+        if (coarse) gmmreg__nicp_coarse(Kc, rs, C, rzn);
+        for (k = 0; k < 12; ++k) { c = k % 3; be[k] = rz[c] > 0 ? rzn[c] / rz[c] : 0; }
+        for (c = 0; c < 3; ++c) rz[c] = rzn[c];
+        for (i = 0; i < 12 * n; i += 12) for (k = 0; k < 12; ++k) P[i + (size_t)k] = Z[i + (size_t)k] + C[k] + be[k] * P[i + (size_t)k];
     }
     return it;
 }
@@ -2168,7 +2564,8 @@ GMMREG__PRIV size_t gmmreg__nicp_pairs(gmmreg__nws *W, const gmmreg_mesh_bvh *bv
         gmmreg_closest cl; double dotn;
         W->w[i] = 0;
         if (W->adj_off[i + 1] == W->adj_off[i]) continue;   /* vertex in no triangle: fixed */
-        gmmreg_mesh_closest(bvh, W->curR + 3 * i, &cl);
+        gmmreg__mesh_closest_hint(bvh, W->curR + 3 * i, W->ctri[i], &cl);
+        W->ctri[i] = cl.tri;
         for (k = 0; k < 3; ++k) W->U[3*i+(size_t)k] = (double)cl.point[k];
         if ((double)cl.dist2 > maxd2) continue;
         if (!P->keep_boundary) {
@@ -2182,42 +2579,50 @@ GMMREG__PRIV size_t gmmreg__nicp_pairs(gmmreg__nws *W, const gmmreg_mesh_bvh *bv
     return kept;
 }
 
-/* NICP step: the normal equations' 4x4 diagonal blocks B_i = a2 deg G^2 + w_i v v^T (+ beta^2
-   per landmark), the right-hand sides and the inverse blocks (the CG preconditioner). */
+/* NICP step: the normal equations' 4x4 diagonal blocks B_i = a2 deg G^2 + (w_i + beta^2 per
+   landmark) v v^T, kept as D_i = a2 deg G^2 and c_i (W->K), the right-hand sides, and the
+   Sherman-Morrison factor of the inverse blocks (the CG preconditioner). A vertex in no
+   triangle gets B = I and X_i as right-hand side (it keeps X_i); a singular block (alpha = 0)
+   gets 1e-9 trace(B) I added, and the same times X_i on its right-hand side. */
 GMMREG__PRIV gmmreg_result gmmreg__nicp_blocks(gmmreg__nws *W, const gmmreg_nicp_params *P, size_t nsv, size_t nlm,
                                        double a2, double b2, const double g2[4], const double ctr[3], double scl)
 {
     size_t i, q;
     int k;
     for (i = 0; i < nsv; ++i) {
-        double *B = W->B + 16 * i, *rh = W->Rh + 12 * i, v4[4]; double deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int rr, cc;
+        double *K = W->K + 10 * i, *rh = W->Rh + 12 * i, v4[4]; double deg = (double)(W->adj_off[i + 1] - W->adj_off[i]); int rr, cc;
         v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
-        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] = W->w[i] * v4[rr] * v4[cc] + (rr == cc ? a2 * deg * g2[rr] : 0);
+        for (rr = 0; rr < 4; ++rr) K[rr] = a2 * deg * g2[rr];
+        K[8] = W->w[i];
         for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] = W->w[i] * v4[rr] * W->U[3*i+(size_t)cc];
     }
     for (q = 0; q < nlm; ++q) {
-        size_t vi = P->landmark_src[q]; double *B = W->B + 16 * vi, *rh = W->Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
+        size_t vi = P->landmark_src[q]; double *rh = W->Rh + 12 * vi, v4[4], l3[3]; int rr, cc;
         if (W->adj_off[vi + 1] == W->adj_off[vi]) continue;
         v4[0] = W->V[3*vi]; v4[1] = W->V[3*vi+1]; v4[2] = W->V[3*vi+2]; v4[3] = 1;
         for (k = 0; k < 3; ++k) l3[k] = ((double)P->landmark_dst[3*q+(size_t)k] - ctr[k]) * scl;
-        for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 4; ++cc) B[rr*4+cc] += b2 * v4[rr] * v4[cc];
+        W->K[10 * vi + 8] += b2;
         for (rr = 0; rr < 4; ++rr) for (cc = 0; cc < 3; ++cc) rh[rr*3+cc] += b2 * v4[rr] * l3[cc];
     }
     for (i = 0; i < nsv; ++i) {
-        double *B = W->B + 16 * i;
-        if (W->adj_off[i + 1] == W->adj_off[i] || !gmmreg__inv4(B, W->Pi + 16 * i)) {
-            /* isolated or singular block (alpha = 0 without data): keep X_i */
-            int rr;
-            if (W->adj_off[i + 1] == W->adj_off[i]) {
-                for (k = 0; k < 16; ++k) B[k] = (k % 5 == 0);
-                for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] = W->X[12*i+(size_t)k];
-            } else {
-                double tr = B[0] + B[5] + B[10] + B[15];
-                for (rr = 0; rr < 4; ++rr) B[rr*5] += 1e-9 * (tr > 0 ? tr : 1);
-                for (rr = 0; rr < 4; ++rr) for (k = 0; k < 3; ++k) W->Rh[12*i+(size_t)(rr*3+k)] += 1e-9 * (tr > 0 ? tr : 1) * W->X[12*i+(size_t)(rr*3+k)];
-            }
-            if (!gmmreg__inv4(B, W->Pi + 16 * i)) return GMMREG_ERR_DEGENERATE;
+        double *K = W->K + 10 * i, v4[4], vdv = 0; int rr;
+        v4[0] = W->V[3*i]; v4[1] = W->V[3*i+1]; v4[2] = W->V[3*i+2]; v4[3] = 1;
+        if (W->adj_off[i + 1] == W->adj_off[i]) {   /* isolated: B = I, keep X_i */
+            for (rr = 0; rr < 4; ++rr) K[rr] = 1;
+            K[8] = 0;
+            for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] = W->X[12*i+(size_t)k];
+        } else if (!(K[0] > 0 && K[1] > 0 && K[2] > 0 && K[3] > 0)) {   /* singular (alpha = 0) */
+            double tr = K[0] + K[1] + K[2] + K[3] + K[8] * (v4[0] * v4[0] + v4[1] * v4[1] + v4[2] * v4[2] + 1), e;
+            e = 1e-9 * (tr > 0 ? tr : 1);
+            for (rr = 0; rr < 4; ++rr) K[rr] += e;
+            for (k = 0; k < 12; ++k) W->Rh[12*i+(size_t)k] += e * W->X[12*i+(size_t)k];
         }
+        for (rr = 0; rr < 4; ++rr) {
+            if (!(K[rr] > 0) || !gmmreg__finite(K[rr])) return GMMREG_ERR_DEGENERATE;
+            K[4 + rr] = 1 / K[rr];
+            vdv += v4[rr] * v4[rr] * K[4 + rr];
+        }
+        K[9] = K[8] / (1 + K[8] * vdv);
     }
     return GMMREG_OK;
 }
@@ -2283,6 +2688,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
     cosmax = P.normal_angle_deg < 0 ? -2.0 : cos(P.normal_angle_deg * 3.14159265358979323846 / 180);
     maxd2 = P.max_dist > 0 ? P.max_dist * P.max_dist : DBL_MAX;
     gmmreg__deform(&W, nsv, W.X, W.cur);
+    for (i = 0; i < nsv; ++i) W.ctri[i] = 0xFFFFFFFFu;   /* no bound in the first round */
 
     for (lev = 0; lev < (int)nal; ++lev) {
         double a2 = alphas[lev] * alphas[lev], b2 = P.beta * P.beta;
@@ -2295,7 +2701,7 @@ GMM_REG_DEF gmmreg_result gmmreg_nicp_ws(gmmreg_real *out, const gmmreg_real *sr
             if ((r = gmmreg__nicp_blocks(&W, &P, nsv, nlm, a2, b2, g2, ctr, scl)) != GMMREG_OK) return r;
             if (kept + nlm < 4 && a2 == 0) return GMMREG_ERR_TOO_FEW;
             memcpy(W.Xp, W.X, 12 * nsv * sizeof(double));
-            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol);
+            cgit += gmmreg__nicp_cg(&W, nsv, a2, g2, W.Rh, W.X, P.cg_max_iter, lev + 1 == (int)nal ? 0.1 * P.cg_tol : P.cg_tol, P.cg_coarse);
             ++outer;
             for (i = 0; i < 12 * nsv; ++i) if (!gmmreg__finite(W.X[i])) return GMMREG_ERR_NOCONVERGE;
             /* change of the deformed vertices */

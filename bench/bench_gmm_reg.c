@@ -2,7 +2,12 @@
    vertices, rigid ICP on 10k points, and the ground-truth correspondence error of
    "GMM-L2 affine + NICP" against "ideal similarity alignment + closest point" on a synthetic
    population (examples/synth.h). Single thread. Prints wall and CPU seconds.
-   usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases) */
+   usage: build/bench_gmm_reg [quick]      (quick: skip the 20k x 20k and 40k cases)
+          build/bench_gmm_reg nicp N | gmm N [exact] | icp | population   (one case)
+          build/bench_gmm_reg compare DIR_OLD DIR_NEW   (differences between two BENCH_DUMP_DIRs;
+          `make bench-gmm-compare` runs an older gmm_reg.h's build and this one back to back)
+   BENCH_DUMP_DIR=dir: also write each NICP result (dir/nicp_N.bin, doubles) and GMM transform
+   (dir/gmm_N.bin) there, to compare two builds (e.g. this bench against an older gmm_reg.h). */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <stdlib.h>
@@ -41,6 +46,53 @@ static void apply_T(const double *T, const double *in, double *out, size_t n)
     }
 }
 
+static void dump(const char *what, size_t n, const double *v, size_t count)
+{
+    const char *dir = getenv("BENCH_DUMP_DIR"); char path[512]; FILE *f;
+    if (!dir) return;
+    snprintf(path, sizeof path, "%s/%s_%zu.bin", dir, what, n);
+    if ((f = fopen(path, "wb")) != NULL) { fwrite(v, sizeof(double), count, f); fclose(f); }
+}
+
+static double *load_dump(const char *dir, const char *name, size_t *count)
+{
+    char path[512]; FILE *f; long sz; double *v;
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    if (!(f = fopen(path, "rb"))) return NULL;
+    fseek(f, 0, SEEK_END); sz = ftell(f); fseek(f, 0, SEEK_SET);
+    v = (double *)malloc(sz > 0 ? (size_t)sz : 1); *count = sz > 0 ? (size_t)sz / sizeof(double) : 0;
+    if (fread(v, sizeof(double), *count, f) != *count) *count = 0;
+    fclose(f);
+    return v;
+}
+
+/* the dumps of two builds: NICP vertices |new - old| RMS / max (new default and new with
+   cg_coarse against old), GMM transform entries */
+static void compare(const char *da, const char *db)
+{
+    static const char *pairs[][2] = { { "nicp_2500.bin", "nicp_2500.bin" }, { "nicp_2500.bin", "nicpc_2500.bin" },
+                                      { "nicp_10000.bin", "nicp_10000.bin" }, { "nicp_10000.bin", "nicpc_10000.bin" },
+                                      { "nicp_40000.bin", "nicp_40000.bin" }, { "nicp_40000.bin", "nicpc_40000.bin" },
+                                      { "gmm_2000.bin", "gmm_2000.bin" }, { "gmm_20000.bin", "gmm_20000.bin" } };
+    size_t q;
+    for (q = 0; q < sizeof pairs / sizeof pairs[0]; ++q) {
+        size_t na = 0, nb = 0, i; double *a = load_dump(da, pairs[q][0], &na), *b = load_dump(db, pairs[q][1], &nb), s = 0, mx = 0;
+        if (a && b && na == nb && na > 0) {
+            if (pairs[q][0][0] == 'n') {
+                for (i = 0; i < na / 3; ++i) {
+                    double d = sqrt((a[3*i]-b[3*i])*(a[3*i]-b[3*i]) + (a[3*i+1]-b[3*i+1])*(a[3*i+1]-b[3*i+1]) + (a[3*i+2]-b[3*i+2])*(a[3*i+2]-b[3*i+2]));
+                    s += d * d; if (d > mx) mx = d;
+                }
+                printf("%s (new) against %s (old): %zu vertices, |new - old| RMS %.3e mm, max %.3e mm\n", pairs[q][1], pairs[q][0], na / 3, sqrt(s / (double)(na / 3)), mx);
+            } else {
+                for (i = 0; i < 12; ++i) if (fabs(a[i] - b[i]) > mx) mx = fabs(a[i] - b[i]);
+                printf("%s: max |T_new - T_old| entry %.3e\n", pairs[q][0], mx);
+            }
+        }
+        free(a); free(b);
+    }
+}
+
 static int gen(int kind, size_t nvert, size_t index, synth_subject *s)
 {
     synth_population_params p; synth_result r;
@@ -66,6 +118,7 @@ static void bench_gmm(size_t nvert, int do_exact)
     p.gauss = GMMREG_GAUSS_TRUNCATED;
     t0 = wall(); c0 = cpu(); r = gmmreg_gmm(T2, a.verts, a.nv, b.verts, b.nv, &p, &it, NULL); tt = wall() - t0; ct = cpu() - c0;
     if (r) { printf("gmm truncated: %s\n", gmmreg_result_string(r)); return; }
+    dump("gmm", nvert, T2, 16);
     /* objectives at the final scale: exact and truncated transform at both results */
     p.gauss = GMMREG_GAUSS_EXACT;
     gmmreg_gmm_objective(&fe2, T2, 0.05, a.verts, a.nv, b.verts, b.nv, &p, NULL);
@@ -90,24 +143,39 @@ static void bench_gmm(size_t nvert, int do_exact)
     free(wa); free(wb); synth_subject_free(&a); synth_subject_free(&b);
 }
 
-/* NICP of subject 0 (placed by its ideal similarity onto subject 1) onto subject 1 */
-static void bench_nicp(size_t nvert)
+/* NICP of subject 0 (placed by its ideal similarity onto subject 1) onto subject 1; coarse:
+   gmmreg_nicp_params.cg_coarse (gmm_reg.h 0.5.0) */
+static void bench_nicp_one(size_t nvert, int coarse)
 {
     synth_subject a, b; double *init, *out, t0, c0; gmmreg_nicp_info info; gmmreg_result r; synth_surface sb; synth_stats st;
+    gmmreg_nicp_params np;
     if (!gen(SYNTH_BEAN, nvert, 0, &a) || !gen(SYNTH_BEAN, nvert, 1, &b)) return;
     init = (double *)malloc(3 * a.nv * sizeof(double)); out = (double *)malloc(3 * a.nv * sizeof(double));
     synth_pose_apply(&a.truth, a.verts, a.nv, init, 1);
     synth_pose_apply(&b.truth, init, a.nv, init, 0);
+    memset(&np, 0, sizeof np);
+#if GMM_REG_VERSION >= 500
+    np.cg_coarse = coarse;
+#endif
     t0 = wall(); c0 = cpu();
-    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, NULL, &info, NULL);
+    r = gmmreg_nicp(out, init, a.nv, a.tris, a.nt, b.verts, b.nv, b.tris, b.nt, &np, &info, NULL);
     t0 = wall() - t0; c0 = cpu() - c0;
     if (r) { printf("nicp: %s\n", gmmreg_result_string(r)); return; }
+    dump(coarse ? "nicpc" : "nicp", nvert, out, 3 * a.nv);
     synth_surface_init(&sb, b.verts, b.nv, b.tris, b.nt);
     synth_distance_stats(&sb, out, a.nv, NULL, &st);
-    printf("nicp %6zu -> %6zu vertices: %6.2f s wall %6.2f s cpu, %3d rounds, %6ld CG iterations, surface distance mean %.3f max %.3f mm\n",
-           a.nv, b.nv, t0, c0, info.outer_iterations, info.cg_iterations, st.mean, st.max);
+    printf("nicp%s %6zu -> %6zu vertices: %6.2f s wall %6.2f s cpu, %3d rounds, %6ld CG iterations, surface distance mean %.3f max %.3f mm\n",
+           coarse ? " (cg_coarse)" : "", a.nv, b.nv, t0, c0, info.outer_iterations, info.cg_iterations, st.mean, st.max);
     synth_surface_free(&sb);
     free(init); free(out); synth_subject_free(&a); synth_subject_free(&b);
+}
+
+static void bench_nicp(size_t nvert)
+{
+    bench_nicp_one(nvert, 0);
+#if GMM_REG_VERSION >= 500
+    bench_nicp_one(nvert, 1);
+#endif
 }
 
 static void bench_icp(void)
@@ -198,6 +266,7 @@ static void bench_population(int kind, size_t nvert, size_t nsub)
 int main(int argc, char **argv)
 {
     int quick = argc > 1 && strcmp(argv[1], "quick") == 0;
+    if (argc > 3 && strcmp(argv[1], "compare") == 0) { compare(argv[2], argv[3]); return 0; }
     printf("bench_gmm_reg: one thread; CPU and compiler below; machine shared with other jobs, timings indicative\n");
     {
         FILE *f = fopen("/proc/cpuinfo", "r"); char line[256];
@@ -205,7 +274,36 @@ int main(int argc, char **argv)
 #ifdef __VERSION__
         printf("compiler: %s, flags: -std=c99 -O3 -march=native (Makefile bench rule)\n", __VERSION__);
 #endif
+        printf("gmm_reg.h %d.%d.%d, ISA the compiler targets: %s%s", GMM_REG_VERSION_MAJOR, GMM_REG_VERSION_MINOR, GMM_REG_VERSION_PATCH,
+#if defined(__AVX512F__)
+               "AVX-512F (8-double vectors = one zmm)",
+#elif defined(__AVX2__)
+               "AVX2 (8-double vectors = two ymm)",
+#elif defined(__SSE2__)
+               "SSE2 (8-double vectors = four xmm)",
+#else
+               "generic",
+#endif
+#ifdef GMMREG__SIMD_NAME
+               ", Gauss transform kernel: "
+#else
+               ", Gauss transform kernel: libm exp, no vector kernel (gmm_reg.h before 0.5.0)"
+#endif
+               );
+#ifdef GMMREG__SIMD_NAME
+        { const char *kn = ""; gmmreg__gt_pick(&kn); printf("%s\n", kn); }
+#else
+        printf("\n");
+#endif
+        printf("load (cut -d' ' -f1-3 /proc/loadavg): ");
+        fflush(stdout);
+        if (system("cut -d' ' -f1-3 /proc/loadavg") != 0) printf("?\n");
     }
+    if (argc > 1 && strcmp(argv[1], "nicp") == 0) { bench_nicp(argc > 2 ? (size_t)atol(argv[2]) : 10000); return 0; }
+    if (argc > 1 && strcmp(argv[1], "gmm") == 0) { bench_gmm(argc > 2 ? (size_t)atol(argv[2]) : 2000, argc > 3 && strcmp(argv[3], "exact") == 0); return 0; }
+    if (argc > 1 && strcmp(argv[1], "icp") == 0) { bench_icp(); return 0; }
+    if (argc > 1 && strcmp(argv[1], "population") == 0) { bench_population(SYNTH_BEAN, 2500, 8); bench_population(SYNTH_BONE, 2500, 4); return 0; }
+
     bench_icp();
     bench_nicp(2500);
     bench_nicp(10000);

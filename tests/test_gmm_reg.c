@@ -363,9 +363,9 @@ static void test_gradient_fd(void **state)
         memset(&c, 0, sizeof c);
         c.dim = d; c.model = model; c.self = model != GMMREG_RIGID; c.m = m; c.n = n; c.M = M; c.wm = wm; c.F = F; c.wf = wf;
         c.s = 0.3; c.inv_s2 = 1 / (0.3 * 0.3); c.rc2 = (6 * 0.3) * (6 * 0.3); c.X = X; c.GX = GX; c.trunc = trunc;
-        gmmreg__arena_init(&a, NULL, 0); gmmreg__grid_layout(&a, &c.gF, n); gmmreg__grid_layout(&a, &c.gX, m); sz = gmmreg__arena_size(&a);
-        ws = malloc(sz); gmmreg__arena_init(&a, ws, sz); gmmreg__grid_layout(&a, &c.gF, n); gmmreg__grid_layout(&a, &c.gX, m);
-        if (trunc) gmmreg__grid_build(&c.gF, F, n, d, sqrt(c.rc2));
+        gmmreg__arena_init(&a, NULL, 0); gmmreg__grid_layout(&a, &c.gF, n, 0); gmmreg__grid_layout(&a, &c.gX, m, 1); sz = gmmreg__arena_size(&a);
+        ws = malloc(sz); gmmreg__arena_init(&a, ws, sz); gmmreg__grid_layout(&a, &c.gF, n, 0); gmmreg__grid_layout(&a, &c.gX, m, 1);
+        if (trunc) gmmreg__grid_build(&c.gF, F, wf, n, d, sqrt(c.rc2) / GMMREG__GSUB);
         gmmreg__params_init(model, d, th);
         for (k = 0; k < np; ++k) th[k] += 0.2 * tu_rng_normal(&s);
         gmmreg__gmm_fn(&c, th, g, np);
@@ -495,6 +495,19 @@ static void test_gmm_partial(void **state)
     }
 }
 
+/* the truncated transform's exp(-t): relative error against libm over [0, 708] below 1e-15 */
+static void test_expneg(void **state)
+{
+    double t, maxr = 0;
+    (void)state;
+    for (t = 0; t <= 708; t += 0.000713) {
+        double e = gmmreg__expneg(t), x = exp(-t), r = fabs(e - x) / x;
+        if (r > maxr) maxr = r;
+    }
+    print_message("expneg: max relative error %.3g over [0, 708]\n", maxr);
+    assert_true(maxr < 1e-15);
+}
+
 /* truncated transform agrees with the exact one within the stated bound */
 static void test_gmm_truncated(void **state)
 {
@@ -515,6 +528,12 @@ static void test_gmm_truncated(void **state)
         p.cutoff = 2;
         assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
         assert_true(fabs(f1 - f2) <= 3 * exp(-4.0));
+        /* a cutoff beyond every pair: the truncated kernel (its own exp) = the exact sum to
+           rounding; the terms sum to at most 3 (weights sum to 1) */
+        p.cutoff = 40;
+        assert_int_equal(gmmreg_gmm_objective(&f2, Tt, scales[k], P, m, Q, m, &p, NULL), GMMREG_OK);
+        if (fabs(f1 - f2) > 3e-14) print_error("scale %g: truncated (cutoff 40) %.17g exact %.17g\n", scales[k], f2, f1);
+        assert_true(fabs(f1 - f2) <= 3e-14);
     }
     p.cutoff = 0;
     p.gauss = GMMREG_GAUSS_EXACT; assert_int_equal(gmmreg_gmm(T1, P, m, Q, m, &p, NULL, NULL), GMMREG_OK);
@@ -651,7 +670,7 @@ static void test_nicp(void **state)
 static void test_nicp_synth(void **state)
 {
     synth_population_params sp; synth_subject t, s1, s1f; synth_surface ts, sf; synth_stats en, em, sd;
-    synth_real *init, *out, *naive; gmmreg_real *ginit, *gout, *gdst; size_t i; gmmreg_nicp_info info;
+    synth_real *init, *out, *naive; gmmreg_real *ginit, *gout, *gdst; size_t i; gmmreg_nicp_info info; int pc; long cgits[2];
     (void)state;
     memset(&sp, 0, sizeof sp); sp.kind = SYNTH_BEAN; sp.seed = 5; sp.count = 4; sp.target_vertices = 642;
     assert_int_equal(synth_subject_generate(&sp, 0, 0, &t), SYNTH_OK);
@@ -668,20 +687,28 @@ static void test_nicp_synth(void **state)
     gdst = (gmmreg_real *)calloc(3 * s1f.nv, sizeof(gmmreg_real));
     for (i = 0; i < 3 * t.nv; ++i) ginit[i] = (gmmreg_real)init[i];
     for (i = 0; i < 3 * s1f.nv; ++i) gdst[i] = (gmmreg_real)s1f.verts[i];
-    assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, NULL, &info, NULL), GMMREG_OK);
-    for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
-    free(ginit); free(gout); free(gdst);
     assert_int_equal(synth_naive_landmarks(&t.truth, &s1.truth, &sf, t.verts, t.nv, naive), SYNTH_OK);
     assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, naive, t.nv, NULL, &en), SYNTH_OK);
-    assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
-    assert_int_equal(synth_distance_stats(&sf, out, t.nv, NULL, &sd), SYNTH_OK);
-    print_message("  nicp synth bean 642 -> 2562: surface mean %.4f max %.4f mm; correspondence RMS %.3f max %.3f mm "
-                  "(true similarity + closest point: RMS %.3f max %.3f); %d rounds\n", sd.mean, sd.max, em.rms, em.max, en.rms, en.max, info.outer_iterations);
-    /* measured: surface mean 0.004 max 0.016 mm; correspondence RMS 0.40 max 1.04 mm against
-       0.87 / 1.65 for the reference (the bean is 60 x 30 x 30 mm) */
-    assert_true(sd.max < 0.05);
-    assert_true(em.rms < 0.6 && em.max < 1.5);
-    assert_true(em.rms < 0.7 * en.rms);
+    for (pc = 0; pc < 2; ++pc) {   /* 0: the default CG preconditioner (block Jacobi), 1: with the coarse correction */
+        gmmreg_nicp_params np;
+        memset(&np, 0, sizeof np); np.cg_coarse = pc;
+        assert_int_equal(gmmreg_nicp(gout, ginit, t.nv, t.tris, t.nt, gdst, s1f.nv, s1f.tris, s1f.nt, &np, &info, NULL), GMMREG_OK);
+        for (i = 0; i < 3 * t.nv; ++i) out[i] = (synth_real)gout[i];
+        assert_int_equal(synth_correspondence_error(&ts, s1.verts, s1.nv, t.verts, out, t.nv, NULL, &em), SYNTH_OK);
+        assert_int_equal(synth_distance_stats(&sf, out, t.nv, NULL, &sd), SYNTH_OK);
+        print_message("  nicp synth bean 642 -> 2562 (%s): surface mean %.4f max %.4f mm; correspondence RMS %.3f max %.3f mm "
+                      "(true similarity + closest point: RMS %.3f max %.3f); %d rounds, %ld CG its\n", pc ? "cg_coarse" : "default",
+                      sd.mean, sd.max, em.rms, em.max, en.rms, en.max, info.outer_iterations, info.cg_iterations);
+        /* measured (default, as before 0.5.0 / cg_coarse): surface mean 0.004 / 0.004 max
+           0.016 / 0.017 mm; correspondence RMS 0.40 / 0.46 max 1.04 / 1.05 mm against
+           0.87 / 1.65 for the reference (the bean is 60 x 30 x 30 mm) */
+        assert_true(sd.max < 0.05);
+        assert_true(em.rms < 0.6 && em.max < 1.5);
+        assert_true(em.rms < 0.7 * en.rms);
+        cgits[pc] = info.cg_iterations;
+    }
+    assert_true(cgits[1] < cgits[0]);
+    free(ginit); free(gout); free(gdst);
     free(init); free(out); free(naive);
     synth_surface_free(&ts); synth_surface_free(&sf);
     synth_subject_free(&t); synth_subject_free(&s1); synth_subject_free(&s1f);
@@ -822,6 +849,7 @@ int main(void)
         cmocka_unit_test(test_gmm_noise),
         cmocka_unit_test(test_gmm_outliers),
         cmocka_unit_test(test_gmm_partial),
+        cmocka_unit_test(test_expneg),
         cmocka_unit_test(test_gmm_truncated),
         cmocka_unit_test(test_gmm_weights),
         cmocka_unit_test(test_nicp),
