@@ -23,6 +23,8 @@ enum { DM_DEMONS = 0, DM_UNIFORM = 1 };
 typedef struct dm_opts {
     const char *out, *tmpl, *landmarks, *ext;
     int method, groom, no_place;
+    int area;                     /* 1: area correction of every conformal map (--area-correction) */
+    int prealign;                 /* 1: subject sphere turned onto the reference's by closest points (--sphere-align) */
     size_t count, jobs, key_count;
     double rot_deg;               /* demons' first rotation search, +- degrees (0 = the header's 30) */
 } dm_opts;
@@ -30,8 +32,12 @@ typedef struct dm_opts {
 /* The reference and what was built on it. */
 typedef struct dm_ref {
     cli_surf s;
-    double *sphere;               /* 3 nv: its conformal map */
+    double *sphere;               /* 3 nv: its conformal map (area-corrected with area) */
     sphd_map_info map;
+    sphd_area_info area_info;
+    int area;                     /* 1: spheres area-corrected (--area-correction on) */
+    int area_used;                /* the reference's correction ran (0: off, or a map it refused) */
+    int prealign;                 /* 1: --sphere-align closest */
     uint32_t *ids;                /* n: the prototype's vertices as reference vertex ids */
     uint32_t *tris;               /* 3 nt: the prototype's connectivity */
     size_t n, nt;
@@ -125,6 +131,23 @@ static int dm_read_landmarks(const char *path, const cli_surf *s, uint32_t **ids
 
 /* ---- the reference and its prototype ------------------------------------------------------- */
 
+/* Area correction of a conformal map in place (sph_demons.h's Moser steps, as --method spharm):
+   the conformal map crams elongated parts (the bone's shaft) into a small cap that the demons'
+   icosphere levels do not resolve. Returns 1 when the sphere was corrected, 0 when the
+   correction refused the map (inverted triangles left by the map): the conformal sphere stays. */
+static int dm_area_correct(double *sphere, sphd_area_info *ai, const double *v, size_t nv, const uint32_t *t, size_t nt)
+{
+    double *tmp = (double *)malloc(sizeof(double) * 3 * nv);
+    int ok;
+    memset(ai, 0, sizeof *ai);
+    if (!tmp) return 0;
+    memcpy(tmp, sphere, sizeof(double) * 3 * nv);
+    ok = sphd_area_correct(tmp, ai, v, nv, t, nt, NULL, NULL) == SPHD_OK && ai->flipped == 0;
+    if (ok) memcpy(sphere, tmp, sizeof(double) * 3 * nv);
+    free(tmp);
+    return ok;
+}
+
 static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
 {
     sphd_map_params mp;
@@ -141,6 +164,9 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
         else snprintf(err, en, "spherical map: %s", sphd_result_string(sr));
         return -1;
     }
+    /* the landmarks are reference vertex ids, so their sphere points (uniform's triangulation,
+       the transfer's read-back) follow the corrected sphere */
+    if (r->area) r->area_used = dm_area_correct(r->sphere, &r->area_info, r->s.v, r->s.nv, r->s.t, r->s.nt);
     if (o->count > r->s.nv) { snprintf(err, en, "--count %lu exceeds the reference's %lu vertices", (unsigned long)o->count, (unsigned long)r->s.nv); return -1; }
     if (o->landmarks) {
         if (dm_read_landmarks(o->landmarks, &r->s, &r->keys, &r->nkeys, err, en)) return -1;
@@ -216,11 +242,65 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
 
 /* ---- one subject --------------------------------------------------------------------------- */
 
+/* --sphere-align closest: turn the subject's sphere so that, at the prototype's vertices, the
+   sphere point of the nearest subject vertex (both surfaces in the reference's frame after the
+   placement) lands on the reference's sphere point: a start for the demons near the
+   closest-point answer instead of the maps' own orientation (the bone's maps differ by 15-40
+   degrees). The rotation is Horn's (1987) unit quaternion, the top eigenvector of his 4x4
+   matrix. Returns the turn in degrees. */
+static double dm_sphere_prealign(double *sphere, const double *sv, size_t nv, const dm_ref *r)
+{
+    double S[9], N[16], w[4], V[16], q[4], R[9], n2;
+    size_t i, j, best = 0;
+    int a, b;
+    memset(S, 0, sizeof S);
+    for (i = 0; i < r->n; i++) {
+        const double *p = r->s.v + 3 * (size_t)r->ids[i], *rs = r->sphere + 3 * (size_t)r->ids[i], *ss;
+        double bd = HUGE_VAL;
+        size_t bj = 0;
+        for (j = 0; j < nv; j++) {
+            double dx = sv[3 * j] - p[0], dy = sv[3 * j + 1] - p[1], dz = sv[3 * j + 2] - p[2], d = dx * dx + dy * dy + dz * dz;
+            if (d < bd) { bd = d; bj = j; }
+        }
+        ss = sphere + 3 * bj;
+        for (a = 0; a < 3; a++) for (b = 0; b < 3; b++) S[3 * a + b] += ss[a] * rs[b];   /* S_ab = sum a_a b_b */
+    }
+    N[0] = S[0] + S[4] + S[8]; N[1] = S[5] - S[7]; N[2] = S[6] - S[2]; N[3] = S[1] - S[3];
+    N[5] = S[0] - S[4] - S[8]; N[6] = S[1] + S[3]; N[7] = S[6] + S[2];
+    N[10] = -S[0] + S[4] - S[8]; N[11] = S[5] + S[7];
+    N[15] = -S[0] - S[4] + S[8];
+    N[4] = N[1]; N[8] = N[2]; N[12] = N[3]; N[9] = N[6]; N[13] = N[7]; N[14] = N[11];
+    cli_jacobi(N, 4, w, V);
+    for (a = 1; a < 4; a++) if (w[a] > w[best]) best = (size_t)a;
+    for (a = 0; a < 4; a++) q[a] = V[4 * a + best];   /* column best */
+    n2 = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if (!(n2 > 0)) return 0;
+    for (a = 0; a < 4; a++) q[a] /= n2;
+    if (q[0] < 0) for (a = 0; a < 4; a++) q[a] = -q[a];
+    R[0] = q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3];
+    R[1] = 2 * (q[1] * q[2] - q[0] * q[3]); R[2] = 2 * (q[1] * q[3] + q[0] * q[2]);
+    R[3] = 2 * (q[1] * q[2] + q[0] * q[3]);
+    R[4] = q[0] * q[0] - q[1] * q[1] + q[2] * q[2] - q[3] * q[3];
+    R[5] = 2 * (q[2] * q[3] - q[0] * q[1]); R[6] = 2 * (q[1] * q[3] - q[0] * q[2]);
+    R[7] = 2 * (q[2] * q[3] + q[0] * q[1]);
+    R[8] = q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3];
+    for (i = 0; i < nv; i++) {
+        double *x = sphere + 3 * i, y[3], l;
+        for (a = 0; a < 3; a++) y[a] = R[3 * a] * x[0] + R[3 * a + 1] * x[1] + R[3 * a + 2] * x[2];
+        l = sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+        for (a = 0; a < 3; a++) x[a] = y[a] / l;
+    }
+    return 2 * acos(q[0] < 1 ? q[0] : 1) * 180 / 3.14159265358979323846;
+}
+
 typedef struct dm_result {
     int ok;
     double seconds;
     cli_place_result place;       /* the reference placed on the subject (pose normalisation) */
     sphd_map_info map;
+    sphd_area_info area;
+    int area_used;
+    double prealign_deg;          /* the turn --sphere-align closest gave the subject's sphere */
     sphd_demons_info demons;
     char err[200];
 } dm_result;   /* followed by 3 n doubles when ok */
@@ -267,6 +347,7 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
     if (k == c->ref_index) {   /* the reference's own landmarks are its prototype vertices */
         for (i = 0; i < r->n; i++) memcpy(pts + 3 * i, r->s.v + 3 * (size_t)r->ids[i], 3 * sizeof(double));
         res->map = r->map;
+        res->area = r->area_info; res->area_used = r->area_used;
     } else {
         sphd_surface fs, ms;
         sphd_map_params mp;
@@ -298,6 +379,8 @@ static int dm_subject(size_t k, void *user, void **out, size_t *bytes)
             else snprintf(res->err, sizeof res->err, "spherical map: %s", sphd_result_string(sr));
             free(sphere); free(sv); return -1;
         }
+        if (r->area) res->area_used = dm_area_correct(sphere, &res->area, sv, s->nv, s->t, s->nt);
+        if (r->prealign) res->prealign_deg = dm_sphere_prealign(sphere, sv, s->nv, r);
         memset(&fs, 0, sizeof fs); memset(&ms, 0, sizeof ms);
         fs.verts = r->s.v; fs.sphere = r->sphere; fs.nv = r->s.nv; fs.tris = r->s.t; fs.nt = r->s.nt;
         ms.verts = sv; ms.sphere = sphere; ms.nv = s->nv; ms.tris = s->t; ms.nt = s->nt;
@@ -328,6 +411,16 @@ static int dm_load_reference(const char *path, int groom, cli_surf *s)
     return cli_load_surface_groomed("correspond", path, s, groom, groom);
 }
 
+/* inside a "sphere" object: the area correction after the conformal map (the fields above are
+   the conformal map's) */
+static void dm_json_area(FILE *qc, int used, const sphd_area_info *a)
+{
+    fprintf(qc, ", \"area_corrected\": %s", used ? "true" : "false");
+    if (used)
+        fprintf(qc, ", \"corrected_area_log_mean\": %.4g, \"corrected_area_log_max\": %.4g, \"corrected_angle_mean_deg\": %.4g, \"area_steps\": %u",
+                a->area_log_mean, a->area_log_max, a->angle_mean_deg, a->iters);
+}
+
 static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char *ref_path, const char *ref_choice,
                         int passes, char **argv, size_t K, const dm_result *const *res, const cli_surf *subj,
                         const char *const *errs, const cli_qc *q, const char *const *flags, int failures, size_t flagged)
@@ -336,8 +429,11 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
     fprintf(qc, "{\n  \"method\": \"%s\",\n  \"template\": ", o->method == DM_DEMONS ? "demons" : "uniform");
     cli_json_string(qc, ref_path);   /* "template" as in the other methods' qc.json: the reference */
     fprintf(qc, ",\n  \"reference_choice\": \"%s\",\n  \"passes\": %d,\n", ref_choice, passes);
-    fprintf(qc, "  \"reference_sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu},\n",
+    fprintf(qc, "  \"area_correction\": \"%s\",\n  \"sphere_align\": \"%s\",\n", o->area ? "on" : "off", o->prealign ? "closest" : "map");
+    fprintf(qc, "  \"reference_sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu",
             r->map.angle_mean_deg, r->map.angle_max_deg, r->map.area_log_mean, (unsigned long)r->map.flipped);
+    if (o->area) dm_json_area(qc, r->area_used, &r->area_info);
+    fprintf(qc, "},\n");
     fprintf(qc, "  \"landmarks\": %lu,\n  \"prototype_triangles\": %lu,\n  \"prototype\": \"%s\",\n",
             (unsigned long)r->n, (unsigned long)r->nt, o->method == DM_DEMONS ? "QEM, key landmarks locked, endpoint placement" :
             r->uniform_qem ? "farthest-point sampling, triangulated by QEM with every landmark locked" :
@@ -365,8 +461,11 @@ static void dm_write_qc(FILE *qc, const dm_opts *o, const dm_ref *r, const char 
                 cli_place_json(pj, sizeof pj, &d->place);
                 fprintf(qc, ", \"placement\": \"%s\"%s", d->place.desc, pj);
             }
-            fprintf(qc, ", \"sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu}",
+            fprintf(qc, ", \"sphere\": {\"angle_mean_deg\": %.4g, \"angle_max_deg\": %.4g, \"area_log_mean\": %.4g, \"flipped\": %lu",
                     d->map.angle_mean_deg, d->map.angle_max_deg, d->map.area_log_mean, (unsigned long)d->map.flipped);
+            if (o->area) dm_json_area(qc, d->area_used, &d->area);
+            if (o->prealign) fprintf(qc, ", \"closest_point_turn_deg\": %.4g", d->prealign_deg);
+            fprintf(qc, "}");
             fprintf(qc, ", \"demons\": {\"levels\": %u, \"cost_start\": [", d->demons.nlevels);
             for (i = 0; i < d->demons.nlevels; i++) fprintf(qc, "%s%.4g", i ? ", " : "", d->demons.cost_start[i]);
             fprintf(qc, "], \"cost_end\": [");
@@ -424,7 +523,7 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
         dm_ctx c;
         dm_ref_free(&ref);
         if (dm_load_reference(ref_path, o->groom, &ref.s)) goto done;
-        ref.no_place = o->no_place; ref.rot_deg = o->rot_deg;
+        ref.no_place = o->no_place; ref.rot_deg = o->rot_deg; ref.area = o->area; ref.prealign = o->prealign;
         if (dm_build_reference(&ref, o, err, sizeof err)) { fprintf(stderr, "ssm correspond: reference %s: %s\n", ref_path, err); goto done; }
         cli_progress("ssm correspond: pass %lu/%lu, reference %s (%lu vertices), prototype %lu landmarks (%lu key, %s)\n",
                      (unsigned long)pass + 1, (unsigned long)passes, ref_path, (unsigned long)ref.s.nv, (unsigned long)ref.n,
@@ -496,6 +595,7 @@ static void dm_usage(void)
 {
     fprintf(stderr, "usage: ssm correspond --method demons|uniform [--template VOLUME|MESH] [--landmarks FILE] [--count N]\n"
                     "                      [--key-landmarks K] [--format vtk|ply|...] [--jobs N] [--no-groom] [--no-placement]\n"
+                    "                      [--area-correction on|off] [--sphere-align map|closest] [--rotation-search DEG]\n"
                     "                      --out DIR INPUT...\n"
                     "       demons: QEM prototype of the reference with the key landmarks locked; uniform: farthest-point\n"
                     "       landmarks on the reference (the seed's baseline). Both transfer by spherical conformal maps\n"
@@ -505,7 +605,13 @@ static void dm_usage(void)
                     "       INPUT: closed genus-0 meshes or label volumes (groomed, made genus 0). Writes DIR/<name>.vtk\n"
                     "       (the prototype's connectivity) and DIR/qc.json. Each subject is first put in the reference's frame\n"
                     "       by the shared placement (GMM-L2, several starts); --no-placement maps it as it lies.\n"
-                    "       --rotation-search DEG: demons' first rotation search (default 30; 90 and 180 measured worse).\n");
+                    "       --rotation-search DEG: demons' first rotation search (default 30; 90 and 180 measured worse).\n"
+                    "       --area-correction on|off: move every conformal sphere (reference and subjects) so that each\n"
+                    "       triangle's share of the sphere is its share of the surface (Moser steps, as --method spharm)\n"
+                    "       before the demons (default off).\n"
+                    "       --sphere-align closest: turn each subject's sphere so that the sphere points of the nearest\n"
+                    "       surface points (after the placement) meet the reference's at the landmarks, before the demons;\n"
+                    "       map (default): the maps' own orientation (each sphere turned to its surface's directions).\n");
 }
 
 int cmd_correspond_sphere(int argc, char **argv, int *handled)
@@ -528,6 +634,17 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
         else if (!strcmp(argv[a], "--method") && a + 1 < argc) o.method = !strcmp(argv[++a], "uniform") ? DM_UNIFORM : DM_DEMONS;
         else if (!strcmp(argv[a], "--landmarks") && a + 1 < argc) o.landmarks = argv[++a];
         else if (!strcmp(argv[a], "--no-placement")) o.no_place = 1;
+        else if (!strcmp(argv[a], "--area-correction") && a + 1 < argc) {
+            a++;
+            if (!strcmp(argv[a], "on")) o.area = 1;
+            else if (!strcmp(argv[a], "off")) o.area = 0;
+            else { fprintf(stderr, "ssm correspond: --area-correction takes on or off, not '%s'\n", argv[a]); goto usage; }
+        } else if (!strcmp(argv[a], "--sphere-align") && a + 1 < argc) {
+            a++;
+            if (!strcmp(argv[a], "closest")) o.prealign = 1;
+            else if (!strcmp(argv[a], "map")) o.prealign = 0;
+            else { fprintf(stderr, "ssm correspond: --sphere-align takes closest or map, not '%s'\n", argv[a]); goto usage; }
+        }
         else if (!strcmp(argv[a], "--rotation-search") && a + 1 < argc) { if (cli_parse_double("--rotation-search", argv[++a], &o.rot_deg) || o.rot_deg < 0 || o.rot_deg > 180) goto usage; }
         else if (!strcmp(argv[a], "--count") && a + 1 < argc) { if (cli_parse_size("--count", argv[++a], &o.count, 4, 1000000)) goto usage; }
         else if (!strcmp(argv[a], "--key-landmarks") && a + 1 < argc) { if (cli_parse_size("--key-landmarks", argv[++a], &o.key_count, 1, 10000)) goto usage; }
