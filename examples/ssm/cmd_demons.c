@@ -23,7 +23,7 @@ enum { DM_DEMONS = 0, DM_UNIFORM = 1 };
 typedef struct dm_opts {
     const char *out, *tmpl, *landmarks, *ext;
     int method, groom, no_place;
-    int area;                     /* 1: area correction of every conformal map (--area-correction) */
+    int area;                     /* 1 (default): area correction of every conformal map (--area-correction) */
     int prealign;                 /* 1: subject sphere turned onto the reference's by closest points (--sphere-align) */
     size_t count, jobs, key_count;
     double rot_deg;               /* demons' first rotation search, +- degrees (0 = the header's 30) */
@@ -562,7 +562,11 @@ static int dm_run(int K_, char **argv, const dm_opts *o)
                 if (res[k]->map.flipped && used + 40 < sizeof fl)
                     used += (size_t)snprintf(fl + used, sizeof fl - used, "%s%lu triangles flipped on the sphere", used ? "; " : "", (unsigned long)res[k]->map.flipped);
                 if (res[k]->demons.flipped && used + 40 < sizeof fl)
-                    snprintf(fl + used, sizeof fl - used, "%s%lu warp triangles folded", used ? "; " : "", (unsigned long)res[k]->demons.flipped);
+                    used += (size_t)snprintf(fl + used, sizeof fl - used, "%s%lu warp triangles folded", used ? "; " : "", (unsigned long)res[k]->demons.flipped);
+                /* a sphere the correction refused (inverted triangles of the map) stays conformal,
+                   unlike the others: its transfer is less reliable */
+                if (o->area && !res[k]->area_used && used + 60 < sizeof fl)
+                    snprintf(fl + used, sizeof fl - used, "%sarea correction refused the sphere (conformal kept)", used ? "; " : "");
                 if (fl[0]) { flags[k] = strdup(fl); flagged++; }
             }
         }
@@ -608,7 +612,7 @@ static void dm_usage(void)
                     "       --rotation-search DEG: demons' first rotation search (default 30; 90 and 180 measured worse).\n"
                     "       --area-correction on|off: move every conformal sphere (reference and subjects) so that each\n"
                     "       triangle's share of the sphere is its share of the surface (Moser steps, as --method spharm)\n"
-                    "       before the demons (default off).\n"
+                    "       before the demons (default on; off: the conformal spheres, as before 2026-12-18).\n"
                     "       --sphere-align closest: turn each subject's sphere so that the sphere points of the nearest\n"
                     "       surface points (after the placement) meet the reference's at the landmarks, before the demons;\n"
                     "       map (default): the maps' own orientation (each sphere turned to its surface's directions).\n");
@@ -625,6 +629,7 @@ int cmd_correspond_sphere(int argc, char **argv, int *handled)
     memset(&o, 0, sizeof o);
     memset(&cc, 0, sizeof cc);
     cc.groom = 1; cc.jobs = 1; o.count = 642; o.key_count = 8;
+    o.area = 1;   /* tune split seed 1, demons mean mm off -> on: bone 38.4 -> 3.1, bean 2.58 -> 1.76, ellipsoid 5.5 -> 3.8 */
     files = (char **)calloc((size_t)argc + 1, sizeof(char *));
     if (!files) { fprintf(stderr, "ssm correspond: out of memory\n"); return CLI_EFAIL; }
     for (a = 0; a < argc; a++) {
