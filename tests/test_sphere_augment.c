@@ -103,9 +103,9 @@ static void pose_apply(double *V, size_t n, const double *q)
         V[3 * i + 2] = sx * y1 + cx * z + q[4];
     }
 }
-/* An elongated family (5:1 along the pole axis, the bone-like case): its conformal maps cram the
-   middle into a narrow band (area distortion ~2 against ~0.5 for the beans), where the demons
-   need the area correction. */
+/* An elongated family (5:1 along the pole axis, the bone-like case): its conformal maps cram
+   part of the surface into a small region of the sphere, where the demons need the area
+   correction (docs/sph_demons.md). */
 static const double g_epar[NS][5] = {
     {11, 10, 55, 0.30, 3.0}, {12, 10, 60, 0.45, 4.0}, {10, 9, 52, 0.20, 2.0}, {11, 11, 58, 0.35, 3.5}};
 static double *g_V[NS], *g_E[NS];
@@ -266,7 +266,7 @@ static void test_demons(void **state)
     (void)state;
     check_method("demons", "", &e, &ne);
     assert_true(e < ne);
-    assert_true(e < 1.2);   /* measured 0.69 mm (162 landmarks, 2026-12-17) */
+    assert_true(e < 1.2);   /* measured 0.69 mm (162 landmarks, 2026-12-17); 0.720 with the area correction (default since 2026-12-18) */
 }
 
 /* The elongated family: the area correction of the spheres must hold the demons' transfer well
@@ -278,6 +278,10 @@ static void test_demons_elongated(void **state)
     check_family("demons", "--area-correction off", 'e', "demons_e_off", &e_off, &ne);
     check_family("demons", "--area-correction on", 'e', "demons_e_on", &e_on, &ne);
     assert_true(e_on < ne);
+    /* measured 2026-12-18, 162 landmarks: off 4.106 mm, on 1.624 mm, nearest point 7.370 mm;
+       sanitized build, 42 landmarks: off 4.307 mm, on 1.594 mm, nearest point 7.425 mm */
+    assert_true(e_on < 2.4);
+    assert_true(e_on < 0.6 * e_off);
 }
 
 static void test_uniform(void **state)
