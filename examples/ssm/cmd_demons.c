@@ -245,8 +245,9 @@ static int dm_build_reference(dm_ref *r, const dm_opts *o, char *err, size_t en)
 /* --sphere-align closest: turn the subject's sphere so that, at the prototype's vertices, the
    sphere point of the nearest subject vertex (both surfaces in the reference's frame after the
    placement) lands on the reference's sphere point: a start for the demons near the
-   closest-point answer instead of the maps' own orientation (the bone's maps differ by 15-40
-   degrees). The rotation is Horn's (1987) unit quaternion, the top eigenvector of his 4x4
+   closest-point answer instead of the maps' own orientation (on the suite's bone the demons'
+   rotation search turned the conformal spheres by 14-40 degrees). Experimental, default off:
+   mixed on the tune split (docs/sph_demons.md). The rotation is Horn's (1987) unit quaternion, the top eigenvector of his 4x4
    matrix. Returns the turn in degrees. */
 static double dm_sphere_prealign(double *sphere, const double *sv, size_t nv, const dm_ref *r)
 {
