@@ -98,7 +98,7 @@ matrix:
 # job prints its whole log, a passing one its last line. Slow jobs are listed first so the two
 # cores finish together.
 TEST_JOBS ?= 2
-SLOW_FIRST := test_cli test_correspondence
+SLOW_FIRST := test_correspondence test_scale test_cli test_sphere_augment test_gmm_place
 ORDERED = $(filter $(addprefix %/,$(SLOW_FIRST)),$(1)) $(filter-out $(addprefix %/,$(SLOW_FIRST)),$(1))
 UNIT_RUNS := $(patsubst $(B)/%,run-unit/%,$(call ORDERED,$(TESTS)) $(FLOAT_TESTS))
 ASAN_RUNS := $(patsubst $(B)/asan/%,run-asan/%,$(call ORDERED,$(ASAN_TESTS)))

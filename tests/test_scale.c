@@ -82,7 +82,7 @@ static int teardown(void **state)
 
 /* ---- slice 1: template + per-subject correspondence --------------------------------------- */
 
-/* Under valgrind (SHAPEKIT_VALGRIND=1) the naive runs here go without the turn search and with
+/* Under valgrind and the sanitizers (SHAPEKIT_VALGRIND / SHAPEKIT_SANITIZED) the naive runs here go without the turn search and with
    smaller placement subsets (SSM_PLACE_POINTS/SSM_PLACE_SCREEN, place.c's hooks): at the normal
    options this test is 27 s of CPU plain, the curvature-guided turn and the 1500-point placement
    nearly all of it, far beyond valgrind's budget. What it checks is unchanged: the template
@@ -90,18 +90,19 @@ static int teardown(void **state)
    options (the refusal is then of the default options, the turn search being the difference).
    The turn search and the default placement run under valgrind in test_cli's and
    test_correspondence's gadsm runs. */
-static const char *tpl_opts(void) { return tu_valgrind() ? "--no-turn-search " : ""; }
-static const char *tpl_other(void) { return tu_valgrind() ? "" : "--no-turn-search "; }
+static int small_runs(void) { return tu_valgrind() || tu_sanitized(); }   /* and under the sanitizers (make test's time) */
+static const char *tpl_opts(void) { return small_runs() ? "--no-turn-search " : ""; }
+static const char *tpl_other(void) { return small_runs() ? "" : "--no-turn-search "; }
 
 static void test_template_per_subject_bytes(void **st)
 {
     char *err = NULL, c[4000];
     int k;
     (void)st;
-    if (tu_valgrind()) {
+    if (small_runs()) {
         setenv("SSM_PLACE_POINTS", "500", 1);
         setenv("SSM_PLACE_SCREEN", "200", 1);
-        print_message("  valgrind mode: naive runs with --no-turn-search, 500/200-point placement subsets\n");
+        print_message("  %s mode: naive runs with --no-turn-search, 500/200-point placement subsets\n", tu_valgrind() ? "valgrind" : "sanitizer");
     }
     assert_int_equal(ssm("synth --kind bean --count 3 --seed 11 --spacing 1.5 --quiet --out vols", NULL), 0);
     /* the all-at-once run (naive: no groupwise round by default) */
@@ -153,7 +154,7 @@ static void test_template_per_subject_bytes(void **st)
     free(err);
     assert_int_equal(ssm("template --method spharm --quiet --out T4 vols/bean_00.nii.gz vols/bean_01.nii.gz", &err), 2);
     free(err);
-    if (tu_valgrind()) { unsetenv("SSM_PLACE_POINTS"); unsetenv("SSM_PLACE_SCREEN"); }
+    if (small_runs()) { unsetenv("SSM_PLACE_POINTS"); unsetenv("SSM_PLACE_SCREEN"); }
 }
 
 /* ---- slice 2: shards merged = single process --------------------------------------------- */
