@@ -1,4 +1,4 @@
-/* vfc.h - v0.3.0 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
+/* vfc.h - v0.3.1 - vector field convolution (VFC) external energy on its own FFT - MIT, see end
 
    Do this in ONE .c file before including:   #define VFC_IMPLEMENTATION
                                               #include "vfc.h"
@@ -78,6 +78,8 @@
      MEASURE on the same transforms 0.264 s). GVF, 100 steps: 2.3 s. Tables: docs/vfc.md.
 
    CHANGES
+     0.3.1  (2026-12-18) vfc_fft_r2c / _c2r (and so the energy) run the x and y passes plane
+            by plane while the plane is in cache; the same operations, results bit for bit.
      0.3.0  (2026-12-17) Volumes as const size_t dims[3] (docs/conventions.md section 6) in
             vfc_ctx_size / _init / _create, vfc_edge_map(_ws, _workspace_size), vfc_gvf(_ws,
             _workspace_size): the three counts nx, ny, nz become one dims argument. The 0.2
@@ -101,7 +103,7 @@
 
 #define VFC_VERSION_MAJOR 0
 #define VFC_VERSION_MINOR 3
-#define VFC_VERSION_PATCH 0
+#define VFC_VERSION_PATCH 1
 #define VFC_VERSION (VFC_VERSION_MAJOR * 10000 + VFC_VERSION_MINOR * 100 + VFC_VERSION_PATCH)
 
 /* a static copy has nothing to link against: VFC_STATIC brings the implementation along */
